@@ -1,0 +1,1 @@
+"""Stereo products: normal-case pairs, anaglyphs, reports. Plain functions, no Qt."""

@@ -1,0 +1,1 @@
+"""Files: project JSON, point CSV, image loading. No Qt."""

@@ -1,0 +1,310 @@
+"""The project document: a stereo pair, its measured points and settings.
+
+Plain Python objects with change events (napari-style): views subscribe with
+``project.events.<name>.connect(callback)`` and never poke the model directly
+except through its methods (in the GUI: through undo commands that call them).
+
+Events
+------
+points_changed(kind: str, point_id: str | None)
+    ``kind`` is one of ``"added"``, ``"removed"``, ``"moved"``, ``"renamed"``,
+    ``"role"``, ``"flags"``, ``"object"``, ``"reset"``. For ``"renamed"`` the id is
+    the *new* id. Emitted after the change.
+images_changed(side: str)
+    ``"left"`` or ``"right"``: the image path of that side changed.
+settings_changed(key: str)
+    One setting changed.
+
+Pixel coordinates follow :mod:`apdesk.core.conventions` (x right, y down,
+integer values at pixel centres).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+BASIC_ROLES = ("G0", "G1", "G2", "G3")
+SIDES = ("left", "right")
+
+XY = tuple[float, float]
+
+
+class ProjectError(ValueError):
+    """A request the project cannot honour (duplicate id, unknown point, bad value).
+
+    ``code`` is a short machine-readable name (used by the CLI's JSON errors).
+    """
+
+    def __init__(self, code: str, message: str):
+        super().__init__(message)
+        self.code = code
+        self.message = message
+
+
+class Signal:
+    """A minimal synchronous signal: ``connect``, ``disconnect``, ``emit``, ``blocked()``."""
+
+    def __init__(self) -> None:
+        self._callbacks: list[Callable[..., Any]] = []
+        self._blocked = 0
+
+    def connect(self, callback: Callable[..., Any]) -> None:
+        if callback not in self._callbacks:
+            self._callbacks.append(callback)
+
+    def disconnect(self, callback: Callable[..., Any]) -> None:
+        if callback in self._callbacks:
+            self._callbacks.remove(callback)
+
+    def emit(self, *args: Any) -> None:
+        if self._blocked:
+            return
+        for cb in list(self._callbacks):
+            cb(*args)
+
+    def blocked(self) -> "_Blocker":
+        """Context manager that suppresses emission (to break feedback loops)."""
+        return _Blocker(self)
+
+
+class _Blocker:
+    def __init__(self, signal: Signal) -> None:
+        self._signal = signal
+
+    def __enter__(self) -> None:
+        self._signal._blocked += 1
+
+    def __exit__(self, *exc: Any) -> None:
+        self._signal._blocked -= 1
+
+
+class ProjectEvents:
+    def __init__(self) -> None:
+        self.points_changed = Signal()
+        self.images_changed = Signal()
+        self.settings_changed = Signal()
+
+
+def _check_xy(xy: Any, what: str) -> XY | None:
+    if xy is None:
+        return None
+    try:
+        x, y = float(xy[0]), float(xy[1])
+    except (TypeError, ValueError, IndexError):
+        raise ProjectError("bad_coordinate", f"{what}: not a coordinate pair: {xy!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ProjectError("bad_coordinate", f"{what}: coordinates must be finite, got ({x}, {y})")
+    return (x, y)
+
+
+def _check_xyz(xyz: Any, what: str) -> tuple[float, float, float] | None:
+    if xyz is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in xyz)
+    except (TypeError, ValueError):
+        raise ProjectError("bad_coordinate", f"{what}: not an X,Y,Z triple: {xyz!r}") from None
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise ProjectError("bad_coordinate", f"{what}: object coordinates must be 3 finite numbers")
+    return vals  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Point:
+    """One measured point (immutable; the project replaces it on every edit).
+
+    Attributes
+    ----------
+    id : str
+        Unique, non-empty identifier.
+    role : str or None
+        ``"G0"``..``"G3"`` for a basic point, ``None`` for a tie (homologous) point.
+    left, right : (x, y) or None
+        Pixel coordinates in the left / right image; ``None`` when not measured there.
+    object_xyz : (X, Y, Z) or None
+        Object coordinates of a control point.
+    check : bool
+        A check point: excluded from the solve, its residual still reported.
+    """
+
+    id: str
+    role: str | None = None
+    left: XY | None = None
+    right: XY | None = None
+    object_xyz: tuple[float, float, float] | None = None
+    check: bool = False
+
+    def xy(self, side: str) -> XY | None:
+        return self.left if side == "left" else self.right
+
+    @property
+    def is_paired(self) -> bool:
+        """Measured in both images."""
+        return self.left is not None and self.right is not None
+
+
+@dataclass
+class Project:
+    """The document of one stereo pair.
+
+    ``images`` maps ``"left"`` / ``"right"`` to absolute :class:`Path` (or ``None``);
+    the project file stores them relative to itself (see :mod:`apdesk.io.project_file`).
+    ``settings`` is a free dict of JSON-serialisable values (known keys:
+    ``"axis_point"``, ``"normal_case_method"``, ``"pixel_size_um"``,
+    ``"refine_by_correlation"``, ...).
+    """
+
+    images: dict[str, Path | None] = field(default_factory=lambda: {"left": None, "right": None})
+    settings: dict[str, Any] = field(default_factory=dict)
+    _points: dict[str, Point] = field(default_factory=dict, repr=False)
+    path: Path | None = None
+    events: ProjectEvents = field(default_factory=ProjectEvents, repr=False, compare=False)
+
+    # ---- queries -------------------------------------------------------------
+    @property
+    def points(self) -> list[Point]:
+        """All points in insertion order."""
+        return list(self._points.values())
+
+    def __iter__(self) -> Iterator[Point]:
+        return iter(list(self._points.values()))
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    def __contains__(self, point_id: object) -> bool:
+        return point_id in self._points
+
+    def point(self, point_id: str) -> Point:
+        try:
+            return self._points[point_id]
+        except KeyError:
+            raise ProjectError("unknown_point", f"no point with id {point_id!r}") from None
+
+    def index_of(self, point_id: str) -> int:
+        return list(self._points).index(point_id)
+
+    def basic_point(self, role: str) -> Point | None:
+        for p in self._points.values():
+            if p.role == role:
+                return p
+        return None
+
+    def next_basic_role(self) -> str | None:
+        """The first of G0..G3 not yet measured in both images (guided measuring)."""
+        for role in BASIC_ROLES:
+            p = self.basic_point(role)
+            if p is None or not p.is_paired:
+                return role
+        return None
+
+    def next_id(self) -> str:
+        """A fresh id: one more than the largest integer id so far (``"1"`` to start)."""
+        largest = 0
+        for pid in self._points:
+            if pid.isdigit():
+                largest = max(largest, int(pid))
+        candidate = largest + 1
+        while str(candidate) in self._points:
+            candidate += 1
+        return str(candidate)
+
+    # ---- edits (each emits one event) ---------------------------------------
+    def add_point(self, point: Point, index: int | None = None) -> Point:
+        pid = str(point.id).strip()
+        if not pid:
+            raise ProjectError("bad_id", "a point id must not be empty")
+        if pid in self._points:
+            raise ProjectError("duplicate_id", f"a point with id {pid!r} exists already")
+        if point.role is not None and point.role not in BASIC_ROLES:
+            raise ProjectError("bad_role", f"role must be one of {', '.join(BASIC_ROLES)} or empty, got {point.role!r}")
+        if point.role is not None and self.basic_point(point.role) is not None:
+            raise ProjectError("duplicate_role", f"basic point {point.role} is already assigned")
+        point = replace(
+            point,
+            id=pid,
+            left=_check_xy(point.left, f"point {pid} left"),
+            right=_check_xy(point.right, f"point {pid} right"),
+            object_xyz=_check_xyz(point.object_xyz, f"point {pid}"),
+        )
+        items = list(self._points.items())
+        if index is None or index >= len(items):
+            items.append((pid, point))
+        else:
+            items.insert(max(0, index), (pid, point))
+        self._points = dict(items)
+        self.events.points_changed.emit("added", pid)
+        return point
+
+    def remove_point(self, point_id: str) -> tuple[Point, int]:
+        """Remove a point; returns it and its former index (for undo)."""
+        p = self.point(point_id)
+        index = self.index_of(point_id)
+        del self._points[point_id]
+        self.events.points_changed.emit("removed", point_id)
+        return p, index
+
+    def move_point(self, point_id: str, side: str, xy: XY | None) -> None:
+        """Set (or clear, with ``None``) the pixel position of a point in one image."""
+        if side not in SIDES:
+            raise ProjectError("bad_side", f"side must be 'left' or 'right', got {side!r}")
+        p = self.point(point_id)
+        xy = _check_xy(xy, f"point {point_id} {side}")
+        self._points[point_id] = replace(p, **{side: xy})
+        self.events.points_changed.emit("moved", point_id)
+
+    def rename_point(self, old_id: str, new_id: str) -> None:
+        new_id = str(new_id).strip()
+        p = self.point(old_id)
+        if new_id == old_id:
+            return
+        if not new_id:
+            raise ProjectError("bad_id", "a point id must not be empty")
+        if new_id in self._points:
+            raise ProjectError("duplicate_id", f"a point with id {new_id!r} exists already")
+        self._points = {(new_id if k == old_id else k): (replace(p, id=new_id) if k == old_id else v)
+                        for k, v in self._points.items()}
+        self.events.points_changed.emit("renamed", new_id)
+
+    def set_role(self, point_id: str, role: str | None) -> None:
+        """Assign a basic-point role (or ``None``); the role must be free."""
+        p = self.point(point_id)
+        if role is not None and role not in BASIC_ROLES:
+            raise ProjectError("bad_role", f"role must be one of {', '.join(BASIC_ROLES)} or empty, got {role!r}")
+        holder = self.basic_point(role) if role else None
+        if holder is not None and holder.id != point_id:
+            raise ProjectError("duplicate_role", f"basic point {role} is already point {holder.id!r}")
+        self._points[point_id] = replace(p, role=role)
+        self.events.points_changed.emit("role", point_id)
+
+    def set_check(self, point_id: str, check: bool) -> None:
+        p = self.point(point_id)
+        self._points[point_id] = replace(p, check=bool(check))
+        self.events.points_changed.emit("flags", point_id)
+
+    def set_object_xyz(self, point_id: str, xyz: tuple[float, float, float] | None) -> None:
+        p = self.point(point_id)
+        self._points[point_id] = replace(p, object_xyz=_check_xyz(xyz, f"point {point_id}"))
+        self.events.points_changed.emit("object", point_id)
+
+    def replace_points(self, points: list[Point]) -> None:
+        """Replace all points at once (import); validated as a whole before anything changes."""
+        trial = Project()
+        for p in points:
+            trial.add_point(p)
+        self._points = trial._points
+        self.events.points_changed.emit("reset", None)
+
+    def set_image(self, side: str, path: Path | str | None) -> None:
+        if side not in SIDES:
+            raise ProjectError("bad_side", f"side must be 'left' or 'right', got {side!r}")
+        self.images[side] = Path(path) if path is not None else None
+        self.events.images_changed.emit(side)
+
+    def set_setting(self, key: str, value: Any) -> None:
+        self.settings[key] = copy.deepcopy(value)
+        self.events.settings_changed.emit(key)

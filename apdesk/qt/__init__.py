@@ -1,0 +1,1 @@
+"""The desktop workspace. Every PySide6 / pyqtgraph import of apdesk lives here."""
