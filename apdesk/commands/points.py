@@ -20,12 +20,13 @@ Drags
 from __future__ import annotations
 
 import itertools
-import math
 from typing import Any, Hashable, Iterable, Sequence
 
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
 from apdesk.project.model import BASIC_ROLES, SIDES, XY, Point, Project, ProjectError
+# The model's own coordinate check, so commands refuse exactly what the model refuses.
+from apdesk.project.model import _check_xy
 
 __all__ = [
     "AddPointCommand",
@@ -71,18 +72,6 @@ def _trial_copy(project: Project) -> Project:
     trial = Project()
     trial.replace_points(project.points)
     return trial
-
-
-def _finite_xy(xy: Any, what: str) -> XY | None:
-    if xy is None:
-        return None
-    try:
-        x, y = float(xy[0]), float(xy[1])
-    except (TypeError, ValueError, IndexError):
-        raise ProjectError("bad_coordinate", f"{what}: not a coordinate pair: {xy!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise ProjectError("bad_coordinate", f"{what}: coordinates must be finite numbers")
-    return (x, y)
 
 
 class _ProjectCommand(QUndoCommand):
@@ -180,13 +169,13 @@ class MovePointCommand(_ProjectCommand):
         point = project.point(point_id)
         self.point_id = point.id
         self.side = side
-        self.new_xy = _finite_xy(new_xy, f"point {point_id} {side}")
+        self.new_xy = _check_xy(new_xy, f"point {point_id} {side}")
         # None (or nothing) means "read the old value from the project now": a point
         # that really had no position on this side reads back as None anyway.
         if old_xy is None:
             self.old_xy = point.xy(side)
         else:
-            self.old_xy = _finite_xy(old_xy, f"point {point_id} {side} (old)")
+            self.old_xy = _check_xy(old_xy, f"point {point_id} {side} (old)")
         self.drag_id = drag_id
         super().__init__(project, self._label())
 
