@@ -1,1 +1,18 @@
-"""Files: project JSON, point CSV, image loading. No Qt."""
+"""Files: project JSON, point CSV, image loading. No Qt.
+
+Modules
+-------
+points_csv
+    ``read_points_csv`` / ``write_points_csv``: the hand-editable point list.
+project_file
+    ``load_project`` / ``save_project``: the versioned project JSON.
+images
+    ``load_image`` / ``image_size``: pixels via OpenCV / tifffile, sizes from the header.
+
+Every reader raises :class:`FormatError` (images: its subclass :class:`ImageError`)
+with a ``code`` and a message naming the line; every writer is atomic.
+"""
+
+from apdesk.io.errors import FormatError, ImageError
+
+__all__ = ["FormatError", "ImageError"]

@@ -162,6 +162,10 @@ class Project:
     settings: dict[str, Any] = field(default_factory=dict)
     _points: dict[str, Point] = field(default_factory=dict, repr=False)
     path: Path | None = None
+    #: Sections of the project file this version does not know (from a newer minor
+    #: writer, or a future ``"single_photo"`` / ``"export"`` section): kept verbatim
+    #: and written back on save by :mod:`apdesk.io.project_file`.
+    extra_sections: dict[str, Any] = field(default_factory=dict, repr=False)
     events: ProjectEvents = field(default_factory=ProjectEvents, repr=False, compare=False)
 
     # ---- queries -------------------------------------------------------------

@@ -1,0 +1,291 @@
+"""The point CSV: one measured point per row, written by hand or by other tools.
+
+Format
+------
+A header row, then one point per row::
+
+    id,role,left_x,left_y,right_x,right_y[,X,Y,Z][,check]
+
+* ``id`` — non-empty, unique.
+* ``role`` — ``G0``, ``G1``, ``G2``, ``G3`` (basic points, each at most once) or
+  empty for a tie (homologous) point. Case is ignored.
+* ``left_x, left_y, right_x, right_y`` — pixel coordinates (x right, y down,
+  integer values at pixel centres, see :mod:`apdesk.core.conventions`). Both
+  coordinates of a side empty: the point is not measured in that image.
+* ``X, Y, Z`` — optional columns: object coordinates of a control point (all three
+  or none per row).
+* ``check`` — optional column: ``1`` marks a check point (excluded from the solve,
+  its residual still reported), ``0`` or empty a normal point.
+
+Header names are matched case-insensitively and may come in any order; the six
+base columns are required, unknown columns are an error (a typo would otherwise
+silently drop data). The reader tolerates a UTF-8 BOM, CRLF line ends, white
+space around fields, blank lines and comment lines starting with ``#``. Fields
+may be quoted as in RFC 4180 (an id containing a comma), but not span lines.
+
+Errors raise :class:`apdesk.io.FormatError` whose message names the line and
+column, e.g. ``line 7, column left_x: 'abc' is not a number``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+from pathlib import Path
+from typing import Iterable
+
+from apdesk.io.atomic import write_text_atomic
+from apdesk.io.errors import FormatError
+from apdesk.project.model import BASIC_ROLES, Point
+
+BASE_COLUMNS = ("id", "role", "left_x", "left_y", "right_x", "right_y")
+OBJECT_COLUMNS = ("X", "Y", "Z")
+CHECK_COLUMN = "check"
+KNOWN_COLUMNS = BASE_COLUMNS + OBJECT_COLUMNS + (CHECK_COLUMN,)
+
+# A decimal number as people and programs write it (no '_' separators, no hex, no 'nan').
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_TRUE = {"1", "true", "yes", "y", "x"}
+_FALSE = {"", "0", "false", "no", "n"}
+
+
+def _line_of_offset(raw: bytes, offset: int) -> int:
+    return raw.count(b"\n", 0, offset) + 1
+
+
+def _read_text(path: Path) -> str:
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise FormatError("file_not_found", f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise FormatError("unreadable_file", f"{path}: is a directory, not a point file") from None
+    except OSError as exc:
+        raise FormatError("unreadable_file", f"{path}: cannot be read ({exc.strerror or exc})") from None
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = _line_of_offset(raw, exc.start)
+        raise FormatError("bad_encoding", f"line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})", line) from None
+
+
+def _content_lines(text: str) -> Iterable[tuple[int, str]]:
+    """(line number, line) of every line that is neither blank nor a comment."""
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    for number, line in enumerate(text.split("\n"), start=1):
+        stripped = line.strip()
+        if stripped and not stripped.startswith("#"):
+            yield number, line
+
+
+def _split(line: str, number: int) -> list[str]:
+    try:
+        fields = next(csv.reader([line], skipinitialspace=True, strict=True))
+    except csv.Error as exc:
+        raise FormatError("bad_row", f"line {number}: not a valid CSV row ({exc})", number) from None
+    return [f.strip() for f in fields]
+
+
+def _header(fields: list[str], number: int) -> dict[str, int]:
+    canonical = {c.lower(): c for c in KNOWN_COLUMNS}
+    columns: dict[str, int] = {}
+    for index, name in enumerate(fields):
+        key = canonical.get(name.lower())
+        if key is None:
+            if not name:
+                raise FormatError("bad_header", f"line {number}: header column {index + 1} is empty", number)
+            raise FormatError(
+                "unknown_column",
+                f"line {number}: unknown header column {name!r} "
+                f"(expected {','.join(BASE_COLUMNS)}[,{','.join(OBJECT_COLUMNS)}][,{CHECK_COLUMN}])",
+                number,
+                name,
+            )
+        if key in columns:
+            raise FormatError("duplicate_column", f"line {number}: header column {key!r} appears twice", number, key)
+        columns[key] = index
+    missing = [c for c in BASE_COLUMNS if c not in columns]
+    if missing:
+        raise FormatError(
+            "missing_column",
+            f"line {number}: header lacks the column(s) {', '.join(missing)} "
+            f"(a point CSV starts with the header {','.join(BASE_COLUMNS)})",
+            number,
+            missing[0],
+        )
+    present_object = [c for c in OBJECT_COLUMNS if c in columns]
+    if present_object and len(present_object) != 3:
+        absent = [c for c in OBJECT_COLUMNS if c not in columns]
+        raise FormatError(
+            "missing_column", f"line {number}: header has {','.join(present_object)} but not {','.join(absent)}",
+            number, absent[0],
+        )
+    return columns
+
+
+def _number(text: str, number: int, column: str) -> float | None:
+    if text == "":
+        return None
+    if not _NUMBER.fullmatch(text):
+        raise FormatError("bad_number", f"line {number}, column {column}: {text!r} is not a number", number, column)
+    value = float(text)
+    if not math.isfinite(value):
+        raise FormatError("bad_number", f"line {number}, column {column}: {text!r} is not a finite number",
+                          number, column)
+    return value
+
+
+def _pair(values: dict[str, float | None], cx: str, cy: str, number: int) -> tuple[float, float] | None:
+    x, y = values[cx], values[cy]
+    if x is None and y is None:
+        return None
+    if x is None or y is None:
+        given, absent = (cx, cy) if x is not None else (cy, cx)
+        raise FormatError(
+            "half_coordinate",
+            f"line {number}, column {absent}: empty while {given} is given (leave both empty when not measured)",
+            number, absent,
+        )
+    return (x, y)
+
+
+def read_points_csv(path: str | os.PathLike) -> list[Point]:
+    """Read a point CSV.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file (UTF-8, optional BOM).
+
+    Returns
+    -------
+    list of Point
+        In file order; ``role`` is ``None`` for tie points, sides not measured are ``None``.
+
+    Raises
+    ------
+    FormatError
+        ``file_not_found``, ``unreadable_file``, ``bad_encoding``, ``empty_file``,
+        ``bad_header``, ``unknown_column``, ``duplicate_column``, ``missing_column``,
+        ``bad_row`` (too many fields / broken quoting), ``missing_id``, ``duplicate_id``,
+        ``unknown_role``, ``duplicate_role``, ``bad_number`` (malformed or non-finite),
+        ``half_coordinate``, ``incomplete_object``, ``bad_flag``. The message names the line.
+    """
+    path = Path(path)
+    lines = _content_lines(_read_text(path))
+    try:
+        header_number, header_line = next(iter(lines))
+    except StopIteration:
+        raise FormatError("empty_file", f"{path}: the file is empty (expected the header "
+                                        f"{','.join(BASE_COLUMNS)})") from None
+    columns = _header(_split(header_line, header_number), header_number)
+    width = len(columns)
+    numeric = [c for c in (BASE_COLUMNS[2:] + OBJECT_COLUMNS) if c in columns]
+
+    points: list[Point] = []
+    id_lines: dict[str, int] = {}
+    role_lines: dict[str, tuple[int, str]] = {}
+    for number, line in lines:
+        fields = _split(line, number)
+        if len(fields) > width:
+            raise FormatError("bad_row", f"line {number}: {len(fields)} fields, but the header has {width}", number)
+        fields += [""] * (width - len(fields))  # trailing empty fields may be omitted
+        cell = {name: fields[index] for name, index in columns.items()}
+
+        pid = cell["id"]
+        if not pid:
+            raise FormatError("missing_id", f"line {number}, column id: the point id is empty", number, "id")
+        if pid in id_lines:
+            raise FormatError("duplicate_id", f"line {number}, column id: id {pid!r} already used on line "
+                                              f"{id_lines[pid]}", number, "id")
+        id_lines[pid] = number
+
+        role: str | None = cell["role"].upper() or None
+        if role is not None:
+            if role not in BASIC_ROLES:
+                raise FormatError("unknown_role", f"line {number}, column role: {cell['role']!r} is not a role "
+                                                  f"(use {', '.join(BASIC_ROLES)} or leave empty)", number, "role")
+            if role in role_lines:
+                first_line, first_id = role_lines[role]
+                raise FormatError("duplicate_role", f"line {number}, column role: {role} already given to point "
+                                                    f"{first_id!r} on line {first_line}", number, "role")
+            role_lines[role] = (number, pid)
+
+        values = {c: _number(cell[c], number, c) for c in numeric}
+        left = _pair(values, "left_x", "left_y", number)
+        right = _pair(values, "right_x", "right_y", number)
+        xyz = None
+        if "X" in columns:
+            given = [values[c] for c in OBJECT_COLUMNS]
+            if any(v is not None for v in given):
+                if any(v is None for v in given):
+                    absent = next(c for c in OBJECT_COLUMNS if values[c] is None)
+                    raise FormatError("incomplete_object", f"line {number}, column {absent}: empty while other "
+                                                           f"object coordinates are given", number, absent)
+                xyz = tuple(given)
+
+        check = False
+        if CHECK_COLUMN in columns:
+            flag = cell[CHECK_COLUMN].lower()
+            if flag in _TRUE:
+                check = True
+            elif flag not in _FALSE:
+                raise FormatError("bad_flag", f"line {number}, column check: {cell[CHECK_COLUMN]!r} is not 0 or 1",
+                                  number, CHECK_COLUMN)
+        points.append(Point(id=pid, role=role, left=left, right=right, object_xyz=xyz, check=check))
+    return points
+
+
+def _quote(field: str) -> str:
+    """Quote a field when a reader would otherwise split, strip or skip it."""
+    if (any(ch in field for ch in ',"') or field != field.strip() or field.startswith("#")):
+        return '"' + field.replace('"', '""') + '"'
+    return field
+
+
+def _format_number(value: float | None) -> str:
+    # repr of a float is the shortest string that reads back to the same float
+    return "" if value is None else repr(float(value))
+
+
+def points_csv_text(points: Iterable[Point]) -> str:
+    """The CSV text of ``points`` (see :func:`write_points_csv`)."""
+    points = list(points)
+    with_object = any(p.object_xyz is not None for p in points)
+    with_check = any(p.check for p in points)
+    header = list(BASE_COLUMNS) + (list(OBJECT_COLUMNS) if with_object else []) + ([CHECK_COLUMN] if with_check else [])
+    rows = [",".join(header)]
+    for p in points:
+        if any(ch in p.id for ch in "\r\n") or not p.id.strip():
+            raise FormatError("unwritable_id", f"point id {p.id!r} cannot be written to a CSV row")
+        fields = [_quote(p.id), p.role or ""]
+        for xy in (p.left, p.right):
+            fields += [_format_number(xy[0]), _format_number(xy[1])] if xy is not None else ["", ""]
+        if with_object:
+            fields += [_format_number(v) for v in p.object_xyz] if p.object_xyz is not None else ["", "", ""]
+        if with_check:
+            fields.append("1" if p.check else "0")
+        rows.append(",".join(fields))
+    return "\n".join(rows) + "\n"
+
+
+def write_points_csv(path: str | os.PathLike, points: Iterable[Point]) -> None:
+    """Write ``points`` as a point CSV, atomically (temp file + ``os.replace``).
+
+    The ``X,Y,Z`` columns are written when any point has object coordinates, the
+    ``check`` column when any point is a check point. Numbers are written with
+    ``repr`` so that :func:`read_points_csv` reads back exactly the same floats.
+
+    Raises
+    ------
+    FormatError
+        ``unwritable_id`` for an id containing a line break; ``unwritable_file`` when
+        the file cannot be written (the old file is then intact).
+    """
+    text = points_csv_text(points)
+    try:
+        write_text_atomic(path, text)
+    except OSError as exc:
+        raise FormatError("unwritable_file", f"{path}: cannot be written ({exc.strerror or exc})") from None
