@@ -1,0 +1,158 @@
+"""Sub-pixel NCC fine-tune and the large-residual rule, on seeded synthetic textures."""
+
+import numpy as np
+import pytest
+
+from apdesk.matching import large_residual_mask, refine_by_correlation, robust_sigma
+
+
+def texture(h, w, warp=None, seed=1, waves=40):
+    """A band-limited random texture T evaluated at warp(x, y) (exact sub-pixel shifts).
+
+    ``warp(xs, ys) -> (xs', ys')`` maps image pixels to texture coordinates, so the
+    image shows T(warp(x)); with a pure shift s, warp(x) = x - s.
+    """
+    rng = np.random.default_rng(seed)
+    ys, xs = np.mgrid[0:h, 0:w].astype(float)
+    if warp is not None:
+        xs, ys = warp(xs, ys)
+    img = np.zeros((h, w))
+    for _ in range(waves):
+        f = rng.uniform(0.02, 0.18)
+        th, ph = rng.uniform(0, np.pi), rng.uniform(0, 2 * np.pi)
+        img += np.cos(2 * np.pi * f * (np.cos(th) * xs + np.sin(th) * ys) + ph)
+    return (img - img.min()) / (img.max() - img.min())
+
+
+def as_uint8(img):
+    return np.round(15 + 220 * img).astype(np.uint8)
+
+
+def test_subpixel_shift_recovered_within_tenth_pixel():
+    rng = np.random.default_rng(7)
+    left = as_uint8(texture(220, 240))
+    errors = []
+    for _ in range(12):
+        s = rng.uniform(-3.0, 3.0, 2)
+        right = as_uint8(texture(220, 240, warp=lambda x, y: (x - s[0], y - s[1])))
+        p = rng.uniform(70, 150, 2)
+        res = refine_by_correlation(left, p, right, p + s + rng.uniform(-5, 5, 2))
+        assert res.ok, res.message
+        assert res.score > 0.9 and res.message.startswith("correlation")
+        errors.append(np.hypot(*(np.asarray(res.xy) - (p + s))))
+    assert max(errors) < 0.1, errors
+
+
+def test_rotated_noisy_uint16_colour():
+    rng = np.random.default_rng(3)
+    p = np.array([118.3, 96.7])                  # left point
+    q = np.array([121.9, 93.2])                  # its true partner on the right
+    ang = np.deg2rad(4.0)
+    c, s = np.cos(ang), np.sin(ang)
+
+    def warp(x, y):  # right pixel → left/texture coordinates: rotate about q, move to p
+        dx, dy = x - q[0], y - q[1]
+        return p[0] + c * dx - s * dy, p[1] + s * dx + c * dy
+
+    left = texture(220, 240)
+    right = texture(220, 240, warp=warp)
+    noise = rng.normal(0, 0.02, right.shape)
+    left16 = np.round(60000 * left).astype(np.uint16)
+    right_rgb = np.repeat(as_uint8(np.clip(right + noise, 0, 1))[:, :, None], 3, axis=2)
+    res = refine_by_correlation(left16, p, right_rgb, q + (3.0, -4.0))
+    assert res.ok, res.message
+    assert np.hypot(*(np.asarray(res.xy) - q)) < 0.3
+    assert 0.7 < res.score < 1.0
+
+
+def test_epipolar_constraint_puts_result_on_line():
+    left = as_uint8(texture(200, 200))
+    shift = np.array([2.4, -1.3])
+    right = as_uint8(texture(200, 200, warp=lambda x, y: (x - shift[0], y - shift[1])))
+    p = np.array([100.0, 95.0])
+    q = p + shift
+    # A line through the true partner, 30° to the x axis, normalised a² + b² = 1.
+    a, b = -np.sin(np.pi / 6), np.cos(np.pi / 6)
+    cst = -(a * q[0] + b * q[1])
+    guess = q + 6.0 * np.array([a, b]) + 3.0 * np.array([b, -a])  # 6 px off the line
+    res = refine_by_correlation(left, p, right, guess, epipolar_line=(2 * a, 2 * b, 2 * cst))
+    assert res.ok, res.message
+    x, y = res.xy
+    assert abs(a * x + b * y + cst) < 1e-9
+    assert np.hypot(x - q[0], y - q[1]) < 0.15
+    # Far from the window: a clear refusal.
+    far = refine_by_correlation(left, p, right, guess, epipolar_line=(0.0, 1.0, -500.0))
+    assert not far and "epipolar line" in far.message
+
+
+def test_flat_patch_rejected_with_message():
+    flat = np.full((100, 100), 128, np.uint8)
+    right = as_uint8(texture(100, 100))
+    res = refine_by_correlation(flat, (50, 50), right, (50, 50))
+    assert not res.ok and res.score is None
+    assert "no texture" in res.message
+    assert res.xy == (50.0, 50.0)
+
+
+def test_unrelated_texture_below_threshold():
+    left = as_uint8(texture(150, 150, seed=1))
+    right = as_uint8(texture(150, 150, seed=99))
+    res = refine_by_correlation(left, (75, 75), right, (75, 75), threshold=0.95)
+    assert not res.ok
+    assert "below the threshold" in res.message and np.isfinite(res.score)
+
+
+def test_near_border_points_do_not_crash():
+    left = as_uint8(texture(120, 130))
+    right = as_uint8(texture(120, 130, warp=lambda x, y: (x - 0.5, y)))
+    for lp, rp in [((0, 0), (0, 0)), ((2, 60), (2.5, 60)), ((5, 5), (5.5, 5)), ((129, 119), (129, 119)),
+                   ((-3, 50), (5, 50)), ((60, 60), (400, 60)), ((8, 60), (8.5, 60)), ((60, 117), (60.5, 117))]:
+        res = refine_by_correlation(left, lp, right, rp)
+        assert isinstance(res.message, str) and res.message
+        assert all(np.isfinite(res.xy))
+        assert res.score is None or np.isfinite(res.score)
+        if res.ok:  # a shrunken patch near the border still finds the true shift
+            assert np.hypot(res.xy[0] - lp[0] - 0.5, res.xy[1] - lp[1]) < 0.3
+    # A shrunken but valid template at 8 px from the left border.
+    assert refine_by_correlation(left, (8, 60), right, (9.5, 61)).ok
+
+
+def test_bad_input_is_refused():
+    img = as_uint8(texture(50, 50))
+    assert not refine_by_correlation(img, (float("nan"), 1), img, (1, 1))
+    assert not refine_by_correlation(None, (10, 10), img, (10, 10))
+    assert not refine_by_correlation(img, (25, 25), img, (25, 25), epipolar_line=(0, 0, 1))
+
+
+# ---- large-residual rule ----------------------------------------------------------
+
+def test_robust_sigma_of_normal_residuals():
+    r = np.random.default_rng(0).normal(0, 0.8, 4000)
+    assert robust_sigma(r) == pytest.approx(0.8, rel=0.05)
+    assert robust_sigma([np.nan, np.inf]) is None
+
+
+def test_gross_error_flagged_and_bulk_not():
+    rng = np.random.default_rng(5)
+    r = np.abs(rng.normal(0, 0.7, 30))
+    r[[4, 17]] = [9.0, 4.5]
+    r[20] = np.nan  # not solved for this point
+    mask, thr = large_residual_mask(r)
+    assert set(np.flatnonzero(mask)) == {4, 17}
+    assert 1.0 <= thr < 4.5 and not mask[20]
+
+
+def test_floor_protects_tiny_residuals_and_scale_pool():
+    tiny = np.array([1e-9, 2e-9, 3e-9, 0.4])  # exactly determined: σ̂ ~ 0
+    mask, thr = large_residual_mask(tiny)
+    assert not mask.any() and thr == 1.0
+    # A check point with a large residual does not inflate the scale of the solve points.
+    r = np.array([0.2, 0.3, 0.25, 6.0, 7.0, 8.0, 9.0])
+    solve = np.array([True] * 3 + [False] * 4)
+    mask, thr = large_residual_mask(r, scale_from=solve)
+    assert mask.tolist() == [False] * 3 + [True] * 4
+    assert thr == pytest.approx(3 * 1.4826 * 0.25)
+    mask_all, _ = large_residual_mask(r)  # a majority of bad points hides them all
+    assert not mask_all.any()
+    empty, none_thr = large_residual_mask([])
+    assert empty.size == 0 and none_thr is None
