@@ -1,0 +1,479 @@
+"""The points table: every measured point with its pixel coordinates and residuals.
+
+:class:`PointsTableModel` is a ``QAbstractTableModel`` over a
+:class:`~apdesk.project.model.Project`; it listens to the project's events and
+updates narrowly. Edits typed into the table (id, role, coordinates, the
+check-point box) become undo commands on the window's ``QUndoStack``; input the
+project refuses changes nothing and is reported through ``edit_refused``.
+
+:class:`PointsTableView` adds sorting (numeric for coordinates and residuals, natural
+for ids), row selection by point id in both directions without feedback loops, and
+the Delete key.
+
+Signals
+-------
+PointsTableModel.edit_refused(str)
+    A typed edit was refused; the message says why (for the status bar).
+PointsTableView.point_selected(str)
+    The user selected a row (the point id); not emitted by :meth:`select_point`.
+PointsTableView.message(str)
+    Re-emits the model's refusals.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any, Mapping
+
+import numpy as np
+from PySide6.QtCore import QAbstractTableModel, QItemSelectionModel, QModelIndex, QSortFilterProxyModel, Qt, Signal
+from PySide6.QtGui import QBrush, QColor, QKeySequence, QUndoStack
+from PySide6.QtWidgets import QAbstractItemView, QHeaderView, QTableView, QWidget
+
+from apdesk.commands.points import (
+    MovePointCommand,
+    RemovePointsCommand,
+    RenamePointCommand,
+    SetCheckCommand,
+    SetRoleCommand,
+    push_edit,
+)
+from apdesk.matching.outliers import large_residual_mask
+from apdesk.project.model import BASIC_ROLES, Point, Project
+from apdesk.qt.results_panel import format_number
+
+__all__ = ["PointsTableModel", "PointsTableView", "residuals_from_solution", "COLUMNS"]
+
+#: (key, header, tooltip) of each column.
+COLUMNS = (
+    ("id", "ID", "Point id (editable)"),
+    ("role", "Role", "Basic point G0..G3, empty for a homologous (tie) point (editable)"),
+    ("left_x", "Left x", "Pixel x in the left image (editable)"),
+    ("left_y", "Left y", "Pixel y in the left image (editable)"),
+    ("right_x", "Right x", "Pixel x in the right image (editable)"),
+    ("right_y", "Right y", "Pixel y in the right image (editable)"),
+    ("res_left", "Res. left [px]", "Distance of the left point from its epipolar line, pixels"),
+    ("res_right", "Res. right [px]", "Distance of the right point from its epipolar line, pixels"),
+    ("flags", "Flags", "Check point (tick: excluded from the solve); large residual"),
+)
+COL = {key: k for k, (key, _, _) in enumerate(COLUMNS)}
+_COORD = {COL["left_x"]: ("left", 0), COL["left_y"]: ("left", 1),
+          COL["right_x"]: ("right", 0), COL["right_y"]: ("right", 1)}
+_RESIDUAL = {COL["res_left"]: 0, COL["res_right"]: 1}
+
+#: Qt role giving the numeric sort key of a cell.
+SORT_ROLE = Qt.ItemDataRole.UserRole + 1
+#: Qt role giving the point id of a row (any column).
+ID_ROLE = Qt.ItemDataRole.UserRole + 2
+
+_LARGE_BG = QColor(255, 214, 204)
+_CHECK_FG = QColor(30, 90, 170)
+
+
+def _finite_or_none(value: Any) -> float | None:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def residuals_from_solution(solution: Any) -> dict[str, tuple[float | None, float | None]]:
+    """Per-point epipolar residuals ``{id: (left_px, right_px)}`` of a stereo solution.
+
+    Reads ``solution.residuals`` (a mapping id → (left, right) or id → object with
+    ``left`` / ``right``), or ``solution.residuals_left`` / ``residuals_right`` mappings.
+    Non-finite values become ``None``; an unsolved or failed solution gives ``{}``.
+    """
+    if solution is None or not bool(solution):
+        return {}
+    out: dict[str, tuple[float | None, float | None]] = {}
+    table = getattr(solution, "residuals", None)
+    if isinstance(table, Mapping):
+        for pid, value in table.items():
+            if isinstance(value, Mapping):
+                left, right = value.get("left"), value.get("right")
+            elif hasattr(value, "left"):
+                left, right = value.left, getattr(value, "right", None)
+            else:
+                try:
+                    left, right = value[0], value[1]
+                except (TypeError, IndexError, KeyError):
+                    continue
+            out[str(pid)] = (_finite_or_none(left), _finite_or_none(right))
+        return out
+    left_map = getattr(solution, "residuals_left", None)
+    right_map = getattr(solution, "residuals_right", None)
+    if isinstance(left_map, Mapping) or isinstance(right_map, Mapping):
+        left_map, right_map = left_map or {}, right_map or {}
+        for pid in set(left_map) | set(right_map):
+            out[str(pid)] = (_finite_or_none(left_map.get(pid)), _finite_or_none(right_map.get(pid)))
+    return out
+
+
+def _natural_key(text: str) -> tuple:
+    """``"2" < "10" < "a2" < "a10"``: digits compare as numbers."""
+    return tuple((0, int(t), "") if t.isdigit() else (1, 0, t.lower()) for t in re.findall(r"\d+|\D+", text))
+
+
+class PointsTableModel(QAbstractTableModel):
+    """Table model over a project's points (one row per point, project order).
+
+    Parameters
+    ----------
+    project : Project
+    undo_stack : QUndoStack
+        Every edit typed into the table is pushed here as an undo command.
+    """
+
+    edit_refused = Signal(str)
+
+    def __init__(self, project: Project, undo_stack: QUndoStack, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.project = project
+        self.undo_stack = undo_stack
+        self._rows: list[Point] = project.points
+        self._row_of: dict[str, int] = {p.id: k for k, p in enumerate(self._rows)}
+        self._residuals: dict[str, tuple[float | None, float | None]] = {}
+        self._large: set[str] = set()
+        self.large_threshold: tuple[float | None, float | None] = (None, None)
+        project.events.points_changed.connect(self._on_points_changed)
+
+    # ---- project events --------------------------------------------------------
+    def detach(self) -> None:
+        """Stop listening to the project (before the model is thrown away)."""
+        self.project.events.points_changed.disconnect(self._on_points_changed)
+
+    def _set_rows(self, rows: list[Point]) -> None:
+        self._rows = rows
+        self._row_of = {p.id: k for k, p in enumerate(rows)}
+
+    def _on_points_changed(self, kind: str, point_id: str | None) -> None:
+        new_rows = self.project.points
+        if kind == "added" and point_id in self.project:
+            row = self.project.index_of(point_id)
+            self.beginInsertRows(QModelIndex(), row, row)
+            self._set_rows(new_rows)
+            self.endInsertRows()
+        elif kind == "removed" and point_id in self._row_of:
+            row = self._row_of[point_id]
+            self.beginRemoveRows(QModelIndex(), row, row)
+            self._set_rows(new_rows)
+            self.endRemoveRows()
+        elif kind in ("moved", "renamed", "role", "flags", "object") and point_id in self.project \
+                and len(new_rows) == len(self._rows):
+            row = self.project.index_of(point_id)
+            self._set_rows(new_rows)
+            if kind == "renamed":
+                self._recompute_flags()
+            self.dataChanged.emit(self.index(row, 0), self.index(row, len(COLUMNS) - 1))
+        else:  # "reset" or anything unexpected: start over
+            self.beginResetModel()
+            self._set_rows(new_rows)
+            self._recompute_flags()
+            self.endResetModel()
+
+    # ---- residuals ---------------------------------------------------------------
+    def set_solution(self, solution: Any) -> None:
+        """Show the epipolar residuals of a solution (``None`` / failed: empty cells)."""
+        self._residuals = residuals_from_solution(solution)
+        self._recompute_flags()
+        if self._rows:
+            self.dataChanged.emit(self.index(0, COL["res_left"]), self.index(len(self._rows) - 1, COL["flags"]))
+
+    def _recompute_flags(self) -> None:
+        ids = [p.id for p in self._rows]
+        used = np.array([not p.check for p in self._rows], dtype=bool)
+        large: set[str] = set()
+        thresholds = []
+        for side in (0, 1):
+            vals = np.array([np.nan if (r := self._residuals.get(pid, (None, None))[side]) is None else r
+                             for pid in ids], dtype=float)
+            mask, thr = large_residual_mask(vals, scale_from=used & np.isfinite(vals) if ids else None)
+            thresholds.append(thr)
+            large.update(pid for pid, flag in zip(ids, mask) if flag)
+        self._large = large
+        self.large_threshold = (thresholds[0], thresholds[1])
+
+    def residual(self, point_id: str, side: str) -> float | None:
+        """The shown residual of a point on one side, pixels (``None`` when not solved)."""
+        return self._residuals.get(point_id, (None, None))[0 if side == "left" else 1]
+
+    def is_large(self, point_id: str) -> bool:
+        return point_id in self._large
+
+    # ---- Qt model interface --------------------------------------------------------
+    def rowCount(self, parent: QModelIndex = QModelIndex()) -> int:  # noqa: B008 (Qt signature)
+        return 0 if parent.isValid() else len(self._rows)
+
+    def columnCount(self, parent: QModelIndex = QModelIndex()) -> int:  # noqa: B008
+        return 0 if parent.isValid() else len(COLUMNS)
+
+    def headerData(self, section: int, orientation: Qt.Orientation, role: int = Qt.ItemDataRole.DisplayRole):
+        if orientation != Qt.Orientation.Horizontal or not 0 <= section < len(COLUMNS):
+            return None
+        if role == Qt.ItemDataRole.DisplayRole:
+            return COLUMNS[section][1]
+        if role == Qt.ItemDataRole.ToolTipRole:
+            return COLUMNS[section][2]
+        return None
+
+    def point_id(self, row: int) -> str | None:
+        return self._rows[row].id if 0 <= row < len(self._rows) else None
+
+    def row_of(self, point_id: str) -> int | None:
+        return self._row_of.get(point_id)
+
+    def flags(self, index: QModelIndex) -> Qt.ItemFlag:
+        base = Qt.ItemFlag.ItemIsEnabled | Qt.ItemFlag.ItemIsSelectable
+        if not index.isValid():
+            return Qt.ItemFlag.NoItemFlags
+        col = index.column()
+        if col in (COL["id"], COL["role"]) or col in _COORD:
+            return base | Qt.ItemFlag.ItemIsEditable
+        if col == COL["flags"]:
+            return base | Qt.ItemFlag.ItemIsUserCheckable
+        return base
+
+    def _flags_text(self, p: Point) -> str:
+        words = []
+        if p.check:
+            words.append("check")
+        if p.id in self._large:
+            words.append("large residual")
+        return ", ".join(words)
+
+    def data(self, index: QModelIndex, role: int = Qt.ItemDataRole.DisplayRole):
+        if not index.isValid() or not 0 <= index.row() < len(self._rows):
+            return None
+        p = self._rows[index.row()]
+        col = index.column()
+        if role == ID_ROLE:
+            return p.id
+        if role in (Qt.ItemDataRole.DisplayRole, Qt.ItemDataRole.EditRole):
+            if col == COL["id"]:
+                return p.id
+            if col == COL["role"]:
+                return p.role or ""
+            if col in _COORD:
+                side, k = _COORD[col]
+                xy = p.xy(side)
+                if xy is None:
+                    return ""
+                # Edit with the full value; show two decimals (1/100 px).
+                return repr(xy[k]) if role == Qt.ItemDataRole.EditRole else format_number(xy[k], 2)
+            if col in _RESIDUAL:
+                return format_number(self._residuals.get(p.id, (None, None))[_RESIDUAL[col]], 2)
+            if col == COL["flags"]:
+                return self._flags_text(p)
+            return None
+        if role == SORT_ROLE:
+            return self._sort_value(p, col)
+        if role == Qt.ItemDataRole.CheckStateRole and col == COL["flags"]:
+            return Qt.CheckState.Checked if p.check else Qt.CheckState.Unchecked
+        if role == Qt.ItemDataRole.BackgroundRole and p.id in self._large:
+            return QBrush(_LARGE_BG)
+        if role == Qt.ItemDataRole.ForegroundRole and p.check:
+            return QBrush(_CHECK_FG)
+        if role == Qt.ItemDataRole.TextAlignmentRole and (col in _COORD or col in _RESIDUAL):
+            return int(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
+        if role == Qt.ItemDataRole.ToolTipRole:
+            if p.id in self._large and (col in _RESIDUAL or col == COL["flags"]):
+                thr = [format_number(t, 2) or "–" for t in self.large_threshold]
+                return (f"Residual far above the others (threshold left {thr[0]} px, right {thr[1]} px): "
+                        "check this point for a mis-click")
+            if col == COL["flags"]:
+                return "Tick to make this a check point (not used in the solve, residual still shown)"
+        return None
+
+    def _sort_value(self, p: Point, col: int):
+        """A sort key: numbers for coordinates/residuals (missing sorts lowest)."""
+        if col == COL["id"]:
+            return _natural_key(p.id)
+        if col == COL["role"]:
+            return (0, p.role) if p.role else (1, "")
+        if col in _COORD:
+            side, k = _COORD[col]
+            xy = p.xy(side)
+            return -math.inf if xy is None else xy[k]
+        if col in _RESIDUAL:
+            r = self._residuals.get(p.id, (None, None))[_RESIDUAL[col]]
+            return -math.inf if r is None else r
+        if col == COL["flags"]:
+            return (p.id in self._large, p.check)
+        return 0
+
+    def sort_key(self, row: int, col: int):
+        return self._sort_value(self._rows[row], col)
+
+    def setData(self, index: QModelIndex, value: Any, role: int = Qt.ItemDataRole.EditRole) -> bool:
+        if not index.isValid() or not 0 <= index.row() < len(self._rows):
+            return False
+        p = self._rows[index.row()]
+        col = index.column()
+        if role == Qt.ItemDataRole.CheckStateRole and col == COL["flags"]:
+            check = Qt.CheckState(value) == Qt.CheckState.Checked if not isinstance(value, bool) else value
+            return self._push(SetCheckCommand, self.project, p.id, bool(check))
+        if role != Qt.ItemDataRole.EditRole:
+            return False
+        text = "" if value is None else str(value).strip()
+        if col == COL["id"]:
+            if text == p.id:
+                return False
+            return self._push(RenamePointCommand, self.project, p.id, text)
+        if col == COL["role"]:
+            role_text = text.upper() or None
+            if role_text == p.role:
+                return False
+            if role_text is not None and role_text not in BASIC_ROLES:
+                return self._refuse(f"role must be one of {', '.join(BASIC_ROLES)} or empty, got {text!r}")
+            return self._push(SetRoleCommand, self.project, p.id, role_text)
+        if col in _COORD:
+            return self._set_coordinate(p, col, text)
+        return False
+
+    def _set_coordinate(self, p: Point, col: int, text: str) -> bool:
+        side, k = _COORD[col]
+        old = p.xy(side)
+        if text == "":
+            if old is None:
+                return False
+            return self._push(MovePointCommand, self.project, p.id, side, None)
+        try:
+            v = float(text.replace(",", ".")) if text.count(",") == 1 and "." not in text else float(text)
+        except ValueError:
+            return self._refuse(f"point {p.id}: {text!r} is not a number")
+        if not math.isfinite(v):
+            return self._refuse(f"point {p.id}: coordinates must be finite numbers")
+        if old is None:
+            return self._refuse(f"point {p.id} has no {side} position yet: measure it in the {side} image first")
+        new = (v, old[1]) if k == 0 else (old[0], v)
+        if new == old:
+            return False
+        return self._push(MovePointCommand, self.project, p.id, side, new)
+
+    def _push(self, make_command, *args) -> bool:
+        error = push_edit(self.undo_stack, make_command, *args)
+        if error is not None:
+            return self._refuse(error)
+        return True
+
+    def _refuse(self, message: str) -> bool:
+        self.edit_refused.emit(message)
+        return False
+
+
+class _PointsSortProxy(QSortFilterProxyModel):
+    """Sorts with the model's Python sort keys (numeric residuals, natural ids)."""
+
+    def lessThan(self, left: QModelIndex, right: QModelIndex) -> bool:  # Qt override
+        model = self.sourceModel()
+        a = model.sort_key(left.row(), left.column())
+        b = model.sort_key(right.row(), right.column())
+        try:
+            return a < b
+        except TypeError:
+            return str(a) < str(b)
+
+
+class PointsTableView(QTableView):
+    """The points table widget (model + sort proxy + view).
+
+    Parameters
+    ----------
+    project : Project
+    undo_stack : QUndoStack
+    parent : QWidget, optional
+    """
+
+    point_selected = Signal(str)
+    message = Signal(str)
+
+    def __init__(self, project: Project, undo_stack: QUndoStack, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.points_model = PointsTableModel(project, undo_stack, self)
+        self.proxy = _PointsSortProxy(self)
+        self.proxy.setSourceModel(self.points_model)
+        self.proxy.setDynamicSortFilter(True)
+        self.setModel(self.proxy)
+        self.setSortingEnabled(True)
+        self.sortByColumn(-1, Qt.SortOrder.AscendingOrder)  # project order until a header is clicked
+        self.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
+        self.setSelectionMode(QAbstractItemView.SelectionMode.ExtendedSelection)
+        self.setEditTriggers(QAbstractItemView.EditTrigger.DoubleClicked
+                             | QAbstractItemView.EditTrigger.EditKeyPressed
+                             | QAbstractItemView.EditTrigger.AnyKeyPressed)
+        self.setAlternatingRowColors(True)
+        self.verticalHeader().setVisible(False)
+        self.verticalHeader().setDefaultSectionSize(self.fontMetrics().height() + 6)
+        header = self.horizontalHeader()
+        header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
+        header.setStretchLastSection(True)
+        self.selectionModel().selectionChanged.connect(self._on_selection_changed)
+        self.points_model.edit_refused.connect(self.message)
+        self.points_model.modelReset.connect(self._restore_selection)
+        self._selected_id: str | None = None
+
+    # ---- selection sync ------------------------------------------------------------
+    def selected_ids(self) -> list[str]:
+        """Ids of the selected rows, in view order."""
+        rows = sorted({ix.row() for ix in self.selectionModel().selectedRows()})
+        return [self.proxy.index(r, 0).data(ID_ROLE) for r in rows]
+
+    def current_id(self) -> str | None:
+        return self._selected_id
+
+    def _on_selection_changed(self, *_: Any) -> None:
+        ids = self.selected_ids()
+        current = self.currentIndex()
+        pid = current.data(ID_ROLE) if current.isValid() and current.data(ID_ROLE) in ids else None
+        pid = pid or (ids[0] if ids else None)
+        if pid is not None and pid != self._selected_id:
+            self._selected_id = pid
+            self.point_selected.emit(pid)
+        elif pid is None:
+            self._selected_id = None
+
+    def select_point(self, point_id: str | None) -> None:
+        """Select (and scroll to) a point's row; does not emit :attr:`point_selected`."""
+        self.blockSignals(True)  # our own point_selected: no echo back to the panes
+        try:
+            row = self.points_model.row_of(point_id) if point_id is not None else None
+            if row is None:
+                self.selectionModel().clearSelection()
+                self._selected_id = None
+                return
+            proxy_index = self.proxy.mapFromSource(self.points_model.index(row, 0))
+            flags = (QItemSelectionModel.SelectionFlag.ClearAndSelect
+                     | QItemSelectionModel.SelectionFlag.Rows)
+            self.selectionModel().setCurrentIndex(proxy_index, flags)
+            self._selected_id = point_id
+            self.scrollTo(proxy_index, QAbstractItemView.ScrollHint.EnsureVisible)
+        finally:
+            self.blockSignals(False)
+
+    def _restore_selection(self) -> None:
+        if self._selected_id is not None:
+            self.select_point(self._selected_id)
+
+    # ---- residuals and keys ----------------------------------------------------------
+    def set_solution(self, solution: Any) -> None:
+        """Fill the residual columns from a stereo solution (``None``: empty)."""
+        self.points_model.set_solution(solution)
+
+    def delete_selected(self) -> None:
+        """Delete the selected points in one undo step."""
+        ids = self.selected_ids()
+        if ids:
+            error = push_edit(self.points_model.undo_stack, RemovePointsCommand, self.points_model.project, ids)
+            if error:
+                self.message.emit(error)
+
+    def keyPressEvent(self, event) -> None:  # Qt override
+        if event.matches(QKeySequence.StandardKey.Delete) or event.key() == Qt.Key.Key_Backspace:
+            if self.state() != QAbstractItemView.State.EditingState:
+                self.delete_selected()
+                event.accept()
+                return
+        super().keyPressEvent(event)

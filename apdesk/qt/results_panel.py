@@ -1,0 +1,344 @@
+"""The results panel: the solved orientation with the paper's symbols.
+
+A read-only rich-text view (selectable, so students can copy numbers) of a
+:class:`~apdesk.core.stereo.StereoSolution`: the correlation matrix Z
+(u′ᵀ Z u″ = 0, Eq. 2.1.4), the pixel form F, the epipoles, the bundle parameters
+μ′, μ″ and centres y′₀, y″₀ of the relative orientation (2.3), the axis point y_A,
+the normal case z_N, τ′, τ″, T′, T″ (3.3), the rms of the epipolar residuals, the
+number of points used and the conditioning figure σ₈/σ₁ with the diagnostics.
+
+Before eight homologous points it says how many are still needed; a failed solve
+shows the solution's message naming the problem and what to do. Every number goes
+through :func:`format_number`, which never writes NaN or inf.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+from PySide6.QtCore import Qt
+from PySide6.QtWidgets import QTextBrowser, QVBoxLayout, QWidget
+
+from apdesk.core.conventions import is_at_infinity
+
+__all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE"]
+
+#: Homologous points (basic points included) that determine Z (2.2.4).
+MIN_POINTS = 8
+#: Recommended: with exactly 8 the solution has no redundancy and is fragile.
+RECOMMENDED_POINTS = 12
+
+#: What to do, by the diagnosis / error code of the solve.
+ADVICE = {
+    "too_few_points": "Measure more homologous points in both images.",
+    "missing_basic_points": "Measure the basic points G0, G1, G2, G3 in both images first.",
+    "collinear_basic_points": "G0, G1, G2 lie nearly on one line: choose basic points that span a triangle.",
+    "g3_coplanar": "G3 lies nearly in the plane of G0, G1, G2 (u31≈0 or u32≈0): choose a G3 well off that plane.",
+    "centre_on_plane_E": "A camera centre lies nearly in the plane of G0, G1, G2: choose other basic points.",
+    "coplanar_points": "All points lie nearly in one plane: measure points off the plane.",
+    "critical_surface": ("The points lie nearly on a critical surface (through both centres): "
+                         "add points in other parts of the scene, at other heights."),
+    "weak_geometry": "The geometry is weak: spread the points over the whole overlap and over all heights.",
+    "degenerate": "The measured points do not determine the orientation: measure points spread over the overlap.",
+}
+
+
+def format_number(value: Any, decimals: int | None = None, significant: int = 6, missing: str = "") -> str:
+    """The one number formatter of the GUI: refuses non-finite numbers.
+
+    Parameters
+    ----------
+    value : number or None
+    decimals : int, optional
+        Fixed decimals (e.g. 2 for pixels). Default: ``significant`` significant digits.
+    significant : int
+    missing : str
+        Returned for ``None``, non-numbers, NaN and ±inf (never "nan").
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return missing
+    if not math.isfinite(v):
+        return missing
+    if decimals is not None:
+        text = f"{v:.{decimals}f}"
+    else:
+        text = f"{v:.{significant}g}"
+        if "e" in text:
+            mant, exp = text.split("e")
+            text = f"{mant}·10^{int(exp)}"
+    if text.startswith("-") and float(text.replace("·10^", "e")) == 0:
+        text = text[1:]  # no "-0.00"
+    return text.replace("-", "−")
+
+
+def _html_number(value: Any, **kw: Any) -> str:
+    text = format_number(value, missing="–", **kw)
+    if "·10^" in text:
+        mant, exp = text.split("·10^")
+        return f"{mant}·10<sup>{exp}</sup>"
+    return text
+
+
+def _get(obj: Any, *paths: str) -> Any:
+    """The first attribute path (``"a.b"``) of ``obj`` that exists and is not None."""
+    for path in paths:
+        cur = obj
+        for name in path.split("."):
+            if cur is None:
+                break
+            cur = cur.get(name) if isinstance(cur, dict) else getattr(cur, name, None)
+        if cur is not None:
+            return cur
+    return None
+
+
+def _array(value: Any, shape: tuple[int, ...]) -> np.ndarray | None:
+    if value is None:
+        return None
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return a.reshape(shape) if a.size == int(np.prod(shape)) else None
+
+
+class ResultsPanel(QWidget):
+    """Shows a stereo solution (or why there is none) in a selectable text view.
+
+    Slots
+    -----
+    show_solution(solution, n_points=None)
+    clear()
+    """
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.view = QTextBrowser(self)
+        self.view.setOpenLinks(False)
+        self.view.setReadOnly(True)
+        self.view.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse
+                                          | Qt.TextInteractionFlag.TextSelectableByKeyboard)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.view)
+        self.clear()
+
+    # ---- public ----------------------------------------------------------------
+    def clear(self) -> None:
+        self._set_html(self._status_html("No points yet", self._needed_text(0), "info"))
+
+    def text(self) -> str:
+        """The panel as plain text (what a copy of everything gives)."""
+        return self.view.toPlainText()
+
+    def show_solution(self, solution: Any, n_points: int | None = None) -> None:
+        """Show a :class:`StereoSolution` (``None``: nothing solved yet).
+
+        Parameters
+        ----------
+        solution : StereoSolution or None
+        n_points : int, optional
+            Homologous points measured in both images and used (basic points
+            included); read from the solution when not given.
+        """
+        if n_points is None:
+            n_points = _get(solution, "n_points", "points_used", "n_used")
+        n = int(n_points) if isinstance(n_points, (int, np.integer)) else None
+        if solution is None:
+            self._set_html(self._status_html("Not solved", self._needed_text(n or 0), "info"))
+            return
+        if not bool(solution):
+            self._set_html(self._failure_html(solution, n))
+            return
+        self._set_html(self._solution_html(solution, n))
+
+    # ---- html pieces -------------------------------------------------------------
+    def _set_html(self, body: str) -> None:
+        style = ("<style>h3{margin:8px 0 2px 0;} td{padding:0 6px;} .sym{font-style:italic;} "
+                 ".ok{color:#1a6b1a;} .warn{color:#9a5b00;} .bad{color:#b00020;} .info{color:#444;} "
+                 "table.m td{text-align:right; font-family:monospace;}</style>")
+        self.view.setHtml(style + body)
+
+    @staticmethod
+    def _needed_text(n: int) -> str:
+        if n >= MIN_POINTS:
+            return ""
+        missing = MIN_POINTS - n
+        word = "point" if missing == 1 else "points"
+        return (f"{missing} more homologous {word} needed ({RECOMMENDED_POINTS} or more recommended). "
+                "Basic points G0…G3 count; each point must be measured in both images.")
+
+    @staticmethod
+    def _status_html(title: str, detail: str, kind: str) -> str:
+        out = f'<h3 class="{kind}">{html.escape(title)}</h3>'
+        if detail:
+            out += f"<p>{html.escape(detail)}</p>"
+        return out
+
+    def _failure_html(self, solution: Any, n: int | None) -> str:
+        code = str(_get(solution, "error_code") or "")
+        message = str(_get(solution, "error_message") or "").strip()
+        if code == "too_few_points" and n is not None and n < MIN_POINTS:
+            return self._status_html("Not enough points", self._needed_text(n), "info")
+        if code == "too_few_points" and not message:
+            message = self._needed_text(n or 0)
+        title = "No solution" if code != "too_few_points" else "Not enough points"
+        detail = message or "The orientation could not be solved."
+        advice = ADVICE.get(code)
+        out = self._status_html(title, detail, "bad" if code != "too_few_points" else "info")
+        if advice and advice.lower() not in detail.lower():
+            out += f"<p><b>What to do:</b> {html.escape(advice)}</p>"
+        out += self._diagnostics_html(solution)
+        return out
+
+    def _solution_html(self, s: Any, n: int | None) -> str:
+        parts: list[str] = []
+        rms = _get(s, "rms", "rms_px")
+        used = n if n is not None else _get(s, "n_points", "points_used")
+        status = f"Solved with {used} points" if used is not None else "Solved"
+        if rms is not None and format_number(rms):
+            status += f", rms {format_number(rms, 2)} px"
+        kind = "ok"
+        note = ""
+        if isinstance(used, (int, np.integer)) and used < RECOMMENDED_POINTS:
+            kind = "warn"
+            note = (f"Only {used} points: {RECOMMENDED_POINTS} or more are recommended "
+                    f"(with exactly {MIN_POINTS} the solution has no redundancy and is fragile).")
+        parts.append(self._status_html(status, note, kind))
+
+        parts.append("<h3>Correlation</h3>")
+        parts.append(self._matrix_html("Z", _array(_get(s, "Z"), (3, 3)),
+                                       "u′ᵀ Z u″ = 0 (2.1.4), affine image coordinates, z₁₀ = 1"))
+        parts.append(self._matrix_html("F", _array(_get(s, "F"), (3, 3)),
+                                       "[x′, y′, 1] F [x″, y″, 1]ᵀ = 0, pixels"))
+
+        parts.append("<h3>Epipoles</h3>")
+        parts.append(self._epipoles_html(s))
+
+        parts.append("<h3>Relative orientation (2.3)</h3>")
+        ro = _get(s, "relative_orientation", "ro")
+        rows = [
+            ("μ′", _get(ro, "mu_left"), 3, "bundle parameters (μ′₁, μ′₂, μ′₃) of the left image (1.3.5)"),
+            ("μ″", _get(ro, "mu_right"), 3, "bundle parameters of the right image"),
+            ("y′₀", _get(ro, "centre_left"), 3, "left projection centre, object affine coordinates"),
+            ("y″₀", _get(ro, "centre_right"), 3, "right projection centre"),
+            ("y_A", _get(ro, "axis_point") if ro is not None else _get(s, "axis_point"), 3,
+             "point of the epipolar axis fixing the model"),
+        ]
+        parts.append(self._vector_rows_html(rows))
+
+        parts.append("<h3>Normal case (3.3)</h3>")
+        nc = _get(s, "normal_case")
+        if nc is not None and not bool(nc):
+            msg = str(_get(nc, "error_message") or "the normal case could not be built")
+            parts.append(f'<p class="warn">{html.escape(msg)}</p>')
+        else:
+            parts.append(self._vector_rows_html([
+                ("z_N", _get(nc, "z_N"), 1, "parameter of the normal-case correlation Z_N (3.2.1)"),
+                ("τ′", _get(nc, "tau_left"), 2, "(τ′₁, τ′₂) of T′ (3.1.2)"),
+                ("τ″", _get(nc, "tau_right"), 2, "(τ″₁, τ″₂) of T″"),
+            ]))
+            parts.append(self._matrix_html("T′", _array(_get(nc, "T_left"), (3, 3)), "τ u_N = T′ u′ (3.1.1)"))
+            parts.append(self._matrix_html("T″", _array(_get(nc, "T_right"), (3, 3)), "τ u_N = T″ u″"))
+
+        parts.append("<h3>Quality</h3>")
+        parts.append(self._quality_html(s, used, rms))
+        parts.append(self._diagnostics_html(s))
+        return "".join(parts)
+
+    @staticmethod
+    def _matrix_html(symbol: str, M: np.ndarray | None, caption: str) -> str:
+        if M is None:
+            return f"<p><span class='sym'>{symbol}</span>: –</p>"
+        rows = "".join("<tr>" + "".join(f"<td>{_html_number(v)}</td>" for v in row) + "</tr>" for row in M)
+        return (f"<p><span class='sym'>{symbol}</span> = <small>{html.escape(caption)}</small></p>"
+                f"<table class='m' cellspacing='0'>{rows}</table>")
+
+    @staticmethod
+    def _vector_text(value: Any, size: int, **kw: Any) -> str:
+        if value is None:
+            return "–"
+        a = np.asarray(value, dtype=float).ravel()
+        if a.size != size:
+            return "–"
+        if size == 1:
+            return _html_number(a[0], **kw)
+        return "(" + ", ".join(_html_number(v, **kw) for v in a) + ")"
+
+    def _vector_rows_html(self, rows: Sequence[tuple[str, Any, int, str]]) -> str:
+        body = "".join(
+            f"<tr><td class='sym'>{sym}</td><td>=</td><td>{self._vector_text(val, size)}</td>"
+            f"<td><small>{html.escape(caption)}</small></td></tr>"
+            for sym, val, size, caption in rows)
+        return f"<table cellspacing='0'>{body}</table>"
+
+    def _epipoles_html(self, s: Any) -> str:
+        rows = []
+        for side, prime, key in (("left", "′", "left"), ("right", "″", "right")):
+            w = _array(_get(s, f"epipole_{key}", f"epipoles.{key}", f"w_{key}",
+                            f"epipole_{key}_homogeneous"), (3,))
+            affine = _get(s, f"epipole_{key}_affine", f"epipoles.{key}_affine")
+            pixel = _get(s, f"epipole_{key}_pixel", f"epipoles.{key}_pixel")
+            if w is not None:
+                at_inf = is_at_infinity(w)
+            else:
+                at_inf = affine is None and pixel is None
+            if at_inf:
+                direction = ""
+                if w is not None and float(np.hypot(w[1], w[2])) > 0:
+                    d = w[1:] / np.hypot(w[1], w[2])
+                    direction = f" (direction u₁ : u₂ = {_html_number(d[0], significant=4)} : " \
+                                f"{_html_number(d[1], significant=4)})"
+                text = f"at infinity{direction}"
+            else:
+                text = f"u = {self._vector_text(affine, 2)} affine"
+                if pixel is not None:
+                    text += f", {self._vector_text(pixel, 2, decimals=1)} px"
+            rows.append(f"<tr><td class='sym'>w{prime}</td><td>{side}</td><td>{text}</td></tr>")
+        return f"<table cellspacing='0'>{''.join(rows)}</table>"
+
+    @staticmethod
+    def _quality_html(s: Any, used: Any, rms: Any) -> str:
+        cond = _get(s, "conditioning", "condition", "diagnostics.conditioning", "diagnosis.conditioning")
+        rows = [("rms", f"{_html_number(rms, decimals=2)} px", "epipolar residuals of the points used"),
+                ("n", _html_number(used, decimals=0), "homologous points used (basic points included)"),
+                ("σ₈/σ₁", _html_number(cond, significant=3),
+                 "conditioning of the normalised design matrix (< 10⁻³ weak, < 10⁻⁹ critical)")]
+        checks = _get(s, "n_check", "check_points")
+        if checks is not None:
+            count = len(checks) if isinstance(checks, (list, tuple, set)) else checks
+            rows.append(("check", _html_number(count, decimals=0), "check points (not used, residuals shown)"))
+        body = "".join(f"<tr><td class='sym'>{a}</td><td>=</td><td>{b}</td><td><small>{html.escape(c)}</small></td></tr>"
+                       for a, b, c in rows)
+        return f"<table cellspacing='0'>{body}</table>"
+
+    @staticmethod
+    def _diagnostics_html(s: Any) -> str:
+        diag = _get(s, "diagnostics", "diagnosis")
+        items: Iterable[Any] = []
+        if diag is None:
+            return ""
+        if isinstance(diag, (list, tuple)):
+            items = diag
+        else:
+            items = _get(diag, "warnings", "issues", "messages") or []
+            if not items and _get(diag, "message"):
+                items = [diag]
+        lines = []
+        for item in items:
+            if isinstance(item, str):
+                code, message = "", item
+            else:
+                code = str(_get(item, "code") or "")
+                message = str(_get(item, "message") or code)
+            advice = ADVICE.get(code, "")
+            text = html.escape(message)
+            if advice and advice.lower() not in message.lower():
+                text += f" — {html.escape(advice)}"
+            lines.append(f"<li>{text}</li>")
+        return f"<p><b>Diagnostics</b></p><ul>{''.join(lines)}</ul>" if lines else ""
