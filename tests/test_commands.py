@@ -225,3 +225,20 @@ def test_events_fire_on_undo(stack, project):
     stack.push(RenamePointCommand(project, "12", "X"))
     stack.undo()
     assert seen == [("renamed", "X"), ("renamed", "12")]
+
+
+def test_undo_history_dock_jumps_to_a_step(qtbot, project):
+    from apdesk.qt.undo_view import UndoHistoryDock
+
+    stack = QUndoStack()
+    dock = UndoHistoryDock(stack)
+    qtbot.addWidget(dock)
+    stack.push(MovePointCommand(project, "12", "left", (1.0, 1.0)))
+    stack.push(RenamePointCommand(project, "12", "Z"))
+    model = dock.undo_view.model()
+    assert model.rowCount() == 3
+    assert [model.index(r, 0).data() for r in range(3)] == [
+        "Opened project", "Move point 12 (left)", "Rename point 12 to Z"]
+    dock.undo_view.setCurrentIndex(model.index(0, 0))  # back to the start
+    assert project.point("12").left == (100.5, 200.25) and stack.index() == 0
+    assert dock.undo_stack is stack

@@ -1,0 +1,37 @@
+"""The undo history: a dock widget showing the window's ``QUndoStack``.
+
+Clicking an entry undoes or redoes back to that step (Qt's ``QUndoView``). The
+first line is the state before any edit ("Opened project" by default).
+"""
+
+from __future__ import annotations
+
+from PySide6.QtGui import QUndoStack
+from PySide6.QtWidgets import QDockWidget, QUndoView, QWidget
+
+__all__ = ["UndoHistoryDock"]
+
+
+class UndoHistoryDock(QDockWidget):
+    """Dock widget wrapping a ``QUndoView`` on one undo stack.
+
+    Parameters
+    ----------
+    undo_stack : QUndoStack
+    parent : QWidget, optional
+    clean_text : str
+        Label of the state before the first edit.
+    """
+
+    def __init__(self, undo_stack: QUndoStack, parent: QWidget | None = None,
+                 clean_text: str = "Opened project") -> None:
+        super().__init__("Undo history", parent)
+        self.setObjectName("undo_history_dock")  # QMainWindow.saveState needs a name
+        self.undo_view = QUndoView(undo_stack, self)
+        self.undo_view.setEmptyLabel(clean_text)
+        self.undo_view.setToolTip("Click a step to undo or redo back to it")
+        self.setWidget(self.undo_view)
+
+    @property
+    def undo_stack(self) -> QUndoStack:
+        return self.undo_view.stack()
