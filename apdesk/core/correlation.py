@@ -1,0 +1,315 @@
+"""The projective correlation ``u'ᵀ Z u'' = 0`` (Brandstätter 1996, sections 2.1–2.2).
+
+Two estimation routes:
+
+* the paper's, on image *affine* coordinates referred to the basic points: the 8 × 8
+  system ``A8 z = a`` with ``z10 = 1`` (Table 2.2) and, for the three basic points
+  removed, the reduced 5 × 5 system (2.2.4) — exactly 8 points;
+* least squares for ``N ≥ 8`` points: the homogeneous system ``A vec(Z) = 0`` solved by
+  SVD after Hartley normalisation, rank 2 enforced (ERRATA reading guide, items 2–3).
+  In pixels this is :func:`fundamental_from_pixels`; in affine coordinates
+  :func:`correlation_from_points`.
+
+Pixel convention (:mod:`apdesk.core.conventions`): ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``;
+``F`` is the transpose of OpenCV's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from apdesk.core.conventions import pixel_to_homogeneous
+
+#: Below this fraction of ``‖Z‖`` the element ``z10`` is "tiny" and ``Z`` keeps unit
+#: Frobenius norm instead of ``z10 = 1``.
+Z10_TINY = 1e-9
+
+#: Basic-point image coordinates ``(u1, u2)`` of G0, G1, G2 (section 1.2, E04).
+BASIC_IMAGE_COORDINATES = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+
+#: Permutation ``S`` with ``[x, y, 1]ᵀ = S (1, x, y)ᵀ`` (pixel vector 1-last ↔ paper 1-first).
+S_ONE_LAST = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+
+def _pair(u_left, u_right, min_points: int) -> tuple[np.ndarray, np.ndarray]:
+    a = np.asarray(u_left, dtype=float)
+    b = np.asarray(u_right, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 2 or b.shape != a.shape:
+        raise ValueError(
+            f"left and right points must both have shape (N, 2), got {np.shape(u_left)} and {np.shape(u_right)}"
+        )
+    if len(a) < min_points:
+        raise ValueError(f"at least {min_points} homologous points are needed, got {len(a)}")
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise ValueError("the point coordinates contain non-finite values")
+    return a, b
+
+
+def correlation_design_rows(u_left, u_right) -> np.ndarray:
+    """Rows ``(N, 9)`` of ``u'ᵀ Z u'' = 0`` in ``vec(Z)`` order ``z00, z01, z02, z10, …, z22``.
+
+    The coefficient of ``z_jk`` is ``u'_j u''_k`` with ``u = (1, u1, u2)`` (2.1.3).
+    """
+    a, b = _pair(u_left, u_right, 1)
+    ul = np.column_stack([np.ones(len(a)), a])
+    ur = np.column_stack([np.ones(len(b)), b])
+    return (ul[:, :, None] * ur[:, None, :]).reshape(len(a), 9)
+
+
+#: Columns of the paper's unknowns ``(z00, z01, z02, z11, z12, z20, z21, z22)`` in vec(Z).
+_A8_COLUMNS = [0, 1, 2, 4, 5, 6, 7, 8]
+
+
+def design_matrix_eight(u_left, u_right) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's 8 × 8 system ``A8 z = a`` with ``z10 = 1`` (Table 2.2).
+
+    Row: ``z00 + u''1 z01 + u''2 z02 + u'1 u''1 z11 + u'1 u''2 z12 + u'2 z20 + u'2 u''1 z21
+    + u'2 u''2 z22 = −u'1``. With the three basic points as rows 0–2 these rows read
+    ``(1,0,…) = 0``, ``(1,1,0,1,0,…) = −1``, ``(1,0,1,0,0,1,0,1) = 0`` and fix
+    ``z00 = 0``, ``z01 = −1 − z11``, ``z02 = −z20 − z22`` (2.2.2).
+    """
+    rows = correlation_design_rows(u_left, u_right)
+    return rows[:, _A8_COLUMNS], -rows[:, 3]
+
+
+def _z_from_eight(z: np.ndarray) -> np.ndarray:
+    Z = np.empty(9)
+    Z[_A8_COLUMNS] = z
+    Z[3] = 1.0
+    return Z.reshape(3, 3)
+
+
+def _basic_point_rows(u_left: np.ndarray, u_right: np.ndarray, tol: float = 1e-9) -> list[int]:
+    """Index of the rows that are G0, G1, G2 in both images (affine (0,0), (1,0), (0,1))."""
+    found = []
+    for g in BASIC_IMAGE_COORDINATES:
+        hit = np.flatnonzero(
+            (np.abs(u_left - g).max(axis=1) <= tol) & (np.abs(u_right - g).max(axis=1) <= tol)
+        )
+        if len(hit) != 1:
+            raise ValueError(
+                "the 5 x 5 route needs the basic points G0, G1, G2 exactly once among the 8 points "
+                f"(affine (0,0), (1,0), (0,1) in both images); found {len(hit)} for {g.tolist()}"
+            )
+        found.append(int(hit[0]))
+    return found
+
+
+def correlation_from_five_points(u_left, u_right) -> np.ndarray:
+    """``Z`` of structure (2.2.3) from the reduced 5 × 5 system (2.2.4).
+
+    Parameters
+    ----------
+    u_left, u_right : array_like, shape (5, 2)
+        Image affine coordinates of the five correlation points other than G0, G1, G2.
+
+    Notes
+    -----
+    ``u''1(u'1 − 1) z11 + u'1 u''2 z12 + (u'2 − u''2) z20 + u'2 u''1 z21 + u''2(u'2 − 1) z22
+    = u''1 − u'1`` (2.2.4); then ``z00 = 0``, ``z01 = −1 − z11``, ``z02 = −z20 − z22``,
+    ``z10 = 1`` (2.2.2)/(2.2.3).
+
+    Raises ``ValueError`` if the system is singular (critical configuration).
+    """
+    a, b = _pair(u_left, u_right, 5)
+    if len(a) != 5:
+        raise ValueError(f"the 5 x 5 system needs exactly 5 points, got {len(a)}")
+    u1, u2 = a[:, 0], a[:, 1]
+    v1, v2 = b[:, 0], b[:, 1]
+    A5 = np.column_stack([v1 * (u1 - 1.0), u1 * v2, u2 - v2, u2 * v1, v2 * (u2 - 1.0)])
+    rhs = v1 - u1
+    if np.linalg.cond(A5) > 1e13:
+        raise ValueError("the 5 x 5 system (2.2.4) is singular: critical point configuration")
+    z11, z12, z20, z21, z22 = np.linalg.solve(A5, rhs)
+    return np.array([[0.0, -1.0 - z11, -z20 - z22], [1.0, z11, z12], [z20, z21, z22]])
+
+
+def correlation_from_eight_points(u_left, u_right, method: str = "8x8") -> np.ndarray:
+    """``Z`` with ``z10 = 1`` from exactly 8 homologous points, section 2.2.
+
+    Parameters
+    ----------
+    u_left, u_right : array_like, shape (8, 2)
+        Image affine coordinates (referred to the images of G0, G1, G2).
+    method : {"8x8", "5x5"}
+        ``"8x8"``: solve ``A8 z = a`` (Table 2.2) for any 8 points. ``"5x5"``: the three
+        basic points must be among the 8; the other five enter (2.2.4).
+
+    Returns
+    -------
+    Z : ndarray, shape (3, 3)
+        Correlation with ``z10 = 1`` (2.2.1). Not rank-2 enforced (the paper's estimate;
+        ``det Z`` is ~0 only for exact data).
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, non-finite input, or a singular system (critical configuration).
+    """
+    a, b = _pair(u_left, u_right, 8)
+    if len(a) != 8:
+        raise ValueError(f"exactly 8 points are needed, got {len(a)}; use correlation_from_points")
+    if method == "8x8":
+        A8, rhs = design_matrix_eight(a, b)
+        if np.linalg.cond(A8) > 1e13:
+            raise ValueError("the 8 x 8 system is singular: critical point configuration")
+        return _z_from_eight(np.linalg.solve(A8, rhs))
+    if method == "5x5":
+        basic = _basic_point_rows(a, b)
+        rest = [i for i in range(8) if i not in basic]
+        return correlation_from_five_points(a[rest], b[rest])
+    raise ValueError(f"unknown method {method!r}; use '8x8' or '5x5'")
+
+
+def hartley_normalisation(points) -> np.ndarray:
+    """Similarity ``T`` (3, 3) on 1-last vectors: centroid to the origin, mean distance √2.
+
+    Raises ``ValueError`` if all points coincide.
+    """
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    c = p.mean(axis=0)
+    d = float(np.mean(np.linalg.norm(p - c, axis=1)))
+    if not np.isfinite(d) or d <= 1e-12 * max(1.0, float(np.abs(c).max())):
+        raise ValueError("the points of one image all coincide")
+    s = np.sqrt(2.0) / d
+    return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
+
+
+def _rank_two(M: np.ndarray) -> np.ndarray:
+    u, s, vt = np.linalg.svd(M)
+    s[2] = 0.0
+    return (u * s) @ vt
+
+
+def _sign_normalised(M: np.ndarray) -> np.ndarray:
+    M = M / np.linalg.norm(M)
+    k = int(np.argmax(np.abs(M)))
+    return M * np.sign(M.flat[k])
+
+
+def _homogeneous_lsq(xl_h: np.ndarray, xr_h: np.ndarray) -> np.ndarray:
+    """Null vector of ``[xl_j xr_k]`` (N, 9) reshaped to 3 × 3, for 1-anywhere vectors."""
+    A = (xl_h[:, :, None] * xr_h[:, None, :]).reshape(len(xl_h), 9)
+    # full V for N = 8 (the null vector is then not among the N reduced rows)
+    _, s, vt = np.linalg.svd(A, full_matrices=len(A) < 9)
+    if s[7] <= 1e-12 * s[0]:
+        raise ValueError("the design matrix has rank < 8: degenerate or critical point configuration")
+    return vt[-1].reshape(3, 3)
+
+
+def fundamental_from_pixels(xl, xr) -> np.ndarray:
+    """Fundamental matrix ``F`` (3, 3) from ``N ≥ 8`` pixel correspondences.
+
+    Convention ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0`` (the transpose of OpenCV's ``F``).
+
+    Hartley-normalised linear least squares in *pixel* space: each image is translated
+    to its centroid and scaled to mean distance √2, the homogeneous system is solved by
+    SVD, rank 2 is enforced by zeroing the smallest singular value, the result is
+    denormalised (``F = T_lᵀ F̂ T_r``) and scaled to unit Frobenius norm with its
+    largest-magnitude element positive.
+
+    Parameters
+    ----------
+    xl, xr : array_like, shape (N, 2)
+        Pixel coordinates in the left and right image, N ≥ 8.
+
+    Raises
+    ------
+    ValueError
+        Fewer than 8 points, non-finite input, coincident points or a design matrix of
+        rank < 8.
+    """
+    a, b = _pair(xl, xr, 8)
+    Tl, Tr = hartley_normalisation(a), hartley_normalisation(b)
+    xl_h = pixel_to_homogeneous(a) @ Tl.T
+    xr_h = pixel_to_homogeneous(b) @ Tr.T
+    F_hat = _rank_two(_homogeneous_lsq(xl_h, xr_h))
+    return _sign_normalised(Tl.T @ F_hat @ Tr)
+
+
+def scale_correlation(Z) -> np.ndarray:
+    """``Z`` scaled to ``z10 = 1`` (2.2.1), or to unit Frobenius norm if ``|z10|`` is tiny."""
+    Z = np.asarray(Z, dtype=float).reshape(3, 3)
+    n = float(np.linalg.norm(Z))
+    if n == 0.0 or not np.isfinite(n):
+        raise ValueError("Z is zero or not finite")
+    if abs(Z[1, 0]) > Z10_TINY * n:
+        return Z / Z[1, 0]
+    return _sign_normalised(Z)
+
+
+def correlation_from_points(u_left, u_right) -> np.ndarray:
+    """``Z`` from ``N ≥ 8`` points in image affine coordinates by normalised least squares.
+
+    All points (basic points included) enter with equal weight; Hartley normalisation in
+    the affine coordinates; rank 2 enforced; scaled by :func:`scale_correlation`. For
+    exact data this equals :func:`correlation_from_eight_points`.
+    """
+    a, b = _pair(u_left, u_right, 8)
+    Tl, Tr = hartley_normalisation(a), hartley_normalisation(b)
+    # affine coordinates in 1-last order, so the same normalisation matrices apply
+    Z_last = Tl.T @ _rank_two(_homogeneous_lsq(pixel_to_homogeneous(a) @ Tl.T,
+                                               pixel_to_homogeneous(b) @ Tr.T)) @ Tr
+    return scale_correlation(S_ONE_LAST.T @ Z_last @ S_ONE_LAST)
+
+
+def correlation_from_fundamental(F, A_v_left, A_v_right) -> np.ndarray:
+    """``Z`` in image affine coordinates from the pixel ``F``: ``Z ∝ A'_vᵀ Sᵀ F S A''_v``.
+
+    ``S`` reorders the 1-last pixel vector to the paper's 1-first ``v = (1, x, y)``, and
+    ``v = A_v u`` (1.4.1); cf. ``v'ᵀ C̄ v'' = 0`` (ERRATA E17). Scaled to ``z10 = 1``
+    unless ``|z10|`` is tiny (then unit Frobenius norm).
+    """
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    Al = np.asarray(A_v_left, dtype=float).reshape(3, 3)
+    Ar = np.asarray(A_v_right, dtype=float).reshape(3, 3)
+    return scale_correlation(Al.T @ S_ONE_LAST.T @ F @ S_ONE_LAST @ Ar)
+
+
+def fundamental_from_correlation(Z, A_v_left, A_v_right) -> np.ndarray:
+    """Pixel ``F`` (unit Frobenius norm) from ``Z``: the inverse of :func:`correlation_from_fundamental`."""
+    Z = np.asarray(Z, dtype=float).reshape(3, 3)
+    Al_inv = np.linalg.inv(np.asarray(A_v_left, dtype=float).reshape(3, 3))
+    Ar_inv = np.linalg.inv(np.asarray(A_v_right, dtype=float).reshape(3, 3))
+    return _sign_normalised(S_ONE_LAST @ Al_inv.T @ Z @ Ar_inv @ S_ONE_LAST.T)
+
+
+def _line_distance(lines: np.ndarray, pts_h: np.ndarray) -> np.ndarray:
+    num = np.abs(np.sum(lines * pts_h, axis=1))
+    den = np.hypot(lines[:, 0], lines[:, 1])
+    scale = np.linalg.norm(lines, axis=1)
+    out = np.zeros(len(lines))
+    ok = den > 1e-15 * np.maximum(scale, 1e-300)
+    out[ok] = num[ok] / den[ok]
+    # a vanishing line vector: the point is the epipole itself — distance 0.
+    # a line at infinity with the point finite: report an honest, finite "very far".
+    far = ~ok & (num > 1e-15 * np.maximum(scale, 1e-300))
+    out[far] = np.finfo(float).max
+    return out
+
+
+def epipolar_distances(F, xl, xr) -> tuple[np.ndarray, np.ndarray]:
+    """Point-to-epipolar-line distances in pixels in both images.
+
+    Parameters
+    ----------
+    F : array_like, shape (3, 3)
+        ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``.
+    xl, xr : array_like, shape (N, 2)
+        Pixel coordinates.
+
+    Returns
+    -------
+    d_left : ndarray, shape (N,)
+        Distance of each left point from the epipolar line ``F x̃r`` of its partner.
+    d_right : ndarray, shape (N,)
+        Distance of each right point from the line ``Fᵀ x̃l``.
+
+    Notes
+    -----
+    A point that coincides with the epipole has no epipolar line; its distance is 0.
+    """
+    a, b = _pair(xl, xr, 1)
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    xl_h, xr_h = pixel_to_homogeneous(a), pixel_to_homogeneous(b)
+    return _line_distance(xr_h @ F.T, xl_h), _line_distance(xl_h @ F, xr_h)
