@@ -1,0 +1,80 @@
+"""Resampling of an image into the normal case: ``cv2.warpPerspective`` over horizontal strips.
+
+The output is produced strip by strip (each strip warped with the homography shifted to its first row), which is
+exact — every output pixel is computed from the same H — and lets a caller report progress and cancel between
+strips. No float copy of the image is made: OpenCV interpolates ``uint8`` / ``uint16`` directly, grey or colour.
+Pixels that come from outside the input image are 0.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import cv2
+import numpy as np
+
+INTERPOLATIONS = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC, "lanczos": cv2.INTER_LANCZOS4}
+
+#: Output rows per strip (about 1024 rows of a 6000-pixel-wide image: a few tens of MB per strip).
+STRIP_ROWS = 1024
+
+#: OpenCV's remap works with signed 16-bit coordinates internally; larger inputs cannot be warped in one call.
+MAX_CV_SIDE = 32767
+
+
+class ExportCancelled(Exception):
+    """Raised when the cancel flag is seen between strips."""
+
+
+def warp_to_normal_case(
+    image: np.ndarray,
+    H: np.ndarray,
+    output_size: tuple[int, int],
+    interpolation: str = "linear",
+    strip_rows: int = STRIP_ROWS,
+    progress: Callable[[float], None] | None = None,
+    cancelled: Callable[[], bool] | None = None,
+) -> np.ndarray:
+    """Warp ``image`` by the pixel homography ``H`` (input → output) onto a ``(width, height)`` canvas.
+
+    Parameters
+    ----------
+    image : ndarray (h, w) or (h, w, c), uint8 or uint16
+    H : array_like (3, 3)
+        Input pixel ``(x, y, 1)`` → output pixel (same pixel convention on both sides: integer = centre).
+    output_size : (int, int)
+        ``(width, height)`` of the result.
+    interpolation : {"linear", "cubic", "lanczos"}
+    strip_rows : int
+        Output rows per ``cv2.warpPerspective`` call.
+    progress : callable(float), optional
+        Called with the finished fraction (0..1] after every strip.
+    cancelled : callable() -> bool, optional
+        Checked before every strip; :class:`ExportCancelled` is raised when it returns True.
+
+    Returns
+    -------
+    ndarray
+        Same dtype and channels as ``image``, shape ``(height, width[, c])``.
+    """
+    if interpolation not in INTERPOLATIONS:
+        raise ValueError(f"interpolation must be one of {', '.join(INTERPOLATIONS)}, got {interpolation!r}")
+    if image.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f"only uint8 / uint16 images can be resampled, got {image.dtype}")
+    if max(image.shape[:2]) > MAX_CV_SIDE or max(output_size) > MAX_CV_SIDE:
+        raise ValueError(f"images larger than {MAX_CV_SIDE} px on a side are not supported by the resampler")
+    width, height = int(output_size[0]), int(output_size[1])
+    out = np.empty((height, width) + image.shape[2:], dtype=image.dtype)
+    H = np.asarray(H, dtype=float)
+    flags = INTERPOLATIONS[interpolation]
+    strip_rows = max(1, int(strip_rows))
+    for y0 in range(0, height, strip_rows):
+        if cancelled is not None and cancelled():
+            raise ExportCancelled("export cancelled")
+        y1 = min(height, y0 + strip_rows)
+        shift = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, -float(y0)], [0.0, 0.0, 1.0]])
+        cv2.warpPerspective(image, shift @ H, (width, y1 - y0), dst=out[y0:y1], flags=flags,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        if progress is not None:
+            progress(y1 / height)
+    return out
