@@ -1,0 +1,314 @@
+"""Normal-case transformation (section 3) on seeded synthetic stereo pairs.
+
+Properties tested: ``T'ᵀ Z_N T'' ∝ Z`` (3.3.3); no vertical parallax after the transformation
+(3.2.3); both methods agree up to one plane projectivity (E32); the model from the normal
+case is the true object up to a projectivity fixing G0..G3; all of it with epipoles at or near
+infinity, unnormalised Z, centres at infinity; clear failures where no normal case exists.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from apdesk.core import normal_case as nc
+
+BASIC = np.array([[-0.8, -0.7, 0.1], [0.8, -0.6, 0.2], [-0.6, 0.8, 0.0], [0.1, 0.1, 0.9]])
+
+
+def _rotation(rng, scale):
+    a, b, c = rng.normal(0.0, scale, 3)
+    Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+    Rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def _camera(R, C, f=1000.0):
+    K = np.array([[f, 0, 500], [0, f, 400], [0, 0, 1.0]])
+    # looking down the -Z axis of the object
+    flip = np.diag([1.0, -1.0, -1.0])
+    return K @ R @ flip @ np.column_stack([np.eye(3), -C])
+
+
+def _project(P, X):
+    h = np.column_stack([X, np.ones(len(X))]) @ P.T
+    return h[:, :2] / h[:, 2:]
+
+
+def _image_affine(xy):
+    """Affine coordinates w.r.t. the images of G0, G1, G2 (the first three points)."""
+    A = np.column_stack([xy[1] - xy[0], xy[2] - xy[0]])
+    return np.linalg.solve(A, (xy - xy[0]).T).T
+
+
+def _object_affine(X):
+    B = np.column_stack([BASIC[1] - BASIC[0], BASIC[2] - BASIC[0], BASIC[3] - BASIC[0]])
+    return np.linalg.solve(B, (np.atleast_2d(X) - BASIC[0]).T).T
+
+
+def _correlation(ul, ur):
+    a = np.column_stack([np.ones(len(ul)), ul])
+    b = np.column_stack([np.ones(len(ur)), ur])
+    return np.linalg.svd(np.einsum("ni,nj->nij", a, b).reshape(len(a), 9))[2][-1].reshape(3, 3)
+
+
+def scene(seed, n=14, rectified=False, base=(1.0, 0.0, 0.0), tilt=0.05, g1_along_base=False):
+    rng = np.random.default_rng(seed)
+    X = np.vstack([BASIC + rng.normal(0, 0.02, (4, 3)), rng.uniform([-1, -1, -0.3], [1, 1, 1],
+                                                                     (n - 4, 3))])
+    Cl = np.array([-0.5, 0.0, 3.0]) + (0 if rectified else rng.normal(0, 0.1, 3))
+    Cr = Cl + np.asarray(base) + (0 if rectified else rng.normal(0, 0.1, 3))
+    if g1_along_base:  # the line G0G1 parallel to the base
+        X[1] = X[0] + 1.6 * (Cr - Cl) / np.linalg.norm(Cr - Cl)
+    Rl = np.eye(3) if rectified else _rotation(rng, tilt)
+    Rr = np.eye(3) if rectified else _rotation(rng, tilt)
+    Pl, Pr = _camera(Rl, Cl), _camera(Rr, Cr)
+    xl, xr = _project(Pl, X), _project(Pr, X)
+    B = np.column_stack([X[1] - X[0], X[2] - X[0], X[3] - X[0]])
+    y = np.linalg.solve(B, (X - X[0]).T).T
+    yc = np.linalg.solve(B, np.column_stack([Cl - X[0], Cr - X[0]])).T
+    ul, ur = _image_affine(xl), _image_affine(xr)
+    return {"ul": ul, "ur": ur, "y": y, "centre_left": yc[0], "centre_right": yc[1],
+            "Z": _correlation(ul, ur)}
+
+
+def _assert_normal(result, s, atol=1e-9):
+    """The transformed pair has no vertical parallax and T'ᵀ Z_N T'' ∝ Z."""
+    assert result, result.error_message
+    uNl = nc.normal_case_coordinates(result.T_left, s["ul"])
+    uNr = nc.normal_case_coordinates(result.T_right, s["ur"])
+    zN = result.z_N
+    np.testing.assert_allclose(uNl[:, 0] + zN * uNl[:, 1], uNr[:, 0] + zN * uNr[:, 1], atol=atol)
+    M = result.T_left.T @ nc.normal_case_correlation(zN) @ result.T_right
+    Z = s["Z"]
+    scale = np.sum(M * Z) / np.sum(Z * Z)
+    np.testing.assert_allclose(scale * Z, M, atol=atol * np.abs(M).max())
+    # the basic points stay where they are
+    np.testing.assert_allclose(uNl[:3], [[0, 0], [1, 0], [0, 1]], atol=1e-12)
+    return uNl, uNr
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_direct_method_makes_epipolar_lines_parallel(seed):
+    s = scene(seed)
+    _assert_normal(nc.normal_case_direct(s["Z"]), s)
+
+
+@pytest.mark.parametrize("factor", [1.0, -1.0, 1e-6, -3.7e5])
+def test_direct_method_is_independent_of_scale_and_sign_of_Z(factor):
+    s = scene(11)
+    ref = nc.normal_case_direct(s["Z"] / s["Z"][1, 0])
+    r = nc.normal_case_direct(factor * s["Z"])
+    assert r.z_N == pytest.approx(ref.z_N, rel=1e-10)
+    np.testing.assert_allclose(r.T_left, ref.T_left, atol=1e-10)
+    np.testing.assert_allclose(r.T_right, ref.T_right, atol=1e-10)
+    assert r.tau_left[0] == 1.0
+
+
+def test_direct_method_on_a_rectified_pair_with_epipoles_at_infinity():
+    s = scene(3, rectified=True)
+    U, _, Vt = np.linalg.svd(s["Z"])
+    assert abs(U[0, -1]) < 1e-9 and abs(Vt[-1, 0]) < 1e-9  # both epipoles at infinity
+    _assert_normal(nc.normal_case_direct(s["Z"]), s)
+
+
+@pytest.mark.parametrize("eps", [1e-4, 1e-7, 1e-10])
+def test_direct_method_with_epipoles_near_infinity(eps):
+    s = scene(4, rectified=True, base=(1.0, 0.0, eps))
+    _assert_normal(nc.normal_case_direct(s["Z"]), s)
+
+
+def test_normal_case_correlation_is_its_own_normal_case():
+    r = nc.normal_case_direct(nc.normal_case_correlation(0.37))
+    assert r.z_N == pytest.approx(0.37, abs=1e-14)
+    np.testing.assert_allclose(r.T_left, np.eye(3), atol=1e-14)
+    np.testing.assert_allclose(r.T_right, np.eye(3), atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_direct_method_recovers_a_synthetic_decomposition(seed):
+    # Z built from known (τ', τ'', z_N) with τ'1 = 1 by (3.3.3) gives them back exactly
+    rng = np.random.default_rng(seed)
+    tl = np.array([1.0, rng.uniform(0.7, 1.4)])
+    tr = rng.uniform(0.7, 1.4, 2)
+    zN = rng.uniform(-2, 2)
+    Z = nc.normal_case_transform(tl).T @ nc.normal_case_correlation(zN) @ nc.normal_case_transform(tr)
+    r = nc.normal_case_direct(rng.uniform(-5, 5) * Z)
+    assert r.z_N == pytest.approx(zN, abs=1e-12)
+    np.testing.assert_allclose(r.tau_left, tl, atol=1e-12)
+    np.testing.assert_allclose(r.tau_right, tr, atol=1e-12)
+    assert r.residual < 1e-13
+
+
+def test_other_gauge_is_another_valid_normal_case():
+    s = scene(5)
+    r = nc.normal_case_direct(s["Z"], tau1_left=1.3)
+    assert r.tau_left[0] == pytest.approx(1.3)
+    _assert_normal(r, s)
+
+
+def test_no_normal_case_when_the_base_meets_the_line_G0G1():
+    # G1 on the parallel to the base through G0: the base meets G0G1 (at infinity), z10 = 0
+    s = scene(6, g1_along_base=True)
+    assert abs(s["Z"][1, 0]) < 1e-12 * np.abs(s["Z"]).max()
+    r = nc.normal_case_direct(s["Z"])
+    assert not r
+    assert r.error_code == "no_normal_case"
+    assert "G0G1" in r.error_message
+    assert r.T_left is None and r.z_N is None
+
+
+def test_bad_input_is_reported_not_raised():
+    assert nc.normal_case_direct(np.zeros((3, 3))).error_code == "bad_input"
+    assert nc.normal_case_direct(np.full((3, 3), np.nan)).error_code == "bad_input"
+
+
+def test_tau_from_fourth_point_maps_G3():
+    u3, uN3 = np.array([0.31, 0.22]), np.array([0.28, 0.35])
+    T = nc.normal_case_transform(nc.tau_from_fourth_point(u3, uN3))
+    np.testing.assert_allclose(nc.normal_case_coordinates(T, u3)[0], uN3, atol=1e-14)
+    with pytest.raises(ValueError, match="restriction a"):
+        nc.tau_from_fourth_point([0.0, 0.3], uN3)
+
+
+def test_points_on_the_vanishing_line_are_named():
+    T = nc.normal_case_transform([1.5, 0.5])
+    # the first row (1, 0.5, -0.5) vanishes at u = (0, 2)
+    with pytest.raises(ValueError, match=r"points \[1\]"):
+        nc.normal_case_coordinates(T, [[0.1, 0.1], [0.0, 2.0]])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_method_32_with_the_true_centres(seed):
+    # the true object is one of the relative models, so its centres are a relative orientation
+    s = scene(seed)
+    r = nc.normal_case_by_orientation(s["centre_left"], s["centre_right"], s["ul"][3], s["ur"][3])
+    assert r.method == "3.2"
+    _assert_normal(r, s, atol=1e-8)
+    assert r.uN3_left[0] == pytest.approx(s["ul"][3, 0], abs=1e-14)  # u'N31 = u'31
+    np.testing.assert_allclose(r.mu_N_right, r.mu_N, atol=1e-9)        # μ''_N = μ'_N
+    assert abs(r.w_left[0]) < 1e-9 * np.linalg.norm(r.w_left)          # epipole at infinity
+    # E32: the two normal cases differ by one plane projectivity
+    H, mismatch = nc.normal_plane_projectivity(r, nc.normal_case_direct(s["Z"]))
+    assert mismatch < 1e-8
+    np.testing.assert_allclose(H[1:, 0], 0.0, atol=1e-9)
+
+
+def test_method_32_with_a_centre_at_infinity():
+    # left image by a parallel projection: its centre is a point at infinity
+    rng = np.random.default_rng(21)
+    X = np.vstack([BASIC, rng.uniform([-1, -1, -0.3], [1, 1, 1], (10, 3))])
+    d = np.array([0.1, -0.05, 1.0])                   # projection direction
+    A = np.array([[1.0, 0.1, -0.1], [0.05, 1.0, 0.0]])
+    A = A - np.outer(A @ d, d) / (d @ d)              # A d = 0
+    xl = X @ A.T
+    Pr = _camera(_rotation(rng, 0.05), np.array([0.6, 0.1, 3.0]))
+    xr = _project(Pr, X)
+    s = {"ul": _image_affine(xl), "ur": _image_affine(xr)}
+    s["Z"] = _correlation(s["ul"], s["ur"])
+    B = np.column_stack([BASIC[1] - BASIC[0], BASIC[2] - BASIC[0], BASIC[3] - BASIC[0]])
+    centre_left = np.r_[0.0, np.linalg.solve(B, d)]   # quasi-homogeneous, c0 = 0
+    centre_right = _object_affine(np.array([0.6, 0.1, 3.0]))[0]
+    r = nc.normal_case_by_orientation(centre_left, centre_right, s["ul"][3], s["ur"][3])
+    _assert_normal(r, s, atol=1e-8)
+
+
+def test_method_32_reports_a_centre_on_a_basic_plane():
+    s = scene(2)
+    centre = s["centre_left"].copy()
+    centre[2] = 0.0                                   # y03 = 0: on the plane G0 G1 G2
+    r = nc.normal_case_by_orientation(centre, s["centre_right"], s["ul"][3], s["ur"][3])
+    assert not r and r.error_code == "centre_on_basic_plane"
+
+
+def _projectively_equal(y, truth, ref=4):
+    """y and truth differ by a projectivity fixing G0..G3 (diagonal in barycentric coords)."""
+    Yb = np.column_stack([1 - y.sum(1), y])
+    Yt = np.column_stack([1 - truth.sum(1), truth])
+    mapped = Yb * (Yt[ref] / Yb[ref])
+    return mapped[:, 1:] / mapped.sum(1, keepdims=True)
+
+
+@pytest.mark.parametrize("rectified", [False, True])
+def test_model_from_direct_normal_case_is_the_object_up_to_a_projectivity(rectified):
+    s = scene(8, rectified=rectified)
+    r = nc.normal_case_direct(s["Z"])
+    uNl = nc.normal_case_coordinates(r.T_left, s["ul"])
+    uNr = nc.normal_case_coordinates(r.T_right, s["ur"])
+    yA = 0.3 * s["centre_left"] + 0.7 * s["centre_right"] + np.array([0.0, 0.0, 0.5])
+    model = nc.model_from_normal_case(r.z_N, uNl[3], uNr[3], yA)
+    assert model, model.error_message
+    np.testing.assert_allclose(model.mu_left, model.mu_right, atol=1e-9)  # μ'_N = μ''_N
+    y, res = nc.reconstruct_from_normal_case(model.M_star_left, model.M_star_right, uNl, uNr)
+    assert res.max() < 1e-9
+    np.testing.assert_allclose(_projectively_equal(y, s["y"]), s["y"], atol=1e-8)
+
+
+def test_model_from_normal_case_with_a_centre_at_infinity():
+    # the gauge point y_A chosen so that the left normal-case bundle is parallel
+    s = scene(9)
+    r = nc.normal_case_direct(s["Z"])
+    uN3l = nc.normal_case_coordinates(r.T_left, s["ul"][3])[0]
+    uN3r = nc.normal_case_coordinates(r.T_right, s["ur"][3])[0]
+    zN = r.z_N
+    # left centre at infinity: Σ Y = 0 for Y ∝ (u30, u31/μ, u32/μ, −1/μ3); pick μ, solve μ3
+    m = 0.8
+    U = np.r_[1 - uN3l.sum(), uN3l]
+    mu3 = 1.0 / (U[0] + (U[1] + U[2]) / m)
+    # y_A from the two conditions of (3.3.8) with y_A1 fixed: linear in (y_A2, y_A3)
+    yA1 = 0.4
+    # Y_A = (1 − Σy, y1, y2, y3): plane  Σ μ_j Y_j = 0 and direction  n1 + z n2 = 0
+    Mat = np.array([[m - 1.0, mu3 - 1.0], [zN * m, (uN3l[0] + zN * uN3l[1]) * mu3]])
+    rhs = -np.array([1.0 + (m - 1.0) * yA1, m * yA1])
+    yA2, yA3 = np.linalg.solve(Mat, rhs)
+    model = nc.model_from_normal_case(zN, uN3l, uN3r, [yA1, yA2, yA3])
+    assert model, model.error_message
+    assert model.centre_left is None and abs(model.centre_left_h[0]) < 1e-12
+    uNl = nc.normal_case_coordinates(r.T_left, s["ul"])
+    uNr = nc.normal_case_coordinates(r.T_right, s["ur"])
+    y, res = nc.reconstruct_from_normal_case(model.M_star_left, model.M_star_right, uNl, uNr)
+    np.testing.assert_allclose(_projectively_equal(y, s["y"]), s["y"], atol=1e-7)
+
+
+def test_model_from_normal_case_rejects_an_axis_point_in_the_basic_plane():
+    model = nc.model_from_normal_case(0.2, [0.3, 0.1], [0.35, -0.2], [0.4, 0.5, 0.0])
+    assert not model and model.error_code == "bad_axis_point"
+
+
+def test_output_affine_transform_frame_of_table_34():
+    tau, zN = np.array([0.93, 1.12]), 0.27
+    A = nc.output_affine_transform(zN, tau)
+    t1, t2 = tau
+    delta = zN * (t1 - 1) - (t2 - 1)
+    corners = {  # Table 3.4 (E34: unit point with z_N), and the images x of them
+        "U1": ((-(t2 - 1) / delta, (t1 - 1) / delta), (1, 0)),
+        "unit": (((t2 - 1) * (zN - 1) / delta, (t1 - t2) / delta), (1, 1)),
+        "U2": ((zN * (t2 - 1) / delta, -(t2 - 1) / delta), (0, 1)),
+    }
+    for name, (uN, x) in corners.items():
+        got = A @ np.r_[1.0, uN]
+        np.testing.assert_allclose(got[1:], x, atol=1e-12, err_msg=name)
+
+
+def test_output_affine_transform_degenerate_frames_stay_regular():
+    A = nc.output_affine_transform(0.3, [1.1, 1.0])   # τ2 = 1: the g_N family is undefined
+    assert A[2, 1] == 0.0
+    A = nc.output_affine_transform(0.5, [1.2, 1.1])   # δ = 0: g_N parallel to h_N
+    assert abs(np.linalg.det(A)) > 0.1
+    with pytest.raises(ValueError, match="unknown frame"):
+        nc.output_affine_transform(0.3, [1.1, 1.2], frame="nope")
+
+
+def test_display_table_has_no_vertical_parallax_and_zero_mean_parallax():
+    s = scene(10)
+    r = nc.normal_case_direct(s["Z"])
+    uNl = nc.normal_case_coordinates(r.T_left, s["ul"])
+    uNr = nc.normal_case_coordinates(r.T_right, s["ur"])
+    t = nc.display_table(nc.output_affine_transform(r.z_N, r.tau_left),
+                         nc.output_affine_transform(r.z_N, r.tau_right), uNl, uNr)
+    np.testing.assert_allclose(t.X_left[:, 0], t.X_right[:, 0], atol=1e-9)
+    assert abs(t.parallax.mean()) < 1e-9
+    np.testing.assert_allclose(t.X_left[0], [100.0, 100.0])
+    t2 = nc.display_table(np.eye(3), np.eye(3), uNl, uNr, shift=5.0)
+    assert t2.shift == 5.0
