@@ -1,5 +1,9 @@
 """Sub-pixel NCC fine-tune and the large-residual rule, on seeded synthetic textures."""
 
+import os
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
 import numpy as np
 import pytest
 
@@ -156,3 +160,49 @@ def test_floor_protects_tiny_residuals_and_scale_pool():
     assert not mask_all.any()
     empty, none_thr = large_residual_mask([])
     assert empty.size == 0 and none_thr is None
+
+
+# ---- the GUI side of the fine-tune --------------------------------------------------
+
+def test_refine_partner_uses_other_image_and_epipolar_line():
+    from apdesk.project.model import Point, Project
+    from apdesk.qt.refine_ui import RefineSettings, refine_partner
+
+    shift = np.array([1.7, 0.0])  # a normal-case pair: epipolar lines are rows
+    left = as_uint8(texture(160, 200))
+    right = as_uint8(texture(160, 200, warp=lambda x, y: (x - shift[0], y - shift[1])))
+    project = Project()
+    project.add_point(Point("9", left=(90.0, 70.0)))
+    images = {"left": left, "right": right}
+    # F of a pure x-shift: [xl, yl, 1] F [xr, yr, 1]ᵀ = yr - yl.
+    F = np.array([[0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+    res = refine_partner(project, "9", "right", (93.0, 74.0), images, F=F)
+    assert res.ok, res.message
+    assert res.xy[1] == pytest.approx(70.0, abs=1e-9)        # on the row of the left point
+    assert res.xy[0] == pytest.approx(91.7, abs=0.1)
+    # The other direction: a click in the left image, anchor in the right.
+    project.add_point(Point("10", right=(121.7, 50.0)))
+    back = refine_partner(project, "10", "left", (118.0, 52.0), images,
+                          settings=RefineSettings(patch=15, search=8))
+    assert back.ok and np.hypot(back.xy[0] - 120.0, back.xy[1] - 50.0) < 0.1
+    assert not refine_partner(project, "9", "left", (1, 1), images)        # no right position
+    assert not refine_partner(project, "404", "left", (1, 1), images)
+
+
+def test_refine_settings_in_project(qtbot):
+    from apdesk.project.model import Project
+    from apdesk.qt.refine_ui import SETTINGS_KEY, RefinePanel, RefineResult, RefineSettings
+
+    project = Project()
+    project.set_setting(SETTINGS_KEY, {"enabled": True, "patch": 31, "search": "x"})
+    assert RefineSettings.of_project(project) == RefineSettings(enabled=True)  # bad field: defaults
+    project.set_setting(SETTINGS_KEY, {"enabled": True, "patch": 31, "threshold": 0.8})
+    panel = RefinePanel(project)
+    qtbot.addWidget(panel)
+    assert panel.settings() == RefineSettings(True, 31, 15, 0.8)
+    seen = []
+    panel.settings_changed.connect(seen.append)
+    panel.search_box.setValue(25)
+    assert project.settings[SETTINGS_KEY]["search"] == 25 and seen[-1]["search"] == 25
+    panel.show_result(RefineResult(False, (0.0, 0.0), 0.4, "correlation 0.40 is below the threshold 0.70"))
+    assert panel.result_label.text().startswith("refused: correlation 0.40")
