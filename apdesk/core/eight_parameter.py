@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apdesk.core.projectivity import Projectivity, apply_projectivity, projectivity_least_squares
+from apdesk.core.projectivity import Outcome, Projectivity, apply_projectivity, projectivity_least_squares
 from apdesk.core.rotations import opk_from_rotation, rotation_y, rotation_z
 
 COEFFICIENT_NAMES = ("a0", "a1", "a2", "b0", "b1", "b2", "c1", "c2")
@@ -59,7 +59,7 @@ def translation(offset: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class EightParameterFit:
+class EightParameterFit(Outcome):
     """The fitted 8-parameter transformation film -> plane; tests False on failure.
 
     Attributes
@@ -78,18 +78,12 @@ class EightParameterFit:
         Centroids used to condition the inversion (notes, step 1).
     """
 
-    ok: bool
     coefficients: np.ndarray = field(default_factory=lambda: np.zeros(8))
     M_star: np.ndarray = field(default_factory=lambda: np.eye(3))
     residuals_plane: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     residuals_image: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     image_centroid: np.ndarray = field(default_factory=lambda: np.zeros(2))
     plane_centroid: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    error_code: str = ""
-    error_message: str = ""
-
-    def __bool__(self) -> bool:
-        return self.ok
 
     @property
     def rms_plane(self) -> float:
@@ -141,14 +135,14 @@ def fit_eight_parameters(image_xy: np.ndarray, plane_xy: np.ndarray) -> EightPar
     pln = np.asarray(plane_xy, float)
     problem = _check_points(img, pln)
     if problem:
-        return EightParameterFit(ok=False, error_code=problem[0], error_message=problem[1])
+        return EightParameterFit.failed(*problem)
     fit: Projectivity = projectivity_least_squares(img, pln, min_conditioning=1e-10)
     if not fit:
-        return EightParameterFit(ok=False, error_code=fit.error_code, error_message=fit.error_message)
+        return EightParameterFit.failed(fit.error_code, fit.error_message)
     M_star = fit.M_star
     back = apply_projectivity(np.linalg.inv(M_star), pln)
     if not np.all(np.isfinite(back)):
-        return EightParameterFit(ok=False, error_code="point_at_infinity", error_message="a control point maps to the horizon of the photograph")
+        return EightParameterFit.failed("point_at_infinity", "a control point maps to the horizon of the photograph")
     scale = np.abs(M_star).max()
     coefficients = coefficients_from_matrix(M_star) if abs(M_star[0, 0]) > 1e-12 * scale else np.zeros(8)
     return EightParameterFit(
@@ -163,7 +157,7 @@ def fit_eight_parameters(image_xy: np.ndarray, plane_xy: np.ndarray) -> EightPar
 
 
 @dataclass
-class ApproximateOrientation:
+class ApproximateOrientation(Outcome):
     """Exterior orientation from the 8 parameters and f; tests False when there is none.
 
     Angles in radians (``omega``, ``phi``, ``kappa``, ``tilt``); ``XL, YL, ZL`` in object
@@ -173,7 +167,6 @@ class ApproximateOrientation:
     ``implied_principal_point`` [mm] is the PP the chosen tilt root implies.
     """
 
-    ok: bool
     omega: float = 0.0
     phi: float = 0.0
     kappa: float = 0.0
@@ -186,20 +179,11 @@ class ApproximateOrientation:
     vertical: bool = False
     anchored: bool = False
     implied_principal_point: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    error_code: str = ""
-    error_message: str = ""
-
-    def __bool__(self) -> bool:
-        return self.ok
 
     @property
     def parameters(self) -> np.ndarray:
         """``(omega, phi, kappa, XL, YL, ZL)`` — the start vector of the resection."""
         return np.array([self.omega, self.phi, self.kappa, self.XL, self.YL, self.ZL])
-
-
-def _failed_orientation(code: str, message: str) -> ApproximateOrientation:
-    return ApproximateOrientation(ok=False, error_code=code, error_message=message)
 
 
 def _implied_principal_point(t: float, f: float, alpha_p: float, d_p: float, e_p: float) -> np.ndarray:
@@ -235,7 +219,7 @@ def exterior_orientation_from_fit(
     Returns
     -------
     ApproximateOrientation
-        Tests False with ``error_code`` ``fit_failed``, ``bad_focal``, ``mirrored_image``
+        Tests False with the fit's ``error_code`` when the fit failed, or ``bad_focal``, ``mirrored_image``
         (orientation-reversing map: y down?) or ``focal_inconsistent`` (f' < f: the data do
         not fit a camera with this f).
 
@@ -244,10 +228,10 @@ def exterior_orientation_from_fit(
     EIGHT-PARAMETER-NOTES.md, section 3.2, steps 1-15 and V; the note's Eq. [17]-[38].
     """
     if not fit:
-        return _failed_orientation("fit_failed", fit.error_message or "no 8-parameter transformation")
+        return ApproximateOrientation.failed(fit.error_code or "fit_failed", fit.error_message or "no 8-parameter transformation")
     f = float(focal)
     if not (math.isfinite(f) and f > 0):
-        return _failed_orientation("bad_focal", f"the focal length must be a positive number, got {focal!r}")
+        return ApproximateOrientation.failed("bad_focal", f"the focal length must be a positive number, got {focal!r}")
     c0 = fit.image_centroid
     ref = fit.plane_centroid
     pp = np.asarray(principal_point, float) - c0  # PP in the centred film frame
@@ -258,7 +242,7 @@ def exterior_orientation_from_fit(
     # Step 2: orientation check.
     J = (a1 - a0 * c1) * (b2 - b0 * c2) - (a2 - a0 * c2) * (b1 - b0 * c1)
     if J <= 0:
-        return _failed_orientation(
+        return ApproximateOrientation.failed(
             "mirrored_image",
             "the image -> plane map reverses orientation: film y must point up (are pixel rows given as y?)",
         )
@@ -300,9 +284,9 @@ def exterior_orientation_from_fit(
             physical = dict(alpha=alpha, d=d, e=e, alpha_p=alpha_p, d_p=d_p, e_p=e_p, f_p=f_p, h_p=h_p)
             break
     if physical is None:
-        return _failed_orientation("focal_inconsistent", "no physical solution: the horizon distance f' is not positive")
+        return ApproximateOrientation.failed("focal_inconsistent", "no physical solution: the horizon distance f' is not positive")
     if f_p < f:
-        return _failed_orientation(
+        return ApproximateOrientation.failed(
             "focal_inconsistent",
             f"f' = {f_p:.3f} mm < f = {f:.3f} mm: the 8 parameters do not fit a camera of this focal length "
             "(wrong f, film units, or too much noise)",
@@ -366,9 +350,9 @@ def approximate_orientation(
     """
     xyz = np.asarray(object_xyz, float).reshape(-1, 3)
     if len(xyz) and np.ptp(xyz[:, 2]) > 1e-9 * max(1.0, float(np.abs(xyz[:, 2]).max())):
-        fail = EightParameterFit(ok=False, error_code="not_planar", error_message="the 8-parameter points must share one Z (a horizontal plane)")
-        return fail, _failed_orientation("fit_failed", fail.error_message)
+        fail = EightParameterFit.failed("not_planar", "the 8-parameter points must share one Z (a horizontal plane)")
+        return fail, ApproximateOrientation.failed(fail.error_code, fail.error_message)
     fit = fit_eight_parameters(image_xy, xyz[:, :2])
     if not fit:
-        return fit, _failed_orientation(fit.error_code, fit.error_message)
+        return fit, ApproximateOrientation.failed(fit.error_code, fit.error_message)
     return fit, exterior_orientation_from_fit(fit, focal, float(xyz[0, 2]), principal_point)

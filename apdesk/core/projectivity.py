@@ -31,7 +31,28 @@ DEGENERACY_TOLERANCE = 1e-10
 
 
 @dataclass
-class Projectivity:
+class Outcome:
+    """Base of the result objects of the single-photo tools: tests False on failure.
+
+    ``error_code`` is a short machine-readable reason, ``error_message`` a sentence for
+    the operator (both empty on success).
+    """
+
+    ok: bool
+    error_code: str = field(default="", kw_only=True)
+    error_message: str = field(default="", kw_only=True)
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+    @classmethod
+    def failed(cls, code: str, message: str):
+        """A failed result of this type."""
+        return cls(ok=False, error_code=code, error_message=message)
+
+
+@dataclass
+class Projectivity(Outcome):
     """A fitted regular projectivity; tests False when the fit failed.
 
     Attributes
@@ -46,25 +67,15 @@ class Projectivity:
         sigma_min / sigma_max-like figure of the normalised problem (1 = ideal, ~0 = degenerate).
     """
 
-    ok: bool
     M_star: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     residuals: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     rms: float = 0.0
     conditioning: float = 0.0
-    error_code: str = ""
-    error_message: str = ""
-
-    def __bool__(self) -> bool:
-        return self.ok
 
     @property
     def M(self) -> np.ndarray:
         """The inverse matrix (target → source), the paper's ``M = M_star^-1``."""
         return np.linalg.inv(self.M_star)
-
-
-def _failed(code: str, message: str) -> Projectivity:
-    return Projectivity(ok=False, error_code=code, error_message=message)
 
 
 def apply_projectivity(M_star: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -157,15 +168,16 @@ def projectivity_from_minimal_points(source: np.ndarray, target: np.ndarray) -> 
     -------
     Projectivity
         ``M_star = A_target^-1 @ core @ A_source``; when both frames are the unit simplex
-        this is exactly the paper's matrix (section 4, item e). Tests False when the
+        this is exactly the paper's matrix (section 4, item e). ``conditioning`` is the
+        extra point's smallest barycentric coordinate in either frame. Tests False when the
         basic points are degenerate or the extra point lies on a face.
     """
     src = np.asarray(source, float)
     dst = np.asarray(target, float)
     if src.ndim != 2 or src.shape != dst.shape or src.shape[0] != src.shape[1] + 2:
-        return _failed("bad_shape", f"need n + 2 point pairs of dimension n, got {src.shape} and {dst.shape}")
+        return Projectivity.failed("bad_shape", f"need n + 2 point pairs of dimension n, got {src.shape} and {dst.shape}")
     if not (np.all(np.isfinite(src)) and np.all(np.isfinite(dst))):
-        return _failed("bad_input", "coordinates must be finite")
+        return Projectivity.failed("bad_input", "coordinates must be finite")
     n = src.shape[1]
     try:
         A_src = affine_frame(src[: n + 1])
@@ -174,25 +186,18 @@ def projectivity_from_minimal_points(source: np.ndarray, target: np.ndarray) -> 
         u4 = (A_dst @ np.r_[1.0, dst[n + 1]])[1:]
         core = core_from_fifth_point(y4, u4)
     except ValueError as exc:
-        return _failed("degenerate_configuration", str(exc))
+        return Projectivity.failed("degenerate_configuration", str(exc))
     M_star = np.linalg.inv(A_dst) @ core @ A_src
-    return _with_residuals(M_star, src, dst, conditioning=_frame_conditioning(src, dst))
-
-
-def _frame_conditioning(src: np.ndarray, dst: np.ndarray) -> float:
-    conds = []
-    for pts in (src, dst):
-        centred = pts - pts.mean(axis=0)
-        s = np.linalg.svd(centred, compute_uv=False)
-        conds.append(float(s[-1] / s[0]) if s[0] > 0 else 0.0)
-    return min(conds)
+    # conditioning: the fifth point's smallest barycentric coordinate (its distance from the faces)
+    barycentric = np.abs(np.r_[1.0 - y4.sum(), y4, 1.0 - u4.sum(), u4])
+    return _with_residuals(M_star, src, dst, conditioning=float(barycentric.min()))
 
 
 def _with_residuals(M_star: np.ndarray, src: np.ndarray, dst: np.ndarray, conditioning: float) -> Projectivity:
     w = weights(M_star, src)
     scale = np.abs(M_star[0]).sum() * (1.0 + np.abs(src).max())
     if np.any(np.abs(w) <= DEGENERACY_TOLERANCE * scale):
-        return _failed("point_at_infinity", "a control point is mapped to infinity by the fitted projectivity")
+        return Projectivity.failed("point_at_infinity", "a control point is mapped to infinity by the fitted projectivity")
     res = dst - apply_projectivity(M_star, src)
     rms = float(np.sqrt(np.mean(np.sum(res**2, axis=1))))
     return Projectivity(ok=True, M_star=M_star, residuals=res, rms=rms, conditioning=conditioning)
@@ -236,12 +241,12 @@ def projectivity_least_squares(source: np.ndarray, target: np.ndarray, min_condi
     src = np.asarray(source, float)
     dst = np.asarray(target, float)
     if src.ndim != 2 or src.shape != dst.shape:
-        return _failed("bad_shape", f"source and target must both be (N, n), got {src.shape} and {dst.shape}")
+        return Projectivity.failed("bad_shape", f"source and target must both be (N, n), got {src.shape} and {dst.shape}")
     N, n = src.shape
     if N < n + 2:
-        return _failed("too_few_points", f"a {n}-D projectivity needs at least {n + 2} points, got {N}")
+        return Projectivity.failed("too_few_points", f"a {n}-D projectivity needs at least {n + 2} points, got {N}")
     if not (np.all(np.isfinite(src)) and np.all(np.isfinite(dst))):
-        return _failed("bad_input", "coordinates must be finite")
+        return Projectivity.failed("bad_input", "coordinates must be finite")
     T_src = normalising_similarity(src)
     T_dst = normalising_similarity(dst)
     ys = np.column_stack([np.ones(N), src]) @ T_src.T
@@ -254,10 +259,10 @@ def projectivity_least_squares(source: np.ndarray, target: np.ndarray, min_condi
         rows[:, (i + 1) * (n + 1) : (i + 2) * (n + 1)] = -ys  # - m_i . y
     _, s, vt = np.linalg.svd(A, full_matrices=True)
     if len(s) < k - 1 or s[0] == 0.0:
-        return _failed("too_few_points", "not enough independent equations")
+        return Projectivity.failed("too_few_points", "not enough independent equations")
     conditioning = float(s[k - 2] / s[0])
     if conditioning < min_conditioning:
-        return _failed(
+        return Projectivity.failed(
             "degenerate_configuration",
             "the points do not determine the projectivity (collinear or coplanar points?)",
         )

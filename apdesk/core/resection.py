@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apdesk.core.projectivity import Outcome
 from apdesk.core.rotations import rotation_from_opk, rotation_x, rotation_y, rotation_z
 
 PARAMETER_NAMES = ("omega", "phi", "kappa", "XL", "YL", "ZL")
@@ -67,7 +68,7 @@ def _design(object_xyz: np.ndarray, p: np.ndarray, focal: float, pp: np.ndarray)
 
 
 @dataclass
-class ResectionResult:
+class ResectionResult(Outcome):
     """Result of :func:`resect`; tests False when the adjustment failed.
 
     Attributes
@@ -86,7 +87,6 @@ class ResectionResult:
     iterations : int
     """
 
-    ok: bool
     parameters: np.ndarray = field(default_factory=lambda: np.zeros(6))
     sigma: np.ndarray = field(default_factory=lambda: np.zeros(6))
     covariance: np.ndarray = field(default_factory=lambda: np.zeros((6, 6)))
@@ -94,19 +94,10 @@ class ResectionResult:
     rms_image: float = 0.0
     sigma0: float = 0.0
     iterations: int = 0
-    error_code: str = ""
-    error_message: str = ""
-
-    def __bool__(self) -> bool:
-        return self.ok
 
     @property
     def M(self) -> np.ndarray:
         return rotation_from_opk(*self.parameters[:3])
-
-
-def _failed(code: str, message: str) -> ResectionResult:
-    return ResectionResult(ok=False, error_code=code, error_message=message)
 
 
 def resect(
@@ -143,18 +134,18 @@ def resect(
     img = np.asarray(image_xy, float)
     obj = np.asarray(object_xyz, float)
     if img.ndim != 2 or img.shape[1] != 2 or obj.shape != (len(img), 3):
-        return _failed("bad_shape", f"need (N, 2) image and (N, 3) object points, got {img.shape} and {obj.shape}")
+        return ResectionResult.failed("bad_shape", f"need (N, 2) image and (N, 3) object points, got {img.shape} and {obj.shape}")
     if len(img) < 4:
-        return _failed("too_few_points", f"the resection needs at least 4 control points, got {len(img)}")
+        return ResectionResult.failed("too_few_points", f"the resection needs at least 4 control points, got {len(img)}")
     p = np.asarray(initial, float).copy()
     f = float(focal)
     if not (np.all(np.isfinite(img)) and np.all(np.isfinite(obj)) and np.all(np.isfinite(p)) and math.isfinite(f) and f > 0):
-        return _failed("bad_input", "coordinates, start values and focal length must be finite (f > 0)")
+        return ResectionResult.failed("bad_input", "coordinates, start values and focal length must be finite (f > 0)")
     pp = np.asarray(principal_point, float)
     obs = img.reshape(-1)
     pred, A, D = _design(obj, p, f, pp)
     if np.any(D[:, 2] >= 0):
-        return _failed("points_behind_camera", "the start orientation puts control points behind the camera")
+        return ResectionResult.failed("points_behind_camera", "the start orientation puts control points behind the camera")
     v = obs - pred
     cost = float(v @ v)
     lam = 1e-6
@@ -169,7 +160,7 @@ def resect(
             try:
                 step = np.linalg.solve(N_ + lam * np.diag(diag), g)
             except np.linalg.LinAlgError:
-                return _failed("singular", "the control points do not determine the orientation (normal matrix singular)")
+                return ResectionResult.failed("singular", "the control points do not determine the orientation (normal matrix singular)")
             trial = p + step
             pred_t, A_t, D_t = _design(obj, trial, f, pp)
             v_t = obs - pred_t
@@ -191,14 +182,14 @@ def resect(
             converged = True
             break
     if not converged:
-        return _failed("no_convergence", f"the resection did not converge in {max_iterations} iterations")
+        return ResectionResult.failed("no_convergence", f"the resection did not converge in {max_iterations} iterations")
     N_ = A.T @ A
     try:
         Q = np.linalg.inv(N_)
     except np.linalg.LinAlgError:
-        return _failed("singular", "the control points do not determine the orientation (normal matrix singular)")
+        return ResectionResult.failed("singular", "the control points do not determine the orientation (normal matrix singular)")
     if not np.all(np.isfinite(Q)) or np.linalg.cond(N_) > 1e18:
-        return _failed("singular", "the control points do not determine the orientation (normal matrix singular)")
+        return ResectionResult.failed("singular", "the control points do not determine the orientation (normal matrix singular)")
     dof = len(obs) - 6
     sigma0_sq = cost / dof if dof > 0 else 0.0
     cov = Q * sigma0_sq

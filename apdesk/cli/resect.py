@@ -1,0 +1,211 @@
+"""``apdesk resect``: exterior orientation of one photograph from control points.
+
+Conventions: film coordinates x right, y up, origin at the principal point, mm; object
+space right-handed with Z up; M = R3(kappa) R2(phi) R1(omega) rotates object into image
+space; x = -f m1.(X - XL) / m3.(X - XL), y = -f m2.(X - XL) / m3.(X - XL).
+
+CSV: ``id,x,y,X,Y,Z`` (a header row is optional; blank lines and ``#`` comments are
+skipped). x, y are pixels (x right, y down, integers at pixel centres) converted to film by
+``x_film = (x - px) s``, ``y_film = -(y - py) s``; with ``--film`` they are film mm already.
+The 8-parameter approximation uses the points whose Z equals the first point's Z (the
+plane); the rigorous resection uses all points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from apdesk.cli._common import CliError, fail, print_json
+from apdesk.core.eight_parameter import approximate_orientation
+from apdesk.core.resection import PARAMETER_NAMES, resect
+
+CONVENTIONS = (
+    "film x right, y up, origin at the principal point, mm; object right-handed, Z up; "
+    "M = R3(kappa) R2(phi) R1(omega) object->image; x = -f m1.(X-XL)/m3.(X-XL)"
+)
+
+
+def read_control_csv(path: str, columns: tuple[str, ...]) -> tuple[list[str], np.ndarray]:
+    """Read ``id,<columns>`` rows; returns ids and an ``(N, len(columns))`` float array.
+
+    Raises
+    ------
+    CliError
+        ``file_not_found``, ``bad_csv`` (naming the line), ``duplicate_id``, ``bad_number``.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise CliError("file_not_found", f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CliError("unreadable_file", f"{path}: cannot be read ({exc})") from None
+    ids: list[str] = []
+    rows: list[list[float]] = []
+    expected = 1 + len(columns)
+    first = True
+    for number, fields in enumerate(csv.reader(text.splitlines()), start=1):
+        fields = [f.strip() for f in fields]
+        if not any(fields) or fields[0].startswith("#"):
+            continue
+        if len(fields) != expected:
+            raise CliError("bad_csv", f"{path}, line {number}: expected {expected} fields (id,{','.join(columns)}), got {len(fields)}")
+        values = [_finite_or_none(v) for v in fields[1:]]
+        if first and any(v is None for v in values):  # the header row
+            first = False
+            continue
+        first = False
+        for name, field, value in zip(columns, fields[1:], values):
+            if value is None:
+                raise CliError("bad_number", f"{path}, line {number}, column {name}: {field!r} is not a finite number")
+        if not fields[0]:
+            raise CliError("bad_csv", f"{path}, line {number}: empty id")
+        if fields[0] in ids:
+            raise CliError("duplicate_id", f"{path}, line {number}: point id {fields[0]!r} appears twice")
+        ids.append(fields[0])
+        rows.append(values)
+    if not rows:
+        raise CliError("no_points", f"{path}: no control points")
+    return ids, np.array(rows, float)
+
+
+def _finite_or_none(text: str) -> float | None:
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
+
+
+def pixels_to_film(xy: np.ndarray, pixel_size: float, principal_point: tuple[float, float]) -> np.ndarray:
+    """Pixels (x right, y down) -> film mm (x right, y up, origin at the principal point)."""
+    px, py = principal_point
+    return np.column_stack([(xy[:, 0] - px) * pixel_size, -(xy[:, 1] - py) * pixel_size])
+
+
+def _parse_pair(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected PX,PY (two numbers), got {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise argparse.ArgumentTypeError(f"principal point must be finite, got {text!r}")
+    return a, b
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "resect",
+        help="exterior orientation of one photograph (8-parameter approximation + collinearity resection)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--points", required=True, metavar="CSV", help="control points: id,x,y,X,Y,Z")
+    parser.add_argument("--focal", required=True, type=float, metavar="MM", help="calibrated focal length f [mm]")
+    unit = parser.add_mutually_exclusive_group(required=True)
+    unit.add_argument("--film", action="store_true", help="x, y are film coordinates [mm] (x right, y up, about the PP)")
+    unit.add_argument("--pixel-size", type=float, metavar="MM", help="pixel size [mm]; x, y are pixels (x right, y down)")
+    parser.add_argument("--principal-point", type=_parse_pair, metavar="PX,PY", help="principal point [pixels] (with --pixel-size)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(run=run)
+
+
+def _angles_deg(values) -> dict[str, float]:
+    return {f"{name}_deg": math.degrees(float(v)) for name, v in zip(("omega", "phi", "kappa"), values)}
+
+
+def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray, focal: float) -> dict:
+    """The whole ``resect`` computation; returns the JSON object (raises CliError on failure)."""
+    if not (math.isfinite(focal) and focal > 0):
+        raise CliError("bad_focal", f"the focal length must be positive, got {focal}")
+    z0 = object_xyz[0, 2]
+    plane = np.abs(object_xyz[:, 2] - z0) <= 1e-9 * max(1.0, abs(z0))
+    if plane.sum() < 4:
+        raise CliError(
+            "too_few_points",
+            f"the 8-parameter approximation needs at least 4 points with Z = {z0:g} (the first point's Z), got {int(plane.sum())}",
+        )
+    fit, approx = approximate_orientation(image_mm[plane], object_xyz[plane], focal)
+    if not approx:
+        raise CliError(approx.error_code, approx.error_message)
+    result = resect(image_mm, object_xyz, focal, approx.parameters)
+    if not result:
+        raise CliError(result.error_code, result.error_message)
+    p, s = result.parameters, result.sigma
+    plane_ids = [i for i, on in zip(ids, plane) if on]
+    return {
+        "ok": True,
+        "conventions": CONVENTIONS,
+        "eight_parameters": fit.as_dict(),
+        "eight_parameter_residuals": [
+            {"id": i, "image_mm": list(ri), "plane": list(rp)}
+            for i, ri, rp in zip(plane_ids, fit.residuals_image, fit.residuals_plane)
+        ],
+        "approximation": {
+            **_angles_deg(approx.parameters[:3]),
+            "XL": approx.XL, "YL": approx.YL, "ZL": approx.ZL,
+            "tilt_deg": math.degrees(approx.tilt),
+            "vertical_branch": approx.vertical, "anchored_on_principal_point": approx.anchored,
+        },
+        "refined": {
+            **_angles_deg(p[:3]),
+            "XL": p[3], "YL": p[4], "ZL": p[5],
+            "rms_image_mm": result.rms_image,
+            "sigma0_mm": result.sigma0,
+            "iterations": result.iterations,
+            "sigma": {
+                **{f"{n}_deg": math.degrees(float(v)) for n, v in zip(PARAMETER_NAMES[:3], s[:3])},
+                **{n: float(v) for n, v in zip(PARAMETER_NAMES[3:], s[3:])},
+            },
+        },
+        "residuals": [{"id": i, "image_mm": list(r)} for i, r in zip(ids, result.residuals)],
+    }
+
+
+def _print_text(out: dict) -> None:
+    a, r = out["approximation"], out["refined"]
+    print("conventions: " + out["conventions"])
+    print("8 parameters: " + "  ".join(f"{k}={v:.9g}" for k, v in out["eight_parameters"].items()))
+    print(f"approximation: omega={a['omega_deg']:.5f} phi={a['phi_deg']:.5f} kappa={a['kappa_deg']:.5f} deg  "
+          f"XL={a['XL']:.3f} YL={a['YL']:.3f} ZL={a['ZL']:.3f}  tilt={a['tilt_deg']:.4f} deg")
+    s = r["sigma"]
+    print(f"refined:       omega={r['omega_deg']:.5f}±{s['omega_deg']:.5f} phi={r['phi_deg']:.5f}±{s['phi_deg']:.5f} "
+          f"kappa={r['kappa_deg']:.5f}±{s['kappa_deg']:.5f} deg")
+    print(f"               XL={r['XL']:.3f}±{s['XL']:.3f} YL={r['YL']:.3f}±{s['YL']:.3f} ZL={r['ZL']:.3f}±{s['ZL']:.3f}")
+    print(f"rms image residual: {r['rms_image_mm'] * 1000:.2f} µm ({r['iterations']} iterations)")
+    for item in out["residuals"]:
+        dx, dy = item["image_mm"]
+        print(f"  {item['id']:>8}  dx={dx * 1000:8.2f} µm  dy={dy * 1000:8.2f} µm")
+
+
+def run(args) -> int:
+    try:
+        ids, data = read_control_csv(args.points, ("x", "y", "X", "Y", "Z"))
+        if args.film:
+            if args.principal_point is not None:
+                raise CliError("bad_arguments", "--principal-point goes with --pixel-size (film coordinates are about the PP)")
+            image_mm = data[:, :2]
+        else:
+            if not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
+                raise CliError("bad_pixel_size", f"the pixel size must be positive, got {args.pixel_size}")
+            if args.principal_point is None:
+                raise CliError("bad_arguments", "--pixel-size needs --principal-point PX,PY (pixels)")
+            image_mm = pixels_to_film(data[:, :2], args.pixel_size, args.principal_point)
+            out_pixel = args.pixel_size
+        out = solve_resection(ids, image_mm, data[:, 2:5], float(args.focal))
+    except CliError as exc:
+        return fail(exc.code, exc.message, args.json)
+    if not args.film:
+        for item in out["residuals"]:
+            dx, dy = item["image_mm"]
+            item["image_px"] = [dx / out_pixel, -dy / out_pixel]  # pixel y is down
+    if args.json:
+        print_json(out)
+    else:
+        _print_text(out)
+    return 0
