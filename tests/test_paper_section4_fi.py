@@ -1,8 +1,9 @@
 """Section 4, items f–i of Brandstätter (1996): the two normal-case transformations.
 
 Tolerances (ERRATA.md): 1.5 units of the last printed digit; 0.06 for the display table.
-The correlation Z is computed exactly from the example's image coordinates (points 1–8),
-the relative orientation of item d in the homogeneous form (ERRATA guide item 4).
+The correlation Z is computed from the example's image coordinates (points 1–8, the paper's
+8 x 8 system), the relative orientation of item d in the homogeneous form (ERRATA guide
+item 4) by a small reference solver here until ``core.relative_orientation`` lands.
 """
 
 from __future__ import annotations
@@ -11,23 +12,12 @@ import numpy as np
 import pytest
 
 from apdesk.core import normal_case as nc
+from apdesk.core.correlation import correlation_from_eight_points
+from apdesk.core.projective import M_star_from_mu
 from apdesk.demo import paper_example as pe
 
 TABLE_IDS = ("1", "2", "3", "4", "5", "6", "7", "8", "11", "12", "13", "14", "15", "16")
 AXIS_POINT = pe.AXIS_POINT
-
-
-def _homogeneous(u):
-    u = np.asarray(u, float).reshape(-1, 2)
-    return np.column_stack([np.ones(len(u)), u])
-
-
-def correlation_8_points(ul, ur):
-    """Z from 8+ point pairs by SVD, scaled z10 = 1 (as item c)."""
-    a, b = _homogeneous(ul), _homogeneous(ur)
-    A = np.einsum("ni,nj->nij", a, b).reshape(len(a), 9)
-    Z = np.linalg.svd(A)[2][-1].reshape(3, 3)
-    return Z / Z[1, 0]
 
 
 def _cross_rows(w):
@@ -71,7 +61,7 @@ def example():
     L, R = pe.image_affine()
     ul = np.array([L[i] for i in pe.CORRELATION_POINTS])
     ur = np.array([R[i] for i in pe.CORRELATION_POINTS])
-    Z = correlation_8_points(ul, ur)
+    Z = correlation_from_eight_points(ul, ur)
     g3 = pe.BASIC_POINTS["G3"]
     u3l, u3r = L[g3], R[g3]
     mul, yl, mur, yr = relative_orientation_reference(Z, u3l, u3r, AXIS_POINT)
@@ -151,7 +141,7 @@ def test_item_g_transformed_coordinates(example, first):
     uNr = nc.normal_case_coordinates(first.T_right, example["ur"])
     np.testing.assert_allclose(np.column_stack([uNl, uNr]), ITEM_G_TABLE, atol=1.5e-8)
     # control: the correlation of points 1-8 of the normal-case images is Z_N (3.2.1)
-    ZN = correlation_8_points(uNl[:8], uNr[:8])
+    ZN = correlation_from_eight_points(uNl[:8], uNr[:8])
     np.testing.assert_allclose(ZN, nc.normal_case_correlation(0.1221364), atol=1.5e-7)
     np.testing.assert_allclose(ZN, first.Z_N, atol=1e-9)
 
@@ -170,15 +160,15 @@ def test_item_h_model_from_first_normal_case_equals_direct_model(example, first)
     # item h: the reconstruction from the 3.2 normal case is the relative model of item e
     uNl = nc.normal_case_coordinates(first.T_left, example["ul"])
     uNr = nc.normal_case_coordinates(first.T_right, example["ur"])
-    Ml = nc._M_star(first.mu_N, first.uN3_left)
-    Mr = nc._M_star(first.mu_N, first.uN3_right)
+    Ml = M_star_from_mu(first.mu_N, first.uN3_left)
+    Mr = M_star_from_mu(first.mu_N, first.uN3_right)
     y_normal, res = nc.reconstruct_from_normal_case(Ml, Mr, uNl, uNr)
     expected = np.array([ITEM_E_MODEL[i] for i in TABLE_IDS])
     np.testing.assert_allclose(y_normal, expected, atol=1.5e-7)
     assert res.max() < 1e-9
     # ... and "exactly" the direct relative model from the original images (item d orientation)
-    Dl = nc._M_star(example["mu_left"], example["u3l"])
-    Dr = nc._M_star(example["mu_right"], example["u3r"])
+    Dl = M_star_from_mu(example["mu_left"], example["u3l"])
+    Dr = M_star_from_mu(example["mu_right"], example["u3r"])
     y_direct, _ = nc.reconstruct_from_normal_case(Dl, Dr, example["ul"], example["ur"])
     np.testing.assert_allclose(y_normal, y_direct, atol=1e-10)
 
@@ -298,8 +288,8 @@ def test_item_i_model_is_projectively_the_direct_model(example, second, second_c
     y, res = nc.reconstruct_from_normal_case(model.M_star_left, model.M_star_right,
                                              *second_coordinates)
     assert res.max() < 1e-9
-    Dl = nc._M_star(example["mu_left"], example["u3l"])
-    Dr = nc._M_star(example["mu_right"], example["u3r"])
+    Dl = M_star_from_mu(example["mu_left"], example["u3l"])
+    Dr = M_star_from_mu(example["mu_right"], example["u3r"])
     expected, _ = nc.reconstruct_from_normal_case(Dl, Dr, example["ul"], example["ur"])
     assert np.abs(y - expected).max() > 1e-2  # a different model ...
     # ... but a projectivity fixing the four basic points (diagonal in barycentric

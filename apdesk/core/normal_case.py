@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apdesk.core.projective import M_star_from_mu, centre_homogeneous_from_M_star
+
 __all__ = [
     "NormalCase",
     "NormalCaseModel",
@@ -42,7 +44,6 @@ __all__ = [
     "normal_case_direct",
     "normal_case_by_orientation",
     "normal_plane_projectivity",
-    "mu_from_centre_and_g3",
     "model_from_normal_case",
     "reconstruct_from_normal_case",
     "output_affine_transform",
@@ -188,44 +189,13 @@ def _as_object_point(y: np.ndarray) -> np.ndarray:
     raise ValueError(f"an object point needs 3 affine or 4 homogeneous coordinates, got {y.size}")
 
 
-def _quasi_homogeneous_from_barycentric(Y: np.ndarray) -> np.ndarray:
-    """Barycentric ``Y (4,)`` → ``(c0, c1, c2, c3)``, ``c0 = 1`` if finite, unit norm at infinity."""
-    c = np.array([Y.sum(), Y[1], Y[2], Y[3]])
-    n = np.linalg.norm(c)
-    if abs(c[0]) > _SINGULAR * n:
-        return c / c[0]
-    return c / n
-
-
 def _affine_or_none(c: np.ndarray) -> np.ndarray | None:
-    return None if c[0] == 0.0 or abs(c[0]) <= _SINGULAR * np.linalg.norm(c) else c[1:] / c[0]
+    """Affine part of a centre normalised by ``centre_homogeneous_from_M_star`` (None at infinity)."""
+    return c[1:].copy() if c[0] == 1.0 else None
 
 
 def _tiny(x: float, scale: float) -> bool:
     return abs(x) <= _SINGULAR * max(scale, 1e-300)
-
-
-def _M_star(mu: np.ndarray, u3: np.ndarray) -> np.ndarray:
-    """Core matrix (1.2.3) ``u ∝ M* (1, y1, y2, y3)ᵀ`` with ``μ0 = 1`` (rows as E06)."""
-    m1, m2, m3 = mu
-    u31, u32 = u3
-    return np.array([
-        [1.0, m1 - 1.0, m2 - 1.0, m3 - 1.0],
-        [0.0, m1, 0.0, u31 * m3],
-        [0.0, 0.0, m2, u32 * m3],
-    ])
-
-
-def _centre_from_mu(mu: np.ndarray, u3: np.ndarray) -> np.ndarray:
-    """Projection centre of the bundle ``(μ, u3)``: the solution of (1.3.4), homogeneous.
-
-    In barycentric coordinates ``Y_i ∝ u3i / μ_i`` (i = 0, 1, 2, ``μ0 = 1``) and
-    ``Y3 ∝ −1/μ3``; returned quasi-homogeneous ``(c0, c1, c2, c3)``.
-    """
-    U3 = _as_image_point(u3)
-    m = np.r_[1.0, mu]
-    Y = np.array([U3[0] / m[0], U3[1] / m[1], U3[2] / m[2], -1.0 / m[3]])
-    return _quasi_homogeneous_from_barycentric(Y)
 
 
 def _null_vector(A: np.ndarray) -> np.ndarray:
@@ -399,28 +369,14 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
 # ----------------------------------------------------------------------------------------
 
 
-def mu_from_centre_and_g3(centre: np.ndarray, u3: np.ndarray) -> np.ndarray:
-    """``(μ1, μ2, μ3)`` of a bundle (``μ0 = 1``) from its centre and the image of G3, Eq. (1.3.5).
+def _mu_from_barycentric(Y: np.ndarray, U3: np.ndarray) -> np.ndarray:
+    """``(μ1, μ2, μ3)`` (``μ0 = 1``) from a barycentric centre ``Y (4,)`` and ``U3 (3,)``, Eq. (1.3.5).
 
     ``μ_i = u3i y00 / (u30 y0i)`` (i = 1, 2), ``μ3 = −y00 / (u30 y03)``; in barycentric form
-    ``μ_i ∝ u3i / Y_i``, ``μ3 ∝ −1/Y3``, so a centre at infinity is allowed.
-
-    Parameters
-    ----------
-    centre : array (3,) affine or (4,) quasi-homogeneous ``(c0, c1, c2, c3)``
-    u3 : array (2,)
-
-    Raises
-    ------
-    ValueError
-        When the centre lies on a face plane of the basic tetrahedron (restriction b, E09)
-        or the image of G3 on the line G1G2 (``u30 = 0``).
+    ``μ_i ∝ u3i / Y_i``, ``μ3 ∝ −1/Y3``, so a centre at infinity is allowed (unlike the
+    affine ``projective.mu_from_centre``). Raises ``ValueError`` when the centre lies on a
+    face plane of the basic tetrahedron (restriction b, E09) or ``u30 = 0``.
     """
-    return _mu_from_barycentric(_as_object_point(centre), _as_image_point(u3))
-
-
-def _mu_from_barycentric(Y: np.ndarray, U3: np.ndarray) -> np.ndarray:
-    """(1.3.5) for a barycentric centre ``Y (4,)`` and image of G3 ``U3 (3,)``."""
     if np.any(np.abs(Y) <= _SINGULAR * np.abs(Y).max()) or abs(U3[0]) <= _SINGULAR:
         raise ValueError("the projection centre lies on a plane through three basic points "
                          "(restriction b): μ of (1.3.5) is undefined")
@@ -496,7 +452,7 @@ def normal_case_by_orientation(centre_left: np.ndarray, centre_right: np.ndarray
     uN3_right = Ur[1:] / Ur.sum()
     # (3.2.9): the epipole at infinity of P'_N
     yA = np.array([YA.sum(), YA[1], YA[2], YA[3]])
-    w = _M_star(mu, uN3_left) @ yA
+    w = M_star_from_mu(mu, uN3_left) @ yA
     if _tiny(w[2], np.linalg.norm(w)):
         return NormalCase("3.2", error_code="no_normal_case",
                           error_message="w'02 = 0: the normal-case epipolar lines are parallel to "
@@ -593,7 +549,8 @@ def model_from_normal_case(z_N: float, uN3_left: np.ndarray, uN3_right: np.ndarr
     if np.any(np.abs(mu_left) <= _SINGULAR):
         return NormalCaseModel(error_code="bad_axis_point",
                                error_message="a μ'_N vanishes for this axis point; choose another y_A")
-    c_left = _centre_from_mu(mu_left, uN3_left)
+    M_left = M_star_from_mu(mu_left, uN3_left)
+    c_left = centre_homogeneous_from_M_star(M_left)
     # right bundle: y_A and y'0 both project to the epipole
     Yl = _as_object_point(c_left)
     B = np.vstack([_normal_conditions(YA, uN3_right, z_N), _normal_conditions(Yl, uN3_right, z_N)])
@@ -609,12 +566,12 @@ def model_from_normal_case(z_N: float, uN3_left: np.ndarray, uN3_right: np.ndarr
         return NormalCaseModel(error_code="degenerate_right_bundle",
                                error_message="a μ''_N vanishes: the right centre lies on a plane "
                                "through three basic points")
-    c_right = _centre_from_mu(mu_right, uN3_right)
+    M_right = M_star_from_mu(mu_right, uN3_right)
+    c_right = centre_homogeneous_from_M_star(M_right)
     return NormalCaseModel(mu_left=mu_left, mu_right=mu_right, centre_left_h=c_left,
                            centre_right_h=c_right, centre_left=_affine_or_none(c_left),
                            centre_right=_affine_or_none(c_right),
-                           M_star_left=_M_star(mu_left, uN3_left),
-                           M_star_right=_M_star(mu_right, uN3_right),
+                           M_star_left=M_left, M_star_right=M_right,
                            axis_point=np.asarray(axis_point, dtype=float).ravel()[-3:])
 
 
