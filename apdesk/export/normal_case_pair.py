@@ -495,3 +495,161 @@ def normal_case_pair(
     except (np.linalg.LinAlgError, ValueError, ZeroDivisionError) as exc:
         result.error_code, result.error_message = "degenerate_frame", f"the normal case cannot be computed: {exc}"
     return result
+
+
+# ---------------------------------------------------------------------------------------------------------
+# from the solved correlation
+
+
+def normal_case_pair_from_correlation(
+    Z: np.ndarray,
+    basic_left: np.ndarray,
+    basic_right: np.ndarray,
+    left_size: tuple[int, int],
+    right_size: tuple[int, int],
+    ids: Sequence[str],
+    left_xy: np.ndarray,
+    right_xy: np.ndarray,
+    *,
+    method: str = "3.3",
+    centre_left: np.ndarray | None = None,
+    centre_right: np.ndarray | None = None,
+    axis_point: np.ndarray | None = None,
+    frame: str = "full",
+    projective_correction: bool = True,
+    max_vertical_parallax: float = MAX_VERTICAL_PARALLAX_RMS,
+) -> NormalCasePair:
+    """The verified normal-case pair from a correlation ``Z`` (affine, ``u'ᵀ Z u'' = 0``) and the basic points.
+
+    Parameters
+    ----------
+    Z : array_like (3, 3)
+        The correlation of section 2 in the basic-point affine systems.
+    basic_left, basic_right : array_like (4, 2) or (3, 2)
+        Pixel coordinates of G0, G1, G2 (and G3, needed for method 3.2) in each image.
+    method : {"3.3", "3.2"}
+        3.3: T directly from Z (:func:`apdesk.core.normal_case.normal_case_direct`); 3.2: from the relative
+        orientation (``centre_left``, ``centre_right``, affine object coordinates, and optionally ``axis_point``;
+        :func:`apdesk.core.normal_case.normal_case_by_orientation`).
+    Other parameters as :func:`normal_case_pair`.
+    """
+    from apdesk.core.affine import image_affine_from_pixels, image_affine_transform
+    from apdesk.core.normal_case import normal_case_by_orientation, normal_case_direct, output_affine_transform
+
+    fail = NormalCasePair(method=method, frame=frame)
+    try:
+        gl, gr = np.asarray(basic_left, float), np.asarray(basic_right, float)
+        A_v_left, A_v_right = image_affine_transform(*gl[:3]), image_affine_transform(*gr[:3])
+    except (ValueError, TypeError, IndexError) as exc:
+        fail.error_code, fail.error_message = "bad_input", f"basic points: {exc}"
+        return fail
+    if method == "3.3":
+        nc = normal_case_direct(Z)
+    elif method == "3.2":
+        if centre_left is None or centre_right is None or len(gl) < 4 or len(gr) < 4:
+            fail.error_code = "bad_input"
+            fail.error_message = "method 3.2 needs the relative orientation (both centres) and G3 in both images"
+            return fail
+        u3l = image_affine_from_pixels(gl[3:4], *gl[:3])[0]
+        u3r = image_affine_from_pixels(gr[3:4], *gr[:3])[0]
+        nc = normal_case_by_orientation(centre_left, centre_right, u3l, u3r, axis_point)
+    else:
+        fail.error_code, fail.error_message = "bad_input", f"method must be '3.3' or '3.2', got {method!r}"
+        return fail
+    if not nc:
+        fail.error_code, fail.error_message = nc.error_code or "no_normal_case", nc.error_message
+        return fail
+    A_left = output_affine_transform(nc.z_N, nc.tau_left)
+    A_right = output_affine_transform(nc.z_N, nc.tau_right)
+    pair = normal_case_pair(nc.T_left, nc.T_right, nc.z_N, A_v_left, A_v_right, left_size, right_size, ids,
+                            left_xy, right_xy, method=method, frame=frame,
+                            projective_correction=projective_correction,
+                            max_vertical_parallax=max_vertical_parallax, A_left=A_left, A_right=A_right)
+    pair.extra["normal_case_residual"] = float(nc.residual)
+    return pair
+
+
+def _paired(points: Sequence[Any]) -> list[Any]:
+    return [p for p in points if p.left is not None and p.right is not None]
+
+
+def _basic_pixels(points: Sequence[Any]) -> tuple[np.ndarray, np.ndarray] | None:
+    by_role = {p.role: p for p in _paired(points) if p.role}
+    if any(r not in by_role for r in ("G0", "G1", "G2")):
+        return None
+    roles = [r for r in ("G0", "G1", "G2", "G3") if r in by_role]
+    return (np.array([by_role[r].left for r in roles], float), np.array([by_role[r].right for r in roles], float))
+
+
+def solve_points(points: Sequence[Any]) -> Any:
+    """The stereo solution of measured points (:func:`apdesk.core.stereo.solve_stereo`); tests false on failure."""
+    pts = _paired(points)
+    try:
+        from apdesk.core.stereo import solve_stereo
+    except ImportError:  # interim, until core.stereo lands: Z from the pixel F of the non-check points
+        return _interim_solution(pts)
+    return solve_stereo([p.id for p in pts], [p.role for p in pts], np.array([p.left for p in pts], float),
+                        np.array([p.right for p in pts], float), exclude=[p.id for p in pts if p.check])
+
+
+def normal_case_pair_from_solution(
+    solution: Any,
+    points: Sequence[Any],
+    left_size: tuple[int, int],
+    right_size: tuple[int, int],
+    **options: Any,
+) -> NormalCasePair:
+    """The verified normal-case pair of a stereo solution (its ``Z``; for method 3.2 its relative orientation).
+
+    ``points`` are the measured points (:class:`apdesk.project.model.Point`): the basic points give ``A_v``, all
+    points measured in both images (check points included) are verified. ``options`` as
+    :func:`normal_case_pair_from_correlation`.
+    """
+    method = options.get("method", "3.3")
+    if not solution:
+        pair = NormalCasePair(method=method)
+        pair.error_code = getattr(solution, "error_code", None) or "solve_failed"
+        pair.error_message = getattr(solution, "error_message", None) or "the stereo solution failed"
+        return pair
+    basic = _basic_pixels(points)
+    if basic is None:
+        pair = NormalCasePair(method=method)
+        pair.error_code, pair.error_message = "missing_basic_points", "G0, G1 and G2 must be measured in both images"
+        return pair
+    ro = getattr(solution, "relative_orientation", None)
+    if method == "3.2" and ro is not None:
+        options.setdefault("centre_left", getattr(ro, "centre_left", None))
+        options.setdefault("centre_right", getattr(ro, "centre_right", None))
+        options.setdefault("axis_point", getattr(ro, "axis_point", None))
+    pts = _paired(points)
+    return normal_case_pair_from_correlation(
+        np.asarray(solution.Z, float), basic[0], basic[1], left_size, right_size, [p.id for p in pts],
+        np.array([p.left for p in pts], float), np.array([p.right for p in pts], float), **options)
+
+
+@dataclass
+class _InterimSolution:
+    Z: np.ndarray | None = None
+    relative_orientation: Any = None
+    error_code: str | None = None
+    error_message: str | None = None
+
+    def __bool__(self) -> bool:
+        return self.error_code is None
+
+
+def _interim_solution(pts: Sequence[Any]) -> _InterimSolution:
+    from apdesk.core.affine import image_affine_transform
+    from apdesk.core.correlation import correlation_from_fundamental, fundamental_from_pixels
+
+    basic = _basic_pixels(pts)
+    used = [p for p in pts if not p.check]
+    if basic is None or len(used) < 8:
+        return _InterimSolution(error_code="too_few_points",
+                                error_message="G0, G1, G2 and at least 8 points measured in both images are needed")
+    try:
+        F = fundamental_from_pixels(np.array([p.left for p in used]), np.array([p.right for p in used]))
+        Z = correlation_from_fundamental(F, image_affine_transform(*basic[0][:3]), image_affine_transform(*basic[1][:3]))
+    except ValueError as exc:
+        return _InterimSolution(error_code="solve_failed", error_message=str(exc))
+    return _InterimSolution(Z=Z)

@@ -1,0 +1,138 @@
+"""``apdesk export``: the normal-case stereo pair (epipolar images, anaglyph, side-by-side, homographies).
+
+Usage::
+
+    apdesk export (--points CSV --left IMG --right IMG | PROJECT) --out DIR
+                  [--method 3.3|3.2] [--format png|tif] [--interpolation linear|cubic|lanczos]
+                  [--side-by-side] [--homographies-only] [--frame full|overlap]
+                  [--no-projective-correction] [--max-vertical-parallax PX] [--json]
+
+Writes ``left_normal.<fmt>``, ``right_normal.<fmt>``, ``anaglyph.png`` (optionally ``side_by_side.<fmt>``) and
+``normal_case.json`` into DIR, all-or-nothing (temporary names, renamed at the end). ``--homographies-only``
+writes only the JSON and reads nothing of the images but their sizes. Exit 2 with a one-line message (or a JSON
+error object with ``--json``) on bad input or when the normal case fails its verification.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import Any
+
+from apdesk.cli._common import EXIT_OK, CliError, fail, print_json
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "export", help="export the normal-case stereo pair (epipolar images, anaglyph, homographies)",
+        description="Resample a solved stereo pair into the normal case of Brandstaetter (1996), section 3.")
+    parser.add_argument("project", nargs="?", help="project file (.apdesk.json); or use --points/--left/--right")
+    parser.add_argument("--points", metavar="CSV", help="point CSV (id,role,left_x,left_y,right_x,right_y,...)")
+    parser.add_argument("--left", metavar="IMG", help="left image (with --points)")
+    parser.add_argument("--right", metavar="IMG", help="right image (with --points)")
+    parser.add_argument("--out", metavar="DIR", required=True, help="output directory (created if missing)")
+    parser.add_argument("--method", choices=("3.3", "3.2"), default="3.3",
+                        help="normal case: 3.3 direct from Z (default), 3.2 via the relative orientation")
+    parser.add_argument("--format", choices=("png", "tif"), default="png", dest="fmt",
+                        help="format of the normal-case images (8/16 bit and colour preserved)")
+    parser.add_argument("--interpolation", choices=("linear", "cubic", "lanczos"), default="linear")
+    parser.add_argument("--side-by-side", action="store_true", help="also write side_by_side.<format>")
+    parser.add_argument("--homographies-only", action="store_true",
+                        help="write only normal_case.json (reads just the image sizes)")
+    parser.add_argument("--frame", choices=("full", "overlap"), default="full",
+                        help="canvas: both whole images (default) or their common overlap")
+    parser.add_argument("--no-projective-correction", action="store_true",
+                        help="keep the paper's normal-case plane (no Loop-Zhang correction about the base)")
+    parser.add_argument("--max-vertical-parallax", type=float, default=None, metavar="PX",
+                        help="fail when the rms vertical parallax of the measured points exceeds PX (default 1)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object (also for errors)")
+    parser.set_defaults(run=run)
+
+
+def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path]:
+    """The measured points and both image paths, from a project or from --points/--left/--right."""
+    from apdesk.io.points_csv import read_points_csv
+    from apdesk.io.project_file import load_project
+
+    if args.project and (args.points or args.left or args.right):
+        raise CliError("bad_arguments", "give either a PROJECT or --points/--left/--right, not both")
+    if args.project:
+        project = load_project(args.project)
+        left, right = project.images.get("left"), project.images.get("right")
+        if left is None or right is None:
+            raise CliError("missing_image", f"{args.project}: the project names no {'left' if left is None else 'right'} image")
+        return project.points, Path(left), Path(right)
+    if not (args.points and args.left and args.right):
+        raise CliError("bad_arguments", "give a PROJECT, or all of --points CSV --left IMG --right IMG")
+    return read_points_csv(args.points), Path(args.left), Path(args.right)
+
+
+def _check_outputs_do_not_clobber_inputs(out_dir: Path, names: list[str], inputs: list[Path]) -> None:
+    for name in names:
+        target = out_dir / name
+        for source in inputs:
+            try:
+                same = target.exists() and os.path.samefile(target, source)
+            except OSError:
+                same = False
+            if same:
+                raise CliError("output_is_input", f"{target} is an input of this export; choose another --out")
+
+
+def run(args: argparse.Namespace) -> int:
+    from apdesk.export.normal_case_pair import (MAX_VERTICAL_PARALLAX_RMS, normal_case_pair_from_solution,
+                                                solve_points)
+    from apdesk.export.resample import ExportCancelled
+    from apdesk.export.writer import ExportError, export_normal_case_pair, output_names
+    from apdesk.io.errors import FormatError
+    from apdesk.io.images import image_size, load_image
+    from apdesk.project.model import ProjectError
+
+    try:
+        points, left_path, right_path = _inputs(args)
+        out_dir = Path(args.out)
+        if out_dir.exists() and not out_dir.is_dir():
+            raise CliError("bad_output", f"{out_dir}: exists and is not a directory")
+        limit = MAX_VERTICAL_PARALLAX_RMS if args.max_vertical_parallax is None else args.max_vertical_parallax
+        if not (limit > 0):
+            raise CliError("bad_arguments", "--max-vertical-parallax must be a positive number of pixels")
+        sizes = image_size(left_path), image_size(right_path)
+        solution = solve_points(points)
+        if not solution:
+            raise CliError(getattr(solution, "error_code", None) or "solve_failed",
+                           f"the stereo pair cannot be solved: {getattr(solution, 'error_message', '')}")
+        pair = normal_case_pair_from_solution(
+            solution, points, sizes[0], sizes[1], method=args.method, frame=args.frame,
+            projective_correction=not args.no_projective_correction, max_vertical_parallax=limit)
+        if not pair:
+            raise CliError(pair.error_code or "normal_case_failed", f"no normal-case export: {pair.error_message}")
+        names = output_names(args.fmt, args.side_by_side, args.homographies_only)
+        _check_outputs_do_not_clobber_inputs(out_dir, names, [left_path, right_path])
+        written = export_normal_case_pair(
+            pair, out_dir, lambda: load_image(left_path), lambda: load_image(right_path), fmt=args.fmt,
+            interpolation=args.interpolation, with_side_by_side=args.side_by_side,
+            homographies_only=args.homographies_only,
+            extra_json={"inputs": {"left": str(left_path), "right": str(right_path),
+                                   "left_size": list(sizes[0]), "right_size": list(sizes[1])}})
+    except CliError as exc:
+        return fail(exc.code, exc.message, args.json)
+    except (FormatError, ProjectError, ExportError) as exc:
+        return fail(exc.code, exc.message, args.json)
+    except ExportCancelled:
+        return fail("cancelled", "export cancelled", args.json)
+    except MemoryError:
+        return fail("out_of_memory", "not enough memory to resample these images", args.json)
+    except OSError as exc:
+        return fail("io_error", f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}".lstrip(": "), args.json)
+    vp = pair.vertical_parallax_px
+    if args.json:
+        print_json({"ok": True, "out": str(out_dir), "files": [p.name for p in written],
+                    "output_size": list(pair.output_size), "method": pair.method,
+                    "vertical_parallax_px": vp, "horizontal_parallax_px": pair.horizontal_parallax_px})
+    else:
+        print(f"normal case {pair.method}: {pair.output_size[0]} x {pair.output_size[1]} px, vertical parallax "
+              f"{vp['rms']:.3f} px rms / {vp['max']:.3f} px max over {len(pair.points)} points")
+        for path in written:
+            print(f"wrote {path}")
+    return EXIT_OK
