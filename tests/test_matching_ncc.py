@@ -4,6 +4,8 @@ import os
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -164,45 +166,59 @@ def test_floor_protects_tiny_residuals_and_scale_pool():
 
 # ---- the GUI side of the fine-tune --------------------------------------------------
 
-def test_refine_partner_uses_other_image_and_epipolar_line():
-    from apdesk.project.model import Point, Project
-    from apdesk.qt.refine_ui import RefineSettings, refine_partner
+def test_refine_against_anchor_uses_other_image_and_epipolar_line():
+    from apdesk.qt.refine_ui import RefineSettings, refine_against_anchor
 
     shift = np.array([1.7, 0.0])  # a normal-case pair: epipolar lines are rows
     left = as_uint8(texture(160, 200))
     right = as_uint8(texture(160, 200, warp=lambda x, y: (x - shift[0], y - shift[1])))
-    project = Project()
-    project.add_point(Point("9", left=(90.0, 70.0)))
     images = {"left": left, "right": right}
     # F of a pure x-shift: [xl, yl, 1] F [xr, yr, 1]ᵀ = yr - yl.
     F = np.array([[0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
-    res = refine_partner(project, "9", "right", (93.0, 74.0), images, F=F)
+    res = refine_against_anchor(images, "left", (90.0, 70.0), "right", (93.0, 74.0), F=F)
     assert res.ok, res.message
     assert res.xy[1] == pytest.approx(70.0, abs=1e-9)        # on the row of the left point
     assert res.xy[0] == pytest.approx(91.7, abs=0.1)
-    # The other direction: a click in the left image, anchor in the right.
-    project.add_point(Point("10", right=(121.7, 50.0)))
-    back = refine_partner(project, "10", "left", (118.0, 52.0), images,
-                          settings=RefineSettings(patch=15, search=8))
+    # The other direction: first click in the right image, second in the left.
+    back = refine_against_anchor(images, "right", (121.7, 50.0), "left", (118.0, 52.0),
+                                 settings=RefineSettings(patch=15, search=8))
     assert back.ok and np.hypot(back.xy[0] - 120.0, back.xy[1] - 50.0) < 0.1
-    assert not refine_partner(project, "9", "left", (1, 1), images)        # no right position
-    assert not refine_partner(project, "404", "left", (1, 1), images)
+    assert not refine_against_anchor(images, "left", (1, 1), "left", (1, 1))
+    missing = refine_against_anchor({"left": left}, "left", (90, 70), "right", (93, 74))
+    assert not missing and missing.xy == (93.0, 74.0) and "loaded" in missing.message
 
 
-def test_refine_settings_in_project(qtbot):
+def test_refine_partner_hook_and_settings_panel(qtbot):
     from apdesk.project.model import Project
-    from apdesk.qt.refine_ui import SETTINGS_KEY, RefinePanel, RefineResult, RefineSettings
+    from apdesk.qt.refine_ui import ENABLED_KEY, PARAMETERS_KEY, RefinePanel, RefineSettings, refine_partner
 
     project = Project()
-    project.set_setting(SETTINGS_KEY, {"enabled": True, "patch": 31, "search": "x"})
-    assert RefineSettings.of_project(project) == RefineSettings(enabled=True)  # bad field: defaults
-    project.set_setting(SETTINGS_KEY, {"enabled": True, "patch": 31, "threshold": 0.8})
+    project.set_setting(PARAMETERS_KEY, {"patch": 31, "search": "x"})
+    assert RefineSettings.of_project(project) == RefineSettings()  # bad field: defaults
+    project.set_setting(ENABLED_KEY, True)
+    project.set_setting(PARAMETERS_KEY, {"patch": 31, "threshold": 0.8})
     panel = RefinePanel(project)
     qtbot.addWidget(panel)
     assert panel.settings() == RefineSettings(True, 31, 15, 0.8)
     seen = []
     panel.settings_changed.connect(seen.append)
     panel.search_box.setValue(25)
-    assert project.settings[SETTINGS_KEY]["search"] == 25 and seen[-1]["search"] == 25
-    panel.show_result(RefineResult(False, (0.0, 0.0), 0.4, "correlation 0.40 is below the threshold 0.70"))
-    assert panel.result_label.text().startswith("refused: correlation 0.40")
+    assert project.settings[PARAMETERS_KEY]["search"] == 25 and seen[-1]["search"] == 25
+    panel.enabled_box.setChecked(False)
+    assert project.settings[ENABLED_KEY] is False
+
+    # The window hook, with a stand-in window (panes with pyramids, F, status bar).
+    left = as_uint8(texture(120, 120))
+    right = as_uint8(texture(120, 120, warp=lambda x, y: (x - 0.6, y + 0.3)))
+    messages = []
+    window = SimpleNamespace(
+        project=project, fundamental=None, show_message=messages.append, refine_panel=panel,
+        panes={"left": SimpleNamespace(pyramid=SimpleNamespace(base=left)),
+               "right": SimpleNamespace(pyramid=SimpleNamespace(base=right))})
+    res = refine_partner(window, "left", (60.0, 60.0), "right", (62.0, 58.0))
+    assert res.ok and np.hypot(res.xy[0] - 60.6, res.xy[1] - 59.7) < 0.1
+    assert messages[-1].startswith("Fine-tuned: correlation")
+    assert panel.result_label.text().startswith("accepted: correlation")
+    window.panes["right"] = SimpleNamespace(pyramid=None)
+    res = refine_partner(window, "left", (60.0, 60.0), "right", (62.0, 58.0))
+    assert not res and res.xy == (62.0, 58.0) and messages[-1].startswith("Fine-tune refused")

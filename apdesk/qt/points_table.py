@@ -415,6 +415,15 @@ class PointsTableView(QTableView):
         self.points_model.modelReset.connect(self._restore_selection)
         self._selected_id: str | None = None
 
+    @property
+    def source_model(self) -> PointsTableModel:
+        """The table model over the project (``is_large(id)``, ``residual(id, side)``)."""
+        return self.points_model
+
+    def detach(self) -> None:
+        """Stop listening to the project (before the view is thrown away)."""
+        self.points_model.detach()
+
     # ---- selection sync ------------------------------------------------------------
     def selected_ids(self) -> list[str]:
         """Ids of the selected rows, in view order."""

@@ -1,12 +1,13 @@
-"""Correlation fine-tune in the GUI: the settings box and the one call the panes make.
+"""Correlation fine-tune in the GUI: the settings box and the hook the window calls.
 
-After the operator clicks a point in the second image, the window calls
-:func:`refine_partner`; when it returns an accepted :class:`RefineResult` the pane
-pushes a ``MovePointCommand`` with ``result.xy`` (the click itself stays the guess),
-and :meth:`RefinePanel.show_result` shows the correlation coefficient.
+After the operator clicks the second image of a pair, the main window calls
+:func:`refine_partner` ``(window, anchor_side, anchor_xy, side, click_xy)`` and uses
+``result.xy`` as the partner position: the refined one when accepted, the click
+itself when refused (the message goes to the status bar either way).
 
-The settings live in ``project.settings["refine_by_correlation"]`` as a dict
-``{"enabled", "patch", "search", "threshold"}`` (saved with the project).
+Settings (saved with the project):
+``project.settings["refine_by_correlation"]`` — bool, fine-tune on/off;
+``project.settings["refine_parameters"]`` — ``{"patch", "search", "threshold"}``.
 
 Signals
 -------
@@ -16,7 +17,7 @@ RefinePanel.settings_changed(dict)
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -27,9 +28,11 @@ from apdesk.core.epipoles import epipolar_line_pixels
 from apdesk.matching.ncc import RefineResult, refine_by_correlation
 from apdesk.project.model import Project
 
-__all__ = ["RefineSettings", "RefinePanel", "refine_partner", "SETTINGS_KEY"]
+__all__ = ["RefineSettings", "RefinePanel", "refine_partner", "refine_against_anchor",
+           "ENABLED_KEY", "PARAMETERS_KEY"]
 
-SETTINGS_KEY = "refine_by_correlation"
+ENABLED_KEY = "refine_by_correlation"
+PARAMETERS_KEY = "refine_parameters"
 
 
 @dataclass(frozen=True)
@@ -42,71 +45,97 @@ class RefineSettings:
     threshold: float = 0.7
 
     @classmethod
-    def from_value(cls, value: Any) -> "RefineSettings":
-        """From the project setting (a dict, a bare bool, or missing); bad fields fall back."""
-        if isinstance(value, bool):
-            return cls(enabled=value)
-        if not isinstance(value, Mapping):
-            return cls()
+    def of_project(cls, project: Project) -> "RefineSettings":
+        """The project's settings; missing or bad fields fall back to the defaults."""
         d = cls()
+        enabled = bool(project.settings.get(ENABLED_KEY, False))
+        value = project.settings.get(PARAMETERS_KEY)
+        if not isinstance(value, Mapping):
+            return cls(enabled=enabled)
         try:
             patch = int(value.get("patch", d.patch))
             search = int(value.get("search", d.search))
             threshold = float(value.get("threshold", d.threshold))
         except (TypeError, ValueError):
-            return cls(enabled=bool(value.get("enabled", False)))
-        return cls(enabled=bool(value.get("enabled", False)),
-                   patch=min(max(patch, 7), 101), search=min(max(search, 2), 200),
-                   threshold=float(np.clip(threshold, 0.0, 1.0)) if np.isfinite(threshold) else d.threshold)
+            return cls(enabled=enabled)
+        if not np.isfinite(threshold):
+            threshold = d.threshold
+        return cls(enabled=enabled, patch=min(max(patch, 7), 101), search=min(max(search, 2), 200),
+                   threshold=float(np.clip(threshold, 0.0, 1.0)))
 
-    @classmethod
-    def of_project(cls, project: Project) -> "RefineSettings":
-        return cls.from_value(project.settings.get(SETTINGS_KEY))
+    def parameters(self) -> dict[str, Any]:
+        return {"patch": self.patch, "search": self.search, "threshold": self.threshold}
 
 
-def refine_partner(project: Project, point_id: str, side: str, click_xy, images: Mapping[str, Any],
-                   F: Any = None, settings: RefineSettings | None = None) -> RefineResult:
-    """Fine-tune a click in image ``side`` against the patch of the same point in the other image.
+def refine_against_anchor(images: Mapping[str, Any], anchor_side: str, anchor_xy, side: str, click_xy,
+                          F: Any = None, settings: RefineSettings | None = None) -> RefineResult:
+    """Fine-tune a click in image ``side`` against the patch about ``anchor_xy`` in the other image.
 
     Parameters
     ----------
-    project : Project
-    point_id : str
-        The point being measured; it must already have a position in the other image.
-    side : {"left", "right"}
-        The image just clicked (the second of the pair).
-    click_xy : (x, y)
-        The click, pixels.
     images : mapping
-        ``{"left": ndarray, "right": ndarray}`` (a pane's full-resolution arrays).
+        ``{"left": ndarray, "right": ndarray}`` (full resolution; grey or RGB).
+    anchor_side : {"left", "right"}
+        The image of the first click (the template), the opposite of ``side``.
+    anchor_xy, click_xy : (x, y)
+        The first click and the second click, pixels.
+    side : {"left", "right"}
+        The image just clicked.
     F : ndarray (3, 3), optional
         The solved pixel correlation ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``; when given the
-        search runs along the point's epipolar line.
+        search runs along the anchor's epipolar line.
     settings : RefineSettings, optional
-        Default: the project's.
 
     Returns
     -------
     RefineResult
         Tests false (with the click as ``xy``) when refused; never raises for bad input.
     """
-    settings = settings or RefineSettings.of_project(project)
-    other = "left" if side == "right" else "right"
-    guess = (float(click_xy[0]), float(click_xy[1]))
-    if point_id not in project:
-        return RefineResult(False, guess, None, f"no point {point_id!r} to refine")
-    anchor = project.point(point_id).xy(other)
-    if anchor is None:
-        return RefineResult(False, guess, None, f"point {point_id} is not measured in the {other} image yet")
+    settings = settings or RefineSettings()
+    try:
+        guess = (float(click_xy[0]), float(click_xy[1]))
+        anchor = (float(anchor_xy[0]), float(anchor_xy[1]))
+    except (TypeError, ValueError, IndexError):
+        return RefineResult(False, (0.0, 0.0), None, "fine-tune needs a click in both images")
+    if anchor_side == side or side not in ("left", "right"):
+        return RefineResult(False, guess, None, "fine-tune needs one click in each image")
     line = None
     if F is not None:
         F_arr = np.asarray(F, dtype=float)
         if F_arr.shape == (3, 3) and np.all(np.isfinite(F_arr)):
-            candidate = epipolar_line_pixels(F_arr, np.asarray(anchor, float), other)
+            candidate = epipolar_line_pixels(F_arr, np.asarray(anchor, float), anchor_side)
             if np.any(candidate):
                 line = candidate
-    return refine_by_correlation(images.get(other), anchor, images.get(side), guess, epipolar_line=line,
+    return refine_by_correlation(images.get(anchor_side), anchor, images.get(side), guess, epipolar_line=line,
                                  patch=settings.patch, search=settings.search, threshold=settings.threshold)
+
+
+def _pane_image(window: Any, side: str) -> np.ndarray | None:
+    pane = getattr(window, "panes", {}).get(side)
+    pyramid = getattr(pane, "pyramid", None)
+    return getattr(pyramid, "base", None)
+
+
+def refine_partner(window: Any, anchor_side: str, anchor_xy, side: str, click_xy) -> RefineResult:
+    """The main window's hook: refine the second click of a pair, report in the status bar.
+
+    Reads the images from ``window.panes[side].pyramid.base``, the solved F from
+    ``window.fundamental`` and the settings from ``window.project``. The returned
+    ``xy`` is the refined position when accepted, else the click.
+    """
+    project = getattr(window, "project", None)
+    settings = RefineSettings.of_project(project) if project is not None else RefineSettings()
+    images = {s: _pane_image(window, s) for s in ("left", "right")}
+    F = getattr(window, "fundamental", None)
+    result = refine_against_anchor(images, anchor_side, anchor_xy, side, click_xy,
+                                   F=F if not callable(F) else F(), settings=settings)
+    show = getattr(window, "show_message", None)
+    if callable(show):
+        show(("Fine-tuned: " if result.ok else "Fine-tune refused: ") + result.message)
+    panel = getattr(window, "refine_panel", None)
+    if isinstance(panel, RefinePanel):
+        panel.show_result(result)
+    return result
 
 
 class RefinePanel(QWidget):
@@ -166,10 +195,12 @@ class RefinePanel(QWidget):
             box.blockSignals(False)
 
     def _store(self, *_: Any) -> None:
-        value = asdict(self.settings())
-        self.project.set_setting(SETTINGS_KEY, value)  # echoes to _on_setting: reload is a no-op
-        self.settings_changed.emit(value)
+        s = self.settings()
+        # Each echoes to _on_setting; reloading the same values is a no-op.
+        self.project.set_setting(ENABLED_KEY, s.enabled)
+        self.project.set_setting(PARAMETERS_KEY, s.parameters())
+        self.settings_changed.emit({"enabled": s.enabled, **s.parameters()})
 
     def _on_setting(self, key: str) -> None:
-        if key == SETTINGS_KEY:
+        if key in (ENABLED_KEY, PARAMETERS_KEY):
             self._load()

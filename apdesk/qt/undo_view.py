@@ -9,7 +9,25 @@ from __future__ import annotations
 from PySide6.QtGui import QUndoStack
 from PySide6.QtWidgets import QDockWidget, QUndoView, QWidget
 
-__all__ = ["UndoHistoryDock"]
+__all__ = ["UndoHistoryView", "UndoHistoryDock"]
+
+
+class UndoHistoryView(QUndoView):
+    """``QUndoView`` on one stack with a plain-words first line and a tooltip.
+
+    Parameters
+    ----------
+    undo_stack : QUndoStack
+    parent : QWidget, optional
+    clean_text : str
+        Label of the state before the first edit.
+    """
+
+    def __init__(self, undo_stack: QUndoStack, parent: QWidget | None = None,
+                 clean_text: str = "Opened project") -> None:
+        super().__init__(undo_stack, parent)
+        self.setEmptyLabel(clean_text)
+        self.setToolTip("Click a step to undo or redo back to it")
 
 
 class UndoHistoryDock(QDockWidget):
@@ -27,9 +45,7 @@ class UndoHistoryDock(QDockWidget):
                  clean_text: str = "Opened project") -> None:
         super().__init__("Undo history", parent)
         self.setObjectName("undo_history_dock")  # QMainWindow.saveState needs a name
-        self.undo_view = QUndoView(undo_stack, self)
-        self.undo_view.setEmptyLabel(clean_text)
-        self.undo_view.setToolTip("Click a step to undo or redo back to it")
+        self.undo_view = UndoHistoryView(undo_stack, self, clean_text)
         self.setWidget(self.undo_view)
 
     @property
