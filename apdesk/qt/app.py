@@ -1,0 +1,146 @@
+"""Start the workspace: ``apdesk [PROJECT] [--demo] [--screenshot PNG] [--select ID]``.
+
+``--screenshot`` renders the real main window offscreen at a fixed size
+(:data:`SCREENSHOT_SIZE`), waits until the images are loaded and the solve is shown,
+writes the PNG and exits 0 (2 with a message when it cannot). With no project it
+shows the bundled demo.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+#: Size of ``--screenshot`` renderings (device pixels).
+SCREENSHOT_SIZE = (1600, 1000)
+#: How long ``--screenshot`` waits for the images.
+SCREENSHOT_TIMEOUT_S = 120.0
+
+
+def _error(message: str) -> int:
+    from apdesk.cli._common import fail
+    return fail("gui_error", message, as_json=False)
+
+
+def apply_style(app) -> None:
+    """Fusion style with a dark palette: photographs read best on a neutral dark grey."""
+    from PySide6.QtGui import QColor, QPalette
+
+    app.setStyle("Fusion")
+    palette = QPalette()
+    base, window, text = QColor(30, 31, 34), QColor(43, 45, 49), QColor(225, 227, 230)
+    roles = {
+        QPalette.ColorRole.Window: window, QPalette.ColorRole.WindowText: text,
+        QPalette.ColorRole.Base: base, QPalette.ColorRole.AlternateBase: QColor(38, 40, 44),
+        QPalette.ColorRole.ToolTipBase: window, QPalette.ColorRole.ToolTipText: text,
+        QPalette.ColorRole.Text: text, QPalette.ColorRole.Button: window,
+        QPalette.ColorRole.ButtonText: text, QPalette.ColorRole.BrightText: QColor(255, 80, 80),
+        QPalette.ColorRole.Highlight: QColor(42, 110, 187), QPalette.ColorRole.HighlightedText: QColor(255, 255, 255),
+        QPalette.ColorRole.Link: QColor(90, 170, 255), QPalette.ColorRole.PlaceholderText: QColor(140, 140, 140),
+    }
+    for role, color in roles.items():
+        palette.setColor(role, color)
+    for role in (QPalette.ColorRole.Text, QPalette.ColorRole.ButtonText, QPalette.ColorRole.WindowText):
+        palette.setColor(QPalette.ColorGroup.Disabled, role, QColor(120, 120, 120))
+    app.setPalette(palette)
+
+
+def make_application():
+    """The QApplication (created once), named for QSettings."""
+    from PySide6.QtWidgets import QApplication
+
+    from apdesk.qt.settings import APPLICATION, ORGANISATION
+
+    app = QApplication.instance()
+    if app is None:
+        app = QApplication([sys.argv[0] if sys.argv else "apdesk"])
+        apply_style(app)
+    app.setOrganizationName(ORGANISATION)
+    app.setApplicationName(APPLICATION)
+    return app
+
+
+def wait_until_ready(window, timeout_s: float = SCREENSHOT_TIMEOUT_S) -> bool:
+    """Process events until both panes finished loading; False on timeout."""
+    from PySide6.QtWidgets import QApplication
+
+    deadline = time.monotonic() + timeout_s
+    while window.images_loading():
+        if time.monotonic() > deadline:
+            return False
+        QApplication.processEvents()
+        time.sleep(0.005)
+    for _ in range(5):
+        QApplication.processEvents()
+    return True
+
+
+def render_screenshot(window, path: Path, select: str | None = None) -> str | None:
+    """Fit, select, render the window to ``path``; returns an error message or ``None``."""
+    from PySide6.QtWidgets import QApplication
+
+    if not wait_until_ready(window):
+        return "the images did not load in time"
+    window.fit_all()
+    if select:
+        if select not in window.project:
+            return f"--select: no point with id {select!r} in the project"
+        window.select_point(select, centre=True)
+    for _ in range(5):
+        QApplication.processEvents()
+    image = window.grab()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    if not image.save(str(tmp), "PNG"):
+        return f"could not write {path}"
+    os.replace(tmp, path)
+    return None
+
+
+def _project_path(args: Any) -> tuple[Path | None, str | None]:
+    if getattr(args, "project", None):
+        return Path(args.project), None
+    if getattr(args, "demo", False) or getattr(args, "screenshot", None):
+        try:
+            from apdesk.demo.resources import demo_project_path
+            return demo_project_path(), None
+        except (ImportError, FileNotFoundError) as exc:
+            return None, f"the demo project is not available: {exc}"
+    return None, None
+
+
+def run_gui(args: Any) -> int:
+    """Entry point of ``apdesk`` without a subcommand (see the module docstring)."""
+    screenshot = getattr(args, "screenshot", None)
+    if screenshot:
+        os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    project_path, problem = _project_path(args)
+    if problem:
+        return _error(problem)
+    if project_path is not None and not project_path.is_file():
+        return _error(f"{project_path}: no such project file")
+
+    app = make_application()
+    from apdesk.qt.main_window import MainWindow
+
+    window = MainWindow(persistent=not screenshot)
+    if screenshot:
+        window.resize(*SCREENSHOT_SIZE)
+        window.setFixedSize(*SCREENSHOT_SIZE)
+    if project_path is not None and not window.open_project(project_path, interactive=not screenshot):
+        if screenshot:
+            return _error(f"could not open {project_path}: {window._message}")
+    window.show()
+    if screenshot:
+        message = render_screenshot(window, Path(screenshot), getattr(args, "select", None))
+        window.close()
+        if message:
+            return _error(message)
+        print(f"wrote {screenshot}")
+        return 0
+    if getattr(args, "select", None):
+        window.select_point(args.select)
+    return int(app.exec())

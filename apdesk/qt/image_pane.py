@@ -1,0 +1,461 @@
+"""One photograph on screen: zoom, pan, markers, epipolar lines, loupe, crosshair.
+
+View coordinates of the pane's ViewBox *are* pixel coordinates (x right, y down,
+integer = pixel centre, :mod:`apdesk.core.conventions`): the one place that makes it
+so is :func:`set_pixel_rect`. The image itself is shown through a
+:class:`~apdesk.qt.image_tiles.DisplayPyramid`, so a 20000 x 20000 scan costs a
+screen-sized patch per pan/zoom and nothing per mouse move.
+
+Signals (of :class:`ImagePane`)
+-------------------------------
+clicked(side: str, x: float, y: float)
+    Left click on the image, not on a marker.
+point_clicked(side: str, point_id: str)
+    Left click on a marker.
+point_dragged(side: str, point_id: str, x: float, y: float, finished: bool)
+    A marker is being dragged (new position); ``finished`` on release.
+hovered(side: str, x: float, y: float)
+    The cursor moved over the pane (pixel coordinates, sub-pixel).
+hover_left(side: str)
+    The cursor left the pane.
+nudge(side: str, dx: float, dy: float)
+    Arrow key: move the selected point by ``(dx, dy)`` px (0.1 px with Shift).
+cancel(side: str)
+    Esc pressed in the pane.
+files_dropped(side: str, paths: list)
+    Files dropped on the pane.
+image_loaded(side: str, ok: bool, message: str)
+    Asynchronous loading finished.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import QObject, QPoint, QPointF, QRectF, QRunnable, Qt, QThreadPool, QTimer, Signal
+from PySide6.QtGui import QColor
+from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
+
+from apdesk.qt.image_tiles import DisplayPatch, DisplayPyramid
+from apdesk.qt.loupe import Loupe
+from apdesk.qt.overlays import EpipolarLineItem, EpipolarLineSet, Marker, MarkerLayer
+
+#: Zoom step of one wheel notch.
+WHEEL_ZOOM = 1.2
+#: Arrow-key step in pixels (with Shift: the fine step).
+NUDGE_STEP = 1.0
+NUDGE_FINE_STEP = 0.1
+
+
+def set_pixel_rect(item: pg.ImageItem, x0: float, y0: float, width_px: float, height_px: float) -> None:
+    """Place display data so that view coordinates equal pixel coordinates.
+
+    The data (any resolution) is stretched over image pixels ``x0 .. x0+width_px-1``
+    and ``y0 .. y0+height_px-1``; pixel ``(i, j)`` then covers ``[i-0.5, i+0.5] x
+    [j-0.5, j+0.5]`` in the view, its centre at the integers (OpenCV convention).
+    For a whole image of size ``W x H``: ``QRectF(-0.5, -0.5, W, H)``.
+    """
+    item.setRect(QRectF(x0 - 0.5, y0 - 0.5, float(width_px), float(height_px)))
+
+
+class _LoadSignals(QObject):
+    done = Signal(int, object, str)  # generation, DisplayPyramid | None, error message
+
+
+class _ImageLoadTask(QRunnable):
+    """Load an image file and build its display pyramid off the GUI thread."""
+
+    def __init__(self, path: Path, generation: int) -> None:
+        super().__init__()
+        self.path = path
+        self.generation = generation
+        self.signals = _LoadSignals()
+
+    def run(self) -> None:
+        from apdesk.io.images import load_image  # FORMATS
+        try:
+            image = load_image(self.path)
+            pyramid = DisplayPyramid(image)
+            del image
+        except MemoryError:
+            self.signals.done.emit(self.generation, None, f"{self.path.name}: not enough memory to load the image")
+            return
+        except Exception as exc:  # noqa: BLE001 - every failure becomes a message, not a traceback
+            message = getattr(exc, "message", None) or str(exc) or type(exc).__name__
+            self.signals.done.emit(self.generation, None, f"{self.path.name}: {message}")
+            return
+        self.signals.done.emit(self.generation, pyramid, "")
+
+
+class _MeasureViewBox(pg.ViewBox):
+    """ViewBox with the measuring mouse: click = measure/select, drag a marker = move it,
+    drag elsewhere = pan, wheel = zoom about the cursor."""
+
+    def __init__(self, pane: "ImagePane") -> None:
+        super().__init__(invertY=True, lockAspect=True, enableMenu=False)
+        self._pane = pane
+        self._drag_point: str | None = None
+        self._drag_origin: tuple[float, float] | None = None
+
+    def mouseClickEvent(self, ev) -> None:  # pyqtgraph override
+        if ev.button() == Qt.MouseButton.LeftButton:
+            ev.accept()
+            self._pane._left_click(ev.scenePos())
+        else:
+            ev.ignore()
+
+    def mouseDragEvent(self, ev, axis=None) -> None:  # pyqtgraph override
+        if ev.button() == Qt.MouseButton.LeftButton:
+            if ev.isStart():
+                self._drag_point = self._pane.markers.hit_test(ev.buttonDownScenePos())
+                self._drag_origin = self._pane.marker_xy(self._drag_point) if self._drag_point else None
+            if self._drag_point is not None and self._drag_origin is not None:
+                ev.accept()
+                start = self.mapSceneToView(ev.buttonDownScenePos())
+                now = self.mapSceneToView(ev.scenePos())
+                x = self._drag_origin[0] + now.x() - start.x()
+                y = self._drag_origin[1] + now.y() - start.y()
+                finished = ev.isFinish()
+                point_id = self._drag_point
+                if finished:
+                    self._drag_point = None
+                self._pane.point_dragged.emit(self._pane.side, point_id, x, y, finished)
+                return
+        super().mouseDragEvent(ev, axis)
+
+
+class _PaneGraphicsView(pg.GraphicsView):
+    def __init__(self, pane: "ImagePane") -> None:
+        super().__init__(background=QColor(38, 40, 44))
+        self._pane = pane
+        self.setAcceptDrops(True)
+
+    def keyPressEvent(self, ev) -> None:  # Qt override
+        key = ev.key()
+        step = NUDGE_FINE_STEP if ev.modifiers() & Qt.KeyboardModifier.ShiftModifier else NUDGE_STEP
+        moves = {Qt.Key.Key_Left: (-step, 0.0), Qt.Key.Key_Right: (step, 0.0),
+                 Qt.Key.Key_Up: (0.0, -step), Qt.Key.Key_Down: (0.0, step)}
+        if key in moves:
+            self._pane.nudge.emit(self._pane.side, *moves[key])
+            ev.accept()
+        elif key == Qt.Key.Key_Escape:
+            self._pane.cancel.emit(self._pane.side)
+            ev.accept()
+        else:
+            super().keyPressEvent(ev)
+
+    def leaveEvent(self, ev) -> None:  # Qt override
+        self._pane.hover_left.emit(self._pane.side)
+        self._pane.show_cursor(None)
+        super().leaveEvent(ev)
+
+    def dragEnterEvent(self, ev) -> None:  # Qt override
+        if ev.mimeData().hasUrls():
+            ev.acceptProposedAction()
+        else:
+            super().dragEnterEvent(ev)
+
+    def dragMoveEvent(self, ev) -> None:  # Qt override
+        if ev.mimeData().hasUrls():
+            ev.acceptProposedAction()
+        else:
+            super().dragMoveEvent(ev)
+
+    def dropEvent(self, ev) -> None:  # Qt override
+        paths = [u.toLocalFile() for u in ev.mimeData().urls() if u.isLocalFile()]
+        if paths:
+            ev.acceptProposedAction()
+            self._pane.files_dropped.emit(self._pane.side, paths)
+        else:
+            super().dropEvent(ev)
+
+
+class ImagePane(QWidget):
+    """A photograph (``side`` = ``"left"`` or ``"right"``) in a zoomable pixel-exact view."""
+
+    clicked = Signal(str, float, float)
+    point_clicked = Signal(str, str)
+    point_dragged = Signal(str, str, float, float, bool)
+    hovered = Signal(str, float, float)
+    hover_left = Signal(str)
+    nudge = Signal(str, float, float)
+    cancel = Signal(str)
+    files_dropped = Signal(str, list)
+    image_loaded = Signal(str, bool, str)
+
+    def __init__(self, side: str, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.side = side
+        self.pyramid: DisplayPyramid | None = None
+        self.path: Path | None = None
+        self.loading = False
+        self._generation = 0
+        self._patch: DisplayPatch | None = None
+
+        self.view = _PaneGraphicsView(self)
+        self.viewbox = _MeasureViewBox(self)
+        self.view.setCentralItem(self.viewbox)
+        self.viewbox.setMouseEnabled(True, True)
+        self.viewbox.disableAutoRange()
+
+        self.image_item = pg.ImageItem(axisOrder="row-major")
+        self.image_item.setAutoDownsample(False)
+        self.viewbox.addItem(self.image_item)
+
+        self.all_lines = EpipolarLineSet()
+        self.selected_line = EpipolarLineItem("line_selected", width=1.6, z=11)
+        self.pending_line = EpipolarLineItem("line_pending", width=1.6, z=12)
+        self.hover_line = EpipolarLineItem("line_hover", width=1.6, z=13)
+        self.markers = MarkerLayer()
+        for item in (self.all_lines, self.selected_line, self.pending_line, self.hover_line, self.markers):
+            self.viewbox.addItem(item, ignoreBounds=True)
+
+        crosshair_pen = pg.mkPen(QColor(255, 255, 255, 110), width=1)
+        self.crosshair_v = pg.InfiniteLine(angle=90, movable=False, pen=crosshair_pen)
+        self.crosshair_h = pg.InfiniteLine(angle=0, movable=False, pen=crosshair_pen)
+        for line in (self.crosshair_v, self.crosshair_h):
+            line.setZValue(30)
+            line.setVisible(False)
+            self.viewbox.addItem(line, ignoreBounds=True)
+        self.long_crosshair = False
+
+        self.title = QLabel(f"{side.capitalize()} photograph")
+        self.title.setObjectName("paneTitle")
+        self.title.setStyleSheet("#paneTitle { padding: 3px 8px; font-weight: 600; color: #dddddd;"
+                                 " background: #2b2d31; }")
+        self.placeholder = QLabel(f"Drop the {side} photograph here\nor use File ▸ Open {side} image…",
+                                  self.view)
+        self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.placeholder.setStyleSheet("color: #9aa0a6; font-size: 13pt; background: transparent;")
+        self.placeholder.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents, True)
+
+        self.loupe = Loupe(self.view.viewport())
+        self.loupe.setVisible(False)
+        self.loupe_enabled = False
+
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.setSpacing(0)
+        layout.addWidget(self.title)
+        layout.addWidget(self.view)
+
+        self._patch_timer = QTimer(self)
+        self._patch_timer.setSingleShot(True)
+        self._patch_timer.setInterval(30)
+        self._patch_timer.timeout.connect(self._refresh_patch)
+        self.viewbox.sigRangeChanged.connect(self._range_changed)
+        self.view.scene().sigMouseMoved.connect(self._mouse_moved)
+
+    # ---- image ---------------------------------------------------------------
+    @property
+    def image_size(self) -> tuple[int, int] | None:
+        """``(width, height)`` of the shown image, ``None`` when empty."""
+        return None if self.pyramid is None else (self.pyramid.width, self.pyramid.height)
+
+    def image_rect(self) -> tuple[float, float, float, float]:
+        """Pixel box ``(x_min, y_min, x_max, y_max)`` of the image (pixel edges)."""
+        w, h = self.image_size or (1, 1)
+        return (-0.5, -0.5, w - 0.5, h - 0.5)
+
+    def set_pyramid(self, pyramid: DisplayPyramid | None, path: Path | None = None, fit: bool = True) -> None:
+        """Show an image (``None`` clears the pane)."""
+        self.pyramid = pyramid
+        self.path = path
+        self._patch = None
+        self.placeholder.setVisible(pyramid is None)
+        if pyramid is None:
+            self.image_item.clear()
+            self.title.setText(f"{self.side.capitalize()} photograph")
+            return
+        name = path.name if path else "(image)"
+        self.title.setText(f"{self.side.capitalize()}: {name}   {pyramid.width} × {pyramid.height} px")
+        if fit:
+            self.fit()
+        self._refresh_patch()
+
+    def set_image_array(self, image: np.ndarray, path: Path | None = None) -> None:
+        """Show an image array (grey or RGB, 8/16 bit) synchronously."""
+        self._generation += 1
+        self.loading = False
+        self.set_pyramid(DisplayPyramid(image), path)
+
+    def load_file(self, path: Path | str | None) -> None:
+        """Load an image file in a worker thread; ``image_loaded`` reports the outcome."""
+        self._generation += 1
+        if path is None:
+            self.loading = False
+            self.set_pyramid(None)
+            return
+        path = Path(path)
+        self.loading = True
+        self.path = path
+        task = _ImageLoadTask(path, self._generation)
+        task.signals.done.connect(self._load_done)
+        self._current_task = task  # keep the signals object alive
+        QThreadPool.globalInstance().start(task)
+
+    def _load_done(self, generation: int, pyramid: DisplayPyramid | None, message: str) -> None:
+        if generation != self._generation:
+            return  # a newer request superseded this one
+        self.loading = False
+        self.set_pyramid(pyramid, self.path if pyramid is not None else None)
+        if pyramid is None:
+            self.placeholder.setText(f"Could not load the {self.side} photograph:\n{message}")
+        self.image_loaded.emit(self.side, pyramid is not None, message)
+
+    def _range_changed(self, *args) -> None:
+        if self.pyramid is not None and not self.pyramid.shows_whole:
+            self._patch_timer.start()
+
+    def _refresh_patch(self) -> None:
+        if self.pyramid is None:
+            return
+        (x0, x1), (y0, y1) = self.viewbox.viewRange()
+        w = max(int(self.viewbox.width()), 64)  # device px of the view area
+        h = max(int(self.viewbox.height()), 64)
+        if self._patch is not None and (self.pyramid.shows_whole or (
+                self._patch.covers(x0, y0, x1, y1) and self._patch_fits(x1 - x0, w))):
+            return
+        patch = self.pyramid.patch_for_view(x0, y0, x1, y1, w, h)
+        self._patch = patch
+        self.image_item.setImage(patch.data, autoLevels=False, levels=(0, 255))
+        set_pixel_rect(self.image_item, patch.x0, patch.y0, patch.width_px, patch.height_px)
+
+    def _patch_fits(self, visible_width: float, screen_width: int) -> bool:
+        """The current patch's texel size suits the zoom (within a factor of 2)."""
+        texel = self._patch.width_px / max(self._patch.data.shape[1], 1)
+        wanted = max(visible_width / screen_width, 1.0)
+        return texel <= wanted * 1.01 and (texel >= wanted / 2.0 or texel <= 1.0)
+
+    # ---- navigation ----------------------------------------------------------
+    def fit(self) -> None:
+        """Show the whole image."""
+        x0, y0, x1, y1 = self.image_rect()
+        self.viewbox.setRange(QRectF(x0, y0, x1 - x0, y1 - y0), padding=0.01)
+
+    def one_to_one(self) -> None:
+        """One image pixel per screen pixel, about the current centre."""
+        (x0, x1), (y0, y1) = self.viewbox.viewRange()
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        w, h = self.viewbox.width(), self.viewbox.height()
+        self.viewbox.setRange(QRectF(cx - w / 2, cy - h / 2, w, h), padding=0)
+
+    def centre_on(self, x: float, y: float) -> None:
+        """Pan (keeping the zoom) so that pixel ``(x, y)`` is in the centre."""
+        (x0, x1), (y0, y1) = self.viewbox.viewRange()
+        w, h = x1 - x0, y1 - y0
+        self.viewbox.setRange(QRectF(x - w / 2, y - h / 2, w, h), padding=0)
+
+    def ensure_visible(self, x: float, y: float) -> None:
+        """Pan to ``(x, y)`` only when it is outside the visible area."""
+        (x0, x1), (y0, y1) = self.viewbox.viewRange()
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            self.centre_on(x, y)
+
+    # ---- coordinate mapping --------------------------------------------------
+    def pixel_to_widget(self, x: float, y: float) -> QPointF:
+        """Pixel coordinates → position in ``self.view.viewport()`` (device px, float)."""
+        scene = self.viewbox.mapViewToScene(QPointF(x, y))
+        return QPointF(self.view.mapFromScene(scene))
+
+    def widget_to_pixel(self, pos: QPointF | QPoint) -> tuple[float, float]:
+        """Position in the viewport → pixel coordinates (sub-pixel)."""
+        scene = self.view.mapToScene(QPoint(int(pos.x()), int(pos.y()))) if isinstance(pos, QPoint) \
+            else self.view.mapToScene(pos.toPoint())
+        p = self.viewbox.mapSceneToView(scene)
+        return (p.x(), p.y())
+
+    def marker_xy(self, point_id: str | None) -> tuple[float, float] | None:
+        for m in self.markers.markers():
+            if m.point_id == point_id:
+                return (m.x, m.y)
+        return None
+
+    # ---- interaction ---------------------------------------------------------
+    def _left_click(self, scene_pos: QPointF) -> None:
+        if self.pyramid is None:
+            return
+        self.view.setFocus()
+        hit = self.markers.hit_test(scene_pos)
+        if hit is not None:
+            self.point_clicked.emit(self.side, hit)
+            return
+        p = self.viewbox.mapSceneToView(scene_pos)
+        self.clicked.emit(self.side, p.x(), p.y())
+
+    def _mouse_moved(self, scene_pos: QPointF) -> None:
+        if self.pyramid is None or not self.viewbox.sceneBoundingRect().contains(scene_pos):
+            return
+        p = self.viewbox.mapSceneToView(scene_pos)
+        x, y = p.x(), p.y()
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return
+        self.show_cursor((x, y))
+        self.hovered.emit(self.side, x, y)
+
+    def show_cursor(self, xy: tuple[float, float] | None) -> None:
+        """Update the long crosshair and the loupe for the cursor at ``xy`` (``None``: away)."""
+        show_cross = self.long_crosshair and xy is not None
+        self.crosshair_v.setVisible(show_cross)
+        self.crosshair_h.setVisible(show_cross)
+        if show_cross:
+            self.crosshair_v.setPos(xy[0])
+            self.crosshair_h.setPos(xy[1])
+        show_loupe = self.loupe_enabled and xy is not None and self.pyramid is not None
+        self.loupe.setVisible(show_loupe)
+        if show_loupe:
+            self._place_loupe(xy)
+            self.loupe.show_at(self.pyramid.base, xy[0], xy[1], self.markers.markers())
+
+    def _place_loupe(self, xy: tuple[float, float]) -> None:
+        vp = self.view.viewport()
+        margin = 8
+        # park it in the top-right corner, or top-left when the cursor is there
+        cursor = self.pixel_to_widget(*xy)
+        right = QPoint(vp.width() - self.loupe.width() - margin, margin)
+        if cursor.x() > right.x() - 20 and cursor.y() < self.loupe.height() + 2 * margin:
+            right = QPoint(margin, margin)
+        self.loupe.move(right)
+
+    def set_loupe(self, enabled: bool) -> None:
+        self.loupe_enabled = bool(enabled)
+        if not enabled:
+            self.loupe.setVisible(False)
+
+    def set_long_crosshair(self, enabled: bool) -> None:
+        self.long_crosshair = bool(enabled)
+        if not enabled:
+            self.crosshair_v.setVisible(False)
+            self.crosshair_h.setVisible(False)
+
+    # ---- overlays ------------------------------------------------------------
+    def set_markers(self, markers: list[Marker]) -> None:
+        self.markers.set_markers(markers)
+
+    def set_hover_line(self, line) -> None:
+        self.hover_line.set_line(line, self.image_rect())
+
+    def set_selected_line(self, line) -> None:
+        self.selected_line.set_line(line, self.image_rect())
+
+    def set_pending_line(self, line) -> None:
+        self.pending_line.set_line(line, self.image_rect())
+
+    def set_all_lines(self, lines) -> None:
+        if lines is None:
+            self.all_lines.setVisible(False)
+        else:
+            self.all_lines.set_lines(lines, self.image_rect())
+
+    def resizeEvent(self, ev) -> None:  # Qt override
+        super().resizeEvent(ev)
+        self.placeholder.setGeometry(self.view.viewport().rect())
+
+
+def is_image_file(path: str | os.PathLike) -> bool:
+    """True for the photograph formats apdesk opens (by extension)."""
+    return Path(path).suffix.lower() in {".tif", ".tiff", ".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm"}

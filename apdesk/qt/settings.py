@@ -1,0 +1,67 @@
+"""Persistent preferences of the workspace (QSettings): window layout, recent files.
+
+All settings go through :func:`app_settings`, an INI file in the user's config
+directory (organisation / application ``apdesk``). Tests redirect it with
+``QSettings.setPath(QSettings.Format.IniFormat, QSettings.Scope.UserScope, tmpdir)``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtCore import QByteArray, QSettings
+from PySide6.QtWidgets import QMainWindow
+
+ORGANISATION = "apdesk"
+APPLICATION = "apdesk"
+#: Number of entries in File ▸ Recent files.
+RECENT_MAX = 10
+
+
+def app_settings() -> QSettings:
+    """The settings store of apdesk (INI format, user scope)."""
+    return QSettings(QSettings.Format.IniFormat, QSettings.Scope.UserScope, ORGANISATION, APPLICATION)
+
+
+def recovery_directory(settings: QSettings) -> Path:
+    """Directory for autosave / recovery files: next to the settings file."""
+    return Path(settings.fileName()).resolve().parent / "recovery"
+
+
+def _as_list(value) -> list[str]:
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return [value] if value else []
+    return [str(v) for v in value]
+
+
+def recent_files(settings: QSettings) -> list[Path]:
+    """Recently opened project files that still exist, newest first."""
+    return [Path(p) for p in _as_list(settings.value("recent/files")) if Path(p).is_file()]
+
+
+def add_recent_file(settings: QSettings, path: Path | str) -> list[Path]:
+    """Put ``path`` first in the recent-files list (no duplicates, at most RECENT_MAX)."""
+    path = str(Path(path).resolve())
+    entries = [p for p in _as_list(settings.value("recent/files")) if p != path]
+    entries = [path] + entries[:RECENT_MAX - 1]
+    settings.setValue("recent/files", entries)
+    return [Path(p) for p in entries]
+
+
+def save_window_layout(settings: QSettings, window: QMainWindow) -> None:
+    settings.setValue("window/geometry", window.saveGeometry())
+    settings.setValue("window/state", window.saveState())
+
+
+def restore_window_layout(settings: QSettings, window: QMainWindow) -> bool:
+    """Restore geometry and dock layout; False when nothing (valid) was stored."""
+    geometry = settings.value("window/geometry")
+    state = settings.value("window/state")
+    ok = False
+    if isinstance(geometry, QByteArray) and not geometry.isEmpty():
+        ok = window.restoreGeometry(geometry)
+    if isinstance(state, QByteArray) and not state.isEmpty():
+        ok = window.restoreState(state) and ok
+    return ok
