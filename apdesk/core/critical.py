@@ -1,0 +1,395 @@
+"""Detection of critical configurations of projective image correlation (Brandstätter 1996, 2.3).
+
+The correlation ``Z`` is determined by the homogeneous system ``A vec(Z) = 0`` (2.1.3; the
+paper's ``A8``, 2.2.4). It fails or becomes unstable when the homologous points and the
+centres are in one of the critical configurations of section 2.3 (ERRATA reading guide,
+items 6 and 7):
+
+* fewer than 8 homologous points (including the basic points);
+* the basic points G0, G1, G2 collinear in an image;
+* the image of G3 on a line through two basic points (restriction a of 1.3: ``u31 = 0`` or
+  ``u32 = 0``) or on the line G1G2 (``u30 = 0``: the centre lies in the plane E through G1,
+  G2, G3, restriction b);
+* all object points in one plane, or all but one ("7 coplanar + 1": at least two must be off
+  the plane, as the paper says after det(A7));
+* six coplanar points on one conic plus two others (a 2 × 3 raster lies on two lines — the
+  paper's "Gruber raster" remark);
+* all points and both centres on one ruled quadric (the critical surface: cylinder, cone,
+  hyperbolic paraboloid; also a raster with rows parallel to the base).
+
+The numeric figure is ``σ8/σ1`` of the Hartley-normalised ``n × 9`` design matrix (ERRATA
+guide item 6; ``det A8`` alone depends on scale and is useless): below ``1e-9`` the
+configuration is critical, below ``1e-3`` weak. The paper's example (points 1–8) scores
+1.4e-2. The structural tests (plane by homographies, conic fit) name the cause.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+
+from apdesk.core.correlation import correlation_design_rows, hartley_normalisation
+
+__all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure",
+           "CRITICAL_FIGURE", "WEAK_FIGURE", "MIN_POINTS", "RECOMMENDED_POINTS"]
+
+#: ``σ8/σ1`` below this: critical (the system is numerically singular).
+CRITICAL_FIGURE = 1e-9
+#: ``σ8/σ1`` below this: weak (unstable correlation).
+WEAK_FIGURE = 1e-3
+#: The linear method needs 8 homologous points incl. the basic points.
+MIN_POINTS = 8
+#: With fewer points there is no redundancy to detect blunders.
+RECOMMENDED_POINTS = 12
+#: Relative geometric measures (affine units, sines) below this are "exactly" degenerate ...
+_GEOMETRY_CRITICAL = 1e-6
+#: ... and below this weak.
+_GEOMETRY_WEAK = 0.02
+
+
+@dataclass
+class Issue:
+    """One finding: a ``code``, ``"critical"`` or ``"weak"``, what to do, and the figure."""
+
+    code: str
+    severity: str
+    message: str
+    figure: float | None = None
+    points: tuple[int, ...] = ()
+
+    def to_dict(self) -> dict:
+        return {"code": self.code, "severity": self.severity, "message": self.message,
+                "figure": self.figure, "points": list(self.points)}
+
+
+@dataclass
+class Diagnosis:
+    """Result of :func:`diagnose_configuration`; tests false when a critical issue was found.
+
+    Attributes
+    ----------
+    ok : bool
+        No critical issue.
+    issues : list of Issue
+    conditioning : float or None
+        ``σ8/σ1`` of the normalised design matrix (None with fewer than 8 points).
+    rank : int or None
+        Number of singular values of the design matrix above ``CRITICAL_FIGURE · σ1`` (8 for a
+        regular configuration, at most 8).
+    n_points : int
+    """
+
+    ok: bool
+    issues: list[Issue] = field(default_factory=list)
+    conditioning: float | None = None
+    rank: int | None = None
+    n_points: int = 0
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+    @property
+    def codes(self) -> list[str]:
+        return [i.code for i in self.issues]
+
+    def issue(self, code: str) -> Issue | None:
+        """The first issue with this code, or None."""
+        return next((i for i in self.issues if i.code == code), None)
+
+    def to_dict(self) -> dict:
+        return {"ok": self.ok, "conditioning": self.conditioning, "rank": self.rank,
+                "n_points": self.n_points, "issues": [i.to_dict() for i in self.issues]}
+
+
+# ----------------------------------------------------------------------------------------
+
+
+def _normalised(points: np.ndarray) -> np.ndarray:
+    """Hartley-normalised ``(N, 2)`` coordinates (centroid 0, mean distance √2)."""
+    T = hartley_normalisation(points)
+    return points @ T[:2, :2].T + T[:2, 2]
+
+
+def conditioning_figure(u_left: np.ndarray, u_right: np.ndarray) -> tuple[float, np.ndarray]:
+    """``σ8/σ1`` of the Hartley-normalised ``n × 9`` design matrix of ``u'ᵀ Z u'' = 0``.
+
+    Parameters
+    ----------
+    u_left, u_right : array (N, 2), N ≥ 8
+        Homologous points in any consistent coordinates (pixels or image affine).
+
+    Returns
+    -------
+    figure : float
+        ``σ8/σ1`` (ERRATA guide item 6); 0 for a rank-deficient system.
+    singular_values : ndarray (min(N, 9),)
+
+    Raises
+    ------
+    ValueError
+        Fewer than 8 points, or all points of an image coincide.
+    """
+    a = np.asarray(u_left, dtype=float).reshape(-1, 2)
+    b = np.asarray(u_right, dtype=float).reshape(-1, 2)
+    if len(a) < MIN_POINTS:
+        raise ValueError(f"at least {MIN_POINTS} points are needed, got {len(a)}")
+    s = np.linalg.svd(correlation_design_rows(_normalised(a), _normalised(b)), compute_uv=False)
+    return (float(s[7] / s[0]) if s[0] > 0 else 0.0), s
+
+
+def _collinearity(p0, p1, p2) -> float:
+    """Height of the triangle over its longest side, relative to that side (0 = collinear)."""
+    sides = [np.linalg.norm(p1 - p0), np.linalg.norm(p2 - p1), np.linalg.norm(p0 - p2)]
+    longest = max(sides)
+    if longest == 0.0:
+        return 0.0
+    area2 = abs((p1[0] - p0[0]) * (p2[1] - p0[1]) - (p1[1] - p0[1]) * (p2[0] - p0[0]))
+    return float(area2 / (longest * longest))
+
+
+def _severity(value: float) -> str | None:
+    if value < _GEOMETRY_CRITICAL:
+        return "critical"
+    if value < _GEOMETRY_WEAK:
+        return "weak"
+    return None
+
+
+def _check_basic_points(u: dict[str, np.ndarray], basic: tuple[int, ...]) -> list[Issue]:
+    issues = []
+    for side, pts in u.items():
+        g = pts[list(basic)]
+        c = _collinearity(g[0], g[1], g[2])
+        sev = _severity(c)
+        if sev:
+            issues.append(Issue(
+                "collinear_basic_points", sev,
+                f"the basic points G0, G1, G2 are {'nearly ' if sev == 'weak' else ''}collinear in "
+                f"the {side} image: the affine image system is undefined or unstable — choose "
+                "three basic points that form a large, well-shaped triangle", c, tuple(basic[:3])))
+            continue
+        if len(basic) < 4:
+            continue
+        frame = np.column_stack([g[1] - g[0], g[2] - g[0]])
+        u31, u32 = np.linalg.solve(frame, g[3] - g[0])
+        u30 = 1.0 - u31 - u32
+        for value, line, name in ((u31, "G0G2", "u31"), (u32, "G0G1", "u32")):
+            sev = _severity(abs(value))
+            if sev:
+                issues.append(Issue(
+                    "g3_coplanar", sev,
+                    f"the image of G3 lies {'nearly ' if sev == 'weak' else ''}on the line {line} "
+                    f"in the {side} image ({name} = {value:.3g}, restriction a): G3 is in a plane "
+                    f"through the centre and {line} — choose G3 well off the plane G0G1G2 and off "
+                    "these lines", abs(float(value)), (basic[3],)))
+        sev = _severity(abs(u30))
+        if sev:
+            issues.append(Issue(
+                "centre_on_plane_E", sev,
+                f"the image of G3 lies {'nearly ' if sev == 'weak' else ''}on the line G1G2 in the "
+                f"{side} image (u30 = {u30:.3g}): the {side} centre is in the plane E through G1, "
+                "G2, G3 (restriction b) — choose another G3", abs(float(u30)), (basic[3],)))
+    return issues
+
+
+def _barycentric(y: np.ndarray) -> np.ndarray:
+    y = np.asarray(y, dtype=float).ravel()
+    if y.size == 3:
+        return np.array([1.0 - y.sum(), *y])
+    if y.size == 4:
+        return np.array([y[0] - y[1:].sum(), *y[1:]])
+    raise ValueError("a centre needs 3 affine or 4 quasi-homogeneous coordinates")
+
+
+def _check_centres(centres) -> list[Issue]:
+    issues = []
+    for side, c in zip(("left", "right"), centres):
+        if c is None:
+            continue
+        Y = _barycentric(c)
+        Y = Y / np.abs(Y).max()
+        sev = _severity(abs(Y[0]))
+        if sev:
+            issues.append(Issue(
+                "centre_on_plane_E", sev,
+                f"the {side} centre lies {'nearly ' if sev == 'weak' else ''}in the plane E "
+                f"y1 + y2 + y3 = 1 through G1, G2, G3 (y00 = {Y[0]:.3g} relative, restriction b): "
+                "μ of (1.3.5) is undefined — choose another G3", abs(float(Y[0]))))
+        for i, plane in ((1, "G0G2G3"), (2, "G0G1G3"), (3, "G0G1G2")):
+            sev = _severity(abs(Y[i]))
+            if sev:
+                issues.append(Issue(
+                    "centre_on_basic_plane", sev,
+                    f"the {side} centre lies {'nearly ' if sev == 'weak' else ''}in the plane "
+                    f"{plane} (y0{i} ≈ 0, E09) — choose other basic points", abs(float(Y[i]))))
+    return issues
+
+
+def _homography_dlt(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``H`` (3, 3) with ``(y, 1) ∝ H (x, 1)`` from ≥ 4 pairs, DLT."""
+    n = len(x)
+    X = np.column_stack([x, np.ones(n)])
+    A = np.zeros((2 * n, 9))
+    A[0::2, 3:6] = -X
+    A[0::2, 6:9] = y[:, 1:2] * X
+    A[1::2, 0:3] = X
+    A[1::2, 6:9] = -y[:, 0:1] * X
+    return np.linalg.svd(A)[2][-1].reshape(3, 3)
+
+
+def _transfer_error(H: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    h = np.column_stack([x, np.ones(len(x))]) @ H.T
+    w = h[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        err = np.linalg.norm(h[:, :2] / w[:, None] - y, axis=1)
+    return np.where(np.abs(w) > 1e-12 * np.abs(h).max(axis=1), err, np.inf)
+
+
+def _largest_plane(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
+    """Indices of the largest set of pairs related by one homography (object points in a plane).
+
+    Every 4-subset is tried for ``N ≤ 12``, otherwise 600 seeded random ones; the best
+    consensus set is refitted.
+    """
+    n = len(a)
+    if n <= 12:
+        subsets = combinations(range(n), 4)
+    else:
+        rng = np.random.default_rng(0)
+        subsets = (rng.choice(n, 4, replace=False) for _ in range(600))
+    best = np.array([], dtype=int)
+    for s in subsets:
+        s = list(s)
+        if min(_collinearity(*a[list(t)]) for t in combinations(s, 3)) < 1e-9:
+            continue
+        H = _homography_dlt(a[s], b[s])
+        inliers = np.flatnonzero(_transfer_error(H, a, b) < tol)
+        if len(inliers) > len(best):
+            best = inliers
+            if len(best) == n:
+                break
+    if len(best) >= 4:
+        H = _homography_dlt(a[best], b[best])
+        refined = np.flatnonzero(_transfer_error(H, a, b) < tol)
+        if len(refined) >= len(best):
+            best = refined
+    return best
+
+
+def _on_conic(p: np.ndarray, tol: float) -> bool:
+    """True when the ≥ 6 points ``p (k, 2)`` lie on one conic (σ6/σ1 of the k × 6 design)."""
+    x, y = p[:, 0], p[:, 1]
+    A = np.column_stack([x * x, x * y, y * y, x, y, np.ones(len(p))])
+    s = np.linalg.svd(A, compute_uv=False)
+    return bool(s[5] <= tol * s[0])
+
+
+def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 1, 2, 3),
+                           centres=None, plane_tolerance: float = 2e-3,
+                           critical_figure: float = CRITICAL_FIGURE,
+                           weak_figure: float = WEAK_FIGURE) -> Diagnosis:
+    """Detect the critical configurations of section 2.3 before (or after) solving.
+
+    Parameters
+    ----------
+    u_left, u_right : array (N, 2)
+        Homologous points, pixels or image affine coordinates (the same in both images).
+    basic : tuple of int, optional
+        Row indices of G0, G1, G2 (and G3) in the arrays; ``None`` skips the basic-point
+        checks. Default: the first four rows.
+    centres : pair of arrays, optional
+        ``(y'0, y''0)`` of a relative orientation (affine (3,) or quasi-homogeneous (4,)),
+        or an object with ``centre_left`` / ``centre_right``; enables the restriction-b test
+        on the centres themselves.
+    plane_tolerance : float
+        Transfer error (in Hartley-normalised units, image size ≈ 2) below which a pair
+        counts as lying on a common plane; also the relative tolerance of the conic fit.
+    critical_figure, weak_figure : float
+        Thresholds for ``σ8/σ1``.
+
+    Returns
+    -------
+    Diagnosis
+        ``ok`` unless a critical issue was found; ``conditioning`` is ``σ8/σ1``.
+    """
+    try:
+        a = np.asarray(u_left, dtype=float).reshape(-1, 2)
+        b = np.asarray(u_right, dtype=float).reshape(-1, 2)
+    except ValueError:
+        return Diagnosis(False, [Issue("bad_input", "critical",
+                                       "the point arrays must have shape (N, 2)")])
+    n = len(a)
+    if len(b) != n or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return Diagnosis(False, [Issue("bad_input", "critical",
+                                       "left and right need the same number of finite points")],
+                         n_points=n)
+    issues: list[Issue] = []
+    if n < MIN_POINTS:
+        issues.append(Issue("too_few_points", "critical",
+                            f"only {n} homologous points: the correlation needs at least "
+                            f"{MIN_POINTS} (including the basic points) — measure "
+                            f"{MIN_POINTS - n} more, {RECOMMENDED_POINTS} or more are recommended",
+                            float(n)))
+    elif n < RECOMMENDED_POINTS:
+        issues.append(Issue("too_few_points", "weak",
+                            f"only {n} homologous points: no redundancy to detect blunders — "
+                            f"measure {RECOMMENDED_POINTS} or more", float(n)))
+    if basic is not None:
+        if len(basic) < 3 or max(basic) >= n or min(basic) < 0:
+            issues.append(Issue("bad_input", "critical",
+                                f"basic point indices {tuple(basic)} do not fit {n} points"))
+        else:
+            issues += _check_basic_points({"left": a, "right": b}, tuple(basic))
+    if centres is not None:
+        if hasattr(centres, "centre_left"):
+            centres = (centres.centre_left, centres.centre_right)
+        issues += _check_centres(centres)
+
+    figure = rank = None
+    if n >= MIN_POINTS:
+        try:
+            figure, s = conditioning_figure(a, b)
+        except ValueError as exc:
+            issues.append(Issue("coincident_points", "critical",
+                                f"{exc} — measure distinct, well-spread points"))
+        else:
+            rank = int(np.sum(s > critical_figure * s[0]))
+            issues += _explain(a, b, figure, plane_tolerance, critical_figure, weak_figure)
+    ok = not any(i.severity == "critical" for i in issues)
+    return Diagnosis(ok, issues, figure, rank, n)
+
+
+def _explain(a, b, figure, tol, critical_figure, weak_figure) -> list[Issue]:
+    """Name the configuration behind a small ``σ8/σ1`` (coplanar, conic, critical surface)."""
+    an, bn = _normalised(a), _normalised(b)
+    n = len(a)
+    severity = ("critical" if figure < critical_figure else
+                "weak" if figure < weak_figure else None)
+    plane = _largest_plane(an, bn, tol)
+    off = n - len(plane)
+    if len(plane) >= 4 and off <= 1:
+        sev = severity or "weak"
+        if off == 0:
+            msg = ("all points lie nearly in one plane — measure points off the plane (at least "
+                   "two, better many, clearly in front of or behind it)")
+        else:
+            outlier = sorted(set(range(n)) - set(plane.tolist()))
+            msg = (f"all points but one (row {outlier[0]}) lie nearly in one plane (7 coplanar + 1) "
+                   "— at least two points must be off the plane: measure more points off it")
+        return [Issue("coplanar_points", sev, msg, figure, tuple(int(i) for i in plane))]
+    if severity is None:
+        return []
+    if len(plane) >= 6 and off <= 2 and _on_conic(an[plane], max(tol, 1e-12)):
+        return [Issue("points_on_conic", severity,
+                      "six or more coplanar points lie on one conic (e.g. a regular 2 x 3 raster "
+                      "lies on two lines) with only two points off their plane — move points off "
+                      "the conic or measure more points off the plane", figure,
+                      tuple(int(i) for i in plane))]
+    return [Issue("critical_surface", severity,
+                  ("the points and both projection centres lie " +
+                   ("" if severity == "critical" else "nearly ") +
+                   "on one ruled quadric (critical surface: cylinder, cone, hyperbolic paraboloid; "
+                   "also a regular raster with rows parallel to the base) — add points off that "
+                   "surface, at other heights and irregularly spread"), figure)]
