@@ -157,7 +157,7 @@ def test_floor_protects_tiny_residuals_and_scale_pool():
     solve = np.array([True] * 3 + [False] * 4)
     mask, thr = large_residual_mask(r, scale_from=solve)
     assert mask.tolist() == [False] * 3 + [True] * 4
-    assert thr == pytest.approx(3 * 1.4826 * 0.25)
+    assert thr == pytest.approx(3.5 * 1.4826 * 0.25)
     mask_all, _ = large_residual_mask(r)  # a majority of bad points hides them all
     assert not mask_all.any()
     empty, none_thr = large_residual_mask([])

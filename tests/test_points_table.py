@@ -4,7 +4,7 @@ import os
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
-import math
+import numpy as np
 from types import SimpleNamespace
 
 import pytest
@@ -104,8 +104,11 @@ def test_rename_role_and_check_via_table(setup):
     assert not project.point("10").check
 
 
-def residual_solution(values):
-    return FakeSolution(residuals={pid: (l, r) for pid, (l, r) in values.items()})
+def residual_solution(values, ok=True):
+    """The residual fields of a StereoSolution (apdesk.core.stereo)."""
+    return FakeSolution(ok=ok, residual_ids=list(values),
+                        residual_left_px=np.array([v[0] for v in values.values()], dtype=float),
+                        residual_right_px=np.array([v[1] for v in values.values()], dtype=float))
 
 
 def test_residuals_shown_never_nan_and_flagged(setup):
@@ -121,7 +124,7 @@ def test_residuals_shown_never_nan_and_flagged(setup):
     assert "mis-click" in cell(view, 3, COL["res_left"], Qt.ItemDataRole.ToolTipRole)
     view.set_solution(None)
     assert column(view, COL["res_left"]) == [""] * 6 and "large residual" not in column(view, COL["flags"])
-    view.set_solution(FakeSolution(ok=False, residuals={"5": (1.0, 1.0)}))
+    view.set_solution(residual_solution({"5": (1.0, 1.0)}, ok=False))
     assert column(view, COL["res_left"]) == [""] * 6
 
 
@@ -171,9 +174,41 @@ def test_delete_key_removes_selection_in_one_step(setup, qtbot):
     assert project.index_of("10") == 1
 
 
-def test_residuals_from_solution_shapes():
+def _solve(points):
+    from apdesk.core.stereo import solve_stereo
+
+    return solve_stereo([p.id for p in points], [p.role for p in points], [p.left for p in points],
+                        [p.right for p in points], exclude=[p.id for p in points if p.check])
+
+
+def test_misclick_flagged_in_a_real_solve(qtbot):
+    from apdesk.core.epipoles import epipolar_line_pixels
+    from apdesk.demo.resources import merton_points_csv_path
+    from apdesk.io.points_csv import read_points_csv
+
+    points = read_points_csv(merton_points_csv_path())
+    clean = _solve(points)
+    assert clean, clean.error_message
+    bad, check = points[20], points[30]
+    # A 4 px mis-click across the epipolar line of the point (along it, it is invisible).
+    a, b, _ = epipolar_line_pixels(clean.F, bad.left, "left")
+    moved = (bad.right[0] + 4.0 * a, bad.right[1] + 4.0 * b)
+    points = [Point(p.id, p.role, p.left, moved if p is bad else p.right, check=p is check) for p in points]
+    project = Project()
+    project.replace_points(points)
+    solution = _solve(points)
+    assert solution, solution.error_message
+    view = PointsTableView(project, QUndoStack())
+    qtbot.addWidget(view)
+    view.set_solution(clean)
+    model = view.source_model
+    assert not any(model.is_large(p.id) for p in points)  # the clean measurement: no alarm
+    view.set_solution(solution)
+    residuals = residuals_from_solution(solution)
+    assert set(residuals) == {p.id for p in points}
+    assert model.is_large(bad.id) and sum(model.is_large(p.id) for p in points) == 1
+    row = model.row_of(bad.id)
+    assert float(cell(view, row, COL["res_right"])) == pytest.approx(residuals[bad.id][1], abs=0.005)
+    assert cell(view, row, COL["flags"]) == "large residual"
+    assert "check" in cell(view, model.row_of(check.id), COL["flags"])
     assert residuals_from_solution(None) == {}
-    s = FakeSolution(residuals={"1": {"left": 0.5, "right": math.inf}, "2": SimpleNamespace(left=1, right=2)})
-    assert residuals_from_solution(s) == {"1": (0.5, None), "2": (1.0, 2.0)}
-    s = FakeSolution(residuals_left={"1": 0.1}, residuals_right={"1": 0.2, "3": 0.3})
-    assert residuals_from_solution(s) == {"1": (0.1, 0.2), "3": (None, 0.3)}

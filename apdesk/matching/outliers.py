@@ -35,7 +35,7 @@ def robust_sigma(residuals: np.ndarray) -> float | None:
     return float(MAD_TO_SIGMA * np.median(r))
 
 
-def large_residual_mask(residuals: np.ndarray, factor: float = 3.0, floor_px: float = 1.0,
+def large_residual_mask(residuals: np.ndarray, factor: float = 3.5, floor_px: float = 1.0,
                         scale_from: np.ndarray | None = None) -> tuple[np.ndarray, float | None]:
     """Flag residuals far above the bulk: ``|r| > max(factor · σ̂, floor_px)``.
 
@@ -45,6 +45,9 @@ def large_residual_mask(residuals: np.ndarray, factor: float = 3.0, floor_px: fl
         Residuals in pixels; non-finite entries are "not available" and never flagged.
     factor : float
         Multiple of the robust σ̂ (:func:`robust_sigma`) above which a residual is large.
+        3.5 rather than 3: least squares spreads one gross error over its neighbours,
+        and on the Merton pair (50 points, one 4 px mis-click in a seeded random direction,
+        40 seeded trials) 3 gave 20 false alarms, 3.5 gave 12, 4 gave 3 but missed more.
     floor_px : float
         Residuals up to this size are never flagged (with 8 points, or a very good
         measurement, σ̂ is tiny and sub-pixel residuals are no mis-click).

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QAbstractTableModel, QItemSelectionModel, QModelIndex, QSortFilterProxyModel, Qt, Signal
@@ -80,36 +80,19 @@ def _finite_or_none(value: Any) -> float | None:
 
 
 def residuals_from_solution(solution: Any) -> dict[str, tuple[float | None, float | None]]:
-    """Per-point epipolar residuals ``{id: (left_px, right_px)}`` of a stereo solution.
+    """Per-point epipolar residuals ``{id: (left_px, right_px)}`` of a :class:`StereoSolution`.
 
-    Reads ``solution.residuals`` (a mapping id → (left, right) or id → object with
-    ``left`` / ``right``), or ``solution.residuals_left`` / ``residuals_right`` mappings.
-    Non-finite values become ``None``; an unsolved or failed solution gives ``{}``.
+    From ``residual_ids`` / ``residual_left_px`` / ``residual_right_px`` (check points
+    included). Non-finite values become ``None``; an unsolved or failed solution gives ``{}``.
     """
     if solution is None or not bool(solution):
         return {}
-    out: dict[str, tuple[float | None, float | None]] = {}
-    table = getattr(solution, "residuals", None)
-    if isinstance(table, Mapping):
-        for pid, value in table.items():
-            if isinstance(value, Mapping):
-                left, right = value.get("left"), value.get("right")
-            elif hasattr(value, "left"):
-                left, right = value.left, getattr(value, "right", None)
-            else:
-                try:
-                    left, right = value[0], value[1]
-                except (TypeError, IndexError, KeyError):
-                    continue
-            out[str(pid)] = (_finite_or_none(left), _finite_or_none(right))
-        return out
-    left_map = getattr(solution, "residuals_left", None)
-    right_map = getattr(solution, "residuals_right", None)
-    if isinstance(left_map, Mapping) or isinstance(right_map, Mapping):
-        left_map, right_map = left_map or {}, right_map or {}
-        for pid in set(left_map) | set(right_map):
-            out[str(pid)] = (_finite_or_none(left_map.get(pid)), _finite_or_none(right_map.get(pid)))
-    return out
+    ids = getattr(solution, "residual_ids", None) or []
+    left = getattr(solution, "residual_left_px", None)
+    right = getattr(solution, "residual_right_px", None)
+    if left is None or right is None:
+        return {}
+    return {str(pid): (_finite_or_none(dl), _finite_or_none(dr)) for pid, dl, dr in zip(ids, left, right)}
 
 
 def _natural_key(text: str) -> tuple:
