@@ -247,6 +247,11 @@ def projectivity_least_squares(source: np.ndarray, target: np.ndarray, min_condi
         return Projectivity.failed("too_few_points", f"a {n}-D projectivity needs at least {n + 2} points, got {N}")
     if not (np.all(np.isfinite(src)) and np.all(np.isfinite(dst))):
         return Projectivity.failed("bad_input", "coordinates must be finite")
+    for name, pts in (("source", src), ("target", dst)):
+        sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+        if sv[0] == 0.0 or sv[-1] / sv[0] < min_conditioning:
+            flat = "collinear" if n == 2 else "coplanar"
+            return Projectivity.failed("degenerate_configuration", f"the {name} points are {flat}: no regular projectivity")
     T_src = normalising_similarity(src)
     T_dst = normalising_similarity(dst)
     ys = np.column_stack([np.ones(N), src]) @ T_src.T
@@ -269,6 +274,8 @@ def projectivity_least_squares(source: np.ndarray, target: np.ndarray, min_condi
     Mn = vt[-1].reshape(n + 1, n + 1)
     M_star = np.linalg.inv(T_dst) @ Mn @ T_src
     M_star = M_star / (M_star[0, 0] if abs(M_star[0, 0]) > 1e-12 * np.abs(M_star).max() else np.abs(M_star).max())
+    if np.linalg.cond(Mn) > 1e12:
+        return Projectivity.failed("degenerate_configuration", "the fitted projectivity is singular (degenerate point sets)")
     return _with_residuals(M_star, src, dst, conditioning=conditioning)
 
 
