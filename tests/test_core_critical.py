@@ -264,6 +264,12 @@ def test_bad_input_is_a_diagnosis_not_an_exception():
     assert not d and d.codes == ["bad_input"]
 
 
+def test_diagnosis_names_its_first_critical_issue():
+    d = diagnose(_plane_points(7, 10))
+    assert d.code == "coplanar_points" and "off the plane" in d.message
+    assert diagnose(general_points(2, n=14)).code == ""
+
+
 def test_diagnosis_serialises():
     d = diagnose(_plane_points(7, 10))
     out = d.to_dict()

@@ -240,7 +240,7 @@ def test_model_from_direct_normal_case_is_the_object_up_to_a_projectivity(rectif
     model = nc.model_from_normal_case(r.z_N, uNl[3], uNr[3], yA)
     assert model, model.error_message
     np.testing.assert_allclose(model.mu_left, model.mu_right, atol=1e-9)  # μ'_N = μ''_N
-    y, res = nc.reconstruct_from_normal_case(model.M_star_left, model.M_star_right, uNl, uNr)
+    y, res = nc.reconstruct_from_normal_case(model, uNl, uNr)
     assert res.max() < 1e-9
     np.testing.assert_allclose(_projectively_equal(y, s["y"]), s["y"], atol=1e-8)
 
@@ -267,7 +267,7 @@ def test_model_from_normal_case_with_a_centre_at_infinity():
     assert model.centre_left is None and abs(model.centre_left_h[0]) < 1e-12
     uNl = nc.normal_case_coordinates(r.T_left, s["ul"])
     uNr = nc.normal_case_coordinates(r.T_right, s["ur"])
-    y, res = nc.reconstruct_from_normal_case(model.M_star_left, model.M_star_right, uNl, uNr)
+    y, res = nc.reconstruct_from_normal_case(model, uNl, uNr)
     np.testing.assert_allclose(_projectively_equal(y, s["y"]), s["y"], atol=1e-7)
 
 

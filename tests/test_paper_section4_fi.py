@@ -2,8 +2,8 @@
 
 Tolerances (ERRATA.md): 1.5 units of the last printed digit; 0.06 for the display table.
 The correlation Z is computed from the example's image coordinates (points 1–8, the paper's
-8 x 8 system), the relative orientation of item d in the homogeneous form (ERRATA guide
-item 4) by a small reference solver here until ``core.relative_orientation`` lands.
+8 x 8 system), the relative orientation of item d by ``core.relative_orientation`` (the
+homogeneous form of ERRATA guide item 4).
 """
 
 from __future__ import annotations
@@ -13,47 +13,13 @@ import pytest
 
 from apdesk.core import normal_case as nc
 from apdesk.core.correlation import correlation_from_eight_points
+from apdesk.core.epipoles import epipoles_from_correlation
 from apdesk.core.projective import M_star_from_mu
+from apdesk.core.relative_orientation import RelativeOrientation, intersect, relative_orientation
 from apdesk.demo import paper_example as pe
 
 TABLE_IDS = ("1", "2", "3", "4", "5", "6", "7", "8", "11", "12", "13", "14", "15", "16")
 AXIS_POINT = pe.AXIS_POINT
-
-
-def _cross_rows(w):
-    """[w]_x: rows whose product with a vector v vanish iff v ∝ w."""
-    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]], float)
-
-
-def _m_star_rows(Y, u3):
-    """M*(μ) y as a linear map of (1, μ1, μ2, μ3) for barycentric Y (1.2.3, 2.3.0)."""
-    return np.array([[Y[0], Y[1], Y[2], Y[3]],
-                     [0, Y[1], 0, u3[0] * Y[3]],
-                     [0, 0, Y[2], u3[1] * Y[3]]])
-
-
-def _bary(y):
-    return np.array([1 - np.sum(y), *y])
-
-
-def relative_orientation_reference(Z, u3l, u3r, yA):
-    """Item d in homogeneous form: M*(μ') y_A ∝ w', M*(μ'') y_A ∝ w'', M*(μ'') y'0 ∝ w''."""
-    U, _, Vt = np.linalg.svd(Z)
-    wl, wr = U[:, -1], Vt[-1]
-    A = _cross_rows(wl) @ _m_star_rows(_bary(yA), u3l)
-    A = np.column_stack([A[:, 0], A[:, 1] + A[:, 2], A[:, 3]])
-    v = np.linalg.svd(A)[2][-1]
-    mul = np.array([v[1], v[1], v[2]]) / v[0]
-    U3 = np.r_[1 - u3l.sum(), u3l]
-    Yl = np.array([U3[0], U3[1] / mul[0], U3[2] / mul[1], -1 / mul[2]])
-    yl = Yl[1:] / Yl.sum()
-    B = np.vstack([_cross_rows(wr) @ _m_star_rows(_bary(yA), u3r),
-                   _cross_rows(wr) @ _m_star_rows(_bary(yl), u3r)])
-    v = np.linalg.svd(B)[2][-1]
-    mur = v[1:] / v[0]
-    U3 = np.r_[1 - u3r.sum(), u3r]
-    Yr = np.array([U3[0], U3[1] / mur[0], U3[2] / mur[1], -1 / mur[2]])
-    return mul, yl, mur, Yr[1:] / Yr.sum()
 
 
 @pytest.fixture(scope="module")
@@ -64,10 +30,11 @@ def example():
     Z = correlation_from_eight_points(ul, ur)
     g3 = pe.BASIC_POINTS["G3"]
     u3l, u3r = L[g3], R[g3]
-    mul, yl, mur, yr = relative_orientation_reference(Z, u3l, u3r, AXIS_POINT)
+    ro = relative_orientation(*epipoles_from_correlation(Z), u3l, u3r, AXIS_POINT)
     return {
-        "L": L, "R": R, "Z": Z, "u3l": u3l, "u3r": u3r,
-        "mu_left": mul, "centre_left": yl, "mu_right": mur, "centre_right": yr,
+        "L": L, "R": R, "Z": Z, "u3l": u3l, "u3r": u3r, "ro": ro,
+        "mu_left": ro.mu_left, "centre_left": ro.centre_left, "mu_right": ro.mu_right,
+        "centre_right": ro.centre_right,
         "ul": np.array([L[i] for i in TABLE_IDS]), "ur": np.array([R[i] for i in TABLE_IDS]),
     }
 
@@ -157,19 +124,22 @@ ITEM_E_MODEL = {  # relative model ȳ of item e (also the table after item g)
 
 
 def test_item_h_model_from_first_normal_case_equals_direct_model(example, first):
-    # item h: the reconstruction from the 3.2 normal case is the relative model of item e
+    # item h: the reconstruction from the 3.2 normal case (same centres, μ_N, u_N3) is the
+    # relative model of item e
     uNl = nc.normal_case_coordinates(first.T_left, example["ul"])
     uNr = nc.normal_case_coordinates(first.T_right, example["ur"])
-    Ml = M_star_from_mu(first.mu_N, first.uN3_left)
-    Mr = M_star_from_mu(first.mu_N, first.uN3_right)
-    y_normal, res = nc.reconstruct_from_normal_case(Ml, Mr, uNl, uNr)
+    ro = example["ro"]
+    normal = RelativeOrientation(
+        mu_left=first.mu_N, mu_right=first.mu_N, centre_left=ro.centre_left,
+        centre_right=ro.centre_right, M_star_left=M_star_from_mu(first.mu_N, first.uN3_left),
+        M_star_right=M_star_from_mu(first.mu_N, first.uN3_right), axis_point=AXIS_POINT,
+        u3_left=first.uN3_left, u3_right=first.uN3_right)
+    y_normal, res = intersect(normal, uNl, uNr)
     expected = np.array([ITEM_E_MODEL[i] for i in TABLE_IDS])
     np.testing.assert_allclose(y_normal, expected, atol=1.5e-7)
     assert res.max() < 1e-9
     # ... and "exactly" the direct relative model from the original images (item d orientation)
-    Dl = M_star_from_mu(example["mu_left"], example["u3l"])
-    Dr = M_star_from_mu(example["mu_right"], example["u3r"])
-    y_direct, _ = nc.reconstruct_from_normal_case(Dl, Dr, example["ul"], example["ur"])
+    y_direct, _ = intersect(ro, example["ul"], example["ur"])
     np.testing.assert_allclose(y_normal, y_direct, atol=1e-10)
 
 
@@ -285,12 +255,9 @@ def test_item_i_model_is_projectively_the_direct_model(example, second, second_c
     uN3l = nc.normal_case_coordinates(second.T_left, example["u3l"])[0]
     uN3r = nc.normal_case_coordinates(second.T_right, example["u3r"])[0]
     model = nc.model_from_normal_case(second.z_N, uN3l, uN3r, AXIS_POINT)
-    y, res = nc.reconstruct_from_normal_case(model.M_star_left, model.M_star_right,
-                                             *second_coordinates)
+    y, res = nc.reconstruct_from_normal_case(model, *second_coordinates)
     assert res.max() < 1e-9
-    Dl = M_star_from_mu(example["mu_left"], example["u3l"])
-    Dr = M_star_from_mu(example["mu_right"], example["u3r"])
-    expected, _ = nc.reconstruct_from_normal_case(Dl, Dr, example["ul"], example["ur"])
+    expected, _ = intersect(example["ro"], example["ul"], example["ur"])
     assert np.abs(y - expected).max() > 1e-2  # a different model ...
     # ... but a projectivity fixing the four basic points (diagonal in barycentric
     # coordinates) fixed by point 13 maps it onto the direct model exactly

@@ -90,6 +90,22 @@ class Diagnosis:
     def __bool__(self) -> bool:
         return self.ok
 
+    def _first(self) -> Issue | None:
+        crit = [i for i in self.issues if i.severity == "critical"]
+        return (crit or self.issues or [None])[0]
+
+    @property
+    def code(self) -> str:
+        """Code of the first critical issue (else of the first issue, else "")."""
+        first = self._first()
+        return first.code if first else ""
+
+    @property
+    def message(self) -> str:
+        """Message of the first critical issue (else of the first issue, else "")."""
+        first = self._first()
+        return first.message if first else ""
+
     @property
     def codes(self) -> list[str]:
         return [i.code for i in self.issues]
@@ -175,22 +191,21 @@ def _check_basic_points(u: dict[str, np.ndarray], basic: tuple[int, ...]) -> lis
         frame = np.column_stack([g[1] - g[0], g[2] - g[0]])
         u31, u32 = np.linalg.solve(frame, g[3] - g[0])
         u30 = 1.0 - u31 - u32
-        for value, line, name in ((u31, "G0G2", "u31"), (u32, "G0G1", "u32")):
+        lines = (
+            ("g3_coplanar", u31, "G0G2", "u31", "restriction a): G3 is in a plane through the "
+             "centre and G0G2 — choose G3 well off the plane G0G1G2 and off these lines"),
+            ("g3_coplanar", u32, "G0G1", "u32", "restriction a): G3 is in a plane through the "
+             "centre and G0G1 — choose G3 well off the plane G0G1G2 and off these lines"),
+            ("centre_on_plane_E", u30, "G1G2", "u30", f"restriction b): the {side} centre is in "
+             "the plane E through G1, G2, G3 — choose another G3"),
+        )
+        for code, value, line, name, advice in lines:
             sev = _severity(abs(value))
             if sev:
                 issues.append(Issue(
-                    "g3_coplanar", sev,
-                    f"the image of G3 lies {'nearly ' if sev == 'weak' else ''}on the line {line} "
-                    f"in the {side} image ({name} = {value:.3g}, restriction a): G3 is in a plane "
-                    f"through the centre and {line} — choose G3 well off the plane G0G1G2 and off "
-                    "these lines", abs(float(value)), (basic[3],)))
-        sev = _severity(abs(u30))
-        if sev:
-            issues.append(Issue(
-                "centre_on_plane_E", sev,
-                f"the image of G3 lies {'nearly ' if sev == 'weak' else ''}on the line G1G2 in the "
-                f"{side} image (u30 = {u30:.3g}): the {side} centre is in the plane E through G1, "
-                "G2, G3 (restriction b) — choose another G3", abs(float(u30)), (basic[3],)))
+                    code, sev, f"the image of G3 lies {'nearly ' if sev == 'weak' else ''}on the "
+                    f"line {line} in the {side} image ({name} = {value:.3g}, {advice}",
+                    abs(float(value)), (basic[3],)))
     return issues
 
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from apdesk.core.projective import M_star_from_mu, centre_homogeneous_from_M_star
+from apdesk.core.relative_orientation import RelativeOrientation, intersect
 
 __all__ = [
     "NormalCase",
@@ -129,6 +130,8 @@ class NormalCaseModel:
         Core projection matrices (1.2.3) in ``(1, y1, y2, y3)`` coordinates.
     axis_point : ndarray (3,)
         The point ``y_A`` of the epipolar axis used as gauge.
+    uN3_left, uN3_right : ndarray (2,)
+        Normal-case images of G3.
     error_code, error_message : str
         Why the model could not be built (empty on success).
     """
@@ -142,11 +145,24 @@ class NormalCaseModel:
     M_star_left: np.ndarray | None = None
     M_star_right: np.ndarray | None = None
     axis_point: np.ndarray | None = None
+    uN3_left: np.ndarray | None = None
+    uN3_right: np.ndarray | None = None
     error_code: str = ""
     error_message: str = ""
 
     def __bool__(self) -> bool:
         return not self.error_code
+
+    def as_relative_orientation(self) -> RelativeOrientation:
+        """The normal-case bundles as a :class:`RelativeOrientation` (for ``intersect``).
+
+        ``u3`` are the normal-case images of G3; a centre at infinity is passed as ``None``.
+        """
+        return RelativeOrientation(
+            mu_left=self.mu_left, mu_right=self.mu_right, centre_left=self.centre_left,
+            centre_right=self.centre_right, M_star_left=self.M_star_left,
+            M_star_right=self.M_star_right, axis_point=self.axis_point,
+            u3_left=self.uN3_left, u3_right=self.uN3_right)
 
 
 @dataclass
@@ -572,28 +588,19 @@ def model_from_normal_case(z_N: float, uN3_left: np.ndarray, uN3_right: np.ndarr
                            centre_right_h=c_right, centre_left=_affine_or_none(c_left),
                            centre_right=_affine_or_none(c_right),
                            M_star_left=M_left, M_star_right=M_right,
-                           axis_point=np.asarray(axis_point, dtype=float).ravel()[-3:])
+                           axis_point=np.asarray(axis_point, dtype=float).ravel()[-3:],
+                           uN3_left=uN3_left, uN3_right=uN3_right)
 
 
-def reconstruct_from_normal_case(M_star_left: np.ndarray, M_star_right: np.ndarray,
-                                 uN_left: np.ndarray, uN_right: np.ndarray
-                                 ) -> tuple[np.ndarray, np.ndarray]:
+def reconstruct_from_normal_case(model: NormalCaseModel, uN_left: np.ndarray,
+                                 uN_right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Relative model ``ȳ (N, 3)`` from normal-case coordinates by (2.3.4), least squares.
 
-    ``(u_i m0 − m_i)ᵀ ȳ = 0`` for i = 1, 2 in both images (four equations, three unknowns,
-    Table 2.3). Returns ``(y_bar (N, 3), residual (N,))``, the residual being the norm of
-    the four equation residuals.
+    Delegates to :func:`apdesk.core.relative_orientation.intersect` with the normal-case
+    bundles of ``model`` (3.3, last paragraph: "the reconstruction itself follows from the
+    application of equations (2.3.4)"). Returns ``(y_bar (N, 3), residual (N,))``.
     """
-    uN_left = np.asarray(uN_left, dtype=float).reshape(-1, 2)
-    uN_right = np.asarray(uN_right, dtype=float).reshape(-1, 2)
-    y = np.empty((len(uN_left), 3))
-    res = np.empty(len(uN_left))
-    for k, (ul, ur) in enumerate(zip(uN_left, uN_right)):
-        A = np.vstack([ul[:, None] * M_star_left[0] - M_star_left[1:],
-                       ur[:, None] * M_star_right[0] - M_star_right[1:]])
-        y[k] = np.linalg.lstsq(A[:, 1:], -A[:, 0], rcond=None)[0]
-        res[k] = np.linalg.norm(A[:, 1:] @ y[k] + A[:, 0])
-    return y, res
+    return intersect(model.as_relative_orientation(), uN_left, uN_right)
 
 
 # ----------------------------------------------------------------------------------------
