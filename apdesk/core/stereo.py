@@ -1,0 +1,543 @@
+"""The whole stereo pipeline on pixel input: validate, correlate, orient, reconstruct.
+
+:func:`solve_stereo` takes the measured pixel coordinates of a stereo pair (basic points
+G0..G3 and tie points) and returns a :class:`StereoSolution`:
+
+1. validation — every basic point measured in both images, no duplicate ids / roles /
+   measurements, G0 G1 G2 not coincident or collinear in either image, at least 8
+   homologous points (G0..G3 included; exactly 8 is allowed);
+2. the pixel correlation ``F`` by Hartley-normalised least squares over all paired,
+   non-excluded points, rank 2 (:func:`apdesk.core.correlation.fundamental_from_pixels`);
+3. ``Z`` in the basic-point affine systems, ``u'ᵀ Z u'' = 0``, scaled to ``z10 = 1``
+   (:func:`~apdesk.core.correlation.correlation_from_fundamental`, Eq. (1.4.1), (2.1.4));
+4. homogeneous epipoles (2.1.6), with affine / pixel forms (``None`` at infinity);
+5. point-to-epipolar-line distances in pixels for every paired point (check points too);
+6. the critical-configuration diagnosis (section 2.3);
+7. the relative orientation of the two bundles (2.3.0–2.3.3) for an axis point ``y_A``
+   (given, or chosen by :func:`apdesk.core.relative_orientation.choose_axis_point`);
+8. the relative (projectively distorted) model by spatial intersection (2.3.4);
+9. the normal case by the direct method of 3.3 (3.3.5–3.3.7).
+
+Bad input or a degenerate configuration never raises: the solution tests false and says
+why (``error_code``, ``error_message``); whatever was computed before the failing stage is
+kept (e.g. ``F`` for drawing epipolar lines while the orientation fails). No field is ever
+NaN.
+
+Pixel conventions: :mod:`apdesk.core.conventions`. Everything here is numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from apdesk.core import affine, correlation, critical, epipoles
+from apdesk.core import relative_orientation as rel
+from apdesk.core.critical import Diagnosis
+from apdesk.core.normal_case import normal_case_direct
+
+BASIC_ROLES = ("G0", "G1", "G2", "G3")
+
+#: Minimum number of homologous points (basic points included) for the correlation.
+MIN_POINTS = 8
+
+#: Relative triangle area (area / longest side²) below which G0, G1, G2 count as collinear.
+COLLINEAR_TOLERANCE = 1e-6
+
+#: Distances are clamped here before squaring (a point at an epipole with a line at
+#: infinity reports "very far"; squaring must not overflow).
+_DISTANCE_CAP = 1e12
+
+
+# -----------------------------------------------------------------------------------------
+# the result
+# -----------------------------------------------------------------------------------------
+@dataclass(eq=False)
+class StereoSolution:
+    """The result of :func:`solve_stereo`; ``bool(solution)`` is False on failure.
+
+    Attributes
+    ----------
+    error_code, error_message : str
+        Why the solve failed (empty on success). ``error_stage`` names the stage.
+    ids, roles : list
+        The input points, in input order.
+    used_ids : list of str
+        Points that entered the correlation (paired, not excluded).
+    points_used : int
+        ``len(used_ids)``.
+    A_v_left, A_v_right : ndarray (3, 3) or None
+        Pixel ↔ basic-point affine transforms, ``(1, x, y)ᵀ = A_v (1, u1, u2)ᵀ`` (1.4.1).
+    u_left, u_right : ndarray (N, 2)
+        Image affine coordinates of every input point (NaN where not measured; internal).
+    F : ndarray (3, 3) or None
+        ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``, unit Frobenius norm.
+    Z : ndarray (3, 3) or None
+        ``u'ᵀ Z u'' = 0`` in the basic-point affine systems, ``z10 = 1`` (2.1.4).
+    epipole_left, epipole_right : ndarray (3,) or None
+        Homogeneous epipoles ``(w0, w1, w2)`` in ``(1, u1, u2)`` order (2.1.6).
+    epipole_left_affine, epipole_right_affine, epipole_left_pixel, epipole_right_pixel :
+        ndarray (2,) or None (at infinity).
+    residual_ids : list of str
+        Paired points with residuals (used, excluded and check points).
+    residual_left_px, residual_right_px : ndarray (M,)
+        Distance of each point from the epipolar line of its partner, pixels.
+    residual_used : ndarray of bool (M,)
+        Whether the point entered the correlation.
+    rms_epipolar_px : float or None
+        RMS of both distances over the used points.
+    rms_excluded_px : float or None
+        The same over the excluded (check) points, ``None`` when there are none.
+    conditioning : float or None
+        σ8/σ1 of the Hartley-normalised design matrix (≈ 0: critical).
+    diagnosis : object or None
+        :class:`apdesk.core.critical.Diagnosis`.
+    axis_point : ndarray (3,) or None
+        ``y_A`` used; ``axis_point_chosen`` tells whether the program chose it.
+    relative_orientation : object or None
+        :class:`apdesk.core.relative_orientation.RelativeOrientation` (2.3.0–2.3.3).
+    model_ids : list of str
+        Points of the relative model (the paired points).
+    model_y : ndarray (M, 3) or None
+        Relative model coordinates ``ȳ`` (2.3.4).
+    model_residual : ndarray (M,) or None
+        Intersection residuals (2.3.4, least squares).
+    normal_case : object or None
+        :class:`apdesk.core.normal_case.NormalCase` (method 3.3).
+    warnings : list of str
+        Non-fatal remarks (weak geometry, points measured in one image only).
+    """
+
+    error_code: str = ""
+    error_message: str = ""
+    error_stage: str = ""
+    ids: list[str] = field(default_factory=list)
+    roles: list[str | None] = field(default_factory=list)
+    used_ids: list[str] = field(default_factory=list)
+    A_v_left: np.ndarray | None = None
+    A_v_right: np.ndarray | None = None
+    u_left: np.ndarray | None = None
+    u_right: np.ndarray | None = None
+    F: np.ndarray | None = None
+    Z: np.ndarray | None = None
+    epipole_left: np.ndarray | None = None
+    epipole_right: np.ndarray | None = None
+    epipole_left_affine: np.ndarray | None = None
+    epipole_right_affine: np.ndarray | None = None
+    epipole_left_pixel: np.ndarray | None = None
+    epipole_right_pixel: np.ndarray | None = None
+    residual_ids: list[str] = field(default_factory=list)
+    residual_left_px: np.ndarray | None = None
+    residual_right_px: np.ndarray | None = None
+    residual_used: np.ndarray | None = None
+    rms_epipolar_px: float | None = None
+    rms_excluded_px: float | None = None
+    conditioning: float | None = None
+    diagnosis: Any = None
+    axis_point: np.ndarray | None = None
+    axis_point_chosen: bool = False
+    relative_orientation: Any = None
+    model_ids: list[str] = field(default_factory=list)
+    model_y: np.ndarray | None = None
+    model_residual: np.ndarray | None = None
+    normal_case: Any = None
+    warnings: list[str] = field(default_factory=list)
+
+    def __bool__(self) -> bool:
+        return not self.error_code
+
+    @property
+    def points_used(self) -> int:
+        return len(self.used_ids)
+
+    def residual_of(self, point_id: str) -> tuple[float, float] | None:
+        """``(d_left, d_right)`` in pixels of one point, ``None`` when it has none."""
+        try:
+            i = self.residual_ids.index(point_id)
+        except ValueError:
+            return None
+        return float(self.residual_left_px[i]), float(self.residual_right_px[i])
+
+    def _fail(self, stage: str, code: str, message: str) -> "StereoSolution":
+        self.error_stage, self.error_code, self.error_message = stage, code, message
+        return self
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The object ``apdesk solve --json`` prints (plain lists/floats, never NaN).
+
+        On failure ``{"ok": false, "error": {"code", "message", "stage"}}``.
+        """
+        if not self:
+            return {"ok": False, "error": {"code": self.error_code, "message": self.error_message,
+                                           "stage": self.error_stage}}
+        ro = self.relative_orientation
+        nc = self.normal_case
+        out: dict[str, Any] = {
+            "ok": True,
+            "points_used": self.points_used,
+            "Z": _matrix(self.Z),
+            "F": _matrix(self.F),
+            "epipole_left": _epipole_json(self.epipole_left, self.epipole_left_affine, self.epipole_left_pixel),
+            "epipole_right": _epipole_json(self.epipole_right, self.epipole_right_affine, self.epipole_right_pixel),
+            "rms_epipolar_px": _finite(self.rms_epipolar_px),
+            "residuals": [
+                {"id": pid, "epipolar_left_px": _finite(dl), "epipolar_right_px": _finite(dr),
+                 "used": bool(used)}
+                for pid, dl, dr, used in zip(self.residual_ids, self.residual_left_px.tolist(),
+                                             self.residual_right_px.tolist(), self.residual_used.tolist())
+            ],
+            "relative_orientation": {
+                "axis_point": _vector(self.axis_point),
+                "axis_point_chosen": self.axis_point_chosen,
+                "mu_left": _vector(ro.mu_left),
+                "mu_right": _vector(ro.mu_right),
+                "center_left": _optional_vector(getattr(ro, "centre_left", None)),
+                "center_right": _optional_vector(getattr(ro, "centre_right", None)),
+            },
+            "model": [{"id": pid, "y": _vector(y), "residual": _finite(r)}
+                      for pid, y, r in zip(self.model_ids, self.model_y, self.model_residual.tolist())],
+            "normal_case": {
+                "method": nc.method,
+                "z_N": _finite(nc.z_N),
+                "tau_left": _vector(nc.tau_left),
+                "tau_right": _vector(nc.tau_right),
+                "T_left": _matrix(nc.T_left),
+                "T_right": _matrix(nc.T_right),
+                "residual": _finite(getattr(nc, "residual", 0.0)),
+            },
+            # extras
+            "rms_check_px": None if self.rms_excluded_px is None else _finite(self.rms_excluded_px),
+            "conditioning": None if self.conditioning is None else _finite(self.conditioning),
+            "diagnostics": _diagnosis_json(self.diagnosis),
+            "warnings": list(self.warnings),
+            "basic_points": {role: pid for pid, role in zip(self.ids, self.roles) if role},
+            "A_v_left": _matrix(self.A_v_left),
+            "A_v_right": _matrix(self.A_v_right),
+        }
+        return out
+
+
+def _finite(x: Any) -> float:
+    value = float(x)
+    if not math.isfinite(value):  # a bug upstream; never let it reach the output
+        raise ValueError("non-finite number in a stereo solution")
+    return value
+
+
+def _vector(v: Any) -> list[float]:
+    return [_finite(x) for x in np.asarray(v, dtype=float).ravel()]
+
+
+def _optional_vector(v: Any) -> list[float] | None:
+    if v is None:
+        return None
+    arr = np.asarray(v, dtype=float).ravel()
+    return _vector(arr) if np.all(np.isfinite(arr)) else None
+
+
+def _matrix(M: Any) -> list[list[float]]:
+    return [_vector(row) for row in np.asarray(M, dtype=float)]
+
+
+def _epipole_json(w, affine_xy, pixel_xy) -> dict[str, Any]:
+    return {"homogeneous": _vector(w),
+            "affine": None if affine_xy is None else _vector(affine_xy),
+            "pixel": None if pixel_xy is None else _vector(pixel_xy),
+            "at_infinity": affine_xy is None}
+
+
+def _diagnosis_json(diagnosis: Any) -> Any:
+    return None if diagnosis is None else diagnosis.to_dict()
+
+
+# -----------------------------------------------------------------------------------------
+# input handling
+# -----------------------------------------------------------------------------------------
+class _Invalid(Exception):
+    def __init__(self, code: str, message: str):
+        super().__init__(message)
+        self.code, self.message = code, message
+
+
+def _as_xy(values: Any, n: int, side: str) -> np.ndarray:
+    """``(N, 2)`` float array; rows of a side not measured are NaN (``None`` entries allowed)."""
+    if isinstance(values, np.ndarray) and values.dtype != object:
+        arr = np.asarray(values, dtype=float)
+    else:
+        arr = np.array([(np.nan, np.nan) if v is None else (v[0], v[1]) for v in values], dtype=float)
+    if arr.size == 0:
+        arr = arr.reshape(0, 2)
+    if arr.ndim != 2 or arr.shape != (n, 2):
+        raise _Invalid("bad_input", f"{side} coordinates must have shape ({n}, 2), got {np.shape(values)}")
+    nan = np.isnan(arr)
+    if np.any(nan[:, 0] != nan[:, 1]):
+        i = int(np.nonzero(nan[:, 0] != nan[:, 1])[0][0])
+        raise _Invalid("half_coordinate", f"point #{i + 1}: only one {side} coordinate is given")
+    if np.any(np.isinf(arr)):
+        i = int(np.nonzero(np.isinf(arr).any(axis=1))[0][0])
+        raise _Invalid("bad_coordinate", f"point #{i + 1}: {side} coordinates are not finite")
+    return arr
+
+
+def _first_duplicate(items: Sequence[Any]) -> Any:
+    seen: set[Any] = set()
+    for item in items:
+        if item in seen:
+            return item
+        seen.add(item)
+    return None
+
+
+def _check_frame(g: np.ndarray, side: str, ids: Sequence[str]) -> None:
+    """G0, G1, G2 of one image (3, 2) must be distinct and span a triangle (plain floats: this runs per click)."""
+    (x0, y0), (x1, y1), (x2, y2) = g.tolist()
+    pts = ((x0, y0), (x1, y1), (x2, y2))
+    tol = 1e-9 * max(1.0, abs(x0), abs(y0), abs(x1), abs(y1), abs(x2), abs(y2))
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        if abs(pts[a][0] - pts[b][0]) <= tol and abs(pts[a][1] - pts[b][1]) <= tol:
+            raise _Invalid("coincident_basic_points",
+                           f"basic points G{a} ({ids[a]}) and G{b} ({ids[b]}) coincide in the {side} image")
+    area = abs((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0))
+    longest = max((x1 - x0) ** 2 + (y1 - y0) ** 2, (x2 - x0) ** 2 + (y2 - y0) ** 2, (x2 - x1) ** 2 + (y2 - y1) ** 2)
+    if area <= COLLINEAR_TOLERANCE * longest:
+        raise _Invalid("collinear_basic_points",
+                       f"the basic points G0, G1, G2 ({', '.join(ids[:3])}) are collinear in the {side} image; "
+                       "they must span a triangle")
+
+
+def _rms(*arrays: np.ndarray) -> float | None:
+    d = np.concatenate(arrays) if arrays else np.zeros(0)
+    if d.size == 0:
+        return None
+    d = np.minimum(d, _DISTANCE_CAP)
+    return float(np.sqrt(np.mean(d * d)))
+
+
+# -----------------------------------------------------------------------------------------
+# the pipeline
+# -----------------------------------------------------------------------------------------
+def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, right_xy: Any,
+                 axis_point: Any = None, exclude: Sequence[str] = (), full_diagnosis: bool = False) -> StereoSolution:
+    """Solve a stereo pair from measured pixel coordinates.
+
+    Parameters
+    ----------
+    ids : sequence of str, length N
+        Unique point ids.
+    roles : sequence of str or None, length N
+        ``"G0"``..``"G3"`` for the basic points, ``None`` / ``""`` for tie points.
+    left_xy, right_xy : array_like (N, 2) or sequence of (x, y) / None
+        Pixel coordinates (x right, y down, integers at pixel centres); NaN rows or
+        ``None`` where a point is not measured in that image.
+    axis_point : array_like (3,), optional
+        ``y_A``, a point of the epipolar axis in basic-point object affine coordinates
+        (2.3.1). ``None``: chosen by ``choose_axis_point`` (reported in the solution).
+    exclude : sequence of str
+        Ids left out of the correlation (check points); their residuals are still computed.
+    full_diagnosis : bool
+        Run the complete critical-configuration search (coplanar subsets, conics; tens of
+        ms) even when the conditioning figure is good. Default: only when σ8/σ1 is weak
+        (see :func:`_diagnose`); the CLI sets it.
+
+    Returns
+    -------
+    StereoSolution
+        Tests false with ``error_code`` / ``error_message`` on bad input or a degenerate
+        configuration: ``bad_input``, ``duplicate_id``, ``duplicate_role``, ``bad_role``,
+        ``half_coordinate``, ``bad_coordinate``, ``missing_basic_point``,
+        ``excluded_basic_point``, ``coincident_basic_points``, ``collinear_basic_points``,
+        ``duplicate_point``, ``too_few_points``, ``degenerate_configuration`` and the codes of
+        the diagnosis, the relative orientation and the normal case.
+    """
+    sol = StereoSolution()
+    try:
+        return _solve(sol, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis)
+    except (_Invalid, rel.RelativeOrientationError) as exc:
+        return sol._fail(sol.error_stage or "input", exc.code, exc.message)
+    except (ValueError, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
+        # a degenerate configuration that an upstream routine refused
+        return sol._fail(sol.error_stage or "solve", "degenerate_configuration",
+                         f"the configuration is degenerate: {exc}")
+
+
+def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis) -> StereoSolution:
+    # ---- 1. validation -------------------------------------------------------------------
+    sol.error_stage = "input"
+    ids = [str(i) for i in ids]
+    roles = [r if r else None for r in roles]
+    n = len(ids)
+    if len(roles) != n:
+        raise _Invalid("bad_input", f"{n} ids but {len(roles)} roles")
+    sol.ids, sol.roles = ids, roles
+    dup = _first_duplicate(ids)
+    if dup is not None:
+        raise _Invalid("duplicate_id", f"point id {dup!r} is used twice")
+    bad = [r for r in roles if r is not None and r not in BASIC_ROLES]
+    if bad:
+        raise _Invalid("bad_role", f"unknown role {bad[0]!r} (use G0, G1, G2, G3 or none)")
+    dup = _first_duplicate([r for r in roles if r is not None])
+    if dup is not None:
+        raise _Invalid("duplicate_role", f"basic point {dup} is assigned twice")
+    xl = _as_xy(left_xy, n, "left")
+    xr = _as_xy(right_xy, n, "right")
+
+    basic_index = []
+    for role in BASIC_ROLES:
+        if role not in roles:
+            raise _Invalid("missing_basic_point", f"basic point {role} is not assigned (the solve needs G0, G1, G2 "
+                                                  f"and G3, each measured in both images)")
+        i = roles.index(role)
+        for side, arr in (("left", xl), ("right", xr)):
+            if np.isnan(arr[i, 0]):
+                raise _Invalid("missing_basic_point", f"basic point {role} ({ids[i]}) is not measured in the "
+                                                      f"{side} image")
+        basic_index.append(i)
+    excluded = set(str(e) for e in exclude)
+    for role, i in zip(BASIC_ROLES, basic_index):
+        if ids[i] in excluded:
+            raise _Invalid("excluded_basic_point", f"basic point {role} ({ids[i]}) cannot be a check point")
+    basic_ids = [ids[i] for i in basic_index]
+    _check_frame(xl[basic_index[:3]], "left", basic_ids)
+    _check_frame(xr[basic_index[:3]], "right", basic_ids)
+
+    paired = ~(np.isnan(xl[:, 0]) | np.isnan(xr[:, 0]))
+    is_excluded = np.array([pid in excluded for pid in ids], dtype=bool) if excluded else np.zeros(n, bool)
+    used = paired & ~is_excluded
+    used_idx = np.nonzero(used)[0]
+    sol.used_ids = [ids[i] for i in used_idx]
+    one_sided = int(np.count_nonzero(~paired & ~(np.isnan(xl[:, 0]) & np.isnan(xr[:, 0]))))
+    if one_sided:
+        sol.warnings.append(f"{one_sided} point(s) measured in one image only are not used")
+    if len(used_idx) < MIN_POINTS:
+        raise _Invalid("too_few_points",
+                       f"{len(used_idx)} homologous point(s) measured in both images (G0..G3 included, check points "
+                       f"not counted); at least {MIN_POINTS} are needed")
+    rows = np.column_stack([xl[used_idx], xr[used_idx]]).tolist()
+    if len(set(map(tuple, rows))) < len(rows):
+        first: dict[tuple, int] = {}
+        for k, row in enumerate(map(tuple, rows)):
+            if row in first:
+                raise _Invalid("duplicate_point", f"points {ids[used_idx[first[row]]]!r} and {ids[used_idx[k]]!r} "
+                                                  f"have the same coordinates in both images (measured twice?)")
+            first[row] = k
+
+    # ---- 2.-3. correlation -----------------------------------------------------------------
+    sol.error_stage = "correlation"
+    gl, gr = xl[basic_index], xr[basic_index]
+    sol.A_v_left = affine.image_affine_transform(gl[0], gl[1], gl[2])
+    sol.A_v_right = affine.image_affine_transform(gr[0], gr[1], gr[2])
+    sol.u_left = _affine_coordinates(xl, sol.A_v_left)
+    sol.u_right = _affine_coordinates(xr, sol.A_v_right)
+    xl_used, xr_used = xl[used_idx], xr[used_idx]
+    try:
+        sol.F = correlation.fundamental_from_pixels(xl_used, xr_used)
+    except ValueError as exc:
+        raise _Invalid("degenerate_configuration",
+                       f"the correlation cannot be determined: {exc} — the points may all lie on one plane or on a "
+                       "critical surface; measure points at different depths") from None
+    sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
+
+    # ---- 4. epipoles -----------------------------------------------------------------------
+    sol.error_stage = "epipoles"
+    sol.epipole_left, sol.epipole_right = epipoles.epipoles_from_correlation(sol.Z)
+    sol.epipole_left_affine = epipoles.epipole_affine(sol.epipole_left)
+    sol.epipole_right_affine = epipoles.epipole_affine(sol.epipole_right)
+    sol.epipole_left_pixel = epipoles.epipole_pixels(sol.epipole_left, sol.A_v_left)
+    sol.epipole_right_pixel = epipoles.epipole_pixels(sol.epipole_right, sol.A_v_right)
+
+    # ---- 5. residuals ----------------------------------------------------------------------
+    paired_idx = np.nonzero(paired)[0]
+    d_left, d_right = correlation.epipolar_distances(sol.F, xl[paired_idx], xr[paired_idx])
+    sol.residual_ids = [ids[i] for i in paired_idx]
+    sol.residual_left_px = np.minimum(d_left, _DISTANCE_CAP)
+    sol.residual_right_px = np.minimum(d_right, _DISTANCE_CAP)
+    sol.residual_used = used[paired_idx]
+    sol.rms_epipolar_px = _rms(d_left[sol.residual_used], d_right[sol.residual_used])
+    if np.any(~sol.residual_used):
+        sol.rms_excluded_px = _rms(d_left[~sol.residual_used], d_right[~sol.residual_used])
+
+    # ---- 6. diagnosis ----------------------------------------------------------------------
+    sol.error_stage = "diagnosis"
+    basic_pos = tuple(int(np.searchsorted(used_idx, i)) for i in basic_index)
+    sol.diagnosis = _diagnose(sol.u_left[used_idx], sol.u_right[used_idx], basic_pos, full_diagnosis)
+    sol.conditioning = sol.diagnosis.conditioning
+    for issue in sol.diagnosis.issues:
+        if issue.severity != "critical":
+            sol.warnings.append(issue.message)
+    if not sol.diagnosis:
+        issue = next(i for i in sol.diagnosis.issues if i.severity == "critical")
+        return sol._fail("diagnosis", issue.code, issue.message)
+
+    # ---- 7. relative orientation -----------------------------------------------------------
+    sol.error_stage = "relative_orientation"
+    u3_left, u3_right = sol.u_left[basic_index[3]], sol.u_right[basic_index[3]]
+    if axis_point is None:
+        sol.axis_point_chosen = True
+        sol.axis_point = np.asarray(rel.choose_axis_point(sol.epipole_left, sol.epipole_right, u3_left, u3_right),
+                                    dtype=float)
+    else:
+        sol.axis_point = np.asarray(axis_point, dtype=float).reshape(3)
+        if not np.all(np.isfinite(sol.axis_point)):
+            raise _Invalid("bad_axis_point", "the axis point y_A must be three finite numbers")
+    sol.relative_orientation = ro = rel.relative_orientation(sol.epipole_left, sol.epipole_right, u3_left,
+                                                             u3_right, sol.axis_point)
+
+    # ---- 8. relative model -----------------------------------------------------------------
+    sol.error_stage = "model"
+    y_bar, residual = rel.intersect(ro, sol.u_left[paired_idx], sol.u_right[paired_idx])
+    y_bar = np.asarray(y_bar, dtype=float)
+    residual = np.asarray(residual, dtype=float)
+    if not (np.all(np.isfinite(y_bar)) and np.all(np.isfinite(residual))):
+        bad_i = int(np.nonzero(~np.isfinite(y_bar).all(axis=1))[0][0]) if not np.all(np.isfinite(y_bar)) else 0
+        return sol._fail("model", "point_at_infinity",
+                         f"point {ids[paired_idx[bad_i]]!r} has no finite position in the relative model "
+                         "(its rays are parallel or it is measured at an epipole)")
+    sol.model_ids, sol.model_y, sol.model_residual = sol.residual_ids, y_bar, residual
+
+    # ---- 9. normal case --------------------------------------------------------------------
+    sol.error_stage = "normal_case"
+    nc = normal_case_direct(sol.Z)
+    if not nc:
+        return sol._fail("normal_case", nc.error_code or "no_normal_case", nc.error_message)
+    sol.normal_case = nc
+    sol.error_stage = ""
+    return sol
+
+
+def _affine_coordinates(xy: np.ndarray, A_v: np.ndarray) -> np.ndarray:
+    """Basic-point affine coordinates ``u (N, 2)`` of pixels ``(N, 2)`` (NaN rows stay NaN), inverse of (1.4.1)."""
+    B = A_v[1:, 1:]
+    Binv = np.array([[B[1, 1], -B[0, 1]], [-B[1, 0], B[0, 0]]]) / (B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0])
+    return (xy - A_v[1:, 0]) @ Binv.T
+
+
+def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...], full: bool) -> Diagnosis:
+    """The critical-configuration diagnosis (2.3) of the used points, fast unless needed.
+
+    The full :func:`~apdesk.core.critical.diagnose_configuration` searches for coplanar
+    subsets (hundreds of homographies, tens of ms). Unless ``full`` is set it runs only when
+    the conditioning figure σ8/σ1 is below ``WEAK_FIGURE``, i.e. when there is something to
+    explain; otherwise only the basic-point tests (restrictions a and b) run, which is what a
+    re-solve on every click needs.
+    """
+    figure, singular_values = critical.conditioning_figure(u_left, u_right)
+    if full or figure < critical.WEAK_FIGURE:
+        return critical.diagnose_configuration(u_left, u_right, basic=basic_pos)
+    idx = list(basic_pos)
+    basic_only = critical.diagnose_configuration(u_left[idx], u_right[idx], basic=(0, 1, 2, 3))
+    issues = [i for i in basic_only.issues if i.code != "too_few_points"]
+    for issue in issues:
+        issue.points = tuple(basic_pos[k] if k < len(basic_pos) else k for k in issue.points)
+    n = len(u_left)
+    if n < critical.RECOMMENDED_POINTS:
+        issues.append(critical.Issue("too_few_points", "weak", f"only {n} homologous points: no redundancy to "
+                                     f"detect blunders — measure {critical.RECOMMENDED_POINTS} or more", float(n)))
+    rank = int(np.sum(singular_values > critical.CRITICAL_FIGURE * singular_values[0]))
+    ok = not any(i.severity == "critical" for i in issues)
+    return critical.Diagnosis(ok, issues, figure, rank, n)
+
+
+__all__ = ["StereoSolution", "solve_stereo", "MIN_POINTS"]

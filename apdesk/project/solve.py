@@ -1,0 +1,76 @@
+"""Solve a :class:`~apdesk.project.model.Project`: the stereo pipeline over the document.
+
+:func:`solve_project` hands the project's points to :func:`apdesk.core.stereo.solve_stereo`:
+basic points by their roles, check points excluded from the correlation (their residuals
+are still reported), points measured in one image only left out. The axis point ``y_A``
+comes from ``project.settings["axis_point"]`` when set (three numbers), else the core
+chooses it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from apdesk.core.stereo import StereoSolution, solve_stereo
+from apdesk.project.model import Point, Project
+
+#: The settings key holding y_A (object affine coordinates, list of 3 floats) or ``None``.
+AXIS_POINT_SETTING = "axis_point"
+
+
+def axis_point_from_settings(settings: dict[str, Any]) -> np.ndarray | None | str:
+    """``y_A`` from the settings: an array (3,), ``None`` (not set), or an error message (str)."""
+    value = settings.get(AXIS_POINT_SETTING)
+    if value is None:
+        return None
+    try:
+        vals = [float(v) for v in value]
+    except (TypeError, ValueError):
+        return f"settings.axis_point must be three numbers, got {value!r}"
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        return f"settings.axis_point must be three finite numbers, got {value!r}"
+    return np.array(vals)
+
+
+def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bool = False) -> StereoSolution:
+    """Solve a list of :class:`Point` (check points excluded from the correlation).
+
+    ``full_diagnosis``: see :func:`apdesk.core.stereo.solve_stereo`.
+    """
+    nan = (math.nan, math.nan)
+    ids = [p.id for p in points]
+    roles = [p.role for p in points]
+    left = np.array([p.left if p.left is not None else nan for p in points], dtype=float).reshape(-1, 2)
+    right = np.array([p.right if p.right is not None else nan for p in points], dtype=float).reshape(-1, 2)
+    exclude = [p.id for p in points if p.check]
+    return solve_stereo(ids, roles, left, right, axis_point=axis_point, exclude=exclude,
+                        full_diagnosis=full_diagnosis)
+
+
+def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool = False) -> StereoSolution:
+    """Solve the stereo pair of ``project``.
+
+    Parameters
+    ----------
+    project : Project
+        The document.
+    axis_point : array_like (3,), optional
+        Overrides ``project.settings["axis_point"]``.
+    full_diagnosis : bool
+        The complete critical-configuration search (slower; see ``solve_stereo``).
+
+    Returns
+    -------
+    StereoSolution
+        Tests false with a code and message on bad input or a degenerate configuration
+        (``bad_setting`` for an unusable ``axis_point`` setting).
+    """
+    if axis_point is None:
+        setting = axis_point_from_settings(project.settings)
+        if isinstance(setting, str):
+            return StereoSolution(error_code="bad_setting", error_message=setting, error_stage="input")
+        axis_point = setting
+    return solve_points(project.points, axis_point=axis_point, full_diagnosis=full_diagnosis)
