@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import html
 import math
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from PySide6.QtCore import Qt
@@ -31,18 +31,16 @@ MIN_POINTS = 8
 #: Recommended: with exactly 8 the solution has no redundancy and is fragile.
 RECOMMENDED_POINTS = 12
 
-#: What to do, by the diagnosis / error code of the solve.
+#: What to do, for the error codes of the solve whose message does not say it already
+#: (the diagnosis' issues and most solve messages name the remedy themselves).
 ADVICE = {
-    "too_few_points": "Measure more homologous points in both images.",
-    "missing_basic_points": "Measure the basic points G0, G1, G2, G3 in both images first.",
-    "collinear_basic_points": "G0, G1, G2 lie nearly on one line: choose basic points that span a triangle.",
-    "g3_coplanar": "G3 lies nearly in the plane of G0, G1, G2 (u31≈0 or u32≈0): choose a G3 well off that plane.",
-    "centre_on_plane_E": "A camera centre lies nearly in the plane of G0, G1, G2: choose other basic points.",
-    "coplanar_points": "All points lie nearly in one plane: measure points off the plane.",
-    "critical_surface": ("The points lie nearly on a critical surface (through both centres): "
-                         "add points in other parts of the scene, at other heights."),
-    "weak_geometry": "The geometry is weak: spread the points over the whole overlap and over all heights.",
-    "degenerate": "The measured points do not determine the orientation: measure points spread over the overlap.",
+    "duplicate_point": "Delete one of the two points, or re-measure it.",
+    "coincident_basic_points": "Re-measure the basic points: each must be a different point, in both images.",
+    "excluded_basic_point": "Untick \u201ccheck\u201d for the basic points: G0…G3 always enter the solve.",
+    "point_at_infinity": "Re-measure that point or make it a check point.",
+    "bad_setting": "Correct or clear the axis point y_A in the project settings.",
+    "duplicate_id": "Rename one of the points.",
+    "duplicate_role": "Give each of G0…G3 to one point only.",
 }
 
 
@@ -147,7 +145,7 @@ class ResultsPanel(QWidget):
             included); read from the solution when not given.
         """
         if n_points is None:
-            n_points = _get(solution, "n_points", "points_used", "n_used")
+            n_points = _get(solution, "points_used")
         n = int(n_points) if isinstance(n_points, (int, np.integer)) else None
         if solution is None:
             self._set_html(self._status_html("Not solved", self._needed_text(n or 0), "info"))
@@ -183,32 +181,40 @@ class ResultsPanel(QWidget):
     def _failure_html(self, solution: Any, n: int | None) -> str:
         code = str(_get(solution, "error_code") or "")
         message = str(_get(solution, "error_message") or "").strip()
-        if code == "too_few_points" and n is not None and n < MIN_POINTS:
-            return self._status_html("Not enough points", self._needed_text(n), "info")
-        if code == "too_few_points" and not message:
-            message = self._needed_text(n or 0)
-        title = "No solution" if code != "too_few_points" else "Not enough points"
-        detail = message or "The orientation could not be solved."
-        advice = ADVICE.get(code)
-        out = self._status_html(title, detail, "bad" if code != "too_few_points" else "info")
-        if advice and advice.lower() not in detail.lower():
-            out += f"<p><b>What to do:</b> {html.escape(advice)}</p>"
-        out += self._diagnostics_html(solution)
+        if code == "too_few_points":
+            out = self._status_html("Not enough points", self._needed_text(n if n is not None else 0), "info")
+            return out + (f"<p><small>{html.escape(message)}</small></p>" if message else "")
+        issues = self._critical_issues(solution)
+        if issues and (not message or message.startswith("critical configuration")):
+            # The diagnosis names the problem and the remedy better than a bare code.
+            message = "; ".join(issues)
+        out = self._status_html("No solution", message or "The orientation could not be solved.", "bad")
+        if code in ADVICE:
+            out += f"<p><b>What to do:</b> {html.escape(ADVICE[code])}</p>"
+        out += self._diagnostics_html(solution, skip_critical=bool(issues))
         return out
+
+    @staticmethod
+    def _critical_issues(solution: Any) -> list[str]:
+        diag = _get(solution, "diagnosis")
+        return [str(i.message) for i in (_get(diag, "issues") or [])
+                if getattr(i, "severity", "") == "critical" and getattr(i, "message", "")]
 
     def _solution_html(self, s: Any, n: int | None) -> str:
         parts: list[str] = []
-        rms = _get(s, "rms", "rms_px")
-        used = n if n is not None else _get(s, "n_points", "points_used")
+        rms = _get(s, "rms_epipolar_px")
+        used = n if n is not None else _get(s, "points_used")
         status = f"Solved with {used} points" if used is not None else "Solved"
         if rms is not None and format_number(rms):
             status += f", rms {format_number(rms, 2)} px"
         kind = "ok"
         note = ""
+        diag_codes = [getattr(i, "code", "") for i in (_get(s, "diagnosis.issues") or [])]
         if isinstance(used, (int, np.integer)) and used < RECOMMENDED_POINTS:
             kind = "warn"
-            note = (f"Only {used} points: {RECOMMENDED_POINTS} or more are recommended "
-                    f"(with exactly {MIN_POINTS} the solution has no redundancy and is fragile).")
+            if "too_few_points" not in diag_codes:  # the diagnosis says it otherwise
+                note = (f"Only {used} points: {RECOMMENDED_POINTS} or more are recommended "
+                        f"(with exactly {MIN_POINTS} the solution has no redundancy and is fragile).")
         parts.append(self._status_html(status, note, kind))
 
         parts.append("<h3>Correlation</h3>")
@@ -227,8 +233,9 @@ class ResultsPanel(QWidget):
             ("μ″", _get(ro, "mu_right"), 3, "bundle parameters of the right image"),
             ("y′₀", _get(ro, "centre_left"), 3, "left projection centre, object affine coordinates"),
             ("y″₀", _get(ro, "centre_right"), 3, "right projection centre"),
-            ("y_A", _get(ro, "axis_point") if ro is not None else _get(s, "axis_point"), 3,
-             "point of the epipolar axis fixing the model"),
+            ("y_A", _get(s, "axis_point", "relative_orientation.axis_point"), 3,
+             "point of the epipolar axis fixing the model"
+             + (" (chosen by apdesk)" if _get(s, "axis_point_chosen") else " (from the settings)")),
         ]
         parts.append(self._vector_rows_html(rows))
 
@@ -280,10 +287,9 @@ class ResultsPanel(QWidget):
     def _epipoles_html(self, s: Any) -> str:
         rows = []
         for side, prime, key in (("left", "′", "left"), ("right", "″", "right")):
-            w = _array(_get(s, f"epipole_{key}", f"epipoles.{key}", f"w_{key}",
-                            f"epipole_{key}_homogeneous"), (3,))
-            affine = _get(s, f"epipole_{key}_affine", f"epipoles.{key}_affine")
-            pixel = _get(s, f"epipole_{key}_pixel", f"epipoles.{key}_pixel")
+            w = _array(_get(s, f"epipole_{key}"), (3,))
+            affine = _get(s, f"epipole_{key}_affine")
+            pixel = _get(s, f"epipole_{key}_pixel")
             if w is not None:
                 at_inf = is_at_infinity(w)
             else:
@@ -304,41 +310,30 @@ class ResultsPanel(QWidget):
 
     @staticmethod
     def _quality_html(s: Any, used: Any, rms: Any) -> str:
-        cond = _get(s, "conditioning", "condition", "diagnostics.conditioning", "diagnosis.conditioning")
         rows = [("rms", f"{_html_number(rms, decimals=2)} px", "epipolar residuals of the points used"),
-                ("n", _html_number(used, decimals=0), "homologous points used (basic points included)"),
-                ("σ₈/σ₁", _html_number(cond, significant=3),
-                 "conditioning of the normalised design matrix (< 10⁻³ weak, < 10⁻⁹ critical)")]
-        checks = _get(s, "n_check", "check_points")
-        if checks is not None:
-            count = len(checks) if isinstance(checks, (list, tuple, set)) else checks
-            rows.append(("check", _html_number(count, decimals=0), "check points (not used, residuals shown)"))
+                ("n", _html_number(used, decimals=0), "homologous points used (basic points included)")]
+        rms_check = _get(s, "rms_excluded_px")
+        if rms_check is not None:
+            rows.append(("rms check", f"{_html_number(rms_check, decimals=2)} px",
+                         "epipolar residuals of the check points (not used in the solve)"))
+        rows.append(("σ₈/σ₁", _html_number(_get(s, "conditioning", "diagnosis.conditioning"), significant=3),
+                     "conditioning of the normalised design matrix (< 10⁻³ weak, < 10⁻⁹ critical)"))
         body = "".join(f"<tr><td class='sym'>{a}</td><td>=</td><td>{b}</td><td><small>{html.escape(c)}</small></td></tr>"
                        for a, b, c in rows)
         return f"<table cellspacing='0'>{body}</table>"
 
     @staticmethod
-    def _diagnostics_html(s: Any) -> str:
-        diag = _get(s, "diagnostics", "diagnosis")
-        items: Iterable[Any] = []
-        if diag is None:
-            return ""
-        if isinstance(diag, (list, tuple)):
-            items = diag
-        else:
-            items = _get(diag, "warnings", "issues", "messages") or []
-            if not items and _get(diag, "message"):
-                items = [diag]
+    def _diagnostics_html(s: Any, skip_critical: bool = False) -> str:
+        """The diagnosis' issues (critical, weak) and the solve's warnings, as a list."""
         lines = []
-        for item in items:
-            if isinstance(item, str):
-                code, message = "", item
-            else:
-                code = str(_get(item, "code") or "")
-                message = str(_get(item, "message") or code)
-            advice = ADVICE.get(code, "")
-            text = html.escape(message)
-            if advice and advice.lower() not in message.lower():
-                text += f" — {html.escape(advice)}"
-            lines.append(f"<li>{text}</li>")
+        for issue in _get(s, "diagnosis.issues") or []:
+            severity = str(getattr(issue, "severity", ""))
+            if skip_critical and severity == "critical":
+                continue
+            message = str(getattr(issue, "message", "") or getattr(issue, "code", ""))
+            kind = "bad" if severity == "critical" else "warn"
+            label = "critical" if severity == "critical" else "weak"
+            lines.append(f"<li class='{kind}'><b>{label}:</b> {html.escape(message)}</li>")
+        for warning in _get(s, "warnings") or []:
+            lines.append(f"<li class='warn'>{html.escape(str(warning))}</li>")
         return f"<p><b>Diagnostics</b></p><ul>{''.join(lines)}</ul>" if lines else ""
