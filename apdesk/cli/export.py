@@ -50,8 +50,8 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(run=run)
 
 
-def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path]:
-    """The measured points and both image paths, from a project or from --points/--left/--right."""
+def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path, Any]:
+    """The measured points, both image paths and the project (or None), from a project or --points/--left/--right."""
     from apdesk.io.points_csv import read_points_csv
     from apdesk.io.project_file import load_project
 
@@ -62,10 +62,10 @@ def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path]:
         left, right = project.images.get("left"), project.images.get("right")
         if left is None or right is None:
             raise CliError("missing_image", f"{args.project}: the project names no {'left' if left is None else 'right'} image")
-        return project.points, Path(left), Path(right)
+        return project.points, Path(left), Path(right), project
     if not (args.points and args.left and args.right):
         raise CliError("bad_arguments", "give a PROJECT, or all of --points CSV --left IMG --right IMG")
-    return read_points_csv(args.points), Path(args.left), Path(args.right)
+    return read_points_csv(args.points), Path(args.left), Path(args.right), None
 
 
 def _check_outputs_do_not_clobber_inputs(out_dir: Path, names: list[str], inputs: list[Path]) -> None:
@@ -88,9 +88,10 @@ def run(args: argparse.Namespace) -> int:
     from apdesk.io.errors import FormatError
     from apdesk.io.images import image_size, load_image
     from apdesk.project.model import ProjectError
+    from apdesk.project.solve import solve_project
 
     try:
-        points, left_path, right_path = _inputs(args)
+        points, left_path, right_path, project = _inputs(args)
         out_dir = Path(args.out)
         if out_dir.exists() and not out_dir.is_dir():
             raise CliError("bad_output", f"{out_dir}: exists and is not a directory")
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         if not (limit > 0):
             raise CliError("bad_arguments", "--max-vertical-parallax must be a positive number of pixels")
         sizes = image_size(left_path), image_size(right_path)
-        solution = solve_points(points)
+        solution = solve_project(project) if project is not None else solve_points(points)
         if not solution:
             raise CliError(getattr(solution, "error_code", None) or "solve_failed",
                            f"the stereo pair cannot be solved: {getattr(solution, 'error_message', '')}")

@@ -566,7 +566,28 @@ def normal_case_pair_from_correlation(
                             projective_correction=projective_correction,
                             max_vertical_parallax=max_vertical_parallax, A_left=A_left, A_right=A_right)
     pair.extra["normal_case_residual"] = float(nc.residual)
+    if pair.A_left is not None and pair.A_right is not None:
+        pair.extra["paper_display_table"] = _paper_display_table(pair, ids, left_xy, right_xy)
     return pair
+
+
+def _paper_display_table(pair: NormalCasePair, ids: Sequence[str], left_xy: np.ndarray,
+                         right_xy: np.ndarray) -> dict[str, Any]:
+    """Normal-case coordinates (3.1.3) and the display table of section 4 item i (3.4.1, field 512, E44)."""
+    from apdesk.core.normal_case import display_table
+
+    def u_normal(T: np.ndarray, A_v: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        q = np.column_stack([np.ones(len(xy)), np.asarray(xy, float)]) @ (T @ np.linalg.inv(A_v)).T
+        return q[:, 1:] / q[:, :1]
+
+    uN_l = u_normal(pair.T_left, pair.A_v_left, left_xy)
+    uN_r = u_normal(pair.T_right, pair.A_v_right, right_xy)
+    table = display_table(pair.A_left, pair.A_right, uN_l, uN_r)
+    rows = [{"id": str(pid), "uN_left": list(map(float, a)), "uN_right": list(map(float, b)),
+             "X_left": list(map(float, xl)), "X_right": list(map(float, xr)), "parallax": float(d)}
+            for pid, a, b, xl, xr, d in zip(ids, uN_l, uN_r, table.X_left, table.X_right, table.parallax)]
+    return {"offset": 100.0, "scale": 256.0, "shift": float(table.shift), "rows": rows,
+            "note": "x = A u_N (3.4.1), X = 100 + 256 x as in section 4 item i; parallax X'2 - X''2"}
 
 
 def _paired(points: Sequence[Any]) -> list[Any]:
@@ -582,14 +603,10 @@ def _basic_pixels(points: Sequence[Any]) -> tuple[np.ndarray, np.ndarray] | None
 
 
 def solve_points(points: Sequence[Any]) -> Any:
-    """The stereo solution of measured points (:func:`apdesk.core.stereo.solve_stereo`); tests false on failure."""
-    pts = _paired(points)
-    try:
-        from apdesk.core.stereo import solve_stereo
-    except ImportError:  # interim, until core.stereo lands: Z from the pixel F of the non-check points
-        return _interim_solution(pts)
-    return solve_stereo([p.id for p in pts], [p.role for p in pts], np.array([p.left for p in pts], float),
-                        np.array([p.right for p in pts], float), exclude=[p.id for p in pts if p.check])
+    """The stereo solution of measured points (:func:`apdesk.project.solve.solve_points`); tests false on failure."""
+    from apdesk.project.solve import solve_points as solve
+
+    return solve(list(points))
 
 
 def normal_case_pair_from_solution(
@@ -622,34 +639,55 @@ def normal_case_pair_from_solution(
         options.setdefault("centre_right", getattr(ro, "centre_right", None))
         options.setdefault("axis_point", getattr(ro, "axis_point", None))
     pts = _paired(points)
-    return normal_case_pair_from_correlation(
-        np.asarray(solution.Z, float), basic[0], basic[1], left_size, right_size, [p.id for p in pts],
+    Z, gl, gr = np.asarray(solution.Z, float), basic[0], basic[1]
+    F = getattr(solution, "F", None)
+    adjusted = None
+    if method == "3.3" and F is not None:
+        # 3.3 decomposes Z with G0, G1, G2 kept fixed (3.1.2), which is exact only if they satisfy the correlation;
+        # the least-squares F leaves them residuals, so move them onto it (sub-pixel) and take Z from F there
+        from apdesk.core.affine import image_affine_transform
+        from apdesk.core.correlation import correlation_from_fundamental
+
+        F = np.asarray(F, float)
+        gl_fit, gr_fit = basic_points_on_correlation(F, gl[:3], gr[:3])
+        adjusted = float(max(np.abs(gl_fit - gl[:3]).max(), np.abs(gr_fit - gr[:3]).max()))
+        gl, gr = np.vstack([gl_fit, gl[3:]]), np.vstack([gr_fit, gr[3:]])
+        Z = correlation_from_fundamental(F, image_affine_transform(*gl[:3]), image_affine_transform(*gr[:3]))
+    pair = normal_case_pair_from_correlation(
+        Z, gl, gr, left_size, right_size, [p.id for p in pts],
         np.array([p.left for p in pts], float), np.array([p.right for p in pts], float), **options)
+    if adjusted is not None:
+        pair.extra["basic_points_adjusted_px"] = adjusted
+    return pair
 
 
-@dataclass
-class _InterimSolution:
-    Z: np.ndarray | None = None
-    relative_orientation: Any = None
-    error_code: str | None = None
-    error_message: str | None = None
+def basic_points_on_correlation(F: np.ndarray, left_xy: np.ndarray, right_xy: np.ndarray,
+                                iterations: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest point pairs satisfying ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0`` exactly (iterated Sampson correction).
 
-    def __bool__(self) -> bool:
-        return self.error_code is None
+    Parameters
+    ----------
+    F : array_like (3, 3)
+        Pixel correlation (convention of :mod:`apdesk.core.conventions`).
+    left_xy, right_xy : array_like (N, 2)
+        Measured pixel pairs.
 
+    Returns
+    -------
+    (N, 2), (N, 2)
+        Corrected pairs; each moves by about its epipolar residual, split between the two images.
+    """
+    xl = np.asarray(left_xy, float).reshape(-1, 2).copy()
+    xr = np.asarray(right_xy, float).reshape(-1, 2).copy()
+    F = np.asarray(F, float)
+    for _ in range(iterations):
+        hl, hr = np.column_stack([xl, np.ones(len(xl))]), np.column_stack([xr, np.ones(len(xr))])
+        Fr, Fl = hr @ F.T, hl @ F  # F xr (lines in the left image), Fᵀ xl (lines in the right image)
+        e = np.sum(hl * Fr, axis=1)
+        J = np.column_stack([Fr[:, :2], Fl[:, :2]])
+        nrm = np.sum(J * J, axis=1)
+        step = np.where(nrm > 0, e / np.where(nrm > 0, nrm, 1.0), 0.0)[:, None] * J
+        xl -= step[:, :2]
+        xr -= step[:, 2:]
+    return xl, xr
 
-def _interim_solution(pts: Sequence[Any]) -> _InterimSolution:
-    from apdesk.core.affine import image_affine_transform
-    from apdesk.core.correlation import correlation_from_fundamental, fundamental_from_pixels
-
-    basic = _basic_pixels(pts)
-    used = [p for p in pts if not p.check]
-    if basic is None or len(used) < 8:
-        return _InterimSolution(error_code="too_few_points",
-                                error_message="G0, G1, G2 and at least 8 points measured in both images are needed")
-    try:
-        F = fundamental_from_pixels(np.array([p.left for p in used]), np.array([p.right for p in used]))
-        Z = correlation_from_fundamental(F, image_affine_transform(*basic[0][:3]), image_affine_transform(*basic[1][:3]))
-    except ValueError as exc:
-        return _InterimSolution(error_code="solve_failed", error_message=str(exc))
-    return _InterimSolution(Z=Z)
