@@ -64,11 +64,11 @@ def make_application():
 
 
 def wait_until_ready(window, timeout_s: float = SCREENSHOT_TIMEOUT_S) -> bool:
-    """Process events until both panes finished loading; False on timeout."""
+    """Process events until both panes finished loading and the solve is shown; False on timeout."""
     from PySide6.QtWidgets import QApplication
 
     deadline = time.monotonic() + timeout_s
-    while window.images_loading():
+    while window.images_loading() or window.solving:
         if time.monotonic() > deadline:
             return False
         QApplication.processEvents()

@@ -18,8 +18,8 @@ drag); arrow keys nudge the selected point (Shift: 0.1 px).
 
 from __future__ import annotations
 
+import copy
 import importlib
-import importlib.util
 import math
 import time
 from dataclasses import dataclass
@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from PySide6.QtCore import QPointF, QSettings, Qt, QTimer, Signal
+from PySide6.QtCore import QObject, QPointF, QRunnable, QSettings, Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QAction, QFont, QKeySequence, QUndoStack
 from PySide6.QtWidgets import (QDockWidget, QFileDialog, QInputDialog, QLabel, QMainWindow, QMessageBox,
                                QProgressBar, QSplitter, QStyle, QUndoView, QVBoxLayout, QWidget)
@@ -44,6 +44,8 @@ from apdesk.qt.recovery import Autosaver, find_recovery
 MIN_POINTS = 8
 RECOMMENDED_POINTS = 12
 PROJECT_SUFFIX = ".apdesk.json"
+#: A solve slower than this (ms) moves to a worker thread.
+SOLVE_IN_GUI_MS = 5.0
 IMAGE_FILTER = "Images (*.tif *.tiff *.png *.jpg *.jpeg *.bmp);;All files (*)"
 
 _BANNER_STYLES = {
@@ -98,6 +100,44 @@ def _finite_xy(value: Any) -> tuple[float, float] | None:
     return (x, y) if math.isfinite(x) and math.isfinite(y) else None
 
 
+class _SolverCrash:
+    """Stands in for a solution when the solver raised: tests false, says why."""
+
+    error_code = "solver_error"
+
+    def __init__(self, message: str) -> None:
+        self.error_message = message
+
+    def __bool__(self) -> bool:
+        return False
+
+
+def _snapshot(project: Project) -> Project:
+    """A detached copy of what the solve reads (points are immutable; settings copied)."""
+    copy_ = Project(images=dict(project.images), settings=copy.deepcopy(project.settings))
+    copy_.replace_points(project.points)
+    return copy_
+
+
+class _SolveSignals(QObject):
+    done = Signal(object, float)  # solution, milliseconds
+
+
+class _SolveTask(QRunnable):
+    """One solve of a project snapshot off the GUI thread."""
+
+    def __init__(self, project: Project, solve) -> None:
+        super().__init__()
+        self.project = project
+        self.solve = solve
+        self.signals = _SolveSignals()
+
+    def run(self) -> None:
+        t0 = time.perf_counter()
+        solution = self.solve(self.project)
+        self.signals.done.emit(solution, (time.perf_counter() - t0) * 1e3)
+
+
 class MainWindow(QMainWindow):
     """The apdesk main window.
 
@@ -136,7 +176,11 @@ class MainWindow(QMainWindow):
         self._hover: tuple[str, float, float] | None = None
         self._table = None
         self._results = None
-        self._refine_panel = None
+        self._solve_in_worker = False
+        self._solve_task: _SolveTask | None = None
+        self._solve_again = False
+        self._solve_source: Project | None = None
+        self.refine_panel = None
         self._message = ""
 
         self.setWindowTitle("apdesk")
@@ -382,13 +426,13 @@ class MainWindow(QMainWindow):
                 self._table.message.connect(self.show_message)
             self.points_dock.setWidget(self._table)
         if old is not None:
-            detach = getattr(getattr(old, "points_model", None), "detach", None)
+            detach = getattr(old, "detach", None)
             if callable(detach):
                 detach()
             old.deleteLater()
         panel_cls = _optional("apdesk.qt.refine_ui", "RefinePanel")
-        self._refine_panel = panel_cls(self.project) if panel_cls is not None else None
-        self.refine_dock.setWidget(self._refine_panel if self._refine_panel is not None
+        self.refine_panel = panel_cls(self.project) if panel_cls is not None else None
+        self.refine_dock.setWidget(self.refine_panel if self.refine_panel is not None
                                    else QLabel("  (correlation fine-tune not available)"))
 
     def is_modified(self) -> bool:
@@ -447,22 +491,63 @@ class MainWindow(QMainWindow):
         self.resolve()
 
     def resolve(self) -> None:
-        """Re-solve the orientation and push the result to every view."""
-        t0 = time.perf_counter()
+        """Re-solve the orientation and push the result to every view.
+
+        In the GUI thread while a solve takes under :data:`SOLVE_IN_GUI_MS`; above that
+        in a worker (latest request wins, the views keep the previous solution meanwhile).
+        """
+        if not self._solve_in_worker:
+            t0 = time.perf_counter()
+            solution = self._solve_safely(self.project)
+            self._apply_solution(solution, (time.perf_counter() - t0) * 1e3)
+            return
+        if self._solve_task is not None:
+            self._solve_again = True  # solve once more with the newest points when this one ends
+            return
+        self._solve_source = self.project
+        task = _SolveTask(_snapshot(self.project), self._solve_safely)
+        task.signals.done.connect(self._on_solve_done)
+        self._solve_task = task
+        QThreadPool.globalInstance().start(task)
+
+    @staticmethod
+    def _solve_safely(project: Project):
         try:
-            self.solution = _solve(self.project)
+            return _solve(project)
         except Exception as exc:  # noqa: BLE001 - a solver bug must not take the window down
-            self.solution = None
-            self.show_message(f"The solver failed: {exc}")
-        self.solve_ms = (time.perf_counter() - t0) * 1e3
-        if self._results is not None and self.solution is not None:
+            return _SolverCrash(f"the solver failed: {exc}")
+
+    def _on_solve_done(self, solution: Any, ms: float) -> None:
+        self._solve_task = None
+        if self._solve_source is not self.project:  # solved a document that is gone
+            self._solve_again = True
+        else:
+            self._apply_solution(solution, ms)
+        if self._solve_again:
+            self._solve_again = False
+            self.resolve()
+
+    @property
+    def solving(self) -> bool:
+        """True while a worker solve is running or queued."""
+        return self._solve_task is not None or self._solve_again
+
+    def _apply_solution(self, solution: Any, ms: float) -> None:
+        self.solution = solution
+        self.solve_ms = ms
+        # hysteresis: go to the worker above SOLVE_IN_GUI_MS, come back below half of it
+        if ms > SOLVE_IN_GUI_MS:
+            self._solve_in_worker = True
+        elif ms < SOLVE_IN_GUI_MS / 2:
+            self._solve_in_worker = False
+        if self._results is not None and solution is not None:
             n_points = sum(1 for p in self.project if p.is_paired and not p.check)
-            self._results.show_solution(self.solution, n_points)
+            self._results.show_solution(solution, n_points)
         if self._table is not None and hasattr(self._table, "set_solution"):
-            self._table.set_solution(self.solution)
+            self._table.set_solution(solution)
         self.refresh_overlays()
         self._update_banner()
-        self.solved.emit(self.solution)
+        self.solved.emit(solution)
 
     @property
     def fundamental(self) -> np.ndarray | None:
@@ -485,27 +570,15 @@ class MainWindow(QMainWindow):
         return None if a == 0.0 and b == 0.0 else (a, b, c)
 
     def _epipole_pixel(self, side: str) -> tuple[float, float] | None:
-        """The epipole of ``side`` in pixels, ``None`` at infinity or without a solution."""
+        """The epipole of ``side`` in pixels; ``None`` at infinity (nothing drawn) or unsolved."""
         if not self.solution:
             return None
-        for name in (f"epipole_{side}_px", f"epipole_{side}_pixel", f"epipole_{side}_xy"):
-            xy = _finite_xy(getattr(self.solution, name, None))
-            if xy is not None:
-                return xy
-        F = self.fundamental
-        if F is None:
-            return None
-        from apdesk.core.epipoles import epipoles_from_fundamental  # CORE-A
-        e_left, e_right = epipoles_from_fundamental(F)
-        e = np.asarray(e_left if side == "left" else e_right, dtype=float)
-        if abs(e[2]) <= 1e-12 * max(np.linalg.norm(e), 1e-300):
-            return None  # at infinity: nothing to draw
-        return _finite_xy(e[:2] / e[2])
+        return _finite_xy(getattr(self.solution, f"epipole_{side}_pixel", None))
 
     def _is_flagged(self, point_id: str) -> bool:
         if self._table is None:
             return False
-        model = getattr(self._table, "points_model", None)
+        model = getattr(self._table, "source_model", None)
         is_large = getattr(model, "is_large", None)
         return bool(is_large(point_id)) if callable(is_large) else False
 
@@ -621,33 +694,25 @@ class MainWindow(QMainWindow):
         elif side == self.pending.side:
             self.pending.xy = xy  # re-place the first click
         else:
-            left, right = (self.pending.xy, xy) if self.pending.side == "left" else (xy, self.pending.xy)
+            partner = self._fine_tuned(side, xy)
+            left, right = (self.pending.xy, partner) if self.pending.side == "left" else (partner, self.pending.xy)
             point = Point(self.pending.point_id, role=self.pending.role, left=left, right=right)
             self.pending = None
-            self.undo_stack.beginMacro(f"Measure point {point.id}")
-            added = self._push_edit(AddPointCommand, self.project, point) is None
-            if added:
-                self._fine_tune(point.id, side, xy)
-            self.undo_stack.endMacro()
-            if added:
+            if self._push_edit(AddPointCommand, self.project, point) is None:
                 self.select_point(point.id, centre=False)
                 return
         self.refresh_overlays()
         self._update_banner()
 
-    def _fine_tune(self, point_id: str, side: str, click_xy: tuple[float, float]) -> None:
-        """Optionally move the second click to the correlation peak (GUI-B's hook)."""
+    def _fine_tuned(self, side: str, click_xy: tuple[float, float]) -> tuple[float, float]:
+        """The second click, fine-tuned by correlation when that is switched on (GUI-B's hook)."""
         refine = _optional("apdesk.qt.refine_ui", "refine_partner")
         settings_cls = _optional("apdesk.qt.refine_ui", "RefineSettings")
-        if refine is None or settings_cls is None or not settings_cls.of_project(self.project).enabled:
-            return
-        images = {s: (self.panes[s].pyramid.base if self.panes[s].pyramid is not None else None) for s in SIDES}
-        result = refine(self.project, point_id, side, click_xy, images, F=self.fundamental)
-        if self._refine_panel is not None:
-            self._refine_panel.show_result(result)
-        self.show_message(f"Fine-tune {point_id}: {result.message}")
-        if result:
-            self._push_edit(MovePointCommand, self.project, point_id, side, result.xy)
+        if refine is None or settings_cls is None or self.pending is None \
+                or not settings_cls.of_project(self.project).enabled:
+            return click_xy
+        result = refine(self, self.pending.side, self.pending.xy, side, click_xy)
+        return _finite_xy(getattr(result, "xy", None)) or click_xy
 
     def _push_edit(self, command_cls, *args, **kwargs) -> str | None:
         message = push_edit(self.undo_stack, command_cls, *args, **kwargs)
@@ -767,7 +832,7 @@ class MainWindow(QMainWindow):
         if not self.solution:
             message = getattr(self.solution, "error_message", "") or "the orientation could not be solved"
             return "error", f"No solution: {message}"
-        rms = getattr(self.solution, "rms", None)
+        rms = getattr(self.solution, "rms_epipolar_px", None)
         rms_text = f"rms {float(rms):.2f} px" if isinstance(rms, (int, float)) and math.isfinite(rms) else "solved"
         if n < RECOMMENDED_POINTS:
             return "warn", (f"Solved from {n} points, {rms_text} — measure at least "
@@ -780,8 +845,8 @@ class MainWindow(QMainWindow):
         self.banner.setStyleSheet(f"#banner {{ {_BANNER_STYLES[style]} padding: 4px 10px; }}")
         if self.solution is not None:
             if self.solution:
-                rms = getattr(self.solution, "rms", None)
-                rms_text = f"rms {rms:.3f} px" if isinstance(rms, float) and math.isfinite(rms) else ""
+                rms = getattr(self.solution, "rms_epipolar_px", None)
+                rms_text = f"rms {rms:.3f} px" if isinstance(rms, (int, float)) and math.isfinite(rms) else ""
                 self.solve_label.setText(f"{rms_text}   solve {self.solve_ms:.1f} ms")
             else:
                 self.solve_label.setText(getattr(self.solution, "error_code", "") or "not solved")
