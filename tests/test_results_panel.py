@@ -46,11 +46,98 @@ def test_points_needed_before_eight(panel, n, needed):
     assert f"{needed} more homologous {word} needed" in panel.text()
 
 
-def test_failure_names_problem_and_what_to_do(panel):
-    panel.show_solution(Failed(error_code="coplanar_points",
-                               error_message="All measured points lie nearly in one plane.",
-                               diagnostics=None))
+def test_failure_without_own_advice_gets_what_to_do(panel):
+    panel.show_solution(Failed(error_code="duplicate_point",
+                               error_message="points '7' and '9' have the same coordinates in both images"))
     text = panel.text()
-    assert "No solution" in text and "nearly in one plane" in text
-    assert "What to do: All points lie nearly in one plane: measure points off the plane." in text
+    assert "No solution" in text and "'7' and '9'" in text
+    assert "What to do: Delete one of the two points, or re-measure it." in text
+
+
+# ---- real solves -------------------------------------------------------------------
+
+ROLES = ["G0", "G1", "G2", "G3"]
+
+
+def solve(left, right, n=None):
+    from apdesk.core.stereo import solve_stereo
+
+    n = len(left) if n is None else n
+    return solve_stereo([str(i) for i in range(n)], ROLES + [None] * (n - 4), left[:n], right[:n])
+
+
+@pytest.fixture(scope="module")
+def demo_solution():
+    from apdesk.demo.resources import demo_project_path
+    from apdesk.io.project_file import load_project
+    from apdesk.project.solve import solve_project
+
+    solution = solve_project(load_project(demo_project_path()))
+    assert solution, solution.error_message
+    return solution
+
+
+def test_demo_solution_with_paper_symbols(panel, demo_solution):
+    s = demo_solution
+    panel.show_solution(s)
+    text = panel.text()
+    for symbol in ("Z =", "F =", "w′", "w″", "μ′", "μ″", "y′₀", "y″₀", "y_A", "z_N", "τ′", "τ″", "T′", "T″",
+                   "rms", "σ₈/σ₁"):
+        assert symbol in text, symbol
+    assert f"Solved with {s.points_used} points, rms {format_number(s.rms_epipolar_px, 2)} px" in text
+    assert format_number(s.normal_case.z_N) in text
+    for value in np.asarray(s.Z).ravel():
+        assert format_number(value).split("·")[0] in text
+    for value in s.relative_orientation.mu_left:
+        assert format_number(value) in text
+    assert format_number(s.epipole_left_pixel[0], 1) in text    # finite epipoles in pixels
+    assert "nan" not in text.lower() and "inf" not in text.lower()
+
+
+def test_text_is_selectable_and_copyable(panel, demo_solution, qapp):
+    from PySide6.QtCore import Qt
+
+    panel.show_solution(demo_solution)
+    assert panel.view.textInteractionFlags() & Qt.TextInteractionFlag.TextSelectableByMouse
+    panel.view.selectAll()
+    panel.view.copy()
+    assert format_number(demo_solution.normal_case.z_N) in qapp.clipboard().text()
+
+
+def test_normal_case_pair_epipoles_at_infinity(panel):
+    rng = np.random.default_rng(2)
+    left = rng.uniform(50, 950, (20, 2))
+    right = left - np.column_stack([rng.uniform(20, 80, 20), np.zeros(20)])  # x-parallax only
+    s = solve(left, right)
+    assert s, s.error_message
+    panel.show_solution(s)
+    text = panel.text()
+    assert text.count("at infinity") == 2
     assert "nan" not in text.lower()
+
+
+def test_coplanar_points_message_names_problem_and_remedy(panel):
+    rng = np.random.default_rng(2)
+    left = rng.uniform(50, 950, (20, 2))
+    H = np.array([[1.1, 0.05, 10], [0.02, 0.95, -5], [1e-5, 2e-5, 1]])
+    right_h = np.column_stack([left, np.ones(20)]) @ H.T
+    s = solve(left, right_h[:, :2] / right_h[:, 2:] + rng.normal(0, 1e-9, (20, 2)))
+    assert not s
+    panel.show_solution(s)
+    text = panel.text()
+    assert "No solution" in text
+    assert "all points lie nearly in one plane — measure points off the plane" in text
+
+
+def test_real_too_few_and_weak(panel):
+    rng = np.random.default_rng(4)
+    left = rng.uniform(50, 950, (10, 2))
+    right = left - np.column_stack([rng.uniform(20, 80, 10), rng.uniform(-3, 3, 10)])
+    panel.show_solution(solve(left, right, 6))
+    assert "2 more homologous points needed (12 or more recommended)" in panel.text()
+    s = solve(left, right, 10)
+    assert s, s.error_message
+    panel.show_solution(s)  # ten points: solved, but the panel says it is fragile
+    text = panel.text()
+    assert "Solved with 10 points" in text
+    assert "weak: only 10 homologous points: no redundancy to detect blunders — measure 12 or more" in text
