@@ -1,4 +1,4 @@
-"""Affine frames (1.4) and the core projective matrices (1.1–1.3), incl. section 4 items a and b."""
+"""Affine frames (1.4) and the core projective matrices (1.1–1.3); section 4 tables: test_paper_section4_ae.py."""
 
 import numpy as np
 import pytest
@@ -6,46 +6,8 @@ import pytest
 from apdesk.core import affine, projective
 from apdesk.demo import paper_example as pe
 
-# --- section 4 item a: object affine coordinates (E36 point 6 y2, E37 sign of y1 of O', O'') ---
-TABLE_A = {
-    "1": (0.0, 0.0, 0.0),
-    "2": (0.0, 0.0, 1.0),
-    "3": (0.5756072, 0.1487681, 0.1279697),
-    "4": (1.0, 0.0, 0.0),
-    "5": (0.0, 1.0, 0.0),
-    "6": (0.4912043, 0.8081410, -0.5693249),
-    "7": (0.7775096, 1.0358235, -0.6048458),
-    "8": (0.6654715, 0.7355879, 0.4528676),
-    "O'": (-0.8871075, -0.2253355, 4.2692516),
-    "O''": (-0.9009221, 0.8325803, 3.7908794),
-    "11": (0.0024264, 0.0027341, 0.0238910),
-    "12": (0.2367270, 0.0934168, 0.3945888),
-    "13": (0.0088907, 0.5544832, 0.4430495),
-    "14": (0.4805426, 0.7720203, -0.2218940),
-    "15": (0.4742924, 0.9834730, 0.0589669),
-    "16": (0.7739665, 0.7919375, 0.0382975),
-}
-TOL7 = 1.5e-7
-
-# --- item b: the surviving u''2 column (E39: point 4 reads 0, O' reads -12.0027986) ---
-TABLE_B_U2_RIGHT = {
-    "1": 0.0, "2": -0.2327183, "3": 0.1043779, "4": 0.0, "5": 1.0, "6": 0.7763495,
-    "7": 1.0009998, "8": 0.6733496, "O'": -12.0027986, "11": -0.0020832, "12": 0.0061928,
-    "13": 0.4685434, "14": 0.7354998, "15": 0.9753681, "16": 0.7489819,
-}
-
-
 def _basic_xyz():
     return np.array([pe.OBJECT_XYZ[pe.BASIC_POINTS[g]] for g in ("G0", "G1", "G2", "G3")])
-
-
-def test_section4a_object_affine_coordinates():
-    basic = _basic_xyz()
-    ids = [i for i in TABLE_A if not i.startswith("O")]
-    X = np.array([pe.OBJECT_XYZ[i] for i in ids] + [pe.CENTRE_LEFT, pe.CENTRE_RIGHT])
-    y = affine.object_affine_from_cartesian(X, basic)
-    expected = np.array([TABLE_A[i] for i in ids] + [TABLE_A["O'"], TABLE_A["O''"]])
-    assert np.abs(y - expected).max() < TOL7
 
 
 def test_object_affine_round_trip_and_matrix():
@@ -57,12 +19,6 @@ def test_object_affine_round_trip_and_matrix():
     X = np.array(list(pe.OBJECT_XYZ.values()))
     y = affine.object_affine_from_cartesian(X, basic)
     assert np.allclose(affine.cartesian_from_object_affine(y, basic), X, atol=1e-9)
-
-
-def test_section4b_surviving_image_column():
-    _, right = pe.image_affine()
-    for pid, value in TABLE_B_U2_RIGHT.items():
-        assert abs(right[pid][1] - value) < TOL7, pid
 
 
 def test_image_affine_matrix_E11_and_round_trip():

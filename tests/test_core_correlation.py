@@ -48,7 +48,7 @@ def make_scene(rng, n_points=30, normal=False, baseline=1.2):
     the epipoles are at infinity.
     """
     K = np.array([[900.0, 0.0, 640.0], [0.0, 900.0, 480.0], [0.0, 0.0, 1.0]])
-    basic = np.array([[-1.0, -0.8, 0.2], [1.1, -0.9, 0.0], [-0.9, 1.0, -0.1], [0.1, 0.2, 1.3]])
+    basic = np.array([[-1.0, -0.8, 0.0], [1.1, -0.9, 0.1], [-0.9, 1.0, -0.1], [-0.6, -0.4, 1.3]])
     basic += rng.normal(0, 0.05, basic.shape)
     others = rng.uniform([-1.2, -1.0, -0.6], [1.2, 1.0, 1.2], (n_points - 4, 3))
     X = np.vstack([basic, others])
