@@ -148,6 +148,17 @@ def test_other_gauge_is_another_valid_normal_case():
     _assert_normal(r, s)
 
 
+@pytest.mark.parametrize("gauge", [None, 0.5, 2.0])
+def test_singular_T_is_reported_in_every_gauge(gauge):
+    # a Z whose decomposition has τ'2 = 0 (T' singular) has no regular normal case
+    Tl = nc.normal_case_transform([1.0, 0.0])
+    Tr = nc.normal_case_transform([0.9, 1.2])
+    Z = Tl.T @ nc.normal_case_correlation(0.4) @ Tr
+    r = nc.normal_case_direct(Z, tau1_left=gauge)
+    assert not r and r.error_code == "no_normal_case" and "singular" in r.error_message
+    assert r.T_left is None
+
+
 def test_no_normal_case_when_the_base_meets_the_line_G0G1():
     # G1 on the parallel to the base through G0: the base meets G0G1 (at infinity), z10 = 0
     s = scene(6, g1_along_base=True)
@@ -161,6 +172,7 @@ def test_no_normal_case_when_the_base_meets_the_line_G0G1():
 
 def test_bad_input_is_reported_not_raised():
     assert nc.normal_case_direct(np.zeros((3, 3))).error_code == "bad_input"
+    assert nc.normal_case_direct(np.eye(3)[[1, 0, 2]], tau1_left=0.0).error_code == "bad_input"
     assert nc.normal_case_direct(np.full((3, 3), np.nan)).error_code == "bad_input"
 
 

@@ -70,6 +70,12 @@ def test_item_f_normal_case_by_orientation(first):
     np.testing.assert_allclose(first.mu_N_right, first.mu_N, atol=1e-9)
 
 
+def test_item_f_from_the_relative_orientation_object(example, first):
+    r = nc.normal_case_from_orientation(example["ro"])
+    assert r.z_N == pytest.approx(first.z_N, abs=1e-14)
+    np.testing.assert_allclose(r.T_right, first.T_right, atol=1e-14)
+
+
 def test_item_f_axis_point_is_only_a_base_direction(example, first):
     # any point of the base gives the same normal case; default = the right centre
     other = nc.normal_case_by_orientation(example["centre_left"], example["centre_right"],

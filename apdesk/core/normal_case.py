@@ -44,6 +44,7 @@ __all__ = [
     "normal_case_correlation",
     "normal_case_direct",
     "normal_case_by_orientation",
+    "normal_case_from_orientation",
     "normal_plane_projectivity",
     "model_from_normal_case",
     "reconstruct_from_normal_case",
@@ -326,8 +327,8 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
         and sign (it need not be normalised to ``z10 = 1``).
     tau1_left : float, optional
         Gauge of the one-parameter family of normal cases: the value of ``τ'1``. Default 1,
-        the paper's choice (3.3.5); if that gauge makes ``T'`` or ``T''`` singular, another
-        gauge is chosen automatically.
+        the paper's choice (3.3.5). All gauges differ by one projectivity of the normal-case
+        plane (E32); whether ``T'``, ``T''`` are regular does not depend on it.
 
     Returns
     -------
@@ -359,22 +360,17 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
             error_message="z10 or z01 vanishes: the epipolar line of G0 is the line G0G1, i.e. the "
             "base meets the line G0G1, so no normal case keeps the basic points G0, G1, G2 fixed "
             "(T' would be singular); choose other basic points")
-    gauges = [1.0] if tau1_left is None else [float(tau1_left)]
-    if tau1_left is None:
-        gauges += [0.5, 2.0, 0.8, 1.25]
-    best = None
-    for g in gauges:
-        zN, tl, tr = _direct_parameters(Z, g)
-        quality = min(abs(tl[1]), abs(tr[0]), abs(tr[1]), abs(tl[0]))
-        if best is None or quality > best[0] * 10.0:
-            best = (quality, zN, tl, tr)
-        if quality > 1e-6:
-            break
-    quality, zN, tl, tr = best
-    if quality <= 1e-9 or not np.all(np.isfinite(np.r_[zN, tl, tr])):
+    gauge = 1.0 if tau1_left is None else float(tau1_left)
+    if not np.isfinite(gauge) or gauge == 0.0:
+        return NormalCase("3.3", error_code="bad_input",
+                          error_message="the gauge tau1_left must be a finite non-zero number")
+    zN, tl, tr = _direct_parameters(Z, gauge)
+    # singularity of T' or T'' does not depend on the gauge (T_g = H_g T_1, H_g regular)
+    if min(np.abs(tl).min(), np.abs(tr).min()) <= 1e-9 or not np.all(np.isfinite(np.r_[zN, tl, tr])):
         return NormalCase("3.3", error_code="no_normal_case",
-                          error_message="every admissible gauge makes T' or T'' singular: the "
-                          "correlation has no regular normal case with these basic points")
+                          error_message="tau'2 or tau''2 vanishes: T' or T'' of (3.1.2) would be "
+                          "singular, so the correlation has no regular normal case keeping G0, G1, "
+                          "G2 fixed; choose other basic points")
     T_left, T_right = normal_case_transform(tl), normal_case_transform(tr)
     return NormalCase("3.3", z_N=float(zN), tau_left=tl, tau_right=tr, T_left=T_left,
                       T_right=T_right, residual=_decomposition_residual(Z, T_left, T_right, zN))
@@ -451,9 +447,9 @@ def normal_case_by_orientation(centre_left: np.ndarray, centre_right: np.ndarray
     a = U3l[1]
     if _tiny(c[2] - c[0], np.abs(c).max()):
         return NormalCase("3.2", error_code="no_normal_case",
-                          error_message="(3.2.7) has no solution: with u'N31 = u'31 the normal-case "
-                          "plane cannot be made parallel to the base (the base direction is parallel "
-                          "to the plane G0 G1 O'); choose other basic points")
+                          error_message="(3.2.7) does not fix u'N32 (its coefficient "
+                          "y_A2 y'00/y'02 - y_A0 vanishes): with u'N31 = u'31 the normal-case plane "
+                          "cannot be made parallel to the base; choose other basic points")
     b = (c[3] - c[0] - a * (c[1] - c[0])) / (c[2] - c[0])
     uN3_left = np.array([a, b])
     try:
@@ -484,6 +480,15 @@ def normal_case_by_orientation(centre_left: np.ndarray, centre_right: np.ndarray
                       T_left=normal_case_transform(tl), T_right=normal_case_transform(tr),
                       uN3_left=uN3_left, uN3_right=uN3_right, mu_N=mu, mu_N_right=mu_right,
                       w_left=w)
+
+
+def normal_case_from_orientation(ro) -> NormalCase:
+    """Method 3.2 for a :class:`~apdesk.core.relative_orientation.RelativeOrientation`.
+
+    Uses its centres, images of G3 and axis point; see :func:`normal_case_by_orientation`.
+    """
+    return normal_case_by_orientation(ro.centre_left, ro.centre_right, ro.u3_left, ro.u3_right,
+                                      ro.axis_point)
 
 
 def normal_plane_projectivity(first: NormalCase, second: NormalCase) -> tuple[np.ndarray, float]:
