@@ -251,6 +251,7 @@ def simulate_photograph(
             continue
         lam = (z_plane - L[2]) / ray[2]
         X = L + lam * ray
+        X[2] = z_plane  # exactly on the plane
         if relief > 0 and len(pts_obj) >= keep:
             X[2] += rng.uniform(-relief, relief)
         pts_obj.append(X)
