@@ -31,7 +31,7 @@ def warp_to_normal_case(
     H: np.ndarray,
     output_size: tuple[int, int],
     interpolation: str = "linear",
-    strip_rows: int = STRIP_ROWS,
+    strip_rows: int | None = None,
     progress: Callable[[float], None] | None = None,
     cancelled: Callable[[], bool] | None = None,
 ) -> np.ndarray:
@@ -45,8 +45,8 @@ def warp_to_normal_case(
     output_size : (int, int)
         ``(width, height)`` of the result.
     interpolation : {"linear", "cubic", "lanczos"}
-    strip_rows : int
-        Output rows per ``cv2.warpPerspective`` call.
+    strip_rows : int, optional
+        Output rows per ``cv2.warpPerspective`` call (default :data:`STRIP_ROWS`).
     progress : callable(float), optional
         Called with the finished fraction (0..1] after every strip.
     cancelled : callable() -> bool, optional
@@ -67,7 +67,7 @@ def warp_to_normal_case(
     out = np.empty((height, width) + image.shape[2:], dtype=image.dtype)
     H = np.asarray(H, dtype=float)
     flags = INTERPOLATIONS[interpolation]
-    strip_rows = max(1, int(strip_rows))
+    strip_rows = max(1, int(STRIP_ROWS if strip_rows is None else strip_rows))
     for y0 in range(0, height, strip_rows):
         if cancelled is not None and cancelled():
             raise ExportCancelled("export cancelled")

@@ -91,10 +91,14 @@ class OutputSet:
         """Write an image (RGB order unless ``bgr``); PNG with :data:`PNG_COMPRESSION`."""
         tmp = self.temp_path(name)
         self._pending[name] = tmp
-        if image.ndim == 3 and image.shape[2] == 3 and not bgr:
+        colour = image.ndim == 3 and image.shape[2] == 3
+        if tmp.suffix in (".tif", ".tiff"):
+            # tifffile with deflate: readable without extra codecs (OpenCV would write LZW)
+            _encode_tiff(tmp, image[..., ::-1] if colour and bgr else image)
+            return
+        if colour and not bgr:
             image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-        params = [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION] if tmp.suffix == ".png" else []
-        _encode_to_file(tmp, image, params)
+        _encode_to_file(tmp, image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
 
     def write_json(self, name: str, obj: Any) -> None:
         tmp = self.temp_path(name)
@@ -131,6 +135,18 @@ class OutputSet:
             except OSError:
                 pass
         self._pending.clear()
+
+
+def _encode_tiff(path: Path, image: np.ndarray) -> None:
+    """Deflate-compressed TIFF (level 1), RGB or grey, 8/16 bit."""
+    import tifffile
+
+    colour = image.ndim == 3 and image.shape[2] == 3
+    try:
+        tifffile.imwrite(path, np.ascontiguousarray(image), photometric="rgb" if colour else "minisblack",
+                         compression="zlib", compressionargs={"level": 1})
+    except (OSError, ValueError) as exc:
+        raise ExportError("write_failed", f"{path}: cannot be written ({exc})") from None
 
 
 def _encode_to_file(path: Path, image: np.ndarray, params: list[int]) -> None:
