@@ -53,7 +53,8 @@ def _correlation(ul, ur):
     return np.linalg.svd(np.einsum("ni,nj->nij", a, b).reshape(len(a), 9))[2][-1].reshape(3, 3)
 
 
-def scene(seed, n=14, rectified=False, base=(1.0, 0.0, 0.0), tilt=0.05, g1_along_base=False):
+def scene(seed, n=14, rectified=False, base=(0.1, 1.0, 0.0), tilt=0.05, g1_along_base=False,
+          noise_px=0.0):
     rng = np.random.default_rng(seed)
     X = np.vstack([BASIC + rng.normal(0, 0.02, (4, 3)), rng.uniform([-1, -1, -0.3], [1, 1, 1],
                                                                      (n - 4, 3))])
@@ -65,6 +66,9 @@ def scene(seed, n=14, rectified=False, base=(1.0, 0.0, 0.0), tilt=0.05, g1_along
     Rr = np.eye(3) if rectified else _rotation(rng, tilt)
     Pl, Pr = _camera(Rl, Cl), _camera(Rr, Cr)
     xl, xr = _project(Pl, X), _project(Pr, X)
+    if noise_px:
+        xl = xl + rng.normal(0, noise_px, xl.shape)
+        xr = xr + rng.normal(0, noise_px, xr.shape)
     B = np.column_stack([X[1] - X[0], X[2] - X[0], X[3] - X[0]])
     y = np.linalg.solve(B, (X - X[0]).T).T
     yc = np.linalg.solve(B, np.column_stack([Cl - X[0], Cr - X[0]])).T
@@ -95,6 +99,38 @@ def test_direct_method_makes_epipolar_lines_parallel(seed):
     _assert_normal(nc.normal_case_direct(s["Z"]), s)
 
 
+def _vertical_parallax_and_epipolar_rms(result, s):
+    uNl = nc.normal_case_coordinates(result.T_left, s["ul"])
+    uNr = nc.normal_case_coordinates(result.T_right, s["ur"])
+    k = np.hypot(1.0, result.z_N)  # distance between the lines u1 + z_N u2 = c
+    vp = ((uNl[:, 0] + result.z_N * uNl[:, 1]) - (uNr[:, 0] + result.z_N * uNr[:, 1])) / k
+    a = np.column_stack([np.ones(len(s["ul"])), s["ul"]])
+    b = np.column_stack([np.ones(len(s["ur"])), s["ur"]])
+    lines = a @ s["Z"]
+    d = np.abs(np.sum(lines * b, axis=1)) / np.hypot(lines[:, 1], lines[:, 2])
+    return np.sqrt(np.mean(vp**2)), np.sqrt(np.mean(d**2))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_direct_method_with_noisy_least_squares_Z(seed):
+    # Z from 30 points with 0.5 px noise (LSQ, basic points not exact, det Z != 0): the
+    # remaining vertical parallax stays of the order of the epipolar residual
+    s = scene(seed, n=30, noise_px=0.5)
+    r = nc.normal_case_direct(s["Z"])
+    assert r and not r.warning and r.conditioning > nc.WEAK_CONDITIONING
+    vp, epi = _vertical_parallax_and_epipolar_rms(r, s)
+    assert vp < 4.0 * epi
+    assert 1e-5 < r.residual < 0.05
+
+
+def test_direct_method_warns_when_the_base_nearly_meets_G0G1():
+    # base (1, 0.1, 0.05) nearly parallel to G0G1 = (1.6, 0.1, 0.1): weak normal case
+    s = scene(0, n=30, base=(1.0, 0.1, 0.05), noise_px=0.5)
+    r = nc.normal_case_direct(s["Z"])
+    assert r and r.conditioning < nc.WEAK_CONDITIONING
+    assert "G0G1" in r.warning and "across the base" in r.warning
+
+
 @pytest.mark.parametrize("factor", [1.0, -1.0, 1e-6, -3.7e5])
 def test_direct_method_is_independent_of_scale_and_sign_of_Z(factor):
     s = scene(11)
@@ -115,7 +151,7 @@ def test_direct_method_on_a_rectified_pair_with_epipoles_at_infinity():
 
 @pytest.mark.parametrize("eps", [1e-4, 1e-7, 1e-10])
 def test_direct_method_with_epipoles_near_infinity(eps):
-    s = scene(4, rectified=True, base=(1.0, 0.0, eps))
+    s = scene(4, rectified=True, base=(0.1, 1.0, eps))
     _assert_normal(nc.normal_case_direct(s["Z"]), s)
 
 

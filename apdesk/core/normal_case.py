@@ -35,6 +35,7 @@ from apdesk.core.projective import M_star_from_mu, centre_homogeneous_from_M_sta
 from apdesk.core.relative_orientation import RelativeOrientation, intersect
 
 __all__ = [
+    "WEAK_CONDITIONING",
     "NormalCase",
     "NormalCaseModel",
     "DisplayTable",
@@ -54,6 +55,10 @@ __all__ = [
 
 #: Relative size below which a quantity that must be divided by counts as zero.
 _SINGULAR = 1e-12
+#: Below this ``min(|z10|, |z01|) / max|z|`` the direct normal case is flagged as weak: in a
+#: seeded test (0.5 px noise) the vertical parallax then grew to 60–600 × the epipolar residual,
+#: against ~1.5 × for a base across G0G1.
+WEAK_CONDITIONING = 0.05
 
 
 # ----------------------------------------------------------------------------------------
@@ -86,6 +91,11 @@ class NormalCase:
     residual : float
         ``‖s Z − T'ᵀ Z_N T''‖ / ‖s Z‖`` for the best scale ``s`` (0 for an exact decomposition;
         only set when ``Z`` was given).
+    conditioning : float or None
+        Method 3.3: ``min(|z10|, |z01|) / max |z_jk|``. It vanishes when the base meets the
+        line G0G1 (no normal case); small values amplify measurement errors.
+    warning : str
+        Set when ``conditioning`` is below :data:`WEAK_CONDITIONING` (say what to do).
     error_code, error_message : str
         Why the normal case could not be built (empty on success).
     """
@@ -102,6 +112,8 @@ class NormalCase:
     mu_N_right: np.ndarray | None = None
     w_left: np.ndarray | None = None
     residual: float = 0.0
+    conditioning: float | None = None
+    warning: str = ""
     error_code: str = ""
     error_message: str = ""
 
@@ -372,8 +384,15 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
                           "singular, so the correlation has no regular normal case keeping G0, G1, "
                           "G2 fixed; choose other basic points")
     T_left, T_right = normal_case_transform(tl), normal_case_transform(tr)
+    conditioning = float(min(abs(Z[1, 0]), abs(Z[0, 1])) / np.abs(Z).max())
+    warning = ""
+    if conditioning < WEAK_CONDITIONING:
+        warning = ("the base nearly meets the line G0G1 (epipolar lines nearly parallel to G0G1): "
+                   "the normal case amplifies measurement errors — choose basic points with G0G1 "
+                   "across the base direction")
     return NormalCase("3.3", z_N=float(zN), tau_left=tl, tau_right=tr, T_left=T_left,
-                      T_right=T_right, residual=_decomposition_residual(Z, T_left, T_right, zN))
+                      T_right=T_right, residual=_decomposition_residual(Z, T_left, T_right, zN),
+                      conditioning=conditioning, warning=warning)
 
 
 # ----------------------------------------------------------------------------------------
