@@ -288,8 +288,9 @@ def test_all_points_in_one_plane_is_a_degenerate_configuration():
     rng = np.random.default_rng(2)
     ids, roles, *_ , Pl, Pr = _scene(9, n=20)
     X = np.column_stack([rng.uniform(-5, 5, 20), rng.uniform(-4, 4, 20), np.zeros(20)])
-    code = _failure(ids, roles, _project(Pl, X), _project(Pr, X))
-    assert code in {"coplanar_points", "degenerate_configuration", "critical_surface", "g3_coplanar"}
+    assert _failure(ids, roles, _project(Pl, X), _project(Pr, X)) == "coplanar_points"
+    X[3, 2], X[7, 2] = 3.0, -2.0  # G3 and one more point off the plane: regular again
+    assert solve_stereo(ids, roles, _project(Pl, X), _project(Pr, X))
 
 
 def test_g3_on_a_plane_through_the_left_centre_and_G0_G2_is_refused():

@@ -37,30 +37,23 @@ in the object affine system of G0..G3. --axis-point=Y1,Y2,Y3 sets it (write it w
 a leading minus sign is not read as an option, e.g. --axis-point=-1,0.5,3.5); a project's
 settings.axis_point is used otherwise. Without either, apdesk chooses y_A itself:
 {axis_doc}
-Any y_A off the plane of the centre gives a projectively equivalent relative model (ERRATA guide
+Every admissible y_A gives a projectively equivalent relative model (ERRATA guide
 item 8); the report states the y_A used.
 """
 
-_AXIS_DOC_FALLBACK = ("  a well-conditioned point of the epipolar axis computed from the epipoles (see "
-                      "apdesk.core.relative_orientation.choose_axis_point).")
-
-
-def _axis_doc() -> str:
-    try:
-        from apdesk.core import relative_orientation as rel
-
-        doc = getattr(rel, "AXIS_POINT_RULE", None)
-        if doc:
-            return "  " + " ".join(str(doc).split())
-    except Exception:  # the help must always render
-        pass
-    return _AXIS_DOC_FALLBACK
+AXIS_POINT_RULE = """\
+  the depth ratios mu of the basic points are a free gauge (a projectivity fixing G0..G3);
+  apdesk takes the gauge with mu'1 = mu'2 whose six mu are closest (least squares in log mu)
+  to 0.7, so both centres are finite, a few units from the basic tetrahedron and clear of
+  the plane E, and then y_A = the point of the left base ray nearest to the midpoint of the
+  two centres (half a base from each). Nothing in this depends on the epipoles being finite
+  (apdesk.core.relative_orientation.choose_axis_point)."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "solve", help="solve a stereo pair (Z, F, epipoles, relative orientation, normal case)",
-        description=DESCRIPTION, epilog=EPILOG.format(axis_doc=_axis_doc()),
+        description=DESCRIPTION, epilog=EPILOG.format(axis_doc=AXIS_POINT_RULE),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("project", nargs="?", metavar="PROJECT", help="project file (.apdesk.json)")
     parser.add_argument("--points", metavar="CSV", help="point CSV instead of a project")

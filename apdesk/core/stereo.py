@@ -6,13 +6,15 @@ G0..G3 and tie points) and returns a :class:`StereoSolution`:
 1. validation — every basic point measured in both images, no duplicate ids / roles /
    measurements, G0 G1 G2 not coincident or collinear in either image, at least 8
    homologous points (G0..G3 included; exactly 8 is allowed);
-2. the pixel correlation ``F`` by Hartley-normalised least squares over all paired,
-   non-excluded points, rank 2 (:func:`apdesk.core.correlation.fundamental_from_pixels`);
-3. ``Z`` in the basic-point affine systems, ``u'ᵀ Z u'' = 0``, scaled to ``z10 = 1``
-   (:func:`~apdesk.core.correlation.correlation_from_fundamental`, Eq. (1.4.1), (2.1.4));
-4. homogeneous epipoles (2.1.6), with affine / pixel forms (``None`` at infinity);
-5. point-to-epipolar-line distances in pixels for every paired point (check points too);
-6. the critical-configuration diagnosis (section 2.3);
+2. the basic-point affine coordinates of every point (Eq. (1.4.1));
+3. the critical-configuration diagnosis (section 2.3, :mod:`apdesk.core.critical`), before
+   estimating, so that a degenerate configuration is named rather than just "singular";
+4. the pixel correlation ``F`` by Hartley-normalised least squares over all paired,
+   non-excluded points, rank 2 (:func:`apdesk.core.correlation.fundamental_from_pixels`),
+   and ``Z`` in the basic-point affine systems, ``u'ᵀ Z u'' = 0``, scaled to ``z10 = 1``
+   (:func:`~apdesk.core.correlation.correlation_from_fundamental`, Eq. (2.1.4));
+5. homogeneous epipoles (2.1.6), with affine / pixel forms (``None`` at infinity);
+6. point-to-epipolar-line distances in pixels for every paired point (check points too);
 7. the relative orientation of the two bundles (2.3.0–2.3.3) for an axis point ``y_A``
    (given, or chosen by :func:`apdesk.core.relative_orientation.choose_axis_point`);
 8. the relative (projectively distorted) model by spatial intersection (2.3.4);
@@ -424,42 +426,14 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
                                                   f"have the same coordinates in both images (measured twice?)")
             first[row] = k
 
-    # ---- 2.-3. correlation -----------------------------------------------------------------
+    # ---- 2. affine systems ------------------------------------------------------------------
     sol.error_stage = "correlation"
     gl, gr = xl[basic_index], xr[basic_index]
     sol.A_v_left = affine.image_affine_transform(gl[0], gl[1], gl[2])
     sol.A_v_right = affine.image_affine_transform(gr[0], gr[1], gr[2])
     sol.u_left = _affine_coordinates(xl, sol.A_v_left)
     sol.u_right = _affine_coordinates(xr, sol.A_v_right)
-    xl_used, xr_used = xl[used_idx], xr[used_idx]
-    try:
-        sol.F = correlation.fundamental_from_pixels(xl_used, xr_used)
-    except ValueError as exc:
-        raise _Invalid("degenerate_configuration",
-                       f"the correlation cannot be determined: {exc} — the points may all lie on one plane or on a "
-                       "critical surface; measure points at different depths") from None
-    sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
-
-    # ---- 4. epipoles -----------------------------------------------------------------------
-    sol.error_stage = "epipoles"
-    sol.epipole_left, sol.epipole_right = epipoles.epipoles_from_correlation(sol.Z)
-    sol.epipole_left_affine = epipoles.epipole_affine(sol.epipole_left)
-    sol.epipole_right_affine = epipoles.epipole_affine(sol.epipole_right)
-    sol.epipole_left_pixel = epipoles.epipole_pixels(sol.epipole_left, sol.A_v_left)
-    sol.epipole_right_pixel = epipoles.epipole_pixels(sol.epipole_right, sol.A_v_right)
-
-    # ---- 5. residuals ----------------------------------------------------------------------
-    paired_idx = np.nonzero(paired)[0]
-    d_left, d_right = correlation.epipolar_distances(sol.F, xl[paired_idx], xr[paired_idx])
-    sol.residual_ids = [ids[i] for i in paired_idx]
-    sol.residual_left_px = np.minimum(d_left, _DISTANCE_CAP)
-    sol.residual_right_px = np.minimum(d_right, _DISTANCE_CAP)
-    sol.residual_used = used[paired_idx]
-    sol.rms_epipolar_px = _rms(d_left[sol.residual_used], d_right[sol.residual_used])
-    if np.any(~sol.residual_used):
-        sol.rms_excluded_px = _rms(d_left[~sol.residual_used], d_right[~sol.residual_used])
-
-    # ---- 6. diagnosis ----------------------------------------------------------------------
+    # ---- 3. diagnosis (2.3) ----------------------------------------------------------------
     sol.error_stage = "diagnosis"
     basic_pos = tuple(int(np.searchsorted(used_idx, i)) for i in basic_index)
     sol.diagnosis = _diagnose(sol.u_left[used_idx], sol.u_right[used_idx], basic_pos, full_diagnosis)
@@ -470,6 +444,36 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     if not sol.diagnosis:
         issue = next(i for i in sol.diagnosis.issues if i.severity == "critical")
         return sol._fail("diagnosis", issue.code, issue.message)
+
+    # ---- 4. correlation -------------------------------------------------------------------
+    sol.error_stage = "correlation"
+    xl_used, xr_used = xl[used_idx], xr[used_idx]
+    try:
+        sol.F = correlation.fundamental_from_pixels(xl_used, xr_used)
+    except ValueError as exc:
+        raise _Invalid("degenerate_configuration",
+                       f"the correlation cannot be determined: {exc} — the points may all lie on one plane or on a "
+                       "critical surface; measure points at different depths") from None
+    sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
+
+    # ---- 5. epipoles -----------------------------------------------------------------------
+    sol.error_stage = "epipoles"
+    sol.epipole_left, sol.epipole_right = epipoles.epipoles_from_correlation(sol.Z)
+    sol.epipole_left_affine = epipoles.epipole_affine(sol.epipole_left)
+    sol.epipole_right_affine = epipoles.epipole_affine(sol.epipole_right)
+    sol.epipole_left_pixel = epipoles.epipole_pixels(sol.epipole_left, sol.A_v_left)
+    sol.epipole_right_pixel = epipoles.epipole_pixels(sol.epipole_right, sol.A_v_right)
+
+    # ---- 6. residuals ----------------------------------------------------------------------
+    paired_idx = np.nonzero(paired)[0]
+    d_left, d_right = correlation.epipolar_distances(sol.F, xl[paired_idx], xr[paired_idx])
+    sol.residual_ids = [ids[i] for i in paired_idx]
+    sol.residual_left_px = np.minimum(d_left, _DISTANCE_CAP)
+    sol.residual_right_px = np.minimum(d_right, _DISTANCE_CAP)
+    sol.residual_used = used[paired_idx]
+    sol.rms_epipolar_px = _rms(d_left[sol.residual_used], d_right[sol.residual_used])
+    if np.any(~sol.residual_used):
+        sol.rms_excluded_px = _rms(d_left[~sol.residual_used], d_right[~sol.residual_used])
 
     # ---- 7. relative orientation -----------------------------------------------------------
     sol.error_stage = "relative_orientation"
