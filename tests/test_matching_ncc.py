@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from apdesk.matching import large_residual_mask, refine_by_correlation, robust_sigma
+from apdesk.matching import flag_large_residuals, large_residual_mask, refine_by_correlation, robust_sigma
 
 
 def texture(h, w, warp=None, seed=1, waves=40):
@@ -162,6 +162,49 @@ def test_floor_protects_tiny_residuals_and_scale_pool():
     assert not mask_all.any()
     empty, none_thr = large_residual_mask([])
     assert empty.size == 0 and none_thr is None
+
+
+def synthetic_pair(n=40, noise=0.2, seed=11):
+    """Pixel correspondences of a seeded 3-D scene seen by two converging cameras."""
+    rng = np.random.default_rng(seed)
+    X = np.column_stack([rng.uniform(-40, 40, n), rng.uniform(-30, 30, n), rng.uniform(80, 140, n)])
+    K = np.array([[1000.0, 0, 640], [0, 1000.0, 480], [0, 0, 1]])
+
+    def project(R, t):
+        x = (X @ R.T + t) @ K.T
+        return x[:, :2] / x[:, 2:] + rng.normal(0, noise, (n, 2))
+
+    c, s = np.cos(0.12), np.sin(0.12)
+    R2 = np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])
+    return project(np.eye(3), np.zeros(3)), project(R2, np.array([-25.0, 1.0, 3.0]))
+
+
+def test_backward_elimination_finds_the_misclick_only():
+    from apdesk.core.correlation import fundamental_from_pixels
+    from apdesk.core.epipoles import epipolar_line_pixels
+
+    xl, xr = synthetic_pair()
+    assert not flag_large_residuals(xl, xr).mask.any()
+    F = fundamental_from_pixels(xl, xr)
+    for k in (3, 17, 33):
+        bad = xr.copy()
+        a, b, _ = epipolar_line_pixels(F, xl[k], "left")
+        bad[k] += 5.0 * np.array([a, b])  # across the epipolar line
+        flags = flag_large_residuals(xl, bad)
+        assert np.flatnonzero(flags.mask).tolist() == [k]
+        assert flags.residual[k] == pytest.approx(5.0, abs=1.0)
+        # The threshold comes from the points without the mis-click: near the noise level.
+        assert flags.threshold < 2.0
+    # Two mis-clicks, one of them a check point (not used in the fit).
+    used = np.ones(len(xl), bool)
+    used[8] = False
+    bad = xr.copy()
+    bad[[5, 8]] += [[0.0, 6.0], [0.0, -6.0]]
+    flags = flag_large_residuals(xl, bad, used)
+    assert set(np.flatnonzero(flags.mask)) == {5, 8}
+    # Too few points or degenerate input: nothing flagged, no exception.
+    assert not flag_large_residuals(xl[:7], xr[:7]).mask.any()
+    assert flag_large_residuals(np.zeros((10, 2)), np.zeros((10, 2))).threshold is None
 
 
 # ---- the GUI side of the fine-tune --------------------------------------------------

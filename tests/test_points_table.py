@@ -118,10 +118,7 @@ def test_residuals_shown_never_nan_and_flagged(setup):
     view.set_solution(sol)
     assert column(view, COL["res_left"]) == ["0.20", "0.25", "0.30", "6.50", "", ""]
     assert "nan" not in " ".join(column(view, COL["res_left"]) + column(view, COL["res_right"])).lower()
-    flags = column(view, COL["flags"])
-    assert flags[3] == "large residual" and flags.count("large residual") == 1
-    assert cell(view, 3, COL["res_left"], Qt.ItemDataRole.BackgroundRole) is not None
-    assert "mis-click" in cell(view, 3, COL["res_left"], Qt.ItemDataRole.ToolTipRole)
+    assert "large residual" not in column(view, COL["flags"])  # 5 points: too few to judge
     view.set_solution(None)
     assert column(view, COL["res_left"]) == [""] * 6 and "large residual" not in column(view, COL["flags"])
     view.set_solution(residual_solution({"5": (1.0, 1.0)}, ok=False))
@@ -182,33 +179,40 @@ def _solve(points):
 
 
 def test_misclick_flagged_in_a_real_solve(qtbot):
+    from apdesk.commands.points import MovePointCommand
     from apdesk.core.epipoles import epipolar_line_pixels
     from apdesk.demo.resources import merton_points_csv_path
     from apdesk.io.points_csv import read_points_csv
+    from apdesk.project.solve import solve_project
 
     points = read_points_csv(merton_points_csv_path())
-    clean = _solve(points)
-    assert clean, clean.error_message
-    bad, check = points[20], points[30]
-    # A 4 px mis-click across the epipolar line of the point (along it, it is invisible).
-    a, b, _ = epipolar_line_pixels(clean.F, bad.left, "left")
-    moved = (bad.right[0] + 4.0 * a, bad.right[1] + 4.0 * b)
-    points = [Point(p.id, p.role, p.left, moved if p is bad else p.right, check=p is check) for p in points]
+    check = points[30]
     project = Project()
-    project.replace_points(points)
-    solution = _solve(points)
-    assert solution, solution.error_message
-    view = PointsTableView(project, QUndoStack())
+    project.replace_points([Point(p.id, p.role, p.left, p.right, check=p is check) for p in points])
+    stack = QUndoStack()
+    view = PointsTableView(project, stack)
     qtbot.addWidget(view)
-    view.set_solution(clean)
     model = view.source_model
+    clean = solve_project(project)
+    assert clean, clean.error_message
+    view.set_solution(clean)
     assert not any(model.is_large(p.id) for p in points)  # the clean measurement: no alarm
+    # A 4 px mis-click across the epipolar line of a point (along it, it is invisible).
+    bad = points[20]
+    a, b, _ = epipolar_line_pixels(clean.F, bad.left, "left")
+    stack.push(MovePointCommand(project, bad.id, "right", (bad.right[0] + 4.0 * a, bad.right[1] + 4.0 * b)))
+    solution = solve_project(project)
     view.set_solution(solution)
+    assert [p.id for p in points if model.is_large(p.id)] == [bad.id]
+    row = model.row_of(bad.id)
     residuals = residuals_from_solution(solution)
     assert set(residuals) == {p.id for p in points}
-    assert model.is_large(bad.id) and sum(model.is_large(p.id) for p in points) == 1
-    row = model.row_of(bad.id)
     assert float(cell(view, row, COL["res_right"])) == pytest.approx(residuals[bad.id][1], abs=0.005)
     assert cell(view, row, COL["flags"]) == "large residual"
+    assert cell(view, row, COL["res_right"], Qt.ItemDataRole.BackgroundRole) is not None
+    tip = cell(view, row, COL["flags"], Qt.ItemDataRole.ToolTipRole)
+    assert "mis-click" in tip and "from the correlation of the other points" in tip
     assert "check" in cell(view, model.row_of(check.id), COL["flags"])
-    assert residuals_from_solution(None) == {}
+    stack.undo()
+    view.set_solution(solve_project(project))
+    assert not any(model.is_large(p.id) for p in points)

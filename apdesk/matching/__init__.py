@@ -6,6 +6,7 @@
 """
 
 from apdesk.matching.ncc import RefineResult, refine_by_correlation
-from apdesk.matching.outliers import large_residual_mask, robust_sigma
+from apdesk.matching.outliers import ResidualFlags, flag_large_residuals, large_residual_mask, robust_sigma
 
-__all__ = ["RefineResult", "refine_by_correlation", "large_residual_mask", "robust_sigma"]
+__all__ = ["RefineResult", "refine_by_correlation", "ResidualFlags", "flag_large_residuals",
+           "large_residual_mask", "robust_sigma"]

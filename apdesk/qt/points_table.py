@@ -39,7 +39,7 @@ from apdesk.commands.points import (
     SetRoleCommand,
     push_edit,
 )
-from apdesk.matching.outliers import large_residual_mask
+from apdesk.matching.outliers import flag_large_residuals
 from apdesk.project.model import BASIC_ROLES, Point, Project
 from apdesk.qt.results_panel import format_number
 
@@ -120,7 +120,8 @@ class PointsTableModel(QAbstractTableModel):
         self._row_of: dict[str, int] = {p.id: k for k, p in enumerate(self._rows)}
         self._residuals: dict[str, tuple[float | None, float | None]] = {}
         self._large: set[str] = set()
-        self.large_threshold: tuple[float | None, float | None] = (None, None)
+        self._robust_residual: dict[str, float] = {}
+        self.large_threshold: float | None = None
         project.events.points_changed.connect(self._on_points_changed)
 
     # ---- project events --------------------------------------------------------
@@ -148,36 +149,41 @@ class PointsTableModel(QAbstractTableModel):
                 and len(new_rows) == len(self._rows):
             row = self.project.index_of(point_id)
             self._set_rows(new_rows)
-            if kind == "renamed":
-                self._recompute_flags()
             self.dataChanged.emit(self.index(row, 0), self.index(row, len(COLUMNS) - 1))
         else:  # "reset" or anything unexpected: start over
             self.beginResetModel()
             self._set_rows(new_rows)
-            self._recompute_flags()
             self.endResetModel()
 
     # ---- residuals ---------------------------------------------------------------
     def set_solution(self, solution: Any) -> None:
         """Show the epipolar residuals of a solution (``None`` / failed: empty cells)."""
         self._residuals = residuals_from_solution(solution)
-        self._recompute_flags()
+        self._recompute_flags(solution)
         if self._rows:
             self.dataChanged.emit(self.index(0, COL["res_left"]), self.index(len(self._rows) - 1, COL["flags"]))
 
-    def _recompute_flags(self) -> None:
-        ids = [p.id for p in self._rows]
-        used = np.array([not p.check for p in self._rows], dtype=bool)
-        large: set[str] = set()
-        thresholds = []
-        for side in (0, 1):
-            vals = np.array([np.nan if (r := self._residuals.get(pid, (None, None))[side]) is None else r
-                             for pid in ids], dtype=float)
-            mask, thr = large_residual_mask(vals, scale_from=used & np.isfinite(vals) if ids else None)
-            thresholds.append(thr)
-            large.update(pid for pid, flag in zip(ids, mask) if flag)
-        self._large = large
-        self.large_threshold = (thresholds[0], thresholds[1])
+    def _recompute_flags(self, solution: Any = None) -> None:
+        """Flag mis-clicks: backward elimination on the solved points' pixel coordinates."""
+        self._large = set()
+        self._robust_residual: dict[str, float] = {}
+        self.large_threshold = None
+        if not self._residuals:
+            return
+        ids = [pid for pid in getattr(solution, "residual_ids", None) or []
+               if pid in self.project and self.project.point(pid).is_paired]
+        if not ids:
+            return
+        used_of = dict(zip(getattr(solution, "residual_ids", []), getattr(solution, "residual_used", None)
+                           if getattr(solution, "residual_used", None) is not None else []))
+        points = [self.project.point(pid) for pid in ids]
+        xl = np.array([p.left for p in points], dtype=float)
+        xr = np.array([p.right for p in points], dtype=float)
+        used = np.array([bool(used_of.get(p.id, not p.check)) for p in points], dtype=bool)
+        flags = flag_large_residuals(xl, xr, used)
+        self.large_threshold = flags.threshold
+        self._large = {pid for pid, flag in zip(ids, flags.mask) if flag}
+        self._robust_residual = {pid: float(r) for pid, r in zip(ids, flags.residual) if np.isfinite(r)}
 
     def residual(self, point_id: str, side: str) -> float | None:
         """The shown residual of a point on one side, pixels (``None`` when not solved)."""
@@ -263,9 +269,10 @@ class PointsTableModel(QAbstractTableModel):
             return int(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
         if role == Qt.ItemDataRole.ToolTipRole:
             if p.id in self._large and (col in _RESIDUAL or col == COL["flags"]):
-                thr = [format_number(t, 2) or "–" for t in self.large_threshold]
-                return (f"Residual far above the others (threshold left {thr[0]} px, right {thr[1]} px): "
-                        "check this point for a mis-click")
+                r = format_number(self._robust_residual.get(p.id), 2) or "–"
+                thr = format_number(self.large_threshold, 2) or "–"
+                return (f"Large residual: {r} px from the correlation of the other points "
+                        f"(threshold {thr} px) — check this point for a mis-click")
             if col == COL["flags"]:
                 return "Tick to make this a check point (not used in the solve, residual still shown)"
         return None
