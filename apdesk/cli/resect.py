@@ -21,8 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from apdesk.cli._common import CliError, fail, print_json
-from apdesk.core.eight_parameter import approximate_orientation
-from apdesk.core.resection import PARAMETER_NAMES, resect
+from apdesk.core.resection import PARAMETER_NAMES, orient_photograph
 
 CONVENTIONS = (
     "film x right, y up, origin at the principal point, mm; object right-handed, Z up; "
@@ -121,23 +120,12 @@ def _angles_deg(values) -> dict[str, float]:
 
 def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray, focal: float) -> dict:
     """The whole ``resect`` computation; returns the JSON object (raises CliError on failure)."""
-    if not (math.isfinite(focal) and focal > 0):
-        raise CliError("bad_focal", f"the focal length must be positive, got {focal}")
-    z0 = object_xyz[0, 2]
-    plane = np.abs(object_xyz[:, 2] - z0) <= 1e-9 * max(1.0, abs(z0))
-    if plane.sum() < 4:
-        raise CliError(
-            "too_few_points",
-            f"the 8-parameter approximation needs at least 4 points with Z = {z0:g} (the first point's Z), got {int(plane.sum())}",
-        )
-    fit, approx = approximate_orientation(image_mm[plane], object_xyz[plane], focal)
-    if not approx:
-        raise CliError(approx.error_code, approx.error_message)
-    result = resect(image_mm, object_xyz, focal, approx.parameters)
-    if not result:
-        raise CliError(result.error_code, result.error_message)
+    sol = orient_photograph(image_mm, object_xyz, focal)
+    if not sol:
+        raise CliError(sol.error_code, sol.error_message)
+    fit, approx, result = sol.fit, sol.approximation, sol.resection
     p, s = result.parameters, result.sigma
-    plane_ids = [i for i, on in zip(ids, plane) if on]
+    plane_ids = [i for i, on in zip(ids, sol.plane) if on]
     return {
         "ok": True,
         "conventions": CONVENTIONS,

@@ -207,6 +207,80 @@ def resect(
     )
 
 
+@dataclass
+class PhotographOrientation(Outcome):
+    """The whole single-photo orientation: 8-parameter fit, approximation, resection.
+
+    ``plane`` marks the control points used for the 8-parameter fit (those with the first
+    point's Z); the resection uses all points. Tests False with the failing step's reason.
+    """
+
+    plane: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    fit: object = None
+    approximation: object = None
+    resection: ResectionResult | None = None
+
+
+def plane_mask(object_xyz: np.ndarray) -> np.ndarray:
+    """Points whose Z equals the first point's Z (to 1e-9 relative): the 8-parameter plane."""
+    z = np.asarray(object_xyz, float).reshape(-1, 3)[:, 2]
+    if len(z) == 0:
+        return np.zeros(0, bool)
+    return np.abs(z - z[0]) <= 1e-9 * max(1.0, abs(float(z[0])))
+
+
+def orient_photograph(
+    image_xy: np.ndarray,
+    object_xyz: np.ndarray,
+    focal: float,
+    principal_point: tuple[float, float] = (0.0, 0.0),
+) -> PhotographOrientation:
+    """8-parameter approximation on the plane points, then the rigorous resection on all.
+
+    Parameters
+    ----------
+    image_xy : ndarray, shape (N, 2)
+        Film coordinates [mm], x right, y up, about the principal point.
+    object_xyz : ndarray, shape (N, 3)
+        Control points; at least 4 of them with the first point's Z.
+    focal : float
+        f [mm].
+
+    Returns
+    -------
+    PhotographOrientation
+        ``error_code`` from the failing step (``too_few_points``, ``collinear_points``,
+        ``focal_inconsistent``, ``mirrored_image``, ``no_convergence``, ...).
+    """
+    from apdesk.core.eight_parameter import approximate_orientation
+
+    img = np.asarray(image_xy, float).reshape(-1, 2)
+    obj = np.asarray(object_xyz, float).reshape(-1, 3)
+    if len(img) != len(obj):
+        return PhotographOrientation.failed("bad_input", f"{len(img)} image points but {len(obj)} control points")
+    if not (math.isfinite(float(focal)) and float(focal) > 0):
+        return PhotographOrientation.failed("bad_focal", f"the focal length must be a positive number of mm, got {focal}")
+    plane = plane_mask(obj)
+    if plane.sum() < 4:
+        z0 = float(obj[0, 2]) if len(obj) else 0.0
+        return PhotographOrientation.failed(
+            "too_few_points",
+            f"the 8-parameter approximation needs at least 4 control points with Z = {z0:g} "
+            f"(the first point's Z), got {int(plane.sum())}",
+        )
+    fit, approx = approximate_orientation(img[plane], obj[plane], focal, principal_point)
+    if not approx:
+        out = PhotographOrientation.failed(approx.error_code, approx.error_message)
+        out.plane, out.fit, out.approximation = plane, fit, approx
+        return out
+    result = resect(img, obj, focal, approx.parameters, principal_point)
+    if not result:
+        out = PhotographOrientation.failed(result.error_code, result.error_message)
+        out.plane, out.fit, out.approximation, out.resection = plane, fit, approx, result
+        return out
+    return PhotographOrientation(ok=True, plane=plane, fit=fit, approximation=approx, resection=result)
+
+
 def simulate_photograph(
     rng: np.random.Generator,
     tilt: float,
