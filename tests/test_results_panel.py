@@ -31,8 +31,9 @@ def test_format_number_refuses_non_finite():
     assert format_number(math.inf, missing="–") == "–"
     assert format_number(None) == "" and format_number("x") == ""
     assert format_number(-0.001, 2) == "0.00"           # no "-0.00"
-    assert format_number(-1.5, 2) == "−1.50"            # typographic minus
-    assert format_number(1.23456789e-7) == "1.23457·10^-7".replace("-", "−")
+    assert format_number(-1.5, 2) == "-1.50"            # ASCII: copies into Python as is
+    assert format_number(1.23456789e-7) == "1.23457e-07"
+    assert float(format_number(-2.5e-12)) == -2.5e-12
     assert format_number(np.float32(2.5), 1) == "2.5"
 
 
@@ -86,8 +87,10 @@ def test_demo_solution_with_paper_symbols(panel, demo_solution):
         assert symbol in text, symbol
     assert f"Solved with {s.points_used} points, rms {format_number(s.rms_epipolar_px, 2)} px" in text
     assert format_number(s.normal_case.z_N) in text
-    for value in np.asarray(s.Z).ravel():
-        assert format_number(value).split("·")[0] in text
+    rows = [" ".join(format_number(v) for v in row) for row in np.asarray(s.Z)]
+    flat = " ".join(text.split())
+    for row in rows:  # one matrix row per line of the copied text
+        assert row in flat
     for value in s.relative_orientation.mu_left:
         assert format_number(value) in text
     assert format_number(s.epipole_left_pixel[0], 1) in text    # finite epipoles in pixels
@@ -141,3 +144,4 @@ def test_real_too_few_and_weak(panel):
     text = panel.text()
     assert "Solved with 10 points" in text
     assert "weak: only 10 homologous points: no redundancy to detect blunders — measure 12 or more" in text
+    assert text.count("no redundancy to detect blunders") == 1  # not repeated as a warning

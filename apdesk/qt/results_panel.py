@@ -65,21 +65,14 @@ def format_number(value: Any, decimals: int | None = None, significant: int = 6,
     if decimals is not None:
         text = f"{v:.{decimals}f}"
     else:
-        text = f"{v:.{significant}g}"
-        if "e" in text:
-            mant, exp = text.split("e")
-            text = f"{mant}·10^{int(exp)}"
-    if text.startswith("-") and float(text.replace("·10^", "e")) == 0:
+        text = f"{v:.{significant}g}"  # "1.23457e-07": copies into Python or a spreadsheet as is
+    if text.startswith("-") and float(text) == 0:
         text = text[1:]  # no "-0.00"
-    return text.replace("-", "−")
+    return text
 
 
 def _html_number(value: Any, **kw: Any) -> str:
-    text = format_number(value, missing="–", **kw)
-    if "·10^" in text:
-        mant, exp = text.split("·10^")
-        return f"{mant}·10<sup>{exp}</sup>"
-    return text
+    return html.escape(format_number(value, missing="–", **kw))
 
 
 def _get(obj: Any, *paths: str) -> Any:
@@ -159,7 +152,7 @@ class ResultsPanel(QWidget):
     def _set_html(self, body: str) -> None:
         style = ("<style>h3{margin:8px 0 2px 0;} td{padding:0 6px;} .sym{font-style:italic;} "
                  ".ok{color:#1a6b1a;} .warn{color:#9a5b00;} .bad{color:#b00020;} .info{color:#444;} "
-                 "table.m td{text-align:right; font-family:monospace;}</style>")
+                 "</style>")
         self.view.setHtml(style + body)
 
     @staticmethod
@@ -219,7 +212,7 @@ class ResultsPanel(QWidget):
 
         parts.append("<h3>Correlation</h3>")
         parts.append(self._matrix_html("Z", _array(_get(s, "Z"), (3, 3)),
-                                       "u′ᵀ Z u″ = 0 (2.1.4), affine image coordinates, z₁₀ = 1"))
+                                       "u′ᵀ Z u″ = 0, Eq. 2.1.4; affine image coordinates, z₁₀ = 1"))
         parts.append(self._matrix_html("F", _array(_get(s, "F"), (3, 3)),
                                        "[x′, y′, 1] F [x″, y″, 1]ᵀ = 0, pixels"))
 
@@ -250,7 +243,7 @@ class ResultsPanel(QWidget):
                 ("τ′", _get(nc, "tau_left"), 2, "(τ′₁, τ′₂) of T′ (3.1.2)"),
                 ("τ″", _get(nc, "tau_right"), 2, "(τ″₁, τ″₂) of T″"),
             ]))
-            parts.append(self._matrix_html("T′", _array(_get(nc, "T_left"), (3, 3)), "τ u_N = T′ u′ (3.1.1)"))
+            parts.append(self._matrix_html("T′", _array(_get(nc, "T_left"), (3, 3)), "τ u_N = T′ u′, Eq. 3.1.1"))
             parts.append(self._matrix_html("T″", _array(_get(nc, "T_right"), (3, 3)), "τ u_N = T″ u″"))
 
         parts.append("<h3>Quality</h3>")
@@ -262,9 +255,12 @@ class ResultsPanel(QWidget):
     def _matrix_html(symbol: str, M: np.ndarray | None, caption: str) -> str:
         if M is None:
             return f"<p><span class='sym'>{symbol}</span>: –</p>"
-        rows = "".join("<tr>" + "".join(f"<td>{_html_number(v)}</td>" for v in row) + "</tr>" for row in M)
-        return (f"<p><span class='sym'>{symbol}</span> = <small>{html.escape(caption)}</small></p>"
-                f"<table class='m' cellspacing='0'>{rows}</table>")
+        # Preformatted rows: a copy gives one matrix row per line, columns aligned.
+        cells = [[format_number(v, missing="–") for v in row] for row in M]
+        width = max(len(c) for row in cells for c in row)
+        text = "\n".join("  ".join(c.rjust(width) for c in row) for row in cells)
+        return (f"<p><span class='sym'>{symbol}</span> <small>({html.escape(caption)})</small> =</p>"
+                f"<pre style='margin-left:8px'>{html.escape(text)}</pre>")
 
     @staticmethod
     def _vector_text(value: Any, size: int, **kw: Any) -> str:
@@ -279,7 +275,7 @@ class ResultsPanel(QWidget):
 
     def _vector_rows_html(self, rows: Sequence[tuple[str, Any, int, str]]) -> str:
         body = "".join(
-            f"<tr><td class='sym'>{sym}</td><td>=</td><td>{self._vector_text(val, size)}</td>"
+            f"<tr><td><span class='sym'>{sym}</span> = {self._vector_text(val, size)}</td>"
             f"<td><small>{html.escape(caption)}</small></td></tr>"
             for sym, val, size, caption in rows)
         return f"<table cellspacing='0'>{body}</table>"
@@ -305,7 +301,7 @@ class ResultsPanel(QWidget):
                 text = f"u = {self._vector_text(affine, 2)} affine"
                 if pixel is not None:
                     text += f", {self._vector_text(pixel, 2, decimals=1)} px"
-            rows.append(f"<tr><td class='sym'>w{prime}</td><td>{side}</td><td>{text}</td></tr>")
+            rows.append(f"<tr><td><span class='sym'>w{prime}</span> ({side}): {text}</td></tr>")
         return f"<table cellspacing='0'>{''.join(rows)}</table>"
 
     @staticmethod
@@ -318,7 +314,7 @@ class ResultsPanel(QWidget):
                          "epipolar residuals of the check points (not used in the solve)"))
         rows.append(("σ₈/σ₁", _html_number(_get(s, "conditioning", "diagnosis.conditioning"), significant=3),
                      "conditioning of the normalised design matrix (< 10⁻³ weak, < 10⁻⁹ critical)"))
-        body = "".join(f"<tr><td class='sym'>{a}</td><td>=</td><td>{b}</td><td><small>{html.escape(c)}</small></td></tr>"
+        body = "".join(f"<tr><td><span class='sym'>{a}</span> = {b}</td><td><small>{html.escape(c)}</small></td></tr>"
                        for a, b, c in rows)
         return f"<table cellspacing='0'>{body}</table>"
 
@@ -334,6 +330,8 @@ class ResultsPanel(QWidget):
             kind = "bad" if severity == "critical" else "warn"
             label = "critical" if severity == "critical" else "weak"
             lines.append(f"<li class='{kind}'><b>{label}:</b> {html.escape(message)}</li>")
+        said = {str(getattr(i, "message", "")) for i in _get(s, "diagnosis.issues") or []}
         for warning in _get(s, "warnings") or []:
-            lines.append(f"<li class='warn'>{html.escape(str(warning))}</li>")
+            if str(warning) not in said:  # the solve repeats weak issues as warnings
+                lines.append(f"<li class='warn'>{html.escape(str(warning))}</li>")
         return f"<p><b>Diagnostics</b></p><ul>{''.join(lines)}</ul>" if lines else ""
