@@ -82,7 +82,7 @@ def test_demo_solution_with_paper_symbols(panel, demo_solution):
     s = demo_solution
     panel.show_solution(s)
     text = panel.text()
-    for symbol in ("Z =", "F =", "w′", "w″", "μ′", "μ″", "y′₀", "y″₀", "y_A", "z_N", "τ′", "τ″", "T′", "T″",
+    for symbol in ("Z (u′ᵀ Z u″ = 0", "F ([x′, y′, 1] F", "w′", "w″", "μ′", "μ″", "y′₀", "y″₀", "y_A", "z_N", "τ′", "τ″", "T′", "T″",
                    "rms", "σ₈/σ₁"):
         assert symbol in text, symbol
     assert f"Solved with {s.points_used} points, rms {format_number(s.rms_epipolar_px, 2)} px" in text
