@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QAbstractTableModel, QItemSelectionModel, QModelIndex, QSortFilterProxyModel, Qt, Signal
-from PySide6.QtGui import QBrush, QColor, QKeySequence, QUndoStack
+from PySide6.QtGui import QBrush, QColor, QFont, QKeySequence, QUndoStack
 from PySide6.QtWidgets import QAbstractItemView, QHeaderView, QTableView, QWidget
 
 from apdesk.commands.points import (
@@ -67,8 +67,9 @@ SORT_ROLE = Qt.ItemDataRole.UserRole + 1
 #: Qt role giving the point id of a row (any column).
 ID_ROLE = Qt.ItemDataRole.UserRole + 2
 
-_LARGE_BG = QColor(255, 214, 204)
-_CHECK_FG = QColor(30, 90, 170)
+# Readable on the light and on the dark palette alike.
+_LARGE_BG = QColor(196, 52, 40)
+_LARGE_FG = QColor(255, 255, 255)
 
 
 def _finite_or_none(value: Any) -> float | None:
@@ -263,8 +264,12 @@ class PointsTableModel(QAbstractTableModel):
             return Qt.CheckState.Checked if p.check else Qt.CheckState.Unchecked
         if role == Qt.ItemDataRole.BackgroundRole and p.id in self._large:
             return QBrush(_LARGE_BG)
-        if role == Qt.ItemDataRole.ForegroundRole and p.check:
-            return QBrush(_CHECK_FG)
+        if role == Qt.ItemDataRole.ForegroundRole and p.id in self._large:
+            return QBrush(_LARGE_FG)
+        if role == Qt.ItemDataRole.FontRole and p.check:
+            font = QFont()
+            font.setItalic(True)  # check points: shown, not used
+            return font
         if role == Qt.ItemDataRole.TextAlignmentRole and (col in _COORD or col in _RESIDUAL):
             return int(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
         if role == Qt.ItemDataRole.ToolTipRole:

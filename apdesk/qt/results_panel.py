@@ -151,7 +151,7 @@ class ResultsPanel(QWidget):
     # ---- html pieces -------------------------------------------------------------
     def _set_html(self, body: str) -> None:
         style = ("<style>h3{margin:8px 0 2px 0;} td{padding:0 6px;} .sym{font-style:italic;} "
-                 ".ok{color:#1a6b1a;} .warn{color:#9a5b00;} .bad{color:#b00020;} .info{color:#444;} "
+                 ".ok{color:#2f9e44;} .warn{color:#d9870b;} .bad{color:#e03131;} "
                  "</style>")
         self.view.setHtml(style + body)
 
