@@ -78,3 +78,39 @@ def warp_to_normal_case(
         if progress is not None:
             progress(y1 / height)
     return out
+
+
+def preview_scale(size: tuple[int, int], max_side: int) -> float:
+    """Scale factor (≤ 1) that brings an image of ``size = (w, h)`` to at most ``max_side`` pixels."""
+    return min(1.0, float(max_side) / float(max(size)))
+
+
+def scaled_homography(H: np.ndarray, scale_in: float, scale_out: float) -> np.ndarray:
+    """``H`` for images resampled by ``scale_in`` (input) and ``scale_out`` (output).
+
+    With the pixel-centre convention a pixel ``x`` of an image scaled by ``s`` is at ``s (x + 0.5) - 0.5``.
+    """
+    def S(s: float) -> np.ndarray:
+        return np.array([[s, 0.0, 0.5 * s - 0.5], [0.0, s, 0.5 * s - 0.5], [0.0, 0.0, 1.0]])
+
+    return S(scale_out) @ np.asarray(H, float) @ np.linalg.inv(S(scale_in))
+
+
+def preview_image(image: np.ndarray, H: np.ndarray, output_size: tuple[int, int], max_side: int = 900,
+                  interpolation: str = "linear") -> tuple[np.ndarray, float]:
+    """A reduced normal-case image for previews: the input reduced (area averaging), then warped.
+
+    Returns the preview and its scale relative to the full output (output pixel ``X`` is at
+    ``scale (X + 0.5) - 0.5`` in the preview).
+    """
+    s_out = preview_scale(output_size, max_side)
+    s_in = min(1.0, s_out * 1.5)  # keep a little more resolution in the input than in the output
+    h, w = image.shape[:2]
+    if s_in < 1.0:
+        small = cv2.resize(image, (max(1, round(w * s_in)), max(1, round(h * s_in))), interpolation=cv2.INTER_AREA)
+        s_in = small.shape[1] / w
+    else:
+        small = image
+    size = (max(1, round(output_size[0] * s_out)), max(1, round(output_size[1] * s_out)))
+    s_out = size[0] / output_size[0]
+    return warp_to_normal_case(small, scaled_homography(H, s_in, s_out), size, interpolation), s_out
