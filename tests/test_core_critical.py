@@ -250,6 +250,49 @@ def test_more_points_on_the_cylinder_stay_critical():
     assert not d and d.issue("critical_surface").severity == "critical"
 
 
+# --- noisy measurements (σ8/σ9) ------------------------------------------------------------
+
+
+def noisy(X, sigma, seed):
+    rng = np.random.default_rng(seed)
+    return [p + rng.normal(0.0, sigma, p.shape) for p in pixels(X)]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_noisy_general_configuration_is_ok(seed):
+    d = diagnose_configuration(*noisy(general_points(2, 14), 0.5, seed))
+    assert d.ok and d.issues == []
+    assert d.noise_ratio > 10
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_noisy_coplanar_points_are_detected(seed):
+    # with 0.5 px noise σ8/σ1 is no longer tiny, but σ8/σ9 shows Z is undetermined
+    d = diagnose_configuration(*noisy(_plane_points(7, 12), 0.5, seed))
+    assert d.noise_ratio < critical.WEAK_NOISE_RATIO
+    assert d.conditioning > 1e-9
+    assert "coplanar_points" in d.codes
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_noisy_eleven_coplanar_plus_one(seed):
+    X = _plane_points(8, 12)
+    X[11, 2] += 0.5
+    d = diagnose_configuration(*noisy(X, 0.5, seed))
+    assert "coplanar_points" in d.codes
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_noisy_cylinder_is_a_critical_surface(seed):
+    d = diagnose_configuration(*noisy(_cylinder_points(1, 12), 0.5, seed))
+    assert "critical_surface" in d.codes and "coplanar_points" not in d.codes
+
+
+def test_exact_data_has_no_noise_ratio():
+    assert diagnose(general_points(2, 14)).noise_ratio is None
+    assert diagnose(general_points(2, 8)).noise_ratio is None
+
+
 # --- input --------------------------------------------------------------------------------
 
 

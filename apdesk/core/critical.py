@@ -43,6 +43,12 @@ WEAK_FIGURE = 1e-3
 MIN_POINTS = 8
 #: With fewer points there is no redundancy to detect blunders.
 RECOMMENDED_POINTS = 12
+#: ``σ8/σ9`` (n ≥ 9, noisy data) below these: the eighth singular direction of the design
+#: matrix is at the noise level, so Z is not determined beyond noise (critical / weak). In
+#: seeded tests (0.1–1 px noise) planar, 7+1 and cylinder sets gave 1.0–5.4, general sets
+#: 22–1600.
+CRITICAL_NOISE_RATIO = 2.0
+WEAK_NOISE_RATIO = 5.0
 #: Relative geometric measures (affine units, sines) below this are "exactly" degenerate ...
 _GEOMETRY_CRITICAL = 1e-6
 #: ... and below this weak.
@@ -75,6 +81,9 @@ class Diagnosis:
     issues : list of Issue
     conditioning : float or None
         ``σ8/σ1`` of the normalised design matrix (None with fewer than 8 points).
+    noise_ratio : float or None
+        ``σ8/σ9`` for n ≥ 9 noisy points (None for fewer points or exact data): near 1 the
+        data do not determine Z beyond their noise.
     rank : int or None
         Number of singular values of the design matrix above ``CRITICAL_FIGURE · σ1`` (8 for a
         regular configuration, at most 8).
@@ -86,6 +95,7 @@ class Diagnosis:
     conditioning: float | None = None
     rank: int | None = None
     n_points: int = 0
+    noise_ratio: float | None = None
 
     def __bool__(self) -> bool:
         return self.ok
@@ -115,8 +125,9 @@ class Diagnosis:
         return next((i for i in self.issues if i.code == code), None)
 
     def to_dict(self) -> dict:
-        return {"ok": self.ok, "conditioning": self.conditioning, "rank": self.rank,
-                "n_points": self.n_points, "issues": [i.to_dict() for i in self.issues]}
+        return {"ok": self.ok, "conditioning": self.conditioning, "noise_ratio": self.noise_ratio,
+                "rank": self.rank, "n_points": self.n_points,
+                "issues": [i.to_dict() for i in self.issues]}
 
 
 # ----------------------------------------------------------------------------------------
@@ -153,6 +164,16 @@ def conditioning_figure(u_left: np.ndarray, u_right: np.ndarray) -> tuple[float,
         raise ValueError(f"at least {MIN_POINTS} points are needed, got {len(a)}")
     s = np.linalg.svd(correlation_design_rows(_normalised(a), _normalised(b)), compute_uv=False)
     return (float(s[7] / s[0]) if s[0] > 0 else 0.0), s
+
+
+def _sampson_rms(an: np.ndarray, bn: np.ndarray) -> float:
+    """RMS Sampson distance of the least-squares correlation (normalised units): a noise estimate."""
+    a = np.column_stack([np.ones(len(an)), an])
+    b = np.column_stack([np.ones(len(bn)), bn])
+    Z = np.linalg.svd(correlation_design_rows(an, bn))[2][-1].reshape(3, 3)
+    e = np.einsum("ni,ij,nj->n", a, Z, b)
+    g = np.sum((b @ Z.T)[:, 1:] ** 2, axis=1) + np.sum((a @ Z)[:, 1:] ** 2, axis=1)
+    return float(np.sqrt(np.mean(e * e / np.maximum(g, 1e-300))))
 
 
 def _collinearity(p0, p1, p2) -> float:
@@ -285,11 +306,13 @@ def _largest_plane(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
             best = inliers
             if len(best) == n:
                 break
-    if len(best) >= 4:
-        H = _homography_dlt(a[best], b[best])
-        refined = np.flatnonzero(_transfer_error(H, a, b) < tol)
-        if len(refined) >= len(best):
-            best = refined
+    for _ in range(3):  # refit on the consensus set until it stops growing
+        if len(best) < 4:
+            break
+        refined = np.flatnonzero(_transfer_error(_homography_dlt(a[best], b[best]), a, b) < tol)
+        if len(refined) <= len(best):
+            break
+        best = refined
     return best
 
 
@@ -302,7 +325,7 @@ def _on_conic(p: np.ndarray, tol: float) -> bool:
 
 
 def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 1, 2, 3),
-                           centres=None, plane_tolerance: float = 2e-3,
+                           centres=None, plane_tolerance: float = 1e-2,
                            critical_figure: float = CRITICAL_FIGURE,
                            weak_figure: float = WEAK_FIGURE) -> Diagnosis:
     """Detect the critical configurations of section 2.3 before (or after) solving.
@@ -362,7 +385,7 @@ def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 
             centres = (centres.centre_left, centres.centre_right)
         issues += _check_centres(centres)
 
-    figure = rank = None
+    figure = rank = noise_ratio = None
     if n >= MIN_POINTS:
         try:
             figure, s = conditioning_figure(a, b)
@@ -371,17 +394,33 @@ def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 
                                 f"{exc} — measure distinct, well-spread points"))
         else:
             rank = int(np.sum(s > critical_figure * s[0]))
-            issues += _explain(a, b, figure, plane_tolerance, critical_figure, weak_figure)
+            if len(s) > 8 and s[8] > critical_figure * s[0]:
+                noise_ratio = float(s[7] / s[8])
+            issues += _explain(a, b, figure, noise_ratio, plane_tolerance, critical_figure,
+                               weak_figure)
     ok = not any(i.severity == "critical" for i in issues)
-    return Diagnosis(ok, issues, figure, rank, n)
+    return Diagnosis(ok, issues, figure, rank, n, noise_ratio)
 
 
-def _explain(a, b, figure, tol, critical_figure, weak_figure) -> list[Issue]:
-    """Name the configuration behind a small ``σ8/σ1`` (coplanar, conic, critical surface)."""
+def _explain(a, b, figure, noise_ratio, tol, critical_figure, weak_figure) -> list[Issue]:
+    """Name the configuration behind a small ``σ8/σ1`` or ``σ8/σ9`` (plane, conic, surface).
+
+    With noisy data the plane and conic tolerances grow to a multiple of the noise estimated
+    from the least-squares correlation (RMS Sampson distance).
+    """
     an, bn = _normalised(a), _normalised(b)
     n = len(a)
     severity = ("critical" if figure < critical_figure else
                 "weak" if figure < weak_figure else None)
+    if noise_ratio is not None:
+        if noise_ratio < CRITICAL_NOISE_RATIO:
+            severity = "critical"
+        elif noise_ratio < WEAK_NOISE_RATIO and severity is None:
+            severity = "weak"
+    noise = _sampson_rms(an, bn) if noise_ratio is not None else 0.0
+    # seeded tests (0.3–2 px): second-largest homography transfer error / Sampson RMS was
+    # 3.5–24 for noisy planes, ≥ 40 for cylinders and general sets
+    tol = max(tol, 20.0 * noise)
     plane = _largest_plane(an, bn, tol)
     off = n - len(plane)
     if len(plane) >= 4 and off <= 1:
@@ -396,7 +435,7 @@ def _explain(a, b, figure, tol, critical_figure, weak_figure) -> list[Issue]:
         return [Issue("coplanar_points", sev, msg, figure, tuple(int(i) for i in plane))]
     if severity is None:
         return []
-    if len(plane) >= 6 and off <= 2 and _on_conic(an[plane], max(tol, 1e-12)):
+    if len(plane) >= 6 and off <= 2 and _on_conic(an[plane], tol):
         return [Issue("points_on_conic", severity,
                       "six or more coplanar points lie on one conic (e.g. a regular 2 x 3 raster "
                       "lies on two lines) with only two points off their plane — move points off "
