@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from apdesk.core.eight_parameter import approximate_orientation
-from apdesk.core.resection import project_collinearity, resect, simulate_photograph
+from apdesk.core.resection import (
+    orient_photograph,
+    project_collinearity,
+    resect,
+    scheimpflug_line_on_plane,
+    simulate_photograph,
+)
 from apdesk.core.rotations import rotation_from_opk
 
 F = 152.0
@@ -114,3 +120,30 @@ def test_resection_failures_return_a_reason():
     img = project_collinearity(line, sim["truth"], F)
     res = resect(img, line, F, sim["truth"] + [0.01, 0.01, 0.01, 5, 5, 5])
     assert not res and res.error_code in ("singular", "no_convergence")
+
+
+def test_orient_photograph_uses_the_first_points_plane_and_all_points():
+    rng = np.random.default_rng(55)
+    sim = simulate_photograph(rng, math.radians(22), 1.0, -0.5, n_points=10, relief=200.0, n_on_plane=5, noise_mm=0.005)
+    sol = orient_photograph(sim["image"], sim["object"], F)
+    assert sol and sol.plane.sum() == 5 and len(sol.resection.residuals) == 10
+    assert np.abs(sol.resection.M - sim["M"]).max() < 1e-3
+    few = sim["object"].copy()
+    few[2:, 2] += 10.0  # only two points share the first Z
+    sol = orient_photograph(sim["image"], few, F)
+    assert not sol and sol.error_code == "too_few_points" and "Z = 250" in sol.error_message
+    assert orient_photograph(sim["image"], sim["object"], 0.0).error_code == "bad_focal"
+
+
+def test_scheimpflug_line_is_where_the_plane_meets_the_lens_plane():
+    rng = np.random.default_rng(56)
+    sim = simulate_photograph(rng, math.radians(30), 0.7, 2.1, n_points=6)
+    M, L = sim["M"], sim["truth"][3:]
+    point, direction = scheimpflug_line_on_plane(M, L, 250.0)
+    for t in (-500.0, 0.0, 800.0):
+        X = np.r_[point + t * direction, 250.0]
+        assert abs((M @ (X - L))[2]) < 1e-8 * np.linalg.norm(X - L)  # D3 = 0: imaged at infinity
+    # parallel to the photograph's horizon direction: the plane's horizontal line perpendicular to the axis
+    axis = M.T @ [0.0, 0.0, -1.0]
+    assert abs(direction @ axis[:2]) < 1e-9
+    assert scheimpflug_line_on_plane(np.eye(3), L, 250.0) is None  # vertical: S at infinity

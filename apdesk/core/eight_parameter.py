@@ -244,7 +244,8 @@ def exterior_orientation_from_fit(
     if J <= 0:
         return ApproximateOrientation.failed(
             "mirrored_image",
-            "the image -> plane map reverses orientation: film y must point up (are pixel rows given as y?)",
+            "the image -> plane map reverses orientation: film y must point up (are pixel rows given as y?), "
+            "or a control point is grossly wrong",
         )
 
     def plane_point_of(film_centred: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apdesk.core.projectivity import Outcome
+from apdesk.core.projectivity import Outcome, scheimpflug_line
 from apdesk.core.rotations import rotation_from_opk, rotation_x, rotation_y, rotation_z
 
 PARAMETER_NAMES = ("omega", "phi", "kappa", "XL", "YL", "ZL")
@@ -279,6 +279,30 @@ def orient_photograph(
         out.plane, out.fit, out.approximation, out.resection = plane, fit, approx, result
         return out
     return PhotographOrientation(ok=True, plane=plane, fit=fit, approximation=approx, resection=result)
+
+
+def scheimpflug_line_on_plane(
+    M: np.ndarray, centre: np.ndarray, z_plane: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Point and unit direction (object X, Y) of S = control plane ∩ lens plane (paper 1.6).
+
+    In camera (lens) coordinates ``z = M (X - L)`` the plane Z = z_plane is
+    ``a = (ZL - z_plane, m13, m23, m33)`` and S is ``a0 + a1 z1 + a2 z2 = 0`` in z3 = 0.
+    ``None`` for a vertical photograph (S at infinity). S is the line of the plane whose
+    image lies at infinity (m3.(X - L) = 0 on it).
+    """
+
+    a = np.array([centre[2] - z_plane, M[0, 2], M[1, 2], M[2, 2]])
+    s = scheimpflug_line(a)
+    n = float(np.hypot(s[1], s[2]))
+    if n < 1e-12:
+        return None
+    foot = -s[0] * s[1:] / n**2  # the point of S nearest the axis
+    direction = np.array([-s[2], s[1]]) / n
+    p0 = M.T @ np.r_[foot, 0.0] + centre
+    p1 = M.T @ np.r_[foot + direction, 0.0] + centre
+    d = (p1 - p0)[:2]
+    return p0[:2], d / np.linalg.norm(d)
 
 
 def simulate_photograph(

@@ -1,0 +1,560 @@
+"""Single-photograph mode: control points on one image, 8 parameters, approximation, resection.
+
+Opened from the workspace's *Tools ▸ Single photograph…* (``open_single_photo(main_window)``).
+The window works on one of the two photographs (left or right, switchable) and keeps its own
+list of control points: click on the image to measure a point, type X, Y, Z in the table (or
+import them), drag a marker to move it. Every change re-orients the photograph at once:
+
+* the 8-parameter transformation (film -> control plane) from the points with the first
+  point's Z, and from it the approximate exterior orientation;
+* the collinearity resection from that approximation with all points, its rms and the
+  standard deviations, and each point's residual, drawn on the image as an exaggerated
+  vector (the factor and a scale note are shown under the image);
+* the plane's vanishing line (the horizon of the control plane) where it falls in view,
+  and the Scheimpflug line S of the control plane (plane ∩ lens plane, paper 1.6) in object
+  coordinates — its image lies at infinity, so it is reported, not drawn.
+
+Conventions (also in the results text): pixels x right, y down; film x right, y up, origin at
+the principal point, mm: ``x_film = (x - px) s``, ``y_film = -(y - py) s``; object right-handed,
+Z up; ``M = R3(kappa) R2(phi) R1(omega)`` object -> image; ``x = -f m1.(X-XL)/m3.(X-XL)``.
+
+Signals (of :class:`SinglePhotoWindow`)
+---------------------------------------
+oriented(object)
+    Emitted after every re-orientation with the :class:`PhotographOrientation` (may test False).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtGui import QColor, QFont
+from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
+                               QMainWindow, QMessageBox, QPlainTextEdit, QPushButton, QSplitter, QTableWidget,
+                               QTableWidgetItem, QVBoxLayout, QWidget)
+
+from apdesk.core.projectivity import line_segment_in_rectangle
+from apdesk.core.resection import PhotographOrientation, orient_photograph, scheimpflug_line_on_plane
+from apdesk.qt.image_pane import ImagePane
+from apdesk.qt.overlays import Marker
+
+COLUMNS = ("id", "x px", "y px", "X", "Y", "Z", "dx µm", "dy µm")
+RESIDUAL_COLOR = QColor("#ff3b3b")
+HORIZON_COLOR = QColor("#ffd54a")
+#: The longest residual vector is drawn about this fraction of the image diagonal.
+VECTOR_FRACTION = 0.06
+
+
+@dataclass
+class ControlPoint:
+    """One control point of the single-photo tool (pixels; object coordinates or None)."""
+
+    id: str
+    xy: tuple[float, float]
+    xyz: tuple[float, float, float] | None = None
+    typed: tuple[str, str, str] = ("", "", "")  # X, Y, Z as typed while incomplete
+
+
+def nice_factor(value: float) -> float:
+    """The largest of 1, 2, 5 x 10^k not above ``value`` (>= 1)."""
+    if not math.isfinite(value) or value <= 1.0:
+        return 1.0
+    k = math.floor(math.log10(value))
+    for m in (5.0, 2.0, 1.0):
+        if m * 10**k <= value:
+            return m * 10**k
+    return 10.0**k
+
+
+def film_line_to_pixels(line: np.ndarray, pixel_size: float, principal_point: tuple[float, float]) -> np.ndarray:
+    """A 1-first line ``l0 + l1 x_f + l2 y_f = 0`` in film mm -> the same line in pixels."""
+    l0, l1, l2 = (float(v) for v in line)
+    px, py = principal_point
+    s = pixel_size
+    # x_f = s (x - px), y_f = -s (y - py)
+    return np.array([l0 - l1 * s * px + l2 * s * py, l1 * s, -l2 * s])
+
+
+class SinglePhotoWindow(QMainWindow):
+    """The single-photograph tool (see the module docstring)."""
+
+    oriented = Signal(object)
+
+    def __init__(self, main_window=None, side: str = "left") -> None:
+        super().__init__(main_window)
+        self.setWindowTitle("apdesk — single photograph")
+        self.main_window = main_window
+        self.side = side
+        self.points: list[ControlPoint] = []
+        self.selected_id: str | None = None
+        self.solution: PhotographOrientation | None = None
+        self._filling = False
+        self._next = 1
+        self.vector_factor = 1.0
+        self.horizon_visible = False
+
+        self.pane = ImagePane(side)
+        self.residual_item = pg.PlotCurveItem(pen=pg.mkPen(RESIDUAL_COLOR, width=2), connect="pairs")
+        self.horizon_item = pg.PlotCurveItem(pen=pg.mkPen(HORIZON_COLOR, width=2, style=Qt.PenStyle.DashLine))
+        for item, z in ((self.residual_item, 20), (self.horizon_item, 15)):
+            item.setZValue(z)
+            self.pane.viewbox.addItem(item, ignoreBounds=True)
+        self.scale_note = QLabel("")
+        self.scale_note.setStyleSheet("color: #ff8a80; padding: 2px 6px; background: #2b2d31;")
+
+        left = QWidget()
+        lv = QVBoxLayout(left)
+        lv.setContentsMargins(0, 0, 0, 0)
+        lv.setSpacing(0)
+        lv.addWidget(self.pane, 1)
+        lv.addWidget(self.scale_note)
+
+        self.side_box = QComboBox()
+        self.side_box.addItems(["left", "right"])
+        self.side_box.setCurrentText(side)
+        self.focal = self._spin(152.0, 0.001, 10000.0, 4, " mm")
+        self.pixel_size = self._spin(0.012, 1e-6, 10.0, 6, " mm")
+        self.pp_x = self._spin(0.0, -1e7, 1e7, 2, " px")
+        self.pp_y = self._spin(0.0, -1e7, 1e7, 2, " px")
+        form = QFormLayout()
+        form.addRow("Photograph", self.side_box)
+        form.addRow("Focal length f", self.focal)
+        form.addRow("Pixel size", self.pixel_size)
+        form.addRow("Principal point x", self.pp_x)
+        form.addRow("Principal point y", self.pp_y)
+
+        self.btn_project = QPushButton("From project")
+        self.btn_project.setToolTip("Take the points of this photograph that have object coordinates")
+        self.btn_import = QPushButton("Import CSV…")
+        self.btn_import.setToolTip("id,x,y,X,Y,Z (new points) or id,X,Y,Z (object coordinates by id)")
+        self.btn_save = QPushButton("Save CSV…")
+        self.btn_remove = QPushButton("Remove point")
+        buttons = QHBoxLayout()
+        for b in (self.btn_project, self.btn_import, self.btn_save, self.btn_remove):
+            buttons.addWidget(b)
+
+        self.table = QTableWidget(0, len(COLUMNS))
+        self.table.setHorizontalHeaderLabels(COLUMNS)
+        self.table.verticalHeader().setVisible(False)
+        self.table.setSelectionBehavior(QTableWidget.SelectionBehavior.SelectRows)
+        self.table.setSelectionMode(QTableWidget.SelectionMode.SingleSelection)
+        self.table.horizontalHeader().setStretchLastSection(True)
+
+        self.results = QPlainTextEdit()
+        self.results.setReadOnly(True)
+        mono = QFont("monospace")
+        mono.setStyleHint(QFont.StyleHint.Monospace)
+        self.results.setFont(mono)
+        self.status = QLabel("")
+        self.status.setWordWrap(True)
+
+        right = QWidget()
+        rv = QVBoxLayout(right)
+        rv.addLayout(form)
+        rv.addLayout(buttons)
+        rv.addWidget(self.table, 2)
+        rv.addWidget(self.status)
+        rv.addWidget(self.results, 3)
+
+        splitter = QSplitter(Qt.Orientation.Horizontal)
+        splitter.addWidget(left)
+        splitter.addWidget(right)
+        splitter.setSizes([900, 560])
+        self.setCentralWidget(splitter)
+        self.resize(1480, 900)
+
+        self.pane.clicked.connect(self._on_clicked)
+        self.pane.point_clicked.connect(lambda _s, pid: self.select(pid))
+        self.pane.point_dragged.connect(self._on_dragged)
+        self.side_box.currentTextChanged.connect(self.set_side)
+        for spin in (self.focal, self.pixel_size, self.pp_x, self.pp_y):
+            spin.valueChanged.connect(lambda _v: self.recompute())
+        self.table.cellChanged.connect(self._on_cell_changed)
+        self.table.itemSelectionChanged.connect(self._on_table_selection)
+        self.btn_project.clicked.connect(self.load_from_project)
+        self.btn_import.clicked.connect(self.import_dialog)
+        self.btn_save.clicked.connect(self.save_dialog)
+        self.btn_remove.clicked.connect(self.remove_selected)
+        self.set_side(side)
+
+    @staticmethod
+    def _spin(value: float, lo: float, hi: float, decimals: int, suffix: str) -> QDoubleSpinBox:
+        box = QDoubleSpinBox()
+        box.setRange(lo, hi)
+        box.setDecimals(decimals)
+        box.setValue(value)
+        box.setSuffix(suffix)
+        box.setKeyboardTracking(False)
+        return box
+
+    # ---------------------------------------------------------------- image and camera
+    def set_side(self, side: str) -> None:
+        """Work on the left or right photograph of the workspace (its image is shared)."""
+        self.side = side
+        pyramid, path = None, None
+        mw = self.main_window
+        if mw is not None and hasattr(mw, "panes") and side in mw.panes:
+            pyramid, path = mw.panes[side].pyramid, mw.panes[side].path
+        self.pane.side = side
+        self.pane.set_pyramid(pyramid, path)
+        if pyramid is not None:
+            self._centre_principal_point(pyramid.width, pyramid.height)
+        self.recompute()
+
+    def set_image(self, image: np.ndarray, path: Path | None = None) -> None:
+        """Show an image array (for use without a workspace, and in tests)."""
+        self.pane.set_image_array(image, path)
+        self._centre_principal_point(image.shape[1], image.shape[0])
+        self.recompute()
+
+    def _centre_principal_point(self, width: int, height: int) -> None:
+        with _Blocked(self.pp_x, self.pp_y):
+            self.pp_x.setValue((width - 1) / 2.0)
+            self.pp_y.setValue((height - 1) / 2.0)
+
+    def set_camera(self, focal: float, pixel_size: float, principal_point: tuple[float, float]) -> None:
+        with _Blocked(self.focal, self.pixel_size, self.pp_x, self.pp_y):
+            self.focal.setValue(focal)
+            self.pixel_size.setValue(pixel_size)
+            self.pp_x.setValue(principal_point[0])
+            self.pp_y.setValue(principal_point[1])
+        self.recompute()
+
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        return (self.pp_x.value(), self.pp_y.value())
+
+    # ---------------------------------------------------------------- points
+    def _fresh_id(self) -> str:
+        ids = {p.id for p in self.points}
+        while f"C{self._next}" in ids:
+            self._next += 1
+        return f"C{self._next}"
+
+    def point(self, point_id: str) -> ControlPoint | None:
+        return next((p for p in self.points if p.id == point_id), None)
+
+    def add_point(self, xy: tuple[float, float], xyz=None, point_id: str | None = None) -> ControlPoint:
+        pid = point_id or self._fresh_id()
+        p = self.point(pid)
+        if p is None:
+            p = ControlPoint(pid, (0.0, 0.0))
+            self.points.append(p)
+        p.xy = (float(xy[0]), float(xy[1]))
+        if xyz is not None:
+            p.xyz = tuple(float(v) for v in xyz)
+        self.selected_id = pid
+        self.recompute()
+        return p
+
+    def set_points(self, points: list[ControlPoint]) -> None:
+        self.points = list(points)
+        self.selected_id = None
+        self.recompute()
+
+    def remove_selected(self) -> None:
+        if self.selected_id is None:
+            return
+        self.points = [p for p in self.points if p.id != self.selected_id]
+        self.selected_id = None
+        self.recompute()
+
+    def select(self, point_id: str | None) -> None:
+        self.selected_id = point_id
+        self._fill_table()
+        self._update_markers()
+
+    def _on_clicked(self, _side: str, x: float, y: float) -> None:
+        if self.pane.image_size is None:
+            return
+        self.add_point((x, y))
+        self.status.setText(f"Point {self.selected_id} measured: type its X, Y, Z in the table")
+
+    def _on_dragged(self, _side: str, point_id: str, x: float, y: float, finished: bool) -> None:
+        p = self.point(point_id)
+        if p is None:
+            return
+        p.xy = (x, y)
+        if finished:
+            self.recompute()
+        else:
+            self._update_markers()
+
+    def load_from_project(self) -> None:
+        """Control points of the workspace project measured in this photograph."""
+        mw = self.main_window
+        project = getattr(mw, "project", None)
+        if project is None:
+            return
+        found = [ControlPoint(p.id, p.xy(self.side), p.object_xyz) for p in project
+                 if p.object_xyz is not None and p.xy(self.side) is not None]
+        known = {p.id for p in found}
+        self.set_points(found + [p for p in self.points if p.id not in known])
+        self.status.setText(f"{len(found)} control points from the project")
+
+    def import_csv(self, path: str) -> str:
+        """Import ``id,x,y,X,Y,Z`` (points) or ``id,X,Y,Z`` (object coordinates by id); returns a message."""
+        from apdesk.cli._common import CliError
+        from apdesk.cli.resect import read_control_csv
+
+        try:
+            ids, data = read_control_csv(path, ("x", "y", "X", "Y", "Z"))
+            for pid, row in zip(ids, data):
+                existing = self.point(pid)
+                if existing is None:
+                    self.points.append(ControlPoint(pid, (row[0], row[1]), tuple(row[2:5])))
+                else:
+                    existing.xy, existing.xyz = (row[0], row[1]), tuple(row[2:5])
+            message = f"{len(ids)} points imported"
+        except CliError as first:
+            try:
+                ids, data = read_control_csv(path, ("X", "Y", "Z"))
+            except CliError:
+                return first.message
+            unknown = [pid for pid in ids if self.point(pid) is None]
+            for pid, row in zip(ids, data):
+                if self.point(pid) is not None:
+                    self.point(pid).xyz = tuple(row)
+            message = f"object coordinates of {len(ids) - len(unknown)} points imported"
+            if unknown:
+                message += f"; not measured yet: {', '.join(unknown[:8])}"
+        self.recompute()
+        return message
+
+    def import_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Import control points", "", "CSV (*.csv *.txt);;All files (*)")
+        if path:
+            self.status.setText(self.import_csv(path))
+
+    def save_csv(self, path: str) -> None:
+        """Write ``id,x,y,X,Y,Z`` atomically (points without object coordinates are skipped)."""
+        from apdesk.io.atomic import write_text_atomic
+
+        lines = ["id,x,y,X,Y,Z"]
+        for p in self.points:
+            if p.xyz is not None:
+                lines.append(",".join([p.id, *(repr(float(v)) for v in (*p.xy, *p.xyz))]))
+        write_text_atomic(path, "\n".join(lines) + "\n")
+
+    def save_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Save control points", "control.csv", "CSV (*.csv)")
+        if path:
+            try:
+                self.save_csv(path)
+            except OSError as exc:
+                QMessageBox.warning(self, "apdesk", f"Cannot write {path}: {exc}")
+
+    # ---------------------------------------------------------------- table
+    def _fill_table(self) -> None:
+        self._filling = True
+        try:
+            self.table.setRowCount(len(self.points))
+            residuals = self._residuals_by_id()
+            for row, p in enumerate(self.points):
+                res = residuals.get(p.id)
+                xyz_text = [f"{v:.3f}" for v in p.xyz] if p.xyz is not None else list(p.typed)
+                values = [p.id, f"{p.xy[0]:.2f}", f"{p.xy[1]:.2f}", *xyz_text,
+                          *("" if res is None else f"{1000 * v:.1f}" for v in (res if res is not None else (None, None)))]
+                for col, text in enumerate(values):
+                    item = QTableWidgetItem(text)
+                    if col in (1, 2, 6, 7):
+                        item.setFlags(item.flags() & ~Qt.ItemFlag.ItemIsEditable)
+                    self.table.setItem(row, col, item)
+                if p.id == self.selected_id:
+                    self.table.selectRow(row)
+        finally:
+            self._filling = False
+
+    def _on_cell_changed(self, row: int, col: int) -> None:
+        if self._filling or row >= len(self.points):
+            return
+        p = self.points[row]
+        text = self.table.item(row, col).text().strip()
+        if col == 0:
+            if text and self.point(text) is None:
+                p.id = text
+        elif col in (3, 4, 5):
+            values = [self.table.item(row, c).text().strip() if self.table.item(row, c) else "" for c in (3, 4, 5)]
+            p.typed = tuple(values)
+            try:
+                xyz = tuple(float(v) for v in values)
+                p.xyz = xyz if all(math.isfinite(v) for v in xyz) else None
+            except ValueError:
+                p.xyz = None  # incomplete: the point waits for all three
+            if p.xyz is None and any(values):
+                self.status.setText(f"Point {p.id}: X, Y, Z must be three numbers")
+        self.recompute()
+
+    def _on_table_selection(self) -> None:
+        if self._filling:
+            return
+        rows = {i.row() for i in self.table.selectedItems()}
+        if rows:
+            row = min(rows)
+            if row < len(self.points):
+                self.selected_id = self.points[row].id
+                self._update_markers()
+                self.pane.ensure_visible(*self.points[row].xy)
+
+    # ---------------------------------------------------------------- orientation
+    def _control(self) -> tuple[list[ControlPoint], np.ndarray, np.ndarray]:
+        usable = [p for p in self.points if p.xyz is not None]
+        px = np.array([p.xy for p in usable], float).reshape(-1, 2)
+        xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
+        s = self.pixel_size.value()
+        ppx, ppy = self.principal_point
+        film = np.column_stack([(px[:, 0] - ppx) * s, -(px[:, 1] - ppy) * s])
+        return usable, film, xyz
+
+    def _residuals_by_id(self) -> dict[str, np.ndarray]:
+        sol = self.solution
+        if not sol or sol.resection is None:
+            return {}
+        usable = [p for p in self.points if p.xyz is not None]
+        if len(usable) != len(sol.resection.residuals):
+            return {}
+        return {p.id: r for p, r in zip(usable, sol.resection.residuals)}
+
+    def recompute(self) -> None:
+        """Re-orient from the current points and camera; update table, text and overlays."""
+        usable, film, xyz = self._control()
+        if len(usable) == 0:
+            self.solution = PhotographOrientation.failed("too_few_points", "measure control points and type their X, Y, Z")
+        else:
+            self.solution = orient_photograph(film, xyz, self.focal.value())
+        self._fill_table()
+        self._update_markers()
+        self._update_overlays()
+        self.results.setPlainText(self.report_text())
+        if not self.solution:
+            self.status.setText(self.solution.error_message)
+        else:
+            self.status.setText(f"Oriented from {len(usable)} control points")
+        self.oriented.emit(self.solution)
+
+    def report_text(self) -> str:
+        sol = self.solution
+        lines = ["Conventions: film x right, y up, origin at the principal point [mm];",
+                 "  x_film = (x - px) s, y_film = -(y - py) s; object right-handed, Z up;",
+                 "  M = R3(kappa) R2(phi) R1(omega) object -> image, x = -f m1.(X-XL)/m3.(X-XL)", ""]
+        if sol is None:
+            return "\n".join(lines)
+        fit, ap, res = sol.fit, sol.approximation, sol.resection
+        if fit:
+            lines.append(f"8-parameter transformation (film mm -> plane), {int(sol.plane.sum())} points on Z = plane:")
+            c = fit.as_dict()
+            lines.append("  " + "  ".join(f"{k}={c[k]:.6g}" for k in ("a0", "a1", "a2")))
+            lines.append("  " + "  ".join(f"{k}={c[k]:.6g}" for k in ("b0", "b1", "b2")))
+            lines.append("  " + "  ".join(f"{k}={c[k]:.6g}" for k in ("c1", "c2")))
+            lines.append(f"  rms: {fit.rms_plane:.4g} on the plane, {1000 * fit.rms_image:.2f} µm in the image")
+        if ap:
+            o, p_, k = (math.degrees(v) for v in ap.parameters[:3])
+            lines += ["", "Approximation (8 parameters + f):",
+                      f"  omega {o:10.5f}°  phi {p_:10.5f}°  kappa {k:10.5f}°   tilt {math.degrees(ap.tilt):.4f}°",
+                      f"  XL {ap.XL:.3f}  YL {ap.YL:.3f}  ZL {ap.ZL:.3f}"
+                      + ("   (vertical branch)" if ap.vertical else "")
+                      + ("   (XL, YL anchored on the PP)" if ap.anchored and not ap.vertical else "")]
+        if res:
+            p, s = res.parameters, res.sigma
+            lines += ["", f"Refined (collinearity resection, {len(res.residuals)} points, {res.iterations} iterations):",
+                      f"  omega {math.degrees(p[0]):10.5f}° ± {math.degrees(s[0]):.5f}",
+                      f"  phi   {math.degrees(p[1]):10.5f}° ± {math.degrees(s[1]):.5f}",
+                      f"  kappa {math.degrees(p[2]):10.5f}° ± {math.degrees(s[2]):.5f}",
+                      f"  XL {p[3]:.3f} ± {s[3]:.3f}   YL {p[4]:.3f} ± {s[4]:.3f}   ZL {p[5]:.3f} ± {s[5]:.3f}",
+                      f"  rms image residual {1000 * res.rms_image:.2f} µm "
+                      f"({res.rms_image / self.pixel_size.value():.3f} px), sigma0 {1000 * res.sigma0:.2f} µm"]
+            S = scheimpflug_line_on_plane(res.M, p[3:], float(np.asarray(self._control()[2])[0, 2]))
+            if S is not None:
+                (X, Y), (dx, dy) = S
+                azimuth = math.degrees(math.atan2(dx, dy)) % 180.0
+                lines.append(f"  Scheimpflug line S (plane ∩ lens plane): through X {X:.1f}, Y {Y:.1f}, "
+                             f"azimuth {azimuth:.2f}° (its image is at infinity)")
+        if not sol:
+            lines += ["", f"Not oriented: {sol.error_message}"]
+        return "\n".join(lines)
+
+    # ---------------------------------------------------------------- drawing
+    def _update_markers(self) -> None:
+        markers = []
+        for p in self.points:
+            kind = "tie" if p.xyz is not None else "pending"
+            markers.append(Marker(p.xy[0], p.xy[1], kind, label=p.id, point_id=p.id, selected=(p.id == self.selected_id)))
+        self.pane.set_markers(markers)
+
+    def _update_overlays(self) -> None:
+        size = self.pane.image_size
+        sol = self.solution
+        residuals = self._residuals_by_id()
+        if size is None or not residuals:
+            self.residual_item.setData([], [])
+            self.scale_note.setText("")
+        else:
+            w, h = size
+            s = self.pixel_size.value()
+            longest = max(float(np.hypot(*r)) for r in residuals.values()) / s  # px
+            target = VECTOR_FRACTION * math.hypot(w, h)
+            self.vector_factor = nice_factor(target / longest) if longest > 0 else 1.0
+            xs, ys = [], []
+            for p in self.points:
+                r = residuals.get(p.id)
+                if r is None:
+                    continue
+                # film residual (dx right, dy up) -> pixels (dx right, dy down)
+                xs += [p.xy[0], p.xy[0] + self.vector_factor * r[0] / s]
+                ys += [p.xy[1], p.xy[1] - self.vector_factor * r[1] / s]
+            self.residual_item.setData(xs, ys)
+            bar_um = 10.0 ** round(math.log10(max(1e-3, 1000 * longest * s)))
+            self.scale_note.setText(
+                f"Residual vectors × {self.vector_factor:g}: {bar_um:g} µm in the image is drawn "
+                f"{self.vector_factor * bar_um / 1000 / s:.0f} px long; longest residual {1000 * longest * s:.1f} µm"
+            )
+        segment = None
+        if size is not None and sol is not None and sol.fit:
+            g = sol.fit.M_star[0]  # film line mapped to the plane's infinity (1.6.5)
+            line = film_line_to_pixels(g, self.pixel_size.value(), self.principal_point)
+            segment = line_segment_in_rectangle(line, *size)
+        if segment is None:
+            self.horizon_item.setData([], [])
+        else:
+            self.horizon_item.setData(segment[:, 0], segment[:, 1])
+            note = self.scale_note.text()
+            self.scale_note.setText((note + "   |   " if note else "") + "dashed yellow: vanishing line of the control plane")
+        self.horizon_visible = segment is not None
+
+
+class _Blocked:
+    """Block the signals of some widgets for a ``with`` block."""
+
+    def __init__(self, *widgets) -> None:
+        self.widgets = widgets
+
+    def __enter__(self) -> None:
+        self.old = [w.blockSignals(True) for w in self.widgets]
+
+    def __exit__(self, *exc) -> None:
+        for w, old in zip(self.widgets, self.old):
+            w.blockSignals(old)
+
+
+def open_single_photo(main_window) -> SinglePhotoWindow:
+    """Open (or raise) the single-photograph window of the workspace ``main_window``."""
+    window = getattr(main_window, "single_photo_window", None)
+    if window is None:
+        side = "left"
+        panes = getattr(main_window, "panes", {})
+        if panes and panes.get("left") is not None and panes["left"].pyramid is None and panes.get("right") is not None \
+                and panes["right"].pyramid is not None:
+            side = "right"
+        window = SinglePhotoWindow(main_window, side)
+        window.setWindowFlag(Qt.WindowType.Window, True)
+        main_window.single_photo_window = window
+        window.load_from_project()
+    window.show()
+    window.raise_()
+    window.activateWindow()
+    return window
