@@ -132,6 +132,17 @@ def test_g3_near_a_basic_line_is_weak_not_critical():
     assert d.ok
 
 
+def test_g3_in_the_plane_of_g0_g1_g2():
+    X = general_points(9)
+    X[3] = 0.3 * X[0] + 0.3 * X[1] + 0.4 * X[2]            # inside the basic triangle
+    d = diagnose(X)
+    assert not d and d.code == "g3_in_basic_plane"
+    X[3, 2] += 0.02                                         # slightly off: weak
+    assert diagnose(X).issue("g3_in_basic_plane").severity == "weak"
+    X[3, 2] += 0.5                                          # clearly off: fine
+    assert diagnose(X).issue("g3_in_basic_plane") is None
+
+
 def test_centre_on_plane_E_restriction_b():
     X = general_points(6)
     X[3] = X[1] + 0.5 * (X[2] - X[1]) + 0.3 * (CL - X[1])  # O' in the plane G1 G2 G3
@@ -183,8 +194,10 @@ def test_six_coplanar_plus_two_is_regular():
     X = _plane_points(8, 8)
     X[6, 2] += 0.5
     X[7, 2] -= 0.4
-    d = diagnose(X)
+    d = diagnose(X, basic=(0, 1, 2, 6))                     # G3 off the plane
     assert d.ok and d.rank == 8 and "coplanar_points" not in d.codes
+    # with G3 in the plane of G0, G1, G2 the frame itself is degenerate
+    assert diagnose(X).code == "g3_in_basic_plane"
 
 
 # --- conic ---------------------------------------------------------------------------------
@@ -207,7 +220,7 @@ def test_six_coplanar_points_on_a_conic(seed):
 def test_moving_one_point_off_the_conic_restores_regularity(seed):
     X = _conic_points(seed)
     X[3, 0] += 0.05                                        # 0.05 off the ellipse, in its plane
-    d = diagnose(X)
+    d = diagnose(X, basic=(0, 1, 2, 6))                     # G3 off the plane
     assert d.ok and d.conditioning > 1e-9 and "points_on_conic" not in d.codes
 
 

@@ -6,7 +6,8 @@ centres are in one of the critical configurations of section 2.3 (ERRATA reading
 items 6 and 7):
 
 * fewer than 8 homologous points (including the basic points);
-* the basic points G0, G1, G2 collinear in an image;
+* the basic points G0, G1, G2 collinear in an image, or G3 in the plane G0G1G2 (found with
+  the plane homography compatible with Z);
 * the image of G3 on a line through two basic points (restriction a of 1.3: ``u31 = 0`` or
   ``u32 = 0``) or on the line G1G2 (``u30 = 0``: the centre lies in the plane E through G1,
   G2, G3, restriction b);
@@ -209,8 +210,7 @@ def _check_basic_points(u: dict[str, np.ndarray], basic: tuple[int, ...]) -> lis
             continue
         if len(basic) < 4:
             continue
-        frame = np.column_stack([g[1] - g[0], g[2] - g[0]])
-        u31, u32 = np.linalg.solve(frame, g[3] - g[0])
+        u31, u32 = _affine(g[3:4], g[:3])[0]
         u30 = 1.0 - u31 - u32
         lines = (
             ("g3_coplanar", u31, "G0G2", "u31", "restriction a): G3 is in a plane through the "
@@ -228,6 +228,47 @@ def _check_basic_points(u: dict[str, np.ndarray], basic: tuple[int, ...]) -> lis
                     f"line {line} in the {side} image ({name} = {value:.3g}, {advice}",
                     abs(float(value)), (basic[3],)))
     return issues
+
+
+def _check_g3_off_basic_plane(a: np.ndarray, b: np.ndarray, basic: tuple[int, ...]) -> list[Issue]:
+    """G3 must lie off the plane G0G1G2 (the object affine frame of 1.2 needs it).
+
+    The plane G0G1G2 induces the image homography ``u'' ∝ H u'`` that fixes the images of
+    G0, G1, G2, so ``H`` has the structure (3.1.2) with two parameters; it is compatible
+    with the correlation when ``Z H`` is skew-symmetric. G3 is in the plane when
+    ``H u'3 ∝ u''3``; the figure is that transfer distance in affine units.
+    """
+    g = list(basic[:3])
+    ul = _affine(a, a[g])
+    ur = _affine(b, b[g])
+    Z = np.linalg.svd(correlation_design_rows(ul, ur))[2][-1].reshape(3, 3)
+    E = np.eye(3)
+    K = Z @ (np.outer(E[0], E[0]) - np.outer(E[0], E[1]) - np.outer(E[0], E[2]))
+    A = Z @ (np.outer(E[0], E[1]) + np.outer(E[1], E[1]))
+    B = Z @ (np.outer(E[0], E[2]) + np.outer(E[2], E[2]))
+    iu = np.triu_indices(3)
+    sym_A, sym_B, sym_K = ((M + M.T)[iu] for M in (A, B, K))
+    coef, *_ = np.linalg.lstsq(np.column_stack([sym_A, sym_B]), -sym_K, rcond=None)
+    ta, tb = coef
+    H = np.array([[1.0, ta - 1.0, tb - 1.0], [0.0, ta, 0.0], [0.0, 0.0, tb]])
+    h = H @ np.r_[1.0, ul[basic[3]]]
+    if abs(h[0]) <= 1e-12 * np.abs(h).max():
+        return []
+    dist = float(np.linalg.norm(h[1:] / h[0] - ur[basic[3]]))
+    sev = _severity(dist)
+    if not sev:
+        return []
+    return [Issue("g3_in_basic_plane", sev,
+                  f"G3 lies {'nearly ' if sev == 'weak' else ''}in the plane of G0, G1, G2 (its "
+                  f"parallax against that plane is {dist:.3g} affine units): the object affine "
+                  "system is undefined — choose a G3 clearly in front of or behind that plane",
+                  dist, (basic[3],))]
+
+
+def _affine(points: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Affine coordinates of ``points (N, 2)`` w.r.t. the triangle ``g (3, 2)``."""
+    frame = np.column_stack([g[1] - g[0], g[2] - g[0]])
+    return np.linalg.solve(frame, (points - g[0]).T).T
 
 
 def _barycentric(y: np.ndarray) -> np.ndarray:
@@ -394,6 +435,12 @@ def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 
                                 f"{exc} — measure distinct, well-spread points"))
         else:
             rank = int(np.sum(s > critical_figure * s[0]))
+            basic_ok = (basic is not None and len(basic) >= 4 and not any(
+                i.severity == "critical" for i in issues
+                if i.code in ("bad_input", "collinear_basic_points", "g3_coplanar",
+                              "centre_on_plane_E")))
+            if basic_ok and figure >= weak_figure:
+                issues += _check_g3_off_basic_plane(a, b, tuple(basic))
             if len(s) > 8 and s[8] > critical_figure * s[0]:
                 noise_ratio = float(s[7] / s[8])
             issues += _explain(a, b, figure, noise_ratio, plane_tolerance, critical_figure,
