@@ -134,8 +134,10 @@ class SinglePhotoWindow(QMainWindow):
         self.btn_import.setToolTip("id,x,y,X,Y,Z (new points) or id,X,Y,Z (object coordinates by id)")
         self.btn_save = QPushButton("Save CSV…")
         self.btn_remove = QPushButton("Remove point")
+        self.btn_rectify = QPushButton("Rectify plane…")
+        self.btn_rectify.setToolTip("Rectify the photograph onto the control plane (image + world file), paper 1.6")
         buttons = QHBoxLayout()
-        for b in (self.btn_project, self.btn_import, self.btn_save, self.btn_remove):
+        for b in (self.btn_project, self.btn_import, self.btn_save, self.btn_remove, self.btn_rectify):
             buttons.addWidget(b)
 
         self.table = QTableWidget(0, len(COLUMNS))
@@ -180,6 +182,7 @@ class SinglePhotoWindow(QMainWindow):
         self.btn_import.clicked.connect(self.import_dialog)
         self.btn_save.clicked.connect(self.save_dialog)
         self.btn_remove.clicked.connect(self.remove_selected)
+        self.btn_rectify.clicked.connect(self.rectify_dialog)
         self.set_side(side)
 
     @staticmethod
@@ -348,6 +351,68 @@ class SinglePhotoWindow(QMainWindow):
                 self.save_csv(path)
             except OSError as exc:
                 QMessageBox.warning(self, "apdesk", f"Cannot write {path}: {exc}")
+
+    # ---------------------------------------------------------------- rectification
+    def _image_pixels(self) -> np.ndarray | None:
+        """The photograph's pixels: re-read from its file (exact), else the display base level."""
+        path = self.pane.path
+        if path is not None and Path(path).exists():
+            from apdesk.io.errors import FormatError
+            from apdesk.io.images import load_image
+
+            try:
+                return load_image(path)
+            except FormatError:
+                pass
+        return None if self.pane.pyramid is None else self.pane.pyramid.base
+
+    def plane_control(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels and X, Y of the control points on the plane (the first point's Z)."""
+        from apdesk.core.resection import plane_mask
+
+        usable = [p for p in self.points if p.xyz is not None]
+        xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
+        on = plane_mask(xyz)
+        return np.array([p.xy for p in usable], float).reshape(-1, 2)[on], xyz[on, :2]
+
+    def suggested_gsd(self) -> float:
+        """About the photograph's own ground resolution: control extent on the plane / in pixels."""
+        px, xy = self.plane_control()
+        if len(px) < 2:
+            return 1.0
+        ratio = np.linalg.norm(np.ptp(xy, axis=0)) / max(1e-9, float(np.linalg.norm(np.ptp(px, axis=0))))
+        return float(f"{ratio:.2g}")
+
+    def rectify_to(self, path: str, gsd: float) -> str:
+        """Rectify onto the control plane and write ``path`` + world file; returns a message."""
+        from apdesk.export.rectify import rectify_plane, write_rectification
+
+        image = self._image_pixels()
+        if image is None:
+            return "no photograph to rectify"
+        px, xy = self.plane_control()
+        rect = rectify_plane(image, px, xy, gsd)
+        if not rect:
+            return f"Not rectified: {rect.error_message}"
+        try:
+            image_path, world = write_rectification(path, rect)
+        except (OSError, ValueError) as exc:
+            return f"Not written: {exc}"
+        h, w = rect.image.shape[:2]
+        return (f"Rectified {len(px)} plane points -> {Path(image_path).name} ({w} x {h} px, gsd {gsd:g}) "
+                f"+ {Path(world).name}; rms {rect.rms_object:.3g} on the plane, {rect.rms_pixels:.2f} px")
+
+    def rectify_dialog(self) -> None:
+        from PySide6.QtWidgets import QInputDialog
+
+        gsd, ok = QInputDialog.getDouble(self, "Rectify plane", "Ground sample distance (object units per pixel):",
+                                         self.suggested_gsd(), 1e-6, 1e6, 4)
+        if not ok:
+            return
+        path, _ = QFileDialog.getSaveFileName(self, "Rectified image", "rectified.png",
+                                              "PNG (*.png);;TIFF (*.tif);;JPEG (*.jpg)")
+        if path:
+            self.status.setText(self.rectify_to(path, gsd))
 
     # ---------------------------------------------------------------- table
     def _fill_table(self) -> None:
