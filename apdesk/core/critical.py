@@ -464,6 +464,8 @@ def _explain(a, b, figure, noise_ratio, tol, critical_figure, weak_figure) -> li
             severity = "critical"
         elif noise_ratio < WEAK_NOISE_RATIO and severity is None:
             severity = "weak"
+    if severity is None:  # nothing to explain: skip the (tens of ms) plane search
+        return []
     noise = _sampson_rms(an, bn) if noise_ratio is not None else 0.0
     # seeded tests (0.3–2 px): second-largest homography transfer error / Sampson RMS was
     # 3.5–24 for noisy planes, ≥ 40 for cylinders and general sets
@@ -471,7 +473,7 @@ def _explain(a, b, figure, noise_ratio, tol, critical_figure, weak_figure) -> li
     plane = _largest_plane(an, bn, tol)
     off = n - len(plane)
     if len(plane) >= 4 and off <= 1:
-        sev = severity or "weak"
+        sev = severity
         if off == 0:
             msg = ("all points lie nearly in one plane — measure points off the plane (at least "
                    "two, better many, clearly in front of or behind it)")
@@ -480,8 +482,6 @@ def _explain(a, b, figure, noise_ratio, tol, critical_figure, weak_figure) -> li
             msg = (f"all points but one (row {outlier[0]}) lie nearly in one plane (7 coplanar + 1) "
                    "— at least two points must be off the plane: measure more points off it")
         return [Issue("coplanar_points", sev, msg, figure, tuple(int(i) for i in plane))]
-    if severity is None:
-        return []
     if len(plane) >= 6 and off <= 2 and _on_conic(an[plane], tol):
         return [Issue("points_on_conic", severity,
                       "six or more coplanar points lie on one conic (e.g. a regular 2 x 3 raster "
