@@ -225,7 +225,8 @@ def test_paper_section_4_item_i_is_reproduced_through_the_export_pipeline():
     corr = list(pe.CORRELATION_POINTS)
     Z = correlation_from_eight_points(np.array([ul[i] for i in corr]), np.array([ur[i] for i in corr]))
     basic = [ids.index(pe.BASIC_POINTS[r]) for r in ("G0", "G1", "G2", "G3")]
-    pair = normal_case_pair_from_correlation(Z, xl[basic], xr[basic], (1100, 1100), (1100, 1100), ids, xl, xr)
+    pair = normal_case_pair_from_correlation(Z, xl[basic], xr[basic], (1100, 1100), (1100, 1100), ids, xl, xr,
+                                             axis_point=pe.AXIS_POINT)
     assert pair, pair.error_message
     assert np.allclose(pair.T_left, PAPER_T_LEFT, atol=1.5e-7)
     assert np.allclose(pair.T_right, PAPER_T_RIGHT, atol=1.5e-7)
@@ -284,3 +285,28 @@ def test_noisy_measurements_give_vertical_parallax_at_the_noise_level(kind):
     assert 0 < pair.extra["basic_points_adjusted_px"] < 1.0
     rows = apply_homography(pair.H_left, ul)[:, 1] - apply_homography(pair.H_right, ur)[:, 1]
     assert np.sqrt(np.mean(rows**2)) < 0.25
+
+
+def test_paper_normal_case_model_items_h_and_i():
+    ul, ur = pe.image_affine()
+    ids = list(pe.OBJECT_XYZ)
+    corr = list(pe.CORRELATION_POINTS)
+    Z = correlation_from_eight_points(np.array([ul[i] for i in corr]), np.array([ur[i] for i in corr]))
+    xl, xr = (np.array([u[i] for i in ids]) * 500 + 300 for u in (ul, ur))
+    basic = [ids.index(pe.BASIC_POINTS[r]) for r in ("G0", "G1", "G2", "G3")]
+    pair = normal_case_pair_from_correlation(Z, xl[basic], xr[basic], (1100, 1100), (1100, 1100), ids, xl, xr,
+                                             axis_point=pe.AXIS_POINT)
+    assert pair, pair.error_message
+    # item i: the normal-case bundles (3.3.8)-(3.3.9) for y_A = (-1, 0.5, 3.5), ERRATA E43 on the last digits
+    model = pair.to_json_dict()["normal_case_model"]
+    assert np.allclose(model["mu_left"], [0.6952050, 0.6952050, 0.67074357], atol=1.5e-7)
+    assert np.allclose(model["mu_right"], [0.6952050, 0.6952050, 0.67074357], atol=1.5e-7)
+    c_l, c_r = np.array(model["centre_left_h"]), np.array(model["centre_right_h"])
+    assert np.allclose(c_l[1:] / c_l[0], [-1.1281689, -0.2586740, 4.3209568], atol=1.5e-7)
+    assert np.allclose(c_r[1:] / c_r[0], [-0.9505164, 0.7929098, 3.1830440], atol=1.5e-7)
+    # the relative model from the normal case (2.3.4): exact rays meet, basic points at their unit positions
+    # (item h's equality with table e holds for the 3.2 normal case of item f, not for this one: ERRATA guide 8)
+    y = {p["id"]: np.array(p["y_bar"]) for p in model["points"]}
+    assert max(p["residual"] for p in model["points"]) < 1e-9
+    for pid, unit in (("1", [0, 0, 0]), ("4", [1, 0, 0]), ("5", [0, 1, 0]), ("2", [0, 0, 1])):
+        assert np.allclose(y[pid], unit, atol=1e-9)

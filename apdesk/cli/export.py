@@ -122,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
         return fail(exc.code, exc.message, args.json)
     except ExportCancelled:
         return fail("cancelled", "export cancelled", args.json)
+    except ValueError as exc:  # e.g. an image too large for the resampler, or a non-finite number
+        return fail("bad_input", str(exc), args.json)
     except MemoryError:
         return fail("out_of_memory", "not enough memory to resample these images", args.json)
     except OSError as exc:

@@ -568,7 +568,43 @@ def normal_case_pair_from_correlation(
     pair.extra["normal_case_residual"] = float(nc.residual)
     if pair.A_left is not None and pair.A_right is not None:
         pair.extra["paper_display_table"] = _paper_display_table(pair, ids, left_xy, right_xy)
+    if len(gl) >= 4 and len(gr) >= 4 and axis_point is not None:
+        pair.extra["normal_case_model"] = _normal_case_model(pair, gl[3], gr[3], axis_point, ids, left_xy, right_xy)
     return pair
+
+
+def _u_normal(T: np.ndarray, A_v: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Affine normal-case coordinates ``u_N (N, 2)`` of pixels (3.1.3 after 1.4.1)."""
+    q = np.column_stack([np.ones(len(xy)), np.asarray(xy, float).reshape(-1, 2)]) @ (T @ np.linalg.inv(A_v)).T
+    return q[:, 1:] / q[:, :1]
+
+
+def _normal_case_model(pair: NormalCasePair, g3_left: np.ndarray, g3_right: np.ndarray, axis_point: np.ndarray,
+                       ids: Sequence[str], left_xy: np.ndarray, right_xy: np.ndarray) -> dict[str, Any]:
+    """The relative orientation and model from the normal case, (3.3.8)–(3.3.9) and (2.3.4)."""
+    from apdesk.core.normal_case import model_from_normal_case, reconstruct_from_normal_case
+
+    uN3_l = _u_normal(pair.T_left, pair.A_v_left, np.asarray(g3_left)[None])[0]
+    uN3_r = _u_normal(pair.T_right, pair.A_v_right, np.asarray(g3_right)[None])[0]
+    try:
+        model = model_from_normal_case(pair.z_N, uN3_l, uN3_r, np.asarray(axis_point, float))
+        if not model:
+            return {"error": {"code": model.error_code, "message": model.error_message}}
+        y_bar, residual = reconstruct_from_normal_case(
+            model, _u_normal(pair.T_left, pair.A_v_left, left_xy), _u_normal(pair.T_right, pair.A_v_right, right_xy))
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return {"error": {"code": "model_failed", "message": str(exc)}}
+    y_bar, residual = np.asarray(y_bar, float), np.asarray(residual, float)
+    finite = np.all(np.isfinite(y_bar), axis=1) & np.isfinite(residual)
+    return {
+        "axis_point": np.asarray(axis_point, float).tolist(),
+        "mu_left": np.asarray(model.mu_left, float).tolist(), "mu_right": np.asarray(model.mu_right, float).tolist(),
+        "centre_left_h": np.asarray(model.centre_left_h, float).tolist(),
+        "centre_right_h": np.asarray(model.centre_right_h, float).tolist(),
+        "points": [{"id": str(pid), "y_bar": y.tolist(), "residual": float(r)}
+                   for pid, y, r, ok in zip(ids, y_bar, residual, finite) if ok],
+        "note": "relative (projectively distorted) model in basic-point affine coordinates, 3.3.8-3.3.9 and 2.3.4",
+    }
 
 
 def _paper_display_table(pair: NormalCasePair, ids: Sequence[str], left_xy: np.ndarray,
@@ -576,12 +612,8 @@ def _paper_display_table(pair: NormalCasePair, ids: Sequence[str], left_xy: np.n
     """Normal-case coordinates (3.1.3) and the display table of section 4 item i (3.4.1, field 512, E44)."""
     from apdesk.core.normal_case import display_table
 
-    def u_normal(T: np.ndarray, A_v: np.ndarray, xy: np.ndarray) -> np.ndarray:
-        q = np.column_stack([np.ones(len(xy)), np.asarray(xy, float)]) @ (T @ np.linalg.inv(A_v)).T
-        return q[:, 1:] / q[:, :1]
-
-    uN_l = u_normal(pair.T_left, pair.A_v_left, left_xy)
-    uN_r = u_normal(pair.T_right, pair.A_v_right, right_xy)
+    uN_l = _u_normal(pair.T_left, pair.A_v_left, left_xy)
+    uN_r = _u_normal(pair.T_right, pair.A_v_right, right_xy)
     table = display_table(pair.A_left, pair.A_right, uN_l, uN_r)
     rows = [{"id": str(pid), "uN_left": list(map(float, a)), "uN_right": list(map(float, b)),
              "X_left": list(map(float, xl)), "X_right": list(map(float, xr)), "parallax": float(d)}
@@ -637,7 +669,8 @@ def normal_case_pair_from_solution(
     if method == "3.2" and ro is not None:
         options.setdefault("centre_left", getattr(ro, "centre_left", None))
         options.setdefault("centre_right", getattr(ro, "centre_right", None))
-        options.setdefault("axis_point", getattr(ro, "axis_point", None))
+    axis = getattr(solution, "axis_point", None)
+    options.setdefault("axis_point", axis if axis is not None else getattr(ro, "axis_point", None))
     pts = _paired(points)
     Z, gl, gr = np.asarray(solution.Z, float), basic[0], basic[1]
     F = getattr(solution, "F", None)
