@@ -212,6 +212,20 @@ def test_bad_input_is_reported_not_raised():
     assert nc.normal_case_direct(np.full((3, 3), np.nan)).error_code == "bad_input"
 
 
+def test_non_finite_input_gives_a_failed_result_not_nan():
+    s = scene(2)
+    bad = np.array([np.nan, 0.2, 3.0])
+    r = nc.normal_case_by_orientation(bad, s["centre_right"], s["ul"][3], s["ur"][3])
+    assert not r and r.error_code == "bad_input" and r.z_N is None
+    r = nc.normal_case_by_orientation(s["centre_left"], s["centre_right"], [np.inf, 0.1],
+                                      s["ur"][3])
+    assert not r and r.error_code == "bad_input"
+    m = nc.model_from_normal_case(0.2, [0.3, 0.1], [0.35, -0.2], [np.nan, 0.5, 3.5])
+    assert not m and m.error_code == "bad_input"
+    m = nc.model_from_normal_case(np.nan, [0.3, 0.1], [0.35, -0.2], [-1, 0.5, 3.5])
+    assert not m and m.error_code == "bad_input"
+
+
 def test_tau_from_fourth_point_maps_G3():
     u3, uN3 = np.array([0.31, 0.22]), np.array([0.28, 0.35])
     T = nc.normal_case_transform(nc.tau_from_fourth_point(u3, uN3))
@@ -225,6 +239,8 @@ def test_points_on_the_vanishing_line_are_named():
     # the first row (1, 0.5, -0.5) vanishes at u = (0, 2)
     with pytest.raises(ValueError, match=r"points \[1\]"):
         nc.normal_case_coordinates(T, [[0.1, 0.1], [0.0, 2.0]])
+    with pytest.raises(ValueError, match=r"points \[0\] have non-finite"):
+        nc.normal_case_coordinates(T, [[np.nan, 0.1], [0.0, 1.0]])
 
 
 @pytest.mark.parametrize("seed", range(4))

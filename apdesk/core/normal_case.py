@@ -201,6 +201,8 @@ class DisplayTable:
 def _as_image_point(u: np.ndarray) -> np.ndarray:
     """``(u1, u2)`` → barycentric ``(u0, u1, u2)``."""
     u = np.asarray(u, dtype=float).reshape(2)
+    if not np.all(np.isfinite(u)):
+        raise ValueError("the image point must be finite (u1, u2)")
     return np.array([1.0 - u[0] - u[1], u[0], u[1]])
 
 
@@ -211,6 +213,8 @@ def _as_object_point(y: np.ndarray) -> np.ndarray:
     infinity (``c0 = 0``) has ``ΣY = 0``.
     """
     y = np.asarray(y, dtype=float).ravel()
+    if not np.all(np.isfinite(y)) or not np.any(y):
+        raise ValueError("an object point must be finite and non-zero")
     if y.size == 3:
         return np.array([1.0 - y.sum(), y[0], y[1], y[2]])
     if y.size == 4:
@@ -275,9 +279,13 @@ def normal_case_coordinates(T: np.ndarray, u: np.ndarray) -> np.ndarray:
     Raises
     ------
     ValueError
-        Naming the points that ``T`` maps to infinity (they lie on its vanishing line).
+        Naming the points that ``T`` maps to infinity (they lie on its vanishing line) or
+        that have non-finite coordinates.
     """
     u = np.asarray(u, dtype=float).reshape(-1, 2)
+    nonfinite = np.flatnonzero(~np.isfinite(u).all(axis=1))
+    if nonfinite.size:
+        raise ValueError(f"points {nonfinite.tolist()} have non-finite coordinates")
     h = np.column_stack([np.ones(len(u)), u]) @ np.asarray(T, dtype=float).T
     scale = np.abs(h).max(axis=1)
     bad = np.flatnonzero(np.abs(h[:, 0]) <= _SINGULAR * np.maximum(scale, 1e-300))
@@ -574,7 +582,14 @@ def model_from_normal_case(z_N: float, uN3_left: np.ndarray, uN3_right: np.ndarr
     is (3.3.9) without its divisions by ``y_A1 y_A2 (z_N − 1)`` (ERRATA guide item 4).
     Centres from (1.3.4), ``Y_i ∝ u_N3i/μ_i``, ``Y3 ∝ −1/μ3``.
     """
-    YA = _as_object_point(axis_point)
+    try:
+        YA = _as_object_point(axis_point)
+        _as_image_point(uN3_left)
+        _as_image_point(uN3_right)
+    except ValueError as exc:
+        return NormalCaseModel(error_code="bad_input", error_message=str(exc))
+    if not np.isfinite(z_N):
+        return NormalCaseModel(error_code="bad_input", error_message="z_N must be finite")
     uN3_left = np.asarray(uN3_left, dtype=float).reshape(2)
     uN3_right = np.asarray(uN3_right, dtype=float).reshape(2)
     # left bundle, μ1 = μ2: columns (1, μ1 + μ2 merged, μ3)
