@@ -95,7 +95,7 @@ def test_failures_say_why():
     assert t.to_json_dict() == {"object_error": {"code": "too_few_control", "message": t.error_message}}
     flat = {i: (float(k), float(k * k % 5), 0.0) for k, i in enumerate(ids)}  # coplanar control
     t = object_from_model(ids, model, flat)
-    assert not t and t.error_code == "degenerate_configuration"
+    assert not t and t.error_code == "coplanar_points"
     t = object_from_model(ids, model[:5], flat)
     assert not t and t.error_code == "bad_input"
 

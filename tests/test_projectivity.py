@@ -101,7 +101,7 @@ def test_degenerate_configurations_fail_with_a_reason():
     rng = np.random.default_rng(1)
     coplanar = np.column_stack([rng.uniform(size=(8, 2)), np.zeros(8)])
     fit = projectivity_least_squares(coplanar, rng.uniform(size=(8, 3)))
-    assert not fit and fit.error_code == "degenerate_configuration"
+    assert not fit and fit.error_code == "coplanar_points"
     assert projectivity_least_squares(np.zeros((4, 3)), np.zeros((4, 3))).error_code == "too_few_points"
     on_face = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0.3, 0.3, 0.0]])
     fit = projectivity_from_minimal_points(on_face, rng.uniform(size=(5, 3)))

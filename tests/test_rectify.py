@@ -136,7 +136,7 @@ def test_world_file_names_and_atomic_writing(tmp_path):
         (dict(gsd=0.0), "bad_gsd"),
         (dict(gsd=float("nan")), "bad_gsd"),
         (dict(gsd=1e-5), "output_too_large"),
-        (dict(collinear=True), "degenerate_configuration"),
+        (dict(collinear=True), "collinear_points"),
     ],
 )
 def test_rectification_failures_say_why(kwargs, code):

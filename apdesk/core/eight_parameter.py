@@ -108,11 +108,7 @@ def _check_points(image_xy: np.ndarray, plane_xy: np.ndarray) -> tuple[str, str]
         return "too_few_points", f"the 8-parameter transformation needs at least 4 points on the plane, got {len(image_xy)}"
     if not (np.all(np.isfinite(image_xy)) and np.all(np.isfinite(plane_xy))):
         return "bad_input", "coordinates must be finite numbers"
-    for name, pts in (("image", image_xy), ("plane", plane_xy)):
-        s = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
-        if s[0] == 0.0 or s[1] / s[0] < 1e-9:
-            return "collinear_points", f"the {name} points are collinear (or coincide): a plane projectivity needs 4 points, no 3 on a line"
-    return None
+    return None  # collinear point sets: reported by projectivity_least_squares as "collinear_points"
 
 
 def fit_eight_parameters(image_xy: np.ndarray, plane_xy: np.ndarray) -> EightParameterFit:

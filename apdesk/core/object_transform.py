@@ -128,8 +128,8 @@ def object_from_model(
     -------
     ObjectTransform
         Tests False with ``too_few_control`` (< 5 control points in the model),
-        ``bad_input``, ``degenerate_configuration`` (control coplanar, or the fifth point
-        on a face) or ``point_at_infinity``.
+        ``bad_input``, ``coplanar_points`` (control or model points on one plane),
+        ``degenerate_configuration`` (the fifth point on a face) or ``point_at_infinity``.
     """
     ids = [str(i) for i in ids]
     model = np.asarray(model_xyz, float).reshape(-1, 3)

@@ -228,7 +228,9 @@ def projectivity_least_squares(source: np.ndarray, target: np.ndarray, min_condi
     ----------
     source, target : ndarray, shape (N, n)
     min_conditioning : float
-        Smallest accepted ``conditioning`` (see Returns).
+        Smallest accepted ``conditioning`` (see Returns), also the smallest accepted
+        ratio of the point sets' centred singular values (else ``collinear_points`` /
+        ``coplanar_points``).
 
     Returns
     -------
@@ -251,7 +253,7 @@ def projectivity_least_squares(source: np.ndarray, target: np.ndarray, min_condi
         sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
         if sv[0] == 0.0 or sv[-1] / sv[0] < min_conditioning:
             flat = "collinear" if n == 2 else "coplanar"
-            return Projectivity.failed("degenerate_configuration", f"the {name} points are {flat}: no regular projectivity")
+            return Projectivity.failed(f"{flat}_points", f"the {name} points are {flat}: no regular projectivity")
     T_src = normalising_similarity(src)
     T_dst = normalising_similarity(dst)
     ys = np.column_stack([np.ones(N), src]) @ T_src.T
@@ -274,7 +276,7 @@ def projectivity_least_squares(source: np.ndarray, target: np.ndarray, min_condi
     Mn = vt[-1].reshape(n + 1, n + 1)
     M_star = np.linalg.inv(T_dst) @ Mn @ T_src
     M_star = M_star / (M_star[0, 0] if abs(M_star[0, 0]) > 1e-12 * np.abs(M_star).max() else np.abs(M_star).max())
-    if np.linalg.cond(Mn) > 1e12:
+    if abs(np.linalg.det(Mn)) < 1e-12 * (n + 1) ** (-(n + 1) / 2):  # ||Mn||_F = 1: det of a well-posed one ~ that
         return Projectivity.failed("degenerate_configuration", "the fitted projectivity is singular (degenerate point sets)")
     return _with_residuals(M_star, src, dst, conditioning=conditioning)
 

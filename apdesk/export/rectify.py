@@ -152,8 +152,8 @@ def rectify_plane(
     Returns
     -------
     Rectification
-        Tests False with ``bad_gsd``, ``too_few_points``, ``degenerate_configuration``,
-        ``output_too_large`` or ``bad_input``.
+        Tests False with ``bad_gsd``, ``too_few_points``, ``collinear_points``,
+        ``degenerate_configuration``, ``output_too_large`` or ``bad_input``.
     """
     import cv2
 
