@@ -70,6 +70,20 @@ def test_item_f_normal_case_by_orientation(first):
     np.testing.assert_allclose(first.mu_N_right, first.mu_N, atol=1e-9)
 
 
+def test_item_f_alternative_routes_of_32_agree(example, first):
+    # z_N by the last form of (3.2.9) and u''_N3 by the two linear equations (3.2.10)
+    yl, yr = example["centre_left"], example["centre_right"]
+    yA = AXIS_POINT
+    yA0, yl0, yr0 = 1 - yA.sum(), 1 - yl.sum(), 1 - yr.sum()
+    a, b = first.uN3_left
+    zN = -(a * yl[1] * (yA[0] * yl[2] - yl[0] * yA[2])) / (b * yl[0] * (yA[1] * yl[2] - yl[1] * yA[2]))
+    assert zN == pytest.approx(first.z_N, abs=1e-12)
+    M = np.array([[1.0, zN],
+                  [yA[0] / yr[0] * yr0 - yA0, yA[1] / yr[1] * yr0 - yA0]])
+    rhs = np.array([a + zN * b, yA[2] / yr[2] * yr0 - yA0])
+    np.testing.assert_allclose(np.linalg.solve(M, rhs), first.uN3_right, atol=1e-12)
+
+
 def test_item_f_from_the_relative_orientation_object(example, first):
     r = nc.normal_case_from_orientation(example["ro"])
     assert r.z_N == pytest.approx(first.z_N, abs=1e-14)
