@@ -427,7 +427,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
             first[row] = k
 
     # ---- 2. affine systems ------------------------------------------------------------------
-    sol.error_stage = "correlation"
+    sol.error_stage = "affine"
     gl, gr = xl[basic_index], xr[basic_index]
     sol.A_v_left = affine.image_affine_transform(gl[0], gl[1], gl[2])
     sol.A_v_right = affine.image_affine_transform(gr[0], gr[1], gr[2])
@@ -521,27 +521,36 @@ def _affine_coordinates(xy: np.ndarray, A_v: np.ndarray) -> np.ndarray:
 def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...], full: bool) -> Diagnosis:
     """The critical-configuration diagnosis (2.3) of the used points, fast unless needed.
 
-    The full :func:`~apdesk.core.critical.diagnose_configuration` searches for coplanar
+    The full :func:`~apdesk.core.critical.diagnose_configuration` also searches for coplanar
     subsets (hundreds of homographies, tens of ms). Unless ``full`` is set it runs only when
-    the conditioning figure σ8/σ1 is below ``WEAK_FIGURE``, i.e. when there is something to
-    explain; otherwise only the basic-point tests (restrictions a and b) run, which is what a
-    re-solve on every click needs.
+    the figures of the design matrix show something to explain — ``σ8/σ1 < WEAK_FIGURE`` or
+    ``σ8/σ9 < WEAK_NOISE_RATIO`` (the data do not fix Z beyond their noise). Otherwise only the
+    cheap tests run: the basic-point restrictions a and b and G3 off the plane G0G1G2. That is
+    what a re-solve on every click needs.
     """
     figure, singular_values = critical.conditioning_figure(u_left, u_right)
-    if full or figure < critical.WEAK_FIGURE:
+    s = singular_values
+    noise_ratio = float(s[7] / s[8]) if len(s) > 8 and s[8] > critical.CRITICAL_FIGURE * s[0] else None
+    weak_noise = noise_ratio is not None and noise_ratio < critical.WEAK_NOISE_RATIO
+    if full or figure < critical.WEAK_FIGURE or weak_noise:
         return critical.diagnose_configuration(u_left, u_right, basic=basic_pos)
     idx = list(basic_pos)
     basic_only = critical.diagnose_configuration(u_left[idx], u_right[idx], basic=(0, 1, 2, 3))
     issues = [i for i in basic_only.issues if i.code != "too_few_points"]
     for issue in issues:
         issue.points = tuple(basic_pos[k] if k < len(basic_pos) else k for k in issue.points)
+    if not any(i.severity == "critical" for i in issues):
+        # interim: CORE-B's cheap G3-plane test (one SVD); see the FORMATS report
+        issues += critical._check_g3_off_basic_plane(u_left, u_right, basic_pos)
     n = len(u_left)
     if n < critical.RECOMMENDED_POINTS:
-        issues.append(critical.Issue("too_few_points", "weak", f"only {n} homologous points: no redundancy to "
-                                     f"detect blunders — measure {critical.RECOMMENDED_POINTS} or more", float(n)))
-    rank = int(np.sum(singular_values > critical.CRITICAL_FIGURE * singular_values[0]))
+        issues.append(critical.Issue(code="too_few_points", severity="weak",
+                                     message=f"only {n} homologous points: no redundancy to detect blunders — "
+                                     f"measure {critical.RECOMMENDED_POINTS} or more", figure=float(n)))
+    rank = int(np.sum(s > critical.CRITICAL_FIGURE * s[0]))
     ok = not any(i.severity == "critical" for i in issues)
-    return critical.Diagnosis(ok, issues, figure, rank, n)
+    return critical.Diagnosis(ok=ok, issues=issues, conditioning=figure, rank=rank, n_points=n,
+                              noise_ratio=noise_ratio)
 
 
 __all__ = ["StereoSolution", "solve_stereo", "MIN_POINTS"]
