@@ -171,7 +171,8 @@ def _sampson_rms(an: np.ndarray, bn: np.ndarray) -> float:
     """RMS Sampson distance of the least-squares correlation (normalised units): a noise estimate."""
     a = np.column_stack([np.ones(len(an)), an])
     b = np.column_stack([np.ones(len(bn)), bn])
-    Z = np.linalg.svd(correlation_design_rows(an, bn))[2][-1].reshape(3, 3)
+    A = correlation_design_rows(an, bn)
+    Z = np.linalg.svd(A, full_matrices=len(A) < 9)[2][-1].reshape(3, 3)  # no N x N U
     e = np.einsum("ni,ij,nj->n", a, Z, b)
     g = np.sum((b @ Z.T)[:, 1:] ** 2, axis=1) + np.sum((a @ Z)[:, 1:] ** 2, axis=1)
     return float(np.sqrt(np.mean(e * e / np.maximum(g, 1e-300))))
@@ -241,7 +242,8 @@ def _check_g3_off_basic_plane(a: np.ndarray, b: np.ndarray, basic: tuple[int, ..
     g = list(basic[:3])
     ul = _affine(a, a[g])
     ur = _affine(b, b[g])
-    Z = np.linalg.svd(correlation_design_rows(ul, ur))[2][-1].reshape(3, 3)
+    A = correlation_design_rows(ul, ur)
+    Z = np.linalg.svd(A, full_matrices=len(A) < 9)[2][-1].reshape(3, 3)  # no N x N U
     E = np.eye(3)
     K = Z @ (np.outer(E[0], E[0]) - np.outer(E[0], E[1]) - np.outer(E[0], E[2]))
     A = Z @ (np.outer(E[0], E[1]) + np.outer(E[1], E[1]))
