@@ -318,6 +318,10 @@ def test_bad_input_is_a_diagnosis_not_an_exception():
     assert not d and "coincident_points" in d.codes
     d = diagnose_configuration(*pixels(general_points(1)), basic=(0, 1, 99))
     assert not d and d.codes == ["bad_input"]
+    d = diagnose(general_points(1), centres=([np.nan, 0, 1], [0.2, 0.3, 3.0]))
+    assert not d and d.codes == ["bad_input"]
+    d = diagnose(general_points(1), centres=([1.0, 2.0], [0.2, 0.3, 3.0]))
+    assert not d and d.codes == ["bad_input"]
 
 
 def test_diagnosis_names_its_first_critical_issue():

@@ -275,6 +275,8 @@ def _affine(points: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 def _barycentric(y: np.ndarray) -> np.ndarray:
     y = np.asarray(y, dtype=float).ravel()
+    if not np.all(np.isfinite(y)) or not np.any(y):
+        raise ValueError("a centre must be finite and non-zero")
     if y.size == 3:
         return np.array([1.0 - y.sum(), *y])
     if y.size == 4:
@@ -426,7 +428,11 @@ def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 
     if centres is not None:
         if hasattr(centres, "centre_left"):
             centres = (centres.centre_left, centres.centre_right)
-        issues += _check_centres(centres)
+        try:
+            issues += _check_centres(centres)
+        except (ValueError, TypeError):
+            issues.append(Issue("bad_input", "critical", "the centres must be two finite points "
+                                "(3 affine or 4 quasi-homogeneous coordinates each)"))
 
     figure = rank = noise_ratio = None
     if n >= MIN_POINTS:
