@@ -73,6 +73,19 @@ def test_paper_example_is_ok_with_figure_1_4e_2():
     assert d.codes == ["too_few_points"] and d.issues[0].severity == "weak"
 
 
+def test_paper_example_with_its_relative_orientation():
+    from apdesk.core.correlation import correlation_from_eight_points
+    from apdesk.core.epipoles import epipoles_from_correlation
+    from apdesk.core.relative_orientation import relative_orientation
+
+    order = ("1", "4", "5", "2", "3", "6", "7", "8")
+    ul, ur = _paper(order)
+    ro = relative_orientation(*epipoles_from_correlation(correlation_from_eight_points(ul, ur)),
+                              ul[3], ur[3], pe.AXIS_POINT)
+    d = diagnose_configuration(ul, ur, centres=ro)
+    assert d.ok and d.codes == ["too_few_points"]
+
+
 def test_paper_example_with_all_points_has_no_issue():
     order = ("1", "4", "5", "2", "3", "6", "7", "8", "11", "12", "13", "14", "15", "16")
     d = diagnose_configuration(*_paper(order))
