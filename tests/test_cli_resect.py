@@ -63,7 +63,10 @@ def test_resect_json_from_pixels(tmp_path, capsys, scene):
     assert [r["id"] for r in data["residuals"]] == ids
     r0 = data["residuals"][0]
     assert np.allclose(r0["image_px"], [r0["image_mm"][0] / PIXEL, -r0["image_mm"][1] / PIXEL])
-    assert len(data["eight_parameter_residuals"]) == 6  # the points with the first point's Z
+    eight = data["eight_parameter_residuals"]
+    assert len(eight) == 6  # the points with the first point's Z
+    assert all(len(e["image_px"]) == 2 and len(e["plane"]) == 2 for e in eight)
+    assert 0.0 < max(abs(v) for e in eight for v in e["plane"]) < 2.0  # 8 µm at 1:10000 -> decimetres
 
 
 def test_resect_film_text_output(tmp_path, capsys, scene):

@@ -189,7 +189,7 @@ def run(args) -> int:
     except CliError as exc:
         return fail(exc.code, exc.message, args.json)
     if not args.film:
-        for item in out["residuals"]:
+        for item in out["residuals"] + out["eight_parameter_residuals"]:
             dx, dy = item["image_mm"]
             item["image_px"] = [dx / out_pixel, -dy / out_pixel]  # pixel y is down
     if args.json:
