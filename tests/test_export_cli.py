@@ -88,6 +88,14 @@ def test_sixteen_bit_colour_is_preserved_in_tif(scene, tmp_path):
     ratio = left[..., 0][inside].astype(float).mean() / left[..., 2][inside].astype(float).mean()
     assert 3.5 < ratio < 4.5  # RGB order kept (R = 257 g, B = 64 g)
     assert (out / "anaglyph.png").exists()
+    # the same as 16-bit PNG, with the side-by-side image: channel order kept there too
+    out_png = tmp_path / "out16png"
+    assert main(_args(d, out_png, "--side-by-side", left="left16.tif", right="right16.tif")) == 0
+    for name in ("left_normal.png", "side_by_side.png"):
+        im = load_image(out_png / name)
+        assert im.dtype == np.uint16 and im.shape[2] == 3
+        inside = im[..., 0] > 0
+        assert 3.5 < im[..., 0][inside].astype(float).mean() / im[..., 2][inside].astype(float).mean() < 4.5
 
 
 def test_homographies_only_reads_only_the_image_sizes(scene, tmp_path, monkeypatch):

@@ -216,7 +216,7 @@ def export_normal_case_pair(
         if not homographies_only:
             if load_left is None or load_right is None:
                 raise ExportError("bad_input", "the images are needed unless only the homographies are exported")
-            warped = []
+            greys, kept, colour = [], [], False
             for k, (side, load, H) in enumerate((("left", load_left, pair.H_left), ("right", load_right, pair.H_right))):
                 report(0.45 * k, f"reading the {side} image")
                 image = load()
@@ -228,13 +228,22 @@ def export_normal_case_pair(
                 if cancelled is not None and cancelled():
                     raise ExportCancelled("export cancelled")
                 report(base + 0.27, f"writing the {side} image")
-                outputs.write_image(names[k], out)
-                warped.append(out)
+                is_colour = out.ndim == 3 and out.shape[2] == 3
+                if is_colour:  # to OpenCV's order in place: no second full-size copy for writing
+                    cv2.cvtColor(out, cv2.COLOR_RGB2BGR, dst=out)
+                colour = colour or is_colour
+                outputs.write_image(names[k], out, bgr=is_colour)
+                greys.append(cv2.cvtColor(out, cv2.COLOR_BGR2GRAY) if is_colour else out)
+                if with_side_by_side:
+                    kept.append(out)
+                del out
             report(0.9, "writing the anaglyph")
-            outputs.write_image("anaglyph.png", anaglyph(warped[0], warped[1], order="BGR"), bgr=True)
+            outputs.write_image("anaglyph.png", anaglyph(greys[0], greys[1], order="BGR"), bgr=True)
+            del greys
             if with_side_by_side:
                 report(0.95, "writing the side-by-side image")
-                outputs.write_image(names[3], side_by_side(warped[0], warped[1]))
+                outputs.write_image(names[3], side_by_side(kept[0], kept[1]), bgr=colour)
+                del kept
             if cancelled is not None and cancelled():
                 raise ExportCancelled("export cancelled")
         outputs.write_json(NORMAL_CASE_JSON, doc)
