@@ -238,3 +238,20 @@ def test_control_not_on_one_plane_and_bad_focal():
     sim = simulate_photograph(rng, math.radians(20), 0.2, 0.3, n_points=8)
     fit, ap = approximate_orientation(sim["image"], sim["object"], -1.0)
     assert fit and not ap and ap.error_code == "bad_focal"
+
+
+def test_gross_control_errors_fail_cleanly_or_give_finite_values():
+    rng = np.random.default_rng(61)
+    codes = set()
+    for _ in range(40):
+        sim = simulate_photograph(rng, *_random_camera(rng), n_points=5)
+        obj = sim["object"].copy()
+        obj[int(rng.integers(5)), :2] += rng.uniform(-5000, 5000, 2)  # one blunder of kilometres
+        fit, ap = approximate_orientation(sim["image"], obj, F)
+        if ap:
+            assert np.all(np.isfinite(ap.parameters)) and np.all(np.isfinite(ap.M))
+        else:
+            assert ap.error_message
+            codes.add(ap.error_code)
+    assert codes <= {"mirrored_image", "points_beyond_horizon", "focal_inconsistent", "point_at_infinity"}
+    assert codes  # some blunders are caught by the geometry itself

@@ -76,6 +76,8 @@ class EightParameterFit(Outcome):
         Observed minus back-projected film coordinates [image units, mm].
     image_centroid, plane_centroid : ndarray, shape (2,)
         Centroids used to condition the inversion (notes, step 1).
+    image_points : ndarray, shape (N, 2)
+        The fitted film coordinates.
     """
 
     coefficients: np.ndarray = field(default_factory=lambda: np.zeros(8))
@@ -84,6 +86,7 @@ class EightParameterFit(Outcome):
     residuals_image: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     image_centroid: np.ndarray = field(default_factory=lambda: np.zeros(2))
     plane_centroid: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    image_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def rms_plane(self) -> float:
@@ -149,6 +152,7 @@ def fit_eight_parameters(image_xy: np.ndarray, plane_xy: np.ndarray) -> EightPar
         residuals_image=img - back,
         image_centroid=img.mean(axis=0),
         plane_centroid=pln.mean(axis=0),
+        image_points=img.copy(),
     )
 
 
@@ -215,7 +219,8 @@ def exterior_orientation_from_fit(
     Returns
     -------
     ApproximateOrientation
-        Tests False with the fit's ``error_code`` when the fit failed, or ``bad_focal``, ``mirrored_image``
+        Tests False with the fit's ``error_code`` when the fit failed, or ``bad_focal``,
+        ``point_at_infinity``, ``points_beyond_horizon`` (a gross control error), ``mirrored_image``
         (orientation-reversing map: y down?) or ``focal_inconsistent`` (f' < f: the data do
         not fit a camera with this f).
 
@@ -233,7 +238,15 @@ def exterior_orientation_from_fit(
     pp = np.asarray(principal_point, float) - c0  # PP in the centred film frame
     # Step 1: centred frames; Mc maps centred film -> plane relative to ref.
     Mc = translation(-ref) @ fit.M_star @ translation(c0)
+    if abs(Mc[0, 0]) <= 1e-12 * np.abs(Mc).max():
+        return ApproximateOrientation.failed("point_at_infinity", "the centroid of the image points lies on the horizon")
     Mc = Mc / Mc[0, 0]
+    # every control point must lie on the ground side of the horizon (positive weight)
+    if len(fit.image_points) and np.any(1.0 + (fit.image_points - c0) @ Mc[0, 1:] <= 0):
+        return ApproximateOrientation.failed(
+            "points_beyond_horizon",
+            "the 8-parameter map puts control points beyond the horizon: a gross error in the control?",
+        )
     a0, a1, a2, b0, b1, b2, c1, c2 = coefficients_from_matrix(Mc)
     # Step 2: orientation check.
     J = (a1 - a0 * c1) * (b2 - b0 * c2) - (a2 - a0 * c2) * (b1 - b0 * c1)
