@@ -224,7 +224,8 @@ def write_rectification(path: str | os.PathLike, rect: Rectification) -> tuple[P
     """Write the rectified image and its world file, each atomically.
 
     The image format follows the extension (PNG, TIFF, JPEG, ...); colour arrays are
-    RGB (as :func:`apdesk.io.load_image` gives them). Returns ``(image_path, world_path)``.
+    RGB (as :func:`apdesk.io.load_image` gives them); 16-bit data stay 16-bit in PNG / TIFF
+    and keep their high byte in JPEG. Returns ``(image_path, world_path)``.
 
     Raises
     ------
@@ -241,12 +242,17 @@ def write_rectification(path: str | os.PathLike, rect: Rectification) -> tuple[P
         data = cv2.cvtColor(data, cv2.COLOR_RGB2BGR)
     if data.dtype == np.float32 and target.suffix.lower() not in (".tif", ".tiff"):
         data = np.clip(data, 0, 255).astype(np.uint8)
+    if data.dtype == np.uint16 and target.suffix.lower() in (".jpg", ".jpeg"):
+        data = (data >> 8).astype(np.uint8)  # JPEG is 8-bit: keep the high byte
     try:
         ok, encoded = cv2.imencode(target.suffix or ".png", data)
     except cv2.error:
         ok = False
     if not ok:
-        raise ValueError(f"{target}: cannot write an image with extension {target.suffix!r} (use .png, .tif or .jpg)")
+        raise ValueError(
+            f"{target}: cannot write a {data.dtype} image with extension {target.suffix!r} "
+            "(use .png or .tif; .jpg takes 8-bit images only)"
+        )
     directory = target.parent if str(target.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
     try:
