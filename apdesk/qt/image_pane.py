@@ -282,6 +282,7 @@ class ImagePane(QWidget):
         self._generation += 1
         self.loading = False
         self.set_pyramid(DisplayPyramid(image), path)
+        self.image_loaded.emit(self.side, True, "")
 
     def load_file(self, path: Path | str | None) -> None:
         """Load an image file in a worker thread; ``image_loaded`` reports the outcome."""

@@ -688,6 +688,7 @@ class MainWindow(QMainWindow):
                 if existing.xy(side) is None:
                     self._push_edit(MovePointCommand, self.project, existing.id, side, xy)
                     self.select_point(existing.id, centre=False)
+                    self._update_banner()
                     return
                 role = None  # G-point measured on this side already: a tie point
             self.pending = PendingPair(side, xy, self.project.next_id(), role)
@@ -700,6 +701,7 @@ class MainWindow(QMainWindow):
             self.pending = None
             if self._push_edit(AddPointCommand, self.project, point) is None:
                 self.select_point(point.id, centre=False)
+                self._update_banner()
                 return
         self.refresh_overlays()
         self._update_banner()
@@ -803,15 +805,15 @@ class MainWindow(QMainWindow):
 
     # ------------------------------------------------------------------ banner
     def _banner_state(self) -> tuple[str, str]:
-        missing = [s for s in SIDES if self.project.images.get(s) is None]
+        missing = [s for s in SIDES if self.panes[s].pyramid is None and not self.panes[s].loading]
         if missing and not self.project.points:
             which = " and ".join(missing)
             return "guide", (f"Open the {which} photograph{'s' if len(missing) > 1 else ''} "
                              "(File ▸ Open … image, or drop the files on the panes)")
         if self.pending is not None:
             name = self.pending.role or f"point {self.pending.point_id}"
-            return "pending", (f"Now click {name} in the {other_side(self.pending.side)} image  "
-                               "(the green line shows where it must lie · Esc cancels)")
+            hint = " — it lies on the green line" if self.fundamental is not None else ""
+            return "pending", f"Now click {name} in the {other_side(self.pending.side)} image{hint}   (Esc cancels)"
         role = self.project.next_basic_role()
         if role is not None:
             existing = self.project.basic_point(role)

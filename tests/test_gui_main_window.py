@@ -1,0 +1,276 @@
+"""The main window: guided measuring by clicks, undo/redo, drags, keys, files, recovery, screenshot."""
+
+from __future__ import annotations
+
+from argparse import Namespace
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QPoint, QPointF, Qt
+from PySide6.QtGui import QImage, QMouseEvent
+from PySide6.QtWidgets import QApplication, QMessageBox
+
+from apdesk.project.model import Project
+from apdesk.qt.main_window import MainWindow
+
+pytestmark = pytest.mark.gui
+
+
+@pytest.fixture
+def window(qtbot, isolated_settings, textured_image, monkeypatch):
+    # never block on a modal question: tests that care answer it themselves
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
+                        lambda *a, **k: QMessageBox.StandardButton.Discard)
+    win = MainWindow(settings=isolated_settings, persistent=True)
+    win.resize(1400, 900)
+    win.show()
+    qtbot.waitExposed(win)
+    for k, side in enumerate(("left", "right")):
+        win.panes[side].set_image_array(textured_image(640, 480, seed=k + 1))
+    win.fit_all()
+    QApplication.processEvents()
+    yield win
+    win.undo_stack.setClean()  # no close prompt in teardown
+    win._dirty = False
+    win.close()
+    win.deleteLater()
+    QApplication.processEvents()
+
+
+def _click(qtbot, win, side, xy):
+    pane = win.panes[side]
+    pos = pane.pixel_to_widget(*xy).toPoint()
+    qtbot.mouseClick(pane.view.viewport(), Qt.MouseButton.LeftButton, pos=pos)
+    return pane.widget_to_pixel(pos)  # where the click really landed (widget px are integers)
+
+
+def _tolerance(win, side):
+    return win.panes[side].viewbox.viewPixelSize()[0] + 1e-9
+
+
+def _load_points(win, points):
+    project = Project()
+    project.replace_points(points)
+    win.set_project(project)
+    for k, side in enumerate(("left", "right")):  # set_project cleared the (file-less) panes
+        win.panes[side].set_image_array(np.full((480, 640), 90, np.uint8))
+    win.fit_all()
+    win.refresh_overlays()
+
+
+def _wait_solved(qtbot, win):
+    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
+
+
+def _send_mouse(widget, kind, pos, button, buttons):
+    ev = QMouseEvent(kind, QPointF(pos), QPointF(widget.mapToGlobal(pos)), button, buttons,
+                     Qt.KeyboardModifier.NoModifier)
+    QApplication.sendEvent(widget, ev)
+
+
+def test_guided_clicks_build_basic_and_homologous_points(qtbot, window, stereo_scene):
+    points = []
+    for p in stereo_scene[0]:  # a click within a marker's pick radius selects it: keep clicks apart
+        if all(np.hypot(*np.subtract(p.left, q.left)) > 20 and np.hypot(*np.subtract(p.right, q.right)) > 20
+               for q in points):
+            points.append(p)
+    assert len(points) >= 12
+    assert "G0" in window.banner.text() and "left" in window.banner.text()
+    for i, p in enumerate(points):
+        landed_left = _click(qtbot, window, "left", p.left)
+        assert window.pending is not None and "right image" in window.banner.text()
+        landed_right = _click(qtbot, window, "right", p.right)
+        assert window.pending is None
+        made = window.project.point(str(i + 1))  # ids auto-increment from project.next_id()
+        assert made.role == p.role
+        assert made.left == pytest.approx(landed_left, abs=1e-9)
+        assert made.right == pytest.approx(landed_right, abs=1e-9)
+        assert made.left == pytest.approx(p.left, abs=_tolerance(window, "left"))
+        if i == 3:
+            assert "homologous" in window.banner.text()
+    assert [q.role for q in window.project.points[:5]] == ["G0", "G1", "G2", "G3", None]
+    _wait_solved(qtbot, window)
+    assert window.solution
+    # click quantisation only (< 1 device px, ~0.5 image px): the live solve must see it
+    assert window.solution.rms_epipolar_px < 1.0
+    assert f"Solved from {len(points)} points" in window.banner.text()
+    assert window.undo_stack.count() == len(points)  # one undo step per pair
+
+
+def test_undo_redo_of_a_click_pair(qtbot, window, stereo_scene):
+    p = stereo_scene[0][0]
+    _click(qtbot, window, "left", p.left)
+    _click(qtbot, window, "right", p.right)
+    assert "1" in window.project
+    window.act_undo.trigger()
+    assert len(window.project) == 0 and window.undo_stack.canRedo()
+    window.act_redo.trigger()
+    assert window.project.point("1").role == "G0"
+    assert window.act_undo.shortcut().toString() == "Ctrl+Z"
+    assert window.act_redo.shortcut().toString() == "Ctrl+Shift+Z"
+
+
+def test_drag_moves_a_point_in_one_undo_step(qtbot, window, stereo_scene):
+    _load_points(window, stereo_scene[0][:6])
+    pid, side = "5", "left"
+    start = window.project.point(pid).left
+    pane = window.panes[side]
+    vp = pane.view.viewport()
+    a = pane.pixel_to_widget(*start).toPoint()
+    steps = [a + QPoint(dx, dy) for dx, dy in [(4, 0), (12, 3), (25, 6), (40, 10)]]
+    _send_mouse(vp, QMouseEvent.Type.MouseButtonPress, a, Qt.MouseButton.LeftButton, Qt.MouseButton.LeftButton)
+    for pos in steps:
+        qtbot.wait(15)  # pyqtgraph drops mouse moves faster than its rate limit (100 Hz)
+        _send_mouse(vp, QMouseEvent.Type.MouseMove, pos, Qt.MouseButton.NoButton, Qt.MouseButton.LeftButton)
+    _send_mouse(vp, QMouseEvent.Type.MouseButtonRelease, steps[-1], Qt.MouseButton.LeftButton,
+                Qt.MouseButton.NoButton)
+    moved = window.project.point(pid).left
+    expected = np.array(pane.widget_to_pixel(steps[-1])) - pane.widget_to_pixel(a) + start
+    assert moved == pytest.approx(tuple(expected), abs=2 * _tolerance(window, side))
+    assert window.undo_stack.count() == 1  # the whole drag is one step
+    assert window.selected_id == pid
+    window.act_undo.trigger()
+    assert window.project.point(pid).left == pytest.approx(start)
+
+
+def test_escape_cancels_a_half_made_pair(qtbot, window, stereo_scene):
+    p = stereo_scene[0][0]
+    _click(qtbot, window, "left", p.left)
+    assert window.pending is not None
+    qtbot.keyClick(window.panes["left"].view, Qt.Key.Key_Escape)
+    assert window.pending is None and len(window.project) == 0
+    assert "G0" in window.banner.text()
+
+
+def test_arrow_keys_nudge_the_selected_point(qtbot, window, stereo_scene):
+    _load_points(window, stereo_scene[0][:6])
+    window.select_point("6")
+    x, y = window.project.point("6").right
+    view = window.panes["right"].view
+    qtbot.keyClick(view, Qt.Key.Key_Right)
+    qtbot.keyClick(view, Qt.Key.Key_Right)
+    qtbot.keyClick(view, Qt.Key.Key_Down, Qt.KeyboardModifier.ShiftModifier)
+    assert window.project.point("6").right == pytest.approx((x + 2.0, y + 0.1))
+    assert window.undo_stack.count() == 1  # a run of nudges is one step
+    window.act_undo.trigger()
+    assert window.project.point("6").right == pytest.approx((x, y))
+
+
+def test_marker_click_selects_point_in_table(qtbot, window, stereo_scene):
+    _load_points(window, stereo_scene[0][:8])
+    _click(qtbot, window, "right", window.project.point("7").right)
+    assert window.selected_id == "7" and window.pending is None
+    table = window._table
+    if table is not None:
+        assert table.selected_ids() == ["7"]
+        table.point_selected.emit("3")
+        assert window.selected_id == "3"
+
+
+def test_half_made_pair_shows_its_epipolar_line_and_predicted_partner(qtbot, window, stereo_scene):
+    points = stereo_scene[0]
+    _load_points(window, points[:-1])
+    _wait_solved(qtbot, window)
+    assert window.solution
+    last = points[-1]
+    window.panes["left"].clicked.emit("left", *last.left)  # exact sub-pixel click
+    item = window.panes["right"].pending_line
+    assert item.isVisible()
+    a, b, c = item.line
+    assert abs(a * last.right[0] + b * last.right[1] + c) < 1e-3
+    predicted = window.predicted_partner()
+    assert predicted is not None
+    assert abs(a * predicted[0] + b * predicted[1] + c) < 1e-6  # on the line
+    assert np.hypot(*(np.subtract(predicted, last.right))) < 15.0
+    window.panes["right"].clicked.emit("right", *last.right)
+    assert window.project.point(last.id).right == pytest.approx(last.right)
+
+
+def test_hover_draws_the_line_in_the_other_pane(qtbot, window, stereo_scene):
+    _load_points(window, stereo_scene[0])
+    _wait_solved(qtbot, window)
+    pane = window.panes["left"]
+    pos = pane.pixel_to_widget(300.0, 200.0).toPoint()
+    qtbot.mouseMove(pane.view.viewport(), pos)
+    qtbot.waitUntil(lambda: window.panes["right"].hover_line.isVisible(), timeout=2000)
+    xy = pane.widget_to_pixel(pos)
+    expected = window.epipolar_line("left", xy)
+    assert window.panes["right"].hover_line.line == pytest.approx(expected, abs=1e-6)
+    assert "x" in window.coord_label.text() and f"{xy[0]:.2f}" in window.coord_label.text()
+
+
+def test_edit_actions_delete_rename_check(qtbot, window, stereo_scene, monkeypatch):
+    _load_points(window, stereo_scene[0][:6])
+    window.select_point("5")
+    window.act_check.trigger()
+    assert window.project.point("5").check
+    monkeypatch.setattr("apdesk.qt.main_window.QInputDialog.getText", lambda *a, **k: ("A5", True))
+    window.act_rename.trigger()
+    assert "A5" in window.project and window.selected_id == "A5"
+    window.act_delete.trigger()
+    assert "A5" not in window.project
+    for _ in range(3):
+        window.act_undo.trigger()
+    assert window.project.point("5").check is False
+
+
+def test_save_load_round_trip_and_recent_files(qtbot, window, stereo_scene, tmp_path, isolated_settings):
+    _load_points(window, stereo_scene[0])
+    window.project.set_image("left", tmp_path / "l.png")
+    path = tmp_path / "pair.apdesk.json"
+    assert window.save_to(path)
+    assert not window.is_modified()
+    saved = window.project.points
+    window.set_project(Project())
+    assert window.open_project(path, interactive=False)
+    assert window.project.points == saved
+    assert window.project.images["left"] == (tmp_path / "l.png").resolve()
+    from apdesk.qt.settings import recent_files
+    assert recent_files(isolated_settings)[0] == path.resolve()
+
+
+def test_close_with_unsaved_changes_asks(qtbot, window, stereo_scene, monkeypatch):
+    p = stereo_scene[0][0]
+    _click(qtbot, window, "left", p.left)
+    _click(qtbot, window, "right", p.right)
+    asked = []
+
+    def answer(*args, **kwargs):
+        asked.append(args[1])
+        return QMessageBox.StandardButton.Cancel
+
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question", answer)
+    assert window.close() is False
+    assert asked == ["Unsaved changes"] and window.isVisible()
+
+
+def test_autosave_and_recovery_offer(qtbot, window, stereo_scene, tmp_path, monkeypatch):
+    _load_points(window, stereo_scene[0][:5])
+    path = tmp_path / "pair.apdesk.json"
+    assert window.save_to(path)
+    _click(qtbot, window, "left", (600.0, 50.0))
+    _click(qtbot, window, "right", (610.0, 55.0))
+    assert window.is_modified()
+    recovery = window.autosaver.autosave()
+    assert recovery is not None and recovery.is_file()
+    assert window.project.path == path.resolve()  # the recovery copy did not become the document
+    window.undo_stack.setClean()
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
+                        lambda *a, **k: QMessageBox.StandardButton.Yes)
+    assert window.open_project(path)
+    assert len(window.project) == 6 and window.is_modified()
+    assert window.project.path == path.resolve()
+    assert window.save()
+    assert not recovery.exists()
+
+
+def test_screenshot_renders_the_demo(qtbot, tmp_path, isolated_settings):
+    from apdesk.qt.app import SCREENSHOT_SIZE, run_gui
+
+    png = tmp_path / "shot.png"
+    code = run_gui(Namespace(project=None, demo=True, screenshot=str(png), select="M452"))
+    assert code == 0
+    image = QImage(str(png))
+    assert (image.width(), image.height()) == SCREENSHOT_SIZE
+    assert run_gui(Namespace(project=str(tmp_path / "missing.apdesk.json"), demo=False,
+                             screenshot=str(png), select=None)) == 2
