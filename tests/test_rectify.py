@@ -145,3 +145,15 @@ def test_rectification_failures_say_why(kwargs, code):
         obj = np.column_stack([np.arange(6.0), 2 * np.arange(6.0)])
     rect = rectify_plane(np.zeros((100, 100), np.uint8), pix, obj, kwargs.get("gsd", 0.5))
     assert not rect and rect.error_code == code and rect.error_message
+
+
+def test_sixteen_bit_photographs_stay_sixteen_bit(tmp_path):
+    pix, obj = _control(6)
+    photo = (_photograph().astype(np.uint16) * 257)
+    rect = rectify_plane(photo, pix, obj, 0.5, extent=(10, 10, 60, 50))
+    assert rect and rect.image.dtype == np.uint16 and rect.image.max() > 255
+    png, _ = write_rectification(tmp_path / "r.png", rect)
+    assert np.array_equal(cv2.imread(str(png), cv2.IMREAD_UNCHANGED), rect.image)
+    jpg, _ = write_rectification(tmp_path / "r.jpg", rect)
+    back = cv2.imread(str(jpg), cv2.IMREAD_UNCHANGED)
+    assert back.dtype == np.uint8 and abs(float(back.mean()) - float(rect.image.mean()) / 256) < 3
