@@ -147,3 +147,17 @@ def test_scheimpflug_line_is_where_the_plane_meets_the_lens_plane():
     axis = M.T @ [0.0, 0.0, -1.0]
     assert abs(direction @ axis[:2]) < 1e-9
     assert scheimpflug_line_on_plane(np.eye(3), L, 250.0) is None  # vertical: S at infinity
+
+
+def test_analytic_jacobian_matches_central_differences():
+    from apdesk.core.resection import _design
+
+    rng = np.random.default_rng(90)
+    sim = simulate_photograph(rng, math.radians(40), 2.5, -1.0, n_points=7, relief=100.0)
+    p = sim["truth"] + [0.01, -0.02, 0.03, 5.0, -4.0, 3.0]
+    _, A, _ = _design(sim["object"], p, F, np.zeros(2))
+    for j in range(6):
+        h = np.zeros(6)
+        h[j] = 1e-7 if j < 3 else 1e-4
+        numeric = (_design(sim["object"], p + h, F, np.zeros(2))[0] - _design(sim["object"], p - h, F, np.zeros(2))[0]) / (2 * h[j])
+        assert np.allclose(A[:, j], numeric, rtol=1e-6, atol=1e-9 * np.abs(A).max())

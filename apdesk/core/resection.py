@@ -44,26 +44,28 @@ def project_collinearity(
 def _design(object_xyz: np.ndarray, p: np.ndarray, focal: float, pp: np.ndarray):
     """Predicted film coordinates (2N,) and the Jacobian (2N, 6), rows interleaved x, y."""
     R1, R2, R3 = rotation_x(p[0]), rotation_y(p[1]), rotation_z(p[2])
-    M = R3 @ R2 @ R1
+    sw, cw, sp, cp, sk, ck = math.sin(p[0]), math.cos(p[0]), math.sin(p[1]), math.cos(p[1]), math.sin(p[2]), math.cos(p[2])
     # derivatives of the passive elementary rotations
-    dR1 = np.array([[0, 0, 0], [0, -math.sin(p[0]), math.cos(p[0])], [0, -math.cos(p[0]), -math.sin(p[0])]])
-    dR2 = np.array([[-math.sin(p[1]), 0, -math.cos(p[1])], [0, 0, 0], [math.cos(p[1]), 0, -math.sin(p[1])]])
-    dR3 = np.array([[-math.sin(p[2]), math.cos(p[2]), 0], [-math.cos(p[2]), -math.sin(p[2]), 0], [0, 0, 0]])
+    dR1 = np.array([[0.0, 0.0, 0.0], [0.0, -sw, cw], [0.0, -cw, -sw]])
+    dR2 = np.array([[-sp, 0.0, -cp], [0.0, 0.0, 0.0], [cp, 0.0, -sp]])
+    dR3 = np.array([[-sk, ck, 0.0], [-ck, -sk, 0.0], [0.0, 0.0, 0.0]])
+    R32 = R3 @ R2
+    M = R32 @ R1
+    # d D / d parameter as (6, 3, 3) matrices acting on (X - XL), and -M for the centre
+    dM = np.stack([R32 @ dR1, R3 @ dR2 @ R1, dR3 @ R2 @ R1])
     dX = object_xyz - p[3:6]
     D = dX @ M.T
-    dD = [dX @ (R3 @ R2 @ dR1).T, dX @ (R3 @ dR2 @ R1).T, dX @ (dR3 @ R2 @ R1).T]
-    dD += [np.broadcast_to(-M[:, j], D.shape) for j in range(3)]  # d D / d XL_j = -M[:, j]
-    x = pp[0] - focal * D[:, 0] / D[:, 2]
-    y = pp[1] - focal * D[:, 1] / D[:, 2]
+    dD = np.empty((len(D), 6, 3))
+    dD[:, :3, :] = np.einsum("kij,nj->nki", dM, dX)
+    dD[:, 3:, :] = -M.T  # d D_i / d XL_j = -M[i, j]
+    D1, D2, D3 = D[:, 0:1], D[:, 1:2], D[:, 2:3]
     N = len(D)
     A = np.empty((2 * N, 6))
-    D3sq = D[:, 2] ** 2
-    for j, d in enumerate(dD):
-        A[0::2, j] = -focal * (d[:, 0] * D[:, 2] - D[:, 0] * d[:, 2]) / D3sq
-        A[1::2, j] = -focal * (d[:, 1] * D[:, 2] - D[:, 1] * d[:, 2]) / D3sq
+    A[0::2] = -focal * (dD[:, :, 0] * D3 - D1 * dD[:, :, 2]) / D3**2
+    A[1::2] = -focal * (dD[:, :, 1] * D3 - D2 * dD[:, :, 2]) / D3**2
     pred = np.empty(2 * N)
-    pred[0::2] = x
-    pred[1::2] = y
+    pred[0::2] = pp[0] - focal * D[:, 0] / D[:, 2]
+    pred[1::2] = pp[1] - focal * D[:, 1] / D[:, 2]
     return pred, A, D
 
 
