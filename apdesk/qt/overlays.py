@@ -201,14 +201,14 @@ class MarkerLayer(pg.GraphicsObject):
         painter.save()
         painter.resetTransform()
         painter.setRenderHint(QPainter.RenderHint.Antialiasing, True)
-        halo = QPen(QColor(0, 0, 0, 170), 3.5)
+        halo = QPen(QColor(0, 0, 0, 160), 3.8)
         halo.setCapStyle(Qt.PenCapStyle.FlatCap)
         for m in self._markers:
             c = transform.map(QPointF(m.x, m.y))
             if not limit.contains(c):
                 continue
             color = COLORS.get(m.kind, COLORS["tie"])
-            pen = QPen(color, 2.0 if m.selected else 1.4)
+            pen = QPen(color, 2.2 if m.selected else 1.7)
             pen.setCapStyle(Qt.PenCapStyle.FlatCap)
             path = self._shape(m.kind, c, large=m.selected)
             painter.setBrush(Qt.BrushStyle.NoBrush)
