@@ -154,3 +154,22 @@ def test_help_documents_how_the_axis_point_is_chosen(capsys):
     assert info.value.code == 0
     text = capsys.readouterr().out
     assert "--axis-point" in text and "y_A" in text and "chooses y_A itself" in text
+
+
+def test_epipoles_at_infinity_in_json_and_report(tmp_path, capsys):
+    from test_stereo_pipeline import _scene
+
+    from apdesk.io.points_csv import write_points_csv
+    from apdesk.project.model import Point
+
+    ids, roles, xl, xr, *_ = _scene(3, normal_case=True)
+    path = tmp_path / "normal.csv"
+    write_points_csv(path, [Point(i, r, tuple(a), tuple(b)) for i, r, a, b in zip(ids, roles, xl, xr)])
+    assert main(["solve", "--points", str(path), "--json"]) == 0
+    out = _one_json_object(capsys.readouterr().out)
+    for side in ("epipole_left", "epipole_right"):
+        assert out[side]["affine"] is None and out[side]["pixel"] is None
+        assert out[side]["homogeneous"][0] == pytest.approx(0.0, abs=1e-9)
+    assert main(["solve", "--points", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "u'0  at infinity" in text and "u''0 at infinity" in text
