@@ -14,6 +14,9 @@ import them), drag a marker to move it. Every change re-orients the photograph a
   and the Scheimpflug line S of the control plane (plane ∩ lens plane, paper 1.6) in object
   coordinates — its image lies at infinity, so it is reported, not drawn.
 
+Camera, side and points are kept in the project's ``"single_photo"`` section (saved with the
+project file, see :mod:`apdesk.io.project_file`).
+
 Conventions (also in the results text): pixels x right, y down; film x right, y up, origin at
 the principal point, mm: ``x_film = (x - px) s``, ``y_film = -(y - py) s``; object right-handed,
 Z up; ``M = R3(kappa) R2(phi) R1(omega)`` object -> image; ``x = -f m1.(X-XL)/m3.(X-XL)``.
@@ -97,6 +100,7 @@ class SinglePhotoWindow(QMainWindow):
         self._next = 1
         self.vector_factor = 1.0
         self.horizon_visible = False
+        self._restoring = False
 
         self.pane = ImagePane(side)
         self.residual_item = pg.PlotCurveItem(pen=pg.mkPen(RESIDUAL_COLOR, width=2), connect="pairs")
@@ -183,7 +187,9 @@ class SinglePhotoWindow(QMainWindow):
         self.btn_save.clicked.connect(self.save_dialog)
         self.btn_remove.clicked.connect(self.remove_selected)
         self.btn_rectify.clicked.connect(self.rectify_dialog)
+        self._restoring = True  # the empty start must not overwrite a saved state
         self.set_side(side)
+        self._restoring = False
 
     @staticmethod
     def _spin(value: float, lo: float, hi: float, decimals: int, suffix: str) -> QDoubleSpinBox:
@@ -352,6 +358,60 @@ class SinglePhotoWindow(QMainWindow):
             except OSError as exc:
                 QMessageBox.warning(self, "apdesk", f"Cannot write {path}: {exc}")
 
+    # ---------------------------------------------------------------- persistence
+    SECTION = "single_photo"
+
+    def _project(self):
+        return getattr(self.main_window, "project", None)
+
+    def state(self) -> dict:
+        """The JSON-serialisable state kept in the project file's ``"single_photo"`` section."""
+        return {
+            "side": self.side,
+            "focal_mm": self.focal.value(),
+            "pixel_size_mm": self.pixel_size.value(),
+            "principal_point_px": list(self.principal_point),
+            "points": [{"id": p.id, "xy": list(p.xy), "xyz": None if p.xyz is None else list(p.xyz)}
+                       for p in self.points],
+        }
+
+    def _store_in_project(self) -> None:
+        project = self._project()
+        if project is None or self._restoring:
+            return
+        old = project.extra_sections.get(self.SECTION)
+        new = self.state()
+        if old != new:
+            project.extra_sections[self.SECTION] = new
+
+    def restore_from_project(self) -> bool:
+        """Restore camera and points saved in the project; False when there is nothing (valid)."""
+        project = self._project()
+        data = getattr(project, "extra_sections", {}).get(self.SECTION) if project is not None else None
+        if not isinstance(data, dict):
+            return False
+        try:
+            points = [ControlPoint(str(d["id"]), (float(d["xy"][0]), float(d["xy"][1])),
+                                   None if d.get("xyz") is None else tuple(float(v) for v in d["xyz"]))
+                      for d in data.get("points", [])]
+            camera = (float(data["focal_mm"]), float(data["pixel_size_mm"]),
+                      tuple(float(v) for v in data["principal_point_px"]))
+            side = data.get("side", self.side)
+        except (KeyError, TypeError, ValueError, IndexError):
+            return False
+        self._restoring = True
+        try:
+            if side in ("left", "right") and side != self.side:
+                with _Blocked(self.side_box):
+                    self.side_box.setCurrentText(side)
+                self.set_side(side)
+            self.set_camera(camera[0], camera[1], (camera[2][0], camera[2][1]))
+            self.points = points
+        finally:
+            self._restoring = False
+        self.recompute()
+        return True
+
     # ---------------------------------------------------------------- rectification
     def _image_pixels(self) -> np.ndarray | None:
         """The photograph's pixels: re-read from its file (exact), else the display base level."""
@@ -496,6 +556,7 @@ class SinglePhotoWindow(QMainWindow):
         self._update_markers()
         self._update_overlays()
         self.results.setPlainText(self.report_text())
+        self._store_in_project()
         if not self.solution:
             self.status.setText(self.solution.error_message)
         else:
@@ -618,7 +679,8 @@ def open_single_photo(main_window) -> SinglePhotoWindow:
         window = SinglePhotoWindow(main_window, side)
         window.setWindowFlag(Qt.WindowType.Window, True)
         main_window.single_photo_window = window
-        window.load_from_project()
+        if not window.restore_from_project():
+            window.load_from_project()
     window.show()
     window.raise_()
     window.activateWindow()
