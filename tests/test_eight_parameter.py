@@ -255,3 +255,14 @@ def test_gross_control_errors_fail_cleanly_or_give_finite_values():
             codes.add(ap.error_code)
     assert codes <= {"mirrored_image", "points_beyond_horizon", "focal_inconsistent", "point_at_infinity"}
     assert codes  # some blunders are caught by the geometry itself
+
+
+@pytest.mark.parametrize("tilt_deg", [88.5, 90.0, 90.01, 91.5])
+def test_horizontal_camera_uses_the_principal_point_form_of_the_tilt(tilt_deg):
+    # asin(f / f') loses half the digits at t = 90 deg and rounding may give f' < f by 1e-16
+    rng = np.random.default_rng(int(tilt_deg * 100))
+    sim = simulate_photograph(rng, math.radians(tilt_deg), 0.3, 0.9, n_points=10, focal=60.0, height=300.0)
+    _, ap = approximate_orientation(sim["image"], sim["object"], 60.0)
+    assert ap, ap.error_message
+    assert abs(math.degrees(ap.tilt) - tilt_deg) < 1e-10
+    assert np.abs(ap.parameters[3:] - sim["truth"][3:]).max() < 1e-8

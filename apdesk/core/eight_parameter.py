@@ -295,18 +295,21 @@ def exterior_orientation_from_fit(
             break
     if physical is None:
         return ApproximateOrientation.failed("focal_inconsistent", "no physical solution: the horizon distance f' is not positive")
-    if f_p < f:
+    if f_p < f * (1.0 - 1e-9):
         return ApproximateOrientation.failed(
             "focal_inconsistent",
             f"f' = {f_p:.3f} mm < f = {f:.3f} mm: the 8 parameters do not fit a camera of this focal length "
             "(wrong f, film units, or too much noise)",
         )
     # Step 10: the two tilt roots, chosen by the implied principal point.
-    t1 = math.asin(f / f_p)
+    sin_t = min(1.0, f / f_p)  # rounding at t = 90 deg
+    t1 = math.asin(sin_t)
     candidates = [t1, math.pi - t1]
     pps = [_implied_principal_point(t, f, alpha_p, d_p, e_p) for t in candidates]
     best = int(np.argmin([np.linalg.norm(q - pp) for q in pps]))
     t = candidates[best]
+    if sin_t > 0.999:  # near 90 deg asin loses half the digits: the principal-point form instead
+        t = tilt_pp
     # Step 11-12: height and nadir -> projection centre.
     h = h_p * math.sin(t)
     ZL = z_plane + h
