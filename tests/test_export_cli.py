@@ -229,3 +229,20 @@ def test_strip_warping_equals_one_warp():
     one = cv2.warpPerspective(img, H, (130, 100), flags=cv2.INTER_CUBIC)
     strips = warp_to_normal_case(img, H, (130, 100), "cubic", strip_rows=7)
     assert np.abs(one.astype(int) - strips).max() <= 4
+
+
+def test_tiled_cropped_warping_of_large_images_equals_one_warp(monkeypatch):
+    """Large scans are warped in tiles from crops of the input (16-bit remap limits); same pixels as one warp."""
+    import apdesk.export.resample as resample
+
+    rng = np.random.default_rng(0)
+    img = cv2.GaussianBlur(rng.integers(0, 255, (300, 400, 3), dtype=np.uint8), (0, 0), 3)
+    H = np.array([[0.9, 0.1, 5.0], [-0.05, 1.1, 3.0], [2e-4, -3e-4, 1.0]])
+    one = cv2.warpPerspective(img, H, (420, 330), flags=cv2.INTER_LANCZOS4)
+    monkeypatch.setattr(resample, "LARGE_SIDE", 50)
+    monkeypatch.setattr(resample, "TILE_COLS", 37)
+    tiled = resample.warp_to_normal_case(img, H, (420, 330), "lanczos", strip_rows=29)
+    assert np.array_equal(one, tiled)
+    # a tile whose preimage misses the image stays black
+    far = np.array([[1.0, 0, 600.0], [0, 1, 0], [0, 0, 1]])
+    assert resample.warp_to_normal_case(img, far, (420, 330), "linear").max() == 0

@@ -310,3 +310,24 @@ def test_paper_normal_case_model_items_h_and_i():
     assert max(p["residual"] for p in model["points"]) < 1e-9
     for pid, unit in (("1", [0, 0, 0]), ("4", [1, 0, 0]), ("5", [0, 1, 0]), ("2", [0, 0, 1])):
         assert np.allclose(y[pid], unit, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["vertical", "exact_vertical"])
+def test_large_near_vertical_aerial_scan_homographies(kind):
+    """A 23000 x 23000 px near-vertical scan (epipoles at or within 1e-5 rad of infinity): only sizes needed."""
+    terrain = rs.make_terrain(0, texels=8)
+    cam_l, cam_r = rs.stereo_cameras(kind, size=(23000, 23000))
+    X = rs.ground_grid(cam_l, cam_r, terrain, n=10, margin=200)
+    xl, xr = cam_l.project(X), cam_r.project(X)
+    basic = _choose_basic(X)
+    points = [Point(f"P{i}", (f"G{basic.index(i)}" if i in basic else None), tuple(np.round(xl[i], 3)),
+                    tuple(np.round(xr[i], 3))) for i in range(len(X))]
+    solution = solve_points(points)
+    assert solution, solution.error_message
+    pair = normal_case_pair_from_solution(solution, points, cam_l.size, cam_r.size)
+    assert pair, pair.error_message
+    assert pair.vertical_parallax_px["max"] < 0.01
+    w, h = pair.output_size
+    assert abs(h - 23000) <= 2 and w < 1.45 * 23000  # union of the two images, offset by the base parallax
+    for side in ("left", "right"):
+        assert pair.distortion[side]["weight_ratio"] < 1.01  # essentially affine, as such a pair should be

@@ -18,6 +18,11 @@ INTERPOLATIONS = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC, "lanczos
 #: Output rows per strip (about 1024 rows of a 6000-pixel-wide image: a few tens of MB per strip).
 STRIP_ROWS = 1024
 
+#: Above this side (input or output) the output is warped in tiles from crops of the input.
+LARGE_SIDE = 16384
+#: Output columns per tile for large images.
+TILE_COLS = 4096
+
 #: OpenCV's remap works with signed 16-bit coordinates internally; larger inputs cannot be warped in one call.
 MAX_CV_SIDE = 32767
 
@@ -61,23 +66,64 @@ def warp_to_normal_case(
         raise ValueError(f"interpolation must be one of {', '.join(INTERPOLATIONS)}, got {interpolation!r}")
     if image.dtype not in (np.uint8, np.uint16):
         raise ValueError(f"only uint8 / uint16 images can be resampled, got {image.dtype}")
-    if max(image.shape[:2]) > MAX_CV_SIDE or max(output_size) > MAX_CV_SIDE:
-        raise ValueError(f"images larger than {MAX_CV_SIDE} px on a side are not supported by the resampler")
     width, height = int(output_size[0]), int(output_size[1])
     out = np.empty((height, width) + image.shape[2:], dtype=image.dtype)
     H = np.asarray(H, dtype=float)
     flags = INTERPOLATIONS[interpolation]
     strip_rows = max(1, int(STRIP_ROWS if strip_rows is None else strip_rows))
-    for y0 in range(0, height, strip_rows):
+    # large scans: tiles of limited width, each warped from the crop of the input it needs (OpenCV's remap
+    # works with 16-bit coordinates, so neither the input nor a tile may exceed 32767 px on a side)
+    large = max(image.shape[:2]) > LARGE_SIDE or width > LARGE_SIDE
+    tile_cols = TILE_COLS if large else width
+    tiles = [(y0, x0) for y0 in range(0, height, strip_rows) for x0 in range(0, width, tile_cols)]
+    for k, (y0, x0) in enumerate(tiles):
         if cancelled is not None and cancelled():
             raise ExportCancelled("export cancelled")
-        y1 = min(height, y0 + strip_rows)
-        shift = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, -float(y0)], [0.0, 0.0, 1.0]])
-        cv2.warpPerspective(image, shift @ H, (width, y1 - y0), dst=out[y0:y1], flags=flags,
+        y1, x1 = min(height, y0 + strip_rows), min(width, x0 + tile_cols)
+        dst = out[y0:y1, x0:x1]
+        shift = np.array([[1.0, 0.0, -float(x0)], [0.0, 1.0, -float(y0)], [0.0, 0.0, 1.0]])
+        src, src_shift = image, np.eye(3)
+        if large:
+            crop = _source_crop(H, image.shape[:2], (x0, y0, x1, y1))
+            if crop is None:
+                dst[...] = 0
+                continue
+            cx0, cy0, cx1, cy1 = crop
+            src = image[cy0:cy1, cx0:cx1]
+            src_shift = np.array([[1.0, 0.0, float(cx0)], [0.0, 1.0, float(cy0)], [0.0, 0.0, 1.0]])
+        if max(src.shape[:2]) > MAX_CV_SIDE:
+            raise ValueError(f"a tile needs {src.shape[1]} x {src.shape[0]} input pixels, more than the resampler's "
+                             f"limit of {MAX_CV_SIDE}; the normal case shrinks the image too much")
+        cv2.warpPerspective(src, shift @ H @ src_shift, (x1 - x0, y1 - y0), dst=dst, flags=flags,
                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         if progress is not None:
-            progress(y1 / height)
+            progress((k + 1) / len(tiles))
     return out
+
+
+def _source_crop(H: np.ndarray, shape: tuple[int, int], tile: tuple[int, int, int, int],
+                 margin: int = 6) -> tuple[int, int, int, int] | None:
+    """Input pixel box ``(x0, y0, x1, y1)`` (end exclusive) feeding an output tile; None if it misses the image.
+
+    The whole image is returned when a tile corner maps to or beyond the vanishing line (no crop is safe then).
+    """
+    h, w = shape
+    x0, y0, x1, y1 = tile
+    corners = np.array([[x0 - 0.5, y0 - 0.5, 1], [x1 - 0.5, y0 - 0.5, 1], [x1 - 0.5, y1 - 0.5, 1],
+                        [x0 - 0.5, y1 - 0.5, 1]], float)
+    Hinv = np.linalg.inv(H)
+    centre_w = 1.0 / float(H[2] @ np.array([(w - 1) / 2, (h - 1) / 2, 1.0]))  # weight of the image side
+    q = corners @ Hinv.T
+    if np.any(q[:, 2] * centre_w <= 0):
+        return 0, 0, w, h
+    p = q[:, :2] / q[:, 2:3]
+    cx0 = max(0, int(np.floor(p[:, 0].min())) - margin)
+    cy0 = max(0, int(np.floor(p[:, 1].min())) - margin)
+    cx1 = min(w, int(np.ceil(p[:, 0].max())) + margin + 1)
+    cy1 = min(h, int(np.ceil(p[:, 1].max())) + margin + 1)
+    if cx1 <= cx0 or cy1 <= cy0:
+        return None
+    return cx0, cy0, cx1, cy1
 
 
 def preview_scale(size: tuple[int, int], max_side: int) -> float:
