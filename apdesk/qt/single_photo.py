@@ -492,6 +492,7 @@ class SinglePhotoWindow(QMainWindow):
                     self.table.setItem(row, col, item)
                 if p.id == self.selected_id:
                     self.table.selectRow(row)
+            self.table.resizeColumnsToContents()
         finally:
             self._filling = False
 
