@@ -159,6 +159,19 @@ def test_a_near_singular_or_folding_normal_case_is_an_error_not_an_export():
                             xy, xy, projective_correction=False)
     assert not pair and pair.error_code in ("folded", "too_distorted")
     assert "image" in pair.error_message
+    assert "image" in normal_case_pair(T_left, T_right, 20.0, A_v, A_v, (320, 220), (320, 220),
+                                       [str(i) for i in range(12)], xy, xy, projective_correction=False).error_message
+    # with z_N = 20 the epipole is at u = (10, 0.5), far right of the image, and the paper's vanishing line
+    # u2 = 0.5 through it crosses the image; the common projective correction turns the normal-case plane about
+    # the base (the line about the epipole) and repairs it. (With z_N = 0 the epipole is inside: no cure.)
+    fixed = normal_case_pair(T_left, T_right, 20.0, A_v, A_v, (320, 220), (320, 220), [str(i) for i in range(12)],
+                             xy, xy)
+    assert fixed, fixed.error_message
+    assert fixed.projective_correction != 0.0 and fixed.distortion["left"]["weight_ratio"] < 2.0
+    assert fixed.vertical_parallax_px["max"] < 1e-9
+    hopeless = normal_case_pair(T_left, T_right, 0.0, A_v, A_v, (320, 220), (320, 220), [str(i) for i in range(12)],
+                                xy, xy)
+    assert not hopeless and hopeless.error_code in ("folded", "too_distorted")
 
 
 def test_vertical_parallax_check_rejects_points_that_do_not_fit():
