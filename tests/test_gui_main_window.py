@@ -274,3 +274,62 @@ def test_screenshot_renders_the_demo(qtbot, tmp_path, isolated_settings):
     assert (image.width(), image.height()) == SCREENSHOT_SIZE
     assert run_gui(Namespace(project=str(tmp_path / "missing.apdesk.json"), demo=False,
                              screenshot=str(png), select=None)) == 2
+
+
+def test_show_all_lines_draws_one_segment_per_point(qtbot, window, stereo_scene):
+    _load_points(window, stereo_scene[0])
+    _wait_solved(qtbot, window)
+    window.act_all_lines.setChecked(True)
+    item = window.panes["right"].all_lines
+    assert item.isVisible()
+    x, y = item.getData()
+    assert len(x) == 2 * len(window.project)
+    for k, p in enumerate(window.project):  # segment k is the line of point k's left position
+        a, b, c = window.epipolar_line("left", p.left)
+        assert abs(a * x[2 * k] + b * y[2 * k] + c) < 1e-6
+    window.act_all_lines.setChecked(False)
+    assert not item.isVisible()
+
+
+def test_dropping_files_sets_images_and_imports_points(qtbot, window, stereo_scene, tmp_path):
+    from PySide6.QtCore import QMimeData, QUrl
+    from PySide6.QtGui import QDragEnterEvent, QDropEvent
+
+    import cv2
+    from apdesk.io.points_csv import write_points_csv
+
+    image = tmp_path / "right.png"
+    cv2.imwrite(str(image), np.full((60, 80), 128, np.uint8))
+    mime = QMimeData()
+    mime.setUrls([QUrl.fromLocalFile(str(image))])
+    vp = window.panes["right"].view.viewport()
+    enter = QDragEnterEvent(QPointF(20, 20), Qt.DropAction.CopyAction, mime, Qt.MouseButton.NoButton,
+                            Qt.KeyboardModifier.NoModifier)
+    QApplication.sendEvent(vp, enter)
+    assert enter.isAccepted()
+    drop = QDropEvent(QPointF(20, 20), Qt.DropAction.CopyAction, mime, Qt.MouseButton.NoButton,
+                      Qt.KeyboardModifier.NoModifier)
+    QApplication.sendEvent(vp, drop)
+    assert window.project.images["right"] == image
+    qtbot.waitUntil(lambda: not window.images_loading(), timeout=5000)
+    assert window.panes["right"].image_size == (80, 60)
+    csv = tmp_path / "points.csv"
+    write_points_csv(csv, stereo_scene[0][:5])
+    window.open_dropped([str(csv)])
+    assert [p.id for p in window.project] == ["1", "2", "3", "4", "5"]
+    window.act_undo.trigger()  # the import is one undo step
+    assert len(window.project) == 0
+
+
+def test_window_layout_is_remembered(qtbot, isolated_settings):
+    from apdesk.qt.settings import restore_window_layout, save_window_layout
+
+    first = MainWindow(settings=isolated_settings, persistent=False)
+    first.resize(734, 577)  # inside the offscreen screen (restoreGeometry clamps to it)
+    first.results_dock.hide()
+    save_window_layout(isolated_settings, first)
+    second = MainWindow(settings=isolated_settings, persistent=False)
+    assert restore_window_layout(isolated_settings, second)
+    assert second.size().width() == 734 and second.results_dock.isHidden()
+    for win in (first, second):
+        win.deleteLater()

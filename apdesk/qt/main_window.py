@@ -277,8 +277,8 @@ class MainWindow(QMainWindow):
         self.tabifyDockWidget(self.history_dock, self.refine_dock)
         self.history_dock.raise_()
         self.resizeDocks([self.points_dock, self.history_dock], [1000, 260], Qt.Orientation.Horizontal)
-        self.resizeDocks([self.points_dock], [260], Qt.Orientation.Vertical)
-        self.resizeDocks([self.results_dock], [400], Qt.Orientation.Horizontal)
+        self.resizeDocks([self.points_dock], [230], Qt.Orientation.Vertical)
+        self.resizeDocks([self.results_dock], [380], Qt.Orientation.Horizontal)
 
     def _action(self, text: str, slot, shortcut=None, checkable: bool = False, tip: str = "",
                 icon: QStyle.StandardPixmap | None = None) -> QAction:

@@ -30,9 +30,9 @@ COLORS = {
     "predicted": QColor("#5dff6a"),
     "selected": QColor("#fff23a"),
     "flagged": QColor("#ff4040"),
-    "epipole": QColor("#ff8c3a"),
+    "epipole": QColor("#ffffff"),
     "line_hover": QColor("#ffe400"),
-    "line_selected": QColor("#00ffd0"),
+    "line_selected": QColor("#ff6a3d"),
     "line_pending": QColor("#5dff6a"),
     "line_all": QColor(120, 200, 255, 150),
 }
