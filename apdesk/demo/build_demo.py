@@ -189,66 +189,127 @@ def paper_points() -> list[Point]:
                   tuple(map(float, pe.OBJECT_XYZ[pid]))) for pid in order]
 
 
-def _plane_to_pixel_homography(side: str, height: float) -> np.ndarray:
-    """Homography object plane ``Z = height`` (X, Y in m) → pixels of the synthetic image."""
-    R = pe.ROTATION_LEFT if side == "left" else pe.ROTATION_RIGHT
-    O = pe.CENTRE_LEFT if side == "left" else pe.CENTRE_RIGHT
-    # v = R (X - O) for X = (X, Y, height); image x = -v1/v3, y = -v2/v3
-    to_v = np.column_stack([R[:, 0], R[:, 1], R @ (np.array([0.0, 0.0, height]) - O)])
-    to_image = np.diag([-1.0, -1.0, 1.0]) @ to_v
-    return PAPER_PIXEL_AFFINITY[side] @ to_image
+#: Ground extent (X0, X1, Y0, Y1) in metres and resolution of the rendered terrain.
+PAPER_TERRAIN_EXTENT = (-700.0, 2700.0, -700.0, 3300.0)
+PAPER_TERRAIN_RESOLUTION = 2.0
 
 
-def _terrain_texture(extent: tuple[float, float, float, float], metres_per_texel: float) -> np.ndarray:
-    """A map-like texture: soft colour fields, a 100 m grid and 500 m main lines (RGB uint8)."""
-    x0, x1, y0, y1 = extent
-    w = int(round((x1 - x0) / metres_per_texel))
-    h = int(round((y1 - y0) / metres_per_texel))
-    X = x0 + (np.arange(w) + 0.5) * metres_per_texel
-    Y = y0 + (np.arange(h) + 0.5) * metres_per_texel
+def paper_terrain():
+    """A smooth terrain through the 14 example points: heights ``Z(X, Y)`` on a grid (m).
+
+    Thin-plate spline through the points' (X, Y) → Z (so every point lies on the surface) and a
+    ring of anchors at the mean height far outside them. Returns ``(Z_grid (H, W) float32, extent, resolution)``.
+    """
+    from scipy.interpolate import RBFInterpolator
+
+    x0, x1, y0, y1 = PAPER_TERRAIN_EXTENT
+    xy = np.array([v[:2] for v in pe.OBJECT_XYZ.values()])
+    z = np.array([v[2] for v in pe.OBJECT_XYZ.values()])
+    # a ring of anchors at the mean height beyond the points tames the extrapolation
+    angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    centre, radius = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)]), 0.75 * max(x1 - x0, y1 - y0)
+    ring = centre + radius * np.column_stack([np.cos(angles), np.sin(angles)])
+    spline = RBFInterpolator(np.vstack([xy, ring]), np.r_[z, np.full(len(ring), z.mean())],
+                             kernel="thin_plate_spline", degree=1)
+    res = PAPER_TERRAIN_RESOLUTION
+    X = x0 + (np.arange(int((x1 - x0) / res)) + 0.5) * res
+    Y = y0 + (np.arange(int((y1 - y0) / res)) + 0.5) * res
+    # evaluate on a coarse grid and upsample: the spline is smooth
+    step = 8
+    XX, YY = np.meshgrid(X[::step], Y[::step])
+    coarse = spline(np.column_stack([XX.ravel(), YY.ravel()])).reshape(XX.shape)
+    import cv2
+
+    grid = cv2.resize(coarse.astype(np.float32), (len(X), len(Y)), interpolation=cv2.INTER_CUBIC)
+    return grid, PAPER_TERRAIN_EXTENT, res
+
+
+def _terrain_texture(heights: np.ndarray, extent, res) -> np.ndarray:
+    """Map-like RGB texture of the terrain: hypsometric colours, hill shading, 50 m contours,
+    a 100 m / 500 m grid and a little seeded fine structure (so that image matching has texture)."""
+    x0, _x1, y0, _y1 = extent
+    h, w = heights.shape
+    X = x0 + (np.arange(w) + 0.5) * res
+    Y = y0 + (np.arange(h) + 0.5) * res
     XX, YY = np.meshgrid(X, Y)
-    field = (np.sin(XX / 230.0) * np.cos(YY / 310.0) + 0.5 * np.sin((XX + YY) / 170.0))
-    tex = np.empty((h, w, 3), np.float64)
-    tex[..., 0] = 150 + 40 * field
-    tex[..., 1] = 175 + 30 * np.cos(field * 2.0)
-    tex[..., 2] = 120 - 30 * field
-    checker = ((np.floor(XX / 250.0) + np.floor(YY / 250.0)) % 2) == 0
-    tex[checker] *= 0.86
-    for spacing, width, value in ((100.0, 1.6, 95.0), (500.0, 4.0, 40.0)):
+    t = np.clip((heights - 0.0) / 1100.0, 0.0, 1.0)[..., None]
+    low, high = np.array([95.0, 150.0, 80.0]), np.array([190.0, 160.0, 120.0])
+    tex = low + t * (high - low)
+    gy, gx = np.gradient(heights.astype(np.float64), res)
+    shade = (1.0 - 0.9 * gx + 0.6 * gy) / np.sqrt(1.0 + gx * gx + gy * gy) / np.sqrt(1.0 + 0.81 + 0.36)
+    tex = tex * (0.55 + 0.6 * np.clip(shade, 0.0, 1.0))[..., None]
+    rng = np.random.default_rng(1996)
+    noise = rng.normal(0.0, 1.0, (h // 4 + 1, w // 4 + 1)).astype(np.float32)
+    import cv2
+
+    noise = cv2.resize(cv2.GaussianBlur(noise, (0, 0), 1.0), (w, h), interpolation=cv2.INTER_LINEAR)
+    tex = tex * (1.0 + 0.12 * noise[..., None])
+    contour = np.abs((heights + 25.0) % 50.0 - 25.0) < 1.2
+    tex[contour] *= 0.7
+    for spacing, width, value in ((100.0, 1.2, 235.0), (500.0, 3.0, 30.0)):
         on_line = (np.abs((XX + spacing / 2) % spacing - spacing / 2) < width) | \
                   (np.abs((YY + spacing / 2) % spacing - spacing / 2) < width)
         tex[on_line] = value
     return np.clip(tex, 0, 255).astype(np.uint8)
 
 
-def render_paper_image(side: str) -> np.ndarray:
-    """The synthetic image of ``side``: the ground plane Z = 0 textured, the 14 points marked (RGB)."""
+def render_paper_image(side: str, terrain=None) -> np.ndarray:
+    """The synthetic image of ``side`` (RGB): the terrain seen through the example's camera.
+
+    Every pixel's ray ``X = O + t R⁻¹ (x, y, −1)`` (from ``x = −v1/v3``, ``y = −v2/v3``,
+    ``v = R (X − O)``; the camera looks down, ``v3 < 0``) is intersected with the terrain
+    by a damped fixed-point iteration on the height; the 14 points lie on the terrain and are
+    marked at their exact (sub-pixel) positions.
+    """
     import cv2
 
+    heights, extent, res = terrain if terrain is not None else paper_terrain()
+    tex = _terrain_texture(heights, extent, res)
     size = PAPER_IMAGE_SIZE
-    extent = (-600.0, 2600.0, -600.0, 3200.0)
-    res = 2.0
-    tex = _terrain_texture(extent, res)
-    texel_to_object = np.array([[res, 0.0, extent[0] + 0.5 * res], [0.0, res, extent[2] + 0.5 * res], [0, 0, 1]])
-    H = _plane_to_pixel_homography(side, 0.0) @ texel_to_object
-    image = cv2.warpPerspective(tex, H, (size, size), flags=cv2.INTER_AREA, borderValue=(235, 235, 235))
+    R = pe.ROTATION_LEFT if side == "left" else pe.ROTATION_RIGHT
+    O = pe.CENTRE_LEFT if side == "left" else pe.CENTRE_RIGHT
+    A_inv = np.linalg.inv(PAPER_PIXEL_AFFINITY[side])
+    cols, rows = np.meshgrid(np.arange(size, dtype=np.float64), np.arange(size, dtype=np.float64))
+    x = A_inv[0, 0] * cols + A_inv[0, 1] * rows + A_inv[0, 2]
+    y = A_inv[1, 0] * cols + A_inv[1, 1] * rows + A_inv[1, 2]
+    Rinv = np.linalg.inv(R)
+    d = [Rinv[k, 0] * x + Rinv[k, 1] * y - Rinv[k, 2] for k in range(3)]
+    x0, _x1, y0, _y1 = extent
+
+    def sample(grid, gx, gy):
+        u = ((gx - x0) / res - 0.5).astype(np.float32)
+        v = ((gy - y0) / res - 0.5).astype(np.float32)
+        return cv2.remap(grid, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+    z = np.full(x.shape, 500.0)
+    for _ in range(40):
+        t = (z - O[2]) / d[2]
+        z = 0.5 * z + 0.5 * sample(heights, O[0] + t * d[0], O[1] + t * d[1]).astype(np.float64)
+    t = (z - O[2]) / d[2]
+    gx, gy = O[0] + t * d[0], O[1] + t * d[1]
+    u = ((gx - x0) / res - 0.5).astype(np.float32)
+    v = ((gy - y0) / res - 0.5).astype(np.float32)
+    image = cv2.remap(tex, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(235, 235, 235))
+    image = (image & 0xF8) | 4  # 5 bits per channel: halves the PNG, invisible in the demo
     role_of = {pid: role for role, pid in pe.BASIC_POINTS.items()}
     shift = 16  # fixed-point drawing: markers centred on the sub-pixel positions
     for pid, xy in paper_pixels(side).items():
         if pid.startswith("O"):
             continue
-        centre = tuple(int(round(v * (1 << shift))) for v in xy)
-        colour = (200, 20, 20) if pid in role_of else (20, 40, 200)
+        centre = tuple(int(round(c * (1 << shift))) for c in xy)
+        colour = (220, 20, 20) if pid in role_of else (20, 40, 220)
         cv2.circle(image, centre, 11 << shift, colour, 2, cv2.LINE_AA, shift)
         for dx, dy in ((1, 0), (0, 1)):
             a = (centre[0] - dx * (18 << shift), centre[1] - dy * (18 << shift))
             b = (centre[0] + dx * (18 << shift), centre[1] + dy * (18 << shift))
             cv2.line(image, a, b, colour, 1, cv2.LINE_AA, shift)
         label = f"{pid} ({role_of[pid]})" if pid in role_of else pid
-        org = (int(xy[0]) + 16, int(xy[1]) - 14)
+        dy_label = 22 if pid == "11" else -14  # 11 is next to 1
+        org = (int(xy[0]) + 16, int(xy[1]) + dy_label)
         cv2.putText(image, label, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 4, cv2.LINE_AA)
         cv2.putText(image, label, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 1, cv2.LINE_AA)
     title = f"Brandstaetter (1996), section 4 - {side} image (synthetic)"
+    cv2.rectangle(image, (12, size - 48), (560, size - 14), (245, 245, 245), -1)
     cv2.putText(image, title, (20, size - 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (30, 30, 30), 1, cv2.LINE_AA)
     return image
 
@@ -260,9 +321,10 @@ G. Brandstätter, "Fundamentals of Algebro-Projective Photogrammetry", 1996, sec
 of 14 object points (items a, b). The printed image-coordinate table was destroyed by OCR; the image
 coordinates are computed from the printed cameras (`apdesk/demo/paper_example.py`).
 
-`left.png` / `right.png` are **synthetic** renderings (1200 × 1200): the ground plane Z = 0 with a
-100 m grid, seen through the example's cameras, with the 14 points marked (red: basic points
-G0 = 1, G1 = 4, G2 = 5, G3 = 2). Pixel = a slight affine image of the paper's image coordinates (a
+`left.png` / `right.png` are **synthetic** renderings (1200 × 1200) of a smooth terrain through the
+14 points (a thin-plate spline of their heights: hypsometric colours, hill shading, 50 m contours, a
+100 m grid, fine seeded texture), ray-traced through the example's cameras, with the 14 points marked
+(red: basic points G0 = 1, G1 = 4, G2 = 5, G3 = 2). The pair is a true stereo pair of that terrain. Pixel = a slight affine image of the paper's image coordinates (a
 different shear/scale per side, `PAPER_PIXEL_AFFINITY` in `apdesk/demo/build_demo.py`), so the
 correlation Z in the basic-point affine system is the paper's (item c) whatever the affinity.
 
@@ -279,8 +341,9 @@ def build_paper(out: Path) -> Project:
 
     folder = out / "paper"
     folder.mkdir(parents=True, exist_ok=True)
+    terrain = paper_terrain()
     for side in ("left", "right"):
-        rgb = render_paper_image(side)
+        rgb = render_paper_image(side, terrain)
         ok, buf = cv2.imencode(".png", rgb[..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 9])
         if not ok:
             raise RuntimeError("PNG encoding failed")
