@@ -32,6 +32,7 @@ def dialog(qtbot):
     dlg = ExportDialog(project, None)
     qtbot.addWidget(dlg)
     dlg.show()
+    qtbot.waitUntil(lambda: dlg.view.image_item.image is not None, timeout=20000)
     return dlg
 
 
@@ -65,8 +66,9 @@ def test_dialog_shows_the_verified_pair_and_a_preview(dialog):
     assert len(par) == len(dialog.pair.points) and max(abs(v) for _, _, v in par) < 1.0
 
 
-def test_method_change_recomputes(dialog):
-    dialog.method_box.setCurrentIndex(1)
+def test_method_change_recomputes(dialog, qtbot):
+    with qtbot.waitSignal(dialog.preview_ready, timeout=20000):
+        dialog.method_box.setCurrentIndex(1)
     assert dialog.pair and dialog.pair.method == "3.2"
 
 
@@ -122,6 +124,7 @@ def test_stereo_view_places_markers_at_output_pixels(qtbot):
     right[20, 25] = 255
     view.set_pair(left, right, (80, 50), [{"id": "a", "left": [30.0, 20.0], "right": [25.0, 20.0]}])
     assert view.parallaxes() == [("a", 5.0, 0.0)]
+    assert view.table.rowCount() == 1 and view.table.item(0, 1).data(0) == 5.0
     xs, ys = view.markers.getData()
     assert list(xs) == [30.0] and list(ys) == [20.0]
     rect = view.image_item.mapRectToParent(view.image_item.boundingRect())

@@ -10,6 +10,8 @@ Signals
 -------
 export_finished(list)
     Paths written, after a successful export.
+preview_ready()
+    The preview of the current choices is shown (computed in the thread pool).
 export_failed(str)
     Message of a failed or cancelled export.
 """
@@ -20,7 +22,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from PySide6.QtCore import QObject, Qt, QThread, Signal, Slot
+from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
                                QLineEdit, QMessageBox, QProgressBar, QPushButton, QVBoxLayout, QWidget)
 
@@ -65,11 +67,43 @@ class _ExportWorker(QObject):
             self.finished.emit([str(p) for p in written])
 
 
+class _PreviewSignals(QObject):
+    done = Signal(int, object)
+
+
+class _PreviewTask(QRunnable):
+    """Load both images (unless cached) and warp reduced previews; reports ``(generation, result)``."""
+
+    def __init__(self, generation: int, pair: NormalCasePair, paths: dict[str, Path], cached: dict[str, Any]):
+        super().__init__()
+        self.generation, self.pair, self.paths, self.cached = generation, pair, paths, cached
+        self.signals = _PreviewSignals()
+
+    def run(self) -> None:
+        from apdesk.io.errors import FormatError
+        from apdesk.io.images import load_image
+
+        try:
+            images, previews = {}, {}
+            for side, H in (("left", self.pair.H_left), ("right", self.pair.H_right)):
+                image = self.cached.get(side)
+                if image is None:
+                    image = load_image(self.paths[side])
+                images[side] = (image, self.paths[side])
+                previews[side], _ = preview_image(image, H, self.pair.output_size, PREVIEW_SIDE)
+            self.signals.done.emit(self.generation, (images, previews))
+        except FormatError as exc:
+            self.signals.done.emit(self.generation, exc.message)
+        except (ValueError, MemoryError, OSError) as exc:
+            self.signals.done.emit(self.generation, f"no preview: {exc}")
+
+
 class ExportDialog(QDialog):
     """Choices, verification figures, preview and the export with progress and Cancel."""
 
     export_finished = Signal(list)
     export_failed = Signal(str)
+    preview_ready = Signal()
 
     def __init__(self, project: Any, solution: Any = None, parent: QWidget | None = None):
         super().__init__(parent)
@@ -81,6 +115,7 @@ class ExportDialog(QDialog):
         self._thread: QThread | None = None
         self._worker: _ExportWorker | None = None
         self._cancel = threading.Event()
+        self._preview_generation = 0
 
         self.out_edit = QLineEdit(self._default_out_dir())
         browse = QPushButton("Browse…")
@@ -219,24 +254,30 @@ class ExportDialog(QDialog):
         self._update_preview(left, right, sizes)
 
     def _update_preview(self, left: Path, right: Path, sizes: tuple[tuple[int, int], tuple[int, int]]) -> None:
-        from apdesk.io.errors import FormatError
-        from apdesk.io.images import load_image
-
+        """Compute the reduced previews in the thread pool (loading a scan can take seconds)."""
         if max(w * h for w, h in sizes) > PREVIEW_MAX_PIXELS:
             self.view.clear("preview skipped for very large images")
             return
-        try:
-            for side, path in (("left", left), ("right", right)):
-                if self._images.get(f"{side}_path") != path:
-                    self._images[side] = load_image(path)
-                    self._images[f"{side}_path"] = path
-        except FormatError as exc:
-            self.view.clear(exc.message)
+        self._preview_generation += 1
+        cached = {side: self._images.get(side) if self._images.get(f"{side}_path") == path else None
+                  for side, path in (("left", left), ("right", right))}
+        task = _PreviewTask(self._preview_generation, self.pair, {"left": left, "right": right}, cached)
+        task.signals.done.connect(self._on_preview)
+        self.view.info.setText("computing the preview…")
+        QThreadPool.globalInstance().start(task)
+
+    @Slot(int, object)
+    def _on_preview(self, generation: int, result: object) -> None:
+        if generation != self._preview_generation or self.pair is None or not self.pair:
+            return  # a newer choice is on its way
+        if isinstance(result, str):
+            self.view.clear(result)
             return
-        pair = self.pair
-        lp, scale = preview_image(self._images["left"], pair.H_left, pair.output_size, PREVIEW_SIDE)
-        rp, _ = preview_image(self._images["right"], pair.H_right, pair.output_size, PREVIEW_SIDE)
-        self.view.set_pair(lp, rp, pair.output_size, pair.points)
+        images, previews = result
+        for side in ("left", "right"):
+            self._images[side], self._images[f"{side}_path"] = images[side]
+        self.view.set_pair(previews["left"], previews["right"], self.pair.output_size, self.pair.points)
+        self.preview_ready.emit()
 
     # ---- export ------------------------------------------------------------------------------------
     @property

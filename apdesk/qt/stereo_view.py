@@ -18,7 +18,9 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import Signal
 from PySide6.QtGui import QColor, QFont
-from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QVBoxLayout, QWidget
+from PySide6.QtCore import Qt
+from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QHBoxLayout, QLabel, QSplitter, QTableWidget,
+                               QTableWidgetItem, QVBoxLayout, QWidget)
 
 from apdesk.export.anaglyph import anaglyph, side_by_side
 from apdesk.qt.image_pane import set_pixel_rect
@@ -26,6 +28,8 @@ from apdesk.qt.image_tiles import display_uint8
 
 MODES = ("anaglyph", "side_by_side")
 _MODE_LABELS = {"anaglyph": "Anaglyph (red-cyan)", "side_by_side": "Side by side"}
+#: Points labelled in the view (all are in the table).
+MAX_LABELS = 25
 #: Columns between the two images in the side-by-side mode (output pixels).
 GAP = 16
 
@@ -68,10 +72,23 @@ class StereoView(QWidget):
         self.viewbox.addItem(self.markers)
         self._labels: list[pg.TextItem] = []
 
+        self.table = QTableWidget(0, 3)
+        self.table.setHorizontalHeaderLabels(["id", "x'−x'' [px]", "y'−y'' [px]"])
+        self.table.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
+        self.table.verticalHeader().setVisible(False)
+        self.table.setSortingEnabled(True)
+        splitter = QSplitter(Qt.Orientation.Horizontal)
+        splitter.addWidget(self.graphics)
+        splitter.addWidget(self.table)
+        splitter.setStretchFactor(0, 4)
+        splitter.setStretchFactor(1, 1)
+        self.table.setMinimumWidth(200)
+        splitter.setSizes([760, 200])
+
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addLayout(top)
-        layout.addWidget(self.graphics, 1)
+        layout.addWidget(splitter, 1)
 
     # ---- data --------------------------------------------------------------------------------------
     def set_pair(self, left: np.ndarray | None, right: np.ndarray | None, output_size: Sequence[int],
@@ -80,11 +97,27 @@ class StereoView(QWidget):
         self._left, self._right = left, right
         self._size = (int(output_size[0]), int(output_size[1]))
         self._points = list(points)
+        self._fill_table()
         self._refresh()
+
+    def _fill_table(self) -> None:
+        self.table.setSortingEnabled(False)
+        rows = self.parallaxes()
+        self.table.setRowCount(len(rows))
+        for r, (pid, dx, dy) in enumerate(rows):
+            self.table.setItem(r, 0, QTableWidgetItem(pid))
+            for c, value in ((1, dx), (2, dy)):
+                item = QTableWidgetItem()
+                item.setData(Qt.ItemDataRole.DisplayRole, round(value, 3))
+                item.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
+                self.table.setItem(r, c, item)
+        self.table.setSortingEnabled(True)
+        self.table.resizeColumnsToContents()
 
     def clear(self, message: str = "") -> None:
         self._left = self._right = None
         self._points = []
+        self.table.setRowCount(0)
         self.image_item.clear()
         self.markers.clear()
         self._clear_labels()
@@ -142,11 +175,12 @@ class StereoView(QWidget):
             if self.mode == "side_by_side":
                 xs.append(p["right"][0] + shift)
                 ys.append(p["right"][1])
-            label = pg.TextItem(f"{pid}  p={dx:+.1f}", color=QColor("#ffeb3b"), anchor=(0, 1))
-            label.setFont(font)
-            label.setPos(xl + 4, yl - 2)
-            self.viewbox.addItem(label)
-            self._labels.append(label)
+            if len(self._points) <= MAX_LABELS:  # beyond that the table lists them
+                label = pg.TextItem(f"{pid}  p={dx:+.1f}", color=QColor("#ffeb3b"), anchor=(0, 1))
+                label.setFont(font)
+                label.setPos(xl + 4, yl - 2)
+                self.viewbox.addItem(label)
+                self._labels.append(label)
         self.markers.setData(xs, ys)
         self.viewbox.autoRange(padding=0.01)
         if self._points:
