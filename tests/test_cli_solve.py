@@ -173,3 +173,11 @@ def test_epipoles_at_infinity_in_json_and_report(tmp_path, capsys):
     assert main(["solve", "--points", str(path)]) == 0
     text = capsys.readouterr().out
     assert "u'0  at infinity" in text and "u''0 at infinity" in text
+
+
+def test_argument_errors_with_json_are_json_too(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["solve", "--json", "--axis-point"])
+    assert info.value.code == 2
+    out = _one_json_object(capsys.readouterr().out)
+    assert out["ok"] is False and out["error"]["code"] == "bad_arguments"

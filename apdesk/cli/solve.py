@@ -61,6 +61,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="the axis point y_A in object affine coordinates (default: chosen, see below)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object")
     parser.set_defaults(run=run)
+    _json_aware_errors(parser)
+
+
+def _json_aware_errors(parser: argparse.ArgumentParser) -> None:
+    """With ``--json`` among the arguments, argparse's own errors become the JSON error object too."""
+    state = {"json": False}
+    parse_known_args, error = parser.parse_known_args, parser.error
+
+    def parse_known_args_recording(args=None, namespace=None):
+        state["json"] = args is not None and "--json" in args
+        return parse_known_args(args, namespace)
+
+    def json_error(message: str):
+        if state["json"]:
+            print_json({"ok": False, "error": {"code": "bad_arguments", "message": f"apdesk solve: {message}"}})
+            sys.exit(EXIT_BAD_INPUT)
+        error(message)
+
+    parser.parse_known_args = parse_known_args_recording  # type: ignore[method-assign]
+    parser.error = json_error  # type: ignore[method-assign]
 
 
 def parse_axis_point(text: str) -> np.ndarray:
