@@ -281,8 +281,9 @@ def test_merton_pair_exports_with_subpixel_vertical_parallax():
     assert d["ok"] and d["output_size"] == list(pair.output_size)
 
 
+@pytest.mark.parametrize("method", ["3.3", "3.2"])
 @pytest.mark.parametrize("kind", ["oblique", "vertical", "exact_vertical"])
-def test_noisy_measurements_give_vertical_parallax_at_the_noise_level(kind):
+def test_noisy_measurements_give_vertical_parallax_at_the_noise_level(kind, method):
     """With 0.2 px noise the export's vertical parallax matches the solve's epipolar residual (no amplification
     by the 3.3 decomposition), and the true positions of unused points stay well below a pixel apart in row."""
     from dataclasses import replace
@@ -292,8 +293,9 @@ def test_noisy_measurements_give_vertical_parallax_at_the_noise_level(kind):
     noisy = [replace(p, left=tuple(np.add(p.left, rng.normal(0, 0.2, 2))),
                      right=tuple(np.add(p.right, rng.normal(0, 0.2, 2)))) for p in points]
     solution = solve_points(noisy)
-    pair = normal_case_pair_from_solution(solution, noisy, cams[0].size, cams[1].size)
+    pair = normal_case_pair_from_solution(solution, noisy, cams[0].size, cams[1].size, method=method)
     assert pair, pair.error_message
+    assert pair.method == method
     assert pair.vertical_parallax_px["rms"] < 1.2 * solution.rms_epipolar_px
     assert 0 < pair.extra["basic_points_adjusted_px"] < 1.0
     rows = apply_homography(pair.H_left, ul)[:, 1] - apply_homography(pair.H_right, ur)[:, 1]

@@ -666,32 +666,59 @@ def normal_case_pair_from_solution(
         pair.error_code, pair.error_message = "missing_basic_points", "G0, G1 and G2 must be measured in both images"
         return pair
     ro = getattr(solution, "relative_orientation", None)
-    if method == "3.2" and ro is not None:
-        options.setdefault("centre_left", getattr(ro, "centre_left", None))
-        options.setdefault("centre_right", getattr(ro, "centre_right", None))
     axis = getattr(solution, "axis_point", None)
     options.setdefault("axis_point", axis if axis is not None else getattr(ro, "axis_point", None))
     pts = _paired(points)
     Z, gl, gr = np.asarray(solution.Z, float), basic[0], basic[1]
     F = getattr(solution, "F", None)
     adjusted = None
-    if method == "3.3" and F is not None:
-        # 3.3 decomposes Z with G0, G1, G2 kept fixed (3.1.2), which is exact only if they satisfy the correlation;
-        # the least-squares F leaves them residuals, so move them onto it (sub-pixel) and take Z from F there
+    if F is not None:
+        # T keeps G0, G1, G2 fixed (3.1.2) and maps G3 to its normal-case image, which is exact only if the basic
+        # points satisfy the correlation; the least-squares F leaves them residuals, so move them onto it
+        # (sub-pixel) and take Z from F in that frame
         from apdesk.core.affine import image_affine_transform
         from apdesk.core.correlation import correlation_from_fundamental
 
         F = np.asarray(F, float)
-        gl_fit, gr_fit = basic_points_on_correlation(F, gl[:3], gr[:3])
-        adjusted = float(max(np.abs(gl_fit - gl[:3]).max(), np.abs(gr_fit - gr[:3]).max()))
-        gl, gr = np.vstack([gl_fit, gl[3:]]), np.vstack([gr_fit, gr[3:]])
+        gl_fit, gr_fit = basic_points_on_correlation(F, gl, gr)
+        adjusted = float(max(np.abs(gl_fit - gl).max(), np.abs(gr_fit - gr).max()))
+        gl, gr = gl_fit, gr_fit
         Z = correlation_from_fundamental(F, image_affine_transform(*gl[:3]), image_affine_transform(*gr[:3]))
+    if method == "3.2" and "centre_left" not in options:
+        centres = _centres_for(Z, gl, gr, options.get("axis_point"), ro)
+        if isinstance(centres, str):
+            pair = NormalCasePair(method=method)
+            pair.error_code, pair.error_message = "relative_orientation_failed", centres
+            return pair
+        options["centre_left"], options["centre_right"] = centres
     pair = normal_case_pair_from_correlation(
         Z, gl, gr, left_size, right_size, [p.id for p in pts],
         np.array([p.left for p in pts], float), np.array([p.right for p in pts], float), **options)
     if adjusted is not None:
         pair.extra["basic_points_adjusted_px"] = adjusted
     return pair
+
+
+def _centres_for(Z: np.ndarray, gl: np.ndarray, gr: np.ndarray, axis_point: Any, ro: Any) -> tuple | str:
+    """Projection centres of the relative orientation (2.4) for ``Z`` in the frame of ``gl``, ``gr``."""
+    if len(gl) < 4 or axis_point is None:
+        if ro is None:
+            return "method 3.2 needs the relative orientation (G3 and an axis point)"
+        return getattr(ro, "centre_left", None), getattr(ro, "centre_right", None)
+    from apdesk.core.affine import image_affine_from_pixels
+    from apdesk.core.epipoles import epipoles_from_correlation
+    from apdesk.core.relative_orientation import relative_orientation
+
+    try:
+        w_left, w_right = epipoles_from_correlation(Z)
+        u3l = image_affine_from_pixels(gl[3:4], *gl[:3])[0]
+        u3r = image_affine_from_pixels(gr[3:4], *gr[:3])[0]
+        r = relative_orientation(w_left, w_right, u3l, u3r, np.asarray(axis_point, float))
+    except (ValueError, np.linalg.LinAlgError) as exc:  # RelativeOrientationError is a ValueError
+        return f"the relative orientation failed: {getattr(exc, 'message', exc)}"
+    centre = lambda c_h, c: c if c is not None else c_h  # noqa: E731 (homogeneous where at infinity)
+    return (centre(getattr(r, "centre_left_h", None), r.centre_left),
+            centre(getattr(r, "centre_right_h", None), r.centre_right))
 
 
 def basic_points_on_correlation(F: np.ndarray, left_xy: np.ndarray, right_xy: np.ndarray,
