@@ -333,3 +333,52 @@ def test_window_layout_is_remembered(qtbot, isolated_settings):
     assert second.size().width() == 734 and second.results_dock.isHidden()
     for win in (first, second):
         win.deleteLater()
+
+
+def test_slow_solves_move_to_a_worker_and_still_arrive(qtbot, window, stereo_scene, monkeypatch):
+    monkeypatch.setattr("apdesk.qt.main_window.SOLVE_IN_GUI_MS", -1.0)  # every solve counts as slow
+    _load_points(window, stereo_scene[0][:12])
+    _wait_solved(qtbot, window)
+    assert window._solve_in_worker
+    window.project.move_point("12", "left", (10.0, 10.0))  # a gross error, solved in the worker
+    window.project.move_point("12", "left", stereo_scene[0][11].left)  # queued behind it: latest wins
+    assert window.solving
+    _wait_solved(qtbot, window)
+    assert window.solution and window.solution.rms_epipolar_px < 1e-6
+
+
+def test_ctrl_click_measures_even_on_a_marker(qtbot, window, stereo_scene):
+    _load_points(window, stereo_scene[0][:8])
+    pane = window.panes["left"]
+    pos = pane.pixel_to_widget(*window.project.point("6").left).toPoint()
+    qtbot.mouseClick(pane.view.viewport(), Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ControlModifier, pos)
+    assert window.pending is not None and window.pending.point_id == "9"
+
+
+def test_pane_keys_delete_and_toggle_the_selected_point(qtbot, window, stereo_scene):
+    _load_points(window, stereo_scene[0][:8])
+    window.select_point("8")
+    view = window.panes["left"].view
+    view.setFocus()
+    qtbot.keyClick(view, Qt.Key.Key_K, Qt.KeyboardModifier.ControlModifier)
+    assert window.project.point("8").check
+    qtbot.keyClick(view, Qt.Key.Key_Delete)
+    assert "8" not in window.project
+
+
+def test_status_bar_shows_mm_with_a_scanner_resolution(qtbot, window):
+    window.project.set_setting("pixel_size_um", 12.5)
+    window._show_coordinates("left", 1000.0, 80.0)
+    text = window.coord_label.text()
+    assert "1000.00" in text and "12.500" in text and "1.000 mm" in text
+
+
+def test_untitled_recovery_is_offered_at_start(qtbot, window, stereo_scene, monkeypatch):
+    _load_points(window, stereo_scene[0][:5])
+    window._set_dirty()
+    assert window.autosaver.autosave() is not None
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
+                        lambda *a, **k: QMessageBox.StandardButton.Yes)
+    window.set_project(Project())
+    assert window.offer_untitled_recovery()
+    assert len(window.project) == 5 and window.is_modified() and window.project.path is None

@@ -187,3 +187,14 @@ def test_loupe_shows_the_pixel_under_the_cursor(qtbot):
     centre = 1 + int(5.5 * 8)
     assert grabbed.pixelColor(centre - 3, centre - 3).red() == 250
     assert grabbed.pixelColor(centre + 8 - 3 + 2, centre - 3).green() == 120
+
+
+def test_pane_shows_16bit_colour_images(pane):
+    rgb16 = np.zeros((90, 120, 3), np.uint16)
+    rgb16[..., 0] = np.arange(120, dtype=np.uint16) * 500
+    rgb16[..., 2] = 40000
+    pane.set_image_array(rgb16)
+    assert pane.image_size == (120, 90)
+    shown = pane.image_item.image
+    assert shown.dtype == np.uint8 and shown.shape == (90, 120, 3)
+    assert shown[0, -1, 0] > shown[0, 0, 0]

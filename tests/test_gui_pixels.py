@@ -137,3 +137,46 @@ def test_markers_sit_at_their_points(solved_window):
         assert np.hypot(cx - w.x(), cy - w.y()) <= 1.0, f"marker {p.id} off its point"
         checked += 1
     assert checked >= 5
+
+
+def _forward_scene():
+    """Two cameras, the second moved mostly along the viewing direction: the epipoles are in the image."""
+    from apdesk.project.model import BASIC_ROLES, Point
+
+    rng = np.random.default_rng(2)
+    K = np.array([[600.0, 0, 319.5], [0, 600.0, 239.5], [0, 0, 1]])
+    X = np.column_stack([rng.uniform(-3, 3, 14), rng.uniform(-2, 2, 14), rng.uniform(9, 14, 14)])
+    points = []
+    for i, Xi in enumerate(X):
+        xy = []
+        for C in (np.zeros(3), np.array([0.3, 0.2, 2.0])):
+            v = K @ (Xi - C)
+            xy.append((float(v[0] / v[2]), float(v[1] / v[2])))
+        points.append(Point(str(i + 1), role=BASIC_ROLES[i] if i < 4 else None, left=xy[0], right=xy[1]))
+    return points
+
+
+def test_epipole_is_drawn_when_in_view_and_not_at_infinity(qtbot, solved_window):
+    win = solved_window
+    project = Project()
+    project.replace_points(_forward_scene())
+    win.set_project(project)
+    for side in ("left", "right"):
+        win.panes[side].set_image_array(np.full((480, 640), GREY, np.uint8))
+    win.fit_all()
+    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
+    assert win.solution
+    # true epipole in the right image: the first centre seen from the second camera
+    expected = np.array([600.0 * -0.3 / -2.0 + 319.5, 600.0 * -0.2 / -2.0 + 239.5])
+    markers = [m for m in win.panes["right"].markers.markers() if m.kind == "epipole"]
+    assert len(markers) == 1
+    assert np.hypot(markers[0].x - expected[0], markers[0].y - expected[1]) < 1e-3
+    QApplication.processEvents()
+    pane = win.panes["right"]
+    rgb = _rgb_array(pane.view.viewport())
+    w = pane.pixel_to_widget(*expected)
+    u, v = int(w.x()), int(w.y())
+    white = (rgb[v - 12:v + 13, u - 12:u + 13] > 235).all(axis=-1)
+    assert white.sum() > 10  # the white epipole ring is on screen
+    win.solution.epipole_right_pixel = None  # at infinity: nothing drawn
+    assert not [m for m in win._markers_for("right") if m.kind == "epipole"]

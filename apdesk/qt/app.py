@@ -133,6 +133,8 @@ def run_gui(args: Any) -> int:
     if project_path is not None and not window.open_project(project_path, interactive=not screenshot):
         if screenshot:
             return _error(f"could not open {project_path}: {window._message}")
+    if project_path is None and not screenshot:
+        window.offer_untitled_recovery()
     window.show()
     if screenshot:
         message = render_screenshot(window, Path(screenshot), getattr(args, "select", None))

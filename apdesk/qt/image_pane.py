@@ -9,7 +9,7 @@ screen-sized patch per pan/zoom and nothing per mouse move.
 Signals (of :class:`ImagePane`)
 -------------------------------
 clicked(side: str, x: float, y: float)
-    Left click on the image, not on a marker.
+    Left click on the image, not on a marker (Ctrl+click: always, even on a marker).
 point_clicked(side: str, point_id: str)
     Left click on a marker.
 point_dragged(side: str, point_id: str, x: float, y: float, finished: bool)
@@ -104,7 +104,8 @@ class _MeasureViewBox(pg.ViewBox):
     def mouseClickEvent(self, ev) -> None:  # pyqtgraph override
         if ev.button() == Qt.MouseButton.LeftButton:
             ev.accept()
-            self._pane._left_click(ev.scenePos())
+            force = bool(ev.modifiers() & Qt.KeyboardModifier.ControlModifier)
+            self._pane._left_click(ev.scenePos(), force_measure=force)
         else:
             ev.ignore()
 
@@ -377,11 +378,11 @@ class ImagePane(QWidget):
         return None
 
     # ---- interaction ---------------------------------------------------------
-    def _left_click(self, scene_pos: QPointF) -> None:
+    def _left_click(self, scene_pos: QPointF, force_measure: bool = False) -> None:
         if self.pyramid is None:
             return
         self.view.setFocus()
-        hit = self.markers.hit_test(scene_pos)
+        hit = None if force_measure else self.markers.hit_test(scene_pos)
         if hit is not None:
             self.point_clicked.emit(self.side, hit)
             return

@@ -12,8 +12,9 @@ Measuring flow
 2. Homologous points: click in one image, then in the other; ids come from
    ``Project.next_id()``. While the pair is half-made, the other image shows the
    epipolar line of the first click and the predicted partner position. Esc cancels.
-A click on a marker selects the point; dragging a marker moves it (one undo step per
-drag); arrow keys nudge the selected point (Shift: 0.1 px).
+A click on a marker selects the point (Ctrl+click measures there anyway); dragging a
+marker moves it (one undo step per drag); arrow keys nudge the selected point
+(Shift: 0.1 px).
 """
 
 from __future__ import annotations
@@ -335,6 +336,13 @@ class MainWindow(QMainWindow):
                                           checkable=True, tip="Draw the epipolar line of every point")
         self.act_single_photo = self._action("&Single photograph…", self.open_single_photo,
                                              tip="8-parameter transformation / resection of one photograph")
+
+        # One-key shortcuts act on the image panes only, so that typing, Delete, F2 and
+        # Esc keep their meaning in the points table and its editors.
+        for action in (self.act_delete, self.act_rename, self.act_check, self.act_cancel,
+                       self.act_loupe, self.act_crosshair, self.act_all_lines):
+            action.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
+            self.splitter.addAction(action)
 
     def _build_menus_and_toolbar(self) -> None:
         menu = self.menuBar()
@@ -893,6 +901,29 @@ class MainWindow(QMainWindow):
             self.autosaver.discard()
             return True
         return False
+
+    def offer_untitled_recovery(self) -> bool:
+        """At start-up: restore the autosave of an untitled project lost in a crash (asks first)."""
+        candidate = find_recovery(self.autosaver.directory, None)
+        if candidate is None:
+            return False
+        answer = QMessageBox.question(
+            self, "Recover unsaved work",
+            f"apdesk found an unsaved, untitled project from {time.ctime(candidate.stat().st_mtime)} "
+            "(the program did not close normally). Restore it?")
+        if answer != QMessageBox.StandardButton.Yes:
+            candidate.unlink(missing_ok=True)
+            return False
+        from apdesk.io.project_file import load_project  # FORMATS
+        try:
+            project = load_project(candidate)
+        except (OSError, ValueError) as exc:
+            self.show_message(f"The recovery file could not be read: {getattr(exc, 'message', None) or exc}")
+            return False
+        project.path = None
+        self.set_project(project)
+        self._set_dirty()
+        return True
 
     def open_project_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Open project", self._last_dir(),
