@@ -368,19 +368,19 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
 def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis) -> StereoSolution:
     # ---- 1. validation -------------------------------------------------------------------
     sol.error_stage = "input"
-    ids = [str(i) for i in ids]
-    roles = [r if r else None for r in roles]
+    ids = list(map(str, ids))
+    roles = [r or None for r in roles]
     n = len(ids)
     if len(roles) != n:
         raise _Invalid("bad_input", f"{n} ids but {len(roles)} roles")
     sol.ids, sol.roles = ids, roles
-    dup = _first_duplicate(ids)
-    if dup is not None:
-        raise _Invalid("duplicate_id", f"point id {dup!r} is used twice")
-    bad = [r for r in roles if r is not None and r not in BASIC_ROLES]
+    if len(set(ids)) < n:
+        raise _Invalid("duplicate_id", f"point id {_first_duplicate(ids)!r} is used twice")
+    assigned = [r for r in roles if r is not None]
+    bad = [r for r in assigned if r not in BASIC_ROLES]
     if bad:
         raise _Invalid("bad_role", f"unknown role {bad[0]!r} (use G0, G1, G2, G3 or none)")
-    dup = _first_duplicate([r for r in roles if r is not None])
+    dup = _first_duplicate(assigned)
     if dup is not None:
         raise _Invalid("duplicate_role", f"basic point {dup} is assigned twice")
     xl = _as_xy(left_xy, n, "left")
@@ -409,7 +409,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     is_excluded = np.array([pid in excluded for pid in ids], dtype=bool) if excluded else np.zeros(n, bool)
     used = paired & ~is_excluded
     used_idx = np.nonzero(used)[0]
-    sol.used_ids = [ids[i] for i in used_idx]
+    sol.used_ids = [ids[i] for i in used_idx.tolist()]
     one_sided = int(np.count_nonzero(~paired & ~(np.isnan(xl[:, 0]) & np.isnan(xr[:, 0]))))
     if one_sided:
         sol.warnings.append(f"{one_sided} point(s) measured in one image only are not used")
@@ -417,14 +417,14 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         raise _Invalid("too_few_points",
                        f"{len(used_idx)} homologous point(s) measured in both images (G0..G3 included, check points "
                        f"not counted); at least {MIN_POINTS} are needed")
-    rows = np.column_stack([xl[used_idx], xr[used_idx]]).tolist()
-    if len(set(map(tuple, rows))) < len(rows):
-        first: dict[tuple, int] = {}
-        for k, row in enumerate(map(tuple, rows)):
-            if row in first:
-                raise _Invalid("duplicate_point", f"points {ids[used_idx[first[row]]]!r} and {ids[used_idx[k]]!r} "
-                                                  f"have the same coordinates in both images (measured twice?)")
-            first[row] = k
+    four = np.column_stack([xl[used_idx], xr[used_idx]])
+    order = np.lexsort(four.T[::-1])
+    same = np.all(four[order[1:]] == four[order[:-1]], axis=1)
+    if np.any(same):
+        k = int(np.argmax(same))
+        a, b = sorted((int(used_idx[order[k]]), int(used_idx[order[k + 1]])))
+        raise _Invalid("duplicate_point", f"points {ids[a]!r} and {ids[b]!r} have the same coordinates in both "
+                                          f"images (measured twice?)")
 
     # ---- 2. affine systems ------------------------------------------------------------------
     sol.error_stage = "affine"
@@ -467,7 +467,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # ---- 6. residuals ----------------------------------------------------------------------
     paired_idx = np.nonzero(paired)[0]
     d_left, d_right = correlation.epipolar_distances(sol.F, xl[paired_idx], xr[paired_idx])
-    sol.residual_ids = [ids[i] for i in paired_idx]
+    sol.residual_ids = [ids[i] for i in paired_idx.tolist()]
     sol.residual_left_px = np.minimum(d_left, _DISTANCE_CAP)
     sol.residual_right_px = np.minimum(d_right, _DISTANCE_CAP)
     sol.residual_used = used[paired_idx]
