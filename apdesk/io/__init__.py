@@ -14,5 +14,9 @@ with a ``code`` and a message naming the line; every writer is atomic.
 """
 
 from apdesk.io.errors import FormatError, ImageError
+from apdesk.io.images import image_size, load_image
+from apdesk.io.points_csv import read_points_csv, write_points_csv
+from apdesk.io.project_file import load_project, save_project
 
-__all__ = ["FormatError", "ImageError"]
+__all__ = ["FormatError", "ImageError", "image_size", "load_image", "load_project", "read_points_csv",
+           "save_project", "write_points_csv"]
