@@ -82,6 +82,13 @@ def test_paper_project_reproduces_items_d_e_and_z_N(paper_solution):
     assert sol.normal_case.tau_right[0] == pytest.approx(-sol.Z[0, 1])  # τ''1 = −z01 (E31; printed value is off)
 
 
+def test_paper_points_1_to_8_alone_give_the_same_Z():
+    points = [p for p in load_project(paper_project_path()).points if p.id in pe.CORRELATION_POINTS]
+    sol = solve_points(points, axis_point=pe.AXIS_POINT)
+    assert sol and sol.points_used == 8
+    np.testing.assert_allclose(sol.Z, PAPER_Z, atol=1.5e-8)
+
+
 def test_Z_does_not_depend_on_the_pixel_affinity(paper_solution):
     points = load_project(paper_project_path()).points
     rng = np.random.default_rng(7)
