@@ -76,3 +76,35 @@ def textured_image():
         return (img // 2 + 40).astype(np.uint8)  # mid-grey: overlay colours stand out
 
     return make
+
+
+@pytest.fixture
+def make_main_window(qtbot, isolated_settings, monkeypatch):
+    """``make(persistent=True)`` → a shown :class:`MainWindow` (1400 x 900) on isolated settings.
+
+    Modal questions answer "Discard" unless a test patches them itself; the windows are
+    closed without prompts at teardown.
+    """
+    from PySide6.QtWidgets import QApplication, QMessageBox
+
+    from apdesk.qt.main_window import MainWindow
+
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
+                        lambda *a, **k: QMessageBox.StandardButton.Discard)
+    created = []
+
+    def make(persistent: bool = True):
+        win = MainWindow(settings=isolated_settings, persistent=persistent)
+        win.resize(1400, 900)
+        win.show()
+        qtbot.waitExposed(win)
+        created.append(win)
+        return win
+
+    yield make
+    for win in created:
+        win.undo_stack.setClean()
+        win._dirty = False
+        win.close()
+        win.deleteLater()
+    QApplication.processEvents()

@@ -17,24 +17,13 @@ pytestmark = pytest.mark.gui
 
 
 @pytest.fixture
-def window(qtbot, isolated_settings, textured_image, monkeypatch):
-    # never block on a modal question: tests that care answer it themselves
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
-                        lambda *a, **k: QMessageBox.StandardButton.Discard)
-    win = MainWindow(settings=isolated_settings, persistent=True)
-    win.resize(1400, 900)
-    win.show()
-    qtbot.waitExposed(win)
+def window(make_main_window, textured_image):
+    win = make_main_window(persistent=True)
     for k, side in enumerate(("left", "right")):
         win.panes[side].set_image_array(textured_image(640, 480, seed=k + 1))
     win.fit_all()
     QApplication.processEvents()
-    yield win
-    win.undo_stack.setClean()  # no close prompt in teardown
-    win._dirty = False
-    win.close()
-    win.deleteLater()
-    QApplication.processEvents()
+    return win
 
 
 def _click(qtbot, win, side, xy):

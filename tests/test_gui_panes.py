@@ -10,7 +10,7 @@ from PySide6.QtCore import QPointF, Qt
 from apdesk.qt.image_pane import ImagePane, set_pixel_rect
 from apdesk.qt.image_tiles import WHOLE_IMAGE_PIXELS, DisplayPyramid, display_uint8
 from apdesk.qt.loupe import Loupe
-from apdesk.qt.overlays import Marker, MarkerLayer, clip_line_to_rect, predict_partner
+from apdesk.qt.overlays import Marker, clip_line_to_rect, predict_partner
 
 pytestmark = pytest.mark.gui
 

@@ -5,11 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PySide6.QtCore import QPointF
-from PySide6.QtWidgets import QApplication, QMessageBox
+from PySide6.QtWidgets import QApplication
 
 from apdesk.project.model import Project
 from apdesk.qt.image_pane import ImagePane
-from apdesk.qt.main_window import MainWindow
 from apdesk.qt.overlays import COLORS
 
 pytestmark = pytest.mark.gui
@@ -30,16 +29,10 @@ def _near_colour(rgb: np.ndarray, colour, tol: float = 60.0) -> np.ndarray:
     return np.linalg.norm(rgb.astype(float) - target, axis=-1) < tol
 
 
-@pytest.fixture
-def solved_window(qtbot, isolated_settings, stereo_scene, monkeypatch):
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
-                        lambda *a, **k: QMessageBox.StandardButton.Discard)
-    win = MainWindow(settings=isolated_settings, persistent=False)
-    win.resize(1400, 900)
-    win.show()
-    qtbot.waitExposed(win)
+def _show_solved(qtbot, win, points):
+    """Put ``points`` in a new project over uniform grey images and wait for the solve."""
     project = Project()
-    project.replace_points(stereo_scene[0])
+    project.replace_points(points)
     win.set_project(project)
     for side in ("left", "right"):
         win.panes[side].set_image_array(np.full((480, 640), GREY, np.uint8))
@@ -47,9 +40,13 @@ def solved_window(qtbot, isolated_settings, stereo_scene, monkeypatch):
     qtbot.waitUntil(lambda: not win.solving, timeout=5000)
     assert win.solution
     QApplication.processEvents()
-    yield win
-    win.close()
-    win.deleteLater()
+
+
+@pytest.fixture
+def solved_window(qtbot, make_main_window, stereo_scene):
+    win = make_main_window(persistent=False)
+    _show_solved(qtbot, win, stereo_scene[0])
+    return win
 
 
 @pytest.mark.parametrize("size", [(200, 150), (5000, 3600)])  # whole image / pyramid patch
@@ -158,20 +155,12 @@ def _forward_scene():
 
 def test_epipole_is_drawn_when_in_view_and_not_at_infinity(qtbot, solved_window):
     win = solved_window
-    project = Project()
-    project.replace_points(_forward_scene())
-    win.set_project(project)
-    for side in ("left", "right"):
-        win.panes[side].set_image_array(np.full((480, 640), GREY, np.uint8))
-    win.fit_all()
-    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
-    assert win.solution
+    _show_solved(qtbot, win, _forward_scene())
     # true epipole in the right image: the first centre seen from the second camera
     expected = np.array([600.0 * -0.3 / -2.0 + 319.5, 600.0 * -0.2 / -2.0 + 239.5])
     markers = [m for m in win.panes["right"].markers.markers() if m.kind == "epipole"]
     assert len(markers) == 1
     assert np.hypot(markers[0].x - expected[0], markers[0].y - expected[1]) < 1e-3
-    QApplication.processEvents()
     pane = win.panes["right"]
     rgb = _rgb_array(pane.view.viewport())
     w = pane.pixel_to_widget(*expected)

@@ -35,7 +35,7 @@ from PySide6.QtWidgets import (QDockWidget, QFileDialog, QInputDialog, QLabel, Q
 
 from apdesk.commands.points import (AddPointCommand, MovePointCommand, RemovePointCommand, RenamePointCommand,
                                     SetCheckCommand, new_drag_id, push_edit)
-from apdesk.project.model import SIDES, Point, Project, ProjectError
+from apdesk.project.model import SIDES, Point, Project
 from apdesk.qt import settings as prefs
 from apdesk.qt.image_pane import ImagePane, is_image_file
 from apdesk.qt.overlays import Marker, predict_partner
@@ -902,6 +902,17 @@ class MainWindow(QMainWindow):
             return True
         return False
 
+    def _read(self, reader, path: Path, failure: str, warn: bool = False):
+        """``reader(path)``, or ``None`` after telling the operator why it failed (no traceback)."""
+        try:
+            return reader(path)
+        except (OSError, ValueError) as exc:  # FormatError is a ValueError
+            message = getattr(exc, "message", None) or str(exc)
+            self.show_message(f"{failure}: {message}")
+            if warn:
+                QMessageBox.warning(self, failure, f"{path}\n\n{message}")
+            return None
+
     def offer_untitled_recovery(self) -> bool:
         """At start-up: restore the autosave of an untitled project lost in a crash (asks first)."""
         candidate = find_recovery(self.autosaver.directory, None)
@@ -915,10 +926,8 @@ class MainWindow(QMainWindow):
             candidate.unlink(missing_ok=True)
             return False
         from apdesk.io.project_file import load_project  # FORMATS
-        try:
-            project = load_project(candidate)
-        except (OSError, ValueError) as exc:
-            self.show_message(f"The recovery file could not be read: {getattr(exc, 'message', None) or exc}")
+        project = self._read(load_project, candidate, "The recovery file could not be read")
+        if project is None:
             return False
         project.path = None
         self.set_project(project)
@@ -950,13 +959,8 @@ class MainWindow(QMainWindow):
                     source, recovered = candidate, True
                 else:
                     candidate.unlink(missing_ok=True)
-        try:
-            project = load_project(source)
-        except (OSError, ValueError) as exc:
-            message = getattr(exc, "message", None) or str(exc)
-            self.show_message(f"Could not open {path.name}: {message}")
-            if interactive:
-                QMessageBox.warning(self, "Could not open project", f"{path}\n\n{message}")
+        project = self._read(load_project, source, f"Could not open {path.name}", warn=interactive)
+        if project is None:
             return False
         project.path = path.resolve()
         self.set_project(project)
@@ -1018,10 +1022,8 @@ class MainWindow(QMainWindow):
     def import_points(self, path: Path) -> bool:
         from apdesk.commands.points import ReplacePointsCommand
         from apdesk.io.points_csv import read_points_csv  # FORMATS
-        try:
-            points = read_points_csv(path)
-        except (OSError, ValueError) as exc:
-            self.show_message(f"Could not import {Path(path).name}: {getattr(exc, 'message', None) or exc}")
+        points = self._read(read_points_csv, path, f"Could not import {Path(path).name}")
+        if points is None:
             return False
         self.pending = None
         return self._push_edit(ReplacePointsCommand, self.project, points, f"Import {Path(path).name}") is None
