@@ -1,8 +1,9 @@
 """``apdesk rectify``: rectify a photograph of a plane into object coordinates (paper 1.6).
 
-CSV: ``id,x,y,X,Y`` — x, y in pixels (x right, y down, integers at pixel centres), X, Y on
-the plane (X east, Y north); at least 4 points, no three on a line. Exactly 4 points give
-the projectivity of (1.6.5) exactly; more are adjusted by normalised least squares.
+CSV: ``id,x,y,X,Y`` (header optional, see apdesk.io.control_csv) — x, y in pixels (x right,
+y down, integers at pixel centres), X, Y on the plane (X east, Y north); at least 4 points,
+no three on a line. Exactly 4 points give the projectivity of (1.6.5) exactly; more are
+adjusted by normalised least squares.
 The output image (format by extension: .png, .tif, .jpg) is north up at the ground sample
 distance GSD and comes with a world file (.pgw / .tfw / .jgw: A, D, B, E, C, F with C, F the
 centre of the upper-left pixel). Both are written atomically.
@@ -14,7 +15,8 @@ import argparse
 from pathlib import Path
 
 from apdesk.cli._common import CliError, fail, print_json
-from apdesk.cli.resect import read_control_csv
+from apdesk.io.control_csv import PLANE_COLUMNS, read_control_csv
+from apdesk.io.errors import FormatError
 
 
 def register(subparsers) -> None:
@@ -34,16 +36,13 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from apdesk.export.rectify import rectify_plane, write_rectification
-    from apdesk.io.errors import FormatError
     from apdesk.io.images import load_image
 
     try:
-        ids, data = read_control_csv(args.points, ("x", "y", "X", "Y"))
-        try:
-            image = load_image(args.image)
-        except FormatError as exc:
-            raise CliError(exc.code, exc.message) from None
-        rect = rectify_plane(image, data[:, :2], data[:, 2:4], args.gsd)
+        table = read_control_csv(args.points, PLANE_COLUMNS)
+        ids = table.ids
+        image = load_image(args.image)
+        rect = rectify_plane(image, table.column("x", "y"), table.column("X", "Y"), args.gsd)
         if not rect:
             raise CliError(rect.error_code, rect.error_message)
         try:
@@ -52,7 +51,7 @@ def run(args) -> int:
             raise CliError("bad_output", str(exc)) from None
         except OSError as exc:
             raise CliError("write_failed", f"{args.out}: cannot be written ({exc.strerror or exc})") from None
-    except CliError as exc:
+    except (CliError, FormatError) as exc:  # both carry code and message
         return fail(exc.code, exc.message, args.json)
     h, w = rect.image.shape[:2]
     out = {

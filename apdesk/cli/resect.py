@@ -5,7 +5,7 @@ space right-handed with Z up; M = R3(kappa) R2(phi) R1(omega) rotates object int
 space; x = -f m1.(X - XL) / m3.(X - XL), y = -f m2.(X - XL) / m3.(X - XL).
 
 CSV: ``id,x,y,X,Y,Z`` (a header row is optional; blank lines and ``#`` comments are
-skipped). x, y are pixels (x right, y down, integers at pixel centres) converted to film by
+skipped; see apdesk.io.control_csv). x, y are pixels (x right, y down, integers at pixel centres) converted to film by
 ``x_film = (x - px) s``, ``y_film = -(y - py) s``; with ``--film`` they are film mm already.
 The 8-parameter approximation uses the points whose Z equals the first point's Z (the
 plane); the rigorous resection uses all points.
@@ -14,71 +14,19 @@ plane); the rigorous resection uses all points.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
-from pathlib import Path
 
 import numpy as np
 
 from apdesk.cli._common import CliError, fail, print_json
 from apdesk.core.resection import PARAMETER_NAMES, orient_photograph
+from apdesk.io.control_csv import RESECTION_COLUMNS, read_control_csv
+from apdesk.io.errors import FormatError
 
 CONVENTIONS = (
     "film x right, y up, origin at the principal point, mm; object right-handed, Z up; "
     "M = R3(kappa) R2(phi) R1(omega) object->image; x = -f m1.(X-XL)/m3.(X-XL)"
 )
-
-
-def read_control_csv(path: str, columns: tuple[str, ...]) -> tuple[list[str], np.ndarray]:
-    """Read ``id,<columns>`` rows; returns ids and an ``(N, len(columns))`` float array.
-
-    Raises
-    ------
-    CliError
-        ``file_not_found``, ``bad_csv`` (naming the line), ``duplicate_id``, ``bad_number``.
-    """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise CliError("file_not_found", f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CliError("unreadable_file", f"{path}: cannot be read ({exc})") from None
-    ids: list[str] = []
-    rows: list[list[float]] = []
-    expected = 1 + len(columns)
-    first = True
-    for number, fields in enumerate(csv.reader(text.splitlines()), start=1):
-        fields = [f.strip() for f in fields]
-        if not any(fields) or fields[0].startswith("#"):
-            continue
-        if len(fields) != expected:
-            raise CliError("bad_csv", f"{path}, line {number}: expected {expected} fields (id,{','.join(columns)}), got {len(fields)}")
-        values = [_finite_or_none(v) for v in fields[1:]]
-        if first and any(v is None for v in values):  # the header row
-            first = False
-            continue
-        first = False
-        for name, field, value in zip(columns, fields[1:], values):
-            if value is None:
-                raise CliError("bad_number", f"{path}, line {number}, column {name}: {field!r} is not a finite number")
-        if not fields[0]:
-            raise CliError("bad_csv", f"{path}, line {number}: empty id")
-        if fields[0] in ids:
-            raise CliError("duplicate_id", f"{path}, line {number}: point id {fields[0]!r} appears twice")
-        ids.append(fields[0])
-        rows.append(values)
-    if not rows:
-        raise CliError("no_points", f"{path}: no control points")
-    return ids, np.array(rows, float)
-
-
-def _finite_or_none(text: str) -> float | None:
-    try:
-        value = float(text)
-    except ValueError:
-        return None
-    return value if math.isfinite(value) else None
 
 
 def pixels_to_film(xy: np.ndarray, pixel_size: float, principal_point: tuple[float, float]) -> np.ndarray:
@@ -173,7 +121,8 @@ def _print_text(out: dict) -> None:
 
 def run(args) -> int:
     try:
-        ids, data = read_control_csv(args.points, ("x", "y", "X", "Y", "Z"))
+        table = read_control_csv(args.points, RESECTION_COLUMNS)
+        ids, data = table.ids, table.values
         if args.film:
             if args.principal_point is not None:
                 raise CliError("bad_arguments", "--principal-point goes with --pixel-size (film coordinates are about the PP)")
@@ -186,7 +135,7 @@ def run(args) -> int:
             image_mm = pixels_to_film(data[:, :2], args.pixel_size, args.principal_point)
             out_pixel = args.pixel_size
         out = solve_resection(ids, image_mm, data[:, 2:5], float(args.focal))
-    except CliError as exc:
+    except (CliError, FormatError) as exc:
         return fail(exc.code, exc.message, args.json)
     if not args.film:
         for item in out["residuals"] + out["eight_parameter_residuals"]:

@@ -43,6 +43,8 @@ from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayo
 
 from apdesk.core.projectivity import line_segment_in_rectangle
 from apdesk.core.resection import PhotographOrientation, orient_photograph, scheimpflug_line_on_plane
+from apdesk.io.control_csv import OBJECT_COLUMNS, RESECTION_COLUMNS, read_control_csv, write_control_csv
+from apdesk.io.errors import FormatError
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.overlays import Marker
 
@@ -308,28 +310,24 @@ class SinglePhotoWindow(QMainWindow):
 
     def import_csv(self, path: str) -> str:
         """Import ``id,x,y,X,Y,Z`` (points) or ``id,X,Y,Z`` (object coordinates by id); returns a message."""
-        from apdesk.cli._common import CliError
-        from apdesk.cli.resect import read_control_csv
-
         try:
-            ids, data = read_control_csv(path, ("x", "y", "X", "Y", "Z"))
-            for pid, row in zip(ids, data):
+            table = read_control_csv(path, (RESECTION_COLUMNS, OBJECT_COLUMNS))
+        except FormatError as exc:
+            return exc.message
+        if table.columns == RESECTION_COLUMNS:
+            for pid, row in zip(table.ids, table.values):
                 existing = self.point(pid)
                 if existing is None:
                     self.points.append(ControlPoint(pid, (row[0], row[1]), tuple(row[2:5])))
                 else:
                     existing.xy, existing.xyz = (row[0], row[1]), tuple(row[2:5])
-            message = f"{len(ids)} points imported"
-        except CliError as first:
-            try:
-                ids, data = read_control_csv(path, ("X", "Y", "Z"))
-            except CliError:
-                return first.message
-            unknown = [pid for pid in ids if self.point(pid) is None]
-            for pid, row in zip(ids, data):
+            message = f"{len(table)} points imported"
+        else:
+            unknown = [pid for pid in table.ids if self.point(pid) is None]
+            for pid, row in zip(table.ids, table.values):
                 if self.point(pid) is not None:
                     self.point(pid).xyz = tuple(row)
-            message = f"object coordinates of {len(ids) - len(unknown)} points imported"
+            message = f"object coordinates of {len(table) - len(unknown)} points imported"
             if unknown:
                 message += f"; not measured yet: {', '.join(unknown[:8])}"
         self.recompute()
@@ -341,22 +339,23 @@ class SinglePhotoWindow(QMainWindow):
             self.status.setText(self.import_csv(path))
 
     def save_csv(self, path: str) -> None:
-        """Write ``id,x,y,X,Y,Z`` atomically (points without object coordinates are skipped)."""
-        from apdesk.io.atomic import write_text_atomic
+        """Write ``id,x,y,X,Y,Z`` atomically (points without object coordinates are skipped).
 
-        lines = ["id,x,y,X,Y,Z"]
-        for p in self.points:
-            if p.xyz is not None:
-                lines.append(",".join([p.id, *(repr(float(v)) for v in (*p.xy, *p.xyz))]))
-        write_text_atomic(path, "\n".join(lines) + "\n")
+        Raises
+        ------
+        FormatError
+            When the file cannot be written (the old file is then intact).
+        """
+        done = [p for p in self.points if p.xyz is not None]
+        write_control_csv(path, [p.id for p in done], np.array([(*p.xy, *p.xyz) for p in done], float).reshape(-1, 5))
 
     def save_dialog(self) -> None:
         path, _ = QFileDialog.getSaveFileName(self, "Save control points", "control.csv", "CSV (*.csv)")
         if path:
             try:
                 self.save_csv(path)
-            except OSError as exc:
-                QMessageBox.warning(self, "apdesk", f"Cannot write {path}: {exc}")
+            except FormatError as exc:
+                QMessageBox.warning(self, "apdesk", exc.message)
 
     # ---------------------------------------------------------------- persistence
     SECTION = "single_photo"
@@ -417,7 +416,6 @@ class SinglePhotoWindow(QMainWindow):
         """The photograph's pixels: re-read from its file (exact), else the display base level."""
         path = self.pane.path
         if path is not None and Path(path).exists():
-            from apdesk.io.errors import FormatError
             from apdesk.io.images import load_image
 
             try:
