@@ -112,11 +112,20 @@ def _project_path(args: Any) -> tuple[Path | None, str | None]:
     return None, None
 
 
+def _no_display() -> bool:
+    """True on Linux without an X11 / Wayland display and no explicit Qt platform (Qt would abort)."""
+    return (sys.platform.startswith("linux") and not os.environ.get("QT_QPA_PLATFORM")
+            and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"))
+
+
 def run_gui(args: Any) -> int:
     """Entry point of ``apdesk`` without a subcommand (see the module docstring)."""
     screenshot = getattr(args, "screenshot", None)
     if screenshot:
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    elif _no_display():
+        return _error("no display to open the workspace on (DISPLAY / WAYLAND_DISPLAY unset); "
+                      "use --screenshot PNG for a headless rendering, or the subcommands (apdesk solve --help)")
     project_path, problem = _project_path(args)
     if problem:
         return _error(problem)
