@@ -243,8 +243,9 @@ def _correction_matrix(theta: float, x1_centre: float, x1_spread: float) -> np.n
     return C
 
 
-def _choose_projective_correction(Gs: Sequence[np.ndarray], sizes: Sequence[tuple[int, int]]) -> np.ndarray:
-    """The correction (3x3) minimising :func:`_projective_distortion`; identity if θ = 0 is already best."""
+def _choose_projective_correction(Gs: Sequence[np.ndarray],
+                                  sizes: Sequence[tuple[int, int]]) -> tuple[np.ndarray, float]:
+    """The correction (3x3) minimising :func:`_projective_distortion` and its θ; identity if θ = 0 is best."""
     x1 = []
     for G, size in zip(Gs, sizes):
         q = _sample_grid(size, 5) @ G.T
@@ -263,7 +264,7 @@ def _choose_projective_correction(Gs: Sequence[np.ndarray], sizes: Sequence[tupl
     thetas = np.linspace(-math.pi / 2, math.pi / 2, 721)[:-1]
     costs = np.array([cost(t) for t in thetas])
     if not np.any(np.isfinite(costs)):
-        return np.eye(3), 0.0  # type: ignore[return-value]
+        return np.eye(3), 0.0
     k = int(np.argmin(costs))
     lo, hi = thetas[k] - math.pi / 720, thetas[k] + math.pi / 720
     golden = (math.sqrt(5) - 1) / 2
@@ -281,7 +282,7 @@ def _choose_projective_correction(Gs: Sequence[np.ndarray], sizes: Sequence[tupl
     theta = (lo + hi) / 2
     if cost(0.0) <= cost(theta) * (1 + 1e-9):
         theta = 0.0
-    return _correction_matrix(theta, x1c, spread), theta  # type: ignore[return-value]
+    return _correction_matrix(theta, x1c, spread), theta
 
 
 def _project(G: np.ndarray, pts: np.ndarray) -> np.ndarray:
