@@ -76,7 +76,7 @@ def test_guided_clicks_build_basic_and_homologous_points(qtbot, window, stereo_s
         assert made.right == pytest.approx(landed_right, abs=1e-9)
         assert made.left == pytest.approx(p.left, abs=_tolerance(window, "left"))
         if i == 3:
-            assert "homologous" in window.banner.text()
+            assert "needed for a solution" in window.banner.text()
     assert [q.role for q in window.project.points[:5]] == ["G0", "G1", "G2", "G3", None]
     _wait_solved(qtbot, window)
     assert window.solution
@@ -180,12 +180,20 @@ def test_hover_draws_the_line_in_the_other_pane(qtbot, window, stereo_scene):
     _wait_solved(qtbot, window)
     pane = window.panes["left"]
     pos = pane.pixel_to_widget(300.0, 200.0).toPoint()
+    geometry = pane.view.geometry()
+    qtbot.wait(15)  # pyqtgraph's mouse rate limit
     qtbot.mouseMove(pane.view.viewport(), pos)
     qtbot.waitUntil(lambda: window.panes["right"].hover_line.isVisible(), timeout=2000)
+    assert pane.view.geometry() == geometry  # hovering must not shift the layout
     xy = pane.widget_to_pixel(pos)
     expected = window.epipolar_line("left", xy)
     assert window.panes["right"].hover_line.line == pytest.approx(expected, abs=1e-6)
     assert "x" in window.coord_label.text() and f"{xy[0]:.2f}" in window.coord_label.text()
+    off = pane.pixel_to_widget(300.0, -40.0).toPoint()  # above the photograph, still in the pane
+    qtbot.wait(15)  # pyqtgraph's mouse rate limit
+    qtbot.mouseMove(pane.view.viewport(), off)
+    qtbot.waitUntil(lambda: not window.panes["right"].hover_line.isVisible(), timeout=2000)
+    assert window.coord_label.text() == ""
 
 
 def test_edit_actions_delete_rename_check(qtbot, window, stereo_scene, monkeypatch):

@@ -228,8 +228,7 @@ class ImagePane(QWidget):
         self.title.setObjectName("paneTitle")
         self.title.setStyleSheet("#paneTitle { padding: 3px 8px; font-weight: 600; color: #dddddd;"
                                  " background: #2b2d31; }")
-        self.placeholder = QLabel(f"Drop the {side} photograph here\nor use File ▸ Open {side} image…",
-                                  self.view)
+        self.placeholder = QLabel(self._empty_text(), self.view)
         self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
         self.placeholder.setStyleSheet("color: #9aa0a6; font-size: 13pt; background: transparent;")
         self.placeholder.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents, True)
@@ -252,6 +251,9 @@ class ImagePane(QWidget):
         self.view.scene().sigMouseMoved.connect(self._mouse_moved)
 
     # ---- image ---------------------------------------------------------------
+    def _empty_text(self) -> str:
+        return f"Drop the {self.side} photograph here\nor use File ▸ Open {self.side} image…"
+
     @property
     def image_size(self) -> tuple[int, int] | None:
         """``(width, height)`` of the shown image, ``None`` when empty."""
@@ -269,6 +271,7 @@ class ImagePane(QWidget):
         self._patch = None
         self.placeholder.setVisible(pyramid is None)
         if pyramid is None:
+            self.placeholder.setText(self._empty_text())
             self.image_item.clear()
             self.title.setText(f"{self.side.capitalize()} photograph")
             return
@@ -295,6 +298,8 @@ class ImagePane(QWidget):
         path = Path(path)
         self.loading = True
         self.path = path
+        self.placeholder.setText(f"Loading {path.name}…")
+        self.placeholder.setVisible(True)
         task = _ImageLoadTask(path, self._generation)
         task.signals.done.connect(self._load_done)
         self._current_task = task  # keep the signals object alive
@@ -394,7 +399,10 @@ class ImagePane(QWidget):
             return
         p = self.viewbox.mapSceneToView(scene_pos)
         x, y = p.x(), p.y()
-        if not (math.isfinite(x) and math.isfinite(y)):
+        x_min, y_min, x_max, y_max = self.image_rect()
+        if not (math.isfinite(x) and math.isfinite(y)) or not (x_min <= x <= x_max and y_min <= y <= y_max):
+            self.show_cursor(None)
+            self.hover_left.emit(self.side)  # off the photograph: nothing to measure there
             return
         self.show_cursor((x, y))
         self.hovered.emit(self.side, x, y)

@@ -201,8 +201,9 @@ class MainWindow(QMainWindow):
         font.setPointSizeF(12.5)
         font.setBold(True)
         self.banner.setFont(font)
-        self.banner.setMinimumHeight(34)
-        self.banner.setWordWrap(True)
+        # one line, fixed height: a banner that re-wraps would shift the panes under the cursor
+        self.banner.setFixedHeight(34)
+        self.banner.setWordWrap(False)
 
         central = QWidget()
         layout = QVBoxLayout(central)
@@ -834,9 +835,8 @@ class MainWindow(QMainWindow):
         next_id = self.project.next_id()
         if n < MIN_POINTS:
             more = MIN_POINTS - n
-            return "guide", (f"Click homologous point {next_id} in either image, then in the other — "
-                             f"{more} more point{'s' if more > 1 else ''} needed for a solution "
-                             f"({RECOMMENDED_POINTS}+ recommended)")
+            return "guide", (f"Click point {next_id} in one image, then in the other — {more} more "
+                             f"needed for a solution ({RECOMMENDED_POINTS}+ recommended)")
         if self.solution is None:
             return "warn", f"{n} points measured — the solver is not available in this build"
         if not self.solution:
@@ -852,6 +852,7 @@ class MainWindow(QMainWindow):
     def _update_banner(self) -> None:
         style, text = self._banner_state()
         self.banner.setText("  " + text)
+        self.banner.setToolTip(text)
         self.banner.setStyleSheet(f"#banner {{ {_BANNER_STYLES[style]} padding: 4px 10px; }}")
         if self.solution is not None:
             if self.solution:
