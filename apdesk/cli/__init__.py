@@ -17,8 +17,27 @@ from apdesk.cli._common import EXIT_BAD_INPUT, fail
 SUBCOMMANDS = ("solve", "export", "resect", "rectify")
 
 
+class ArgumentError(Exception):
+    """argparse found the command line malformed (reported once, by :func:`main`)."""
+
+    def __init__(self, parser: argparse.ArgumentParser, message: str):
+        super().__init__(message)
+        self.parser = parser
+        self.message = message
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser that raises instead of exiting, so ``--json`` can report the error as JSON.
+
+    Subparsers inherit the class (``add_subparsers`` uses ``type(self)``).
+    """
+
+    def error(self, message: str):  # type: ignore[override]
+        raise ArgumentError(self, message)
+
+
 def _subcommand_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="apdesk", description="Algebro-projective photogrammetry workspace")
+    parser = _Parser(prog="apdesk", description="Algebro-projective photogrammetry workspace")
     parser.add_argument("--version", action="version", version=f"apdesk {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
@@ -33,7 +52,7 @@ def _subcommand_parser() -> argparse.ArgumentParser:
 
 
 def _gui_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="apdesk",
         description="Algebro-projective photogrammetry workspace. "
         f"Headless subcommands: {', '.join(SUBCOMMANDS)} (see 'apdesk solve --help').",
@@ -48,11 +67,17 @@ def _gui_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in SUBCOMMANDS:
-        parser = _subcommand_parser()
-        args = parser.parse_args(argv)
-        return int(args.run(args) or 0)
-    args = _gui_parser().parse_args(argv)
+    try:
+        if argv and argv[0] in SUBCOMMANDS:
+            args = _subcommand_parser().parse_args(argv)
+            return int(args.run(args) or 0)
+        args = _gui_parser().parse_args(argv)
+    except ArgumentError as exc:
+        where = exc.parser.prog.removeprefix("apdesk").strip()
+        message = f"{where}: {exc.message}" if where else exc.message
+        if "--json" not in argv:
+            exc.parser.print_usage(sys.stderr)
+        return fail("bad_arguments", message, as_json="--json" in argv)
     try:
         from apdesk.qt.app import run_gui
     except ImportError as exc:  # Qt missing or broken: say so, no traceback
