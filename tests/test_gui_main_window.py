@@ -379,3 +379,30 @@ def test_untitled_recovery_is_offered_at_start(qtbot, window, stereo_scene, monk
     window.set_project(Project())
     assert window.offer_untitled_recovery()
     assert len(window.project) == 5 and window.is_modified() and window.project.path is None
+
+
+def test_screenshot_refuses_a_project_whose_photographs_are_missing(qtbot, tmp_path, stereo_scene):
+    from apdesk.io.project_file import save_project
+    from apdesk.qt.app import run_gui
+
+    project = Project()
+    project.replace_points(stereo_scene[0])
+    project.set_image("left", tmp_path / "gone.png")
+    path = tmp_path / "p.apdesk.json"
+    save_project(project, path)
+    png = tmp_path / "shot.png"
+    assert run_gui(Namespace(project=str(path), demo=False, screenshot=str(png), select=None)) == 2
+    assert not png.exists()
+
+
+def test_tools_open_the_export_and_single_photo_windows(qtbot, window, stereo_scene):
+    pytest.importorskip("apdesk.qt.export_dialog")
+    pytest.importorskip("apdesk.qt.single_photo")
+    _load_points(window, stereo_scene[0])
+    _wait_solved(qtbot, window)
+    window.act_export_normal.trigger()
+    window.act_single_photo.trigger()
+    assert getattr(window, "_export_dialog", None) is not None
+    assert getattr(window, "single_photo_window", None) is not None
+    for w in (window._export_dialog, window.single_photo_window):
+        w.close()

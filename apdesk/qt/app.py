@@ -84,6 +84,9 @@ def render_screenshot(window, path: Path, select: str | None = None) -> str | No
 
     if not wait_until_ready(window):
         return "the images did not load in time"
+    for side, pane in window.panes.items():
+        if pane.load_error:
+            return f"the {side} photograph could not be loaded: {pane.load_error}"
     window.fit_all()
     if select:
         if select not in window.project:

@@ -194,6 +194,7 @@ class ImagePane(QWidget):
         self.pyramid: DisplayPyramid | None = None
         self.path: Path | None = None
         self.loading = False
+        self.load_error: str | None = None  # why the last file could not be shown
         self._generation = 0
         self._patch: DisplayPatch | None = None
 
@@ -297,6 +298,7 @@ class ImagePane(QWidget):
             return
         path = Path(path)
         self.loading = True
+        self.load_error = None
         self.path = path
         self.placeholder.setText(f"Loading {path.name}…")
         self.placeholder.setVisible(True)
@@ -309,6 +311,7 @@ class ImagePane(QWidget):
         if generation != self._generation:
             return  # a newer request superseded this one
         self.loading = False
+        self.load_error = (message or "unknown error") if pyramid is None else None
         self.set_pyramid(pyramid, self.path if pyramid is not None else None)
         if pyramid is None:
             self.placeholder.setText(f"Could not load the {self.side} photograph:\n{message}")
