@@ -406,3 +406,22 @@ def test_tools_open_the_export_and_single_photo_windows(qtbot, window, stereo_sc
     assert getattr(window, "single_photo_window", None) is not None
     for w in (window._export_dialog, window.single_photo_window):
         w.close()
+
+
+def test_a_failed_solve_is_a_message_in_the_banner_not_a_dialog(qtbot, window, stereo_scene, monkeypatch):
+    from dataclasses import replace
+
+    def no_dialog(*args, **kwargs):
+        raise AssertionError("no modal dialog on a failed solve")
+
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.warning", no_dialog)
+    points = list(stereo_scene[0][:10])
+    g0, g1 = points[0], points[1]
+    mid = lambda a, b: ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)  # noqa: E731
+    points[2] = replace(points[2], left=mid(g0.left, g1.left), right=mid(g0.right, g1.right))  # G2 on G0-G1
+    _load_points(window, points)
+    _wait_solved(qtbot, window)
+    assert not window.solution
+    text = window.banner.text()
+    assert text.strip().startswith("No solution:") and "nan" not in text.lower()
+    assert "#8b1e1e" in window.banner.styleSheet()
