@@ -29,6 +29,7 @@ oriented(object)
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,8 +37,8 @@ from pathlib import Path
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtGui import QColor, QFont
-from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
+from PySide6.QtGui import QColor, QFont, QKeySequence, QUndoCommand, QUndoStack
+from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QHeaderView, QLabel,
                                QMainWindow, QMessageBox, QPlainTextEdit, QPushButton, QSplitter, QTableWidget,
                                QTableWidgetItem, QVBoxLayout, QWidget)
 
@@ -53,6 +54,8 @@ RESIDUAL_COLOR = QColor("#ff3b3b")
 HORIZON_COLOR = QColor("#ffd54a")
 #: The longest residual vector is drawn about this fraction of the image diagonal.
 VECTOR_FRACTION = 0.06
+#: Residuals below this (px) are rounding noise of exact data: no vectors are drawn.
+NEGLIGIBLE_RESIDUAL_PX = 1e-4
 
 
 @dataclass
@@ -103,6 +106,7 @@ class SinglePhotoWindow(QMainWindow):
         self.vector_factor = 1.0
         self.horizon_visible = False
         self._restoring = False
+        self._project_seen = self._project()
 
         self.pane = ImagePane(side)
         self.residual_item = pg.PlotCurveItem(pen=pg.mkPen(RESIDUAL_COLOR, width=2), connect="pairs")
@@ -151,10 +155,14 @@ class SinglePhotoWindow(QMainWindow):
         self.table.verticalHeader().setVisible(False)
         self.table.setSelectionBehavior(QTableWidget.SelectionBehavior.SelectRows)
         self.table.setSelectionMode(QTableWidget.SelectionMode.SingleSelection)
-        self.table.horizontalHeader().setStretchLastSection(True)
+        header = self.table.horizontalHeader()
+        for col in range(len(COLUMNS)):  # the typed object coordinates take the spare width
+            header.setSectionResizeMode(col, QHeaderView.ResizeMode.Stretch if COLUMNS[col] in "XYZ"
+                                        else QHeaderView.ResizeMode.ResizeToContents)
 
         self.results = QPlainTextEdit()
         self.results.setReadOnly(True)
+        self.results.setLineWrapMode(QPlainTextEdit.LineWrapMode.NoWrap)
         mono = QFont("monospace")
         mono.setStyleHint(QFont.StyleHint.Monospace)
         self.results.setFont(mono)
@@ -189,6 +197,13 @@ class SinglePhotoWindow(QMainWindow):
         self.btn_save.clicked.connect(self.save_dialog)
         self.btn_remove.clicked.connect(self.remove_selected)
         self.btn_rectify.clicked.connect(self.rectify_dialog)
+        stack = self._undo_stack()
+        if stack is not None:  # the workspace's history: Ctrl+Z works in this window too
+            for make, text, key in ((stack.createUndoAction, "&Undo", QKeySequence.StandardKey.Undo),
+                                    (stack.createRedoAction, "&Redo", QKeySequence.StandardKey.Redo)):
+                action = make(self, text)
+                action.setShortcut(key)
+                self.addAction(action)
         self._restoring = True  # the empty start must not overwrite a saved state
         self.set_side(side)
         self._restoring = False
@@ -363,6 +378,10 @@ class SinglePhotoWindow(QMainWindow):
     def _project(self):
         return getattr(self.main_window, "project", None)
 
+    def _undo_stack(self) -> QUndoStack | None:
+        stack = getattr(self.main_window, "undo_stack", None)
+        return stack if isinstance(stack, QUndoStack) else None
+
     def state(self) -> dict:
         """The JSON-serialisable state kept in the project file's ``"single_photo"`` section."""
         return {
@@ -375,20 +394,52 @@ class SinglePhotoWindow(QMainWindow):
         }
 
     def _store_in_project(self) -> None:
+        """Write the state into the project: one undo step on the workspace's stack.
+
+        The workspace's undo stack is its record of unsaved changes, so the step both marks
+        the project modified and lets Ctrl+Z (in either window) take the edit back.
+        """
         project = self._project()
         if project is None or self._restoring:
             return
+        if project is not self._project_seen:  # the workspace opened another document
+            self._adopt_project()
+            return
         old = project.extra_sections.get(self.SECTION)
         new = self.state()
-        if old != new:
+        if old == new:
+            return
+        stack = self._undo_stack()
+        if stack is None:
             project.extra_sections[self.SECTION] = new
+        else:
+            stack.push(SinglePhotoEditCommand(self, project, old, new))
 
-    def restore_from_project(self) -> bool:
-        """Restore camera and points saved in the project; False when there is nothing (valid)."""
-        project = self._project()
-        data = getattr(project, "extra_sections", {}).get(self.SECTION) if project is not None else None
-        if not isinstance(data, dict):
-            return False
+    def _adopt_project(self) -> None:
+        """Show the workspace's current project: its saved section, else its control points."""
+        self._project_seen = self._project()
+        if not self.restore_from_project():
+            self._restoring = True
+            try:
+                self.points = []
+                self.selected_id = None
+                self.load_from_project()
+            finally:
+                self._restoring = False
+
+    def apply_state(self, data: dict | None) -> bool:
+        """Show a saved state (no undo step); ``None``: the project's own control points.
+
+        Returns False (and changes nothing) when ``data`` is not a valid state.
+        """
+        if data is None:
+            self._restoring = True
+            try:
+                self.points = []
+                self.load_from_project()
+            finally:
+                self._restoring = False
+            return True
         try:
             points = [ControlPoint(str(d["id"]), (float(d["xy"][0]), float(d["xy"][1])),
                                    None if d.get("xyz") is None else tuple(float(v) for v in d["xyz"]))
@@ -396,7 +447,10 @@ class SinglePhotoWindow(QMainWindow):
             camera = (float(data["focal_mm"]), float(data["pixel_size_mm"]),
                       tuple(float(v) for v in data["principal_point_px"]))
             side = data.get("side", self.side)
-        except (KeyError, TypeError, ValueError, IndexError):
+        except (AttributeError, KeyError, TypeError, ValueError, IndexError):
+            return False
+        finite = [camera[0], camera[1], *camera[2]] + [v for p in points for v in (*p.xy, *(p.xyz or ()))]
+        if len(camera[2]) != 2 or not all(math.isfinite(v) for v in finite):
             return False
         self._restoring = True
         try:
@@ -406,10 +460,19 @@ class SinglePhotoWindow(QMainWindow):
                 self.set_side(side)
             self.set_camera(camera[0], camera[1], (camera[2][0], camera[2][1]))
             self.points = points
+            if self.point(self.selected_id or "") is None:
+                self.selected_id = None
+            self.recompute()
         finally:
             self._restoring = False
-        self.recompute()
         return True
+
+    def restore_from_project(self) -> bool:
+        """Restore camera and points saved in the project; False when there is nothing (valid)."""
+        project = self._project()
+        self._project_seen = project
+        data = getattr(project, "extra_sections", {}).get(self.SECTION) if project is not None else None
+        return isinstance(data, dict) and self.apply_state(data)
 
     # ---------------------------------------------------------------- rectification
     def _image_pixels(self) -> np.ndarray | None:
@@ -487,10 +550,11 @@ class SinglePhotoWindow(QMainWindow):
                     item = QTableWidgetItem(text)
                     if col in (1, 2, 6, 7):
                         item.setFlags(item.flags() & ~Qt.ItemFlag.ItemIsEditable)
+                    if col > 0:
+                        item.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
                     self.table.setItem(row, col, item)
                 if p.id == self.selected_id:
                     self.table.selectRow(row)
-            self.table.resizeColumnsToContents()
         finally:
             self._filling = False
 
@@ -499,20 +563,33 @@ class SinglePhotoWindow(QMainWindow):
             return
         p = self.points[row]
         text = self.table.item(row, col).text().strip()
+        message = ""
         if col == 0:
-            if text and self.point(text) is None:
+            if not text:
+                message = f"Point {p.id}: an id must not be empty"
+            elif text != p.id and self.point(text) is not None:
+                message = f"Point {p.id}: the id {text!r} is already used"
+            else:
                 p.id = text
+                if self.selected_id is not None and self.point(self.selected_id) is None:
+                    self.selected_id = text
         elif col in (3, 4, 5):
-            values = [self.table.item(row, c).text().strip() if self.table.item(row, c) else "" for c in (3, 4, 5)]
+            # the other two keep their exact values (the table shows them rounded)
+            values = [repr(v) for v in p.xyz] if p.xyz is not None else list(p.typed)
+            values[col - 3] = text
             p.typed = tuple(values)
             try:
                 xyz = tuple(float(v) for v in values)
                 p.xyz = xyz if all(math.isfinite(v) for v in xyz) else None
             except ValueError:
                 p.xyz = None  # incomplete: the point waits for all three
-            if p.xyz is None and any(values):
-                self.status.setText(f"Point {p.id}: X, Y, Z must be three numbers")
+            if p.xyz is None and all(values):
+                message = f"Point {p.id}: X, Y, Z must be three finite numbers"
+            elif p.xyz is None:
+                message = f"Point {p.id}: waiting for {', '.join(n for n, v in zip('XYZ', values) if not v)}"
         self.recompute()
+        if message:
+            self.status.setText(message)
 
     def _on_table_selection(self) -> None:
         if self._filling:
@@ -559,49 +636,59 @@ class SinglePhotoWindow(QMainWindow):
         if not self.solution:
             self.status.setText(self.solution.error_message)
         else:
-            self.status.setText(f"Oriented from {len(usable)} control points")
+            rms_px = self.solution.resection.rms_image / self.pixel_size.value()
+            self.status.setText(f"Oriented from {len(usable)} control points, rms {rms_px:.3g} px")
         self.oriented.emit(self.solution)
 
     def report_text(self) -> str:
+        """The results panel: refined orientation first, then how it was reached, then the conventions."""
         sol = self.solution
-        lines = ["Conventions: film x right, y up, origin at the principal point [mm];",
-                 "  x_film = (x - px) s, y_film = -(y - py) s; object right-handed, Z up;",
-                 "  M = R3(kappa) R2(phi) R1(omega) object -> image, x = -f m1.(X-XL)/m3.(X-XL)", ""]
+        conventions = ["Conventions",
+                       "  film: x right, y up, origin at the principal point [mm]",
+                       "        x_film = (x - px) s,  y_film = -(y - py) s",
+                       "  object: right-handed, Z up",
+                       "  M = R3(kappa) R2(phi) R1(omega), object -> image",
+                       "  x = -f m1.(X - XL) / m3.(X - XL), y likewise with m2"]
         if sol is None:
-            return "\n".join(lines)
+            return "\n".join(conventions)
+        lines: list[str] = []
+        if not sol:
+            lines += [f"Not oriented: {sol.error_message}", ""]
         fit, ap, res = sol.fit, sol.approximation, sol.resection
-        if fit:
-            lines.append(f"8-parameter transformation (film mm -> plane), {int(sol.plane.sum())} points on Z = plane:")
-            c = fit.as_dict()
-            lines.append("  " + "  ".join(f"{k}={c[k]:.6g}" for k in ("a0", "a1", "a2")))
-            lines.append("  " + "  ".join(f"{k}={c[k]:.6g}" for k in ("b0", "b1", "b2")))
-            lines.append("  " + "  ".join(f"{k}={c[k]:.6g}" for k in ("c1", "c2")))
-            lines.append(f"  rms: {fit.rms_plane:.4g} on the plane, {1000 * fit.rms_image:.2f} µm in the image")
-        if ap:
-            o, p_, k = (math.degrees(v) for v in ap.parameters[:3])
-            lines += ["", "Approximation (8 parameters + f):",
-                      f"  omega {o:10.5f}°  phi {p_:10.5f}°  kappa {k:10.5f}°   tilt {math.degrees(ap.tilt):.4f}°",
-                      f"  XL {ap.XL:.3f}  YL {ap.YL:.3f}  ZL {ap.ZL:.3f}"
-                      + ("   (vertical branch)" if ap.vertical else "")
-                      + ("   (XL, YL anchored on the PP)" if ap.anchored and not ap.vertical else "")]
         if res:
             p, s = res.parameters, res.sigma
-            lines += ["", f"Refined (collinearity resection, {len(res.residuals)} points, {res.iterations} iterations):",
-                      f"  omega {math.degrees(p[0]):10.5f}° ± {math.degrees(s[0]):.5f}",
-                      f"  phi   {math.degrees(p[1]):10.5f}° ± {math.degrees(s[1]):.5f}",
-                      f"  kappa {math.degrees(p[2]):10.5f}° ± {math.degrees(s[2]):.5f}",
-                      f"  XL {p[3]:.3f} ± {s[3]:.3f}   YL {p[4]:.3f} ± {s[4]:.3f}   ZL {p[5]:.3f} ± {s[5]:.3f}",
+            lines += [f"Refined: collinearity resection, {len(res.residuals)} points, {res.iterations} iterations",
+                      f"  omega {math.degrees(p[0]):11.5f}° ± {math.degrees(s[0]):.5f}°",
+                      f"  phi   {math.degrees(p[1]):11.5f}° ± {math.degrees(s[1]):.5f}°",
+                      f"  kappa {math.degrees(p[2]):11.5f}° ± {math.degrees(s[2]):.5f}°",
+                      f"  XL {p[3]:.3f} ± {s[3]:.3f}",
+                      f"  YL {p[4]:.3f} ± {s[4]:.3f}",
+                      f"  ZL {p[5]:.3f} ± {s[5]:.3f}",
                       f"  rms image residual {1000 * res.rms_image:.2f} µm "
-                      f"({res.rms_image / self.pixel_size.value():.3f} px), sigma0 {1000 * res.sigma0:.2f} µm"]
+                      f"({res.rms_image / self.pixel_size.value():.3f} px)",
+                      f"  sigma0 {1000 * res.sigma0:.2f} µm"]
             S = scheimpflug_line_on_plane(res.M, p[3:], float(np.asarray(self._control()[2])[0, 2]))
             if S is not None:
                 (X, Y), (dx, dy) = S
                 azimuth = math.degrees(math.atan2(dx, dy)) % 180.0
-                lines.append(f"  Scheimpflug line S (plane ∩ lens plane): through X {X:.1f}, Y {Y:.1f}, "
-                             f"azimuth {azimuth:.2f}° (its image is at infinity)")
-        if not sol:
-            lines += ["", f"Not oriented: {sol.error_message}"]
-        return "\n".join(lines)
+                lines += ["  Scheimpflug line S (control plane ∩ lens plane):",
+                          f"    through X {X:.1f}, Y {Y:.1f}, azimuth {azimuth:.2f}° (image at infinity)"]
+            lines.append("")
+        if ap:
+            o, p_, k = (math.degrees(v) for v in ap.parameters[:3])
+            branch = " (vertical branch)" if ap.vertical else (" (XL, YL anchored on the PP)" if ap.anchored else "")
+            lines += [f"Approximation from the 8 parameters and f{branch}",
+                      f"  omega {o:11.5f}°   phi {p_:11.5f}°   kappa {k:11.5f}°",
+                      f"  tilt  {math.degrees(ap.tilt):11.5f}°",
+                      f"  XL {ap.XL:.3f}   YL {ap.YL:.3f}   ZL {ap.ZL:.3f}", ""]
+        if fit:
+            z_plane = float(self._control()[2][0, 2])
+            c = fit.as_dict()
+            lines += [f"8-parameter transformation, film mm -> plane ({int(sol.plane.sum())} points on Z = {z_plane:g})"]
+            lines += ["  " + "   ".join(f"{k} = {c[k]:<12.6g}" for k in row).rstrip()
+                      for row in (("a0", "a1", "a2"), ("b0", "b1", "b2"), ("c1", "c2"))]
+            lines += [f"  rms {fit.rms_plane:.4g} on the plane, {1000 * fit.rms_image:.2f} µm in the image", ""]
+        return "\n".join(lines + conventions)
 
     # ---------------------------------------------------------------- drawing
     def _update_markers(self) -> None:
@@ -615,15 +702,19 @@ class SinglePhotoWindow(QMainWindow):
         size = self.pane.image_size
         sol = self.solution
         residuals = self._residuals_by_id()
+        s = self.pixel_size.value()
+        longest = max((float(np.hypot(*r)) for r in residuals.values()), default=0.0) / s  # px
+        self.vector_factor = 1.0
         if size is None or not residuals:
             self.residual_item.setData([], [])
             self.scale_note.setText("")
+        elif longest < NEGLIGIBLE_RESIDUAL_PX:
+            # exact data: magnifying rounding noise to a visible length would only mislead
+            self.residual_item.setData([], [])
+            self.scale_note.setText(f"Residuals below {NEGLIGIBLE_RESIDUAL_PX:g} px: no vectors drawn")
         else:
-            w, h = size
-            s = self.pixel_size.value()
-            longest = max(float(np.hypot(*r)) for r in residuals.values()) / s  # px
-            target = VECTOR_FRACTION * math.hypot(w, h)
-            self.vector_factor = nice_factor(target / longest) if longest > 0 else 1.0
+            target = VECTOR_FRACTION * math.hypot(*size)
+            self.vector_factor = nice_factor(target / longest)
             xs, ys = [], []
             for p in self.points:
                 r = residuals.get(p.id)
@@ -652,6 +743,76 @@ class SinglePhotoWindow(QMainWindow):
         self.horizon_visible = segment is not None
 
 
+def describe_edit(old: dict | None, new: dict) -> tuple[str, str | None]:
+    """Undo text of a change of the single-photo state, and a merge key (camera edits merge)."""
+    if old is None:
+        return "Single photograph: start", None
+    if old.get("side") != new.get("side"):
+        return f"Single photograph: {new.get('side')} photograph", None
+    camera = ("focal_mm", "pixel_size_mm", "principal_point_px")
+    if any(old.get(k) != new.get(k) for k in camera):
+        return "Single photograph: camera", "camera"
+    before = {p["id"]: p for p in old.get("points", [])}
+    after = {p["id"]: p for p in new.get("points", [])}
+    added = [i for i in after if i not in before]
+    removed = [i for i in before if i not in after]
+    if len(added) == 1 and not removed:
+        return f"Single photograph: measure {added[0]}", None
+    if len(removed) == 1 and not added:
+        return f"Single photograph: remove {removed[0]}", None
+    if len(added) == 1 and len(removed) == 1:
+        return f"Single photograph: rename {removed[0]} -> {added[0]}", None
+    changed = [i for i in after if i in before and before[i] != after[i]]
+    if len(changed) == 1 and not added and not removed:
+        what = "move" if before[changed[0]]["xy"] != after[changed[0]]["xy"] else "object coordinates of"
+        return f"Single photograph: {what} {changed[0]}", None
+    return "Single photograph: control points", None
+
+
+class SinglePhotoEditCommand(QUndoCommand):
+    """One edit of the project's ``"single_photo"`` section, on the workspace's undo stack.
+
+    Holds the section before and after (plain JSON data); ``redo``/``undo`` put one of
+    them into the project and, except on the first ``redo`` (the window already shows
+    it), into the window. Consecutive camera edits of one window merge into one step.
+    """
+
+    MERGE_ID = 0x53504854  # "SPHT"
+
+    def __init__(self, window: "SinglePhotoWindow", project, old: dict | None, new: dict) -> None:
+        text, self.merge_key = describe_edit(old, new)
+        super().__init__(text)
+        self.window, self.project = window, project
+        self.old, self.new = copy.deepcopy(old), copy.deepcopy(new)
+        self._first = True
+
+    def id(self) -> int:  # Qt override
+        return self.MERGE_ID if self.merge_key else -1
+
+    def mergeWith(self, other) -> bool:  # Qt override
+        if not isinstance(other, SinglePhotoEditCommand) or other.merge_key != self.merge_key \
+                or other.window is not self.window or other.project is not self.project:
+            return False
+        self.new = other.new
+        return True
+
+    def redo(self) -> None:  # Qt override
+        self._put(self.new, show=not self._first)
+        self._first = False
+
+    def undo(self) -> None:  # Qt override
+        self._put(self.old, show=True)
+
+    def _put(self, state: dict | None, show: bool) -> None:
+        sections = self.project.extra_sections
+        if state is None:
+            sections.pop(SinglePhotoWindow.SECTION, None)
+        else:
+            sections[SinglePhotoWindow.SECTION] = copy.deepcopy(state)
+        if show and self.window._project() is self.project:
+            self.window.apply_state(state)
+
+
 class _Blocked:
     """Block the signals of some widgets for a ``with`` block."""
 
@@ -678,8 +839,9 @@ def open_single_photo(main_window) -> SinglePhotoWindow:
         window = SinglePhotoWindow(main_window, side)
         window.setWindowFlag(Qt.WindowType.Window, True)
         main_window.single_photo_window = window
-        if not window.restore_from_project():
-            window.load_from_project()
+        window._adopt_project()  # opening the tool is no edit: nothing is pushed
+    elif window._project_seen is not getattr(main_window, "project", None):
+        window._adopt_project()
     window.show()
     window.raise_()
     window.activateWindow()
