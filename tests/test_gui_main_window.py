@@ -221,6 +221,7 @@ def test_save_load_round_trip_and_recent_files(qtbot, window, stereo_scene, tmp_
     window.set_project(Project())
     assert window.open_project(path, interactive=False)
     assert window.project.points == saved
+    assert not window.is_modified()  # opening is no edit
     assert window.project.images["left"] == (tmp_path / "l.png").resolve()
     from apdesk.qt.settings import recent_files
     assert recent_files(isolated_settings)[0] == path.resolve()

@@ -551,7 +551,10 @@ class MainWindow(QMainWindow):
             self._solve_in_worker = False
         if self._results is not None and solution is not None:
             n_points = sum(1 for p in self.project if p.is_paired and not p.check)
-            self._results.show_solution(solution, n_points)
+            if n_points == 0 and hasattr(self._results, "clear"):
+                self._results.clear()  # nothing measured yet: no "failure" to report
+            else:
+                self._results.show_solution(solution, n_points)
         if self._table is not None and hasattr(self._table, "set_solution"):
             self._table.set_solution(solution)
         self.refresh_overlays()
@@ -860,7 +863,8 @@ class MainWindow(QMainWindow):
                 rms_text = f"rms {rms:.3f} px" if isinstance(rms, (int, float)) and math.isfinite(rms) else ""
                 self.solve_label.setText(f"{rms_text}   solve {self.solve_ms:.1f} ms")
             else:
-                self.solve_label.setText(getattr(self.solution, "error_code", "") or "not solved")
+                n = sum(1 for p in self.project if p.is_paired and not p.check)
+                self.solve_label.setText(f"not solved ({n} point{'' if n == 1 else 's'})" if n else "")
 
     def show_message(self, text: str, timeout_ms: int = 6000) -> None:
         self._message = text
