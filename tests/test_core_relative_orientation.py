@@ -179,3 +179,23 @@ def test_error_codes():
         rel.relative_orientation(w, w, [0.2, 0.3], [0.2, 0.3], [np.nan, 0.5, 3.5])
     assert err.value.code == "bad_axis_point"
     assert isinstance(err.value, ValueError) and "finite" in err.value.message
+
+
+def test_axis_point_rule_beats_the_fixed_paper_point_on_noisy_pairs():
+    """0.5 px noise, F in pixels → Z: after the best-fitting projectivity to the truth the
+    chosen gauge reconstructs better than the paper's fixed y_A, and its model stays compact."""
+    rng = np.random.default_rng(5)
+    errors = {"auto": [], "paper": []}
+    sizes = {"auto": [], "paper": []}
+    for k in range(40):
+        scene = make_scene(rng, n_points=30, normal=k % 2 == 0)
+        xl = scene["xl"] + rng.normal(0, 0.5, scene["xl"].shape)
+        xr = scene["xr"] + rng.normal(0, 0.5, scene["xr"].shape)
+        for rule, axis_point in (("auto", "auto"), ("paper", pe.AXIS_POINT)):
+            s = solve_scene(scene, axis_point=axis_point, xl=xl, xr=xr)
+            M = fit_projectivity(s["y_bar"], s["y"])  # all points, least squares
+            errors[rule].append(np.abs(apply(M, s["y_bar"]) - s["y"]).max())
+            sizes[rule].append(np.abs(s["y_bar"]).max() / np.abs(s["y"]).max())
+    assert np.median(errors["auto"]) < 0.8 * np.median(errors["paper"])
+    assert np.percentile(errors["auto"], 90) < np.percentile(errors["paper"], 90)
+    assert max(sizes["auto"]) < 1.5 < max(sizes["paper"])
