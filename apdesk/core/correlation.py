@@ -168,8 +168,9 @@ def hartley_normalisation(points) -> np.ndarray:
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     c = p.mean(axis=0)
-    d = float(np.mean(np.linalg.norm(p - c, axis=1)))
-    if not np.isfinite(d) or d <= 1e-12 * max(1.0, float(np.abs(c).max())):
+    q = p - c
+    d = float(np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1]).mean())
+    if not np.isfinite(d) or d <= 1e-12 * max(1.0, abs(float(c[0])), abs(float(c[1]))):
         raise ValueError("the points of one image all coincide")
     s = np.sqrt(2.0) / d
     return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
