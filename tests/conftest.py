@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import os
+import sys
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 import numpy as np
 import pytest
+
+
+@pytest.fixture(autouse=True)
+def _settings_never_in_home(tmp_path_factory):
+    """Any QSettings a Qt test creates goes to a temp dir, never the user's config."""
+    if "PySide6" in sys.modules:  # only tests that use Qt (pure tests stay Qt-free)
+        from PySide6.QtCore import QSettings
+
+        QSettings.setPath(QSettings.Format.IniFormat, QSettings.Scope.UserScope,
+                          str(tmp_path_factory.getbasetemp() / "qsettings"))
 
 
 @pytest.fixture
