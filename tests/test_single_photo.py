@@ -8,8 +8,8 @@ import re
 
 import numpy as np
 import pytest
-from PySide6.QtCore import Qt
-from PySide6.QtGui import QKeySequence
+from PySide6.QtCore import QPoint, QPointF, Qt
+from PySide6.QtGui import QKeySequence, QMouseEvent
 from PySide6.QtWidgets import QApplication, QMessageBox
 
 from apdesk.core.resection import simulate_photograph
@@ -102,6 +102,12 @@ def _near(rgb, colour, tol=60.0):
     return np.linalg.norm(rgb.astype(float) - target, axis=-1) < tol
 
 
+def _send_mouse(widget, kind, pos, button, buttons):
+    ev = QMouseEvent(kind, QPointF(pos), QPointF(widget.mapToGlobal(pos)), button, buttons,
+                     Qt.KeyboardModifier.NoModifier)
+    QApplication.sendEvent(widget, ev)
+
+
 def _all_texts(win):
     texts = [win.results.toPlainText(), win.status.text(), win.scale_note.text()]
     for r in range(win.table.rowCount()):
@@ -192,8 +198,8 @@ def test_bad_control_shows_a_message_and_no_nan(window, scene, case):
     assert not win.solution
     message = win.solution.error_message
     assert message and win.status.text() == message
-    assert f"Not oriented: {message}" in win.results.toPlainText()
-    assert ("4" in message) if case == "three_points" else ("line" in message or "collinear" in message)
+    assert f"Not oriented: {message}" in " ".join(win.results.toPlainText().split())  # wrapped lines
+    assert ("at least 4" in message) if case == "three_points" else ("collinear" in message)
     assert "nan" not in _all_texts(win).lower() and "inf" not in _all_texts(win).lower()
     assert len(win.residual_item.getData()[0] if win.residual_item.getData()[0] is not None else []) == 0
     assert not win.horizon_visible or np.isfinite(win.horizon_item.getData()[0]).all()
@@ -249,15 +255,31 @@ def test_csv_round_trip_through_the_io_module(window, scene, tmp_path):
     other.deleteLater()
 
 
-def test_edits_are_undo_steps_of_the_workspace(qtbot, isolated_settings, monkeypatch, scene):
+@pytest.fixture
+def workspace(qtbot, isolated_settings, monkeypatch, scene):
+    """``make()`` -> a main window (not persistent) showing the scene's photograph on the left."""
     from apdesk.qt.main_window import MainWindow
 
     monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
                         lambda *a, **k: QMessageBox.StandardButton.Discard)
-    sim, pixels, _, image = scene
-    mw = MainWindow(settings=isolated_settings, persistent=False)
-    qtbot.addWidget(mw)
-    mw.panes["left"].set_image_array(image)
+    made = []
+
+    def make():
+        mw = MainWindow(settings=isolated_settings, persistent=False)
+        qtbot.addWidget(mw)
+        mw.panes["left"].set_image_array(scene[3])
+        made.append(mw)
+        return mw
+
+    yield make
+    for mw in made:
+        mw.undo_stack.setClean()  # no close prompt in teardown
+        mw.close()
+
+
+def test_edits_are_undo_steps_of_the_workspace(qtbot, workspace, scene):
+    sim, pixels, _, _ = scene
+    mw = workspace()
     win = open_single_photo(mw)
     assert open_single_photo(mw) is win
     assert not mw.is_modified() and "single_photo" not in mw.project.extra_sections  # opening is no edit
@@ -291,8 +313,40 @@ def test_edits_are_undo_steps_of_the_workspace(qtbot, isolated_settings, monkeyp
     assert undo.isEnabled() and "measure P4" in undo.text()
     undo.trigger()
     assert mw.undo_stack.index() == 6 and len(win.points) == 4
-    mw.undo_stack.setClean()
-    mw.close()
+    # a real drag of a marker is one step
+    win.show()
+    win.pane.fit()
+    QApplication.processEvents()
+    start = win.point("P1").xy
+    vp = win.pane.view.viewport()
+    a = win.pane.pixel_to_widget(*start).toPoint()
+    steps = [a + QPoint(dx, dy) for dx, dy in [(4, 0), (10, 3), (18, 6), (26, 9)]]
+    _send_mouse(vp, QMouseEvent.Type.MouseButtonPress, a, Qt.MouseButton.LeftButton, Qt.MouseButton.LeftButton)
+    for pos in steps:
+        qtbot.wait(15)  # pyqtgraph drops mouse moves faster than its rate limit
+        _send_mouse(vp, QMouseEvent.Type.MouseMove, pos, Qt.MouseButton.NoButton, Qt.MouseButton.LeftButton)
+    _send_mouse(vp, QMouseEvent.Type.MouseButtonRelease, steps[-1], Qt.MouseButton.LeftButton, Qt.MouseButton.NoButton)
+    moved = np.array(win.point("P1").xy)
+    expected = np.array(win.pane.widget_to_pixel(steps[-1])) - win.pane.widget_to_pixel(a) + start
+    assert np.hypot(*(moved - expected)) < 2 * win.pane.viewbox.viewPixelSize()[0] + 1e-9
+    assert mw.undo_stack.count() == 7 and mw.undo_stack.text(6) == "Single photograph: move P1"
+    assert mw.project.extra_sections["single_photo"]["points"][1]["xy"] == list(moved)
+    mw.undo_stack.undo()
+    assert win.point("P1").xy == pytest.approx(start)
+    # switching photograph takes that side's control points (none here), undoably
+    win.side_box.setCurrentText("right")
+    assert win.side == "right" and win.points == [] and mw.undo_stack.text(6) == "Single photograph: right photograph"
+    mw.undo_stack.undo()
+    assert win.side == "left" and win.side_box.currentText() == "left" and len(win.points) == 4
+    # another document in the workspace: the window follows it and pushes nothing
+    from apdesk.project.model import Point, Project
+
+    other = Project()
+    other.add_point(Point("K1", left=tuple(pixels[0]), object_xyz=tuple(sim["object"][0])))
+    mw.set_project(other)
+    qtbot.waitUntil(lambda: win._project_seen is other, timeout=3000)
+    assert [p.id for p in win.points] == ["K1"] and mw.undo_stack.count() == 0 and not mw.is_modified()
+    assert win.pane.pyramid is mw.panes["left"].pyramid  # the workspace's photograph (none here)
 
 
 def test_screenshot(qtbot, window, scene):
@@ -307,3 +361,27 @@ def test_screenshot(qtbot, window, scene):
     shot = win.grab()
     assert shot.save("/tmp/single_photo.png")
     assert shot.width() >= 1000
+
+
+def test_saved_project_reopens_the_single_photo_state(qtbot, workspace, scene, tmp_path):
+    sim, pixels, _, _ = scene
+    mw = workspace()
+    win = open_single_photo(mw)
+    win.set_camera(FOCAL, PIXEL, PP)
+    for k in range(len(pixels)):
+        win.add_point(tuple(pixels[k]), sim["object"][k], point_id=f"P{k}")
+    path = tmp_path / "job.apdesk.json"
+    assert mw.save_to(path) and not mw.is_modified()
+    expected = win.state()
+    # a second workspace opens the file: its single-photo window shows the saved state, unmodified
+    mw2 = workspace()
+    assert mw2.open_project(path, interactive=False)
+    win2 = open_single_photo(mw2)
+    assert win2.state() == expected and win2.solution
+    _assert_matches_truth(win2, sim["truth"])
+    assert not mw2.is_modified() and mw2.undo_stack.count() == 0
+    # the first workspace opens it too, while its window is open: the window follows
+    win.add_point((5.0, 5.0), point_id="extra")
+    assert mw.open_project(path, interactive=False)
+    qtbot.waitUntil(lambda: win._project_seen is mw.project, timeout=3000)
+    assert win.point("extra") is None and win.state()["points"] == expected["points"]

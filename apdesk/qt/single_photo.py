@@ -1,9 +1,11 @@
 """Single-photograph mode: control points on one image, 8 parameters, approximation, resection.
 
 Opened from the workspace's *Tools ▸ Single photograph…* (``open_single_photo(main_window)``).
-The window works on one of the two photographs (left or right, switchable) and keeps its own
-list of control points: click on the image to measure a point, type X, Y, Z in the table (or
-import them), drag a marker to move it. Every change re-orients the photograph at once:
+The window works on one of the two photographs (left or right; switching takes the other
+photograph's control points from the project) and keeps its own list of control points: click
+on the image to measure a point, type X, Y, Z in the table (or import them, see
+:mod:`apdesk.io.control_csv`), drag a marker to move it. Every change re-orients the
+photograph at once:
 
 * the 8-parameter transformation (film -> control plane) from the points with the first
   point's Z, and from it the approximate exterior orientation;
@@ -15,7 +17,10 @@ import them), drag a marker to move it. Every change re-orients the photograph a
   coordinates — its image lies at infinity, so it is reported, not drawn.
 
 Camera, side and points are kept in the project's ``"single_photo"`` section (saved with the
-project file, see :mod:`apdesk.io.project_file`).
+project file, see :mod:`apdesk.io.project_file`). Every edit is one
+:class:`SinglePhotoEditCommand` on the workspace's undo stack, so the workspace knows the
+project is modified and Undo/Redo (Ctrl+Z, Ctrl+Shift+Z in either window) take edits back;
+opening the tool is no edit. A drag is one step, consecutive camera edits merge.
 
 Conventions (also in the results text): pixels x right, y down; film x right, y up, origin at
 the principal point, mm: ``x_film = (x - px) s``, ``y_film = -(y - py) s``; object right-handed,
@@ -31,8 +36,11 @@ from __future__ import annotations
 
 import copy
 import math
+import textwrap
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import pyqtgraph as pg
@@ -52,6 +60,7 @@ from apdesk.qt.overlays import Marker
 COLUMNS = ("id", "x px", "y px", "X", "Y", "Z", "dx µm", "dy µm")
 RESIDUAL_COLOR = QColor("#ff3b3b")
 HORIZON_COLOR = QColor("#ffd54a")
+WARNING_COLOR = QColor("#c45500")  # the status line when the photograph is not oriented
 #: The longest residual vector is drawn about this fraction of the image diagonal.
 VECTOR_FRACTION = 0.06
 #: Residuals below this (px) are rounding noise of exact data: no vectors are drawn.
@@ -187,7 +196,7 @@ class SinglePhotoWindow(QMainWindow):
         self.pane.clicked.connect(self._on_clicked)
         self.pane.point_clicked.connect(lambda _s, pid: self.select(pid))
         self.pane.point_dragged.connect(self._on_dragged)
-        self.side_box.currentTextChanged.connect(self.set_side)
+        self.side_box.currentTextChanged.connect(self.choose_side)
         for spin in (self.focal, self.pixel_size, self.pp_x, self.pp_y):
             spin.valueChanged.connect(lambda _v: self.recompute())
         self.table.cellChanged.connect(self._on_cell_changed)
@@ -197,6 +206,13 @@ class SinglePhotoWindow(QMainWindow):
         self.btn_save.clicked.connect(self.save_dialog)
         self.btn_remove.clicked.connect(self.remove_selected)
         self.btn_rectify.clicked.connect(self.rectify_dialog)
+        # follow the workspace: another document (set_project re-solves) or a newly loaded photograph
+        solved = getattr(main_window, "solved", None)
+        if solved is not None:
+            solved.connect(self._on_workspace_solved)
+        images_ready = getattr(main_window, "images_ready", None)
+        if images_ready is not None:
+            images_ready.connect(self._show_workspace_image)
         stack = self._undo_stack()
         if stack is not None:  # the workspace's history: Ctrl+Z works in this window too
             for make, text, key in ((stack.createUndoAction, "&Undo", QKeySequence.StandardKey.Undo),
@@ -204,9 +220,17 @@ class SinglePhotoWindow(QMainWindow):
                 action = make(self, text)
                 action.setShortcut(key)
                 self.addAction(action)
-        self._restoring = True  # the empty start must not overwrite a saved state
-        self.set_side(side)
-        self._restoring = False
+        with self._quietly():  # the empty start must not overwrite a saved state
+            self.set_side(side)
+
+    @contextmanager
+    def _quietly(self) -> Iterator[None]:
+        """Show a state without writing it to the project (restores, undo/redo, adoption)."""
+        old, self._restoring = self._restoring, True
+        try:
+            yield
+        finally:
+            self._restoring = old
 
     @staticmethod
     def _spin(value: float, lo: float, hi: float, decimals: int, suffix: str) -> QDoubleSpinBox:
@@ -222,15 +246,49 @@ class SinglePhotoWindow(QMainWindow):
     def set_side(self, side: str) -> None:
         """Work on the left or right photograph of the workspace (its image is shared)."""
         self.side = side
-        pyramid, path = None, None
-        mw = self.main_window
-        if mw is not None and hasattr(mw, "panes") and side in mw.panes:
-            pyramid, path = mw.panes[side].pyramid, mw.panes[side].path
+        pyramid, path = self._workspace_image(side)
         self.pane.side = side
         self.pane.set_pyramid(pyramid, path)
         if pyramid is not None:
             self._centre_principal_point(pyramid.width, pyramid.height)
         self.recompute()
+
+    def choose_side(self, side: str) -> None:
+        """Switch photograph (one undo step): its control points from the project replace the
+        others, whose pixel coordinates belong to the other image."""
+        if side == self.side:
+            return
+        with self._quietly():
+            self.points = []
+            self.selected_id = None
+            self.set_side(side)
+            self.load_from_project()
+        self.recompute()
+        with _Blocked(self.side_box):
+            self.side_box.setCurrentText(side)
+        found = len(self.points)
+        note = self.status.text() if not self.solution else ""
+        self.status.setText(f"{side.capitalize()} photograph: {found} control points from the project"
+                            + (f". {note}" if note else ""))
+
+    def _workspace_image(self, side: str):
+        mw = self.main_window
+        if mw is not None and hasattr(mw, "panes") and side in mw.panes:
+            return mw.panes[side].pyramid, mw.panes[side].path
+        return None, None
+
+    def _show_workspace_image(self) -> None:
+        """The workspace (re)loaded its photographs: show this side's (the camera is kept)."""
+        if self.main_window is None:
+            return
+        pyramid, path = self._workspace_image(self.side)
+        if pyramid is not self.pane.pyramid:
+            self.pane.set_pyramid(pyramid, path)
+            self.recompute()
+
+    def _on_workspace_solved(self, _solution) -> None:
+        if self._project() is not self._project_seen:
+            self._adopt_project()
 
     def set_image(self, image: np.ndarray, path: Path | None = None) -> None:
         """Show an image array (for use without a workspace, and in tests)."""
@@ -418,14 +476,12 @@ class SinglePhotoWindow(QMainWindow):
     def _adopt_project(self) -> None:
         """Show the workspace's current project: its saved section, else its control points."""
         self._project_seen = self._project()
-        if not self.restore_from_project():
-            self._restoring = True
-            try:
+        with self._quietly():
+            self._show_workspace_image()
+            if not self.restore_from_project():
                 self.points = []
                 self.selected_id = None
                 self.load_from_project()
-            finally:
-                self._restoring = False
 
     def apply_state(self, data: dict | None) -> bool:
         """Show a saved state (no undo step); ``None``: the project's own control points.
@@ -433,12 +489,9 @@ class SinglePhotoWindow(QMainWindow):
         Returns False (and changes nothing) when ``data`` is not a valid state.
         """
         if data is None:
-            self._restoring = True
-            try:
+            with self._quietly():
                 self.points = []
                 self.load_from_project()
-            finally:
-                self._restoring = False
             return True
         try:
             points = [ControlPoint(str(d["id"]), (float(d["xy"][0]), float(d["xy"][1])),
@@ -452,8 +505,7 @@ class SinglePhotoWindow(QMainWindow):
         finite = [camera[0], camera[1], *camera[2]] + [v for p in points for v in (*p.xy, *(p.xyz or ()))]
         if len(camera[2]) != 2 or not all(math.isfinite(v) for v in finite):
             return False
-        self._restoring = True
-        try:
+        with self._quietly():
             if side in ("left", "right") and side != self.side:
                 with _Blocked(self.side_box):
                     self.side_box.setCurrentText(side)
@@ -463,8 +515,6 @@ class SinglePhotoWindow(QMainWindow):
             if self.point(self.selected_id or "") is None:
                 self.selected_id = None
             self.recompute()
-        finally:
-            self._restoring = False
         return True
 
     def restore_from_project(self) -> bool:
@@ -635,9 +685,11 @@ class SinglePhotoWindow(QMainWindow):
         self._store_in_project()
         if not self.solution:
             self.status.setText(self.solution.error_message)
+            self.status.setStyleSheet(f"color: {WARNING_COLOR.name()};")
         else:
             rms_px = self.solution.resection.rms_image / self.pixel_size.value()
             self.status.setText(f"Oriented from {len(usable)} control points, rms {rms_px:.3g} px")
+            self.status.setStyleSheet("")
         self.oriented.emit(self.solution)
 
     def report_text(self) -> str:
@@ -653,7 +705,7 @@ class SinglePhotoWindow(QMainWindow):
             return "\n".join(conventions)
         lines: list[str] = []
         if not sol:
-            lines += [f"Not oriented: {sol.error_message}", ""]
+            lines += textwrap.wrap(f"Not oriented: {sol.error_message}", 64, subsequent_indent="  ") + [""]
         fit, ap, res = sol.fit, sol.approximation, sol.resection
         if res:
             p, s = res.parameters, res.sigma
