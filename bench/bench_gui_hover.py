@@ -133,6 +133,44 @@ def hover_latencies(window, moves: int, seed: int = 3) -> np.ndarray:
     return np.array(times)
 
 
+def _grey_std(widget) -> float:
+    """Standard deviation of the grey values of a rendered widget (central 60 %)."""
+    image = widget.grab().toImage()
+    w, h = image.width(), image.height()
+    vals = [image.pixelColor(x, y).red() for x in range(int(0.2 * w), int(0.8 * w), 7)
+            for y in range(int(0.2 * h), int(0.8 * h), 7)]
+    return float(np.std(vals))
+
+
+def naive_baseline(base: np.ndarray, size_px: tuple[int, int], repaints: int = 60) -> tuple[np.ndarray, float]:
+    """A plain pyqtgraph view of the full array (uint8, fixed levels): repaint times and overview noise."""
+    import pyqtgraph as pg
+    from PySide6.QtCore import QRectF
+    from PySide6.QtTest import QTest
+
+    view = pg.GraphicsView()
+    vb = pg.ViewBox(invertY=True, lockAspect=True)
+    view.setCentralItem(vb)
+    view.resize(*size_px)
+    view.show()
+    QTest.qWaitForWindowExposed(view)
+    item = pg.ImageItem(base, axisOrder="row-major", autoLevels=False, levels=(0, 255))
+    vb.addItem(item)
+    line = pg.PlotCurveItem()
+    vb.addItem(line)
+    vb.setRange(QRectF(0, 0, base.shape[1], base.shape[0]), padding=0)
+    view.viewport().repaint()
+    times = []
+    for k in range(repaints):
+        line.setData(x=np.array([0.0, base.shape[1]]), y=np.array([k * 97.0, base.shape[0] - k * 97.0]))
+        t0 = time.perf_counter()
+        view.viewport().repaint()
+        times.append((time.perf_counter() - t0) * 1e3)
+    noise = _grey_std(view.viewport())
+    view.close()
+    return np.array(times), noise
+
+
 def _report(name: str, t: np.ndarray) -> tuple[float, float]:
     p50, p95 = np.percentile(t, [50, 95])
     print(f"  {name:<34} p50 {p50:6.2f} ms   p95 {p95:6.2f} ms   max {t.max():6.2f} ms   (n={len(t)})")
@@ -221,6 +259,24 @@ def main() -> int:
         # ---- patch refresh on pan/zoom (not per hover) ------------------------------------
         window.panes["right"].set_pyramid(pyramid, scan_path)
         pane = window.panes["right"]
+        QTest.qWait(50)
+        ours_noise = _grey_std(pane.view.viewport())
+        vp_size = (pane.view.width(), pane.view.height())
+        pane.fit()
+        pane._refresh_patch()
+        ours = []
+        for k in range(60):
+            pane.set_hover_line((0.6, 0.8, -(0.6 * size / 2 + 0.8 * k * 97.0)))
+            t0 = time.perf_counter()
+            pane.view.viewport().repaint()
+            ours.append((time.perf_counter() - t0) * 1e3)
+        naive, naive_noise = naive_baseline(pyramid.base, vp_size)
+        print("repaint only (line changed, viewport.repaint()), fitted, same viewport size")
+        _report("apdesk pane (pyramid patch)", np.array(ours))
+        _report("plain ImageItem, full array", naive)
+        print(f"  overview grey std (texture averaged over ~{size // vp_size[0]} px): pyramid {ours_noise:.1f},"
+              f" plain ImageItem {naive_noise:.1f} (nearest-neighbour aliasing); raw texture std "
+              f"{float(np.std(pyramid.base[:512, :512])):.1f}")
         ts = []
         rng = np.random.default_rng(9)
         for _ in range(20):
