@@ -426,3 +426,16 @@ def test_a_failed_solve_is_a_message_in_the_banner_not_a_dialog(qtbot, window, s
     text = window.banner.text()
     assert text.strip().startswith("No solution:") and "nan" not in text.lower()
     assert "#8b1e1e" in window.banner.styleSheet()
+
+
+def test_a_mis_click_is_flagged_on_its_markers(qtbot, window, stereo_scene):
+    from dataclasses import replace
+
+    points = list(stereo_scene[0])
+    bad = points[9]
+    points[9] = replace(bad, right=(bad.right[0], bad.right[1] + 12.0))  # a mis-click, 12 px off its line
+    _load_points(window, points)
+    _wait_solved(qtbot, window)
+    assert window.solution
+    flagged = {m.point_id for m in window.panes["right"].markers.markers() if m.flagged}
+    assert bad.id in flagged and len(flagged) <= 3
