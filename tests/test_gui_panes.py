@@ -50,10 +50,11 @@ def test_coarse_patch_texels_cover_their_pixel_blocks(qtbot):
 def test_pane_maps_widget_positions_to_pixels_and_back(pane):
     for x, y in [(0.0, 0.0), (199.0, 149.0), (57.25, 101.5)]:
         w = pane.pixel_to_widget(x, y)
-        back = pane.widget_to_pixel(w)
-        # widget positions are integers: round trip within one device pixel of the zoom
-        scale = pane.viewbox.viewPixelSize()[0]
-        assert back == pytest.approx((x, y), abs=scale + 1e-9)
+        assert pane.widget_to_pixel(w) == pytest.approx((x, y), abs=1e-9)
+    # and the mapping is the view's: one device pixel is viewPixelSize image pixels
+    scale = pane.viewbox.viewPixelSize()[0]
+    a, b = pane.pixel_to_widget(10.0, 10.0), pane.pixel_to_widget(110.0, 10.0)
+    assert b.x() - a.x() == pytest.approx(100.0 / scale, rel=1e-9) and b.y() == pytest.approx(a.y())
 
 
 def test_click_reports_sub_pixel_coordinates_of_the_image(pane, qtbot):

@@ -368,15 +368,14 @@ class ImagePane(QWidget):
 
     # ---- coordinate mapping --------------------------------------------------
     def pixel_to_widget(self, x: float, y: float) -> QPointF:
-        """Pixel coordinates → position in ``self.view.viewport()`` (device px, float)."""
+        """Pixel coordinates → position in ``self.view.viewport()`` (device px, not rounded)."""
         scene = self.viewbox.mapViewToScene(QPointF(x, y))
-        return QPointF(self.view.mapFromScene(scene))
+        return self.view.viewportTransform().map(scene)
 
     def widget_to_pixel(self, pos: QPointF | QPoint) -> tuple[float, float]:
         """Position in the viewport → pixel coordinates (sub-pixel)."""
-        scene = self.view.mapToScene(QPoint(int(pos.x()), int(pos.y()))) if isinstance(pos, QPoint) \
-            else self.view.mapToScene(pos.toPoint())
-        p = self.viewbox.mapSceneToView(scene)
+        inverse, _ = self.view.viewportTransform().inverted()
+        p = self.viewbox.mapSceneToView(inverse.map(QPointF(pos)))
         return (p.x(), p.y())
 
     def marker_xy(self, point_id: str | None) -> tuple[float, float] | None:
