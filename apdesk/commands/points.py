@@ -26,7 +26,7 @@ from PySide6.QtGui import QUndoCommand, QUndoStack
 
 from apdesk.project.model import BASIC_ROLES, SIDES, XY, Point, Project, ProjectError
 # The model's own coordinate check, so commands refuse exactly what the model refuses.
-from apdesk.project.model import _check_xy
+from apdesk.project.model import validate_xy
 
 __all__ = [
     "AddPointCommand",
@@ -169,13 +169,13 @@ class MovePointCommand(_ProjectCommand):
         point = project.point(point_id)
         self.point_id = point.id
         self.side = side
-        self.new_xy = _check_xy(new_xy, f"point {point_id} {side}")
+        self.new_xy = validate_xy(new_xy, f"point {point_id} {side}")
         # None (or nothing) means "read the old value from the project now": a point
         # that really had no position on this side reads back as None anyway.
         if old_xy is None:
             self.old_xy = point.xy(side)
         else:
-            self.old_xy = _check_xy(old_xy, f"point {point_id} {side} (old)")
+            self.old_xy = validate_xy(old_xy, f"point {point_id} {side} (old)")
         self.drag_id = drag_id
         super().__init__(project, self._label())
 

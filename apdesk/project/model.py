@@ -89,7 +89,8 @@ class ProjectEvents:
         self.settings_changed = Signal()
 
 
-def _check_xy(xy: Any, what: str) -> XY | None:
+def validate_xy(xy: Any, what: str) -> XY | None:
+    """A finite (x, y) pair as floats, or None; raises ProjectError('bad_coordinate') naming `what`."""
     if xy is None:
         return None
     try:
@@ -101,7 +102,8 @@ def _check_xy(xy: Any, what: str) -> XY | None:
     return (x, y)
 
 
-def _check_xyz(xyz: Any, what: str) -> tuple[float, float, float] | None:
+def validate_xyz(xyz: Any, what: str) -> tuple[float, float, float] | None:
+    """A finite (X, Y, Z) triple as floats, or None; raises ProjectError('bad_coordinate')."""
     if xyz is None:
         return None
     try:
@@ -231,9 +233,9 @@ class Project:
         point = replace(
             point,
             id=pid,
-            left=_check_xy(point.left, f"point {pid} left"),
-            right=_check_xy(point.right, f"point {pid} right"),
-            object_xyz=_check_xyz(point.object_xyz, f"point {pid}"),
+            left=validate_xy(point.left, f"point {pid} left"),
+            right=validate_xy(point.right, f"point {pid} right"),
+            object_xyz=validate_xyz(point.object_xyz, f"point {pid}"),
         )
         items = list(self._points.items())
         if index is None or index >= len(items):
@@ -257,7 +259,7 @@ class Project:
         if side not in SIDES:
             raise ProjectError("bad_side", f"side must be 'left' or 'right', got {side!r}")
         p = self.point(point_id)
-        xy = _check_xy(xy, f"point {point_id} {side}")
+        xy = validate_xy(xy, f"point {point_id} {side}")
         self._points[point_id] = replace(p, **{side: xy})
         self.events.points_changed.emit("moved", point_id)
 
@@ -292,7 +294,7 @@ class Project:
 
     def set_object_xyz(self, point_id: str, xyz: tuple[float, float, float] | None) -> None:
         p = self.point(point_id)
-        self._points[point_id] = replace(p, object_xyz=_check_xyz(xyz, f"point {point_id}"))
+        self._points[point_id] = replace(p, object_xyz=validate_xyz(xyz, f"point {point_id}"))
         self.events.points_changed.emit("object", point_id)
 
     def replace_points(self, points: list[Point]) -> None:
