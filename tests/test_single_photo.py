@@ -256,25 +256,15 @@ def test_csv_round_trip_through_the_io_module(window, scene, tmp_path):
 
 
 @pytest.fixture
-def workspace(qtbot, isolated_settings, monkeypatch, scene):
-    """``make()`` -> a main window (not persistent) showing the scene's photograph on the left."""
-    from apdesk.qt.main_window import MainWindow
-
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
-                        lambda *a, **k: QMessageBox.StandardButton.Discard)
-    made = []
+def workspace(make_main_window, scene):
+    """``make()`` -> a main window (conftest's, not persistent) showing the scene's photograph on the left."""
 
     def make():
-        mw = MainWindow(settings=isolated_settings, persistent=False)
-        qtbot.addWidget(mw)
+        mw = make_main_window(persistent=False)
         mw.panes["left"].set_image_array(scene[3])
-        made.append(mw)
         return mw
 
-    yield make
-    for mw in made:
-        mw.undo_stack.setClean()  # no close prompt in teardown
-        mw.close()
+    return make
 
 
 def test_edits_are_undo_steps_of_the_workspace(qtbot, workspace, scene):
