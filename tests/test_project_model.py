@@ -1,0 +1,85 @@
+"""The project document: validation, events, guided roles, ids (no Qt)."""
+
+import math
+
+import pytest
+
+from apdesk.project import Point, Project, ProjectError
+
+
+def recorder(project):
+    seen = []
+    project.events.points_changed.connect(lambda kind, pid: seen.append((kind, pid)))
+    return seen
+
+
+def test_every_edit_emits_one_event_after_the_change():
+    p = Project()
+    seen = recorder(p)
+    p.add_point(Point("1", "G0", (1.0, 2.0), (3.0, 4.0)))
+    p.move_point("1", "left", (5.0, 6.0))
+    p.rename_point("1", "A")
+    p.set_role("A", None)
+    p.set_check("A", True)
+    p.set_object_xyz("A", (1, 2, 3))
+    p.remove_point("A")
+    assert seen == [("added", "1"), ("moved", "1"), ("renamed", "A"), ("role", "A"),
+                    ("flags", "A"), ("object", "A"), ("removed", "A")]
+    assert len(p) == 0
+
+
+def test_refusals_leave_the_project_unchanged():
+    p = Project()
+    p.add_point(Point("1", "G0", (1.0, 2.0)))
+    p.add_point(Point("2"))
+    before = p.points
+    for call, code in [
+        (lambda: p.add_point(Point("1")), "duplicate_id"),
+        (lambda: p.add_point(Point(" ")), "bad_id"),
+        (lambda: p.add_point(Point("3", "G0")), "duplicate_role"),
+        (lambda: p.add_point(Point("3", "G7")), "bad_role"),
+        (lambda: p.add_point(Point("3", None, (math.nan, 1.0))), "bad_coordinate"),
+        (lambda: p.move_point("2", "left", (math.inf, 0)), "bad_coordinate"),
+        (lambda: p.move_point("2", "middle", (0, 0)), "bad_side"),
+        (lambda: p.rename_point("2", "1"), "duplicate_id"),
+        (lambda: p.set_role("2", "G0"), "duplicate_role"),
+        (lambda: p.point("nope"), "unknown_point"),
+        (lambda: p.replace_points([Point("a"), Point("a")]), "duplicate_id"),
+    ]:
+        with pytest.raises(ProjectError) as info:
+            call()
+        assert info.value.code == code
+    assert p.points == before
+
+
+def test_guided_basic_points_and_fresh_ids():
+    p = Project()
+    assert p.next_basic_role() == "G0" and p.next_id() == "1"
+    p.add_point(Point("1", "G0", (0, 0), (0, 0)))
+    p.add_point(Point("7", "G1", (1, 0)))  # left only: G1 still wanted
+    assert p.next_basic_role() == "G1"
+    p.move_point("7", "right", (1, 0))
+    p.add_point(Point("x9", "G2", (0, 1), (0, 1)))
+    p.add_point(Point("3", "G3", (1, 1), (1, 1)))
+    assert p.next_basic_role() is None
+    assert p.next_id() == "8"  # one more than the largest integer id; non-numeric ids ignored
+
+
+def test_remove_returns_index_for_undo_and_add_restores_order():
+    p = Project()
+    for pid in "abc":
+        p.add_point(Point(pid))
+    point, index = p.remove_point("b")
+    assert index == 1
+    p.add_point(point, index=index)
+    assert [q.id for q in p.points] == ["a", "b", "c"]
+
+
+def test_blocked_signal_breaks_feedback_loops():
+    p = Project()
+    seen = recorder(p)
+    with p.events.points_changed.blocked():
+        p.add_point(Point("1"))
+    assert seen == []
+    p.add_point(Point("2"))
+    assert seen == [("added", "2")]
