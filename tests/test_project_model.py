@@ -62,7 +62,17 @@ def test_guided_basic_points_and_fresh_ids():
     p.add_point(Point("x9", "G2", (0, 1), (0, 1)))
     p.add_point(Point("3", "G3", (1, 1), (1, 1)))
     assert p.next_basic_role() is None
-    assert p.next_id() == "8"  # one more than the largest integer id; non-numeric ids ignored
+    assert p.next_id() == "8"  # the last numbered id is "3" (plain integers): one more than the largest
+
+
+def test_next_id_continues_a_prefixed_numbering():
+    p = Project()
+    for pid in ("M17", "M126", "A5", "M9"):
+        p.add_point(Point(pid))
+    assert p.next_id() == "M127"
+    p.add_point(Point("M127"))
+    p.add_point(Point("tie"))  # no trailing digits: the pattern stays with M
+    assert p.next_id() == "M128"
 
 
 def test_remove_returns_index_for_undo_and_add_restores_order():

@@ -23,12 +23,14 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
 BASIC_ROLES = ("G0", "G1", "G2", "G3")
 SIDES = ("left", "right")
+_TRAILING_NUMBER = re.compile(r"^(.*?)(\d+)$")
 
 XY = tuple[float, float]
 
@@ -209,15 +211,27 @@ class Project:
         return None
 
     def next_id(self) -> str:
-        """A fresh id: one more than the largest integer id so far (``"1"`` to start)."""
+        """A fresh id that continues the operator's numbering.
+
+        The most recently added id that ends in digits sets the pattern: ``"M452"`` →
+        ``"M<n+1>"`` with n the largest number already used with prefix ``"M"``. Without such
+        an id the numbering is plain integers, starting at ``"1"``.
+        """
+        prefix = ""
+        for pid in reversed(list(self._points)):
+            match = _TRAILING_NUMBER.match(pid)
+            if match:
+                prefix = match.group(1)
+                break
         largest = 0
         for pid in self._points:
-            if pid.isdigit():
-                largest = max(largest, int(pid))
+            match = _TRAILING_NUMBER.match(pid)
+            if match and match.group(1) == prefix:
+                largest = max(largest, int(match.group(2)))
         candidate = largest + 1
-        while str(candidate) in self._points:
+        while f"{prefix}{candidate}" in self._points:
             candidate += 1
-        return str(candidate)
+        return f"{prefix}{candidate}"
 
     # ---- edits (each emits one event) ---------------------------------------
     def add_point(self, point: Point, index: int | None = None) -> Point:
