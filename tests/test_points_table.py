@@ -208,7 +208,12 @@ def test_misclick_flagged_in_a_real_solve(qtbot):
     residuals = residuals_from_solution(solution)
     assert set(residuals) == {p.id for p in points}
     assert float(cell(view, row, COL["res_right"])) == pytest.approx(residuals[bad.id][1], abs=0.005)
-    assert cell(view, row, COL["flags"]) == "large residual"
+    # The flag shows the number it judged (re-fitted without the point), not the full-fit residual.
+    refit = model.refit_residual(bad.id)
+    assert refit > model.large_threshold and refit > max(residuals[bad.id])  # its own fit hides part of it
+    assert cell(view, row, COL["flags"]) == (f"large residual: {refit:.2f} px re-fitted "
+                                             f"(limit {model.large_threshold:.2f})")
+    assert model.suspicious_points() == [(bad.id, refit)]
     assert cell(view, row, COL["res_right"], Qt.ItemDataRole.BackgroundRole) is not None
     tip = cell(view, row, COL["flags"], Qt.ItemDataRole.ToolTipRole)
     assert "mis-click" in tip and "from the correlation of the other points" in tip

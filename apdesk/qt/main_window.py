@@ -261,6 +261,8 @@ class MainWindow(QMainWindow):
         results_cls = _optional("apdesk.qt.results_panel", "ResultsPanel")
         if results_cls is not None:
             self._results = results_cls()
+            if hasattr(self._results, "point_activated"):
+                self._results.point_activated.connect(lambda pid: self.select_point(pid, centre=True))
             self.results_dock.setWidget(self._results)
         else:
             self.results_dock.setWidget(QLabel("  (results panel not available)"))
@@ -549,14 +551,20 @@ class MainWindow(QMainWindow):
             self._solve_in_worker = True
         elif ms < SOLVE_IN_GUI_MS / 2:
             self._solve_in_worker = False
+        if self._table is not None and hasattr(self._table, "set_solution"):
+            self._table.set_solution(solution)  # first: the panel names the points it flags
         if self._results is not None and solution is not None:
             n_points = sum(1 for p in self.project if p.is_paired and not p.check)
             if n_points == 0 and hasattr(self._results, "clear"):
                 self._results.clear()  # nothing measured yet: no "failure" to report
             else:
-                self._results.show_solution(solution, n_points)
-        if self._table is not None and hasattr(self._table, "set_solution"):
-            self._table.set_solution(solution)
+                model = getattr(self._table, "source_model", None)
+                suspicious = getattr(model, "suspicious_points", None)
+                if callable(suspicious):
+                    self._results.show_solution(solution, n_points, suspicious=suspicious(),
+                                                threshold=getattr(model, "large_threshold", None))
+                else:
+                    self._results.show_solution(solution, n_points)
         self.refresh_overlays()
         self._update_banner()
         self.solved.emit(solution)

@@ -193,6 +193,19 @@ class PointsTableModel(QAbstractTableModel):
     def is_large(self, point_id: str) -> bool:
         return point_id in self._large
 
+    def refit_residual(self, point_id: str) -> float | None:
+        """The residual the large-residual test judged (pixels, ``None`` when unknown).
+
+        ``max(d_left, d_right)`` against the correlation re-fitted without the flagged
+        points (for a flagged point: without itself), see :func:`flag_large_residuals`.
+        """
+        return self._robust_residual.get(point_id)
+
+    def suspicious_points(self) -> list[tuple[str, float]]:
+        """The flagged points as ``(id, re-fitted residual px)``, worst first."""
+        items = [(pid, self._robust_residual.get(pid, math.nan)) for pid in self._large]
+        return sorted(items, key=lambda item: (-item[1] if math.isfinite(item[1]) else math.inf, item[0]))
+
     # ---- Qt model interface --------------------------------------------------------
     def rowCount(self, parent: QModelIndex = QModelIndex()) -> int:  # noqa: B008 (Qt signature)
         return 0 if parent.isValid() else len(self._rows)
@@ -231,7 +244,12 @@ class PointsTableModel(QAbstractTableModel):
         if p.check:
             words.append("check")
         if p.id in self._large:
-            words.append("large residual")
+            # The number the flag judged: a mis-click hides in its own fit, so the
+            # residual columns (full fit) look like the neighbours'.
+            r = format_number(self._robust_residual.get(p.id), 2)
+            limit = format_number(self.large_threshold, 2)
+            words.append(f"large residual: {r} px re-fitted (limit {limit})" if r and limit
+                         else "large residual")
         return ", ".join(words)
 
     def data(self, index: QModelIndex, role: int = Qt.ItemDataRole.DisplayRole):
@@ -277,7 +295,9 @@ class PointsTableModel(QAbstractTableModel):
                 r = format_number(self._robust_residual.get(p.id), 2) or "–"
                 thr = format_number(self.large_threshold, 2) or "–"
                 return (f"Large residual: {r} px from the correlation of the other points "
-                        f"(threshold {thr} px) — check this point for a mis-click")
+                        f"(threshold {thr} px) — check this point for a mis-click.\n"
+                        "The residual columns come from the fit that includes this point, "
+                        "which pulls its own residual down.")
             if col == COL["flags"]:
                 return "Tick to make this a check point (not used in the solve, residual still shown)"
         return None
@@ -296,7 +316,8 @@ class PointsTableModel(QAbstractTableModel):
             r = self._residuals.get(p.id, (None, None))[_RESIDUAL[col]]
             return -math.inf if r is None else r
         if col == COL["flags"]:
-            return (p.id in self._large, p.check)
+            r = self._robust_residual.get(p.id, -math.inf) if p.id in self._large else -math.inf
+            return (p.id in self._large, r, p.check)
         return 0
 
     def sort_key(self, row: int, col: int):
@@ -403,8 +424,15 @@ class PointsTableView(QTableView):
         self.verticalHeader().setVisible(False)
         self.verticalHeader().setDefaultSectionSize(self.fontMetrics().height() + 6)
         header = self.horizontalHeader()
+        # Numbers keep their natural width; the notes column gets room for one flag text,
+        # the rest of a wide dock stays empty instead of stretching one column across it.
         header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
-        header.setStretchLastSection(True)
+        header.setSectionResizeMode(COL["flags"], QHeaderView.ResizeMode.Interactive)
+        header.setStretchLastSection(False)
+        header.setDefaultAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.setColumnWidth(COL["flags"], self.fontMetrics().horizontalAdvance(
+            "  check, large residual: 00.00 px re-fitted (limit 0.00)  ") + 24)
+        self.setWordWrap(False)
         self.selectionModel().selectionChanged.connect(self._on_selection_changed)
         self.points_model.edit_refused.connect(self.message)
         self.points_model.modelReset.connect(self._restore_selection)

@@ -17,9 +17,10 @@ from __future__ import annotations
 import html
 import math
 from typing import Any, Sequence
+from urllib.parse import quote, unquote
 
 import numpy as np
-from PySide6.QtCore import Qt
+from PySide6.QtCore import Qt, QUrl, Signal
 from PySide6.QtWidgets import QTextBrowser, QVBoxLayout, QWidget
 
 from apdesk.core.conventions import is_at_infinity
@@ -103,9 +104,16 @@ class ResultsPanel(QWidget):
 
     Slots
     -----
-    show_solution(solution, n_points=None)
+    show_solution(solution, n_points=None, suspicious=None, threshold=None)
     clear()
+
+    Signals
+    -------
+    point_activated(str)
+        The operator clicked a point id in the "Suspicious points" line.
     """
+
+    point_activated = Signal(str)
 
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -114,10 +122,19 @@ class ResultsPanel(QWidget):
         self.view.setReadOnly(True)
         self.view.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse
                                           | Qt.TextInteractionFlag.TextSelectableByKeyboard)
+        self.view.setTextInteractionFlags(self.view.textInteractionFlags()
+                                          | Qt.TextInteractionFlag.LinksAccessibleByMouse)
+        self.view.anchorClicked.connect(self._on_anchor)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.view)
+        self._suspicious: list[tuple[str, float]] = []
+        self._threshold: float | None = None
         self.clear()
+
+    def _on_anchor(self, url: QUrl) -> None:
+        if url.scheme() == "point":
+            self.point_activated.emit(unquote(url.path()))
 
     # ---- public ----------------------------------------------------------------
     def clear(self) -> None:
@@ -127,7 +144,9 @@ class ResultsPanel(QWidget):
         """The panel as plain text (what a copy of everything gives)."""
         return self.view.toPlainText()
 
-    def show_solution(self, solution: Any, n_points: int | None = None) -> None:
+    def show_solution(self, solution: Any, n_points: int | None = None,
+                      suspicious: Sequence[tuple[str, float]] | None = None,
+                      threshold: float | None = None) -> None:
         """Show a :class:`StereoSolution` (``None``: nothing solved yet).
 
         Parameters
@@ -136,7 +155,14 @@ class ResultsPanel(QWidget):
         n_points : int, optional
             Homologous points measured in both images and used (basic points
             included); read from the solution when not given.
+        suspicious : sequence of (id, residual px), optional
+            Points flagged for a large residual, with the re-fitted residual that was
+            judged (the points table's :meth:`suspicious_points`), worst first.
+        threshold : float, optional
+            The flag's limit in pixels.
         """
+        self._suspicious = [(str(pid), float(r)) for pid, r in (suspicious or [])]
+        self._threshold = threshold
         if n_points is None:
             n_points = _get(solution, "points_used")
         n = int(n_points) if isinstance(n_points, (int, np.integer)) else None
@@ -209,6 +235,7 @@ class ResultsPanel(QWidget):
                 note = (f"Only {used} points: {RECOMMENDED_POINTS} or more are recommended "
                         f"(with exactly {MIN_POINTS} the solution has no redundancy and is fragile).")
         parts.append(self._status_html(status, note, kind))
+        parts.append(self._suspicious_html())
 
         parts.append("<h3>Correlation</h3>")
         parts.append(self._matrix_html("Z", _array(_get(s, "Z"), (3, 3)),
@@ -250,6 +277,21 @@ class ResultsPanel(QWidget):
         parts.append(self._quality_html(s, used, rms))
         parts.append(self._diagnostics_html(s))
         return "".join(parts)
+
+    def _suspicious_html(self) -> str:
+        """One line naming the flagged points (links that select them), worst first."""
+        if not self._suspicious:
+            return ""
+        items = []
+        for pid, r in self._suspicious:
+            value = format_number(r, 2)
+            link = f"<a href='point:{quote(pid, safe='')}'>{html.escape(pid)}</a>"
+            items.append(f"{link} ({value} px)" if value else link)
+        limit = format_number(self._threshold, 2)
+        limit_text = f" above {limit} px" if limit else ""
+        return (f"<p class='bad'><b>Suspicious points:</b> {', '.join(items)}<br>"
+                f"<small>residual{limit_text} against the correlation of the other points — "
+                "a mis-click? Re-measure, or make it a check point (Ctrl+K).</small></p>")
 
     @staticmethod
     def _matrix_html(symbol: str, M: np.ndarray | None, caption: str) -> str:
