@@ -97,3 +97,61 @@ def test_flagged_row_shows_the_re_fitted_residual_and_the_table_reads_well(qtbot
         qtbot.mouseClick(header.viewport(), Qt.MouseButton.LeftButton, pos=QPoint(x, 5))
     values = [float(table.model().index(r, COL["res_right"]).data() or "nan") for r in range(table.model().rowCount())]
     assert values[0] == pytest.approx(np.nanmax(values)) and table.model().index(0, 0).data() == bad
+
+
+def test_banded_pyramid_equals_one_resize_and_reports_monotone_progress():
+    import cv2
+
+    from apdesk.qt.image_tiles import DisplayPyramid
+
+    rng = np.random.default_rng(3)
+    image = rng.integers(0, 65535, (4200, 4300), dtype=np.uint16)  # 16 bit, above the whole-image budget
+    seen = []
+    pyramid = DisplayPyramid(image, progress=seen.append)
+    assert len(pyramid.levels) >= 3
+    base = pyramid.base
+    whole = cv2.resize(base[:4200 // 4 * 4, :4300 // 4 * 4], (4300 // 4, 4200 // 4), interpolation=cv2.INTER_AREA)
+    np.testing.assert_array_equal(pyramid.levels[1][1], whole)
+    assert seen[-1] == 1.0 and all(b >= a for a, b in zip(seen, seen[1:])) and len(seen) > 10
+    assert 0.3 < seen[len(seen) // 2] < 0.8  # the conversion and the levels share the bar by their work
+
+
+def test_loading_shows_a_progress_figure(qtbot, window, monkeypatch, tmp_path):
+    monkeypatch.setattr("apdesk.io.images.load_image",
+                        lambda path: np.full((4600, 4700), 300, np.uint16))  # 16 bit: converted and reduced
+    seen = []
+    window.panes["left"].load_progress.connect(lambda side, percent, stage: seen.append(
+        (percent, window.progress.maximum(), window.cancel_load_button.isVisible())))
+    with qtbot.waitSignal(window.images_ready, timeout=20000):
+        window.project.set_image("left", tmp_path / "scan.tif")
+    assert seen[0][:2] == (-1, 0)  # decoding: a busy bar, no made-up figure
+    figures = [p for p, maximum, _ in seen if p >= 0]
+    assert figures[-1] == 100 and len(figures) > 10 and figures == sorted(figures)
+    assert all(maximum == 100 for p, maximum, _ in seen if p >= 0) and all(visible for *_, visible in seen)
+    assert not window.progress.isVisible() and not window.cancel_load_button.isVisible()
+    assert window.panes["left"].image_size == (4700, 4600)
+
+
+def test_cancel_stops_loading_and_leaves_a_clear_message(qtbot, window, monkeypatch, tmp_path):
+    import threading
+
+    release = threading.Event()
+
+    def slow_load(path):
+        release.wait(10)
+        return np.zeros((50, 60), np.uint8)
+
+    monkeypatch.setattr("apdesk.io.images.load_image", slow_load)
+    pane = window.panes["right"]
+    window.project.set_image("right", tmp_path / "big.tif")
+    assert pane.loading and window.cancel_load_button.isVisible() and window.progress.isVisible()
+    qtbot.mouseClick(window.cancel_load_button, Qt.MouseButton.LeftButton)
+    assert not pane.loading and not window.images_loading()
+    assert not window.cancel_load_button.isVisible() and not window.progress.isVisible()
+    assert "cancelled" in pane.placeholder.text() and "big.tif" in pane.placeholder.text()
+    assert "cancelled" in window.statusBar().currentMessage()
+    assert "right photograph" in window.banner.text() and window.banner.text().strip().startswith("Open")
+    release.set()  # the worker returns; its late result is dropped
+    qtbot.waitUntil(lambda: not pane._abandoned, timeout=5000)
+    QApplication.processEvents()
+    assert pane.pyramid is None and "cancelled" in pane.placeholder.text()

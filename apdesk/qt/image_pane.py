@@ -25,13 +25,16 @@ cancel(side: str)
 files_dropped(side: str, paths: list)
     Files dropped on the pane.
 image_loaded(side: str, ok: bool, message: str)
-    Asynchronous loading finished.
+    Asynchronous loading finished (also after :meth:`ImagePane.cancel_loading`).
+load_progress(side: str, percent: int, stage: str)
+    While loading: percent done (-1 while decoding, when there is no figure yet).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -64,23 +67,55 @@ def set_pixel_rect(item: pg.ImageItem, x0: float, y0: float, width_px: float, he
 
 class _LoadSignals(QObject):
     done = Signal(int, object, str)  # generation, DisplayPyramid | None, error message
+    progress = Signal(int, int, str)  # generation, percent (-1: no figure yet), stage
+
+
+class LoadCancelled(Exception):
+    """Raised inside the loader when the operator cancelled (never leaves the task)."""
 
 
 class _ImageLoadTask(QRunnable):
-    """Load an image file and build its display pyramid off the GUI thread."""
+    """Load an image file and build its display pyramid off the GUI thread.
+
+    Reports ``progress`` as it goes: no figure while the file is decoded (one OpenCV /
+    tifffile call), then the percentage of the 8-bit conversion and pyramid levels.
+    :meth:`cancel` stops it at the next step; the decoded data is dropped.
+    """
 
     def __init__(self, path: Path, generation: int) -> None:
         super().__init__()
         self.path = path
         self.generation = generation
         self.signals = _LoadSignals()
+        self._cancelled = threading.Event()
+        self._last_percent = -2
+
+    def cancel(self) -> None:
+        self._cancelled.set()
+
+    def _check(self) -> None:
+        if self._cancelled.is_set():
+            raise LoadCancelled
+
+    def _progress(self, fraction: float) -> None:
+        self._check()
+        percent = int(fraction * 100)
+        if percent != self._last_percent:  # at most 101 signals per image
+            self._last_percent = percent
+            self.signals.progress.emit(self.generation, percent, f"preparing {self.path.name} for display")
 
     def run(self) -> None:
         from apdesk.io.images import load_image  # FORMATS
         try:
+            self.signals.progress.emit(self.generation, -1, f"reading {self.path.name}")
             image = load_image(self.path)
-            pyramid = DisplayPyramid(image)
+            self._check()
+            self._progress(0.0)
+            pyramid = DisplayPyramid(image, progress=self._progress)
             del image
+        except LoadCancelled:
+            self.signals.done.emit(self.generation, None, "loading cancelled")
+            return
         except MemoryError:
             self.signals.done.emit(self.generation, None, f"{self.path.name}: not enough memory to load the image")
             return
@@ -187,6 +222,7 @@ class ImagePane(QWidget):
     cancel = Signal(str)
     files_dropped = Signal(str, list)
     image_loaded = Signal(str, bool, str)
+    load_progress = Signal(str, int, str)
 
     def __init__(self, side: str, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -197,6 +233,9 @@ class ImagePane(QWidget):
         self.load_error: str | None = None  # why the last file could not be shown
         self._generation = 0
         self._patch: DisplayPatch | None = None
+        self._current_task: _ImageLoadTask | None = None
+        self._abandoned: set[_ImageLoadTask] = set()  # cancelled, worker still running
+        self.load_percent = -1  # of the running load (-1: no figure yet)
 
         self.view = _PaneGraphicsView(self)
         self.viewbox = _MeasureViewBox(self)
@@ -284,6 +323,7 @@ class ImagePane(QWidget):
 
     def set_image_array(self, image: np.ndarray, path: Path | None = None) -> None:
         """Show an image array (grey or RGB, 8/16 bit) synchronously."""
+        self._abandon_task()
         self._generation += 1
         self.loading = False
         self.set_pyramid(DisplayPyramid(image), path)
@@ -291,6 +331,7 @@ class ImagePane(QWidget):
 
     def load_file(self, path: Path | str | None) -> None:
         """Load an image file in a worker thread; ``image_loaded`` reports the outcome."""
+        self._abandon_task()
         self._generation += 1
         if path is None:
             self.loading = False
@@ -299,22 +340,57 @@ class ImagePane(QWidget):
         path = Path(path)
         self.loading = True
         self.load_error = None
+        self.load_percent = -1
         self.path = path
         self.placeholder.setText(f"Loading {path.name}…")
         self.placeholder.setVisible(True)
         task = _ImageLoadTask(path, self._generation)
         task.signals.done.connect(self._load_done)
+        task.signals.progress.connect(self._load_progress)
         self._current_task = task  # keep the signals object alive
         QThreadPool.globalInstance().start(task)
+
+    def cancel_loading(self) -> bool:
+        """Stop the running load (the pane stays empty); True when one was running."""
+        if not self.loading:
+            return False
+        self._abandon_task()
+        self._generation += 1  # whatever the worker still delivers is ignored
+        self._load_done(self._generation, None, "loading cancelled")
+        return True
+
+    def _abandon_task(self) -> None:
+        """Tell the running task to stop; keep it alive until its worker returns."""
+        task, self._current_task = self._current_task, None
+        if task is not None:
+            task.cancel()
+            self._abandoned.add(task)
+            task.signals.done.connect(lambda *_args, t=task: self._abandoned.discard(t))
+
+    def _load_progress(self, generation: int, percent: int, stage: str) -> None:
+        if generation != self._generation:
+            return
+        self.load_percent = percent
+        figure = f"  {percent} %" if percent >= 0 else ""
+        name = self.path.name if self.path else ""
+        self.placeholder.setText(f"Loading {name}…{figure}\n{stage}")
+        self.load_progress.emit(self.side, percent, stage)
 
     def _load_done(self, generation: int, pyramid: DisplayPyramid | None, message: str) -> None:
         if generation != self._generation:
             return  # a newer request superseded this one
         self.loading = False
+        self._current_task = None  # finished: its worker has returned
         self.load_error = (message or "unknown error") if pyramid is None else None
-        self.set_pyramid(pyramid, self.path if pyramid is not None else None)
+        path = self.path
+        self.set_pyramid(pyramid, path if pyramid is not None else None)
         if pyramid is None:
-            self.placeholder.setText(f"Could not load the {self.side} photograph:\n{message}")
+            if message == "loading cancelled":
+                name = path.name if path else "the image"
+                self.placeholder.setText(f"Loading of {name} cancelled\n"
+                                         f"(File ▸ Open {self.side} image… or drop it here to try again)")
+            else:
+                self.placeholder.setText(f"Could not load the {self.side} photograph:\n{message}")
         self.image_loaded.emit(self.side, pyramid is not None, message)
 
     def _range_changed(self, *args) -> None:

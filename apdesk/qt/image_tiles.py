@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -34,6 +35,16 @@ COARSEST_EDGE = 512
 PATCH_MARGIN = 0.25
 #: Rows converted per chunk when stretching 16-bit / float data to 8 bit.
 _CHUNK_ROWS = 512
+#: Output rows reduced per chunk when building a level (a multiple of every factor).
+_REDUCE_CHUNK_ROWS = 256
+
+#: ``progress(fraction)`` with ``0 <= fraction <= 1``; it may raise to abandon the work.
+Progress = Callable[[float], None]
+
+
+def _report(progress: Progress | None, fraction: float) -> None:
+    if progress is not None:
+        progress(min(max(float(fraction), 0.0), 1.0))
 
 
 @dataclass(frozen=True)
@@ -63,13 +74,15 @@ class DisplayPatch:
                 and x1 <= self.x0 + self.width_px - 0.5 and y1 <= self.y0 + self.height_px - 0.5)
 
 
-def display_uint8(image: np.ndarray) -> np.ndarray:
+def display_uint8(image: np.ndarray, progress: Progress | None = None) -> np.ndarray:
     """The image as ``uint8`` for display (returned unchanged when it already is).
 
     Parameters
     ----------
     image : ndarray, (H, W) or (H, W, 3) or (H, W, 4)
         Grey or RGB(A) data of any integer or float dtype.
+    progress : callable, optional
+        Called with the fraction of rows converted after each chunk; may raise to stop.
 
     Returns
     -------
@@ -103,15 +116,25 @@ def display_uint8(image: np.ndarray) -> np.ndarray:
         chunk *= scale
         np.clip(chunk, 0.0, 255.0, out=chunk)
         out[r:r + _CHUNK_ROWS] = chunk.astype(np.uint8)
+        _report(progress, (r + _CHUNK_ROWS) / image.shape[0])
     return out
 
 
-def _reduce(level: np.ndarray, factor: int) -> np.ndarray:
-    """Area-average ``level`` by an integer ``factor`` (the ragged last block is dropped)."""
+def _reduce(level: np.ndarray, factor: int, progress: Progress | None = None) -> np.ndarray:
+    """Area-average ``level`` by an integer ``factor`` (the ragged last block is dropped).
+
+    Reduced in bands of whole blocks (``INTER_AREA`` with an integer factor is the exact
+    block mean, so the bands join seamlessly); ``progress`` hears the fraction done.
+    """
     h = level.shape[0] // factor
     w = level.shape[1] // factor
-    src = level[:h * factor, :w * factor]
-    return cv2.resize(src, (w, h), interpolation=cv2.INTER_AREA)
+    out = np.empty((h, w) + level.shape[2:], dtype=level.dtype)
+    for r in range(0, h, _REDUCE_CHUNK_ROWS):
+        r1 = min(h, r + _REDUCE_CHUNK_ROWS)
+        band = level[r * factor:r1 * factor, :w * factor]
+        out[r:r1] = cv2.resize(band, (w, r1 - r), interpolation=cv2.INTER_AREA).reshape(out[r:r1].shape)
+        _report(progress, r1 / h)
+    return out
 
 
 class DisplayPyramid:
@@ -122,6 +145,9 @@ class DisplayPyramid:
     image : ndarray, (H, W) or (H, W, 3)
         The photograph; converted with :func:`display_uint8` (8-bit data is kept
         as is, not copied).
+    progress : callable, optional
+        ``progress(fraction)`` while the levels are built (conversion to 8 bit and each
+        reduction weighted by the pixels it reads); it may raise to abandon the build.
 
     Attributes
     ----------
@@ -131,16 +157,33 @@ class DisplayPyramid:
         ``factor`` image pixels per level texel, ascending; ``levels[0]`` is the base.
     """
 
-    def __init__(self, image: np.ndarray) -> None:
-        base = display_uint8(np.asarray(image))
+    def __init__(self, image: np.ndarray, progress: Progress | None = None) -> None:
+        image = np.asarray(image)
+        pixels = float(image.shape[0] * image.shape[1])
+        big = pixels > WHOLE_IMAGE_PIXELS
+        # work units in pixels read: conversion (when needed), then each level 1/16 of the last
+        convert = 0.0 if image.dtype == np.uint8 else pixels
+        total = convert + (pixels * 16.0 / 15.0 if big else 0.0)
+
+        def stage(done: float, size: float) -> Progress | None:
+            if progress is None or total <= 0:
+                return None
+            return lambda fraction: progress((done + fraction * size) / total)
+
+        base = display_uint8(image, stage(0.0, convert))
+        del image
         self.height, self.width = int(base.shape[0]), int(base.shape[1])
         self.levels: list[tuple[int, np.ndarray]] = [(1, base)]
-        if self.width * self.height > WHOLE_IMAGE_PIXELS:
+        done = convert
+        if big:
             factor, level = 1, base
             while max(level.shape[:2]) > COARSEST_EDGE and min(level.shape[:2]) >= 2 * LEVEL_FACTOR:
-                level = _reduce(level, LEVEL_FACTOR)
+                size = float(level.shape[0] * level.shape[1])
+                level = _reduce(level, LEVEL_FACTOR, stage(done, size))
+                done += size
                 factor *= LEVEL_FACTOR
                 self.levels.append((factor, level))
+        _report(progress, 1.0)
 
     @property
     def base(self) -> np.ndarray:

@@ -31,7 +31,8 @@ import numpy as np
 from PySide6.QtCore import QObject, QPointF, QRunnable, QSettings, Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QAction, QFont, QKeySequence, QUndoStack
 from PySide6.QtWidgets import (QDockWidget, QFileDialog, QInputDialog, QLabel, QMainWindow, QMessageBox,
-                               QProgressBar, QSplitter, QStyle, QUndoView, QVBoxLayout, QWidget)
+                               QProgressBar, QSplitter, QStyle, QToolButton, QUndoView, QVBoxLayout,
+                               QWidget)
 
 from apdesk.commands.points import (AddPointCommand, MovePointCommand, RemovePointCommand, RenamePointCommand,
                                     SetCheckCommand, new_drag_id, push_edit)
@@ -244,11 +245,18 @@ class MainWindow(QMainWindow):
         self.coord_label.setFont(mono)
         self.solve_label = QLabel("")
         self.progress = QProgressBar()
-        self.progress.setRange(0, 0)  # busy indicator while images load
-        self.progress.setMaximumWidth(160)
+        self.progress.setRange(0, 0)  # busy until the loader has a figure (decoding)
+        self.progress.setMaximumWidth(180)
+        self.progress.setFormat("loading %p %")
         self.progress.setVisible(False)
+        self.cancel_load_button = QToolButton()
+        self.cancel_load_button.setText("Cancel")
+        self.cancel_load_button.setToolTip("Stop loading the photographs")
+        self.cancel_load_button.clicked.connect(self.cancel_loading)
+        self.cancel_load_button.setVisible(False)
         bar.addPermanentWidget(self.solve_label)
         bar.addPermanentWidget(self.progress)
+        bar.addPermanentWidget(self.cancel_load_button)
         bar.addPermanentWidget(self.coord_label)
 
     def _build_docks(self) -> None:
@@ -401,6 +409,7 @@ class MainWindow(QMainWindow):
             pane.cancel.connect(lambda _side: self.cancel_pending())
             pane.files_dropped.connect(self._on_files_dropped_on_pane)
             pane.image_loaded.connect(self._on_image_loaded)
+            pane.load_progress.connect(self._update_progress)
 
     # ------------------------------------------------------------------ project
     def set_project(self, project: Project) -> None:
@@ -470,11 +479,32 @@ class MainWindow(QMainWindow):
     def images_loading(self) -> bool:
         return any(p.loading for p in self.panes.values())
 
-    def _update_progress(self) -> None:
-        loading = self.images_loading()
-        self.progress.setVisible(loading)
-        if loading:
-            self.show_message("Loading images…")
+    def _update_progress(self, *_: Any) -> None:
+        """Progress bar (a figure once the loaders have one) and Cancel while images load."""
+        loading = [pane for pane in self.panes.values() if pane.loading]
+        self.progress.setVisible(bool(loading))
+        self.cancel_load_button.setVisible(bool(loading))
+        if not loading:
+            return
+        percents = [pane.load_percent for pane in loading]
+        if all(p < 0 for p in percents):
+            self.progress.setRange(0, 0)  # decoding: no figure to give
+        else:
+            self.progress.setRange(0, 100)
+            self.progress.setValue(int(sum(max(p, 0) for p in percents) / len(percents)))
+        parts = []
+        for pane in loading:
+            name = pane.path.name if pane.path else pane.side
+            figure = f" {pane.load_percent} %" if pane.load_percent >= 0 else " (reading)"
+            parts.append(f"{pane.side} {name}{figure}")
+        self.show_message("Loading " + ", ".join(parts) + " — Cancel stops", 0)
+
+    def cancel_loading(self) -> None:
+        """Stop loading the photographs (the panes stay empty; the project keeps the paths)."""
+        cancelled = [side for side, pane in self.panes.items() if pane.cancel_loading()]
+        if cancelled:
+            self.show_message(f"Loading of the {' and '.join(cancelled)} photograph"
+                              f"{'s' if len(cancelled) > 1 else ''} cancelled")
 
     def _on_images_changed(self, side: str) -> None:
         self._set_dirty()
@@ -486,7 +516,9 @@ class MainWindow(QMainWindow):
 
     def _on_image_loaded(self, side: str, ok: bool, message: str) -> None:
         self._update_progress()
-        if not ok:
+        if not ok and message == "loading cancelled":
+            pass  # cancel_loading says so
+        elif not ok:
             self.show_message(f"Could not load the {side} photograph: {message}")
         elif not self.images_loading():
             self.statusBar().clearMessage()
