@@ -33,7 +33,8 @@ import numpy as np
 
 from apdesk.core.correlation import correlation_design_rows, hartley_normalisation
 
-__all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure",
+__all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure", "g3_in_basic_plane",
+           "basic_point_issues", "centre_issues",
            "CRITICAL_FIGURE", "WEAK_FIGURE", "MIN_POINTS", "RECOMMENDED_POINTS"]
 
 #: ``σ8/σ1`` below this: critical (the system is numerically singular).
@@ -232,39 +233,79 @@ def _check_basic_points(u: dict[str, np.ndarray], basic: tuple[int, ...]) -> lis
 
 
 def _check_g3_off_basic_plane(a: np.ndarray, b: np.ndarray, basic: tuple[int, ...]) -> list[Issue]:
-    """G3 must lie off the plane G0G1G2 (the object affine frame of 1.2 needs it).
-
-    The plane G0G1G2 induces the image homography ``u'' ∝ H u'`` that fixes the images of
-    G0, G1, G2, so ``H`` has the structure (3.1.2) with two parameters; it is compatible
-    with the correlation when ``Z H`` is skew-symmetric. G3 is in the plane when
-    ``H u'3 ∝ u''3``; the figure is that transfer distance in affine units.
-    """
+    """G3 must lie off the plane G0G1G2: :func:`g3_in_basic_plane` for the least-squares ``Z`` of the points."""
     g = list(basic[:3])
     ul = _affine(a, a[g])
     ur = _affine(b, b[g])
     A = correlation_design_rows(ul, ur)
     Z = np.linalg.svd(A, full_matrices=len(A) < 9)[2][-1].reshape(3, 3)  # no N x N U
-    E = np.eye(3)
-    K = Z @ (np.outer(E[0], E[0]) - np.outer(E[0], E[1]) - np.outer(E[0], E[2]))
-    A = Z @ (np.outer(E[0], E[1]) + np.outer(E[1], E[1]))
-    B = Z @ (np.outer(E[0], E[2]) + np.outer(E[2], E[2]))
-    iu = np.triu_indices(3)
-    sym_A, sym_B, sym_K = ((M + M.T)[iu] for M in (A, B, K))
-    coef, *_ = np.linalg.lstsq(np.column_stack([sym_A, sym_B]), -sym_K, rcond=None)
-    ta, tb = coef
-    H = np.array([[1.0, ta - 1.0, tb - 1.0], [0.0, ta, 0.0], [0.0, 0.0, tb]])
-    h = H @ np.r_[1.0, ul[basic[3]]]
-    if abs(h[0]) <= 1e-12 * np.abs(h).max():
+    issue = g3_in_basic_plane(Z, ul[basic[3]], ur[basic[3]])
+    if issue is None:
         return []
-    dist = float(np.linalg.norm(h[1:] / h[0] - ur[basic[3]]))
+    issue.points = (basic[3],)
+    return [issue]
+
+
+def g3_in_basic_plane(Z, u3_left, u3_right) -> Issue | None:
+    """G3 must lie off the plane G0G1G2 (the object affine frame of 1.2 needs it).
+
+    The plane G0G1G2 induces the image homography ``u'' ∝ H u'`` that fixes the images of
+    G0, G1, G2, so ``H`` has the structure (3.1.2) with two parameters ``τa``, ``τb``; it is
+    compatible with the correlation when ``Z H`` is skew-symmetric (six linear conditions,
+    solved by least squares). G3 is in the plane when ``H u'3 ∝ u''3``; the figure is that
+    transfer distance in affine units.
+
+    Parameters
+    ----------
+    Z : array (3, 3)
+        Correlation ``u'ᵀ Z u'' = 0`` in the basic-point affine systems (any scale).
+    u3_left, u3_right : array (2,)
+        Affine images of G3.
+
+    Returns
+    -------
+    Issue or None
+        ``g3_in_basic_plane`` (critical below 1e-6, weak below 0.02), else None.
+    """
+    (z00, z01, z02), (z10, z11, z12), (z20, z21, z22) = np.asarray(Z, dtype=float).reshape(3, 3).tolist()
+    # upper triangles (00, 01, 02, 11, 12, 22) of Z K + (Z K)ᵀ etc., K, A, B as in (3.1.2)
+    sym_K = (2 * z00, z10 - z00, z20 - z00, -2 * z10, -z10 - z20, -2 * z20)
+    sym_A = (0.0, z00 + z01, 0.0, 2 * (z10 + z11), z20 + z21, 0.0)
+    sym_B = (0.0, 0.0, z00 + z02, 0.0, z10 + z12, 2 * (z20 + z22))
+    aa = sum(x * x for x in sym_A)
+    bb = sum(x * x for x in sym_B)
+    ab = sum(x * y for x, y in zip(sym_A, sym_B))
+    ak = -sum(x * y for x, y in zip(sym_A, sym_K))
+    bk = -sum(x * y for x, y in zip(sym_B, sym_K))
+    det = aa * bb - ab * ab
+    if not det > 1e-24 * max(aa * bb, 1e-300):
+        return None
+    ta, tb = (bb * ak - ab * bk) / det, (aa * bk - ab * ak) / det
+    u31, u32 = float(u3_left[0]), float(u3_left[1])
+    h0 = 1.0 + (ta - 1.0) * u31 + (tb - 1.0) * u32
+    h1, h2 = ta * u31, tb * u32
+    if abs(h0) <= 1e-12 * max(abs(h0), abs(h1), abs(h2)):
+        return None
+    dist = float(np.hypot(h1 / h0 - float(u3_right[0]), h2 / h0 - float(u3_right[1])))
     sev = _severity(dist)
     if not sev:
-        return []
-    return [Issue("g3_in_basic_plane", sev,
-                  f"G3 lies {'nearly ' if sev == 'weak' else ''}in the plane of G0, G1, G2 (its "
-                  f"parallax against that plane is {dist:.3g} affine units): the object affine "
-                  "system is undefined — choose a G3 clearly in front of or behind that plane",
-                  dist, (basic[3],))]
+        return None
+    return Issue("g3_in_basic_plane", sev,
+                 f"G3 lies {'nearly ' if sev == 'weak' else ''}in the plane of G0, G1, G2 (its "
+                 f"parallax against that plane is {dist:.3g} affine units): the object affine "
+                 "system is undefined — choose a G3 clearly in front of or behind that plane",
+                 dist)
+
+
+def basic_point_issues(u_left, u_right, basic: tuple[int, ...] = (0, 1, 2, 3)) -> list[Issue]:
+    """The basic-point checks of :func:`diagnose_configuration` alone (collinear G0G1G2, restrictions a, b)."""
+    return _check_basic_points({"left": np.asarray(u_left, dtype=float), "right": np.asarray(u_right, dtype=float)},
+                               tuple(basic))
+
+
+def centre_issues(centre_left, centre_right) -> list[Issue]:
+    """Restriction b and the basic planes for the two centres of a relative orientation (``centre_on_plane_E``...)."""
+    return _check_centres((centre_left, centre_right))
 
 
 def _affine(points: np.ndarray, g: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apdesk.core.conventions import INFINITY_TOLERANCE, is_at_infinity
-from apdesk.core.projective import M_star_from_mu, centre_homogeneous_from_M_star, project_to_image_homogeneous
+from apdesk.core.projective import M_star_from_mu, centre_homogeneous_from_M_star
 
 #: Default depth ratio of the gauge chosen by :func:`choose_axis_point` (the paper's
 #: example has μ ≈ 0.66–0.71).
@@ -163,21 +163,7 @@ def right_bundle(w_right, u3_right, axis_point, centre_left) -> tuple[np.ndarray
     """
     w = _epipole(w_right, "w_right")
     u3 = _u3(u3_right, "u3_right")
-    W = _cross_matrix(w)
-    rows = []
-    for y in (axis_point, centre_left):
-        block = W @ mu_design(y, u3)
-        rows.append(block / max(np.linalg.norm(block), 1e-300))
-    G = np.vstack(rows)
-    mu, s = _null_vector(G)
-    if s[2] <= 1e-10 * s[0]:
-        raise RelativeOrientationError(
-            "axis_point_degenerate",
-            "the right bundle is not fixed: the axis point coincides with a centre or lies on the e3 axis",
-        )
-    if abs(mu[0]) <= 1e-10 * np.linalg.norm(mu):
-        raise RelativeOrientationError("right_bundle_degenerate", "the right bundle has μ''0 = 0 (centre on the plane E)")
-    return mu[1:] / mu[0], float(s[3] / s[0])
+    return _right_bundle_rows(_cross_matrix(w), u3, axis_point, centre_left)
 
 
 def _finite_centre(M_star: np.ndarray, side: str) -> np.ndarray:
@@ -187,6 +173,44 @@ def _finite_centre(M_star: np.ndarray, side: str) -> np.ndarray:
             "centre_at_infinity", f"the {side} centre of projection is at infinity for this axis point; choose another"
         )
     return c[1:].copy()
+
+
+def _centre_closed_form(mu: np.ndarray, u3: np.ndarray, side: str) -> np.ndarray:
+    """Affine centre of ``M*(μ)`` by the closed form (1.3.4) (``centre_from_mu``), plain floats.
+
+    Same test for "at infinity" as :func:`centre_homogeneous_from_M_star` (the weight of the
+    unit null vector below ``1e3 · INFINITY_TOLERANCE``).
+    """
+    m1, m2, m3 = float(mu[0]), float(mu[1]), float(mu[2])
+    u31, u32 = float(u3[0]), float(u3[1])
+    d = m1 * m2 * (m3 - 1.0) - u31 * (m1 - 1.0) * m2 * m3 - u32 * m1 * (m2 - 1.0) * m3  # Δ (1.3.3)
+    c1, c2, c3 = u31 * m2 * m3, u32 * m3 * m1, -m1 * m2  # Δ y0 (1.3.4)
+    if abs(d) <= INFINITY_TOLERANCE * 1e3 * (d * d + c1 * c1 + c2 * c2 + c3 * c3) ** 0.5:
+        raise RelativeOrientationError(
+            "centre_at_infinity", f"the {side} centre of projection is at infinity for this axis point; choose another"
+        )
+    return np.array([c1 / d, c2 / d, c3 / d])
+
+
+def _ray_direction(mu: np.ndarray, u3: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Direction (3,) of the ray of ``M*(μ)`` through the centre ``c`` towards the image point ``w``.
+
+    ``p = (w0 − (μ1−1) w1/μ1 − (μ2−1) w2/μ2, w1/μ1, w2/μ2, 0)`` solves ``M* p = w``; the
+    direction ``p[1:] − p0 c`` does not depend on which solution (``p + α (1, c)``) is taken.
+    """
+    m1, m2 = float(mu[0]), float(mu[1])
+    p1, p2 = float(w[1]) / m1, float(w[2]) / m2
+    p0 = float(w[0]) - (m1 - 1.0) * p1 - (m2 - 1.0) * p2
+    return np.array([p1, p2, 0.0]) - p0 * c
+
+
+def _min_norm_preimage(M: np.ndarray, c_h: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``pinv(M*) w`` (4,) for ``M*`` (3, 4) of rank 3 with the null vector ``c_h``: a solution minus its part along ``c_h``."""
+    m1, m2 = M[1, 1], M[2, 2]
+    p1, p2 = w[1] / m1, w[2] / m2
+    p = np.array([w[0] - M[0, 1] * p1 - M[0, 2] * p2, p1, p2, 0.0])
+    n = c_h / np.linalg.norm(c_h)
+    return p - (p @ n) * n
 
 
 def relative_orientation(w_left, w_right, u3_left, u3_right, axis_point) -> RelativeOrientation:
@@ -280,14 +304,6 @@ def right_bundle_closed_form(u0_right, u3_right, axis_point, centre_left) -> np.
 # ---------------------------------------------------------------- gauge choice
 
 
-def _point_on_left_ray(M_l: np.ndarray, c_l: np.ndarray, w_l: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The point of the left ray towards the epipole ``w_l`` nearest to ``target`` (affine)."""
-    p = np.linalg.pinv(M_l) @ w_l  # M* p = w exactly; p ≠ centre (orthogonal to the null vector)
-    d = p[1:] - p[0] * c_l  # direction of the line through c_l and p (homogeneous-safe)
-    t = float(d @ (target - c_l)) / float(d @ d)
-    return c_l + t * d
-
-
 def gauge_invariants(w_left, w_right, u3_left, u3_right) -> np.ndarray:
     """The data's gauge invariants ``r_j = μ''_j / μ'_j`` (j = 1, 2, 3), (3,).
 
@@ -297,22 +313,131 @@ def gauge_invariants(w_left, w_right, u3_left, u3_right) -> np.ndarray:
     """
     w_l, w_r = _epipole(w_left, "w_left"), _epipole(w_right, "w_right")
     u3l, u3r = _u3(u3_left, "u3_left"), _u3(u3_right, "u3_right")
+    return _gauge_invariants_checked(w_l, _cross_matrix(w_r), u3l, u3r)
+
+
+def _core_matrix(mu: np.ndarray, u3: np.ndarray) -> np.ndarray:
+    """``M*`` (3, 4) of (1.2.3) with ``μ0 = 1`` (as :func:`M_star_from_mu`, without its input checks)."""
+    m1, m2, m3 = float(mu[0]), float(mu[1]), float(mu[2])
+    return np.array([[1.0, m1 - 1.0, m2 - 1.0, m3 - 1.0], [0.0, m1, 0.0, float(u3[0]) * m3],
+                     [0.0, 0.0, m2, float(u3[1]) * m3]])
+
+
+def _right_bundle_rows(W: np.ndarray, u3: np.ndarray, y_a: np.ndarray, y_b: np.ndarray) -> tuple[np.ndarray, float]:
+    """:func:`right_bundle` for checked input: ``[w'']×`` (3, 3), ``u3''`` and two points (3,) or (4,)."""
+    rows = []
+    for y in (y_a, y_b):
+        block = W @ mu_design(y, u3)
+        rows.append(block / max(np.linalg.norm(block), 1e-300))
+    mu, s = _null_vector(np.vstack(rows))
+    if s[2] <= 1e-10 * s[0]:
+        raise RelativeOrientationError(
+            "axis_point_degenerate",
+            "the right bundle is not fixed: the axis point coincides with a centre or lies on the e3 axis",
+        )
+    if abs(mu[0]) <= 1e-10 * np.linalg.norm(mu):
+        raise RelativeOrientationError("right_bundle_degenerate", "the right bundle has μ''0 = 0 (centre on the plane E)")
+    return mu[1:] / mu[0], float(s[3] / s[0])
+
+
+def _gauge_invariants_checked(w_l: np.ndarray, W_r: np.ndarray, u3l: np.ndarray, u3r: np.ndarray) -> np.ndarray:
+    """:func:`gauge_invariants` for checked input (closed-form centre and preimage instead of SVDs)."""
     mu_l = np.full(3, MU_REFERENCE)
-    M_l = M_star_from_mu(mu_l, u3l)
-    c_h = centre_homogeneous_from_M_star(M_l)
-    p = np.linalg.pinv(M_l) @ w_l
-    mu_r, _ = right_bundle(w_r, u3r, p, c_h)
+    m = MU_REFERENCE
+    u31, u32 = float(u3l[0]), float(u3l[1])
+    d = m * m * (m - 1.0) - u31 * (m - 1.0) * m * m - u32 * m * (m - 1.0) * m
+    c_h = np.array([d, u31 * m * m, u32 * m * m, -m * m])
+    if abs(d) > INFINITY_TOLERANCE * np.linalg.norm(c_h) * 1e3:
+        c_h = c_h / d
+    else:
+        c_h = c_h / np.linalg.norm(c_h)
+        c_h = c_h * np.sign(c_h[int(np.argmax(np.abs(c_h)))])
+    p = _min_norm_preimage(_core_matrix(mu_l, u3l), c_h, w_l)
+    mu_r, _ = _right_bundle_rows(W_r, u3r, p, c_h)
     return mu_r / mu_l
 
 
-def _axis_point_for_reference(w_l, u3l, u3r, r, mu_reference: float) -> np.ndarray:
+def _orientation_for_reference(w_l, W_r, u3l, u3r, r, mu_reference: float) -> RelativeOrientation:
+    """The relative orientation in the gauge of :func:`choose_axis_point` step 2 for one ``μ_ref``.
+
+    Left bundle ``μ' = (a, a, b)`` of the gauge itself (``y_A`` lies on its base ray, so
+    (2.3.0) would return it), ``y_A`` by step 4, the right bundle from ``y_A`` and ``y'0``
+    by (2.3.3) exactly as :func:`relative_orientation` does.
+    """
     a = mu_reference / (r[0] * r[1]) ** 0.25
     b = mu_reference / np.sqrt(r[2])
     mu_l = np.array([a, a, b])
-    M_l = M_star_from_mu(mu_l, u3l)
-    c_l = _finite_centre(M_l, "left")
-    c_r = _finite_centre(M_star_from_mu(r * mu_l, u3r), "right")
-    return _point_on_left_ray(M_l, c_l, w_l, 0.5 * (c_l + c_r))
+    c_l = _centre_closed_form(mu_l, u3l, "left")
+    c_r = _centre_closed_form(r * mu_l, u3r, "right")
+    d = _ray_direction(mu_l, u3l, c_l, w_l)
+    y_A = c_l + (float(d @ (0.5 * (c_r - c_l))) / float(d @ d)) * d
+    mu_r, consistency = _right_bundle_rows(W_r, u3r, np.r_[1.0, y_A], np.r_[1.0, c_l])
+    return RelativeOrientation(
+        mu_left=mu_l, mu_right=mu_r, centre_left=c_l, centre_right=_centre_closed_form(mu_r, u3r, "right"),
+        M_star_left=_core_matrix(mu_l, u3l), M_star_right=_core_matrix(mu_r, u3r), axis_point=y_A,
+        u3_left=u3l, u3_right=u3r, consistency=consistency,
+    )
+
+
+def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=None,
+                       mu_reference: float | None = None) -> tuple[RelativeOrientation, tuple | None]:
+    """The relative orientation for the ``y_A`` of :func:`choose_axis_point`, built in its gauge.
+
+    The same rule and result as ``relative_orientation(..., choose_axis_point(...))``
+    (to rounding), without solving the left bundle again and with closed-form centres
+    (1.3.4): the fast path of the stereo solve.
+
+    Parameters
+    ----------
+    w_left, w_right, u3_left, u3_right, u_left, u_right :
+        As :func:`choose_axis_point`.
+    mu_reference : float, optional
+        Fixes ``μ_ref`` (no compactness test).
+
+    Returns
+    -------
+    ro : RelativeOrientation
+        ``ro.axis_point`` is the chosen ``y_A``.
+    model : (y_bar (N, 3), residual (N,)) or None
+        ``intersect(ro, u_left, u_right)`` when the tie points were given (computed for
+        the compactness test anyway).
+
+    Raises
+    ------
+    RelativeOrientationError
+        As :func:`choose_axis_point`.
+    """
+    if mu_reference is not None and not (mu_reference > 0 and abs(mu_reference - 1.0) > 1e-3
+                                         and np.isfinite(mu_reference)):
+        raise ValueError("mu_reference must be positive and not 1")
+    w_l, w_r = _epipole(w_left, "w_left"), _epipole(w_right, "w_right")
+    u3l, u3r = _u3(u3_left, "u3_left"), _u3(u3_right, "u3_right")
+    W_r = _cross_matrix(w_r)
+    r = _gauge_invariants_checked(w_l, W_r, u3l, u3r)
+    if np.any(r <= 0):
+        raise RelativeOrientationError(
+            "not_quasi_affine",
+            f"μ''/μ' = {np.round(r, 6).tolist()}: a basic point is in front of one camera and behind the other "
+            "(check the basic-point measurements)",
+        )
+    with_ties = u_left is not None and u_right is not None
+    if mu_reference is not None or not with_ties:
+        ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, MU_REFERENCE if mu_reference is None else mu_reference)
+        return ro, (intersect(ro, u_left, u_right) if with_ties else None)
+    best, best_size, first_error = None, np.inf, None
+    for candidate_ref in (MU_REFERENCE, 1.0 / MU_REFERENCE):
+        try:
+            ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, candidate_ref)
+        except RelativeOrientationError as exc:
+            first_error = first_error or exc
+            continue
+        model = intersect(ro, u_left, u_right)
+        size = float(np.abs(model[0]).max()) if len(model[0]) else 0.0
+        if best is None or size < best_size:
+            best, best_size = (ro, model), size
+    if best is None:
+        raise first_error
+    return best
 
 
 def choose_axis_point(w_left, w_right, u3_left, u3_right, u_left=None, u_right=None,
@@ -377,32 +502,23 @@ def choose_axis_point(w_left, w_right, u3_left, u3_right, u_left=None, u_right=N
     """
     if not (mu_reference > 0 and abs(mu_reference - 1.0) > 1e-3 and np.isfinite(mu_reference)):
         raise ValueError("mu_reference must be positive and not 1")
-    w_l = _epipole(w_left, "w_left")
-    u3l, u3r = _u3(u3_left, "u3_left"), _u3(u3_right, "u3_right")
-    r = gauge_invariants(w_left, w_right, u3_left, u3_right)
-    if np.any(r <= 0):
-        raise RelativeOrientationError(
-            "not_quasi_affine",
-            f"μ''/μ' = {np.round(r, 6).tolist()}: a basic point is in front of one camera and behind the other "
-            "(check the basic-point measurements)",
-        )
-    y_A = _axis_point_for_reference(w_l, u3l, u3r, r, mu_reference)
-    if u_left is None or u_right is None or mu_reference != MU_REFERENCE:
-        return y_A
-    best, best_size = y_A, np.inf
-    for candidate_ref in (MU_REFERENCE, 1.0 / MU_REFERENCE):
-        try:
-            candidate = _axis_point_for_reference(w_l, u3l, u3r, r, candidate_ref)
-            y_bar, _ = intersect(relative_orientation(w_left, w_right, u3l, u3r, candidate), u_left, u_right)
-        except RelativeOrientationError:
-            continue
-        size = float(np.abs(y_bar).max()) if len(y_bar) else 0.0
-        if size < best_size:
-            best, best_size = candidate, size
-    return best
+    if mu_reference == MU_REFERENCE and u_left is not None and u_right is not None:
+        return choose_orientation(w_left, w_right, u3_left, u3_right, u_left, u_right)[0].axis_point
+    return choose_orientation(w_left, w_right, u3_left, u3_right, mu_reference=mu_reference)[0].axis_point
 
 
 # ---------------------------------------------------------------- relative model
+
+
+def _image_pair(u_left, u_right) -> tuple[np.ndarray, np.ndarray]:
+    """Checked ``(N, 2)`` image affine coordinates of homologous points."""
+    ul = np.asarray(u_left, dtype=float).reshape(-1, 2)
+    ur = np.asarray(u_right, dtype=float).reshape(-1, 2)
+    if ul.shape != ur.shape:
+        raise ValueError(f"u_left and u_right must have the same shape, got {ul.shape} and {ur.shape}")
+    if not (np.all(np.isfinite(ul)) and np.all(np.isfinite(ur))):
+        raise ValueError("the image coordinates contain non-finite values")
+    return ul, ur
 
 
 def intersection_design(ro: RelativeOrientation, u_left, u_right) -> np.ndarray:
@@ -411,12 +527,7 @@ def intersection_design(ro: RelativeOrientation, u_left, u_right) -> np.ndarray:
     Acting on ``(1, ȳ1, ȳ2, ȳ3)``; the columns 1–3 are Table 2.3 (E26), column 0 is
     minus its right-hand side (``u'1``, ``u'2``, ``u''1``, ``u''2``).
     """
-    ul = np.asarray(u_left, dtype=float).reshape(-1, 2)
-    ur = np.asarray(u_right, dtype=float).reshape(-1, 2)
-    if ul.shape != ur.shape:
-        raise ValueError(f"u_left and u_right must have the same shape, got {ul.shape} and {ur.shape}")
-    if not (np.all(np.isfinite(ul)) and np.all(np.isfinite(ur))):
-        raise ValueError("the image coordinates contain non-finite values")
+    ul, ur = _image_pair(u_left, u_right)
     blocks = []
     for M, u in ((ro.M_star_left, ul), (ro.M_star_right, ur)):
         for i in (1, 2):
@@ -442,19 +553,55 @@ def intersect(ro: RelativeOrientation, u_left, u_right) -> tuple[np.ndarray, np.
         algebraic residual divided by ``m_0ᵀ ȳ``); a blunder / orientation check (ERRATA
         guide item 5). Points whose rays do not fix a point (on the base line) get the
         minimum-norm solution.
+
+    Notes
+    -----
+    The N small 4 × 3 least-squares problems are solved together by modified Gram–Schmidt
+    on the augmented matrix ``[A | b]`` (backward stable, Björck), one column of all points
+    at a time; points whose triangular factor is nearly singular (rays nearly parallel) are
+    solved by the truncated SVD instead.
     """
-    A = intersection_design(ro, u_left, u_right)
+    ul, ur = _image_pair(u_left, u_right)
+    Ml, Mr = ro.M_star_left, ro.M_star_right
+    # column j (4, N) of (2.3.4): rows u_i m_0j − m_ij, i = 1, 2, left then right
+    U = np.stack([ul[:, 0], ul[:, 1], ur[:, 0], ur[:, 1]])
+    top = np.array([Ml[0], Ml[0], Mr[0], Mr[0]])  # (4 rows, 4 columns j)
+    low = np.array([Ml[1], Ml[2], Mr[1], Mr[2]])
+    cols = [U * top[:, j, None] - low[:, j, None] for j in range(4)]
+    b = -cols[0]
+    q0, q1, q2 = cols[1], cols[2], cols[3]
+    r00 = np.sqrt((q0 * q0).sum(0))
+    q0 = q0 / np.where(r00 > 0, r00, 1.0)
+    r01, r02, b0 = (q0 * q1).sum(0), (q0 * q2).sum(0), (q0 * b).sum(0)
+    q1, q2, b = q1 - r01 * q0, q2 - r02 * q0, b - b0 * q0
+    r11 = np.sqrt((q1 * q1).sum(0))
+    q1 = q1 / np.where(r11 > 0, r11, 1.0)
+    r12, b1 = (q1 * q2).sum(0), (q1 * b).sum(0)
+    q2, b = q2 - r12 * q1, b - b1 * q1
+    r22 = np.sqrt((q2 * q2).sum(0))
+    b2 = (q2 * b).sum(0) / np.where(r22 > 0, r22, 1.0)
+    weak = np.minimum(r11, r22) <= 1e-8 * np.maximum(r00, np.maximum(r11, r22))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y3 = b2 / r22
+        y2 = (b1 - r12 * y3) / r11
+        y1 = (b0 - r01 * y2 - r02 * y3) / r00
+    y_bar = np.column_stack([y1, y2, y3])
+    if np.any(weak):
+        y_bar[weak] = _intersect_svd(intersection_design(ro, ul[weak], ur[weak]))
+    algebraic = cols[0] + cols[1] * y_bar[:, 0] + cols[2] * y_bar[:, 1] + cols[3] * y_bar[:, 2]  # (4, N)
+    w_l = Ml[0, 0] + Ml[0, 1] * y_bar[:, 0] + Ml[0, 2] * y_bar[:, 1] + Ml[0, 3] * y_bar[:, 2]
+    w_r = Mr[0, 0] + Mr[0, 1] * y_bar[:, 0] + Mr[0, 2] * y_bar[:, 1] + Mr[0, 3] * y_bar[:, 2]
+    s_l = np.maximum(np.abs(w_l), INFINITY_TOLERANCE)
+    s_r = np.maximum(np.abs(w_r), INFINITY_TOLERANCE)
+    e = algebraic / np.stack([s_l, s_l, s_r, s_r])
+    residual = np.sqrt((e * e).mean(0))
+    return y_bar, residual
+
+
+def _intersect_svd(A: np.ndarray) -> np.ndarray:
+    """Truncated-SVD (minimum-norm) solutions ``ȳ (M, 3)`` of the designs ``A (M, 4, 4)`` of (2.3.4)."""
     coef, rhs = A[:, :, 1:], -A[:, :, 0]
     U_, s, Vt = np.linalg.svd(coef, full_matrices=False)
     keep = s > 1e-12 * s[:, :1]
     s_inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
-    y_bar = np.einsum("nji,nj,nkj,nk->ni", Vt, s_inv, U_, rhs)
-    y_h = np.column_stack([np.ones(len(y_bar)), y_bar])
-    algebraic = np.einsum("nkj,nj->nk", A, y_h)
-    weights = np.column_stack([
-        np.repeat(project_to_image_homogeneous(ro.M_star_left, y_bar)[:, :1], 2, axis=1),
-        np.repeat(project_to_image_homogeneous(ro.M_star_right, y_bar)[:, :1], 2, axis=1),
-    ])
-    scale = np.maximum(np.abs(weights), INFINITY_TOLERANCE)
-    residual = np.sqrt(np.mean((algebraic / scale) ** 2, axis=1))
-    return y_bar, residual
+    return np.einsum("nji,nj,nkj,nk->ni", Vt, s_inv, U_, rhs)

@@ -436,25 +436,28 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # ---- 3. diagnosis (2.3) ----------------------------------------------------------------
     sol.error_stage = "diagnosis"
     basic_pos = tuple(int(np.searchsorted(used_idx, i)) for i in basic_index)
-    sol.diagnosis = _diagnose(sol.u_left[used_idx], sol.u_right[used_idx], basic_pos, full_diagnosis)
-    sol.conditioning = sol.diagnosis.conditioning
-    for issue in sol.diagnosis.issues:
+    diagnosis, fast = _diagnose(sol.u_left[used_idx], sol.u_right[used_idx], basic_pos, full_diagnosis)
+    sol.diagnosis = diagnosis
+    sol.conditioning = diagnosis.conditioning
+    if diagnosis:
+        # ---- 4. correlation ---------------------------------------------------------------
+        sol.error_stage = "correlation"
+        try:
+            sol.F = correlation.fundamental_from_pixels(xl[used_idx], xr[used_idx])
+        except ValueError as exc:
+            raise _Invalid("degenerate_configuration",
+                           f"the correlation cannot be determined: {exc} — the points may all lie on one plane or "
+                           "on a critical surface; measure points at different depths") from None
+        sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
+        if fast:  # the G3-plane test of the fast diagnosis needs Z
+            sol.error_stage = "diagnosis"
+            _finish_fast_diagnosis(diagnosis, sol.Z, sol.u_left[basic_index[3]], sol.u_right[basic_index[3]])
+    for issue in diagnosis.issues:
         if issue.severity != "critical":
             sol.warnings.append(issue.message)
-    if not sol.diagnosis:
-        issue = next(i for i in sol.diagnosis.issues if i.severity == "critical")
+    if not diagnosis:
+        issue = next(i for i in diagnosis.issues if i.severity == "critical")
         return sol._fail("diagnosis", issue.code, issue.message)
-
-    # ---- 4. correlation -------------------------------------------------------------------
-    sol.error_stage = "correlation"
-    xl_used, xr_used = xl[used_idx], xr[used_idx]
-    try:
-        sol.F = correlation.fundamental_from_pixels(xl_used, xr_used)
-    except ValueError as exc:
-        raise _Invalid("degenerate_configuration",
-                       f"the correlation cannot be determined: {exc} — the points may all lie on one plane or on a "
-                       "critical surface; measure points at different depths") from None
-    sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
 
     # ---- 5. epipoles -----------------------------------------------------------------------
     sol.error_stage = "epipoles"
@@ -478,20 +481,27 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # ---- 7. relative orientation -----------------------------------------------------------
     sol.error_stage = "relative_orientation"
     u3_left, u3_right = sol.u_left[basic_index[3]], sol.u_right[basic_index[3]]
+    u_model_left, u_model_right = sol.u_left[paired_idx], sol.u_right[paired_idx]
+    model = None
     if axis_point is None:
+        # y_A by choose_axis_point's rule, the orientation built in its gauge (no second solve)
         sol.axis_point_chosen = True
-        sol.axis_point = np.asarray(rel.choose_axis_point(sol.epipole_left, sol.epipole_right, u3_left, u3_right),
-                                    dtype=float)
+        ro, model = rel.choose_orientation(sol.epipole_left, sol.epipole_right, u3_left, u3_right)
+        sol.axis_point = ro.axis_point
     else:
         sol.axis_point = np.asarray(axis_point, dtype=float).reshape(3)
         if not np.all(np.isfinite(sol.axis_point)):
             raise _Invalid("bad_axis_point", "the axis point y_A must be three finite numbers")
-    sol.relative_orientation = ro = rel.relative_orientation(sol.epipole_left, sol.epipole_right, u3_left,
-                                                             u3_right, sol.axis_point)
+        if float(np.abs(sol.axis_point).max()) > MAX_AXIS_POINT_COORDINATE:
+            raise _Invalid("bad_axis_point", f"the axis point y_A = ({', '.join(f'{v:.3g}' for v in sol.axis_point)}) "
+                                             f"is absurdly far from the basic points (object affine coordinates "
+                                             f"within ±{MAX_AXIS_POINT_COORDINATE:.0e}, a few units is usual)")
+        ro = rel.relative_orientation(sol.epipole_left, sol.epipole_right, u3_left, u3_right, sol.axis_point)
+    sol.relative_orientation = ro
 
     # ---- 8. relative model -----------------------------------------------------------------
     sol.error_stage = "model"
-    y_bar, residual = rel.intersect(ro, sol.u_left[paired_idx], sol.u_right[paired_idx])
+    y_bar, residual = model if model is not None else rel.intersect(ro, u_model_left, u_model_right)
     y_bar = np.asarray(y_bar, dtype=float)
     residual = np.asarray(residual, dtype=float)
     if not (np.all(np.isfinite(y_bar)) and np.all(np.isfinite(residual))):
@@ -518,39 +528,47 @@ def _affine_coordinates(xy: np.ndarray, A_v: np.ndarray) -> np.ndarray:
     return (xy - A_v[1:, 0]) @ Binv.T
 
 
-def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...], full: bool) -> Diagnosis:
+def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...],
+              full: bool) -> tuple[Diagnosis, bool]:
     """The critical-configuration diagnosis (2.3) of the used points, fast unless needed.
 
     The full :func:`~apdesk.core.critical.diagnose_configuration` also searches for coplanar
     subsets (hundreds of homographies, tens of ms). Unless ``full`` is set it runs only when
     the figures of the design matrix show something to explain — ``σ8/σ1 < WEAK_FIGURE`` or
     ``σ8/σ9 < WEAK_NOISE_RATIO`` (the data do not fix Z beyond their noise). Otherwise only the
-    cheap tests run: the basic-point restrictions a and b and G3 off the plane G0G1G2. That is
-    what a re-solve on every click needs.
+    cheap tests run: the basic-point restrictions a and b here, G3 off the plane G0G1G2 by
+    :func:`_finish_fast_diagnosis` once ``Z`` is known. That is what a re-solve on every
+    click needs. Returns ``(diagnosis, fast)``.
     """
-    figure, singular_values = critical.conditioning_figure(u_left, u_right)
-    s = singular_values
+    figure, s = critical.conditioning_figure(u_left, u_right)
     noise_ratio = float(s[7] / s[8]) if len(s) > 8 and s[8] > critical.CRITICAL_FIGURE * s[0] else None
     weak_noise = noise_ratio is not None and noise_ratio < critical.WEAK_NOISE_RATIO
     if full or figure < critical.WEAK_FIGURE or weak_noise:
-        return critical.diagnose_configuration(u_left, u_right, basic=basic_pos)
-    idx = list(basic_pos)
-    basic_only = critical.diagnose_configuration(u_left[idx], u_right[idx], basic=(0, 1, 2, 3))
-    issues = [i for i in basic_only.issues if i.code != "too_few_points"]
-    for issue in issues:
-        issue.points = tuple(basic_pos[k] if k < len(basic_pos) else k for k in issue.points)
-    if not any(i.severity == "critical" for i in issues):
-        # interim: CORE-B's cheap G3-plane test (one SVD); see the FORMATS report
-        issues += critical._check_g3_off_basic_plane(u_left, u_right, basic_pos)
-    n = len(u_left)
-    if n < critical.RECOMMENDED_POINTS:
-        issues.append(critical.Issue(code="too_few_points", severity="weak",
-                                     message=f"only {n} homologous points: no redundancy to detect blunders — "
-                                     f"measure {critical.RECOMMENDED_POINTS} or more", figure=float(n)))
+        return _escalate(critical.diagnose_configuration(u_left, u_right, basic=basic_pos)), False
+    issues = critical.basic_point_issues(u_left, u_right, basic_pos)
     rank = int(np.sum(s > critical.CRITICAL_FIGURE * s[0]))
     ok = not any(i.severity == "critical" for i in issues)
-    return critical.Diagnosis(ok=ok, issues=issues, conditioning=figure, rank=rank, n_points=n,
-                              noise_ratio=noise_ratio)
+    return critical.Diagnosis(ok=ok, issues=issues, conditioning=figure, rank=rank, n_points=len(u_left),
+                              noise_ratio=noise_ratio), True
+
+
+def _finish_fast_diagnosis(diagnosis: Diagnosis, Z: np.ndarray, u3_left: np.ndarray, u3_right: np.ndarray) -> None:
+    """Complete a fast diagnosis: G3 off the plane G0G1G2 (for ``Z``), then the redundancy remark."""
+    g3 = critical.g3_in_basic_plane(Z, u3_left, u3_right)
+    if g3 is not None:
+        diagnosis.issues.append(g3)
+        diagnosis.ok = diagnosis.ok and g3.severity != "critical"
+    n = diagnosis.n_points
+    if n < critical.RECOMMENDED_POINTS:
+        diagnosis.issues.append(critical.Issue(
+            code="too_few_points", severity="weak",
+            message=f"only {n} homologous points: no redundancy to detect blunders — measure "
+                    f"{critical.RECOMMENDED_POINTS} or more", figure=float(n)))
+
+
+def _escalate(diagnosis: Diagnosis) -> Diagnosis:
+    """Placeholder for the noisy-plane rule (see below)."""
+    return diagnosis
 
 
 __all__ = ["StereoSolution", "solve_stereo", "MIN_POINTS"]
