@@ -155,3 +155,62 @@ def test_cancel_stops_loading_and_leaves_a_clear_message(qtbot, window, monkeypa
     qtbot.waitUntil(lambda: not pane._abandoned, timeout=5000)
     QApplication.processEvents()
     assert pane.pyramid is None and "cancelled" in pane.placeholder.text()
+
+
+def _write_png(path, value, size=(64, 48)):
+    import cv2
+
+    assert cv2.imwrite(str(path), np.full((size[1], size[0]), value, np.uint8))
+    return path
+
+
+def test_opening_and_dropping_photographs_are_undo_steps(qtbot, window, monkeypatch, tmp_path):
+    a, b, c = (_write_png(tmp_path / f"{n}.png", 60 + 40 * k, (64 + k, 48)) for k, n in enumerate("abc"))
+    monkeypatch.setattr("apdesk.qt.main_window.QFileDialog.getOpenFileName", lambda *a_, **k: (str(a), ""))
+    with qtbot.waitSignal(window.images_ready, timeout=5000):
+        window.act_open_left.trigger()
+    assert window.panes["left"].image_size == (64, 48) and window.is_modified()
+    assert window.undo_stack.text(0) == "Left photograph: a.png"
+    with qtbot.waitSignal(window.images_ready, timeout=5000):
+        window._on_files_dropped_on_pane("left", [str(b), str(c)])  # what a drop of two files does
+    assert window.project.images == {"left": b, "right": c} and window.undo_stack.count() == 2
+    assert window.undo_stack.text(1) == "Open photographs"
+    with qtbot.waitSignal(window.images_ready, timeout=5000):
+        window.act_undo.trigger()  # one step takes both back
+    assert window.project.images["left"] == a and window.project.images.get("right") is None
+    assert window.panes["left"].image_size == (64, 48) and window.panes["right"].pyramid is None
+    window.act_undo.trigger()
+    assert window.project.images.get("left") is None and not window.is_modified()  # back to clean
+
+
+def test_scanner_resolution_from_the_menu_shows_mm_under_the_cursor(qtbot, window, monkeypatch):
+    from apdesk.qt.main_window import scanner_resolution_from_text
+
+    assert scanner_resolution_from_text(" 12,5 µm ") == ("pixel_size_um", 12.5)
+    assert scanner_resolution_from_text("2400 DPI") == ("scan_dpi", 2400.0)
+    assert scanner_resolution_from_text("") is None
+    for bad in ("fast", "-3 um", "nan dpi", "0"):
+        with pytest.raises(ValueError):
+            scanner_resolution_from_text(bad)
+    window.panes["left"].set_image_array(np.full((480, 640), 90, np.uint8))
+    window.fit_all()
+    assert "Scanner" in " ".join(a.text() for a in window.menuBar().actions()[2].menu().actions())
+    monkeypatch.setattr("apdesk.qt.main_window.QInputDialog.getText", lambda *a, **k: ("2540 dpi", True))
+    window.act_scanner.trigger()
+    assert window.project.settings["scan_dpi"] == 2540.0 and window.scanner_label.text() == "scan 2540 dpi"
+    pane = window.panes["left"]
+    pos = pane.pixel_to_widget(300.0, 200.0).toPoint()
+    qtbot.mouseMove(pane.view.viewport(), pos)
+    qtbot.waitUntil(lambda: "mm" in window.coord_label.text(), timeout=2000)
+    x, y = pane.widget_to_pixel(pos)
+    assert f"{x * 0.01:.3f}" in window.coord_label.text() and f"{y * 0.01:.3f}" in window.coord_label.text()
+    monkeypatch.setattr("apdesk.qt.main_window.QInputDialog.getText", lambda *a, **k: ("12.5 um", True))
+    window.act_scanner.trigger()  # switching unit replaces the dpi
+    assert window.project.settings.get("scan_dpi") is None and window.pixel_size_mm() == 0.0125
+    monkeypatch.setattr("apdesk.qt.main_window.QInputDialog.getText", lambda *a, **k: ("twelve", True))
+    window.act_scanner.trigger()
+    assert "not a number" in window.statusBar().currentMessage() and window.pixel_size_mm() == 0.0125
+    window.act_undo.trigger()
+    assert window.project.settings["scan_dpi"] == 2540.0
+    window.act_undo.trigger()
+    assert window.pixel_size_mm() is None and window.scanner_label.text() == "" and not window.is_modified()

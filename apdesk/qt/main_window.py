@@ -34,6 +34,7 @@ from PySide6.QtWidgets import (QDockWidget, QFileDialog, QInputDialog, QLabel, Q
                                QProgressBar, QSplitter, QStyle, QToolButton, QUndoView, QVBoxLayout,
                                QWidget)
 
+from apdesk.commands.document import SetImageCommand, SetSettingCommand
 from apdesk.commands.points import (AddPointCommand, MovePointCommand, RemovePointCommand, RenamePointCommand,
                                     SetCheckCommand, new_drag_id, push_edit)
 from apdesk.project.model import SIDES, Point, Project
@@ -46,6 +47,8 @@ from apdesk.qt.recovery import Autosaver, find_recovery
 MIN_POINTS = 8
 RECOMMENDED_POINTS = 12
 PROJECT_SUFFIX = ".apdesk.json"
+#: Project settings of the scanner resolution (display only: coordinates in mm).
+SCANNER_KEYS = ("pixel_size_um", "scan_dpi")
 #: A solve slower than this (ms) moves to a worker thread.
 SOLVE_IN_GUI_MS = 5.0
 IMAGE_FILTER = "Images (*.tif *.tiff *.png *.jpg *.jpeg *.bmp);;All files (*)"
@@ -57,6 +60,40 @@ _BANNER_STYLES = {
     "warn": "background: #8a5a00; color: white;",
     "error": "background: #8b1e1e; color: white;",
 }
+
+
+def format_scalar(value: float) -> str:
+    """A setting value without trailing zeros (``12.5``, ``2400``)."""
+    return f"{float(value):.6g}"
+
+
+def scanner_resolution_from_text(text: str) -> tuple[str, float] | None:
+    """Parse the scanner resolution typed by the operator.
+
+    ``"12.5"``, ``"12.5 µm"``, ``"12.5 um"`` → ``("pixel_size_um", 12.5)``;
+    ``"2400 dpi"`` → ``("scan_dpi", 2400.0)``; ``""`` → ``None`` (no resolution).
+
+    Raises
+    ------
+    ValueError
+        With a message naming the problem (not a number, not positive, unknown unit).
+    """
+    t = text.strip().lower().replace(",", ".")
+    if not t:
+        return None
+    key = "pixel_size_um"
+    for unit, unit_key in (("dpi", "scan_dpi"), ("µm", "pixel_size_um"), ("um", "pixel_size_um"),
+                           ("μm", "pixel_size_um")):
+        if t.endswith(unit):
+            t, key = t[: -len(unit)].strip(), unit_key
+            break
+    try:
+        value = float(t)
+    except ValueError:
+        raise ValueError(f"{text.strip()!r} is not a number of µm or dpi") from None
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{text.strip()!r}: the resolution must be a positive number")
+    return key, value
 
 
 def other_side(side: str) -> str:
@@ -244,6 +281,8 @@ class MainWindow(QMainWindow):
         mono.setStyleHint(QFont.StyleHint.Monospace)
         self.coord_label.setFont(mono)
         self.solve_label = QLabel("")
+        self.scanner_label = QLabel("")
+        self.scanner_label.setToolTip("Scanner resolution (View ▸ Scanner resolution…)")
         self.progress = QProgressBar()
         self.progress.setRange(0, 0)  # busy until the loader has a figure (decoding)
         self.progress.setMaximumWidth(180)
@@ -255,6 +294,7 @@ class MainWindow(QMainWindow):
         self.cancel_load_button.clicked.connect(self.cancel_loading)
         self.cancel_load_button.setVisible(False)
         bar.addPermanentWidget(self.solve_label)
+        bar.addPermanentWidget(self.scanner_label)
         bar.addPermanentWidget(self.progress)
         bar.addPermanentWidget(self.cancel_load_button)
         bar.addPermanentWidget(self.coord_label)
@@ -345,6 +385,9 @@ class MainWindow(QMainWindow):
                                           checkable=True, tip="Full-length crosshair at the cursor")
         self.act_all_lines = self._action("Show &all epipolar lines", self.set_show_all_lines, QKeySequence("E"),
                                           checkable=True, tip="Draw the epipolar line of every point")
+        self.act_scanner = self._action("Scanner &resolution…", self.scanner_resolution_dialog,
+                                        tip="Pixel size (µm) or scan resolution (dpi): the status bar "
+                                            "shows coordinates in mm as well")
         self.act_single_photo = self._action("&Single photograph…", self.open_single_photo,
                                              tip="8-parameter transformation / resection of one photograph")
 
@@ -379,6 +422,8 @@ class MainWindow(QMainWindow):
         view_menu.addActions([self.act_fit, self.act_one])
         view_menu.addSeparator()
         view_menu.addActions([self.act_loupe, self.act_crosshair, self.act_all_lines])
+        view_menu.addSeparator()
+        view_menu.addAction(self.act_scanner)
         view_menu.addSeparator()
         for dock in (self.points_dock, self.results_dock, self.history_dock, self.refine_dock):
             view_menu.addAction(dock.toggleViewAction())
@@ -431,6 +476,7 @@ class MainWindow(QMainWindow):
         for side in SIDES:
             self._load_side(side)
         self.resolve()
+        self._update_scanner_label()
         self._update_title()
 
     def _rebuild_table(self) -> None:
@@ -507,11 +553,15 @@ class MainWindow(QMainWindow):
                               f"{'s' if len(cancelled) > 1 else ''} cancelled")
 
     def _on_images_changed(self, side: str) -> None:
-        self._set_dirty()
+        # modified through the undo stack (SetImageCommand): undoing back to clean is clean
         self._load_side(side)
 
     def _on_settings_changed(self, key: str) -> None:
-        self._set_dirty()
+        if key not in SCANNER_KEYS:  # the scanner resolution is an undo step; others are not (yet)
+            self._set_dirty()
+        if key in SCANNER_KEYS:
+            self._update_scanner_label()
+            return  # display only: the solve does not depend on it
         self.resolve()
 
     def _on_image_loaded(self, side: str, ok: bool, message: str) -> None:
@@ -717,15 +767,64 @@ class MainWindow(QMainWindow):
             x, y = self.project.point(hit).xy(side)
         self.panes[other_side(side)].set_hover_line(self.epipolar_line(side, (x, y)))
 
-    def _show_coordinates(self, side: str, x: float, y: float) -> None:
-        text = f"{side.capitalize():>5}  x {x:10.2f}  y {y:10.2f} px"
+    def pixel_size_mm(self) -> float | None:
+        """The scanner's pixel size in mm from the project settings, ``None`` when not set."""
         um = self.project.settings.get("pixel_size_um")
         dpi = self.project.settings.get("scan_dpi")
-        size_mm = None
-        if isinstance(um, (int, float)) and um > 0:
-            size_mm = float(um) / 1000.0
-        elif isinstance(dpi, (int, float)) and dpi > 0:
-            size_mm = 25.4 / float(dpi)
+        if isinstance(um, (int, float)) and math.isfinite(um) and um > 0:
+            return float(um) / 1000.0
+        if isinstance(dpi, (int, float)) and math.isfinite(dpi) and dpi > 0:
+            return 25.4 / float(dpi)
+        return None
+
+    def _update_scanner_label(self) -> None:
+        um = self.project.settings.get("pixel_size_um")
+        dpi = self.project.settings.get("scan_dpi")
+        size_mm = self.pixel_size_mm()
+        if size_mm is None:
+            self.scanner_label.setText("")
+        elif isinstance(um, (int, float)) and um > 0:
+            self.scanner_label.setText(f"scan {format_scalar(um)} µm/px")
+        else:
+            self.scanner_label.setText(f"scan {format_scalar(dpi)} dpi")
+
+    def scanner_resolution_dialog(self) -> None:
+        """Ask for the pixel size (µm) or the scan resolution (dpi); one undo step."""
+        current = ""
+        if isinstance(self.project.settings.get("pixel_size_um"), (int, float)):
+            current = f"{format_scalar(self.project.settings['pixel_size_um'])} µm"
+        elif isinstance(self.project.settings.get("scan_dpi"), (int, float)):
+            current = f"{format_scalar(self.project.settings['scan_dpi'])} dpi"
+        text, ok = QInputDialog.getText(
+            self, "Scanner resolution",
+            "Pixel size in µm (e.g. 12.5) or scan resolution in dpi (e.g. 2400 dpi).\n"
+            "Empty: none. Only the display uses it (coordinates in mm); the solve works in pixels.",
+            text=current)
+        if ok:
+            self.set_scanner_resolution(text)
+
+    def set_scanner_resolution(self, text: str) -> bool:
+        """Set the scanner resolution from ``"12.5 µm"`` / ``"2400 dpi"`` / ``""`` (undoable)."""
+        try:
+            parsed = scanner_resolution_from_text(text)
+        except ValueError as exc:
+            self.show_message(f"Scanner resolution not changed: {exc}")
+            return False
+        values = dict.fromkeys(SCANNER_KEYS)
+        if parsed is not None:
+            values[parsed[0]] = parsed[1]
+        if all(self.project.settings.get(k) == v for k, v in values.items()):
+            return True
+        self.undo_stack.beginMacro("Scanner resolution: " + (text.strip() or "none"))
+        for key, value in values.items():
+            if self.project.settings.get(key) != value:
+                self.undo_stack.push(SetSettingCommand(self.project, key, value))
+        self.undo_stack.endMacro()
+        return True
+
+    def _show_coordinates(self, side: str, x: float, y: float) -> None:
+        text = f"{side.capitalize():>5}  x {x:10.2f}  y {y:10.2f} px"
+        size_mm = self.pixel_size_mm()
         if size_mm is not None:
             text += f"   ({x * size_mm:9.3f}, {y * size_mm:9.3f} mm)"
         self.coord_label.setText(text)
@@ -1056,7 +1155,15 @@ class MainWindow(QMainWindow):
     def open_image_dialog(self, side: str) -> None:
         path, _ = QFileDialog.getOpenFileName(self, f"Open {side} image", self._last_dir(), IMAGE_FILTER)
         if path:
-            self.project.set_image(side, Path(path))
+            self.set_image(side, Path(path))
+
+    def set_image(self, side: str, path: Path | None) -> None:
+        """Show another photograph on ``side`` — one undo step (Ctrl+Z brings the old one back)."""
+        if self.project.images.get(side) == path:
+            self._load_side(side)  # same file again: reload it (it may have changed on disk)
+            return
+        self.pending = None  # a half-made pair on the old photograph means nothing on the new one
+        self._push_edit(SetImageCommand, self.project, side, path)
 
     def import_points_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Import point CSV", self._last_dir(),
@@ -1116,9 +1223,11 @@ class MainWindow(QMainWindow):
         images = [p for p in paths if is_image_file(p)]
         others = [p for p in paths if not is_image_file(p)]
         if images:
-            self.project.set_image(side, Path(images[0]))
+            self.undo_stack.beginMacro("Open photographs" if len(images) > 1 else "Open photograph")
+            self.set_image(side, Path(images[0]))
             if len(images) > 1:
-                self.project.set_image(other_side(side), Path(images[1]))
+                self.set_image(other_side(side), Path(images[1]))
+            self.undo_stack.endMacro()
         self.open_dropped(others)
 
     def open_dropped(self, paths: list) -> None:
@@ -1132,7 +1241,7 @@ class MainWindow(QMainWindow):
                 self.import_points(path)
             elif is_image_file(path):
                 side = "left" if self.project.images.get("left") is None else "right"
-                self.project.set_image(side, path)
+                self.set_image(side, path)
             else:
                 self.show_message(f"{path.name}: not a project, point CSV or image")
 
