@@ -352,3 +352,21 @@ def test_to_json_dict_has_the_issue_keys(paper_solution):
 def test_empty_project_fails_cleanly():
     sol = solve_project(Project())
     assert not sol and sol.error_code == "missing_basic_point"
+
+
+def test_a_failed_normal_case_is_a_warning_and_the_rest_stands():
+    # line G0G1 parallel to the base: its image passes through both epipoles, z10 = z01 = 0 (no 3.3 normal case)
+    ids, roles, _, _, X, Pl, Pr = _scene(4, n=20)
+    cl, cr = (np.linalg.svd(P)[2][-1] for P in (Pl, Pr))
+    base = cr[:3] / cr[3] - cl[:3] / cl[3]
+    X = X.copy()
+    X[1] = X[0] + 6.0 * base / np.linalg.norm(base)
+    sol = solve_stereo(ids, roles, _project(Pl, X), _project(Pr, X))
+    assert sol, sol.error_message
+    assert not sol.normal_case and sol.normal_case.error_code == "no_normal_case"
+    assert any("normal case" in w for w in sol.warnings)
+    assert sol.rms_epipolar_px < 1e-6 and sol.model_y is not None and sol.relative_orientation is not None
+    out = json.loads(json.dumps(sol.to_json_dict(), allow_nan=False))
+    assert out["ok"] and out["normal_case"] is None and out["relative_orientation"]["mu_left"]
+    from apdesk.cli.solve import format_report
+    assert "Normal case (3.3): none" in format_report(sol, "scene")

@@ -213,12 +213,15 @@ def format_report(sol, source: str) -> str:
         add(f"    {pid:>10} {y[0]:12.7f} {y[1]:12.7f} {y[2]:12.7f} {r:10.2e}")
     add("")
     nc = sol.normal_case
-    add(f"Normal case (method {nc.method}, Eq. 3.3.5-3.3.7): z_N = {nc.z_N:.8f}")
-    add(f"  tau'  = {_vec(nc.tau_left, 8)}   tau'' = {_vec(nc.tau_right, 8)}")
-    add("  T'  =")
-    lines += _mat(nc.T_left, indent="      ")
-    add("  T'' =")
-    lines += _mat(nc.T_right, indent="      ")
+    if nc is None or not nc:  # a warning of the solve, not a failure
+        add(f"Normal case (3.3): none — {getattr(nc, 'error_message', '') or 'not available'}")
+    else:
+        add(f"Normal case (method {nc.method}, Eq. 3.3.5-3.3.7): z_N = {nc.z_N:.8f}")
+        add(f"  tau'  = {_vec(nc.tau_left, 8)}   tau'' = {_vec(nc.tau_right, 8)}")
+        add("  T'  =")
+        lines += _mat(nc.T_left, indent="      ")
+        add("  T'' =")
+        lines += _mat(nc.T_right, indent="      ")
     diag = sol.diagnosis
     if diag is not None:
         summary = getattr(diag, "summary", None) or getattr(diag, "message", None) or ""

@@ -18,7 +18,7 @@ G0..G3 and tie points) and returns a :class:`StereoSolution`:
 7. the relative orientation of the two bundles (2.3.0–2.3.3) for an axis point ``y_A``
    (given, or chosen by :func:`apdesk.core.relative_orientation.choose_axis_point`);
 8. the relative (projectively distorted) model by spatial intersection (2.3.4);
-9. the normal case by the direct method of 3.3 (3.3.5–3.3.7).
+9. the normal case by the direct method of 3.3 (3.3.5–3.3.7); its failure is a warning.
 
 Bad input or a degenerate configuration never raises: the solution tests false and says
 why (``error_code``, ``error_message``); whatever was computed before the failing stage is
@@ -108,7 +108,8 @@ class StereoSolution:
     model_residual : ndarray (M,) or None
         Intersection residuals (2.3.4, least squares).
     normal_case : object or None
-        :class:`apdesk.core.normal_case.NormalCase` (method 3.3).
+        :class:`apdesk.core.normal_case.NormalCase` (method 3.3); when it fails it tests false
+        with its ``error_message`` (a warning, the rest of the solution stands; ``null`` in JSON).
     warnings : list of str
         Non-fatal remarks (weak geometry, points measured in one image only).
     """
@@ -201,7 +202,7 @@ class StereoSolution:
             },
             "model": [{"id": pid, "y": _vector(y), "residual": _finite(r)}
                       for pid, y, r in zip(self.model_ids, self.model_y, self.model_residual.tolist())],
-            "normal_case": {
+            "normal_case": None if nc is None or not nc else {
                 "method": nc.method,
                 "z_N": _finite(nc.z_N),
                 "tau_left": _vector(nc.tau_left),
@@ -352,7 +353,7 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
         ``half_coordinate``, ``bad_coordinate``, ``missing_basic_point``,
         ``excluded_basic_point``, ``coincident_basic_points``, ``collinear_basic_points``,
         ``duplicate_point``, ``too_few_points``, ``degenerate_configuration`` and the codes of
-        the diagnosis, the relative orientation and the normal case.
+        the diagnosis and the relative orientation (a failed normal case is only a warning).
     """
     sol = StereoSolution()
     try:
@@ -513,10 +514,10 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
 
     # ---- 9. normal case --------------------------------------------------------------------
     sol.error_stage = "normal_case"
-    nc = normal_case_direct(sol.Z)
+    # a failed normal case is a warning: Z, the orientation and the model stand (a 3.2 export still works)
+    sol.normal_case = nc = normal_case_direct(sol.Z)
     if not nc:
-        return sol._fail("normal_case", nc.error_code or "no_normal_case", nc.error_message)
-    sol.normal_case = nc
+        sol.warnings.append(f"no normal case by the direct method 3.3 ({nc.error_code}): {nc.error_message}")
     sol.error_stage = ""
     return sol
 
