@@ -298,7 +298,7 @@ def exterior_orientation_from_fit(
     if f_p < f * (1.0 - 1e-9):
         return ApproximateOrientation.failed(
             "focal_inconsistent",
-            f"f' = {f_p:.3f} mm < f = {f:.3f} mm: the 8 parameters do not fit a camera of this focal length "
+            f"f' = {f_p:.6g} mm < f = {f:.6g} mm: the 8 parameters do not fit a camera of this focal length "
             "(wrong f, film units, or too much noise)",
         )
     # Step 10: the two tilt roots, chosen by the implied principal point.

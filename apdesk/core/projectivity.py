@@ -178,6 +178,9 @@ def projectivity_from_minimal_points(source: np.ndarray, target: np.ndarray) -> 
         return Projectivity.failed("bad_shape", f"need n + 2 point pairs of dimension n, got {src.shape} and {dst.shape}")
     if not (np.all(np.isfinite(src)) and np.all(np.isfinite(dst))):
         return Projectivity.failed("bad_input", "coordinates must be finite")
+    too_large = _too_large(src, dst)
+    if too_large is not None:
+        return too_large
     n = src.shape[1]
     try:
         A_src = affine_frame(src[: n + 1])
@@ -201,6 +204,19 @@ def _with_residuals(M_star: np.ndarray, src: np.ndarray, dst: np.ndarray, condit
     res = dst - apply_projectivity(M_star, src)
     rms = float(np.sqrt(np.mean(np.sum(res**2, axis=1))))
     return Projectivity(ok=True, M_star=M_star, residuals=res, rms=rms, conditioning=conditioning)
+
+
+#: Largest coordinate magnitude accepted: squares and products of the normalisation stay far from overflow.
+MAX_COORDINATE = 1e100
+
+
+def _too_large(src: np.ndarray, dst: np.ndarray) -> Projectivity | None:
+    """A failed Projectivity when a coordinate exceeds :data:`MAX_COORDINATE` (a typing error, not data)."""
+    for name, pts in (("source", src), ("target", dst)):
+        if pts.size and float(np.abs(pts).max()) > MAX_COORDINATE:
+            return Projectivity.failed("bad_input", f"the {name} coordinates reach {float(np.abs(pts).max()):.3g}; "
+                                                    f"values beyond {MAX_COORDINATE:.0e} are not coordinates")
+    return None
 
 
 def normalising_similarity(points: np.ndarray) -> np.ndarray:
@@ -249,6 +265,9 @@ def projectivity_least_squares(source: np.ndarray, target: np.ndarray, min_condi
         return Projectivity.failed("too_few_points", f"a {n}-D projectivity needs at least {n + 2} points, got {N}")
     if not (np.all(np.isfinite(src)) and np.all(np.isfinite(dst))):
         return Projectivity.failed("bad_input", "coordinates must be finite")
+    too_large = _too_large(src, dst)
+    if too_large is not None:
+        return too_large
     for name, pts in (("source", src), ("target", dst)):
         sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
         if sv[0] == 0.0 or sv[-1] / sv[0] < min_conditioning:

@@ -61,11 +61,14 @@ def _design(object_xyz: np.ndarray, p: np.ndarray, focal: float, pp: np.ndarray)
     D1, D2, D3 = D[:, 0:1], D[:, 1:2], D[:, 2:3]
     N = len(D)
     A = np.empty((2 * N, 6))
-    A[0::2] = -focal * (dD[:, :, 0] * D3 - D1 * dD[:, :, 2]) / D3**2
-    A[1::2] = -focal * (dD[:, :, 1] * D3 - D2 * dD[:, :, 2]) / D3**2
     pred = np.empty(2 * N)
-    pred[0::2] = pp[0] - focal * D[:, 0] / D[:, 2]
-    pred[1::2] = pp[1] - focal * D[:, 1] / D[:, 2]
+    # a point in the camera's principal plane (D3 = 0, or D3**2 underflowing) gives inf / nan here without a
+    # warning; every caller rejects such a state by its D3 < 0 test
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        A[0::2] = -focal * (dD[:, :, 0] * D3 - D1 * dD[:, :, 2]) / D3**2
+        A[1::2] = -focal * (dD[:, :, 1] * D3 - D2 * dD[:, :, 2]) / D3**2
+        pred[0::2] = pp[0] - focal * D[:, 0] / D[:, 2]
+        pred[1::2] = pp[1] - focal * D[:, 1] / D[:, 2]
     return pred, A, D
 
 

@@ -49,6 +49,14 @@ MIN_POINTS = 8
 #: Relative triangle area (area / longest side²) below which G0, G1, G2 count as collinear.
 COLLINEAR_TOLERANCE = 1e-6
 
+#: Largest pixel coordinate accepted (|x|, |y|): far beyond any image (a 600 MP scan is 24k px wide); larger
+#: values are typing errors that would otherwise surface as a misleading "critical surface" or "coincide".
+MAX_PIXEL_COORDINATE = 1e9
+
+#: Largest object affine coordinate of a given axis point y_A (the basic tetrahedron has unit size; beyond this
+#: the relative orientation would overflow).
+MAX_AXIS_POINT_COORDINATE = 1e9
+
 #: Distances are clamped here before squaring (a point at an epipole with a line at
 #: infinity reports "very far"; squaring must not overflow).
 _DISTANCE_CAP = 1e12
@@ -265,7 +273,7 @@ class _Invalid(Exception):
         self.code, self.message = code, message
 
 
-def _as_xy(values: Any, n: int, side: str) -> np.ndarray:
+def _as_xy(values: Any, n: int, side: str, ids: Sequence[str] | None = None) -> np.ndarray:
     """``(N, 2)`` float array; rows of a side not measured are NaN (``None`` entries allowed)."""
     if isinstance(values, np.ndarray) and values.dtype != object:
         arr = np.asarray(values, dtype=float)
@@ -278,11 +286,21 @@ def _as_xy(values: Any, n: int, side: str) -> np.ndarray:
     nan = np.isnan(arr)
     if np.any(nan[:, 0] != nan[:, 1]):
         i = int(np.nonzero(nan[:, 0] != nan[:, 1])[0][0])
-        raise _Invalid("half_coordinate", f"point #{i + 1}: only one {side} coordinate is given")
+        raise _Invalid("half_coordinate", f"point {_name(ids, i)}: only one {side} coordinate is given")
     if np.any(np.isinf(arr)):
         i = int(np.nonzero(np.isinf(arr).any(axis=1))[0][0])
-        raise _Invalid("bad_coordinate", f"point #{i + 1}: {side} coordinates are not finite")
+        raise _Invalid("bad_coordinate", f"point {_name(ids, i)}: {side} coordinates are not finite")
+    far = np.abs(np.where(nan, 0.0, arr)) > MAX_PIXEL_COORDINATE
+    if np.any(far):
+        i = int(np.nonzero(far.any(axis=1))[0][0])
+        raise _Invalid("bad_coordinate", f"point {_name(ids, i)}: {side} pixel coordinates ({arr[i, 0]:.6g}, "
+                                         f"{arr[i, 1]:.6g}) are outside any image (|x|, |y| <= "
+                                         f"{MAX_PIXEL_COORDINATE:.0e} px)")
     return arr
+
+
+def _name(ids: Sequence[str] | None, i: int) -> str:
+    return repr(ids[i]) if ids is not None and i < len(ids) else f"#{i + 1}"
 
 
 def _first_duplicate(items: Sequence[Any]) -> Any:
@@ -384,8 +402,8 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     dup = _first_duplicate(assigned)
     if dup is not None:
         raise _Invalid("duplicate_role", f"basic point {dup} is assigned twice")
-    xl = _as_xy(left_xy, n, "left")
-    xr = _as_xy(right_xy, n, "right")
+    xl = _as_xy(left_xy, n, "left", ids)
+    xr = _as_xy(right_xy, n, "right", ids)
 
     basic_index = []
     for role in BASIC_ROLES:

@@ -34,7 +34,6 @@ from apdesk.core.projectivity import (
     vanishing_lines,
     weights,
 )
-from apdesk.io.atomic import write_text_atomic
 
 #: Largest output accepted [pixels]; beyond that the GSD is probably a typo.
 MAX_OUTPUT_PIXELS = 200_000_000
@@ -179,7 +178,8 @@ def rectify_plane(
     if cols * rows > MAX_OUTPUT_PIXELS or cols > 32000 or rows > 32000:
         return Rectification.failed(
             "output_too_large",
-            f"the rectified image would be {cols} x {rows} pixels; choose a larger ground sample distance than {gsd}",
+            f"the rectified image would be {float(cols):.6g} x {float(rows):.6g} pixels; choose a larger ground "
+            f"sample distance than {gsd:g}",
         )
     if cols < 1 or rows < 1:
         return Rectification.failed("bad_input", "the output extent is empty")
@@ -230,7 +230,8 @@ def write_rectification(path: str | os.PathLike, rect: Rectification) -> tuple[P
     Raises
     ------
     ValueError
-        When the extension is not an image format OpenCV can write.
+        When the extension is not an image format OpenCV can write, or the image or world file
+        name is a directory.
     OSError
         When the files cannot be written (the old files are then untouched).
     """
@@ -253,21 +254,29 @@ def write_rectification(path: str | os.PathLike, rect: Rectification) -> tuple[P
             f"{target}: cannot write a {data.dtype} image with extension {target.suffix!r} "
             "(use .png or .tif; .jpg takes 8-bit images only)"
         )
-    directory = target.parent if str(target.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(encoded.tobytes())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
     world = world_file_path(target)
-    write_text_atomic(world, world_file_text(rect))
+    for out_path in (target, world):
+        if out_path.is_dir():
+            raise ValueError(f"{out_path}: is a directory; choose another output file name")
+    # both files complete under temporary names first, then two renames: an image never lacks its world file
+    directory = target.parent if str(target.parent) else Path(".")
+    temps: list[str] = []
+    try:
+        for content, final in ((encoded.tobytes(), target), (world_file_text(rect).encode("utf-8"), world)):
+            fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=directory)
+            temps.append(tmp)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(content)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.chmod(tmp, 0o644)
+        os.replace(temps[1], world)
+        os.replace(temps[0], target)
+    except BaseException:
+        for tmp in temps:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        raise
     return target, world

@@ -112,29 +112,68 @@ class OutputSet:
         except OSError as exc:
             raise ExportError("write_failed", f"{tmp}: cannot be written ({exc.strerror or exc})") from None
 
+    def backup_path(self, name: str) -> Path:
+        """Where the previous file of that name waits during :meth:`commit` (restored if the commit fails)."""
+        final = self.final_path(name)
+        return final.with_name(f".{final.stem}.previous-{self._token}{final.suffix}")
+
     def commit(self, order: Iterable[str] | None = None) -> list[Path]:
-        """Rename all temporary files to their final names (``order`` first, the rest after, JSON last)."""
+        """Rename all temporary files to their final names (``order`` first, the rest after, JSON last).
+
+        All or nothing: files already under the final names are first moved aside; if any rename fails they
+        are put back, the new files removed, and :class:`ExportError` is raised — never a mix of old and new
+        files next to a ``normal_case.json`` that looks complete.
+        """
         names = list(order) if order is not None else []
         names += [n for n in self._pending if n not in names]
         names.sort(key=lambda n: n == NORMAL_CASE_JSON)
         for name in names:
-            tmp = self._pending.pop(name)
-            final = self.final_path(name)
-            try:
-                os.replace(tmp, final)
-            except OSError as exc:
-                raise ExportError("write_failed", f"{final}: cannot be written ({exc.strerror or exc})") from None
-            self.committed.append(final)
+            if self.final_path(name).is_dir():
+                raise ExportError("bad_output", f"{self.final_path(name)}: is a directory; remove it or choose "
+                                                f"another output directory")
+        moved_aside: list[str] = []
+        renamed: list[str] = []
+        current = self.directory
+        try:
+            for name in names:
+                current = final = self.final_path(name)
+                if final.exists() or final.is_symlink():
+                    os.replace(final, self.backup_path(name))
+                    moved_aside.append(name)
+            for name in names:
+                current = self.final_path(name)
+                os.replace(self._pending[name], current)
+                renamed.append(name)
+        except OSError as exc:
+            for name in renamed:
+                _unlink_quietly(self.final_path(name))
+                self._pending.pop(name, None)
+            for name in moved_aside:
+                try:
+                    os.replace(self.backup_path(name), self.final_path(name))
+                except OSError:
+                    pass
+            raise ExportError("write_failed", f"{current}: cannot be written ({exc.strerror or exc}); "
+                                              "the directory is as it was") from None
+        for name in moved_aside:
+            _unlink_quietly(self.backup_path(name))
+        for name in names:
+            del self._pending[name]
+            self.committed.append(self.final_path(name))
         return list(self.committed)
 
     def abort(self) -> None:
         """Remove every temporary file not yet committed."""
         for tmp in self._pending.values():
-            try:
-                tmp.unlink()
-            except OSError:
-                pass
+            _unlink_quietly(tmp)
         self._pending.clear()
+
+
+def _unlink_quietly(path: Path) -> None:
+    try:
+        path.unlink()
+    except OSError:
+        pass
 
 
 def _encode_tiff(path: Path, image: np.ndarray) -> None:

@@ -73,6 +73,8 @@ def _parse(text: str, path: Path) -> dict[str, Any]:
         raise FormatError("bad_json", f"{path}: line {exc.lineno}, column {exc.colno}: {exc.msg}", exc.lineno) from None
     except ValueError as exc:  # NaN / Infinity
         raise FormatError("bad_json", f"{path}: {exc}") from None
+    except RecursionError:
+        raise FormatError("bad_json", f"{path}: the JSON is nested too deeply to be a project file") from None
     if not isinstance(data, dict):
         raise FormatError("not_a_project", f"{path}: not an apdesk project (the top level is not a JSON object)")
     return data
@@ -108,13 +110,30 @@ def _image_path(value: Any, base: Path, side: str, path: Path) -> Path | None:
     return Path(os.path.normpath(p if p.is_absolute() else base / p))
 
 
+def _finite_numbers(values: list[Any]) -> tuple[float, ...] | None:
+    """The values as finite floats, ``None`` when one is not a number, huge (``1e400``) or not finite."""
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return None
+    try:
+        floats = tuple(float(v) for v in values)
+    except OverflowError:  # an integer literal beyond the float range
+        return None
+    return floats if all(math.isfinite(v) for v in floats) else None
+
+
 def _xy(value: Any, what: str, path: Path) -> Any:
     if value is None:
         return None
-    if (not isinstance(value, list) or len(value) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise FormatError("bad_coordinate", f"{path}: {what} must be [x, y] or null, got {value!r}")
-    return (float(value[0]), float(value[1]))
+    xy = _finite_numbers(value) if isinstance(value, list) and len(value) == 2 else None
+    if xy is None:
+        raise FormatError("bad_coordinate", f"{path}: {what} must be [x, y] (finite numbers) or null, "
+                                            f"got {_short_repr(value)}")
+    return xy
+
+
+def _short_repr(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def _point(item: Any, index: int, path: Path) -> Point:
@@ -132,10 +151,10 @@ def _point(item: Any, index: int, path: Path) -> Point:
         raise FormatError("bad_role", f"{path}: {where}.role must be a string or null")
     obj = item.get("object")
     if obj is not None:
-        if (not isinstance(obj, list) or len(obj) != 3
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in obj)):
-            raise FormatError("bad_coordinate", f"{path}: {where}.object must be [X, Y, Z] or null")
-        obj = tuple(float(v) for v in obj)
+        xyz = _finite_numbers(obj) if isinstance(obj, list) and len(obj) == 3 else None
+        if xyz is None:
+            raise FormatError("bad_coordinate", f"{path}: {where}.object must be [X, Y, Z] (finite numbers) or null")
+        obj = xyz
     check = item.get("check", False)
     if not isinstance(check, bool):
         raise FormatError("bad_flag", f"{path}: {where}.check must be true or false")

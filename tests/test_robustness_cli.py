@@ -1,0 +1,662 @@
+"""Adversarial bad input for ``apdesk solve | export | resect | rectify``, run as a user runs them.
+
+The promise under test: bad input gets exit code 2 and a clear one-line message naming the problem
+(with ``--json`` exactly one JSON object ``{"ok": false, "error": {"code", "message"}}``), never a
+traceback, never NaN or Infinity in any output, never a half-written file left as if complete.
+Every JSON output is parsed with a strict parser that rejects ``NaN`` / ``Infinity``.
+
+Most cases run ``python -m apdesk`` in a subprocess (the real entry point: a traceback would show on
+stderr); the many-case tables call :func:`apdesk.cli.main` in-process to stay fast. The scenes are
+synthetic pinhole pairs with exactly known geometry; images are a few dozen pixels.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import tifffile
+
+from apdesk.cli import main
+
+# -----------------------------------------------------------------------------------------
+# helpers
+# -----------------------------------------------------------------------------------------
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"non-finite JSON constant {name} in the output")
+
+
+def strict_json(text: str) -> dict:
+    """Exactly one JSON object on stdout, with no NaN / Infinity anywhere."""
+    lines = [line for line in text.splitlines() if line.strip()]
+    assert len(lines) == 1, f"expected exactly one JSON line, got {text!r}"
+    obj = json.loads(lines[0], parse_constant=_reject_constant)
+    assert isinstance(obj, dict)
+    return obj
+
+
+def cli(*args: str, cwd: Path | None = None) -> tuple[int, str, str]:
+    """Run ``python -m apdesk ARGS`` as a user would; returns ``(exit code, stdout, stderr)``."""
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", PYTHONIOENCODING="utf-8")
+    proc = subprocess.run([sys.executable, "-m", "apdesk", *map(str, args)], capture_output=True, text=True,
+                          encoding="utf-8", cwd=cwd, env=env, timeout=120)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def expect_error(rc: int, out: str, code: str | tuple[str, ...], *in_message: str) -> dict:
+    """Exit 2 with the JSON error object carrying ``code`` and a one-line message containing ``in_message``."""
+    codes = (code,) if isinstance(code, str) else code
+    obj = strict_json(out)
+    assert rc == 2, (rc, obj)
+    assert obj["ok"] is False, obj
+    assert obj["error"]["code"] in codes, obj
+    message = obj["error"]["message"]
+    assert message and "\n" not in message and "Traceback" not in message
+    for part in in_message:
+        assert part in message, (part, message)
+    return obj
+
+
+def in_process(capsys, *args: str) -> tuple[int, str, str]:
+    """``apdesk ARGS`` through :func:`apdesk.cli.main` (an escaping exception fails the test)."""
+    rc = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return rc, captured.out, captured.err
+
+
+def _rotation(omega: float, phi: float, kappa: float) -> np.ndarray:
+    co, so, cp, sp, ck, sk = np.cos(omega), np.sin(omega), np.cos(phi), np.sin(phi), np.cos(kappa), np.sin(kappa)
+    r1 = np.array([[1, 0, 0], [0, co, -so], [0, so, co]])
+    r2 = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    r3 = np.array([[ck, -sk, 0], [sk, ck, 0], [0, 0, 1]])
+    return r3 @ r2 @ r1
+
+
+_LOOK_DOWN = np.diag([1.0, -1.0, -1.0])
+
+
+def _project(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray) -> np.ndarray:
+    v = (X - C) @ R.T @ K.T
+    return v[:, :2] / v[:, 2:3]
+
+
+def stereo_scene(n: int = 12, kind: str = "oblique", seed: int = 0, size: tuple[int, int] = (64, 48)):
+    """Pixel coordinates ``(ids, roles, xl (n,2), xr (n,2))`` of a synthetic pair, exact (noise-free).
+
+    ``kind``: ``"oblique"`` (convergent pair, finite epipoles), ``"normal"`` (vertical aerial pair, same
+    attitude, base along the image x axis: both epipoles at infinity), ``"near_vertical"`` (the right
+    photograph tilted by 1e-4 rad: epipoles very far), ``"planar"`` (every object point on one plane),
+    ``"g3_in_plane"`` (G3 in the plane of G0 G1 G2, the other points off it). G0..G3 are the first four.
+    """
+    rng = np.random.default_rng(seed)
+    w, h = size
+    f = 2.5 * w  # the object area (90 x 70 m from 250-400 m) fills the image
+    K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]])
+    basic = np.array([[-40.0, -30, 0], [40, -35, 5], [-35, 30, 3], [5, 0, 40]])
+    ties = np.column_stack([rng.uniform(-45, 45, n - 4), rng.uniform(-35, 35, n - 4), rng.uniform(-5, 30, n - 4)])
+    X = np.vstack([basic, ties])
+    if kind == "planar":
+        X[:, 2] = 0.0
+    if kind == "g3_in_plane":
+        X[:4, 2] = 0.0
+    if kind in ("normal", "near_vertical"):
+        tilt = 1e-4 if kind == "near_vertical" else 0.0
+        Rl, Rr = _LOOK_DOWN, _rotation(tilt, 0.0, 0.0) @ _LOOK_DOWN
+        Cl, Cr = np.array([-15.0, 0, 400]), np.array([15.0, 0, 400])
+    else:
+        Rl, Rr = _rotation(0.05, -0.2, 0.02) @ _LOOK_DOWN, _rotation(-0.03, 0.25, -0.04) @ _LOOK_DOWN
+        Cl, Cr = np.array([-60.0, 0, 250]), np.array([60.0, 5, 240])
+    ids = [f"p{i}" for i in range(n)]
+    roles = ["G0", "G1", "G2", "G3"] + [""] * (n - 4)
+    return ids, roles, _project(K, Rl, Cl, X), _project(K, Rr, Cr, X)
+
+
+HEADER = "id,role,left_x,left_y,right_x,right_y"
+
+
+def points_csv_text(ids, roles, xl, xr) -> str:
+    rows = [HEADER]
+    for pid, role, a, b in zip(ids, roles, xl, xr):
+        rows.append(f"{pid},{role},{float(a[0])!r},{float(a[1])!r},{float(b[0])!r},{float(b[1])!r}")
+    return "\n".join(rows) + "\n"
+
+
+def write(path: Path, text: str | bytes) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _rows(n: int = 12, kind: str = "oblique") -> list[str]:
+    return points_csv_text(*stereo_scene(n, kind)).splitlines()
+
+
+def _replace_line(lines: list[str], number: int, new: str) -> str:
+    """The CSV with its 1-based line ``number`` replaced."""
+    out = list(lines)
+    out[number - 1] = new
+    return "\n".join(out) + "\n"
+
+
+def _with_field(lines: list[str], number: int, column: int, value: str) -> str:
+    fields = lines[number - 1].split(",")
+    fields[column] = value
+    return _replace_line(lines, number, ",".join(fields))
+
+
+def _is_writable_anyway(directory: Path) -> bool:
+    """True when ``chmod`` does not stop us (running as root): then a read-only test proves nothing."""
+    probe = directory / ".probe"
+    try:
+        probe.write_text("x")
+    except OSError:
+        return False
+    probe.unlink()
+    return True
+
+
+def _tiny_rgb(seed: int = 0, size: tuple[int, int] = (64, 48)) -> np.ndarray:
+    return (np.random.default_rng(seed).random((size[1], size[0], 3)) * 255).astype(np.uint8)
+
+
+@pytest.fixture(scope="module")
+def pair_dir(tmp_path_factory) -> Path:
+    """A point CSV and two tiny 64 x 48 colour PNGs of the oblique scene, plus damaged image variants."""
+    d = tmp_path_factory.mktemp("pair")
+    write(d / "points.csv", points_csv_text(*stereo_scene(12, "oblique")))
+    for name, seed in (("left.png", 1), ("right.png", 2)):
+        cv2.imwrite(str(d / name), _tiny_rgb(seed))
+    png = (d / "left.png").read_bytes()
+    ok, jpg = cv2.imencode(".jpg", _tiny_rgb(3))
+    assert ok
+    jpg = jpg.tobytes()
+    tif_path = d / "left.tif"
+    tifffile.imwrite(tif_path, _tiny_rgb(4))
+    tif = tif_path.read_bytes()
+    write(d / "truncated.png", png[: len(png) // 2])
+    write(d / "truncated.jpg", jpg[: len(jpg) // 2])
+    write(d / "truncated.tif", tif[: len(tif) // 2])
+    write(d / "header_only.png", png[:33])  # signature + IHDR: the size, no pixels
+    write(d / "header_only.jpg", jpg[: jpg.index(b"\xff\xda")])  # up to the start of scan
+    write(d / "empty.png", b"")
+    write(d / "garbage.png", bytes(np.random.default_rng(5).integers(0, 256, 3000, dtype=np.uint8)))
+    (d / "directory.png").mkdir()
+    return d
+
+
+# -----------------------------------------------------------------------------------------
+# apdesk solve: point CSV
+# -----------------------------------------------------------------------------------------
+
+
+def test_solve_exactly_eight_pairs_solves_and_the_json_is_strict(tmp_path):
+    csv = write(tmp_path / "eight.csv", points_csv_text(*stereo_scene(8)))
+    rc, out, err = cli("solve", "--points", csv, "--json")
+    obj = strict_json(out)
+    assert rc == 0 and obj["ok"] is True, obj
+    assert obj["points_used"] == 8
+    assert obj["rms_epipolar_px"] < 1e-6  # exact data: the correlation fits every point
+    assert obj["epipole_left"]["affine"] is not None and obj["epipole_left"]["pixel"] is not None
+
+
+def test_solve_seven_pairs_is_a_clear_error(tmp_path):
+    csv = write(tmp_path / "seven.csv", points_csv_text(*stereo_scene(7)))
+    expect_error(*cli("solve", "--points", csv, "--json")[:2], "too_few_points", "7", "at least 8")
+
+
+def test_solve_text_mode_error_is_one_line_on_stderr(tmp_path):
+    csv = write(tmp_path / "seven.csv", points_csv_text(*stereo_scene(7)))
+    rc, out, err = cli("solve", "--points", csv)
+    assert rc == 2 and out == ""
+    assert err.startswith("apdesk: error: ") and err.count("\n") == 1 and "at least 8" in err
+
+
+def test_solve_vertical_aerial_pair_with_epipoles_at_infinity(tmp_path):
+    """Same attitude, base along x: both epipoles at infinity — solves; affine / pixel epipoles are null."""
+    csv = write(tmp_path / "normal.csv", points_csv_text(*stereo_scene(12, "normal")))
+    rc, out, _ = cli("solve", "--points", csv, "--json")
+    obj = strict_json(out)
+    assert rc == 0 and obj["ok"] is True, obj
+    for side in ("epipole_left", "epipole_right"):
+        assert obj[side]["affine"] is None and obj[side]["pixel"] is None
+        w = np.array(obj[side]["homogeneous"])
+        assert abs(w[0]) < 1e-9 * np.linalg.norm(w)
+    assert obj["rms_epipolar_px"] < 1e-6
+    assert all(np.isfinite(m["y"]).all() for m in obj["model"])
+    rc, out, _ = cli("solve", "--points", csv)  # the readable report too
+    assert rc == 0 and "at infinity" in out and "nan" not in out.lower()
+
+
+def test_solve_near_vertical_pair_far_epipoles_is_finite(tmp_path, capsys):
+    csv = write(tmp_path / "near.csv", points_csv_text(*stereo_scene(12, "near_vertical")))
+    rc, out, _ = in_process(capsys, "solve", "--points", csv, "--json")
+    obj = strict_json(out)
+    assert rc == 0 and obj["ok"] is True and obj["rms_epipolar_px"] < 1e-6
+
+
+def test_solve_non_ascii_path_with_spaces(tmp_path):
+    csv = write(tmp_path / "Mérton Äüß dir" / "pünkte 1 ½.csv", points_csv_text(*stereo_scene(10)))
+    rc, out, _ = cli("solve", "--points", csv, "--json")
+    obj = strict_json(out)
+    assert rc == 0 and obj["ok"] is True and obj["input"] == str(csv)
+    rc, out, _ = cli("solve", "--points", csv)
+    assert rc == 0 and str(csv) in out
+
+
+LINES = _rows(12)  # line 1 header, line k+2 is point p{k}
+
+
+@pytest.mark.parametrize("name, text, code, parts", [
+    ("empty", "", "empty_file", ("empty",)),
+    ("blank_and_comments", "\n  \n# nothing\n", "empty_file", ("empty",)),
+    ("header_only", HEADER + "\n", "missing_basic_point", ("G0",)),
+    ("malformed_number", _with_field(LINES, 7, 2, "12.5x"), "bad_number", ("line 7", "left_x", "12.5x")),
+    ("comma_decimal", _with_field(LINES, 6, 3, '"3,5"'), "bad_number", ("line 6", "left_y")),
+    ("nan_literal", _with_field(LINES, 5, 4, "nan"), "bad_number", ("line 5", "right_x", "nan")),
+    ("inf_literal", _with_field(LINES, 9, 5, "-Infinity"), "bad_number", ("line 9", "right_y")),
+    ("overflow_literal", _with_field(LINES, 4, 2, "1e400"), "bad_number", ("line 4", "finite")),
+    ("absurd_coordinate", _with_field(LINES, 8, 2, "1e300"), "bad_coordinate", ("p6", "outside any image")),
+    ("hex_number", _with_field(LINES, 8, 2, "0x1F"), "bad_number", ("line 8",)),
+    ("duplicate_id", _with_field(LINES, 10, 0, "p3"), "duplicate_id", ("line 10", "p3", "line 5")),
+    ("duplicate_role", _with_field(LINES, 11, 1, "G2"), "duplicate_role", ("line 11", "G2")),
+    ("unknown_role", _with_field(LINES, 11, 1, "G4"), "unknown_role", ("line 11",)),
+    ("missing_basic_point", _with_field(LINES, 5, 1, ""), "missing_basic_point", ("G3",)),
+    ("half_coordinate", _with_field(LINES, 6, 3, ""), "half_coordinate", ("line 6", "left_y")),
+    ("too_many_fields", _replace_line(LINES, 6, LINES[5] + ",7"), "bad_row", ("line 6",)),
+    ("open_quote", _replace_line(LINES, 6, '"p4,,1,2,3,4'), "bad_row", ("line 6",)),
+    ("unknown_column", "id,role,left_x,left_y,right_x,rigth_y\n", "unknown_column", ("rigth_y",)),
+    ("huge_line", "\n".join(LINES) + "\np99,," + "7" * 300_000 + ",1,2,3\n", "bad_row", ("line 14",)),
+    ("huge_header", "x" * 300_000 + "\n", "bad_row", ("line 1",)),
+    ("utf16", ("\n".join(LINES) + "\n").encode("utf-16"), "bad_encoding", ("not UTF-8",)),
+    ("binary", bytes(range(256)) * 8, "bad_encoding", ("not UTF-8",)),
+])
+def test_solve_bad_csv_subprocess(tmp_path, name, text, code, parts):
+    csv = write(tmp_path / f"{name}.csv", text)
+    expect_error(*cli("solve", "--points", csv, "--json")[:2], code, *parts)
+
+
+@pytest.mark.parametrize("kind, codes", [
+    ("planar", ("coplanar_points", "g3_in_basic_plane", "critical_surface", "degenerate_configuration")),
+    ("g3_in_plane", ("g3_in_basic_plane", "g3_coplanar")),
+])
+def test_solve_degenerate_object_configurations(tmp_path, capsys, kind, codes):
+    csv = write(tmp_path / f"{kind}.csv", points_csv_text(*stereo_scene(12, kind)))
+    expect_error(*in_process(capsys, "solve", "--points", csv, "--json")[:2], codes)
+
+
+def test_solve_all_points_identical_and_collinear_basic_points(tmp_path, capsys):
+    ids, roles, xl, xr = stereo_scene(12)
+    same = write(tmp_path / "same.csv", points_csv_text(ids, roles, np.full_like(xl, 20.0), np.full_like(xr, 30.0)))
+    expect_error(*in_process(capsys, "solve", "--points", same, "--json")[:2],
+                 ("coincident_basic_points", "duplicate_point"), "coincide")
+    xl = xl.copy()
+    xl[2] = 0.25 * xl[0] + 0.75 * xl[1]  # G2 on the line G0 G1 in the left image
+    col = write(tmp_path / "collinear.csv", points_csv_text(ids, roles, xl, xr))
+    expect_error(*in_process(capsys, "solve", "--points", col, "--json")[:2], "collinear_basic_points",
+                 "collinear", "left")
+
+
+def test_solve_the_same_point_measured_twice(tmp_path, capsys):
+    ids, roles, xl, xr = stereo_scene(12)
+    xl, xr = xl.copy(), xr.copy()
+    xl[9], xr[9] = xl[8], xr[8]
+    csv = write(tmp_path / "twice.csv", points_csv_text(ids, roles, xl, xr))
+    expect_error(*in_process(capsys, "solve", "--points", csv, "--json")[:2], "duplicate_point", "p8", "p9")
+
+
+def test_solve_unreadable_inputs(tmp_path, capsys):
+    expect_error(*in_process(capsys, "solve", "--points", tmp_path / "absent.csv", "--json")[:2],
+                 "file_not_found", "absent.csv")
+    (tmp_path / "dir.csv").mkdir()
+    expect_error(*in_process(capsys, "solve", "--points", tmp_path / "dir.csv", "--json")[:2],
+                 "unreadable_file", "directory")
+    locked = write(tmp_path / "locked.csv", "\n".join(LINES) + "\n")
+    locked.chmod(0)
+    try:
+        if os.access(locked, os.R_OK):
+            pytest.skip("running as root: chmod 000 does not make a file unreadable")
+        expect_error(*in_process(capsys, "solve", "--points", locked, "--json")[:2], "unreadable_file", "locked.csv")
+    finally:
+        locked.chmod(0o644)
+
+
+@pytest.mark.parametrize("value, code", [("inf,0,0", "bad_axis_point"), ("1,2", "bad_axis_point"),
+                                         ("a,b,c", "bad_axis_point"), ("0,0,0", "axis_point_degenerate"),
+                                         ("1e200,1e200,1e200", "bad_axis_point"), ("1e20,-1e20,3", "bad_axis_point")])
+def test_solve_bad_axis_point(tmp_path, capsys, value, code):
+    csv = write(tmp_path / "p.csv", "\n".join(LINES) + "\n")
+    expect_error(*in_process(capsys, "solve", "--points", csv, f"--axis-point={value}", "--json")[:2], code)
+
+
+# -----------------------------------------------------------------------------------------
+# apdesk solve: project files
+# -----------------------------------------------------------------------------------------
+
+
+def _project_dict(images=("left.png", "right.png"), n: int = 12, kind: str = "oblique") -> dict:
+    ids, roles, xl, xr = stereo_scene(n, kind)
+    points = [{"id": i, "role": r or None, "left": [float(v) for v in a], "right": [float(v) for v in b]}
+              for i, r, a, b in zip(ids, roles, xl, xr)]
+    return {"format": "apdesk-project", "version": 1,
+            "images": {"left": images[0], "right": images[1]}, "points": points, "settings": {}}
+
+
+def _with_point(doc: dict, index: int, **changes) -> dict:
+    doc = json.loads(json.dumps(doc))
+    doc["points"][index].update(changes)
+    return doc
+
+
+GOOD_PROJECT = _project_dict()
+
+
+@pytest.mark.parametrize("name, text, code, parts", [
+    ("truncated_json", json.dumps(GOOD_PROJECT)[:200], "bad_json", ("line 1", "column")),
+    ("nan_in_json", json.dumps(GOOD_PROJECT).replace(str(GOOD_PROJECT["points"][5]["left"][0]), "NaN", 1),
+     "bad_json", ("NaN",)),
+    ("overflow_float", json.dumps(GOOD_PROJECT).replace(str(GOOD_PROJECT["points"][5]["left"][0]), "1e400", 1),
+     "bad_coordinate", ("points[5]",)),
+    ("overflow_int", json.dumps(_with_point(GOOD_PROJECT, 5, left=[10 ** 400, 1])), "bad_coordinate", ("points[5]",)),
+    ("deeply_nested", '{"format": "apdesk-project", "version": 1, "settings": {"x": ' + "[" * 200_000
+     + "]" * 200_000 + "}}", "bad_json", ("nested",)),
+    ("wrong_format", json.dumps(dict(GOOD_PROJECT, format="something-else")), "not_a_project", ("something-else",)),
+    ("top_level_list", "[1, 2, 3]", "not_a_project", ("JSON object",)),
+    ("newer_version", json.dumps(dict(GOOD_PROJECT, version=99)), "newer_version", ("99", "update")),
+    ("version_string", json.dumps(dict(GOOD_PROJECT, version="1")), "bad_version", ("version",)),
+    ("bad_point_left", json.dumps(_with_point(GOOD_PROJECT, 2, left=[1, 2, 3])), "bad_coordinate", ("points[2]",)),
+    ("bad_role", json.dumps(_with_point(GOOD_PROJECT, 7, role="G9")), "bad_role", ("G9",)),
+    ("duplicate_id", json.dumps(_with_point(GOOD_PROJECT, 7, id="p3")), "duplicate_id", ("p3",)),
+    ("duplicate_role", json.dumps(_with_point(GOOD_PROJECT, 7, role="G1")), "duplicate_role", ("G1",)),
+    ("axis_setting", json.dumps(dict(GOOD_PROJECT, settings={"axis_point": [1, "x"]})), "bad_setting",
+     ("axis_point",)),
+    ("empty", "", "empty_file", ("empty",)),
+    ("binary", "\x00\x01\x02", "bad_json", ()),
+])
+def test_solve_bad_project_file(tmp_path, capsys, name, text, code, parts):
+    path = write(tmp_path / f"{name}.apdesk.json", text)
+    expect_error(*in_process(capsys, "solve", path, "--json")[:2], code, *parts)
+
+
+def test_solve_bad_project_subprocess_and_missing_images_do_not_matter(tmp_path):
+    bad = write(tmp_path / "bad.apdesk.json", json.dumps(dict(GOOD_PROJECT, version=2)))
+    expect_error(*cli("solve", bad, "--json")[:2], "newer_version")
+    # the images of a project are not needed to solve it
+    good = write(tmp_path / "ü project" / "p.apdesk.json", json.dumps(_project_dict(("nope/l.png", "nope/r.png"))))
+    rc, out, _ = cli("solve", good, "--json")
+    assert rc == 0 and strict_json(out)["ok"] is True
+
+
+# -----------------------------------------------------------------------------------------
+# apdesk export
+# -----------------------------------------------------------------------------------------
+
+
+def _export_args(d: Path, out: Path, left: str = "left.png", right: str = "right.png", *extra: str) -> list:
+    return ["export", "--points", d / "points.csv", "--left", d / left, "--right", d / right, "--out", out,
+            "--json", *extra]
+
+
+def _listing(directory: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
+
+
+def test_export_good_pair_writes_a_strict_json(pair_dir, tmp_path):
+    out = tmp_path / "ü out dir" / "pair 1"
+    rc, stdout, _ = cli(*_export_args(pair_dir, out))
+    obj = strict_json(stdout)
+    assert rc == 0 and obj["ok"] is True, obj
+    assert sorted(obj["files"]) == ["anaglyph.png", "left_normal.png", "normal_case.json", "right_normal.png"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(obj["files"])  # no temporary names left
+    doc = json.loads((out / "normal_case.json").read_text(), parse_constant=_reject_constant)
+    assert np.all(np.isfinite(doc["H_left"])) and doc["vertical_parallax_px"]["rms"] < 1e-6
+
+
+@pytest.mark.parametrize("image, code", [
+    ("truncated.png", "truncated_image"), ("truncated.jpg", "truncated_image"), ("truncated.tif", "truncated_image"),
+    ("header_only.png", "truncated_image"), ("empty.png", "unsupported_image"), ("garbage.png", "unsupported_image"),
+    ("directory.png", "unreadable_file"), ("absent.png", "file_not_found"),
+])
+def test_export_broken_images_exit_2_and_write_nothing(pair_dir, tmp_path, image, code):
+    out = tmp_path / "out"
+    expect_error(*cli(*_export_args(pair_dir, out, image))[:2], code, image)
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("image", ["header_only.png", "header_only.jpg"])
+def test_export_homographies_only_reads_just_the_header(pair_dir, tmp_path, capsys, image):
+    out = tmp_path / "h"
+    rc, stdout, _ = in_process(capsys, *_export_args(pair_dir, out, image, image, "--homographies-only"))
+    obj = strict_json(stdout)
+    assert rc == 0 and obj["ok"] is True and obj["files"] == ["normal_case.json"], obj
+    assert sorted(p.name for p in out.iterdir()) == ["normal_case.json"]
+    doc = json.loads((out / "normal_case.json").read_text(), parse_constant=_reject_constant)
+    assert doc["inputs"]["left_size"] == [64, 48]
+
+
+def test_export_into_a_file_or_below_one(pair_dir, tmp_path, capsys):
+    target = write(tmp_path / "taken", "precious")
+    expect_error(*in_process(capsys, *_export_args(pair_dir, target))[:2], "bad_output", "not a directory")
+    expect_error(*in_process(capsys, *_export_args(pair_dir, target / "sub"))[:2], "bad_output")
+    assert target.read_text() == "precious"
+
+
+def test_export_into_a_read_only_directory(pair_dir, tmp_path, capsys):
+    out = tmp_path / "ro"
+    out.mkdir()
+    out.chmod(0o555)
+    try:
+        if _is_writable_anyway(out):
+            pytest.skip("running as root: a read-only mode does not stop writing")
+        expect_error(*in_process(capsys, *_export_args(pair_dir, out))[:2], ("write_failed", "io_error", "bad_output"))
+        assert list(out.iterdir()) == []
+    finally:
+        out.chmod(0o755)
+
+
+def test_export_interrupted_by_a_failing_writer_leaves_the_old_export(pair_dir, tmp_path, capsys, monkeypatch):
+    from apdesk.export import writer
+
+    out = tmp_path / "out"
+    assert in_process(capsys, *_export_args(pair_dir, out))[0] == 0
+    before = _listing(out)
+    calls = []
+    real = writer._encode_to_file
+
+    def failing_second_image(path, image, params):
+        calls.append(path)
+        if len(calls) == 2:
+            raise writer.ExportError("write_failed", f"{path}: disk full (injected)")
+        real(path, image, params)
+
+    monkeypatch.setattr(writer, "_encode_to_file", failing_second_image)
+    expect_error(*in_process(capsys, *_export_args(pair_dir, out, "right.png", "left.png"))[:2], "write_failed",
+                 "disk full")
+    assert _listing(out) == before  # the earlier export, byte for byte; no partial file
+
+
+def test_export_commit_failure_rolls_back_to_the_old_export(pair_dir, tmp_path, capsys, monkeypatch):
+    """A rename failing half-way through the commit must not leave new images beside the old JSON."""
+    out = tmp_path / "out"
+    assert in_process(capsys, *_export_args(pair_dir, out))[0] == 0
+    before = _listing(out)
+    real_replace = os.replace
+
+    def failing_json_rename(src, dst):
+        if Path(dst).name == "normal_case.json" and ".partial-" in Path(src).name:
+            raise OSError(28, "No space left on device", str(dst))
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing_json_rename)
+    expect_error(*in_process(capsys, *_export_args(pair_dir, out, "right.png", "left.png"))[:2], "write_failed",
+                 "normal_case.json")
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert _listing(out) == before
+    assert sorted(p.name for p in out.iterdir()) == sorted(before)  # no .partial / .previous files
+
+
+def test_export_output_name_taken_by_a_directory(pair_dir, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert in_process(capsys, *_export_args(pair_dir, out))[0] == 0
+    (out / "right_normal.png").unlink()
+    (out / "right_normal.png").mkdir()
+    before = _listing(out)
+    expect_error(*in_process(capsys, *_export_args(pair_dir, out, "right.png", "left.png"))[:2], "bad_output",
+                 "right_normal.png", "directory")
+    assert _listing(out) == before
+    assert sorted(p.name for p in out.iterdir()) == sorted([*before, "right_normal.png"])
+
+
+def test_export_bad_points_and_bad_project(pair_dir, tmp_path, capsys):
+    seven = write(tmp_path / "seven.csv", points_csv_text(*stereo_scene(7)))
+    rc, out, _ = in_process(capsys, "export", "--points", seven, "--left", pair_dir / "left.png", "--right",
+                            pair_dir / "right.png", "--out", tmp_path / "o", "--json")
+    expect_error(rc, out, "too_few_points")
+    no_images = write(tmp_path / "p.apdesk.json", json.dumps(dict(GOOD_PROJECT, images={"left": None,
+                                                                                         "right": "r.png"})))
+    expect_error(*in_process(capsys, "export", no_images, "--out", tmp_path / "o", "--json")[:2], "missing_image")
+    missing = write(tmp_path / "q.apdesk.json", json.dumps(GOOD_PROJECT))  # left.png next to it does not exist
+    expect_error(*in_process(capsys, "export", missing, "--out", tmp_path / "o", "--json")[:2], "file_not_found")
+    newer = write(tmp_path / "n.apdesk.json", json.dumps(dict(GOOD_PROJECT, version=7)))
+    expect_error(*in_process(capsys, "export", newer, "--out", tmp_path / "o", "--json")[:2], "newer_version")
+    assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []
+
+
+def test_export_epipoles_at_infinity_homographies(pair_dir, tmp_path, capsys):
+    csv = write(tmp_path / "normal.csv", points_csv_text(*stereo_scene(12, "normal")))
+    rc, out, _ = in_process(capsys, "export", "--points", csv, "--left", pair_dir / "header_only.png", "--right",
+                            pair_dir / "header_only.png", "--out", tmp_path / "h", "--homographies-only", "--json")
+    obj = strict_json(out)
+    assert rc == 0 and obj["ok"] is True and obj["vertical_parallax_px"]["max"] < 1e-6, obj
+
+
+# -----------------------------------------------------------------------------------------
+# apdesk resect, apdesk rectify
+# -----------------------------------------------------------------------------------------
+
+
+def _control_rows(n: int = 8) -> list[list[float]]:
+    """Pixel x, y and object X, Y, Z of a photograph 1000 m above a plane (two points off it)."""
+    rng = np.random.default_rng(1)
+    K = np.array([[15000.0, 0, 320], [0, 15000.0, 240], [0, 0, 1]])
+    R = _rotation(0.05, 0.03, 0.3) @ _LOOK_DOWN
+    X = np.column_stack([rng.uniform(-15, 15, n), rng.uniform(-12, 12, n), np.zeros(n)])
+    X[-2:, 2] = [3.0, -2.0]
+    xy = _project(K, R, np.array([10.0, 20, 1000]), X)
+    return [[*a, *b] for a, b in zip(xy.tolist(), X.tolist())]
+
+
+def _control_csv(path: Path, rows, header: str = "id,x,y,X,Y,Z") -> Path:
+    lines = [header] if header else []
+    lines += [",".join([f"c{i}", *(v if isinstance(v, str) else repr(float(v)) for v in row)])
+              for i, row in enumerate(rows)]
+    return write(path, "\n".join(lines) + "\n")
+
+
+RESECT = ("--focal", "150", "--pixel-size", "0.01", "--principal-point", "320,240", "--json")
+
+
+def test_resect_good_and_bad_input_subprocess(tmp_path):
+    good = _control_csv(tmp_path / "good ü.csv", _control_rows())
+    rc, out, _ = cli("resect", "--points", good, *RESECT)
+    obj = strict_json(out)
+    assert rc == 0 and obj["ok"] is True and obj["refined"]["rms_image_mm"] < 1e-6
+    rows = _control_rows()
+    rows[3][1] = "nan"
+    expect_error(*cli("resect", "--points", _control_csv(tmp_path / "nan.csv", rows), *RESECT)[:2], "bad_number",
+                 "line 5", "nan")
+
+
+@pytest.mark.parametrize("name, rows, header, code", [
+    ("empty", [], "", "no_points"),
+    ("header_only", [], "id,x,y,X,Y,Z", "no_points"),
+    ("three", _control_rows()[:3], "id,x,y,X,Y,Z", "too_few_points"),
+    ("identical", [[5, 5, 0, 0, 0]] * 6, "id,x,y,X,Y,Z", ("collinear_points", "degenerate_configuration")),
+    ("collinear", [[i, i, i, 2 * i, 0] for i in range(6)], "id,x,y,X,Y,Z",
+     ("collinear_points", "degenerate_configuration")),
+    ("absurd", [r[:2] + [v * 1e300 for v in r[2:]] for r in _control_rows()], "id,x,y,X,Y,Z",
+     "bad_input"),
+])
+def test_resect_bad_configurations(tmp_path, capsys, name, rows, header, code):
+    path = _control_csv(tmp_path / f"{name}.csv", rows, header)
+    expect_error(*in_process(capsys, "resect", "--points", path, *RESECT)[:2], code)
+
+
+@pytest.mark.parametrize("focal, code", [("0", "bad_focal"), ("-150", "bad_focal"), ("nan", "bad_focal"),
+                                         ("inf", "bad_focal"), ("1e-300", "points_behind_camera"),
+                                         ("1e300", "focal_inconsistent")])
+def test_resect_bad_focal(tmp_path, capsys, focal, code):
+    """In-process, so that a numpy warning (an error under pytest) would fail the test."""
+    path = _control_csv(tmp_path / "good.csv", _control_rows())
+    rc, out, _ = in_process(capsys, "resect", "--points", path, f"--focal={focal}", "--pixel-size", "0.01",
+                            "--principal-point", "320,240", "--json")
+    obj = expect_error(rc, out, code)
+    assert len(obj["error"]["message"]) < 300  # numbers are formatted, not printed with 300 digits
+
+
+PLANE_ROWS = [[0, 0, 0, 0], [63, 0, 10, 0], [63, 47, 10, -8], [0, 47, 0, -8], [30, 20, 4.9, -3.4]]
+
+
+@pytest.fixture
+def plane_photo(tmp_path) -> tuple[Path, Path]:
+    image = tmp_path / "photo.png"
+    cv2.imwrite(str(image), _tiny_rgb(7))
+    return image, _control_csv(tmp_path / "plane.csv", PLANE_ROWS, "id,x,y,X,Y")
+
+
+def test_rectify_good_then_bad_output_targets(plane_photo, tmp_path, capsys):
+    image, points = plane_photo
+    out = tmp_path / "ü rect" / "r.png"
+    out.parent.mkdir()
+    rc, stdout, _ = cli("rectify", "--image", image, "--points", points, "--gsd", "0.1", "--out", out, "--json")
+    obj = strict_json(stdout)
+    assert rc == 0 and obj["ok"] is True and Path(obj["world_file"]).exists()
+    base = ("rectify", "--image", image, "--points", points, "--gsd", "0.1", "--json", "--out")
+    expect_error(*in_process(capsys, *base, tmp_path)[:2], "bad_output", "directory")
+    expect_error(*in_process(capsys, *base, tmp_path / "r.txt")[:2], "bad_output", ".txt")
+    expect_error(*in_process(capsys, *base, tmp_path / "absent" / "r.png")[:2], "write_failed")
+    (tmp_path / "w.pgw").mkdir()  # the world file name is taken: no image without its world file
+    expect_error(*in_process(capsys, *base, tmp_path / "w.png")[:2], "bad_output", "w.pgw")
+    assert not (tmp_path / "w.png").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("image, code", [("truncated.png", "truncated_image"), ("empty.png", "unsupported_image"),
+                                         ("directory.png", "unreadable_file"), ("garbage.png", "unsupported_image")])
+def test_rectify_broken_image(pair_dir, plane_photo, tmp_path, capsys, image, code):
+    _, points = plane_photo
+    out = tmp_path / "r.png"
+    expect_error(*in_process(capsys, "rectify", "--image", pair_dir / image, "--points", points, "--gsd", "0.1",
+                             "--out", out, "--json")[:2], code)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("rows, gsd, code", [
+    (PLANE_ROWS[:3], "0.1", "too_few_points"),
+    ([[5, 5, 1, 1]] * 4, "0.1", ("degenerate_configuration", "collinear_points")),
+    ([[i, i, i, i] for i in range(4)], "0.1", ("degenerate_configuration", "collinear_points")),
+    (PLANE_ROWS, "0", "bad_gsd"),
+    (PLANE_ROWS, "nan", "bad_gsd"),
+    (PLANE_ROWS, "1e-9", "output_too_large"),
+    (PLANE_ROWS, "1e-300", "output_too_large"),
+    ([[x, y, X * 1e300, Y * 1e300] for x, y, X, Y in PLANE_ROWS], "0.1", "bad_input"),
+])
+def test_rectify_bad_configurations(plane_photo, tmp_path, capsys, rows, gsd, code):
+    image, _ = plane_photo
+    points = _control_csv(tmp_path / "p.csv", rows, "id,x,y,X,Y")
+    out = tmp_path / "r.png"
+    obj = expect_error(*in_process(capsys, "rectify", "--image", image, "--points", points, f"--gsd={gsd}", "--out",
+                                   out, "--json")[:2], code)
+    assert len(obj["error"]["message"]) < 300
+    assert not out.exists()
