@@ -364,9 +364,7 @@ def _orientation_for_reference(w_l, W_r, u3l, u3r, r, mu_reference: float) -> Re
     (2.3.0) would return it), ``y_A`` by step 4, the right bundle from ``y_A`` and ``y'0``
     by (2.3.3) exactly as :func:`relative_orientation` does.
     """
-    a = mu_reference / (r[0] * r[1]) ** 0.25
-    b = mu_reference / np.sqrt(r[2])
-    mu_l = np.array([a, a, b])
+    mu_l = _gauge_mu_left(r, mu_reference)
     c_l = _centre_closed_form(mu_l, u3l, "left")
     c_r = _centre_closed_form(r * mu_l, u3r, "right")
     d = _ray_direction(mu_l, u3l, c_l, w_l)
@@ -424,20 +422,36 @@ def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=
     if mu_reference is not None or not with_ties:
         ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, MU_REFERENCE if mu_reference is None else mu_reference)
         return ro, (intersect(ro, u_left, u_right) if with_ties else None)
-    best, best_size, first_error = None, np.inf, None
-    for candidate_ref in (MU_REFERENCE, 1.0 / MU_REFERENCE):
+    # step 3: the model in the gauge of 1/μ_ref follows from the one of μ_ref by the gauge projectivity
+    # (barycentric Y_j -> Y_j μ_A,j / μ_B,j, which keeps μ_j Y_j and so every image), so only the winner
+    # is intersected (again) by least squares
+    try:
+        ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, MU_REFERENCE)
+    except RelativeOrientationError:
+        ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, 1.0 / MU_REFERENCE)
+        return ro, intersect(ro, u_left, u_right)
+    model = intersect(ro, u_left, u_right)
+    y = model[0]
+    if not len(y):
+        return ro, model
+    mu_other = np.array([1.0, *(_gauge_mu_left(r, 1.0 / MU_REFERENCE) / ro.mu_left)])
+    Y = np.column_stack([1.0 - y.sum(axis=1), y]) / mu_other
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y_other = Y[:, 1:] / Y.sum(axis=1)[:, None]
+    size, size_other = float(np.abs(y).max()), float(np.abs(y_other).max())
+    if np.isfinite(size_other) and size_other < size:
         try:
-            ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, candidate_ref)
-        except RelativeOrientationError as exc:
-            first_error = first_error or exc
-            continue
-        model = intersect(ro, u_left, u_right)
-        size = float(np.abs(model[0]).max()) if len(model[0]) else 0.0
-        if best is None or size < best_size:
-            best, best_size = (ro, model), size
-    if best is None:
-        raise first_error
-    return best
+            other = _orientation_for_reference(w_l, W_r, u3l, u3r, r, 1.0 / MU_REFERENCE)
+        except RelativeOrientationError:
+            return ro, model
+        return other, intersect(other, u_left, u_right)
+    return ro, model
+
+
+def _gauge_mu_left(r: np.ndarray, mu_reference: float) -> np.ndarray:
+    """``μ' = (a, a, b)`` of the gauge of :func:`choose_axis_point` step 2."""
+    a = mu_reference / (r[0] * r[1]) ** 0.25
+    return np.array([a, a, mu_reference / np.sqrt(r[2])])
 
 
 def choose_axis_point(w_left, w_right, u3_left, u3_right, u_left=None, u_right=None,

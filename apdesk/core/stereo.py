@@ -505,7 +505,8 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     if axis_point is None:
         # y_A by choose_axis_point's rule, the orientation built in its gauge (no second solve)
         sol.axis_point_chosen = True
-        ro, model = rel.choose_orientation(sol.epipole_left, sol.epipole_right, u3_left, u3_right)
+        ro, model = rel.choose_orientation(sol.epipole_left, sol.epipole_right, u3_left, u3_right,
+                                           u_left=u_model_left, u_right=u_model_right)
         sol.axis_point = ro.axis_point
     else:
         sol.axis_point = np.asarray(axis_point, dtype=float).reshape(3)
