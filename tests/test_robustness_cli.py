@@ -43,11 +43,14 @@ def strict_json(text: str) -> dict:
     return obj
 
 
-def cli(*args: str, cwd: Path | None = None) -> tuple[int, str, str]:
-    """Run ``python -m apdesk ARGS`` as a user would; returns ``(exit code, stdout, stderr)``."""
-    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", PYTHONIOENCODING="utf-8")
+def cli(*args: str, cwd: Path | None = None, console: str = "utf-8") -> tuple[int, str, str]:
+    """Run ``python -m apdesk ARGS`` as a user would; returns ``(exit code, stdout, stderr)``.
+
+    ``console``: the encoding of the terminal (``"ascii"``: one that cannot show non-ASCII paths).
+    """
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", PYTHONIOENCODING=console)
     proc = subprocess.run([sys.executable, "-m", "apdesk", *map(str, args)], capture_output=True, text=True,
-                          encoding="utf-8", cwd=cwd, env=env, timeout=120)
+                          encoding="utf-8", errors="replace", cwd=cwd, env=env, timeout=120)
     assert "Traceback" not in proc.stderr, proc.stderr
     return proc.returncode, proc.stdout, proc.stderr
 
@@ -421,6 +424,13 @@ def test_export_good_pair_writes_a_strict_json(pair_dir, tmp_path):
     assert sorted(p.name for p in out.iterdir()) == sorted(obj["files"])  # no temporary names left
     doc = json.loads((out / "normal_case.json").read_text(), parse_constant=_reject_constant)
     assert np.all(np.isfinite(doc["H_left"])) and doc["vertical_parallax_px"]["rms"] < 1e-6
+
+
+def test_export_report_on_an_ascii_console_with_a_non_ascii_path(pair_dir, tmp_path):
+    out = tmp_path / "Ergebnis ü л"
+    rc, stdout, _ = cli(*[a for a in _export_args(pair_dir, out) if a != "--json"], console="ascii")
+    assert rc == 0 and "wrote" in stdout and "\\xfc" in stdout  # escaped, not a UnicodeEncodeError traceback
+    assert (out / "normal_case.json").exists()
 
 
 @pytest.mark.parametrize("image, code", [

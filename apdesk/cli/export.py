@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -134,8 +135,16 @@ def run(args: argparse.Namespace) -> int:
                     "output_size": list(pair.output_size), "method": pair.method,
                     "vertical_parallax_px": vp, "horizontal_parallax_px": pair.horizontal_parallax_px})
     else:
-        print(f"normal case {pair.method}: {pair.output_size[0]} x {pair.output_size[1]} px, vertical parallax "
-              f"{vp['rms']:.3f} px rms / {vp['max']:.3f} px max over {len(pair.points)} points")
-        for path in written:
-            print(f"wrote {path}")
+        lines = [f"normal case {pair.method}: {pair.output_size[0]} x {pair.output_size[1]} px, vertical parallax "
+                 f"{vp['rms']:.3f} px rms / {vp['max']:.3f} px max over {len(pair.points)} points"]
+        lines += [f"wrote {path}" for path in written]
+        _write_text("\n".join(lines) + "\n")
     return EXIT_OK
+
+
+def _write_text(text: str) -> None:
+    """Print the report; a console that cannot show a path's characters gets them escaped, not a traceback."""
+    try:
+        sys.stdout.write(text)
+    except UnicodeEncodeError:
+        sys.stdout.write(text.encode("ascii", "backslashreplace").decode("ascii"))

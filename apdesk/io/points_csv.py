@@ -45,8 +45,9 @@ OBJECT_COLUMNS = ("X", "Y", "Z")
 CHECK_COLUMN = "check"
 KNOWN_COLUMNS = BASE_COLUMNS + OBJECT_COLUMNS + (CHECK_COLUMN,)
 
-# A decimal number as people and programs write it (no '_' separators, no hex, no 'nan').
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+# A decimal number as people and programs write it (ASCII digits only: no '_' separators, no hex, no 'nan',
+# no Arabic-Indic or full-width digits, which float() would accept but other tools would not).
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 _TRUE = {"1", "true", "yes", "y", "x"}
 _FALSE = {"", "0", "false", "no", "n"}
 
