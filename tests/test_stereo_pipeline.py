@@ -370,3 +370,17 @@ def test_a_failed_normal_case_is_a_warning_and_the_rest_stands():
     assert out["ok"] and out["normal_case"] is None and out["relative_orientation"]["mu_left"]
     from apdesk.cli.solve import format_report
     assert "Normal case (3.3): none" in format_report(sol, "scene")
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_noisy_coplanar_scene_is_named_not_solved(seed):
+    # 19 points on a plane + G3 off it, 0.3 px noise: σ8/σ1 is no longer tiny, but Z only fits the noise
+    rng = np.random.default_rng(seed)
+    *_, Pl, Pr = _scene(seed, n=10)
+    X = np.column_stack([rng.uniform(-5, 5, 20), rng.uniform(-4, 4, 20), np.zeros(20)])
+    X[3, 2] = 3.0
+    ids, roles = [f"q{i}" for i in range(20)], ["G0", "G1", "G2", "G3"] + [None] * 16
+    xl = _project(Pl, X) + rng.normal(0, 0.3, (20, 2))
+    xr = _project(Pr, X) + rng.normal(0, 0.3, (20, 2))
+    sol = solve_stereo(ids, roles, xl, xr)
+    assert not sol and sol.error_code in ("coplanar_points", "critical_surface")

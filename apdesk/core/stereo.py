@@ -518,6 +518,10 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
                                              f"within ±{MAX_AXIS_POINT_COORDINATE:.0e}, a few units is usual)")
         ro = rel.relative_orientation(sol.epipole_left, sol.epipole_right, u3_left, u3_right, sol.axis_point)
     sol.relative_orientation = ro
+    for issue in critical.centre_issues(ro.centre_left, ro.centre_right):  # restriction b on the centres
+        if issue.severity == "critical":
+            return sol._fail("relative_orientation", issue.code, issue.message)
+        sol.warnings.append(issue.message)
 
     # ---- 8. relative model -----------------------------------------------------------------
     sol.error_stage = "model"
@@ -586,8 +590,30 @@ def _finish_fast_diagnosis(diagnosis: Diagnosis, Z: np.ndarray, u3_left: np.ndar
                     f"{critical.RECOMMENDED_POINTS} or more", figure=float(n)))
 
 
+#: Structural findings that, with the data not fixing Z beyond their noise, make the solution meaningless.
+_NOISY_DEGENERATE = ("coplanar_points", "points_on_conic", "critical_surface")
+
+
 def _escalate(diagnosis: Diagnosis) -> Diagnosis:
-    """Placeholder for the noisy-plane rule (see below)."""
+    """A weak plane / conic / ruled-quadric finding of noisy data is critical for the solve.
+
+    Noisy coplanar or cylinder sets give ``σ8/σ1 ≈ 1e-3..1e-5`` and ``σ8/σ9 ≈ 1–5``, so
+    :func:`~apdesk.core.critical.diagnose_configuration` calls them weak, yet the least-squares
+    Z then only fits the noise. Such a finding fails the solve when both figures are weak
+    (``σ8/σ9 < WEAK_NOISE_RATIO`` and ``σ8/σ1 < WEAK_FIGURE``): 9–12 general points with
+    1–3 px noise also reach ``σ8/σ9 < 5`` (and the plane search then finds "planes"), but in
+    the seeded runs not with a weak ``σ8/σ1`` as well.
+    """
+    ratio, figure = diagnosis.noise_ratio, diagnosis.conditioning
+    if ratio is None or ratio >= critical.WEAK_NOISE_RATIO:
+        return diagnosis
+    for issue in diagnosis.issues:
+        if (issue.severity == "weak" and issue.code in _NOISY_DEGENERATE and figure is not None
+                and figure < critical.WEAK_FIGURE):
+            issue.severity = "critical"
+            issue.message += (f" (σ8/σ9 = {ratio:.2g}: the correlation is not determined beyond the measurement "
+                              "noise)")
+            diagnosis.ok = False
     return diagnosis
 
 
