@@ -214,3 +214,56 @@ def test_scanner_resolution_from_the_menu_shows_mm_under_the_cursor(qtbot, windo
     assert window.project.settings["scan_dpi"] == 2540.0
     window.act_undo.trigger()
     assert window.pixel_size_mm() is None and window.scanner_label.text() == "" and not window.is_modified()
+
+
+def _rgb(widget) -> np.ndarray:
+    image = widget.grab().toImage().convertToFormat(widget.grab().toImage().Format.Format_RGB888)
+    w, h = image.width(), image.height()
+    buf = np.frombuffer(image.constBits(), np.uint8, count=image.bytesPerLine() * h)
+    return buf.reshape(h, image.bytesPerLine())[:, :3 * w].reshape(h, w, 3).copy()
+
+
+def test_flagged_label_is_white_on_red_and_edge_labels_stay_in_view(qtbot, window, stereo_scene):
+    from apdesk.qt.overlays import COLORS
+
+    points, bad = _mis_clicked(stereo_scene)
+    points.append(replace(points[5], id="edge", left=(636.0, 240.0), right=None))  # label would leave the view
+    _load_points(qtbot, window, points)
+    QApplication.processEvents()
+    pane = window.panes["right"]
+    c = pane.pixel_to_widget(*window.project.point(bad).right)
+    rgb = _rgb(pane.view.viewport())
+    label_bg = COLORS["flagged"].darker(115)
+    box = rgb[int(c.y()) - 18:int(c.y()) - 4, int(c.x()) + 10:int(c.x()) + 40]
+    target = np.array([label_bg.red(), label_bg.green(), label_bg.blue()], float)
+    assert (np.linalg.norm(box.astype(float) - target, axis=-1) < 30).mean() > 0.3  # the red box
+    assert (box.min(axis=-1) > 230).any()  # white text on it
+    left = window.panes["left"]
+    e = left.pixel_to_widget(636.0, 240.0)
+    rgb = _rgb(left.view.viewport())
+    grey_box = lambda region: (np.abs(region.astype(int) - 36) < 14).all(axis=-1).mean()  # noqa: E731
+    assert e.x() + 10 + 30 > left.view.viewport().width()  # no room on the right ...
+    assert grey_box(rgb[int(e.y()) - 16:int(e.y()) - 6, int(e.x()) - 34:int(e.x()) - 14]) > 0.3  # ... so left
+
+
+def test_a_long_banner_message_is_elided_and_does_not_squeeze_the_docks(qtbot, window, stereo_scene):
+    _load_points(qtbot, window, stereo_scene[0])
+    QApplication.processEvents()
+    width = window.results_dock.width()
+    long_text = "No solution: " + "all points lie nearly in one plane — measure points off the plane " * 4
+    window.banner.setText(long_text)
+    QApplication.processEvents()
+    assert window.results_dock.width() == width
+    shown = type(window.banner).__mro__[1].text(window.banner)  # what QLabel paints
+    assert window.banner.text() == long_text and shown.endswith("…") and len(shown) < len(long_text)
+    assert window.banner.fontMetrics().horizontalAdvance(shown) <= window.banner.width()
+
+
+def test_matrix_rounding_noise_prints_as_zero(qtbot):
+    from apdesk.qt.results_panel import ResultsPanel
+
+    panel = ResultsPanel()
+    qtbot.addWidget(panel)
+    html = panel._matrix_html("Z", np.array([[-4.02e-16, -0.97, -0.13], [1.0, -0.027, 0.08],
+                                             [0.13, -0.081, 1.69e-5]]), "test")
+    assert "e-16" not in html and "1.69e-05" in html  # noise gone, a small real entry kept

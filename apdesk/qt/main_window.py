@@ -28,10 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from PySide6.QtCore import QObject, QPointF, QRunnable, QSettings, Qt, QThreadPool, QTimer, Signal
+from PySide6.QtCore import QObject, QPointF, QRunnable, QSettings, QSize, Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QAction, QFont, QKeySequence, QUndoStack
 from PySide6.QtWidgets import (QDockWidget, QFileDialog, QInputDialog, QLabel, QMainWindow, QMessageBox,
-                               QProgressBar, QSplitter, QStyle, QToolButton, QUndoView, QVBoxLayout,
+                               QProgressBar, QSizePolicy, QSplitter, QStyle, QToolButton, QUndoView, QVBoxLayout,
                                QWidget)
 
 from apdesk.commands.document import SetImageCommand, SetSettingCommand
@@ -139,6 +139,38 @@ def _finite_xy(value: Any) -> tuple[float, float] | None:
     return (x, y) if math.isfinite(x) and math.isfinite(y) else None
 
 
+class ElidedLabel(QLabel):
+    """A one-line label that never widens its layout: too long a text ends in "…".
+
+    :meth:`text` is the full text (also the tooltip); the label paints the part that fits.
+    """
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self._full = ""
+        self.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Fixed)
+
+    def setText(self, text: str) -> None:  # Qt override
+        self._full = text
+        self.setToolTip(text.strip())
+        self._elide()
+
+    def text(self) -> str:  # Qt override
+        return self._full
+
+    def minimumSizeHint(self) -> QSize:  # Qt override
+        return QSize(0, super().minimumSizeHint().height())
+
+    def resizeEvent(self, ev) -> None:  # Qt override
+        super().resizeEvent(ev)
+        self._elide()
+
+    def _elide(self) -> None:
+        width = self.contentsRect().width() - 24  # the style sheet's side padding
+        shown = self.fontMetrics().elidedText(self._full, Qt.TextElideMode.ElideRight, max(width, 0))
+        QLabel.setText(self, shown)
+
+
 class _SolverCrash:
     """Stands in for a solution when the solver raised: tests false, says why."""
 
@@ -233,7 +265,7 @@ class MainWindow(QMainWindow):
         self.splitter.setChildrenCollapsible(False)
         self.splitter.setSizes([1, 1])
 
-        self.banner = QLabel()
+        self.banner = ElidedLabel()
         self.banner.setObjectName("banner")
         font = QFont()
         font.setPointSizeF(12.5)
@@ -330,7 +362,7 @@ class MainWindow(QMainWindow):
         self.history_dock.raise_()
         self.resizeDocks([self.points_dock, self.history_dock], [1000, 260], Qt.Orientation.Horizontal)
         self.resizeDocks([self.points_dock], [230], Qt.Orientation.Vertical)
-        self.resizeDocks([self.results_dock], [380], Qt.Orientation.Horizontal)
+        self.resizeDocks([self.results_dock], [440], Qt.Orientation.Horizontal)
 
     def _action(self, text: str, slot, shortcut=None, checkable: bool = False, tip: str = "",
                 icon: QStyle.StandardPixmap | None = None) -> QAction:
@@ -641,9 +673,8 @@ class MainWindow(QMainWindow):
                 self._results.clear()  # nothing measured yet: no "failure" to report
             else:
                 model = getattr(self._table, "source_model", None)
-                suspicious = getattr(model, "suspicious_points", None)
-                if callable(suspicious):
-                    self._results.show_solution(solution, n_points, suspicious=suspicious(),
+                if callable(getattr(model, "suspicious_points", None)):
+                    self._results.show_solution(solution, n_points, suspicious=self.suspicious_points(),
                                                 threshold=getattr(model, "large_threshold", None))
                 else:
                     self._results.show_solution(solution, n_points)
@@ -676,6 +707,12 @@ class MainWindow(QMainWindow):
         if not self.solution:
             return None
         return _finite_xy(getattr(self.solution, f"epipole_{side}_pixel", None))
+
+    def suspicious_points(self) -> list[tuple[str, float]]:
+        """Points flagged for a large residual, ``(id, re-fitted residual px)``, worst first."""
+        model = getattr(self._table, "source_model", None)
+        suspicious = getattr(model, "suspicious_points", None)
+        return list(suspicious()) if callable(suspicious) and self.solution else []
 
     def _is_flagged(self, point_id: str) -> bool:
         if self._table is None:
@@ -986,6 +1023,12 @@ class MainWindow(QMainWindow):
             return "error", f"No solution: {message}"
         rms = getattr(self.solution, "rms_epipolar_px", None)
         rms_text = f"rms {float(rms):.2f} px" if isinstance(rms, (int, float)) and math.isfinite(rms) else "solved"
+        suspicious = self.suspicious_points()
+        if suspicious:
+            names = ", ".join(f"{pid} ({r:.1f} px)" if math.isfinite(r) else pid for pid, r in suspicious[:4])
+            more = f" and {len(suspicious) - 4} more" if len(suspicious) > 4 else ""
+            return "warn", (f"Solved from {n} points, {rms_text} — suspicious: {names}{more}; "
+                            "re-measure or make it a check point (Ctrl+K)")
         if n < RECOMMENDED_POINTS:
             return "warn", (f"Solved from {n} points, {rms_text} — measure at least "
                             f"{RECOMMENDED_POINTS - n} more for redundancy (next: {next_id})")
@@ -994,7 +1037,6 @@ class MainWindow(QMainWindow):
     def _update_banner(self) -> None:
         style, text = self._banner_state()
         self.banner.setText("  " + text)
-        self.banner.setToolTip(text)
         self.banner.setStyleSheet(f"#banner {{ {_BANNER_STYLES[style]} padding: 4px 10px; }}")
         if self.solution is not None:
             if self.solution:

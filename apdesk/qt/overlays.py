@@ -150,7 +150,7 @@ class MarkerLayer(pg.GraphicsObject):
 
     A tie point is a cross with an open centre (the exact position stays visible), a
     basic point a square with a cross, a check point a diamond; the selected point
-    gets a ring and a bold label; a flagged point (large residual) a red label.
+    gets a ring and a bold label; a flagged point (large residual) a bold white label on red.
     """
 
     def __init__(self) -> None:
@@ -223,7 +223,7 @@ class MarkerLayer(pg.GraphicsObject):
                 painter.setPen(ring)
                 painter.drawEllipse(c, 13.0, 13.0)
             if m.label:
-                self._draw_label(painter, c, m)
+                self._draw_label(painter, c, m, QRectF(device))
         painter.restore()
 
     @staticmethod
@@ -248,17 +248,27 @@ class MarkerLayer(pg.GraphicsObject):
             path.addEllipse(c, r_out, r_out)
         return path
 
-    def _draw_label(self, painter: QPainter, c: QPointF, m: Marker) -> None:
-        font = self._font_bold if m.selected else self._font
+    def _draw_label(self, painter: QPainter, c: QPointF, m: Marker, bounds: QRectF) -> None:
+        """The label up-right of the marker; flipped left / down where it would leave the view.
+
+        A flagged point's label is white on the flag colour, so a mis-click stands out.
+        """
+        font = self._font_bold if (m.selected or m.flagged) else self._font
         painter.setFont(font)
         metrics = QFontMetricsF(font)
         text_rect = metrics.boundingRect(m.label)
-        pos = QPointF(c.x() + 10.0, c.y() - 9.0)
+        x = c.x() + 10.0
+        if x + text_rect.width() + 3 > bounds.right() and c.x() - 10.0 - text_rect.width() - 3 >= bounds.left():
+            x = c.x() - 10.0 - text_rect.width() - 3  # at the right edge: label to the left
+        y = c.y() - 9.0
+        if y + text_rect.top() - 1 < bounds.top():
+            y = c.y() + 9.0 - text_rect.top()  # at the top edge: label below
+        pos = QPointF(x, y)
         box = QRectF(pos.x() - 2, pos.y() + text_rect.top() - 1, text_rect.width() + 5, text_rect.height() + 2)
         painter.setPen(Qt.PenStyle.NoPen)
-        painter.setBrush(QBrush(QColor(0, 0, 0, 150)))
+        painter.setBrush(QBrush(QColor(COLORS["flagged"]).darker(115) if m.flagged else QColor(0, 0, 0, 150)))
         painter.drawRoundedRect(box, 3, 3)
-        color = COLORS["flagged"] if m.flagged else (COLORS["selected"] if m.selected else QColor("#f2f2f2"))
+        color = QColor("#ffffff") if m.flagged else (COLORS["selected"] if m.selected else QColor("#f2f2f2"))
         painter.setPen(color)
         painter.drawText(pos, m.label)
 

@@ -41,6 +41,7 @@ from apdesk.commands.points import (
 )
 from apdesk.matching.outliers import flag_large_residuals
 from apdesk.project.model import BASIC_ROLES, Point, Project
+from apdesk.qt.overlays import COLORS as MARKER_COLORS
 from apdesk.qt.results_panel import format_number
 
 __all__ = ["PointsTableModel", "PointsTableView", "residuals_from_solution", "COLUMNS"]
@@ -55,7 +56,8 @@ COLUMNS = (
     ("right_y", "Right y", "Pixel y in the right image (editable)"),
     ("res_left", "Res. left [px]", "Distance of the left point from its epipolar line, pixels"),
     ("res_right", "Res. right [px]", "Distance of the right point from its epipolar line, pixels"),
-    ("flags", "Flags", "Check point (tick: excluded from the solve); large residual"),
+    ("flags", "Check · flags", "Tick: check point (excluded from the solve, residual still shown); "
+                               "large residual (re-fitted without the point)"),
 )
 COL = {key: k for k, (key, _, _) in enumerate(COLUMNS)}
 _COORD = {COL["left_x"]: ("left", 0), COL["left_y"]: ("left", 1),
@@ -70,6 +72,8 @@ ID_ROLE = Qt.ItemDataRole.UserRole + 2
 # Readable on the light and on the dark palette alike.
 _LARGE_BG = QColor(196, 52, 40)
 _LARGE_FG = QColor(255, 255, 255)
+#: Fill of a ticked check-point box: the check-point marker colour.
+_CHECK_COLOUR = MARKER_COLORS["check"].name()
 
 
 def _finite_or_none(value: Any) -> float | None:
@@ -433,6 +437,13 @@ class PointsTableView(QTableView):
         self.setColumnWidth(COL["flags"], self.fontMetrics().horizontalAdvance(
             "  check, large residual: 00.00 px re-fitted (limit 0.00)  ") + 24)
         self.setWordWrap(False)
+        # The check box must read on the dark palette: an outlined box, filled in the
+        # check-point colour of the markers when ticked.
+        self.setStyleSheet(
+            "QTableView::indicator { width: 11px; height: 11px; border: 1px solid #9aa0a6;"
+            " border-radius: 2px; background: transparent; }"
+            f"QTableView::indicator:checked {{ background: {_CHECK_COLOUR}; border-color: {_CHECK_COLOUR}; }}"
+            "QTableView::indicator:hover { border-color: #ffffff; }")
         self.selectionModel().selectionChanged.connect(self._on_selection_changed)
         self.points_model.edit_refused.connect(self.message)
         self.points_model.modelReset.connect(self._restore_selection)

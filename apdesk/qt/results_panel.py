@@ -31,6 +31,8 @@ __all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", 
 MIN_POINTS = 8
 #: Recommended: with exactly 8 the solution has no redundancy and is fragile.
 RECOMMENDED_POINTS = 12
+#: Matrix entries below this fraction of the largest one are rounding noise (shown as 0).
+NOISE_FRACTION = 1e-12
 
 #: What to do, for the error codes of the solve whose message does not say it already
 #: (the diagnosis' issues and most solve messages name the remedy themselves).
@@ -226,7 +228,7 @@ class ResultsPanel(QWidget):
         status = f"Solved with {used} points" if used is not None else "Solved"
         if rms is not None and format_number(rms):
             status += f", rms {format_number(rms, 2)} px"
-        kind = "ok"
+        kind = "warn" if self._suspicious else "ok"
         note = ""
         diag_codes = [getattr(i, "code", "") for i in (_get(s, "diagnosis.issues") or [])]
         if isinstance(used, (int, np.integer)) and used < RECOMMENDED_POINTS:
@@ -297,6 +299,9 @@ class ResultsPanel(QWidget):
     def _matrix_html(symbol: str, M: np.ndarray | None, caption: str) -> str:
         if M is None:
             return f"<p><span class='sym'>{symbol}</span>: –</p>"
+        # Rounding noise (|v| below 1e-12 of the largest entry) prints as 0, not 4e-16.
+        scale = float(np.max(np.abs(M[np.isfinite(M)]))) if np.any(np.isfinite(M)) else 0.0
+        M = np.where(np.abs(M) < NOISE_FRACTION * scale, 0.0, M)
         # Preformatted rows: a copy gives one matrix row per line, columns aligned.
         cells = [[format_number(v, missing="–") for v in row] for row in M]
         width = max(len(c) for row in cells for c in row)
@@ -316,8 +321,10 @@ class ResultsPanel(QWidget):
         return "(" + ", ".join(_html_number(v, **kw) for v in a) + ")"
 
     def _vector_rows_html(self, rows: Sequence[tuple[str, Any, int, str]]) -> str:
+        # Values never wrap inside a number list; the caption column takes what is left.
         body = "".join(
-            f"<tr><td><span class='sym'>{sym}</span> = {self._vector_text(val, size)}</td>"
+            f"<tr><td style='white-space:nowrap'><span class='sym'>{sym}</span> = "
+            f"{self._vector_text(val, size)}</td>"
             f"<td><small>{html.escape(caption)}</small></td></tr>"
             for sym, val, size, caption in rows)
         return f"<table cellspacing='0'>{body}</table>"
@@ -340,10 +347,11 @@ class ResultsPanel(QWidget):
                                 f"{_html_number(d[1], significant=4)})"
                 text = f"at infinity{direction}"
             else:
-                text = f"u = {self._vector_text(affine, 2)} affine"
+                text = f"u = {self._vector_text(affine, 2)} <small>affine</small>"
                 if pixel is not None:
-                    text += f", {self._vector_text(pixel, 2, decimals=1)} px"
-            rows.append(f"<tr><td><span class='sym'>w{prime}</span> ({side}): {text}</td></tr>")
+                    text += f"<br>x = {self._vector_text(pixel, 2, decimals=1)} <small>px</small>"
+            rows.append(f"<tr><td style='white-space:nowrap'><span class='sym'>w{prime}</span> "
+                        f"<small>({side})</small></td><td style='white-space:nowrap'>{text}</td></tr>")
         return f"<table cellspacing='0'>{''.join(rows)}</table>"
 
     @staticmethod
