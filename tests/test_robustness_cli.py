@@ -12,10 +12,13 @@ synthetic pinhole pairs with exactly known geometry; images are a few dozen pixe
 
 from __future__ import annotations
 
+import functools
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import cv2
@@ -43,13 +46,43 @@ def strict_json(text: str) -> dict:
     return obj
 
 
-def cli(*args: str, cwd: Path | None = None, console: str = "utf-8") -> tuple[int, str, str]:
+_DROP_FILE_PRIVILEGES = ["setpriv", "--bounding-set=-dac_override,-dac_read_search,-fowner"]
+
+
+@functools.lru_cache(maxsize=1)
+def _permissions_apply() -> list[str] | None:
+    """A command prefix under which file modes are enforced (``[]`` for a normal user), or None when impossible.
+
+    Root ignores ``chmod``; ``setpriv`` dropping the DAC capabilities makes root obey file modes again.
+    """
+    if os.geteuid() != 0:
+        return []
+    if shutil.which("setpriv") is None:
+        return None
+    with tempfile.TemporaryDirectory() as d:
+        os.chmod(d, 0o500)
+        try:
+            probe = subprocess.run([*_DROP_FILE_PRIVILEGES, sys.executable, "-c",
+                                    f"open({os.path.join(d, 'x')!r}, 'w')"], capture_output=True)
+        finally:
+            os.chmod(d, 0o700)
+    return _DROP_FILE_PRIVILEGES if probe.returncode != 0 else None
+
+
+def cli(*args: str, cwd: Path | None = None, console: str = "utf-8", enforce_permissions: bool = False
+        ) -> tuple[int, str, str]:
     """Run ``python -m apdesk ARGS`` as a user would; returns ``(exit code, stdout, stderr)``.
 
     ``console``: the encoding of the terminal (``"ascii"``: one that cannot show non-ASCII paths).
+    ``enforce_permissions``: file modes apply even when the tests run as root (else the test is skipped).
     """
+    prefix: list[str] = []
+    if enforce_permissions:
+        prefix = _permissions_apply()
+        if prefix is None:
+            pytest.skip("running as root without setpriv: file modes cannot be enforced")
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen", PYTHONIOENCODING=console)
-    proc = subprocess.run([sys.executable, "-m", "apdesk", *map(str, args)], capture_output=True, text=True,
+    proc = subprocess.run([*prefix, sys.executable, "-m", "apdesk", *map(str, args)], capture_output=True, text=True,
                           encoding="utf-8", errors="replace", cwd=cwd, env=env, timeout=120)
     assert "Traceback" not in proc.stderr, proc.stderr
     return proc.returncode, proc.stdout, proc.stderr
@@ -157,17 +190,6 @@ def _with_field(lines: list[str], number: int, column: int, value: str) -> str:
     fields = lines[number - 1].split(",")
     fields[column] = value
     return _replace_line(lines, number, ",".join(fields))
-
-
-def _is_writable_anyway(directory: Path) -> bool:
-    """True when ``chmod`` does not stop us (running as root): then a read-only test proves nothing."""
-    probe = directory / ".probe"
-    try:
-        probe.write_text("x")
-    except OSError:
-        return False
-    probe.unlink()
-    return True
 
 
 def _tiny_rgb(seed: int = 0, size: tuple[int, int] = (64, 48)) -> np.ndarray:
@@ -327,12 +349,16 @@ def test_solve_unreadable_inputs(tmp_path, capsys):
                  "unreadable_file", "directory")
     locked = write(tmp_path / "locked.csv", "\n".join(LINES) + "\n")
     locked.chmod(0)
+    locked_project = write(tmp_path / "locked.apdesk.json", json.dumps(GOOD_PROJECT))
+    locked_project.chmod(0)
     try:
-        if os.access(locked, os.R_OK):
-            pytest.skip("running as root: chmod 000 does not make a file unreadable")
-        expect_error(*in_process(capsys, "solve", "--points", locked, "--json")[:2], "unreadable_file", "locked.csv")
+        expect_error(*cli("solve", "--points", locked, "--json", enforce_permissions=True)[:2], "unreadable_file",
+                     "locked.csv", "ermission denied")
+        expect_error(*cli("solve", locked_project, "--json", enforce_permissions=True)[:2], "unreadable_file",
+                     "locked.apdesk.json")
     finally:
         locked.chmod(0o644)
+        locked_project.chmod(0o644)
 
 
 @pytest.mark.parametrize("value, code", [("inf,0,0", "bad_axis_point"), ("1,2", "bad_axis_point"),
@@ -462,17 +488,25 @@ def test_export_into_a_file_or_below_one(pair_dir, tmp_path, capsys):
     assert target.read_text() == "precious"
 
 
-def test_export_into_a_read_only_directory(pair_dir, tmp_path, capsys):
+def test_export_into_a_read_only_directory_and_unreadable_images(pair_dir, tmp_path):
+    """Named before any work (not as a hidden temporary file), nothing written, exit 2."""
     out = tmp_path / "ro"
     out.mkdir()
     out.chmod(0o555)
+    locked = tmp_path / "locked.png"
+    locked.write_bytes((pair_dir / "left.png").read_bytes())
+    locked.chmod(0)
     try:
-        if _is_writable_anyway(out):
-            pytest.skip("running as root: a read-only mode does not stop writing")
-        expect_error(*in_process(capsys, *_export_args(pair_dir, out))[:2], ("write_failed", "io_error", "bad_output"))
+        expect_error(*cli(*_export_args(pair_dir, out), enforce_permissions=True)[:2], "bad_output",
+                     "cannot write into the output directory", "ermission denied")
+        expect_error(*cli(*_export_args(pair_dir, out / "sub"), enforce_permissions=True)[:2], "bad_output",
+                     "cannot create")
         assert list(out.iterdir()) == []
+        expect_error(*cli(*_export_args(pair_dir, tmp_path / "o", str(locked), "right.png", "--homographies-only"),
+                          enforce_permissions=True)[:2], "unreadable_file", "locked.png")
     finally:
         out.chmod(0o755)
+        locked.chmod(0o644)
 
 
 def test_export_interrupted_by_a_failing_writer_leaves_the_old_export(pair_dir, tmp_path, capsys, monkeypatch):

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import tempfile
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -65,6 +66,13 @@ class OutputSet:
             self.directory.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ExportError("bad_output", f"{self.directory}: cannot create the output directory "
+                                            f"({exc.strerror or exc})") from None
+        try:  # a read-only directory is named now, before any work, not as a hidden temporary file later
+            fd, probe = tempfile.mkstemp(prefix=".apdesk-write-test-", dir=self.directory)
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as exc:
+            raise ExportError("bad_output", f"{self.directory}: cannot write into the output directory "
                                             f"({exc.strerror or exc})") from None
         self._token = secrets.token_hex(4)
         self._pending: dict[str, Path] = {}
