@@ -267,3 +267,93 @@ def test_matrix_rounding_noise_prints_as_zero(qtbot):
     html = panel._matrix_html("Z", np.array([[-4.02e-16, -0.97, -0.13], [1.0, -0.027, 0.08],
                                              [0.13, -0.081, 1.69e-5]]), "test")
     assert "e-16" not in html and "1.69e-05" in html  # noise gone, a small real entry kept
+
+
+def test_fine_tune_shows_its_coefficient_and_refuses_below_the_threshold(qtbot, window, textured_image):
+    left = textured_image(640, 480, seed=5)
+    shift = (7, -4)  # right = left moved by (7, -4) px
+    right = np.roll(np.roll(left, shift[1], axis=0), shift[0], axis=1)
+    window.panes["left"].set_image_array(left)
+    window.panes["right"].set_image_array(right)
+    window.fit_all()
+    window.refine_panel.enabled_box.setChecked(True)  # the operator ticks the box in the Fine-tune dock
+    assert window.project.settings["refine_by_correlation"] is True
+    window.project.replace_points([])  # no basic point pending: G0 is measured first
+    a = _click(qtbot, window, "left", (300.0, 200.0))
+    _click(qtbot, window, "right", (a[0] + shift[0] + 2.4, a[1] + shift[1] - 1.6))
+    p = window.project.point(window.selected_id)
+    assert p.right == pytest.approx((a[0] + shift[0], a[1] + shift[1]), abs=0.15)  # snapped to the match
+    r = float(window.refine_panel.result_label.text().split("correlation ")[1][:4])
+    assert r > 0.95 and f"r = {r:.2f}" in window.refine_label.text() and "moved" in window.refine_label.text()
+    assert window.statusBar().currentMessage().startswith("Fine-tuned: correlation")
+    # a different texture on the right: no match above the threshold; the click is kept and it says so
+    window.panes["right"].set_image_array(textured_image(640, 480, seed=99))
+    b = _click(qtbot, window, "left", (420.0, 300.0))
+    click = _click(qtbot, window, "right", (b[0] + 5.0, b[1] - 3.0))
+    p = window.project.point(window.selected_id)
+    assert p.right == pytest.approx(click)
+    assert window.statusBar().currentMessage().startswith("Fine-tune refused:")
+    assert "refused" in window.refine_label.text() and "click kept" in window.refine_label.text()
+    assert "refused" in window.refine_panel.result_label.text()
+
+
+def test_point_csv_export_and_import_through_the_file_menu(qtbot, window, stereo_scene, monkeypatch, tmp_path):
+    _load_points(qtbot, window, stereo_scene[0])
+    path = tmp_path / "points.csv"
+    monkeypatch.setattr("apdesk.qt.main_window.QFileDialog.getSaveFileName", lambda *a, **k: (str(path), ""))
+    monkeypatch.setattr("apdesk.qt.main_window.QFileDialog.getOpenFileName", lambda *a, **k: (str(path), ""))
+    window.act_export_csv.trigger()
+    assert path.is_file() and "Exported 16 points" in window.statusBar().currentMessage()
+    before = window.project.points
+    window.set_project(Project())
+    window.act_import_csv.trigger()
+    _wait_solved(qtbot, window)
+    after = window.project.points
+    assert [(p.id, p.role, p.check) for p in after] == [(p.id, p.role, p.check) for p in before]
+    for p, q in zip(after, before):
+        assert p.left == pytest.approx(q.left, abs=1e-6) and p.right == pytest.approx(q.right, abs=1e-6)
+    assert window.solution and window.undo_stack.count() == 1  # one undo step
+    window.act_undo.trigger()
+    assert len(window.project) == 0
+
+
+def test_undo_history_click_goes_back_to_that_step(qtbot, window, stereo_scene):
+    _load_points(qtbot, window, stereo_scene[0][:6])
+    window.select_point("6")
+    window.act_delete.trigger()  # step 1 (the keys are tested in test_gui_main_window)
+    window.select_point("5")
+    window.act_check.trigger()  # step 2
+    history = window.history_dock.widget()
+    assert history.model().rowCount() == 3  # "Opened project" + two steps
+    first = history.visualRect(history.model().index(0, 0)).center()
+    qtbot.mouseClick(history.viewport(), Qt.MouseButton.LeftButton, pos=first)
+    assert "6" in window.project and not window.project.point("5").check and not window.is_modified()
+    second = history.visualRect(history.model().index(1, 0)).center()
+    qtbot.mouseClick(history.viewport(), Qt.MouseButton.LeftButton, pos=second)
+    assert "6" not in window.project and not window.project.point("5").check
+
+
+def test_a_crashed_session_is_offered_to_the_next_window(qtbot, make_main_window, stereo_scene, monkeypatch,
+                                                         tmp_path):
+    from PySide6.QtWidgets import QMessageBox
+
+    first = make_main_window(persistent=True)
+    _load_points(qtbot, first, stereo_scene[0][:6])
+    path = tmp_path / "pair.apdesk.json"
+    assert first.save_to(path)
+    first.select_point("6")
+    first.act_delete.trigger()
+    assert "6" not in first.project
+    assert first.autosaver.autosave() is not None  # the timer's work; then the process "dies"
+    asked = []
+
+    def answer(parent, title, text, *args, **kwargs):
+        asked.append(text)
+        return QMessageBox.StandardButton.Yes
+
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question", answer)
+    second = make_main_window(persistent=True)  # a new session on the same settings
+    assert second.open_project(path)
+    assert asked and "pair.apdesk.json" in asked[0] and "did not close normally" in asked[0]
+    assert "6" not in second.project and len(second.project) == 5 and second.is_modified()
+    assert second.windowTitle().startswith("pair.apdesk.json")

@@ -313,6 +313,7 @@ class MainWindow(QMainWindow):
         mono.setStyleHint(QFont.StyleHint.Monospace)
         self.coord_label.setFont(mono)
         self.solve_label = QLabel("")
+        self.refine_label = QLabel("")  # the last correlation fine-tune
         self.scanner_label = QLabel("")
         self.scanner_label.setToolTip("Scanner resolution (View ▸ Scanner resolution…)")
         self.progress = QProgressBar()
@@ -325,6 +326,7 @@ class MainWindow(QMainWindow):
         self.cancel_load_button.setToolTip("Stop loading the photographs")
         self.cancel_load_button.clicked.connect(self.cancel_loading)
         self.cancel_load_button.setVisible(False)
+        bar.addPermanentWidget(self.refine_label)
         bar.addPermanentWidget(self.solve_label)
         bar.addPermanentWidget(self.scanner_label)
         bar.addPermanentWidget(self.progress)
@@ -508,6 +510,7 @@ class MainWindow(QMainWindow):
         for side in SIDES:
             self._load_side(side)
         self.resolve()
+        self.refine_label.setText("")
         self._update_scanner_label()
         self._update_title()
 
@@ -902,7 +905,22 @@ class MainWindow(QMainWindow):
                 or not settings_cls.of_project(self.project).enabled:
             return click_xy
         result = refine(self, self.pending.side, self.pending.xy, side, click_xy)
-        return _finite_xy(getattr(result, "xy", None)) or click_xy
+        xy = _finite_xy(getattr(result, "xy", None)) or click_xy
+        self._show_refine_outcome(result, click_xy, xy)
+        return xy
+
+    def _show_refine_outcome(self, result: Any, click_xy: tuple[float, float], xy: tuple[float, float]) -> None:
+        """Keep the last fine-tune's coefficient in the status bar (green accepted, amber refused)."""
+        score = getattr(result, "score", None)
+        r = f"r = {score:.2f}" if isinstance(score, float) and math.isfinite(score) else "no correlation"
+        if bool(result):
+            moved = math.hypot(xy[0] - click_xy[0], xy[1] - click_xy[1])
+            self.refine_label.setText(f"fine-tune {r}, moved {moved:.1f} px")
+            self.refine_label.setStyleSheet("color: #8ce99a;")
+        else:
+            self.refine_label.setText(f"fine-tune refused ({r}): click kept")
+            self.refine_label.setStyleSheet("color: #ffc078; font-weight: 600;")
+        self.refine_label.setToolTip(str(getattr(result, "message", "")))
 
     def _push_edit(self, command_cls, *args, **kwargs) -> str | None:
         message = push_edit(self.undo_stack, command_cls, *args, **kwargs)
