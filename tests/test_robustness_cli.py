@@ -563,6 +563,10 @@ def test_export_output_name_taken_by_a_directory(pair_dir, tmp_path, capsys):
 
 
 def test_export_bad_points_and_bad_project(pair_dir, tmp_path, capsys):
+    nan = write(tmp_path / "nan.csv", _with_field(LINES, 7, 2, "nan"))
+    rc, out, _ = in_process(capsys, "export", "--points", nan, "--left", pair_dir / "left.png", "--right",
+                            pair_dir / "right.png", "--out", tmp_path / "o", "--json")
+    expect_error(rc, out, "bad_number", str(nan), "line 7", "left_x")  # the file is named, as in solve
     seven = write(tmp_path / "seven.csv", points_csv_text(*stereo_scene(7)))
     rc, out, _ = in_process(capsys, "export", "--points", seven, "--left", pair_dir / "left.png", "--right",
                             pair_dir / "right.png", "--out", tmp_path / "o", "--json")

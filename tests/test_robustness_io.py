@@ -127,6 +127,15 @@ def test_point_csv_errors_name_the_line(tmp_path, text, code, parts):
         assert part in err.message, (part, err.message)
 
 
+def test_the_wrong_kind_of_file_is_named(tmp_path):
+    project_text = json.dumps({"format": "apdesk-project", "version": 1, "points": []})
+    err = _error(read_points_csv, _csv(tmp_path, project_text, "p.apdesk.json"))
+    assert err.code == "not_a_point_csv" and "JSON" in err.message
+    csv_path = _csv(tmp_path, HEADER + "\n1,G0,1,2,3,4\n", "points.txt")
+    err = _error(load_project, csv_path)
+    assert err.code == "bad_json" and "point CSV" in err.message and "--points" in err.message
+
+
 def test_point_csv_header_only_is_no_points_and_encodings(tmp_path):
     assert read_points_csv(_csv(tmp_path, HEADER + "\n")) == []
     body = HEADER + "\r\n 1 , G0 , 1 , 2 , 3 , 4 \r\n"

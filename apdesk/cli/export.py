@@ -53,6 +53,7 @@ def register(subparsers: Any) -> None:
 
 def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path, Any]:
     """The measured points, both image paths and the project (or None), from a project or --points/--left/--right."""
+    from apdesk.io.errors import FormatError
     from apdesk.io.points_csv import read_points_csv
     from apdesk.io.project_file import load_project
 
@@ -66,7 +67,12 @@ def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path, Any]:
         return project.points, Path(left), Path(right), project
     if not (args.points and args.left and args.right):
         raise CliError("bad_arguments", "give a PROJECT, or all of --points CSV --left IMG --right IMG")
-    return read_points_csv(args.points), Path(args.left), Path(args.right), None
+    try:
+        points = read_points_csv(args.points)
+    except FormatError as exc:  # name the file, as for the images and the project
+        raise CliError(exc.code, exc.message if str(args.points) in exc.message else f"{args.points}: {exc.message}") \
+            from None
+    return points, Path(args.left), Path(args.right), None
 
 
 def _check_outputs_do_not_clobber_inputs(out_dir: Path, names: list[str], inputs: list[Path]) -> None:

@@ -168,7 +168,7 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
     Raises
     ------
     FormatError
-        ``file_not_found``, ``unreadable_file``, ``bad_encoding``, ``empty_file``,
+        ``file_not_found``, ``unreadable_file``, ``bad_encoding``, ``empty_file``, ``not_a_point_csv`` (JSON),
         ``bad_header``, ``unknown_column``, ``duplicate_column``, ``missing_column``,
         ``bad_row`` (too many fields / broken quoting), ``missing_id``, ``duplicate_id``,
         ``unknown_role``, ``duplicate_role``, ``bad_number`` (malformed or non-finite),
@@ -181,6 +181,9 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
     except StopIteration:
         raise FormatError("empty_file", f"{path}: the file is empty (expected the header "
                                         f"{','.join(BASE_COLUMNS)})") from None
+    if header_line.lstrip().startswith(("{", "[")):
+        raise FormatError("not_a_point_csv", f"{path}: line {header_number}: this looks like a JSON file (a project?), "
+                                             f"not a point CSV (header {','.join(BASE_COLUMNS)})", header_number)
     columns = _header(_split(header_line, header_number), header_number)
     width = len(columns)
     numeric = [c for c in (BASE_COLUMNS[2:] + OBJECT_COLUMNS) if c in columns]

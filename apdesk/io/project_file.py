@@ -70,7 +70,11 @@ def _parse(text: str, path: Path) -> dict[str, Any]:
     try:
         data = json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as exc:
-        raise FormatError("bad_json", f"{path}: line {exc.lineno}, column {exc.colno}: {exc.msg}", exc.lineno) from None
+        hint = ""
+        if exc.pos == 0 and text.lstrip().lower().startswith("id,"):
+            hint = " (this looks like a point CSV, not a project file: give it with --points)"
+        raise FormatError("bad_json", f"{path}: line {exc.lineno}, column {exc.colno}: {exc.msg}{hint}",
+                          exc.lineno) from None
     except ValueError as exc:  # NaN / Infinity
         raise FormatError("bad_json", f"{path}: {exc}") from None
     except RecursionError:
