@@ -3,11 +3,12 @@ scanner resolution, fine-tune feedback, CSV through the menus, table layout (GUI
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QPoint, Qt
+from PySide6.QtCore import QPoint, QPointF, Qt
 from PySide6.QtGui import QTextCursor
 from PySide6.QtWidgets import QApplication
 
@@ -357,3 +358,59 @@ def test_a_crashed_session_is_offered_to_the_next_window(qtbot, make_main_window
     assert asked and "pair.apdesk.json" in asked[0] and "did not close normally" in asked[0]
     assert "6" not in second.project and len(second.project) == 5 and second.is_modified()
     assert second.windowTitle().startswith("pair.apdesk.json")
+
+
+def test_a_real_drop_on_a_pane_opens_the_photograph_there(qtbot, window, tmp_path):
+    from PySide6.QtCore import QMimeData, QPointF, QUrl
+    from PySide6.QtGui import QDragEnterEvent, QDropEvent
+
+    path = _write_png(tmp_path / "dropped.png", 120, (80, 60))
+    mime = QMimeData()
+    mime.setUrls([QUrl.fromLocalFile(str(path))])
+    viewport = window.panes["right"].view.viewport()
+    centre = QPointF(viewport.width() / 2, viewport.height() / 2)
+    with warnings.catch_warnings():  # PySide6 marks the only QDragEnterEvent constructor deprecated
+        warnings.simplefilter("ignore", DeprecationWarning)
+        enter = QDragEnterEvent(centre.toPoint(), Qt.DropAction.CopyAction, mime, Qt.MouseButton.LeftButton,
+                                Qt.KeyboardModifier.NoModifier)
+    QApplication.sendEvent(viewport, enter)
+    assert enter.isAccepted()
+    drop = QDropEvent(centre, Qt.DropAction.CopyAction, mime, Qt.MouseButton.LeftButton,
+                      Qt.KeyboardModifier.NoModifier)
+    with qtbot.waitSignal(window.images_ready, timeout=5000):
+        QApplication.sendEvent(viewport, drop)
+    assert window.project.images["right"] == path and window.panes["right"].image_size == (80, 60)
+    assert window.project.images.get("left") is None  # dropped on the right pane: the right photograph
+
+
+def test_dragging_the_background_pans_and_moves_no_point(qtbot, window, stereo_scene):
+    _load_points(qtbot, window, stereo_scene[0][:8])
+    pane = window.panes["left"]
+    pane.viewbox.setRange(xRange=(100, 300), yRange=(100, 250), padding=0)
+    QApplication.processEvents()
+    (x0, _), (y0, _) = pane.viewbox.viewRange()
+    start = pane.pixel_to_widget(150.0, 150.0).toPoint()
+    assert pane.markers.hit_test(pane.viewbox.mapViewToScene(QPointF(150.0, 150.0))) is None
+    end = start + QPoint(60, 30)
+    qtbot.mousePress(pane.view.viewport(), Qt.MouseButton.LeftButton, pos=start)
+    for k in range(1, 7):
+        qtbot.mouseMove(pane.view.viewport(), start + QPoint(10 * k, 5 * k))
+    qtbot.mouseRelease(pane.view.viewport(), Qt.MouseButton.LeftButton, pos=end)
+    (x1, _), (y1, _) = pane.viewbox.viewRange()
+    px = pane.viewbox.viewPixelSize()
+    assert x1 - x0 == pytest.approx(-60 * px[0], rel=0.1) and y1 - y0 == pytest.approx(-30 * px[1], rel=0.1)
+    assert window.undo_stack.count() == 0 and window.pending is None
+
+
+def test_long_crosshair_follows_the_cursor(qtbot, window):
+    window.panes["left"].set_image_array(np.full((480, 640), 90, np.uint8))
+    window.fit_all()
+    window.act_crosshair.setChecked(True)
+    pane = window.panes["left"]
+    pos = pane.pixel_to_widget(200.0, 120.0).toPoint()
+    qtbot.mouseMove(pane.view.viewport(), pos)
+    qtbot.waitUntil(lambda: pane.crosshair_v.isVisible(), timeout=2000)
+    x, y = pane.widget_to_pixel(pos)
+    assert pane.crosshair_v.value() == pytest.approx(x) and pane.crosshair_h.value() == pytest.approx(y)
+    window.act_crosshair.setChecked(False)
+    assert not pane.crosshair_v.isVisible()
