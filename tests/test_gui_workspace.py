@@ -414,3 +414,16 @@ def test_long_crosshair_follows_the_cursor(qtbot, window):
     assert pane.crosshair_v.value() == pytest.approx(x) and pane.crosshair_h.value() == pytest.approx(y)
     window.act_crosshair.setChecked(False)
     assert not pane.crosshair_v.isVisible()
+
+
+def test_loupe_caption_gives_the_zoom_and_the_sub_pixel_cursor(qtbot):
+    from apdesk.qt.loupe import CAPTION_HEIGHT, Loupe
+
+    loupe = Loupe(radius=5, zoom=8)
+    qtbot.addWidget(loupe)
+    loupe.show_at(np.full((50, 60), 40, np.uint8), 30.26, 19.71)
+    assert loupe.caption() == "×8   x 30.26   y 19.71"
+    rgb = _rgb(loupe)
+    side = 11 * 8
+    strip = rgb[side + 2:side + 2 + CAPTION_HEIGHT, 2:side]
+    assert (strip.min(axis=-1) > 180).sum() > 20  # light text drawn in the strip under the patch

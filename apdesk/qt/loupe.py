@@ -15,6 +15,9 @@ from PySide6.QtWidgets import QWidget
 
 from apdesk.qt.overlays import COLORS, Marker
 
+#: Height (device px) of the strip under the magnified patch: zoom and cursor position.
+CAPTION_HEIGHT = 16
+
 
 class Loupe(QWidget):
     """Magnifier widget (child of a pane's viewport, parked in a corner).
@@ -32,7 +35,7 @@ class Loupe(QWidget):
         self.radius = radius
         self.zoom = zoom
         side = (2 * radius + 1) * zoom
-        self.setFixedSize(side + 2, side + 2)
+        self.setFixedSize(side + 2, side + 2 + CAPTION_HEIGHT)
         self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents, True)
         self._qimage: QImage | None = None
         self._buffer: np.ndarray | None = None
@@ -65,6 +68,12 @@ class Loupe(QWidget):
         self._markers = [m for m in markers if abs(m.x - cx) <= r + 1 and abs(m.y - cy) <= r + 1]
         self.update()
 
+    def caption(self) -> str:
+        """The strip under the patch: magnification and the cursor's sub-pixel position."""
+        if self._qimage is None:
+            return ""
+        return f"×{self.zoom}   x {self._cursor[0]:.2f}   y {self._cursor[1]:.2f}"
+
     def _to_widget(self, x: float, y: float) -> QPointF:
         """Image pixel coordinates → loupe widget coordinates (pixel centres at texel centres)."""
         r, z = self.radius, self.zoom
@@ -88,6 +97,12 @@ class Loupe(QWidget):
             painter.drawLine(QPointF(c.x(), c.y() + 5), QPointF(c.x(), side + 1))
             painter.drawLine(QPointF(1, c.y()), QPointF(c.x() - 5, c.y()))
             painter.drawLine(QPointF(c.x() + 5, c.y()), QPointF(side + 1, c.y()))
+            painter.setPen(QColor(225, 227, 230))
+            font = painter.font()
+            font.setPointSizeF(8.0)
+            painter.setFont(font)
+            painter.drawText(QRectF(4, side + 2, side - 6, CAPTION_HEIGHT),
+                             Qt.AlignmentFlag.AlignVCenter | Qt.AlignmentFlag.AlignLeft, self.caption())
         painter.setPen(QPen(QColor(200, 200, 200), 1.0))
         painter.drawRect(self.rect().adjusted(0, 0, -1, -1))
         painter.end()
