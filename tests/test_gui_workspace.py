@@ -277,8 +277,12 @@ def test_fine_tune_shows_its_coefficient_and_refuses_below_the_threshold(qtbot, 
     window.panes["left"].set_image_array(left)
     window.panes["right"].set_image_array(right)
     window.fit_all()
-    window.refine_panel.enabled_box.setChecked(True)  # the operator ticks the box in the Fine-tune dock
-    assert window.project.settings["refine_by_correlation"] is True
+    window.act_fine_tune.trigger()  # toolbar / Edit menu / F: the Fine-tune dock's box follows
+    assert window.project.settings["refine_by_correlation"] is True and window.refine_panel.enabled_box.isChecked()
+    window.refine_panel.enabled_box.setChecked(False)
+    assert not window.act_fine_tune.isChecked()
+    window.refine_panel.enabled_box.setChecked(True)  # and the other way round
+    assert window.act_fine_tune.isChecked()
     window.project.replace_points([])  # no basic point pending: G0 is measured first
     a = _click(qtbot, window, "left", (300.0, 200.0))
     _click(qtbot, window, "right", (a[0] + shift[0] + 2.4, a[1] + shift[1] - 1.6))

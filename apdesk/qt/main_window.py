@@ -419,6 +419,10 @@ class MainWindow(QMainWindow):
                                           checkable=True, tip="Full-length crosshair at the cursor")
         self.act_all_lines = self._action("Show &all epipolar lines", self.set_show_all_lines, QKeySequence("E"),
                                           checkable=True, tip="Draw the epipolar line of every point")
+        self.act_fine_tune = self._action("&Fine-tune by correlation", self.set_fine_tune, QKeySequence("F"),
+                                          checkable=True,
+                                          tip="Move the second click of a pair to the best correlation match "
+                                              "(options in the Fine-tune dock)")
         self.act_scanner = self._action("Scanner &resolution…", self.scanner_resolution_dialog,
                                         tip="Pixel size (µm) or scan resolution (dpi): the status bar "
                                             "shows coordinates in mm as well")
@@ -428,7 +432,7 @@ class MainWindow(QMainWindow):
         # One-key shortcuts act on the image panes only, so that typing, Delete, F2 and
         # Esc keep their meaning in the points table and its editors.
         for action in (self.act_delete, self.act_rename, self.act_check, self.act_cancel,
-                       self.act_loupe, self.act_crosshair, self.act_all_lines):
+                       self.act_loupe, self.act_crosshair, self.act_all_lines, self.act_fine_tune):
             action.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
             self.splitter.addAction(action)
 
@@ -451,6 +455,8 @@ class MainWindow(QMainWindow):
         edit_menu.addActions([self.act_undo, self.act_redo])
         edit_menu.addSeparator()
         edit_menu.addActions([self.act_delete, self.act_rename, self.act_check, self.act_cancel])
+        edit_menu.addSeparator()
+        edit_menu.addAction(self.act_fine_tune)
 
         view_menu = menu.addMenu("&View")
         view_menu.addActions([self.act_fit, self.act_one])
@@ -476,6 +482,8 @@ class MainWindow(QMainWindow):
         toolbar.addActions([self.act_fit, self.act_one])
         toolbar.addSeparator()
         toolbar.addActions([self.act_loupe, self.act_crosshair, self.act_all_lines])
+        toolbar.addSeparator()
+        toolbar.addAction(self.act_fine_tune)
 
     def _connect_panes(self) -> None:
         for pane in self.panes.values():
@@ -533,6 +541,10 @@ class MainWindow(QMainWindow):
             old.deleteLater()
         panel_cls = _optional("apdesk.qt.refine_ui", "RefinePanel")
         self.refine_panel = panel_cls(self.project) if panel_cls is not None else None
+        self.act_fine_tune.setEnabled(self.refine_panel is not None)
+        if self.refine_panel is not None:
+            self.refine_panel.enabled_box.toggled.connect(self._sync_fine_tune_action)
+            self._sync_fine_tune_action(self.refine_panel.enabled_box.isChecked())
         self.refine_dock.setWidget(self.refine_panel if self.refine_panel is not None
                                    else QLabel("  (correlation fine-tune not available)"))
 
@@ -1085,6 +1097,16 @@ class MainWindow(QMainWindow):
     def set_long_crosshair(self, enabled: bool) -> None:
         for pane in self.panes.values():
             pane.set_long_crosshair(enabled)
+
+    def set_fine_tune(self, enabled: bool) -> None:
+        """Switch the correlation fine-tune on/off (the Fine-tune dock's box, saved in the project)."""
+        if self.refine_panel is not None and self.refine_panel.enabled_box.isChecked() != bool(enabled):
+            self.refine_panel.enabled_box.setChecked(bool(enabled))
+
+    def _sync_fine_tune_action(self, enabled: bool) -> None:
+        self.act_fine_tune.blockSignals(True)
+        self.act_fine_tune.setChecked(bool(enabled))
+        self.act_fine_tune.blockSignals(False)
 
     def set_show_all_lines(self, enabled: bool) -> None:
         self.show_all_lines = bool(enabled)
