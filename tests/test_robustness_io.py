@@ -136,6 +136,19 @@ def test_the_wrong_kind_of_file_is_named(tmp_path):
     assert err.code == "bad_json" and "point CSV" in err.message and "--points" in err.message
 
 
+def test_endless_and_oversized_text_files_are_refused(tmp_path, monkeypatch):
+    from apdesk.io import reading
+
+    monkeypatch.setattr(reading, "MAX_TEXT_FILE_BYTES", 4096)
+    big = _csv(tmp_path, HEADER + "\n" + "".join(f"{i},,1,2,3,4\n" for i in range(1000)))
+    assert _error(read_points_csv, big).code == "file_too_large"
+    assert _error(load_project, _write_project(tmp_path, _project_doc(settings={"pad": "x" * 5000}))).code == \
+        "file_too_large"
+    if Path("/dev/zero").exists():  # an endless device: refused after the limit, not read until memory runs out
+        assert _error(read_points_csv, Path("/dev/zero")).code == "file_too_large"
+        assert _error(load_project, Path("/dev/zero")).code == "file_too_large"
+
+
 def test_point_csv_header_only_is_no_points_and_encodings(tmp_path):
     assert read_points_csv(_csv(tmp_path, HEADER + "\n")) == []
     body = HEADER + "\r\n 1 , G0 , 1 , 2 , 3 , 4 \r\n"
@@ -401,6 +414,14 @@ def test_broken_images_both_readers(tmp_path, make, code):
     path = make(tmp_path)
     assert _error(load_image, path).code == code
     assert _error(image_size, path).code == code
+
+
+def test_devices_and_pipes_are_not_images(tmp_path):
+    fifo = tmp_path / "pipe.png"
+    os.mkfifo(fifo)  # opening it for reading would block until a writer comes
+    for path in (fifo, *([Path("/dev/zero")] if Path("/dev/zero").exists() else [])):
+        assert _error(load_image, path).code == "unreadable_file"
+        assert _error(image_size, path).code == "unreadable_file"
 
 
 def test_image_size_limits_and_empty_headers(tmp_path):

@@ -49,6 +49,8 @@ def _open_check(path: Path) -> None:
         raise ImageError("file_not_found", f"{path}: no such image file")
     if path.is_dir():
         raise ImageError("unreadable_file", f"{path}: is a directory, not an image")
+    if not path.is_file():  # a FIFO would block, /dev/zero never end
+        raise ImageError("unreadable_file", f"{path}: is not a regular file (a device or pipe?), not an image")
 
 
 def _read_head(path: Path, n: int = 64) -> bytes:

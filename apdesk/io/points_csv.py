@@ -38,6 +38,7 @@ from typing import Iterable
 
 from apdesk.io.atomic import write_text_atomic
 from apdesk.io.errors import FormatError
+from apdesk.io.reading import read_bytes_bounded
 from apdesk.project.model import BASIC_ROLES, Point
 
 BASE_COLUMNS = ("id", "role", "left_x", "left_y", "right_x", "right_y")
@@ -57,14 +58,9 @@ def _line_of_offset(raw: bytes, offset: int) -> int:
 
 
 def _read_text(path: Path) -> str:
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise FormatError("file_not_found", f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise FormatError("unreadable_file", f"{path}: is a directory, not a point file") from None
-    except OSError as exc:
-        raise FormatError("unreadable_file", f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if path.is_dir():
+        raise FormatError("unreadable_file", f"{path}: is a directory, not a point file")
+    raw = read_bytes_bounded(path)
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -168,7 +164,8 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
     Raises
     ------
     FormatError
-        ``file_not_found``, ``unreadable_file``, ``bad_encoding``, ``empty_file``, ``not_a_point_csv`` (JSON),
+        ``file_not_found``, ``unreadable_file``, ``file_too_large``, ``bad_encoding``, ``empty_file``,
+        ``not_a_point_csv`` (JSON),
         ``bad_header``, ``unknown_column``, ``duplicate_column``, ``missing_column``,
         ``bad_row`` (too many fields / broken quoting), ``missing_id``, ``duplicate_id``,
         ``unknown_role``, ``duplicate_role``, ``bad_number`` (malformed or non-finite),

@@ -49,6 +49,7 @@ from typing import Any, Callable
 
 from apdesk.io.atomic import write_text_atomic
 from apdesk.io.errors import FormatError
+from apdesk.io.reading import read_bytes_bounded
 from apdesk.project.model import SIDES, Point, Project, ProjectError
 
 FORMAT_NAME = "apdesk-project"
@@ -211,18 +212,13 @@ def load_project(path: str | os.PathLike) -> Project:
     Raises
     ------
     FormatError
-        ``file_not_found``, ``unreadable_file``, ``bad_encoding``, ``bad_json`` (with line
+        ``file_not_found``, ``unreadable_file``, ``file_too_large``, ``bad_encoding``, ``bad_json`` (with line
         and column), ``not_a_project``, ``bad_version``, ``newer_version``, and the point
         codes of the model (``duplicate_id``, ``duplicate_role``, ``bad_role``,
         ``bad_coordinate``, ...).
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise FormatError("file_not_found", f"{path}: no such file") from None
-    except OSError as exc:
-        raise FormatError("unreadable_file", f"{path}: cannot be read ({exc.strerror or exc})") from None
+    raw = read_bytes_bounded(path)
     if not raw.strip():
         raise FormatError("empty_file", f"{path}: the file is empty")
     try:
