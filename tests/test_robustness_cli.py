@@ -481,6 +481,12 @@ def test_export_homographies_only_reads_just_the_header(pair_dir, tmp_path, caps
     assert doc["inputs"]["left_size"] == [64, 48]
 
 
+def test_export_with_an_empty_out_writes_nothing(pair_dir, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    expect_error(*in_process(capsys, *_export_args(pair_dir, ""))[:2], "bad_arguments", "--out")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_export_into_a_file_or_below_one(pair_dir, tmp_path, capsys):
     target = write(tmp_path / "taken", "precious")
     expect_error(*in_process(capsys, *_export_args(pair_dir, target))[:2], "bad_output", "not a directory")

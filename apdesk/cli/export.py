@@ -98,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
     from apdesk.project.solve import solve_project
 
     try:
+        if not args.out.strip():  # an empty shell variable would otherwise export into the working directory
+            raise CliError("bad_arguments", "--out is empty; name the output directory (e.g. --out .)")
         points, left_path, right_path, project = _inputs(args)
         out_dir = Path(args.out)
         if out_dir.exists() and not out_dir.is_dir():
