@@ -431,3 +431,29 @@ def test_loupe_caption_gives_the_zoom_and_the_sub_pixel_cursor(qtbot):
     side = 11 * 8
     strip = rgb[side + 2:side + 2 + CAPTION_HEIGHT, 2:side]
     assert (strip.min(axis=-1) > 180).sum() > 20  # light text drawn in the strip under the patch
+
+
+def test_labels_of_close_points_do_not_overlap(qtbot, window):
+    from apdesk.qt.overlays import Marker
+
+    pane = window.panes["left"]
+    pane.set_image_array(np.full((480, 640), 90, np.uint8))
+    pane.fit()
+    # a cluster: five points within a few screen pixels of each other, one at the top edge
+    xy = [(300.0, 200.0), (303.0, 201.0), (299.0, 204.0), (305.0, 198.0), (302.0, 203.0), (320.0, 0.0)]
+    pane.set_markers([Marker(x, y, "tie", f"P{k}", f"P{k}") for k, (x, y) in enumerate(xy)])
+    rgb = _rgb(pane.view.viewport())  # paints, placing the labels
+    boxes = pane.markers._label_boxes
+    assert len(boxes) == 6
+    viewport = pane.view.viewport().rect()
+    inside = [viewport.contains(b.toAlignedRect()) for b in boxes.values()]
+    assert all(inside)
+    overlapping = [(a, b) for a in boxes for b in boxes if a < b and boxes[a].intersects(boxes[b])]
+    assert len(overlapping) <= 1  # four free spots per marker: at most the fifth of a tight cluster collides
+    top_left, bottom_right = pane.pixel_to_widget(-0.5, -0.5), pane.pixel_to_widget(639.5, 479.5)
+    on_image = [b for b in boxes.values() if b.top() > top_left.y() and b.bottom() < bottom_right.y()]
+    assert len(on_image) >= 5
+    for box in on_image:  # each box is drawn where it was placed (dark label background over the grey)
+        r = box.toAlignedRect().adjusted(2, 2, -2, -2)
+        region = rgb[r.top():r.bottom(), r.left():r.right()].astype(int)
+        assert (region.max(axis=-1) < 50).mean() > 0.3  # grey 90 darkened (36; 15 where two stack)

@@ -161,11 +161,14 @@ class MarkerLayer(pg.GraphicsObject):
         self._font.setPointSizeF(8.0)
         self._font_bold = QFont(self._font)
         self._font_bold.setBold(True)
+        self._label_key: tuple | None = None
+        self._label_boxes: dict[int, QRectF] = {}
         self.setZValue(20)
 
     def set_markers(self, markers: list[Marker]) -> None:
         self._markers = list(markers)
         self._xy = np.array([[m.x, m.y] for m in markers], dtype=float).reshape(-1, 2)
+        self._label_key = None  # placements are recomputed at the next paint
         self.update()
 
     def markers(self) -> list[Marker]:
@@ -203,7 +206,12 @@ class MarkerLayer(pg.GraphicsObject):
         painter.setRenderHint(QPainter.RenderHint.Antialiasing, True)
         halo = QPen(QColor(0, 0, 0, 160), 3.8)
         halo.setCapStyle(Qt.PenCapStyle.FlatCap)
-        for m in self._markers:
+        key = (transform.m11(), transform.m12(), transform.m21(), transform.m22(), transform.dx(),
+               transform.dy(), device.width(), device.height())
+        if key != self._label_key:  # zoom, pan or new markers; a hover repaint reuses the placement
+            self._label_boxes = self._place_labels(transform, QRectF(device), limit)
+            self._label_key = key
+        for k, m in enumerate(self._markers):
             c = transform.map(QPointF(m.x, m.y))
             if not limit.contains(c):
                 continue
@@ -222,8 +230,9 @@ class MarkerLayer(pg.GraphicsObject):
                 ring = QPen(COLORS["selected"], 2.0)
                 painter.setPen(ring)
                 painter.drawEllipse(c, 13.0, 13.0)
-            if m.label:
-                self._draw_label(painter, c, m, QRectF(device))
+            box = self._label_boxes.get(k)
+            if m.label and box is not None:
+                self._draw_label(painter, m, box)
         painter.restore()
 
     @staticmethod
@@ -248,29 +257,63 @@ class MarkerLayer(pg.GraphicsObject):
             path.addEllipse(c, r_out, r_out)
         return path
 
-    def _draw_label(self, painter: QPainter, c: QPointF, m: Marker, bounds: QRectF) -> None:
-        """The label up-right of the marker; flipped left / down where it would leave the view.
+    def _font_of(self, m: Marker) -> QFont:
+        return self._font_bold if (m.selected or m.flagged) else self._font
 
-        A flagged point's label is white on the flag colour, so a mis-click stands out.
+    def _place_labels(self, transform, bounds: QRectF, limit: QRectF) -> dict[int, QRectF]:
+        """Label boxes (device px) of the visible markers, placed so that they do not overlap.
+
+        Greedy, most important first (selected, flagged, basic, the rest): each label takes
+        the first free spot of up-right, up-left, down-right, down-left of its marker that
+        lies inside the view (up-right when none is free). A grid of 64 px cells keeps the
+        overlap test short; the result is cached until the zoom, pan or markers change.
         """
-        font = self._font_bold if (m.selected or m.flagged) else self._font
+        rank = {"basic": 2, "pending": 1, "predicted": 1}
+        order = sorted((k for k, m in enumerate(self._markers) if m.label),
+                       key=lambda k: (not self._markers[k].selected, not self._markers[k].flagged,
+                                      -rank.get(self._markers[k].kind, 0), k))
+        cell = 64.0
+        grid: dict[tuple[int, int], list[QRectF]] = {}
+        placed: dict[int, QRectF] = {}
+
+        def cells(box: QRectF):
+            for gx in range(int(box.left() // cell), int(box.right() // cell) + 1):
+                for gy in range(int(box.top() // cell), int(box.bottom() // cell) + 1):
+                    yield gx, gy
+
+        for k in order:
+            m = self._markers[k]
+            c = transform.map(QPointF(m.x, m.y))
+            if not limit.contains(c):
+                continue
+            text = QFontMetricsF(self._font_of(m)).boundingRect(m.label)
+            w, h = text.width() + 5, text.height() + 2
+            candidates = [QRectF(c.x() + 8.0, c.y() - 9.0 - h + 3, w, h),  # up-right (the default)
+                          QRectF(c.x() - 8.0 - w, c.y() - 9.0 - h + 3, w, h),  # up-left
+                          QRectF(c.x() + 8.0, c.y() + 7.0, w, h),  # down-right
+                          QRectF(c.x() - 8.0 - w, c.y() + 7.0, w, h)]  # down-left
+            inside = [b for b in candidates if bounds.contains(b)] or candidates[:1]
+            chosen = inside[0]
+            for box in inside:
+                if not any(box.intersects(other) for g in cells(box) for other in grid.get(g, ())):
+                    chosen = box
+                    break
+            placed[k] = chosen
+            for g in cells(chosen):
+                grid.setdefault(g, []).append(chosen)
+        return placed
+
+    def _draw_label(self, painter: QPainter, m: Marker, box: QRectF) -> None:
+        """One label in its box; a flagged point's is white on the flag colour, so a mis-click stands out."""
+        font = self._font_of(m)
         painter.setFont(font)
-        metrics = QFontMetricsF(font)
-        text_rect = metrics.boundingRect(m.label)
-        x = c.x() + 10.0
-        if x + text_rect.width() + 3 > bounds.right() and c.x() - 10.0 - text_rect.width() - 3 >= bounds.left():
-            x = c.x() - 10.0 - text_rect.width() - 3  # at the right edge: label to the left
-        y = c.y() - 9.0
-        if y + text_rect.top() - 1 < bounds.top():
-            y = c.y() + 9.0 - text_rect.top()  # at the top edge: label below
-        pos = QPointF(x, y)
-        box = QRectF(pos.x() - 2, pos.y() + text_rect.top() - 1, text_rect.width() + 5, text_rect.height() + 2)
+        text = QFontMetricsF(font).boundingRect(m.label)
         painter.setPen(Qt.PenStyle.NoPen)
         painter.setBrush(QBrush(QColor(COLORS["flagged"]).darker(115) if m.flagged else QColor(0, 0, 0, 150)))
         painter.drawRoundedRect(box, 3, 3)
         color = QColor("#ffffff") if m.flagged else (COLORS["selected"] if m.selected else QColor("#f2f2f2"))
         painter.setPen(color)
-        painter.drawText(pos, m.label)
+        painter.drawText(QPointF(box.left() + 2, box.top() + 1 - text.top()), m.label)
 
 
 def line_pen(kind: str, width: float = 1.5) -> QPen:
