@@ -536,6 +536,33 @@ def test_export_interrupted_by_a_failing_writer_leaves_the_old_export(pair_dir, 
     assert _listing(out) == before  # the earlier export, byte for byte; no partial file
 
 
+@pytest.mark.parametrize("interrupt", ["ctrl_c", "sigterm"])
+def test_export_interrupted_by_the_user_removes_unfinished_files(pair_dir, tmp_path, capsys, monkeypatch, interrupt):
+    import signal
+
+    from apdesk.export import writer
+
+    out = tmp_path / "out"
+    real = writer._encode_to_file
+    calls = []
+
+    def interrupted_second_image(path, image, params):
+        calls.append(path)
+        real(path, image, params)
+        if len(calls) == 2:
+            if interrupt == "ctrl_c":
+                raise KeyboardInterrupt
+            os.kill(os.getpid(), signal.SIGTERM)  # the handler raises inside this call
+
+    monkeypatch.setattr(writer, "_encode_to_file", interrupted_second_image)
+    before = signal.getsignal(signal.SIGTERM)
+    rc, stdout, _ = in_process(capsys, *_export_args(pair_dir, out))
+    obj = strict_json(stdout)
+    assert rc == 130 and obj["ok"] is False and obj["error"]["code"] == "interrupted"
+    assert list(out.iterdir()) == []  # both finished temporary images removed
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
 def test_export_commit_failure_rolls_back_to_the_old_export(pair_dir, tmp_path, capsys, monkeypatch):
     """A rename failing half-way through the commit must not leave new images beside the old JSON."""
     out = tmp_path / "out"

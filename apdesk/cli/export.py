@@ -87,7 +87,37 @@ def _check_outputs_do_not_clobber_inputs(out_dir: Path, names: list[str], inputs
                 raise CliError("output_is_input", f"{target} is an input of this export; choose another --out")
 
 
+#: Exit code of an export stopped by Ctrl+C or SIGTERM (128 + SIGINT, as shells report it).
+EXIT_INTERRUPTED = 130
+
+
+class _Terminated(BaseException):
+    """SIGTERM during an export: unwinds like Ctrl+C so that the unfinished files are removed."""
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
 def run(args: argparse.Namespace) -> int:
+    """Run the export; Ctrl+C or SIGTERM remove the unfinished files and report, instead of a traceback."""
+    import signal
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        return _run(args)
+    except (KeyboardInterrupt, _Terminated):
+        fail("interrupted", f"export interrupted; unfinished files removed from {args.out}", args.json)
+        return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args: argparse.Namespace) -> int:
     from apdesk.export.normal_case_pair import (MAX_VERTICAL_PARALLAX_RMS, normal_case_pair_from_solution,
                                                 solve_points)
     from apdesk.export.resample import ExportCancelled
