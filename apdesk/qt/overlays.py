@@ -162,6 +162,8 @@ class MarkerLayer(pg.GraphicsObject):
         self._font_bold = QFont(self._font)
         self._font_bold.setBold(True)
         self._label_key: tuple | None = None
+        self._metrics = {False: QFontMetricsF(self._font), True: QFontMetricsF(self._font_bold)}
+        self._label_sizes: dict[tuple[str, bool], tuple[float, float]] = {}
         self._label_boxes: dict[int, QRectF] = {}
         self.setZValue(20)
 
@@ -260,6 +262,16 @@ class MarkerLayer(pg.GraphicsObject):
     def _font_of(self, m: Marker) -> QFont:
         return self._font_bold if (m.selected or m.flagged) else self._font
 
+    def _label_size(self, m: Marker) -> tuple[float, float]:
+        """Width and height (device px) of a marker's label box, memoised per text and font."""
+        bold = m.selected or m.flagged
+        key = (m.label, bold)
+        size = self._label_sizes.get(key)
+        if size is None:
+            text = self._metrics[bold].boundingRect(m.label)
+            size = self._label_sizes[key] = (text.width() + 5, text.height() + 2)
+        return size
+
     def _place_labels(self, transform, bounds: QRectF, limit: QRectF) -> dict[int, QRectF]:
         """Label boxes (device px) of the visible markers, placed so that they do not overlap.
 
@@ -273,34 +285,35 @@ class MarkerLayer(pg.GraphicsObject):
                        key=lambda k: (not self._markers[k].selected, not self._markers[k].flagged,
                                       -rank.get(self._markers[k].kind, 0), k))
         cell = 64.0
-        grid: dict[tuple[int, int], list[QRectF]] = {}
+        grid: dict[tuple[int, int], list[tuple[float, float, float, float]]] = {}
         placed: dict[int, QRectF] = {}
-
-        def cells(box: QRectF):
-            for gx in range(int(box.left() // cell), int(box.right() // cell) + 1):
-                for gy in range(int(box.top() // cell), int(box.bottom() // cell) + 1):
-                    yield gx, gy
-
+        left, top, right, bottom = bounds.left(), bounds.top(), bounds.right(), bounds.bottom()
+        lx0, ly0, lx1, ly1 = limit.left(), limit.top(), limit.right(), limit.bottom()
+        # plain float boxes (x0, y0, x1, y1): a few thousand overlap tests stay well under a millisecond
         for k in order:
             m = self._markers[k]
             c = transform.map(QPointF(m.x, m.y))
-            if not limit.contains(c):
+            cx, cy = c.x(), c.y()
+            if not (lx0 <= cx <= lx1 and ly0 <= cy <= ly1):
                 continue
-            text = QFontMetricsF(self._font_of(m)).boundingRect(m.label)
-            w, h = text.width() + 5, text.height() + 2
-            candidates = [QRectF(c.x() + 8.0, c.y() - 9.0 - h + 3, w, h),  # up-right (the default)
-                          QRectF(c.x() - 8.0 - w, c.y() - 9.0 - h + 3, w, h),  # up-left
-                          QRectF(c.x() + 8.0, c.y() + 7.0, w, h),  # down-right
-                          QRectF(c.x() - 8.0 - w, c.y() + 7.0, w, h)]  # down-left
-            inside = [b for b in candidates if bounds.contains(b)] or candidates[:1]
+            w, h = self._label_size(m)
+            up, down = cy - 6.0 - h, cy + 7.0
+            candidates = [(cx + 8.0, up), (cx - 8.0 - w, up), (cx + 8.0, down), (cx - 8.0 - w, down)]
+            boxes = [(x0, y0, x0 + w, y0 + h) for x0, y0 in candidates]
+            inside = [b for b in boxes if b[0] >= left and b[1] >= top and b[2] <= right and b[3] <= bottom]
+            inside = inside or boxes[:1]
             chosen = inside[0]
             for box in inside:
-                if not any(box.intersects(other) for g in cells(box) for other in grid.get(g, ())):
+                keys = [(gx, gy) for gx in range(int(box[0] // cell), int(box[2] // cell) + 1)
+                        for gy in range(int(box[1] // cell), int(box[3] // cell) + 1)]
+                if not any(o[0] < box[2] and box[0] < o[2] and o[1] < box[3] and box[1] < o[3]
+                           for g in keys for o in grid.get(g, ())):
                     chosen = box
                     break
-            placed[k] = chosen
-            for g in cells(chosen):
-                grid.setdefault(g, []).append(chosen)
+            for gx in range(int(chosen[0] // cell), int(chosen[2] // cell) + 1):
+                for gy in range(int(chosen[1] // cell), int(chosen[3] // cell) + 1):
+                    grid.setdefault((gx, gy), []).append(chosen)
+            placed[k] = QRectF(chosen[0], chosen[1], w, h)
         return placed
 
     def _draw_label(self, painter: QPainter, m: Marker, box: QRectF) -> None:
