@@ -186,6 +186,37 @@ def test_point_csv_round_trip_with_non_ascii_path(tmp_path):
     assert _no_temp_files(path.parent)
 
 
+_FINITE = st.floats(allow_nan=False, allow_infinity=False)
+_XY = st.one_of(st.none(), st.tuples(_FINITE, _FINITE))
+_ANY_POINT = st.builds(
+    lambda pid, left, right, xyz, check: Point(pid, None, left, right, object_xyz=xyz, check=check),
+    st.text(alphabet=st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=6), _XY, _XY,
+    st.one_of(st.none(), st.tuples(_FINITE, _FINITE, _FINITE)), st.booleans())
+
+
+@FUZZ
+@given(points=st.lists(_ANY_POINT, max_size=6, unique_by=lambda p: p.id))
+def test_fuzz_what_the_writer_writes_the_reader_reads_back(tmp_path, points):
+    """Every file the writer accepts to write reads back to the same points (else it refuses, writing nothing)."""
+    path = tmp_path / "p.csv"
+    path.unlink(missing_ok=True)
+    try:
+        write_points_csv(path, points)
+    except FormatError as err:
+        assert err.code == "unwritable_id" and not path.exists()
+        return
+    assert read_points_csv(path) == points
+
+
+def test_point_csv_writer_refuses_ids_the_reader_would_change(tmp_path):
+    for pid in ("0 ", " a", "\tb", "a\u2028"):
+        err = _error(write_points_csv, tmp_path / "p.csv", [Point(pid, None, (1.0, 2.0), None)])
+        assert err.code == "unwritable_id"
+    assert not (tmp_path / "p.csv").exists()
+    write_points_csv(tmp_path / "p.csv", [Point("a b", None, (1.0, 2.0), None), Point("#1", None, None, None)])
+    assert [p.id for p in read_points_csv(tmp_path / "p.csv")] == ["a b", "#1"]
+
+
 def test_point_csv_write_failure_keeps_the_old_file(tmp_path, monkeypatch):
     path = tmp_path / "p.csv"
     write_points_csv(path, _points()[:1])

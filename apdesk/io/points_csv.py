@@ -259,8 +259,10 @@ def points_csv_text(points: Iterable[Point]) -> str:
     header = list(BASE_COLUMNS) + (list(OBJECT_COLUMNS) if with_object else []) + ([CHECK_COLUMN] if with_check else [])
     rows = [",".join(header)]
     for p in points:
-        if any(ch in p.id for ch in "\r\n") or not p.id.strip():
-            raise FormatError("unwritable_id", f"point id {p.id!r} cannot be written to a CSV row")
+        if any(ch in p.id for ch in "\r\n") or not p.id.strip() or p.id != p.id.strip():
+            # the reader strips white space around every field, quoted or not: such an id would not read back
+            raise FormatError("unwritable_id", f"point id {p.id!r} cannot be written to a CSV row (line break, "
+                                               f"empty, or white space at its ends)")
         fields = [_quote(p.id), p.role or ""]
         for xy in (p.left, p.right):
             fields += [_format_number(xy[0]), _format_number(xy[1])] if xy is not None else ["", ""]
@@ -282,7 +284,8 @@ def write_points_csv(path: str | os.PathLike, points: Iterable[Point]) -> None:
     Raises
     ------
     FormatError
-        ``unwritable_id`` for an id containing a line break; ``unwritable_file`` when
+        ``unwritable_id`` for an id containing a line break or with white space at its ends (which the
+        reader would drop); ``unwritable_file`` when
         the file cannot be written (the old file is then intact).
     """
     text = points_csv_text(points)
