@@ -121,11 +121,16 @@ def test_loading_shows_a_progress_figure(qtbot, window, monkeypatch, tmp_path):
     monkeypatch.setattr("apdesk.io.images.load_image",
                         lambda path: np.full((4600, 4700), 300, np.uint16))  # 16 bit: converted and reduced
     seen = []
+    banners = []
     window.panes["left"].load_progress.connect(lambda side, percent, stage: seen.append(
         (percent, window.progress.maximum(), window.cancel_load_button.isVisible())))
+    window.panes["left"].load_progress.connect(lambda *_: banners.append(window.banner.text().strip()))
     with qtbot.waitSignal(window.images_ready, timeout=20000):
         window.project.set_image("left", tmp_path / "scan.tif")
     assert seen[0][:2] == (-1, 0)  # decoding: a busy bar, no made-up figure
+    assert banners[0] == "Loading the left photograph…   (Cancel in the status bar)"
+    assert any(b.startswith("Loading the left photograph… 5") and b.endswith("%   (Cancel in the status bar)")
+               for b in banners)
     figures = [p for p, maximum, _ in seen if p >= 0]
     assert figures[-1] == 100 and len(figures) > 10 and figures == sorted(figures)
     assert all(maximum == 100 for p, maximum, _ in seen if p >= 0) and all(visible for *_, visible in seen)

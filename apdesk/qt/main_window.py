@@ -591,6 +591,7 @@ class MainWindow(QMainWindow):
             figure = f" {pane.load_percent} %" if pane.load_percent >= 0 else " (reading)"
             parts.append(f"{pane.side} {name}{figure}")
         self.show_message("Loading " + ", ".join(parts) + " — Cancel stops", 0)
+        self._update_banner()
 
     def cancel_loading(self) -> None:
         """Stop loading the photographs (the panes stay empty; the project keeps the paths)."""
@@ -1023,6 +1024,13 @@ class MainWindow(QMainWindow):
 
     # ------------------------------------------------------------------ banner
     def _banner_state(self) -> tuple[str, str]:
+        loading = [s for s in SIDES if self.panes[s].loading]
+        if loading and self.pending is None:
+            figures = [self.panes[s].load_percent for s in loading]
+            figure = f" {int(sum(max(f, 0) for f in figures) / len(figures))} %" if max(figures) >= 0 else ""
+            which = " and ".join(loading)
+            return "guide", (f"Loading the {which} photograph{'s' if len(loading) > 1 else ''}…{figure}"
+                             "   (Cancel in the status bar)")
         missing = [s for s in SIDES if self.panes[s].pyramid is None and not self.panes[s].loading]
         if missing and not self.project.points:
             which = " and ".join(missing)
