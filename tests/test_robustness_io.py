@@ -117,6 +117,8 @@ def test_fuzz_any_bytes_is_points_or_a_format_error(tmp_path, data):
     ("id,role,left_x,left_y,right_x\n", "missing_column", ("right_y",)),
     (HEADER + ",X,Y\n", "missing_column", ("Z",)),
     (HEADER + ",weight\n", "unknown_column", ("weight",)),
+    (HEADER.replace(",", ";") + "\n1;G0;1;2;3;4\n", "bad_header", ("semicolons", "comma-separated")),
+    (HEADER.replace(",", "\t") + "\n", "bad_header", ("tabs",)),
     (HEADER + ",X,Y,Z\n1,,1,2,3,4,5,,7\n", "incomplete_object", ("line 2", "Y")),
     (HEADER + ",check\n1,,1,2,3,4,maybe\n", "bad_flag", ("line 2",)),
 ])

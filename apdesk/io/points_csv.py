@@ -93,6 +93,10 @@ def _header(fields: list[str], number: int) -> dict[str, int]:
         if key is None:
             if not name:
                 raise FormatError("bad_header", f"line {number}: header column {index + 1} is empty", number)
+            for separator, called in ((";", "semicolons"), ("\t", "tabs")):
+                if len(fields) == 1 and name.lower().split(separator)[:2] == ["id", "role"]:
+                    raise FormatError("bad_header", f"line {number}: the columns are separated by {called}; a point "
+                                                    f"CSV is comma-separated ({','.join(BASE_COLUMNS)})", number)
             raise FormatError(
                 "unknown_column",
                 f"line {number}: unknown header column {name!r} "
