@@ -23,6 +23,7 @@ them to pick a well-conditioned gauge.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -163,7 +164,7 @@ def right_bundle(w_right, u3_right, axis_point, centre_left) -> tuple[np.ndarray
     """
     w = _epipole(w_right, "w_right")
     u3 = _u3(u3_right, "u3_right")
-    return _right_bundle_rows(_cross_matrix(w), u3, axis_point, centre_left)
+    return _right_bundle_rows(w, u3, _homogeneous_point(axis_point), _homogeneous_point(centre_left))
 
 
 def _finite_centre(M_star: np.ndarray, side: str) -> np.ndarray:
@@ -313,7 +314,7 @@ def gauge_invariants(w_left, w_right, u3_left, u3_right) -> np.ndarray:
     """
     w_l, w_r = _epipole(w_left, "w_left"), _epipole(w_right, "w_right")
     u3l, u3r = _u3(u3_left, "u3_left"), _u3(u3_right, "u3_right")
-    return _gauge_invariants_checked(w_l, _cross_matrix(w_r), u3l, u3r)
+    return _gauge_invariants_checked(w_l, w_r, u3l, u3r)
 
 
 def _core_matrix(mu: np.ndarray, u3: np.ndarray) -> np.ndarray:
@@ -323,13 +324,26 @@ def _core_matrix(mu: np.ndarray, u3: np.ndarray) -> np.ndarray:
                      [0.0, 0.0, m2, float(u3[1]) * m3]])
 
 
-def _right_bundle_rows(W: np.ndarray, u3: np.ndarray, y_a: np.ndarray, y_b: np.ndarray) -> tuple[np.ndarray, float]:
-    """:func:`right_bundle` for checked input: ``[w'']×`` (3, 3), ``u3''`` and two points (3,) or (4,)."""
+def _right_bundle_rows(w: np.ndarray, u3: np.ndarray, y_a, y_b) -> tuple[np.ndarray, float]:
+    """:func:`right_bundle` for checked input: unit ``w''`` (3,), ``u3''`` and two homogeneous points (4,).
+
+    The two blocks ``[w'']× L(y)`` (3, 4) of :func:`mu_design` are formed in plain floats
+    (this runs three times per solve), each scaled to unit Frobenius norm.
+    """
+    w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
+    u31, u32 = float(u3[0]), float(u3[1])
     rows = []
     for y in (y_a, y_b):
-        block = W @ mu_design(y, u3)
-        rows.append(block / max(np.linalg.norm(block), 1e-300))
-    mu, s = _null_vector(np.vstack(rows))
+        t, y1, y2, y3 = float(y[0]), float(y[1]), float(y[2]), float(y[3])
+        r0 = (t - y1 - y2 - y3, y1, y2, y3)  # the rows of L(y), (2.3.0)
+        r1 = (0.0, y1, 0.0, u31 * y3)
+        r2 = (0.0, 0.0, y2, u32 * y3)
+        block = [[w1 * b - w2 * a for a, b in zip(r1, r2)],
+                 [w2 * a - w0 * b for a, b in zip(r0, r2)],
+                 [w0 * b - w1 * a for a, b in zip(r0, r1)]]
+        norm = max(math.sqrt(sum(x * x for row in block for x in row)), 1e-300)
+        rows.extend([x / norm for x in row] for row in block)
+    mu, s = _null_vector(np.array(rows))
     if s[2] <= 1e-10 * s[0]:
         raise RelativeOrientationError(
             "axis_point_degenerate",
@@ -340,7 +354,7 @@ def _right_bundle_rows(W: np.ndarray, u3: np.ndarray, y_a: np.ndarray, y_b: np.n
     return mu[1:] / mu[0], float(s[3] / s[0])
 
 
-def _gauge_invariants_checked(w_l: np.ndarray, W_r: np.ndarray, u3l: np.ndarray, u3r: np.ndarray) -> np.ndarray:
+def _gauge_invariants_checked(w_l: np.ndarray, w_r: np.ndarray, u3l: np.ndarray, u3r: np.ndarray) -> np.ndarray:
     """:func:`gauge_invariants` for checked input (closed-form centre and preimage instead of SVDs)."""
     mu_l = np.full(3, MU_REFERENCE)
     m = MU_REFERENCE
@@ -353,11 +367,11 @@ def _gauge_invariants_checked(w_l: np.ndarray, W_r: np.ndarray, u3l: np.ndarray,
         c_h = c_h / np.linalg.norm(c_h)
         c_h = c_h * np.sign(c_h[int(np.argmax(np.abs(c_h)))])
     p = _min_norm_preimage(_core_matrix(mu_l, u3l), c_h, w_l)
-    mu_r, _ = _right_bundle_rows(W_r, u3r, p, c_h)
+    mu_r, _ = _right_bundle_rows(w_r, u3r, p, c_h)
     return mu_r / mu_l
 
 
-def _orientation_for_reference(w_l, W_r, u3l, u3r, r, mu_reference: float) -> RelativeOrientation:
+def _orientation_for_reference(w_l, w_r, u3l, u3r, r, mu_reference: float) -> RelativeOrientation:
     """The relative orientation in the gauge of :func:`choose_axis_point` step 2 for one ``μ_ref``.
 
     Left bundle ``μ' = (a, a, b)`` of the gauge itself (``y_A`` lies on its base ray, so
@@ -369,7 +383,7 @@ def _orientation_for_reference(w_l, W_r, u3l, u3r, r, mu_reference: float) -> Re
     c_r = _centre_closed_form(r * mu_l, u3r, "right")
     d = _ray_direction(mu_l, u3l, c_l, w_l)
     y_A = c_l + (float(d @ (0.5 * (c_r - c_l))) / float(d @ d)) * d
-    mu_r, consistency = _right_bundle_rows(W_r, u3r, np.r_[1.0, y_A], np.r_[1.0, c_l])
+    mu_r, consistency = _right_bundle_rows(w_r, u3r, (1.0, *y_A.tolist()), (1.0, *c_l.tolist()))
     return RelativeOrientation(
         mu_left=mu_l, mu_right=mu_r, centre_left=c_l, centre_right=_centre_closed_form(mu_r, u3r, "right"),
         M_star_left=_core_matrix(mu_l, u3l), M_star_right=_core_matrix(mu_r, u3r), axis_point=y_A,
@@ -410,8 +424,7 @@ def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=
         raise ValueError("mu_reference must be positive and not 1")
     w_l, w_r = _epipole(w_left, "w_left"), _epipole(w_right, "w_right")
     u3l, u3r = _u3(u3_left, "u3_left"), _u3(u3_right, "u3_right")
-    W_r = _cross_matrix(w_r)
-    r = _gauge_invariants_checked(w_l, W_r, u3l, u3r)
+    r = _gauge_invariants_checked(w_l, w_r, u3l, u3r)
     if np.any(r <= 0):
         raise RelativeOrientationError(
             "not_quasi_affine",
@@ -420,15 +433,15 @@ def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=
         )
     with_ties = u_left is not None and u_right is not None
     if mu_reference is not None or not with_ties:
-        ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, MU_REFERENCE if mu_reference is None else mu_reference)
+        ro = _orientation_for_reference(w_l, w_r, u3l, u3r, r, MU_REFERENCE if mu_reference is None else mu_reference)
         return ro, (intersect(ro, u_left, u_right) if with_ties else None)
     # step 3: the model in the gauge of 1/μ_ref follows from the one of μ_ref by the gauge projectivity
     # (barycentric Y_j -> Y_j μ_A,j / μ_B,j, which keeps μ_j Y_j and so every image), so only the winner
     # is intersected (again) by least squares
     try:
-        ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, MU_REFERENCE)
+        ro = _orientation_for_reference(w_l, w_r, u3l, u3r, r, MU_REFERENCE)
     except RelativeOrientationError:
-        ro = _orientation_for_reference(w_l, W_r, u3l, u3r, r, 1.0 / MU_REFERENCE)
+        ro = _orientation_for_reference(w_l, w_r, u3l, u3r, r, 1.0 / MU_REFERENCE)
         return ro, intersect(ro, u_left, u_right)
     model = intersect(ro, u_left, u_right)
     y = model[0]
@@ -439,9 +452,11 @@ def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=
     with np.errstate(divide="ignore", invalid="ignore"):
         y_other = Y[:, 1:] / Y.sum(axis=1)[:, None]
     size, size_other = float(np.abs(y).max()), float(np.abs(y_other).max())
-    if np.isfinite(size_other) and size_other < size:
+    # clearly more compact: the basic points have |ȳ| = 1 in every gauge, so when they bound both models the
+    # sizes tie and rounding alone must not pick the gauge
+    if np.isfinite(size_other) and size_other < size * (1.0 - 1e-9):
         try:
-            other = _orientation_for_reference(w_l, W_r, u3l, u3r, r, 1.0 / MU_REFERENCE)
+            other = _orientation_for_reference(w_l, w_r, u3l, u3r, r, 1.0 / MU_REFERENCE)
         except RelativeOrientationError:
             return ro, model
         return other, intersect(other, u_left, u_right)
@@ -577,37 +592,40 @@ def intersect(ro: RelativeOrientation, u_left, u_right) -> tuple[np.ndarray, np.
     """
     ul, ur = _image_pair(u_left, u_right)
     Ml, Mr = ro.M_star_left, ro.M_star_right
-    # column j (4, N) of (2.3.4): rows u_i m_0j − m_ij, i = 1, 2, left then right
+    # C[k, j] (N,): column j of (2.3.4), row k = u_i m_0j − m_ij, i = 1, 2, left then right
     U = np.stack([ul[:, 0], ul[:, 1], ur[:, 0], ur[:, 1]])
     top = np.array([Ml[0], Ml[0], Mr[0], Mr[0]])  # (4 rows, 4 columns j)
     low = np.array([Ml[1], Ml[2], Mr[1], Mr[2]])
-    cols = [U * top[:, j, None] - low[:, j, None] for j in range(4)]
-    b = -cols[0]
-    q0, q1, q2 = cols[1], cols[2], cols[3]
+    C = U[:, None, :] * top[:, :, None] - low[:, :, None]  # (4, 4, N)
+    # modified Gram-Schmidt on [q0 q1 q2 | b] = [C1 C2 C3 | -C0], all points at once
+    X = np.stack([C[:, 1], C[:, 2], C[:, 3], -C[:, 0]], axis=1)  # (4, 4 columns, N)
+    q0 = X[:, 0]
     r00 = np.sqrt((q0 * q0).sum(0))
     q0 = q0 / np.where(r00 > 0, r00, 1.0)
-    r01, r02, b0 = (q0 * q1).sum(0), (q0 * q2).sum(0), (q0 * b).sum(0)
-    q1, q2, b = q1 - r01 * q0, q2 - r02 * q0, b - b0 * q0
+    r0 = (q0[:, None] * X[:, 1:]).sum(0)  # r01, r02, b0
+    X1 = X[:, 1:] - r0[None] * q0[:, None]
+    q1 = X1[:, 0]
     r11 = np.sqrt((q1 * q1).sum(0))
     q1 = q1 / np.where(r11 > 0, r11, 1.0)
-    r12, b1 = (q1 * q2).sum(0), (q1 * b).sum(0)
-    q2, b = q2 - r12 * q1, b - b1 * q1
+    r1 = (q1[:, None] * X1[:, 1:]).sum(0)  # r12, b1
+    X2 = X1[:, 1:] - r1[None] * q1[:, None]
+    q2, b = X2[:, 0], X2[:, 1]
     r22 = np.sqrt((q2 * q2).sum(0))
     b2 = (q2 * b).sum(0) / np.where(r22 > 0, r22, 1.0)
+    (r01, r02, b0), (r12, b1) = r0, r1
     weak = np.minimum(r11, r22) <= 1e-8 * np.maximum(r00, np.maximum(r11, r22))
     with np.errstate(divide="ignore", invalid="ignore"):
         y3 = b2 / r22
         y2 = (b1 - r12 * y3) / r11
         y1 = (b0 - r01 * y2 - r02 * y3) / r00
     y_bar = np.column_stack([y1, y2, y3])
-    if np.any(weak):
+    if weak.any():
         y_bar[weak] = _intersect_svd(intersection_design(ro, ul[weak], ur[weak]))
-    algebraic = cols[0] + cols[1] * y_bar[:, 0] + cols[2] * y_bar[:, 1] + cols[3] * y_bar[:, 2]  # (4, N)
-    w_l = Ml[0, 0] + Ml[0, 1] * y_bar[:, 0] + Ml[0, 2] * y_bar[:, 1] + Ml[0, 3] * y_bar[:, 2]
-    w_r = Mr[0, 0] + Mr[0, 1] * y_bar[:, 0] + Mr[0, 2] * y_bar[:, 1] + Mr[0, 3] * y_bar[:, 2]
-    s_l = np.maximum(np.abs(w_l), INFINITY_TOLERANCE)
-    s_r = np.maximum(np.abs(w_r), INFINITY_TOLERANCE)
-    e = algebraic / np.stack([s_l, s_l, s_r, s_r])
+    yt = y_bar.T
+    algebraic = C[:, 0] + C[:, 1] * yt[0] + C[:, 2] * yt[1] + C[:, 3] * yt[2]  # (4, N)
+    w = top[::2, 0, None] + top[::2, 1, None] * yt[0] + top[::2, 2, None] * yt[1] + top[::2, 3, None] * yt[2]
+    s = np.maximum(np.abs(w), INFINITY_TOLERANCE)  # (2, N): left, right
+    e = algebraic / s[[0, 0, 1, 1]]
     residual = np.sqrt((e * e).mean(0))
     return y_bar, residual
 
