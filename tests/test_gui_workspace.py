@@ -462,3 +462,16 @@ def test_labels_of_close_points_do_not_overlap(qtbot, window):
         r = box.toAlignedRect().adjusted(2, 2, -2, -2)
         region = rgb[r.top():r.bottom(), r.left():r.right()].astype(int)
         assert (region.max(axis=-1) < 50).mean() > 0.3  # grey 90 darkened (36; 15 where two stack)
+
+
+def test_points_without_photographs_say_so_instead_of_inviting_clicks(qtbot, window, stereo_scene):
+    project = Project()
+    project.replace_points(stereo_scene[0])
+    window.set_project(project)  # no photograph files: the panes stay empty
+    _wait_solved(qtbot, window)
+    text = window.banner.text()
+    assert "left and right photographs are not shown" in text and "click to add" not in text
+    window.panes["left"].set_image_array(np.full((480, 640), 90, np.uint8))
+    assert "right photograph is not shown" in window.banner.text()
+    window.panes["right"].set_image_array(np.full((480, 640), 90, np.uint8))
+    assert "click to add point" in window.banner.text()

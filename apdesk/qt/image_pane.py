@@ -102,12 +102,12 @@ class _ImageLoadTask(QRunnable):
         percent = int(fraction * 100)
         if percent != self._last_percent:  # at most 101 signals per image
             self._last_percent = percent
-            self.signals.progress.emit(self.generation, percent, f"preparing {self.path.name} for display")
+            self.signals.progress.emit(self.generation, percent, "preparing the display levels")
 
     def run(self) -> None:
         from apdesk.io.images import load_image  # FORMATS
         try:
-            self.signals.progress.emit(self.generation, -1, f"reading {self.path.name}")
+            self.signals.progress.emit(self.generation, -1, "reading and decoding the file")
             image = load_image(self.path)
             self._check()
             self._progress(0.0)

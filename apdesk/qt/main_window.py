@@ -1036,6 +1036,12 @@ class MainWindow(QMainWindow):
             which = " and ".join(missing)
             return "guide", (f"Open the {which} photograph{'s' if len(missing) > 1 else ''} "
                              "(File ▸ Open … image, or drop the files on the panes)")
+        if missing and self.pending is None:  # points, but nothing to click on
+            which = " and ".join(missing)
+            plural = "s are" if len(missing) > 1 else " is"
+            return "warn", (f"The {which} photograph{plural} not shown — open {'them' if len(missing) > 1 else 'it'} "
+                            "(File ▸ Open … image, or drop on the pane) to measure; the solution uses the "
+                            "stored points")
         if self.pending is not None:
             name = self.pending.role or f"point {self.pending.point_id}"
             hint = " — it lies on the green line" if self.fundamental is not None else ""
