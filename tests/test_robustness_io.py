@@ -399,12 +399,13 @@ def _encoded(kind: str) -> bytes:
         tifffile.imwrite(buffer, _RGB, compression="zlib" if kind == "tif_zlib" else None)
         return buffer.getvalue()
     data = _RGB.astype(np.uint16) * 257 if kind == "png16" else _RGB
-    ok, encoded = cv2.imencode(".png" if kind == "png16" else f".{kind}", data)
+    extension = {"png16": ".png", "tif_lzw": ".tif"}.get(kind, f".{kind}")  # OpenCV writes LZW TIFFs
+    ok, encoded = cv2.imencode(extension, data)
     assert ok
     return encoded.tobytes()
 
 
-_KINDS = ("png", "png16", "jpg", "bmp", "tif", "tif_zlib")
+_KINDS = ("png", "png16", "jpg", "bmp", "tif", "tif_zlib", "tif_lzw")
 _SEEDS = {kind: _encoded(kind) for kind in _KINDS}
 
 
@@ -419,7 +420,7 @@ def test_truncated_images_fail_clearly_but_their_size_is_known(tmp_path, kind):
     data = _SEEDS[kind]
     assert load_image(_image_file(tmp_path, kind, data)).shape[:2] == (9, 11)
     half = _image_file(tmp_path, kind, data[: len(data) // 2])
-    if kind != "tif_zlib":  # a half TIFF still holds its header (the IFD is written first)
+    if kind not in ("tif_zlib", "tif_lzw"):  # a half TIFF holds its header only when the IFD comes first
         assert image_size(half) == (11, 9)
     err = _error(load_image, half)
     assert isinstance(err, ImageError) and err.code in ("truncated_image", "unsupported_image")
@@ -447,6 +448,19 @@ def test_broken_images_both_readers(tmp_path, make, code):
     path = make(tmp_path)
     assert _error(load_image, path).code == code
     assert _error(image_size, path).code == code
+
+
+def test_lzw_tiff_as_opencv_and_scanners_write_it_loads_exactly(tmp_path):
+    """tifffile needs the optional imagecodecs for LZW; the loader must not call such a file damaged."""
+    colour = tmp_path / "scan.tif"
+    assert cv2.imwrite(str(colour), _RGB[:, :, ::-1])  # OpenCV writes LZW TIFFs
+    assert colour.read_bytes()[:4] == b"II*\x00"
+    assert np.array_equal(load_image(colour), _RGB) and image_size(colour) == (11, 9)
+    grey16 = tmp_path / "scan16.tif"
+    data = (np.arange(99, dtype=np.uint16).reshape(9, 11) * 601)
+    assert cv2.imwrite(str(grey16), data)
+    image = load_image(grey16)
+    assert image.dtype == np.uint16 and np.array_equal(image, data)
 
 
 def test_devices_and_pipes_are_not_images(tmp_path):

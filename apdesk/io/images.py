@@ -271,6 +271,13 @@ def _load_tiff(path: Path) -> np.ndarray:
     except ImageError:
         raise
     except Exception as exc:
+        if _missing_codec(exc):
+            # LZW / JPEG / PackBits TIFFs (OpenCV's and most scanners' default) need the optional imagecodecs
+            # package in tifffile; OpenCV's libtiff decodes them
+            image = _decode_tiff_with_opencv(path)
+            if image is not None:
+                return image
+            raise ImageError("unsupported_image", f"{path}: the TIFF compression is not supported ({exc})") from None
         raise ImageError("truncated_image", f"{path}: the TIFF cannot be decoded ({exc})") from None
     image = _to_supported_dtype(path, np.asarray(image))
     if photometric == "MINISWHITE" and image.ndim == 2:
@@ -278,3 +285,22 @@ def _load_tiff(path: Path) -> np.ndarray:
     if image.ndim == 3 and image.shape[0] in (3, 4) and image.shape[2] not in (3, 4):  # planar RGB
         image = np.moveaxis(image, 0, -1)
     return _to_rgb(image, bgr=False)
+
+
+def _missing_codec(exc: Exception) -> bool:
+    """tifffile failed for want of a codec (not because the file is damaged)."""
+    text = str(exc)
+    return isinstance(exc, (KeyError, ImportError, NotImplementedError)) or "imagecodecs" in text
+
+
+def _decode_tiff_with_opencv(path: Path) -> np.ndarray | None:
+    """The first page decoded by OpenCV's libtiff (RGB / grey, 8 / 16 bit), ``None`` when it cannot."""
+    import cv2
+
+    try:
+        image = cv2.imdecode(np.fromfile(path, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    except (cv2.error, OSError, ValueError):
+        return None
+    if image is None:
+        return None
+    return _to_rgb(_to_supported_dtype(path, image), bgr=True)
