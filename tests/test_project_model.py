@@ -93,3 +93,13 @@ def test_blocked_signal_breaks_feedback_loops():
     assert seen == []
     p.add_point(Point("2"))
     assert seen == [("added", "2")]
+
+
+def test_settings_set_and_remove_emit_once():
+    p = Project()
+    keys = []
+    p.events.settings_changed.connect(keys.append)
+    p.set_setting("pixel_size_um", 12.5)
+    p.remove_setting("pixel_size_um")
+    p.remove_setting("pixel_size_um")  # not set: no event
+    assert keys == ["pixel_size_um", "pixel_size_um"] and "pixel_size_um" not in p.settings

@@ -70,9 +70,7 @@ class SetSettingCommand(QUndoCommand):
 
     def _apply(self, value: Any) -> None:
         if value is self._MISSING or value is None:
-            if self.key in self.project.settings:
-                del self.project.settings[self.key]
-                self.project.events.settings_changed.emit(self.key)
+            self.project.remove_setting(self.key)
         else:
             self.project.set_setting(self.key, value)
 

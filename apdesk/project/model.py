@@ -328,3 +328,9 @@ class Project:
     def set_setting(self, key: str, value: Any) -> None:
         self.settings[key] = copy.deepcopy(value)
         self.events.settings_changed.emit(key)
+
+    def remove_setting(self, key: str) -> None:
+        """Forget a setting (back to its default); emits only when it was set."""
+        if key in self.settings:
+            del self.settings[key]
+            self.events.settings_changed.emit(key)
