@@ -51,8 +51,14 @@ def correlation_design_rows(u_left, u_right) -> np.ndarray:
     The coefficient of ``z_jk`` is ``u'_j u''_k`` with ``u = (1, u1, u2)`` (2.1.3).
     """
     a, b = _pair(u_left, u_right, 1)
-    ul = np.column_stack([np.ones(len(a)), a])
-    ur = np.column_stack([np.ones(len(b)), b])
+    return _design_rows(a, b)
+
+
+def _design_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`correlation_design_rows` for checked ``(N, 2)`` float arrays."""
+    ones = np.ones((len(a), 1))
+    ul = np.concatenate([ones, a], axis=1)
+    ur = np.concatenate([ones, b], axis=1)
     return (ul[:, :, None] * ur[:, None, :]).reshape(len(a), 9)
 
 
@@ -221,9 +227,18 @@ def fundamental_from_pixels(xl, xr) -> np.ndarray:
         rank < 8.
     """
     a, b = _pair(xl, xr, 8)
+    return fundamental_from_checked_pixels(a, b)
+
+
+def fundamental_from_checked_pixels(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`fundamental_from_pixels` for input already checked: float arrays ``(N, 2)``, N ≥ 8, finite.
+
+    The stereo solve validates its points once and calls this (no second check per click).
+    """
     Tl, Tr = hartley_normalisation(a), hartley_normalisation(b)
-    xl_h = pixel_to_homogeneous(a) @ Tl.T
-    xr_h = pixel_to_homogeneous(b) @ Tr.T
+    ones = np.ones((len(a), 1))
+    xl_h = np.concatenate([a, ones], axis=1) @ Tl.T
+    xr_h = np.concatenate([b, ones], axis=1) @ Tr.T
     F_hat = _rank_two(_homogeneous_lsq(xl_h, xr_h))
     return _sign_normalised(Tl.T @ F_hat @ Tr)
 
@@ -276,8 +291,10 @@ def fundamental_from_correlation(Z, A_v_left, A_v_right) -> np.ndarray:
 
 
 def _line_distance(lines: np.ndarray, pts_h: np.ndarray) -> np.ndarray:
-    num = np.abs(np.sum(lines * pts_h, axis=1))
+    num = np.abs((lines * pts_h).sum(axis=1))
     den = np.hypot(lines[:, 0], lines[:, 1])
+    if len(den) and den.min() > 1e-15 * float(np.abs(lines).max()) * 2.0:
+        return num / den  # every line is proper (|line| <= √3 max|l_k| < 2 max|l_k|): the usual case
     scale = np.linalg.norm(lines, axis=1)
     out = np.zeros(len(lines))
     ok = den > 1e-15 * np.maximum(scale, 1e-300)
@@ -311,6 +328,11 @@ def epipolar_distances(F, xl, xr) -> tuple[np.ndarray, np.ndarray]:
     A point that coincides with the epipole has no epipolar line; its distance is 0.
     """
     a, b = _pair(xl, xr, 1)
-    F = np.asarray(F, dtype=float).reshape(3, 3)
-    xl_h, xr_h = pixel_to_homogeneous(a), pixel_to_homogeneous(b)
+    return epipolar_distances_checked(np.asarray(F, dtype=float).reshape(3, 3), a, b)
+
+
+def epipolar_distances_checked(F: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`epipolar_distances` for checked input (``F`` (3, 3), finite float arrays ``(N, 2)``)."""
+    ones = np.ones((len(a), 1))
+    xl_h, xr_h = np.concatenate([a, ones], axis=1), np.concatenate([b, ones], axis=1)
     return _line_distance(xr_h @ F.T, xl_h), _line_distance(xl_h @ F, xr_h)

@@ -31,7 +31,7 @@ def _null_vector(M: np.ndarray) -> np.ndarray:
 
 def _matrix(Z) -> np.ndarray:
     Z = np.asarray(Z, dtype=float)
-    if Z.shape != (3, 3) or not np.all(np.isfinite(Z)) or not np.any(Z):
+    if Z.shape != (3, 3) or not np.isfinite(Z).all() or not Z.any():
         raise ValueError(f"Z must be a finite, non-zero 3 x 3 matrix, got shape {np.shape(Z)}")
     return Z
 

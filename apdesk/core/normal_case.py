@@ -27,6 +27,7 @@ in them the projection of 1.3 is diagonal, ``U_i ∝ μ_i Y_i + u3i μ3 Y3`` (``
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -326,14 +327,14 @@ def _direct_parameters(Z: np.ndarray, tau1_left: float):
     and ``z_N`` from ``τ'2 z_N = s z20``, ``τ''2 z_N = −s z02`` (3.3.5) in least squares.
     With ``s = 1/z10 = 1`` these are (3.3.5)–(3.3.7) with (3.3.7) inverted (E31).
     """
-    z = Z
-    s = tau1_left / z[1, 0]
+    (_, z01, z02), (z10, _, z12), (z20, z21, _) = np.asarray(Z, dtype=float).tolist()  # plain floats
+    s = tau1_left / z10
     t1l = tau1_left
-    t1r = -s * z[0, 1]
-    t2l = 1.0 + (z[2, 1] + z[2, 0] + s * z[0, 1] * z[2, 0]) / z[0, 1]
-    t2r = 1.0 + (z[1, 2] - (t1l - 1.0) * z[0, 2]) / z[1, 0]
+    t1r = -s * z01
+    t2l = 1.0 + (z21 + z20 + s * z01 * z20) / z01
+    t2r = 1.0 + (z12 - (t1l - 1.0) * z02) / z10
     # τ'2 z_N = s z20 and τ''2 z_N = −s z02 (first column / first row of 3.3.4)
-    zN = s * (t2l * z[2, 0] - t2r * z[0, 2]) / (t2l * t2l + t2r * t2r)
+    zN = s * (t2l * z20 - t2r * z02) / (t2l * t2l + t2r * t2r)
     return zN, np.array([t1l, t2l]), np.array([t1r, t2r])
 
 
@@ -367,7 +368,7 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
     ``z02 + z20 + z22 = 0``); otherwise ``residual`` reports the misfit.
     """
     Z = np.asarray(Z, dtype=float)
-    if Z.shape != (3, 3) or not np.all(np.isfinite(Z)):
+    if Z.shape != (3, 3) or not np.isfinite(Z).all():
         return NormalCase("3.3", error_code="bad_input",
                           error_message="Z must be a finite 3x3 matrix")
     nz = np.linalg.norm(Z)
@@ -386,7 +387,8 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
                           error_message="the gauge tau1_left must be a finite non-zero number")
     zN, tl, tr = _direct_parameters(Z, gauge)
     # singularity of T' or T'' does not depend on the gauge (T_g = H_g T_1, H_g regular)
-    if min(np.abs(tl).min(), np.abs(tr).min()) <= 1e-9 or not np.all(np.isfinite(np.r_[zN, tl, tr])):
+    taus = (*tl.tolist(), *tr.tolist())
+    if min(abs(t) for t in taus) <= 1e-9 or not all(math.isfinite(v) for v in (zN, *taus)):
         return NormalCase("3.3", error_code="no_normal_case",
                           error_message="tau'2 or tau''2 vanishes: T' or T'' of (3.1.2) would be "
                           "singular, so the correlation has no regular normal case keeping G0, G1, "

@@ -36,7 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from apdesk.core import affine, correlation, critical, epipoles
+from apdesk.core import correlation, critical, epipoles
 from apdesk.core import relative_orientation as rel
 from apdesk.core.critical import Diagnosis
 from apdesk.core.normal_case import normal_case_direct
@@ -284,14 +284,14 @@ def _as_xy(values: Any, n: int, side: str, ids: Sequence[str] | None = None) -> 
     if arr.ndim != 2 or arr.shape != (n, 2):
         raise _Invalid("bad_input", f"{side} coordinates must have shape ({n}, 2), got {np.shape(values)}")
     nan = np.isnan(arr)
-    if np.any(nan[:, 0] != nan[:, 1]):
+    if (nan[:, 0] != nan[:, 1]).any():
         i = int(np.nonzero(nan[:, 0] != nan[:, 1])[0][0])
         raise _Invalid("half_coordinate", f"point {_name(ids, i)}: only one {side} coordinate is given")
-    if np.any(np.isinf(arr)):
+    if np.isinf(arr).any():
         i = int(np.nonzero(np.isinf(arr).any(axis=1))[0][0])
         raise _Invalid("bad_coordinate", f"point {_name(ids, i)}: {side} coordinates are not finite")
     far = np.abs(np.where(nan, 0.0, arr)) > MAX_PIXEL_COORDINATE
-    if np.any(far):
+    if far.any():
         i = int(np.nonzero(far.any(axis=1))[0][0])
         raise _Invalid("bad_coordinate", f"point {_name(ids, i)}: {side} pixel coordinates ({arr[i, 0]:.6g}, "
                                          f"{arr[i, 1]:.6g}) are outside any image (|x|, |y| <= "
@@ -406,13 +406,14 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     xr = _as_xy(right_xy, n, "right", ids)
 
     basic_index = []
+    nan_left, nan_right = np.isnan(xl[:, 0]), np.isnan(xr[:, 0])
     for role in BASIC_ROLES:
         if role not in roles:
             raise _Invalid("missing_basic_point", f"basic point {role} is not assigned (the solve needs G0, G1, G2 "
                                                   f"and G3, each measured in both images)")
         i = roles.index(role)
-        for side, arr in (("left", xl), ("right", xr)):
-            if np.isnan(arr[i, 0]):
+        for side, nan in (("left", nan_left), ("right", nan_right)):
+            if nan[i]:
                 raise _Invalid("missing_basic_point", f"basic point {role} ({ids[i]}) is not measured in the "
                                                       f"{side} image")
         basic_index.append(i)
@@ -424,12 +425,12 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     _check_frame(xl[basic_index[:3]], "left", basic_ids)
     _check_frame(xr[basic_index[:3]], "right", basic_ids)
 
-    paired = ~(np.isnan(xl[:, 0]) | np.isnan(xr[:, 0]))
+    paired = ~(nan_left | nan_right)
     is_excluded = np.array([pid in excluded for pid in ids], dtype=bool) if excluded else np.zeros(n, bool)
     used = paired & ~is_excluded
     used_idx = np.nonzero(used)[0]
     sol.used_ids = [ids[i] for i in used_idx.tolist()]
-    one_sided = int(np.count_nonzero(~paired & ~(np.isnan(xl[:, 0]) & np.isnan(xr[:, 0]))))
+    one_sided = int(np.count_nonzero(nan_left != nan_right))
     if one_sided:
         sol.warnings.append(f"{one_sided} point(s) measured in one image only are not used")
     if len(used_idx) < MIN_POINTS:
@@ -438,8 +439,9 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
                        f"not counted); at least {MIN_POINTS} are needed")
     four = np.column_stack([xl[used_idx], xr[used_idx]])
     order = np.lexsort(four.T[::-1])
-    same = np.all(four[order[1:]] == four[order[:-1]], axis=1)
-    if np.any(same):
+    sorted_four = four[order]
+    same = (sorted_four[1:] == sorted_four[:-1]).all(axis=1)
+    if same.any():
         k = int(np.argmax(same))
         a, b = sorted((int(used_idx[order[k]]), int(used_idx[order[k + 1]])))
         raise _Invalid("duplicate_point", f"points {ids[a]!r} and {ids[b]!r} have the same coordinates in both "
@@ -448,21 +450,22 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # ---- 2. affine systems ------------------------------------------------------------------
     sol.error_stage = "affine"
     gl, gr = xl[basic_index], xr[basic_index]
-    sol.A_v_left = affine.image_affine_transform(gl[0], gl[1], gl[2])
-    sol.A_v_right = affine.image_affine_transform(gr[0], gr[1], gr[2])
+    sol.A_v_left = _image_affine_transform(gl)
+    sol.A_v_right = _image_affine_transform(gr)
     sol.u_left = _affine_coordinates(xl, sol.A_v_left)
     sol.u_right = _affine_coordinates(xr, sol.A_v_right)
     # ---- 3. diagnosis (2.3) ----------------------------------------------------------------
     sol.error_stage = "diagnosis"
     basic_pos = tuple(int(np.searchsorted(used_idx, i)) for i in basic_index)
     diagnosis, fast = _diagnose(sol.u_left[used_idx], sol.u_right[used_idx], basic_pos, full_diagnosis)
+    xl_used, xr_used = xl[used_idx], xr[used_idx]
     sol.diagnosis = diagnosis
     sol.conditioning = diagnosis.conditioning
     if diagnosis:
         # ---- 4. correlation ---------------------------------------------------------------
         sol.error_stage = "correlation"
         try:
-            sol.F = correlation.fundamental_from_pixels(xl[used_idx], xr[used_idx])
+            sol.F = correlation.fundamental_from_checked_pixels(xl_used, xr_used)
         except ValueError as exc:
             raise _Invalid("degenerate_configuration",
                            f"the correlation cannot be determined: {exc} — the points may all lie on one plane or "
@@ -488,13 +491,17 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
 
     # ---- 6. residuals ----------------------------------------------------------------------
     paired_idx = np.nonzero(paired)[0]
-    d_left, d_right = correlation.epipolar_distances(sol.F, xl[paired_idx], xr[paired_idx])
+    all_used = len(paired_idx) == len(used_idx)
+    d_left, d_right = correlation.epipolar_distances_checked(
+        sol.F, *((xl_used, xr_used) if all_used else (xl[paired_idx], xr[paired_idx])))
     sol.residual_ids = [ids[i] for i in paired_idx.tolist()]
     sol.residual_left_px = np.minimum(d_left, _DISTANCE_CAP)
     sol.residual_right_px = np.minimum(d_right, _DISTANCE_CAP)
     sol.residual_used = used[paired_idx]
-    sol.rms_epipolar_px = _rms(d_left[sol.residual_used], d_right[sol.residual_used])
-    if np.any(~sol.residual_used):
+    if all_used:
+        sol.rms_epipolar_px = _rms(d_left, d_right)
+    else:
+        sol.rms_epipolar_px = _rms(d_left[sol.residual_used], d_right[sol.residual_used])
         sol.rms_excluded_px = _rms(d_left[~sol.residual_used], d_right[~sol.residual_used])
 
     # ---- 7. relative orientation -----------------------------------------------------------
@@ -543,6 +550,16 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         sol.warnings.append(f"no normal case by the direct method 3.3 ({nc.error_code}): {nc.error_message}")
     sol.error_stage = ""
     return sol
+
+
+def _image_affine_transform(g: np.ndarray) -> np.ndarray:
+    """``A_v`` (3, 3) of (1.4.1) from G0, G1, G2 ``(3, 2)`` already checked by :func:`_check_frame`.
+
+    The matrix of :func:`apdesk.core.affine.image_affine_transform` (whose own frame test is
+    weaker than ``_check_frame``'s), without its second round of checks.
+    """
+    (x0, y0), (x1, y1), (x2, y2) = g[:3].tolist()
+    return np.array([[1.0, 0.0, 0.0], [x0, x1 - x0, x2 - x0], [y0, y1 - y0, y2 - y0]])
 
 
 def _affine_coordinates(xy: np.ndarray, A_v: np.ndarray) -> np.ndarray:
