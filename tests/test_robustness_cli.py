@@ -614,6 +614,23 @@ def test_export_bad_points_and_bad_project(pair_dir, tmp_path, capsys):
     assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []
 
 
+@pytest.mark.parametrize("kind, seed", [("normal", 31), ("near_vertical", 31)])
+def test_export_noisy_vertical_pair_whose_base_plane_crosses_the_image(tmp_path, capsys, kind, seed):
+    """0.3 px noise puts the epipole a few image widths away; the 3.3 plane's vanishing line then crosses the left
+    image and the projective correction must repair it (it used to miss the narrow θ window: 'folded')."""
+    ids, roles, xl, xr = stereo_scene(30, kind, seed=seed, size=(640, 480))
+    rng = np.random.default_rng(seed)
+    xl, xr = xl + rng.normal(0, 0.3, xl.shape), xr + rng.normal(0, 0.3, xr.shape)
+    csv = write(tmp_path / "noisy.csv", points_csv_text(ids, roles, xl, xr))
+    ok, png = cv2.imencode(".png", np.zeros((480, 640), np.uint8))
+    header = write(tmp_path / "header.png", png.tobytes()[:33])
+    rc, out, _ = in_process(capsys, "export", "--points", csv, "--left", header, "--right", header, "--out",
+                            tmp_path / "h", "--homographies-only", "--json")
+    obj = strict_json(out)
+    assert rc == 0 and obj["ok"] is True, obj
+    assert obj["vertical_parallax_px"]["rms"] < 1.0
+
+
 def test_export_epipoles_at_infinity_homographies(pair_dir, tmp_path, capsys):
     csv = write(tmp_path / "normal.csv", points_csv_text(*stereo_scene(12, "normal")))
     rc, out, _ = in_process(capsys, "export", "--points", csv, "--left", pair_dir / "header_only.png", "--right",

@@ -253,7 +253,11 @@ def _choose_projective_correction(Gs: Sequence[np.ndarray],
     x1 = np.concatenate(x1)
     finite = x1[np.isfinite(x1)]
     x1c = float(np.median(finite)) if finite.size else 0.0
-    spread = float(np.ptp(finite)) if finite.size else 1.0
+    # robust spread: samples near a vanishing line that crosses an image have huge |x1|; a range dominated by
+    # them squeezes the feasible θ window below the grid step (a fold that a correction would have repaired)
+    spread = float(np.subtract(*np.percentile(finite, [75, 25]))) if finite.size else 1.0
+    if not (spread > 0 and math.isfinite(spread)):
+        spread = float(np.ptp(finite)) if finite.size else 1.0
     if not (spread > 0 and math.isfinite(spread)):
         spread = 1.0
 
