@@ -16,6 +16,8 @@ Pixel convention (:mod:`apdesk.core.conventions`): ``[xl, yl, 1] F [xr, yr, 1]áµ
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from apdesk.core.conventions import pixel_to_homogeneous
@@ -51,10 +53,10 @@ def correlation_design_rows(u_left, u_right) -> np.ndarray:
     The coefficient of ``z_jk`` is ``u'_j u''_k`` with ``u = (1, u1, u2)`` (2.1.3).
     """
     a, b = _pair(u_left, u_right, 1)
-    return _design_rows(a, b)
+    return correlation_design_rows_checked(a, b)
 
 
-def _design_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def correlation_design_rows_checked(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """:func:`correlation_design_rows` for checked ``(N, 2)`` float arrays."""
     ones = np.ones((len(a), 1))
     ul = np.concatenate([ones, a], axis=1)
@@ -173,13 +175,15 @@ def hartley_normalisation(points) -> np.ndarray:
     Raises ``ValueError`` if all points coincide.
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
-    c = p.mean(axis=0)
+    n = len(p)
+    c = p.sum(axis=0) / n  # = p.mean(axis=0) (numpy's mean is this sum and division), without its wrapper
     q = p - c
-    d = float(np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1]).mean())
-    if not np.isfinite(d) or d <= 1e-12 * max(1.0, abs(float(c[0])), abs(float(c[1]))):
+    d = float(np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1]).sum() / n)
+    cx, cy = c.tolist()
+    if not math.isfinite(d) or d <= 1e-12 * max(1.0, abs(cx), abs(cy)):
         raise ValueError("the points of one image all coincide")
-    s = np.sqrt(2.0) / d
-    return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
+    s = math.sqrt(2.0) / d
+    return np.array([[s, 0.0, -s * cx], [0.0, s, -s * cy], [0.0, 0.0, 1.0]])
 
 
 def _rank_two(M: np.ndarray) -> np.ndarray:

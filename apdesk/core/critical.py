@@ -26,12 +26,13 @@ configuration is critical, below ``1e-3`` weak. The paper's example (points 1–
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
 
-from apdesk.core.correlation import correlation_design_rows, hartley_normalisation
+from apdesk.core.correlation import correlation_design_rows, correlation_design_rows_checked, hartley_normalisation
 
 __all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure", "g3_in_basic_plane",
            "basic_point_issues", "centre_issues",
@@ -164,7 +165,7 @@ def conditioning_figure(u_left: np.ndarray, u_right: np.ndarray) -> tuple[float,
     b = np.asarray(u_right, dtype=float).reshape(-1, 2)
     if len(a) < MIN_POINTS:
         raise ValueError(f"at least {MIN_POINTS} points are needed, got {len(a)}")
-    s = np.linalg.svd(correlation_design_rows(_normalised(a), _normalised(b)), compute_uv=False)
+    s = np.linalg.svd(correlation_design_rows_checked(_normalised(a), _normalised(b)), compute_uv=False)  # both finite
     return (float(s[7] / s[0]) if s[0] > 0 else 0.0), s
 
 
@@ -180,13 +181,15 @@ def _sampson_rms(an: np.ndarray, bn: np.ndarray) -> float:
 
 
 def _collinearity(p0, p1, p2) -> float:
-    """Height of the triangle over its longest side, relative to that side (0 = collinear)."""
-    sides = [np.linalg.norm(p1 - p0), np.linalg.norm(p2 - p1), np.linalg.norm(p0 - p2)]
-    longest = max(sides)
+    """Height of the triangle over its longest side, relative to that side (0 = collinear); plain floats."""
+    (x0, y0), (x1, y1), (x2, y2) = (float(p0[0]), float(p0[1])), (float(p1[0]), float(p1[1])), \
+        (float(p2[0]), float(p2[1]))
+    longest = math.sqrt(max((x1 - x0) ** 2 + (y1 - y0) ** 2, (x2 - x1) ** 2 + (y2 - y1) ** 2,
+                            (x0 - x2) ** 2 + (y0 - y2) ** 2))
     if longest == 0.0:
         return 0.0
-    area2 = abs((p1[0] - p0[0]) * (p2[1] - p0[1]) - (p1[1] - p0[1]) * (p2[0] - p0[0]))
-    return float(area2 / (longest * longest))
+    area2 = abs((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0))
+    return area2 / (longest * longest)
 
 
 def _severity(value: float) -> str | None:
@@ -200,7 +203,7 @@ def _severity(value: float) -> str | None:
 def _check_basic_points(u: dict[str, np.ndarray], basic: tuple[int, ...]) -> list[Issue]:
     issues = []
     for side, pts in u.items():
-        g = pts[list(basic)]
+        g = pts[list(basic)].tolist()
         c = _collinearity(g[0], g[1], g[2])
         sev = _severity(c)
         if sev:
@@ -212,7 +215,7 @@ def _check_basic_points(u: dict[str, np.ndarray], basic: tuple[int, ...]) -> lis
             continue
         if len(basic) < 4:
             continue
-        u31, u32 = _affine(g[3:4], g[:3])[0]
+        u31, u32 = _affine_point(g[3], g[:3])
         u30 = 1.0 - u31 - u32
         lines = (
             ("g3_coplanar", u31, "G0G2", "u31", "restriction a): G3 is in a plane through the "
@@ -314,9 +317,20 @@ def _affine(points: np.ndarray, g: np.ndarray) -> np.ndarray:
     return np.linalg.solve(frame, (points - g[0]).T).T
 
 
+def _affine_point(p, g) -> tuple[float, float]:
+    """Affine coordinates of one point w.r.t. the triangle ``g`` (3 pairs) by Cramer's rule, plain floats."""
+    (x0, y0), (x1, y1), (x2, y2) = g
+    a, b, c, d = x1 - x0, x2 - x0, y1 - y0, y2 - y0
+    det = a * d - b * c
+    if det == 0.0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    px, py = p[0] - x0, p[1] - y0
+    return (d * px - b * py) / det, (a * py - c * px) / det
+
+
 def _barycentric(y: np.ndarray) -> np.ndarray:
     y = np.asarray(y, dtype=float).ravel()
-    if not np.all(np.isfinite(y)) or not np.any(y):
+    if not np.isfinite(y).all() or not y.any():
         raise ValueError("a centre must be finite and non-zero")
     if y.size == 3:
         return np.array([1.0 - y.sum(), *y])

@@ -94,14 +94,14 @@ def _homogeneous_point(y) -> np.ndarray:
 
 def _epipole(w, name: str) -> np.ndarray:
     v = np.asarray(w, dtype=float).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.any(v):
+    if v.shape != (3,) or not np.isfinite(v).all() or not v.any():
         raise RelativeOrientationError("bad_epipole", f"{name} must be a finite non-zero homogeneous 3-vector (w0, w1, w2)")
     return v / np.linalg.norm(v)
 
 
 def _u3(u3, name: str) -> np.ndarray:
     v = np.asarray(u3, dtype=float).reshape(-1)
-    if v.shape != (2,) or not np.all(np.isfinite(v)):
+    if v.shape != (2,) or not np.isfinite(v).all():
         raise RelativeOrientationError("bad_u3", f"{name} must be the finite affine image (u31, u32) of G3")
     if abs(v[0]) < 1e-9 or abs(v[1]) < 1e-9:
         raise RelativeOrientationError(
@@ -545,7 +545,7 @@ def _image_pair(u_left, u_right) -> tuple[np.ndarray, np.ndarray]:
     ur = np.asarray(u_right, dtype=float).reshape(-1, 2)
     if ul.shape != ur.shape:
         raise ValueError(f"u_left and u_right must have the same shape, got {ul.shape} and {ur.shape}")
-    if not (np.all(np.isfinite(ul)) and np.all(np.isfinite(ur))):
+    if not (np.isfinite(ul).all() and np.isfinite(ur).all()):
         raise ValueError("the image coordinates contain non-finite values")
     return ul, ur
 
@@ -623,10 +623,11 @@ def intersect(ro: RelativeOrientation, u_left, u_right) -> tuple[np.ndarray, np.
         y_bar[weak] = _intersect_svd(intersection_design(ro, ul[weak], ur[weak]))
     yt = y_bar.T
     algebraic = C[:, 0] + C[:, 1] * yt[0] + C[:, 2] * yt[1] + C[:, 3] * yt[2]  # (4, N)
-    w = top[::2, 0, None] + top[::2, 1, None] * yt[0] + top[::2, 2, None] * yt[1] + top[::2, 3, None] * yt[2]
+    m0 = top[::2, :, None]  # (2, 4, 1): the rows m_0 of the left and right M*
+    w = m0[:, 0] + m0[:, 1] * yt[0] + m0[:, 2] * yt[1] + m0[:, 3] * yt[2]
     s = np.maximum(np.abs(w), INFINITY_TOLERANCE)  # (2, N): left, right
     e = algebraic / s[[0, 0, 1, 1]]
-    residual = np.sqrt((e * e).mean(0))
+    residual = np.sqrt((e * e).sum(0) / 4)  # the mean of the four
     return y_bar, residual
 
 
