@@ -321,6 +321,48 @@ def test_solve_degenerate_object_configurations(tmp_path, capsys, kind, codes):
     expect_error(*in_process(capsys, "solve", "--points", csv, "--json")[:2], codes)
 
 
+def aerial_scene(seed: int, n: int = 40):
+    """A near-vertical aerial pair over gentle terrain (relief <= 5 % of the flying height), 0.2-1 px noise.
+
+    Returns ``(ids, roles, xl, xr, xl_true, xr_true)``; the first four points are G0..G3.
+    """
+    rng = np.random.default_rng(seed)
+    w, h = [(640, 480), (6000, 4500), (20000, 20000)][seed % 3]
+    f = rng.uniform(0.8, 2.0) * w
+    K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]])
+    height = 1000.0
+    foot = height * w / f
+    base, angle = foot * rng.uniform(0.3, 0.7), rng.uniform(-0.3, 0.3)
+    Cl = np.array([-base / 2 * np.cos(angle), -base / 2 * np.sin(angle), height])
+    Cr = -Cl * np.array([1, 1, -1]) + np.array([0, 0, rng.uniform(-20, 20)])
+    Cr[2] = height + rng.uniform(-20, 20)
+    Rl = _rotation(*rng.normal(0, np.radians(2), 2), rng.normal(0, 0.05)) @ _LOOK_DOWN
+    Rr = _rotation(*rng.normal(0, np.radians(2), 2), rng.normal(0, 0.05)) @ _LOOK_DOWN
+    X = np.column_stack([rng.uniform(-foot / 3, foot / 3, n), rng.uniform(-foot / 3 * h / w, foot / 3 * h / w, n),
+                         rng.uniform(0, height * 0.05, n)])
+    xl0, xr0 = _project(K, Rl, Cl, X), _project(K, Rr, Cr, X)
+    noise = rng.uniform(0.2, 1.0)
+    xl, xr = xl0 + rng.normal(0, noise, xl0.shape), xr0 + rng.normal(0, noise, xr0.shape)
+    return [f"p{i}" for i in range(n)], ["G0", "G1", "G2", "G3"] + [""] * (n - 4), xl, xr, xl0, xr0
+
+
+@pytest.mark.xfail(strict=True, reason="QA defect for the stereo owner: the noisy-plane escalation (fb392db) refuses "
+                                       "well-determined aerial pairs as coplanar_points / critical_surface")
+@pytest.mark.parametrize("seed", [40, 114])
+def test_solve_gentle_aerial_terrain_is_not_called_coplanar(seed):
+    """Off-plane parallax 4-45 px against 0.4-1 px noise: F fits the TRUE points to about the noise, so the pair is
+    solvable (at most a warning), not 'all points lie nearly in one plane'."""
+    from apdesk.core import correlation
+    from apdesk.core.stereo import solve_stereo
+
+    ids, roles, xl, xr, xl0, xr0 = aerial_scene(seed)
+    F = correlation.fundamental_from_pixels(xl, xr)
+    d_left, d_right = correlation.epipolar_distances(F, xl0, xr0)
+    assert np.sqrt(np.mean(np.r_[d_left, d_right] ** 2)) < 1.5  # the data do determine the epipolar geometry
+    solution = solve_stereo(ids, [r or None for r in roles], xl, xr)
+    assert solution, (solution.error_code, solution.error_message)
+
+
 def test_solve_all_points_identical_and_collinear_basic_points(tmp_path, capsys):
     ids, roles, xl, xr = stereo_scene(12)
     same = write(tmp_path / "same.csv", points_csv_text(ids, roles, np.full_like(xl, 20.0), np.full_like(xr, 30.0)))
