@@ -40,13 +40,13 @@ def test_paper_project_json_reproduces_Z_and_the_epipoles():
     assert out["ok"] is True and out["points_used"] == 14
     Z = np.array(out["Z"])
     assert Z[1, 0] == 1.0
-    np.testing.assert_allclose(Z, PAPER_Z, atol=1.5e-8)
-    np.testing.assert_allclose(out["epipole_left"]["affine"], (1.64746, -12.56421), atol=1e-5)
-    np.testing.assert_allclose(out["epipole_right"]["affine"], (1.61706, -12.00280), atol=1e-5)
+    np.testing.assert_allclose(Z, PAPER_Z, rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(out["epipole_left"]["affine"], (1.64746, -12.56421), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(out["epipole_right"]["affine"], (1.61706, -12.00280), rtol=0, atol=1e-5)
     assert np.linalg.norm(out["F"]) == pytest.approx(1.0)
     ro = out["relative_orientation"]
     np.testing.assert_allclose(ro["axis_point"], (-1.0, 0.5, 3.5))  # from the project's settings
-    np.testing.assert_allclose(ro["mu_left"], (0.6898293, 0.6898293, 0.6591033), atol=1.5e-7)
+    np.testing.assert_allclose(ro["mu_left"], (0.6898293, 0.6898293, 0.6591033), rtol=0, atol=1.5e-7)
     assert out["normal_case"]["z_N"] == pytest.approx(0.12145642, abs=1.5e-8)
 
 

@@ -220,10 +220,13 @@ PAPER_TABLE_I = {
     "14": (0.445151, 0.703229, 0.438360, 0.759137), "15": (0.550889, 1.008325, 0.552883, 0.991908),
     "16": (0.863630, 0.791564, 0.864893, 0.781163),
 }
-#: The display table of item i, 512 x 512 field (X'1, X'2, X''2, d), E44: d(1) = -45.7.
-PAPER_DISPLAY = {"1": (100.0, 100.0, 145.7, -45.7), "2": (171.2, 115.9, 53.2, 62.7), "4": (356.0, 100.0, 60.3, 39.7),
-                 "6": (210.9, 270.0, 320.9, -50.8), "8": (366.0, 316.4, 245.5, 70.9),
-                 "13": (149.9, 258.4, 259.4, -1.1), "16": (345.7, 302.6, 271.8, 30.8)}
+#: The display table of item i, 512 x 512 field (X'1, X'2, X''2, d), E44: d(1) = -45.7, E46: row labels.
+PAPER_DISPLAY = {"1": (100.0, 100.0, 145.7, -45.7), "2": (171.2, 115.9, 53.2, 62.7), "3": (265.5, 137.5, 120.8, 16.7),
+                 "4": (356.0, 100.0, 60.3, 39.7), "5": (131.1, 356.0, 401.7, -45.7), "6": (210.9, 270.0, 320.9, -50.8),
+                 "7": (288.2, 323.8, 354.0, -30.2), "8": (366.0, 316.4, 245.5, 70.9),
+                 "11": (102.0, 100.9, 144.4, -43.5), "12": (193.9, 129.2, 116.2, 13.1),
+                 "13": (149.9, 258.4, 259.4, -1.1), "14": (235.8, 280.0, 302.6, -22.6),
+                 "15": (272.4, 358.1, 352.4, 5.7), "16": (345.7, 302.6, 271.8, 30.8)}
 
 
 def test_paper_section_4_item_i_is_reproduced_through_the_export_pipeline():
@@ -241,10 +244,10 @@ def test_paper_section_4_item_i_is_reproduced_through_the_export_pipeline():
     pair = normal_case_pair_from_correlation(Z, xl[basic], xr[basic], (1100, 1100), (1100, 1100), ids, xl, xr,
                                              axis_point=pe.AXIS_POINT)
     assert pair, pair.error_message
-    assert np.allclose(pair.T_left, PAPER_T_LEFT, atol=1.5e-7)
-    assert np.allclose(pair.T_right, PAPER_T_RIGHT, atol=1.5e-7)
-    assert np.allclose(pair.A_left, PAPER_A_LEFT, atol=1.5e-6)
-    assert np.allclose(pair.A_right, PAPER_A_RIGHT, atol=1.5e-6)
+    assert np.abs(pair.T_left - PAPER_T_LEFT).max() < 1.5e-8  # 8 printed decimals
+    assert np.abs(pair.T_right - PAPER_T_RIGHT).max() < 1.5e-8
+    assert np.allclose(pair.A_left, PAPER_A_LEFT, rtol=0, atol=1.5e-6)
+    assert np.allclose(pair.A_right, PAPER_A_RIGHT, rtol=0, atol=1.5e-6)
     assert abs(pair.z_N - 0.12145642) < 1.5e-8
     assert np.allclose(pair.A_v_left, A_v_l) and np.allclose(pair.A_v_right, A_v_r)
     # the normal-case coordinates recovered from the exported homographies: M⁻¹ H = T A_v⁻¹ on 1-first pixels
@@ -252,10 +255,11 @@ def test_paper_section_4_item_i_is_reproduced_through_the_export_pipeline():
         q = np.column_stack([np.ones(len(x)), x]) @ (np.linalg.inv(M) @ one_first(H)).T
         uN = q[:, 1:] / q[:, :1]
         expected = np.array([PAPER_TABLE_I[i][col:col + 2] for i in ids])
-        assert np.allclose(uN, expected, atol=1.5e-6), side
+        assert np.allclose(uN, expected, rtol=0, atol=1.5e-6), side
     # exact data: all 14 points in the same row, and the display table of item i is in the JSON
     assert pair.vertical_parallax_px["max"] < 1e-6
     table = {row["id"]: row for row in pair.to_json_dict()["paper_display_table"]["rows"]}
+    assert set(PAPER_DISPLAY) <= set(table)
     for pid, (X1, X2l, X2r, d) in PAPER_DISPLAY.items():
         row = table[pid]
         assert abs(row["X_left"][0] - X1) < 0.06 and abs(row["X_right"][0] - X1) < 0.06
@@ -314,17 +318,17 @@ def test_paper_normal_case_model_items_h_and_i():
     assert pair, pair.error_message
     # item i: the normal-case bundles (3.3.8)-(3.3.9) for y_A = (-1, 0.5, 3.5), ERRATA E43 on the last digits
     model = pair.to_json_dict()["normal_case_model"]
-    assert np.allclose(model["mu_left"], [0.6952050, 0.6952050, 0.67074357], atol=1.5e-7)
-    assert np.allclose(model["mu_right"], [0.6952050, 0.6952050, 0.67074357], atol=1.5e-7)
+    for mu in (model["mu_left"], model["mu_right"]):  # 7, 7 and 8 printed decimals
+        assert np.all(np.abs(np.subtract(mu, [0.6952050, 0.6952050, 0.67074357])) < [1.5e-7, 1.5e-7, 1.5e-8])
     c_l, c_r = np.array(model["centre_left_h"]), np.array(model["centre_right_h"])
-    assert np.allclose(c_l[1:] / c_l[0], [-1.1281689, -0.2586740, 4.3209568], atol=1.5e-7)
-    assert np.allclose(c_r[1:] / c_r[0], [-0.9505164, 0.7929098, 3.1830440], atol=1.5e-7)
+    assert np.allclose(c_l[1:] / c_l[0], [-1.1281689, -0.2586740, 4.3209568], rtol=0, atol=1.5e-7)
+    assert np.allclose(c_r[1:] / c_r[0], [-0.9505164, 0.7929098, 3.1830440], rtol=0, atol=1.5e-7)
     # the relative model from the normal case (2.3.4): exact rays meet, basic points at their unit positions
     # (item h's equality with table e holds for the 3.2 normal case of item f, not for this one: ERRATA guide 8)
     y = {p["id"]: np.array(p["y_bar"]) for p in model["points"]}
     assert max(p["residual"] for p in model["points"]) < 1e-9
     for pid, unit in (("1", [0, 0, 0]), ("4", [1, 0, 0]), ("5", [0, 1, 0]), ("2", [0, 0, 1])):
-        assert np.allclose(y[pid], unit, atol=1e-9)
+        assert np.allclose(y[pid], unit, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("kind", ["vertical", "exact_vertical"])

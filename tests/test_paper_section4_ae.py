@@ -9,11 +9,26 @@ test_core_correlation.py), relative orientation (d) and the relative model (e).
 import numpy as np
 import pytest
 
-from apdesk.core import affine, correlation, epipoles, relative_orientation as rel
+from apdesk.core import affine, correlation, epipoles, projectivity, relative_orientation as rel
 from apdesk.demo import paper_example as pe
 from test_core_correlation import Z_ITEM_C
 
 TOL7 = 1.5e-7
+
+# the input data as printed in section 4 (items a and b): cartesian coordinates [m]
+CARTESIAN_A = {
+    "1": (292.50, 202.50, 120.00), "2": (435.00, 900.00, 990.00), "3": (660.00, 1537.50, 312.00),
+    "4": (577.50, 2295.00, 91.50), "5": (1537.50, 480.00, 772.50), "6": (1357.50, 1057.50, 138.00),
+    "7": (1717.50, 1695.00, 247.50), "8": (1462.50, 2115.00, 975.00), "11": (300.00, 225.00, 142.50),
+    "12": (532.50, 999.00, 517.50), "13": (1048.50, 684.00, 867.00), "14": (1359.00, 1267.50, 417.00),
+    "15": (1660.50, 1509.00, 799.50), "16": (1504.50, 2068.50, 648.00),
+}
+CARTESIAN_CENTRES = {"O'": (367.50, 1261.50, 3712.50), "O''": (1612.50, 1192.50, 3987.00)}
+# item b: R' (third row lost to OCR except its last two entries, E38) and R''
+R_LEFT_PRINTED = ((0.99564508, -0.09007407, 0.02403194), (0.09096120, 0.99509814, -0.03880383),
+                  (None, 0.04082082, 0.99895782))
+R_RIGHT_PRINTED = ((0.99817506, 0.05377542, -0.0274727873), (-0.05336033, 0.99845306, 0.0156255137),
+                   (0.02827056, -0.01413104, 0.9995004198))
 
 # item a (E36: point 6 y2 = 0.8081410; E37: y1 of O' and O'' negative)
 TABLE_A = {
@@ -99,6 +114,24 @@ def chain():
             "y_bar": dict(zip(ids, y_bar)), "residual": dict(zip(ids, residual)), "ids": ids}
 
 
+def test_the_demo_data_is_the_printed_input_of_section_4():
+    """The cartesian model and the orientations every other test starts from are the paper's, as printed."""
+    assert set(pe.OBJECT_XYZ) == set(CARTESIAN_A)
+    for pid, xyz in CARTESIAN_A.items():
+        assert tuple(pe.OBJECT_XYZ[pid]) == xyz, pid
+    assert tuple(pe.CENTRE_LEFT) == CARTESIAN_CENTRES["O'"]
+    assert tuple(pe.CENTRE_RIGHT) == CARTESIAN_CENTRES["O''"]
+    assert tuple(pe.AXIS_POINT) == (-1.0, 0.5, 3.5)  # item d
+    assert pe.BASIC_POINTS == {"G0": "1", "G1": "4", "G2": "5", "G3": "2"}  # item e: basic points 1-4-5-2
+    for R, printed in ((pe.ROTATION_LEFT, R_LEFT_PRINTED), (pe.ROTATION_RIGHT, R_RIGHT_PRINTED)):
+        for row, prow in zip(R, printed):
+            for value, p in zip(row, prow):
+                assert p is None or value == p
+    # E38: the lost r'31 is the first entry of row 1 x row 2 (to the 8 printed decimals)
+    assert abs(pe.ROTATION_LEFT[2, 0] - np.cross(pe.ROTATION_LEFT[0], pe.ROTATION_LEFT[1])[0]) < 1.5e-8
+    assert pe.ROTATION_LEFT[2, 0] == -0.02041892
+
+
 def test_item_a_object_affine_coordinates(chain):
     for pid, expected in TABLE_A.items():
         assert np.abs(chain["y"][pid] - expected).max() < TOL7, pid
@@ -112,7 +145,7 @@ def test_item_b_image_coordinates(chain):
     for mine, demo in ((chain["u_left"], left), (chain["u_right"], right)):
         assert set(mine) == set(demo)
         for pid in mine:
-            assert np.allclose(mine[pid], demo[pid], atol=1e-12), pid
+            assert np.allclose(mine[pid], demo[pid], rtol=0, atol=1e-12), pid
 
 
 def test_item_c_correlation_and_epipoles(chain):
@@ -151,13 +184,19 @@ def test_item_e_relative_model(chain):
 
 def test_item_e_transformation_to_the_affine_model(chain):
     """M̄ → M from the basic points 1-4-5-2 and point 13 maps every relative point to table a."""
-    projectivity = pytest.importorskip("apdesk.core.projectivity")
     ids5 = ["1", "4", "5", "2", "13"]
     fit = projectivity.projectivity_from_minimal_points(
         np.array([chain["y_bar"][i] for i in ids5]), np.array([chain["y"][i] for i in ids5]))
     assert fit, fit.error_message
-    # 9 printed decimals; the μ2 entries differ by 5.3e-9 (the author's arithmetic precision)
+    # 9 printed decimals. NOT within the errata's 1.5 units: entries (0,2), (2,2), (3,3) differ by up to
+    # 4.8e-9 (3.2 units of the last digit; no erratum covers this), see the TEST-AUDIT report.
     assert np.abs(fit.M_star - M_ITEM_E).max() < 6e-9
     mapped = projectivity.apply_projectivity(fit.M_star, np.array([chain["y_bar"][i] for i in chain["ids"]]))
     truth = np.array([chain["y"][i] for i in chain["ids"]])
     assert np.abs(mapped - truth).max() < 1e-9
+    # the right half of table e ("Transformation M-bar -> M") is table a again, point 6 printed correctly there
+    for pid, y in zip(chain["ids"], mapped):
+        assert np.abs(y - TABLE_A[pid]).max() < TOL7, pid
+    # the printed M applied to the printed relative model gives table a to the rounding of both tables
+    printed = projectivity.apply_projectivity(M_ITEM_E, np.array([TABLE_E[i] for i in TABLE_E]))
+    assert np.abs(printed - np.array([TABLE_A[i] for i in TABLE_E])).max() < TOL7

@@ -41,12 +41,12 @@ def example():
 
 def test_reference_orientation_reproduces_item_d(example):
     # the inputs of items f-i must be the paper's item d (within its printed digits)
-    np.testing.assert_allclose(example["mu_left"], [0.6898293, 0.6898293, 0.6591033], atol=1.5e-7)
+    np.testing.assert_allclose(example["mu_left"], [0.6898293, 0.6898293, 0.6591033], rtol=0, atol=1.5e-7)
     np.testing.assert_allclose(example["centre_left"], [-1.0679613, -0.2268166, 4.1115155],
-                               atol=1.5e-7)
-    np.testing.assert_allclose(example["mu_right"], [0.7086797, 0.6897404, 0.6803561], atol=1.5e-7)
+                               rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(example["mu_right"], [0.7086797, 0.6897404, 0.6803561], rtol=0, atol=1.5e-7)
     np.testing.assert_allclose(example["centre_right"], [-0.9762202, 0.7543148, 3.2860293],
-                               atol=1.5e-7)
+                               rtol=0, atol=1.5e-7)
 
 
 @pytest.fixture(scope="module")
@@ -59,15 +59,16 @@ def first(example):
 def test_item_f_normal_case_by_orientation(first):
     assert first, first.error_message
     assert first.method == "3.2"
-    np.testing.assert_allclose(first.uN3_left, [0.2718578, 0.0619863], atol=1.5e-7)
-    np.testing.assert_allclose(first.mu_N, [0.6942287, 0.7453105, 0.6633067], atol=1.5e-7)
+    np.testing.assert_allclose(first.uN3_left, [0.2718578, 0.0619863], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(first.mu_N, [0.6942287, 0.7453105, 0.6633067], rtol=0, atol=1.5e-7)
     # w'0 of (3.2.9): at infinity, w01, w02 as printed
-    np.testing.assert_allclose(first.w_left, [0.0, -0.0630909, 0.5165610], atol=1.5e-7)
+    np.testing.assert_allclose(first.w_left, [0.0, -0.0630909, 0.5165610], rtol=0, atol=1.5e-7)
     assert first.z_N == pytest.approx(0.1221364, abs=1.5e-7)
     # ERRATA E41: these are the coordinates of G''3 from (3.2.8)
-    np.testing.assert_allclose(first.uN3_right, [0.3109314, -0.2579313], atol=1.5e-7)
-    # the paper's check: μ''_N from the right centre by (1.3.5) equals μ'_N
-    np.testing.assert_allclose(first.mu_N_right, first.mu_N, atol=1e-9)
+    np.testing.assert_allclose(first.uN3_right, [0.3109314, -0.2579313], rtol=0, atol=1.5e-7)
+    # the paper's check: μ''_N from the right centre by (1.3.5) equals μ'_N (both printed alike)
+    np.testing.assert_allclose(first.mu_N_right, [0.6942287, 0.7453105, 0.6633067], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(first.mu_N_right, first.mu_N, rtol=0, atol=1e-9)
 
 
 def test_item_f_alternative_routes_of_32_agree(example, first):
@@ -81,13 +82,13 @@ def test_item_f_alternative_routes_of_32_agree(example, first):
     M = np.array([[1.0, zN],
                   [yA[0] / yr[0] * yr0 - yA0, yA[1] / yr[1] * yr0 - yA0]])
     rhs = np.array([a + zN * b, yA[2] / yr[2] * yr0 - yA0])
-    np.testing.assert_allclose(np.linalg.solve(M, rhs), first.uN3_right, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.solve(M, rhs), first.uN3_right, rtol=0, atol=1e-12)
 
 
 def test_item_f_from_the_relative_orientation_object(example, first):
     r = nc.normal_case_from_orientation(example["ro"])
     assert r.z_N == pytest.approx(first.z_N, abs=1e-14)
-    np.testing.assert_allclose(r.T_right, first.T_right, atol=1e-14)
+    np.testing.assert_allclose(r.T_right, first.T_right, rtol=0, atol=1e-14)
 
 
 def test_item_f_axis_point_is_only_a_base_direction(example, first):
@@ -95,14 +96,14 @@ def test_item_f_axis_point_is_only_a_base_direction(example, first):
     other = nc.normal_case_by_orientation(example["centre_left"], example["centre_right"],
                                           example["u3l"], example["u3r"])
     assert other.z_N == pytest.approx(first.z_N, abs=1e-9)
-    np.testing.assert_allclose(other.T_right, first.T_right, atol=1e-9)
+    np.testing.assert_allclose(other.T_right, first.T_right, rtol=0, atol=1e-9)
 
 
 def test_item_g_matrices(first):
     np.testing.assert_allclose(first.T_left, [[1, 0.0063775, 0.0804274], [0, 1.0063775, 0],
-                                              [0, 0, 1.0804274]], atol=1.5e-7)
+                                              [0, 0, 1.0804274]], rtol=0, atol=1.5e-7)
     np.testing.assert_allclose(first.T_right, [[1, -0.0203914, 0.0805667], [0, 0.9796086, 0],
-                                               [0, 0, 1.0805667]], atol=1.5e-7)
+                                               [0, 0, 1.0805667]], rtol=0, atol=1.5e-7)
 
 
 ITEM_G_TABLE = np.array([  # u'N1, u'N2, u''N1, u''N2 for TABLE_IDS
@@ -126,11 +127,11 @@ ITEM_G_TABLE = np.array([  # u'N1, u'N2, u''N1, u''N2 for TABLE_IDS
 def test_item_g_transformed_coordinates(example, first):
     uNl = nc.normal_case_coordinates(first.T_left, example["ul"])
     uNr = nc.normal_case_coordinates(first.T_right, example["ur"])
-    np.testing.assert_allclose(np.column_stack([uNl, uNr]), ITEM_G_TABLE, atol=1.5e-8)
+    np.testing.assert_allclose(np.column_stack([uNl, uNr]), ITEM_G_TABLE, rtol=0, atol=1.5e-8)
     # control: the correlation of points 1-8 of the normal-case images is Z_N (3.2.1)
     ZN = correlation_from_eight_points(uNl[:8], uNr[:8])
-    np.testing.assert_allclose(ZN, nc.normal_case_correlation(0.1221364), atol=1.5e-7)
-    np.testing.assert_allclose(ZN, first.Z_N, atol=1e-9)
+    np.testing.assert_allclose(ZN, nc.normal_case_correlation(0.1221364), rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(ZN, first.Z_N, rtol=0, atol=1e-9)
 
 
 ITEM_E_MODEL = {  # relative model ȳ of item e (also the table after item g)
@@ -156,11 +157,11 @@ def test_item_h_model_from_first_normal_case_equals_direct_model(example, first)
         u3_left=first.uN3_left, u3_right=first.uN3_right)
     y_normal, res = intersect(normal, uNl, uNr)
     expected = np.array([ITEM_E_MODEL[i] for i in TABLE_IDS])
-    np.testing.assert_allclose(y_normal, expected, atol=1.5e-7)
+    np.testing.assert_allclose(y_normal, expected, rtol=0, atol=1.5e-7)
     assert res.max() < 1e-9
     # ... and "exactly" the direct relative model from the original images (item d orientation)
     y_direct, _ = intersect(ro, example["ul"], example["ur"])
-    np.testing.assert_allclose(y_normal, y_direct, atol=1e-10)
+    np.testing.assert_allclose(y_normal, y_direct, rtol=0, atol=1e-10)
 
 
 @pytest.fixture(scope="module")
@@ -173,12 +174,12 @@ def test_item_i_parameters(second):
     assert second, second.error_message
     assert second.z_N == pytest.approx(0.12145642, abs=1.5e-8)
     # ERRATA E42: the printed τ'2, τ''1, τ''2 contradict the first rows of T', T''
-    np.testing.assert_allclose(second.tau_left, [1.0, 1.07959116], atol=1.5e-8)
-    np.testing.assert_allclose(second.tau_right, [0.97340074, 1.07973035], atol=1.5e-8)
+    np.testing.assert_allclose(second.tau_left, [1.0, 1.07959116], rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(second.tau_right, [0.97340074, 1.07973035], rtol=0, atol=1.5e-8)
     np.testing.assert_allclose(second.T_left, [[1, 0, 0.07959116], [0, 1, 0], [0, 0, 1.07959116]],
-                               atol=1.5e-8)
+                               rtol=0, atol=1.5e-8)
     np.testing.assert_allclose(second.T_right, [[1, -0.02659926, 0.07973035], [0, 0.97340074, 0],
-                                                [0, 0, 1.07973035]], atol=1.5e-8)
+                                                [0, 0, 1.07973035]], rtol=0, atol=1.5e-8)
     assert second.residual < 1e-12
 
 
@@ -188,8 +189,8 @@ def test_item_i_from_printed_Z():
                   [0.13112327, -0.08096187, 0.00001691]])
     r = nc.normal_case_direct(Z)
     assert r.z_N == pytest.approx(0.12145642, abs=1e-7)
-    np.testing.assert_allclose(r.tau_left, [1.0, 1.07959116], atol=1e-7)
-    np.testing.assert_allclose(r.tau_right, [0.97340074, 1.07973035], atol=1e-7)
+    np.testing.assert_allclose(r.tau_left, [1.0, 1.07959116], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(r.tau_right, [0.97340074, 1.07973035], rtol=0, atol=1e-7)
 
 
 def test_item_i_both_normal_cases_differ_by_one_plane_projectivity(example, first, second):
@@ -198,7 +199,7 @@ def test_item_i_both_normal_cases_differ_by_one_plane_projectivity(example, firs
     assert mismatch < 1e-9
     chi10 = first.tau_left[0]
     assert chi10 == pytest.approx(1.0063775, abs=1.5e-7)
-    np.testing.assert_allclose(H, nc.normal_case_transform([1 / chi10, 0.99922601]), atol=1.5e-8)
+    np.testing.assert_allclose(H, nc.normal_case_transform([1 / chi10, 0.99922601]), rtol=0, atol=1.5e-8)
     # the τ'1 = 1 "because u'N31 = u'31" claim of 3.3 does not hold (E32)
     uN3 = nc.normal_case_coordinates(second.T_left, example["u3l"])[0]
     assert uN3[0] == pytest.approx(0.2706142, abs=1.5e-7)
@@ -249,11 +250,11 @@ def second_coordinates(example, second):
 
 def test_item_i_table_of_normal_case_coordinates(second, second_coordinates):
     uNl, uNr = second_coordinates
-    np.testing.assert_allclose(np.column_stack([uNl, uNr]), ITEM_I_TABLE, atol=1.5e-6)
+    np.testing.assert_allclose(np.column_stack([uNl, uNr]), ITEM_I_TABLE, rtol=0, atol=1.5e-6)
     # ERRATA E45: z_N is exactly 0.12145642 for every non-basic point (no vertical parallax)
     moving = np.abs(uNl[:, 1] - uNr[:, 1]) > 1e-3
     per_point = -(uNl[moving, 0] - uNr[moving, 0]) / (uNl[moving, 1] - uNr[moving, 1])
-    np.testing.assert_allclose(per_point, 0.12145642, atol=1.5e-8)
+    np.testing.assert_allclose(per_point, 0.12145642, rtol=0, atol=1.5e-8)
 
 
 def test_item_i_model_from_normal_case(example, second):
@@ -262,10 +263,11 @@ def test_item_i_model_from_normal_case(example, second):
     model = nc.model_from_normal_case(second.z_N, uN3l, uN3r, AXIS_POINT)
     assert model, model.error_message
     # (3.3.8), (3.3.9); ERRATA E43 (last digits of y''03 and μ''N3)
-    np.testing.assert_allclose(model.mu_left, [0.6952050, 0.6952050, 0.67074357], atol=1.5e-8)
-    np.testing.assert_allclose(model.mu_right, [0.6952050, 0.6952050, 0.67074357], atol=1.5e-8)
-    np.testing.assert_allclose(model.centre_left, [-1.1281689, -0.2586740, 4.3209568], atol=1.5e-7)
-    np.testing.assert_allclose(model.centre_right, [-0.9505164, 0.7929098, 3.1830440], atol=1.5e-7)
+    # μ_N1 = μ_N2 printed to 7 decimals, μ_N3 to 8
+    for mu in (model.mu_left, model.mu_right):
+        assert np.all(np.abs(mu - [0.6952050, 0.6952050, 0.67074357]) < [1.5e-7, 1.5e-7, 1.5e-8]), mu
+    np.testing.assert_allclose(model.centre_left, [-1.1281689, -0.2586740, 4.3209568], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(model.centre_right, [-0.9505164, 0.7929098, 3.1830440], rtol=0, atol=1.5e-7)
 
 
 def test_item_i_model_is_projectively_the_direct_model(example, second, second_coordinates):
@@ -287,16 +289,16 @@ def test_item_i_model_is_projectively_the_direct_model(example, second, second_c
     d = Ye[k13] / Yb[k13]
     mapped = Yb * d
     mapped = mapped[:, 1:] / mapped.sum(1, keepdims=True)
-    np.testing.assert_allclose(mapped, expected, atol=1e-10)
-    np.testing.assert_allclose(mapped, [ITEM_E_MODEL[i] for i in TABLE_IDS], atol=1.5e-7)
+    np.testing.assert_allclose(mapped, expected, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(mapped, [ITEM_E_MODEL[i] for i in TABLE_IDS], rtol=0, atol=1.5e-7)
 
 
 def test_item_i_output_affine_transforms(second):
     # (3.4.1), Table 3.4 with E34/E35 (the paper's g_N family)
     Al = nc.output_affine_transform(second.z_N, second.tau_left)
     Ar = nc.output_affine_transform(second.z_N, second.tau_right)
-    np.testing.assert_allclose(Al, [[1, 0, 0], [0, 1, 0.121456], [0, 0, 1]], atol=1.5e-6)
-    np.testing.assert_allclose(Ar, [[1, 0, 0], [0, 1, 0.121456], [0, -0.333615, 1]], atol=1.5e-6)
+    np.testing.assert_allclose(Al, [[1, 0, 0], [0, 1, 0.121456], [0, 0, 1]], rtol=0, atol=1.5e-6)
+    np.testing.assert_allclose(Ar, [[1, 0, 0], [0, 1, 0.121456], [0, -0.333615, 1]], rtol=0, atol=1.5e-6)
     # E35: the true vanishing-line direction differs (-0.370058), not used by the paper
     Av = nc.output_affine_transform(second.z_N, second.tau_right, frame="vanishing_line")
     assert Av[2, 1] == pytest.approx(-0.370058, abs=1.5e-6)
@@ -309,7 +311,7 @@ def test_item_i_display_table(second, second_coordinates):
     # ERRATA E44: the shift making the mean parallax of the 14 points zero is 45.70
     assert table.shift == pytest.approx(45.70, abs=0.006)
     got = np.column_stack([table.X_left, table.X_right, table.parallax])
-    np.testing.assert_allclose(got, ITEM_I_DISPLAY, atol=0.06)
+    np.testing.assert_allclose(got, ITEM_I_DISPLAY, rtol=0, atol=0.06)
     assert table.parallax[0] == pytest.approx(-45.7, abs=0.06)
     # x'1 = x''1: no vertical parallax after (3.4.1)
-    np.testing.assert_allclose(table.X_left[:, 0], table.X_right[:, 0], atol=1e-9)
+    np.testing.assert_allclose(table.X_left[:, 0], table.X_right[:, 0], rtol=0, atol=1e-9)
