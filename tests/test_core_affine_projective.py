@@ -15,10 +15,10 @@ def test_object_affine_round_trip_and_matrix():
     A_X = affine.object_affine_transform(*basic)
     # (1.4.4): X_Gi = A_X e_i
     e = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [1, 0, 1, 0], [1, 0, 0, 1]], float)
-    assert np.allclose((A_X @ e.T).T[:, 1:], basic, atol=1e-12)
+    assert np.allclose((A_X @ e.T).T[:, 1:], basic, rtol=0, atol=1e-12)
     X = np.array(list(pe.OBJECT_XYZ.values()))
     y = affine.object_affine_from_cartesian(X, basic)
-    assert np.allclose(affine.cartesian_from_object_affine(y, basic), X, atol=1e-9)
+    assert np.allclose(affine.cartesian_from_object_affine(y, basic), X, rtol=0, atol=1e-9)
 
 
 def test_image_affine_matrix_E11_and_round_trip():
@@ -26,14 +26,14 @@ def test_image_affine_matrix_E11_and_round_trip():
     A_v = affine.image_affine_transform(*g)
     # the basic points map to (0,0), (1,0), (0,1) and back
     u = affine.image_affine_from_pixels(g, *g)
-    assert np.allclose(u, [[0, 0], [1, 0], [0, 1]], atol=1e-12)
+    assert np.allclose(u, [[0, 0], [1, 0], [0, 1]], rtol=0, atol=1e-12)
     assert np.allclose(A_v[1:, 1], g[1] - g[0]) and np.allclose(A_v[1:, 2], g[2] - g[0])
     rng = np.random.default_rng(3)
     pts = rng.uniform(-500, 1500, (50, 2))
     uu = affine.image_affine_from_pixels(pts, *g)
-    assert np.allclose(affine.pixels_from_image_affine(uu, *g), pts, atol=1e-9)
+    assert np.allclose(affine.pixels_from_image_affine(uu, *g), pts, rtol=0, atol=1e-9)
     v = np.column_stack([np.ones(50), uu]) @ A_v.T
-    assert np.allclose(v[:, 1:], pts, atol=1e-9)
+    assert np.allclose(v[:, 1:], pts, rtol=0, atol=1e-9)
 
 
 def test_image_affine_matches_paper_image_frame():
@@ -42,7 +42,7 @@ def test_image_affine_matches_paper_image_frame():
     frame = [left_xy[pe.BASIC_POINTS[g]] for g in ("G0", "G1", "G2")]
     ids = list(pe.OBJECT_XYZ)
     u = affine.image_affine_from_pixels(np.array([left_xy[i] for i in ids]), *frame)
-    assert np.allclose(u, np.array([left_u[i] for i in ids]), atol=1e-12)
+    assert np.allclose(u, np.array([left_u[i] for i in ids]), rtol=0, atol=1e-12)
 
 
 def test_degenerate_frames_are_rejected():
@@ -64,18 +64,18 @@ def test_closed_forms_against_linear_algebra():
     y0, u3 = _true_left_camera()
     mu = projective.mu_from_centre(y0, u3)
     P_star = projective.P_star_from_mu(mu, u3)
-    assert np.allclose(projective.P_star_from_centre(y0, u3), P_star, atol=1e-12)
+    assert np.allclose(projective.P_star_from_centre(y0, u3), P_star, rtol=0, atol=1e-12)
     assert abs(projective.delta(mu, u3) - np.linalg.det(P_star)) < 1e-12
     assert abs(projective.delta_from_centre(y0, u3) - np.linalg.det(P_star)) < 1e-12
     P_inv = np.linalg.inv(P_star)
-    assert np.allclose(projective.P_from_mu(mu, u3), P_inv, atol=1e-12)
-    assert np.allclose(projective.P_from_centre(y0, u3), P_inv, atol=1e-12)
-    assert np.allclose(projective.centre_from_mu(mu, u3), y0, atol=1e-12)
+    assert np.allclose(projective.P_from_mu(mu, u3), P_inv, rtol=0, atol=1e-12)
+    assert np.allclose(projective.P_from_centre(y0, u3), P_inv, rtol=0, atol=1e-12)
+    assert np.allclose(projective.centre_from_mu(mu, u3), y0, rtol=0, atol=1e-12)
     M = projective.M_star_from_mu(mu, u3)
-    assert np.allclose(projective.centre_from_M_star(M), y0, atol=1e-12)
-    assert np.allclose(projective.M_star_from_P_star(P_star, y0), M, atol=1e-12)
+    assert np.allclose(projective.centre_from_M_star(M), y0, rtol=0, atol=1e-12)
+    assert np.allclose(projective.M_star_from_P_star(P_star, y0), M, rtol=0, atol=1e-12)
     # (1.3.4): P* y0 = (-1, 0, 0)
-    assert np.allclose(P_star @ y0, [-1, 0, 0], atol=1e-12)
+    assert np.allclose(P_star @ y0, [-1, 0, 0], rtol=0, atol=1e-12)
 
 
 def test_core_projects_the_example_points():
@@ -89,25 +89,25 @@ def test_core_projects_the_example_points():
     assert np.abs(u - np.array([left[i] for i in ids])).max() < 1e-9
     # the basic points project to e'_j (E04): (0,0), (1,0), (0,1), u3
     e = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
-    assert np.allclose(projective.project_to_image(M, e), [[0, 0], [1, 0], [0, 1], u3], atol=1e-12)
+    assert np.allclose(projective.project_to_image(M, e), [[0, 0], [1, 0], [0, 1], u3], rtol=0, atol=1e-12)
 
 
 def test_base_and_reciprocal_vectors_E01_E03():
     y0, u3 = _true_left_camera()
     P = projective.P_from_centre(y0, u3)
     B = projective.base_from_P(P)
-    assert np.allclose(B @ projective.U, P, atol=1e-12)
+    assert np.allclose(B @ projective.U, P, rtol=0, atol=1e-12)
     B_star = projective.reciprocal_vectors(B)
-    assert np.allclose(B_star @ B, np.eye(3), atol=1e-12)
+    assert np.allclose(B_star @ B, np.eye(3), rtol=0, atol=1e-12)
     # P* = U* B* (1.1.5)
-    assert np.allclose(projective.U_STAR @ B_star, np.linalg.inv(P), atol=1e-10)
+    assert np.allclose(projective.U_STAR @ B_star, np.linalg.inv(P), rtol=0, atol=1e-10)
 
 
 def test_centre_at_infinity_and_restrictions():
     u3 = np.array([0.3, 0.2])
     M = projective.M_star_from_mu([1.0, 1.0, 1.0], u3)  # Δ = 0: parallel projection
     c = projective.centre_homogeneous_from_M_star(M)
-    assert abs(c[0]) < 1e-12 and np.allclose(M @ c, 0, atol=1e-12)
+    assert abs(c[0]) < 1e-12 and np.allclose(M @ c, 0, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="infinity"):
         projective.centre_from_M_star(M)
     with pytest.raises(ValueError):

@@ -132,8 +132,8 @@ def test_table_2_2_rows_of_the_basic_points():
     A8, a = correlation.design_matrix_eight(ul, ur)
     rows = [0, 3, 4]  # points 1, 4, 5 = G0, G1, G2
     A8, a = A8[rows], a[rows]
-    assert np.allclose(A8, [[1, 0, 0, 0, 0, 0, 0, 0], [1, 1, 0, 1, 0, 0, 0, 0], [1, 0, 1, 0, 0, 1, 0, 1]], atol=1e-12)
-    assert np.allclose(a, [0, -1, 0], atol=1e-12)
+    assert np.allclose(A8, [[1, 0, 0, 0, 0, 0, 0, 0], [1, 1, 0, 1, 0, 0, 0, 0], [1, 0, 1, 0, 0, 1, 0, 1]], rtol=0, atol=1e-12)
+    assert np.allclose(a, [0, -1, 0], rtol=0, atol=1e-12)
 
 
 def test_item_c_epipoles():
@@ -145,8 +145,8 @@ def test_item_c_epipoles():
     ul, ur = _paper_points()
     Z = correlation.correlation_from_eight_points(ul, ur)
     w_l, w_r = epipoles.epipoles_from_correlation(Z)
-    assert np.allclose(w_l[1:], left["O''"], atol=1e-9)
-    assert np.allclose(w_r[1:], right["O'"], atol=1e-9)
+    assert np.allclose(w_l[1:], left["O''"], rtol=0, atol=1e-9)
+    assert np.allclose(w_r[1:], right["O'"], rtol=0, atol=1e-9)
 
 
 def test_closed_form_epipoles_E18_E19_match_svd():
@@ -154,7 +154,7 @@ def test_closed_form_epipoles_E18_E19_match_svd():
     Z = correlation.correlation_from_eight_points(ul, ur)
     cl, cr = epipoles.epipoles_closed_form(Z)
     w_l, w_r = epipoles.epipoles_from_correlation(Z)
-    assert np.allclose(cl, w_l[1:], atol=1e-10) and np.allclose(cr, w_r[1:], atol=1e-10)
+    assert np.allclose(cl, w_l[1:], rtol=0, atol=1e-10) and np.allclose(cr, w_r[1:], rtol=0, atol=1e-10)
     # the corrected forms written in the (2.2.3) parameters
     z11, z12, z20, z21, z22 = Z[1, 1], Z[1, 2], Z[2, 0], Z[2, 1], Z[2, 2]
     D = z11 * z22 - z12 * z21
@@ -177,7 +177,7 @@ def test_epipolar_lines_affine_2_2_5():
     z = Z_ITEM_C
     u1, u2 = ul[5]
     assert np.allclose(h_right[5], [u1 + z[2, 0] * u2, -1 - z[1, 1] + z[1, 1] * u1 + z[2, 1] * u2,
-                                    -z[2, 0] - z[2, 2] + z[1, 2] * u1 + z[2, 2] * u2], atol=1e-7)
+                                    -z[2, 0] - z[2, 2] + z[1, 2] * u1 + z[2, 2] * u2], rtol=0, atol=1e-7)
     w_l, w_r = epipoles.epipoles_from_correlation(Z_ITEM_C)
     assert np.abs(h_right @ w_r).max() < 1e-6 and np.abs(h_left @ w_l).max() < 1e-6
     assert epipoles.epipolar_line_in_right(Z_ITEM_C, ul[0]).shape == (3,)

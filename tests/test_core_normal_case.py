@@ -83,13 +83,13 @@ def _assert_normal(result, s, atol=1e-9):
     uNl = nc.normal_case_coordinates(result.T_left, s["ul"])
     uNr = nc.normal_case_coordinates(result.T_right, s["ur"])
     zN = result.z_N
-    np.testing.assert_allclose(uNl[:, 0] + zN * uNl[:, 1], uNr[:, 0] + zN * uNr[:, 1], atol=atol)
+    np.testing.assert_allclose(uNl[:, 0] + zN * uNl[:, 1], uNr[:, 0] + zN * uNr[:, 1], rtol=0, atol=atol)
     M = result.T_left.T @ nc.normal_case_correlation(zN) @ result.T_right
     Z = s["Z"]
     scale = np.sum(M * Z) / np.sum(Z * Z)
-    np.testing.assert_allclose(scale * Z, M, atol=atol * np.abs(M).max())
+    np.testing.assert_allclose(scale * Z, M, rtol=0, atol=atol * np.abs(M).max())
     # the basic points stay where they are
-    np.testing.assert_allclose(uNl[:3], [[0, 0], [1, 0], [0, 1]], atol=1e-12)
+    np.testing.assert_allclose(uNl[:3], [[0, 0], [1, 0], [0, 1]], rtol=0, atol=1e-12)
     return uNl, uNr
 
 
@@ -137,8 +137,8 @@ def test_direct_method_is_independent_of_scale_and_sign_of_Z(factor):
     ref = nc.normal_case_direct(s["Z"] / s["Z"][1, 0])
     r = nc.normal_case_direct(factor * s["Z"])
     assert r.z_N == pytest.approx(ref.z_N, rel=1e-10)
-    np.testing.assert_allclose(r.T_left, ref.T_left, atol=1e-10)
-    np.testing.assert_allclose(r.T_right, ref.T_right, atol=1e-10)
+    np.testing.assert_allclose(r.T_left, ref.T_left, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(r.T_right, ref.T_right, rtol=0, atol=1e-10)
     assert r.tau_left[0] == 1.0
 
 
@@ -158,8 +158,8 @@ def test_direct_method_with_epipoles_near_infinity(eps):
 def test_normal_case_correlation_is_its_own_normal_case():
     r = nc.normal_case_direct(nc.normal_case_correlation(0.37))
     assert r.z_N == pytest.approx(0.37, abs=1e-14)
-    np.testing.assert_allclose(r.T_left, np.eye(3), atol=1e-14)
-    np.testing.assert_allclose(r.T_right, np.eye(3), atol=1e-14)
+    np.testing.assert_allclose(r.T_left, np.eye(3), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(r.T_right, np.eye(3), rtol=0, atol=1e-14)
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -172,8 +172,8 @@ def test_direct_method_recovers_a_synthetic_decomposition(seed):
     Z = nc.normal_case_transform(tl).T @ nc.normal_case_correlation(zN) @ nc.normal_case_transform(tr)
     r = nc.normal_case_direct(rng.uniform(-5, 5) * Z)
     assert r.z_N == pytest.approx(zN, abs=1e-12)
-    np.testing.assert_allclose(r.tau_left, tl, atol=1e-12)
-    np.testing.assert_allclose(r.tau_right, tr, atol=1e-12)
+    np.testing.assert_allclose(r.tau_left, tl, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.tau_right, tr, rtol=0, atol=1e-12)
     assert r.residual < 1e-13
 
 
@@ -229,7 +229,7 @@ def test_non_finite_input_gives_a_failed_result_not_nan():
 def test_tau_from_fourth_point_maps_G3():
     u3, uN3 = np.array([0.31, 0.22]), np.array([0.28, 0.35])
     T = nc.normal_case_transform(nc.tau_from_fourth_point(u3, uN3))
-    np.testing.assert_allclose(nc.normal_case_coordinates(T, u3)[0], uN3, atol=1e-14)
+    np.testing.assert_allclose(nc.normal_case_coordinates(T, u3)[0], uN3, rtol=0, atol=1e-14)
     with pytest.raises(ValueError, match="restriction a"):
         nc.tau_from_fourth_point([0.0, 0.3], uN3)
 
@@ -251,12 +251,12 @@ def test_method_32_with_the_true_centres(seed):
     assert r.method == "3.2"
     _assert_normal(r, s, atol=1e-8)
     assert r.uN3_left[0] == pytest.approx(s["ul"][3, 0], abs=1e-14)  # u'N31 = u'31
-    np.testing.assert_allclose(r.mu_N_right, r.mu_N, atol=1e-9)        # μ''_N = μ'_N
+    np.testing.assert_allclose(r.mu_N_right, r.mu_N, rtol=0, atol=1e-9)        # μ''_N = μ'_N
     assert abs(r.w_left[0]) < 1e-9 * np.linalg.norm(r.w_left)          # epipole at infinity
     # E32: the two normal cases differ by one plane projectivity
     H, mismatch = nc.normal_plane_projectivity(r, nc.normal_case_direct(s["Z"]))
     assert mismatch < 1e-8
-    np.testing.assert_allclose(H[1:, 0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(H[1:, 0], 0.0, rtol=0, atol=1e-9)
 
 
 def test_method_32_with_a_centre_at_infinity():
@@ -303,10 +303,10 @@ def test_model_from_direct_normal_case_is_the_object_up_to_a_projectivity(rectif
     yA = 0.3 * s["centre_left"] + 0.7 * s["centre_right"] + np.array([0.0, 0.0, 0.5])
     model = nc.model_from_normal_case(r.z_N, uNl[3], uNr[3], yA)
     assert model, model.error_message
-    np.testing.assert_allclose(model.mu_left, model.mu_right, atol=1e-9)  # μ'_N = μ''_N
+    np.testing.assert_allclose(model.mu_left, model.mu_right, rtol=0, atol=1e-9)  # μ'_N = μ''_N
     y, res = nc.reconstruct_from_normal_case(model, uNl, uNr)
     assert res.max() < 1e-9
-    np.testing.assert_allclose(_projectively_equal(y, s["y"]), s["y"], atol=1e-8)
+    np.testing.assert_allclose(_projectively_equal(y, s["y"]), s["y"], rtol=0, atol=1e-8)
 
 
 def test_model_from_normal_case_with_a_centre_at_infinity():
@@ -332,7 +332,7 @@ def test_model_from_normal_case_with_a_centre_at_infinity():
     uNl = nc.normal_case_coordinates(r.T_left, s["ul"])
     uNr = nc.normal_case_coordinates(r.T_right, s["ur"])
     y, res = nc.reconstruct_from_normal_case(model, uNl, uNr)
-    np.testing.assert_allclose(_projectively_equal(y, s["y"]), s["y"], atol=1e-7)
+    np.testing.assert_allclose(_projectively_equal(y, s["y"]), s["y"], rtol=0, atol=1e-7)
 
 
 def test_model_from_normal_case_rejects_an_axis_point_in_the_basic_plane():
@@ -352,7 +352,7 @@ def test_output_affine_transform_frame_of_table_34():
     }
     for name, (uN, x) in corners.items():
         got = A @ np.r_[1.0, uN]
-        np.testing.assert_allclose(got[1:], x, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(got[1:], x, rtol=0, atol=1e-12, err_msg=name)
 
 
 def test_output_affine_transform_degenerate_frames_stay_regular():
@@ -371,7 +371,7 @@ def test_display_table_has_no_vertical_parallax_and_zero_mean_parallax():
     uNr = nc.normal_case_coordinates(r.T_right, s["ur"])
     t = nc.display_table(nc.output_affine_transform(r.z_N, r.tau_left),
                          nc.output_affine_transform(r.z_N, r.tau_right), uNl, uNr)
-    np.testing.assert_allclose(t.X_left[:, 0], t.X_right[:, 0], atol=1e-9)
+    np.testing.assert_allclose(t.X_left[:, 0], t.X_right[:, 0], rtol=0, atol=1e-9)
     assert abs(t.parallax.mean()) < 1e-9
     np.testing.assert_allclose(t.X_left[0], [100.0, 100.0])
     t2 = nc.display_table(np.eye(3), np.eye(3), uNl, uNr, shift=5.0)

@@ -79,7 +79,7 @@ def test_pixel_affine_round_trip(corners, seed):
     pts = np.random.default_rng(seed).uniform(-3000, 3000, (20, 2))
     u = affine.image_affine_from_pixels(pts, *g)
     back = affine.pixels_from_image_affine(u, *g)
-    assert np.allclose(back, pts, atol=1e-6 * (1 + np.abs(pts).max()))
+    assert np.allclose(back, pts, rtol=0, atol=1e-6 * (1 + np.abs(pts).max()))
 
 
 @FAST
@@ -90,9 +90,9 @@ def test_P_P_star_is_identity(mu, u3):
     if abs(d) < 1e-6:
         return  # centre (nearly) at infinity: P does not exist
     P = projective.P_from_mu(mu, u3)
-    assert np.allclose(P @ Ps, np.eye(3), atol=1e-9 * max(1.0, np.abs(P).max()))
+    assert np.allclose(P @ Ps, np.eye(3), rtol=0, atol=1e-9 * max(1.0, np.abs(P).max()))
     y0 = projective.centre_from_mu(mu, u3)
-    assert np.allclose(projective.M_star_from_mu(mu, u3) @ np.r_[1.0, y0], 0, atol=1e-9 * (1 + np.abs(y0).max()))
+    assert np.allclose(projective.M_star_from_mu(mu, u3) @ np.r_[1.0, y0], 0, rtol=0, atol=1e-9 * (1 + np.abs(y0).max()))
     if min(abs(y0).min(), abs(1 - y0.sum())) > 1e-6:
         assert np.allclose(projective.mu_from_centre(y0, u3), mu, rtol=1e-7)
-        assert np.allclose(projective.P_from_centre(y0, u3) @ Ps, np.eye(3), atol=1e-7 * max(1.0, np.abs(P).max()))
+        assert np.allclose(projective.P_from_centre(y0, u3) @ Ps, np.eye(3), rtol=0, atol=1e-7 * max(1.0, np.abs(P).max()))

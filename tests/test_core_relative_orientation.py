@@ -77,8 +77,8 @@ def test_bundles_project_axis_point_and_centres_to_the_epipoles():
         assert np.linalg.norm(np.cross(h / np.linalg.norm(h), w / np.linalg.norm(w))) < 1e-9
     # the basic points are reproduced by both bundles (they define the frame)
     e = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
-    assert np.allclose(projective.project_to_image(ro.M_star_left, e)[3], ro.u3_left, atol=1e-12)
-    assert np.allclose(projective.project_to_image(ro.M_star_right, e)[:3], [[0, 0], [1, 0], [0, 1]], atol=1e-12)
+    assert np.allclose(projective.project_to_image(ro.M_star_left, e)[3], ro.u3_left, rtol=0, atol=1e-12)
+    assert np.allclose(projective.project_to_image(ro.M_star_right, e)[:3], [[0, 0], [1, 0], [0, 1]], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("normal", [False, True])
@@ -161,7 +161,7 @@ def test_intersection_table_2_3_coefficients():
         [ur[0] * (n1 - 1) - n1, ur[0] * (n2 - 1), ur[0] * (n3 - 1) - b31 * n3, -ur[0]],
         [ur[1] * (n1 - 1), ur[1] * (n2 - 1) - n2, ur[1] * (n3 - 1) - b32 * n3, -ur[1]],
     ])
-    assert np.allclose(A[:, 1:], table[:, :3], atol=1e-14) and np.allclose(-A[:, 0], table[:, 3], atol=1e-14)
+    assert np.allclose(A[:, 1:], table[:, :3], rtol=0, atol=1e-14) and np.allclose(-A[:, 0], table[:, 3], rtol=0, atol=1e-14)
 
 
 def test_error_codes():

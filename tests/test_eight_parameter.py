@@ -54,8 +54,8 @@ def test_opk_round_trip_every_quadrant(omega, kappa):
     for phi in (-80, -20, 0, 35, 85):
         angles = np.radians([omega, phi, kappa])
         back = opk_from_rotation(rotation_from_opk(*angles))
-        assert np.allclose(rotation_from_opk(*back), rotation_from_opk(*angles), atol=1e-13)
-        assert np.allclose(back, angles, atol=1e-12)
+        assert np.allclose(rotation_from_opk(*back), rotation_from_opk(*angles), rtol=0, atol=1e-13)
+        assert np.allclose(back, angles, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("phi", [90.0, -90.0])
@@ -63,7 +63,7 @@ def test_opk_gimbal_lock_keeps_the_matrix(phi):
     M = rotation_from_opk(0.4, math.radians(phi), 1.1)
     omega, phi_back, kappa = opk_from_rotation(M)
     assert omega == 0.0 and abs(abs(phi_back) - math.pi / 2) < 1e-12
-    assert np.allclose(rotation_from_opk(omega, phi_back, kappa), M, atol=1e-12)
+    assert np.allclose(rotation_from_opk(omega, phi_back, kappa), M, rtol=0, atol=1e-12)
 
 
 # ---- the fit ---------------------------------------------------------------------------
@@ -88,7 +88,7 @@ def test_fit_residuals_are_observed_minus_transformed():
     assert fit and fit.residuals_plane.shape == (10, 2) and fit.residuals_image.shape == (10, 2)
     M = matrix_from_coefficients(fit.coefficients)
     h = np.column_stack([np.ones(10), sim["image"]]) @ M.T
-    assert np.allclose(sim["object"][:, :2] - h[:, 1:] / h[:, :1], fit.residuals_plane, atol=1e-9)
+    assert np.allclose(sim["object"][:, :2] - h[:, 1:] / h[:, :1], fit.residuals_plane, rtol=0, atol=1e-9)
     # 15 µm image noise at scale 1:10000 -> decimetres on the ground, a few µm back in the image
     assert 0.02 < fit.rms_plane < 1.0
     assert 0.002 < fit.rms_image < 0.03
@@ -134,10 +134,10 @@ def test_recovered_m_is_object_to_image_not_its_transpose():
     rng = np.random.default_rng(5)
     sim = simulate_photograph(rng, math.radians(30), 1.0, 2.0, n_points=8)
     _, ap = approximate_orientation(sim["image"], sim["object"], F)
-    assert np.allclose(ap.M, sim["M"], atol=1e-10)
-    assert not np.allclose(ap.M, sim["M"].T, atol=1e-3)
+    assert np.allclose(ap.M, sim["M"], rtol=0, atol=1e-10)
+    assert not np.allclose(ap.M, sim["M"].T, rtol=0, atol=1e-3)
     # and it reprojects with x = -f m1.(X - XL) / m3.(X - XL)
-    assert np.allclose(project_collinearity(sim["object"], ap.parameters, F), sim["image"], atol=1e-9)
+    assert np.allclose(project_collinearity(sim["object"], ap.parameters, F), sim["image"], rtol=0, atol=1e-9)
 
 
 def test_physical_parameters_reproduce_the_coefficients_by_the_corrected_forward_formulas():
@@ -171,7 +171,7 @@ def test_vertical_photograph_uses_the_principal_point_branch(kappa_deg):
     sim = simulate_photograph(rng, 0.0, math.radians(kappa_deg), 0.0, n_points=6)
     fit, ap = approximate_orientation(sim["image"], sim["object"], F)
     assert ap and ap.vertical and ap.tilt == 0.0
-    assert np.allclose(ap.M, sim["M"], atol=1e-10)
+    assert np.allclose(ap.M, sim["M"], rtol=0, atol=1e-10)
     assert np.abs(ap.parameters[3:] - sim["truth"][3:]).max() < 1e-6
 
 
@@ -196,7 +196,7 @@ def test_two_fold_ambiguity_is_resolved_by_the_principal_point():
         _, ap = approximate_orientation(sim["image"], sim["object"], 60.0)
         assert ap, ap.error_message
         assert abs(math.degrees(ap.tilt) - tilt_deg) < 1e-7
-        assert np.allclose(ap.M, sim["M"], atol=1e-9)
+        assert np.allclose(ap.M, sim["M"], rtol=0, atol=1e-9)
         assert np.linalg.norm(ap.implied_principal_point) < 1e-6
     # the other root (180 deg - t) reproduces the image exactly, with its own principal point far off the format
     sim = simulate_photograph(rng, math.radians(25.0), 0.3, 0.9, n_points=8)
@@ -211,8 +211,8 @@ def test_two_fold_ambiguity_is_resolved_by_the_principal_point():
     assert np.linalg.norm(pp2) > 230.0
     other = exterior_orientation_from_fit(fit, F, 250.0, principal_point=tuple(pp2))
     assert other and abs(other.tilt - t2) < 1e-12
-    assert np.allclose(project_collinearity(sim["object"], other.parameters, F, tuple(pp2)), sim["image"], atol=1e-8)
-    assert not np.allclose(other.M, sim["M"], atol=1e-2)
+    assert np.allclose(project_collinearity(sim["object"], other.parameters, F, tuple(pp2)), sim["image"], rtol=0, atol=1e-8)
+    assert not np.allclose(other.M, sim["M"], rtol=0, atol=1e-2)
 
 
 def test_focal_inconsistent_with_the_data_fails_cleanly():

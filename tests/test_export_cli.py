@@ -68,7 +68,7 @@ def test_export_writes_all_products_and_a_consistent_json(scene, tmp_path, capsy
     H_left = np.array(doc["H_left"])
     by_id = {p.id: p for p in points}
     for item in doc["points"][:5]:
-        assert np.allclose(apply_homography(H_left, [by_id[item["id"]].left])[0], item["left"], atol=1e-9)
+        assert np.allclose(apply_homography(H_left, [by_id[item["id"]].left])[0], item["left"], rtol=0, atol=1e-9)
     # pixel probe: the warped left image equals the input at the mapped position of a measured point
     src = load_image(d / "left.png")
     pid = doc["points"][10]

@@ -82,7 +82,7 @@ def test_least_squares_and_minimal_recover_a_random_projectivity(n):
         lsq = projectivity_least_squares(src * 1000 + 5e5, dst)  # large offsets: normalisation matters
         assert lsq and lsq.rms < 1e-7
         exact = projectivity_from_minimal_points(src[: n + 2], dst[: n + 2])
-        assert exact and np.allclose(exact.M_star / exact.M_star[0, 0], M / M[0, 0], atol=1e-9)
+        assert exact and np.allclose(exact.M_star / exact.M_star[0, 0], M / M[0, 0], rtol=0, atol=1e-9)
 
 
 def test_two_d_four_point_core_has_the_structure_of_1_6_5():

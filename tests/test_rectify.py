@@ -97,7 +97,7 @@ def test_vanishing_line_in_view_for_a_view_towards_the_horizon():
     rect = rectify_plane(np.zeros((300, 700), np.uint8), pix, obj, 0.5)
     assert rect, rect.error_message
     seg = rect.vanishing_segment
-    assert seg is not None and np.allclose(seg[:, 1], 200.0, atol=1e-6)
+    assert seg is not None and np.allclose(seg[:, 1], 200.0, rtol=0, atol=1e-6)
     assert np.allclose(sorted(seg[:, 0]), [-0.5, 699.5])
     assert np.abs(weights(rect.M_star, seg)).max() < 1e-9
     # the output is limited to the control area (enlarged), not the endless plane up to the horizon

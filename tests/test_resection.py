@@ -80,7 +80,7 @@ def test_residuals_are_observed_minus_computed_and_rms_is_their_mean_length():
     sim = simulate_photograph(rng, math.radians(10), 0.1, 0.2, n_points=8, relief=100.0, noise_mm=0.01)
     _, res = _solve(sim)
     computed = project_collinearity(sim["object"], res.parameters, F)
-    assert np.allclose(res.residuals, sim["image"] - computed, atol=1e-12)
+    assert np.allclose(res.residuals, sim["image"] - computed, rtol=0, atol=1e-12)
     assert math.isclose(res.rms_image, math.sqrt(np.mean(np.sum(res.residuals**2, axis=1))), rel_tol=1e-9)
     assert math.isclose(res.sigma0, math.sqrt(np.sum(res.residuals**2) / (2 * 8 - 6)), rel_tol=1e-9)
 

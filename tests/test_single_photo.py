@@ -87,7 +87,7 @@ def _assert_matches_truth(win, truth, angle_tol=2e-5, centre_tol=2e-3):
     angles, centre = _refined_from_text(win.results.toPlainText())
     for shown, true in zip(angles, np.degrees(truth[:3])):
         assert abs((shown - true + 180.0) % 360.0 - 180.0) <= angle_tol
-    np.testing.assert_allclose(centre, truth[3:], atol=centre_tol)
+    np.testing.assert_allclose(centre, truth[3:], rtol=0, atol=centre_tol)
 
 
 def _rgb(widget):
@@ -128,7 +128,7 @@ def test_api_and_click_control_give_the_true_orientation(qtbot, window, scene):
     landed = win.pane.widget_to_pixel(pos)
     clicked = win.point(win.selected_id)
     assert clicked is not None and clicked.xyz is None
-    np.testing.assert_allclose(clicked.xy, landed, atol=1e-9)
+    np.testing.assert_allclose(clicked.xy, landed, rtol=0, atol=1e-9)
     assert np.hypot(*(np.array(landed) - target)) <= 1.5 * win.pane.viewbox.viewPixelSize()[0] + 1e-9
     assert "type its X, Y, Z" in win.status.text()
     row = win.points.index(clicked)
