@@ -605,6 +605,19 @@ def test_export_interrupted_by_the_user_removes_unfinished_files(pair_dir, tmp_p
     assert signal.getsignal(signal.SIGTERM) is before
 
 
+def test_export_unexpected_error_is_reported_not_raised(pair_dir, tmp_path, capsys, monkeypatch):
+    import apdesk.export.resample as resample
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("resampler exploded (injected)")
+
+    monkeypatch.setattr(resample, "warp_to_normal_case", broken)
+    monkeypatch.setattr("apdesk.export.writer.warp_to_normal_case", broken)
+    out = tmp_path / "out"
+    expect_error(*in_process(capsys, *_export_args(pair_dir, out))[:2], "internal_error", "exploded")
+    assert list(out.iterdir()) == []
+
+
 def test_export_commit_failure_rolls_back_to_the_old_export(pair_dir, tmp_path, capsys, monkeypatch):
     """A rename failing half-way through the commit must not leave new images beside the old JSON."""
     out = tmp_path / "out"

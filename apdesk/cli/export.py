@@ -167,6 +167,8 @@ def _run(args: argparse.Namespace) -> int:
         return fail("out_of_memory", "not enough memory to resample these images", args.json)
     except OSError as exc:
         return fail("io_error", f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}".lstrip(": "), args.json)
+    except Exception as exc:  # never a traceback to the user (unfinished files are already removed)
+        return fail("internal_error", f"unexpected error: {type(exc).__name__}: {exc}", args.json)
     vp = pair.vertical_parallax_px
     if args.json:
         print_json({"ok": True, "out": str(out_dir), "files": [p.name for p in written],
