@@ -219,6 +219,21 @@ def test_epipolar_distance_pixel_probe():
         epipoles.epipolar_line_pixels(F, xl, "top")
 
 
+def test_epipolar_distances_are_measured_in_each_point_s_own_image():
+    """Left image at twice the scale of the right (rows y_l = 2 y_r): d_left = 2 d_right, never swapped."""
+    F = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -2.0, 0.0]])  # [xl,yl,1] F [xr,yr,1]ᵀ = yl - 2 yr
+    xl = np.array([[5.0, 10.0], [40.0, 8.0]])
+    xr = np.array([[3.0, 4.0], [20.0, 4.0]])
+    dl, dr = correlation.epipolar_distances(F, xl, xr)
+    # left point (5, 10) from its line y = 2 * 4 = 8: 2 px; right point (3, 4) from y = 10 / 2 = 5: 1 px
+    assert np.abs(dl - [2.0, 0.0]).max() < 1e-12 and np.abs(dr - [1.0, 0.0]).max() < 1e-12
+    # the line of a left point lies in the right image: y_r = y_l / 2
+    a, b, c = epipoles.epipolar_line_pixels(F, xl[0], "left")
+    assert abs(a) < 1e-15 and abs(-c / b - 5.0) < 1e-12
+    a, b, c = epipoles.epipolar_line_pixels(F, xr[0], "right")
+    assert abs(a) < 1e-15 and abs(-c / b - 8.0) < 1e-12
+
+
 def test_epipolar_line_pixels_contains_partner_and_epipole():
     scene = make_scene(np.random.default_rng(5), n_points=12)
     F = scene["F"]

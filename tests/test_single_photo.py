@@ -4,12 +4,14 @@ residual vectors, bad input, a marker pixel probe, CSV import/export, undoable p
 from __future__ import annotations
 
 import math
+import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, QPointF, Qt
-from PySide6.QtGui import QKeySequence, QMouseEvent
+from PySide6.QtGui import QImage, QKeySequence, QMouseEvent
 from PySide6.QtWidgets import QApplication, QMessageBox
 
 from apdesk.core.resection import simulate_photograph
@@ -339,8 +341,9 @@ def test_edits_are_undo_steps_of_the_workspace(qtbot, workspace, scene):
     assert win.pane.pyramid is mw.panes["left"].pyramid  # the workspace's photograph (none here)
 
 
-def test_screenshot(qtbot, window, scene):
-    """A realistic state for a human to look at: /tmp/single_photo.png."""
+def test_screenshot(qtbot, window, scene, tmp_path):
+    """A realistic state for a human to look at (kept in $APDESK_SHOTS when set): the photograph and the
+    oriented solution are on screen and the PNG written holds the same pixels."""
     sim, pixels, _, _ = scene
     win = window
     offsets = np.random.default_rng(11).normal(0.0, 0.3, pixels.shape)
@@ -349,8 +352,18 @@ def test_screenshot(qtbot, window, scene):
     win.select("P2")
     QApplication.processEvents()
     shot = win.grab()
-    assert shot.save("/tmp/single_photo.png")
+    folder = Path(os.environ.get("APDESK_SHOTS") or tmp_path)
+    assert shot.save(str(folder / "single_photo.png"))
     assert shot.width() >= 1000
+    assert win.solution and win.status.text().startswith(f"Oriented from {len(pixels)} control points")
+    # the pane shows the rendered photograph: its grey levels (ground 70 / 120 chequer) fill the view
+    rgb = _rgb(win.pane.view.viewport())
+    grey = (rgb.max(axis=2) - rgb.min(axis=2)) <= 2
+    for level in (70, 120):
+        assert (grey & (np.abs(rgb[:, :, 1].astype(int) - level) <= 3)).mean() > 0.2, level  # ~45 % each
+    # the written PNG reads back with the grab's size
+    back = QImage(str(folder / "single_photo.png"))
+    assert (back.width(), back.height()) == (shot.width(), shot.height())
 
 
 def test_saved_project_reopens_the_single_photo_state(qtbot, workspace, scene, tmp_path):
