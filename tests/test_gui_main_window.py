@@ -397,14 +397,19 @@ def test_screenshot_refuses_a_project_whose_photographs_are_missing(qtbot, tmp_p
 
 
 def test_tools_open_the_export_and_single_photo_windows(qtbot, window, stereo_scene):
-    pytest.importorskip("apdesk.qt.export_dialog")
-    pytest.importorskip("apdesk.qt.single_photo")
+    from apdesk.qt.export_dialog import ExportDialog
+    from apdesk.qt.single_photo import SinglePhotoWindow
+
     _load_points(window, stereo_scene[0])
     _wait_solved(qtbot, window)
+    assert getattr(window, "_export_dialog", None) is None and getattr(window, "single_photo_window", None) is None
     window.act_export_normal.trigger()
     window.act_single_photo.trigger()
-    assert getattr(window, "_export_dialog", None) is not None
-    assert getattr(window, "single_photo_window", None) is not None
+    qtbot.waitUntil(lambda: window._export_dialog is not None and window._export_dialog.isVisible(), timeout=3000)
+    qtbot.waitUntil(lambda: window.single_photo_window is not None and window.single_photo_window.isVisible(),
+                    timeout=3000)
+    assert isinstance(window._export_dialog, ExportDialog)
+    assert isinstance(window.single_photo_window, SinglePhotoWindow)
     for w in (window._export_dialog, window.single_photo_window):
         w.close()
 
