@@ -2,7 +2,7 @@
 
 Run::
 
-    python bench/bench_solve.py [--repeats 300] [--trials 200]
+    python bench/bench_solve.py [--repeats 300] [--trials 200] [--profile]
 
 1. Latency (median, p99) of the whole ``solve_stereo`` (validation, F, Z, epipoles,
    residuals, diagnosis, relative orientation, model, normal case) and of the F estimate
@@ -13,6 +13,10 @@ Run::
    the error of Z (basic-point affine system, z10 = 1) against the true Z, for ours and OpenCV's.
 3. The Merton College I pair: F from the demo's 44 points, rms symmetric epipolar distance of
    held-out points: the 6 check points and every other corner VGG matched in both views.
+
+With ``--profile`` only a per-stage breakdown of one 50-point solve is printed (each stage's
+function timed alone on the solve's own intermediate results, best of 5 runs; the stages
+overlap the pipeline only approximately, the sum is not exactly the total).
 
 Figures depend on the machine's load; the ratios are the point.
 """
@@ -112,7 +116,7 @@ def latency(repeats):
     print("1. latency (ms), noisy synthetic pairs, median / p99; ratio = ours / OpenCV median")
     print(f"   {'N':>4} {'solve_stereo':>18} {'F only':>18} {'cv2 FM_8POINT':>18} {'solve/cv2':>10} {'F/cv2':>7}")
     rows = {}
-    for n in (8, 50, 500):
+    for n in (8, 50, 200, 500):
         ids, roles, xl, xr, *_ = synthetic_pair(rng, n)
         xl = xl + rng.normal(0, NOISE_PX, xl.shape)
         xr = xr + rng.normal(0, NOISE_PX, xr.shape)
@@ -128,6 +132,49 @@ def latency(repeats):
               f"{med[1] / med[2]:>7.2f}")
         rows[n] = med
     return rows
+
+
+def stage_profile(n: int = 50, number: int = 500) -> None:
+    """Per-stage time (µs, best of 5) of one noisy ``n``-point solve, next to the whole solve and OpenCV."""
+    import timeit
+
+    from apdesk.core import critical, epipoles, normal_case, stereo
+    from apdesk.core import correlation as corr
+    from apdesk.core import relative_orientation as rel
+
+    rng = np.random.default_rng(1)
+    ids, roles, xl, xr, *_ = synthetic_pair(rng, n)
+    xl = xl + rng.normal(0, NOISE_PX, xl.shape)
+    xr = xr + rng.normal(0, NOISE_PX, xr.shape)
+    sol = solve_stereo(ids, roles, xl, xr)
+    assert sol, sol.error_message
+    ul, ur = sol.u_left, sol.u_right
+    basic = (0, 1, 2, 3)
+    ro = sol.relative_orientation
+    stages = [
+        ("whole solve_stereo", lambda: solve_stereo(ids, roles, xl, xr)),
+        ("cv2 FM_8POINT", lambda: cv2.findFundamentalMat(xl, xr, cv2.FM_8POINT)),
+        ("input arrays (_as_xy x2)", lambda: (stereo._as_xy(xl, n, "left", ids), stereo._as_xy(xr, n, "right", ids))),
+        ("affine coordinates x2", lambda: (stereo._affine_coordinates(xl, sol.A_v_left),
+                                           stereo._affine_coordinates(xr, sol.A_v_right))),
+        ("diagnosis (fast)", lambda: stereo._diagnose(ul, ur, basic, False)),
+        ("  conditioning figure", lambda: critical.conditioning_figure(ul, ur)),
+        ("F (checked pixels)", lambda: corr.fundamental_from_checked_pixels(xl, xr)),
+        ("Z from F", lambda: corr.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)),
+        ("G3-plane test", lambda: critical.g3_in_basic_plane(sol.Z, ul[3], ur[3])),
+        ("epipoles (2 SVD)", lambda: epipoles.epipoles_from_correlation(sol.Z)),
+        ("residuals", lambda: corr.epipolar_distances_checked(sol.F, xl, xr)),
+        ("y_A + orientation + model", lambda: rel.choose_orientation(sol.epipole_left, sol.epipole_right, ul[3],
+                                                                    ur[3], u_left=ul, u_right=ur)),
+        ("  one intersection", lambda: rel.intersect(ro, ul, ur)),
+        ("centre checks", lambda: critical.centre_issues(ro.centre_left, ro.centre_right)),
+        ("normal case 3.3", lambda: normal_case.normal_case_direct(sol.Z)),
+    ]
+    print(f"per-stage profile, {n} noisy points (µs, best of 5 x {number})")
+    for name, fn in stages:
+        fn()
+        best = min(timeit.repeat(fn, number=number, repeat=5)) / number * 1e6
+        print(f"   {name:28s} {best:8.1f}")
 
 
 # ------------------------------------------------------------------ 2. synthetic accuracy
@@ -199,8 +246,12 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=300)
     parser.add_argument("--trials", type=int, default=200)
     parser.add_argument("--merton-source", type=Path, default=Path("/work/shared/data/merton1"))
+    parser.add_argument("--profile", action="store_true", help="only the per-stage breakdown of a 50-point solve")
     args = parser.parse_args(argv)
     print(f"numpy {np.__version__}, OpenCV {cv2.__version__}, python {sys.version.split()[0]}")
+    if args.profile:
+        stage_profile()
+        return 0
     latency(args.repeats)
     synthetic_accuracy(args.trials)
     if (args.merton_source / "2D").is_dir():
