@@ -1,7 +1,14 @@
-"""The export dialog and the stereo view (offscreen Qt): figures, preview, export in a worker, Cancel."""
+"""The export dialog and the stereo view (offscreen Qt), opened from the real main window on the demo pair.
+
+Palette and style of the window, a readable parallax table, a default output folder that is never inside the
+bundled data, previews that are the exported images, and the whole flow File ▸ Export normal case… → preview →
+Export / Cancel, including an unsolved project.
+"""
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from pathlib import Path
 
@@ -13,27 +20,13 @@ pytestmark = pytest.mark.gui
 
 from apdesk.io.project_file import load_project  # noqa: E402
 
-RESOURCES = Path(__file__).resolve().parents[1] / "resources"
 SHOTS = os.environ.get("APDESK_SHOTS")  # set to a folder to keep the screenshots for a look
 
 
-class _Window:
-    """What the dialog needs of the main window."""
+def _demo_path() -> Path:
+    from apdesk.demo.resources import demo_project_path
 
-    def __init__(self, project):
-        self.project, self.solution = project, None
-
-
-@pytest.fixture
-def dialog(qtbot):
-    from apdesk.qt.export_dialog import ExportDialog
-
-    project = load_project(RESOURCES / "merton" / "merton.apdesk.json")
-    dlg = ExportDialog(project, None)
-    qtbot.addWidget(dlg)
-    dlg.show()
-    qtbot.waitUntil(lambda: dlg.view.image_item.image is not None, timeout=20000)
-    return dlg
+    return demo_project_path()
 
 
 def _shot(widget, name):
@@ -43,74 +36,174 @@ def _shot(widget, name):
     return img
 
 
-def test_dialog_shows_the_verified_pair_and_a_preview(dialog):
-    assert dialog.pair and dialog.export_button.isEnabled()
-    assert "Vertical parallax" in dialog.status.text() and "px rms" in dialog.status.text()
-    img = _shot(dialog, "export_dialog.png")
-    # the preview area holds the anaglyph: red and cyan pixels both present in the view
-    view = dialog.view.graphics.grab().toImage()
-    w, h = view.width(), view.height()
-    reds = cyans = 0
-    for y in range(0, h, 7):
-        for x in range(0, w, 7):
-            c = view.pixelColor(x, y)
-            if c.red() > c.green() + 40:
-                reds += 1
-            elif c.green() > c.red() + 40 and abs(c.green() - c.blue()) < 30:
-                cyans += 1
-    assert reds > 20 and cyans > 20
-    assert img.width() > 600
-    dialog.view.set_mode("side_by_side")
-    _shot(dialog.view, "stereo_side_by_side.png")
-    par = dialog.view.parallaxes()
-    assert len(par) == len(dialog.pair.points) and max(abs(v) for _, _, v in par) < 1.0
+@pytest.fixture
+def documents(tmp_path, monkeypatch):
+    """The user's Documents folder, redirected to a temp dir."""
+    docs = tmp_path / "Documents"
+    docs.mkdir()
+    monkeypatch.setattr("apdesk.qt.export_dialog.documents_dir", lambda: docs)
+    return docs
 
 
-def test_method_change_recomputes(dialog, qtbot):
-    with qtbot.waitSignal(dialog.preview_ready, timeout=20000):
-        dialog.method_box.setCurrentIndex(1)
-    assert dialog.pair and dialog.pair.method == "3.2"
+@pytest.fixture
+def dark_window(make_main_window, documents, qtbot):
+    """The real main window with a dark palette of its own, the demo project open and solved."""
+    from PySide6.QtGui import QColor, QPalette
+
+    from apdesk.qt.app import wait_until_ready
+
+    win = make_main_window(persistent=False)
+    palette = QPalette(win.palette())
+    for role, colour in ((QPalette.ColorRole.Window, QColor(43, 45, 49)), (QPalette.ColorRole.Base, QColor(30, 31, 34)),
+                         (QPalette.ColorRole.WindowText, QColor(225, 227, 230)),
+                         (QPalette.ColorRole.Text, QColor(225, 227, 230)),
+                         (QPalette.ColorRole.Button, QColor(43, 45, 49)),
+                         (QPalette.ColorRole.ButtonText, QColor(225, 227, 230))):
+        palette.setColor(role, colour)
+    win.setPalette(palette)
+    assert win.open_project(_demo_path(), interactive=False)
+    assert wait_until_ready(win, 30)
+    return win
 
 
-def test_export_runs_in_a_worker_and_writes_the_products(dialog, qtbot, tmp_path):
-    dialog.out_edit.setText(str(tmp_path / "out"))
-    with qtbot.waitSignal(dialog.export_finished, timeout=60000) as blocker:
-        dialog.start_export()
-        assert dialog.running
-    names = sorted(Path(p).name for p in blocker.args[0])
-    assert names == ["anaglyph.png", "left_normal.png", "normal_case.json", "right_normal.png"]
-    assert dialog.progress.value() == 1000 and not dialog.running
+def _open_dialog(win, qtbot):
+    win.act_export_normal.trigger()
+    dlg = win._export_dialog
+    qtbot.waitUntil(lambda: dlg.view.image_item.image is not None, timeout=20000)
+    return dlg
 
 
-def test_cancel_leaves_nothing_behind(dialog, qtbot, tmp_path, monkeypatch):
-    import apdesk.export.resample as resample
-
-    monkeypatch.setattr(resample, "STRIP_ROWS", 8)
-    out = tmp_path / "cancelled"
-    dialog.out_edit.setText(str(out))
-    with qtbot.waitSignal(dialog.export_failed, timeout=60000) as blocker:
-        dialog.start_export()
-        dialog.cancel_button.click()  # Cancel while running
-    assert "cancelled" in blocker.args[0]
-    assert not out.exists() or list(out.iterdir()) == []
-
-
-def test_open_export_dialog_from_a_window(qtbot):
-    from PySide6.QtWidgets import QWidget
-
-    from apdesk.qt.export_dialog import open_export_dialog
-
-    class Win(QWidget):
-        pass
-
-    win = Win()
-    qtbot.addWidget(win)
-    win.project = load_project(RESOURCES / "merton" / "merton.apdesk.json")
-    win.solution = None
-    dlg = open_export_dialog(win)
-    assert dlg is not None and dlg.pair
-    assert open_export_dialog(win) is dlg
+@pytest.fixture
+def dialog(dark_window, qtbot):
+    dlg = _open_dialog(dark_window, qtbot)
+    yield dlg
     dlg.close()
+
+
+# ---- 1. one application ---------------------------------------------------------------------------------------
+def test_dialog_from_the_window_has_the_windows_palette_and_a_dark_grab(dialog, dark_window):
+    from PySide6.QtGui import QPalette
+
+    assert dialog.parent() is dark_window and dialog.pair
+    for role in (QPalette.ColorRole.Window, QPalette.ColorRole.Base, QPalette.ColorRole.Text):
+        assert dialog.palette().color(role) == dark_window.palette().color(role)
+    table = dialog.view.table.palette()
+    assert table.color(QPalette.ColorRole.Base) == dark_window.palette().color(QPalette.ColorRole.Base)
+    # the window's palette sets Base only: the table's alternate rows follow it (dark), never white rows
+    assert table.color(QPalette.ColorRole.AlternateBase).lightness() < 80
+    img = _shot(dialog, "export_dialog_anaglyph.png")
+    # probe the dialog's background below the verification box: the window's dark grey, not a light default
+    box = dialog.check_box.geometry()
+    probe = img.pixelColor(box.left() + 5, box.bottom() + 60)
+    assert probe.lightness() < 80, probe.name()
+
+
+# ---- 2. the parallax table ------------------------------------------------------------------------------------
+def _table_is_readable(table):
+    from PySide6.QtCore import Qt
+
+    assert table.horizontalScrollBarPolicy() == Qt.ScrollBarPolicy.ScrollBarAlwaysOff
+    assert table.content_width() <= table.viewport().width(), "columns clipped"
+    fm = table.fontMetrics()
+    for c in range(table.columnCount()):
+        header = table.horizontalHeaderItem(c).text()
+        assert table.columnWidth(c) >= table.horizontalHeader().fontMetrics().horizontalAdvance(header) + 8
+        for r in range(table.rowCount()):
+            assert table.columnWidth(c) >= fm.horizontalAdvance(table.item(r, c).text()) + 8
+
+
+def test_parallax_table_fits_its_columns_with_two_decimals(dialog, qtbot):
+    table = dialog.view.table
+    assert table.rowCount() == len(dialog.pair.points) > 8
+    _table_is_readable(table)
+    by_id = {p["id"]: p for p in dialog.pair.points}
+    for r in range(table.rowCount()):
+        p = by_id[table.item(r, 0).text()]
+        for c, k in ((1, 0), (2, 1)):
+            text = table.item(r, c).text().replace("−", "-")
+            assert len(text.split(".")[1]) == 2
+            assert float(text) == pytest.approx(p["left"][k] - p["right"][k], abs=0.0051)
+    ids = [table.item(r, 0).text() for r in range(table.rowCount())]
+    numbers = [int(i.lstrip("MG")) for i in ids]
+    assert numbers == sorted(numbers)  # natural order: M17 before M126
+    table.sortItems(2)
+    column = [float(table.item(r, 2).text().replace("−", "-")) for r in range(table.rowCount())]
+    assert column == sorted(column)  # sorted as numbers, not as text
+    window = dialog.open_stereo_view()
+    qtbot.waitUntil(lambda: window.view.image_item.image is not None, timeout=20000)
+    _table_is_readable(window.view.table)
+
+
+# ---- 3. the default output folder -----------------------------------------------------------------------------
+def test_default_output_folder_is_never_inside_the_bundled_data(dialog, documents, dark_window, tmp_path, qtbot):
+    from apdesk.demo.resources import resources_dir
+    from apdesk.qt.export_dialog import default_output_dir
+
+    default = Path(dialog.out_edit.text())
+    assert resources_dir().resolve() not in default.resolve().parents
+    assert default == documents / "apdesk" / "demo_normal_case"
+    # a project in a user folder exports next to itself; one whose folder cannot be written falls back
+    project = load_project(_demo_path())
+    project.path = tmp_path / "site" / "survey.apdesk.json"
+    (tmp_path / "site").mkdir()
+    assert default_output_dir(project) == tmp_path / "site" / "survey_normal_case"
+    (tmp_path / "afile").write_text("x")
+    project.path = tmp_path / "afile" / "inside.apdesk.json"
+    assert default_output_dir(project) == documents / "apdesk" / "inside_normal_case"
+    # the folder used last is remembered (QSettings) and offered again
+    chosen = tmp_path / "chosen"
+    dialog.out_edit.setText(str(chosen))
+    dialog.homographies_check.setChecked(True)
+    with qtbot.waitSignal(dialog.export_finished, timeout=20000):
+        dialog.start_export()
+    assert default_output_dir(dark_window.project, dark_window.settings) == chosen
+    other = load_project(_demo_path())
+    other.path = None
+    assert default_output_dir(other, dark_window.settings) == tmp_path / "untitled_normal_case"
+
+
+# ---- 4. the views show the exported images --------------------------------------------------------------------
+def test_side_by_side_rows_agree_and_previews_are_the_exported_images(dialog, qtbot, tmp_path):
+    import cv2
+
+    view = dialog.view
+    view.set_mode("side_by_side")
+    _shot(view, "stereo_view_side_by_side.png")
+    positions = view.marker_positions()
+    assert len(positions) == len(dialog.pair.points)
+    for pid, ((xl, yl), (xr, yr)) in positions.items():
+        assert abs(yl - yr) < 1.0, pid  # same height
+        assert xr > view.right_offset() - 0.5 > xl
+    # both canvases equally wide; the right one starts after the left one and the gap
+    w, h = dialog.pair.output_size
+    rect = view.image_item.mapRectToParent(view.image_item.boundingRect())
+    assert rect.width() == pytest.approx(view.right_offset() + w, rel=1e-9)
+    assert rect.height() == pytest.approx(h)
+    # what is shown are the pair's images: export them and compare with the preview at its scale
+    left_preview, right_preview = view._left, view._right
+    out = tmp_path / "export"
+    dialog.out_edit.setText(str(out))
+    with qtbot.waitSignal(dialog.export_finished, timeout=30000):
+        dialog.start_export()
+    doc = json.loads((out / "normal_case.json").read_text())
+    assert np.allclose(doc["H_left"], dialog.pair.H_left) and np.allclose(doc["H_right"], dialog.pair.H_right)
+    for name, preview in (("left_normal.png", left_preview), ("right_normal.png", right_preview)):
+        full = cv2.imread(str(out / name), cv2.IMREAD_GRAYSCALE)
+        assert (full.shape[1], full.shape[0]) == (w, h)
+        small = cv2.resize(full, (preview.shape[1], preview.shape[0]), interpolation=cv2.INTER_AREA)
+        grey = cv2.cvtColor(preview, cv2.COLOR_RGB2GRAY) if preview.ndim == 3 else preview
+        inside = (small > 0) & (grey > 0)
+        assert inside.mean() > 0.3
+        diff = np.abs(small.astype(float) - grey.astype(float))[inside]
+        assert np.median(diff) < 8, np.median(diff)
+    # turning the projective correction off changes the homographies; the preview follows the same pair
+    before = dialog.pair.H_left.copy()
+    with qtbot.waitSignal(dialog.preview_ready, timeout=20000):
+        dialog.correction_check.setChecked(False)
+    assert not np.allclose(dialog.pair.H_left, before)
+    assert view._size == tuple(dialog.pair.output_size)
+    assert [p["id"] for p in view._points] == [p["id"] for p in dialog.pair.points]
+    assert view.marker_positions()[dialog.pair.points[0]["id"]][0] == tuple(dialog.pair.points[0]["left"])
 
 
 def test_stereo_view_places_markers_at_output_pixels(qtbot):
@@ -124,11 +217,86 @@ def test_stereo_view_places_markers_at_output_pixels(qtbot):
     right[20, 25] = 255
     view.set_pair(left, right, (80, 50), [{"id": "a", "left": [30.0, 20.0], "right": [25.0, 20.0]}])
     assert view.parallaxes() == [("a", 5.0, 0.0)]
-    assert view.table.rowCount() == 1 and view.table.item(0, 1).data(0) == 5.0
+    assert view.table.rowCount() == 1 and view.table.item(0, 1).text() == "+5.00"
+    assert view.table.item(0, 2).text() == "0.00"
     xs, ys = view.markers.getData()
     assert list(xs) == [30.0] and list(ys) == [20.0]
     rect = view.image_item.mapRectToParent(view.image_item.boundingRect())
     assert rect.left() == pytest.approx(-0.5) and rect.width() == pytest.approx(80)
     view.set_mode("side_by_side")
-    xs, _ = view.markers.getData()
-    assert len(xs) == 2 and xs[1] > 80
+    xs, ys = view.markers.getData()
+    assert len(xs) == 2 and xs[1] == pytest.approx(25.0 + view.right_offset()) and ys[0] == ys[1]
+    view.select_points(["a"])
+    assert len(view.selected_markers.getData()[0]) == 2
+    with pytest.raises(ValueError):
+        view.set_pair(left, right[:40], (80, 50))
+
+
+# ---- 5. the whole flow from the window ------------------------------------------------------------------------
+def test_export_from_the_window_writes_valid_products(dialog, qtbot, tmp_path):
+    dialog.out_edit.setText(str(tmp_path / "out"))
+    dialog.view.set_mode("side_by_side")
+    _shot(dialog, "export_dialog_side_by_side.png")
+    with qtbot.waitSignal(dialog.export_finished, timeout=30000) as blocker:
+        dialog.start_export()
+        assert dialog.running and dialog.progress.isVisible() and dialog.cancel_button.text() == "Cancel"
+    names = sorted(Path(p).name for p in blocker.args[0])
+    assert names == ["anaglyph.png", "left_normal.png", "normal_case.json", "right_normal.png"]
+    assert all(Path(p).is_file() and Path(p).stat().st_size > 0 for p in blocker.args[0])
+    assert dialog.progress.value() == 1000 and not dialog.running and "Wrote 4 files" in dialog.progress_label.text()
+
+    def no_constant(name):
+        raise AssertionError(f"{name} in normal_case.json")
+
+    doc = json.loads((tmp_path / "out" / "normal_case.json").read_text(), parse_constant=no_constant)
+    assert doc["ok"] and doc["output_size"] == list(dialog.pair.output_size)
+    assert doc["vertical_parallax_px"]["max"] < 1.0 and len(doc["points"]) == len(dialog.pair.points)
+    assert all(math.isfinite(v) for row in doc["H_left"] + doc["H_right"] for v in row)
+
+
+def test_cancel_mid_way_leaves_nothing_behind(dialog, qtbot, tmp_path, monkeypatch):
+    import apdesk.export.resample as resample
+
+    monkeypatch.setattr(resample, "STRIP_ROWS", 4)
+    out = tmp_path / "new" / "cancelled"
+    dialog.out_edit.setText(str(out))
+    with qtbot.waitSignal(dialog.export_failed, timeout=30000) as blocker:
+        dialog.start_export()
+        qtbot.waitUntil(lambda: dialog.progress.value() > 0, timeout=10000)
+        dialog.cancel_button.click()  # Cancel while running
+    assert "cancelled" in blocker.args[0] and not dialog.running
+    assert not out.exists() and not (tmp_path / "new").exists()  # not even the folders it created
+    assert dialog.export_button.isEnabled() and dialog.cancel_button.text() == "Close"
+
+
+def test_unsolved_project_shows_a_message_in_the_dialog(make_main_window, documents, qtbot):
+    from apdesk.qt.app import wait_until_ready
+
+    win = make_main_window(persistent=False)
+    project = load_project(_demo_path())
+    for pid in [p.id for p in project.points][6:]:
+        project.remove_point(pid)
+    project.path = None
+    win.set_project(project)
+    assert wait_until_ready(win, 30)
+    win.act_export_normal.trigger()
+    dlg = win._export_dialog
+    assert dlg is not None and dlg.isVisible()
+    assert not dlg.export_button.isEnabled() and not dlg.stereo_button.isEnabled()
+    assert dlg.status.isVisible() and "not solved" in dlg.status.text() and "at least 8" in dlg.status.text()
+    assert dlg.view.image_item.image is None
+    dlg.start_export()  # refused quietly
+    assert not dlg.running
+    _shot(dlg, "export_dialog_unsolved.png")
+    dlg.close()
+
+
+def test_the_dialog_follows_the_windows_project(dark_window, qtbot):
+    dlg = _open_dialog(dark_window, qtbot)
+    assert dark_window._export_dialog is dlg
+    dark_window.act_export_normal.trigger()
+    assert dark_window._export_dialog is dlg and dlg.isVisible()
+    assert dark_window.open_project(_demo_path(), interactive=False)  # a new document object
+    dark_window.act_export_normal.trigger()
+    assert dark_window._export_dialog is not dlg and dark_window._export_dialog.project is dark_window.project
+    dark_window._export_dialog.close()

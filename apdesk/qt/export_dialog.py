@@ -1,10 +1,16 @@
-"""The normal-case export dialog: choices, preview (pair and anaglyph), progress bar and Cancel.
+"""The normal-case export dialog: choices, verification, preview (anaglyph / side by side), progress and Cancel.
 
-:func:`open_export_dialog` is what the main window calls (lazily). The dialog takes the window's project and its
-current solution (or solves the project itself), computes the verified normal-case pair whenever a choice
-changes (milliseconds), shows reduced previews in a :class:`~apdesk.qt.stereo_view.StereoView`, and runs the
-export itself in a worker thread with a cancel flag that the resampler checks between strips. A pair that fails
-its verification (vertical parallax, folding) is shown as an error and cannot be exported.
+:func:`open_export_dialog` is what the main window calls (File ▸ Export normal case…). The dialog is a child of
+the main window and takes its palette and style, its project and current solution (or solves the project
+itself), computes the verified normal-case pair whenever a choice changes (milliseconds), shows reduced previews
+in a :class:`~apdesk.qt.stereo_view.StereoView` (the same homographies and choices the export uses), and runs the
+export in a worker thread with a cancel flag that the resampler checks between strips. A pair that fails its
+verification (vertical parallax, folding) or a project that is not solved is shown as a message and cannot be
+exported. :meth:`ExportDialog.open_stereo_view` shows the pair larger in a window of its own.
+
+The default output folder (:func:`default_output_dir`) is the one last used for the project, else a folder next
+to the project when that is a writable user location (never inside apdesk's bundled demo data), else one under
+the user's Documents; the folder used is remembered in the settings.
 
 Signals
 -------
@@ -18,24 +24,117 @@ export_failed(str)
 
 from __future__ import annotations
 
+import hashlib
+import os
+import sys
 import threading
 from pathlib import Path
 from typing import Any
 
-from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
-from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
-                               QLineEdit, QMessageBox, QProgressBar, QPushButton, QVBoxLayout, QWidget)
+import numpy as np
+from PySide6.QtCore import QObject, QRunnable, QSettings, QStandardPaths, Qt, QThread, QThreadPool, Signal, Slot
+from PySide6.QtGui import QPalette
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QFileDialog, QFormLayout, QGroupBox, QHBoxLayout,
+                               QLabel, QLineEdit, QMessageBox, QProgressBar, QPushButton, QVBoxLayout, QWidget)
 
 from apdesk.export.normal_case_pair import NormalCasePair, normal_case_pair_from_solution
 from apdesk.export.resample import ExportCancelled, preview_image
 from apdesk.export.writer import ExportError, export_normal_case_pair
-from apdesk.qt.stereo_view import StereoView
+from apdesk.qt.stereo_view import StereoView, StereoWindow, format_px
 
-#: Previews are skipped for inputs above this many pixels (they would be loaded in the GUI thread).
+#: Previews are skipped for inputs above this many pixels (they would need the whole scan in memory).
 PREVIEW_MAX_PIXELS = 80_000_000
+#: Longest side of the dialog's preview and of the stereo window's images [px].
 PREVIEW_SIDE = 900
+STEREO_WINDOW_SIDE = 1800
+#: Settings keys: the folder last used per project (suffixed by a hash of its path) and for any project.
+SETTINGS_LAST_DIR = "export/last_dir"
+SETTINGS_PROJECT_DIR = "export/project_dir_"
 
 
+# ---- the default output folder ------------------------------------------------------------------------------
+def _protected_dirs() -> list[Path]:
+    """Folders apdesk never writes into by default: its bundled data, its code and the installation prefix."""
+    import apdesk
+
+    dirs = [Path(apdesk.__file__).resolve().parent, Path(sys.prefix).resolve() / "share" / "apdesk"]
+    try:
+        from apdesk.demo.resources import resources_dir
+
+        dirs.append(resources_dir().resolve())
+    except (ImportError, OSError):
+        pass
+    return dirs
+
+
+def is_user_location(directory: Path) -> bool:
+    """True if ``directory`` lies outside apdesk's own files and can be written (or created) by this user."""
+    directory = Path(directory).expanduser().resolve()
+    for protected in _protected_dirs():
+        if directory == protected or protected in directory.parents:
+            return False
+    probe = directory
+    while not probe.exists():  # the nearest existing folder must let us create the rest
+        if probe.parent == probe:
+            return False
+        probe = probe.parent
+    return probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
+
+
+def documents_dir() -> Path:
+    """The user's Documents folder (QStandardPaths), else the home folder."""
+    found = QStandardPaths.writableLocation(QStandardPaths.StandardLocation.DocumentsLocation)
+    return Path(found) if found else Path.home()
+
+
+def project_stem(project: Any) -> str:
+    path = getattr(project, "path", None)
+    return Path(path).name.split(".")[0] if path else "untitled"
+
+
+def _project_key(project: Any) -> str | None:
+    path = getattr(project, "path", None)
+    if not path:
+        return None
+    return SETTINGS_PROJECT_DIR + hashlib.sha1(str(Path(path).resolve()).encode()).hexdigest()[:16]
+
+
+def default_output_dir(project: Any, settings: QSettings | None = None) -> Path:
+    """Where a project's normal-case pair goes unless the user chooses otherwise.
+
+    1. the folder last used for this project (settings), if it is still a user location;
+    2. ``<project folder>/<name>_normal_case`` if the project folder is a writable user location (not inside
+       apdesk's resources, e.g. the bundled demo);
+    3. ``<folder last used for any project>/<name>_normal_case``;
+    4. ``<Documents>/apdesk/<name>_normal_case``.
+    """
+    name = f"{project_stem(project)}_normal_case"
+    key = _project_key(project)
+    if settings is not None and key:
+        remembered = settings.value(key)
+        if remembered and is_user_location(Path(str(remembered))):
+            return Path(str(remembered))
+    path = getattr(project, "path", None)
+    if path and is_user_location(Path(path).parent):
+        return Path(path).resolve().parent / name
+    if settings is not None:
+        last = settings.value(SETTINGS_LAST_DIR)
+        if last and is_user_location(Path(str(last)).parent):
+            return Path(str(last)).parent / name
+    return documents_dir() / "apdesk" / name
+
+
+def remember_output_dir(project: Any, settings: QSettings | None, directory: Path) -> None:
+    """Store ``directory`` as the last output folder (for this project and in general)."""
+    if settings is None:
+        return
+    settings.setValue(SETTINGS_LAST_DIR, str(directory))
+    key = _project_key(project)
+    if key:
+        settings.setValue(key, str(directory))
+
+
+# ---- workers ------------------------------------------------------------------------------------------------
 class _ExportWorker(QObject):
     progress = Signal(float, str)
     finished = Signal(list)
@@ -47,36 +146,58 @@ class _ExportWorker(QObject):
         self.pair, self.out_dir, self.left, self.right = pair, out_dir, left, right
         self.options, self.cancel = options, cancel
 
+    def _created_dirs(self) -> list[Path]:
+        """The folders of ``out_dir`` that do not exist yet (innermost first): removed again if nothing lands."""
+        missing, probe = [], self.out_dir
+        while not probe.exists() and probe.parent != probe:
+            missing.append(probe)
+            probe = probe.parent
+        return missing
+
     @Slot()
     def run(self) -> None:
         from apdesk.io.errors import FormatError
         from apdesk.io.images import load_image
 
+        created = self._created_dirs()
         try:
             written = export_normal_case_pair(
                 self.pair, self.out_dir, lambda: load_image(self.left), lambda: load_image(self.right),
                 progress=lambda f, m: self.progress.emit(float(f), str(m)), cancelled=self.cancel.is_set,
                 extra_json={"inputs": {"left": str(self.left), "right": str(self.right)}}, **self.options)
         except ExportCancelled:
+            self._remove_empty(created)
             self.failed.emit("Export cancelled; nothing was written.")
         except (ExportError, FormatError) as exc:
+            self._remove_empty(created)
             self.failed.emit(f"Export failed: {exc.message}")
         except (OSError, MemoryError, ValueError) as exc:
+            self._remove_empty(created)
             self.failed.emit(f"Export failed: {exc}")
         else:
             self.finished.emit([str(p) for p in written])
 
+    @staticmethod
+    def _remove_empty(created: list[Path]) -> None:
+        for folder in created:
+            try:
+                folder.rmdir()  # only if empty
+            except OSError:
+                return
+
 
 class _PreviewSignals(QObject):
-    done = Signal(int, object)
+    done = Signal(int, object, object)  # generation, pair, (images, previews) | message
 
 
 class _PreviewTask(QRunnable):
-    """Load both images (unless cached) and warp reduced previews; reports ``(generation, result)``."""
+    """Load both images (unless cached) and warp reduced previews with the pair's own homographies."""
 
-    def __init__(self, generation: int, pair: NormalCasePair, paths: dict[str, Path], cached: dict[str, Any]):
+    def __init__(self, generation: int, pair: NormalCasePair, paths: dict[str, Path], cached: dict[str, Any],
+                 max_side: int = PREVIEW_SIDE):
         super().__init__()
         self.generation, self.pair, self.paths, self.cached = generation, pair, paths, cached
+        self.max_side = max_side
         self.signals = _PreviewSignals()
 
     def run(self) -> None:
@@ -90,12 +211,17 @@ class _PreviewTask(QRunnable):
                 if image is None:
                     image = load_image(self.paths[side])
                 images[side] = (image, self.paths[side])
-                previews[side], _ = preview_image(image, H, self.pair.output_size, PREVIEW_SIDE)
-            self.signals.done.emit(self.generation, (images, previews))
+                previews[side], _ = preview_image(image, H, self.pair.output_size, self.max_side)
+            self.signals.done.emit(self.generation, self.pair, (images, previews))
         except FormatError as exc:
-            self.signals.done.emit(self.generation, exc.message)
+            self.signals.done.emit(self.generation, self.pair, exc.message)
         except (ValueError, MemoryError, OSError) as exc:
-            self.signals.done.emit(self.generation, f"no preview: {exc}")
+            self.signals.done.emit(self.generation, self.pair, f"no preview: {exc}")
+
+
+# ---- the dialog ---------------------------------------------------------------------------------------------
+def _is_dark(palette: QPalette) -> bool:
+    return palette.color(QPalette.ColorRole.Window).lightness() < 128
 
 
 class ExportDialog(QDialog):
@@ -105,19 +231,33 @@ class ExportDialog(QDialog):
     export_failed = Signal(str)
     preview_ready = Signal()
 
-    def __init__(self, project: Any, solution: Any = None, parent: QWidget | None = None):
+    def __init__(self, project: Any, solution: Any = None, parent: QWidget | None = None,
+                 settings: QSettings | None = None):
         super().__init__(parent)
+        if parent is not None:  # one application: the main window's palette and style, also if set on it alone
+            self.setAttribute(Qt.WidgetAttribute.WA_WindowPropagation)
+            self.setPalette(parent.palette())
+            if parent.style() is not self.style():
+                self.setStyle(parent.style())
         self.setWindowTitle("Export normal-case pair")
         self.project = project
         self.solution = solution
+        self.settings = settings
         self.pair: NormalCasePair | None = None
+        self.last_written: list[Path] = []
+        self.stereo_window: StereoWindow | None = None
         self._images: dict[str, Any] = {}
         self._thread: QThread | None = None
         self._worker: _ExportWorker | None = None
         self._cancel = threading.Event()
         self._preview_generation = 0
+        self._sizes: tuple[tuple[int, int], ...] = ((0, 0),)
+        self._tasks: set[_PreviewTask] = set()
 
-        self.out_edit = QLineEdit(self._default_out_dir())
+        # ---- choices
+        self.out_edit = QLineEdit(str(default_output_dir(project, settings)))
+        self.out_edit.setCursorPosition(0)
+        self.out_edit.setToolTip("The folder the normal-case images, the anaglyph and normal_case.json go to")
         browse = QPushButton("Browse…")
         browse.clicked.connect(self._browse)
         out_row = QHBoxLayout()
@@ -127,55 +267,90 @@ class ExportDialog(QDialog):
         self.format_box = self._combo([("PNG", "png"), ("TIFF", "tif")])
         self.interp_box = self._combo([("linear", "linear"), ("cubic", "cubic"), ("Lanczos", "lanczos")])
         self.frame_box = self._combo([("whole images", "full"), ("common overlap", "overlap")])
-        self.correction_check = QCheckBox("minimise projective distortion (turn the plane about the base)")
+        self.correction_check = QCheckBox("Minimise projective distortion")
+        self.correction_check.setToolTip("Turn the normal-case plane about the base to keep both images as little "
+                                         "distorted as possible (rows stay common)")
         self.correction_check.setChecked(True)
-        self.sbs_check = QCheckBox("also write a side-by-side image")
-        self.homographies_check = QCheckBox("homographies only (normal_case.json)")
+        self.sbs_check = QCheckBox("Also write a side-by-side image")
+        self.homographies_check = QCheckBox("Homographies only (normal_case.json)")
         for w in (self.method_box, self.frame_box):
             w.currentIndexChanged.connect(self.recompute)
         self.correction_check.toggled.connect(self.recompute)
 
         form = QFormLayout()
+        form.setFieldGrowthPolicy(QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
         form.addRow("Output folder:", out_row)
         form.addRow("Normal case:", self.method_box)
-        form.addRow("Format:", self.format_box)
-        form.addRow("Interpolation:", self.interp_box)
         form.addRow("Canvas:", self.frame_box)
         form.addRow("", self.correction_check)
+        form.addRow("Format:", self.format_box)
+        form.addRow("Interpolation:", self.interp_box)
         form.addRow("", self.sbs_check)
         form.addRow("", self.homographies_check)
+        choices = QGroupBox("Export")
+        choices.setLayout(form)
 
-        self.status = QLabel("")
+        # ---- verification figures
+        self.status = QLabel("")  # the problem, when there is one
         self.status.setWordWrap(True)
         self.status.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.figures: dict[str, QLabel] = {}
+        figures = QFormLayout()
+        for key, label in (("size", "Output size:"), ("vertical", "Vertical parallax:"),
+                           ("horizontal", "Horizontal parallax:"), ("distortion", "Distortion:")):
+            value = QLabel("—")
+            value.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+            self.figures[key] = value
+            figures.addRow(label, value)
+        check = QVBoxLayout()
+        check.addLayout(figures)
+        check.addWidget(self.status)
+        self.check_box = QGroupBox("Verification")
+        self.check_box.setLayout(check)
+
+        self.stereo_button = QPushButton("Open stereo view…")
+        self.stereo_button.setToolTip("The normal-case pair in a larger window of its own")
+        self.stereo_button.clicked.connect(self.open_stereo_view)
+
+        side = QVBoxLayout()
+        side.addWidget(choices)
+        side.addWidget(self.check_box)
+        side.addWidget(self.stereo_button, 0, Qt.AlignmentFlag.AlignRight)
+        side.addStretch(1)
+        side_widget = QWidget()
+        side_widget.setLayout(side)
+        side_widget.setFixedWidth(470)
+        side.setContentsMargins(0, 0, 0, 0)
+
         self.view = StereoView()
-        self.view.setMinimumSize(520, 360)
+        self.view.setMinimumSize(560, 380)
+
+        # ---- progress and buttons
         self.progress = QProgressBar()
         self.progress.setRange(0, 1000)
         self.progress.setValue(0)
+        self.progress.setFormat("%p%")
+        self.progress.setVisible(False)
         self.progress_label = QLabel("")
+        self.progress_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         self.export_button = QPushButton("Export")
         self.export_button.setDefault(True)
         self.export_button.clicked.connect(self.start_export)
         self.cancel_button = QPushButton("Close")
         self.cancel_button.clicked.connect(self._cancel_or_close)
         buttons = QHBoxLayout()
+        buttons.addWidget(self.progress_label, 1)
         buttons.addWidget(self.progress, 1)
         buttons.addWidget(self.export_button)
         buttons.addWidget(self.cancel_button)
 
-        left = QVBoxLayout()
-        left.addLayout(form)
-        left.addWidget(self.status)
-        left.addStretch(1)
         top = QHBoxLayout()
-        top.addLayout(left, 0)
+        top.addWidget(side_widget, 0)
         top.addWidget(self.view, 1)
         layout = QVBoxLayout(self)
         layout.addLayout(top, 1)
-        layout.addWidget(self.progress_label)
         layout.addLayout(buttons)
-        self.resize(1180, 600)
+        self.resize(1280, 660)
         self.recompute()
 
     # ---- helpers -----------------------------------------------------------------------------------
@@ -185,11 +360,6 @@ class ExportDialog(QDialog):
         for label, value in items:
             box.addItem(label, value)
         return box
-
-    def _default_out_dir(self) -> str:
-        base = self.project.path.parent if getattr(self.project, "path", None) else Path.home()
-        stem = self.project.path.name.split(".")[0] if getattr(self.project, "path", None) else "untitled"
-        return str(Path(base) / f"{stem}_normal_case")
 
     def _browse(self) -> None:
         d = QFileDialog.getExistingDirectory(self, "Output folder", self.out_edit.text())
@@ -206,10 +376,44 @@ class ExportDialog(QDialog):
         return images.get("left"), images.get("right")
 
     def _set_status(self, text: str, error: bool = False) -> None:
-        self.status.setStyleSheet("color: #b71c1c;" if error else "")
+        colour = ("#ff8787" if _is_dark(self.palette()) else "#b71c1c") if error else None
+        self.status.setStyleSheet(f"color: {colour}; font-weight: 600;" if colour else "")
         self.status.setText(text)
+        self.status.setVisible(bool(text))
+
+    def _show_figures(self, pair: NormalCasePair | None) -> None:
+        if pair is None or not pair:
+            for label in self.figures.values():
+                label.setText("—")
+            return
+        vp, hp, d = pair.vertical_parallax_px, pair.horizontal_parallax_px, pair.distortion
+        self.figures["size"].setText(f"{pair.output_size[0]} × {pair.output_size[1]} px (method {pair.method})")
+        self.figures["vertical"].setText(f"{vp['rms']:.2f} px rms, {vp['max']:.2f} px max "
+                                         f"({len(pair.points)} points)")
+        self.figures["horizontal"].setText(f"{format_px(hp['min'])} … {format_px(hp['max'])} px (median 0)")
+        self.figures["distortion"].setText(
+            f"{d['left']['orthogonality_deg']:.1f}° / {d['right']['orthogonality_deg']:.1f}°, scale "
+            f"×{d['left']['weight_ratio']:.2f} / ×{d['right']['weight_ratio']:.2f} (left / right)")
+        self.figures["distortion"].setToolTip("Angle between the warped image midlines (90° = no shear) and how "
+                                              "much the scale varies over each image (×1.00 = affine)")
+
+    def _refuse(self, message: str, view_message: str = "") -> None:
+        self._preview_generation += 1  # a preview on its way is stale
+        self._set_status(message, error=True)
+        self._show_figures(None)
+        self.view.clear(view_message)
+        self.export_button.setEnabled(False)
+        self.stereo_button.setEnabled(False)
 
     # ---- the pair ----------------------------------------------------------------------------------
+    def set_solution(self, solution: Any) -> None:
+        """A new solution of the window's project (after a re-solve): recompute the pair and the preview."""
+        window = self.parent()
+        if self.running or (window is not None and getattr(window, "project", self.project) is not self.project):
+            return
+        self.solution = solution
+        self.recompute()
+
     @Slot()
     def recompute(self) -> None:
         """Recompute the verified pair for the current choices and refresh figures and preview."""
@@ -220,64 +424,116 @@ class ExportDialog(QDialog):
         self.export_button.setEnabled(False)
         left, right = self._image_paths()
         if left is None or right is None:
-            self._set_status("Both images must be loaded before exporting.", error=True)
-            self.view.clear()
+            self._refuse("Load both photographs (File ▸ Open image) before exporting a normal-case pair.")
             return
         try:
-            sizes = image_size(left), image_size(right)
-        except FormatError as exc:
-            self._set_status(exc.message, error=True)
-            self.view.clear()
+            sizes = self._sizes = image_size(left), image_size(right)
+        except (FormatError, OSError) as exc:
+            self._refuse(f"Cannot read the photographs: {getattr(exc, 'message', None) or exc}")
             return
         solution = self.solution
         if not solution:
             from apdesk.project.solve import solve_project
 
             solution = self.solution = solve_project(self.project)
-        pair = normal_case_pair_from_solution(
-            solution, self.project.points, sizes[0], sizes[1], method=self.method_box.currentData(),
-            frame=self.frame_box.currentData(), projective_correction=self.correction_check.isChecked())
+        try:
+            pair = normal_case_pair_from_solution(
+                solution, self.project.points, sizes[0], sizes[1], method=self.method_box.currentData(),
+                frame=self.frame_box.currentData(), projective_correction=self.correction_check.isChecked())
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # defensive: never a traceback here
+            self._refuse(f"The normal case could not be computed: {exc}")
+            return
         self.pair = pair
         if not pair:
-            self._set_status(f"No export: {pair.error_message}", error=True)
-            self.view.clear(pair.error_code or "")
+            if not solution:
+                self._refuse(f"The stereo pair is not solved yet, so there is nothing to export.\n"
+                             f"{pair.error_message}.", "not solved")
+            else:
+                self._refuse(f"No export: {pair.error_message}.", pair.error_code or "")
             return
-        vp, d = pair.vertical_parallax_px, pair.distortion
-        self._set_status(
-            f"Output {pair.output_size[0]} × {pair.output_size[1]} px, method {pair.method}.\n"
-            f"Vertical parallax of {len(pair.points)} points: {vp['rms']:.3f} px rms, {vp['max']:.3f} px max.\n"
-            f"Horizontal parallax {pair.horizontal_parallax_px['min']:+.1f} … "
-            f"{pair.horizontal_parallax_px['max']:+.1f} px (median 0).\n"
-            f"Distortion left/right: {d['left']['orthogonality_deg']:.1f}° / {d['right']['orthogonality_deg']:.1f}°,"
-            f" scale varies ×{d['left']['weight_ratio']:.2f} / ×{d['right']['weight_ratio']:.2f}.")
-        self.export_button.setEnabled(True)
+        self._set_status("")
+        self._show_figures(pair)
+        self.export_button.setEnabled(not self.running)
+        self.stereo_button.setEnabled(True)
         self._update_preview(left, right, sizes)
+
+    def _cached(self, left: Path, right: Path) -> dict[str, Any]:
+        return {side: self._images.get(side) if self._images.get(f"{side}_path") == path else None
+                for side, path in (("left", left), ("right", right))}
+
+    def _start_preview(self, generation: int, pair: NormalCasePair, max_side: int, slot: Any) -> None:
+        left, right = self._image_paths()
+        task = _PreviewTask(generation, pair, {"left": left, "right": right}, self._cached(left, right), max_side)
+        task.setAutoDelete(False)
+        self._tasks.add(task)  # keep the signals object alive until it reported
+        task.signals.done.connect(slot)
+        task.signals.done.connect(lambda *_: self._tasks.discard(task))
+        QThreadPool.globalInstance().start(task)
 
     def _update_preview(self, left: Path, right: Path, sizes: tuple[tuple[int, int], tuple[int, int]]) -> None:
         """Compute the reduced previews in the thread pool (loading a scan can take seconds)."""
+        self._preview_generation += 1
         if max(w * h for w, h in sizes) > PREVIEW_MAX_PIXELS:
             self.view.clear("preview skipped for very large images")
             return
-        self._preview_generation += 1
-        cached = {side: self._images.get(side) if self._images.get(f"{side}_path") == path else None
-                  for side, path in (("left", left), ("right", right))}
-        task = _PreviewTask(self._preview_generation, self.pair, {"left": left, "right": right}, cached)
-        task.signals.done.connect(self._on_preview)
         self.view.info.setText("computing the preview…")
-        QThreadPool.globalInstance().start(task)
+        self._start_preview(self._preview_generation, self.pair, PREVIEW_SIDE, self._on_preview)
 
-    @Slot(int, object)
-    def _on_preview(self, generation: int, result: object) -> None:
-        if generation != self._preview_generation or self.pair is None or not self.pair:
-            return  # a newer choice is on its way
-        if isinstance(result, str):
-            self.view.clear(result)
-            return
-        images, previews = result
+    def _keep_images(self, images: dict[str, Any]) -> None:
         for side in ("left", "right"):
             self._images[side], self._images[f"{side}_path"] = images[side]
-        self.view.set_pair(previews["left"], previews["right"], self.pair.output_size, self.pair.points)
+
+    def _show_result(self, view: StereoView, pair: NormalCasePair, result: object) -> bool:
+        """Show a preview task's result (or its message) in ``view``; True if images are shown."""
+        if isinstance(result, str):
+            view.clear(result)
+            return False
+        images, previews = result
+        self._keep_images(images)
+        view.set_pair(previews["left"], previews["right"], pair.output_size, pair.points)
+        return True
+
+    @Slot(int, object, object)
+    def _on_preview(self, generation: int, pair: NormalCasePair, result: object) -> None:
+        if generation != self._preview_generation or pair is not self.pair:
+            return  # a newer choice is on its way
+        if not self._show_result(self.view, pair, result):
+            return
+        if self.stereo_window is not None and self.stereo_window.isVisible():
+            self._fill_stereo_window()
         self.preview_ready.emit()
+
+    # ---- the stereo window -------------------------------------------------------------------------
+    def open_stereo_view(self) -> StereoWindow | None:
+        """Show the current pair (same homographies and choices as the export) larger in its own window."""
+        if self.pair is None or not self.pair:
+            return None
+        if self.stereo_window is None:
+            self.stereo_window = StereoWindow(self, mode=self.view.mode)
+        self._fill_stereo_window()
+        self.stereo_window.show()
+        self.stereo_window.raise_()
+        return self.stereo_window
+
+    def _fill_stereo_window(self) -> None:
+        window = self.stereo_window
+        if window is None or self.pair is None or not self.pair:
+            return
+        left, right = self._image_paths()
+        if max(w * h for w, h in self._sizes) > PREVIEW_MAX_PIXELS:
+            window.view.clear("preview skipped for very large images")
+            return
+        window.view.info.setText("computing…")
+        plane = "projective distortion minimised" if self.correction_check.isChecked() else "the paper's plane"
+        window.source.setText(f"{Path(left).name} / {Path(right).name} in the normal case (method "
+                              f"{self.pair.method}, {plane}, {self.frame_box.currentText()}); shown reduced to at "
+                              f"most {STEREO_WINDOW_SIDE} px, the homographies of the export")
+        self._start_preview(self._preview_generation, self.pair, STEREO_WINDOW_SIDE, self._on_stereo_images)
+
+    @Slot(int, object, object)
+    def _on_stereo_images(self, generation: int, pair: NormalCasePair, result: object) -> None:
+        if self.stereo_window is not None and pair is self.pair:
+            self._show_result(self.stereo_window.view, pair, result)
 
     # ---- export ------------------------------------------------------------------------------------
     @property
@@ -288,10 +544,10 @@ class ExportDialog(QDialog):
     def start_export(self) -> None:
         if self.pair is None or not self.pair or self.running:
             return
-        out_dir = Path(self.out_edit.text()).expanduser()
         if not self.out_edit.text().strip():
             self._set_status("Choose an output folder.", error=True)
             return
+        out_dir = Path(self.out_edit.text().strip()).expanduser()
         left, right = self._image_paths()
         self._cancel.clear()
         self._thread = QThread(self)
@@ -304,15 +560,19 @@ class ExportDialog(QDialog):
         self.export_button.setEnabled(False)
         self.cancel_button.setText("Cancel")
         self.progress.setValue(0)
+        self.progress.setVisible(True)
+        self.progress_label.setText("starting…")
         self._thread.start()
 
     def cancel_export(self) -> None:
         self._cancel.set()
+        self.progress_label.setText("cancelling…")
 
     @Slot(float, str)
     def _on_progress(self, fraction: float, message: str) -> None:
         self.progress.setValue(int(round(1000 * max(0.0, min(1.0, fraction)))))
-        self.progress_label.setText(message)
+        if not self._cancel.is_set():
+            self.progress_label.setText(message[:1].upper() + message[1:] + "…")
 
     def _stop_thread(self) -> None:
         if self._thread is not None:
@@ -327,13 +587,18 @@ class ExportDialog(QDialog):
     def _on_finished(self, written: list) -> None:
         self._stop_thread()
         self.progress.setValue(1000)
-        self.progress_label.setText(f"Wrote {len(written)} files to {Path(written[0]).parent if written else ''}")
+        self.last_written = [Path(p) for p in written]
+        folder = self.last_written[0].parent if written else Path(self.out_edit.text())
+        remember_output_dir(self.project, self.settings, folder)
+        self.progress_label.setText(f"Wrote {len(written)} files to {folder}")
+        self.progress_label.setToolTip("\n".join(str(p) for p in written))
         self.export_finished.emit(written)
 
     @Slot(str)
     def _on_failed(self, message: str) -> None:
         self._stop_thread()
         self.progress.setValue(0)
+        self.progress.setVisible(False)
         self.progress_label.setText(message)
         self.export_failed.emit(message)
 
@@ -349,23 +614,36 @@ class ExportDialog(QDialog):
             if self._thread is not None:
                 self._thread.quit()
                 self._thread.wait()
+        if self.stereo_window is not None:
+            self.stereo_window.close()
         super().closeEvent(event)
 
 
 def open_export_dialog(main_window: Any) -> ExportDialog | None:
-    """Open (or raise) the export dialog for ``main_window.project`` with ``main_window.solution``."""
+    """Open (or raise) the export dialog for ``main_window.project`` with ``main_window.solution``.
+
+    The dialog is a child of the window (its palette and style), uses its settings to remember the output folder,
+    and follows its re-solves (``main_window.solved``) while it is open.
+    """
     project = getattr(main_window, "project", None)
     if project is None:
         QMessageBox.information(main_window, "Export normal case", "Open a project first.")
         return None
     dialog = getattr(main_window, "_export_dialog", None)
-    if dialog is not None and dialog.project is project and dialog.isVisible():
-        dialog.solution = getattr(main_window, "solution", None)
-        dialog.recompute()
+    if dialog is not None and dialog.project is project:
+        dialog.set_solution(getattr(main_window, "solution", None))
+        dialog.show()
         dialog.raise_()
+        dialog.activateWindow()
         return dialog
-    dialog = ExportDialog(project, getattr(main_window, "solution", None), main_window)
-    dialog.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose, False)
+    if dialog is not None:
+        dialog.close()
+        dialog.deleteLater()
+    dialog = ExportDialog(project, getattr(main_window, "solution", None), main_window,
+                          settings=getattr(main_window, "settings", None))
+    solved = getattr(main_window, "solved", None)
+    if solved is not None and hasattr(solved, "connect"):
+        solved.connect(dialog.set_solution)
     main_window._export_dialog = dialog
     dialog.show()
     return dialog

@@ -2,7 +2,12 @@
 
 View coordinates are output pixel coordinates of the normal-case images (pixel centres at integers,
 :func:`apdesk.qt.image_pane.set_pixel_rect`), also when the shown images are reduced previews. In the
-side-by-side mode the right image sits ``width + gap`` pixels to the right.
+side-by-side mode the right image sits :meth:`StereoView.right_offset` output pixels to the right (its width
+plus a small gap), so a point's two markers are at the same height: the rows of a normal-case pair agree.
+
+The parallax table lists every point with ``x′−x″`` (horizontal parallax, the depth signal) and ``y′−y″``
+(vertical parallax, the residual of the normal case, ideally 0) in output pixels to 0.01 px; selecting rows
+highlights their markers.
 
 Signals
 -------
@@ -12,15 +17,15 @@ mode_changed(str)
 
 from __future__ import annotations
 
+import re
 from typing import Any, Sequence
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import Signal
-from PySide6.QtGui import QColor, QFont
-from PySide6.QtCore import Qt
-from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QHBoxLayout, QLabel, QSplitter, QTableWidget,
-                               QTableWidgetItem, QVBoxLayout, QWidget)
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtGui import QColor, QFont, QPalette
+from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDialog, QHBoxLayout, QHeaderView, QLabel,
+                               QSplitter, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
 from apdesk.export.anaglyph import anaglyph, side_by_side
 from apdesk.qt.image_pane import set_pixel_rect
@@ -28,14 +33,124 @@ from apdesk.qt.image_tiles import display_uint8
 
 MODES = ("anaglyph", "side_by_side")
 _MODE_LABELS = {"anaglyph": "Anaglyph (red-cyan)", "side_by_side": "Side by side"}
-#: Points labelled in the view (all are in the table).
+#: Points labelled in the view (all are in the table; selected points are always labelled).
 MAX_LABELS = 25
 #: Columns between the two images in the side-by-side mode (output pixels).
 GAP = 16
+#: Vertical parallax above which a table value is flagged [output px].
+VERTICAL_PARALLAX_FLAG_PX = 0.5
+#: Table headers: id, horizontal parallax p = x′−x″, vertical parallax q = y′−y″ (output px).
+HEADERS = ("Point", "x′−x″ px", "y′−y″ px")
+_HEADER_TIPS = ("Point id",
+                "Horizontal parallax x′−x″ in output pixels (relative depth; the offset is chosen so the median is 0)",
+                "Vertical parallax y′−y″ in output pixels (ideally 0: homologous points share a row)")
+_MARKER = "#ffd43b"
+_SELECTED = "#ff6b6b"
+
+
+def format_px(value: float) -> str:
+    """A pixel figure to 0.01 px with its sign and a true minus (``−0.00`` prints as ``0.00``)."""
+    text = f"{value:+.2f}"
+    if text in ("+0.00", "-0.00"):
+        return "0.00"
+    return text.replace("-", "−")
+
+
+def natural_key(text: str) -> tuple:
+    """Sort key that orders ``M17`` before ``M126`` (digit runs compared as numbers)."""
+    return tuple((0, int(part), "") if part.isdigit() else (1, 0, part.lower())
+                 for part in re.findall(r"\d+|\D+", text))
+
+
+class _SortedItem(QTableWidgetItem):
+    """A table item that sorts by its key (``UserRole``), not by its text."""
+
+    def __init__(self, text: str, key: Any):
+        super().__init__(text)
+        self.setData(Qt.ItemDataRole.UserRole, key)
+
+    def __lt__(self, other: QTableWidgetItem) -> bool:
+        return self.data(Qt.ItemDataRole.UserRole) < other.data(Qt.ItemDataRole.UserRole)
+
+
+class ParallaxTable(QTableWidget):
+    """The points' parallaxes: three compact columns sized to their contents, never clipped."""
+
+    def __init__(self, parent: QWidget | None = None):
+        super().__init__(0, len(HEADERS), parent)
+        self.setHorizontalHeaderLabels(list(HEADERS))
+        for c, tip in enumerate(_HEADER_TIPS):
+            self.horizontalHeaderItem(c).setToolTip(tip)
+        self.horizontalHeaderItem(0).setTextAlignment(Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter)
+        self.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
+        self.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
+        self.setAlternatingRowColors(True)
+        self.setWordWrap(False)
+        self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.verticalHeader().setVisible(False)
+        self.verticalHeader().setDefaultSectionSize(self.fontMetrics().height() + 6)
+        header = self.horizontalHeader()
+        header.setStretchLastSection(False)
+        header.setSectionResizeMode(QHeaderView.ResizeMode.Fixed)
+        self.setSortingEnabled(True)
+        self._fit_columns([])
+
+    def showEvent(self, event: Any) -> None:  # noqa: N802 (Qt override)
+        self._match_alternate_rows()
+        super().showEvent(event)
+
+    def _match_alternate_rows(self) -> None:
+        """Alternate rows a shade off the base colour (a palette may set Base but leave AlternateBase light)."""
+        palette = self.palette()
+        base = palette.color(QPalette.ColorRole.Base)
+        dark = base.lightness() < 128
+        if (palette.color(QPalette.ColorRole.AlternateBase).lightness() < 128) != dark:
+            alternate = base.lighter(118) if dark else base.darker(104)
+            palette.setColor(QPalette.ColorRole.AlternateBase, alternate)
+            self.setPalette(palette)
+
+    def set_rows(self, rows: Sequence[tuple[str, float, float]]) -> None:
+        """Fill with ``(id, x′−x″, y′−y″)`` rows, sorted by id (natural order)."""
+        self.setSortingEnabled(False)
+        self.clearContents()
+        self.setRowCount(len(rows))
+        right = Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter
+        flag = QColor("#ffa94d")
+        for r, (pid, dx, dy) in enumerate(rows):
+            self.setItem(r, 0, _SortedItem(pid, natural_key(pid)))
+            for c, value in ((1, dx), (2, dy)):
+                item = _SortedItem(format_px(value), float(value))
+                item.setTextAlignment(right)
+                item.setToolTip(f"{value:.4f} px")
+                if c == 2 and abs(value) > VERTICAL_PARALLAX_FLAG_PX:
+                    item.setForeground(flag)
+                self.setItem(r, c, item)
+        self.setSortingEnabled(True)
+        self.sortItems(0, Qt.SortOrder.AscendingOrder)
+        self._fit_columns(rows)
+
+    def _fit_columns(self, rows: Sequence[tuple[str, float, float]]) -> None:
+        """Width of each column from its header and widest text (numbers at least ``−9999.99``)."""
+        fm, hfm = self.fontMetrics(), self.horizontalHeader().fontMetrics()
+        pad = 18
+        ids = [pid for pid, _, _ in rows] or ["M000"]
+        widths = [max(hfm.horizontalAdvance(HEADERS[0]) + pad + 12, max(fm.horizontalAdvance(i) for i in ids) + pad)]
+        for c in (1, 2):
+            texts = [format_px(r[c]) for r in rows] + ["−9999.99"]
+            widths.append(max(hfm.horizontalAdvance(HEADERS[c]) + pad + 12,
+                              max(fm.horizontalAdvance(t) for t in texts) + pad))
+        for c, w in enumerate(widths):
+            self.setColumnWidth(c, w)
+        scroll = self.verticalScrollBar().sizeHint().width()
+        self.setFixedWidth(sum(widths) + scroll + 2 * self.frameWidth() + 2)
+
+    def content_width(self) -> int:
+        """Width the columns need (without the scroll bar)."""
+        return sum(self.columnWidth(c) for c in range(self.columnCount()))
 
 
 class StereoView(QWidget):
-    """Anaglyph / side-by-side viewer of a normal-case pair with parallax labels.
+    """Anaglyph / side-by-side viewer of a normal-case pair with parallax labels and table.
 
     Use :meth:`set_pair` with the two (preview) images, the full output size, and the points as in
     ``normal_case.json`` (``{"id", "left": [x, y], "right": [x, y]}`` in output pixels).
@@ -49,6 +164,7 @@ class StereoView(QWidget):
         self._right: np.ndarray | None = None
         self._size = (0, 0)
         self._points: list[dict[str, Any]] = []
+        self._selected: set[str] = set()
         self.mode = mode if mode in MODES else "anaglyph"
 
         self.mode_box = QComboBox()
@@ -57,69 +173,72 @@ class StereoView(QWidget):
         self.mode_box.setCurrentIndex(MODES.index(self.mode))
         self.mode_box.currentIndexChanged.connect(lambda i: self.set_mode(MODES[i]))
         self.info = QLabel("")
+        self.info.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         top = QHBoxLayout()
-        top.addWidget(QLabel("View:"))
+        top.setContentsMargins(0, 0, 0, 0)
+        view_label = QLabel("View:")
+        top.addWidget(view_label)
         top.addWidget(self.mode_box)
-        top.addStretch(1)
-        top.addWidget(self.info)
+        top.addSpacing(12)
+        top.addWidget(self.info, 1)
 
         self.graphics = pg.GraphicsLayoutWidget()
-        self.graphics.setBackground("#202020")
+        self.graphics.setBackground("#2b2d31")
+        self.graphics.ci.setContentsMargins(2, 2, 2, 2)
         self.viewbox = self.graphics.addViewBox(invertY=True, lockAspect=True, enableMenu=False)
         self.image_item = pg.ImageItem(axisOrder="row-major")
         self.viewbox.addItem(self.image_item)
-        self.markers = pg.ScatterPlotItem(size=9, pen=pg.mkPen("#ffeb3b", width=1.5), brush=None, symbol="o")
+        self.markers = pg.ScatterPlotItem(size=9, pen=pg.mkPen(_MARKER, width=1.5), brush=None, symbol="o")
         self.viewbox.addItem(self.markers)
+        self.selected_markers = pg.ScatterPlotItem(size=15, pen=pg.mkPen(_SELECTED, width=2.5), brush=None,
+                                                   symbol="o")
+        self.selected_markers.setZValue(5)
+        self.viewbox.addItem(self.selected_markers)
         self._labels: list[pg.TextItem] = []
+        # outlines of the canvas (anaglyph) or of both canvases (side by side): equal sizes at a glance
+        self.frames = [pg.PlotCurveItem(pen=pg.mkPen("#5c6370", width=1)) for _ in range(2)]
+        for frame in self.frames:
+            frame.setZValue(2)
+            self.viewbox.addItem(frame)
 
-        self.table = QTableWidget(0, 3)
-        self.table.setHorizontalHeaderLabels(["id", "x'−x'' [px]", "y'−y'' [px]"])
-        self.table.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
-        self.table.verticalHeader().setVisible(False)
-        self.table.setSortingEnabled(True)
-        splitter = QSplitter(Qt.Orientation.Horizontal)
-        splitter.addWidget(self.graphics)
-        splitter.addWidget(self.table)
-        splitter.setStretchFactor(0, 4)
-        splitter.setStretchFactor(1, 1)
-        self.table.setMinimumWidth(200)
-        splitter.setSizes([760, 200])
+        self.table = ParallaxTable()
+        self.table.itemSelectionChanged.connect(self._on_table_selection)
+        self.splitter = QSplitter(Qt.Orientation.Horizontal)
+        self.splitter.addWidget(self.graphics)
+        self.splitter.addWidget(self.table)
+        self.splitter.setStretchFactor(0, 1)
+        self.splitter.setStretchFactor(1, 0)
+        self.splitter.setChildrenCollapsible(False)
 
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
+        layout.setSpacing(4)
         layout.addLayout(top)
-        layout.addWidget(splitter, 1)
+        layout.addWidget(self.splitter, 1)
 
     # ---- data --------------------------------------------------------------------------------------
     def set_pair(self, left: np.ndarray | None, right: np.ndarray | None, output_size: Sequence[int],
                  points: Sequence[dict[str, Any]] = ()) -> None:
         """Show a normal-case pair (images of any reduction of ``output_size = (w, h)``)."""
+        if left is not None and right is not None and left.shape[:2] != right.shape[:2]:
+            raise ValueError(f"the two normal-case images differ in size: {left.shape[:2]} vs {right.shape[:2]}")
         self._left, self._right = left, right
         self._size = (int(output_size[0]), int(output_size[1]))
         self._points = list(points)
-        self._fill_table()
+        self._selected = set()
+        self.table.set_rows(self.parallaxes())
         self._refresh()
-
-    def _fill_table(self) -> None:
-        self.table.setSortingEnabled(False)
-        rows = self.parallaxes()
-        self.table.setRowCount(len(rows))
-        for r, (pid, dx, dy) in enumerate(rows):
-            self.table.setItem(r, 0, QTableWidgetItem(pid))
-            for c, value in ((1, dx), (2, dy)):
-                item = QTableWidgetItem()
-                item.setData(Qt.ItemDataRole.DisplayRole, round(value, 3))
-                item.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
-                self.table.setItem(r, c, item)
-        self.table.setSortingEnabled(True)
-        self.table.resizeColumnsToContents()
 
     def clear(self, message: str = "") -> None:
         self._left = self._right = None
         self._points = []
+        self._selected = set()
         self.table.setRowCount(0)
         self.image_item.clear()
         self.markers.clear()
+        self.selected_markers.clear()
+        for frame in self.frames:
+            frame.setData([], [])
         self._clear_labels()
         self.info.setText(message)
 
@@ -140,7 +259,46 @@ class StereoView(QWidget):
         return [(str(p["id"]), float(p["left"][0] - p["right"][0]), float(p["left"][1] - p["right"][1]))
                 for p in self._points]
 
+    def right_offset(self) -> float:
+        """Where the right image starts in the side-by-side mode [output px] (its width plus the gap)."""
+        w = self._size[0]
+        if self._left is None or not w:
+            return float(w + GAP)
+        scale = self._left.shape[1] / w
+        return w * (self._left.shape[1] + self._gap_columns(scale)) / self._left.shape[1]
+
+    def marker_positions(self) -> dict[str, list[tuple[float, float]]]:
+        """Per point id the view positions of its markers: left (and right in the side-by-side mode)."""
+        shift = self.right_offset()
+        out: dict[str, list[tuple[float, float]]] = {}
+        for p in self._points:
+            spots = [(float(p["left"][0]), float(p["left"][1]))]
+            if self.mode == "side_by_side":
+                spots.append((float(p["right"][0]) + shift, float(p["right"][1])))
+            out[str(p["id"])] = spots
+        return out
+
+    def select_points(self, ids: Sequence[str]) -> None:
+        """Highlight (and label) these points; the table selection follows."""
+        self._selected = {str(i) for i in ids}
+        self.table.blockSignals(True)
+        self.table.clearSelection()
+        for r in range(self.table.rowCount()):
+            if self.table.item(r, 0).text() in self._selected:
+                self.table.selectRow(r)
+        self.table.blockSignals(False)
+        self._refresh()
+
+    def _on_table_selection(self) -> None:
+        rows = {i.row() for i in self.table.selectedItems()}
+        self._selected = {self.table.item(r, 0).text() for r in rows}
+        self._refresh()
+
     # ---- drawing -----------------------------------------------------------------------------------
+    @staticmethod
+    def _gap_columns(scale: float) -> int:
+        return max(1, round(GAP * scale))
+
     def _clear_labels(self) -> None:
         for item in self._labels:
             self.viewbox.removeItem(item)
@@ -151,43 +309,75 @@ class StereoView(QWidget):
         if self._left is None or self._right is None:
             self.image_item.clear()
             self.markers.clear()
+            self.selected_markers.clear()
             return
         w, h = self._size
         left, right = display_uint8(self._left), display_uint8(self._right)
         if self.mode == "anaglyph":
             data = anaglyph(left, right)
-            set_w = w
+            set_w = float(w)
         else:
             scale = left.shape[1] / max(w, 1)
-            data = side_by_side(left, right, gap=max(1, round(GAP * scale)))
+            data = side_by_side(left, right, gap=self._gap_columns(scale))
             set_w = w * data.shape[1] / left.shape[1]
         self.image_item.setImage(data, autoLevels=False, levels=(0, 255))
         set_pixel_rect(self.image_item, 0.0, 0.0, set_w, h)
-        spots, xs, ys = [], [], []
-        shift = 0.0 if self.mode == "anaglyph" else set_w - w
+        offsets = [0.0] if self.mode == "anaglyph" else [0.0, self.right_offset()]
+        for k, frame in enumerate(self.frames):
+            if k < len(offsets):
+                x0, x1, y0, y1 = offsets[k] - 0.5, offsets[k] + w - 0.5, -0.5, h - 0.5
+                frame.setData([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0])
+            else:
+                frame.setData([], [])
+        positions = self.marker_positions()
+        xs = [x for spots in positions.values() for x, _ in spots]
+        ys = [y for spots in positions.values() for _, y in spots]
+        self.markers.setData(xs, ys)
+        chosen = [s for pid in self._selected if pid in positions for s in positions[pid]]
+        self.selected_markers.setData([x for x, _ in chosen], [y for _, y in chosen])
         font = QFont()
         font.setPointSize(8)
+        label_all = len(self._points) <= MAX_LABELS
         for pid, dx, dy in self.parallaxes():
-            p = next(q for q in self._points if str(q["id"]) == pid)
-            xl, yl = p["left"]
-            xs.append(xl)
-            ys.append(yl)
-            if self.mode == "side_by_side":
-                xs.append(p["right"][0] + shift)
-                ys.append(p["right"][1])
-            if len(self._points) <= MAX_LABELS:  # beyond that the table lists them
-                label = pg.TextItem(f"{pid}  p={dx:+.1f}", color=QColor("#ffeb3b"), anchor=(0, 1))
-                label.setFont(font)
-                label.setPos(xl + 4, yl - 2)
-                self.viewbox.addItem(label)
-                self._labels.append(label)
-        self.markers.setData(xs, ys)
+            if not (label_all or pid in self._selected):
+                continue
+            x, y = positions[pid][0]
+            colour = _SELECTED if pid in self._selected else _MARKER
+            label = pg.TextItem(f"{pid}  {format_px(dx)}", color=QColor(colour), anchor=(0, 1),
+                                fill=pg.mkBrush(0, 0, 0, 150))
+            label.setFont(font)
+            label.setPos(x + 4, y - 2)
+            label.setZValue(6)
+            self.viewbox.addItem(label)
+            self._labels.append(label)
         self.viewbox.autoRange(padding=0.01)
         if self._points:
             par = np.array([d for _, d, _ in self.parallaxes()])
-            self.info.setText(f"{len(par)} points, horizontal parallax {par.min():+.1f} … {par.max():+.1f} px")
+            vert = np.array([abs(q) for _, _, q in self.parallaxes()])
+            self.info.setText(f"{len(par)} points · x′−x″ {format_px(par.min())} … {format_px(par.max())} px · "
+                              f"|y′−y″| ≤ {vert.max():.2f} px")
         else:
             self.info.setText("")
 
 
-__all__ = ["StereoView", "MODES", "GAP"]
+class StereoWindow(QDialog):
+    """A resizable window with a :class:`StereoView` (non-modal; opened from the export dialog)."""
+
+    def __init__(self, parent: QWidget | None = None, mode: str = "anaglyph"):
+        super().__init__(parent)
+        if parent is not None:
+            self.setAttribute(Qt.WidgetAttribute.WA_WindowPropagation)
+            self.setPalette(parent.palette())
+        self.setWindowTitle("Stereo view — normal-case pair")
+        self.setWindowFlag(Qt.WindowType.WindowMaximizeButtonHint, True)
+        self.view = StereoView(self, mode=mode)
+        self.source = QLabel("")
+        self.source.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(8, 8, 8, 8)
+        layout.addWidget(self.view, 1)
+        layout.addWidget(self.source)
+        self.resize(1280, 800)
+
+
+__all__ = ["StereoView", "StereoWindow", "ParallaxTable", "MODES", "GAP", "format_px", "natural_key"]
