@@ -277,7 +277,9 @@ def _load_tiff(path: Path) -> np.ndarray:
             image = _decode_tiff_with_opencv(path)
             if image is not None:
                 return image
-            raise ImageError("unsupported_image", f"{path}: the TIFF compression is not supported ({exc})") from None
+            if "imagecodecs" in str(exc):
+                raise ImageError("unsupported_image", f"{path}: the TIFF compression is not supported ({exc})") \
+                    from None
         raise ImageError("truncated_image", f"{path}: the TIFF cannot be decoded ({exc})") from None
     image = _to_supported_dtype(path, np.asarray(image))
     if photometric == "MINISWHITE" and image.ndim == 2:
