@@ -230,8 +230,10 @@ def test_epipolar_distances_are_measured_in_each_point_s_own_image():
     # the line of a left point lies in the right image: y_r = y_l / 2
     a, b, c = epipoles.epipolar_line_pixels(F, xl[0], "left")
     assert abs(a) < 1e-15 and abs(-c / b - 5.0) < 1e-12
-    a, b, c = epipoles.epipolar_line_pixels(F, xr[0], "right")
+    assert abs(a * a + b * b - 1.0) < 1e-15 and abs(abs(c) - 5.0) < 1e-12  # a² + b² = 1: c is a distance
+    a, b, c = epipoles.epipolar_line_pixels(3.0 * F, xr, "right")[0]  # any scale of F, (N, 2) input
     assert abs(a) < 1e-15 and abs(-c / b - 8.0) < 1e-12
+    assert abs(a * a + b * b - 1.0) < 1e-15 and abs(abs(c) - 8.0) < 1e-12
 
 
 def test_epipolar_line_pixels_contains_partner_and_epipole():
