@@ -129,6 +129,9 @@ def test_parallax_table_fits_its_columns_with_two_decimals(dialog, qtbot):
     table.sortItems(2)
     column = [float(table.item(r, 2).text().replace("−", "-")) for r in range(table.rowCount())]
     assert column == sorted(column)  # sorted as numbers, not as text
+    dialog.view.select_points([ids[0], ids[-1]])
+    assert {table.item(i.row(), 0).text() for i in table.selectedItems()} == {ids[0], ids[-1]}
+    assert len(dialog.view.selected_markers.getData()[0]) == 2
     window = dialog.open_stereo_view()
     qtbot.waitUntil(lambda: window.view.image_item.image is not None, timeout=20000)
     _table_is_readable(window.view.table)

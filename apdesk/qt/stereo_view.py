@@ -22,7 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import Qt, Signal
+from PySide6.QtCore import QItemSelectionModel, Qt, Signal
 from PySide6.QtGui import QColor, QFont, QPalette
 from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDialog, QHBoxLayout, QHeaderView, QLabel,
                                QSplitter, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
@@ -283,9 +283,11 @@ class StereoView(QWidget):
         self._selected = {str(i) for i in ids}
         self.table.blockSignals(True)
         self.table.clearSelection()
+        model, flags = self.table.selectionModel(), (QItemSelectionModel.SelectionFlag.Select
+                                                     | QItemSelectionModel.SelectionFlag.Rows)
         for r in range(self.table.rowCount()):
             if self.table.item(r, 0).text() in self._selected:
-                self.table.selectRow(r)
+                model.select(self.table.model().index(r, 0), flags)
         self.table.blockSignals(False)
         self._refresh()
 
