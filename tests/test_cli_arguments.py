@@ -33,3 +33,32 @@ def test_unknown_gui_option():
     out = run("--no-such-option")
     assert out.returncode == 2
     assert "unrecognized arguments: --no-such-option" in out.stderr
+
+
+def test_ascii_console_gets_escapes_not_a_traceback(tmp_path):
+    import os
+
+    env = dict(os.environ, PYTHONIOENCODING="ascii")
+    out = subprocess.run([sys.executable, "-m", "apdesk", "solve", str(tmp_path / "nö such.csv")],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 2
+    assert "Traceback" not in out.stderr and "\\xf6" in out.stderr
+
+
+def test_rectify_refuses_to_overwrite_its_input(tmp_path):
+    image = tmp_path / "photo.png"
+    image.write_bytes(b"not read: refused before loading")
+    points = tmp_path / "plane.csv"
+    points.write_text("id,x,y,X,Y\n1,0,0,0,0\n2,10,0,1,0\n3,10,10,1,1\n4,0,10,0,1\n")
+    out = run("rectify", "--image", str(image), "--points", str(points), "--gsd", "0.1", "--out", str(image), "--json")
+    assert out.returncode == 2
+    assert json.loads(out.stdout)["error"]["code"] == "would_overwrite_input"
+    assert image.read_bytes() == b"not read: refused before loading"
+
+
+def test_model_refuses_overflowing_coordinates():
+    from apdesk.project import Point, Project, ProjectError
+
+    with pytest.raises(ProjectError) as info:
+        Project().add_point(Point("a", None, (10**400, 1)))
+    assert info.value.code == "bad_coordinate"

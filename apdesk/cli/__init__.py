@@ -65,12 +65,31 @@ def _gui_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_INTERRUPTED = 130
+
+
+def _tolerant_streams() -> None:
+    """A console that cannot show a character (an ASCII locale, a µ or ± in a report) gets an escape, not a crash."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # a detached or closed stream: leave it
+                pass
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    _tolerant_streams()
     try:
         if argv and argv[0] in SUBCOMMANDS:
             args = _subcommand_parser().parse_args(argv)
-            return int(args.run(args) or 0)
+            try:
+                return int(args.run(args) or 0)
+            except KeyboardInterrupt:
+                sys.stderr.write(f"apdesk {argv[0]}: interrupted\n")
+                return EXIT_INTERRUPTED
         args = _gui_parser().parse_args(argv)
     except ArgumentError as exc:
         where = exc.parser.prog.removeprefix("apdesk").strip()

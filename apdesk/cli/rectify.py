@@ -35,10 +35,15 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from apdesk.export.rectify import rectify_plane, write_rectification
+    from apdesk.export.rectify import rectify_plane, world_file_path, write_rectification
     from apdesk.io.images import load_image
 
     try:
+        inputs = {Path(args.image).resolve(), Path(args.points).resolve()}
+        outputs = {Path(args.out).resolve(), world_file_path(args.out).resolve()}
+        if inputs & outputs:
+            raise CliError("would_overwrite_input",
+                           f"{args.out}: the output (or its world file) would overwrite an input file; choose another name")
         table = read_control_csv(args.points, PLANE_COLUMNS)
         ids = table.ids
         image = load_image(args.image)

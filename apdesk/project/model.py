@@ -97,7 +97,7 @@ def validate_xy(xy: Any, what: str) -> XY | None:
         return None
     try:
         x, y = float(xy[0]), float(xy[1])
-    except (TypeError, ValueError, IndexError):
+    except (TypeError, ValueError, IndexError, OverflowError):
         raise ProjectError("bad_coordinate", f"{what}: not a coordinate pair: {xy!r}") from None
     if not (math.isfinite(x) and math.isfinite(y)):
         raise ProjectError("bad_coordinate", f"{what}: coordinates must be finite, got ({x}, {y})")
@@ -110,7 +110,7 @@ def validate_xyz(xyz: Any, what: str) -> tuple[float, float, float] | None:
         return None
     try:
         vals = tuple(float(v) for v in xyz)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ProjectError("bad_coordinate", f"{what}: not an X,Y,Z triple: {xyz!r}") from None
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
         raise ProjectError("bad_coordinate", f"{what}: object coordinates must be 3 finite numbers")
