@@ -335,14 +335,16 @@ def _right_bundle_rows(w: np.ndarray, u3: np.ndarray, y_a, y_b) -> tuple[np.ndar
     rows = []
     for y in (y_a, y_b):
         t, y1, y2, y3 = float(y[0]), float(y[1]), float(y[2]), float(y[3])
-        r0 = (t - y1 - y2 - y3, y1, y2, y3)  # the rows of L(y), (2.3.0)
-        r1 = (0.0, y1, 0.0, u31 * y3)
-        r2 = (0.0, 0.0, y2, u32 * y3)
-        block = [[w1 * b - w2 * a for a, b in zip(r1, r2)],
-                 [w2 * a - w0 * b for a, b in zip(r0, r2)],
-                 [w0 * b - w1 * a for a, b in zip(r0, r1)]]
-        norm = max(math.sqrt(sum(x * x for row in block for x in row)), 1e-300)
-        rows.extend([x / norm for x in row] for row in block)
+        # L(y) = [[a0, y1, y2, y3], [0, y1, 0, b3], [0, 0, y2, c3]] (2.3.0); rows of [w]× L with the zero
+        # terms kept (they fix the sign of a zero, which the SVD's Householder steps see)
+        a0, b3, c3 = t - y1 - y2 - y3, u31 * y3, u32 * y3
+        block = (w1 * 0.0 - w2 * 0.0, w1 * 0.0 - w2 * y1, w1 * y2 - w2 * 0.0, w1 * c3 - w2 * b3,
+                 w2 * a0 - w0 * 0.0, w2 * y1 - w0 * 0.0, w2 * y2 - w0 * y2, w2 * y3 - w0 * c3,
+                 w0 * 0.0 - w1 * a0, w0 * y1 - w1 * y1, w0 * 0.0 - w1 * y2, w0 * b3 - w1 * y3)
+        norm = max(math.sqrt(sum([x * x for x in block])), 1e-300)
+        rows.append([x / norm for x in block[0:4]])
+        rows.append([x / norm for x in block[4:8]])
+        rows.append([x / norm for x in block[8:12]])
     mu, s = _null_vector(np.array(rows))
     if s[2] <= 1e-10 * s[0]:
         raise RelativeOrientationError(
