@@ -296,7 +296,7 @@ class ExportDialog(QDialog):
         self.status.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         self.figures: dict[str, QLabel] = {}
         figures = QFormLayout()
-        for key, label in (("size", "Output size:"), ("vertical", "Vertical parallax:"),
+        for key, label in (("size", "Output size:"), ("points", "Points:"), ("vertical", "Vertical parallax:"),
                            ("horizontal", "Horizontal parallax:"), ("distortion", "Distortion:")):
             value = QLabel("—")
             value.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
@@ -352,6 +352,7 @@ class ExportDialog(QDialog):
         layout.addLayout(buttons)
         self.resize(1280, 660)
         self.recompute()
+        self.export_button.setFocus()
 
     # ---- helpers -----------------------------------------------------------------------------------
     @staticmethod
@@ -388,8 +389,10 @@ class ExportDialog(QDialog):
             return
         vp, hp, d = pair.vertical_parallax_px, pair.horizontal_parallax_px, pair.distortion
         self.figures["size"].setText(f"{pair.output_size[0]} × {pair.output_size[1]} px (method {pair.method})")
-        self.figures["vertical"].setText(f"{vp['rms']:.2f} px rms, {vp['max']:.2f} px max "
-                                         f"({len(pair.points)} points)")
+        checks = sum(1 for p in self.project.points if getattr(p, "check", False) and p.is_paired)
+        self.figures["points"].setText(f"{len(pair.points)} measured in both images"
+                                       + (f" ({checks} check points)" if checks else ""))
+        self.figures["vertical"].setText(f"{vp['rms']:.2f} px rms, {vp['max']:.2f} px max")
         self.figures["horizontal"].setText(f"{format_px(hp['min'])} … {format_px(hp['max'])} px (median 0)")
         self.figures["distortion"].setText(
             f"{d['left']['orthogonality_deg']:.1f}° / {d['right']['orthogonality_deg']:.1f}°, scale "
