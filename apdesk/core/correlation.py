@@ -340,3 +340,39 @@ def epipolar_distances_checked(F: np.ndarray, a: np.ndarray, b: np.ndarray) -> t
     ones = np.ones((len(a), 1))
     xl_h, xr_h = np.concatenate([a, ones], axis=1), np.concatenate([b, ones], axis=1)
     return _line_distance(xr_h @ F.T, xl_h), _line_distance(xl_h @ F, xr_h)
+
+
+def basic_points_on_correlation(F: np.ndarray, left_xy: np.ndarray, right_xy: np.ndarray,
+                                iterations: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest point pairs satisfying ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0`` exactly (iterated Sampson correction).
+
+    Used before the normal-case transformation: ``T`` (3.1.2) keeps G0, G1, G2 fixed and maps G3 to its
+    normal-case image, which is exact only for basic points that satisfy the correlation, while the
+    least-squares ``F`` leaves them residuals (sub-pixel). Each step moves a pair along the gradient of the
+    algebraic residual by its first-order (Sampson) amount.
+
+    Parameters
+    ----------
+    F : array_like (3, 3)
+        Pixel correlation (convention of :mod:`apdesk.core.conventions`).
+    left_xy, right_xy : array_like (N, 2)
+        Measured pixel pairs.
+
+    Returns
+    -------
+    (N, 2), (N, 2)
+        Corrected pairs; each moves by about its epipolar residual, split between the two images.
+    """
+    xl = np.asarray(left_xy, float).reshape(-1, 2).copy()
+    xr = np.asarray(right_xy, float).reshape(-1, 2).copy()
+    F = np.asarray(F, float)
+    for _ in range(iterations):
+        hl, hr = np.column_stack([xl, np.ones(len(xl))]), np.column_stack([xr, np.ones(len(xr))])
+        Fr, Fl = hr @ F.T, hl @ F  # F xr (lines in the left image), Fᵀ xl (lines in the right image)
+        e = np.sum(hl * Fr, axis=1)
+        J = np.column_stack([Fr[:, :2], Fl[:, :2]])
+        nrm = np.sum(J * J, axis=1)
+        step = np.where(nrm > 0, e / np.where(nrm > 0, nrm, 1.0), 0.0)[:, None] * J
+        xl -= step[:, :2]
+        xr -= step[:, 2:]
+    return xl, xr

@@ -49,6 +49,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from apdesk.core.correlation import basic_points_on_correlation
+
 #: ``P`` with ``P (x, y, 1)ᵀ = (1, x, y)ᵀ``.
 _ONE_FIRST = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
@@ -724,35 +726,3 @@ def _centres_for(Z: np.ndarray, gl: np.ndarray, gr: np.ndarray, axis_point: Any,
     centre = lambda c_h, c: c if c is not None else c_h  # noqa: E731 (homogeneous where at infinity)
     return (centre(getattr(r, "centre_left_h", None), r.centre_left),
             centre(getattr(r, "centre_right_h", None), r.centre_right))
-
-
-def basic_points_on_correlation(F: np.ndarray, left_xy: np.ndarray, right_xy: np.ndarray,
-                                iterations: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """The nearest point pairs satisfying ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0`` exactly (iterated Sampson correction).
-
-    Parameters
-    ----------
-    F : array_like (3, 3)
-        Pixel correlation (convention of :mod:`apdesk.core.conventions`).
-    left_xy, right_xy : array_like (N, 2)
-        Measured pixel pairs.
-
-    Returns
-    -------
-    (N, 2), (N, 2)
-        Corrected pairs; each moves by about its epipolar residual, split between the two images.
-    """
-    xl = np.asarray(left_xy, float).reshape(-1, 2).copy()
-    xr = np.asarray(right_xy, float).reshape(-1, 2).copy()
-    F = np.asarray(F, float)
-    for _ in range(iterations):
-        hl, hr = np.column_stack([xl, np.ones(len(xl))]), np.column_stack([xr, np.ones(len(xr))])
-        Fr, Fl = hr @ F.T, hl @ F  # F xr (lines in the left image), Fᵀ xl (lines in the right image)
-        e = np.sum(hl * Fr, axis=1)
-        J = np.column_stack([Fr[:, :2], Fl[:, :2]])
-        nrm = np.sum(J * J, axis=1)
-        step = np.where(nrm > 0, e / np.where(nrm > 0, nrm, 1.0), 0.0)[:, None] * J
-        xl -= step[:, :2]
-        xr -= step[:, 2:]
-    return xl, xr
-
