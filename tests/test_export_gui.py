@@ -303,3 +303,30 @@ def test_the_dialog_follows_the_windows_project(dark_window, qtbot):
     dark_window.act_export_normal.trigger()
     assert dark_window._export_dialog is not dlg and dark_window._export_dialog.project is dark_window.project
     dark_window._export_dialog.close()
+
+
+@pytest.mark.parametrize("in_size, out_size, side", [((1024, 768), (1391, 1105), 900), ((3000, 2001), (3001, 1003), 901)])
+def test_preview_stretched_over_the_output_frame_puts_points_where_the_export_does(in_size, out_size, side):
+    """The stereo view stretches a preview over the whole output frame; its whole-pixel size has two scales."""
+    import cv2
+
+    from apdesk.export.resample import preview_image
+
+    (w, h), (W, Hh) = in_size, out_size
+    image = np.zeros((h, w), np.uint8)
+    H = np.diag([(W - 1) / (w - 1), (Hh - 1) / (h - 1), 1.0])
+    dots = [(x, y) for y in (8, h // 2, h - 9) for x in (8, w // 2, w - 9)]
+    for x, y in dots:
+        cv2.circle(image, (x, y), 4, 255, -1)
+    preview, _ = preview_image(image, H, out_size, side)
+    ph, pw = preview.shape
+    for x, y in dots:
+        X, Y = H[0, 0] * x, H[1, 1] * y  # where the export puts the dot [output px]
+        r0, c0 = round((Y + 0.5) * ph / Hh - 0.5), round((X + 0.5) * pw / W - 0.5)
+        r_lo, c_lo = max(0, r0 - 8), max(0, c0 - 8)
+        win = preview[r_lo:r0 + 9, c_lo:c0 + 9].astype(float)
+        rows, cols = np.mgrid[r_lo:r_lo + win.shape[0], c_lo:c_lo + win.shape[1]]
+        r, c = (win * rows).sum() / win.sum(), (win * cols).sum() / win.sum()
+        # shown at output ((c + 0.5) W / pw - 0.5, (r + 0.5) Hh / ph - 0.5): within a quarter preview pixel
+        tol = 0.25 * W / pw
+        assert abs((r + 0.5) * Hh / ph - 0.5 - Y) < tol and abs((c + 0.5) * W / pw - 0.5 - X) < tol

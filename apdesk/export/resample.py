@@ -131,13 +131,17 @@ def preview_scale(size: tuple[int, int], max_side: int) -> float:
     return min(1.0, float(max_side) / float(max(size)))
 
 
-def scaled_homography(H: np.ndarray, scale_in: float, scale_out: float) -> np.ndarray:
+def scaled_homography(H: np.ndarray, scale_in: float | tuple[float, float],
+                      scale_out: float | tuple[float, float]) -> np.ndarray:
     """``H`` for images resampled by ``scale_in`` (input) and ``scale_out`` (output).
 
-    With the pixel-centre convention a pixel ``x`` of an image scaled by ``s`` is at ``s (x + 0.5) - 0.5``.
+    A scale is one factor or ``(sx, sy)`` (a reduced image has whole pixels in each direction, so its two factors
+    differ slightly). With the pixel-centre convention a pixel ``x`` of an image scaled by ``s`` is at
+    ``s (x + 0.5) - 0.5``.
     """
-    def S(s: float) -> np.ndarray:
-        return np.array([[s, 0.0, 0.5 * s - 0.5], [0.0, s, 0.5 * s - 0.5], [0.0, 0.0, 1.0]])
+    def S(s: float | tuple[float, float]) -> np.ndarray:
+        sx, sy = (s, s) if np.isscalar(s) else s
+        return np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
 
     return S(scale_out) @ np.asarray(H, float) @ np.linalg.inv(S(scale_in))
 
@@ -146,17 +150,19 @@ def preview_image(image: np.ndarray, H: np.ndarray, output_size: tuple[int, int]
                   interpolation: str = "linear") -> tuple[np.ndarray, float]:
     """A reduced normal-case image for previews: the input reduced (area averaging), then warped.
 
-    Returns the preview and its scale relative to the full output (output pixel ``X`` is at
-    ``scale (X + 0.5) - 0.5`` in the preview).
+    The preview has whole pixels: its size is ``round(s * output_size)``; it is computed for exactly that size in
+    each direction, so stretched over the full output frame (as the stereo view shows it) every output pixel ``X``
+    is where the export puts it. Returns the preview and its horizontal scale relative to the full output (output
+    pixel ``X`` is at ``scale (X + 0.5) - 0.5`` in the preview).
     """
     s_out = preview_scale(output_size, max_side)
     s_in = min(1.0, s_out * 1.5)  # keep a little more resolution in the input than in the output
     h, w = image.shape[:2]
     if s_in < 1.0:
         small = cv2.resize(image, (max(1, round(w * s_in)), max(1, round(h * s_in))), interpolation=cv2.INTER_AREA)
-        s_in = small.shape[1] / w
+        scale_in: float | tuple[float, float] = (small.shape[1] / w, small.shape[0] / h)
     else:
-        small = image
+        small, scale_in = image, 1.0
     size = (max(1, round(output_size[0] * s_out)), max(1, round(output_size[1] * s_out)))
-    s_out = size[0] / output_size[0]
-    return warp_to_normal_case(small, scaled_homography(H, s_in, s_out), size, interpolation), s_out
+    scale_out = (size[0] / output_size[0], size[1] / output_size[1])
+    return warp_to_normal_case(small, scaled_homography(H, scale_in, scale_out), size, interpolation), scale_out[0]
