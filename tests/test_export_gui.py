@@ -330,3 +330,32 @@ def test_preview_stretched_over_the_output_frame_puts_points_where_the_export_do
         # shown at output ((c + 0.5) W / pw - 0.5, (r + 0.5) Hh / ph - 0.5): within a quarter preview pixel
         tol = 0.25 * W / pw
         assert abs((r + 0.5) * Hh / ph - 0.5 - Y) < tol and abs((c + 0.5) * W / pw - 0.5 - X) < tol
+
+
+def test_side_by_side_grab_shows_each_points_markers_at_one_height(qtbot, monkeypatch):
+    """Pixel probe on the rendered view: the two rings of a point are on the same screen rows (±1 px)."""
+    from PySide6.QtCore import QPointF
+
+    from apdesk.qt.stereo_view import StereoView
+
+    monkeypatch.setattr("apdesk.qt.stereo_view.MAX_LABELS", 0)  # rings only: the labels are yellow too
+    view = StereoView(mode="side_by_side")
+    qtbot.addWidget(view)
+    view.resize(900, 400)
+    view.show()
+    qtbot.waitExposed(view)
+    grey = np.full((60, 100), 60, np.uint8)
+    points = [{"id": "a", "left": [20.0, 12.0], "right": [70.0, 12.0]},
+              {"id": "b", "left": [80.0, 45.0], "right": [30.0, 45.2]}]
+    view.set_pair(grey, grey, (100, 60), points)
+    qtbot.wait(50)
+    img = view.graphics.grab().toImage()
+    rgb = np.array([[img.pixelColor(x, y).getRgb()[:3] for x in range(img.width())] for y in range(0, img.height())])
+    ring = (rgb[..., 0] > 200) & (rgb[..., 1] > 170) & (rgb[..., 2] < 120)  # the yellow markers
+    split = view.viewbox.mapViewToDevice(QPointF(view.right_offset() - 8, 0)).x()
+    ys, xs = np.nonzero(ring)
+    for lo, hi in ((0, rgb.shape[0] * 0.5), (rgb.shape[0] * 0.5, rgb.shape[0])):  # point a (top), point b (bottom)
+        rows = (ys >= lo) & (ys < hi)
+        left, right = ys[rows & (xs < split)], ys[rows & (xs >= split)]
+        assert left.size > 10 and right.size > 10
+        assert abs(left.mean() - right.mean()) <= 1.0
