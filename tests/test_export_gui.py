@@ -305,7 +305,8 @@ def test_the_dialog_follows_the_windows_project(dark_window, qtbot):
     dark_window._export_dialog.close()
 
 
-@pytest.mark.parametrize("in_size, out_size, side", [((1024, 768), (1391, 1105), 900), ((3000, 2001), (3001, 1003), 901)])
+@pytest.mark.parametrize("in_size, out_size, side",
+                         [((1024, 768), (1391, 1105), 900), ((3000, 2001), (3001, 1003), 901)])
 def test_preview_stretched_over_the_output_frame_puts_points_where_the_export_does(in_size, out_size, side):
     """The stereo view stretches a preview over the whole output frame; its whole-pixel size has two scales."""
     import cv2

@@ -42,7 +42,7 @@ VERTICAL_PARALLAX_FLAG_PX = 0.5
 #: Table headers: id, horizontal parallax p = x′−x″, vertical parallax q = y′−y″ (output px).
 HEADERS = ("Point", "x′−x″ px", "y′−y″ px")
 _HEADER_TIPS = ("Point id",
-                "Horizontal parallax x′−x″ in output pixels (relative depth; the offset is chosen so the median is 0)",
+                "Horizontal parallax x′−x″ in output pixels (relative depth; offset chosen so the median is 0)",
                 "Vertical parallax y′−y″ in output pixels (ideally 0: homologous points share a row)")
 _MARKER = "#ffd43b"
 _SELECTED = "#ff6b6b"
@@ -356,7 +356,8 @@ class StereoView(QWidget):
         if self._points:
             par = np.array([d for _, d, _ in self.parallaxes()])
             vert = np.array([abs(q) for _, _, q in self.parallaxes()])
-            self.info.setText(f"{len(par)} points · x′−x″ {format_px(par.min())} … {format_px(par.max())} px · "
+            span = f"{format_px(par.min())} … {format_px(par.max())}"
+            self.info.setText(f"{len(par)} points · x′−x″ {span} px · "
                               f"|y′−y″| ≤ {vert.max():.2f} px")
         else:
             self.info.setText("")
