@@ -384,3 +384,39 @@ def test_noisy_coplanar_scene_is_named_not_solved(seed):
     xr = _project(Pr, X) + rng.normal(0, 0.3, (20, 2))
     sol = solve_stereo(ids, roles, xl, xr)
     assert not sol and sol.error_code in ("coplanar_points", "critical_surface")
+
+
+def test_basic_points_on_correlation_satisfy_F_and_move_by_about_their_residual():
+    from apdesk.core.correlation import basic_points_on_correlation, epipolar_distances
+
+    ids, roles, xl, xr, *_ = _scene(12, n=30)
+    rng = np.random.default_rng(12)
+    xl, xr = xl + rng.normal(0, 0.5, xl.shape), xr + rng.normal(0, 0.5, xr.shape)
+    sol = solve_stereo(ids, roles, xl, xr)
+    assert sol
+    fl, fr = basic_points_on_correlation(sol.F, xl[:4], xr[:4])
+    hl, hr = np.column_stack([fl, np.ones(4)]), np.column_stack([fr, np.ones(4)])
+    assert np.abs(np.sum((hl @ sol.F) * hr, axis=1)).max() < 1e-9 * np.abs(hl).max()
+    d_left, d_right = epipolar_distances(sol.F, xl[:4], xr[:4])
+    moved = np.hypot(*(fl - xl[:4]).T) + np.hypot(*(fr - xr[:4]).T)
+    # the pair moves by its epipolar residual split between the two images (first order)
+    np.testing.assert_allclose(moved, np.maximum(d_left, d_right), rtol=0.5, atol=1e-6)
+    assert moved.max() < 2.0
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_gauge_of_a_compactness_tie_is_not_decided_by_rounding(seed):
+    # tie points near G0: both gauges' models are bounded by the basic points (max |y| = 1), a tie
+    from apdesk.core import relative_orientation as rel
+
+    ids, roles, _, _, X, Pl, Pr = _scene(seed, n=12)
+    rng = np.random.default_rng(seed)
+    G = X[:4]
+    X = X.copy()
+    X[4:] = G[0] + rng.uniform(0.02, 0.12, (8, 3)) @ (G[1:] - G[0])  # affine y in (0.02, 0.36)
+    sol = solve_stereo(ids, roles, _project(Pl, X), _project(Pr, X))
+    assert sol and sol.axis_point_chosen
+    assert np.abs(sol.model_y).max() == pytest.approx(1.0, abs=1e-9)
+    w_l, w_r = sol.epipole_left / np.linalg.norm(sol.epipole_left), sol.epipole_right / np.linalg.norm(sol.epipole_right)
+    r = rel.gauge_invariants(w_l, w_r, sol.u_left[3], sol.u_right[3])
+    np.testing.assert_allclose(sol.relative_orientation.mu_left, rel._gauge_mu_left(r, rel.MU_REFERENCE), rtol=1e-9)
