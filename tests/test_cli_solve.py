@@ -46,8 +46,16 @@ def test_paper_project_json_reproduces_Z_and_the_epipoles():
     assert np.linalg.norm(out["F"]) == pytest.approx(1.0)
     ro = out["relative_orientation"]
     np.testing.assert_allclose(ro["axis_point"], (-1.0, 0.5, 3.5))  # from the project's settings
+    # item d, as printed (7 decimals)
     np.testing.assert_allclose(ro["mu_left"], (0.6898293, 0.6898293, 0.6591033), rtol=0, atol=1.5e-7)
-    assert out["normal_case"]["z_N"] == pytest.approx(0.12145642, abs=1.5e-8)
+    np.testing.assert_allclose(ro["mu_right"], (0.7086797, 0.6897404, 0.6803561), rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(ro["center_left"], (-1.0679613, -0.2268166, 4.1115155), rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(ro["center_right"], (-0.9762202, 0.7543148, 3.2860293), rtol=0, atol=1.5e-7)
+    # item i (E42: the printed tau'2, tau''1, tau''2 contradict T', T''; the corrected values)
+    nc = out["normal_case"]
+    assert nc["method"] == "3.3" and nc["z_N"] == pytest.approx(0.12145642, abs=1.5e-8)
+    np.testing.assert_allclose(nc["tau_left"], (1.0, 1.07959116), rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(nc["tau_right"], (0.97340074, 1.07973035), rtol=0, atol=1.5e-8)
 
 
 def test_points_csv_with_axis_point_and_the_readable_report():
