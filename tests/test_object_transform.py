@@ -9,6 +9,7 @@ from apdesk.core.object_transform import object_from_model
 from apdesk.core.projectivity import apply_projectivity
 from apdesk.demo import paper_example as pe
 
+from test_paper_section4_ae import TABLE_A
 from test_projectivity import ORDER, PAPER_M, PAPER_RELATIVE_MODEL
 
 
@@ -37,12 +38,15 @@ def test_paper_section_4_model_to_affine_object_from_the_pipeline():
     t = object_from_model(ids, y_bar, {i: y[i] for i in ORDER})
     assert t and t.method.startswith("five_points")
     M = t.M_star * (PAPER_M[0, 0] / t.M_star[0, 0])  # the paper's scale (mu_4 = 1 at point 13)
-    assert np.abs(M - PAPER_M).max() < 1e-6  # "M-bar -> M", basic points 1-4-5-2, fifth point 13
+    # "M-bar -> M", basic points 1-4-5-2, fifth point 13: 9 printed decimals, reproduced to 5.3e-9 (see
+    # test_paper_section4_ae.test_item_e_transformation_to_the_affine_model)
+    assert np.abs(M - PAPER_M).max() < 6e-9
     # every model point lands on table a (point 6: y2 = 0.8081410 as in item e; the first table's
     # 0.8981410 is the misprint, ERRATA reading guide)
     for pid in ids:
         assert np.abs(t.object_xyz[pid] - y[pid]).max() < 1e-9
-    assert abs(t.object_xyz["6"][1] - 0.8081410) < 1e-7
+        assert np.abs(t.object_xyz[pid] - TABLE_A[pid]).max() < 1.5e-7, pid  # as printed (E36 for point 6)
+    assert abs(t.object_xyz["6"][1] - 0.8081410) < 1.5e-7
 
 
 def test_paper_model_to_cartesian_with_check_points():
