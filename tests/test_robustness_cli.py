@@ -346,9 +346,7 @@ def aerial_scene(seed: int, n: int = 40):
     return [f"p{i}" for i in range(n)], ["G0", "G1", "G2", "G3"] + [""] * (n - 4), xl, xr, xl0, xr0
 
 
-@pytest.mark.xfail(strict=True, reason="QA defect for the stereo owner: the noisy-plane escalation (fb392db) refuses "
-                                       "well-determined aerial pairs as coplanar_points / critical_surface")
-@pytest.mark.parametrize("seed", [40, 114])
+@pytest.mark.parametrize("seed", [40, 114, 60, 123])
 def test_solve_gentle_aerial_terrain_is_not_called_coplanar(seed):
     """Off-plane parallax 4-45 px against 0.4-1 px noise: F fits the TRUE points to about the noise, so the pair is
     solvable (at most a warning), not 'all points lie nearly in one plane'."""

@@ -372,7 +372,7 @@ def test_a_failed_normal_case_is_a_warning_and_the_rest_stands():
     assert "Normal case (3.3): none" in format_report(sol, "scene")
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
 def test_noisy_coplanar_scene_is_named_not_solved(seed):
     # 19 points on a plane + G3 off it, 0.3 px noise: σ8/σ1 is no longer tiny, but Z only fits the noise
     rng = np.random.default_rng(seed)

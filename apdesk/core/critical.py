@@ -383,6 +383,41 @@ def _transfer_error(H: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.where(np.abs(w) > 1e-12 * np.abs(h).max(axis=1), err, np.inf)
 
 
+def plane_transfer_ratio(x_left: np.ndarray, x_right: np.ndarray, F: np.ndarray) -> float:
+    """How much better the correlation explains the points than one plane does (pixels in, unitless out).
+
+    One homography is fitted to all pairs (Hartley-normalised DLT) and its rms transfer error
+    is divided by the rms epipolar distance of ``F`` on the same pairs. Points on (or near) one
+    plane are explained by the homography about as well as by ``F`` — the ratio is then ≈ 1–2
+    (seeded noisy coplanar scenes: 1.2–1.96) — while real relief gives larger figures (seeded
+    gentle aerial terrain, relief ≤ 5 % of the flying height: ≥ 2.29; general scenes: ≥ 8).
+
+    Parameters
+    ----------
+    x_left, x_right : (N, 2) pixel coordinates, N ≥ 5.
+    F : (3, 3) correlation in pixels, ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``.
+    """
+    a, b = np.asarray(x_left, float), np.asarray(x_right, float)
+    Ta, Tb = hartley_normalisation(a), hartley_normalisation(b)
+    an = a @ Ta[:2, :2].T + Ta[:2, 2]
+    bn = b @ Tb[:2, :2].T + Tb[:2, 2]
+    H = np.linalg.inv(Tb) @ _homography_dlt(an, bn) @ Ta
+    transfer = _transfer_error(H, a, b)
+    if not np.all(np.isfinite(transfer)):
+        return float("inf")
+    h_left = np.column_stack([a, np.ones(len(a))])
+    h_right = np.column_stack([b, np.ones(len(b))])
+    line_in_right = h_left @ F          # l'' = Fᵀ x' as a row: l''·x'' = 0
+    line_in_left = h_right @ F.T
+    d_right = np.abs(np.sum(line_in_right * h_right, axis=1)) / np.hypot(line_in_right[:, 0], line_in_right[:, 1])
+    d_left = np.abs(np.sum(line_in_left * h_left, axis=1)) / np.hypot(line_in_left[:, 0], line_in_left[:, 1])
+    epipolar = float(np.sqrt(np.mean(np.r_[d_left, d_right] ** 2)))
+    rms_transfer = float(np.sqrt(np.mean(transfer ** 2)))
+    if epipolar <= 1e-12 * max(1.0, rms_transfer):
+        return float("inf") if rms_transfer > 0 else 1.0
+    return rms_transfer / epipolar
+
+
 def _largest_plane(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
     """Indices of the largest set of pairs related by one homography (object points in a plane).
 

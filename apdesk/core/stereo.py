@@ -461,7 +461,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     xl_used, xr_used = xl[used_idx], xr[used_idx]
     sol.diagnosis = diagnosis
     sol.conditioning = diagnosis.conditioning
-    if diagnosis:
+    if diagnosis or _plane_finding_to_confirm(diagnosis):
         # ---- 4. correlation ---------------------------------------------------------------
         sol.error_stage = "correlation"
         try:
@@ -474,6 +474,11 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         if fast:  # the G3-plane test of the fast diagnosis needs Z
             sol.error_stage = "diagnosis"
             _finish_fast_diagnosis(diagnosis, sol.Z, sol.u_left[basic_index[3]], sol.u_right[basic_index[3]])
+        off_g3 = used_idx != basic_index[3]
+        _check_one_plane(diagnosis, xl_used[off_g3], xr_used[off_g3], sol.F)
+    if not diagnosis and sol.F is not None and not any(
+            i.severity == "critical" for i in diagnosis.issues):
+        diagnosis.ok = True  # a plane finding the homography did not confirm
     for issue in diagnosis.issues:
         if issue.severity != "critical":
             sol.warnings.append(issue.message)
@@ -585,7 +590,7 @@ def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...
     noise_ratio = float(s[7] / s[8]) if len(s) > 8 and s[8] > critical.CRITICAL_FIGURE * s[0] else None
     weak_noise = noise_ratio is not None and noise_ratio < critical.WEAK_NOISE_RATIO
     if full or figure < critical.WEAK_FIGURE or weak_noise:
-        return _escalate(critical.diagnose_configuration(u_left, u_right, basic=basic_pos)), False
+        return critical.diagnose_configuration(u_left, u_right, basic=basic_pos), False
     issues = critical.basic_point_issues(u_left, u_right, basic_pos)
     rank = int(np.sum(s > critical.CRITICAL_FIGURE * s[0]))
     ok = not any(i.severity == "critical" for i in issues)
@@ -611,27 +616,59 @@ def _finish_fast_diagnosis(diagnosis: Diagnosis, Z: np.ndarray, u3_left: np.ndar
 _NOISY_DEGENERATE = ("coplanar_points", "points_on_conic", "critical_surface")
 
 
-def _escalate(diagnosis: Diagnosis) -> Diagnosis:
-    """A weak plane / conic / ruled-quadric finding of noisy data is critical for the solve.
+#: ``plane_transfer_ratio`` below which one homography explains the points (all but G3) about as
+#: well as the correlation does: they lie in one plane, Z only fits the noise (seeded noisy coplanar
+#: scenes: 1.24–1.91). Between it and ``PLANE_RATIO_WEAK`` a warning (seeded gentle aerial terrain:
+#: ≥ 2.24; general 3-D scenes: ≥ 2.31).
+PLANE_RATIO_CRITICAL = 2.0
+PLANE_RATIO_WEAK = 2.5
 
-    Noisy coplanar or cylinder sets give ``σ8/σ1 ≈ 1e-3..1e-5`` and ``σ8/σ9 ≈ 1–5``, so
-    :func:`~apdesk.core.critical.diagnose_configuration` calls them weak, yet the least-squares
-    Z then only fits the noise. Such a finding fails the solve when both figures are weak
-    (``σ8/σ9 < WEAK_NOISE_RATIO`` and ``σ8/σ1 < WEAK_FIGURE``): 9–12 general points with
-    1–3 px noise also reach ``σ8/σ9 < 5`` (and the plane search then finds "planes"), but in
-    the seeded runs not with a weak ``σ8/σ1`` as well.
+
+def _plane_finding_to_confirm(diagnosis: Diagnosis) -> bool:
+    """The diagnosis failed only on plane / conic / quadric findings of data that are not exactly degenerate."""
+    critical_issues = [i for i in diagnosis.issues if i.severity == "critical"]
+    return (bool(critical_issues) and all(i.code in _NOISY_DEGENERATE for i in critical_issues)
+            and diagnosis.conditioning is not None and diagnosis.conditioning >= critical.CRITICAL_FIGURE)
+
+
+def _check_one_plane(diagnosis: Diagnosis, x_left: np.ndarray, x_right: np.ndarray, F: np.ndarray) -> None:
+    """Points (G3 aside) that one homography explains as well as ``F``: critical, named ``coplanar_points``.
+
+    The figures of the design matrix alone cannot tell noisy coplanar points from gently
+    rolling terrain (both give ``σ8/σ9 ≈ 1–5``); what tells them apart is whether a single
+    plane-to-plane homography fits the measurements as well as the correlation does
+    (:func:`~apdesk.core.critical.plane_transfer_ratio`). It is only evaluated when the figures
+    leave doubt (``σ8/σ1 < 10·WEAK_FIGURE`` or ``σ8/σ9 < 2·WEAK_NOISE_RATIO``), so a well
+    conditioned re-solve pays nothing. Structural findings of the full diagnosis about planes,
+    conics or ruled quadrics are made critical only when the homography confirms them.
     """
-    ratio, figure = diagnosis.noise_ratio, diagnosis.conditioning
-    if ratio is None or ratio >= critical.WEAK_NOISE_RATIO:
-        return diagnosis
-    for issue in diagnosis.issues:
-        if (issue.severity == "weak" and issue.code in _NOISY_DEGENERATE and figure is not None
-                and figure < critical.WEAK_FIGURE):
-            issue.severity = "critical"
-            issue.message += (f" (σ8/σ9 = {ratio:.2g}: the correlation is not determined beyond the measurement "
-                              "noise)")
-            diagnosis.ok = False
-    return diagnosis
+    figure, noise = diagnosis.conditioning, diagnosis.noise_ratio
+    to_confirm = _plane_finding_to_confirm(diagnosis)
+    doubtful = to_confirm or (figure is not None and figure < 10 * critical.WEAK_FIGURE) or (
+        noise is not None and noise < 2 * critical.WEAK_NOISE_RATIO)
+    if not doubtful or len(x_left) < 5:
+        return
+    ratio = critical.plane_transfer_ratio(x_left, x_right, F)
+    if ratio >= PLANE_RATIO_WEAK:
+        for issue in diagnosis.issues:  # not confirmed: a warning, the solution stands
+            if issue.code in _NOISY_DEGENERATE and issue.severity == "critical":
+                issue.severity = "weak"
+                issue.message += (f" — but one homography does not explain the points (transfer/epipolar ratio "
+                                  f"{ratio:.1f}): solved; check the result with check points")
+        return
+    critical_now = ratio < PLANE_RATIO_CRITICAL
+    note = (f" (one homography fits the points as well as the correlation: transfer/epipolar ratio {ratio:.2f}"
+            f"{' — Z only fits the noise' if critical_now else ''})")
+    named = [i for i in diagnosis.issues if i.code in _NOISY_DEGENERATE]
+    for issue in named:
+        issue.severity = "critical" if critical_now else "weak"
+        issue.message += note
+    if not named:
+        diagnosis.issues.append(critical.Issue(
+            code="coplanar_points", severity="critical" if critical_now else "weak",
+            message="all points lie nearly in one plane — measure points off the plane" + note, figure=ratio))
+    if critical_now:
+        diagnosis.ok = False
 
 
 __all__ = ["StereoSolution", "solve_stereo", "MIN_POINTS"]
