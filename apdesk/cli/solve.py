@@ -228,7 +228,24 @@ def format_report(sol, source: str) -> str:
         if summary:
             add("")
             add(f"Configuration: {summary}")
+    _object_section(sol.object_transform, add)
     return "\n".join(lines) + "\n"
+
+
+def _object_section(transform, add) -> None:
+    """Object coordinates of the model points from the control points (1.5), when there are any."""
+    if transform is None:
+        return
+    add("")
+    if not transform:
+        add(f"Object coordinates (1.5): none — {transform.error_message}")
+        return
+    add(f"Object coordinates (1.5): regular 3-D projectivity from {len(transform.control_ids)} control points"
+        f" ({transform.method}); rms at control {transform.rms_control:.4g}"
+        + (f", at {len(transform.check_ids)} check points {transform.rms_check:.4g}" if transform.check_ids else ""))
+    for pid, X in transform.object_xyz.items():
+        tag = " control" if pid in transform.control_residuals else (" check" if pid in transform.check_residuals else "")
+        add(f"  {pid:>8}  X = {_vec(X, 4)}{tag}")
 
 
 __all__ = ["register", "run", "format_report", "parse_axis_point", "EXIT_BAD_INPUT"]

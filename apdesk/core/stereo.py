@@ -156,6 +156,8 @@ class StereoSolution:
     model_residual: np.ndarray | None = None
     normal_case: Any = None
     warnings: list[str] = field(default_factory=list)
+    #: :class:`~apdesk.core.object_transform.ObjectTransform` (1.5) when control points exist, else None.
+    object_transform: Any = None
 
     def __bool__(self) -> bool:
         return not self.error_code
@@ -228,6 +230,8 @@ class StereoSolution:
             "A_v_left": _matrix(self.A_v_left),
             "A_v_right": _matrix(self.A_v_right),
         }
+        if self.object_transform is not None:  # "object", "control_residuals" (or "object_error"), 1.5
+            out.update(self.object_transform.to_json_dict())
         return out
 
 

@@ -4,7 +4,9 @@
 basic points by their roles, check points excluded from the correlation (their residuals
 are still reported), points measured in one image only left out. The axis point ``y_A``
 comes from ``project.settings["axis_point"]`` when set (three numbers), else the core
-chooses it.
+chooses it. Points with object coordinates (X, Y, Z) are control points: with five or more in
+the model, :func:`solve_points` adds the transformation of the relative model to object
+coordinates (paper 1.5) as ``solution.object_transform``.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from apdesk.core.object_transform import object_from_model
 from apdesk.core.stereo import StereoSolution, solve_stereo
 from apdesk.project.model import Point, Project
 
@@ -46,8 +49,14 @@ def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bo
     left = np.array([p.left if p.left is not None else nan for p in points], dtype=float).reshape(-1, 2)
     right = np.array([p.right if p.right is not None else nan for p in points], dtype=float).reshape(-1, 2)
     exclude = [p.id for p in points if p.check]
-    return solve_stereo(ids, roles, left, right, axis_point=axis_point, exclude=exclude,
-                        full_diagnosis=full_diagnosis)
+    solution = solve_stereo(ids, roles, left, right, axis_point=axis_point, exclude=exclude,
+                            full_diagnosis=full_diagnosis)
+    control = {p.id: p.object_xyz for p in points if p.object_xyz is not None}
+    if solution and control and solution.model_y is not None:
+        # the relative model -> object coordinates by the regular 3-D projectivity (1.5.2-1.5.5 / LSQ)
+        solution.object_transform = object_from_model(solution.model_ids, solution.model_y, control,
+                                                      check_ids=[p.id for p in points if p.check])
+    return solution
 
 
 def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool = False) -> StereoSolution:
