@@ -145,3 +145,23 @@ def test_real_too_few_and_weak(panel):
     assert "Solved with 10 points" in text
     assert "weak: only 10 homologous points: no redundancy to detect blunders — measure 12 or more" in text
     assert text.count("no redundancy to detect blunders") == 1  # not repeated as a warning
+
+
+def test_object_coordinates_section_names_control_and_check(qtbot):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_solve_object import _paper_with_control
+
+    from apdesk.project.solve import solve_project
+    from apdesk.qt.results_panel import ResultsPanel
+
+    panel = ResultsPanel()
+    qtbot.addWidget(panel)
+    panel.show_solution(solve_project(_paper_with_control({"1", "4", "5", "2", "13"}, {"7"})))
+    text = panel.view.toPlainText()
+    assert "Object coordinates (1.5)" in text and "from 5 control points" in text and "1 check points" in text
+    panel.show_solution(solve_project(_paper_with_control({"1", "4", "5"})))
+    text = panel.view.toPlainText()
+    assert "at least 5 control points" in text and "nan" not in text.lower()

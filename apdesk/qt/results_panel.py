@@ -275,10 +275,28 @@ class ResultsPanel(QWidget):
             parts.append(self._matrix_html("T′", _array(_get(nc, "T_left"), (3, 3)), "τ u_N = T′ u′, Eq. 3.1.1"))
             parts.append(self._matrix_html("T″", _array(_get(nc, "T_right"), (3, 3)), "τ u_N = T″ u″"))
 
+        parts.append(self._object_html(_get(s, "object_transform")))
         parts.append("<h3>Quality</h3>")
         parts.append(self._quality_html(s, used, rms))
         parts.append(self._diagnostics_html(s))
         return "".join(parts)
+
+    @staticmethod
+    def _object_html(transform: Any) -> str:
+        """The relative model → object coordinates (1.5), when control points exist."""
+        if transform is None:
+            return ""
+        head = "<h3>Object coordinates (1.5)</h3>"
+        if not bool(transform):
+            msg = str(_get(transform, "error_message") or "no transformation to object coordinates")
+            return head + f'<p class="warn">{html.escape(msg)}</p>'
+        n_control = len(_get(transform, "control_ids") or [])
+        n_check = len(_get(transform, "check_ids") or [])
+        text = (f"regular 3-D projectivity M̄ → M from {n_control} control points, "
+                f"rms {format_number(_get(transform, 'rms_control'), significant=3)} at control")
+        if n_check:
+            text += f", {format_number(_get(transform, 'rms_check'), significant=3)} at {n_check} check points"
+        return head + f"<p>{html.escape(text)} (object units)</p>"
 
     def _suspicious_html(self) -> str:
         """One line naming the flagged points (links that select them), worst first."""
