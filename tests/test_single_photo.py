@@ -259,14 +259,24 @@ def test_csv_round_trip_through_the_io_module(window, scene, tmp_path):
 
 @pytest.fixture
 def workspace(make_main_window, scene):
-    """``make()`` -> a main window (conftest's, not persistent) showing the scene's photograph on the left."""
+    """``make()`` -> a main window (conftest's, not persistent) showing the scene's photograph on the left.
+
+    The single-photograph windows opened from them are closed at teardown: a top-level window left on screen
+    takes the synthetic mouse events of later tests (hover / crosshair tests failed after these ones).
+    """
+    made = []
 
     def make():
         mw = make_main_window(persistent=False)
         mw.panes["left"].set_image_array(scene[3])
+        made.append(mw)
         return mw
 
-    return make
+    yield make
+    for mw in made:
+        window = getattr(mw, "single_photo_window", None)
+        if window is not None:
+            window.close()
 
 
 def test_edits_are_undo_steps_of_the_workspace(qtbot, workspace, scene):
