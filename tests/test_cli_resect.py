@@ -125,7 +125,7 @@ def test_resect_bad_input_exit_2_with_json_error(tmp_path, capsys, scene, case, 
 
 
 def test_rectify_cli_writes_image_and_world_file(tmp_path, capsys):
-    cv2 = pytest.importorskip("cv2")
+    import cv2  # a dependency (pyproject.toml): fail, never skip
     H = np.array([[1.0, 0.001, -0.0005], [40.0, 5.0, 0.8], [400.0, -0.5, -5.0]])  # plane -> pixels, 1-first
     obj = np.array([[0, 0], [60, 0], [60, 50], [0, 50], [30, 20.0]])
     h = np.column_stack([np.ones(5), obj]) @ H.T

@@ -295,7 +295,7 @@ def _symmetric_rms(F, xl, xr):
 
 
 def test_least_squares_at_least_as_accurate_as_opencv():
-    cv2 = pytest.importorskip("cv2")
+    import cv2  # a dependency (pyproject.toml): fail, never skip
     rng = np.random.default_rng(20261212)
     ours, theirs = [], []
     for _ in range(25):

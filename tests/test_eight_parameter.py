@@ -69,7 +69,7 @@ def test_opk_gimbal_lock_keeps_the_matrix(phi):
 # ---- the fit ---------------------------------------------------------------------------
 
 def test_fit_reproduces_a_known_map_and_agrees_with_opencv():
-    cv2 = pytest.importorskip("cv2")
+    import cv2  # a dependency (pyproject.toml): fail, never skip
     rng = np.random.default_rng(11)
     sim = simulate_photograph(rng, *_random_camera(rng), n_points=9)
     fit = fit_eight_parameters(sim["image"], sim["object"][:, :2])

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("PySide6")
+import PySide6  # noqa: E402,F401  (a dependency: fail, never skip)
 pytestmark = pytest.mark.gui
 
 from apdesk.io.project_file import load_project  # noqa: E402

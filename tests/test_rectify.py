@@ -14,7 +14,7 @@ from apdesk.export.rectify import (
     write_rectification,
 )
 
-cv2 = pytest.importorskip("cv2")
+import cv2  # noqa: E402  (a dependency in pyproject.toml: a broken install must fail, not skip)
 
 #: object plane (X east, Y north, metres) -> photograph pixels, 1-first: a moderately oblique view
 OBJ_TO_PIX = np.array([[1.0, 0.002, -0.001], [60.0, 5.0, 1.0], [520.0, -0.6, -5.5]])

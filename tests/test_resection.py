@@ -86,7 +86,7 @@ def test_residuals_are_observed_minus_computed_and_rms_is_their_mean_length():
 
 
 def test_resection_agrees_with_opencv_solvepnp_iterative():
-    cv2 = pytest.importorskip("cv2")
+    import cv2  # a dependency (pyproject.toml): fail, never skip
     rng = np.random.default_rng(21)
     sim = simulate_photograph(rng, math.radians(35), 2.0, -2.5, n_points=12, relief=200.0, noise_mm=0.01)
     _, res = _solve(sim)
