@@ -1,0 +1,97 @@
+# PyInstaller spec for the frozen apdesk (onedir).  Build with packaging/build_frozen.sh, or:
+#     pyinstaller --noconfirm --distpath DIST --workpath WORK packaging/pyinstaller/apdesk.spec
+# with apdesk and its dependencies (opencv-python-headless, PySide6-Essentials) installed in
+# the building interpreter.  Output: DIST/apdesk/apdesk plus DIST/apdesk/_internal/.
+#
+# What it does beyond the defaults
+# - bundles resources/ (the demo data) as _internal/resources and sets APDESK_RESOURCES to it
+#   at start-up (rthook_apdesk_resources.py), so `apdesk --demo` works from the bundle;
+# - leaves out what apdesk never loads: scipy (only the demo-rebuild tool apdesk.demo.build_demo
+#   uses it), pyqtgraph's OpenGL/console/flowchart/examples parts, the Qt modules beyond
+#   QtCore/QtGui/QtWidgets/QtSvg, Qt translations and the Qt plugins of those modules;
+# - a console executable: the headless subcommands (solve, export, resect, rectify) print to it.
+# ruff: noqa  (a PyInstaller spec is executed by PyInstaller with Analysis & co. predefined)
+
+import os
+import re
+
+from PyInstaller.utils.hooks import collect_submodules
+
+ROOT = os.path.abspath(os.path.join(SPECPATH, "..", ".."))  # noqa: F821 (SPECPATH is set by PyInstaller)
+HERE = os.path.join(ROOT, "packaging", "pyinstaller")
+
+# Python modules apdesk does not need at run time (imported only optionally by pyqtgraph or not at all).
+EXCLUDED_MODULES = [
+    "scipy",
+    "tkinter", "_tkinter",
+    "matplotlib", "IPython", "jupyter_rfb", "numba", "cupy", "h5py", "pandas", "PIL",
+    "PyQt5", "PyQt6", "PySide2",
+    "pytest", "hypothesis", "pytestqt", "setuptools", "pip", "distutils",
+    "pyqtgraph.opengl", "pyqtgraph.examples", "pyqtgraph.jupyter", "pyqtgraph.flowchart",
+    "pyqtgraph.console", "pyqtgraph.canvas",
+    "apdesk.demo.build_demo",  # rebuilds resources/ from a checkout; needs scipy
+    # Qt modules apdesk and pyqtgraph (optionally) never use; QtSvg is kept for SVG icons.
+    "PySide6.QtNetwork", "PySide6.QtOpenGL", "PySide6.QtOpenGLWidgets", "PySide6.QtTest",
+    "PySide6.QtQml", "PySide6.QtQuick", "PySide6.QtQuickWidgets", "PySide6.QtQuickControls2",
+    "PySide6.QtSql", "PySide6.QtPrintSupport", "PySide6.QtDesigner", "PySide6.QtUiTools",
+    "PySide6.QtHelp", "PySide6.QtConcurrent", "PySide6.QtXml", "PySide6.QtDBus",
+    "PySide6.QtSvgWidgets", "PySide6.QtStateMachine",
+]
+
+# Collected files (destination paths inside the bundle) to drop after analysis.
+_DROP = [
+    r"^PySide6/Qt/translations/",
+    r"^PySide6/Qt/plugins/(designer|qmltooling|sqldrivers|printsupport|networkinformation|tls|"
+    r"vectorimageformats|wayland-graphics-integration-server)/",
+    r"^PySide6/Qt/plugins/platformthemes/libqgtk3",  # would drag in the system GTK
+    r"^PySide6/Qt/lib/libQt6(Qml|Quick|Labs|Lottie|Designer|Help|Sql|Test|Network|Pdf|WaylandCompositor)",
+    r"^PySide6/(Qt(Qml|Quick|Network|Sql|Test|Designer|UiTools|Help)[A-Za-z]*)\.",
+    r"^pyqtgraph/examples/",
+    r"^pyqtgraph/opengl/",
+]
+_DROP_RE = re.compile("|".join(_DROP))
+
+
+def _keep(toc):
+    """The entries of a PyInstaller TOC whose destination is not matched by _DROP."""
+    return [entry for entry in toc if not _DROP_RE.search(entry[0].replace(os.sep, "/"))]
+
+
+a = Analysis(  # noqa: F821
+    [os.path.join(HERE, "apdesk_launcher.py")],
+    pathex=[ROOT],
+    binaries=[],
+    datas=[(os.path.join(ROOT, "resources"), "resources")],
+    # apdesk.cli imports its subcommands by name (importlib), invisible to the analysis: take all of apdesk
+    hiddenimports=collect_submodules("apdesk", filter=lambda name: name not in EXCLUDED_MODULES),
+    hookspath=[],
+    runtime_hooks=[os.path.join(HERE, "rthook_apdesk_resources.py")],
+    excludes=EXCLUDED_MODULES,
+    noarchive=False,
+    optimize=0,  # keep asserts and docstrings: argparse help and numpydoc text stay intact
+)
+a.binaries = _keep(a.binaries)
+a.datas = _keep(a.datas)
+
+pyz = PYZ(a.pure)  # noqa: F821
+
+exe = EXE(  # noqa: F821
+    pyz,
+    a.scripts,
+    [],
+    exclude_binaries=True,
+    name="apdesk",
+    debug=False,
+    strip=False,
+    upx=False,
+    console=True,
+)
+
+coll = COLLECT(  # noqa: F821
+    exe,
+    a.binaries,
+    a.datas,
+    strip=False,
+    upx=False,
+    name="apdesk",
+)
