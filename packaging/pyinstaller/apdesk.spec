@@ -30,8 +30,9 @@ EXCLUDED_MODULES = [
     "pyqtgraph.opengl", "pyqtgraph.examples", "pyqtgraph.jupyter", "pyqtgraph.flowchart",
     "pyqtgraph.console", "pyqtgraph.canvas",
     "apdesk.demo.build_demo",  # rebuilds resources/ from a checkout; needs scipy
-    # Qt modules apdesk and pyqtgraph (optionally) never use; QtSvg is kept for SVG icons.
-    "PySide6.QtNetwork", "PySide6.QtOpenGL", "PySide6.QtOpenGLWidgets", "PySide6.QtTest",
+    # Qt modules apdesk and pyqtgraph never use.  Kept: QtCore, QtGui, QtWidgets, QtSvg (SVG icons) and
+    # QtOpenGL + QtOpenGLWidgets (pyqtgraph.Qt.OpenGLHelpers imports them unconditionally).
+    "PySide6.QtNetwork", "PySide6.QtTest",
     "PySide6.QtQml", "PySide6.QtQuick", "PySide6.QtQuickWidgets", "PySide6.QtQuickControls2",
     "PySide6.QtSql", "PySide6.QtPrintSupport", "PySide6.QtDesigner", "PySide6.QtUiTools",
     "PySide6.QtHelp", "PySide6.QtConcurrent", "PySide6.QtXml", "PySide6.QtDBus",
@@ -44,6 +45,10 @@ _DROP = [
     r"^PySide6/Qt/plugins/(designer|qmltooling|sqldrivers|printsupport|networkinformation|tls|"
     r"vectorimageformats|wayland-graphics-integration-server)/",
     r"^PySide6/Qt/plugins/platformthemes/libqgtk3",  # would drag in the system GTK
+    # kiosk/embedded back ends: a desktop needs xcb or wayland (offscreen/minimal for headless runs)
+    r"^PySide6/Qt/plugins/(egldeviceintegrations|generic)/",
+    r"^PySide6/Qt/plugins/platforms/libq(eglfs|linuxfb|minimalegl|vnc|vkkhrdisplay)\.so",
+    r"^PySide6/Qt/lib/libQt6EglFs",
     r"^PySide6/Qt/lib/libQt6(Qml|Quick|Labs|Lottie|Designer|Help|Sql|Test|Network|Pdf|WaylandCompositor)",
     r"^PySide6/(Qt(Qml|Quick|Network|Sql|Test|Designer|UiTools|Help)[A-Za-z]*)\.",
     r"^pyqtgraph/examples/",
