@@ -121,6 +121,7 @@ class _ImageLoadTask(QRunnable):
             return
         except Exception as exc:  # noqa: BLE001 - every failure becomes a message, not a traceback
             message = getattr(exc, "message", None) or str(exc) or type(exc).__name__
+            message = message.removeprefix(f"{self.path}: ")  # name it once (the pane shows the folder)
             self.signals.done.emit(self.generation, None, f"{self.path.name}: {message}")
             return
         self.signals.done.emit(self.generation, pyramid, "")
@@ -270,6 +271,8 @@ class ImagePane(QWidget):
                                  " background: #2b2d31; }")
         self.placeholder = QLabel(self._empty_text(), self.view)
         self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.placeholder.setWordWrap(True)  # a load error must be readable in a narrow pane
+        self.placeholder.setContentsMargins(12, 0, 12, 0)
         self.placeholder.setStyleSheet("color: #9aa0a6; font-size: 13pt; background: transparent;")
         self.placeholder.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents, True)
 
@@ -390,7 +393,9 @@ class ImagePane(QWidget):
                 self.placeholder.setText(f"Loading of {name} cancelled\n"
                                          f"(File ▸ Open {self.side} image… or drop it here to try again)")
             else:
-                self.placeholder.setText(f"Could not load the {self.side} photograph:\n{message}")
+                folder = f"\nin {path.parent}" if path is not None else ""
+                self.placeholder.setText(f"Could not load the {self.side} photograph:\n{message}{folder}\n\n"
+                                         f"(File ▸ Open {self.side} image… or drop another file here)")
         self.image_loaded.emit(self.side, pyramid is not None, message)
 
     def _range_changed(self, *args) -> None:

@@ -385,6 +385,8 @@ class MainWindow(QMainWindow):
 
     def _build_actions(self) -> None:
         sp = QStyle.StandardPixmap
+        self.act_new = self._action("&New project", self.new_project, QKeySequence.StandardKey.New,
+                                    tip="Start an empty project (asks to save unsaved changes)")
         self.act_open = self._action("&Open project…", self.open_project_dialog, QKeySequence.StandardKey.Open,
                                      icon=sp.SP_DialogOpenButton, tip="Open a project (.apdesk.json)")
         self.act_open_left = self._action("Open &left image…", lambda: self.open_image_dialog("left"))
@@ -439,7 +441,7 @@ class MainWindow(QMainWindow):
     def _build_menus_and_toolbar(self) -> None:
         menu = self.menuBar()
         file_menu = menu.addMenu("&File")
-        file_menu.addAction(self.act_open)
+        file_menu.addActions([self.act_new, self.act_open])
         self.recent_menu = file_menu.addMenu("Recent &files")
         file_menu.addSeparator()
         file_menu.addActions([self.act_open_left, self.act_open_right])
@@ -1172,6 +1174,14 @@ class MainWindow(QMainWindow):
         project.path = None
         self.set_project(project)
         self._set_dirty()
+        return True
+
+    def new_project(self) -> bool:
+        """File ▸ New: an empty, untitled project (after asking to save unsaved changes)."""
+        if not self._ask_save_changes():
+            return False
+        self.set_project(Project())
+        self.show_message("New project: open the left and right photographs")
         return True
 
     def open_project_dialog(self) -> None:

@@ -1,0 +1,72 @@
+"""Defects found by driving the workspace as an operator would (user test), each with its fix's check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PySide6.QtGui import QKeySequence
+from PySide6.QtWidgets import QMessageBox
+
+from apdesk.project.model import Project
+
+pytestmark = pytest.mark.gui
+
+
+def _window_with_points(make_main_window, stereo_scene):
+    win = make_main_window(persistent=True)
+    project = Project()
+    project.replace_points(stereo_scene[0][:6])
+    win.set_project(project)
+    win._set_dirty()
+    return win
+
+
+def test_file_new_asks_to_save_then_starts_an_empty_untitled_project(qtbot, make_main_window, stereo_scene,
+                                                                      monkeypatch):
+    win = _window_with_points(make_main_window, stereo_scene)
+    assert win.act_new in win.menuBar().actions()[0].menu().actions()
+    assert win.act_new.shortcut() == QKeySequence(QKeySequence.StandardKey.New)
+    asked = []
+
+    def answer(button):
+        def ask(*args, **kwargs):
+            asked.append(args[1])
+            return button
+        return ask
+
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question", answer(QMessageBox.StandardButton.Cancel))
+    win.act_new.trigger()
+    assert asked == ["Unsaved changes"] and len(win.project) == 6  # Cancel keeps the work
+    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question", answer(QMessageBox.StandardButton.Discard))
+    win.act_new.trigger()
+    assert len(win.project) == 0 and win.project.path is None and not win.is_modified()
+    assert win.undo_stack.count() == 0
+    assert "G0" in win.banner.text() or "Open the left and right" in win.banner.text()
+
+
+def test_a_photograph_that_cannot_be_loaded_is_explained_readably_in_its_pane(qtbot, make_main_window, tmp_path):
+    win = make_main_window(persistent=False)
+    pane = win.panes["right"]
+    missing = tmp_path / "moved_away" / "002.jpg"
+    with qtbot.waitSignal(pane.image_loaded, timeout=5000):
+        pane.load_file(missing)
+    text = pane.placeholder.text()
+    assert pane.pyramid is None and text.startswith("Could not load the right photograph")
+    assert text.count("002.jpg") == 1  # the name once (it was "002.jpg: /…/002.jpg: no such image file")
+    assert str(missing.parent) in text and "drop another file" in text
+    assert pane.placeholder.wordWrap()  # a long reason wraps inside a narrow pane instead of being cut off
+    assert pane.load_error is not None and "002.jpg" in pane.load_error
+
+
+def test_a_truncated_jpeg_leaves_the_pane_empty_with_the_reason(qtbot, make_main_window, tmp_path):
+    import cv2
+
+    win = make_main_window(persistent=False)
+    pane = win.panes["left"]
+    ok, buf = cv2.imencode(".jpg", np.random.default_rng(1).integers(0, 255, (200, 300), np.uint8))
+    bad = tmp_path / "truncated.jpg"
+    bad.write_bytes(buf.tobytes()[: len(buf) // 3])
+    with qtbot.waitSignal(pane.image_loaded, timeout=5000):
+        pane.load_file(bad)
+    assert pane.pyramid is None and "truncated" in pane.placeholder.text()
+    assert pane.placeholder.text().count("truncated.jpg") == 1
