@@ -70,3 +70,23 @@ def test_a_truncated_jpeg_leaves_the_pane_empty_with_the_reason(qtbot, make_main
         pane.load_file(bad)
     assert pane.pyramid is None and "truncated" in pane.placeholder.text()
     assert pane.placeholder.text().count("truncated.jpg") == 1
+
+
+def test_the_banner_says_solving_while_a_worker_solve_replaces_the_figures(qtbot, make_main_window, stereo_scene,
+                                                                           monkeypatch):
+    monkeypatch.setattr("apdesk.qt.main_window.SOLVE_IN_GUI_MS", -1.0)  # every solve goes to the worker
+    win = make_main_window(persistent=False)
+    project = Project()
+    project.replace_points(stereo_scene[0][:12])
+    win.set_project(project)
+    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
+    for side in ("left", "right"):
+        win.panes[side].set_image_array(np.full((480, 640), 90, np.uint8))
+    win.resolve()
+    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
+    assert win.banner.text().strip().startswith("Solved from 12 points")
+    x, y = stereo_scene[0][11].left
+    win.project.move_point("12", "left", (x, y + 30.0))  # an edit: the shown figures are now stale
+    assert win.solving and win.banner.text().strip().startswith("Solving… — Solved from 12 points")
+    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
+    assert not win.banner.text().strip().startswith("Solving")

@@ -646,12 +646,13 @@ class MainWindow(QMainWindow):
             return
         if self._solve_task is not None:
             self._solve_again = True  # solve once more with the newest points when this one ends
-            return
-        self._solve_source = self.project
-        task = _SolveTask(_snapshot(self.project), self._solve_safely)
-        task.signals.done.connect(self._on_solve_done)
-        self._solve_task = task
-        QThreadPool.globalInstance().start(task)
+        else:
+            self._solve_source = self.project
+            task = _SolveTask(_snapshot(self.project), self._solve_safely)
+            task.signals.done.connect(self._on_solve_done)
+            self._solve_task = task
+            QThreadPool.globalInstance().start(task)
+        self._update_banner()  # the banner says the figures shown are being replaced
 
     @staticmethod
     def _solve_safely(project: Project):
@@ -1082,6 +1083,8 @@ class MainWindow(QMainWindow):
 
     def _update_banner(self) -> None:
         style, text = self._banner_state()
+        if self.solving and style in ("ok", "warn", "error"):
+            text = "Solving… — " + text  # a worker solve is running: what follows is the previous state
         self.banner.setText("  " + text)
         self.banner.setStyleSheet(f"#banner {{ {_BANNER_STYLES[style]} padding: 4px 10px; }}")
         if self.solution is not None:
