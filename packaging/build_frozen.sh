@@ -65,6 +65,14 @@ rm -rf "$work/dist" "$work/build"
 app="$work/dist/apdesk/apdesk"
 echo "== built $app ($(du -sh "$work/dist/apdesk" | cut -f1))"
 
+# libraries the bundle expects from the host (the X11/Wayland client libraries of a desktop); a name
+# here that is not a desktop library means a spec drop went too far
+internal="$work/dist/apdesk/_internal"
+host_libs="$(find "$internal" -name '*.so*' -type f -print0 \
+    | LD_LIBRARY_PATH="$internal:$internal/PySide6/Qt/lib" xargs -0 -n 50 ldd 2>/dev/null \
+    | awk '/not found/ {print $1}' | sort -u | tr '\n' ' ')"
+echo "== not in the bundle, not on this machine (must come from the user's desktop): ${host_libs:-none}"
+
 if [ "$run_test" = 1 ]; then
     export QT_QPA_PLATFORM="${QT_QPA_PLATFORM:-offscreen}"
     # run from a neutral folder, with no APDESK_RESOURCES, so only the bundle can supply the demo

@@ -51,6 +51,12 @@ _DROP = [
     r"^PySide6/Qt/lib/libQt6EglFs",
     r"^PySide6/Qt/lib/libQt6(Qml|Quick|Labs|Lottie|Designer|Help|Sql|Test|Network|Pdf|WaylandCompositor)",
     r"^PySide6/(Qt(Qml|Quick|Network|Sql|Test|Designer|UiTools|Help)[A-Za-z]*)\.",
+    # system libraries that only the dropped GTK3 theme plugin and Qt Network/EglFS pulled in (checked: no
+    # kept binary lists them as NEEDED; see packaging/README.md)
+    r"^lib(atk-1\.0|cairo|cairo-gobject|pango-1\.0|pangocairo-1\.0|pangoft2-1\.0|gdk_pixbuf-2\.0|pixman-1|"
+    r"fribidi|thai|datrie|graphite2|harfbuzz|gio-2\.0|gobject-2\.0|gmodule-2\.0|mount|blkid|selinux|"
+    r"gssapi_krb5|krb5|krb5support|k5crypto|com_err|keyutils|gbm|jpeg|Xrender|Xext)\.so",
+    r"^PySide6/Qt/lib/libQt6EglFSDeviceIntegration",
     r"^pyqtgraph/examples/",
     r"^pyqtgraph/opengl/",
 ]
