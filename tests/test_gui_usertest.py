@@ -90,3 +90,14 @@ def test_the_banner_says_solving_while_a_worker_solve_replaces_the_figures(qtbot
     assert win.solving and win.banner.text().strip().startswith("Solving… — Solved from 12 points")
     qtbot.waitUntil(lambda: not win.solving, timeout=5000)
     assert not win.banner.text().strip().startswith("Solving")
+
+
+def test_the_pane_message_stays_centred_in_the_pane_after_resizes(qtbot, make_main_window):
+    win = make_main_window(persistent=False)  # 1400 x 900 with docks: the panes are narrower than at creation
+    for side, pane in win.panes.items():
+        assert pane.placeholder.isVisible()
+        assert pane.placeholder.geometry() == pane.view.viewport().rect(), side  # was stuck at 640 x 478
+    win.resize(1000, 700)
+    qtbot.waitUntil(lambda: win.panes["left"].view.viewport().width() < 400, timeout=3000)
+    for pane in win.panes.values():
+        assert pane.placeholder.geometry() == pane.view.viewport().rect()

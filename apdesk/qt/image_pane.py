@@ -185,6 +185,14 @@ class _PaneGraphicsView(pg.GraphicsView):
         else:
             super().keyPressEvent(ev)
 
+    def resizeEvent(self, ev) -> None:  # Qt override
+        super().resizeEvent(ev)
+        # the viewport has its new size only now (the pane's own resizeEvent comes before it);
+        # pyqtgraph calls this from its constructor, before the pane has a placeholder
+        placeholder = getattr(getattr(self, "_pane", None), "placeholder", None)
+        if placeholder is not None:
+            placeholder.setGeometry(self.viewport().rect())
+
     def leaveEvent(self, ev) -> None:  # Qt override
         self._pane.hover_left.emit(self._pane.side)
         self._pane.show_cursor(None)
@@ -544,9 +552,6 @@ class ImagePane(QWidget):
         else:
             self.all_lines.set_lines(lines, self.image_rect())
 
-    def resizeEvent(self, ev) -> None:  # Qt override
-        super().resizeEvent(ev)
-        self.placeholder.setGeometry(self.view.viewport().rect())
 
 
 def is_image_file(path: str | os.PathLike) -> bool:
