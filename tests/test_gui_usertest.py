@@ -101,3 +101,32 @@ def test_the_pane_message_stays_centred_in_the_pane_after_resizes(qtbot, make_ma
     qtbot.waitUntil(lambda: win.panes["left"].view.viewport().width() < 400, timeout=3000)
     for pane in win.panes.values():
         assert pane.placeholder.geometry() == pane.view.viewport().rect()
+
+
+@pytest.mark.parametrize("content", [b"", b"not an image at all\n" * 50, "huge"])
+def test_an_unopenable_file_dropped_on_a_pane_keeps_the_shown_photograph(qtbot, make_main_window, tmp_path,
+                                                                         content):
+    import struct
+    import zlib
+
+    import cv2
+
+    win = make_main_window(persistent=False)
+    good = tmp_path / "good.png"
+    cv2.imwrite(str(good), np.full((60, 80), 128, np.uint8))
+    win.set_image("right", good)
+    qtbot.waitUntil(lambda: not win.images_loading(), timeout=5000)
+    assert win.panes["right"].image_size == (80, 60)
+    bad = tmp_path / "bad.png"
+    if content == "huge":  # a valid header claiming 40000 x 40000 pixels
+        chunk = lambda t, d: struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d))  # noqa: E731
+        content = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 40000, 40000, 8, 0, 0, 0, 0))
+                   + chunk(b"IEND", b""))
+    bad.write_bytes(content)
+    steps = win.undo_stack.count()
+    win._on_files_dropped_on_pane("right", [str(bad)])
+    qtbot.waitUntil(lambda: not win.images_loading(), timeout=5000)
+    assert win.project.images["right"] == good and win.panes["right"].image_size == (80, 60)
+    assert win.undo_stack.count() == steps  # nothing to undo: nothing changed
+    assert "bad.png not opened as the right photograph" in win._message
+    assert str(tmp_path) not in win._message.split(": ", 1)[1]  # the reason, without the path again

@@ -51,6 +51,8 @@ PROJECT_SUFFIX = ".apdesk.json"
 SCANNER_KEYS = ("pixel_size_um", "scan_dpi")
 #: A solve slower than this (ms) moves to a worker thread.
 SOLVE_IN_GUI_MS = 5.0
+#: Photograph formats whose size :func:`apdesk.io.images.image_size` reads from the header.
+HEADER_SIZED_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 IMAGE_FILTER = "Images (*.tif *.tiff *.png *.jpg *.jpeg *.bmp);;All files (*)"
 
 _BANNER_STYLES = {
@@ -137,6 +139,28 @@ def _finite_xy(value: Any) -> tuple[float, float] | None:
     except (TypeError, ValueError, IndexError):
         return None
     return (x, y) if math.isfinite(x) and math.isfinite(y) else None
+
+
+def _unopenable_image(path: Path) -> str | None:
+    """Why ``path`` cannot be a photograph, judged from its header; ``None`` when it may be one.
+
+    Header checks only (PNG, JPEG, TIFF, BMP sizes; other formats would be decoded here, in the
+    GUI thread, so they are only checked to exist); damage further into the file is found by the
+    pane's loader.
+    """
+    from apdesk.io.errors import ImageError  # FORMATS
+    from apdesk.io.images import MAX_IMAGE_PIXELS, image_size
+
+    if path.suffix.lower() not in HEADER_SIZED_SUFFIXES:
+        return None if path.is_file() else "no such image file"
+    try:
+        width, height = image_size(path)
+    except (ImageError, OSError) as exc:
+        message = getattr(exc, "message", None) or str(exc)
+        return message.removeprefix(f"{path}: ")
+    if width * height > MAX_IMAGE_PIXELS:
+        return f"{width} x {height} pixels exceeds the limit of {MAX_IMAGE_PIXELS / 1e6:.0f} megapixels"
+    return None
 
 
 class ElidedLabel(QLabel):
@@ -1267,9 +1291,17 @@ class MainWindow(QMainWindow):
             self.set_image(side, Path(path))
 
     def set_image(self, side: str, path: Path | None) -> None:
-        """Show another photograph on ``side`` — one undo step (Ctrl+Z brings the old one back)."""
+        """Show another photograph on ``side`` — one undo step (Ctrl+Z brings the old one back).
+
+        A file that is missing, empty, not an image or too large by its header replaces nothing:
+        the shown photograph stays and the status bar says why.
+        """
         if self.project.images.get(side) == path:
             self._load_side(side)  # same file again: reload it (it may have changed on disk)
+            return
+        problem = _unopenable_image(path) if path is not None else None
+        if problem:
+            self.show_message(f"{Path(path).name} not opened as the {side} photograph: {problem}", 12000)
             return
         self.pending = None  # a half-made pair on the old photograph means nothing on the new one
         self._push_edit(SetImageCommand, self.project, side, path)
@@ -1331,11 +1363,12 @@ class MainWindow(QMainWindow):
     def _on_files_dropped_on_pane(self, side: str, paths: list) -> None:
         images = [p for p in paths if is_image_file(p)]
         others = [p for p in paths if not is_image_file(p)]
-        if images:
-            self.undo_stack.beginMacro("Open photographs" if len(images) > 1 else "Open photograph")
+        if len(images) == 1:
             self.set_image(side, Path(images[0]))
-            if len(images) > 1:
-                self.set_image(other_side(side), Path(images[1]))
+        elif images:
+            self.undo_stack.beginMacro("Open photographs")  # one undo step for the pair
+            self.set_image(side, Path(images[0]))
+            self.set_image(other_side(side), Path(images[1]))
             self.undo_stack.endMacro()
         self.open_dropped(others)
 
