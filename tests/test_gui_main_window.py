@@ -181,13 +181,18 @@ def test_hover_draws_the_line_in_the_other_pane(qtbot, window, stereo_scene):
     pane = window.panes["left"]
     pos = pane.pixel_to_widget(300.0, 200.0).toPoint()
     geometry = pane.view.geometry()
-    qtbot.wait(15)  # pyqtgraph's mouse rate limit
-    qtbot.mouseMove(pane.view.viewport(), pos)
-    qtbot.waitUntil(lambda: window.panes["right"].hover_line.isVisible(), timeout=2000)
-    assert pane.view.geometry() == geometry  # hovering must not shift the layout
+    # first elsewhere: an earlier test may have left the (global) cursor exactly on pos, and a move to where the
+    # cursor already is sends no event (this test failed after test_gui_workspace's in reverse order)
+    hover = window.panes["right"].hover_line
+    qtbot.mouseMove(pane.view.viewport(), pos + QPoint(9, 7))
+    qtbot.waitUntil(hover.isVisible, timeout=2000)
+    qtbot.wait(40)  # pyqtgraph's mouse rate limit
     xy = pane.widget_to_pixel(pos)
     expected = window.epipolar_line("left", xy)
-    assert window.panes["right"].hover_line.line == pytest.approx(expected, abs=1e-6)
+    qtbot.mouseMove(pane.view.viewport(), pos)
+    qtbot.waitUntil(lambda: np.allclose(hover.line, expected, rtol=0, atol=1e-6), timeout=2000)
+    assert hover.isVisible()
+    assert pane.view.geometry() == geometry  # hovering must not shift the layout
     assert "x" in window.coord_label.text() and f"{xy[0]:.2f}" in window.coord_label.text()
     off = pane.pixel_to_widget(300.0, -40.0).toPoint()  # above the photograph, still in the pane
     qtbot.wait(15)  # pyqtgraph's mouse rate limit

@@ -39,6 +39,14 @@ def _load_points(qtbot, win, points, image=None):
     _wait_solved(qtbot, win)
 
 
+def _move_mouse_to(qtbot, pane, pos):
+    """Hover ``pos`` of the pane's viewport, first from elsewhere: a move to where the (global) cursor already is,
+    left there by an earlier test, sends no event (order-dependent failures otherwise)."""
+    qtbot.mouseMove(pane.view.viewport(), pos + QPoint(9, 7))
+    qtbot.wait(40)  # pyqtgraph's mouse rate limit
+    qtbot.mouseMove(pane.view.viewport(), pos)
+
+
 def _click(qtbot, win, side, xy, modifier=Qt.KeyboardModifier.NoModifier):
     pane = win.panes[side]
     pos = pane.pixel_to_widget(*xy).toPoint()
@@ -206,10 +214,11 @@ def test_scanner_resolution_from_the_menu_shows_mm_under_the_cursor(qtbot, windo
     assert window.project.settings["scan_dpi"] == 2540.0 and window.scanner_label.text() == "scan 2540 dpi"
     pane = window.panes["left"]
     pos = pane.pixel_to_widget(300.0, 200.0).toPoint()
-    qtbot.mouseMove(pane.view.viewport(), pos)
-    qtbot.waitUntil(lambda: "mm" in window.coord_label.text(), timeout=2000)
     x, y = pane.widget_to_pixel(pos)
-    assert f"{x * 0.01:.3f}" in window.coord_label.text() and f"{y * 0.01:.3f}" in window.coord_label.text()
+    _move_mouse_to(qtbot, pane, pos)
+    qtbot.waitUntil(lambda: f"{x * 0.01:.3f}" in window.coord_label.text()
+                    and f"{y * 0.01:.3f}" in window.coord_label.text(), timeout=2000)
+    assert "mm" in window.coord_label.text()
     monkeypatch.setattr("apdesk.qt.main_window.QInputDialog.getText", lambda *a, **k: ("12.5 um", True))
     window.act_scanner.trigger()  # switching unit replaces the dpi
     assert window.project.settings.get("scan_dpi") is None and window.pixel_size_mm() == 0.0125
@@ -417,10 +426,10 @@ def test_long_crosshair_follows_the_cursor(qtbot, window):
     window.act_crosshair.setChecked(True)
     pane = window.panes["left"]
     pos = pane.pixel_to_widget(200.0, 120.0).toPoint()
-    qtbot.mouseMove(pane.view.viewport(), pos)
-    qtbot.waitUntil(lambda: pane.crosshair_v.isVisible(), timeout=2000)
     x, y = pane.widget_to_pixel(pos)
-    assert pane.crosshair_v.value() == pytest.approx(x) and pane.crosshair_h.value() == pytest.approx(y)
+    _move_mouse_to(qtbot, pane, pos)
+    qtbot.waitUntil(lambda: pane.crosshair_v.isVisible() and pane.crosshair_v.value() == pytest.approx(x)
+                    and pane.crosshair_h.value() == pytest.approx(y), timeout=2000)
     window.act_crosshair.setChecked(False)
     assert not pane.crosshair_v.isVisible()
 
