@@ -200,7 +200,10 @@ def paper_terrain():
     Thin-plate spline through the points' (X, Y) → Z (so every point lies on the surface) and a
     ring of anchors at the mean height far outside them. Returns ``(Z_grid (H, W) float32, extent, resolution)``.
     """
-    from scipy.interpolate import RBFInterpolator
+    try:
+        from scipy.interpolate import RBFInterpolator
+    except ImportError:  # an optional extra: only regenerating the demo needs it
+        raise SystemExit("regenerating the paper demo needs scipy: pip install 'apdesk[demo]'") from None
 
     x0, x1, y0, y1 = PAPER_TERRAIN_EXTENT
     xy = np.array([v[:2] for v in pe.OBJECT_XYZ.values()])
