@@ -193,6 +193,24 @@ def test_all_points_coplanar():
     assert d.rank == 6 and d.conditioning < 1e-9
 
 
+def test_severity_follows_the_errata_thresholds_of_the_conditioning_figure():
+    """ERRATA guide item 6: σ8/σ1 < 1e-9 is critical, < 1e-3 weak. Six coplanar points plus two lifted off the
+    plane by eps sweep the figure through both thresholds (it scales with eps)."""
+    bands = {"critical": 0, "weak": 0, None: 0}
+    for eps in np.logspace(-11, np.log10(0.6), 25):
+        X = _plane_points(8, 8)
+        X[6, 2] += eps
+        X[7, 2] -= 0.8 * eps
+        d = diagnose(X, basic=(0, 1, 2, 6))
+        config = [i for i in d.issues if i.code in ("coplanar_points", "critical_surface", "points_on_conic")]
+        severity = config[0].severity if config else None
+        expected = "critical" if d.conditioning < 1e-9 else "weak" if d.conditioning < 1e-3 else None
+        assert severity == expected, (eps, d.conditioning, d.codes)
+        assert bool(d) == (expected != "critical")
+        bands[expected] += 1
+    assert min(bands.values()) >= 2, bands  # every band, including 1e-12..1e-9 and 1e-9..1e-3, was visited
+
+
 def test_seven_coplanar_plus_one():
     X = _plane_points(8, 8)
     X[7, 2] += 0.5

@@ -143,6 +143,22 @@ def test_noisy_data_residuals_flag_a_blunder():
     assert s["residual"][17] > 10 * np.median(np.delete(s["residual"], 17))
 
 
+def test_intersection_residual_is_the_rms_of_the_four_reprojection_differences():
+    """(2.3.4) residual, as documented: RMS over u'1, u'2, u''1, u''2 of u - û, with û the projection of ȳ by
+    each bundle (1.3.1) — checked with project_to_image on noisy data, where the two images weigh differently."""
+    rng = np.random.default_rng(21)
+    scene = make_scene(rng, n_points=20)
+    xl = scene["xl"] + rng.normal(0, 0.5, scene["xl"].shape)
+    xr = scene["xr"] + rng.normal(0, 0.5, scene["xr"].shape)
+    s = solve_scene(scene, xl=xl, xr=xr)
+    ro, y_bar = s["ro"], s["y_bar"]
+    d = np.hstack([s["ul"] - projective.project_to_image(ro.M_star_left, y_bar),
+                   s["ur"] - projective.project_to_image(ro.M_star_right, y_bar)])  # (N, 4)
+    expected = np.sqrt((d * d).mean(axis=1))
+    assert expected[4:].min() > 1e-5  # noisy: the rays do not meet
+    np.testing.assert_allclose(s["residual"], expected, rtol=1e-9, atol=1e-15)
+
+
 def test_intersection_table_2_3_coefficients():
     """Rows of (2.3.4) against Table 2.3 as corrected by E26."""
     left, right = pe.image_affine()
