@@ -420,3 +420,33 @@ def test_the_gauge_of_a_compactness_tie_is_not_decided_by_rounding(seed):
     w_l, w_r = sol.epipole_left / np.linalg.norm(sol.epipole_left), sol.epipole_right / np.linalg.norm(sol.epipole_right)
     r = rel.gauge_invariants(w_l, w_r, sol.u_left[3], sol.u_right[3])
     np.testing.assert_allclose(sol.relative_orientation.mu_left, rel._gauge_mu_left(r, rel.MU_REFERENCE), rtol=1e-9)
+
+
+def _merton_subset(n, misclick=None):
+    """The first n points of the demo's measured set (G0..G3 first); optionally one point's right y + 8 px."""
+    from apdesk.demo.resources import merton_points_csv_path
+    from apdesk.io.points_csv import read_points_csv
+
+    points = [p for p in read_points_csv(merton_points_csv_path()) if not p.check][:n]
+    ids = [p.id for p in points]
+    xl = np.array([p.left for p in points])
+    xr = np.array([p.right for p in points])
+    if misclick is not None:
+        xr[ids.index(misclick), 1] += 8.0
+    return ids, [p.role for p in points], xl, xr
+
+
+def test_exactly_eight_real_points_solve_with_a_warning_not_a_refusal():
+    # with 8 points there is no redundancy to confirm a noise-level plane / quadric finding (user test, Merton)
+    sol = solve_stereo(*_merton_subset(8))
+    assert sol, sol.error_message
+    assert any("12 or more" in w for w in sol.warnings)
+
+
+def test_one_misclick_is_named_not_called_a_critical_surface():
+    # 12 real points, one 8 px mis-click: the solve stands and the warning names the point
+    clean = solve_stereo(*_merton_subset(12))
+    assert clean and clean.rms_epipolar_px < 1.0
+    sol = solve_stereo(*_merton_subset(12, misclick="M200"))
+    assert sol, sol.error_message
+    assert any("point M200 does not fit the others" in w for w in sol.warnings)

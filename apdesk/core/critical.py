@@ -383,6 +383,20 @@ def _transfer_error(H: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.where(np.abs(w) > 1e-12 * np.abs(h).max(axis=1), err, np.inf)
 
 
+def plane_homography(x_left: np.ndarray, x_right: np.ndarray) -> np.ndarray:
+    """The homography ``H`` (3, 3), ``(x_r, 1) ∝ H (x_l, 1)``, fitted to ≥ 4 pixel pairs (Hartley-normalised DLT)."""
+    a, b = np.asarray(x_left, float), np.asarray(x_right, float)
+    Ta, Tb = hartley_normalisation(a), hartley_normalisation(b)
+    an = a @ Ta[:2, :2].T + Ta[:2, 2]
+    bn = b @ Tb[:2, :2].T + Tb[:2, 2]
+    return np.linalg.inv(Tb) @ _homography_dlt(an, bn) @ Ta
+
+
+def plane_transfer_errors(x_left: np.ndarray, x_right: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """Distances (N,) in the right image between ``x_right`` and ``H`` applied to ``x_left`` (inf at infinity)."""
+    return _transfer_error(H, np.asarray(x_left, float), np.asarray(x_right, float))
+
+
 def plane_transfer_ratio(x_left: np.ndarray, x_right: np.ndarray, F: np.ndarray) -> float:
     """How much better the correlation explains the points than one plane does (pixels in, unitless out).
 
@@ -398,11 +412,7 @@ def plane_transfer_ratio(x_left: np.ndarray, x_right: np.ndarray, F: np.ndarray)
     F : (3, 3) correlation in pixels, ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``.
     """
     a, b = np.asarray(x_left, float), np.asarray(x_right, float)
-    Ta, Tb = hartley_normalisation(a), hartley_normalisation(b)
-    an = a @ Ta[:2, :2].T + Ta[:2, 2]
-    bn = b @ Tb[:2, :2].T + Tb[:2, 2]
-    H = np.linalg.inv(Tb) @ _homography_dlt(an, bn) @ Ta
-    transfer = _transfer_error(H, a, b)
+    transfer = plane_transfer_errors(a, b, plane_homography(a, b))
     if not np.all(np.isfinite(transfer)):
         return float("inf")
     h_left = np.column_stack([a, np.ones(len(a))])

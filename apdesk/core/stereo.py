@@ -478,8 +478,8 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         if fast:  # the G3-plane test of the fast diagnosis needs Z
             sol.error_stage = "diagnosis"
             _finish_fast_diagnosis(diagnosis, sol.Z, sol.u_left[basic_index[3]], sol.u_right[basic_index[3]])
-        off_g3 = used_idx != basic_index[3]
-        _check_one_plane(diagnosis, xl_used[off_g3], xr_used[off_g3], sol.F)
+        _check_one_plane(diagnosis, xl_used, xr_used, sol.F, [ids[i] for i in used_idx.tolist()],
+                         int(np.searchsorted(used_idx, basic_index[3])))
     if not diagnosis and sol.F is not None and not any(
             i.severity == "critical" for i in diagnosis.issues):
         diagnosis.ok = True  # a plane finding the homography did not confirm
@@ -635,7 +635,24 @@ def _plane_finding_to_confirm(diagnosis: Diagnosis) -> bool:
             and diagnosis.conditioning is not None and diagnosis.conditioning >= critical.CRITICAL_FIGURE)
 
 
-def _check_one_plane(diagnosis: Diagnosis, x_left: np.ndarray, x_right: np.ndarray, F: np.ndarray) -> None:
+#: Below this many points (G3 aside) a plane / quadric finding at noise level cannot be confirmed:
+#: with 8–9 points the correlation has (almost) no redundancy, so F fits them about as closely as
+#: any homography does. Such findings stay warnings.
+PLANE_CHECK_MIN_POINTS = 9
+
+#: Leave-one-out search for a single mis-measured point, up to this many points.
+PLANE_CHECK_MAX_LEAVE_ONE_OUT = 60
+
+
+def _downgrade(diagnosis: Diagnosis, note: str) -> None:
+    for issue in diagnosis.issues:
+        if issue.code in _NOISY_DEGENERATE and issue.severity == "critical":
+            issue.severity = "weak"
+            issue.message += note
+
+
+def _check_one_plane(diagnosis: Diagnosis, xl_used: np.ndarray, xr_used: np.ndarray, F: np.ndarray,
+                     ids: list[str], g3_pos: int) -> None:
     """Points (G3 aside) that one homography explains as well as ``F``: critical, named ``coplanar_points``.
 
     The figures of the design matrix alone cannot tell noisy coplanar points from gently
@@ -644,22 +661,39 @@ def _check_one_plane(diagnosis: Diagnosis, x_left: np.ndarray, x_right: np.ndarr
     (:func:`~apdesk.core.critical.plane_transfer_ratio`). It is only evaluated when the figures
     leave doubt (``σ8/σ1 < 10·WEAK_FIGURE`` or ``σ8/σ9 < 2·WEAK_NOISE_RATIO``), so a well
     conditioned re-solve pays nothing. Structural findings of the full diagnosis about planes,
-    conics or ruled quadrics are made critical only when the homography confirms them.
+    conics or ruled quadrics are made critical only when the homography confirms them, with
+    enough points to tell (``PLANE_CHECK_MIN_POINTS``), and not when leaving out one point
+    restores a clear ratio — then the finding is one mis-measured point, named in a warning,
+    and the solution stands (the residuals flag it).
     """
+    off_g3 = np.arange(len(xl_used)) != g3_pos
+    x_left, x_right = xl_used[off_g3], xr_used[off_g3]
     figure, noise = diagnosis.conditioning, diagnosis.noise_ratio
     to_confirm = _plane_finding_to_confirm(diagnosis)
     doubtful = to_confirm or (figure is not None and figure < 10 * critical.WEAK_FIGURE) or (
         noise is not None and noise < 2 * critical.WEAK_NOISE_RATIO)
     if not doubtful or len(x_left) < 5:
         return
+    n = len(x_left)
+    if n < PLANE_CHECK_MIN_POINTS:
+        _downgrade(diagnosis, f" — with only {n + 1} points there is no redundancy to confirm it: solved; "
+                              f"measure {critical.RECOMMENDED_POINTS} or more to be sure")
+        return
     ratio = critical.plane_transfer_ratio(x_left, x_right, F)
     if ratio >= PLANE_RATIO_WEAK:
-        for issue in diagnosis.issues:  # not confirmed: a warning, the solution stands
-            if issue.code in _NOISY_DEGENERATE and issue.severity == "critical":
-                issue.severity = "weak"
-                issue.message += (f" — but one homography does not explain the points (transfer/epipolar ratio "
-                                  f"{ratio:.1f}): solved; check the result with check points")
+        _downgrade(diagnosis, f" — but one homography does not explain the points (transfer/epipolar ratio "
+                              f"{ratio:.1f}): solved; check the result with check points")
         return
+    if n - 1 >= PLANE_CHECK_MIN_POINTS and n <= PLANE_CHECK_MAX_LEAVE_ONE_OUT:
+        best, worst_id = _ratio_without_one(xl_used, xr_used, ids, g3_pos)
+        if best >= max(PLANE_RATIO_WEAK, BLUNDER_RATIO_GAIN * ratio):  # one blunder, not a plane
+            _downgrade(diagnosis, f" — but without point {worst_id} the points are well determined")
+            diagnosis.issues.append(critical.Issue(
+                code="suspicious_point", severity="weak",
+                message=f"point {worst_id} does not fit the others (without it the transfer/epipolar ratio is "
+                        f"{best:.1f} instead of {ratio:.2f}) — re-measure it or make it a check point",
+                figure=best))
+            return
     critical_now = ratio < PLANE_RATIO_CRITICAL
     note = (f" (one homography fits the points as well as the correlation: transfer/epipolar ratio {ratio:.2f}"
             f"{' — Z only fits the noise' if critical_now else ''})")
@@ -673,6 +707,43 @@ def _check_one_plane(diagnosis: Diagnosis, x_left: np.ndarray, x_right: np.ndarr
             message="all points lie nearly in one plane — measure points off the plane" + note, figure=ratio))
     if critical_now:
         diagnosis.ok = False
+
+
+#: A left-out point counts as a blunder when its epipolar distance under the F of the others is
+#: this many times their median (a weak screen: with few points leverage alone reaches ≈ 10).
+BLUNDER_FACTOR = 4.0
+#: ... and when leaving it out multiplies the plane-transfer ratio by at least this much (noisy
+#: coplanar scenes: the best single removal gains < 2×; one 8 px mis-click among 12 real points: 5.9×).
+BLUNDER_RATIO_GAIN = 3.0
+
+
+def _ratio_without_one(xl_used: np.ndarray, xr_used: np.ndarray, ids: list[str], g3_pos: int) -> tuple[float, str]:
+    """The largest plane-transfer ratio with one point (not G3) left out, and its id (``-1, ""`` if none).
+
+    F is refitted from all the other points, G3 included; the ratio is taken over the points off
+    G3. A candidate counts only if it is far off the correlation of the others (``BLUNDER_FACTOR``).
+    """
+    best, worst = -1.0, ""
+    n = len(xl_used)
+    for k in range(n):
+        if k == g3_pos:
+            continue
+        keep = np.ones(n, dtype=bool)
+        keep[k] = False
+        try:
+            F_k = correlation.fundamental_from_checked_pixels(xl_used[keep], xr_used[keep])
+            d_l, d_r = correlation.epipolar_distances(F_k, xl_used, xr_used)
+            d = np.hypot(d_l, d_r)
+            if d[k] <= BLUNDER_FACTOR * np.median(d[keep]):
+                continue
+            plane = keep.copy()
+            plane[g3_pos] = False
+            r = critical.plane_transfer_ratio(xl_used[plane], xr_used[plane], F_k)
+        except ValueError:
+            continue
+        if r > best:
+            best, worst = r, ids[k]
+    return best, worst
 
 
 __all__ = ["StereoSolution", "solve_stereo", "MIN_POINTS"]
