@@ -7,6 +7,7 @@ the epipolar residuals of pixel correspondences (what the points table shows).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,6 +81,18 @@ def large_residual_mask(residuals: np.ndarray, factor: float = 3.5, floor_px: fl
     return mask, threshold
 
 
+#: Fewer used points than this: too little redundancy to tell a mis-click from the
+#: leverage of the points (with 12 points the 8 parameters leave 4 redundant
+#: observations; fewer make every test power-less or fragile).
+MIN_POINTS_TO_CHECK = 12
+
+#: Family-wise false-alarm probability of one check (Bonferroni over the points).
+FALSE_ALARM_PROBABILITY = 0.01
+
+#: The message shown instead of flags when there are too few points.
+NOT_ENOUGH_REDUNDANCY = "not enough redundancy to check for mis-clicks"
+
+
 @dataclass(frozen=True)
 class ResidualFlags:
     """Outcome of :func:`flag_large_residuals`.
@@ -87,31 +100,56 @@ class ResidualFlags:
     Attributes
     ----------
     mask : ndarray of bool, shape (N,)
-        True for a point whose residual is large.
+        True for a point judged a mis-click.
     residual : ndarray, shape (N,)
         ``max(d_left, d_right)`` in pixels against the correlation of the points *not*
         flagged (so a mis-click no longer hides in its own fit); NaN where unknown.
     threshold : float or None
-        The final threshold in pixels (``None`` when nothing could be fitted).
+        ``critical · σ̂`` in pixels: the residual above which a point of low leverage
+        is flagged (a point of high leverage needs less, see ``statistic``); ``None``
+        when nothing was checked.
+    statistic : ndarray, shape (N,)
+        The externally studentised residual |t| of each point against the last fit
+        (NaN where not judged).
+    critical : float or None
+        The limit for ``statistic`` (Student t, Bonferroni), ``None`` when unchecked.
+    checked : bool
+        False when there was too little redundancy (or a degenerate fit) to check.
+    reason : str
+        Why nothing was checked ("" when checked).
     """
 
     mask: np.ndarray
     residual: np.ndarray
     threshold: float | None
+    statistic: np.ndarray | None = None
+    critical: float | None = None
+    checked: bool = True
+    reason: str = ""
 
 
 def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None = None,
-                         factor: float = 3.5, floor_px: float = 1.0,
-                         max_fraction: float = 0.25) -> ResidualFlags:
-    """Find mis-clicks by backward elimination on the epipolar residuals.
+                         factor: float | None = None, floor_px: float = 1.0,
+                         max_fraction: float = 0.25,
+                         false_alarm: float = FALSE_ALARM_PROBABILITY,
+                         min_points: int = MIN_POINTS_TO_CHECK) -> ResidualFlags:
+    """Find mis-clicks by backward elimination on studentised deletion residuals.
 
-    Least squares spreads one gross error over all points (its own residual shrinks,
-    its neighbours' grow), so the plain rule of :func:`large_residual_mask` on the
-    residuals of the full fit both misses and falsely accuses. Here the point with the
-    largest residual is tested by its deletion residual: the correlation is re-fitted
-    without it, and if its distance from that fit exceeds ``max(factor · σ̂, floor_px)``
-    (σ̂ of the other points against it) it is set aside and the next worst is tested.
-    The final flags compare every point (check points too) with the last fit.
+    The correlation is fitted on the used points by Sampson-weighted linear least
+    squares (8 parameters of F; residual = Sampson distance in pixels). Point i is
+    judged by the mean-shift outlier test: its externally studentised residual
+
+        t_i = e_i / (s_(i) · sqrt(1 − h_i)),   s_(i)² = (RSS − e_i²/(1 − h_i)) / (r − 1)
+
+    (h_i its leverage, r = n − 8 the redundancy; e_i²/(1 − h_i) is exactly how much
+    leaving the point out lowers the residual sum of the fit). Under correct
+    measurements t_i follows Student's t with r − 1 degrees of freedom, whatever the
+    leverage, so image-corner points (the basic points G0–G2 in particular) are not
+    accused merely because their deletion residuals e_i/(1 − h_i) are large. The
+    worst point is flagged when |t| exceeds the two-sided Bonferroni limit for a
+    family-wise false alarm ``false_alarm`` *and* its estimated gross error
+    |e_i|/(1 − h_i) exceeds ``floor_px``; it is set aside and the next is tested.
+    Check points (``used`` False) are judged as predictions: t = e / (s·sqrt(1 + h)).
 
     Parameters
     ----------
@@ -119,10 +157,19 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
         Pixel coordinates of the paired points, left and right.
     used : array_like of bool, shape (N,), optional
         Which points entered the solve (default: all).
-    factor, floor_px : float
-        As in :func:`large_residual_mask`.
+    factor : float, optional
+        Ignored (the former fixed multiple of σ̂; the limit now follows from the
+        redundancy), kept for call compatibility.
+    floor_px : float
+        A point whose estimated gross error is at most this is never flagged.
     max_fraction : float
-        At most this fraction of the used points is set aside (at least 9 stay).
+        At most this fraction of the used points is set aside.
+    false_alarm : float
+        Family-wise probability of flagging anything in correct, normally distributed
+        measurements.
+    min_points : int
+        Below this many used points nothing is checked (``checked`` False, ``reason``
+        says why): the redundancy is too small to tell.
 
     Returns
     -------
@@ -130,43 +177,176 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
 
     Notes
     -----
-    On the Merton pair (50 points, one mis-click in a seeded random direction, 40
-    trials, factor 3.5): 4 px → 5 missed (mostly along the epipolar line, where no
-    residual can see it), no false alarm; 8 px → 4 missed, none false; 2 px → 17
-    missed, 1 false; the clean set → nothing flagged. The plain rule on the full fit
-    gave 12 false alarms at 4 px. About 1 ms for 50 points.
+    Seeded evaluation (300 trials per row; Merton subsets G0..G3 + random others; one
+mis-click of 4–10 px in a random direction at a random point; trials where it lies
+≥ 3 px off the epipolar line count for detection). Clean sets, trials with any
+flag, former rule → this one: n = 12: 109 → 0, 14: 80 → 0, 16: 72 → 0, 20: 67 → 0,
+44: 27 → 0. Mis-click detected: n = 12: 73 → 80 of 214, 14: 88 → 168 of 201,
+16: 97 → 182 of 198, 20: 127 → 199 of 202, 44: 202 → 205 of 205; other points
+accused alongside: 376 → 3 (n = 12), 286 → 1 (14), 44 → 0 (44). A synthetic
+scene (noise 0.3 px) gives 0–3 false-alarm trials of 300 for n = 12–44. With 12
+points the test has 3 degrees of freedom: only gross mis-clicks show.
     """
+    del factor
     a = np.asarray(xl, dtype=float).reshape(-1, 2)
     b = np.asarray(xr, dtype=float).reshape(-1, 2)
     n = len(a)
     use = np.ones(n, bool) if used is None else np.asarray(used, dtype=bool).ravel().copy()
     residual = np.full(n, np.nan)
-    if len(b) != n or len(use) != n or use.sum() < 8:
-        return ResidualFlags(np.zeros(n, bool), residual, None)
-    max_out = int(max_fraction * use.sum())
+    nothing = np.zeros(n, bool)
+    if len(b) != n or len(use) != n:
+        return ResidualFlags(nothing, residual, None, None, None, False, "the point lists do not match")
+    use &= np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)
+    m = int(use.sum())
+    if m < 8:
+        return ResidualFlags(nothing, residual, None, None, None, False, "too few points to solve")
     fit = _fit_residuals(a, b, use)
     if fit is None:
-        return ResidualFlags(np.zeros(n, bool), residual, None)
+        return ResidualFlags(nothing, residual, None, None, None, False, "the points are degenerate")
     residual = fit
-    _, threshold = large_residual_mask(residual, factor, floor_px, scale_from=use)
-    for _ in range(max_out):
-        if use.sum() <= 9:
+    if m < max(int(min_points), 10):
+        return ResidualFlags(nothing, residual, None, None, None, False,
+                             f"{NOT_ENOUGH_REDUNDANCY} ({m} points, {max(int(min_points), 10)} needed)")
+    test = _studentised(a, b, use)
+    if test is None:
+        return ResidualFlags(nothing, residual, None, None, None, False, "the points are degenerate")
+    max_out = int(max_fraction * m)
+    flagged = np.zeros(n, bool)
+    while True:
+        t, gross, s = test
+        critical = student_t_quantile(1.0 - false_alarm / (2.0 * max(int(use.sum()), 1)), int(use.sum()) - 9)
+        candidates = use & np.isfinite(t) & (gross > floor_px)
+        if flagged.sum() >= max_out or int(use.sum()) < max(int(min_points), 10) or not candidates.any():
             break
-        # Test the worst used point by its deletion residual: fitted without it.
-        worst = int(np.flatnonzero(use)[np.argmax(residual[use])])
+        worst = int(np.flatnonzero(candidates)[np.argmax(t[candidates])])
+        if not t[worst] > critical:
+            break
         trial = use.copy()
         trial[worst] = False
-        without = _fit_residuals(a, b, trial)
-        if without is None:
+        next_test = _studentised(a, b, trial)
+        if next_test is None:
             break
-        _, trial_threshold = large_residual_mask(without, factor, floor_px, scale_from=trial)
-        if trial_threshold is None or not without[worst] > trial_threshold:
+        flagged[worst] = True
+        use, test = trial, next_test
+    t, gross, s = test
+    dof = int(use.sum()) - 8
+    critical = student_t_quantile(1.0 - false_alarm / (2.0 * max(int(use.sum()), 1)), dof)
+    # Points outside the fit (flagged or check points) are judged as predictions.
+    outside = ~use & np.isfinite(t) & (gross > floor_px) & (t > critical)
+    mask = flagged | outside
+    final = _fit_residuals(a, b, use)
+    if final is not None:
+        residual = final
+    return ResidualFlags(mask, residual, float(critical * s), t, float(critical))
+
+
+def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray,
+                 iterations: int = 4) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Studentised residuals of all points against the Sampson-weighted fit on ``use``.
+
+    Returns ``(|t| (N,), estimated gross error |e|/(1 − h) or |e| (N,) px, s px)``,
+    or ``None`` for a degenerate fit. Used points get the external (deletion) form,
+    the others the prediction form.
+    """
+    T_l, T_r = _normaliser(a[use]), _normaliser(b[use])
+    if T_l is None or T_r is None:
+        return None
+    hl = np.column_stack([a, np.ones(len(a))]) @ T_l.T
+    hr = np.column_stack([b, np.ones(len(b))]) @ T_r.T
+    rows = (hl[:, :, None] * hr[:, None, :]).reshape(len(a), 9)  # xl_n^T F_n xr_n = row · vec(F_n)
+    pl = np.column_stack([a, np.ones(len(a))])
+    pr = np.column_stack([b, np.ones(len(b))])
+    w = np.ones(len(a))
+    for _ in range(iterations):
+        _, sv, Vt = np.linalg.svd(rows[use] * w[use, None], full_matrices=True)
+        if sv.size < 8 or not sv[7] > 1e-12 * sv[0]:
+            return None
+        F_n = Vt[-1].reshape(3, 3)
+        F_pix = T_l.T @ F_n @ T_r
+        g_r = pr @ F_pix.T  # F xr: derivative of the residual by (xl, yl)
+        g_l = pl @ F_pix  # F^T xl: by (xr, yr)
+        norm = np.sqrt(g_r[:, 0] ** 2 + g_r[:, 1] ** 2 + g_l[:, 0] ** 2 + g_l[:, 1] ** 2)
+        if not np.all(norm[use] > 0):
+            return None
+        w = 1.0 / np.where(norm > 0, norm, np.inf)
+    e = (rows @ Vt[-1]) * w  # Sampson distances, px (signed)
+    J = (rows * w[:, None]) @ Vt[:-1].T  # (N, 8): tangent directions of the unit sphere
+    Ju = J[use]
+    try:
+        G = np.linalg.inv(Ju.T @ Ju)
+    except np.linalg.LinAlgError:
+        return None
+    h = np.einsum("ij,jk,ik->i", J, G, J)
+    m = int(use.sum())
+    dof = m - 8
+    rss = float(np.sum(e[use] ** 2))
+    s = float(np.sqrt(rss / dof)) if dof > 0 else 0.0
+    t = np.full(len(a), np.nan)
+    gross = np.full(len(a), np.nan)
+    inside = use & (h < 1.0 - 1e-9)
+    if dof > 1:
+        one_minus_h = 1.0 - h[inside]
+        s_del2 = (rss - e[inside] ** 2 / one_minus_h) / (dof - 1)
+        ok = s_del2 > 0
+        idx = np.flatnonzero(inside)[ok]
+        t[idx] = np.abs(e[idx]) / np.sqrt(s_del2[ok] * one_minus_h[ok])
+        gross[idx] = np.abs(e[idx]) / one_minus_h[ok]
+    if s > 0:
+        out = ~use
+        t[out] = np.abs(e[out]) / (s * np.sqrt(1.0 + h[out]))
+        gross[out] = np.abs(e[out])
+    return t, gross, s
+
+
+def _normaliser(xy: np.ndarray) -> np.ndarray | None:
+    """Hartley's similarity: centroid to 0, mean distance √2 (None when all coincide)."""
+    c = xy.mean(axis=0)
+    d = float(np.mean(np.hypot(*(xy - c).T)))
+    if not d > 0:
+        return None
+    k = np.sqrt(2.0) / d
+    return np.array([[k, 0.0, -k * c[0]], [0.0, k, -k * c[1]], [0.0, 0.0, 1.0]])
+
+
+def student_t_quantile(p: float, dof: int) -> float:
+    """The p-quantile (p ≥ 0.5) of Student's t with ``dof`` ≥ 1 degrees of freedom.
+
+    Bisection on the exact finite-series distribution function for integer degrees of
+    freedom (Abramowitz & Stegun 26.7.3–26.7.4); ``inf`` for ``dof`` < 1.
+    """
+    if dof < 1:
+        return math.inf
+    lo, hi = 0.0, 1.0
+    while student_t_cdf(hi, dof) < p and hi < 1e12:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if student_t_cdf(mid, dof) < p:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-12 * hi:
             break
-        use, residual, threshold = trial, without, trial_threshold
-    if threshold is None:
-        return ResidualFlags(np.zeros(n, bool), residual, None)
-    flags = np.isfinite(residual) & (residual > threshold)
-    return ResidualFlags(flags, residual, threshold)
+    return 0.5 * (lo + hi)
+
+
+def student_t_cdf(t: float, dof: int) -> float:
+    """P(T ≤ t) for Student's t with integer ``dof`` ≥ 1 (A&S 26.7.3–26.7.4)."""
+    theta = math.atan(abs(t) / math.sqrt(dof))
+    c2 = math.cos(theta) ** 2
+    if dof % 2 == 1:
+        term, total = 1.0, 1.0 if dof > 1 else 0.0
+        for k in range(1, (dof - 1) // 2):
+            term *= (2 * k) / (2 * k + 1) * c2
+            total += term
+        a = 2.0 / math.pi * (theta + (math.sin(theta) * math.cos(theta) * total if dof > 1 else 0.0))
+    else:
+        term, total = 1.0, 1.0
+        for k in range(1, dof // 2):
+            term *= (2 * k - 1) / (2 * k) * c2
+            total += term
+        a = math.sin(theta) * total
+    return 0.5 + 0.5 * a if t >= 0 else 0.5 - 0.5 * a
 
 
 def _fit_residuals(a: np.ndarray, b: np.ndarray, use: np.ndarray) -> np.ndarray | None:
