@@ -62,8 +62,8 @@ def test_points_csv_with_axis_point_and_the_readable_report():
     proc = _cli("--points", str(paper_points_csv_path()), "--axis-point=-1,0.5,3.5")
     assert proc.returncode == 0, proc.stderr
     text = proc.stdout
-    for needle in ("z10 = 1", "y_A = (-1.000000, 0.500000, 3.500000) (given)", "mu''", "z_N = 0.12145642",
-                   "u'0  = (1.64746, -12.56421)"):
+    for needle in ("z10 = 1", "y_A = (-1.000000, 0.500000, 3.500000) (given)", "\u03bc\u2033", "z_N = 0.12145642",
+                   "u\u20320 = (1.64746, -12.56421)"):
         assert needle in text, needle
 
 
@@ -180,7 +180,8 @@ def test_epipoles_at_infinity_in_json_and_report(tmp_path, capsys):
         assert out[side]["homogeneous"][0] == pytest.approx(0.0, abs=1e-9)
     assert main(["solve", "--points", str(path)]) == 0
     text = capsys.readouterr().out
-    assert "u'0  at infinity" in text and "u''0 at infinity" in text
+    assert "u\u20320 at infinity" in text and "u\u20330 at infinity" in text
+    _assert_clean(text)
 
 
 def test_argument_errors_with_json_are_json_too(capsys):
@@ -189,3 +190,162 @@ def test_argument_errors_with_json_are_json_too(capsys):
     assert info.value.code == 2
     out = _one_json_object(capsys.readouterr().out)
     assert out["ok"] is False and out["error"]["code"] == "bad_arguments"
+
+
+# -----------------------------------------------------------------------------------------
+# the readable report walks through section 4 (values typed from the paper, errata-corrected)
+# -----------------------------------------------------------------------------------------
+def _report(capsys, *args):
+    assert main(["solve", *args]) == 0
+    return capsys.readouterr().out
+
+
+def _section(text, start, end=None):
+    """The lines of the report from the line starting with ``start`` to the one starting with ``end``."""
+    lines = text.splitlines()
+    i = next(k for k, line in enumerate(lines) if line.startswith(start))
+    j = next((k for k, line in enumerate(lines[i + 1:], i + 1) if end and line.startswith(end)), len(lines))
+    return lines[i:j]
+
+
+def _row(lines, pid):
+    """The numbers of the table row of point ``pid``."""
+    for line in lines:
+        cells = line.split()
+        if cells and cells[0] == pid:
+            values = []
+            for c in cells[1:]:
+                try:
+                    values.append(float(c))
+                except ValueError:
+                    pass
+            return np.array(values)
+    raise AssertionError(f"no row {pid}")
+
+
+def _assert_clean(text):
+    import re
+
+    assert not re.search(r"\b(nan|inf)\b", text, flags=re.IGNORECASE)
+    assert not re.search(r"(?<![\d.])[-\u2212]0\.0+(?![\d])", text)  # no negative zero
+    assert "Traceback" not in text
+
+
+def test_report_follows_section_4_of_the_paper_in_order(capsys):
+    text = _report(capsys, str(paper_project_path()))
+    _assert_clean(text)
+    heads = ["Conventions:", "b. Image affine coordinates (1.4.1)", "c. Correlation Z", "d. Relative orientation",
+             "e. Relative (projectively distorted) model", "Object coordinates (1.5)", "i. Normal case by the direct"]
+    positions = [text.index(h) for h in heads]
+    assert positions == sorted(positions)
+    assert "(1, u1, u2)" in text and "u\u2032\u1d40 Z u\u2033 = 0" in text and "y down" in text
+    assert "--method 3.2" in text and "--homographies-only" in text
+
+    # item b: the surviving u''2 column of the paper (E39: point 4 is 0)
+    b = _section(text, "b.", "c.")
+    printed_u2_right = {"1": 0.0, "2": -0.2327183, "3": 0.1043779, "4": 0.0, "5": 1.0, "6": 0.7763495,
+                        "7": 1.0009998, "8": 0.6733496, "11": -0.0020832, "12": 0.0061928, "13": 0.4685434,
+                        "14": 0.7354998, "15": 0.9753681, "16": 0.7489819}
+    for pid, u2 in printed_u2_right.items():
+        assert _row(b, pid)[3] == pytest.approx(u2, abs=1.5e-7), pid
+    np.testing.assert_allclose(_row(b, "2")[:2], (0.2718578, 0.0577379), atol=1.5e-7)  # u'3 (item f: u'N31 = u'31)
+
+    # item c
+    c = _section(text, "c.", "d.")
+    assert "    [ 1.00000000  -0.02659926   0.07973035 ]" in c
+    assert "  det Z = 0.0000000000" in "\n".join(c)
+    assert "u\u2032\u2080" not in text  # plain digits, as in the paper
+    assert "  u\u20320 = (1.64746, -12.56421)" in "\n".join(c) and "  u\u20330 = (1.61706, -12.00280)" in "\n".join(c)
+    assert "(2.2.6)/(2.2.7)" in "\n".join(c) and "E18/E19" in "\n".join(c)
+    assert _row(c, "3").tolist() == [0.0, 0.0] and "used" in [line for line in c if line.split()[:1] == ["3"]][0]
+
+    # item d
+    d = "\n".join(_section(text, "d.", "e."))
+    for needle in ("y_A = (-1.000000, 0.500000, 3.500000) (given)", "\u03bc\u20321 = 0.6898293",
+                   "\u03bc\u20322 = 0.6898293", "\u03bc\u20323 = 0.6591033", "(2.3.2", "\u03bc\u20331 = 0.7086797",
+                   "\u03bc\u20332 = 0.6897404", "\u03bc\u20333 = 0.6803561", "(2.3.3", "y\u203201 = -1.0679613",
+                   "y\u203202 = -0.2268166", "y\u203203 = 4.1115155", "y\u203301 = -0.9762202",
+                   "y\u203302 = 0.7543148", "y\u203303 = 3.2860293"):
+        assert needle in d, needle
+
+    # item e: relative model and the transformation to the affine model (point 6 y2: E36)
+    e = _section(text, "e.", "Object coordinates")
+    np.testing.assert_allclose(_row(e, "3")[[0, 1, 2, 4, 5, 6]],
+                               (0.6355543, 0.1373416, 0.1130328, 0.5756072, 0.1487681, 0.1279697), atol=1.5e-7)
+    np.testing.assert_allclose(_row(e, "6")[[0, 1, 2, 4, 5, 6]],
+                               (0.5455624, 0.7504735, -0.5058402, 0.4912043, 0.8081410, -0.5693249), atol=1.5e-7)
+    np.testing.assert_allclose(_row(e, "14")[[0, 1, 2]], (0.5183431, 0.6962739, -0.1914705), atol=1.5e-7)
+    assert [line for line in e if line.split()[:1] == ["13"]][0].endswith("control")
+    start = next(k for k, line in enumerate(e) if "Matrix of the transformation" in line)
+    M = np.array([[float(v) for v in line.strip(" []").split()] for line in e[start + 1:start + 5]])
+    M13 = M / (M[0] @ np.r_[1.0, 0.0108103, 0.5637081, 0.4309463])  # the paper scales to its fifth point, 13
+    np.testing.assert_allclose(M13[0], (1.175435236, -0.353003193, -0.191800001, -0.147350009), atol=1e-6)
+    np.testing.assert_allclose(np.diag(M13)[1:], (0.822432042, 0.983635234, 1.028085227), atol=1e-6)
+    assert "Object coordinates (1.5): regular 3-D projectivity from 14 control points" in text
+
+    # item i (E31/E42 corrected tau; the 6-decimal table; display table with E44)
+    i = _section(text, "i.")
+    joined = "\n".join(i)
+    for needle in ("z_N = 0.12145642", "\u03c4\u20321 = 1.00000000", "\u03c4\u20322 = 1.07959116",
+                   "\u03c4\u20331 = 0.97340074", "\u03c4\u20332 = 1.07973035", "(3.3.5", "E31",
+                   "\u03bc\u2032N1 = 0.6952050", "\u03bc\u2032N3 = 0.6707436", "y\u203201 = -1.1281689",
+                   "y\u203202 = -0.2586740", "y\u203303 = 3.1830440", "\u03bc\u2033N2 = 0.6952050"):
+        assert needle in joined, needle
+    assert "[ 1.00000000  -0.02659926  0.07973035 ]" in joined  # first row of T''
+    assert "[ 0.000000  -0.333615  1.000000 ]" in joined  # A'' (3.4.1)
+    paper_i = {"2": (0.270614, 0.062048, 0.309509, -0.258189, 171.2, 115.9, 171.2, 53.2, 62.7),
+               "3": (0.628652, 0.146551, 0.632642, 0.113702, 265.5, 137.5, 265.5, 120.8, 16.7),
+               "1": (0, 0, 0, 0, 100.0, 100.0, 100.0, 145.7, -45.7),
+               "13": (0.119742, 0.618707, 0.135436, 0.489487, 149.9, 258.4, 149.9, 259.4, -1.1),
+               "16": (0.863630, 0.791564, 0.864893, 0.781163, 345.7, 302.6, 345.7, 271.8, 30.8)}
+    for pid, values in paper_i.items():
+        got = _row(i, pid)
+        np.testing.assert_allclose(got[:4], values[:4], atol=1.5e-6, err_msg=pid)
+        np.testing.assert_allclose(got[4:], values[4:], atol=0.06, err_msg=pid)
+
+
+def test_method_3_2_gives_items_f_and_g(capsys):
+    text = _report(capsys, str(paper_project_path()), "--method", "3.2")
+    _assert_clean(text)
+    assert text.index("e. Relative") < text.index("f. Normal case via the relative orientation") < text.index(
+        "g. Transformed affine coordinates")
+    assert "i. Normal case by the direct" not in text
+    for needle in ("u\u2032N31 = u\u203231 = 0.2718578", "u\u2032N32 = 0.0619863", "\u03bc\u2032N1 = 0.6942287",
+                   "\u03bc\u2032N2 = 0.7453105", "\u03bc\u2032N3 = 0.6633067", "w01 = -0.0630909",
+                   "w02 = 0.5165610", "z_N = \u2212w01/w02 = 0.1221364", "u\u2033N31 = 0.3109314",
+                   "u\u2033N32 = -0.2579313", "\u03bc\u2033N3 = 0.6633067",
+                   "[ 1.00000000  0.00637748  0.08042740 ]", "[ 0.00000000   0.97960858  0.00000000 ]"):
+        assert needle in text, needle
+    g = _section(text, "g.")
+    np.testing.assert_allclose(_row(g, "6")[:4], (0.35394418, 0.66293147, 0.33780566, 0.79506665), atol=1.5e-8)
+    np.testing.assert_allclose(_row(g, "12")[:4], (0.35428572, 0.11399317, 0.36738529, 0.00673955), atol=1.5e-8)
+    assert main(["solve", str(paper_project_path()), "--method", "3.2", "--json"]) == 0
+    nc = _one_json_object(capsys.readouterr().out)["normal_case"]
+    assert nc["method"] == "3.2" and nc["z_N"] == pytest.approx(0.1221364, abs=1.5e-7)
+    np.testing.assert_allclose(nc["tau_left"], (1.0063775, 1.0804274), atol=1.5e-7)  # T' of item g
+
+
+JSON_KEYS = {"ok", "points_used", "Z", "F", "epipole_left", "epipole_right", "rms_epipolar_px", "residuals",
+             "relative_orientation", "model", "normal_case", "rms_check_px", "conditioning", "diagnostics",
+             "warnings", "basic_points", "A_v_left", "A_v_right", "input", "object", "control_residuals"}
+
+
+def test_json_keeps_its_keys_and_adds_item_b(capsys):
+    assert main(["solve", str(paper_project_path()), "--json"]) == 0
+    out = _one_json_object(capsys.readouterr().out)
+    assert JSON_KEYS <= set(out) and out["normal_case"]["method"] == "3.3"
+    assert abs(out["det_Z"]) < 1e-12
+    by_id = {row["id"]: row for row in out["image_affine"]}
+    assert by_id["3"]["u_right"][1] == pytest.approx(0.1043779, abs=1.5e-7)
+    assert by_id["2"]["u_left"] == pytest.approx([0.2718578, 0.0577379], abs=1.5e-7)
+
+
+def test_merton_report_lists_every_point_in_aligned_columns(capsys):
+    text = _report(capsys, str(merton_project_path()))
+    _assert_clean(text)
+    for start, end in (("b.", "c."), ("  Epipolar residuals", "d."), ("e.", "i."), ("  Normal-case coordinates", "  Centres")):
+        table = [line for line in _section(text, start, end) if line.startswith("    ") and not line.lstrip().startswith("[")
+                 and "=" not in line]
+        assert len(table) == 51, start  # header + 50 points
+        assert len({len(line) for line in table}) == 1, start  # right-aligned columns
+    assert text.count("check") >= 6

@@ -2,7 +2,7 @@
 
 ::
 
-    apdesk solve (--points CSV | PROJECT) [--axis-point=Y1,Y2,Y3] [--json]
+    apdesk solve (--points CSV | PROJECT) [--axis-point=Y1,Y2,Y3] [--method 3.3|3.2] [--json]
 
 Exit codes: 0 solved; 2 bad input or a degenerate configuration (with ``--json`` exactly one
 object ``{"ok": false, "error": {"code", "message"}}`` on stdout, else one line on stderr).
@@ -58,6 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--points", metavar="CSV", help="point CSV instead of a project")
     parser.add_argument("--axis-point", metavar="Y1,Y2,Y3",
                         help="the axis point y_A in object affine coordinates (default: chosen, see below)")
+    parser.add_argument("--method", choices=("3.3", "3.2"), default="3.3",
+                        help="normal case: 3.3 direct from Z (default, section 4 item i) or 3.2 via the "
+                             "relative orientation (items f, g); also the 'normal_case' object of --json")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object")
     parser.set_defaults(run=run)
     _json_aware_errors(parser)
@@ -125,9 +128,12 @@ def run(args: argparse.Namespace) -> int:
         source, solution = _solve(args)
         if not solution:
             return fail(solution.error_code, solution.error_message, as_json)
+        if getattr(args, "method", "3.3") == "3.2":
+            _use_normal_case_by_orientation(solution)
         if as_json:
             out = solution.to_json_dict()
             out["input"] = str(source)
+            out.update(_json_extras(solution))
             print_json(out)
         else:
             _write_text(format_report(solution, str(source)))
@@ -138,6 +144,26 @@ def run(args: argparse.Namespace) -> int:
         return fail("internal_error", f"unexpected error: {type(exc).__name__}: {exc}", as_json)
 
 
+def _use_normal_case_by_orientation(solution) -> None:
+    """Replace the solution's normal case (3.3) by the one of section 3.2 (a failure stays a warning)."""
+    from apdesk.core.normal_case import normal_case_from_orientation
+
+    nc = normal_case_from_orientation(solution.relative_orientation)
+    solution.normal_case = nc
+    if not nc:
+        solution.warnings.append(f"normal case 3.2: {nc.error_message}")
+
+
+def _json_extras(solution) -> dict:
+    """Keys added to ``solution.to_json_dict()``: det Z and the image affine coordinates of item b (1.4.1)."""
+    def pair(u, k):
+        return [float(u[k, 0]), float(u[k, 1])] if np.all(np.isfinite(u[k])) else None
+
+    return {"det_Z": float(np.linalg.det(solution.Z)),
+            "image_affine": [{"id": pid, "u_left": pair(solution.u_left, k), "u_right": pair(solution.u_right, k)}
+                             for k, pid in enumerate(solution.ids)]}
+
+
 def _write_text(text: str) -> None:
     try:
         sys.stdout.write(text)
@@ -146,90 +172,239 @@ def _write_text(text: str) -> None:
 
 
 # -----------------------------------------------------------------------------------------
-# the readable report
+# the readable report: the paper's section 4, item by item
 # -----------------------------------------------------------------------------------------
+PRIME, DPRIME = "\u2032", "\u2033"  # ′ left image, ″ right image
+MU = "\u03bc"
+
+#: Display field of section 4 item i: X = offset + scale · x (512 × 512 px, G0 at (100, 100)).
+DISPLAY_OFFSET, DISPLAY_SCALE = 100.0, 256.0
+
+
 def _num(x: float, digits: int = 7) -> str:
-    return f"{x: .{digits}f}"
+    """Fixed point with ``digits`` decimals; a value that rounds to zero is printed without a sign."""
+    value = float(x)
+    if not math.isfinite(value):  # never reaches a user from a successful solve; never print "nan"
+        return "n/a"
+    text = f"{value:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
 
 
 def _vec(v, digits: int = 7) -> str:
-    return "(" + ", ".join(_num(float(x), digits).strip() for x in np.asarray(v).ravel()) + ")"
+    return "(" + ", ".join(_num(x, digits) for x in np.asarray(v, dtype=float).ravel()) + ")"
+
+
+def _aligned(rows: list[list[str]], indent: str, left_columns: int = 0) -> list[str]:
+    """Rows of cells as text lines, columns right-aligned (the first ``left_columns`` left-aligned)."""
+    widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
+    return [indent + "  ".join(c.ljust(w) if k < left_columns else c.rjust(w)
+                               for k, (c, w) in enumerate(zip(r, widths))).rstrip() for r in rows]
 
 
 def _mat(M, indent: str = "    ", digits: int = 8) -> list[str]:
-    return [indent + "[" + "  ".join(f"{float(x): .{digits}f}" for x in row) + " ]" for row in np.asarray(M)]
+    rows = [[_num(x, digits) for x in row] for row in np.asarray(M, dtype=float)]
+    return [line.replace(indent, indent + "[ ", 1) + " ]" for line in _aligned(rows, indent)]
+
+
+def _matrices_side_by_side(named: list[tuple[str, np.ndarray]], indent: str = "    ", digits: int = 8) -> list[str]:
+    """Several matrices of equal height next to each other, each under its name."""
+    blocks = [[name] + _mat(M, "", digits) for name, M in named]
+    width = [max(len(s) for s in b) for b in blocks]
+    return [indent + "     ".join(b[i].ljust(w) for b, w in zip(blocks, width)).rstrip()
+            for i in range(len(blocks[0]))]
 
 
 def _epipole_line(name: str, w, affine_xy, pixel_xy) -> str:
     if affine_xy is None:
         return (f"  {name} at infinity, direction (u1, u2) = {_vec(w[1:], 6)}"
                 f"   [homogeneous {_vec(w, 6)}]")
-    px = f"   pixel ({pixel_xy[0]:.2f}, {pixel_xy[1]:.2f})" if pixel_xy is not None else "   pixel: at infinity"
+    px = (f"   pixel ({_num(pixel_xy[0], 2)}, {_num(pixel_xy[1], 2)})" if pixel_xy is not None
+          else "   pixel: at infinity")
     return f"  {name} = {_vec(affine_xy, 5)}{px}"
 
 
 def format_report(sol, source: str) -> str:
-    """The human-readable report of a successful solve (the paper's symbols)."""
+    """The human-readable report of a successful solve, in the order of the paper's section 4.
+
+    Items b (image affine coordinates), c (correlation, epipoles, residuals), d (relative
+    orientation), e (relative model, object coordinates) and i (normal case 3.3) or f–g (3.2,
+    when ``sol.normal_case.method == "3.2"``), with the paper's symbols and equation numbers.
+    """
     lines: list[str] = []
     add = lines.append
+    _header(sol, source, add)
+    _item_b(sol, add, lines)
+    _item_c(sol, add, lines)
+    _item_d(sol, add)
+    _item_e(sol, add, lines)
+    _normal_case_items(sol, add, lines)
+    return "\n".join(lines) + "\n"
+
+
+def _header(sol, source: str, add) -> None:
     basic = {role: pid for pid, role in zip(sol.ids, sol.roles) if role}
     n_check = int(np.count_nonzero(~sol.residual_used))
+    nc = sol.normal_case
+    method = getattr(nc, "method", "3.3")
     add(f"apdesk solve: {source}")
+    add("Algebro-projective photogrammetry after Brandst\u00e4tter (1996), step by step as in its section 4.")
+    add("  (n.n.n) are the paper's equations, E.. the entries of its errata (their corrected forms are used).")
+    add("Conventions:")
+    add("  pixels: x to the right, y down, integer values at pixel centres.")
+    add(f"  image points u = (1, u1, u2): affine coordinates w.r.t. the images of G0, G1, G2 (G0 = (0, 0),")
+    add(f"  G1 = (1, 0), G2 = (0, 1)); {PRIME} marks the left image, {DPRIME} the right one.")
+    add("  object points y = (1, y1, y2, y3): affine coordinates w.r.t. the basic points G0, G1, G2, G3.")
+    add(f"  vectors and matrices are written 1-first, (1, u1, u2), indices 0..2; the correlation is u{PRIME}\u1d40 Z u{DPRIME} = 0.")
+    if method == "3.2":
+        add("Normal case: method 3.2 via the relative orientation (items f, g); without --method the direct")
+        add("  method 3.3 (item i).")
+    else:
+        add("Normal case: the direct method 3.3 (item i); `apdesk solve --method 3.2` gives method 3.2 (items f, g).")
+    add("  `apdesk export PROJECT --out DIR --homographies-only` writes normal_case.json with the full display table.")
+    add("")
     add(f"points used: {sol.points_used} (basic points G0={basic['G0']}, G1={basic['G1']}, G2={basic['G2']}, "
         f"G3={basic['G3']}); check points: {n_check}")
     for w in sol.warnings:
         add(f"note: {w}")
+    issues = (sol.diagnosis.to_dict().get("issues") or []) if sol.diagnosis is not None else []
+    for issue in issues:
+        text = issue.get("message") or issue.get("code") if isinstance(issue, dict) else str(issue)
+        add(f"configuration: {text}")
+
+
+def _roles(sol) -> dict[str, str]:
+    return {pid: role for pid, role in zip(sol.ids, sol.roles) if role}
+
+
+def _item_b(sol, add, lines) -> None:
     add("")
-    add("Correlation matrix Z  (u'^T Z u'' = 0, basic-point affine coordinates, z10 = 1; Eq. 2.1.4)")
+    add("b. Image affine coordinates (1.4.1): (1, x, y)\u1d40 = A_v (1, u1, u2)\u1d40, i.e. u = A_v\u207b\u00b9 (1, x, y)\u1d40")
+    lines += _matrices_side_by_side([(f"A_v{PRIME} (left) =", sol.A_v_left), (f"A_v{DPRIME} (right) =", sol.A_v_right)],
+                                    digits=4)
+    role = _roles(sol)
+    rows = [["id", "role", f"u{PRIME}1", f"u{PRIME}2", f"u{DPRIME}1", f"u{DPRIME}2"]]
+    for k, pid in enumerate(sol.ids):
+        cells = []
+        for u in (sol.u_left, sol.u_right):
+            measured = u is not None and np.all(np.isfinite(u[k]))
+            cells += [_num(u[k, 0]), _num(u[k, 1])] if measured else ["\u2014", "\u2014"]
+        rows.append([pid, role.get(pid, ""), *cells])
+    lines += _aligned(rows, "    ", left_columns=2)
+
+
+def _item_c(sol, add, lines) -> None:
+    from apdesk.core.epipoles import epipoles_closed_form
+
+    add("")
+    add(f"c. Correlation Z (2.2.3): u{PRIME}\u1d40 Z u{DPRIME} = 0, scaled to z10 = 1. The paper solves (2.2.4) for 8 points;")
+    add(f"   apdesk uses all {sol.points_used} points of the solve (least squares in pixels, Hartley-normalised,")
+    add("   rank 2 enforced; check points left out)")
     lines += _mat(sol.Z)
-    add("Same correlation in pixels F  ([xl, yl, 1] F [xr, yr, 1]^T = 0, |F| = 1)")
+    add(f"  det Z = {_num(np.linalg.det(sol.Z), 10)}   (rank 2: all epipolar lines (2.2.5) meet in the epipoles)")
+    add("  the same correlation in pixels F  ([xl, yl, 1] F [xr, yr, 1]\u1d40 = 0, |F| = 1):")
     lines += _mat(sol.F, digits=10)
-    add("Epipoles (Z^T u'0 = 0, Z u''0 = 0; Eq. 2.1.6)")
-    add(_epipole_line("u'0 ", sol.epipole_left, sol.epipole_left_affine, sol.epipole_left_pixel))
-    add(_epipole_line("u''0", sol.epipole_right, sol.epipole_right_affine, sol.epipole_right_pixel))
+    add(f"  Epipoles: in P{PRIME} from Z\u1d40 u{PRIME}0 = 0, in P{DPRIME} from Z u{DPRIME}0 = 0 (2.1.6; SVD null vectors)")
+    add(_epipole_line(f"u{PRIME}0", sol.epipole_left, sol.epipole_left_affine, sol.epipole_left_pixel))
+    add(_epipole_line(f"u{DPRIME}0", sol.epipole_right, sol.epipole_right_affine, sol.epipole_right_pixel))
+    left, right = epipoles_closed_form(sol.Z)
+    if left is not None and right is not None:
+        add(f"  closed forms (2.2.6)/(2.2.7), signs corrected (E18/E19): u{PRIME}0 = {_vec(left, 5)}, "
+            f"u{DPRIME}0 = {_vec(right, 5)}")
     add("")
-    rms_check = f", check points {sol.rms_excluded_px:.3f} px" if sol.rms_excluded_px is not None else ""
-    add(f"Epipolar residuals: rms {sol.rms_epipolar_px:.3f} px over the points used{rms_check}")
+    rms_check = f", check points {_num(sol.rms_excluded_px, 3)} px" if sol.rms_excluded_px is not None else ""
+    add(f"  Epipolar residuals (distance of each point from the epipolar line of its partner, px):"
+        f" rms {_num(sol.rms_epipolar_px, 3)} px over the points used{rms_check}")
     if sol.conditioning is not None:
-        add(f"Conditioning sigma8/sigma1 of the normalised design matrix: {sol.conditioning:.2e}")
-    add(f"    {'id':>10} {'role':>5} {'left px':>9} {'right px':>9}")
-    role_of = dict(zip(sol.ids, sol.roles))
+        add(f"  conditioning \u03c38/\u03c31 of the normalised design matrix: {sol.conditioning:.2e}"
+            " (< 1e-9 critical, < 1e-3 weak)")
+    role = _roles(sol)
+    rows = [["id", "role", "left px", "right px", "in Z"]]
     for pid, dl, dr, used in zip(sol.residual_ids, sol.residual_left_px, sol.residual_right_px, sol.residual_used):
-        tag = role_of.get(pid) or ("" if used else "check")
-        add(f"    {pid:>10} {tag:>5} {dl:9.3f} {dr:9.3f}")
-    add("")
+        rows.append([pid, role.get(pid, ""), _num(dl, 3), _num(dr, 3), "used" if used else "check"])
+    lines += _aligned(rows, "    ", left_columns=2)
+
+
+def _mu_text(symbol: str, mu) -> str:
+    return "  ".join([f"{symbol}0 = 1"] + [f"{symbol}{i} = {_num(m)}" for i, m in enumerate(mu, start=1)])
+
+
+def _centre_text(name: str, c) -> str:
+    if c is None or not np.all(np.isfinite(c)):
+        return f"  centre {name} at infinity"
+    return "  centre " + "  ".join(f"{name}{i} = {_num(v)}" for i, v in enumerate(np.asarray(c).ravel(), start=1))
+
+
+def _item_d(sol, add) -> None:
     ro = sol.relative_orientation
-    how = "chosen by apdesk" if sol.axis_point_chosen else "given"
-    add(f"Relative orientation (2.3): axis point y_A = {_vec(sol.axis_point, 6)} ({how})")
-    add(f"  mu'  = {_vec(ro.mu_left)}      (mu'0 = 1, mu'1 = mu'2)")
-    add(f"  mu'' = {_vec(ro.mu_right)}")
-    for name, c in (("y'0 ", getattr(ro, "centre_left", None)), ("y''0", getattr(ro, "centre_right", None))):
-        add(f"  centre {name} = {_vec(c)}" if c is not None and np.all(np.isfinite(c)) else
-            f"  centre {name} at infinity")
+    how = "chosen by apdesk, see --help" if sol.axis_point_chosen else "given"
     add("")
-    add("Relative model y_bar (2.3.4, projectively distorted)")
-    add(f"    {'id':>10} {'y1':>12} {'y2':>12} {'y3':>12} {'residual':>10}")
-    for pid, y, r in zip(sol.model_ids, sol.model_y, sol.model_residual):
-        add(f"    {pid:>10} {y[0]:12.7f} {y[1]:12.7f} {y[2]:12.7f} {r:10.2e}")
+    add("d. Relative orientation of the two projective bundles (2.3.0-2.3.3, the paper's subsection 2.4: E21)")
+    add(f"  axis point y_A = {_vec(sol.axis_point, 6)} ({how}): one point of the epipolar axis (2.3.1)")
+    add(f"  {_mu_text(MU + PRIME, ro.mu_left)}   (2.3.2, E40; gauge \u03bc{PRIME}1 = \u03bc{PRIME}2)")
+    add(_centre_text(f"y{PRIME}0", getattr(ro, "centre_left", None)) + "   (1.3.4 solved, E07)")
+    add(f"  {_mu_text(MU + DPRIME, ro.mu_right)}   (2.3.3, E23/E40)")
+    add(_centre_text(f"y{DPRIME}0", getattr(ro, "centre_right", None)) + "   (1.3.4 solved; 1.3.5 gives \u03bc back)")
+
+
+def _object_affine(sol):
+    """``(y (M, 3) of the model points or None, M̄ → M (4, 4) or None, fifth-point id)`` from the 1.5 transform.
+
+    ``(1, y)ᵀ ∝ M (1, ȳ)ᵀ`` in the object affine system of G0..G3 (the paper's table e), available
+    when the transform succeeded and maps all four basic points; scaled so that the first
+    non-basic control point has weight 1 (the paper scales to its fifth point, 13).
+    """
+    from apdesk.core.affine import object_affine_from_cartesian, object_affine_transform
+
+    ot = sol.object_transform
+    role_ids = {role: pid for pid, role in _roles(sol).items()}
+    if ot is None or not ot or any(role_ids.get(r) not in ot.object_xyz for r in ("G0", "G1", "G2", "G3")):
+        return None, None, None
+    basic = np.array([ot.object_xyz[role_ids[r]] for r in ("G0", "G1", "G2", "G3")], dtype=float)
+    try:
+        A_X = object_affine_transform(*basic)
+        M = np.linalg.solve(A_X, np.asarray(ot.M_star, dtype=float))
+        finite = [pid for pid in sol.model_ids if pid in ot.object_xyz]
+        y = object_affine_from_cartesian(np.array([ot.object_xyz[p] for p in finite]), basic)
+    except (ValueError, np.linalg.LinAlgError):
+        return None, None, None
+    index = {pid: k for k, pid in enumerate(sol.model_ids)}
+    fifth = next((p for p in ot.control_ids if p not in role_ids.values() and p in index), None)
+    if fifth is not None:
+        weight = float(M[0] @ np.r_[1.0, sol.model_y[index[fifth]]])
+        if abs(weight) > 1e-12 * np.abs(M).max():
+            M = M / weight
+    y_of = dict(zip(finite, y))
+    return y_of, M, fifth
+
+
+def _item_e(sol, add, lines) -> None:
     add("")
-    nc = sol.normal_case
-    if nc is None or not nc:  # a warning of the solve, not a failure
-        add(f"Normal case (3.3): none — {getattr(nc, 'error_message', '') or 'not available'}")
-    else:
-        add(f"Normal case (method {nc.method}, Eq. 3.3.5-3.3.7): z_N = {nc.z_N:.8f}")
-        add(f"  tau'  = {_vec(nc.tau_left, 8)}   tau'' = {_vec(nc.tau_right, 8)}")
-        add("  T'  =")
-        lines += _mat(nc.T_left, indent="      ")
-        add("  T'' =")
-        lines += _mat(nc.T_right, indent="      ")
-    diag = sol.diagnosis
-    if diag is not None:
-        summary = getattr(diag, "summary", None) or getattr(diag, "message", None) or ""
-        if summary:
-            add("")
-            add(f"Configuration: {summary}")
+    add("e. Relative (projectively distorted) model \u0233 by spatial intersection (2.3.4, Table 2.3 with E26;")
+    add("   least squares over its four equations, residual = their rms)")
+    y_of, M, fifth = _object_affine(sol)
+    control = set(sol.object_transform.control_ids) if y_of is not None else set()
+    role = _roles(sol)
+    header = ["id", "role", "\u0233 1", "\u0233 2", "\u0233 3", "residual"]
+    if y_of is not None:
+        header += ["y1", "y2", "y3", ""]
+    rows = [header]
+    for pid, yb, r in zip(sol.model_ids, sol.model_y, sol.model_residual):
+        row = [pid, role.get(pid, ""), _num(yb[0]), _num(yb[1]), _num(yb[2]), f"{float(r):.1e}"]
+        if y_of is not None:
+            y = y_of.get(pid)
+            row += ([_num(v) for v in y] if y is not None else ["at infinity", "", ""])
+            row.append("control" if pid in control else "")
+        rows.append(row)
+    rows[0] = [c.replace(" ", "") for c in rows[0]]
+    if y_of is not None:
+        add(f"   right: y = the transformation M\u0304 \u2192 M of the model to the object affine system (1.5)")
+    lines += _aligned(rows, "    ", left_columns=2)
+    if M is not None:
+        scale = f", scaled so that point {fifth} has weight 1" if fifth is not None else ""
+        add(f"  Matrix of the transformation M\u0304 \u2192 M: (1, y)\u1d40 \u221d M (1, \u0233)\u1d40 "
+            f"(1.5.2-1.5.5; basic points fixed{scale})")
+        lines += _mat(M, digits=9)
     _object_section(sol.object_transform, add)
-    return "\n".join(lines) + "\n"
 
 
 def _object_section(transform, add) -> None:
@@ -238,14 +413,131 @@ def _object_section(transform, add) -> None:
         return
     add("")
     if not transform:
-        add(f"Object coordinates (1.5): none — {transform.error_message}")
+        add(f"Object coordinates (1.5): none \u2014 {transform.error_message}")
         return
     add(f"Object coordinates (1.5): regular 3-D projectivity from {len(transform.control_ids)} control points"
         f" ({transform.method}); rms at control {transform.rms_control:.4g}"
         + (f", at {len(transform.check_ids)} check points {transform.rms_check:.4g}" if transform.check_ids else ""))
+    add("  (1, X, Y, Z)\u1d40 \u221d M* (1, \u0233)\u1d40 with")
+    for line in _mat(transform.M_star, digits=6):
+        add(line)
+    rows = [["id", "X", "Y", "Z", ""]]
     for pid, X in transform.object_xyz.items():
-        tag = " control" if pid in transform.control_residuals else (" check" if pid in transform.check_residuals else "")
-        add(f"  {pid:>8}  X = {_vec(X, 4)}{tag}")
+        tag = "control" if pid in transform.control_residuals else ("check" if pid in transform.check_residuals else "")
+        rows.append([pid, *(_num(v, 4) for v in X), tag])
+    for line in _aligned(rows, "    ", left_columns=1):
+        add(line)
+
+
+def _normal_case_items(sol, add, lines) -> None:
+    nc = sol.normal_case
+    add("")
+    if nc is None or not nc:  # a warning of the solve, not a failure
+        method = getattr(nc, "method", "3.3")
+        add(f"Normal case ({method}): none \u2014 {getattr(nc, 'error_message', '') or 'not available'}")
+        return
+    if nc.method == "3.2":
+        _items_f_g(sol, nc, add, lines)
+    else:
+        _item_i(sol, nc, add, lines)
+    if getattr(nc, "warning", ""):
+        add(f"  note: {nc.warning}")
+
+
+def _tau_text(nc) -> str:
+    (t1l, t2l), (t1r, t2r) = nc.tau_left, nc.tau_right
+    return (f"  \u03c4{PRIME}1 = {_num(t1l, 8)}  \u03c4{PRIME}2 = {_num(t2l, 8)}   "
+            f"\u03c4{DPRIME}1 = {_num(t1r, 8)}  \u03c4{DPRIME}2 = {_num(t2r, 8)}")
+
+
+def _items_f_g(sol, nc, add, lines) -> None:
+    ro = sol.relative_orientation
+    add("f. Normal case via the relative orientation (section 3.2)")
+    add(f"  G{PRIME}3 in the normal case: u{PRIME}N31 = u{PRIME}31 = {_num(nc.uN3_left[0])}  "
+        f"u{PRIME}N32 = {_num(nc.uN3_left[1])}   (3.2.7)")
+    add(_centre_text(f"y{PRIME}0", getattr(ro, "centre_left", None)) + f"   (P{PRIME}_N has the centre of P{PRIME})")
+    add(f"  {_mu_text(MU + PRIME + 'N', nc.mu_N)}   (1.3.5)")
+    w = nc.w_left
+    add(f"  w{PRIME}0 = M*{PRIME}_N y_A: w01 = {_num(w[1])}  w02 = {_num(w[2])}  \u21d2  z_N = \u2212w01/w02 = "
+        f"{_num(nc.z_N)}   (3.2.9)")
+    add(f"  G{DPRIME}3 in the normal case: u{DPRIME}N31 = {_num(nc.uN3_right[0])}  u{DPRIME}N32 = {_num(nc.uN3_right[1])}"
+        "   (3.2.6/3.2.8, E29/E41)")
+    add(_centre_text(f"y{DPRIME}0", getattr(ro, "centre_right", None)) + f"   (P{DPRIME}_N has the centre of P{DPRIME})")
+    if nc.mu_N_right is not None:
+        add(f"  {_mu_text(MU + DPRIME + 'N', nc.mu_N_right)}   (1.3.5; equal to \u03bc{PRIME}N: the normal case)")
+    add("")
+    add("g. Transformed affine coordinates")
+    add(_tau_text(nc) + "   (3.1.2)")
+    _transforms_and_table(sol, nc, add, lines)
+
+
+def _item_i(sol, nc, add, lines) -> None:
+    add("i. Normal case by the direct method (section 3.3), from Z of item c")
+    add(f"  z_N = {_num(nc.z_N, 8)}   (3.3.5: z_N = \u2212z02/(1 + z12) = z01 z20/(z01 + z20 + z21 + z01 z20))")
+    add(_tau_text(nc) + "   (3.3.6, 3.3.7 inverted: E31; printed digits E42)")
+    _transforms_and_table(sol, nc, add, lines)
+    _normal_case_bundles(sol, nc, add)
+
+
+def _transforms_and_table(sol, nc, add, lines) -> None:
+    """T′, T″, Z_N, A′, A″ and the table of normal-case and display coordinates (3.1–3.4)."""
+    from apdesk.core.normal_case import display_table, normal_case_coordinates, output_affine_transform
+
+    residual = getattr(nc, "residual", 0.0)
+    fit = f", 3.3.3; Z \u221d T{PRIME}\u1d40 Z_N T{DPRIME} to {residual:.1e}" if nc.method == "3.3" else ""
+    add(f"  T{PRIME}, T{DPRIME} (3.1.2{fit}) and Z_N (3.2.1):")
+    lines += _matrices_side_by_side([(f"T{PRIME} =", nc.T_left), (f"T{DPRIME} =", nc.T_right)])
+    lines += _matrices_side_by_side([("Z_N =", nc.Z_N)])
+    A_left = output_affine_transform(nc.z_N, nc.tau_left)
+    A_right = output_affine_transform(nc.z_N, nc.tau_right)
+    add(f"  A{PRIME}, A{DPRIME}: affine transformations to rectangular image coordinates x = A u_N (3.4.1, the "
+        "paper's frame, E35)")
+    lines += _matrices_side_by_side([(f"A{PRIME} =", A_left), (f"A{DPRIME} =", A_right)], digits=6)
+    index = {pid: k for k, pid in enumerate(sol.ids)}
+    ids = [pid for pid in sol.residual_ids if pid in index]
+    rows = [index[pid] for pid in ids]
+    try:
+        uN_left = normal_case_coordinates(nc.T_left, sol.u_left[rows])
+        uN_right = normal_case_coordinates(nc.T_right, sol.u_right[rows])
+    except ValueError as exc:
+        add(f"  normal-case coordinates: none \u2014 {exc}")
+        return
+    table = display_table(A_left, A_right, uN_left, uN_right, offset=DISPLAY_OFFSET, scale=DISPLAY_SCALE)
+    add(f"  Normal-case coordinates u_N, \u03c4 u_N = T u (3.3.1, 3.1.3), and the display of 3.4 as in item i: "
+        f"X = {DISPLAY_OFFSET:g} + {DISPLAY_SCALE:g} x")
+    add(f"  (512 \u00d7 512 field), X{DPRIME}2 shifted by {_num(table.shift, 2)} for zero mean parallax (E44), "
+        f"d = X{PRIME}2 \u2212 X{DPRIME}2:")
+    role = _roles(sol)
+    out = [["id", "role", f"u{PRIME}N1", f"u{PRIME}N2", f"u{DPRIME}N1", f"u{DPRIME}N2",
+            f"X{PRIME}1", f"X{PRIME}2", f"X{DPRIME}1", f"X{DPRIME}2", "d"]]
+    for k, pid in enumerate(ids):
+        out.append([pid, role.get(pid, ""), *(_num(v, 8) for v in (*uN_left[k], *uN_right[k])),
+                    *(_num(v, 1) for v in (*table.X_left[k], *table.X_right[k], table.parallax[k]))])
+    lines += _aligned(out, "    ", left_columns=2)
+
+
+def _normal_case_bundles(sol, nc, add) -> None:
+    """Centres and μ of the normal-case bundles, (3.3.8)–(3.3.9), for the same y_A as item d."""
+    from apdesk.core.normal_case import model_from_normal_case, normal_case_coordinates
+
+    ro = sol.relative_orientation
+    try:
+        uN3_left = normal_case_coordinates(nc.T_left, np.asarray(ro.u3_left, dtype=float)[None])[0]
+        uN3_right = normal_case_coordinates(nc.T_right, np.asarray(ro.u3_right, dtype=float)[None])[0]
+        model = model_from_normal_case(nc.z_N, uN3_left, uN3_right, np.asarray(sol.axis_point, dtype=float))
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        add(f"  normal-case bundles (3.3.8, 3.3.9): none \u2014 {exc}")
+        return
+    if not model:
+        add(f"  normal-case bundles (3.3.8, 3.3.9): none \u2014 {model.error_message}")
+        return
+    add(f"  Centres and projective parameters of the normal-case bundles (3.3.8, 3.3.9; same y_A):")
+    add(f"  {_mu_text(MU + PRIME + 'N', model.mu_left)}")
+    add(_centre_text(f"y{PRIME}0", model.centre_left))
+    add(f"  {_mu_text(MU + DPRIME + 'N', model.mu_right)}")
+    add(_centre_text(f"y{DPRIME}0", model.centre_right))
+    add("  (2.3.4) with these bundles and u_N gives a relative model projectively equivalent to item e (item h;")
+    add("  ERRATA reading guide item 8).")
 
 
 __all__ = ["register", "run", "format_report", "parse_axis_point", "EXIT_BAD_INPUT"]
