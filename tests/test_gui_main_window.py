@@ -72,8 +72,8 @@ def test_guided_clicks_build_basic_and_homologous_points(qtbot, window, stereo_s
         assert window.pending is None
         made = window.project.point(str(i + 1))  # ids auto-increment from project.next_id()
         assert made.role == p.role
-        assert made.left == pytest.approx(landed_left, abs=1e-9)
-        assert made.right == pytest.approx(landed_right, abs=1e-9)
+        assert made.left == pytest.approx(landed_left, abs=5e-4)  # stored to 1/1000 px
+        assert made.right == pytest.approx(landed_right, abs=5e-4)
         assert made.left == pytest.approx(p.left, abs=_tolerance(window, "left"))
         if i == 3:
             assert "needed for a solution" in window.banner.text()
@@ -139,7 +139,7 @@ def test_arrow_keys_nudge_the_selected_point(qtbot, window, stereo_scene):
     qtbot.keyClick(view, Qt.Key.Key_Right)
     qtbot.keyClick(view, Qt.Key.Key_Right)
     qtbot.keyClick(view, Qt.Key.Key_Down, Qt.KeyboardModifier.ShiftModifier)
-    assert window.project.point("6").right == pytest.approx((x + 2.0, y + 0.1))
+    assert window.project.point("6").right == pytest.approx((x + 2.0, y + 0.1), abs=5e-4)  # 1/1000 px
     assert window.undo_stack.count() == 1  # a run of nudges is one step
     window.act_undo.trigger()
     assert window.project.point("6").right == pytest.approx((x, y))
@@ -172,7 +172,7 @@ def test_half_made_pair_shows_its_epipolar_line_and_predicted_partner(qtbot, win
     assert abs(a * predicted[0] + b * predicted[1] + c) < 1e-6  # on the line
     assert np.hypot(*(np.subtract(predicted, last.right))) < 15.0
     window.panes["right"].clicked.emit("right", *last.right)
-    assert window.project.point(last.id).right == pytest.approx(last.right)
+    assert window.project.point(last.id).right == pytest.approx(last.right, abs=5e-4)  # 1/1000 px
 
 
 def test_hover_draws_the_line_in_the_other_pane(qtbot, window, stereo_scene):

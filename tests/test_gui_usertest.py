@@ -130,3 +130,60 @@ def test_an_unopenable_file_dropped_on_a_pane_keeps_the_shown_photograph(qtbot, 
     assert win.undo_stack.count() == steps  # nothing to undo: nothing changed
     assert "bad.png not opened as the right photograph" in win._message
     assert str(tmp_path) not in win._message.split(": ", 1)[1]  # the reason, without the path again
+
+
+def test_clicked_dragged_and_nudged_positions_are_stored_to_a_thousandth_of_a_pixel(qtbot, make_main_window,
+                                                                                    tmp_path):
+    from apdesk.io.points_csv import read_points_csv, write_points_csv
+
+    win = make_main_window(persistent=False)
+    left, right = win.panes["left"], win.panes["right"]
+    left.clicked.emit("left", 17.060000000000002, 40.123456)
+    right.clicked.emit("right", 20.0004999, 41.9999996)
+    assert len(win.project) == 1
+    p = win.project.points[0]
+    assert p.left == (17.06, 40.123) and p.right == (20.0, 42.0)
+    for _ in range(7):  # 0.1 px steps accumulate float noise unless rounded each time
+        right.nudge.emit("right", 0.1, 0.0)
+    assert win.project.point(p.id).right == (20.7, 42.0)
+    left.point_dragged.emit("left", p.id, 30.33333333, 50.66666666, True)
+    assert win.project.point(p.id).left == (30.333, 50.667)
+    path = tmp_path / "points.csv"
+    write_points_csv(path, win.project.points)
+    text = path.read_text()
+    assert "30.333,50.667" in text and "20.7,42" in text and "0000000" not in text
+    assert read_points_csv(path)[0].right == (20.7, 42.0)
+
+
+def _solve_csv(qtbot, win, path, n=None):
+    from apdesk.io.points_csv import read_points_csv
+
+    project = Project()
+    project.replace_points(read_points_csv(path)[:n])
+    win.set_project(project)
+    for side in ("left", "right"):
+        win.panes[side].set_image_array(np.full((768, 1024), 90, np.uint8))
+    win.resolve()
+    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
+    return win.banner.text().strip()
+
+
+def test_misclick_flags_on_the_user_test_sets(qtbot, make_main_window):
+    from pathlib import Path
+
+    from apdesk.matching.outliers import NOT_ENOUGH_REDUNDANCY
+
+    fixtures = Path(__file__).parent / "fixtures" / "usertest"
+    win = make_main_window(persistent=False)
+    # Correct 12 points: M52 and M200 were accused (5.2 / 3.35 px); now nobody.
+    banner = _solve_csv(qtbot, win, fixtures / "m12.csv")
+    assert banner.startswith("Solved from 12 points") and "suspicious" not in banner
+    assert win.suspicious_points() == []
+    # M200 mis-clicked by 8 px: it alone is named (G0 = M17 and M52 were, M200 was not).
+    banner = _solve_csv(qtbot, win, fixtures / "m14_mis.csv")
+    assert [pid for pid, _ in win.suspicious_points()] == ["M200"]
+    assert "suspicious: M200 (" in banner
+    # 11 points: no check at all, and the banner says so instead of accusing anyone.
+    banner = _solve_csv(qtbot, win, fixtures / "m12_mis.csv", n=11)
+    assert win.suspicious_points() == [] and NOT_ENOUGH_REDUNDANCY in banner
+    assert win._table.source_model.check_note.startswith(NOT_ENOUGH_REDUNDANCY)

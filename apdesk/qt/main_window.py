@@ -37,15 +37,19 @@ from PySide6.QtWidgets import (QDockWidget, QFileDialog, QInputDialog, QLabel, Q
 from apdesk.commands.document import SetImageCommand, SetSettingCommand
 from apdesk.commands.points import (AddPointCommand, MovePointCommand, RemovePointCommand, RenamePointCommand,
                                     SetCheckCommand, new_drag_id, push_edit)
+from apdesk.matching.outliers import MIN_POINTS_TO_CHECK, NOT_ENOUGH_REDUNDANCY
 from apdesk.project.model import SIDES, Point, Project
 from apdesk.qt import settings as prefs
 from apdesk.qt.image_pane import ImagePane, is_image_file
 from apdesk.qt.overlays import Marker, predict_partner
 from apdesk.qt.recovery import Autosaver, find_recovery
 
-#: Points needed for a solution (basic points included) and the recommended number.
+#: Points needed for a solution (basic points included) and the recommended number
+#: (from which on the mis-click check runs).
 MIN_POINTS = 8
-RECOMMENDED_POINTS = 12
+RECOMMENDED_POINTS = MIN_POINTS_TO_CHECK
+#: Measured positions are kept to 1/1000 px (no float noise such as 17.060000000000002 in files).
+MEASURED_DECIMALS = 3
 PROJECT_SUFFIX = ".apdesk.json"
 #: Project settings of the scanner resolution (display only: coordinates in mm).
 SCANNER_KEYS = ("pixel_size_um", "scan_dpi")
@@ -129,6 +133,16 @@ def _optional(module: str, name: str):
         return None
     except AttributeError:
         return None
+
+
+def measured_xy(x: float, y: float) -> tuple[float, float]:
+    """A clicked / dragged / nudged position as stored: rounded to 1/1000 px.
+
+    Sub-pixel view mapping and repeated nudges leave float noise (``17.060000000000002``);
+    rounding where the position enters the model keeps what the operator sees equal to
+    what the file holds.
+    """
+    return round(float(x), MEASURED_DECIMALS), round(float(y), MEASURED_DECIMALS)
 
 
 def _finite_xy(value: Any) -> tuple[float, float] | None:
@@ -911,7 +925,7 @@ class MainWindow(QMainWindow):
 
     # ------------------------------------------------------------------ measuring
     def _on_pane_clicked(self, side: str, x: float, y: float) -> None:
-        xy = (float(x), float(y))
+        xy = measured_xy(x, y)
         if self.pending is None:
             role = self.project.next_basic_role()
             existing = self.project.basic_point(role) if role else None
@@ -926,7 +940,7 @@ class MainWindow(QMainWindow):
         elif side == self.pending.side:
             self.pending.xy = xy  # re-place the first click
         else:
-            partner = self._fine_tuned(side, xy)
+            partner = measured_xy(*self._fine_tuned(side, xy))
             left, right = (self.pending.xy, partner) if self.pending.side == "left" else (partner, self.pending.xy)
             point = Point(self.pending.point_id, role=self.pending.role, left=left, right=right)
             self.pending = None
@@ -990,7 +1004,8 @@ class MainWindow(QMainWindow):
         if key not in self._drag_ids:
             self._drag_ids[key] = new_drag_id()
             self.select_point(point_id, centre=False)
-        self._push_edit(MovePointCommand, self.project, point_id, side, (x, y), drag_id=self._drag_ids[key])
+        self._push_edit(MovePointCommand, self.project, point_id, side, measured_xy(x, y),
+                        drag_id=self._drag_ids[key])
         if finished:
             self._drag_ids.pop(key, None)
 
@@ -1007,7 +1022,8 @@ class MainWindow(QMainWindow):
         else:
             drag_id = new_drag_id()
         self._nudge = (pid, side, drag_id, now)
-        self._push_edit(MovePointCommand, self.project, pid, side, (xy[0] + dx, xy[1] + dy), drag_id=drag_id)
+        self._push_edit(MovePointCommand, self.project, pid, side, measured_xy(xy[0] + dx, xy[1] + dy),
+                        drag_id=drag_id)
 
     # ------------------------------------------------------------------ selection
     def select_point(self, point_id: str | None, centre: bool = True) -> None:
@@ -1101,8 +1117,11 @@ class MainWindow(QMainWindow):
             return "warn", (f"Solved from {n} points, {rms_text} — suspicious: {names}{more}; "
                             "re-measure or make it a check point (Ctrl+K)")
         if n < RECOMMENDED_POINTS:
-            return "warn", (f"Solved from {n} points, {rms_text} — measure at least "
-                            f"{RECOMMENDED_POINTS - n} more for redundancy (next: {next_id})")
+            return "warn", (f"Solved from {n} points, {rms_text} — {NOT_ENOUGH_REDUNDANCY}: measure at least "
+                            f"{RECOMMENDED_POINTS - n} more (next: {next_id})")
+        note = getattr(getattr(self._table, "source_model", None), "check_note", "")
+        if isinstance(note, str) and note:
+            return "warn", f"Solved from {n} points, {rms_text} — {note} (next: {next_id})"
         return "ok", f"Solved from {n} points, {rms_text} — click to add point {next_id}"
 
     def _update_banner(self) -> None:

@@ -127,6 +127,9 @@ class PointsTableModel(QAbstractTableModel):
         self._large: set[str] = set()
         self._robust_residual: dict[str, float] = {}
         self.large_threshold: float | None = None
+        #: Why the mis-click check did not run ("" when it ran or nothing is solved),
+        #: e.g. "not enough redundancy to check for mis-clicks (11 points, 12 needed)".
+        self.check_note: str = ""
         project.events.points_changed.connect(self._on_points_changed)
 
     # ---- project events --------------------------------------------------------
@@ -169,10 +172,11 @@ class PointsTableModel(QAbstractTableModel):
             self.dataChanged.emit(self.index(0, COL["res_left"]), self.index(len(self._rows) - 1, COL["flags"]))
 
     def _recompute_flags(self, solution: Any = None) -> None:
-        """Flag mis-clicks: backward elimination on the solved points' pixel coordinates."""
+        """Flag mis-clicks: studentised deletion residuals of the solved points (none below 12)."""
         self._large = set()
         self._robust_residual: dict[str, float] = {}
         self.large_threshold = None
+        self.check_note = ""
         if not self._residuals:
             return
         ids = [pid for pid in getattr(solution, "residual_ids", None) or []
@@ -187,6 +191,7 @@ class PointsTableModel(QAbstractTableModel):
         used = np.array([bool(used_of.get(p.id, not p.check)) for p in points], dtype=bool)
         flags = flag_large_residuals(xl, xr, used)
         self.large_threshold = flags.threshold
+        self.check_note = "" if flags.checked else flags.reason
         self._large = {pid for pid, flag in zip(ids, flags.mask) if flag}
         self._robust_residual = {pid: float(r) for pid, r in zip(ids, flags.residual) if np.isfinite(r)}
 
@@ -299,7 +304,8 @@ class PointsTableModel(QAbstractTableModel):
                 r = format_number(self._robust_residual.get(p.id), 2) or "–"
                 thr = format_number(self.large_threshold, 2) or "–"
                 return (f"Large residual: {r} px from the correlation of the other points "
-                        f"(threshold {thr} px) — check this point for a mis-click.\n"
+                        f"(threshold {thr} px for a point of low leverage) — check this point "
+                        "for a mis-click.\n"
                         "The residual columns come from the fit that includes this point, "
                         "which pulls its own residual down.")
             if col == COL["flags"]:
