@@ -349,3 +349,13 @@ def test_merton_report_lists_every_point_in_aligned_columns(capsys):
         assert len(table) == 51, start  # header + 50 points
         assert len({len(line) for line in table}) == 1, start  # right-aligned columns
     assert text.count("check") >= 6
+
+
+def test_report_on_a_console_without_unicode_spells_the_symbols_out():
+    import os
+
+    proc = subprocess.run([sys.executable, "-m", "apdesk", "solve", str(paper_project_path())], capture_output=True,
+                          timeout=120, env={**os.environ, "PYTHONIOENCODING": "ascii"})
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout.decode("ascii")  # raises if anything but ASCII was written
+    assert "\\u" not in text and "mu'1 = 0.6898293" in text and "u'^T Z u'' = 0" in text

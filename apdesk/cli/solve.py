@@ -164,10 +164,21 @@ def _json_extras(solution) -> dict:
                              for k, pid in enumerate(solution.ids)]}
 
 
+#: How the report's symbols are spelled on a console without Unicode.
+ASCII_SPELLING = str.maketrans({"\u2032": "'", "\u2033": "''", "\u03bc": "mu", "\u03c4": "tau", "\u03c3": "sigma",
+                                "\u0233": "y_bar", "\u1d40": "^T", "\u207b": "^-", "\u00b9": "1", "\u2212": "-",
+                                "\u2014": "-", "\u2192": "->", "\u221d": "~", "\u21d2": "=>", "\u00d7": "x",
+                                "\u00e4": "ae", "\u0304": "_bar"})
+
+
 def _write_text(text: str) -> None:
     try:
+        text.encode(getattr(sys.stdout, "encoding", None) or "utf-8")
+    except (UnicodeEncodeError, LookupError):  # a console without Unicode: spell the symbols out
+        text = text.translate(ASCII_SPELLING).encode("ascii", "backslashreplace").decode("ascii")
+    try:
         sys.stdout.write(text)
-    except UnicodeEncodeError:  # a console without Unicode: spell the symbols out
+    except UnicodeEncodeError:
         sys.stdout.write(text.encode("ascii", "backslashreplace").decode("ascii"))
 
 
@@ -264,12 +275,8 @@ def _header(sol, source: str, add) -> None:
     add("")
     add(f"points used: {sol.points_used} (basic points G0={basic['G0']}, G1={basic['G1']}, G2={basic['G2']}, "
         f"G3={basic['G3']}); check points: {n_check}")
-    for w in sol.warnings:
+    for w in sol.warnings:  # weak-configuration findings of the diagnosis (2.3) are among them
         add(f"note: {w}")
-    issues = (sol.diagnosis.to_dict().get("issues") or []) if sol.diagnosis is not None else []
-    for issue in issues:
-        text = issue.get("message") or issue.get("code") if isinstance(issue, dict) else str(issue)
-        add(f"configuration: {text}")
 
 
 def _roles(sol) -> dict[str, str]:
