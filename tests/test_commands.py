@@ -178,6 +178,31 @@ def test_rename_refusals(project):
     assert [p.id for p in project.points] == ["g0", "12", "13"]
 
 
+def test_ids_that_would_read_as_another_points_basic_role_or_are_too_long_are_refused(stack, project):
+    from apdesk.commands.points import MAX_ID_LENGTH
+
+    # "G0" is point g0's role: a tie point named "G0" would label its marker like the basic point.
+    for new, code, words in (("G0", "role_name_id", "basic point G0 (point 'g0')"),
+                             (" G0 ", "role_name_id", "choose another id"),
+                             ("x" * (MAX_ID_LENGTH + 1), "long_id", f"at most {MAX_ID_LENGTH} characters"),
+                             ("\t ", "bad_id", "only spaces")):
+        message = push_edit(stack, RenamePointCommand, project, "12", new)
+        assert message is not None and words in message, (new, message)
+        with pytest.raises(ProjectError) as err:
+            RenamePointCommand(project, "12", new)
+        assert err.value.code == code
+    with pytest.raises(ProjectError) as err:
+        AddPointCommand(project, Point("G0", left=(1.0, 2.0)))
+    assert err.value.code == "role_name_id"
+    assert stack.count() == 0 and [p.id for p in project.points] == ["g0", "12", "13"]
+    # Allowed: a role name no point holds, 64 characters, and the basic point's own role name.
+    for old, new in (("12", "G1"), ("13", "y" * MAX_ID_LENGTH), ("g0", "G0")):
+        assert push_edit(stack, RenamePointCommand, project, old, new) is None
+    assert [p.id for p in project.points] == ["G0", "G1", "y" * MAX_ID_LENGTH]
+    # A basic point added under its own role name is fine.
+    assert push_edit(stack, AddPointCommand, project, Point("G2", role="G2", left=(5.0, 5.0))) is None
+
+
 def test_set_role_roundtrip_and_steal(stack, project):
     def check(pr):
         assert pr.point("12").role == "G1"

@@ -187,3 +187,19 @@ def test_misclick_flags_on_the_user_test_sets(qtbot, make_main_window):
     banner = _solve_csv(qtbot, win, fixtures / "m12_mis.csv", n=11)
     assert win.suspicious_points() == [] and NOT_ENOUGH_REDUNDANCY in banner
     assert win._table.source_model.check_note.startswith(NOT_ENOUGH_REDUNDANCY)
+
+
+def test_rename_refusals_are_explained(qtbot, make_main_window, stereo_scene, monkeypatch):
+    win = _window_with_points(make_main_window, stereo_scene)  # "1".."4" are G0..G3, "5", "6" tie points
+    answers = []
+    monkeypatch.setattr("apdesk.qt.main_window.QInputDialog.getText", lambda *a, **k: (answers.pop(0), True))
+    for new, words in (("   ", "empty or only spaces"), ("G1", "basic point G1 (point '2')"),
+                       ("z" * 65, "at most 64 characters")):
+        win.select_point("5")
+        answers.append(new)
+        win.act_rename.trigger()
+        assert "5" in win.project and words in win._message, (new, win._message)
+    win.select_point("5")
+    answers.append(" Kirche ")
+    win.act_rename.trigger()
+    assert "Kirche" in win.project and win.selected_id == "Kirche"

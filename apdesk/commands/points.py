@@ -6,7 +6,8 @@ its public methods, so every view hears the project's events. Push them on the o
 ``QUndoStack`` of the window; ``QUndoStack.push`` calls :meth:`redo` at once.
 
 Validation happens in the constructor: an edit the project would refuse (duplicate
-id, unknown point, non-finite coordinate, taken role) raises
+id, unknown point, non-finite coordinate, taken role), and an id the workspace refuses
+(empty, over 64 characters, or another point's basic role name, :func:`check_point_id`) raises
 :class:`~apdesk.project.model.ProjectError` *before* anything is pushed, so the caller
 can show ``error.message`` and the stack never holds a command that cannot run.
 
@@ -38,6 +39,7 @@ __all__ = [
     "SetCheckCommand",
     "SetObjectXYZCommand",
     "ReplacePointsCommand",
+    "check_point_id",
     "new_drag_id",
     "push_edit",
 ]
@@ -65,6 +67,33 @@ def push_edit(stack: QUndoStack, make_command: Any, *args: Any, **kwargs: Any) -
         return exc.message
     stack.push(command)
     return None
+
+
+#: Longest point id accepted (they label markers and table rows).
+MAX_ID_LENGTH = 64
+
+
+def check_point_id(project: Project, new_id: str, point_id: str | None = None) -> str:
+    """The stripped id ``new_id`` for point ``point_id`` (``None``: a new point), or raise.
+
+    Refuses, with a message naming the problem (:class:`ProjectError`): an empty or
+    whitespace-only id (``bad_id``), an id longer than :data:`MAX_ID_LENGTH` characters
+    (``long_id``), and an id equal to a basic-point role G0..G3 held by *another* point
+    (``role_name_id``: the markers would read "G1" for both). Duplicates are the model's
+    rule (``duplicate_id``).
+    """
+    text = str(new_id).strip()
+    if not text:
+        raise ProjectError("bad_id", "a point id must not be empty or only spaces")
+    if len(text) > MAX_ID_LENGTH:
+        raise ProjectError("long_id", f"a point id may have at most {MAX_ID_LENGTH} characters "
+                                      f"({len(text)} given)")
+    if text in BASIC_ROLES:
+        holder = project.basic_point(text)
+        if holder is not None and holder.id != point_id:
+            raise ProjectError("role_name_id", f"{text!r} is the name of basic point {text} (point "
+                                               f"{holder.id!r}); choose another id")
+    return text
 
 
 def _trial_copy(project: Project) -> Project:
@@ -96,6 +125,8 @@ class AddPointCommand(_ProjectCommand):
 
     def __init__(self, project: Project, point: Point, index: int | None = None) -> None:
         # Validate on a copy: raises ProjectError with the project's own message.
+        if point.role is None or str(point.id).strip() != point.role:
+            check_point_id(project, point.id)
         self.point = _trial_copy(project).add_point(point, index)
         self.index = index
         what = f"basic point {point.role} ({self.point.id})" if point.role else f"point {self.point.id}"
@@ -211,9 +242,10 @@ class RenamePointCommand(_ProjectCommand):
     """Change a point's id (undo gives it back its old id)."""
 
     def __init__(self, project: Project, old_id: str, new_id: str) -> None:
-        new_id = str(new_id).strip()
+        project.point(old_id)  # raises unknown_point
+        new_id = check_point_id(project, new_id, old_id)  # bad_id / long_id / role_name_id
         trial = _trial_copy(project)
-        trial.rename_point(old_id, new_id)  # raises unknown_point / bad_id / duplicate_id
+        trial.rename_point(old_id, new_id)  # raises duplicate_id
         self.old_id = old_id
         self.new_id = new_id
         super().__init__(project, f"Rename point {old_id} to {new_id}")

@@ -1054,8 +1054,8 @@ class MainWindow(QMainWindow):
             self.show_message("Select a point to rename")
             return
         new_id, ok = QInputDialog.getText(self, "Rename point", f"New id for point {pid}:", text=pid)
-        if ok and new_id.strip() and new_id.strip() != pid:
-            if self._push_edit(RenamePointCommand, self.project, pid, new_id.strip()) is None:
+        if ok and new_id.strip() != pid:  # an empty / spaces-only id is refused with a message
+            if self._push_edit(RenamePointCommand, self.project, pid, new_id) is None:
                 self.select_point(new_id.strip(), centre=False)
 
     def toggle_check_selected(self) -> None:
