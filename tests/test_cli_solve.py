@@ -248,7 +248,8 @@ def test_report_follows_section_4_of_the_paper_in_order(capsys):
                         "14": 0.7354998, "15": 0.9753681, "16": 0.7489819}
     for pid, u2 in printed_u2_right.items():
         assert _row(b, pid)[3] == pytest.approx(u2, abs=1.5e-7), pid
-    np.testing.assert_allclose(_row(b, "2")[:2], (0.2718578, 0.0577379), atol=1.5e-7)  # u'3 (item f: u'N31 = u'31)
+    # u'31 of G3 (= point 2) is printed in item f (u'N31 = u'31); u'32 is not printed anywhere (E39)
+    assert _row(b, "2")[0] == pytest.approx(0.2718578, abs=1.5e-7)
 
     # item c
     c = _section(text, "c.", "d.")
@@ -271,16 +272,16 @@ def test_report_follows_section_4_of_the_paper_in_order(capsys):
     # item e: relative model and the transformation to the affine model (point 6 y2: E36)
     e = _section(text, "e.", "Object coordinates")
     np.testing.assert_allclose(_row(e, "3")[[0, 1, 2, 4, 5, 6]],
-                               (0.6355543, 0.1373416, 0.1130328, 0.5756072, 0.1487681, 0.1279697), atol=1.5e-7)
+                               (0.6355543, 0.1373416, 0.1130328, 0.5756072, 0.1487681, 0.1279697), rtol=0, atol=1.5e-7)
     np.testing.assert_allclose(_row(e, "6")[[0, 1, 2, 4, 5, 6]],
-                               (0.5455624, 0.7504735, -0.5058402, 0.4912043, 0.8081410, -0.5693249), atol=1.5e-7)
-    np.testing.assert_allclose(_row(e, "14")[[0, 1, 2]], (0.5183431, 0.6962739, -0.1914705), atol=1.5e-7)
+                               (0.5455624, 0.7504735, -0.5058402, 0.4912043, 0.8081410, -0.5693249), rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(_row(e, "14")[[0, 1, 2]], (0.5183431, 0.6962739, -0.1914705), rtol=0, atol=1.5e-7)
     assert [line for line in e if line.split()[:1] == ["13"]][0].endswith("control")
     start = next(k for k, line in enumerate(e) if "Matrix of the transformation" in line)
     M = np.array([[float(v) for v in line.strip(" []").split()] for line in e[start + 1:start + 5]])
     M13 = M / (M[0] @ np.r_[1.0, 0.0108103, 0.5637081, 0.4309463])  # the paper scales to its fifth point, 13
-    np.testing.assert_allclose(M13[0], (1.175435236, -0.353003193, -0.191800001, -0.147350009), atol=1e-6)
-    np.testing.assert_allclose(np.diag(M13)[1:], (0.822432042, 0.983635234, 1.028085227), atol=1e-6)
+    np.testing.assert_allclose(M13[0], (1.175435236, -0.353003193, -0.191800001, -0.147350009), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(np.diag(M13)[1:], (0.822432042, 0.983635234, 1.028085227), rtol=0, atol=1e-6)
     assert "Object coordinates (1.5): regular 3-D projectivity from 14 control points" in text
 
     # item i (E31/E42 corrected tau; the 6-decimal table; display table with E44)
@@ -300,8 +301,8 @@ def test_report_follows_section_4_of_the_paper_in_order(capsys):
                "16": (0.863630, 0.791564, 0.864893, 0.781163, 345.7, 302.6, 345.7, 271.8, 30.8)}
     for pid, values in paper_i.items():
         got = _row(i, pid)
-        np.testing.assert_allclose(got[:4], values[:4], atol=1.5e-6, err_msg=pid)
-        np.testing.assert_allclose(got[4:], values[4:], atol=0.06, err_msg=pid)
+        np.testing.assert_allclose(got[:4], values[:4], rtol=0, atol=1.5e-6, err_msg=pid)
+        np.testing.assert_allclose(got[4:], values[4:], rtol=0, atol=0.06, err_msg=pid)
 
 
 def test_method_3_2_gives_items_f_and_g(capsys):
@@ -313,16 +314,23 @@ def test_method_3_2_gives_items_f_and_g(capsys):
     for needle in ("u\u2032N31 = u\u203231 = 0.2718578", "u\u2032N32 = 0.0619863", "\u03bc\u2032N1 = 0.6942287",
                    "\u03bc\u2032N2 = 0.7453105", "\u03bc\u2032N3 = 0.6633067", "w01 = -0.0630909",
                    "w02 = 0.5165610", "z_N = \u2212w01/w02 = 0.1221364", "u\u2033N31 = 0.3109314",
-                   "u\u2033N32 = -0.2579313", "\u03bc\u2033N3 = 0.6633067",
-                   "[ 1.00000000  0.00637748  0.08042740 ]", "[ 0.00000000   0.97960858  0.00000000 ]"):
+                   "u\u2033N32 = -0.2579313", "\u03bc\u2033N3 = 0.6633067"):
         assert needle in text, needle
+    # T', T'' of item g, printed to 7 decimals (the report shows 8)
+    rows = text.splitlines()
+    top = next(k for k, line in enumerate(rows) if line.split()[:3] == ["T\u2032", "=", "T\u2033"])
+    T = np.array([[float(v) for v in rows[top + r].replace("]", " ").replace("[", " ").split()] for r in (1, 2, 3)])
+    np.testing.assert_allclose(T[:, :3], [[1, 0.0063775, 0.0804274], [0, 1.0063775, 0], [0, 0, 1.0804274]],
+                               rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(T[:, 3:], [[1, -0.0203914, 0.0805667], [0, 0.9796086, 0], [0, 0, 1.0805667]],
+                               rtol=0, atol=1.5e-7)
     g = _section(text, "g.")
-    np.testing.assert_allclose(_row(g, "6")[:4], (0.35394418, 0.66293147, 0.33780566, 0.79506665), atol=1.5e-8)
-    np.testing.assert_allclose(_row(g, "12")[:4], (0.35428572, 0.11399317, 0.36738529, 0.00673955), atol=1.5e-8)
+    np.testing.assert_allclose(_row(g, "6")[:4], (0.35394418, 0.66293147, 0.33780566, 0.79506665), rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(_row(g, "12")[:4], (0.35428572, 0.11399317, 0.36738529, 0.00673955), rtol=0, atol=1.5e-8)
     assert main(["solve", str(paper_project_path()), "--method", "3.2", "--json"]) == 0
     nc = _one_json_object(capsys.readouterr().out)["normal_case"]
     assert nc["method"] == "3.2" and nc["z_N"] == pytest.approx(0.1221364, abs=1.5e-7)
-    np.testing.assert_allclose(nc["tau_left"], (1.0063775, 1.0804274), atol=1.5e-7)  # T' of item g
+    np.testing.assert_allclose(nc["tau_left"], (1.0063775, 1.0804274), rtol=0, atol=1.5e-7)  # T' of item g
 
 
 JSON_KEYS = {"ok", "points_used", "Z", "F", "epipole_left", "epipole_right", "rms_epipolar_px", "residuals",
@@ -337,7 +345,7 @@ def test_json_keeps_its_keys_and_adds_item_b(capsys):
     assert abs(out["det_Z"]) < 1e-12
     by_id = {row["id"]: row for row in out["image_affine"]}
     assert by_id["3"]["u_right"][1] == pytest.approx(0.1043779, abs=1.5e-7)
-    assert by_id["2"]["u_left"] == pytest.approx([0.2718578, 0.0577379], abs=1.5e-7)
+    assert by_id["2"]["u_left"][0] == pytest.approx(0.2718578, abs=1.5e-7)  # u'31, item f (u'32 is not printed)
 
 
 def test_merton_report_lists_every_point_in_aligned_columns(capsys):
@@ -359,3 +367,6 @@ def test_report_on_a_console_without_unicode_spells_the_symbols_out():
     assert proc.returncode == 0, proc.stderr
     text = proc.stdout.decode("ascii")  # raises if anything but ASCII was written
     assert "\\u" not in text and "mu'1 = 0.6898293" in text and "u'^T Z u'' = 0" in text
+    table = [line for line in _section(text, "b.", "c.") if line.startswith("    ") and "=" not in line
+             and not line.lstrip().startswith("[")]
+    assert len(table) == 15 and len({len(line) for line in table}) == 1  # still aligned: "u''1" is wider
