@@ -31,7 +31,7 @@ def test_five_control_points_of_the_paper_give_every_other_point():
     t = sol.object_transform
     assert sorted(t.control_ids) == ["1", "13", "2", "4", "5"]
     for pid, X in t.object_xyz.items():  # the printed cartesian coordinates of item a (metres)
-        assert np.allclose(X, OBJECT_XYZ[pid], atol=1e-6), pid
+        assert np.allclose(X, OBJECT_XYZ[pid], rtol=0, atol=1e-6), pid
     out = json.loads(json.dumps(sol.to_json_dict(), allow_nan=False))
     assert {o["id"] for o in out["object"]} == set(OBJECT_XYZ)
     assert all(max(abs(v) for v in r["dX"]) < 1e-6 for r in out["control_residuals"])
@@ -56,7 +56,7 @@ def test_cli_json_has_object_keys(tmp_path):
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     by_id = {o["id"]: o["X"] for o in out["object"]}
-    assert np.allclose(by_id["8"], OBJECT_XYZ["8"], atol=1e-6)
+    assert np.allclose(by_id["8"], OBJECT_XYZ["8"], rtol=0, atol=1e-6)
     text = subprocess.run([sys.executable, "-m", "apdesk", "solve", "--points", str(csv)],
                           capture_output=True, text=True, timeout=120).stdout
     assert "Object coordinates (1.5): regular 3-D projectivity from 5 control points" in text
