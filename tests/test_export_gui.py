@@ -360,3 +360,37 @@ def test_side_by_side_grab_shows_each_points_markers_at_one_height(qtbot, monkey
         left, right = ys[rows & (xs < split)], ys[rows & (xs >= split)]
         assert left.size > 10 and right.size > 10
         assert abs(left.mean() - right.mean()) <= 1.0
+
+
+def _fd_scale(H, x, y, eps=1e-3):
+    """√|det J| of the warp at (x, y) by central differences (independent of the closed form)."""
+    from apdesk.export.normal_case_pair import apply_homography
+
+    pts = np.array([[x + eps, y], [x - eps, y], [x, y + eps], [x, y - eps]])
+    q = apply_homography(H, pts)
+    J = np.column_stack([(q[0] - q[1]) / (2 * eps), (q[2] - q[3]) / (2 * eps)])
+    return math.sqrt(abs(np.linalg.det(J)))
+
+
+def test_linear_scale_figures_match_the_jacobian_of_the_warp():
+    from apdesk.qt.export_dialog import linear_scale_figures
+
+    assert linear_scale_figures(np.diag([2.0, 2.0, 1.0]), (100, 50)) == pytest.approx((2.0, 2.0, 2.0))
+    H = np.array([[1.1, 0.05, 3.0], [-0.02, 0.95, -7.0], [2e-4, -1e-4, 1.0]])
+    centre, lo, hi = linear_scale_figures(H, (1024, 768))
+    assert centre == pytest.approx(_fd_scale(H, 511.5, 383.5), rel=1e-6)
+    corners = [_fd_scale(H, x, y) for x in (-0.5, 1023.5) for y in (-0.5, 767.5)]
+    assert lo == pytest.approx(min(corners), rel=1e-6) and hi == pytest.approx(max(corners), rel=1e-6)
+    # The image reaching the line at infinity: no figure rather than a meaningless one.
+    assert linear_scale_figures(np.array([[1.0, 0, 0], [0, 1, 0], [-2e-3, 0, 1]]), (1024, 768)) is None
+
+
+def test_distortion_figure_says_scale_at_centre_and_its_range_not_a_bare_ratio(dialog):
+    pair = dialog.pair
+    text = dialog.figures["distortion"].text()
+    (wl, hl), (wr, hr) = dialog._sizes
+    c_left = _fd_scale(pair.H_left, (wl - 1) / 2, (hl - 1) / 2)
+    c_right = _fd_scale(pair.H_right, (wr - 1) / 2, (hr - 1) / 2)
+    assert f"scale at centre {c_left:.2f} / {c_right:.2f}" in text and "across the image" in text
+    assert "×" not in text  # the weight ratio (not an enlargement) is only in the tooltip
+    assert "weight" in dialog.figures["distortion"].toolTip()

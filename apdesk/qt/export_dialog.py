@@ -135,6 +135,42 @@ def remember_output_dir(project: Any, settings: QSettings | None, directory: Pat
 
 
 # ---- workers ------------------------------------------------------------------------------------------------
+
+def linear_scale_figures(H: np.ndarray, size: tuple[int, int], n: int = 9) -> tuple[float, float, float] | None:
+    """Linear scale of the warp ``H`` at the image centre and its range over the image.
+
+    The scale is ``√|det J|`` of the projective map (output pixels per input pixel,
+    geometric mean over directions): ``det J = det H / w³`` with ``w`` the third
+    component of ``H (x, y, 1)ᵀ``.
+
+    Parameters
+    ----------
+    H : ndarray (3, 3)
+        Input pixel ``(x, y, 1)`` → output pixel (1-last).
+    size : (int, int)
+        ``(width, height)`` of the input image, pixels.
+    n : int
+        Samples per side of the grid (border included).
+
+    Returns
+    -------
+    (centre, smallest, largest) or None
+        ``None`` when the size is empty or the image reaches the warp's line at infinity.
+    """
+    w, h = (int(v) for v in size)
+    H = np.asarray(H, dtype=float)
+    if w < 1 or h < 1 or H.shape != (3, 3) or not np.all(np.isfinite(H)):
+        return None
+    xs, ys = np.meshgrid(np.linspace(-0.5, w - 0.5, n), np.linspace(-0.5, h - 0.5, n))
+    pts = np.column_stack([np.r_[(w - 1) / 2.0, xs.ravel()], np.r_[(h - 1) / 2.0, ys.ravel()],
+                           np.ones(n * n + 1)])
+    weight = pts @ H[2]
+    det = abs(float(np.linalg.det(H)))
+    if not det > 0 or not (np.all(weight > 0) or np.all(weight < 0)):
+        return None
+    scale = np.sqrt(det / np.abs(weight) ** 3)
+    return float(scale[0]), float(scale[1:].min()), float(scale[1:].max())
+
 class _ExportWorker(QObject):
     progress = Signal(float, str)
     finished = Signal(list)
@@ -394,11 +430,22 @@ class ExportDialog(QDialog):
                                        + (f" ({checks} check points)" if checks else ""))
         self.figures["vertical"].setText(f"{vp['rms']:.2f} px rms, {vp['max']:.2f} px max")
         self.figures["horizontal"].setText(f"{format_px(hp['min'])} … {format_px(hp['max'])} px (median 0)")
+        scales = [linear_scale_figures(H, size) for H, size in zip((pair.H_left, pair.H_right), self._sizes)]
+        if len(scales) == 2 and all(sc is not None for sc in scales):
+            (c_l, lo_l, hi_l), (c_r, lo_r, hi_r) = scales
+            scale_text = (f"scale at centre {c_l:.2f} / {c_r:.2f}, {lo_l:.2f}–{hi_l:.2f} / "
+                          f"{lo_r:.2f}–{hi_r:.2f} across the image")
+        else:
+            scale_text = (f"scale varies ×{d['left']['weight_ratio']:.2f} / ×{d['right']['weight_ratio']:.2f} "
+                          "across the image")
         self.figures["distortion"].setText(
-            f"{d['left']['orthogonality_deg']:.1f}° / {d['right']['orthogonality_deg']:.1f}°, scale "
-            f"×{d['left']['weight_ratio']:.2f} / ×{d['right']['weight_ratio']:.2f} (left / right)")
-        self.figures["distortion"].setToolTip("Angle between the warped image midlines (90° = no shear) and how "
-                                              "much the scale varies over each image (×1.00 = affine)")
+            f"{d['left']['orthogonality_deg']:.1f}° / {d['right']['orthogonality_deg']:.1f}°, {scale_text} "
+            "(left / right)")
+        self.figures["distortion"].setToolTip(
+            "Angle between the warped image midlines (90° = no shear). Scale: output pixels per input pixel "
+            "(√|det J| of the warp) at the image centre and its range over the image (constant = affine). "
+            f"The projective weight varies ×{d['left']['weight_ratio']:.2f} / ×{d['right']['weight_ratio']:.2f} "
+            "(1.00 = affine).")
 
     def _refuse(self, message: str, view_message: str = "") -> None:
         self._preview_generation += 1  # a preview on its way is stale
