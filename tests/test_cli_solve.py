@@ -278,7 +278,7 @@ def test_report_follows_section_4_of_the_paper_in_order(capsys):
     np.testing.assert_allclose(_row(e, "14")[[0, 1, 2]], (0.5183431, 0.6962739, -0.1914705), rtol=0, atol=1.5e-7)
     assert [line for line in e if line.split()[:1] == ["13"]][0].endswith("control")
     start = next(k for k, line in enumerate(e) if "Matrix of the transformation" in line)
-    M = np.array([[float(v) for v in line.strip(" []").split()] for line in e[start + 1:start + 5]])
+    M = np.array([[float(v) for v in line.strip(" []").split()] for line in e[start + 2:start + 6]])
     M13 = M / (M[0] @ np.r_[1.0, 0.0108103, 0.5637081, 0.4309463])  # the paper scales to its fifth point, 13
     np.testing.assert_allclose(M13[0], (1.175435236, -0.353003193, -0.191800001, -0.147350009), rtol=0, atol=1e-6)
     np.testing.assert_allclose(np.diag(M13)[1:], (0.822432042, 0.983635234, 1.028085227), rtol=0, atol=1e-6)

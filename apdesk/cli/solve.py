@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -136,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
             out.update(_json_extras(solution))
             print_json(out)
         else:
-            _write_text(format_report(solution, str(source)))
+            _write_text(format_report(solution, str(source), ascii_only=not _stdout_takes_unicode()))
         return EXIT_OK
     except CliError as exc:
         return fail(exc.code, exc.message, as_json)
@@ -171,11 +172,16 @@ ASCII_SPELLING = str.maketrans({"\u2032": "'", "\u2033": "''", "\u03bc": "mu", "
                                 "\u00e4": "ae", "\u0304": "_bar"})
 
 
-def _write_text(text: str) -> None:
+def _stdout_takes_unicode() -> bool:
+    """Whether standard output can encode the report's symbols (e.g. not a cp1252 file on Windows)."""
     try:
-        text.encode(getattr(sys.stdout, "encoding", None) or "utf-8")
-    except (UnicodeEncodeError, LookupError):  # a console without Unicode: spell the symbols out
-        text = text.translate(ASCII_SPELLING).encode("ascii", "backslashreplace").decode("ascii")
+        (PRIME + DPRIME + MU + "\u03c4\u0233\u1d40\u2192").encode(getattr(sys.stdout, "encoding", None) or "utf-8")
+    except (UnicodeEncodeError, LookupError):
+        return False
+    return True
+
+
+def _write_text(text: str) -> None:
     try:
         sys.stdout.write(text)
     except UnicodeEncodeError:
@@ -205,16 +211,34 @@ def _vec(v, digits: int = 7) -> str:
     return "(" + ", ".join(_num(x, digits) for x in np.asarray(v, dtype=float).ravel()) + ")"
 
 
-def _aligned(rows: list[list[str]], indent: str, left_columns: int = 0) -> list[str]:
+def _align(rows: list[list[str]], indent: str, left_columns: int = 0) -> list[str]:
     """Rows of cells as text lines, columns right-aligned (the first ``left_columns`` left-aligned)."""
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     return [indent + "  ".join(c.ljust(w) if k < left_columns else c.rjust(w)
                                for k, (c, w) in enumerate(zip(r, widths))).rstrip() for r in rows]
 
 
+@dataclass
+class _Table:
+    """A table of the report, aligned only when the report is written (after any ASCII spelling)."""
+
+    rows: list[list[str]]
+    indent: str = "    "
+    left_columns: int = 0
+
+    def render(self, spelling: dict | None) -> list[str]:
+        rows = self.rows if spelling is None else [[c.translate(spelling) for c in r] for r in self.rows]
+        return _align(rows, self.indent, self.left_columns)
+
+
+def _aligned(rows: list[list[str]], indent: str, left_columns: int = 0) -> list[_Table]:
+    """A table as one item of the report's lines (``lines += _aligned(...)``)."""
+    return [_Table(rows, indent, left_columns)]
+
+
 def _mat(M, indent: str = "    ", digits: int = 8) -> list[str]:
     rows = [[_num(x, digits) for x in row] for row in np.asarray(M, dtype=float)]
-    return [line.replace(indent, indent + "[ ", 1) + " ]" for line in _aligned(rows, indent)]
+    return [line.replace(indent, indent + "[ ", 1) + " ]" for line in _align(rows, indent)]
 
 
 def _matrices_side_by_side(named: list[tuple[str, np.ndarray]], indent: str = "    ", digits: int = 8) -> list[str]:
@@ -234,14 +258,15 @@ def _epipole_line(name: str, w, affine_xy, pixel_xy) -> str:
     return f"  {name} = {_vec(affine_xy, 5)}{px}"
 
 
-def format_report(sol, source: str) -> str:
+def format_report(sol, source: str, ascii_only: bool = False) -> str:
     """The human-readable report of a successful solve, in the order of the paper's section 4.
 
     Items b (image affine coordinates), c (correlation, epipoles, residuals), d (relative
     orientation), e (relative model, object coordinates) and i (normal case 3.3) or f–g (3.2,
     when ``sol.normal_case.method == "3.2"``), with the paper's symbols and equation numbers.
+    ``ascii_only`` spells the symbols in ASCII (μ′ → mu', ȳ → y_bar; :data:`ASCII_SPELLING`).
     """
-    lines: list[str] = []
+    lines: list = []
     add = lines.append
     _header(sol, source, add)
     _item_b(sol, add, lines)
@@ -249,7 +274,14 @@ def format_report(sol, source: str) -> str:
     _item_d(sol, add)
     _item_e(sol, add, lines)
     _normal_case_items(sol, add, lines)
-    return "\n".join(lines) + "\n"
+    spelling = ASCII_SPELLING if ascii_only else None
+    text: list[str] = []
+    for item in lines:
+        if isinstance(item, _Table):
+            text += item.render(spelling)
+        else:
+            text.append(item if spelling is None else item.translate(spelling))
+    return "\n".join(text) + "\n"
 
 
 def _header(sol, source: str, add) -> None:
@@ -319,8 +351,8 @@ def _item_c(sol, add, lines) -> None:
             f"u{DPRIME}0 = {_vec(right, 5)}")
     add("")
     rms_check = f", check points {_num(sol.rms_excluded_px, 3)} px" if sol.rms_excluded_px is not None else ""
-    add(f"  Epipolar residuals (distance of each point from the epipolar line of its partner, px):"
-        f" rms {_num(sol.rms_epipolar_px, 3)} px over the points used{rms_check}")
+    add("  Epipolar residuals: distance of each point from the epipolar line of its partner, in pixels;")
+    add(f"  rms {_num(sol.rms_epipolar_px, 3)} px over the points used{rms_check}")
     if sol.conditioning is not None:
         add(f"  conditioning \u03c38/\u03c31 of the normalised design matrix: {sol.conditioning:.2e}"
             " (< 1e-9 critical, < 1e-3 weak)")
@@ -346,7 +378,8 @@ def _item_d(sol, add) -> None:
     how = "chosen by apdesk, see --help" if sol.axis_point_chosen else "given"
     add("")
     add("d. Relative orientation of the two projective bundles (2.3.0-2.3.3, the paper's subsection 2.4: E21)")
-    add(f"  axis point y_A = {_vec(sol.axis_point, 6)} ({how}): one point of the epipolar axis (2.3.1)")
+    add("  y_A: one point of the epipolar axis (the base line), object affine coordinates (2.3.1)")
+    add(f"  axis point y_A = {_vec(sol.axis_point, 6)} ({how})")
     add(f"  {_mu_text(MU + PRIME, ro.mu_left)}   (2.3.2, E40; gauge \u03bc{PRIME}1 = \u03bc{PRIME}2)")
     add(_centre_text(f"y{PRIME}0", getattr(ro, "centre_left", None)) + "   (1.3.4 solved, E07)")
     add(f"  {_mu_text(MU + DPRIME, ro.mu_right)}   (2.3.3, E23/E40)")
@@ -391,7 +424,7 @@ def _item_e(sol, add, lines) -> None:
     y_of, M, fifth = _object_affine(sol)
     control = set(sol.object_transform.control_ids) if y_of is not None else set()
     role = _roles(sol)
-    header = ["id", "role", "\u0233 1", "\u0233 2", "\u0233 3", "residual"]
+    header = ["id", "role", "\u02331", "\u02332", "\u02333", "residual"]
     if y_of is not None:
         header += ["y1", "y2", "y3", ""]
     rows = [header]
@@ -402,14 +435,13 @@ def _item_e(sol, add, lines) -> None:
             row += ([_num(v) for v in y] if y is not None else ["at infinity", "", ""])
             row.append("control" if pid in control else "")
         rows.append(row)
-    rows[0] = [c.replace(" ", "") for c in rows[0]]
     if y_of is not None:
         add(f"   right: y = the transformation M\u0304 \u2192 M of the model to the object affine system (1.5)")
     lines += _aligned(rows, "    ", left_columns=2)
     if M is not None:
         scale = f", scaled so that point {fifth} has weight 1" if fifth is not None else ""
-        add(f"  Matrix of the transformation M\u0304 \u2192 M: (1, y)\u1d40 \u221d M (1, \u0233)\u1d40 "
-            f"(1.5.2-1.5.5; basic points fixed{scale})")
+        add(f"  Matrix of the transformation M\u0304 \u2192 M: (1, y)\u1d40 \u221d M (1, \u0233)\u1d40 (1.5.2-1.5.5)")
+        add(f"  (it fixes the basic points{scale}; the paper scales to its point 13)")
         lines += _mat(M, digits=9)
     _object_section(sol.object_transform, add)
 
@@ -432,8 +464,7 @@ def _object_section(transform, add) -> None:
     for pid, X in transform.object_xyz.items():
         tag = "control" if pid in transform.control_residuals else ("check" if pid in transform.check_residuals else "")
         rows.append([pid, *(_num(v, 4) for v in X), tag])
-    for line in _aligned(rows, "    ", left_columns=1):
-        add(line)
+    add(_Table(rows, "    ", left_columns=1))
 
 
 def _normal_case_items(sol, add, lines) -> None:
@@ -481,7 +512,8 @@ def _items_f_g(sol, nc, add, lines) -> None:
 def _item_i(sol, nc, add, lines) -> None:
     add("i. Normal case by the direct method (section 3.3), from Z of item c")
     add(f"  z_N = {_num(nc.z_N, 8)}   (3.3.5: z_N = \u2212z02/(1 + z12) = z01 z20/(z01 + z20 + z21 + z01 z20))")
-    add(_tau_text(nc) + "   (3.3.6, 3.3.7 inverted: E31; printed digits E42)")
+    add("  \u03c4 (3.3.6; 3.3.7 inverted, E31; the paper's printed \u03c4\u20322, \u03c4\u20331, \u03c4\u20332 are off, E42):")
+    add(_tau_text(nc))
     _transforms_and_table(sol, nc, add, lines)
     _normal_case_bundles(sol, nc, add)
 
