@@ -203,3 +203,16 @@ def test_rename_refusals_are_explained(qtbot, make_main_window, stereo_scene, mo
     answers.append(" Kirche ")
     win.act_rename.trigger()
     assert "Kirche" in win.project and win.selected_id == "Kirche"
+
+
+def test_application_names_its_desktop_file_and_uses_the_icon_when_present(qapp, tmp_path):
+    from apdesk.qt.app import ICON_PATH, apply_icon, make_application
+
+    app = make_application()
+    assert app.desktopFileName() == "apdesk"
+    if ICON_PATH.is_file():  # a source checkout
+        assert not app.windowIcon().isNull() and not app.windowIcon().pixmap(32, 32).isNull()
+    # A wheel install has no packaging/ folder; a broken file is no icon either: no failure.
+    assert apply_icon(app, tmp_path / "missing.svg") is False
+    (tmp_path / "broken.svg").write_text("not an svg")
+    assert apply_icon(app, tmp_path / "broken.svg") is False

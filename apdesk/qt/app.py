@@ -18,6 +18,10 @@ from typing import Any
 SCREENSHOT_SIZE = (1600, 1000)
 #: How long ``--screenshot`` waits for the images.
 SCREENSHOT_TIMEOUT_S = 120.0
+#: The desktop entry's name (``apdesk.desktop``): window managers match windows to it.
+DESKTOP_FILE_NAME = "apdesk"
+#: The application icon in a source checkout (absent from a wheel install: then no icon).
+ICON_PATH = Path(__file__).resolve().parents[2] / "packaging" / "icons" / "apdesk.svg"
 
 
 def _error(message: str) -> int:
@@ -60,7 +64,25 @@ def make_application():
         apply_style(app)
     app.setOrganizationName(ORGANISATION)
     app.setApplicationName(APPLICATION)
+    app.setDesktopFileName(DESKTOP_FILE_NAME)
+    apply_icon(app)
     return app
+
+
+def apply_icon(app, path: Path = ICON_PATH) -> bool:
+    """Set the window icon from ``path`` when it is readable; False (and no icon) otherwise."""
+    from PySide6.QtGui import QIcon
+
+    try:
+        if not path.is_file():
+            return False
+    except OSError:
+        return False
+    icon = QIcon(str(path))
+    if icon.isNull() or icon.pixmap(32, 32).isNull():  # no SVG support, or not an image
+        return False
+    app.setWindowIcon(icon)
+    return True
 
 
 def wait_until_ready(window, timeout_s: float = SCREENSHOT_TIMEOUT_S) -> bool:
