@@ -370,3 +370,30 @@ def test_report_on_a_console_without_unicode_spells_the_symbols_out():
     table = [line for line in _section(text, "b.", "c.") if line.startswith("    ") and "=" not in line
              and not line.lstrip().startswith("[")]
     assert len(table) == 15 and len({len(line) for line in table}) == 1  # still aligned: "u''1" is wider
+
+
+def _paper_solution():
+    from apdesk.io.project_file import load_project
+    from apdesk.project.solve import solve_project
+
+    return solve_project(load_project(paper_project_path()), full_diagnosis=True)
+
+
+def test_report_without_a_normal_case_and_with_a_point_sent_to_infinity():
+    from apdesk.cli.solve import format_report
+    from apdesk.core.normal_case import NormalCase
+
+    sol = _paper_solution()
+    sol.normal_case = NormalCase("3.2", error_code="no_normal_case", error_message="w'02 = 0: parallel to G0G1")
+    text = format_report(sol, "paper")
+    _assert_clean(text)
+    assert "Normal case (3.2): none \u2014 w'02 = 0: parallel to G0G1" in text and "\ni." not in text
+
+    sol = _paper_solution()
+    k = sol.ids.index("12")
+    tau2 = sol.normal_case.tau_left[1]
+    sol.u_left[k] = (0.5, -1.0 / (tau2 - 1.0))  # on the vanishing line of T' (3.1.3: 1 + (tau2 - 1) u2 = 0)
+    table = _section(format_report(sol, "paper"), "  Normal-case coordinates", "  Centres")
+    assert [line.split()[1:] for line in table if line.split()[:1] == ["12"]] == [["\u221e"] * 9]
+    assert _row(table, "16")[:4] == pytest.approx((0.863630, 0.791564, 0.864893, 0.781163), abs=1.5e-6)
+    assert len({len(line) for line in table[2:]}) == 1

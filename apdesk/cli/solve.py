@@ -169,7 +169,7 @@ def _json_extras(solution) -> dict:
 ASCII_SPELLING = str.maketrans({"\u2032": "'", "\u2033": "''", "\u03bc": "mu", "\u03c4": "tau", "\u03c3": "sigma",
                                 "\u0233": "y_bar", "\u1d40": "^T", "\u207b": "^-", "\u00b9": "1", "\u2212": "-",
                                 "\u2014": "-", "\u2192": "->", "\u221d": "~", "\u21d2": "=>", "\u00d7": "x",
-                                "\u00e4": "ae", "\u0304": "_bar"})
+                                "\u00e4": "ae", "\u0304": "_bar", "\u221e": "oo"})
 
 
 def _stdout_takes_unicode() -> bool:
@@ -520,7 +520,7 @@ def _item_i(sol, nc, add, lines) -> None:
 
 def _transforms_and_table(sol, nc, add, lines) -> None:
     """T′, T″, Z_N, A′, A″ and the table of normal-case and display coordinates (3.1–3.4)."""
-    from apdesk.core.normal_case import display_table, normal_case_coordinates, output_affine_transform
+    from apdesk.core.normal_case import display_table, output_affine_transform
 
     residual = getattr(nc, "residual", 0.0)
     fit = f", 3.3.3; Z \u221d T{PRIME}\u1d40 Z_N T{DPRIME} to {residual:.1e}" if nc.method == "3.3" else ""
@@ -534,14 +534,10 @@ def _transforms_and_table(sol, nc, add, lines) -> None:
     lines += _matrices_side_by_side([(f"A{PRIME} =", A_left), (f"A{DPRIME} =", A_right)], digits=6)
     index = {pid: k for k, pid in enumerate(sol.ids)}
     ids = [pid for pid in sol.residual_ids if pid in index]
-    rows = [index[pid] for pid in ids]
-    try:
-        uN_left = normal_case_coordinates(nc.T_left, sol.u_left[rows])
-        uN_right = normal_case_coordinates(nc.T_right, sol.u_right[rows])
-    except ValueError as exc:
-        add(f"  normal-case coordinates: none \u2014 {exc}")
-        return
-    table = display_table(A_left, A_right, uN_left, uN_right, offset=DISPLAY_OFFSET, scale=DISPLAY_SCALE)
+    uN_left, uN_right, finite = _normal_case_rows(nc, sol.u_left[[index[p] for p in ids]],
+                                                  sol.u_right[[index[p] for p in ids]])
+    table = display_table(A_left, A_right, uN_left[finite], uN_right[finite], offset=DISPLAY_OFFSET,
+                          scale=DISPLAY_SCALE)
     add(f"  Normal-case coordinates u_N, \u03c4 u_N = T u (3.3.1, 3.1.3), and the display of 3.4 as in item i: "
         f"X = {DISPLAY_OFFSET:g} + {DISPLAY_SCALE:g} x")
     add(f"  (512 \u00d7 512 field), X{DPRIME}2 shifted by {_num(table.shift, 2)} for zero mean parallax (E44), "
@@ -549,10 +545,35 @@ def _transforms_and_table(sol, nc, add, lines) -> None:
     role = _roles(sol)
     out = [["id", "role", f"u{PRIME}N1", f"u{PRIME}N2", f"u{DPRIME}N1", f"u{DPRIME}N2",
             f"X{PRIME}1", f"X{PRIME}2", f"X{DPRIME}1", f"X{DPRIME}2", "d"]]
+    shown = iter(range(len(table.parallax)))
     for k, pid in enumerate(ids):
+        if not finite[k]:
+            out.append([pid, role.get(pid, ""), *["\u221e"] * 9])  # on the vanishing line of T′ or T″
+            continue
+        j = next(shown)
         out.append([pid, role.get(pid, ""), *(_num(v, 8) for v in (*uN_left[k], *uN_right[k])),
-                    *(_num(v, 1) for v in (*table.X_left[k], *table.X_right[k], table.parallax[k]))])
+                    *(_num(v, 1) for v in (*table.X_left[j], *table.X_right[j], table.parallax[j]))])
     lines += _aligned(out, "    ", left_columns=2)
+
+
+def _normal_case_rows(nc, u_left: np.ndarray, u_right: np.ndarray):
+    """``(uN_left (M, 2), uN_right (M, 2), finite (M,) bool)``: points that ``T`` maps to infinity are flagged."""
+    from apdesk.core.normal_case import normal_case_coordinates
+
+    try:
+        return (normal_case_coordinates(nc.T_left, u_left), normal_case_coordinates(nc.T_right, u_right),
+                np.ones(len(u_left), dtype=bool))
+    except ValueError:  # some point lies on the vanishing line of T' or T'': one by one
+        pass
+    uN = np.zeros((2, len(u_left), 2))
+    finite = np.ones(len(u_left), dtype=bool)
+    for k in range(len(u_left)):
+        try:
+            uN[0, k] = normal_case_coordinates(nc.T_left, u_left[k:k + 1])[0]
+            uN[1, k] = normal_case_coordinates(nc.T_right, u_right[k:k + 1])[0]
+        except ValueError:
+            finite[k] = False
+    return uN[0], uN[1], finite
 
 
 def _normal_case_bundles(sol, nc, add) -> None:
