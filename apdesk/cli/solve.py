@@ -23,7 +23,8 @@ DESCRIPTION = """\
 Solve a stereo pair measured in pixels (Brandstaetter 1996): the projective correlation Z of
 the images (u'^T Z u'' = 0 in the affine systems of the basic points G0, G1, G2; scaled so that
 z10 = 1) and the same correlation F in pixels, the epipoles, the epipolar residuals, the relative
-orientation of the two bundles (2.3), the relative model (2.3.4) and the normal case (3.3).
+orientation of the two bundles (2.3), the relative model (2.3.4) and the normal case (3.3, or
+3.2 with --method 3.2); the report follows the items of the paper's section 4.
 
 Input: a point CSV (--points; header id,role,left_x,left_y,right_x,right_y[,X,Y,Z][,check];
 role G0..G3 or empty; pixels x right, y down, integers at pixel centres; rows with check = 1
@@ -294,7 +295,7 @@ def _header(sol, source: str, add) -> None:
     add("  (n.n.n) are the paper's equations, E.. the entries of its errata (their corrected forms are used).")
     add("Conventions:")
     add("  pixels: x to the right, y down, integer values at pixel centres.")
-    add(f"  image points u = (1, u1, u2): affine coordinates w.r.t. the images of G0, G1, G2 (G0 = (0, 0),")
+    add("  image points u = (1, u1, u2): affine coordinates w.r.t. the images of G0, G1, G2 (G0 = (0, 0),")
     add(f"  G1 = (1, 0), G2 = (0, 1)); {PRIME} marks the left image, {DPRIME} the right one.")
     add("  object points y = (1, y1, y2, y3): affine coordinates w.r.t. the basic points G0, G1, G2, G3.")
     add(f"  vectors and matrices are written 1-first, (1, u1, u2), indices 0..2; the correlation is u{PRIME}\u1d40 Z u{DPRIME} = 0.")
@@ -436,11 +437,11 @@ def _item_e(sol, add, lines) -> None:
             row.append("control" if pid in control else "")
         rows.append(row)
     if y_of is not None:
-        add(f"   right: y = the transformation M\u0304 \u2192 M of the model to the object affine system (1.5)")
+        add("   right: y = the transformation M\u0304 \u2192 M of the model to the object affine system (1.5)")
     lines += _aligned(rows, "    ", left_columns=2)
     if M is not None:
         scale = f", scaled so that point {fifth} has weight 1" if fifth is not None else ""
-        add(f"  Matrix of the transformation M\u0304 \u2192 M: (1, y)\u1d40 \u221d M (1, \u0233)\u1d40 (1.5.2-1.5.5)")
+        add("  Matrix of the transformation M\u0304 \u2192 M: (1, y)\u1d40 \u221d M (1, \u0233)\u1d40 (1.5.2-1.5.5)")
         add(f"  (it fixes the basic points{scale}; the paper scales to its point 13)")
         lines += _mat(M, digits=9)
     _object_section(sol.object_transform, add)
@@ -591,7 +592,7 @@ def _normal_case_bundles(sol, nc, add) -> None:
     if not model:
         add(f"  normal-case bundles (3.3.8, 3.3.9): none \u2014 {model.error_message}")
         return
-    add(f"  Centres and projective parameters of the normal-case bundles (3.3.8, 3.3.9; same y_A):")
+    add("  Centres and projective parameters of the normal-case bundles (3.3.8, 3.3.9; same y_A):")
     add(f"  {_mu_text(MU + PRIME + 'N', model.mu_left)}")
     add(_centre_text(f"y{PRIME}0", model.centre_left))
     add(f"  {_mu_text(MU + DPRIME + 'N', model.mu_right)}")
