@@ -93,9 +93,14 @@ def test_fuzz_any_text_is_points_or_a_format_error(tmp_path, text):
 @given(data=st.binary(max_size=300))
 def test_fuzz_any_bytes_is_points_or_a_format_error(tmp_path, data):
     try:
-        read_points_csv(_csv(tmp_path, data))
-    except FormatError:
-        pass
+        points = read_points_csv(_csv(tmp_path, data))
+    except FormatError as err:
+        assert err.code and err.message and "\n" not in err.message
+        return
+    for p in points:
+        for xy in (p.left, p.right):
+            assert xy is None or all(math.isfinite(v) for v in xy)
+    assert len({p.id for p in points}) == len(points)
 
 
 @pytest.mark.parametrize("text, code, parts", [

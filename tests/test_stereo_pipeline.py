@@ -55,9 +55,9 @@ def test_paper_project_reproduces_item_c(paper_solution):
     sol = paper_solution
     assert sol, sol.error_message
     assert sol.Z[1, 0] == 1.0
-    np.testing.assert_allclose(sol.Z, PAPER_Z, atol=1.5e-8)
-    np.testing.assert_allclose(sol.epipole_left_affine, PAPER_EPIPOLE_LEFT, atol=1e-5)
-    np.testing.assert_allclose(sol.epipole_right_affine, PAPER_EPIPOLE_RIGHT, atol=1e-5)
+    np.testing.assert_allclose(sol.Z, PAPER_Z, rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(sol.epipole_left_affine, PAPER_EPIPOLE_LEFT, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(sol.epipole_right_affine, PAPER_EPIPOLE_RIGHT, rtol=0, atol=1e-5)
     assert sol.rms_epipolar_px < 1e-9 and sol.points_used == 14
 
 
@@ -66,27 +66,29 @@ def test_paper_project_reproduces_items_d_e_and_z_N(paper_solution):
     assert not sol.axis_point_chosen
     np.testing.assert_allclose(sol.axis_point, pe.AXIS_POINT)
     ro = sol.relative_orientation
-    np.testing.assert_allclose(ro.mu_left, PAPER_MU_LEFT, atol=1.5e-7)
-    np.testing.assert_allclose(ro.mu_right, PAPER_MU_RIGHT, atol=1.5e-7)
-    np.testing.assert_allclose(ro.centre_left, PAPER_CENTRE_LEFT, atol=1.5e-7)
-    np.testing.assert_allclose(ro.centre_right, PAPER_CENTRE_RIGHT, atol=1.5e-7)
+    np.testing.assert_allclose(ro.mu_left, PAPER_MU_LEFT, rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(ro.mu_right, PAPER_MU_RIGHT, rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(ro.centre_left, PAPER_CENTRE_LEFT, rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(ro.centre_right, PAPER_CENTRE_RIGHT, rtol=0, atol=1.5e-7)
     model = dict(zip(sol.model_ids, sol.model_y))
     for pid, y in PAPER_MODEL.items():
-        np.testing.assert_allclose(model[pid], y, atol=1.5e-7, err_msg=f"point {pid}")
+        np.testing.assert_allclose(model[pid], y, rtol=0, atol=1.5e-7, err_msg=f"point {pid}")
     for role, pid in pe.BASIC_POINTS.items():  # the basic points keep their canonical coordinates
         expected = {"G0": (0, 0, 0), "G1": (1, 0, 0), "G2": (0, 1, 0), "G3": (0, 0, 1)}[role]
-        np.testing.assert_allclose(model[pid], expected, atol=1e-9)
+        np.testing.assert_allclose(model[pid], expected, rtol=0, atol=1e-9)
     assert sol.normal_case.method == "3.3"
     assert sol.normal_case.z_N == pytest.approx(PAPER_Z_N, abs=1.5e-8)
-    assert sol.normal_case.tau_left[0] == pytest.approx(1.0)
-    assert sol.normal_case.tau_right[0] == pytest.approx(-sol.Z[0, 1])  # τ''1 = −z01 (E31; printed value is off)
+    # item i as printed, with E42: τ'2 = 1.07959116, τ''1 = 0.97340074, τ''2 = 1.07973035 (the printed
+    # 1.07959100, 0.97340080, 1.07973000 contradict the first rows of the paper's own T', T'')
+    np.testing.assert_allclose(sol.normal_case.tau_left, [1.0, 1.07959116], rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(sol.normal_case.tau_right, [0.97340074, 1.07973035], rtol=0, atol=1.5e-8)
 
 
 def test_paper_points_1_to_8_alone_give_the_same_Z():
     points = [p for p in load_project(paper_project_path()).points if p.id in pe.CORRELATION_POINTS]
     sol = solve_points(points, axis_point=pe.AXIS_POINT)
     assert sol and sol.points_used == 8
-    np.testing.assert_allclose(sol.Z, PAPER_Z, atol=1.5e-8)
+    np.testing.assert_allclose(sol.Z, PAPER_Z, rtol=0, atol=1.5e-8)
 
 
 def test_Z_does_not_depend_on_the_pixel_affinity(paper_solution):
@@ -336,7 +338,7 @@ def test_solve_project_uses_the_axis_point_setting_and_rejects_a_bad_one():
     sol = solve_project(project)
     assert sol and sol.axis_point_chosen
     # any axis point gives the same correlation
-    np.testing.assert_allclose(sol.Z, PAPER_Z, atol=1.5e-8)
+    np.testing.assert_allclose(sol.Z, PAPER_Z, rtol=0, atol=1.5e-8)
 
 
 def test_to_json_dict_has_the_issue_keys(paper_solution):
