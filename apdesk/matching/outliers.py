@@ -258,7 +258,7 @@ def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray,
     pr = np.column_stack([b, np.ones(len(b))])
     w = np.ones(len(a))
     for _ in range(iterations):
-        _, sv, Vt = np.linalg.svd(rows[use] * w[use, None], full_matrices=True)
+        _, sv, Vt = np.linalg.svd(rows[use] * w[use, None], full_matrices=False)
         if sv.size < 8 or not sv[7] > 1e-12 * sv[0]:
             return None
         F_n = Vt[-1].reshape(3, 3)
