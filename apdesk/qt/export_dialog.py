@@ -199,19 +199,19 @@ class _ExportWorker(QObject):
         try:
             written = export_normal_case_pair(
                 self.pair, self.out_dir, lambda: load_image(self.left), lambda: load_image(self.right),
-                progress=lambda f, m: self.progress.emit(float(f), str(m)), cancelled=self.cancel.is_set,
+                progress=lambda f, m: _emit_if_alive(self.progress, float(f), str(m)), cancelled=self.cancel.is_set,
                 extra_json={"inputs": {"left": str(self.left), "right": str(self.right)}}, **self.options)
         except ExportCancelled:
             self._remove_empty(created)
-            self.failed.emit("Export cancelled; nothing was written.")
+            _emit_if_alive(self.failed, "Export cancelled; nothing was written.")
         except (ExportError, FormatError) as exc:
             self._remove_empty(created)
-            self.failed.emit(f"Export failed: {exc.message}")
+            _emit_if_alive(self.failed, f"Export failed: {exc.message}")
         except (OSError, MemoryError, ValueError) as exc:
             self._remove_empty(created)
-            self.failed.emit(f"Export failed: {exc}")
+            _emit_if_alive(self.failed, f"Export failed: {exc}")
         else:
-            self.finished.emit([str(p) for p in written])
+            _emit_if_alive(self.finished, [str(p) for p in written])
 
     @staticmethod
     def _remove_empty(created: list[Path]) -> None:
@@ -220,6 +220,14 @@ class _ExportWorker(QObject):
                 folder.rmdir()  # only if empty
             except OSError:
                 return
+
+
+def _emit_if_alive(signal: Any, *args: Any) -> None:
+    """Emit from a worker; when the dialog (or the application) is already gone, drop the result quietly."""
+    try:
+        signal.emit(*args)
+    except RuntimeError:  # "Signal source has been deleted": nobody is left to show it
+        pass
 
 
 class _PreviewSignals(QObject):
@@ -248,11 +256,11 @@ class _PreviewTask(QRunnable):
                     image = load_image(self.paths[side])
                 images[side] = (image, self.paths[side])
                 previews[side], _ = preview_image(image, H, self.pair.output_size, self.max_side)
-            self.signals.done.emit(self.generation, self.pair, (images, previews))
+            _emit_if_alive(self.signals.done, self.generation, self.pair, (images, previews))
         except FormatError as exc:
-            self.signals.done.emit(self.generation, self.pair, exc.message)
+            _emit_if_alive(self.signals.done, self.generation, self.pair, exc.message)
         except (ValueError, MemoryError, OSError) as exc:
-            self.signals.done.emit(self.generation, self.pair, f"no preview: {exc}")
+            _emit_if_alive(self.signals.done, self.generation, self.pair, f"no preview: {exc}")
 
 
 # ---- the dialog ---------------------------------------------------------------------------------------------
