@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from apdesk.cli._common import CliError, fail, print_json
+from apdesk.core.conventions import film_from_pixels, pixel_offsets_from_film
 from apdesk.core.resection import PARAMETER_NAMES, orient_photograph
 from apdesk.io.control_csv import RESECTION_COLUMNS, read_control_csv
 from apdesk.io.errors import FormatError
@@ -27,12 +28,6 @@ CONVENTIONS = (
     "film x right, y up, origin at the principal point, mm; object right-handed, Z up; "
     "M = R3(kappa) R2(phi) R1(omega) object->image; x = -f m1.(X-XL)/m3.(X-XL)"
 )
-
-
-def pixels_to_film(xy: np.ndarray, pixel_size: float, principal_point: tuple[float, float]) -> np.ndarray:
-    """Pixels (x right, y down) -> film mm (x right, y up, origin at the principal point)."""
-    px, py = principal_point
-    return np.column_stack([(xy[:, 0] - px) * pixel_size, -(xy[:, 1] - py) * pixel_size])
 
 
 def _parse_pair(text: str) -> tuple[float, float]:
@@ -132,15 +127,14 @@ def run(args) -> int:
                 raise CliError("bad_pixel_size", f"the pixel size must be positive, got {args.pixel_size}")
             if args.principal_point is None:
                 raise CliError("bad_arguments", "--pixel-size needs --principal-point PX,PY (pixels)")
-            image_mm = pixels_to_film(data[:, :2], args.pixel_size, args.principal_point)
+            image_mm = film_from_pixels(data[:, :2], args.pixel_size, args.principal_point)
             out_pixel = args.pixel_size
         out = solve_resection(ids, image_mm, data[:, 2:5], float(args.focal))
     except (CliError, FormatError) as exc:
         return fail(exc.code, exc.message, args.json)
     if not args.film:
         for item in out["residuals"] + out["eight_parameter_residuals"]:
-            dx, dy = item["image_mm"]
-            item["image_px"] = [dx / out_pixel, -dy / out_pixel]  # pixel y is down
+            item["image_px"] = pixel_offsets_from_film(item["image_mm"], out_pixel)[0].tolist()  # pixel y is down
     if args.json:
         print_json(out)
     else:

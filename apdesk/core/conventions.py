@@ -27,6 +27,12 @@ Rotations (single photographs)
     ``x = -f m1·(X - XL) / m3·(X - XL)``; film x right, y up, origin at the principal
     point, in mm; object space right-handed with Z up. Angles are radians inside the
     library, degrees only at the UI / CLI edge.
+
+Pixels and film (single photographs)
+    With the pixel size ``s`` [mm / px] and the principal point ``(px, py)`` [px]:
+    ``x_film = (x - px) s``, ``y_film = -(y - py) s`` (the y axis flips). See
+    :func:`film_from_pixels`, :func:`pixels_from_film`, :func:`pixel_offsets_from_film`
+    and :func:`pixel_line_from_film_line`.
 """
 
 from __future__ import annotations
@@ -56,3 +62,96 @@ def is_at_infinity(w: np.ndarray, weight_index: int = 0) -> bool:
     w = np.asarray(w, dtype=float)
     n = float(np.linalg.norm(w))
     return n == 0.0 or abs(float(w[weight_index])) <= INFINITY_TOLERANCE * n
+
+
+def film_from_pixels(xy: np.ndarray, pixel_size: float, principal_point: tuple[float, float]) -> np.ndarray:
+    """Pixel points → film coordinates.
+
+    Parameters
+    ----------
+    xy : array_like, shape (N, 2)
+        Pixel coordinates ``(x, y)``: x right, y down, integers at pixel centres [px].
+    pixel_size : float
+        Size ``s`` of one pixel on the film [mm / px], positive.
+    principal_point : (float, float)
+        Principal point ``(px, py)`` in pixels.
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Film coordinates [mm]: x right, y up, origin at the principal point,
+        ``x_film = (x - px) s``, ``y_film = -(y - py) s``.
+    """
+    pts = np.asarray(xy, dtype=float).reshape(-1, 2)
+    px, py = principal_point
+    return np.column_stack([(pts[:, 0] - px) * pixel_size, -(pts[:, 1] - py) * pixel_size])
+
+
+def pixels_from_film(xy_film: np.ndarray, pixel_size: float, principal_point: tuple[float, float]) -> np.ndarray:
+    """Film coordinates → pixel points; the inverse of :func:`film_from_pixels`.
+
+    Parameters
+    ----------
+    xy_film : array_like, shape (N, 2)
+        Film coordinates [mm]: x right, y up, origin at the principal point.
+    pixel_size : float
+        Size ``s`` of one pixel on the film [mm / px], positive.
+    principal_point : (float, float)
+        Principal point ``(px, py)`` in pixels.
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Pixel coordinates (x right, y down) [px]: ``x = px + x_film / s``,
+        ``y = py - y_film / s``.
+    """
+    pts = np.asarray(xy_film, dtype=float).reshape(-1, 2)
+    px, py = principal_point
+    return np.column_stack([px + pts[:, 0] / pixel_size, py - pts[:, 1] / pixel_size])
+
+
+def pixel_offsets_from_film(d_film: np.ndarray, pixel_size: float) -> np.ndarray:
+    """Film displacement vectors (e.g. residuals) → pixel displacement vectors.
+
+    Parameters
+    ----------
+    d_film : array_like, shape (N, 2)
+        Displacements ``(dx, dy)`` on the film [mm], dx right, dy up.
+    pixel_size : float
+        Size ``s`` of one pixel on the film [mm / px], positive.
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Displacements in pixels, dx right, dy down: ``(dx / s, -dy / s)``. The
+        principal point does not enter (a difference of two points).
+    """
+    d = np.asarray(d_film, dtype=float).reshape(-1, 2)
+    return np.column_stack([d[:, 0] / pixel_size, -d[:, 1] / pixel_size])
+
+
+def pixel_line_from_film_line(line: np.ndarray, pixel_size: float,
+                              principal_point: tuple[float, float]) -> np.ndarray:
+    """A straight line on the film → the same line in pixel coordinates.
+
+    Parameters
+    ----------
+    line : array_like, shape (3,)
+        Line coefficients with the constant first, ``l0 + l1 x_film + l2 y_film = 0``
+        (film mm, as a row of the paper's 1-first matrices, e.g. ``M*`` of Eq. 1.6.5).
+    pixel_size : float
+        Size ``s`` of one pixel on the film [mm / px], positive.
+    principal_point : (float, float)
+        Principal point ``(px, py)`` in pixels.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        ``(k0, k1, k2)`` with ``k0 + k1 x + k2 y = 0`` in pixels (constant first, not
+        normalised). Substituting ``x_film = (x - px) s``, ``y_film = -(y - py) s``:
+        ``k0 = l0 - l1 s px + l2 s py``, ``k1 = l1 s``, ``k2 = -l2 s``.
+    """
+    l0, l1, l2 = (float(v) for v in np.asarray(line, dtype=float).reshape(3))
+    px, py = principal_point
+    s = pixel_size
+    return np.array([l0 - l1 * s * px + l2 * s * py, l1 * s, -l2 * s])

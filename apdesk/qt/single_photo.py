@@ -50,6 +50,7 @@ from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayo
                                QMainWindow, QMessageBox, QPlainTextEdit, QPushButton, QSplitter, QTableWidget,
                                QTableWidgetItem, QVBoxLayout, QWidget)
 
+from apdesk.core.conventions import film_from_pixels, pixel_line_from_film_line, pixel_offsets_from_film
 from apdesk.core.projectivity import line_segment_in_rectangle
 from apdesk.core.resection import PhotographOrientation, orient_photograph, scheimpflug_line_on_plane
 from apdesk.io.control_csv import OBJECT_COLUMNS, RESECTION_COLUMNS, read_control_csv, write_control_csv
@@ -86,15 +87,6 @@ def nice_factor(value: float) -> float:
         if m * 10**k <= value:
             return m * 10**k
     return 10.0**k
-
-
-def film_line_to_pixels(line: np.ndarray, pixel_size: float, principal_point: tuple[float, float]) -> np.ndarray:
-    """A 1-first line ``l0 + l1 x_f + l2 y_f = 0`` in film mm -> the same line in pixels."""
-    l0, l1, l2 = (float(v) for v in line)
-    px, py = principal_point
-    s = pixel_size
-    # x_f = s (x - px), y_f = -s (y - py)
-    return np.array([l0 - l1 * s * px + l2 * s * py, l1 * s, -l2 * s])
 
 
 class SinglePhotoWindow(QMainWindow):
@@ -657,9 +649,7 @@ class SinglePhotoWindow(QMainWindow):
         usable = [p for p in self.points if p.xyz is not None]
         px = np.array([p.xy for p in usable], float).reshape(-1, 2)
         xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
-        s = self.pixel_size.value()
-        ppx, ppy = self.principal_point
-        film = np.column_stack([(px[:, 0] - ppx) * s, -(px[:, 1] - ppy) * s])
+        film = film_from_pixels(px, self.pixel_size.value(), self.principal_point)
         return usable, film, xyz
 
     def _residuals_by_id(self) -> dict[str, np.ndarray]:
@@ -773,8 +763,9 @@ class SinglePhotoWindow(QMainWindow):
                 if r is None:
                     continue
                 # film residual (dx right, dy up) -> pixels (dx right, dy down)
-                xs += [p.xy[0], p.xy[0] + self.vector_factor * r[0] / s]
-                ys += [p.xy[1], p.xy[1] - self.vector_factor * r[1] / s]
+                d = pixel_offsets_from_film(self.vector_factor * np.asarray(r), s)[0]
+                xs += [p.xy[0], p.xy[0] + d[0]]
+                ys += [p.xy[1], p.xy[1] + d[1]]
             self.residual_item.setData(xs, ys)
             bar_um = 10.0 ** round(math.log10(max(1e-3, 1000 * longest * s)))
             self.scale_note.setText(
@@ -784,7 +775,7 @@ class SinglePhotoWindow(QMainWindow):
         segment = None
         if size is not None and sol is not None and sol.fit:
             g = sol.fit.M_star[0]  # film line mapped to the plane's infinity (1.6.5)
-            line = film_line_to_pixels(g, self.pixel_size.value(), self.principal_point)
+            line = pixel_line_from_film_line(g, self.pixel_size.value(), self.principal_point)
             segment = line_segment_in_rectangle(line, *size)
         if segment is None:
             self.horizon_item.setData([], [])
