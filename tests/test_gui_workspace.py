@@ -69,7 +69,9 @@ def test_results_panel_names_the_suspicious_point_and_its_link_selects_it(qtbot,
     refit = model.refit_residual(bad)
     text = window._results.text()
     assert f"Suspicious points: {bad} ({refit:.2f} px)" in text
-    assert f"above {model.large_threshold:.2f} px" in text
+    assert "studentised residual above the 1 % limit" in text
+    assert f"for a point of low leverage: a residual above {model.large_threshold:.2f} px" in text
+    assert "Mis-click check" not in text  # the check ran
     # a click on the id in the panel selects the point (table and panes)
     view = window._results.view
     found = view.document().find(bad, view.document().find("Suspicious points"))
@@ -484,3 +486,52 @@ def test_points_without_photographs_say_so_instead_of_inviting_clicks(qtbot, win
     assert "right photograph is not shown" in window.banner.text()
     window.panes["right"].set_image_array(np.full((480, 640), 90, np.uint8))
     assert "click to add point" in window.banner.text()
+
+
+def test_ten_points_say_in_the_results_panel_that_mis_clicks_cannot_be_checked(qtbot, window, stereo_scene):
+    points, _ = stereo_scene
+    _load_points(qtbot, window, points[:10])
+    assert window.solution
+    note = window._table.source_model.check_note
+    assert note.startswith("not enough redundancy to check for mis-clicks") and "(10 points" in note
+    text = window._results.text()
+    assert f"Mis-click check: N{note[1:]}" in text and "Suspicious points" not in text
+    _load_points(qtbot, window, points[:14])  # enough points: the check runs, the note goes
+    assert window.solution and window._table.source_model.check_note == ""
+    assert "Mis-click check" not in window._results.text()
+
+
+def test_fine_tune_parameters_are_undo_steps_and_the_dock_follows(qtbot, window):
+    from apdesk.qt.refine_ui import ENABLED_KEY, PARAMETERS_KEY
+
+    panel, stack, settings = window.refine_panel, window.undo_stack, window.project.settings
+    assert stack.count() == 0 and not window.is_modified()
+    panel.patch_box.stepUp()  # 21 -> 23 -> 25: consecutive changes of one box merge into one step
+    panel.patch_box.stepUp()
+    assert settings[PARAMETERS_KEY]["patch"] == 25 and stack.count() == 1
+    assert stack.text(0) == "Fine-tune patch: 25" and window.is_modified()
+    panel.search_box.setValue(30)  # another box: another step
+    panel.threshold_box.setValue(0.85)
+    panel.enabled_box.setChecked(True)
+    assert stack.count() == 4 and stack.text(3) == "Fine-tune on"
+    assert window.act_fine_tune.isChecked()
+
+    window.act_undo.trigger()  # off again: box, action and project
+    assert settings.get(ENABLED_KEY) is False or ENABLED_KEY not in settings
+    assert not panel.enabled_box.isChecked() and not window.act_fine_tune.isChecked()
+    window.act_undo.trigger()
+    assert panel.threshold_box.value() == pytest.approx(0.7) and settings[PARAMETERS_KEY]["threshold"] == 0.7
+    window.act_undo.trigger()
+    assert panel.search_box.value() == 15 and panel.patch_box.value() == 25
+    window.act_undo.trigger()  # the merged step: straight back to 21, no setting left
+    assert panel.patch_box.value() == 21 and PARAMETERS_KEY not in settings and not window.is_modified()
+
+    for _ in range(4):
+        window.act_redo.trigger()
+    assert (panel.patch_box.value(), panel.search_box.value()) == (25, 30)
+    assert panel.threshold_box.value() == pytest.approx(0.85) and panel.enabled_box.isChecked()
+    assert settings[PARAMETERS_KEY] == {"patch": 25, "search": 30, "threshold": 0.85} and settings[ENABLED_KEY]
+
+    panel.search_box.setValue(31)  # a change back to where it started leaves no step
+    panel.search_box.setValue(30)
+    assert stack.count() == 4 and settings[PARAMETERS_KEY]["search"] == 30

@@ -165,3 +165,26 @@ def test_object_coordinates_section_names_control_and_check(qtbot):
     panel.show_solution(solve_project(_paper_with_control({"1", "4", "5"})))
     text = panel.view.toPlainText()
     assert "at least 5 control points" in text and "nan" not in text.lower()
+
+
+def test_mis_click_note_in_place_of_suspicious_points(panel):
+    from apdesk.matching.outliers import NOT_ENOUGH_REDUNDANCY, flag_large_residuals
+
+    rng = np.random.default_rng(4)
+    left = rng.uniform(50, 950, (10, 2))
+    right = left - np.column_stack([rng.uniform(20, 80, 10), rng.uniform(-3, 3, 10)])
+    s = solve(left, right, 10)
+    assert s, s.error_message
+    flags = flag_large_residuals(left, right)
+    assert not flags.checked and flags.reason.startswith(NOT_ENOUGH_REDUNDANCY)
+    panel.show_solution(s, check_note=flags.reason)
+    text = panel.text()
+    assert "Mis-click check: Not enough redundancy to check for mis-clicks (10 points, 12 needed)" in text
+    assert "Suspicious points" not in text
+    assert text.index("Mis-click check") < text.index("Correlation")  # where the flags would be
+    panel.show_solution(s, suspicious=[("7", 4.256)], threshold=2.5, check_note="")
+    text = panel.text()
+    assert "Suspicious points: 7 (4.26 px)" in text and "Mis-click check" not in text
+    assert "studentised residual above the 1 % limit (for a point of low leverage: a residual above 2.50 px)" in text
+    panel.show_solution(s)  # no note, no flags: neither line
+    assert "Mis-click check" not in panel.text() and "Suspicious points" not in panel.text()

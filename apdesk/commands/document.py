@@ -64,7 +64,7 @@ class SetSettingCommand(QUndoCommand):
     def __init__(self, project: Project, key: str, value: Any, text: str | None = None) -> None:
         self.project = project
         self.key = key
-        self.old = copy.deepcopy(project.settings.get(key, self._MISSING))
+        self.old = copy.deepcopy(project.settings.get(key, self._MISSING), {id(self._MISSING): self._MISSING})
         self.new = copy.deepcopy(value)
         super().__init__(text or f"Set {key}")
 

@@ -53,6 +53,8 @@ MEASURED_DECIMALS = 3
 PROJECT_SUFFIX = ".apdesk.json"
 #: Project settings of the scanner resolution (display only: coordinates in mm).
 SCANNER_KEYS = ("pixel_size_um", "scan_dpi")
+#: The Fine-tune dock's settings (undo steps, apdesk.qt.refine_ui); the solve does not use them.
+REFINE_KEYS = ("refine_by_correlation", "refine_parameters")
 #: A solve slower than this (ms) moves to a worker thread.
 SOLVE_IN_GUI_MS = 5.0
 #: Photograph formats whose size :func:`apdesk.io.images.image_size` reads from the header.
@@ -580,7 +582,7 @@ class MainWindow(QMainWindow):
                 detach()
             old.deleteLater()
         panel_cls = _optional("apdesk.qt.refine_ui", "RefinePanel")
-        self.refine_panel = panel_cls(self.project) if panel_cls is not None else None
+        self.refine_panel = panel_cls(self.project, self.undo_stack) if panel_cls is not None else None
         self.act_fine_tune.setEnabled(self.refine_panel is not None)
         if self.refine_panel is not None:
             self.refine_panel.enabled_box.toggled.connect(self._sync_fine_tune_action)
@@ -645,6 +647,8 @@ class MainWindow(QMainWindow):
         self._load_side(side)
 
     def _on_settings_changed(self, key: str) -> None:
+        if key in REFINE_KEYS:
+            return  # undo steps (the undo stack tracks modified); the solve does not use them
         if key not in SCANNER_KEYS:  # the scanner resolution is an undo step; others are not (yet)
             self._set_dirty()
         if key in SCANNER_KEYS:
@@ -732,7 +736,8 @@ class MainWindow(QMainWindow):
                 model = getattr(self._table, "source_model", None)
                 if callable(getattr(model, "suspicious_points", None)):
                     self._results.show_solution(solution, n_points, suspicious=self.suspicious_points(),
-                                                threshold=getattr(model, "large_threshold", None))
+                                                threshold=getattr(model, "large_threshold", None),
+                                                check_note=getattr(model, "check_note", "") or "")
                 else:
                     self._results.show_solution(solution, n_points)
         self.refresh_overlays()

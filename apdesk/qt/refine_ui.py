@@ -9,6 +9,11 @@ Settings (saved with the project):
 ``project.settings["refine_by_correlation"]`` — bool, fine-tune on/off;
 ``project.settings["refine_parameters"]`` — ``{"patch", "search", "threshold"}``.
 
+With the main window's undo stack each change is one undo step
+(:class:`~apdesk.commands.document.SetSettingCommand`; consecutive changes of the same
+spin box merge into one), and the panel follows undo/redo through the project's
+``settings_changed`` event.
+
 Signals
 -------
 RefinePanel.settings_changed(dict)
@@ -22,8 +27,10 @@ from typing import Any, Mapping
 
 import numpy as np
 from PySide6.QtCore import Signal
+from PySide6.QtGui import QUndoCommand, QUndoStack
 from PySide6.QtWidgets import QCheckBox, QDoubleSpinBox, QFormLayout, QLabel, QSpinBox, QWidget
 
+from apdesk.commands.document import SetSettingCommand
 from apdesk.core.epipoles import epipolar_line_pixels
 from apdesk.matching.ncc import RefineResult, refine_by_correlation
 from apdesk.project.model import Project
@@ -138,14 +145,60 @@ def refine_partner(window: Any, anchor_side: str, anchor_xy, side: str, click_xy
     return result
 
 
+#: Undo-history labels of the fine-tune parameters.
+_PARAMETER_LABELS = {"patch": "Fine-tune patch", "search": "Fine-tune search radius",
+                     "threshold": "Fine-tune min. coefficient"}
+#: QUndoCommand ids: consecutive changes of one parameter merge into one step.
+_PARAMETER_IDS = {"patch": 0x5EF1, "search": 0x5EF2, "threshold": 0x5EF3}
+
+
+class _SetRefineParameterCommand(SetSettingCommand):
+    """Set ``refine_parameters`` after one spin box changed; repeats of that box merge.
+
+    Parameters
+    ----------
+    project : Project
+    value : dict
+        The new ``{"patch", "search", "threshold"}``.
+    field : {"patch", "search", "threshold"}
+        The parameter that changed (the label and the merge id).
+    """
+
+    def __init__(self, project: Project, value: dict[str, Any], field: str) -> None:
+        self.field = field
+        super().__init__(project, PARAMETERS_KEY, value, f"{_PARAMETER_LABELS[field]}: {value[field]}")
+
+    def id(self) -> int:  # noqa: A003 (Qt override)
+        return _PARAMETER_IDS[self.field]
+
+    def mergeWith(self, other: QUndoCommand) -> bool:  # noqa: N802 (Qt override)
+        if not isinstance(other, _SetRefineParameterCommand) or other.field != self.field:
+            return False
+        self.new = other.new
+        self.setText(other.text())
+        self.setObsolete(self.new == self.old)  # back where it started: no step at all
+        return True
+
+
 class RefinePanel(QWidget):
-    """The fine-tune options (stored in the project) and the last coefficient."""
+    """The fine-tune options (stored in the project) and the last coefficient.
+
+    Parameters
+    ----------
+    project : Project
+    undo_stack : QUndoStack, optional
+        Where each change becomes one undo step; without it the project is set directly.
+    parent : QWidget, optional
+    """
 
     settings_changed = Signal(dict)
 
-    def __init__(self, project: Project, parent: QWidget | None = None) -> None:
+    def __init__(self, project: Project, undo_stack: QUndoStack | None = None,
+                 parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.project = project
+        self.undo_stack = undo_stack
+        self._loading = False
         self.enabled_box = QCheckBox("Fine-tune clicks by correlation")
         self.enabled_box.setToolTip("After a click in the second image, move it to the best match of the "
                                     "first image's patch (along the epipolar line once solved)")
@@ -170,8 +223,8 @@ class RefinePanel(QWidget):
         form.addRow("Last", self.result_label)
         self._load()
         for box in (self.patch_box, self.search_box, self.threshold_box):
-            box.valueChanged.connect(self._store)
-        self.enabled_box.toggled.connect(self._store)
+            box.valueChanged.connect(self._store_parameters)
+        self.enabled_box.toggled.connect(self._store_enabled)
         project.events.settings_changed.connect(self._on_setting)
 
     def settings(self) -> RefineSettings:
@@ -184,21 +237,47 @@ class RefinePanel(QWidget):
         self.result_label.setText(prefix + result.message)
 
     def _load(self) -> None:
+        # Not blockSignals: whoever follows the box (the window's Fine-tune action) hears
+        # an undo/redo; the panel's own handlers skip what they are told while loading.
         s = RefineSettings.of_project(self.project)
-        for box in (self.enabled_box, self.patch_box, self.search_box, self.threshold_box):
-            box.blockSignals(True)
-        self.enabled_box.setChecked(s.enabled)
-        self.patch_box.setValue(s.patch)
-        self.search_box.setValue(s.search)
-        self.threshold_box.setValue(s.threshold)
-        for box in (self.enabled_box, self.patch_box, self.search_box, self.threshold_box):
-            box.blockSignals(False)
+        self._loading = True
+        try:
+            self.enabled_box.setChecked(s.enabled)
+            self.patch_box.setValue(s.patch)
+            self.search_box.setValue(s.search)
+            self.threshold_box.setValue(s.threshold)
+        finally:
+            self._loading = False
 
-    def _store(self, *_: Any) -> None:
+    def _store_enabled(self, enabled: bool) -> None:
+        if self._loading:
+            return
+        enabled = bool(enabled)
+        if self.project.settings.get(ENABLED_KEY) != enabled:
+            if self.undo_stack is not None:
+                self.undo_stack.push(SetSettingCommand(self.project, ENABLED_KEY, enabled,
+                                                       "Fine-tune " + ("on" if enabled else "off")))
+            else:
+                self.project.set_setting(ENABLED_KEY, enabled)
+        self._emit_settings()
+
+    def _store_parameters(self, *_: Any) -> None:
+        if self._loading:
+            return
+        # Each write echoes to _on_setting; reloading the same values is a no-op.
+        new = self.settings().parameters()
+        old = RefineSettings.of_project(self.project).parameters()
+        changed = [field for field in new if new[field] != old[field]]
+        if not changed:
+            self._load()  # e.g. an even patch typed: the box shows the odd size in use
+        elif self.undo_stack is not None:
+            self.undo_stack.push(_SetRefineParameterCommand(self.project, new, changed[0]))
+        else:
+            self.project.set_setting(PARAMETERS_KEY, new)
+        self._emit_settings()
+
+    def _emit_settings(self) -> None:
         s = self.settings()
-        # Each echoes to _on_setting; reloading the same values is a no-op.
-        self.project.set_setting(ENABLED_KEY, s.enabled)
-        self.project.set_setting(PARAMETERS_KEY, s.parameters())
         self.settings_changed.emit({"enabled": s.enabled, **s.parameters()})
 
     def _on_setting(self, key: str) -> None:

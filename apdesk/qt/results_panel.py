@@ -24,6 +24,7 @@ from PySide6.QtCore import Qt, QUrl, Signal
 from PySide6.QtWidgets import QTextBrowser, QVBoxLayout, QWidget
 
 from apdesk.core.conventions import is_at_infinity
+from apdesk.matching.outliers import FALSE_ALARM_PROBABILITY
 
 __all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE"]
 
@@ -106,7 +107,7 @@ class ResultsPanel(QWidget):
 
     Slots
     -----
-    show_solution(solution, n_points=None, suspicious=None, threshold=None)
+    show_solution(solution, n_points=None, suspicious=None, threshold=None, check_note="")
     clear()
 
     Signals
@@ -132,6 +133,7 @@ class ResultsPanel(QWidget):
         layout.addWidget(self.view)
         self._suspicious: list[tuple[str, float]] = []
         self._threshold: float | None = None
+        self._check_note = ""
         self.clear()
 
     def _on_anchor(self, url: QUrl) -> None:
@@ -148,7 +150,7 @@ class ResultsPanel(QWidget):
 
     def show_solution(self, solution: Any, n_points: int | None = None,
                       suspicious: Sequence[tuple[str, float]] | None = None,
-                      threshold: float | None = None) -> None:
+                      threshold: float | None = None, check_note: str = "") -> None:
         """Show a :class:`StereoSolution` (``None``: nothing solved yet).
 
         Parameters
@@ -161,10 +163,17 @@ class ResultsPanel(QWidget):
             Points flagged for a large residual, with the re-fitted residual that was
             judged (the points table's :meth:`suspicious_points`), worst first.
         threshold : float, optional
-            The flag's limit in pixels.
+            The residual in pixels above which a point of low leverage is flagged
+            (the test itself is on the studentised residual, see
+            :func:`apdesk.matching.outliers.flag_large_residuals`).
+        check_note : str, optional
+            Why the mis-click check did not run (the points table's ``check_note``,
+            e.g. "not enough redundancy to check for mis-clicks (10 points, 12
+            needed)"); shown where the suspicious points would be.
         """
         self._suspicious = [(str(pid), float(r)) for pid, r in (suspicious or [])]
         self._threshold = threshold
+        self._check_note = str(check_note or "").strip()
         if n_points is None:
             n_points = _get(solution, "points_used")
         n = int(n_points) if isinstance(n_points, (int, np.integer)) else None
@@ -299,19 +308,29 @@ class ResultsPanel(QWidget):
         return head + f"<p>{html.escape(text)} (object units)</p>"
 
     def _suspicious_html(self) -> str:
-        """One line naming the flagged points (links that select them), worst first."""
+        """One line naming the flagged points (links that select them), worst first.
+
+        When the mis-click check could not run, the same place says why.
+        """
         if not self._suspicious:
-            return ""
+            if not self._check_note:
+                return ""
+            note = self._check_note[0].upper() + self._check_note[1:]
+            return (f"<p class='warn'><b>Mis-click check:</b> {html.escape(note)}<br>"
+                    "<small>No point is flagged, but a mis-click would not show: "
+                    "measure more points.</small></p>")
         items = []
         for pid, r in self._suspicious:
             value = format_number(r, 2)
             link = f"<a href='point:{quote(pid, safe='')}'>{html.escape(pid)}</a>"
             items.append(f"{link} ({value} px)" if value else link)
+        percent = format_number(100.0 * FALSE_ALARM_PROBABILITY, significant=2)
         limit = format_number(self._threshold, 2)
-        limit_text = f" above {limit} px" if limit else ""
+        limit_text = f" (for a point of low leverage: a residual above {limit} px)" if limit else ""
         return (f"<p class='bad'><b>Suspicious points:</b> {', '.join(items)}<br>"
-                f"<small>residual{limit_text} against the correlation of the other points — "
-                "a mis-click? Re-measure, or make it a check point (Ctrl+K).</small></p>")
+                f"<small>studentised residual above the {percent} % limit{limit_text}, against the "
+                "correlation of the other points — a mis-click? Re-measure, or make it a check point "
+                "(Ctrl+K).</small></p>")
 
     @staticmethod
     def _matrix_html(symbol: str, M: np.ndarray | None, caption: str) -> str:
