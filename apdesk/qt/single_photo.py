@@ -18,7 +18,7 @@ photograph at once:
 
 Camera, side and points are kept in the project's ``"single_photo"`` section (saved with the
 project file, see :mod:`apdesk.io.project_file`). Every edit is one
-:class:`SinglePhotoEditCommand` on the workspace's undo stack, so the workspace knows the
+:class:`~apdesk.commands.single_photo.SinglePhotoEditCommand` on the workspace's undo stack, so the workspace knows the
 project is modified and Undo/Redo (Ctrl+Z, Ctrl+Shift+Z in either window) take edits back;
 opening the tool is no edit. A drag is one step, consecutive camera edits merge.
 
@@ -34,7 +34,6 @@ oriented(object)
 
 from __future__ import annotations
 
-import copy
 import math
 import textwrap
 from contextlib import contextmanager
@@ -45,11 +44,12 @@ from typing import Iterator
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtGui import QColor, QFont, QKeySequence, QUndoCommand, QUndoStack
+from PySide6.QtGui import QColor, QFont, QKeySequence, QUndoStack
 from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QHeaderView, QLabel,
                                QMainWindow, QMessageBox, QPlainTextEdit, QPushButton, QSplitter, QTableWidget,
                                QTableWidgetItem, QVBoxLayout, QWidget)
 
+from apdesk.commands.single_photo import SINGLE_PHOTO_SECTION, SinglePhotoEditCommand
 from apdesk.core.conventions import film_from_pixels, pixel_line_from_film_line, pixel_offsets_from_film
 from apdesk.core.projectivity import line_segment_in_rectangle
 from apdesk.core.resection import PhotographOrientation, orient_photograph, scheimpflug_line_on_plane
@@ -423,7 +423,7 @@ class SinglePhotoWindow(QMainWindow):
                 QMessageBox.warning(self, "apdesk", exc.message)
 
     # ---------------------------------------------------------------- persistence
-    SECTION = "single_photo"
+    SECTION = SINGLE_PHOTO_SECTION
 
     def _project(self):
         return getattr(self.main_window, "project", None)
@@ -784,76 +784,6 @@ class SinglePhotoWindow(QMainWindow):
             note = self.scale_note.text()
             self.scale_note.setText((note + "   |   " if note else "") + "dashed yellow: vanishing line of the control plane")
         self.horizon_visible = segment is not None
-
-
-def describe_edit(old: dict | None, new: dict) -> tuple[str, str | None]:
-    """Undo text of a change of the single-photo state, and a merge key (camera edits merge)."""
-    if old is None:
-        return "Single photograph: start", None
-    if old.get("side") != new.get("side"):
-        return f"Single photograph: {new.get('side')} photograph", None
-    camera = ("focal_mm", "pixel_size_mm", "principal_point_px")
-    if any(old.get(k) != new.get(k) for k in camera):
-        return "Single photograph: camera", "camera"
-    before = {p["id"]: p for p in old.get("points", [])}
-    after = {p["id"]: p for p in new.get("points", [])}
-    added = [i for i in after if i not in before]
-    removed = [i for i in before if i not in after]
-    if len(added) == 1 and not removed:
-        return f"Single photograph: measure {added[0]}", None
-    if len(removed) == 1 and not added:
-        return f"Single photograph: remove {removed[0]}", None
-    if len(added) == 1 and len(removed) == 1:
-        return f"Single photograph: rename {removed[0]} -> {added[0]}", None
-    changed = [i for i in after if i in before and before[i] != after[i]]
-    if len(changed) == 1 and not added and not removed:
-        what = "move" if before[changed[0]]["xy"] != after[changed[0]]["xy"] else "object coordinates of"
-        return f"Single photograph: {what} {changed[0]}", None
-    return "Single photograph: control points", None
-
-
-class SinglePhotoEditCommand(QUndoCommand):
-    """One edit of the project's ``"single_photo"`` section, on the workspace's undo stack.
-
-    Holds the section before and after (plain JSON data); ``redo``/``undo`` put one of
-    them into the project and, except on the first ``redo`` (the window already shows
-    it), into the window. Consecutive camera edits of one window merge into one step.
-    """
-
-    MERGE_ID = 0x53504854  # "SPHT"
-
-    def __init__(self, window: "SinglePhotoWindow", project, old: dict | None, new: dict) -> None:
-        text, self.merge_key = describe_edit(old, new)
-        super().__init__(text)
-        self.window, self.project = window, project
-        self.old, self.new = copy.deepcopy(old), copy.deepcopy(new)
-        self._first = True
-
-    def id(self) -> int:  # Qt override
-        return self.MERGE_ID if self.merge_key else -1
-
-    def mergeWith(self, other) -> bool:  # Qt override
-        if not isinstance(other, SinglePhotoEditCommand) or other.merge_key != self.merge_key \
-                or other.window is not self.window or other.project is not self.project:
-            return False
-        self.new = other.new
-        return True
-
-    def redo(self) -> None:  # Qt override
-        self._put(self.new, show=not self._first)
-        self._first = False
-
-    def undo(self) -> None:  # Qt override
-        self._put(self.old, show=True)
-
-    def _put(self, state: dict | None, show: bool) -> None:
-        sections = self.project.extra_sections
-        if state is None:
-            sections.pop(SinglePhotoWindow.SECTION, None)
-        else:
-            sections[SinglePhotoWindow.SECTION] = copy.deepcopy(state)
-        if show and self.window._project() is self.project:
-            self.window.apply_state(state)
 
 
 class _Blocked:
