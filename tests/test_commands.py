@@ -267,3 +267,21 @@ def test_undo_history_dock_jumps_to_a_step(qtbot, project):
     dock.undo_view.setCurrentIndex(model.index(0, 0))  # back to the start
     assert project.point("12").left == (100.5, 200.25) and stack.index() == 0
     assert dock.undo_stack is stack
+
+
+def test_set_setting_undo_of_a_new_key_removes_it_and_the_project_still_saves(tmp_path):
+    import json
+
+    from apdesk.commands.document import SetSettingCommand
+    from apdesk.io.project_file import save_project
+
+    project = Project()
+    stack = QUndoStack()
+    stack.push(SetSettingCommand(project, "pixel_size_um", 12.5))
+    assert project.settings["pixel_size_um"] == 12.5
+    stack.undo()
+    assert "pixel_size_um" not in project.settings  # not a leftover marker object
+    save_project(project, tmp_path / "p.apdesk.json")
+    assert json.loads((tmp_path / "p.apdesk.json").read_text())["settings"] == {}
+    stack.redo()
+    assert project.settings["pixel_size_um"] == 12.5
