@@ -18,8 +18,9 @@ The header is optional: a first row whose coordinate fields are all non-numeric 
 as the header and must name the columns in this order (case is ignored, since ``x`` and
 ``X`` differ only by case). A first row mixing numbers and text is a data row with a bad
 number, so a typo is never dropped silently. The reader shares the lexical rules of
-:mod:`apdesk.io.points_csv` (UTF-8 with optional BOM, CRLF, white space around fields,
-blank lines and ``#`` comment lines skipped, RFC 4180 quoting within a line).
+:mod:`apdesk.io.points_csv` (both use :mod:`apdesk.io.csv_common`: UTF-8 with optional BOM,
+CRLF, white space around fields, blank lines and ``#`` comment lines skipped, RFC 4180
+quoting within a line).
 
 Errors raise :class:`apdesk.io.FormatError` whose message starts with the file and
 names the line and column, e.g. ``ctl.csv: line 7, column y: 'abc' is not a number``.
@@ -36,9 +37,9 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from apdesk.io.atomic import write_text_atomic
+from apdesk.io.csv_common import (content_lines, format_csv_number, parse_csv_number, quote_field, read_csv_text,
+                                  split_csv_row)
 from apdesk.io.errors import FormatError
-# The point CSV's lexical rules, so both hand-written formats read alike.
-from apdesk.io.points_csv import _content_lines, _format_number, _number, _quote, _read_text, _split
 
 RESECTION_COLUMNS = ("x", "y", "X", "Y", "Z")
 PLANE_COLUMNS = ("x", "y", "X", "Y")
@@ -94,7 +95,7 @@ def _is_header(fields: list[str]) -> bool:
         if not field:
             return False
         try:
-            if _number(field, 0, "") is not None:
+            if parse_csv_number(field, 0, "") is not None:
                 return False
         except FormatError:
             pass
@@ -131,14 +132,14 @@ def read_control_csv(path: str | os.PathLike,
     layouts = [tuple(columns)] if isinstance(columns[0], str) else [tuple(c) for c in columns]
     expected = " or ".join(_layout_text(c) for c in layouts)
     with _in_file(path):
-        lines = iter(_content_lines(_read_text(path)))
+        lines = iter(content_lines(read_csv_text(path)))
         ids: list[str] = []
         rows: list[list[float]] = []
         numbers: list[int] = []
         id_lines: dict[str, int] = {}
         layout: tuple[str, ...] | None = None
         for number, line in lines:
-            fields = _split(line, number)
+            fields = split_csv_row(line, number)
             if layout is None:
                 layout = next((c for c in layouts if len(fields) == 1 + len(c)), None)
                 if layout is None:
@@ -159,7 +160,7 @@ def read_control_csv(path: str | os.PathLike,
                                                   f"{id_lines[pid]}", number, "id")
             values = []
             for name, text in zip(layout, fields[1:]):
-                value = _number(text, number, name)
+                value = parse_csv_number(text, number, name)
                 if value is None:
                     raise FormatError("bad_number", f"line {number}, column {name}: empty (a number is needed)",
                                       number, name)
@@ -187,7 +188,7 @@ def control_csv_text(ids: Sequence[str], values: np.ndarray, columns: Sequence[s
         if pid in seen:
             raise FormatError("duplicate_id", f"point id {pid!r} appears twice")
         seen.add(pid)
-        rows.append(",".join([_quote(pid), *(_format_number(v) for v in row)]))
+        rows.append(",".join([quote_field(pid), *(format_csv_number(v) for v in row)]))
     return "\n".join(rows) + "\n"
 
 

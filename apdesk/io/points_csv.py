@@ -29,16 +29,14 @@ column, e.g. ``line 7, column left_x: 'abc' is not a number``.
 
 from __future__ import annotations
 
-import csv
-import math
 import os
-import re
 from pathlib import Path
 from typing import Iterable
 
 from apdesk.io.atomic import write_text_atomic
+from apdesk.io.csv_common import (content_lines, format_csv_number, parse_csv_number, quote_field, read_csv_text,
+                                  split_csv_row)
 from apdesk.io.errors import FormatError
-from apdesk.io.reading import read_bytes_bounded
 from apdesk.project.model import BASIC_ROLES, Point
 
 BASE_COLUMNS = ("id", "role", "left_x", "left_y", "right_x", "right_y")
@@ -46,43 +44,8 @@ OBJECT_COLUMNS = ("X", "Y", "Z")
 CHECK_COLUMN = "check"
 KNOWN_COLUMNS = BASE_COLUMNS + OBJECT_COLUMNS + (CHECK_COLUMN,)
 
-# A decimal number as people and programs write it (ASCII digits only: no '_' separators, no hex, no 'nan',
-# no Arabic-Indic or full-width digits, which float() would accept but other tools would not).
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 _TRUE = {"1", "true", "yes", "y", "x"}
 _FALSE = {"", "0", "false", "no", "n"}
-
-
-def _line_of_offset(raw: bytes, offset: int) -> int:
-    return raw.count(b"\n", 0, offset) + 1
-
-
-def _read_text(path: Path) -> str:
-    if path.is_dir():
-        raise FormatError("unreadable_file", f"{path}: is a directory, not a point file")
-    raw = read_bytes_bounded(path)
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = _line_of_offset(raw, exc.start)
-        raise FormatError("bad_encoding", f"line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})", line) from None
-
-
-def _content_lines(text: str) -> Iterable[tuple[int, str]]:
-    """(line number, line) of every line that is neither blank nor a comment."""
-    text = text.replace("\r\n", "\n").replace("\r", "\n")
-    for number, line in enumerate(text.split("\n"), start=1):
-        stripped = line.strip()
-        if stripped and not stripped.startswith("#"):
-            yield number, line
-
-
-def _split(line: str, number: int) -> list[str]:
-    try:
-        fields = next(csv.reader([line], skipinitialspace=True, strict=True))
-    except csv.Error as exc:
-        raise FormatError("bad_row", f"line {number}: not a valid CSV row ({exc})", number) from None
-    return [f.strip() for f in fields]
 
 
 def _header(fields: list[str], number: int) -> dict[str, int]:
@@ -126,18 +89,6 @@ def _header(fields: list[str], number: int) -> dict[str, int]:
     return columns
 
 
-def _number(text: str, number: int, column: str) -> float | None:
-    if text == "":
-        return None
-    if not _NUMBER.fullmatch(text):
-        raise FormatError("bad_number", f"line {number}, column {column}: {text!r} is not a number", number, column)
-    value = float(text)
-    if not math.isfinite(value):
-        raise FormatError("bad_number", f"line {number}, column {column}: {text!r} is not a finite number",
-                          number, column)
-    return value
-
-
 def _pair(values: dict[str, float | None], cx: str, cy: str, number: int) -> tuple[float, float] | None:
     x, y = values[cx], values[cy]
     if x is None and y is None:
@@ -176,7 +127,7 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
         ``half_coordinate``, ``incomplete_object``, ``bad_flag``. The message names the line.
     """
     path = Path(path)
-    lines = _content_lines(_read_text(path))
+    lines = content_lines(read_csv_text(path))
     try:
         header_number, header_line = next(iter(lines))
     except StopIteration:
@@ -185,7 +136,7 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
     if header_line.lstrip().startswith(("{", "[")):
         raise FormatError("not_a_point_csv", f"{path}: line {header_number}: this looks like a JSON file (a project?), "
                                              f"not a point CSV (header {','.join(BASE_COLUMNS)})", header_number)
-    columns = _header(_split(header_line, header_number), header_number)
+    columns = _header(split_csv_row(header_line, header_number), header_number)
     width = len(columns)
     numeric = [c for c in (BASE_COLUMNS[2:] + OBJECT_COLUMNS) if c in columns]
 
@@ -193,7 +144,7 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
     id_lines: dict[str, int] = {}
     role_lines: dict[str, tuple[int, str]] = {}
     for number, line in lines:
-        fields = _split(line, number)
+        fields = split_csv_row(line, number)
         if len(fields) > width:
             raise FormatError("bad_row", f"line {number}: {len(fields)} fields, but the header has {width}", number)
         fields += [""] * (width - len(fields))  # trailing empty fields may be omitted
@@ -218,7 +169,7 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
                                                     f"{first_id!r} on line {first_line}", number, "role")
             role_lines[role] = (number, pid)
 
-        values = {c: _number(cell[c], number, c) for c in numeric}
+        values = {c: parse_csv_number(cell[c], number, c) for c in numeric}
         left = _pair(values, "left_x", "left_y", number)
         right = _pair(values, "right_x", "right_y", number)
         xyz = None
@@ -243,18 +194,6 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
     return points
 
 
-def _quote(field: str) -> str:
-    """Quote a field when a reader would otherwise split, strip or skip it."""
-    if (any(ch in field for ch in ',"') or field != field.strip() or field.startswith("#")):
-        return '"' + field.replace('"', '""') + '"'
-    return field
-
-
-def _format_number(value: float | None) -> str:
-    # repr of a float is the shortest string that reads back to the same float
-    return "" if value is None else repr(float(value))
-
-
 def points_csv_text(points: Iterable[Point]) -> str:
     """The CSV text of ``points`` (see :func:`write_points_csv`)."""
     points = list(points)
@@ -267,11 +206,11 @@ def points_csv_text(points: Iterable[Point]) -> str:
             # the reader strips white space around every field, quoted or not: such an id would not read back
             raise FormatError("unwritable_id", f"point id {p.id!r} cannot be written to a CSV row (line break, "
                                                f"empty, or white space at its ends)")
-        fields = [_quote(p.id), p.role or ""]
+        fields = [quote_field(p.id), p.role or ""]
         for xy in (p.left, p.right):
-            fields += [_format_number(xy[0]), _format_number(xy[1])] if xy is not None else ["", ""]
+            fields += [format_csv_number(xy[0]), format_csv_number(xy[1])] if xy is not None else ["", ""]
         if with_object:
-            fields += [_format_number(v) for v in p.object_xyz] if p.object_xyz is not None else ["", "", ""]
+            fields += [format_csv_number(v) for v in p.object_xyz] if p.object_xyz is not None else ["", "", ""]
         if with_check:
             fields.append("1" if p.check else "0")
         rows.append(",".join(fields))
