@@ -128,7 +128,7 @@ def test_student_t_quantiles_match_published_tables():
     assert student_t_quantile(0.995, 30) == pytest.approx(2.750, abs=1e-3)
     assert student_t_cdf(0.0, 4) == pytest.approx(0.5)
     assert student_t_cdf(-2.571, 5) == pytest.approx(0.025, abs=1e-4)
-    scipy_stats = pytest.importorskip("scipy.stats")
+    import scipy.stats as scipy_stats  # a declared test dependency: a broken install fails, not skips
     for dof in (2, 3, 7, 12):
         for p in (0.9, 0.999, 0.99995):
             assert student_t_quantile(p, dof) == pytest.approx(scipy_stats.t.ppf(p, dof), rel=1e-9)
