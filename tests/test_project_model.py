@@ -103,3 +103,39 @@ def test_settings_set_and_remove_emit_once():
     p.remove_setting("pixel_size_um")
     p.remove_setting("pixel_size_um")  # not set: no event
     assert keys == ["pixel_size_um", "pixel_size_um"] and "pixel_size_um" not in p.settings
+
+
+def test_ids_that_would_read_as_another_basic_point_are_refused_everywhere(tmp_path):
+    p = Project()
+    p.add_point(Point("A", "G1", (0, 0), (0, 0)))
+    for call in (lambda: p.add_point(Point("G1")),                  # a tie named after basic point G1
+                 lambda: p.rename_point("A", "G2")):                # G1 named "G2"
+        with pytest.raises(ProjectError) as info:
+            call()
+        assert info.value.code == "role_name_id"
+    p.add_point(Point("G3"))
+    with pytest.raises(ProjectError) as info:
+        p.set_role("A", None) or p.add_point(Point("B", "G3"))     # role G3 while a tie is named "G3"
+    assert info.value.code == "role_name_id"
+    with pytest.raises(ProjectError) as info:
+        p.add_point(Point("x" * 65))
+    assert info.value.code == "long_id"
+    q = Project()
+    q.add_point(Point("G0", "G0"))  # a basic point named after its own role is fine
+    q.rename_point("G0", "G0")
+
+    # the point CSV goes through the same rules
+    from apdesk.io.errors import FormatError
+    from apdesk.io.points_csv import read_points_csv
+    from apdesk.project.solve import solve_points  # noqa: F401  (import path of the GUI/CLI)
+
+    csv = tmp_path / "p.csv"
+    csv.write_text("id,role,left_x,left_y,right_x,right_y\nA,G1,0,0,0,0\nG1,,1,1,1,1\n")
+    try:
+        points = read_points_csv(csv)
+    except FormatError as err:  # refused while reading, naming the id
+        assert "G1" in err.message
+    else:
+        with pytest.raises(ProjectError) as info:
+            Project().replace_points(points)
+        assert info.value.code == "role_name_id"

@@ -25,7 +25,7 @@ from typing import Any, Hashable, Iterable, Sequence
 
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
-from apdesk.project.model import BASIC_ROLES, SIDES, XY, Point, Project, ProjectError
+from apdesk.project.model import BASIC_ROLES, MAX_ID_LENGTH, SIDES, XY, Point, Project, ProjectError
 # The model's own coordinate check, so commands refuse exactly what the model refuses.
 from apdesk.project.model import validate_xy
 
@@ -69,31 +69,16 @@ def push_edit(stack: QUndoStack, make_command: Any, *args: Any, **kwargs: Any) -
     return None
 
 
-#: Longest point id accepted (they label markers and table rows).
-MAX_ID_LENGTH = 64
 
 
 def check_point_id(project: Project, new_id: str, point_id: str | None = None) -> str:
     """The stripped id ``new_id`` for point ``point_id`` (``None``: a new point), or raise.
 
-    Refuses, with a message naming the problem (:class:`ProjectError`): an empty or
-    whitespace-only id (``bad_id``), an id longer than :data:`MAX_ID_LENGTH` characters
-    (``long_id``), and an id equal to a basic-point role G0..G3 held by *another* point
-    (``role_name_id``: the markers would read "G1" for both). Duplicates are the model's
-    rule (``duplicate_id``).
+    The model's rule (:meth:`Project.check_new_id`): empty (``bad_id``), longer than
+    :data:`MAX_ID_LENGTH` (``long_id``), or a basic role G0..G3 held by another point
+    (``role_name_id``). Checked here too so that a refused edit never reaches the undo stack.
     """
-    text = str(new_id).strip()
-    if not text:
-        raise ProjectError("bad_id", "a point id must not be empty or only spaces")
-    if len(text) > MAX_ID_LENGTH:
-        raise ProjectError("long_id", f"a point id may have at most {MAX_ID_LENGTH} characters "
-                                      f"({len(text)} given)")
-    if text in BASIC_ROLES:
-        holder = project.basic_point(text)
-        if holder is not None and holder.id != point_id:
-            raise ProjectError("role_name_id", f"{text!r} is the name of basic point {text} (point "
-                                               f"{holder.id!r}); choose another id")
-    return text
+    return project.check_new_id(new_id, point_id)
 
 
 def _trial_copy(project: Project) -> Project:

@@ -30,6 +30,8 @@ from typing import Any, Callable, Iterator
 
 BASIC_ROLES = ("G0", "G1", "G2", "G3")
 SIDES = ("left", "right")
+#: Longest point id accepted (ids are labels on screen and keys in files).
+MAX_ID_LENGTH = 64
 _TRAILING_NUMBER = re.compile(r"^(.*?)(\d+)$")
 
 XY = tuple[float, float]
@@ -233,17 +235,41 @@ class Project:
             candidate += 1
         return f"{prefix}{candidate}"
 
+    def check_new_id(self, new_id: str, point_id: str | None = None) -> str:
+        """The stripped ``new_id`` for point ``point_id`` (``None``: a new point), or raise :class:`ProjectError`.
+
+        Refused: an empty id (``bad_id``), one longer than ``MAX_ID_LENGTH`` (``long_id``), and
+        the name of a basic role G0..G3 held by *another* point (``role_name_id``: both markers
+        would read "G1"). Duplicates are checked by the edits themselves (``duplicate_id``).
+        """
+        text = str(new_id).strip()
+        if not text:
+            raise ProjectError("bad_id", "a point id must not be empty or only spaces")
+        if len(text) > MAX_ID_LENGTH:
+            raise ProjectError("long_id", f"a point id may have at most {MAX_ID_LENGTH} characters ({len(text)} given)")
+        if text in BASIC_ROLES:
+            holder = self.basic_point(text)
+            if holder is not None and holder.id != point_id:
+                raise ProjectError("role_name_id", f"{text!r} is the name of basic point {text} (point "
+                                                   f"{holder.id!r}); choose another id")
+        return text
+
+    def _check_role_free_of_ids(self, role: str | None, point_id: str) -> None:
+        """A role G0..G3 may not go to a point while *another* point is named after it."""
+        if role is not None and role in self._points and role != point_id:
+            raise ProjectError("role_name_id", f"another point is named {role!r}; rename it before assigning "
+                                               f"basic point {role} to point {point_id!r}")
+
     # ---- edits (each emits one event) ---------------------------------------
     def add_point(self, point: Point, index: int | None = None) -> Point:
-        pid = str(point.id).strip()
-        if not pid:
-            raise ProjectError("bad_id", "a point id must not be empty")
+        pid = self.check_new_id(point.id, point.id if point.role == str(point.id).strip() else None)
         if pid in self._points:
             raise ProjectError("duplicate_id", f"a point with id {pid!r} exists already")
         if point.role is not None and point.role not in BASIC_ROLES:
             raise ProjectError("bad_role", f"role must be one of {', '.join(BASIC_ROLES)} or empty, got {point.role!r}")
         if point.role is not None and self.basic_point(point.role) is not None:
             raise ProjectError("duplicate_role", f"basic point {point.role} is already assigned")
+        self._check_role_free_of_ids(point.role, pid)
         point = replace(
             point,
             id=pid,
@@ -278,14 +304,14 @@ class Project:
         self.events.points_changed.emit("moved", point_id)
 
     def rename_point(self, old_id: str, new_id: str) -> None:
-        new_id = str(new_id).strip()
         p = self.point(old_id)
+        new_id = self.check_new_id(new_id, old_id)
         if new_id == old_id:
             return
-        if not new_id:
-            raise ProjectError("bad_id", "a point id must not be empty")
         if new_id in self._points:
             raise ProjectError("duplicate_id", f"a point with id {new_id!r} exists already")
+        if new_id in BASIC_ROLES and p.role is not None and p.role != new_id:
+            raise ProjectError("role_name_id", f"point {old_id!r} is basic point {p.role}; it cannot be named {new_id!r}")
         self._points = {(new_id if k == old_id else k): (replace(p, id=new_id) if k == old_id else v)
                         for k, v in self._points.items()}
         self.events.points_changed.emit("renamed", new_id)
@@ -298,6 +324,7 @@ class Project:
         holder = self.basic_point(role) if role else None
         if holder is not None and holder.id != point_id:
             raise ProjectError("duplicate_role", f"basic point {role} is already point {holder.id!r}")
+        self._check_role_free_of_ids(role, point_id)
         self._points[point_id] = replace(p, role=role)
         self.events.points_changed.emit("role", point_id)
 
