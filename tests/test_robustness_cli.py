@@ -28,6 +28,9 @@ import tifffile
 
 from apdesk.cli import main
 
+sys.path.insert(0, str(Path(__file__).parent))
+import render_scene as rs  # noqa: E402
+
 # -----------------------------------------------------------------------------------------
 # helpers
 # -----------------------------------------------------------------------------------------
@@ -109,15 +112,7 @@ def in_process(capsys, *args: str) -> tuple[int, str, str]:
     return rc, captured.out, captured.err
 
 
-def _rotation(omega: float, phi: float, kappa: float) -> np.ndarray:
-    co, so, cp, sp, ck, sk = np.cos(omega), np.sin(omega), np.cos(phi), np.sin(phi), np.cos(kappa), np.sin(kappa)
-    r1 = np.array([[1, 0, 0], [0, co, -so], [0, so, co]])
-    r2 = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    r3 = np.array([[ck, -sk, 0], [sk, ck, 0], [0, 0, 1]])
-    return r3 @ r2 @ r1
-
-
-_LOOK_DOWN = np.diag([1.0, -1.0, -1.0])
+_rotation, _LOOK_DOWN = rs.rotation, rs.LOOK_DOWN  # the test renderer's camera conventions
 
 
 def _project(K: np.ndarray, R: np.ndarray, C: np.ndarray, X: np.ndarray) -> np.ndarray:
