@@ -1,4 +1,4 @@
-"""Seeded evaluation of the mis-click flags (`apdesk.matching.outliers.flag_large_residuals`): the first,
+"""Seeded evaluation of the mis-click flags (`apdesk.core.misclick.flag_large_residuals`): the first,
 leave-one-out rule (commit 0766b6a) against the current one, in one run.  Run from the repository root:
     git show 0766b6a:apdesk/matching/outliers.py > /tmp/gf_old_outliers.py
     python bench/bench_misclick_check.py [TRIALS]
@@ -12,7 +12,7 @@ import numpy as np
 
 from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
 from apdesk.io.points_csv import read_points_csv
-from apdesk.matching.outliers import flag_large_residuals as new_rule
+from apdesk.core.misclick import flag_large_residuals as new_rule
 
 spec = importlib.util.spec_from_file_location("old_outliers", "/tmp/gf_old_outliers.py")
 old = importlib.util.module_from_spec(spec)

@@ -171,7 +171,7 @@ def _solve_csv(qtbot, win, path, n=None):
 def test_misclick_flags_on_the_user_test_sets(qtbot, make_main_window):
     from pathlib import Path
 
-    from apdesk.matching.outliers import NOT_ENOUGH_REDUNDANCY
+    from apdesk.core.misclick import NOT_ENOUGH_REDUNDANCY
 
     fixtures = Path(__file__).parent / "fixtures" / "usertest"
     win = make_main_window(persistent=False)

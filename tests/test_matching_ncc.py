@@ -9,7 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from apdesk.matching import flag_large_residuals, large_residual_mask, refine_by_correlation, robust_sigma
+from apdesk.core.misclick import flag_large_residuals, large_residual_mask, robust_sigma
+from apdesk.matching import refine_by_correlation
 
 
 def texture(h, w, warp=None, seed=1, waves=40):

@@ -168,7 +168,7 @@ def test_object_coordinates_section_names_control_and_check(qtbot):
 
 
 def test_mis_click_note_in_place_of_suspicious_points(panel):
-    from apdesk.matching.outliers import NOT_ENOUGH_REDUNDANCY, flag_large_residuals
+    from apdesk.core.misclick import NOT_ENOUGH_REDUNDANCY, flag_large_residuals
 
     rng = np.random.default_rng(4)
     left = rng.uniform(50, 950, (10, 2))

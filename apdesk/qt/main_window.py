@@ -37,7 +37,7 @@ from PySide6.QtWidgets import (QDockWidget, QFileDialog, QInputDialog, QLabel, Q
 from apdesk.commands.document import SetImageCommand, SetSettingCommand
 from apdesk.commands.points import (AddPointCommand, MovePointCommand, RemovePointCommand, RenamePointCommand,
                                     SetCheckCommand, new_drag_id, push_edit)
-from apdesk.matching.outliers import MIN_POINTS_TO_CHECK, NOT_ENOUGH_REDUNDANCY
+from apdesk.core.misclick import MIN_POINTS_TO_CHECK, NOT_ENOUGH_REDUNDANCY
 from apdesk.project.model import SIDES, Point, Project
 from apdesk.qt import settings as prefs
 from apdesk.qt.image_pane import ImagePane, is_image_file

@@ -39,7 +39,7 @@ from apdesk.commands.points import (
     SetRoleCommand,
     push_edit,
 )
-from apdesk.matching.outliers import flag_large_residuals
+from apdesk.core.misclick import flag_large_residuals
 from apdesk.project.model import BASIC_ROLES, Point, Project
 from apdesk.qt.overlays import COLORS as MARKER_COLORS
 from apdesk.qt.results_panel import format_number

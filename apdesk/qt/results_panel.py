@@ -24,7 +24,7 @@ from PySide6.QtCore import Qt, QUrl, Signal
 from PySide6.QtWidgets import QTextBrowser, QVBoxLayout, QWidget
 
 from apdesk.core.conventions import is_at_infinity
-from apdesk.matching.outliers import FALSE_ALARM_PROBABILITY
+from apdesk.core.misclick import FALSE_ALARM_PROBABILITY
 
 __all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE"]
 

@@ -1,6 +1,6 @@
-"""The robust rules that flag large residuals (a mis-click stands out at once).
+"""The mis-click check: the robust rules that flag large residuals (a mis-click stands out at once).
 
-Pure numpy (and :mod:`apdesk.core`). :func:`large_residual_mask` is the plain rule on
+Pure numpy (and :mod:`apdesk.core.correlation`). :func:`large_residual_mask` is the plain rule on
 given residuals; :func:`flag_large_residuals` applies it by backward elimination on
 the epipolar residuals of pixel correspondences (what the points table shows).
 """
@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
 
 #: 1 / Φ⁻¹(3/4): turns the median of |e| into σ for normally distributed e.
 MAD_TO_SIGMA = 1.4826
@@ -351,8 +353,6 @@ def student_t_cdf(t: float, dof: int) -> float:
 
 def _fit_residuals(a: np.ndarray, b: np.ndarray, use: np.ndarray) -> np.ndarray | None:
     """``max(d_left, d_right)`` of all points against F fitted on ``use``; None if degenerate."""
-    from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
-
     try:
         F = fundamental_from_pixels(a[use], b[use])
     except ValueError:

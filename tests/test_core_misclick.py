@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from apdesk.io.points_csv import read_points_csv
-from apdesk.matching.outliers import (MIN_POINTS_TO_CHECK, NOT_ENOUGH_REDUNDANCY, flag_large_residuals,
-                                      student_t_cdf, student_t_quantile)
+from apdesk.core.misclick import (MIN_POINTS_TO_CHECK, NOT_ENOUGH_REDUNDANCY, flag_large_residuals,
+                                 student_t_cdf, student_t_quantile)
 
 USERTEST = Path(__file__).parent / "fixtures" / "usertest"
 MERTON = Path(__file__).resolve().parents[1] / "resources" / "merton" / "merton_points.csv"
