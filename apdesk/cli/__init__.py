@@ -3,27 +3,35 @@
 ``apdesk [PROJECT] [--demo] [--screenshot PNG] [--select ID]`` opens the workspace;
 ``apdesk solve|export|resect|rectify ...`` run headless. Each subcommand lives in
 ``apdesk/cli/<name>.py`` and provides ``register(subparsers)`` and ``run(args) -> int``.
+
+Exit codes (see :mod:`apdesk.cli._common`): 0 success; 2 bad input — every
+:class:`apdesk.errors.ApdeskError`, one line on stderr or, with ``--json``, one
+``{"ok": false, "error": {"code", "message"}}`` object; 3 an internal error (a bug): one line
+saying where the log with the traceback is (``"code": "internal_error"`` with ``--json``);
+130 interrupted or cancelled.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
 from apdesk import __version__
-from apdesk.cli._common import EXIT_BAD_INPUT, fail
+from apdesk.cli import export, rectify, resect, solve
+from apdesk.cli._common import fail, report_internal_error
+from apdesk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, ApdeskError, Cancelled
 
-SUBCOMMANDS = ("solve", "export", "resect", "rectify")
+#: The headless subcommands, in the order ``--help`` lists them.
+SUBCOMMAND_MODULES = {"solve": solve, "export": export, "resect": resect, "rectify": rectify}
+SUBCOMMANDS = tuple(SUBCOMMAND_MODULES)
 
 
-class ArgumentError(Exception):
-    """argparse found the command line malformed (reported once, by :func:`main`)."""
+class ArgumentError(ApdeskError):
+    """argparse found the command line malformed (reported once, by :func:`main`, code ``"bad_arguments"``)."""
 
     def __init__(self, parser: argparse.ArgumentParser, message: str):
-        super().__init__(message)
+        super().__init__("bad_arguments", message)
         self.parser = parser
-        self.message = message
 
 
 class _Parser(argparse.ArgumentParser):
@@ -40,13 +48,7 @@ def _subcommand_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="apdesk", description="Algebro-projective photogrammetry workspace")
     parser.add_argument("--version", action="version", version=f"apdesk {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(f"apdesk.cli.{name}")
-        except ModuleNotFoundError as exc:  # a subcommand not built (yet) in this checkout
-            if exc.name == f"apdesk.cli.{name}":
-                continue
-            raise
+    for module in SUBCOMMAND_MODULES.values():
         module.register(sub)
     return parser
 
@@ -65,9 +67,6 @@ def _gui_parser() -> argparse.ArgumentParser:
     return parser
 
 
-EXIT_INTERRUPTED = 130
-
-
 def _tolerant_streams() -> None:
     """A console that cannot show a character (an ASCII locale, a µ or ± in a report) gets an escape, not a crash."""
     for stream in (sys.stdout, sys.stderr):
@@ -80,25 +79,37 @@ def _tolerant_streams() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``apdesk`` with ``argv`` (default ``sys.argv[1:]``) and return the exit code (see the module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    as_json = "--json" in argv
     _tolerant_streams()
     try:
-        if argv and argv[0] in SUBCOMMANDS:
-            args = _subcommand_parser().parse_args(argv)
-            try:
-                return int(args.run(args) or 0)
-            except KeyboardInterrupt:
-                sys.stderr.write(f"apdesk {argv[0]}: interrupted\n")
-                return EXIT_INTERRUPTED
-        args = _gui_parser().parse_args(argv)
+        return _dispatch(argv)
     except ArgumentError as exc:
         where = exc.parser.prog.removeprefix("apdesk").strip()
-        message = f"{where}: {exc.message}" if where else exc.message
-        if "--json" not in argv:
+        if not as_json:
             exc.parser.print_usage(sys.stderr)
-        return fail("bad_arguments", message, as_json="--json" in argv)
+        return fail(exc.code, f"{where}: {exc.message}" if where else exc.message, as_json)
+    except ApdeskError as exc:
+        return fail(exc.code, exc.message, as_json)
+    except (Cancelled, KeyboardInterrupt) as exc:
+        prog = " ".join(["apdesk", *argv[:1]]) if argv and argv[0] in SUBCOMMANDS else "apdesk"
+        what = "cancelled" if isinstance(exc, Cancelled) else "interrupted"
+        if as_json:
+            return fail(what, f"{prog}: {what}", as_json, exit_code=EXIT_INTERRUPTED)
+        sys.stderr.write(f"{prog}: {what}\n")
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug: the traceback goes to a log file, never to the terminal
+        return report_internal_error(exc, argv, as_json)
+
+
+def _dispatch(argv: list[str]) -> int:
+    if argv and argv[0] in SUBCOMMANDS:
+        args = _subcommand_parser().parse_args(argv)
+        return int(args.run(args) or 0)
+    args = _gui_parser().parse_args(argv)
     try:
-        from apdesk.qt.app import run_gui
+        from apdesk.qt.app import run_gui  # the GUI entry point: the one place the command line imports Qt
     except ImportError as exc:  # Qt missing or broken: say so, no traceback
         return fail("no_gui", f"the desktop workspace cannot start: {exc}", as_json=False)
     return int(run_gui(args) or 0)

@@ -15,8 +15,8 @@ import argparse
 from pathlib import Path
 
 from apdesk.cli._common import CliError, fail, print_json
+from apdesk.errors import ApdeskError
 from apdesk.io.control_csv import PLANE_COLUMNS, read_control_csv
-from apdesk.io.errors import FormatError
 
 
 def register(subparsers) -> None:
@@ -56,7 +56,7 @@ def run(args) -> int:
             raise CliError("bad_output", str(exc)) from None
         except OSError as exc:
             raise CliError("write_failed", f"{args.out}: cannot be written ({exc.strerror or exc})") from None
-    except (CliError, FormatError) as exc:  # both carry code and message
+    except ApdeskError as exc:
         return fail(exc.code, exc.message, args.json)
     h, w = rect.image.shape[:2]
     out = {

@@ -21,8 +21,8 @@ import numpy as np
 from apdesk.cli._common import CliError, fail, print_json
 from apdesk.core.conventions import film_from_pixels, pixel_offsets_from_film
 from apdesk.core.resection import PARAMETER_NAMES, orient_photograph
+from apdesk.errors import ApdeskError
 from apdesk.io.control_csv import RESECTION_COLUMNS, read_control_csv
-from apdesk.io.errors import FormatError
 
 CONVENTIONS = (
     "film x right, y up, origin at the principal point, mm; object right-handed, Z up; "
@@ -130,7 +130,7 @@ def run(args) -> int:
             image_mm = film_from_pixels(data[:, :2], args.pixel_size, args.principal_point)
             out_pixel = args.pixel_size
         out = solve_resection(ids, image_mm, data[:, 2:5], float(args.focal))
-    except (CliError, FormatError) as exc:
+    except ApdeskError as exc:
         return fail(exc.code, exc.message, args.json)
     if not args.film:
         for item in out["residuals"] + out["eight_parameter_residuals"]:

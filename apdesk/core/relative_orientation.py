@@ -30,19 +30,15 @@ import numpy as np
 
 from apdesk.core.conventions import INFINITY_TOLERANCE, is_at_infinity
 from apdesk.core.projective import M_star_from_mu, centre_homogeneous_from_M_star
+from apdesk.errors import ApdeskError
 
 #: Default depth ratio of the gauge chosen by :func:`choose_axis_point` (the paper's
 #: example has μ ≈ 0.66–0.71).
 MU_REFERENCE = 0.7
 
 
-class RelativeOrientationError(ValueError):
+class RelativeOrientationError(ApdeskError, ValueError):
     """Relative orientation is impossible for this input; ``code`` names the reason."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
-        self.message = message
 
 
 @dataclass(frozen=True)

@@ -28,12 +28,17 @@ import os
 import sys
 from pathlib import Path
 
+from apdesk.errors import ApdeskError
+
 #: Name of the environment variable that overrides the resources directory.
 RESOURCES_ENV = "APDESK_RESOURCES"
 
 
-class ResourcesNotFound(FileNotFoundError):
-    """The demo data is not installed where apdesk looks for it."""
+class ResourcesNotFound(ApdeskError, FileNotFoundError):
+    """The demo data is not installed where apdesk looks for it (code ``"demo_not_found"``)."""
+
+    def __init__(self, message: str):
+        super().__init__("demo_not_found", message)
 
 
 def _candidates() -> list[Path]:

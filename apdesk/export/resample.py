@@ -13,6 +13,8 @@ from typing import Callable
 import cv2
 import numpy as np
 
+from apdesk.errors import Cancelled
+
 INTERPOLATIONS = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC, "lanczos": cv2.INTER_LANCZOS4}
 
 #: Output rows per strip (about 1024 rows of a 6000-pixel-wide image: a few tens of MB per strip).
@@ -27,7 +29,7 @@ TILE_COLS = 4096
 MAX_CV_SIDE = 32767
 
 
-class ExportCancelled(Exception):
+class ExportCancelled(Cancelled):
     """Raised when the cancel flag is seen between strips."""
 
 

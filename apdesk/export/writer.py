@@ -21,6 +21,7 @@ from typing import Any, Callable, Iterable
 import cv2
 import numpy as np
 
+from apdesk.errors import ApdeskError
 from apdesk.export.anaglyph import anaglyph, side_by_side
 from apdesk.export.normal_case_pair import NormalCasePair
 from apdesk.export.resample import ExportCancelled, warp_to_normal_case
@@ -33,12 +34,8 @@ IMAGE_FORMATS = ("png", "tif")
 NORMAL_CASE_JSON = "normal_case.json"
 
 
-class ExportError(Exception):
+class ExportError(ApdeskError):
     """A product could not be written (disk full, permission, bad directory); ``code`` names the class."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code, self.message = code, message
 
 
 def output_names(fmt: str = "png", with_side_by_side: bool = False, homographies_only: bool = False) -> list[str]:

@@ -7,8 +7,10 @@ column) so that a user can fix a hand-written file.
 
 from __future__ import annotations
 
+from apdesk.errors import ApdeskError
 
-class FormatError(ValueError):
+
+class FormatError(ApdeskError, ValueError):
     """A file that cannot be read or written as the format requires.
 
     Parameters
@@ -24,9 +26,7 @@ class FormatError(ValueError):
     """
 
     def __init__(self, code: str, message: str, line: int | None = None, column: str | None = None):
-        super().__init__(message)
-        self.code = code
-        self.message = message
+        super().__init__(code, message)
         self.line = line
         self.column = column
 

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
+from apdesk.errors import ApdeskError
+
 BASIC_ROLES = ("G0", "G1", "G2", "G3")
 SIDES = ("left", "right")
 #: Longest point id accepted (ids are labels on screen and keys in files).
@@ -37,16 +39,11 @@ _TRAILING_NUMBER = re.compile(r"^(.*?)(\d+)$")
 XY = tuple[float, float]
 
 
-class ProjectError(ValueError):
+class ProjectError(ApdeskError, ValueError):
     """A request the project cannot honour (duplicate id, unknown point, bad value).
 
     ``code`` is a short machine-readable name (used by the CLI's JSON errors).
     """
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
-        self.message = message
 
 
 class Signal:

@@ -2,8 +2,9 @@
 
 ``--screenshot`` renders the real main window offscreen at a fixed size
 (:data:`SCREENSHOT_SIZE`), waits until the images are loaded and the solve is shown,
-writes the PNG and exits 0 (2 with a message when it cannot). With no project it
-shows the bundled demo.
+writes the PNG and exits 0. When the workspace cannot start or render (no display, no such
+project, images that do not load) it says so in one line and returns 2, like any bad input of the
+command line. With no project it shows the bundled demo.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from apdesk.errors import EXIT_BAD_INPUT, ApdeskError, error_line
 
 #: Size of ``--screenshot`` renderings (device pixels).
 SCREENSHOT_SIZE = (1600, 1000)
@@ -24,9 +27,11 @@ DESKTOP_FILE_NAME = "apdesk"
 ICON_PATH = Path(__file__).resolve().parents[2] / "packaging" / "icons" / "apdesk.svg"
 
 
-def _error(message: str) -> int:
-    from apdesk.cli._common import fail
-    return fail("gui_error", message, as_json=False)
+class WorkspaceStartError(ApdeskError):
+    """The workspace cannot start or render its screenshot (code ``"gui_error"``)."""
+
+    def __init__(self, message: str):
+        super().__init__("gui_error", message)
 
 
 def apply_style(app) -> None:
@@ -145,17 +150,25 @@ def _no_display() -> bool:
 
 def run_gui(args: Any) -> int:
     """Entry point of ``apdesk`` without a subcommand (see the module docstring)."""
+    try:
+        return _start_workspace(args)
+    except WorkspaceStartError as exc:
+        sys.stderr.write(error_line(exc.message) + "\n")
+        return EXIT_BAD_INPUT
+
+
+def _start_workspace(args: Any) -> int:
     screenshot = getattr(args, "screenshot", None)
     if screenshot:
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
     elif _no_display():
-        return _error("no display to open the workspace on (DISPLAY / WAYLAND_DISPLAY unset); "
+        raise WorkspaceStartError("no display to open the workspace on (DISPLAY / WAYLAND_DISPLAY unset); "
                       "use --screenshot PNG for a headless rendering, or the subcommands (apdesk solve --help)")
     project_path, problem = _project_path(args)
     if problem:
-        return _error(problem)
+        raise WorkspaceStartError(problem)
     if project_path is not None and not project_path.is_file():
-        return _error(f"{project_path}: no such project file")
+        raise WorkspaceStartError(f"{project_path}: no such project file")
 
     app = make_application()
     from apdesk.qt.main_window import MainWindow
@@ -166,7 +179,7 @@ def run_gui(args: Any) -> int:
         window.setFixedSize(*SCREENSHOT_SIZE)
     if project_path is not None and not window.open_project(project_path, interactive=not screenshot):
         if screenshot:
-            return _error(f"could not open {project_path}: {window._message}")
+            raise WorkspaceStartError(f"could not open {project_path}: {window._message}")
     if project_path is None and not screenshot:
         window.offer_untitled_recovery()
     window.show()
@@ -174,7 +187,7 @@ def run_gui(args: Any) -> int:
         message = render_screenshot(window, Path(screenshot), getattr(args, "select", None))
         window.close()
         if message:
-            return _error(message)
+            raise WorkspaceStartError(message)
         print(f"wrote {screenshot}")
         return 0
     if getattr(args, "select", None):

@@ -1,0 +1,147 @@
+"""One error base class, and the command line telling bad input (exit 2) from a bug (exit 3, a log file).
+
+The bug cases run ``apdesk`` in a real subprocess with a real defect planted in a function the command calls
+(the module attribute replaced before the command line is imported): what the user sees is what a bug in the
+shipped code would show.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from apdesk.errors import ApdeskError, Cancelled
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _environment(**extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env.pop("APDESK_LOG_DIR", None)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env.update(extra)
+    return env
+
+
+def _run_with_planted_bug(argv: list[str], env: dict[str, str], where: Path) -> subprocess.CompletedProcess:
+    """``apdesk ARGV`` in a subprocess whose control-point reader raises ZeroDivisionError (a bug, not bad input)."""
+    script = where / "apdesk_with_a_bug.py"
+    script.write_text(textwrap.dedent(f"""
+        import sys
+        import apdesk.io.control_csv as control_csv
+
+        def read_control_csv(*args, **kwargs):
+            return 1 / 0  # the planted bug
+
+        control_csv.read_control_csv = read_control_csv
+        from apdesk.cli import main
+        sys.exit(main({argv!r}))
+    """))
+    return subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
+
+
+RESECT = ["resect", "--points", "control.csv", "--focal", "152", "--pixel-size", "0.012", "--principal-point", "10,10"]
+RECTIFY = ["rectify", "--image", "facade.png", "--points", "plane.csv", "--gsd", "0.01", "--out", "rect.png"]
+
+
+@pytest.mark.parametrize("argv", [RESECT, RECTIFY], ids=["resect", "rectify"])
+def test_a_bug_exits_3_with_one_line_naming_the_log(tmp_path, argv):
+    state = tmp_path / "state"
+    proc = _run_with_planted_bug(argv, _environment(XDG_STATE_HOME=str(state)), tmp_path)
+    assert proc.returncode == 3, (proc.returncode, proc.stdout, proc.stderr)
+    assert proc.stdout == ""
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr and "internal error" in lines[0]
+    logs = sorted((state / "apdesk").glob("internal-error-*.log"))
+    assert len(logs) == 1 and str(logs[0]) in lines[0]
+    text = logs[0].read_text()
+    assert "Traceback" in text and "ZeroDivisionError" in text and "the planted bug" in text
+    assert f"apdesk {' '.join(argv)}" in text
+    assert not [p for p in logs[0].parent.iterdir() if p.name.endswith(".tmp")]  # written atomically
+
+
+def test_a_bug_with_json_is_one_internal_error_object(tmp_path):
+    state = tmp_path / "state"
+    proc = _run_with_planted_bug([*RESECT, "--json"], _environment(XDG_STATE_HOME=str(state)), tmp_path)
+    assert proc.returncode == 3, (proc.stdout, proc.stderr)
+    assert proc.stderr == ""
+    obj = json.loads(proc.stdout)
+    assert proc.stdout.count("\n") == 1
+    assert obj["ok"] is False and obj["error"]["code"] == "internal_error"
+    assert "\n" not in obj["error"]["message"] and "Traceback" not in obj["error"]["message"]
+    log = Path(obj["error"]["log"])
+    assert log.parent == state / "apdesk" and "ZeroDivisionError" in log.read_text()
+
+
+def test_the_log_falls_back_to_the_temporary_directory(tmp_path):
+    blocked = tmp_path / "not-a-directory"
+    blocked.write_text("")
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    env = _environment(XDG_STATE_HOME=str(blocked), TMPDIR=str(temporary))
+    proc = _run_with_planted_bug([*RESECT, "--json"], env, tmp_path)
+    assert proc.returncode == 3, proc.stderr
+    log = Path(json.loads(proc.stdout)["error"]["log"])
+    assert log.parent == temporary / "apdesk" and "ZeroDivisionError" in log.read_text()
+
+
+def test_bad_input_is_exit_2_not_an_internal_error(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "apdesk", *RESECT, "--json"], capture_output=True, text=True,
+                          cwd=tmp_path, env=_environment(XDG_STATE_HOME=str(tmp_path / "state")), timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    obj = json.loads(proc.stdout)
+    assert obj["ok"] is False and obj["error"]["code"] == "file_not_found" and "log" not in obj["error"]
+    assert not (tmp_path / "state").exists()
+
+
+def test_any_apdesk_error_escaping_a_command_is_bad_input(monkeypatch, capsys):
+    """The entry point maps every ApdeskError (here one the subcommand does not catch itself) to exit 2."""
+    import apdesk.cli.rectify as rectify
+    from apdesk.cli import main
+    from apdesk.project.model import ProjectError
+
+    def refuse(args):
+        raise ProjectError("duplicate_id", "point 'p1' exists")
+
+    monkeypatch.setattr(rectify, "run", refuse)  # register() reads it when main builds the parser
+    assert main([*RECTIFY, "--json"]) == 2
+    assert json.loads(capsys.readouterr().out) == {"ok": False, "error": {"code": "duplicate_id",
+                                                                          "message": "point 'p1' exists"}}
+    assert main(RECTIFY) == 2
+    assert capsys.readouterr().err == "apdesk: error: point 'p1' exists\n"
+
+
+def test_a_broken_subcommand_module_fails_loudly():
+    """A subcommand that cannot be imported is an import error at start-up, not a silently missing command."""
+    script = "import sys\nsys.modules['apdesk.cli.rectify'] = None\nimport apdesk.cli\n"
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=_environment(),
+                          timeout=120)
+    assert proc.returncode != 0 and "apdesk.cli.rectify" in proc.stderr
+
+
+def test_every_error_of_the_project_shares_the_base_class():
+    from apdesk.cli._common import CliError
+    from apdesk.core.relative_orientation import RelativeOrientationError
+    from apdesk.demo.resources import ResourcesNotFound
+    from apdesk.export.resample import ExportCancelled
+    from apdesk.export.writer import ExportError
+    from apdesk.io.errors import FormatError, ImageError
+    from apdesk.project.model import ProjectError
+
+    for cls in (CliError, RelativeOrientationError, ResourcesNotFound, ExportError, FormatError, ImageError,
+                ProjectError):
+        error = cls("demo") if cls is ResourcesNotFound else cls("some_code", "one line")
+        assert isinstance(error, ApdeskError) and error.code and error.message == str(error)
+    # the standard bases callers test for stay
+    assert issubclass(FormatError, ValueError) and issubclass(ProjectError, ValueError)
+    assert issubclass(RelativeOrientationError, ValueError) and issubclass(ResourcesNotFound, FileNotFoundError)
+    # a cancel is not an error
+    assert issubclass(ExportCancelled, Cancelled) and not issubclass(ExportCancelled, ApdeskError)
+    assert ImageError("x", "m", line=3).as_dict() == {"code": "x", "message": "m"}
