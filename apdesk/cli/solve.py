@@ -14,6 +14,7 @@ import argparse
 import math
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -99,6 +100,7 @@ def parse_axis_point(text: str) -> np.ndarray:
 
 
 def _solve(args: argparse.Namespace):
+    """``(source, points, solution)``: the input named, its points (project or CSV) and their solution."""
     from apdesk.io import FormatError
     from apdesk.io.points_csv import read_points_csv
     from apdesk.io.project_file import load_project
@@ -117,28 +119,34 @@ def _solve(args: argparse.Namespace):
             solution = solve_points(points, axis_point=axis_point, full_diagnosis=True)
         else:
             project = load_project(source)
+            points = project.points
             solution = solve_project(project, axis_point=axis_point, full_diagnosis=True)
     except FormatError as exc:
         message = exc.message if str(source) in exc.message else f"{source}: {exc.message}"
         raise CliError(exc.code, message) from None
-    return source, solution
+    return source, points, solution
 
 
 def run(args: argparse.Namespace) -> int:
+    # the solve's modules are imported when it runs: every subcommand registers at start-up
+    from apdesk.project.diagnostics import misclick_check_of_points
+
     as_json = bool(getattr(args, "json", False))
     try:
-        source, solution = _solve(args)
+        source, points, solution = _solve(args)
         if not solution:
             return fail(solution.error_code, solution.error_message, as_json)
         if getattr(args, "method", "3.3") == "3.2":
             _use_normal_case_by_orientation(solution)
+        check = misclick_check_of_points(points, solution)  # the points table's rule and inputs
         if as_json:
             out = solution.to_json_dict()
             out["input"] = str(source)
-            out.update(_json_extras(solution))
+            _extend_json(out, solution, check)
             print_json(out)
         else:
-            _write_text(format_report(solution, str(source), ascii_only=not _stdout_takes_unicode()))
+            _write_text(format_report(solution, str(source), ascii_only=not _stdout_takes_unicode(),
+                                      misclick=check))
         return EXIT_OK
     except CliError as exc:
         return fail(exc.code, exc.message, as_json)
@@ -156,14 +164,84 @@ def _use_normal_case_by_orientation(solution) -> None:
         solution.warnings.append(f"normal case 3.2: {nc.error_message}")
 
 
-def _json_extras(solution) -> dict:
-    """Keys added to ``solution.to_json_dict()``: det Z and the image affine coordinates of item b (1.4.1)."""
+def _extend_json(out: dict, solution, check) -> None:
+    """Add to ``out`` (``solution.to_json_dict()``) what the readable report prints beyond it.
+
+    ``det_Z`` and ``image_affine`` (item b, 1.4.1), ``epipoles_closed_form`` (2.2.6/2.2.7),
+    ``model_to_object_affine`` (item e: M̄ → M and y, 1.5), ``misclick_check`` (the points
+    table's rule) and, inside ``normal_case``, ``Z_N``, ``A_left``, ``A_right``, the ``u_N`` and
+    display table (``points``, ``display``) and the bundles of the normal case (3.3.8-3.3.9 for
+    3.3; ``uN3_*``, ``mu_N*``, ``w_left`` for 3.2). Full precision; nothing is ever NaN
+    (a value at infinity is ``null``).
+    """
+    from apdesk.core.epipoles import epipoles_closed_form
+
     def pair(u, k):
         return [float(u[k, 0]), float(u[k, 1])] if np.all(np.isfinite(u[k])) else None
 
-    return {"det_Z": float(np.linalg.det(solution.Z)),
-            "image_affine": [{"id": pid, "u_left": pair(solution.u_left, k), "u_right": pair(solution.u_right, k)}
-                             for k, pid in enumerate(solution.ids)]}
+    closed_left, closed_right = epipoles_closed_form(solution.Z)
+    out.update({"det_Z": float(np.linalg.det(solution.Z)),
+                "image_affine": [{"id": pid, "u_left": pair(solution.u_left, k), "u_right": pair(solution.u_right, k)}
+                                 for k, pid in enumerate(solution.ids)],
+                "epipoles_closed_form": {"left": _json_vector(closed_left), "right": _json_vector(closed_right)},
+                "model_to_object_affine": _object_affine_json(solution),
+                "misclick_check": check.to_json()})
+    if out.get("normal_case") is not None:
+        out["normal_case"].update(_normal_case_detail(solution, solution.normal_case))
+
+
+def _json_vector(v) -> list[float] | None:
+    """A finite vector as a list of floats, ``None`` when absent or not finite (at infinity)."""
+    if v is None:
+        return None
+    arr = np.asarray(v, dtype=float).ravel()
+    return [float(x) for x in arr] if np.all(np.isfinite(arr)) else None
+
+
+def _json_matrix(M) -> list[list[float]] | None:
+    if M is None:
+        return None
+    arr = np.asarray(M, dtype=float)
+    return [[float(x) for x in row] for row in arr] if np.all(np.isfinite(arr)) else None
+
+
+def _object_affine_json(sol) -> dict | None:
+    """Item e: the transformation M̄ → M of the model to the object affine system and the y of the points."""
+    y_of, M, fifth = _object_affine(sol)
+    if M is None:
+        return None
+    return {"M": _json_matrix(M), "scaled_to": fifth,
+            "points": [{"id": pid, "y": _json_vector(y_of.get(pid))} for pid in sol.model_ids]}
+
+
+def _normal_case_detail(sol, nc) -> dict:
+    """The keys items f-i add to the ``normal_case`` object of a successful normal case."""
+    figures = _normal_case_figures(sol, nc)
+    points = []
+    shown = iter(range(len(figures.table.parallax)))
+    for k, pid in enumerate(figures.ids):
+        row = {"id": pid, "uN_left": None, "uN_right": None, "X_left": None, "X_right": None, "d": None}
+        if figures.finite[k]:
+            j = next(shown)
+            row.update(uN_left=_json_vector(figures.uN_left[k]), uN_right=_json_vector(figures.uN_right[k]),
+                       X_left=_json_vector(figures.table.X_left[j]), X_right=_json_vector(figures.table.X_right[j]),
+                       d=float(figures.table.parallax[j]))
+        points.append(row)
+    detail = {"Z_N": _json_matrix(nc.Z_N), "A_left": _json_matrix(figures.A_left),
+              "A_right": _json_matrix(figures.A_right), "points": points,
+              "display": {"offset": DISPLAY_OFFSET, "scale": DISPLAY_SCALE, "shift": float(figures.table.shift)}}
+    if nc.method == "3.2":
+        detail.update(uN3_left=_json_vector(nc.uN3_left), uN3_right=_json_vector(nc.uN3_right),
+                      mu_N=_json_vector(nc.mu_N), mu_N_right=_json_vector(nc.mu_N_right),
+                      w_left=_json_vector(nc.w_left))
+    else:
+        bundles, error = _normal_case_bundle_model(sol, nc)
+        detail["bundles"] = None if bundles is None else {
+            "mu_left": _json_vector(bundles.mu_left), "centre_left": _json_vector(bundles.centre_left),
+            "mu_right": _json_vector(bundles.mu_right), "centre_right": _json_vector(bundles.centre_right)}
+        if bundles is None:
+            detail["bundles_error"] = error
+    return detail
 
 
 #: How the report's symbols are spelled on a console without Unicode.
@@ -259,17 +337,21 @@ def _epipole_line(name: str, w, affine_xy, pixel_xy) -> str:
     return f"  {name} = {_vec(affine_xy, 5)}{px}"
 
 
-def format_report(sol, source: str, ascii_only: bool = False) -> str:
+def format_report(sol, source: str, ascii_only: bool = False, misclick=None) -> str:
     """The human-readable report of a successful solve, in the order of the paper's section 4.
 
     Items b (image affine coordinates), c (correlation, epipoles, residuals), d (relative
     orientation), e (relative model, object coordinates) and i (normal case 3.3) or f–g (3.2,
     when ``sol.normal_case.method == "3.2"``), with the paper's symbols and equation numbers.
     ``ascii_only`` spells the symbols in ASCII (μ′ → mu', ȳ → y_bar; :data:`ASCII_SPELLING`).
+    ``misclick`` (a :class:`~apdesk.project.diagnostics.MisclickCheck`) adds its verdict under the
+    header: the suspicious points by name, with the figures the window shows.
     """
     lines: list = []
     add = lines.append
     _header(sol, source, add)
+    if misclick is not None:
+        _misclick_lines(misclick, add)
     _item_b(sol, add, lines)
     _item_c(sol, add, lines)
     _item_d(sol, add)
@@ -310,6 +392,24 @@ def _header(sol, source: str, add) -> None:
         f"G3={basic['G3']}); check points: {n_check}")
     for w in sol.warnings:  # weak-configuration findings of the diagnosis (2.3) are among them
         add(f"note: {w}")
+
+
+def _misclick_lines(check, add) -> None:
+    """The mis-click check's verdict (the window's rule): the suspicious points, or why nothing was checked."""
+    percent = f"{100.0 * check.false_alarm:g} %"
+    if check.status != "ok":
+        add(f"mis-click check: {check.reason or 'not checked'}")
+        return
+    if not check.suspicious:
+        add(f"mis-click check: no suspicious point (studentised residual limit {check.limit:.2f}, {percent} "
+            "false-alarm probability)")
+        return
+    add(f"mis-click check: suspicious point{'s' if len(check.suspicious) > 1 else ''} "
+        f"{', '.join(p.id for p in check.suspicious)} \u2014 re-measure or make a check point")
+    for p in check.suspicious:
+        residual = f"{p.residual_px:.2f} px" if math.isfinite(p.residual_px) else "far"
+        add(f"  {p.id}: {residual} off its epipolar line re-fitted without it, studentised residual "
+            f"{p.studentised:.2f} > limit {check.limit:.2f} ({percent} false-alarm probability)")
 
 
 def _roles(sol) -> dict[str, str]:
@@ -519,26 +619,46 @@ def _item_i(sol, nc, add, lines) -> None:
     _normal_case_bundles(sol, nc, add)
 
 
-def _transforms_and_table(sol, nc, add, lines) -> None:
-    """T′, T″, Z_N, A′, A″ and the table of normal-case and display coordinates (3.1–3.4)."""
+@dataclass
+class _NormalCaseFigures:
+    """What items g / i print below T′, T″: A′, A″ (3.4.1), u_N of the points and the display table."""
+
+    A_left: np.ndarray
+    A_right: np.ndarray
+    ids: list[str]
+    uN_left: np.ndarray
+    uN_right: np.ndarray
+    finite: np.ndarray
+    table: Any
+
+
+def _normal_case_figures(sol, nc) -> _NormalCaseFigures:
+    """A′, A″, ``u_N`` (3.3.1, 3.1.3) of the paired points and their display (3.4, E44) — report and JSON alike."""
     from apdesk.core.normal_case import display_table, output_affine_transform
 
-    residual = getattr(nc, "residual", 0.0)
-    fit = f", 3.3.3; Z \u221d T{PRIME}\u1d40 Z_N T{DPRIME} to {residual:.1e}" if nc.method == "3.3" else ""
-    add(f"  T{PRIME}, T{DPRIME} (3.1.2{fit}) and Z_N (3.2.1):")
-    lines += _matrices_side_by_side([(f"T{PRIME} =", nc.T_left), (f"T{DPRIME} =", nc.T_right)])
-    lines += _matrices_side_by_side([("Z_N =", nc.Z_N)])
     A_left = output_affine_transform(nc.z_N, nc.tau_left)
     A_right = output_affine_transform(nc.z_N, nc.tau_right)
-    add(f"  A{PRIME}, A{DPRIME}: affine transformations to rectangular image coordinates x = A u_N (3.4.1, the "
-        "paper's frame, E35)")
-    lines += _matrices_side_by_side([(f"A{PRIME} =", A_left), (f"A{DPRIME} =", A_right)], digits=6)
     index = {pid: k for k, pid in enumerate(sol.ids)}
     ids = [pid for pid in sol.residual_ids if pid in index]
     uN_left, uN_right, finite = _normal_case_rows(nc, sol.u_left[[index[p] for p in ids]],
                                                   sol.u_right[[index[p] for p in ids]])
     table = display_table(A_left, A_right, uN_left[finite], uN_right[finite], offset=DISPLAY_OFFSET,
                           scale=DISPLAY_SCALE)
+    return _NormalCaseFigures(A_left, A_right, ids, uN_left, uN_right, finite, table)
+
+
+def _transforms_and_table(sol, nc, add, lines) -> None:
+    """T′, T″, Z_N, A′, A″ and the table of normal-case and display coordinates (3.1–3.4)."""
+    residual = getattr(nc, "residual", 0.0)
+    fit = f", 3.3.3; Z \u221d T{PRIME}\u1d40 Z_N T{DPRIME} to {residual:.1e}" if nc.method == "3.3" else ""
+    add(f"  T{PRIME}, T{DPRIME} (3.1.2{fit}) and Z_N (3.2.1):")
+    lines += _matrices_side_by_side([(f"T{PRIME} =", nc.T_left), (f"T{DPRIME} =", nc.T_right)])
+    lines += _matrices_side_by_side([("Z_N =", nc.Z_N)])
+    figures = _normal_case_figures(sol, nc)
+    table = figures.table
+    add(f"  A{PRIME}, A{DPRIME}: affine transformations to rectangular image coordinates x = A u_N (3.4.1, the "
+        "paper's frame, E35)")
+    lines += _matrices_side_by_side([(f"A{PRIME} =", figures.A_left), (f"A{DPRIME} =", figures.A_right)], digits=6)
     add(f"  Normal-case coordinates u_N, \u03c4 u_N = T u (3.3.1, 3.1.3), and the display of 3.4 as in item i: "
         f"X = {DISPLAY_OFFSET:g} + {DISPLAY_SCALE:g} x")
     add(f"  (512 \u00d7 512 field), X{DPRIME}2 shifted by {_num(table.shift, 2)} for zero mean parallax (E44), "
@@ -547,12 +667,12 @@ def _transforms_and_table(sol, nc, add, lines) -> None:
     out = [["id", "role", f"u{PRIME}N1", f"u{PRIME}N2", f"u{DPRIME}N1", f"u{DPRIME}N2",
             f"X{PRIME}1", f"X{PRIME}2", f"X{DPRIME}1", f"X{DPRIME}2", "d"]]
     shown = iter(range(len(table.parallax)))
-    for k, pid in enumerate(ids):
-        if not finite[k]:
+    for k, pid in enumerate(figures.ids):
+        if not figures.finite[k]:
             out.append([pid, role.get(pid, ""), *["\u221e"] * 9])  # on the vanishing line of T′ or T″
             continue
         j = next(shown)
-        out.append([pid, role.get(pid, ""), *(_num(v, 8) for v in (*uN_left[k], *uN_right[k])),
+        out.append([pid, role.get(pid, ""), *(_num(v, 8) for v in (*figures.uN_left[k], *figures.uN_right[k])),
                     *(_num(v, 1) for v in (*table.X_left[j], *table.X_right[j], table.parallax[j]))])
     lines += _aligned(out, "    ", left_columns=2)
 
@@ -577,8 +697,8 @@ def _normal_case_rows(nc, u_left: np.ndarray, u_right: np.ndarray):
     return uN[0], uN[1], finite
 
 
-def _normal_case_bundles(sol, nc, add) -> None:
-    """Centres and μ of the normal-case bundles, (3.3.8)–(3.3.9), for the same y_A as item d."""
+def _normal_case_bundle_model(sol, nc):
+    """``(NormalCaseModel or None, why not)``: the normal-case bundles (3.3.8)–(3.3.9) for the y_A of item d."""
     from apdesk.core.normal_case import model_from_normal_case, normal_case_coordinates
 
     ro = sol.relative_orientation
@@ -587,10 +707,17 @@ def _normal_case_bundles(sol, nc, add) -> None:
         uN3_right = normal_case_coordinates(nc.T_right, np.asarray(ro.u3_right, dtype=float)[None])[0]
         model = model_from_normal_case(nc.z_N, uN3_left, uN3_right, np.asarray(sol.axis_point, dtype=float))
     except (ValueError, np.linalg.LinAlgError) as exc:
-        add(f"  normal-case bundles (3.3.8, 3.3.9): none \u2014 {exc}")
-        return
+        return None, str(exc)
     if not model:
-        add(f"  normal-case bundles (3.3.8, 3.3.9): none \u2014 {model.error_message}")
+        return None, model.error_message
+    return model, ""
+
+
+def _normal_case_bundles(sol, nc, add) -> None:
+    """Centres and μ of the normal-case bundles, (3.3.8)–(3.3.9), for the same y_A as item d."""
+    model, error = _normal_case_bundle_model(sol, nc)
+    if model is None:
+        add(f"  normal-case bundles (3.3.8, 3.3.9): none \u2014 {error}")
         return
     add("  Centres and projective parameters of the normal-case bundles (3.3.8, 3.3.9; same y_A):")
     add(f"  {_mu_text(MU + PRIME + 'N', model.mu_left)}")
