@@ -53,3 +53,20 @@ def test_line_contains_the_converted_points(line):
     # a point off the line stays off it, on the same side
     off = film_from_pixels(pixels_from_film([foot + np.array([l1, l2])], S, PP), S, PP)[0]
     assert np.sign(l0 + off @ np.array([l1, l2])) == np.sign(k[0] + pixels_from_film([off], S, PP)[0] @ k[1:])
+
+
+def test_one_first_and_one_last_carry_a_map_between_the_paper_and_pixel_orders():
+    from apdesk.core.conventions import ONE_LAST_FROM_ONE_FIRST as S
+    from apdesk.core.conventions import one_first, one_last
+
+    rng = np.random.default_rng(7)
+    M = rng.normal(size=(3, 3))  # a map of (1, x, y) vectors
+    H = one_last(M)  # the same map of (x, y, 1) vectors
+    v = np.array([1.0, 12.5, -3.25])
+    assert np.allclose(S @ (M @ v), H @ (S @ v))
+    assert np.allclose(H, S @ M @ S.T) and np.allclose(S.T, np.linalg.inv(S))
+    assert np.allclose(one_first(H), M) and np.allclose(one_last(one_first(H)), H)
+    M4 = rng.normal(size=(4, 4))  # the reordering holds for any size (1, x, y, z)
+    w = np.array([1.0, 2.0, 3.0, 4.0])
+    assert np.allclose(one_last(M4) @ np.roll(w, -1), np.roll(M4 @ w, -1))
+    assert np.allclose(one_first(one_last(M4)), M4)

@@ -14,7 +14,7 @@ from test_projectivity import ORDER, PAPER_M, PAPER_RELATIVE_MODEL
 
 
 def _paper_relative_model_by_the_pipeline():
-    """y_bar of every point via CORE-A's correlation, epipoles, relative orientation and intersection."""
+    """y_bar of every point via the core's correlation, epipoles, relative orientation and intersection."""
     from apdesk.core.correlation import correlation_from_eight_points
     from apdesk.core.epipoles import epipoles_from_correlation
     from apdesk.core.relative_orientation import intersect, relative_orientation

@@ -18,6 +18,12 @@ Correlation
     *last*, as in OpenCV; ``F`` here is the transpose of OpenCV's ``F`` (which maps left
     to right as ``x_rᵀ F_cv x_l = 0``).
 
+1 first and 1 last
+    The paper writes ``(1, x, y)``, OpenCV ``(x, y, 1)``. :data:`ONE_LAST_FROM_ONE_FIRST`
+    (``S``) reorders one into the other, ``(x, y, 1)ᵀ = S (1, x, y)ᵀ``; a map is carried
+    across with :func:`one_last` (``S M Sᵀ``) and back with :func:`one_first`
+    (``Sᵀ H S``) — the only place this reordering is written down.
+
 Homogeneous points at infinity
     Epipoles are kept homogeneous ``(w0, w1, w2)`` in ``(1, u1, u2)`` order; ``w0 = 0``
     means at infinity. Affine / pixel forms are ``None`` there.
@@ -42,6 +48,50 @@ import numpy as np
 #: Numeric threshold below which a homogeneous weight counts as "at infinity"
 #: (relative to the norm of the vector).
 INFINITY_TOLERANCE = 1e-12
+
+
+#: ``S`` with ``(x, y, 1)ᵀ = S (1, x, y)ᵀ``: the pixel (1-last) order from the paper's (1-first) order.
+#: Its transpose (= inverse) goes the other way.
+ONE_LAST_FROM_ONE_FIRST = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+
+def one_last(M: np.ndarray) -> np.ndarray:
+    """A projective map of 1-first vectors ``(1, x, ...)`` as the same map of 1-last vectors ``(x, ..., 1)``.
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+        The map in the paper's order (e.g. ``M*`` of Eq. 1.6.5, ``n = 3``).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        ``H`` with ``H[i, j] = M[k(i), k(j)]``, ``k = (1, ..., n-1, 0)``; for ``n = 3`` this is
+        ``S M Sᵀ`` with ``S =`` :data:`ONE_LAST_FROM_ONE_FIRST` (OpenCV's order).
+    """
+    M = np.asarray(M, dtype=float)
+    order = [*range(1, M.shape[0]), 0]
+    return M[np.ix_(order, order)]
+
+
+def one_first(H: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`one_last`: a map of 1-last vectors ``(x, ..., 1)`` in the paper's order ``(1, x, ...)``.
+
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        The map in pixel (OpenCV) order, e.g. a pixel homography.
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        ``M`` with ``M[i, j] = H[k(i), k(j)]``, ``k = (n-1, 0, ..., n-2)``; for ``n = 3``
+        ``Sᵀ H S``.
+    """
+    H = np.asarray(H, dtype=float)
+    n = H.shape[0]
+    order = [n - 1, *range(n - 1)]
+    return H[np.ix_(order, order)]
 
 
 def pixel_to_homogeneous(points_xy: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from apdesk.core.conventions import pixel_to_homogeneous
+from apdesk.core.conventions import ONE_LAST_FROM_ONE_FIRST as S_ONE_LAST, pixel_to_homogeneous
 
 #: Below this fraction of ``‖Z‖`` the element ``z10`` is "tiny" and ``Z`` keeps unit
 #: Frobenius norm instead of ``z10 = 1``.
@@ -29,8 +29,8 @@ Z10_TINY = 1e-9
 #: Basic-point image coordinates ``(u1, u2)`` of G0, G1, G2 (section 1.2, E04).
 BASIC_IMAGE_COORDINATES = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
 
-#: Permutation ``S`` with ``[x, y, 1]ᵀ = S (1, x, y)ᵀ`` (pixel vector 1-last ↔ paper 1-first).
-S_ONE_LAST = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+#: The linear solution of Z (Eq. 2.1.4 with z10 = 1) needs 8 homologous points, the basic points included.
+MIN_POINTS = 8
 
 
 def _pair(u_left, u_right, min_points: int) -> tuple[np.ndarray, np.ndarray]:
@@ -154,7 +154,7 @@ def correlation_from_eight_points(u_left, u_right, method: str = "8x8") -> np.nd
     ValueError
         Wrong shapes, non-finite input, or a singular system (critical configuration).
     """
-    a, b = _pair(u_left, u_right, 8)
+    a, b = _pair(u_left, u_right, MIN_POINTS)
     if len(a) != 8:
         raise ValueError(f"exactly 8 points are needed, got {len(a)}; use correlation_from_points")
     if method == "8x8":
@@ -230,7 +230,7 @@ def fundamental_from_pixels(xl, xr) -> np.ndarray:
         Fewer than 8 points, non-finite input, coincident points or a design matrix of
         rank < 8.
     """
-    a, b = _pair(xl, xr, 8)
+    a, b = _pair(xl, xr, MIN_POINTS)
     return fundamental_from_checked_pixels(a, b)
 
 
@@ -265,7 +265,7 @@ def correlation_from_points(u_left, u_right) -> np.ndarray:
     the affine coordinates; rank 2 enforced; scaled by :func:`scale_correlation`. For
     exact data this equals :func:`correlation_from_eight_points`.
     """
-    a, b = _pair(u_left, u_right, 8)
+    a, b = _pair(u_left, u_right, MIN_POINTS)
     Tl, Tr = hartley_normalisation(a), hartley_normalisation(b)
     # affine coordinates in 1-last order, so the same normalisation matrices apply
     Z_last = Tl.T @ _rank_two(_homogeneous_lsq(pixel_to_homogeneous(a) @ Tl.T,

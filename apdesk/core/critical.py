@@ -32,7 +32,8 @@ from itertools import combinations
 
 import numpy as np
 
-from apdesk.core.correlation import correlation_design_rows, correlation_design_rows_checked, hartley_normalisation
+from apdesk.core.correlation import (MIN_POINTS, correlation_design_rows, correlation_design_rows_checked,
+                                     hartley_normalisation)
 
 __all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure", "g3_in_basic_plane",
            "basic_point_issues", "centre_issues",
@@ -42,8 +43,6 @@ __all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure"
 CRITICAL_FIGURE = 1e-9
 #: ``σ8/σ1`` below this: weak (unstable correlation).
 WEAK_FIGURE = 1e-3
-#: The linear method needs 8 homologous points incl. the basic points.
-MIN_POINTS = 8
 #: With fewer points there is no redundancy to detect blunders.
 RECOMMENDED_POINTS = 12
 #: ``σ8/σ9`` (n ≥ 9, noisy data) below these: the eighth singular direction of the design

@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apdesk.core.conventions import one_last
+
 #: Relative size below which a homogeneous weight or a frame determinant counts as zero.
 DEGENERACY_TOLERANCE = 1e-10
 
@@ -364,14 +366,6 @@ def horizon_line_in_image_plane(a: np.ndarray, f: float) -> np.ndarray:
     """Line V' ("horizon") of E' in the focal plane z'3 = f, Eq. (1.6.4): ``f a3 + a1 z'1 + a2 z'2 = 0``."""
     _, a1, a2, a3 = np.asarray(a, float)
     return np.array([f * a3, a1, a2])
-
-
-def one_last(M_star: np.ndarray) -> np.ndarray:
-    """The same 2-D projectivity for 1-last vectors ``(x, y, 1)`` (OpenCV's order)."""
-    M_star = np.asarray(M_star, float)
-    n = M_star.shape[0]
-    order = list(range(1, n)) + [0]
-    return M_star[np.ix_(order, order)]
 
 
 def line_segment_in_rectangle(line: np.ndarray, width: float, height: float) -> np.ndarray | None:

@@ -44,7 +44,7 @@ from apdesk.core.normal_case import normal_case_direct
 BASIC_ROLES = ("G0", "G1", "G2", "G3")
 
 #: Minimum number of homologous points (basic points included) for the correlation.
-MIN_POINTS = 8
+MIN_POINTS = correlation.MIN_POINTS
 
 #: Relative triangle area (area / longest side²) below which G0, G1, G2 count as collinear.
 COLLINEAR_TOLERANCE = 1e-6

@@ -105,7 +105,7 @@ class _ImageLoadTask(QRunnable):
             self.signals.progress.emit(self.generation, percent, "preparing the display levels")
 
     def run(self) -> None:
-        from apdesk.io.images import load_image  # FORMATS
+        from apdesk.io.images import load_image
         try:
             self.signals.progress.emit(self.generation, -1, "reading and decoding the file")
             image = load_image(self.path)

@@ -78,7 +78,7 @@ class Autosaver(QObject):
         """Write the recovery file now if the project is modified; returns its path."""
         if not self._is_modified():
             return None
-        from apdesk.io.project_file import save_project  # FORMATS: atomic writer
+        from apdesk.io.project_file import save_project  # the atomic writer
         target = self.current_path()
         project = self._project()
         original_path = project.path
