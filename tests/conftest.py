@@ -100,7 +100,7 @@ def make_main_window(qtbot, isolated_settings, monkeypatch):
 
     from apdesk.qt.main_window import MainWindow
 
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
+    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question",
                         lambda *a, **k: QMessageBox.StandardButton.Discard)
     created = []
 

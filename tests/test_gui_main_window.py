@@ -149,7 +149,7 @@ def test_marker_click_selects_point_in_table(qtbot, window, stereo_scene):
     _load_points(window, stereo_scene[0][:8])
     _click(qtbot, window, "right", window.project.point("7").right)
     assert window.selected_id == "7" and window.pending is None
-    table = window._table
+    table = window.table
     if table is not None:
         assert table.selected_ids() == ["7"]
         table.point_selected.emit("3")
@@ -242,7 +242,7 @@ def test_close_with_unsaved_changes_asks(qtbot, window, stereo_scene, monkeypatc
         asked.append(args[1])
         return QMessageBox.StandardButton.Cancel
 
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question", answer)
+    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question", answer)
     assert window.close() is False
     assert asked == ["Unsaved changes"] and window.isVisible()
 
@@ -258,7 +258,7 @@ def test_autosave_and_recovery_offer(qtbot, window, stereo_scene, tmp_path, monk
     assert recovery is not None and recovery.is_file()
     assert window.project.path == path.resolve()  # the recovery copy did not become the document
     window.undo_stack.setClean()
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
+    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question",
                         lambda *a, **k: QMessageBox.StandardButton.Yes)
     assert window.open_project(path)
     assert len(window.project) == 6 and window.is_modified()
@@ -339,10 +339,10 @@ def test_window_layout_is_remembered(qtbot, isolated_settings):
 
 
 def test_slow_solves_move_to_a_worker_and_still_arrive(qtbot, window, stereo_scene, monkeypatch):
-    monkeypatch.setattr("apdesk.qt.main_window.SOLVE_IN_GUI_MS", -1.0)  # every solve counts as slow
+    monkeypatch.setattr("apdesk.qt.solve_runner.SOLVE_IN_GUI_MS", -1.0)  # every solve counts as slow
     _load_points(window, stereo_scene[0][:12])
     _wait_solved(qtbot, window)
-    assert window._solve_in_worker
+    assert window.solver.in_worker
     window.project.move_point("12", "left", (10.0, 10.0))  # a gross error, solved in the worker
     window.project.move_point("12", "left", stereo_scene[0][11].left)  # queued behind it: latest wins
     assert window.solving
@@ -378,9 +378,9 @@ def test_status_bar_shows_mm_with_a_scanner_resolution(qtbot, window):
 
 def test_untitled_recovery_is_offered_at_start(qtbot, window, stereo_scene, monkeypatch):
     _load_points(window, stereo_scene[0][:5])
-    window._set_dirty()
+    window.mark_dirty()
     assert window.autosaver.autosave() is not None
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question",
+    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question",
                         lambda *a, **k: QMessageBox.StandardButton.Yes)
     window.set_project(Project())
     assert window.offer_untitled_recovery()
@@ -425,7 +425,7 @@ def test_a_failed_solve_is_a_message_in_the_banner_not_a_dialog(qtbot, window, s
     def no_dialog(*args, **kwargs):
         raise AssertionError("no modal dialog on a failed solve")
 
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.warning", no_dialog)
+    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.warning", no_dialog)
     points = list(stereo_scene[0][:10])
     g0, g1 = points[0], points[1]
     mid = lambda a, b: ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)  # noqa: E731

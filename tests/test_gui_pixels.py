@@ -168,4 +168,5 @@ def test_epipole_is_drawn_when_in_view_and_not_at_infinity(qtbot, solved_window)
     white = (rgb[v - 12:v + 13, u - 12:u + 13] > 235).all(axis=-1)
     assert white.sum() > 10  # the white epipole ring is on screen
     win.solution.epipole_right_pixel = None  # at infinity: nothing drawn
-    assert not [m for m in win._markers_for("right") if m.kind == "epipole"]
+    win.workspace.set_solution(win.solution)  # the views hear of a solution through the workspace
+    assert not [m for m in win.panes["right"].markers.markers() if m.kind == "epipole"]

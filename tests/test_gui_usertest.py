@@ -17,7 +17,7 @@ def _window_with_points(make_main_window, stereo_scene):
     project = Project()
     project.replace_points(stereo_scene[0][:6])
     win.set_project(project)
-    win._set_dirty()
+    win.mark_dirty()
     return win
 
 
@@ -34,10 +34,10 @@ def test_file_new_asks_to_save_then_starts_an_empty_untitled_project(qtbot, make
             return button
         return ask
 
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question", answer(QMessageBox.StandardButton.Cancel))
+    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question", answer(QMessageBox.StandardButton.Cancel))
     win.act_new.trigger()
     assert asked == ["Unsaved changes"] and len(win.project) == 6  # Cancel keeps the work
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question", answer(QMessageBox.StandardButton.Discard))
+    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question", answer(QMessageBox.StandardButton.Discard))
     win.act_new.trigger()
     assert len(win.project) == 0 and win.project.path is None and not win.is_modified()
     assert win.undo_stack.count() == 0
@@ -74,7 +74,7 @@ def test_a_truncated_jpeg_leaves_the_pane_empty_with_the_reason(qtbot, make_main
 
 def test_the_banner_says_solving_while_a_worker_solve_replaces_the_figures(qtbot, make_main_window, stereo_scene,
                                                                            monkeypatch):
-    monkeypatch.setattr("apdesk.qt.main_window.SOLVE_IN_GUI_MS", -1.0)  # every solve goes to the worker
+    monkeypatch.setattr("apdesk.qt.solve_runner.SOLVE_IN_GUI_MS", -1.0)  # every solve goes to the worker
     win = make_main_window(persistent=False)
     project = Project()
     project.replace_points(stereo_scene[0][:12])
@@ -124,7 +124,7 @@ def test_an_unopenable_file_dropped_on_a_pane_keeps_the_shown_photograph(qtbot, 
                    + chunk(b"IEND", b""))
     bad.write_bytes(content)
     steps = win.undo_stack.count()
-    win._on_files_dropped_on_pane("right", [str(bad)])
+    win.on_files_dropped_on_pane("right", [str(bad)])
     qtbot.waitUntil(lambda: not win.images_loading(), timeout=5000)
     assert win.project.images["right"] == good and win.panes["right"].image_size == (80, 60)
     assert win.undo_stack.count() == steps  # nothing to undo: nothing changed
@@ -186,7 +186,7 @@ def test_misclick_flags_on_the_user_test_sets(qtbot, make_main_window):
     # 11 points: no check at all, and the banner says so instead of accusing anyone.
     banner = _solve_csv(qtbot, win, fixtures / "m12_mis.csv", n=11)
     assert win.suspicious_points() == [] and NOT_ENOUGH_REDUNDANCY in banner
-    assert win._table.source_model.check_note.startswith(NOT_ENOUGH_REDUNDANCY)
+    assert win.table.source_model.check_note.startswith(NOT_ENOUGH_REDUNDANCY)
 
 
 def test_rename_refusals_are_explained(qtbot, make_main_window, stereo_scene, monkeypatch):

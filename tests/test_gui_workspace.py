@@ -65,32 +65,32 @@ def test_results_panel_names_the_suspicious_point_and_its_link_selects_it(qtbot,
     points, bad = _mis_clicked(stereo_scene)
     _load_points(qtbot, window, points)
     assert window.solution
-    model = window._table.source_model
+    model = window.table.source_model
     refit = model.refit_residual(bad)
-    text = window._results.text()
+    text = window.results_panel.text()
     assert f"Suspicious points: {bad} ({refit:.2f} px)" in text
     assert "studentised residual above the 1 % limit" in text
     assert f"for a point of low leverage: a residual above {model.large_threshold:.2f} px" in text
     assert "Mis-click check" not in text  # the check ran
     # a click on the id in the panel selects the point (table and panes)
-    view = window._results.view
+    view = window.results_panel.view
     found = view.document().find(bad, view.document().find("Suspicious points"))
     assert not found.isNull()
     cursor = QTextCursor(found)
     cursor.setPosition(found.selectionStart() + 1)
     pos = view.cursorRect(cursor).center()
     qtbot.mouseClick(view.viewport(), Qt.MouseButton.LeftButton, pos=pos)
-    assert window.selected_id == bad and window._table.current_id() == bad
+    assert window.selected_id == bad and window.table.current_id() == bad
     # mended: the line goes away
     window.undo_stack.push(MovePointCommand(window.project, bad, "right", stereo_scene[0][9].right))
     _wait_solved(qtbot, window)
-    assert "Suspicious points" not in window._results.text()
+    assert "Suspicious points" not in window.results_panel.text()
 
 
 def test_flagged_row_shows_the_re_fitted_residual_and_the_table_reads_well(qtbot, window, stereo_scene):
     points, bad = _mis_clicked(stereo_scene)
     _load_points(qtbot, window, points)
-    table = window._table
+    table = window.table
     model = table.source_model
     row = table.proxy.mapFromSource(model.index(model.row_of(bad), 0)).row()
     flags = table.model().index(row, COL["flags"]).data()
@@ -182,13 +182,13 @@ def _write_png(path, value, size=(64, 48)):
 
 def test_opening_and_dropping_photographs_are_undo_steps(qtbot, window, monkeypatch, tmp_path):
     a, b, c = (_write_png(tmp_path / f"{n}.png", 60 + 40 * k, (64 + k, 48)) for k, n in enumerate("abc"))
-    monkeypatch.setattr("apdesk.qt.main_window.QFileDialog.getOpenFileName", lambda *a_, **k: (str(a), ""))
+    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getOpenFileName", lambda *a_, **k: (str(a), ""))
     with qtbot.waitSignal(window.images_ready, timeout=5000):
         window.act_open_left.trigger()
     assert window.panes["left"].image_size == (64, 48) and window.is_modified()
     assert window.undo_stack.text(0) == "Left photograph: a.png"
     with qtbot.waitSignal(window.images_ready, timeout=5000):
-        window._on_files_dropped_on_pane("left", [str(b), str(c)])  # what a drop of two files does
+        window.on_files_dropped_on_pane("left", [str(b), str(c)])  # what a drop of two files does
     assert window.project.images == {"left": b, "right": c} and window.undo_stack.count() == 2
     assert window.undo_stack.text(1) == "Open photographs"
     with qtbot.waitSignal(window.images_ready, timeout=5000):
@@ -321,8 +321,8 @@ def test_fine_tune_shows_its_coefficient_and_refuses_below_the_threshold(qtbot, 
 def test_point_csv_export_and_import_through_the_file_menu(qtbot, window, stereo_scene, monkeypatch, tmp_path):
     _load_points(qtbot, window, stereo_scene[0])
     path = tmp_path / "points.csv"
-    monkeypatch.setattr("apdesk.qt.main_window.QFileDialog.getSaveFileName", lambda *a, **k: (str(path), ""))
-    monkeypatch.setattr("apdesk.qt.main_window.QFileDialog.getOpenFileName", lambda *a, **k: (str(path), ""))
+    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getSaveFileName", lambda *a, **k: (str(path), ""))
+    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getOpenFileName", lambda *a, **k: (str(path), ""))
     window.act_export_csv.trigger()
     assert path.is_file() and "Exported 16 points" in window.statusBar().currentMessage()
     before = window.project.points
@@ -372,7 +372,7 @@ def test_a_crashed_session_is_offered_to_the_next_window(qtbot, make_main_window
         asked.append(text)
         return QMessageBox.StandardButton.Yes
 
-    monkeypatch.setattr("apdesk.qt.main_window.QMessageBox.question", answer)
+    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question", answer)
     second = make_main_window(persistent=True)  # a new session on the same settings
     assert second.open_project(path)
     assert asked and "pair.apdesk.json" in asked[0] and "did not close normally" in asked[0]
@@ -492,13 +492,13 @@ def test_ten_points_say_in_the_results_panel_that_mis_clicks_cannot_be_checked(q
     points, _ = stereo_scene
     _load_points(qtbot, window, points[:10])
     assert window.solution
-    note = window._table.source_model.check_note
+    note = window.table.source_model.check_note
     assert note.startswith("not enough redundancy to check for mis-clicks") and "(10 points" in note
-    text = window._results.text()
+    text = window.results_panel.text()
     assert f"Mis-click check: N{note[1:]}" in text and "Suspicious points" not in text
     _load_points(qtbot, window, points[:14])  # enough points: the check runs, the note goes
-    assert window.solution and window._table.source_model.check_note == ""
-    assert "Mis-click check" not in window._results.text()
+    assert window.solution and window.table.source_model.check_note == ""
+    assert "Mis-click check" not in window.results_panel.text()
 
 
 def test_fine_tune_parameters_are_undo_steps_and_the_dock_follows(qtbot, window):

@@ -12,6 +12,7 @@ from PySide6.QtCore import Qt
 from PySide6.QtGui import QUndoStack
 
 from apdesk.project.model import Point, Project
+from apdesk.project.workspace import Workspace
 from apdesk.qt.points_table import COL, ID_ROLE, PointsTableView, residuals_from_solution
 
 
@@ -29,7 +30,7 @@ def setup(qtbot):
         project.add_point(Point(str(k * 5 if k != 3 else 100), left=(x, y), right=(x + 3.0, y - 1.0)))
     project.add_point(Point("7", left=(1.0, 2.0)))
     stack = QUndoStack()
-    view = PointsTableView(project, stack)
+    view = PointsTableView(Workspace(project), stack)
     qtbot.addWidget(view)
     view.resize(900, 300)
     return project, stack, view
@@ -115,19 +116,19 @@ def test_residuals_shown_never_nan_and_flagged(setup):
     project, stack, view = setup
     sol = residual_solution({"5": (0.2, 0.3), "10": (0.25, 0.2), "100": (0.3, 0.35), "20": (6.5, 0.1),
                              "25": (float("nan"), 0.22)})
-    view.set_solution(sol)
+    view.source_model.workspace.set_solution(sol)
     assert column(view, COL["res_left"]) == ["0.20", "0.25", "0.30", "6.50", "", ""]
     assert "nan" not in " ".join(column(view, COL["res_left"]) + column(view, COL["res_right"])).lower()
     assert "large residual" not in column(view, COL["flags"])  # 5 points: too few to judge
-    view.set_solution(None)
+    view.source_model.workspace.set_solution(None)
     assert column(view, COL["res_left"]) == [""] * 6 and "large residual" not in column(view, COL["flags"])
-    view.set_solution(residual_solution({"5": (1.0, 1.0)}, ok=False))
+    view.source_model.workspace.set_solution(residual_solution({"5": (1.0, 1.0)}, ok=False))
     assert column(view, COL["res_left"]) == [""] * 6
 
 
 def test_sort_by_residual_is_numeric_and_ids_natural(setup):
     project, stack, view = setup
-    view.set_solution(residual_solution({"5": (10.0, 0), "10": (9.0, 0), "100": (0.5, 0), "20": (2.0, 0),
+    view.source_model.workspace.set_solution(residual_solution({"5": (10.0, 0), "10": (9.0, 0), "100": (0.5, 0), "20": (2.0, 0),
                                          "25": (100.0, 0)}))
     view.sortByColumn(COL["res_left"], Qt.SortOrder.DescendingOrder)
     assert column(view, COL["id"]) == ["25", "5", "10", "20", "100", "7"]  # unsolved last
@@ -190,19 +191,19 @@ def test_misclick_flagged_in_a_real_solve(qtbot):
     project = Project()
     project.replace_points([Point(p.id, p.role, p.left, p.right, check=p is check) for p in points])
     stack = QUndoStack()
-    view = PointsTableView(project, stack)
+    view = PointsTableView(Workspace(project), stack)
     qtbot.addWidget(view)
     model = view.source_model
     clean = solve_project(project)
     assert clean, clean.error_message
-    view.set_solution(clean)
+    view.source_model.workspace.set_solution(clean)
     assert not any(model.is_large(p.id) for p in points)  # the clean measurement: no alarm
     # A 4 px mis-click across the epipolar line of a point (along it, it is invisible).
     bad = points[20]
     a, b, _ = epipolar_line_pixels(clean.F, bad.left, "left")
     stack.push(MovePointCommand(project, bad.id, "right", (bad.right[0] + 4.0 * a, bad.right[1] + 4.0 * b)))
     solution = solve_project(project)
-    view.set_solution(solution)
+    view.source_model.workspace.set_solution(solution)
     assert [p.id for p in points if model.is_large(p.id)] == [bad.id]
     row = model.row_of(bad.id)
     residuals = residuals_from_solution(solution)
@@ -219,5 +220,5 @@ def test_misclick_flagged_in_a_real_solve(qtbot):
     assert "mis-click" in tip and "from the correlation of the other points" in tip
     assert "check" in cell(view, model.row_of(check.id), COL["flags"])
     stack.undo()
-    view.set_solution(solve_project(project))
+    view.source_model.workspace.set_solution(solve_project(project))
     assert not any(model.is_large(p.id) for p in points)

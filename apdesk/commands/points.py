@@ -81,10 +81,18 @@ def check_point_id(project: Project, new_id: str, point_id: str | None = None) -
     return project.check_new_id(new_id, point_id)
 
 
-def _trial_copy(project: Project) -> Project:
-    """A detached copy of the project's points, to validate an edit without touching it."""
+def _trial_of(project: Project, *names: str | None) -> Project:
+    """A small detached project holding what the model's rules compare an edit with.
+
+    The rules of :class:`Project` look at the basic points (a role is held once, an id may
+    not be another point's role) and at the points named ``names`` (the edited point, the
+    id or role it would take); a copy of just those gives the model's own verdict and
+    message in O(1) instead of copying every point.
+    """
+    related = [p for p in (project.basic_point(role) for role in BASIC_ROLES) if p is not None]
+    related += [project.point(name) for name in names if name is not None and name in project]
     trial = Project()
-    trial.replace_points(project.points)
+    trial.replace_points(list({p.id: p for p in related}.values()))
     return trial
 
 
@@ -112,7 +120,7 @@ class AddPointCommand(_ProjectCommand):
         # Validate on a copy: raises ProjectError with the project's own message.
         if point.role is None or str(point.id).strip() != point.role:
             check_point_id(project, point.id)
-        self.point = _trial_copy(project).add_point(point, index)
+        self.point = _trial_of(project, str(point.id).strip(), point.role).add_point(point, index)
         self.index = index
         what = f"basic point {point.role} ({self.point.id})" if point.role else f"point {self.point.id}"
         super().__init__(project, f"Add {what}")
@@ -229,7 +237,7 @@ class RenamePointCommand(_ProjectCommand):
     def __init__(self, project: Project, old_id: str, new_id: str) -> None:
         project.point(old_id)  # raises unknown_point
         new_id = check_point_id(project, new_id, old_id)  # bad_id / long_id / role_name_id
-        trial = _trial_copy(project)
+        trial = _trial_of(project, old_id, new_id)
         trial.rename_point(old_id, new_id)  # raises duplicate_id
         self.old_id = old_id
         self.new_id = new_id
@@ -299,7 +307,7 @@ class SetObjectXYZCommand(_ProjectCommand):
 
     def __init__(self, project: Project, point_id: str, xyz: Sequence[float] | None) -> None:
         point = project.point(point_id)
-        trial = _trial_copy(project)
+        trial = _trial_of(project, point.id)
         trial.set_object_xyz(point.id, xyz)  # validates: 3 finite numbers
         self.point_id = point.id
         self.old = point.object_xyz

@@ -43,6 +43,7 @@ from PySide6.QtCore import QObject, QPoint, QPointF, QRectF, QRunnable, Qt, QThr
 from PySide6.QtGui import QColor
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
+from apdesk.io import images
 from apdesk.qt.image_tiles import DisplayPatch, DisplayPyramid
 from apdesk.qt.loupe import Loupe
 from apdesk.qt.overlays import EpipolarLineItem, EpipolarLineSet, Marker, MarkerLayer
@@ -74,6 +75,20 @@ class LoadCancelled(Exception):
     """Raised inside the loader when the operator cancelled (never leaves the task)."""
 
 
+def emit_from_worker(signal, *args) -> bool:
+    """Emit a worker thread's signal; False when its QObject is gone.
+
+    Quitting while a worker runs deletes the signal's QObject under it (PySide raises
+    ``RuntimeError: Signal source has been deleted``): there is nobody left to tell, so the
+    worker stops quietly instead of printing a traceback.
+    """
+    try:
+        signal.emit(*args)
+    except RuntimeError:
+        return False
+    return True
+
+
 class _ImageLoadTask(QRunnable):
     """Load an image file and build its display pyramid off the GUI thread.
 
@@ -102,29 +117,31 @@ class _ImageLoadTask(QRunnable):
         percent = int(fraction * 100)
         if percent != self._last_percent:  # at most 101 signals per image
             self._last_percent = percent
-            self.signals.progress.emit(self.generation, percent, "preparing the display levels")
+            if not emit_from_worker(self.signals.progress, self.generation, percent, "preparing the display levels"):
+                raise LoadCancelled  # the window is gone
 
     def run(self) -> None:
-        from apdesk.io.images import load_image
         try:
-            self.signals.progress.emit(self.generation, -1, "reading and decoding the file")
-            image = load_image(self.path)
+            if not emit_from_worker(self.signals.progress, self.generation, -1, "reading and decoding the file"):
+                return  # the window is gone
+            image = images.load_image(self.path)
             self._check()
             self._progress(0.0)
             pyramid = DisplayPyramid(image, progress=self._progress)
             del image
         except LoadCancelled:
-            self.signals.done.emit(self.generation, None, "loading cancelled")
+            emit_from_worker(self.signals.done, self.generation, None, "loading cancelled")
             return
         except MemoryError:
-            self.signals.done.emit(self.generation, None, f"{self.path.name}: not enough memory to load the image")
+            emit_from_worker(self.signals.done, self.generation, None,
+                             f"{self.path.name}: not enough memory to load the image")
             return
         except Exception as exc:  # noqa: BLE001 - every failure becomes a message, not a traceback
             message = getattr(exc, "message", None) or str(exc) or type(exc).__name__
             message = message.removeprefix(f"{self.path}: ")  # name it once (the pane shows the folder)
-            self.signals.done.emit(self.generation, None, f"{self.path.name}: {message}")
+            emit_from_worker(self.signals.done, self.generation, None, f"{self.path.name}: {message}")
             return
-        self.signals.done.emit(self.generation, pyramid, "")
+        emit_from_worker(self.signals.done, self.generation, pyramid, "")
 
 
 class _MeasureViewBox(pg.ViewBox):

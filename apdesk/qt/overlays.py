@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QPointF, QRectF, Qt
-from PySide6.QtGui import QBrush, QColor, QFont, QFontMetricsF, QPainter, QPainterPath, QPen
+from PySide6.QtGui import QBrush, QColor, QFont, QFontMetricsF, QPainter, QPainterPath, QPen, QPixmap, QRegion
 
 #: Colours of the measuring overlays (also used by the pixel-probe tests).
 COLORS = {
@@ -146,77 +146,250 @@ def predict_partner(xy: tuple[float, float], pairs_from: np.ndarray, pairs_to: n
 
 
 class MarkerLayer(pg.GraphicsObject):
-    """All point markers of one pane, painted in device space in one pass.
+    """All point markers of one pane, painted in device space from a backing store.
 
     A tie point is a cross with an open centre (the exact position stays visible), a
     basic point a square with a cross, a check point a diamond; the selected point
     gets a ring and a bold label; a flagged point (large residual) a bold white label on red.
+
+    Markers are keyed (a point's id; ``"\\0pending"`` etc. for the others). The layer draws
+    them once into a pixmap of the view's size and repaints from it; :meth:`update_markers`
+    redraws only the neighbourhood of the markers that changed (cleared and repainted under
+    a clip), so a click or a selection costs the markers near it, not every marker. Zoom,
+    pan, resize or :meth:`set_markers` redraw everything once.
     """
+
+    #: Grid cell of the spatial index of drawn markers and labels (device px).
+    CELL = 64.0
 
     def __init__(self) -> None:
         super().__init__()
-        self._markers: list[Marker] = []
-        self._xy = np.zeros((0, 2))
+        self._markers: dict[str, Marker] = {}
+        self._rank: dict[str, int] = {}  # drawing order: insertion order of the key
+        self._next_rank = 0
+        self._xy: np.ndarray | None = None  # hit-test arrays, rebuilt lazily
+        self._xy_keys: list[str] = []
         self._font = QFont()
         self._font.setPointSizeF(8.0)
         self._font_bold = QFont(self._font)
         self._font_bold.setBold(True)
-        self._label_key: tuple | None = None
         self._metrics = {False: QFontMetricsF(self._font), True: QFontMetricsF(self._font_bold)}
         self._label_sizes: dict[tuple[str, bool], tuple[float, float]] = {}
-        self._label_boxes: dict[int, QRectF] = {}
+        # backing store, valid for one device transform (``_store_key``)
+        self._store: QPixmap | None = None
+        self._store_key: tuple | None = None
+        self._label_boxes: dict[str, QRectF] = {}
+        self._extent: dict[str, tuple[float, float, float, float]] = {}  # marker ∪ label, device px
+        self._grid: dict[tuple[int, int], set[str]] = {}
+        self._changed: dict[str, Marker | None] = {}  # key -> marker as last drawn (None: new)
+        #: How many markers the last paint drew (all of them after a full redraw); for tests.
+        self.drawn_last_paint = 0
         self.setZValue(20)
 
+    @staticmethod
+    def key_of(marker: Marker, index: int = 0) -> str:
+        """The key of a marker: its point id, else its kind (``"\\0pending"``)."""
+        return marker.point_id if marker.point_id is not None else f"\0{marker.kind}{index or ''}"
+
     def set_markers(self, markers: list[Marker]) -> None:
-        self._markers = list(markers)
-        self._xy = np.array([[m.x, m.y] for m in markers], dtype=float).reshape(-1, 2)
-        self._label_key = None  # placements are recomputed at the next paint
+        """Replace every marker (a full redraw at the next paint)."""
+        self._markers = {}
+        self._rank = {}
+        self._next_rank = 0
+        for k, m in enumerate(markers):
+            key = self.key_of(m, k if m.point_id is None and any(
+                o.point_id is None and o.kind == m.kind for o in markers[:k]) else 0)
+            self._markers[key] = m
+            self._rank[key] = self._next_rank
+            self._next_rank += 1
+        self._xy = None
+        self._store_key = None
+        self._changed = {}
         self.update()
 
+    def update_markers(self, changes: dict[str, Marker | None]) -> None:
+        """Add, replace or remove (``None``) the markers of the given keys; redraws only those."""
+        for key, marker in changes.items():
+            old = self._markers.get(key)
+            if old == marker:
+                continue
+            if key not in self._changed:
+                self._changed[key] = old
+            if marker is None:
+                self._markers.pop(key, None)
+                self._rank.pop(key, None)
+            else:
+                if key not in self._markers:
+                    self._rank[key] = self._next_rank
+                    self._next_rank += 1
+                self._markers[key] = marker
+            self._xy = None
+        if self._changed:
+            self.update()
+
+    def marker(self, key: str) -> Marker | None:
+        return self._markers.get(key)
+
+    def point_ids(self) -> list[str]:
+        """Ids of the point markers (in drawing order)."""
+        return [m.point_id for m in self._markers.values() if m.point_id is not None]
+
     def markers(self) -> list[Marker]:
-        return list(self._markers)
+        return list(self._markers.values())
 
     def boundingRect(self) -> QRectF:  # Qt override
         # Device-space drawing: cover everything the view can show.
         return QRectF(-1.0e7, -1.0e7, 2.0e7, 2.0e7)
 
+    def _hit_arrays(self) -> tuple[np.ndarray, list[str]]:
+        if self._xy is None:
+            keys = [k for k, m in self._markers.items() if m.point_id is not None]
+            self._xy = np.array([[self._markers[k].x, self._markers[k].y] for k in keys], dtype=float).reshape(-1, 2)
+            self._xy_keys = keys
+        return self._xy, self._xy_keys
+
     def hit_test(self, scene_pos: QPointF, radius: float = PICK_RADIUS) -> str | None:
         """Id of the point marker nearest to ``scene_pos`` within ``radius`` device px."""
-        if not len(self._xy):
+        xy, keys = self._hit_arrays()
+        if not len(xy):
             return None
         t = self.sceneTransform()
-        sx = t.m11() * self._xy[:, 0] + t.m21() * self._xy[:, 1] + t.dx()
-        sy = t.m12() * self._xy[:, 0] + t.m22() * self._xy[:, 1] + t.dy()
+        sx = t.m11() * xy[:, 0] + t.m21() * xy[:, 1] + t.dx()
+        sy = t.m12() * xy[:, 0] + t.m22() * xy[:, 1] + t.dy()
         d2 = (sx - scene_pos.x()) ** 2 + (sy - scene_pos.y()) ** 2
-        best = None
-        for i in np.argsort(d2):
-            if d2[i] > radius * radius:
-                break
-            if self._markers[i].point_id is not None:
-                best = self._markers[i].point_id
-                break
-        return best
+        best = int(np.argmin(d2))
+        return self._markers[keys[best]].point_id if d2[best] <= radius * radius else None
 
+    # ---- painting ---------------------------------------------------------------------
     def paint(self, painter: QPainter, option, widget=None) -> None:  # Qt override
-        if not self._markers:
-            return
         transform = painter.transform()
-        device = painter.viewport() if widget is None else widget.rect()
-        limit = QRectF(device).adjusted(-40, -40, 40, 40)
+        device = QRectF(painter.viewport() if widget is None else widget.rect())
+        ratio = painter.device().devicePixelRatioF() if painter.device() is not None else 1.0
+        key = (transform.m11(), transform.m12(), transform.m21(), transform.m22(), transform.dx(),
+               transform.dy(), device.width(), device.height(), ratio)
+        if key != self._store_key or self._store is None:
+            self._redraw_all(transform, device, ratio)
+            self._store_key = key
+        elif self._changed:
+            self._redraw_changed(transform, device)
+        else:
+            self.drawn_last_paint = 0
+        self._changed = {}
         painter.save()
         painter.resetTransform()
+        painter.drawPixmap(QPointF(0.0, 0.0), self._store)
+        painter.restore()
+
+    def _redraw_all(self, transform, device: QRectF, ratio: float) -> None:
+        store = QPixmap(max(int(math.ceil(device.width() * ratio)), 1), max(int(math.ceil(device.height() * ratio)), 1))
+        store.setDevicePixelRatio(ratio)
+        store.fill(Qt.GlobalColor.transparent)
+        self._store = store
+        limit = device.adjusted(-40, -40, 40, 40)
+        self._label_boxes, self._extent, self._grid = {}, {}, {}
+        order = sorted((k for k, m in self._markers.items()),
+                       key=lambda k: self._placement_priority(k))
+        for k in order:
+            self._place(k, transform, device, limit)
+        keys = sorted(self._extent, key=self._rank.__getitem__)
+        self._draw(keys, transform, None)
+
+    def _redraw_changed(self, transform, device: QRectF) -> None:
+        limit = device.adjusted(-40, -40, 40, 40)
+        dirty: list[tuple[float, float, float, float]] = []
+        for k in self._changed:
+            old = self._extent.pop(k, None)
+            self._label_boxes.pop(k, None)
+            if old is not None:
+                dirty.append(old)
+                self._grid_remove(k, old)
+        for k in sorted((k for k in self._changed if k in self._markers), key=self._placement_priority):
+            self._place(k, transform, device, limit)
+            if k in self._extent:
+                dirty.append(self._extent[k])
+        if not dirty:
+            self.drawn_last_paint = 0
+            return
+        # every marker whose drawing touches a dirty box is drawn again, in drawing order
+        keys: set[str] = set()
+        for x0, y0, x1, y1 in dirty:
+            for cell in self._cells((x0 - 2, y0 - 2, x1 + 2, y1 + 2)):
+                keys |= self._grid.get(cell, set())
+        self._draw(sorted(keys, key=self._rank.__getitem__), transform, dirty)
+
+    def _placement_priority(self, k: str) -> tuple:
+        m = self._markers[k]
+        rank = {"basic": 2, "pending": 1, "predicted": 1}
+        return (not m.selected, not m.flagged, -rank.get(m.kind, 0), self._rank[k])
+
+    def _cells(self, box: tuple[float, float, float, float]):
+        c = self.CELL
+        return [(gx, gy) for gx in range(int(box[0] // c), int(box[2] // c) + 1)
+                for gy in range(int(box[1] // c), int(box[3] // c) + 1)]
+
+    def _grid_remove(self, k: str, box: tuple[float, float, float, float]) -> None:
+        for cell in self._cells(box):
+            members = self._grid.get(cell)
+            if members is not None:
+                members.discard(k)
+
+    def _place(self, k: str, transform, bounds: QRectF, limit: QRectF) -> None:
+        """Place marker ``k``'s label where it overlaps no other label, and index what it covers.
+
+        Greedy, most important first (selected, flagged, basic, the rest): the label takes
+        the first free spot of up-right, up-left, down-right, down-left of its marker that
+        lies inside the view (up-right when none is free). Markers outside the view (plus a
+        margin) are not placed and not drawn.
+        """
+        m = self._markers[k]
+        c = transform.map(QPointF(m.x, m.y))
+        cx, cy = c.x(), c.y()
+        if not (limit.left() <= cx <= limit.right() and limit.top() <= cy <= limit.bottom()):
+            return
+        r = 15.0  # the marker with its ring and halo
+        extent = (cx - r, cy - r, cx + r, cy + r)
+        if m.label:
+            w, h = self._label_size(m)
+            up, down = cy - 6.0 - h, cy + 7.0
+            candidates = [(cx + 8.0, up), (cx - 8.0 - w, up), (cx + 8.0, down), (cx - 8.0 - w, down)]
+            boxes = [(x0, y0, x0 + w, y0 + h) for x0, y0 in candidates]
+            inside = [b for b in boxes if b[0] >= bounds.left() and b[1] >= bounds.top()
+                      and b[2] <= bounds.right() and b[3] <= bounds.bottom()] or boxes[:1]
+            chosen = inside[0]
+            for box in inside:
+                if not any(o in self._label_boxes and self._overlaps(self._label_boxes[o], box)
+                           for cell in self._cells(box) for o in self._grid.get(cell, ())):
+                    chosen = box
+                    break
+            self._label_boxes[k] = QRectF(chosen[0], chosen[1], w, h)
+            extent = (min(extent[0], chosen[0]), min(extent[1], chosen[1]),
+                      max(extent[2], chosen[2]), max(extent[3], chosen[3]))
+        self._extent[k] = extent
+        for cell in self._cells(extent):
+            self._grid.setdefault(cell, set()).add(k)
+
+    @staticmethod
+    def _overlaps(rect: QRectF, box: tuple[float, float, float, float]) -> bool:
+        return rect.left() < box[2] and box[0] < rect.right() and rect.top() < box[3] and box[1] < rect.bottom()
+
+    def _draw(self, keys: list[str], transform, clip: list[tuple[float, float, float, float]] | None) -> None:
+        painter = QPainter(self._store)
         painter.setRenderHint(QPainter.RenderHint.Antialiasing, True)
+        if clip is not None:
+            region = QRegion()
+            for x0, y0, x1, y1 in clip:
+                region = region.united(QRectF(x0 - 2, y0 - 2, x1 - x0 + 4, y1 - y0 + 4).toAlignedRect())
+            painter.setClipRegion(region)
+            painter.setCompositionMode(QPainter.CompositionMode.CompositionMode_Clear)
+            painter.fillRect(region.boundingRect(), Qt.GlobalColor.transparent)
+            painter.setCompositionMode(QPainter.CompositionMode.CompositionMode_SourceOver)
         halo = QPen(QColor(0, 0, 0, 160), 3.8)
         halo.setCapStyle(Qt.PenCapStyle.FlatCap)
-        key = (transform.m11(), transform.m12(), transform.m21(), transform.m22(), transform.dx(),
-               transform.dy(), device.width(), device.height())
-        if key != self._label_key:  # zoom, pan or new markers; a hover repaint reuses the placement
-            self._label_boxes = self._place_labels(transform, QRectF(device), limit)
-            self._label_key = key
-        for k, m in enumerate(self._markers):
-            c = transform.map(QPointF(m.x, m.y))
-            if not limit.contains(c):
+        for k in keys:
+            m = self._markers.get(k)
+            if m is None:
                 continue
+            c = transform.map(QPointF(m.x, m.y))
             color = COLORS.get(m.kind, COLORS["tie"])
             pen = QPen(color, 2.2 if m.selected else 1.7)
             pen.setCapStyle(Qt.PenCapStyle.FlatCap)
@@ -229,13 +402,13 @@ class MarkerLayer(pg.GraphicsObject):
             painter.setPen(pen)
             painter.drawPath(path)
             if m.selected:
-                ring = QPen(COLORS["selected"], 2.0)
-                painter.setPen(ring)
+                painter.setPen(QPen(COLORS["selected"], 2.0))
                 painter.drawEllipse(c, 13.0, 13.0)
             box = self._label_boxes.get(k)
             if m.label and box is not None:
                 self._draw_label(painter, m, box)
-        painter.restore()
+        painter.end()
+        self.drawn_last_paint = len(keys)
 
     @staticmethod
     def _shape(kind: str, c: QPointF, large: bool) -> QPainterPath:
@@ -271,50 +444,6 @@ class MarkerLayer(pg.GraphicsObject):
             text = self._metrics[bold].boundingRect(m.label)
             size = self._label_sizes[key] = (text.width() + 5, text.height() + 2)
         return size
-
-    def _place_labels(self, transform, bounds: QRectF, limit: QRectF) -> dict[int, QRectF]:
-        """Label boxes (device px) of the visible markers, placed so that they do not overlap.
-
-        Greedy, most important first (selected, flagged, basic, the rest): each label takes
-        the first free spot of up-right, up-left, down-right, down-left of its marker that
-        lies inside the view (up-right when none is free). A grid of 64 px cells keeps the
-        overlap test short; the result is cached until the zoom, pan or markers change.
-        """
-        rank = {"basic": 2, "pending": 1, "predicted": 1}
-        order = sorted((k for k, m in enumerate(self._markers) if m.label),
-                       key=lambda k: (not self._markers[k].selected, not self._markers[k].flagged,
-                                      -rank.get(self._markers[k].kind, 0), k))
-        cell = 64.0
-        grid: dict[tuple[int, int], list[tuple[float, float, float, float]]] = {}
-        placed: dict[int, QRectF] = {}
-        left, top, right, bottom = bounds.left(), bounds.top(), bounds.right(), bounds.bottom()
-        lx0, ly0, lx1, ly1 = limit.left(), limit.top(), limit.right(), limit.bottom()
-        # plain float boxes (x0, y0, x1, y1): a few thousand overlap tests stay well under a millisecond
-        for k in order:
-            m = self._markers[k]
-            c = transform.map(QPointF(m.x, m.y))
-            cx, cy = c.x(), c.y()
-            if not (lx0 <= cx <= lx1 and ly0 <= cy <= ly1):
-                continue
-            w, h = self._label_size(m)
-            up, down = cy - 6.0 - h, cy + 7.0
-            candidates = [(cx + 8.0, up), (cx - 8.0 - w, up), (cx + 8.0, down), (cx - 8.0 - w, down)]
-            boxes = [(x0, y0, x0 + w, y0 + h) for x0, y0 in candidates]
-            inside = [b for b in boxes if b[0] >= left and b[1] >= top and b[2] <= right and b[3] <= bottom]
-            inside = inside or boxes[:1]
-            chosen = inside[0]
-            for box in inside:
-                keys = [(gx, gy) for gx in range(int(box[0] // cell), int(box[2] // cell) + 1)
-                        for gy in range(int(box[1] // cell), int(box[3] // cell) + 1)]
-                if not any(o[0] < box[2] and box[0] < o[2] and o[1] < box[3] and box[1] < o[3]
-                           for g in keys for o in grid.get(g, ())):
-                    chosen = box
-                    break
-            for gx in range(int(chosen[0] // cell), int(chosen[2] // cell) + 1):
-                for gy in range(int(chosen[1] // cell), int(chosen[3] // cell) + 1):
-                    grid.setdefault((gx, gy), []).append(chosen)
-            placed[k] = QRectF(chosen[0], chosen[1], w, h)
-        return placed
 
     def _draw_label(self, painter: QPainter, m: Marker, box: QRectF) -> None:
         """One label in its box; a flagged point's is white on the flag colour, so a mis-click stands out."""

@@ -1,8 +1,9 @@
 """The points table: every measured point with its pixel coordinates and residuals.
 
-:class:`PointsTableModel` is a ``QAbstractTableModel`` over a
-:class:`~apdesk.project.model.Project`; it listens to the project's events and
-updates narrowly. Edits typed into the table (id, role, coordinates, the
+:class:`PointsTableModel` is a ``QAbstractTableModel`` over the project of a
+:class:`~apdesk.project.workspace.Workspace`; it listens to the project's events and
+updates narrowly, and shows the residuals and mis-click flags the workspace derived from its
+solution (the table computes no diagnostic). Edits typed into the table (id, role, coordinates, the
 check-point box) become undo commands on the window's ``QUndoStack``; input the
 project refuses changes nothing and is reported through ``edit_refused``.
 
@@ -26,9 +27,8 @@ import math
 import re
 from typing import Any
 
-import numpy as np
 from PySide6.QtCore import QAbstractTableModel, QItemSelectionModel, QModelIndex, QSortFilterProxyModel, Qt, Signal
-from PySide6.QtGui import QBrush, QColor, QFont, QKeySequence, QUndoStack
+from PySide6.QtGui import QBrush, QColor, QFont, QFontMetricsF, QKeySequence, QUndoStack
 from PySide6.QtWidgets import QAbstractItemView, QHeaderView, QTableView, QWidget
 
 from apdesk.commands.points import (
@@ -39,8 +39,8 @@ from apdesk.commands.points import (
     SetRoleCommand,
     push_edit,
 )
-from apdesk.core.misclick import flag_large_residuals
 from apdesk.project.model import BASIC_ROLES, Point, Project
+from apdesk.project.workspace import Workspace
 from apdesk.qt.overlays import COLORS as MARKER_COLORS
 from apdesk.qt.results_panel import format_number
 
@@ -106,114 +106,123 @@ def _natural_key(text: str) -> tuple:
 
 
 class PointsTableModel(QAbstractTableModel):
-    """Table model over a project's points (one row per point, project order).
+    """Table model over a workspace's points (one row per point, project order).
 
     Parameters
     ----------
-    project : Project
+    workspace : Workspace
+        Its project gives the rows, its solution the residuals, its mis-click check the flags.
     undo_stack : QUndoStack
         Every edit typed into the table is pushed here as an undo command.
     """
 
     edit_refused = Signal(str)
 
-    def __init__(self, project: Project, undo_stack: QUndoStack, parent: QWidget | None = None) -> None:
+    def __init__(self, workspace: Workspace, undo_stack: QUndoStack, parent: QWidget | None = None) -> None:
         super().__init__(parent)
-        self.project = project
+        self.workspace = workspace
         self.undo_stack = undo_stack
-        self._rows: list[Point] = project.points
-        self._row_of: dict[str, int] = {p.id: k for k, p in enumerate(self._rows)}
+        self._project: Project | None = None
+        self._rows: list[Point] = []
+        self._row_of: dict[str, int] = {}
         self._residuals: dict[str, tuple[float | None, float | None]] = {}
-        self._large: set[str] = set()
-        self._robust_residual: dict[str, float] = {}
-        self.large_threshold: float | None = None
-        #: Why the mis-click check did not run ("" when it ran or nothing is solved),
-        #: e.g. "not enough redundancy to check for mis-clicks (11 points, 12 needed)".
-        self.check_note: str = ""
-        project.events.points_changed.connect(self._on_points_changed)
+        workspace.events.project_changed.connect(self._on_project_changed)
+        workspace.events.solution_changed.connect(self._on_solution_changed)
+        self._on_project_changed(workspace.project)
+        self._on_solution_changed(workspace.solution)
 
-    # ---- project events --------------------------------------------------------
+    @property
+    def project(self) -> Project:
+        return self.workspace.project
+
+    # ---- workspace and project events ----------------------------------------------
     def detach(self) -> None:
-        """Stop listening to the project (before the model is thrown away)."""
-        self.project.events.points_changed.disconnect(self._on_points_changed)
+        """Stop listening to the workspace and its project (before the model is thrown away)."""
+        self.workspace.events.project_changed.disconnect(self._on_project_changed)
+        self.workspace.events.solution_changed.disconnect(self._on_solution_changed)
+        if self._project is not None:
+            self._project.events.points_changed.disconnect(self._on_points_changed)
+
+    def _on_project_changed(self, project: Project) -> None:
+        if self._project is not None:
+            self._project.events.points_changed.disconnect(self._on_points_changed)
+        self._project = project
+        project.events.points_changed.connect(self._on_points_changed)
+        self.beginResetModel()
+        self._set_rows(project.points)
+        self._residuals = {}
+        self.endResetModel()
 
     def _set_rows(self, rows: list[Point]) -> None:
         self._rows = rows
         self._row_of = {p.id: k for k, p in enumerate(rows)}
 
     def _on_points_changed(self, kind: str, point_id: str | None) -> None:
-        new_rows = self.project.points
-        if kind == "added" and point_id in self.project:
-            row = self.project.index_of(point_id)
+        project = self.project
+        if kind == "added" and point_id in project and project.index_of(point_id) == len(self._rows):
+            row = len(self._rows)  # appended (a click): O(1)
             self.beginInsertRows(QModelIndex(), row, row)
-            self._set_rows(new_rows)
+            self._rows.append(project.point(point_id))
+            self._row_of[point_id] = row
+            self.endInsertRows()
+        elif kind in ("moved", "role", "flags", "object") and point_id in self._row_of \
+                and point_id in project and len(project) == len(self._rows):
+            row = self._row_of[point_id]  # the same row, a new Point: O(1)
+            self._rows[row] = project.point(point_id)
+            self.dataChanged.emit(self.index(row, 0), self.index(row, len(COLUMNS) - 1))
+        elif kind == "added" and point_id in project:
+            row = project.index_of(point_id)
+            self.beginInsertRows(QModelIndex(), row, row)
+            self._set_rows(project.points)
             self.endInsertRows()
         elif kind == "removed" and point_id in self._row_of:
             row = self._row_of[point_id]
             self.beginRemoveRows(QModelIndex(), row, row)
-            self._set_rows(new_rows)
+            self._set_rows(project.points)
             self.endRemoveRows()
-        elif kind in ("moved", "renamed", "role", "flags", "object") and point_id in self.project \
-                and len(new_rows) == len(self._rows):
-            row = self.project.index_of(point_id)
-            self._set_rows(new_rows)
+        elif kind == "renamed" and point_id in project and len(project) == len(self._rows):
+            row = project.index_of(point_id)
+            self._set_rows(project.points)
             self.dataChanged.emit(self.index(row, 0), self.index(row, len(COLUMNS) - 1))
         else:  # "reset" or anything unexpected: start over
             self.beginResetModel()
-            self._set_rows(new_rows)
+            self._set_rows(project.points)
             self.endResetModel()
 
-    # ---- residuals ---------------------------------------------------------------
-    def set_solution(self, solution: Any) -> None:
-        """Show the epipolar residuals of a solution (``None`` / failed: empty cells)."""
+    # ---- residuals and flags (from the workspace) ---------------------------------------
+    def _on_solution_changed(self, solution: Any) -> None:
         self._residuals = residuals_from_solution(solution)
-        self._recompute_flags(solution)
         if self._rows:
             self.dataChanged.emit(self.index(0, COL["res_left"]), self.index(len(self._rows) - 1, COL["flags"]))
 
-    def _recompute_flags(self, solution: Any = None) -> None:
-        """Flag mis-clicks: studentised deletion residuals of the solved points (none below 12)."""
-        self._large = set()
-        self._robust_residual: dict[str, float] = {}
-        self.large_threshold = None
-        self.check_note = ""
-        if not self._residuals:
-            return
-        ids = [pid for pid in getattr(solution, "residual_ids", None) or []
-               if pid in self.project and self.project.point(pid).is_paired]
-        if not ids:
-            return
-        used_of = dict(zip(getattr(solution, "residual_ids", []), getattr(solution, "residual_used", None)
-                           if getattr(solution, "residual_used", None) is not None else []))
-        points = [self.project.point(pid) for pid in ids]
-        xl = np.array([p.left for p in points], dtype=float)
-        xr = np.array([p.right for p in points], dtype=float)
-        used = np.array([bool(used_of.get(p.id, not p.check)) for p in points], dtype=bool)
-        flags = flag_large_residuals(xl, xr, used)
-        self.large_threshold = flags.threshold
-        self.check_note = "" if flags.checked else flags.reason
-        self._large = {pid for pid, flag in zip(ids, flags.mask) if flag}
-        self._robust_residual = {pid: float(r) for pid, r in zip(ids, flags.residual) if np.isfinite(r)}
+    @property
+    def large_threshold(self) -> float | None:
+        """The re-fitted residual (px) above which a point of low leverage is flagged; ``None`` unchecked."""
+        return self.workspace.misclick.threshold_px if self.workspace.solved else None
+
+    @property
+    def check_note(self) -> str:
+        """Why the mis-click check did not run ("" when it ran or nothing is solved)."""
+        return self.workspace.misclick_note
 
     def residual(self, point_id: str, side: str) -> float | None:
         """The shown residual of a point on one side, pixels (``None`` when not solved)."""
         return self._residuals.get(point_id, (None, None))[0 if side == "left" else 1]
 
     def is_large(self, point_id: str) -> bool:
-        return point_id in self._large
+        return self.workspace.is_suspicious(point_id)
 
     def refit_residual(self, point_id: str) -> float | None:
-        """The residual the large-residual test judged (pixels, ``None`` when unknown).
+        """The residual the mis-click check judged (pixels, ``None`` when unknown).
 
         ``max(d_left, d_right)`` against the correlation re-fitted without the flagged
-        points (for a flagged point: without itself), see :func:`flag_large_residuals`.
+        points (for a flagged point: without itself), see :func:`apdesk.core.misclick.flag_large_residuals`.
         """
-        return self._robust_residual.get(point_id)
+        return self.workspace.refit_residual(point_id)
 
     def suspicious_points(self) -> list[tuple[str, float]]:
         """The flagged points as ``(id, re-fitted residual px)``, worst first."""
-        items = [(pid, self._robust_residual.get(pid, math.nan)) for pid in self._large]
-        return sorted(items, key=lambda item: (-item[1] if math.isfinite(item[1]) else math.inf, item[0]))
+        return self.workspace.suspicious_points()
 
     # ---- Qt model interface --------------------------------------------------------
     def rowCount(self, parent: QModelIndex = QModelIndex()) -> int:  # noqa: B008 (Qt signature)
@@ -252,10 +261,10 @@ class PointsTableModel(QAbstractTableModel):
         words = []
         if p.check:
             words.append("check")
-        if p.id in self._large:
+        if self.is_large(p.id):
             # The number the flag judged: a mis-click hides in its own fit, so the
             # residual columns (full fit) look like the neighbours'.
-            r = format_number(self._robust_residual.get(p.id), 2)
+            r = format_number(self.refit_residual(p.id), 2)
             limit = format_number(self.large_threshold, 2)
             words.append(f"large residual: {r} px re-fitted (limit {limit})" if r and limit
                          else "large residual")
@@ -289,9 +298,9 @@ class PointsTableModel(QAbstractTableModel):
             return self._sort_value(p, col)
         if role == Qt.ItemDataRole.CheckStateRole and col == COL["flags"]:
             return Qt.CheckState.Checked if p.check else Qt.CheckState.Unchecked
-        if role == Qt.ItemDataRole.BackgroundRole and p.id in self._large:
+        if role == Qt.ItemDataRole.BackgroundRole and self.is_large(p.id):
             return QBrush(_LARGE_BG)
-        if role == Qt.ItemDataRole.ForegroundRole and p.id in self._large:
+        if role == Qt.ItemDataRole.ForegroundRole and self.is_large(p.id):
             return QBrush(_LARGE_FG)
         if role == Qt.ItemDataRole.FontRole and p.check:
             font = QFont()
@@ -300,8 +309,8 @@ class PointsTableModel(QAbstractTableModel):
         if role == Qt.ItemDataRole.TextAlignmentRole and (col in _COORD or col in _RESIDUAL):
             return int(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
         if role == Qt.ItemDataRole.ToolTipRole:
-            if p.id in self._large and (col in _RESIDUAL or col == COL["flags"]):
-                r = format_number(self._robust_residual.get(p.id), 2) or "–"
+            if self.is_large(p.id) and (col in _RESIDUAL or col == COL["flags"]):
+                r = format_number(self.refit_residual(p.id), 2) or "–"
                 thr = format_number(self.large_threshold, 2) or "–"
                 return (f"Large residual: {r} px from the correlation of the other points "
                         f"(threshold {thr} px for a point of low leverage) — check this point "
@@ -326,8 +335,8 @@ class PointsTableModel(QAbstractTableModel):
             r = self._residuals.get(p.id, (None, None))[_RESIDUAL[col]]
             return -math.inf if r is None else r
         if col == COL["flags"]:
-            r = self._robust_residual.get(p.id, -math.inf) if p.id in self._large else -math.inf
-            return (p.id in self._large, r, p.check)
+            r = (self.refit_residual(p.id) if self.refit_residual(p.id) is not None else -math.inf) if self.is_large(p.id) else -math.inf
+            return (self.is_large(p.id), r, p.check)
         return 0
 
     def sort_key(self, row: int, col: int):
@@ -416,9 +425,9 @@ class PointsTableView(QTableView):
     point_selected = Signal(str)
     message = Signal(str)
 
-    def __init__(self, project: Project, undo_stack: QUndoStack, parent: QWidget | None = None) -> None:
+    def __init__(self, workspace: Workspace, undo_stack: QUndoStack, parent: QWidget | None = None) -> None:
         super().__init__(parent)
-        self.points_model = PointsTableModel(project, undo_stack, self)
+        self.points_model = PointsTableModel(workspace, undo_stack, self)
         self.proxy = _PointsSortProxy(self)
         self.proxy.setSourceModel(self.points_model)
         self.proxy.setDynamicSortFilter(True)
@@ -434,14 +443,14 @@ class PointsTableView(QTableView):
         self.verticalHeader().setVisible(False)
         self.verticalHeader().setDefaultSectionSize(self.fontMetrics().height() + 6)
         header = self.horizontalHeader()
-        # Numbers keep their natural width; the notes column gets room for one flag text,
-        # the rest of a wide dock stays empty instead of stretching one column across it.
-        header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
-        header.setSectionResizeMode(COL["flags"], QHeaderView.ResizeMode.Interactive)
+        # Numbers get the width of a wide number and their header, the notes column room for
+        # one flag text, the rest of a wide dock stays empty. Fixed from the font once: sizing
+        # to the contents would read every row of a 20,000-point table on every edit.
+        header.setSectionResizeMode(QHeaderView.ResizeMode.Interactive)
         header.setStretchLastSection(False)
         header.setDefaultAlignment(Qt.AlignmentFlag.AlignCenter)
-        self.setColumnWidth(COL["flags"], self.fontMetrics().horizontalAdvance(
-            "  check, large residual: 00.00 px re-fitted (limit 0.00)  ") + 24)
+        for col, width in enumerate(self._column_widths()):
+            self.setColumnWidth(col, width)
         self.setWordWrap(False)
         # The check box must read on the dark palette: an outlined box, filled in the
         # check-point colour of the markers when ticked.
@@ -454,6 +463,17 @@ class PointsTableView(QTableView):
         self.points_model.edit_refused.connect(self.message)
         self.points_model.modelReset.connect(self._restore_selection)
         self._selected_id: str | None = None
+
+    def _column_widths(self) -> list[int]:
+        """Column widths (px) from the font: the header or a wide value, whichever is wider."""
+        samples = {"id": "M000000", "role": "G0", "res_left": "0000.00", "res_right": "0000.00",
+                   "flags": "  check, large residual: 00.00 px re-fitted (limit 0.00)  "}
+        bold = QFont(self.font())
+        bold.setBold(True)
+        header = QFontMetricsF(bold)
+        body = self.fontMetrics()
+        return [int(max(header.horizontalAdvance(title), body.horizontalAdvance(samples.get(key, "-00000.00")))) + 24
+                for key, title, _ in COLUMNS]
 
     @property
     def source_model(self) -> PointsTableModel:
@@ -506,11 +526,7 @@ class PointsTableView(QTableView):
         if self._selected_id is not None:
             self.select_point(self._selected_id)
 
-    # ---- residuals and keys ----------------------------------------------------------
-    def set_solution(self, solution: Any) -> None:
-        """Fill the residual columns from a stereo solution (``None``: empty)."""
-        self.points_model.set_solution(solution)
-
+    # ---- keys ------------------------------------------------------------------------
     def delete_selected(self) -> None:
         """Delete the selected points in one undo step."""
         ids = self.selected_ids()

@@ -24,14 +24,15 @@ from PySide6.QtCore import Qt, QUrl, Signal
 from PySide6.QtWidgets import QTextBrowser, QVBoxLayout, QWidget
 
 from apdesk.core.conventions import is_at_infinity
-from apdesk.core.misclick import FALSE_ALARM_PROBABILITY
+from apdesk.core.misclick import FALSE_ALARM_PROBABILITY, MIN_POINTS_TO_CHECK
+from apdesk.core.stereo import MIN_POINTS
+from apdesk.project.workspace import Workspace
 
 __all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE"]
 
-#: Homologous points (basic points included) that determine Z (2.2.4).
-MIN_POINTS = 8
-#: Recommended: with exactly 8 the solution has no redundancy and is fragile.
-RECOMMENDED_POINTS = 12
+#: Recommended: with exactly 8 the solution has no redundancy and is fragile; from 12 on
+#: the mis-click check runs.
+RECOMMENDED_POINTS = MIN_POINTS_TO_CHECK
 #: Matrix entries below this fraction of the largest one are rounding noise (shown as 0).
 NOISE_FRACTION = 1e-12
 
@@ -105,8 +106,15 @@ def _array(value: Any, shape: tuple[int, ...]) -> np.ndarray | None:
 class ResultsPanel(QWidget):
     """Shows a stereo solution (or why there is none) in a selectable text view.
 
+    Parameters
+    ----------
+    workspace : Workspace, optional
+        When given, the panel follows it: every ``solution_changed`` shows the solution with the
+        workspace's mis-click check (:meth:`show_workspace`).
+
     Slots
     -----
+    show_workspace(workspace)
     show_solution(solution, n_points=None, suspicious=None, threshold=None, check_note="")
     clear()
 
@@ -118,7 +126,7 @@ class ResultsPanel(QWidget):
 
     point_activated = Signal(str)
 
-    def __init__(self, parent: QWidget | None = None) -> None:
+    def __init__(self, parent: QWidget | None = None, workspace: Workspace | None = None) -> None:
         super().__init__(parent)
         self.view = QTextBrowser(self)
         self.view.setOpenLinks(False)
@@ -135,6 +143,10 @@ class ResultsPanel(QWidget):
         self._threshold: float | None = None
         self._check_note = ""
         self.clear()
+        self.workspace = workspace
+        if workspace is not None:
+            workspace.events.solution_changed.connect(lambda _solution: self.show_workspace(workspace))
+            self.show_workspace(workspace)
 
     def _on_anchor(self, url: QUrl) -> None:
         if url.scheme() == "point":
@@ -143,6 +155,17 @@ class ResultsPanel(QWidget):
     # ---- public ----------------------------------------------------------------
     def clear(self) -> None:
         self._set_html(self._status_html("No points yet", self._needed_text(0), "info"))
+
+    def show_workspace(self, workspace: Workspace) -> None:
+        """Show the workspace's solution with its mis-click check (nothing measured: the start text)."""
+        n_points = workspace.used_point_count()
+        if workspace.solution is None or n_points == 0:
+            self.clear()  # nothing measured yet: no "failure" to report
+            return
+        check = workspace.misclick
+        self.show_solution(workspace.solution, n_points, suspicious=workspace.suspicious_points(),
+                           threshold=check.threshold_px if workspace.solved else None,
+                           check_note=workspace.misclick_note)
 
     def text(self) -> str:
         """The panel as plain text (what a copy of everything gives)."""
@@ -161,13 +184,13 @@ class ResultsPanel(QWidget):
             included); read from the solution when not given.
         suspicious : sequence of (id, residual px), optional
             Points flagged for a large residual, with the re-fitted residual that was
-            judged (the points table's :meth:`suspicious_points`), worst first.
+            judged (:meth:`Workspace.suspicious_points`), worst first.
         threshold : float, optional
             The residual in pixels above which a point of low leverage is flagged
             (the test itself is on the studentised residual, see
-            :func:`apdesk.matching.outliers.flag_large_residuals`).
+            :func:`apdesk.core.misclick.flag_large_residuals`).
         check_note : str, optional
-            Why the mis-click check did not run (the points table's ``check_note``,
+            Why the mis-click check did not run (:attr:`Workspace.misclick_note`,
             e.g. "not enough redundancy to check for mis-clicks (10 points, 12
             needed)"); shown where the suspicious points would be.
         """

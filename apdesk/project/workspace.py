@@ -1,0 +1,246 @@
+"""The solved workspace: a project, its current solution and what every view derives from it.
+
+State that more than one view needs lives here, not in a widget (napari keeps its layer
+state out of Qt the same way): the window, the points table, the results panel, the export
+dialog, the single-photograph window and the command line all read one :class:`Workspace`.
+No Qt: the solve may run in a Qt worker thread, but its result is handed to
+:meth:`Workspace.set_solution`, which derives the diagnostics once and tells the views.
+
+Events (``workspace.events.<name>.connect(callback)``, :class:`apdesk.project.model.Signal`)
+-----------------------------------------------------------------------------------------
+project_changed(project)
+    Another document (File ▸ New / Open); the solution, pair and selection are reset.
+solution_changed(solution)
+    A new solution and its diagnostics (:attr:`Workspace.misclick`, :attr:`Workspace.findings`).
+pending_changed(old, new)
+    The half-made pair changed (:class:`PendingPair` or ``None`` each).
+selection_changed(old_id, new_id)
+    The selected point changed (ids or ``None``); follows renames and deletions.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from apdesk.core.stereo import MIN_POINTS, StereoSolution
+from apdesk.project.diagnostics import STATUS_NOT_CHECKED, MisclickCheck, misclick_check
+from apdesk.project.model import Point, Project, Signal
+from apdesk.project.solve import axis_point_from_settings, solve_points, solve_project
+
+__all__ = ["Workspace", "WorkspaceEvents", "PendingPair", "Finding", "MIN_POINTS", "other_side", "solve_later"]
+
+#: The mis-click check of "nothing solved".
+UNCHECKED = MisclickCheck(STATUS_NOT_CHECKED, reason="the pair is not solved")
+
+
+def other_side(side: str) -> str:
+    """``"right"`` for ``"left"`` and the other way round."""
+    return "right" if side == "left" else "left"
+
+
+@dataclass(frozen=True)
+class PendingPair:
+    """A half-made homologous pair: measured on ``side`` only, not in the project yet.
+
+    Attributes
+    ----------
+    side : {"left", "right"}
+        Where the first click was.
+    xy : (x, y)
+        The first click, pixels.
+    point_id : str
+        The id the point will get (``Project.next_id()`` when it was begun).
+    role : str or None
+        ``"G0"``..``"G3"`` when it is a basic point of the guided start.
+    """
+
+    side: str
+    xy: tuple[float, float]
+    point_id: str
+    role: str | None
+
+    @property
+    def other(self) -> str:
+        """The side the partner click is expected on."""
+        return other_side(self.side)
+
+    @property
+    def name(self) -> str:
+        """The role of a basic point, else the id."""
+        return self.role or self.point_id
+
+    def point_with(self, partner: tuple[float, float]) -> Point:
+        """The complete point once ``partner`` is measured on the other side."""
+        left, right = (self.xy, partner) if self.side == "left" else (partner, self.xy)
+        return Point(self.point_id, role=self.role, left=left, right=right)
+
+
+@dataclass(frozen=True)
+class Finding:
+    """A configuration finding of the solve's diagnosis (critical surface, weak geometry, ...).
+
+    ``severity`` is ``"critical"`` (no orientation can be trusted) or ``"weak"``.
+    """
+
+    severity: str
+    code: str
+    message: str
+
+
+def findings_of(solution: Any) -> tuple[Finding, ...]:
+    """The diagnosis issues of a solution as :class:`Finding` (empty when there are none)."""
+    diagnosis = getattr(solution, "diagnosis", None)
+    issues = getattr(diagnosis, "issues", None) or ()
+    return tuple(Finding(str(getattr(i, "severity", "")), str(getattr(i, "code", "")),
+                         str(getattr(i, "message", "") or getattr(i, "code", ""))) for i in issues)
+
+
+class WorkspaceEvents:
+    def __init__(self) -> None:
+        self.project_changed = Signal()
+        self.solution_changed = Signal()
+        self.pending_changed = Signal()
+        self.selection_changed = Signal()
+
+
+class Workspace:
+    """A project with its current solution, diagnostics, half-made pair and selection.
+
+    Parameters
+    ----------
+    project : Project, optional
+        The document (default: an empty one).
+
+    Attributes
+    ----------
+    project : Project
+    solution : StereoSolution or None
+        The solution of the project's points as last set (``None``: not solved yet). It may
+        lag behind an edit while a worker solve runs.
+    solve_ms : float
+        How long that solve took, milliseconds.
+    misclick : MisclickCheck
+        The mis-click check of (project, solution), :func:`apdesk.project.diagnostics.misclick_check`.
+    findings : tuple of Finding
+        The solve's configuration findings (critical / weak).
+    pending : PendingPair or None
+    selected_id : str or None
+    """
+
+    def __init__(self, project: Project | None = None) -> None:
+        self.events = WorkspaceEvents()
+        self.project = Project() if project is None else project
+        self.solution: Any = None
+        self.solve_ms = 0.0
+        self.misclick: MisclickCheck = UNCHECKED
+        self.findings: tuple[Finding, ...] = ()
+        self._suspicious: frozenset[str] = frozenset()
+        self._refit: dict[str, float] = {}
+        self.pending: PendingPair | None = None
+        self.selected_id: str | None = None
+        self.project.events.points_changed.connect(self._on_points_changed)
+
+    # ---- the document ---------------------------------------------------------------
+    def set_project(self, project: Project) -> None:
+        """Another document: solution, diagnostics, pair and selection start empty."""
+        self.project.events.points_changed.disconnect(self._on_points_changed)
+        self.project = project
+        project.events.points_changed.connect(self._on_points_changed)
+        self.pending = None
+        self.selected_id = None
+        self._set_solution_silently(None, 0.0)
+        self.events.project_changed.emit(project)
+
+    def _on_points_changed(self, kind: str, point_id: str | None) -> None:
+        if self.selected_id is not None and self.selected_id not in self.project:
+            self.select(point_id if kind == "renamed" else None)
+
+    # ---- the solution ---------------------------------------------------------------
+    def solve(self) -> Any:
+        """Solve the project now (in this thread) and set the result; returns it."""
+        t0 = time.perf_counter()
+        solution = solve_project(self.project)
+        self.set_solution(solution, (time.perf_counter() - t0) * 1e3)
+        return solution
+
+    def set_solution(self, solution: Any, solve_ms: float = 0.0) -> None:
+        """Set the solution of the current points and derive its diagnostics (once, for every view)."""
+        self._set_solution_silently(solution, solve_ms)
+        self.events.solution_changed.emit(solution)
+
+    def _set_solution_silently(self, solution: Any, solve_ms: float) -> None:
+        self.solution = solution
+        self.solve_ms = float(solve_ms)
+        solved = solution is not None and bool(solution) and isinstance(solution, StereoSolution)
+        self.misclick = misclick_check(self.project, solution) if solved else UNCHECKED
+        self._suspicious = frozenset(self.misclick.suspicious_ids)
+        self._refit = dict(self.misclick.refit_residuals)
+        self.findings = findings_of(solution)
+
+    @property
+    def solved(self) -> bool:
+        return self.solution is not None and bool(self.solution)
+
+    def suspicious_points(self) -> list[tuple[str, float]]:
+        """The points the mis-click check flags, ``(id, re-fitted residual px)``, worst first."""
+        return [(p.id, p.residual_px) for p in self.misclick.suspicious] if self.solved else []
+
+    def is_suspicious(self, point_id: str) -> bool:
+        return point_id in self._suspicious
+
+    def refit_residual(self, point_id: str) -> float | None:
+        """The residual the mis-click check judged for one point, pixels (``None`` when not judged)."""
+        return self._refit.get(point_id) if self.solved else None
+
+    @property
+    def misclick_note(self) -> str:
+        """Why the mis-click check did not run ("" when it ran or nothing is solved)."""
+        return self.misclick.reason if self.solved and not self.misclick else ""
+
+    def used_point_count(self) -> int:
+        """Points measured in both images that enter the solve (check points do not)."""
+        return sum(1 for p in self.project if p.is_paired and not p.check)
+
+    def critical_findings(self) -> list[str]:
+        return [f.message for f in self.findings if f.severity == "critical" and f.message]
+
+    # ---- measuring ------------------------------------------------------------------
+    def set_pending(self, pending: PendingPair | None) -> None:
+        """Begin, re-place or forget (``None``) the half-made pair."""
+        old, self.pending = self.pending, pending
+        if old != pending:
+            self.events.pending_changed.emit(old, pending)
+
+    def select(self, point_id: str | None) -> None:
+        """Select a point (an id the project does not hold selects nothing)."""
+        if point_id is not None and point_id not in self.project:
+            point_id = None
+        old, self.selected_id = self.selected_id, point_id
+        if old != point_id:
+            self.events.selection_changed.emit(old, point_id)
+
+    def selected_point(self) -> Point | None:
+        return self.project.point(self.selected_id) if self.selected_id in self.project else None
+
+
+
+def solve_later(project: Project) -> Callable[[], Any]:
+    """A solve of ``project`` as it is now, to be run later (in a worker thread).
+
+    Captures the points (immutable) and a copy of the settings in O(n); the returned callable
+    does what :func:`apdesk.project.solve.solve_project` does on them and never touches the
+    live project, which the GUI thread may be editing meanwhile.
+    """
+    points = project.points
+    settings = copy.deepcopy(project.settings)
+
+    def solve() -> Any:
+        axis_point = axis_point_from_settings(settings)
+        if isinstance(axis_point, str):
+            return StereoSolution(error_code="bad_setting", error_message=axis_point, error_stage="input")
+        return solve_points(points, axis_point=axis_point)
+
+    return solve

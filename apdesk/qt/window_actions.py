@@ -1,0 +1,129 @@
+"""The main window's actions, menus and tool bar.
+
+:func:`build_actions` makes every ``QAction`` (as ``window.act_*``) and connects it to the
+window's slots; :func:`build_menus_and_toolbar` arranges them. One-key shortcuts act on the
+image panes only, so that typing, Delete, F2 and Esc keep their meaning in the points table.
+"""
+
+from __future__ import annotations
+
+from PySide6.QtCore import Qt
+from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtWidgets import QMainWindow, QStyle
+
+
+def make_action(window: QMainWindow, text: str, slot, shortcut=None, checkable: bool = False, tip: str = "",
+                icon: QStyle.StandardPixmap | None = None) -> QAction:
+    """A ``QAction`` of ``window`` calling ``slot()`` (``slot(checked)`` when ``checkable``)."""
+    action = QAction(text, window)
+    if shortcut is not None:
+        action.setShortcut(QKeySequence(shortcut))
+    if icon is not None:
+        action.setIcon(window.style().standardIcon(icon))
+    action.setCheckable(checkable)
+    if tip:
+        action.setStatusTip(tip)
+        action.setToolTip(tip)
+    if checkable:
+        action.toggled.connect(slot)
+    else:
+        action.triggered.connect(lambda _checked=False: slot())
+    return action
+
+
+def build_actions(w) -> None:
+    """Every action of the main window ``w``, as ``w.act_*``."""
+    sp = QStyle.StandardPixmap
+    a = lambda *args, **kw: make_action(w, *args, **kw)  # noqa: E731
+    w.act_new = a("&New project", w.new_project, QKeySequence.StandardKey.New,
+                  tip="Start an empty project (asks to save unsaved changes)")
+    w.act_open = a("&Open project…", w.open_project_dialog, QKeySequence.StandardKey.Open,
+                   icon=sp.SP_DialogOpenButton, tip="Open a project (.apdesk.json)")
+    w.act_open_left = a("Open &left image…", lambda: w.open_image_dialog("left"))
+    w.act_open_right = a("Open &right image…", lambda: w.open_image_dialog("right"))
+    w.act_save = a("&Save", w.save, QKeySequence.StandardKey.Save, icon=sp.SP_DialogSaveButton,
+                   tip="Save the project")
+    w.act_save_as = a("Save &as…", w.save_as, QKeySequence("Ctrl+Shift+S"))
+    w.act_import_csv = a("&Import point CSV…", w.import_points_dialog)
+    w.act_export_csv = a("&Export point CSV…", w.export_points_dialog)
+    w.act_export_normal = a("Export &normal case…", w.open_export_dialog,
+                            tip="Export the epipolar (normal-case) pair")
+    w.act_quit = a("&Quit", w.close, QKeySequence.StandardKey.Quit)
+
+    w.act_undo = w.undo_stack.createUndoAction(w, "&Undo")
+    w.act_undo.setShortcut(QKeySequence("Ctrl+Z"))
+    w.act_undo.setIcon(w.style().standardIcon(sp.SP_ArrowBack))
+    w.act_redo = w.undo_stack.createRedoAction(w, "&Redo")
+    w.act_redo.setShortcut(QKeySequence("Ctrl+Shift+Z"))
+    w.act_redo.setIcon(w.style().standardIcon(sp.SP_ArrowForward))
+    w.act_delete = a("&Delete point", w.delete_selected, QKeySequence.StandardKey.Delete)
+    w.act_rename = a("Re&name point…", w.rename_selected, QKeySequence("F2"))
+    w.act_check = a("Toggle &check point", w.toggle_check_selected, QKeySequence("Ctrl+K"),
+                    tip="Check points are excluded from the solve; their residual is shown")
+    w.act_cancel = a("Cancel half-made pair", w.cancel_pending, QKeySequence("Esc"))
+
+    w.act_fit = a("&Fit", w.fit_all, QKeySequence("Ctrl+0"), tip="Show the whole images")
+    w.act_one = a("&1:1", w.one_to_one_all, QKeySequence("Ctrl+1"), tip="One image pixel per screen pixel")
+    w.act_loupe = a("&Loupe", w.set_loupe, QKeySequence("L"), checkable=True, tip="Magnifier around the cursor")
+    w.act_crosshair = a("Long &crosshair", w.set_long_crosshair, QKeySequence("X"), checkable=True,
+                        tip="Full-length crosshair at the cursor")
+    w.act_all_lines = a("Show &all epipolar lines", w.set_show_all_lines, QKeySequence("E"), checkable=True,
+                        tip="Draw the epipolar line of every point")
+    w.act_fine_tune = a("&Fine-tune by correlation", w.set_fine_tune, QKeySequence("F"), checkable=True,
+                        tip="Move the second click of a pair to the best correlation match "
+                            "(options in the Fine-tune dock)")
+    w.act_scanner = a("Scanner &resolution…", w.scanner_resolution_dialog,
+                      tip="Pixel size (µm) or scan resolution (dpi): the status bar shows coordinates in mm as well")
+    w.act_single_photo = a("&Single photograph…", w.open_single_photo,
+                           tip="8-parameter transformation / resection of one photograph")
+
+    for action in (w.act_delete, w.act_rename, w.act_check, w.act_cancel,
+                   w.act_loupe, w.act_crosshair, w.act_all_lines, w.act_fine_tune):
+        action.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
+        w.splitter.addAction(action)
+
+
+def build_menus_and_toolbar(w) -> None:
+    """File, Edit, View and Tools menus (``w.recent_menu`` among them) and the tool bar."""
+    menu = w.menuBar()
+    file_menu = menu.addMenu("&File")
+    file_menu.addActions([w.act_new, w.act_open])
+    w.recent_menu = file_menu.addMenu("Recent &files")
+    file_menu.addSeparator()
+    file_menu.addActions([w.act_open_left, w.act_open_right])
+    file_menu.addSeparator()
+    file_menu.addActions([w.act_save, w.act_save_as])
+    file_menu.addSeparator()
+    file_menu.addActions([w.act_import_csv, w.act_export_csv, w.act_export_normal])
+    file_menu.addSeparator()
+    file_menu.addAction(w.act_quit)
+
+    edit_menu = menu.addMenu("&Edit")
+    edit_menu.addActions([w.act_undo, w.act_redo])
+    edit_menu.addSeparator()
+    edit_menu.addActions([w.act_delete, w.act_rename, w.act_check, w.act_cancel])
+    edit_menu.addSeparator()
+    edit_menu.addAction(w.act_fine_tune)
+
+    view_menu = menu.addMenu("&View")
+    view_menu.addActions([w.act_fit, w.act_one])
+    view_menu.addSeparator()
+    view_menu.addActions([w.act_loupe, w.act_crosshair, w.act_all_lines])
+    view_menu.addSeparator()
+    view_menu.addAction(w.act_scanner)
+    view_menu.addSeparator()
+    for dock in (w.points_dock, w.results_dock, w.history_dock, w.refine_dock):
+        view_menu.addAction(dock.toggleViewAction())
+
+    tools_menu = menu.addMenu("&Tools")
+    tools_menu.addAction(w.act_single_photo)
+
+    toolbar = w.addToolBar("Main")
+    toolbar.setObjectName("mainToolbar")
+    toolbar.setMovable(False)
+    toolbar.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextBesideIcon)
+    for group in ([w.act_open, w.act_save], [w.act_undo, w.act_redo], [w.act_fit, w.act_one],
+                  [w.act_loupe, w.act_crosshair, w.act_all_lines], [w.act_fine_tune]):
+        if toolbar.actions():
+            toolbar.addSeparator()
+        toolbar.addActions(group)

@@ -1,0 +1,290 @@
+"""File handling of the main window: new / open / save, photographs, point CSV, drops, recovery.
+
+:class:`FileHandling` is a part of :class:`apdesk.qt.main_window.MainWindow` (a mixin): it
+reads and writes through :mod:`apdesk.io` and changes the document only through
+``set_project`` and undo commands. It uses from the window: ``workspace``, ``undo_stack``,
+``settings``, ``persistent``, ``autosaver``, ``recent_menu``, ``set_project``,
+``show_message``, ``push_edit``, ``is_modified``, ``mark_dirty`` and ``mark_saved``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from PySide6.QtWidgets import QFileDialog, QMessageBox
+
+from apdesk.commands.document import SetImageCommand
+from apdesk.commands.points import ReplacePointsCommand
+from apdesk.io.errors import ImageError
+from apdesk.io.images import MAX_IMAGE_PIXELS, image_size
+from apdesk.io.points_csv import read_points_csv, write_points_csv
+from apdesk.io.project_file import load_project, save_project
+from apdesk.project.model import Project
+from apdesk.project.workspace import other_side
+from apdesk.qt import settings as prefs
+from apdesk.qt.export_dialog import open_export_dialog
+from apdesk.qt.image_pane import is_image_file
+from apdesk.qt.recovery import find_recovery
+from apdesk.qt.single_photo import open_single_photo
+
+PROJECT_SUFFIX = ".apdesk.json"
+#: Photograph formats whose size :func:`apdesk.io.images.image_size` reads from the header.
+HEADER_SIZED_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+IMAGE_FILTER = "Images (*.tif *.tiff *.png *.jpg *.jpeg *.bmp);;All files (*)"
+
+
+def unopenable_image(path: Path) -> str | None:
+    """Why ``path`` cannot be a photograph, judged from its header; ``None`` when it may be one.
+
+    Header checks only (PNG, JPEG, TIFF, BMP sizes; other formats would be decoded here, in the
+    GUI thread, so they are only checked to exist); damage further into the file is found by the
+    pane's loader.
+    """
+    if path.suffix.lower() not in HEADER_SIZED_SUFFIXES:
+        return None if path.is_file() else "no such image file"
+    try:
+        width, height = image_size(path)
+    except (ImageError, OSError) as exc:
+        message = getattr(exc, "message", None) or str(exc)
+        return message.removeprefix(f"{path}: ")
+    if width * height > MAX_IMAGE_PIXELS:
+        return f"{width} x {height} pixels exceeds the limit of {MAX_IMAGE_PIXELS / 1e6:.0f} megapixels"
+    return None
+
+
+class FileHandling:
+    """The File menu's work, drops on the window and the panes, and crash recovery."""
+
+    @property
+    def project(self) -> Project:
+        return self.workspace.project
+
+    # ---- the document ---------------------------------------------------------------------
+    def ask_save_changes(self) -> bool:
+        """True when it is fine to drop the current document (saved or discarded)."""
+        if not self.is_modified():
+            return True
+        answer = QMessageBox.question(
+            self, "Unsaved changes", "The project has unsaved changes. Save them?",
+            QMessageBox.StandardButton.Save | QMessageBox.StandardButton.Discard | QMessageBox.StandardButton.Cancel,
+            QMessageBox.StandardButton.Save)
+        if answer == QMessageBox.StandardButton.Save:
+            return self.save()
+        if answer == QMessageBox.StandardButton.Discard:
+            self.autosaver.discard()
+            return True
+        return False
+
+    def _read(self, reader, path: Path, failure: str, warn: bool = False):
+        """``reader(path)``, or ``None`` after telling the operator why it failed (no traceback)."""
+        try:
+            return reader(path)
+        except (OSError, ValueError) as exc:  # FormatError is a ValueError
+            message = getattr(exc, "message", None) or str(exc)
+            self.show_message(f"{failure}: {message}")
+            if warn:
+                QMessageBox.warning(self, failure, f"{path}\n\n{message}")
+            return None
+
+    def offer_untitled_recovery(self) -> bool:
+        """At start-up: restore the autosave of an untitled project lost in a crash (asks first)."""
+        candidate = find_recovery(self.autosaver.directory, None)
+        if candidate is None:
+            return False
+        answer = QMessageBox.question(
+            self, "Recover unsaved work",
+            f"apdesk found an unsaved, untitled project from {time.ctime(candidate.stat().st_mtime)} "
+            "(the program did not close normally). Restore it?")
+        if answer != QMessageBox.StandardButton.Yes:
+            candidate.unlink(missing_ok=True)
+            return False
+        project = self._read(load_project, candidate, "The recovery file could not be read")
+        if project is None:
+            return False
+        project.path = None
+        self.set_project(project)
+        self.mark_dirty()
+        return True
+
+    def new_project(self) -> bool:
+        """File ▸ New: an empty, untitled project (after asking to save unsaved changes)."""
+        if not self.ask_save_changes():
+            return False
+        self.set_project(Project())
+        self.show_message("New project: open the left and right photographs")
+        return True
+
+    def open_project_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Open project", self.last_dir(),
+                                              "apdesk projects (*.apdesk.json *.json);;All files (*)")
+        if path:
+            self.open_project(Path(path))
+
+    def open_project(self, path: Path | str, interactive: bool = True) -> bool:
+        """Open a project file; errors become a message (a dialog when ``interactive``)."""
+        path = Path(path)
+        if interactive and not self.ask_save_changes():
+            return False
+        recovered = False
+        source = path
+        if interactive and self.persistent:
+            candidate = find_recovery(self.autosaver.directory, path)
+            if candidate is not None:
+                answer = QMessageBox.question(
+                    self, "Recover unsaved changes",
+                    f"apdesk found unsaved changes of {path.name} from {time.ctime(candidate.stat().st_mtime)} "
+                    "(the program did not close normally). Restore them?")
+                if answer == QMessageBox.StandardButton.Yes:
+                    source, recovered = candidate, True
+                else:
+                    candidate.unlink(missing_ok=True)
+        project = self._read(load_project, source, f"Could not open {path.name}", warn=interactive)
+        if project is None:
+            return False
+        project.path = path.resolve()
+        self.set_project(project)
+        if recovered:
+            self.mark_dirty()
+        if self.persistent:
+            prefs.add_recent_file(self.settings, path)
+            self.update_recent_menu()
+        self.show_message(f"Opened {path.name}")
+        return True
+
+    def save(self) -> bool:
+        if self.project.path is None:
+            return self.save_as()
+        return self.save_to(self.project.path)
+
+    def save_as(self) -> bool:
+        path, _ = QFileDialog.getSaveFileName(self, "Save project as", self.last_dir("untitled" + PROJECT_SUFFIX),
+                                              "apdesk projects (*.apdesk.json)")
+        if not path:
+            return False
+        if not path.endswith(".json"):
+            path += PROJECT_SUFFIX
+        return self.save_to(Path(path))
+
+    def save_to(self, path: Path) -> bool:
+        """Save atomically (:func:`apdesk.io.project_file.save_project`); marks the document clean."""
+        old_recovery = self.autosaver.current_path()
+        try:
+            save_project(self.project, path)
+        except (OSError, ValueError) as exc:
+            message = getattr(exc, "message", None) or str(exc)
+            self.show_message(f"Could not save: {message}")
+            QMessageBox.warning(self, "Could not save", message)
+            return False
+        old_recovery.unlink(missing_ok=True)
+        self.autosaver.discard()
+        self.mark_saved()
+        if self.persistent:
+            prefs.add_recent_file(self.settings, path)
+            self.update_recent_menu()
+        self.show_message(f"Saved {path.name}")
+        return True
+
+    # ---- photographs and points -------------------------------------------------------------
+    def open_image_dialog(self, side: str) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, f"Open {side} image", self.last_dir(), IMAGE_FILTER)
+        if path:
+            self.set_image(side, Path(path))
+
+    def set_image(self, side: str, path: Path | None) -> None:
+        """Show another photograph on ``side`` — one undo step (Ctrl+Z brings the old one back).
+
+        A file that is missing, empty, not an image or too large by its header replaces nothing:
+        the shown photograph stays and the status bar says why.
+        """
+        if self.project.images.get(side) == path:
+            self.load_side(side)  # same file again: reload it (it may have changed on disk)
+            return
+        problem = unopenable_image(path) if path is not None else None
+        if problem:
+            self.show_message(f"{Path(path).name} not opened as the {side} photograph: {problem}", 12000)
+            return
+        self.workspace.set_pending(None)  # a half-made pair on the old photograph means nothing on the new one
+        self.push_edit(SetImageCommand, self.project, side, path)
+
+    def import_points_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Import point CSV", self.last_dir(),
+                                              "Point CSV (*.csv);;All files (*)")
+        if path:
+            self.import_points(Path(path))
+
+    def import_points(self, path: Path) -> bool:
+        points = self._read(read_points_csv, path, f"Could not import {Path(path).name}")
+        if points is None:
+            return False
+        self.workspace.set_pending(None)
+        return self.push_edit(ReplacePointsCommand, self.project, points, f"Import {Path(path).name}") is None
+
+    def export_points_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Export point CSV", self.last_dir("points.csv"),
+                                              "Point CSV (*.csv)")
+        if path:
+            try:
+                write_points_csv(path, self.project.points)
+            except (OSError, ValueError) as exc:
+                self.show_message(f"Could not export: {getattr(exc, 'message', None) or exc}")
+                return
+            self.show_message(f"Exported {len(self.project)} points to {Path(path).name}")
+
+    def open_export_dialog(self) -> None:
+        """File ▸ Export normal case: the dialog reads this window's workspace (project and solution)."""
+        open_export_dialog(self)
+
+    def open_single_photo(self) -> None:
+        """Tools ▸ Single photograph: the tool reads this window's workspace."""
+        open_single_photo(self)
+
+    def last_dir(self, name: str = "") -> str:
+        base = self.project.path.parent if self.project.path else Path.home()
+        return str(base / name) if name else str(base)
+
+    def update_recent_menu(self) -> None:
+        self.recent_menu.clear()
+        entries = prefs.recent_files(self.settings) if self.persistent else []
+        for path in entries:
+            action = self.recent_menu.addAction(str(path))
+            action.triggered.connect(lambda _c=False, p=path: self.open_project(p))
+        self.recent_menu.setEnabled(bool(entries))
+
+    # ---- drag and drop ----------------------------------------------------------------------
+    def on_files_dropped_on_pane(self, side: str, paths: list) -> None:
+        images = [p for p in paths if is_image_file(p)]
+        others = [p for p in paths if not is_image_file(p)]
+        if len(images) == 1:
+            self.set_image(side, Path(images[0]))
+        elif images:
+            self.undo_stack.beginMacro("Open photographs")  # one undo step for the pair
+            self.set_image(side, Path(images[0]))
+            self.set_image(other_side(side), Path(images[1]))
+            self.undo_stack.endMacro()
+        self.open_dropped(others)
+
+    def open_dropped(self, paths: list) -> None:
+        """Open dropped files: a project, a point CSV, or images (left first)."""
+        for raw in paths:
+            path = Path(raw)
+            name = path.name.lower()
+            if name.endswith(".json"):
+                self.open_project(path)
+            elif name.endswith(".csv"):
+                self.import_points(path)
+            elif is_image_file(path):
+                side = "left" if self.project.images.get("left") is None else "right"
+                self.set_image(side, path)
+            else:
+                self.show_message(f"{path.name}: not a project, point CSV or image")
+
+    def dragEnterEvent(self, ev) -> None:  # Qt override
+        if ev.mimeData().hasUrls():
+            ev.acceptProposedAction()
+
+    def dropEvent(self, ev) -> None:  # Qt override
+        paths = [u.toLocalFile() for u in ev.mimeData().urls() if u.isLocalFile()]
+        if paths:
+            ev.acceptProposedAction()
+            self.open_dropped(paths)
