@@ -12,6 +12,7 @@ from PySide6.QtGui import QUndoStack
 
 from apdesk.io.project_file import load_project
 from apdesk.project.solve import solve_project
+from apdesk.project.workspace import Workspace
 from apdesk.qt.points_table import COL, PointsTableView
 
 pytestmark = pytest.mark.gui
@@ -48,9 +49,9 @@ def test_solve_json_flags_the_point_the_points_table_flags(qtbot, tmp_path, inde
 
     # the real points table over the same project, fed the window's solution
     project = load_project(path)
-    view = PointsTableView(project, QUndoStack())
+    view = PointsTableView(Workspace(project), QUndoStack())
     qtbot.addWidget(view)
-    view.set_solution(solve_project(project))
+    view.source_model.workspace.set_solution(solve_project(project))
     model = view.source_model
     assert model.suspicious_points() == [(p["id"], p["residual_px"]) for p in check["suspicious"]]
     assert model.refit_residual(moved) == check["suspicious"][0]["residual_px"]
@@ -84,8 +85,8 @@ def test_the_clean_demo_names_nobody_in_the_window_nor_on_the_command_line(qtbot
                           text=True, timeout=120)
     cli = json.loads(proc.stdout)["misclick_check"]
     project = load_project(DEMO)
-    view = PointsTableView(project, QUndoStack())
+    view = PointsTableView(Workspace(project), QUndoStack())
     qtbot.addWidget(view)
-    view.set_solution(solve_project(project))
+    view.source_model.workspace.set_solution(solve_project(project))
     assert cli["status"] == "ok" and cli["suspicious"] == [] and view.source_model.suspicious_points() == []
     assert view.source_model.large_threshold == cli["threshold_px"]
