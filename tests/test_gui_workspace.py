@@ -1,5 +1,5 @@
 """The workspace as the operator meets it: flagged points named, progress/Cancel, undoable images,
-scanner resolution, fine-tune feedback, CSV through the menus, table layout (GUI-2's audit)."""
+scanner resolution, fine-tune feedback, CSV through the menus, table layout (a usability audit)."""
 
 from __future__ import annotations
 

@@ -130,7 +130,7 @@ def string_loaded_imports() -> list[str]:
 
 
 #: Violations that remain in modules under rework elsewhere; each must still exist (remove it when fixed).
-KNOWN_STRING_LOADED = {"apdesk/qt/main_window.py"}
+KNOWN_STRING_LOADED: set[str] = set()
 
 
 def test_no_module_is_loaded_by_name():

@@ -25,7 +25,8 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from apdesk.core.stereo import MIN_POINTS, StereoSolution
+from apdesk.core.correlation import MIN_POINTS
+from apdesk.core.stereo import StereoSolution
 from apdesk.project.diagnostics import STATUS_NOT_CHECKED, MisclickCheck, misclick_check
 from apdesk.project.model import Point, Project, Signal
 from apdesk.project.solve import axis_point_from_settings, solve_points, solve_project

@@ -12,8 +12,8 @@ import math
 from PySide6.QtCore import QSize, Qt
 from PySide6.QtWidgets import QLabel, QSizePolicy, QWidget
 
+from apdesk.core.correlation import MIN_POINTS
 from apdesk.core.misclick import MIN_POINTS_TO_CHECK, NOT_ENOUGH_REDUNDANCY
-from apdesk.core.stereo import MIN_POINTS
 from apdesk.project.model import SIDES
 from apdesk.project.workspace import Workspace
 

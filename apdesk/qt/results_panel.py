@@ -24,8 +24,8 @@ from PySide6.QtCore import Qt, QUrl, Signal
 from PySide6.QtWidgets import QTextBrowser, QVBoxLayout, QWidget
 
 from apdesk.core.conventions import is_at_infinity
+from apdesk.core.correlation import MIN_POINTS
 from apdesk.core.misclick import FALSE_ALARM_PROBABILITY, MIN_POINTS_TO_CHECK
-from apdesk.core.stereo import MIN_POINTS
 from apdesk.project.workspace import Workspace
 
 __all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE"]
