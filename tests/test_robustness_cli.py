@@ -53,7 +53,7 @@ _DROP_FILE_PRIVILEGES = ["setpriv", "--bounding-set=-dac_override,-dac_read_sear
 
 
 @functools.lru_cache(maxsize=1)
-def _permissions_apply() -> list[str] | None:
+def permissions_apply() -> list[str] | None:
     """A command prefix under which file modes are enforced (``[]`` for a normal user), or None when impossible.
 
     Root ignores ``chmod``; ``setpriv`` dropping the DAC capabilities makes root obey file modes again.
@@ -81,7 +81,7 @@ def cli(*args: str, cwd: Path | None = None, console: str = "utf-8", enforce_per
     """
     prefix: list[str] = []
     if enforce_permissions:
-        prefix = _permissions_apply()
+        prefix = permissions_apply()
         if prefix is None:
             pytest.skip("running as root without setpriv: file modes cannot be enforced")
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen", PYTHONIOENCODING=console)
