@@ -64,6 +64,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--method", choices=("3.3", "3.2"), default="3.3",
                         help="normal case: 3.3 direct from Z (default, section 4 item i) or 3.2 via the "
                              "relative orientation (items f, g); also the 'normal_case' object of --json")
+    parser.add_argument("--allow-coplanar-basis", action="store_true",
+                        help="orient and build the model even when G3 is not measurably off the plane of G0, G1, "
+                             "G2 (refused by default with exit 2 and code g3_in_basic_plane; the correlation, "
+                             "the epipoles and the normal case are printed all the same, labelled)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object")
     parser.set_defaults(run=run)
     _json_aware_errors(parser)
@@ -111,16 +115,18 @@ def _solve(args: argparse.Namespace):
     if not args.points and not args.project:
         raise CliError("bad_arguments", "nothing to solve: give --points CSV or a PROJECT file")
     axis_point = parse_axis_point(args.axis_point) if args.axis_point is not None else None
+    allow = bool(getattr(args, "allow_coplanar_basis", False))
     source = args.points or args.project
     as_points = bool(args.points) or str(source).lower().endswith(".csv")
     try:
         if as_points:
             points = read_points_csv(source)
-            solution = solve_points(points, axis_point=axis_point, full_diagnosis=True)
+            solution = solve_points(points, axis_point=axis_point, full_diagnosis=True, allow_coplanar_basis=allow)
         else:
             project = load_project(source)
             points = project.points
-            solution = solve_project(project, axis_point=axis_point, full_diagnosis=True)
+            solution = solve_project(project, axis_point=axis_point, full_diagnosis=True,
+                                     allow_coplanar_basis=allow or None)
     except FormatError as exc:
         message = exc.message if str(source) in exc.message else f"{source}: {exc.message}"
         raise CliError(exc.code, message) from None
@@ -134,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     as_json = bool(getattr(args, "json", False))
     try:
         source, points, solution = _solve(args)
+        if not solution and solution.Z is not None and solution.error_stage in REFUSED_STAGES:
+            return _refused(solution, str(source), as_json, getattr(args, "method", "3.3"))
         if not solution:
             return fail(solution.error_code, solution.error_message, as_json)
         if getattr(args, "method", "3.3") == "3.2":
@@ -152,6 +160,59 @@ def run(args: argparse.Namespace) -> int:
         return fail(exc.code, exc.message, as_json)
     except Exception as exc:  # never a traceback to the user
         return fail("internal_error", f"unexpected error: {type(exc).__name__}: {exc}", as_json)
+
+
+#: Stages whose failure leaves the correlation, the epipoles and the residuals standing.
+REFUSED_STAGES = ("relative_orientation", "model")
+
+#: What a refused solve says about what it still gives.
+REFUSAL_NOTE = ("the relative orientation and the model are refused (see error); the correlation Z / F, the epipoles, "
+                "the epipolar residuals and the normal case 3.3 (from Z alone) hold")
+
+
+def _refused(sol, source: str, as_json: bool, method: str) -> int:
+    """Exit 2 for a refused orientation, giving what stands without it, labelled (``correlation`` in JSON).
+
+    A G3 in the plane of G0, G1, G2 (``g3_in_basic_plane``, :func:`apdesk.core.critical.g3_within_noise`)
+    leaves the object affine frame undefined, not the correlation: its figures still serve epipolar
+    lines and a normal-case pair. Text: the error line on stderr, items b and c and the normal case on
+    stdout under a REFUSED heading.
+    """
+    from apdesk.core.normal_case import normal_case_direct
+
+    nc = normal_case_direct(sol.Z) if method != "3.2" else None  # 3.2 needs the refused orientation
+    if as_json:
+        print_json({"ok": False, "error": {"code": sol.error_code, "message": sol.error_message,
+                                           "stage": sol.error_stage},
+                    "input": source, "correlation": _correlation_json(sol, nc)})
+    else:
+        _write_text(format_refused_report(sol, source, nc, ascii_only=not _stdout_takes_unicode()))
+        fail(sol.error_code, sol.error_message, as_json=False)
+    return EXIT_BAD_INPUT
+
+
+def _correlation_json(sol, nc) -> dict:
+    """The part of a solution that holds without the relative orientation (strict JSON)."""
+    def epipole(w, affine_xy, pixel_xy):
+        return {"homogeneous": _json_vector(w), "affine": _json_vector(affine_xy),
+                "pixel": _json_vector(pixel_xy), "at_infinity": affine_xy is None}
+
+    out = {"note": REFUSAL_NOTE, "points_used": sol.points_used, "Z": _json_matrix(sol.Z), "F": _json_matrix(sol.F),
+           "det_Z": float(np.linalg.det(sol.Z)),
+           "epipole_left": epipole(sol.epipole_left, sol.epipole_left_affine, sol.epipole_left_pixel),
+           "epipole_right": epipole(sol.epipole_right, sol.epipole_right_affine, sol.epipole_right_pixel),
+           "rms_epipolar_px": sol.rms_epipolar_px,
+           "residuals": [{"id": pid, "epipolar_left_px": float(dl), "epipolar_right_px": float(dr), "used": bool(u)}
+                         for pid, dl, dr, u in zip(sol.residual_ids, sol.residual_left_px.tolist(),
+                                                   sol.residual_right_px.tolist(), sol.residual_used.tolist())],
+           "A_v_left": _json_matrix(sol.A_v_left), "A_v_right": _json_matrix(sol.A_v_right),
+           "diagnostics": None if sol.diagnosis is None else sol.diagnosis.to_dict(),
+           "warnings": list(sol.warnings), "normal_case": None}
+    if nc is not None and nc:
+        out["normal_case"] = {"method": nc.method, "z_N": float(nc.z_N), "tau_left": _json_vector(nc.tau_left),
+                              "tau_right": _json_vector(nc.tau_right), "T_left": _json_matrix(nc.T_left),
+                              "T_right": _json_matrix(nc.T_right), "residual": float(nc.residual)}
+    return out
 
 
 def _use_normal_case_by_orientation(solution) -> None:
@@ -357,6 +418,43 @@ def format_report(sol, source: str, ascii_only: bool = False, misclick=None) -> 
     _item_d(sol, add)
     _item_e(sol, add, lines)
     _normal_case_items(sol, add, lines)
+    return _render(lines, ascii_only)
+
+
+def format_refused_report(sol, source: str, nc=None, ascii_only: bool = False) -> str:
+    """The report of a solve whose relative orientation was refused: what holds without it, labelled.
+
+    Items b and c (the correlation, the epipoles, the residuals) and, when given, the normal
+    case 3.3 built from ``Z`` alone (``nc``), under a REFUSED heading naming the code and the reason.
+    """
+    lines: list = []
+    add = lines.append
+    add(f"apdesk solve: {source}")
+    add(f"REFUSED ({sol.error_code}): {sol.error_message}")
+    add(f"  Not given: the relative orientation (item d) and the model (item e). Below: {REFUSAL_NOTE.split('; ')[1]}.")
+    if sol.error_code == "g3_in_basic_plane":
+        add("  `apdesk solve --allow-coplanar-basis` orients anyway (the orientation and the model are then not "
+            "meaningful).")
+    basic = {role: pid for pid, role in zip(sol.ids, sol.roles) if role}
+    add("")
+    add(f"points used: {sol.points_used} (basic points " + ", ".join(f"{r}={basic[r]}" for r in sorted(basic)) + ")")
+    for w in sol.warnings:
+        add(f"note: {w}")
+    _item_b(sol, add, lines)
+    _item_c(sol, add, lines)
+    add("")
+    if nc is None or not nc:
+        add(f"Normal case: none \u2014 {getattr(nc, 'error_message', '') or 'method 3.2 needs the relative orientation'}")
+    else:
+        add("Normal case by the direct method (section 3.3), from Z alone")
+        add(f"  z_N = {_num(nc.z_N, 8)}   (3.3.5)")
+        add(_tau_text(nc))
+        lines += _matrices_side_by_side([(f"T{PRIME} =", nc.T_left), (f"T{DPRIME} =", nc.T_right)])
+    return _render(lines, ascii_only)
+
+
+def _render(lines: list, ascii_only: bool) -> str:
+    """The report's lines and tables as text (tables aligned after any ASCII spelling)."""
     spelling = ASCII_SPELLING if ascii_only else None
     text: list[str] = []
     for item in lines:

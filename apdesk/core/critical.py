@@ -34,9 +34,11 @@ import numpy as np
 
 from apdesk.core.correlation import (MIN_POINTS, correlation_design_rows, correlation_design_rows_checked,
                                      hartley_normalisation)
+from apdesk.core.misclick import robust_sigma
 
 __all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure", "g3_in_basic_plane",
-           "basic_point_issues", "centre_issues",
+           "g3_plane_transfer", "g3_within_noise", "epipolar_noise_px",
+           "basic_point_issues", "centre_issues", "G3_IN_BASIC_PLANE", "G3_NOISE_FACTOR",
            "CRITICAL_FIGURE", "WEAK_FIGURE", "MIN_POINTS", "RECOMMENDED_POINTS"]
 
 #: ``σ8/σ1`` below this: critical (the system is numerically singular).
@@ -51,6 +53,11 @@ RECOMMENDED_POINTS = 12
 #: 22–1600.
 CRITICAL_NOISE_RATIO = 2.0
 WEAK_NOISE_RATIO = 5.0
+#: G3's parallax against the plane G0G1G2 must exceed this many σ̂ of the measurements
+#: (:func:`g3_within_noise`; seeded coplanar G3: 99 % quantile ≤ 6.4 with 12 or more points).
+G3_NOISE_FACTOR = 10.0
+#: The code of the finding "G3 in the plane of G0, G1, G2" (exactly, or within the noise).
+G3_IN_BASIC_PLANE = "g3_in_basic_plane"
 #: Relative geometric measures (affine units, sines) below this are "exactly" degenerate ...
 _GEOMETRY_CRITICAL = 1e-6
 #: ... and below this weak.
@@ -248,14 +255,15 @@ def _check_g3_off_basic_plane(a: np.ndarray, b: np.ndarray, basic: tuple[int, ..
     return [issue]
 
 
-def g3_in_basic_plane(Z, u3_left, u3_right) -> Issue | None:
-    """G3 must lie off the plane G0G1G2 (the object affine frame of 1.2 needs it).
+def g3_plane_transfer(Z, u3_left, u3_right) -> np.ndarray | None:
+    """``H u'3 − u''3`` (2,), right image affine units: how far G3 is seen off the plane G0G1G2.
 
     The plane G0G1G2 induces the image homography ``u'' ∝ H u'`` that fixes the images of
     G0, G1, G2, so ``H`` has the structure (3.1.2) with two parameters ``τa``, ``τb``; it is
     compatible with the correlation when ``Z H`` is skew-symmetric (six linear conditions,
-    solved by least squares). G3 is in the plane when ``H u'3 ∝ u''3``; the figure is that
-    transfer distance in affine units.
+    solved by least squares). For a G3 in that plane ``H u'3 ∝ u''3``; otherwise the
+    difference is the parallax of G3 against the plane (along its epipolar line, plus the
+    measurement noise across it).
 
     Parameters
     ----------
@@ -266,8 +274,8 @@ def g3_in_basic_plane(Z, u3_left, u3_right) -> Issue | None:
 
     Returns
     -------
-    Issue or None
-        ``g3_in_basic_plane`` (critical below 1e-6, weak below 0.02), else None.
+    ndarray (2,) or None
+        ``None`` when the plane's homography is undetermined by ``Z`` or maps G3 to infinity.
     """
     (z00, z01, z02), (z10, z11, z12), (z20, z21, z22) = np.asarray(Z, dtype=float).reshape(3, 3).tolist()
     # upper triangles (00, 01, 02, 11, 12, 22) of Z K + (Z K)ᵀ etc., K, A, B as in (3.1.2)
@@ -288,15 +296,102 @@ def g3_in_basic_plane(Z, u3_left, u3_right) -> Issue | None:
     h1, h2 = ta * u31, tb * u32
     if abs(h0) <= 1e-12 * max(abs(h0), abs(h1), abs(h2)):
         return None
-    dist = float(np.hypot(h1 / h0 - float(u3_right[0]), h2 / h0 - float(u3_right[1])))
+    return np.array([h1 / h0 - float(u3_right[0]), h2 / h0 - float(u3_right[1])])
+
+
+def g3_in_basic_plane(Z, u3_left, u3_right) -> Issue | None:
+    """G3 must lie off the plane G0G1G2 (the object affine frame of 1.2 needs it).
+
+    Parameters as :func:`g3_plane_transfer`, whose length (affine units of the right image) is
+    the figure. Returns a ``g3_in_basic_plane`` :class:`Issue` (critical below 1e-6, weak below
+    0.02), else None.
+    """
+    transfer = g3_plane_transfer(Z, u3_left, u3_right)
+    if transfer is None:
+        return None
+    dist = float(np.hypot(*transfer))
     sev = _severity(dist)
     if not sev:
         return None
-    return Issue("g3_in_basic_plane", sev,
+    return Issue(G3_IN_BASIC_PLANE, sev,
                  f"G3 lies {'nearly ' if sev == 'weak' else ''}in the plane of G0, G1, G2 (its "
                  f"parallax against that plane is {dist:.3g} affine units): the object affine "
                  "system is undefined — choose a G3 clearly in front of or behind that plane",
                  dist)
+
+
+def epipolar_noise_px(d_left, d_right) -> float | None:
+    """The measurement noise σ̂ (pixels) from the epipolar distances of the points of a fit, or None.
+
+    :func:`~apdesk.core.misclick.robust_sigma` (``1.4826 · median |d|``) over both images (robust: one mis-click does not inflate it), times
+    ``sqrt(n / (n − 8))`` for the eight parameters the correlation took from the ``n`` points
+    (with 12 points the distances are ~0.6 σ). ``None`` with 8 points or fewer (no redundancy)
+    or when every distance is zero (exact data).
+    """
+    d = np.r_[np.asarray(d_left, dtype=float).ravel(), np.asarray(d_right, dtype=float).ravel()]
+    n = int(np.count_nonzero(np.isfinite(d))) // 2
+    sigma = robust_sigma(d)
+    if n <= MIN_POINTS or sigma is None or not sigma > 0:
+        return None
+    return sigma * math.sqrt(n / (n - MIN_POINTS))
+
+
+def g3_within_noise(Z, u3_left, u3_right, A_v_right, noise_px: float | None) -> Issue | None:
+    """G3 not measurably off the plane G0G1G2: its parallax against it is within the measurement noise.
+
+    With real measurements a G3 in the plane never gives an exact zero: the parallax of
+    :func:`g3_plane_transfer` is then noise, in affine units of the order of σ over the size
+    of the basic triangle — "weakly" off the plane by the thresholds of :func:`g3_in_basic_plane`,
+    and the relative orientation and model built on it are meaningless (the two centres a few
+    hundredths apart). The object affine frame of 1.2 needs G3 off the plane; this refuses it
+    when the parallax is both small in the frame (below the weak threshold, 0.02 affine units)
+    and not clearly above the noise: ``|A_v'' (H u'3 − u''3)| < G3_NOISE_FACTOR · σ̂`` pixels.
+
+    Parameters
+    ----------
+    Z : array (3, 3)
+        Correlation in the basic-point affine systems.
+    u3_left, u3_right : array (2,)
+        Affine images of G3.
+    A_v_right : array (3, 3)
+        Pixel ↔ affine transform of the right image (1.4.1), to measure the parallax in pixels.
+    noise_px : float or None
+        σ̂ of the measurements (:func:`epipolar_noise_px`); ``None`` skips the test.
+
+    Returns
+    -------
+    Issue or None
+        A critical ``g3_in_basic_plane`` issue (figure: the parallax over σ̂), else None.
+
+    Notes
+    -----
+    Seeded evaluation (150–300 trials per row; a convergent pair 1000 × 800 px, G3 exactly in the
+    plane at five places inside and outside the basic triangle, isotropic noise 0.3–1 px, σ̂ as in
+    :func:`epipolar_noise_px`): parallax / σ̂ had medians 0.5–2.6; 99 % quantiles 3.6–6.4 with 12
+    to 40 points, 8.6–20 with 9–10 points; the largest of all trials 14.4 with 16 points. G3 raised
+    off the plane by 1 / 2 / 5 % of the object depth range gave medians 13 / 26 / 67 with 0.3 px
+    noise. The Merton pair scores 221, the user-test sets with one gross mis-click 1.6–27 (their
+    G3 parallaxes of 26–56 px exceed the weak threshold, so they are solved and the mis-click named).
+    """
+    if noise_px is None or not noise_px > 0:
+        return None
+    transfer = g3_plane_transfer(Z, u3_left, u3_right)
+    if transfer is None:
+        return None
+    dist = float(np.hypot(*transfer))
+    if dist >= _GEOMETRY_WEAK:
+        return None
+    B = np.asarray(A_v_right, dtype=float)[1:, 1:]
+    parallax_px = float(np.hypot(*(B @ transfer)))
+    if not parallax_px < G3_NOISE_FACTOR * noise_px:
+        return None
+    return Issue(G3_IN_BASIC_PLANE, "critical",
+                 f"G3 is not measurably off the plane of G0, G1, G2: its parallax against that plane, "
+                 f"{parallax_px:.3g} px ({dist:.3g} affine units), is within {G3_NOISE_FACTOR:g} times the "
+                 f"measurement noise ({noise_px:.3g} px from the epipolar residuals) — the object affine system "
+                 "(1.2) and with it the relative orientation and the model are undefined: choose a G3 clearly in "
+                 "front of or behind that plane (or check the measurements for a mis-click)",
+                 parallax_px / noise_px)
 
 
 def basic_point_issues(u_left, u_right, basic: tuple[int, ...] = (0, 1, 2, 3)) -> list[Issue]:

@@ -345,7 +345,8 @@ def _rms(*arrays: np.ndarray) -> float | None:
 # the pipeline
 # -----------------------------------------------------------------------------------------
 def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, right_xy: Any,
-                 axis_point: Any = None, exclude: Sequence[str] = (), full_diagnosis: bool = False) -> StereoSolution:
+                 axis_point: Any = None, exclude: Sequence[str] = (), full_diagnosis: bool = False,
+                 allow_coplanar_basis: bool = False) -> StereoSolution:
     """Solve a stereo pair from measured pixel coordinates.
 
     Parameters
@@ -366,6 +367,13 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
         Run the complete critical-configuration search (coplanar subsets, conics; tens of
         ms) even when the conditioning figure is good. Default: only when σ8/σ1 is weak
         (see :func:`_diagnose`); the CLI sets it.
+    allow_coplanar_basis : bool
+        Orient and build the model even when G3 is not measurably off the plane of G0, G1, G2
+        (exactly in it, or within the noise: :func:`apdesk.core.critical.g3_within_noise`). By
+        default that is refused: the solution tests false with ``g3_in_basic_plane`` at the stage
+        ``relative_orientation`` and keeps ``F``, ``Z``, the epipoles and the residuals (the
+        object affine frame of 1.2, and with it the orientation and the model, is undefined;
+        the correlation is not). With the flag the finding is a warning.
 
     Returns
     -------
@@ -375,11 +383,12 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
         ``half_coordinate``, ``bad_coordinate``, ``missing_basic_point``,
         ``excluded_basic_point``, ``coincident_basic_points``, ``collinear_basic_points``,
         ``duplicate_point``, ``too_few_points``, ``degenerate_configuration`` and the codes of
-        the diagnosis and the relative orientation (a failed normal case is only a warning).
+        the diagnosis and the relative orientation (a failed normal case is only a warning);
+        ``g3_in_basic_plane`` refuses the orientation and the model but keeps the correlation.
     """
     sol = StereoSolution()
     try:
-        return _solve(sol, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis)
+        return _solve(sol, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis, allow_coplanar_basis)
     except (_Invalid, rel.RelativeOrientationError) as exc:
         return sol._fail(sol.error_stage or "input", exc.code, exc.message)
     except (ValueError, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
@@ -388,7 +397,8 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
                          f"the configuration is degenerate: {exc}")
 
 
-def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis) -> StereoSolution:
+def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis,
+           allow_coplanar_basis) -> StereoSolution:
     # ---- 1. validation -------------------------------------------------------------------
     sol.error_stage = "input"
     ids = list(map(str, ids))
@@ -465,7 +475,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     xl_used, xr_used = xl[used_idx], xr[used_idx]
     sol.diagnosis = diagnosis
     sol.conditioning = diagnosis.conditioning
-    if diagnosis or _plane_finding_to_confirm(diagnosis):
+    if diagnosis or _plane_finding_to_confirm(diagnosis) or _only_basis_refused(diagnosis):
         # ---- 4. correlation ---------------------------------------------------------------
         sol.error_stage = "correlation"
         try:
@@ -484,9 +494,9 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
             i.severity == "critical" for i in diagnosis.issues):
         diagnosis.ok = True  # a plane finding the homography did not confirm
     for issue in diagnosis.issues:
-        if issue.severity != "critical":
+        if issue.severity != "critical" and issue.code != critical.G3_IN_BASIC_PLANE:  # that one: after 6
             sol.warnings.append(issue.message)
-    if not diagnosis:
+    if not diagnosis and not (sol.F is not None and _only_basis_refused(diagnosis)):
         issue = next(i for i in diagnosis.issues if i.severity == "critical")
         return sol._fail("diagnosis", issue.code, issue.message)
 
@@ -512,6 +522,20 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     else:
         sol.rms_epipolar_px = _rms(d_left[sol.residual_used], d_right[sol.residual_used])
         sol.rms_excluded_px = _rms(d_left[~sol.residual_used], d_right[~sol.residual_used])
+
+    # ---- 6b. the basis: G3 off the plane of G0, G1, G2, beyond the noise (1.2) -------------------
+    basis = _g3_plane_finding(diagnosis, sol, basic_index[3], sol.residual_left_px[sol.residual_used],
+                              sol.residual_right_px[sol.residual_used])
+    if basis is not None:
+        if basis.severity == "critical" and not allow_coplanar_basis:
+            # F, Z, the epipoles and the residuals stand (and a normal case built from Z alone)
+            return sol._fail("relative_orientation", basis.code, basis.message)
+        if basis.severity == "critical":
+            basis.severity = "weak"
+            basis.message += (" — oriented anyway, as asked (allow_coplanar_basis): the relative orientation and "
+                              "the model are not meaningful")
+        diagnosis.ok = not any(i.severity == "critical" for i in diagnosis.issues)
+        sol.warnings.append(basis.message)
 
     # ---- 7. relative orientation -----------------------------------------------------------
     sol.error_stage = "relative_orientation"
@@ -600,6 +624,36 @@ def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...
     ok = not any(i.severity == "critical" for i in issues)
     return critical.Diagnosis(ok=ok, issues=issues, conditioning=figure, rank=rank, n_points=len(u_left),
                               noise_ratio=noise_ratio), True
+
+
+def _only_basis_refused(diagnosis: Diagnosis) -> bool:
+    """The only critical findings are "G3 in the plane G0G1G2" with a regular design: the correlation stands."""
+    critical_issues = [i for i in diagnosis.issues if i.severity == "critical"]
+    return (bool(critical_issues) and all(i.code == critical.G3_IN_BASIC_PLANE for i in critical_issues)
+            and diagnosis.conditioning is not None and diagnosis.conditioning >= critical.CRITICAL_FIGURE)
+
+
+def _g3_plane_finding(diagnosis: Diagnosis, sol: StereoSolution, g3_index: int, d_left_used: np.ndarray,
+                      d_right_used: np.ndarray) -> critical.Issue | None:
+    """The diagnosis's ``g3_in_basic_plane`` finding, made critical when G3's parallax is within the noise.
+
+    :func:`~apdesk.core.critical.g3_within_noise` with σ̂ from the epipolar distances of the
+    points of the fit (:func:`~apdesk.core.critical.epipolar_noise_px`): a G3 measured in the
+    plane never gives an exact zero, only a parallax of the size of the noise.
+    """
+    found = diagnosis.issue(critical.G3_IN_BASIC_PLANE)
+    if found is not None and found.severity == "critical":  # in the plane to rounding already
+        return found
+    noise = critical.epipolar_noise_px(d_left_used, d_right_used)
+    within = critical.g3_within_noise(sol.Z, sol.u_left[g3_index], sol.u_right[g3_index], sol.A_v_right, noise)
+    if within is None:
+        return found
+    if found is not None:
+        diagnosis.issues.remove(found)
+        within.points = found.points
+    diagnosis.issues.append(within)
+    diagnosis.ok = False
+    return within
 
 
 def _finish_fast_diagnosis(diagnosis: Diagnosis, Z: np.ndarray, u3_left: np.ndarray, u3_right: np.ndarray) -> None:

@@ -23,6 +23,9 @@ from apdesk.project.model import Point, Project
 #: The settings key holding y_A (object affine coordinates, list of 3 floats) or ``None``.
 AXIS_POINT_SETTING = "axis_point"
 
+#: The settings key that, set to ``true``, orients a pair whose G3 is not measurably off the plane of G0, G1, G2.
+ALLOW_COPLANAR_BASIS_SETTING = "allow_coplanar_basis"
+
 
 def axis_point_from_settings(settings: dict[str, Any]) -> np.ndarray | None | str:
     """``y_A`` from the settings: an array (3,), ``None`` (not set), or an error message (str)."""
@@ -38,10 +41,11 @@ def axis_point_from_settings(settings: dict[str, Any]) -> np.ndarray | None | st
     return np.array(vals)
 
 
-def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bool = False) -> StereoSolution:
+def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bool = False,
+                 allow_coplanar_basis: bool = False) -> StereoSolution:
     """Solve a list of :class:`Point` (check points excluded from the correlation).
 
-    ``full_diagnosis``: see :func:`apdesk.core.stereo.solve_stereo`.
+    ``full_diagnosis``, ``allow_coplanar_basis``: see :func:`apdesk.core.stereo.solve_stereo`.
     """
     nan = (math.nan, math.nan)
     ids = [p.id for p in points]
@@ -50,7 +54,7 @@ def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bo
     right = np.array([p.right if p.right is not None else nan for p in points], dtype=float).reshape(-1, 2)
     exclude = [p.id for p in points if p.check]
     solution = solve_stereo(ids, roles, left, right, axis_point=axis_point, exclude=exclude,
-                            full_diagnosis=full_diagnosis)
+                            full_diagnosis=full_diagnosis, allow_coplanar_basis=allow_coplanar_basis)
     control = {p.id: p.object_xyz for p in points if p.object_xyz is not None}
     if solution and control and solution.model_y is not None:
         # the relative model -> object coordinates by the regular 3-D projectivity (1.5.2-1.5.5 / LSQ)
@@ -59,7 +63,8 @@ def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bo
     return solution
 
 
-def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool = False) -> StereoSolution:
+def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool = False,
+                  allow_coplanar_basis: bool | None = None) -> StereoSolution:
     """Solve the stereo pair of ``project``.
 
     Parameters
@@ -70,6 +75,9 @@ def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool
         Overrides ``project.settings["axis_point"]``.
     full_diagnosis : bool
         The complete critical-configuration search (slower; see ``solve_stereo``).
+    allow_coplanar_basis : bool, optional
+        Orient even when G3 is not measurably off the plane of G0, G1, G2 (see ``solve_stereo``);
+        default: ``project.settings["allow_coplanar_basis"]`` (refused unless it is true).
 
     Returns
     -------
@@ -82,4 +90,7 @@ def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool
         if isinstance(setting, str):
             return StereoSolution(error_code="bad_setting", error_message=setting, error_stage="input")
         axis_point = setting
-    return solve_points(project.points, axis_point=axis_point, full_diagnosis=full_diagnosis)
+    if allow_coplanar_basis is None:
+        allow_coplanar_basis = project.settings.get(ALLOW_COPLANAR_BASIS_SETTING) is True
+    return solve_points(project.points, axis_point=axis_point, full_diagnosis=full_diagnosis,
+                        allow_coplanar_basis=allow_coplanar_basis)
