@@ -346,7 +346,7 @@ def test_edits_are_undo_steps_of_the_workspace(qtbot, workspace, scene):
     other = Project()
     other.add_point(Point("K1", left=tuple(pixels[0]), object_xyz=tuple(sim["object"][0])))
     mw.set_project(other)
-    qtbot.waitUntil(lambda: win._project_seen is other, timeout=3000)
+    qtbot.waitUntil(lambda: win.model.project is other, timeout=3000)
     assert [p.id for p in win.points] == ["K1"] and mw.undo_stack.count() == 0 and not mw.is_modified()
     assert win.pane.pyramid is mw.panes["left"].pyramid  # the workspace's photograph (none here)
 
@@ -396,5 +396,5 @@ def test_saved_project_reopens_the_single_photo_state(qtbot, workspace, scene, t
     # the first workspace opens it too, while its window is open: the window follows
     win.add_point((5.0, 5.0), point_id="extra")
     assert mw.open_project(path, interactive=False)
-    qtbot.waitUntil(lambda: win._project_seen is mw.project, timeout=3000)
+    qtbot.waitUntil(lambda: win.model.project is mw.project, timeout=3000)
     assert win.point("extra") is None and win.state()["points"] == expected["points"]

@@ -1,97 +1,149 @@
-"""Undo command of the single-photograph tool: one edit of the project's ``"single_photo"`` section.
+"""Undo commands of the single-photograph tool: one command per edit of a :class:`SinglePhotoModel`.
 
-Same rules as :mod:`apdesk.commands.points`: the old value is captured at construction
-and the command addresses the document, not widgets (the window is only told to show
-the state it puts back). The tool itself is :mod:`apdesk.qt.single_photo`.
+Same rules as :mod:`apdesk.commands.points`: a command addresses the model (and the project it was made
+for), never a window; it captures the state before at construction and computes the state after from it,
+so ``redo`` / ``undo`` only put one of two immutable states back. Views follow the model's ``changed`` event.
+Consecutive camera edits merge into one step; the first edit of a project (the one that creates its
+``"single_photo"`` section) never merges, so undoing it takes the section out again.
+
+Build a command and hand it to :func:`push_edit` (which skips edits that change nothing and works without
+an undo stack too).
 """
 
 from __future__ import annotations
 
-import copy
+from typing import Iterable, Sequence
 
-from PySide6.QtGui import QUndoCommand
+from PySide6.QtGui import QUndoCommand, QUndoStack
 
-__all__ = ["SINGLE_PHOTO_SECTION", "SinglePhotoEditCommand", "describe_edit"]
+from apdesk.project.single_photo import (SINGLE_PHOTO_SECTION, ControlPoint, SinglePhotoModel, SinglePhotoState,
+                                         write_section)
 
-#: Key of the tool's state in ``Project.extra_sections`` (saved with the project file).
-SINGLE_PHOTO_SECTION = "single_photo"
-
-
-def describe_edit(old: dict | None, new: dict) -> tuple[str, str | None]:
-    """Undo text of a change of the single-photo state, and a merge key (camera edits merge)."""
-    if old is None:
-        return "Single photograph: start", None
-    if old.get("side") != new.get("side"):
-        return f"Single photograph: {new.get('side')} photograph", None
-    camera = ("focal_mm", "pixel_size_mm", "principal_point_px")
-    if any(old.get(k) != new.get(k) for k in camera):
-        return "Single photograph: camera", "camera"
-    before = {p["id"]: p for p in old.get("points", [])}
-    after = {p["id"]: p for p in new.get("points", [])}
-    added = [i for i in after if i not in before]
-    removed = [i for i in before if i not in after]
-    if len(added) == 1 and not removed:
-        return f"Single photograph: measure {added[0]}", None
-    if len(removed) == 1 and not added:
-        return f"Single photograph: remove {removed[0]}", None
-    if len(added) == 1 and len(removed) == 1:
-        return f"Single photograph: rename {removed[0]} -> {added[0]}", None
-    changed = [i for i in after if i in before and before[i] != after[i]]
-    if len(changed) == 1 and not added and not removed:
-        what = "move" if before[changed[0]]["xy"] != after[changed[0]]["xy"] else "object coordinates of"
-        return f"Single photograph: {what} {changed[0]}", None
-    return "Single photograph: control points", None
+__all__ = ["SINGLE_PHOTO_SECTION", "SinglePhotoCommand", "MeasureControlPointCommand", "MoveControlPointCommand",
+           "RemoveControlPointCommand", "RenameControlPointCommand", "SetObjectCoordinatesCommand",
+           "SetCameraCommand", "ChoosePhotographCommand", "ReplaceControlPointsCommand", "push_edit"]
 
 
-class SinglePhotoEditCommand(QUndoCommand):
-    """One edit of the project's ``"single_photo"`` section, on the workspace's undo stack.
-
-    Holds the section before and after (plain JSON data); ``redo``/``undo`` put one of
-    them into the project and, except on the first ``redo`` (the window already shows
-    it), into the window. Consecutive camera edits of one window merge into one step.
+class SinglePhotoCommand(QUndoCommand):
+    """One edit of the model: the states before and after (immutable), put back by ``undo`` / ``redo``.
 
     Parameters
     ----------
-    window : apdesk.qt.single_photo.SinglePhotoWindow
-        The tool that made the edit; used through ``window._project()`` (the workspace's
-        current project) and ``window.apply_state(state)``.
-    project : Project
-        The document whose ``extra_sections[SINGLE_PHOTO_SECTION]`` is edited.
-    old, new : dict or None
-        The section before (``None``: absent) and after the edit; deep-copied here.
+    model : SinglePhotoModel
+        The model edited. Its project at construction is the one the edit belongs to: should the model have
+        moved on to another project, ``undo`` / ``redo`` still write that project's section, unseen.
+    new : SinglePhotoState
+        The state after the edit.
+    text : str
+        The undo text (after ``"Single photograph: "``).
     """
 
     MERGE_ID = 0x53504854  # "SPHT"
+    #: Commands of the same class and key merge (``None``: never).
+    merge_key: str | None = None
 
-    def __init__(self, window, project, old: dict | None, new: dict) -> None:
-        text, self.merge_key = describe_edit(old, new)
-        super().__init__(text)
-        self.window, self.project = window, project
-        self.old, self.new = copy.deepcopy(old), copy.deepcopy(new)
-        self._first = True
+    def __init__(self, model: SinglePhotoModel, new: SinglePhotoState, text: str) -> None:
+        super().__init__(f"Single photograph: {text}")
+        self.model, self.project = model, model.project
+        self.old, self.old_stored = model.state, model.stored
+        self.new = new
+
+    def changes_something(self) -> bool:
+        return self.new != self.old
 
     def id(self) -> int:  # Qt override
-        return self.MERGE_ID if self.merge_key else -1
+        return self.MERGE_ID if self.merge_key is not None and self.old_stored else -1
 
-    def mergeWith(self, other) -> bool:  # Qt override
-        if not isinstance(other, SinglePhotoEditCommand) or other.merge_key != self.merge_key \
-                or other.window is not self.window or other.project is not self.project:
+    def mergeWith(self, other: QUndoCommand) -> bool:  # Qt override
+        if type(other) is not type(self) or other.merge_key != self.merge_key or other.model is not self.model \
+                or other.project is not self.project:
             return False
         self.new = other.new
         return True
 
     def redo(self) -> None:  # Qt override
-        self._put(self.new, show=not self._first)
-        self._first = False
+        self._put(self.new, True)
 
     def undo(self) -> None:  # Qt override
-        self._put(self.old, show=True)
+        self._put(self.old, self.old_stored)
 
-    def _put(self, state: dict | None, show: bool) -> None:
-        sections = self.project.extra_sections
-        if state is None:
-            sections.pop(SINGLE_PHOTO_SECTION, None)
+    def _put(self, state: SinglePhotoState, stored: bool) -> None:
+        if self.model.project is self.project:
+            self.model.set_state(state, stored)
         else:
-            sections[SINGLE_PHOTO_SECTION] = copy.deepcopy(state)
-        if show and self.window._project() is self.project:
-            self.window.apply_state(state)
+            write_section(self.project, state, stored)
+
+
+def push_edit(stack: QUndoStack | None, command: SinglePhotoCommand) -> bool:
+    """Do ``command`` — on ``stack`` (one undo step) or, without a stack, directly; False when it changes nothing."""
+    if not command.changes_something():
+        return False
+    if stack is None:
+        command.redo()
+    else:
+        stack.push(command)
+    return True
+
+
+class MeasureControlPointCommand(SinglePhotoCommand):
+    """A control point measured at ``xy`` (a click): a new point, or the point of that id moved there.
+
+    ``point_id`` defaults to the next free ``C<n>``; ``xyz`` also sets its object coordinates.
+    """
+
+    def __init__(self, model: SinglePhotoModel, xy: Sequence[float], point_id: str | None = None,
+                 xyz: Sequence[float] | None = None) -> None:
+        self.point_id = point_id or model.state.fresh_id()
+        super().__init__(model, model.state.with_point(self.point_id, xy, xyz), f"measure {self.point_id}")
+
+
+class MoveControlPointCommand(SinglePhotoCommand):
+    """A control point moved to ``xy`` (a finished drag)."""
+
+    def __init__(self, model: SinglePhotoModel, point_id: str, xy: Sequence[float]) -> None:
+        super().__init__(model, model.state.moved(point_id, xy), f"move {point_id}")
+
+
+class RemoveControlPointCommand(SinglePhotoCommand):
+    def __init__(self, model: SinglePhotoModel, point_id: str) -> None:
+        super().__init__(model, model.state.without(point_id), f"remove {point_id}")
+
+
+class RenameControlPointCommand(SinglePhotoCommand):
+    """Raises :class:`~apdesk.project.single_photo.SinglePhotoError` for an empty or a used id."""
+
+    def __init__(self, model: SinglePhotoModel, point_id: str, new_id: str) -> None:
+        new_id = str(new_id).strip()
+        super().__init__(model, model.state.renamed(point_id, new_id), f"rename {point_id} -> {new_id}")
+
+
+class SetObjectCoordinatesCommand(SinglePhotoCommand):
+    """Object coordinates X, Y, Z of a point typed (``None``: no longer known)."""
+
+    def __init__(self, model: SinglePhotoModel, point_id: str, xyz: Sequence[float] | None) -> None:
+        super().__init__(model, model.state.with_object_xyz(point_id, xyz), f"object coordinates of {point_id}")
+
+
+class SetCameraCommand(SinglePhotoCommand):
+    """Focal length, pixel size or principal point changed (``None`` keeps a value); consecutive ones merge."""
+
+    merge_key = "camera"
+
+    def __init__(self, model: SinglePhotoModel, focal_mm: float | None = None, pixel_size_mm: float | None = None,
+                 principal_point_px: Sequence[float] | None = None) -> None:
+        super().__init__(model, model.state.with_camera(focal_mm, pixel_size_mm, principal_point_px), "camera")
+
+
+class ChoosePhotographCommand(SinglePhotoCommand):
+    """Work on the other photograph, with its ``points`` (and its principal point, when given)."""
+
+    def __init__(self, model: SinglePhotoModel, side: str, points: Iterable[ControlPoint],
+                 principal_point_px: Sequence[float] | None = None) -> None:
+        super().__init__(model, model.state.on_side(side, points, principal_point_px), f"{side} photograph")
+
+
+class ReplaceControlPointsCommand(SinglePhotoCommand):
+    """Many points at once (set, imported, taken from the project): the new state is given whole."""
+
+    def __init__(self, model: SinglePhotoModel, new: SinglePhotoState, text: str = "control points") -> None:
+        super().__init__(model, new, text)

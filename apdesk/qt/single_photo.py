@@ -16,11 +16,12 @@ photograph at once:
   and the Scheimpflug line S of the control plane (plane ∩ lens plane, paper 1.6) in object
   coordinates — its image lies at infinity, so it is reported, not drawn.
 
-Camera, side and points are kept in the project's ``"single_photo"`` section (saved with the
-project file, see :mod:`apdesk.io.project_file`). Every edit is one
-:class:`~apdesk.commands.single_photo.SinglePhotoEditCommand` on the workspace's undo stack, so the workspace knows the
-project is modified and Undo/Redo (Ctrl+Z, Ctrl+Shift+Z in either window) take edits back;
-opening the tool is no edit. A drag is one step, consecutive camera edits merge.
+The state — side, camera, control points — is a Qt-free :class:`~apdesk.project.single_photo.SinglePhotoModel`
+kept in the project's ``"single_photo"`` section (saved with the project file); this window only shows it and
+turns every user action into one command of :mod:`apdesk.commands.single_photo` on the workspace's undo stack,
+so the workspace knows the project is modified and Undo/Redo (Ctrl+Z, Ctrl+Shift+Z in either window) take edits
+back; opening the tool is no edit. A drag is one step, consecutive camera edits merge. The selection, the
+half-typed X, Y, Z of a point and a drag in progress are the window's own.
 
 Conventions (also in the results text): pixels x right, y down; film x right, y up, origin at
 the principal point, mm: ``x_film = (x - px) s``, ``y_film = -(y - py) s``; object right-handed,
@@ -35,11 +36,8 @@ oriented(object)
 from __future__ import annotations
 
 import math
-import textwrap
-from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Callable
 
 import numpy as np
 import pyqtgraph as pg
@@ -49,14 +47,22 @@ from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayo
                                QMainWindow, QMessageBox, QPlainTextEdit, QPushButton, QSplitter, QTableWidget,
                                QTableWidgetItem, QVBoxLayout, QWidget)
 
-from apdesk.commands.single_photo import SINGLE_PHOTO_SECTION, SinglePhotoEditCommand
-from apdesk.core.conventions import film_from_pixels, pixel_line_from_film_line, pixel_offsets_from_film
+from apdesk.commands.single_photo import (ChoosePhotographCommand, MeasureControlPointCommand,
+                                          MoveControlPointCommand, RemoveControlPointCommand,
+                                          RenameControlPointCommand, ReplaceControlPointsCommand, SetCameraCommand,
+                                          SetObjectCoordinatesCommand, SinglePhotoCommand, push_edit)
+from apdesk.core.conventions import pixel_line_from_film_line, pixel_offsets_from_film
 from apdesk.core.projectivity import line_segment_in_rectangle
-from apdesk.core.resection import PhotographOrientation, orient_photograph, scheimpflug_line_on_plane
+from apdesk.core.resection import PhotographOrientation
 from apdesk.io.control_csv import OBJECT_COLUMNS, RESECTION_COLUMNS, read_control_csv, write_control_csv
 from apdesk.io.errors import FormatError
+from apdesk.project.single_photo import (ControlPoint, SinglePhotoError, SinglePhotoModel,
+                                         centred_principal_point, control_points_of_project, orientation_report,
+                                         residuals_by_id)
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.overlays import Marker
+
+__all__ = ["SinglePhotoWindow", "open_single_photo", "ControlPoint", "nice_factor", "RESIDUAL_COLOR"]
 
 COLUMNS = ("id", "x px", "y px", "X", "Y", "Z", "dx µm", "dy µm")
 RESIDUAL_COLOR = QColor("#ff3b3b")
@@ -66,16 +72,6 @@ WARNING_COLOR = QColor("#c45500")  # the status line when the photograph is not 
 VECTOR_FRACTION = 0.06
 #: Residuals below this (px) are rounding noise of exact data: no vectors are drawn.
 NEGLIGIBLE_RESIDUAL_PX = 1e-4
-
-
-@dataclass
-class ControlPoint:
-    """One control point of the single-photo tool (pixels; object coordinates or None)."""
-
-    id: str
-    xy: tuple[float, float]
-    xyz: tuple[float, float, float] | None = None
-    typed: tuple[str, str, str] = ("", "", "")  # X, Y, Z as typed while incomplete
 
 
 def nice_factor(value: float) -> float:
@@ -98,16 +94,12 @@ class SinglePhotoWindow(QMainWindow):
         super().__init__(main_window)
         self.setWindowTitle("apdesk — single photograph")
         self.main_window = main_window
-        self.side = side
-        self.points: list[ControlPoint] = []
         self.selected_id: str | None = None
-        self.solution: PhotographOrientation | None = None
-        self._filling = False
-        self._next = 1
         self.vector_factor = 1.0
         self.horizon_visible = False
-        self._restoring = False
-        self._project_seen = self._project()
+        self._filling = False
+        self._typed: dict[str, tuple[str, str, str]] = {}  # X, Y, Z as typed while incomplete, by point id
+        self._dragging: tuple[str, tuple[float, float]] | None = None  # a marker on its way (not an edit yet)
 
         self.pane = ImagePane(side)
         self.residual_item = pg.PlotCurveItem(pen=pg.mkPen(RESIDUAL_COLOR, width=2), connect="pairs")
@@ -189,8 +181,12 @@ class SinglePhotoWindow(QMainWindow):
         self.pane.point_clicked.connect(lambda _s, pid: self.select(pid))
         self.pane.point_dragged.connect(self._on_dragged)
         self.side_box.currentTextChanged.connect(self.choose_side)
-        for spin in (self.focal, self.pixel_size, self.pp_x, self.pp_y):
-            spin.valueChanged.connect(lambda _v: self.recompute())
+        self.focal.valueChanged.connect(lambda v: self._edit(SetCameraCommand(self.model, focal_mm=v)))
+        self.pixel_size.valueChanged.connect(lambda v: self._edit(SetCameraCommand(self.model, pixel_size_mm=v)))
+        self.pp_x.valueChanged.connect(lambda v: self._edit(SetCameraCommand(
+            self.model, principal_point_px=(v, self.model.state.principal_point_px[1]))))
+        self.pp_y.valueChanged.connect(lambda v: self._edit(SetCameraCommand(
+            self.model, principal_point_px=(self.model.state.principal_point_px[0], v))))
         self.table.cellChanged.connect(self._on_cell_changed)
         self.table.itemSelectionChanged.connect(self._on_table_selection)
         self.btn_project.clicked.connect(self.load_from_project)
@@ -205,6 +201,9 @@ class SinglePhotoWindow(QMainWindow):
         images_ready = getattr(main_window, "images_ready", None)
         if images_ready is not None:
             images_ready.connect(self._show_workspace_image)
+        pyramid, _ = self._workspace_image(side)
+        self.model = SinglePhotoModel(self._workspace_project(), side, self._size_of(pyramid))
+        self.model.changed.connect(self._show_model)
         stack = self._undo_stack()
         if stack is not None:  # the workspace's history: Ctrl+Z works in this window too
             for make, text, key in ((stack.createUndoAction, "&Undo", QKeySequence.StandardKey.Undo),
@@ -212,17 +211,7 @@ class SinglePhotoWindow(QMainWindow):
                 action = make(self, text)
                 action.setShortcut(key)
                 self.addAction(action)
-        with self._quietly():  # the empty start must not overwrite a saved state
-            self.set_side(side)
-
-    @contextmanager
-    def _quietly(self) -> Iterator[None]:
-        """Show a state without writing it to the project (restores, undo/redo, adoption)."""
-        old, self._restoring = self._restoring, True
-        try:
-            yield
-        finally:
-            self._restoring = old
+        self._show_model()
 
     @staticmethod
     def _spin(value: float, lo: float, hi: float, decimals: int, suffix: str) -> QDoubleSpinBox:
@@ -234,34 +223,83 @@ class SinglePhotoWindow(QMainWindow):
         box.setKeyboardTracking(False)
         return box
 
-    # ---------------------------------------------------------------- image and camera
-    def set_side(self, side: str) -> None:
-        """Work on the left or right photograph of the workspace (its image is shared)."""
-        self.side = side
-        pyramid, path = self._workspace_image(side)
-        self.pane.side = side
-        self.pane.set_pyramid(pyramid, path)
-        if pyramid is not None:
-            self._centre_principal_point(pyramid.width, pyramid.height)
-        self.recompute()
 
-    def choose_side(self, side: str) -> None:
-        """Switch photograph (one undo step): its control points from the project replace the
-        others, whose pixel coordinates belong to the other image."""
-        if side == self.side:
-            return
-        with self._quietly():
-            self.points = []
+    # ---------------------------------------------------------------- the model, shown
+    def state(self) -> dict:
+        """The model's state as saved in the project's ``"single_photo"`` section."""
+        return self.model.state.to_section()
+
+    @property
+    def side(self) -> str:
+        return self.model.state.side
+
+    @property
+    def points(self) -> list[ControlPoint]:
+        return list(self.model.state.points)
+
+    @property
+    def solution(self) -> PhotographOrientation:
+        return self.model.solution
+
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        return self.model.state.principal_point_px
+
+    def point(self, point_id: str) -> ControlPoint | None:
+        return self.model.state.point(point_id)
+
+    def _show_model(self) -> None:
+        """Show the model's state: camera boxes, photograph, table, markers, overlays, results, status."""
+        state = self.model.state
+        with _Blocked(self.side_box, self.focal, self.pixel_size, self.pp_x, self.pp_y):
+            self.side_box.setCurrentText(state.side)
+            self.focal.setValue(state.focal_mm)
+            self.pixel_size.setValue(state.pixel_size_mm)
+            self.pp_x.setValue(state.principal_point_px[0])
+            self.pp_y.setValue(state.principal_point_px[1])
+        self._show_workspace_image()
+        if self.selected_id is not None and state.point(self.selected_id) is None:
             self.selected_id = None
-            self.set_side(side)
-            self.load_from_project()
-        self.recompute()
-        with _Blocked(self.side_box):
-            self.side_box.setCurrentText(side)
-        found = len(self.points)
-        note = self.status.text() if not self.solution else ""
-        self.status.setText(f"{side.capitalize()} photograph: {found} control points from the project"
-                            + (f". {note}" if note else ""))
+        self._typed = {i: t for i, t in self._typed.items() if (p := state.point(i)) is not None and p.xyz is None}
+        self._dragging = None
+        self._fill_table()
+        self._update_markers()
+        self._update_overlays()
+        solution = self.model.solution
+        self.results.setPlainText(orientation_report(state, solution))
+        if not solution:
+            self.status.setText(solution.error_message)
+            self.status.setStyleSheet(f"color: {WARNING_COLOR.name()};")
+        else:
+            rms_px = solution.resection.rms_image / state.pixel_size_mm
+            self.status.setText(f"Oriented from {len(state.usable_points())} control points, rms {rms_px:.3g} px")
+            self.status.setStyleSheet("")
+        self.oriented.emit(solution)
+
+    def _edit(self, command: SinglePhotoCommand) -> bool:
+        """Do one edit (one undo step on the workspace's stack); False when it changed nothing."""
+        if self.model.project is not self._workspace_project():  # the workspace opened another document
+            self.follow_workspace()
+            return False
+        return push_edit(self._undo_stack(), command)
+
+    def _try(self, make: Callable[[], SinglePhotoCommand]) -> bool:
+        """Build a command with ``make()`` and do it; an edit the state refuses is told on the status line."""
+        try:
+            command = make()
+        except SinglePhotoError as exc:
+            self._fill_table()  # put back what the table shows
+            self.status.setText(exc.message)
+            return False
+        return self._edit(command)
+
+    # ---------------------------------------------------------------- the workspace
+    def _workspace_project(self):
+        return getattr(self.main_window, "project", None)
+
+    def _undo_stack(self) -> QUndoStack | None:
+        stack = getattr(self.main_window, "undo_stack", None)
+        return stack if isinstance(stack, QUndoStack) else None
 
     def _workspace_image(self, side: str):
         mw = self.main_window
@@ -269,76 +307,69 @@ class SinglePhotoWindow(QMainWindow):
             return mw.panes[side].pyramid, mw.panes[side].path
         return None, None
 
+    @staticmethod
+    def _size_of(pyramid) -> tuple[int, int] | None:
+        return None if pyramid is None else (pyramid.width, pyramid.height)
+
     def _show_workspace_image(self) -> None:
-        """The workspace (re)loaded its photographs: show this side's (the camera is kept)."""
+        """Show the workspace's photograph of this side (it may have been (re)loaded); the camera is kept."""
         if self.main_window is None:
             return
         pyramid, path = self._workspace_image(self.side)
-        if pyramid is not self.pane.pyramid:
+        if pyramid is not self.pane.pyramid or self.pane.side != self.side:
+            self.pane.side = self.side
             self.pane.set_pyramid(pyramid, path)
-            self.recompute()
+            self._update_markers()
+            self._update_overlays()
+
+    def follow_workspace(self) -> None:
+        """Show the workspace's current project: its saved section, else its control points (writes nothing)."""
+        pyramid, _ = self._workspace_image(self.side)
+        self.model.adopt(self._workspace_project(), self.side, self._size_of(pyramid))
 
     def _on_workspace_solved(self, _solution) -> None:
-        if self._project() is not self._project_seen:
-            self._adopt_project()
+        if self._workspace_project() is not self.model.project:
+            self.follow_workspace()
+
+    # ---------------------------------------------------------------- image and camera
+    def choose_side(self, side: str) -> None:
+        """Switch photograph (one undo step): its control points from the project replace the others, whose
+        pixel coordinates belong to the other image; its principal point at the image centre."""
+        if side == self.side:
+            return
+        pyramid, _ = self._workspace_image(side)
+        found = control_points_of_project(self.model.project, side)
+        self._edit(ChoosePhotographCommand(self.model, side, found, centred_principal_point(self._size_of(pyramid))))
+        note = self.status.text() if not self.solution else ""
+        self.status.setText(f"{side.capitalize()} photograph: {len(found)} control points from the project"
+                            + (f". {note}" if note else ""))
 
     def set_image(self, image: np.ndarray, path: Path | None = None) -> None:
-        """Show an image array (for use without a workspace, and in tests)."""
+        """Show an image array (for use without a workspace, and in tests); the principal point at its centre."""
         self.pane.set_image_array(image, path)
-        self._centre_principal_point(image.shape[1], image.shape[0])
-        self.recompute()
-
-    def _centre_principal_point(self, width: int, height: int) -> None:
-        with _Blocked(self.pp_x, self.pp_y):
-            self.pp_x.setValue((width - 1) / 2.0)
-            self.pp_y.setValue((height - 1) / 2.0)
+        centre = centred_principal_point((image.shape[1], image.shape[0]))
+        if not self._edit(SetCameraCommand(self.model, principal_point_px=centre)):
+            self._update_overlays()
 
     def set_camera(self, focal: float, pixel_size: float, principal_point: tuple[float, float]) -> None:
-        with _Blocked(self.focal, self.pixel_size, self.pp_x, self.pp_y):
-            self.focal.setValue(focal)
-            self.pixel_size.setValue(pixel_size)
-            self.pp_x.setValue(principal_point[0])
-            self.pp_y.setValue(principal_point[1])
-        self.recompute()
-
-    @property
-    def principal_point(self) -> tuple[float, float]:
-        return (self.pp_x.value(), self.pp_y.value())
+        self._edit(SetCameraCommand(self.model, focal, pixel_size, principal_point))
 
     # ---------------------------------------------------------------- points
-    def _fresh_id(self) -> str:
-        ids = {p.id for p in self.points}
-        while f"C{self._next}" in ids:
-            self._next += 1
-        return f"C{self._next}"
-
-    def point(self, point_id: str) -> ControlPoint | None:
-        return next((p for p in self.points if p.id == point_id), None)
-
-    def add_point(self, xy: tuple[float, float], xyz=None, point_id: str | None = None) -> ControlPoint:
-        pid = point_id or self._fresh_id()
-        p = self.point(pid)
-        if p is None:
-            p = ControlPoint(pid, (0.0, 0.0))
-            self.points.append(p)
-        p.xy = (float(xy[0]), float(xy[1]))
-        if xyz is not None:
-            p.xyz = tuple(float(v) for v in xyz)
-        self.selected_id = pid
-        self.recompute()
-        return p
+    def add_point(self, xy: tuple[float, float], xyz=None, point_id: str | None = None) -> ControlPoint | None:
+        """Measure a control point at ``xy`` (new, or the point ``point_id`` moved there) and select it."""
+        command = MeasureControlPointCommand(self.model, xy, point_id, xyz)
+        previous, self.selected_id = self.selected_id, command.point_id
+        if not self._edit(command):
+            self.selected_id = previous
+        return self.point(command.point_id)
 
     def set_points(self, points: list[ControlPoint]) -> None:
-        self.points = list(points)
         self.selected_id = None
-        self.recompute()
+        self._try(lambda: ReplaceControlPointsCommand(self.model, self.model.state.with_points(points)))
 
     def remove_selected(self) -> None:
-        if self.selected_id is None:
-            return
-        self.points = [p for p in self.points if p.id != self.selected_id]
-        self.selected_id = None
-        self.recompute()
+        if self.selected_id is not None:
+            self._try(lambda: RemoveControlPointCommand(self.model, self.selected_id))
 
     def select(self, point_id: str | None) -> None:
         self.selected_id = point_id
@@ -348,29 +379,28 @@ class SinglePhotoWindow(QMainWindow):
     def _on_clicked(self, _side: str, x: float, y: float) -> None:
         if self.pane.image_size is None:
             return
-        self.add_point((x, y))
-        self.status.setText(f"Point {self.selected_id} measured: type its X, Y, Z in the table")
+        point = self.add_point((x, y))
+        if point is not None:
+            self.status.setText(f"Point {point.id} measured: type its X, Y, Z in the table")
 
     def _on_dragged(self, _side: str, point_id: str, x: float, y: float, finished: bool) -> None:
-        p = self.point(point_id)
-        if p is None:
+        if self.point(point_id) is None:
             return
-        p.xy = (x, y)
         if finished:
-            self.recompute()
+            self._dragging = None
+            if not self._try(lambda: MoveControlPointCommand(self.model, point_id, (x, y))):
+                self._update_markers()
         else:
+            self._dragging = (point_id, (x, y))
             self._update_markers()
 
     def load_from_project(self) -> None:
-        """Control points of the workspace project measured in this photograph."""
-        mw = self.main_window
-        project = getattr(mw, "project", None)
-        if project is None:
+        """Control points of the workspace project measured in this photograph (replacing those of the same id)."""
+        if self.model.project is None:
             return
-        found = [ControlPoint(p.id, p.xy(self.side), p.object_xyz) for p in project
-                 if p.object_xyz is not None and p.xy(self.side) is not None]
-        known = {p.id for p in found}
-        self.set_points(found + [p for p in self.points if p.id not in known])
+        found = control_points_of_project(self.model.project, self.side)
+        self._try(lambda: ReplaceControlPointsCommand(self.model, self.model.state.merged(found),
+                                                      "control points from the project"))
         self.status.setText(f"{len(found)} control points from the project")
 
     def import_csv(self, path: str) -> str:
@@ -379,23 +409,16 @@ class SinglePhotoWindow(QMainWindow):
             table = read_control_csv(path, (RESECTION_COLUMNS, OBJECT_COLUMNS))
         except FormatError as exc:
             return exc.message
+        state = self.model.state
         if table.columns == RESECTION_COLUMNS:
-            for pid, row in zip(table.ids, table.values):
-                existing = self.point(pid)
-                if existing is None:
-                    self.points.append(ControlPoint(pid, (row[0], row[1]), tuple(row[2:5])))
-                else:
-                    existing.xy, existing.xyz = (row[0], row[1]), tuple(row[2:5])
+            new = state.with_measured_control(table.ids, table.values)
             message = f"{len(table)} points imported"
         else:
-            unknown = [pid for pid in table.ids if self.point(pid) is None]
-            for pid, row in zip(table.ids, table.values):
-                if self.point(pid) is not None:
-                    self.point(pid).xyz = tuple(row)
+            new, unknown = state.with_object_coordinates(table.ids, table.values)
             message = f"object coordinates of {len(table) - len(unknown)} points imported"
             if unknown:
                 message += f"; not measured yet: {', '.join(unknown[:8])}"
-        self.recompute()
+        self._edit(ReplaceControlPointsCommand(self.model, new, "import control points"))
         return message
 
     def import_dialog(self) -> None:
@@ -411,7 +434,7 @@ class SinglePhotoWindow(QMainWindow):
         FormatError
             When the file cannot be written (the old file is then intact).
         """
-        done = [p for p in self.points if p.xyz is not None]
+        done = self.model.state.usable_points()
         write_control_csv(path, [p.id for p in done], np.array([(*p.xy, *p.xyz) for p in done], float).reshape(-1, 5))
 
     def save_dialog(self) -> None:
@@ -421,100 +444,6 @@ class SinglePhotoWindow(QMainWindow):
                 self.save_csv(path)
             except FormatError as exc:
                 QMessageBox.warning(self, "apdesk", exc.message)
-
-    # ---------------------------------------------------------------- persistence
-    SECTION = SINGLE_PHOTO_SECTION
-
-    def _project(self):
-        return getattr(self.main_window, "project", None)
-
-    def _undo_stack(self) -> QUndoStack | None:
-        stack = getattr(self.main_window, "undo_stack", None)
-        return stack if isinstance(stack, QUndoStack) else None
-
-    def state(self) -> dict:
-        """The JSON-serialisable state kept in the project file's ``"single_photo"`` section."""
-        return {
-            "side": self.side,
-            "focal_mm": self.focal.value(),
-            "pixel_size_mm": self.pixel_size.value(),
-            "principal_point_px": list(self.principal_point),
-            "points": [{"id": p.id, "xy": list(p.xy), "xyz": None if p.xyz is None else list(p.xyz)}
-                       for p in self.points],
-        }
-
-    def _store_in_project(self) -> None:
-        """Write the state into the project: one undo step on the workspace's stack.
-
-        The workspace's undo stack is its record of unsaved changes, so the step both marks
-        the project modified and lets Ctrl+Z (in either window) take the edit back.
-        """
-        project = self._project()
-        if project is None or self._restoring:
-            return
-        if project is not self._project_seen:  # the workspace opened another document
-            self._adopt_project()
-            return
-        old = project.extra_sections.get(self.SECTION)
-        new = self.state()
-        if old == new:
-            return
-        stack = self._undo_stack()
-        if stack is None:
-            project.extra_sections[self.SECTION] = new
-        else:
-            stack.push(SinglePhotoEditCommand(self, project, old, new))
-
-    def _adopt_project(self) -> None:
-        """Show the workspace's current project: its saved section, else its control points."""
-        self._project_seen = self._project()
-        with self._quietly():
-            self._show_workspace_image()
-            if not self.restore_from_project():
-                self.points = []
-                self.selected_id = None
-                self.load_from_project()
-
-    def apply_state(self, data: dict | None) -> bool:
-        """Show a saved state (no undo step); ``None``: the project's own control points.
-
-        Returns False (and changes nothing) when ``data`` is not a valid state.
-        """
-        if data is None:
-            with self._quietly():
-                self.points = []
-                self.load_from_project()
-            return True
-        try:
-            points = [ControlPoint(str(d["id"]), (float(d["xy"][0]), float(d["xy"][1])),
-                                   None if d.get("xyz") is None else tuple(float(v) for v in d["xyz"]))
-                      for d in data.get("points", [])]
-            camera = (float(data["focal_mm"]), float(data["pixel_size_mm"]),
-                      tuple(float(v) for v in data["principal_point_px"]))
-            side = data.get("side", self.side)
-        except (AttributeError, KeyError, TypeError, ValueError, IndexError):
-            return False
-        finite = [camera[0], camera[1], *camera[2]] + [v for p in points for v in (*p.xy, *(p.xyz or ()))]
-        if len(camera[2]) != 2 or not all(math.isfinite(v) for v in finite):
-            return False
-        with self._quietly():
-            if side in ("left", "right") and side != self.side:
-                with _Blocked(self.side_box):
-                    self.side_box.setCurrentText(side)
-                self.set_side(side)
-            self.set_camera(camera[0], camera[1], (camera[2][0], camera[2][1]))
-            self.points = points
-            if self.point(self.selected_id or "") is None:
-                self.selected_id = None
-            self.recompute()
-        return True
-
-    def restore_from_project(self) -> bool:
-        """Restore camera and points saved in the project; False when there is nothing (valid)."""
-        project = self._project()
-        self._project_seen = project
-        data = getattr(project, "extra_sections", {}).get(self.SECTION) if project is not None else None
-        return isinstance(data, dict) and self.apply_state(data)
 
     # ---------------------------------------------------------------- rectification
     def _image_pixels(self) -> np.ndarray | None:
@@ -529,23 +458,6 @@ class SinglePhotoWindow(QMainWindow):
                 pass
         return None if self.pane.pyramid is None else self.pane.pyramid.base
 
-    def plane_control(self) -> tuple[np.ndarray, np.ndarray]:
-        """Pixels and X, Y of the control points on the plane (the first point's Z)."""
-        from apdesk.core.resection import plane_mask
-
-        usable = [p for p in self.points if p.xyz is not None]
-        xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
-        on = plane_mask(xyz)
-        return np.array([p.xy for p in usable], float).reshape(-1, 2)[on], xyz[on, :2]
-
-    def suggested_gsd(self) -> float:
-        """About the photograph's own ground resolution: control extent on the plane / in pixels."""
-        px, xy = self.plane_control()
-        if len(px) < 2:
-            return 1.0
-        ratio = np.linalg.norm(np.ptp(xy, axis=0)) / max(1e-9, float(np.linalg.norm(np.ptp(px, axis=0))))
-        return float(f"{ratio:.2g}")
-
     def rectify_to(self, path: str, gsd: float) -> str:
         """Rectify onto the control plane and write ``path`` + world file; returns a message."""
         from apdesk.export.rectify import rectify_plane, write_rectification
@@ -553,7 +465,7 @@ class SinglePhotoWindow(QMainWindow):
         image = self._image_pixels()
         if image is None:
             return "no photograph to rectify"
-        px, xy = self.plane_control()
+        px, xy = self.model.state.plane_control()
         rect = rectify_plane(image, px, xy, gsd)
         if not rect:
             return f"Not rectified: {rect.error_message}"
@@ -569,7 +481,7 @@ class SinglePhotoWindow(QMainWindow):
         from PySide6.QtWidgets import QInputDialog
 
         gsd, ok = QInputDialog.getDouble(self, "Rectify plane", "Ground sample distance (object units per pixel):",
-                                         self.suggested_gsd(), 1e-6, 1e6, 4)
+                                         self.model.state.suggested_gsd(), 1e-6, 1e6, 4)
         if not ok:
             return
         path, _ = QFileDialog.getSaveFileName(self, "Rectified image", "rectified.png",
@@ -581,13 +493,14 @@ class SinglePhotoWindow(QMainWindow):
     def _fill_table(self) -> None:
         self._filling = True
         try:
-            self.table.setRowCount(len(self.points))
-            residuals = self._residuals_by_id()
-            for row, p in enumerate(self.points):
+            points = self.model.state.points
+            self.table.setRowCount(len(points))
+            residuals = residuals_by_id(self.model.state, self.model.solution)
+            for row, p in enumerate(points):
                 res = residuals.get(p.id)
-                xyz_text = [f"{v:.3f}" for v in p.xyz] if p.xyz is not None else list(p.typed)
+                xyz_text = [f"{v:.3f}" for v in p.xyz] if p.xyz is not None else list(self._typed.get(p.id, ("",) * 3))
                 values = [p.id, f"{p.xy[0]:.2f}", f"{p.xy[1]:.2f}", *xyz_text,
-                          *("" if res is None else f"{1000 * v:.1f}" for v in (res if res is not None else (None, None)))]
+                          *(("", "") if res is None else (f"{1000 * v:.1f}" for v in res))]
                 for col, text in enumerate(values):
                     item = QTableWidgetItem(text)
                     if col in (1, 2, 6, 7):
@@ -601,150 +514,63 @@ class SinglePhotoWindow(QMainWindow):
             self._filling = False
 
     def _on_cell_changed(self, row: int, col: int) -> None:
-        if self._filling or row >= len(self.points):
+        points = self.model.state.points
+        if self._filling or row >= len(points):
             return
-        p = self.points[row]
+        p = points[row]
         text = self.table.item(row, col).text().strip()
-        message = ""
         if col == 0:
-            if not text:
-                message = f"Point {p.id}: an id must not be empty"
-            elif text != p.id and self.point(text) is not None:
-                message = f"Point {p.id}: the id {text!r} is already used"
-            else:
-                p.id = text
-                if self.selected_id is not None and self.point(self.selected_id) is None:
-                    self.selected_id = text
-        elif col in (3, 4, 5):
-            # the other two keep their exact values (the table shows them rounded)
-            values = [repr(v) for v in p.xyz] if p.xyz is not None else list(p.typed)
-            values[col - 3] = text
-            p.typed = tuple(values)
-            try:
-                xyz = tuple(float(v) for v in values)
-                p.xyz = xyz if all(math.isfinite(v) for v in xyz) else None
-            except ValueError:
-                p.xyz = None  # incomplete: the point waits for all three
-            if p.xyz is None and all(values):
-                message = f"Point {p.id}: X, Y, Z must be three finite numbers"
-            elif p.xyz is None:
-                message = f"Point {p.id}: waiting for {', '.join(n for n, v in zip('XYZ', values) if not v)}"
-        self.recompute()
-        if message:
-            self.status.setText(message)
+            if text == p.id:
+                return
+            was_selected = self.selected_id == p.id
+            if was_selected:
+                self.selected_id = text.strip()
+            if not self._try(lambda: RenameControlPointCommand(self.model, p.id, text)) and was_selected:
+                self.select(p.id)
+            return
+        if col not in (3, 4, 5):
+            return
+        # the other two keep their exact values (the table shows them rounded)
+        values = [repr(v) for v in p.xyz] if p.xyz is not None else list(self._typed.get(p.id, ("",) * 3))
+        values[col - 3] = text
+        try:
+            xyz = tuple(float(v) for v in values)
+            xyz = xyz if all(math.isfinite(v) for v in xyz) else None
+        except ValueError:
+            xyz = None  # incomplete: the point waits for all three
+        if xyz is None:
+            self._typed[p.id] = tuple(values)
+        if not self._try(lambda: SetObjectCoordinatesCommand(self.model, p.id, xyz)):
+            self._fill_table()  # nothing changed in the model: show what was typed
+        if xyz is None and all(values):
+            self.status.setText(f"Point {p.id}: X, Y, Z must be three finite numbers")
+        elif xyz is None:
+            self.status.setText(f"Point {p.id}: waiting for {', '.join(n for n, v in zip('XYZ', values) if not v)}")
 
     def _on_table_selection(self) -> None:
         if self._filling:
             return
         rows = {i.row() for i in self.table.selectedItems()}
-        if rows:
-            row = min(rows)
-            if row < len(self.points):
-                self.selected_id = self.points[row].id
-                self._update_markers()
-                self.pane.ensure_visible(*self.points[row].xy)
-
-    # ---------------------------------------------------------------- orientation
-    def _control(self) -> tuple[list[ControlPoint], np.ndarray, np.ndarray]:
-        usable = [p for p in self.points if p.xyz is not None]
-        px = np.array([p.xy for p in usable], float).reshape(-1, 2)
-        xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
-        film = film_from_pixels(px, self.pixel_size.value(), self.principal_point)
-        return usable, film, xyz
-
-    def _residuals_by_id(self) -> dict[str, np.ndarray]:
-        sol = self.solution
-        if not sol or sol.resection is None:
-            return {}
-        usable = [p for p in self.points if p.xyz is not None]
-        if len(usable) != len(sol.resection.residuals):
-            return {}
-        return {p.id: r for p, r in zip(usable, sol.resection.residuals)}
-
-    def recompute(self) -> None:
-        """Re-orient from the current points and camera; update table, text and overlays."""
-        usable, film, xyz = self._control()
-        if len(usable) == 0:
-            self.solution = PhotographOrientation.failed("too_few_points", "measure control points and type their X, Y, Z")
-        else:
-            self.solution = orient_photograph(film, xyz, self.focal.value())
-        self._fill_table()
-        self._update_markers()
-        self._update_overlays()
-        self.results.setPlainText(self.report_text())
-        self._store_in_project()
-        if not self.solution:
-            self.status.setText(self.solution.error_message)
-            self.status.setStyleSheet(f"color: {WARNING_COLOR.name()};")
-        else:
-            rms_px = self.solution.resection.rms_image / self.pixel_size.value()
-            self.status.setText(f"Oriented from {len(usable)} control points, rms {rms_px:.3g} px")
-            self.status.setStyleSheet("")
-        self.oriented.emit(self.solution)
-
-    def report_text(self) -> str:
-        """The results panel: refined orientation first, then how it was reached, then the conventions."""
-        sol = self.solution
-        conventions = ["Conventions",
-                       "  film: x right, y up, origin at the principal point [mm]",
-                       "        x_film = (x - px) s,  y_film = -(y - py) s",
-                       "  object: right-handed, Z up",
-                       "  M = R3(kappa) R2(phi) R1(omega), object -> image",
-                       "  x = -f m1.(X - XL) / m3.(X - XL), y likewise with m2"]
-        if sol is None:
-            return "\n".join(conventions)
-        lines: list[str] = []
-        if not sol:
-            lines += textwrap.wrap(f"Not oriented: {sol.error_message}", 64, subsequent_indent="  ") + [""]
-        fit, ap, res = sol.fit, sol.approximation, sol.resection
-        if res:
-            p, s = res.parameters, res.sigma
-            lines += [f"Refined: collinearity resection, {len(res.residuals)} points, {res.iterations} iterations",
-                      f"  omega {math.degrees(p[0]):11.5f}° ± {math.degrees(s[0]):.5f}°",
-                      f"  phi   {math.degrees(p[1]):11.5f}° ± {math.degrees(s[1]):.5f}°",
-                      f"  kappa {math.degrees(p[2]):11.5f}° ± {math.degrees(s[2]):.5f}°",
-                      f"  XL {p[3]:.3f} ± {s[3]:.3f}",
-                      f"  YL {p[4]:.3f} ± {s[4]:.3f}",
-                      f"  ZL {p[5]:.3f} ± {s[5]:.3f}",
-                      f"  rms image residual {1000 * res.rms_image:.2f} µm "
-                      f"({res.rms_image / self.pixel_size.value():.3f} px)",
-                      f"  sigma0 {1000 * res.sigma0:.2f} µm"]
-            S = scheimpflug_line_on_plane(res.M, p[3:], float(np.asarray(self._control()[2])[0, 2]))
-            if S is not None:
-                (X, Y), (dx, dy) = S
-                azimuth = math.degrees(math.atan2(dx, dy)) % 180.0
-                lines += ["  Scheimpflug line S (control plane ∩ lens plane):",
-                          f"    through X {X:.1f}, Y {Y:.1f}, azimuth {azimuth:.2f}° (image at infinity)"]
-            lines.append("")
-        if ap:
-            o, p_, k = (math.degrees(v) for v in ap.parameters[:3])
-            branch = " (vertical branch)" if ap.vertical else (" (XL, YL anchored on the PP)" if ap.anchored else "")
-            lines += [f"Approximation from the 8 parameters and f{branch}",
-                      f"  omega {o:11.5f}°   phi {p_:11.5f}°   kappa {k:11.5f}°",
-                      f"  tilt  {math.degrees(ap.tilt):11.5f}°",
-                      f"  XL {ap.XL:.3f}   YL {ap.YL:.3f}   ZL {ap.ZL:.3f}", ""]
-        if fit:
-            z_plane = float(self._control()[2][0, 2])
-            c = fit.as_dict()
-            lines += [f"8-parameter transformation, film mm -> plane ({int(sol.plane.sum())} points on Z = {z_plane:g})"]
-            lines += ["  " + "   ".join(f"{k} = {c[k]:<12.6g}" for k in row).rstrip()
-                      for row in (("a0", "a1", "a2"), ("b0", "b1", "b2"), ("c1", "c2"))]
-            lines += [f"  rms {fit.rms_plane:.4g} on the plane, {1000 * fit.rms_image:.2f} µm in the image", ""]
-        return "\n".join(lines + conventions)
+        points = self.model.state.points
+        if rows and min(rows) < len(points):
+            point = points[min(rows)]
+            self.selected_id = point.id
+            self._update_markers()
+            self.pane.ensure_visible(*point.xy)
 
     # ---------------------------------------------------------------- drawing
     def _update_markers(self) -> None:
         markers = []
-        for p in self.points:
+        for p in self.model.state.points:
+            x, y = self._dragging[1] if self._dragging and self._dragging[0] == p.id else p.xy
             kind = "tie" if p.xyz is not None else "pending"
-            markers.append(Marker(p.xy[0], p.xy[1], kind, label=p.id, point_id=p.id, selected=(p.id == self.selected_id)))
+            markers.append(Marker(x, y, kind, label=p.id, point_id=p.id, selected=(p.id == self.selected_id)))
         self.pane.set_markers(markers)
 
     def _update_overlays(self) -> None:
-        size = self.pane.image_size
-        sol = self.solution
-        residuals = self._residuals_by_id()
-        s = self.pixel_size.value()
+        state, size, sol = self.model.state, self.pane.image_size, self.model.solution
+        residuals = residuals_by_id(state, sol)
+        s = state.pixel_size_mm
         longest = max((float(np.hypot(*r)) for r in residuals.values()), default=0.0) / s  # px
         self.vector_factor = 1.0
         if size is None or not residuals:
@@ -758,7 +584,7 @@ class SinglePhotoWindow(QMainWindow):
             target = VECTOR_FRACTION * math.hypot(*size)
             self.vector_factor = nice_factor(target / longest)
             xs, ys = [], []
-            for p in self.points:
+            for p in state.points:
                 r = residuals.get(p.id)
                 if r is None:
                     continue
@@ -775,7 +601,7 @@ class SinglePhotoWindow(QMainWindow):
         segment = None
         if size is not None and sol is not None and sol.fit:
             g = sol.fit.M_star[0]  # film line mapped to the plane's infinity (1.6.5)
-            line = pixel_line_from_film_line(g, self.pixel_size.value(), self.principal_point)
+            line = pixel_line_from_film_line(g, s, state.principal_point_px)
             segment = line_segment_in_rectangle(line, *size)
         if segment is None:
             self.horizon_item.setData([], [])
@@ -809,12 +635,11 @@ def open_single_photo(main_window) -> SinglePhotoWindow:
         if panes and panes.get("left") is not None and panes["left"].pyramid is None and panes.get("right") is not None \
                 and panes["right"].pyramid is not None:
             side = "right"
-        window = SinglePhotoWindow(main_window, side)
+        window = SinglePhotoWindow(main_window, side)  # opening the tool is no edit: nothing is pushed
         window.setWindowFlag(Qt.WindowType.Window, True)
         main_window.single_photo_window = window
-        window._adopt_project()  # opening the tool is no edit: nothing is pushed
-    elif window._project_seen is not getattr(main_window, "project", None):
-        window._adopt_project()
+    elif window.model.project is not getattr(main_window, "project", None):
+        window.follow_workspace()
     window.show()
     window.raise_()
     window.activateWindow()

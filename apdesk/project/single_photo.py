@@ -1,0 +1,465 @@
+"""The single-photograph model: one photograph of the project, its camera, its control points, its orientation.
+
+Qt-free. :class:`SinglePhotoState` is an immutable value (side, camera, control points) with pure edits
+(``with_point``, ``renamed``, ``with_camera`` ...); :class:`SinglePhotoModel` holds the current state of one
+project, keeps it in the project's ``"single_photo"`` section and tells its views when it changed. The undo
+commands (:mod:`apdesk.commands.single_photo`) swap states of the model; the window
+(:mod:`apdesk.qt.single_photo`) only shows the model.
+
+The section in the project file (key :data:`SINGLE_PHOTO_SECTION`, see :mod:`apdesk.io.project_file`)::
+
+    {"side": "left", "focal_mm": 152.0, "pixel_size_mm": 0.012, "principal_point_px": [459.5, 459.5],
+     "points": [{"id": "P0", "xy": [101.5, 220.0], "xyz": [1000.0, 2000.0, 310.0]},
+                {"id": "C2", "xy": [50.0, 60.0], "xyz": null}]}
+
+:meth:`SinglePhotoState.from_section` reads it (typed and checked), :meth:`SinglePhotoState.to_section` writes it
+back key for key. Opening a project writes nothing: a file loads unchanged and saves identically until an edit.
+
+Conventions (:mod:`apdesk.core.conventions`): pixels x right, y down; film x right, y up, origin at the
+principal point, mm: ``x_film = (x - px) s``, ``y_film = -(y - py) s``; object right-handed, Z up;
+``M = R3(kappa) R2(phi) R1(omega)`` object -> image; ``x = -f m1.(X-XL)/m3.(X-XL)`` (paper 1.6).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import textwrap
+from dataclasses import dataclass, field, replace
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from apdesk.core.conventions import film_from_pixels
+from apdesk.core.resection import PhotographOrientation, orient_photograph, plane_mask, scheimpflug_line_on_plane
+from apdesk.errors import ApdeskError
+from apdesk.project.model import SIDES, Project, Signal
+
+__all__ = ["SINGLE_PHOTO_SECTION", "ControlPoint", "SinglePhotoError", "SinglePhotoState", "SinglePhotoModel",
+           "control_points_of_project", "orientation_report", "residuals_by_id"]
+
+#: Key of the single-photograph section in the project file (``Project.extra_sections``).
+SINGLE_PHOTO_SECTION = "single_photo"
+#: Camera of a new single-photograph state: a 152 mm aerial camera scanned at 12 µm.
+DEFAULT_FOCAL_MM = 152.0
+DEFAULT_PIXEL_SIZE_MM = 0.012
+_NUMBERED = re.compile(r"^C(\d+)$")
+
+
+class SinglePhotoError(ApdeskError, ValueError):
+    """An edit the single-photograph state cannot take (empty or duplicate id, unknown point, bad number)."""
+
+
+def _finite(values: Iterable[float], what: str) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise SinglePhotoError("bad_number", f"{what}: not numbers") from None
+    if not all(math.isfinite(v) for v in out):
+        raise SinglePhotoError("bad_number", f"{what}: must be finite numbers, got {out}")
+    return out
+
+
+@dataclass(frozen=True)
+class ControlPoint:
+    """One control point: its pixel position in the photograph and its object coordinates (or ``None`` yet).
+
+    Parameters
+    ----------
+    id : str
+        Non-empty label, unique in the state.
+    xy : (float, float)
+        Pixel coordinates (x right, y down) [px].
+    xyz : (float, float, float) or None
+        Object coordinates X, Y, Z; ``None`` while not typed (the point is then not used).
+    """
+
+    id: str
+    xy: tuple[float, float]
+    xyz: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "id", str(self.id))
+        xy = _finite(self.xy, f"point {self.id}: x, y")
+        if len(xy) != 2:
+            raise SinglePhotoError("bad_number", f"point {self.id}: x, y must be two numbers")
+        object.__setattr__(self, "xy", xy)
+        if self.xyz is not None:
+            xyz = _finite(self.xyz, f"point {self.id}: X, Y, Z")
+            if len(xyz) != 3:
+                raise SinglePhotoError("bad_number", f"point {self.id}: X, Y, Z must be three numbers")
+            object.__setattr__(self, "xyz", xyz)
+
+
+@dataclass(frozen=True)
+class SinglePhotoState:
+    """Side, camera and control points of the single-photograph tool; every edit returns a new state.
+
+    Attributes
+    ----------
+    side : {"left", "right"}
+        Which photograph of the project.
+    focal_mm, pixel_size_mm : float
+        f [mm] and the size of one pixel on the film [mm / px], both positive.
+    principal_point_px : (float, float)
+        Principal point in pixels.
+    points : tuple of ControlPoint
+        In measuring order.
+    """
+
+    side: str = "left"
+    focal_mm: float = DEFAULT_FOCAL_MM
+    pixel_size_mm: float = DEFAULT_PIXEL_SIZE_MM
+    principal_point_px: tuple[float, float] = (0.0, 0.0)
+    points: tuple[ControlPoint, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        if self.side not in SIDES:
+            raise SinglePhotoError("bad_side", f"the photograph is 'left' or 'right', got {self.side!r}")
+        focal, pixel = _finite((self.focal_mm, self.pixel_size_mm), "focal length and pixel size")
+        object.__setattr__(self, "focal_mm", focal)
+        object.__setattr__(self, "pixel_size_mm", pixel)
+        pp = _finite(self.principal_point_px, "principal point")
+        if len(pp) != 2:
+            raise SinglePhotoError("bad_number", "the principal point is two numbers (pixels)")
+        object.__setattr__(self, "principal_point_px", pp)
+        points = tuple(self.points)
+        ids = [p.id for p in points]
+        if len(set(ids)) != len(ids):
+            raise SinglePhotoError("duplicate_id", f"control point ids must be unique, got {ids}")
+        if any(not i for i in ids):
+            raise SinglePhotoError("empty_id", "a control point id must not be empty")
+        object.__setattr__(self, "points", points)
+
+    # ------------------------------------------------------------ the file section
+    def to_section(self) -> dict[str, Any]:
+        """The JSON object kept in the project's ``"single_photo"`` section (see the module docstring)."""
+        return {
+            "side": self.side,
+            "focal_mm": self.focal_mm,
+            "pixel_size_mm": self.pixel_size_mm,
+            "principal_point_px": list(self.principal_point_px),
+            "points": [{"id": p.id, "xy": list(p.xy), "xyz": None if p.xyz is None else list(p.xyz)}
+                       for p in self.points],
+        }
+
+    @classmethod
+    def from_section(cls, data: Any, side: str = "left") -> SinglePhotoState:
+        """Read a ``"single_photo"`` section; ``side`` where it names none (or an unknown one).
+
+        Raises
+        ------
+        SinglePhotoError
+            When ``data`` is not a valid section (the caller keeps the file's section as it is).
+        """
+        try:
+            points = tuple(ControlPoint(str(d["id"]), tuple(d["xy"]), None if d.get("xyz") is None else tuple(d["xyz"]))
+                           for d in data.get("points", []))
+            named = data.get("side", side)
+            return cls(side=named if named in SIDES else side, focal_mm=data["focal_mm"],
+                       pixel_size_mm=data["pixel_size_mm"], principal_point_px=tuple(data["principal_point_px"]),
+                       points=points)
+        except SinglePhotoError:
+            raise
+        except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
+            raise SinglePhotoError("bad_section", f"the single-photograph section is not valid ({exc!r})") from None
+
+    # ------------------------------------------------------------ reading
+    def point(self, point_id: str) -> ControlPoint | None:
+        return next((p for p in self.points if p.id == point_id), None)
+
+    def usable_points(self) -> list[ControlPoint]:
+        """The points with object coordinates (those the orientation uses), in order."""
+        return [p for p in self.points if p.xyz is not None]
+
+    def fresh_id(self) -> str:
+        """``C<n>``, one above the highest such id (a removed number is not handed out again while higher ones live)."""
+        used = [int(m.group(1)) for p in self.points if (m := _NUMBERED.match(p.id))]
+        return f"C{max(used, default=0) + 1}"
+
+    def plane_control(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels ``(N, 2)`` and X, Y ``(N, 2)`` of the control points on the plane (the first point's Z)."""
+        usable = self.usable_points()
+        xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
+        on = plane_mask(xyz)
+        return np.array([p.xy for p in usable], float).reshape(-1, 2)[on], xyz[on, :2]
+
+    def suggested_gsd(self) -> float:
+        """About the photograph's own ground resolution: control extent on the plane / extent in pixels."""
+        px, xy = self.plane_control()
+        if len(px) < 2:
+            return 1.0
+        ratio = np.linalg.norm(np.ptp(xy, axis=0)) / max(1e-9, float(np.linalg.norm(np.ptp(px, axis=0))))
+        return float(f"{ratio:.2g}")
+
+    # ------------------------------------------------------------ edits (each returns a new state)
+    def _require(self, point_id: str) -> ControlPoint:
+        found = self.point(point_id)
+        if found is None:
+            raise SinglePhotoError("unknown_point", f"no control point {point_id!r}")
+        return found
+
+    def _replaced(self, point_id: str, new: ControlPoint) -> SinglePhotoState:
+        return replace(self, points=tuple(new if p.id == point_id else p for p in self.points))
+
+    def with_point(self, point_id: str, xy: Sequence[float],
+                   xyz: Sequence[float] | None = None) -> SinglePhotoState:
+        """Measure ``point_id`` at ``xy`` (added at the end, or moved); ``xyz`` also sets its object coordinates."""
+        old = self.point(point_id)
+        if old is None:
+            return replace(self, points=(*self.points, ControlPoint(point_id, tuple(xy),
+                                                                    None if xyz is None else tuple(xyz))))
+        return self._replaced(point_id, ControlPoint(point_id, tuple(xy), old.xyz if xyz is None else tuple(xyz)))
+
+    def moved(self, point_id: str, xy: Sequence[float]) -> SinglePhotoState:
+        """``point_id`` at the pixel position ``xy``."""
+        old = self._require(point_id)
+        return self._replaced(point_id, replace(old, xy=tuple(xy)))
+
+    def with_object_xyz(self, point_id: str, xyz: Sequence[float] | None) -> SinglePhotoState:
+        """``point_id`` with object coordinates ``xyz`` (``None``: not known, the point is not used)."""
+        old = self._require(point_id)
+        return self._replaced(point_id, replace(old, xyz=None if xyz is None else tuple(xyz)))
+
+    def without(self, point_id: str) -> SinglePhotoState:
+        """The state without ``point_id``."""
+        self._require(point_id)
+        return replace(self, points=tuple(p for p in self.points if p.id != point_id))
+
+    def renamed(self, point_id: str, new_id: str) -> SinglePhotoState:
+        """``point_id`` called ``new_id`` (not empty, not another point's id)."""
+        old = self._require(point_id)
+        new_id = str(new_id).strip()
+        if not new_id:
+            raise SinglePhotoError("empty_id", f"Point {point_id}: an id must not be empty")
+        if new_id != point_id and self.point(new_id) is not None:
+            raise SinglePhotoError("duplicate_id", f"Point {point_id}: the id {new_id!r} is already used")
+        return self._replaced(point_id, replace(old, id=new_id))
+
+    def with_camera(self, focal_mm: float | None = None, pixel_size_mm: float | None = None,
+                    principal_point_px: Sequence[float] | None = None) -> SinglePhotoState:
+        """The same points seen by another camera (``None`` keeps a value)."""
+        return replace(self, focal_mm=self.focal_mm if focal_mm is None else focal_mm,
+                       pixel_size_mm=self.pixel_size_mm if pixel_size_mm is None else pixel_size_mm,
+                       principal_point_px=self.principal_point_px if principal_point_px is None
+                       else tuple(principal_point_px))
+
+    def with_points(self, points: Iterable[ControlPoint]) -> SinglePhotoState:
+        """All control points replaced by ``points``."""
+        return replace(self, points=tuple(points))
+
+    def merged(self, points: Iterable[ControlPoint]) -> SinglePhotoState:
+        """``points`` first (replacing points of the same id), then the other points of this state."""
+        first = tuple(points)
+        known = {p.id for p in first}
+        return replace(self, points=first + tuple(p for p in self.points if p.id not in known))
+
+    def with_measured_control(self, ids: Sequence[str], rows: np.ndarray) -> SinglePhotoState:
+        """Rows ``x, y, X, Y, Z`` by id (a control CSV): existing points updated in place, new ones appended."""
+        state = self
+        for pid, row in zip(ids, np.asarray(rows, float).reshape(-1, 5)):
+            state = state.with_point(pid, row[:2], row[2:5])
+        return state
+
+    def with_object_coordinates(self, ids: Sequence[str], xyz: np.ndarray) -> tuple[SinglePhotoState, list[str]]:
+        """Object coordinates ``X, Y, Z`` by id for the points measured; returns the state and the ids not measured."""
+        state, unknown = self, []
+        for pid, row in zip(ids, np.asarray(xyz, float).reshape(-1, 3)):
+            if state.point(pid) is None:
+                unknown.append(pid)
+            else:
+                state = state.with_object_xyz(pid, row)
+        return state, unknown
+
+    def on_side(self, side: str, points: Iterable[ControlPoint],
+                principal_point_px: Sequence[float] | None = None) -> SinglePhotoState:
+        """The other photograph: its ``points`` (pixels of one image do not belong to the other), its principal point."""
+        return replace(self, side=side, points=tuple(points),
+                       principal_point_px=self.principal_point_px if principal_point_px is None
+                       else tuple(principal_point_px))
+
+
+def control_points_of_project(project: Project | None, side: str) -> list[ControlPoint]:
+    """The project's points measured in the ``side`` photograph that have object coordinates."""
+    if project is None:
+        return []
+    return [ControlPoint(p.id, p.xy(side), p.object_xyz) for p in project
+            if p.object_xyz is not None and p.xy(side) is not None]
+
+
+def centred_principal_point(image_size: tuple[int, int] | None) -> tuple[float, float] | None:
+    """The image centre ``((W - 1) / 2, (H - 1) / 2)`` in pixels (pixel centres at integers), or ``None``."""
+    if image_size is None:
+        return None
+    width, height = image_size
+    return ((width - 1) / 2.0, (height - 1) / 2.0)
+
+
+def orient(state: SinglePhotoState) -> PhotographOrientation:
+    """The orientation of the photograph from the state's control points (tests False with the reason).
+
+    The 8-parameter transformation film -> control plane and the approximation from it (paper 1.6), then the
+    collinearity resection with all points (:func:`apdesk.core.resection.orient_photograph`).
+    """
+    usable = state.usable_points()
+    if not usable:
+        return PhotographOrientation.failed("too_few_points", "measure control points and type their X, Y, Z")
+    px = np.array([p.xy for p in usable], float).reshape(-1, 2)
+    xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
+    film = film_from_pixels(px, state.pixel_size_mm, state.principal_point_px)
+    return orient_photograph(film, xyz, state.focal_mm)
+
+
+def residuals_by_id(state: SinglePhotoState, solution: PhotographOrientation | None) -> dict[str, np.ndarray]:
+    """Film residuals ``(dx, dy)`` [mm] (dx right, dy up) of the used points, by id; empty when not resected."""
+    if not solution or solution.resection is None:
+        return {}
+    usable = state.usable_points()
+    if len(usable) != len(solution.resection.residuals):
+        return {}
+    return {p.id: r for p, r in zip(usable, solution.resection.residuals)}
+
+
+CONVENTIONS_TEXT = ["Conventions",
+                    "  film: x right, y up, origin at the principal point [mm]",
+                    "        x_film = (x - px) s,  y_film = -(y - py) s",
+                    "  object: right-handed, Z up",
+                    "  M = R3(kappa) R2(phi) R1(omega), object -> image",
+                    "  x = -f m1.(X - XL) / m3.(X - XL), y likewise with m2"]
+
+
+def orientation_report(state: SinglePhotoState, solution: PhotographOrientation | None) -> str:
+    """The results text: refined orientation first, then how it was reached (8 parameters, approximation), conventions."""
+    if solution is None:
+        return "\n".join(CONVENTIONS_TEXT)
+    lines: list[str] = []
+    if not solution:
+        lines += textwrap.wrap(f"Not oriented: {solution.error_message}", 64, subsequent_indent="  ") + [""]
+    fit, ap, res = solution.fit, solution.approximation, solution.resection
+    usable = state.usable_points()
+    z_plane = float(usable[0].xyz[2]) if usable else 0.0
+    if res:
+        p, s = res.parameters, res.sigma
+        lines += [f"Refined: collinearity resection, {len(res.residuals)} points, {res.iterations} iterations",
+                  f"  omega {math.degrees(p[0]):11.5f}° ± {math.degrees(s[0]):.5f}°",
+                  f"  phi   {math.degrees(p[1]):11.5f}° ± {math.degrees(s[1]):.5f}°",
+                  f"  kappa {math.degrees(p[2]):11.5f}° ± {math.degrees(s[2]):.5f}°",
+                  f"  XL {p[3]:.3f} ± {s[3]:.3f}",
+                  f"  YL {p[4]:.3f} ± {s[4]:.3f}",
+                  f"  ZL {p[5]:.3f} ± {s[5]:.3f}",
+                  f"  rms image residual {1000 * res.rms_image:.2f} µm "
+                  f"({res.rms_image / state.pixel_size_mm:.3f} px)",
+                  f"  sigma0 {1000 * res.sigma0:.2f} µm"]
+        S = scheimpflug_line_on_plane(res.M, p[3:], z_plane)
+        if S is not None:
+            (X, Y), (dx, dy) = S
+            azimuth = math.degrees(math.atan2(dx, dy)) % 180.0
+            lines += ["  Scheimpflug line S (control plane ∩ lens plane):",
+                      f"    through X {X:.1f}, Y {Y:.1f}, azimuth {azimuth:.2f}° (image at infinity)"]
+        lines.append("")
+    if ap:
+        o, p_, k = (math.degrees(v) for v in ap.parameters[:3])
+        branch = " (vertical branch)" if ap.vertical else (" (XL, YL anchored on the PP)" if ap.anchored else "")
+        lines += [f"Approximation from the 8 parameters and f{branch}",
+                  f"  omega {o:11.5f}°   phi {p_:11.5f}°   kappa {k:11.5f}°",
+                  f"  tilt  {math.degrees(ap.tilt):11.5f}°",
+                  f"  XL {ap.XL:.3f}   YL {ap.YL:.3f}   ZL {ap.ZL:.3f}", ""]
+    if fit:
+        c = fit.as_dict()
+        lines += [f"8-parameter transformation, film mm -> plane ({int(solution.plane.sum())} points on Z = {z_plane:g})"]
+        lines += ["  " + "   ".join(f"{k} = {c[k]:<12.6g}" for k in row).rstrip()
+                  for row in (("a0", "a1", "a2"), ("b0", "b1", "b2"), ("c1", "c2"))]
+        lines += [f"  rms {fit.rms_plane:.4g} on the plane, {1000 * fit.rms_image:.2f} µm in the image", ""]
+    return "\n".join(lines + CONVENTIONS_TEXT)
+
+
+class SinglePhotoModel:
+    """The single-photograph state of one project, kept in its ``"single_photo"`` section, with a change event.
+
+    Parameters
+    ----------
+    project : Project or None
+        The document (``None``: a tool without a workspace; the state then lives here only).
+    side : {"left", "right"}
+        The photograph shown when the project has no (valid) section.
+    image_size : (int, int) or None
+        ``(width, height)`` of that photograph: a new state puts the principal point at its centre.
+
+    Signals
+    -------
+    changed()
+        After every change of :attr:`state` (an edit, undo / redo, another project adopted).
+
+    Notes
+    -----
+    :attr:`stored` says whether the project holds the section. Adopting a project never writes it (opening
+    the tool is no edit); :meth:`set_state` does — it is what the undo commands call.
+    """
+
+    def __init__(self, project: Project | None = None, side: str = "left",
+                 image_size: tuple[int, int] | None = None) -> None:
+        self.changed = Signal()
+        self._project: Project | None = None
+        self._state = SinglePhotoState(side=side)
+        self._stored = False
+        self._solution: PhotographOrientation | None = None
+        self.adopt(project, side, image_size)
+
+    @property
+    def project(self) -> Project | None:
+        return self._project
+
+    @property
+    def state(self) -> SinglePhotoState:
+        return self._state
+
+    @property
+    def stored(self) -> bool:
+        """True when the project holds this state in its section (False: a default nobody edited yet)."""
+        return self._stored
+
+    @property
+    def solution(self) -> PhotographOrientation:
+        """The orientation of the current state (computed once per state)."""
+        if self._solution is None:
+            self._solution = orient(self._state)
+        return self._solution
+
+    def adopt(self, project: Project | None, side: str | None = None,
+              image_size: tuple[int, int] | None = None) -> None:
+        """Show ``project``: its saved section when valid, else its control points on ``side`` (writes nothing)."""
+        side = side or self._state.side
+        self._project = project
+        section = project.extra_sections.get(SINGLE_PHOTO_SECTION) if project is not None else None
+        state = None
+        if isinstance(section, dict):
+            try:
+                state = SinglePhotoState.from_section(section, side)
+            except SinglePhotoError:
+                state = None  # kept in the file as it is; the tool starts from the project's points
+        self._stored = state is not None
+        if state is None:
+            state = SinglePhotoState(side=side, principal_point_px=centred_principal_point(image_size) or (0.0, 0.0),
+                                     points=tuple(control_points_of_project(project, side)))
+        self._show(state)
+
+    def set_state(self, state: SinglePhotoState, stored: bool = True) -> None:
+        """Make ``state`` current and keep it in the project's section (``stored=False``: remove the section)."""
+        write_section(self._project, state, stored)
+        self._stored = stored and self._project is not None
+        self._show(state)
+
+    def _show(self, state: SinglePhotoState) -> None:
+        self._state = state
+        self._solution = None
+        self.changed.emit()
+
+
+def write_section(project: Project | None, state: SinglePhotoState, stored: bool = True) -> None:
+    """Put ``state`` into ``project``'s ``"single_photo"`` section (``stored=False``: take the section out)."""
+    if project is None:
+        return
+    if stored:
+        project.extra_sections[SINGLE_PHOTO_SECTION] = state.to_section()
+    else:
+        project.extra_sections.pop(SINGLE_PHOTO_SECTION, None)
