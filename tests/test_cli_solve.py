@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -144,16 +145,19 @@ def test_a_csv_given_as_project_is_read_as_points(capsys):
     assert out["ok"] and out["points_used"] == 44
 
 
-def test_unexpected_errors_are_mapped_not_raised(monkeypatch, capsys):
+def test_unexpected_errors_are_mapped_not_raised(monkeypatch, capsys, tmp_path):
+    """A bug is exit 3 with one internal-error object naming the log of its traceback, never exit 2."""
     import apdesk.project.solve as project_solve
 
     def explode(*args, **kwargs):
         raise RuntimeError("boom")
 
+    monkeypatch.setenv("APDESK_LOG_DIR", str(tmp_path))
     monkeypatch.setattr(project_solve, "solve_project", explode)
-    assert main(["solve", str(paper_project_path()), "--json"]) == 2
+    assert main(["solve", str(paper_project_path()), "--json"]) == 3
     out = _one_json_object(capsys.readouterr().out)
-    assert out["error"]["code"] == "internal_error" and "boom" in out["error"]["message"]
+    assert out["error"]["code"] == "internal_error" and "RuntimeError" in out["error"]["message"]
+    assert "boom" in Path(out["error"]["log"]).read_text()
 
 
 def test_help_documents_how_the_axis_point_is_chosen(capsys):

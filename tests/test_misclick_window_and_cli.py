@@ -54,6 +54,10 @@ def test_solve_json_flags_the_point_the_points_table_flags(qtbot, tmp_path, inde
     view.source_model.workspace.set_solution(solve_project(project))
     model = view.source_model
     assert model.suspicious_points() == [(p["id"], p["residual_px"]) for p in check["suspicious"]]
+    # the table reads the workspace's check: the same studentised value and limit as the command line
+    shown_check = model.workspace.misclick
+    assert [p.to_json() for p in shown_check.suspicious] == check["suspicious"]
+    assert shown_check.limit == check["limit"]
     assert model.refit_residual(moved) == check["suspicious"][0]["residual_px"]
     assert model.large_threshold == check["threshold_px"]
     row = view.proxy.mapFromSource(model.index(model.row_of(moved), 0)).row()

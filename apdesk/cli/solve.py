@@ -4,8 +4,9 @@
 
     apdesk solve (--points CSV | PROJECT) [--axis-point=Y1,Y2,Y3] [--method 3.3|3.2] [--json]
 
-Exit codes: 0 solved; 2 bad input or a degenerate configuration (with ``--json`` exactly one
-object ``{"ok": false, "error": {"code", "message"}}`` on stdout, else one line on stderr).
+Exit codes: 0 solved; 2 bad input, a degenerate configuration or a refused orientation (with
+``--json`` exactly one object ``{"ok": false, "error": {"code", "message"}}`` on stdout, else one
+line on stderr); 3 an internal error (a bug; :func:`apdesk.cli.main` says where its log is).
 """
 
 from __future__ import annotations
@@ -158,8 +159,7 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_OK
     except CliError as exc:
         return fail(exc.code, exc.message, as_json)
-    except Exception as exc:  # never a traceback to the user
-        return fail("internal_error", f"unexpected error: {type(exc).__name__}: {exc}", as_json)
+    # anything else is a bug: apdesk.cli.main logs its traceback and exits 3
 
 
 #: Stages whose failure leaves the correlation, the epipoles and the residuals standing.

@@ -328,7 +328,7 @@ def epipolar_noise_px(d_left, d_right) -> float | None:
     (with 12 points the distances are ~0.6 σ). ``None`` with 8 points or fewer (no redundancy)
     or when every distance is zero (exact data).
     """
-    d = np.r_[np.asarray(d_left, dtype=float).ravel(), np.asarray(d_right, dtype=float).ravel()]
+    d = np.concatenate([np.asarray(d_left, dtype=float).ravel(), np.asarray(d_right, dtype=float).ravel()])
     n = int(np.count_nonzero(np.isfinite(d))) // 2
     sigma = robust_sigma(d)
     if n <= MIN_POINTS or sigma is None or not sigma > 0:
@@ -336,7 +336,7 @@ def epipolar_noise_px(d_left, d_right) -> float | None:
     return sigma * math.sqrt(n / (n - MIN_POINTS))
 
 
-def g3_within_noise(Z, u3_left, u3_right, A_v_right, noise_px: float | None) -> Issue | None:
+def g3_within_noise(Z, u3_left, u3_right, A_v_right, d_left, d_right) -> Issue | None:
     """G3 not measurably off the plane G0G1G2: its parallax against it is within the measurement noise.
 
     With real measurements a G3 in the plane never gives an exact zero: the parallax of
@@ -345,7 +345,9 @@ def g3_within_noise(Z, u3_left, u3_right, A_v_right, noise_px: float | None) -> 
     and the relative orientation and model built on it are meaningless (the two centres a few
     hundredths apart). The object affine frame of 1.2 needs G3 off the plane; this refuses it
     when the parallax is both small in the frame (below the weak threshold, 0.02 affine units)
-    and not clearly above the noise: ``|A_v'' (H u'3 − u''3)| < G3_NOISE_FACTOR · σ̂`` pixels.
+    and not clearly above the noise: ``|A_v'' (H u'3 − u''3)| < G3_NOISE_FACTOR · σ̂`` pixels,
+    σ̂ by :func:`epipolar_noise_px` (only estimated when the parallax is small: a re-solve on
+    every click pays ~40 µs for this test).
 
     Parameters
     ----------
@@ -355,8 +357,9 @@ def g3_within_noise(Z, u3_left, u3_right, A_v_right, noise_px: float | None) -> 
         Affine images of G3.
     A_v_right : array (3, 3)
         Pixel ↔ affine transform of the right image (1.4.1), to measure the parallax in pixels.
-    noise_px : float or None
-        σ̂ of the measurements (:func:`epipolar_noise_px`); ``None`` skips the test.
+    d_left, d_right : array (n,)
+        Epipolar distances (pixels) of the points of the fit; without redundancy (or with exact
+        data) there is no noise estimate and no test.
 
     Returns
     -------
@@ -373,13 +376,14 @@ def g3_within_noise(Z, u3_left, u3_right, A_v_right, noise_px: float | None) -> 
     noise. The Merton pair scores 221, the user-test sets with one gross mis-click 1.6–27 (their
     G3 parallaxes of 26–56 px exceed the weak threshold, so they are solved and the mis-click named).
     """
-    if noise_px is None or not noise_px > 0:
-        return None
     transfer = g3_plane_transfer(Z, u3_left, u3_right)
     if transfer is None:
         return None
-    dist = float(np.hypot(*transfer))
+    dist = math.hypot(float(transfer[0]), float(transfer[1]))
     if dist >= _GEOMETRY_WEAK:
+        return None
+    noise_px = epipolar_noise_px(d_left, d_right)
+    if noise_px is None:
         return None
     B = np.asarray(A_v_right, dtype=float)[1:, 1:]
     parallax_px = float(np.hypot(*(B @ transfer)))

@@ -644,8 +644,8 @@ def _g3_plane_finding(diagnosis: Diagnosis, sol: StereoSolution, g3_index: int, 
     found = diagnosis.issue(critical.G3_IN_BASIC_PLANE)
     if found is not None and found.severity == "critical":  # in the plane to rounding already
         return found
-    noise = critical.epipolar_noise_px(d_left_used, d_right_used)
-    within = critical.g3_within_noise(sol.Z, sol.u_left[g3_index], sol.u_right[g3_index], sol.A_v_right, noise)
+    within = critical.g3_within_noise(sol.Z, sol.u_left[g3_index], sol.u_right[g3_index], sol.A_v_right,
+                                      d_left_used, d_right_used)
     if within is None:
         return found
     if found is not None:
