@@ -17,7 +17,8 @@ from test_export_geometry import _scene_points  # noqa: E402
 
 from apdesk.cli import main  # noqa: E402
 from apdesk.export import writer  # noqa: E402
-from apdesk.export.normal_case_pair import apply_homography, normal_case_pair_from_solution, solve_points  # noqa: E402
+from apdesk.core.rectification import apply_homography  # noqa: E402
+from apdesk.export.normal_case_pair import normal_case_pair_from_solution, solve_points  # noqa: E402
 from apdesk.export.resample import ExportCancelled  # noqa: E402
 from apdesk.io.images import load_image  # noqa: E402
 from apdesk.io.points_csv import write_points_csv  # noqa: E402

@@ -14,9 +14,9 @@ import render_scene as rs  # noqa: E402
 
 from apdesk.core.correlation import correlation_from_eight_points  # noqa: E402
 from apdesk.demo import paper_example as pe  # noqa: E402
+from apdesk.core.rectification import apply_homography, one_first, one_last  # noqa: E402
 from apdesk.export.normal_case_pair import (  # noqa: E402
-    apply_homography, normal_case_pair, normal_case_pair_from_correlation, normal_case_pair_from_solution,
-    one_first, one_last, solve_points)
+    normal_case_pair, normal_case_pair_from_correlation, normal_case_pair_from_solution, solve_points)
 from apdesk.export.resample import warp_to_normal_case  # noqa: E402
 from apdesk.project.model import Point  # noqa: E402
 

@@ -364,7 +364,7 @@ def test_side_by_side_grab_shows_each_points_markers_at_one_height(qtbot, monkey
 
 def _fd_scale(H, x, y, eps=1e-3):
     """√|det J| of the warp at (x, y) by central differences (independent of the closed form)."""
-    from apdesk.export.normal_case_pair import apply_homography
+    from apdesk.core.rectification import apply_homography
 
     pts = np.array([[x + eps, y], [x - eps, y], [x, y + eps], [x, y - eps]])
     q = apply_homography(H, pts)

@@ -8,7 +8,9 @@ Usage::
                   [--no-projective-correction] [--max-vertical-parallax PX] [--json]
 
 Writes ``left_normal.<fmt>``, ``right_normal.<fmt>``, ``anaglyph.png`` (optionally ``side_by_side.<fmt>``) and
-``normal_case.json`` into DIR, all-or-nothing (temporary names, renamed at the end). ``--homographies-only``
+``normal_case.json`` into DIR, all-or-nothing (temporary names, renamed at the end), through
+:mod:`apdesk.export.pipeline` as the export dialog does: an output that would write over any input (the
+photographs, the point CSV, the project file), whatever its name, or into apdesk's bundled data is refused. ``--homographies-only``
 writes only the JSON and reads nothing of the images but their sizes. Exit 2 with a one-line message (or a JSON
 error object with ``--json``) on bad input or when the normal case fails its verification.
 """
@@ -16,7 +18,6 @@ error object with ``--json``) on bad input or when the normal case fails its ver
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -33,8 +34,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--left", metavar="IMG", help="left image (with --points)")
     parser.add_argument("--right", metavar="IMG", help="right image (with --points)")
     parser.add_argument("--out", metavar="DIR", required=True, help="output directory (created if missing)")
-    parser.add_argument("--method", choices=("3.3", "3.2"), default="3.3",
-                        help="normal case: 3.3 direct from Z (default), 3.2 via the relative orientation")
+    parser.add_argument("--method", choices=("3.3", "3.2"), default=None,
+                        help="normal case: 3.3 direct from Z, 3.2 via the relative orientation (default: the "
+                             "project's normal_case_method setting, else 3.3)")
     parser.add_argument("--format", choices=("png", "tif"), default="png", dest="fmt",
                         help="format of the normal-case images (8/16 bit and colour preserved)")
     parser.add_argument("--interpolation", choices=("linear", "cubic", "lanczos"), default="linear")
@@ -51,8 +53,9 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(run=run)
 
 
-def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path, Any]:
-    """The measured points, both image paths and the project (or None), from a project or --points/--left/--right."""
+def _inputs(args: argparse.Namespace) -> Any:
+    """The :class:`~apdesk.export.pipeline.ExportInputs` of a PROJECT or of --points/--left/--right."""
+    from apdesk.export.pipeline import POINT_CSV, ExportInputs
     from apdesk.io.errors import FormatError
     from apdesk.io.points_csv import read_points_csv
     from apdesk.io.project_file import load_project
@@ -60,11 +63,7 @@ def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path, Any]:
     if args.project and (args.points or args.left or args.right):
         raise CliError("bad_arguments", "give either a PROJECT or --points/--left/--right, not both")
     if args.project:
-        project = load_project(args.project)
-        left, right = project.images.get("left"), project.images.get("right")
-        if left is None or right is None:
-            raise CliError("missing_image", f"{args.project}: the project names no {'left' if left is None else 'right'} image")
-        return project.points, Path(left), Path(right), project
+        return ExportInputs.from_project(load_project(args.project))
     if not (args.points and args.left and args.right):
         raise CliError("bad_arguments", "give a PROJECT, or all of --points CSV --left IMG --right IMG")
     try:
@@ -72,19 +71,7 @@ def _inputs(args: argparse.Namespace) -> tuple[list[Any], Path, Path, Any]:
     except FormatError as exc:  # name the file, as for the images and the project
         raise CliError(exc.code, exc.message if str(args.points) in exc.message else f"{args.points}: {exc.message}") \
             from None
-    return points, Path(args.left), Path(args.right), None
-
-
-def _check_outputs_do_not_clobber_inputs(out_dir: Path, names: list[str], inputs: list[Path]) -> None:
-    for name in names:
-        target = out_dir / name
-        for source in inputs:
-            try:
-                same = target.exists() and os.path.samefile(target, source)
-            except OSError:
-                same = False
-            if same:
-                raise CliError("output_is_input", f"{target} is an input of this export; choose another --out")
+    return ExportInputs(points, Path(args.left), Path(args.right), files=((POINT_CSV, Path(args.points)),))
 
 
 #: Exit code of an export stopped by Ctrl+C or SIGTERM (128 + SIGINT, as shells report it).
@@ -118,44 +105,29 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from apdesk.export.normal_case_pair import (MAX_VERTICAL_PARALLAX_RMS, normal_case_pair_from_solution,
-                                                solve_points)
+    from apdesk.export.pipeline import ExportOptions, ExportRefused, run_export
     from apdesk.export.resample import ExportCancelled
-    from apdesk.export.writer import ExportError, export_normal_case_pair, output_names
+    from apdesk.export.writer import ExportError
     from apdesk.io.errors import FormatError
     from apdesk.io.images import image_size, load_image
     from apdesk.project.model import ProjectError
-    from apdesk.project.solve import solve_project
 
     try:
         if not args.out.strip():  # an empty shell variable would otherwise export into the working directory
             raise CliError("bad_arguments", "--out is empty; name the output directory (e.g. --out .)")
-        points, left_path, right_path, project = _inputs(args)
-        out_dir = Path(args.out)
-        if out_dir.exists() and not out_dir.is_dir():
-            raise CliError("bad_output", f"{out_dir}: exists and is not a directory")
-        limit = MAX_VERTICAL_PARALLAX_RMS if args.max_vertical_parallax is None else args.max_vertical_parallax
-        if not (limit > 0):
+        inputs = _inputs(args)
+        limit = args.max_vertical_parallax
+        if limit is not None and not (limit > 0):
             raise CliError("bad_arguments", "--max-vertical-parallax must be a positive number of pixels")
-        sizes = image_size(left_path), image_size(right_path)
-        solution = solve_project(project) if project is not None else solve_points(points)
-        if not solution:
-            raise CliError(getattr(solution, "error_code", None) or "solve_failed",
-                           f"the stereo pair cannot be solved: {getattr(solution, 'error_message', '')}")
-        pair = normal_case_pair_from_solution(
-            solution, points, sizes[0], sizes[1], method=args.method, frame=args.frame,
-            projective_correction=not args.no_projective_correction, max_vertical_parallax=limit)
-        if not pair:
-            raise CliError(pair.error_code or "normal_case_failed", f"no normal-case export: {pair.error_message}")
-        names = output_names(args.fmt, args.side_by_side, args.homographies_only)
-        _check_outputs_do_not_clobber_inputs(out_dir, names, [left_path, right_path])
-        written = export_normal_case_pair(
-            pair, out_dir, lambda: load_image(left_path), lambda: load_image(right_path), fmt=args.fmt,
-            interpolation=args.interpolation, with_side_by_side=args.side_by_side,
-            homographies_only=args.homographies_only,
-            extra_json={"inputs": {"left": str(left_path), "right": str(right_path),
-                                   "left_size": list(sizes[0]), "right_size": list(sizes[1])}})
-    except CliError as exc:
+        options = ExportOptions(method=args.method, frame=args.frame,
+                                projective_correction=not args.no_projective_correction,
+                                fmt=args.fmt, interpolation=args.interpolation, with_side_by_side=args.side_by_side,
+                                homographies_only=args.homographies_only,
+                                **({} if limit is None else {"max_vertical_parallax": limit}))
+        out_dir = Path(args.out)
+        result = run_export(inputs, options, out_dir, image_size=image_size, load_image=load_image)
+        pair, written = result.pair, result.written
+    except (CliError, ExportRefused) as exc:
         return fail(exc.code, exc.message, args.json)
     except (FormatError, ProjectError, ExportError) as exc:
         return fail(exc.code, exc.message, args.json)

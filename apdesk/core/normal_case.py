@@ -11,6 +11,12 @@ Both give a :class:`NormalCase` with the two plane projectivities ``T'``, ``T''`
 (3.1.2) such that ``T'ᵀ Z_N T'' ∝ Z`` (3.3.3). They differ by one projectivity of the
 normal-case plane (ERRATA E32, :func:`normal_plane_projectivity`).
 
+:func:`normal_case_of_pair` is *the* normal case of a solved pair, for every caller (the
+solve's stage 9, ``apdesk solve``, the export, the window): the chosen method
+(:data:`NORMAL_CASE_METHODS`) from the pixel correlation ``F`` and the measured basic points,
+which are first moved onto ``F`` (see there), with the normal-case bundles
+(:func:`normal_case_bundles`: item h for 3.2, item i for 3.3).
+
 Further: normal-case coordinates (3.1.3), the normal-case correlation (3.2.1), the
 relative orientation and model in the normal case (3.3.8–3.3.9, written as homogeneous
 linear conditions, valid with the epipoles at infinity), and the affine transformation to
@@ -32,11 +38,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apdesk.core.affine import image_affine_transform
+from apdesk.core.correlation import basic_points_on_correlation, correlation_from_fundamental
+from apdesk.core.epipoles import epipoles_from_correlation
 from apdesk.core.projective import M_star_from_mu, centre_homogeneous_from_M_star
-from apdesk.core.relative_orientation import RelativeOrientation, intersect
+from apdesk.core.relative_orientation import (RelativeOrientation, RelativeOrientationError, intersect,
+                                              relative_orientation)
 
 __all__ = [
     "WEAK_CONDITIONING",
+    "NORMAL_CASE_METHODS",
+    "DEFAULT_NORMAL_CASE_METHOD",
+    "normal_case_of_pair",
+    "normal_case_bundles",
     "NormalCase",
     "NormalCaseModel",
     "DisplayTable",
@@ -53,6 +67,11 @@ __all__ = [
     "output_affine_transform",
     "display_table",
 ]
+
+#: The two methods of section 3: ``"3.3"`` direct from Z, ``"3.2"`` via the relative orientation.
+NORMAL_CASE_METHODS = ("3.3", "3.2")
+#: The method used when nothing chooses one (the settings, ``--method``).
+DEFAULT_NORMAL_CASE_METHOD = "3.3"
 
 #: Relative size below which a quantity that must be divided by counts as zero.
 _SINGULAR = 1e-12
@@ -97,6 +116,21 @@ class NormalCase:
         line G0G1 (no normal case); small values amplify measurement errors.
     warning : str
         Set when ``conditioning`` is below :data:`WEAK_CONDITIONING` (say what to do).
+    centre_left, centre_right : ndarray (3,) or (4,) or None
+        Method 3.2: the centres of the relative orientation it was built from (the normal-case
+        bundles keep them, item f).
+    axis_point : ndarray (3,) or None
+        ``y_A`` of the bundles (set by :func:`normal_case_of_pair`).
+    basic_left, basic_right : ndarray (4, 2) or None
+        Pixels of G0..G3 that ``T'``, ``T''`` refer to: the measured basic points moved onto the
+        correlation (set by :func:`normal_case_of_pair`).
+    A_v_left, A_v_right : ndarray (3, 3) or None
+        ``(1, x, y) = A_v (1, u1, u2)`` (1.4.1) of ``basic_left``, ``basic_right``: pixels to the
+        affine coordinates that ``T`` acts on.
+    basic_points_adjusted_px : float
+        Largest move of a basic point onto the correlation [px].
+    model : NormalCaseModel or None
+        The normal-case bundles (:func:`normal_case_bundles`), ``None`` without ``y_A``.
     error_code, error_message : str
         Why the normal case could not be built (empty on success).
     """
@@ -115,11 +149,33 @@ class NormalCase:
     residual: float = 0.0
     conditioning: float | None = None
     warning: str = ""
+    centre_left: np.ndarray | None = None
+    centre_right: np.ndarray | None = None
+    axis_point: np.ndarray | None = None
+    basic_left: np.ndarray | None = None
+    basic_right: np.ndarray | None = None
+    A_v_left: np.ndarray | None = None
+    A_v_right: np.ndarray | None = None
+    basic_points_adjusted_px: float = 0.0
+    model: "NormalCaseModel | None" = None
     error_code: str = ""
     error_message: str = ""
 
     def __bool__(self) -> bool:
         return not self.error_code
+
+    def coordinates_of_pixels(self, side: str, xy: np.ndarray) -> np.ndarray:
+        """Normal-case affine coordinates ``u_N (N, 2)`` of pixels ``(N, 2)`` of one image (1.4.1, 3.1.3).
+
+        ``τ u_N = T A_v⁻¹ (1, x, y)``; needs ``A_v`` (a normal case of :func:`normal_case_of_pair`).
+        Raises ``ValueError`` for points on the vanishing line of ``T``.
+        """
+        T, A_v = (self.T_left, self.A_v_left) if side == "left" else (self.T_right, self.A_v_right)
+        if T is None or A_v is None:
+            raise ValueError("this normal case has no pixel frame (A_v)")
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        u = np.column_stack([np.ones(len(xy)), xy]) @ np.linalg.inv(A_v).T
+        return normal_case_coordinates(T, u[:, 1:] / u[:, :1])
 
     @property
     def Z_N(self) -> np.ndarray | None:
@@ -508,7 +564,8 @@ def normal_case_by_orientation(centre_left: np.ndarray, centre_right: np.ndarray
     return NormalCase("3.2", z_N=float(zN), tau_left=tl, tau_right=tr,
                       T_left=normal_case_transform(tl), T_right=normal_case_transform(tr),
                       uN3_left=uN3_left, uN3_right=uN3_right, mu_N=mu, mu_N_right=mu_right,
-                      w_left=w)
+                      w_left=w, centre_left=np.asarray(centre_left, dtype=float).ravel(),
+                      centre_right=np.asarray(centre_right, dtype=float).ravel())
 
 
 def normal_case_from_orientation(ro) -> NormalCase:
@@ -642,6 +699,127 @@ def reconstruct_from_normal_case(model: NormalCaseModel, uN_left: np.ndarray,
     application of equations (2.3.4)"). Returns ``(y_bar (N, 3), residual (N,))``.
     """
     return intersect(model.as_relative_orientation(), uN_left, uN_right)
+
+
+def normal_case_bundles(nc: NormalCase, u3_left: np.ndarray, u3_right: np.ndarray,
+                        axis_point: np.ndarray) -> NormalCaseModel:
+    """The two projective bundles of a normal case: its relative orientation, for reconstruction.
+
+    Parameters
+    ----------
+    nc : NormalCase
+        A successful normal case of either method.
+    u3_left, u3_right : array (2,)
+        Affine image coordinates of G3 in the frame ``nc.T`` acts on.
+    axis_point : array (3,)
+        ``y_A`` (the gauge of 2.4, the one of the relative orientation).
+
+    Returns
+    -------
+    NormalCaseModel
+        Method 3.2 (section 3.2, item f): the bundles keep the centres of the relative orientation
+        (``P'_N`` has the centre of ``P'``, ``P''_N`` that of ``P''``) with ``μ'_N = μ''_N`` of
+        (1.3.5) and ``M*_N`` of (1.2.3) from ``u_N3``; reconstruction by (2.3.4) then gives *the*
+        relative model of item e (item h: "exactly equivalent to those of direct reconstruction").
+        Method 3.3 (item i): the bundles of (3.3.8)–(3.3.9) (:func:`model_from_normal_case`), a
+        model projectively equivalent to item e (ERRATA guide item 8). Tests false with a reason.
+    """
+    if not nc:
+        return NormalCaseModel(error_code=nc.error_code or "no_normal_case", error_message=nc.error_message)
+    try:
+        uN3_left = normal_case_coordinates(nc.T_left, np.asarray(u3_left, dtype=float)[None])[0]
+        uN3_right = normal_case_coordinates(nc.T_right, np.asarray(u3_right, dtype=float)[None])[0]
+    except ValueError as exc:
+        return NormalCaseModel(error_code="bad_input", error_message=f"G3 in the normal case: {exc}")
+    axis = np.asarray(axis_point, dtype=float).ravel()[-3:]
+    if nc.method != "3.2":
+        return model_from_normal_case(nc.z_N, uN3_left, uN3_right, axis)
+    if nc.mu_N is None or nc.centre_left is None or nc.centre_right is None:
+        return NormalCaseModel(error_code="bad_input",
+                               error_message="the 3.2 normal case carries no centres or mu_N")
+    mu = np.asarray(nc.mu_N, dtype=float)
+    mu_right = np.asarray(nc.mu_N if nc.mu_N_right is None else nc.mu_N_right, dtype=float)
+    M_left, M_right = M_star_from_mu(mu, uN3_left), M_star_from_mu(mu_right, uN3_right)
+    c_left, c_right = centre_homogeneous_from_M_star(M_left), centre_homogeneous_from_M_star(M_right)
+    return NormalCaseModel(mu_left=mu, mu_right=mu_right, centre_left_h=c_left, centre_right_h=c_right,
+                           centre_left=_affine_or_none(c_left), centre_right=_affine_or_none(c_right),
+                           M_star_left=M_left, M_star_right=M_right, axis_point=axis,
+                           uN3_left=uN3_left, uN3_right=uN3_right)
+
+
+def normal_case_of_pair(F: np.ndarray, basic_left: np.ndarray, basic_right: np.ndarray,
+                        method: str = DEFAULT_NORMAL_CASE_METHOD,
+                        axis_point: np.ndarray | None = None) -> NormalCase:
+    """The normal case of a solved pair, by either method, with its pixel frame and its bundles.
+
+    Parameters
+    ----------
+    F : array (3, 3)
+        Pixel correlation ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0`` (rank 2, e.g. least squares).
+    basic_left, basic_right : array (4, 2)
+        Measured pixels of G0, G1, G2, G3 in the left and right image.
+    method : {"3.3", "3.2"}
+        3.3: :func:`normal_case_direct`; 3.2: the relative orientation (2.4) for ``axis_point``,
+        then :func:`normal_case_by_orientation`.
+    axis_point : array (3,), optional
+        ``y_A``; needed for 3.2 and for the bundles (``nc.model``; ``None`` without it).
+
+    Returns
+    -------
+    NormalCase
+        With ``basic_left``, ``basic_right``, ``A_v_left``, ``A_v_right``,
+        ``basic_points_adjusted_px``, ``axis_point`` and ``model`` set; tests false with a reason.
+
+    Notes
+    -----
+    ``T`` of (3.1.2) keeps the images of G0, G1, G2 and moves G3 to its normal-case image; that is
+    exact only for basic points that satisfy the correlation, and a least-squares ``F`` leaves them
+    residuals. So the basic points are first moved onto ``F`` (the nearest pairs satisfying it,
+    iterated Sampson correction, :func:`apdesk.core.correlation.basic_points_on_correlation`;
+    sub-pixel, by about their epipolar residual) and ``Z = A'_vᵀ Sᵀ F S A''_v`` (2.1.4) is taken in
+    that frame: then ``Z`` decomposes exactly (3.3.3) and the rows of the normal case follow ``F``, so
+    the vertical parallax of the measured points is their epipolar residual and no more. For exact
+    data (the paper's example) the move is zero and the figures are the paper's. This is the one
+    normal case of a pair: ``apdesk solve`` reports it and the export resamples with it.
+    """
+    if method not in NORMAL_CASE_METHODS:
+        return NormalCase(str(method), error_code="bad_input",
+                          error_message=f"the normal-case method must be '3.3' or '3.2', got {method!r}")
+    try:
+        F = np.asarray(F, dtype=float).reshape(3, 3)
+        gl = np.asarray(basic_left, dtype=float).reshape(-1, 2)
+        gr = np.asarray(basic_right, dtype=float).reshape(-1, 2)
+        if len(gl) < 4 or len(gr) < 4 or not (np.isfinite(F).all() and np.isfinite(gl).all()
+                                              and np.isfinite(gr).all()):
+            raise ValueError("F and G0..G3 in both images must be given as finite numbers")
+        gl_fit, gr_fit = basic_points_on_correlation(F, gl[:4], gr[:4])
+        A_v_left, A_v_right = image_affine_transform(*gl_fit[:3]), image_affine_transform(*gr_fit[:3])
+        Z = correlation_from_fundamental(F, A_v_left, A_v_right)
+        u3_left = np.linalg.solve(A_v_left, np.r_[1.0, gl_fit[3]])[1:]
+        u3_right = np.linalg.solve(A_v_right, np.r_[1.0, gr_fit[3]])[1:]
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return NormalCase(method, error_code="bad_input", error_message=f"the basic points: {exc}")
+    axis = None if axis_point is None else np.asarray(axis_point, dtype=float).reshape(3)
+    if method == "3.3":
+        nc = normal_case_direct(Z)
+    elif axis is None:
+        return NormalCase(method, error_code="bad_input",
+                          error_message="method 3.2 needs the axis point y_A of the relative orientation")
+    else:
+        try:
+            ro = relative_orientation(*epipoles_from_correlation(Z), u3_left, u3_right, axis)
+        except (RelativeOrientationError, ValueError, np.linalg.LinAlgError) as exc:
+            return NormalCase(method, error_code="relative_orientation_failed",
+                              error_message=f"the relative orientation failed: {getattr(exc, 'message', exc)}")
+        nc = normal_case_by_orientation(ro.centre_left, ro.centre_right, u3_left, u3_right, axis)
+        if nc:
+            nc.residual = _decomposition_residual(Z, nc.T_left, nc.T_right, nc.z_N)
+    nc.basic_left, nc.basic_right, nc.A_v_left, nc.A_v_right = gl_fit, gr_fit, A_v_left, A_v_right
+    nc.basic_points_adjusted_px = float(max(np.abs(gl_fit - gl[:4]).max(), np.abs(gr_fit - gr[:4]).max()))
+    nc.axis_point = axis
+    if nc and axis is not None:
+        nc.model = normal_case_bundles(nc, u3_left, u3_right, axis)
+    return nc
 
 
 # ----------------------------------------------------------------------------------------

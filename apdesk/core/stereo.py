@@ -18,7 +18,10 @@ G0..G3 and tie points) and returns a :class:`StereoSolution`:
 7. the relative orientation of the two bundles (2.3.0–2.3.3) for an axis point ``y_A``
    (given, or chosen by :func:`apdesk.core.relative_orientation.choose_axis_point`);
 8. the relative (projectively distorted) model by spatial intersection (2.3.4);
-9. the normal case by the direct method of 3.3 (3.3.5–3.3.7); its failure is a warning.
+9. the normal case by the chosen method (3.3 direct, 3.3.5–3.3.7, by default; or 3.2 via the
+   relative orientation), with the basic points moved onto ``F``
+   (:func:`apdesk.core.normal_case.normal_case_of_pair`, the one normal case that the report and
+   the export share); its failure is a warning.
 
 Bad input or a degenerate configuration never raises: the solution tests false and says
 why (``error_code``, ``error_message``); whatever was computed before the failing stage is
@@ -39,7 +42,7 @@ import numpy as np
 from apdesk.core import correlation, critical, epipoles
 from apdesk.core import relative_orientation as rel
 from apdesk.core.critical import Diagnosis
-from apdesk.core.normal_case import normal_case_direct
+from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METHODS, normal_case_of_pair
 
 BASIC_ROLES = ("G0", "G1", "G2", "G3")
 
@@ -116,7 +119,8 @@ class StereoSolution:
     model_residual : ndarray (M,) or None
         Intersection residuals (2.3.4, least squares).
     normal_case : object or None
-        :class:`apdesk.core.normal_case.NormalCase` (method 3.3); when it fails it tests false
+        :class:`apdesk.core.normal_case.NormalCase` of the chosen method
+        (:func:`~apdesk.core.normal_case.normal_case_of_pair`); when it fails it tests false
         with its ``error_message`` (a warning, the rest of the solution stands; ``null`` in JSON).
     warnings : list of str
         Non-fatal remarks (weak geometry, points measured in one image only).
@@ -346,7 +350,8 @@ def _rms(*arrays: np.ndarray) -> float | None:
 # -----------------------------------------------------------------------------------------
 def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, right_xy: Any,
                  axis_point: Any = None, exclude: Sequence[str] = (), full_diagnosis: bool = False,
-                 allow_coplanar_basis: bool = False) -> StereoSolution:
+                 allow_coplanar_basis: bool = False,
+                 normal_case_method: str = DEFAULT_NORMAL_CASE_METHOD) -> StereoSolution:
     """Solve a stereo pair from measured pixel coordinates.
 
     Parameters
@@ -374,6 +379,8 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
         ``relative_orientation`` and keeps ``F``, ``Z``, the epipoles and the residuals (the
         object affine frame of 1.2, and with it the orientation and the model, is undefined;
         the correlation is not). With the flag the finding is a warning.
+    normal_case_method : {"3.3", "3.2"}
+        The method of stage 9 (:data:`apdesk.core.normal_case.NORMAL_CASE_METHODS`).
 
     Returns
     -------
@@ -388,7 +395,11 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
     """
     sol = StereoSolution()
     try:
-        return _solve(sol, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis, allow_coplanar_basis)
+        if normal_case_method not in NORMAL_CASE_METHODS:
+            raise _Invalid("bad_method", f"the normal-case method must be one of {', '.join(NORMAL_CASE_METHODS)}, "
+                                         f"got {normal_case_method!r}")
+        return _solve(sol, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis, allow_coplanar_basis,
+                      normal_case_method)
     except (_Invalid, rel.RelativeOrientationError) as exc:
         return sol._fail(sol.error_stage or "input", exc.code, exc.message)
     except (ValueError, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
@@ -398,7 +409,7 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
 
 
 def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis,
-           allow_coplanar_basis) -> StereoSolution:
+           allow_coplanar_basis, normal_case_method: str = DEFAULT_NORMAL_CASE_METHOD) -> StereoSolution:
     # ---- 1. validation -------------------------------------------------------------------
     sol.error_stage = "input"
     ids = list(map(str, ids))
@@ -577,10 +588,12 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
 
     # ---- 9. normal case --------------------------------------------------------------------
     sol.error_stage = "normal_case"
-    # a failed normal case is a warning: Z, the orientation and the model stand (a 3.2 export still works)
-    sol.normal_case = nc = normal_case_direct(sol.Z)
+    # a failed normal case is a warning: Z, the orientation and the model stand (the other method may work)
+    sol.normal_case = nc = normal_case_of_pair(sol.F, xl[basic_index], xr[basic_index], normal_case_method,
+                                               sol.axis_point)
     if not nc:
-        sol.warnings.append(f"no normal case by the direct method 3.3 ({nc.error_code}): {nc.error_message}")
+        how = "the direct method 3.3" if normal_case_method == "3.3" else "method 3.2"
+        sol.warnings.append(f"no normal case by {how} ({nc.error_code}): {nc.error_message}")
     sol.error_stage = ""
     return sol
 

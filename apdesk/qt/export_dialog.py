@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import sys
 import threading
 from pathlib import Path
 from typing import Any
@@ -37,9 +36,11 @@ from PySide6.QtGui import QPalette
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QFileDialog, QFormLayout, QGroupBox, QHBoxLayout,
                                QLabel, QLineEdit, QMessageBox, QProgressBar, QPushButton, QVBoxLayout, QWidget)
 
-from apdesk.export.normal_case_pair import NormalCasePair, normal_case_pair_from_solution
+from apdesk.export.normal_case_pair import NormalCasePair
+from apdesk.export.pipeline import (ExportInputs, ExportOptions, ExportRefused, check_output_dir, chosen_method,
+                                    is_protected, plan_export, solve_inputs, write_export)
 from apdesk.export.resample import ExportCancelled, preview_image
-from apdesk.export.writer import ExportError, export_normal_case_pair
+from apdesk.export.writer import ExportError
 from apdesk.qt.stereo_view import StereoView, StereoWindow, format_px
 
 #: Previews are skipped for inputs above this many pixels (they would need the whole scan in memory).
@@ -53,26 +54,11 @@ SETTINGS_PROJECT_DIR = "export/project_dir_"
 
 
 # ---- the default output folder ------------------------------------------------------------------------------
-def _protected_dirs() -> list[Path]:
-    """Folders apdesk never writes into by default: its bundled data, its code and the installation prefix."""
-    import apdesk
-
-    dirs = [Path(apdesk.__file__).resolve().parent, Path(sys.prefix).resolve() / "share" / "apdesk"]
-    try:
-        from apdesk.demo.resources import resources_dir
-
-        dirs.append(resources_dir().resolve())
-    except (ImportError, OSError):
-        pass
-    return dirs
-
-
 def is_user_location(directory: Path) -> bool:
-    """True if ``directory`` lies outside apdesk's own files and can be written (or created) by this user."""
+    """True if ``directory`` lies outside apdesk's own files (the export's guard) and this user can write it."""
     directory = Path(directory).expanduser().resolve()
-    for protected in _protected_dirs():
-        if directory == protected or protected in directory.parents:
-            return False
+    if is_protected(directory):
+        return False
     probe = directory
     while not probe.exists():  # the nearest existing folder must let us create the rest
         if probe.parent == probe:
@@ -176,11 +162,11 @@ class _ExportWorker(QObject):
     finished = Signal(list)
     failed = Signal(str)
 
-    def __init__(self, pair: NormalCasePair, out_dir: Path, left: Path, right: Path, options: dict[str, Any],
-                 cancel: threading.Event):
+    def __init__(self, pair: NormalCasePair, inputs: ExportInputs, options: ExportOptions, out_dir: Path,
+                 sizes: tuple[tuple[int, int], tuple[int, int]], cancel: threading.Event):
         super().__init__()
-        self.pair, self.out_dir, self.left, self.right = pair, out_dir, left, right
-        self.options, self.cancel = options, cancel
+        self.pair, self.inputs, self.options, self.out_dir, self.sizes = pair, inputs, options, out_dir, sizes
+        self.cancel = cancel
 
     def _created_dirs(self) -> list[Path]:
         """The folders of ``out_dir`` that do not exist yet (innermost first): removed again if nothing lands."""
@@ -197,10 +183,12 @@ class _ExportWorker(QObject):
 
         created = self._created_dirs()
         try:
-            written = export_normal_case_pair(
-                self.pair, self.out_dir, lambda: load_image(self.left), lambda: load_image(self.right),
-                progress=lambda f, m: _emit_if_alive(self.progress, float(f), str(m)), cancelled=self.cancel.is_set,
-                extra_json={"inputs": {"left": str(self.left), "right": str(self.right)}}, **self.options)
+            written = write_export(
+                self.pair, self.inputs, self.options, self.out_dir, self.sizes, load_image,
+                progress=lambda f, m: _emit_if_alive(self.progress, float(f), str(m)), cancelled=self.cancel.is_set)
+        except ExportRefused as exc:
+            self._remove_empty(created)
+            _emit_if_alive(self.failed, f"No export: {exc.message}")
         except ExportCancelled:
             self._remove_empty(created)
             _emit_if_alive(self.failed, "Export cancelled; nothing was written.")
@@ -308,6 +296,10 @@ class ExportDialog(QDialog):
         out_row.addWidget(self.out_edit, 1)
         out_row.addWidget(browse)
         self.method_box = self._combo([("3.3 direct from Z", "3.3"), ("3.2 via relative orientation", "3.2")])
+        try:  # the project's normal-case method (settings), else 3.3
+            self.method_box.setCurrentIndex(self.method_box.findData(chosen_method(getattr(project, "settings", {}))))
+        except ExportRefused:
+            pass  # an unusable setting: the export says so when it runs
         self.format_box = self._combo([("PNG", "png"), ("TIFF", "tif")])
         self.interp_box = self._combo([("linear", "linear"), ("cubic", "cubic"), ("Lanczos", "lanczos")])
         self.frame_box = self._combo([("whole images", "full"), ("common overlap", "overlap")])
@@ -412,9 +404,19 @@ class ExportDialog(QDialog):
             self.out_edit.setText(d)
 
     def options(self) -> dict[str, Any]:
+        """The output choices as keyword arguments (format, interpolation, products)."""
         return {"fmt": self.format_box.currentData(), "interpolation": self.interp_box.currentData(),
                 "with_side_by_side": self.sbs_check.isChecked(),
                 "homographies_only": self.homographies_check.isChecked()}
+
+    def export_options(self) -> ExportOptions:
+        """All choices of the dialog as the pipeline's :class:`~apdesk.export.pipeline.ExportOptions`."""
+        return ExportOptions(method=self.method_box.currentData(), frame=self.frame_box.currentData(),
+                             projective_correction=self.correction_check.isChecked(), **self.options())
+
+    def export_inputs(self) -> ExportInputs:
+        """The project's points, photographs, settings and file (``ExportRefused`` without both photographs)."""
+        return ExportInputs.from_project(self.project)
 
     def _image_paths(self) -> tuple[Path | None, Path | None]:
         images = getattr(self.project, "images", {}) or {}
@@ -480,35 +482,32 @@ class ExportDialog(QDialog):
 
         self.pair = None
         self.export_button.setEnabled(False)
-        left, right = self._image_paths()
-        if left is None or right is None:
+        try:
+            inputs = self.export_inputs()
+        except ExportRefused:
             self._refuse("Load both photographs (File ▸ Open image) before exporting a normal-case pair.")
             return
+        left, right = inputs.left_image, inputs.right_image
         try:
             sizes = self._sizes = image_size(left), image_size(right)
         except (FormatError, OSError) as exc:
             self._refuse(f"Cannot read the photographs: {getattr(exc, 'message', None) or exc}")
             return
-        solution = self.solution
-        if not solution:
-            from apdesk.project.solve import solve_project
-
-            solution = self.solution = solve_project(self.project)
         try:
-            pair = normal_case_pair_from_solution(
-                solution, self.project.points, sizes[0], sizes[1], method=self.method_box.currentData(),
-                frame=self.frame_box.currentData(), projective_correction=self.correction_check.isChecked())
+            if not self.solution:  # solved once here when the window handed none
+                self.solution = solve_inputs(inputs)
+            pair = plan_export(inputs, self.export_options(), sizes, self.solution)
+        except ExportRefused as exc:
+            if exc.stage == "solve":
+                self._refuse(f"The stereo pair is not solved yet, so there is nothing to export.\n{exc.message}.",
+                             "not solved")
+            else:
+                self._refuse(f"No export: {exc.message}.", exc.code)
+            return
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # defensive: never a traceback here
             self._refuse(f"The normal case could not be computed: {exc}")
             return
         self.pair = pair
-        if not pair:
-            if not solution:
-                self._refuse(f"The stereo pair is not solved yet, so there is nothing to export.\n"
-                             f"{pair.error_message}.", "not solved")
-            else:
-                self._refuse(f"No export: {pair.error_message}.", pair.error_code or "")
-            return
         self._set_status("")
         self._show_figures(pair)
         self.export_button.setEnabled(not self.running)
@@ -606,10 +605,16 @@ class ExportDialog(QDialog):
             self._set_status("Choose an output folder.", error=True)
             return
         out_dir = Path(self.out_edit.text().strip()).expanduser()
-        left, right = self._image_paths()
+        inputs, options = self.export_inputs(), self.export_options()
+        try:  # the pipeline's guard, before any work (the worker checks again)
+            check_output_dir(out_dir, inputs, options)
+        except ExportRefused as exc:
+            self._set_status(f"No export: {exc.message}.", error=True)
+            self.export_failed.emit(exc.message)
+            return
         self._cancel.clear()
         self._thread = QThread(self)
-        self._worker = _ExportWorker(self.pair, out_dir, left, right, self.options(), self._cancel)
+        self._worker = _ExportWorker(self.pair, inputs, options, out_dir, self._sizes, self._cancel)
         self._worker.moveToThread(self._thread)
         self._thread.started.connect(self._worker.run)
         self._worker.progress.connect(self._on_progress)
