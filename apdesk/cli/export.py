@@ -105,12 +105,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from apdesk.export.pipeline import ExportOptions, ExportRefused, run_export
+    from apdesk.errors import ApdeskError
+    from apdesk.export.pipeline import ExportOptions, run_export
     from apdesk.export.resample import ExportCancelled
-    from apdesk.export.writer import ExportError
-    from apdesk.io.errors import FormatError
     from apdesk.io.images import image_size, load_image
-    from apdesk.project.model import ProjectError
 
     try:
         if not args.out.strip():  # an empty shell variable would otherwise export into the working directory
@@ -127,9 +125,7 @@ def _run(args: argparse.Namespace) -> int:
         out_dir = Path(args.out)
         result = run_export(inputs, options, out_dir, image_size=image_size, load_image=load_image)
         pair, written = result.pair, result.written
-    except (CliError, ExportRefused) as exc:
-        return fail(exc.code, exc.message, args.json)
-    except (FormatError, ProjectError, ExportError) as exc:
+    except ApdeskError as exc:  # bad input: CliError, ExportRefused, FormatError, ProjectError, ExportError
         return fail(exc.code, exc.message, args.json)
     except ExportCancelled:
         return fail("cancelled", "export cancelled", args.json)

@@ -35,15 +35,14 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from apdesk.export.pipeline import CONTROL_CSV, refuse_writing_over_inputs
     from apdesk.export.rectify import rectify_plane, world_file_path, write_rectification
     from apdesk.io.images import load_image
 
     try:
-        inputs = {Path(args.image).resolve(), Path(args.points).resolve()}
-        outputs = {Path(args.out).resolve(), world_file_path(args.out).resolve()}
-        if inputs & outputs:
-            raise CliError("would_overwrite_input",
-                           f"{args.out}: the output (or its world file) would overwrite an input file; choose another name")
+        refuse_writing_over_inputs([Path(args.out), world_file_path(args.out)],
+                                   [("the photograph", Path(args.image)), (CONTROL_CSV, Path(args.points))],
+                                   "would_overwrite_input", "choose another --out")
         table = read_control_csv(args.points, PLANE_COLUMNS)
         ids = table.ids
         image = load_image(args.image)

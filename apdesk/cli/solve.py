@@ -62,9 +62,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--points", metavar="CSV", help="point CSV instead of a project")
     parser.add_argument("--axis-point", metavar="Y1,Y2,Y3",
                         help="the axis point y_A in object affine coordinates (default: chosen, see below)")
-    parser.add_argument("--method", choices=("3.3", "3.2"), default="3.3",
-                        help="normal case: 3.3 direct from Z (default, section 4 item i) or 3.2 via the "
-                             "relative orientation (items f, g); also the 'normal_case' object of --json")
+    parser.add_argument("--method", choices=("3.3", "3.2"), default=None,
+                        help="normal case: 3.3 direct from Z (section 4 item i) or 3.2 via the relative orientation "
+                             "(items f, g); also the 'normal_case' object of --json (default: the project's "
+                             "normal_case_method setting, else 3.3)")
     parser.add_argument("--allow-coplanar-basis", action="store_true",
                         help="orient and build the model even when G3 is not measurably off the plane of G0, G1, "
                              "G2 (refused by default with exit 2 and code g3_in_basic_plane; the correlation, "
@@ -122,12 +123,13 @@ def _solve(args: argparse.Namespace):
     try:
         if as_points:
             points = read_points_csv(source)
-            solution = solve_points(points, axis_point=axis_point, full_diagnosis=True, allow_coplanar_basis=allow)
+            solution = solve_points(points, axis_point=axis_point, full_diagnosis=True, allow_coplanar_basis=allow,
+                                    method=args.method or "3.3")
         else:
             project = load_project(source)
             points = project.points
             solution = solve_project(project, axis_point=axis_point, full_diagnosis=True,
-                                     allow_coplanar_basis=allow or None)
+                                     allow_coplanar_basis=allow or None, method=args.method)
     except FormatError as exc:
         message = exc.message if str(source) in exc.message else f"{source}: {exc.message}"
         raise CliError(exc.code, message) from None
@@ -145,8 +147,6 @@ def run(args: argparse.Namespace) -> int:
             return _refused(solution, str(source), as_json, getattr(args, "method", "3.3"))
         if not solution:
             return fail(solution.error_code, solution.error_message, as_json)
-        if getattr(args, "method", "3.3") == "3.2":
-            _use_normal_case_by_orientation(solution)
         check = misclick_check_of_points(points, solution)  # the points table's rule and inputs
         if as_json:
             out = solution.to_json_dict()
@@ -213,16 +213,6 @@ def _correlation_json(sol, nc) -> dict:
                               "tau_right": _json_vector(nc.tau_right), "T_left": _json_matrix(nc.T_left),
                               "T_right": _json_matrix(nc.T_right), "residual": float(nc.residual)}
     return out
-
-
-def _use_normal_case_by_orientation(solution) -> None:
-    """Replace the solution's normal case (3.3) by the one of section 3.2 (a failure stays a warning)."""
-    from apdesk.core.normal_case import normal_case_from_orientation
-
-    nc = normal_case_from_orientation(solution.relative_orientation)
-    solution.normal_case = nc
-    if not nc:
-        solution.warnings.append(f"normal case 3.2: {nc.error_message}")
 
 
 def _extend_json(out: dict, solution, check) -> None:

@@ -34,6 +34,7 @@ import numpy as np
 import apdesk
 from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METHODS
 from apdesk.demo.resources import ResourcesNotFound, resources_dir
+from apdesk.errors import ApdeskError
 from apdesk.export.normal_case_pair import MAX_VERTICAL_PARALLAX_RMS, NormalCasePair, normal_case_pair_from_solution
 from apdesk.export.writer import export_normal_case_pair, output_names
 from apdesk.project.model import Point, Project
@@ -46,7 +47,7 @@ POINT_CSV, PROJECT_FILE, CONTROL_CSV = "the point CSV", "the project file", "the
 ImageSize = tuple[int, int]
 
 
-class ExportRefused(Exception):
+class ExportRefused(ApdeskError):
     """The export cannot or must not run: bad input, a failed solve or check, or an output that is an input.
 
     ``code`` names the class (as the CLI's JSON error), ``message`` is one line for the user, ``stage`` says where
@@ -54,8 +55,8 @@ class ExportRefused(Exception):
     """
 
     def __init__(self, code: str, message: str, stage: str = "inputs"):
-        super().__init__(message)
-        self.code, self.message, self.stage = code, message, stage
+        super().__init__(code, message)
+        self.stage = stage
 
 
 @dataclass(frozen=True)
@@ -192,6 +193,7 @@ def is_protected(directory: Path) -> bool:
 
 
 def _same_file(a: Path, b: Path) -> bool:
+    """``a`` and ``b`` are one file (or, where one does not exist, one resolved path)."""
     try:
         return os.path.samefile(a, b)
     except OSError:  # one of them does not exist (or cannot be examined): compare where they would be
@@ -217,14 +219,22 @@ def check_output_dir(out_dir: Path, inputs: ExportInputs, options: ExportOptions
     if is_protected(out_dir):
         raise ExportRefused("protected_output", f"{out_dir} belongs to apdesk's own files (the bundled demo data "
                                                 "or the program); choose another output folder", "output")
-    for name in options.output_names():
-        target = out_dir / name
-        if not (target.exists() or target.is_symlink()):
-            continue
-        for kind, source in inputs.guarded_files():
-            if _same_file(target, source):
-                raise ExportRefused("output_is_input", f"{target} is an input of this export ({kind}); choose "
-                                                       "another output folder", "output")
+    refuse_writing_over_inputs([out_dir / name for name in options.output_names()], inputs.guarded_files(),
+                               "output_is_input", "choose another output folder")
+
+
+def refuse_writing_over_inputs(targets: Sequence[Path], inputs: Sequence[tuple[str, Path]], code: str,
+                               advice: str) -> None:
+    """Raise :class:`ExportRefused` (``code``) if any output path is one of the input files (kind, path).
+
+    Compared as files (:func:`os.path.samefile`: hard links, symbolic links, other spellings of the same path),
+    else as resolved paths when a target does not exist yet; the message names the file and the input's kind.
+    Also the guard of ``apdesk rectify`` (its image and world file against the photograph and the control CSV).
+    """
+    for target in map(Path, targets):
+        for kind, source in inputs:
+            if _same_file(target, Path(source)):
+                raise ExportRefused(code, f"{target} is an input of this export ({kind}); {advice}", "output")
 
 
 def inputs_record(inputs: ExportInputs, sizes: tuple[ImageSize, ImageSize]) -> dict[str, Any]:
@@ -278,6 +288,6 @@ def run_export(inputs: ExportInputs, options: ExportOptions, out_dir: Path, *,
 
 
 __all__ = ["ExportInputs", "ExportOptions", "ExportRefused", "ExportResult", "plan_export", "check_output_dir",
-           "write_export", "run_export", "solve_inputs", "chosen_method", "inputs_record", "protected_directories",
+           "write_export", "run_export", "refuse_writing_over_inputs", "solve_inputs", "chosen_method", "inputs_record", "protected_directories",
            "is_protected", "DEFAULT_NORMAL_CASE_METHOD", "LEFT_IMAGE", "RIGHT_IMAGE", "POINT_CSV", "PROJECT_FILE",
            "CONTROL_CSV"]
