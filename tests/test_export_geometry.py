@@ -14,7 +14,8 @@ import render_scene as rs  # noqa: E402
 
 from apdesk.core.correlation import correlation_from_eight_points  # noqa: E402
 from apdesk.demo import paper_example as pe  # noqa: E402
-from apdesk.core.rectification import apply_homography, one_first, one_last  # noqa: E402
+from apdesk.core.conventions import one_first, one_last  # noqa: E402
+from apdesk.core.rectification import apply_homography  # noqa: E402
 from apdesk.export.normal_case_pair import (  # noqa: E402
     normal_case_pair, normal_case_pair_from_correlation, normal_case_pair_from_solution, solve_points)
 from apdesk.export.resample import warp_to_normal_case  # noqa: E402

@@ -10,8 +10,8 @@ Usage::
 Writes ``left_normal.<fmt>``, ``right_normal.<fmt>``, ``anaglyph.png`` (optionally ``side_by_side.<fmt>``) and
 ``normal_case.json`` into DIR, all-or-nothing (temporary names, renamed at the end), through
 :mod:`apdesk.export.pipeline` as the export dialog does: an output that would write over any input (the
-photographs, the point CSV, the project file), whatever its name, or into apdesk's bundled data is refused. ``--homographies-only``
-writes only the JSON and reads nothing of the images but their sizes. Exit 2 with a one-line message (or a JSON
+photographs, the point CSV, the project file), whatever its name, or into apdesk's bundled data is refused.
+``--homographies-only`` writes only the JSON and reads nothing of the images but their sizes. Exit 2 with a one-line message (or a JSON
 error object with ``--json``) on bad input or when the normal case fails its verification.
 """
 
@@ -105,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from apdesk.demo.resources import installed_resources
     from apdesk.errors import ApdeskError
     from apdesk.export.pipeline import ExportOptions, run_export
     from apdesk.export.resample import ExportCancelled
@@ -120,7 +121,7 @@ def _run(args: argparse.Namespace) -> int:
         options = ExportOptions(method=args.method, frame=args.frame,
                                 projective_correction=not args.no_projective_correction,
                                 fmt=args.fmt, interpolation=args.interpolation, with_side_by_side=args.side_by_side,
-                                homographies_only=args.homographies_only,
+                                homographies_only=args.homographies_only, protected_dirs=installed_resources(),
                                 **({} if limit is None else {"max_vertical_parallax": limit}))
         out_dir = Path(args.out)
         result = run_export(inputs, options, out_dir, image_size=image_size, load_image=load_image)

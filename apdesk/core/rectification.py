@@ -5,7 +5,7 @@ outside)::
 
     H = P⁻¹ · M · T · A_v⁻¹ · P
 
-* ``P`` reorders a pixel ``(x, y, 1)`` into the paper's ``(1, x, y)`` (:func:`one_first`);
+* ``P`` reorders a pixel ``(x, y, 1)`` into the paper's ``(1, x, y)`` (:func:`apdesk.core.conventions.one_first`);
 * ``A_v`` is the pixel ↔ basic-point affine transform of the image (Eq. 1.4.1, ``(1, x, y) = A_v (1, u1, u2)``);
 * ``T`` is the projective normal-case transformation of section 3 (3.1.1, 3.1.2);
 * ``M`` maps the affine normal-case coordinates ``(1, u_N1, u_N2)`` to the output pixel ``(1, col, row)``.
@@ -55,10 +55,10 @@ from typing import Sequence
 
 import numpy as np
 
-from apdesk.core.correlation import S_ONE_LAST
+from apdesk.core.conventions import ONE_LAST_FROM_ONE_FIRST, one_first
 
-#: ``P`` with ``P (x, y, 1)ᵀ = (1, x, y)ᵀ`` (the inverse of the correlation module's 1-first → 1-last order).
-ONE_FIRST = S_ONE_LAST.T.copy()
+#: ``P`` with ``P (x, y, 1)ᵀ = (1, x, y)ᵀ``: the transpose of the conventions' ``S``.
+ONE_FIRST = ONE_LAST_FROM_ONE_FIRST.T
 
 #: Largest accepted ratio of homogeneous weights over one image (local scale change across the image).
 MAX_WEIGHT_RATIO = 8.0
@@ -80,16 +80,6 @@ class FrameError(Exception):
 
 # ---------------------------------------------------------------------------------------------------------
 # homographies
-
-
-def one_first(H_pixels: np.ndarray) -> np.ndarray:
-    """Express a 3x3 map of 1-last pixel vectors ``(x, y, 1)`` in the paper's 1-first order ``(1, x, y)``."""
-    return ONE_FIRST @ np.asarray(H_pixels, float) @ ONE_FIRST.T
-
-
-def one_last(M_paper: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`one_first`: a map of ``(1, x, y)`` vectors as a map of pixel vectors ``(x, y, 1)``."""
-    return ONE_FIRST.T @ np.asarray(M_paper, float) @ ONE_FIRST
 
 
 def apply_homography(H: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -490,7 +480,7 @@ def normal_case_frame(T_left: np.ndarray, T_right: np.ndarray, z_N: float, A_v_l
 
 __all__ = [
     "ONE_FIRST", "MAX_WEIGHT_RATIO", "MAX_CANVAS_FACTOR", "FrameError", "NormalCaseFrame",
-    "one_first", "one_last", "apply_homography", "normalized_homography", "pixel_box_corners", "sample_grid",
+    "apply_homography", "normalized_homography", "pixel_box_corners", "sample_grid",
     "image_centre", "midpoints", "normalised_weights", "projective_distortion", "correction_matrix",
     "choose_projective_correction", "project_pixels", "local_row_gradient", "shear_columns",
     "distortion_figures", "parallax_figures", "normal_case_frame",

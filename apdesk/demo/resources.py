@@ -69,6 +69,14 @@ def resources_dir() -> Path:
     )
 
 
+def installed_resources() -> tuple[Path, ...]:
+    """``(resources_dir(),)`` when the demo data is installed, else ``()``: folders no export may write into."""
+    try:
+        return (resources_dir(),)
+    except ResourcesNotFound:  # not installed: nothing of it to protect
+        return ()
+
+
 def demo_project_path() -> Path:
     """The project ``apdesk --demo`` opens (the Merton College I pair)."""
     return resources_dir() / "demo.apdesk.json"

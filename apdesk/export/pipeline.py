@@ -33,7 +33,6 @@ import numpy as np
 
 import apdesk
 from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METHODS
-from apdesk.demo.resources import ResourcesNotFound, resources_dir
 from apdesk.errors import ApdeskError
 from apdesk.export.normal_case_pair import MAX_VERTICAL_PARALLAX_RMS, NormalCasePair, normal_case_pair_from_solution
 from apdesk.export.writer import export_normal_case_pair, output_names
@@ -102,7 +101,9 @@ class ExportInputs:
 class ExportOptions:
     """The choices of one export (the CLI's options, the dialog's boxes).
 
-    ``method=None`` takes the settings' ``normal_case_method`` (3.3 without one).
+    ``method=None`` takes the settings' ``normal_case_method`` (3.3 without one). ``protected_dirs``: folders
+    never written into besides apdesk's own code (:func:`protected_directories`); the callers name the bundled
+    demo data there (``apdesk.demo.resources.resources_dir()``, which this layer does not import).
     """
 
     method: str | None = None
@@ -113,6 +114,7 @@ class ExportOptions:
     interpolation: str = "linear"
     with_side_by_side: bool = False
     homographies_only: bool = False
+    protected_dirs: tuple[Path, ...] = ()
 
     def output_names(self) -> list[str]:
         """The files this export writes, in commit order."""
@@ -176,20 +178,16 @@ def plan_export(inputs: ExportInputs, options: ExportOptions, sizes: tuple[Image
 
 
 # ---- the guards ----------------------------------------------------------------------------------------------
-def protected_directories() -> list[Path]:
-    """Folders an export never writes into: apdesk's bundled data (the demo), its code, its installed share."""
-    dirs = [Path(apdesk.__file__).resolve().parent, (Path(sys.prefix) / "share" / "apdesk").resolve()]
-    try:
-        dirs.append(resources_dir().resolve())
-    except ResourcesNotFound:  # no bundled data installed: nothing more to protect
-        pass
-    return dirs
+def protected_directories(extra: Sequence[Path] = ()) -> list[Path]:
+    """Folders an export never writes into: apdesk's code, its installed share folder, and ``extra``."""
+    return [Path(apdesk.__file__).resolve().parent, (Path(sys.prefix) / "share" / "apdesk").resolve(),
+            *(Path(p).resolve() for p in extra)]
 
 
-def is_protected(directory: Path) -> bool:
-    """True if ``directory`` is, or lies inside, one of :func:`protected_directories`."""
+def is_protected(directory: Path, extra: Sequence[Path] = ()) -> bool:
+    """True if ``directory`` is, or lies inside, one of :func:`protected_directories` (``extra`` included)."""
     resolved = Path(directory).expanduser().resolve()
-    return any(resolved == p or p in resolved.parents for p in protected_directories())
+    return any(resolved == p or p in resolved.parents for p in protected_directories(extra))
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -216,7 +214,7 @@ def check_output_dir(out_dir: Path, inputs: ExportInputs, options: ExportOptions
         raise ExportRefused("bad_arguments", "the output folder is empty; name one", "output")
     if out_dir.exists() and not out_dir.is_dir():
         raise ExportRefused("bad_output", f"{out_dir}: exists and is not a directory", "output")
-    if is_protected(out_dir):
+    if is_protected(out_dir, options.protected_dirs):
         raise ExportRefused("protected_output", f"{out_dir} belongs to apdesk's own files (the bundled demo data "
                                                 "or the program); choose another output folder", "output")
     refuse_writing_over_inputs([out_dir / name for name in options.output_names()], inputs.guarded_files(),

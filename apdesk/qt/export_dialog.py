@@ -36,6 +36,7 @@ from PySide6.QtGui import QPalette
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QFileDialog, QFormLayout, QGroupBox, QHBoxLayout,
                                QLabel, QLineEdit, QMessageBox, QProgressBar, QPushButton, QVBoxLayout, QWidget)
 
+from apdesk.demo.resources import installed_resources
 from apdesk.export.normal_case_pair import NormalCasePair
 from apdesk.export.pipeline import (ExportInputs, ExportOptions, ExportRefused, check_output_dir, chosen_method,
                                     is_protected, plan_export, solve_inputs, write_export)
@@ -57,7 +58,7 @@ SETTINGS_PROJECT_DIR = "export/project_dir_"
 def is_user_location(directory: Path) -> bool:
     """True if ``directory`` lies outside apdesk's own files (the export's guard) and this user can write it."""
     directory = Path(directory).expanduser().resolve()
-    if is_protected(directory):
+    if is_protected(directory, installed_resources()):
         return False
     probe = directory
     while not probe.exists():  # the nearest existing folder must let us create the rest
@@ -412,7 +413,8 @@ class ExportDialog(QDialog):
     def export_options(self) -> ExportOptions:
         """All choices of the dialog as the pipeline's :class:`~apdesk.export.pipeline.ExportOptions`."""
         return ExportOptions(method=self.method_box.currentData(), frame=self.frame_box.currentData(),
-                             projective_correction=self.correction_check.isChecked(), **self.options())
+                             projective_correction=self.correction_check.isChecked(), protected_dirs=installed_resources(),
+                             **self.options())
 
     def export_inputs(self) -> ExportInputs:
         """The project's points, photographs, settings and file (``ExportRefused`` without both photographs)."""
