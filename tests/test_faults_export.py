@@ -25,6 +25,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -177,6 +178,9 @@ class Trial:
     recovered_by: str = ""
     after_recovery: str = ""
     recovery: dict = field(default_factory=dict)
+    leftovers: list[str] = field(default_factory=list)
+    leftover_bytes: int = 0
+    problems: list[str] = field(default_factory=list)
 
 
 def origin(snapshot: dict[str, bytes], refs: dict[str, dict[str, bytes]]) -> str:
@@ -188,19 +192,19 @@ def origin(snapshot: dict[str, bytes], refs: dict[str, dict[str, bytes]]) -> str
 
 
 def kill_trial(pair: Path, out: Path, config: str, moment: tuple[str, float], refs: dict[str, dict[str, bytes]],
-               recover_with_next_export: bool) -> Trial:
-    """Export ``config`` into ``out``, kill -9 it at ``moment``, check, recover, check (see the module docstring).
+               recover_with_next_export: bool, delay: float = STEP_DELAY) -> Trial:
+    """Export ``config`` into ``out``, kill -9 it at ``moment``, look, recover, look (see the module docstring).
 
     ``moment``: ``("step", k)`` kills on the announcement of step ``k``; ``("time", s)`` kills ``s`` seconds
     after the start, wherever the process is (start-up, solving, writing). Recovery is either
     :func:`apdesk.export.writer.recover_output_directory` or the next export into the folder (A's homographies
-    only: the images it leaves must then be all old or all new).
+    only: the images it leaves must then be all old or all new). What broke the promise is listed in
+    ``Trial.problems`` (the tests assert it is empty; the benchmark counts).
     """
-    old = visible(out)
-    assert hidden(out) == [], hidden(out)
+    old, hidden_before = visible(out), set(hidden(out))
     new = refs[config]
     trial = Trial(moment=f"{moment[0]} {moment[1]:g}", old=origin(old, refs), new=config)
-    exporter = Exporter(export_args(pair, out, config))
+    exporter = Exporter(export_args(pair, out, config), delay=delay)
     if moment[0] == "step":
         reached = exporter.wait_for_step(k=int(moment[1]))
     else:
@@ -208,7 +212,8 @@ def kill_trial(pair: Path, out: Path, config: str, moment: tuple[str, float], re
         reached = exporter.proc.poll() is None
     if not reached:  # it finished before the moment: a complete run
         rc, _, err = exporter.finish()
-        assert rc == 0, err
+        if rc != 0:
+            trial.problems.append(f"the run failed: {err.strip()}")
         trial.landed_in = "(finished)"
     else:
         late = exporter.kill()
@@ -219,29 +224,35 @@ def kill_trial(pair: Path, out: Path, config: str, moment: tuple[str, float], re
         trial.late_steps = len(late)
     snapshot = visible(out)
     trial.after_kill = "old" if snapshot == old else "new" if snapshot == new else "pending"
-    if trial.after_kill == "pending":  # a commit in progress: only with its journal, which pins the outcome
-        assert journals(out), (trial, sorted(snapshot), hidden(out))
+    if trial.after_kill == "pending" and not journals(out):  # a commit in progress needs its journal
+        trial.problems.append(f"right after the kill a mix without a journal: {sorted(snapshot)}")
     if recover_with_next_export:
         trial.recovered_by = "next export"
         proc = run_export(export_args(pair, out, "H"))
-        assert proc.returncode == 0, proc.stdout + proc.stderr
         after = visible(out)
-        assert after[writer.NORMAL_CASE_JSON] == refs["H"][writer.NORMAL_CASE_JSON]
+        if proc.returncode != 0 or after.get(writer.NORMAL_CASE_JSON) != refs["H"][writer.NORMAL_CASE_JSON]:
+            trial.problems.append(f"the next export failed: {proc.stdout} {proc.stderr}")
         images = {k: v for k, v in after.items() if k != writer.NORMAL_CASE_JSON}
-        strip = {k: v for k, v in old.items() if k != writer.NORMAL_CASE_JSON}
-        strip_new = {k: v for k, v in new.items() if k != writer.NORMAL_CASE_JSON}
-        assert images in (strip, strip_new), (trial, sorted(images))
-        trial.after_recovery = "old images" if images == strip else "new images"
+        old_images = {k: v for k, v in old.items() if k != writer.NORMAL_CASE_JSON}
+        new_images = {k: v for k, v in new.items() if k != writer.NORMAL_CASE_JSON}
+        trial.after_recovery = ("old images" if images == old_images else "new images" if images == new_images
+                                else "mix" if images else "neither")
     else:
         trial.recovered_by = "recovery"
         report = writer.recover_output_directory(out)
         trial.recovery = {"completed": len(report.completed), "restored": len(report.restored),
                           "removed": len(report.removed)}
-        assert not report.live, report
+        if report.live:
+            trial.problems.append(f"a dead export taken for a live one: {report.live}")
         after = visible(out)
-        assert after in (old, new), (trial, sorted(after), sorted(old), sorted(new))
-        trial.after_recovery = "old" if after == old else "new"
-    assert hidden(out) == [], (trial, hidden(out))  # nothing of the dead process is left
+        trial.after_recovery = ("old" if after == old else "new" if after == new else "mix" if after else "neither")
+    if trial.after_recovery in ("mix", "neither"):
+        trial.problems.append(f"after recovery {trial.after_recovery}: {sorted(after)}")
+    left = sorted(set(hidden(out)) - hidden_before)
+    if left:  # nothing of the dead process may be left
+        trial.leftovers = left
+        trial.leftover_bytes = sum((out / n).stat().st_size for n in left)
+        trial.problems.append(f"leftovers: {left}")
     return trial
 
 
@@ -256,23 +267,27 @@ def kill_moments(step_count: int, commit_from: int, duration: float, rng: random
 
 
 def run_kill_trials(pair: Path, out: Path, refs: dict[str, dict[str, bytes]], seed: int, extra_steps: int,
-                    times: int, rounds: int = 1) -> list[Trial]:
+                    times: int, rounds: int = 1, delay: float = STEP_DELAY, next_export_every: int = 5,
+                    on_trial: Callable[[Trial], None] | None = None) -> list[Trial]:
     """The whole kill series into one folder: a first export, one timed run to learn the steps, then the kills."""
     rng = random.Random(seed)
     proc = run_export(export_args(pair, out, "A"))
     assert proc.returncode == 0 and visible(out) == refs["A"], proc.stdout + proc.stderr
-    learn = Exporter(export_args(pair, out, "B"))
+    learn = Exporter(export_args(pair, out, "B"), delay=delay)
     started = time.monotonic()
     rc, _, err = learn.finish()
     duration = time.monotonic() - started
-    assert rc == 0 and visible(out) == refs["B"] and hidden(out) == [], err
+    assert rc == 0 and visible(out) == refs["B"], err
     steps = learn.steps
     commit_from = steps.index("journal")
     trials = []
     for _ in range(rounds):
         for i, moment in enumerate(kill_moments(len(steps), commit_from, duration, rng, extra_steps, times)):
             config = "A" if origin(visible(out), refs) == "B" else "B"
-            trials.append(kill_trial(pair, out, config, moment, refs, recover_with_next_export=(i % 5 == 4)))
+            trials.append(kill_trial(pair, out, config, moment, refs, delay=delay,
+                                     recover_with_next_export=(i % next_export_every == next_export_every - 1)))
+            if on_trial is not None:
+                on_trial(trials[-1])
     return trials
 
 
@@ -285,7 +300,9 @@ def summarise(trials: list[Trial]) -> str:
              "right after the kill: " + ", ".join(f"{k} {v}" for k, v in sorted(Counter(t.after_kill for t in trials)
                                                                                 .items())),
              "after recovery: " + ", ".join(f"{k} {v}" for k, v in
-                                            sorted(Counter(t.after_recovery for t in trials).items()))]
+                                            sorted(Counter(t.after_recovery for t in trials).items())),
+             f"trials with a broken promise: {sum(bool(t.problems) for t in trials)}; with leftovers: "
+             f"{sum(bool(t.leftovers) for t in trials)} (largest {max([t.leftover_bytes for t in trials] + [0])} bytes)"]
     lines += [f"  {t.moment:>10}  landed in {t.landed_in:<28} after kill {t.after_kill:<8} {t.recovered_by}: "
               f"{t.after_recovery} {t.recovery or ''}" for t in trials]
     return "\n".join(lines)
@@ -309,6 +326,7 @@ def refs(pair, tmp_path_factory) -> dict[str, dict[str, bytes]]:
 def test_kill_9_at_every_commit_step_and_seeded_moments_leaves_old_or_new(pair, refs, tmp_path):
     trials = run_kill_trials(pair, tmp_path / "out", refs, SEED, extra_steps=3, times=4)
     print("\n" + summarise(trials))
+    assert [t.problems for t in trials if t.problems] == []
     assert len(trials) >= 20
     assert sum(t.landed_in.startswith(("rename", "backup", "hide", "journal", "drop")) for t in trials) >= 12
     # the interesting outcomes all happened: a kill mid-commit that left a pending commit, completed by recovery
@@ -492,3 +510,24 @@ def test_commit_delay_hook_is_inert_without_the_variable(pair, refs, tmp_path):
     """Without the test-only variable a run announces nothing on stderr."""
     proc = run_export(export_args(pair, tmp_path / "out", "A"))
     assert proc.returncode == 0 and proc.stderr == "" and not re.search(CHECKPOINT, proc.stdout)
+
+
+def test_files_of_an_export_on_another_host_are_never_touched(pair, refs, tmp_path):
+    """An owner on another host cannot be checked from here: its files stay, and no commit goes on top of its
+    unfinished commit (its later recovery could otherwise put its old files over the new ones)."""
+    out = tmp_path / "out"
+    assert run_export(export_args(pair, out, "A")).returncode == 0
+    token = "p4242-0badc0de"
+    owner = {"pid": 4242, "host": "another-host.invalid", "start_time": 1}
+    theirs = {f".apdesk-export-{token}.owner": json.dumps(owner), f".left_normal.partial-{token}.png": "x"}
+    for name, text in theirs.items():
+        (out / name).write_text(text)
+    report = writer.recover_output_directory(out)
+    assert report.live == [token] and sorted(theirs) == hidden(out)
+    (out / f".apdesk-export-{token}.journal").write_text(json.dumps(
+        {"format": "apdesk-export-commit", "version": 1, "owner": owner, "decision": "commit", "entries": []}))
+    proc = run_export(export_args(pair, out, "B"))
+    obj = json.loads(proc.stdout)
+    assert proc.returncode == 2 and obj["error"]["code"] == "busy_output", proc.stdout
+    assert "another-host.invalid" in obj["error"]["message"]
+    assert visible(out) == refs["A"] and len(hidden(out)) == 3

@@ -696,6 +696,7 @@ class OutputSet:
                                              f"directory for {COMMIT_LOCK_TIMEOUT_S:.0f} s; try again")
         try:
             _recover_locked(self.directory, self._token, self.recovered)
+            self._refuse_beside_a_pending_commit()
             self._commit_locked(names)
         finally:
             lock.release()
@@ -704,6 +705,18 @@ class OutputSet:
             self.committed.append(self.final_path(name))
         self._release_ownership()
         return list(self.committed)
+
+    def _refuse_beside_a_pending_commit(self) -> None:
+        """A commit of an export that is alive or cannot be judged from here (another host) is unfinished in the
+        directory: committing now could let its recovery later put its old files over ours."""
+        for token in self.recovered.live:
+            journal = _journal_path(self.directory, token)
+            if journal.exists():
+                doc = _read_journal(journal) or {}
+                owner = ExportOwner.from_json_dict(doc.get("owner"))
+                who = f"process {owner.pid} on {owner.host}" if owner else f"export {token}"
+                raise ExportError("busy_output", f"{self.directory}: an unfinished commit of {who} is in this "
+                                                 f"directory ({journal.name}); export elsewhere, or let it finish")
 
     def _commit_locked(self, names: list[str]) -> None:
         entries = []
