@@ -7,7 +7,8 @@ Figures printed:
   in the project, the re-solve has arrived and both panes have repainted (p50 / max over
   ``--clicks`` pairs), for projects of 24, 1,000 and 5,000 points;
 * opening — ``MainWindow.open_project`` of a saved project with ``--open`` points (default
-  20,000) until it is solved and both panes have repainted (issue 9's target: < 5 s).
+  20,000): until both panes show its points, and until it is solved and checked for mis-clicks
+  (issue 9's target: < 5 s).
 
 Real events all the way: ``QMouseEvent`` press/release sent to the panes' viewports, the
 window's own signal path, the real solve (in the GUI thread or the worker, as the window
@@ -90,9 +91,12 @@ def click_latencies(window, n_points: int, clicks: int) -> np.ndarray:
     return np.array(times)
 
 
-def open_seconds(window, n_points: int) -> float:
-    """Seconds of ``open_project`` of an ``n_points`` project until solved and repainted."""
-    from apdesk.io.project_file import save_project
+def open_seconds(window, n_points: int) -> tuple[float, float, float]:
+    """Seconds of ``open_project`` of an ``n_points`` project: until its points are drawn, until it is
+    solved, and of reading the file alone (``load_project``, the part that is not the window's)."""
+    from PySide6.QtWidgets import QApplication
+
+    from apdesk.io.project_file import load_project, save_project
     from apdesk.project.model import Project
 
     project = Project()
@@ -100,14 +104,21 @@ def open_seconds(window, n_points: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "big.apdesk.json"
         save_project(project, path)
+        t0 = time.perf_counter()
+        load_project(path)
+        reading = time.perf_counter() - t0
         window.set_project(Project())
         _settle(window)
         t0 = time.perf_counter()
         ok = window.open_project(path, interactive=False)
+        QApplication.processEvents()
+        for pane in window.panes.values():
+            pane.view.viewport().repaint()
+        shown = time.perf_counter() - t0
         _settle(window)
-        seconds = time.perf_counter() - t0
-    assert ok and len(window.project) == n_points
-    return seconds
+        solved = time.perf_counter() - t0
+    assert ok and len(window.project) == n_points and window.solution
+    return shown, solved, reading
 
 
 def main() -> int:
@@ -134,8 +145,9 @@ def main() -> int:
         t = click_latencies(window, n, args.clicks)
         print(f"  {n:>6} points   p50 {np.median(t) * 1e3:9.1f} ms   max {t.max() * 1e3:9.1f} ms   (n={len(t)})")
     if args.open:
-        seconds = open_seconds(window, args.open)
-        print(f"open a {args.open}-point project -> solved, repainted: {seconds:.2f} s (target < 5 s)")
+        shown, solved, reading = open_seconds(window, args.open)
+        print(f"open a {args.open}-point project: points drawn after {shown:.2f} s, solved and checked after "
+              f"{solved:.2f} s (target < 5 s); reading the file alone {reading:.2f} s")
     window.close()
     return 0
 

@@ -23,15 +23,15 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from apdesk.core.correlation import MIN_POINTS
 from apdesk.core.stereo import StereoSolution
-from apdesk.project.diagnostics import STATUS_NOT_CHECKED, MisclickCheck, misclick_check
+from apdesk.project.diagnostics import STATUS_NOT_CHECKED, MisclickCheck, misclick_check, misclick_check_of_points
 from apdesk.project.model import Point, Project, Signal
 from apdesk.project.solve import axis_point_from_settings, solve_points, solve_project
 
-__all__ = ["Workspace", "WorkspaceEvents", "PendingPair", "Finding", "MIN_POINTS", "other_side", "solve_later"]
+__all__ = ["Workspace", "WorkspaceEvents", "PendingPair", "Finding", "MIN_POINTS", "other_side", "SolveJob"]
 
 #: The mis-click check of "nothing solved".
 UNCHECKED = MisclickCheck(STATUS_NOT_CHECKED, reason="the pair is not solved")
@@ -142,6 +142,7 @@ class Workspace:
         self._refit: dict[str, float] = {}
         self.pending: PendingPair | None = None
         self.selected_id: str | None = None
+        self._next_id: str | None = None
         self.project.events.points_changed.connect(self._on_points_changed)
 
     # ---- the document ---------------------------------------------------------------
@@ -152,10 +153,18 @@ class Workspace:
         project.events.points_changed.connect(self._on_points_changed)
         self.pending = None
         self.selected_id = None
+        self._next_id = None
         self._set_solution_silently(None, 0.0)
         self.events.project_changed.emit(project)
 
+    def next_id(self) -> str:
+        """:meth:`Project.next_id`, computed once per edit (the banner and the next click both ask)."""
+        if self._next_id is None:
+            self._next_id = self.project.next_id()
+        return self._next_id
+
     def _on_points_changed(self, kind: str, point_id: str | None) -> None:
+        self._next_id = None
         if self.selected_id is not None and self.selected_id not in self.project:
             self.select(point_id if kind == "renamed" else None)
 
@@ -167,16 +176,22 @@ class Workspace:
         self.set_solution(solution, (time.perf_counter() - t0) * 1e3)
         return solution
 
-    def set_solution(self, solution: Any, solve_ms: float = 0.0) -> None:
-        """Set the solution of the current points and derive its diagnostics (once, for every view)."""
-        self._set_solution_silently(solution, solve_ms)
+    def set_solution(self, solution: Any, solve_ms: float = 0.0, misclick: MisclickCheck | None = None) -> None:
+        """Set the solution of the current points and derive its diagnostics (once, for every view).
+
+        ``misclick``: the mis-click check already computed with the solve (:class:`SolveJob`, in
+        a worker); by default it is computed here.
+        """
+        self._set_solution_silently(solution, solve_ms, misclick)
         self.events.solution_changed.emit(solution)
 
-    def _set_solution_silently(self, solution: Any, solve_ms: float) -> None:
+    def _set_solution_silently(self, solution: Any, solve_ms: float, misclick: MisclickCheck | None = None) -> None:
         self.solution = solution
         self.solve_ms = float(solve_ms)
         solved = solution is not None and bool(solution) and isinstance(solution, StereoSolution)
-        self.misclick = misclick_check(self.project, solution) if solved else UNCHECKED
+        if misclick is None:
+            misclick = misclick_check(self.project, solution) if solved else UNCHECKED
+        self.misclick = misclick if solved else UNCHECKED
         self._suspicious = frozenset(self.misclick.suspicious_ids)
         self._refit = dict(self.misclick.refit_residuals)
         self.findings = findings_of(solution)
@@ -228,20 +243,26 @@ class Workspace:
 
 
 
-def solve_later(project: Project) -> Callable[[], Any]:
-    """A solve of ``project`` as it is now, to be run later (in a worker thread).
+class SolveJob:
+    """A solve of the project as it is now, with its mis-click check, to be run later (in a worker thread).
 
-    Captures the points (immutable) and a copy of the settings in O(n); the returned callable
-    does what :func:`apdesk.project.solve.solve_project` does on them and never touches the
-    live project, which the GUI thread may be editing meanwhile.
+    Captures the points (immutable) and a copy of the settings in O(n); :meth:`run` does what
+    :func:`apdesk.project.solve.solve_project` and :func:`apdesk.project.diagnostics.misclick_check`
+    do on them and never touches the live project, which the GUI thread may be editing meanwhile.
     """
-    points = project.points
-    settings = copy.deepcopy(project.settings)
 
-    def solve() -> Any:
-        axis_point = axis_point_from_settings(settings)
+    def __init__(self, project: Project) -> None:
+        self.points = project.points
+        self.settings = copy.deepcopy(project.settings)
+
+    def solve(self) -> Any:
+        axis_point = axis_point_from_settings(self.settings)
         if isinstance(axis_point, str):
             return StereoSolution(error_code="bad_setting", error_message=axis_point, error_stage="input")
-        return solve_points(points, axis_point=axis_point)
+        return solve_points(self.points, axis_point=axis_point)
 
-    return solve
+    def check(self, solution: Any) -> MisclickCheck:
+        """The mis-click check of ``solution`` on the captured points."""
+        if isinstance(solution, StereoSolution) and solution:
+            return misclick_check_of_points(self.points, solution)
+        return UNCHECKED

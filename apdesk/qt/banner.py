@@ -92,7 +92,7 @@ def banner_state(workspace: Workspace, panes: dict, has_epipolar_line: bool) -> 
         side = "right" if existing is not None and existing.left is not None else "left"
         return "guide", f"Click basic point {role} in the {side} image"
     n = workspace.used_point_count()
-    next_id = project.next_id()
+    next_id = workspace.next_id()
     if n < MIN_POINTS:
         return "guide", (f"Click point {next_id} in one image, then in the other — {MIN_POINTS - n} more "
                          f"needed for a solution ({RECOMMENDED_POINTS}+ recommended)")

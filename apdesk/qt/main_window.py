@@ -580,7 +580,7 @@ class MainWindow(FileHandling, QMainWindow):
                 return
             if existing is not None:
                 role = None  # G-point measured on this side already: a tie point
-            self.workspace.set_pending(PendingPair(side, xy, self.project.next_id(), role))
+            self.workspace.set_pending(PendingPair(side, xy, self.workspace.next_id(), role))
         elif side == pending.side:
             self.workspace.set_pending(PendingPair(side, xy, pending.point_id, pending.role))  # re-place
         else:

@@ -14,7 +14,7 @@ interaction and asks :meth:`MarkerLayer.hit_test` which marker is under the mous
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pyqtgraph as pg
@@ -41,9 +41,8 @@ COLORS = {
 PICK_RADIUS = 9.0
 
 
-@dataclass(frozen=True)
-class Marker:
-    """One marker to draw.
+class Marker(NamedTuple):
+    """One marker to draw (immutable; a tuple, cheap to build by the ten thousand).
 
     ``kind`` is ``"tie"``, ``"basic"``, ``"check"``, ``"pending"``, ``"predicted"``
     or ``"epipole"``; ``point_id`` is ``None`` for markers that are not points.
@@ -161,6 +160,9 @@ class MarkerLayer(pg.GraphicsObject):
 
     #: Grid cell of the spatial index of drawn markers and labels (device px).
     CELL = 64.0
+    #: With more markers in view than this, only the labels that matter are drawn (selected,
+    #: flagged, basic, the half-made pair): thousands of ids are no reading, only clutter.
+    LABEL_LIMIT = 1500
 
     def __init__(self) -> None:
         super().__init__()
@@ -181,8 +183,17 @@ class MarkerLayer(pg.GraphicsObject):
         self._label_boxes: dict[str, QRectF] = {}
         self._extent: dict[str, tuple[float, float, float, float]] = {}  # marker ∪ label, device px
         self._grid: dict[tuple[int, int], set[str]] = {}
+        # plain markers (unlabelled ties of a dense view): device centres in arrays, no grid
+        self._plain_keys: list[str] = []
+        self._plain_xy = np.zeros((0, 2))
+        self._plain_alive = np.zeros(0, bool)
+        self._plain_index: dict[str, int] = {}
+        self._glyph: QPixmap | None = None
         self._changed: dict[str, Marker | None] = {}  # key -> marker as last drawn (None: new)
-        #: How many markers the last paint drew (all of them after a full redraw); for tests.
+        self._dense = False  # more than LABEL_LIMIT markers in view
+        #: How many markers the last redraw of the backing store drew (every marker in view after
+        #: zoom or pan; the changed ones and their neighbours after an update); a paint that only
+        #: copies the store draws none and leaves it as it is.
         self.drawn_last_paint = 0
         self.setZValue(20)
 
@@ -272,8 +283,6 @@ class MarkerLayer(pg.GraphicsObject):
             self._store_key = key
         elif self._changed:
             self._redraw_changed(transform, device)
-        else:
-            self.drawn_last_paint = 0
         self._changed = {}
         painter.save()
         painter.resetTransform()
@@ -281,18 +290,84 @@ class MarkerLayer(pg.GraphicsObject):
         painter.restore()
 
     def _redraw_all(self, transform, device: QRectF, ratio: float) -> None:
+        """Every marker in view into a fresh backing store (zoom, pan, resize, new markers).
+
+        The markers without a label to place are indexed with numpy and drawn in one path per
+        style; the labelled ones are placed most important first and drawn one by one on top.
+        """
         store = QPixmap(max(int(math.ceil(device.width() * ratio)), 1), max(int(math.ceil(device.height() * ratio)), 1))
         store.setDevicePixelRatio(ratio)
         store.fill(Qt.GlobalColor.transparent)
         self._store = store
         limit = device.adjusted(-40, -40, 40, 40)
         self._label_boxes, self._extent, self._grid = {}, {}, {}
-        order = sorted((k for k, m in self._markers.items()),
-                       key=lambda k: self._placement_priority(k))
-        for k in order:
+        keys = list(self._markers)
+        markers = list(self._markers.values())
+        xy = np.array([[m.x, m.y] for m in markers], dtype=float).reshape(-1, 2)
+        dx = transform.m11() * xy[:, 0] + transform.m21() * xy[:, 1] + transform.dx()
+        dy = transform.m12() * xy[:, 0] + transform.m22() * xy[:, 1] + transform.dy()
+        in_view = (dx >= limit.left()) & (dx <= limit.right()) & (dy >= limit.top()) & (dy <= limit.bottom())
+        self._dense = int(in_view.sum()) > self.LABEL_LIMIT
+        plain = np.array([self._dense and not self._wants_label(m) and m.kind == "tie" and not m.selected
+                          for m in markers], bool).reshape(-1)
+        plain &= in_view
+        idx = np.flatnonzero(plain)
+        self._plain_keys = [keys[i] for i in idx]
+        self._plain_xy = np.column_stack([dx[idx], dy[idx]]) if len(idx) else np.zeros((0, 2))
+        self._plain_alive = np.ones(len(idx), bool)
+        self._plain_index = {k: j for j, k in enumerate(self._plain_keys)}
+        others = [keys[i] for i in np.flatnonzero(in_view & ~plain)]
+        for k in sorted(others, key=self._placement_priority):
             self._place(k, transform, device, limit)
-        keys = sorted(self._extent, key=self._rank.__getitem__)
-        self._draw(keys, transform, None)
+        painter = QPainter(self._store)
+        painter.setRenderHint(QPainter.RenderHint.Antialiasing, True)
+        glyph = self._plain_glyph(ratio)
+        half = glyph.width() / ratio / 2.0
+        for x, y in self._plain_xy.tolist():
+            painter.drawPixmap(QPointF(x - half, y - half), glyph)
+        painter.end()
+        self._draw(sorted(others, key=self._rank.__getitem__), transform, None)
+        self.drawn_last_paint = int(in_view.sum())
+
+    PLAIN_RADIUS = 15.0
+
+    def _plain_extent(self, j: int) -> tuple[float, float, float, float]:
+        x, y = self._plain_xy[j]
+        r = self.PLAIN_RADIUS
+        return (float(x) - r, float(y) - r, float(x) + r, float(y) + r)
+
+    def _plain_touching(self, box: tuple[float, float, float, float]) -> list[str]:
+        if not len(self._plain_keys):
+            return []
+        x, y, r = self._plain_xy[:, 0], self._plain_xy[:, 1], self.PLAIN_RADIUS
+        hit = self._plain_alive & (x + r >= box[0]) & (x - r <= box[2]) & (y + r >= box[1]) & (y - r <= box[3])
+        return [self._plain_keys[j] for j in np.flatnonzero(hit)]
+
+    def _wants_label(self, m: Marker) -> bool:
+        """A label is placed unless too many markers are in view and it is a plain tie point's."""
+        return bool(m.label) and (not self._dense or m.selected or m.flagged or m.kind != "tie")
+
+    def _plain_glyph(self, ratio: float) -> QPixmap:
+        """The unselected tie marker (halo and cross) once, as a pixmap stamped at every plain marker."""
+        if self._glyph is None or self._glyph.devicePixelRatio() != ratio:
+            size = 20
+            glyph = QPixmap(int(math.ceil(size * ratio)), int(math.ceil(size * ratio)))
+            glyph.setDevicePixelRatio(ratio)
+            glyph.fill(Qt.GlobalColor.transparent)
+            painter = QPainter(glyph)
+            painter.setRenderHint(QPainter.RenderHint.Antialiasing, True)
+            path = self._shape("tie", QPointF(size / 2.0, size / 2.0), large=False)
+            halo = QPen(QColor(0, 0, 0, 160), 3.8)
+            halo.setCapStyle(Qt.PenCapStyle.FlatCap)
+            pen = QPen(COLORS["tie"], 1.7)
+            pen.setCapStyle(Qt.PenCapStyle.FlatCap)
+            painter.setPen(halo)
+            painter.drawPath(path)
+            painter.setPen(pen)
+            painter.drawPath(path)
+            painter.end()
+            self._glyph = glyph
+        return self._glyph
 
     def _redraw_changed(self, transform, device: QRectF) -> None:
         limit = device.adjusted(-40, -40, 40, 40)
@@ -303,18 +378,23 @@ class MarkerLayer(pg.GraphicsObject):
             if old is not None:
                 dirty.append(old)
                 self._grid_remove(k, old)
+            j = self._plain_index.pop(k, None)
+            if j is not None:  # a plain marker that changed is placed and drawn on its own from now on
+                dirty.append(self._plain_extent(j))
+                self._plain_alive[j] = False
         for k in sorted((k for k in self._changed if k in self._markers), key=self._placement_priority):
             self._place(k, transform, device, limit)
             if k in self._extent:
                 dirty.append(self._extent[k])
         if not dirty:
-            self.drawn_last_paint = 0
             return
         # every marker whose drawing touches a dirty box is drawn again, in drawing order
         keys: set[str] = set()
         for x0, y0, x1, y1 in dirty:
-            for cell in self._cells((x0 - 2, y0 - 2, x1 + 2, y1 + 2)):
-                keys |= self._grid.get(cell, set())
+            box = (x0 - 2, y0 - 2, x1 + 2, y1 + 2)
+            for cell in self._cells(box):
+                keys.update(k for k in self._grid.get(cell, ()) if self._boxes_meet(self._extent[k], box))
+            keys.update(self._plain_touching(box))
         self._draw(sorted(keys, key=self._rank.__getitem__), transform, dirty)
 
     def _placement_priority(self, k: str) -> tuple:
@@ -348,7 +428,7 @@ class MarkerLayer(pg.GraphicsObject):
             return
         r = 15.0  # the marker with its ring and halo
         extent = (cx - r, cy - r, cx + r, cy + r)
-        if m.label:
+        if self._wants_label(m):
             w, h = self._label_size(m)
             up, down = cy - 6.0 - h, cy + 7.0
             candidates = [(cx + 8.0, up), (cx - 8.0 - w, up), (cx + 8.0, down), (cx - 8.0 - w, down)]
@@ -369,6 +449,10 @@ class MarkerLayer(pg.GraphicsObject):
             self._grid.setdefault(cell, set()).add(k)
 
     @staticmethod
+    def _boxes_meet(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> bool:
+        return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+
+    @staticmethod
     def _overlaps(rect: QRectF, box: tuple[float, float, float, float]) -> bool:
         return rect.left() < box[2] and box[0] < rect.right() and rect.top() < box[3] and box[1] < rect.bottom()
 
@@ -385,9 +469,16 @@ class MarkerLayer(pg.GraphicsObject):
             painter.setCompositionMode(QPainter.CompositionMode.CompositionMode_SourceOver)
         halo = QPen(QColor(0, 0, 0, 160), 3.8)
         halo.setCapStyle(Qt.PenCapStyle.FlatCap)
+        glyph = self._glyph
         for k in keys:
             m = self._markers.get(k)
             if m is None:
+                continue
+            j = self._plain_index.get(k)
+            if j is not None and glyph is not None:  # a plain neighbour: stamped as in the full redraw
+                half = glyph.width() / glyph.devicePixelRatio() / 2.0
+                x, y = self._plain_xy[j]
+                painter.drawPixmap(QPointF(float(x) - half, float(y) - half), glyph)
                 continue
             c = transform.map(QPointF(m.x, m.y))
             color = COLORS.get(m.kind, COLORS["tie"])
