@@ -54,7 +54,7 @@ RECOMMENDED_POINTS = 12
 CRITICAL_NOISE_RATIO = 2.0
 WEAK_NOISE_RATIO = 5.0
 #: G3's parallax against the plane G0G1G2 must exceed this many σ̂ of the measurements
-#: (:func:`g3_within_noise`; seeded coplanar G3: 99 % quantile ≤ 6.4 with 12 or more points).
+#: (:func:`g3_within_noise`; seeded coplanar G3 with 12 or more points: 99 % quantile ≤ 6.6, maximum 7.6).
 G3_NOISE_FACTOR = 10.0
 #: The code of the finding "G3 in the plane of G0, G1, G2" (exactly, or within the noise).
 G3_IN_BASIC_PLANE = "g3_in_basic_plane"
@@ -368,13 +368,16 @@ def g3_within_noise(Z, u3_left, u3_right, A_v_right, d_left, d_right) -> Issue |
 
     Notes
     -----
-    Seeded evaluation (150–300 trials per row; a convergent pair 1000 × 800 px, G3 exactly in the
-    plane at five places inside and outside the basic triangle, isotropic noise 0.3–1 px, σ̂ as in
-    :func:`epipolar_noise_px`): parallax / σ̂ had medians 0.5–2.6; 99 % quantiles 3.6–6.4 with 12
-    to 40 points, 8.6–20 with 9–10 points; the largest of all trials 14.4 with 16 points. G3 raised
-    off the plane by 1 / 2 / 5 % of the object depth range gave medians 13 / 26 / 67 with 0.3 px
-    noise. The Merton pair scores 221, the user-test sets with one gross mis-click 1.6–27 (their
-    G3 parallaxes of 26–56 px exceed the weak threshold, so they are solved and the mis-click named).
+    Seeded evaluation (``bench/bench_coplanar_basis.py``, 200 trials a row; a convergent pair
+    1000 × 800 px, G3 exactly in the plane inside the basic triangle, beyond G1G2 or beyond G0,
+    0.5 px noise): parallax / σ̂ had medians 0.8–1.7, 99 % quantiles 3.5–6.6 and maxima 3.7–7.6 with
+    12–40 points (all 200 refused in every row), maxima 11.4–14.6 with 10 points (196–199 of 200
+    refused). G3 raised above the plane (20 points; object depth range 35 m, seen from 250 m):
+    1 m with 0.3 px noise gives a median ratio of 10 (94 of 200 refused, the rest solved with the
+    "nearly in the plane" warning), 2 m 20 (2 refused), 5 m 52 (none; no warning); with 1 px noise
+    2 m is refused 183 times, 5 m never. The Merton pair scores 221; the user-test sets with one
+    gross mis-click 1.6–27, but their G3 parallaxes (26–56 px) exceed the weak threshold, so they
+    are solved and the mis-click is named.
     """
     transfer = g3_plane_transfer(Z, u3_left, u3_right)
     if transfer is None:
