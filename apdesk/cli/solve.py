@@ -284,7 +284,8 @@ def _normal_case_detail(sol, nc) -> dict:
     if nc.method == "3.2":
         detail.update(uN3_left=_json_vector(nc.uN3_left), uN3_right=_json_vector(nc.uN3_right),
                       mu_N=_json_vector(nc.mu_N), mu_N_right=_json_vector(nc.mu_N_right),
-                      w_left=_json_vector(nc.w_left))
+                      w_left=_json_vector(nc.w_left), centre_left=_json_vector(nc.centre_left),
+                      centre_right=_json_vector(nc.centre_right))
     else:
         bundles, error = _normal_case_bundle_model(sol, nc)
         detail["bundles"] = None if bundles is None else {
@@ -678,18 +679,17 @@ def _tau_text(nc) -> str:
 
 
 def _items_f_g(sol, nc, add, lines) -> None:
-    ro = sol.relative_orientation
     add("f. Normal case via the relative orientation (section 3.2)")
     add(f"  G{PRIME}3 in the normal case: u{PRIME}N31 = u{PRIME}31 = {_num(nc.uN3_left[0])}  "
         f"u{PRIME}N32 = {_num(nc.uN3_left[1])}   (3.2.7)")
-    add(_centre_text(f"y{PRIME}0", getattr(ro, "centre_left", None)) + f"   (P{PRIME}_N has the centre of P{PRIME})")
+    add(_centre_text(f"y{PRIME}0", nc.centre_left) + f"   (P{PRIME}_N has the centre of P{PRIME})")
     add(f"  {_mu_text(MU + PRIME + 'N', nc.mu_N)}   (1.3.5)")
     w = nc.w_left
     add(f"  w{PRIME}0 = M*{PRIME}_N y_A: w01 = {_num(w[1])}  w02 = {_num(w[2])}  \u21d2  z_N = \u2212w01/w02 = "
         f"{_num(nc.z_N)}   (3.2.9)")
     add(f"  G{DPRIME}3 in the normal case: u{DPRIME}N31 = {_num(nc.uN3_right[0])}  u{DPRIME}N32 = {_num(nc.uN3_right[1])}"
         "   (3.2.6/3.2.8, E29/E41)")
-    add(_centre_text(f"y{DPRIME}0", getattr(ro, "centre_right", None)) + f"   (P{DPRIME}_N has the centre of P{DPRIME})")
+    add(_centre_text(f"y{DPRIME}0", nc.centre_right) + f"   (P{DPRIME}_N has the centre of P{DPRIME})")
     if nc.mu_N_right is not None:
         add(f"  {_mu_text(MU + DPRIME + 'N', nc.mu_N_right)}   (1.3.5; equal to \u03bc{PRIME}N: the normal case)")
     add("")
@@ -786,16 +786,13 @@ def _normal_case_rows(nc, u_left: np.ndarray, u_right: np.ndarray):
 
 
 def _normal_case_bundle_model(sol, nc):
-    """``(NormalCaseModel or None, why not)``: the normal-case bundles (3.3.8)–(3.3.9) for the y_A of item d."""
-    from apdesk.core.normal_case import model_from_normal_case, normal_case_coordinates
+    """``(NormalCaseModel or None, why not)``: the normal-case bundles of the solve (the export reports the same).
 
-    ro = sol.relative_orientation
-    try:
-        uN3_left = normal_case_coordinates(nc.T_left, np.asarray(ro.u3_left, dtype=float)[None])[0]
-        uN3_right = normal_case_coordinates(nc.T_right, np.asarray(ro.u3_right, dtype=float)[None])[0]
-        model = model_from_normal_case(nc.z_N, uN3_left, uN3_right, np.asarray(sol.axis_point, dtype=float))
-    except (ValueError, np.linalg.LinAlgError) as exc:
-        return None, str(exc)
+    :func:`apdesk.core.normal_case.normal_case_bundles` for the y_A of item d: (3.3.8)–(3.3.9) for 3.3.
+    """
+    model = nc.model
+    if model is None:
+        return None, "no axis point y_A"
     if not model:
         return None, model.error_message
     return model, ""

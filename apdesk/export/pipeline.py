@@ -23,6 +23,7 @@ callers of this module; neither computes, guards or writes anything itself. The 
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -36,6 +37,7 @@ from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METH
 from apdesk.errors import ApdeskError
 from apdesk.export.normal_case_pair import MAX_VERTICAL_PARALLAX_RMS, NormalCasePair, normal_case_pair_from_solution
 from apdesk.export.writer import export_normal_case_pair, output_names
+from apdesk.project.diagnostics import MisclickCheck, misclick_check_of_points
 from apdesk.project.model import Point, Project
 from apdesk.project.solve import normal_case_method_from_settings, solve_with_settings
 
@@ -172,9 +174,26 @@ def plan_export(inputs: ExportInputs, options: ExportOptions, sizes: tuple[Image
                                           frame=options.frame, projective_correction=options.projective_correction,
                                           max_vertical_parallax=options.max_vertical_parallax)
     if not pair:
-        raise ExportRefused(pair.error_code or "normal_case_failed", f"no normal-case export: {pair.error_message}",
-                            "normal_case")
+        message = f"no normal-case export: {pair.error_message}"
+        if pair.error_code == "vertical_parallax":
+            message += suspicious_points_text(misclick_check_of_points(inputs.points, solution))
+        raise ExportRefused(pair.error_code or "normal_case_failed", message, "normal_case")
     return pair
+
+
+def suspicious_points_text(check: MisclickCheck) -> str:
+    """What a refusal for large residuals adds: the points the mis-click check flags, with its figures.
+
+    ``"; suspicious: 7 (4.09 px off its epipolar line, studentised 11.2 > 3.9)"`` — the points table's rule
+    (:func:`apdesk.project.diagnostics.misclick_check_of_points`); ``""`` when it flags none or cannot judge.
+    """
+    if not check or not check.suspicious:
+        return ""
+    items = []
+    for p in check.suspicious:
+        residual = f"{p.residual_px:.2f} px off its epipolar line, " if math.isfinite(p.residual_px) else ""
+        items.append(f"{p.id} ({residual}studentised {p.studentised:.1f} > {check.limit:.1f})")
+    return f"; suspicious point{'s' if len(items) > 1 else ''}: {', '.join(items)} \u2014 re-measure or make a check point"
 
 
 # ---- the guards ----------------------------------------------------------------------------------------------
