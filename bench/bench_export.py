@@ -1,21 +1,24 @@
-"""Benchmark: the whole ``apdesk export`` of a 30-megapixel pair against a bare OpenCV script, in one run.
+"""Benchmark: ``apdesk export`` against a bare OpenCV script, each as its own process, interleaved, at several sizes.
 
 Both sides do the same work: read the two images, warp each with the same homographies (linear interpolation,
 the same output canvas), write the two normal-case images and the red-cyan anaglyph as PNG with
-``cv2.IMWRITE_PNG_COMPRESSION = 1``. The ``apdesk`` side additionally solves the pair from the point CSV, checks
-the frame, and writes ``normal_case.json`` atomically; it runs as the real CLI (``python -m apdesk export``) in a
-fresh process, as does the baseline, so both include interpreter start-up and imports. Each side runs
-``--repeat`` times alternately; the minimum wall time counts. Peak memory is each process's ``ru_maxrss``.
+``cv2.IMWRITE_PNG_COMPRESSION = 1``. The ``apdesk`` side additionally solves the pair from the point CSV, chooses
+and verifies the frame, guards its inputs and writes ``normal_case.json``, all atomically and durably (fsync); it
+runs as the real CLI (``python -m apdesk export``), the baseline as a script file of its own, both in fresh
+processes (interpreter start-up and imports included; Python bytecode compiled beforehand, as an installed
+package has it). The two run alternately A B A B ... ``--repeat`` times per size; reported are the medians of
+the CPU time (user + sys of the child) and of the wall time, and the median of the pair-by-pair ratios.
 
 Usage::
 
-    python bench/bench_export.py [--width 6708 --height 4472] [--repeat 2] [--dir /tmp/apdesk_bench]
+    python bench/bench_export.py [--sizes 1,7,30] [--repeat 5] [--dir /tmp/apdesk_bench]
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
+import statistics
 import subprocess
 import sys
 import time
@@ -28,13 +31,12 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
 BASELINE = r'''
-import json, resource, sys, time
+import json, sys
 import cv2
-t0 = time.perf_counter()
+import numpy as np
 doc = json.load(open(sys.argv[1]))
 out = sys.argv[4]
 w, h = doc["output_size"]
-import numpy as np
 greys = []
 for name, src, H in (("left_normal.png", sys.argv[2], doc["H_left"]), ("right_normal.png", sys.argv[3], doc["H_right"])):
     img = cv2.imread(src, cv2.IMREAD_UNCHANGED)
@@ -44,17 +46,10 @@ for name, src, H in (("left_normal.png", sys.argv[2], doc["H_left"]), ("right_no
     greys.append(cv2.cvtColor(warped, cv2.COLOR_BGR2GRAY) if warped.ndim == 3 else warped)
     del warped
 cv2.imwrite(out + "/anaglyph.png", cv2.merge([greys[1], greys[1], greys[0]]), [cv2.IMWRITE_PNG_COMPRESSION, 1])
-print(json.dumps({"seconds": time.perf_counter() - t0, "maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
 '''
 
-APDESK = r'''
-import json, resource, sys, time
-t0 = time.perf_counter()
-from apdesk.cli import main
-rc = main(sys.argv[1:])
-print(json.dumps({"rc": rc, "seconds": time.perf_counter() - t0,
-                  "maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
-'''
+#: Sizes by megapixels (3:2, as a camera): width x height.
+SIZES = {1: (1224, 816), 7: (3240, 2160), 30: (6708, 4472), 60: (9504, 6336)}
 
 
 def synthesise(directory: Path, width: int, height: int) -> tuple[Path, Path, Path]:
@@ -94,55 +89,56 @@ def synthesise(directory: Path, width: int, height: int) -> tuple[Path, Path, Pa
     return left_path, right_path, csv_path
 
 
-def run_json(cmd: list[str]) -> dict:
+def timed(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """``(cpu, wall)`` seconds of one run of ``cmd`` in a child process (user + sys from the kernel)."""
+    before = os.times()
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
+    after = os.times()
     if proc.returncode != 0:
         raise SystemExit(f"failed: {' '.join(cmd)}\n{proc.stderr}")
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
-    result["wall"] = wall
-    return result
-
-
-def _walls(runs: list[dict]) -> str:
-    return ", ".join(f"{r['wall']:.2f}" for r in runs)
+    return (after.children_user - before.children_user) + (after.children_system - before.children_system), wall
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--width", type=int, default=6708)
-    ap.add_argument("--height", type=int, default=4472)
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--sizes", default="1,7,30", help="megapixels, comma separated (of 1, 7, 30, 60)")
+    ap.add_argument("--repeat", type=int, default=5, help="interleaved runs of each side per size")
     ap.add_argument("--dir", default="/tmp/apdesk_bench")
     args = ap.parse_args()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(HERE.parent / "apdesk")], env=env, check=True)
     work = Path(args.dir)
-    t = time.perf_counter()
-    left, right, csv = synthesise(work, args.width, args.height)
-    print(f"inputs: {args.width} x {args.height} RGB uint8 ({args.width * args.height / 1e6:.1f} MP each), "
-          f"PNG compression 1, {left.stat().st_size / 1e6:.0f} + {right.stat().st_size / 1e6:.0f} MB "
-          f"(prepared in {time.perf_counter() - t:.1f} s)")
-    out_a, out_b = work / "out_apdesk", work / "out_baseline"
-    out_b.mkdir(exist_ok=True)
-    apdesk_cmd = [sys.executable, "-c", APDESK, "export", "--points", str(csv), "--left", str(left), "--right",
-                  str(right), "--out", str(out_a)]
-    runs_a, runs_b = [], []
-    for _ in range(args.repeat):
-        runs_a.append(run_json(apdesk_cmd))
-        runs_b.append(run_json([sys.executable, "-c", BASELINE, str(out_a / "normal_case.json"), str(left),
-                                str(right), str(out_b)]))
-    doc = json.loads((out_a / "normal_case.json").read_text())
-    best_a, best_b = min(r["wall"] for r in runs_a), min(r["wall"] for r in runs_b)
-    print(f"output canvas {doc['output_size'][0]} x {doc['output_size'][1]}, vertical parallax "
-          f"{doc['vertical_parallax_px']['rms']:.2e} px rms")
-    print(f"apdesk export : {best_a:6.2f} s wall (runs {_walls(runs_a)}), "
-          f"peak RSS {max(r['maxrss_kb'] for r in runs_a) / 1024:.0f} MB")
-    print(f"bare cv2      : {best_b:6.2f} s wall (runs {_walls(runs_b)}), "
-          f"peak RSS {max(r['maxrss_kb'] for r in runs_b) / 1024:.0f} MB")
-    print(f"ratio apdesk / bare = {best_a / best_b:.3f}  (target <= 1.3)")
-    same = all(cv2.imread(str(out_a / n), cv2.IMREAD_UNCHANGED).shape == cv2.imread(str(out_b / n), cv2.IMREAD_UNCHANGED).shape
-               for n in ("left_normal.png", "right_normal.png", "anaglyph.png"))
-    print(f"same output shapes: {same}")
+    baseline = work / "bare_export.py"
+    work.mkdir(parents=True, exist_ok=True)
+    baseline.write_text(BASELINE)
+    print(f"{'size':>14} {'apdesk cpu':>11} {'bare cpu':>9} {'cpu ratio':>10} {'apdesk wall':>12} {'bare wall':>10} "
+          f"{'wall ratio':>11}")
+    for mp in (int(v) for v in args.sizes.split(",")):
+        width, height = SIZES[mp]
+        left, right, csv = synthesise(work / f"{mp}mp", width, height)
+        out_a, out_b = work / f"{mp}mp" / "out_apdesk", work / f"{mp}mp" / "out_bare"
+        out_b.mkdir(exist_ok=True)
+        apdesk_cmd = [sys.executable, "-m", "apdesk", "export", "--points", str(csv), "--left", str(left),
+                      "--right", str(right), "--out", str(out_a)]
+        bare_cmd = [sys.executable, str(baseline), str(out_a / "normal_case.json"), str(left), str(right), str(out_b)]
+        timed(apdesk_cmd, env)  # warm-up; also writes the homographies the baseline uses
+        timed(bare_cmd, env)
+        runs = [(timed(apdesk_cmd, env), timed(bare_cmd, env)) for _ in range(args.repeat)]
+        cpu_a, cpu_b = [r[0][0] for r in runs], [r[1][0] for r in runs]
+        wall_a, wall_b = [r[0][1] for r in runs], [r[1][1] for r in runs]
+        cpu_ratio = statistics.median(a / b for a, b in zip(cpu_a, cpu_b))
+        wall_ratio = statistics.median(a / b for a, b in zip(wall_a, wall_b))
+        print(f"{width:>6} x {height:<6} {statistics.median(cpu_a):10.2f}s {statistics.median(cpu_b):8.2f}s "
+              f"{cpu_ratio:10.3f} {statistics.median(wall_a):11.2f}s {statistics.median(wall_b):9.2f}s "
+              f"{wall_ratio:11.3f}")
+        same = all(cv2.imread(str(out_a / n), cv2.IMREAD_UNCHANGED).tobytes()
+                   == cv2.imread(str(out_b / n), cv2.IMREAD_UNCHANGED).tobytes()
+                   for n in ("left_normal.png", "right_normal.png", "anaglyph.png"))
+        if not same:
+            print("    (the two sides' pixels differ)")
 
 
 if __name__ == "__main__":

@@ -473,7 +473,7 @@ def _homography_dlt(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     A[0::2, 6:9] = y[:, 1:2] * X
     A[1::2, 0:3] = X
     A[1::2, 6:9] = -y[:, 0:1] * X
-    return np.linalg.svd(A)[2][-1].reshape(3, 3)
+    return np.linalg.svd(A, full_matrices=len(A) < 9)[2][-1].reshape(3, 3)  # no 2n x 2n U (70 ms at 160 points)
 
 
 def _transfer_error(H: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:

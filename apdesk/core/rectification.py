@@ -78,6 +78,19 @@ class FrameError(Exception):
         self.code, self.message = code, message
 
 
+def sorted_quantile(values: np.ndarray, q: float) -> float:
+    """The ``q``-quantile (0..1, linear between order statistics, as ``np.quantile``) of a non-empty 1-D array.
+
+    By sorting: ``np.median`` / ``np.percentile`` import ``numpy.ma`` on first use (tens of ms of an export's
+    start-up for three medians).
+    """
+    v = np.sort(np.asarray(values, float).ravel())
+    pos = q * (len(v) - 1)
+    lo = int(math.floor(pos))
+    hi = min(lo + 1, len(v) - 1)
+    return float(v[lo] + (pos - lo) * (v[hi] - v[lo]))
+
+
 # ---------------------------------------------------------------------------------------------------------
 # homographies
 
@@ -173,8 +186,9 @@ def correction_matrix(theta: float, x1_centre: float, x1_spread: float) -> np.nd
 def choose_projective_correction(Gs: Sequence[np.ndarray], sizes: Sequence[Size]) -> tuple[np.ndarray, float]:
     """The correction ``C(θ)`` (3x3) minimising :func:`projective_distortion` of ``C G`` over both images, and θ.
 
-    A coarse search over ``CORRECTION_STEPS`` values of θ in ``[-π/2, π/2)`` (vectorised), then a golden-section
-    refinement around the best one. The identity (θ = 0) when it is as good, or when every θ folds an image.
+    A coarse search over ``CORRECTION_STEPS`` values of θ in ``[-π/2, π/2)``, then a golden-section refinement
+    around the best one, all on the same sample grids (:func:`_distortion_of_corrections`). The identity
+    (θ = 0) when it is as good, or when every θ folds an image.
     """
     x1 = []
     for G, size in zip(Gs, sizes):
@@ -182,21 +196,21 @@ def choose_projective_correction(Gs: Sequence[np.ndarray], sizes: Sequence[Size]
         x1.append(q[:, 1] / q[:, 0])
     x1 = np.concatenate(x1)
     finite = x1[np.isfinite(x1)]
-    x1c = float(np.median(finite)) if finite.size else 0.0
+    x1c = sorted_quantile(finite, 0.5) if finite.size else 0.0
     # robust spread: samples near a vanishing line that crosses an image have huge |x1|; a range dominated by
     # them squeezes the feasible θ window below the grid step (a fold that a correction would have repaired)
-    spread = float(np.subtract(*np.percentile(finite, [75, 25]))) if finite.size else 1.0
+    spread = sorted_quantile(finite, 0.75) - sorted_quantile(finite, 0.25) if finite.size else 1.0
     if not (spread > 0 and math.isfinite(spread)):
         spread = float(np.ptp(finite)) if finite.size else 1.0
     if not (spread > 0 and math.isfinite(spread)):
         spread = 1.0
+    samples = [(sample_grid(size), image_centre(size)) for size in sizes]
 
     def cost(theta: float) -> float:
-        C = correction_matrix(theta, x1c, spread)
-        return projective_distortion([C @ G for G in Gs], sizes)
+        return float(_distortion_of_corrections(np.array([theta]), x1c, spread, Gs, samples)[0])
 
     thetas = np.linspace(-math.pi / 2, math.pi / 2, CORRECTION_STEPS + 1)[:-1]
-    costs = _distortion_of_corrections(thetas, x1c, spread, Gs, sizes)
+    costs = _distortion_of_corrections(thetas, x1c, spread, Gs, samples)
     if not np.any(np.isfinite(costs)):
         return np.eye(3), 0.0
     k = int(np.argmin(costs))
@@ -221,14 +235,15 @@ def choose_projective_correction(Gs: Sequence[np.ndarray], sizes: Sequence[Size]
 
 
 def _distortion_of_corrections(thetas: np.ndarray, x1c: float, spread: float, Gs: Sequence[np.ndarray],
-                               sizes: Sequence[Size]) -> np.ndarray:
-    """:func:`projective_distortion` of ``C(θ) G`` for every θ at once (the weights are linear in cos θ, sin θ)."""
+                               samples: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """:func:`projective_distortion` of ``C(θ) G`` for every θ at once (the weights are linear in cos θ, sin θ).
+
+    ``samples`` holds per image the grid (:func:`sample_grid`) and the centre (:func:`image_centre`).
+    """
     c, s = np.cos(thetas)[:, None], np.sin(thetas)[:, None]
     total = np.zeros(len(thetas))
-    for G, size in zip(Gs, sizes):
-        pts = sample_grid(size)
+    for G, (pts, centre) in zip(Gs, samples):
         w, wx1 = pts @ G[0], pts @ G[1]
-        centre = image_centre(size)
         wc, wx1c = float(centre @ G[0]), float(centre @ G[1])
         lifted = (wx1 - x1c * w) / spread
         lifted_c = (wx1c - x1c * wc) / spread
@@ -236,9 +251,9 @@ def _distortion_of_corrections(thetas: np.ndarray, x1c: float, spread: float, Gs
         weight_c = c[:, 0] * wc + s[:, 0] * lifted_c
         with np.errstate(divide="ignore", invalid="ignore"):
             wn = weight / weight_c[:, None]
-        bad = ~np.all(np.isfinite(wn), axis=1) | (np.min(np.where(np.isfinite(wn), wn, -np.inf), axis=1)
-                                                   <= 1.0 / MAX_WEIGHT_RATIO)
-        image_cost = np.mean((np.where(np.isfinite(wn), wn, 0.0) - 1.0) ** 2, axis=1)
+        finite = np.isfinite(wn)
+        bad = ~np.all(finite, axis=1) | (np.min(np.where(finite, wn, -np.inf), axis=1) <= 1.0 / MAX_WEIGHT_RATIO)
+        image_cost = np.mean((np.where(finite, wn, 0.0) - 1.0) ** 2, axis=1)
         total = total + np.where(bad, np.inf, image_cost)
     return total
 
@@ -316,7 +331,7 @@ def parallax_figures(H_left: np.ndarray, H_right: np.ndarray, left_xy: np.ndarra
     pl, pr = apply_homography(H_left, left_xy), apply_homography(H_right, right_xy)
     dv, dh = pl[:, 1] - pr[:, 1], pl[:, 0] - pr[:, 0]
     vertical = {"rms": float(np.sqrt(np.mean(dv**2))), "max": float(np.max(np.abs(dv)))}
-    horizontal = {"median": float(np.median(dh)), "min": float(dh.min()), "max": float(dh.max())}
+    horizontal = {"median": sorted_quantile(dh, 0.5), "min": float(dh.min()), "max": float(dh.max())}
     return pl, pr, vertical, horizontal
 
 
@@ -440,7 +455,7 @@ def normal_case_frame(T_left: np.ndarray, T_right: np.ndarray, z_N: float, A_v_l
 
         # 4. offsets: zero median horizontal parallax, then the canvas
         pl, pr = apply_homography(H[0], xy[0]), apply_homography(H[1], xy[1])
-        shift_right = float(np.median(pl[:, 0] - pr[:, 0]))
+        shift_right = sorted_quantile(pl[:, 0] - pr[:, 0], 0.5)
         H[1] = np.array([[1, 0, shift_right], [0, 1, 0], [0, 0, 1.0]]) @ H[1]
         boxes = []
         for i in range(2):
@@ -479,7 +494,7 @@ def normal_case_frame(T_left: np.ndarray, T_right: np.ndarray, z_N: float, A_v_l
 
 
 __all__ = [
-    "ONE_FIRST", "MAX_WEIGHT_RATIO", "MAX_CANVAS_FACTOR", "FrameError", "NormalCaseFrame",
+    "ONE_FIRST", "sorted_quantile", "MAX_WEIGHT_RATIO", "MAX_CANVAS_FACTOR", "FrameError", "NormalCaseFrame",
     "apply_homography", "normalized_homography", "pixel_box_corners", "sample_grid",
     "image_centre", "midpoints", "normalised_weights", "projective_distortion", "correction_matrix",
     "choose_projective_correction", "project_pixels", "local_row_gradient", "shear_columns",

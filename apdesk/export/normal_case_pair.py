@@ -200,8 +200,8 @@ def normal_case_pair_from_normal_case(
     result.M_left, result.M_right = geometry.M_left, geometry.M_right
     pl, pr, vertical, horizontal = parallax_figures(geometry.H_left, geometry.H_right, xy[0], xy[1])
     result.vertical_parallax_px, result.horizontal_parallax_px = vertical, horizontal
-    result.points = [{"id": str(pid), "left": [float(a), float(b)], "right": [float(c), float(d)]}
-                     for pid, (a, b), (c, d) in zip(ids, pl, pr)]
+    result.points = [{"id": str(pid), "left": left, "right": right} for pid, left, right in zip(ids, pl.tolist(),
+                                                                                                 pr.tolist())]
     sizes = (tuple(int(v) for v in left_size), tuple(int(v) for v in right_size))
     result.distortion = {side: distortion_figures(H, size)
                          for side, H, size in zip(("left", "right"), (geometry.H_left, geometry.H_right), sizes)}
@@ -358,9 +358,9 @@ def _paper_display_table(nc: NormalCase, pair: NormalCasePair, ids: Sequence[str
     except ValueError as exc:  # a point on the vanishing line of T' or T''
         return {"error": {"code": "point_at_infinity", "message": str(exc)}}
     table = display_table(pair.A_left, pair.A_right, uN_l, uN_r)
-    rows = [{"id": str(pid), "uN_left": list(map(float, a)), "uN_right": list(map(float, b)),
-             "X_left": list(map(float, xl)), "X_right": list(map(float, xr)), "parallax": float(d)}
-            for pid, a, b, xl, xr, d in zip(ids, uN_l, uN_r, table.X_left, table.X_right, table.parallax)]
+    rows = [{"id": str(pid), "uN_left": a, "uN_right": b, "X_left": xl, "X_right": xr, "parallax": d}
+            for pid, a, b, xl, xr, d in zip(ids, uN_l.tolist(), uN_r.tolist(), table.X_left.tolist(),
+                                            table.X_right.tolist(), table.parallax.tolist())]
     return {"offset": 100.0, "scale": 256.0, "shift": float(table.shift), "rows": rows,
             "note": "x = A u_N (3.4.1), X = 100 + 256 x as in section 4 item i; parallax X'2 - X''2"}
 

@@ -668,7 +668,9 @@ class OutputSet:
     def write_json(self, name: str, obj: Any) -> None:
         tmp = self.temp_path(name)
         self._pending[name] = tmp
-        text = json.dumps(obj, indent=1, allow_nan=False) + "\n"
+        # one top-level key per line, each value by the C encoder (indent= would take the pure-Python one: 4x slower)
+        lines = (f" {json.dumps(str(k))}: {json.dumps(v, allow_nan=False)}" for k, v in obj.items())
+        text = "{\n" + ",\n".join(lines) + "\n}\n"
         try:
             _write_bytes_durably(tmp, text.encode("utf-8"))
         except OSError as exc:
