@@ -88,3 +88,25 @@ def test_completing_a_pair_in_the_window_redraws_a_few_markers_not_all(qtbot, ma
     assert win.selected_id in keys and not any(m.kind in ("pending", "predicted") for m in right.markers.markers())
     selected = [m for m in right.markers.markers() if m.point_id == win.selected_id]
     assert selected[0].selected
+
+
+def test_a_dense_view_draws_the_selected_label_over_the_plain_markers_as_a_full_redraw_does(qtbot):
+    pane = ImagePane("left")
+    qtbot.addWidget(pane)
+    pane.resize(700, 560)
+    pane.show()
+    qtbot.waitExposed(pane)
+    pane.set_image_array(np.full((480, 640), 90, np.uint8))
+    pane.fit()
+    markers = [m._replace(label=m.point_id) for m in _grid_markers(45)]  # 2025 labelled ties: a dense view
+    pane.set_markers(markers)
+    _rgb(pane.view.viewport())
+    assert pane.markers.drawn_last_paint == len(markers) and not pane.markers._label_boxes  # no tie labels
+    chosen = markers[1000]._replace(selected=True)
+    pane.markers.update_markers({chosen.point_id: chosen})
+    narrow = _rgb(pane.view.viewport())
+    assert pane.markers.drawn_last_paint < 60 and list(pane.markers._label_boxes) == [chosen.point_id]
+    pane.set_markers([chosen if m.point_id == chosen.point_id else m for m in markers])
+    full = _rgb(pane.view.viewport())
+    differs = np.abs(narrow.astype(int) - full.astype(int)).max(axis=-1) > 24
+    assert differs.sum() <= 6, f"{differs.sum()} pixels differ between the narrow and the full redraw"

@@ -395,7 +395,8 @@ class MarkerLayer(pg.GraphicsObject):
             for cell in self._cells(box):
                 keys.update(k for k in self._grid.get(cell, ()) if self._boxes_meet(self._extent[k], box))
             keys.update(self._plain_touching(box))
-        self._draw(sorted(keys, key=self._rank.__getitem__), transform, dirty)
+        # as in the full redraw: the plain markers under the others, each group in drawing order
+        self._draw(sorted(keys, key=lambda k: (k not in self._plain_index, self._rank[k])), transform, dirty)
 
     def _placement_priority(self, k: str) -> tuple:
         m = self._markers[k]

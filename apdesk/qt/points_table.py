@@ -472,7 +472,7 @@ class PointsTableView(QTableView):
         bold.setBold(True)
         header = QFontMetricsF(bold)
         body = self.fontMetrics()
-        return [int(max(header.horizontalAdvance(title), body.horizontalAdvance(samples.get(key, "-00000.00")))) + 24
+        return [int(max(header.horizontalAdvance(title), body.horizontalAdvance(samples.get(key, "-00000.00")))) + 16
                 for key, title, _ in COLUMNS]
 
     @property
