@@ -346,9 +346,10 @@ def test_edits_are_undo_steps_of_the_workspace(qtbot, workspace, scene):
     other = Project()
     other.add_point(Point("K1", left=tuple(pixels[0]), object_xyz=tuple(sim["object"][0])))
     mw.set_project(other)
-    qtbot.waitUntil(lambda: win.model.project is other, timeout=3000)
+    assert win.model.project is other  # told by the workspace's project_changed
     assert [p.id for p in win.points] == ["K1"] and mw.undo_stack.count() == 0 and not mw.is_modified()
-    assert win.pane.pyramid is mw.panes["left"].pyramid  # the workspace's photograph (none here)
+    # the workspace's photograph (none here), once the workspace has emptied its panes
+    qtbot.waitUntil(lambda: win.pane.pyramid is mw.panes["left"].pyramid, timeout=3000)
 
 
 def test_screenshot(qtbot, window, scene, tmp_path):

@@ -213,3 +213,36 @@ def test_a_new_id_continues_the_numbering():
     state = SinglePhotoState(points=(ControlPoint("C1", (0, 0)), ControlPoint("C7", (1, 1)), ControlPoint("X", (2, 2))))
     assert state.fresh_id() == "C8"
     assert SinglePhotoState().fresh_id() == "C1"
+
+
+def test_residual_vectors_start_at_their_points_and_point_along_the_residual(control):
+    from apdesk.project.single_photo import (VECTOR_FRACTION, nice_factor, residual_drawing, residuals_by_id,
+                                             vanishing_line_in_view)
+
+    points, _ = control
+    noisy = tuple(ControlPoint(p.id, (p.xy[0] + 0.3 * (-1) ** k, p.xy[1] + 0.2 * k % 0.5), p.xyz)
+                  for k, p in enumerate(points))
+    state = SinglePhotoState(focal_mm=152.0, pixel_size_mm=PIXEL, principal_point_px=PP, points=noisy)
+    model = SinglePhotoModel()
+    model.set_state(state)
+    size = (920, 920)
+    drawing = residual_drawing(state, model.solution, size)
+    residuals = residuals_by_id(state, model.solution)
+    assert drawing.xy.shape == (2 * len(noisy), 2) and drawing.factor == nice_factor(drawing.factor)
+    starts, ends = drawing.xy[0::2], drawing.xy[1::2]
+    np.testing.assert_allclose(starts, [p.xy for p in noisy])
+    for p, d in zip(noisy, ends - starts):
+        dx, dy = residuals[p.id]  # film: dy up; pixels: y down
+        np.testing.assert_allclose(d, drawing.factor * np.array([dx, -dy]) / PIXEL, atol=1e-9)
+    longest = np.hypot(*(ends - starts).T).max()
+    diagonal = math.hypot(*size)
+    assert VECTOR_FRACTION * diagonal / 2.5 <= longest <= VECTOR_FRACTION * diagonal * (1 + 1e-9)
+    assert "Residual vectors ×" in drawing.note and "nan" not in drawing.note
+    assert residual_drawing(state, model.solution, None).xy.shape == (0, 2)
+    segment = vanishing_line_in_view(state, model.solution, size)
+    if segment is not None:  # on the image, the film line M*[0] maps to the plane's infinity
+        from apdesk.core.conventions import film_from_pixels
+
+        film = film_from_pixels(segment, PIXEL, PP)
+        g = model.solution.fit.M_star[0]
+        assert np.allclose(g[0] + film @ g[1:], 0.0, atol=1e-9 * np.abs(g).max() * 1e3)

@@ -30,13 +30,15 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from apdesk.core.conventions import film_from_pixels
+from apdesk.core.conventions import film_from_pixels, pixel_line_from_film_line, pixel_offsets_from_film
+from apdesk.core.projectivity import line_segment_in_rectangle
 from apdesk.core.resection import PhotographOrientation, orient_photograph, plane_mask, scheimpflug_line_on_plane
 from apdesk.errors import ApdeskError
 from apdesk.project.model import SIDES, Project, Signal
 
 __all__ = ["SINGLE_PHOTO_SECTION", "ControlPoint", "SinglePhotoError", "SinglePhotoState", "SinglePhotoModel",
-           "control_points_of_project", "orientation_report", "residuals_by_id"]
+           "ResidualDrawing", "control_points_of_project", "orientation_report", "residuals_by_id",
+           "residual_drawing", "vanishing_line_in_view", "nice_factor"]
 
 #: Key of the single-photograph section in the project file (``Project.extra_sections``).
 SINGLE_PHOTO_SECTION = "single_photo"
@@ -44,6 +46,10 @@ SINGLE_PHOTO_SECTION = "single_photo"
 DEFAULT_FOCAL_MM = 152.0
 DEFAULT_PIXEL_SIZE_MM = 0.012
 _NUMBERED = re.compile(r"^C(\d+)$")
+#: The longest residual vector is drawn about this fraction of the image diagonal.
+VECTOR_FRACTION = 0.06
+#: Residuals below this (px) are rounding noise of exact data: no vectors are drawn.
+NEGLIGIBLE_RESIDUAL_PX = 1e-4
 
 
 class SinglePhotoError(ApdeskError, ValueError):
@@ -318,6 +324,73 @@ def residuals_by_id(state: SinglePhotoState, solution: PhotographOrientation | N
     if len(usable) != len(solution.resection.residuals):
         return {}
     return {p.id: r for p, r in zip(usable, solution.resection.residuals)}
+
+
+def nice_factor(value: float) -> float:
+    """The largest of 1, 2, 5 x 10^k not above ``value`` (>= 1)."""
+    if not math.isfinite(value) or value <= 1.0:
+        return 1.0
+    k = math.floor(math.log10(value))
+    for m in (5.0, 2.0, 1.0):
+        if m * 10**k <= value:
+            return m * 10**k
+    return 10.0**k
+
+
+@dataclass(frozen=True)
+class ResidualDrawing:
+    """The residual vectors as drawn on the photograph, exaggerated by ``factor``.
+
+    Attributes
+    ----------
+    xy : ndarray, shape (2N, 2)
+        Pixel end points in pairs: each control point, then its point plus ``factor`` times its residual.
+    factor : float
+        The exaggeration (1, 2 or 5 x 10^k: the longest vector about :data:`VECTOR_FRACTION` of the diagonal).
+    note : str
+        The scale note shown under the image ("" when there is nothing to say).
+    """
+
+    xy: np.ndarray
+    factor: float = 1.0
+    note: str = ""
+
+
+def residual_drawing(state: SinglePhotoState, solution: PhotographOrientation | None,
+                     image_size: tuple[int, int] | None) -> ResidualDrawing:
+    """The residual vectors of the resection in pixels, with their exaggeration and scale note."""
+    none = np.zeros((0, 2))
+    residuals = residuals_by_id(state, solution)
+    s = state.pixel_size_mm
+    longest = max((float(np.hypot(*r)) for r in residuals.values()), default=0.0) / s  # px
+    if image_size is None or not residuals:
+        return ResidualDrawing(none)
+    if longest < NEGLIGIBLE_RESIDUAL_PX:  # exact data: magnifying rounding noise would only mislead
+        return ResidualDrawing(none, note=f"Residuals below {NEGLIGIBLE_RESIDUAL_PX:g} px: no vectors drawn")
+    factor = nice_factor(VECTOR_FRACTION * math.hypot(*image_size) / longest)
+    ends = []
+    for p in state.points:
+        r = residuals.get(p.id)
+        if r is not None:
+            # film residual (dx right, dy up) -> pixels (dx right, dy down)
+            d = pixel_offsets_from_film(factor * np.asarray(r), s)[0]
+            ends += [p.xy, (p.xy[0] + d[0], p.xy[1] + d[1])]
+    bar_um = 10.0 ** round(math.log10(max(1e-3, 1000 * longest * s)))
+    note = (f"Residual vectors × {factor:g}: {bar_um:g} µm in the image is drawn "
+            f"{factor * bar_um / 1000 / s:.0f} px long; longest residual {1000 * longest * s:.1f} µm")
+    return ResidualDrawing(np.array(ends, float).reshape(-1, 2), factor, note)
+
+
+def vanishing_line_in_view(state: SinglePhotoState, solution: PhotographOrientation | None,
+                           image_size: tuple[int, int] | None) -> np.ndarray | None:
+    """End points ``(2, 2)`` [px] of the control plane's vanishing line where it crosses the image, else ``None``.
+
+    The film line mapped to the plane's infinity is the first row of ``M*`` (Eq. 1.6.5).
+    """
+    if image_size is None or solution is None or not solution.fit:
+        return None
+    line = pixel_line_from_film_line(solution.fit.M_star[0], state.pixel_size_mm, state.principal_point_px)
+    return line_segment_in_rectangle(line, *image_size)
 
 
 CONVENTIONS_TEXT = ["Conventions",

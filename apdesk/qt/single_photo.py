@@ -41,7 +41,7 @@ from typing import Callable
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import Qt, Signal
+from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtGui import QColor, QFont, QKeySequence, QUndoStack
 from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QHeaderView, QLabel,
                                QMainWindow, QMessageBox, QPlainTextEdit, QPushButton, QSplitter, QTableWidget,
@@ -51,14 +51,13 @@ from apdesk.commands.single_photo import (ChoosePhotographCommand, MeasureContro
                                           MoveControlPointCommand, RemoveControlPointCommand,
                                           RenameControlPointCommand, ReplaceControlPointsCommand, SetCameraCommand,
                                           SetObjectCoordinatesCommand, SinglePhotoCommand, push_edit)
-from apdesk.core.conventions import pixel_line_from_film_line, pixel_offsets_from_film
-from apdesk.core.projectivity import line_segment_in_rectangle
 from apdesk.core.resection import PhotographOrientation
 from apdesk.io.control_csv import OBJECT_COLUMNS, RESECTION_COLUMNS, read_control_csv, write_control_csv
 from apdesk.io.errors import FormatError
 from apdesk.project.single_photo import (ControlPoint, SinglePhotoError, SinglePhotoModel,
-                                         centred_principal_point, control_points_of_project, orientation_report,
-                                         residuals_by_id)
+                                         centred_principal_point, control_points_of_project, nice_factor,
+                                         orientation_report, residual_drawing, residuals_by_id,
+                                         vanishing_line_in_view)
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.overlays import Marker
 
@@ -68,22 +67,6 @@ COLUMNS = ("id", "x px", "y px", "X", "Y", "Z", "dx µm", "dy µm")
 RESIDUAL_COLOR = QColor("#ff3b3b")
 HORIZON_COLOR = QColor("#ffd54a")
 WARNING_COLOR = QColor("#c45500")  # the status line when the photograph is not oriented
-#: The longest residual vector is drawn about this fraction of the image diagonal.
-VECTOR_FRACTION = 0.06
-#: Residuals below this (px) are rounding noise of exact data: no vectors are drawn.
-NEGLIGIBLE_RESIDUAL_PX = 1e-4
-
-
-def nice_factor(value: float) -> float:
-    """The largest of 1, 2, 5 x 10^k not above ``value`` (>= 1)."""
-    if not math.isfinite(value) or value <= 1.0:
-        return 1.0
-    k = math.floor(math.log10(value))
-    for m in (5.0, 2.0, 1.0):
-        if m * 10**k <= value:
-            return m * 10**k
-    return 10.0**k
-
 
 class SinglePhotoWindow(QMainWindow):
     """The single-photograph tool (see the module docstring)."""
@@ -194,10 +177,10 @@ class SinglePhotoWindow(QMainWindow):
         self.btn_save.clicked.connect(self.save_dialog)
         self.btn_remove.clicked.connect(self.remove_selected)
         self.btn_rectify.clicked.connect(self.rectify_dialog)
-        # follow the workspace: another document (set_project re-solves) or a newly loaded photograph
-        solved = getattr(main_window, "solved", None)
-        if solved is not None:
-            solved.connect(self._on_workspace_solved)
+        # follow the workspace: another document, or a newly loaded photograph
+        workspace = getattr(main_window, "workspace", None)
+        if workspace is not None:
+            workspace.events.project_changed.connect(self._on_project_changed)
         images_ready = getattr(main_window, "images_ready", None)
         if images_ready is not None:
             images_ready.connect(self._show_workspace_image)
@@ -322,14 +305,15 @@ class SinglePhotoWindow(QMainWindow):
             self._update_markers()
             self._update_overlays()
 
+    def _on_project_changed(self, _project) -> None:
+        self.follow_workspace()
+        # the workspace empties or reloads its panes after telling: show their photograph once it has
+        QTimer.singleShot(0, self._show_workspace_image)
+
     def follow_workspace(self) -> None:
         """Show the workspace's current project: its saved section, else its control points (writes nothing)."""
         pyramid, _ = self._workspace_image(self.side)
         self.model.adopt(self._workspace_project(), self.side, self._size_of(pyramid))
-
-    def _on_workspace_solved(self, _solution) -> None:
-        if self._workspace_project() is not self.model.project:
-            self.follow_workspace()
 
     # ---------------------------------------------------------------- image and camera
     def choose_side(self, side: str) -> None:
@@ -568,48 +552,18 @@ class SinglePhotoWindow(QMainWindow):
         self.pane.set_markers(markers)
 
     def _update_overlays(self) -> None:
-        state, size, sol = self.model.state, self.pane.image_size, self.model.solution
-        residuals = residuals_by_id(state, sol)
-        s = state.pixel_size_mm
-        longest = max((float(np.hypot(*r)) for r in residuals.values()), default=0.0) / s  # px
-        self.vector_factor = 1.0
-        if size is None or not residuals:
-            self.residual_item.setData([], [])
-            self.scale_note.setText("")
-        elif longest < NEGLIGIBLE_RESIDUAL_PX:
-            # exact data: magnifying rounding noise to a visible length would only mislead
-            self.residual_item.setData([], [])
-            self.scale_note.setText(f"Residuals below {NEGLIGIBLE_RESIDUAL_PX:g} px: no vectors drawn")
-        else:
-            target = VECTOR_FRACTION * math.hypot(*size)
-            self.vector_factor = nice_factor(target / longest)
-            xs, ys = [], []
-            for p in state.points:
-                r = residuals.get(p.id)
-                if r is None:
-                    continue
-                # film residual (dx right, dy up) -> pixels (dx right, dy down)
-                d = pixel_offsets_from_film(self.vector_factor * np.asarray(r), s)[0]
-                xs += [p.xy[0], p.xy[0] + d[0]]
-                ys += [p.xy[1], p.xy[1] + d[1]]
-            self.residual_item.setData(xs, ys)
-            bar_um = 10.0 ** round(math.log10(max(1e-3, 1000 * longest * s)))
-            self.scale_note.setText(
-                f"Residual vectors × {self.vector_factor:g}: {bar_um:g} µm in the image is drawn "
-                f"{self.vector_factor * bar_um / 1000 / s:.0f} px long; longest residual {1000 * longest * s:.1f} µm"
-            )
-        segment = None
-        if size is not None and sol is not None and sol.fit:
-            g = sol.fit.M_star[0]  # film line mapped to the plane's infinity (1.6.5)
-            line = pixel_line_from_film_line(g, s, state.principal_point_px)
-            segment = line_segment_in_rectangle(line, *size)
+        drawing = residual_drawing(self.model.state, self.model.solution, self.pane.image_size)
+        self.vector_factor = drawing.factor
+        self.residual_item.setData(drawing.xy[:, 0], drawing.xy[:, 1])
+        segment = vanishing_line_in_view(self.model.state, self.model.solution, self.pane.image_size)
+        self.horizon_visible = segment is not None
+        notes = [drawing.note] if drawing.note else []
         if segment is None:
             self.horizon_item.setData([], [])
         else:
             self.horizon_item.setData(segment[:, 0], segment[:, 1])
-            note = self.scale_note.text()
-            self.scale_note.setText((note + "   |   " if note else "") + "dashed yellow: vanishing line of the control plane")
-        self.horizon_visible = segment is not None
+            notes.append("dashed yellow: vanishing line of the control plane")
+        self.scale_note.setText("   |   ".join(notes))
 
 
 class _Blocked:
