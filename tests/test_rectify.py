@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from apdesk.core.projectivity import apply_projectivity, weights
+from apdesk.core.rectification import plane_projectivity_from_control
 from apdesk.export.rectify import (
-    plane_projectivity_from_control,
     rectify_plane,
     world_file_path,
     world_file_text,

@@ -11,8 +11,10 @@ Writes ``left_normal.<fmt>``, ``right_normal.<fmt>``, ``anaglyph.png`` (optional
 ``normal_case.json`` into DIR, all-or-nothing (temporary names, renamed at the end), through
 :mod:`apdesk.export.pipeline` as the export dialog does: an output that would write over any input (the
 photographs, the point CSV, the project file), whatever its name, or into apdesk's bundled data is refused.
-``--homographies-only`` writes only the JSON and reads nothing of the images but their sizes. Exit 2 with a one-line message (or a JSON
-error object with ``--json``) on bad input or when the normal case fails its verification.
+``--homographies-only`` writes only the JSON and reads nothing of the images but their sizes. Exit 2 with a
+one-line message (or a JSON error object with ``--json``) on bad input or when the normal case fails its
+verification; a refusal for large residuals names the points the mis-click check flags. ``--method`` defaults
+to the project's ``normal_case_method`` setting (else 3.3), as in ``apdesk solve``.
 """
 
 from __future__ import annotations

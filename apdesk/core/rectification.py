@@ -1,4 +1,5 @@
-"""The plane geometry of a normal-case (epipolar) pair: its output frame and its verification. numpy only.
+"""Plane geometry of the exports, numpy only: the frame of a normal-case pair (section 3.4) and of a plane
+rectification (section 1.6).
 
 For each image the pixel homography of the export is the composition (1-first vectors inside, pixels 1-last
 outside)::
@@ -41,6 +42,10 @@ points. A failing frame tests false with ``error_code`` / ``error_message``.
 Pixels follow :mod:`apdesk.core.conventions` (x right, y down, integers at pixel centres; the pixel area of a
 ``W x H`` image is ``[-0.5, W - 0.5] x [-0.5, H - 0.5]``).
 
+Plane rectification (1.6): :func:`plane_projectivity_from_control` fixes ``M*`` of (1.6.5) from control points,
+:func:`output_extent` bounds what the photograph covers of the plane, :func:`north_up_grid` lays the output
+pixels on it (the resampling and the world file are :mod:`apdesk.export.rectify`).
+
 References
 ----------
 C. Loop, Z. Zhang, "Computing rectifying homographies for stereo vision", CVPR 1999 (projective and shearing
@@ -56,6 +61,8 @@ from typing import Sequence
 import numpy as np
 
 from apdesk.core.conventions import ONE_LAST_FROM_ONE_FIRST, one_first
+from apdesk.core.projectivity import (Projectivity, apply_projectivity, projectivity_from_minimal_points,
+                                      projectivity_least_squares, weights)
 
 #: ``P`` with ``P (x, y, 1)ᵀ = (1, x, y)ᵀ``: the transpose of the conventions' ``S``.
 ONE_FIRST = ONE_LAST_FROM_ONE_FIRST.T
@@ -493,10 +500,73 @@ def normal_case_frame(T_left: np.ndarray, T_right: np.ndarray, z_N: float, A_v_l
     return result
 
 
+# ---------------------------------------------------------------------------------------------------------
+# plane rectification of one photograph (section 1.6)
+
+
+def plane_projectivity_from_control(pixel_xy: np.ndarray, object_xy: np.ndarray) -> Projectivity:
+    """Image (pixels) -> plane projectivity ``mu (1, X, Y) = M_star (1, x, y)`` (1.6.5).
+
+    Exactly 4 points: the paper's construction (basic points = the first three, the fourth fixes mu); more:
+    normalised least squares. Tests False with the reason (``bad_input``, ``too_few_points``, ...).
+    """
+    px = np.asarray(pixel_xy, float).reshape(-1, 2)
+    ob = np.asarray(object_xy, float).reshape(-1, 2)
+    if len(px) != len(ob):
+        return Projectivity.failed("bad_input", f"{len(px)} image points but {len(ob)} object points")
+    if len(px) < 4:
+        return Projectivity.failed("too_few_points",
+                                   f"a plane rectification needs at least 4 control points, got {len(px)}")
+    if len(px) == 4:
+        return projectivity_from_minimal_points(px, ob)
+    return projectivity_least_squares(px, ob)
+
+
+def photo_corners(width: int, height: int) -> np.ndarray:
+    """Corners ``(4, 2)`` of the pixel area ``[-0.5, W-0.5] x [-0.5, H-0.5]`` of a photograph."""
+    return np.array([[-0.5, -0.5], [width - 0.5, -0.5], [width - 0.5, height - 0.5], [-0.5, height - 0.5]])
+
+
+def output_extent(M_star: np.ndarray, width: int, height: int,
+                  object_xy: np.ndarray) -> tuple[float, float, float, float]:
+    """``(xmin, ymin, xmax, ymax)`` on the plane covered by the photograph (through ``M*`` of 1.6.5).
+
+    Limited to the control points' extent enlarged by its own size on every side, so that an oblique view
+    towards the horizon does not ask for an endless output; when the horizon is inside the photograph (the
+    corners' weights straddle 0, 1.6.4) that limit is the extent.
+    """
+    lo, hi = object_xy.min(axis=0), object_xy.max(axis=0)
+    pad = np.maximum(hi - lo, 1e-9 * (1.0 + np.abs(hi)))
+    lo, hi = lo - pad, hi + pad
+    corners = photo_corners(width, height)
+    w = weights(M_star, corners)
+    if np.all(w > 0) or np.all(w < 0):
+        pts = apply_projectivity(M_star, corners)
+        lo = np.maximum(lo, pts.min(axis=0))
+        hi = np.minimum(hi, pts.max(axis=0))
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+def north_up_grid(extent: tuple[float, float, float, float], gsd: float) -> tuple[int, int, tuple[float, float],
+                                                                                   np.ndarray]:
+    """The output grid of a rectification: ``(cols, rows, upper_left, G)``.
+
+    ``upper_left`` is the object ``(X, Y)`` of the centre of the upper-left output pixel; ``G`` maps an output
+    pixel to the plane, ``(1, X, Y) = G (1, c, r)`` (1-first; X east, Y north, rows down).
+    """
+    xmin, ymin, xmax, ymax = extent
+    cols = int(np.floor((xmax - xmin) / gsd)) + 1
+    rows = int(np.floor((ymax - ymin) / gsd)) + 1
+    upper_left = (xmin + 0.5 * gsd, ymax - 0.5 * gsd)
+    G = np.array([[1.0, 0.0, 0.0], [upper_left[0], gsd, 0.0], [upper_left[1], 0.0, -gsd]])
+    return cols, rows, upper_left, G
+
+
 __all__ = [
     "ONE_FIRST", "sorted_quantile", "MAX_WEIGHT_RATIO", "MAX_CANVAS_FACTOR", "FrameError", "NormalCaseFrame",
     "apply_homography", "normalized_homography", "pixel_box_corners", "sample_grid",
     "image_centre", "midpoints", "normalised_weights", "projective_distortion", "correction_matrix",
     "choose_projective_correction", "project_pixels", "local_row_gradient", "shear_columns",
     "distortion_figures", "parallax_figures", "normal_case_frame",
+    "plane_projectivity_from_control", "photo_corners", "output_extent", "north_up_grid",
 ]

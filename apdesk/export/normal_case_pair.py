@@ -270,7 +270,7 @@ def normal_case_pair_from_correlation(
     projective_correction: bool = True,
     max_vertical_parallax: float = MAX_VERTICAL_PARALLAX_RMS,
 ) -> NormalCasePair:
-    """The verified normal-case pair from a correlation ``Z`` (affine, ``u'ᵀ Z u'' = 0``) and the basic points as given.
+    """The verified normal-case pair from a correlation ``Z`` (affine, ``u'ᵀ Z u'' = 0``) and basic points as given.
 
     Parameters
     ----------
@@ -304,7 +304,8 @@ def normal_case_pair_from_correlation(
             return fail
         nc = normal_case_by_orientation(centre_left, centre_right, u3[0], u3[1], axis_point)
     else:
-        fail.error_code, fail.error_message = "bad_input", f"method must be one of {NORMAL_CASE_METHODS}, got {method!r}"
+        fail.error_code = "bad_input"
+        fail.error_message = f"method must be one of {NORMAL_CASE_METHODS}, got {method!r}"
         return fail
     if not nc:
         fail.error_code, fail.error_message = nc.error_code or "no_normal_case", nc.error_message

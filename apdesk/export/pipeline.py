@@ -193,7 +193,8 @@ def suspicious_points_text(check: MisclickCheck) -> str:
     for p in check.suspicious:
         residual = f"{p.residual_px:.2f} px off its epipolar line, " if math.isfinite(p.residual_px) else ""
         items.append(f"{p.id} ({residual}studentised {p.studentised:.1f} > {check.limit:.1f})")
-    return f"; suspicious point{'s' if len(items) > 1 else ''}: {', '.join(items)} \u2014 re-measure or make a check point"
+    plural = "s" if len(items) > 1 else ""
+    return f"; suspicious point{plural}: {', '.join(items)} \u2014 re-measure or make a check point"
 
 
 # ---- the guards ----------------------------------------------------------------------------------------------
@@ -305,6 +306,6 @@ def run_export(inputs: ExportInputs, options: ExportOptions, out_dir: Path, *,
 
 
 __all__ = ["ExportInputs", "ExportOptions", "ExportRefused", "ExportResult", "plan_export", "check_output_dir",
-           "write_export", "run_export", "refuse_writing_over_inputs", "solve_inputs", "chosen_method", "inputs_record", "protected_directories",
-           "is_protected", "DEFAULT_NORMAL_CASE_METHOD", "LEFT_IMAGE", "RIGHT_IMAGE", "POINT_CSV", "PROJECT_FILE",
-           "CONTROL_CSV"]
+           "write_export", "run_export", "refuse_writing_over_inputs", "solve_inputs", "chosen_method",
+           "inputs_record", "protected_directories", "is_protected", "suspicious_points_text",
+           "DEFAULT_NORMAL_CASE_METHOD", "LEFT_IMAGE", "RIGHT_IMAGE", "POINT_CSV", "PROJECT_FILE", "CONTROL_CSV"]

@@ -11,7 +11,9 @@ ground sample distance ``gsd`` and written together with a world file:
 * extension ``.pgw`` for PNG, ``.tfw`` for TIFF, ``.jgw`` for JPEG (first + last letter + w).
 
 Pixel coordinates follow :mod:`apdesk.core.conventions` (x right, y down, integers at
-pixel centres). Object X right (east), Y up (north).
+pixel centres). Object X right (east), Y up (north). The geometry (the projectivity from the
+control points, the extent covered, the north-up grid) is in :mod:`apdesk.core.rectification`;
+this module resamples and writes.
 """
 
 from __future__ import annotations
@@ -23,37 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from apdesk.core.projectivity import (
-    Outcome,
-    Projectivity,
-    apply_projectivity,
-    line_segment_in_rectangle,
-    one_last,
-    projectivity_from_minimal_points,
-    projectivity_least_squares,
-    vanishing_lines,
-    weights,
-)
+from apdesk.core.projectivity import Outcome, apply_projectivity, line_segment_in_rectangle, one_last, vanishing_lines
+from apdesk.core.rectification import north_up_grid, output_extent, plane_projectivity_from_control
 
 #: Largest output accepted [pixels]; beyond that the GSD is probably a typo.
 MAX_OUTPUT_PIXELS = 200_000_000
-
-
-def plane_projectivity_from_control(pixel_xy: np.ndarray, object_xy: np.ndarray) -> Projectivity:
-    """Image (pixels) -> plane projectivity ``mu (1, X, Y) = M_star (1, x, y)`` (1.6.5).
-
-    Exactly 4 points: the paper's construction (basic points = the first three, the
-    fourth fixes mu); more: normalised least squares. Tests False with the reason.
-    """
-    px = np.asarray(pixel_xy, float).reshape(-1, 2)
-    ob = np.asarray(object_xy, float).reshape(-1, 2)
-    if len(px) != len(ob):
-        return Projectivity.failed("bad_input", f"{len(px)} image points but {len(ob)} object points")
-    if len(px) < 4:
-        return Projectivity.failed("too_few_points", f"a plane rectification needs at least 4 control points, got {len(px)}")
-    if len(px) == 4:
-        return projectivity_from_minimal_points(px, ob)
-    return projectivity_least_squares(px, ob)
 
 
 @dataclass
@@ -104,29 +80,6 @@ class Rectification(Outcome):
         return float(np.sqrt(np.mean(np.sum(self.residuals_pixels**2, axis=1)))) if len(self.residuals_pixels) else 0.0
 
 
-def _photo_corners(width: int, height: int) -> np.ndarray:
-    return np.array([[-0.5, -0.5], [width - 0.5, -0.5], [width - 0.5, height - 0.5], [-0.5, height - 0.5]])
-
-
-def output_extent(M_star: np.ndarray, width: int, height: int, object_xy: np.ndarray) -> tuple[float, float, float, float]:
-    """``(xmin, ymin, xmax, ymax)`` on the plane covered by the photograph.
-
-    Limited to the control points' extent enlarged by its own size on every side, so
-    that an oblique view towards the horizon does not ask for an endless output; when the
-    horizon is inside the photograph (the corners straddle it) that limit is the extent.
-    """
-    lo, hi = object_xy.min(axis=0), object_xy.max(axis=0)
-    pad = np.maximum(hi - lo, 1e-9 * (1.0 + np.abs(hi)))
-    lo, hi = lo - pad, hi + pad
-    corners = _photo_corners(width, height)
-    w = weights(M_star, corners)
-    if np.all(w > 0) or np.all(w < 0):
-        pts = apply_projectivity(M_star, corners)
-        lo = np.maximum(lo, pts.min(axis=0))
-        hi = np.minimum(hi, pts.max(axis=0))
-    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
-
-
 def rectify_plane(
     image: np.ndarray,
     pixel_xy: np.ndarray,
@@ -172,9 +125,8 @@ def rectify_plane(
     if not fit:
         return Rectification.failed(fit.error_code, fit.error_message)
     M_star = fit.M_star
-    xmin, ymin, xmax, ymax = extent if extent is not None else output_extent(M_star, width, height, ob)
-    cols = int(np.floor((xmax - xmin) / gsd)) + 1
-    rows = int(np.floor((ymax - ymin) / gsd)) + 1
+    cols, rows, upper_left, G = north_up_grid(
+        extent if extent is not None else output_extent(M_star, width, height, ob), gsd)
     if cols * rows > MAX_OUTPUT_PIXELS or cols > 32000 or rows > 32000:
         return Rectification.failed(
             "output_too_large",
@@ -183,9 +135,6 @@ def rectify_plane(
         )
     if cols < 1 or rows < 1:
         return Rectification.failed("bad_input", "the output extent is empty")
-    upper_left = (xmin + 0.5 * gsd, ymax - 0.5 * gsd)
-    # output pixel (c, r) -> object: (1, X, Y) = G (1, c, r)
-    G = np.array([[1.0, 0.0, 0.0], [upper_left[0], gsd, 0.0], [upper_left[1], 0.0, -gsd]])
     photo_to_output = np.linalg.solve(G, M_star)
     work = img.astype(np.float32) if img.dtype not in (np.uint8, np.uint16, np.float32) else img
     out = cv2.warpPerspective(

@@ -413,7 +413,8 @@ class ExportDialog(QDialog):
     def export_options(self) -> ExportOptions:
         """All choices of the dialog as the pipeline's :class:`~apdesk.export.pipeline.ExportOptions`."""
         return ExportOptions(method=self.method_box.currentData(), frame=self.frame_box.currentData(),
-                             projective_correction=self.correction_check.isChecked(), protected_dirs=installed_resources(),
+                             projective_correction=self.correction_check.isChecked(),
+                             protected_dirs=installed_resources(),
                              **self.options())
 
     def export_inputs(self) -> ExportInputs:
