@@ -1,12 +1,15 @@
 """The normal-case export dialog: choices, verification, preview (anaglyph / side by side), progress and Cancel.
 
 :func:`open_export_dialog` is what the main window calls (File ▸ Export normal case…). The dialog is a child of
-the main window and takes its palette and style, its project and current solution (or solves the project
-itself), computes the verified normal-case pair whenever a choice changes (milliseconds), shows reduced previews
-in a :class:`~apdesk.qt.stereo_view.StereoView` (the same homographies and choices the export uses), and runs the
-export in a worker thread with a cancel flag that the resampler checks between strips. A pair that fails its
-verification (vertical parallax, folding) or a project that is not solved is shown as a message and cannot be
-exported. :meth:`ExportDialog.open_stereo_view` shows the pair larger in a window of its own.
+the main window and takes its palette and style, its project and current solution. It computes nothing itself:
+every choice change asks :func:`apdesk.export.pipeline.plan_export` for the verified normal-case pair (the
+window's solution reused; milliseconds), reduced previews are warped in the thread pool with the pair's own
+homographies into a :class:`~apdesk.qt.stereo_view.StereoView`, and Export first runs the pipeline's guard
+(:func:`~apdesk.export.pipeline.check_output_dir`: the same refusal, word for word, as ``apdesk export``) and
+then :func:`~apdesk.export.pipeline.write_export` in a worker thread with a cancel flag that the resampler checks
+between strips. A pair that fails its verification (vertical parallax — naming the suspicious points —, folding)
+or a project that is not solved is shown as a message and cannot be exported.
+:meth:`ExportDialog.open_stereo_view` shows the pair larger in a window of its own.
 
 The default output folder (:func:`default_output_dir`) is the one last used for the project, else a folder next
 to the project when that is a writable user location (never inside apdesk's bundled demo data), else one under
@@ -685,19 +688,22 @@ class ExportDialog(QDialog):
         super().closeEvent(event)
 
 
-def open_export_dialog(main_window: Any) -> ExportDialog | None:
-    """Open (or raise) the export dialog for ``main_window.project`` with ``main_window.solution``.
+def open_export_dialog(main_window: Any, solution: Any = None) -> ExportDialog | None:
+    """Open (or raise) the export dialog for ``main_window.project`` with ``solution`` (``main_window.solution``).
 
     The dialog is a child of the window (its palette and style), uses its settings to remember the output folder,
-    and follows its re-solves (``main_window.solved``) while it is open.
+    and follows its re-solves (``main_window.solved``) while it is open. The solution is reused as it is (the
+    export solves nothing again); without one the dialog solves the project once.
     """
     project = getattr(main_window, "project", None)
     if project is None:
         QMessageBox.information(main_window, "Export normal case", "Open a project first.")
         return None
+    if solution is None:
+        solution = getattr(main_window, "solution", None)
     dialog = getattr(main_window, "_export_dialog", None)
     if dialog is not None and dialog.project is project:
-        dialog.set_solution(getattr(main_window, "solution", None))
+        dialog.set_solution(solution)
         dialog.show()
         dialog.raise_()
         dialog.activateWindow()
@@ -705,8 +711,7 @@ def open_export_dialog(main_window: Any) -> ExportDialog | None:
     if dialog is not None:
         dialog.close()
         dialog.deleteLater()
-    dialog = ExportDialog(project, getattr(main_window, "solution", None), main_window,
-                          settings=getattr(main_window, "settings", None))
+    dialog = ExportDialog(project, solution, main_window, settings=getattr(main_window, "settings", None))
     solved = getattr(main_window, "solved", None)
     if solved is not None and hasattr(solved, "connect"):
         solved.connect(dialog.set_solution)
