@@ -129,16 +129,9 @@ def string_loaded_imports() -> list[str]:
     return found
 
 
-#: Violations that remain in modules under rework elsewhere; each must still exist (remove it when fixed).
-KNOWN_STRING_LOADED: set[str] = set()
-
-
 def test_no_module_is_loaded_by_name():
     found = string_loaded_imports()
-    unknown = [f for f in found if f.split(":")[0] not in KNOWN_STRING_LOADED]
-    assert not unknown, "modules loaded by name (import them plainly):\n" + "\n".join(unknown)
-    fixed = KNOWN_STRING_LOADED - {f.split(":")[0] for f in found}
-    assert not fixed, f"fixed, take them off KNOWN_STRING_LOADED: {sorted(fixed)}"
+    assert not found, "modules loaded by name (import them plainly):\n" + "\n".join(found)
 
 
 def test_the_rules_cover_every_package():
@@ -195,3 +188,23 @@ def test_qt_free_layers_load_no_qt(what):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          cwd=PACKAGE.parent)
     assert out.stdout.strip() == "", f"Qt loaded by {what}: {out.stdout.strip()}"
+
+
+def test_things_decided_once_have_one_home():
+    """``MIN_POINTS`` and the 1-first / 1-last reordering are defined in the core once; everything else reads them."""
+    homes = {"MIN_POINTS": {"core/correlation.py"}, "one_first": {"core/conventions.py"},
+             "one_last": {"core/conventions.py"}}
+    found: dict[str, set[str]] = {name: set() for name in homes}
+    for path in _sources():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+                names = [node.name]
+            elif isinstance(node, ast.Assign):  # a literal, not an alias of the home's value
+                if not isinstance(node.value, (ast.Name, ast.Attribute)):
+                    names = [t.id for t in node.targets if isinstance(t, ast.Name)]
+            for name in names:
+                if name in found:
+                    found[name].add(path.relative_to(PACKAGE).as_posix())
+    assert found == homes

@@ -179,7 +179,7 @@ def _start_workspace(args: Any) -> int:
         window.setFixedSize(*SCREENSHOT_SIZE)
     if project_path is not None and not window.open_project(project_path, interactive=not screenshot):
         if screenshot:
-            raise WorkspaceStartError(f"could not open {project_path}: {window._message}")
+            raise WorkspaceStartError(f"could not open {project_path}: {window.statusBar().currentMessage()}")
     if project_path is None and not screenshot:
         window.offer_untitled_recovery()
     window.show()
