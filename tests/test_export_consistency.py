@@ -180,3 +180,14 @@ def test_cli_and_dialog_write_identical_files(make_main_window, qtbot, tmp_path,
     assert doc_gui == doc_cli
     for name in ("left_normal.png", "right_normal.png", "anaglyph.png"):
         assert (out_gui / name).read_bytes() == (out_cli / name).read_bytes(), name
+
+
+def test_solve_and_export_give_one_table_of_normal_case_coordinates(capsys, tmp_path):
+    """Real data: the solve's u_N table (items g, i) is the export's, in the frame of the adjusted basic points."""
+    project = _noisy_merton(tmp_path)
+    solved = {row["id"]: row for row in _solve_json(capsys, project)["normal_case"]["points"]}
+    exported = _export_json(capsys, project, tmp_path / "out")["paper_display_table"]["rows"]
+    assert len(exported) == len(solved) > 40
+    for row in exported:
+        np.testing.assert_allclose(row["uN_left"], solved[row["id"]]["uN_left"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(row["uN_right"], solved[row["id"]]["uN_right"], rtol=0, atol=1e-12)

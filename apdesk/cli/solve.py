@@ -728,8 +728,9 @@ def _normal_case_figures(sol, nc) -> _NormalCaseFigures:
     A_right = output_affine_transform(nc.z_N, nc.tau_right)
     index = {pid: k for k, pid in enumerate(sol.ids)}
     ids = [pid for pid in sol.residual_ids if pid in index]
-    uN_left, uN_right, finite = _normal_case_rows(nc, sol.u_left[[index[p] for p in ids]],
-                                                  sol.u_right[[index[p] for p in ids]])
+    rows = [index[p] for p in ids]  # in the frame of the normal case (its basic points lie on the correlation)
+    uN_left, uN_right, finite = _normal_case_rows(nc, nc.affine_in_frame("left", sol.u_left[rows], sol.A_v_left),
+                                                  nc.affine_in_frame("right", sol.u_right[rows], sol.A_v_right))
     table = display_table(A_left, A_right, uN_left[finite], uN_right[finite], offset=DISPLAY_OFFSET,
                           scale=DISPLAY_SCALE)
     return _NormalCaseFigures(A_left, A_right, ids, uN_left, uN_right, finite, table)

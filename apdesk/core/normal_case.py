@@ -177,6 +177,20 @@ class NormalCase:
         u = np.column_stack([np.ones(len(xy)), xy]) @ np.linalg.inv(A_v).T
         return normal_case_coordinates(T, u[:, 1:] / u[:, :1])
 
+    def affine_in_frame(self, side: str, u: np.ndarray, A_v: np.ndarray) -> np.ndarray:
+        """Affine coordinates ``u (N, 2)`` given for the pixel frame ``A_v`` (1.4.1), in this normal case's frame.
+
+        ``A_v⁻¹_N A_v (1, u1, u2)``: the measured basic points' coordinates carried into those of the basic
+        points moved onto the correlation (:func:`normal_case_of_pair`), the frame ``T`` acts on. Unchanged when
+        this normal case has no pixel frame of its own.
+        """
+        own = self.A_v_left if side == "left" else self.A_v_right
+        u = np.asarray(u, dtype=float).reshape(-1, 2)
+        if own is None:
+            return u
+        q = np.column_stack([np.ones(len(u)), u]) @ (np.linalg.solve(own, np.asarray(A_v, dtype=float))).T
+        return q[:, 1:] / q[:, :1]
+
     @property
     def Z_N(self) -> np.ndarray | None:
         """The normal-case correlation matrix (3.2.1)."""
