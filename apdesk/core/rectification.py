@@ -73,6 +73,8 @@ MAX_WEIGHT_RATIO = 8.0
 MAX_CANVAS_FACTOR = 4.0
 #: Candidates of θ in the coarse search of the projective correction (over [-π/2, π/2)).
 CORRECTION_STEPS = 720
+#: Golden-section steps refining θ inside ±1 coarse step: the bracket shrinks to 2·(π/720)·0.618^24 ≈ 1e-7 rad.
+GOLDEN_STEPS = 24
 
 Size = tuple[int, int]
 
@@ -226,7 +228,7 @@ def choose_projective_correction(Gs: Sequence[np.ndarray], sizes: Sequence[Size]
     golden = (math.sqrt(5) - 1) / 2
     a, b = hi - golden * (hi - lo), lo + golden * (hi - lo)
     fa, fb = cost(a), cost(b)
-    for _ in range(40):
+    for _ in range(GOLDEN_STEPS):
         if fa <= fb:
             hi, b, fb = b, a, fa
             a = hi - golden * (hi - lo)
