@@ -151,6 +151,12 @@ def test_cli_refuses_with_exit_2_and_gives_the_correlation_labelled(tmp_path, ca
 
 def test_cli_flag_orients_anyway(tmp_path, capsys):
     csv = _csv(tmp_path, basis_scene(0))
+    assert main(["solve", "--points", csv, "--json"]) == 2
+    refused = json.loads(capsys.readouterr().out)["correlation"]
     assert main(["solve", "--points", csv, "--allow-coplanar-basis", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["ok"] is True and any("not meaningful" in w for w in out["warnings"])
+    # the normal case given with the refusal is the one of the pair (it needs no G3 off the plane)
+    assert refused["F"] == out["F"] and refused["Z"] == out["Z"]
+    for key in ("z_N", "tau_left", "tau_right", "T_left", "T_right"):
+        assert refused["normal_case"][key] == out["normal_case"][key], key

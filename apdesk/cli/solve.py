@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from apdesk.cli._common import EXIT_BAD_INPUT, EXIT_OK, CliError, fail, print_json
+from apdesk.project.model import BASIC_ROLES
 
 DESCRIPTION = """\
 Solve a stereo pair measured in pixels (Brandstaetter 1996): the projective correlation Z of
@@ -144,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         source, points, solution = _solve(args)
         if not solution and solution.Z is not None and solution.error_stage in REFUSED_STAGES:
-            return _refused(solution, str(source), as_json, getattr(args, "method", "3.3"))
+            return _refused(solution, points, str(source), as_json, args.method)
         if not solution:
             return fail(solution.error_code, solution.error_message, as_json)
         check = misclick_check_of_points(points, solution)  # the points table's rule and inputs
@@ -170,7 +171,7 @@ REFUSAL_NOTE = ("the relative orientation and the model are refused (see error);
                 "the epipolar residuals and the normal case 3.3 (from Z alone) hold")
 
 
-def _refused(sol, source: str, as_json: bool, method: str) -> int:
+def _refused(sol, points, source: str, as_json: bool, method: str | None) -> int:
     """Exit 2 for a refused orientation, giving what stands without it, labelled (``correlation`` in JSON).
 
     A G3 in the plane of G0, G1, G2 (``g3_in_basic_plane``, :func:`apdesk.core.critical.g3_within_noise`)
@@ -178,9 +179,13 @@ def _refused(sol, source: str, as_json: bool, method: str) -> int:
     lines and a normal-case pair. Text: the error line on stderr, items b and c and the normal case on
     stdout under a REFUSED heading.
     """
-    from apdesk.core.normal_case import normal_case_direct
+    from apdesk.core.normal_case import normal_case_of_pair
 
-    nc = normal_case_direct(sol.Z) if method != "3.2" else None  # 3.2 needs the refused orientation
+    nc = None  # 3.2 needs the refused orientation; 3.3 is the one the export builds (normal_case_of_pair)
+    if method != "3.2":
+        basic = {p.role: p for p in points if p.role}
+        nc = normal_case_of_pair(sol.F, [basic[r].left for r in BASIC_ROLES], [basic[r].right for r in BASIC_ROLES],
+                                 "3.3")
     if as_json:
         print_json({"ok": False, "error": {"code": sol.error_code, "message": sol.error_message,
                                            "stage": sol.error_stage},
@@ -416,7 +421,8 @@ def format_refused_report(sol, source: str, nc=None, ascii_only: bool = False) -
     """The report of a solve whose relative orientation was refused: what holds without it, labelled.
 
     Items b and c (the correlation, the epipoles, the residuals) and, when given, the normal
-    case 3.3 built from ``Z`` alone (``nc``), under a REFUSED heading naming the code and the reason.
+    case 3.3 of the pair (``nc``, :func:`apdesk.core.normal_case.normal_case_of_pair`: it needs
+    only ``F`` and the basic points), under a REFUSED heading naming the code and the reason.
     """
     lines: list = []
     add = lines.append
@@ -437,7 +443,7 @@ def format_refused_report(sol, source: str, nc=None, ascii_only: bool = False) -
     if nc is None or not nc:
         add(f"Normal case: none \u2014 {getattr(nc, 'error_message', '') or 'method 3.2 needs the relative orientation'}")
     else:
-        add("Normal case by the direct method (section 3.3), from Z alone")
+        add("Normal case by the direct method (section 3.3), from the correlation alone (as the export builds it)")
         add(f"  z_N = {_num(nc.z_N, 8)}   (3.3.5)")
         add(_tau_text(nc))
         lines += _matrices_side_by_side([(f"T{PRIME} =", nc.T_left), (f"T{DPRIME} =", nc.T_right)])
