@@ -200,7 +200,7 @@ def test_opening_and_dropping_photographs_are_undo_steps(qtbot, window, monkeypa
 
 
 def test_scanner_resolution_from_the_menu_shows_mm_under_the_cursor(qtbot, window, monkeypatch):
-    from apdesk.qt.main_window import scanner_resolution_from_text
+    from apdesk.qt.scanner import scanner_resolution_from_text
 
     assert scanner_resolution_from_text(" 12,5 µm ") == ("pixel_size_um", 12.5)
     assert scanner_resolution_from_text("2400 DPI") == ("scan_dpi", 2400.0)

@@ -9,7 +9,8 @@ of :mod:`apdesk.commands.points`. Its parts, each one concern:
 * :mod:`apdesk.qt.window_files` — new / open / save, photographs, CSV, drops, recovery;
 * :mod:`apdesk.qt.solve_runner` — re-solve on every edit (GUI thread or worker) into the workspace;
 * :mod:`apdesk.qt.pane_overlays` — markers and epipolar lines, updated narrowly from the workspace;
-* :mod:`apdesk.qt.banner` — the guiding banner.
+* :mod:`apdesk.qt.banner` — the guiding banner;
+* :mod:`apdesk.qt.scanner` — the scanner resolution (coordinates in mm in the status bar).
 
 This module keeps the layout (panes, docks, status bar) and the measuring interaction.
 
@@ -36,7 +37,6 @@ from PySide6.QtGui import QFont, QUndoStack
 from PySide6.QtWidgets import (QDockWidget, QInputDialog, QLabel, QMainWindow, QProgressBar, QSplitter,
                                QToolButton, QVBoxLayout, QWidget)
 
-from apdesk.commands.document import SetSettingCommand
 from apdesk.commands.points import (AddPointCommand, MovePointCommand, RemovePointCommand, RenamePointCommand,
                                     SetCheckCommand, new_drag_id, push_edit)
 from apdesk.project.model import SIDES, Project
@@ -49,53 +49,18 @@ from apdesk.qt.points_table import PointsTableView
 from apdesk.qt.recovery import Autosaver
 from apdesk.qt.refine_ui import RefinePanel, RefineSettings, refine_partner
 from apdesk.qt.results_panel import ResultsPanel
+from apdesk.qt.scanner import SCANNER_KEYS, ScannerResolution
 from apdesk.qt.solve_runner import SolveRunner
 from apdesk.qt.undo_view import UndoHistoryDock
 from apdesk.qt.window_actions import build_actions, build_menus_and_toolbar
 from apdesk.qt.window_files import FileHandling
 
-__all__ = ["MainWindow", "PendingPair", "measured_xy", "scanner_resolution_from_text", "format_scalar"]
+__all__ = ["MainWindow", "PendingPair", "measured_xy"]
 
 #: Measured positions are kept to 1/1000 px (no float noise such as 17.060000000000002 in files).
 MEASURED_DECIMALS = 3
-#: Project settings of the scanner resolution (display only: coordinates in mm).
-SCANNER_KEYS = ("pixel_size_um", "scan_dpi")
 #: The Fine-tune dock's settings (undo steps, apdesk.qt.refine_ui); the solve does not use them.
 REFINE_KEYS = ("refine_by_correlation", "refine_parameters")
-
-
-def format_scalar(value: float) -> str:
-    """A setting value without trailing zeros (``12.5``, ``2400``)."""
-    return f"{float(value):.6g}"
-
-
-def scanner_resolution_from_text(text: str) -> tuple[str, float] | None:
-    """Parse the scanner resolution typed by the operator.
-
-    ``"12.5"``, ``"12.5 µm"``, ``"12.5 um"`` → ``("pixel_size_um", 12.5)``;
-    ``"2400 dpi"`` → ``("scan_dpi", 2400.0)``; ``""`` → ``None`` (no resolution).
-
-    Raises
-    ------
-    ValueError
-        With a message naming the problem (not a number, not positive, unknown unit).
-    """
-    t = text.strip().lower().replace(",", ".")
-    if not t:
-        return None
-    key = "pixel_size_um"
-    for unit, unit_key in (("dpi", "scan_dpi"), ("µm", "pixel_size_um"), ("um", "pixel_size_um"),
-                           ("μm", "pixel_size_um")):
-        if t.endswith(unit):
-            t, key = t[: -len(unit)].strip(), unit_key
-            break
-    try:
-        value = float(t)
-    except ValueError:
-        raise ValueError(f"{text.strip()!r} is not a number of µm or dpi") from None
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{text.strip()!r}: the resolution must be a positive number")
-    return key, value
 
 
 def measured_xy(x: float, y: float) -> tuple[float, float]:
@@ -108,7 +73,7 @@ def measured_xy(x: float, y: float) -> tuple[float, float]:
     return round(float(x), MEASURED_DECIMALS), round(float(y), MEASURED_DECIMALS)
 
 
-class MainWindow(FileHandling, QMainWindow):
+class MainWindow(FileHandling, ScannerResolution, QMainWindow):
     """The apdesk main window.
 
     Parameters
@@ -326,7 +291,7 @@ class MainWindow(FileHandling, QMainWindow):
             self.load_side(side)
         self.resolve()
         self.refine_label.setText("")
-        self._update_scanner_label()
+        self.update_scanner_label()
         self._update_title()
 
     def _replace_refine_panel(self) -> None:
@@ -396,7 +361,7 @@ class MainWindow(FileHandling, QMainWindow):
         if key in REFINE_KEYS:
             return  # undo steps (the undo stack tracks modified); the solve does not use them
         if key in SCANNER_KEYS:  # an undo step, display only: the solve does not depend on it
-            self._update_scanner_label()
+            self.update_scanner_label()
             return
         self.mark_dirty()  # other settings are not undo steps (yet)
         self.resolve()
@@ -505,60 +470,6 @@ class MainWindow(FileHandling, QMainWindow):
         if hit is not None and hit in self.project and self.project.point(hit).xy(side) is not None:
             x, y = self.project.point(hit).xy(side)
         self.panes[other_side(side)].set_hover_line(self.epipolar_line(side, (x, y)))
-
-    def pixel_size_mm(self) -> float | None:
-        """The scanner's pixel size in mm from the project settings, ``None`` when not set."""
-        um = self.project.settings.get("pixel_size_um")
-        dpi = self.project.settings.get("scan_dpi")
-        if isinstance(um, (int, float)) and math.isfinite(um) and um > 0:
-            return float(um) / 1000.0
-        if isinstance(dpi, (int, float)) and math.isfinite(dpi) and dpi > 0:
-            return 25.4 / float(dpi)
-        return None
-
-    def _update_scanner_label(self) -> None:
-        um = self.project.settings.get("pixel_size_um")
-        dpi = self.project.settings.get("scan_dpi")
-        if self.pixel_size_mm() is None:
-            self.scanner_label.setText("")
-        elif isinstance(um, (int, float)) and um > 0:
-            self.scanner_label.setText(f"scan {format_scalar(um)} µm/px")
-        else:
-            self.scanner_label.setText(f"scan {format_scalar(dpi)} dpi")
-
-    def scanner_resolution_dialog(self) -> None:
-        """Ask for the pixel size (µm) or the scan resolution (dpi); one undo step."""
-        current = ""
-        if isinstance(self.project.settings.get("pixel_size_um"), (int, float)):
-            current = f"{format_scalar(self.project.settings['pixel_size_um'])} µm"
-        elif isinstance(self.project.settings.get("scan_dpi"), (int, float)):
-            current = f"{format_scalar(self.project.settings['scan_dpi'])} dpi"
-        text, ok = QInputDialog.getText(
-            self, "Scanner resolution",
-            "Pixel size in µm (e.g. 12.5) or scan resolution in dpi (e.g. 2400 dpi).\n"
-            "Empty: none. Only the display uses it (coordinates in mm); the solve works in pixels.",
-            text=current)
-        if ok:
-            self.set_scanner_resolution(text)
-
-    def set_scanner_resolution(self, text: str) -> bool:
-        """Set the scanner resolution from ``"12.5 µm"`` / ``"2400 dpi"`` / ``""`` (undoable)."""
-        try:
-            parsed = scanner_resolution_from_text(text)
-        except ValueError as exc:
-            self.show_message(f"Scanner resolution not changed: {exc}")
-            return False
-        values = dict.fromkeys(SCANNER_KEYS)
-        if parsed is not None:
-            values[parsed[0]] = parsed[1]
-        if all(self.project.settings.get(k) == v for k, v in values.items()):
-            return True
-        self.undo_stack.beginMacro("Scanner resolution: " + (text.strip() or "none"))
-        for key, value in values.items():
-            if self.project.settings.get(key) != value:
-                self.undo_stack.push(SetSettingCommand(self.project, key, value))
-        self.undo_stack.endMacro()
-        return True
 
     def _show_coordinates(self, side: str, x: float, y: float) -> None:
         text = f"{side.capitalize():>5}  x {x:10.2f}  y {y:10.2f} px"
