@@ -531,3 +531,17 @@ def test_files_of_an_export_on_another_host_are_never_touched(pair, refs, tmp_pa
     assert proc.returncode == 2 and obj["error"]["code"] == "busy_output", proc.stdout
     assert "another-host.invalid" in obj["error"]["message"]
     assert visible(out) == refs["A"] and len(hidden(out)) == 3
+
+
+@pytest.mark.parametrize("sig, at", [(signal.SIGTERM, "rename right_normal.png"), (signal.SIGINT, "hide normal_case.json"),
+                                     (signal.SIGTERM, "wrote anaglyph.png")])
+def test_sigterm_or_ctrl_c_inside_the_commit_undoes_it(pair, refs, tmp_path, sig, at):
+    """An interrupt the process can handle (not kill -9) undoes the commit itself: the old set, no hidden file."""
+    out = tmp_path / "out"
+    assert run_export(export_args(pair, out, "A")).returncode == 0
+    exporter = Exporter(export_args(pair, out, "B"), delay=0.05)
+    assert exporter.wait_for_step(label=at)
+    exporter.proc.send_signal(sig)
+    rc, stdout, err = exporter.finish()
+    assert rc == 130 and json.loads(stdout)["error"]["code"] == "interrupted", (rc, stdout, err)
+    assert visible(out) == refs["A"] and hidden(out) == []

@@ -821,7 +821,7 @@ def _replace_quietly(src: Path, dst: Path) -> None:
 
 def _write_bytes_durably(path: Path, data: Any) -> None:
     """Write a new file with ``data`` (bytes or a contiguous buffer) and fsync it."""
-    with open(path, "xb") as fh:
+    with open(path, "wb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
@@ -832,7 +832,7 @@ def _encode_tiff(path: Path, image: np.ndarray) -> None:
     import tifffile
 
     colour = image.ndim == 3 and image.shape[2] == 3
-    with open(path, "xb") as fh:
+    with open(path, "wb") as fh:
         try:
             tifffile.imwrite(fh, np.ascontiguousarray(image), photometric="rgb" if colour else "minisblack",
                              compression="zlib", compressionargs={"level": 1})
