@@ -379,9 +379,10 @@ def test_commits_into_one_folder_take_turns(pair, refs, tmp_path):
     first = Exporter(export_args(pair, out, "B"), delay=0.01)
     assert first.wait_for_step(label="rename right_normal.png")
     first.proc.send_signal(signal.SIGSTOP)
-    second = Exporter(export_args(pair, out, "A"), delay=None)
+    second = Exporter(export_args(pair, out, "A"), delay=0.001)
     try:
-        time.sleep(2.0)
+        assert second.wait_for_step(label=f"wrote {writer.NORMAL_CASE_JSON}")  # all written, about to commit
+        time.sleep(1.0)
         assert second.proc.poll() is None  # waiting for the folder, not mixing its files into the commit
     finally:
         first.proc.send_signal(signal.SIGCONT)
