@@ -145,3 +145,31 @@ def test_every_error_of_the_project_shares_the_base_class():
     # a cancel is not an error
     assert issubclass(ExportCancelled, Cancelled) and not issubclass(ExportCancelled, ApdeskError)
     assert ImageError("x", "m", line=3).as_dict() == {"code": "x", "message": "m"}
+
+
+def test_a_cancel_escaping_a_command_is_an_interruption_not_an_error(monkeypatch, capsys):
+    import apdesk.cli.rectify as rectify
+    from apdesk.cli import main
+    from apdesk.export.resample import ExportCancelled
+
+    def cancelled(args):
+        raise ExportCancelled("export cancelled")
+
+    monkeypatch.setattr(rectify, "run", cancelled)
+    assert main([*RECTIFY, "--json"]) == 130
+    assert json.loads(capsys.readouterr().out)["error"]["code"] == "cancelled"
+    assert main(RECTIFY) == 130
+    assert capsys.readouterr().err == "apdesk rectify: cancelled\n"
+
+
+def test_where_the_log_goes(monkeypatch, tmp_path):
+    from apdesk.cli._common import log_directory
+
+    monkeypatch.delenv("APDESK_LOG_DIR", raising=False)
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    if sys.platform.startswith("linux"):
+        assert log_directory() == tmp_path / "state" / "apdesk"
+        monkeypatch.setenv("XDG_STATE_HOME", "relative/dir")  # not absolute: ignored, as the XDG spec says
+        assert log_directory() == Path.home() / ".local" / "state" / "apdesk"
+    monkeypatch.setenv("APDESK_LOG_DIR", str(tmp_path / "logs"))
+    assert log_directory() == tmp_path / "logs"
