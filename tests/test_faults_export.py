@@ -546,3 +546,20 @@ def test_sigterm_or_ctrl_c_inside_the_commit_undoes_it(pair, refs, tmp_path, sig
     rc, stdout, err = exporter.finish()
     assert rc == 130 and json.loads(stdout)["error"]["code"] == "interrupted", (rc, stdout, err)
     assert visible(out) == refs["A"] and hidden(out) == []
+
+
+def test_a_file_put_in_place_after_the_kill_is_never_overwritten_by_the_recovery(pair, refs, tmp_path):
+    """Killed mid-commit; before the next run someone replaces one of the visible files: the recovery keeps that
+    file and, since the new set is no longer whole, puts the old files back around it."""
+    out = tmp_path / "out"
+    assert run_export(export_args(pair, out, "A")).returncode == 0
+    exporter = Exporter(export_args(pair, out, "B"))
+    assert exporter.wait_for_step(label="rename anaglyph.png")
+    exporter.kill()
+    assert visible(out)["left_normal.png"] == refs["B"]["left_normal.png"]  # already renamed in
+    (out / "right_normal.png").unlink()
+    (out / "right_normal.png").write_bytes(b"the user's own file")
+    report = writer.recover_output_directory(out)
+    assert report.restored and hidden(out) == []
+    expected = dict(refs["A"], **{"right_normal.png": b"the user's own file"})
+    assert visible(out) == expected

@@ -360,8 +360,9 @@ def _replay_journal(directory: Path, doc: dict[str, Any]) -> str:
 
     The new set is completed when the journal's decision is ``commit`` and every new file is still found by its
     identity, at its temporary or its final name; otherwise every old file found at its backup name goes back
-    to its final name and every new file is removed. The journal is removed last, so that a kill during the
-    replay leaves it for the next replay.
+    to its final name and every new file is removed. A final name that holds neither the old nor the new file
+    (put there by someone after the kill) is left as it is. The journal is removed last, so that a kill during
+    the replay leaves it for the next replay.
     """
     entries = doc["entries"]
     where_new, where_old = [], []
@@ -375,6 +376,9 @@ def _replay_journal(directory: Path, doc: dict[str, Any]) -> str:
     forward = doc.get("decision") == "commit" and all(w is not None for w in where_new)
     for entry, new_at, old_at in zip(entries, where_new, where_old):
         final, partial, backup = (directory / entry[k] for k in ("name", "partial", "backup"))
+        now = _identity(final)
+        if now is not None and now != entry.get("new") and now != entry.get("old"):
+            continue  # someone put another file there since: theirs, never replaced
         if forward:
             if new_at == partial:
                 os.replace(partial, final)
