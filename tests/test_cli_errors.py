@@ -8,42 +8,22 @@ shipped code would show.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
 
 from apdesk.errors import ApdeskError, Cancelled
 
-REPO = Path(__file__).resolve().parents[1]
-
-
-def _environment(**extra: str) -> dict[str, str]:
-    env = dict(os.environ)
-    env.pop("APDESK_LOG_DIR", None)
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    env.update(extra)
-    return env
+sys.path.insert(0, str(Path(__file__).parent))
+from planted_bug import environment as _environment  # noqa: E402
+from planted_bug import run_with_planted_bug  # noqa: E402
 
 
 def _run_with_planted_bug(argv: list[str], env: dict[str, str], where: Path) -> subprocess.CompletedProcess:
     """``apdesk ARGV`` in a subprocess whose control-point reader raises ZeroDivisionError (a bug, not bad input)."""
-    script = where / "apdesk_with_a_bug.py"
-    script.write_text(textwrap.dedent(f"""
-        import sys
-        import apdesk.io.control_csv as control_csv
-
-        def read_control_csv(*args, **kwargs):
-            return 1 / 0  # the planted bug
-
-        control_csv.read_control_csv = read_control_csv
-        from apdesk.cli import main
-        sys.exit(main({argv!r}))
-    """))
-    return subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
+    return run_with_planted_bug(argv, env, where, "apdesk.io.control_csv", "read_control_csv")
 
 
 RESECT = ["resect", "--points", "control.csv", "--focal", "152", "--pixel-size", "0.012", "--principal-point", "10,10"]

@@ -30,6 +30,8 @@ from apdesk.cli import main
 
 sys.path.insert(0, str(Path(__file__).parent))
 import render_scene as rs  # noqa: E402
+from planted_bug import environment as planted_bug_environment  # noqa: E402
+from planted_bug import run_with_planted_bug  # noqa: E402
 
 # -----------------------------------------------------------------------------------------
 # helpers
@@ -598,17 +600,40 @@ def test_export_interrupted_by_the_user_removes_unfinished_files(pair_dir, tmp_p
     assert signal.getsignal(signal.SIGTERM) is before
 
 
-def test_export_unexpected_error_is_reported_not_raised(pair_dir, tmp_path, capsys, monkeypatch):
-    import apdesk.export.resample as resample
+def _export_with_a_planted_bug(pair_dir: Path, out: Path, tmp_path: Path, function: str) -> tuple[dict, Path]:
+    """``apdesk export --json`` in a real subprocess whose ``apdesk.export.writer.FUNCTION`` raises (a bug)."""
+    state = tmp_path / "state"
+    proc = run_with_planted_bug(_export_args(pair_dir, out), planted_bug_environment(XDG_STATE_HOME=str(state)),
+                                tmp_path, "apdesk.export.writer", function,
+                                'raise RuntimeError("resampler exploded (injected)")')
+    assert proc.returncode == 3, (proc.returncode, proc.stdout, proc.stderr)
+    assert proc.stderr == ""
+    obj = strict_json(proc.stdout)
+    assert obj["ok"] is False and obj["error"]["code"] == "internal_error", obj
+    assert "Traceback" not in obj["error"]["message"] and "RuntimeError" in obj["error"]["message"]
+    log = Path(obj["error"]["log"])
+    assert log.parent == state / "apdesk"
+    return obj, log
 
-    def broken(*args, **kwargs):
-        raise RuntimeError("resampler exploded (injected)")
 
-    monkeypatch.setattr(resample, "warp_to_normal_case", broken)
-    monkeypatch.setattr("apdesk.export.writer.warp_to_normal_case", broken)
+def test_export_unexpected_error_is_reported_as_a_bug_with_a_log(pair_dir, tmp_path):
+    """A bug inside the export is exit 3 with a log holding the traceback, not "bad input"; nothing is left."""
     out = tmp_path / "out"
-    expect_error(*in_process(capsys, *_export_args(pair_dir, out))[:2], "internal_error", "exploded")
+    _, log = _export_with_a_planted_bug(pair_dir, out, tmp_path, "warp_to_normal_case")
+    text = log.read_text()
+    assert "Traceback" in text and "resampler exploded (injected)" in text and "warp_to_normal_case" in text
     assert list(out.iterdir()) == []
+
+
+def test_export_bug_after_the_images_keeps_the_old_export(pair_dir, tmp_path, capsys):
+    """Both new images are already written (under temporary names) when the bug hits: they go, the old set stays."""
+    out = tmp_path / "out"
+    assert in_process(capsys, *_export_args(pair_dir, out))[0] == 0
+    before = _listing(out)
+    _, log = _export_with_a_planted_bug(pair_dir, out, tmp_path, "anaglyph")
+    assert "anaglyph" in log.read_text()
+    assert _listing(out) == before
+    assert sorted(p.name for p in out.iterdir()) == sorted(before)  # no .partial / .previous / lock files
 
 
 def test_export_commit_failure_rolls_back_to_the_old_export(pair_dir, tmp_path, capsys, monkeypatch):

@@ -14,7 +14,8 @@ photographs, the point CSV, the project file), whatever its name, or into apdesk
 ``--homographies-only`` writes only the JSON and reads nothing of the images but their sizes. Exit 2 with a
 one-line message (or a JSON error object with ``--json``) on bad input or when the normal case fails its
 verification; a refusal for large residuals names the points the mis-click check flags. ``--method`` defaults
-to the project's ``normal_case_method`` setting (else 3.3), as in ``apdesk solve``.
+to the project's ``normal_case_method`` setting (else 3.3), as in ``apdesk solve``. A bug inside the export
+is exit 3 with one line naming the log (:func:`apdesk.cli.main`); its unfinished files are removed all the same.
 """
 
 from __future__ import annotations
@@ -138,8 +139,6 @@ def _run(args: argparse.Namespace) -> int:
         return fail("out_of_memory", "not enough memory to resample these images", args.json)
     except OSError as exc:
         return fail("io_error", f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}".lstrip(": "), args.json)
-    except Exception as exc:  # never a traceback to the user (unfinished files are already removed)
-        return fail("internal_error", f"unexpected error: {type(exc).__name__}: {exc}", args.json)
     vp = pair.vertical_parallax_px
     if args.json:
         print_json({"ok": True, "out": str(out_dir), "files": [p.name for p in written],
