@@ -6,6 +6,8 @@ Figures printed:
   right pane that completes a pair begun in the left pane) to the moment the new point is
   in the project, the re-solve has arrived and both panes have repainted (p50 / max over
   ``--clicks`` pairs), for projects of 24, 1,000 and 5,000 points;
+* hover — after the clicks, mouse moves over the left pane to the repainted epipolar line in
+  the right pane (the hover benchmark's timer), with that many markers in the panes;
 * opening — ``MainWindow.open_project`` of a saved project with ``--open`` points (default
   20,000): until both panes show its points, and until it is solved and checked for mis-clicks
   (issue 9's target: < 5 s).
@@ -16,7 +18,7 @@ decides), ``viewport().repaint()``.
 
 Run::
 
-    QT_QPA_PLATFORM=offscreen python bench/bench_gui_click.py [--sizes 24 1000 5000] [--clicks 6] [--open 20000]
+    QT_QPA_PLATFORM=offscreen python bench/bench_gui_click.py [--sizes 24 1000 5000] [--clicks 6] [--moves 60] [--open 20000]
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
 
-from bench_gui_hover import scene_points  # noqa: E402 - the seeded scene of the hover benchmark
+from bench_gui_hover import hover_latencies, scene_points  # noqa: E402 - the hover benchmark's scene and timer
 
 WIDTH, HEIGHT = 4000, 3000
 
@@ -65,8 +67,9 @@ def _settle(window) -> None:
         pane.view.viewport().repaint()
 
 
-def click_latencies(window, n_points: int, clicks: int) -> np.ndarray:
-    """Seconds from the completing click's press to the solved, repainted window, per pair."""
+def click_latencies(window, n_points: int, clicks: int, hover_moves: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds from the completing click's press to the solved, repainted window, per pair; then
+    milliseconds of ``hover_moves`` mouse moves (to the repainted epipolar line in the other pane)."""
     from apdesk.project.model import Project
 
     points = scene_points(n_points + clicks, WIDTH, HEIGHT)
@@ -88,7 +91,8 @@ def click_latencies(window, n_points: int, clicks: int) -> np.ndarray:
         _settle(window)
         times.append(time.perf_counter() - t0)
         assert len(window.project) == before + 1, "the click did not complete a pair"
-    return np.array(times)
+    hover = hover_latencies(window, hover_moves) if hover_moves else np.zeros(0)
+    return np.array(times), hover
 
 
 def open_seconds(window, n_points: int) -> tuple[float, float, float]:
@@ -126,6 +130,7 @@ def main() -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[24, 1000, 5000], help="points before the click")
     parser.add_argument("--clicks", type=int, default=6, help="pairs completed per size")
     parser.add_argument("--open", type=int, default=20000, help="points of the opened project (0: skip)")
+    parser.add_argument("--moves", type=int, default=60, help="mouse moves timed per size after the clicks (0: skip)")
     args = parser.parse_args()
 
     from PySide6.QtTest import QTest
@@ -142,8 +147,11 @@ def main() -> int:
           f"QPA {os.environ.get('QT_QPA_PLATFORM')}")
     print("click completing a pair -> point added, re-solved, both panes repainted")
     for n in args.sizes:
-        t = click_latencies(window, n, args.clicks)
+        t, hover = click_latencies(window, n, args.clicks, args.moves)
         print(f"  {n:>6} points   p50 {np.median(t) * 1e3:9.1f} ms   max {t.max() * 1e3:9.1f} ms   (n={len(t)})")
+        if len(hover):
+            print(f"  {n:>6} points   hover: p50 {np.median(hover):6.1f} ms   p95 {np.percentile(hover, 95):6.1f} ms"
+                  f"   (n={len(hover)})")
     if args.open:
         shown, solved, reading = open_seconds(window, args.open)
         print(f"open a {args.open}-point project: points drawn after {shown:.2f} s, solved and checked after "
