@@ -232,8 +232,8 @@ class FileHandling:
             self.show_message(f"Exported {len(self.project)} points to {Path(path).name}")
 
     def open_export_dialog(self) -> None:
-        """File ▸ Export normal case: the dialog reads this window's workspace (project and solution)."""
-        open_export_dialog(self)
+        """File ▸ Export normal case: the workspace's project and its solution (the export solves nothing again)."""
+        open_export_dialog(self, self.workspace.solution)
 
     def open_single_photo(self) -> None:
         """Tools ▸ Single photograph: the tool reads this window's workspace."""
