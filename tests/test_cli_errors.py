@@ -98,12 +98,47 @@ def test_any_apdesk_error_escaping_a_command_is_bad_input(monkeypatch, capsys):
     assert capsys.readouterr().err == "apdesk: error: point 'p1' exists\n"
 
 
-def test_a_broken_subcommand_module_fails_loudly():
-    """A subcommand that cannot be imported is an import error at start-up, not a silently missing command."""
-    script = "import sys\nsys.modules['apdesk.cli.rectify'] = None\nimport apdesk.cli\n"
+def test_a_broken_subcommand_module_fails_loudly(tmp_path):
+    """A subcommand whose module cannot be imported is a bug when it is run: exit 3, the log names the module."""
+    state = tmp_path / "state"
+    script = ("import sys\nsys.modules['apdesk.cli.rectify'] = None\nfrom apdesk.cli import main\n"
+              f"sys.exit(main({[*RECTIFY, '--json']!r}))\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          env=_environment(XDG_STATE_HOME=str(state)), timeout=120)
+    assert proc.returncode == 3, (proc.stdout, proc.stderr)
+    obj = json.loads(proc.stdout)
+    assert obj["error"]["code"] == "internal_error" and "ModuleNotFoundError" in obj["error"]["message"]
+    assert "apdesk.cli.rectify" in Path(obj["error"]["log"]).read_text()
+    # and asking for every subcommand (as the layering test does) fails at once, naming it
+    script = "import sys\nsys.modules['apdesk.cli.rectify'] = None\nimport apdesk.cli\napdesk.cli._subcommand_parser()\n"
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=_environment(),
                           timeout=120)
     assert proc.returncode != 0 and "apdesk.cli.rectify" in proc.stderr
+
+
+@pytest.mark.parametrize("command", ["solve", "export", "resect", "rectify"])
+def test_a_subcommand_imports_only_its_own_module(command):
+    """Start-up pays for the subcommand being run: the other subcommands' modules are never imported."""
+    others = sorted({"solve", "export", "resect", "rectify"} - {command})
+    script = ("import sys\nfrom apdesk.cli import main\n"
+              "try:\n"
+              f"    main([{command!r}, '--help'])\n"
+              "except SystemExit:\n"
+              "    pass\n"
+              f"print(sorted(m for m in {['apdesk.cli.' + o for o in others]!r} if m in sys.modules))\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=_environment(),
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert f"usage: apdesk {command}" in proc.stdout
+    assert proc.stdout.splitlines()[-1] == "[]"
+
+
+def test_help_still_lists_every_subcommand():
+    proc = subprocess.run([sys.executable, "-m", "apdesk", "--help"], capture_output=True, text=True,
+                          env=_environment(), timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    for command in ("solve", "export", "resect", "rectify"):
+        assert command in proc.stdout
 
 
 def test_every_error_of_the_project_shares_the_base_class():

@@ -2,7 +2,8 @@
 
 ``apdesk [PROJECT] [--demo] [--screenshot PNG] [--select ID]`` opens the workspace;
 ``apdesk solve|export|resect|rectify ...`` run headless. Each subcommand lives in
-``apdesk/cli/<name>.py`` and provides ``register(subparsers)`` and ``run(args) -> int``.
+``apdesk/cli/<name>.py`` and provides ``register(subparsers)`` and ``run(args) -> int``; a run imports only
+the module of its own subcommand (``apdesk --help`` names them all without importing any).
 
 Exit codes (see :mod:`apdesk.cli._common`): 0 success; 2 bad input — every
 :class:`apdesk.errors.ApdeskError`, one line on stderr or, with ``--json``, one
@@ -16,13 +17,42 @@ from __future__ import annotations
 import argparse
 import sys
 
+from types import ModuleType
+from typing import Callable, Iterable
+
 from apdesk import __version__
-from apdesk.cli import export, rectify, resect, solve
 from apdesk.cli._common import fail, report_internal_error
 from apdesk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, ApdeskError, Cancelled
 
-#: The headless subcommands, in the order ``--help`` lists them.
-SUBCOMMAND_MODULES = {"solve": solve, "export": export, "resect": resect, "rectify": rectify}
+
+# One loader per subcommand: a run imports only the module of the subcommand it runs (start-up time), plainly.
+def _solve() -> ModuleType:
+    from apdesk.cli import solve
+
+    return solve
+
+
+def _export() -> ModuleType:
+    from apdesk.cli import export
+
+    return export
+
+
+def _resect() -> ModuleType:
+    from apdesk.cli import resect
+
+    return resect
+
+
+def _rectify() -> ModuleType:
+    from apdesk.cli import rectify
+
+    return rectify
+
+
+#: The headless subcommands, in the order ``--help`` lists them, each with the loader of its module.
+SUBCOMMAND_MODULES: dict[str, Callable[[], ModuleType]] = {
+    "solve": _solve, "export": _export, "resect": _resect, "rectify": _rectify}
 SUBCOMMANDS = tuple(SUBCOMMAND_MODULES)
 
 
@@ -44,12 +74,13 @@ class _Parser(argparse.ArgumentParser):
         raise ArgumentError(self, message)
 
 
-def _subcommand_parser() -> argparse.ArgumentParser:
+def _subcommand_parser(commands: Iterable[str] = SUBCOMMANDS) -> argparse.ArgumentParser:
+    """The parser of the headless ``commands`` (default all); only their modules are imported."""
     parser = _Parser(prog="apdesk", description="Algebro-projective photogrammetry workspace")
     parser.add_argument("--version", action="version", version=f"apdesk {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in SUBCOMMAND_MODULES.values():
-        module.register(sub)
+    for name in commands:
+        SUBCOMMAND_MODULES[name]().register(sub)
     return parser
 
 
@@ -105,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] in SUBCOMMANDS:
-        args = _subcommand_parser().parse_args(argv)
+        args = _subcommand_parser([argv[0]]).parse_args(argv)
         return int(args.run(args) or 0)
     args = _gui_parser().parse_args(argv)
     try:
