@@ -40,11 +40,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--extra-steps", type=int, default=5, help="kills at seeded writing steps per round")
     parser.add_argument("--next-export-every", type=int, default=2,
                         help="every N-th trial is recovered by the next export (the others by the function)")
-    parser.add_argument("--dir", help="work directory (default: a new temporary one)")
+    parser.add_argument("--dir", help="work directory, kept (default: a temporary one, removed after)")
     parser.add_argument("--json", action="store_true", help="also print the counts as one JSON object")
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.lower().split("x"))
-    work = Path(args.dir or tempfile.mkdtemp(prefix="apdesk_faults_"))
+    if args.dir is None:
+        with tempfile.TemporaryDirectory(prefix="apdesk_faults_") as work:
+            return _run(args, Path(work), width, height)
+    return _run(args, Path(args.dir), width, height)
+
+
+def _run(args: argparse.Namespace, work: Path, width: int, height: int) -> int:
     pair = make_pair(work / "pair", (width, height))
     refs = references(pair, work)
     started = time.monotonic()
