@@ -107,9 +107,23 @@ def test_missing_and_unreadable_and_non_utf8(tmp_path):
     assert info.value.code == "bad_encoding" and info.value.line == 3
 
 
-def test_trailing_empty_fields_may_be_omitted(tmp_path):
-    (p,) = read_points_csv(_write(tmp_path, HEADER + "1,,1,2\n"))
+def test_a_side_is_explicitly_empty_never_cut_off(tmp_path):
+    """A point measured in one image has both fields of the other side present and empty (``1,,1,2,,``);
+    a row with fewer fields than the header is refused, naming the line and the missing columns."""
+    (p,) = read_points_csv(_write(tmp_path, HEADER + "1,,1,2,,\n"))
     assert p.left == (1.0, 2.0) and p.right is None
+    (p,) = read_points_csv(_write(tmp_path, HEADER + "1,,,,3,4\n"))
+    assert p.left is None and p.right == (3.0, 4.0)
+    for text, line, missing in [(HEADER + "1,,1,2,3,4\n2,,1,2\n", 3, ("right_x", "right_y")),
+                                (HEADER + "1,,1,2,3\n", 2, ("right_y",)),
+                                (HEADER + "1\n", 2, ("role", "left_x", "left_y", "right_x", "right_y")),
+                                ("id,role,left_x,left_y,right_x,right_y,X,Y,Z,check\n1,,1,2,3,4\n", 2,
+                                 ("X", "Y", "Z", "check")),
+                                ("right_x,right_y,id,left_x,left_y,role\n3,4,7,1,2\n", 2, ("role",))]:
+        err = _error(tmp_path, text)
+        assert err.code == "bad_row" and err.line == line and err.column == missing[0]
+        assert err.message.startswith(f"line {line}, column {missing[0]}:"), err.message
+        assert all(name in err.message for name in missing) and "empty" in err.message
 
 
 _finite = st.floats(allow_nan=False, allow_infinity=False, width=64)

@@ -157,3 +157,66 @@ def test_unserialisable_setting_is_refused_before_writing(tmp_path):
     with pytest.raises(FormatError):
         save_project(p, path)
     assert not path.exists()
+
+
+def _project_doc_with_point_extras() -> dict:
+    return {"format": "apdesk-project", "version": 1, "images": {"left": None, "right": None},
+            "settings": {"pixel_size_um": 12.5}, "future_section": {"kept": True},
+            "points": [{"id": "1", "role": "G0", "left": [1.0, 2.0], "right": [3.0, 4.0], "note": "kerb stone",
+                        "colour": {"r": 255, "g": 0}},
+                       {"id": "2", "role": None, "left": [5.5, 6.5], "right": None, "object": [1.0, 2.0, 3.0],
+                        "check": True, "measured_by": ["ann", 3], "z_order": 7}]}
+
+
+def test_unknown_keys_inside_a_point_survive_load_edit_save(tmp_path):
+    path = tmp_path / "p.apdesk.json"
+    path.write_text(json.dumps(_project_doc_with_point_extras(), indent=1))
+    p = load_project(path)
+    assert p.point("1").extra == {"note": "kerb stone", "colour": {"r": 255, "g": 0}}
+    assert p.point("2").extra == {"measured_by": ["ann", 3], "z_order": 7}
+    p.move_point("1", "left", (9.0, 9.0))
+    p.rename_point("2", "two")
+    save_project(p, tmp_path / "edited.apdesk.json")
+    saved = {q["id"]: q for q in json.loads((tmp_path / "edited.apdesk.json").read_text())["points"]}
+    assert saved["1"]["note"] == "kerb stone" and saved["1"]["colour"] == {"r": 255, "g": 0}
+    assert saved["1"]["left"] == [9.0, 9.0]
+    assert saved["two"]["measured_by"] == ["ann", 3] and saved["two"]["z_order"] == 7
+
+
+def test_saving_an_unmodified_project_is_byte_identical(tmp_path):
+    first = tmp_path / "first.apdesk.json"
+    first.write_text(json.dumps(_project_doc_with_point_extras()))
+    save_project(load_project(first), first)  # apdesk's own layout, extras included
+    written = first.read_bytes()
+    for _ in range(2):
+        save_project(load_project(first), first)
+        assert first.read_bytes() == written
+    fixture_copy = tmp_path / "v1.apdesk.json"
+    save_project(load_project(FIXTURES / "project_v1.apdesk.json"), fixture_copy)
+    again = tmp_path / "v1 again.apdesk.json"
+    save_project(load_project(fixture_copy), again)
+    assert again.read_bytes() == fixture_copy.read_bytes()
+
+
+def test_loading_a_project_costs_about_what_reading_its_csv_costs(tmp_path):
+    """10,000 points: project load within 3x the point-CSV read (it was ~100x: quadratic in the points)."""
+    import time
+
+    from apdesk.io.points_csv import read_points_csv, write_points_csv
+
+    points = [Point(f"p{i}", ("G0", "G1", "G2", "G3")[i] if i < 4 else None, (i * 0.5, i * 0.25),
+                    (i * 0.75, 3.0 + i), check=i % 97 == 0) for i in range(10_000)]
+    project = Project()
+    project.replace_points(points)
+    save_project(project, tmp_path / "big.apdesk.json")
+    write_points_csv(tmp_path / "big.csv", points)
+    t_project, t_csv = [], []
+    for _ in range(3):  # interleaved, best of 3
+        start = time.perf_counter()
+        loaded = load_project(tmp_path / "big.apdesk.json")
+        t_project.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        read = read_points_csv(tmp_path / "big.csv")
+        t_csv.append(time.perf_counter() - start)
+    assert loaded.points == read == points
+    assert min(t_project) < 3 * min(t_csv), (min(t_project), min(t_csv))

@@ -139,3 +139,67 @@ def test_ids_that_would_read_as_another_basic_point_are_refused_everywhere(tmp_p
         with pytest.raises(ProjectError) as info:
             Project().replace_points(points)
         assert info.value.code == "role_name_id"
+
+
+def _build(points, seconds):
+    import time
+
+    start = time.perf_counter()
+    p = Project()
+    for point in points:
+        p.add_point(point)
+    seconds.append(time.perf_counter() - start)
+    return p
+
+
+def test_building_a_project_costs_linear_time_in_its_points():
+    """Adding n points is O(n) in all (a dictionary rebuilt on every add made 10,000 points take ~10 s)."""
+    small = [Point(f"p{i}", None, (i, i), (i, i)) for i in range(1_000)]
+    large = [Point(f"p{i}", None, (i, i), (i, i)) for i in range(10_000)]
+    t_small: list[float] = []
+    t_large: list[float] = []
+    for _ in range(3):  # interleaved, best of 3: the machine is shared
+        _build(small, t_small)
+        p = _build(large, t_large)
+    ratio = min(t_large) / min(t_small)
+    assert ratio < 30, f"10x the points took {ratio:.0f}x the time (quadratic would be ~100x)"
+    assert len(p) == 10_000 and p.index_of("p9999") == 9_999 and p.index_of("p0") == 0
+
+
+def test_large_project_queries_and_edits_stay_consistent():
+    """Roles, order and indices stay right through every kind of edit (they are kept in indexes, not searched)."""
+    p = Project()
+    p.replace_points([Point(f"p{i}", None, (i, i), (i, i)) for i in range(5_000)]
+                     + [Point("g0", "G0", (1, 1), (1, 1)), Point("g1", "G1", (2, 2), (2, 2))])
+    assert p.basic_point("G0").id == "g0" and p.basic_point("G1").id == "g1" and p.basic_point("G2") is None
+    p.set_role("p10", "G2")
+    assert p.basic_point("G2").id == "p10"
+    p.rename_point("p10", "c")
+    assert p.basic_point("G2").id == "c" and p.index_of("c") == 10
+    p.set_role("c", None)
+    assert p.basic_point("G2") is None
+    removed, index = p.remove_point("g0")
+    assert index == 5_000 and p.basic_point("G0") is None
+    p.add_point(removed, index=3)
+    assert p.index_of("g0") == 3 and p.index_of("p3") == 4 and p.basic_point("G0").id == "g0"
+    assert [q.id for q in p.points][:5] == ["p0", "p1", "p2", "g0", "p3"]
+    with pytest.raises(ProjectError) as info:
+        p.add_point(Point("x", "G0"))
+    assert info.value.code == "duplicate_role"
+    with pytest.raises(ProjectError) as info:
+        p.index_of("nope")
+    assert info.value.code == "unknown_point"
+    assert all(p.index_of(q.id) == i for i, q in enumerate(p.points))
+    p.replace_points([Point("a", "G3")])
+    assert p.basic_point("G3").id == "a" and p.basic_point("G0") is None and p.index_of("a") == 0
+
+
+def test_unknown_point_keys_ride_along_through_edits():
+    p = Project()
+    p.add_point(Point("1", None, (1, 2), (3, 4), extra={"note": "kerb", "colour": [255, 0, 0]}))
+    p.move_point("1", "left", (5, 6))
+    p.rename_point("1", "k")
+    p.set_role("k", "G0")
+    assert p.point("k").extra == {"note": "kerb", "colour": [255, 0, 0]}
+    assert Point("1", extra={"note": "a"}) != Point("1")
+    assert hash(Point("1", extra={"note": "a"})) == hash(Point("1"))  # still hashable, dicts inside

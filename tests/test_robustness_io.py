@@ -151,9 +151,10 @@ def test_endless_and_oversized_text_files_are_refused(tmp_path, monkeypatch):
     assert _error(read_points_csv, big).code == "file_too_large"
     assert _error(load_project, _write_project(tmp_path, _project_doc(settings={"pad": "x" * 5000}))).code == \
         "file_too_large"
-    if Path("/dev/zero").exists():  # an endless device: refused after the limit, not read until memory runs out
-        assert _error(read_points_csv, Path("/dev/zero")).code == "file_too_large"
-        assert _error(load_project, Path("/dev/zero")).code == "file_too_large"
+    if Path("/dev/zero").exists():  # an endless device: refused before it is opened (not a regular file)
+        for read in (read_points_csv, load_project):
+            err = _error(read, Path("/dev/zero"))
+            assert err.code == "unreadable_file" and "character device" in err.message
 
 
 def test_point_csv_header_only_is_no_points_and_encodings(tmp_path):

@@ -37,11 +37,10 @@ def read_csv_text(path: Path) -> str:
     Raises
     ------
     FormatError
-        ``unreadable_file`` (a directory, or an OS error), ``file_not_found``, ``file_too_large``
-        (see :func:`apdesk.io.reading.read_bytes_bounded`), ``bad_encoding`` naming the line.
+        ``unreadable_file`` (not a regular file: a directory, FIFO or device, refused before it is opened; a
+        symbolic-link loop; an OS error), ``file_not_found``, ``file_too_large`` (see
+        :func:`apdesk.io.reading.read_regular_file`), ``bad_encoding`` naming the line.
     """
-    if path.is_dir():
-        raise FormatError("unreadable_file", f"{path}: is a directory, not a point file")
     raw = read_bytes_bounded(path)
     try:
         return raw.decode("utf-8-sig")

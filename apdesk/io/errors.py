@@ -33,3 +33,12 @@ class FormatError(ApdeskError, ValueError):
 
 class ImageError(FormatError):
     """An image that cannot be loaded: missing, unreadable, truncated, unsupported or too large."""
+
+
+class ConcurrentWriteError(FormatError):
+    """A save refused so that another writer's work is not overwritten; nothing was written, the file is intact.
+
+    Codes: ``file_changed`` (the file changed on disk since it was loaded or last saved: another apdesk
+    process or another program wrote it — the caller may save under another name, or reload), ``file_locked``
+    (another process's commit on the file did not end in time; its pid and host are in the message).
+    """

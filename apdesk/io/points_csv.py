@@ -17,6 +17,12 @@ A header row, then one point per row::
 * ``check`` — optional column: ``1`` marks a check point (excluded from the solve,
   its residual still reported), ``0`` or empty a normal point.
 
+Every row has as many fields as the header. A side (or the object coordinates, or
+the check flag) without a value is *explicitly empty*: its fields are present and
+empty, e.g. ``7,,100.5,200.25,,`` for point 7 measured in the left image only. A row
+with fewer fields is refused (``bad_row``, naming the line and the missing columns),
+never read as a point measured in one image: a cut-off row is not a decision.
+
 Header names are matched case-insensitively and may come in any order; the six
 base columns are required, unknown columns are an error (a typo would otherwise
 silently drop data). The reader tolerates a UTF-8 BOM, CRLF line ends, white
@@ -103,6 +109,17 @@ def _pair(values: dict[str, float | None], cx: str, cy: str, number: int) -> tup
     return (x, y)
 
 
+def _short_row(fields: list[str], columns: dict[str, int], number: int) -> FormatError:
+    """The error for a row cut off before the header's last columns (named in header order)."""
+    missing = [name for name, index in sorted(columns.items(), key=lambda item: item[1]) if index >= len(fields)]
+    return FormatError(
+        "bad_row",
+        f"line {number}, column {missing[0]}: {len(fields)} fields, but the header has {len(columns)} "
+        f"({', '.join(missing)} missing); write what was not measured as empty fields "
+        f"(e.g. '7,,100,200,,' for a point measured in the left image only)",
+        number, missing[0])
+
+
 def read_points_csv(path: str | os.PathLike) -> list[Point]:
     """Read a point CSV.
 
@@ -122,7 +139,7 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
         ``file_not_found``, ``unreadable_file``, ``file_too_large``, ``bad_encoding``, ``empty_file``,
         ``not_a_point_csv`` (JSON),
         ``bad_header``, ``unknown_column``, ``duplicate_column``, ``missing_column``,
-        ``bad_row`` (too many fields / broken quoting), ``missing_id``, ``duplicate_id``,
+        ``bad_row`` (more or fewer fields than the header / broken quoting), ``missing_id``, ``duplicate_id``,
         ``unknown_role``, ``duplicate_role``, ``bad_number`` (malformed or non-finite),
         ``half_coordinate``, ``incomplete_object``, ``bad_flag``. The message names the line.
     """
@@ -147,7 +164,8 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
         fields = split_csv_row(line, number)
         if len(fields) > width:
             raise FormatError("bad_row", f"line {number}: {len(fields)} fields, but the header has {width}", number)
-        fields += [""] * (width - len(fields))  # trailing empty fields may be omitted
+        if len(fields) < width:
+            raise _short_row(fields, columns, number)
         cell = {name: fields[index] for name, index in columns.items()}
 
         pid = cell["id"]

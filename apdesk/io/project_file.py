@@ -21,22 +21,29 @@ Layout (version 1)
   when no image is set. In memory (:class:`apdesk.project.Project`) they are absolute.
 * Point keys ``role``, ``left``, ``right``, ``object`` and ``check`` may be omitted
   (``null`` / ``false``). Pixel convention: :mod:`apdesk.core.conventions`.
+* Other keys of a point (``"note"``, ``"colour"``, ... from another tool or a newer apdesk) are kept in
+  ``Point.extra`` and written back after the known keys, in their order: nothing is dropped on save.
 * ``settings`` is a free JSON object (the known keys are listed in the model).
 
 Growing the format
 ------------------
 * New *optional* sections (``"single_photo"``, ``"export"``, ...) do not need a new
   version: a reader that does not know a top-level key keeps it verbatim in
-  ``Project.extra_sections`` and writes it back on save. Unknown keys inside a
-  point are ignored.
+  ``Project.extra_sections`` and writes it back on save; unknown keys inside a
+  point likewise (``Point.extra``). A file apdesk wrote, loaded and saved unchanged,
+  is byte for byte the same.
 * A change old readers would misread bumps :data:`FORMAT_VERSION`; add a function
   to :data:`_UPGRADES` that turns the previous version's dict into the next one, and
   keep a file of every old version under ``tests/fixtures/`` (they must load forever).
 * A file of a newer version than this program reads is refused with the code
   ``newer_version`` (never half-read).
 
-Saving is atomic: a temp file in the same directory, fsync, ``os.replace``; when
-anything fails the old file is left intact.
+Saving is atomic and safe with other writers (:mod:`apdesk.io.atomic`): a temp file in the same
+directory, fsync, then under the file's lock a check that nobody changed the file since this project
+loaded or last saved it, and ``os.replace``. When anything fails the old file is left intact; another
+writer in between makes the save fail (``file_changed``) instead of overwriting its work. Reading
+accepts regular files only (:mod:`apdesk.io.reading`). Saving and loading remove the temp files that
+killed writers of the same file left behind.
 """
 
 from __future__ import annotations
@@ -47,9 +54,9 @@ import os
 from pathlib import Path, PurePosixPath
 from typing import Any, Callable
 
-from apdesk.io.atomic import write_text_atomic
+from apdesk.io.atomic import FileIdentity, remove_stale_temp_files, write_text_atomic
 from apdesk.io.errors import FormatError
-from apdesk.io.reading import read_bytes_bounded
+from apdesk.io.reading import read_regular_file
 from apdesk.project.model import SIDES, Point, Project, ProjectError
 
 FORMAT_NAME = "apdesk-project"
@@ -58,6 +65,8 @@ FORMAT_VERSION = 1
 PROJECT_SUFFIX = ".apdesk.json"
 
 _KNOWN_TOP = {"format", "version", "images", "points", "settings"}
+#: The keys of a point this version reads; any other is kept in ``Point.extra``.
+_KNOWN_POINT_KEYS = ("id", "role", "left", "right", "object", "check")
 
 #: ``version -> function(dict) -> dict`` upgrading a file of that version by one step.
 _UPGRADES: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {}
@@ -163,8 +172,9 @@ def _point(item: Any, index: int, path: Path) -> Point:
     check = item.get("check", False)
     if not isinstance(check, bool):
         raise FormatError("bad_flag", f"{path}: {where}.check must be true or false")
+    extra = {k: v for k, v in item.items() if k not in _KNOWN_POINT_KEYS}
     return Point(id=pid, role=role or None, left=_xy(item.get("left"), f"{where}.left", path),
-                 right=_xy(item.get("right"), f"{where}.right", path), object_xyz=obj, check=check)
+                 right=_xy(item.get("right"), f"{where}.right", path), object_xyz=obj, check=check, extra=extra)
 
 
 def project_from_dict(data: dict[str, Any], path: Path) -> Project:
@@ -181,7 +191,7 @@ def project_from_dict(data: dict[str, Any], path: Path) -> Project:
         raise FormatError("bad_points", f"{path}: \"points\" must be a list")
 
     project = Project()
-    for index, item in enumerate(raw_points):
+    for index, item in enumerate(raw_points):  # one add each, O(1): loading n points is O(n)
         point = _point(item, index, path)
         try:
             project.add_point(point)
@@ -207,18 +217,21 @@ def load_project(path: str | os.PathLike) -> Project:
     -------
     Project
         With absolute image paths, ``project.path`` set, unknown top-level sections in
-        ``project.extra_sections``.
+        ``project.extra_sections``, the identity of the file read in ``project.file_states``
+        (the next :func:`save_project` to this path checks it).
 
     Raises
     ------
     FormatError
-        ``file_not_found``, ``unreadable_file``, ``file_too_large``, ``bad_encoding``, ``bad_json`` (with line
-        and column), ``not_a_project``, ``bad_version``, ``newer_version``, and the point
-        codes of the model (``duplicate_id``, ``duplicate_role``, ``bad_role``,
+        ``file_not_found``, ``unreadable_file`` (also: not a regular file — a FIFO, a device —
+        refused before it is opened; a loop of symbolic links), ``file_too_large``, ``bad_encoding``,
+        ``bad_json`` (with line and column), ``not_a_project``, ``bad_version``, ``newer_version``,
+        and the point codes of the model (``duplicate_id``, ``duplicate_role``, ``bad_role``,
         ``bad_coordinate``, ...).
     """
     path = Path(path)
-    raw = read_bytes_bounded(path)
+    raw, status = read_regular_file(path)
+    remove_stale_temp_files(path)
     if not raw.strip():
         raise FormatError("empty_file", f"{path}: the file is empty")
     try:
@@ -227,7 +240,14 @@ def load_project(path: str | os.PathLike) -> Project:
         raise FormatError("bad_encoding", f"{path}: not UTF-8 text") from None
     data = _parse(text, path)
     version = _check_header(data, path)
-    return project_from_dict(_upgrade(data, version), path.absolute())
+    project = project_from_dict(_upgrade(data, version), path.absolute())
+    project.file_states[_state_key(path)] = FileIdentity.from_stat(status)
+    return project
+
+
+def _state_key(path: Path) -> Path:
+    """The key of a file in ``Project.file_states``: links resolved, so that every spelling of it agrees."""
+    return Path(os.path.realpath(path))
 
 
 def _relative_image_path(image: Path | None, base: Path) -> str | None:
@@ -253,6 +273,9 @@ def project_to_dict(project: Project, path: Path) -> dict[str, Any]:
             item["object"] = list(p.object_xyz)
         if p.check:
             item["check"] = True
+        for key, value in p.extra.items():
+            if key not in _KNOWN_POINT_KEYS:
+                item[key] = value
         points.append(item)
     data: dict[str, Any] = {
         "format": FORMAT_NAME,
@@ -294,21 +317,42 @@ def project_json_text(project: Project, path: str | os.PathLike) -> str:
     return head_lines + ",\n" + points_block + "\n}\n"
 
 
-def save_project(project: Project, path: str | os.PathLike) -> None:
+def save_project(project: Project, path: str | os.PathLike, *, replace_changed: bool = False) -> None:
     """Save ``project`` to ``path`` atomically and set ``project.path``.
 
     The file is first written completely to a temp file in the same directory, flushed
     and fsynced, then renamed over ``path``; on any failure the old file is intact.
 
+    When this project was loaded from ``path`` or last saved there, the save goes through only
+    if the file is still the one it read or wrote (identity in ``project.file_states``, compared
+    under the file's lock right before the rename, see :mod:`apdesk.io.atomic`): a save of
+    another process, or an edit by another program, in between makes this save fail with
+    ``file_changed`` instead of silently overwriting that work. Saving to any other path
+    (Save As, a new file) replaces what is there.
+
+    Parameters
+    ----------
+    project : Project
+    path : path-like
+    replace_changed : bool
+        Write even when the file changed since (the user chose to overwrite the other version).
+
     Raises
     ------
+    ConcurrentWriteError
+        (a :class:`FormatError`) ``file_changed``: another writer changed the file since this
+        project read or wrote it; ``file_locked``: another process's save of the file does not
+        end. Nothing was written; the caller may offer Save As.
     FormatError
         ``unserialisable`` (a setting that is not JSON, a NaN), ``unwritable_file``.
     """
     path = Path(path)
     text = project_json_text(project, path)
+    key = _state_key(path)
+    expected = None if replace_changed else project.file_states.get(key)
     try:
-        write_text_atomic(path, text)
+        written = write_text_atomic(path, text, expected=expected)
     except OSError as exc:
         raise FormatError("unwritable_file", f"{path}: cannot be written ({exc.strerror or exc})") from None
+    project.file_states[_state_key(path)] = written
     project.path = path.absolute()

@@ -132,6 +132,10 @@ class Point:
         Object coordinates of a control point.
     check : bool
         A check point: excluded from the solve, its residual still reported.
+    extra : dict
+        Keys of the point that this version does not know (``"note"``, ``"colour"``, ... from another tool or
+        a newer apdesk), JSON values kept verbatim: every edit carries them along and the project file writes
+        them back. Compared, not hashed; treat as read-only.
     """
 
     id: str
@@ -140,6 +144,7 @@ class Point:
     right: XY | None = None
     object_xyz: tuple[float, float, float] | None = None
     check: bool = False
+    extra: dict[str, Any] = field(default_factory=dict, hash=False)
 
     def xy(self, side: str) -> XY | None:
         return self.left if side == "left" else self.right
@@ -169,7 +174,22 @@ class Project:
     #: writer, or a future ``"single_photo"`` / ``"export"`` section): kept verbatim
     #: and written back on save by :mod:`apdesk.io.project_file`.
     extra_sections: dict[str, Any] = field(default_factory=dict, repr=False)
+    #: What the file layer saw of the files this project was read from or written to, by absolute path (the
+    #: file's identity at the last load or save; opaque here): :mod:`apdesk.io.project_file` compares it at
+    #: the next save to notice another writer.
+    file_states: dict[Path, Any] = field(default_factory=dict, repr=False, compare=False)
     events: ProjectEvents = field(default_factory=ProjectEvents, repr=False, compare=False)
+    # Indexes kept beside the ordered point dict so that every edit and query is O(1) (amortised) and
+    # loading n points O(n): role -> id, and id -> position (None: to be rebuilt on the next index_of).
+    _role_holders: dict[str, str] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _positions: dict[str, int] | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self._reindex()
+
+    def _reindex(self) -> None:
+        self._role_holders = {p.role: pid for pid, p in self._points.items() if p.role is not None}
+        self._positions = None
 
     # ---- queries -------------------------------------------------------------
     @property
@@ -193,13 +213,17 @@ class Project:
             raise ProjectError("unknown_point", f"no point with id {point_id!r}") from None
 
     def index_of(self, point_id: str) -> int:
-        return list(self._points).index(point_id)
+        """The position of a point in :attr:`points`; ``ProjectError('unknown_point')`` for an unknown id."""
+        if self._positions is None:
+            self._positions = {pid: i for i, pid in enumerate(self._points)}
+        try:
+            return self._positions[point_id]
+        except KeyError:
+            raise ProjectError("unknown_point", f"no point with id {point_id!r}") from None
 
     def basic_point(self, role: str) -> Point | None:
-        for p in self._points.values():
-            if p.role == role:
-                return p
-        return None
+        holder = self._role_holders.get(role)
+        return self._points[holder] if holder is not None else None
 
     def next_basic_role(self) -> str | None:
         """The first of G0..G3 not yet measured in both images (guided measuring)."""
@@ -274,20 +298,35 @@ class Project:
             right=validate_xy(point.right, f"point {pid} right"),
             object_xyz=validate_xyz(point.object_xyz, f"point {pid}"),
         )
-        items = list(self._points.items())
-        if index is None or index >= len(items):
-            items.append((pid, point))
-        else:
-            items.insert(max(0, index), (pid, point))
-        self._points = dict(items)
+        self._insert(pid, point, index)
         self.events.points_changed.emit("added", pid)
         return point
+
+    def _insert(self, pid: str, point: Point, index: int | None) -> None:
+        """Put a validated point at ``index`` (``None`` or past the end: append, O(1); else O(n))."""
+        if index is None or index >= len(self._points):
+            if self._positions is not None:
+                self._positions[pid] = len(self._points)
+            self._points[pid] = point
+        else:
+            items = list(self._points.items())
+            items.insert(max(0, index), (pid, point))
+            self._points = dict(items)
+            self._positions = None
+        if point.role is not None:
+            self._role_holders[point.role] = pid
 
     def remove_point(self, point_id: str) -> tuple[Point, int]:
         """Remove a point; returns it and its former index (for undo)."""
         p = self.point(point_id)
         index = self.index_of(point_id)
         del self._points[point_id]
+        if p.role is not None:
+            del self._role_holders[p.role]
+        if self._positions is not None and index == len(self._points):  # the last one: the others keep theirs
+            del self._positions[point_id]
+        else:
+            self._positions = None
         self.events.points_changed.emit("removed", point_id)
         return p, index
 
@@ -311,6 +350,10 @@ class Project:
             raise ProjectError("role_name_id", f"point {old_id!r} is basic point {p.role}; it cannot be named {new_id!r}")
         self._points = {(new_id if k == old_id else k): (replace(p, id=new_id) if k == old_id else v)
                         for k, v in self._points.items()}
+        if p.role is not None:
+            self._role_holders[p.role] = new_id
+        if self._positions is not None:
+            self._positions[new_id] = self._positions.pop(old_id)
         self.events.points_changed.emit("renamed", new_id)
 
     def set_role(self, point_id: str, role: str | None) -> None:
@@ -323,6 +366,10 @@ class Project:
             raise ProjectError("duplicate_role", f"basic point {role} is already point {holder.id!r}")
         self._check_role_free_of_ids(role, point_id)
         self._points[point_id] = replace(p, role=role)
+        if p.role is not None:
+            del self._role_holders[p.role]
+        if role is not None:
+            self._role_holders[role] = point_id
         self.events.points_changed.emit("role", point_id)
 
     def set_check(self, point_id: str, check: bool) -> None:
@@ -336,11 +383,12 @@ class Project:
         self.events.points_changed.emit("object", point_id)
 
     def replace_points(self, points: list[Point]) -> None:
-        """Replace all points at once (import); validated as a whole before anything changes."""
+        """Replace all points at once (import, load); validated as a whole before anything changes. O(n)."""
         trial = Project()
         for p in points:
             trial.add_point(p)
         self._points = trial._points
+        self._reindex()
         self.events.points_changed.emit("reset", None)
 
     def set_image(self, side: str, path: Path | str | None) -> None:
