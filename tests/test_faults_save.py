@@ -15,10 +15,8 @@ from __future__ import annotations
 import json
 import os
 import random
-import shutil
 import subprocess
 import sys
-import tempfile
 import time
 from collections import Counter
 from pathlib import Path
@@ -28,6 +26,9 @@ import pytest
 from apdesk.io import FormatError
 from apdesk.io.project_file import load_project, project_from_dict, save_project
 from apdesk.project.model import Point, Project
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_robustness_cli import permissions_apply  # noqa: E402
 
 WORKER = Path(__file__).with_name("save_worker.py")
 KILL_TRIALS = 30
@@ -196,29 +197,10 @@ def test_a_symbolic_link_loop_is_named_as_such(tmp_path):
         assert "loop of symbolic links" in out["error"]["message"] and str(args[-1]) in out["error"]["message"]
 
 
-_DROP_FILE_PRIVILEGES = ["setpriv", "--bounding-set=-dac_override,-dac_read_search,-fowner"]
-
-
-def _obeying_file_modes() -> list[str]:
-    """A command prefix under which file modes apply (root ignores them: ``setpriv`` drops the capabilities)."""
-    if os.geteuid() != 0:
-        return []
-    if shutil.which("setpriv") is None:
-        pytest.skip("running as root without setpriv: file modes cannot be enforced")
-    with tempfile.TemporaryDirectory() as d:
-        os.chmod(d, 0o500)
-        try:
-            probe = subprocess.run([*_DROP_FILE_PRIVILEGES, sys.executable, "-c",
-                                    f"open({os.path.join(d, 'x')!r}, 'w')"], capture_output=True)
-        finally:
-            os.chmod(d, 0o700)
-    if probe.returncode == 0:
-        pytest.skip("setpriv cannot make root obey file modes here")
-    return _DROP_FILE_PRIVILEGES
-
-
 def test_saving_into_a_read_only_folder_says_so_and_leaves_the_file(tmp_path):
-    prefix = _obeying_file_modes()
+    prefix = permissions_apply()
+    if prefix is None:
+        pytest.skip("running as root without a working setpriv: file modes cannot be enforced")
     folder = tmp_path / "ro"
     folder.mkdir()
     path = folder / "p.apdesk.json"
