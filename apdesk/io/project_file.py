@@ -66,7 +66,7 @@ PROJECT_SUFFIX = ".apdesk.json"
 
 _KNOWN_TOP = {"format", "version", "images", "points", "settings"}
 #: The keys of a point this version reads; any other is kept in ``Point.extra``.
-_KNOWN_POINT_KEYS = ("id", "role", "left", "right", "object", "check")
+_KNOWN_POINT_KEYS = frozenset(("id", "role", "left", "right", "object", "check"))
 
 #: ``version -> function(dict) -> dict`` upgrading a file of that version by one step.
 _UPGRADES: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {}
@@ -126,22 +126,27 @@ def _image_path(value: Any, base: Path, side: str, path: Path) -> Path | None:
 
 def _finite_numbers(values: list[Any]) -> tuple[float, ...] | None:
     """The values as finite floats, ``None`` when one is not a number, huge (``1e400``) or not finite."""
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-        return None
-    try:
-        floats = tuple(float(v) for v in values)
-    except OverflowError:  # an integer literal beyond the float range
-        return None
-    return floats if all(math.isfinite(v) for v in floats) else None
+    floats = []
+    for v in values:  # one pass: this runs for every coordinate of every point
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return None
+        try:
+            value = float(v)
+        except OverflowError:  # an integer literal beyond the float range
+            return None
+        if not math.isfinite(value):
+            return None
+        floats.append(value)
+    return tuple(floats)
 
 
-def _xy(value: Any, what: str, path: Path) -> Any:
+def _xy(value: Any, index: int, pid: str, side: str, path: Path) -> Any:
     if value is None:
         return None
     xy = _finite_numbers(value) if isinstance(value, list) and len(value) == 2 else None
     if xy is None:
-        raise FormatError("bad_coordinate", f"{path}: {what} must be [x, y] (finite numbers) or null, "
-                                            f"got {_short_repr(value)}")
+        raise FormatError("bad_coordinate", f"{path}: {_where(index, pid)}.{side} must be [x, y] (finite numbers) "
+                                            f"or null, got {_short_repr(value)}")
     return xy
 
 
@@ -151,30 +156,33 @@ def _short_repr(value: Any, limit: int = 80) -> str:
 
 
 def _point(item: Any, index: int, path: Path) -> Point:
-    where = f"points[{index}]"
     if not isinstance(item, dict):
-        raise FormatError("bad_point", f"{path}: {where} is not an object")
+        raise FormatError("bad_point", f"{path}: points[{index}] is not an object")
     pid = item.get("id")
     if isinstance(pid, (int, float)) and not isinstance(pid, bool):
         pid = str(pid)
     if not isinstance(pid, str):
-        raise FormatError("bad_id", f"{path}: {where}.id must be a string, got {pid!r}")
-    where = f"{where} (id {pid!r})"
+        raise FormatError("bad_id", f"{path}: points[{index}].id must be a string, got {pid!r}")
     role = item.get("role")
     if role is not None and not isinstance(role, str):
-        raise FormatError("bad_role", f"{path}: {where}.role must be a string or null")
+        raise FormatError("bad_role", f"{path}: {_where(index, pid)}.role must be a string or null")
     obj = item.get("object")
     if obj is not None:
         xyz = _finite_numbers(obj) if isinstance(obj, list) and len(obj) == 3 else None
         if xyz is None:
-            raise FormatError("bad_coordinate", f"{path}: {where}.object must be [X, Y, Z] (finite numbers) or null")
+            raise FormatError("bad_coordinate", f"{path}: {_where(index, pid)}.object must be [X, Y, Z] (finite "
+                                                f"numbers) or null")
         obj = xyz
     check = item.get("check", False)
     if not isinstance(check, bool):
-        raise FormatError("bad_flag", f"{path}: {where}.check must be true or false")
+        raise FormatError("bad_flag", f"{path}: {_where(index, pid)}.check must be true or false")
     extra = {k: v for k, v in item.items() if k not in _KNOWN_POINT_KEYS}
-    return Point(id=pid, role=role or None, left=_xy(item.get("left"), f"{where}.left", path),
-                 right=_xy(item.get("right"), f"{where}.right", path), object_xyz=obj, check=check, extra=extra)
+    return Point(id=pid, role=role or None, left=_xy(item.get("left"), index, pid, "left", path),
+                 right=_xy(item.get("right"), index, pid, "right", path), object_xyz=obj, check=check, extra=extra)
+
+
+def _where(index: int, pid: str) -> str:
+    return f"points[{index}] (id {pid!r})"
 
 
 def project_from_dict(data: dict[str, Any], path: Path) -> Project:

@@ -94,6 +94,9 @@ def validate_xy(xy: Any, what: str) -> XY | None:
     """A finite (x, y) pair as floats, or None; raises ProjectError('bad_coordinate') naming `what`."""
     if xy is None:
         return None
+    if type(xy) is tuple and len(xy) == 2 and type(xy[0]) is float and type(xy[1]) is float:
+        if math.isfinite(xy[0]) and math.isfinite(xy[1]):
+            return xy  # already what it must be: kept as it is (loading n points makes no n copies)
     try:
         x, y = float(xy[0]), float(xy[1])
     except (TypeError, ValueError, IndexError, OverflowError):
@@ -107,6 +110,8 @@ def validate_xyz(xyz: Any, what: str) -> tuple[float, float, float] | None:
     """A finite (X, Y, Z) triple as floats, or None; raises ProjectError('bad_coordinate')."""
     if xyz is None:
         return None
+    if type(xyz) is tuple and len(xyz) == 3 and all(type(v) is float and math.isfinite(v) for v in xyz):
+        return xyz  # already what it must be
     try:
         vals = tuple(float(v) for v in xyz)
     except (TypeError, ValueError, OverflowError):
@@ -291,13 +296,11 @@ class Project:
         if point.role is not None and self.basic_point(point.role) is not None:
             raise ProjectError("duplicate_role", f"basic point {point.role} is already assigned")
         self._check_role_free_of_ids(point.role, pid)
-        point = replace(
-            point,
-            id=pid,
-            left=validate_xy(point.left, f"point {pid} left"),
-            right=validate_xy(point.right, f"point {pid} right"),
-            object_xyz=validate_xyz(point.object_xyz, f"point {pid}"),
-        )
+        left = validate_xy(point.left, f"point {pid} left")
+        right = validate_xy(point.right, f"point {pid} right")
+        object_xyz = validate_xyz(point.object_xyz, f"point {pid}")
+        if not (pid == point.id and left is point.left and right is point.right and object_xyz is point.object_xyz):
+            point = replace(point, id=pid, left=left, right=right, object_xyz=object_xyz)
         self._insert(pid, point, index)
         self.events.points_changed.emit("added", pid)
         return point
