@@ -144,14 +144,13 @@ def _acquire(lock: Path, target: Path) -> int:
             os.close(fd)
             raise
         os.close(fd)  # held by another, or a lock file its holder removed meanwhile: try again
-        if not locked and time.monotonic() >= deadline:
+        if time.monotonic() >= deadline:
             raise ConcurrentWriteError(
                 "file_locked", f"{target}: {_holder(lock)} has been saving this file for more than "
                                f"{LOCK_WAIT_SECONDS:g} s and has not finished; nothing was saved — try again, or "
                                f"save under another name")
-        if not locked:
-            time.sleep(pause)
-            pause = min(2 * pause, 0.05)
+        time.sleep(pause)
+        pause = min(2 * pause, 0.05)
 
 
 def _release(fd: int, lock: Path) -> None:
@@ -236,12 +235,14 @@ def remove_stale_temp_files(path: str | os.PathLike) -> list[Path]:
 # ------------------------------------------------------------------ the writer
 def _create_live_temp(target: Path, directory: Path) -> tuple[int, str]:
     """A new temp file beside ``target``, locked (so that no clean-up takes it for a dead writer's)."""
+    attempts = 0
     while True:
         fd, name = tempfile.mkstemp(prefix=temp_prefix(target), suffix=TEMP_SUFFIX, dir=directory)
-        if _try_lock(fd) is not False and _is_still(fd, Path(name)):
+        attempts += 1
+        # (a file system whose inodes do not hold still would fail the check every time: take the 8th as it is)
+        if (_try_lock(fd) is not False and _is_still(fd, Path(name))) or attempts == 8:
             return fd, name
-        # a clean-up took it in the instant between creation and lock, and removes it: take another
-        os.close(fd)
+        os.close(fd)  # a clean-up took it in the instant between creation and lock, and removes it
 
 
 def write_text_atomic(path: str | os.PathLike, text: str, encoding: str = "utf-8", newline: str = "\n",
