@@ -188,6 +188,7 @@ def test_saving_an_unmodified_project_is_byte_identical(tmp_path):
     first.write_text(json.dumps(_project_doc_with_point_extras()))
     save_project(load_project(first), first)  # apdesk's own layout, extras included
     written = first.read_bytes()
+    assert b'"note": "kerb stone", "colour": {"r": 255, "g": 0}' in written and b'"z_order": 7' in written
     for _ in range(2):
         save_project(load_project(first), first)
         assert first.read_bytes() == written
