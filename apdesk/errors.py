@@ -8,7 +8,8 @@ exit code 2 and, with ``--json``, as ``{"ok": false, "error": {"code": ..., "mes
 window shows ``message``.
 
 Anything else that escapes is a bug in apdesk, not bad input: the command line says so with exit
-code 3 and writes the traceback to a log file (see :mod:`apdesk.cli._common`).
+code 3 and writes the traceback to a log file (see :mod:`apdesk.logs`); the window writes the same log
+and shows a message box naming it.
 
 :class:`Cancelled` is neither: the operator asked to stop. It is not an :class:`ApdeskError`, so
 ``except ApdeskError`` (show the message) never turns a cancel into an error dialog.

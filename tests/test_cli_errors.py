@@ -178,7 +178,7 @@ def test_a_cancel_escaping_a_command_is_an_interruption_not_an_error(monkeypatch
 
 
 def test_where_the_log_goes(monkeypatch, tmp_path):
-    from apdesk.cli._common import log_directory
+    from apdesk.logs import log_directory
 
     monkeypatch.delenv("APDESK_LOG_DIR", raising=False)
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))

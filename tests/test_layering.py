@@ -4,8 +4,9 @@ Every module of apdesk is parsed (every ``import`` and ``from ... import``, at m
 functions alike) and each import of another apdesk package is checked against the rules below; a subprocess
 then imports every module of the Qt-free layers and asserts that no Qt binding got loaded.
 
-``apdesk/errors.py`` (the error base class) and ``apdesk/__init__.py`` (the version) sit below everything:
-every layer may import them.
+``apdesk/errors.py`` (the error base class), ``apdesk/logs.py`` (the internal-error log) and
+``apdesk/__init__.py`` (the version) sit below everything: every layer may import them, and they import
+nothing else of apdesk.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ ALLOWED: dict[str, set[str]] = {
     "cli": {"export", "io", "matching", "project", "core", "demo"},
     "__main__": {"cli"},
 }
-#: Modules every layer may import: the error base class and the package itself (its version).
-BASE = {"errors", ""}
+#: Modules every layer may import: the error base class, the internal-error log and the package itself (its version).
+BASE = {"errors", "logs", ""}
 #: The single import of Qt by the command line: the GUI entry point, lazily, in ``main``.
 GUI_ENTRY = ("cli/__init__.py", "apdesk.qt.app")
 #: Qt bindings, allowed in ``qt``; ``commands`` may import ``QUndoCommand`` / ``QUndoStack`` from PySide6.QtGui.
@@ -41,7 +42,7 @@ QT = ("PySide6", "shiboken6", "pyqtgraph", "PyQt5", "PyQt6")
 QT_ALLOWED = {"qt"}
 QT_FOR_COMMANDS = "PySide6.QtGui"
 #: The layers that must run without Qt.
-QT_FREE = ["core", "project", "io", "export", "matching", "demo", "errors"]
+QT_FREE = ["core", "project", "io", "export", "matching", "demo", "errors", "logs"]
 
 
 def _module_name(path: Path) -> str:

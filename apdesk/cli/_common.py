@@ -1,28 +1,20 @@
 """Shared helpers of the subcommands: error reporting, the internal-error log and strict JSON output.
 
 Exit codes: 0 success, 2 bad input (an :class:`apdesk.errors.ApdeskError`), 3 an internal error (a bug:
-the traceback goes to a log file, see :func:`write_internal_error_log`), 130 interrupted or cancelled.
+the traceback goes to a log file, see :func:`apdesk.logs.write_internal_error_log`), 130 interrupted or cancelled.
 """
 
 from __future__ import annotations
 
-import datetime
 import json
 import math
-import os
 import sys
-import tempfile
-import traceback
-from pathlib import Path
 from typing import Any
 
 from apdesk.errors import EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, ApdeskError, error_line
-from apdesk.io.atomic import write_text_atomic
+from apdesk.logs import write_internal_error_log
 
 EXIT_OK = 0
-
-#: Overrides the directory of the internal-error logs (default: :func:`log_directory`).
-LOG_DIR_ENV = "APDESK_LOG_DIR"
 
 
 class CliError(ApdeskError):
@@ -66,51 +58,6 @@ def fail(code: str, message: str, as_json: bool, exit_code: int = EXIT_BAD_INPUT
     else:
         sys.stderr.write(error_line(message) + "\n")
     return exit_code
-
-
-def log_directory() -> Path:
-    """Where internal-error logs go: ``$APDESK_LOG_DIR``, else the user's state directory.
-
-    ``$XDG_STATE_HOME/apdesk`` (default ``~/.local/state/apdesk``) on Linux and other POSIX systems,
-    ``~/Library/Logs/apdesk`` on macOS, ``%LOCALAPPDATA%\\apdesk\\logs`` on Windows.
-    """
-    override = os.environ.get(LOG_DIR_ENV)
-    if override:
-        return Path(override)
-    if sys.platform == "win32":
-        base = os.environ.get("LOCALAPPDATA")
-        return (Path(base) if base else Path.home() / "AppData" / "Local") / "apdesk" / "logs"
-    if sys.platform == "darwin":
-        return Path.home() / "Library" / "Logs" / "apdesk"
-    state = os.environ.get("XDG_STATE_HOME")
-    return (Path(state) if state and os.path.isabs(state) else Path.home() / ".local" / "state") / "apdesk"
-
-
-def write_internal_error_log(exc: BaseException, argv: list[str]) -> Path | None:
-    """Write the traceback of ``exc`` (and the command line, version, Python) to a new log file, atomically.
-
-    Tries :func:`log_directory`, then the system's temporary directory; returns the file written, or
-    ``None`` when neither can be written.
-    """
-    from apdesk import __version__
-
-    now = datetime.datetime.now()
-    text = "".join([
-        f"apdesk {__version__} internal error at {now.isoformat(timespec='seconds')}\n",
-        f"command line: apdesk {' '.join(argv)}\n",
-        f"python {sys.version.split()[0]} on {sys.platform}\n\n",
-        *traceback.format_exception(type(exc), exc, exc.__traceback__),
-    ])
-    name = f"internal-error-{now:%Y%m%d-%H%M%S}-{os.getpid()}.log"
-    for directory in (log_directory(), Path(tempfile.gettempdir()) / "apdesk"):
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-            path = directory / name
-            write_text_atomic(path, text)
-            return path
-        except OSError:
-            continue
-    return None
 
 
 def report_internal_error(exc: BaseException, argv: list[str], as_json: bool) -> int:

@@ -4,7 +4,9 @@
 (:data:`SCREENSHOT_SIZE`), waits until the images are loaded and the solve is shown,
 writes the PNG and exits 0. When the workspace cannot start or render (no display, no such
 project, images that do not load) it says so in one line and returns 2, like any bad input of the
-command line. With no project it shows the bundled demo.
+command line. With no project it shows the bundled demo. A bug inside the running window (an exception
+in a slot or event handler) writes its traceback to a log file and shows a message box naming it
+(:class:`InternalErrorDialogs`); the window keeps running.
 """
 
 from __future__ import annotations
@@ -12,10 +14,13 @@ from __future__ import annotations
 import os
 import sys
 import time
+import traceback
 from pathlib import Path
-from typing import Any
+from types import TracebackType
+from typing import Any, Callable
 
 from apdesk.errors import EXIT_BAD_INPUT, ApdeskError, error_line
+from apdesk.logs import write_internal_error_log
 
 #: Size of ``--screenshot`` renderings (device pixels).
 SCREENSHOT_SIZE = (1600, 1000)
@@ -130,6 +135,94 @@ def render_screenshot(window, path: Path, select: str | None = None) -> str | No
     return None
 
 
+class InternalErrorDialogs:
+    """While installed (``with``), an exception escaping a Qt slot or event handler is reported as a bug.
+
+    Qt calls :data:`sys.excepthook` for an exception raised in a Python slot, timer or event handler and then
+    carries on. This hook writes the traceback to a log file (:func:`apdesk.logs.write_internal_error_log`)
+    instead of the terminal and shows one message box naming the log, then the window keeps running. It never
+    shows a second box while one is open (a bug repeating from a timer or a paint handler): a different error
+    meanwhile gets its own log, the same error again (same type, same frames) is neither logged nor shown again.
+    ``KeyboardInterrupt`` and ``SystemExit`` go to the hook that was installed before.
+
+    Parameters
+    ----------
+    parent : QWidget, optional
+        The message box's parent (the main window).
+    keep_work : callable () -> str, optional
+        Called before the box is shown to keep the operator's work (the autosave); returns the sentence that
+        says where it is.
+    """
+
+    def __init__(self, parent: Any = None, keep_work: Callable[[], str] | None = None):
+        self.parent = parent
+        self.keep_work = keep_work
+        #: The log files written, in order.
+        self.logs: list[Path] = []
+        self._previous: Callable[..., Any] = sys.excepthook
+        self._showing = False
+        self._seen: set[tuple[Any, ...]] = set()
+
+    def __enter__(self) -> "InternalErrorDialogs":
+        self._previous = sys.excepthook
+        sys.excepthook = self.handle
+        return self
+
+    def __exit__(self, *exc_info: Any) -> None:
+        if sys.excepthook == self.handle:
+            sys.excepthook = self._previous
+
+    def handle(self, exc_type: type[BaseException], exc: BaseException, tb: TracebackType | None) -> None:
+        """The :data:`sys.excepthook`: log, then show the box unless one is open already."""
+        if not issubclass(exc_type, Exception):
+            self._previous(exc_type, exc, tb)
+            return
+        fingerprint = (exc_type, *((frame.filename, frame.lineno) for frame in traceback.extract_tb(tb)))
+        if fingerprint in self._seen:
+            return
+        self._seen.add(fingerprint)
+        log = write_internal_error_log(exc.with_traceback(tb), sys.argv[1:])
+        if log is not None:
+            self.logs.append(log)
+        if self._showing:
+            return
+        self._showing = True
+        try:
+            self._show(exc_type.__name__, log)
+        except Exception as failure:  # the report itself failed: one line, never a traceback
+            where = f"the log is at {log}" if log is not None else "no log could be written"
+            sys.stderr.write(f"apdesk: internal error ({exc_type.__name__}); {where}; "
+                             f"the error report failed too ({type(failure).__name__})\n")
+        finally:
+            self._showing = False
+
+    def _show(self, error_name: str, log: Path | None) -> None:
+        from PySide6.QtWidgets import QMessageBox
+
+        where = f"The log is at {log} — please report it." if log is not None else "No log could be written."
+        kept = self.keep_work() if self.keep_work is not None else ""
+        box = QMessageBox(QMessageBox.Icon.Critical, "apdesk — internal error",
+                          f"apdesk hit an internal error (a bug in apdesk, not a problem of your data): {error_name}.",
+                          QMessageBox.StandardButton.Ok, self.parent)
+        box.setInformativeText(" ".join(filter(None, [where, kept, "apdesk keeps running; to be safe, save your "
+                                                                   "work and restart it."])))
+        box.exec()
+
+
+def keep_work_in_the_autosave(window: Any) -> str:
+    """Write the window's autosave now (after a bug); the sentence that says where the work is."""
+    autosaver = window.autosaver
+    try:
+        if not window.is_modified():
+            return "You have no unsaved changes."
+        path = autosaver.autosave()
+    except Exception as exc:  # the project itself may be what the bug broke
+        return f"The autosave failed too ({type(exc).__name__}); use File ▸ Save As to keep your work."
+    if path is None:
+        return f"The {autosaver.last_error or 'autosave failed'}; use File ▸ Save As to keep your work."
+    return f"Your work is kept in the autosave ({path})."
+
+
 def _project_path(args: Any) -> tuple[Path | None, str | None]:
     if getattr(args, "project", None):
         return Path(args.project), None
@@ -192,4 +285,5 @@ def _start_workspace(args: Any) -> int:
         return 0
     if getattr(args, "select", None):
         window.select_point(args.select)
-    return int(app.exec())
+    with InternalErrorDialogs(window, keep_work=lambda: keep_work_in_the_autosave(window)):
+        return int(app.exec())

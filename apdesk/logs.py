@@ -1,0 +1,85 @@
+"""The internal-error log: where a bug's traceback goes, for the command line and the window alike.
+
+A bug (any exception that is not an :class:`apdesk.errors.ApdeskError`) is never shown as a traceback: the
+command line prints one line naming the log file (:func:`apdesk.cli._common.report_internal_error`, exit
+code 3); the window shows a message box naming it (:func:`apdesk.qt.app.internal_error_dialogs`). Qt-free,
+standard library only, so every layer may import it.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+
+#: Overrides the directory of the internal-error logs (default: :func:`log_directory`).
+LOG_DIR_ENV = "APDESK_LOG_DIR"
+
+
+def log_directory() -> Path:
+    """Where internal-error logs go: ``$APDESK_LOG_DIR``, else the user's state directory.
+
+    ``$XDG_STATE_HOME/apdesk`` (default ``~/.local/state/apdesk``) on Linux and other POSIX systems,
+    ``~/Library/Logs/apdesk`` on macOS, ``%LOCALAPPDATA%\\apdesk\\logs`` on Windows.
+    """
+    override = os.environ.get(LOG_DIR_ENV)
+    if override:
+        return Path(override)
+    if sys.platform == "win32":
+        base = os.environ.get("LOCALAPPDATA")
+        return (Path(base) if base else Path.home() / "AppData" / "Local") / "apdesk" / "logs"
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Logs" / "apdesk"
+    state = os.environ.get("XDG_STATE_HOME")
+    return (Path(state) if state and os.path.isabs(state) else Path.home() / ".local" / "state") / "apdesk"
+
+
+def write_internal_error_log(exc: BaseException, argv: list[str]) -> Path | None:
+    """Write the traceback of ``exc`` (and the command line, version, Python) to a new log file.
+
+    The file appears complete or not at all (written under a temporary name, then renamed). Tries
+    :func:`log_directory`, then the system's temporary directory; returns the file written, or ``None`` when
+    neither can be written.
+    """
+    from apdesk import __version__
+
+    now = datetime.datetime.now()
+    text = "".join([
+        f"apdesk {__version__} internal error at {now.isoformat(timespec='seconds')}\n",
+        f"command line: apdesk {' '.join(argv)}\n",
+        f"python {sys.version.split()[0]} on {sys.platform}\n\n",
+        *traceback.format_exception(type(exc), exc, exc.__traceback__),
+    ])
+    stem = f"internal-error-{now:%Y%m%d-%H%M%S}-{os.getpid()}"
+    for directory in (log_directory(), Path(tempfile.gettempdir()) / "apdesk"):
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            return _write_new_file(directory, stem, text)
+        except OSError:
+            continue
+    return None
+
+
+def _write_new_file(directory: Path, stem: str, text: str) -> Path:
+    """``directory/STEM.log`` (``STEM-2.log`` ... when taken, e.g. two errors in one second), whole or not at all."""
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{stem}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        for n in range(1, 1000):
+            path = directory / (f"{stem}.log" if n == 1 else f"{stem}-{n}.log")
+            try:
+                os.link(tmp_name, path)  # fails if the name is taken: an earlier log is never replaced
+            except FileExistsError:
+                continue
+            except OSError:  # a file system without hard links: rename onto a name not taken
+                if path.exists():
+                    continue
+                os.replace(tmp_name, path)
+            return path
+        raise FileExistsError(f"{directory}: too many logs named {stem}")
+    finally:
+        Path(tmp_name).unlink(missing_ok=True)
