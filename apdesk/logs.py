@@ -8,11 +8,8 @@ standard library only, so every layer may import it.
 
 from __future__ import annotations
 
-import datetime
 import os
 import sys
-import tempfile
-import traceback
 from pathlib import Path
 
 #: Overrides the directory of the internal-error logs (default: :func:`log_directory`).
@@ -44,6 +41,10 @@ def write_internal_error_log(exc: BaseException, argv: list[str]) -> Path | None
     :func:`log_directory`, then the system's temporary directory; returns the file written, or ``None`` when
     neither can be written.
     """
+    import datetime  # only when a bug happened: every command's start-up imports this module
+    import tempfile
+    import traceback
+
     from apdesk import __version__
 
     now = datetime.datetime.now()
@@ -65,6 +66,8 @@ def write_internal_error_log(exc: BaseException, argv: list[str]) -> Path | None
 
 def _write_new_file(directory: Path, stem: str, text: str) -> Path:
     """``directory/STEM.log`` (``STEM-2.log`` ... when taken, e.g. two errors in one second), whole or not at all."""
+    import tempfile
+
     fd, tmp_name = tempfile.mkstemp(prefix=f".{stem}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:

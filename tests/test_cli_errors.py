@@ -110,7 +110,8 @@ def test_a_broken_subcommand_module_fails_loudly(tmp_path):
     assert obj["error"]["code"] == "internal_error" and "ModuleNotFoundError" in obj["error"]["message"]
     assert "apdesk.cli.rectify" in Path(obj["error"]["log"]).read_text()
     # and asking for every subcommand (as the layering test does) fails at once, naming it
-    script = "import sys\nsys.modules['apdesk.cli.rectify'] = None\nimport apdesk.cli\napdesk.cli._subcommand_parser()\n"
+    script = ("import sys\nsys.modules['apdesk.cli.rectify'] = None\nimport apdesk.cli\n"
+              "apdesk.cli._subcommand_parser()\n")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=_environment(),
                           timeout=120)
     assert proc.returncode != 0 and "apdesk.cli.rectify" in proc.stderr
