@@ -16,6 +16,8 @@ from PySide6.QtWidgets import QFileDialog, QMessageBox
 
 from apdesk.commands.document import SetImageCommand
 from apdesk.commands.points import ReplacePointsCommand
+from apdesk.demo.resources import installed_resources
+from apdesk.export.pipeline import is_protected
 from apdesk.io.errors import ImageError
 from apdesk.io.images import MAX_IMAGE_PIXELS, image_size
 from apdesk.io.points_csv import read_points_csv, write_points_csv
@@ -23,7 +25,7 @@ from apdesk.io.project_file import load_project, save_project
 from apdesk.project.model import Project
 from apdesk.project.workspace import other_side
 from apdesk.qt import settings as prefs
-from apdesk.qt.export_dialog import open_export_dialog
+from apdesk.qt.export_dialog import documents_dir, open_export_dialog
 from apdesk.qt.image_pane import is_image_file
 from apdesk.qt.recovery import find_recovery
 from apdesk.qt.single_photo import open_single_photo
@@ -55,6 +57,15 @@ def unopenable_image(path: Path) -> str | None:
 
 class FileHandling:
     """The File menu's work, drops on the window and the panes, and crash recovery."""
+
+    #: Folders of bundled data that Save never writes into; ``None``: the installed demo data
+    #: (:func:`apdesk.demo.resources.installed_resources`) and apdesk's own folders.
+    bundled_folders: tuple[Path, ...] | None = None
+
+    def is_bundled(self, path: Path) -> bool:
+        """True if ``path`` lies in apdesk's bundled data (the demo), which is read, never written."""
+        folders = installed_resources() if self.bundled_folders is None else self.bundled_folders
+        return is_protected(Path(path).parent, folders)
 
     @property
     def project(self) -> Project:
@@ -153,13 +164,18 @@ class FileHandling:
         return True
 
     def save(self) -> bool:
-        if self.project.path is None:
+        """Save; an untitled project or one of the bundled demo data asks where (Save As)."""
+        if self.project.path is None or self.is_bundled(self.project.path):
             return self.save_as()
         return self.save_to(self.project.path)
 
     def save_as(self) -> bool:
-        path, _ = QFileDialog.getSaveFileName(self, "Save project as", self.last_dir("untitled" + PROJECT_SUFFIX),
-                                              "apdesk projects (*.apdesk.json)")
+        path = self.project.path
+        if path is not None and self.is_bundled(path):
+            default = str(documents_dir() / path.name)  # the demo is saved as the user's own copy
+        else:
+            default = self.last_dir("untitled" + PROJECT_SUFFIX)
+        path, _ = QFileDialog.getSaveFileName(self, "Save project as", default, "apdesk projects (*.apdesk.json)")
         if not path:
             return False
         if not path.endswith(".json"):
@@ -168,6 +184,12 @@ class FileHandling:
 
     def save_to(self, path: Path) -> bool:
         """Save atomically (:func:`apdesk.io.project_file.save_project`); marks the document clean."""
+        if self.is_bundled(path):
+            message = (f"{Path(path).parent} holds apdesk's bundled demo data, which is never written: "
+                       "save the project in another folder (File ▸ Save as…)")
+            self.show_message(f"Not saved: {message}")
+            QMessageBox.warning(self, "Not saved", message)
+            return False
         old_recovery = self.autosaver.current_path()
         try:
             save_project(self.project, path)
