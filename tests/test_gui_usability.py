@@ -76,3 +76,91 @@ def test_save_as_into_the_bundled_folder_is_refused_with_a_reason(qtbot, make_ma
     assert not win.save_as()
     assert _tree_bytes(bundled_copy) == before and win.is_modified()
     assert warned and "bundled" in warned[0]
+
+
+# ---- 2. a refused export says why once, readably, and where to look ----------------------------------------------
+def _noisy_merton(tmp_path: Path) -> Path:
+    """The Merton pair with 2 px of seeded noise on every tie point's right row: solved, no point stands out."""
+    import numpy as np
+
+    from apdesk.demo.resources import merton_project_path
+    from apdesk.io.project_file import load_project, save_project
+
+    project = load_project(merton_project_path())
+    rng = np.random.default_rng(0)
+    for p in project.points:
+        if p.is_paired and not p.role:
+            project.move_point(p.id, "right", (p.right[0], p.right[1] + rng.normal(0.0, 2.0)))
+    path = tmp_path / "noisy" / "merton.apdesk.json"
+    path.parent.mkdir()
+    save_project(project, path)
+    return path
+
+
+def _largest_vertical_parallax(path: Path, count: int = 3) -> list[tuple[str, float]]:
+    """The points with the largest vertical parallax in the normal case, computed without a limit."""
+    from apdesk.export.normal_case_pair import normal_case_pair_from_solution
+    from apdesk.export.pipeline import ExportInputs, solve_inputs
+    from apdesk.io.images import image_size
+    from apdesk.io.project_file import load_project
+    from apdesk.project.diagnostics import misclick_check_of_points
+
+    inputs = ExportInputs.from_project(load_project(path))
+    solution = solve_inputs(inputs)
+    assert solution and not misclick_check_of_points(inputs.points, solution).suspicious  # no culprit named
+    pair = normal_case_pair_from_solution(solution, inputs.points, image_size(inputs.left_image),
+                                          image_size(inputs.right_image), max_vertical_parallax=1e9)
+    assert pair and pair.vertical_parallax_px["rms"] > 1.0  # the default limit refuses it
+    rows = sorted(((p["id"], abs(p["left"][1] - p["right"][1])) for p in pair.points), key=lambda r: -r[1])
+    return rows[:count]
+
+
+def _names_the_largest(message: str, largest: list[tuple[str, float]]) -> None:
+    assert "largest vertical parallax" in message
+    positions = [message.index(f"{pid} {value:.2f} px") for pid, value in largest]
+    assert positions == sorted(positions)  # worst first
+
+
+def test_cli_refusal_without_a_suspicious_point_names_the_largest_vertical_parallaxes(capsys, tmp_path):
+    import json
+
+    from apdesk.cli import main
+
+    path = _noisy_merton(tmp_path)
+    largest = _largest_vertical_parallax(path)
+    rc = main(["export", str(path), "--out", str(tmp_path / "out"), "--homographies-only", "--json"])
+    err = json.loads(capsys.readouterr().out)["error"]
+    assert rc == 2 and err["code"] == "vertical_parallax"
+    message = err["message"]
+    assert message.lower().count("no normal-case export") == 1 and "no export" not in message.lower()
+    _names_the_largest(message, largest)
+    rc = main(["export", str(path), "--out", str(tmp_path / "out"), "--homographies-only"])
+    assert rc == 2 and message in capsys.readouterr().err  # the plain CLI line says the same
+
+
+def test_dialog_refusal_has_a_readable_title_and_says_no_export_once(qtbot, make_main_window, tmp_path, capsys,
+                                                                    monkeypatch):
+    import json
+
+    from apdesk.cli import main
+    from apdesk.qt.app import wait_until_ready
+
+    monkeypatch.setattr("apdesk.qt.export_dialog.documents_dir", lambda: tmp_path / "Documents")
+    path = _noisy_merton(tmp_path)
+    largest = _largest_vertical_parallax(path)
+    main(["export", str(path), "--out", str(tmp_path / "out"), "--homographies-only", "--json"])
+    cli_message = json.loads(capsys.readouterr().out)["error"]["message"]
+
+    win = make_main_window(persistent=False)
+    assert win.open_project(path, interactive=False) and wait_until_ready(win, 30)
+    win.act_export_normal.trigger()
+    dialog = win._export_dialog
+    qtbot.waitUntil(lambda: dialog.status.isVisible() and bool(dialog.status.text()), timeout=20000)
+    text = dialog.status.text()
+    assert not dialog.export_button.isEnabled()
+    assert text.lower().count("no export") + text.lower().count("no normal-case export") == 1
+    assert text.lower().rstrip(".") == cli_message.lower().rstrip(".")  # the CLI's words
+    _names_the_largest(text, largest)
+    header = dialog.view.info.text()
+    assert "vertical_parallax" not in header and "_" not in header and "Vertical parallax" in header
+    dialog.close()

@@ -176,7 +176,8 @@ def plan_export(inputs: ExportInputs, options: ExportOptions, sizes: tuple[Image
     if not pair:
         message = f"no normal-case export: {pair.error_message}"
         if pair.error_code == "vertical_parallax":
-            message += suspicious_points_text(misclick_check_of_points(inputs.points, solution))
+            message += (suspicious_points_text(misclick_check_of_points(inputs.points, solution))
+                        or largest_parallax_text(pair))
         raise ExportRefused(pair.error_code or "normal_case_failed", message, "normal_case")
     return pair
 
@@ -195,6 +196,49 @@ def suspicious_points_text(check: MisclickCheck) -> str:
         items.append(f"{p.id} ({residual}studentised {p.studentised:.1f} > {check.limit:.1f})")
     plural = "s" if len(items) > 1 else ""
     return f"; suspicious point{plural}: {', '.join(items)} \u2014 re-measure or make a check point"
+
+
+def largest_parallax_text(pair: NormalCasePair, count: int = 3) -> str:
+    """Where to look when the mis-click check names no point: the ``count`` largest vertical parallaxes.
+
+    ``"; largest vertical parallax: M52 5.75 px, M17 4.10 px, M3 3.20 px"`` — the row difference of each
+    measured point in the normal-case pair (``pair.points``), the figure whose rms the check compares with its
+    limit; ``""`` without points.
+    """
+    parallax = [(abs(p["left"][1] - p["right"][1]), str(p["id"])) for p in pair.points]
+    parallax = sorted((item for item in parallax if math.isfinite(item[0])), key=lambda item: -item[0])[:count]
+    if not parallax:
+        return ""
+    return "; largest vertical parallax: " + ", ".join(f"{pid} {v:.2f} px" for v, pid in parallax)
+
+
+#: Readable titles of the refusal codes (:attr:`ExportRefused.code`), for a dialog's header.
+REFUSAL_TITLES = {
+    "vertical_parallax": "Vertical parallax too large",
+    "folded": "The normal case folds a photograph",
+    "too_distorted": "The normal case distorts too much",
+    "degenerate_frame": "No usable normal-case frame",
+    "solve_failed": "The pair is not solved",
+    "output_is_input": "The output would overwrite an input",
+    "protected_output": "The output folder is protected",
+    "bad_input": "Unusable input",
+    "bad_arguments": "Unusable option",
+}
+
+
+def refusal_title(code: str | None) -> str:
+    """A readable title for a refusal code: ``"Vertical parallax too large"`` for ``"vertical_parallax"``."""
+    if not code:
+        return "No export"
+    return REFUSAL_TITLES.get(code) or code.replace("_", " ").capitalize()
+
+
+def refusal_sentence(message: str) -> str:
+    """A refusal message as one sentence for a dialog: "No export" said once, capitalised, a full stop."""
+    text = message.strip().rstrip(".")
+    if not text.lower().startswith("no "):
+        text = f"no export: {text}"
+    return text[:1].upper() + text[1:] + "."
 
 
 # ---- the guards ----------------------------------------------------------------------------------------------

@@ -42,7 +42,8 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QFileDialog, QForm
 from apdesk.demo.resources import installed_resources
 from apdesk.export.normal_case_pair import NormalCasePair
 from apdesk.export.pipeline import (ExportInputs, ExportOptions, ExportRefused, check_output_dir, chosen_method,
-                                    is_protected, plan_export, solve_inputs, write_export)
+                                    is_protected, plan_export, refusal_sentence, refusal_title, solve_inputs,
+                                    write_export)
 from apdesk.export.resample import ExportCancelled, preview_image
 from apdesk.export.writer import ExportError
 from apdesk.qt.stereo_view import StereoView, StereoWindow, format_px
@@ -192,7 +193,7 @@ class _ExportWorker(QObject):
                 progress=lambda f, m: _emit_if_alive(self.progress, float(f), str(m)), cancelled=self.cancel.is_set)
         except ExportRefused as exc:
             self._remove_empty(created)
-            _emit_if_alive(self.failed, f"No export: {exc.message}")
+            _emit_if_alive(self.failed, refusal_sentence(exc.message))
         except ExportCancelled:
             self._remove_empty(created)
             _emit_if_alive(self.failed, "Export cancelled; nothing was written.")
@@ -508,7 +509,7 @@ class ExportDialog(QDialog):
                 self._refuse(f"The stereo pair is not solved yet, so there is nothing to export.\n{exc.message}.",
                              "not solved")
             else:
-                self._refuse(f"No export: {exc.message}.", exc.code)
+                self._refuse(refusal_sentence(exc.message), refusal_title(exc.code))
             return
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # defensive: never a traceback here
             self._refuse(f"The normal case could not be computed: {exc}")
@@ -615,7 +616,7 @@ class ExportDialog(QDialog):
         try:  # the pipeline's guard, before any work (the worker checks again)
             check_output_dir(out_dir, inputs, options)
         except ExportRefused as exc:
-            self._set_status(f"No export: {exc.message}.", error=True)
+            self._set_status(refusal_sentence(exc.message), error=True)
             self.export_failed.emit(exc.message)
             return
         self._cancel.clear()
