@@ -164,3 +164,34 @@ def test_dialog_refusal_has_a_readable_title_and_says_no_export_once(qtbot, make
     header = dialog.view.info.text()
     assert "vertical_parallax" not in header and "_" not in header and "Vertical parallax" in header
     dialog.close()
+
+
+# ---- 3. a click outside the photograph measures nothing ------------------------------------------------------------
+def test_a_real_click_outside_the_photograph_measures_nothing_and_says_so(qtbot, make_main_window):
+    import numpy as np
+    from PySide6.QtCore import Qt
+
+    from apdesk.project.model import Project
+
+    win = make_main_window(persistent=False)
+    win.set_project(Project())
+    pane = win.panes["left"]
+    width, height = 640, 480
+    pane.set_image_array(np.full((height, width), 90, np.uint8))
+    win.fit_all()
+    pane.viewbox.scaleBy((2.0, 2.0))  # zoomed out: the dark margin shows on every side
+    qtbot.wait(50)
+    viewport = pane.view.viewport()
+    for xy in [(width / 2, -20.0), (-20.0, height / 2), (width + 15.0, height / 2), (width / 2, height + 0.0)]:
+        pos = pane.pixel_to_widget(*xy).toPoint()
+        assert viewport.rect().contains(pos)
+        x, y = pane.widget_to_pixel(pos)
+        assert not (-0.5 <= x <= width - 0.5 and -0.5 <= y <= height - 0.5)  # really off the photograph
+        qtbot.mouseClick(viewport, Qt.MouseButton.LeftButton, pos=pos)
+        assert win.pending is None and len(win.project) == 0 and win.undo_stack.count() == 0
+        message = win.statusBar().currentMessage()
+        assert "outside the left photograph" in message and "nothing measured" in message
+    # a click on the photograph still measures (the first basic point, half-made)
+    pos = pane.pixel_to_widget(width / 2, height / 2).toPoint()
+    qtbot.mouseClick(viewport, Qt.MouseButton.LeftButton, pos=pos)
+    assert win.pending is not None and win.pending.side == "left"

@@ -10,6 +10,8 @@ Signals (of :class:`ImagePane`)
 -------------------------------
 clicked(side: str, x: float, y: float)
     Left click on the image, not on a marker (Ctrl+click: always, even on a marker).
+click_refused(str)
+    Why a left click measured nothing (it landed off the photograph), for the status bar.
 point_clicked(side: str, point_id: str)
     Left click on a marker.
 point_dragged(side: str, point_id: str, x: float, y: float, finished: bool)
@@ -240,6 +242,7 @@ class ImagePane(QWidget):
     """A photograph (``side`` = ``"left"`` or ``"right"``) in a zoomable pixel-exact view."""
 
     clicked = Signal(str, float, float)
+    click_refused = Signal(str)
     point_clicked = Signal(str, str)
     point_dragged = Signal(str, str, float, float, bool)
     hovered = Signal(str, float, float)
@@ -500,15 +503,23 @@ class ImagePane(QWidget):
             self.point_clicked.emit(self.side, hit)
             return
         p = self.viewbox.mapSceneToView(scene_pos)
+        if not self.on_image(p.x(), p.y()):
+            self.click_refused.emit(f"({p.x():.1f}, {p.y():.1f}) is outside the {self.side} photograph: "
+                                    "nothing measured")
+            return
         self.clicked.emit(self.side, p.x(), p.y())
+
+    def on_image(self, x: float, y: float) -> bool:
+        """True if pixel ``(x, y)`` lies on the photograph (:meth:`image_rect`, edges included)."""
+        x_min, y_min, x_max, y_max = self.image_rect()
+        return math.isfinite(x) and math.isfinite(y) and x_min <= x <= x_max and y_min <= y <= y_max
 
     def _mouse_moved(self, scene_pos: QPointF) -> None:
         if self.pyramid is None or not self.viewbox.sceneBoundingRect().contains(scene_pos):
             return
         p = self.viewbox.mapSceneToView(scene_pos)
         x, y = p.x(), p.y()
-        x_min, y_min, x_max, y_max = self.image_rect()
-        if not (math.isfinite(x) and math.isfinite(y)) or not (x_min <= x <= x_max and y_min <= y <= y_max):
+        if not self.on_image(x, y):
             self.show_cursor(None)
             self.hover_left.emit(self.side)  # off the photograph: nothing to measure there
             return

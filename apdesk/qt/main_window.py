@@ -262,6 +262,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
     def _connect_panes(self) -> None:
         for pane in self.panes.values():
             pane.clicked.connect(self._on_pane_clicked)
+            pane.click_refused.connect(self.show_message)
             pane.point_clicked.connect(self._on_marker_clicked)
             pane.point_dragged.connect(self._on_point_dragged)
             pane.hovered.connect(self._on_hover)
