@@ -195,3 +195,35 @@ def test_a_real_click_outside_the_photograph_measures_nothing_and_says_so(qtbot,
     pos = pane.pixel_to_widget(width / 2, height / 2).toPoint()
     qtbot.mouseClick(viewport, Qt.MouseButton.LeftButton, pos=pos)
     assert win.pending is not None and win.pending.side == "left"
+
+
+# ---- 4. the banner's Ctrl+K and the usual Redo keys work wherever the focus is -------------------------------------
+def test_ctrl_k_and_redo_keys_work_with_the_points_table_focused(qtbot, make_main_window, stereo_scene):
+    from PySide6.QtCore import Qt
+
+    from apdesk.project.model import Project
+
+    win = make_main_window(persistent=False)
+    project = Project()
+    project.replace_points(stereo_scene[0][:8])
+    win.set_project(project)
+    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
+    win.activateWindow()
+    win.select_point("7", centre=False)
+    table = win.table
+    table.setFocus()
+    qtbot.waitUntil(table.hasFocus, timeout=2000)
+    ctrl = Qt.KeyboardModifier.ControlModifier
+    qtbot.keyClick(table, Qt.Key.Key_K, ctrl)
+    assert win.project.point("7").check  # the banner's "make it a check point (Ctrl+K)"
+    assert table.hasFocus()
+    qtbot.keyClick(table, Qt.Key.Key_Z, ctrl)
+    assert not win.project.point("7").check
+    qtbot.keyClick(table, Qt.Key.Key_Y, ctrl)  # Ctrl+Y redoes ...
+    assert win.project.point("7").check
+    qtbot.keyClick(table, Qt.Key.Key_Z, ctrl)
+    qtbot.keyClick(table, Qt.Key.Key_Z, ctrl | Qt.KeyboardModifier.ShiftModifier)  # ... as Ctrl+Shift+Z does
+    assert win.project.point("7").check
+    # the one-key shortcuts stay the panes' own: Delete in the table deletes through the table, F2 edits there
+    assert win.act_delete.shortcutContext() == Qt.ShortcutContext.WidgetWithChildrenShortcut
+    assert win.act_check.shortcutContext() == Qt.ShortcutContext.WindowShortcut

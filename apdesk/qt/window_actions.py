@@ -1,8 +1,9 @@
 """The main window's actions, menus and tool bar.
 
 :func:`build_actions` makes every ``QAction`` (as ``window.act_*``) and connects it to the
-window's slots; :func:`build_menus_and_toolbar` arranges them. One-key shortcuts act on the
-image panes only, so that typing, Delete, F2 and Esc keep their meaning in the points table.
+window's slots; :func:`build_menus_and_toolbar` arranges them. One-key shortcuts (and Delete, F2,
+Esc) act on the image panes only, so that they keep their meaning in the points table; Ctrl+K
+(check point) and Undo / Redo (Ctrl+Z; Ctrl+Shift+Z and Ctrl+Y) work in the whole window.
 """
 
 from __future__ import annotations
@@ -54,7 +55,11 @@ def build_actions(w) -> None:
     w.act_undo.setShortcut(QKeySequence("Ctrl+Z"))
     w.act_undo.setIcon(w.style().standardIcon(sp.SP_ArrowBack))
     w.act_redo = w.undo_stack.createRedoAction(w, "&Redo")
-    w.act_redo.setShortcut(QKeySequence("Ctrl+Shift+Z"))
+    redo_keys = [QKeySequence("Ctrl+Shift+Z")]  # the first one is the menu's
+    for key in [*QKeySequence.keyBindings(QKeySequence.StandardKey.Redo), QKeySequence("Ctrl+Y")]:
+        if key not in redo_keys:
+            redo_keys.append(key)
+    w.act_redo.setShortcuts(redo_keys)
     w.act_redo.setIcon(w.style().standardIcon(sp.SP_ArrowForward))
     w.act_delete = a("&Delete point", w.delete_selected, QKeySequence.StandardKey.Delete)
     w.act_rename = a("Re&name point…", w.rename_selected, QKeySequence("F2"))
@@ -77,7 +82,8 @@ def build_actions(w) -> None:
     w.act_single_photo = a("&Single photograph…", w.open_single_photo,
                            tip="8-parameter transformation / resection of one photograph")
 
-    for action in (w.act_delete, w.act_rename, w.act_check, w.act_cancel,
+    w.addAction(w.act_check)  # window-wide: the banner names Ctrl+K while the points table may have the focus
+    for action in (w.act_delete, w.act_rename, w.act_cancel,
                    w.act_loupe, w.act_crosshair, w.act_all_lines, w.act_fine_tune):
         action.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
         w.splitter.addAction(action)
