@@ -227,3 +227,35 @@ def test_ctrl_k_and_redo_keys_work_with_the_points_table_focused(qtbot, make_mai
     # the one-key shortcuts stay the panes' own: Delete in the table deletes through the table, F2 edits there
     assert win.act_delete.shortcutContext() == Qt.ShortcutContext.WidgetWithChildrenShortcut
     assert win.act_check.shortcutContext() == Qt.ShortcutContext.WindowShortcut
+
+
+# ---- 5. a long banner is shown whole on two lines, at the banner's constant height ---------------------------------
+def test_a_long_banner_wraps_to_two_lines_and_keeps_its_height(qtbot, make_main_window, stereo_scene):
+    import numpy as np
+    from PySide6.QtWidgets import QApplication
+
+    from apdesk.core.misclick import NOT_ENOUGH_REDUNDANCY
+    from apdesk.project.model import Project
+
+    win = make_main_window(persistent=False)
+    win.resize(1100, 800)
+    project = Project()
+    project.replace_points(stereo_scene[0][:8])  # solved, but too few points for the mis-click check
+    win.set_project(project)
+    for side in ("left", "right"):
+        win.panes[side].set_image_array(np.full((480, 640), 90, np.uint8))
+    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
+    QApplication.processEvents()
+    banner = win.banner
+    text = banner.text()
+    assert NOT_ENOUGH_REDUNDANCY in text and "(next: " in text
+    height, pane_top = banner.height(), win.panes["left"].mapTo(win, win.panes["left"].rect().topLeft()).y()
+    shown = banner.shown_lines()
+    assert len(shown) == 2 and " ".join(line.strip() for line in shown) == text.strip()  # every word shown
+    assert all(banner.fontMetrics().horizontalAdvance(line) <= banner.contentsRect().width() for line in shown)
+    assert 2 * banner.fontMetrics().lineSpacing() <= banner.contentsRect().height()  # both lines fit in height
+    banner.setText("  Click basic point G0 in the left image")
+    QApplication.processEvents()
+    assert banner.shown_lines() == ["  Click basic point G0 in the left image"]
+    assert banner.height() == height  # the panes below do not move when the text changes
+    assert win.panes["left"].mapTo(win, win.panes["left"].rect().topLeft()).y() == pane_top

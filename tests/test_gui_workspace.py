@@ -271,9 +271,10 @@ def test_a_long_banner_message_is_elided_and_does_not_squeeze_the_docks(qtbot, w
     window.banner.setText(long_text)
     QApplication.processEvents()
     assert window.results_dock.width() == width
-    shown = type(window.banner).__mro__[1].text(window.banner)  # what QLabel paints
-    assert window.banner.text() == long_text and shown.endswith("…") and len(shown) < len(long_text)
-    assert window.banner.fontMetrics().horizontalAdvance(shown) <= window.banner.width()
+    shown = window.banner.shown_lines()  # what QLabel paints: two lines, the second cut
+    assert window.banner.text() == long_text and len(shown) == 2 and shown[-1].endswith("…")
+    assert len(" ".join(shown)) < len(long_text)
+    assert all(window.banner.fontMetrics().horizontalAdvance(line) <= window.banner.width() for line in shown)
 
 
 def test_matrix_rounding_noise_prints_as_zero(qtbot):

@@ -1,8 +1,9 @@
 """The guiding banner above the panes: what to click next, or what is wrong.
 
 :func:`banner_state` reads the workspace (points, solution, mis-click check, half-made pair)
-and the panes (loading, empty) and returns a style and one line of text; the window shows it
-in an :class:`ElidedLabel` whenever one of them changes.
+and the panes (loading, empty) and returns a style and one sentence; the window shows it in an
+:class:`ElidedLabel` (on two lines in a smaller font when it is too long for one) whenever one of
+them changes.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import math
 
 from PySide6.QtCore import QSize, Qt
+from PySide6.QtGui import QFont, QFontMetrics
 from PySide6.QtWidgets import QLabel, QSizePolicy, QWidget
 
 from apdesk.core.correlation import MIN_POINTS
@@ -30,15 +32,25 @@ BANNER_STYLES = {
 
 
 class ElidedLabel(QLabel):
-    """A one-line label that never widens its layout: too long a text ends in "…".
+    """A label of constant height that never widens its layout.
 
-    :meth:`text` is the full text (also the tooltip); the label paints the part that fits.
+    A text too long for one line is shown on two lines in a smaller font (``small_scale`` times the
+    label's font); what does not fit even so ends in "…". :meth:`text` is the full text (also the
+    tooltip), :meth:`shown_lines` what is painted. :meth:`two_line_height` is the height that holds
+    either form, so that a longer text never shifts what lies below the label.
     """
 
-    def __init__(self, parent: QWidget | None = None) -> None:
+    def __init__(self, parent: QWidget | None = None, small_scale: float = 0.78) -> None:
         super().__init__(parent)
         self._full = ""
+        self._small_scale = small_scale
+        self._font = QFont(self.font())
         self.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Fixed)
+
+    def setFont(self, font: QFont) -> None:  # Qt override
+        self._font = QFont(font)
+        super().setFont(font)
+        self._elide()
 
     def setText(self, text: str) -> None:  # Qt override
         self._full = text
@@ -48,6 +60,20 @@ class ElidedLabel(QLabel):
     def text(self) -> str:  # Qt override
         return self._full
 
+    def shown_lines(self) -> list[str]:
+        """The painted text, line by line."""
+        return QLabel.text(self).split("\n")
+
+    def small_font(self) -> QFont:
+        small = QFont(self._font)
+        small.setPointSizeF(self._font.pointSizeF() * self._small_scale)
+        return small
+
+    def two_line_height(self, padding: int) -> int:
+        """Height [px] for one line of the label's font or two of the small font, ``padding`` above and below."""
+        lines = max(QFontMetrics(self._font).height(), 2 * QFontMetrics(self.small_font()).lineSpacing())
+        return lines + 2 * padding + 2
+
     def minimumSizeHint(self) -> QSize:  # Qt override
         return QSize(0, super().minimumSizeHint().height())
 
@@ -56,9 +82,27 @@ class ElidedLabel(QLabel):
         self._elide()
 
     def _elide(self) -> None:
-        width = self.contentsRect().width() - 24  # the style sheet's side padding
-        shown = self.fontMetrics().elidedText(self._full, Qt.TextElideMode.ElideRight, max(width, 0))
-        QLabel.setText(self, shown)
+        width = max(self.contentsRect().width() - 24, 0)  # the style sheet's side padding
+        if QFontMetrics(self._font).horizontalAdvance(self._full) <= width:
+            QLabel.setFont(self, self._font)
+            QLabel.setText(self, self._full)
+            return
+        small = self.small_font()
+        metrics = QFontMetrics(small)
+        text = self._full.lstrip(" ")
+        indent = self._full[:len(self._full) - len(text)]  # the caller's left margin, kept on both lines
+        words = text.split(" ")
+        words[0] = indent + words[0]
+        first = 0  # how many words fill the first line
+        while first < len(words) and metrics.horizontalAdvance(" ".join(words[:first + 1])) <= width:
+            first += 1
+        if first == 0:  # one word wider than the label
+            lines = [metrics.elidedText(self._full, Qt.TextElideMode.ElideRight, width)]
+        else:
+            rest = indent + " ".join(words[first:]).strip()
+            lines = [" ".join(words[:first]).rstrip(), metrics.elidedText(rest, Qt.TextElideMode.ElideRight, width)]
+        QLabel.setFont(self, small)
+        QLabel.setText(self, "\n".join(line for line in lines if line.strip()))
 
 
 def banner_state(workspace: Workspace, panes: dict, has_epipolar_line: bool) -> tuple[str, str]:

@@ -127,8 +127,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         font.setPointSizeF(12.5)
         font.setBold(True)
         self.banner.setFont(font)
-        # one line, fixed height: a banner that re-wraps would shift the panes under the cursor
-        self.banner.setFixedHeight(34)
+        # fixed height (one line, or two smaller ones): a banner that changes height would shift the panes
+        self.banner.setFixedHeight(self.banner.two_line_height(padding=4))
         self.banner.setWordWrap(False)
         central = QWidget()
         layout = QVBoxLayout(central)
