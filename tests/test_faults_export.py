@@ -116,12 +116,19 @@ def references(pair: Path, scratch: Path) -> dict[str, dict[str, bytes]]:
 # -----------------------------------------------------------------------------------------
 
 
+def _interruptible() -> None:
+    """In the child before exec: SIGINT back to its default, so Python installs its Ctrl+C handler."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class Exporter:
     """``python -m apdesk export`` in the background, announcing its steps (the test-only hook)."""
 
     def __init__(self, args: list[str], delay: float = STEP_DELAY, privileges: list[str] | None = None):
+        # A shell's background job starts with SIGINT ignored and hands that on: the export under test must
+        # see Ctrl+C as an interactive user's export does, whoever runs the suite.
         self.proc = subprocess.Popen(apdesk_command(args, privileges), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env=child_env(delay))
+                                     text=True, env=child_env(delay), preexec_fn=_interruptible)
         self.steps: list[str] = []
         self.other_stderr: list[str] = []
 
