@@ -21,11 +21,13 @@ is exit 3 with one line naming the log (:func:`apdesk.cli.main`); its unfinished
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Any
 
 from apdesk.cli._common import EXIT_OK, CliError, fail, print_json
+from apdesk.cli.solve import add_estimator_argument
 
 
 def register(subparsers: Any) -> None:
@@ -52,6 +54,7 @@ def register(subparsers: Any) -> None:
                         help="keep the paper's normal-case plane (no Loop-Zhang correction about the base)")
     parser.add_argument("--max-vertical-parallax", type=float, default=None, metavar="PX",
                         help="fail when the rms vertical parallax of the measured points exceeds PX (default 1)")
+    add_estimator_argument(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object (also for errors)")
     parser.set_defaults(run=run)
 
@@ -118,6 +121,8 @@ def _run(args: argparse.Namespace) -> int:
         if not args.out.strip():  # an empty shell variable would otherwise export into the working directory
             raise CliError("bad_arguments", "--out is empty; name the output directory (e.g. --out .)")
         inputs = _inputs(args)
+        if getattr(args, "estimator", None):  # --estimator overrides the project's settings.estimator
+            inputs = dataclasses.replace(inputs, settings={**inputs.settings, "estimator": args.estimator})
         limit = args.max_vertical_parallax
         if limit is not None and not (limit > 0):
             raise CliError("bad_arguments", "--max-vertical-parallax must be a positive number of pixels")

@@ -71,9 +71,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="orient and build the model even when G3 is not measurably off the plane of G0, G1, "
                              "G2 (refused by default with exit 2 and code g3_in_basic_plane; the correlation, "
                              "the epipoles and the normal case are printed all the same, labelled)")
+    add_estimator_argument(parser)
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object")
     parser.set_defaults(run=run)
     _json_aware_errors(parser)
+
+
+def add_estimator_argument(parser: argparse.ArgumentParser) -> None:
+    """``--estimator linear|optimal`` (default: the project's settings.estimator, else optimal)."""
+    parser.add_argument("--estimator", choices=("linear", "optimal"), default=None,
+                        help="the correlation's estimator: optimal (minimum geometric error of all points, the "
+                             "default) or linear (the paper's least squares); default: the project's "
+                             "settings.estimator, else optimal")
 
 
 def _json_aware_errors(parser: argparse.ArgumentParser) -> None:
@@ -125,12 +134,13 @@ def _solve(args: argparse.Namespace):
         if as_points:
             points = read_points_csv(source)
             solution = solve_points(points, axis_point=axis_point, full_diagnosis=True, allow_coplanar_basis=allow,
-                                    method=args.method or "3.3")
+                                    method=args.method or "3.3", estimator=args.estimator or "optimal")
         else:
             project = load_project(source)
             points = project.points
             solution = solve_project(project, axis_point=axis_point, full_diagnosis=True,
-                                     allow_coplanar_basis=allow or None, method=args.method)
+                                     allow_coplanar_basis=allow or None, method=args.method,
+                                     estimator=args.estimator)
     except FormatError as exc:
         message = exc.message if str(source) in exc.message else f"{source}: {exc.message}"
         raise CliError(exc.code, message) from None

@@ -10,8 +10,12 @@ G0..G3 and tie points) and returns a :class:`StereoSolution`:
 3. the critical-configuration diagnosis (section 2.3, :mod:`apdesk.core.critical`), before
    estimating, so that a degenerate configuration is named rather than just "singular";
 4. the pixel correlation ``F`` by Hartley-normalised least squares over all paired,
-   non-excluded points, rank 2 (:func:`apdesk.core.correlation.fundamental_from_pixels`),
-   and ``Z`` in the basic-point affine systems, ``u'ᵀ Z u'' = 0``, scaled to ``z10 = 1``
+   non-excluded points, rank 2 (:func:`apdesk.core.correlation.fundamental_from_pixels`);
+   with ``estimator="optimal"`` (the default) refined from there to the minimum geometric
+   (Sampson) error of all measured points, basic points included
+   (:func:`apdesk.core.optimal.refine_fundamental`, Hartley & Zisserman 11.4), with σ₀ and
+   the covariance of ``F``; ``Z`` in the basic-point affine systems, ``u'ᵀ Z u'' = 0``,
+   scaled to ``z10 = 1``
    (:func:`~apdesk.core.correlation.correlation_from_fundamental`, Eq. (2.1.4));
 5. homogeneous epipoles (2.1.6), with affine / pixel forms (``None`` at infinity);
 6. point-to-epipolar-line distances in pixels for every paired point (check points too);
@@ -39,7 +43,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from apdesk.core import correlation, critical, epipoles
+from apdesk.core import correlation, critical, epipoles, optimal
 from apdesk.core import relative_orientation as rel
 from apdesk.core.critical import Diagnosis
 from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METHODS, normal_case_of_pair
@@ -51,6 +55,10 @@ MIN_POINTS = correlation.MIN_POINTS
 
 #: Relative triangle area (area / longest side²) below which G0, G1, G2 count as collinear.
 COLLINEAR_TOLERANCE = 1e-6
+
+#: The estimators of the correlation: the paper's linear least squares, or the optimal (minimum geometric error).
+ESTIMATORS = ("linear", "optimal")
+DEFAULT_ESTIMATOR = "optimal"
 
 #: Largest pixel coordinate accepted (|x|, |y|): far beyond any image (a 600 MP scan is 24k px wide); larger
 #: values are typing errors that would otherwise surface as a misleading "critical surface" or "coincide".
@@ -124,7 +132,13 @@ class StereoSolution:
         with its ``error_message`` (a warning, the rest of the solution stands; ``null`` in JSON).
     warnings : list of str
         Non-fatal remarks (weak geometry, points measured in one image only).
+    estimate : object or None
+        :class:`apdesk.core.optimal.OptimalEstimate` of the ``F`` used: method (``"linear"`` or
+        ``"optimal"``), iterations, convergence, σ₀, dof and the 9 × 9 covariance of ``F.ravel()``.
+    F_linear : ndarray (3, 3) or None
+        The linear (paper's least-squares) ``F``; ``rms_linear_px`` its RMS epipolar distance.
     """
+
 
     error_code: str = ""
     error_message: str = ""
@@ -162,6 +176,17 @@ class StereoSolution:
     warnings: list[str] = field(default_factory=list)
     #: :class:`~apdesk.core.object_transform.ObjectTransform` (1.5) when control points exist, else None.
     object_transform: Any = None
+    estimate: Any = None
+    F_linear: np.ndarray | None = None
+    rms_linear_px: float | None = None
+
+    def epipole_uncertainty(self, side: str) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(pixel (2,), covariance (2, 2))`` of the ``side`` epipole, ``None`` at infinity or unknown."""
+        est = self.estimate
+        if est is None or self.F is None or est.covariance is None:
+            return None
+        return optimal.epipole_covariance(self.F, est.covariance, side)
+
 
     def __bool__(self) -> bool:
         return not self.error_code
@@ -236,6 +261,22 @@ class StereoSolution:
         }
         if self.object_transform is not None:  # "object", "control_residuals" (or "object_error"), 1.5
             out.update(self.object_transform.to_json_dict())
+        out.update(self._estimator_json())
+        return out
+
+    def _estimator_json(self) -> dict[str, Any]:
+        """``estimator``, ``F_covariance`` (9 × 9 or null), ``F_linear``, ``rms_linear_px``; epipole σ."""
+        est = self.estimate
+        out: dict[str, Any] = {"estimator": None if est is None else est.summary(),
+                               "F_covariance": None if est is None or est.covariance is None
+                               else _matrix(est.covariance)}
+        if self.F_linear is not None:
+            out["F_linear"] = _matrix(self.F_linear)
+            out["rms_linear_px"] = None if self.rms_linear_px is None else _finite(self.rms_linear_px)
+        for side in ("left", "right"):
+            found = self.epipole_uncertainty(side)
+            key = f"epipole_{side}_pixel_covariance"
+            out[key] = None if found is None else _matrix(found[1])
         return out
 
 
@@ -350,8 +391,8 @@ def _rms(*arrays: np.ndarray) -> float | None:
 # -----------------------------------------------------------------------------------------
 def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, right_xy: Any,
                  axis_point: Any = None, exclude: Sequence[str] = (), full_diagnosis: bool = False,
-                 allow_coplanar_basis: bool = False,
-                 normal_case_method: str = DEFAULT_NORMAL_CASE_METHOD) -> StereoSolution:
+                 allow_coplanar_basis: bool = False, normal_case_method: str = DEFAULT_NORMAL_CASE_METHOD,
+                 estimator: str = DEFAULT_ESTIMATOR) -> StereoSolution:
     """Solve a stereo pair from measured pixel coordinates.
 
     Parameters
@@ -381,6 +422,12 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
         the correlation is not). With the flag the finding is a warning.
     normal_case_method : {"3.3", "3.2"}
         The method of stage 9 (:data:`apdesk.core.normal_case.NORMAL_CASE_METHODS`).
+    estimator : {"optimal", "linear"}
+        ``"optimal"``: the linear solution refined to the minimum Sampson error of all used
+        points (:func:`apdesk.core.optimal.refine_fundamental`); exact data keep the linear
+        ``F`` digit for digit (it is the minimum). ``"linear"``: the paper's normalised least
+        squares alone (what section 4 of the paper computes). Both report σ₀ and the
+        covariance of ``F`` (``solution.estimate``).
 
     Returns
     -------
@@ -398,8 +445,10 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
         if normal_case_method not in NORMAL_CASE_METHODS:
             raise _Invalid("bad_method", f"the normal-case method must be one of {', '.join(NORMAL_CASE_METHODS)}, "
                                          f"got {normal_case_method!r}")
+        if estimator not in ESTIMATORS:
+            raise _Invalid("bad_estimator", f"unknown estimator {estimator!r} (use {' or '.join(ESTIMATORS)})")
         return _solve(sol, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis, allow_coplanar_basis,
-                      normal_case_method)
+                      normal_case_method, estimator)
     except (_Invalid, rel.RelativeOrientationError) as exc:
         return sol._fail(sol.error_stage or "input", exc.code, exc.message)
     except (ValueError, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
@@ -409,7 +458,8 @@ def solve_stereo(ids: Sequence[str], roles: Sequence[str | None], left_xy: Any, 
 
 
 def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclude, full_diagnosis,
-           allow_coplanar_basis, normal_case_method: str = DEFAULT_NORMAL_CASE_METHOD) -> StereoSolution:
+           allow_coplanar_basis, normal_case_method: str = DEFAULT_NORMAL_CASE_METHOD,
+           estimator: str = DEFAULT_ESTIMATOR) -> StereoSolution:
     # ---- 1. validation -------------------------------------------------------------------
     sol.error_stage = "input"
     ids = list(map(str, ids))
@@ -511,6 +561,14 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         issue = next(i for i in diagnosis.issues if i.severity == "critical")
         return sol._fail("diagnosis", issue.code, issue.message)
 
+    # ---- 4b. the estimate: the diagnosis above judged the configuration with the linear F (its limits are
+    # calibrated on it); from here on the chosen estimator's F and Z -------------------------------------
+    sol.error_stage = "correlation"
+    Z_linear = sol.Z
+    linear_residuals = _estimate(sol, xl_used, xr_used, estimator)
+    if sol.F_linear is not None:
+        sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
+
     # ---- 5. epipoles -----------------------------------------------------------------------
     sol.error_stage = "epipoles"
     sol.epipole_left, sol.epipole_right = epipoles.epipoles_from_correlation(sol.Z)
@@ -535,8 +593,10 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         sol.rms_excluded_px = _rms(d_left[~sol.residual_used], d_right[~sol.residual_used])
 
     # ---- 6b. the basis: G3 off the plane of G0, G1, G2, beyond the noise (1.2) -------------------
-    basis = _g3_plane_finding(diagnosis, sol, basic_index[3], sol.residual_left_px[sol.residual_used],
-                              sol.residual_right_px[sol.residual_used])
+    if linear_residuals is None:
+        linear_residuals = sol.residual_left_px[sol.residual_used], sol.residual_right_px[sol.residual_used]
+    # judged on the linear Z and its residuals, as its noise limit was calibrated
+    basis = _g3_plane_finding(diagnosis, sol, Z_linear, basic_index[3], *linear_residuals)
     if basis is not None:
         if basis.severity == "critical" and not allow_coplanar_basis:
             # F, Z, the epipoles and the residuals stand (and a normal case built from Z alone)
@@ -598,6 +658,30 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     return sol
 
 
+def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
+              estimator: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """Refine the linear ``sol.F`` (``estimator="optimal"``) and attach the estimate's σ₀ and covariance.
+
+    Returns the linear ``F``'s epipolar distances of the used points when ``F`` was refined, else None.
+
+    A refinement that fails keeps the linear ``F`` with a warning; the linear estimator keeps
+    it always, with σ₀ and the covariance evaluated at it (:func:`apdesk.core.optimal.assess_fundamental`).
+    """
+    sol.F_linear = sol.F
+    if estimator == "optimal":
+        est = optimal.refine_fundamental(xl_used, xr_used, F0=sol.F)
+        if est:
+            sol.F, sol.estimate = est.F, est
+            d_left, d_right = correlation.epipolar_distances_checked(sol.F_linear, xl_used, xr_used)
+            sol.rms_linear_px = _rms(d_left, d_right)
+            return d_left, d_right
+        sol.warnings.append(f"the optimal estimate failed ({est.error_message}): the linear estimate is used")
+    sol.F_linear = None
+    assessed = optimal.assess_fundamental(xl_used, xr_used, sol.F)
+    sol.estimate = assessed if assessed else None
+    return None
+
+
 def _image_affine_transform(g: np.ndarray) -> np.ndarray:
     """``A_v`` (3, 3) of (1.4.1) from G0, G1, G2 ``(3, 2)`` already checked by :func:`_check_frame`.
 
@@ -646,8 +730,8 @@ def _only_basis_refused(diagnosis: Diagnosis) -> bool:
             and diagnosis.conditioning is not None and diagnosis.conditioning >= critical.CRITICAL_FIGURE)
 
 
-def _g3_plane_finding(diagnosis: Diagnosis, sol: StereoSolution, g3_index: int, d_left_used: np.ndarray,
-                      d_right_used: np.ndarray) -> critical.Issue | None:
+def _g3_plane_finding(diagnosis: Diagnosis, sol: StereoSolution, Z: np.ndarray, g3_index: int,
+                      d_left_used: np.ndarray, d_right_used: np.ndarray) -> critical.Issue | None:
     """The diagnosis's ``g3_in_basic_plane`` finding, made critical when G3's parallax is within the noise.
 
     :func:`~apdesk.core.critical.g3_within_noise` with σ̂ from the epipolar distances of the
@@ -657,7 +741,7 @@ def _g3_plane_finding(diagnosis: Diagnosis, sol: StereoSolution, g3_index: int, 
     found = diagnosis.issue(critical.G3_IN_BASIC_PLANE)
     if found is not None and found.severity == "critical":  # in the plane to rounding already
         return found
-    within = critical.g3_within_noise(sol.Z, sol.u_left[g3_index], sol.u_right[g3_index], sol.A_v_right,
+    within = critical.g3_within_noise(Z, sol.u_left[g3_index], sol.u_right[g3_index], sol.A_v_right,
                                       d_left_used, d_right_used)
     if within is None:
         return found

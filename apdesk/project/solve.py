@@ -5,7 +5,8 @@ basic points by their roles, check points excluded from the correlation (their r
 are still reported), points measured in one image only left out. The axis point ``y_A``
 comes from ``project.settings["axis_point"]`` when set (three numbers), else the core
 chooses it; the normal-case method from ``project.settings["normal_case_method"]`` ("3.3" or
-"3.2", default 3.3) unless the caller names one (``apdesk solve/export --method``). Points with object coordinates (X, Y, Z) are control points: with five or more in
+"3.2", default 3.3) unless the caller names one (``apdesk solve/export --method``); the estimator of the
+correlation from ``project.settings["estimator"]`` ("optimal" unless "linear"; ``--estimator``). Points with object coordinates (X, Y, Z) are control points: with five or more in
 the model, :func:`solve_points` adds the transformation of the relative model to object
 coordinates (paper 1.5) as ``solution.object_transform``.
 """
@@ -19,7 +20,7 @@ import numpy as np
 
 from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METHODS
 from apdesk.core.object_transform import object_from_model
-from apdesk.core.stereo import StereoSolution, solve_stereo
+from apdesk.core.stereo import DEFAULT_ESTIMATOR, ESTIMATORS, StereoSolution, solve_stereo
 from apdesk.project.model import Point, Project
 
 #: The settings key holding y_A (object affine coordinates, list of 3 floats) or ``None``.
@@ -38,6 +39,20 @@ def normal_case_method_from_settings(settings: dict[str, Any]) -> str:
         raise ValueError(f"settings.{NORMAL_CASE_METHOD_SETTING} must be one of "
                          f"{', '.join(NORMAL_CASE_METHODS)}, got {value!r}")
     return method
+
+#: The settings key naming the estimator of the correlation: ``"optimal"`` (default) or ``"linear"``.
+ESTIMATOR_SETTING = "estimator"
+
+
+def estimator_from_settings(settings: dict[str, Any]) -> str:
+    """The estimator of the settings (``"optimal"`` when absent); ``ValueError`` for another value."""
+    value = settings.get(ESTIMATOR_SETTING)
+    if value is None:
+        return DEFAULT_ESTIMATOR
+    if value not in ESTIMATORS:
+        raise ValueError(f"settings.{ESTIMATOR_SETTING} must be one of {', '.join(ESTIMATORS)}, got {value!r}")
+    return value
+
 
 #: The settings key that, set to ``true``, orients a pair whose G3 is not measurably off the plane of G0, G1, G2.
 ALLOW_COPLANAR_BASIS_SETTING = "allow_coplanar_basis"
@@ -59,11 +74,11 @@ def axis_point_from_settings(settings: dict[str, Any]) -> np.ndarray | None | st
 
 def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bool = False,
                  allow_coplanar_basis: bool = False,
-                 method: str = DEFAULT_NORMAL_CASE_METHOD) -> StereoSolution:
+                 method: str = DEFAULT_NORMAL_CASE_METHOD, estimator: str = DEFAULT_ESTIMATOR) -> StereoSolution:
     """Solve a list of :class:`Point` (check points excluded from the correlation).
 
-    ``full_diagnosis``, ``allow_coplanar_basis``: see :func:`apdesk.core.stereo.solve_stereo`; ``method``: the
-    normal case ("3.3" / "3.2").
+    ``full_diagnosis``, ``allow_coplanar_basis``, ``estimator``: see :func:`apdesk.core.stereo.solve_stereo`;
+    ``method``: the normal case ("3.3" / "3.2").
     """
     nan = (math.nan, math.nan)
     ids = [p.id for p in points]
@@ -73,7 +88,7 @@ def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bo
     exclude = [p.id for p in points if p.check]
     solution = solve_stereo(ids, roles, left, right, axis_point=axis_point, exclude=exclude,
                             full_diagnosis=full_diagnosis, allow_coplanar_basis=allow_coplanar_basis,
-                            normal_case_method=method)
+                            normal_case_method=method, estimator=estimator)
     control = {p.id: p.object_xyz for p in points if p.object_xyz is not None}
     if solution and control and solution.model_y is not None:
         # the relative model -> object coordinates by the regular 3-D projectivity (1.5.2-1.5.5 / LSQ)
@@ -83,7 +98,8 @@ def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bo
 
 
 def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool = False,
-                  allow_coplanar_basis: bool | None = None, method: str | None = None) -> StereoSolution:
+                  allow_coplanar_basis: bool | None = None, method: str | None = None,
+                  estimator: str | None = None) -> StereoSolution:
     """Solve the stereo pair of ``project``.
 
     Parameters
@@ -99,25 +115,27 @@ def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool
         default: ``project.settings["allow_coplanar_basis"]`` (refused unless it is true).
     method : {"3.3", "3.2"}, optional
         The normal-case method; overrides ``project.settings["normal_case_method"]``.
+    estimator : {"optimal", "linear"}, optional
+        The correlation's estimator; overrides ``project.settings["estimator"]`` (default "optimal").
 
     Returns
     -------
     StereoSolution
         Tests false with a code and message on bad input or a degenerate configuration
-        (``bad_setting`` for an unusable ``axis_point`` setting).
+        (``bad_setting`` for an unusable ``axis_point``, ``normal_case_method`` or ``estimator`` setting).
     """
     return solve_with_settings(project.points, project.settings, axis_point=axis_point,
                                full_diagnosis=full_diagnosis, allow_coplanar_basis=allow_coplanar_basis,
-                               method=method)
+                               method=method, estimator=estimator)
 
 
 def solve_with_settings(points: list[Point], settings: dict[str, Any], axis_point: Any = None,
                         full_diagnosis: bool = False, allow_coplanar_basis: bool | None = None,
-                        method: str | None = None) -> StereoSolution:
+                        method: str | None = None, estimator: str | None = None) -> StereoSolution:
     """:func:`solve_points` with what the arguments leave open taken from a project's ``settings``.
 
-    ``axis_point``, ``allow_coplanar_basis`` and ``method`` default to the settings' ``axis_point``,
-    ``allow_coplanar_basis`` and ``normal_case_method`` (see :func:`solve_project`); an unusable setting gives a
+    ``axis_point``, ``allow_coplanar_basis``, ``method`` and ``estimator`` default to the settings' ``axis_point``,
+    ``allow_coplanar_basis``, ``normal_case_method`` and ``estimator`` (see :func:`solve_project`); an unusable setting gives a
     solution that tests false with ``bad_setting``.
     """
     if axis_point is None:
@@ -132,5 +150,10 @@ def solve_with_settings(points: list[Point], settings: dict[str, Any], axis_poin
             method = normal_case_method_from_settings(settings)
         except ValueError as exc:
             return StereoSolution(error_code="bad_setting", error_message=str(exc), error_stage="input")
+    if estimator is None:
+        try:
+            estimator = estimator_from_settings(settings)
+        except ValueError as exc:
+            return StereoSolution(error_code="bad_setting", error_message=str(exc), error_stage="input")
     return solve_points(points, axis_point=axis_point, full_diagnosis=full_diagnosis,
-                        allow_coplanar_basis=allow_coplanar_basis, method=method)
+                        allow_coplanar_basis=allow_coplanar_basis, method=method, estimator=estimator)

@@ -1,0 +1,702 @@
+"""The optimal correlation: minimum geometric error over a rank-2 ``F``, and its uncertainty.
+
+The paper's correlation (Eq. (2.1.3)–(2.1.4), least squares for more than 8 points, section
+2.2) minimises the *algebraic* residuals ``u'ᵀ Z u''``; that is the normalised 8-point
+estimate. With measured points the maximum-likelihood estimate under isotropic Gaussian
+noise of the pixel coordinates minimises the *geometric* error instead — the distances of
+the measured pairs ``(xl, xr)`` from pairs ``(x̂l, x̂r)`` that satisfy the correlation
+exactly (Hartley & Zisserman, *Multiple View Geometry*, 2nd ed., ch. 11.4.1, "the gold
+standard method", and Algorithm 11.3). Every measured point enters alike — the basic points
+G0..G3 are measurements like any other, so ``Z`` no longer passes exactly through them.
+
+Two estimators, both started from the linear solution and both keeping ``rank F = 2`` by a
+minimal (7-parameter) parametrisation ``F̂ = U diag(1, s, 0) Vᵀ`` in Hartley-normalised
+coordinates (H&Z 11.4.2, A6.9 rotations ``U ← U R(ω')``, ``V ← V R(ω'')``):
+
+* :func:`refine_fundamental` — Levenberg–Marquardt on Sampson's first-order geometric error
+  (H&Z 11.4.3, Eq. (11.9)): residual ``e_i = xlᵀ F xr / ‖(∇_xl, ∇_xr)‖``, pixels. It is the
+  first-order approximation of the distance of a 4-D measurement from the correlation
+  variety; for sub-pixel to pixel noise it gives the gold standard's accuracy (bench:
+  ``bench/bench_optimal.py``) at O(n) cost with 7 unknowns. This is apdesk's
+  ``"optimal"`` estimator.
+* :func:`gold_standard_fundamental` — the bundle of H&Z 11.4.1: cameras ``P' = [I | 0]``,
+  ``P'' = [M | t]`` and the 3-D points, reprojection error of all four coordinates,
+  sparse LM with the Schur complement (H&Z A6.3). The reference the Sampson estimate is
+  measured against.
+
+The uncertainty (H&Z 5.2.3, Result 5.10, backward propagation; 11.4 for the dof): with
+``J`` the Jacobian of the residuals by the 7 parameters, ``Σ_p = σ₀² (JᵀJ)⁻¹`` and
+``σ₀² = Σ e_i² / (n − 7)``; the 9 × 9 covariance of the row-major entries of the printed
+``F`` (unit Frobenius norm, largest-magnitude entry positive) is ``D Σ_p Dᵀ`` with ``D`` the
+derivative of the normalised ``F`` by the parameters: it lives in the 7-dimensional tangent
+space of the normalisation and of ``det F = 0``.
+
+Conversion to the paper's ``Z`` (``u'ᵀ Z u'' = 0``, ``z10 = 1``, Eq. (2.1.4)):
+:func:`apdesk.core.correlation.correlation_from_fundamental`.
+
+Pixel conventions: :mod:`apdesk.core.conventions` (``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``).
+Numpy only. Nothing here raises on bad data: a failed estimate tests false with a reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from apdesk.core.correlation import MIN_POINTS, fundamental_from_checked_pixels, hartley_normalisation
+
+__all__ = ["OptimalEstimate", "refine_fundamental", "assess_fundamental", "gold_standard_fundamental", "sampson_distances",
+           "epipole_covariance", "epipolar_distance_sigma", "epipolar_band", "BAND_LEVEL_Z",
+           "EXACT_DATA_PX"]
+
+#: Two-sided 95 % quantile of the standard normal: the band's half-width in σ.
+BAND_LEVEL_Z = 1.959963984540054
+
+#: RMS Sampson error (px) at or below which the data are exact to rounding: the linear solution is
+#: then already the minimum (geometric error 0) and is returned unchanged, digit for digit.
+EXACT_DATA_PX = 1e-9
+
+#: Relative decrease of the cost below which LM stops (converged): what is left to gain is far below
+#: σ₀² per point (the estimate moves by < 1e-5 of its standard deviation).
+_COST_TOLERANCE = 1e-10
+
+#: Parameter step (radians / units of s) below which LM stops (converged).
+_STEP_TOLERANCE = 1e-10
+
+
+@dataclass(eq=False)
+class OptimalEstimate:
+    """Result of :func:`refine_fundamental` / :func:`gold_standard_fundamental`; false on failure.
+
+    Attributes
+    ----------
+    F : ndarray (3, 3) or None
+        ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``, rank 2, unit Frobenius norm, largest-magnitude entry positive.
+    method : str
+        ``"optimal"`` (minimum Sampson error), ``"linear"`` (assessed only) or ``"gold_standard"``.
+    iterations : int
+        LM iterations taken (0: the start was already optimal, e.g. exact data).
+    converged : bool
+        The cost or the step fell below the tolerances within the iteration limit.
+    sigma0_px : float or None
+        A-posteriori standard deviation of one measured pixel coordinate, ``sqrt(cost / dof)``.
+    dof : int
+        Redundancy ``n − 7``.
+    cost_px2 : float
+        Sum of the squared residuals (Sampson errors or reprojection errors), px².
+    residuals_px : ndarray (n,)
+        Signed Sampson errors of the points under ``F``, px.
+    covariance : ndarray (9, 9) or None
+        Covariance of ``F.ravel()`` (row-major), rank 7; ``None`` without redundancy.
+    parameter_covariance : ndarray (7, 7) or None
+        ``σ₀² (JᵀJ)⁻¹`` of the minimal parameters.
+    error_code, error_message : str
+        Why it failed (empty on success).
+    """
+
+    F: np.ndarray | None = None
+    method: str = "optimal"
+    iterations: int = 0
+    converged: bool = False
+    sigma0_px: float | None = None
+    dof: int = 0
+    cost_px2: float = 0.0
+    residuals_px: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    covariance: np.ndarray | None = None
+    parameter_covariance: np.ndarray | None = None
+    error_code: str = ""
+    error_message: str = ""
+
+    def __bool__(self) -> bool:
+        return not self.error_code and self.F is not None
+
+    def summary(self) -> dict:
+        """``{"method", "iterations", "converged", "sigma0_px", "dof"}`` (strict JSON, ``None`` for unknown)."""
+        s = self.sigma0_px
+        return {"method": self.method, "iterations": int(self.iterations), "converged": bool(self.converged),
+                "sigma0_px": None if s is None or not math.isfinite(s) else float(s), "dof": int(self.dof)}
+
+
+def _failed(method: str, code: str, message: str) -> OptimalEstimate:
+    return OptimalEstimate(method=method, error_code=code, error_message=message)
+
+
+# -----------------------------------------------------------------------------------------
+# Sampson error and its derivative
+# -----------------------------------------------------------------------------------------
+def _homogeneous(xy: np.ndarray) -> np.ndarray:
+    return np.column_stack([xy, np.ones(len(xy))])
+
+
+def sampson_distances(F, xl, xr) -> np.ndarray:
+    """Signed Sampson errors ``xlᵀ F xr / sqrt((F xr)₀² + (F xr)₁² + (Fᵀ xl)₀² + (Fᵀ xl)₁²)``, px.
+
+    H&Z Eq. (11.9): the first-order distance of the measured pair ``(xl, xr)`` (a point of
+    R⁴) from the variety ``xlᵀ F xr = 0``. Shapes: ``F`` (3, 3), ``xl``, ``xr`` (N, 2); ``(N,)``.
+    A pair at both epipoles (zero gradient) gets 0.
+    """
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    hl, hr = _homogeneous(np.asarray(xl, float).reshape(-1, 2)), _homogeneous(np.asarray(xr, float).reshape(-1, 2))
+    e, _ = _sampson_and_gradient(F, hl, hr, want_gradient=False)
+    return e
+
+
+def _sampson_and_gradient(F: np.ndarray, hl: np.ndarray, hr: np.ndarray,
+                          want_gradient: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Sampson errors ``(N,)`` and their derivative by ``F.ravel()`` ``(N, 9)`` (or None)."""
+    g_left = hr @ F.T  # F xr: the epipolar line in the left image, gradient by xl
+    g_right = hl @ F  # Fᵀ xl: gradient by xr
+    a = np.einsum("ij,ij->i", hl, g_left)
+    norm2 = g_left[:, 0] ** 2 + g_left[:, 1] ** 2 + g_right[:, 0] ** 2 + g_right[:, 1] ** 2
+    ok = norm2 > 0
+    inv = np.where(ok, 1.0 / np.sqrt(np.where(ok, norm2, 1.0)), 0.0)
+    e = a * inv
+    if not want_gradient:
+        return e, None
+    # d a / dF_jk = xl_j xr_k; d norm2 / dF_jk = 2 (gl_j xr_k [j < 2] + xl_j gr_k [k < 2])
+    gl = g_left.copy()
+    gl[:, 2] = 0.0
+    gr = g_right.copy()
+    gr[:, 2] = 0.0
+    da = hl[:, :, None] * hr[:, None, :]
+    dn = 2.0 * (gl[:, :, None] * hr[:, None, :] + hl[:, :, None] * gr[:, None, :])
+    de = da * inv[:, None, None] - (0.5 * a * inv ** 3)[:, None, None] * dn
+    return e, de.reshape(len(hl), 9)
+
+
+# -----------------------------------------------------------------------------------------
+# the minimal parametrisation of a rank-2 F (H&Z A6.9)
+# -----------------------------------------------------------------------------------------
+_EYE = np.eye(3)
+
+
+def _rotation(w: np.ndarray) -> np.ndarray:
+    """Rodrigues: ``exp([w]×)``."""
+    w0, w1, w2 = w.tolist()
+    theta = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    K = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
+    if theta < 1e-12:
+        return _EYE + K
+    return _EYE + math.sin(theta) / theta * K + (1.0 - math.cos(theta)) / theta ** 2 * (K @ K)
+
+
+#: ``[e_k]×`` for k = 0, 1, 2 (3, 3, 3) and their transposes.
+_GENERATORS = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
+                        [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
+                        [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
+_GENERATORS_T = _GENERATORS.transpose(0, 2, 1).copy()
+
+
+class _RankTwo:
+    """``F̂ = U diag(1, s, 0) Vᵀ`` (normalised coordinates) and ``F = T_lᵀ F̂ T_r`` (pixels)."""
+
+    def __init__(self, F_hat: np.ndarray, T_l: np.ndarray, T_r: np.ndarray):
+        U, sv, Vt = np.linalg.svd(F_hat)
+        self.U, self.V = U, Vt.T
+        self.s = float(sv[1] / sv[0]) if sv[0] > 0 else 0.0
+        self.T_l, self.T_r = T_l, T_r
+
+    def hat(self, U=None, V=None, s=None) -> np.ndarray:
+        U = self.U if U is None else U
+        V = self.V if V is None else V
+        s = self.s if s is None else s
+        return (U * np.array([1.0, s, 0.0])) @ V.T
+
+    def pixels(self, F_hat: np.ndarray | None = None) -> np.ndarray:
+        return self.T_l.T @ (self.hat() if F_hat is None else F_hat) @ self.T_r
+
+    def moved(self, step: np.ndarray) -> "_RankTwo":
+        out = object.__new__(_RankTwo)
+        out.U, out.V = self.U @ _rotation(step[:3]), self.V @ _rotation(step[3:6])
+        out.s = self.s + float(step[6])
+        out.T_l, out.T_r = self.T_l, self.T_r
+        return out
+
+    def derivative(self) -> np.ndarray:
+        """``d vec(F_pixels) / d p`` (9, 7) at the current point (ω', ω'', s)."""
+        D = np.array([1.0, self.s, 0.0])
+        Vt = self.V.T
+        by_left = self.U @ _GENERATORS @ (D[:, None] * Vt)  # U [e_k]× diag(1, s, 0) Vᵀ
+        by_right = (self.U * D) @ _GENERATORS_T @ Vt  # U diag(1, s, 0) [e_k]×ᵀ Vᵀ
+        by_s = np.outer(self.U[:, 1], self.V[:, 1])[None]
+        stack = np.concatenate([by_left, by_right, by_s])
+        return (self.T_l.T @ stack @ self.T_r).reshape(7, 9).T
+
+
+def _sign_normalised(F: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(F / ‖F‖ · sign, sign / ‖F‖)`` with the largest-magnitude entry positive."""
+    n = float(np.linalg.norm(F))
+    f = F / n
+    sign = float(np.sign(f.flat[int(np.argmax(np.abs(f)))])) or 1.0
+    return f * sign, sign / n
+
+
+def _normalised_covariance(F_pix: np.ndarray, D_pix: np.ndarray, cov_p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Printed ``F`` and the covariance of its entries: ``D Σ_p Dᵀ``, ``D = k (I − f fᵀ) D_pix``."""
+    f, k = _sign_normalised(F_pix)
+    fv = f.ravel()
+    D = k * (D_pix - np.outer(fv, fv @ D_pix))
+    cov = D @ cov_p @ D.T
+    return f, 0.5 * (cov + cov.T)
+
+
+def _checked_points(xl, xr) -> tuple[np.ndarray, np.ndarray] | str:
+    try:
+        a = np.asarray(xl, dtype=float).reshape(-1, 2)
+        b = np.asarray(xr, dtype=float).reshape(-1, 2)
+    except (TypeError, ValueError):
+        return "the points must be arrays of shape (N, 2)"
+    if a.shape != b.shape:
+        return f"left and right points differ in shape: {a.shape} and {b.shape}"
+    if len(a) < MIN_POINTS:
+        return f"at least {MIN_POINTS} homologous points are needed, got {len(a)}"
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return "the point coordinates contain non-finite values"
+    return a, b
+
+
+def _start(a: np.ndarray, b: np.ndarray, F0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
+    """``(F̂0, T_l, T_r)`` from a given ``F0`` or the linear solution; a message when degenerate."""
+    try:
+        T_l, T_r = hartley_normalisation(a), hartley_normalisation(b)
+        if F0 is None:
+            F0 = fundamental_from_checked_pixels(a, b)
+        F0 = np.asarray(F0, dtype=float).reshape(3, 3)
+    except ValueError as exc:
+        return f"the linear solution the refinement starts from is degenerate: {exc}"
+    if not np.all(np.isfinite(F0)) or not F0.any():
+        return "the start F is zero or not finite"
+    F_hat = np.linalg.inv(T_l).T @ F0 @ np.linalg.inv(T_r)
+    return F_hat / np.linalg.norm(F_hat), T_l, T_r
+
+
+# -----------------------------------------------------------------------------------------
+# the Sampson estimate
+# -----------------------------------------------------------------------------------------
+def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEstimate:
+    """The rank-2 ``F`` of minimum Sampson error over all points, started from the linear solution.
+
+    Parameters
+    ----------
+    xl, xr : array_like (N, 2)
+        Measured pixel coordinates, left and right image, N ≥ 8 (basic points included, as
+        ordinary measurements).
+    F0 : array_like (3, 3), optional
+        Start (``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``); default the normalised linear solution
+        (:func:`apdesk.core.correlation.fundamental_from_checked_pixels`, the paper's least
+        squares of (2.1.3)).
+    max_iterations : int
+        LM iteration limit.
+
+    Returns
+    -------
+    OptimalEstimate
+        Tests false (``too_few_points``, ``bad_input``, ``degenerate_configuration``) instead of raising.
+
+    Notes
+    -----
+    Minimises ``Σ e_i²`` with ``e_i`` the Sampson error (H&Z Eq. (11.9), 11.4.3) over the
+    7 parameters of ``F̂ = U R(ω') diag(1, s, 0) (V R(ω''))ᵀ`` (H&Z A6.9) by
+    Levenberg–Marquardt (H&Z A6.2). Exact data (RMS error ≤ :data:`EXACT_DATA_PX` at the
+    start) return the start unchanged: it is already the minimum. Covariance: H&Z Result
+    5.10, ``Σ_p = σ₀² (JᵀJ)⁻¹``, ``σ₀² = Σ e_i² / (n − 7)``.
+    """
+    method = "optimal"
+    checked = _checked_points(xl, xr)
+    if isinstance(checked, str):
+        return _failed(method, "too_few_points" if "needed" in checked else "bad_input", checked)
+    a, b = checked
+    start = _start(a, b, F0)
+    if isinstance(start, str):
+        return _failed(method, "degenerate_configuration", start)
+    F_hat, T_l, T_r = start
+    hl, hr = _homogeneous(a), _homogeneous(b)
+    n = len(a)
+    with np.errstate(all="ignore"):
+        state = _RankTwo(F_hat, T_l, T_r)
+        e, de = _sampson_and_gradient(state.pixels(), hl, hr)
+        cost = float(e @ e)
+        if not math.isfinite(cost):
+            return _failed(method, "degenerate_configuration", "the Sampson error of the start is not finite")
+        exact = math.sqrt(cost / n) <= EXACT_DATA_PX
+        J = de @ state.derivative()
+        iterations, converged, lam = 0, exact, 1e-4
+        while not converged and iterations < max_iterations:
+            iterations += 1
+            JtJ, g = J.T @ J, J.T @ e
+            damping = np.diag(JtJ) + 1e-12 * (np.trace(JtJ) / 7.0 + 1e-300)
+            for _ in range(16):  # Levenberg–Marquardt: raise λ until the cost goes down
+                try:
+                    step = np.linalg.solve(JtJ + np.diag(lam * damping), -g)
+                except np.linalg.LinAlgError:
+                    lam *= 10.0
+                    continue
+                trial = state.moved(step)
+                e_t, de_t = _sampson_and_gradient(trial.pixels(), hl, hr)
+                cost_t = float(e_t @ e_t)
+                if cost_t <= cost:  # False for NaN
+                    break
+                lam *= 10.0
+            else:
+                converged = True  # no step lowers the cost: a minimum to rounding
+                break
+            decrease = cost - cost_t
+            state, e, cost, lam = trial, e_t, cost_t, max(lam * 0.1, 1e-12)
+            J = de_t @ state.derivative()
+            converged = decrease <= _COST_TOLERANCE * cost_t or float(np.abs(step).max()) <= _STEP_TOLERANCE
+        unchanged = iterations == 0 and F0 is not None  # the start stands (exact data, or only assessed)
+        F_pix = np.asarray(F0, dtype=float).reshape(3, 3) if unchanged else state.pixels()
+        f, k = _sign_normalised(F_pix)
+        dof = n - 7
+        sigma0 = math.sqrt(cost / dof) if dof > 0 else None
+        cov9 = cov7 = None
+        if dof > 0:
+            try:
+                cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J)
+            except np.linalg.LinAlgError:
+                cov7 = None
+            if cov7 is not None and np.all(np.isfinite(cov7)):
+                f, cov9 = _normalised_covariance(F_pix, state.derivative(), cov7)
+            else:
+                cov7 = None
+    if not np.all(np.isfinite(f)):
+        return _failed(method, "degenerate_configuration", "the refined correlation is not finite")
+    if unchanged and np.allclose(f, F_pix, rtol=0.0, atol=1e-15):
+        f = F_pix.copy()  # already in the printed normalisation: keep its digits
+    return OptimalEstimate(F=f, method=method, iterations=iterations, converged=bool(converged),
+                           sigma0_px=sigma0, dof=max(dof, 0), cost_px2=cost,
+                           residuals_px=e * math.copysign(1.0, k), covariance=cov9, parameter_covariance=cov7)
+
+
+def assess_fundamental(xl, xr, F, method: str = "linear") -> OptimalEstimate:
+    """σ₀, dof and the covariance of a given ``F`` (e.g. the linear solution), without refining it.
+
+    The Sampson errors of all points under ``F`` give ``σ₀² = Σ e_i² / (n − 7)``; the
+    covariance is that of :func:`refine_fundamental`'s parameters evaluated at ``F``
+    (H&Z Result 5.10) — for the linear estimate an approximation (it is not the minimum the
+    formula assumes; bench/bench_optimal.py measures the band's calibration with it).
+    ``F`` is returned unchanged; ``iterations = 0``, ``converged`` True (a closed form).
+    """
+    est = refine_fundamental(xl, xr, F0=F, max_iterations=0)
+    if est:
+        est.method, est.converged = method, True
+    else:
+        est.method = method
+    return est
+
+
+# -----------------------------------------------------------------------------------------
+# the gold standard (H&Z 11.4.1, sparse LM A6.3)
+# -----------------------------------------------------------------------------------------
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _triangulate(P1: np.ndarray, P2: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """Linear triangulation (H&Z 12.2) of ``(N, 2)`` pairs: homogeneous ``(N, 4)``."""
+    A = np.stack([x1[:, 0, None] * P1[2] - P1[0], x1[:, 1, None] * P1[2] - P1[1],
+                  x2[:, 0, None] * P2[2] - P2[0], x2[:, 1, None] * P2[2] - P2[1]], axis=1)
+    return np.linalg.svd(A)[2][:, -1, :]
+
+
+def _project(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    h = X @ P[:, :3].T + P[:, 3]
+    return h[:, :2] / h[:, 2:3], h
+
+
+def gold_standard_fundamental(xl, xr, F0=None, max_iterations: int = 100) -> OptimalEstimate:
+    """The maximum-likelihood ``F``: minimum reprojection error of all four coordinates (H&Z 11.4.1).
+
+    Parameters
+    ----------
+    xl, xr : array_like (N, 2)
+        Measured pixels, N ≥ 8.
+    F0 : array_like (3, 3), optional
+        Start; default the Sampson estimate of :func:`refine_fundamental`.
+
+    Returns
+    -------
+    OptimalEstimate
+        ``method = "gold_standard"``; ``cost_px2 = Σ ‖x − x̂‖²`` over both images, ``σ₀² = cost / (n − 7)``;
+        no covariance (use the Sampson estimate's).
+
+    Notes
+    -----
+    Cameras ``P' = [I | 0]``, ``P'' = [[e'']× Fᵀ | e'']`` (H&Z Result 9.14, with ``Fᵀ`` since
+    apdesk writes ``xlᵀ F xr = 0``), points triangulated from the Sampson-corrected pairs
+    (H&Z 12.2), then Levenberg–Marquardt over the 12 entries of ``P''`` and the 3n point
+    coordinates, the points eliminated by the Schur complement (H&Z A6.3, Algorithm A6.4).
+    Computed in Hartley-normalised coordinates, residuals weighted back to pixels.
+    """
+    method = "gold_standard"
+    checked = _checked_points(xl, xr)
+    if isinstance(checked, str):
+        return _failed(method, "too_few_points" if "needed" in checked else "bad_input", checked)
+    a, b = checked
+    if F0 is None:
+        first = refine_fundamental(a, b)
+        if not first:
+            return _failed(method, first.error_code, first.error_message)
+        F0 = first.F
+    start = _start(a, b, F0)
+    if isinstance(start, str):
+        return _failed(method, "degenerate_configuration", start)
+    F_hat, T_l, T_r = start
+    n = len(a)
+    kl, kr = T_l[0, 0], T_r[0, 0]  # pixel distance = normalised distance / k
+    with np.errstate(all="ignore"):
+        ml = _homogeneous(a) @ T_l.T
+        mr = _homogeneous(b) @ T_r.T
+        ml, mr = ml[:, :2], mr[:, :2]
+        F_hz = F_hat.T  # x_rᵀ F_hz x_l = 0
+        e_r = np.linalg.svd(F_hz)[0][:, -1]  # F_hzᵀ e'' = 0
+        P1 = np.hstack([np.eye(3), np.zeros((3, 1))])
+        P2 = np.hstack([_skew(e_r) @ F_hz, e_r[:, None]])
+        # corrected pairs (Sampson steps on the normalised F) to triangulate from
+        cl, cr = ml.copy(), mr.copy()
+        for _ in range(3):
+            hl_, hr_ = _homogeneous(cl), _homogeneous(cr)
+            g_l, g_r = hr_ @ F_hat.T, hl_ @ F_hat
+            res = np.einsum("ij,ij->i", hl_, g_l)
+            nrm = g_l[:, 0] ** 2 + g_l[:, 1] ** 2 + g_r[:, 0] ** 2 + g_r[:, 1] ** 2
+            k = np.where(nrm > 0, res / np.where(nrm > 0, nrm, 1.0), 0.0)
+            cl, cr = cl - k[:, None] * g_l[:, :2], cr - k[:, None] * g_r[:, :2]
+        Xh = _triangulate(P1, P2, cl, cr)
+        if np.any(np.abs(Xh[:, 3]) < 1e-12 * np.abs(Xh).max(axis=1)):
+            return _failed(method, "degenerate_configuration", "a point triangulates at infinity in the projective frame")
+        X = Xh[:, :3] / Xh[:, 3:4]
+        p = P2.ravel() / np.linalg.norm(P2)
+        weight = np.array([kl, kl, kr, kr])
+
+        def residuals(p_vec, X_pts):
+            P = p_vec.reshape(3, 4)
+            left = X_pts[:, :2] / X_pts[:, 2:3]
+            right, _ = _project(P, X_pts)
+            return (np.hstack([left - ml, right - mr]) / weight).ravel()
+
+        r = residuals(p, X)
+        cost = float(r @ r)
+        if not math.isfinite(cost):
+            return _failed(method, "degenerate_configuration", "the start of the bundle is not finite")
+        lam, iterations, converged = 1e-3, 0, False
+        while iterations < max_iterations:
+            P = p.reshape(3, 4)
+            h = X @ P[:, :3].T + P[:, 3]
+            # Jacobians (N, 4, 12) by P'' and (N, 4, 3) by X, weighted
+            A = np.zeros((n, 4, 12))
+            Xh1 = np.column_stack([X, np.ones(n)])
+            for row in range(2):
+                A[:, 2 + row, 4 * row:4 * row + 4] = Xh1 / h[:, 2:3]
+                A[:, 2 + row, 8:12] = -(h[:, row] / h[:, 2] ** 2)[:, None] * Xh1
+            B = np.zeros((n, 4, 3))
+            z = X[:, 2]
+            B[:, 0, 0] = 1.0 / z
+            B[:, 0, 2] = -X[:, 0] / z ** 2
+            B[:, 1, 1] = 1.0 / z
+            B[:, 1, 2] = -X[:, 1] / z ** 2
+            for row in range(2):
+                B[:, 2 + row, :] = (P[row, :3][None, :] / h[:, 2:3]) - (h[:, row] / h[:, 2] ** 2)[:, None] * P[2, :3]
+            A /= weight[None, :, None]
+            B /= weight[None, :, None]
+            rr = r.reshape(n, 4)
+            U = np.einsum("nij,nik->jk", A, A)
+            V = np.einsum("nij,nik->njk", B, B)
+            W = np.einsum("nij,nik->njk", A, B)
+            ga = np.einsum("nij,ni->j", A, rr)
+            gb = np.einsum("nij,ni->nj", B, rr)
+            improved = False
+            for _ in range(12):
+                Ud = U + lam * np.diag(np.diag(U) + 1e-12)
+                Vd = V + lam * (np.eye(3)[None] * (np.einsum("nii->ni", V)[:, :, None] + 1e-12))
+                try:
+                    Vinv = np.linalg.inv(Vd)
+                    WV = np.einsum("njk,nkl->njl", W, Vinv)
+                    S = Ud - np.einsum("njl,nml->jm", WV, W)
+                    rhs = -(ga - np.einsum("njl,nl->j", WV, gb))
+                    da = np.linalg.solve(S, rhs)
+                except np.linalg.LinAlgError:
+                    lam *= 10.0
+                    continue
+                db = -np.einsum("njk,nk->nj", Vinv, gb + np.einsum("nkj,k->nj", W, da))
+                p_t, X_t = p + da, X + db
+                r_t = residuals(p_t, X_t)
+                cost_t = float(r_t @ r_t)
+                if math.isfinite(cost_t) and cost_t <= cost:
+                    decrease = cost - cost_t
+                    cost_before = cost
+                    nrm_p = np.linalg.norm(p_t)
+                    p, X, r, cost = p_t / nrm_p, X_t, r_t, cost_t
+                    # rescaling P'' leaves the projections unchanged: keep ‖P''‖ = 1
+                    lam, improved = max(lam / 10.0, 1e-12), True
+                    break
+                lam *= 10.0
+            iterations += 1
+            if not improved:
+                converged = True
+                break
+            if decrease <= _COST_TOLERANCE * max(cost_before, 1e-300):
+                converged = True
+                break
+        P = p.reshape(3, 4)
+        F_hat_out = (_skew(P[:, 3]) @ P[:, :3]).T
+        F_pix = T_l.T @ F_hat_out @ T_r
+    if not np.all(np.isfinite(F_pix)) or not F_pix.any():
+        return _failed(method, "degenerate_configuration", "the bundle diverged")
+    f, _ = _sign_normalised(F_pix)
+    dof = n - 7
+    return OptimalEstimate(F=f, method=method, iterations=iterations, converged=bool(converged),
+                           sigma0_px=math.sqrt(cost / dof) if dof > 0 else None, dof=max(dof, 0),
+                           cost_px2=cost, residuals_px=sampson_distances(f, a, b))
+
+
+# -----------------------------------------------------------------------------------------
+# propagation: epipoles, the epipolar line's distance, the band
+# -----------------------------------------------------------------------------------------
+def _epipole_pixel(F: np.ndarray, side: str) -> np.ndarray:
+    M = F.T if side == "left" else F
+    return np.linalg.svd(M)[2][-1]
+
+
+def epipole_covariance(F, covariance, side: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The pixel epipole ``(2,)`` of one image and its 2 × 2 covariance, or ``None`` at infinity.
+
+    ``Fᵀ e' = 0`` (left), ``F e'' = 0`` (right) (the pixel form of (2.1.6)). First-order
+    propagation (H&Z 5.2.1): ``Σ_e = J Σ_F Jᵀ`` with ``J`` the derivative of the epipole's
+    pixel position by the nine entries of ``F`` (central differences on the null vector).
+    An epipole at infinity (weight ≤ 1e-9 of its norm, near-normal pairs) has no finite
+    position and no covariance: ``None`` — the homogeneous epipole of the solution stands.
+    """
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    if covariance is None:
+        return None
+    cov = np.asarray(covariance, dtype=float).reshape(9, 9)
+
+    def position(Fv: np.ndarray) -> np.ndarray | None:
+        w = _epipole_pixel(Fv.reshape(3, 3), side)
+        if abs(w[2]) <= 1e-9 * np.linalg.norm(w):
+            return None
+        return w[:2] / w[2]
+
+    e = position(F.ravel())
+    if e is None:
+        return None
+    h = 1e-7
+    J = np.zeros((2, 9))
+    for k in range(9):
+        dF = np.zeros(9)
+        dF[k] = h
+        plus, minus = position(F.ravel() + dF), position(F.ravel() - dF)
+        if plus is None or minus is None:
+            return None
+        J[:, k] = (plus - minus) / (2 * h)
+    out = J @ cov @ J.T
+    if not np.all(np.isfinite(out)):
+        return None
+    return e, 0.5 * (out + out.T)
+
+
+def epipolar_distance_sigma(F, covariance, sigma0_px: float, point, side: str, at) -> np.ndarray:
+    """σ (px) of the signed distance of points ``at`` from the epipolar line of ``point``.
+
+    Parameters
+    ----------
+    F : array_like (3, 3)
+        ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``.
+    covariance : array_like (9, 9)
+        Covariance of ``F.ravel()`` (:attr:`OptimalEstimate.covariance`).
+    sigma0_px : float
+        σ₀ of one measured coordinate.
+    point : array_like (2,)
+        The measured point whose epipolar line is meant, in the image ``side``.
+    side : {"left", "right"}
+        The image of ``point``; the line lies in the other image.
+    at : array_like (M, 2)
+        Positions in the other image.
+
+    Returns
+    -------
+    ndarray (M,)
+        ``sqrt(g_Fᵀ Σ_F g_F + σ₀² ‖∂d/∂point‖² + σ₀²)``: the line's uncertainty from ``F``,
+        from the measured ``point``, and the measurement noise of a point at ``at`` — the
+        spread of a homologous point measured there (H&Z 5.2.1, first order).
+    """
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    cov = np.asarray(covariance, dtype=float).reshape(9, 9)
+    x = np.append(np.asarray(point, dtype=float).reshape(2), 1.0)
+    y = _homogeneous(np.asarray(at, dtype=float).reshape(-1, 2))
+    if side == "left":  # line in the right image: l = Fᵀ x;  d = yᵀ l / ‖l₀₁‖;  ∂l_k/∂F_jk = x_j
+        line = F.T @ x
+        dl_dF = np.einsum("j,kl->kjl", x, np.eye(3)).reshape(3, 9)  # l_k = Σ_j F_jk x_j
+        dl_dx = F.T[:, :2]
+    else:  # line in the left image: l = F x
+        line = F @ x
+        dl_dF = np.einsum("kj,l->kjl", np.eye(3), x).reshape(3, 9)  # l_k = Σ_l F_kl x_l
+        dl_dx = F[:, :2]
+    nrm = math.hypot(line[0], line[1])
+    if not nrm > 0:
+        return np.full(len(y), np.finfo(float).max)
+    d = y @ line / nrm
+    # ∂d/∂l = y / nrm − d · (l0, l1, 0) / nrm²
+    dd_dl = y / nrm - d[:, None] * np.array([line[0], line[1], 0.0]) / nrm ** 2
+    g_F = dd_dl @ dl_dF  # (M, 9)
+    g_x = dd_dl @ dl_dx  # (M, 2)
+    var = np.einsum("mi,ij,mj->m", g_F, cov, g_F) + sigma0_px ** 2 * (np.sum(g_x * g_x, axis=1) + 1.0)
+    return np.sqrt(np.maximum(var, 0.0))
+
+
+def epipolar_band(F, covariance, sigma0_px: float, point, side: str, x_range: tuple[float, float],
+                  y_range: tuple[float, float], samples: int = 64,
+                  level_z: float = BAND_LEVEL_Z) -> dict[str, np.ndarray] | None:
+    """The 95 % band of the epipolar line of ``point`` in the other image, as two bounding curves.
+
+    Parameters
+    ----------
+    F, covariance, sigma0_px, point, side :
+        As in :func:`epipolar_distance_sigma`.
+    x_range, y_range : (float, float)
+        The other image's extent in pixels (e.g. ``(-0.5, W − 0.5)``, ``(-0.5, H − 0.5)``).
+    samples : int
+        Points along the line.
+    level_z : float
+        Half-width in σ (1.96: 95 %).
+
+    Returns
+    -------
+    dict or None
+        ``{"centre": (S, 2), "lower": (S, 2), "upper": (S, 2), "sigma": (S,)}`` pixels: the line
+        clipped to the image, and its offsets by ``∓ level_z · σ`` along the line's unit normal;
+        ``None`` when the line misses the image (or ``point`` is at the epipole).
+    """
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    x = np.append(np.asarray(point, dtype=float).reshape(2), 1.0)
+    line = F.T @ x if side == "left" else F @ x
+    nrm = math.hypot(line[0], line[1])
+    if not nrm > 0 or not np.all(np.isfinite(line)):
+        return None
+    a, b, c = line / nrm
+    (x0, x1), (y0, y1) = x_range, y_range
+    ends = []
+    if abs(b) > 1e-12:
+        for xe in (x0, x1):
+            ye = -(a * xe + c) / b
+            if y0 <= ye <= y1:
+                ends.append((xe, ye))
+    if abs(a) > 1e-12:
+        for ye in (y0, y1):
+            xe = -(b * ye + c) / a
+            if x0 <= xe <= x1:
+                ends.append((xe, ye))
+    if len(ends) < 2:
+        return None
+    ends_arr = np.array(ends)
+    direction = np.array([-b, a])
+    t = ends_arr @ direction
+    p0, p1 = ends_arr[int(np.argmin(t))], ends_arr[int(np.argmax(t))]
+    s = np.linspace(0.0, 1.0, max(int(samples), 2))[:, None]
+    centre = p0 + s * (p1 - p0)
+    sigma = epipolar_distance_sigma(F, covariance, sigma0_px, point, side, centre)
+    normal = np.array([a, b])
+    return {"centre": centre, "lower": centre - level_z * sigma[:, None] * normal,
+            "upper": centre + level_z * sigma[:, None] * normal, "sigma": sigma}
