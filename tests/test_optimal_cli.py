@@ -58,3 +58,12 @@ def test_a_bad_estimator_setting_is_one_clear_error(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["error"]["code"] == "bad_setting" and "estimator" in out["error"]["message"]
     assert main(["solve", str(path), "--estimator", "linear", "--json"]) == 0  # the flag overrides the setting
+
+
+def test_the_readable_report_gives_sigma0_and_the_epipoles_with_their_sigma(capsys):
+    assert main(["solve", str(merton_project_path())]) == 0
+    text = capsys.readouterr().out
+    assert "estimator optimal" in text and "linear estimate rms" in text
+    sigma0_line = next(line for line in text.splitlines() if "sigma0" in line)
+    assert "px, dof 37" in sigma0_line
+    assert sum("epipole" in line and ("\u00b1" in line or "+/-" in line) for line in text.splitlines()) == 2

@@ -315,7 +315,7 @@ def _normal_case_detail(sol, nc) -> dict:
 ASCII_SPELLING = str.maketrans({"\u2032": "'", "\u2033": "''", "\u03bc": "mu", "\u03c4": "tau", "\u03c3": "sigma",
                                 "\u0233": "y_bar", "\u1d40": "^T", "\u207b": "^-", "\u00b9": "1", "\u2212": "-",
                                 "\u2014": "-", "\u2192": "->", "\u221d": "~", "\u21d2": "=>", "\u00d7": "x",
-                                "\u00e4": "ae", "\u0304": "_bar", "\u221e": "oo"})
+                                "\u00e4": "ae", "\u0304": "_bar", "\u221e": "oo", "\u00b1": "+/-"})
 
 
 def _stdout_takes_unicode() -> bool:
@@ -559,6 +559,7 @@ def _item_c(sol, add, lines) -> None:
     rms_check = f", check points {_num(sol.rms_excluded_px, 3)} px" if sol.rms_excluded_px is not None else ""
     add("  Epipolar residuals: distance of each point from the epipolar line of its partner, in pixels;")
     add(f"  rms {_num(sol.rms_epipolar_px, 3)} px over the points used{rms_check}")
+    _estimator_lines(sol, add)
     if sol.conditioning is not None:
         add(f"  conditioning \u03c38/\u03c31 of the normalised design matrix: {sol.conditioning:.2e}"
             " (< 1e-9 critical, < 1e-3 weak)")
@@ -567,6 +568,25 @@ def _item_c(sol, add, lines) -> None:
     for pid, dl, dr, used in zip(sol.residual_ids, sol.residual_left_px, sol.residual_right_px, sol.residual_used):
         rows.append([pid, role.get(pid, ""), _num(dl, 3), _num(dr, 3), "used" if used else "check"])
     lines += _aligned(rows, "    ", left_columns=2)
+
+
+def _estimator_lines(sol, add) -> None:
+    """The estimator, σ₀ and the epipoles ± σ (1σ, pixels; at infinity none)."""
+    est = sol.estimate
+    if est is None:
+        return
+    how = ("optimal: minimum geometric (Sampson) error of all points, rank 2, started from the linear solution"
+           if est.method == "optimal" else "linear: the paper's least squares")
+    add(f"  estimator {how}; {est.iterations} iteration(s){'' if est.converged else ', not converged'}")
+    sigma0 = f"{_num(est.sigma0_px, 3)} px" if est.sigma0_px is not None else "unknown (no redundancy)"
+    linear = f"; linear estimate rms {_num(sol.rms_linear_px, 3)} px" if sol.rms_linear_px is not None else ""
+    add(f"  sigma0 (a-posteriori std. dev. of a measured coordinate) {sigma0}, dof {est.dof}{linear}")
+    for name, side in ((f"u{PRIME}0", "left"), (f"u{DPRIME}0", "right")):
+        found = sol.epipole_uncertainty(side)
+        if found is not None:
+            (x, y), cov = found
+            add(f"  epipole {name} pixel ({_num(x, 2)} ± {_num(math.sqrt(max(cov[0, 0], 0.0)), 2)}, "
+                f"{_num(y, 2)} ± {_num(math.sqrt(max(cov[1, 1], 0.0)), 2)})")
 
 
 def _mu_text(symbol: str, mu) -> str:

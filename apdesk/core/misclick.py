@@ -7,12 +7,16 @@ the epipolar residuals of pixel correspondences (what the points table shows).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
+from apdesk.core.optimal import refine_fundamental, sampson_gradient
+from apdesk.core.student_t import student_t_cdf, student_t_quantile
+
+__all__ = ["robust_sigma", "large_residual_mask", "flag_large_residuals", "ResidualFlags", "student_t_cdf",
+           "student_t_quantile", "MIN_POINTS_TO_CHECK", "FALSE_ALARM_PROBABILITY", "NOT_ENOUGH_REDUNDANCY"]
 
 #: 1 / Φ⁻¹(3/4): turns the median of |e| into σ for normally distributed e.
 MAD_TO_SIGMA = 1.4826
@@ -134,7 +138,8 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
                          factor: float | None = None, floor_px: float = 1.0,
                          max_fraction: float = 0.25,
                          false_alarm: float = FALSE_ALARM_PROBABILITY,
-                         min_points: int = MIN_POINTS_TO_CHECK) -> ResidualFlags:
+                         min_points: int = MIN_POINTS_TO_CHECK, estimator: str = "linear",
+                         start: np.ndarray | None = None) -> ResidualFlags:
     """Find mis-clicks by backward elimination on studentised deletion residuals.
 
     The correlation is fitted on the used points by Sampson-weighted linear least
@@ -152,6 +157,16 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
     family-wise false alarm ``false_alarm`` *and* its estimated gross error
     |e_i|/(1 − h_i) exceeds ``floor_px``; it is set aside and the next is tested.
     Check points (``used`` False) are judged as predictions: t = e / (s·sqrt(1 + h)).
+
+    With ``estimator="optimal"`` the fit is the optimal correlation of the solve
+    (:func:`apdesk.core.optimal.refine_fundamental`: minimum Sampson error over a rank-2 F,
+    7 parameters, r = n − 7), its residuals and leverages those of that fit.
+
+    Cost O(n) per round: the normal matrix of the weighted design (9 × 9) instead of an SVD of
+    the n × 9 design, the Student-t limit in constant time (:mod:`apdesk.core.student_t`), and
+    with many points up to ``n // ELIMINATION_BATCH`` of the worst points above the limit set
+    aside per round (one at a time below ``2·ELIMINATION_BATCH`` points, as before; with
+    thousands of points removing one point changes the others' statistics by O(1/n)).
 
     Parameters
     ----------
@@ -172,6 +187,11 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
     min_points : int
         Below this many used points nothing is checked (``checked`` False, ``reason``
         says why): the redundancy is too small to tell.
+    estimator : {"linear", "optimal"}
+        The fit the residuals are taken from (the solve's estimator).
+    start : ndarray (3, 3), optional
+        With ``estimator="optimal"``: where the first refinement starts (the solve's F; default
+        the linear solution).
 
     Returns
     -------
@@ -202,89 +222,128 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
     m = int(use.sum())
     if m < 8:
         return ResidualFlags(nothing, residual, None, None, None, False, "too few points to solve")
-    fit = _fit_residuals(a, b, use)
-    if fit is None:
-        return ResidualFlags(nothing, residual, None, None, None, False, "the points are degenerate")
-    residual = fit
     if m < max(int(min_points), 10):
-        return ResidualFlags(nothing, residual, None, None, None, False,
+        fit = _fit_residuals(a, b, use)
+        if fit is None:
+            return ResidualFlags(nothing, residual, None, None, None, False, "the points are degenerate")
+        return ResidualFlags(nothing, fit, None, None, None, False,
                              f"{NOT_ENOUGH_REDUNDANCY} ({m} points, {max(int(min_points), 10)} needed)")
-    test = _studentised(a, b, use)
+    studentised = _studentised_optimal if estimator == "optimal" else _studentised
+    n_params = 7 if estimator == "optimal" else 8
+    test = studentised(a, b, use, start if estimator == "optimal" else None)
     if test is None:
         return ResidualFlags(nothing, residual, None, None, None, False, "the points are degenerate")
     max_out = int(max_fraction * m)
     flagged = np.zeros(n, bool)
     while True:
-        t, gross, s = test
-        critical = student_t_quantile(1.0 - false_alarm / (2.0 * max(int(use.sum()), 1)), int(use.sum()) - 9)
-        candidates = use & np.isfinite(t) & (gross > floor_px)
-        if flagged.sum() >= max_out or int(use.sum()) < max(int(min_points), 10) or not candidates.any():
+        t, gross, s, start = test
+        m_used = int(use.sum())
+        critical = student_t_quantile(1.0 - false_alarm / (2.0 * max(m_used, 1)), m_used - n_params - 1)
+        candidates = use & np.isfinite(t) & (gross > floor_px) & (t > critical)
+        room = max_out - int(flagged.sum())
+        if room <= 0 or m_used < max(int(min_points), 10) or not candidates.any():
             break
-        worst = int(np.flatnonzero(candidates)[np.argmax(t[candidates])])
-        if not t[worst] > critical:
-            break
+        batch = min(room, max(1, m_used // ELIMINATION_BATCH), int(candidates.sum()))
+        order = np.flatnonzero(candidates)[np.argsort(-t[candidates], kind="stable")]
+        worst = order[:batch]
         trial = use.copy()
         trial[worst] = False
-        next_test = _studentised(a, b, trial)
+        next_test = studentised(a, b, trial, start)
         if next_test is None:
             break
         flagged[worst] = True
         use, test = trial, next_test
-    t, gross, s = test
-    dof = int(use.sum()) - 8
+    t, gross, s, start = test
+    dof = int(use.sum()) - n_params
     critical = student_t_quantile(1.0 - false_alarm / (2.0 * max(int(use.sum()), 1)), dof)
     # Points outside the fit (flagged or check points) are judged as predictions.
     outside = ~use & np.isfinite(t) & (gross > floor_px) & (t > critical)
     mask = flagged | outside
-    final = _fit_residuals(a, b, use)
+    final = _fit_residuals(a, b, use, start if estimator == "optimal" else None)
     if final is not None:
         residual = final
     return ResidualFlags(mask, residual, float(critical * s), t, float(critical))
 
 
-def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray,
-                 iterations: int = 4) -> tuple[np.ndarray, np.ndarray, float] | None:
+#: With many points, up to ``n // ELIMINATION_BATCH`` points are set aside per round of the elimination.
+ELIMINATION_BATCH = 100
+
+
+def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = None,
+                 iterations: int = 4) -> tuple[np.ndarray, np.ndarray, float, None] | None:
     """Studentised residuals of all points against the Sampson-weighted fit on ``use``.
 
-    Returns ``(|t| (N,), estimated gross error |e|/(1 − h) or |e| (N,) px, s px)``,
+    Returns ``(|t| (N,), estimated gross error |e|/(1 − h) or |e| (N,) px, s px, None)``,
     or ``None`` for a degenerate fit. Used points get the external (deletion) form,
-    the others the prediction form.
+    the others the prediction form. The fit: the smallest eigenvector of the weighted
+    normal matrix ``AᵀW²A`` (9 × 9, Hartley-normalised rows); its other eigenvectors span the
+    tangent space, where ``JᵀJ`` is diagonal (the eigenvalues).
     """
+    del start
     T_l, T_r = _normaliser(a[use]), _normaliser(b[use])
     if T_l is None or T_r is None:
         return None
-    hl = np.column_stack([a, np.ones(len(a))]) @ T_l.T
-    hr = np.column_stack([b, np.ones(len(b))]) @ T_r.T
-    rows = (hl[:, :, None] * hr[:, None, :]).reshape(len(a), 9)  # xl_n^T F_n xr_n = row · vec(F_n)
     pl = np.column_stack([a, np.ones(len(a))])
     pr = np.column_stack([b, np.ones(len(b))])
-    w = np.ones(len(a))
-    for _ in range(iterations):
-        _, sv, Vt = np.linalg.svd(rows[use] * w[use, None], full_matrices=False)
-        if sv.size < 8 or not sv[7] > 1e-12 * sv[0]:
+    hl, hr = pl @ T_l.T, pr @ T_r.T
+    rows = (hl[:, :, None] * hr[:, None, :]).reshape(len(a), 9)  # xl_n^T F_n xr_n = row · vec(F_n)
+    rows_used, pl_used, pr_used = rows[use], pl[use], pr[use]
+    w2 = np.ones(len(rows_used))
+    for k in range(iterations + 1):
+        lam, V = np.linalg.eigh((rows_used.T * w2) @ rows_used)  # AᵀW²A, eigenvalues ascending
+        if not lam[1] > 1e-13 * lam[-1]:
             return None
-        F_n = Vt[-1].reshape(3, 3)
-        F_pix = T_l.T @ F_n @ T_r
-        g_r = pr @ F_pix.T  # F xr: derivative of the residual by (xl, yl)
-        g_l = pl @ F_pix  # F^T xl: by (xr, yr)
-        norm = np.sqrt(g_r[:, 0] ** 2 + g_r[:, 1] ** 2 + g_l[:, 0] ** 2 + g_l[:, 1] ** 2)
-        if not np.all(norm[use] > 0):
+        if k == iterations:
+            break
+        F_pix = T_l.T @ V[:, 0].reshape(3, 3) @ T_r
+        g_r = pr_used @ F_pix.T  # F xr: derivative of the residual by (xl, yl)
+        g_l = pl_used @ F_pix  # F^T xl: by (xr, yr)
+        norm2 = g_r[:, 0] ** 2 + g_r[:, 1] ** 2 + g_l[:, 0] ** 2 + g_l[:, 1] ** 2
+        if not np.all(norm2 > 0):
             return None
-        w = 1.0 / np.where(norm > 0, norm, np.inf)
-    e = (rows @ Vt[-1]) * w  # Sampson distances, px (signed)
-    J = (rows * w[:, None]) @ Vt[:-1].T  # (N, 8): tangent directions of the unit sphere
+        w2 = 1.0 / norm2
+    # the weights of every point (check points too) for the last F of the iteration
+    F_pix = T_l.T @ V[:, 0].reshape(3, 3) @ T_r
+    g_r, g_l = pr @ F_pix.T, pl @ F_pix
+    norm = np.sqrt(g_r[:, 0] ** 2 + g_r[:, 1] ** 2 + g_l[:, 0] ** 2 + g_l[:, 1] ** 2)
+    if not np.all(norm[use] > 0):
+        return None
+    w = 1.0 / np.where(norm > 0, norm, np.inf)
+    e = (rows @ V[:, 0]) * w  # Sampson distances, px (signed)
+    J = (rows * w[:, None]) @ V[:, 1:]  # (N, 8): tangent directions of the unit sphere; JᵤᵀJᵤ = diag(λ₂..λ₉)
+    h = np.einsum("ij,j,ij->i", J, 1.0 / lam[1:], J)
+    return (*_t_statistics(e, h, use, 8), None)
+
+
+def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray,
+                         start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+    """:func:`_studentised` against the optimal fit on ``use`` (7 parameters); its F is returned last.
+
+    ``start``: the F of the previous round (the refinement starts there, one or two iterations).
+    """
+    est = refine_fundamental(a[use], b[use], F0=start)
+    if not est or est.tangent is None:
+        return None
+    e, de = sampson_gradient(est.F, a, b)
+    J = de @ est.tangent  # (N, 7)
     Ju = J[use]
     try:
         G = np.linalg.inv(Ju.T @ Ju)
     except np.linalg.LinAlgError:
         return None
     h = np.einsum("ij,jk,ik->i", J, G, J)
+    return (*_t_statistics(e, h, use, 7), est.F)
+
+
+def _t_statistics(e: np.ndarray, h: np.ndarray, use: np.ndarray,
+                  n_params: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(|t|, gross error, s)`` of the mean-shift outlier test from residuals ``e`` and leverages ``h``."""
     m = int(use.sum())
-    dof = m - 8
+    dof = m - n_params
     rss = float(np.sum(e[use] ** 2))
     s = float(np.sqrt(rss / dof)) if dof > 0 else 0.0
-    t = np.full(len(a), np.nan)
-    gross = np.full(len(a), np.nan)
+    t = np.full(len(e), np.nan)
+    gross = np.full(len(e), np.nan)
     inside = use & (h < 1.0 - 1e-9)
     if dof > 1:
         one_minus_h = 1.0 - h[inside]
@@ -310,52 +369,15 @@ def _normaliser(xy: np.ndarray) -> np.ndarray | None:
     return np.array([[k, 0.0, -k * c[0]], [0.0, k, -k * c[1]], [0.0, 0.0, 1.0]])
 
 
-def student_t_quantile(p: float, dof: int) -> float:
-    """The p-quantile (p ≥ 0.5) of Student's t with ``dof`` ≥ 1 degrees of freedom.
-
-    Bisection on the exact finite-series distribution function for integer degrees of
-    freedom (Abramowitz & Stegun 26.7.3–26.7.4); ``inf`` for ``dof`` < 1.
-    """
-    if dof < 1:
-        return math.inf
-    lo, hi = 0.0, 1.0
-    while student_t_cdf(hi, dof) < p and hi < 1e12:
-        hi *= 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if student_t_cdf(mid, dof) < p:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-12 * hi:
-            break
-    return 0.5 * (lo + hi)
-
-
-def student_t_cdf(t: float, dof: int) -> float:
-    """P(T ≤ t) for Student's t with integer ``dof`` ≥ 1 (A&S 26.7.3–26.7.4)."""
-    theta = math.atan(abs(t) / math.sqrt(dof))
-    c2 = math.cos(theta) ** 2
-    if dof % 2 == 1:
-        term, total = 1.0, 1.0 if dof > 1 else 0.0
-        for k in range(1, (dof - 1) // 2):
-            term *= (2 * k) / (2 * k + 1) * c2
-            total += term
-        a = 2.0 / math.pi * (theta + (math.sin(theta) * math.cos(theta) * total if dof > 1 else 0.0))
+def _fit_residuals(a: np.ndarray, b: np.ndarray, use: np.ndarray,
+                   F_optimal: np.ndarray | None = None) -> np.ndarray | None:
+    """``max(d_left, d_right)`` of all points against F fitted on ``use`` (or the given optimal F); None if degenerate."""
+    if F_optimal is not None:
+        F = F_optimal
     else:
-        term, total = 1.0, 1.0
-        for k in range(1, dof // 2):
-            term *= (2 * k - 1) / (2 * k) * c2
-            total += term
-        a = math.sin(theta) * total
-    return 0.5 + 0.5 * a if t >= 0 else 0.5 - 0.5 * a
-
-
-def _fit_residuals(a: np.ndarray, b: np.ndarray, use: np.ndarray) -> np.ndarray | None:
-    """``max(d_left, d_right)`` of all points against F fitted on ``use``; None if degenerate."""
-    try:
-        F = fundamental_from_pixels(a[use], b[use])
-    except ValueError:
-        return None
+        try:
+            F = fundamental_from_pixels(a[use], b[use])
+        except ValueError:
+            return None
     d_left, d_right = epipolar_distances(F, a, b)
     return np.maximum(d_left, d_right)

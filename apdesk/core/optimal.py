@@ -46,8 +46,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from apdesk.core.correlation import MIN_POINTS, fundamental_from_checked_pixels, hartley_normalisation
+from apdesk.core.student_t import student_t_quantile
 
-__all__ = ["OptimalEstimate", "refine_fundamental", "assess_fundamental", "gold_standard_fundamental", "sampson_distances",
+__all__ = ["OptimalEstimate", "refine_fundamental", "assess_fundamental", "gold_standard_fundamental",
+           "sampson_distances", "sampson_gradient", "band_quantile",
            "epipole_covariance", "epipolar_distance_sigma", "epipolar_band", "BAND_LEVEL_Z",
            "EXACT_DATA_PX"]
 
@@ -92,6 +94,9 @@ class OptimalEstimate:
         Covariance of ``F.ravel()`` (row-major), rank 7; ``None`` without redundancy.
     parameter_covariance : ndarray (7, 7) or None
         ``σ₀² (JᵀJ)⁻¹`` of the minimal parameters.
+    tangent : ndarray (9, 7) or None
+        Derivative of ``F.ravel()`` by the minimal parameters (``covariance = tangent Σ_p tangentᵀ``); with
+        :func:`sampson_gradient` it gives the Jacobian of any point's Sampson error.
     error_code, error_message : str
         Why it failed (empty on success).
     """
@@ -106,6 +111,7 @@ class OptimalEstimate:
     residuals_px: np.ndarray = field(default_factory=lambda: np.zeros(0))
     covariance: np.ndarray | None = None
     parameter_covariance: np.ndarray | None = None
+    tangent: np.ndarray | None = None
     error_code: str = ""
     error_message: str = ""
 
@@ -141,6 +147,14 @@ def sampson_distances(F, xl, xr) -> np.ndarray:
     hl, hr = _homogeneous(np.asarray(xl, float).reshape(-1, 2)), _homogeneous(np.asarray(xr, float).reshape(-1, 2))
     e, _ = _sampson_and_gradient(F, hl, hr, want_gradient=False)
     return e
+
+
+def sampson_gradient(F, xl, xr) -> tuple[np.ndarray, np.ndarray]:
+    """Signed Sampson errors ``(N,)`` (:func:`sampson_distances`) and their derivative by ``F.ravel()`` ``(N, 9)``."""
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    hl, hr = _homogeneous(np.asarray(xl, float).reshape(-1, 2)), _homogeneous(np.asarray(xr, float).reshape(-1, 2))
+    with np.errstate(all="ignore"):
+        return _sampson_and_gradient(F, hl, hr)
 
 
 def _sampson_and_gradient(F: np.ndarray, hl: np.ndarray, hr: np.ndarray,
@@ -233,13 +247,11 @@ def _sign_normalised(F: np.ndarray) -> tuple[np.ndarray, float]:
     return f * sign, sign / n
 
 
-def _normalised_covariance(F_pix: np.ndarray, D_pix: np.ndarray, cov_p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Printed ``F`` and the covariance of its entries: ``D Σ_p Dᵀ``, ``D = k (I − f fᵀ) D_pix``."""
+def _normalised_tangent(F_pix: np.ndarray, D_pix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Printed ``F`` and the derivative of its entries by the parameters: ``D = k (I − f fᵀ) D_pix`` (9, 7)."""
     f, k = _sign_normalised(F_pix)
     fv = f.ravel()
-    D = k * (D_pix - np.outer(fv, fv @ D_pix))
-    cov = D @ cov_p @ D.T
-    return f, 0.5 * (cov + cov.T)
+    return f, k * (D_pix - np.outer(fv, fv @ D_pix))
 
 
 def _checked_points(xl, xr) -> tuple[np.ndarray, np.ndarray] | str:
@@ -352,13 +364,15 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
         dof = n - 7
         sigma0 = math.sqrt(cost / dof) if dof > 0 else None
         cov9 = cov7 = None
+        f, tangent = _normalised_tangent(F_pix, state.derivative())
         if dof > 0:
             try:
                 cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J)
             except np.linalg.LinAlgError:
                 cov7 = None
             if cov7 is not None and np.all(np.isfinite(cov7)):
-                f, cov9 = _normalised_covariance(F_pix, state.derivative(), cov7)
+                cov9 = tangent @ cov7 @ tangent.T
+                cov9 = 0.5 * (cov9 + cov9.T)
             else:
                 cov7 = None
     if not np.all(np.isfinite(f)):
@@ -367,7 +381,8 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
         f = F_pix.copy()  # already in the printed normalisation: keep its digits
     return OptimalEstimate(F=f, method=method, iterations=iterations, converged=bool(converged),
                            sigma0_px=sigma0, dof=max(dof, 0), cost_px2=cost,
-                           residuals_px=e * math.copysign(1.0, k), covariance=cov9, parameter_covariance=cov7)
+                           residuals_px=e * math.copysign(1.0, k), covariance=cov9, parameter_covariance=cov7,
+                           tangent=tangent if np.all(np.isfinite(tangent)) else None)
 
 
 def assess_fundamental(xl, xr, F, method: str = "linear") -> OptimalEstimate:
@@ -646,9 +661,18 @@ def epipolar_distance_sigma(F, covariance, sigma0_px: float, point, side: str, a
     return np.sqrt(np.maximum(var, 0.0))
 
 
+def band_quantile(dof: int, level: float = 0.95) -> float:
+    """Half-width in σ of a two-sided ``level`` band with σ₀ estimated on ``dof`` degrees of freedom.
+
+    Student's t quantile ``t_{(1+level)/2}(dof)`` (1.96 for many points, 2.31 with dof = 8); the normal
+    quantile without redundancy information (``dof`` < 1 returns ∞ — no band).
+    """
+    return student_t_quantile(0.5 + 0.5 * level, int(dof))
+
+
 def epipolar_band(F, covariance, sigma0_px: float, point, side: str, x_range: tuple[float, float],
                   y_range: tuple[float, float], samples: int = 64,
-                  level_z: float = BAND_LEVEL_Z) -> dict[str, np.ndarray] | None:
+                  dof: int | None = None) -> dict[str, np.ndarray] | None:
     """The 95 % band of the epipolar line of ``point`` in the other image, as two bounding curves.
 
     Parameters
@@ -659,14 +683,16 @@ def epipolar_band(F, covariance, sigma0_px: float, point, side: str, x_range: tu
         The other image's extent in pixels (e.g. ``(-0.5, W − 0.5)``, ``(-0.5, H − 0.5)``).
     samples : int
         Points along the line.
-    level_z : float
-        Half-width in σ (1.96: 95 %).
+    dof : int, optional
+        Degrees of freedom of σ₀ (:attr:`OptimalEstimate.dof`): the half-width is then Student's
+        :func:`band_quantile` (2.31 σ with dof = 8); without it the normal 1.96 σ.
 
     Returns
     -------
     dict or None
         ``{"centre": (S, 2), "lower": (S, 2), "upper": (S, 2), "sigma": (S,)}`` pixels: the line
-        clipped to the image, and its offsets by ``∓ level_z · σ`` along the line's unit normal;
+        clipped to the image, and its offsets by ``∓ q · σ`` along the line's unit normal (``q`` the 95 %
+        quantile);
         ``None`` when the line misses the image (or ``point`` is at the epipole).
     """
     F = np.asarray(F, dtype=float).reshape(3, 3)
@@ -698,5 +724,8 @@ def epipolar_band(F, covariance, sigma0_px: float, point, side: str, x_range: tu
     centre = p0 + s * (p1 - p0)
     sigma = epipolar_distance_sigma(F, covariance, sigma0_px, point, side, centre)
     normal = np.array([a, b])
+    level_z = BAND_LEVEL_Z if dof is None else band_quantile(dof)
+    if not math.isfinite(level_z):
+        return None
     return {"centre": centre, "lower": centre - level_z * sigma[:, None] * normal,
             "upper": centre + level_z * sigma[:, None] * normal, "sigma": sigma}

@@ -157,7 +157,9 @@ def misclick_check_of_points(points: Iterable[Point], solution: StereoSolution |
     xl = np.array([p.left for p in judged], dtype=float)
     xr = np.array([p.right for p in judged], dtype=float)
     used = np.array([bool(used_of.get(p.id, not p.check)) for p in judged], dtype=bool)
-    flags = flag_large_residuals(xl, xr, used)
+    optimal = solution.estimate is not None and solution.estimate.method == "optimal"  # the solve's own fit
+    flags = flag_large_residuals(xl, xr, used, estimator="optimal" if optimal else "linear",
+                                 start=solution.F if optimal else None)
     refit = tuple((pid, float(r)) for pid, r in zip(ids, flags.residual.tolist()) if math.isfinite(r))
     if not flags.checked:
         status = (STATUS_NOT_ENOUGH_REDUNDANCY if flags.reason.startswith(NOT_ENOUGH_REDUNDANCY)

@@ -1,0 +1,67 @@
+"""Cost of the mis-click check (apdesk.core.misclick.flag_large_residuals) with thousands of points.
+
+Run from the repository root::
+
+    python bench/bench_optimal_misclick.py [--sizes 2000 5000 20000] [--repeats 5]
+
+A seeded synthetic convergent pair (bench/bench_solve.py's scene, noise 0.3 px), clean and with 1 % mis-clicks of U(4, 10) px on
+random points of the right image; the median wall time of one check with the linear and with the
+optimal fit, the number of points flagged, and how many of the planted mis-clicks that are at least
+3 px off their epipolar line were found.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
+from apdesk.core.misclick import flag_large_residuals
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_solve import synthetic_pair  # noqa: E402
+
+
+def synthetic(rng, n, sigma=0.3):
+    """A convergent pair of ``n`` points (bench/bench_solve.py's scene) with Gaussian noise ``sigma`` px."""
+    _ids, _roles, xl, xr, *_ = synthetic_pair(rng, n)
+    return xl + rng.normal(0, sigma, xl.shape), xr + rng.normal(0, sigma, xr.shape)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[2000, 5000, 20000])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+    print(f"numpy {np.__version__}, python {sys.version.split()[0]}")
+    print(f"{'N':>6} {'mis-clicks':>10} {'fit':>8} {'median ms':>10} {'flagged':>8} {'found':>10}")
+    for n in args.sizes:
+        for fraction in (0.0, 0.01):
+            rng = np.random.default_rng(n)
+            xl, xr = synthetic(rng, n)
+            k = int(fraction * n)
+            bad = rng.choice(n, k, replace=False)
+            angle = rng.uniform(0, 2 * np.pi, k)
+            xr[bad] += rng.uniform(4, 10, k)[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
+            clean = np.ones(n, bool)
+            clean[bad] = False
+            d_left, d_right = epipolar_distances(fundamental_from_pixels(xl[clean], xr[clean]), xl, xr)
+            visible = bad[np.maximum(d_left, d_right)[bad] >= 3.0]
+            for estimator in ("linear", "optimal"):
+                times = []
+                for _ in range(args.repeats):
+                    t = time.perf_counter()
+                    flags = flag_large_residuals(xl, xr, estimator=estimator)
+                    times.append(time.perf_counter() - t)
+                found = int(flags.mask[visible].sum())
+                print(f"{n:>6} {k:>10} {estimator:>8} {1e3 * np.median(times):10.1f} {int(flags.mask.sum()):>8} "
+                      f"{found:>4}/{len(visible):<5}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,86 @@
+"""The mis-click check at scale (O(n) per round, constant-time t limit) and on the optimal residuals."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from apdesk.core.misclick import flag_large_residuals
+from apdesk.core.student_t import EXACT_QUANTILE_MAX_DOF, student_t_quantile
+from apdesk.io.points_csv import read_points_csv
+from apdesk.project.diagnostics import misclick_check
+from apdesk.project.model import Project
+from test_optimal import noisy, scene
+
+USERTEST = Path(__file__).parent / "fixtures" / "usertest"
+
+
+def synthetic(rng, n, sigma=0.3):
+    xl, xr, _ = scene(rng, n, relief=30.0)
+    return noisy(rng, xl, sigma), noisy(rng, xr, sigma)
+
+
+def test_large_dof_quantiles_match_scipy_and_cost_nothing():
+    import scipy.stats as scipy_stats
+
+    for dof in (EXACT_QUANTILE_MAX_DOF + 1, 150, 1000, 19_991, 100_000):
+        for p in (0.975, 0.999, 1 - 0.01 / (2 * (dof + 9))):
+            assert student_t_quantile(p, dof) == pytest.approx(scipy_stats.t.ppf(p, dof), rel=2e-8)
+    t0 = time.perf_counter()
+    for _ in range(100):
+        student_t_quantile(1 - 0.01 / 40_000, 19_991)
+    assert time.perf_counter() - t0 < 0.05  # was ~0.1 s per call, growing with dof
+
+
+def test_twenty_thousand_points_with_one_percent_misclicks_in_well_under_a_second_per_thousand():
+    rng = np.random.default_rng(5)
+    n = 20_000
+    xl, xr = synthetic(rng, n)
+    bad = rng.choice(n, 200, replace=False)
+    xr[bad, 1] += 12.0  # across the (mostly horizontal) epipolar lines
+    t0 = time.perf_counter()
+    flags = flag_large_residuals(xl, xr)
+    elapsed = time.perf_counter() - t0
+    assert elapsed < 10.0  # before: over a minute (one refit and two O(dof) quantiles per flagged point)
+    found = flags.mask[bad].mean()
+    assert found > 0.9
+    assert flags.mask.sum() - flags.mask[bad].sum() <= 2  # (almost) nobody else accused
+
+
+@pytest.mark.parametrize("name", ["m12_mis.csv", "m14_mis.csv", "m16_mis.csv"])
+def test_the_optimal_residuals_flag_the_same_misclick(name):
+    points = read_points_csv(USERTEST / name)
+    ids = [p.id for p in points]
+    xl, xr = np.array([p.left for p in points]), np.array([p.right for p in points])
+    flags = flag_large_residuals(xl, xr, estimator="optimal")
+    assert [ids[i] for i in np.flatnonzero(flags.mask)] == ["M200"]
+    assert int(np.argmax(flags.residual)) == ids.index("M200")
+
+
+def test_clean_points_flag_nothing_with_the_optimal_fit():
+    flags = flag_large_residuals(*_usertest("m12.csv"), estimator="optimal")
+    assert flags.checked and not flags.mask.any()
+    rng = np.random.default_rng(9)
+    false_alarms = sum(flag_large_residuals(*synthetic(rng, 40), estimator="optimal").mask.any() for _ in range(40))
+    assert false_alarms <= 2
+
+
+def _usertest(name):
+    points = read_points_csv(USERTEST / name)
+    return np.array([p.left for p in points]), np.array([p.right for p in points])
+
+
+def test_the_project_check_follows_the_solve_estimator():
+    from apdesk.project.solve import solve_project
+
+    project = Project()
+    project.replace_points(read_points_csv(USERTEST / "m14_mis.csv"))
+    for estimator in ("optimal", "linear"):
+        project.settings["estimator"] = estimator
+        solution = solve_project(project)
+        assert solution.estimate.method == estimator
+        check = misclick_check(project, solution)
+        assert [p.id for p in check.suspicious] == ["M200"]
