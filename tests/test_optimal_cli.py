@@ -40,13 +40,15 @@ def test_merton_is_solved_optimally_by_default_and_linearly_on_request(capsys):
     assert optimal_out["epipole_left_pixel_covariance"] is not None
 
 
-def test_the_paper_project_is_solved_linearly_and_optimal_gives_the_same_digits(capsys):
-    assert load_project(paper_project_path()).settings[ESTIMATOR_SETTING] == "linear"
-    stored = _json(capsys, str(paper_project_path()))
-    assert stored["estimator"]["method"] == "linear"
-    forced = _json(capsys, str(paper_project_path()), "--estimator", "optimal")
-    assert forced["estimator"]["iterations"] == 0  # exact data: the linear solution is the minimum
-    assert forced["Z"] == stored["Z"] and forced["F"] == stored["F"]
+def test_the_paper_project_gives_the_linear_digits_with_either_estimator(capsys):
+    """Section 4 of the paper is the linear solution; its data are exact, where that is also the optimum."""
+    linear = _json(capsys, str(paper_project_path()), "--estimator", "linear")
+    default = _json(capsys, str(paper_project_path()))
+    assert linear["estimator"]["method"] == "linear" and default["estimator"]["method"] == "optimal"
+    assert default["estimator"]["iterations"] == 0 and default["estimator"]["converged"]
+    assert default["Z"] == linear["Z"] and default["F"] == linear["F"]  # digit for digit
+    assert default["epipole_left"] == linear["epipole_left"] and default["model"] == linear["model"]
+    assert default["estimator"]["sigma0_px"] < 1e-9
 
 
 def test_a_bad_estimator_setting_is_one_clear_error(tmp_path, capsys):
@@ -67,3 +69,17 @@ def test_the_readable_report_gives_sigma0_and_the_epipoles_with_their_sigma(caps
     sigma0_line = next(line for line in text.splitlines() if "sigma0" in line)
     assert "px, dof 37" in sigma0_line
     assert sum("epipole" in line and ("\u00b1" in line or "+/-" in line) for line in text.splitlines()) == 2
+
+
+def test_export_homographies_follow_the_estimator(tmp_path, capsys):
+    H = {}
+    for estimator in ("optimal", "linear"):
+        out = tmp_path / estimator
+        assert main(["export", str(merton_project_path()), "--out", str(out), "--homographies-only",
+                     "--estimator", estimator, "--json"]) == 0
+        capsys.readouterr()
+        saved = json.loads((out / "normal_case.json").read_text())
+        H[estimator] = np.array(saved["H_left"])
+    sol = solve_project(load_project(merton_project_path()), estimator="optimal")
+    assert sol.estimate.method == "optimal"
+    assert not np.allclose(H["optimal"], H["linear"], rtol=0, atol=1e-9 * np.abs(H["linear"]).max())

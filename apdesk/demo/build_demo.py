@@ -360,8 +360,6 @@ def build_paper(out: Path) -> Project:
     project.set_image("right", (folder / "right.png").absolute())
     project.settings["title"] = "Brandstaetter (1996), section 4 example (synthetic images)"
     project.settings["axis_point"] = [float(v) for v in pe.AXIS_POINT]
-    # section 4 of the paper is the linear solution (2.2); its exact data give the optimal one digit for digit too
-    project.settings["estimator"] = "linear"
     save_project(project, folder / "paper.apdesk.json")
     return project
 
