@@ -38,8 +38,8 @@ def _used(project: Project) -> int:
 
 
 def _limit(m: int) -> float:
-    """Two-sided Bonferroni limit of Student's t over m points in the fit (m - 8 degrees of freedom)."""
-    return student_t_quantile(1 - FALSE_ALARM_PROBABILITY / (2 * m), m - 8)
+    """Two-sided Bonferroni limit of Student's t over m points in the fit of the (optimal) solve: 7 parameters."""
+    return student_t_quantile(1 - FALSE_ALARM_PROBABILITY / (2 * m), m - 7)
 
 
 def _check(project: Project) -> MisclickCheck:

@@ -137,6 +137,9 @@ def test_a_refusal_for_large_residuals_names_the_mis_click(capsys, tmp_path):
     project = load_project(merton_project_path())
     moved = [p for p in project.points if not p.role and p.is_paired][5]
     project.move_point(moved.id, "left", (moved.left[0] + 15.0, moved.left[1]))
+    # the linear fit leaves the mis-click in the vertical parallax (rms > 1 px); the optimal one shares it between
+    # both images (rms 0.76 px, max 4.7 px) and the export goes through, while the mis-click check still names it
+    project.settings["estimator"] = "linear"
     path = tmp_path / "m" / "merton.apdesk.json"
     path.parent.mkdir()
     save_project(project, path)

@@ -239,3 +239,20 @@ def test_the_solve_uses_the_refined_F_everywhere_and_keeps_the_linear_one_on_req
     assert out["rms_linear_px"] == pytest.approx(lin.rms_epipolar_px)
     bad = _solve(nl, nr, "bundle")
     assert not bad and bad.error_code == "bad_estimator"
+
+
+def test_a_pair_with_epipoles_at_infinity_solves_with_null_epipole_covariances():
+    rng = np.random.default_rng(37)
+    xl, xr, _ = scene(rng, 30, kind="exact_vertical", relief=30.0)
+    order = [int(np.argmin(xl[:, 0] + xl[:, 1])), int(np.argmax(xl[:, 0] - xl[:, 1])),
+             int(np.argmax(xl[:, 1] - xl[:, 0]))]
+    disparity = xl[:, 0] - xr[:, 0]  # the raised points have the largest parallax
+    order.append(next(i for i in np.argsort(-disparity) if i not in order))
+    rest = [i for i in range(len(xl)) if i not in order]
+    sol = _solve(xl[order + rest], xr[order + rest], "optimal")  # exact: at infinity exactly
+    assert sol, sol.error_message
+    assert sol.epipole_left_affine is None and sol.epipole_right_affine is None
+    out = sol.to_json_dict()
+    json.dumps(out, allow_nan=False)
+    assert out["epipole_left_pixel_covariance"] is None and out["epipole_right_pixel_covariance"] is None
+    assert out["F_covariance"] is not None and out["estimator"]["iterations"] == 0
