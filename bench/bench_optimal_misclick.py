@@ -2,7 +2,11 @@
 
 Run from the repository root::
 
-    python bench/bench_optimal_misclick.py [--sizes 2000 5000 20000] [--repeats 5]
+    python bench/bench_optimal_misclick.py [--sizes 2000 5000 20000] [--repeats 5] [--baseline FILE]
+
+``--baseline FILE``: also time an earlier ``apdesk/core/misclick.py`` (e.g.
+``git show 8bc4f9b:apdesk/core/misclick.py > /tmp/misclick_before.py``) on the sizes up to 5,000.
+Each row also gives ``cv2.findFundamentalMat(FM_8POINT)`` on the same points, as the machine's yardstick.
 
 A seeded synthetic convergent pair (bench/bench_solve.py's scene, noise 0.3 px), clean and with 1 % mis-clicks of U(4, 10) px on
 random points of the right image; the median wall time of one check with the linear and with the
@@ -13,10 +17,12 @@ optimal fit, the number of points flagged, and how many of the planted mis-click
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
@@ -36,9 +42,17 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[2000, 5000, 20000])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--baseline", type=Path, default=None)
     args = parser.parse_args(argv)
+    rules = {"linear": lambda xl, xr: flag_large_residuals(xl, xr, estimator="linear"),
+             "optimal": lambda xl, xr: flag_large_residuals(xl, xr, estimator="optimal")}
+    if args.baseline is not None:
+        spec = importlib.util.spec_from_file_location("misclick_before", args.baseline)
+        before = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(before)
+        rules["before"] = before.flag_large_residuals
     print(f"numpy {np.__version__}, python {sys.version.split()[0]}")
-    print(f"{'N':>6} {'mis-clicks':>10} {'fit':>8} {'median ms':>10} {'flagged':>8} {'found':>10}")
+    print(f"{'N':>6} {'mis-clicks':>10} {'rule':>8} {'median ms':>10} {'flagged':>8} {'found':>10} {'cv2 8pt ms':>10}")
     for n in args.sizes:
         for fraction in (0.0, 0.01):
             rng = np.random.default_rng(n)
@@ -51,15 +65,20 @@ def main(argv=None) -> int:
             clean[bad] = False
             d_left, d_right = epipolar_distances(fundamental_from_pixels(xl[clean], xr[clean]), xl, xr)
             visible = bad[np.maximum(d_left, d_right)[bad] >= 3.0]
-            for estimator in ("linear", "optimal"):
-                times = []
-                for _ in range(args.repeats):
+            for name, rule in rules.items():
+                if name == "before" and n > 5000:
+                    continue
+                times, cv_times = [], []
+                for _ in range(args.repeats if name != "before" else 1):
                     t = time.perf_counter()
-                    flags = flag_large_residuals(xl, xr, estimator=estimator)
+                    flags = rule(xl, xr)
                     times.append(time.perf_counter() - t)
+                    t = time.perf_counter()
+                    cv2.findFundamentalMat(xl, xr, cv2.FM_8POINT)
+                    cv_times.append(time.perf_counter() - t)
                 found = int(flags.mask[visible].sum())
-                print(f"{n:>6} {k:>10} {estimator:>8} {1e3 * np.median(times):10.1f} {int(flags.mask.sum()):>8} "
-                      f"{found:>4}/{len(visible):<5}")
+                print(f"{n:>6} {k:>10} {name:>8} {1e3 * np.median(times):10.1f} {int(flags.mask.sum()):>8} "
+                      f"{found:>4}/{len(visible):<5} {1e3 * np.median(cv_times):10.2f}")
     return 0
 
 

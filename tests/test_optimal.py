@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from apdesk.core import correlation, optimal
-from apdesk.core.stereo import solve_stereo
+from apdesk.core.stereo import StereoSolution, solve_stereo
 from render_scene import ground_grid, make_terrain, stereo_cameras
 
 TERRAIN = make_terrain(seed=3, texels=64)
@@ -256,3 +256,25 @@ def test_a_pair_with_epipoles_at_infinity_solves_with_null_epipole_covariances()
     json.dumps(out, allow_nan=False)
     assert out["epipole_left_pixel_covariance"] is None and out["epipole_right_pixel_covariance"] is None
     assert out["F_covariance"] is not None and out["estimator"]["iterations"] == 0
+
+
+def test_the_solution_gives_the_band_the_window_draws():
+    rng = np.random.default_rng(41)
+    xl, xr, _ = scene(rng, 40, relief=30.0)
+    order = [int(np.argmin(xl[:, 0] + xl[:, 1])), int(np.argmax(xl[:, 0] - xl[:, 1])),
+             int(np.argmax(xl[:, 1] - xl[:, 0]))]
+    centre = xl[order].mean(axis=0)
+    order.append(next(i for i in np.argsort(np.hypot(*(xl - centre).T)) if i not in order))
+    rest = [i for i in range(len(xl)) if i not in order]
+    xl, xr = noisy(rng, xl[order + rest], 0.5), noisy(rng, xr[order + rest], 0.5)
+    few, many = _solve(xl[:15], xr[:15], "optimal"), _solve(xl, xr, "optimal")
+    assert few and many
+    widths = []
+    for sol in (few, many):
+        band = sol.epipolar_band(xl[20], "left", (-0.5, 399.5), (-0.5, 299.5))
+        assert band is not None and band["centre"].shape == band["upper"].shape == (64, 2)
+        half = sol.band_half_width_px(xl[20], "left", band["centre"])
+        assert np.allclose(np.hypot(*(band["upper"] - band["centre"]).T), half)
+        widths.append(float(np.median(half)))
+    assert widths[1] < widths[0]  # narrowing as points are added
+    assert StereoSolution().epipolar_band((1.0, 2.0), "left", (0, 10), (0, 10)) is None

@@ -187,6 +187,28 @@ class StereoSolution:
             return None
         return optimal.epipole_covariance(self.F, est.covariance, side)
 
+    def epipolar_band(self, point: Any, side: str, x_range: tuple[float, float], y_range: tuple[float, float],
+                      samples: int = 64) -> dict[str, np.ndarray] | None:
+        """The 95 % band of the epipolar line of ``point`` (pixels, image ``side``) in the other image.
+
+        :func:`apdesk.core.optimal.epipolar_band` with this solution's ``F``, covariance, σ₀ and dof:
+        ``{"centre", "lower", "upper": (S, 2), "sigma": (S,)}`` clipped to ``x_range`` × ``y_range`` of the
+        other image, or ``None`` (no redundancy, the line misses the image, the point at the epipole).
+        """
+        est = self.estimate
+        if self.F is None or est is None or est.covariance is None or est.sigma0_px is None:
+            return None
+        return optimal.epipolar_band(self.F, est.covariance, est.sigma0_px, point, side, x_range, y_range,
+                                     samples=samples, dof=est.dof)
+
+    def band_half_width_px(self, point: Any, side: str, at: Any) -> np.ndarray | None:
+        """Half-width (px, 95 %) of the band of ``point``'s epipolar line at positions ``at`` (M, 2) of the other image."""
+        est = self.estimate
+        if self.F is None or est is None or est.covariance is None or est.sigma0_px is None:
+            return None
+        sigma = optimal.epipolar_distance_sigma(self.F, est.covariance, est.sigma0_px, point, side, at)
+        return optimal.band_quantile(est.dof) * sigma
+
 
     def __bool__(self) -> bool:
         return not self.error_code
