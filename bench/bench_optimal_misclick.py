@@ -49,6 +49,7 @@ def main(argv=None) -> int:
     if args.baseline is not None:
         spec = importlib.util.spec_from_file_location("misclick_before", args.baseline)
         before = importlib.util.module_from_spec(spec)
+        sys.modules["misclick_before"] = before
         spec.loader.exec_module(before)
         rules["before"] = before.flag_large_residuals
     print(f"numpy {np.__version__}, python {sys.version.split()[0]}")

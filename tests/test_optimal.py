@@ -29,6 +29,18 @@ def scene(rng, n, kind="oblique", relief=0.0):
     return cam_l.project(X), cam_r.project(X), F_true
 
 
+def basic_points_first(xl, xr, g3_rank=None):
+    """The pairs reordered G0, G1, G2, G3 first, as an operator picks them: a wide triangle of corner points and
+    G3 the first other point by ``g3_rank`` (ascending; default: nearest the triangle's centre)."""
+    order = [int(np.argmin(xl[:, 0] + xl[:, 1])), int(np.argmax(xl[:, 0] - xl[:, 1])),
+             int(np.argmax(xl[:, 1] - xl[:, 0]))]
+    if g3_rank is None:
+        g3_rank = np.hypot(*(xl - xl[order].mean(axis=0)).T)
+    order.append(next(int(i) for i in np.argsort(g3_rank) if i not in order))
+    rest = [i for i in range(len(xl)) if i not in order]
+    return xl[order + rest], xr[order + rest]
+
+
 def noisy(rng, xy, sigma):
     return xy + rng.normal(0.0, sigma, xy.shape)
 
@@ -214,12 +226,7 @@ def test_the_solve_uses_the_refined_F_everywhere_and_keeps_the_linear_one_on_req
     rng = np.random.default_rng(31)
     xl, xr, _ = scene(rng, 24, relief=30.0)
     # basic points as an operator picks them: a wide triangle and G3 off its plane
-    order = [int(np.argmin(xl[:, 0] + xl[:, 1])), int(np.argmax(xl[:, 0] - xl[:, 1])),
-             int(np.argmax(xl[:, 1] - xl[:, 0]))]
-    centre = xl[order].mean(axis=0)
-    order.append(next(i for i in np.argsort(np.hypot(*(xl - centre).T)) if i not in order))  # inside the triangle
-    rest = [i for i in range(len(xl)) if i not in order]
-    xl, xr = xl[order + rest], xr[order + rest]
+    xl, xr = basic_points_first(xl, xr)
     nl, nr = noisy(rng, xl, 0.6), noisy(rng, xr, 0.6)
     opt, lin = _solve(nl, nr, "optimal"), _solve(nl, nr, "linear")
     assert opt and lin, (opt.error_message, lin.error_message)
@@ -244,12 +251,8 @@ def test_the_solve_uses_the_refined_F_everywhere_and_keeps_the_linear_one_on_req
 def test_a_pair_with_epipoles_at_infinity_solves_with_null_epipole_covariances():
     rng = np.random.default_rng(37)
     xl, xr, _ = scene(rng, 30, kind="exact_vertical", relief=30.0)
-    order = [int(np.argmin(xl[:, 0] + xl[:, 1])), int(np.argmax(xl[:, 0] - xl[:, 1])),
-             int(np.argmax(xl[:, 1] - xl[:, 0]))]
-    disparity = xl[:, 0] - xr[:, 0]  # the raised points have the largest parallax
-    order.append(next(i for i in np.argsort(-disparity) if i not in order))
-    rest = [i for i in range(len(xl)) if i not in order]
-    sol = _solve(xl[order + rest], xr[order + rest], "optimal")  # exact: at infinity exactly
+    xl, xr = basic_points_first(xl, xr, g3_rank=-(xl[:, 0] - xr[:, 0]))  # G3: the largest parallax
+    sol = _solve(xl, xr, "optimal")  # exact: at infinity exactly
     assert sol, sol.error_message
     assert sol.epipole_left_affine is None and sol.epipole_right_affine is None
     out = sol.to_json_dict()
@@ -261,12 +264,8 @@ def test_a_pair_with_epipoles_at_infinity_solves_with_null_epipole_covariances()
 def test_the_solution_gives_the_band_the_window_draws():
     rng = np.random.default_rng(41)
     xl, xr, _ = scene(rng, 40, relief=30.0)
-    order = [int(np.argmin(xl[:, 0] + xl[:, 1])), int(np.argmax(xl[:, 0] - xl[:, 1])),
-             int(np.argmax(xl[:, 1] - xl[:, 0]))]
-    centre = xl[order].mean(axis=0)
-    order.append(next(i for i in np.argsort(np.hypot(*(xl - centre).T)) if i not in order))
-    rest = [i for i in range(len(xl)) if i not in order]
-    xl, xr = noisy(rng, xl[order + rest], 0.5), noisy(rng, xr[order + rest], 0.5)
+    xl, xr = basic_points_first(xl, xr)
+    xl, xr = noisy(rng, xl, 0.5), noisy(rng, xr, 0.5)
     few, many = _solve(xl[:15], xr[:15], "optimal"), _solve(xl, xr, "optimal")
     assert few and many
     widths = []
