@@ -6,6 +6,7 @@ the traceback goes to a log file, see :func:`apdesk.logs.write_internal_error_lo
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
@@ -71,3 +72,11 @@ def report_internal_error(exc: BaseException, argv: list[str], as_json: bool) ->
         return fail("internal_error", message, as_json, exit_code=EXIT_INTERNAL_ERROR, **extra)
     except Exception:  # the report itself failed (a closed stream): the exit code still tells
         return EXIT_INTERNAL_ERROR
+
+
+def add_estimator_argument(parser: argparse.ArgumentParser) -> None:
+    """``--estimator linear|optimal`` (default: the project's settings.estimator, else optimal)."""
+    parser.add_argument("--estimator", choices=("linear", "optimal"), default=None,
+                        help="the correlation's estimator: optimal (minimum geometric error of all points, the "
+                             "default) or linear (the paper's least squares); default: the project's "
+                             "settings.estimator, else optimal")

@@ -26,8 +26,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from apdesk.cli._common import EXIT_OK, CliError, fail, print_json
-from apdesk.cli.solve import add_estimator_argument
+from apdesk.cli._common import EXIT_OK, CliError, add_estimator_argument, fail, print_json
 
 
 def register(subparsers: Any) -> None:

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from apdesk.cli._common import EXIT_BAD_INPUT, EXIT_OK, CliError, fail, print_json
+from apdesk.cli._common import EXIT_BAD_INPUT, EXIT_OK, CliError, add_estimator_argument, fail, print_json
 from apdesk.project.model import BASIC_ROLES
 
 DESCRIPTION = """\
@@ -75,14 +75,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object")
     parser.set_defaults(run=run)
     _json_aware_errors(parser)
-
-
-def add_estimator_argument(parser: argparse.ArgumentParser) -> None:
-    """``--estimator linear|optimal`` (default: the project's settings.estimator, else optimal)."""
-    parser.add_argument("--estimator", choices=("linear", "optimal"), default=None,
-                        help="the correlation's estimator: optimal (minimum geometric error of all points, the "
-                             "default) or linear (the paper's least squares); default: the project's "
-                             "settings.estimator, else optimal")
 
 
 def _json_aware_errors(parser: argparse.ArgumentParser) -> None:
