@@ -152,6 +152,22 @@ def test_a_refusal_for_large_residuals_names_the_mis_click(capsys, tmp_path):
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
 
 
+def test_the_optimal_fit_passes_the_parallax_check_but_the_export_refuses_the_flagged_point(capsys, tmp_path):
+    project = load_project(merton_project_path())
+    moved = [p for p in project.points if not p.role and p.is_paired][5]
+    project.move_point(moved.id, "left", (moved.left[0] + 15.0, moved.left[1]))
+    project.settings["estimator"] = "optimal"
+    path = tmp_path / "m" / "merton.apdesk.json"
+    path.parent.mkdir()
+    save_project(project, path)
+    rc, err = _run(capsys, "export", str(path), "--out", str(tmp_path / "out"), "--homographies-only")
+    assert rc == 2 and err["error"]["code"] == "suspicious_points"
+    assert f"suspicious point: {moved.id} (" in err["error"]["message"]
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+    exported = _export_json(capsys, path, tmp_path / "out2", "--allow-suspicious-points")
+    assert exported["method"] == "3.3"
+
+
 # ---- the command line and the dialog write the same files ---------------------------------------------------------
 @pytest.mark.gui
 def test_cli_and_dialog_write_identical_files(make_main_window, qtbot, tmp_path, capsys, monkeypatch):

@@ -53,6 +53,8 @@ def register(subparsers: Any) -> None:
                         help="keep the paper's normal-case plane (no Loop-Zhang correction about the base)")
     parser.add_argument("--max-vertical-parallax", type=float, default=None, metavar="PX",
                         help="fail when the rms vertical parallax of the measured points exceeds PX (default 1)")
+    parser.add_argument("--allow-suspicious-points", action="store_true",
+                        help="export even when the mis-click check flags measured points")
     add_estimator_argument(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object (also for errors)")
     parser.set_defaults(run=run)
@@ -129,6 +131,7 @@ def _run(args: argparse.Namespace) -> int:
                                 projective_correction=not args.no_projective_correction,
                                 fmt=args.fmt, interpolation=args.interpolation, with_side_by_side=args.side_by_side,
                                 homographies_only=args.homographies_only, protected_dirs=installed_resources(),
+                                allow_suspicious_points=args.allow_suspicious_points,
                                 **({} if limit is None else {"max_vertical_parallax": limit}))
         out_dir = Path(args.out)
         result = run_export(inputs, options, out_dir, image_size=image_size, load_image=load_image)

@@ -117,6 +117,7 @@ class ExportOptions:
     with_side_by_side: bool = False
     homographies_only: bool = False
     protected_dirs: tuple[Path, ...] = ()
+    allow_suspicious_points: bool = False
 
     def output_names(self) -> list[str]:
         """The files this export writes, in commit order."""
@@ -179,6 +180,13 @@ def plan_export(inputs: ExportInputs, options: ExportOptions, sizes: tuple[Image
             message += (suspicious_points_text(misclick_check_of_points(inputs.points, solution))
                         or largest_parallax_text(pair))
         raise ExportRefused(pair.error_code or "normal_case_failed", message, "normal_case")
+    if not options.allow_suspicious_points:
+        # the optimal fit shares a mis-click between both images, so the vertical parallax alone can pass it
+        check = misclick_check_of_points(inputs.points, solution)
+        if check and check.suspicious:
+            raise ExportRefused("suspicious_points", "no normal-case export: the mis-click check flags measured "
+                                f"points{suspicious_points_text(check)} (or export anyway: --allow-suspicious-points)",
+                                "normal_case")
     return pair
 
 
@@ -215,6 +223,7 @@ def largest_parallax_text(pair: NormalCasePair, count: int = 3) -> str:
 #: Readable titles of the refusal codes (:attr:`ExportRefused.code`), for a dialog's header.
 REFUSAL_TITLES = {
     "vertical_parallax": "Vertical parallax too large",
+    "suspicious_points": "Suspicious measured points",
     "folded": "The normal case folds a photograph",
     "too_distorted": "The normal case distorts too much",
     "degenerate_frame": "No usable normal-case frame",
