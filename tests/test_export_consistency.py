@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -133,16 +134,22 @@ def test_the_settings_method_flows_through_solve_and_export(capsys, tmp_path):
     assert _export_json(capsys, path, tmp_path / "out33", "--method", "3.3")["method"] == "3.3"  # the option wins
 
 
-def test_a_refusal_for_large_residuals_names_the_mis_click(capsys, tmp_path):
+def _merton_with_a_mis_click(tmp_path: Path, estimator: str) -> tuple[Path, Any]:
+    """The demo pair with one tie point moved 15 px in the left image, saved with ``estimator``."""
     project = load_project(merton_project_path())
     moved = [p for p in project.points if not p.role and p.is_paired][5]
     project.move_point(moved.id, "left", (moved.left[0] + 15.0, moved.left[1]))
-    # the linear fit leaves the mis-click in the vertical parallax (rms > 1 px); the optimal one shares it between
-    # both images (rms 0.76 px, max 4.7 px) and the export goes through, while the mis-click check still names it
-    project.settings["estimator"] = "linear"
+    project.settings["estimator"] = estimator
     path = tmp_path / "m" / "merton.apdesk.json"
     path.parent.mkdir()
     save_project(project, path)
+    return path, moved
+
+
+def test_a_refusal_for_large_residuals_names_the_mis_click(capsys, tmp_path):
+    # the linear fit leaves the mis-click in the vertical parallax (rms > 1 px); the optimal one shares it between
+    # both images (rms 0.76 px, max 4.7 px), which the next test covers
+    path, moved = _merton_with_a_mis_click(tmp_path, "linear")
     flagged = [p["id"] for p in _solve_json(capsys, path)["misclick_check"]["suspicious"]]
     assert flagged == [moved.id]
     rc, err = _run(capsys, "export", str(path), "--out", str(tmp_path / "out"), "--homographies-only")
@@ -153,13 +160,7 @@ def test_a_refusal_for_large_residuals_names_the_mis_click(capsys, tmp_path):
 
 
 def test_the_optimal_fit_passes_the_parallax_check_but_the_export_refuses_the_flagged_point(capsys, tmp_path):
-    project = load_project(merton_project_path())
-    moved = [p for p in project.points if not p.role and p.is_paired][5]
-    project.move_point(moved.id, "left", (moved.left[0] + 15.0, moved.left[1]))
-    project.settings["estimator"] = "optimal"
-    path = tmp_path / "m" / "merton.apdesk.json"
-    path.parent.mkdir()
-    save_project(project, path)
+    path, moved = _merton_with_a_mis_click(tmp_path, "optimal")
     rc, err = _run(capsys, "export", str(path), "--out", str(tmp_path / "out"), "--homographies-only")
     assert rc == 2 and err["error"]["code"] == "suspicious_points"
     assert f"suspicious point: {moved.id} (" in err["error"]["message"]
