@@ -32,7 +32,8 @@ def _grid_markers(n_side: int, kind=lambda k: "tie"):
     return [Marker(float(x), float(y), kind(k), "", f"p{k}") for k, (x, y) in enumerate((x, y) for y in ys for x in xs)]
 
 
-def test_an_update_redraws_its_neighbourhood_and_matches_a_full_redraw(qtbot):
+def _shown_pane(qtbot) -> ImagePane:
+    """A left pane on screen, fitted to a uniform grey 640 x 480 photograph."""
     pane = ImagePane("left")
     qtbot.addWidget(pane)
     pane.resize(700, 560)
@@ -40,6 +41,11 @@ def test_an_update_redraws_its_neighbourhood_and_matches_a_full_redraw(qtbot):
     qtbot.waitExposed(pane)
     pane.set_image_array(np.full((480, 640), 90, np.uint8))
     pane.fit()
+    return pane
+
+
+def test_an_update_redraws_its_neighbourhood_and_matches_a_full_redraw(qtbot):
+    pane = _shown_pane(qtbot)
     markers = _grid_markers(20)  # 400 markers, no labels: the drawing does not depend on placement order
     pane.set_markers(markers)
     _rgb(pane.view.viewport())
@@ -91,13 +97,7 @@ def test_completing_a_pair_in_the_window_redraws_a_few_markers_not_all(qtbot, ma
 
 
 def test_a_dense_view_draws_the_selected_label_over_the_plain_markers_as_a_full_redraw_does(qtbot):
-    pane = ImagePane("left")
-    qtbot.addWidget(pane)
-    pane.resize(700, 560)
-    pane.show()
-    qtbot.waitExposed(pane)
-    pane.set_image_array(np.full((480, 640), 90, np.uint8))
-    pane.fit()
+    pane = _shown_pane(qtbot)
     markers = [m._replace(label=m.point_id) for m in _grid_markers(45)]  # 2025 labelled ties: a dense view
     pane.set_markers(markers)
     _rgb(pane.view.viewport())
