@@ -29,7 +29,7 @@ from apdesk.core.correlation import MIN_POINTS
 from apdesk.core.stereo import StereoSolution
 from apdesk.project.diagnostics import STATUS_NOT_CHECKED, MisclickCheck, misclick_check, misclick_check_of_points
 from apdesk.project.model import Point, Project, Signal
-from apdesk.project.solve import axis_point_from_settings, solve_points, solve_project
+from apdesk.project.solve import solve_project, solve_with_settings
 
 __all__ = ["Workspace", "WorkspaceEvents", "PendingPair", "Finding", "MIN_POINTS", "other_side", "SolveJob"]
 
@@ -256,10 +256,8 @@ class SolveJob:
         self.settings = copy.deepcopy(project.settings)
 
     def solve(self) -> Any:
-        axis_point = axis_point_from_settings(self.settings)
-        if isinstance(axis_point, str):
-            return StereoSolution(error_code="bad_setting", error_message=axis_point, error_stage="input")
-        return solve_points(self.points, axis_point=axis_point)
+        """The solve ``apdesk solve`` gives for these points and settings (axis point, estimator, method, ...)."""
+        return solve_with_settings(self.points, self.settings)
 
     def check(self, solution: Any) -> MisclickCheck:
         """The mis-click check of ``solution`` on the captured points."""

@@ -216,6 +216,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         mono.setStyleHint(QFont.StyleHint.Monospace)
         self.coord_label.setFont(mono)
         self.solve_label = QLabel("")
+        self.band_label = QLabel("")  # the 95 % band of the epipolar line at the cursor
         self.refine_label = QLabel("")  # the last correlation fine-tune
         self.scanner_label = QLabel("")
         self.scanner_label.setToolTip("Scanner resolution (View ▸ Scanner resolution…)")
@@ -229,7 +230,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.cancel_load_button.setToolTip("Stop loading the photographs")
         self.cancel_load_button.clicked.connect(self.cancel_loading)
         self.cancel_load_button.setVisible(False)
-        for widget in (self.refine_label, self.solve_label, self.scanner_label, self.progress,
+        for widget in (self.refine_label, self.band_label, self.solve_label, self.scanner_label, self.progress,
                        self.cancel_load_button, self.coord_label):
             bar.addPermanentWidget(widget)
 
@@ -459,6 +460,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         if self._hover is not None and self._hover[0] == side:
             self._hover = None
             self.panes[other_side(side)].set_hover_line(None)
+            self.overlays.set_hover(None)
+            self.band_label.setText("")
             self.coord_label.setText("")
 
     def _apply_hover(self) -> None:
@@ -466,11 +469,14 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         if self._hover is None:
             return
         side, x, y = self._hover
+        cursor = (x, y)
         pane = self.panes[side]
         hit = pane.markers.hit_test(pane.viewbox.mapViewToScene(QPointF(x, y)))
         if hit is not None and hit in self.project and self.project.point(hit).xy(side) is not None:
             x, y = self.project.point(hit).xy(side)
         self.panes[other_side(side)].set_hover_line(self.epipolar_line(side, (x, y)))
+        self.overlays.set_hover(side, (x, y))
+        self.band_label.setText(self.overlays.band_status(side, cursor, (x, y)))
 
     def _show_coordinates(self, side: str, x: float, y: float) -> None:
         text = f"{side.capitalize():>5}  x {x:10.2f}  y {y:10.2f} px"

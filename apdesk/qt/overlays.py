@@ -35,7 +35,14 @@ COLORS = {
     "line_selected": QColor("#ff6a3d"),
     "line_pending": QColor("#5dff6a"),
     "line_all": QColor(120, 200, 255, 150),
+    # the 95 % bands of the epipolar lines (two dashed bounding curves over a faint fill)
+    "band_hover": QColor("#ffe400"),
+    "band_selected": QColor("#ff6a3d"),
+    "band_pending": QColor("#5dff6a"),
 }
+
+#: Opacity (0–255) of the fill between a band's two curves.
+BAND_FILL_ALPHA = 45
 
 #: Radius (device px) within which a click picks a marker.
 PICK_RADIUS = 9.0
@@ -602,4 +609,53 @@ class EpipolarLineSet(pg.PlotCurveItem):
             self.setVisible(False)
             return
         self.setData(x=np.array(xs), y=np.array(ys), connect="pairs")
+        self.setVisible(True)
+
+
+class EpipolarBandItem(pg.GraphicsObject):
+    """The 95 % band of one epipolar line: two dashed bounding curves and a faint fill between them.
+
+    The curves are :meth:`apdesk.core.stereo.StereoSolution.epipolar_band`'s ``"lower"`` and
+    ``"upper"`` (pixels of this pane); :meth:`set_band` replaces them, ``None`` hides the band.
+    Child items of one group, so that the pane holds one item per band.
+
+    Signals
+    -------
+    None (passive, like the lines).
+    """
+
+    def __init__(self, kind: str, z: float = 9.0) -> None:
+        super().__init__()
+        colour = QColor(COLORS[kind])
+        pen = pg.mkPen(colour, width=1.2, style=Qt.PenStyle.DashLine)
+        pen.setCosmetic(True)
+        self.lower = pg.PlotCurveItem(pen=pen, antialias=False)
+        self.upper = pg.PlotCurveItem(pen=pen, antialias=False)
+        fill = QColor(colour)
+        fill.setAlpha(BAND_FILL_ALPHA)
+        self.fill = pg.FillBetweenItem(self.lower, self.upper, brush=QBrush(fill))
+        for item in (self.fill, self.lower, self.upper):
+            item.setParentItem(self)
+        self.setZValue(z)
+        self.band: dict | None = None
+        self.setVisible(False)
+
+    def boundingRect(self) -> QRectF:  # Qt override: the children draw
+        return QRectF()
+
+    def paint(self, painter: QPainter, option, widget=None) -> None:  # Qt override
+        pass
+
+    def set_band(self, band: dict | None) -> None:
+        """Show ``{"lower": (S, 2), "upper": (S, 2), ...}`` (pixels), or hide with ``None``."""
+        lower = None if band is None else np.asarray(band.get("lower"), dtype=float).reshape(-1, 2)
+        upper = None if band is None else np.asarray(band.get("upper"), dtype=float).reshape(-1, 2)
+        if lower is None or upper is None or len(lower) < 2 or len(upper) < 2 \
+                or not (np.isfinite(lower).all() and np.isfinite(upper).all()):
+            self.band = None
+            self.setVisible(False)
+            return
+        self.band = band
+        self.lower.setData(x=lower[:, 0], y=lower[:, 1])
+        self.upper.setData(x=upper[:, 0], y=upper[:, 1])
         self.setVisible(True)

@@ -9,6 +9,11 @@ selection) into markers and epipolar lines of the two :class:`~apdesk.qt.image_p
 * a selection or half-made pair change updates the two markers and the lines involved.
 
 Only an import (``"reset"``), another project or "show all epipolar lines" rebuild everything.
+
+Around the selected point's, the half-made pair's and the hovered point's epipolar line each pane draws
+the line's 95 % band (:meth:`apdesk.core.stereo.StereoSolution.epipolar_band`: first-order propagation of
+the covariance of F plus σ₀ of the measured point, Student's t at σ₀'s degrees of freedom); it narrows as
+points are added and is absent while the solution has no redundancy (exactly 8 points) to estimate σ₀.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import numpy as np
 from apdesk.core.epipoles import epipolar_line_pixels
 from apdesk.project.model import SIDES, Point
 from apdesk.project.workspace import PendingPair, Workspace, other_side
-from apdesk.qt.overlays import Marker, predict_partner
+from apdesk.qt.overlays import EpipolarBandItem, Marker, predict_partner
 
 #: Marker keys of the markers that are not points (see :meth:`MarkerLayer.key_of`).
 PENDING_KEY, PREDICTED_KEY, EPIPOLE_KEY = "\0pending", "\0predicted", "\0epipole"
@@ -53,6 +58,17 @@ class PaneOverlays:
         self.show_all_lines = False
         self._flagged: frozenset[str] = frozenset()
         self._project = None
+        #: Per pane: the bands of the selected point's, the half-made pair's and the hovered point's lines.
+        self.selected_bands: dict[str, EpipolarBandItem] = {}
+        self.pending_bands: dict[str, EpipolarBandItem] = {}
+        self.hover_bands: dict[str, EpipolarBandItem] = {}
+        self._hover: tuple[str, tuple[float, float]] | None = None
+        for side, pane in panes.items():
+            self.selected_bands[side] = EpipolarBandItem("band_selected", z=9.0)
+            self.pending_bands[side] = EpipolarBandItem("band_pending", z=9.2)
+            self.hover_bands[side] = EpipolarBandItem("band_hover", z=9.5)
+            for band in (self.selected_bands[side], self.pending_bands[side], self.hover_bands[side]):
+                pane.viewbox.addItem(band, ignoreBounds=True)
         events = workspace.events
         events.project_changed.connect(self._on_project_changed)
         events.solution_changed.connect(self._on_solution_changed)
@@ -78,6 +94,76 @@ class PaneOverlays:
             return None
         a, b, c = (float(v) for v in epipolar_line_pixels(F, xy, side))
         return None if a == 0.0 and b == 0.0 else (a, b, c)
+
+    def epipolar_band(self, side: str, xy: tuple[float, float]) -> dict | None:
+        """The 95 % band (``{"centre", "lower", "upper", "sigma"}``, pixels) of ``xy``'s line in the other image.
+
+        ``None`` when unsolved, without redundancy (no σ₀) or when the line misses the other image.
+        """
+        solution = self.workspace.solution
+        band_of = getattr(solution, "epipolar_band", None) if solution else None
+        if band_of is None or finite_xy(xy) is None:
+            return None
+        x0, y0, x1, y1 = self.panes[other_side(side)].image_rect()
+        band = band_of(xy, side, (x0, x1), (y0, y1))
+        return band if band is not None and np.all(np.isfinite(band["sigma"])) else None
+
+    def band_width_px(self, side: str, xy: tuple[float, float], at: tuple[float, float]) -> float | None:
+        """Full width (px, 95 %) of the band of ``xy``'s epipolar line at ``at`` in the other image.
+
+        ``2 · StereoSolution.band_half_width_px``; ``None`` without a band (unsolved, no redundancy).
+        """
+        solution = self.workspace.solution
+        half_of = getattr(solution, "band_half_width_px", None) if solution else None
+        if half_of is None or finite_xy(xy) is None or finite_xy(at) is None:
+            return None
+        half = half_of(xy, side, [list(at)])
+        if half is None:
+            return None
+        width = 2.0 * float(np.asarray(half, dtype=float).ravel()[0])
+        return width if math.isfinite(width) else None
+
+    def measuring_line_source(self, pane_side: str) -> tuple[str, tuple[float, float]] | None:
+        """``(side, xy)`` of the point whose line (and band) is drawn in ``pane_side``: the half-made pair's, else the selected point's."""
+        other = other_side(pane_side)
+        pending = self.workspace.pending
+        if pending is not None:
+            return (other, pending.xy) if pending.side == other else None
+        selected = self.workspace.selected_point()
+        if selected is not None and selected.xy(other) is not None:
+            return other, selected.xy(other)
+        return None
+
+    def set_hover(self, side: str | None, xy: tuple[float, float] | None = None) -> None:
+        """The cursor is at ``xy`` of pane ``side`` (``None``: left the panes): the band in the other pane follows."""
+        self._hover = (side, xy) if side is not None and finite_xy(xy) is not None else None
+        for pane_side in self.hover_bands:
+            band = None
+            if self._hover is not None and pane_side == other_side(self._hover[0]):
+                band = self.epipolar_band(*self._hover)
+            self.hover_bands[pane_side].set_band(band)
+
+    def band_status(self, side: str, cursor: tuple[float, float], hovered: tuple[float, float] | None = None) -> str:
+        """What the status bar says about the band at the cursor (``""`` when there is none).
+
+        In a pane that shows the half-made pair's (or the selected point's) line: that band's width at the
+        cursor. Otherwise the hovered point's band in the other image, at the place of the cursor's own
+        coordinates projected onto the line (where a similar pair puts the partner).
+        """
+        source = self.measuring_line_source(side)
+        if source is not None:
+            width = self.band_width_px(source[0], source[1], cursor)
+            return "" if width is None else f"band {width:.2f} px (95 %) at the cursor"
+        xy = hovered if hovered is not None else cursor
+        line = self.epipolar_line(side, xy)
+        if line is None:
+            return ""
+        a, b, c = line
+        n2 = a * a + b * b
+        d = (a * cursor[0] + b * cursor[1] + c) / n2
+        foot = (cursor[0] - d * a, cursor[1] - d * b)
+        width = self.band_width_px(side, xy, foot)
+        return "" if width is None else f"band {width:.2f} px (95 %) in the {other_side(side)} image"
 
     def epipole(self, side: str) -> tuple[float, float] | None:
         """The epipole of ``side`` in pixels; ``None`` at infinity (nothing drawn) or unsolved."""
@@ -145,14 +231,20 @@ class PaneOverlays:
         pending: PendingPair | None = self.workspace.pending
         for side in SIDES:
             other = other_side(side)
-            line = None
+            line = band = None
             if selected is not None and selected.xy(other) is not None:
                 line = self.epipolar_line(other, selected.xy(other))
+                band = self.epipolar_band(other, selected.xy(other))
             self.panes[side].set_selected_line(line)
-            pending_line = None
+            self.selected_bands[side].set_band(band)
+            pending_line = band = None
             if pending is not None and pending.side == other:
                 pending_line = self.epipolar_line(other, pending.xy)
+                band = self.epipolar_band(other, pending.xy)
             self.panes[side].set_pending_line(pending_line)
+            self.pending_bands[side].set_band(band)
+        if self._hover is not None:  # a new solution: the hovered point's band too
+            self.set_hover(*self._hover)
         self.update_all_lines()
 
     def update_all_lines(self) -> None:

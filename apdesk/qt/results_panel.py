@@ -409,15 +409,44 @@ class ResultsPanel(QWidget):
             else:
                 text = f"u = {self._vector_text(affine, 2)} <small>affine</small>"
                 if pixel is not None:
-                    text += f"<br>x = {self._vector_text(pixel, 2, decimals=1)} <small>px</small>"
+                    text += f"<br>x = {self._vector_text(pixel, 2, decimals=1)}"
+                    text += self._epipole_sigma_text(s, key) + " <small>px</small>"
             rows.append(f"<tr><td style='white-space:nowrap'><span class='sym'>w{prime}</span> "
                         f"<small>({side})</small></td><td style='white-space:nowrap'>{text}</td></tr>")
         return f"<table cellspacing='0'>{''.join(rows)}</table>"
 
     @staticmethod
+    def _epipole_sigma_text(s: Any, side: str) -> str:
+        """`` ± (σx, σy)`` of the pixel epipole (first-order, from the covariance of F), or ``""``."""
+        uncertainty = getattr(s, "epipole_uncertainty", None)
+        found = uncertainty(side) if callable(uncertainty) else None
+        if found is None:
+            return ""
+        sx, sy = (math.sqrt(max(float(v), 0.0)) for v in np.diag(np.asarray(found[1], dtype=float)))
+        if not (math.isfinite(sx) and math.isfinite(sy)):
+            return ""
+        return f" ± ({_html_number(sx, significant=2)}, {_html_number(sy, significant=2)})"
+
+    @staticmethod
     def _quality_html(s: Any, used: Any, rms: Any) -> str:
         rows = [("rms", f"{_html_number(rms, decimals=2)} px", "epipolar residuals of the points used"),
                 ("n", _html_number(used, decimals=0), "homologous points used (basic points included)")]
+        est = _get(s, "estimate")
+        if est is not None:
+            method = str(_get(est, "method") or "")
+            iterations = _get(est, "iterations")
+            how = ("the paper's linear least squares" if method == "linear" else
+                   f"minimum geometric (Sampson) error, {int(iterations or 0)} iterations"
+                   + ("" if _get(est, "converged") or not iterations else ", not converged"))
+            rows.append(("estimator", html.escape(method or "–"), how))
+            sigma0 = _get(est, "sigma0_px")
+            dof = int(_get(est, "dof") or 0)
+            rows.append(("σ₀", f"{_html_number(sigma0, significant=3)} px" if format_number(sigma0) else "–",
+                         f"a-posteriori standard deviation of a measured coordinate, {dof} degrees of freedom"
+                         if dof > 0 else "no redundancy: σ₀ unknown, no epipolar bands"))
+            if method != "linear" and _get(s, "rms_linear_px") is not None:
+                rows.append(("rms linear", f"{_html_number(_get(s, 'rms_linear_px'), decimals=2)} px",
+                             "epipolar residuals of the paper's linear estimate, for comparison"))
         rms_check = _get(s, "rms_excluded_px")
         if rms_check is not None:
             rows.append(("rms check", f"{_html_number(rms_check, decimals=2)} px",

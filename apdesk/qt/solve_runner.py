@@ -11,6 +11,10 @@ Signals
 -------
 busy_changed(bool)
     A worker solve started (True) or the last one ended (False).
+
+:class:`EstimatorChoice` is the window's side of the correlation's estimator (the project setting
+``estimator`` that ``apdesk solve --estimator`` reads too): two exclusive actions, each change one undo
+step saved with the project.
 """
 
 from __future__ import annotations
@@ -19,8 +23,13 @@ import time
 from typing import Any, Callable
 
 from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
+from PySide6.QtGui import QAction, QActionGroup, QUndoStack
+from PySide6.QtWidgets import QMenu
 
+from apdesk.commands.document import SetSettingCommand
+from apdesk.core.stereo import DEFAULT_ESTIMATOR, ESTIMATORS
 from apdesk.project.model import Project
+from apdesk.project.solve import ESTIMATOR_SETTING, estimator_from_settings
 from apdesk.qt.image_pane import emit_from_worker
 from apdesk.project.diagnostics import MisclickCheck
 from apdesk.project.workspace import SolveJob, Workspace
@@ -140,3 +149,91 @@ class SolveRunner(QObject):
         elif busy_ms < SOLVE_IN_GUI_MS / 2:
             self.in_worker = False
         self.workspace.set_solution(solution, ms, check)
+
+
+#: Menu text and status tip of each estimator.
+ESTIMATOR_TEXT = {
+    "optimal": ("&Optimal (minimum geometric error)",
+                "Refine the correlation to the minimum Sampson error of all points, with σ₀ and the epipolar bands"),
+    "linear": ("&Linear (the paper's least squares)",
+               "The paper's normalised linear least-squares correlation (2.1.3), as printed in section 4"),
+}
+
+
+def project_estimator(project: Project) -> str:
+    """The project's estimator setting; an unusable value counts as the default (the solve names it)."""
+    try:
+        return estimator_from_settings(project.settings)
+    except ValueError:
+        return DEFAULT_ESTIMATOR
+
+
+class EstimatorChoice(QObject):
+    """Solve ▸ Estimator: optimal or linear, stored in the project (``settings.estimator``).
+
+    Parameters
+    ----------
+    workspace : Workspace
+        Its project's setting is shown and changed; a new project updates the checked action.
+    undo_stack : QUndoStack
+        Each change is one :class:`~apdesk.commands.document.SetSettingCommand`.
+
+    Attributes
+    ----------
+    actions : dict estimator -> QAction
+    """
+
+    def __init__(self, workspace: Workspace, undo_stack: QUndoStack, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.workspace = workspace
+        self.undo_stack = undo_stack
+        self.group = QActionGroup(self)
+        self.group.setExclusive(True)
+        self.actions: dict[str, QAction] = {}
+        for name in ESTIMATORS[::-1]:  # optimal first: the default
+            text, tip = ESTIMATOR_TEXT[name]
+            action = QAction(text, self)
+            action.setCheckable(True)
+            action.setStatusTip(tip)
+            action.setToolTip(tip)
+            action.triggered.connect(lambda _checked=False, n=name: self.choose(n))
+            self.group.addAction(action)
+            self.actions[name] = action
+        self._project: Project | None = None
+        workspace.events.project_changed.connect(self._follow)
+        self._follow(workspace.project)
+
+    def add_to(self, menu: QMenu) -> QMenu:
+        """A submenu "Estimator" with both actions in ``menu``."""
+        sub = menu.addMenu("&Estimator")
+        sub.addActions(list(self.actions.values()))
+        return sub
+
+    @property
+    def current(self) -> str:
+        return project_estimator(self.workspace.project)
+
+    def choose(self, name: str) -> None:
+        """Make ``name`` the project's estimator (an undo step; nothing when it is already)."""
+        if name not in ESTIMATORS:
+            raise ValueError(f"unknown estimator {name!r}")
+        project = self.workspace.project
+        if project.settings.get(ESTIMATOR_SETTING) == name or (
+                name == DEFAULT_ESTIMATOR and ESTIMATOR_SETTING not in project.settings):
+            self._sync()
+            return
+        self.undo_stack.push(SetSettingCommand(project, ESTIMATOR_SETTING, name, f"Estimator: {name}"))
+
+    def _follow(self, project: Project) -> None:
+        if self._project is not None:
+            self._project.events.settings_changed.disconnect(self._on_setting)
+        self._project = project
+        project.events.settings_changed.connect(self._on_setting)
+        self._sync()
+
+    def _on_setting(self, key: str) -> None:
+        if key == ESTIMATOR_SETTING:
+            self._sync()
+
+    def _sync(self) -> None:
+        self.actions[self.current].setChecked(True)

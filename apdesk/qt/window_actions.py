@@ -12,6 +12,8 @@ from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QMainWindow, QStyle
 
+from apdesk.qt.solve_runner import EstimatorChoice
+
 
 def make_action(window: QMainWindow, text: str, slot, shortcut=None, checkable: bool = False, tip: str = "",
                 icon: QStyle.StandardPixmap | None = None) -> QAction:
@@ -82,6 +84,8 @@ def build_actions(w) -> None:
     w.act_single_photo = a("&Single photograph…", w.open_single_photo,
                            tip="8-parameter transformation / resection of one photograph")
 
+    w.estimator_choice = EstimatorChoice(w.workspace, w.undo_stack, w)  # Tools ▸ Estimator (a project setting)
+
     w.addAction(w.act_check)  # window-wide: the banner names Ctrl+K while the points table may have the focus
     for action in (w.act_delete, w.act_rename, w.act_cancel,
                    w.act_loupe, w.act_crosshair, w.act_all_lines, w.act_fine_tune):
@@ -123,6 +127,7 @@ def build_menus_and_toolbar(w) -> None:
 
     tools_menu = menu.addMenu("&Tools")
     tools_menu.addAction(w.act_single_photo)
+    w.estimator_choice.add_to(tools_menu)
 
     toolbar = w.addToolBar("Main")
     toolbar.setObjectName("mainToolbar")
