@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
-from apdesk.core.optimal import refine_fundamental, sampson_gradient
+from apdesk.core.optimal import refine_fundamental, sampson_jacobian
 from apdesk.core.student_t import student_t_cdf, student_t_quantile
 
 __all__ = ["robust_sigma", "large_residual_mask", "flag_large_residuals", "ResidualFlags", "student_t_cdf",
@@ -322,16 +322,19 @@ def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray,
     ``start``: the F of the previous round (the refinement starts there, one or two iterations).
     """
     est = refine_fundamental(a[use], b[use], F0=start)
-    if not est or est.tangent is None:
+    if not est or est.tangent is None or est.jacobian is None:
         return None
-    e, de = sampson_gradient(est.F, a, b)
-    J = de @ est.tangent  # (N, 7)
-    Ju = J[use]
+    e, J = np.empty(len(a)), np.empty((len(a), 7))
+    e[use], J[use] = est.residuals_px, est.jacobian  # the fit's own residuals and Jacobian
+    out = ~use
+    if out.any():
+        e[out], J[out] = sampson_jacobian(est.F, est.tangent, a[out], b[out])
+    Ju = est.jacobian
     try:
         G = np.linalg.inv(Ju.T @ Ju)
     except np.linalg.LinAlgError:
         return None
-    h = np.einsum("ij,jk,ik->i", J, G, J)
+    h = np.sum((J @ G) * J, axis=1)
     return (*_t_statistics(e, h, use, 7), est.F)
 
 

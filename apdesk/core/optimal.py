@@ -49,7 +49,7 @@ from apdesk.core.correlation import MIN_POINTS, fundamental_from_checked_pixels,
 from apdesk.core.student_t import student_t_quantile
 
 __all__ = ["OptimalEstimate", "refine_fundamental", "assess_fundamental", "gold_standard_fundamental",
-           "sampson_distances", "sampson_gradient", "band_quantile",
+           "sampson_distances", "sampson_gradient", "sampson_jacobian", "band_quantile",
            "epipole_covariance", "epipolar_distance_sigma", "epipolar_band", "BAND_LEVEL_Z",
            "EXACT_DATA_PX"]
 
@@ -66,6 +66,13 @@ _COST_TOLERANCE = 1e-10
 
 #: Parameter step (radians / units of s) below which LM stops (converged).
 _STEP_TOLERANCE = 1e-10
+
+#: LM stops (converged) before a step when the Gauss–Newton decrement ``gᵀ (JᵀJ)⁻¹ g`` is at most this
+#: times σ₀²: the minimum is then within 1e-3 of the estimate's own standard deviation (the decrement
+#: over σ₀² is the squared Mahalanobis length of the remaining step under ``Σ_p = σ₀² (JᵀJ)⁻¹``), far
+#: below anything a further iteration could change in the figures; a warm start at the minimum costs
+#: one evaluation.
+_DECREMENT_TOLERANCE = 1e-6
 
 
 @dataclass(eq=False)
@@ -96,7 +103,9 @@ class OptimalEstimate:
         ``σ₀² (JᵀJ)⁻¹`` of the minimal parameters.
     tangent : ndarray (9, 7) or None
         Derivative of ``F.ravel()`` by the minimal parameters (``covariance = tangent Σ_p tangentᵀ``); with
-        :func:`sampson_gradient` it gives the Jacobian of any point's Sampson error.
+        :func:`sampson_jacobian` it gives the Jacobian of any point's Sampson error.
+    jacobian : ndarray (n, 7) or None
+        Jacobian of ``residuals_px`` by the minimal parameters at ``F`` (the fitted points).
     error_code, error_message : str
         Why it failed (empty on success).
     """
@@ -112,6 +121,7 @@ class OptimalEstimate:
     covariance: np.ndarray | None = None
     parameter_covariance: np.ndarray | None = None
     tangent: np.ndarray | None = None
+    jacobian: np.ndarray | None = None
     error_code: str = ""
     error_message: str = ""
 
@@ -178,6 +188,58 @@ def _sampson_and_gradient(F: np.ndarray, hl: np.ndarray, hr: np.ndarray,
     dn = 2.0 * (gl[:, :, None] * hr[:, None, :] + hl[:, :, None] * gr[:, None, :])
     de = da * inv[:, None, None] - (0.5 * a * inv ** 3)[:, None, None] * dn
     return e, de.reshape(len(hl), 9)
+
+
+def sampson_jacobian(F, tangent, xl, xr) -> tuple[np.ndarray, np.ndarray]:
+    """Signed Sampson errors ``(N,)`` of points under ``F`` and their Jacobian ``(N, P)`` by ``F``'s parameters.
+
+    ``tangent`` ``(9, P)`` is the derivative of ``F.ravel()`` by the parameters (e.g.
+    :attr:`OptimalEstimate.tangent`); the result equals ``sampson_gradient(F, xl, xr)[1] @ tangent``
+    (H&Z Eq. (11.9) differentiated) at half the cost, without the ``(N, 9)`` gradient.
+    """
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    coords = _coordinate_rows(np.asarray(xl, float).reshape(-1, 2), np.asarray(xr, float).reshape(-1, 2))
+    with np.errstate(all="ignore"):
+        return _sampson_and_jacobian(F, np.asarray(tangent, dtype=float), coords)
+
+
+def _sampson_and_jacobian(F: np.ndarray, tangent: np.ndarray, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sampson errors ``e (N,)`` and ``de/dp (N, P)`` for ``dF/dp = tangent (9, P)``; ``coords`` (4, N) = xl, yl, xr, yr.
+
+    With ``a = xlᵀ F xr``, ``g_l = F xr``, ``g_r = Fᵀ xl``, ``ν = ‖(g_l)₀₁‖² + ‖(g_r)₀₁‖²``,
+    ``e = a ν^(-1/2)``: ``∂e/∂F = xl ⊗ u + v ⊗ xr`` with ``u = xr ν^(-1/2) − e ν⁻¹ (g_r)₀₁``,
+    ``v = −e ν⁻¹ (g_l)₀₁`` (third components of the gradient terms zero), contracted with the tangent.
+    Written on contiguous coordinate rows: O(N) with a few dozen vector operations.
+    """
+    xl, yl, xr, yr = coords
+    (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = F.tolist()
+    gl0 = f00 * xr + f01 * yr + f02  # F xr: the epipolar line in the left image
+    gl1 = f10 * xr + f11 * yr + f12
+    gl2 = f20 * xr + f21 * yr + f22
+    gr0 = f00 * xl + f10 * yl + f20  # Fᵀ xl: the line in the right image
+    gr1 = f01 * xl + f11 * yl + f21
+    a = xl * gl0 + yl * gl1 + gl2
+    norm2 = gl0 * gl0 + gl1 * gl1 + gr0 * gr0 + gr1 * gr1
+    ok = norm2 > 0
+    inv = np.where(ok, 1.0 / np.sqrt(np.where(ok, norm2, 1.0)), 0.0)
+    e = a * inv
+    c = e * inv * inv
+    u0, u1 = xr * inv - c * gr0, yr * inv - c * gr1
+    v0, v1 = -c * gl0, -c * gl1
+    M = np.empty((9, len(a)))
+    M[0] = xl * u0 + v0 * xr
+    M[1] = xl * u1 + v0 * yr
+    M[2] = xl * inv + v0
+    M[3] = yl * u0 + v1 * xr
+    M[4] = yl * u1 + v1 * yr
+    M[5] = yl * inv + v1
+    M[6], M[7], M[8] = u0, u1, inv  # the homogeneous 1 of xl, and v₂ = 0
+    return e, (tangent.T @ M).T
+
+
+def _coordinate_rows(xl: np.ndarray, xr: np.ndarray) -> np.ndarray:
+    """``(4, N)`` contiguous rows xl, yl, xr, yr of pixel pairs ``(N, 2)``."""
+    return np.ascontiguousarray(np.column_stack([xl, xr]).T)
 
 
 # -----------------------------------------------------------------------------------------
@@ -324,20 +386,28 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
     if isinstance(start, str):
         return _failed(method, "degenerate_configuration", start)
     F_hat, T_l, T_r = start
-    hl, hr = _homogeneous(a), _homogeneous(b)
+    coords = _coordinate_rows(a, b)
     n = len(a)
+    dof = n - 7
     with np.errstate(all="ignore"):
         state = _RankTwo(F_hat, T_l, T_r)
-        e, de = _sampson_and_gradient(state.pixels(), hl, hr)
+        D = state.derivative()
+        e, J = _sampson_and_jacobian(state.pixels(), D, coords)
         cost = float(e @ e)
         if not math.isfinite(cost):
             return _failed(method, "degenerate_configuration", "the Sampson error of the start is not finite")
         exact = math.sqrt(cost / n) <= EXACT_DATA_PX
-        J = de @ state.derivative()
         iterations, converged, lam = 0, exact, 1e-4
         while not converged and iterations < max_iterations:
-            iterations += 1
             JtJ, g = J.T @ J, J.T @ e
+            try:  # the Gauss–Newton decrement: how far the minimum is, in σ of the estimate
+                decrement = -float(g @ np.linalg.solve(JtJ, -g))
+            except np.linalg.LinAlgError:
+                decrement = math.inf
+            if decrement <= _DECREMENT_TOLERANCE * cost / max(dof, 1):
+                converged = True
+                break
+            iterations += 1
             damping = np.diag(JtJ) + 1e-12 * (np.trace(JtJ) / 7.0 + 1e-300)
             for _ in range(16):  # Levenberg–Marquardt: raise λ until the cost goes down
                 try:
@@ -346,7 +416,8 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
                     lam *= 10.0
                     continue
                 trial = state.moved(step)
-                e_t, de_t = _sampson_and_gradient(trial.pixels(), hl, hr)
+                D_t = trial.derivative()
+                e_t, J_t = _sampson_and_jacobian(trial.pixels(), D_t, coords)
                 cost_t = float(e_t @ e_t)
                 if cost_t <= cost:  # False for NaN
                     break
@@ -355,16 +426,14 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
                 converged = True  # no step lowers the cost: a minimum to rounding
                 break
             decrease = cost - cost_t
-            state, e, cost, lam = trial, e_t, cost_t, max(lam * 0.1, 1e-12)
-            J = de_t @ state.derivative()
+            state, D, e, J, cost, lam = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12)
             converged = decrease <= _COST_TOLERANCE * cost_t or float(np.abs(step).max()) <= _STEP_TOLERANCE
         unchanged = iterations == 0 and F0 is not None  # the start stands (exact data, or only assessed)
         F_pix = np.asarray(F0, dtype=float).reshape(3, 3) if unchanged else state.pixels()
         f, k = _sign_normalised(F_pix)
-        dof = n - 7
         sigma0 = math.sqrt(cost / dof) if dof > 0 else None
         cov9 = cov7 = None
-        f, tangent = _normalised_tangent(F_pix, state.derivative())
+        f, tangent = _normalised_tangent(F_pix, D)
         if dof > 0:
             try:
                 cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J)
@@ -382,7 +451,8 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
     return OptimalEstimate(F=f, method=method, iterations=iterations, converged=bool(converged),
                            sigma0_px=sigma0, dof=max(dof, 0), cost_px2=cost,
                            residuals_px=e * math.copysign(1.0, k), covariance=cov9, parameter_covariance=cov7,
-                           tangent=tangent if np.all(np.isfinite(tangent)) else None)
+                           tangent=tangent if np.all(np.isfinite(tangent)) else None,
+                           jacobian=J * math.copysign(1.0, k))
 
 
 def assess_fundamental(xl, xr, F, method: str = "linear") -> OptimalEstimate:
