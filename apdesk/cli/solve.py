@@ -20,7 +20,10 @@ from typing import Any
 import numpy as np
 
 from apdesk.cli._common import EXIT_BAD_INPUT, EXIT_OK, CliError, add_estimator_argument, fail, print_json
+from apdesk.project.labels import ASCII_SPELLING, label
 from apdesk.project.model import BASIC_ROLES
+from apdesk.project.section4 import (DISPLAY_OFFSET, DISPLAY_SCALE, fifth_point_from_settings, model_to_object_affine,
+                                     normal_case_figures)
 
 DESCRIPTION = """\
 Solve a stereo pair measured in pixels (Brandstaetter 1996): the projective correlation Z of
@@ -108,7 +111,8 @@ def parse_axis_point(text: str) -> np.ndarray:
 
 
 def _solve(args: argparse.Namespace):
-    """``(source, points, solution)``: the input named, its points (project or CSV) and their solution."""
+    """``(source, points, solution, settings)``: the input named, its points (project or CSV), their solution
+    and the project's settings (empty for a CSV)."""
     from apdesk.io import FormatError
     from apdesk.io.points_csv import read_points_csv
     from apdesk.io.project_file import load_project
@@ -122,6 +126,7 @@ def _solve(args: argparse.Namespace):
     allow = bool(getattr(args, "allow_coplanar_basis", False))
     source = args.points or args.project
     as_points = bool(args.points) or str(source).lower().endswith(".csv")
+    settings: dict = {}
     try:
         if as_points:
             points = read_points_csv(source)
@@ -130,13 +135,14 @@ def _solve(args: argparse.Namespace):
         else:
             project = load_project(source)
             points = project.points
+            settings = project.settings
             solution = solve_project(project, axis_point=axis_point, full_diagnosis=True,
                                      allow_coplanar_basis=allow or None, method=args.method,
                                      estimator=args.estimator)
     except FormatError as exc:
         message = exc.message if str(source) in exc.message else f"{source}: {exc.message}"
         raise CliError(exc.code, message) from None
-    return source, points, solution
+    return source, points, solution, settings
 
 
 def run(args: argparse.Namespace) -> int:
@@ -145,7 +151,8 @@ def run(args: argparse.Namespace) -> int:
 
     as_json = bool(getattr(args, "json", False))
     try:
-        source, points, solution = _solve(args)
+        source, points, solution, settings = _solve(args)
+        fifth = fifth_point_from_settings(settings)
         if not solution and solution.Z is not None and solution.error_stage in REFUSED_STAGES:
             return _refused(solution, points, str(source), as_json, args.method)
         if not solution:
@@ -154,11 +161,11 @@ def run(args: argparse.Namespace) -> int:
         if as_json:
             out = solution.to_json_dict()
             out["input"] = str(source)
-            _extend_json(out, solution, check)
+            _extend_json(out, solution, check, fifth)
             print_json(out)
         else:
             _write_text(format_report(solution, str(source), ascii_only=not _stdout_takes_unicode(),
-                                      misclick=check))
+                                      misclick=check, fifth_point=fifth))
         return EXIT_OK
     except CliError as exc:
         return fail(exc.code, exc.message, as_json)
@@ -222,11 +229,11 @@ def _correlation_json(sol, nc) -> dict:
     return out
 
 
-def _extend_json(out: dict, solution, check) -> None:
+def _extend_json(out: dict, solution, check, fifth_point: str | None = None) -> None:
     """Add to ``out`` (``solution.to_json_dict()``) what the readable report prints beyond it.
 
     ``det_Z`` and ``image_affine`` (item b, 1.4.1), ``epipoles_closed_form`` (2.2.6/2.2.7),
-    ``model_to_object_affine`` (item e: M̄ → M and y, 1.5), ``misclick_check`` (the points
+    ``model_to_object_affine`` (item e: M̄ → M and y, 1.5; scaled to ``fifth_point``), ``misclick_check`` (the points
     table's rule) and, inside ``normal_case``, ``Z_N``, ``A_left``, ``A_right``, the ``u_N`` and
     display table (``points``, ``display``) and the bundles of the normal case (3.3.8-3.3.9 for
     3.3; ``uN3_*``, ``mu_N*``, ``w_left`` for 3.2). Full precision; nothing is ever NaN
@@ -242,7 +249,7 @@ def _extend_json(out: dict, solution, check) -> None:
                 "image_affine": [{"id": pid, "u_left": pair(solution.u_left, k), "u_right": pair(solution.u_right, k)}
                                  for k, pid in enumerate(solution.ids)],
                 "epipoles_closed_form": {"left": _json_vector(closed_left), "right": _json_vector(closed_right)},
-                "model_to_object_affine": _object_affine_json(solution),
+                "model_to_object_affine": _object_affine_json(solution, fifth_point),
                 "misclick_check": check.to_json()})
     if out.get("normal_case") is not None:
         out["normal_case"].update(_normal_case_detail(solution, solution.normal_case))
@@ -263,18 +270,18 @@ def _json_matrix(M) -> list[list[float]] | None:
     return [[float(x) for x in row] for row in arr] if np.all(np.isfinite(arr)) else None
 
 
-def _object_affine_json(sol) -> dict | None:
+def _object_affine_json(sol, fifth_point: str | None = None) -> dict | None:
     """Item e: the transformation M̄ → M of the model to the object affine system and the y of the points."""
-    y_of, M, fifth = _object_affine(sol)
-    if M is None:
+    found = model_to_object_affine(sol, fifth_point)
+    if found is None:
         return None
-    return {"M": _json_matrix(M), "scaled_to": fifth,
-            "points": [{"id": pid, "y": _json_vector(y_of.get(pid))} for pid in sol.model_ids]}
+    return {"M": _json_matrix(found.M), "scaled_to": found.fifth,
+            "points": [{"id": pid, "y": _json_vector(found.y.get(pid))} for pid in sol.model_ids]}
 
 
 def _normal_case_detail(sol, nc) -> dict:
     """The keys items f-i add to the ``normal_case`` object of a successful normal case."""
-    figures = _normal_case_figures(sol, nc)
+    figures = normal_case_figures(sol, nc)
     points = []
     shown = iter(range(len(figures.table.parallax)))
     for k, pid in enumerate(figures.ids):
@@ -303,11 +310,7 @@ def _normal_case_detail(sol, nc) -> dict:
     return detail
 
 
-#: How the report's symbols are spelled on a console without Unicode.
-ASCII_SPELLING = str.maketrans({"\u2032": "'", "\u2033": "''", "\u03bc": "mu", "\u03c4": "tau", "\u03c3": "sigma",
-                                "\u0233": "y_bar", "\u1d40": "^T", "\u207b": "^-", "\u00b9": "1", "\u2212": "-",
-                                "\u2014": "-", "\u2192": "->", "\u221d": "~", "\u21d2": "=>", "\u00d7": "x",
-                                "\u00e4": "ae", "\u0304": "_bar", "\u221e": "oo", "\u00b1": "+/-"})
+#: How the report's symbols are spelled on a console without Unicode: :data:`apdesk.project.labels.ASCII_SPELLING`.
 
 
 def _stdout_takes_unicode() -> bool:
@@ -332,8 +335,6 @@ def _write_text(text: str) -> None:
 PRIME, DPRIME = "\u2032", "\u2033"  # ′ left image, ″ right image
 MU = "\u03bc"
 
-#: Display field of section 4 item i: X = offset + scale · x (512 × 512 px, G0 at (100, 100)).
-DISPLAY_OFFSET, DISPLAY_SCALE = 100.0, 256.0
 
 
 def _num(x: float, digits: int = 7) -> str:
@@ -396,7 +397,7 @@ def _epipole_line(name: str, w, affine_xy, pixel_xy) -> str:
     return f"  {name} = {_vec(affine_xy, 5)}{px}"
 
 
-def format_report(sol, source: str, ascii_only: bool = False, misclick=None) -> str:
+def format_report(sol, source: str, ascii_only: bool = False, misclick=None, fifth_point: str | None = None) -> str:
     """The human-readable report of a successful solve, in the order of the paper's section 4.
 
     Items b (image affine coordinates), c (correlation, epipoles, residuals), d (relative
@@ -404,7 +405,8 @@ def format_report(sol, source: str, ascii_only: bool = False, misclick=None) -> 
     when ``sol.normal_case.method == "3.2"``), with the paper's symbols and equation numbers.
     ``ascii_only`` spells the symbols in ASCII (μ′ → mu', ȳ → y_bar; :data:`ASCII_SPELLING`).
     ``misclick`` (a :class:`~apdesk.project.diagnostics.MisclickCheck`) adds its verdict under the
-    header: the suspicious points by name, with the figures the window shows.
+    header: the suspicious points by name, with the figures the window shows. ``fifth_point``: the point
+    M̄ → M is scaled to (item e; a project's ``settings["fifth_point"]``, the paper's 13).
     """
     lines: list = []
     add = lines.append
@@ -414,7 +416,7 @@ def format_report(sol, source: str, ascii_only: bool = False, misclick=None) -> 
     _item_b(sol, add, lines)
     _item_c(sol, add, lines)
     _item_d(sol, add)
-    _item_e(sol, add, lines)
+    _item_e(sol, add, lines, fifth_point)
     _normal_case_items(sol, add, lines)
     return _render(lines, ascii_only)
 
@@ -509,6 +511,11 @@ def _misclick_lines(check, add) -> None:
             f"{p.studentised:.2f} > limit {check.limit:.2f} ({percent} false-alarm probability)")
 
 
+def _cite(key: str) -> str:
+    """The paper's equation (and errata) of a quantity, from the one table of labels."""
+    return label(key).reference()
+
+
 def _roles(sol) -> dict[str, str]:
     return {pid: role for pid, role in zip(sol.ids, sol.roles) if role}
 
@@ -533,16 +540,19 @@ def _item_c(sol, add, lines) -> None:
     from apdesk.core.epipoles import epipoles_closed_form
 
     add("")
-    add(f"c. Correlation Z (2.2.3): u{PRIME}\u1d40 Z u{DPRIME} = 0, scaled to z10 = 1. The paper solves (2.2.4) for 8 points;")
+    add(f"c. Correlation Z {_cite('Z')}: u{PRIME}\u1d40 Z u{DPRIME} = 0 (2.1.3), scaled to z10 = 1. The paper solves "
+        "(2.2.4) for 8 points;")
     add(f"   apdesk uses all {sol.points_used} points of the solve (least squares in pixels, Hartley-normalised,")
     add("   rank 2 enforced; check points left out)")
     lines += _mat(sol.Z)
     add(f"  det Z = {_num(np.linalg.det(sol.Z), 10)}   (rank 2: all epipolar lines (2.2.5) meet in the epipoles)")
     add("  the same correlation in pixels F  ([xl, yl, 1] F [xr, yr, 1]\u1d40 = 0, |F| = 1):")
     lines += _mat(sol.F, digits=10)
-    add(f"  Epipoles: in P{PRIME} from Z\u1d40 u{PRIME}0 = 0, in P{DPRIME} from Z u{DPRIME}0 = 0 (2.1.6; SVD null vectors)")
-    add(_epipole_line(f"u{PRIME}0", sol.epipole_left, sol.epipole_left_affine, sol.epipole_left_pixel))
-    add(_epipole_line(f"u{DPRIME}0", sol.epipole_right, sol.epipole_right_affine, sol.epipole_right_pixel))
+    add(f"  Epipoles (SVD null vectors): {label('epipole_left').text} {_cite('epipole_left')} in P{PRIME} from "
+        f"Z\u1d40 u{PRIME}0 = 0, {label('epipole_right').text} {_cite('epipole_right')} in P{DPRIME} from Z u{DPRIME}0 = 0")
+    add(_epipole_line(label("epipole_left").text, sol.epipole_left, sol.epipole_left_affine, sol.epipole_left_pixel))
+    add(_epipole_line(label("epipole_right").text, sol.epipole_right, sol.epipole_right_affine,
+                      sol.epipole_right_pixel))
     left, right = epipoles_closed_form(sol.Z)
     if left is not None and right is not None:
         add(f"  closed forms (2.2.6)/(2.2.7), signs corrected (E18/E19): u{PRIME}0 = {_vec(left, 5)}, "
@@ -573,7 +583,7 @@ def _estimator_lines(sol, add) -> None:
     sigma0 = f"{_num(est.sigma0_px, 3)} px" if est.sigma0_px is not None else "unknown (no redundancy)"
     linear = f"; linear estimate rms {_num(sol.rms_linear_px, 3)} px" if sol.rms_linear_px is not None else ""
     add(f"  sigma0 (a-posteriori std. dev. of a measured coordinate) {sigma0}, dof {est.dof}{linear}")
-    for name, side in ((f"u{PRIME}0", "left"), (f"u{DPRIME}0", "right")):
+    for name, side in ((label("epipole_left").text, "left"), (label("epipole_right").text, "right")):
         found = sol.epipole_uncertainty(side)
         if found is not None:
             (x, y), cov = found
@@ -597,49 +607,20 @@ def _item_d(sol, add) -> None:
     add("")
     add("d. Relative orientation of the two projective bundles (2.3.0-2.3.3, the paper's subsection 2.4: E21)")
     add("  y_A: one point of the epipolar axis (the base line), object affine coordinates (2.3.1)")
-    add(f"  axis point y_A = {_vec(sol.axis_point, 6)} ({how})")
-    add(f"  {_mu_text(MU + PRIME, ro.mu_left)}   (2.3.2, E40; gauge \u03bc{PRIME}1 = \u03bc{PRIME}2)")
-    add(_centre_text(f"y{PRIME}0", getattr(ro, "centre_left", None)) + "   (1.3.4 solved, E07)")
-    add(f"  {_mu_text(MU + DPRIME, ro.mu_right)}   (2.3.3, E23/E40)")
-    add(_centre_text(f"y{DPRIME}0", getattr(ro, "centre_right", None)) + "   (1.3.4 solved; 1.3.5 gives \u03bc back)")
+    add(f"  axis point y_A = {_vec(sol.axis_point, 6)} ({how})   {_cite('axis_point')}")
+    add(f"  {_mu_text(label('mu_left').text, ro.mu_left)}   {_cite('mu_left')}; gauge \u03bc{PRIME}1 = \u03bc{PRIME}2")
+    add(_centre_text(label("centre_left").text, getattr(ro, "centre_left", None)) + f"   {_cite('centre_left')}")
+    add(f"  {_mu_text(label('mu_right').text, ro.mu_right)}   {_cite('mu_right')}")
+    add(_centre_text(label("centre_right").text, getattr(ro, "centre_right", None))
+        + f"   {_cite('centre_right')}; (1.3.5) gives \u03bc back")
 
 
-def _object_affine(sol):
-    """``(y (M, 3) of the model points or None, M̄ → M (4, 4) or None, fifth-point id)`` from the 1.5 transform.
-
-    ``(1, y)ᵀ ∝ M (1, ȳ)ᵀ`` in the object affine system of G0..G3 (the paper's table e), available
-    when the transform succeeded and maps all four basic points; scaled so that the first
-    non-basic control point has weight 1 (the paper scales to its fifth point, 13).
-    """
-    from apdesk.core.affine import object_affine_from_cartesian, object_affine_transform
-
-    ot = sol.object_transform
-    role_ids = {role: pid for pid, role in _roles(sol).items()}
-    if ot is None or not ot or any(role_ids.get(r) not in ot.object_xyz for r in ("G0", "G1", "G2", "G3")):
-        return None, None, None
-    basic = np.array([ot.object_xyz[role_ids[r]] for r in ("G0", "G1", "G2", "G3")], dtype=float)
-    try:
-        A_X = object_affine_transform(*basic)
-        M = np.linalg.solve(A_X, np.asarray(ot.M_star, dtype=float))
-        finite = [pid for pid in sol.model_ids if pid in ot.object_xyz]
-        y = object_affine_from_cartesian(np.array([ot.object_xyz[p] for p in finite]), basic)
-    except (ValueError, np.linalg.LinAlgError):
-        return None, None, None
-    index = {pid: k for k, pid in enumerate(sol.model_ids)}
-    fifth = next((p for p in ot.control_ids if p not in role_ids.values() and p in index), None)
-    if fifth is not None:
-        weight = float(M[0] @ np.r_[1.0, sol.model_y[index[fifth]]])
-        if abs(weight) > 1e-12 * np.abs(M).max():
-            M = M / weight
-    y_of = dict(zip(finite, y))
-    return y_of, M, fifth
-
-
-def _item_e(sol, add, lines) -> None:
+def _item_e(sol, add, lines, fifth_point: str | None = None) -> None:
     add("")
     add("e. Relative (projectively distorted) model \u0233 by spatial intersection (2.3.4, Table 2.3 with E26;")
     add("   least squares over its four equations, residual = their rms)")
-    y_of, M, fifth = _object_affine(sol)
+    found = model_to_object_affine(sol, fifth_point)
+    y_of, M, fifth = (None, None, None) if found is None else (found.y, found.M, found.fifth)
     control = set(sol.object_transform.control_ids) if y_of is not None else set()
     role = _roles(sol)
     header = ["id", "role", "\u02331", "\u02332", "\u02333", "residual"]
@@ -658,8 +639,9 @@ def _item_e(sol, add, lines) -> None:
     lines += _aligned(rows, "    ", left_columns=2)
     if M is not None:
         scale = f", scaled so that point {fifth} has weight 1" if fifth is not None else ""
-        add("  Matrix of the transformation M\u0304 \u2192 M: (1, y)\u1d40 \u221d M (1, \u0233)\u1d40 (1.5.2-1.5.5)")
-        add(f"  (it fixes the basic points{scale}; the paper scales to its point 13)")
+        add(f"  Matrix of the transformation M\u0304 \u2192 M: (1, y)\u1d40 \u221d M (1, \u0233)\u1d40 "
+            f"{_cite('model_to_object_affine')}")
+        add(f"  (it fixes the basic points{scale}; the paper's normalisation: its fifth point 13, settings.fifth_point)")
         lines += _mat(M, digits=9)
     _object_section(sol.object_transform, add)
 
@@ -735,35 +717,6 @@ def _item_i(sol, nc, add, lines) -> None:
     _normal_case_bundles(sol, nc, add)
 
 
-@dataclass
-class _NormalCaseFigures:
-    """What items g / i print below T′, T″: A′, A″ (3.4.1), u_N of the points and the display table."""
-
-    A_left: np.ndarray
-    A_right: np.ndarray
-    ids: list[str]
-    uN_left: np.ndarray
-    uN_right: np.ndarray
-    finite: np.ndarray
-    table: Any
-
-
-def _normal_case_figures(sol, nc) -> _NormalCaseFigures:
-    """A′, A″, ``u_N`` (3.3.1, 3.1.3) of the paired points and their display (3.4, E44) — report and JSON alike."""
-    from apdesk.core.normal_case import display_table, output_affine_transform
-
-    A_left = output_affine_transform(nc.z_N, nc.tau_left)
-    A_right = output_affine_transform(nc.z_N, nc.tau_right)
-    index = {pid: k for k, pid in enumerate(sol.ids)}
-    ids = [pid for pid in sol.residual_ids if pid in index]
-    rows = [index[p] for p in ids]  # in the frame of the normal case (its basic points lie on the correlation)
-    uN_left, uN_right, finite = _normal_case_rows(nc, nc.affine_in_frame("left", sol.u_left[rows], sol.A_v_left),
-                                                  nc.affine_in_frame("right", sol.u_right[rows], sol.A_v_right))
-    table = display_table(A_left, A_right, uN_left[finite], uN_right[finite], offset=DISPLAY_OFFSET,
-                          scale=DISPLAY_SCALE)
-    return _NormalCaseFigures(A_left, A_right, ids, uN_left, uN_right, finite, table)
-
-
 def _transforms_and_table(sol, nc, add, lines) -> None:
     """T′, T″, Z_N, A′, A″ and the table of normal-case and display coordinates (3.1–3.4)."""
     residual = getattr(nc, "residual", 0.0)
@@ -771,7 +724,7 @@ def _transforms_and_table(sol, nc, add, lines) -> None:
     add(f"  T{PRIME}, T{DPRIME} (3.1.2{fit}) and Z_N (3.2.1):")
     lines += _matrices_side_by_side([(f"T{PRIME} =", nc.T_left), (f"T{DPRIME} =", nc.T_right)])
     lines += _matrices_side_by_side([("Z_N =", nc.Z_N)])
-    figures = _normal_case_figures(sol, nc)
+    figures = normal_case_figures(sol, nc)
     table = figures.table
     add(f"  A{PRIME}, A{DPRIME}: affine transformations to rectangular image coordinates x = A u_N (3.4.1, the "
         "paper's frame, E35)")
@@ -792,26 +745,6 @@ def _transforms_and_table(sol, nc, add, lines) -> None:
         out.append([pid, role.get(pid, ""), *(_num(v, 8) for v in (*figures.uN_left[k], *figures.uN_right[k])),
                     *(_num(v, 1) for v in (*table.X_left[j], *table.X_right[j], table.parallax[j]))])
     lines += _aligned(out, "    ", left_columns=2)
-
-
-def _normal_case_rows(nc, u_left: np.ndarray, u_right: np.ndarray):
-    """``(uN_left (M, 2), uN_right (M, 2), finite (M,) bool)``: points that ``T`` maps to infinity are flagged."""
-    from apdesk.core.normal_case import normal_case_coordinates
-
-    try:
-        return (normal_case_coordinates(nc.T_left, u_left), normal_case_coordinates(nc.T_right, u_right),
-                np.ones(len(u_left), dtype=bool))
-    except ValueError:  # some point lies on the vanishing line of T' or T'': one by one
-        pass
-    uN = np.zeros((2, len(u_left), 2))
-    finite = np.ones(len(u_left), dtype=bool)
-    for k in range(len(u_left)):
-        try:
-            uN[0, k] = normal_case_coordinates(nc.T_left, u_left[k:k + 1])[0]
-            uN[1, k] = normal_case_coordinates(nc.T_right, u_right[k:k + 1])[0]
-        except ValueError:
-            finite[k] = False
-    return uN[0], uN[1], finite
 
 
 def _normal_case_bundle_model(sol, nc):

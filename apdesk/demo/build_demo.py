@@ -360,6 +360,7 @@ def build_paper(out: Path) -> Project:
     project.set_image("right", (folder / "right.png").absolute())
     project.settings["title"] = "Brandstaetter (1996), section 4 example (synthetic images)"
     project.settings["axis_point"] = [float(v) for v in pe.AXIS_POINT]
+    project.settings["fifth_point"] = "13"  # item e: M̄ → M from the basic points 1-4-5-2 and point 13
     save_project(project, folder / "paper.apdesk.json")
     return project
 
