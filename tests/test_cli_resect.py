@@ -103,8 +103,7 @@ def test_resect_bad_input_exit_2_with_json_error(tmp_path, capsys, scene, case, 
     argv_tail = ["--film"]
     xy, xyz = sim["image"], sim["object"].copy()
     if case == "few_plane":
-        xyz[4:, 2] += 1.0  # only 4 ... then 3 points share the first Z
-        xyz[3, 2] += 2.0
+        argv_tail += ["--plane-points", "c0,c1,c2"]  # three points marked as the plane
     if case == "mirrored":
         xy = xy * [1.0, -1.0]
     if case == "duplicate":

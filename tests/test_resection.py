@@ -122,16 +122,17 @@ def test_resection_failures_return_a_reason():
     assert not res and res.error_code in ("singular", "no_convergence")
 
 
-def test_orient_photograph_uses_the_first_points_plane_and_all_points():
+def test_orient_photograph_uses_the_plane_points_for_the_approximation_and_all_points_for_the_resection():
     rng = np.random.default_rng(55)
     sim = simulate_photograph(rng, math.radians(22), 1.0, -0.5, n_points=10, relief=200.0, n_on_plane=5, noise_mm=0.005)
     sol = orient_photograph(sim["image"], sim["object"], F)
     assert sol and sol.plane.sum() == 5 and len(sol.resection.residuals) == 10
     assert np.abs(sol.resection.M - sim["M"]).max() < 1e-3
-    few = sim["object"].copy()
-    few[2:, 2] += 10.0  # only two points share the first Z
-    sol = orient_photograph(sim["image"], few, F)
-    assert not sol and sol.error_code == "too_few_points" and "Z = 250" in sol.error_message
+    assert sol.control_plane.horizontal and sol.control_plane.point[2] == 250.0
+    marked = np.zeros(10, bool)
+    marked[:3] = True  # three marked points span a plane but do not fix 8 parameters
+    sol = orient_photograph(sim["image"], sim["object"], F, plane_marked=marked)
+    assert not sol and sol.error_code == "too_few_points" and "3 marked" in sol.error_message
     assert orient_photograph(sim["image"], sim["object"], 0.0).error_code == "bad_focal"
 
 

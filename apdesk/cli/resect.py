@@ -7,8 +7,12 @@ space; x = -f m1.(X - XL) / m3.(X - XL), y = -f m2.(X - XL) / m3.(X - XL).
 CSV: ``id,x,y,X,Y,Z`` (a header row is optional; blank lines and ``#`` comments are
 skipped; see apdesk.io.control_csv). x, y are pixels (x right, y down, integers at pixel centres) converted to film by
 ``x_film = (x - px) s``, ``y_film = -(y - py) s``; with ``--film`` they are film mm already.
-The 8-parameter approximation uses the points whose Z equals the first point's Z (the
-plane); the rigorous resection uses all points.
+The 8-parameter approximation uses the control points on one plane: by default the robust
+best-fit plane (least median of distances, tolerance 2.5 robust standard deviations), or the
+points within --plane-tolerance of one plane, or the points named by --plane-points; the
+rigorous resection uses all points. The output says which points were taken as the plane and
+why, and gives the eight-parameter note's intermediate quantities (alpha', d, e, h', alpha,
+d', e', f', t, h).
 """
 
 from __future__ import annotations
@@ -53,19 +57,75 @@ def register(subparsers) -> None:
     unit.add_argument("--film", action="store_true", help="x, y are film coordinates [mm] (x right, y up, about the PP)")
     unit.add_argument("--pixel-size", type=float, metavar="MM", help="pixel size [mm]; x, y are pixels (x right, y down)")
     parser.add_argument("--principal-point", type=_parse_pair, metavar="PX,PY", help="principal point [pixels] (with --pixel-size)")
+    plane = parser.add_mutually_exclusive_group()
+    plane.add_argument("--plane-points", metavar="ID,ID,...", type=_parse_ids,
+                       help="the control points taken as the plane of the 8-parameter approximation (at least 4)")
+    plane.add_argument("--plane-tolerance", metavar="DIST", type=float,
+                       help="largest distance of a plane point from the plane [object units] "
+                            "(default: robust best-fit plane with its own tolerance)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(run=run)
+
+
+def _parse_ids(text: str) -> list[str]:
+    ids = [v.strip() for v in text.split(",")]
+    if not all(ids):
+        raise argparse.ArgumentTypeError(f"expected point ids separated by commas, got {text!r}")
+    return ids
 
 
 def _angles_deg(values) -> dict[str, float]:
     return {f"{name}_deg": math.degrees(float(v)) for name, v in zip(("omega", "phi", "kappa"), values)}
 
 
-def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray, focal: float) -> dict:
+def _plane_marks(ids: list[str], plane_points: list[str] | None) -> np.ndarray | None:
+    if plane_points is None:
+        return None
+    unknown = [i for i in plane_points if i not in ids]
+    if unknown:
+        raise CliError("unknown_point", f"--plane-points names points not in the control: {', '.join(unknown)}")
+    return np.isin(np.array(ids, dtype=object), np.array(plane_points, dtype=object))
+
+
+def plane_json(plane, ids: list[str]) -> dict:
+    """The ``"plane"`` object: which points were taken as the plane of the 8-parameter step, and why."""
+    return {
+        "rule": plane.rule,
+        "ids": [i for i, on in zip(ids, plane.mask) if on],
+        "not_on_plane": [{"id": i, "distance": float(d)} for i, d, on in zip(ids, plane.distances, plane.mask) if not on],
+        "tolerance": plane.tolerance,
+        "robust_sigma": plane.robust_sigma,
+        "rms_distance": plane.rms_distance,
+        "horizontal": plane.horizontal,
+        "normal": [float(v) for v in plane.normal],
+        "point": [float(v) for v in plane.point],
+        "tilt_deg": math.degrees(plane.tilt),
+        "message": plane.explanation(ids),
+    }
+
+
+def note_quantities_json(quantities) -> dict:
+    """``"note_quantities"``: key -> {symbol, value (deg for angles), unit, value_rad (angles), equation, meaning}."""
+    out = {}
+    for q in quantities:
+        item = {"symbol": q.symbol, "value": q.display_value, "unit": q.display_unit or "object units",
+                "equation": q.equation, "meaning": q.meaning}
+        if q.unit == "rad":
+            item["value_rad"] = q.value
+        out[q.key] = item
+    return out
+
+
+def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray, focal: float,
+                    plane_points: list[str] | None = None, plane_tolerance: float | None = None) -> dict:
     """The whole ``resect`` computation; returns the JSON object (raises CliError on failure)."""
-    sol = orient_photograph(image_mm, object_xyz, focal)
+    sol = orient_photograph(image_mm, object_xyz, focal, plane_marked=_plane_marks(ids, plane_points),
+                            plane_tolerance=plane_tolerance)
     if not sol:
-        raise CliError(sol.error_code, sol.error_message)
+        message = sol.error_message
+        if sol.control_plane is not None:
+            message += " " + sol.control_plane.explanation(ids)
+        raise CliError(sol.error_code, message)
     fit, approx, result = sol.fit, sol.approximation, sol.resection
     p, s = result.parameters, result.sigma
     plane_ids = [i for i, on in zip(ids, sol.plane) if on]
@@ -77,6 +137,8 @@ def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray
             {"id": i, "image_mm": list(ri), "plane": list(rp)}
             for i, ri, rp in zip(plane_ids, fit.residuals_image, fit.residuals_plane)
         ],
+        "plane": plane_json(sol.control_plane, ids),
+        "note_quantities": note_quantities_json(sol.note_quantities),
         "approximation": {
             **_angles_deg(approx.parameters[:3]),
             "XL": approx.XL, "YL": approx.YL, "ZL": approx.ZL,
@@ -101,9 +163,15 @@ def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray
 def _print_text(out: dict) -> None:
     a, r = out["approximation"], out["refined"]
     print("conventions: " + out["conventions"])
+    print(out["plane"]["message"])
     print("8 parameters: " + "  ".join(f"{k}={v:.9g}" for k, v in out["eight_parameters"].items()))
     print(f"approximation: omega={a['omega_deg']:.5f} phi={a['phi_deg']:.5f} kappa={a['kappa_deg']:.5f} deg  "
           f"XL={a['XL']:.3f} YL={a['YL']:.3f} ZL={a['ZL']:.3f}  tilt={a['tilt_deg']:.4f} deg")
+    quantities = out["note_quantities"]
+    if quantities:
+        print("eight-parameter note: " + "  ".join(
+            f"{q['symbol']}={q['value']:.6f}{'°' if q['unit'] == 'deg' else ''}" for q in quantities.values()))
+        print("  (α, α', t in degrees; d, e, h', h in object units in the plane frame; d', e', f' in mm)")
     s = r["sigma"]
     print(f"refined:       omega={r['omega_deg']:.5f}±{s['omega_deg']:.5f} phi={r['phi_deg']:.5f}±{s['phi_deg']:.5f} "
           f"kappa={r['kappa_deg']:.5f}±{s['kappa_deg']:.5f} deg")
@@ -129,7 +197,9 @@ def run(args) -> int:
                 raise CliError("bad_arguments", "--pixel-size needs --principal-point PX,PY (pixels)")
             image_mm = film_from_pixels(data[:, :2], args.pixel_size, args.principal_point)
             out_pixel = args.pixel_size
-        out = solve_resection(ids, image_mm, data[:, 2:5], float(args.focal))
+        if args.plane_tolerance is not None and not (math.isfinite(args.plane_tolerance) and args.plane_tolerance >= 0):
+            raise CliError("bad_arguments", f"--plane-tolerance must be a distance >= 0, got {args.plane_tolerance}")
+        out = solve_resection(ids, image_mm, data[:, 2:5], float(args.focal), args.plane_points, args.plane_tolerance)
     except ApdeskError as exc:
         return fail(exc.code, exc.message, args.json)
     if not args.film:

@@ -369,3 +369,86 @@ def approximate_orientation(
     if not fit:
         return fit, ApproximateOrientation.failed(fit.error_code, fit.error_message)
     return fit, exterior_orientation_from_fit(fit, focal, float(xyz[0, 2]), principal_point)
+
+
+@dataclass(frozen=True)
+class NoteQuantity:
+    """One intermediate quantity of the eight-parameter note (EIGHT-PARAMETER-NOTES.md, section 3).
+
+    Attributes
+    ----------
+    key : str
+        Stable machine name (JSON key): ``alpha``, ``d``, ``e``, ``alpha_p``, ``d_p``, ``e_p``, ``f_p``,
+        ``h_p``, ``t``, ``h``.
+    symbol : str
+        The note's symbol (``α``, ``d``, ``α'``, ``f'`` ...).
+    value : float
+        Radians for angles, mm for image quantities, object units for ground quantities.
+    unit : {"rad", "mm", "object"}
+    equation : str
+        Where the note defines it, with the erratum of EIGHT-PARAMETER-NOTES.md section 4 where the print is wrong.
+    meaning : str
+        What it is, in one line.
+    """
+
+    key: str
+    symbol: str
+    value: float
+    unit: str
+    equation: str
+    meaning: str
+
+    @property
+    def display_value(self) -> float:
+        """The value as shown: degrees for angles, else :attr:`value`."""
+        return math.degrees(self.value) if self.unit == "rad" else self.value
+
+    @property
+    def display_unit(self) -> str:
+        return {"rad": "deg", "mm": "mm", "object": ""}[self.unit]
+
+
+#: key -> (symbol, unit, equation, meaning), in the note's order of computation (steps 4-11).
+NOTE_QUANTITY_TABLE: dict[str, tuple[str, str, str, str]] = {
+    "alpha_p": ("α'", "rad", "[25], erratum 6 (atan2(-c2, -c1))",
+                "direction of the principal line in the image (x' axis from u')"),
+    "d": ("d", "object", "[26], erratum 7", "ground isocentre, u (plane frame, about the control centroid)"),
+    "e": ("e", "object", "[26], erratum 7", "ground isocentre, v (plane frame, about the control centroid)"),
+    "h_p": ("h'", "object", "[27]", "ground distance from the isocentre to the line under the lens plane"),
+    "alpha": ("α", "rad", "[28], erratum 8 (atan2)", "direction of the ground x axis, clockwise from +u"),
+    "d_p": ("d'", "mm", "[29]", "image isocentre offset along x' (film, about the image centroid)"),
+    "e_p": ("e'", "mm", "[29]", "image isocentre offset along y' (film, about the image centroid)"),
+    "f_p": ("f'", "mm", "[30]", "image distance from the isocentre to the true horizon, f / sin t"),
+    "t": ("t", "rad", "[31], erratum 9 (root by the principal point)", "tilt of the camera axis from the vertical"),
+    "h": ("h", "object", "[32]", "flying height above the control plane, h' sin t"),
+}
+
+
+def note_quantities(approximation: ApproximateOrientation) -> tuple[NoteQuantity, ...]:
+    """The note's intermediate quantities α', d, e, h', α, d', e', f', t, h of an approximation.
+
+    Parameters
+    ----------
+    approximation : ApproximateOrientation
+        From :func:`exterior_orientation_from_fit` (or :func:`apdesk.core.resection.orient_photograph`).
+
+    Returns
+    -------
+    tuple of NoteQuantity
+        In the note's order of computation (:data:`NOTE_QUANTITY_TABLE`). Empty when the approximation
+        failed; for a vertical photograph (step V: α', d, e, d', e', f', h' undefined) only t = 0 and h.
+
+    Notes
+    -----
+    EIGHT-PARAMETER-NOTES.md section 3.2, steps 4-11: d, e, h' in the plane frame about the centroid of the
+    plane points, d', e' in film mm about the centroid of their images (step 1); the note's Eq. [24]-[32].
+    """
+    if not approximation:
+        return ()
+    values = dict(approximation.physical)
+    values["t"] = float(approximation.tilt)
+    out = []
+    for key, (symbol, unit, equation, meaning) in NOTE_QUANTITY_TABLE.items():
+        if key in values and math.isfinite(values[key]):
+            out.append(NoteQuantity(key, symbol, float(values[key]), unit, equation, meaning))
+    return tuple(out)

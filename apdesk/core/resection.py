@@ -18,12 +18,15 @@ scaling) and an analytic Jacobian, started from the 8-parameter approximation
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from apdesk.core.control_plane import ControlPlane, control_plane_of_points
+from apdesk.core.eight_parameter import (ApproximateOrientation, exterior_orientation_from_fit, fit_eight_parameters,
+                                         note_quantities)
 from apdesk.core.projectivity import Outcome, scheimpflug_line
-from apdesk.core.rotations import rotation_from_opk, rotation_x, rotation_y, rotation_z
+from apdesk.core.rotations import opk_from_rotation, rotation_from_opk, rotation_x, rotation_y, rotation_z
 
 PARAMETER_NAMES = ("omega", "phi", "kappa", "XL", "YL", "ZL")
 
@@ -214,24 +217,48 @@ def resect(
 
 @dataclass
 class PhotographOrientation(Outcome):
-    """The whole single-photo orientation: 8-parameter fit, approximation, resection.
+    """The whole single-photo orientation: control plane, 8-parameter fit, approximation, resection.
 
-    ``plane`` marks the control points used for the 8-parameter fit (those with the first
-    point's Z); the resection uses all points. Tests False with the failing step's reason.
+    ``control_plane`` says which control points were taken as the plane of the 8-parameter fit and why
+    (:mod:`apdesk.core.control_plane`); ``plane`` is its mask. The fit is in the plane frame (object
+    coordinates for a horizontal plane); the approximation and the resection are in object space, and
+    the resection uses all points. Tests False with the failing step's reason.
     """
 
     plane: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     fit: object = None
     approximation: object = None
     resection: ResectionResult | None = None
+    control_plane: ControlPlane | None = None
+
+    @property
+    def note_quantities(self) -> tuple:
+        """The eight-parameter note's α', d, e, h', α, d', e', f', t, h (:func:`~apdesk.core.eight_parameter.note_quantities`)."""
+        return note_quantities(self.approximation) if self.approximation is not None else ()
 
 
 def plane_mask(object_xyz: np.ndarray) -> np.ndarray:
-    """Points whose Z equals the first point's Z (to 1e-9 relative): the 8-parameter plane."""
-    z = np.asarray(object_xyz, float).reshape(-1, 3)[:, 2]
-    if len(z) == 0:
-        return np.zeros(0, bool)
-    return np.abs(z - z[0]) <= 1e-9 * max(1.0, abs(float(z[0])))
+    """The control points taken as the plane of the 8-parameter step (robust best-fit plane, see
+    :func:`apdesk.core.control_plane.control_plane_of_points`); all False when there is none."""
+    xyz = np.asarray(object_xyz, float).reshape(-1, 3)
+    plane = control_plane_of_points(xyz)
+    return plane.mask if plane else np.zeros(len(xyz), bool)
+
+
+def _approximation_on_plane(img: np.ndarray, obj: np.ndarray, plane: ControlPlane, focal: float,
+                            principal_point: tuple[float, float]):
+    """The 8-parameter fit in the plane frame and the approximation mapped back into object space."""
+    q = plane.in_plane_frame(obj[plane.mask])
+    fit = fit_eight_parameters(img[plane.mask], q[:, :2])
+    if not fit:
+        return fit, ApproximateOrientation.failed(fit.error_code, fit.error_message)
+    approx = exterior_orientation_from_fit(fit, focal, float(plane.point[2]), principal_point)
+    if approx and not plane.horizontal:
+        M, L = plane.orientation_in_object(approx.M, np.array([approx.XL, approx.YL, approx.ZL]))
+        omega, phi, kappa = opk_from_rotation(M)
+        approx = replace(approx, omega=omega, phi=phi, kappa=kappa, XL=float(L[0]), YL=float(L[1]),
+                         ZL=float(L[2]), M=M)
+    return fit, approx
 
 
 def orient_photograph(
@@ -239,51 +266,56 @@ def orient_photograph(
     object_xyz: np.ndarray,
     focal: float,
     principal_point: tuple[float, float] = (0.0, 0.0),
+    plane_marked: np.ndarray | None = None,
+    plane_tolerance: float | None = None,
 ) -> PhotographOrientation:
-    """8-parameter approximation on the plane points, then the rigorous resection on all.
+    """Choose the control plane, 8-parameter approximation on its points, then the rigorous resection on all.
 
     Parameters
     ----------
     image_xy : ndarray, shape (N, 2)
         Film coordinates [mm], x right, y up, about the principal point.
     object_xyz : ndarray, shape (N, 3)
-        Control points; at least 4 of them with the first point's Z.
+        Control points anywhere in space; at least 4 of them near one plane.
     focal : float
         f [mm].
+    plane_marked : ndarray of bool, shape (N,), optional
+        The points the user takes as the plane.
+    plane_tolerance : float, optional
+        Largest distance of a plane point from the plane [object units]; default: the robust best-fit
+        plane with its own tolerance (:func:`apdesk.core.control_plane.control_plane_of_points`).
 
     Returns
     -------
     PhotographOrientation
         ``error_code`` from the failing step (``too_few_points``, ``collinear_points``,
-        ``focal_inconsistent``, ``mirrored_image``, ``no_convergence``, ...).
+        ``focal_inconsistent``, ``mirrored_image``, ``no_convergence``, ...); ``control_plane`` is set
+        whenever a plane was found.
     """
-    from apdesk.core.eight_parameter import approximate_orientation
-
     img = np.asarray(image_xy, float).reshape(-1, 2)
     obj = np.asarray(object_xyz, float).reshape(-1, 3)
     if len(img) != len(obj):
         return PhotographOrientation.failed("bad_input", f"{len(img)} image points but {len(obj)} control points")
     if not (math.isfinite(float(focal)) and float(focal) > 0):
         return PhotographOrientation.failed("bad_focal", f"the focal length must be a positive number of mm, got {focal}")
-    plane = plane_mask(obj)
-    if plane.sum() < 4:
-        z0 = float(obj[0, 2]) if len(obj) else 0.0
-        return PhotographOrientation.failed(
-            "too_few_points",
-            f"the 8-parameter approximation needs at least 4 control points with Z = {z0:g} "
-            f"(the first point's Z), got {int(plane.sum())}",
-        )
-    fit, approx = approximate_orientation(img[plane], obj[plane], focal, principal_point)
+    plane = control_plane_of_points(obj, plane_marked, plane_tolerance)
+    if not plane:
+        return PhotographOrientation.failed(plane.error_code, plane.error_message)
+    fit, approx = _approximation_on_plane(img, obj, plane, focal, principal_point)
+    if not approx and approx.error_code == "mirrored_image" and abs(float(plane.normal[2])) < 0.5:
+        plane = plane.flipped()  # a steep plane (a facade): the camera is on the other side of it
+        fit, approx = _approximation_on_plane(img, obj, plane, focal, principal_point)
     if not approx:
         out = PhotographOrientation.failed(approx.error_code, approx.error_message)
-        out.plane, out.fit, out.approximation = plane, fit, approx
+        out.plane, out.fit, out.approximation, out.control_plane = plane.mask, fit, approx, plane
         return out
     result = resect(img, obj, focal, approx.parameters, principal_point)
     if not result:
         out = PhotographOrientation.failed(result.error_code, result.error_message)
-        out.plane, out.fit, out.approximation, out.resection = plane, fit, approx, result
+        out.plane, out.fit, out.approximation, out.resection, out.control_plane = plane.mask, fit, approx, result, plane
         return out
-    return PhotographOrientation(ok=True, plane=plane, fit=fit, approximation=approx, resection=result)
+    return PhotographOrientation(ok=True, plane=plane.mask, fit=fit, approximation=approx, resection=result,
+                                 control_plane=plane)
 
 
 def scheimpflug_line_on_plane(
@@ -340,7 +372,6 @@ def simulate_photograph(
         ``image`` (N, 2) noisy film mm, ``image_true`` (N, 2), ``object`` (N, 3),
         ``truth`` (6,) (omega, phi, kappa, XL, YL, ZL), ``M`` (3, 3), ``focal``.
     """
-    from apdesk.core.rotations import opk_from_rotation
 
     M = rotation_z(swing) @ rotation_x(tilt) @ rotation_z(azimuth)
     L = np.array([centre_xy[0] + rng.uniform(-500, 500), centre_xy[1] + rng.uniform(-500, 500), z_plane + height])

@@ -37,7 +37,7 @@ from apdesk.errors import ApdeskError
 from apdesk.project.model import SIDES, Project, Signal
 
 __all__ = ["SINGLE_PHOTO_SECTION", "ControlPoint", "SinglePhotoError", "SinglePhotoState", "SinglePhotoModel",
-           "ResidualDrawing", "control_points_of_project", "orientation_report", "residuals_by_id",
+           "ResidualDrawing", "control_points_of_project", "orientation_report", "note_quantities_lines", "residuals_by_id",
            "residual_drawing", "vanishing_line_in_view", "nice_factor"]
 
 #: Key of the single-photograph section in the project file (``Project.extra_sections``).
@@ -401,6 +401,18 @@ CONVENTIONS_TEXT = ["Conventions",
                     "  x = -f m1.(X - XL) / m3.(X - XL), y likewise with m2"]
 
 
+def note_quantities_lines(quantities) -> list[str]:
+    """The eight-parameter note's intermediate quantities as lines of the results text (empty: none)."""
+    if not quantities:
+        return []
+    lines = ["Eight-parameter note (EIGHT-PARAMETER-NOTES.md 3.2, steps 4-11)"]
+    for q in quantities:
+        unit = "°" if q.unit == "rad" else (" mm" if q.unit == "mm" else "")
+        lines.append(f"  {q.symbol:<3}{q.display_value:15.6f}{unit:<4} {q.equation}")
+    lines.append("  d, e, h', h: plane frame about the plane points' centroid; d', e': film about their images'")
+    return lines
+
+
 def orientation_report(state: SinglePhotoState, solution: PhotographOrientation | None) -> str:
     """The results text: refined orientation first, then how it was reached (8 parameters, approximation), conventions."""
     if solution is None:
@@ -410,7 +422,8 @@ def orientation_report(state: SinglePhotoState, solution: PhotographOrientation 
         lines += textwrap.wrap(f"Not oriented: {solution.error_message}", 64, subsequent_indent="  ") + [""]
     fit, ap, res = solution.fit, solution.approximation, solution.resection
     usable = state.usable_points()
-    z_plane = float(usable[0].xyz[2]) if usable else 0.0
+    plane = solution.control_plane
+    z_plane = float(plane.point[2]) if plane is not None else (float(usable[0].xyz[2]) if usable else 0.0)
     if res:
         p, s = res.parameters, res.sigma
         lines += [f"Refined: collinearity resection, {len(res.residuals)} points, {res.iterations} iterations",
@@ -437,9 +450,15 @@ def orientation_report(state: SinglePhotoState, solution: PhotographOrientation 
                   f"  omega {o:11.5f}°   phi {p_:11.5f}°   kappa {k:11.5f}°",
                   f"  tilt  {math.degrees(ap.tilt):11.5f}°",
                   f"  XL {ap.XL:.3f}   YL {ap.YL:.3f}   ZL {ap.ZL:.3f}", ""]
+        quantities = note_quantities_lines(solution.note_quantities)
+        if quantities:
+            lines += quantities + [""]
+    if plane is not None:
+        lines += textwrap.wrap(plane.explanation([p.id for p in usable]), 64, subsequent_indent="  ") + [""]
     if fit:
         c = fit.as_dict()
-        lines += [f"8-parameter transformation, film mm -> plane ({int(solution.plane.sum())} points on Z = {z_plane:g})"]
+        where = f"Z = {z_plane:g}" if plane is None or plane.horizontal else "the plane frame"
+        lines += [f"8-parameter transformation, film mm -> plane ({int(solution.plane.sum())} points on {where})"]
         lines += ["  " + "   ".join(f"{k} = {c[k]:<12.6g}" for k in row).rstrip()
                   for row in (("a0", "a1", "a2"), ("b0", "b1", "b2"), ("c1", "c2"))]
         lines += [f"  rms {fit.rms_plane:.4g} on the plane, {1000 * fit.rms_image:.2f} µm in the image", ""]
