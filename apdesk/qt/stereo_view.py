@@ -9,10 +9,30 @@ The parallax table lists every point with ``x′−x″`` (horizontal parallax, 
 (vertical parallax, the residual of the normal case, ideally 0) in output pixels to 0.01 px; selecting rows
 highlights their markers.
 
+Floating mark (:meth:`StereoView.enable_floating_mark`; the geometry and the recording are the business of
+:mod:`apdesk.qt.floating_mark` and :mod:`apdesk.matching.floating_mark` — this view only draws and routes events):
+the mark is drawn once per eye (:class:`MarkGlyph`): in the anaglyph the left eye's mark in red and the right eye's
+in cyan, each composed with *lighten* so it changes only its own eye's channels (through red-cyan glasses each eye
+sees its own mark and the two fuse into one mark floating at the parallax); side by side one mark in each image.
+With the mark on, the mouse moves it, a left click records it, the wheel changes its parallax (1 px per notch,
+Shift 0.1 px; Ctrl+wheel zooms), Up / Down (or + / −) do the same by key (Shift: 0.1 px), A sets it by
+correlation and Return records it.
+
 Signals
 -------
 mode_changed(str)
     ``"anaglyph"`` or ``"side_by_side"`` after the user (or :meth:`StereoView.set_mode`) switched.
+mark_hovered(str, float, float)
+    The mouse is over image ``side`` (``"left"`` or ``"right"``) at output pixel ``(x, y)`` of that image
+    (floating mark on only).
+mark_clicked(str, float, float)
+    A left click at output pixel ``(x, y)`` of image ``side`` (floating mark on only).
+parallax_stepped(float)
+    The wheel or a key asks to change the mark's parallax by this many output pixels.
+auto_requested()
+    The operator asked for the parallax by correlation (key A).
+record_requested()
+    The operator asked to record the mark where it is (Return / Enter).
 """
 
 from __future__ import annotations
@@ -22,8 +42,8 @@ from typing import Any, Sequence
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import QItemSelectionModel, Qt, Signal
-from PySide6.QtGui import QColor, QFont, QPalette
+from PySide6.QtCore import QEvent, QItemSelectionModel, QObject, QPointF, QRectF, Qt, Signal
+from PySide6.QtGui import QColor, QFont, QPainter, QPalette, QPen
 from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDialog, QHBoxLayout, QHeaderView, QLabel,
                                QSplitter, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
@@ -46,6 +66,71 @@ _HEADER_TIPS = ("Point id",
                 "Vertical parallax y′−y″ in output pixels (ideally 0: homologous points share a row)")
 _MARKER = "#ffd43b"
 _SELECTED = "#ff6b6b"
+#: Parallax step of one wheel notch or key press, and with Shift [output px].
+PARALLAX_STEP_PX, PARALLAX_FINE_STEP_PX = 1.0, 0.1
+#: Colours of the floating mark: per eye in the anaglyph (red = left, cyan = right), one colour side by side.
+MARK_LEFT_EYE, MARK_RIGHT_EYE, MARK_SIDE_BY_SIDE = "#ff0000", "#00ffff", "#7CFC00"
+#: Half-size of the floating mark on screen [screen px].
+MARK_RADIUS = 9
+
+
+class MarkGlyph(pg.GraphicsObject):
+    """One eye's floating mark: a ring with a gap-centred cross and a centre dot, a constant size on screen.
+
+    ``lighten`` composes it with *lighten* (per channel the larger of mark and image): a pure red mark then
+    raises only the red channel (the left eye's in a red-cyan anaglyph), a cyan one only green and blue.
+
+    Signals
+    -------
+    None (drawn only; :class:`StereoView` positions it).
+    """
+
+    def __init__(self, colour: str, lighten: bool = False):
+        super().__init__()
+        self.colour = QColor(colour)
+        self.lighten = lighten
+        self.setFlag(self.GraphicsItemFlag.ItemIgnoresTransformations, True)
+        self.setZValue(20)
+
+    def set_style(self, colour: str, lighten: bool) -> None:
+        self.colour, self.lighten = QColor(colour), lighten
+        self.update()
+
+    def boundingRect(self) -> QRectF:  # noqa: N802 (Qt override)
+        r = MARK_RADIUS + 2
+        return QRectF(-r, -r, 2 * r, 2 * r)
+
+    def paint(self, painter: QPainter, *_: Any) -> None:
+        if self.lighten:
+            painter.setCompositionMode(QPainter.CompositionMode.CompositionMode_Lighten)
+        painter.setRenderHint(QPainter.RenderHint.Antialiasing, False)
+        pen = QPen(self.colour)
+        pen.setWidthF(1.6)
+        painter.setPen(pen)
+        painter.setBrush(Qt.BrushStyle.NoBrush)
+        r, gap = float(MARK_RADIUS), 3.0
+        painter.drawEllipse(QPointF(0.0, 0.0), r - 2.5, r - 2.5)
+        for (x0, y0), (x1, y1) in (((-r, 0), (-gap, 0)), ((gap, 0), (r, 0)), ((0, -r), (0, -gap)), ((0, gap), (0, r))):
+            painter.drawLine(QPointF(x0, y0), QPointF(x1, y1))
+        painter.setBrush(self.colour)
+        painter.drawRect(QRectF(-1.0, -1.0, 2.0, 2.0))
+
+
+class _MarkViewBox(pg.ViewBox):
+    """The stereo view's view box: with a parallax handler the wheel changes the parallax, Ctrl+wheel zooms."""
+
+    def __init__(self, **kwargs: Any):
+        super().__init__(**kwargs)
+        self.parallax_wheel = None  # callable(notches: float, fine: bool) or None
+
+    def wheelEvent(self, ev: Any, axis: Any = None) -> None:  # noqa: N802 (pyqtgraph override)
+        if self.parallax_wheel is None or ev.modifiers() & Qt.KeyboardModifier.ControlModifier:
+            super().wheelEvent(ev, axis)
+            return
+        notches = ev.delta() / 120.0
+        if notches:
+            self.parallax_wheel(notches, bool(ev.modifiers() & Qt.KeyboardModifier.ShiftModifier))
+        ev.accept()
 
 
 def format_px(value: float) -> str:
@@ -157,6 +242,11 @@ class StereoView(QWidget):
     """
 
     mode_changed = Signal(str)
+    mark_hovered = Signal(str, float, float)
+    mark_clicked = Signal(str, float, float)
+    parallax_stepped = Signal(float)
+    auto_requested = Signal()
+    record_requested = Signal()
 
     def __init__(self, parent: QWidget | None = None, mode: str = "anaglyph"):
         super().__init__(parent)
@@ -185,7 +275,8 @@ class StereoView(QWidget):
         self.graphics = pg.GraphicsLayoutWidget()
         self.graphics.setBackground("#2b2d31")
         self.graphics.ci.setContentsMargins(2, 2, 2, 2)
-        self.viewbox = self.graphics.addViewBox(invertY=True, lockAspect=True, enableMenu=False)
+        self.viewbox = _MarkViewBox(invertY=True, lockAspect=True, enableMenu=False)
+        self.graphics.addItem(self.viewbox)
         self.image_item = pg.ImageItem(axisOrder="row-major")
         self.viewbox.addItem(self.image_item)
         self.markers = pg.ScatterPlotItem(size=9, pen=pg.mkPen(_MARKER, width=1.5), brush=None, symbol="o")
@@ -210,11 +301,29 @@ class StereoView(QWidget):
         self.splitter.setStretchFactor(1, 0)
         self.splitter.setChildrenCollapsible(False)
 
+        # the floating mark: one glyph per eye, a status line, the routed events
+        self.mark_glyphs = (MarkGlyph(MARK_LEFT_EYE, lighten=True), MarkGlyph(MARK_RIGHT_EYE, lighten=True))
+        for glyph in self.mark_glyphs:
+            glyph.setVisible(False)
+            self.viewbox.addItem(glyph, ignoreBounds=True)
+        self._mark: tuple[tuple[float, float], tuple[float, float]] | None = None
+        self.mark_enabled = False
+        self.mark_status = QLabel("")
+        self.mark_status.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        mono = QFont("monospace")
+        mono.setStyleHint(QFont.StyleHint.Monospace)
+        self.mark_status.setFont(mono)
+        self.mark_status.setVisible(False)
+        self.graphics.scene().sigMouseMoved.connect(self._on_mouse_moved)
+        self.graphics.scene().sigMouseClicked.connect(self._on_mouse_clicked)
+        self.graphics.installEventFilter(self)
+
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.setSpacing(4)
         layout.addLayout(top)
         layout.addWidget(self.splitter, 1)
+        layout.addWidget(self.mark_status)
 
     # ---- data --------------------------------------------------------------------------------------
     def set_pair(self, left: np.ndarray | None, right: np.ndarray | None, output_size: Sequence[int],
@@ -229,6 +338,14 @@ class StereoView(QWidget):
         self.table.set_rows(self.parallaxes())
         self._refresh()
 
+    def set_points(self, points: Sequence[dict[str, Any]]) -> None:
+        """Replace the points (output pixels, as :meth:`set_pair`) without touching the images or the zoom."""
+        self._points = list(points)
+        known = {str(p["id"]) for p in self._points}
+        self._selected &= known
+        self.table.set_rows(self.parallaxes())
+        self.select_points(sorted(self._selected))
+
     def clear(self, message: str = "") -> None:
         self._left = self._right = None
         self._points = []
@@ -240,6 +357,7 @@ class StereoView(QWidget):
         for frame in self.frames:
             frame.setData([], [])
         self._clear_labels()
+        self.set_floating_mark(None)
         self.info.setText(message)
 
     def set_mode(self, mode: str) -> None:
@@ -289,12 +407,102 @@ class StereoView(QWidget):
             if self.table.item(r, 0).text() in self._selected:
                 model.select(self.table.model().index(r, 0), flags)
         self.table.blockSignals(False)
-        self._refresh()
+        self._refresh_markers()
 
     def _on_table_selection(self) -> None:
         rows = {i.row() for i in self.table.selectedItems()}
         self._selected = {self.table.item(r, 0).text() for r in rows}
-        self._refresh()
+        self._refresh_markers()
+
+    # ---- the floating mark: drawing and routing only ---------------------------------------------------------
+    def enable_floating_mark(self, enabled: bool = True) -> None:
+        """Route the mouse, wheel and keys to the mark's signals (and show its status line), or stop."""
+        self.mark_enabled = bool(enabled)
+        self.viewbox.parallax_wheel = self._wheel_parallax if enabled else None
+        self.mark_status.setVisible(self.mark_enabled)
+        self.graphics.setCursor(Qt.CursorShape.BlankCursor if enabled else Qt.CursorShape.ArrowCursor)
+        if not enabled:
+            self.set_floating_mark(None)
+
+    def set_floating_mark(self, left_xy: Sequence[float] | None, right_xy: Sequence[float] | None = None) -> None:
+        """Draw the mark at output pixel ``left_xy`` of the left image and ``right_xy`` of the right (None hides)."""
+        if left_xy is None or right_xy is None:
+            self._mark = None
+        else:
+            self._mark = ((float(left_xy[0]), float(left_xy[1])), (float(right_xy[0]), float(right_xy[1])))
+        self._draw_mark()
+
+    def floating_mark_view_positions(self) -> list[tuple[float, float]]:
+        """Where the mark's glyphs are in view coordinates: ``[left eye, right eye]`` (empty when hidden)."""
+        if self._mark is None:
+            return []
+        (xl, yl), (xr, yr) = self._mark
+        shift = self.right_offset() if self.mode == "side_by_side" else 0.0
+        return [(xl, yl), (xr + shift, yr)]
+
+    def set_mark_status(self, text: str) -> None:
+        self.mark_status.setText(text)
+
+    def _draw_mark(self) -> None:
+        positions = self.floating_mark_view_positions() if self._left is not None else []
+        anaglyph = self.mode == "anaglyph"
+        for k, glyph in enumerate(self.mark_glyphs):
+            if not positions:
+                glyph.setVisible(False)
+                continue
+            colour = (MARK_LEFT_EYE, MARK_RIGHT_EYE)[k] if anaglyph else MARK_SIDE_BY_SIDE
+            glyph.set_style(colour, lighten=anaglyph)
+            glyph.setPos(*positions[k])
+            glyph.setVisible(True)
+
+    def _image_at(self, scene_pos: Any) -> tuple[str, float, float] | None:
+        """``(side, x, y)``: the image under a scene position and the output pixel there."""
+        if self._left is None:
+            return None
+        point = self.viewbox.mapSceneToView(scene_pos)
+        x, y = float(point.x()), float(point.y())
+        if self.mode == "side_by_side" and x > self.right_offset() - 0.5 - GAP / 2:
+            return "right", x - self.right_offset(), y
+        return "left", x, y
+
+    def _on_mouse_moved(self, scene_pos: Any) -> None:
+        if not self.mark_enabled:
+            return
+        where = self._image_at(scene_pos)
+        if where is not None:
+            self.mark_hovered.emit(*where)
+
+    def _on_mouse_clicked(self, ev: Any) -> None:
+        if not self.mark_enabled or ev.button() != Qt.MouseButton.LeftButton or ev.double():
+            return
+        where = self._image_at(ev.scenePos())
+        if where is not None:
+            ev.accept()
+            self.mark_clicked.emit(*where)
+
+    def _wheel_parallax(self, notches: float, fine: bool) -> None:
+        self.parallax_stepped.emit(notches * (PARALLAX_FINE_STEP_PX if fine else PARALLAX_STEP_PX))
+
+    def eventFilter(self, watched: QObject, event: QEvent) -> bool:  # noqa: N802 (Qt override)
+        """Keys of the floating mark on the pictures (the table keeps its own keys)."""
+        if watched is self.graphics and self.mark_enabled and event.type() == QEvent.Type.KeyPress:
+            key, mods = event.key(), event.modifiers()
+            if mods & Qt.KeyboardModifier.ControlModifier:
+                return False
+            step = PARALLAX_FINE_STEP_PX if mods & Qt.KeyboardModifier.ShiftModifier else PARALLAX_STEP_PX
+            if key in (Qt.Key.Key_Up, Qt.Key.Key_Plus, Qt.Key.Key_Equal):
+                self.parallax_stepped.emit(step)
+                return True
+            if key in (Qt.Key.Key_Down, Qt.Key.Key_Minus, Qt.Key.Key_Underscore):
+                self.parallax_stepped.emit(-step)
+                return True
+            if key == Qt.Key.Key_A:
+                self.auto_requested.emit()
+                return True
+            if key in (Qt.Key.Key_Return, Qt.Key.Key_Enter):
+                self.record_requested.emit()
+                return True
+        return super().eventFilter(watched, event)
 
     # ---- drawing -----------------------------------------------------------------------------------
     @staticmethod
@@ -307,8 +515,9 @@ class StereoView(QWidget):
         self._labels = []
 
     def _refresh(self) -> None:
-        self._clear_labels()
+        """Images, frames, markers and labels, then the whole pair in view."""
         if self._left is None or self._right is None:
+            self._clear_labels()
             self.image_item.clear()
             self.markers.clear()
             self.selected_markers.clear()
@@ -331,6 +540,15 @@ class StereoView(QWidget):
                 frame.setData([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0])
             else:
                 frame.setData([], [])
+        self._refresh_markers()
+        self._draw_mark()
+        self.viewbox.autoRange(padding=0.01, items=[self.image_item])
+
+    def _refresh_markers(self) -> None:
+        """The points' markers, labels and the summary line (the images and the zoom stay)."""
+        self._clear_labels()
+        if self._left is None or self._right is None:
+            return
         positions = self.marker_positions()
         xs = [x for spots in positions.values() for x, _ in spots]
         ys = [y for spots in positions.values() for _, y in spots]
@@ -352,7 +570,6 @@ class StereoView(QWidget):
             label.setZValue(6)
             self.viewbox.addItem(label)
             self._labels.append(label)
-        self.viewbox.autoRange(padding=0.01)
         if self._points:
             par = np.array([d for _, d, _ in self.parallaxes()])
             vert = np.array([abs(q) for _, _, q in self.parallaxes()])
@@ -383,4 +600,5 @@ class StereoWindow(QDialog):
         self.resize(1280, 800)
 
 
-__all__ = ["StereoView", "StereoWindow", "ParallaxTable", "MODES", "GAP", "format_px", "natural_key"]
+__all__ = ["StereoView", "StereoWindow", "ParallaxTable", "MarkGlyph", "MODES", "GAP", "format_px", "natural_key",
+           "PARALLAX_STEP_PX", "PARALLAX_FINE_STEP_PX"]

@@ -13,6 +13,7 @@ from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QMainWindow, QStyle
 
 from apdesk.qt.solve_runner import EstimatorChoice
+from apdesk.qt.floating_mark import open_floating_mark
 
 
 def make_action(window: QMainWindow, text: str, slot, shortcut=None, checkable: bool = False, tip: str = "",
@@ -83,6 +84,9 @@ def build_actions(w) -> None:
                       tip="Pixel size (µm) or scan resolution (dpi): the status bar shows coordinates in mm as well")
     w.act_single_photo = a("&Single photograph…", w.open_single_photo,
                            tip="8-parameter transformation / resection of one photograph")
+    w.act_floating_mark = a("Measure in s&tereo (floating mark)…", lambda: open_floating_mark(w),
+                            tip="The normal-case pair as anaglyph or side by side with a floating mark: "
+                                "set its parallax, click to record a homologous point")
 
     w.estimator_choice = EstimatorChoice(w.workspace, w.undo_stack, w)  # Tools ▸ Estimator (a project setting)
 
@@ -128,6 +132,7 @@ def build_menus_and_toolbar(w) -> None:
     tools_menu = menu.addMenu("&Tools")
     tools_menu.addAction(w.act_single_photo)
     w.estimator_choice.add_to(tools_menu)
+    tools_menu.addAction(w.act_floating_mark)
 
     toolbar = w.addToolBar("Main")
     toolbar.setObjectName("mainToolbar")
