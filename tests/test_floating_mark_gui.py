@@ -264,3 +264,35 @@ def test_each_eye_sees_only_its_own_mark_in_the_anaglyph(stereo, qtbot, tmp_path
                                         slice(screen_of(view, x, y).x() - MARK_RADIUS - 3,
                                               screen_of(view, x, y).x() + MARK_RADIUS + 4)].sum()
                                 for x, y in ((xl, yl), (xr, yr)))
+
+
+def test_tools_menu_measures_into_the_main_windows_project_panes_and_table(make_main_window, scene, qtbot, tmp_path):
+    _, _, _, path = scene.write(tmp_path)
+    main = make_main_window(persistent=False)
+    with qtbot.waitSignal(main.images_ready, timeout=20000):
+        assert main.open_project(path, interactive=False)
+    qtbot.waitUntil(lambda: bool(main.solution), timeout=10000)
+    tools = next(m.menu() for m in main.menuBar().actions() if m.text() == "&Tools")
+    assert main.act_floating_mark in tools.actions()
+    main.act_floating_mark.trigger()
+    window = main.floating_mark_window
+    qtbot.waitUntil(lambda: window.mark.geometry is not None, timeout=10000)
+    view, mark = window.view, window.mark
+    w, h = mark.geometry.output_size
+    pos = screen_of(view, 0.55 * w, 0.45 * h)
+    move_mouse(view, pos)
+    view.graphics.setFocus()
+    QTest.keyClick(view.graphics, Qt.Key.Key_A)
+    rows, steps = main.table.model().rowCount(), main.undo_stack.count()
+    with qtbot.waitSignal(mark.recorded, timeout=2000) as recorded:
+        QTest.mouseClick(view.graphics.viewport(), Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, pos)
+    pid = recorded.args[0]
+    assert main.undo_stack.count() == steps + 1
+    qtbot.waitUntil(lambda: main.table.model().rowCount() == rows + 1)
+    point = main.project.point(pid)
+    for side in ("left", "right"):  # a marker in both image panes, where the point is
+        assert main.panes[side].marker_xy(pid) == pytest.approx(point.xy(side))
+    main.act_undo.trigger()
+    assert pid not in main.project
+    qtbot.waitUntil(lambda: main.table.model().rowCount() == rows)
+    window.close()
