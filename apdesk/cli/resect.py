@@ -6,7 +6,10 @@ space; x = -f m1.(X - XL) / m3.(X - XL), y = -f m2.(X - XL) / m3.(X - XL).
 
 CSV: ``id,x,y,X,Y,Z`` (a header row is optional; blank lines and ``#`` comments are
 skipped; see apdesk.io.control_csv). x, y are pixels (x right, y down, integers at pixel centres) converted to film by
-``x_film = (x - px) s``, ``y_film = -(y - py) s``; with ``--film`` they are film mm already.
+``x_film = (x - px) s``, ``y_film = -(y - py) s``; with ``--film`` they are film mm already; with
+``--fiducials FID.csv`` (``id,x,y,film_x,film_y``: the fiducial marks measured on the scan and their calibrated
+film coordinates) they are scanner pixels, converted by the affine (or ``--fiducial-model projective``) map
+fitted to the fiducials, minus ``--principal-point-film X0,Y0`` (apdesk.core.fiducials).
 The 8-parameter approximation uses the control points on one plane: by default the robust
 best-fit plane (least median of distances, tolerance 2.5 robust standard deviations), or the
 points within --plane-tolerance of one plane, or the points named by --plane-points; the
@@ -24,9 +27,11 @@ import numpy as np
 
 from apdesk.cli._common import CliError, fail, print_json
 from apdesk.core.conventions import film_from_pixels, pixel_offsets_from_film
+from apdesk.core.fiducials import FIDUCIAL_MODELS, FiducialFit, fit_fiducials
 from apdesk.core.resection import PARAMETER_NAMES, orient_photograph
 from apdesk.errors import ApdeskError
 from apdesk.io.control_csv import RESECTION_COLUMNS, read_control_csv
+from apdesk.io.fiducial_csv import FIDUCIAL_COLUMNS, read_fiducial_csv
 
 CONVENTIONS = (
     "film x right, y up, origin at the principal point, mm; object right-handed, Z up; "
@@ -56,7 +61,14 @@ def register(subparsers) -> None:
     unit = parser.add_mutually_exclusive_group(required=True)
     unit.add_argument("--film", action="store_true", help="x, y are film coordinates [mm] (x right, y up, about the PP)")
     unit.add_argument("--pixel-size", type=float, metavar="MM", help="pixel size [mm]; x, y are pixels (x right, y down)")
+    unit.add_argument("--fiducials", metavar="CSV",
+                      help="interior orientation from fiducial marks: id,x,y,film_x,film_y (measured scanner pixels, "
+                           "calibrated film mm); x, y of the control are scanner pixels")
     parser.add_argument("--principal-point", type=_parse_pair, metavar="PX,PY", help="principal point [pixels] (with --pixel-size)")
+    parser.add_argument("--fiducial-model", choices=FIDUCIAL_MODELS, default="affine",
+                        help="scanner -> film map fitted to the fiducials (default affine)")
+    parser.add_argument("--principal-point-film", type=_parse_pair, metavar="X0,Y0", default=None,
+                        help="principal point in the calibrated fiducial system [mm] (with --fiducials; default 0,0)")
     plane = parser.add_mutually_exclusive_group()
     plane.add_argument("--plane-points", metavar="ID,ID,...", type=_parse_ids,
                        help="the control points taken as the plane of the 8-parameter approximation (at least 4)")
@@ -160,9 +172,43 @@ def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray
     }
 
 
+def interior_orientation_json(fit: FiducialFit, ids: list[str], principal_point_mm: tuple[float, float]) -> dict:
+    """``"interior_orientation"``: the fiducial fit scanner -> film (matrix acts on (x_px, y_px, 1))."""
+    return {
+        "model": fit.model,
+        "matrix_film_from_pixel": fit.matrix.tolist(),
+        "principal_point_film_mm": list(principal_point_mm),
+        "fiducials": [{"id": i, "residual_um": r.tolist()} for i, r in zip(ids, fit.residuals_um)],
+        "rms_um": fit.rms_um,
+        "sigma0_um": fit.sigma0_um,
+        "dof": fit.dof,
+        "pixel_size_um": fit.pixel_size_um.tolist(),
+        "rotation_deg": fit.rotation_deg,
+        "shear_deg": fit.shear_deg,
+        "mirrored": fit.mirrored,
+    }
+
+
+def _interior_orientation(args) -> tuple[FiducialFit, list[str], tuple[float, float]]:
+    table = read_fiducial_csv(args.fiducials, (FIDUCIAL_COLUMNS,))
+    fit = fit_fiducials(table.column("x", "y"), table.column("film_x", "film_y"), args.fiducial_model)
+    if not fit:
+        raise CliError(fit.error_code, f"{args.fiducials}: {fit.error_message}")
+    return fit, table.ids, args.principal_point_film or (0.0, 0.0)
+
+
 def _print_text(out: dict) -> None:
     a, r = out["approximation"], out["refined"]
     print("conventions: " + out["conventions"])
+    io = out.get("interior_orientation")
+    if io:
+        sx, sy = io["pixel_size_um"]
+        print(f"interior orientation: {io['model']} from {len(io['fiducials'])} fiducials, rms {io['rms_um']:.2f} µm, "
+              f"sigma0 {io['sigma0_um']:.2f} µm ({io['dof']} dof); pixel {sx:.4f} x {sy:.4f} µm, "
+              f"rotation {io['rotation_deg']:.4f} deg, shear {io['shear_deg']:.4f} deg")
+        for item in io["fiducials"]:
+            dx, dy = item["residual_um"]
+            print(f"  {item['id']:>8}  dx={dx:8.2f} µm  dy={dy:8.2f} µm")
     print(out["plane"]["message"])
     print("8 parameters: " + "  ".join(f"{k}={v:.9g}" for k, v in out["eight_parameters"].items()))
     print(f"approximation: omega={a['omega_deg']:.5f} phi={a['phi_deg']:.5f} kappa={a['kappa_deg']:.5f} deg  "
@@ -186,10 +232,18 @@ def run(args) -> int:
     try:
         table = read_control_csv(args.points, RESECTION_COLUMNS)
         ids, data = table.ids, table.values
+        fiducial_fit = None
+        if args.principal_point_film is not None and not args.fiducials:
+            raise CliError("bad_arguments", "--principal-point-film goes with --fiducials")
         if args.film:
             if args.principal_point is not None:
                 raise CliError("bad_arguments", "--principal-point goes with --pixel-size (film coordinates are about the PP)")
             image_mm = data[:, :2]
+        elif args.fiducials:
+            if args.principal_point is not None:
+                raise CliError("bad_arguments", "with --fiducials the principal point is --principal-point-film X0,Y0 (mm)")
+            fiducial_fit, fiducial_ids, pp_film = _interior_orientation(args)
+            image_mm = fiducial_fit.film_from_scanner(data[:, :2]) - np.asarray(pp_film)
         else:
             if not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
                 raise CliError("bad_pixel_size", f"the pixel size must be positive, got {args.pixel_size}")
@@ -200,9 +254,15 @@ def run(args) -> int:
         if args.plane_tolerance is not None and not (math.isfinite(args.plane_tolerance) and args.plane_tolerance >= 0):
             raise CliError("bad_arguments", f"--plane-tolerance must be a distance >= 0, got {args.plane_tolerance}")
         out = solve_resection(ids, image_mm, data[:, 2:5], float(args.focal), args.plane_points, args.plane_tolerance)
+        if fiducial_fit is not None:
+            out["interior_orientation"] = interior_orientation_json(fiducial_fit, fiducial_ids, pp_film)
     except ApdeskError as exc:
         return fail(exc.code, exc.message, args.json)
-    if not args.film:
+    if fiducial_fit is not None:  # film offsets to scanner pixels through the local Jacobian of the fit
+        where = dict(zip(ids, data[:, :2]))
+        for item in out["residuals"] + out["eight_parameter_residuals"]:
+            item["image_px"] = fiducial_fit.pixel_offsets(where[item["id"]], item["image_mm"])[0].tolist()
+    elif not args.film:
         for item in out["residuals"] + out["eight_parameter_residuals"]:
             item["image_px"] = pixel_offsets_from_film(item["image_mm"], out_pixel)[0].tolist()  # pixel y is down
     if args.json:
