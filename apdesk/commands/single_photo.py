@@ -21,7 +21,9 @@ from apdesk.project.single_photo import (SINGLE_PHOTO_SECTION, ControlPoint, Sin
 
 __all__ = ["SINGLE_PHOTO_SECTION", "SinglePhotoCommand", "MeasureControlPointCommand", "MoveControlPointCommand",
            "RemoveControlPointCommand", "RenameControlPointCommand", "SetObjectCoordinatesCommand",
-           "SetCameraCommand", "ChoosePhotographCommand", "ReplaceControlPointsCommand", "push_edit"]
+           "SetCameraCommand", "ChoosePhotographCommand", "ReplaceControlPointsCommand", "MeasureFiducialCommand",
+           "SetFiducialFilmCommand", "RemoveFiducialCommand", "SetInteriorCommand", "SetPlanePointsCommand",
+           "push_edit"]
 
 
 class SinglePhotoCommand(QUndoCommand):
@@ -147,3 +149,41 @@ class ReplaceControlPointsCommand(SinglePhotoCommand):
 
     def __init__(self, model: SinglePhotoModel, new: SinglePhotoState, text: str = "control points") -> None:
         super().__init__(model, new, text)
+
+
+class MeasureFiducialCommand(SinglePhotoCommand):
+    """A fiducial mark measured at ``xy`` (a click in fiducial mode): the next one waiting for its position
+    (calibrated, not measured yet), or a new ``F<n>``; ``fiducial_id`` names it."""
+
+    def __init__(self, model: SinglePhotoModel, xy: Sequence[float], fiducial_id: str | None = None) -> None:
+        self.fiducial_id = fiducial_id or model.state.next_fiducial_to_measure()
+        super().__init__(model, model.state.with_fiducial(self.fiducial_id, xy), f"measure fiducial {self.fiducial_id}")
+
+
+class SetFiducialFilmCommand(SinglePhotoCommand):
+    """Calibrated film coordinates of a fiducial typed (a new fiducial when the id is new)."""
+
+    def __init__(self, model: SinglePhotoModel, fiducial_id: str, film: Sequence[float]) -> None:
+        super().__init__(model, model.state.with_fiducial(fiducial_id, film=film),
+                         f"film coordinates of fiducial {fiducial_id}")
+
+
+class RemoveFiducialCommand(SinglePhotoCommand):
+    def __init__(self, model: SinglePhotoModel, fiducial_id: str) -> None:
+        super().__init__(model, model.state.without_fiducial(fiducial_id), f"remove fiducial {fiducial_id}")
+
+
+class SetInteriorCommand(SinglePhotoCommand):
+    """Interior orientation from the pixel size ("pixel") or from the fiducials ("affine", "projective"),
+    and / or the principal point in the fiducial system."""
+
+    def __init__(self, model: SinglePhotoModel, interior: str | None = None,
+                 principal_point_film_mm: Sequence[float] | None = None) -> None:
+        super().__init__(model, model.state.with_interior(interior, principal_point_film_mm), "interior orientation")
+
+
+class SetPlanePointsCommand(SinglePhotoCommand):
+    """The control points marked as the plane of the 8-parameter step (empty: the robust best-fit plane)."""
+
+    def __init__(self, model: SinglePhotoModel, ids: Iterable[str]) -> None:
+        super().__init__(model, model.state.with_plane_points(ids), "plane points")

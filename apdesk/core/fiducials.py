@@ -99,6 +99,17 @@ class FiducialFit(Outcome):
         d = np.asarray(film_offsets_mm, float).reshape(-1, 2)
         return np.linalg.solve(J, d[:, :, None])[:, :, 0]
 
+    def pixel_line(self, line: np.ndarray, principal_point_mm: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """A film line ``l0 + l1 x + l2 y = 0`` (film about the principal point, constant first) in pixels.
+
+        Returns ``(k0, k1, k2)`` with ``k0 + k1 x_px + k2 y_px = 0`` (constant first, not normalised): the
+        film line ``(l1, l2, l0 - l1 x0 - l2 y0)`` (1-last, in the fiducial system) pulled back by ``matrixᵀ``.
+        """
+        l0, l1, l2 = (float(v) for v in np.asarray(line, float).reshape(3))
+        x0, y0 = principal_point_mm
+        k = self.matrix.T @ np.array([l1, l2, l0 - l1 * x0 - l2 * y0])
+        return np.array([k[2], k[0], k[1]])
+
     @property
     def affine_part(self) -> np.ndarray:
         """The linear part ``A (2, 2)`` [mm / px] (of the projectivity at the origin's row normalisation)."""

@@ -227,7 +227,7 @@ def paper_terrain():
     return grid, PAPER_TERRAIN_EXTENT, res
 
 
-def _terrain_texture(heights: np.ndarray, extent, res) -> np.ndarray:
+def terrain_texture(heights: np.ndarray, extent, res) -> np.ndarray:
     """Map-like RGB texture of the terrain: hypsometric colours, hill shading, 50 m contours,
     a 100 m / 500 m grid and a little seeded fine structure (so that image matching has texture)."""
     x0, _x1, y0, _y1 = extent
@@ -256,23 +256,22 @@ def _terrain_texture(heights: np.ndarray, extent, res) -> np.ndarray:
     return np.clip(tex, 0, 255).astype(np.uint8)
 
 
-def render_paper_image(side: str, terrain=None) -> np.ndarray:
-    """The synthetic image of ``side`` (RGB): the terrain seen through the example's camera.
+def render_view(heights: np.ndarray, texture: np.ndarray, extent, res: float, R: np.ndarray, O: np.ndarray,
+                image_from_pixel: np.ndarray, size: tuple[int, int], start_height: float = 500.0,
+                background=(235, 235, 235), iterations: int = 40) -> np.ndarray:
+    """RGB image ``(h, w, 3)`` of a textured height field through the camera ``v = R (X - O)``.
 
-    Every pixel's ray ``X = O + t R⁻¹ (x, y, −1)`` (from ``x = −v1/v3``, ``y = −v2/v3``,
-    ``v = R (X − O)``; the camera looks down, ``v3 < 0``) is intersected with the terrain
-    by a damped fixed-point iteration on the height; the 14 points lie on the terrain and are
-    marked at their exact (sub-pixel) positions.
+    Every pixel's ray ``X = O + t R⁻¹ (x, y, −1)`` (from ``x = −v1/v3``, ``y = −v2/v3``; the camera looks
+    down, ``v3 < 0``) is intersected with the height field by a damped fixed-point iteration on the height.
+    ``image_from_pixel`` (2, 3) is the affine map pixel (column, row) -> image coordinates (x, y) in units of
+    the principal distance; ``heights`` (H, W) and ``texture`` (H, W, 3) cover ``extent`` = (X0, X1, Y0, Y1)
+    at ``res`` per cell; ``size`` = (width, height) of the image.
     """
     import cv2
 
-    heights, extent, res = terrain if terrain is not None else paper_terrain()
-    tex = _terrain_texture(heights, extent, res)
-    size = PAPER_IMAGE_SIZE
-    R = pe.ROTATION_LEFT if side == "left" else pe.ROTATION_RIGHT
-    O = pe.CENTRE_LEFT if side == "left" else pe.CENTRE_RIGHT
-    A_inv = np.linalg.inv(PAPER_PIXEL_AFFINITY[side])
-    cols, rows = np.meshgrid(np.arange(size, dtype=np.float64), np.arange(size, dtype=np.float64))
+    A_inv = np.asarray(image_from_pixel, float)
+    width, height = size
+    cols, rows = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
     x = A_inv[0, 0] * cols + A_inv[0, 1] * rows + A_inv[0, 2]
     y = A_inv[1, 0] * cols + A_inv[1, 1] * rows + A_inv[1, 2]
     Rinv = np.linalg.inv(R)
@@ -284,15 +283,30 @@ def render_paper_image(side: str, terrain=None) -> np.ndarray:
         v = ((gy - y0) / res - 0.5).astype(np.float32)
         return cv2.remap(grid, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
-    z = np.full(x.shape, 500.0)
-    for _ in range(40):
+    z = np.full(x.shape, start_height)
+    for _ in range(iterations):
         t = (z - O[2]) / d[2]
         z = 0.5 * z + 0.5 * sample(heights, O[0] + t * d[0], O[1] + t * d[1]).astype(np.float64)
     t = (z - O[2]) / d[2]
     gx, gy = O[0] + t * d[0], O[1] + t * d[1]
     u = ((gx - x0) / res - 0.5).astype(np.float32)
     v = ((gy - y0) / res - 0.5).astype(np.float32)
-    image = cv2.remap(tex, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(235, 235, 235))
+    return cv2.remap(texture, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=background)
+
+
+def render_paper_image(side: str, terrain=None) -> np.ndarray:
+    """The synthetic image of ``side`` (RGB): the terrain seen through the example's camera
+    (:func:`render_view`); the 14 points lie on the terrain and are marked at their exact (sub-pixel) positions.
+    """
+    import cv2
+
+    heights, extent, res = terrain if terrain is not None else paper_terrain()
+    tex = terrain_texture(heights, extent, res)
+    size = PAPER_IMAGE_SIZE
+    R = pe.ROTATION_LEFT if side == "left" else pe.ROTATION_RIGHT
+    O = pe.CENTRE_LEFT if side == "left" else pe.CENTRE_RIGHT
+    A_inv = np.linalg.inv(PAPER_PIXEL_AFFINITY[side])
+    image = render_view(heights, tex, extent, res, R, O, A_inv[:2], (size, size))
     image = (image & 0xF8) | 4  # 5 bits per channel: halves the PNG, invisible in the demo
     role_of = {pid: role for role, pid in pe.BASIC_POINTS.items()}
     shift = 16  # fixed-point drawing: markers centred on the sub-pixel positions

@@ -25,19 +25,22 @@ from __future__ import annotations
 import math
 import re
 import textwrap
+from functools import lru_cache
 from dataclasses import dataclass, field, replace
 from typing import Any, Iterable, Sequence
 
 import numpy as np
 
 from apdesk.core.conventions import film_from_pixels, pixel_line_from_film_line, pixel_offsets_from_film
+from apdesk.core.fiducials import FIDUCIAL_MODELS, FiducialFit, fit_fiducials
 from apdesk.core.projectivity import line_segment_in_rectangle
 from apdesk.core.resection import PhotographOrientation, orient_photograph, plane_mask, scheimpflug_line_on_plane
 from apdesk.errors import ApdeskError
 from apdesk.project.model import SIDES, Project, Signal
 
-__all__ = ["SINGLE_PHOTO_SECTION", "ControlPoint", "SinglePhotoError", "SinglePhotoState", "SinglePhotoModel",
-           "ResidualDrawing", "control_points_of_project", "orientation_report", "note_quantities_lines", "residuals_by_id",
+__all__ = ["SINGLE_PHOTO_SECTION", "INTERIOR_MODES", "ControlPoint", "Fiducial", "SinglePhotoError", "SinglePhotoState", "SinglePhotoModel",
+           "ResidualDrawing", "control_points_of_project", "orientation_report", "note_quantities_lines", "interior_orientation_lines", "pixel_offsets_of_state",
+           "pixel_size_of_state", "residuals_by_id",
            "residual_drawing", "vanishing_line_in_view", "nice_factor"]
 
 #: Key of the single-photograph section in the project file (``Project.extra_sections``).
@@ -46,6 +49,9 @@ SINGLE_PHOTO_SECTION = "single_photo"
 DEFAULT_FOCAL_MM = 152.0
 DEFAULT_PIXEL_SIZE_MM = 0.012
 _NUMBERED = re.compile(r"^C(\d+)$")
+_FIDUCIAL_NUMBERED = re.compile(r"^F(\d+)$")
+#: How pixels become film coordinates: a pixel size and principal point, or a fit to the fiducial marks.
+INTERIOR_MODES = ("pixel", *FIDUCIAL_MODELS)
 #: The longest residual vector is drawn about this fraction of the image diagonal.
 VECTOR_FRACTION = 0.06
 #: Residuals below this (px) are rounding noise of exact data: no vectors are drawn.
@@ -98,6 +104,39 @@ class ControlPoint:
 
 
 @dataclass(frozen=True)
+class Fiducial:
+    """One fiducial mark: where it was measured on the scan and its calibrated film coordinates (either may be missing).
+
+    Parameters
+    ----------
+    id : str
+        Non-empty label, unique among the fiducials (``F1`` ... as on the calibration certificate).
+    xy : (float, float) or None
+        Scanner pixel coordinates (x right, y down) [px]; ``None`` while not measured.
+    film : (float, float) or None
+        Calibrated film coordinates (x right, y up) [mm]; ``None`` while not typed.
+    """
+
+    id: str
+    xy: tuple[float, float] | None = None
+    film: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "id", str(self.id))
+        for name in ("xy", "film"):
+            value = getattr(self, name)
+            if value is not None:
+                pair = _finite(value, f"fiducial {self.id}: {name}")
+                if len(pair) != 2:
+                    raise SinglePhotoError("bad_number", f"fiducial {self.id}: {name} must be two numbers")
+                object.__setattr__(self, name, pair)
+
+    @property
+    def complete(self) -> bool:
+        return self.xy is not None and self.film is not None
+
+
+@dataclass(frozen=True)
 class SinglePhotoState:
     """Side, camera and control points of the single-photograph tool; every edit returns a new state.
 
@@ -111,6 +150,16 @@ class SinglePhotoState:
         Principal point in pixels.
     points : tuple of ControlPoint
         In measuring order.
+    fiducials : tuple of Fiducial
+        The fiducial marks of a scanned photograph.
+    interior : {"pixel", "affine", "projective"}
+        Film coordinates from ``pixel_size_mm`` and ``principal_point_px`` ("pixel"), or from the affine /
+        projective map fitted to the fiducials minus ``principal_point_film_mm``
+        (:mod:`apdesk.core.fiducials`).
+    principal_point_film_mm : (float, float)
+        The principal point in the calibrated fiducial system (the certificate's x0, y0) [mm].
+    plane_points : tuple of str
+        Control points marked as the plane of the 8-parameter step; empty: the robust best-fit plane.
     """
 
     side: str = "left"
@@ -118,6 +167,10 @@ class SinglePhotoState:
     pixel_size_mm: float = DEFAULT_PIXEL_SIZE_MM
     principal_point_px: tuple[float, float] = (0.0, 0.0)
     points: tuple[ControlPoint, ...] = field(default=())
+    fiducials: tuple[Fiducial, ...] = field(default=())
+    interior: str = "pixel"
+    principal_point_film_mm: tuple[float, float] = (0.0, 0.0)
+    plane_points: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
         if self.side not in SIDES:
@@ -136,6 +189,19 @@ class SinglePhotoState:
         if any(not i for i in ids):
             raise SinglePhotoError("empty_id", "a control point id must not be empty")
         object.__setattr__(self, "points", points)
+        fiducials = tuple(self.fiducials)
+        fids = [f.id for f in fiducials]
+        if len(set(fids)) != len(fids) or any(not i for i in fids):
+            raise SinglePhotoError("duplicate_id", f"fiducial ids must be unique and not empty, got {fids}")
+        object.__setattr__(self, "fiducials", fiducials)
+        if self.interior not in INTERIOR_MODES:
+            raise SinglePhotoError("bad_interior", f"the interior orientation is one of {', '.join(INTERIOR_MODES)}, "
+                                                   f"got {self.interior!r}")
+        pp_film = _finite(self.principal_point_film_mm, "principal point (film)")
+        if len(pp_film) != 2:
+            raise SinglePhotoError("bad_number", "the principal point on the film is two numbers (mm)")
+        object.__setattr__(self, "principal_point_film_mm", pp_film)
+        object.__setattr__(self, "plane_points", tuple(str(i) for i in self.plane_points))
 
     # ------------------------------------------------------------ the file section
     def to_section(self) -> dict[str, Any]:
@@ -147,6 +213,14 @@ class SinglePhotoState:
             "principal_point_px": list(self.principal_point_px),
             "points": [{"id": p.id, "xy": list(p.xy), "xyz": None if p.xyz is None else list(p.xyz)}
                        for p in self.points],
+            # written only when used, so a section of an older version saves back key for key
+            **({"fiducials": [{"id": f.id, "xy": None if f.xy is None else list(f.xy),
+                               "film_mm": None if f.film is None else list(f.film)} for f in self.fiducials]}
+               if self.fiducials else {}),
+            **({"interior": self.interior} if self.interior != "pixel" else {}),
+            **({"principal_point_film_mm": list(self.principal_point_film_mm)}
+               if self.principal_point_film_mm != (0.0, 0.0) else {}),
+            **({"plane_points": list(self.plane_points)} if self.plane_points else {}),
         }
 
     @classmethod
@@ -161,10 +235,15 @@ class SinglePhotoState:
         try:
             points = tuple(ControlPoint(str(d["id"]), tuple(d["xy"]), None if d.get("xyz") is None else tuple(d["xyz"]))
                            for d in data.get("points", []))
+            fiducials = tuple(Fiducial(str(d["id"]), None if d.get("xy") is None else tuple(d["xy"]),
+                                       None if d.get("film_mm") is None else tuple(d["film_mm"]))
+                              for d in data.get("fiducials", []))
             named = data.get("side", side)
             return cls(side=named if named in SIDES else side, focal_mm=data["focal_mm"],
                        pixel_size_mm=data["pixel_size_mm"], principal_point_px=tuple(data["principal_point_px"]),
-                       points=points)
+                       points=points, fiducials=fiducials, interior=data.get("interior", "pixel"),
+                       principal_point_film_mm=tuple(data.get("principal_point_film_mm", (0.0, 0.0))),
+                       plane_points=tuple(data.get("plane_points", ())))
         except SinglePhotoError:
             raise
         except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
@@ -178,6 +257,28 @@ class SinglePhotoState:
         """The points with object coordinates (those the orientation uses), in order."""
         return [p for p in self.points if p.xyz is not None]
 
+    def plane_marks(self) -> np.ndarray | None:
+        """Mask over :meth:`usable_points` of the points marked as the plane (``None``: none marked)."""
+        if not self.plane_points:
+            return None
+        marked = set(self.plane_points)
+        return np.array([p.id in marked for p in self.usable_points()], bool)
+
+    def fiducial(self, fiducial_id: str) -> Fiducial | None:
+        return next((f for f in self.fiducials if f.id == fiducial_id), None)
+
+    def fiducial_fit(self) -> FiducialFit | None:
+        """The fit scanner -> film to the fiducials with both coordinates (``None`` in "pixel" mode)."""
+        return None if self.interior == "pixel" else _fiducial_fit(self.fiducials, self.interior)
+
+    def next_fiducial_to_measure(self) -> str:
+        """The first fiducial with calibrated but no measured coordinates, else a fresh ``F<n>``."""
+        waiting = next((f.id for f in self.fiducials if f.xy is None), None)
+        if waiting is not None:
+            return waiting
+        used = [int(m.group(1)) for f in self.fiducials if (m := _FIDUCIAL_NUMBERED.match(f.id))]
+        return f"F{max(used, default=0) + 1}"
+
     def fresh_id(self) -> str:
         """``C<n>``, one above the highest such id (a removed number is not handed out again while higher ones live)."""
         used = [int(m.group(1)) for p in self.points if (m := _NUMBERED.match(p.id))]
@@ -187,7 +288,8 @@ class SinglePhotoState:
         """Pixels ``(N, 2)`` and X, Y ``(N, 2)`` of the control points on the plane (the first point's Z)."""
         usable = self.usable_points()
         xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
-        on = plane_mask(xyz)
+        marked = self.plane_marks()
+        on = plane_mask(xyz) if marked is None else marked
         return np.array([p.xy for p in usable], float).reshape(-1, 2)[on], xyz[on, :2]
 
     def suggested_gsd(self) -> float:
@@ -277,12 +379,73 @@ class SinglePhotoState:
                 state = state.with_object_xyz(pid, row)
         return state, unknown
 
+    def with_fiducial(self, fiducial_id: str, xy: Sequence[float] | None = None,
+                      film: Sequence[float] | None = None) -> SinglePhotoState:
+        """Fiducial ``fiducial_id`` measured at ``xy`` and / or with calibrated ``film`` (added at the end, or updated)."""
+        old = self.fiducial(fiducial_id)
+        new = Fiducial(fiducial_id, (old.xy if old else None) if xy is None else tuple(xy),
+                       (old.film if old else None) if film is None else tuple(film))
+        if old is None:
+            return replace(self, fiducials=(*self.fiducials, new))
+        return replace(self, fiducials=tuple(new if f.id == fiducial_id else f for f in self.fiducials))
+
+    def without_fiducial(self, fiducial_id: str) -> SinglePhotoState:
+        if self.fiducial(fiducial_id) is None:
+            raise SinglePhotoError("unknown_point", f"no fiducial {fiducial_id!r}")
+        return replace(self, fiducials=tuple(f for f in self.fiducials if f.id != fiducial_id))
+
+    def with_fiducial_rows(self, ids: Sequence[str], rows: np.ndarray, columns: Sequence[str]) -> SinglePhotoState:
+        """Rows of a fiducial CSV (``x, y, film_x, film_y`` or ``film_x, film_y``) by id: updated or appended."""
+        state = self
+        rows = np.asarray(rows, float).reshape(len(ids), len(columns))
+        for fid, row in zip(ids, rows):
+            values = dict(zip(columns, row))
+            xy = (values["x"], values["y"]) if "x" in values else None
+            state = state.with_fiducial(fid, xy, (values["film_x"], values["film_y"]))
+        return state
+
+    def with_interior(self, interior: str | None = None,
+                      principal_point_film_mm: Sequence[float] | None = None) -> SinglePhotoState:
+        """Another interior orientation ("pixel", "affine", "projective") and / or film principal point."""
+        return replace(self, interior=self.interior if interior is None else interior,
+                       principal_point_film_mm=self.principal_point_film_mm if principal_point_film_mm is None
+                       else tuple(principal_point_film_mm))
+
+    def with_plane_points(self, ids: Iterable[str]) -> SinglePhotoState:
+        """The control points marked as the plane (empty: the robust best-fit plane)."""
+        return replace(self, plane_points=tuple(ids))
+
     def on_side(self, side: str, points: Iterable[ControlPoint],
                 principal_point_px: Sequence[float] | None = None) -> SinglePhotoState:
         """The other photograph: its ``points`` (pixels of one image do not belong to the other), its principal point."""
         return replace(self, side=side, points=tuple(points),
                        principal_point_px=self.principal_point_px if principal_point_px is None
                        else tuple(principal_point_px))
+
+
+@lru_cache(maxsize=16)
+def _fiducial_fit(fiducials: tuple[Fiducial, ...], model: str) -> FiducialFit:
+    """The fit of the complete fiducials (states are immutable: one fit per set of fiducials)."""
+    done = [f for f in fiducials if f.complete]
+    return fit_fiducials(np.array([f.xy for f in done], float).reshape(-1, 2),
+                         np.array([f.film for f in done], float).reshape(-1, 2), model)
+
+
+def interior_orientation_lines(state: SinglePhotoState) -> list[str]:
+    """The interior orientation as lines of the results text."""
+    fit = state.fiducial_fit()
+    if fit is None:
+        return [f"Interior orientation: pixel size {1000 * state.pixel_size_mm:.4g} µm, principal point "
+                f"({state.principal_point_px[0]:.2f}, {state.principal_point_px[1]:.2f}) px"]
+    if not fit:
+        return textwrap.wrap(f"Interior orientation ({state.interior}): {fit.error_message}", 64, subsequent_indent="  ")
+    sx, sy = fit.pixel_size_um
+    x0, y0 = state.principal_point_film_mm
+    return [f"Interior orientation: {fit.model} from {len(fit.residuals_um)} fiducials",
+            f"  rms {fit.rms_um:.2f} µm, sigma0 {fit.sigma0_um:.2f} µm ({fit.dof} dof)",
+            f"  pixel {sx:.4f} x {sy:.4f} µm, rotation {fit.rotation_deg:.4f}°, shear {fit.shear_deg:.4f}°"
+            + (", mirrored" if fit.mirrored else ""),
+            f"  principal point x0 {x0:.4f}, y0 {y0:.4f} mm (fiducial system)"]
 
 
 def control_points_of_project(project: Project | None, side: str) -> list[ControlPoint]:
@@ -312,8 +475,28 @@ def orient(state: SinglePhotoState) -> PhotographOrientation:
         return PhotographOrientation.failed("too_few_points", "measure control points and type their X, Y, Z")
     px = np.array([p.xy for p in usable], float).reshape(-1, 2)
     xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
-    film = film_from_pixels(px, state.pixel_size_mm, state.principal_point_px)
-    return orient_photograph(film, xyz, state.focal_mm)
+    if state.interior == "pixel":
+        film = film_from_pixels(px, state.pixel_size_mm, state.principal_point_px)
+    else:
+        fit = state.fiducial_fit()
+        if not fit:
+            return PhotographOrientation.failed(fit.error_code, f"Interior orientation: {fit.error_message}")
+        film = fit.film_from_scanner(px) - np.asarray(state.principal_point_film_mm)
+    return orient_photograph(film, xyz, state.focal_mm, plane_marked=state.plane_marks())
+
+
+def pixel_offsets_of_state(state: SinglePhotoState, xy: Sequence[float], d_film: np.ndarray) -> np.ndarray:
+    """A film offset ``(2,)`` [mm] (dx right, dy up) at pixel ``xy`` as a pixel offset ``(2,)`` (dy down)."""
+    fit = state.fiducial_fit()
+    if fit:
+        return fit.pixel_offsets(np.asarray(xy, float), np.asarray(d_film, float))[0]
+    return pixel_offsets_from_film(np.asarray(d_film, float), state.pixel_size_mm)[0]
+
+
+def pixel_size_of_state(state: SinglePhotoState) -> float:
+    """The mean size of a pixel on the film [mm]: the state's, or the fiducial fit's."""
+    fit = state.fiducial_fit()
+    return float(np.mean(fit.pixel_size_um)) / 1000.0 if fit else state.pixel_size_mm
 
 
 def residuals_by_id(state: SinglePhotoState, solution: PhotographOrientation | None) -> dict[str, np.ndarray]:
@@ -361,7 +544,7 @@ def residual_drawing(state: SinglePhotoState, solution: PhotographOrientation | 
     """The residual vectors of the resection in pixels, with their exaggeration and scale note."""
     none = np.zeros((0, 2))
     residuals = residuals_by_id(state, solution)
-    s = state.pixel_size_mm
+    s = pixel_size_of_state(state)
     longest = max((float(np.hypot(*r)) for r in residuals.values()), default=0.0) / s  # px
     if image_size is None or not residuals:
         return ResidualDrawing(none)
@@ -373,7 +556,7 @@ def residual_drawing(state: SinglePhotoState, solution: PhotographOrientation | 
         r = residuals.get(p.id)
         if r is not None:
             # film residual (dx right, dy up) -> pixels (dx right, dy down)
-            d = pixel_offsets_from_film(factor * np.asarray(r), s)[0]
+            d = pixel_offsets_of_state(state, p.xy, factor * np.asarray(r))
             ends += [p.xy, (p.xy[0] + d[0], p.xy[1] + d[1])]
     bar_um = 10.0 ** round(math.log10(max(1e-3, 1000 * longest * s)))
     note = (f"Residual vectors × {factor:g}: {bar_um:g} µm in the image is drawn "
@@ -389,7 +572,11 @@ def vanishing_line_in_view(state: SinglePhotoState, solution: PhotographOrientat
     """
     if image_size is None or solution is None or not solution.fit:
         return None
-    line = pixel_line_from_film_line(solution.fit.M_star[0], state.pixel_size_mm, state.principal_point_px)
+    fit = state.fiducial_fit()
+    if fit:
+        line = fit.pixel_line(solution.fit.M_star[0], state.principal_point_film_mm)
+    else:
+        line = pixel_line_from_film_line(solution.fit.M_star[0], state.pixel_size_mm, state.principal_point_px)
     return line_segment_in_rectangle(line, *image_size)
 
 
@@ -434,7 +621,7 @@ def orientation_report(state: SinglePhotoState, solution: PhotographOrientation 
                   f"  YL {p[4]:.3f} ± {s[4]:.3f}",
                   f"  ZL {p[5]:.3f} ± {s[5]:.3f}",
                   f"  rms image residual {1000 * res.rms_image:.2f} µm "
-                  f"({res.rms_image / state.pixel_size_mm:.3f} px)",
+                  f"({res.rms_image / pixel_size_of_state(state):.3f} px)",
                   f"  sigma0 {1000 * res.sigma0:.2f} µm"]
         S = scheimpflug_line_on_plane(res.M, p[3:], z_plane)
         if S is not None:
@@ -455,6 +642,7 @@ def orientation_report(state: SinglePhotoState, solution: PhotographOrientation 
             lines += quantities + [""]
     if plane is not None:
         lines += textwrap.wrap(plane.explanation([p.id for p in usable]), 64, subsequent_indent="  ") + [""]
+    lines += interior_orientation_lines(state) + [""]
     if fit:
         c = fit.as_dict()
         where = f"Z = {z_plane:g}" if plane is None or plane.horizontal else "the plane frame"

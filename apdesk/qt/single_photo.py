@@ -27,6 +27,14 @@ Conventions (also in the results text): pixels x right, y down; film x right, y 
 the principal point, mm: ``x_film = (x - px) s``, ``y_film = -(y - py) s``; object right-handed,
 Z up; ``M = R3(kappa) R2(phi) R1(omega)`` object -> image; ``x = -f m1.(X-XL)/m3.(X-XL)``.
 
+Fiducial interior orientation (the *Fiducials* tab): for a scanned photograph, measure the fiducial marks
+(check *Measure fiducials*, then click each mark; the next calibrated mark still without a position is taken,
+else a new ``F<n>``), type or import their calibrated film coordinates (``id,film_x,film_y`` or
+``id,x,y,film_x,film_y``, :mod:`apdesk.io.fiducial_csv`) and choose *affine* or *projective*: the film coordinates
+then come from that fit (residuals in µm in the table) and the principal point in the fiducial system, instead
+of the pixel size and principal point. The control table's *plane* column says which points the 8-parameter
+step took as the plane (*Mark plane* marks the selected point yourself; no marks: the robust best-fit plane).
+
 Signals (of :class:`SinglePhotoWindow`)
 ---------------------------------------
 oriented(object)
@@ -45,25 +53,34 @@ from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtGui import QColor, QFont, QKeySequence, QUndoStack
 from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QHeaderView, QLabel,
                                QMainWindow, QMessageBox, QPlainTextEdit, QPushButton, QSplitter, QTableWidget,
-                               QTableWidgetItem, QVBoxLayout, QWidget)
+                               QTableWidgetItem, QTabWidget, QVBoxLayout, QWidget)
 
 from apdesk.commands.single_photo import (ChoosePhotographCommand, MeasureControlPointCommand,
-                                          MoveControlPointCommand, RemoveControlPointCommand,
-                                          RenameControlPointCommand, ReplaceControlPointsCommand, SetCameraCommand,
-                                          SetObjectCoordinatesCommand, SinglePhotoCommand, push_edit)
+                                          MeasureFiducialCommand, MoveControlPointCommand, RemoveControlPointCommand,
+                                          RemoveFiducialCommand, RenameControlPointCommand,
+                                          ReplaceControlPointsCommand, SetCameraCommand, SetFiducialFilmCommand,
+                                          SetInteriorCommand, SetObjectCoordinatesCommand, SetPlanePointsCommand,
+                                          SinglePhotoCommand, push_edit)
 from apdesk.core.resection import PhotographOrientation
 from apdesk.io.control_csv import OBJECT_COLUMNS, RESECTION_COLUMNS, read_control_csv, write_control_csv
 from apdesk.io.errors import FormatError
-from apdesk.project.single_photo import (ControlPoint, SinglePhotoError, SinglePhotoModel,
+from apdesk.io.fiducial_csv import read_fiducial_csv
+from apdesk.project.single_photo import (INTERIOR_MODES, ControlPoint, SinglePhotoError, SinglePhotoModel,
                                          centred_principal_point, control_points_of_project, nice_factor,
-                                         orientation_report, residual_drawing, residuals_by_id,
+                                         orientation_report, pixel_size_of_state, residual_drawing,
+                                         residuals_by_id,
                                          vanishing_line_in_view)
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.overlays import Marker
 
 __all__ = ["SinglePhotoWindow", "open_single_photo", "ControlPoint", "nice_factor", "RESIDUAL_COLOR"]
 
-COLUMNS = ("id", "x px", "y px", "X", "Y", "Z", "dx µm", "dy µm")
+COLUMNS = ("id", "x px", "y px", "X", "Y", "Z", "dx µm", "dy µm", "plane")
+FIDUCIAL_COLUMNS = ("id", "x px", "y px", "film x mm", "film y mm", "dx µm", "dy µm")
+#: Marker ids of fiducials start with this (control point ids are the others).
+FIDUCIAL_MARKER_PREFIX = "fiducial:"
+INTERIOR_LABELS = {"pixel": "Pixel size + principal point", "affine": "Fiducials, affine",
+                   "projective": "Fiducials, projective"}
 RESIDUAL_COLOR = QColor("#ff3b3b")
 HORIZON_COLOR = QColor("#ffd54a")
 WARNING_COLOR = QColor("#c45500")  # the status line when the photograph is not oriented
@@ -144,12 +161,61 @@ class SinglePhotoWindow(QMainWindow):
         self.results.setFont(mono)
         self.status = QLabel("")
         self.status.setWordWrap(True)
+        self.btn_plane = QPushButton("Mark plane")
+        self.btn_plane.setToolTip("Mark / unmark the selected point as a plane point of the 8-parameter step "
+                                  "(no marks: the robust best-fit plane)")
+        buttons.addWidget(self.btn_plane)
+
+        # the fiducial interior orientation
+        self.interior_box = QComboBox()
+        for mode in INTERIOR_MODES:
+            self.interior_box.addItem(INTERIOR_LABELS[mode], mode)
+        self.pp_film_x = self._spin(0.0, -1000.0, 1000.0, 4, " mm")
+        self.pp_film_y = self._spin(0.0, -1000.0, 1000.0, 4, " mm")
+        fid_form = QFormLayout()
+        fid_form.addRow("Interior orientation", self.interior_box)
+        fid_form.addRow("Principal point x0", self.pp_film_x)
+        fid_form.addRow("Principal point y0", self.pp_film_y)
+        self.btn_measure_fiducials = QPushButton("Measure fiducials")
+        self.btn_measure_fiducials.setCheckable(True)
+        self.btn_measure_fiducials.setToolTip("While on, a click on the photograph measures the next fiducial mark")
+        self.btn_import_fiducials = QPushButton("Import fiducials CSV…")
+        self.btn_import_fiducials.setToolTip("id,film_x,film_y (calibration certificate) or id,x,y,film_x,film_y")
+        self.btn_remove_fiducial = QPushButton("Remove fiducial")
+        fid_buttons = QHBoxLayout()
+        for b in (self.btn_measure_fiducials, self.btn_import_fiducials, self.btn_remove_fiducial):
+            fid_buttons.addWidget(b)
+        self.fiducial_table = QTableWidget(0, len(FIDUCIAL_COLUMNS))
+        self.fiducial_table.setHorizontalHeaderLabels(FIDUCIAL_COLUMNS)
+        self.fiducial_table.verticalHeader().setVisible(False)
+        self.fiducial_table.setSelectionBehavior(QTableWidget.SelectionBehavior.SelectRows)
+        self.fiducial_table.setSelectionMode(QTableWidget.SelectionMode.SingleSelection)
+        self.fiducial_table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeMode.Stretch)
+        self.fiducial_status = QLabel("")
+        self.fiducial_status.setWordWrap(True)
+        self._typed_film: dict[str, tuple[str, str]] = {}
+        self.selected_fiducial: str | None = None
+
+        control_tab = QWidget()
+        cv = QVBoxLayout(control_tab)
+        cv.setContentsMargins(0, 0, 0, 0)
+        cv.addLayout(buttons)
+        cv.addWidget(self.table)
+        fiducial_tab = QWidget()
+        fv = QVBoxLayout(fiducial_tab)
+        fv.setContentsMargins(0, 0, 0, 0)
+        fv.addLayout(fid_form)
+        fv.addLayout(fid_buttons)
+        fv.addWidget(self.fiducial_table)
+        fv.addWidget(self.fiducial_status)
+        self.tabs = QTabWidget()
+        self.tabs.addTab(control_tab, "Control points")
+        self.tabs.addTab(fiducial_tab, "Fiducials")
 
         right = QWidget()
         rv = QVBoxLayout(right)
         rv.addLayout(form)
-        rv.addLayout(buttons)
-        rv.addWidget(self.table, 2)
+        rv.addWidget(self.tabs, 2)
         rv.addWidget(self.status)
         rv.addWidget(self.results, 3)
 
@@ -161,7 +227,7 @@ class SinglePhotoWindow(QMainWindow):
         self.resize(1480, 900)
 
         self.pane.clicked.connect(self._on_clicked)
-        self.pane.point_clicked.connect(lambda _s, pid: self.select(pid))
+        self.pane.point_clicked.connect(self._on_marker_clicked)
         self.pane.point_dragged.connect(self._on_dragged)
         self.side_box.currentTextChanged.connect(self.choose_side)
         self.focal.valueChanged.connect(lambda v: self._edit(SetCameraCommand(self.model, focal_mm=v)))
@@ -177,6 +243,17 @@ class SinglePhotoWindow(QMainWindow):
         self.btn_save.clicked.connect(self.save_dialog)
         self.btn_remove.clicked.connect(self.remove_selected)
         self.btn_rectify.clicked.connect(self.rectify_dialog)
+        self.btn_plane.clicked.connect(self.toggle_plane_mark)
+        self.interior_box.currentIndexChanged.connect(
+            lambda _i: self._edit(SetInteriorCommand(self.model, self.interior_box.currentData())))
+        self.pp_film_x.valueChanged.connect(lambda v: self._edit(SetInteriorCommand(
+            self.model, principal_point_film_mm=(v, self.model.state.principal_point_film_mm[1]))))
+        self.pp_film_y.valueChanged.connect(lambda v: self._edit(SetInteriorCommand(
+            self.model, principal_point_film_mm=(self.model.state.principal_point_film_mm[0], v))))
+        self.btn_import_fiducials.clicked.connect(self.import_fiducials_dialog)
+        self.btn_remove_fiducial.clicked.connect(self.remove_selected_fiducial)
+        self.fiducial_table.cellChanged.connect(self._on_fiducial_cell_changed)
+        self.fiducial_table.itemSelectionChanged.connect(self._on_fiducial_selection)
         # follow the workspace: another document, or a newly loaded photograph
         workspace = getattr(main_window, "workspace", None)
         if workspace is not None:
@@ -234,12 +311,26 @@ class SinglePhotoWindow(QMainWindow):
     def _show_model(self) -> None:
         """Show the model's state: camera boxes, photograph, table, markers, overlays, results, status."""
         state = self.model.state
-        with _Blocked(self.side_box, self.focal, self.pixel_size, self.pp_x, self.pp_y):
+        with _Blocked(self.side_box, self.focal, self.pixel_size, self.pp_x, self.pp_y, self.interior_box,
+                      self.pp_film_x, self.pp_film_y):
             self.side_box.setCurrentText(state.side)
             self.focal.setValue(state.focal_mm)
             self.pixel_size.setValue(state.pixel_size_mm)
             self.pp_x.setValue(state.principal_point_px[0])
             self.pp_y.setValue(state.principal_point_px[1])
+            self.interior_box.setCurrentIndex(INTERIOR_MODES.index(state.interior))
+            self.pp_film_x.setValue(state.principal_point_film_mm[0])
+            self.pp_film_y.setValue(state.principal_point_film_mm[1])
+        by_pixels = state.interior == "pixel"
+        for box in (self.pixel_size, self.pp_x, self.pp_y):
+            box.setEnabled(by_pixels)
+        for box in (self.pp_film_x, self.pp_film_y):
+            box.setEnabled(not by_pixels)
+        if self.selected_fiducial is not None and state.fiducial(self.selected_fiducial) is None:
+            self.selected_fiducial = None
+        self._typed_film = {i: t for i, t in self._typed_film.items()
+                            if (f := state.fiducial(i)) is not None and f.film is None}
+        self._fill_fiducial_table()
         self._show_workspace_image()
         if self.selected_id is not None and state.point(self.selected_id) is None:
             self.selected_id = None
@@ -254,7 +345,7 @@ class SinglePhotoWindow(QMainWindow):
             self.status.setText(solution.error_message)
             self.status.setStyleSheet(f"color: {WARNING_COLOR.name()};")
         else:
-            rms_px = solution.resection.rms_image / state.pixel_size_mm
+            rms_px = solution.resection.rms_image / pixel_size_of_state(state)
             self.status.setText(f"Oriented from {len(state.usable_points())} control points, rms {rms_px:.3g} px")
             self.status.setStyleSheet("")
         self.oriented.emit(solution)
@@ -363,11 +454,24 @@ class SinglePhotoWindow(QMainWindow):
     def _on_clicked(self, _side: str, x: float, y: float) -> None:
         if self.pane.image_size is None:
             return
+        if self.btn_measure_fiducials.isChecked():
+            self.measure_fiducial((x, y))
+            return
         point = self.add_point((x, y))
         if point is not None:
             self.status.setText(f"Point {point.id} measured: type its X, Y, Z in the table")
 
     def _on_dragged(self, _side: str, point_id: str, x: float, y: float, finished: bool) -> None:
+        if point_id.startswith(FIDUCIAL_MARKER_PREFIX):
+            fid = point_id[len(FIDUCIAL_MARKER_PREFIX):]
+            if finished:
+                self._dragging = None
+                if not self._try(lambda: MeasureFiducialCommand(self.model, (x, y), fid)):
+                    self._update_markers()
+            else:
+                self._dragging = (point_id, (x, y))
+                self._update_markers()
+            return
         if self.point(point_id) is None:
             return
         if finished:
@@ -429,6 +533,128 @@ class SinglePhotoWindow(QMainWindow):
             except FormatError as exc:
                 QMessageBox.warning(self, "apdesk", exc.message)
 
+    # ---------------------------------------------------------------- fiducials and the plane
+    def _on_marker_clicked(self, _side: str, marker_id: str) -> None:
+        if marker_id.startswith(FIDUCIAL_MARKER_PREFIX):
+            self.selected_fiducial = marker_id[len(FIDUCIAL_MARKER_PREFIX):]
+            self._fill_fiducial_table()
+            self._update_markers()
+        else:
+            self.select(marker_id)
+
+    def measure_fiducial(self, xy: tuple[float, float], fiducial_id: str | None = None) -> str | None:
+        """Measure a fiducial mark at ``xy`` (the next one waiting, or ``fiducial_id``); returns its id."""
+        command = MeasureFiducialCommand(self.model, xy, fiducial_id)
+        if not self._edit(command):
+            return None
+        self.selected_fiducial = command.fiducial_id
+        self._fill_fiducial_table()
+        self._update_markers()
+        waiting = [f.id for f in self.model.state.fiducials if f.xy is None]
+        after = f"; next: {waiting[0]}" if waiting else "; type its film coordinates or import the calibration"
+        self.fiducial_status.setText(f"Fiducial {command.fiducial_id} measured at ({xy[0]:.2f}, {xy[1]:.2f}) px"
+                                     + (after if waiting or self.model.state.fiducial(command.fiducial_id).film is None
+                                        else ""))
+        return command.fiducial_id
+
+    def import_fiducials(self, path: str) -> str:
+        """Import ``id,film_x,film_y`` or ``id,x,y,film_x,film_y``; returns a message."""
+        try:
+            table = read_fiducial_csv(path)
+        except FormatError as exc:
+            return exc.message
+        self._edit(ReplaceControlPointsCommand(self.model, self.model.state.with_fiducial_rows(
+            table.ids, table.values, table.columns), "import fiducials"))
+        what = "calibrated film coordinates" if "x" not in table.columns else "measured and calibrated coordinates"
+        return f"{what} of {len(table)} fiducials imported"
+
+    def import_fiducials_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Import fiducials", "", "CSV (*.csv *.txt);;All files (*)")
+        if path:
+            self.fiducial_status.setText(self.import_fiducials(path))
+
+    def set_interior(self, interior: str, principal_point_film_mm: tuple[float, float] | None = None) -> None:
+        self._edit(SetInteriorCommand(self.model, interior, principal_point_film_mm))
+
+    def remove_selected_fiducial(self) -> None:
+        if self.selected_fiducial is not None:
+            self._try(lambda: RemoveFiducialCommand(self.model, self.selected_fiducial))
+
+    def toggle_plane_mark(self) -> None:
+        """Mark the selected control point as a plane point, or unmark it (one undo step)."""
+        if self.selected_id is None:
+            return
+        marks = list(self.model.state.plane_points)
+        marks = [m for m in marks if m != self.selected_id] if self.selected_id in marks else marks + [self.selected_id]
+        self._edit(SetPlanePointsCommand(self.model, marks))
+
+    def _fill_fiducial_table(self) -> None:
+        state = self.model.state
+        fit = state.fiducial_fit()
+        residuals = {}
+        if fit:
+            done = [f.id for f in state.fiducials if f.complete]
+            residuals = dict(zip(done, fit.residuals_um))
+        self._filling = True
+        try:
+            self.fiducial_table.setRowCount(len(state.fiducials))
+            for row, f in enumerate(state.fiducials):
+                film = [f"{v:.4f}" for v in f.film] if f.film is not None else list(self._typed_film.get(f.id, ("", "")))
+                res = residuals.get(f.id)
+                values = [f.id, *(("", "") if f.xy is None else (f"{v:.2f}" for v in f.xy)), *film,
+                          *(("", "") if res is None else (f"{v:.2f}" for v in res))]
+                for col, text in enumerate(values):
+                    item = QTableWidgetItem(text)
+                    if col not in (3, 4):
+                        item.setFlags(item.flags() & ~Qt.ItemFlag.ItemIsEditable)
+                    if col > 0:
+                        item.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
+                    self.fiducial_table.setItem(row, col, item)
+                if f.id == self.selected_fiducial:
+                    self.fiducial_table.selectRow(row)
+        finally:
+            self._filling = False
+        if fit is None:
+            self.fiducial_status.setText(self.fiducial_status.text() if state.fiducials else
+                                         "Import the calibrated film coordinates, then measure the marks")
+        elif not fit:
+            self.fiducial_status.setText(fit.error_message)
+        else:
+            sx, sy = fit.pixel_size_um
+            self.fiducial_status.setText(f"{fit.model.capitalize()} from {len(residuals)} fiducials: rms "
+                                         f"{fit.rms_um:.2f} µm, sigma0 {fit.sigma0_um:.2f} µm; pixel "
+                                         f"{sx:.3f} x {sy:.3f} µm")
+
+    def _on_fiducial_cell_changed(self, row: int, col: int) -> None:
+        fiducials = self.model.state.fiducials
+        if self._filling or row >= len(fiducials) or col not in (3, 4):
+            return
+        f = fiducials[row]
+        values = [repr(v) for v in f.film] if f.film is not None else list(self._typed_film.get(f.id, ("", "")))
+        values[col - 3] = self.fiducial_table.item(row, col).text().strip()
+        try:
+            film = tuple(float(v) for v in values)
+            film = film if all(math.isfinite(v) for v in film) else None
+        except ValueError:
+            film = None
+        if film is None:
+            self._typed_film[f.id] = (values[0], values[1])
+            self.fiducial_status.setText(f"Fiducial {f.id}: film x and y must be two finite numbers")
+            return
+        self._try(lambda: SetFiducialFilmCommand(self.model, f.id, film))
+
+    def _on_fiducial_selection(self) -> None:
+        if self._filling:
+            return
+        rows = {i.row() for i in self.fiducial_table.selectedItems()}
+        fiducials = self.model.state.fiducials
+        if rows and min(rows) < len(fiducials):
+            f = fiducials[min(rows)]
+            self.selected_fiducial = f.id
+            self._update_markers()
+            if f.xy is not None:
+                self.pane.ensure_visible(*f.xy)
+
     # ---------------------------------------------------------------- rectification
     def _image_pixels(self) -> np.ndarray | None:
         """The photograph's pixels: re-read from its file (exact), else the display base level."""
@@ -480,14 +706,17 @@ class SinglePhotoWindow(QMainWindow):
             points = self.model.state.points
             self.table.setRowCount(len(points))
             residuals = residuals_by_id(self.model.state, self.model.solution)
+            on_plane = self._plane_ids()
+            marked = set(self.model.state.plane_points)
             for row, p in enumerate(points):
                 res = residuals.get(p.id)
                 xyz_text = [f"{v:.3f}" for v in p.xyz] if p.xyz is not None else list(self._typed.get(p.id, ("",) * 3))
+                plane = "marked" if p.id in marked else ("yes" if p.id in on_plane else "")
                 values = [p.id, f"{p.xy[0]:.2f}", f"{p.xy[1]:.2f}", *xyz_text,
-                          *(("", "") if res is None else (f"{1000 * v:.1f}" for v in res))]
+                          *(("", "") if res is None else (f"{1000 * v:.1f}" for v in res)), plane]
                 for col, text in enumerate(values):
                     item = QTableWidgetItem(text)
-                    if col in (1, 2, 6, 7):
+                    if col in (1, 2, 6, 7, 8):
                         item.setFlags(item.flags() & ~Qt.ItemFlag.ItemIsEditable)
                     if col > 0:
                         item.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
@@ -496,6 +725,15 @@ class SinglePhotoWindow(QMainWindow):
                     self.table.selectRow(row)
         finally:
             self._filling = False
+
+    def _plane_ids(self) -> set[str]:
+        """Ids of the control points the 8-parameter step took as the plane."""
+        solution = self.model.solution
+        if solution.control_plane is None:
+            return set()
+        usable = self.model.state.usable_points()
+        mask = solution.control_plane.mask
+        return {p.id for p, on in zip(usable, mask) if on} if len(mask) == len(usable) else set()
 
     def _on_cell_changed(self, row: int, col: int) -> None:
         points = self.model.state.points
@@ -549,6 +787,12 @@ class SinglePhotoWindow(QMainWindow):
             x, y = self._dragging[1] if self._dragging and self._dragging[0] == p.id else p.xy
             kind = "tie" if p.xyz is not None else "pending"
             markers.append(Marker(x, y, kind, label=p.id, point_id=p.id, selected=(p.id == self.selected_id)))
+        for f in self.model.state.fiducials:
+            if f.xy is None:
+                continue
+            key = FIDUCIAL_MARKER_PREFIX + f.id
+            x, y = self._dragging[1] if self._dragging and self._dragging[0] == key else f.xy
+            markers.append(Marker(x, y, "basic", label=f.id, point_id=key, selected=(f.id == self.selected_fiducial)))
         self.pane.set_markers(markers)
 
     def _update_overlays(self) -> None:
