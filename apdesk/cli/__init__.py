@@ -50,9 +50,15 @@ def _rectify() -> ModuleType:
     return rectify
 
 
+def _dense() -> ModuleType:
+    from apdesk.cli import dense
+
+    return dense
+
+
 #: The headless subcommands, in the order ``--help`` lists them, each with the loader of its module.
 SUBCOMMAND_MODULES: dict[str, Callable[[], ModuleType]] = {
-    "solve": _solve, "export": _export, "resect": _resect, "rectify": _rectify}
+    "solve": _solve, "export": _export, "resect": _resect, "rectify": _rectify, "dense": _dense}
 SUBCOMMANDS = tuple(SUBCOMMAND_MODULES)
 
 

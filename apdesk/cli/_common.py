@@ -80,3 +80,109 @@ def add_estimator_argument(parser: argparse.ArgumentParser) -> None:
                         help="the correlation's estimator: optimal (minimum geometric error of all points, the "
                              "default) or linear (the paper's least squares); default: the project's "
                              "settings.estimator, else optimal")
+
+
+def export_inputs_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`~apdesk.export.pipeline.ExportInputs` of a PROJECT or of --points/--left/--right.
+
+    For the subcommands that read a stereo pair as ``apdesk export`` does (``export``, ``dense``).
+    """
+    from pathlib import Path
+
+    from apdesk.export.pipeline import POINT_CSV, ExportInputs
+    from apdesk.io.errors import FormatError
+    from apdesk.io.points_csv import read_points_csv
+    from apdesk.io.project_file import load_project
+
+    if args.project and (args.points or args.left or args.right):
+        raise CliError("bad_arguments", "give either a PROJECT or --points/--left/--right, not both")
+    if args.project:
+        return ExportInputs.from_project(load_project(args.project))
+    if not (args.points and args.left and args.right):
+        raise CliError("bad_arguments", "give a PROJECT, or all of --points CSV --left IMG --right IMG")
+    try:
+        points = read_points_csv(args.points)
+    except FormatError as exc:  # name the file, as for the images and the project
+        raise CliError(exc.code, exc.message if str(args.points) in exc.message else f"{args.points}: {exc.message}") \
+            from None
+    return ExportInputs(points, Path(args.left), Path(args.right), files=((POINT_CSV, Path(args.points)),))
+
+
+class Terminated(BaseException):
+    """SIGTERM during a run that writes files: unwinds like Ctrl+C so that the unfinished files are removed."""
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+def run_interruptible(run: Any, args: argparse.Namespace, what: str) -> int:
+    """``run(args)`` with SIGTERM turned into an unwinding exception; Ctrl+C / SIGTERM report and exit 130.
+
+    The writers' temporary files are removed while the exception unwinds; the report says so for ``args.out``.
+    """
+    import signal
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        return run(args)
+    except (KeyboardInterrupt, Terminated):
+        fail("interrupted", f"{what} interrupted; unfinished files removed from {args.out}", args.json)
+        return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def write_text(text: str) -> None:
+    """Print a report; a console that cannot show a path's characters gets them escaped, not a traceback."""
+    try:
+        sys.stdout.write(text)
+    except UnicodeEncodeError:
+        sys.stdout.write(text.encode("ascii", "backslashreplace").decode("ascii"))
+
+
+def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
+    """The inputs and output of a subcommand that reads a stereo pair: ``PROJECT | --points --left --right``, ``--out``."""
+    parser.add_argument("project", nargs="?", help="project file (.apdesk.json); or use --points/--left/--right")
+    parser.add_argument("--points", metavar="CSV", help="point CSV (id,role,left_x,left_y,right_x,right_y,...)")
+    parser.add_argument("--left", metavar="IMG", help="left image (with --points)")
+    parser.add_argument("--right", metavar="IMG", help="right image (with --points)")
+    parser.add_argument("--out", metavar="DIR", required=True, help="output directory (created if missing)")
+
+
+def pair_inputs_from_args(args: argparse.Namespace) -> Any:
+    """:func:`export_inputs_from_args` after checking ``--out``, with ``--estimator`` over the project's setting."""
+    import dataclasses
+
+    if not args.out.strip():  # an empty shell variable would otherwise write into the working directory
+        raise CliError("bad_arguments", "--out is empty; name the output directory (e.g. --out .)")
+    inputs = export_inputs_from_args(args)
+    if getattr(args, "estimator", None):  # --estimator overrides the project's settings.estimator
+        inputs = dataclasses.replace(inputs, settings={**inputs.settings, "estimator": args.estimator})
+    return inputs
+
+
+def fail_for_pair_error(exc: Exception, as_json: bool, what: str) -> int | None:
+    """Report an expected failure of a pair command (bad input, cancel, memory, I/O) and return exit 2; else None.
+
+    ``ApdeskError`` (CliError, ExportRefused, FormatError, ProjectError, ExportError) with its code; ``ValueError``
+    (an image too large for the resampler, a non-finite number) as ``bad_input``; a cancel, ``MemoryError`` and
+    ``OSError`` by their names. Anything else is a bug: the caller re-raises it (exit 3, logged).
+    """
+    from apdesk.export.resample import ExportCancelled
+
+    if isinstance(exc, ApdeskError):
+        return fail(exc.code, exc.message, as_json)
+    if isinstance(exc, ExportCancelled):
+        return fail("cancelled", f"{what} cancelled", as_json)
+    if isinstance(exc, ValueError):
+        return fail("bad_input", str(exc), as_json)
+    if isinstance(exc, MemoryError):
+        return fail("out_of_memory", f"not enough memory for the {what} of these images", as_json)
+    if isinstance(exc, OSError):
+        return fail("io_error", f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}".lstrip(": "), as_json)
+    return None

@@ -21,23 +21,18 @@ is exit 3 with one line naming the log (:func:`apdesk.cli.main`); its unfinished
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import sys
 from pathlib import Path
 from typing import Any
 
-from apdesk.cli._common import EXIT_OK, CliError, add_estimator_argument, fail, print_json
+from apdesk.cli._common import (EXIT_OK, CliError, add_estimator_argument, add_pair_arguments, fail_for_pair_error,
+                                pair_inputs_from_args, print_json, run_interruptible, write_text)
 
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "export", help="export the normal-case stereo pair (epipolar images, anaglyph, homographies)",
         description="Resample a solved stereo pair into the normal case of Brandstaetter (1996), section 3.")
-    parser.add_argument("project", nargs="?", help="project file (.apdesk.json); or use --points/--left/--right")
-    parser.add_argument("--points", metavar="CSV", help="point CSV (id,role,left_x,left_y,right_x,right_y,...)")
-    parser.add_argument("--left", metavar="IMG", help="left image (with --points)")
-    parser.add_argument("--right", metavar="IMG", help="right image (with --points)")
-    parser.add_argument("--out", metavar="DIR", required=True, help="output directory (created if missing)")
+    add_pair_arguments(parser)
     parser.add_argument("--method", choices=("3.3", "3.2"), default=None,
                         help="normal case: 3.3 direct from Z, 3.2 via the relative orientation (default: the "
                              "project's normal_case_method setting, else 3.3)")
@@ -60,70 +55,18 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(run=run)
 
 
-def _inputs(args: argparse.Namespace) -> Any:
-    """The :class:`~apdesk.export.pipeline.ExportInputs` of a PROJECT or of --points/--left/--right."""
-    from apdesk.export.pipeline import POINT_CSV, ExportInputs
-    from apdesk.io.errors import FormatError
-    from apdesk.io.points_csv import read_points_csv
-    from apdesk.io.project_file import load_project
-
-    if args.project and (args.points or args.left or args.right):
-        raise CliError("bad_arguments", "give either a PROJECT or --points/--left/--right, not both")
-    if args.project:
-        return ExportInputs.from_project(load_project(args.project))
-    if not (args.points and args.left and args.right):
-        raise CliError("bad_arguments", "give a PROJECT, or all of --points CSV --left IMG --right IMG")
-    try:
-        points = read_points_csv(args.points)
-    except FormatError as exc:  # name the file, as for the images and the project
-        raise CliError(exc.code, exc.message if str(args.points) in exc.message else f"{args.points}: {exc.message}") \
-            from None
-    return ExportInputs(points, Path(args.left), Path(args.right), files=((POINT_CSV, Path(args.points)),))
-
-
-#: Exit code of an export stopped by Ctrl+C or SIGTERM (128 + SIGINT, as shells report it).
-EXIT_INTERRUPTED = 130
-
-
-class _Terminated(BaseException):
-    """SIGTERM during an export: unwinds like Ctrl+C so that the unfinished files are removed."""
-
-
-def _raise_terminated(signum: int, frame: Any) -> None:
-    raise _Terminated()
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the export; Ctrl+C or SIGTERM remove the unfinished files and report, instead of a traceback."""
-    import signal
-    import threading
-
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _raise_terminated)
-    try:
-        return _run(args)
-    except (KeyboardInterrupt, _Terminated):
-        fail("interrupted", f"export interrupted; unfinished files removed from {args.out}", args.json)
-        return EXIT_INTERRUPTED
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+    return run_interruptible(_run, args, "export")
 
 
 def _run(args: argparse.Namespace) -> int:
     from apdesk.demo.resources import installed_resources
-    from apdesk.errors import ApdeskError
     from apdesk.export.pipeline import ExportOptions, run_export
-    from apdesk.export.resample import ExportCancelled
     from apdesk.io.images import image_size, load_image
 
     try:
-        if not args.out.strip():  # an empty shell variable would otherwise export into the working directory
-            raise CliError("bad_arguments", "--out is empty; name the output directory (e.g. --out .)")
-        inputs = _inputs(args)
-        if getattr(args, "estimator", None):  # --estimator overrides the project's settings.estimator
-            inputs = dataclasses.replace(inputs, settings={**inputs.settings, "estimator": args.estimator})
+        inputs = pair_inputs_from_args(args)
         limit = args.max_vertical_parallax
         if limit is not None and not (limit > 0):
             raise CliError("bad_arguments", "--max-vertical-parallax must be a positive number of pixels")
@@ -136,16 +79,11 @@ def _run(args: argparse.Namespace) -> int:
         out_dir = Path(args.out)
         result = run_export(inputs, options, out_dir, image_size=image_size, load_image=load_image)
         pair, written = result.pair, result.written
-    except ApdeskError as exc:  # bad input: CliError, ExportRefused, FormatError, ProjectError, ExportError
-        return fail(exc.code, exc.message, args.json)
-    except ExportCancelled:
-        return fail("cancelled", "export cancelled", args.json)
-    except ValueError as exc:  # e.g. an image too large for the resampler, or a non-finite number
-        return fail("bad_input", str(exc), args.json)
-    except MemoryError:
-        return fail("out_of_memory", "not enough memory to resample these images", args.json)
-    except OSError as exc:
-        return fail("io_error", f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}".lstrip(": "), args.json)
+    except Exception as exc:  # bad input, a cancel, memory, I/O: exit 2; a bug: re-raised (exit 3, logged)
+        code = fail_for_pair_error(exc, args.json, "export")
+        if code is None:
+            raise
+        return code
     vp = pair.vertical_parallax_px
     if args.json:
         print_json({"ok": True, "out": str(out_dir), "files": [p.name for p in written],
@@ -155,13 +93,6 @@ def _run(args: argparse.Namespace) -> int:
         lines = [f"normal case {pair.method}: {pair.output_size[0]} x {pair.output_size[1]} px, vertical parallax "
                  f"{vp['rms']:.3f} px rms / {vp['max']:.3f} px max over {len(pair.points)} points"]
         lines += [f"wrote {path}" for path in written]
-        _write_text("\n".join(lines) + "\n")
+        write_text("\n".join(lines) + "\n")
     return EXIT_OK
 
-
-def _write_text(text: str) -> None:
-    """Print the report; a console that cannot show a path's characters gets them escaped, not a traceback."""
-    try:
-        sys.stdout.write(text)
-    except UnicodeEncodeError:
-        sys.stdout.write(text.encode("ascii", "backslashreplace").decode("ascii"))

@@ -55,7 +55,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, BinaryIO, Callable, Iterable
 
 import cv2
 import numpy as np
@@ -677,6 +677,22 @@ class OutputSet:
         text = "{\n" + ",\n".join(lines) + "\n}\n"
         try:
             _write_bytes_durably(tmp, text.encode("utf-8"))
+        except OSError as exc:
+            raise _write_error(self.directory, name, exc) from None
+        _checkpoint(f"wrote {name}")
+
+    def write_file(self, name: str, fill: Callable[[BinaryIO], None]) -> None:
+        """Write a product by ``fill(fh)`` into a binary file opened here (a stream of any size); fsynced.
+
+        For products that are neither an image nor JSON (a PLY point cloud, a world file, a TIFF with tags).
+        """
+        tmp = self.temp_path(name)
+        self._pending[name] = tmp
+        try:
+            with open(tmp, "wb") as fh:
+                fill(fh)
+                fh.flush()
+                os.fsync(fh.fileno())
         except OSError as exc:
             raise _write_error(self.directory, name, exc) from None
         _checkpoint(f"wrote {name}")
