@@ -380,10 +380,12 @@ def test_untitled_recovery_is_offered_at_start(qtbot, window, stereo_scene, monk
     _load_points(window, stereo_scene[0][:5])
     window.mark_dirty()
     assert window.autosaver.autosave() is not None
-    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question",
-                        lambda *a, **k: QMessageBox.StandardButton.Yes)
     window.set_project(Project())
-    assert window.offer_untitled_recovery()
+    assert not window.offer_recovery_at_start()  # this window owns that autosave: not an orphan
+    window.autosaver.owner.release()  # as the kernel does when the process dies
+    monkeypatch.setattr("apdesk.qt.window_files.RecoveryDialog.exec",
+                        lambda dialog: dialog.restore_button.click())
+    assert window.offer_recovery_at_start()
     assert len(window.project) == 5 and window.is_modified() and window.project.path is None
 
 

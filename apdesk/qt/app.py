@@ -274,7 +274,7 @@ def _start_workspace(args: Any) -> int:
         if screenshot:
             raise WorkspaceStartError(f"could not open {project_path}: {window.statusBar().currentMessage()}")
     if project_path is None and not screenshot:
-        window.offer_untitled_recovery()
+        window.offer_recovery_at_start()
     window.show()
     if screenshot:
         message = render_screenshot(window, Path(screenshot), getattr(args, "select", None))

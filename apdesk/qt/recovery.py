@@ -2,9 +2,11 @@
 
 While a project has unsaved changes, :class:`Autosaver` writes it every
 ``interval_ms`` to a recovery file (atomically, through the normal project writer)
-in the recovery directory. A clean save or a deliberate "discard" deletes the file.
-When a project is opened and a recovery file newer than it exists, the window offers
-to restore it (:func:`find_recovery`).
+in the recovery directory (with a description: project file, point count, time) and
+holds its owner lock while it lives (:mod:`apdesk.io.recovery_files`). A clean save or a
+deliberate "discard" deletes the file. At start-up every orphaned autosave (its window
+gone) is offered; when a project is opened and a recovery file newer than it exists, the
+window offers to restore it (:func:`find_recovery`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,11 @@ from pathlib import Path
 from typing import Callable
 
 from PySide6.QtCore import QObject, QTimer
+from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QLabel, QListWidget, QListWidgetItem, QMessageBox,
+                               QVBoxLayout, QWidget)
 
+from apdesk.io.recovery_files import (OwnerLock, RecoveryEntry, is_orphaned, remove_recovery,
+                                      write_recovery)
 from apdesk.project.model import Project
 
 #: Autosave period.
@@ -32,9 +38,12 @@ def recovery_path(directory: Path, project_path: Path | None) -> Path:
 
 
 def find_recovery(directory: Path, project_path: Path | None) -> Path | None:
-    """A recovery file for ``project_path`` that is newer than the project file, if any."""
+    """A recovery file for ``project_path`` that is newer than the project file, if any.
+
+    The autosave of another window that still runs (it holds the owner lock) is not one.
+    """
     candidate = recovery_path(directory, project_path)
-    if not candidate.is_file():
+    if not candidate.is_file() or not is_orphaned(candidate):
         return None
     if project_path is not None and Path(project_path).is_file():
         if candidate.stat().st_mtime <= Path(project_path).stat().st_mtime:
@@ -61,6 +70,7 @@ class Autosaver(QObject):
         self._project = project_getter
         self._is_modified = is_modified
         self.last_error: str | None = None
+        self.owner = OwnerLock()
         self.timer = QTimer(self)
         self.timer.setInterval(interval_ms)
         self.timer.timeout.connect(self.autosave)
@@ -78,27 +88,85 @@ class Autosaver(QObject):
         """Write the recovery file now if the project is modified; returns its path."""
         if not self._is_modified():
             return None
-        from apdesk.io.project_file import save_project  # the atomic writer
         target = self.current_path()
-        project = self._project()
-        original_path = project.path
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
-            save_project(project, target)
+            self.owner.claim(target)
+            write_recovery(self._project(), target)
             self.last_error = None
         except (OSError, ValueError) as exc:
             self.last_error = f"autosave failed: {exc}"
             return None
-        finally:
-            project.path = original_path  # the recovery copy must not become the document
         return target
+
+    def claim(self, recovery: Path) -> None:
+        """Own ``recovery`` (a restored autosave) so that no other apdesk offers it while this one runs."""
+        try:
+            self.owner.claim(recovery)
+        except OSError as exc:
+            self.last_error = f"could not lock the recovery file {recovery}: {exc}"
 
     def discard(self, project_path: Path | None = None) -> None:
         """Delete the recovery file (after a clean save or a deliberate discard)."""
         path = recovery_path(self.directory, project_path if project_path is not None else self._project().path)
         try:
-            path.unlink()
-        except FileNotFoundError:
-            pass
+            remove_recovery(path)
         except OSError as exc:
             self.last_error = f"could not delete the recovery file {path}: {exc}"
+
+
+class RecoveryDialog(QDialog):
+    """At start-up: the orphaned autosaves, newest first; Restore, Discard (after a confirmation) or Later.
+
+    ``choice`` after ``exec()``: ``("restore", entry)``, ``("discard", entry)`` or ``("later", None)``.
+    "Later" keeps every autosave for the next start; nothing is ever discarded without being asked.
+    """
+
+    def __init__(self, entries: list[RecoveryEntry], parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setWindowTitle("Recover unsaved work")
+        self.entries = list(entries)
+        self.choice: tuple[str, RecoveryEntry | None] = ("later", None)
+        layout = QVBoxLayout(self)
+        many = len(self.entries) > 1
+        text = ("apdesk did not close normally; it kept unsaved work in "
+                + (f"{len(self.entries)} autosaves. Choose one to restore:" if many else "an autosave:"))
+        self.label = QLabel(text)
+        self.label.setWordWrap(True)
+        layout.addWidget(self.label)
+        self.list = QListWidget()
+        for entry in self.entries:
+            item = QListWidgetItem(entry.describe(), self.list)
+            item.setToolTip(str(entry.path if entry.project_path is None else entry.project_path))
+        self.list.setCurrentRow(0)
+        self.list.itemDoubleClicked.connect(lambda *_: self._choose("restore"))
+        layout.addWidget(self.list)
+        buttons = QDialogButtonBox()
+        self.restore_button = buttons.addButton("&Restore", QDialogButtonBox.ButtonRole.AcceptRole)
+        self.discard_button = buttons.addButton("&Discard…", QDialogButtonBox.ButtonRole.DestructiveRole)
+        self.later_button = buttons.addButton("&Later", QDialogButtonBox.ButtonRole.RejectRole)
+        self.restore_button.setDefault(True)
+        self.restore_button.clicked.connect(lambda: self._choose("restore"))
+        self.discard_button.clicked.connect(lambda: self._choose("discard"))
+        self.later_button.clicked.connect(self.reject)
+        layout.addWidget(buttons)
+        self.resize(640, 120 + 24 * min(len(self.entries), 8))
+
+    def selected(self) -> RecoveryEntry | None:
+        row = self.list.currentRow()
+        return self.entries[row] if 0 <= row < len(self.entries) else None
+
+    def _choose(self, action: str) -> None:
+        entry = self.selected()
+        if entry is None:
+            return
+        if action == "discard":
+            answer = QMessageBox.question(
+                self, "Discard unsaved work",
+                f"Delete the autosave of {entry.describe()}? Its unsaved work is then lost.",
+                QMessageBox.StandardButton.Discard | QMessageBox.StandardButton.Cancel,
+                QMessageBox.StandardButton.Cancel)
+            if answer != QMessageBox.StandardButton.Discard:
+                return
+        self.choice = (action, entry)
+        self.accept()

@@ -22,12 +22,13 @@ from apdesk.io.errors import ImageError
 from apdesk.io.images import MAX_IMAGE_PIXELS, image_size
 from apdesk.io.points_csv import read_points_csv, write_points_csv
 from apdesk.io.project_file import load_project, save_project
+from apdesk.io.recovery_files import RecoveryEntry, orphaned_recoveries, remove_recovery
 from apdesk.project.model import Project
 from apdesk.project.workspace import other_side
 from apdesk.qt import settings as prefs
 from apdesk.qt.export_dialog import documents_dir, open_export_dialog
 from apdesk.qt.image_pane import is_image_file
-from apdesk.qt.recovery import find_recovery
+from apdesk.qt.recovery import RecoveryDialog, find_recovery
 from apdesk.qt.single_photo import open_single_photo
 
 PROJECT_SUFFIX = ".apdesk.json"
@@ -98,24 +99,37 @@ class FileHandling:
                 QMessageBox.warning(self, failure, f"{path}\n\n{message}")
             return None
 
-    def offer_untitled_recovery(self) -> bool:
-        """At start-up: restore the autosave of an untitled project lost in a crash (asks first)."""
-        candidate = find_recovery(self.autosaver.directory, None)
-        if candidate is None:
-            return False
-        answer = QMessageBox.question(
-            self, "Recover unsaved work",
-            f"apdesk found an unsaved, untitled project from {time.ctime(candidate.stat().st_mtime)} "
-            "(the program did not close normally). Restore it?")
-        if answer != QMessageBox.StandardButton.Yes:
-            candidate.unlink(missing_ok=True)
-            return False
-        project = self._read(load_project, candidate, "The recovery file could not be read")
+    def offer_recovery_at_start(self) -> bool:
+        """At start-up: offer every orphaned autosave (any project's, or an untitled one's) for recovery.
+
+        The operator restores one, discards one (after a confirmation) or leaves them for later; nothing is
+        deleted unasked. A restored autosave stays (owned by this window) until the project is saved.
+        """
+        while True:
+            entries = orphaned_recoveries(self.autosaver.directory)
+            if not entries:
+                return False
+            dialog = RecoveryDialog(entries, self)
+            dialog.exec()
+            action, entry = dialog.choice
+            if action == "discard" and entry is not None:
+                remove_recovery(entry.path)
+                continue
+            if action != "restore" or entry is None:
+                return False
+            return self.restore_recovery(entry)
+
+    def restore_recovery(self, entry: RecoveryEntry) -> bool:
+        """Make the autosave ``entry`` the document (of its project file, or untitled), unsaved."""
+        project = self._read(load_project, entry.path, "The recovery file could not be read", warn=True)
         if project is None:
             return False
-        project.path = None
+        project.path = entry.project_path
         self.set_project(project)
+        self.autosaver.claim(entry.path)
         self.mark_dirty()
+        name = "an untitled project" if entry.project_path is None else entry.project_path.name
+        self.show_message(f"Restored the unsaved work of {name} ({len(project)} points): save it to keep it")
         return True
 
     def new_project(self) -> bool:
@@ -140,6 +154,7 @@ class FileHandling:
         recovered = False
         source = path
         if interactive and self.persistent:
+            self.autosaver.owner.release()  # this window's old document gives up its autosave's claim
             candidate = find_recovery(self.autosaver.directory, path)
             if candidate is not None:
                 answer = QMessageBox.question(
@@ -149,7 +164,7 @@ class FileHandling:
                 if answer == QMessageBox.StandardButton.Yes:
                     source, recovered = candidate, True
                 else:
-                    candidate.unlink(missing_ok=True)
+                    remove_recovery(candidate)
         project = self._read(load_project, source, f"Could not open {path.name}", warn=interactive)
         if project is None:
             return False
@@ -198,7 +213,7 @@ class FileHandling:
             self.show_message(f"Could not save: {message}")
             QMessageBox.warning(self, "Could not save", message)
             return False
-        old_recovery.unlink(missing_ok=True)
+        remove_recovery(old_recovery)
         self.autosaver.discard()
         self.mark_saved()
         if self.persistent:

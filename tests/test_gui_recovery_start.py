@@ -1,0 +1,164 @@
+"""Crash recovery at start: every orphaned autosave is offered, with its project, time and point count.
+
+A real apdesk window in a child process edits a saved project and autosaves; while it lives its autosave is
+not offered (it holds the owner lock); after ``kill -9`` a new window's start offers it, restores it on a
+real click of "Restore", and keeps it until the project is saved.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtWidgets import QApplication, QMessageBox
+
+from apdesk.io.project_file import load_project, save_project
+from apdesk.io.recovery_files import orphaned_recoveries, write_recovery
+from apdesk.project.model import Point, Project
+from apdesk.qt.recovery import RecoveryDialog, recovery_path
+
+pytestmark = pytest.mark.gui
+
+CHILD = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from PySide6.QtCore import QSettings
+    from PySide6.QtWidgets import QApplication
+    QSettings.setPath(QSettings.Format.IniFormat, QSettings.Scope.UserScope, sys.argv[1])
+    from apdesk.project.model import Point
+    from apdesk.qt.main_window import MainWindow
+    from apdesk.qt.settings import app_settings
+    app = QApplication([])
+    window = MainWindow(settings=app_settings(), persistent=True)
+    assert window.open_project(Path(sys.argv[2]), interactive=False)
+    points = list(window.project.points)
+    points.append(Point("M99", left=(12.5, 30.0), right=(14.0, 31.5)))
+    window.project.replace_points(points)
+    window.mark_dirty()
+    print(window.autosaver.autosave(), flush=True)
+    time.sleep(120)
+""")
+
+
+def _project_file(tmp_path: Path, n: int) -> Path:
+    project = Project()
+    project.replace_points([Point(f"M{k}", left=(10.0 + k, 20.0), right=(11.0 + k, 21.0)) for k in range(n)])
+    path = tmp_path / "site.apdesk.json"
+    save_project(project, path)
+    os.utime(path, (1_000_000_000, 1_000_000_000))  # long before any autosave
+    return path
+
+
+def _ids(project: Project) -> set[str]:
+    return {p.id for p in project.points}
+
+
+def _answer_dialog(qtbot, button_name: str, seen: list) -> None:
+    """Click ``button_name`` of the recovery dialog as soon as it is shown (a real mouse click)."""
+
+    def click():
+        dialog = QApplication.activeModalWidget()
+        if not isinstance(dialog, RecoveryDialog):
+            QTimer.singleShot(20, click)
+            return
+        seen.append([dialog.list.item(k).text() for k in range(dialog.list.count())])
+        qtbot.mouseClick(getattr(dialog, button_name), Qt.MouseButton.LeftButton)
+
+    QTimer.singleShot(0, click)
+
+
+def test_autosave_of_a_killed_window_is_offered_at_start_and_restored(qtbot, make_main_window, isolated_settings,
+                                                                      tmp_path):
+    project_path = _project_file(tmp_path, 9)
+    settings_dir = Path(isolated_settings.fileName()).parent.parent  # what QSettings.setPath was given
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+    child = subprocess.Popen([sys.executable, "-c", CHILD, str(settings_dir), str(project_path)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        line = child.stdout.readline().strip()
+        assert line.endswith(".recovery.apdesk.json"), child.stderr.read() if child.poll() is not None else line
+        recovery = Path(line)
+        window = make_main_window(persistent=False)
+        assert window.autosaver.directory == recovery.parent
+        assert orphaned_recoveries(recovery.parent) == []  # its window still runs: not offered
+        assert not window.offer_recovery_at_start()
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait(10)
+        child.stdout.close()
+        child.stderr.close()
+
+    entries = orphaned_recoveries(recovery.parent)
+    assert [(e.path, e.project_path, e.points) for e in entries] == [(recovery, project_path.resolve(), 10)]
+    seen: list = []
+    _answer_dialog(qtbot, "restore_button", seen)
+    assert window.offer_recovery_at_start()
+    assert len(seen) == 1 and seen[0][0].startswith("site.apdesk.json — autosaved") and "10 points" in seen[0][0]
+    assert window.project.path == project_path.resolve()
+    assert len(window.project) == 10 and "M99" in _ids(window.project)
+    assert window.is_modified()
+    assert recovery.is_file()  # kept until the project is saved
+    assert "M99" not in _ids(load_project(project_path))  # the project file itself is untouched so far
+    assert window.save_to(project_path)
+    assert not recovery.exists()
+    assert "M99" in _ids(load_project(project_path))
+
+
+def test_later_keeps_every_autosave_and_discard_asks_and_removes_only_that_one(qtbot, make_main_window,
+                                                                               tmp_path, monkeypatch):
+    window = make_main_window(persistent=False)
+    directory = window.autosaver.directory
+    project_path = _project_file(tmp_path, 4)
+    untitled = Project()
+    untitled.replace_points([Point("A", left=(1.0, 2.0), right=(3.0, 4.0))])
+    titled = load_project(project_path)
+    write_recovery(untitled, recovery_path(directory, None))
+    write_recovery(titled, recovery_path(directory, project_path))
+    os.utime(recovery_path(directory, None), (2_000_000_000, 2_000_000_000))  # the newer one
+    assert untitled.path is None and titled.path == project_path.resolve()  # the copies never became the documents
+
+    seen: list = []
+    _answer_dialog(qtbot, "later_button", seen)
+    assert not window.offer_recovery_at_start()
+    assert "untitled" in seen[0][0] and "1 point" in seen[0][0] and "4 points" in seen[0][1]
+    assert len(orphaned_recoveries(directory)) == 2  # nothing lost by "Later"
+
+    monkeypatch.setattr("apdesk.qt.recovery.QMessageBox.question",
+                        lambda *a, **k: QMessageBox.StandardButton.Cancel)
+    seen.clear()
+    _answer_dialog(qtbot, "discard_button", seen)  # cancelled confirmation: the dialog stays; then "Later"
+    QTimer.singleShot(300, lambda: _answer_dialog(qtbot, "later_button", seen))
+    assert not window.offer_recovery_at_start()
+    assert len(orphaned_recoveries(directory)) == 2
+
+    monkeypatch.setattr("apdesk.qt.recovery.QMessageBox.question",
+                        lambda *a, **k: QMessageBox.StandardButton.Discard)
+    seen.clear()
+    _answer_dialog(qtbot, "discard_button", seen)  # discards the selected (newest, untitled) one
+    QTimer.singleShot(300, lambda: _answer_dialog(qtbot, "later_button", seen))
+    assert not window.offer_recovery_at_start()
+    left = orphaned_recoveries(directory)
+    assert [e.project_path for e in left] == [project_path.resolve()]
+    assert len(seen) == 2 and len(seen[1]) == 1  # shown again with what is left
+
+
+def test_recovery_dialog_screenshot(qtbot, tmp_path):
+    from apdesk.io.recovery_files import RecoveryEntry
+
+    entries = [RecoveryEntry(tmp_path / "a.recovery.apdesk.json", None, 17, 1_800_000_000.0),
+               RecoveryEntry(tmp_path / "b.recovery.apdesk.json", tmp_path / "site.apdesk.json", 44, 1_799_990_000.0)]
+    dialog = RecoveryDialog(entries)
+    qtbot.addWidget(dialog)
+    dialog.show()
+    qtbot.waitExposed(dialog)
+    shot = tmp_path / "recovery_dialog.png"
+    assert dialog.grab().save(str(shot))
+    if os.environ.get("APDESK_KEEP_SCREENSHOTS"):
+        dialog.grab().save(os.environ["APDESK_KEEP_SCREENSHOTS"] + "/recovery_dialog.png")
+    assert dialog.list.count() == 2 and dialog.list.currentRow() == 0
