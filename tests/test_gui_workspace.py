@@ -366,7 +366,8 @@ def test_a_crashed_session_is_offered_to_the_next_window(qtbot, make_main_window
     first.select_point("6")
     first.act_delete.trigger()
     assert "6" not in first.project
-    assert first.autosaver.autosave() is not None  # the timer's work; then the process "dies"
+    assert first.autosaver.autosave() is not None  # the timer's work; then the process "dies":
+    first.autosaver.owner.release()  # the kernel drops a dead window's lock on its autosave
     asked = []
 
     def answer(parent, title, text, *args, **kwargs):
