@@ -136,7 +136,7 @@ def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray
     if not sol:
         message = sol.error_message
         if sol.control_plane is not None:
-            message += " " + sol.control_plane.explanation(ids)
+            message += " " + sol.control_plane.summary(ids)
         raise CliError(sol.error_code, message)
     fit, approx, result = sol.fit, sol.approximation, sol.resection
     p, s = result.parameters, result.sigma

@@ -45,6 +45,8 @@ ROBUST_CUTOFF = 2.5
 #: Candidate planes tried at most (all triples when there are fewer; else a seeded sample).
 MAX_CANDIDATES = 2000
 MIN_PLANE_POINTS = 4
+#: Larger control coordinates are refused: squares and cross products of them would overflow.
+MAX_COORDINATE = 1e100
 RULES = ("robust", "tolerance", "marked")
 
 
@@ -120,6 +122,16 @@ class ControlPlane(Outcome):
         return ControlPlane(ok=self.ok, mask=self.mask, normal=-self.normal, point=self.point,
                             distances=-self.distances, tolerance=self.tolerance, rule=self.rule,
                             rotation=turn @ self.rotation, horizontal=False, robust_sigma=self.robust_sigma)
+
+    def summary(self, ids: Sequence[str] | None = None) -> str:
+        """A short form of :meth:`explanation` for error messages: how many points, which are not on it."""
+        n = len(self.mask)
+        ids = [str(i) for i in ids] if ids is not None else [str(k + 1) for k in range(n)]
+        off = [i for i, on in zip(ids, self.mask) if not on]
+        text = f"(plane of the 8-parameter step: {self.count} of {n} points"
+        if off:
+            text += ", not on it: " + ", ".join(off[:4]) + (" …" if len(off) > 4 else "")
+        return text + ")"
 
     def explanation(self, ids: Sequence[str] | None = None) -> str:
         """One sentence: which points were taken as the plane, and why (the CLI and the window print it)."""
@@ -247,13 +259,14 @@ def control_plane_of_points(
     -------
     ControlPlane
         Tests False with ``too_few_points`` (fewer than 4 points on any plane, or marked),
-        ``collinear_points``, ``bad_input`` (non-finite numbers, a negative tolerance, a mask of the
-        wrong length).
+        ``collinear_points``, ``bad_input`` (non-finite or absurdly large numbers, a negative tolerance, a
+        mask of the wrong length).
     """
     xyz = np.asarray(object_xyz, float).reshape(-1, 3)
     n = len(xyz)
-    if not np.all(np.isfinite(xyz)):
-        return ControlPlane.failed("bad_input", "control coordinates must be finite numbers")
+    if not np.all(np.isfinite(xyz)) or (xyz.size and float(np.abs(xyz).max()) > MAX_COORDINATE):
+        return ControlPlane.failed("bad_input", f"control coordinates must be finite numbers below {MAX_COORDINATE:g} "
+                                                "in size (their products must not overflow)")
     if marked is not None:
         mask = np.asarray(marked, bool).reshape(-1)
         if mask.shape != (n,):

@@ -13,7 +13,8 @@ what apdesk computes on the data (``answers.json``, written here, and quoted in 
     Point CSVs of stereo pairs seen by the paper's two cameras (section 4, the same pixel affinities as
     ``resources/paper``): ``noisy_points.csv`` (30 points, 0.5 px noise), ``too_few_points.csv`` (7 points),
     ``coplanar_basis.csv`` (G3 in the plane of G0, G1, G2: a critical configuration of the paper's method),
-    and ``normal_pair.csv`` (two vertical photographs with the base along the rows: epipoles at infinity).
+    and ``normal_pair.csv`` (two vertical photographs with the base along the image x axis: epipoles at
+    infinity).
 ``scan/``
     A scanned aerial photograph (``scan.jpg``, 0.25 mm scanner pixels, the scan turned and sheared), its 8
     fiducial marks (``fiducials_calibration.csv``: the certificate's film coordinates;
@@ -91,7 +92,7 @@ def stereo_sets() -> tuple[dict[str, str], dict]:
     coplanar[3] = g0 + 0.45 * (g1 - g0) + 0.35 * (g2 - g0)
     cl, cr = _paper_pixels(coplanar, "left"), _paper_pixels(coplanar, "right")
     sets["coplanar_basis.csv"] = _points_csv(list(zip(ids[:14], roles[:14], cl, cr, coplanar)))
-    # a normal pair: both cameras vertical (R = I looks down), the same height, the base along X (the rows)
+    # a normal pair: both cameras vertical (R = I looks down), the same height, the base along X (image x)
     O_l, O_r = np.array([500.0, 1250.0, 3700.0]), np.array([1500.0, 1250.0, 3700.0])
     nl = _paper_pixels(xyz, "left", np.eye(3), O_l)
     nr = _paper_pixels(xyz, "left", np.eye(3), O_r)  # one scanner for both photographs
@@ -386,6 +387,10 @@ EXERCISE_COMMANDS: dict[str, tuple[list[str], dict[str, tuple[tuple, int]]]] = {
                   {"z_N": (("normal_case", "z_N"), 6)}),
     "method_32": (["solve", "--points", "stereo/noisy_points.csv", "--method", "3.2", "--json"],
                   {"z_N": (("normal_case", "z_N"), 6)}),
+    "paper_33": (["solve", "--points", "../paper/paper_points.csv", "--method", "3.3", "--json"],
+                 {"z_N": (("normal_case", "z_N"), 6)}),
+    "paper_32": (["solve", "--points", "../paper/paper_points.csv", "--method", "3.2", "--json"],
+                 {"z_N": (("normal_case", "z_N"), 6)}),
     "scan": (["resect", "--points", "scan/control.csv", "--focal", "152", "--fiducials", "scan/fiducials_measured.csv",
               "--principal-point-film", "0.012,-0.008", "--json"],
              {"fiducial_rms_um": (("interior_orientation", "rms_um"), 1),
