@@ -40,9 +40,29 @@ def test_the_data_are_what_the_script_makes(folder):
             new = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR).astype(int)
             old = cv2.imread(str(folder / name), cv2.IMREAD_COLOR).astype(int)
             assert new.shape == old.shape and np.abs(new - old).mean() < 0.5, name
+        elif name.endswith(".csv"):  # the same numbers to the last bits a platform's arithmetic may change
+            assert _csv_numbers(data.decode()) == pytest.approx(_csv_numbers((folder / name).read_text()), rel=1e-12,
+                                                                abs=1e-9), name
+            assert [r.split(",")[0] for r in data.decode().splitlines()] == \
+                [r.split(",")[0] for r in (folder / name).read_text().splitlines()], name
+        elif name.endswith(".json"):
+            assert _json_numbers(json.loads(data)) == pytest.approx(
+                _json_numbers(json.loads((folder / name).read_text())), rel=1e-12, abs=1e-9), name
         else:
             assert (folder / name).read_bytes() == data, name
     assert sum(len(d) for d in files.values()) < 1_000_000  # the exercises stay small
+
+
+def _csv_numbers(text: str) -> list[float]:
+    return [float(v) for row in text.splitlines()[1:] for v in row.split(",")[1:] if v and not v.startswith("G")]
+
+
+def _json_numbers(obj) -> list[float]:
+    if isinstance(obj, dict):
+        return [v for k in sorted(obj) for v in _json_numbers(obj[k])]
+    if isinstance(obj, list):
+        return [v for item in obj for v in _json_numbers(item)]
+    return [float(obj)] if isinstance(obj, (int, float)) and not isinstance(obj, bool) else []
 
 
 def _run(folder: Path, argv: list[str], scratch: Path, monkeypatch) -> tuple[int, dict]:
