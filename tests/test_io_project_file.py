@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from apdesk.io import FormatError
-from apdesk.io.project_file import FORMAT_VERSION, load_project, save_project
+from apdesk.io.project_file import FORMAT_VERSION, PAIR_FORMAT_VERSION, load_project, save_project
 from apdesk.project.model import BASIC_ROLES, Point, Project
 
 FIXTURES = Path(__file__).parent / "fixtures" / "projects"
@@ -19,7 +19,7 @@ def test_every_old_version_loads():
     files = sorted(FIXTURES.glob("project_v*.apdesk.json"))
     versions = {int(f.name.split("_v")[1].split(".")[0]) for f in files}
     assert versions == set(range(1, FORMAT_VERSION + 1)), "keep one fixture per format version"
-    p = load_project(FIXTURES / "project_v1.apdesk.json")
+    p = load_project(FIXTURES / "project_v1.apdesk.json")  # project_v2 (a block): tests/test_block_model.py
     assert [q.id for q in p.points] == ["1", "4", "5", "2", "tie a", "c1"]
     assert p.basic_point("G3").id == "2" and p.point("1").left == (10.5, 20.25)
     assert p.point("4").object_xyz == (577.5, 2295.0, 91.5)
@@ -37,7 +37,7 @@ def test_unknown_sections_survive_a_save(tmp_path):
     save_project(p, tmp_path / "copy.apdesk.json")
     data = json.loads((tmp_path / "copy.apdesk.json").read_text())
     assert data["future_section"] == {"kept": [1, 2, 3]}
-    assert data["version"] == FORMAT_VERSION and data["format"] == "apdesk-project"
+    assert data["version"] == PAIR_FORMAT_VERSION and data["format"] == "apdesk-project"  # a pair stays version 1
 
 
 def test_image_paths_are_stored_relative_to_the_project_file(tmp_path):

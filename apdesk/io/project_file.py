@@ -57,10 +57,16 @@ from typing import Any, Callable
 from apdesk.io.atomic import FileIdentity, remove_stale_temp_files, write_text_atomic
 from apdesk.io.errors import FormatError
 from apdesk.io.reading import read_regular_file
+from apdesk.project.block import Block, BlockImage, BlockPair, BlockPoint, block_from_project, pair_project
 from apdesk.project.model import SIDES, Point, Project, ProjectError
 
 FORMAT_NAME = "apdesk-project"
-FORMAT_VERSION = 1
+#: The newest project-file version this apdesk reads and writes: 2, block projects (:func:`load_block`).
+FORMAT_VERSION = 2
+#: The version of a pair project (two images): what :func:`save_project` writes, whatever :data:`FORMAT_VERSION` is.
+PAIR_FORMAT_VERSION = 1
+#: The version of a block project (N images, the pairs to orient).
+BLOCK_FORMAT_VERSION = 2
 #: Usual file-name ending of a project file.
 PROJECT_SUFFIX = ".apdesk.json"
 
@@ -108,7 +114,8 @@ def _check_header(data: dict[str, Any], path: Path) -> int:
 
 
 def _upgrade(data: dict[str, Any], version: int) -> dict[str, Any]:
-    while version < FORMAT_VERSION:
+    """A pair project's dict of an older pair version, upgraded to :data:`PAIR_FORMAT_VERSION` (none so far)."""
+    while version < PAIR_FORMAT_VERSION:
         data = _UPGRADES[version](data)
         version += 1
         data["version"] = version
@@ -214,7 +221,8 @@ def project_from_dict(data: dict[str, Any], path: Path) -> Project:
 
 
 def load_project(path: str | os.PathLike) -> Project:
-    """Load a project file of any version up to :data:`FORMAT_VERSION`.
+    """Load a pair project file (version 1; a block project, version 2, is refused with ``block_project``:
+    :func:`load_block` or :func:`load_document` read it).
 
     Parameters
     ----------
@@ -238,6 +246,18 @@ def load_project(path: str | os.PathLike) -> Project:
         ``bad_coordinate``, ...).
     """
     path = Path(path)
+    data, status = _read_project_dict(path)
+    version = data["version"]
+    if version == BLOCK_FORMAT_VERSION:
+        raise FormatError("block_project", f"{path}: a block project ({_block_summary(data)}), not one pair: open it "
+                                           f"in the window, or give it to apdesk solve or apdesk batch")
+    project = project_from_dict(_upgrade(data, version), path.absolute())
+    project.file_states[_state_key(path)] = FileIdentity.from_stat(status)
+    return project
+
+
+def _read_project_dict(path: Path) -> tuple[dict[str, Any], os.stat_result]:
+    """The parsed dict of a project file of any version (header checked) and the file's status as read."""
     raw, status = read_regular_file(path)
     remove_stale_temp_files(path)
     if not raw.strip():
@@ -247,10 +267,8 @@ def load_project(path: str | os.PathLike) -> Project:
     except UnicodeDecodeError:
         raise FormatError("bad_encoding", f"{path}: not UTF-8 text") from None
     data = _parse(text, path)
-    version = _check_header(data, path)
-    project = project_from_dict(_upgrade(data, version), path.absolute())
-    project.file_states[_state_key(path)] = FileIdentity.from_stat(status)
-    return project
+    data["version"] = _check_header(data, path)
+    return data, status
 
 
 def _state_key(path: Path) -> Path:
@@ -287,7 +305,7 @@ def project_to_dict(project: Project, path: Path) -> dict[str, Any]:
         points.append(item)
     data: dict[str, Any] = {
         "format": FORMAT_NAME,
-        "version": FORMAT_VERSION,
+        "version": PAIR_FORMAT_VERSION,
         "images": {side: _relative_image_path(project.images.get(side), base) for side in SIDES},
         "points": points,
         "settings": project.settings,
@@ -364,3 +382,252 @@ def save_project(project: Project, path: str | os.PathLike, *, replace_changed: 
         raise FormatError("unwritable_file", f"{path}: cannot be written ({exc.strerror or exc})") from None
     project.file_states[_state_key(path)] = written
     project.path = path.absolute()
+
+
+# ---- block projects (version 2) -------------------------------------------------------------------------------
+#
+# Layout (version 2)::
+#
+#     {
+#       "format": "apdesk-project",
+#       "version": 2,
+#       "images": [{"id": "001", "path": "images/001.png"}, {"id": "002", "path": "images/002.png"}, ...],
+#       "pairs": [{"left": "001", "right": "002"},
+#                 {"left": "002", "right": "003", "basic": {"G0": "17", "G3": null}, "settings": {...}}, ...],
+#       "settings": {...},
+#       "points": [
+#         {"id": "1", "role": "G0", "xy": {"001": [x, y], "002": [x, y], "003": [x, y]}},
+#         {"id": "7", "role": null, "xy": {"002": [x, y]}, "object": [X, Y, Z], "check": true}
+#       ]
+#     }
+#
+# * ``images``: the block's photographs in order, each an id (unique, non-empty) and a path (relative to the file,
+#   or null); ``pairs``: the pairs to orient, by image id, with the pair's own basic points (``basic``: role ->
+#   point id or null, overriding the block's) and settings over the block's (both optional).
+# * A point's ``xy`` maps image ids to pixel positions: one id is one object point, measured in any number of
+#   images. ``role``, ``object``, ``check`` as in version 1.
+# * Unknown top-level sections and unknown keys of a point, an image or a pair are kept and written back.
+# * A block read from a version-1 file is saved as version 1 as long as it uses no block feature
+#   (:meth:`apdesk.project.block.Block.uses_block_features`): two images, the one plain pair.
+
+_KNOWN_BLOCK_TOP = {"format", "version", "images", "pairs", "points", "settings"}
+_KNOWN_BLOCK_POINT_KEYS = frozenset(("id", "role", "xy", "object", "check"))
+_KNOWN_IMAGE_KEYS = frozenset(("id", "path"))
+_KNOWN_PAIR_KEYS = frozenset(("left", "right", "basic", "settings"))
+
+
+def _block_summary(data: dict[str, Any]) -> str:
+    images, pairs = data.get("images"), data.get("pairs")
+    n_images = len(images) if isinstance(images, list) else 0
+    n_pairs = len(pairs) if isinstance(pairs, list) else 0
+    return f"{n_images} image{'' if n_images == 1 else 's'}, {n_pairs} pair{'' if n_pairs == 1 else 's'}"
+
+
+def _block_image(item: Any, index: int, base: Path, path: Path) -> BlockImage:
+    if not isinstance(item, dict):
+        raise FormatError("bad_image", f"{path}: images[{index}] is not an object with \"id\" and \"path\"")
+    image_id = item.get("id")
+    if not isinstance(image_id, str) or not image_id.strip():
+        raise FormatError("bad_image_id", f"{path}: images[{index}].id must be a non-empty string, got "
+                                          f"{_short_repr(image_id)}")
+    raw_path = item.get("path")
+    if raw_path is not None and (not isinstance(raw_path, str) or not raw_path.strip()):
+        raise FormatError("bad_image_path", f"{path}: images[{index}].path must be a path string or null, got "
+                                            f"{_short_repr(raw_path)}")
+    image_path = _image_path(raw_path, base, "", path)
+    return BlockImage(image_id, image_path, {k: v for k, v in item.items() if k not in _KNOWN_IMAGE_KEYS})
+
+
+def _block_point(item: Any, index: int, path: Path) -> BlockPoint:
+    if not isinstance(item, dict):
+        raise FormatError("bad_point", f"{path}: points[{index}] is not an object")
+    if "left" in item or "right" in item:
+        raise FormatError("bad_point", f"{path}: {_where(index, str(item.get('id')))} has \"left\"/\"right\": a block "
+                                       f"project measures a point in images by id (\"xy\": {{\"IMAGE\": [x, y]}})")
+    pair_form = _point({k: v for k, v in item.items() if k != "xy"}, index, path)  # id, role, object, check
+    raw_xy = item.get("xy", {}) or {}
+    if not isinstance(raw_xy, dict):
+        raise FormatError("bad_coordinate", f"{path}: {_where(index, pair_form.id)}.xy must be an object "
+                                            f"{{image id: [x, y]}}")
+    xy = {}
+    for image_id, value in raw_xy.items():
+        xy_value = _xy(value, index, pair_form.id, f"xy[{image_id!r}]", path)
+        if xy_value is not None:
+            xy[image_id] = xy_value
+    extra = {k: v for k, v in item.items() if k not in _KNOWN_BLOCK_POINT_KEYS}
+    return BlockPoint(pair_form.id, pair_form.role, xy, pair_form.object_xyz, pair_form.check, extra)
+
+
+def _block_pair(item: Any, index: int, path: Path) -> BlockPair:
+    if not isinstance(item, dict):
+        raise FormatError("bad_pair", f"{path}: pairs[{index}] is not an object with \"left\" and \"right\"")
+    left, right = item.get("left"), item.get("right")
+    if not isinstance(left, str) or not isinstance(right, str):
+        raise FormatError("bad_pair", f"{path}: pairs[{index}] must name its \"left\" and \"right\" image ids "
+                                      f"(strings), got {_short_repr(left)} and {_short_repr(right)}")
+    basic = item.get("basic", {}) or {}
+    if not isinstance(basic, dict) or not all(v is None or isinstance(v, str) for v in basic.values()):
+        raise FormatError("bad_pair", f"{path}: pairs[{index}].basic must be an object {{\"G0\": point id or "
+                                      f"null, ...}}")
+    settings = item.get("settings", {}) or {}
+    if not isinstance(settings, dict):
+        raise FormatError("bad_settings", f"{path}: pairs[{index}].settings must be an object")
+    return BlockPair(left, right, dict(basic), dict(settings),
+                     {k: v for k, v in item.items() if k not in _KNOWN_PAIR_KEYS})
+
+
+def block_from_dict(data: dict[str, Any], path: Path) -> Block:
+    """Build a :class:`Block` from a parsed version-2 project dict; ``path`` locates the images.
+
+    Every pair is checked to make a valid pair project (:func:`apdesk.project.block.pair_project`).
+    """
+    base = path.parent
+    images = data.get("images", []) or []
+    if not isinstance(images, list):
+        raise FormatError("bad_images", f"{path}: \"images\" of a block project must be a list of "
+                                        f"{{\"id\", \"path\"}} objects")
+    pairs = data.get("pairs", []) or []
+    if not isinstance(pairs, list):
+        raise FormatError("bad_pairs", f"{path}: \"pairs\" must be a list of {{\"left\", \"right\"}} objects")
+    settings = data.get("settings", {}) or {}
+    if not isinstance(settings, dict):
+        raise FormatError("bad_settings", f"{path}: \"settings\" must be an object")
+    raw_points = data.get("points", []) or []
+    if not isinstance(raw_points, list):
+        raise FormatError("bad_points", f"{path}: \"points\" must be a list")
+
+    block = Block(format_version=BLOCK_FORMAT_VERSION, path=path)
+    for index, item in enumerate(images):
+        try:
+            block.add_image(_block_image(item, index, base, path))
+        except ProjectError as exc:
+            raise FormatError(exc.code, f"{path}: images[{index}]: {exc.message}") from None
+    for index, item in enumerate(raw_points):
+        try:
+            block.add_point(_block_point(item, index, path))
+        except ProjectError as exc:
+            raise FormatError(exc.code, f"{path}: points[{index}]: {exc.message}") from None
+    for index, item in enumerate(pairs):
+        try:
+            block.add_pair(_block_pair(item, index, path))
+        except ProjectError as exc:
+            raise FormatError(exc.code, f"{path}: pairs[{index}]: {exc.message}") from None
+    block.settings = dict(settings)
+    block.extra_sections = {k: v for k, v in data.items() if k not in _KNOWN_BLOCK_TOP}
+    for key in block.pair_keys:
+        try:
+            pair_project(block, key)
+        except ProjectError as exc:
+            raise FormatError(exc.code, f"{path}: pair {key[0]} – {key[1]}: {exc.message}") from None
+    return block
+
+
+def load_block(path: str | os.PathLike) -> Block:
+    """Load a project file as a :class:`~apdesk.project.block.Block`: a block project, or a pair project.
+
+    A version-1 (pair) project becomes a block of its two images (ids ``"left"``, ``"right"``) oriented as one pair
+    (:func:`apdesk.project.block.block_from_project`), which :func:`save_block` writes back as version 1, byte for
+    byte, unless block features are used. Each pair as an ordinary pair project:
+    :func:`apdesk.project.block.pair_project`.
+
+    Raises
+    ------
+    FormatError
+        The codes of :func:`load_project`, and for a block: ``bad_images``, ``bad_image``, ``bad_image_id``,
+        ``duplicate_image``, ``bad_pairs``, ``bad_pair``, ``duplicate_pair``, ``unknown_image`` (a point or pair
+        naming an image the block does not hold), ``unknown_point`` (a pair's basic point), ...; every message
+        names the file and the place.
+    """
+    path = Path(path)
+    data, status = _read_project_dict(path)
+    if data["version"] == BLOCK_FORMAT_VERSION:
+        block = block_from_dict(data, path.absolute())
+    else:
+        block = block_from_project(project_from_dict(_upgrade(data, data["version"]), path.absolute()))
+    block.file_states[_state_key(path)] = FileIdentity.from_stat(status)
+    return block
+
+
+def load_document(path: str | os.PathLike) -> Project | Block:
+    """A pair project file as a :class:`Project`, a block project file as a :class:`Block` (one read)."""
+    path = Path(path)
+    data, status = _read_project_dict(path)
+    if data["version"] == BLOCK_FORMAT_VERSION:
+        document: Project | Block = block_from_dict(data, path.absolute())
+    else:
+        document = project_from_dict(_upgrade(data, data["version"]), path.absolute())
+    document.file_states[_state_key(path)] = FileIdentity.from_stat(status)
+    return document
+
+
+def block_to_dict(block: Block, path: Path) -> dict[str, Any]:
+    """The JSON-ready version-2 dict of ``block`` as if saved to ``path`` (image paths relative to it)."""
+    base = path.absolute().parent
+    images = [{"id": image.id, "path": _relative_image_path(image.path, base), **image.extra} for image in block.images]
+    pairs = []
+    for pair in block.pairs:
+        item: dict[str, Any] = {"left": pair.left, "right": pair.right}
+        if pair.basic:
+            item["basic"] = dict(pair.basic)
+        if pair.settings:
+            item["settings"] = pair.settings
+        item.update({k: v for k, v in pair.extra.items() if k not in _KNOWN_PAIR_KEYS})
+        pairs.append(item)
+    points = []
+    for p in block.points:
+        row: dict[str, Any] = {"id": p.id, "role": p.role, "xy": {i: list(xy) for i, xy in p.xy.items()}}
+        if p.object_xyz is not None:
+            row["object"] = list(p.object_xyz)
+        if p.check:
+            row["check"] = True
+        row.update({k: v for k, v in p.extra.items() if k not in _KNOWN_BLOCK_POINT_KEYS})
+        points.append(row)
+    data: dict[str, Any] = {"format": FORMAT_NAME, "version": BLOCK_FORMAT_VERSION, "images": images,
+                            "pairs": pairs, "settings": block.settings}
+    data.update({k: v for k, v in block.extra_sections.items() if k not in _KNOWN_BLOCK_TOP})
+    data["points"] = points
+    return data
+
+
+def _json_text_points_last(data: dict[str, Any], row_lists: tuple[str, ...], what: str) -> str:
+    """Indented JSON with the lists ``row_lists`` one item per line, the ``"points"`` list last."""
+    _check_finite(data, what)
+    try:
+        parts = []
+        for key, value in data.items():
+            if key in row_lists and isinstance(value, list) and value:
+                rows = ",\n".join("    " + json.dumps(v, ensure_ascii=False, allow_nan=False) for v in value)
+                parts.append(f"  {json.dumps(key)}: [\n{rows}\n  ]")
+            else:
+                text = json.dumps(value, indent=2, ensure_ascii=False, allow_nan=False).replace("\n", "\n  ")
+                parts.append(f"  {json.dumps(key, ensure_ascii=False)}: {text}")
+    except (TypeError, ValueError) as exc:
+        raise FormatError("unserialisable", f"the {what} cannot be written as JSON: {exc}") from None
+    return "{\n" + ",\n".join(parts) + "\n}\n"
+
+
+def block_json_text(block: Block, path: str | os.PathLike) -> str:
+    """The file text :func:`save_block` writes: version 1 for a block that is one plain pair read from version 1,
+    else version 2 (indented JSON; images, pairs and points one per line, points last; LF)."""
+    if block.format_version == PAIR_FORMAT_VERSION and not block.uses_block_features():
+        return project_json_text(pair_project(block, block.pair_keys[0]), path)
+    return _json_text_points_last(block_to_dict(block, Path(path)), ("images", "pairs", "points"), "block project")
+
+
+def save_block(block: Block, path: str | os.PathLike, *, replace_changed: bool = False) -> None:
+    """Save ``block`` to ``path`` atomically (as :func:`save_project`: temp file, fsync, rename; another writer in
+    between refused with ``file_changed``) and set ``block.path``.
+
+    Written as version 1 when the block came from a version-1 file and uses no block feature (the same bytes as
+    the pair project), else as version 2 (:func:`block_json_text`).
+    """
+    path = Path(path)
+    text = block_json_text(block, path)
+    key = _state_key(path)
+    expected = None if replace_changed else block.file_states.get(key)
+    try:
+        written = write_text_atomic(path, text, expected=expected)
+    except OSError as exc:
+        raise FormatError("unwritable_file", f"{path}: cannot be written ({exc.strerror or exc})") from None
+    block.file_states[key] = written
+    block.path = path.absolute()
