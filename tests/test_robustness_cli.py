@@ -456,7 +456,7 @@ def test_solve_bad_project_file(tmp_path, capsys, name, text, code, parts):
 
 
 def test_solve_bad_project_subprocess_and_missing_images_do_not_matter(tmp_path):
-    bad = write(tmp_path / "bad.apdesk.json", json.dumps(dict(GOOD_PROJECT, version=2)))
+    bad = write(tmp_path / "bad.apdesk.json", json.dumps(dict(GOOD_PROJECT, version=3)))
     expect_error(*cli("solve", bad, "--json")[:2], "newer_version")
     # the images of a project are not needed to solve it
     good = write(tmp_path / "ü project" / "p.apdesk.json", json.dumps(_project_dict(("nope/l.png", "nope/r.png"))))

@@ -277,7 +277,7 @@ def _write_project(tmp_path: Path, content: str | dict) -> Path:
     ('"a string"', "not_a_project"),
     (_project_doc(format="other"), "not_a_project"),
     ({"version": 1}, "not_a_project"),
-    (_project_doc(version=2), "newer_version"),
+    (_project_doc(version=3), "newer_version"),  # version 2 is a block project (tests/test_block_model.py)
     (_project_doc(version=0), "bad_version"),
     (_project_doc(version=True), "bad_version"),
     (_project_doc(version=1.5), "bad_version"),

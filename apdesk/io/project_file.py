@@ -192,18 +192,23 @@ def _where(index: int, pid: str) -> str:
     return f"points[{index}] (id {pid!r})"
 
 
+def _section(data: dict[str, Any], key: str, kind: type, what: str, path: Path) -> Any:
+    """``data[key]`` (empty when absent or null), refused with ``bad_<key>`` unless it is a ``kind``."""
+    value = data.get(key) or kind()
+    if not isinstance(value, kind):
+        raise FormatError(f"bad_{key}", f"{path}: \"{key}\" must be {what}")
+    return value
+
+
+def _settings_and_points(data: dict[str, Any], path: Path) -> tuple[dict[str, Any], list[Any]]:
+    return _section(data, "settings", dict, "an object", path), _section(data, "points", list, "a list", path)
+
+
 def project_from_dict(data: dict[str, Any], path: Path) -> Project:
     """Build a :class:`Project` from a parsed (and upgraded) project dict; ``path`` locates the images."""
     base = path.parent
-    images = data.get("images", {}) or {}
-    if not isinstance(images, dict):
-        raise FormatError("bad_images", f"{path}: \"images\" must be an object with \"left\" and \"right\"")
-    settings = data.get("settings", {}) or {}
-    if not isinstance(settings, dict):
-        raise FormatError("bad_settings", f"{path}: \"settings\" must be an object")
-    raw_points = data.get("points", []) or []
-    if not isinstance(raw_points, list):
-        raise FormatError("bad_points", f"{path}: \"points\" must be a list")
+    images = _section(data, "images", dict, "an object with \"left\" and \"right\"", path)
+    settings, raw_points = _settings_and_points(data, path)
 
     project = Project()
     for index, item in enumerate(raw_points):  # one add each, O(1): loading n points is O(n)
@@ -482,19 +487,9 @@ def block_from_dict(data: dict[str, Any], path: Path) -> Block:
     Every pair is checked to make a valid pair project (:func:`apdesk.project.block.pair_project`).
     """
     base = path.parent
-    images = data.get("images", []) or []
-    if not isinstance(images, list):
-        raise FormatError("bad_images", f"{path}: \"images\" of a block project must be a list of "
-                                        f"{{\"id\", \"path\"}} objects")
-    pairs = data.get("pairs", []) or []
-    if not isinstance(pairs, list):
-        raise FormatError("bad_pairs", f"{path}: \"pairs\" must be a list of {{\"left\", \"right\"}} objects")
-    settings = data.get("settings", {}) or {}
-    if not isinstance(settings, dict):
-        raise FormatError("bad_settings", f"{path}: \"settings\" must be an object")
-    raw_points = data.get("points", []) or []
-    if not isinstance(raw_points, list):
-        raise FormatError("bad_points", f"{path}: \"points\" must be a list")
+    images = _section(data, "images", list, "a list of {\"id\", \"path\"} objects in a block project", path)
+    pairs = _section(data, "pairs", list, "a list of {\"left\", \"right\"} objects", path)
+    settings, raw_points = _settings_and_points(data, path)
 
     block = Block(format_version=BLOCK_FORMAT_VERSION, path=path)
     for index, item in enumerate(images):
