@@ -378,15 +378,19 @@ def save_project(project: Project, path: str | os.PathLike, *, replace_changed: 
         ``unserialisable`` (a setting that is not JSON, a NaN), ``unwritable_file``.
     """
     path = Path(path)
-    text = project_json_text(project, path)
+    _write_checked(project_json_text(project, path), path, project.file_states, replace_changed)
+    project.path = path.absolute()
+
+
+def _write_checked(text: str, path: Path, file_states: dict[Path, Any], replace_changed: bool) -> None:
+    """Write ``text`` atomically to ``path`` unless the file changed since ``file_states`` saw it; record it there."""
     key = _state_key(path)
-    expected = None if replace_changed else project.file_states.get(key)
+    expected = None if replace_changed else file_states.get(key)
     try:
         written = write_text_atomic(path, text, expected=expected)
     except OSError as exc:
         raise FormatError("unwritable_file", f"{path}: cannot be written ({exc.strerror or exc})") from None
-    project.file_states[_state_key(path)] = written
-    project.path = path.absolute()
+    file_states[key] = written
 
 
 # ---- block projects (version 2) -------------------------------------------------------------------------------
@@ -617,12 +621,5 @@ def save_block(block: Block, path: str | os.PathLike, *, replace_changed: bool =
     the pair project), else as version 2 (:func:`block_json_text`).
     """
     path = Path(path)
-    text = block_json_text(block, path)
-    key = _state_key(path)
-    expected = None if replace_changed else block.file_states.get(key)
-    try:
-        written = write_text_atomic(path, text, expected=expected)
-    except OSError as exc:
-        raise FormatError("unwritable_file", f"{path}: cannot be written ({exc.strerror or exc})") from None
-    block.file_states[key] = written
+    _write_checked(block_json_text(block, path), path, block.file_states, replace_changed)
     block.path = path.absolute()
