@@ -168,6 +168,8 @@ def run(args: argparse.Namespace) -> int:
                                       misclick=check, fifth_point=fifth))
         return EXIT_OK
     except CliError as exc:
+        if exc.code == "block_project":  # a block: every pair's solution (_run_block)
+            return _run_block(args, as_json)
         return fail(exc.code, exc.message, as_json)
     # anything else is a bug: apdesk.cli.main logs its traceback and exits 3
 
@@ -776,3 +778,71 @@ def _normal_case_bundles(sol, nc, add) -> None:
 
 
 __all__ = ["register", "run", "format_report", "parse_axis_point", "EXIT_BAD_INPUT"]
+
+
+# -----------------------------------------------------------------------------------------
+# a block project: every pair's solution
+# -----------------------------------------------------------------------------------------
+def _run_block(args: argparse.Namespace, as_json: bool) -> int:
+    """``apdesk solve BLOCK``: each pair solved as its own pair project (:func:`apdesk.project.block.solve_pair`),
+    reported one after the other (text) or as ``"pairs"`` (JSON), then one status line per pair.
+
+    Exit 0 when every pair is solved; else 2, naming the pairs that are not (``pairs_not_solved``).
+    """
+    from apdesk.io import FormatError
+    from apdesk.io.project_file import load_block
+    from apdesk.project.block import pair_label, pair_project, pair_status, solve_pair, status_text
+    from apdesk.project.diagnostics import misclick_check_of_points
+
+    if args.axis_point is not None:
+        return fail("bad_arguments", "--axis-point names a point in the frame of one pair's basic points: give it "
+                                     "to a block's pairs in their settings (pairs[].settings.axis_point)", as_json)
+    try:
+        block = load_block(args.project)
+    except FormatError as exc:
+        return fail(exc.code, exc.message, as_json)
+    ascii_only = not _stdout_takes_unicode()
+    pairs, statuses = [], []
+    for n, key in enumerate(block.pair_keys, 1):
+        points = pair_project(block, key).points
+        solution = solve_pair(block, key, full_diagnosis=True,
+                              allow_coplanar_basis=bool(getattr(args, "allow_coplanar_basis", False)) or None,
+                              method=args.method, estimator=args.estimator)
+        status = pair_status(block, key, solution)
+        statuses.append((key, status))
+        label = f"pair {n} of {len(block.pairs)}: {pair_label(block, key)}"
+        check = misclick_check_of_points(points, solution) if solution else None
+        if as_json:
+            out = solution.to_json_dict()
+            if solution:
+                _extend_json(out, solution, check)
+            pairs.append({"left": key[0], "right": key[1], "status": {
+                "state": status.state, "points": status.points, "rms_px": status.rms_px,
+                "sigma0_px": status.sigma0_px, "code": status.code or None}, "solution": out})
+        else:
+            heading = f"==== {label} " + "=" * max(4, 70 - len(label))
+            body = (format_report(solution, f"{args.project} ({label})", ascii_only=ascii_only, misclick=check)
+                    if solution else f"  not solved: {status_text(status, not ascii_only)}\n")
+            _write_text(heading + "\n" + body + "\n")
+    failed = [(key, status) for key, status in statuses if not status]
+    if as_json:
+        result: dict = {"ok": not failed, "input": str(args.project), "images": [
+            {"id": image.id, "path": None if image.path is None else str(image.path)} for image in block.images],
+            "pairs": pairs}
+        if failed:
+            result["error"] = {"code": "pairs_not_solved", "message": _not_solved_message(block, failed)}
+        print_json(result)
+    else:
+        lines = [f"Pairs of {args.project}:"] + [f"  {pair_label(block, key)}: {status_text(status, not ascii_only)}"
+                                                 for key, status in statuses]
+        _write_text("\n".join(lines) + "\n")
+        if failed:
+            fail("pairs_not_solved", _not_solved_message(block, failed), as_json=False)
+    return EXIT_BAD_INPUT if failed else EXIT_OK
+
+
+def _not_solved_message(block, failed) -> str:
+    from apdesk.project.block import pair_label
+
+    names = "; ".join(f"{pair_label(block, key)} ({status.state}: {status.code})" for key, status in failed)
+    return f"{len(failed)} of {len(block.pairs)} pairs not solved: {names}"

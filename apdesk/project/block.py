@@ -718,3 +718,21 @@ def positions_in(block: Block, point_id: str, image_ids: Mapping[str, Any] | Ite
     """Where a point is measured among ``image_ids``."""
     p = block.point(point_id)
     return {i: p.xy[i] for i in image_ids if i in p.xy}
+
+
+def pair_label(block: Block, key: PairKey) -> str:
+    """``"001.jpg – 002.jpg"``: a pair by its images' names (what the overview and ``apdesk solve`` print)."""
+    return f"{block.image(key[0]).name} – {block.image(key[1]).name}"
+
+
+def status_text(status: PairStatus, unicode: bool = True) -> str:
+    """One line of a pair's status: ``"ok, 53 points, rms 0.012 px, σ₀ 0.010 px"`` or why it is not ok."""
+    sigma = "σ₀" if unicode else "sigma0"
+    parts = [status.state, f"{status.points} point{'' if status.points == 1 else 's'}"]
+    if status.rms_px is not None:
+        parts.append(f"rms {status.rms_px:.3f} px")
+    if status.sigma0_px is not None:
+        parts.append(f"{sigma} {status.sigma0_px:.3f} px")
+    if status.code:
+        parts.append(f"{status.code}: {status.message}")
+    return ", ".join(parts)
