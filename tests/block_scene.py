@@ -31,7 +31,7 @@ def block_cameras(n_images: int = 4) -> list[tuple[np.ndarray, np.ndarray]]:
     K = np.array([[700.0, 0, 319.5], [0, 700.0, 239.5], [0, 0, 1]])
     cams = []
     for k in range(n_images):
-        C = np.array([1.0 * k, 0.15 * np.sin(k), 0.2 * np.cos(1.7 * k)])
+        C = np.array([1.0 * k, 0.9 * (-1) ** k, 0.25 * k])  # off one line: the epipolar lines of a point cross
         target = np.array([0.5 * k + 0.8, 0.0, 10.0])
         cams.append((K @ _look_at(C, target), C))
     return cams

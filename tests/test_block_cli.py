@@ -8,9 +8,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
-
 from apdesk.cli import main
 from apdesk.io.project_file import load_block, save_block, save_project
 from apdesk.project.block import pair_project, pair_status, solve_pair

@@ -13,7 +13,7 @@ import pytest
 from apdesk.io import FormatError
 from apdesk.io.project_file import (BLOCK_FORMAT_VERSION, PAIR_FORMAT_VERSION, load_block, load_document,
                                     load_project, save_block, save_project)
-from apdesk.project.block import (PAIR_FAILED, PAIR_NEEDS_POINTS, PAIR_OK, Block, BlockPairProject, BlockPoint,
+from apdesk.project.block import (PAIR_FAILED, PAIR_NEEDS_POINTS, PAIR_OK, Block, BlockPairProject,
                                   PairLink, pair_project, pair_roles, pair_status, propose_pairs, solve_block,
                                   solve_pair)
 from apdesk.project.model import Point, Project

@@ -547,6 +547,14 @@ def load_block(path: str | os.PathLike) -> Block:
     return block
 
 
+def save_document(document: Project | Block, path: str | os.PathLike, *, replace_changed: bool = False) -> None:
+    """Save a pair project (:func:`save_project`) or a block (:func:`save_block`)."""
+    if isinstance(document, Block):
+        save_block(document, path, replace_changed=replace_changed)
+    else:
+        save_project(document, path, replace_changed=replace_changed)
+
+
 def load_document(path: str | os.PathLike) -> Project | Block:
     """A pair project file as a :class:`Project`, a block project file as a :class:`Block` (one read)."""
     path = Path(path)

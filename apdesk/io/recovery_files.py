@@ -70,12 +70,12 @@ def owner_path(recovery: Path) -> Path:
 
 def write_recovery(project: Project, recovery: Path) -> None:
     """Write ``project`` to ``recovery`` (atomically) and its description next to it; ``project.path`` is kept."""
-    from apdesk.io.project_file import save_project
+    from apdesk.io.project_file import save_document  # a pair project or a block
 
     original_path = project.path
     try:
         recovery.parent.mkdir(parents=True, exist_ok=True)
-        save_project(project, recovery)
+        save_document(project, recovery)
     finally:
         project.path = original_path  # the recovery copy never becomes the document
     info = {"project": None if original_path is None else str(Path(original_path).resolve()),

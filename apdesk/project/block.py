@@ -37,9 +37,12 @@ import itertools
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping
+from typing import Any, Callable, Iterable, Iterator, Mapping
+
+import numpy as np
 
 from apdesk.core.correlation import MIN_POINTS
+from apdesk.core.epipoles import epipolar_line_pixels
 from apdesk.core.stereo import StereoSolution
 from apdesk.project.model import (BASIC_ROLES, XY, Point, Project, ProjectError, Signal, validate_xy,
                                   validate_xyz)
@@ -48,7 +51,8 @@ from apdesk.project.solve import solve_project
 __all__ = ["Block", "BlockImage", "BlockPoint", "BlockPair", "BlockEvents", "PairStatus", "PairLink",
            "BlockPairProject", "pair_project", "pair_roles", "solve_pair", "solve_block", "pair_status",
            "propose_pairs", "block_from_project", "PAIR_OK", "PAIR_NEEDS_POINTS", "PAIR_FAILED",
-           "PAIR_NOT_SOLVED", "NEEDS_POINTS_CODES", "PairKey"]
+           "PAIR_NOT_SOLVED", "NEEDS_POINTS_CODES", "PairKey", "epipolar_lines_into", "pair_label", "status_text",
+           "block_default_roles", "block_from_images", "pairs_of_image", "shared_points"]
 
 #: A pair's key: ``(left image id, right image id)``.
 PairKey = tuple[str, str]
@@ -322,6 +326,18 @@ class Block:
                 return pair
         raise ProjectError("unknown_pair", f"the block has no pair {key[0]} – {key[1]}")
 
+    def pair_or_default(self, key: PairKey) -> BlockPair:
+        """The block's pair ``key``, or for two images the block does not orient (yet) a plain pair of them."""
+        key = (str(key[0]), str(key[1]))
+        for pair in self.pairs:
+            if pair.key == key:
+                return pair
+        for image_id in key:
+            self.image(image_id)
+        if key[0] == key[1]:
+            raise ProjectError("bad_pair", f"a pair needs two different images, got {key[0]!r} twice")
+        return BlockPair(*key)
+
     def has_pair(self, key: PairKey) -> bool:
         return any(pair.key == tuple(key) for pair in self.pairs)
 
@@ -408,24 +424,32 @@ def pair_roles(block: Block, key: PairKey) -> dict[str, str]:
 
     ``pair.basic`` first (a point id, or ``None``: none); else the block's basic point of the role when it belongs
     to the pair (measured in one of its images; the solve needs it in both, a pair still short of it "needs
-    points"). A point given a role by the pair loses its block role there.
+    points"). A point given a role by the pair loses its block role there. Two images the block does not orient as
+    a pair have the block's basic points.
     """
-    pair = block.pair(key)
-    roles: dict[str, str] = {}
-    for role in BASIC_ROLES:
-        if role in pair.basic:
-            if pair.basic[role] is not None:
-                roles[role] = pair.basic[role]
-            continue
-        holder = block.basic_point(role)
-        if holder is not None and _in_pair(holder, key):
-            roles[role] = holder.id
+    pair = block.pair_or_default(key)
+    roles = block_default_roles(block, key)
+    for role, pid in pair.basic.items():
+        if pid is None:
+            roles.pop(role, None)
+        else:
+            roles[role] = pid
     overridden = {pid for role, pid in pair.basic.items() if pid is not None}
     return {role: pid for role, pid in roles.items() if role in pair.basic or pid not in overridden}
 
 
+def block_default_roles(block: Block, key: PairKey) -> dict[str, str]:
+    """``role -> point id``: the block's basic points that belong to the pair's project (no override)."""
+    roles = {}
+    for role in BASIC_ROLES:
+        holder = block.basic_point(role)
+        if holder is not None and _in_pair(holder, key):
+            roles[role] = holder.id
+    return roles
+
+
 def _fill_pair_project(project: Project, block: Block, key: PairKey) -> Project:
-    pair = block.pair(key)
+    pair = block.pair_or_default(key)
     left, right = key
     role_of = {pid: role for role, pid in pair_roles(block, key).items()}
     points = [Point(p.id, role=role_of.get(p.id), left=p.xy.get(left), right=p.xy.get(right),
@@ -447,13 +471,15 @@ def pair_project(block: Block, key: PairKey) -> Project:
     block's), in block order, with its positions in the two images, the pair's basic points
     (:func:`pair_roles`), object coordinates, check flag and unknown keys; the block's settings overlaid by the
     pair's; ``path`` the block's file (so an export guards it as an input). Exporting it is exactly
-    ``apdesk export`` of the same pair saved as its own project. Independent of the block (copies).
+    ``apdesk export`` of the same pair saved as its own project. Independent of the block (copies). Any two
+    images of the block make a pair project (one the block does not list has the block's basic points).
 
     Raises
     ------
     ProjectError
-        ``unknown_pair``; or what :class:`Project` refuses (e.g. ``role_name_id``: a point named ``G1`` while
-        another point is the pair's G1) — :mod:`apdesk.io.project_file` checks every pair on load.
+        ``unknown_image``, ``bad_pair`` (one image twice); or what :class:`Project` refuses (e.g. ``role_name_id``:
+        a point named ``G1`` while another point is the pair's G1) — :mod:`apdesk.io.project_file` checks every
+        pair on load.
     """
     return _fill_pair_project(Project(), block, key)
 
@@ -604,10 +630,23 @@ class PairLink:
         self.key: PairKey = tuple(project.pair_key)  # type: ignore[assignment]
         project.events.points_changed.connect(self._on_points_changed)
         project.events.settings_changed.connect(self._on_settings_changed)
+        project.events.images_changed.connect(self._on_images_changed)
 
     def close(self) -> None:
         self.project.events.points_changed.disconnect(self._on_points_changed)
         self.project.events.settings_changed.disconnect(self._on_settings_changed)
+        self.project.events.images_changed.disconnect(self._on_images_changed)
+
+    def _on_images_changed(self, side: str) -> None:
+        image_id = self.key[0] if side == "left" else self.key[1]
+        self.block.set_image_path(image_id, self.project.images.get(side))
+
+    def _store_pair(self, pair: BlockPair) -> None:
+        """Keep the pair's own basic points or settings: a pair the block did not list becomes one of its pairs."""
+        if self.block.has_pair(pair.key):
+            self.block.replace_pair(pair)
+        elif not pair.is_plain:
+            self.block.add_pair(pair)
 
     # ---- points ----------------------------------------------------------------------
     def _on_points_changed(self, kind: str, point_id: str | None) -> None:
@@ -655,31 +694,28 @@ class PairLink:
 
     def _sync_roles(self) -> None:
         """The pair's basic points as the pair project has them: block roles where free, else ``pair.basic``."""
-        pair = self.block.pair(self.key)
+        pair = self.block.pair_or_default(self.key)
         for role in BASIC_ROLES:
             holder = self.project.basic_point(role)
             wanted = holder.id if holder is not None else None
             block_holder = self.block.basic_point(role)
             if wanted is not None and block_holder is None and self.block.point(wanted).role is None:
                 self.block.replace_point(replace(self.block.point(wanted), role=role), kind="role")
+        defaults = block_default_roles(self.block, self.key)
         basic: dict[str, str | None] = {}
-        default_pair = replace(pair, basic={})
-        index = self.block.pairs.index(pair)
-        self.block.pairs[index] = default_pair  # the defaults of the block, to compare with
-        defaults = pair_roles(self.block, self.key)
-        self.block.pairs[index] = pair
         for role in BASIC_ROLES:
             holder = self.project.basic_point(role)
             wanted = holder.id if holder is not None else None
             if defaults.get(role) != wanted:
                 basic[role] = wanted
-        self.block.replace_pair(replace(pair, basic=basic))
+        if basic != pair.basic:
+            self._store_pair(replace(pair, basic=basic))
 
     def _on_settings_changed(self, key: str) -> None:
-        pair = self.block.pair(self.key)
+        pair = self.block.pair_or_default(self.key)
         settings = {k: copy.deepcopy(v) for k, v in self.project.settings.items() if self.block.settings.get(k) != v}
         if settings != pair.settings:
-            self.block.replace_pair(replace(pair, settings=settings))
+            self._store_pair(replace(pair, settings=settings))
 
 
 def pairs_of_image(block: Block, image_id: str) -> list[PairKey]:
@@ -736,3 +772,43 @@ def status_text(status: PairStatus, unicode: bool = True) -> str:
     if status.code:
         parts.append(f"{status.code}: {status.message}")
     return ", ".join(parts)
+
+
+def epipolar_lines_into(block: Block, point_id: str, image_id: str, solution_of: Callable[[PairKey], Any],
+                        skip: Iterable[str] = ()) -> list[tuple[str, tuple[float, float, float]]]:
+    """The epipolar lines in image ``image_id`` of a point measured in other images of the block.
+
+    Parameters
+    ----------
+    block : Block
+    point_id : str
+    image_id : str
+        The image the lines are drawn in (the point may or may not be measured there).
+    solution_of : callable (left, right) -> solution
+        The solution of any two images (the workspace's cache; :func:`solve_pair`). Either order is asked for
+        as the block lists it, else ``(source, image_id)``.
+    skip : iterable of str
+        Source images to leave out (the other pane's, whose line the pair's own overlay draws).
+
+    Returns
+    -------
+    list of (source image id, (a, b, c))
+        ``a x + b y + c = 0`` in pixels of ``image_id`` (:func:`apdesk.core.epipoles.epipolar_line_pixels` with the
+        pair's F, ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``), in block image order; pairs not solved give no line.
+    """
+    point = block.point(point_id)
+    skipped = set(skip) | {image_id}
+    lines = []
+    for source, xy in point.xy.items():
+        if source in skipped:
+            continue
+        listed = block.has_pair((image_id, source))
+        key = (image_id, source) if listed else (source, image_id)
+        solution = solution_of(key)
+        F = getattr(solution, "F", None) if solution else None
+        if F is None or not np.all(np.isfinite(F)):
+            continue
+        a, b, c = (float(v) for v in epipolar_line_pixels(np.asarray(F, float), xy, "right" if listed else "left"))
+        if a != 0.0 or b != 0.0:
+            lines.append((source, (a, b, c)))
+    return lines

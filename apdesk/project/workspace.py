@@ -16,6 +16,20 @@ pending_changed(old, new)
     The half-made pair changed (:class:`PendingPair` or ``None`` each).
 selection_changed(old_id, new_id)
     The selected point changed (ids or ``None``); follows renames and deletions.
+block_changed(block)
+    Another block (a :class:`~apdesk.project.block.Block`) or ``None``: the project is one pair of a block, or not.
+pair_changed(key)
+    Another pair of the block shown (``(left, right)`` image ids).
+pair_solutions_changed()
+    A pair's solution may have changed (an edit of the block): :meth:`Workspace.pair_solution` solves it anew.
+
+Block mode
+----------
+When the project is a :class:`~apdesk.project.block.BlockPairProject` (a pair of a block), :attr:`Workspace.block`
+is its block, every edit of the project goes into the block (:class:`~apdesk.project.block.PairLink`), and the
+workspace holds the solution of every pair (:meth:`Workspace.pair_solution`, solved by
+:func:`~apdesk.project.block.solve_pair` when first asked after an edit that touches it; what ``apdesk solve BLOCK``
+prints).
 """
 
 from __future__ import annotations
@@ -27,6 +41,8 @@ from typing import Any
 
 from apdesk.core.correlation import MIN_POINTS
 from apdesk.core.stereo import StereoSolution
+from apdesk.project.block import (Block, BlockPairProject, PairKey, PairLink, PairStatus, epipolar_lines_into,
+                                  pair_status, solve_pair)
 from apdesk.project.diagnostics import STATUS_NOT_CHECKED, MisclickCheck, misclick_check, misclick_check_of_points
 from apdesk.project.model import Point, Project, Signal
 from apdesk.project.solve import solve_project, solve_with_settings
@@ -105,6 +121,9 @@ class WorkspaceEvents:
         self.solution_changed = Signal()
         self.pending_changed = Signal()
         self.selection_changed = Signal()
+        self.block_changed = Signal()
+        self.pair_changed = Signal()
+        self.pair_solutions_changed = Signal()
 
 
 class Workspace:
@@ -143,6 +162,10 @@ class Workspace:
         self.pending: PendingPair | None = None
         self.selected_id: str | None = None
         self._next_id: str | None = None
+        self.block: Block | None = None
+        self.pair_key: PairKey | None = None
+        self._link: PairLink | None = None
+        self._pair_solutions: dict[PairKey, Any] = {}
         self.project.events.points_changed.connect(self._on_points_changed)
 
     # ---- the document ---------------------------------------------------------------
@@ -155,7 +178,13 @@ class Workspace:
         self.selected_id = None
         self._next_id = None
         self._set_solution_silently(None, 0.0)
+        key_before = self.pair_key
+        block_before = self._follow_block(project)
+        if block_before is not self.block:
+            self.events.block_changed.emit(self.block)
         self.events.project_changed.emit(project)
+        if self.block is not None and (self.pair_key != key_before or block_before is not self.block):
+            self.events.pair_changed.emit(self.pair_key)
 
     def next_id(self) -> str:
         """:meth:`Project.next_id`, computed once per edit (the banner and the next click both ask)."""
@@ -240,6 +269,70 @@ class Workspace:
 
     def selected_point(self) -> Point | None:
         return self.project.point(self.selected_id) if self.selected_id in self.project else None
+
+    # ---- a block ----------------------------------------------------------------------
+    def _follow_block(self, project: Project) -> Block | None:
+        """Enter, keep or leave block mode for a new project; returns the block before."""
+        before = self.block
+        if self._link is not None:
+            self._link.close()
+            self._link = None
+        block = project.block if isinstance(project, BlockPairProject) else None
+        if block is not before:
+            if before is not None:
+                before.events.points_changed.disconnect(self._on_block_points_changed)
+                before.events.pairs_changed.disconnect(self._on_block_pairs_changed)
+            if block is not None:
+                block.events.points_changed.connect(self._on_block_points_changed)
+                block.events.pairs_changed.connect(self._on_block_pairs_changed)
+            self.block = block
+            self._pair_solutions.clear()
+        if isinstance(project, BlockPairProject):
+            self._link = PairLink(project.block, project)
+            self.pair_key = project.pair_key
+        else:
+            self.pair_key = None
+        return before
+
+    @property
+    def image_ids(self) -> tuple[str, str] | None:
+        """The block's image ids shown as left and right, ``None`` outside block mode."""
+        return self.pair_key if self.block is not None else None
+
+    def pair_solution(self, key: PairKey) -> Any:
+        """The solution of two images of the block (a pair of it or not), solved on first request after an edit."""
+        if self.block is None:
+            return None
+        key = (key[0], key[1])
+        if key not in self._pair_solutions:
+            self._pair_solutions[key] = solve_pair(self.block, key)
+        return self._pair_solutions[key]
+
+    def pair_statuses(self) -> list[PairStatus]:
+        """Every pair's :class:`~apdesk.project.block.PairStatus`, in the block's order (solving what is stale)."""
+        if self.block is None:
+            return []
+        return [pair_status(self.block, key, self.pair_solution(key)) for key in self.block.pair_keys]
+
+    def block_lines(self, point_id: str, side: str) -> list[tuple[str, tuple[float, float, float]]]:
+        """The epipolar lines on ``side`` of a point from the block's other images (the other pane's left out)."""
+        if self.block is None or self.pair_key is None or point_id not in self.block:
+            return []
+        image_id = self.pair_key[0] if side == "left" else self.pair_key[1]
+        other = self.pair_key[1] if side == "left" else self.pair_key[0]
+        return epipolar_lines_into(self.block, point_id, image_id, self.pair_solution, skip=(other,))
+
+    def _on_block_points_changed(self, kind: str, point_id: str | None) -> None:
+        if kind in ("removed", "renamed", "reset") or point_id is None or point_id not in self.block:
+            self._pair_solutions.clear()
+        else:
+            touched = set(self.block.point(point_id).xy) | set(self.pair_key or ())
+            self._pair_solutions = {k: v for k, v in self._pair_solutions.items() if not touched & set(k)}
+        self.events.pair_solutions_changed.emit()
+
+    def _on_block_pairs_changed(self, kind: str, key: PairKey) -> None:
+        self._pair_solutions.pop(tuple(key), None)
+        self.events.pair_solutions_changed.emit()
 
 
 

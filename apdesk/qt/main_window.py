@@ -10,7 +10,9 @@ of :mod:`apdesk.commands.points`. Its parts, each one concern:
 * :mod:`apdesk.qt.solve_runner` — re-solve on every edit (GUI thread or worker) into the workspace;
 * :mod:`apdesk.qt.pane_overlays` — markers and epipolar lines, updated narrowly from the workspace;
 * :mod:`apdesk.qt.banner` — the guiding banner;
-* :mod:`apdesk.qt.scanner` — the scanner resolution (coordinates in mm in the status bar).
+* :mod:`apdesk.qt.scanner` — the scanner resolution (coordinates in mm in the status bar);
+* :mod:`apdesk.qt.block_view` — the block mode: a block project's overview dock, the pair shown, measuring in a
+  third photograph and the epipolar lines from the block's other photographs (``window.block_mode``).
 
 This module keeps the layout (panes, docks, status bar) and the measuring interaction.
 
@@ -43,6 +45,7 @@ from apdesk.project.model import SIDES, Project
 from apdesk.project.workspace import PendingPair, Workspace, other_side
 from apdesk.qt import settings as prefs
 from apdesk.qt.banner import BANNER_STYLES, ElidedLabel, banner_state
+from apdesk.qt.block_view import BlockMode
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.pane_overlays import PaneOverlays, finite_xy
 from apdesk.qt.points_table import PointsTableView
@@ -143,6 +146,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.solver.busy_changed.connect(lambda _busy: self._update_banner())
         self._build_status_bar()
         self._build_docks()
+        self.block_mode = BlockMode(self)
         build_actions(self)
         build_menus_and_toolbar(self)
         self.update_recent_menu()
@@ -155,7 +159,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self._hover_timer.setSingleShot(True)
         self._hover_timer.setInterval(0)  # coalesce all moves queued before the next paint
         self._hover_timer.timeout.connect(self._apply_hover)
-        self.autosaver = Autosaver(prefs.recovery_directory(self.settings), lambda: self.project,
+        self.autosaver = Autosaver(prefs.recovery_directory(self.settings), lambda: self.document,
                                    self.is_modified, parent=self)
         if persistent:
             self.autosaver.start()
@@ -316,7 +320,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self._update_title()
 
     def _update_title(self, *_: Any) -> None:
-        name = self.project.path.name if self.project.path else "untitled"
+        name = self.block_mode.title() or (self.project.path.name if self.project.path else "untitled")
         self.setWindowTitle(f"{name}[*] — apdesk")
         self.setWindowModified(self.is_modified())
 
@@ -399,8 +403,15 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.overlays.rebuild()
 
     # ------------------------------------------------------------------ banner and status
+    def refresh_banner(self) -> None:
+        """Say anew what the banner says (the workspace changed in a way it does not announce itself)."""
+        self._update_banner()
+
     def _update_banner(self) -> None:
         style, text = banner_state(self.workspace, self.panes, self.fundamental is not None)
+        awaited = self.block_mode.banner_text()
+        if awaited is not None:
+            style, text = "pending", awaited
         if self.solving and style in ("ok", "warn", "error"):
             text = "Solving… — " + text  # a worker solve is running: what follows is the previous state
         self.banner.setText("  " + text)
@@ -488,6 +499,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
     # ------------------------------------------------------------------ measuring
     def _on_pane_clicked(self, side: str, x: float, y: float) -> None:
         xy = measured_xy(x, y)
+        if self.block_mode.handle_click(side, xy):  # the selected point of the block, in this photograph
+            return
         pending = self.workspace.pending
         if pending is None:
             role = self.project.next_basic_role()
@@ -542,6 +555,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         if self.workspace.pending is not None:
             self.workspace.set_pending(None)
             self.show_message("Half-made pair cancelled")
+        elif self.block_mode.deselect():
+            self.show_message("The next click begins a new point")
 
     def _on_marker_clicked(self, side: str, point_id: str) -> None:
         pending = self.workspace.pending

@@ -48,6 +48,8 @@ def build_actions(w) -> None:
     w.act_save = a("&Save", w.save, QKeySequence.StandardKey.Save, icon=sp.SP_DialogSaveButton,
                    tip="Save the project")
     w.act_save_as = a("Save &as…", w.save_as, QKeySequence("Ctrl+Shift+S"))
+    w.act_new_block = a("New &block from photographs…", w.new_block_dialog,
+                        tip="A block project: many photographs, the pairs to orient, one set of points")
     w.act_import_csv = a("&Import point CSV…", w.import_points_dialog)
     w.act_export_csv = a("&Export point CSV…", w.export_points_dialog)
     w.act_export_normal = a("Export &normal case…", w.open_export_dialog,

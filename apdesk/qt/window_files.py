@@ -21,8 +21,9 @@ from apdesk.export.pipeline import is_protected
 from apdesk.io.errors import ImageError
 from apdesk.io.images import MAX_IMAGE_PIXELS, image_size
 from apdesk.io.points_csv import read_points_csv, write_points_csv
-from apdesk.io.project_file import load_project, save_project
+from apdesk.io.project_file import load_document, save_document
 from apdesk.io.recovery_files import RecoveryEntry, orphaned_recoveries, remove_recovery
+from apdesk.project.block import Block, block_from_images
 from apdesk.project.model import Project
 from apdesk.project.workspace import other_side
 from apdesk.qt import settings as prefs
@@ -71,6 +72,18 @@ class FileHandling:
     @property
     def project(self) -> Project:
         return self.workspace.project
+
+    @property
+    def document(self) -> Project | Block:
+        """What File ▸ Save writes: the block in block mode (every pair's points), else the project."""
+        return self.workspace.block if self.workspace.block is not None else self.workspace.project
+
+    def show_document(self, document: Project | Block) -> None:
+        """Show a loaded project, or a block (its first pair in the panes, :mod:`apdesk.qt.block_view`)."""
+        if isinstance(document, Block):
+            self.block_mode.open_block(document)
+        else:
+            self.set_project(document)
 
     # ---- the document ---------------------------------------------------------------------
     def ask_save_changes(self) -> bool:
@@ -121,11 +134,11 @@ class FileHandling:
 
     def restore_recovery(self, entry: RecoveryEntry) -> bool:
         """Make the autosave ``entry`` the document (of its project file, or untitled), unsaved."""
-        project = self._read(load_project, entry.path, "The recovery file could not be read", warn=True)
+        project = self._read(load_document, entry.path, "The recovery file could not be read", warn=True)
         if project is None:
             return False
         project.path = entry.project_path
-        self.set_project(project)
+        self.show_document(project)
         self.autosaver.claim(entry.path)
         self.mark_dirty()
         name = "an untitled project" if entry.project_path is None else entry.project_path.name
@@ -165,11 +178,11 @@ class FileHandling:
                     source, recovered = candidate, True
                 else:
                     remove_recovery(candidate)
-        project = self._read(load_project, source, f"Could not open {path.name}", warn=interactive)
+        project = self._read(load_document, source, f"Could not open {path.name}", warn=interactive)
         if project is None:
             return False
         project.path = path.resolve()
-        self.set_project(project)
+        self.show_document(project)
         if recovered:
             self.mark_dirty()
         if self.persistent:
@@ -180,9 +193,9 @@ class FileHandling:
 
     def save(self) -> bool:
         """Save; an untitled project or one of the bundled demo data asks where (Save As)."""
-        if self.project.path is None or self.is_bundled(self.project.path):
+        if self.document.path is None or self.is_bundled(self.document.path):
             return self.save_as()
-        return self.save_to(self.project.path)
+        return self.save_to(self.document.path)
 
     def save_as(self) -> bool:
         path = self.project.path
@@ -198,7 +211,7 @@ class FileHandling:
         return self.save_to(Path(path))
 
     def save_to(self, path: Path) -> bool:
-        """Save atomically (:func:`apdesk.io.project_file.save_project`); marks the document clean."""
+        """Save atomically (:func:`apdesk.io.project_file.save_document`: the project, or the block); marks the document clean."""
         if self.is_bundled(path):
             message = (f"{Path(path).parent} holds apdesk's bundled demo data, which is never written: "
                        "save the project in another folder (File ▸ Save as…)")
@@ -207,7 +220,8 @@ class FileHandling:
             return False
         old_recovery = self.autosaver.current_path()
         try:
-            save_project(self.project, path)
+            save_document(self.document, path)
+            self.project.path = self.document.path  # a pair of a block: its file is the block's
         except (OSError, ValueError) as exc:
             message = getattr(exc, "message", None) or str(exc)
             self.show_message(f"Could not save: {message}")
@@ -220,6 +234,28 @@ class FileHandling:
             prefs.add_recent_file(self.settings, path)
             self.update_recent_menu()
         self.show_message(f"Saved {path.name}")
+        return True
+
+    def new_block_dialog(self) -> bool:
+        """File ▸ New block from photographs: choose the photographs (in order); the neighbours become its pairs."""
+        if not self.ask_save_changes():
+            return False
+        paths, _ = QFileDialog.getOpenFileNames(self, "New block from photographs", self.last_dir(), IMAGE_FILTER)
+        return self.new_block([Path(p) for p in paths])
+
+    def new_block(self, paths: list[Path]) -> bool:
+        """A new, untitled block of ``paths`` (two or more photographs, in the order of their names)."""
+        if len(paths) < 2:
+            if paths:
+                self.show_message("A block needs two or more photographs")
+            return False
+        problems = [f"{Path(p).name}: {problem}" for p in paths if (problem := unopenable_image(Path(p)))]
+        if problems:
+            self.show_message("Not a block: " + "; ".join(problems), 12000)
+            return False
+        self.block_mode.open_block(block_from_images(sorted(paths, key=str)))
+        self.mark_dirty()
+        self.show_message(f"New block of {len(paths)} photographs: measure the basic points G0..G3 in the first pair")
         return True
 
     # ---- photographs and points -------------------------------------------------------------
