@@ -251,3 +251,26 @@ def test_leaving_a_block_for_a_pair_project_ends_the_block_mode(qtbot, make_main
     assert win.open_project(root / "resources" / "paper" / "paper.apdesk.json", interactive=False)
     assert win.workspace.block is None and not win.block_mode.dock.isVisible()
     assert "paper.apdesk.json" in win.windowTitle()
+
+
+def test_a_modified_block_is_autosaved_whole_and_stays_modified_across_pairs(qtbot, make_main_window, block_file):
+    from apdesk.io.project_file import load_document
+    from apdesk.project.block import Block
+
+    path, pid, truth = block_file
+    win = make_main_window(persistent=True)
+    assert win.open_project(path, interactive=False)
+    qtbot.waitUntil(lambda: not win.images_loading(), timeout=10000)
+    win.block_mode.show_pair(("img2", "img3"))
+    qtbot.waitUntil(lambda: not win.images_loading(), timeout=10000)
+    win.fit_all()
+    win.select_point(pid, centre=False)
+    QApplication.processEvents()
+    landed = _click(qtbot, win, "right", truth)
+    win.block_mode.show_pair(("img3", "img4"))  # another pair: a new undo history, the block still modified
+    assert win.undo_stack.count() == 0 and win.is_modified() and win.isWindowModified()
+    target = win.autosaver.autosave()
+    recovered = load_document(target)
+    assert isinstance(recovered, Block) and recovered.point(pid).xy["img3"] == pytest.approx(landed, abs=5e-4)
+    assert recovered.pair_keys == win.workspace.block.pair_keys
+    assert win.workspace.block.path == path.resolve() and load_block(path).point(pid).xy.keys() == {"img1", "img2"}
