@@ -29,8 +29,9 @@ ALLOWED: dict[str, set[str]] = {
     "matching": {"project", "core"},
     "demo": {"io", "project", "core"},
     "commands": {"project", "io", "export"},
-    "qt": {"commands", "export", "io", "matching", "project", "core", "demo"},
-    "cli": {"export", "io", "matching", "project", "core", "demo"},
+    "qt": {"commands", "export", "io", "matching", "project", "core", "demo", "batch"},
+    "cli": {"export", "io", "matching", "project", "core", "demo", "batch"},
+    "batch": {"export", "io", "project"},
     "__main__": {"cli"},
 }
 #: Modules every layer may import: the error base class, the internal-error log and the package itself (its version).
@@ -42,7 +43,7 @@ QT = ("PySide6", "shiboken6", "pyqtgraph", "PyQt5", "PyQt6")
 QT_ALLOWED = {"qt"}
 QT_FOR_COMMANDS = "PySide6.QtGui"
 #: The layers that must run without Qt.
-QT_FREE = ["core", "project", "io", "export", "matching", "demo", "errors", "logs"]
+QT_FREE = ["core", "project", "io", "export", "matching", "demo", "batch", "errors", "logs"]
 
 
 def _module_name(path: Path) -> str:

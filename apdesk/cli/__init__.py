@@ -1,7 +1,7 @@
 """Command line: ``apdesk`` (the GUI) and its headless subcommands.
 
 ``apdesk [PROJECT] [--demo] [--screenshot PNG] [--select ID]`` opens the workspace;
-``apdesk solve|export|resect|rectify ...`` run headless. Each subcommand lives in
+``apdesk solve|export|resect|rectify|batch ...`` run headless. Each subcommand lives in
 ``apdesk/cli/<name>.py`` and provides ``register(subparsers)`` and ``run(args) -> int``; a run imports only
 the module of its own subcommand (``apdesk --help`` names them all without importing any).
 
@@ -56,9 +56,15 @@ def _dense() -> ModuleType:
     return dense
 
 
+def _batch() -> ModuleType:
+    from apdesk.cli import batch
+
+    return batch
+
+
 #: The headless subcommands, in the order ``--help`` lists them, each with the loader of its module.
 SUBCOMMAND_MODULES: dict[str, Callable[[], ModuleType]] = {
-    "solve": _solve, "export": _export, "resect": _resect, "rectify": _rectify, "dense": _dense}
+    "solve": _solve, "export": _export, "resect": _resect, "rectify": _rectify, "dense": _dense, "batch": _batch}
 SUBCOMMANDS = tuple(SUBCOMMAND_MODULES)
 
 

@@ -1,0 +1,442 @@
+"""The batch engine: every pair's export one task on Dask distributed, all-or-nothing per pair.
+
+:func:`run_batch` takes the :class:`~apdesk.batch.jobs.PairJob` of every pair and an output folder ``DIR``:
+
+1. The manifest (:mod:`apdesk.batch.manifest`) is read; a pair whose inputs and settings have the key recorded
+   for its finished products is *skipped*; a pair that could not be read *fails* at once (its error code).
+2. The others are submitted, one task each (:func:`export_pair`), to a ``LocalCluster`` of worker processes
+   (``workers`` of them, one thread each; default: the number of cores) or to an existing scheduler
+   (``scheduler``: its address; the photographs must be readable and ``DIR`` writable at the same paths on every
+   worker). A task is exactly ``apdesk export PROJECT --out DIR/<name>`` (:func:`apdesk.export.pipeline.run_export`
+   with the same inputs and options), so its files are byte-identical; the writer's commit journal makes each
+   pair's output all-or-nothing (:mod:`apdesk.export.writer`).
+3. As tasks finish the manifest is updated (atomically) and ``on_progress`` is called. A pair that fails is
+   reported with its error code; the others go on. A worker that dies (killed, out of memory) takes its task
+   with it: the scheduler gives the task to another worker (Dask's ``allowed-failures``, 3 by default), whose
+   export first completes or undoes the dead one's half-made commit in that folder.
+4. Cancel (``cancel`` set, Ctrl+C in the caller's thread): a flag file in ``DIR`` tells every task to stop — a
+   task not yet started returns at once, a running export stops between strips and removes its unfinished files
+   (:class:`apdesk.export.resample.ExportCancelled`); after a grace period a local cluster is shut down all the
+   same. Then every folder of an unfinished pair is recovered (:func:`apdesk.export.writer.recover_output_directory`:
+   the commits of dead exports completed or undone, their hidden files removed) and removed when it is empty, so
+   no partial pair is left.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import resource
+import secrets
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from apdesk.batch.jobs import DEFAULT_PRODUCTS, BatchError, PairJob, export_options_for
+from apdesk.batch.manifest import Manifest, pair_key
+from apdesk.batch.progress import BatchProgress
+from apdesk.errors import ApdeskError
+from apdesk.export.pipeline import ExportInputs, ExportOptions, is_protected, run_export
+from apdesk.export.resample import ExportCancelled
+from apdesk.export.writer import recover_output_directory
+from apdesk.io.images import image_size, load_image
+from apdesk.logs import write_internal_error_log
+
+#: How often a running export looks for the cancel flag (seconds; checked between strips).
+CANCEL_CHECK_INTERVAL_S = 0.2
+#: How long a cancel waits for the running exports to stop by themselves before a local cluster is shut down.
+CANCEL_GRACE_S = 10.0
+#: How long to wait for a scheduler given by its address.
+SCHEDULER_TIMEOUT_S = 10.0
+#: The wait between two looks at the tasks (seconds): how soon a cancel is noticed.
+POLL_INTERVAL_S = 0.2
+
+DONE, SKIPPED, FAILED, CANCELLED = "done", "skipped", "failed", "cancelled"
+
+
+@dataclass(frozen=True)
+class BatchSettings:
+    """How to run a batch.
+
+    ``workers``: processes of the local cluster (default: the number of cores); ``scheduler``: the address of an
+    existing Dask scheduler instead (``tcp://host:8786``). ``protected_dirs``: folders never written into (the
+    bundled demo data), as :class:`~apdesk.export.pipeline.ExportOptions`.
+    """
+
+    products: tuple[str, ...] = DEFAULT_PRODUCTS
+    workers: int | None = None
+    scheduler: str | None = None
+    protected_dirs: tuple[Path, ...] = ()
+
+
+@dataclass
+class PairOutcome:
+    """What became of one pair: ``status`` is ``done``, ``skipped``, ``failed`` (``code``, ``message``) or
+    ``cancelled``; ``files`` the files written (names, commit order); ``seconds`` the task's time on its worker;
+    ``worker`` ``host:pid`` of the process that ran it and ``peak_rss_mb`` that process's peak memory so far."""
+
+    name: str
+    status: str
+    files: list[str] = field(default_factory=list)
+    code: str | None = None
+    message: str | None = None
+    seconds: float | None = None
+    worker: str | None = None
+    peak_rss_mb: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        doc: dict[str, Any] = {"name": self.name, "status": self.status, "files": list(self.files)}
+        if self.code is not None:
+            doc["error"] = {"code": self.code, "message": self.message or ""}
+        for key in ("seconds", "worker", "peak_rss_mb"):
+            if getattr(self, key) is not None:
+                doc[key] = getattr(self, key)
+        return doc
+
+
+@dataclass
+class BatchReport:
+    """The whole batch: one :class:`PairOutcome` per pair (input order), whether it was cancelled (``interrupted``:
+    by Ctrl+C), the workers."""
+
+    out_dir: Path
+    outcomes: list[PairOutcome]
+    cancelled: bool = False
+    interrupted: bool = False
+    seconds: float = 0.0
+    workers: int = 0
+    scheduler: str | None = None
+    products: tuple[str, ...] = DEFAULT_PRODUCTS
+
+    def count(self, status: str) -> int:
+        return sum(1 for o in self.outcomes if o.status == status)
+
+    @property
+    def ok(self) -> bool:
+        """Every pair done or skipped."""
+        return not self.cancelled and all(o.status in (DONE, SKIPPED) for o in self.outcomes)
+
+    def progress(self) -> BatchProgress:
+        return BatchProgress(len(self.outcomes), self.count(DONE), self.count(SKIPPED), self.count(FAILED),
+                             self.seconds)
+
+    def peak_rss_mb_per_worker(self) -> dict[str, float]:
+        """The largest peak memory reported by each worker process (MB)."""
+        peaks: dict[str, float] = {}
+        for o in self.outcomes:
+            if o.worker and o.peak_rss_mb is not None:
+                peaks[o.worker] = max(peaks.get(o.worker, 0.0), o.peak_rss_mb)
+        return peaks
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the task (runs on a worker)
+# ---------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PairTask:
+    """Everything one task needs (sent to the worker): the export of ``inputs`` into ``out_dir``."""
+
+    name: str
+    inputs: ExportInputs
+    options: ExportOptions
+    out_dir: str
+    cancel_flag: str
+    opencv_threads: int | None = None
+
+
+def _cancel_check(flag: Path) -> Callable[[], bool]:
+    """``cancelled()`` for the export: has the batch's cancel flag appeared? (looked at every 0.2 s at most)."""
+    state = {"at": 0.0, "set": False}
+
+    def cancelled() -> bool:
+        now = time.monotonic()
+        if not state["set"] and now - state["at"] >= CANCEL_CHECK_INTERVAL_S:
+            state["at"], state["set"] = now, flag.exists()
+        return state["set"]
+
+    return cancelled
+
+
+def _peak_rss_mb() -> float:
+    """This process's peak resident memory (MB; Linux reports kB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def export_pair(task: PairTask) -> dict[str, Any]:
+    """One pair's export on a worker: ``apdesk export``'s :func:`run_export`; returns the outcome as a dict.
+
+    Bad input is an outcome (``failed`` with the export's error code), never an exception: Dask retries only what
+    killed its worker. A bug is ``internal_error`` with the log written on the worker.
+    """
+    start = time.perf_counter()
+    flag = Path(task.cancel_flag)
+    outcome: dict[str, Any] = {"name": task.name}
+    if task.opencv_threads:
+        import cv2
+
+        cv2.setNumThreads(task.opencv_threads)
+    try:
+        if flag.exists():
+            raise ExportCancelled("batch cancelled")
+        result = run_export(task.inputs, task.options, Path(task.out_dir), image_size=image_size,
+                            load_image=load_image, cancelled=_cancel_check(flag))
+        outcome.update(status=DONE, files=[str(p) for p in result.written])
+    except ExportCancelled:
+        outcome.update(status=CANCELLED)
+    except ApdeskError as exc:  # bad input: the code and message of apdesk export
+        outcome.update(status=FAILED, code=exc.code, message=exc.message)
+    except ValueError as exc:  # as apdesk export: an image too large for the resampler, a non-finite number
+        outcome.update(status=FAILED, code="bad_input", message=str(exc))
+    except MemoryError:
+        outcome.update(status=FAILED, code="out_of_memory", message="not enough memory to resample these images")
+    except OSError as exc:
+        where = getattr(exc, "filename", "") or ""
+        outcome.update(status=FAILED, code="io_error", message=f"{where}: {exc.strerror or exc}".lstrip(": "))
+    except Exception as exc:  # a bug: logged on the worker, reported as one line
+        log = write_internal_error_log(exc, ["batch", task.name])
+        outcome.update(status=FAILED, code="internal_error",
+                       message=f"internal error (a bug in apdesk): {type(exc).__name__}; log: {log}")
+    outcome.update(seconds=time.perf_counter() - start, worker=f"{socket.gethostname()}:{os.getpid()}",
+                   peak_rss_mb=_peak_rss_mb())
+    return outcome
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the client side
+# ---------------------------------------------------------------------------------------------------------------
+def default_workers() -> int:
+    """The number of cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class _Cluster:
+    """The Dask client of a batch: a local cluster of processes it owns, or an existing scheduler's."""
+
+    def __init__(self, settings: BatchSettings):
+        from distributed import Client, LocalCluster
+
+        self.local = settings.scheduler is None
+        self.cluster = None
+        if self.local:
+            n = settings.workers or default_workers()
+            if n < 1:
+                raise BatchError("bad_arguments", "--workers must be at least 1")
+            # one thread per process; no memory limit of Dask's own (an export's peak is its images')
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                        silence_logs=logging.ERROR, memory_limit=0)
+            self.client = Client(self.cluster, set_as_default=False)
+            self.workers = n
+            self.opencv_threads = max(1, default_workers() // n)
+        else:
+            try:
+                self.client = Client(settings.scheduler, timeout=SCHEDULER_TIMEOUT_S, set_as_default=False)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise BatchError("scheduler_unreachable",
+                                 f"no Dask scheduler at {settings.scheduler}: {exc}") from None
+            self.workers = len(self.client.scheduler_info().get("workers", {}))
+            self.opencv_threads = None  # the workers' own setting
+
+    def close(self) -> None:
+        try:
+            self.client.close()
+        finally:
+            if self.cluster is not None:
+                self.cluster.close()
+
+
+def _check_out_dir(out_dir: Path, settings: BatchSettings) -> None:
+    if not str(out_dir).strip():
+        raise BatchError("bad_arguments", "the output folder is empty; name one")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise BatchError("bad_output", f"{out_dir}: exists and is not a directory")
+    if is_protected(out_dir, settings.protected_dirs):
+        raise BatchError("protected_output", f"{out_dir} belongs to apdesk's own files (the bundled demo data or "
+                                             "the program); choose another output folder")
+
+
+def _outcome_of_future(future: Any, name: str) -> PairOutcome:
+    """The outcome of a finished task: its dict, or why Dask gave it up (its workers kept dying)."""
+    if future.status == "finished":
+        return PairOutcome(**future.result())
+    if future.status == "cancelled":
+        return PairOutcome(name, CANCELLED)
+    exc = future.exception()
+    from distributed.scheduler import KilledWorker
+
+    if isinstance(exc, KilledWorker):
+        return PairOutcome(name, FAILED, code="worker_died",
+                           message="the workers running this pair died each time it was tried")
+    return PairOutcome(name, FAILED, code="task_failed", message=f"{type(exc).__name__}: {exc}")
+
+
+def _clean_unfinished(out_dir: Path, names: Sequence[str], existed: set[str]) -> None:
+    """Recover the folders of pairs that did not finish; remove the ones this batch made that are empty."""
+    for name in names:
+        folder = out_dir / name
+        if not folder.is_dir():
+            continue
+        recover_output_directory(folder, wait=5.0)
+        if name not in existed:
+            try:
+                folder.rmdir()  # only when empty
+            except OSError:
+                pass
+
+
+def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: BatchSettings = BatchSettings(), *,
+              on_progress: Callable[[BatchProgress], None] | None = None,
+              cancel: threading.Event | None = None) -> BatchReport:
+    """Make the products of every pair of ``jobs`` in ``DIR/<name>/`` (see the module docstring).
+
+    Parameters
+    ----------
+    jobs : sequence of PairJob
+        The pairs (names unique).
+    out_dir : path-like
+        ``DIR``; created when missing. Holds ``batch_manifest.json`` and one folder per pair.
+    settings : BatchSettings
+        Products, workers or scheduler, protected folders.
+    on_progress : callable(BatchProgress), optional
+        Called (in this thread) once the skipped pairs are known and after every finished pair.
+    cancel : threading.Event, optional
+        Set (from another thread) to cancel; Ctrl+C in this thread cancels too (``report.interrupted``).
+
+    Returns
+    -------
+    BatchReport
+        ``ok`` when every pair is done or skipped; ``cancelled`` when it was cancelled (unfinished pairs
+        ``cancelled``, none of them partial).
+
+    Raises
+    ------
+    BatchError
+        The batch cannot start (a protected or bad output folder, an unreachable scheduler, a broken manifest).
+    """
+    out_dir = Path(out_dir).expanduser().absolute()
+    _check_out_dir(out_dir, settings)
+    options = export_options_for(settings.products, settings.protected_dirs)
+    manifest = Manifest.load(out_dir)
+    outcomes: dict[str, PairOutcome] = {}
+    keys: dict[str, str | None] = {}
+    to_run: list[PairJob] = []
+    for job in jobs:
+        if job.inputs is None:
+            error = job.error or BatchError("bad_input", "the pair could not be read")
+            outcomes[job.name] = PairOutcome(job.name, FAILED, code=error.code, message=error.message)
+            manifest.record_failed(job.name, None, error.code, error.message)
+            continue
+        key = pair_key(job.inputs, options, (manifest.image_sha256(Path(job.inputs.left_image)),
+                                             manifest.image_sha256(Path(job.inputs.right_image))))
+        keys[job.name] = key
+        if manifest.is_done(job.name, key):
+            outcomes[job.name] = PairOutcome(job.name, SKIPPED, files=list(manifest.pairs[job.name]["files"]))
+        else:
+            to_run.append(job)
+    report = BatchReport(out_dir, [], products=tuple(settings.products), scheduler=settings.scheduler)
+    start = time.perf_counter()
+
+    def emit(last: str = "") -> None:
+        if on_progress is not None:
+            counts = [o.status for o in outcomes.values()]
+            on_progress(BatchProgress(len(jobs), counts.count(DONE), counts.count(SKIPPED), counts.count(FAILED),
+                                      time.perf_counter() - start, last))
+
+    emit("starting the workers" if to_run else "")
+    stopped: str | None = None
+    if to_run:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        manifest.save()
+        existed = {job.name for job in to_run if (out_dir / job.name).exists()}
+        flag = out_dir / f".apdesk-batch-cancel-{os.getpid()}-{secrets.token_hex(4)}"
+        cluster = _Cluster(settings)
+        report.workers = cluster.workers
+        start = time.perf_counter()
+        try:
+            with cluster.client.as_current():  # distributed.wait looks the client up
+                stopped = _run_tasks(cluster, to_run, out_dir, options, flag, manifest, keys, outcomes, emit,
+                                     cancel)
+        finally:
+            try:
+                cluster.close()
+            finally:
+                _clean_unfinished(out_dir, [j.name for j in to_run if outcomes.get(j.name, None) is None
+                                            or outcomes[j.name].status != DONE], existed)
+                flag.unlink(missing_ok=True)
+                manifest.save()
+    for job in jobs:
+        report.outcomes.append(outcomes.get(job.name) or PairOutcome(job.name, CANCELLED))
+    report.interrupted = stopped == "interrupted"
+    report.cancelled = stopped is not None or any(o.status == CANCELLED for o in report.outcomes)
+    report.seconds = time.perf_counter() - start
+    emit("cancelled" if report.cancelled else "finished")
+    return report
+
+
+def _run_tasks(cluster: _Cluster, to_run: Sequence[PairJob], out_dir: Path, options: ExportOptions, flag: Path,
+               manifest: Manifest, keys: dict[str, str | None], outcomes: dict[str, PairOutcome],
+               emit: Callable[[str], None], cancel: threading.Event | None) -> str | None:
+    """Submit one task per pair and collect the outcomes; ``"cancelled"`` (``cancel`` set), ``"interrupted"``
+    (Ctrl+C) or ``None`` when every task finished."""
+    from distributed import wait
+
+    token = secrets.token_hex(4)
+    futures: dict[Any, str] = {}
+    pending: set[Any] = set()
+    interrupted = cancelled = False
+    try:
+        for index, job in enumerate(to_run):
+            task = PairTask(job.name, job.inputs, options, str(out_dir / job.name), str(flag),
+                            cluster.opencv_threads)
+            future = cluster.client.submit(export_pair, task, key=f"apdesk-pair-{token}-{index}", pure=False,
+                                           priority=-index)
+            futures[future] = job.name
+            pending.add(future)
+        while pending:
+            if cancel is not None and cancel.is_set():
+                cancelled = True
+                break
+            try:
+                done, pending = wait(pending, timeout=POLL_INTERVAL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                continue
+            for future in done:
+                _record(_outcome_of_future(future, futures[future]), manifest, keys, outcomes, emit)
+    except KeyboardInterrupt:
+        cancelled = interrupted = True
+    if cancelled and pending:
+        flag.touch()
+        emit("cancelling")
+        try:
+            finished = wait(pending, timeout=CANCEL_GRACE_S).done
+        except (TimeoutError, KeyboardInterrupt):  # a second Ctrl+C: stop waiting
+            finished = {f for f in pending if f.done()}
+        for future in finished:
+            if future.status == "finished":
+                _record(_outcome_of_future(future, futures[future]), manifest, keys, outcomes, emit)
+    return "interrupted" if interrupted else "cancelled" if cancelled else None
+
+
+def _record(outcome: PairOutcome, manifest: Manifest, keys: dict[str, str | None],
+            outcomes: dict[str, PairOutcome], emit: Callable[[str], None]) -> None:
+    """Note one finished pair in the outcomes and the manifest (saved at once) and report it."""
+    if outcome.status == CANCELLED:
+        return
+    outcomes[outcome.name] = outcome
+    if outcome.status == DONE:
+        manifest.record_done(outcome.name, keys.get(outcome.name), [Path(f) for f in outcome.files])
+        outcome.files = [Path(f).name for f in outcome.files]
+        emit(f"{outcome.name} done")
+    else:
+        manifest.record_failed(outcome.name, keys.get(outcome.name), outcome.code or "failed", outcome.message or "")
+        emit(f"{outcome.name} failed: {outcome.code}: {outcome.message}")
+    manifest.save()
+
+
+__all__ = ["BatchSettings", "BatchReport", "PairOutcome", "PairTask", "run_batch", "export_pair",
+           "default_workers", "DONE", "SKIPPED", "FAILED", "CANCELLED"]

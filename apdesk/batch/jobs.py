@@ -1,0 +1,150 @@
+"""What a batch is made of: one :class:`PairJob` per pair, the products asked for and their export options.
+
+A batch input is a ``LIST.txt`` — one pair project (``*.apdesk.json``) per line, relative to the list; blank lines
+and lines starting with ``#`` are skipped — or a block project (:func:`jobs_from_block`). Every pair becomes the
+:class:`~apdesk.export.pipeline.ExportInputs` that ``apdesk export PROJECT`` would build for it
+(:meth:`ExportInputs.from_project`), so a batch task and the single export read exactly the same inputs.
+
+A pair that cannot even be read (a missing or broken project file) is still a job: it carries its error and fails
+alone, reported with its code, while the others run.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from apdesk.errors import ApdeskError
+from apdesk.export.pipeline import ExportInputs, ExportOptions
+from apdesk.io.project_file import load_project
+from apdesk.io.reading import read_regular_file
+
+#: The products a batch can make, in the order ``--products`` lists them.
+PRODUCTS = ("normal", "anaglyph", "side-by-side", "dense")
+#: What ``apdesk export PROJECT`` writes: the normal-case pair with its anaglyph.
+DEFAULT_PRODUCTS = ("normal", "anaglyph")
+#: Products this version cannot make yet (named in the refusal).
+UNAVAILABLE_PRODUCTS = {"dense": "dense matching products are not available in this version of apdesk"}
+
+PROJECT_SUFFIX = ".apdesk.json"
+
+
+class BatchError(ApdeskError):
+    """A batch cannot start: a bad list, a bad option, no pairs, an unreachable scheduler (exit 2)."""
+
+
+@dataclass(frozen=True)
+class PairJob:
+    """One pair of a batch.
+
+    Attributes
+    ----------
+    name : str
+        The pair's name: its products go to ``DIR/<name>/`` (a project file's name without ``.apdesk.json``).
+    source : str
+        Where it came from, for messages (``"LIST.txt line 3"``).
+    inputs : ExportInputs or None
+        What the export reads; ``None`` when the pair could not be read (then ``error`` says why).
+    error : ApdeskError or None
+        Why the pair could not be read.
+    """
+
+    name: str
+    source: str
+    inputs: ExportInputs | None = None
+    error: ApdeskError | None = None
+
+
+def parse_products(text: str | Sequence[str] | None) -> tuple[str, ...]:
+    """The products of ``"normal,anaglyph,side-by-side"`` (or a sequence), checked, in :data:`PRODUCTS` order.
+
+    ``None`` or empty → :data:`DEFAULT_PRODUCTS`. Raises :class:`BatchError` ``bad_arguments`` for an unknown
+    product and ``product_unavailable`` for one this version cannot make.
+    """
+    items = text.split(",") if isinstance(text, str) else list(text or ())
+    items = [item.strip().lower() for item in items if item.strip()]
+    if not items:
+        return DEFAULT_PRODUCTS
+    unknown = [item for item in items if item not in PRODUCTS]
+    if unknown:
+        raise BatchError("bad_arguments", f"unknown product {unknown[0]!r}; choose from {', '.join(PRODUCTS)}")
+    for item in items:
+        if item in UNAVAILABLE_PRODUCTS:
+            raise BatchError("product_unavailable", f"product {item!r}: {UNAVAILABLE_PRODUCTS[item]}")
+    return tuple(p for p in PRODUCTS if p in items)
+
+
+def export_options_for(products: Sequence[str], protected_dirs: Sequence[Path] = ()) -> ExportOptions:
+    """The :class:`ExportOptions` of ``apdesk export`` that make ``products``.
+
+    The normal-case images and the anaglyph are one export (the writer makes the anaglyph from the two
+    normal-case images), so either product writes both — exactly ``apdesk export PROJECT``; ``side-by-side``
+    adds ``--side-by-side``. Every other option is ``apdesk export``'s default.
+    """
+    return ExportOptions(with_side_by_side="side-by-side" in products, protected_dirs=tuple(protected_dirs))
+
+
+def pair_name(project_path: Path) -> str:
+    """``s1_p01__s1_p02`` for ``.../s1_p01__s1_p02.apdesk.json`` (else the name without its last suffix)."""
+    name = Path(project_path).name
+    if name.lower().endswith(PROJECT_SUFFIX):
+        return name[: -len(PROJECT_SUFFIX)]
+    return Path(name).stem or name
+
+
+def job_of_project(path: Path, source: str) -> PairJob:
+    """The job of one pair project file: its export inputs, or the error that keeps it from being read."""
+    name = pair_name(path)
+    try:
+        return PairJob(name, source, ExportInputs.from_project(load_project(path)))
+    except ApdeskError as exc:
+        return PairJob(name, source, error=exc)
+
+
+def jobs_from_list(list_path: str | os.PathLike) -> list[PairJob]:
+    """The jobs of a ``LIST.txt``: one pair project per line, relative to the list's folder.
+
+    Raises :class:`BatchError` when the list cannot be read, names no project, or names two projects of the same
+    name (their products would go to one folder). A project that cannot be read is a failed job, not an error of
+    the list.
+    """
+    list_path = Path(list_path)
+    raw, _status = read_regular_file(list_path)
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise BatchError("bad_encoding", f"{list_path}: not UTF-8 text") from None
+    jobs = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        entry = line.strip()
+        if not entry or entry.startswith("#"):
+            continue
+        path = Path(entry).expanduser()
+        if not path.is_absolute():
+            path = list_path.absolute().parent / path
+        jobs.append(job_of_project(path, f"{list_path.name} line {number}"))
+    if not jobs:
+        raise BatchError("empty_list", f"{list_path}: names no pair project (one .apdesk.json per line)")
+    check_unique_names(jobs)
+    return jobs
+
+
+def check_unique_names(jobs: Sequence[PairJob]) -> None:
+    """Refuse two pairs of one name (their products would share ``DIR/<name>/``): :class:`BatchError`."""
+    seen: dict[str, PairJob] = {}
+    for job in jobs:
+        if job.name in seen:
+            raise BatchError("duplicate_pair_name", f"{seen[job.name].source} and {job.source} are both named "
+                                                    f"{job.name!r}; their products would go to one folder")
+        seen[job.name] = job
+
+
+def read_batch_input(path: str | os.PathLike) -> list[PairJob]:
+    """The jobs of a batch input: a ``LIST.txt`` (any file that is not a project)."""
+    return jobs_from_list(path)
+
+
+__all__ = ["PRODUCTS", "DEFAULT_PRODUCTS", "BatchError", "PairJob", "parse_products", "export_options_for",
+           "pair_name", "job_of_project", "jobs_from_list", "check_unique_names", "read_batch_input"]

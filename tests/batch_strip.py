@@ -1,0 +1,90 @@
+"""Shared by the batch tests: the bundled rendered strip as a LIST.txt with two broken pairs, single-pair references.
+
+The strip (``resources/strip/``, made by ``python -m apdesk.demo.build_strip``) is copied into a temporary
+folder; two broken pair projects are added — one naming a photograph that does not exist, one with 5 points
+(fewer than the 8 a solve needs) — and ``apdesk export`` of every good pair, run as the command line runs it,
+gives the files each batch task must write byte for byte.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from apdesk.cli import main as apdesk_main
+from apdesk.demo.resources import resources_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+BROKEN = {"broken_missing_image": "file_not_found", "broken_few_points": "too_few_points"}
+
+
+def strip_source() -> Path:
+    return resources_dir() / "strip"
+
+
+def good_pair_names() -> list[str]:
+    return [line.strip().removesuffix(".apdesk.json")
+            for line in (strip_source() / "LIST.txt").read_text().splitlines() if line.strip()]
+
+
+def copy_strip(folder: Path, broken: bool = True) -> Path:
+    """The strip in ``folder`` with its ``LIST.txt`` (and the two broken pairs listed after the good ones)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for item in strip_source().iterdir():
+        shutil.copyfile(item, folder / item.name)
+    if broken:
+        names = good_pair_names()
+        doc = json.loads((folder / f"{names[0]}.apdesk.json").read_text())
+        doc["images"]["left"] = "no_such_photograph.jpg"
+        (folder / "broken_missing_image.apdesk.json").write_text(json.dumps(doc))
+        doc = json.loads((folder / f"{names[1]}.apdesk.json").read_text())
+        doc["points"] = doc["points"][:5]
+        (folder / "broken_few_points.apdesk.json").write_text(json.dumps(doc))
+        with open(folder / "LIST.txt", "a") as fh:
+            fh.write("# two broken pairs\nbroken_missing_image.apdesk.json\n\nbroken_few_points.apdesk.json\n")
+    return folder / "LIST.txt"
+
+
+def reference_exports(strip: Path, out: Path, names: list[str], *extra: str) -> Path:
+    """``apdesk export strip/<name>.apdesk.json --out out/<name>`` of every pair (the command line's own code)."""
+    for name in names:
+        assert apdesk_main(["export", str(strip / f"{name}.apdesk.json"), "--out", str(out / name), *extra]) == 0
+    return out
+
+
+def visible_files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if not p.name.startswith(".")}
+
+
+def assert_same_files(expected: Path, actual: Path) -> None:
+    """Both folders hold the same visible files with the same bytes."""
+    want, got = visible_files(expected), visible_files(actual)
+    assert sorted(got) == sorted(want), (actual, sorted(got), sorted(want))
+    for name in want:
+        assert got[name] == want[name], f"{actual / name} differs from apdesk export's {expected / name}"
+
+
+def hidden_files(out: Path) -> list[Path]:
+    """Hidden files left anywhere under a batch output folder (partial products, journals, owner files)."""
+    return [p for p in out.rglob(".*") if p.is_file()]
+
+
+def apdesk_command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "apdesk", *args]
+
+
+def environment(**extra: str) -> dict[str, str]:
+    """This environment with this checkout first on the path (for worker and command processes)."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env.update(extra)
+    return env
+
+
+def run_apdesk(*args: str, timeout: float = 180, **env: str) -> subprocess.CompletedProcess:
+    return subprocess.run(apdesk_command(*args), capture_output=True, text=True, timeout=timeout,
+                          env=environment(**env), cwd=str(ROOT))

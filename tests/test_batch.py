@@ -1,0 +1,187 @@
+"""``apdesk batch`` on a real LocalCluster of 2 worker processes: the files of ``apdesk export``, failures alone,
+re-runs redo exactly what changed, Ctrl+C leaves no partial pair; and the batch's own pieces without a cluster."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from batch_strip import (BROKEN, apdesk_command, assert_same_files, copy_strip, environment, good_pair_names,
+                         hidden_files, reference_exports, run_apdesk)
+
+from apdesk.batch.engine import BatchSettings, run_batch
+from apdesk.batch.jobs import BatchError, jobs_from_list, parse_products
+from apdesk.batch.manifest import MANIFEST_NAME, Manifest, pair_key
+from apdesk.batch.progress import BatchProgress, progress_bar_text
+from apdesk.export.pipeline import ExportOptions
+
+
+@pytest.fixture(scope="module")
+def strip(tmp_path_factory):
+    """The strip with two broken pairs, and the single-pair ``apdesk export`` of every good pair."""
+    base = tmp_path_factory.mktemp("strip")
+    list_path = copy_strip(base / "strip")
+    references = reference_exports(base / "strip", base / "references", good_pair_names())
+    return list_path, references
+
+
+@pytest.fixture(scope="module")
+def cli_batch(strip, tmp_path_factory):
+    """One ``apdesk batch LIST.txt --workers 2 --json`` process (its own LocalCluster of 2 processes)."""
+    list_path, _ = strip
+    out = tmp_path_factory.mktemp("cli") / "products"
+    proc = run_apdesk("batch", str(list_path), "--out", str(out), "--workers", "2", "--json")
+    return proc, out
+
+
+def test_local_cluster_writes_apdesk_exports_files_and_broken_pairs_fail_alone(strip, cli_batch):
+    _, references = strip
+    proc, out = cli_batch
+    assert proc.returncode == 2, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["ok"] is False and doc["error"]["code"] == "pairs_failed"
+    assert doc["workers"] == 2
+    status = {p["name"]: p for p in doc["pairs"]}
+    assert [p["name"] for p in doc["pairs"]] == good_pair_names() + list(BROKEN)
+    for name in good_pair_names():
+        assert status[name]["status"] == "done"
+        assert_same_files(references / name, out / name)
+    for name, code in BROKEN.items():
+        assert status[name]["status"] == "failed" and status[name]["error"]["code"] == code
+        assert not (out / name).exists()  # nothing of a failed pair
+    assert doc["summary"] == {**doc["summary"], "total": 8, "done": 6, "failed": 2, "skipped": 0}
+    assert hidden_files(out) == []
+    # two different worker processes took part
+    assert len({status[n]["worker"] for n in good_pair_names()}) == 2
+
+
+def test_rerun_skips_the_done_pairs_and_redoes_exactly_the_changed_one(strip, tmp_path):
+    list_path, references = strip
+    folder = tmp_path / "strip"
+    shutil.copytree(list_path.parent, folder)
+    out = tmp_path / "products"
+    jobs = jobs_from_list(folder / "LIST.txt")
+    first = run_batch(jobs, out, BatchSettings(workers=2))
+    assert [o.status for o in first.outcomes] == ["done"] * 6 + ["failed"] * 2
+    names = good_pair_names()
+    before = {n: {p.name: p.stat().st_mtime_ns for p in (out / n).iterdir()} for n in names}
+    # move one tie point of the third pair by 0.2 px: its products change, no other's
+    changed = names[2]
+    project = folder / f"{changed}.apdesk.json"
+    doc = json.loads(project.read_text())
+    tie = next(p for p in doc["points"] if not p.get("role"))
+    tie["left"][0] += 0.2
+    project.write_text(json.dumps(doc))
+    second = run_batch(jobs_from_list(folder / "LIST.txt"), out, BatchSettings(workers=2))
+    status = {o.name: o.status for o in second.outcomes}
+    assert [n for n in names if status[n] == "done"] == [changed]
+    assert all(status[n] == "skipped" for n in names if n != changed)
+    for name in names:
+        after = {p.name: p.stat().st_mtime_ns for p in (out / name).iterdir()}
+        assert (after == before[name]) == (name != changed)
+    fresh = reference_exports(folder, tmp_path / "fresh", [changed])
+    assert_same_files(fresh / changed, out / changed)
+    assert visible_differs(references / changed, out / changed)
+    # the manifest names each pair's key; a third run computes nothing
+    third = run_batch(jobs_from_list(folder / "LIST.txt"), out, BatchSettings(workers=2))
+    assert [o.status for o in third.outcomes] == ["skipped"] * 6 + ["failed"] * 2
+    assert hidden_files(out) == []
+
+
+def visible_differs(a: Path, b: Path) -> bool:
+    return (a / "normal_case.json").read_bytes() != (b / "normal_case.json").read_bytes()
+
+
+def test_ctrl_c_of_a_real_batch_process_leaves_no_partial_pair(strip, tmp_path):
+    list_path, references = strip
+    out = tmp_path / "products"
+    # every write and commit step pauses 0.3 s and says so on stderr: SIGINT lands in the middle of a commit
+    proc = subprocess.Popen(apdesk_command("batch", str(list_path), "--out", str(out), "--workers", "2"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=environment(APDESK_TEST_COMMIT_DELAY="0.3"))
+    try:
+        for line in proc.stderr:
+            if line.startswith("apdesk-test-checkpoint journal"):
+                break
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "no partial pair" in err
+    assert hidden_files(out) == []
+    complete = 0
+    for name in good_pair_names():
+        if (out / name).exists():  # a pair is there completely or not at all
+            assert_same_files(references / name, out / name)
+            complete += 1
+    assert complete < len(good_pair_names())
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    assert all(entry["status"] in ("done", "failed") for entry in manifest["pairs"].values())
+
+
+# ---- without a cluster -------------------------------------------------------------------------------------------
+def test_products_are_checked():
+    assert parse_products("side-by-side,normal") == ("normal", "side-by-side")
+    assert parse_products("") == ("normal", "anaglyph")
+    with pytest.raises(BatchError) as exc:
+        parse_products("normal,ortho")
+    assert exc.value.code == "bad_arguments"
+    with pytest.raises(BatchError) as exc:
+        parse_products("dense")
+    assert exc.value.code == "product_unavailable"
+
+
+def test_a_bad_list_is_refused_before_any_work(tmp_path):
+    empty = tmp_path / "LIST.txt"
+    empty.write_text("# nothing\n\n")
+    proc = run_apdesk("batch", str(empty), "--out", str(tmp_path / "out"), "--json")
+    assert proc.returncode == 2
+    assert json.loads(proc.stdout)["error"]["code"] == "empty_list"
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    twice = tmp_path / "TWICE.txt"
+    twice.write_text("a/x.apdesk.json\nb/x.apdesk.json\n")
+    with pytest.raises(BatchError) as exc:
+        jobs_from_list(twice)
+    assert exc.value.code == "duplicate_pair_name"
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_missing_project_in_the_list_fails_alone(tmp_path):
+    listing = tmp_path / "LIST.txt"
+    listing.write_text("gone.apdesk.json\n")
+    jobs = jobs_from_list(listing)
+    assert jobs[0].name == "gone" and jobs[0].inputs is None and jobs[0].error.code == "file_not_found"
+
+
+def test_the_key_changes_with_the_photographs_content_and_the_options(tmp_path):
+    copy_strip(tmp_path, broken=False)
+    job = jobs_from_list(tmp_path / "LIST.txt")[0]
+    manifest = Manifest(tmp_path / "out")
+    hashes = (manifest.image_sha256(job.inputs.left_image), manifest.image_sha256(job.inputs.right_image))
+    key = pair_key(job.inputs, ExportOptions(), hashes)
+    assert key == pair_key(job.inputs, ExportOptions(), hashes)
+    assert key != pair_key(job.inputs, ExportOptions(with_side_by_side=True), hashes)
+    photo = Path(job.inputs.left_image)
+    data = bytearray(photo.read_bytes())
+    data[-3] ^= 1
+    time.sleep(0.01)
+    photo.write_bytes(bytes(data))
+    new = (manifest.image_sha256(photo), hashes[1])
+    assert new[0] != hashes[0] and pair_key(job.inputs, ExportOptions(), new) != key
+
+
+def test_progress_bar_counts_and_rate():
+    progress = BatchProgress(total=8, done=3, skipped=1, failed=1, elapsed_s=30.0)
+    assert progress.remaining == 3
+    assert progress.pairs_per_minute == pytest.approx(8.0)  # 4 computed in half a minute
+    text = progress_bar_text(progress, width=8)
+    assert text.startswith("[####x---]") and "4/8 done" in text and "1 failed" in text and "3 remaining" in text
