@@ -13,6 +13,7 @@ from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QMainWindow, QStyle
 
 from apdesk.qt.solve_runner import EstimatorChoice
+from apdesk.qt.dense_dialog import open_dense_dialog
 from apdesk.qt.floating_mark import open_floating_mark
 
 
@@ -89,6 +90,8 @@ def build_actions(w) -> None:
     w.act_floating_mark = a("Measure in s&tereo (floating mark)…", lambda: open_floating_mark(w),
                             tip="The normal-case pair as anaglyph or side by side with a floating mark: "
                                 "set its parallax, click to record a homologous point")
+    w.act_dense = a("&Dense model…", lambda: open_dense_dialog(w),
+                    tip="Dense disparity (SGBM), point cloud and, with control, surface model of the normal-case pair")
 
     w.estimator_choice = EstimatorChoice(w.workspace, w.undo_stack, w)  # Tools ▸ Estimator (a project setting)
 
@@ -135,6 +138,7 @@ def build_menus_and_toolbar(w) -> None:
     tools_menu.addAction(w.act_single_photo)
     w.estimator_choice.add_to(tools_menu)
     tools_menu.addAction(w.act_floating_mark)
+    tools_menu.addAction(w.act_dense)
 
     toolbar = w.addToolBar("Main")
     toolbar.setObjectName("mainToolbar")
