@@ -18,7 +18,7 @@ import tifffile
 sys.path.insert(0, str(Path(__file__).parent))
 import terrain_scene as ts  # noqa: E402
 
-from apdesk.export.dense import (DENSE_JSON, DISPARITY_NAMES, MASK_VALID, NODATA, SURFACE_NAMES,  # noqa: E402
+from apdesk.export.dense import (CELL_PER_GSD, DENSE_JSON, DISPARITY_NAMES, MASK_VALID, NODATA, SURFACE_NAMES,  # noqa: E402
                                  DenseOptions, disparity_range, load_dense_products, nice_cell, run_dense)
 from apdesk.export.pipeline import ExportInputs, ExportRefused  # noqa: E402
 from apdesk.export.resample import ExportCancelled, warp_to_normal_case  # noqa: E402
@@ -119,7 +119,7 @@ def test_dense_json_says_frame_and_derivation_and_the_world_file_places_the_grid
                 "derivation", "object_transform", "dsm", "inputs"):
         assert key in summary
     assert summary["nodata"] == NODATA and "1.5" in summary["derivation"] and "2.3.4" in summary["derivation"]
-    assert summary["cell"] == nice_cell(summary["ground_sampling_distance"])
+    assert summary["cell"] == nice_cell(CELL_PER_GSD * summary["ground_sampling_distance"])
     assert sorted(p.name for p in out.iterdir()) == sorted(DISPARITY_NAMES + SURFACE_NAMES + [DENSE_JSON])
     tfw = [float(v) for v in (out / "dsm.tfw").read_text().split()]
     assert tfw[:4] == [summary["cell"], 0.0, 0.0, -summary["cell"]]

@@ -97,3 +97,16 @@ def test_a_degenerate_box_is_refused_not_a_nan(scene):
     assert not bad and bad.error_code == "bad_input"
     none = parallax_model(None, pair.M_left, pair.M_right, (0, 0, 10, 10), (0, 1))
     assert not none and none.error_code == "no_bundles"
+
+
+def test_points_of_rows_is_the_projectivity_of_every_selected_pixel(scene):
+    pair = _pair(scene.points, scene.cameras[0].size)
+    model = parallax_model_of_pair(pair, scene.points)
+    rng = np.random.default_rng(5)
+    parallax = rng.uniform(-10, 10, (7, 40)).astype(np.float32)
+    valid = rng.random((7, 40)) < 0.7
+    xyz, flat = model.points_of_rows(parallax, 30, valid)
+    rows, cols = np.nonzero(valid)
+    assert np.array_equal(flat, rows * 40 + cols)
+    expected = model.points(np.column_stack([cols, rows + 30]), parallax[valid])
+    assert np.allclose(xyz, expected, rtol=1e-12, atol=1e-9)

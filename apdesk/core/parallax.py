@@ -87,6 +87,28 @@ class ParallaxModel:
             raise ValueError(self.error_message or "no parallax model")
         return self.object_transform.M_star @ self.Q if self.object_transform else self.Q
 
+    def points_of_rows(self, parallax: np.ndarray, row0: int, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Points ``(N, 3)`` in :attr:`frame` of the ``valid`` pixels of a parallax raster's rows, and their flat indices.
+
+        ``parallax`` ``(r, w)`` holds ``p`` of the left output pixels ``(col, row0 + i)``; ``valid`` ``(r, w)`` bool
+        selects the pixels. The same projectivity as :meth:`points`, evaluated row-wise without a per-point design
+        matrix: ``h_k = (m_k0 + m_k2 row) + m_k1 col + m_k3 p`` (1-first), ``point = h[1:] / h_0``. Points at
+        infinity come back non-finite.
+        """
+        m = self.matrix
+        r, w = parallax.shape
+        rows = np.arange(row0, row0 + r, dtype=np.float64)[:, None]
+        cols = np.arange(w, dtype=np.float64)[None, :]
+        p = parallax[valid].astype(np.float64)
+        flat = np.flatnonzero(valid)
+        h = [((m[k, 0] + m[k, 2] * rows) + m[k, 1] * cols)[valid] + m[k, 3] * p for k in range(4)]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / h[0]
+            xyz = np.empty((len(p), 3))
+            for k in range(3):
+                np.multiply(h[k + 1], inv, out=xyz[:, k])
+        return xyz, flat
+
     def model_points(self, xy_left: np.ndarray, parallax: np.ndarray) -> np.ndarray:
         """Model points ``ȳ (N, 3)`` of left output pixels ``(N, 2)`` with parallaxes ``(N,)``; ``inf`` at infinity."""
         if self.Q is None:

@@ -75,10 +75,18 @@ MASK_CODES = {"outside": MASK_OUTSIDE, "no_match": MASK_NO_MATCH, "inconsistent"
 
 #: Local standard deviation [grey levels, 7 x 7] below which a pixel is not textured (the coverage's denominator).
 TEXTURE_MIN_STD = 2.0
+#: The coverage is counted on every this many rows (a sample: the statistic, not the products).
+TEXTURE_ROW_STEP = 4
+#: A pixel without disparity in the matcher's fixed point (16 p, int16).
+INVALID_FIXED = np.iinfo(np.int16).min
 #: Largest side of the disparity preview [px].
 PREVIEW_MAX_SIDE = 2048
+#: Rows per strip of the float32 TIFFs (written strip by strip).
+TIFF_STRIP_ROWS = 256
 #: Rows per strip of the point and surface passes (bounded transient memory).
 POINT_STRIP_ROWS = 128
+#: The default cell of the surface model in ground sampling distances (about four points per cell).
+CELL_PER_GSD = 2.0
 #: A surface model may have at most this many cells per valid point (else ``--cell`` is far too small).
 MAX_CELLS_PER_POINT = 16
 
@@ -256,6 +264,12 @@ def _compute(matcher: Any, left: np.ndarray, right: np.ndarray, pad_left: int, p
     return matcher.compute(lp, rp)[:, pad_left:pad_left + left.shape[1]]
 
 
+def _grey_rows(image: np.ndarray, r0: int, r1: int) -> np.ndarray:
+    """8-bit grey of rows ``[r0, r1)`` of a grey or RGB normal-case image."""
+    rows = image[r0:r1]
+    return cv2.cvtColor(rows, cv2.COLOR_RGB2GRAY) if rows.ndim == 3 else rows
+
+
 def match_normal_case_pair(left: np.ndarray, right: np.ndarray, min_disparity: int, num_disparities: int, *,
                            block_size: int = 5, lr_tolerance_px: float = 1.0, content_left: Callable | None = None,
                            content_right: Callable | None = None, expected_parallax: float = 0.0,
@@ -266,10 +280,12 @@ def match_normal_case_pair(left: np.ndarray, right: np.ndarray, min_disparity: i
 
     Parameters
     ----------
-    left, right : ndarray (h, w) uint8
-        The grey normal-case images (rows are epipolar lines).
+    left : ndarray (h, w) or (h, w, 3) uint8
+        The left normal-case image, grey or RGB (made grey strip by strip).
+    right : ndarray (h, w) uint8
+        The grey right normal-case image (rows are epipolar lines).
     min_disparity, num_disparities : int
-        SGBM's range: ``p = col' − col''`` in ``[min, min + num)``.
+        SGBM's range: ``p = col' − col''`` in ``[min, min + num)``, ``|p| < 2048``.
     content_left, content_right : callable((r0, r1)) -> bool (r1 - r0, w), optional
         Where each image has content (:func:`content_mask`); default everywhere.
     expected_parallax : float
@@ -280,63 +296,75 @@ def match_normal_case_pair(left: np.ndarray, right: np.ndarray, min_disparity: i
 
     Returns
     -------
-    disparity : ndarray (h, w) float32
-        ``p`` [px], :data:`NODATA` where not valid.
+    disparity : ndarray (h, w) int16
+        ``16 p`` (SGBM's fixed point), :data:`INVALID_FIXED` where not valid.
     mask : ndarray (h, w) uint8
         :data:`MASK_CODES`.
     stats : dict
-        ``{"overlap_textured", "valid_textured", "valid"}`` pixel counts.
+        ``{"overlap_textured", "valid_textured"}``: pixel counts on every :data:`TEXTURE_ROW_STEP`-th row (the
+        coverage's sample), ``"valid"``: all valid pixels.
 
     Notes
     -----
     The right image's disparity comes from the mirrored pair: ``fliplr(right)`` matched against
     ``fliplr(left)`` has the same parallaxes in the same range. A left pixel is valid when both disparities
-    exist and agree within ``lr_tolerance_px`` at its partner ``col − p`` (the parallax equation, 3.4.1).
+    exist and agree within ``lr_tolerance_px`` at its partner ``col − p`` (the parallax equation, 3.4.1). The
+    check runs on :data:`POINT_STRIP_ROWS`-row pieces of a strip, in SGBM's integer fixed point, so its
+    temporary arrays stay small whatever the image.
     """
     h, w = left.shape[:2]
-    disparity = np.full((h, w), NODATA, np.float32)
+    if not (-2048 < min_disparity and min_disparity + num_disparities < 2048):
+        raise ValueError(f"a disparity range of [{min_disparity}, {min_disparity + num_disparities}) px is beyond "
+                         "the matcher's 2048 px; match at a reduced scale (--max-pixels)")
+    disparity = np.full((h, w), INVALID_FIXED, np.int16)
     mask = np.zeros((h, w), np.uint8)
     matcher = sgbm_matcher(min_disparity, num_disparities, block_size)
     pad_left, pad_right = max(0, min_disparity + num_disparities), max(0, -min_disparity)
     invalid = (min_disparity - 1) * 16
+    tolerance = int(round(16 * lr_tolerance_px))
     stats = {"overlap_textured": 0, "valid_textured": 0, "valid": 0}
     starts = list(range(0, h, strip_rows))
-    columns = np.arange(w)
+    columns = np.arange(w, dtype=np.int32)[None, :]
+    shift = int(round(expected_parallax))
+    expected = np.clip(columns - shift, 0, w - 1)
+    expected_inside = (columns - shift >= 0) & (columns - shift <= w - 1)
     for k, r0 in enumerate(starts):
         if cancelled is not None and cancelled():
             raise ExportCancelled("dense matching cancelled")
         r1 = min(h, r0 + strip_rows)
         a0, a1 = max(0, r0 - overlap_rows), min(h, r1 + overlap_rows)
-        L, R = left[a0:a1], right[a0:a1]
-        dl = _compute(matcher, L, R, pad_left, pad_right)[r0 - a0:r1 - a0]
-        dr = _compute(matcher, np.ascontiguousarray(R[:, ::-1]), np.ascontiguousarray(L[:, ::-1]), pad_left,
-                      pad_right)[r0 - a0:r1 - a0, ::-1]
-        inside_l = content_left((r0, r1)) if content_left else np.ones((r1 - r0, w), bool)
-        inside_r = content_right((r0, r1)) if content_right else np.ones((r1 - r0, w), bool)
-        matched = dl > invalid
-        d = dl.astype(np.float32) / 16.0
-        partner = np.clip(np.rint(columns[None, :] - d).astype(np.int64), 0, w - 1)
-        dr_at = np.take_along_axis(dr, partner, axis=1)
-        partner_inside = np.take_along_axis(inside_r, partner, axis=1)
-        consistent = (dr_at > invalid) & (np.abs(d - dr_at.astype(np.float32) / 16.0) <= lr_tolerance_px)
-        expected = np.clip(np.rint(columns - expected_parallax).astype(np.int64), 0, w - 1)
-        overlap = inside_l & inside_r[:, expected] & ((columns - expected_parallax >= 0)
-                                                      & (columns - expected_parallax <= w - 1))[None, :]
-        in_both = inside_l & np.where(matched, partner_inside, overlap)
-        valid = in_both & matched & consistent
-        m = np.full((r1 - r0, w), MASK_OUTSIDE, np.uint8)
-        m[in_both] = MASK_NO_MATCH
-        m[in_both & matched] = MASK_INCONSISTENT
-        m[valid] = MASK_VALID
-        mask[r0:r1] = m
-        disparity[r0:r1][valid] = d[valid]
-        core = left[r0:r1].astype(np.float32)
-        mean = cv2.boxFilter(core, -1, (7, 7))
-        std = np.sqrt(np.maximum(cv2.boxFilter(core * core, -1, (7, 7)) - mean * mean, 0.0))
-        textured = overlap & (std >= TEXTURE_MIN_STD)
-        stats["overlap_textured"] += int(textured.sum())
-        stats["valid_textured"] += int((textured & valid).sum())
-        stats["valid"] += int(valid.sum())
+        L, R = _grey_rows(left, a0, a1), right[a0:a1]
+        dl_strip = _compute(matcher, L, R, pad_left, pad_right)
+        dr_strip = _compute(matcher, np.ascontiguousarray(R[:, ::-1]), np.ascontiguousarray(L[:, ::-1]), pad_left,
+                            pad_right)[:, ::-1]
+        for c0 in range(r0, r1, POINT_STRIP_ROWS):
+            c1 = min(r1, c0 + POINT_STRIP_ROWS)
+            dl, dr = dl_strip[c0 - a0:c1 - a0], dr_strip[c0 - a0:c1 - a0]
+            inside_l = content_left((c0, c1)) if content_left else np.ones((c1 - c0, w), bool)
+            inside_r = content_right((c0, c1)) if content_right else np.ones((c1 - c0, w), bool)
+            matched = dl > invalid
+            dl32 = dl.astype(np.int32)
+            partner = columns - ((dl32 + 8) >> 4)  # col − round(p)
+            np.clip(partner, 0, w - 1, out=partner)
+            dr_at = np.take_along_axis(dr, partner, axis=1)
+            consistent = (dr_at > invalid) & (np.abs(dl32 - dr_at) <= tolerance)
+            overlap = inside_l & inside_r[:, expected[0]] & expected_inside
+            in_both = inside_l & np.where(matched, np.take_along_axis(inside_r, partner, axis=1), overlap)
+            valid = in_both & matched & consistent
+            m = mask[c0:c1]
+            m[in_both] = MASK_NO_MATCH
+            m[in_both & matched] = MASK_INCONSISTENT
+            m[valid] = MASK_VALID
+            disparity[c0:c1][valid] = dl[valid]
+            stats["valid"] += int(np.count_nonzero(valid))
+            sample = slice((-c0) % TEXTURE_ROW_STEP, None, TEXTURE_ROW_STEP)  # rows c0 + i with (c0 + i) % step == 0
+            grey = L[c0 - a0:c1 - a0].astype(np.float32)
+            mean = cv2.boxFilter(grey, -1, (7, 7))
+            square = cv2.boxFilter(grey * grey, -1, (7, 7))
+            textured = overlap[sample] & (square[sample] - mean[sample] ** 2 >= TEXTURE_MIN_STD ** 2)
+            stats["overlap_textured"] += int(np.count_nonzero(textured))
+            stats["valid_textured"] += int(np.count_nonzero(textured & valid[sample]))
+        del dl_strip, dr_strip
         if progress is not None:
             progress((k + 1) / len(starts))
     return disparity, mask, stats
@@ -344,24 +372,27 @@ def match_normal_case_pair(left: np.ndarray, right: np.ndarray, min_disparity: i
 
 # ---- points and surface ----------------------------------------------------------------------------------------
 
+def disparity_in_pixels(disparity: np.ndarray) -> np.ndarray:
+    """float32 ``p`` [px] of the matcher's fixed point ``16 p`` (int16), :data:`NODATA` where invalid."""
+    out = disparity.astype(np.float32)
+    out *= 1.0 / 16.0
+    out[disparity == INVALID_FIXED] = NODATA
+    return out
+
+
 def points_of_rows(model: ParallaxModel, disparity: np.ndarray, r0: int) -> tuple[np.ndarray, np.ndarray]:
-    """Points ``(N, 3)`` of the valid pixels of disparity rows starting at ``r0`` and their flat indices.
+    """Points ``(N, 3)`` of the valid pixels of fixed-point disparity rows (``16 p``, int16) starting at ``r0``.
 
-    One 4 × 4 product (:attr:`apdesk.core.parallax.ParallaxModel.matrix`) for all of them.
+    Also their flat indices in the rows.
+    :meth:`apdesk.core.parallax.ParallaxModel.points_of_rows`: one projectivity for all of them, row-wise.
     """
-    rows, cols = np.nonzero(disparity != NODATA)
-    p = disparity[rows, cols].astype(np.float64)
-    xyz = model.points(np.column_stack([cols, rows + r0]), p)
-    return xyz, rows * disparity.shape[1] + cols
+    valid = disparity != INVALID_FIXED
+    return model.points_of_rows(disparity.astype(np.float32) / 16.0, r0, valid)
 
 
-def _grey_and_colour(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """8-bit grey of an RGB / grey, 8/16-bit image (and the 8-bit RGB when it is colour)."""
-    if image.dtype == np.uint16:
-        image = (image >> 8).astype(np.uint8)
-    if image.ndim == 3:
-        return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), image
-    return image, None
+def _eight_bit(image: np.ndarray) -> np.ndarray:
+    """The image as uint8 (16-bit data keeps its upper byte), grey or RGB as it is."""
+    return (image >> 8).astype(np.uint8) if image.dtype == np.uint16 else image
 
 
 def nice_cell(gsd: float) -> float:
@@ -377,15 +408,16 @@ def nice_cell(gsd: float) -> float:
 
 def hillshade(dsm: np.ndarray, cell: float, azimuth_deg: float = 315.0, altitude_deg: float = 45.0) -> np.ndarray:
     """uint8 hillshade of a float height grid (NaN = no data → 0); rows run from north (max Y) down."""
-    z = np.where(np.isfinite(dsm), dsm, np.nan).astype(np.float64)
-    fill = np.where(np.isfinite(z), z, np.nanmean(z) if np.isfinite(z).any() else 0.0)
-    gy, gx = np.gradient(fill, cell)
-    dzdx, dzdy = gx, -gy  # rows run southwards
+    known = np.isfinite(dsm)
+    fill = np.where(known, dsm, np.float32(dsm[known].mean()) if known.any() else np.float32(0)).astype(np.float32)
+    dzdx = cv2.Sobel(fill, cv2.CV_32F, 1, 0, ksize=1, scale=0.5 / cell, borderType=cv2.BORDER_REPLICATE)
+    dzdy = cv2.Sobel(fill, cv2.CV_32F, 0, 1, ksize=1, scale=-0.5 / cell, borderType=cv2.BORDER_REPLICATE)  # north up
+    del fill
     az, alt = math.radians(azimuth_deg), math.radians(altitude_deg)
-    light = np.array([math.sin(az) * math.cos(alt), math.cos(az) * math.cos(alt), math.sin(alt)])
-    shade = (-dzdx * light[0] - dzdy * light[1] + light[2]) / np.sqrt(1.0 + dzdx * dzdx + dzdy * dzdy)
+    lx, ly, lz = math.sin(az) * math.cos(alt), math.cos(az) * math.cos(alt), math.sin(alt)
+    shade = (lz - lx * dzdx - ly * dzdy) / np.sqrt(1.0 + dzdx * dzdx + dzdy * dzdy)
     out = np.clip(255.0 * shade, 0, 255).astype(np.uint8)
-    out[~np.isfinite(z)] = 0
+    out[~known] = 0
     return out
 
 
@@ -403,13 +435,20 @@ def preview_of_disparity(disparity: np.ndarray) -> tuple[np.ndarray, tuple[float
     return colour, (float(lo), float(hi))
 
 
-def _tiff_writer(image: np.ndarray) -> Callable[[BinaryIO], None]:
+def _tiff_writer(rows: int, width: int, strips: Callable[[], Any]) -> Callable[[BinaryIO], None]:
+    """A float32 TIFF of ``rows x width`` written strip by strip (``strips()`` yields float32 row blocks of
+    :data:`TIFF_STRIP_ROWS` rows): no full-size copy; the nodata value in the GDAL_NODATA tag."""
     import tifffile
 
     def fill(fh: BinaryIO) -> None:
-        tifffile.imwrite(fh, np.ascontiguousarray(image, np.float32), photometric="minisblack",
-                         extratags=[(GDAL_NODATA_TAG, "s", 0, f"{NODATA:g}", True)])
+        tifffile.imwrite(fh, strips(), shape=(rows, width), dtype=np.float32, photometric="minisblack",
+                         rowsperstrip=TIFF_STRIP_ROWS, extratags=[(GDAL_NODATA_TAG, "s", 0, f"{NODATA:g}", True)])
     return fill
+
+
+def _strips_of(raster: np.ndarray, convert: Callable[[np.ndarray], np.ndarray]) -> Callable[[], Any]:
+    return lambda: (np.ascontiguousarray(convert(raster[r0:r0 + TIFF_STRIP_ROWS]), np.float32)
+                    for r0 in range(0, raster.shape[0], TIFF_STRIP_ROWS))
 
 
 def _matrix(m: np.ndarray) -> list[list[float]]:
@@ -429,8 +468,8 @@ class _Surface:
         if self.cols * self.rows > max_cells:
             raise ExportRefused("bad_arguments", f"a cell of {cell:g} gives a surface model of {self.cols} x "
                                                  f"{self.rows} cells for these points; choose a larger --cell")
-        self.sums = np.zeros(self.rows * self.cols, np.float64)
-        self.counts = np.zeros(self.rows * self.cols, np.int32)
+        self.sums = np.zeros(self.rows * self.cols, np.float64)  # exact sums; cells ≈ points / 4 (CELL_PER_GSD)
+        self.counts = np.zeros(self.rows * self.cols, np.uint32)
 
     def add(self, xyz: np.ndarray) -> None:
         c = np.floor((xyz[:, 0] - self.x0) / self.cell).astype(np.int64)
@@ -442,21 +481,18 @@ class _Surface:
         first = int(idx.min())
         span = int(idx.max()) - first + 1
         self.sums[first:first + span] += np.bincount(idx - first, weights=xyz[ok, 2], minlength=span)
-        self.counts[first:first + span] += np.bincount(idx - first, minlength=span).astype(np.int32)
+        self.counts[first:first + span] += np.bincount(idx - first, minlength=span).astype(np.uint32)
 
     def heights(self) -> np.ndarray:
         """float32 grid, NaN where empty; single empty cells with ≥ 5 filled neighbours get their mean."""
-        sums = self.sums.reshape(self.rows, self.cols)
-        counts = self.counts.reshape(self.rows, self.cols).astype(np.float64)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            z = sums / counts
+        counts = self.counts.reshape(self.rows, self.cols)
         filled = (counts > 0).astype(np.float32)
-        mean = np.where(counts > 0, z, 0.0).astype(np.float32)
+        z = (self.sums.reshape(self.rows, self.cols) / np.maximum(counts, 1)).astype(np.float32)
         n = cv2.boxFilter(filled, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
-        s = cv2.boxFilter(mean, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
+        total = cv2.boxFilter(z, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)  # empty cells hold 0
         gap = (counts == 0) & (n >= 5)
-        z = z.astype(np.float32)
-        z[gap] = s[gap] / n[gap]
+        z[gap] = total[gap] / n[gap]
+        z[(counts == 0) & ~gap] = np.nan
         return z
 
     def world_file(self) -> str:
@@ -466,13 +502,17 @@ class _Surface:
 
 
 def _ground_sampling_distance(model: ParallaxModel, disparity: np.ndarray, count: int = 2000) -> float:
-    """Median object distance between horizontally neighbouring valid pixels (a seeded sample)."""
-    rows, cols = np.nonzero(disparity[:, :-1] != NODATA)
-    if not rows.size:
+    """Median object distance between horizontally neighbouring valid pixels (a seeded sample of ``count``)."""
+    h, w = disparity.shape
+    if w < 2:
         return float("nan")
-    pick = np.random.default_rng(0).choice(rows.size, min(count, rows.size), replace=False)
-    r, c = rows[pick], cols[pick]
-    p = disparity[r, c].astype(np.float64)
+    rng = np.random.default_rng(0)
+    r, c = rng.integers(0, h, 20 * count), rng.integers(0, w - 1, 20 * count)  # a sample, not an index of all
+    keep = disparity[r, c] != INVALID_FIXED
+    r, c = r[keep][:count], c[keep][:count]
+    if not r.size:
+        return float("nan")
+    p = disparity[r, c].astype(np.float64) / 16.0
     a = model.points(np.column_stack([c, r]), p)
     b = model.points(np.column_stack([c + 1, r]), p)
     d = np.linalg.norm((b - a)[:, :2], axis=1)
@@ -500,28 +540,29 @@ def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, ou
         report(0.05, "warping the left image")
         warped = warp_to_normal_case(image, plan.H_left, (w, h), cancelled=cancelled)
         del image
-        left_grey, left_colour = _grey_and_colour(warped)
+        left = _eight_bit(warped)  # RGB or grey: the colours of the points, made grey strip by strip to match
         del warped
         stop()
         report(0.1, "reading the right image")
         image = load_image(Path(inputs.right_image))
         right_size = (image.shape[1], image.shape[0])
-        grey = _grey_and_colour(image)[0]
+        grey = _eight_bit(image)
         del image
+        if grey.ndim == 3:
+            grey = cv2.cvtColor(grey, cv2.COLOR_RGB2GRAY)
         report(0.13, "warping the right image")
         right_grey = warp_to_normal_case(grey, plan.H_right, (w, h), cancelled=cancelled)
         del grey
         stop()
         median_parallax = float(np.median(measured_parallaxes(plan.pair))) * plan.scale[0] if plan.pair.points else 0.0
         disparity, mask, stats = match_normal_case_pair(
-            left_grey, right_grey, plan.min_disparity, plan.num_disparities, block_size=options.block_size,
+            left, right_grey, plan.min_disparity, plan.num_disparities, block_size=options.block_size,
             lr_tolerance_px=options.lr_tolerance_px,
             content_left=lambda rows: content_mask(plan.H_left, left_size, rows, w),
             content_right=lambda rows: content_mask(plan.H_right, right_size, rows, w),
             expected_parallax=median_parallax, strip_rows=options.strip_rows, overlap_rows=options.overlap_rows,
             progress=lambda f: report(0.15 + 0.6 * f, "matching"), cancelled=cancelled)
         del right_grey
-        colour = left_colour if left_colour is not None else left_grey
         model = plan.work_model
         bounds = [math.inf, math.inf, -math.inf, -math.inf]
         count = 0
@@ -536,15 +577,15 @@ def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, ou
                 stop()
                 r1 = min(h, r0 + POINT_STRIP_ROWS)
                 xyz, flat = points_of_rows(model, disparity[r0:r1], r0)
-                finite = np.all(np.isfinite(xyz), axis=1)
+                finite = np.isfinite(xyz[:, 0]) & np.isfinite(xyz[:, 1]) & np.isfinite(xyz[:, 2])
                 if not finite.all():
                     bad = flat[~finite]
-                    disparity[r0:r1].reshape(-1)[bad] = NODATA
+                    disparity[r0:r1].reshape(-1)[bad] = INVALID_FIXED
                     mask[r0:r1].reshape(-1)[bad] = MASK_NOT_FINITE
                     xyz, flat = xyz[finite], flat[finite]
                 vertices = np.empty(len(xyz), PLY_VERTEX)
                 vertices["x"], vertices["y"], vertices["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-                c = colour[r0:r1].reshape(-1, *colour.shape[2:])[flat]
+                c = left[r0:r1].reshape(-1, *left.shape[2:])[flat]
                 for k, name in enumerate(("red", "green", "blue")):
                     vertices[name] = c[:, k] if c.ndim == 2 else c
                 fh.write(vertices.tobytes())
@@ -558,14 +599,16 @@ def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, ou
             fh.seek(0, 2)
 
         outputs.write_file("points.ply", fill_ply)
-        del left_grey, left_colour, colour
+        del left
         stop()
         report(0.86, "writing the disparity")
-        outputs.write_file("disparity.tif", _tiff_writer(disparity))
         outputs.write_image("disparity_mask.png", mask)
-        preview, preview_range = preview_of_disparity(disparity)
+        del mask
+        outputs.write_file("disparity.tif", _tiff_writer(h, w, _strips_of(disparity, disparity_in_pixels)))
+        step = max(1, math.ceil(max(w, h) / PREVIEW_MAX_SIDE))  # nearest-neighbour reduction before converting
+        preview, preview_range = preview_of_disparity(disparity_in_pixels(disparity[::step, ::step]))
         outputs.write_image("disparity_preview.png", preview)
-        del mask, preview
+        del preview
         gsd = _ground_sampling_distance(model, disparity)
         summary: dict[str, Any] = {
             "format": "apdesk-dense", "version": 1, "ok": True, "frame": plan.frame, "points": int(count),
@@ -606,14 +649,15 @@ def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, ou
         names = list(DISPARITY_NAMES)
         if plan.frame == "object" and count:
             report(0.9, "building the surface model")
-            cell = float(options.cell) if options.cell is not None else nice_cell(gsd)
+            cell = float(options.cell) if options.cell is not None else nice_cell(CELL_PER_GSD * gsd)
             surface = _Surface(tuple(bounds), cell, max(1_000_000, MAX_CELLS_PER_POINT * count))
             for r0 in range(0, h, POINT_STRIP_ROWS):
                 stop()
                 surface.add(points_of_rows(model, disparity[r0:min(h, r0 + POINT_STRIP_ROWS)], r0)[0])
             dsm = surface.heights()
             filled = np.isfinite(dsm)
-            outputs.write_file("dsm.tif", _tiff_writer(np.where(filled, dsm, NODATA)))
+            outputs.write_file("dsm.tif", _tiff_writer(*dsm.shape, _strips_of(dsm, lambda z: np.where(np.isfinite(z), z,
+                                                                                                   NODATA))))
             text = surface.world_file()
             outputs.write_file("dsm.tfw", lambda fh: fh.write(text.encode("ascii")))
             outputs.write_image("dsm_hillshade.png", hillshade(dsm, cell))
