@@ -140,3 +140,16 @@ def test_auto_parallax_refuses_flat_grey(geometry):
     assert not match
     assert "texture" in match.message
     assert np.isfinite(match.parallax)
+
+
+def test_points_recorded_at_true_parallax_reproduce_the_terrain_through_the_projects_solve(scene, geometry):
+    """The recorded points (as stored, to 1/1000 px) solved with the project as ``apdesk solve`` does."""
+    X, left, right = ground_truth(scene, n=11)
+    out_l, p, _ = true_marks(geometry, left, right)
+    recorded = [point_of_mark(read_mark(geometry, x, y, pk), f"M{k}") for k, ((x, y), pk) in enumerate(zip(out_l, p))]
+    solution = solve_points(list(scene.points) + recorded)
+    assert solution and solution.object_transform
+    obj = np.array([solution.object_transform.object_xyz[q.id] for q in recorded])
+    bound = height_per_half_pixel(scene, geometry, X)
+    dZ = np.abs(obj[:, 2] - X[:, 2])
+    assert np.median(dZ) <= np.median(bound) and np.all(dZ <= bound), (np.median(dZ), np.median(bound))

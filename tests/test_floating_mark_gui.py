@@ -42,14 +42,15 @@ def stereo(qtbot, scene):
         project = Project()
         project.replace_points(list(scene.points))
         stack = QUndoStack()
-        solution = solve_points(project.points)
-        assert solution
-        window = FloatingMarkWindow(project, stack, lambda: solution, lambda: (scene.left, scene.right), mode=mode)
+        current = [solve_points(project.points)]  # what the window's solution source returns (a test may re-solve)
+        assert current[0]
+        window = FloatingMarkWindow(project, stack, lambda: current[0], lambda: (scene.left, scene.right), mode=mode)
         qtbot.addWidget(window)
         with qtbot.waitSignal(window.ready, timeout=10000):
             window.show()
         qtbot.waitExposed(window)
         window.stack = stack  # keep the undo stack alive with the window
+        window.current_solution = current
         return window
 
     return make
@@ -296,3 +297,22 @@ def test_tools_menu_measures_into_the_main_windows_project_panes_and_table(make_
     assert pid not in main.project
     qtbot.waitUntil(lambda: main.table.model().rowCount() == rows)
     window.close()
+
+
+def test_rebuild_takes_the_new_solution_and_keeps_the_recorded_points_in_view(stereo, qtbot):
+    window = stereo("anaglyph")
+    mark, project = window.mark, window.project
+    w, h = mark.geometry.output_size
+    mark.move_to("left", 0.5 * w, 0.5 * h)
+    assert mark.auto()
+    pid = mark.record()
+    assert pid is not None
+    window.current_solution[0] = solve_points(project.points)  # the project re-solved with the new point
+    before = mark.geometry
+    with qtbot.waitSignal(window.ready, timeout=10000):
+        window.rebuild_button.click()
+    assert mark.geometry is not before
+    assert pid in window.view.marker_positions()
+    (xl, yl), (xr, yr) = window.view.marker_positions()[pid][0], mark.geometry.output_of_pixels(
+        "right", np.array([project.point(pid).right]))[0]
+    assert abs(yl - yr) < 0.01  # the recorded point still has no vertical parallax in the new pair
