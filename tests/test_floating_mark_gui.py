@@ -216,9 +216,9 @@ def test_a_click_off_the_photographs_records_nothing(stereo, qtbot):
     view, mark, project, stack = window.view, window.mark, window.project, window.stack
     geometry = mark.geometry
     w, h = geometry.output_size
-    pos = screen_of(view, 0.5 * w, 0.5 * h)
+    pos = screen_of(view, 0.2 * w, 0.5 * h)
     move_mouse(view, pos)
-    wheel(view, pos, 400)  # the right image of the mark far off the right photograph
+    wheel(view, pos, int(0.2 * w) + 30)  # the right image of the mark left of the canvas: off the right photograph
     n_points, n_steps = len(project), stack.count()
     QTest.mouseClick(view.graphics.viewport(), Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, pos)
     assert len(project) == n_points and stack.count() == n_steps
@@ -316,3 +316,22 @@ def test_rebuild_takes_the_new_solution_and_keeps_the_recorded_points_in_view(st
     (xl, yl), (xr, yr) = window.view.marker_positions()[pid][0], mark.geometry.output_of_pixels(
         "right", np.array([project.point(pid).right]))[0]
     assert abs(yl - yr) < 0.01  # the recorded point still has no vertical parallax in the new pair
+
+
+def test_keep_on_the_surface_sets_the_true_parallax_at_every_move(stereo, scene, qtbot):
+    window = stereo("anaglyph")
+    view, mark = window.view, window.mark
+    geometry = mark.geometry
+    w, h = geometry.output_size
+    window.follow_box.click()
+    assert mark.follow_surface
+    errors = []
+    for fx, fy in ((0.35, 0.4), (0.55, 0.6), (0.65, 0.35)):
+        move_mouse(view, screen_of(view, fx * w, fy * h))
+        qtbot.waitUntil(lambda: abs(mark.xy[0] - fx * w) < 2)
+        errors.append(abs(mark.parallax - truth_at(scene, geometry, *mark.xy)[3]))
+    assert max(errors) < 0.5, errors
+    window.follow_box.click()
+    before = mark.parallax
+    move_mouse(view, screen_of(view, 0.4 * w, 0.5 * h))
+    assert mark.parallax == before  # off again: the operator's parallax stays

@@ -8,7 +8,7 @@ warped off the GUI thread.
 
 :class:`FloatingMark` is the controller between the view's routed events and the Qt-free geometry of
 :mod:`apdesk.matching.floating_mark`: the mouse moves the mark, the wheel / keys change its parallax, A sets it by
-correlation along the row (at full resolution), and a click records it as an ordinary homologous point of the
+correlation along the row (at full resolution) — or at every move with "Keep on the surface" —, and a click records it as an ordinary homologous point of the
 project — its two positions in the *original* photographs through the inverse homographies — by one
 :class:`~apdesk.commands.points.AddPointCommand` on the window's undo stack, so it appears in both image panes, the
 points table and the stereo view's table, and Ctrl+Z takes it back. The status line reads the mark continuously
@@ -35,7 +35,7 @@ from typing import Any, Callable
 import numpy as np
 from PySide6.QtCore import QObject, QRunnable, Qt, QThreadPool, Signal
 from PySide6.QtGui import QUndoStack
-from PySide6.QtWidgets import QDialog, QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget
+from PySide6.QtWidgets import QCheckBox, QDialog, QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget
 
 from apdesk.commands.points import AddPointCommand, push_edit
 from apdesk.export.dense_model import parallax_model_of_pair
@@ -72,6 +72,8 @@ class FloatingMark(QObject):
         self.images: Images = (None, None)
         self.xy: tuple[float, float] | None = None
         self.parallax = 0.0
+        #: Set the parallax by correlation at every move (the mark stays on the surface where it correlates).
+        self.follow_surface = False
         view.mark_hovered.connect(self.move_to)
         view.mark_clicked.connect(self._on_clicked)
         view.parallax_stepped.connect(self.step_parallax)
@@ -105,7 +107,18 @@ class FloatingMark(QObject):
     def move_to(self, side: str, x: float, y: float) -> None:
         """The mouse at output pixel ``(x, y)`` of image ``side``: the mark's left image follows it."""
         self.xy = (x, y) if side == "left" else (x + self.parallax, y)
+        if self.follow_surface and side == "left":
+            self._follow()
         self._update()
+
+    def _follow(self) -> None:
+        """The parallax by correlation here, kept when none is found (the operator's value stays)."""
+        left, right = self.images
+        if self.geometry is None or self.xy is None or left is None or right is None:
+            return
+        match = auto_parallax(self.geometry, left, right, self.xy[0], self.xy[1])
+        if match:
+            self.parallax = match.parallax
 
     def step_parallax(self, delta: float) -> None:
         """Change the parallax by ``delta`` output pixels (kept to 1e-6 px: no drift from repeated 0.1 steps)."""
@@ -241,13 +254,16 @@ class FloatingMarkWindow(QDialog):
         self.auto_button.clicked.connect(self.mark.auto)
         self.record_button = QPushButton("Record (click / Return)")
         self.record_button.clicked.connect(self.mark.record)
+        self.follow_box = QCheckBox("Keep on the surface")
+        self.follow_box.setToolTip("Set the parallax by correlation at every move of the mark (over the left image)")
+        self.follow_box.toggled.connect(lambda on: setattr(self.mark, "follow_surface", bool(on)))
         self.rebuild_button = QPushButton("Rebuild from the current solution")
         self.rebuild_button.setToolTip("Take the latest solution and control points into the view")
         self.rebuild_button.clicked.connect(self.build)
         hint = QLabel("wheel or ↑/↓: parallax ±1 px (Shift ±0.1) · Ctrl+wheel: zoom · drag: pan")
         hint.setStyleSheet("color: #9aa0a6;")
         row = QHBoxLayout()
-        for button in (self.auto_button, self.record_button, self.rebuild_button):
+        for button in (self.auto_button, self.follow_box, self.record_button, self.rebuild_button):
             row.addWidget(button)
         row.addSpacing(12)
         row.addWidget(hint, 1)
