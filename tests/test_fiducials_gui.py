@@ -111,3 +111,39 @@ def test_a_fiducial_marker_is_dragged_and_undo_takes_it_back(qtbot, window, scan
     assert np.hypot(*fit.residuals_um[2]) > 300.0
     win.interior_box.setCurrentIndex(win.interior_box.findData("pixel"))
     assert win.model.state.interior == "pixel" and win.pixel_size.isEnabled() and not win.pp_film_x.isEnabled()
+
+
+def test_the_exercise_project_opens_with_the_calibration_and_mark_plane_is_an_undo_step(qtbot, scan):
+    """resources/exercises/scan/scan.apdesk.json: the single-photograph state comes with the fiducials'
+    calibration and the affine interior orientation; marking a point as the plane is one edit."""
+    from apdesk.io.project_file import load_project
+    from apdesk.project.single_photo import SinglePhotoModel
+    from apdesk.commands.single_photo import SetPlanePointsCommand, push_edit
+
+    folder, truth, _ = scan
+    project = load_project(folder / "scan.apdesk.json")
+    assert project.images["left"].resolve() == (folder / "scan.jpg").resolve()
+    model = SinglePhotoModel(project, "left", (960, 960))
+    state = model.state
+    assert state.interior == "affine" and state.focal_mm == truth["focal_mm"]
+    assert state.principal_point_film_mm == tuple(truth["principal_point_film_mm"])
+    assert [f.id for f in state.fiducials] == list(truth["fiducial_px_exact"]) and not any(f.xy for f in state.fiducials)
+    assert not model.solution and "at least 3 fiducials" in model.solution.error_message  # nothing measured yet
+
+
+def test_mark_plane_marks_the_selected_point(qtbot, window, scan):
+    folder, truth, _ = scan
+    win = window
+    win.import_fiducials(str(folder / "fiducials_measured.csv"))
+    win.set_interior("affine", tuple(truth["principal_point_film_mm"]))
+    win.import_csv(str(folder / "control.csv"))
+    assert win.solution and not win.solution.plane[0]  # the roof corner is not on the robust plane
+    for pid in ("C1", "C2", "C3", "C4"):
+        win.select(pid)
+        qtbot.mouseClick(win.btn_plane, Qt.MouseButton.LeftButton)
+    assert win.model.state.plane_points == ("C1", "C2", "C3", "C4")
+    assert win.solution.control_plane.rule == "marked" and win.solution.plane[:4].all()
+    assert [win.table.item(r, 8).text() for r in range(4)] == ["marked"] * 4
+    win.select("C1")
+    qtbot.mouseClick(win.btn_plane, Qt.MouseButton.LeftButton)  # unmark
+    assert win.model.state.plane_points == ("C2", "C3", "C4")

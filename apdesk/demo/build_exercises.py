@@ -19,7 +19,8 @@ what apdesk computes on the data (``answers.json``, written here, and quoted in 
     A scanned aerial photograph (``scan.jpg``, 0.25 mm scanner pixels, the scan turned and sheared), its 8
     fiducial marks (``fiducials_calibration.csv``: the certificate's film coordinates;
     ``fiducials_measured.csv``: measured on the scan), and 10 ground control points (``control.csv``; the
-    first is a roof corner 15 m above the ground, the others surveyed flat ground, +-2 cm).
+    first is a roof corner 15 m above the ground, the others surveyed flat ground, +-2 cm);
+    ``scan.apdesk.json`` opens it for Tools ▸ Single photograph… with the calibration already typed.
 ``facade/``
     An oblique photograph of a planar facade (``facade.png``) and 8 window corners on it
     (``facade_points.csv``: id,x,y,X,Y in facade metres, X right, Y up).
@@ -220,6 +221,27 @@ def scanned_photograph() -> dict:
     }
 
 
+def scan_project_text(scan: dict) -> str:
+    """A project with the scan as its left photograph, ready for Tools ▸ Single photograph…: f = 152 mm, the
+    fiducials' calibrated film coordinates (not yet measured), affine interior orientation, the certificate's
+    principal point; no control yet (import ``control.csv`` or click the targets)."""
+    from apdesk.io.project_file import project_json_text
+    from apdesk.project.model import Project
+    from apdesk.project.single_photo import SINGLE_PHOTO_SECTION, Fiducial, SinglePhotoState
+
+    folder = Path("/exercises/scan")  # only the relative image path is kept
+    project = Project()
+    project.set_image("left", folder / "scan.jpg")
+    project.settings["title"] = "Exercise 8: a scanned aerial photograph with 8 fiducial marks"
+    state = SinglePhotoState(side="left", focal_mm=SCAN_FOCAL_MM, pixel_size_mm=SCAN_PIXEL_MM[0],
+                             principal_point_px=((SCAN_SIZE_PX[0] - 1) / 2.0, (SCAN_SIZE_PX[1] - 1) / 2.0),
+                             fiducials=tuple(Fiducial(i, None, tuple(f)) for i, f in
+                                             zip(scan["fiducial_ids"], scan["fiducial_film"].tolist())),
+                             interior="affine", principal_point_film_mm=SCAN_PRINCIPAL_POINT_MM)
+    project.extra_sections[SINGLE_PHOTO_SECTION] = state.to_section()
+    return project_json_text(project, folder / "scan.apdesk.json")
+
+
 # --------------------------------------------------------------------------------------------- the facade
 FACADE_SIZE_M = (24.0, 15.0)
 FACADE_RESOLUTION = 0.02
@@ -334,6 +356,7 @@ def data_files() -> dict[str, bytes]:
         "roof_height_m": SCAN_ROOF_HEIGHT,
     }
     files["scan/truth.json"] = (json.dumps(scan_truth, indent=1) + "\n").encode()
+    files["scan/scan.apdesk.json"] = scan_project_text(scan).encode()
 
     facade = facade_photograph()
     ok, buf = cv2.imencode(".png", facade["image"][..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 9])
@@ -358,7 +381,8 @@ its `truth.json`, and `answers.json` holds what apdesk computes on the data (the
 
 * `stereo/` — point CSVs of the paper's stereo pair: 0.5 px noise, too few points, G3 in the plane of
   G0 G1 G2, and a normal pair (epipoles at infinity).
-* `scan/` — a scanned aerial photograph with 8 fiducial marks, their calibration, and 10 control points.
+* `scan/` — a scanned aerial photograph with 8 fiducial marks, their calibration, and 10 control points
+  (`apdesk scan/scan.apdesk.json`, then Tools ▸ Single photograph…).
 * `facade/` — an oblique photograph of a planar facade with 8 window corners.
 """
 

@@ -470,17 +470,17 @@ def orient(state: SinglePhotoState) -> PhotographOrientation:
     The 8-parameter transformation film -> control plane and the approximation from it (paper 1.6), then the
     collinearity resection with all points (:func:`apdesk.core.resection.orient_photograph`).
     """
+    fit = state.fiducial_fit()
+    if fit is not None and not fit:  # the interior orientation comes first: measure the fiducials
+        return PhotographOrientation.failed(fit.error_code, f"Interior orientation: {fit.error_message}")
     usable = state.usable_points()
     if not usable:
         return PhotographOrientation.failed("too_few_points", "measure control points and type their X, Y, Z")
     px = np.array([p.xy for p in usable], float).reshape(-1, 2)
     xyz = np.array([p.xyz for p in usable], float).reshape(-1, 3)
-    if state.interior == "pixel":
+    if fit is None:
         film = film_from_pixels(px, state.pixel_size_mm, state.principal_point_px)
     else:
-        fit = state.fiducial_fit()
-        if not fit:
-            return PhotographOrientation.failed(fit.error_code, f"Interior orientation: {fit.error_message}")
         film = fit.film_from_scanner(px) - np.asarray(state.principal_point_film_mm)
     return orient_photograph(film, xyz, state.focal_mm, plane_marked=state.plane_marks())
 
