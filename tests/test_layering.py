@@ -29,21 +29,24 @@ ALLOWED: dict[str, set[str]] = {
     "matching": {"project", "core"},
     "demo": {"io", "project", "core"},
     "commands": {"project", "io", "export"},
-    "qt": {"commands", "export", "io", "matching", "project", "core", "demo", "batch"},
-    "cli": {"export", "io", "matching", "project", "core", "demo", "batch"},
+    "qt": {"commands", "export", "io", "matching", "project", "core", "demo", "batch", "report"},
+    "cli": {"export", "io", "matching", "project", "core", "demo", "batch", "report"},
     "batch": {"export", "io", "project"},
+    "report": {"export", "io", "project", "core"},
     "__main__": {"cli"},
 }
 #: Modules every layer may import: the error base class, the internal-error log and the package itself (its version).
 BASE = {"errors", "logs", ""}
 #: The single import of Qt by the command line: the GUI entry point, lazily, in ``main``.
 GUI_ENTRY = ("cli/__init__.py", "apdesk.qt.app")
+#: The one Qt module outside ``qt``: the report's PDF writer (QTextDocument + QPdfWriter), imported lazily.
+REPORT_PDF = ("report/pdf.py", "PySide6")
 #: Qt bindings, allowed in ``qt``; ``commands`` may import ``QUndoCommand`` / ``QUndoStack`` from PySide6.QtGui.
 QT = ("PySide6", "shiboken6", "pyqtgraph", "PyQt5", "PyQt6")
 QT_ALLOWED = {"qt"}
 QT_FOR_COMMANDS = "PySide6.QtGui"
 #: The layers that must run without Qt.
-QT_FREE = ["core", "project", "io", "export", "matching", "demo", "batch", "errors", "logs"]
+QT_FREE = ["core", "project", "io", "export", "matching", "demo", "batch", "errors", "logs", "report"]
 
 
 def _module_name(path: Path) -> str:
@@ -113,7 +116,8 @@ def layering_violations() -> list[str]:
                 if (rel, module) == GUI_ENTRY:
                     continue
                 problems.append(f"apdesk/{rel}:{line}: {layer or 'apdesk'} imports {module}")
-            elif top in QT and layer not in QT_ALLOWED and not (layer == "commands" and module == QT_FOR_COMMANDS):
+            elif top in QT and layer not in QT_ALLOWED and not (layer == "commands" and module == QT_FOR_COMMANDS) \
+                    and not (rel == REPORT_PDF[0] and top == REPORT_PDF[1]):
                 problems.append(f"apdesk/{rel}:{line}: {layer or 'apdesk'} imports {module}")
     return problems
 
@@ -173,10 +177,20 @@ def test_command_line_imports_qt_only_for_the_gui():
     assert GUI_ENTRY[1] not in top_level  # lazily: the headless commands never load Qt
 
 
+def test_the_report_loads_its_pdf_writer_only_lazily():
+    """``report/pdf.py`` is imported by ``report/writing.py`` alone, inside a function (only for a .pdf)."""
+    pdf_module = "apdesk." + REPORT_PDF[0][:-3].replace("/", ".")
+    importers = [p.relative_to(PACKAGE).as_posix() for p in _sources() if any(m == pdf_module for _, m in _imports(p))]
+    assert importers == ["report/writing.py"]
+    tree = ast.parse((PACKAGE / "report/writing.py").read_text(encoding="utf-8"))
+    assert pdf_module not in {node.module for node in tree.body if isinstance(node, ast.ImportFrom)}
+
+
 @pytest.mark.parametrize("what", ["pure layers", "command line"])
 def test_qt_free_layers_load_no_qt(what):
     if what == "pure layers":
-        modules = sorted(_module_name(p) for p in _sources() if _layer(_module_name(p)) in QT_FREE)
+        modules = sorted(_module_name(p) for p in _sources() if _layer(_module_name(p)) in QT_FREE
+                         and p.relative_to(PACKAGE).as_posix() != REPORT_PDF[0])
         assert len(modules) >= 30
         run = f"for m in {modules!r}: importlib.import_module(m)\n"
     else:  # parsing the command line and running a headless subcommand's setup

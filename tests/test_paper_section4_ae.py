@@ -57,6 +57,9 @@ TABLE_B_U2_RIGHT = {
     "13": 0.4685434, "14": 0.7354998, "15": 0.9753681, "16": 0.7489819,
 }
 
+# item c: the epipoles u'_0, u''_0 (5 decimals)
+EPIPOLES_ITEM_C = ((1.64746, -12.56421), (1.61706, -12.00280))
+
 # item d
 MU_LEFT = (0.6898293, 0.6898293, 0.6591033)
 CENTRE_LEFT = (-1.0679613, -0.2268166, 4.1115155)
@@ -152,8 +155,8 @@ def test_item_c_correlation_and_epipoles(chain):
     assert np.abs(chain["Z"] - Z_ITEM_C).max() < 1.5e-8
     assert abs(np.linalg.det(chain["Z"])) < 5e-11  # printed 0.0000000000
     w_l, w_r = chain["w"]
-    assert np.abs(w_l - [1.0, 1.64746, -12.56421]).max() < 1.5e-5
-    assert np.abs(w_r - [1.0, 1.61706, -12.00280]).max() < 1.5e-5
+    assert np.abs(w_l - [1.0, *EPIPOLES_ITEM_C[0]]).max() < 1.5e-5
+    assert np.abs(w_r - [1.0, *EPIPOLES_ITEM_C[1]]).max() < 1.5e-5
 
 
 def test_item_d_relative_orientation(chain):

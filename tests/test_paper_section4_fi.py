@@ -21,6 +21,22 @@ from apdesk.demo import paper_example as pe
 TABLE_IDS = ("1", "2", "3", "4", "5", "6", "7", "8", "11", "12", "13", "14", "15", "16")
 AXIS_POINT = pe.AXIS_POINT
 
+#: Item f as printed (E41: u''_N3 are the coordinates of G''3 from (3.2.8)); μ''_N is printed as μ'_N.
+ITEM_F = {"uN3_left": (0.2718578, 0.0619863), "mu_N": (0.6942287, 0.7453105, 0.6633067),
+          "w": (-0.0630909, 0.5165610), "z_N": 0.1221364, "uN3_right": (0.3109314, -0.2579313)}
+#: Item g: T', T'' of the normal case 3.2 (7 decimals).
+T_ITEM_G = ([[1, 0.0063775, 0.0804274], [0, 1.0063775, 0], [0, 0, 1.0804274]],
+            [[1, -0.0203914, 0.0805667], [0, 0.9796086, 0], [0, 0, 1.0805667]])
+#: Item i: z_N, τ (E42 corrected) and T', T'' of the normal case 3.3 (8 decimals).
+ITEM_I = {"z_N": 0.12145642, "tau_left": (1.0, 1.07959116), "tau_right": (0.97340074, 1.07973035),
+          "T_left": [[1, 0, 0.07959116], [0, 1, 0], [0, 0, 1.07959116]],
+          "T_right": [[1, -0.02659926, 0.07973035], [0, 0.97340074, 0], [0, 0, 1.07973035]]}
+#: Item i: the normal-case bundles (E43); μ_N1 = μ_N2 printed to 7 decimals, μ_N3 to 8.
+ITEM_I_BUNDLES = {"mu": (0.6952050, 0.6952050, 0.67074357), "centre_left": (-1.1281689, -0.2586740, 4.3209568),
+                  "centre_right": (-0.9505164, 0.7929098, 3.1830440)}
+#: Item i: A', A'' of (3.4.1) (6 decimals).
+A_ITEM_I = ([[1, 0, 0], [0, 1, 0.121456], [0, 0, 1]], [[1, 0, 0], [0, 1, 0.121456], [0, -0.333615, 1]])
+
 
 @pytest.fixture(scope="module")
 def example():
@@ -59,15 +75,15 @@ def first(example):
 def test_item_f_normal_case_by_orientation(first):
     assert first, first.error_message
     assert first.method == "3.2"
-    np.testing.assert_allclose(first.uN3_left, [0.2718578, 0.0619863], rtol=0, atol=1.5e-7)
-    np.testing.assert_allclose(first.mu_N, [0.6942287, 0.7453105, 0.6633067], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(first.uN3_left, ITEM_F["uN3_left"], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(first.mu_N, ITEM_F["mu_N"], rtol=0, atol=1.5e-7)
     # w'0 of (3.2.9): at infinity, w01, w02 as printed
-    np.testing.assert_allclose(first.w_left, [0.0, -0.0630909, 0.5165610], rtol=0, atol=1.5e-7)
-    assert first.z_N == pytest.approx(0.1221364, abs=1.5e-7)
+    np.testing.assert_allclose(first.w_left, [0.0, *ITEM_F["w"]], rtol=0, atol=1.5e-7)
+    assert first.z_N == pytest.approx(ITEM_F["z_N"], abs=1.5e-7)
     # ERRATA E41: these are the coordinates of G''3 from (3.2.8)
-    np.testing.assert_allclose(first.uN3_right, [0.3109314, -0.2579313], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(first.uN3_right, ITEM_F["uN3_right"], rtol=0, atol=1.5e-7)
     # the paper's check: μ''_N from the right centre by (1.3.5) equals μ'_N (both printed alike)
-    np.testing.assert_allclose(first.mu_N_right, [0.6942287, 0.7453105, 0.6633067], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(first.mu_N_right, ITEM_F["mu_N"], rtol=0, atol=1.5e-7)
     np.testing.assert_allclose(first.mu_N_right, first.mu_N, rtol=0, atol=1e-9)
 
 
@@ -100,10 +116,8 @@ def test_item_f_axis_point_is_only_a_base_direction(example, first):
 
 
 def test_item_g_matrices(first):
-    np.testing.assert_allclose(first.T_left, [[1, 0.0063775, 0.0804274], [0, 1.0063775, 0],
-                                              [0, 0, 1.0804274]], rtol=0, atol=1.5e-7)
-    np.testing.assert_allclose(first.T_right, [[1, -0.0203914, 0.0805667], [0, 0.9796086, 0],
-                                               [0, 0, 1.0805667]], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(first.T_left, T_ITEM_G[0], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(first.T_right, T_ITEM_G[1], rtol=0, atol=1.5e-7)
 
 
 ITEM_G_TABLE = np.array([  # u'N1, u'N2, u''N1, u''N2 for TABLE_IDS
@@ -172,14 +186,12 @@ def second(example):
 
 def test_item_i_parameters(second):
     assert second, second.error_message
-    assert second.z_N == pytest.approx(0.12145642, abs=1.5e-8)
+    assert second.z_N == pytest.approx(ITEM_I["z_N"], abs=1.5e-8)
     # ERRATA E42: the printed τ'2, τ''1, τ''2 contradict the first rows of T', T''
-    np.testing.assert_allclose(second.tau_left, [1.0, 1.07959116], rtol=0, atol=1.5e-8)
-    np.testing.assert_allclose(second.tau_right, [0.97340074, 1.07973035], rtol=0, atol=1.5e-8)
-    np.testing.assert_allclose(second.T_left, [[1, 0, 0.07959116], [0, 1, 0], [0, 0, 1.07959116]],
-                               rtol=0, atol=1.5e-8)
-    np.testing.assert_allclose(second.T_right, [[1, -0.02659926, 0.07973035], [0, 0.97340074, 0],
-                                                [0, 0, 1.07973035]], rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(second.tau_left, ITEM_I["tau_left"], rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(second.tau_right, ITEM_I["tau_right"], rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(second.T_left, ITEM_I["T_left"], rtol=0, atol=1.5e-8)
+    np.testing.assert_allclose(second.T_right, ITEM_I["T_right"], rtol=0, atol=1.5e-8)
     assert second.residual < 1e-12
 
 
@@ -265,9 +277,9 @@ def test_item_i_model_from_normal_case(example, second):
     # (3.3.8), (3.3.9); ERRATA E43 (last digits of y''03 and μ''N3)
     # μ_N1 = μ_N2 printed to 7 decimals, μ_N3 to 8
     for mu in (model.mu_left, model.mu_right):
-        assert np.all(np.abs(mu - [0.6952050, 0.6952050, 0.67074357]) < [1.5e-7, 1.5e-7, 1.5e-8]), mu
-    np.testing.assert_allclose(model.centre_left, [-1.1281689, -0.2586740, 4.3209568], rtol=0, atol=1.5e-7)
-    np.testing.assert_allclose(model.centre_right, [-0.9505164, 0.7929098, 3.1830440], rtol=0, atol=1.5e-7)
+        assert np.all(np.abs(mu - ITEM_I_BUNDLES["mu"]) < [1.5e-7, 1.5e-7, 1.5e-8]), mu
+    np.testing.assert_allclose(model.centre_left, ITEM_I_BUNDLES["centre_left"], rtol=0, atol=1.5e-7)
+    np.testing.assert_allclose(model.centre_right, ITEM_I_BUNDLES["centre_right"], rtol=0, atol=1.5e-7)
 
 
 def test_item_i_model_is_projectively_the_direct_model(example, second, second_coordinates):
@@ -297,8 +309,8 @@ def test_item_i_output_affine_transforms(second):
     # (3.4.1), Table 3.4 with E34/E35 (the paper's g_N family)
     Al = nc.output_affine_transform(second.z_N, second.tau_left)
     Ar = nc.output_affine_transform(second.z_N, second.tau_right)
-    np.testing.assert_allclose(Al, [[1, 0, 0], [0, 1, 0.121456], [0, 0, 1]], rtol=0, atol=1.5e-6)
-    np.testing.assert_allclose(Ar, [[1, 0, 0], [0, 1, 0.121456], [0, -0.333615, 1]], rtol=0, atol=1.5e-6)
+    np.testing.assert_allclose(Al, A_ITEM_I[0], rtol=0, atol=1.5e-6)
+    np.testing.assert_allclose(Ar, A_ITEM_I[1], rtol=0, atol=1.5e-6)
     # E35: the true vanishing-line direction differs (-0.370058), not used by the paper
     Av = nc.output_affine_transform(second.z_N, second.tau_right, frame="vanishing_line")
     assert Av[2, 1] == pytest.approx(-0.370058, abs=1.5e-6)

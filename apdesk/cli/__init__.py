@@ -62,9 +62,16 @@ def _batch() -> ModuleType:
     return batch
 
 
+def _report() -> ModuleType:
+    from apdesk.cli import report
+
+    return report
+
+
 #: The headless subcommands, in the order ``--help`` lists them, each with the loader of its module.
 SUBCOMMAND_MODULES: dict[str, Callable[[], ModuleType]] = {
-    "solve": _solve, "export": _export, "resect": _resect, "rectify": _rectify, "dense": _dense, "batch": _batch}
+    "solve": _solve, "export": _export, "resect": _resect, "rectify": _rectify, "dense": _dense, "batch": _batch,
+    "report": _report}
 SUBCOMMANDS = tuple(SUBCOMMAND_MODULES)
 
 

@@ -149,6 +149,13 @@ _ROWS = [
     _label("conditioning", "\u03c38/\u03c31", "\u03c3<sub>8</sub>/\u03c3<sub>1</sub>",
            "conditioning of the normalised design matrix (< 1e-9 critical, < 1e-3 weak)", "", "c",
            section="2.3 (ERRATA guide item 6)"),
+    _label("rms", "rms", "rms", "root mean square of the epipolar residuals of the points used [px]", "2.2.5", "c"),
+    _label("sigma0", "\u03c30", "\u03c3<sub>0</sub>",
+           "a-posteriori standard deviation of a measured coordinate of the optimal estimate of Z [px]", "", "c",
+           section="2.2 (not in the paper: apdesk's minimum-geometric-error estimate)"),
+    _label("svd", "\u03c3i", "\u03c3<sub>i</sub>",
+           "singular values of the normalised design matrix of (2.2.4) and of Z (rank 2: \u03c33 of Z = 0)", "2.2.4",
+           "c", section="ERRATA guide items 1, 2, 6"),
     # item d: relative orientation
     _label("axis_point", "y_A", "<b>y</b><sub>A</sub>", "a point of the epipolar axis (the base line)",
            "2.3.1", "d", ("E21",), _E21),
