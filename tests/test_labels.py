@@ -103,3 +103,22 @@ def test_captions(key):
     assert row.caption().startswith(row.text + " \u2014 ")
     assert row.reference() in row.caption()
     assert row.html in row.html_caption()
+
+
+#: What the report (HTML) labels from the table: the symbol's HTML and the citation.
+REPORT_LABELLED = ("Z", "det_Z", "F", "epipole_left", "epipole_right", "axis_point", "mu_left", "centre_left",
+                   "mu_right", "centre_right", "model", "model_to_object_affine", "A_v_left", "A_v_right",
+                   "T_left", "T_right", "Z_N", "u_N", "z_N", "tau_33", "A_left", "A_right", "display",
+                   "normal_case_bundles", "normal_plane_projectivity", "conditioning", "object_affine")
+
+
+def test_the_report_labels_its_quantities_from_the_table(tmp_path, capsys):
+    import html
+
+    out = tmp_path / "r.html"
+    assert main(["report", str(paper_project_path()), "--out", str(out), "--no-figures"]) == 0
+    page = out.read_text(encoding="utf-8")
+    for key in REPORT_LABELLED:
+        row = label(key)
+        assert f"{row.html} <small>{html.escape(row.reference())}</small>" in page, key
+    assert "w\u2032</" not in page.split("item-f")[0]  # the epipoles of items b, c are u′0, u″0

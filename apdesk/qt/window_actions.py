@@ -12,6 +12,7 @@ from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QMainWindow, QStyle
 
+from apdesk.qt.report_action import export_report
 from apdesk.qt.solve_runner import EstimatorChoice
 from apdesk.qt.dense_dialog import open_dense_dialog
 from apdesk.qt.floating_mark import open_floating_mark
@@ -55,6 +56,8 @@ def build_actions(w) -> None:
     w.act_export_csv = a("&Export point CSV…", w.export_points_dialog)
     w.act_export_normal = a("Export &normal case…", w.open_export_dialog,
                             tip="Export the epipolar (normal-case) pair")
+    w.act_export_report = a("Export &report…", lambda: export_report(w),
+                            tip="Write the section-4 report of the project (PDF or HTML)")
     w.act_quit = a("&Quit", w.close, QKeySequence.StandardKey.Quit)
 
     w.act_undo = w.undo_stack.createUndoAction(w, "&Undo")
@@ -113,7 +116,7 @@ def build_menus_and_toolbar(w) -> None:
     file_menu.addSeparator()
     file_menu.addActions([w.act_save, w.act_save_as])
     file_menu.addSeparator()
-    file_menu.addActions([w.act_import_csv, w.act_export_csv, w.act_export_normal])
+    file_menu.addActions([w.act_import_csv, w.act_export_csv, w.act_export_normal, w.act_export_report])
     file_menu.addSeparator()
     file_menu.addAction(w.act_quit)
 
