@@ -35,7 +35,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from apdesk.io import FormatError
     from apdesk.io.project_file import load_project
-    from apdesk.report.stereo import stereo_report
+    from apdesk.report.build import project_report
     from apdesk.report.writing import report_format, write_report
 
     try:
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         inputs = [Path(args.project), *(Path(p) for p in project.images.values() if p is not None)]
         if out.exists() and any(p.exists() and out.samefile(p) for p in inputs):
             raise CliError("output_is_input", f"{out}: is an input of the report; choose another file")
-        report = stereo_report(project, method=args.method, estimator=args.estimator,
+        report = project_report(project, method=args.method, estimator=args.estimator,
                                figures=not args.no_figures, source=str(args.project))
         write_report(report, out)
     except ApdeskError as exc:

@@ -15,7 +15,7 @@ from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import QFileDialog, QMessageBox, QWidget
 
 from apdesk.errors import ApdeskError
-from apdesk.report.stereo import stereo_report
+from apdesk.report.build import project_report
 from apdesk.report.writing import report_format, write_report
 
 #: The file dialog's filters; the first is the default.
@@ -27,7 +27,7 @@ def write_window_report(project, path: str | Path, method: str = "both") -> Path
     """Write the report of ``project`` to ``path`` (.pdf or .html); :class:`ApdeskError` for bad input."""
     report_format(path)
     source = str(project.path) if project.path else "unsaved project"
-    return write_report(stereo_report(project, method=method, source=source), path)
+    return write_report(project_report(project, method=method, source=source), path)
 
 
 def export_report(window: QWidget) -> Path | None:

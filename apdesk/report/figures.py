@@ -34,7 +34,7 @@ def png_bytes(rgb: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
-def _rgb8(image: np.ndarray) -> np.ndarray:
+def rgb8(image: np.ndarray) -> np.ndarray:
     img = np.asarray(image)
     if img.dtype != np.uint8:
         top = float(img.max()) or 1.0
@@ -65,7 +65,7 @@ def _residual_vectors(sol, by_id, side: str) -> dict[str, tuple[np.ndarray, np.n
 
 def photograph_figure(sol, points, image: np.ndarray, side: str, exaggeration: float | None = None) -> Figure:
     """One photograph with its points, the partners' epipolar lines, the residual vectors and the epipole."""
-    rgb = _rgb8(image)
+    rgb = rgb8(image)
     h, w = rgb.shape[:2]
     margin = int(0.25 * max(w, h))
     canvas = np.full((h + 2 * margin, w + 2 * margin, 3), 245, np.uint8)
@@ -166,11 +166,11 @@ def normal_case_figures_of(sol, points, left: np.ndarray, right: np.ndarray, met
         return []
     thumb_l, _ = preview_image(left, pair.H_left, pair.output_size, max_side=FIGURE_SIDE // 2)
     thumb_r, _ = preview_image(right, pair.H_right, pair.output_size, max_side=FIGURE_SIDE // 2)
-    thumb_l, thumb_r = _rgb8(thumb_l), _rgb8(thumb_r)
+    thumb_l, thumb_r = rgb8(thumb_l), rgb8(thumb_r)
     pair_img = side_by_side(thumb_l, thumb_r, gap=8)
-    return [Figure(png_bytes(_rgb8(pair_img)), f"The normal-case pair (method {method}, as apdesk export writes it): "
+    return [Figure(png_bytes(rgb8(pair_img)), f"The normal-case pair (method {method}, as apdesk export writes it): "
                    "corresponding points lie on the same row.", f"normal_case_pair_{method}", FIGURE_SIDE * 2 // 3),
-            Figure(png_bytes(_rgb8(anaglyph(thumb_l, thumb_r))), f"Anaglyph of the normal-case pair (method {method}; "
+            Figure(png_bytes(rgb8(anaglyph(thumb_l, thumb_r))), f"Anaglyph of the normal-case pair (method {method}; "
                    "red left, cyan right).", f"anaglyph_{method}", FIGURE_SIDE // 2)]
 
 
@@ -191,4 +191,4 @@ def stereo_figures(project, sol, sol_normal) -> list[Figure]:
     return figures
 
 
-__all__ = ["stereo_figures", "photograph_figure", "histogram_figure", "normal_case_figures_of", "png_bytes"]
+__all__ = ["stereo_figures", "photograph_figure", "histogram_figure", "normal_case_figures_of", "png_bytes", "rgb8"]

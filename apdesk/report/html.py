@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import base64
 import html as _html
+import re
 from typing import Callable
 
 from apdesk.report.document import Figure, Heading, Matrix, Paragraph, Report, Table
+
+_NUMBER = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?|\u221e|\u2014")
 
 STYLE = """
 body { font-family: 'DejaVu Sans', Arial, sans-serif; font-size: 10pt; }
@@ -21,6 +24,7 @@ table { border-collapse: collapse; margin-bottom: 6pt; }
 td, th { padding: 2px 5px; text-align: right; font-family: 'DejaVu Sans Mono', monospace; font-size: 8pt; }
 th { font-family: 'DejaVu Sans', sans-serif; background: #eeeeee; }
 td.id { text-align: left; }
+td.text { text-align: left; font-family: 'DejaVu Sans', sans-serif; }
 p.note { color: #7a4a00; font-size: 9pt; }
 p.warn { color: #a00000; }
 .caption { font-size: 9pt; color: #333333; }
@@ -70,11 +74,17 @@ def _matrix_html(m: Matrix) -> str:
             f'<table{anchor} class="matrix" border="1" cellspacing="0" cellpadding="2">{rows}</table>')
 
 
+def _cell_class(column: int, text: str) -> str:
+    """Names (first column) and words left-aligned, numbers right-aligned."""
+    if column == 0:
+        return ' class="id"'
+    return "" if _NUMBER.fullmatch(text) or not text else ' class="text"'
+
+
 def _table_html(t: Table) -> str:
     anchor = f' id="{t.anchor}"' if t.anchor else ""
     head = "<tr>" + "".join(f"<th>{h}</th>" for h in t.header_html) + "</tr>"
-    id_cell = ' class="id"'
-    body = "".join("<tr>" + "".join(f"<td{id_cell if k == 0 else ''}>{_html.escape(c)}</td>"
+    body = "".join("<tr>" + "".join(f"<td{_cell_class(k, c)}>{_html.escape(c)}</td>"
                                     for k, c in enumerate(row)) + "</tr>" for row in t.rows)
     caption = f'<p class="caption">{t.caption_html}</p>' if t.caption_html else ""
     return f'{caption}<table{anchor} border="1" cellspacing="0" cellpadding="2">{head}{body}</table>'
