@@ -23,7 +23,7 @@ h1 { font-size: 16pt; } h2 { font-size: 13pt; margin-top: 14pt; } h3 { font-size
 table { border-collapse: collapse; margin-bottom: 6pt; }
 td, th { padding: 2px 5px; text-align: right; font-family: 'DejaVu Sans Mono', monospace; font-size: 8pt; }
 th { font-family: 'DejaVu Sans', sans-serif; background: #eeeeee; }
-td.id { text-align: left; }
+td.id { text-align: left; font-family: 'DejaVu Sans', sans-serif; }
 td.text { text-align: left; font-family: 'DejaVu Sans', sans-serif; }
 p.note { color: #7a4a00; font-size: 9pt; }
 p.warn { color: #a00000; }
