@@ -252,3 +252,35 @@ def test_bad_requests_exit_2_with_one_line(tmp_path, capsys, monkeypatch, args, 
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("apdesk")
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def _decoded(figure):
+    import cv2
+
+    return cv2.imdecode(np.frombuffer(figure.png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+
+
+def _pixels_of(rgb_image, colour, tolerance=40):
+    return np.argwhere(np.abs(rgb_image.astype(int) - colour).max(axis=2) <= tolerance)
+
+
+def test_photograph_figures_show_lines_residual_vectors_and_the_far_epipole():
+    """Pixel probes on the Merton pair: green epipolar lines, magenta residual vectors, and an arrow at the left
+    border towards the epipoles (both far to the left, x < 0)."""
+    from apdesk.demo.resources import demo_project_path
+    from apdesk.io.images import load_image
+    from apdesk.io.project_file import load_project
+    from apdesk.project.solve import solve_project
+    from apdesk.report.figures import EPIPOLE_RGB, LINE_RGB, RESIDUAL_RGB, photograph_figure
+
+    project = load_project(demo_project_path())
+    sol = solve_project(project)
+    for side, epipole in (("left", sol.epipole_left_pixel), ("right", sol.epipole_right_pixel)):
+        assert epipole[0] < 0
+        figure = photograph_figure(sol, project.points, load_image(project.images[side]), side)
+        img = _decoded(figure)
+        arrow = _pixels_of(img, EPIPOLE_RGB, 30)
+        assert len(arrow) > 50 and arrow[:, 1].mean() < 0.2 * img.shape[1], side  # at the left border
+        assert len(_pixels_of(img, LINE_RGB, 30)) > 2000, side
+        assert len(_pixels_of(img, RESIDUAL_RGB, 30)) > 100, side
+        assert "outside the figure" in figure.caption_html and "\u00d7" in figure.caption_html

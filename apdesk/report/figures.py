@@ -104,12 +104,28 @@ def photograph_figure(sol, points, image: np.ndarray, side: str, exaggeration: f
             cv2.drawMarker(canvas, to_canvas(e), EPIPOLE_RGB, cv2.MARKER_CROSS, 24, 3)
             where = f"at ({e[0]:.1f}, {e[1]:.1f}) px, marked \u00d7"
         else:
-            where = f"at ({e[0]:.1f}, {e[1]:.1f}) px, outside the figure (the epipolar lines point to it)"
+            _arrow_to(canvas, to_canvas, np.array([(w - 1) / 2.0, (h - 1) / 2.0]), e, margin, w, h,
+                      "u'0" if side == "left" else "u''0")
+            where = (f"at ({e[0]:.1f}, {e[1]:.1f}) px, outside the figure: the arrow at the border points to it "
+                     "(the epipolar lines meet there)")
     prime = "\u2032" if side == "left" else "\u2033"
     caption = (f"{'Left' if side == 'left' else 'Right'} photograph: measured points (basic points red), the "
                f"epipolar lines of their partners (green), residual vectors \u00d7{k:.3g} (magenta); epipole "
                f"u{prime}<sub>0</sub> {where}.")
     return Figure(png_bytes(canvas), caption, f"photograph_{side}", canvas.shape[1] * 2 // 3)
+
+
+def _arrow_to(canvas, to_canvas, centre: np.ndarray, target: np.ndarray, margin: int, w: int, h: int,
+              text: str) -> None:
+    """An arrow at the edge of the canvas pointing from the image centre towards ``target`` (a far epipole)."""
+    d = target - centre
+    half = np.array([w / 2.0 + margin * 0.9, h / 2.0 + margin * 0.9])
+    t = float(np.min(half / np.maximum(np.abs(d), 1e-12)))
+    tip = centre + t * d
+    tail = centre + max(t - 0.12 * max(w, h) / float(np.linalg.norm(d)), 0.0) * d  # 12 % of the image long
+    cv2.arrowedLine(canvas, to_canvas(tail), to_canvas(tip), EPIPOLE_RGB, 3, cv2.LINE_AA, tipLength=0.35)
+    x, y = to_canvas(tail)
+    cv2.putText(canvas, text, (x + 6, y - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (120, 90, 0), 2, cv2.LINE_AA)
 
 
 def _clip_line(line, x0, y0, x1, y1):
