@@ -3,7 +3,7 @@
 :func:`report_pdf_bytes` hands the HTML of :func:`apdesk.report.html.report_html` to a ``QTextDocument``
 (the figures as named image resources, not data URIs) and prints it with ``QPdfWriter`` (A4, 300 dpi,
 page numbers by Qt) — no browser. It needs a ``QGuiApplication``: one is made for the offscreen platform
-when none runs (the command line); inside the window the window's application is used. Imported lazily,
+when none runs (the command line; a ``QApplication``, see :func:`_application`); inside the window the window's application is used. Imported lazily,
 only when a ``.pdf`` is asked for (``tests/test_layering.py``: ``REPORT_PDF``).
 """
 
@@ -24,10 +24,18 @@ LAYOUT_SCALE = 1.5
 
 
 def _application() -> QGuiApplication:
+    """The running Qt application, or a new one for the offscreen platform.
+
+    A new one is a ``QApplication`` (widgets), not a bare ``QGuiApplication``: the process may show a window
+    later (a test after ``apdesk report`` in the same process, a script), and Qt allows one application per
+    process, which cannot be upgraded.
+    """
     app = QGuiApplication.instance()
     if app is None:
+        from PySide6.QtWidgets import QApplication
+
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-        app = QGuiApplication([])
+        app = QApplication([])
     return app
 
 
