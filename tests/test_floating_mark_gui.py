@@ -335,3 +335,35 @@ def test_keep_on_the_surface_sets_the_true_parallax_at_every_move(stereo, scene,
     before = mark.parallax
     move_mouse(view, screen_of(view, 0.4 * w, 0.5 * h))
     assert mark.parallax == before  # off again: the operator's parallax stays
+
+
+def test_an_unsolved_project_shows_why_and_records_nothing(qtbot, scene):
+    project = Project()
+    project.replace_points(list(scene.points)[:3])  # G0..G2 only: nothing to solve
+    stack = QUndoStack()
+    window = FloatingMarkWindow(project, stack, lambda: solve_points(project.points), lambda: (scene.left, scene.right))
+    qtbot.addWidget(window)
+    window.show()
+    assert "not solved" in window.note.text()
+    assert not window.view.mark_enabled and window.mark.geometry is None
+    window.record_button.click()
+    window.auto_button.click()
+    assert len(project) == 3 and stack.count() == 0
+    no_images = FloatingMarkWindow(project, stack, lambda: None, lambda: (None, None))
+    qtbot.addWidget(no_images)
+    assert "Load both photographs" in no_images.note.text()
+
+
+def test_the_window_closes_when_the_main_window_opens_another_project(make_main_window, scene, qtbot, tmp_path):
+    _, _, _, path = scene.write(tmp_path)
+    main = make_main_window(persistent=False)
+    with qtbot.waitSignal(main.images_ready, timeout=20000):
+        assert main.open_project(path, interactive=False)
+    qtbot.waitUntil(lambda: bool(main.solution), timeout=10000)
+    main.act_floating_mark.trigger()
+    window = main.floating_mark_window
+    assert window.isVisible()
+    main.new_project()
+    assert not window.isVisible()  # it never records into a project the main window no longer shows
+    main.act_floating_mark.trigger()
+    assert main.floating_mark_window is not window and main.floating_mark_window.project is main.project

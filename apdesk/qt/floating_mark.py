@@ -88,9 +88,15 @@ class FloatingMark(QObject):
             self._attached = False
             self.project.events.points_changed.disconnect(self._on_points_changed)
 
-    def set_geometry(self, geometry: StereoGeometry, images: Images) -> None:
-        """A (new) pair: the mark starts at the centre of the pair at the median measured parallax (0)."""
+    def set_geometry(self, geometry: StereoGeometry | None, images: Images = (None, None)) -> None:
+        """A (new) pair: the mark starts at the centre of the pair at the median measured parallax (0).
+
+        ``None``: no pair (the window refused one) — the mark is off and records nothing.
+        """
         self.geometry, self.images = geometry, images
+        if geometry is None:
+            self.view.enable_floating_mark(False)
+            return
         w, h = geometry.output_size
         if self.xy is None:
             self.xy = ((w - 1) / 2.0, (h - 1) / 2.0)
@@ -286,7 +292,7 @@ class FloatingMarkWindow(QDialog):
         self._generation += 1
         self.pair = None
         self.view.clear(text)
-        self.view.enable_floating_mark(False)
+        self.mark.set_geometry(None)
         self.frame_label.setText("")
         self._show_message(text)
 
@@ -368,6 +374,14 @@ def open_floating_mark(main_window: Any) -> FloatingMarkWindow:
                                     lambda: main_window.workspace.solution, lambda: _pane_images(main_window),
                                     main_window)
         main_window.floating_mark_window = window
+        workspace = main_window.workspace
+
+        def on_project_changed(project: Any, window: FloatingMarkWindow = window) -> None:
+            """Another document in the main window: this window's project is gone, so it closes."""
+            workspace.events.project_changed.disconnect(on_project_changed)
+            window.close()
+
+        workspace.events.project_changed.connect(on_project_changed)
     window.show()
     window.raise_()
     window.activateWindow()
