@@ -267,12 +267,18 @@ def test_each_eye_sees_only_its_own_mark_in_the_anaglyph(stereo, qtbot, tmp_path
                                 for x, y in ((xl, yl), (xr, yr)))
 
 
-def test_tools_menu_measures_into_the_main_windows_project_panes_and_table(make_main_window, scene, qtbot, tmp_path):
-    _, _, _, path = scene.write(tmp_path)
+def main_window_on(make_main_window, scene, qtbot, folder):
+    """A main window with the scene's project opened from files, its photographs loaded and solved."""
+    _, _, _, path = scene.write(folder)
     main = make_main_window(persistent=False)
     with qtbot.waitSignal(main.images_ready, timeout=20000):
         assert main.open_project(path, interactive=False)
     qtbot.waitUntil(lambda: bool(main.solution), timeout=10000)
+    return main
+
+
+def test_tools_menu_measures_into_the_main_windows_project_panes_and_table(make_main_window, scene, qtbot, tmp_path):
+    main = main_window_on(make_main_window, scene, qtbot, tmp_path)
     tools = next(m.menu() for m in main.menuBar().actions() if m.text() == "&Tools")
     assert main.act_floating_mark in tools.actions()
     main.act_floating_mark.trigger()
@@ -355,11 +361,7 @@ def test_an_unsolved_project_shows_why_and_records_nothing(qtbot, scene):
 
 
 def test_the_window_closes_when_the_main_window_opens_another_project(make_main_window, scene, qtbot, tmp_path):
-    _, _, _, path = scene.write(tmp_path)
-    main = make_main_window(persistent=False)
-    with qtbot.waitSignal(main.images_ready, timeout=20000):
-        assert main.open_project(path, interactive=False)
-    qtbot.waitUntil(lambda: bool(main.solution), timeout=10000)
+    main = main_window_on(make_main_window, scene, qtbot, tmp_path)
     main.act_floating_mark.trigger()
     window = main.floating_mark_window
     assert window.isVisible()
