@@ -61,11 +61,20 @@ def block_file(tmp_path, textured_image):
     return path, chosen.id, truth
 
 
-def _open(qtbot, make_main_window, path):
-    win = make_main_window(persistent=False)
-    assert win.open_project(path, interactive=False)
+def _settle(qtbot, win):
+    """Photographs loaded, the shown pair solved, every pair the overview and the lines asked for solved."""
     qtbot.waitUntil(lambda: not win.images_loading(), timeout=10000)
     qtbot.waitUntil(lambda: not win.solving, timeout=10000)
+    for _ in range(3):  # a refresh may ask for solves, their results for another refresh
+        QApplication.processEvents()
+        qtbot.waitUntil(lambda: not win.block_mode.solver.busy, timeout=10000)
+    QApplication.processEvents()
+
+
+def _open(qtbot, make_main_window, path, persistent=False):
+    win = make_main_window(persistent=persistent)
+    assert win.open_project(path, interactive=False)
+    _settle(qtbot, win)
     win.fit_all()
     QApplication.processEvents()
     return win
@@ -106,12 +115,12 @@ def test_a_click_measures_the_point_in_a_third_photograph_in_one_undo_step(qtbot
     win = _open(qtbot, make_main_window, path)
     block = win.workspace.block
     win.block_mode.show_pair(("img2", "img3"))
-    qtbot.waitUntil(lambda: not win.images_loading(), timeout=10000)
+    _settle(qtbot, win)
     win.fit_all()
     QApplication.processEvents()
     assert win.workspace.pair_key == ("img2", "img3") and win.project.point(pid).right is None
     win.select_point(pid, centre=False)
-    QApplication.processEvents()
+    _settle(qtbot, win)
     assert f"Click point {pid} in the right image (img3.png)" in win.banner.text()
     assert "violet line" in win.banner.text()  # the line from img1 (img2's own is the pair's)
     steps = win.undo_stack.count()
@@ -135,13 +144,14 @@ def test_a_point_is_shown_with_its_lines_from_the_other_photographs(qtbot, make_
     path, pid, _truth = block_file
     win = _open(qtbot, make_main_window, path)
     win.block_mode.show_pair(("img3", "img4"))  # pid is measured in img1 and img2: in neither pane
-    qtbot.waitUntil(lambda: not win.images_loading(), timeout=10000)
+    _settle(qtbot, win)
     assert pid not in win.project
     # a point of img1, img2 and img3: in img3 (left pane) its lines from img1 and img2 pass through its marker
     block = win.workspace.block
     shown = next(p.id for p in block if {"img1", "img2", "img3"} <= set(p.xy) and "img4" in p.xy)
     win.fit_all()
     win.select_point(shown, centre=False)
+    _settle(qtbot, win)
     qtbot.waitUntil(lambda: win.block_mode.lines["left"].isVisible(), timeout=3000)
     QApplication.processEvents()
     lines = win.workspace.block_lines(shown, "left")
@@ -188,7 +198,6 @@ def test_the_overview_tells_a_pair_that_needs_points_and_shows_it_on_a_click(qtb
     save_block(block, path)
     win = _open(qtbot, make_main_window, path)
     overview = win.block_mode.overview
-    overview.refresh()
     assert overview.table.item(2, 4).text().startswith(PAIR_NEEDS_POINTS)
     assert "needs points" in overview.summary.text()
     # a real click on the arc of img3 – img4 in the graph shows that pair
@@ -201,7 +210,7 @@ def test_the_overview_tells_a_pair_that_needs_points_and_shows_it_on_a_click(qtb
     qtbot.mouseClick(graph, Qt.MouseButton.LeftButton, pos=mid.toPoint())
     assert win.workspace.pair_key == ("img3", "img4")
     # the basic point G0 is measured in img3 only: the banner asks for it in img4, a click measures it there
-    qtbot.waitUntil(lambda: not win.images_loading(), timeout=10000)
+    _settle(qtbot, win)
     win.fit_all()
     QApplication.processEvents()
     assert "G0" in win.banner.text() and "right" in win.banner.text()
@@ -258,14 +267,12 @@ def test_a_modified_block_is_autosaved_whole_and_stays_modified_across_pairs(qtb
     from apdesk.project.block import Block
 
     path, pid, truth = block_file
-    win = make_main_window(persistent=True)
-    assert win.open_project(path, interactive=False)
-    qtbot.waitUntil(lambda: not win.images_loading(), timeout=10000)
+    win = _open(qtbot, make_main_window, path, persistent=True)
     win.block_mode.show_pair(("img2", "img3"))
-    qtbot.waitUntil(lambda: not win.images_loading(), timeout=10000)
+    _settle(qtbot, win)
     win.fit_all()
     win.select_point(pid, centre=False)
-    QApplication.processEvents()
+    _settle(qtbot, win)
     landed = _click(qtbot, win, "right", truth)
     win.block_mode.show_pair(("img3", "img4"))  # another pair: a new undo history, the block still modified
     assert win.undo_stack.count() == 0 and win.is_modified() and win.isWindowModified()

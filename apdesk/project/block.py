@@ -52,7 +52,7 @@ __all__ = ["Block", "BlockImage", "BlockPoint", "BlockPair", "BlockEvents", "Pai
            "BlockPairProject", "pair_project", "pair_roles", "solve_pair", "solve_block", "pair_status",
            "propose_pairs", "block_from_project", "PAIR_OK", "PAIR_NEEDS_POINTS", "PAIR_FAILED",
            "PAIR_NOT_SOLVED", "NEEDS_POINTS_CODES", "PairKey", "epipolar_lines_into", "pair_label", "status_text",
-           "block_default_roles", "block_from_images", "pairs_of_image", "shared_points"]
+           "block_default_roles", "block_from_images", "pairs_of_image", "shared_points", "line_pair_keys"]
 
 #: A pair's key: ``(left image id, right image id)``.
 PairKey = tuple[str, str]
@@ -774,6 +774,13 @@ def status_text(status: PairStatus, unicode: bool = True) -> str:
     return ", ".join(parts)
 
 
+def line_pair_keys(block: Block, point_id: str, image_id: str, skip: Iterable[str] = ()) -> list[PairKey]:
+    """The keys :func:`epipolar_lines_into` asks ``solution_of`` for (the block's order of a listed pair)."""
+    skipped = set(skip) | {image_id}
+    return [(image_id, source) if block.has_pair((image_id, source)) else (source, image_id)
+            for source in block.point(point_id).xy if source not in skipped]
+
+
 def epipolar_lines_into(block: Block, point_id: str, image_id: str, solution_of: Callable[[PairKey], Any],
                         skip: Iterable[str] = ()) -> list[tuple[str, tuple[float, float, float]]]:
     """The epipolar lines in image ``image_id`` of a point measured in other images of the block.
@@ -797,13 +804,11 @@ def epipolar_lines_into(block: Block, point_id: str, image_id: str, solution_of:
         pair's F, ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``), in block image order; pairs not solved give no line.
     """
     point = block.point(point_id)
-    skipped = set(skip) | {image_id}
     lines = []
-    for source, xy in point.xy.items():
-        if source in skipped:
-            continue
-        listed = block.has_pair((image_id, source))
-        key = (image_id, source) if listed else (source, image_id)
+    for key in line_pair_keys(block, point_id, image_id, skip):
+        listed = key[0] == image_id
+        source = key[1] if listed else key[0]
+        xy = point.xy[source]
         solution = solution_of(key)
         F = getattr(solution, "F", None) if solution else None
         if F is None or not np.all(np.isfinite(F)):

@@ -42,7 +42,7 @@ from typing import Any
 from apdesk.core.correlation import MIN_POINTS
 from apdesk.core.stereo import StereoSolution
 from apdesk.project.block import (Block, BlockPairProject, PairKey, PairLink, PairStatus, epipolar_lines_into,
-                                  pair_status, solve_pair)
+                                  line_pair_keys, pair_project, pair_status, solve_pair)
 from apdesk.project.diagnostics import STATUS_NOT_CHECKED, MisclickCheck, misclick_check, misclick_check_of_points
 from apdesk.project.model import Point, Project, Signal
 from apdesk.project.solve import solve_project, solve_with_settings
@@ -166,6 +166,9 @@ class Workspace:
         self.pair_key: PairKey | None = None
         self._link: PairLink | None = None
         self._pair_solutions: dict[PairKey, Any] = {}
+        #: Invalidations so far: of all pairs (epoch) and of each pair (generation); a solve made before one is stale.
+        self._pair_epoch = 0
+        self._pair_generation: dict[PairKey, int] = {}
         self.project.events.points_changed.connect(self._on_points_changed)
 
     # ---- the document ---------------------------------------------------------------
@@ -286,7 +289,7 @@ class Workspace:
                 block.events.points_changed.connect(self._on_block_points_changed)
                 block.events.pairs_changed.connect(self._on_block_pairs_changed)
             self.block = block
-            self._pair_solutions.clear()
+            self._invalidate_pairs(None)
         if isinstance(project, BlockPairProject):
             self._link = PairLink(project.block, project)
             self.pair_key = project.pair_key
@@ -308,30 +311,73 @@ class Workspace:
             self._pair_solutions[key] = solve_pair(self.block, key)
         return self._pair_solutions[key]
 
-    def pair_statuses(self) -> list[PairStatus]:
-        """Every pair's :class:`~apdesk.project.block.PairStatus`, in the block's order (solving what is stale)."""
+    def cached_pair_solution(self, key: PairKey) -> Any:
+        """The solution of two images as last solved, ``None`` when an edit since made it stale (or never solved)."""
+        return self._pair_solutions.get((key[0], key[1]))
+
+    def pair_solve_job(self, key: PairKey) -> tuple[Project, tuple[int, int]]:
+        """``(pair project, stamp)``: a copy of two images' pair project to solve elsewhere (a worker thread), and
+        the stamp :meth:`store_pair_solution` needs to tell whether an edit came in between."""
+        key = (key[0], key[1])
+        self._pair_generation.setdefault(key, 0)
+        return pair_project(self.block, key), (self._pair_epoch, self._pair_generation[key])
+
+    def store_pair_solution(self, key: PairKey, stamp: tuple[int, int], solution: Any) -> bool:
+        """Keep a solution of :meth:`pair_solve_job`'s project unless an edit made it stale; True when kept."""
+        key = (key[0], key[1])
+        if self.block is None or stamp != (self._pair_epoch, self._pair_generation.get(key, 0)):
+            return False
+        self._pair_solutions[key] = solution
+        self.events.pair_solutions_changed.emit()
+        return True
+
+    def pair_statuses(self, solve: bool = True) -> list[PairStatus]:
+        """Every pair's :class:`~apdesk.project.block.PairStatus`, in the block's order; ``solve``: solve what is
+        stale now (else a stale pair is ``"not solved"``)."""
         if self.block is None:
             return []
-        return [pair_status(self.block, key, self.pair_solution(key)) for key in self.block.pair_keys]
+        solution_of = self.pair_solution if solve else self.cached_pair_solution
+        return [pair_status(self.block, key, solution_of(key)) for key in self.block.pair_keys]
 
-    def block_lines(self, point_id: str, side: str) -> list[tuple[str, tuple[float, float, float]]]:
-        """The epipolar lines on ``side`` of a point from the block's other images (the other pane's left out)."""
+    def block_lines(self, point_id: str, side: str, solve: bool = True) -> list[tuple[str, tuple[float, float, float]]]:
+        """The epipolar lines on ``side`` of a point from the block's other images (the other pane's left out);
+        ``solve=False``: from the pairs solved already only."""
         if self.block is None or self.pair_key is None or point_id not in self.block:
             return []
         image_id = self.pair_key[0] if side == "left" else self.pair_key[1]
         other = self.pair_key[1] if side == "left" else self.pair_key[0]
-        return epipolar_lines_into(self.block, point_id, image_id, self.pair_solution, skip=(other,))
+        solution_of = self.pair_solution if solve else self.cached_pair_solution
+        return epipolar_lines_into(self.block, point_id, image_id, solution_of, skip=(other,))
+
+    def block_line_pairs(self, point_id: str, side: str) -> list[PairKey]:
+        """The pairs of images whose solutions :meth:`block_lines` draws for a point on ``side``."""
+        if self.block is None or self.pair_key is None or point_id not in self.block:
+            return []
+        image_id = self.pair_key[0] if side == "left" else self.pair_key[1]
+        other = self.pair_key[1] if side == "left" else self.pair_key[0]
+        return line_pair_keys(self.block, point_id, image_id, skip=(other,))
+
+    def _invalidate_pairs(self, touched: set[str] | None) -> None:
+        """Forget the solutions of the pairs with an image in ``touched`` (``None``: of all pairs)."""
+        if touched is None:
+            self._pair_epoch += 1
+            self._pair_solutions.clear()
+            self._pair_generation.clear()
+            return
+        for key in set(self._pair_solutions) | set(self._pair_generation):
+            if touched & set(key):
+                self._pair_solutions.pop(key, None)
+                self._pair_generation[key] = self._pair_generation.get(key, 0) + 1
 
     def _on_block_points_changed(self, kind: str, point_id: str | None) -> None:
         if kind in ("removed", "renamed", "reset") or point_id is None or point_id not in self.block:
-            self._pair_solutions.clear()
+            self._invalidate_pairs(None)
         else:
-            touched = set(self.block.point(point_id).xy) | set(self.pair_key or ())
-            self._pair_solutions = {k: v for k, v in self._pair_solutions.items() if not touched & set(k)}
+            self._invalidate_pairs(set(self.block.point(point_id).xy) | set(self.pair_key or ()))
         self.events.pair_solutions_changed.emit()
 
     def _on_block_pairs_changed(self, kind: str, key: PairKey) -> None:
-        self._pair_solutions.pop(tuple(key), None)
+        self._invalidate_pairs(set(key))  # another pair's basic points or settings: its solution anew
         self.events.pair_solutions_changed.emit()
 
 

@@ -35,7 +35,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import QPointF, QRectF, QSize, Qt, QTimer, Signal
+from PySide6.QtCore import QObject, QPointF, QRectF, QRunnable, QSize, Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QBrush, QColor, QFont, QIcon, QImage, QPainter, QPainterPath, QPen, QPixmap
 from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDockWidget, QHBoxLayout, QHeaderView, QLabel, QListView,
                                QListWidget, QListWidgetItem, QPushButton, QSizePolicy, QSplitter, QTableWidget,
@@ -45,9 +45,12 @@ from apdesk.commands.points import MovePointCommand
 from apdesk.io.images import image_size
 from apdesk.project.block import (PAIR_FAILED, PAIR_NEEDS_POINTS, PAIR_NOT_SOLVED, PAIR_OK, Block, BlockPairProject,
                                   PairKey, PairStatus, pair_label, propose_pairs, status_text)
-from apdesk.project.model import SIDES
+from apdesk.project.model import SIDES, Project
+from apdesk.project.solve import solve_project
 from apdesk.project.workspace import Workspace, other_side
+from apdesk.qt.image_pane import emit_from_worker
 from apdesk.qt.overlays import EpipolarLineSet
+from apdesk.qt.solve_runner import solve_safely
 
 #: The colour of each pair state, in the graph and the table.
 STATE_COLORS = {PAIR_OK: QColor("#51cf66"), PAIR_NEEDS_POINTS: QColor("#fcc419"), PAIR_FAILED: QColor("#ff6b6b"),
@@ -82,6 +85,73 @@ def thumbnail(path: Path | None, size: QSize = THUMBNAIL_SIZE) -> QPixmap:
     painter.drawImage(QPointF((size.width() - rgb.shape[1]) / 2, (size.height() - rgb.shape[0]) / 2), qimage)
     painter.end()
     return pixmap
+
+
+class _PairSolveSignals(QObject):
+    done = Signal(object, object, object)  # key, stamp, solution
+
+
+class _PairSolveTask(QRunnable):
+    """One pair project (a copy) solved off the GUI thread."""
+
+    def __init__(self, key: PairKey, project: Project, stamp: tuple[int, int]) -> None:
+        super().__init__()
+        self.key, self.project, self.stamp = key, project, stamp
+        self.signals = _PairSolveSignals()
+
+    def run(self) -> None:
+        solution = solve_safely(lambda: solve_project(self.project))
+        emit_from_worker(self.signals.done, self.key, self.stamp, solution)
+
+
+class PairSolver(QObject):
+    """Solves the block's stale pairs in worker threads (a pair's solve takes tens of ms: never on a click).
+
+    :meth:`request` starts a solve of each stale pair not running yet (a copy of its pair project,
+    :meth:`~apdesk.project.workspace.Workspace.pair_solve_job`); the result goes into the workspace unless an edit
+    made it stale meanwhile (then the pair is asked for again by whoever still needs it).
+
+    Signals
+    -------
+    busy_changed(bool)
+    """
+
+    busy_changed = Signal(bool)
+
+    def __init__(self, workspace: Workspace, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.workspace = workspace
+        self._running: dict[PairKey, _PairSolveTask] = {}
+
+    @property
+    def busy(self) -> bool:
+        return bool(self._running)
+
+    def is_solving(self, key: PairKey) -> bool:
+        return (key[0], key[1]) in self._running
+
+    def request(self, keys) -> None:
+        if self.workspace.block is None:
+            return
+        was_busy = self.busy
+        for key in keys:
+            key = (key[0], key[1])
+            if key in self._running or self.workspace.cached_pair_solution(key) is not None:
+                continue
+            project, stamp = self.workspace.pair_solve_job(key)
+            task = _PairSolveTask(key, project, stamp)
+            task.setAutoDelete(False)  # kept in _running until its result is in
+            task.signals.done.connect(self._on_done)
+            self._running[key] = task
+            QThreadPool.globalInstance().start(task)
+        if self.busy and not was_busy:
+            self.busy_changed.emit(True)
+
+    def _on_done(self, key: PairKey, stamp: tuple[int, int], solution) -> None:
+        self._running.pop(key, None)
+        self.workspace.store_pair_solution(key, stamp, solution)  # emits pair_solutions_changed when kept
+        if not self._running:
+            self.busy_changed.emit(False)
 
 
 class PairGraph(QWidget):
@@ -199,9 +269,10 @@ class BlockOverview(QWidget):
 
     COLUMNS = ("Pair", "Points", "rms px", "σ₀ px", "Status")
 
-    def __init__(self, workspace: Workspace, parent: QWidget | None = None) -> None:
+    def __init__(self, workspace: Workspace, solver: PairSolver | None = None, parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.workspace = workspace
+        self.solver = solver if solver is not None else PairSolver(workspace, self)
         self._thumbnails: dict[Path | None, QPixmap] = {}
 
         self.thumbnails = QListWidget()
@@ -312,7 +383,8 @@ class BlockOverview(QWidget):
     def refresh(self) -> None:
         """Statuses, graph, table, thumbnail captions from the workspace now."""
         block = self.block
-        statuses = self.workspace.pair_statuses()
+        statuses = self.workspace.pair_statuses(solve=False)
+        self.solver.request([s.key for s in statuses if s.state == PAIR_NOT_SOLVED])
         shown = self.workspace.pair_key
         self.graph.set_state(block, statuses, shown)
         self.table.setRowCount(len(statuses))
@@ -320,7 +392,7 @@ class BlockOverview(QWidget):
             values = (pair_label(block, status.key), str(status.points),
                       "" if status.rms_px is None else f"{status.rms_px:.3f}",
                       "" if status.sigma0_px is None else f"{status.sigma0_px:.3f}",
-                      status.state if not status.code or status.state == PAIR_OK else f"{status.state}: {status.message}")
+                      self._state_text(status))
             for column, value in enumerate(values):
                 item = QTableWidgetItem(value)
                 item.setData(Qt.ItemDataRole.UserRole, status.key)
@@ -349,8 +421,13 @@ class BlockOverview(QWidget):
         else:
             self.summary.setText("")
 
+    def _state_text(self, status: PairStatus) -> str:
+        if status.state == PAIR_NOT_SOLVED and self.solver.is_solving(status.key):
+            return "solving…"
+        return status.state if not status.code or status.state == PAIR_OK else f"{status.state}: {status.message}"
+
     def status_of(self, key: PairKey) -> PairStatus | None:
-        for status in self.workspace.pair_statuses():
+        for status in self.workspace.pair_statuses(solve=False):
             if status.key == tuple(key):
                 return status
         return None
@@ -411,7 +488,8 @@ class BlockMode:
     def __init__(self, window) -> None:
         self.window = window
         self.workspace: Workspace = window.workspace
-        self.overview = BlockOverview(self.workspace)
+        self.solver = PairSolver(self.workspace, window)
+        self.overview = BlockOverview(self.workspace, self.solver)
         self.overview.pair_requested.connect(self.show_pair)
         self.overview.pairs_edited.connect(window.mark_dirty)
         self.dock = QDockWidget("Block", window)
@@ -520,7 +598,7 @@ class BlockMode:
             return None
         point_id, side = awaited
         block = self.workspace.block
-        others = len(self.workspace.block_lines(point_id, side))
+        others = len(self.workspace.block_lines(point_id, side, solve=False))
         where = ", ".join(block.image(i).name for i in block.images_of(point_id))
         lines = f" on the violet line{'s' if others > 1 else ''} from the other photographs" if others else ""
         return (f"Click point {point_id} in the {side} image ({self._image_name(side)}){lines} — measured in "
@@ -542,7 +620,9 @@ class BlockMode:
         """In each pane, the selected point's epipolar lines from the block's other photographs (violet)."""
         point = self.workspace.selected_point() if self.active else None
         for side in SIDES:
-            lines = [line for _source, line in self.workspace.block_lines(point.id, side)] if point else []
+            if point is not None:  # the pairs not solved since the last edit are solved off the GUI thread
+                self.solver.request(self.workspace.block_line_pairs(point.id, side))
+            lines = [line for _source, line in self.workspace.block_lines(point.id, side, solve=False)] if point else []
             pane = self.window.panes[side]
             if lines:
                 self.lines[side].set_lines(lines, pane.image_rect())
