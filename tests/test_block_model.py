@@ -215,6 +215,7 @@ def _v2(**parts) -> str:
 
 @pytest.mark.parametrize("text, code, where", [
     (_v2(images={"left": "a.png"}), "bad_images", "\"images\""),
+    (_v2(images=[{"id": "a", "path": "a.png"}], pairs=[]), "too_few_images", "two or more images"),
     (_v2(images=[{"id": "", "path": "a.png"}]), "bad_image_id", "images[0]"),
     (_v2(images=[{"id": "a"}, {"id": "a"}]), "duplicate_image", "images[1]"),
     (_v2(images=[{"id": "a", "path": 5}]), "bad_image_path", "images[0].path"),

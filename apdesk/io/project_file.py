@@ -511,6 +511,9 @@ def block_from_dict(data: dict[str, Any], path: Path) -> Block:
             block.add_pair(_block_pair(item, index, path))
         except ProjectError as exc:
             raise FormatError(exc.code, f"{path}: pairs[{index}]: {exc.message}") from None
+    if len(block.images) < 2:
+        raise FormatError("too_few_images", f"{path}: a block project needs two or more images, it has "
+                                            f"{len(block.images)}")
     block.settings = dict(settings)
     block.extra_sections = {k: v for k, v in data.items() if k not in _KNOWN_BLOCK_TOP}
     for key in block.pair_keys:
@@ -533,7 +536,7 @@ def load_block(path: str | os.PathLike) -> Block:
     ------
     FormatError
         The codes of :func:`load_project`, and for a block: ``bad_images``, ``bad_image``, ``bad_image_id``,
-        ``duplicate_image``, ``bad_pairs``, ``bad_pair``, ``duplicate_pair``, ``unknown_image`` (a point or pair
+        ``duplicate_image``, ``too_few_images``, ``bad_pairs``, ``bad_pair``, ``duplicate_pair``, ``unknown_image`` (a point or pair
         naming an image the block does not hold), ``unknown_point`` (a pair's basic point), ...; every message
         names the file and the place.
     """
