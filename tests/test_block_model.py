@@ -261,3 +261,26 @@ def test_the_version_2_fixture_loads():
     assert bc.images == {"left": FIXTURES / "images" / "b.png", "right": None}
     status = pair_status(block, ("b", "c"), solve_pair(block, ("b", "c")))
     assert status.state == PAIR_NEEDS_POINTS and status.points == 3
+
+
+def test_a_pair_solved_elsewhere_is_kept_only_when_no_edit_touched_it_meanwhile(tmp_path):
+    from apdesk.project.workspace import Workspace
+
+    block = _block_with_pairs(tmp_path)
+    workspace = Workspace()
+    workspace.set_project(BlockPairProject(block, ("img1", "img2")))
+    assert workspace.block is block and workspace.pair_key == ("img1", "img2")
+    far, far_stamp = workspace.pair_solve_job(("img3", "img4"))
+    near, near_stamp = workspace.pair_solve_job(("img2", "img3"))
+    moved = next(p for p in workspace.project if p.is_paired and not {"img3", "img4"} & set(block.point(p.id).xy))
+    workspace.project.move_point(moved.id, "left", (moved.left[0] + 1.0, moved.left[1]))  # an edit in img1
+    assert workspace.store_pair_solution(("img3", "img4"), far_stamp, solve_project(far))
+    assert workspace.cached_pair_solution(("img3", "img4")) is not None
+    workspace.project.move_point(moved.id, "right", (moved.right[0] + 1.0, moved.right[1]))  # an edit in img2
+    assert not workspace.store_pair_solution(("img2", "img3"), near_stamp, solve_project(near))
+    assert workspace.cached_pair_solution(("img2", "img3")) is None
+    statuses = workspace.pair_statuses(solve=False)
+    assert [s.state for s in statuses] == ["not solved", "not solved", PAIR_OK]
+    assert [s.state for s in workspace.pair_statuses()] == [PAIR_OK] * 3  # solved now, as apdesk solve does
+    workspace.set_project(Project())
+    assert workspace.block is None and workspace.pair_statuses() == []

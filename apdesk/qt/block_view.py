@@ -138,6 +138,9 @@ class PairSolver(QObject):
             key = (key[0], key[1])
             if key in self._running or self.workspace.cached_pair_solution(key) is not None:
                 continue
+            block = self.workspace.block
+            if not all(block.has_image(i) for i in key) or key[0] == key[1]:
+                continue
             project, stamp = self.workspace.pair_solve_job(key)
             task = _PairSolveTask(key, project, stamp)
             task.setAutoDelete(False)  # kept in _running until its result is in
@@ -149,7 +152,8 @@ class PairSolver(QObject):
 
     def _on_done(self, key: PairKey, stamp: tuple[int, int], solution) -> None:
         self._running.pop(key, None)
-        self.workspace.store_pair_solution(key, stamp, solution)  # emits pair_solutions_changed when kept
+        if not self.workspace.store_pair_solution(key, stamp, solution):  # kept: pair_solutions_changed
+            self.request([key])  # an edit came in between: solve the pair as it is now (nothing if it is gone)
         if not self._running:
             self.busy_changed.emit(False)
 
