@@ -200,3 +200,25 @@ def test_cli_plane_points_and_tolerance(tmp_path, capsys):
     assert err["code"] == "unknown_point" and "zz" in err["message"]
     assert main(["resect", "--points", path, "--focal", "152", "--film", "--json", "--plane-tolerance", "-1"]) == 2
     assert json.loads(capsys.readouterr().out)["error"]["code"] == "bad_arguments"
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_facade_photographed_from_either_side_is_resected(side):
+    """Control on a vertical plane (a facade, terrestrial photograph 26 m away): the plane is taken in its
+    own frame, from the side the camera is on (the normal's sign of a vertical plane says nothing)."""
+    from apdesk.core.rotations import opk_from_rotation, rotation_from_opk
+
+    M_facade = rotation_from_opk(math.radians(-8.0), math.radians(38.0), 0.0)  # looking at Z = 0 from +Z
+    L_facade = np.array([12.0, 7.5, 0.0]) - 26.0 * (M_facade.T @ np.array([0.0, 0.0, -1.0]))
+    W = np.array([[side, 0.0, 0.0], [0.0, 0.0, -side], [0.0, 1.0, 0.0]])  # facade (X, Y, 0) -> world, Z up
+    rng = np.random.default_rng(12)
+    facade = np.column_stack([rng.uniform(0, 24, 12), rng.uniform(0, 15, 12), np.zeros(12)])
+    world = facade @ W.T
+    M = M_facade @ W.T
+    truth = np.array([*opk_from_rotation(M), *(W @ L_facade)])
+    sol = orient_photograph(project_collinearity(world, truth, 50.0), world, 50.0)
+    assert sol, sol.error_message
+    assert math.isclose(math.degrees(sol.control_plane.tilt), 90.0, abs_tol=1e-9) and sol.plane.all()
+    d = sol.resection.parameters - truth
+    d[:3] = (d[:3] + math.pi) % (2 * math.pi) - math.pi
+    assert np.abs(d).max() < 1e-8

@@ -44,6 +44,8 @@ EXTENT_RELATIVE = 1e-4
 ROBUST_CUTOFF = 2.5
 #: Candidate planes tried at most (all triples when there are fewer; else a seeded sample).
 MAX_CANDIDATES = 2000
+#: Candidate planes are scored (median distance) on at most this many control points (a seeded sample).
+MAX_SCORED = 500
 MIN_PLANE_POINTS = 4
 #: Larger control coordinates are refused: squares and cross products of them would overflow.
 MAX_COORDINATE = 1e100
@@ -280,14 +282,16 @@ def control_plane_of_points(
     points, normals = _candidate_planes(xyz)
     if len(points) == 0:
         return ControlPlane.failed("collinear_points", "the control points are collinear (on one line): they span no plane")
-    distances = np.abs(np.einsum("tj,tij->ti", normals, xyz[None, :, :] - points[:, None, :]))
+    # candidates are scored on at most MAX_SCORED points (seeded): memory and time stay bounded for big control
+    scored = xyz if n <= MAX_SCORED else xyz[np.sort(np.random.default_rng(1).choice(n, MAX_SCORED, replace=False))]
+    distances = np.abs(scored @ normals.T - np.sum(normals * points, axis=1)).T  # (T, scored)
     if tolerance is not None:
         limit = max(float(tolerance), floor)
         inside = distances <= limit
         count = inside.sum(axis=1)
         spread = np.where(inside, distances**2, 0.0).sum(axis=1)
         best = int(np.lexsort((spread, -count))[0])  # most points, then the tightest
-        mask = inside[best]
+        mask = np.abs((xyz - points[best]) @ normals[best]) <= limit  # all points, from the best candidate
         for _ in range(3):  # refine: least squares on the points, then who is within the tolerance of it
             plane = _finish(xyz, mask, "tolerance", limit)
             if not plane:
@@ -298,12 +302,13 @@ def control_plane_of_points(
             mask = new
         return _finish(xyz, mask, "tolerance", limit)
     # least median of distances over the candidates, then its robust scale and 2.5 s (reweighted)
-    k = (n + 1) // 2  # the lower median: with half the points exactly on a plane, that plane is exact
+    m = len(scored)
+    k = (m + 1) // 2  # the lower median: with half the points exactly on a plane, that plane is exact
     median = np.partition(distances, k - 1, axis=1)[:, k - 1]
     best = int(np.argmin(median))
-    sigma = 1.4826 * (1.0 + 5.0 / max(1, n - 3)) * float(median[best])
+    sigma = 1.4826 * (1.0 + 5.0 / max(1, m - 3)) * float(median[best])
     least = max(EXTENT_RELATIVE * _extent(xyz), floor)
-    d = distances[best]
+    d = np.abs((xyz - points[best]) @ normals[best])  # all points, from the best candidate
     mask = plane = None
     for _ in range(10):  # the points within 2.5 s, then s from their own least-squares plane, until they hold
         limit = max(ROBUST_CUTOFF * sigma, least)
