@@ -33,11 +33,12 @@ from itertools import combinations
 import numpy as np
 
 from apdesk.core.correlation import (MIN_POINTS, correlation_design_rows, correlation_design_rows_checked,
-                                     hartley_normalisation)
+                                     correlation_from_fundamental, hartley_normalisation)
 from apdesk.core.misclick import robust_sigma
 
 __all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure", "g3_in_basic_plane",
-           "g3_plane_transfer", "g3_within_noise", "epipolar_noise_px",
+           "g3_plane_transfer", "g3_within_noise", "epipolar_noise_px", "G3PlaneTest", "g3_plane_test",
+           "g3_plane_issue", "g3_plane_parallax_px", "g3_refuse_limit", "G3_REFUSE_PROBABILITY", "G3_WEAK_Z",
            "basic_point_issues", "centre_issues", "G3_IN_BASIC_PLANE", "G3_NOISE_FACTOR",
            "CRITICAL_FIGURE", "WEAK_FIGURE", "MIN_POINTS", "RECOMMENDED_POINTS"]
 
@@ -399,6 +400,263 @@ def g3_within_noise(Z, u3_left, u3_right, A_v_right, d_left, d_right) -> Issue |
                  "(1.2) and with it the relative orientation and the model are undefined: choose a G3 clearly in "
                  "front of or behind that plane (or check the measurements for a mis-click)",
                  parallax_px / noise_px)
+
+
+#: Probability that a G3 exactly in the plane G0G1G2 passes as "measurably off it" (:func:`g3_plane_test`):
+#: the level of the test of the parallax against its noise (F(2, dof) quantile of ``d²/2``).
+G3_REFUSE_PROBABILITY = 1e-4
+#: Mahalanobis length of G3's parallax (in its own σ) below which G3 is "nearly in the plane" (a warning):
+#: its height above the plane — the third axis of the object affine frame (1.2) — is then known to
+#: worse than 1/G3_WEAK_Z ≈ 7 % (seeded scenes of tests/test_coplanar_basis.py, 20 seeds a row: G3 in the
+#: plane z ≤ 5.8 (limit 6.4 at 13 dof), 1 m above it with 0.3 px noise 7.5–28, 5 m with 0.5 px 16–40).
+G3_WEAK_Z = 15.0
+#: A parallax above this many σ₀ needs no propagation: its own σ would have to exceed 6.7 σ₀ for the
+#: Mahalanobis length to fall below G3_WEAK_Z (one σ₀ comes from G3's right image alone; a wide basic
+#: triangle amplifies by 1.3–3).
+G3_SCREEN_SIGMAS = 100.0
+
+
+@dataclass(frozen=True)
+class G3PlaneTest:
+    """The significance test "G3 is off the plane G0G1G2" against the estimated noise (:func:`g3_plane_test`).
+
+    Attributes
+    ----------
+    parallax_px : ndarray (2,)
+        ``A''_v (H u'3 − u''3)``: G3's parallax against the plane, right-image pixels.
+    covariance_px2 : ndarray (2, 2) or None
+        Its first-order covariance from σ₀ (the eight measured coordinates of G0..G3) and the
+        covariance of ``F``; ``None`` when screened (far above the noise).
+    statistic : float
+        Mahalanobis length ``z = sqrt(pᵀ Σ⁻¹ p)`` in σ (``inf`` when screened).
+    limit : float
+        ``z`` below which the parallax is not significant: ``sqrt(2 x)``, ``x`` the ``1 −``
+        :data:`G3_REFUSE_PROBABILITY` quantile of F(2, dof).
+    sigma0_px, dof :
+        The noise the test used.
+    affine_distance : float
+        ``|H u'3 − u''3|`` in right affine units (the geometric figure of :func:`g3_in_basic_plane`).
+    """
+
+    parallax_px: np.ndarray
+    covariance_px2: np.ndarray | None
+    statistic: float
+    limit: float
+    sigma0_px: float
+    dof: int
+    affine_distance: float
+
+    @property
+    def significant(self) -> bool:
+        """G3 is measurably off the plane (the parallax exceeds the noise at the test's level)."""
+        return self.statistic >= self.limit
+
+
+def _g3_parallax_batch(F: np.ndarray, gl: np.ndarray, gr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`g3_plane_transfer` in pixels for a batch: ``F`` (B, 3, 3), ``gl``, ``gr`` (B, 4, 2) → (B, 2), (B,).
+
+    The same formulas vectorised (``Z = A'_vᵀ Sᵀ F S A''_v``, (2.1.4), at any scale; u3 by (1.4.1));
+    NaN where the plane's homography is undetermined or maps G3 to infinity.
+    """
+    def frame(g):
+        B = np.stack([g[:, 1] - g[:, 0], g[:, 2] - g[:, 0]], axis=2)  # (B, 2, 2): columns g1 − g0, g2 − g0
+        det = B[:, 0, 0] * B[:, 1, 1] - B[:, 0, 1] * B[:, 1, 0]
+        d = g[:, 3] - g[:, 0]
+        u3 = np.stack([B[:, 1, 1] * d[:, 0] - B[:, 0, 1] * d[:, 1],
+                       -B[:, 1, 0] * d[:, 0] + B[:, 0, 0] * d[:, 1]], axis=1) / det[:, None]
+        A = np.zeros((len(g), 3, 3))
+        A[:, 0, 0] = 1.0
+        A[:, 1:, 0] = g[:, 0]
+        A[:, 1:, 1:] = B
+        return A, B, u3
+
+    Al, _Bl, u3l = frame(gl)
+    Ar, Br, u3r = frame(gr)
+    order = [2, 0, 1]  # Sᵀ F S: the pixel F with the homogeneous 1 first
+    Z = np.transpose(Al, (0, 2, 1)) @ F[:, order][:, :, order] @ Ar
+    z00, z01, z02 = Z[:, 0, 0], Z[:, 0, 1], Z[:, 0, 2]
+    z10, z11, z12 = Z[:, 1, 0], Z[:, 1, 1], Z[:, 1, 2]
+    z20, z21, z22 = Z[:, 2, 0], Z[:, 2, 1], Z[:, 2, 2]
+    sym_K = np.stack([2 * z00, z10 - z00, z20 - z00, -2 * z10, -z10 - z20, -2 * z20])
+    zero = np.zeros_like(z00)
+    sym_A = np.stack([zero, z00 + z01, zero, 2 * (z10 + z11), z20 + z21, zero])
+    sym_B = np.stack([zero, zero, z00 + z02, zero, z10 + z12, 2 * (z20 + z22)])
+    aa, bb, ab = (sym_A * sym_A).sum(0), (sym_B * sym_B).sum(0), (sym_A * sym_B).sum(0)
+    ak, bk = -(sym_A * sym_K).sum(0), -(sym_B * sym_K).sum(0)
+    det = aa * bb - ab * ab
+    with np.errstate(all="ignore"):
+        ta, tb = (bb * ak - ab * bk) / det, (aa * bk - ab * ak) / det
+        u31, u32 = u3l[:, 0], u3l[:, 1]
+        h0 = 1.0 + (ta - 1.0) * u31 + (tb - 1.0) * u32
+        h1, h2 = ta * u31, tb * u32
+        bad = ~(det > 1e-24 * np.maximum(aa * bb, 1e-300)) | (
+            np.abs(h0) <= 1e-12 * np.maximum(np.maximum(np.abs(h0), np.abs(h1)), np.abs(h2)))
+        transfer = np.stack([h1 / h0 - u3r[:, 0], h2 / h0 - u3r[:, 1]], axis=1)
+    transfer[bad] = np.nan
+    return np.einsum("bij,bj->bi", Br, transfer), np.hypot(transfer[:, 0], transfer[:, 1])
+
+
+def _g3_parallax_scalar(F: np.ndarray, gl: np.ndarray, gr: np.ndarray) -> tuple[tuple[float, float], float] | None:
+    """One evaluation of :func:`_g3_parallax_batch` in plain floats (the usual, screened case costs ~20 µs)."""
+    def frame(g):
+        (x0, y0), (x1, y1), (x2, y2), (x3, y3) = g.tolist()
+        b00, b01, b10, b11 = x1 - x0, x2 - x0, y1 - y0, y2 - y0
+        det = b00 * b11 - b01 * b10
+        if det == 0.0:
+            return None
+        dx, dy = x3 - x0, y3 - y0
+        return (np.array([[1.0, 0.0, 0.0], [x0, b00, b01], [y0, b10, b11]]), (b00, b01, b10, b11),
+                ((b11 * dx - b01 * dy) / det, (-b10 * dx + b00 * dy) / det))
+
+    left, right = frame(gl), frame(gr)
+    if left is None or right is None:
+        return None
+    order = [2, 0, 1]
+    transfer = g3_plane_transfer(left[0].T @ F[order][:, order] @ right[0], left[2], right[2])
+    if transfer is None:
+        return None
+    t0, t1 = float(transfer[0]), float(transfer[1])
+    b00, b01, b10, b11 = right[1]
+    return (b00 * t0 + b01 * t1, b10 * t0 + b11 * t1), math.hypot(t0, t1)
+
+
+def g3_plane_parallax_px(F, basic_left, basic_right) -> np.ndarray | None:
+    """G3's parallax against the plane G0G1G2 in right-image pixels, ``A''_v (H u'3 − u''3)`` (2,).
+
+    Parameters
+    ----------
+    F : array (3, 3)
+        Pixel correlation ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``.
+    basic_left, basic_right : array (4, 2)
+        Measured pixels of G0, G1, G2, G3.
+
+    Returns
+    -------
+    ndarray (2,) or None
+        :func:`g3_plane_transfer` of ``Z`` (2.1.4) in the basic points' affine frames (1.4.1), mapped to
+        pixels; ``None`` where that is undefined.
+    """
+    p, _ = _g3_parallax_batch(np.asarray(F, dtype=float).reshape(1, 3, 3),
+                              np.asarray(basic_left, dtype=float).reshape(1, 4, 2),
+                              np.asarray(basic_right, dtype=float).reshape(1, 4, 2))
+    return p[0] if np.all(np.isfinite(p[0])) else None
+
+
+def g3_refuse_limit(dof: int, probability: float = G3_REFUSE_PROBABILITY) -> float:
+    """Mahalanobis length below which a 2-D parallax is noise: ``sqrt(2 x)``, ``x`` the F(2, dof) quantile.
+
+    ``P(F(2, ν) > x) = (1 + 2x/ν)^(−ν/2)`` gives ``x = (ν/2)(α^(−2/ν) − 1)`` in closed form (the χ²₂
+    limit ``−2 ln α`` for large ν); ``inf`` without redundancy.
+    """
+    if dof < 1:
+        return math.inf
+    nu = float(dof)
+    return math.sqrt(nu * (probability ** (-2.0 / nu) - 1.0))
+
+
+def g3_plane_test(F, F_covariance, sigma0_px: float, dof: int, basic_left, basic_right,
+                  F_by_basic=None) -> G3PlaneTest | None:
+    """Is G3 measurably off the plane of G0, G1, G2, given the estimated noise σ₀ (dof) of the measurements?
+
+    Parameters
+    ----------
+    F : array (3, 3)
+        The estimate (:attr:`apdesk.core.optimal.OptimalEstimate.F`).
+    F_covariance : array (9, 9) or None
+        Covariance of ``F.ravel()`` at σ₀ (scaled here if it was computed for another σ₀: pass the
+        estimate's σ₀ in ``sigma0_px`` and its covariance as is only when they belong together).
+    sigma0_px : float
+        σ of one measured pixel coordinate (> 0).
+    dof : int
+        Degrees of freedom of σ₀.
+    basic_left, basic_right : array (4, 2)
+        Measured pixels of G0..G3.
+    F_by_basic : array (4, 9, 4), optional
+        ``∂F/∂(xl, yl, xr, yr)`` of G0..G3 when they are among the points ``F`` was fitted to
+        (:func:`apdesk.core.optimal.fundamental_by_points`): the correlation of ``F`` with the basic
+        points, which lowers the spread (without it, by about a quarter on a seeded 20-point scene).
+
+    Returns
+    -------
+    G3PlaneTest or None
+        ``None`` without noise information (σ₀ not positive, dof < 1) or where the parallax is undefined.
+
+    Notes
+    -----
+    Under H0 (G3 in the plane) the parallax ``p`` of :func:`g3_plane_parallax_px` is pure noise:
+    first order ``Σ_p = σ₀² J_x J_xᵀ + J_F Σ_F J_Fᵀ`` with ``J_x`` its derivative by the 16 measured
+    coordinates of G0..G3 and ``J_F`` by the entries of ``F`` (forward differences; H&Z 5.2.1), so
+    ``d² = pᵀ Σ_p⁻¹ p`` is ``2 F(2, dof)`` distributed (σ₀ estimated). G3 is measurably off the plane
+    when ``d`` exceeds :func:`g3_refuse_limit` (level :data:`G3_REFUSE_PROBABILITY`), and well off
+    when ``d ≥`` :data:`G3_WEAK_Z`. A parallax above :data:`G3_SCREEN_SIGMAS` σ₀ is not propagated.
+    """
+    if not (sigma0_px is not None and math.isfinite(sigma0_px) and sigma0_px > 0 and dof >= 1):
+        return None
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    gl = np.asarray(basic_left, dtype=float).reshape(4, 2)
+    gr = np.asarray(basic_right, dtype=float).reshape(4, 2)
+    base = _g3_parallax_scalar(F, gl, gr)
+    if base is None:
+        return None
+    p, affine = np.array(base[0]), base[1]
+    limit = g3_refuse_limit(dof)
+    if float(np.hypot(*p)) > G3_SCREEN_SIGMAS * sigma0_px:
+        return G3PlaneTest(p, None, math.inf, limit, float(sigma0_px), int(dof), affine)
+    # forward differences, one batch: the 16 measured coordinates (left G0..G3, right G0..G3), then F's 9 entries
+    h, hF = 1e-4 * sigma0_px, 1e-7 * float(np.linalg.norm(F))
+    Fs = np.repeat(F[None], 25, axis=0)
+    gls, grs = np.repeat(gl[None], 25, axis=0), np.repeat(gr[None], 25, axis=0)
+    for k in range(16):
+        i, j = divmod(k % 8, 2)
+        (gls if k < 8 else grs)[k, i, j] += h
+    Fs[16:].reshape(9, 9)[np.arange(9), np.arange(9)] += hF
+    with np.errstate(all="ignore"):
+        moved, _ = _g3_parallax_batch(Fs, gls, grs)
+    if not np.all(np.isfinite(moved)):
+        return None
+    J = ((moved[:16] - p) / h).T  # (2, 16)
+    cov = sigma0_px ** 2 * (J @ J.T)
+    if F_covariance is not None:
+        JF = ((moved[16:] - p) / hF).T  # (2, 9)
+        cov = cov + JF @ np.asarray(F_covariance, dtype=float).reshape(9, 9) @ JF.T
+        if F_by_basic is not None:
+            by = np.asarray(F_by_basic, dtype=float).reshape(4, 9, 4)
+            # J columns: left G0x, G0y, ..., G3y, then right; ∂F/∂x_i is by (xl, yl, xr, yr)
+            C = np.zeros((2, 16))
+            for i in range(4):
+                Ci = JF @ by[i]  # (2, 4)
+                C[:, 2 * i:2 * i + 2] = Ci[:, :2]
+                C[:, 8 + 2 * i:8 + 2 * i + 2] = Ci[:, 2:]
+            cov = cov + sigma0_px ** 2 * (J @ C.T + C @ J.T)
+    cov = 0.5 * (cov + cov.T)
+    try:
+        d2 = float(p @ np.linalg.solve(cov, p))
+    except np.linalg.LinAlgError:
+        return None
+    if not (math.isfinite(d2) and d2 >= 0):
+        return None
+    return G3PlaneTest(p, cov, math.sqrt(d2), limit, float(sigma0_px), int(dof), affine)
+
+
+def g3_plane_issue(test: G3PlaneTest) -> Issue | None:
+    """The "nearly in the plane" warning of a :func:`g3_plane_test`: weak below :data:`G3_WEAK_Z` σ, else None.
+
+    The refusal (critical) stays with :func:`g3_within_noise` (a parallax small in the frame *and* within
+    ten times σ̂): where the propagated σ of the parallax is large (near-vertical aerial pairs over gentle
+    terrain amplify σ₀ tenfold and more) a significance test alone would refuse pairs that orient, so
+    there the finding is a warning that says how many σ the parallax is.
+    """
+    z, px = test.statistic, float(np.hypot(*test.parallax_px))
+    if z >= G3_WEAK_Z:
+        return None
+    how = (f"not significantly off it ({z:.2g} σ, {test.limit:.2g} σ needed)" if not test.significant
+           else f"only {z:.3g} σ off it")
+    return Issue(G3_IN_BASIC_PLANE, "weak",
+                 f"G3 lies nearly in the plane of G0, G1, G2: its parallax against that plane, {px:.3g} px "
+                 f"({test.affine_distance:.3g} affine units), is {how} given the measurement noise (σ₀ "
+                 f"{test.sigma0_px:.3g} px, {test.dof} dof) — the object affine system and the orientation are "
+                 f"poorly determined; choose a G3 clearly in front of or behind that plane ({G3_WEAK_Z:g} σ or more)",
+                 z)
 
 
 def basic_point_issues(u_left, u_right, basic: tuple[int, ...] = (0, 1, 2, 3)) -> list[Issue]:

@@ -49,7 +49,7 @@ from apdesk.core.correlation import MIN_POINTS, fundamental_from_checked_pixels,
 from apdesk.core.student_t import student_t_quantile
 
 __all__ = ["OptimalEstimate", "refine_fundamental", "assess_fundamental", "gold_standard_fundamental",
-           "sampson_distances", "sampson_gradient", "sampson_jacobian", "band_quantile",
+           "sampson_distances", "sampson_gradient", "sampson_jacobian", "fundamental_by_points", "band_quantile",
            "epipole_covariance", "epipolar_distance_sigma", "epipolar_band", "BAND_LEVEL_Z",
            "EXACT_DATA_PX"]
 
@@ -453,6 +453,43 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
                            residuals_px=e * math.copysign(1.0, k), covariance=cov9, parameter_covariance=cov7,
                            tangent=tangent if np.all(np.isfinite(tangent)) else None,
                            jacobian=J * math.copysign(1.0, k))
+
+
+def fundamental_by_points(estimate: OptimalEstimate, xl, xr, rows) -> np.ndarray | None:
+    """``∂F/∂x`` (k, 9, 4): how the estimate's ``F.ravel()`` moves with the coordinates ``(xl, yl, xr, yr)`` of fitted points.
+
+    Parameters
+    ----------
+    estimate : OptimalEstimate
+        A successful estimate with ``jacobian`` and ``parameter_covariance``.
+    xl, xr : array_like (n, 2)
+        The points it was fitted to, in its order.
+    rows : sequence of int, length k
+        Which of them.
+
+    Returns
+    -------
+    ndarray (k, 9, 4) or None
+        First order at the least-squares minimum (H&Z 5.2.3, implicit function): ``∂p/∂x_i =
+        −(JᵀJ)⁻¹ J_iᵀ ∂e_i/∂x_i`` with ``∂e_i/∂x_i`` the unit gradient of the Sampson error by the point,
+        then ``∂F/∂x_i = tangent · ∂p/∂x_i``. ``None`` without the covariance. With it the covariance of a
+        quantity that depends on ``F`` *and* on some of the fitted points (e.g. G3's parallax against
+        the plane G0G1G2) gets the correlation between the two.
+    """
+    if (estimate.jacobian is None or estimate.parameter_covariance is None or estimate.tangent is None
+            or not estimate.sigma0_px):
+        return None
+    a = np.asarray(xl, dtype=float).reshape(-1, 2)
+    b = np.asarray(xr, dtype=float).reshape(-1, 2)
+    rows = np.asarray(rows, dtype=int)
+    F = estimate.F
+    hl, hr = _homogeneous(a[rows]), _homogeneous(b[rows])
+    grad = np.column_stack([(hr @ F.T)[:, :2], (hl @ F)[:, :2]])  # ∂(xlᵀ F xr)/∂(xl, yl, xr, yr)
+    norm = np.linalg.norm(grad, axis=1, keepdims=True)
+    unit = grad / np.where(norm > 0, norm, 1.0)
+    inv_JtJ = estimate.parameter_covariance / estimate.sigma0_px ** 2
+    dp = -np.einsum("pq,kq,kc->kpc", inv_JtJ, estimate.jacobian[rows], unit)  # (k, 7, 4)
+    return np.einsum("fp,kpc->kfc", estimate.tangent, dp)
 
 
 def assess_fundamental(xl, xr, F, method: str = "linear") -> OptimalEstimate:

@@ -618,7 +618,9 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     if linear_residuals is None:
         linear_residuals = sol.residual_left_px[sol.residual_used], sol.residual_right_px[sol.residual_used]
     # judged on the linear Z and its residuals, as its noise limit was calibrated
-    basis = _g3_plane_finding(diagnosis, sol, Z_linear, basic_index[3], *linear_residuals)
+    basis = _g3_plane_finding(diagnosis, sol, Z_linear, basic_index[3], *linear_residuals,
+                              basic_left=xl[basic_index], basic_right=xr[basic_index],
+                              fitted=(xl_used, xr_used, [int(np.searchsorted(used_idx, i)) for i in basic_index]))
     if basis is not None:
         if basis.severity == "critical" and not allow_coplanar_basis:
             # F, Z, the epipoles and the residuals stand (and a normal case built from Z alone)
@@ -753,26 +755,76 @@ def _only_basis_refused(diagnosis: Diagnosis) -> bool:
 
 
 def _g3_plane_finding(diagnosis: Diagnosis, sol: StereoSolution, Z: np.ndarray, g3_index: int,
-                      d_left_used: np.ndarray, d_right_used: np.ndarray) -> critical.Issue | None:
-    """The diagnosis's ``g3_in_basic_plane`` finding, made critical when G3's parallax is within the noise.
+                      d_left_used: np.ndarray, d_right_used: np.ndarray, basic_left: np.ndarray | None = None,
+                      basic_right: np.ndarray | None = None,
+                      fitted: tuple[np.ndarray, np.ndarray, list[int]] | None = None) -> critical.Issue | None:
+    """The ``g3_in_basic_plane`` finding, decided by significance against the estimated noise σ₀.
 
-    :func:`~apdesk.core.critical.g3_within_noise` with σ̂ from the epipolar distances of the
-    points of the fit (:func:`~apdesk.core.critical.epipolar_noise_px`): a G3 measured in the
-    plane never gives an exact zero, only a parallax of the size of the noise.
+    With noisy measurements (σ₀ above rounding, ``basic_left``/``basic_right`` given) the test is
+    :func:`~apdesk.core.critical.g3_plane_test`: G3's parallax against the plane G0G1G2 in σ of its
+    own first-order spread, under the solution's ``F``, its covariance and the robust σ₀ of
+    :func:`_robust_sigma0` (with ``fitted = (xl_used, xr_used, basic rows)`` also the correlation of
+    ``F`` with the basic points, :func:`apdesk.core.optimal.fundamental_by_points`).
+
+    * Critical (the orientation is refused): in the plane to rounding (the diagnosis's finding), or
+      not significantly off it *and* within the noise by :func:`~apdesk.core.critical.g3_within_noise`
+      (small in the frame and within ten σ̂ of the epipolar residuals). Both must agree: the
+      propagated σ is large where the basis is weakly determined (near-vertical aerial pairs over
+      gentle terrain amplify σ₀ tenfold), and σ̂ alone flips with the noise draw (a Merton G3
+      0.016 affine units off the plane, 0.3 px clicks: refused 2 times in 20, never now).
+    * Weak: significant but below :data:`~apdesk.core.critical.G3_WEAK_Z` σ
+      (:func:`~apdesk.core.critical.g3_plane_issue`); it replaces the geometric "nearly in the plane"
+      of the diagnosis (a fixed 0.02 affine units, which a sub-pixel change of the clicks turns on
+      and off).
+    * Exact data (no σ₀) keep the geometric findings and the former rule.
     """
     found = diagnosis.issue(critical.G3_IN_BASIC_PLANE)
     if found is not None and found.severity == "critical":  # in the plane to rounding already
         return found
-    within = critical.g3_within_noise(Z, sol.u_left[g3_index], sol.u_right[g3_index], sol.A_v_right,
-                                      d_left_used, d_right_used)
-    if within is None:
+    test = None
+    est = sol.estimate
+    sigma = _robust_sigma0(est) if est is not None and basic_left is not None else None
+    if sigma is not None:
+        cov = None if est.covariance is None else est.covariance * (sigma / est.sigma0_px) ** 2
+        test = critical.g3_plane_test(sol.F, cov, sigma, est.dof, basic_left, basic_right)
+        if test is not None and test.covariance_px2 is not None and fitted is not None:
+            # not screened: propagate with the correlation between F and the basic points it was fitted to
+            by_basic = optimal.fundamental_by_points(est, *fitted)
+            if by_basic is not None:
+                test = critical.g3_plane_test(sol.F, cov, sigma, est.dof, basic_left, basic_right, by_basic)
+    decided = critical.g3_within_noise(Z, sol.u_left[g3_index], sol.u_right[g3_index], sol.A_v_right,
+                                       d_left_used, d_right_used)
+    if test is not None and (decided is None or test.significant):
+        decided = critical.g3_plane_issue(test)
+        if decided is None:  # well off the plane, given the noise
+            if found is not None:
+                diagnosis.issues.remove(found)
+            return None
+    if decided is None:
         return found
     if found is not None:
         diagnosis.issues.remove(found)
-        within.points = found.points
-    diagnosis.issues.append(within)
-    diagnosis.ok = False
-    return within
+        decided.points = found.points
+    diagnosis.issues.append(decided)
+    diagnosis.ok = not any(i.severity == "critical" for i in diagnosis.issues)
+    return decided
+
+
+def _robust_sigma0(est: optimal.OptimalEstimate) -> float | None:
+    """σ₀ of the estimate, robust against a mis-click: ``min(σ₀, 1.4826 · median |e| · sqrt(n / dof))``.
+
+    ``None`` for exact data (rms Sampson error at rounding, :data:`apdesk.core.optimal.EXACT_DATA_PX`) or
+    without redundancy: then there is no noise to test against.
+    """
+    s0, dof = est.sigma0_px, est.dof
+    e = np.asarray(est.residuals_px, dtype=float)
+    if s0 is None or dof < 1 or not len(e) or not math.isfinite(s0):
+        return None
+    if math.sqrt(float(e @ e) / len(e)) <= optimal.EXACT_DATA_PX:
+        return None
+    robust = 1.4826 * float(np.median(np.abs(e))) * math.sqrt(len(e) / dof)
+    sigma = min(s0, robust) if robust > 0 else s0
+    return sigma if sigma > 0 else None
 
 
 def _finish_fast_diagnosis(diagnosis: Diagnosis, Z: np.ndarray, u3_left: np.ndarray, u3_right: np.ndarray) -> None:
