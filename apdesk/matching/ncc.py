@@ -6,6 +6,13 @@ the orientation is known) with OpenCV's ``matchTemplate`` (``TM_CCOEFF_NORMED``)
 the integer peak of the score surface is refined to sub-pixel precision by a
 least-squares 2-D quadratic fitted to the 3×3 scores around it.
 
+With the uncertainty of the orientation known (:mod:`apdesk.core.optimal`), the search
+region is the epipolar band itself: along the line within the search radius of the
+guess, across it within the band's half-width at each position (Student's t at σ₀'s
+dof times the σ of a homologous point there) — a repeated pattern outside the band is
+never picked, and a true partner off the line by the orientation's own uncertainty is
+found where it is (the peak is not forced onto the line).
+
 Pure numpy + OpenCV. Only small windows are converted to float, so a 20000×20000
 scan costs no full-size copy.
 
@@ -21,12 +28,16 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["RefineResult", "refine_by_correlation"]
+__all__ = ["RefineResult", "refine_by_correlation", "MAX_BAND_TO_SEARCH"]
 
 #: Smallest half-width of a template that still carries a useful correlation.
 MIN_HALF_PATCH = 3
-#: Half-width (px) of the band about the epipolar line in which the peak may lie.
+#: Half-width (px) of the band about the epipolar line in which the peak may lie (a line without uncertainty).
 EPIPOLAR_BAND_PX = 1.5
+#: A band's half-width is used up to this many times the search radius (cost of the correlation window).
+MAX_BAND_TO_SEARCH = 2.0
+#: Smallest band half-width searched (px): every column (or row) along the line keeps a pixel centre.
+MIN_BAND_PX = 0.75
 
 
 @dataclass(frozen=True)
@@ -106,9 +117,29 @@ def _normalised_line(line) -> tuple[float, float, float] | None:
     return a / n, b / n, c / n
 
 
+def _band_along_line(line: tuple[float, float, float], foot: tuple[float, float], r: int,
+                     band_half_width) -> tuple[np.ndarray, np.ndarray] | str:
+    """``(along (S,), half-width (S,))`` of the band on the line, ``r`` px either side of ``foot``; or why not.
+
+    ``along`` is the signed position along the line's direction ``(b, −a)`` from ``foot``; the
+    half-width is clipped to ``[MIN_BAND_PX, MAX_BAND_TO_SEARCH · r]``.
+    """
+    a, b, _c = line
+    along = np.linspace(-float(r), float(r), 2 * max(int(r), 1) + 1)
+    at = np.column_stack([foot[0] + b * along, foot[1] - a * along])
+    try:
+        width = (np.full(len(at), float(band_half_width)) if np.isscalar(band_half_width)
+                 else np.asarray(band_half_width(at), dtype=float).reshape(len(at)))
+    except (TypeError, ValueError) as exc:
+        return f"the epipolar band could not be evaluated: {exc}"
+    if not np.all(np.isfinite(width)) or np.any(width < 0):
+        return "the epipolar band is not defined here (no redundancy yet): refine without it"
+    return along, np.clip(width, MIN_BAND_PX, MAX_BAND_TO_SEARCH * r)
+
+
 def refine_by_correlation(left_img: np.ndarray, left_xy, right_img: np.ndarray, right_xy_guess,
                           epipolar_line=None, patch: int = 21, search: int = 15,
-                          threshold: float = 0.7) -> RefineResult:
+                          threshold: float = 0.7, band_half_width=None) -> RefineResult:
     """Refine the right-image position of a point by correlation with its left patch.
 
     Parameters
@@ -131,6 +162,14 @@ def refine_by_correlation(left_img: np.ndarray, left_xy, right_img: np.ndarray, 
         Search radius in pixels about the guess (clipped at the right image's border).
     threshold : float
         Smallest accepted correlation coefficient.
+    band_half_width : float or callable, optional
+        With ``epipolar_line``: the half-width (px) of the line's band in the right image —
+        a number, or ``f(xy (M, 2)) -> (M,)`` at positions along the line (e.g.
+        :meth:`apdesk.core.stereo.StereoSolution.band_half_width_px`). The search region is
+        then the band: within ``search`` px of the guess's foot along the line and within the
+        half-width across it (at least :data:`MIN_BAND_PX`, at most
+        :data:`MAX_BAND_TO_SEARCH` · ``search``); the sub-pixel peak stays where it is. Without
+        it: ±1.5 px of the line in a square window, the peak projected onto the line.
 
     Returns
     -------
@@ -187,8 +226,20 @@ def refine_by_correlation(left_img: np.ndarray, left_xy, right_img: np.ndarray, 
     # Search window: template centres rx0..rx1 × ry0..ry1, clipped so the template fits.
     rgx, rgy = int(round(gx)), int(round(gy))
     r = max(int(search), 1)
-    rx0, rx1 = max(rgx - r, half), min(rgx + r, rw - 1 - half)
-    ry0, ry1 = max(rgy - r, half), min(rgy + r, rh - 1 - half)
+    band = None
+    if line is not None and band_half_width is not None:
+        band = _band_along_line(line, (gx, gy), r, band_half_width)
+        if isinstance(band, str):
+            return RefineResult(False, guess, None, band)
+    if band is not None:  # the band's bounding box: along ±r, across ± its widest half-width
+        a, b, _c = line
+        widest = float(band[1].max())
+        ex, ey = abs(b) * r + abs(a) * widest, abs(a) * r + abs(b) * widest
+        rx0, rx1 = max(int(math.floor(gx - ex)) - 1, half), min(int(math.ceil(gx + ex)) + 1, rw - 1 - half)
+        ry0, ry1 = max(int(math.floor(gy - ey)) - 1, half), min(int(math.ceil(gy + ey)) + 1, rh - 1 - half)
+    else:
+        rx0, rx1 = max(rgx - r, half), min(rgx + r, rw - 1 - half)
+        ry0, ry1 = max(rgy - r, half), min(rgy + r, rh - 1 - half)
     if rx1 - rx0 < 2 or ry1 - ry0 < 2:
         return RefineResult(False, guess, None,
                             "the right point is too close to the image border to search around it")
@@ -202,15 +253,21 @@ def refine_by_correlation(left_img: np.ndarray, left_xy, right_img: np.ndarray, 
     if line is not None:
         a, b, c = line
         ys, xs = np.mgrid[ry0:ry1 + 1, rx0:rx1 + 1]
-        near = np.abs(a * xs + b * ys + c) <= EPIPOLAR_BAND_PX
+        if band is not None:  # within the band's half-width at the position along the line, within r along it
+            along = b * (xs - gx) - a * (ys - gy)
+            width = np.interp(along, band[0], band[1])
+            near = (np.abs(a * xs + b * ys + c) <= width) & (np.abs(along) <= r)
+        else:
+            near = np.abs(a * xs + b * ys + c) <= EPIPOLAR_BAND_PX
         if not near.any():
             return RefineResult(False, guess, None, "the epipolar line does not pass through the search window")
         candidates = np.where(near, scores, -np.inf)
     j, i = np.unravel_index(int(np.argmax(candidates)), candidates.shape)
     best = float(scores[j, i])
     if best < threshold:
+        where = " inside the epipolar band" if band is not None else ""
         return RefineResult(False, guess, best,
-                            f"correlation {best:.2f} is below the threshold {threshold:.2f}: no reliable match")
+                            f"correlation {best:.2f}{where} is below the threshold {threshold:.2f}: no reliable match")
     if not (0 < i < scores.shape[1] - 1 and 0 < j < scores.shape[0] - 1):
         return RefineResult(False, guess, best,
                             "the best match lies at the edge of the search window: click closer or search wider")
@@ -219,7 +276,7 @@ def refine_by_correlation(left_img: np.ndarray, left_xy, right_img: np.ndarray, 
         return RefineResult(False, guess, best, "the correlation peak is not well defined (repetitive texture?)")
     x = rx0 + i + offset[0] + (lx - cx)
     y = ry0 + j + offset[1] + (ly - cy)
-    if line is not None:
+    if line is not None and band is None:
         a, b, c = line
         dist = a * x + b * y + c
         x, y = x - a * dist, y - b * dist

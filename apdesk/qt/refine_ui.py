@@ -75,7 +75,8 @@ class RefineSettings:
 
 
 def refine_against_anchor(images: Mapping[str, Any], anchor_side: str, anchor_xy, side: str, click_xy,
-                          F: Any = None, settings: RefineSettings | None = None) -> RefineResult:
+                          F: Any = None, settings: RefineSettings | None = None,
+                          solution: Any = None) -> RefineResult:
     """Fine-tune a click in image ``side`` against the patch about ``anchor_xy`` in the other image.
 
     Parameters
@@ -92,6 +93,10 @@ def refine_against_anchor(images: Mapping[str, Any], anchor_side: str, anchor_xy
         The solved pixel correlation ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0``; when given the
         search runs along the anchor's epipolar line.
     settings : RefineSettings, optional
+    solution : StereoSolution, optional
+        The solved pair: its ``F`` and the 95 % band of the anchor's epipolar line
+        (``band_half_width_px``) — the search then runs inside the band
+        (:func:`apdesk.matching.ncc.refine_by_correlation`, ``band_half_width``).
 
     Returns
     -------
@@ -106,7 +111,13 @@ def refine_against_anchor(images: Mapping[str, Any], anchor_side: str, anchor_xy
         return RefineResult(False, (0.0, 0.0), None, "fine-tune needs a click in both images")
     if anchor_side == side or side not in ("left", "right"):
         return RefineResult(False, guess, None, "fine-tune needs one click in each image")
-    line = None
+    line = band = None
+    if solution is not None and getattr(solution, "F", None) is not None:
+        F = solution.F
+        probe = solution.band_half_width_px(anchor, anchor_side, [guess])
+        if probe is not None and np.all(np.isfinite(probe)):
+            def band(at, _solution=solution, _anchor=anchor, _side=anchor_side):
+                return _solution.band_half_width_px(_anchor, _side, at)
     if F is not None:
         F_arr = np.asarray(F, dtype=float)
         if F_arr.shape == (3, 3) and np.all(np.isfinite(F_arr)):
@@ -114,7 +125,8 @@ def refine_against_anchor(images: Mapping[str, Any], anchor_side: str, anchor_xy
             if np.any(candidate):
                 line = candidate
     return refine_by_correlation(images.get(anchor_side), anchor, images.get(side), guess, epipolar_line=line,
-                                 patch=settings.patch, search=settings.search, threshold=settings.threshold)
+                                 patch=settings.patch, search=settings.search, threshold=settings.threshold,
+                                 band_half_width=band if line is not None else None)
 
 
 def _pane_image(window: Any, side: str) -> np.ndarray | None:
@@ -127,15 +139,18 @@ def refine_partner(window: Any, anchor_side: str, anchor_xy, side: str, click_xy
     """The main window's hook: refine the second click of a pair, report in the status bar.
 
     Reads the images from ``window.panes[side].pyramid.base``, the solved F from
-    ``window.fundamental`` and the settings from ``window.project``. The returned
+    ``window.fundamental`` (the band of the epipolar line from ``window.solution`` when it has
+    one) and the settings from ``window.project``. The returned
     ``xy`` is the refined position when accepted, else the click.
     """
     project = getattr(window, "project", None)
     settings = RefineSettings.of_project(project) if project is not None else RefineSettings()
     images = {s: _pane_image(window, s) for s in ("left", "right")}
     F = getattr(window, "fundamental", None)
+    solution = getattr(window, "solution", None)
     result = refine_against_anchor(images, anchor_side, anchor_xy, side, click_xy,
-                                   F=F if not callable(F) else F(), settings=settings)
+                                   F=F if not callable(F) else F(), settings=settings,
+                                   solution=solution if solution and hasattr(solution, "band_half_width_px") else None)
     show = getattr(window, "show_message", None)
     if callable(show):
         show(("Fine-tuned: " if result.ok else "Fine-tune refused: ") + result.message)
