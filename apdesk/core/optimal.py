@@ -50,7 +50,7 @@ from apdesk.core.student_t import student_t_quantile
 
 __all__ = ["OptimalEstimate", "refine_fundamental", "assess_fundamental", "gold_standard_fundamental",
            "sampson_distances", "sampson_gradient", "sampson_jacobian", "fundamental_by_points", "band_quantile",
-           "epipole_covariance", "epipolar_distance_sigma", "epipolar_band", "BAND_LEVEL_Z",
+           "epipole_covariance", "epipolar_distance_sigma", "pair_distance_sigma", "epipolar_band", "BAND_LEVEL_Z",
            "EXACT_DATA_PX"]
 
 #: Two-sided 95 % quantile of the standard normal: the band's half-width in σ.
@@ -766,6 +766,40 @@ def epipolar_distance_sigma(F, covariance, sigma0_px: float, point, side: str, a
     g_x = dd_dl @ dl_dx  # (M, 2)
     var = np.einsum("mi,ij,mj->m", g_F, cov, g_F) + sigma0_px ** 2 * (np.sum(g_x * g_x, axis=1) + 1.0)
     return np.sqrt(np.maximum(var, 0.0))
+
+
+def pair_distance_sigma(F, covariance, sigma0_px: float, xl, xr) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For pairs: the signed distance of ``xr`` from the epipolar line of ``xl``, its σ, and the gradient by ``F``.
+
+    The vectorised form of :func:`epipolar_distance_sigma` for ``N`` pairs at once (one line per pair,
+    ``side="left"``): line ``l = Fᵀ xl``, ``d = xrᵀ l / ‖l₀₁‖``,
+    ``σ² = g_Fᵀ Σ_F g_F + σ₀² (‖∂d/∂xl‖² + 1)``.
+
+    Parameters
+    ----------
+    F : array (3, 3); covariance : array (9, 9); sigma0_px : float
+    xl, xr : array (N, 2)
+        Left points and the right positions to judge.
+
+    Returns
+    -------
+    d (N,), sigma (N,), g_F (N, 9)
+        Pixels; ``g_F`` the derivative of ``d`` by ``F.ravel()`` (the line's part of the spread).
+    """
+    F = np.asarray(F, dtype=float).reshape(3, 3)
+    cov = np.asarray(covariance, dtype=float).reshape(9, 9)
+    hl = _homogeneous(np.asarray(xl, dtype=float).reshape(-1, 2))
+    hr = _homogeneous(np.asarray(xr, dtype=float).reshape(-1, 2))
+    line = hl @ F  # (N, 3): l_k = Σ_j xl_j F_jk
+    nrm = np.hypot(line[:, 0], line[:, 1])
+    nrm = np.where(nrm > 0, nrm, np.nan)
+    d = np.einsum("ij,ij->i", hr, line) / nrm
+    dd_dl = hr / nrm[:, None]
+    dd_dl[:, :2] -= (d / nrm ** 2)[:, None] * line[:, :2]
+    g_F = (hl[:, :, None] * dd_dl[:, None, :]).reshape(len(hl), 9)  # ∂d/∂F_jk = xl_j ∂d/∂l_k
+    g_x = dd_dl @ F.T[:, :2]  # ∂d/∂xl (N, 2)
+    var = np.einsum("mi,ij,mj->m", g_F, cov, g_F) + sigma0_px ** 2 * (np.sum(g_x * g_x, axis=1) + 1.0)
+    return d, np.sqrt(np.maximum(var, 0.0)), g_F
 
 
 def band_quantile(dof: int, level: float = 0.95) -> float:

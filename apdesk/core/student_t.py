@@ -8,6 +8,7 @@ freedom (a test over 20,000 points has ~20,000).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from statistics import NormalDist
 
 __all__ = ["student_t_cdf", "student_t_quantile", "EXACT_QUANTILE_MAX_DOF"]
@@ -21,8 +22,11 @@ EXACT_QUANTILE_MAX_DOF = 100
 _NORMAL = NormalDist()
 
 
+@lru_cache(maxsize=1024)
 def student_t_quantile(p: float, dof: int) -> float:
     """The p-quantile (p ≥ 0.5) of Student's t with ``dof`` ≥ 1 degrees of freedom; ``inf`` for ``dof`` < 1.
+
+    Memoised (a band drawn on every hover asks for the same few quantiles again and again).
 
     ``dof`` ≤ :data:`EXACT_QUANTILE_MAX_DOF`: bisection on the exact distribution function
     (Abramowitz & Stegun 26.7.3–26.7.4). Larger ``dof``: the Cornish–Fisher expansion about the normal
