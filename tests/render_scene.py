@@ -136,3 +136,18 @@ def ground_grid(cam_left: Camera, cam_right: Camera, terrain: Terrain, n: int = 
         w, h = cam.size
         keep &= (p[:, 0] > margin) & (p[:, 0] < w - 1 - margin) & (p[:, 1] > margin) & (p[:, 1] < h - 1 - margin)
     return X[keep]
+
+
+def operator_basic_order(X: np.ndarray) -> np.ndarray:
+    """An order of the ground points ``X (N, 3)`` that puts basic points first, as an operator chooses them.
+
+    G0, G1, G2: a wide triangle (the extreme corners of the XY spread), G3: the point farthest off its plane;
+    the others follow in their order.
+    """
+    XY = X[:, :2]
+    g = [int(np.argmin(XY.sum(1))), int(np.argmax(XY[:, 0] - XY[:, 1])), int(np.argmax(XY[:, 1] - XY[:, 0]))]
+    normal = np.cross(X[g[1]] - X[g[0]], X[g[2]] - X[g[0]])
+    off = np.abs((X - X[g[0]]) @ normal)
+    off[g] = -1.0
+    g.append(int(np.argmax(off)))
+    return np.r_[g, np.delete(np.arange(len(X)), g)]

@@ -37,14 +37,7 @@ def scene():
     rng = np.random.default_rng(5)
     fit = rng.choice(len(X), 12, replace=False)
     held = np.setdiff1d(np.arange(len(X)), fit)
-    # basic points as an operator chooses them: a wide triangle, and G3 the point farthest off its plane
-    XY = X[fit, :2]
-    g = [int(np.argmin(XY.sum(1))), int(np.argmax(XY[:, 0] - XY[:, 1])), int(np.argmax(XY[:, 1] - XY[:, 0]))]
-    normal = np.cross(X[fit[g[1]]] - X[fit[g[0]]], X[fit[g[2]]] - X[fit[g[0]]])
-    off = np.abs((X[fit] - X[fit[g[0]]]) @ normal)
-    off[g] = -1.0
-    g.append(int(np.argmax(off)))
-    fit = np.r_[fit[g], np.delete(fit, g)]
+    fit = fit[rs.operator_basic_order(X[fit])]  # G0..G2 a wide triangle, G3 well off its plane
     xl = true_l[fit] + rng.normal(0, 0.3, (12, 2))
     xr = true_r[fit] + rng.normal(0, 0.3, (12, 2))
     sol = solve_stereo([f"p{i}" for i in range(12)], ["G0", "G1", "G2", "G3"] + [None] * 8, xl, xr)

@@ -49,13 +49,7 @@ def _measured(cam_l, cam_r, X, n, seed=5):
     """``n`` measured points (0.3 px clicks): G0..G2 a wide triangle, G3 farthest off its plane."""
     rng = np.random.default_rng(seed)
     pick = rng.choice(len(X), n, replace=False)
-    XY = X[pick, :2]
-    g = [int(np.argmin(XY.sum(1))), int(np.argmax(XY[:, 0] - XY[:, 1])), int(np.argmax(XY[:, 1] - XY[:, 0]))]
-    normal = np.cross(X[pick[g[1]]] - X[pick[g[0]]], X[pick[g[2]]] - X[pick[g[0]]])
-    off = np.abs((X[pick] - X[pick[g[0]]]) @ normal)
-    off[g] = -1.0
-    g.append(int(np.argmax(off)))
-    pick = np.r_[pick[g], np.delete(pick, g)]
+    pick = pick[rs.operator_basic_order(X[pick])]
     xl = cam_l.project(X[pick]) + rng.normal(0, 0.3, (n, 2))
     xr = cam_r.project(X[pick]) + rng.normal(0, 0.3, (n, 2))
     roles = ["G0", "G1", "G2", "G3"] + [None] * (n - 4)
