@@ -68,10 +68,16 @@ def _report() -> ModuleType:
     return report
 
 
+def _suggest() -> ModuleType:
+    from apdesk.cli import suggest
+
+    return suggest
+
+
 #: The headless subcommands, in the order ``--help`` lists them, each with the loader of its module.
 SUBCOMMAND_MODULES: dict[str, Callable[[], ModuleType]] = {
     "solve": _solve, "export": _export, "resect": _resect, "rectify": _rectify, "dense": _dense, "batch": _batch,
-    "report": _report}
+    "report": _report, "suggest": _suggest}
 SUBCOMMANDS = tuple(SUBCOMMAND_MODULES)
 
 

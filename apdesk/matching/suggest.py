@@ -54,6 +54,8 @@ USAC_THRESHOLD_PX = 1.0
 USAC_BAND_PX = 2.0
 #: Features per image.
 MAX_FEATURES = 4000
+#: Seed of the randomised kd-trees of the SIFT matcher (the window and ``apdesk suggest`` list the same points).
+FLANN_SEED = 0
 #: Probe pairs of the band's predicted narrowing (an even subsample of the candidates).
 MAX_PROBES = 200
 
@@ -149,6 +151,7 @@ def _grey8(image: np.ndarray) -> np.ndarray:
 
 def _matches(left: np.ndarray, right: np.ndarray, features: str) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Keypoint pairs ``(M, 2), (M, 2)`` passing the ratio test both ways (mutual best), and the keypoint counts."""
+    cv2.setRNGSeed(FLANN_SEED)  # this thread's OpenCV RNG: the kd-trees, and so the list, are the same every run
     if features == "sift":
         detector = cv2.SIFT_create(nfeatures=MAX_FEATURES)
         matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 32})  # kd-trees

@@ -261,6 +261,8 @@ class PointsTableModel(QAbstractTableModel):
         words = []
         if p.check:
             words.append("check")
+        if p.extra.get("suggested"):  # accepted from Tools ▸ Suggest (apdesk.matching.suggest.SUGGESTED_KEY)
+            words.append("suggested")
         if self.is_large(p.id):
             # The number the flag judged: a mis-click hides in its own fit, so the
             # residual columns (full fit) look like the neighbours'.

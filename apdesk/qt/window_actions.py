@@ -16,6 +16,7 @@ from apdesk.qt.report_action import export_report
 from apdesk.qt.solve_runner import EstimatorChoice
 from apdesk.qt.dense_dialog import open_dense_dialog
 from apdesk.qt.floating_mark import open_floating_mark
+from apdesk.qt.suggest_dialog import open_suggest_dialog
 
 
 def make_action(window: QMainWindow, text: str, slot, shortcut=None, checkable: bool = False, tip: str = "",
@@ -95,6 +96,8 @@ def build_actions(w) -> None:
                                 "set its parallax, click to record a homologous point")
     w.act_dense = a("&Dense model…", lambda: open_dense_dialog(w),
                     tip="Dense disparity (SGBM), point cloud and, with control, surface model of the normal-case pair")
+    w.act_suggest = a("Su&ggest homologous points…", lambda: open_suggest_dialog(w),
+                      tip="Feature matches inside the epipolar band, best first: accept them one by one")
 
     w.estimator_choice = EstimatorChoice(w.workspace, w.undo_stack, w)  # Tools ▸ Estimator (a project setting)
 
@@ -142,6 +145,7 @@ def build_menus_and_toolbar(w) -> None:
     w.estimator_choice.add_to(tools_menu)
     tools_menu.addAction(w.act_floating_mark)
     tools_menu.addAction(w.act_dense)
+    tools_menu.addAction(w.act_suggest)
 
     toolbar = w.addToolBar("Main")
     toolbar.setObjectName("mainToolbar")

@@ -1,0 +1,79 @@
+"""``apdesk suggest PROJECT --out CSV [--max N]`` on the Merton demo pair (issue 10)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from apdesk.cli import main
+from apdesk.core import correlation
+from apdesk.demo.resources import merton_project_path
+from apdesk.io.points_csv import read_points_csv
+from apdesk.io.project_file import load_project, save_project
+from apdesk.matching.suggest import DUPLICATE_PX
+
+
+@pytest.fixture()
+def merton12(tmp_path):
+    """The Merton demo with G0..G3 and its first 8 tie points measured (12 points), saved next to its photographs."""
+    project = load_project(merton_project_path())
+    full = [p for p in project.points if p.is_paired and not p.check]
+    keep = [p for p in project.points if p.role] + [p for p in project.points if not p.role and not p.check][:8]
+    project.replace_points(keep)
+    for side in ("left", "right"):
+        shutil.copy(project.images[side], tmp_path / project.images[side].name)
+        project.images[side] = tmp_path / project.images[side].name
+    path = tmp_path / "m12.apdesk.json"
+    save_project(project, path)
+    # the 44-point F of VGG's corners: a reference line accurate to ~0.2 px
+    F_ref = correlation.fundamental_from_pixels(np.array([p.left for p in full]), np.array([p.right for p in full]))
+    return path, keep, F_ref
+
+
+def test_suggest_writes_a_point_csv_of_new_points_on_the_epipolar_lines(merton12, tmp_path, capsys):
+    path, measured, F_ref = merton12
+    out = tmp_path / "suggested.csv"
+    assert main(["suggest", str(path), "--out", str(out), "--max", "150", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["ok"] and report["method"] == "band" and report["solved"]
+    points = read_points_csv(out)
+    assert len(points) == len(report["suggestions"]) >= 100
+    assert [p.id for p in points] == [s["id"] for s in report["suggestions"]]
+    assert not {p.id for p in points} & {p.id for p in measured} and all(p.role is None for p in points)
+    xl, xr = np.array([p.left for p in points]), np.array([p.right for p in points])
+    d_left, d_right = correlation.epipolar_distances(F_ref, xl, xr)
+    assert np.mean(np.maximum(d_left, d_right) <= 1.0) >= 0.98
+    for side, xy in (("left", xl), ("right", xr)):
+        m = np.array([getattr(p, side) for p in measured])
+        assert np.min(np.hypot(*(xy[:, None] - m[None]).transpose(2, 0, 1))) > DUPLICATE_PX
+    first = report["suggestions"][0]
+    assert first["band_px"] > first["epipolar_px"] >= 0 and 0 < first["band_reduction"] < 1
+    gains = [s["band_reduction"] for s in report["suggestions"]]
+    assert gains[0] == max(gains)
+
+
+def test_suggest_readable_output_lists_the_predicted_narrowing(merton12, tmp_path, capsys):
+    path, _measured, _F = merton12
+    out = tmp_path / "s.csv"
+    assert main(["suggest", str(path), "--out", str(out), "--max", "5", "--features", "orb"]) == 0
+    text = capsys.readouterr().out
+    assert "inside the 95 % epipolar band" in text and "ORB matches" in text and "narrows" in text
+    assert len(read_points_csv(out)) == 5 and f"wrote {out}" in text
+
+
+def test_suggest_refuses_bad_input_with_exit_2(merton12, tmp_path, capsys):
+    path, _measured, _F = merton12
+    assert main(["suggest", str(path), "--out", str(path)]) == 2  # the project itself
+    assert "input" in capsys.readouterr().err
+    assert main(["suggest", str(path), "--out", str(tmp_path / "x.csv"), "--max", "0", "--json"]) == 2
+    assert json.loads(capsys.readouterr().out)["error"]["code"] == "bad_arguments"
+    bare = load_project(path)
+    bare.images["right"] = None
+    save_project(bare, tmp_path / "bare.apdesk.json")
+    assert main(["suggest", str(tmp_path / "bare.apdesk.json"), "--out", str(tmp_path / "y.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "y.csv").exists() and not (tmp_path / "x.csv").exists()

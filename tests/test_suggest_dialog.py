@@ -1,0 +1,99 @@
+"""Tools ▸ Suggest homologous points… in the window (issue 10): the same suggestions as ``apdesk suggest``,
+accepted one by one (Enter, one undo step each) or all at once, dropped with Del, never added silently."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+import pytest
+from PySide6.QtCore import Qt
+
+from apdesk.demo.resources import merton_project_path
+from apdesk.io.project_file import load_project, save_project
+from apdesk.matching.suggest import SUGGESTED_KEY
+
+
+@pytest.fixture()
+def merton12(tmp_path):
+    project = load_project(merton_project_path())
+    keep = [p for p in project.points if p.role] + [p for p in project.points if not p.role and not p.check][:8]
+    project.replace_points(keep)
+    for side in ("left", "right"):
+        shutil.copy(project.images[side], tmp_path / project.images[side].name)
+        project.images[side] = tmp_path / project.images[side].name
+    path = tmp_path / "m12.apdesk.json"
+    save_project(project, path)
+    return path
+
+
+def test_the_dialog_lists_what_the_cli_prints_and_accepts_one_undo_step_at_a_time(qtbot, make_main_window,
+                                                                                   merton12, tmp_path, capsys):
+    from apdesk.cli import main
+    from apdesk.qt.app import wait_until_ready
+
+    assert main(["suggest", str(merton12), "--out", str(tmp_path / "s.csv"), "--max", "30", "--json"]) == 0
+    cli = json.loads(capsys.readouterr().out)["suggestions"]
+
+    win = make_main_window(persistent=False)
+    assert win.open_project(merton12, interactive=False) and wait_until_ready(win, 30)
+    before = len(win.project.points)
+    win.act_suggest.trigger()
+    dialog = win.suggest_dialog
+    dialog.count.setValue(30)
+    dialog.search()  # with the CLI's count
+    qtbot.waitUntil(lambda: not dialog.searching, timeout=30000)
+    assert len(dialog.items) == len(cli) == 30
+    for row, s in enumerate(cli):  # the same Qt-free function: the same suggestions, in the same order
+        assert dialog.items[row].left == pytest.approx(tuple(s["left"]))
+        assert dialog.items[row].right == pytest.approx(tuple(s["right"]))
+        assert dialog.table.item(row, 0).text() == f"{s['left'][0]:.2f}"
+    assert len(win.project.points) == before  # nothing added by the search itself
+    dialog.grab().save(str(tmp_path / "suggest-dialog.png"))
+
+    first = dialog.items[0]
+    dialog.table.setFocus()
+    qtbot.keyClick(dialog.table, Qt.Key.Key_Return)  # Enter accepts the selected (first) suggestion
+    assert len(win.project.points) == before + 1
+    added = win.project.points[-1]
+    assert added.left == first.left and added.right == first.right and added.role is None
+    assert added.extra.get(SUGGESTED_KEY) is True
+    assert len(dialog.items) == 29
+    qtbot.keyClick(dialog.table, Qt.Key.Key_Delete)  # Del drops the next one: nothing added
+    assert len(win.project.points) == before + 1 and len(dialog.items) == 28
+    # the points table marks it
+    model = win.table.model()
+    flags = [model.index(r, model.columnCount() - 1).data() for r in range(model.rowCount())]
+    assert any("suggested" in (f or "") for f in flags)
+    # each accepted point is one undo step; Accept all is one more
+    win.undo_stack.undo()
+    assert len(win.project.points) == before
+    ids = dialog.accept_all()
+    assert len(ids) == 28 and len(win.project.points) == before + 28
+    win.undo_stack.undo()
+    assert len(win.project.points) == before
+
+
+def test_the_selected_suggestion_is_ringed_in_both_photographs(qtbot, make_main_window, merton12, tmp_path):
+    from apdesk.qt.app import wait_until_ready
+
+    win = make_main_window(persistent=False)
+    assert win.open_project(merton12, interactive=False) and wait_until_ready(win, 30)
+    win.act_suggest.trigger()
+    dialog = win.suggest_dialog
+    qtbot.waitUntil(lambda: not dialog.searching and bool(dialog.items), timeout=30000)
+    dialog.table.selectRow(2)
+    s = dialog.items[2]
+    for side, xy in (("left", s.left), ("right", s.right)):
+        pane = win.panes[side]
+        pane.centre_on(*xy)
+        qtbot.wait(50)
+        image = pane.view.viewport().grab().toImage()
+        p = pane.pixel_to_widget(*xy)
+        ring = [image.pixelColor(int(p.x()) + dx, int(p.y()) + dy) for dx, dy in ((9, 0), (-9, 0), (0, 9), (0, -9))]
+        assert sum(c.red() > 200 and 120 < c.green() < 220 and c.blue() < 90 for c in ring) >= 3, ring
+    win.grab().save(str(tmp_path / "suggest-window.png"))
+    dialog.close()
