@@ -365,14 +365,23 @@ def basic_points_on_correlation(F: np.ndarray, left_xy: np.ndarray, right_xy: np
     """
     xl = np.asarray(left_xy, float).reshape(-1, 2).copy()
     xr = np.asarray(right_xy, float).reshape(-1, 2).copy()
-    F = np.asarray(F, float)
-    for _ in range(iterations):
-        hl, hr = np.column_stack([xl, np.ones(len(xl))]), np.column_stack([xr, np.ones(len(xr))])
-        Fr, Fl = hr @ F.T, hl @ F  # F xr (lines in the left image), Fᵀ xl (lines in the right image)
-        e = np.sum(hl * Fr, axis=1)
-        J = np.column_stack([Fr[:, :2], Fl[:, :2]])
-        nrm = np.sum(J * J, axis=1)
-        step = np.where(nrm > 0, e / np.where(nrm > 0, nrm, 1.0), 0.0)[:, None] * J
-        xl -= step[:, :2]
-        xr -= step[:, 2:]
+    (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = np.asarray(F, float).reshape(3, 3).tolist()
+    for i in range(len(xl)):  # a few pairs (the basic points): plain floats, each pair until it stops moving
+        a, b = float(xl[i, 0]), float(xl[i, 1])
+        c, d = float(xr[i, 0]), float(xr[i, 1])
+        for _ in range(iterations):
+            r0, r1, r2 = f00 * c + f01 * d + f02, f10 * c + f11 * d + f12, f20 * c + f21 * d + f22  # F xr
+            l0, l1 = f00 * a + f10 * b + f20, f01 * a + f11 * b + f21  # Fᵀ xl
+            nrm = r0 * r0 + r1 * r1 + l0 * l0 + l1 * l1
+            if not nrm > 0:
+                break
+            k = (a * r0 + b * r1 + r2) / nrm
+            a, b, c, d = a - k * r0, b - k * r1, c - k * l0, d - k * l1
+            if abs(k) * math.sqrt(nrm) <= _CONVERGED_PX:  # moved by at most this: on the correlation to rounding
+                break
+        xl[i], xr[i] = (a, b), (c, d)
     return xl, xr
+
+
+#: :func:`basic_points_on_correlation` stops moving a pair once a step is at most this (pixels).
+_CONVERGED_PX = 1e-12
