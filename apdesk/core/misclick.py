@@ -230,9 +230,13 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
                              f"{NOT_ENOUGH_REDUNDANCY} ({m} points, {max(int(min_points), 10)} needed)")
     studentised = _studentised_optimal if estimator == "optimal" else _studentised
     n_params = 7 if estimator == "optimal" else 8
-    test = studentised(a, b, use, start if estimator == "optimal" else None)
+    # with thousands of points the optimal fits between eliminations stop early (a rough fit only ranks the
+    # worst points); the fit the verdict is read from is converged (``final``)
+    rough = estimator == "optimal" and m >= 2 * ELIMINATION_BATCH
+    test = studentised(a, b, use, start if estimator == "optimal" else None, final=not rough)
     if test is None:
         return ResidualFlags(nothing, residual, None, None, None, False, "the points are degenerate")
+    converged = not rough
     max_out = int(max_fraction * m)
     flagged = np.zeros(n, bool)
     while True:
@@ -242,17 +246,27 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
         candidates = use & np.isfinite(t) & (gross > floor_px) & (t > critical)
         room = max_out - int(flagged.sum())
         if room <= 0 or m_used < max(int(min_points), 10) or not candidates.any():
-            break
+            if converged:
+                break
+            final_test = studentised(a, b, use, start, final=True)  # converge, then judge once more
+            if final_test is None:
+                break
+            test, converged = final_test, True
+            continue
         batch = min(room, max(1, m_used // ELIMINATION_BATCH), int(candidates.sum()))
         order = np.flatnonzero(candidates)[np.argsort(-t[candidates], kind="stable")]
         worst = order[:batch]
         trial = use.copy()
         trial[worst] = False
-        next_test = studentised(a, b, trial, start)
+        next_test = studentised(a, b, trial, start, final=not rough)
         if next_test is None:
+            if not converged:  # keep the verdict on a converged fit of the current points
+                final_test = studentised(a, b, use, start, final=True)
+                if final_test is not None:
+                    test = final_test
             break
         flagged[worst] = True
-        use, test = trial, next_test
+        use, test, converged = trial, next_test, not rough
     t, gross, s, start = test
     dof = int(use.sum()) - n_params
     critical = student_t_quantile(1.0 - false_alarm / (2.0 * max(int(use.sum()), 1)), dof)
@@ -267,9 +281,12 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
 
 #: With many points, up to ``n // ELIMINATION_BATCH`` points are set aside per round of the elimination.
 ELIMINATION_BATCH = 100
+#: Between eliminations (thousands of points) the optimal fit stops at a Gauss–Newton decrement of this many σ₀²
+#: (within 0.1 σ of its minimum: it changes a studentised residual by ≪ 0.1); the verdict's fit is converged.
+ROUGH_DECREMENT = 1e-2
 
 
-def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = None,
+def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = None, final: bool = True,
                  iterations: int = 4) -> tuple[np.ndarray, np.ndarray, float, None] | None:
     """Studentised residuals of all points against the Sampson-weighted fit on ``use``.
 
@@ -279,7 +296,7 @@ def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = 
     normal matrix ``AᵀW²A`` (9 × 9, Hartley-normalised rows); its other eigenvectors span the
     tangent space, where ``JᵀJ`` is diagonal (the eigenvalues).
     """
-    del start
+    del start, final
     T_l, T_r = _normaliser(a[use]), _normaliser(b[use])
     if T_l is None or T_r is None:
         return None
@@ -315,13 +332,15 @@ def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = 
     return (*_t_statistics(e, h, use, 8), None)
 
 
-def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray,
-                         start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: np.ndarray | None = None,
+                         final: bool = True) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
     """:func:`_studentised` against the optimal fit on ``use`` (7 parameters); its F is returned last.
 
     ``start``: the F of the previous round (the refinement starts there, one or two iterations).
+    ``final`` False: a rough fit between eliminations (:data:`ROUGH_DECREMENT`).
     """
-    est = refine_fundamental(a[use], b[use], F0=start)
+    est = refine_fundamental(a[use], b[use], F0=start,
+                             decrement_tolerance=None if final else ROUGH_DECREMENT)
     if not est or est.tangent is None or est.jacobian is None:
         return None
     e, J = np.empty(len(a)), np.empty((len(a), 7))

@@ -349,7 +349,8 @@ def _start(a: np.ndarray, b: np.ndarray, F0) -> tuple[np.ndarray, np.ndarray, np
 # -----------------------------------------------------------------------------------------
 # the Sampson estimate
 # -----------------------------------------------------------------------------------------
-def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEstimate:
+def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
+                       decrement_tolerance: float | None = None) -> OptimalEstimate:
     """The rank-2 ``F`` of minimum Sampson error over all points, started from the linear solution.
 
     Parameters
@@ -363,6 +364,9 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
         squares of (2.1.3)).
     max_iterations : int
         LM iteration limit.
+    decrement_tolerance : float, optional
+        Stop (converged) when the Gauss–Newton decrement ``gᵀ(JᵀJ)⁻¹g`` is at most this many σ₀²;
+        default :data:`_DECREMENT_TOLERANCE` (1e-6: within 1e-3 σ of the minimum).
 
     Returns
     -------
@@ -389,6 +393,7 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
     coords = _coordinate_rows(a, b)
     n = len(a)
     dof = n - 7
+    tolerance = _DECREMENT_TOLERANCE if decrement_tolerance is None else float(decrement_tolerance)
     with np.errstate(all="ignore"):
         state = _RankTwo(F_hat, T_l, T_r)
         D = state.derivative()
@@ -404,7 +409,7 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50) -> OptimalEsti
                 decrement = -float(g @ np.linalg.solve(JtJ, -g))
             except np.linalg.LinAlgError:
                 decrement = math.inf
-            if decrement <= _DECREMENT_TOLERANCE * cost / max(dof, 1):
+            if decrement <= tolerance * cost / max(dof, 1):
                 converged = True
                 break
             iterations += 1
