@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-import shutil
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,22 +16,18 @@ from apdesk.io.points_csv import read_points_csv
 from apdesk.io.project_file import load_project, save_project
 from apdesk.matching.suggest import DUPLICATE_PX
 
+sys.path.insert(0, str(Path(__file__).parent))
+from merton_subset import merton_with_ties  # noqa: E402
+
 
 @pytest.fixture()
 def merton12(tmp_path):
     """The Merton demo with G0..G3 and its first 8 tie points measured (12 points), saved next to its photographs."""
-    project = load_project(merton_project_path())
-    full = [p for p in project.points if p.is_paired and not p.check]
-    keep = [p for p in project.points if p.role] + [p for p in project.points if not p.role and not p.check][:8]
-    project.replace_points(keep)
-    for side in ("left", "right"):
-        shutil.copy(project.images[side], tmp_path / project.images[side].name)
-        project.images[side] = tmp_path / project.images[side].name
-    path = tmp_path / "m12.apdesk.json"
-    save_project(project, path)
+    path = merton_with_ties(tmp_path, 8)
+    full = [p for p in load_project(merton_project_path()).points if p.is_paired and not p.check]
     # the 44-point F of VGG's corners: a reference line accurate to ~0.2 px
     F_ref = correlation.fundamental_from_pixels(np.array([p.left for p in full]), np.array([p.right for p in full]))
-    return path, keep, F_ref
+    return path, load_project(path).points, F_ref
 
 
 def test_suggest_writes_a_point_csv_of_new_points_on_the_epipolar_lines(merton12, tmp_path, capsys):

@@ -5,29 +5,23 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
+import sys
+from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 import pytest
 from PySide6.QtCore import Qt
 
-from apdesk.demo.resources import merton_project_path
-from apdesk.io.project_file import load_project, save_project
 from apdesk.matching.suggest import SUGGESTED_KEY
+
+sys.path.insert(0, str(Path(__file__).parent))
+from merton_subset import merton_with_ties  # noqa: E402
 
 
 @pytest.fixture()
 def merton12(tmp_path):
-    project = load_project(merton_project_path())
-    keep = [p for p in project.points if p.role] + [p for p in project.points if not p.role and not p.check][:8]
-    project.replace_points(keep)
-    for side in ("left", "right"):
-        shutil.copy(project.images[side], tmp_path / project.images[side].name)
-        project.images[side] = tmp_path / project.images[side].name
-    path = tmp_path / "m12.apdesk.json"
-    save_project(project, path)
-    return path
+    return merton_with_ties(tmp_path, 8)
 
 
 def test_the_dialog_lists_what_the_cli_prints_and_accepts_one_undo_step_at_a_time(qtbot, make_main_window,
