@@ -204,42 +204,36 @@ def sampson_jacobian(F, tangent, xl, xr) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _sampson_and_jacobian(F: np.ndarray, tangent: np.ndarray, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sampson errors ``e (N,)`` and ``de/dp (N, P)`` for ``dF/dp = tangent (9, P)``; ``coords`` (4, N) = xl, yl, xr, yr.
+    """Sampson errors ``e (N,)`` and ``de/dp (N, P)`` for ``dF/dp = tangent (9, P)``.
 
+    ``coords`` (6, N): the homogeneous left points (rows xl, yl, 1) over the right ones (xr, yr, 1).
     With ``a = xlᵀ F xr``, ``g_l = F xr``, ``g_r = Fᵀ xl``, ``ν = ‖(g_l)₀₁‖² + ‖(g_r)₀₁‖²``,
     ``e = a ν^(-1/2)``: ``∂e/∂F = xl ⊗ u + v ⊗ xr`` with ``u = xr ν^(-1/2) − e ν⁻¹ (g_r)₀₁``,
     ``v = −e ν⁻¹ (g_l)₀₁`` (third components of the gradient terms zero), contracted with the tangent.
-    Written on contiguous coordinate rows: O(N) with a few dozen vector operations.
+    Points along the last axis: a few dozen whole-array operations, O(N). A pair at both epipoles gets 0.
     """
-    xl, yl, xr, yr = coords
-    (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = F.tolist()
-    gl0 = f00 * xr + f01 * yr + f02  # F xr: the epipolar line in the left image
-    gl1 = f10 * xr + f11 * yr + f12
-    gl2 = f20 * xr + f21 * yr + f22
-    gr0 = f00 * xl + f10 * yl + f20  # Fᵀ xl: the line in the right image
-    gr1 = f01 * xl + f11 * yl + f21
-    a = xl * gl0 + yl * gl1 + gl2
-    norm2 = gl0 * gl0 + gl1 * gl1 + gr0 * gr0 + gr1 * gr1
-    ok = norm2 > 0
-    inv = np.where(ok, 1.0 / np.sqrt(np.where(ok, norm2, 1.0)), 0.0)
+    hl, hr = coords[:3], coords[3:]
+    g_left = F @ hr  # F xr: the epipolar line in the left image (3, N)
+    g_right = F.T @ hl  # Fᵀ xl: the line in the right image
+    a = (hl * g_left).sum(axis=0)
+    inv = 1.0 / np.sqrt((g_left[:2] ** 2).sum(axis=0) + (g_right[:2] ** 2).sum(axis=0))
+    if not np.isfinite(inv).all():
+        inv[~np.isfinite(inv)] = 0.0
     e = a * inv
     c = e * inv * inv
-    u0, u1 = xr * inv - c * gr0, yr * inv - c * gr1
-    v0, v1 = -c * gl0, -c * gl1
-    M = np.empty((9, len(a)))
-    M[0] = xl * u0 + v0 * xr
-    M[1] = xl * u1 + v0 * yr
-    M[2] = xl * inv + v0
-    M[3] = yl * u0 + v1 * xr
-    M[4] = yl * u1 + v1 * yr
-    M[5] = yl * inv + v1
-    M[6], M[7], M[8] = u0, u1, inv  # the homogeneous 1 of xl, and v₂ = 0
-    return e, (tangent.T @ M).T
+    u = hr * inv
+    u[:2] -= c * g_right[:2]
+    M = hl[:, None, :] * u[None, :, :]  # (3, 3, N): xl_j u_k
+    M[:2] -= (c * g_left[:2])[:, None, :] * hr[None, :, :]  # + v_j xr_k, v = −c (g_l)₀₁
+    return e, (tangent.T @ M.reshape(9, -1)).T
 
 
 def _coordinate_rows(xl: np.ndarray, xr: np.ndarray) -> np.ndarray:
-    """``(4, N)`` contiguous rows xl, yl, xr, yr of pixel pairs ``(N, 2)``."""
-    return np.ascontiguousarray(np.column_stack([xl, xr]).T)
+    """``(6, N)`` contiguous rows xl, yl, 1, xr, yr, 1 of pixel pairs ``(N, 2)``."""
+    out = np.ones((6, len(xl)))
+    out[0:2] = np.asarray(xl, dtype=float).T
+    out[3:5] = np.asarray(xr, dtype=float).T
+    return out
 
 
 # -----------------------------------------------------------------------------------------
@@ -258,47 +252,45 @@ def _rotation(w: np.ndarray) -> np.ndarray:
     return _EYE + math.sin(theta) / theta * K + (1.0 - math.cos(theta)) / theta ** 2 * (K @ K)
 
 
-#: ``[e_k]×`` for k = 0, 1, 2 (3, 3, 3) and their transposes.
-_GENERATORS = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
-                        [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
-                        [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
-_GENERATORS_T = _GENERATORS.transpose(0, 2, 1).copy()
-
-
 class _RankTwo:
-    """``F̂ = U diag(1, s, 0) Vᵀ`` (normalised coordinates) and ``F = T_lᵀ F̂ T_r`` (pixels)."""
+    """``F̂ = U diag(1, s, 0) Vᵀ`` (normalised coordinates) and ``F = T_lᵀ F̂ T_r`` (pixels).
+
+    Kept as ``A = T_lᵀ U``, ``B = T_rᵀ V`` (the rotations act on the right: ``A ← A R(ω')``), so that
+    ``F = A diag(1, s, 0) Bᵀ`` and every derivative is a sum of outer products ``a_i b_jᵀ``.
+    """
 
     def __init__(self, F_hat: np.ndarray, T_l: np.ndarray, T_r: np.ndarray):
         U, sv, Vt = np.linalg.svd(F_hat)
-        self.U, self.V = U, Vt.T
+        self.A, self.B = T_l.T @ U, T_r.T @ Vt.T
         self.s = float(sv[1] / sv[0]) if sv[0] > 0 else 0.0
-        self.T_l, self.T_r = T_l, T_r
 
-    def hat(self, U=None, V=None, s=None) -> np.ndarray:
-        U = self.U if U is None else U
-        V = self.V if V is None else V
-        s = self.s if s is None else s
-        return (U * np.array([1.0, s, 0.0])) @ V.T
-
-    def pixels(self, F_hat: np.ndarray | None = None) -> np.ndarray:
-        return self.T_l.T @ (self.hat() if F_hat is None else F_hat) @ self.T_r
+    def pixels(self) -> np.ndarray:
+        return (self.A * np.array([1.0, self.s, 0.0])) @ self.B.T
 
     def moved(self, step: np.ndarray) -> "_RankTwo":
         out = object.__new__(_RankTwo)
-        out.U, out.V = self.U @ _rotation(step[:3]), self.V @ _rotation(step[3:6])
+        out.A, out.B = self.A @ _rotation(step[:3]), self.B @ _rotation(step[3:6])
         out.s = self.s + float(step[6])
-        out.T_l, out.T_r = self.T_l, self.T_r
         return out
 
     def derivative(self) -> np.ndarray:
-        """``d vec(F_pixels) / d p`` (9, 7) at the current point (ω', ω'', s)."""
-        D = np.array([1.0, self.s, 0.0])
-        Vt = self.V.T
-        by_left = self.U @ _GENERATORS @ (D[:, None] * Vt)  # U [e_k]× diag(1, s, 0) Vᵀ
-        by_right = (self.U * D) @ _GENERATORS_T @ Vt  # U diag(1, s, 0) [e_k]×ᵀ Vᵀ
-        by_s = np.outer(self.U[:, 1], self.V[:, 1])[None]
-        stack = np.concatenate([by_left, by_right, by_s])
-        return (self.T_l.T @ stack @ self.T_r).reshape(7, 9).T
+        """``d vec(F_pixels) / d p`` (9, 7) at the current point (ω', ω'', s).
+
+        ``U [e_k]× diag(1, s, 0) Vᵀ`` (k = 0, 1, 2: ``s u₂v₁ᵀ``, ``−u₂v₀ᵀ``, ``u₁v₀ᵀ − s u₀v₁ᵀ``),
+        ``U diag(1, s, 0) [e_k]×ᵀ Vᵀ`` (``s u₁v₂ᵀ``, ``−u₀v₂ᵀ``, ``u₀v₁ᵀ − s u₁v₀ᵀ``) and ``u₁v₁ᵀ``, each
+        mapped to pixels as ``a_i b_jᵀ``.
+        """
+        s = self.s
+        K = np.einsum("pi,qj->ijpq", self.A, self.B).reshape(3, 3, 9)  # K[i, j] = vec(a_i b_jᵀ)
+        D = np.empty((7, 9))
+        D[0] = s * K[2, 1]
+        D[1] = -K[2, 0]
+        D[2] = K[1, 0] - s * K[0, 1]
+        D[3] = s * K[1, 2]
+        D[4] = -K[0, 2]
+        D[5] = K[0, 1] - s * K[1, 0]
+        D[6] = K[1, 1]
+        return D.T
 
 
 def _sign_normalised(F: np.ndarray) -> tuple[np.ndarray, float]:
@@ -309,11 +301,11 @@ def _sign_normalised(F: np.ndarray) -> tuple[np.ndarray, float]:
     return f * sign, sign / n
 
 
-def _normalised_tangent(F_pix: np.ndarray, D_pix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Printed ``F`` and the derivative of its entries by the parameters: ``D = k (I − f fᵀ) D_pix`` (9, 7)."""
+def _normalised_tangent(F_pix: np.ndarray, D_pix: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Printed ``F``, the derivative of its entries by the parameters ``D = k (I − f fᵀ) D_pix`` (9, 7), and ``k``."""
     f, k = _sign_normalised(F_pix)
     fv = f.ravel()
-    return f, k * (D_pix - np.outer(fv, fv @ D_pix))
+    return f, k * (D_pix - np.outer(fv, fv @ D_pix)), k
 
 
 def _checked_points(xl, xr) -> tuple[np.ndarray, np.ndarray] | str:
@@ -342,8 +334,14 @@ def _start(a: np.ndarray, b: np.ndarray, F0) -> tuple[np.ndarray, np.ndarray, np
         return f"the linear solution the refinement starts from is degenerate: {exc}"
     if not np.all(np.isfinite(F0)) or not F0.any():
         return "the start F is zero or not finite"
-    F_hat = np.linalg.inv(T_l).T @ F0 @ np.linalg.inv(T_r)
+    F_hat = _similarity_inverse(T_l).T @ F0 @ _similarity_inverse(T_r)
     return F_hat / np.linalg.norm(F_hat), T_l, T_r
+
+
+def _similarity_inverse(T: np.ndarray) -> np.ndarray:
+    """Inverse of Hartley's ``[[k, 0, −k cx], [0, k, −k cy], [0, 0, 1]]``: ``[[1/k, 0, cx], [0, 1/k, cy], [0, 0, 1]]``."""
+    k = float(T[0, 0])
+    return np.array([[1.0 / k, 0.0, -T[0, 2] / k], [0.0, 1.0 / k, -T[1, 2] / k], [0.0, 0.0, 1.0]])
 
 
 # -----------------------------------------------------------------------------------------
@@ -435,10 +433,9 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
             converged = decrease <= _COST_TOLERANCE * cost_t or float(np.abs(step).max()) <= _STEP_TOLERANCE
         unchanged = iterations == 0 and F0 is not None  # the start stands (exact data, or only assessed)
         F_pix = np.asarray(F0, dtype=float).reshape(3, 3) if unchanged else state.pixels()
-        f, k = _sign_normalised(F_pix)
         sigma0 = math.sqrt(cost / dof) if dof > 0 else None
         cov9 = cov7 = None
-        f, tangent = _normalised_tangent(F_pix, D)
+        f, tangent, k = _normalised_tangent(F_pix, D)
         if dof > 0:
             try:
                 cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J)
