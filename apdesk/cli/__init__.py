@@ -1,7 +1,7 @@
 """Command line: ``apdesk`` (the GUI) and its headless subcommands.
 
 ``apdesk [PROJECT] [--demo] [--screenshot PNG] [--select ID]`` opens the workspace;
-``apdesk solve|export|resect|rectify|dense|batch|suggest ...`` run headless. Each subcommand lives in
+``apdesk solve|export|resect|rectify|dense|batch|report|suggest ...`` run headless. Each subcommand lives in
 ``apdesk/cli/<name>.py`` and provides ``register(subparsers)`` and ``run(args) -> int``; a run imports only
 the module of its own subcommand (``apdesk --help`` names them all without importing any).
 
