@@ -76,3 +76,36 @@ def test_the_eight_parameters_and_the_approximation_are_the_solution_s(scene):
     assert approx[3] == pytest.approx(math.degrees(TILT), abs=1e-4)  # tilt of the approximation
     assert "Stereo pair: not reported" in scene["html"]
     assert "data:image/png;base64," in scene["html"]  # the residual-vector figure
+
+
+def test_a_scanned_photograph_with_fiducials_reports_its_interior_orientation(tmp_path):
+    """8 fiducials, a known affine scan (rotated, sheared, 21 x 19 µm pixels): the report's fiducial residuals
+    vanish and the control points' film coordinates, hence the resection, are those of the true film."""
+    from apdesk.core.fiducials import apply_one_last, scan_affinity
+
+    sim = simulate_photograph(np.random.default_rng(5), TILT, math.radians(35.0), math.radians(-120.0), n_points=9,
+                              height=HEIGHT)
+    H = scan_affinity((0.021, 0.019), math.radians(0.7), math.radians(0.2), (11000, 12000))  # film mm -> px
+    marks = np.array([[-110, -110], [110, -110], [110, 110], [-110, 110], [0, -112], [112, 0], [0, 112], [-112, 0]],
+                     float)
+    section = {"side": "left", "focal_mm": 152.0, "pixel_size_mm": 0.02, "principal_point_px": [0.0, 0.0],
+               "points": [{"id": f"P{k}", "xy": [float(v) for v in xy], "xyz": [float(v) for v in X]}
+                          for k, (xy, X) in enumerate(zip(apply_one_last(H, sim["image"]), sim["object"]))],
+               "fiducials": [{"id": f"F{k + 1}", "xy": [float(v) for v in xy], "film_mm": [float(v) for v in m]}
+                             for k, (xy, m) in enumerate(zip(apply_one_last(H, marks), marks))],
+               "interior": "affine"}
+    path = tmp_path / "scan.apdesk.json"
+    path.write_text(json.dumps({"format": "apdesk-project", "version": 1, "images": {"left": None, "right": None},
+                                "settings": {}, "points": [], "single_photo": section}), encoding="utf-8")
+    out = tmp_path / "r.html"
+    assert main(["report", str(path), "--out", str(out), "--no-figures"]) == 0
+    parser = _Tables()
+    parser.feed(out.read_text(encoding="utf-8"))
+    fiducials = parser.tables["single-fiducials"][1:]
+    assert [r[0] for r in fiducials] == [f"F{k}" for k in range(1, 9)]
+    assert np.abs(np.array([[float(v) for v in r[5:7]] for r in fiducials])).max() < 1e-3  # µm
+    control = {r[0]: r for r in parser.tables["single-control"][1:]}
+    film = np.array([[float(control[f"P{k}"][3]), float(control[f"P{k}"][4])] for k in range(9)])
+    np.testing.assert_allclose(film, sim["image"], rtol=0, atol=1e-6)
+    rows = {r[0]: r[1:] for r in parser.tables["single-resection"][1:]}
+    np.testing.assert_allclose([float(rows[k][0]) for k in ("XL", "YL", "ZL")], sim["truth"][3:], rtol=0, atol=1e-4)

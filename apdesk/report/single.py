@@ -36,10 +36,10 @@ def add_single_photo(report: Report, project, state: SinglePhotoState, figures: 
     usable = state.usable_points()
     report.add(Heading(f"Single photograph ({state.side})", 2, "single-photo"))
     report.add(Paragraph(
-        f"Camera: f = {number(state.focal_mm, 4)} mm, pixel {number(1000 * state.pixel_size_mm, 3)} \u00b5m, "
-        f"principal point ({number(state.principal_point_px[0], 2)}, {number(state.principal_point_px[1], 2)}) px. "
-        "Film x right, y up about the principal point [mm]; M = R3(\u03ba) R2(\u03c6) R1(\u03c9) rotates object into "
-        f"image space; object right-handed, Z up. {len(usable)} control points."))
+        f"Camera: f = {number(state.focal_mm, 4)} mm. Film x right, y up about the principal point [mm]; "
+        "M = R3(\u03ba) R2(\u03c6) R1(\u03c9) rotates object into image space; object right-handed, Z up. "
+        f"{len(usable)} control points."))
+    _interior_orientation(report, state)
     if not sol:
         report.add(Paragraph(f"Not oriented: {_html.escape(sol.error_message)}", "warn"))
     plane = sol.control_plane
@@ -95,11 +95,40 @@ def add_single_photo(report: Report, project, state: SinglePhotoState, figures: 
 
 
 def _film(state: SinglePhotoState) -> np.ndarray:
+    """Film coordinates [mm] of the usable control points, as :func:`apdesk.project.single_photo.orient` takes them."""
     from apdesk.core.conventions import film_from_pixels
 
     usable = state.usable_points()
     px = np.array([p.xy for p in usable], float).reshape(-1, 2)
+    fit = state.fiducial_fit()
+    if fit:
+        return fit.film_from_scanner(px) - np.asarray(state.principal_point_film_mm)
     return film_from_pixels(px, state.pixel_size_mm, state.principal_point_px)
+
+
+def _interior_orientation(report: Report, state: SinglePhotoState) -> None:
+    """Pixel size and principal point, or the fit to the fiducial marks with its residuals [µm]."""
+    fit = state.fiducial_fit()
+    if fit is None:
+        report.add(Paragraph(
+            f"Interior orientation: pixel {number(1000 * state.pixel_size_mm, 4)} \u00b5m, principal point "
+            f"({number(state.principal_point_px[0], 3)}, {number(state.principal_point_px[1], 3)}) px."))
+        return
+    report.add(Heading(f"Interior orientation from the fiducial marks ({_html.escape(state.interior)})", 3))
+    if not fit:
+        report.add(Paragraph(f"not determined: {_html.escape(fit.error_message)}", "warn"))
+        return
+    sx, sy = fit.pixel_size_um
+    x0, y0 = state.principal_point_film_mm
+    done = [f for f in state.fiducials if f.complete]
+    rows = [[f.id, number(f.xy[0], 3), number(f.xy[1], 3), number(f.film[0], 4), number(f.film[1], 4),
+             number(r[0], 3), number(r[1], 3)] for f, r in zip(done, fit.residuals_um)]
+    report.add(Table(["id", "x [px]", "y [px]", "x film [mm]", "y film [mm]", "dx [\u00b5m]", "dy [\u00b5m]"], rows,
+                     f"{_html.escape(fit.model)} scanner \u2192 film from {len(done)} fiducials: rms "
+                     f"{fit.rms_um:.3f} \u00b5m, \u03c3<sub>0</sub> {fit.sigma0_um:.3f} \u00b5m ({fit.dof} dof); pixel "
+                     f"{sx:.4f} \u00d7 {sy:.4f} \u00b5m, rotation {fit.rotation_deg:.4f}\u00b0, shear "
+                     f"{fit.shear_deg:.4f}\u00b0; principal point x0 = {x0:.4f}, y0 = {y0:.4f} mm",
+                     anchor="single-fiducials"))
 
 
 def _residual_figure(report: Report, project, state, sol) -> None:
