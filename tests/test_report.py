@@ -284,3 +284,17 @@ def test_photograph_figures_show_lines_residual_vectors_and_the_far_epipole():
         assert len(_pixels_of(img, LINE_RGB, 30)) > 2000, side
         assert len(_pixels_of(img, RESIDUAL_RGB, 30)) > 100, side
         assert "outside the figure" in figure.caption_html and "\u00d7" in figure.caption_html
+
+
+def test_a_project_that_does_not_solve_is_refused_with_its_reason(tmp_path, capsys):
+    import json
+
+    doc = json.loads(paper_project_path().read_text(encoding="utf-8"))
+    doc["points"] = doc["points"][:6]  # basic points and two more: no correlation
+    doc["images"] = {side: None for side in doc["images"]}
+    path = tmp_path / "few.apdesk.json"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    assert main(["report", str(path), "--out", str(tmp_path / "r.pdf")]) == 2
+    err = capsys.readouterr().err
+    assert "does not solve" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r.pdf").exists()
