@@ -153,3 +153,17 @@ def test_points_recorded_at_true_parallax_reproduce_the_terrain_through_the_proj
     bound = height_per_half_pixel(scene, geometry, X)
     dZ = np.abs(obj[:, 2] - X[:, 2])
     assert np.median(dZ) <= np.median(bound) and np.all(dZ <= bound), (np.median(dZ), np.median(bound))
+
+
+def test_the_status_line_never_shows_nan(geometry):
+    from apdesk.matching.floating_mark import MarkReading, reading_text
+
+    H_inv = geometry.H_left_inv  # a mark on the left image's vanishing line maps to infinity
+    x = 10.0
+    y = -(H_inv[2, 0] * x + H_inv[2, 2]) / H_inv[2, 1]
+    reading = read_mark(geometry, x, y, 0.0)
+    text = reading_text(reading, geometry)
+    assert "nan" not in text.lower() and "inf" not in text.lower()
+    assert not reading.inside and "off the left" in text
+    far = MarkReading((0.0, 0.0), (0.0, 0.0), 0.0, (float("nan"), 1.0), (2.0, 3.0), False)
+    assert "left —" in reading_text(far)

@@ -109,12 +109,17 @@ class StereoGeometry:
         return bool(self.parallax_model) and self.parallax_model.frame == "object"
 
     def output_of_pixels(self, side: str, xy: np.ndarray) -> np.ndarray:
-        """Output pixels ``(N, 2)`` of photograph pixels ``(N, 2)`` of one side."""
-        return apply_homography(self.H_left if side == "left" else self.H_right, xy)
+        """Output pixels ``(N, 2)`` of photograph pixels ``(N, 2)`` of one side (non-finite on its vanishing line)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return apply_homography(self.H_left if side == "left" else self.H_right, xy)
 
     def pixels_of_output(self, side: str, xy: np.ndarray) -> np.ndarray:
-        """Photograph pixels ``(N, 2)`` of output pixels ``(N, 2)`` of one side (the inverse homography)."""
-        return apply_homography(self.H_left_inv if side == "left" else self.H_right_inv, xy)
+        """Photograph pixels ``(N, 2)`` of output pixels ``(N, 2)`` of one side (the inverse homography).
+
+        Non-finite for an output pixel on the vanishing line of the inverse (far off the photograph).
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return apply_homography(self.H_left_inv if side == "left" else self.H_right_inv, xy)
 
 
 @dataclass(frozen=True)
@@ -331,9 +336,11 @@ def reading_text(reading: MarkReading, geometry: StereoGeometry | None = None) -
     object X 12.345 Y −3.210 Z 4.567"``; says so when the mark is off a photograph. The window and a command
     line print the same.
     """
-    parts = [f"p = x′−x″ {_signed(reading.parallax)} px",
-             f"left {reading.left_xy[0]:.2f}, {reading.left_xy[1]:.2f}",
-             f"right {reading.right_xy[0]:.2f}, {reading.right_xy[1]:.2f} px"]
+    def xy_text(xy: tuple[float, float]) -> str:
+        return f"{xy[0]:.2f}, {xy[1]:.2f}" if all(math.isfinite(v) for v in xy) else "—"
+
+    parts = [f"p = x′−x″ {_signed(reading.parallax)} px", f"left {xy_text(reading.left_xy)}",
+             f"right {xy_text(reading.right_xy)} px"]
     if geometry is not None and not reading.inside:
         parts.append(f"off the {reading.where_outside(geometry)} photograph")
     if reading.model is not None:
