@@ -207,6 +207,14 @@ def test_the_overview_tells_a_pair_that_needs_points_and_shows_it_on_a_click(qtb
     QApplication.processEvents()
     nodes = graph.node_positions()
     mid = graph.arc_path(("img3", "img4"), nodes).pointAtPercent(0.5)
+    thumbnails = overview.thumbnails
+    item = thumbnails.item(2)  # a double-click on img3 shows its first pair, img2 – img3
+    where = thumbnails.visualItemRect(item).center()
+    qtbot.mouseClick(thumbnails.viewport(), Qt.MouseButton.LeftButton, pos=where)  # a double-click is press, ...
+    qtbot.mouseDClick(thumbnails.viewport(), Qt.MouseButton.LeftButton, pos=where)
+    assert win.workspace.pair_key == ("img2", "img3")
+    QApplication.processEvents()
+    mid = graph.arc_path(("img3", "img4"), graph.node_positions()).pointAtPercent(0.5)
     qtbot.mouseClick(graph, Qt.MouseButton.LeftButton, pos=mid.toPoint())
     assert win.workspace.pair_key == ("img3", "img4")
     # the basic point G0 is measured in img3 only: the banner asks for it in img4, a click measures it there

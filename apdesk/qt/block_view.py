@@ -3,7 +3,7 @@
 :class:`BlockOverview` draws a :class:`~apdesk.project.block.Block` as the workspace holds it:
 
 * **thumbnails** of the photographs in block order, each with its name and the number of points measured in it
-  (the two shown in the panes marked ``L`` / ``R``);
+  (the two shown in the panes marked ``L`` / ``R``; a double-click shows the photograph's first pair);
 * **the pair graph** (:class:`PairGraph`): the photographs as nodes in a row, each pair to orient an arc coloured
   by its status — green ok, amber needs points, red failed, grey not solved — labelled with its points and rms;
   the shown pair drawn bold; a click on an arc shows that pair;
@@ -44,7 +44,7 @@ from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDockWidget, QHBoxL
 from apdesk.commands.points import MovePointCommand
 from apdesk.io.images import image_size
 from apdesk.project.block import (PAIR_FAILED, PAIR_NEEDS_POINTS, PAIR_NOT_SOLVED, PAIR_OK, Block, BlockPairProject,
-                                  PairKey, PairStatus, pair_label, propose_pairs, status_text)
+                                  PairKey, PairStatus, pair_label, pairs_of_image, propose_pairs, status_text)
 from apdesk.project.model import SIDES, Project
 from apdesk.project.solve import solve_project
 from apdesk.project.workspace import Workspace, other_side
@@ -287,6 +287,8 @@ class BlockOverview(QWidget):
         self.thumbnails.setMovement(QListView.Movement.Static)
         self.thumbnails.setFixedHeight(THUMBNAIL_SIZE.height() + 52)
         self.thumbnails.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
+        self.thumbnails.itemDoubleClicked.connect(
+            lambda item: self.show_image(item.data(Qt.ItemDataRole.UserRole)))
         self.graph = PairGraph()
         self.graph.pair_clicked.connect(self.pair_requested.emit)
         self.table = QTableWidget(0, len(self.COLUMNS))
@@ -441,6 +443,20 @@ class BlockOverview(QWidget):
         item = self.table.item(row, 0) if row >= 0 else None
         if item is not None:
             self.pair_requested.emit(tuple(item.data(Qt.ItemDataRole.UserRole)))
+
+    def show_image(self, image_id: str) -> None:
+        """A double-click on a thumbnail: its first pair of the block, else it with its neighbour in the order."""
+        block = self.block
+        if block is None or not block.has_image(image_id):
+            return
+        pairs = pairs_of_image(block, image_id)
+        if pairs:
+            self.pair_requested.emit(pairs[0])
+            return
+        ids = block.image_ids
+        k = ids.index(image_id)
+        partner = ids[k + 1] if k + 1 < len(ids) else ids[k - 1]
+        self.pair_requested.emit((image_id, partner) if ids.index(partner) > k else (partner, image_id))
 
     def _show_chosen_images(self) -> None:
         left, right = self.left_box.currentData(), self.right_box.currentData()
