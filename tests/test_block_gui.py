@@ -92,6 +92,7 @@ def test_a_block_opens_with_its_overview_and_every_pair_solved(qtbot, make_main_
     win = _open(qtbot, make_main_window, path)
     overview = win.block_mode.overview
     assert win.block_mode.dock.isVisible() and win.workspace.block is not None
+    assert not win.block_mode.dock.visibleRegion().isEmpty()  # its tab in front of the points table
     block = win.workspace.block
     assert win.workspace.pair_key == ("img1", "img2") and "img1.png – img2.png" in win.windowTitle()
     assert overview.table.rowCount() == 3 and overview.thumbnails.count() == 4
@@ -289,3 +290,17 @@ def test_a_modified_block_is_autosaved_whole_and_stays_modified_across_pairs(qtb
     assert isinstance(recovered, Block) and recovered.point(pid).xy["img3"] == pytest.approx(landed, abs=5e-4)
     assert recovered.pair_keys == win.workspace.block.pair_keys
     assert win.workspace.block.path == path.resolve() and load_block(path).point(pid).xy.keys() == {"img1", "img2"}
+
+
+def test_a_block_opened_before_the_window_shows_has_its_tab_in_front(qtbot, isolated_settings, block_file):
+    from apdesk.qt.main_window import MainWindow
+
+    path, _pid, _truth = block_file
+    win = MainWindow(settings=isolated_settings, persistent=False)  # as apdesk BLOCK --screenshot does
+    qtbot.addWidget(win)
+    win.resize(1400, 900)
+    assert win.open_project(path, interactive=False)
+    win.show()
+    qtbot.waitExposed(win)
+    qtbot.waitUntil(lambda: not win.block_mode.dock.visibleRegion().isEmpty(), timeout=3000)
+    assert win.points_dock.visibleRegion().isEmpty()

@@ -38,8 +38,8 @@ import pyqtgraph as pg
 from PySide6.QtCore import QObject, QPointF, QRectF, QRunnable, QSize, Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QBrush, QColor, QFont, QIcon, QImage, QPainter, QPainterPath, QPen, QPixmap
 from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDockWidget, QHBoxLayout, QHeaderView, QLabel, QListView,
-                               QListWidget, QListWidgetItem, QPushButton, QSizePolicy, QSplitter, QTableWidget,
-                               QTableWidgetItem, QVBoxLayout, QWidget)
+                               QListWidget, QListWidgetItem, QPushButton, QSizePolicy, QSplitter, QTabBar,
+                               QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
 from apdesk.commands.points import MovePointCommand
 from apdesk.io.images import image_size
@@ -575,7 +575,16 @@ class BlockMode:
             self._docked = True
         self.dock.setVisible(block is not None)
         if block is not None:
-            self.dock.raise_()
+            self.bring_to_front()
+            QTimer.singleShot(0, self.bring_to_front)  # again once the window is shown (the tab bar exists)
+
+    def bring_to_front(self) -> None:
+        """The Block tab in front of the Points tab (``raise_`` alone does not, before the window was shown)."""
+        self.dock.raise_()
+        for bar in self.window.findChildren(QTabBar):
+            for index in range(bar.count()):
+                if bar.tabText(index) == self.dock.windowTitle():
+                    bar.setCurrentIndex(index)
         self.update_lines()
 
     def title(self) -> str | None:
