@@ -91,3 +91,18 @@ def test_the_selected_suggestion_is_ringed_in_both_photographs(qtbot, make_main_
         assert sum(c.red() > 200 and 120 < c.green() < 220 and c.blue() < 90 for c in ring) >= 3, ring
     win.grab().save(str(tmp_path / "suggest-window.png"))
     dialog.close()
+
+
+def test_a_search_that_ends_after_close_rings_nothing(qtbot, make_main_window, merton12):
+    from apdesk.qt.app import wait_until_ready
+
+    win = make_main_window(persistent=False)
+    assert win.open_project(merton12, interactive=False) and wait_until_ready(win, 30)
+    win.act_suggest.trigger()
+    dialog = win.suggest_dialog
+    dialog.close()  # while the search runs
+    qtbot.waitUntil(lambda: not dialog.searching, timeout=30000)
+    assert dialog.items  # the list is kept for the next time it is shown
+    rings = [item for side in ("left", "right") for item in win.panes[side].viewbox.addedItems
+             if type(item).__name__ == "ScatterPlotItem" and item.zValue() == 50]
+    assert rings and all(len(item.data) == 0 for item in rings)

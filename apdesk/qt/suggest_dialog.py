@@ -190,7 +190,7 @@ class SuggestDialog(QDialog):
         self._update_buttons()
 
     def _on_selection(self) -> None:
-        if self.show_of is not None:
+        if self.show_of is not None and self.isVisible():  # a search that ends after Close rings nothing
             rows = self.table.selectionModel().selectedRows()
             self.show_of(self.items[rows[0].row()] if rows and rows[0].row() < len(self.items) else None)
 
@@ -297,4 +297,6 @@ def open_suggest_dialog(main_window: Any) -> SuggestDialog:
     dialog.activateWindow()
     if not dialog.items and not dialog.searching:
         dialog.search()
+    else:
+        dialog._on_selection()  # shown again: ring the selected suggestion
     return dialog
