@@ -17,7 +17,7 @@ from apdesk.cli import main
 from apdesk.core.normal_case import normal_case_correlation
 from apdesk.demo.resources import paper_project_path
 from test_core_correlation import Z_ITEM_C
-from test_paper_section4_ae import (CENTRE_LEFT, CENTRE_RIGHT, EPIPOLES_ITEM_C, M_ITEM_E, MU_LEFT, MU_RIGHT,
+from test_paper_section4_ae import (CARTESIAN_A, CENTRE_LEFT, CENTRE_RIGHT, EPIPOLES_ITEM_C, M_ITEM_E, MU_LEFT, MU_RIGHT,
                                     TABLE_A, TABLE_B_U2_RIGHT, TABLE_E)
 from test_paper_section4_fi import (A_ITEM_I, ITEM_E_MODEL, ITEM_F, ITEM_G_TABLE, ITEM_I, ITEM_I_BUNDLES,
                                     ITEM_I_DISPLAY, ITEM_I_TABLE, T_ITEM_G, TABLE_IDS)
@@ -143,6 +143,8 @@ def test_item_a_object_affine_coordinates(report):
     for pid, y in TABLE_A.items():  # E36 (point 6) and E37 (O', O'') applied in the table
         row = report.row("table-a", PRIMED.get(pid, pid), after="a. Computation")
         _close(row[-3:], y, 1.5e-7, pid)
+        if pid in CARTESIAN_A:  # the assumed cartesian model [m], the input of the example
+            _close(row[:3], CARTESIAN_A[pid], 1e-9, pid)
 
 
 def test_item_b_image_coordinates(report):
@@ -153,6 +155,10 @@ def test_item_b_image_coordinates(report):
 
 def test_item_c_correlation_and_epipoles(report):
     _close(report.matrix("Z", "c. Result of correlation"), Z_ITEM_C, 1.5e-8, "Z")
+    text = " ".join(report.pdf) if report.kind == "pdf" else "".join(report.html.text)
+    det = float(re.search(r"det Z \(subsection 2\.1 \(property 1 of C\)\) = (-?\d+\.\d+)", re.sub(r"\s+", " ", text))
+                .group(1))
+    assert abs(det) < 5e-11  # printed 0.0000000000
     for name, printed in zip(("u\u20320", "u\u20330"), EPIPOLES_ITEM_C):
         _close(report.row("epipoles", name, after="Epipoles")[:2], printed, 1.5e-5, name)
 
