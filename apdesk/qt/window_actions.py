@@ -12,6 +12,7 @@ from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QMainWindow, QStyle
 
+from apdesk.qt.help import build_help_menu, show_shortcuts_in_tooltips
 from apdesk.qt.report_action import export_report
 from apdesk.qt.solve_runner import EstimatorChoice
 from apdesk.qt.dense_dialog import open_dense_dialog
@@ -109,7 +110,7 @@ def build_actions(w) -> None:
 
 
 def build_menus_and_toolbar(w) -> None:
-    """File, Edit, View and Tools menus (``w.recent_menu`` among them) and the tool bar."""
+    """File, Edit, View, Tools and Help menus (``w.recent_menu`` among them) and the tool bar."""
     menu = w.menuBar()
     file_menu = menu.addMenu("&File")
     file_menu.addActions([w.act_new, w.act_open])
@@ -156,3 +157,8 @@ def build_menus_and_toolbar(w) -> None:
         if toolbar.actions():
             toolbar.addSeparator()
         toolbar.addActions(group)
+    for action in (w.act_undo, w.act_redo):  # their text names the step: as labels they would shift the bar
+        toolbar.widgetForAction(action).setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonIconOnly)
+
+    build_help_menu(w)
+    show_shortcuts_in_tooltips(w)  # last: every menu's actions are there
