@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 import pyqtgraph
 import PySide6
+import shiboken6
 from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QDialog, QDialogButtonBox, QMainWindow, QMenu, QTextBrowser, QVBoxLayout, QWidget
@@ -146,6 +147,8 @@ class HelpDialog(QDialog):
 
 
 def _tooltip_with_keys(action: QAction) -> None:
+    if not shiboken6.isValid(action):  # a change signalled while the window is being torn down
+        return
     keys = _key_text(action)
     tip = action.statusTip() or _plain(action.text())
     if keys and keys not in tip:
