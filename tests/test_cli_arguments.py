@@ -62,3 +62,26 @@ def test_model_refuses_overflowing_coordinates():
     with pytest.raises(ProjectError) as info:
         Project().add_point(Point("a", None, (10**400, 1)))
     assert info.value.code == "bad_coordinate"
+
+
+@pytest.mark.parametrize("typed, meant", [("sovle", "solve"), ("exprot", "export"), ("Resect", "resect")])
+def test_a_mistyped_subcommand_gets_did_you_mean(typed, meant, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "apdesk", typed, "--json"], capture_output=True, text=True,
+                         timeout=120, cwd=tmp_path)
+    assert out.returncode == 2
+    error = json.loads(out.stdout)["error"]
+    assert error["code"] == "unknown_command" and f"did you mean 'apdesk {meant}'?" in error["message"]
+    plain = subprocess.run([sys.executable, "-m", "apdesk", typed], capture_output=True, text=True, timeout=120,
+                           cwd=tmp_path)
+    assert plain.returncode == 2 and f"did you mean 'apdesk {meant}'?" in plain.stderr
+    assert "Traceback" not in plain.stderr
+
+
+def test_a_file_named_like_a_subcommand_is_never_second_guessed(tmp_path):
+    from apdesk.cli import mistyped_subcommand
+
+    (tmp_path / "sovle").write_text("not a project\n")
+    assert mistyped_subcommand(str(tmp_path / "sovle")) is None  # a path
+    assert mistyped_subcommand("pair.apdesk.json") is None  # a project name, even when missing
+    assert mistyped_subcommand("photogrammetry") is None  # nothing close
+    assert mistyped_subcommand("sovle") == "solve"

@@ -15,7 +15,9 @@ saying where the log with the traceback is (``"code": "internal_error"`` with ``
 from __future__ import annotations
 
 import argparse
+import difflib
 import sys
+from pathlib import Path
 
 from types import ModuleType
 from typing import Callable, Iterable
@@ -159,10 +161,25 @@ def main(argv: list[str] | None = None) -> int:
         return report_internal_error(exc, argv, as_json)
 
 
+def mistyped_subcommand(word: str) -> str | None:
+    """The subcommand ``word`` was probably meant to be (``"sovle"`` → ``"solve"``), or ``None``.
+
+    Only for a bare word that is not an existing file: a project path is never second-guessed.
+    """
+    if not word or word.startswith("-") or "/" in word or "." in word or Path(word).exists():
+        return None
+    close = difflib.get_close_matches(word.lower(), SUBCOMMANDS, n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
 def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] in SUBCOMMANDS:
         args = _subcommand_parser([argv[0]]).parse_args(argv)
         return int(args.run(args) or 0)
+    meant = mistyped_subcommand(argv[0]) if argv else None
+    if meant is not None:
+        raise ApdeskError("unknown_command", f"'{argv[0]}' is neither a subcommand nor a project file: "
+                                             f"did you mean 'apdesk {meant}'? (subcommands: {', '.join(SUBCOMMANDS)})")
     args = _gui_parser().parse_args(argv)
     try:
         from apdesk.qt.app import run_gui  # the GUI entry point: the one place the command line imports Qt
