@@ -498,6 +498,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
 
     # ------------------------------------------------------------------ measuring
     def _on_pane_clicked(self, side: str, x: float, y: float) -> None:
+        self.last_clicked_side = side  # F fine-tunes the selected point there
         xy = measured_xy(x, y)
         if self.block_mode.handle_click(side, xy):  # the selected point of the block, in this photograph
             return
@@ -529,6 +530,28 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         xy = finite_xy(getattr(result, "xy", None)) or click_xy
         self._show_refine_outcome(result, click_xy, xy)
         return xy
+
+    def fine_tune_selected(self) -> bool:
+        """F: refine the selected point by correlation along its epipolar band, as in Hugin (one undo step).
+
+        The point moves in the image clicked last (after measuring a pair: its second click), the patch about
+        its position in the other image being the template; the coefficient goes to the status bar. A
+        refused match (coefficient below the Fine-tune dock's minimum, no texture) moves nothing.
+        """
+        point = self.workspace.selected_point()
+        if point is None or not point.is_paired:
+            self.show_message("Fine-tune: select a point measured in both photographs (click its marker), "
+                              "then press F")
+            return False
+        side = getattr(self, "last_clicked_side", "right")
+        anchor = other_side(side)
+        before = point.xy(side)
+        result = refine_partner(self, anchor, point.xy(anchor), side, before)
+        xy = finite_xy(getattr(result, "xy", None)) or before
+        self._show_refine_outcome(result, before, xy)
+        if not result or math.hypot(xy[0] - before[0], xy[1] - before[1]) < 1e-9:
+            return False
+        return self.push_edit(MovePointCommand, self.project, point.id, side, measured_xy(*xy)) is None
 
     def _show_refine_outcome(self, result: Any, click_xy: tuple[float, float], xy: tuple[float, float]) -> None:
         """Keep the last fine-tune's coefficient in the status bar (green accepted, amber refused)."""

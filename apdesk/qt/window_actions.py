@@ -85,8 +85,11 @@ def build_actions(w) -> None:
                         tip="Full-length crosshair at the cursor")
     w.act_all_lines = a("Show &all epipolar lines", w.set_show_all_lines, QKeySequence("E"), checkable=True,
                         tip="Draw the epipolar line of every point")
-    w.act_fine_tune = a("&Fine-tune by correlation", w.set_fine_tune, QKeySequence("F"), checkable=True,
-                        tip="Move the second click of a pair to the best correlation match "
+    w.act_fine_tune_point = a("&Fine-tune selected point", w.fine_tune_selected, QKeySequence("F"),
+                              tip="Refine the selected point by correlation along its epipolar band, in the "
+                                  "image clicked last (one undo step; options in the Fine-tune dock)")
+    w.act_fine_tune = a("Fine-tune every &new click", w.set_fine_tune, checkable=True,
+                        tip="Move the second click of every new pair to the best correlation match "
                             "(options in the Fine-tune dock)")
     w.act_scanner = a("Scanner &resolution…", w.scanner_resolution_dialog,
                       tip="Pixel size (µm) or scan resolution (dpi): the status bar shows coordinates in mm as well")
@@ -104,7 +107,7 @@ def build_actions(w) -> None:
 
     w.addAction(w.act_check)  # window-wide: the banner names Ctrl+K while the points table may have the focus
     for action in (w.act_delete, w.act_rename, w.act_cancel,
-                   w.act_loupe, w.act_crosshair, w.act_all_lines, w.act_fine_tune):
+                   w.act_loupe, w.act_crosshair, w.act_all_lines, w.act_fine_tune_point):
         action.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
         w.splitter.addAction(action)
 
@@ -129,7 +132,7 @@ def build_menus_and_toolbar(w) -> None:
     edit_menu.addSeparator()
     edit_menu.addActions([w.act_delete, w.act_rename, w.act_check, w.act_cancel])
     edit_menu.addSeparator()
-    edit_menu.addAction(w.act_fine_tune)
+    edit_menu.addActions([w.act_fine_tune_point, w.act_fine_tune])
 
     view_menu = menu.addMenu("&View")
     view_menu.addActions([w.act_fit, w.act_one])
