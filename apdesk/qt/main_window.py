@@ -289,6 +289,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.undo_stack.clear()
         self.undo_stack.setClean()
         self.workspace.set_project(project)
+        if self._hover is not None:  # the old project's hover line and band go with it
+            self._on_hover_left(self._hover[0])
         project.events.points_changed.connect(self._on_points_changed)
         project.events.images_changed.connect(self._on_images_changed)
         project.events.settings_changed.connect(self._on_settings_changed)
@@ -634,18 +636,29 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.select_point(point_id or None, centre=True)
 
     def delete_selected(self) -> None:
+        """Delete the selected point; the point after it (else before it) becomes the selection."""
         if self.selected_id is not None and self.selected_id in self.project:
-            self.push_edit(RemovePointCommand, self.project, self.selected_id)
+            index = self.project.index_of(self.selected_id)
+            if self.push_edit(RemovePointCommand, self.project, self.selected_id) is None:
+                points = self.project.points
+                if points:
+                    self.select_point(points[min(index, len(points) - 1)].id, centre=False)
 
     def rename_selected(self) -> None:
         pid = self.selected_id
         if pid is None or pid not in self.project:
             self.show_message("Select a point to rename")
             return
-        new_id, ok = QInputDialog.getText(self, "Rename point", f"New id for point {pid}:", text=pid)
-        if ok and new_id.strip() != pid:  # an empty / spaces-only id is refused with a message
-            if self.push_edit(RenamePointCommand, self.project, pid, new_id) is None:
+        prompt, typed = f"New id for point {pid}:", pid
+        while True:  # a refused id (taken, empty, a basic role's name) asks again, the typed text kept
+            new_id, ok = QInputDialog.getText(self, "Rename point", prompt, text=typed)
+            if not ok or new_id.strip() == pid:
+                return
+            refusal = self.push_edit(RenamePointCommand, self.project, pid, new_id)
+            if refusal is None:
                 self.select_point(new_id.strip(), centre=False)
+                return
+            prompt, typed = f"{refusal}\n\nNew id for point {pid}:", new_id
 
     def toggle_check_selected(self) -> None:
         pid = self.selected_id

@@ -313,7 +313,9 @@ class FileHandling:
         open_single_photo(self)
 
     def last_dir(self, name: str = "") -> str:
-        base = self.project.path.parent if self.project.path else Path.home()
+        """Where a file dialog opens: next to the project, else next to its photographs, else the home folder."""
+        candidates = [self.project.path] + [self.project.images.get(side) for side in ("left", "right")]
+        base = next((Path(c).parent for c in candidates if c is not None and Path(c).parent.is_dir()), Path.home())
         return str(base / name) if name else str(base)
 
     def update_recent_menu(self) -> None:
