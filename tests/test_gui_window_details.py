@@ -86,3 +86,22 @@ def test_file_dialogs_open_next_to_the_photographs_of_an_unsaved_project(qtbot, 
     window.set_project(project)
     assert Path(window.last_dir()) == photos
     assert Path(window.last_dir("x.csv")) == photos / "x.csv"
+
+
+def test_the_id_column_grows_with_long_ids(qtbot, window):
+    from apdesk.commands.points import RenamePointCommand
+    from apdesk.qt.points_table import COL
+
+    table = window.table
+    long_id = "gate-north-tower-17"
+    needed = table.fontMetrics().horizontalAdvance(long_id)
+    assert table.columnWidth(COL["id"]) < needed  # the default width would cut it ("ga…")
+    window.push_edit(RenamePointCommand, window.project, "7", long_id)
+    assert table.columnWidth(COL["id"]) >= needed + 8
+    project = Project()
+    from apdesk.project.model import Point
+    project.replace_points([Point("x" * 64, left=(1.0, 2.0), right=(3.0, 4.0))])
+    window.set_project(project)
+    assert table.columnWidth(COL["id"]) <= 260  # capped; the tooltip has the whole id
+    source = table.source_model
+    assert source.data(source.index(0, COL["id"]), Qt.ItemDataRole.ToolTipRole) == "x" * 64

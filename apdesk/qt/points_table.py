@@ -60,6 +60,8 @@ COLUMNS = (
                                "large residual (re-fitted without the point)"),
 )
 COL = {key: k for k, (key, _, _) in enumerate(COLUMNS)}
+#: The ID column grows with the longest id up to this width (px); longer ids are elided, their tooltip whole.
+MAX_ID_COLUMN_PX = 260
 _COORD = {COL["left_x"]: ("left", 0), COL["left_y"]: ("left", 1),
           COL["right_x"]: ("right", 0), COL["right_y"]: ("right", 1)}
 _RESIDUAL = {COL["res_left"]: 0, COL["res_right"]: 1}
@@ -321,6 +323,8 @@ class PointsTableModel(QAbstractTableModel):
                         "which pulls its own residual down.")
             if col == COL["flags"]:
                 return "Tick to make this a check point (not used in the solve, residual still shown)"
+            if col == COL["id"]:
+                return p.id  # whole, where the column elides a very long id
         return None
 
     def _sort_value(self, p: Point, col: int):
@@ -465,6 +469,22 @@ class PointsTableView(QTableView):
         self.points_model.edit_refused.connect(self.message)
         self.points_model.modelReset.connect(self._restore_selection)
         self._selected_id: str | None = None
+        source = self.source_model
+        source.modelReset.connect(lambda: self._fit_id_column(0, source.rowCount() - 1))
+        source.rowsInserted.connect(lambda _parent, first, last: self._fit_id_column(first, last))
+        source.dataChanged.connect(lambda top, bottom, *_: self._fit_id_column(top.row(), bottom.row()))
+        self._fit_id_column(0, source.rowCount() - 1)
+
+    def _fit_id_column(self, first: int, last: int) -> None:
+        """Widen the ID column to the longest id of rows ``first..last`` (never narrower; at most
+        :data:`MAX_ID_COLUMN_PX`): only the changed rows are measured, so an edit costs O(1)."""
+        source, col = self.source_model, COL["id"]
+        metrics = self.fontMetrics()
+        widest = max((metrics.horizontalAdvance(str(source.data(source.index(row, col))))
+                      for row in range(max(first, 0), min(last, source.rowCount() - 1) + 1)), default=0)
+        width = min(widest + 16, MAX_ID_COLUMN_PX)
+        if width > self.columnWidth(col):
+            self.setColumnWidth(col, width)
 
     def _column_widths(self) -> list[int]:
         """Column widths (px) from the font: the header or a wide value, whichever is wider."""
