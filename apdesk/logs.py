@@ -86,3 +86,48 @@ def _write_new_file(directory: Path, stem: str, text: str) -> Path:
         raise FileExistsError(f"{directory}: too many logs named {stem}")
     finally:
         Path(tmp_name).unlink(missing_ok=True)
+
+
+#: The rotating log every run writes (INFO; DEBUG with ``--debug``), in :func:`log_directory`.
+LOG_FILE_NAME = "apdesk.log"
+LOG_FILE_BYTES = 1_000_000
+LOG_FILE_BACKUPS = 3
+#: The ``--debug`` option, accepted anywhere on the command line (``apdesk --debug solve ...``).
+DEBUG_OPTION = "--debug"
+
+
+def configure_logging(debug: bool = False) -> Path | None:
+    """Send the ``apdesk`` loggers to the rotating log file (and, with ``debug``, to stderr at DEBUG level).
+
+    Every module logs to ``logging.getLogger(__name__)``; without this call nothing is written anywhere (the
+    library use of apdesk stays silent). Returns the log file, or ``None`` when it cannot be opened (a read-only
+    home: the run goes on without a file; with ``debug`` stderr says so).
+    """
+    import logging
+    import logging.handlers
+
+    logger = logging.getLogger("apdesk")
+    logger.setLevel(logging.DEBUG if debug else logging.INFO)
+    for handler in list(logger.handlers):  # called again (tests, the GUI after the CLI): no doubled lines
+        if getattr(handler, "apdesk_handler", False):
+            logger.removeHandler(handler)
+            handler.close()
+    formatter = logging.Formatter("%(asctime)s %(process)d %(levelname)s %(name)s: %(message)s")
+    path: Path | None = log_directory() / LOG_FILE_NAME
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        file_handler = logging.handlers.RotatingFileHandler(path, maxBytes=LOG_FILE_BYTES,
+                                                            backupCount=LOG_FILE_BACKUPS, encoding="utf-8")
+    except OSError as exc:
+        file_handler, path = None, None
+        if debug:
+            sys.stderr.write(f"apdesk: no log file ({exc}); logging to stderr only\n")
+    handlers = [file_handler] if file_handler is not None else []
+    if debug:
+        handlers.append(logging.StreamHandler(sys.stderr))
+    for handler in handlers:
+        handler.apdesk_handler = True
+        handler.setFormatter(formatter)
+        logger.addHandler(handler)
+    logger.propagate = False
+    return path

@@ -78,7 +78,9 @@ def test_bad_input_is_exit_2_not_an_internal_error(tmp_path):
     assert proc.returncode == 2, proc.stderr
     obj = json.loads(proc.stdout)
     assert obj["ok"] is False and obj["error"]["code"] == "file_not_found" and "log" not in obj["error"]
-    assert not (tmp_path / "state").exists()
+    state = tmp_path / "state" / "apdesk"
+    assert not list(state.glob("internal-error-*"))  # no internal-error log: only the run's line in apdesk.log
+    assert "refused: file_not_found" in (state / "apdesk.log").read_text(encoding="utf-8")
 
 
 def test_any_apdesk_error_escaping_a_command_is_bad_input(monkeypatch, capsys):

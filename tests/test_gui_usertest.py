@@ -192,7 +192,9 @@ def test_misclick_flags_on_the_user_test_sets(qtbot, make_main_window):
 def test_rename_refusals_are_explained(qtbot, make_main_window, stereo_scene, monkeypatch):
     win = _window_with_points(make_main_window, stereo_scene)  # "1".."4" are G0..G3, "5", "6" tie points
     answers = []
-    monkeypatch.setattr("apdesk.qt.main_window.QInputDialog.getText", lambda *a, **k: (answers.pop(0), True))
+    # the dialog asks again after a refusal (the reason in its label): then the operator cancels
+    monkeypatch.setattr("apdesk.qt.main_window.QInputDialog.getText",
+                        lambda *a, **k: (answers.pop(0), True) if answers else ("", False))
     for new, words in (("   ", "empty or only spaces"), ("G1", "basic point G1 (point '2')"),
                        ("z" * 65, "at most 64 characters")):
         win.select_point("5")

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import logging
 import sys
+import time
 from pathlib import Path
 
 from types import ModuleType
@@ -25,6 +27,9 @@ from typing import Callable, Iterable
 from apdesk import __version__
 from apdesk.cli._common import fail, report_internal_error
 from apdesk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, ApdeskError, Cancelled
+from apdesk.logs import DEBUG_OPTION, LOG_FILE_NAME, configure_logging
+
+log = logging.getLogger(__name__)
 
 
 # One loader per subcommand: a run imports only the module of the subcommand it runs (start-up time), plainly.
@@ -121,6 +126,9 @@ def _gui_parser() -> argparse.ArgumentParser:
     parser.add_argument("--demo", action="store_true", help="open the bundled demo project")
     parser.add_argument("--screenshot", metavar="PNG", help="render the main window offscreen to PNG and exit")
     parser.add_argument("--select", metavar="ID", help="with --screenshot: select this point first")
+    parser.add_argument(DEBUG_OPTION, action="store_true",
+                        help="(anywhere on the command line, subcommands too) log every step to stderr and to "
+                             f"the rotating log file {LOG_FILE_NAME} in the user's state folder")
     parser.add_argument("--version", action="version", version=f"apdesk {__version__}")
     return parser
 
@@ -139,8 +147,22 @@ def _tolerant_streams() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run ``apdesk`` with ``argv`` (default ``sys.argv[1:]``) and return the exit code (see the module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    debug = DEBUG_OPTION in argv
+    argv = [a for a in argv if a != DEBUG_OPTION]
     as_json = "--json" in argv
     _tolerant_streams()
+    configure_logging(debug)
+    started = time.monotonic()
+    log.info("apdesk %s started: %s", __version__, " ".join(argv) or "(the workspace)")
+    code = None
+    try:
+        code = _run(argv, as_json)
+        return code
+    finally:
+        log.info("exit %s after %.2f s", code if code is not None else "on a signal", time.monotonic() - started)
+
+
+def _run(argv: list[str], as_json: bool) -> int:
     try:
         return _dispatch(argv)
     except ArgumentError as exc:
@@ -158,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"{prog}: {what}\n")
         return EXIT_INTERRUPTED
     except Exception as exc:  # a bug: the traceback goes to a log file, never to the terminal
+        log.error("internal error", exc_info=exc)
         return report_internal_error(exc, argv, as_json)
 
 

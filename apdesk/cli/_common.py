@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
 from typing import Any
@@ -54,6 +55,7 @@ def fail(code: str, message: str, as_json: bool, exit_code: int = EXIT_BAD_INPUT
 
     ``extra`` keys are added to the JSON error object next to ``code`` and ``message``.
     """
+    logging.getLogger("apdesk.cli").info("refused: %s: %s", code, message)
     if as_json:
         print_json({"ok": False, "error": {"code": code, "message": message, **extra}})
     else:

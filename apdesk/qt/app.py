@@ -11,6 +11,7 @@ in a slot or event handler) writes its traceback to a log file and shows a messa
 
 from __future__ import annotations
 
+import logging
 import os
 import sys
 import time
@@ -181,6 +182,7 @@ class InternalErrorDialogs:
         if fingerprint in self._seen:
             return
         self._seen.add(fingerprint)
+        logging.getLogger(__name__).error("internal error in the window", exc_info=(exc_type, exc, tb))
         log = write_internal_error_log(exc.with_traceback(tb), sys.argv[1:])
         if log is not None:
             self.logs.append(log)

@@ -12,6 +12,7 @@ window offers to restore it (:func:`find_recovery`).
 from __future__ import annotations
 
 import hashlib
+import logging
 from pathlib import Path
 from typing import Callable
 
@@ -96,7 +97,9 @@ class Autosaver(QObject):
             self.last_error = None
         except (OSError, ValueError) as exc:
             self.last_error = f"autosave failed: {exc}"
+            logging.getLogger(__name__).warning("%s", self.last_error)
             return None
+        logging.getLogger(__name__).debug("autosaved %s", target)
         return target
 
     def claim(self, recovery: Path) -> None:

@@ -9,6 +9,7 @@ reads and writes through :mod:`apdesk.io` and changes the document only through
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
@@ -55,6 +56,9 @@ def unopenable_image(path: Path) -> str | None:
     if width * height > MAX_IMAGE_PIXELS:
         return f"{width} x {height} pixels exceeds the limit of {MAX_IMAGE_PIXELS / 1e6:.0f} megapixels"
     return None
+
+
+log = logging.getLogger(__name__)
 
 
 class FileHandling:
@@ -142,6 +146,7 @@ class FileHandling:
         self.autosaver.claim(entry.path)
         self.mark_dirty()
         name = "an untitled project" if entry.project_path is None else entry.project_path.name
+        log.info("restored the autosave %s of %s (%d points)", entry.path, name, len(project))
         self.show_message(f"Restored the unsaved work of {name} ({len(project)} points): save it to keep it")
         return True
 
@@ -188,6 +193,7 @@ class FileHandling:
         if self.persistent:
             prefs.add_recent_file(self.settings, path)
             self.update_recent_menu()
+        log.info("opened %s (%d points%s)", path, len(project), ", recovered from the autosave" if recovered else "")
         self.show_message(f"Opened {path.name}")
         return True
 
@@ -224,6 +230,7 @@ class FileHandling:
             self.project.path = self.document.path  # a pair of a block: its file is the block's
         except (OSError, ValueError) as exc:
             message = getattr(exc, "message", None) or str(exc)
+            log.warning("could not save %s: %s", path, message)
             self.show_message(f"Could not save: {message}")
             QMessageBox.warning(self, "Could not save", message)
             return False
@@ -233,6 +240,7 @@ class FileHandling:
         if self.persistent:
             prefs.add_recent_file(self.settings, path)
             self.update_recent_menu()
+        log.info("saved %s (%d points)", path, len(self.project))
         self.show_message(f"Saved {path.name}")
         return True
 
