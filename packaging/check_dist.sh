@@ -1,15 +1,26 @@
 #!/usr/bin/env bash
-# Build the sdist and wheel from a clean checkout, check what the sdist holds, install the
-# wheel into a fresh venv and run the demo and a headless solve from the installed copy.
+# Build the sdist and wheel from a clean checkout, check what the sdist holds, then install the
+# wheel the ways people install Python applications and run the installed copy in each:
 #
-#   packaging/check_dist.sh [--ref REF] [--work DIR] [--tests]
+#   venv    a fresh venv (python -m venv; pip install WHEEL)
+#   user    pip install --user into a throw-away HOME and PYTHONUSERBASE (no venv; sys.prefix has no data)
+#   system  the distribution's Python (/usr/bin/python3) and its own pip, --root into a scratch folder:
+#           the Debian layout <root>/usr/local/{lib/python3.X/dist-packages,share/apdesk}, sys.prefix /usr
 #
-#   --ref REF   commit to build (default HEAD); cloned into WORK/src (uncommitted work is not built)
-#   --work DIR  scratch folder (default /tmp/apdesk-dist): WORK/dist holds the artefacts
-#   --tests     also run the test suite of the unpacked sdist against the installed wheel
+# In each: `apdesk --version`, `apdesk solve <installed demo project> --json` (must report ok),
+# `apdesk --demo --screenshot PNG` (offscreen Qt), `apdesk-gui --version`; the window icon must load.
+# A table of the results is printed at the end (and written to WORK/matrix.txt).
 #
-# `build` goes into its own venv under WORK, never into the project's environment.  If the
-# checkout has no top-level MANIFEST.in, packaging/MANIFEST.in.proposed is used (and said so).
+#   packaging/check_dist.sh [--ref REF] [--work DIR] [--only venv,user,system] [--tests]
+#
+#   --ref REF     commit to build (default HEAD); cloned into WORK/src (uncommitted work is not built)
+#   --work DIR    scratch folder (default /tmp/apdesk-dist): WORK/dist holds the artefacts
+#   --only LIST   run only these installs (default all three)
+#   --tests       also run the test suite of the unpacked sdist against the venv install
+#
+# The dependencies are downloaded once into WORK/wheelhouse (pip download) and installed from there
+# (--no-index), so the three installs take the same versions.  `build` goes into its own venv under
+# WORK, never into the project's environment.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -17,13 +28,16 @@ repo="$(cd "$here/.." && pwd)"
 ref=HEAD
 work=/tmp/apdesk-dist
 run_tests=0
+only="venv,user,system"
 python="${PYTHON:-python3.11}"
+system_python="${SYSTEM_PYTHON:-/usr/bin/python3}"
 while [ $# -gt 0 ]; do
     case "$1" in
         --ref) ref="$2"; shift 2 ;;
         --work) work="$2"; shift 2 ;;
+        --only) only="$2"; shift 2 ;;
         --tests) run_tests=1; shift ;;
-        -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
         *) echo "check_dist.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
     esac
 done
@@ -32,7 +46,7 @@ work="$(cd "$work" && pwd)"
 case "$work" in "$repo"|"$repo"/*) echo "check_dist.sh: --work must be outside $repo" >&2; exit 2 ;; esac
 
 src="$work/src"
-rm -rf "$src" "$work/dist" "$work/venv" "$work/unpacked"
+rm -rf "$src" "$work/dist" "$work/venv" "$work/user" "$work/system" "$work/unpacked" "$work/matrix.txt"
 git clone --quiet --no-hardlinks "$repo" "$src"
 git -C "$src" checkout --quiet --detach "$ref"
 echo "== building $(git -C "$src" log --oneline -1)"
@@ -59,28 +73,105 @@ if [ -n "$missing" ]; then
 fi
 echo "== sdist holds all $(git -C "$src" ls-files resources tests | wc -l) tracked files of resources/ and tests/"
 
-"$python" -m venv "$work/venv"
-"$work/venv/bin/python" -m pip install --quiet "$wheel"
-share="$("$work/venv/bin/python" -c 'import sys; print(sys.prefix)')/share/apdesk/resources"
-test -f "$share/demo.apdesk.json"
+wheelhouse="$work/wheelhouse"
+mkdir -p "$wheelhouse"
+"$python" -m pip download --quiet --dest "$wheelhouse" "$wheel" > "$work/download.log" 2>&1 \
+    || { tail -20 "$work/download.log"; exit 1; }
+pip_offline=(--quiet --no-index --find-links "$wheelhouse")
 
 export QT_QPA_PLATFORM="${QT_QPA_PLATFORM:-offscreen}"
-(
-    cd "$work"   # not the checkout: the installed copy must find its own demo data
-    unset APDESK_RESOURCES
-    "$work/venv/bin/apdesk" --version
-    "$work/venv/bin/python" -c 'from apdesk.demo.resources import resources_dir; print("== resources:", resources_dir())'
-    "$work/venv/bin/apdesk" --demo --screenshot "$work/wheel_demo.png"
-    test -s "$work/wheel_demo.png"
-    "$work/venv/bin/apdesk" solve "$share/demo.apdesk.json" --json > "$work/wheel_solve.json"
-    "$work/venv/bin/python" - "$work/wheel_solve.json" <<'PY'
+unset APDESK_RESOURCES PYTHONPATH PYTHONUSERBASE
+
+# check_installed NAME BIN_DIR PYTHON [VAR=VALUE...]: run the installed apdesk from a neutral folder
+check_installed() {
+    local name="$1" bin="$2" py="$3"; shift 3
+    local out="$work/$name"
+    mkdir -p "$out/cwd"
+    (
+        cd "$out/cwd"   # not the checkout: the installed copy must find its own demo data
+        if [ $# -gt 0 ]; then export "$@"; fi
+        "$bin/apdesk" --version > "$out/version.txt"
+        grep -qx "apdesk $("$py" -c 'import apdesk; print(apdesk.__version__)')" "$out/version.txt"
+        "$bin/apdesk-gui" --version > /dev/null
+        "$py" - "$out" <<'PY'
+import sys
+from pathlib import Path
+import apdesk
+from apdesk.demo.resources import resources_dir
+from apdesk.qt.app import ICON_PATH
+package = Path(apdesk.__file__).resolve().parent
+assert not (package.parent / "resources").is_dir(), f"{package.parent}/resources: not an installed copy"
+Path(sys.argv[1], "resources.txt").write_text(f"{resources_dir()}\n")
+assert ICON_PATH.is_file() and ICON_PATH.is_relative_to(package), ICON_PATH
+PY
+        demo="$(cat "$out/resources.txt")/demo.apdesk.json"
+        "$bin/apdesk" solve "$demo" --json > "$out/solve.json"
+        "$bin/apdesk" --demo --screenshot "$out/demo.png"
+        "$py" - "$out" <<'PY'
 import json, sys
-doc = json.load(open(sys.argv[1]))
+from pathlib import Path
+from PySide6.QtGui import QGuiApplication, QImage
+from apdesk.qt.app import ICON_PATH, apply_icon
+out = Path(sys.argv[1])
+doc = json.loads((out / "solve.json").read_text())
 assert doc["ok"] is True, doc.get("error") or doc
 assert doc["points_used"] >= 8 and 0 <= doc["rms_epipolar_px"] < 5, doc
-print(f"== installed solve OK: {doc['points_used']} points, rms {doc['rms_epipolar_px']:.3f} px")
+shot = QImage(str(out / "demo.png"))
+assert not shot.isNull() and shot.width() >= 800, (shot.width(), shot.height())
+app = QGuiApplication(sys.argv[:1])
+assert apply_icon(app, ICON_PATH), f"icon {ICON_PATH} does not load"
+(out / "result.txt").write_text(f"{doc['points_used']} points, rms {doc['rms_epipolar_px']:.3f} px, "
+                                f"screenshot {shot.width()}x{shot.height()}\n")
 PY
-)
+    )
+}
+
+# record NAME DETAIL: run check_installed, keep going on failure, remember the row
+declare -a rows=()
+failed=0
+record() {
+    local name="$1" detail="$2"; shift 2
+    local rc
+    set +e   # errexit is off inside an `if` condition: run the check in a subshell that sets it itself
+    ( set -e; check_installed "$name" "$@" ) > "$work/$name.log" 2>&1
+    rc=$?
+    set -e
+    if [ "$rc" = 0 ]; then
+        rows+=("$name | ok | $detail | data: $(cat "$work/$name/resources.txt") | $(cat "$work/$name/result.txt")")
+    else
+        failed=1
+        rows+=("$name | FAILED | $detail | $(tail -3 "$work/$name.log" | tr '\n' ' ')")
+    fi
+}
+
+if [[ ",$only," == *,venv,* ]]; then
+    "$python" -m venv "$work/venv"
+    "$work/venv/bin/python" -m pip install "${pip_offline[@]}" "$wheel"
+    record venv "python -m venv; pip install WHEEL" "$work/venv/bin" "$work/venv/bin/python"
+fi
+
+if [[ ",$only," == *,user,* ]]; then
+    user_base="$work/user/base"
+    mkdir -p "$work/user/home"
+    HOME="$work/user/home" PYTHONUSERBASE="$user_base" \
+        "$python" -m pip install "${pip_offline[@]}" --user --ignore-installed "$wheel"
+    record user "pip install --user (PYTHONUSERBASE=$user_base)" "$user_base/bin" "$python" \
+        HOME="$work/user/home" PYTHONUSERBASE="$user_base"
+fi
+
+if [[ ",$only," == *,system,* ]] && [ -x "$system_python" ]; then
+    root="$work/system/root"
+    "$system_python" -m pip install "${pip_offline[@]}" --root "$root" --ignore-installed \
+        --break-system-packages "$wheel" > "$work/system-install.log" 2>&1 \
+        || { tail -5 "$work/system-install.log"; exit 1; }
+    sys_site="$(dirname "$(find "$root" -path '*-packages/apdesk/__init__.py' | head -1)")"
+    sys_site="$(dirname "$sys_site")"
+    sys_bin="$(dirname "$(find "$root" -path '*/bin/apdesk' | head -1)")"
+    record system "$system_python ($("$system_python" -c 'import sys; print(sys.version.split()[0])')) pip --root" \
+        "$sys_bin" "$system_python" PYTHONPATH="$sys_site"
+elif [[ ",$only," == *,system,* ]]; then
+    rows+=("system | skipped | no $system_python")
+fi
 
 if [ "$run_tests" = 1 ]; then
     mkdir -p "$work/unpacked"
@@ -91,4 +182,9 @@ if [ "$run_tests" = 1 ]; then
     mv "$tree/apdesk" "$tree/apdesk.src"
     (cd "$tree" && "$work/venv/bin/python" -m pytest -q -p no:cacheprovider -x tests) | tail -5
 fi
-echo "== check_dist passed (screenshot: $work/wheel_demo.png)"
+{
+    echo "install | result | how | demo data found in | solve / screenshot"
+    printf '%s\n' "${rows[@]}"
+} | tee "$work/matrix.txt"
+if [ "$failed" = 1 ]; then echo "== check_dist FAILED (logs: $work/<install>.log)"; exit 1; fi
+echo "== check_dist passed (screenshots: $work/<install>/demo.png)"

@@ -29,8 +29,8 @@ SCREENSHOT_SIZE = (1600, 1000)
 SCREENSHOT_TIMEOUT_S = 120.0
 #: The desktop entry's name (``apdesk.desktop``): window managers match windows to it.
 DESKTOP_FILE_NAME = "apdesk"
-#: The application icon in a source checkout (absent from a wheel install: then no icon).
-ICON_PATH = Path(__file__).resolve().parents[2] / "packaging" / "icons" / "apdesk.svg"
+#: The application icon, package data of ``apdesk.qt`` (PNG renderings beside it: packaging/make_icons.py).
+ICON_PATH = Path(__file__).resolve().parent / "icons" / "apdesk.svg"
 
 
 class WorkspaceStartError(ApdeskError):

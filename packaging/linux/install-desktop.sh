@@ -43,7 +43,7 @@ if [ "$uninstall" = 1 ]; then
 fi
 
 mkdir -p "$apps" "$mime/packages" "$(dirname "$icon")"
-cp "$here/../icons/apdesk.svg" "$icon"
+cp "$here/../../apdesk/qt/icons/apdesk.svg" "$icon"
 cp "$here/apdesk-mime.xml" "$mime/packages/apdesk-mime.xml"
 # a path with spaces must be quoted in Exec (Desktop Entry spec, "The Exec key")
 quoted="$exe"

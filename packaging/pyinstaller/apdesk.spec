@@ -72,7 +72,8 @@ a = Analysis(  # noqa: F821
     [os.path.join(HERE, "apdesk_launcher.py")],
     pathex=[ROOT],
     binaries=[],
-    datas=[(os.path.join(ROOT, "resources"), "resources")],
+    datas=[(os.path.join(ROOT, "resources"), "resources"),
+           (os.path.join(ROOT, "apdesk", "qt", "icons"), os.path.join("apdesk", "qt", "icons"))],  # the window icon
     # apdesk.cli imports its subcommands by name (importlib), invisible to the analysis: take all of apdesk
     hiddenimports=collect_submodules("apdesk", filter=lambda name: name not in EXCLUDED_MODULES),
     hookspath=[],
