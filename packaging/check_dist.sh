@@ -77,7 +77,7 @@ wheelhouse="$work/wheelhouse"
 mkdir -p "$wheelhouse"
 "$python" -m pip download --quiet --dest "$wheelhouse" "$wheel" > "$work/download.log" 2>&1 \
     || { tail -20 "$work/download.log"; exit 1; }
-pip_offline=(--quiet --no-index --find-links "$wheelhouse")
+pip_offline=(--quiet --no-index --find-links "$wheelhouse" --no-warn-script-location)
 
 export QT_QPA_PLATFORM="${QT_QPA_PLATFORM:-offscreen}"
 unset APDESK_RESOURCES PYTHONPATH PYTHONUSERBASE
