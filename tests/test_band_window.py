@@ -9,6 +9,7 @@ width is ``2 · band_half_width_px`` at the cursor; fewer points give a wider ba
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -171,7 +172,7 @@ def test_the_estimator_setting_is_an_undo_step_saved_with_the_project(demo_windo
     assert win.solution.estimate.method == "linear"
     assert choice.actions["linear"].isChecked()
     text = win.results_panel.text()
-    assert "linear" in text and "σ₀" in text and "nan" not in text.lower()
+    assert "estimator = linear" in text and "σ₀" in text and not re.search(r"\bnan\b", text, re.IGNORECASE)
     path = tmp_path / "p.apdesk.json"
     assert win.save_to(path)
     assert json.loads(path.read_text())["settings"]["estimator"] == "linear"
@@ -190,4 +191,4 @@ def test_the_results_panel_gives_sigma0_and_its_degrees_of_freedom(demo_window):
     left = win.solution.epipole_uncertainty("left")
     if left is not None:
         assert "± (" in text
-    assert "nan" not in text.lower() and "inf" not in text.lower().replace("infinity", "")
+    assert not re.search(r"\b(nan|inf)\b", text, re.IGNORECASE)

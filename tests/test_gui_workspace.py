@@ -277,16 +277,6 @@ def test_a_long_banner_message_is_elided_and_does_not_squeeze_the_docks(qtbot, w
     assert all(window.banner.fontMetrics().horizontalAdvance(line) <= window.banner.width() for line in shown)
 
 
-def test_matrix_rounding_noise_prints_as_zero(qtbot):
-    from apdesk.qt.results_panel import ResultsPanel
-
-    panel = ResultsPanel()
-    qtbot.addWidget(panel)
-    html = panel._matrix_html("Z", np.array([[-4.02e-16, -0.97, -0.13], [1.0, -0.027, 0.08],
-                                             [0.13, -0.081, 1.69e-5]]), "test")
-    assert "e-16" not in html and "1.69e-05" in html  # noise gone, a small real entry kept
-
-
 def test_fine_tune_shows_its_coefficient_and_refuses_below_the_threshold(qtbot, window, textured_image):
     left = textured_image(640, 480, seed=5)
     shift = (7, -4)  # right = left moved by (7, -4) px

@@ -1,6 +1,7 @@
 """Results panel: the paper's symbols, point-count guidance, failure advice, never NaN."""
 
 import os
+import re
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
@@ -10,7 +11,17 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from apdesk.project.labels import LABELS
 from apdesk.qt.results_panel import ResultsPanel, format_number
+from apdesk.qt.results_steps import denoised, format_value
+
+#: "nan" / "inf" as a number (not inside "determinant" or "infinity").
+NOT_A_NUMBER = re.compile(r"\b(nan|inf)\b", re.IGNORECASE)
+
+
+def shown_symbol(key: str) -> str:
+    """What the panel's plain text shows for the symbol of ``key`` (its HTML without the tags)."""
+    return re.sub(r"<[^>]+>", "", LABELS[key].html)
 
 
 class Failed(SimpleNamespace):
@@ -82,19 +93,21 @@ def test_demo_solution_with_paper_symbols(panel, demo_solution):
     s = demo_solution
     panel.show_solution(s)
     text = panel.text()
-    for symbol in ("Z (u′ᵀ Z u″ = 0", "F ([x′, y′, 1] F", "w′", "w″", "μ′", "μ″", "y′₀", "y″₀", "y_A", "z_N", "τ′", "τ″", "T′", "T″",
-                   "rms", "σ₈/σ₁"):
-        assert symbol in text, symbol
+    for key in ("Z", "det_Z", "F", "epipole_left", "epipole_right", "mu_left", "mu_right", "centre_left",
+                "centre_right", "axis_point", "z_N", "T_left", "T_right", "model", "conditioning"):
+        assert f"{shown_symbol(key)} " in text, key
+        assert LABELS[key].reference() in text, key  # the paper's equation number (and errata) with it
+    assert "w′ (left)" not in text  # the epipoles are u′0, u″0 (w′0 is only 3.2's epipole at infinity, 3.2.9)
     assert f"Solved with {s.points_used} points, rms {format_number(s.rms_epipolar_px, 2)} px" in text
     assert format_number(s.normal_case.z_N) in text
-    rows = [" ".join(format_number(v) for v in row) for row in np.asarray(s.Z)]
+    rows = [" ".join(format_number(v) for v in row) for row in denoised(np.asarray(s.Z))]
     flat = " ".join(text.split())
     for row in rows:  # one matrix row per line of the copied text
         assert row in flat
     for value in s.relative_orientation.mu_left:
         assert format_number(value) in text
-    assert format_number(s.epipole_left_pixel[0], 1) in text    # finite epipoles in pixels
-    assert "nan" not in text.lower() and "inf" not in text.lower()
+    assert format_value(s.epipole_left_pixel[0]) in text    # finite epipoles in pixels
+    assert not NOT_A_NUMBER.search(text)
 
 
 def test_text_is_selectable_and_copyable(panel, demo_solution, qapp):
@@ -115,8 +128,9 @@ def test_normal_case_pair_epipoles_at_infinity(panel):
     assert s, s.error_message
     panel.show_solution(s)
     text = panel.text()
-    assert text.count("at infinity") == 2
-    assert "nan" not in text.lower()
+    assert f"{shown_symbol('epipole_left')} = at infinity" in text
+    assert f"{shown_symbol('epipole_right')} = at infinity" in text
+    assert not NOT_A_NUMBER.search(text)
 
 
 def test_coplanar_points_message_names_problem_and_remedy(panel):
@@ -161,10 +175,11 @@ def test_object_coordinates_section_names_control_and_check(qtbot):
     qtbot.addWidget(panel)
     panel.show_solution(solve_project(_paper_with_control({"1", "4", "5", "2", "13"}, {"7"})))
     text = panel.view.toPlainText()
-    assert "Object coordinates (1.5)" in text and "from 5 control points" in text and "1 check points" in text
+    assert f"{shown_symbol('object')} (14 rows) — {LABELS['object'].name} {LABELS['object'].reference()}" in text
+    assert "from 5 control points" in text and "1 check points" in text
     panel.show_solution(solve_project(_paper_with_control({"1", "4", "5"})))
     text = panel.view.toPlainText()
-    assert "at least 5 control points" in text and "nan" not in text.lower()
+    assert "at least 5 control points" in text and not NOT_A_NUMBER.search(text)
 
 
 def test_mis_click_note_in_place_of_suspicious_points(panel):
@@ -181,10 +196,16 @@ def test_mis_click_note_in_place_of_suspicious_points(panel):
     text = panel.text()
     assert "Mis-click check: Not enough redundancy to check for mis-clicks (10 points, 12 needed)" in text
     assert "Suspicious points" not in text
-    assert text.index("Mis-click check") < text.index("Correlation")  # where the flags would be
+    assert text.index("Mis-click check") < text.index("Section 4")  # where the flags would be
     panel.show_solution(s, suspicious=[("7", 4.256)], threshold=2.5, check_note="")
     text = panel.text()
     assert "Suspicious points: 7 (4.26 px)" in text and "Mis-click check" not in text
     assert "studentised residual above the 1 % limit (for a point of low leverage: a residual above 2.50 px)" in text
     panel.show_solution(s)  # no note, no flags: neither line
     assert "Mis-click check" not in panel.text() and "Suspicious points" not in panel.text()
+
+
+def test_matrix_rounding_noise_prints_as_zero(panel):
+    Z = np.array([[-4.02e-16, -0.97, -0.13], [1.0, -0.027, 0.08], [0.13, -0.081, 1.69e-5]])
+    cells = [format_value(v) for v in denoised(Z).ravel()]
+    assert "0" == cells[0] and "1.69e-05" in cells  # noise gone, a small real entry kept

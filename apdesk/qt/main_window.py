@@ -52,6 +52,7 @@ from apdesk.qt.points_table import PointsTableView
 from apdesk.qt.recovery import Autosaver
 from apdesk.qt.refine_ui import RefinePanel, RefineSettings, refine_partner
 from apdesk.qt.results_panel import ResultsPanel
+from apdesk.qt.solve_history import add_solve_history_dock
 from apdesk.qt.scanner import SCANNER_KEYS, ScannerResolution
 from apdesk.qt.solve_runner import SolveRunner
 from apdesk.qt.undo_view import UndoHistoryDock
@@ -260,6 +261,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.splitDockWidget(self.points_dock, self.history_dock, Qt.Orientation.Horizontal)
         self.tabifyDockWidget(self.history_dock, self.refine_dock)
         self.history_dock.raise_()
+        self.solve_history_dock = add_solve_history_dock(self)  # rms, σ₀, epipoles against the points
         self.resizeDocks([self.points_dock, self.history_dock], [1000, 260], Qt.Orientation.Horizontal)
         self.resizeDocks([self.points_dock], [230], Qt.Orientation.Vertical)
         self.resizeDocks([self.results_dock], [440], Qt.Orientation.Horizontal)

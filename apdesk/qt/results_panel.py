@@ -1,15 +1,22 @@
-"""The results panel: the solved orientation with the paper's symbols.
+"""The results panel: section 4 of the paper, step by step, for the points measured.
 
 A read-only rich-text view (selectable, so students can copy numbers) of a
-:class:`~apdesk.core.stereo.StereoSolution`: the correlation matrix Z
-(u′ᵀ Z u″ = 0, Eq. 2.1.4), the pixel form F, the epipoles, the bundle parameters
-μ′, μ″ and centres y′₀, y″₀ of the relative orientation (2.3), the axis point y_A,
-the normal case z_N, τ′, τ″, T′, T″ (3.3), the rms of the epipolar residuals, the
-number of points used and the conditioning figure σ₈/σ₁ with the diagnostics.
+:class:`~apdesk.core.stereo.StereoSolution` as the paper's items a–i
+(:func:`apdesk.qt.results_steps.section4_steps`): object affine coordinates (a); A_v′, A_v″ and the
+u′/u″ table (b); Z, det Z, the singular values of Z and the epipoles (c); y_A, μ′, μ″ and the centres
+(d); ȳ, M̄ → M and the object coordinates (e); the normal case 3.2 with u_N3, μ_N, w′0 → z_N (f),
+T′, T″, u_N, Z_N (g) and the model from it (h); the normal case 3.3 with z_N, τ, T′, T″, μ_N,
+centres, u_N, A′, A″ and the display table, and both methods side by side (i). Every symbol, name
+and equation number comes from :data:`apdesk.project.labels.LABELS`, the table the report and the
+CLI use. Matrices and tables open and close with a click on their symbol; a precision switch shows
+six significant digits, the paper's printed digits, or every digit (the shortest text that reads
+back as the same float). Below that: the quality of the fit (rms, σ₀ and its degrees of freedom,
+the estimator, conditioning) and the diagnostics.
 
-Before eight homologous points it says how many are still needed; a failed solve
-shows the solution's message naming the problem and what to do. Every number goes
-through :func:`format_number`, which never writes NaN or inf.
+Before eight homologous points it says how many are still needed and shows what can already be
+computed (A_v′, A_v″ and u′, u″ of item b); a failed solve shows the solution's message naming the
+problem and what to do. Every number goes through :func:`format_number` /
+:func:`~apdesk.qt.results_steps.format_value`, which never write NaN or inf.
 """
 
 from __future__ import annotations
@@ -21,20 +28,30 @@ from urllib.parse import quote, unquote
 
 import numpy as np
 from PySide6.QtCore import Qt, QUrl, Signal
-from PySide6.QtWidgets import QTextBrowser, QVBoxLayout, QWidget
+from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QTextBrowser, QToolButton, QVBoxLayout, QWidget
 
-from apdesk.core.conventions import is_at_infinity
 from apdesk.core.correlation import MIN_POINTS
 from apdesk.core.misclick import FALSE_ALARM_PROBABILITY, MIN_POINTS_TO_CHECK
+from apdesk.project.labels import LABELS
 from apdesk.project.workspace import Workspace
+from apdesk.qt.results_steps import (DEFAULT_PRECISION, MAX_TABLE_ROWS, PRECISIONS, Quantity, Step, denoised,
+                                     early_steps, format_value, section4_steps)
 
-__all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE"]
+__all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE", "LABELLED_KEYS"]
 
 #: Recommended: with exactly 8 the solution has no redundancy and is fragile; from 12 on
 #: the mis-click check runs.
 RECOMMENDED_POINTS = MIN_POINTS_TO_CHECK
-#: Matrix entries below this fraction of the largest one are rounding noise (shown as 0).
-NOISE_FRACTION = 1e-12
+#: The keys of :data:`~apdesk.project.labels.LABELS` the panel labels its quantities with (every one of
+#: them, symbol and citation, from that table).
+LABELLED_KEYS = ("object_affine", "A_v_left", "A_v_right", "u_left", "Z", "det_Z", "epipole_left", "epipole_right",
+                 "F", "axis_point", "mu_left", "centre_left", "mu_right", "centre_right", "model",
+                 "model_to_object_affine", "object", "uN3_left", "mu_N_left", "w_left", "z_N_32", "uN3_right",
+                 "mu_N_right", "T_left", "T_right", "u_N", "Z_N", "model_normal_case", "z_N", "tau_33",
+                 "A_left", "A_right", "display", "T_33", "normal_plane_projectivity", "conditioning")
+
+#: The matrices open when the panel first shows a solution (the rest opens on a click).
+DEFAULT_OPEN = frozenset({"Z", "model_to_object_affine", "T_left@3.3", "T_right@3.3"})
 
 #: What to do, for the error codes of the solve whose message does not say it already
 #: (the diagnosis' issues and most solve messages name the remedy themselves).
@@ -93,29 +110,32 @@ def _get(obj: Any, *paths: str) -> Any:
     return None
 
 
-def _array(value: Any, shape: tuple[int, ...]) -> np.ndarray | None:
-    if value is None:
-        return None
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return None
-    return a.reshape(shape) if a.size == int(np.prod(shape)) else None
-
-
 class ResultsPanel(QWidget):
-    """Shows a stereo solution (or why there is none) in a selectable text view.
+    """Shows a stereo solution as section 4's steps a–i (or why there is none) in a selectable text view.
 
     Parameters
     ----------
     workspace : Workspace, optional
         When given, the panel follows it: every ``solution_changed`` shows the solution with the
-        workspace's mis-click check (:meth:`show_workspace`).
+        workspace's mis-click check and the project's object coordinates and settings
+        (:meth:`show_workspace`).
+
+    Attributes
+    ----------
+    precision : str
+        A key of :data:`~apdesk.qt.results_steps.PRECISIONS` (``"six"``, ``"paper"``, ``"full"``).
+    opened : set of str
+        Anchors (:attr:`Quantity.anchor`) of the matrices and tables shown open.
+    steps : list of Step
+        What is shown (empty before the first solution).
 
     Slots
     -----
     show_workspace(workspace)
-    show_solution(solution, n_points=None, suspicious=None, threshold=None, check_note="")
+    show_solution(solution, n_points=None, suspicious=None, threshold=None, check_note="", object_xyz=None,
+                  settings=None, measured=None)
+    set_precision(key)
+    open_all(), close_all(), toggle(anchor)
     clear()
 
     Signals
@@ -132,13 +152,38 @@ class ResultsPanel(QWidget):
         self.view.setOpenLinks(False)
         self.view.setReadOnly(True)
         self.view.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse
-                                          | Qt.TextInteractionFlag.TextSelectableByKeyboard)
-        self.view.setTextInteractionFlags(self.view.textInteractionFlags()
+                                          | Qt.TextInteractionFlag.TextSelectableByKeyboard
                                           | Qt.TextInteractionFlag.LinksAccessibleByMouse)
         self.view.anchorClicked.connect(self._on_anchor)
+        self.precision_box = QComboBox(self)
+        for key, text in PRECISIONS.items():
+            self.precision_box.addItem(text, key)
+        self.precision_box.setToolTip("Digits of every number: six significant, as printed in the paper, or all")
+        self.precision_box.currentIndexChanged.connect(
+            lambda _i: self.set_precision(self.precision_box.currentData()))
+        self.open_all_button = QToolButton(self)
+        self.open_all_button.setText("Open all")
+        self.open_all_button.setToolTip("Show every matrix and table of the steps a–i")
+        self.open_all_button.clicked.connect(self.open_all)
+        self.close_all_button = QToolButton(self)
+        self.close_all_button.setText("Close all")
+        self.close_all_button.clicked.connect(self.close_all)
+        bar = QHBoxLayout()
+        bar.setContentsMargins(4, 2, 4, 2)
+        bar.addWidget(QLabel("Digits:"))
+        bar.addWidget(self.precision_box)
+        bar.addStretch(1)
+        bar.addWidget(self.open_all_button)
+        bar.addWidget(self.close_all_button)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
+        layout.setSpacing(0)
+        layout.addLayout(bar)
         layout.addWidget(self.view)
+        self.precision = DEFAULT_PRECISION
+        self.opened: set[str] = set(DEFAULT_OPEN)
+        self.steps: list[Step] = []
+        self._render: tuple = ()  # what show_* was last asked to show (re-rendered on a switch)
         self._suspicious: list[tuple[str, float]] = []
         self._threshold: float | None = None
         self._check_note = ""
@@ -151,21 +196,31 @@ class ResultsPanel(QWidget):
     def _on_anchor(self, url: QUrl) -> None:
         if url.scheme() == "point":
             self.point_activated.emit(unquote(url.path()))
+        elif url.scheme() == "toggle":
+            self.toggle(unquote(url.path()))
 
     # ---- public ----------------------------------------------------------------
     def clear(self) -> None:
+        self.steps = []
+        self._render = ()
         self._set_html(self._status_html("No points yet", self._needed_text(0), "info"))
 
     def show_workspace(self, workspace: Workspace) -> None:
         """Show the workspace's solution with its mis-click check (nothing measured: the start text)."""
+        project = workspace.project
+        points = list(project)
+        object_xyz = {p.id: p.object_xyz for p in points if p.object_xyz is not None}
+        measured = ([p.id for p in points], [p.role for p in points], [p.left for p in points],
+                    [p.right for p in points])
         n_points = workspace.used_point_count()
-        if workspace.solution is None or n_points == 0:
+        if workspace.solution is None or not points:
             self.clear()  # nothing measured yet: no "failure" to report
             return
         check = workspace.misclick
         self.show_solution(workspace.solution, n_points, suspicious=workspace.suspicious_points(),
                            threshold=check.threshold_px if workspace.solved else None,
-                           check_note=workspace.misclick_note)
+                           check_note=workspace.misclick_note, object_xyz=object_xyz,
+                           settings=dict(project.settings), measured=measured)
 
     def text(self) -> str:
         """The panel as plain text (what a copy of everything gives)."""
@@ -173,7 +228,9 @@ class ResultsPanel(QWidget):
 
     def show_solution(self, solution: Any, n_points: int | None = None,
                       suspicious: Sequence[tuple[str, float]] | None = None,
-                      threshold: float | None = None, check_note: str = "") -> None:
+                      threshold: float | None = None, check_note: str = "",
+                      object_xyz: dict[str, Any] | None = None, settings: dict[str, Any] | None = None,
+                      measured: tuple | None = None) -> None:
         """Show a :class:`StereoSolution` (``None``: nothing solved yet).
 
         Parameters
@@ -193,6 +250,12 @@ class ResultsPanel(QWidget):
             Why the mis-click check did not run (:attr:`Workspace.misclick_note`,
             e.g. "not enough redundancy to check for mis-clicks (10 points, 12
             needed)"); shown where the suspicious points would be.
+        object_xyz : dict id -> (X, Y, Z), optional
+            Known object coordinates (item a).
+        settings : dict, optional
+            The project's settings (the fifth point of M̄ → M, item e).
+        measured : (ids, roles, left, right), optional
+            The measured points: before eight of them, item b is computed from these.
         """
         self._suspicious = [(str(pid), float(r)) for pid, r in (suspicious or [])]
         self._threshold = threshold
@@ -200,18 +263,70 @@ class ResultsPanel(QWidget):
         if n_points is None:
             n_points = _get(solution, "points_used")
         n = int(n_points) if isinstance(n_points, (int, np.integer)) else None
-        if solution is None:
-            self._set_html(self._status_html("Not solved", self._needed_text(n or 0), "info"))
+        self._render = (solution, n, object_xyz, settings, measured)
+        self.steps = []
+        if solution is None or not bool(solution):
+            code = str(_get(solution, "error_code") or "")
+            if measured is not None and (solution is None or code == "too_few_points"):
+                self.steps = early_steps(*measured)
+            if solution is None:
+                self._set_html(self._status_html("Not solved", self._needed_text(n or 0), "info")
+                               + self._steps_html(early=True))
+            else:
+                self._set_html(self._failure_html(solution, n))
             return
-        if not bool(solution):
-            self._set_html(self._failure_html(solution, n))
-            return
+        self.steps = section4_steps(solution, object_xyz, settings)
         self._set_html(self._solution_html(solution, n))
+
+    def set_precision(self, key: str) -> None:
+        """Show every number with the precision ``key`` (``"six"``, ``"paper"`` or ``"full"``)."""
+        if key not in PRECISIONS:
+            raise ValueError(f"unknown precision {key!r}; one of {', '.join(PRECISIONS)}")
+        if key == self.precision:
+            return
+        self.precision = key
+        index = self.precision_box.findData(key)
+        if index != self.precision_box.currentIndex():
+            self.precision_box.setCurrentIndex(index)  # calls back here: the same key, nothing to do
+        self._refresh()
+
+    def toggle(self, anchor: str) -> None:
+        """Open a closed matrix or table (close an open one)."""
+        self.opened ^= {anchor}
+        self._refresh()
+
+    def open_all(self) -> None:
+        self.opened = {q.anchor for step in self.steps for q in step.quantities if q.opens}
+        self._refresh()
+
+    def close_all(self) -> None:
+        self.opened = set()
+        self._refresh()
+
+    def quantity(self, anchor: str) -> Quantity | None:
+        """The shown quantity of ``anchor`` (``"Z"``, ``"T_left@3.3"``…), ``None`` when not shown."""
+        return next((q for step in self.steps for q in step.quantities if q.anchor == anchor), None)
+
+    def _refresh(self) -> None:
+        """Render the last solution again (a switch of precision, an opened table): no solve, no rebuild."""
+        if not self._render:
+            return
+        solution, n, *_ = self._render
+        scroll = self.view.verticalScrollBar().value()
+        if solution is None:
+            self._set_html(self._status_html("Not solved", self._needed_text(n or 0), "info")
+                           + self._steps_html(early=True))
+        elif not bool(solution):
+            self._set_html(self._failure_html(solution, n))
+        else:
+            self._set_html(self._solution_html(solution, n))
+        self.view.verticalScrollBar().setValue(scroll)
 
     # ---- html pieces -------------------------------------------------------------
     def _set_html(self, body: str) -> None:
-        style = ("<style>h3{margin:8px 0 2px 0;} td{padding:0 6px;} .sym{font-style:italic;} "
-                 ".ok{color:#2f9e44;} .warn{color:#d9870b;} .bad{color:#e03131;} "
+        style = ("<style>h3{margin:8px 0 2px 0;} h4{margin:6px 0 1px 0;} td{padding:0 6px;} "
+                 ".sym{font-style:italic;} .ok{color:#2f9e44;} .warn{color:#d9870b;} .bad{color:#e03131;} "
+                 "a.toggle{text-decoration:none;} p.q{margin:1px 0 1px 8px;} pre{margin:0 0 4px 18px;} "
                  "</style>")
         self.view.setHtml(style + body)
 
@@ -236,7 +351,8 @@ class ResultsPanel(QWidget):
         message = str(_get(solution, "error_message") or "").strip()
         if code == "too_few_points":
             out = self._status_html("Not enough points", self._needed_text(n if n is not None else 0), "info")
-            return out + (f"<p><small>{html.escape(message)}</small></p>" if message else "")
+            out += f"<p><small>{html.escape(message)}</small></p>" if message else ""
+            return out + self._steps_html(early=True)
         issues = self._critical_issues(solution)
         if issues and (not message or message.startswith("critical configuration")):
             # The diagnosis names the problem and the remedy better than a bare code.
@@ -260,6 +376,9 @@ class ResultsPanel(QWidget):
         status = f"Solved with {used} points" if used is not None else "Solved"
         if rms is not None and format_number(rms):
             status += f", rms {format_number(rms, 2)} px"
+        sigma0 = _get(s, "estimate.sigma0_px")
+        if format_number(sigma0) and int(_get(s, "estimate.dof") or 0) > 0:
+            status += f", σ₀ {format_number(sigma0, significant=3)} px"
         kind = "warn" if self._suspicious else "ok"
         note = ""
         diag_codes = [getattr(i, "code", "") for i in (_get(s, "diagnosis.issues") or [])]
@@ -270,66 +389,84 @@ class ResultsPanel(QWidget):
                         f"(with exactly {MIN_POINTS} the solution has no redundancy and is fragile).")
         parts.append(self._status_html(status, note, kind))
         parts.append(self._suspicious_html())
-
-        parts.append("<h3>Correlation</h3>")
-        parts.append(self._matrix_html("Z", _array(_get(s, "Z"), (3, 3)),
-                                       "u′ᵀ Z u″ = 0, Eq. 2.1.4; affine image coordinates, z₁₀ = 1"))
-        parts.append(self._matrix_html("F", _array(_get(s, "F"), (3, 3)),
-                                       "[x′, y′, 1] F [x″, y″, 1]ᵀ = 0, pixels"))
-
-        parts.append("<h3>Epipoles</h3>")
-        parts.append(self._epipoles_html(s))
-
-        parts.append("<h3>Relative orientation (2.3)</h3>")
-        ro = _get(s, "relative_orientation", "ro")
-        rows = [
-            ("μ′", _get(ro, "mu_left"), 3, "bundle parameters (μ′₁, μ′₂, μ′₃) of the left image (1.3.5)"),
-            ("μ″", _get(ro, "mu_right"), 3, "bundle parameters of the right image"),
-            ("y′₀", _get(ro, "centre_left"), 3, "left projection centre, object affine coordinates"),
-            ("y″₀", _get(ro, "centre_right"), 3, "right projection centre"),
-            ("y_A", _get(s, "axis_point", "relative_orientation.axis_point"), 3,
-             "point of the epipolar axis fixing the model"
-             + (" (chosen by apdesk)" if _get(s, "axis_point_chosen") else " (from the settings)")),
-        ]
-        parts.append(self._vector_rows_html(rows))
-
-        parts.append("<h3>Normal case (3.3)</h3>")
-        nc = _get(s, "normal_case")
-        if nc is not None and not bool(nc):
-            msg = str(_get(nc, "error_message") or "the normal case could not be built")
-            parts.append(f'<p class="warn">{html.escape(msg)}</p>')
-        else:
-            parts.append(self._vector_rows_html([
-                ("z_N", _get(nc, "z_N"), 1, "parameter of the normal-case correlation Z_N (3.2.1)"),
-                ("τ′", _get(nc, "tau_left"), 2, "(τ′₁, τ′₂) of T′ (3.1.2)"),
-                ("τ″", _get(nc, "tau_right"), 2, "(τ″₁, τ″₂) of T″"),
-            ]))
-            parts.append(self._matrix_html("T′", _array(_get(nc, "T_left"), (3, 3)), "τ u_N = T′ u′, Eq. 3.1.1"))
-            parts.append(self._matrix_html("T″", _array(_get(nc, "T_right"), (3, 3)), "τ u_N = T″ u″"))
-
-        parts.append(self._object_html(_get(s, "object_transform")))
+        parts.append(self._steps_html())
         parts.append("<h3>Quality</h3>")
         parts.append(self._quality_html(s, used, rms))
         parts.append(self._diagnostics_html(s))
         return "".join(parts)
 
-    @staticmethod
-    def _object_html(transform: Any) -> str:
-        """The relative model → object coordinates (1.5), when control points exist."""
-        if transform is None:
+    # ---- the steps a–i -------------------------------------------------------------
+    def _steps_html(self, early: bool = False) -> str:
+        if not self.steps:
             return ""
-        head = "<h3>Object coordinates (1.5)</h3>"
-        if not bool(transform):
-            msg = str(_get(transform, "error_message") or "no transformation to object coordinates")
-            return head + f'<p class="warn">{html.escape(msg)}</p>'
-        n_control = len(_get(transform, "control_ids") or [])
-        n_check = len(_get(transform, "check_ids") or [])
-        text = (f"regular 3-D projectivity M̄ → M from {n_control} control points, "
-                f"rms {format_number(_get(transform, 'rms_control'), significant=3)} at control")
-        if n_check:
-            text += f", {format_number(_get(transform, 'rms_check'), significant=3)} at {n_check} check points"
-        return head + f"<p>{html.escape(text)} (object units)</p>"
+        head = ("<h3>What can be computed already</h3>" if early else
+                "<h3>Section 4 of the paper, for these points</h3>")
+        out = [head]
+        for step in self.steps:
+            out.append(f"<h4>{step.item}) {html.escape(step.title)}</h4>")
+            if step.missing and not step.quantities:
+                out.append(f"<p class='q warn'><small>{html.escape(step.missing)}</small></p>")
+            for q in step.quantities:
+                out.append(self._quantity_html(q))
+            if step.missing and step.quantities:
+                out.append(f"<p class='q warn'><small>{html.escape(step.missing)}</small></p>")
+        return "".join(out)
 
+    def _cell(self, value: Any, q: Quantity) -> str:
+        return format_value(value, self.precision, q.decimals)
+
+    def _quantity_html(self, q: Quantity) -> str:
+        label = q.label
+        symbol = html.escape(q.symbol) if q.symbol else label.html
+        if q.method in ("3.2", "3.3"):  # T′, u_N, μ_N… of both normal cases: say which
+            symbol += f" [{q.method}]"
+        caption = html.escape(q.name or label.name)
+        reference = "" if q.name else label.reference()
+        if reference:
+            caption += f" {html.escape(reference)}"
+        note = f"<br><small>{html.escape(q.note)}</small>" if q.note else ""
+        if not q.opens:
+            if q.kind == "text":
+                value = html.escape(str(q.value))
+            elif q.kind == "scalar":
+                value = html.escape(self._cell(q.value, q))
+            else:
+                cells = [self._cell(v, q) for v in denoised(np.asarray(q.value, dtype=float)).ravel()]
+                value = "(" + ", ".join(html.escape(c) for c in cells) + ")"
+            return (f"<p class='q'><span class='sym'>{symbol}</span> = <span style='white-space:nowrap'>{value}"
+                    f"</span> <small>— {caption}</small>{note}</p>")
+        is_open = q.anchor in self.opened
+        arrow = "▾" if is_open else "▸"
+        size = (f"{q.value.shape[0]} × {q.value.shape[1]}" if q.kind == "matrix"
+                else f"{len(q.rows)} rows")
+        out = (f"<p class='q'><a class='toggle' href='toggle:{quote(q.anchor, safe='')}'>{arrow} "
+               f"<span class='sym'>{symbol}</span></a> <small>({size}) — {caption}</small>{note}</p>")
+        if is_open:
+            out += f"<pre>{html.escape(self._block_text(q))}</pre>"
+            if label.note:
+                out += f"<p class='q'><small>Errata: {html.escape(label.note)}</small></p>"
+        return out
+
+    def _block_text(self, q: Quantity) -> str:
+        """A matrix (one row per line, columns aligned) or a table (heading, one point per line)."""
+        values = np.asarray(q.value, dtype=float)
+        if q.kind == "matrix":
+            cells = [[self._cell(v, q) for v in row] for row in values]
+            width = max(len(c) for row in cells for c in row)
+            return "\n".join("  ".join(c.rjust(width) for c in row) for row in cells)
+        shown = values[:MAX_TABLE_ROWS]
+        cells = [[self._cell(v, q) for v in row] for row in shown]
+        names = [str(r) for r in q.rows[:MAX_TABLE_ROWS]]
+        width = max([len(c) for row in cells for c in row] + [len(c) for c in q.columns] + [1])
+        id_width = max([len(r) for r in names] + [2])
+        lines = [" " * id_width + "  " + "  ".join(c.rjust(width) for c in q.columns)]
+        lines += [name.ljust(id_width) + "  " + "  ".join(c.rjust(width) for c in row)
+                  for name, row in zip(names, cells)]
+        if len(values) > MAX_TABLE_ROWS:
+            lines.append(f"… {len(values) - MAX_TABLE_ROWS} more rows (apdesk report lists them all)")
+        return "\n".join(lines)
+
+    # ---- the rest -------------------------------------------------------------------
     def _suspicious_html(self) -> str:
         """One line naming the flagged points (links that select them), worst first.
 
@@ -356,78 +493,6 @@ class ResultsPanel(QWidget):
                 "(Ctrl+K).</small></p>")
 
     @staticmethod
-    def _matrix_html(symbol: str, M: np.ndarray | None, caption: str) -> str:
-        if M is None:
-            return f"<p><span class='sym'>{symbol}</span>: –</p>"
-        # Rounding noise (|v| below 1e-12 of the largest entry) prints as 0, not 4e-16.
-        scale = float(np.max(np.abs(M[np.isfinite(M)]))) if np.any(np.isfinite(M)) else 0.0
-        M = np.where(np.abs(M) < NOISE_FRACTION * scale, 0.0, M)
-        # Preformatted rows: a copy gives one matrix row per line, columns aligned.
-        cells = [[format_number(v, missing="–") for v in row] for row in M]
-        width = max(len(c) for row in cells for c in row)
-        text = "\n".join("  ".join(c.rjust(width) for c in row) for row in cells)
-        return (f"<p><span class='sym'>{symbol}</span> <small>({html.escape(caption)})</small> =</p>"
-                f"<pre style='margin-left:8px'>{html.escape(text)}</pre>")
-
-    @staticmethod
-    def _vector_text(value: Any, size: int, **kw: Any) -> str:
-        if value is None:
-            return "–"
-        a = np.asarray(value, dtype=float).ravel()
-        if a.size != size:
-            return "–"
-        if size == 1:
-            return _html_number(a[0], **kw)
-        return "(" + ", ".join(_html_number(v, **kw) for v in a) + ")"
-
-    def _vector_rows_html(self, rows: Sequence[tuple[str, Any, int, str]]) -> str:
-        # Values never wrap inside a number list; the caption column takes what is left.
-        body = "".join(
-            f"<tr><td style='white-space:nowrap'><span class='sym'>{sym}</span> = "
-            f"{self._vector_text(val, size)}</td>"
-            f"<td><small>{html.escape(caption)}</small></td></tr>"
-            for sym, val, size, caption in rows)
-        return f"<table cellspacing='0'>{body}</table>"
-
-    def _epipoles_html(self, s: Any) -> str:
-        rows = []
-        for side, prime, key in (("left", "′", "left"), ("right", "″", "right")):
-            w = _array(_get(s, f"epipole_{key}"), (3,))
-            affine = _get(s, f"epipole_{key}_affine")
-            pixel = _get(s, f"epipole_{key}_pixel")
-            if w is not None:
-                at_inf = is_at_infinity(w)
-            else:
-                at_inf = affine is None and pixel is None
-            if at_inf:
-                direction = ""
-                if w is not None and float(np.hypot(w[1], w[2])) > 0:
-                    d = w[1:] / np.hypot(w[1], w[2])
-                    direction = f" (direction u₁ : u₂ = {_html_number(d[0], significant=4)} : " \
-                                f"{_html_number(d[1], significant=4)})"
-                text = f"at infinity{direction}"
-            else:
-                text = f"u = {self._vector_text(affine, 2)} <small>affine</small>"
-                if pixel is not None:
-                    text += f"<br>x = {self._vector_text(pixel, 2, decimals=1)}"
-                    text += self._epipole_sigma_text(s, key) + " <small>px</small>"
-            rows.append(f"<tr><td style='white-space:nowrap'><span class='sym'>w{prime}</span> "
-                        f"<small>({side})</small></td><td style='white-space:nowrap'>{text}</td></tr>")
-        return f"<table cellspacing='0'>{''.join(rows)}</table>"
-
-    @staticmethod
-    def _epipole_sigma_text(s: Any, side: str) -> str:
-        """`` ± (σx, σy)`` of the pixel epipole (first-order, from the covariance of F), or ``""``."""
-        uncertainty = getattr(s, "epipole_uncertainty", None)
-        found = uncertainty(side) if callable(uncertainty) else None
-        if found is None:
-            return ""
-        sx, sy = (math.sqrt(max(float(v), 0.0)) for v in np.diag(np.asarray(found[1], dtype=float)))
-        if not (math.isfinite(sx) and math.isfinite(sy)):
-            return ""
-        return f" ± ({_html_number(sx, significant=2)}, {_html_number(sy, significant=2)})"
-
-    @staticmethod
     def _quality_html(s: Any, used: Any, rms: Any) -> str:
         rows = [("rms", f"{_html_number(rms, decimals=2)} px", "epipolar residuals of the points used"),
                 ("n", _html_number(used, decimals=0), "homologous points used (basic points included)")]
@@ -451,8 +516,9 @@ class ResultsPanel(QWidget):
         if rms_check is not None:
             rows.append(("rms check", f"{_html_number(rms_check, decimals=2)} px",
                          "epipolar residuals of the check points (not used in the solve)"))
-        rows.append(("σ₈/σ₁", _html_number(_get(s, "conditioning", "diagnosis.conditioning"), significant=3),
-                     "conditioning of the normalised design matrix (< 10⁻³ weak, < 10⁻⁹ critical)"))
+        conditioning = LABELS["conditioning"]
+        rows.append((conditioning.html, _html_number(_get(s, "conditioning", "diagnosis.conditioning"), significant=3),
+                     f"{conditioning.name} {conditioning.reference()}".strip()))
         body = "".join(f"<tr><td><span class='sym'>{a}</span> = {b}</td><td><small>{html.escape(c)}</small></td></tr>"
                        for a, b, c in rows)
         return f"<table cellspacing='0'>{body}</table>"

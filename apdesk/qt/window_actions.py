@@ -141,7 +141,7 @@ def build_menus_and_toolbar(w) -> None:
     view_menu.addSeparator()
     view_menu.addAction(w.act_scanner)
     view_menu.addSeparator()
-    for dock in (w.points_dock, w.results_dock, w.history_dock, w.refine_dock):
+    for dock in (w.points_dock, w.results_dock, w.history_dock, w.refine_dock, w.solve_history_dock):
         view_menu.addAction(dock.toggleViewAction())
 
     tools_menu = menu.addMenu("&Tools")
