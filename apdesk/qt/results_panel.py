@@ -22,7 +22,6 @@ problem and what to do. Every number goes through :func:`format_number` /
 from __future__ import annotations
 
 import html
-import math
 from typing import Any, Sequence
 from urllib.parse import quote, unquote
 
@@ -35,7 +34,7 @@ from apdesk.core.misclick import FALSE_ALARM_PROBABILITY, MIN_POINTS_TO_CHECK
 from apdesk.project.labels import LABELS
 from apdesk.project.workspace import Workspace
 from apdesk.qt.results_steps import (DEFAULT_PRECISION, MAX_TABLE_ROWS, PRECISIONS, Quantity, Step, denoised,
-                                     early_steps, format_value, section4_steps)
+                                     early_steps, format_number, format_value, section4_steps)
 
 __all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE", "LABELLED_KEYS"]
 
@@ -64,33 +63,6 @@ ADVICE = {
     "duplicate_id": "Rename one of the points.",
     "duplicate_role": "Give each of G0…G3 to one point only.",
 }
-
-
-def format_number(value: Any, decimals: int | None = None, significant: int = 6, missing: str = "") -> str:
-    """The one number formatter of the GUI: refuses non-finite numbers.
-
-    Parameters
-    ----------
-    value : number or None
-    decimals : int, optional
-        Fixed decimals (e.g. 2 for pixels). Default: ``significant`` significant digits.
-    significant : int
-    missing : str
-        Returned for ``None``, non-numbers, NaN and ±inf (never "nan").
-    """
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return missing
-    if not math.isfinite(v):
-        return missing
-    if decimals is not None:
-        text = f"{v:.{decimals}f}"
-    else:
-        text = f"{v:.{significant}g}"  # "1.23457e-07": copies into Python or a spreadsheet as is
-    if text.startswith("-") and float(text) == 0:
-        text = text[1:]  # no "-0.00"
-    return text
 
 
 def _html_number(value: Any, **kw: Any) -> str:

@@ -31,7 +31,7 @@ from apdesk.core.normal_case import reconstruct_from_normal_case
 from apdesk.project.labels import ITEMS, LABELS, Label
 from apdesk.project.section4 import fifth_point_from_settings, model_to_object_affine, normal_case_figures
 
-__all__ = ["Quantity", "Step", "PRECISIONS", "DEFAULT_PRECISION", "MAX_TABLE_ROWS", "format_value",
+__all__ = ["Quantity", "Step", "PRECISIONS", "DEFAULT_PRECISION", "MAX_TABLE_ROWS", "format_number", "format_value",
            "section4_steps", "early_steps", "normal_cases_of"]
 
 #: The precision switch: six significant digits, the digits the paper prints, or all (shortest round trip).
@@ -113,11 +113,20 @@ class Step:
 # ----------------------------------------------------------------------------------------------
 # formatting
 # ----------------------------------------------------------------------------------------------
-def format_value(value: Any, precision: str = DEFAULT_PRECISION, decimals: int = 7, missing: str = "–") -> str:
-    """One number as the precision switch says; ``missing`` for None, NaN and ±inf (never "nan").
+def format_number(value: Any, decimals: int | None = None, significant: int = 6, missing: str = "",
+                  exact: bool = False) -> str:
+    """The one number formatter of the GUI: refuses non-finite numbers.
 
-    ``"six"``: six significant digits (``%.6g``); ``"paper"``: ``decimals`` fixed decimals (the paper's);
-    ``"full"``: the shortest text that reads back as the same float (``repr``).
+    Parameters
+    ----------
+    value : number or None
+    decimals : int, optional
+        Fixed decimals (e.g. 2 for pixels). Default: ``significant`` significant digits.
+    significant : int
+    missing : str
+        Returned for ``None``, non-numbers, NaN and ±inf (never "nan").
+    exact : bool
+        Every digit: the shortest text that reads back as the same float (``repr``).
     """
     try:
         v = float(value)
@@ -125,15 +134,25 @@ def format_value(value: Any, precision: str = DEFAULT_PRECISION, decimals: int =
         return missing
     if not math.isfinite(v):
         return missing
-    if precision == "paper":
-        text = f"{v:.{max(int(decimals), 0)}f}"
-    elif precision == "full":
+    if exact:
         text = repr(v)
+    elif decimals is not None:
+        text = f"{v:.{decimals}f}"
     else:
-        text = f"{v:.6g}"
+        text = f"{v:.{significant}g}"  # "1.23457e-07": copies into Python or a spreadsheet as is
     if text.startswith("-") and float(text) == 0:
-        text = text[1:]  # no "-0.000"
+        text = text[1:]  # no "-0.00"
     return text
+
+
+def format_value(value: Any, precision: str = DEFAULT_PRECISION, decimals: int = 7, missing: str = "–") -> str:
+    """One number as the precision switch says (:func:`format_number`; ``missing`` for None, NaN and ±inf).
+
+    ``"six"``: six significant digits (``%.6g``); ``"paper"``: ``decimals`` fixed decimals (the paper's);
+    ``"full"``: the shortest text that reads back as the same float (``repr``).
+    """
+    return format_number(value, decimals=decimals if precision == "paper" else None, missing=missing,
+                         exact=precision == "full")
 
 
 def denoised(M: np.ndarray) -> np.ndarray:

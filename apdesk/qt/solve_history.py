@@ -35,6 +35,7 @@ from apdesk.core.correlation import MIN_POINTS
 from apdesk.project.model import Point
 from apdesk.project.solve import solve_with_settings
 from apdesk.project.workspace import Workspace
+from apdesk.qt.pane_overlays import finite_xy
 
 __all__ = ["HistoryEntry", "entry_of_solution", "SolveHistory", "SolveHistoryPlot", "add_solve_history_dock",
            "MAX_REPLAY_SOLVES", "MAX_REPLAY_POINTS"]
@@ -55,16 +56,6 @@ def _finite(value: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return v if math.isfinite(v) else None
-
-
-def _xy(value: Any) -> tuple[float, float] | None:
-    if value is None:
-        return None
-    try:
-        x, y = float(value[0]), float(value[1])
-    except (TypeError, ValueError, IndexError):
-        return None
-    return (x, y) if math.isfinite(x) and math.isfinite(y) else None
 
 
 @dataclass(frozen=True)
@@ -99,7 +90,7 @@ def entry_of_solution(solution: Any, n_points: int) -> HistoryEntry:
     if estimate is not None and int(getattr(estimate, "dof", 0) or 0) <= 0:
         sigma0 = None
     return HistoryEntry(int(n_points), _finite(solution.rms_epipolar_px), sigma0,
-                        _xy(solution.epipole_left_pixel), _xy(solution.epipole_right_pixel), True)
+                        finite_xy(solution.epipole_left_pixel), finite_xy(solution.epipole_right_pixel), True)
 
 
 def _prefix_sizes(n: int, count: int = MAX_REPLAY_SOLVES) -> list[int]:
