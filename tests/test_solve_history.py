@@ -61,7 +61,11 @@ def _measure(qtbot, win, point) -> None:
     qtbot.waitUntil(lambda: not win.solving, timeout=5000)
 
 
-def test_the_history_follows_the_clicks_and_the_undo_history(qtbot, window, stereo_scene):
+@pytest.mark.parametrize("solve_in_gui_ms", [1e9, 0.0], ids=["solves-in-the-gui-thread", "solves-in-a-worker"])
+def test_the_history_follows_the_clicks_and_the_undo_history(qtbot, window, stereo_scene, monkeypatch,
+                                                             solve_in_gui_ms):
+    # a solve in the GUI thread runs inside the undo stack's push (before its index moves), a worker's after it
+    monkeypatch.setattr("apdesk.qt.solve_runner.SOLVE_IN_GUI_MS", solve_in_gui_ms)
     win = window
     history = win.solve_history
     plot = win.solve_history_dock.widget()

@@ -1,8 +1,8 @@
 """The history of the solve: rms, σ₀ and the epipoles against the number of points, as the operator measures.
 
-:class:`SolveHistory` (Qt-free data, a ``QObject`` only for its signal) records one
-:class:`HistoryEntry` per step of the undo history: after every solve of the workspace, the entry of
-the undo stack's current index is (re)written, so an undo shows the curve of the steps before it and
+:class:`SolveHistory` records one :class:`HistoryEntry` per step of the undo history: after every
+solve of the workspace, the entry of the undo stack's current index is (re)written (once the stack has
+settled: a solve in the GUI thread runs inside the push, before the index moves), so an undo shows the curve of the steps before it and
 a redo brings the later ones back; a new edit after an undo drops the steps it discarded. A project
 just opened has no history of its own: :meth:`SolveHistory.replay` solves the prefixes of its points
 in their stored order (the order they were measured in) with the project's own settings, so a student
@@ -27,7 +27,7 @@ from typing import Any, Sequence
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import QObject, Qt, Signal
+from PySide6.QtCore import QObject, Qt, QTimer, Signal
 from PySide6.QtGui import QUndoStack
 from PySide6.QtWidgets import QCheckBox, QDockWidget, QHBoxLayout, QLabel, QVBoxLayout, QWidget
 
@@ -141,6 +141,7 @@ class SolveHistory(QObject):
         self._replayed: list[HistoryEntry] = []
         self._replay_of: Any = None  # the project the replay was made for
         self._project: Any = workspace.project
+        self._pending = False  # a solve not recorded yet
         workspace.events.solution_changed.connect(self._on_solution)
         workspace.events.project_changed.connect(self._on_project)
 
@@ -148,6 +149,7 @@ class SolveHistory(QObject):
     @property
     def entries(self) -> list[HistoryEntry]:
         """The session's solves up to the current undo step, in the order they were made."""
+        self._record()
         index = self.undo_stack.index()
         return [self._by_step[k] for k in sorted(self._by_step) if k <= index]
 
@@ -185,11 +187,22 @@ class SolveHistory(QObject):
     def _on_project(self, project: Any) -> None:
         self._project = project
         self._by_step = {}
+        self._pending = False
         self._replayed = []
         self._replay_of = None
         self.changed.emit()
 
     def _on_solution(self, solution: Any) -> None:
+        # A solve in the GUI thread runs inside QUndoStack.push() / undo(), before the stack's index moves:
+        # the entry is written once the stack has settled (the next event-loop turn, or the next read).
+        if not self._pending:
+            self._pending = True
+            QTimer.singleShot(0, self._record)
+
+    def _record(self) -> None:
+        if not self._pending:
+            return
+        self._pending = False
         index, count = self.undo_stack.index(), self.undo_stack.count()
         # steps past the stack's end were discarded by an edit after an undo
         self._by_step = {k: e for k, e in self._by_step.items() if k <= count}
@@ -197,7 +210,7 @@ class SolveHistory(QObject):
         if n_points == 0:  # nothing measured at this step: nothing to plot
             self._by_step.pop(index, None)
         else:
-            self._by_step[index] = entry_of_solution(solution, n_points)
+            self._by_step[index] = entry_of_solution(self.workspace.solution, n_points)
         self.changed.emit()
 
 
