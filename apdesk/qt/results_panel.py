@@ -26,7 +26,7 @@ from typing import Any, Sequence
 from urllib.parse import quote, unquote
 
 import numpy as np
-from PySide6.QtCore import Qt, QUrl, Signal
+from PySide6.QtCore import Qt, QTimer, QUrl, Signal
 from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QTextBrowser, QToolButton, QVBoxLayout, QWidget
 
 from apdesk.core.correlation import MIN_POINTS
@@ -161,9 +161,30 @@ class ResultsPanel(QWidget):
         self._check_note = ""
         self.clear()
         self.workspace = workspace
+        # Following the workspace, the panel renders once per event-loop turn, after the panes, and only
+        # while it is shown (a hidden or tabbed-away panel costs nothing; it catches up when shown).
+        self._stale = False
+        self._render_timer = QTimer(self)
+        self._render_timer.setSingleShot(True)
+        self._render_timer.setInterval(0)
+        self._render_timer.timeout.connect(self._flush)
         if workspace is not None:
-            workspace.events.solution_changed.connect(lambda _solution: self.show_workspace(workspace))
+            workspace.events.solution_changed.connect(lambda _solution: self._schedule())
             self.show_workspace(workspace)
+
+    def _schedule(self) -> None:
+        self._stale = True
+        if self.isVisible() and not self._render_timer.isActive():
+            self._render_timer.start()
+
+    def _flush(self) -> None:
+        if self._stale and self.workspace is not None:
+            self._stale = False
+            self.show_workspace(self.workspace)
+
+    def showEvent(self, event) -> None:  # Qt override: catch up with the solves made while hidden
+        super().showEvent(event)
+        self._flush()
 
     def _on_anchor(self, url: QUrl) -> None:
         if url.scheme() == "point":
@@ -179,6 +200,7 @@ class ResultsPanel(QWidget):
 
     def show_workspace(self, workspace: Workspace) -> None:
         """Show the workspace's solution with its mis-click check (nothing measured: the start text)."""
+        self._stale = False
         project = workspace.project
         points = list(project)
         object_xyz = {p.id: p.object_xyz for p in points if p.object_xyz is not None}
@@ -195,7 +217,8 @@ class ResultsPanel(QWidget):
                            settings=dict(project.settings), measured=measured)
 
     def text(self) -> str:
-        """The panel as plain text (what a copy of everything gives)."""
+        """The panel as plain text (what a copy of everything gives), up to date with the workspace."""
+        self._flush()
         return self.view.toPlainText()
 
     def show_solution(self, solution: Any, n_points: int | None = None,
@@ -268,6 +291,7 @@ class ResultsPanel(QWidget):
         self._refresh()
 
     def open_all(self) -> None:
+        self._flush()
         self.opened = {q.anchor for step in self.steps for q in step.quantities if q.opens}
         self._refresh()
 
@@ -277,10 +301,14 @@ class ResultsPanel(QWidget):
 
     def quantity(self, anchor: str) -> Quantity | None:
         """The shown quantity of ``anchor`` (``"Z"``, ``"T_left@3.3"``…), ``None`` when not shown."""
+        self._flush()
         return next((q for step in self.steps for q in step.quantities if q.anchor == anchor), None)
 
     def _refresh(self) -> None:
         """Render the last solution again (a switch of precision, an opened table): no solve, no rebuild."""
+        if self._stale:  # a newer solution waits: render that one
+            self._flush()
+            return
         if not self._render:
             return
         solution, n, *_ = self._render

@@ -218,8 +218,10 @@ def normal_cases_of(solution: Any) -> dict[str, Any]:
 
 
 def _point_rows(ids: Sequence[str], values: np.ndarray) -> tuple[list[str], np.ndarray]:
-    keep = [k for k in range(len(ids)) if np.all(np.isfinite(values[k]))]
-    return [str(ids[k]) for k in keep], np.asarray(values, dtype=float)[keep]
+    """The rows of ``values`` (N, k) that are finite throughout, with their ids."""
+    values = np.asarray(values, dtype=float).reshape(len(ids), -1)
+    keep = np.flatnonzero(np.isfinite(values).all(axis=1))
+    return [str(ids[k]) for k in keep.tolist()], values[keep]
 
 
 def _item_a(solution: Any, object_xyz: dict[str, Any]) -> Step:
@@ -425,8 +427,9 @@ def _items_f_g_h(solution: Any, nc: Any) -> list[Step]:
         h.missing = f"the reconstruction from the normal case failed: {exc}"
         return [f, g, h]
     index = {pid: k for k, pid in enumerate(solution.model_ids)}
-    rows = [pid for pid in uN.rows if pid in index]
-    y_normal = np.asarray(y_normal, dtype=float)[[uN.rows.index(p) for p in rows]]
+    shown = [k for k, pid in enumerate(uN.rows) if pid in index]
+    rows = [uN.rows[k] for k in shown]
+    y_normal = np.asarray(y_normal, dtype=float)[shown]
     direct = np.asarray(solution.model_y, dtype=float)[[index[p] for p in rows]]
     rows_ok, y_show = _point_rows(rows, y_normal)
     difference = float(np.max(np.abs(y_normal - direct))) if len(rows) else 0.0
