@@ -35,14 +35,12 @@ COLORS = {
     "line_selected": QColor("#ff6a3d"),
     "line_pending": QColor("#5dff6a"),
     "line_all": QColor(120, 200, 255, 150),
-    # the 95 % bands of the epipolar lines (two dashed bounding curves over a faint fill)
-    "band_hover": QColor("#ffe400"),
-    "band_selected": QColor("#ff6a3d"),
-    "band_pending": QColor("#5dff6a"),
+    # the 95 % bands of the epipolar lines (two thin bounding curves, paler than their line)
+    "band_hover": QColor("#fff59d"),
+    "band_selected": QColor("#ffab91"),
+    "band_pending": QColor("#b9f6ca"),
 }
 
-#: Opacity (0–255) of the fill between a band's two curves.
-BAND_FILL_ALPHA = 45
 
 #: Radius (device px) within which a click picks a marker.
 PICK_RADIUS = 9.0
@@ -613,11 +611,12 @@ class EpipolarLineSet(pg.PlotCurveItem):
 
 
 class EpipolarBandItem(pg.GraphicsObject):
-    """The 95 % band of one epipolar line: two dashed bounding curves and a faint fill between them.
+    """The 95 % band of one epipolar line: its two bounding curves, thin and paler than the line.
 
     The curves are :meth:`apdesk.core.stereo.StereoSolution.epipolar_band`'s ``"lower"`` and
     ``"upper"`` (pixels of this pane); :meth:`set_band` replaces them, ``None`` hides the band.
-    Child items of one group, so that the pane holds one item per band.
+    Child items of one group, so that the pane holds one item per band. Solid, without a fill between
+    them: a fill or a dashed pen doubled to tripled the repaint of a hover (the band follows the cursor).
 
     Signals
     -------
@@ -627,14 +626,11 @@ class EpipolarBandItem(pg.GraphicsObject):
     def __init__(self, kind: str, z: float = 9.0) -> None:
         super().__init__()
         colour = QColor(COLORS[kind])
-        pen = pg.mkPen(colour, width=1.2, style=Qt.PenStyle.DashLine)
+        pen = pg.mkPen(colour, width=1.0)
         pen.setCosmetic(True)
         self.lower = pg.PlotCurveItem(pen=pen, antialias=False)
         self.upper = pg.PlotCurveItem(pen=pen, antialias=False)
-        fill = QColor(colour)
-        fill.setAlpha(BAND_FILL_ALPHA)
-        self.fill = pg.FillBetweenItem(self.lower, self.upper, brush=QBrush(fill))
-        for item in (self.fill, self.lower, self.upper):
+        for item in (self.lower, self.upper):
             item.setParentItem(self)
         self.setZValue(z)
         self.band: dict | None = None
