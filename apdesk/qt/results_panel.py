@@ -169,8 +169,15 @@ class ResultsPanel(QWidget):
         self._render_timer.setInterval(0)
         self._render_timer.timeout.connect(self._flush)
         if workspace is not None:
-            workspace.events.solution_changed.connect(lambda _solution: self._schedule())
+            events = workspace.events
+            events.solution_changed.connect(self._on_solution_changed)
+            # the workspace is plain Python and may outlive the window: stop listening when the panel goes
+            on_solution = self._on_solution_changed
+            self.destroyed.connect(lambda *_: events.solution_changed.disconnect(on_solution))
             self.show_workspace(workspace)
+
+    def _on_solution_changed(self, _solution: Any) -> None:
+        self._schedule()
 
     def _schedule(self) -> None:
         self._stale = True

@@ -142,8 +142,17 @@ class SolveHistory(QObject):
         self._replay_of: Any = None  # the project the replay was made for
         self._project: Any = workspace.project
         self._pending = False  # a solve not recorded yet
-        workspace.events.solution_changed.connect(self._on_solution)
-        workspace.events.project_changed.connect(self._on_project)
+        self._record_timer = QTimer(self)  # a child: it dies with the history (and the window)
+        self._record_timer.setSingleShot(True)
+        self._record_timer.setInterval(0)
+        self._record_timer.timeout.connect(self._record)
+        events = workspace.events
+        events.solution_changed.connect(self._on_solution)
+        events.project_changed.connect(self._on_project)
+        # the workspace is plain Python and may outlive the window: stop listening when the history goes
+        on_solution, on_project = self._on_solution, self._on_project
+        self.destroyed.connect(lambda *_: (events.solution_changed.disconnect(on_solution),
+                                           events.project_changed.disconnect(on_project)))
 
     # ---- the data ----------------------------------------------------------------------
     @property
@@ -197,7 +206,7 @@ class SolveHistory(QObject):
         # the entry is written once the stack has settled (the next event-loop turn, or the next read).
         if not self._pending:
             self._pending = True
-            QTimer.singleShot(0, self._record)
+            self._record_timer.start()
 
     def _record(self) -> None:
         if not self._pending:
