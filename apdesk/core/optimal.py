@@ -120,6 +120,9 @@ class OptimalEstimate:
     residuals_px: np.ndarray = field(default_factory=lambda: np.zeros(0))
     covariance: np.ndarray | None = None
     parameter_covariance: np.ndarray | None = None
+    #: Result 5.10 evaluated at a ``F`` that is not the minimum (:func:`assess_fundamental`): kept for the
+    #: configuration tests calibrated with it, never shown as the uncertainty of F.
+    linearised_covariance: np.ndarray | None = None
     tangent: np.ndarray | None = None
     jacobian: np.ndarray | None = None
     error_code: str = ""
@@ -495,17 +498,20 @@ def fundamental_by_points(estimate: OptimalEstimate, xl, xr, rows) -> np.ndarray
 
 
 def assess_fundamental(xl, xr, F, method: str = "linear") -> OptimalEstimate:
-    """σ₀, dof and the covariance of a given ``F`` (e.g. the linear solution), without refining it.
+    """σ₀ and dof of a given ``F`` (e.g. the linear solution), without refining it; no covariance.
 
-    The Sampson errors of all points under ``F`` give ``σ₀² = Σ e_i² / (n − 7)``; the
-    covariance is that of :func:`refine_fundamental`'s parameters evaluated at ``F``
-    (H&Z Result 5.10) — for the linear estimate an approximation (it is not the minimum the
-    formula assumes; bench/bench_optimal.py measures the band's calibration with it).
-    ``F`` is returned unchanged; ``iterations = 0``, ``converged`` True (a closed form).
+    The Sampson errors of all points under ``F`` give ``σ₀² = Σ e_i² / (n − 7)``. The covariance of F
+    (H&Z Result 5.10) holds at the minimum of the geometric error only: evaluated at the linear solution
+    it understated the spread of the epipoles 25× on the Merton demo (Monte Carlo: σ_x 45.5 px against
+    1.8 px from the formula; the optimal estimate's formula gives 30.6 px against 30.8 px), so the
+    estimate returned has ``covariance = None`` — no epipole σ, no epipolar band, ``F_covariance`` null —
+    rather than a wrong one. Its ``jacobian`` and ``parameter_covariance`` stay for the mis-click
+    check's leverages. ``F`` is returned unchanged; ``iterations = 0``, ``converged`` True (a closed form).
     """
     est = refine_fundamental(xl, xr, F0=F, max_iterations=0)
     if est:
         est.method, est.converged = method, True
+        est.covariance, est.linearised_covariance = None, est.covariance
     else:
         est.method = method
     return est

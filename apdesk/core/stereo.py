@@ -689,7 +689,7 @@ def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
     Returns the linear ``F``'s epipolar distances of the used points when ``F`` was refined, else None.
 
     A refinement that fails keeps the linear ``F`` with a warning; the linear estimator keeps
-    it always, with σ₀ and the covariance evaluated at it (:func:`apdesk.core.optimal.assess_fundamental`).
+    it always, with σ₀ evaluated at it and no covariance (:func:`apdesk.core.optimal.assess_fundamental`).
     """
     sol.F_linear = sol.F
     if estimator == "optimal":
@@ -785,7 +785,8 @@ def _g3_plane_finding(diagnosis: Diagnosis, sol: StereoSolution, Z: np.ndarray, 
     est = sol.estimate
     sigma = _robust_sigma0(est) if est is not None and basic_left is not None else None
     if sigma is not None:
-        cov = None if est.covariance is None else est.covariance * (sigma / est.sigma0_px) ** 2
+        base = est.covariance if est.covariance is not None else est.linearised_covariance
+        cov = None if base is None else base * (sigma / est.sigma0_px) ** 2
         test = critical.g3_plane_test(sol.F, cov, sigma, est.dof, basic_left, basic_right)
         if test is not None and test.covariance_px2 is not None and fitted is not None:
             # not screened: propagate with the correlation between F and the basic points it was fitted to
