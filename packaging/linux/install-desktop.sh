@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Register apdesk with the Linux desktop for this user: menu entry, icon, and the
-# application/x-apdesk-project MIME type for *.apdesk.json (opened with apdesk).
+# Register apdesk with the Linux desktop for this user: menu entry, icon (SVG and the PNG sizes),
+# AppStream metadata, and the application/x-apdesk-project MIME type for *.apdesk.json (opened with apdesk).
 #
 #   packaging/linux/install-desktop.sh [--exec PATH] [--uninstall]
 #
@@ -28,6 +28,15 @@ done
 apps="$data/applications"
 mime="$data/mime"
 icon="$data/icons/hicolor/scalable/apps/apdesk.svg"
+icons_src="$here/../../apdesk/qt/icons"
+metainfo="$data/metainfo/io.github.apdesk.apdesk.metainfo.xml"
+png_icons() {  # the installed PNG path of each rendered size
+    local png size
+    for png in "$icons_src"/apdesk-*.png; do
+        size="${png##*/apdesk-}"; size="${size%.png}"
+        echo "$png $data/icons/hicolor/${size}x${size}/apps/apdesk.png"
+    done
+}
 
 refresh() {
     command -v update-mime-database >/dev/null && update-mime-database "$mime" || true
@@ -36,14 +45,17 @@ refresh() {
 }
 
 if [ "$uninstall" = 1 ]; then
-    rm -f "$apps/apdesk.desktop" "$mime/packages/apdesk-mime.xml" "$icon"
+    rm -f "$apps/apdesk.desktop" "$mime/packages/apdesk-mime.xml" "$icon" "$metainfo"
+    png_icons | while read -r _ dest; do rm -f "$dest"; done
     refresh
     echo "apdesk desktop integration removed from $data"
     exit 0
 fi
 
-mkdir -p "$apps" "$mime/packages" "$(dirname "$icon")"
-cp "$here/../../apdesk/qt/icons/apdesk.svg" "$icon"
+mkdir -p "$apps" "$mime/packages" "$(dirname "$icon")" "$(dirname "$metainfo")"
+cp "$icons_src/apdesk.svg" "$icon"
+png_icons | while read -r src dest; do mkdir -p "$(dirname "$dest")"; cp "$src" "$dest"; done
+cp "$here/apdesk.metainfo.xml" "$metainfo"
 cp "$here/apdesk-mime.xml" "$mime/packages/apdesk-mime.xml"
 # a path with spaces must be quoted in Exec (Desktop Entry spec, "The Exec key")
 quoted="$exe"
