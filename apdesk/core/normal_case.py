@@ -33,12 +33,13 @@ in them the projection of 1.3 is diagonal, ``U_i ∝ μ_i Y_i + u3i μ3 Y3`` (``
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from apdesk.core.affine import image_affine_transform
+from apdesk.core.affine import DEGENERATE_FRAME_TOLERANCE
 from apdesk.core.correlation import basic_points_on_correlation, correlation_from_fundamental
 from apdesk.core.epipoles import epipoles_from_correlation
 from apdesk.core.projective import M_star_from_mu, centre_homogeneous_from_M_star
@@ -130,7 +131,9 @@ class NormalCase:
     basic_points_adjusted_px : float
         Largest move of a basic point onto the correlation [px].
     model : NormalCaseModel or None
-        The normal-case bundles (:func:`normal_case_bundles`), ``None`` without ``y_A``.
+        The normal-case bundles (:func:`normal_case_bundles`), ``None`` without ``y_A``. A normal case of
+        :func:`normal_case_of_pair` builds them on first access (the solve on every click does not read them;
+        the report, the export and ``apdesk solve`` get the same values as an eager build).
     error_code, error_message : str
         Why the normal case could not be built (empty on success).
     """
@@ -157,12 +160,25 @@ class NormalCase:
     A_v_left: np.ndarray | None = None
     A_v_right: np.ndarray | None = None
     basic_points_adjusted_px: float = 0.0
-    model: "NormalCaseModel | None" = None
     error_code: str = ""
     error_message: str = ""
+    _model: "NormalCaseModel | None" = field(default=None, repr=False)
+    _model_inputs: tuple | None = field(default=None, repr=False, compare=False)
 
     def __bool__(self) -> bool:
         return not self.error_code
+
+    @property
+    def model(self) -> "NormalCaseModel | None":
+        """The normal-case bundles, built from the inputs :func:`normal_case_of_pair` kept, on first access."""
+        if self._model_inputs is not None:
+            inputs, self._model_inputs = self._model_inputs, None
+            self._model = normal_case_bundles(*inputs)
+        return self._model
+
+    @model.setter
+    def model(self, value: "NormalCaseModel | None") -> None:
+        self._model, self._model_inputs = value, None
 
     def coordinates_of_pixels(self, side: str, xy: np.ndarray) -> np.ndarray:
         """Normal-case affine coordinates ``u_N (N, 2)`` of pixels ``(N, 2)`` of one image (1.4.1, 3.1.3).
@@ -300,10 +316,6 @@ def _affine_or_none(c: np.ndarray) -> np.ndarray | None:
 
 def _tiny(x: float, scale: float) -> bool:
     return abs(x) <= _SINGULAR * max(scale, 1e-300)
-
-
-def _null_vector(A: np.ndarray) -> np.ndarray:
-    return np.linalg.svd(A)[2][-1]
 
 
 # ----------------------------------------------------------------------------------------
@@ -668,8 +680,9 @@ def model_from_normal_case(z_N: float, uN3_left: np.ndarray, uN3_right: np.ndarr
     # left bundle, μ1 = μ2: columns (1, μ1 + μ2 merged, μ3)
     rows = _normal_conditions(YA, uN3_left, z_N)
     A = np.column_stack([rows[:, 0], rows[:, 1] + rows[:, 2], rows[:, 3]])
-    v = _null_vector(A)
-    if np.linalg.svd(A, compute_uv=False)[1] <= _SINGULAR * np.abs(A).max() or _tiny(v[0], 1.0):
+    _, s_A, vt_A = np.linalg.svd(A)  # one SVD: its null vector and its rank test
+    v = vt_A[-1]
+    if s_A[1] <= _SINGULAR * np.abs(A).max() or _tiny(v[0], 1.0):
         return NormalCaseModel(error_code="bad_axis_point",
                                error_message="D'_N of (3.3.8) vanishes: the axis point y_A lies in "
                                "the plane G0 G1 G2 (y_A3 = 0) or on the e3 axis; choose another y_A")
@@ -683,8 +696,8 @@ def model_from_normal_case(z_N: float, uN3_left: np.ndarray, uN3_right: np.ndarr
     Yl = _as_object_point(c_left)
     B = np.vstack([_normal_conditions(YA, uN3_right, z_N), _normal_conditions(Yl, uN3_right, z_N)])
     B = B / np.linalg.norm(B, axis=1, keepdims=True)
-    s = np.linalg.svd(B, compute_uv=False)
-    v = _null_vector(B)
+    _, s, vt_B = np.linalg.svd(B)
+    v = vt_B[-1]
     if s[2] <= 1e-10 * s[0] or _tiny(v[0], 1.0):
         return NormalCaseModel(error_code="degenerate_right_bundle",
                                error_message="the right normal-case bundle is not determined: the "
@@ -761,6 +774,21 @@ def normal_case_bundles(nc: NormalCase, u3_left: np.ndarray, u3_right: np.ndarra
                            uN3_left=uN3_left, uN3_right=uN3_right)
 
 
+def _pixel_frame(g: np.ndarray) -> np.ndarray:
+    """``A_v`` (3, 3) of (1.4.1) from G0, G1, G2 (rows of ``g``), in plain floats.
+
+    The matrix of :func:`apdesk.core.affine.image_affine_transform` and its refusal of collinear points
+    (``|det| ≤ DEGENERATE_FRAME_TOLERANCE · ‖g1 − g0‖ ‖g2 − g0‖``), without its array round trips: this
+    runs on every solve.
+    """
+    (x0, y0), (x1, y1), (x2, y2) = np.asarray(g, dtype=float)[:3].tolist()
+    a1x, a1y, a2x, a2y = x1 - x0, y1 - y0, x2 - x0, y2 - y0
+    scale = max(math.hypot(a1x, a1y), 1e-300) * max(math.hypot(a2x, a2y), 1e-300)
+    if not math.isfinite(scale) or abs(a1x * a2y - a2x * a1y) <= DEGENERATE_FRAME_TOLERANCE * scale:
+        raise ValueError("the basic points are collinear; they do not define an affine frame")
+    return np.array([[1.0, 0.0, 0.0], [x0, a1x, a2x], [y0, a1y, a2y]])
+
+
 def normal_case_of_pair(F: np.ndarray, basic_left: np.ndarray, basic_right: np.ndarray,
                         method: str = DEFAULT_NORMAL_CASE_METHOD,
                         axis_point: np.ndarray | None = None) -> NormalCase:
@@ -807,10 +835,10 @@ def normal_case_of_pair(F: np.ndarray, basic_left: np.ndarray, basic_right: np.n
                                               and np.isfinite(gr).all()):
             raise ValueError("F and G0..G3 in both images must be given as finite numbers")
         gl_fit, gr_fit = basic_points_on_correlation(F, gl[:4], gr[:4])
-        A_v_left, A_v_right = image_affine_transform(*gl_fit[:3]), image_affine_transform(*gr_fit[:3])
+        A_v_left, A_v_right = _pixel_frame(gl_fit), _pixel_frame(gr_fit)
         Z = correlation_from_fundamental(F, A_v_left, A_v_right)
-        u3_left = np.linalg.solve(A_v_left, np.r_[1.0, gl_fit[3]])[1:]
-        u3_right = np.linalg.solve(A_v_right, np.r_[1.0, gr_fit[3]])[1:]
+        u3_left = np.linalg.solve(A_v_left, np.array([1.0, *gl_fit[3].tolist()]))[1:]
+        u3_right = np.linalg.solve(A_v_right, np.array([1.0, *gr_fit[3].tolist()]))[1:]
     except (ValueError, np.linalg.LinAlgError) as exc:
         return NormalCase(method, error_code="bad_input", error_message=f"the basic points: {exc}")
     axis = None if axis_point is None else np.asarray(axis_point, dtype=float).reshape(3)
@@ -832,7 +860,8 @@ def normal_case_of_pair(F: np.ndarray, basic_left: np.ndarray, basic_right: np.n
     nc.basic_points_adjusted_px = float(max(np.abs(gl_fit - gl[:4]).max(), np.abs(gr_fit - gr[:4]).max()))
     nc.axis_point = axis
     if nc and axis is not None:
-        nc.model = normal_case_bundles(nc, u3_left, u3_right, axis)
+        # built on first access of nc.model, from a snapshot of this normal case (later edits of nc do not leak in)
+        nc._model_inputs = (copy.copy(nc), u3_left, u3_right, axis)
     return nc
 
 
