@@ -376,3 +376,36 @@ def test_display_table_has_no_vertical_parallax_and_zero_mean_parallax():
     np.testing.assert_allclose(t.X_left[0], [100.0, 100.0])
     t2 = nc.display_table(np.eye(3), np.eye(3), uNl, uNr, shift=5.0)
     assert t2.shift == 5.0
+
+
+def _pixel_pair(seed, n=30, noise_px=0.5):
+    """Seeded noisy pixels of G0..G3 and n − 4 tie points, as a stereo solve gets them."""
+    rng = np.random.default_rng(seed)
+    X = np.vstack([BASIC, rng.uniform([-1, -1, -0.3], [1, 1, 1], (n - 4, 3))])
+    Cl = np.array([-0.5, 0.0, 3.0]) + rng.normal(0, 0.1, 3)
+    Pl, Pr = _camera(_rotation(rng, 0.05), Cl), _camera(_rotation(rng, 0.05), Cl + np.array([0.1, 1.0, 0.0]))
+    xl, xr = _project(Pl, X), _project(Pr, X)
+    return xl + rng.normal(0, noise_px, xl.shape), xr + rng.normal(0, noise_px, xr.shape)
+
+
+@pytest.mark.parametrize("method", ["3.3", "3.2"])
+def test_bundles_built_on_first_access_equal_the_eager_ones_and_ignore_later_edits(method):
+    xl, xr = _pixel_pair(11)
+    from apdesk.core.stereo import solve_stereo
+    sol = solve_stereo([f"P{i}" for i in range(len(xl))], ["G0", "G1", "G2", "G3"] + [None] * (len(xl) - 4),
+                       xl, xr, normal_case_method=method)
+    assert sol, sol.error_message
+    lazy = sol.normal_case
+    again = nc.normal_case_of_pair(sol.F, xl[:4], xr[:4], method, sol.axis_point)
+    u3 = [np.linalg.solve(A, np.r_[1.0, g[3]])[1:] for A, g in ((again.A_v_left, again.basic_left),
+                                                              (again.A_v_right, again.basic_right))]
+    eager = nc.normal_case_bundles(again, u3[0], u3[1], sol.axis_point)
+    assert eager
+    lazy.T_left = lazy.T_left * 2.0  # an edit after the solve does not reach the bundles it kept
+    model = lazy.model
+    for name in ("mu_left", "mu_right", "centre_left_h", "centre_right_h", "M_star_left", "M_star_right"):
+        np.testing.assert_array_equal(getattr(model, name), getattr(eager, name))
+    assert lazy.model is model  # built once
+    lazy.model = None
+    assert lazy.model is None
+
