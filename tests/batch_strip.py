@@ -88,3 +88,25 @@ def environment(**extra: str) -> dict[str, str]:
 def run_apdesk(*args: str, timeout: float = 180, **env: str) -> subprocess.CompletedProcess:
     return subprocess.run(apdesk_command(*args), capture_output=True, text=True, timeout=timeout,
                           env=environment(**env), cwd=str(ROOT))
+
+
+def write_strip_block(folder: Path) -> Path:
+    """The strip as a block project (version 2) in ``folder`` (a copy of the strip): every measurement of
+    ``observations.csv``, the pairs of ``pairs.json`` with their basic points, and one more pair of photographs
+    that share no point (``s1_p01``, ``s1_p04``), which cannot be solved."""
+    import csv
+
+    points: dict[str, dict] = {}
+    with open(folder / "observations.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            point = points.setdefault(row["id"], {"id": row["id"], "role": None, "xy": {}})
+            point["xy"][Path(row["image"]).stem] = [float(row["x"]), float(row["y"])]
+    pairs = [{"left": Path(p["left"]).stem, "right": Path(p["right"]).stem, "basic": p["basic_points"]}
+             for p in json.loads((folder / "pairs.json").read_text())["pairs"]]
+    pairs.append({"left": "s1_p01", "right": "s1_p04"})
+    images = sorted({stem for p in points.values() for stem in p["xy"]})
+    doc = {"format": "apdesk-project", "version": 2, "images": [{"id": i, "path": f"{i}.jpg"} for i in images],
+           "pairs": pairs, "settings": {}, "points": [points[k] for k in sorted(points)]}
+    path = folder / "strip_block.apdesk.json"
+    path.write_text(json.dumps(doc, indent=1))
+    return path

@@ -13,13 +13,16 @@ from pathlib import Path
 import pytest
 
 from batch_strip import (BROKEN, apdesk_command, assert_same_files, copy_strip, environment, good_pair_names,
-                         hidden_files, reference_exports, run_apdesk)
+                         hidden_files, reference_exports, run_apdesk, write_strip_block)
 
 from apdesk.batch.engine import BatchSettings, run_batch
-from apdesk.batch.jobs import BatchError, jobs_from_list, parse_products
+from apdesk.batch.jobs import BatchError, jobs_from_list, parse_products, read_batch_input
 from apdesk.batch.manifest import MANIFEST_NAME, Manifest, pair_key
 from apdesk.batch.progress import BatchProgress, progress_bar_text
+from apdesk.cli import main as apdesk_main
 from apdesk.export.pipeline import ExportOptions
+from apdesk.io.project_file import load_block, save_project
+from apdesk.project.block import pair_project
 
 
 @pytest.fixture(scope="module")
@@ -91,6 +94,29 @@ def test_rerun_skips_the_done_pairs_and_redoes_exactly_the_changed_one(strip, tm
     # the manifest names each pair's key; a third run computes nothing
     third = run_batch(jobs_from_list(folder / "LIST.txt"), out, BatchSettings(workers=2))
     assert [o.status for o in third.outcomes] == ["skipped"] * 6 + ["failed"] * 2
+    assert hidden_files(out) == []
+
+
+def test_a_block_project_gives_each_pair_the_files_of_apdesk_export_of_that_pair(tmp_path):
+    folder = tmp_path / "strip"
+    copy_strip(folder, broken=False)
+    block_path = write_strip_block(folder)
+    out = tmp_path / "products"
+    report = run_batch(read_batch_input(block_path), out, BatchSettings(workers=2, products=("normal", "side-by-side")))
+    status = {o.name: o for o in report.outcomes}
+    assert list(status) == good_pair_names() + ["s1_p01__s1_p04"]
+    assert status["s1_p01__s1_p04"].status == "failed" and status["s1_p01__s1_p04"].code == "missing_basic_point"
+    assert not (out / "s1_p01__s1_p04").exists()
+    # the reference: each pair of the block saved as its own pair project, exported by apdesk export
+    block = load_block(block_path)
+    for key in block.pair_keys[:-1]:
+        name = f"{key[0]}__{key[1]}"
+        assert status[name].status == "done"
+        save_project(pair_project(block, key), folder / f"ref_{name}.apdesk.json")
+        assert apdesk_main(["export", str(folder / f"ref_{name}.apdesk.json"), "--out", str(tmp_path / "ref" / name),
+                            "--side-by-side"]) == 0
+        assert_same_files(tmp_path / "ref" / name, out / name)
+        assert (out / name / "side_by_side.png").exists()
     assert hidden_files(out) == []
 
 

@@ -228,7 +228,8 @@ class _Cluster:
             if n < 1:
                 raise BatchError("bad_arguments", "--workers must be at least 1")
             # one thread per process; no memory limit of Dask's own (an export's peak is its images')
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+            # the scheduler's HTTP server on a free port (its default 8787 may be taken by another cluster)
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                         silence_logs=logging.ERROR, memory_limit=0)
             self.client = Client(self.cluster, set_as_default=False)
             self.workers = n

@@ -1,9 +1,11 @@
 """What a batch is made of: one :class:`PairJob` per pair, the products asked for and their export options.
 
 A batch input is a ``LIST.txt`` — one pair project (``*.apdesk.json``) per line, relative to the list; blank lines
-and lines starting with ``#`` are skipped — or a block project (:func:`jobs_from_block`). Every pair becomes the
-:class:`~apdesk.export.pipeline.ExportInputs` that ``apdesk export PROJECT`` would build for it
-(:meth:`ExportInputs.from_project`), so a batch task and the single export read exactly the same inputs.
+and lines starting with ``#`` are skipped — or a block project (:func:`jobs_from_block`; any ``*.json`` input).
+Every pair becomes the :class:`~apdesk.export.pipeline.ExportInputs` that ``apdesk export PROJECT`` builds for it
+(:meth:`ExportInputs.from_project`) — of a block's pair, its ordinary pair project
+(:func:`apdesk.project.block.pair_project`: exporting it is ``apdesk export`` of that pair saved as its own
+project) — so a batch task and the single export read exactly the same inputs.
 
 A pair that cannot even be read (a missing or broken project file) is still a job: it carries its error and fails
 alone, reported with its code, while the others run.
@@ -18,8 +20,9 @@ from typing import Sequence
 
 from apdesk.errors import ApdeskError
 from apdesk.export.pipeline import ExportInputs, ExportOptions
-from apdesk.io.project_file import load_project
+from apdesk.io.project_file import load_block, load_project
 from apdesk.io.reading import read_regular_file
+from apdesk.project.block import pair_project
 
 #: The products a batch can make, in the order ``--products`` lists them.
 PRODUCTS = ("normal", "anaglyph", "side-by-side", "dense")
@@ -141,10 +144,48 @@ def check_unique_names(jobs: Sequence[PairJob]) -> None:
         seen[job.name] = job
 
 
+def block_pair_name(left: str, right: str) -> str:
+    """``s1_p01__s1_p02``: a block pair's folder name from its image ids (path separators made ``_``)."""
+    name = f"{left}__{right}"
+    for sep in ("/", "\\", "\0"):
+        name = name.replace(sep, "_")
+    return name
+
+
+def jobs_from_block(block_path: str | os.PathLike) -> list[PairJob]:
+    """The jobs of a block project: one per pair of the block, in the block's order, named by
+    :func:`block_pair_name`.
+
+    Raises the block's :class:`~apdesk.io.errors.FormatError` when the file cannot be read, and
+    :class:`BatchError` ``no_pairs`` when it lists no pair. A pair whose project cannot be made is a failed job.
+    """
+    block_path = Path(block_path)
+    block = load_block(block_path)
+    keys = block.pair_keys
+    if not keys:
+        raise BatchError("no_pairs", f"{block_path}: the block lists no pair to orient")
+    jobs = []
+    for number, key in enumerate(keys, start=1):
+        name, source = block_pair_name(*key), f"{block_path.name} pair {number}"
+        try:
+            jobs.append(PairJob(name, source, ExportInputs.from_project(pair_project(block, key))))
+        except ApdeskError as exc:
+            jobs.append(PairJob(name, source, error=exc))
+    check_unique_names(jobs)
+    return jobs
+
+
+def is_project_file(path: Path) -> bool:
+    """A project (pair or block) rather than a list: the name ends with ``.json``."""
+    return Path(path).name.lower().endswith(".json")
+
+
 def read_batch_input(path: str | os.PathLike) -> list[PairJob]:
-    """The jobs of a batch input: a ``LIST.txt`` (any file that is not a project)."""
-    return jobs_from_list(path)
+    """The jobs of a batch input: a block project (``*.json``, :func:`jobs_from_block`) or a ``LIST.txt``."""
+    path = Path(path)
+    return jobs_from_block(path) if is_project_file(path) else jobs_from_list(path)
 
 
 __all__ = ["PRODUCTS", "DEFAULT_PRODUCTS", "BatchError", "PairJob", "parse_products", "export_options_for",
-           "pair_name", "job_of_project", "jobs_from_list", "check_unique_names", "read_batch_input"]
+           "pair_name", "job_of_project", "jobs_from_list", "jobs_from_block", "block_pair_name", "check_unique_names",
+           "read_batch_input"]

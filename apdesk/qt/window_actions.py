@@ -18,6 +18,7 @@ from apdesk.qt.solve_runner import EstimatorChoice
 from apdesk.qt.dense_dialog import open_dense_dialog
 from apdesk.qt.floating_mark import open_floating_mark
 from apdesk.qt.suggest_dialog import open_suggest_dialog
+from apdesk.qt.batch_dialog import open_batch_dialog
 
 
 def make_action(window: QMainWindow, text: str, slot, shortcut=None, checkable: bool = False, tip: str = "",
@@ -102,6 +103,8 @@ def build_actions(w) -> None:
                     tip="Dense disparity (SGBM), point cloud and, with control, surface model of the normal-case pair")
     w.act_suggest = a("Su&ggest homologous points…", lambda: open_suggest_dialog(w),
                       tip="Feature matches inside the epipolar band, best first: accept them one by one")
+    w.act_batch = a("&Batch products…", lambda: open_batch_dialog(w),
+                    tip="The stereo products of many pairs (a LIST.txt or a block) on Dask worker processes")
 
     w.estimator_choice = EstimatorChoice(w.workspace, w.undo_stack, w)  # Tools ▸ Estimator (a project setting)
 
@@ -150,6 +153,7 @@ def build_menus_and_toolbar(w) -> None:
     tools_menu.addAction(w.act_floating_mark)
     tools_menu.addAction(w.act_dense)
     tools_menu.addAction(w.act_suggest)
+    tools_menu.addAction(w.act_batch)
 
     toolbar = w.addToolBar("Main")
     toolbar.setObjectName("mainToolbar")

@@ -1,0 +1,141 @@
+"""Benchmark: ``apdesk batch --workers 2`` against the same pairs exported one after another in one process.
+
+The data: a rendered block of 4 strips × 7 photographs = 24 pairs (``apdesk.demo.build_strip``, 1600 × 1200 px by
+default; made once into ``--data``). Two modes, each one process, each into a fresh output folder:
+
+``--mode serial``
+    ``apdesk export PROJECT --out OUT/<name>`` of every pair of the list in one process (the command line's own
+    code path, called in a loop: no process start per pair).
+``--mode batch``
+    ``apdesk batch LIST.txt --out OUT --workers N`` (a local cluster of N worker processes; its start included).
+
+Without ``--mode`` the script runs both in turn (serial, batch, serial, batch, …; ``--runs`` pairs of runs, each
+a fresh process timed from outside), and prints per mode the minimum and median wall time, the speed-up
+(serial / batch, pair by pair of runs: min and median), the per-pair overhead of the engine
+(``(N · batch wall − serial wall) / pairs``: worker-seconds the batch spends beyond the exports themselves), the
+cluster start-up, and the peak memory (RSS) of each worker process as the workers report it. The machine is
+shared: quote medians and ratios.
+
+    python bench/bench_batch.py [--data /tmp/apdesk-bench-block] [--runs 3] [--workers 2] [--size 1600x1200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+STRIPS, PHOTOS = 4, 7  # 4 × (7 − 1) = 24 pairs
+
+
+def prepare(data: Path, size: tuple[int, int]) -> Path:
+    """The 24-pair block in ``data`` (rendered once; reused when its LIST.txt is there)."""
+    from apdesk.demo.build_strip import build_strip
+
+    marker = data / f"size-{size[0]}x{size[1]}"
+    if not (marker.exists() and (data / "LIST.txt").exists()):
+        shutil.rmtree(data, ignore_errors=True)
+        build_strip(data, photos=PHOTOS, strips=STRIPS, size=size)
+        marker.write_text("")
+    return data / "LIST.txt"
+
+
+def run_serial(list_path: Path, out: Path) -> None:
+    from apdesk.cli import main
+
+    for line in list_path.read_text().splitlines():
+        if line.strip():
+            name = line.strip().removesuffix(".apdesk.json")
+            code = main(["export", str(list_path.parent / line.strip()), "--out", str(out / name), "--json"])
+            if code != 0:
+                raise SystemExit(f"export of {name} failed ({code})")
+
+
+def run_batch_mode(list_path: Path, out: Path, workers: int) -> None:
+    from apdesk.cli import main
+
+    code = main(["batch", str(list_path), "--out", str(out), "--workers", str(workers), "--json"])
+    if code != 0:
+        raise SystemExit(f"batch failed ({code})")
+
+
+def _one(mode: str, list_path: Path, workers: int) -> tuple[float, dict | None]:
+    """Run one mode in a fresh process; its wall time and (batch) its JSON report."""
+    with tempfile.TemporaryDirectory(prefix="apdesk-bench-batch-") as tmp:
+        command = [sys.executable, str(Path(__file__).resolve()), "--mode", mode, "--list", str(list_path),
+                   "--out", str(Path(tmp) / "out"), "--workers", str(workers)]
+        start = time.perf_counter()
+        proc = subprocess.run(command, capture_output=True, text=True, cwd=str(ROOT))
+        wall = time.perf_counter() - start
+        if proc.returncode != 0:
+            raise SystemExit(f"{mode} run failed: {proc.stderr[-2000:]}")
+        report = None
+        if mode == "batch":
+            report = json.loads(proc.stdout.strip().splitlines()[-1])
+        return wall, report
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mode", choices=("serial", "batch"))
+    parser.add_argument("--list", type=Path, help="with --mode: the LIST.txt")
+    parser.add_argument("--out", type=Path, help="with --mode: the output folder")
+    parser.add_argument("--data", type=Path, default=Path(tempfile.gettempdir()) / "apdesk-bench-block")
+    parser.add_argument("--size", default="1600x1200", help="WIDTHxHEIGHT of the photographs")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--runs", type=int, default=3, help="pairs of runs (serial, batch)")
+    parser.add_argument("--prepare-only", action="store_true", help="render the block and stop")
+    args = parser.parse_args(argv)
+    if args.mode == "serial":
+        run_serial(args.list, args.out)
+        return 0
+    if args.mode == "batch":
+        run_batch_mode(args.list, args.out, args.workers)
+        return 0
+    width, _, height = args.size.partition("x")
+    list_path = prepare(args.data, (int(width), int(height)))
+    pairs = sum(1 for line in list_path.read_text().splitlines() if line.strip())
+    print(f"{pairs} pairs of {args.size} photographs in {args.data}; {args.workers} workers; "
+          f"{os.cpu_count()} cores")
+    if args.prepare_only:
+        return 0
+    serial, batch, reports = [], [], []
+    for _ in range(args.runs):
+        serial.append(_one("serial", list_path, args.workers)[0])
+        wall, report = _one("batch", list_path, args.workers)
+        batch.append(wall)
+        reports.append(report)
+    ratios = [s / b for s, b in zip(serial, batch)]
+    overhead = [(args.workers * b - s) / pairs for s, b in zip(serial, batch)]
+    startup = [b - r["summary"]["seconds"] for b, r in zip(batch, reports)]
+    peaks: dict[str, float] = {}
+    for report in reports:
+        for pair in report["pairs"]:
+            key = pair["worker"]
+            peaks[key] = max(peaks.get(key, 0.0), pair["peak_rss_mb"])
+
+    def row(name: str, values: list[float], unit: str) -> str:
+        return f"{name:<34} min {min(values):8.3f} {unit}   median {statistics.median(values):8.3f} {unit}"
+
+    print(row("serial, one process (wall)", serial, "s"))
+    print(row(f"batch --workers {args.workers} (wall)", batch, "s"))
+    print(row("speed-up serial / batch", ratios, "x"))
+    print(row("engine overhead per pair", overhead, "s"))
+    print(row("cluster start + teardown", startup, "s"))
+    print(f"{'peak RSS per worker process':<34} max {max(peaks.values()):8.1f} MB over {len(peaks)} worker processes "
+          f"(median {statistics.median(peaks.values()):.1f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
