@@ -110,3 +110,10 @@ def write_strip_block(folder: Path) -> Path:
     path = folder / "strip_block.apdesk.json"
     path.write_text(json.dumps(doc, indent=1))
     return path
+
+
+def strip_with_references(tmp_path_factory) -> tuple[Path, Path]:
+    """(LIST.txt of the strip with the two broken pairs, folder of the good pairs' ``apdesk export`` references)."""
+    base = tmp_path_factory.mktemp("strip")
+    list_path = copy_strip(base / "strip")
+    return list_path, reference_exports(base / "strip", base / "references", good_pair_names())

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from batch_strip import (BROKEN, apdesk_command, assert_same_files, copy_strip, environment, good_pair_names,
-                         hidden_files, reference_exports, run_apdesk, write_strip_block)
+                         hidden_files, reference_exports, run_apdesk, strip_with_references, write_strip_block)
 
 from apdesk.batch.engine import BatchSettings, run_batch
 from apdesk.batch.jobs import BatchError, jobs_from_list, parse_products, read_batch_input
@@ -28,10 +28,7 @@ from apdesk.project.block import pair_project
 @pytest.fixture(scope="module")
 def strip(tmp_path_factory):
     """The strip with two broken pairs, and the single-pair ``apdesk export`` of every good pair."""
-    base = tmp_path_factory.mktemp("strip")
-    list_path = copy_strip(base / "strip")
-    references = reference_exports(base / "strip", base / "references", good_pair_names())
-    return list_path, references
+    return strip_with_references(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

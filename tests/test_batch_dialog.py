@@ -8,16 +8,14 @@ from __future__ import annotations
 
 import pytest
 
-from batch_strip import BROKEN, assert_same_files, copy_strip, good_pair_names, hidden_files, reference_exports
+from batch_strip import BROKEN, assert_same_files, good_pair_names, hidden_files, strip_with_references
 
 pytestmark = pytest.mark.gui
 
 
 @pytest.fixture(scope="module")
 def strip(tmp_path_factory):
-    base = tmp_path_factory.mktemp("strip")
-    list_path = copy_strip(base / "strip")
-    return list_path, reference_exports(base / "strip", base / "references", good_pair_names())
+    return strip_with_references(tmp_path_factory)
 
 
 def _open_dialog(make_main_window, list_path, out):

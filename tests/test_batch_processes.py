@@ -22,8 +22,8 @@ import time
 import psutil
 import pytest
 
-from batch_strip import (BROKEN, apdesk_command, assert_same_files, copy_strip, environment, good_pair_names,
-                         hidden_files, reference_exports, run_apdesk)
+from batch_strip import (BROKEN, apdesk_command, assert_same_files, environment, good_pair_names, hidden_files,
+                         run_apdesk, strip_with_references)
 
 #: ``dask scheduler`` / ``dask worker`` of this interpreter's environment.
 DASK = [sys.executable, "-m", "dask"]
@@ -88,9 +88,7 @@ def cluster():
 
 @pytest.fixture(scope="module")
 def strip(tmp_path_factory):
-    base = tmp_path_factory.mktemp("strip")
-    list_path = copy_strip(base / "strip")
-    return list_path, reference_exports(base / "strip", base / "references", good_pair_names())
+    return strip_with_references(tmp_path_factory)
 
 
 def test_scheduler_address_gives_the_files_of_apdesk_export_and_broken_pairs_fail_alone(cluster, strip, tmp_path):
