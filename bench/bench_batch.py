@@ -96,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=3, help="pairs of runs (serial, batch)")
     parser.add_argument("--prepare-only", action="store_true", help="render the block and stop")
     args = parser.parse_args(argv)
+    if args.mode:  # every timed run starts from an empty output folder (a batch would skip what is done)
+        shutil.rmtree(args.out, ignore_errors=True)
     if args.mode == "serial":
         run_serial(args.list, args.out)
         return 0
