@@ -51,21 +51,26 @@ def prepare(data: Path, size: tuple[int, int]) -> Path:
 
 
 def run_serial(list_path: Path, out: Path) -> None:
+    """Every pair's ``apdesk export`` in this process; a pair it refuses (bad input, exit 2) is refused in the batch
+    too and costs both modes the same solve — it is counted, not fatal."""
     from apdesk.cli import main
 
+    refused = 0
     for line in list_path.read_text().splitlines():
         if line.strip():
             name = line.strip().removesuffix(".apdesk.json")
             code = main(["export", str(list_path.parent / line.strip()), "--out", str(out / name), "--json"])
-            if code != 0:
+            if code not in (0, 2):
                 raise SystemExit(f"export of {name} failed ({code})")
+            refused += code == 2
+    print(json.dumps({"refused": refused}))
 
 
 def run_batch_mode(list_path: Path, out: Path, workers: int) -> None:
     from apdesk.cli import main
 
     code = main(["batch", str(list_path), "--out", str(out), "--workers", str(workers), "--json"])
-    if code != 0:
+    if code not in (0, 2):  # 2: a pair refused, as by apdesk export (the summary counts it)
         raise SystemExit(f"batch failed ({code})")
 
 
@@ -79,10 +84,7 @@ def _one(mode: str, list_path: Path, workers: int) -> tuple[float, dict | None]:
         wall = time.perf_counter() - start
         if proc.returncode != 0:
             raise SystemExit(f"{mode} run failed: {proc.stderr[-2000:]}")
-        report = None
-        if mode == "batch":
-            report = json.loads(proc.stdout.strip().splitlines()[-1])
-        return wall, report
+        return wall, json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -113,16 +115,23 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     serial, batch, reports = [], [], []
     for _ in range(args.runs):
-        serial.append(_one("serial", list_path, args.workers)[0])
+        wall, serial_report = _one("serial", list_path, args.workers)
+        serial.append(wall)
         wall, report = _one("batch", list_path, args.workers)
         batch.append(wall)
         reports.append(report)
+        if report["summary"]["failed"] != serial_report["refused"]:
+            raise SystemExit("the batch and the serial exports refused different pairs")
+    print(f"pairs refused by apdesk export (and by the batch): {serial_report['refused']}; "
+          f"done by the batch: {reports[-1]['summary']['done']}")
     ratios = [s / b for s, b in zip(serial, batch)]
     overhead = [(args.workers * b - s) / pairs for s, b in zip(serial, batch)]
     startup = [b - r["summary"]["seconds"] for b, r in zip(batch, reports)]
     peaks: dict[str, float] = {}
     for report in reports:
         for pair in report["pairs"]:
+            if "worker" not in pair:
+                continue
             key = pair["worker"]
             peaks[key] = max(peaks.get(key, 0.0), pair["peak_rss_mb"])
 
