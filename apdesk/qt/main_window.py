@@ -168,6 +168,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.resize(1600, 1000)
         if persistent:
             prefs.restore_window_layout(self.settings, self)
+            # the layout of a session with a block shows the Block dock: a pair project has none
+            self.block_mode.dock.setVisible(self.workspace.block is not None)
         self.set_project(Project())
 
     # ------------------------------------------------------------------ the workspace's state
