@@ -162,3 +162,24 @@ def test_recovery_dialog_screenshot(qtbot, tmp_path):
     if os.environ.get("APDESK_KEEP_SCREENSHOTS"):
         dialog.grab().save(os.environ["APDESK_KEEP_SCREENSHOTS"] + "/recovery_dialog.png")
     assert dialog.list.count() == 2 and dialog.list.currentRow() == 0
+
+
+def test_no_owner_lock_file_is_left_after_a_save_or_a_normal_quit(qtbot, make_main_window, tmp_path):
+    window = make_main_window(persistent=False)
+    project_path = _project_file(tmp_path, 4)
+    assert window.open_project(project_path, interactive=False)
+    window.mark_dirty()
+    recovery = window.autosaver.autosave()
+    owner = recovery.with_name(recovery.name + ".owner")
+    assert recovery.is_file() and owner.is_file()
+    assert window.save_to(project_path)  # the autosave goes, and its lock file with it
+    assert not recovery.exists() and not owner.exists()
+    window.mark_dirty()
+    window.autosaver.autosave()
+    assert owner.is_file()
+    window.autosaver.discard()
+    assert not owner.exists()
+    window.mark_dirty()
+    window.autosaver.autosave()
+    window.autosaver.stop()  # quitting with the autosave still there (not saved): its lock file stays with it
+    assert recovery.is_file() and owner.is_file() and orphaned_recoveries(recovery.parent)[0].path == recovery
