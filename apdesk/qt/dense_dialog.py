@@ -31,6 +31,7 @@ from apdesk.errors import ApdeskError
 from apdesk.export.dense import DenseOptions, DenseProducts, load_dense_products, preview_of_disparity, run_dense
 from apdesk.export.pipeline import ExportInputs, ExportRefused, check_output_dir, refusal_sentence
 from apdesk.export.resample import ExportCancelled
+from apdesk.qt.worker_thread import progress_fraction, progress_sentence, start_worker, stop_worker
 from apdesk.qt.export_dialog import default_output_dir, project_stem
 from apdesk.qt.image_pane import set_pixel_rect
 
@@ -245,19 +246,13 @@ class DenseDialog(QDialog):
             self._fail(refusal_sentence(exc.message).replace("No export", "No dense model", 1))
             return
         self._cancel.clear()
-        self._thread = QThread(self)
         self._worker = _DenseWorker(inputs, options, out_dir, self.solution, self._cancel)
-        self._worker.moveToThread(self._thread)
-        self._thread.started.connect(self._worker.run)
-        self._worker.progress.connect(self._on_progress)
-        self._worker.finished.connect(self._on_finished)
-        self._worker.failed.connect(self._fail)
         self.run_button.setEnabled(False)
         self.cancel_button.setText("Cancel")
         self.progress.setValue(0)
         self.progress.setVisible(True)
         self.status.setText("Starting…")
-        self._thread.start()
+        self._thread = start_worker(self, self._worker, self._on_progress, self._on_finished, self._fail)
 
     def cancel(self) -> None:
         self._cancel.set()
@@ -265,15 +260,12 @@ class DenseDialog(QDialog):
 
     @Slot(float, str)
     def _on_progress(self, fraction: float, message: str) -> None:
-        self.progress.setValue(int(round(1000 * max(0.0, min(1.0, fraction)))))
+        self.progress.setValue(progress_fraction(fraction))
         if not self._cancel.is_set():
-            self.status.setText(message[:1].upper() + message[1:] + "…")
+            self.status.setText(progress_sentence(message))
 
     def _stop_thread(self) -> None:
-        if self._thread is not None:
-            self._thread.quit()
-            self._thread.wait()
-            self._thread.deleteLater()
+        stop_worker(self._thread)
         self._thread, self._worker = None, None
         self.run_button.setEnabled(True)
         self.cancel_button.setText("Close")

@@ -46,6 +46,7 @@ from apdesk.export.pipeline import (ExportInputs, ExportOptions, ExportRefused, 
                                     write_export)
 from apdesk.export.resample import ExportCancelled, preview_image
 from apdesk.export.writer import ExportError
+from apdesk.qt.worker_thread import progress_fraction, progress_sentence, start_worker, stop_worker
 from apdesk.qt.stereo_view import StereoView, StereoWindow, format_px
 
 #: Previews are skipped for inputs above this many pixels (they would need the whole scan in memory).
@@ -620,19 +621,13 @@ class ExportDialog(QDialog):
             self.export_failed.emit(exc.message)
             return
         self._cancel.clear()
-        self._thread = QThread(self)
         self._worker = _ExportWorker(self.pair, inputs, options, out_dir, self._sizes, self._cancel)
-        self._worker.moveToThread(self._thread)
-        self._thread.started.connect(self._worker.run)
-        self._worker.progress.connect(self._on_progress)
-        self._worker.finished.connect(self._on_finished)
-        self._worker.failed.connect(self._on_failed)
         self.export_button.setEnabled(False)
         self.cancel_button.setText("Cancel")
         self.progress.setValue(0)
         self.progress.setVisible(True)
         self.progress_label.setText("starting…")
-        self._thread.start()
+        self._thread = start_worker(self, self._worker, self._on_progress, self._on_finished, self._on_failed)
 
     def cancel_export(self) -> None:
         self._cancel.set()
@@ -640,15 +635,12 @@ class ExportDialog(QDialog):
 
     @Slot(float, str)
     def _on_progress(self, fraction: float, message: str) -> None:
-        self.progress.setValue(int(round(1000 * max(0.0, min(1.0, fraction)))))
+        self.progress.setValue(progress_fraction(fraction))
         if not self._cancel.is_set():
-            self.progress_label.setText(message[:1].upper() + message[1:] + "…")
+            self.progress_label.setText(progress_sentence(message))
 
     def _stop_thread(self) -> None:
-        if self._thread is not None:
-            self._thread.quit()
-            self._thread.wait()
-            self._thread.deleteLater()
+        stop_worker(self._thread)
         self._thread, self._worker = None, None
         self.export_button.setEnabled(bool(self.pair))
         self.cancel_button.setText("Close")
