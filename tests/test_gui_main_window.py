@@ -7,7 +7,7 @@ from argparse import Namespace
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, QPointF, Qt
-from PySide6.QtGui import QImage, QMouseEvent
+from PySide6.QtGui import QImage, QKeySequence, QMouseEvent
 from PySide6.QtWidgets import QApplication, QMessageBox
 
 from apdesk.project.model import Project
@@ -96,7 +96,8 @@ def test_undo_redo_of_a_click_pair(qtbot, window, stereo_scene):
     window.act_redo.trigger()
     assert window.project.point("1").role == "G0"
     assert window.act_undo.shortcut().toString() == "Ctrl+Z"
-    assert window.act_redo.shortcut().toString() == "Ctrl+Shift+Z"
+    assert window.act_redo.shortcut() == QKeySequence.keyBindings(QKeySequence.StandardKey.Redo)[0]  # the platform's
+    assert {"Ctrl+Y", "Ctrl+Shift+Z"} <= {k.toString() for k in window.act_redo.shortcuts()}
 
 
 def test_drag_moves_a_point_in_one_undo_step(qtbot, window, stereo_scene):

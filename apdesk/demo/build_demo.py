@@ -325,7 +325,7 @@ def render_paper_image(side: str, terrain=None) -> np.ndarray:
         org = (int(xy[0]) + 16, int(xy[1]) + dy_label)
         cv2.putText(image, label, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 4, cv2.LINE_AA)
         cv2.putText(image, label, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 1, cv2.LINE_AA)
-    title = f"Brandstaetter (1996), section 4 - {side} image (synthetic)"
+    title = f"Brandstaetter (1996), section 4 - {side} image (synthetic)"  # ASCII: the Hershey font has no umlaut
     cv2.rectangle(image, (12, size - 48), (560, size - 14), (245, 245, 245), -1)
     cv2.putText(image, title, (20, size - 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (30, 30, 30), 1, cv2.LINE_AA)
     return image
@@ -372,7 +372,7 @@ def build_paper(out: Path) -> Project:
     project.replace_points(points)
     project.set_image("left", (folder / "left.png").absolute())
     project.set_image("right", (folder / "right.png").absolute())
-    project.settings["title"] = "Brandstaetter (1996), section 4 example (synthetic images)"
+    project.settings["title"] = "Brandstätter (1996), section 4 example (synthetic images)"
     project.settings["axis_point"] = [float(v) for v in pe.AXIS_POINT]
     project.settings["fifth_point"] = "13"  # item e: M̄ → M from the basic points 1-4-5-2 and point 13
     save_project(project, folder / "paper.apdesk.json")

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Iterable
 
 from apdesk.io.atomic import write_text_atomic
+from apdesk.io.control_csv import OBJECT_COLUMNS as CONTROL_OBJECT_COLUMNS, PLANE_COLUMNS, RESECTION_COLUMNS
 from apdesk.io.csv_common import (content_lines, format_csv_number, parse_csv_number, quote_field, read_csv_text,
                                   split_csv_row)
 from apdesk.io.errors import FormatError
@@ -54,7 +55,42 @@ _TRUE = {"1", "true", "yes", "y", "x"}
 _FALSE = {"", "0", "false", "no", "n"}
 
 
+#: The single-photograph CSVs (apdesk.io.control_csv, apdesk.io.fiducial_csv) by their columns after ``id``
+#: (lower case): what each one is and where it is loaded.
+_OTHER_CSVS = {
+    tuple(c.lower() for c in RESECTION_COLUMNS):
+        ("a control-point CSV of one photograph (image x, y and object X, Y, Z)",
+         "Tools ▸ Single photograph… ▸ Control points ▸ Import CSV…, or apdesk resect --points"),
+    tuple(c.lower() for c in PLANE_COLUMNS):
+        ("a control-point CSV of a plane (image x, y and plane X, Y)", "apdesk rectify --points"),
+    tuple(c.lower() for c in CONTROL_OBJECT_COLUMNS):
+        ("a CSV of object coordinates (X, Y, Z) by point id",
+         "Tools ▸ Single photograph… ▸ Control points ▸ Import CSV…, or add the columns X,Y,Z to a point CSV"),
+    ("x", "y", "film_x", "film_y"):
+        ("a fiducial CSV (measured marks and their calibrated film coordinates)",
+         "Tools ▸ Single photograph… ▸ Fiducials ▸ Import fiducials CSV…, or apdesk resect --fiducials"),
+    ("film_x", "film_y"):
+        ("a fiducial calibration CSV (the marks' calibrated film coordinates)",
+         "Tools ▸ Single photograph… ▸ Fiducials ▸ Import fiducials CSV…"),
+}
+
+
+def _not_a_point_csv(fields: list[str], number: int) -> FormatError | None:
+    """The error for the header of a single-photograph CSV given as a point CSV: what it is, where it goes."""
+    names = [name.lower() for name in fields]
+    if not names or names[0] != "id" or tuple(names[1:]) not in _OTHER_CSVS:
+        return None
+    what, where = _OTHER_CSVS[tuple(names[1:])]
+    return FormatError("not_a_point_csv",
+                       f"line {number}: the header {','.join(fields)} is that of {what}, not a point CSV of a "
+                       f"stereo pair (header {','.join(BASE_COLUMNS)}[,{','.join(OBJECT_COLUMNS)}][,{CHECK_COLUMN}]); "
+                       f"load it with {where}", number)
+
+
 def _header(fields: list[str], number: int) -> dict[str, int]:
+    other = _not_a_point_csv(fields, number)
+    if other is not None:
+        raise other
     canonical = {c.lower(): c for c in KNOWN_COLUMNS}
     columns: dict[str, int] = {}
     for index, name in enumerate(fields):
@@ -137,7 +173,8 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
     ------
     FormatError
         ``file_not_found``, ``unreadable_file``, ``file_too_large``, ``bad_encoding``, ``empty_file``,
-        ``not_a_point_csv`` (JSON),
+        ``not_a_point_csv`` (JSON, or the header of a control-point or fiducial CSV: the message says
+        which and where it is loaded),
         ``bad_header``, ``unknown_column``, ``duplicate_column``, ``missing_column``,
         ``bad_row`` (more or fewer fields than the header / broken quoting), ``missing_id``, ``duplicate_id``,
         ``unknown_role``, ``duplicate_role``, ``bad_number`` (malformed or non-finite),

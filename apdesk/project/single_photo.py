@@ -32,7 +32,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from apdesk.core.conventions import film_from_pixels, pixel_line_from_film_line, pixel_offsets_from_film
-from apdesk.core.fiducials import FIDUCIAL_MODELS, FiducialFit, fit_fiducials
+from apdesk.core.fiducials import FIDUCIAL_MODELS, MIN_FIDUCIALS, FiducialFit, fit_fiducials
 from apdesk.core.projectivity import line_segment_in_rectangle
 from apdesk.core.resection import PhotographOrientation, orient_photograph, plane_mask, scheimpflug_line_on_plane
 from apdesk.errors import ApdeskError
@@ -425,8 +425,29 @@ class SinglePhotoState:
 
 @lru_cache(maxsize=16)
 def _fiducial_fit(fiducials: tuple[Fiducial, ...], model: str) -> FiducialFit:
-    """The fit of the complete fiducials (states are immutable: one fit per set of fiducials)."""
+    """The fit of the complete fiducials (states are immutable: one fit per set of fiducials).
+
+    Too few complete ones: the message says what is missing, the measurement on the scan of marks whose
+    film coordinates are calibrated, or the calibration of measured marks.
+    """
     done = [f for f in fiducials if f.complete]
+    need = MIN_FIDUCIALS.get(model, 0)
+    if len(done) < need:
+        calibrated = sum(f.film is not None for f in fiducials)
+        measured = sum(f.xy is not None for f in fiducials)
+        if calibrated >= need:
+            message = (f"measure at least {need} fiducials (Measure fiducials): the {model} interior orientation "
+                       f"needs {need} measured marks with calibrated film coordinates; {len(done)} of the "
+                       f"{calibrated} calibrated marks {'is' if len(done) == 1 else 'are'} measured")
+        elif measured >= need:
+            message = (f"the {model} interior orientation needs at least {need} fiducials with calibrated film "
+                       f"coordinates (import the camera's calibration); {len(done)} of the {measured} measured "
+                       f"marks {'has' if len(done) == 1 else 'have'} them")
+        else:
+            message = (f"the {model} interior orientation needs at least {need} fiducials measured on the scan "
+                       f"and with calibrated film coordinates; {len(done)} {'is' if len(done) == 1 else 'are'} "
+                       f"({calibrated} calibrated, {measured} measured)")
+        return FiducialFit.failed("too_few_fiducials", message)
     return fit_fiducials(np.array([f.xy for f in done], float).reshape(-1, 2),
                          np.array([f.film for f in done], float).reshape(-1, 2), model)
 

@@ -55,7 +55,7 @@ from apdesk.qt.results_panel import ResultsPanel
 from apdesk.qt.solve_history import add_solve_history_dock
 from apdesk.qt.scanner import SCANNER_KEYS, ScannerResolution
 from apdesk.qt.solve_runner import SolveRunner
-from apdesk.qt.undo_view import UndoHistoryDock
+from apdesk.qt.undo_view import UndoHistoryDock, start_label
 from apdesk.qt.window_actions import build_actions, build_menus_and_toolbar
 from apdesk.qt.window_files import FileHandling
 
@@ -293,6 +293,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.undo_stack.clear()
         self.undo_stack.setClean()
         self.workspace.set_project(project)
+        block_title = self.block_mode.title()
+        self.history_dock.set_start(start_label(project.path) if block_title is None else f"Showing {block_title}")
         if self._hover is not None:  # the old project's hover line and band go with it
             self._on_hover_left(self._hover[0])
         project.events.points_changed.connect(self._on_points_changed)

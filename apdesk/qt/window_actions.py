@@ -3,7 +3,8 @@
 :func:`build_actions` makes every ``QAction`` (as ``window.act_*``) and connects it to the
 window's slots; :func:`build_menus_and_toolbar` arranges them. One-key shortcuts (and Delete, F2,
 Esc) act on the image panes only, so that they keep their meaning in the points table; Ctrl+K
-(check point) and Undo / Redo (Ctrl+Z; Ctrl+Shift+Z and Ctrl+Y) work in the whole window.
+(check point) and Undo / Redo (the platform's keys, :func:`standard_keys`: Ctrl+Z; Ctrl+Y and Ctrl+Shift+Z) work
+in the whole window.
 """
 
 from __future__ import annotations
@@ -40,6 +41,20 @@ def make_action(window: QMainWindow, text: str, slot, shortcut=None, checkable: 
     return action
 
 
+def standard_keys(key: QKeySequence.StandardKey, *also: str) -> list[QKeySequence]:
+    """The platform's bindings of ``key`` in its order (the first is the one menus show), then ``also``.
+
+    ``also`` are the keys users of other platforms type (Ctrl+Y and Ctrl+Shift+Z for Redo): they work
+    everywhere, and the menu still shows the platform's own first binding.
+    """
+    keys = [k for k in QKeySequence.keyBindings(key) if not k.isEmpty()]
+    for text in also:
+        extra = QKeySequence(text)
+        if extra not in keys:
+            keys.append(extra)
+    return keys
+
+
 def build_actions(w) -> None:
     """Every action of the main window ``w``, as ``w.act_*``."""
     sp = QStyle.StandardPixmap
@@ -64,14 +79,10 @@ def build_actions(w) -> None:
     w.act_quit = a("&Quit", w.close, QKeySequence.StandardKey.Quit)
 
     w.act_undo = w.undo_stack.createUndoAction(w, "&Undo")
-    w.act_undo.setShortcut(QKeySequence("Ctrl+Z"))
+    w.act_undo.setShortcuts(standard_keys(QKeySequence.StandardKey.Undo, "Ctrl+Z"))
     w.act_undo.setIcon(w.style().standardIcon(sp.SP_ArrowBack))
     w.act_redo = w.undo_stack.createRedoAction(w, "&Redo")
-    redo_keys = [QKeySequence("Ctrl+Shift+Z")]  # the first one is the menu's
-    for key in [*QKeySequence.keyBindings(QKeySequence.StandardKey.Redo), QKeySequence("Ctrl+Y")]:
-        if key not in redo_keys:
-            redo_keys.append(key)
-    w.act_redo.setShortcuts(redo_keys)
+    w.act_redo.setShortcuts(standard_keys(QKeySequence.StandardKey.Redo, "Ctrl+Y", "Ctrl+Shift+Z"))
     w.act_redo.setIcon(w.style().standardIcon(sp.SP_ArrowForward))
     w.act_delete = a("&Delete point", w.delete_selected, QKeySequence.StandardKey.Delete)
     w.act_rename = a("Re&name point…", w.rename_selected, QKeySequence("F2"))

@@ -4,7 +4,7 @@
 reads and writes through :mod:`apdesk.io` and changes the document only through
 ``set_project`` and undo commands. It uses from the window: ``workspace``, ``undo_stack``,
 ``settings``, ``persistent``, ``autosaver``, ``recent_menu``, ``set_project``,
-``show_message``, ``push_edit``, ``is_modified``, ``mark_dirty`` and ``mark_saved``.
+``show_message``, ``push_edit``, ``is_modified``, ``mark_dirty``, ``mark_saved`` and ``history_dock``.
 """
 
 from __future__ import annotations
@@ -146,6 +146,7 @@ class FileHandling:
         self.autosaver.claim(entry.path)
         self.mark_dirty()
         name = "an untitled project" if entry.project_path is None else entry.project_path.name
+        self.history_dock.set_start(f"Restored the autosave of {name}")
         log.info("restored the autosave %s of %s (%d points)", entry.path, name, len(project))
         self.show_message(f"Restored the unsaved work of {name} ({len(project)} points): save it to keep it")
         return True
@@ -190,6 +191,7 @@ class FileHandling:
         self.show_document(project)
         if recovered:
             self.mark_dirty()
+            self.history_dock.set_start(f"Restored the autosave of {path.name}")
         if self.persistent:
             prefs.add_recent_file(self.settings, path)
             self.update_recent_menu()
