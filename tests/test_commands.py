@@ -263,7 +263,7 @@ def test_undo_history_dock_jumps_to_a_step(qtbot, project):
     model = dock.undo_view.model()
     assert model.rowCount() == 3
     assert [model.index(r, 0).data() for r in range(3)] == [
-        "Opened project", "Move point 12 (left)", "Rename point 12 to Z"]
+        "New project", "Move point 12 (left)", "Rename point 12 to Z"]
     dock.undo_view.setCurrentIndex(model.index(0, 0))  # back to the start
     assert project.point("12").left == (100.5, 200.25) and stack.index() == 0
     assert dock.undo_stack is stack

@@ -336,7 +336,7 @@ def test_undo_history_click_goes_back_to_that_step(qtbot, window, stereo_scene):
     window.select_point("5")
     window.act_check.trigger()  # step 2
     history = window.history_dock.widget()
-    assert history.model().rowCount() == 3  # "Opened project" + two steps
+    assert history.model().rowCount() == 3  # the document's first line + two steps
     first = history.visualRect(history.model().index(0, 0)).center()
     qtbot.mouseClick(history.viewport(), Qt.MouseButton.LeftButton, pos=first)
     assert "6" in window.project and not window.project.point("5").check and not window.is_modified()
