@@ -1,23 +1,29 @@
-"""Benchmark of the measuring window with a 20000 x 20000 8-bit scan.
+"""Benchmark of the measuring window on a pair of two different 20000 x 20000 scans: 24 points against 5,000.
 
-Figures printed:
+Everything goes the real way: a project file naming the two scans is opened with ``MainWindow.open_project``
+(the images through the pane's loader thread and display pyramid), mouse events are sent to the panes'
+viewports (``QApplication.sendEvent``), the event loop runs between them, the pane's own refresh timer
+fetches new display patches (nothing private is called), and every move is timed (a move that never shows
+its line counts with the timeout as its time). Each figure is printed for 24 points and for ``--points``
+points, measured in the same run and the same window, with their ratio and the issue's target:
 
-* hover latency — from a mouse-move event sent to the left pane's viewport to the
-  end of the repaint that shows the new epipolar line in the right pane (p50 / p95 /
-  max over N moves), with the big scan in both panes, and the same with a
-  1024 x 768 photograph as the baseline (ratio big / small);
-* memory — RSS growth from loading the scan through the real loader
-  (``apdesk.io.load_image`` + display pyramid, in the worker thread) and showing it,
-  relative to the raw size (target ≤ 1.5);
-* solve latency with 200 points — ``solve_project`` vs OpenCV's
-  ``findFundamentalMat(FM_8POINT)`` on the same points (ratio).
+* open — ``open_project`` until both scans are shown, the points drawn and the project solved (< 5 s);
+* hover, fitted and at 1:1 — from a mouse move over the left pane to the end of the paint of the right
+  pane that shows the new epipolar line (p95 < 16 ms); moves 16 ms apart (a 60 Hz mouse, slower than
+  pyqtgraph's 100 Hz rate limit, so none is dropped by it);
+* drag at 1:1 — a steady pan (press, a move every 16 ms, release) of the right pane: each move to the end
+  of the repaint, and in a second drag with a grab of the viewport every few moves, the widest band of
+  background (no image) at the leading edge (the target: none);
+* click completing a pair — from the press of the second click (right pane) to the end of the first paint
+  of both panes after the re-solve of the new point set arrived (< 100 ms);
+* sort — one click on a header of the points table to the end of the table's repaint (< 200 ms).
+
+The scans are written once as tiled, uncompressed TIFFs (``--scans DIR``, default the temp folder) and kept
+for the next run; the two have different textures (1000 px cells of seeded brightness under seeded noise).
 
 Run::
 
-    QT_QPA_PLATFORM=offscreen /work/venv/bin/python bench/bench_gui_hover.py [--size 20000] [--moves 300]
-
-The move events are spaced 12 ms apart: pyqtgraph drops mouse moves that come
-faster than its 100 Hz rate limit, and a display refreshes at 60 Hz anyway.
+    QT_QPA_PLATFORM=offscreen python bench/bench_gui_hover.py [--size 20000] [--points 5000] [--moves 200]
 """
 
 from __future__ import annotations
@@ -32,6 +38,15 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 import numpy as np
 
+#: Seconds between two mouse moves (a 60 Hz mouse).
+MOVE_INTERVAL = 0.016
+#: A move (or click) whose repaint has not come after this long is counted with this time.
+TIMEOUT = 5.0
+#: Seeds of the left and the right scan (two different textures).
+SCAN_SEEDS = (1, 2)
+#: Background colour of an empty pane (what a blank band shows).
+BACKGROUND = (38, 40, 44)
+
 
 def rss_bytes() -> int:
     with open("/proc/self/status") as f:
@@ -41,16 +56,40 @@ def rss_bytes() -> int:
     return 0
 
 
-def make_scan(size: int) -> np.ndarray:
-    """A size x size uint8 texture, built row block by row block (no big temporaries)."""
-    rng = np.random.default_rng(1)
-    tile = rng.integers(30, 220, (256, 256), dtype=np.uint8)
+def make_scan(size: int, seed: int = 1) -> np.ndarray:
+    """A ``size x size`` uint8 texture: 1000 px cells of seeded brightness (70..200) under ±40 noise.
+
+    Built in row blocks (no big temporaries); different seeds give different textures. No pixel of it
+    is near the pane's background colour over a whole column, so a blank band is told from image.
+    """
+    rng = np.random.default_rng(seed)
+    cell = 1000
+    n = -(-size // cell)
+    means = rng.integers(70, 200, (n, n)).astype(np.int16)
     img = np.empty((size, size), np.uint8)
-    reps = -(-size // 256)
-    row_block = np.tile(tile, (1, reps))[:, :size]
-    for r in range(0, size, 256):
-        img[r:r + 256] = row_block[:min(256, size - r)]
+    for r in range(0, size, 500):
+        rows = min(500, size - r)
+        block = rng.integers(-40, 41, (rows, size), dtype=np.int16)
+        block += np.repeat(means[np.arange(r, r + rows) // cell], cell, axis=1)[:, :size]
+        np.clip(block, 0, 255, out=block)
+        img[r:r + rows] = block
     return img
+
+
+def ensure_scans(directory: Path, size: int) -> tuple[Path, Path]:
+    """The left and right scan of ``size``² as tiled TIFFs in ``directory``, written when not there yet."""
+    import tifffile
+
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for seed in SCAN_SEEDS:
+        path = directory / f"apdesk-bench-scan-{size}-{seed}.tif"
+        if not path.exists():
+            part = path.with_suffix(".part")
+            tifffile.imwrite(part, make_scan(size, seed), tile=(512, 512))
+            part.replace(path)
+        paths.append(path)
+    return paths[0], paths[1]
 
 
 def scene_points(n: int, width: int, height: int):
@@ -81,234 +120,344 @@ def scene_points(n: int, width: int, height: int):
     return points
 
 
-class _PaintWatch:
-    """Event filter that notes when a widget got a Paint event."""
+class PaintProbe:
+    """Event filter noting each Paint event of a widget together with ``probe()`` at that moment.
 
-    def __init__(self, widget):
+    ``seen(value)`` is True once a paint *began* while ``probe()`` returned something other than ``value``
+    (the paint then shows the new state: it is over when the event processing that ran it returns).
+    """
+
+    def __init__(self, widget, probe):
         from PySide6.QtCore import QEvent, QObject
 
+        outer = self
+
         class Filter(QObject):
-            def eventFilter(inner, obj, ev):  # noqa: N805 - Qt override
+            def eventFilter(self, obj, ev):  # noqa: N802 - Qt override
                 if ev.type() == QEvent.Type.Paint:
-                    self.painted = True
+                    outer.painted.append(probe())
                 return False
 
-        self.painted = False
+        self.painted: list = []
+        self.widget = widget
         self._filter = Filter()
         widget.installEventFilter(self._filter)
 
+    def reset(self) -> None:
+        self.painted = []
 
-def hover_latencies(window, moves: int, seed: int = 3) -> np.ndarray:
-    """Milliseconds from each mouse-move event to the end of the repaint of the other pane."""
+    def seen_other_than(self, value) -> bool:
+        return any(v is not value and v != value for v in self.painted)
+
+    def remove(self) -> None:
+        self.widget.removeEventFilter(self._filter)
+
+
+def spin_until(condition, timeout: float = TIMEOUT) -> tuple[float, bool]:
+    """Run the event loop until ``condition()``; (seconds, met)."""
+    from PySide6.QtWidgets import QApplication
+
+    t0 = time.perf_counter()
+    while not condition():
+        if time.perf_counter() - t0 > timeout:
+            return time.perf_counter() - t0, False
+        QApplication.processEvents()
+    return time.perf_counter() - t0, True
+
+
+def spin_for(seconds: float) -> None:
+    """Run the event loop (timers fire) for ``seconds``."""
+    from PySide6.QtWidgets import QApplication
+
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        QApplication.processEvents()
+        time.sleep(0.0005)
+
+
+def _mouse(kind: str, widget, pos, button=None, buttons=None, modifiers=None) -> None:
     from PySide6.QtCore import QPointF, Qt
     from PySide6.QtGui import QMouseEvent
     from PySide6.QtWidgets import QApplication
 
+    types = {"move": QMouseEvent.Type.MouseMove, "press": QMouseEvent.Type.MouseButtonPress,
+             "release": QMouseEvent.Type.MouseButtonRelease}
+    pos = QPointF(pos)
+    ev = QMouseEvent(types[kind], pos, QPointF(widget.mapToGlobal(pos.toPoint())),
+                     button if button is not None else Qt.MouseButton.NoButton,
+                     buttons if buttons is not None else Qt.MouseButton.NoButton,
+                     modifiers if modifiers is not None else Qt.KeyboardModifier.NoModifier)
+    QApplication.sendEvent(widget, ev)
+
+
+def _visible_image_box(pane) -> tuple[float, float, float, float]:
+    """The part of the photograph in view (pixel box), shrunk by 5 % each side."""
+    (x0, x1), (y0, y1) = pane.viewbox.viewRange()
+    ix0, iy0, ix1, iy1 = pane.image_rect()
+    x0, x1, y0, y1 = max(x0, ix0), min(x1, ix1), max(y0, iy0), min(y1, iy1)
+    dx, dy = 0.05 * (x1 - x0), 0.05 * (y1 - y0)
+    return x0 + dx, y0 + dy, x1 - dx, y1 - dy
+
+
+def hover_latencies(window, moves: int, seed: int = 3) -> tuple[np.ndarray, int]:
+    """Milliseconds from each mouse move over the left pane to the end of the right pane's paint that shows
+    the move's epipolar line; every move counted (one that never shows it counts :data:`TIMEOUT`).
+
+    Returns the times and how many moves timed out.
+    """
+    from PySide6.QtWidgets import QApplication
+
     left, right = window.panes["left"], window.panes["right"]
     vp = left.view.viewport()
-    watch = _PaintWatch(right.view.viewport())
+    probe = PaintProbe(right.view.viewport(), lambda: right.hover_line.line)
     rng = np.random.default_rng(seed)
-    w, h = vp.width(), vp.height()
-    times = []
-    misses = 0
+    x0, y0, x1, y1 = _visible_image_box(left)
+    times, timeouts = [], 0
+    last = time.perf_counter()
     for _ in range(moves):
-        pos = QPointF(rng.uniform(0.1 * w, 0.9 * w), rng.uniform(0.1 * h, 0.9 * h))
-        time.sleep(0.012)  # respect pyqtgraph's 100 Hz mouse rate limit
+        pos = left.pixel_to_widget(rng.uniform(x0, x1), rng.uniform(y0, y1)).toPoint()
+        spin_until(lambda: time.perf_counter() - last >= MOVE_INTERVAL)
         QApplication.processEvents()
-        watch.painted = False
         before = right.hover_line.line
-        ev = QMouseEvent(QMouseEvent.Type.MouseMove, pos, QPointF(vp.mapToGlobal(pos.toPoint())),
-                         Qt.MouseButton.NoButton, Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier)
+        probe.reset()
+        last = t0 = time.perf_counter()
+        _mouse("move", vp, pos)
+        _, ok = spin_until(lambda: probe.seen_other_than(before))
+        times.append((time.perf_counter() - t0) * 1e3)
+        timeouts += not ok
+    probe.remove()
+    return np.array(times), timeouts
+
+
+def blank_band_px(widget) -> tuple[int, int]:
+    """Widest band of background at the (left, right) edge of a grab of ``widget`` (columns all background)."""
+    image = widget.grab().toImage().convertToFormat(widget.grab().toImage().Format.Format_RGB888)
+    w, h = image.width(), image.height()
+    buf = np.frombuffer(image.constBits(), np.uint8, count=image.bytesPerLine() * h)
+    rgb = buf.reshape(h, image.bytesPerLine())[:, :3 * w].reshape(h, w, 3).astype(int)
+    background = (np.abs(rgb - np.array(BACKGROUND)).max(axis=-1) <= 3)[::3]
+    blank_column = background.all(axis=0)
+    left = int(np.argmin(blank_column)) if not blank_column.all() else w
+    right = int(np.argmin(blank_column[::-1])) if not blank_column.all() else w
+    return left, right
+
+
+def drag(pane, moves: int, step_px: int, grab_every: int = 0) -> tuple[np.ndarray, int, int]:
+    """A steady left-button drag over ``pane`` (content moves left: the leading edge is the right one).
+
+    Returns the milliseconds of each move to the end of the viewport's repaint, the widest blank band at
+    the leading edge in grabs taken every ``grab_every`` moves (0: none) and the patches fetched meanwhile.
+    """
+    from PySide6.QtCore import QPoint, Qt
+
+    vp = pane.view.viewport()
+    w, h = vp.width(), vp.height()
+    start = QPoint(int(0.8 * w), h // 2)
+    for dy in range(0, h // 2, 7):  # press where no marker is (a press on one would drag the point)
+        candidate = QPoint(int(0.8 * w), h // 2 + dy)
+        if pane.markers.hit_test(pane.view.mapToScene(candidate)) is None:
+            start = candidate
+            break
+    probe = PaintProbe(vp, lambda: pane.viewbox.viewRange()[0][0])
+    patches = [0]
+    before_patch = pane.displayed_patch
+    left_button = Qt.MouseButton.LeftButton
+    _mouse("press", vp, start, left_button, left_button)
+    spin_for(MOVE_INTERVAL)
+    times, widest, pos = [], 0, QPoint(start)
+    last = time.perf_counter()
+    for k in range(moves):
+        pos = QPoint(pos.x() - step_px, pos.y())
+        if pos.x() < 0.1 * w:  # keep the cursor in the pane: release, press again at the right (as a hand does)
+            _mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
+            pos = QPoint(start)
+            _mouse("press", vp, pos, left_button, left_button)
+            spin_for(MOVE_INTERVAL)
+            pos = QPoint(pos.x() - step_px, pos.y())
+        spin_until(lambda: time.perf_counter() - last >= MOVE_INTERVAL)
+        before = pane.viewbox.viewRange()[0][0]
+        probe.reset()
+        last = t0 = time.perf_counter()
+        _mouse("move", vp, pos, Qt.MouseButton.NoButton, left_button)
+        spin_until(lambda: probe.seen_other_than(before))
+        times.append((time.perf_counter() - t0) * 1e3)
+        if pane.displayed_patch is not before_patch:
+            patches[0] += 1
+            before_patch = pane.displayed_patch
+        if grab_every and k % grab_every == grab_every - 1:
+            widest = max(widest, blank_band_px(vp)[1])
+    _mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
+    spin_for(0.1)
+    probe.remove()
+    return np.array(times), widest, patches[0]
+
+
+def _send_click(pane, xy) -> None:
+    """Ctrl+click (measure here even on a marker) at pixel ``xy`` of ``pane``."""
+    from PySide6.QtCore import Qt
+
+    vp = pane.view.viewport()
+    pos = pane.pixel_to_widget(*xy).toPoint()
+    ctrl, left = Qt.KeyboardModifier.ControlModifier, Qt.MouseButton.LeftButton
+    _mouse("press", vp, pos, left, left, ctrl)
+    _mouse("release", vp, pos, left, Qt.MouseButton.NoButton, ctrl)
+
+
+def click_latencies(window, new_points) -> tuple[np.ndarray, int]:
+    """Milliseconds from the press of each pair's second click to the end of the first paint of both panes
+    after the re-solve of the grown project arrived; and how many timed out."""
+    left, right = window.panes["left"], window.panes["right"]
+    probes = [PaintProbe(p.view.viewport(), lambda: window.workspace.solution) for p in (left, right)]
+    times, timeouts = [], 0
+    for p in new_points:
+        _send_click(left, p.left)
+        spin_until(lambda: window.pending is not None and not window.solving)
+        spin_for(0.05)
+        n, old = len(window.project), window.workspace.solution
+        for probe in probes:
+            probe.reset()
         t0 = time.perf_counter()
-        QApplication.sendEvent(vp, ev)
-        deadline = t0 + 1.0
-        while not (watch.painted and right.hover_line.line != before) and time.perf_counter() < deadline:
-            QApplication.processEvents()
-        if watch.painted and right.hover_line.line != before:
-            times.append((time.perf_counter() - t0) * 1e3)
-        else:
-            misses += 1  # the move was dropped by the rate limit or gave the same line
-    if misses:
-        print(f"  ({misses} of {moves} moves produced no new line and are not timed)")
+        _send_click(right, p.right)
+        _, ok = spin_until(lambda: len(window.project) == n + 1 and not window.solving
+                           and window.workspace.solution is not old
+                           and all(any(v is window.workspace.solution for v in pr.painted) for pr in probes))
+        times.append((time.perf_counter() - t0) * 1e3)
+        timeouts += not ok
+        spin_for(0.05)
+    for probe in probes:
+        probe.remove()
+    return np.array(times), timeouts
+
+
+def sort_latencies(window, columns=("res_left", "id", "left_x")) -> np.ndarray:
+    """Milliseconds from a click on a header of the points table to the end of the table's repaint."""
+    from PySide6.QtCore import QPoint, Qt
+    from PySide6.QtTest import QTest
+
+    from apdesk.qt.points_table import COL
+
+    table = window.table
+    header = table.horizontalHeader()
+    times = []
+    for name in columns:
+        col = COL[name]
+        table.scrollTo(table.model().index(0, col))
+        spin_for(0.05)
+        x = header.sectionViewportPosition(col) + header.sectionSize(col) // 2
+        probe = PaintProbe(table.viewport(), lambda: header.sortIndicatorSection())
+        t0 = time.perf_counter()
+        QTest.mouseClick(header.viewport(), Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
+                         QPoint(x, header.height() // 2))
+        spin_until(lambda: any(v == col for v in probe.painted))
+        times.append((time.perf_counter() - t0) * 1e3)
+        probe.remove()
     return np.array(times)
 
 
-def _grey_std(widget) -> float:
-    """Standard deviation of the grey values of a rendered widget (central 60 %)."""
-    image = widget.grab().toImage()
-    w, h = image.width(), image.height()
-    vals = [image.pixelColor(x, y).red() for x in range(int(0.2 * w), int(0.8 * w), 7)
-            for y in range(int(0.2 * h), int(0.8 * h), 7)]
-    return float(np.std(vals))
+def write_project(path: Path, n: int, scans: tuple[Path, Path], size: int) -> None:
+    from apdesk.io.project_file import save_project
+    from apdesk.project.model import Project
+
+    project = Project()
+    project.images = {"left": scans[0].resolve(), "right": scans[1].resolve()}
+    project.replace_points(scene_points(n, size, size))
+    save_project(project, path)
 
 
-def naive_baseline(base: np.ndarray, size_px: tuple[int, int], repaints: int = 60) -> tuple[np.ndarray, float]:
-    """A plain pyqtgraph view of the full array (uint8, fixed levels): repaint times and overview noise."""
-    import pyqtgraph as pg
-    from PySide6.QtCore import QRectF
-    from PySide6.QtTest import QTest
+def open_seconds(window, path: Path) -> float:
+    """``open_project`` until both scans are shown, the points drawn and the project solved."""
+    from PySide6.QtWidgets import QApplication
 
-    view = pg.GraphicsView()
-    vb = pg.ViewBox(invertY=True, lockAspect=True)
-    view.setCentralItem(vb)
-    view.resize(*size_px)
-    view.show()
-    QTest.qWaitForWindowExposed(view)
-    item = pg.ImageItem(base, axisOrder="row-major", autoLevels=False, levels=(0, 255))
-    vb.addItem(item)
-    line = pg.PlotCurveItem()
-    vb.addItem(line)
-    vb.setRange(QRectF(0, 0, base.shape[1], base.shape[0]), padding=0)
-    view.viewport().repaint()
-    times = []
-    for k in range(repaints):
-        line.setData(x=np.array([0.0, base.shape[1]]), y=np.array([k * 97.0, base.shape[0] - k * 97.0]))
-        t0 = time.perf_counter()
-        view.viewport().repaint()
-        times.append((time.perf_counter() - t0) * 1e3)
-    noise = _grey_std(view.viewport())
-    view.close()
-    return np.array(times), noise
+    from apdesk.project.model import Project
+
+    window.set_project(Project())
+    spin_for(0.2)
+    t0 = time.perf_counter()
+    assert window.open_project(path, interactive=False)
+    spin_until(lambda: not window.images_loading() and not window.solving
+               and all(p.pyramid is not None for p in window.panes.values()), timeout=120)
+    QApplication.processEvents()
+    for pane in window.panes.values():
+        pane.view.viewport().repaint()
+    return time.perf_counter() - t0
 
 
-def _report(name: str, t: np.ndarray) -> tuple[float, float]:
-    p50, p95 = np.percentile(t, [50, 95])
-    print(f"  {name:<34} p50 {p50:6.2f} ms   p95 {p95:6.2f} ms   max {t.max():6.2f} ms   (n={len(t)})")
-    return float(p50), float(p95)
+def _stats(t: np.ndarray) -> str:
+    return f"p50 {np.percentile(t, 50):7.1f}  p95 {np.percentile(t, 95):7.1f}  max {t.max():7.1f} ms (n={len(t)})"
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--size", type=int, default=20000, help="edge of the square scan [px]")
-    parser.add_argument("--moves", type=int, default=300, help="mouse moves timed per case")
+    parser.add_argument("--size", type=int, default=20000, help="edge of the square scans [px]")
+    parser.add_argument("--points", type=int, default=5000, help="points of the large case (against 24)")
+    parser.add_argument("--moves", type=int, default=200, help="mouse moves timed per hover case")
+    parser.add_argument("--drag-moves", type=int, default=120, help="moves of each drag")
+    parser.add_argument("--drag-step", type=int, default=12, help="device px per drag move (every 16 ms)")
+    parser.add_argument("--clicks", type=int, default=6, help="pairs completed per case")
+    parser.add_argument("--opens", type=int, default=2, help="timed opens per case (interleaved)")
+    parser.add_argument("--scans", type=Path, default=Path(tempfile.gettempdir()), help="folder of the scans")
     args = parser.parse_args()
 
-    import cv2
-    import tifffile
     from PySide6.QtTest import QTest
-    from PySide6.QtWidgets import QApplication
 
-    from apdesk.project.model import Project
-    from apdesk.project.solve import solve_project
     from apdesk.qt.app import make_application
     from apdesk.qt.main_window import MainWindow
 
     make_application()
     size = args.size
-    print(f"apdesk GUI benchmark: {size} x {size} uint8 scan, {os.cpu_count()} cores, QPA "
-          f"{os.environ.get('QT_QPA_PLATFORM')}")
-
+    t0 = time.perf_counter()
+    scans = ensure_scans(args.scans, size)
+    print(f"apdesk GUI benchmark: two different {size} x {size} uint8 scans (tiled TIFF, ready after "
+          f"{time.perf_counter() - t0:.1f} s), {os.cpu_count()} cores, QPA {os.environ.get('QT_QPA_PLATFORM')}")
+    cases = (24, args.points)
+    window = MainWindow(persistent=False)
+    window.resize(1600, 1000)
+    window.show()
+    QTest.qWaitForWindowExposed(window)
+    results: dict[int, dict[str, tuple[np.ndarray, str]]] = {n: {} for n in cases}
     with tempfile.TemporaryDirectory() as tmp:
-        scan_path = Path(tmp) / "scan.tif"
-        scan = make_scan(size)
-        tifffile.imwrite(scan_path, scan)
-        raw = scan.nbytes
-        del scan
-
-        window = MainWindow(persistent=False)
-        window.resize(1600, 1000)
-        window.show()
-        QTest.qWaitForWindowExposed(window)
-        project = Project()
-        project.replace_points(scene_points(24, size, size))
-        window.set_project(project)
-
-        # ---- memory: load through the real loader (worker thread) -----------------------
+        paths = {n: Path(tmp) / f"pair-{n}.apdesk.json" for n in cases}
+        for n in cases:
+            write_project(paths[n], n, scans, size)
         rss0 = rss_bytes()
-        t0 = time.perf_counter()
-        window.panes["right"].load_file(scan_path)
-        while window.panes["right"].loading:
-            QApplication.processEvents()
-            time.sleep(0.01)
-        load_s = time.perf_counter() - t0
-        pyramid = window.panes["right"].pyramid
-        window.panes["left"].set_pyramid(pyramid, scan_path)  # same scan, shared levels
-        window.fit_all()
-        while window.solving:
-            QApplication.processEvents()
-        QTest.qWait(100)
-        rss1 = rss_bytes()
-        print("memory")
-        print(f"  raw scan {raw / 2**20:.0f} MiB; RSS growth after loading + showing it {(rss1 - rss0) / 2**20:.0f} MiB"
-              f" = {(rss1 - rss0) / raw:.2f} x raw (target <= 1.5); pyramid {pyramid.nbytes / raw:.3f} x raw;"
-              f" load + pyramid {load_s:.1f} s (worker thread)")
-
-        # ---- hover: big scan vs a 1024 x 768 photograph ----------------------------------
-        print("hover: mouse move in the left pane -> repainted epipolar line in the right pane")
-        big = hover_latencies(window, args.moves)
-        _, p95_big = _report(f"{size} x {size} scan, fitted", big)
-        for pane in window.panes.values():
-            pane.one_to_one()
-            pane._refresh_patch()
-        zoomed = hover_latencies(window, args.moves // 2, seed=4)
-        _report(f"{size} x {size} scan, 1:1", zoomed)
-        small_img = make_scan(1024)[:768]
-        small_project = Project()
-        small_project.replace_points(scene_points(24, 1024, 768))
-        window.set_project(small_project)
-        for pane in window.panes.values():
-            pane.set_image_array(small_img)
-        window.fit_all()
-        while window.solving:
-            QApplication.processEvents()
-        small = hover_latencies(window, args.moves // 2, seed=5)
-        _, p95_small = _report("1024 x 768 photograph (baseline)", small)
-        print(f"  ratio p95 scan / photograph: {p95_big / p95_small:.2f}; target p95 < 16 ms: "
-              f"{'met' if p95_big < 16.0 else 'NOT met'}")
-
-        # ---- patch refresh on pan/zoom (not per hover) ------------------------------------
-        window.panes["right"].set_pyramid(pyramid, scan_path)
-        pane = window.panes["right"]
-        QTest.qWait(50)
-        ours_noise = _grey_std(pane.view.viewport())
-        vp_size = (pane.view.width(), pane.view.height())
-        pane.fit()
-        pane._refresh_patch()
-        ours = []
-        for k in range(60):
-            pane.set_hover_line((0.6, 0.8, -(0.6 * size / 2 + 0.8 * k * 97.0)))
-            t0 = time.perf_counter()
-            pane.view.viewport().repaint()
-            ours.append((time.perf_counter() - t0) * 1e3)
-        naive, naive_noise = naive_baseline(pyramid.base, vp_size)
-        print("repaint only (line changed, viewport.repaint()), fitted, same viewport size")
-        _report("apdesk pane (pyramid patch)", np.array(ours))
-        _report("plain ImageItem, full array", naive)
-        print(f"  overview grey std (texture averaged over ~{size // vp_size[0]} px): pyramid {ours_noise:.1f},"
-              f" plain ImageItem {naive_noise:.1f} (nearest-neighbour aliasing); raw texture std "
-              f"{float(np.std(pyramid.base[:512, :512])):.1f}")
-        ts = []
-        rng = np.random.default_rng(9)
-        for _ in range(20):
-            cx, cy = rng.uniform(0, size, 2)
-            pane.centre_on(cx, cy)
-            t0 = time.perf_counter()
-            pane._refresh_patch()
-            pane.view.viewport().repaint()
-            ts.append((time.perf_counter() - t0) * 1e3)
-        print(f"  pan to a new place (new patch + repaint): median {np.median(ts):.1f} ms, max {max(ts):.1f} ms")
-
-    # ---- solve latency, 200 points -----------------------------------------------------
-    points = scene_points(200, 4000, 3000)
-    project = Project()
-    project.replace_points(points)
-    solve_project(project)
-    ts = []
-    for _ in range(15):
-        t0 = time.perf_counter()
-        solution = solve_project(project)
-        ts.append((time.perf_counter() - t0) * 1e3)
-    xl = np.array([p.left for p in points], np.float64)
-    xr = np.array([p.right for p in points], np.float64)
-    cv = []
-    for _ in range(15):
-        t0 = time.perf_counter()
-        cv2.findFundamentalMat(xl, xr, cv2.FM_8POINT)
-        cv.append((time.perf_counter() - t0) * 1e3)
-    print("solve (200 points)")
-    print(f"  solve_project median {np.median(ts):.2f} ms (min {min(ts):.2f}), ok={bool(solution)}; "
-          f"OpenCV findFundamentalMat(8POINT) median {np.median(cv):.3f} ms; ratio {np.median(ts) / np.median(cv):.0f}x;"
-          f" GUI thread if < 5 ms, else worker: {'GUI thread' if np.median(ts) < 5 else 'worker'}")
+        open_seconds(window, paths[cases[0]])  # warm-up (file cache), not counted
+        print(f"memory: RSS growth with the pair open {(rss_bytes() - rss0) / 2**20:.0f} MiB "
+              f"= {(rss_bytes() - rss0) / (2 * size * size):.2f} x the raw size of the two scans")
+        opens: dict[int, list[float]] = {n: [] for n in cases}
+        for _ in range(args.opens):
+            for n in cases:
+                opens[n].append(open_seconds(window, paths[n]))
+        for n in cases:
+            open_seconds(window, paths[n])
+            r = results[n]
+            r["open"] = (np.array(opens[n]) * 1e3, "< 5000 ms")
+            t, timeouts = hover_latencies(window, args.moves)
+            r["hover, fitted"] = (t, f"p95 < 16 ms ({timeouts} timed out)")
+            window.one_to_one_all()
+            spin_for(0.3)  # the panes' refresh timer fetches the 1:1 patch
+            t, timeouts = hover_latencies(window, args.moves, seed=4)
+            r["hover, 1:1"] = (t, f"p95 < 16 ms ({timeouts} timed out)")
+            right = window.panes["right"]
+            t, _, patches = drag(right, args.drag_moves, args.drag_step)
+            r["drag move, 1:1"] = (t, f"{patches} patches fetched during the drag")
+            _, widest, _ = drag(right, args.drag_moves // 2, args.drag_step, grab_every=3)
+            r["drag blank band"] = (np.array([float(widest)]), "px at the leading edge; target 0")
+            window.fit_all()
+            spin_for(0.3)
+            new = scene_points(n + args.clicks, size, size)[n:]
+            t, timeouts = click_latencies(window, new)
+            r["click -> solved repaint"] = (t, f"< 100 ms ({timeouts} timed out)")
+            r["header click -> sorted"] = (sort_latencies(window), "< 200 ms")
+            print(f"  {n} points done")
+    print(f"{'':26} {'24 points':>44} | {f'{args.points} points':>44} | ratio p50 / p95 | target")
+    for name in results[cases[0]]:
+        a, target = results[cases[0]][name]
+        b, target = results[cases[1]][name]
+        if name == "drag blank band":
+            print(f"  {name:24} {a[0]:40.0f} px | {b[0]:40.0f} px | {'':15} | {target}")
+            continue
+        ratio = f"{np.median(b) / max(np.median(a), 1e-9):6.2f} / {np.percentile(b, 95) / max(np.percentile(a, 95), 1e-9):6.2f}"
+        print(f"  {name:24} {_stats(a)} | {_stats(b)} | {ratio} | {target}")
     window.close()
     return 0
 

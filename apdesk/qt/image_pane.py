@@ -330,6 +330,11 @@ class ImagePane(QWidget):
         """``(width, height)`` of the shown image, ``None`` when empty."""
         return None if self.pyramid is None else (self.pyramid.width, self.pyramid.height)
 
+    @property
+    def displayed_patch(self) -> DisplayPatch | None:
+        """The piece of the image on screen now (``None`` when empty)."""
+        return self._patch
+
     def image_rect(self) -> tuple[float, float, float, float]:
         """Pixel box ``(x_min, y_min, x_max, y_max)`` of the image (pixel edges)."""
         w, h = self.image_size or (1, 1)
