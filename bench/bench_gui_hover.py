@@ -175,7 +175,7 @@ def spin_for(seconds: float) -> None:
         time.sleep(0.0005)
 
 
-def _mouse(kind: str, widget, pos, button=None, buttons=None, modifiers=None) -> None:
+def send_mouse(kind: str, widget, pos, button=None, buttons=None, modifiers=None) -> None:
     from PySide6.QtCore import QPointF, Qt
     from PySide6.QtGui import QMouseEvent
     from PySide6.QtWidgets import QApplication
@@ -221,7 +221,7 @@ def hover_latencies(window, moves: int, seed: int = 3) -> tuple[np.ndarray, int]
         before = right.hover_line.line
         probe.reset()
         last = t0 = time.perf_counter()
-        _mouse("move", vp, pos)
+        send_mouse("move", vp, pos)
         _, ok = spin_until(lambda: probe.seen_other_than(before))
         times.append((time.perf_counter() - t0) * 1e3)
         timeouts += not ok
@@ -262,23 +262,23 @@ def drag(pane, moves: int, step_px: int, grab_every: int = 0) -> tuple[np.ndarra
     patches = [0]
     before_patch = pane.displayed_patch
     left_button = Qt.MouseButton.LeftButton
-    _mouse("press", vp, start, left_button, left_button)
+    send_mouse("press", vp, start, left_button, left_button)
     spin_for(MOVE_INTERVAL)
     times, widest, pos = [], 0, QPoint(start)
     last = time.perf_counter()
     for k in range(moves):
         pos = QPoint(pos.x() - step_px, pos.y())
         if pos.x() < 0.1 * w:  # keep the cursor in the pane: release, press again at the right (as a hand does)
-            _mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
+            send_mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
             pos = QPoint(start)
-            _mouse("press", vp, pos, left_button, left_button)
+            send_mouse("press", vp, pos, left_button, left_button)
             spin_for(MOVE_INTERVAL)
             pos = QPoint(pos.x() - step_px, pos.y())
         spin_until(lambda: time.perf_counter() - last >= MOVE_INTERVAL)
         before = pane.viewbox.viewRange()[0][0]
         probe.reset()
         last = t0 = time.perf_counter()
-        _mouse("move", vp, pos, Qt.MouseButton.NoButton, left_button)
+        send_mouse("move", vp, pos, Qt.MouseButton.NoButton, left_button)
         spin_until(lambda: probe.seen_other_than(before))
         times.append((time.perf_counter() - t0) * 1e3)
         if pane.displayed_patch is not before_patch:
@@ -286,7 +286,7 @@ def drag(pane, moves: int, step_px: int, grab_every: int = 0) -> tuple[np.ndarra
             before_patch = pane.displayed_patch
         if grab_every and k % grab_every == grab_every - 1:
             widest = max(widest, blank_band_px(vp)[1])
-    _mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
+    send_mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
     spin_for(0.1)
     probe.remove()
     return np.array(times), widest, patches[0]
@@ -299,8 +299,8 @@ def _send_click(pane, xy) -> None:
     vp = pane.view.viewport()
     pos = pane.pixel_to_widget(*xy).toPoint()
     ctrl, left = Qt.KeyboardModifier.ControlModifier, Qt.MouseButton.LeftButton
-    _mouse("press", vp, pos, left, left, ctrl)
-    _mouse("release", vp, pos, left, Qt.MouseButton.NoButton, ctrl)
+    send_mouse("press", vp, pos, left, left, ctrl)
+    send_mouse("release", vp, pos, left, Qt.MouseButton.NoButton, ctrl)
 
 
 def click_latencies(window, new_points) -> tuple[np.ndarray, int]:

@@ -46,7 +46,7 @@ from PySide6.QtGui import QColor
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
 from apdesk.io import images
-from apdesk.qt.image_tiles import DisplayPatch, DisplayPyramid
+from apdesk.qt.image_tiles import PATCH_MARGIN, DisplayPatch, DisplayPyramid
 from apdesk.qt.loupe import Loupe
 from apdesk.qt.overlays import EpipolarLineItem, EpipolarLineSet, Marker, MarkerLayer
 
@@ -55,6 +55,12 @@ WHEEL_ZOOM = 1.2
 #: Arrow-key step in pixels (with Shift: the fine step).
 NUDGE_STEP = 1.0
 NUDGE_FINE_STEP = 0.1
+#: At most this long (ms) between a pan/zoom and the display patch that suits it, however long the
+#: changes go on (a throttle, not a postponement).
+PATCH_REFRESH_MS = 30
+#: A new patch is fetched once the view comes within this fraction of its size of the patch's edge
+#: (half the margin the patch is cut with), so a steady pan finds the image already there.
+PREFETCH_MARGIN = PATCH_MARGIN / 2
 
 
 def set_pixel_rect(item: pg.ImageItem, x0: float, y0: float, width_px: float, height_px: float) -> None:
@@ -314,9 +320,11 @@ class ImagePane(QWidget):
         layout.addWidget(self.title)
         layout.addWidget(self.view)
 
+        # throttled, never postponed: started by the first view change, not restarted by the next ones, so
+        # while a drag goes on a new patch comes at least every PATCH_REFRESH_MS
         self._patch_timer = QTimer(self)
         self._patch_timer.setSingleShot(True)
-        self._patch_timer.setInterval(30)
+        self._patch_timer.setInterval(PATCH_REFRESH_MS)
         self._patch_timer.timeout.connect(self._refresh_patch)
         self.viewbox.sigRangeChanged.connect(self._range_changed)
         self.view.scene().sigMouseMoved.connect(self._mouse_moved)
@@ -432,8 +440,44 @@ class ImagePane(QWidget):
         self.image_loaded.emit(self.side, pyramid is not None, message)
 
     def _range_changed(self, *args) -> None:
-        if self.pyramid is not None and not self.pyramid.shows_whole:
+        """A pan or zoom: a new patch now when the view left the patch, else within PATCH_REFRESH_MS.
+
+        Now (before the paint) when part of the view would show no image; soon when the view came within
+        :data:`PREFETCH_MARGIN` of the patch's edge or the zoom changed the texel size the view wants. The
+        timer is throttled, not postponed: a steady drag gets a new patch every PATCH_REFRESH_MS, so the
+        one fetched in the move itself is the exception (a pan faster than the margin).
+        """
+        if self.pyramid is None or self.pyramid.shows_whole:
+            return
+        if not self._patch_covers(0.0):
+            self._patch_timer.stop()
+            self._refresh_patch()
+        elif not self._patch_timer.isActive() and self._patch_wanted():
             self._patch_timer.start()
+
+    def _patch_covers(self, grow: float) -> bool:
+        """The shown patch covers the view grown by ``grow`` of its size each side (clipped to the image).
+
+        One texel of slack at the far edges: a coarse level drops the image's last ragged block.
+        """
+        patch = self._patch
+        if patch is None:
+            return False
+        (x0, x1), (y0, y1) = self.viewbox.viewRange()
+        gx, gy = grow * (x1 - x0), grow * (y1 - y0)
+        ix0, iy0, ix1, iy1 = self.image_rect()
+        texel = patch.width_px / max(patch.data.shape[1], 1)
+        bx0, by0 = max(x0 - gx, ix0), max(y0 - gy, iy0)
+        bx1, by1 = min(x1 + gx, ix1 - texel), min(y1 + gy, iy1 - texel)
+        return patch.covers(bx0, by0, bx1, by1) if bx1 > bx0 and by1 > by0 else True
+
+    def _patch_wanted(self) -> bool:
+        """A new patch is due: the view is near the patch's edge, or the zoom wants another texel size."""
+        if self._patch is None:
+            return True
+        (x0, x1), _ = self.viewbox.viewRange()
+        return not self._patch_covers(PREFETCH_MARGIN) or not self._patch_fits(
+            x1 - x0, max(int(self.viewbox.width()), 64))
 
     def _refresh_patch(self) -> None:
         if self.pyramid is None:
@@ -441,8 +485,7 @@ class ImagePane(QWidget):
         (x0, x1), (y0, y1) = self.viewbox.viewRange()
         w = max(int(self.viewbox.width()), 64)  # device px of the view area
         h = max(int(self.viewbox.height()), 64)
-        if self._patch is not None and (self.pyramid.shows_whole or (
-                self._patch.covers(x0, y0, x1, y1) and self._patch_fits(x1 - x0, w))):
+        if self._patch is not None and (self.pyramid.shows_whole or not self._patch_wanted()):
             return
         patch = self.pyramid.patch_for_view(x0, y0, x1, y1, w, h)
         self._patch = patch
