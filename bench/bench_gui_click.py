@@ -35,24 +35,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
 
-from bench_gui_hover import hover_latencies, scene_points  # noqa: E402 - the hover benchmark's scene and timer
+from bench_gui_hover import hover_latencies, scene_points, send_click  # noqa: E402 - the hover benchmark's scene, timer, click
 
 WIDTH, HEIGHT = 4000, 3000
-
-
-def _send_click(pane, xy) -> None:
-    from PySide6.QtCore import QPointF, Qt
-    from PySide6.QtGui import QMouseEvent
-    from PySide6.QtWidgets import QApplication
-
-    vp = pane.view.viewport()
-    pos = pane.pixel_to_widget(*xy)
-    glob = QPointF(vp.mapToGlobal(pos.toPoint()))
-    for kind in (QMouseEvent.Type.MouseButtonPress, QMouseEvent.Type.MouseButtonRelease):
-        buttons = Qt.MouseButton.LeftButton if kind == QMouseEvent.Type.MouseButtonPress else Qt.MouseButton.NoButton
-        # Ctrl: measure here even when the click lands on a marker (dense projects)
-        QApplication.sendEvent(vp, QMouseEvent(kind, pos, glob, Qt.MouseButton.LeftButton, buttons,
-                                               Qt.KeyboardModifier.ControlModifier))
 
 
 def _settle(window) -> None:
@@ -83,15 +68,15 @@ def click_latencies(window, n_points: int, clicks: int, hover_moves: int = 0) ->
     _settle(window)
     times = []
     for p in points[n_points:]:
-        _send_click(window.panes["left"], p.left)
+        send_click(window.panes["left"], p.left)
         _settle(window)
         before = len(window.project)
         t0 = time.perf_counter()
-        _send_click(window.panes["right"], p.right)
+        send_click(window.panes["right"], p.right)
         _settle(window)
         times.append(time.perf_counter() - t0)
         assert len(window.project) == before + 1, "the click did not complete a pair"
-    hover = hover_latencies(window, hover_moves) if hover_moves else np.zeros(0)
+    hover = hover_latencies(window, hover_moves)[0] if hover_moves else np.zeros(0)
     return np.array(times), hover
 
 

@@ -252,25 +252,29 @@ def drag(pane, moves: int, step_px: int, grab_every: int = 0) -> tuple[np.ndarra
 
     vp = pane.view.viewport()
     w, h = vp.width(), vp.height()
-    start = QPoint(int(0.8 * w), h // 2)
-    for dy in range(0, h // 2, 7):  # press where no marker is (a press on one would drag the point)
-        candidate = QPoint(int(0.8 * w), h // 2 + dy)
-        if pane.markers.hit_test(pane.view.mapToScene(candidate)) is None:
-            start = candidate
-            break
+
+    def free_spot() -> QPoint:  # press where no marker is (a press on one would drag the point, not the view)
+        for dy in range(0, h // 2, 7):
+            candidate = QPoint(int(0.8 * w), h // 2 + dy)
+            if pane.markers.hit_test(pane.view.mapToScene(candidate)) is None:
+                return candidate
+        raise RuntimeError("no free spot to press")
+
+    start = free_spot()
     probe = PaintProbe(vp, lambda: pane.viewbox.viewRange()[0][0])
     patches = [0]
     before_patch = pane.displayed_patch
     left_button = Qt.MouseButton.LeftButton
     send_mouse("press", vp, start, left_button, left_button)
     spin_for(MOVE_INTERVAL)
+    markers_before = pane.markers.markers()
     times, widest, pos = [], 0, QPoint(start)
     last = time.perf_counter()
     for k in range(moves):
         pos = QPoint(pos.x() - step_px, pos.y())
         if pos.x() < 0.1 * w:  # keep the cursor in the pane: release, press again at the right (as a hand does)
             send_mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
-            pos = QPoint(start)
+            pos = free_spot()
             send_mouse("press", vp, pos, left_button, left_button)
             spin_for(MOVE_INTERVAL)
             pos = QPoint(pos.x() - step_px, pos.y())
@@ -289,10 +293,11 @@ def drag(pane, moves: int, step_px: int, grab_every: int = 0) -> tuple[np.ndarra
     send_mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
     spin_for(0.1)
     probe.remove()
+    assert pane.markers.markers() == markers_before, "the drag moved a point instead of the view"
     return np.array(times), widest, patches[0]
 
 
-def _send_click(pane, xy) -> None:
+def send_click(pane, xy) -> None:
     """Ctrl+click (measure here even on a marker) at pixel ``xy`` of ``pane``."""
     from PySide6.QtCore import Qt
 
@@ -310,14 +315,14 @@ def click_latencies(window, new_points) -> tuple[np.ndarray, int]:
     probes = [PaintProbe(p.view.viewport(), lambda: window.workspace.solution) for p in (left, right)]
     times, timeouts = [], 0
     for p in new_points:
-        _send_click(left, p.left)
+        send_click(left, p.left)
         spin_until(lambda: window.pending is not None and not window.solving)
         spin_for(0.05)
         n, old = len(window.project), window.workspace.solution
         for probe in probes:
             probe.reset()
         t0 = time.perf_counter()
-        _send_click(right, p.right)
+        send_click(right, p.right)
         _, ok = spin_until(lambda: len(window.project) == n + 1 and not window.solving
                            and window.workspace.solution is not old
                            and all(any(v is window.workspace.solution for v in pr.painted) for pr in probes))

@@ -128,6 +128,10 @@ class PointsTableModel(QAbstractTableModel):
         self._rows: list[Point] = []
         self._row_of: dict[str, int] = {}
         self._residuals: dict[str, tuple[float | None, float | None]] = {}
+        # the rows' order: project order (column -1) or sorted by a column, see sort()
+        self._sort_column = -1
+        self._sort_order = Qt.SortOrder.AscendingOrder
+        self._keys: list = []  # the sort key of each row while sorted
         workspace.events.project_changed.connect(self._on_project_changed)
         workspace.events.solution_changed.connect(self._on_solution_changed)
         self._on_project_changed(workspace.project)
@@ -151,17 +155,24 @@ class PointsTableModel(QAbstractTableModel):
         self._project = project
         project.events.points_changed.connect(self._on_points_changed)
         self.beginResetModel()
-        self._set_rows(project.points)
         self._residuals = {}
+        self._set_rows(*self._ordered(project.points))
         self.endResetModel()
 
-    def _set_rows(self, rows: list[Point]) -> None:
+    def _set_rows(self, rows: list[Point], keys: list | None = None) -> None:
+        """The rows in display order, with their sort keys when sorted (computed when not given)."""
         self._rows = rows
         self._row_of = {p.id: k for k, p in enumerate(rows)}
+        if not self.sorted:
+            self._keys = []
+        else:
+            self._keys = keys if keys is not None else [self._sort_value(p, self._sort_column) for p in rows]
 
     def _on_points_changed(self, kind: str, point_id: str | None) -> None:
         project = self.project
-        if kind == "added" and point_id in project and project.index_of(point_id) == len(self._rows):
+        if self.sorted:
+            self._on_points_changed_sorted(kind, point_id)
+        elif kind == "added" and point_id in project and project.index_of(point_id) == len(self._rows):
             row = len(self._rows)  # appended (a click): O(1)
             self.beginInsertRows(QModelIndex(), row, row)
             self._rows.append(project.point(point_id))
@@ -191,10 +202,106 @@ class PointsTableModel(QAbstractTableModel):
             self._set_rows(project.points)
             self.endResetModel()
 
+    def _on_points_changed_sorted(self, kind: str, point_id: str | None) -> None:
+        """The same edits while the rows are sorted: a new row goes to its place, a changed key re-sorts."""
+        project = self.project
+        if kind == "added" and point_id in project and len(project) == len(self._rows) + 1:
+            point = project.point(point_id)
+            key = self._sort_value(point, self._sort_column)
+            row = self._insertion_row(key)
+            self.beginInsertRows(QModelIndex(), row, row)
+            self._rows.insert(row, point)
+            self._keys.insert(row, key)
+            self._row_of = {p.id: k for k, p in enumerate(self._rows)}
+            self.endInsertRows()
+        elif kind in ("moved", "role", "flags", "object") and point_id in self._row_of \
+                and point_id in project and len(project) == len(self._rows):
+            row = self._row_of[point_id]
+            self._rows[row] = project.point(point_id)
+            if self._sort_value(self._rows[row], self._sort_column) != self._keys[row]:
+                self._reorder()
+            else:
+                self.dataChanged.emit(self.index(row, 0), self.index(row, len(COLUMNS) - 1))
+        elif kind == "removed" and point_id in self._row_of and len(project) == len(self._rows) - 1:
+            row = self._row_of[point_id]
+            self.beginRemoveRows(QModelIndex(), row, row)
+            del self._rows[row]
+            del self._keys[row]
+            self._row_of = {p.id: k for k, p in enumerate(self._rows)}
+            self.endRemoveRows()
+        elif kind == "renamed" and point_id in project and len(project) == len(self._rows):
+            self._reorder()
+        else:
+            self.beginResetModel()
+            self._set_rows(*self._ordered(project.points))
+            self.endResetModel()
+
+    # ---- sorting -----------------------------------------------------------------------
+    @property
+    def sorted(self) -> bool:
+        """True while the rows are sorted by a column (else they are in project order)."""
+        return self._sort_column >= 0
+
+    def sort(self, column: int, order: Qt.SortOrder = Qt.SortOrder.AscendingOrder) -> None:  # Qt override
+        """Order the rows by ``column`` (``-1``: project order), keeping the order of equal keys.
+
+        The keys (:meth:`sort_key`: numbers for coordinates and residuals, natural order for ids) are
+        computed once per row and sorted in Python, so a header click on 5,000 rows costs one pass,
+        not a Python comparison per pair. The order follows edits and new solutions (a changed key
+        moves its row; a new point goes to its place).
+        """
+        self._sort_column = column if 0 <= column < len(COLUMNS) else -1
+        self._sort_order = order
+        self._reorder()
+
+    def _ordered(self, points: list[Point]) -> tuple[list[Point], list | None]:
+        """``points`` (project order) in the current sort order, with their keys (``None`` unsorted)."""
+        if not self.sorted:
+            return list(points), None
+        col = self._sort_column
+        keys = [self._sort_value(p, col) for p in points]
+        descending = self._sort_order == Qt.SortOrder.DescendingOrder
+        try:
+            order = sorted(range(len(points)), key=keys.__getitem__, reverse=descending)
+        except TypeError:  # keys of mixed types: compare their text
+            order = sorted(range(len(points)), key=lambda k: str(keys[k]), reverse=descending)
+        return [points[k] for k in order], [keys[k] for k in order]
+
+    def _insertion_row(self, key) -> int:
+        """Where a row with ``key`` goes among the sorted rows (after its equals: project order)."""
+        lo, hi = 0, len(self._keys)
+        descending = self._sort_order == Qt.SortOrder.DescendingOrder
+        while lo < hi:
+            mid = (lo + hi) // 2
+            try:
+                before = key < self._keys[mid] if not descending else self._keys[mid] < key
+            except TypeError:
+                before = str(key) < str(self._keys[mid]) if not descending else str(self._keys[mid]) < str(key)
+            if before:
+                hi = mid
+            else:
+                lo = mid + 1
+        return lo
+
+    def _reorder(self) -> None:
+        """Put the rows in the current order (a layout change: selections and the current cell follow)."""
+        self.layoutAboutToBeChanged.emit()
+        old_rows = self._rows
+        self._set_rows(*self._ordered(self.project.points))
+        persistent = self.persistentIndexList()
+        moved = []
+        for index in persistent:
+            row = self._row_of.get(old_rows[index.row()].id) if 0 <= index.row() < len(old_rows) else None
+            moved.append(self.index(row, index.column()) if row is not None else QModelIndex())
+        self.changePersistentIndexList(persistent, moved)
+        self.layoutChanged.emit()
+
     # ---- residuals and flags (from the workspace) ---------------------------------------
     def _on_solution_changed(self, solution: Any) -> None:
         self._residuals = residuals_from_solution(solution)
-        if self._rows:
+        if self.sorted and (self._sort_column in _RESIDUAL or self._sort_column == COL["flags"]):
+            self._reorder()  # the keys are the new residuals
+        elif self._rows:
             self.dataChanged.emit(self.index(0, COL["res_left"]), self.index(len(self._rows) - 1, COL["flags"]))
 
     @property
@@ -406,16 +513,15 @@ class PointsTableModel(QAbstractTableModel):
 
 
 class _PointsSortProxy(QSortFilterProxyModel):
-    """Sorts with the model's Python sort keys (numeric residuals, natural ids)."""
+    """Passes sorting on to the model (:meth:`PointsTableModel.sort`), which orders its rows itself.
 
-    def lessThan(self, left: QModelIndex, right: QModelIndex) -> bool:  # Qt override
-        model = self.sourceModel()
-        a = model.sort_key(left.row(), left.column())
-        b = model.sort_key(right.row(), right.column())
-        try:
-            return a < b
-        except TypeError:
-            return str(a) < str(b)
+    The proxy's own sort would call a Python comparison (or ``data()``) for every pair of rows: 0.6–2 s
+    for one header click at 5,000 points. The proxy stays, in project order of the model's rows, so
+    every ``mapFromSource``/``mapToSource`` of its users keeps working.
+    """
+
+    def sort(self, column: int, order: Qt.SortOrder = Qt.SortOrder.AscendingOrder) -> None:  # Qt override
+        self.sourceModel().sort(column, order)
 
 
 class PointsTableView(QTableView):
@@ -472,7 +578,8 @@ class PointsTableView(QTableView):
         source = self.source_model
         source.modelReset.connect(lambda: self._fit_id_column(0, source.rowCount() - 1))
         source.rowsInserted.connect(lambda _parent, first, last: self._fit_id_column(first, last))
-        source.dataChanged.connect(lambda top, bottom, *_: self._fit_id_column(top.row(), bottom.row()))
+        source.dataChanged.connect(lambda top, bottom, *_: self._fit_id_column(top.row(), bottom.row())
+                                   if top.column() <= COL["id"] <= bottom.column() else None)
         self._fit_id_column(0, source.rowCount() - 1)
 
     def _fit_id_column(self, first: int, last: int) -> None:
