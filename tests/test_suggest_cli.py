@@ -50,6 +50,29 @@ def test_suggest_writes_a_point_csv_of_new_points_on_the_epipolar_lines(merton12
     assert first["band_px"] > first["epipolar_px"] >= 0 and 0 < first["band_reduction"] < 1
     gains = [s["band_reduction"] for s in report["suggestions"]]
     assert gains[0] == max(gains)
+    # ranked, each with its reasons (Merton with 12 points is a sound configuration: no G3 or lift picks)
+    assert [s["rank"] for s in report["suggestions"]] == list(range(1, len(points) + 1))
+    assert report["weakness"] == "" and not report["cancelled"]
+    assert all(s["reasons"] and s["reasons"][-1] == "narrows" and s["reason"] for s in report["suggestions"])
+    assert not any({"g3", "lifts"} & set(s["reasons"]) for s in report["suggestions"])
+    assert any("empty" in s["reasons"] for s in report["suggestions"][:10])
+
+
+def test_suggest_ranking_csv_gives_each_id_its_rank_and_reasons(merton12, tmp_path, capsys):
+    path, _measured, _F = merton12
+    out, ranking = tmp_path / "s.csv", tmp_path / "ranking.csv"
+    assert main(["suggest", str(path), "--out", str(out), "--ranking", str(ranking), "--max", "20", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["ranking"] == str(ranking)
+    import csv
+
+    with open(ranking, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["id"] for r in rows] == [p.id for p in read_points_csv(out)] == [s["id"] for s in report["suggestions"]]
+    for row, s in zip(rows, report["suggestions"]):
+        assert int(row["rank"]) == s["rank"] and row["reasons"].split() == s["reasons"] and row["reason"] == s["reason"]
+        assert float(row["narrows"]) == s["band_reduction"] and (row["empty_region"] == "1") == s["empty_region"]
+    assert main(["suggest", str(path), "--out", str(out), "--ranking", str(out)]) == 2  # one file for both: refused
 
 
 def test_suggest_readable_output_lists_the_predicted_narrowing(merton12, tmp_path, capsys):

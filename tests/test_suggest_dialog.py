@@ -45,6 +45,7 @@ def test_the_dialog_lists_what_the_cli_prints_and_accepts_one_undo_step_at_a_tim
         assert dialog.items[row].left == pytest.approx(tuple(s["left"]))
         assert dialog.items[row].right == pytest.approx(tuple(s["right"]))
         assert dialog.table.item(row, 0).text() == f"{s['left'][0]:.2f}"
+        assert list(dialog.items[row].reasons) == s["reasons"] and dialog.items[row].reason == s["reason"]
     assert len(win.project.points) == before  # nothing added by the search itself
     dialog.grab().save(str(tmp_path / "suggest-dialog.png"))
 
@@ -106,3 +107,47 @@ def test_a_search_that_ends_after_close_rings_nothing(qtbot, make_main_window, m
     rings = [item for side in ("left", "right") for item in win.panes[side].viewbox.addedItems
              if type(item).__name__ == "ScatterPlotItem" and item.zValue() == 50]
     assert rings and all(len(item.data) == 0 for item in rings)
+
+
+def test_cancel_stops_a_running_search_promptly_and_the_dialog_stays_usable(qtbot, make_main_window, merton12):
+    """Real clicks: Cancel during a search frees the dialog at once, the search thread returns well before a
+    full search would, nothing is added (no point, no undo step), and Search / Enter work afterwards."""
+    import time
+
+    from apdesk.qt.app import wait_until_ready
+
+    win = make_main_window(persistent=False)
+    assert win.open_project(merton12, interactive=False) and wait_until_ready(win, 30)
+    points, steps = len(win.project.points), win.undo_stack.count()
+    win.act_suggest.trigger()  # opens the dialog and starts a search
+    dialog = win.suggest_dialog
+    stopped, finished = [], []
+    dialog.search_stopped.connect(stopped.append)
+    dialog.finished_search.connect(finished.append)
+    assert dialog.searching and dialog.cancel_button.isEnabled() and not dialog.search_button.isEnabled()
+    start = time.perf_counter()
+    qtbot.mouseClick(dialog.cancel_button, Qt.MouseButton.LeftButton)
+    # free at once
+    assert not dialog.searching and dialog.search_button.isEnabled() and not dialog.cancel_button.isEnabled()
+    assert "cancelled" in dialog.status.text() and dialog.progress.isHidden()
+    qtbot.waitUntil(lambda: bool(stopped), timeout=30000)
+    cancelled_after = time.perf_counter() - start
+    assert stopped[0].cancelled and not stopped[0].items
+    assert not finished and not dialog.items
+    assert len(win.project.points) == points and win.undo_stack.count() == steps
+
+    start = time.perf_counter()
+    qtbot.mouseClick(dialog.search_button, Qt.MouseButton.LeftButton)  # usable: a full search
+    assert dialog.searching
+    qtbot.waitUntil(lambda: bool(finished), timeout=30000)
+    full = time.perf_counter() - start
+    assert finished[0] > 0 and len(dialog.items) == finished[0]
+    assert cancelled_after < 0.7 * full, (cancelled_after, full)  # stopped at its first check, not run out
+    assert all(s.reasons for s in dialog.items)  # each row says why
+    why = dialog.table.item(0, dialog.table.columnCount() - 1)
+    assert why.text() and why.toolTip() == dialog.items[0].reason
+
+    dialog.table.setFocus()
+    qtbot.keyClick(dialog.table, Qt.Key.Key_Return)  # accepting one by one still works
+    assert len(win.project.points) == points + 1 and win.undo_stack.count() == steps + 1
+    dialog.close()

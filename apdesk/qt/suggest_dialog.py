@@ -2,7 +2,10 @@
 
 The dialog runs :func:`apdesk.matching.suggest.suggest_points` (the function ``apdesk suggest`` prints) on the
 window's photographs, points and current solution off the GUI thread, then lists the suggestions best first
-(the predicted narrowing of the epipolar band). Nothing is added silently: **Enter** accepts the selected
+in the ranking of :func:`apdesk.matching.suggest.rank_candidates`, each with its reasons ("Why": a better G3,
+lifts a weak configuration, fills an empty region, narrows the band). *Cancel* stops a running search (the
+search thread checks between its stages; the dialog is free at once and takes nothing from the cancelled
+run). Nothing is added silently: **Enter** accepts the selected
 suggestion — one undo step, an ordinary tie point marked ``suggested`` (``Point.extra``) — **Del** drops it,
 *Accept all* adds the rest as one undo step. A suggestion that has become a duplicate of a point measured
 meanwhile is not added (the status line says so).
@@ -10,11 +13,14 @@ meanwhile is not added (the status line says so).
 Signals
 -------
 SuggestDialog.finished_search(int)
-    The search ended with this many suggestions (also after a failure: 0).
+    The search ended with this many suggestions (also after a failure: 0; not after Cancel).
+SuggestDialog.search_stopped(object)
+    A cancelled search's thread has returned (its :class:`~apdesk.matching.suggest.Suggestions`, ignored).
 """
 
 from __future__ import annotations
 
+import threading
 from typing import Any, Callable
 
 import numpy as np
@@ -25,13 +31,13 @@ from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDialog, QHBoxLayou
                                QSpinBox, QTableWidget, QTableWidgetItem, QVBoxLayout)
 
 from apdesk.commands.points import AddPointCommand
-from apdesk.matching.suggest import (DEFAULT_MAX, DUPLICATE_PX, FEATURES, Suggestion, Suggestions, accepted_point,
-                                     fresh_ids, suggest_points)
+from apdesk.matching.suggest import (DEFAULT_MAX, DUPLICATE_PX, FEATURES, REASONS, Suggestion, Suggestions,
+                                     accepted_point, fresh_ids, suggest_points)
 from apdesk.project.model import Project
 
 __all__ = ["SuggestDialog", "open_suggest_dialog"]
 
-HEADERS = ("Left x", "Left y", "Right x", "Right y", "NCC", "Off line [px]", "Band ± [px]", "Narrows band")
+HEADERS = ("Left x", "Left y", "Right x", "Right y", "NCC", "Off line [px]", "Band ± [px]", "Narrows band", "Why")
 
 
 class _SearchSignals(QObject):
@@ -39,16 +45,19 @@ class _SearchSignals(QObject):
 
 
 class _SearchTask(QRunnable):
+    """One search on the thread pool; ``stop`` (a :class:`threading.Event`) set by Cancel ends it early."""
+
     def __init__(self, generation: int, images: tuple[Any, Any], points: list, solution: Any, count: int,
                  features: str):
         super().__init__()
         self.generation, self.images, self.points = generation, images, points
         self.solution, self.count, self.features = solution, count, features
         self.signals = _SearchSignals()
+        self.stop = threading.Event()
 
     def run(self) -> None:
         result = suggest_points(self.images[0], self.images[1], self.points, self.solution,
-                                max_suggestions=self.count, features=self.features)
+                                max_suggestions=self.count, features=self.features, should_stop=self.stop.is_set)
         try:
             self.signals.done.emit(self.generation, result)
         except RuntimeError:  # the dialog is gone
@@ -72,6 +81,7 @@ class SuggestDialog(QDialog):
     """
 
     finished_search = Signal(int)
+    search_stopped = Signal(object)
 
     def __init__(self, project: Project, undo_stack: QUndoStack, solution_of: Callable[[], Any],
                  images_of: Callable[[], tuple[Any, Any]], parent: Any = None,
@@ -85,6 +95,7 @@ class SuggestDialog(QDialog):
         self.result: Suggestions | None = None
         self._generation = 0
         self.searching = False
+        self._task: _SearchTask | None = None
 
         self.features = QComboBox()
         self.features.addItems([f.upper() for f in FEATURES])
@@ -93,8 +104,13 @@ class SuggestDialog(QDialog):
         self.count.setValue(DEFAULT_MAX)
         self.search_button = QPushButton("Search")
         self.search_button.clicked.connect(self.search)
+        self.cancel_button = QPushButton("Cancel")
+        self.cancel_button.setToolTip("Stop the running search (nothing is added)")
+        self.cancel_button.clicked.connect(self.cancel_search)
+        self.cancel_button.setEnabled(False)
         top = QHBoxLayout()
-        for widget in (QLabel("Features"), self.features, QLabel("At most"), self.count, self.search_button):
+        for widget in (QLabel("Features"), self.features, QLabel("At most"), self.count, self.search_button,
+                       self.cancel_button):
             top.addWidget(widget)
         top.addStretch(1)
 
@@ -138,7 +154,7 @@ class SuggestDialog(QDialog):
         layout.addWidget(self.status)
         layout.addWidget(self.table, 1)
         layout.addLayout(buttons)
-        self.resize(900, 460)
+        self.resize(1100, 460)
         self._update_buttons()
 
     # ------------------------------------------------------------------ the search
@@ -148,28 +164,48 @@ class SuggestDialog(QDialog):
         if left is None or right is None:
             self.status.setText("Open both photographs first: suggestions come from the images.")
             return
+        if self._task is not None:
+            self._task.stop.set()  # a superseded search stops too
         self._generation += 1
-        self.searching = True
-        self.progress.show()
-        self.search_button.setEnabled(False)
-        self.status.setText("Searching…")
+        self._set_searching(True)
+        self.status.setText("Searching… (Cancel stops)")
         task = _SearchTask(self._generation, (left, right), list(self.project.points), self.solution_of(),
                            self.count.value(), FEATURES[self.features.currentIndex()])
         task.signals.done.connect(self._on_done)
+        self._task = task
         QThreadPool.globalInstance().start(task)
+
+    def cancel_search(self) -> None:
+        """Stop the running search: the dialog is free at once; the thread returns at its next check."""
+        if not self.searching or self._task is None:
+            return
+        self._task.stop.set()
+        self._task = None
+        self._generation += 1  # whatever the cancelled run still delivers is ignored
+        self._set_searching(False)
+        self.status.setText("Search cancelled — nothing was added." + (
+            f" {len(self.items)} earlier suggestion(s) listed." if self.items else ""))
+
+    def _set_searching(self, on: bool) -> None:
+        self.searching = on
+        self.progress.setVisible(on)
+        self.search_button.setEnabled(not on)
+        self.cancel_button.setEnabled(on)
 
     def _on_done(self, generation: int, result: Suggestions) -> None:
         if generation != self._generation:
+            if result.cancelled:
+                self.search_stopped.emit(result)
             return
-        self.searching = False
-        self.progress.hide()
-        self.search_button.setEnabled(True)
+        self._task = None
+        self._set_searching(False)
         self.result = result
         self.items = list(result.items)
         self._fill()
         how = ("inside the 95 % epipolar band" if result.method == "band" else
                "from a robust estimate (no band yet: measure G0..G3 and at least 4 more points)")
-        self.status.setText(f"{len(self.items)} suggestion(s) {how}, best first — Enter accepts, Del drops."
+        weak = f" Weak configuration: {result.weakness} — the first ones lift it." if result.weakness else ""
+        self.status.setText(f"{len(self.items)} suggestion(s) {how}, best first — Enter accepts, Del drops.{weak}"
                             if self.items else result.message)
         self.finished_search.emit(len(self.items))
 
@@ -179,10 +215,14 @@ class SuggestDialog(QDialog):
             values = (f"{s.left[0]:.2f}", f"{s.left[1]:.2f}", f"{s.right[0]:.2f}", f"{s.right[1]:.2f}",
                       f"{s.score:.2f}", "" if s.epipolar_px is None else f"{s.epipolar_px:.2f}",
                       "" if s.band_px is None else f"{s.band_px:.2f}",
-                      "" if s.band_reduction is None else f"{100 * s.band_reduction:.1f} %")
+                      "" if s.band_reduction is None else f"{100 * s.band_reduction:.1f} %",
+                      ", ".join(REASONS[r] for r in s.reasons))  # the figures: its tooltip
             for col, text in enumerate(values):
                 item = QTableWidgetItem(text)
-                item.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
+                item.setTextAlignment((Qt.AlignmentFlag.AlignLeft if col == len(values) - 1 else
+                                       Qt.AlignmentFlag.AlignRight) | Qt.AlignmentFlag.AlignVCenter)
+                if col == len(values) - 1:
+                    item.setToolTip(s.reason)
                 self.table.setItem(row, col, item)
         self.table.resizeColumnsToContents()
         if self.items:
