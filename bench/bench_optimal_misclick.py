@@ -3,6 +3,7 @@
 Run from the repository root::
 
     python bench/bench_optimal_misclick.py [--sizes 2000 5000 20000] [--repeats 5] [--baseline FILE]
+    python bench/bench_optimal_misclick.py --false-alarm [--trials 2000] [--sigma 0.5] [--floor 0]
 
 ``--baseline FILE``: also time an earlier ``apdesk/core/misclick.py`` (e.g.
 ``git show 8bc4f9b:apdesk/core/misclick.py > /tmp/misclick_before.py``) on the sizes up to 5,000.
@@ -12,6 +13,12 @@ A seeded synthetic convergent pair (bench/bench_solve.py's scene, noise 0.3 px),
 random points of the right image; the median wall time of one check with the linear and with the
 optimal fit, the number of points flagged, and how many of the planted mis-clicks that are at least
 3 px off their epipolar line were found.
+
+``--false-alarm``: the family-wise false-alarm rate instead — seeded clean scenes (true projections plus Gaussian
+noise σ, no mis-click) of 12, 50, 200 and 2,000 points, solved as the window solves them (the optimal estimate, the
+check reusing it); the fraction of scenes in which the check flags any point, against its nominal
+``FALSE_ALARM_PROBABILITY`` with the binomial standard error. ``--floor`` sets the check's pixel floor (default 0:
+the statistics alone; the window's 1 px only removes flags).
 """
 
 from __future__ import annotations
@@ -26,7 +33,8 @@ import cv2
 import numpy as np
 
 from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
-from apdesk.core.misclick import flag_large_residuals
+from apdesk.core import optimal
+from apdesk.core.misclick import FALSE_ALARM_PROBABILITY, flag_large_residuals
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_solve import synthetic_pair  # noqa: E402
@@ -38,12 +46,42 @@ def synthetic(rng, n, sigma=0.3):
     return xl + rng.normal(0, sigma, xl.shape), xr + rng.normal(0, sigma, xr.shape)
 
 
+def false_alarm_rates(sizes, trials: int, sigma: float, floor_px: float, seed: int = 1000) -> None:
+    """The fraction of clean seeded scenes in which the check flags any point, per number of points."""
+    alpha = FALSE_ALARM_PROBABILITY
+    print(f"family-wise false-alarm rate, clean scenes, noise {sigma} px, floor {floor_px} px, nominal {alpha:g}")
+    print(f"{'N':>6} {'trials':>7} {'alarms':>7} {'rate':>8} {'nominal ± 1 se':>16} {'ms/check':>9}")
+    for n in sizes:
+        rng = np.random.default_rng(seed + n)
+        count = trials
+        alarms, elapsed = 0, 0.0
+        for _ in range(count):
+            xl, xr = synthetic(rng, n, sigma)
+            est = optimal.refine_fundamental(xl, xr)
+            t = time.perf_counter()
+            flags = flag_large_residuals(xl, xr, estimator="optimal", start=est.F, fit=est, floor_px=floor_px)
+            elapsed += time.perf_counter() - t
+            alarms += bool(flags.mask.any())
+        se = np.sqrt(alpha * (1 - alpha) / count)
+        print(f"{n:>6} {count:>7} {alarms:>7} {alarms / count:8.4f} {alpha:>8.4f} ± {se:.4f} "
+              f"{1e3 * elapsed / count:9.2f}", flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[2000, 5000, 20000])
+    parser.add_argument("--sizes", type=int, nargs="+", default=None)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--baseline", type=Path, default=None)
+    parser.add_argument("--false-alarm", action="store_true", help="the family-wise false-alarm rate instead")
+    parser.add_argument("--trials", type=int, default=2000)
+    parser.add_argument("--sigma", type=float, default=0.5)
+    parser.add_argument("--floor", type=float, default=0.0)
+    parser.add_argument("--seed", type=int, default=1000, help="seed of the clean scenes (plus N)")
     args = parser.parse_args(argv)
+    if args.false_alarm:
+        false_alarm_rates(args.sizes or [12, 50, 200, 2000], args.trials, args.sigma, args.floor, args.seed)
+        return 0
+    args.sizes = args.sizes or [2000, 5000, 20000]
     rules = {"linear": lambda xl, xr: flag_large_residuals(xl, xr, estimator="linear"),
              "optimal": lambda xl, xr: flag_large_residuals(xl, xr, estimator="optimal")}
     if args.baseline is not None:

@@ -38,8 +38,9 @@ def _used(project: Project) -> int:
 
 
 def _limit(m: int) -> float:
-    """Two-sided Bonferroni limit of Student's t over m points in the fit of the (optimal) solve: 7 parameters."""
-    return student_t_quantile(1 - FALSE_ALARM_PROBABILITY / (2 * m), m - 7)
+    """Two-sided Šidák limit of Student's t over m points in the fit of the (optimal) solve: 7 parameters."""
+    per_point = 1.0 - (1.0 - FALSE_ALARM_PROBABILITY) ** (1.0 / m)
+    return student_t_quantile(1 - per_point / 2, m - 7)
 
 
 def _check(project: Project) -> MisclickCheck:

@@ -14,12 +14,14 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import textwrap
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from apdesk.cli._common import EXIT_BAD_INPUT, EXIT_OK, CliError, add_estimator_argument, fail, print_json
+from apdesk.project.diagnostics import MISCLICK_RULE
 from apdesk.project.labels import ASCII_SPELLING, label
 from apdesk.project.model import BASIC_ROLES
 from apdesk.project.section4 import (DISPLAY_OFFSET, DISPLAY_SCALE, fifth_point_from_settings, model_to_object_affine,
@@ -47,6 +49,7 @@ settings.axis_point is used otherwise. Without either, apdesk chooses y_A itself
 Every admissible y_A gives a projectively equivalent relative model (ERRATA guide
 item 8); the report states the y_A used.
 """
+EPILOG += "\n" + textwrap.fill(MISCLICK_RULE, width=96) + "\n"
 
 AXIS_POINT_RULE = """\
   the depth ratios mu of the basic points are a free gauge (a projectivity fixing G0..G3);

@@ -7,16 +7,18 @@ the epipolar residuals of pixel correspondences (what the points table shows).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
-from apdesk.core.optimal import refine_fundamental, sampson_jacobian
+from apdesk.core.optimal import OptimalEstimate, refine_fundamental, sampson_jacobian
 from apdesk.core.student_t import student_t_cdf, student_t_quantile
 
 __all__ = ["robust_sigma", "large_residual_mask", "flag_large_residuals", "ResidualFlags", "student_t_cdf",
-           "student_t_quantile", "MIN_POINTS_TO_CHECK", "FALSE_ALARM_PROBABILITY", "NOT_ENOUGH_REDUNDANCY"]
+           "student_t_quantile", "misclick_limit", "MIN_POINTS_TO_CHECK", "FALSE_ALARM_PROBABILITY",
+           "NOT_ENOUGH_REDUNDANCY"]
 
 #: 1 / Φ⁻¹(3/4): turns the median of |e| into σ for normally distributed e.
 MAD_TO_SIGMA = 1.4826
@@ -92,8 +94,24 @@ def large_residual_mask(residuals: np.ndarray, factor: float = 3.5, floor_px: fl
 #: observations; fewer make every test power-less or fragile).
 MIN_POINTS_TO_CHECK = 12
 
-#: Family-wise false-alarm probability of one check (Bonferroni over the points).
+#: Family-wise false-alarm probability of one check: the probability that it flags any point of a pair whose
+#: measurements are correct (normally distributed noise, no mis-click), whatever the number of points. Šidák's
+#: correction over the points (:func:`misclick_limit`). Measured on seeded Gaussian scenes
+#: (``python bench/bench_optimal_misclick.py --false-alarm``, floor off): 0.8–1.0 % at n = 12, 50, 200 and 2,000;
+#: the 1 px floor lowers it further when σ is well below a pixel.
 FALSE_ALARM_PROBABILITY = 0.01
+
+
+def misclick_limit(m: int, dof: int, false_alarm: float = FALSE_ALARM_PROBABILITY) -> float:
+    """The limit of the largest of ``m`` studentised residuals with ``dof`` degrees of freedom (family-wise α).
+
+    Two-sided Student t at Šidák's per-point level ``1 − (1 − α)^(1/m)``: ``m`` independent residuals exceed it
+    together with probability exactly α (Bonferroni's ``α/m`` only bounds it; the two differ by < 0.5 % at
+    α = 0.01). The studentised residuals of one fit are nearly independent for ``m`` well above the number of
+    parameters; simulated family-wise rates: :data:`FALSE_ALARM_PROBABILITY`. ``inf`` for ``dof`` < 1.
+    """
+    per_point = -math.expm1(math.log1p(-float(false_alarm)) / max(int(m), 1))
+    return student_t_quantile(1.0 - 0.5 * per_point, int(dof))
 
 #: The message shown instead of flags when there are too few points.
 NOT_ENOUGH_REDUNDANCY = "not enough redundancy to check for mis-clicks"
@@ -118,7 +136,8 @@ class ResidualFlags:
         The externally studentised residual |t| of each point against the last fit
         (NaN where not judged).
     critical : float or None
-        The limit for ``statistic`` (Student t, Bonferroni), ``None`` when unchecked.
+        The limit for ``statistic`` (Student t, Šidák over the used points, :func:`misclick_limit`), ``None`` when
+        unchecked.
     checked : bool
         False when there was too little redundancy (or a degenerate fit) to check.
     reason : str
@@ -139,7 +158,7 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
                          max_fraction: float = 0.25,
                          false_alarm: float = FALSE_ALARM_PROBABILITY,
                          min_points: int = MIN_POINTS_TO_CHECK, estimator: str = "linear",
-                         start: np.ndarray | None = None) -> ResidualFlags:
+                         start: np.ndarray | None = None, fit: OptimalEstimate | None = None) -> ResidualFlags:
     """Find mis-clicks by backward elimination on studentised deletion residuals.
 
     The correlation is fitted on the used points by Sampson-weighted linear least
@@ -153,8 +172,8 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
     measurements t_i follows Student's t with r − 1 degrees of freedom, whatever the
     leverage, so image-corner points (the basic points G0–G2 in particular) are not
     accused merely because their deletion residuals e_i/(1 − h_i) are large. The
-    worst point is flagged when |t| exceeds the two-sided Bonferroni limit for a
-    family-wise false alarm ``false_alarm`` *and* its estimated gross error
+    worst point is flagged when |t| exceeds the two-sided Šidák limit for a
+    family-wise false alarm ``false_alarm`` (:func:`misclick_limit`) *and* its estimated gross error
     |e_i|/(1 − h_i) exceeds ``floor_px``; it is set aside and the next is tested.
     Check points (``used`` False) are judged as predictions: t = e / (s·sqrt(1 + h)).
 
@@ -192,6 +211,11 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
     start : ndarray (3, 3), optional
         With ``estimator="optimal"``: where the first refinement starts (the solve's F; default
         the linear solution).
+    fit : OptimalEstimate, optional
+        With ``estimator="optimal"``: the solve's converged optimal estimate. When it was fitted to exactly
+        the used points (same coordinates, same order: ``fit.fitted_coordinates``) its residuals and
+        Jacobian are the first round's, instead of a second refinement that would stop where it starts
+        (the figures agree to rounding); otherwise it is ignored.
 
     Returns
     -------
@@ -233,16 +257,19 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
     # with thousands of points the optimal fits between eliminations stop early (a rough fit only ranks the
     # worst points); the fit the verdict is read from is converged (``final``)
     rough = estimator == "optimal" and m >= 2 * ELIMINATION_BATCH
-    test = studentised(a, b, use, start if estimator == "optimal" else None, final=not rough)
+    test, converged = None, not rough
+    if estimator == "optimal" and _fitted_to(fit, a[use], b[use]):
+        test, converged = _studentised_of_estimate(a, b, use, fit), True  # the solve's converged fit
+    if test is None:
+        test, converged = studentised(a, b, use, start if estimator == "optimal" else None, final=not rough), not rough
     if test is None:
         return ResidualFlags(nothing, residual, None, None, None, False, "the points are degenerate")
-    converged = not rough
     max_out = int(max_fraction * m)
     flagged = np.zeros(n, bool)
     while True:
         t, gross, s, start = test
         m_used = int(use.sum())
-        critical = student_t_quantile(1.0 - false_alarm / (2.0 * max(m_used, 1)), m_used - n_params - 1)
+        critical = misclick_limit(m_used, m_used - n_params - 1, false_alarm)
         candidates = use & np.isfinite(t) & (gross > floor_px) & (t > critical)
         room = max_out - int(flagged.sum())
         if room <= 0 or m_used < max(int(min_points), 10) or not candidates.any():
@@ -269,7 +296,7 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
         use, test, converged = trial, next_test, not rough
     t, gross, s, start = test
     dof = int(use.sum()) - n_params
-    critical = student_t_quantile(1.0 - false_alarm / (2.0 * max(int(use.sum()), 1)), dof)
+    critical = misclick_limit(int(use.sum()), dof, false_alarm)
     # Points outside the fit (flagged or check points) are judged as predictions.
     outside = ~use & np.isfinite(t) & (gross > floor_px) & (t > critical)
     mask = flagged | outside
@@ -341,6 +368,21 @@ def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: n
     """
     est = refine_fundamental(a[use], b[use], F0=start,
                              decrement_tolerance=None if final else ROUGH_DECREMENT)
+    return _studentised_of_estimate(a, b, use, est)
+
+
+def _fitted_to(fit: OptimalEstimate | None, a_used: np.ndarray, b_used: np.ndarray) -> bool:
+    """Whether ``fit`` is a successful optimal estimate fitted to exactly these points, in this order."""
+    if fit is None or not fit or fit.method != "optimal" or not fit.converged or fit.fitted_coordinates is None:
+        return False
+    rows = fit.fitted_coordinates
+    return (rows.shape == (6, len(a_used)) and np.array_equal(rows[0:2], a_used.T)
+            and np.array_equal(rows[3:5], b_used.T))
+
+
+def _studentised_of_estimate(a: np.ndarray, b: np.ndarray, use: np.ndarray,
+                             est: OptimalEstimate) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+    """The statistics of :func:`_studentised_optimal` from an optimal estimate ``est`` of the points ``use``."""
     if not est or est.tangent is None or est.jacobian is None:
         return None
     e, J = np.empty(len(a)), np.empty((len(a), 7))

@@ -106,6 +106,9 @@ class OptimalEstimate:
         :func:`sampson_jacobian` it gives the Jacobian of any point's Sampson error.
     jacobian : ndarray (n, 7) or None
         Jacobian of ``residuals_px`` by the minimal parameters at ``F`` (the fitted points).
+    fitted_coordinates : ndarray (6, n) or None
+        The fitted points as rows xl, yl, 1, xr, yr, 1 (what ``residuals_px`` and ``jacobian`` belong to: the
+        mis-click check reuses them for exactly these points instead of fitting again).
     error_code, error_message : str
         Why it failed (empty on success).
     """
@@ -125,6 +128,7 @@ class OptimalEstimate:
     linearised_covariance: np.ndarray | None = None
     tangent: np.ndarray | None = None
     jacobian: np.ndarray | None = None
+    fitted_coordinates: np.ndarray | None = None
     error_code: str = ""
     error_message: str = ""
 
@@ -457,7 +461,7 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
                            sigma0_px=sigma0, dof=max(dof, 0), cost_px2=cost,
                            residuals_px=e * math.copysign(1.0, k), covariance=cov9, parameter_covariance=cov7,
                            tangent=tangent if np.all(np.isfinite(tangent)) else None,
-                           jacobian=J * math.copysign(1.0, k))
+                           jacobian=J * math.copysign(1.0, k), fitted_coordinates=coords)
 
 
 def fundamental_by_points(estimate: OptimalEstimate, xl, xr, rows) -> np.ndarray | None:

@@ -1,6 +1,6 @@
 """Student's t distribution for integer degrees of freedom: the distribution function and its quantiles.
 
-Numbers of the statistical tests of the core (the mis-click check's Bonferroni limit, the width of
+Numbers of the statistical tests of the core (the mis-click check's Šidák limit, the width of
 the epipolar band with an estimated σ₀). Pure Python ``math``; constant cost for large degrees of
 freedom (a test over 20,000 points has ~20,000).
 """

@@ -28,8 +28,17 @@ from apdesk.core.misclick import FALSE_ALARM_PROBABILITY, NOT_ENOUGH_REDUNDANCY,
 from apdesk.core.stereo import StereoSolution
 from apdesk.project.model import Point, Project
 
-__all__ = ["MisclickCheck", "SuspiciousPoint", "misclick_check", "misclick_check_of_points",
+__all__ = ["MisclickCheck", "SuspiciousPoint", "misclick_check", "misclick_check_of_points", "MISCLICK_RULE",
            "STATUS_OK", "STATUS_NOT_ENOUGH_REDUNDANCY", "STATUS_NOT_CHECKED"]
+
+#: The mis-click check in words, for ``--help`` texts (the window and the CLI state the same rule).
+MISCLICK_RULE = (
+    "The mis-click check: each used point's externally studentised epipolar residual (against the fit of the "
+    "others, leverage accounted for) is compared with Student's t limit for the largest of the m residuals "
+    f"(Sidak's correction), so that a pair measured without any mis-click gets a point flagged with probability "
+    f"{100 * FALSE_ALARM_PROBABILITY:g} % (family-wise, whatever m; seeded Gaussian scenes give 0.8-1.0 %). "
+    "A point is flagged only if its estimated gross error also exceeds 1 px; the worst is set aside and the "
+    "rest tested again.")
 
 #: The check ran (``suspicious`` may still be empty).
 STATUS_OK = "ok"
@@ -78,8 +87,9 @@ class MisclickCheck:
         :data:`apdesk.core.misclick.MIN_POINTS_TO_CHECK`) or ``"not_checked"`` (not solved,
         or a degenerate fit).
     limit : float or None
-        The limit of the studentised residual (two-sided Student t with Bonferroni over the
-        used points, family-wise false alarm ``false_alarm``); ``None`` when not checked.
+        The limit of the studentised residual (two-sided Student t with Šidák's correction over the
+        used points, family-wise false alarm ``false_alarm``: :func:`apdesk.core.misclick.misclick_limit`);
+        ``None`` when not checked.
     suspicious : tuple of SuspiciousPoint
         The flagged points, the largest re-fitted residual first (ties by id).
     threshold_px : float or None
@@ -91,7 +101,9 @@ class MisclickCheck:
     refit_residuals : tuple of (id, float)
         The re-fitted residual of every judged point (finite values only), pixels.
     false_alarm : float
-        The family-wise false-alarm probability of the check.
+        The family-wise false-alarm probability of the check: the chance that it flags a point in a pair
+        measured without any mis-click (1 %, whatever the number of points; see
+        :data:`apdesk.core.misclick.FALSE_ALARM_PROBABILITY`).
     """
 
     status: str
@@ -159,7 +171,7 @@ def misclick_check_of_points(points: Iterable[Point], solution: StereoSolution |
     used = np.array([bool(used_of.get(p.id, not p.check)) for p in judged], dtype=bool)
     optimal = solution.estimate is not None and solution.estimate.method == "optimal"  # the solve's own fit
     flags = flag_large_residuals(xl, xr, used, estimator="optimal" if optimal else "linear",
-                                 start=solution.F if optimal else None)
+                                 start=solution.F if optimal else None, fit=solution.estimate if optimal else None)
     refit = tuple((pid, float(r)) for pid, r in zip(ids, flags.residual.tolist()) if math.isfinite(r))
     if not flags.checked:
         status = (STATUS_NOT_ENOUGH_REDUNDANCY if flags.reason.startswith(NOT_ENOUGH_REDUNDANCY)
