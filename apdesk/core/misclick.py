@@ -97,8 +97,9 @@ MIN_POINTS_TO_CHECK = 12
 #: Family-wise false-alarm probability of one check: the probability that it flags any point of a pair whose
 #: measurements are correct (normally distributed noise, no mis-click), whatever the number of points. Šidák's
 #: correction over the points (:func:`misclick_limit`). Measured on seeded Gaussian scenes
-#: (``python bench/bench_optimal_misclick.py --false-alarm``, floor off): 0.8–1.0 % at n = 12, 50, 200 and 2,000;
-#: the 1 px floor lowers it further when σ is well below a pixel.
+#: (``python bench/bench_optimal_misclick.py --false-alarm``, σ = 0.5 px, floor off): n = 12: 0.85 %, 50: 0.85 %,
+#: 200: 0.75 % (2,000 scenes each, standard error 0.22 %), 1,000: 1.0 % (1,500), 2,000: 1.2 % (2,700 scenes, two
+#: seeds; standard error 0.19 %); the 1 px floor lowers it further when σ is well below a pixel.
 FALSE_ALARM_PROBABILITY = 0.01
 
 

@@ -36,7 +36,7 @@ MISCLICK_RULE = (
     "The mis-click check: each used point's externally studentised epipolar residual (against the fit of the "
     "others, leverage accounted for) is compared with Student's t limit for the largest of the m residuals "
     f"(Sidak's correction), so that a pair measured without any mis-click gets a point flagged with probability "
-    f"{100 * FALSE_ALARM_PROBABILITY:g} % (family-wise, whatever m; seeded Gaussian scenes give 0.8-1.0 %). "
+    f"{100 * FALSE_ALARM_PROBABILITY:g} % (family-wise, whatever m; seeded Gaussian scenes of 12 to 2,000 points give 0.75-1.2 %). "
     "A point is flagged only if its estimated gross error also exceeds 1 px; the worst is set aside and the "
     "rest tested again.")
 
