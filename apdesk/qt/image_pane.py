@@ -589,17 +589,15 @@ class ImagePane(QWidget):
             self.loupe.show_at(self.pyramid.base, xy[0], xy[1], self.markers.markers())
 
     def _place_loupe(self, xy: tuple[float, float]) -> None:
-        vp = self.view.viewport()
-        margin = 8
-        # park it in the top-right corner, or top-left when the cursor is there
-        cursor = self.pixel_to_widget(*xy)
-        right = QPoint(vp.width() - self.loupe.width() - margin, margin)
-        if cursor.x() > right.x() - 20 and cursor.y() < self.loupe.height() + 2 * margin:
-            right = QPoint(margin, margin)
-        self.loupe.move(right)
+        """Beside the cursor (following it) or in a corner, never over it (:func:`apdesk.qt.loupe.loupe_position`)."""
+        if not self.loupe.place_clear_of(self.pixel_to_widget(*xy).toPoint(), self.view.viewport().size()):
+            self.loupe.setVisible(False)  # a pane too small to show it clear of the cursor
 
-    def set_loupe(self, enabled: bool) -> None:
+    def set_loupe(self, enabled: bool, follows: bool | None = None) -> None:
+        """Loupe on/off; ``follows``: beside the cursor (True) or parked in a corner (False), unchanged if None."""
         self.loupe_enabled = bool(enabled)
+        if follows is not None:
+            self.loupe.follows = bool(follows)
         if not enabled:
             self.loupe.setVisible(False)
 

@@ -4,12 +4,17 @@ It reads the full-resolution ``uint8`` image directly (a tiny crop per mouse mov
 draws every pixel as a square of ``zoom`` device pixels and marks the cursor's
 sub-pixel position and the points nearby, so an operator can place a point to a
 fraction of a pixel.
+
+Where it sits is :func:`loupe_position`: beside the cursor, following it (the default, as
+Hugin's magnifier sits at the point being placed), or parked in a corner of the pane
+(PhotoModeler's fixed zoom window); either way never over the cursor, so the point being
+measured stays visible.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from PySide6.QtCore import QPointF, QRectF, Qt
+from PySide6.QtCore import QPoint, QPointF, QRect, QRectF, QSize, Qt
 from PySide6.QtGui import QColor, QImage, QPainter, QPen
 from PySide6.QtWidgets import QWidget
 
@@ -17,10 +22,67 @@ from apdesk.qt.overlays import COLORS, Marker
 
 #: Height (device px) of the strip under the magnified patch: zoom and cursor position.
 CAPTION_HEIGHT = 16
+#: Gap (px) between the cursor and a loupe that follows it, in x and in y: the cursor's own arrow
+#: (about 12 × 19 px below and right of the hot spot) and the crosshair's centre stay visible.
+FOLLOW_OFFSET = 24
+#: The loupe follows the cursor unless the operator parks it (View ▸ Loupe follows the cursor).
+FOLLOWS_BY_DEFAULT = True
+#: Gap (px) between a parked loupe and the pane's edges.
+PARK_MARGIN = 8
+
+
+def loupe_position(cursor: QPoint, size: QSize, area: QSize, follow: bool) -> QPoint | None:
+    """Top-left corner of a loupe of ``size`` inside a pane viewport of ``area`` for the cursor at ``cursor``.
+
+    ``follow``: beside the cursor, :data:`FOLLOW_OFFSET` below and right of it, flipped to the left at the
+    right edge and above it at the bottom edge; where neither side has room in one direction, the loupe is
+    kept clear of the cursor in the other and slid along the edge. Not following: the first corner of
+    top-right, top-left, bottom-right, bottom-left that keeps clear of the cursor.
+
+    The loupe lies inside ``area`` and its rectangle (grown by 1 px) never contains ``cursor``; ``None`` when
+    the pane is too small for that.
+    """
+    w, h = size.width(), size.height()
+    width, height = area.width(), area.height()
+    if w > width or h > height:
+        return None
+    cx, cy = cursor.x(), cursor.y()
+
+    def clear(x: int, y: int) -> bool:
+        return not QRect(x - 1, y - 1, w + 2, h + 2).contains(cursor)
+
+    if not follow:
+        right, bottom = max(0, width - w - PARK_MARGIN), max(0, height - h - PARK_MARGIN)
+        left, top = min(PARK_MARGIN, width - w), min(PARK_MARGIN, height - h)
+        for x, y in ((right, top), (left, top), (right, bottom), (left, bottom)):
+            if clear(x, y):
+                return QPoint(x, y)
+        return None
+
+    def beside(c: int, extent: int, room: int) -> int | None:
+        """The loupe's start on one axis beside the cursor (after it, else before it), ``None`` without room."""
+        if c + FOLLOW_OFFSET + extent <= room:
+            return c + FOLLOW_OFFSET
+        if c - FOLLOW_OFFSET - extent >= 0:
+            return c - FOLLOW_OFFSET - extent
+        return None
+
+    def slid(c: int, extent: int, room: int) -> int:
+        """On an axis where the loupe does not keep clear: offset like :func:`beside`, kept inside the pane."""
+        return min(max(0, c + FOLLOW_OFFSET), room - extent)
+
+    x, y = beside(cx, w, width), beside(cy, h, height)
+    if x is not None and y is not None:
+        return QPoint(x, y)
+    if x is not None:
+        return QPoint(x, slid(cy, h, height))
+    if y is not None:
+        return QPoint(slid(cx, w, width), y)
+    return None
 
 
 class Loupe(QWidget):
-    """Magnifier widget (child of a pane's viewport, parked in a corner).
+    """Magnifier widget (child of a pane's viewport, beside the cursor or parked in a corner).
 
     Parameters
     ----------
@@ -28,6 +90,11 @@ class Loupe(QWidget):
         Half-size of the magnified patch in image pixels (patch is ``2 r + 1`` wide).
     zoom : int
         Device pixels per image pixel.
+
+    Attributes
+    ----------
+    follows : bool
+        Placed beside the cursor (True, the default :data:`FOLLOWS_BY_DEFAULT`) or in a corner of the pane.
     """
 
     def __init__(self, parent: QWidget | None = None, radius: int = 10, zoom: int = 9) -> None:
@@ -42,6 +109,15 @@ class Loupe(QWidget):
         self._centre = (0, 0)
         self._cursor = (0.0, 0.0)
         self._markers: list[Marker] = []
+        self.follows = FOLLOWS_BY_DEFAULT
+
+    def place_clear_of(self, cursor: QPoint, area: QSize) -> bool:
+        """Move to :func:`loupe_position` in a parent of ``area``; False (not moved) when there is no room."""
+        corner = loupe_position(cursor, self.size(), area, self.follows)
+        if corner is None:
+            return False
+        self.move(corner)
+        return True
 
     def show_at(self, image: np.ndarray | None, x: float, y: float, markers: list[Marker] = ()) -> None:
         """Magnify ``image`` (uint8, HxW or HxWx3) around pixel position ``(x, y)``."""

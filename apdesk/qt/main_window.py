@@ -451,6 +451,13 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         for pane in self.panes.values():
             pane.set_loupe(enabled)
 
+    def set_loupe_follows(self, follows: bool) -> None:
+        """The loupe beside the cursor (True) or parked in a pane's corner; remembered across sessions."""
+        for pane in self.panes.values():
+            pane.set_loupe(pane.loupe_enabled, follows=follows)
+        if self.persistent:
+            prefs.set_loupe_follows(self.settings, follows)
+
     def set_long_crosshair(self, enabled: bool) -> None:
         for pane in self.panes.values():
             pane.set_long_crosshair(enabled)

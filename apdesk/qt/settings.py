@@ -1,4 +1,4 @@
-"""Persistent preferences of the workspace (QSettings): window layout, recent files.
+"""Persistent preferences of the workspace (QSettings): window layout, recent files, the loupe's placement.
 
 All settings go through :func:`app_settings`, an INI file in the user's config
 directory (organisation / application ``apdesk``). Tests redirect it with
@@ -11,6 +11,8 @@ from pathlib import Path
 
 from PySide6.QtCore import QByteArray, QSettings
 from PySide6.QtWidgets import QMainWindow
+
+from apdesk.qt.loupe import FOLLOWS_BY_DEFAULT
 
 ORGANISATION = "apdesk"
 APPLICATION = "apdesk"
@@ -48,6 +50,16 @@ def add_recent_file(settings: QSettings, path: Path | str) -> list[Path]:
     entries = [path] + entries[:RECENT_MAX - 1]
     settings.setValue("recent/files", entries)
     return [Path(p) for p in entries]
+
+
+def loupe_follows(settings: QSettings) -> bool:
+    """View ▸ Loupe follows the cursor (default :data:`apdesk.qt.loupe.FOLLOWS_BY_DEFAULT`)."""
+    value = settings.value("view/loupe_follows", FOLLOWS_BY_DEFAULT)
+    return value if isinstance(value, bool) else str(value).lower() in ("true", "1")
+
+
+def set_loupe_follows(settings: QSettings, follows: bool) -> None:
+    settings.setValue("view/loupe_follows", bool(follows))
 
 
 def save_window_layout(settings: QSettings, window: QMainWindow) -> None:

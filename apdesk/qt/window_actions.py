@@ -13,6 +13,7 @@ from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QMainWindow, QStyle
 
+from apdesk.qt import settings as prefs
 from apdesk.qt.help import build_help_menu, show_shortcuts_in_tooltips
 from apdesk.qt.report_action import export_report
 from apdesk.qt.solve_runner import EstimatorChoice
@@ -93,6 +94,10 @@ def build_actions(w) -> None:
     w.act_fit = a("&Fit", w.fit_all, QKeySequence("Ctrl+0"), tip="Show the whole images")
     w.act_one = a("&1:1", w.one_to_one_all, QKeySequence("Ctrl+1"), tip="One image pixel per screen pixel")
     w.act_loupe = a("&Loupe", w.set_loupe, QKeySequence("L"), checkable=True, tip="Magnifier around the cursor")
+    w.act_loupe_follows = a("Loupe f&ollows the cursor", w.set_loupe_follows, checkable=True,
+                            tip="The loupe beside the cursor, never over it; off: parked in a corner of the pane")
+    w.act_loupe_follows.setChecked(prefs.loupe_follows(w.settings))
+    w.set_loupe_follows(w.act_loupe_follows.isChecked())
     w.act_crosshair = a("Long &crosshair", w.set_long_crosshair, QKeySequence("X"), checkable=True,
                         tip="Full-length crosshair at the cursor")
     w.act_all_lines = a("Show &all epipolar lines", w.set_show_all_lines, QKeySequence("E"), checkable=True,
@@ -151,7 +156,7 @@ def build_menus_and_toolbar(w) -> None:
     view_menu = menu.addMenu("&View")
     view_menu.addActions([w.act_fit, w.act_one])
     view_menu.addSeparator()
-    view_menu.addActions([w.act_loupe, w.act_crosshair, w.act_all_lines])
+    view_menu.addActions([w.act_loupe, w.act_loupe_follows, w.act_crosshair, w.act_all_lines])
     view_menu.addSeparator()
     view_menu.addAction(w.act_scanner)
     view_menu.addSeparator()
