@@ -73,6 +73,26 @@ def hidden_files(out: Path) -> list[Path]:
     return [p for p in out.rglob(".*") if p.is_file()]
 
 
+def good_list(list_path: Path, folder: Path) -> Path:
+    """A LIST.txt in ``folder`` naming only the good pairs of the strip at ``list_path``."""
+    good = folder / "LIST.txt"
+    good.write_text("".join(f"{list_path.parent / n}.apdesk.json\n" for n in good_pair_names()))
+    return good
+
+
+def assert_finished_whole_despite(killed: list[int], returncode: int, stdout: str, stderr: str, references: Path,
+                                  out: Path) -> None:
+    """A batch whose workers ``killed`` were killed mid-commit: exit 0, every pair done by a process that was not
+    killed, byte-identical to ``apdesk export``, no hidden file left."""
+    assert returncode == 0, stderr
+    doc = json.loads(stdout)
+    assert all(p["status"] == "done" for p in doc["pairs"])
+    assert not any(p["worker"].endswith(f":{pid}") for p in doc["pairs"] for pid in killed)
+    for name in good_pair_names():
+        assert_same_files(references / name, out / name)
+    assert hidden_files(out) == []
+
+
 def apdesk_command(*args: str) -> list[str]:
     return [sys.executable, "-m", "apdesk", *args]
 

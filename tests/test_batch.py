@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from batch_strip import (BROKEN, apdesk_command, assert_same_files, copy_strip, environment, good_pair_names,
-                         hidden_files, reference_exports, run_apdesk, strip_with_references, write_strip_block)
+from batch_strip import (BROKEN, apdesk_command, assert_finished_whole_despite, assert_same_files, copy_strip,
+                         environment, good_list, good_pair_names, hidden_files, reference_exports, run_apdesk,
+                         strip_with_references, write_strip_block)
 
 from apdesk.batch.engine import BatchSettings, run_batch
 from apdesk.batch.jobs import BatchError, jobs_from_list, parse_products, read_batch_input
@@ -148,6 +149,40 @@ def test_ctrl_c_of_a_real_batch_process_leaves_no_partial_pair(strip, tmp_path):
     assert complete < len(good_pair_names())
     manifest = json.loads((out / MANIFEST_NAME).read_text())
     assert all(entry["status"] in ("done", "failed") for entry in manifest["pairs"].values())
+
+
+def test_kill_9_of_both_local_workers_mid_commit_still_finishes_the_batch(strip, tmp_path):
+    """The local workers are forked by one host process: killed in the middle of a pair's commit, they are
+    replaced and their tasks run again; every pair complete and byte-identical, no hidden file, no pair credited
+    to a killed process, and no process of the batch left behind."""
+    import psutil
+
+    list_path, references = strip
+    good = good_list(list_path, tmp_path)
+    out = tmp_path / "products"
+    batch = subprocess.Popen(apdesk_command("batch", str(good), "--out", str(out), "--workers", "2", "--json"),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=environment(APDESK_TEST_COMMIT_DELAY="0.15"))
+    killed: list[int] = []
+    descendants: list[psutil.Process] = []
+    try:
+        for line in batch.stderr:
+            if line.startswith("apdesk-test-checkpoint journal"):  # a worker is committing a pair
+                descendants = psutil.Process(batch.pid).children(recursive=True)
+                hosts = psutil.Process(batch.pid).children()
+                workers = [p for p in descendants if p.ppid() in {h.pid for h in hosts}]
+                assert len(workers) == 2, workers
+                for worker in workers:
+                    worker.kill()
+                killed = [w.pid for w in workers]
+                break
+        assert killed, "no worker reached a commit"
+        stdout, stderr = batch.communicate(timeout=180)
+    finally:
+        if batch.poll() is None:
+            batch.kill()
+    assert_finished_whole_despite(killed, batch.returncode, stdout, stderr, references, out)
+    assert not [p for p in descendants if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
 # ---- without a cluster -------------------------------------------------------------------------------------------

@@ -22,8 +22,8 @@ import time
 import psutil
 import pytest
 
-from batch_strip import (BROKEN, apdesk_command, assert_same_files, environment, good_pair_names, hidden_files,
-                         run_apdesk, strip_with_references)
+from batch_strip import (BROKEN, apdesk_command, assert_finished_whole_despite, assert_same_files, environment,
+                         good_list, good_pair_names, hidden_files, run_apdesk, strip_with_references)
 
 #: ``dask scheduler`` / ``dask worker`` of this interpreter's environment.
 DASK = [sys.executable, "-m", "dask"]
@@ -111,8 +111,7 @@ def test_scheduler_address_gives_the_files_of_apdesk_export_and_broken_pairs_fai
 def test_kill_9_of_a_worker_in_the_middle_of_a_commit_still_finishes_the_batch(cluster, strip, tmp_path):
     address, workers = cluster
     list_path, references = strip
-    good = tmp_path / "LIST.txt"
-    good.write_text("".join(f"{list_path.parent / n}.apdesk.json\n" for n in good_pair_names()))
+    good = good_list(list_path, tmp_path)
     for worker in workers:  # forget what earlier tests printed
         while not worker.lines.empty():
             worker.lines.get_nowait()
@@ -140,10 +139,4 @@ def test_kill_9_of_a_worker_in_the_middle_of_a_commit_still_finishes_the_batch(c
     finally:
         if batch.poll() is None:
             batch.kill()
-    assert batch.returncode == 0, stderr
-    doc = json.loads(stdout)
-    assert all(p["status"] == "done" for p in doc["pairs"])
-    assert not any(p["worker"].endswith(f":{pid}") for p in doc["pairs"] for pid in killed)
-    for name in good_pair_names():
-        assert_same_files(references / name, out / name)
-    assert hidden_files(out) == []
+    assert_finished_whole_despite(killed, batch.returncode, stdout, stderr, references, out)

@@ -4,16 +4,18 @@
 
 1. The manifest (:mod:`apdesk.batch.manifest`) is read; a pair whose inputs and settings have the key recorded
    for its finished products is *skipped*; a pair that could not be read *fails* at once (its error code).
-2. The others are submitted, one task each (:func:`export_pair`), to a ``LocalCluster`` of worker processes
-   (``workers`` of them, one thread each; default: the number of cores) or to an existing scheduler
+2. The others are submitted, one task each (:func:`export_pair`), to a local cluster — a scheduler in this
+   process and ``workers`` worker processes (one thread each; default: the number of cores) forked by one host
+   that imported the task code once (:mod:`apdesk.batch.worker_host`) — or to an existing scheduler
    (``scheduler``: its address; the photographs must be readable and ``DIR`` writable at the same paths on every
    worker). A task is exactly ``apdesk export PROJECT --out DIR/<name>`` (:func:`apdesk.export.pipeline.run_export`
    with the same inputs and options), so its files are byte-identical; the writer's commit journal makes each
    pair's output all-or-nothing (:mod:`apdesk.export.writer`).
 3. As tasks finish the manifest is updated (atomically) and ``on_progress`` is called. A pair that fails is
    reported with its error code; the others go on. A worker that dies (killed, out of memory) takes its task
-   with it: the scheduler gives the task to another worker (Dask's ``allowed-failures``, 3 by default), whose
-   export first completes or undoes the dead one's half-made commit in that folder.
+   with it: the host forks a new worker, the scheduler gives the task to a worker again (Dask's
+   ``allowed-failures``, 3 by default), whose export first completes or undoes the dead one's half-made commit in
+   that folder.
 4. Cancel (``cancel`` set, Ctrl+C in the caller's thread): a flag file in ``DIR`` tells every task to stop — a
    task not yet started returns at once, a running export stops between strips and removes its unfinished files
    (:class:`apdesk.export.resample.ExportCancelled`); after a grace period a local cluster is shut down all the
@@ -24,6 +26,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import resource
@@ -38,6 +41,7 @@ from typing import Any, Callable, Sequence
 from apdesk.batch.jobs import DEFAULT_PRODUCTS, BatchError, PairJob, export_options_for
 from apdesk.batch.manifest import Manifest, pair_key
 from apdesk.batch.progress import BatchProgress
+from apdesk.batch.worker_host import LEAN_CONFIG, LocalWorkers, forking_available
 from apdesk.errors import ApdeskError
 from apdesk.export.pipeline import ExportInputs, ExportOptions, is_protected, run_export
 from apdesk.export.resample import ExportCancelled
@@ -51,6 +55,8 @@ CANCEL_CHECK_INTERVAL_S = 0.2
 CANCEL_GRACE_S = 10.0
 #: How long to wait for a scheduler given by its address.
 SCHEDULER_TIMEOUT_S = 10.0
+#: How long the local workers may take to start (seconds).
+WORKERS_START_TIMEOUT_S = 60.0
 #: The wait between two looks at the tasks (seconds): how soon a cancel is noticed.
 POLL_INTERVAL_S = 0.2
 
@@ -216,25 +222,33 @@ def default_workers() -> int:
 
 
 class _Cluster:
-    """The Dask client of a batch: a local cluster of processes it owns, or an existing scheduler's."""
+    """The Dask client of a batch: a local cluster it owns, or an existing scheduler's.
+
+    The local cluster is a scheduler in this process and the workers of a :class:`~apdesk.batch.worker_host.
+    LocalWorkers` host (forked from one process that imported everything once, started before this process
+    imports Dask, dead workers replaced); where ``os.fork`` is missing, a ``LocalCluster`` of nanny-watched
+    processes. Both with :data:`~apdesk.batch.worker_host.LEAN_CONFIG`.
+    """
 
     def __init__(self, settings: BatchSettings):
-        from distributed import Client, LocalCluster
-
         self.local = settings.scheduler is None
         self.cluster = None
+        self.host: LocalWorkers | None = None
+        self._config = contextlib.ExitStack()
         if self.local:
             n = settings.workers or default_workers()
             if n < 1:
                 raise BatchError("bad_arguments", "--workers must be at least 1")
-            # one thread per process; no memory limit of Dask's own (an export's peak is its images')
-            # the scheduler's HTTP server on a free port (its default 8787 may be taken by another cluster)
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                        silence_logs=logging.ERROR, memory_limit=0)
-            self.client = Client(self.cluster, set_as_default=False)
             self.workers = n
             self.opencv_threads = max(1, default_workers() // n)
+            try:
+                self._start_local(n)
+            except BaseException:
+                self.close()
+                raise
         else:
+            from distributed import Client
+
             try:
                 self.client = Client(settings.scheduler, timeout=SCHEDULER_TIMEOUT_S, set_as_default=False)
             except (OSError, TimeoutError, ValueError) as exc:
@@ -243,12 +257,45 @@ class _Cluster:
             self.workers = len(self.client.scheduler_info().get("workers", {}))
             self.opencv_threads = None  # the workers' own setting
 
+    def _start_local(self, n: int) -> None:
+        if forking_available():
+            self.host = LocalWorkers(n, self.opencv_threads)  # its imports overlap ours
+        import dask
+        from distributed import Client, LocalCluster
+
+        self._config.enter_context(dask.config.set(LEAN_CONFIG))
+        # one thread per process; no memory limit of Dask's own (an export's peak is its images');
+        # the scheduler's HTTP server on a free port (its default 8787 may be taken by another cluster)
+        self.cluster = LocalCluster(n_workers=0 if self.host else n, threads_per_worker=1, processes=True,
+                                    dashboard_address=":0", silence_logs=logging.ERROR, memory_limit=0)
+        self.client = Client(self.cluster, set_as_default=False)
+        if self.host is None:
+            return
+        self.host.connect(self.cluster.scheduler_address)
+        deadline = time.monotonic() + WORKERS_START_TIMEOUT_S
+        while len(self.client.scheduler_info(n_workers=-1).get("workers", {})) < n:
+            if not self.host.running():
+                raise BatchError("workers_failed", "the batch's worker processes could not start (see the "
+                                                   "messages above)")
+            if time.monotonic() > deadline:
+                raise BatchError("workers_failed", f"the batch's {n} worker processes did not start within "
+                                                   f"{WORKERS_START_TIMEOUT_S:g} s")
+            time.sleep(0.02)
+
     def close(self) -> None:
         try:
-            self.client.close()
+            if self.host is not None:  # first: the workers leave while the scheduler still listens
+                self.host.close()
         finally:
-            if self.cluster is not None:
-                self.cluster.close()
+            try:
+                if getattr(self, "client", None) is not None:
+                    self.client.close()
+            finally:
+                try:
+                    if self.cluster is not None:
+                        self.cluster.close()
+                finally:
+                    self._config.close()
 
 
 def _check_out_dir(out_dir: Path, settings: BatchSettings) -> None:
