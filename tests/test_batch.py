@@ -14,13 +14,15 @@ import pytest
 
 from batch_strip import (BROKEN, apdesk_command, assert_finished_whole_despite, assert_same_files, copy_strip,
                          environment, good_list, good_pair_names, hidden_files, reference_exports, run_apdesk,
-                         strip_with_references, write_strip_block)
+                         strip_with_references, visible_files, write_strip_block)
 
 from apdesk.batch.engine import BatchSettings, run_batch
-from apdesk.batch.jobs import BatchError, jobs_from_list, parse_products, read_batch_input
+from apdesk.batch.jobs import (BatchError, dense_options_for, export_options_for, jobs_from_list, parse_products,
+                               read_batch_input)
 from apdesk.batch.manifest import MANIFEST_NAME, Manifest, pair_key
 from apdesk.batch.progress import BatchProgress, progress_bar_text
 from apdesk.cli import main as apdesk_main
+from apdesk.export.dense import DenseOptions
 from apdesk.export.pipeline import ExportOptions
 from apdesk.io.project_file import load_block, save_project
 from apdesk.project.block import pair_project
@@ -118,6 +120,39 @@ def test_a_block_project_gives_each_pair_the_files_of_apdesk_export_of_that_pair
     assert hidden_files(out) == []
 
 
+def test_dense_products_are_apdesk_dense_of_each_pair_and_all_or_nothing_with_the_export(strip, tmp_path):
+    """``dense,normal`` on the real local cluster: each good pair's folder holds exactly the files of ``apdesk
+    dense PROJECT --out`` plus those of ``apdesk export PROJECT --out`` (byte for byte); a pair whose export cannot
+    be committed keeps none of its dense files; ``dense`` alone writes only those; the broken pairs fail alone."""
+    list_path, references = strip
+    names = good_pair_names()
+    dense_refs = tmp_path / "dense_refs"
+    for name in names:
+        assert apdesk_main(["dense", str(list_path.parent / f"{name}.apdesk.json"), "--out",
+                            str(dense_refs / name)]) == 0
+    out = tmp_path / "products"
+    blocked = names[2]
+    (out / blocked / "left_normal.png").mkdir(parents=True)  # the export's commit cannot rename onto a folder
+    report = run_batch(jobs_from_list(list_path), out, BatchSettings(workers=2, products=("dense", "normal")))
+    status = {o.name: o for o in report.outcomes}
+    for name, code in BROKEN.items():
+        assert status[name].code == code and not (out / name).exists()
+    assert status[blocked].status == "failed" and status[blocked].code == "bad_output"
+    assert sorted(p.name for p in (out / blocked).iterdir()) == ["left_normal.png"]  # only the blocking folder
+    for name in names:
+        if name == blocked:
+            continue
+        assert status[name].status == "done"
+        expected = {**visible_files(dense_refs / name), **visible_files(references / name)}
+        assert visible_files(out / name) == expected
+        assert sorted(status[name].files) == sorted(expected)
+    assert hidden_files(out) == []
+    only_dense = tmp_path / "only_dense"
+    report = run_batch(jobs_from_list(list_path), only_dense, BatchSettings(workers=2, products=("dense",)))
+    for name in names:
+        assert visible_files(only_dense / name) == visible_files(dense_refs / name)
+
+
 def visible_differs(a: Path, b: Path) -> bool:
     return (a / "normal_case.json").read_bytes() != (b / "normal_case.json").read_bytes()
 
@@ -192,9 +227,9 @@ def test_products_are_checked():
     with pytest.raises(BatchError) as exc:
         parse_products("normal,ortho")
     assert exc.value.code == "bad_arguments"
-    with pytest.raises(BatchError) as exc:
-        parse_products("dense")
-    assert exc.value.code == "product_unavailable"
+    assert parse_products("dense,normal") == ("normal", "dense")
+    assert export_options_for(("dense",)) is None and dense_options_for(("normal",)) is None
+    assert dense_options_for(("dense",)) == DenseOptions()  # apdesk dense's defaults
 
 
 def test_a_bad_list_is_refused_before_any_work(tmp_path):
@@ -228,6 +263,9 @@ def test_the_key_changes_with_the_photographs_content_and_the_options(tmp_path):
     key = pair_key(job.inputs, ExportOptions(), hashes)
     assert key == pair_key(job.inputs, ExportOptions(), hashes)
     assert key != pair_key(job.inputs, ExportOptions(with_side_by_side=True), hashes)
+    with_dense = pair_key(job.inputs, ExportOptions(), hashes, DenseOptions())
+    assert with_dense not in (key, pair_key(job.inputs, None, hashes, DenseOptions()))
+    assert with_dense != pair_key(job.inputs, ExportOptions(), hashes, DenseOptions(cell=2.0))
     photo = Path(job.inputs.left_image)
     data = bytearray(photo.read_bytes())
     data[-3] ^= 1

@@ -67,3 +67,10 @@ def test_cancel_stops_the_batch_and_leaves_no_partial_pair(make_main_window, qtb
         if (out / name).exists():
             assert_same_files(references / name, out / name)
     assert report.count("done") < 6
+
+
+def test_the_dense_box_asks_for_the_dense_products(make_main_window, tmp_path):
+    dialog = _open_dialog(make_main_window, tmp_path / "LIST.txt", tmp_path / "out")
+    assert "dense" not in dialog.settings().products
+    dialog.dense_box.click()
+    assert dialog.settings().products == ("normal", "anaglyph", "dense")

@@ -38,12 +38,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from apdesk.batch.jobs import DEFAULT_PRODUCTS, BatchError, PairJob, export_options_for
+from apdesk.batch.jobs import DEFAULT_PRODUCTS, BatchError, PairJob, dense_options_for, export_options_for
 from apdesk.batch.manifest import Manifest, pair_key
 from apdesk.batch.progress import BatchProgress
 from apdesk.batch.worker_host import LEAN_CONFIG, LocalWorkers, forking_available
 from apdesk.errors import ApdeskError
-from apdesk.export.pipeline import ExportInputs, ExportOptions, is_protected, run_export
+from apdesk.export.dense import DenseOptions, plan_dense, run_dense, write_dense
+from apdesk.export.pipeline import (ExportInputs, ExportOptions, check_output_dir, is_protected, plan_export,
+                                    run_export, write_export)
 from apdesk.export.resample import ExportCancelled
 from apdesk.export.writer import recover_output_directory
 from apdesk.io.images import image_size, load_image
@@ -143,14 +145,16 @@ class BatchReport:
 # ---------------------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PairTask:
-    """Everything one task needs (sent to the worker): the export of ``inputs`` into ``out_dir``."""
+    """Everything one task needs (sent to the worker): the products of ``inputs`` into ``out_dir`` —
+    ``apdesk export``'s with ``options``, ``apdesk dense``'s with ``dense`` (either may be ``None``)."""
 
     name: str
     inputs: ExportInputs
-    options: ExportOptions
+    options: ExportOptions | None
     out_dir: str
     cancel_flag: str
     opencv_threads: int | None = None
+    dense: DenseOptions | None = None
 
 
 def _cancel_check(flag: Path) -> Callable[[], bool]:
@@ -171,6 +175,40 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def make_pair_products(inputs: ExportInputs, export: ExportOptions | None, dense: DenseOptions | None,
+                       out_dir: Path, *, cancelled: Callable[[], bool] | None = None) -> list[Path]:
+    """One pair's products in ``out_dir``: exactly ``apdesk dense PROJECT --out out_dir`` (``dense``) and
+    ``apdesk export PROJECT --out out_dir`` (``export``); the files written (dense first).
+
+    One product alone is :func:`apdesk.export.dense.run_dense` or :func:`apdesk.export.pipeline.run_export`
+    itself. Both: the same steps as those two (guards, then the plans — every refusal of either — before anything
+    is written), then the dense commit and the export commit; when the export fails or is cancelled the dense
+    files just committed are removed again, so the pair has all its products or none of this run's.
+    """
+    if export is None or dense is None:
+        if export is not None:
+            return run_export(inputs, export, out_dir, image_size=image_size, load_image=load_image,
+                              cancelled=cancelled).written
+        if dense is None:
+            raise BatchError("bad_arguments", "no product to make")
+        return run_dense(inputs, dense, out_dir, image_size=image_size, load_image=load_image,
+                         cancelled=cancelled).written
+    dense.check()
+    check_output_dir(out_dir, inputs, dense)
+    check_output_dir(out_dir, inputs, export)
+    sizes = image_size(Path(inputs.left_image)), image_size(Path(inputs.right_image))
+    pair = plan_export(inputs, export, sizes)
+    dense_plan = plan_dense(inputs, dense, sizes)
+    written, _summary = write_dense(dense_plan, inputs, dense, out_dir, sizes, load_image, cancelled=cancelled)
+    try:
+        written += write_export(pair, inputs, export, out_dir, sizes, load_image, cancelled=cancelled)
+    except BaseException:
+        for path in written:
+            path.unlink(missing_ok=True)
+        raise
+    return written
+
+
 def export_pair(task: PairTask) -> dict[str, Any]:
     """One pair's export on a worker: ``apdesk export``'s :func:`run_export`; returns the outcome as a dict.
 
@@ -187,9 +225,9 @@ def export_pair(task: PairTask) -> dict[str, Any]:
     try:
         if flag.exists():
             raise ExportCancelled("batch cancelled")
-        result = run_export(task.inputs, task.options, Path(task.out_dir), image_size=image_size,
-                            load_image=load_image, cancelled=_cancel_check(flag))
-        outcome.update(status=DONE, files=[str(p) for p in result.written])
+        written = make_pair_products(task.inputs, task.options, task.dense, Path(task.out_dir),
+                                     cancelled=_cancel_check(flag))
+        outcome.update(status=DONE, files=[str(p) for p in written])
     except ExportCancelled:
         outcome.update(status=CANCELLED)
     except ApdeskError as exc:  # bad input: the code and message of apdesk export
@@ -369,6 +407,7 @@ def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Bat
     out_dir = Path(out_dir).expanduser().absolute()
     _check_out_dir(out_dir, settings)
     options = export_options_for(settings.products, settings.protected_dirs)
+    dense = dense_options_for(settings.products, settings.protected_dirs)
     manifest = Manifest.load(out_dir)
     outcomes: dict[str, PairOutcome] = {}
     keys: dict[str, str | None] = {}
@@ -380,7 +419,7 @@ def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Bat
             manifest.record_failed(job.name, None, error.code, error.message)
             continue
         key = pair_key(job.inputs, options, (manifest.image_sha256(Path(job.inputs.left_image)),
-                                             manifest.image_sha256(Path(job.inputs.right_image))))
+                                             manifest.image_sha256(Path(job.inputs.right_image))), dense)
         keys[job.name] = key
         if manifest.is_done(job.name, key):
             outcomes[job.name] = PairOutcome(job.name, SKIPPED, files=list(manifest.pairs[job.name]["files"]))
@@ -407,8 +446,8 @@ def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Bat
         start = time.perf_counter()
         try:
             with cluster.client.as_current():  # distributed.wait looks the client up
-                stopped = _run_tasks(cluster, to_run, out_dir, options, flag, manifest, keys, outcomes, emit,
-                                     cancel)
+                stopped = _run_tasks(cluster, to_run, out_dir, options, dense, flag, manifest, keys, outcomes,
+                                     emit, cancel)
         finally:
             try:
                 cluster.close()
@@ -426,9 +465,10 @@ def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Bat
     return report
 
 
-def _run_tasks(cluster: _Cluster, to_run: Sequence[PairJob], out_dir: Path, options: ExportOptions, flag: Path,
-               manifest: Manifest, keys: dict[str, str | None], outcomes: dict[str, PairOutcome],
-               emit: Callable[[str], None], cancel: threading.Event | None) -> str | None:
+def _run_tasks(cluster: _Cluster, to_run: Sequence[PairJob], out_dir: Path, options: ExportOptions | None,
+               dense: DenseOptions | None, flag: Path, manifest: Manifest, keys: dict[str, str | None],
+               outcomes: dict[str, PairOutcome], emit: Callable[[str], None],
+               cancel: threading.Event | None) -> str | None:
     """Submit one task per pair and collect the outcomes; ``"cancelled"`` (``cancel`` set), ``"interrupted"``
     (Ctrl+C) or ``None`` when every task finished."""
     from distributed import wait
@@ -440,7 +480,7 @@ def _run_tasks(cluster: _Cluster, to_run: Sequence[PairJob], out_dir: Path, opti
     try:
         for index, job in enumerate(to_run):
             task = PairTask(job.name, job.inputs, options, str(out_dir / job.name), str(flag),
-                            cluster.opencv_threads)
+                            cluster.opencv_threads, dense)
             future = cluster.client.submit(export_pair, task, key=f"apdesk-pair-{token}-{index}", pure=False,
                                            priority=-index)
             futures[future] = job.name
@@ -487,4 +527,4 @@ def _record(outcome: PairOutcome, manifest: Manifest, keys: dict[str, str | None
 
 
 __all__ = ["BatchSettings", "BatchReport", "PairOutcome", "PairTask", "run_batch", "export_pair",
-           "default_workers", "DONE", "SKIPPED", "FAILED", "CANCELLED"]
+           "make_pair_products", "default_workers", "DONE", "SKIPPED", "FAILED", "CANCELLED"]

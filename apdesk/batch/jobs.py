@@ -1,5 +1,8 @@
 """What a batch is made of: one :class:`PairJob` per pair, the products asked for and their export options.
 
+A batch makes ``apdesk export PROJECT``'s products (``normal``, ``anaglyph``, ``side-by-side``) and
+``apdesk dense PROJECT``'s (``dense``) of every pair.
+
 A batch input is a ``LIST.txt`` — one pair project (``*.apdesk.json``) per line, relative to the list; blank lines
 and lines starting with ``#`` are skipped — or a block project (:func:`jobs_from_block`; any ``*.json`` input).
 Every pair becomes the :class:`~apdesk.export.pipeline.ExportInputs` that ``apdesk export PROJECT`` builds for it
@@ -19,6 +22,7 @@ from pathlib import Path
 from typing import Sequence
 
 from apdesk.errors import ApdeskError
+from apdesk.export.dense import DenseOptions
 from apdesk.export.pipeline import ExportInputs, ExportOptions
 from apdesk.io.project_file import load_block, load_project
 from apdesk.io.reading import read_regular_file
@@ -28,8 +32,10 @@ from apdesk.project.block import pair_project
 PRODUCTS = ("normal", "anaglyph", "side-by-side", "dense")
 #: What ``apdesk export PROJECT`` writes: the normal-case pair with its anaglyph.
 DEFAULT_PRODUCTS = ("normal", "anaglyph")
-#: Products this version cannot make yet (named in the refusal).
-UNAVAILABLE_PRODUCTS = {"dense": "dense matching products are not available in this version of apdesk"}
+#: Products this version cannot make (named in the refusal).
+UNAVAILABLE_PRODUCTS: dict[str, str] = {}
+#: The products ``apdesk export PROJECT`` makes (the others: ``apdesk dense PROJECT``).
+EXPORT_PRODUCTS = ("normal", "anaglyph", "side-by-side")
 
 PROJECT_SUFFIX = ".apdesk.json"
 
@@ -79,14 +85,24 @@ def parse_products(text: str | Sequence[str] | None) -> tuple[str, ...]:
     return tuple(p for p in PRODUCTS if p in items)
 
 
-def export_options_for(products: Sequence[str], protected_dirs: Sequence[Path] = ()) -> ExportOptions:
-    """The :class:`ExportOptions` of ``apdesk export`` that make ``products``.
+def export_options_for(products: Sequence[str], protected_dirs: Sequence[Path] = ()) -> ExportOptions | None:
+    """The :class:`ExportOptions` of ``apdesk export`` that make ``products`` (``None``: no export product asked).
 
     The normal-case images and the anaglyph are one export (the writer makes the anaglyph from the two
     normal-case images), so either product writes both — exactly ``apdesk export PROJECT``; ``side-by-side``
     adds ``--side-by-side``. Every other option is ``apdesk export``'s default.
     """
+    if not any(p in EXPORT_PRODUCTS for p in products):
+        return None
     return ExportOptions(with_side_by_side="side-by-side" in products, protected_dirs=tuple(protected_dirs))
+
+
+def dense_options_for(products: Sequence[str], protected_dirs: Sequence[Path] = ()) -> DenseOptions | None:
+    """The :class:`~apdesk.export.dense.DenseOptions` of ``apdesk dense PROJECT`` (its defaults) when ``dense``
+    is asked for, else ``None``."""
+    if "dense" not in products:
+        return None
+    return DenseOptions(protected_dirs=tuple(protected_dirs))
 
 
 def pair_name(project_path: Path) -> str:
@@ -186,6 +202,7 @@ def read_batch_input(path: str | os.PathLike) -> list[PairJob]:
     return jobs_from_block(path) if is_project_file(path) else jobs_from_list(path)
 
 
-__all__ = ["PRODUCTS", "DEFAULT_PRODUCTS", "BatchError", "PairJob", "parse_products", "export_options_for",
+__all__ = ["PRODUCTS", "DEFAULT_PRODUCTS", "EXPORT_PRODUCTS", "BatchError", "PairJob", "parse_products",
+           "export_options_for", "dense_options_for",
            "pair_name", "job_of_project", "jobs_from_list", "jobs_from_block", "block_pair_name", "check_unique_names",
            "read_batch_input"]

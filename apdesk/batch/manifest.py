@@ -9,10 +9,10 @@
 
 The *key* of a pair (:func:`pair_key`) is a SHA-256 over everything its products depend on: the measured points
 (ids, roles, coordinates, check flags), the settings, the content (SHA-256) and paths of both photographs, the
-export options and apdesk's version. A re-run skips a pair whose recorded key is its current key, whose status is
-``done`` and whose recorded files are all still there unchanged (size and modification time); every other pair is
-redone. ``images`` caches the photographs' hashes by (size, modification time) so that an unchanged photograph is
-not read again.
+export options, the dense options (when dense products are made) and apdesk's version. A re-run skips a pair
+whose recorded key is its current key, whose status is ``done`` and whose recorded files are all still there
+unchanged (size and modification time); every other pair is redone. ``images`` caches the photographs' hashes by
+(size, modification time) so that an unchanged photograph is not read again.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import apdesk
+from apdesk.export.dense import DenseOptions
 from apdesk.export.pipeline import ExportInputs, ExportOptions
 from apdesk.io.atomic import write_text_atomic
 from apdesk.io.errors import FormatError
@@ -142,18 +143,27 @@ def _canonical(value: Any) -> Any:
     return value
 
 
-def pair_key(inputs: ExportInputs, options: ExportOptions, image_hashes: tuple[str | None, str | None]) -> str | None:
-    """The content key of one pair: SHA-256 over its points, settings, photographs and the export options.
+def _options_record(options: Any) -> Any:
+    if options is None:
+        return None
+    return _canonical({k: v for k, v in dataclasses.asdict(options).items() if k != "protected_dirs"})
+
+
+def pair_key(inputs: ExportInputs, options: ExportOptions | None, image_hashes: tuple[str | None, str | None],
+             dense: DenseOptions | None = None) -> str | None:
+    """The content key of one pair: SHA-256 over its points, settings, photographs, the export options (``None``:
+    no export) and the dense options (only when dense products are made: an export-only key is unchanged).
 
     ``None`` when a photograph's hash is unknown (it cannot be read): such a pair is never skipped.
     """
     if None in image_hashes:
         return None
     points = [[p.id, p.role, p.left, p.right, p.object_xyz, bool(p.check)] for p in inputs.points]
-    options_record = {k: v for k, v in dataclasses.asdict(options).items() if k != "protected_dirs"}
     doc = {"apdesk": apdesk.__version__, "points": points, "settings": _canonical(inputs.settings),
            "images": [[str(inputs.left_image), image_hashes[0]], [str(inputs.right_image), image_hashes[1]]],
-           "options": _canonical(options_record)}
+           "options": _options_record(options)}
+    if dense is not None:
+        doc["dense"] = _options_record(dense)
     text = json.dumps(doc, sort_keys=True, allow_nan=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 

@@ -27,7 +27,8 @@ relative to the list (or a block project). Each pair is one task on Dask distrib
 processes (--workers, default: the number of cores) or an existing cluster (--scheduler ADDRESS of its scheduler;
 the photographs must be readable, and DIR writable, at the same paths by every worker, and the workers must run
 this version of apdesk). The products of pair <name> (the project file name without .apdesk.json) go to
-DIR/<name>/, byte for byte what 'apdesk export PROJECT' writes; each pair's output is all-or-nothing. A failed
+DIR/<name>/, byte for byte what 'apdesk export PROJECT' writes (with dense: and what 'apdesk dense PROJECT'
+writes); each pair's output is all-or-nothing. A failed
 pair is reported with its error code and the others finish. DIR/batch_manifest.json records a content hash of each
 pair's inputs and settings: a re-run skips the pairs already done and redoes the changed ones. Ctrl+C cancels
 cleanly and leaves no partial pair."""
@@ -41,7 +42,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder (one sub-folder per pair)")
     parser.add_argument("--products", default="normal,anaglyph", metavar="LIST",
                         help="comma-separated: normal, anaglyph, side-by-side, dense (default normal,anaglyph; the "
-                             "normal-case images and the anaglyph are one export and always written together)")
+                             "normal-case images and the anaglyph are one export and always written together; "
+                             "dense: the files of apdesk dense)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N",
                        help="worker processes of the local cluster (default: the number of cores)")

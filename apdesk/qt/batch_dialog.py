@@ -92,6 +92,9 @@ class BatchDialog(QDialog):
         self.normal_box.setEnabled(False)
         self.normal_box.setToolTip("Always written: the anaglyph is made from the two normal-case images")
         self.side_box = QCheckBox("Side by side")
+        self.dense_box = QCheckBox("Dense model")
+        self.dense_box.setToolTip("Also what apdesk dense writes: disparity, point cloud and, with 5 or more "
+                                  "control points, the surface model")
         self.workers_spin = QSpinBox()
         self.workers_spin.setRange(1, 256)
         self.workers_spin.setValue(default_workers())
@@ -104,7 +107,7 @@ class BatchDialog(QDialog):
         form = QFormLayout()
         form.addRow("Pairs:", self._row(self.source_edit, browse_source))
         form.addRow("Output folder:", self._row(self.out_edit, browse_out))
-        form.addRow("Products:", self._row(self.normal_box, self.side_box))
+        form.addRow("Products:", self._row(self.normal_box, self.side_box, self.dense_box))
         form.addRow("Workers:", self.workers_spin)
         form.addRow("Scheduler:", self.scheduler_edit)
 
@@ -162,7 +165,8 @@ class BatchDialog(QDialog):
     # ---- running -------------------------------------------------------------------------------------------------
     def settings(self) -> BatchSettings:
         """The engine's settings of the dialog's choices (raises :class:`ApdeskError` for a bad choice)."""
-        products = parse_products(["normal", "anaglyph"] + (["side-by-side"] if self.side_box.isChecked() else []))
+        products = parse_products(["normal", "anaglyph"] + (["side-by-side"] if self.side_box.isChecked() else [])
+                                  + (["dense"] if self.dense_box.isChecked() else []))
         scheduler = self.scheduler_edit.text().strip() or None
         return BatchSettings(products=products, workers=None if scheduler else self.workers_spin.value(),
                              scheduler=scheduler, protected_dirs=installed_resources())
@@ -212,7 +216,7 @@ class BatchDialog(QDialog):
         self.start_button.setEnabled(not running)
         self.cancel_button.setEnabled(running)
         self.close_button.setEnabled(not running)
-        for widget in (self.source_edit, self.out_edit, self.side_box, self.scheduler_edit):
+        for widget in (self.source_edit, self.out_edit, self.side_box, self.dense_box, self.scheduler_edit):
             widget.setEnabled(not running)
         self.workers_spin.setEnabled(not running and not self.scheduler_edit.text().strip())
 
