@@ -41,7 +41,8 @@ from typing import Any, Callable, Sequence
 from apdesk.batch.jobs import DEFAULT_PRODUCTS, BatchError, PairJob, dense_options_for, export_options_for
 from apdesk.batch.manifest import Manifest, pair_key
 from apdesk.batch.progress import BatchProgress
-from apdesk.batch.worker_host import LEAN_CONFIG, LocalWorkers, forking_available
+from apdesk.batch.worker_host import (LEAN_CONFIG, LocalWorkers, default_workers, forking_available,
+                                      opencv_threads_per_worker)
 from apdesk.errors import ApdeskError
 from apdesk.export.dense import DenseOptions, plan_dense, run_dense, write_dense
 from apdesk.export.pipeline import (ExportInputs, ExportOptions, check_output_dir, is_protected, plan_export,
@@ -251,14 +252,6 @@ def export_pair(task: PairTask) -> dict[str, Any]:
 # ---------------------------------------------------------------------------------------------------------------
 # the client side
 # ---------------------------------------------------------------------------------------------------------------
-def default_workers() -> int:
-    """The number of cores this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not Linux
-        return max(1, os.cpu_count() or 1)
-
-
 class _Cluster:
     """The Dask client of a batch: a local cluster it owns, or an existing scheduler's.
 
@@ -268,23 +261,26 @@ class _Cluster:
     processes. Both with :data:`~apdesk.batch.worker_host.LEAN_CONFIG`.
     """
 
-    def __init__(self, settings: BatchSettings):
+    def __init__(self, settings: BatchSettings, host: LocalWorkers | None = None):
         self.local = settings.scheduler is None
         self.cluster = None
-        self.host: LocalWorkers | None = None
+        self.host = host  # closed with the cluster
         self._config = contextlib.ExitStack()
         if self.local:
             n = settings.workers or default_workers()
-            if n < 1:
-                raise BatchError("bad_arguments", "--workers must be at least 1")
             self.workers = n
-            self.opencv_threads = max(1, default_workers() // n)
+            self.opencv_threads = opencv_threads_per_worker(n)
             try:
+                if n < 1:
+                    raise BatchError("bad_arguments", "--workers must be at least 1")
                 self._start_local(n)
             except BaseException:
                 self.close()
                 raise
         else:
+            if host is not None:
+                host.close()
+                self.host = None
             from distributed import Client
 
             try:
@@ -296,7 +292,10 @@ class _Cluster:
             self.opencv_threads = None  # the workers' own setting
 
     def _start_local(self, n: int) -> None:
-        if forking_available():
+        if self.host is not None and (self.host.workers, self.host.opencv_threads) != (n, self.opencv_threads):
+            self.host.close()
+            self.host = None
+        if self.host is None and forking_available():
             self.host = LocalWorkers(n, self.opencv_threads)  # its imports overlap ours
         import dask
         from distributed import Client, LocalCluster
@@ -377,7 +376,7 @@ def _clean_unfinished(out_dir: Path, names: Sequence[str], existed: set[str]) ->
 
 def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: BatchSettings = BatchSettings(), *,
               on_progress: Callable[[BatchProgress], None] | None = None,
-              cancel: threading.Event | None = None) -> BatchReport:
+              cancel: threading.Event | None = None, local_workers: LocalWorkers | None = None) -> BatchReport:
     """Make the products of every pair of ``jobs`` in ``DIR/<name>/`` (see the module docstring).
 
     Parameters
@@ -392,6 +391,10 @@ def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Bat
         Called (in this thread) once the skipped pairs are known and after every finished pair.
     cancel : threading.Event, optional
         Set (from another thread) to cancel; Ctrl+C in this thread cancels too (``report.interrupted``).
+    local_workers : LocalWorkers, optional
+        The host of the local workers, started by the caller before its own imports
+        (:func:`apdesk.batch.worker_host.start_local_workers`); the batch uses it (or, for other settings, a new
+        one) and closes it in any case.
 
     Returns
     -------
@@ -404,6 +407,16 @@ def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Bat
     BatchError
         The batch cannot start (a protected or bad output folder, an unreachable scheduler, a broken manifest).
     """
+    try:
+        return _run_batch(jobs, out_dir, settings, on_progress, cancel, local_workers)
+    finally:
+        if local_workers is not None:
+            local_workers.close()  # nothing more when the cluster closed it
+
+
+def _run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: BatchSettings,
+               on_progress: Callable[[BatchProgress], None] | None, cancel: threading.Event | None,
+               local_workers: LocalWorkers | None) -> BatchReport:
     out_dir = Path(out_dir).expanduser().absolute()
     _check_out_dir(out_dir, settings)
     options = export_options_for(settings.products, settings.protected_dirs)
@@ -441,7 +454,7 @@ def run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Bat
         manifest.save()
         existed = {job.name for job in to_run if (out_dir / job.name).exists()}
         flag = out_dir / f".apdesk-batch-cancel-{os.getpid()}-{secrets.token_hex(4)}"
-        cluster = _Cluster(settings)
+        cluster = _Cluster(settings, local_workers)
         report.workers = cluster.workers
         start = time.perf_counter()
         try:

@@ -70,6 +70,29 @@ def forking_available() -> bool:
     return hasattr(os, "fork")
 
 
+def default_workers() -> int:
+    """The number of cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def opencv_threads_per_worker(workers: int) -> int:
+    """OpenCV's threads in each of ``workers`` local workers: the cores shared among them (at least 1)."""
+    return max(1, default_workers() // max(1, workers))
+
+
+def start_local_workers(workers: int | None = None) -> "LocalWorkers | None":
+    """The host of ``workers`` local workers (default: the number of cores), started now; ``None`` where the
+    workers cannot be forked. Call it first, before importing Dask or the export code: the host's imports
+    then run while this process does its own."""
+    if not forking_available():
+        return None
+    n = max(1, workers or default_workers())
+    return LocalWorkers(n, opencv_threads_per_worker(n))
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # the batch's side
 # ---------------------------------------------------------------------------------------------------------------
@@ -88,6 +111,8 @@ class LocalWorkers:
         import apdesk
 
         self.workers = workers
+        self.opencv_threads = opencv_threads
+        self.connected = False
         env = dict(os.environ, **WORKER_ENVIRONMENT)
         # the host must import this apdesk (a checkout on sys.path, not only an installed copy)
         root = str(Path(apdesk.__file__).resolve().parents[1])
@@ -101,12 +126,16 @@ class LocalWorkers:
         assert self.process.stdin is not None
         self.process.stdin.write(scheduler_address.encode("utf-8") + b"\n")
         self.process.stdin.flush()
+        self.connected = True
 
     def running(self) -> bool:
         return self.process.poll() is None
 
     def close(self) -> None:
-        """Stop the workers and the host, and reap it (the workers close, else are killed)."""
+        """Stop the workers and the host, and reap it (the workers close, else are killed); a host that was
+        never connected (no worker forked yet) is killed at once. Closing twice does nothing more."""
+        if not self.connected and self.process.poll() is None:
+            self.process.kill()
         if self.process.stdin is not None and not self.process.stdin.closed:
             try:
                 self.process.stdin.close()

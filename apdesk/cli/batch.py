@@ -85,6 +85,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from apdesk.batch.worker_host import start_local_workers
+
+    # the local workers' host first: its imports run on another core while this process does its own
+    host = start_local_workers(args.workers) if args.scheduler is None and (args.workers or 1) >= 1 else None
+    try:
+        return _run_with(args, host)
+    finally:
+        if host is not None:
+            host.close()  # nothing more when the batch closed it
+
+
+def _run_with(args: argparse.Namespace, host: Any) -> int:
     from apdesk.batch.engine import BatchSettings, run_batch
     from apdesk.batch.jobs import parse_products, read_batch_input
     from apdesk.demo.resources import installed_resources
@@ -100,7 +112,7 @@ def _run(args: argparse.Namespace) -> int:
         jobs = read_batch_input(Path(args.input))
         progress = _TerminalProgress()
         try:
-            report = run_batch(jobs, Path(args.out), settings, on_progress=progress)
+            report = run_batch(jobs, Path(args.out), settings, on_progress=progress, local_workers=host)
         finally:
             progress.finish()
     except ApdeskError as exc:
