@@ -80,10 +80,21 @@ def good_list(list_path: Path, folder: Path) -> Path:
     return good
 
 
-def assert_finished_whole_despite(killed: list[int], returncode: int, stdout: str, stderr: str, references: Path,
-                                  out: Path) -> None:
-    """A batch whose workers ``killed`` were killed mid-commit: exit 0, every pair done by a process that was not
-    killed, byte-identical to ``apdesk export``, no hidden file left."""
+def assert_batch_finishes_whole_despite_kills(args: list[str], env: dict[str, str], kill_workers, references: Path,
+                                              out: Path) -> list[int]:
+    """Run ``apdesk batch *args --json`` (products into ``out``); ``kill_workers(batch process)`` kills workers
+    in the middle of a commit and returns their pids. Then: exit 0, every pair done by a process that was not
+    killed, byte-identical to ``apdesk export``, no hidden file left. Returns the killed pids."""
+    batch = subprocess.Popen(apdesk_command("batch", *args, "--json"), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        killed = kill_workers(batch)
+        assert killed, "no worker reached a commit"
+        stdout, stderr = batch.communicate(timeout=180)
+    finally:
+        if batch.poll() is None:
+            batch.kill()
+    returncode = batch.returncode
     assert returncode == 0, stderr
     doc = json.loads(stdout)
     assert all(p["status"] == "done" for p in doc["pairs"])
@@ -91,6 +102,7 @@ def assert_finished_whole_despite(killed: list[int], returncode: int, stdout: st
     for name in good_pair_names():
         assert_same_files(references / name, out / name)
     assert hidden_files(out) == []
+    return killed
 
 
 def apdesk_command(*args: str) -> list[str]:

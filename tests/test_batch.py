@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from batch_strip import (BROKEN, apdesk_command, assert_finished_whole_despite, assert_same_files, copy_strip,
-                         environment, good_list, good_pair_names, hidden_files, reference_exports, run_apdesk,
-                         strip_with_references, visible_files, write_strip_block)
+from batch_strip import (BROKEN, apdesk_command, assert_batch_finishes_whole_despite_kills, assert_same_files,
+                         copy_strip, environment, good_list, good_pair_names, hidden_files, reference_exports,
+                         run_apdesk, strip_with_references, visible_files, write_strip_block)
 
 from apdesk.batch.engine import BatchSettings, run_batch
 from apdesk.batch.jobs import (BatchError, dense_options_for, export_options_for, jobs_from_list, parse_products,
@@ -195,28 +195,23 @@ def test_kill_9_of_both_local_workers_mid_commit_still_finishes_the_batch(strip,
     list_path, references = strip
     good = good_list(list_path, tmp_path)
     out = tmp_path / "products"
-    batch = subprocess.Popen(apdesk_command("batch", str(good), "--out", str(out), "--workers", "2", "--json"),
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env=environment(APDESK_TEST_COMMIT_DELAY="0.15"))
-    killed: list[int] = []
     descendants: list[psutil.Process] = []
-    try:
+
+    def kill_both_workers(batch: subprocess.Popen) -> list[int]:
         for line in batch.stderr:
             if line.startswith("apdesk-test-checkpoint journal"):  # a worker is committing a pair
-                descendants = psutil.Process(batch.pid).children(recursive=True)
-                hosts = psutil.Process(batch.pid).children()
-                workers = [p for p in descendants if p.ppid() in {h.pid for h in hosts}]
+                descendants.extend(psutil.Process(batch.pid).children(recursive=True))
+                hosts = {h.pid for h in psutil.Process(batch.pid).children()}
+                workers = [p for p in descendants if p.ppid() in hosts]
                 assert len(workers) == 2, workers
                 for worker in workers:
                     worker.kill()
-                killed = [w.pid for w in workers]
-                break
-        assert killed, "no worker reached a commit"
-        stdout, stderr = batch.communicate(timeout=180)
-    finally:
-        if batch.poll() is None:
-            batch.kill()
-    assert_finished_whole_despite(killed, batch.returncode, stdout, stderr, references, out)
+                return [w.pid for w in workers]
+        return []
+
+    assert_batch_finishes_whole_despite_kills([str(good), "--out", str(out), "--workers", "2"],
+                                              environment(APDESK_TEST_COMMIT_DELAY="0.15"), kill_both_workers,
+                                              references, out)
     assert not [p for p in descendants if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 

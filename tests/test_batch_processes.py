@@ -22,8 +22,8 @@ import time
 import psutil
 import pytest
 
-from batch_strip import (BROKEN, apdesk_command, assert_finished_whole_despite, assert_same_files, environment,
-                         good_list, good_pair_names, hidden_files, run_apdesk, strip_with_references)
+from batch_strip import (BROKEN, assert_batch_finishes_whole_despite_kills, assert_same_files, environment, good_list,
+                         good_pair_names, hidden_files, run_apdesk, strip_with_references)
 
 #: ``dask scheduler`` / ``dask worker`` of this interpreter's environment.
 DASK = [sys.executable, "-m", "dask"]
@@ -116,12 +116,10 @@ def test_kill_9_of_a_worker_in_the_middle_of_a_commit_still_finishes_the_batch(c
         while not worker.lines.empty():
             worker.lines.get_nowait()
     out = tmp_path / "products"
-    batch = subprocess.Popen(apdesk_command("batch", str(good), "--out", str(out), "--scheduler", address, "--json"),
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment())
-    killed = None
-    deadline = time.monotonic() + 90
-    try:
-        while killed is None and time.monotonic() < deadline:
+
+    def kill_the_committing_worker(batch: subprocess.Popen) -> list[int]:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
             for worker in workers:
                 try:
                     line = worker.lines.get(timeout=0.05)
@@ -132,11 +130,8 @@ def test_kill_9_of_a_worker_in_the_middle_of_a_commit_still_finishes_the_batch(c
                     assert pids, "the nanny has no worker process"
                     for pid in pids:
                         os.kill(pid, 9)
-                    killed = pids
-                    break
-        assert killed, "no worker reached a commit"
-        stdout, stderr = batch.communicate(timeout=180)
-    finally:
-        if batch.poll() is None:
-            batch.kill()
-    assert_finished_whole_despite(killed, batch.returncode, stdout, stderr, references, out)
+                    return pids
+        return []
+
+    assert_batch_finishes_whole_despite_kills([str(good), "--out", str(out), "--scheduler", address], environment(),
+                                              kill_the_committing_worker, references, out)
