@@ -304,3 +304,38 @@ def test_a_block_opened_before_the_window_shows_has_its_tab_in_front(qtbot, isol
     qtbot.waitExposed(win)
     qtbot.waitUntil(lambda: not win.block_mode.dock.visibleRegion().isEmpty(), timeout=3000)
     assert win.points_dock.visibleRegion().isEmpty()
+
+
+def test_pair_list_edits_are_undo_steps_that_restore_the_pairs_in_their_places(qtbot, make_main_window, block_file):
+    """Add pair, Remove pair and Propose pairs by their buttons: each one undo step (Edit ▸ Undo / Redo); a removed
+    pair comes back in its place with its own basic points; undoing all of them leaves the block unmodified."""
+    path, _pid, _truth = block_file
+    win = _open(qtbot, make_main_window, path)
+    overview, stack, block = win.block_mode.overview, win.undo_stack, win.workspace.block
+    original = list(block.pairs)
+    start = stack.count()
+    overview.left_box.setCurrentIndex(overview.left_box.findData("img1"))
+    overview.right_box.setCurrentIndex(overview.right_box.findData("img4"))
+    qtbot.mouseClick(overview.show_images_button, Qt.MouseButton.LeftButton)
+    assert not win.is_modified() and stack.count() == start
+    qtbot.mouseClick(overview.add_button, Qt.MouseButton.LeftButton)
+    assert block.pair_keys == [p.key for p in original] + [("img1", "img4")] and win.is_modified()
+    qtbot.mouseClick(overview.add_button, Qt.MouseButton.LeftButton)  # there already: no step
+    assert stack.count() == start + 1
+    overview.table.selectRow(0)
+    qtbot.mouseClick(overview.remove_button, Qt.MouseButton.LeftButton)
+    qtbot.mouseClick(overview.propose_button, Qt.MouseButton.LeftButton)
+    proposed = block.pair_keys[3:]
+    assert stack.count() == start + 2 + bool(proposed)
+    assert block.pair_keys[:3] == [original[1].key, original[2].key, ("img1", "img4")]
+    for _ in range(stack.count() - start):
+        assert win.act_undo.isEnabled()
+        win.act_undo.trigger()  # Edit ▸ Undo
+        QApplication.processEvents()
+    assert block.pairs == original  # the removed pair back at index 0, basic points and settings included
+    assert not win.is_modified()
+    qtbot.waitUntil(lambda: overview.table.rowCount() == len(original), timeout=5000)
+    stack.redo()
+    stack.redo()
+    assert block.pair_keys == [original[1].key, original[2].key, ("img1", "img4")]
+    assert win.is_modified()

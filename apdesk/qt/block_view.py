@@ -9,7 +9,8 @@
   the shown pair drawn bold; a click on an arc shows that pair;
 * **the pair table**: pair, points, rms, σ₀, status — :func:`apdesk.project.block.pair_status` of the workspace's
   solution of every pair, the same lines ``apdesk solve BLOCK`` prints (:func:`~apdesk.project.block.status_text`);
-* **Show** a pair (or any two images), **Add pair** (the two shown), **Remove pair**, **Propose pairs**.
+* **Show** a pair (or any two images), **Add pair** (the two shown), **Remove pair**, **Propose pairs** — each edit of
+  the pair list one undo step on the window's stack (:mod:`apdesk.commands.block_pairs`).
 
 :class:`BlockMode` is the main window's block mode (one object the window owns): it opens a block (its first pair
 in the panes), switches the pair shown without losing the document's modified state, measures the selected point
@@ -36,16 +37,18 @@ import cv2
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QObject, QPointF, QRectF, QRunnable, QSize, Qt, QThreadPool, QTimer, Signal
-from PySide6.QtGui import QBrush, QColor, QFont, QIcon, QImage, QPainter, QPainterPath, QPen, QPixmap
+from PySide6.QtGui import (QBrush, QColor, QFont, QIcon, QImage, QPainter, QPainterPath, QPen, QPixmap,
+                           QUndoStack)
 from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDockWidget, QHBoxLayout, QHeaderView, QLabel, QListView,
                                QListWidget, QListWidgetItem, QPushButton, QSizePolicy, QSplitter, QTabBar,
                                QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
+from apdesk.commands.block_pairs import add_pair_command, propose_pairs_command, remove_pair_command
 from apdesk.commands.points import MovePointCommand
 from apdesk.io.images import image_size
 from apdesk.project.block import (PAIR_FAILED, PAIR_NEEDS_POINTS, PAIR_NOT_SOLVED, PAIR_OK, Block, BlockPairProject,
-                                  PairKey, PairStatus, pair_label, pairs_of_image, propose_pairs, status_text)
-from apdesk.project.model import SIDES, Project
+                                  PairKey, PairStatus, pair_label, pairs_of_image, status_text)
+from apdesk.project.model import SIDES, Project, ProjectError
 from apdesk.project.solve import solve_project
 from apdesk.project.workspace import Workspace, other_side
 from apdesk.qt.image_pane import emit_from_worker
@@ -276,6 +279,8 @@ class BlockOverview(QWidget):
     def __init__(self, workspace: Workspace, solver: PairSolver | None = None, parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.workspace = workspace
+        #: Where Add pair, Remove pair and Propose pairs go as undo steps (the window's; ``None``: done at once).
+        self.undo_stack: QUndoStack | None = None
         self.solver = solver if solver is not None else PairSolver(workspace, self)
         self._thumbnails: dict[Path | None, QPixmap] = {}
 
@@ -464,34 +469,34 @@ class BlockOverview(QWidget):
             self.pair_requested.emit((left, right))
 
     def add_shown_pair(self) -> None:
+        """Add the pair shown in the panes (one undo step)."""
         key = self.workspace.pair_key
-        block = self.block
-        if block is None or key is None or block.has_pair(key) or block.has_pair((key[1], key[0])):
-            return
-        block.add_pair(key)
-        self.pairs_edited.emit()
-        self.refresh()
+        if self.block is not None and key is not None:
+            self._edit(add_pair_command, self.block, key)
 
     def remove_selected_pair(self) -> None:
+        """Remove the pair selected in the table (one undo step: undo puts it back in its place)."""
         item = self.table.item(self.table.currentRow(), 0) if self.table.currentRow() >= 0 else None
-        if item is None or self.block is None:
-            return
-        self.block.remove_pair(tuple(item.data(Qt.ItemDataRole.UserRole)))
-        self.pairs_edited.emit()
-        self.refresh()
+        if item is not None and self.block is not None:
+            self._edit(remove_pair_command, self.block, tuple(item.data(Qt.ItemDataRole.UserRole)))
 
     def propose(self) -> None:
-        """Add the proposed pairs the block does not orient yet (:func:`apdesk.project.block.propose_pairs`)."""
-        block = self.block
-        if block is None:
-            return
-        added = 0
-        for key in propose_pairs(block):
-            if not block.has_pair(key) and not block.has_pair((key[1], key[0])):
-                block.add_pair(key)
-                added += 1
-        if added:
-            self.pairs_edited.emit()
+        """Add the proposed pairs the block does not orient yet (:func:`apdesk.project.block.propose_pairs`;
+        one undo step)."""
+        if self.block is not None:
+            self._edit(propose_pairs_command, self.block)
+
+    def _edit(self, make_command, *args) -> None:
+        """Push a pair-list edit on :attr:`undo_stack` (without one: do it); a refusal does nothing."""
+        try:
+            command = make_command(*args)
+        except ProjectError:
+            return  # nothing to add (the pair is there already) or to remove
+        if self.undo_stack is not None:
+            self.undo_stack.push(command)
+        else:
+            command.redo()
+        self.pairs_edited.emit()
         self.refresh()
 
 
@@ -511,7 +516,7 @@ class BlockMode:
         self.solver = PairSolver(self.workspace, window)
         self.overview = BlockOverview(self.workspace, self.solver)
         self.overview.pair_requested.connect(self.show_pair)
-        self.overview.pairs_edited.connect(window.mark_dirty)
+        self.overview.undo_stack = window.undo_stack  # pair-list edits are undo steps (and make it modified)
         self.dock = QDockWidget("Block", window)
         self.dock.setObjectName("blockDock")
         self.dock.setWidget(self.overview)
