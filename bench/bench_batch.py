@@ -8,13 +8,22 @@ default; made once into ``--data``). Two modes, each one process, each into a fr
     code path, called in a loop: no process start per pair).
 ``--mode batch``
     ``apdesk batch LIST.txt --out OUT --workers N`` (a local cluster of N worker processes; its start included).
+``--mode split``
+    The yardstick without an engine: N ``--mode serial`` processes at once, each on every N-th pair (``--split``
+    adds it to the interleaved runs).
+
+What each side runs: serial is one process with OpenCV's default threads (``cv2.getNumThreads()``: the cores) and
+the environment as given; the batch's workers have one task thread each, OpenCV threads = cores / N and one BLAS
+thread (the environment a Dask nanny gives its workers). Run both with ``OPENBLAS_NUM_THREADS=1`` to compare like
+with like (the exports' matrices are tiny).
 
 Without ``--mode`` the script runs both in turn (serial, batch, serial, batch, …; ``--runs`` pairs of runs, each
 a fresh process timed from outside), and prints per mode the minimum and median wall time, the speed-up
 (serial / batch, pair by pair of runs: min and median), the per-pair overhead of the engine
 (``(N · batch wall − serial wall) / pairs``: worker-seconds the batch spends beyond the exports themselves), the
-cluster start-up, and the peak memory (RSS) of each worker process as the workers report it. The machine is
-shared: quote medians and ratios.
+cluster start-up, the CPU time of each mode (user + system of the process and of every process it waited for:
+the batch's worker host waits for its workers), and the peak memory (RSS) of each worker process as the workers
+report it. The machine is shared: quote medians and ratios, and look at the load (``uptime``) first.
 
     python bench/bench_batch.py [--data /tmp/apdesk-bench-block] [--runs 3] [--workers 2] [--size 1600x1200]
 """
@@ -24,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -58,11 +68,33 @@ def run_serial(list_path: Path, out: Path) -> None:
     refused = 0
     for line in list_path.read_text().splitlines():
         if line.strip():
-            name = line.strip().removesuffix(".apdesk.json")
+            name = Path(line.strip()).name.removesuffix(".apdesk.json")
             code = main(["export", str(list_path.parent / line.strip()), "--out", str(out / name), "--json"])
             if code not in (0, 2):
                 raise SystemExit(f"export of {name} failed ({code})")
             refused += code == 2
+    print(json.dumps({"refused": refused}))
+
+
+def run_split(list_path: Path, out: Path, workers: int) -> None:
+    """The yardstick without any engine: ``workers`` processes of ``--mode serial`` at once, pair k in process
+    k mod workers (what splitting the list by hand between terminals gives)."""
+    lines = [line.strip() for line in list_path.read_text().splitlines() if line.strip()]
+    procs = []
+    with tempfile.TemporaryDirectory(prefix="apdesk-bench-split-") as tmp:
+        for k in range(workers):
+            part = Path(tmp) / f"LIST{k}.txt"
+            part.write_text("".join(f"{list_path.resolve().parent / line}\n" for line in lines[k::workers]))
+            procs.append(subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--mode", "serial",
+                                           "--list", str(part), "--out", str(out / f"part{k}")],
+                                          stdout=subprocess.PIPE,
+                                          text=True, cwd=str(ROOT)))
+        refused = 0
+        for proc in procs:
+            stdout, _ = proc.communicate()
+            if proc.returncode != 0:
+                raise SystemExit("a split process failed")
+            refused += json.loads(stdout.strip().splitlines()[-1])["refused"]
     print(json.dumps({"refused": refused}))
 
 
@@ -74,22 +106,31 @@ def run_batch_mode(list_path: Path, out: Path, workers: int) -> None:
         raise SystemExit(f"batch failed ({code})")
 
 
-def _one(mode: str, list_path: Path, workers: int) -> tuple[float, dict | None]:
-    """Run one mode in a fresh process; its wall time and (batch) its JSON report."""
+def _children_cpu() -> float:
+    """User + system seconds of every finished child process waited for (and of the children they waited for)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _one(mode: str, list_path: Path, workers: int) -> tuple[float, float, dict | None]:
+    """Run one mode in a fresh process; its wall time, its CPU time (the process and every process it waited for:
+    the batch's worker host waits for its workers) and its JSON report."""
     with tempfile.TemporaryDirectory(prefix="apdesk-bench-batch-") as tmp:
         command = [sys.executable, str(Path(__file__).resolve()), "--mode", mode, "--list", str(list_path),
                    "--out", str(Path(tmp) / "out"), "--workers", str(workers)]
+        cpu = _children_cpu()
         start = time.perf_counter()
         proc = subprocess.run(command, capture_output=True, text=True, cwd=str(ROOT))
         wall = time.perf_counter() - start
+        cpu = _children_cpu() - cpu
         if proc.returncode != 0:
             raise SystemExit(f"{mode} run failed: {proc.stderr[-2000:]}")
-        return wall, json.loads(proc.stdout.strip().splitlines()[-1])
+        return wall, cpu, json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mode", choices=("serial", "batch"))
+    parser.add_argument("--mode", choices=("serial", "batch", "split"))
     parser.add_argument("--list", type=Path, help="with --mode: the LIST.txt")
     parser.add_argument("--out", type=Path, help="with --mode: the output folder")
     parser.add_argument("--data", type=Path, default=Path(tempfile.gettempdir()) / "apdesk-bench-block")
@@ -97,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--runs", type=int, default=3, help="pairs of runs (serial, batch)")
     parser.add_argument("--prepare-only", action="store_true", help="render the block and stop")
+    parser.add_argument("--split", action="store_true", help="also time --mode split in each round")
     args = parser.parse_args(argv)
     if args.mode:  # every timed run starts from an empty output folder (a batch would skip what is done)
         shutil.rmtree(args.out, ignore_errors=True)
@@ -106,6 +148,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.mode == "batch":
         run_batch_mode(args.list, args.out, args.workers)
         return 0
+    if args.mode == "split":
+        run_split(args.list, args.out, args.workers)
+        return 0
     width, _, height = args.size.partition("x")
     list_path = prepare(args.data, (int(width), int(height)))
     pairs = sum(1 for line in list_path.read_text().splitlines() if line.strip())
@@ -113,13 +158,19 @@ def main(argv: list[str] | None = None) -> int:
           f"{os.cpu_count()} cores")
     if args.prepare_only:
         return 0
-    serial, batch, reports = [], [], []
+    serial, batch, reports, serial_cpu, batch_cpu, split, split_cpu = [], [], [], [], [], [], []
     for _ in range(args.runs):
-        wall, serial_report = _one("serial", list_path, args.workers)
+        wall, cpu, serial_report = _one("serial", list_path, args.workers)
         serial.append(wall)
-        wall, report = _one("batch", list_path, args.workers)
+        serial_cpu.append(cpu)
+        wall, cpu, report = _one("batch", list_path, args.workers)
         batch.append(wall)
+        batch_cpu.append(cpu)
         reports.append(report)
+        if args.split:
+            wall, cpu, _ = _one("split", list_path, args.workers)
+            split.append(wall)
+            split_cpu.append(cpu)
         if report["summary"]["failed"] != serial_report["refused"]:
             raise SystemExit("the batch and the serial exports refused different pairs")
     print(f"pairs refused by apdesk export (and by the batch): {serial_report['refused']}; "
@@ -140,6 +191,13 @@ def main(argv: list[str] | None = None) -> int:
 
     print(row("serial, one process (wall)", serial, "s"))
     print(row(f"batch --workers {args.workers} (wall)", batch, "s"))
+    print(row("serial (cpu: user + sys)", serial_cpu, "s"))
+    print(row(f"batch --workers {args.workers} (cpu, all processes)", batch_cpu, "s"))
+    print(row("cpu batch / serial", [b / s for s, b in zip(serial_cpu, batch_cpu)], "x"))
+    if split:
+        print(row(f"split into {args.workers} processes (wall)", split, "s"))
+        print(row("split (cpu)", split_cpu, "s"))
+        print(row("speed-up serial / split", [s / p for s, p in zip(serial, split)], "x"))
     print(row("speed-up serial / batch", ratios, "x"))
     print(row("engine overhead per pair", overhead, "s"))
     print(row("cluster start + teardown", startup, "s"))
