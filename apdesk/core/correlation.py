@@ -234,12 +234,14 @@ def fundamental_from_pixels(xl, xr) -> np.ndarray:
     return fundamental_from_checked_pixels(a, b)
 
 
-def fundamental_from_checked_pixels(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def fundamental_from_checked_pixels(a: np.ndarray, b: np.ndarray, normalisation=None) -> np.ndarray:
     """:func:`fundamental_from_pixels` for input already checked: float arrays ``(N, 2)``, N ≥ 8, finite.
 
     The stereo solve validates its points once and calls this (no second check per click).
+    ``normalisation``: ``(T_l, T_r)`` = ``hartley_normalisation`` of ``a`` and ``b``, when the caller has
+    them already (they are not recomputed).
     """
-    Tl, Tr = hartley_normalisation(a), hartley_normalisation(b)
+    Tl, Tr = normalisation if normalisation is not None else (hartley_normalisation(a), hartley_normalisation(b))
     ones = np.ones((len(a), 1))
     xl_h = np.concatenate([a, ones], axis=1) @ Tl.T
     xr_h = np.concatenate([b, ones], axis=1) @ Tr.T

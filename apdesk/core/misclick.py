@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
-from apdesk.core.optimal import OptimalEstimate, refine_fundamental, sampson_jacobian
+from apdesk.core.optimal import OptimalEstimate, refine_fundamental, refine_subset, sampson_jacobian
 from apdesk.core.student_t import student_t_cdf, student_t_quantile
 
 __all__ = ["robust_sigma", "large_residual_mask", "flag_large_residuals", "ResidualFlags", "student_t_cdf",
@@ -301,7 +301,7 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
     # Points outside the fit (flagged or check points) are judged as predictions.
     outside = ~use & np.isfinite(t) & (gross > floor_px) & (t > critical)
     mask = flagged | outside
-    final = _fit_residuals(a, b, use, start if estimator == "optimal" else None)
+    final = _fit_residuals(a, b, use, start[0].F if estimator == "optimal" else None)
     if final is not None:
         residual = final
     return ResidualFlags(mask, residual, float(critical * s), t, float(critical))
@@ -360,15 +360,24 @@ def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = 
     return (*_t_statistics(e, h, use, 8), None)
 
 
-def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: np.ndarray | None = None,
-                         final: bool = True) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
-    """:func:`_studentised` against the optimal fit on ``use`` (7 parameters); its F is returned last.
+def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray, start=None,
+                         final: bool = True) -> tuple[np.ndarray, np.ndarray, float, tuple] | None:
+    """:func:`_studentised` against the optimal fit on ``use`` (7 parameters); ``(estimate, use)`` is returned last.
 
-    ``start``: the F of the previous round (the refinement starts there, one or two iterations).
-    ``final`` False: a rough fit between eliminations (:data:`ROUGH_DECREMENT`).
+    ``start``: the F to start from (the solve's; None: the linear solution), or ``(estimate, its use)`` of the
+    previous round: its minimisation is continued on the points still used (:func:`apdesk.core.optimal.refine_subset`,
+    one or two iterations, no new start). ``final`` False: a rough fit between eliminations (:data:`ROUGH_DECREMENT`).
     """
-    est = refine_fundamental(a[use], b[use], F0=start,
-                             decrement_tolerance=None if final else ROUGH_DECREMENT)
+    tolerance = None if final else ROUGH_DECREMENT
+    est = None
+    if isinstance(start, tuple):
+        previous, previous_use = start
+        if not (use & ~previous_use).any():  # the points are a subset of the previous round's
+            est = refine_subset(previous, use[previous_use], decrement_tolerance=tolerance)
+        if not est:
+            est = refine_fundamental(a[use], b[use], F0=previous.F, decrement_tolerance=tolerance)
+    else:
+        est = refine_fundamental(a[use], b[use], F0=start, decrement_tolerance=tolerance)
     return _studentised_of_estimate(a, b, use, est)
 
 
@@ -382,22 +391,24 @@ def _fitted_to(fit: OptimalEstimate | None, a_used: np.ndarray, b_used: np.ndarr
 
 
 def _studentised_of_estimate(a: np.ndarray, b: np.ndarray, use: np.ndarray,
-                             est: OptimalEstimate) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+                             est: OptimalEstimate) -> tuple[np.ndarray, np.ndarray, float, tuple] | None:
     """The statistics of :func:`_studentised_optimal` from an optimal estimate ``est`` of the points ``use``."""
     if not est or est.tangent is None or est.jacobian is None:
         return None
-    e, J = np.empty(len(a)), np.empty((len(a), 7))
-    e[use], J[use] = est.residuals_px, est.jacobian  # the fit's own residuals and Jacobian
-    out = ~use
-    if out.any():
-        e[out], J[out] = sampson_jacobian(est.F, est.tangent, a[out], b[out])
     Ju = est.jacobian
     try:
         G = np.linalg.inv(Ju.T @ Ju)
     except np.linalg.LinAlgError:
         return None
-    h = np.sum((J @ G) * J, axis=1)
-    return (*_t_statistics(e, h, use, 7), est.F)
+    h_used = ((Ju @ G) * Ju).sum(axis=1)  # the leverages of the fitted points
+    out = ~use
+    if not out.any():
+        return (*_t_statistics(est.residuals_px, h_used, use, 7), (est, use))
+    e, h = np.empty(len(a)), np.empty(len(a))
+    e[use], h[use] = est.residuals_px, h_used  # the fit's own residuals and Jacobian
+    e_out, J_out = sampson_jacobian(est.F, est.tangent, a[out], b[out])  # the others judged as predictions
+    e[out], h[out] = e_out, ((J_out @ G) * J_out).sum(axis=1)
+    return (*_t_statistics(e, h, use, 7), (est, use))
 
 
 def _t_statistics(e: np.ndarray, h: np.ndarray, use: np.ndarray,
@@ -405,22 +416,25 @@ def _t_statistics(e: np.ndarray, h: np.ndarray, use: np.ndarray,
     """``(|t|, gross error, s)`` of the mean-shift outlier test from residuals ``e`` and leverages ``h``."""
     m = int(use.sum())
     dof = m - n_params
-    rss = float(np.sum(e[use] ** 2))
+    everyone = m == len(e)
+    rss = float(np.sum((e if everyone else e[use]) ** 2))
     s = float(np.sqrt(rss / dof)) if dof > 0 else 0.0
     t = np.full(len(e), np.nan)
     gross = np.full(len(e), np.nan)
-    inside = use & (h < 1.0 - 1e-9)
-    if dof > 1:
-        one_minus_h = 1.0 - h[inside]
-        s_del2 = (rss - e[inside] ** 2 / one_minus_h) / (dof - 1)
-        ok = s_del2 > 0
-        idx = np.flatnonzero(inside)[ok]
-        t[idx] = np.abs(e[idx]) / np.sqrt(s_del2[ok] * one_minus_h[ok])
-        gross[idx] = np.abs(e[idx]) / one_minus_h[ok]
-    if s > 0:
+    abs_e = np.abs(e)
+    if dof > 1:  # every point at once (whole-array operations), kept where the deletion form applies
+        with np.errstate(divide="ignore", invalid="ignore"):
+            one_minus_h = 1.0 - h
+            s_del2 = (rss - e * e / one_minus_h) / (dof - 1)
+            ok = (h < 1.0 - 1e-9) & (s_del2 > 0)
+            if not everyone:
+                ok &= use
+            t = np.where(ok, abs_e / np.sqrt(s_del2 * one_minus_h), np.nan)
+            gross = np.where(ok, abs_e / one_minus_h, np.nan)
+    if s > 0 and not everyone:
         out = ~use
-        t[out] = np.abs(e[out]) / (s * np.sqrt(1.0 + h[out]))
-        gross[out] = np.abs(e[out])
+        t[out] = abs_e[out] / (s * np.sqrt(1.0 + h[out]))
+        gross[out] = abs_e[out]
     return t, gross, s
 
 

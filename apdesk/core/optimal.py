@@ -50,6 +50,7 @@ from apdesk.core.student_t import student_t_quantile
 
 __all__ = ["OptimalEstimate", "refine_fundamental", "assess_fundamental", "gold_standard_fundamental",
            "sampson_distances", "sampson_gradient", "sampson_jacobian", "fundamental_by_points", "band_quantile",
+           "refine_subset",
            "epipole_covariance", "epipolar_distance_sigma", "pair_distance_sigma", "epipolar_band", "BAND_LEVEL_Z",
            "EXACT_DATA_PX"]
 
@@ -129,6 +130,9 @@ class OptimalEstimate:
     tangent: np.ndarray | None = None
     jacobian: np.ndarray | None = None
     fitted_coordinates: np.ndarray | None = None
+    #: ``(parameters, k)``: the minimal parametrisation where the minimisation stopped and the factor of the printed
+    #: normalisation (its sign that of the residuals), for :func:`refine_subset`; ``(None, 1.0)`` when unknown.
+    lm_state: tuple = (None, 1.0)
     error_code: str = ""
     error_message: str = ""
 
@@ -330,12 +334,15 @@ def _checked_points(xl, xr) -> tuple[np.ndarray, np.ndarray] | str:
     return a, b
 
 
-def _start(a: np.ndarray, b: np.ndarray, F0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
-    """``(F̂0, T_l, T_r)`` from a given ``F0`` or the linear solution; a message when degenerate."""
+def _start(a: np.ndarray, b: np.ndarray, F0, normalisation=None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
+    """``(F̂0, T_l, T_r)`` from a given ``F0`` or the linear solution; a message when degenerate.
+
+    ``normalisation``: ``(T_l, T_r)`` to work in instead of the points' own Hartley similarities.
+    """
     try:
-        T_l, T_r = hartley_normalisation(a), hartley_normalisation(b)
+        T_l, T_r = normalisation if normalisation is not None else (hartley_normalisation(a), hartley_normalisation(b))
         if F0 is None:
-            F0 = fundamental_from_checked_pixels(a, b)
+            F0 = fundamental_from_checked_pixels(a, b, normalisation=(T_l, T_r) if normalisation is None else None)
         F0 = np.asarray(F0, dtype=float).reshape(3, 3)
     except ValueError as exc:
         return f"the linear solution the refinement starts from is degenerate: {exc}"
@@ -355,7 +362,7 @@ def _similarity_inverse(T: np.ndarray) -> np.ndarray:
 # the Sampson estimate
 # -----------------------------------------------------------------------------------------
 def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
-                       decrement_tolerance: float | None = None) -> OptimalEstimate:
+                       decrement_tolerance: float | None = None, normalisation=None) -> OptimalEstimate:
     """The rank-2 ``F`` of minimum Sampson error over all points, started from the linear solution.
 
     Parameters
@@ -372,6 +379,12 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
     decrement_tolerance : float, optional
         Stop (converged) when the Gauss–Newton decrement ``gᵀ(JᵀJ)⁻¹g`` is at most this many σ₀²;
         default :data:`_DECREMENT_TOLERANCE` (1e-6: within 1e-3 σ of the minimum).
+    normalisation : (ndarray (3, 3), ndarray (3, 3)), optional
+        The similarities ``(T_l, T_r)`` of the normalised coordinates the parameters live in; default the
+        Hartley normalisation of these points (:func:`apdesk.core.correlation.hartley_normalisation`). The
+        solve passes the ones its linear ``F`` was computed with (the same matrices, computed once); the
+        mis-click check those of its first round (any similarity of that scale serves: the minimum is the
+        same, only the parameters' conditioning depends on it).
 
     Returns
     -------
@@ -391,77 +404,129 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
     if isinstance(checked, str):
         return _failed(method, "too_few_points" if "needed" in checked else "bad_input", checked)
     a, b = checked
-    start = _start(a, b, F0)
+    start = _start(a, b, F0, normalisation)
     if isinstance(start, str):
         return _failed(method, "degenerate_configuration", start)
     F_hat, T_l, T_r = start
     coords = _coordinate_rows(a, b)
-    n = len(a)
-    dof = n - 7
     tolerance = _DECREMENT_TOLERANCE if decrement_tolerance is None else float(decrement_tolerance)
     with np.errstate(all="ignore"):
         state = _RankTwo(F_hat, T_l, T_r)
         D = state.derivative()
         e, J = _sampson_and_jacobian(state.pixels(), D, coords)
-        cost = float(e @ e)
-        if not math.isfinite(cost):
-            return _failed(method, "degenerate_configuration", "the Sampson error of the start is not finite")
-        exact = math.sqrt(cost / n) <= EXACT_DATA_PX
-        iterations, converged, lam = 0, exact, 1e-4
-        while not converged and iterations < max_iterations:
-            JtJ, g = J.T @ J, J.T @ e
-            try:  # the Gauss–Newton decrement: how far the minimum is, in σ of the estimate
-                decrement = -float(g @ np.linalg.solve(JtJ, -g))
-            except np.linalg.LinAlgError:
-                decrement = math.inf
-            if decrement <= tolerance * cost / max(dof, 1):
-                converged = True
-                break
-            iterations += 1
-            damping = np.diag(JtJ) + 1e-12 * (np.trace(JtJ) / 7.0 + 1e-300)
-            for _ in range(16):  # Levenberg–Marquardt: raise λ until the cost goes down
-                try:
-                    step = np.linalg.solve(JtJ + np.diag(lam * damping), -g)
-                except np.linalg.LinAlgError:
-                    lam *= 10.0
-                    continue
-                trial = state.moved(step)
-                D_t = trial.derivative()
-                e_t, J_t = _sampson_and_jacobian(trial.pixels(), D_t, coords)
-                cost_t = float(e_t @ e_t)
-                if cost_t <= cost:  # False for NaN
-                    break
-                lam *= 10.0
-            else:
-                converged = True  # no step lowers the cost: a minimum to rounding
-                break
-            decrease = cost - cost_t
-            state, D, e, J, cost, lam = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12)
-            converged = decrease <= _COST_TOLERANCE * cost_t or float(np.abs(step).max()) <= _STEP_TOLERANCE
-        unchanged = iterations == 0 and F0 is not None  # the start stands (exact data, or only assessed)
-        F_pix = np.asarray(F0, dtype=float).reshape(3, 3) if unchanged else state.pixels()
-        sigma0 = math.sqrt(cost / dof) if dof > 0 else None
-        cov9 = cov7 = None
-        f, tangent, k = _normalised_tangent(F_pix, D)
-        if dof > 0:
+        return _minimised(method, state, D, e, J, coords, tolerance, max_iterations, F0)
+
+
+def refine_subset(estimate: OptimalEstimate, keep, decrement_tolerance: float | None = None,
+                  max_iterations: int = 50) -> OptimalEstimate:
+    """:func:`refine_fundamental` on some of an estimate's points, continued from where the estimate stopped.
+
+    Parameters
+    ----------
+    estimate : OptimalEstimate
+        A successful estimate of :func:`refine_fundamental` (or of this function).
+    keep : array_like of bool, shape (n,)
+        Which of its fitted points (in its order) stay; at least 8.
+    decrement_tolerance, max_iterations :
+        As :func:`refine_fundamental`.
+
+    Returns
+    -------
+    OptimalEstimate
+        The minimum Sampson error of the kept points, started at the estimate's own parameters: the Sampson
+        errors and Jacobian of the kept points there are the estimate's rows (no new start, no SVD, no first
+        evaluation). The mis-click check sets points aside this way round after round.
+    """
+    method = "optimal"
+    state, sign = estimate.lm_state
+    if state is None or estimate.fitted_coordinates is None or estimate.jacobian is None:
+        return _failed(method, "bad_input", "the estimate cannot be continued (no parameters kept)")
+    keep = np.asarray(keep, dtype=bool).ravel()
+    if keep.shape != (estimate.fitted_coordinates.shape[1],):
+        return _failed(method, "bad_input", "keep must have one entry per fitted point")
+    if int(keep.sum()) < MIN_POINTS:
+        return _failed(method, "too_few_points", f"at least {MIN_POINTS} homologous points are needed, "
+                                                 f"got {int(keep.sum())}")
+    e, J = estimate.residuals_px[keep], estimate.jacobian[keep]
+    if sign < 0:  # back to the parameters' own sign (undo the printed normalisation's)
+        e, J = -e, -J
+    tolerance = _DECREMENT_TOLERANCE if decrement_tolerance is None else float(decrement_tolerance)
+    with np.errstate(all="ignore"):
+        return _minimised(method, state, state.derivative(), e, J, estimate.fitted_coordinates[:, keep], tolerance,
+                          max_iterations, None)
+
+
+def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: np.ndarray, coords: np.ndarray,
+               tolerance: float, max_iterations: int, F0) -> OptimalEstimate:
+    """Levenberg–Marquardt from ``state`` (its derivative ``D``, errors ``e`` and Jacobian ``J`` of the points
+    ``coords``) to the minimum Sampson error, and the estimate there (:func:`refine_fundamental`'s Notes).
+
+    ``F0``: the start as given by the caller, returned digit for digit when no iteration moves it (None: the
+    state's own ``F``). Runs under ``np.errstate(all="ignore")``.
+    """
+    n = coords.shape[1]
+    dof = n - 7
+    cost = float(e @ e)
+    if not math.isfinite(cost):
+        return _failed(method, "degenerate_configuration", "the Sampson error of the start is not finite")
+    exact = math.sqrt(cost / n) <= EXACT_DATA_PX
+    iterations, converged, lam = 0, exact, 1e-4
+    while not converged and iterations < max_iterations:
+        JtJ, g = J.T @ J, J.T @ e
+        try:  # the Gauss–Newton decrement: how far the minimum is, in σ of the estimate
+            decrement = -float(g @ np.linalg.solve(JtJ, -g))
+        except np.linalg.LinAlgError:
+            decrement = math.inf
+        if decrement <= tolerance * cost / max(dof, 1):
+            converged = True
+            break
+        iterations += 1
+        damping = np.diag(JtJ) + 1e-12 * (np.trace(JtJ) / 7.0 + 1e-300)
+        for _ in range(16):  # Levenberg–Marquardt: raise λ until the cost goes down
             try:
-                cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J)
+                step = np.linalg.solve(JtJ + np.diag(lam * damping), -g)
             except np.linalg.LinAlgError:
-                cov7 = None
-            if cov7 is not None and np.all(np.isfinite(cov7)):
-                cov9 = tangent @ cov7 @ tangent.T
-                cov9 = 0.5 * (cov9 + cov9.T)
-            else:
-                cov7 = None
+                lam *= 10.0
+                continue
+            trial = state.moved(step)
+            D_t = trial.derivative()
+            e_t, J_t = _sampson_and_jacobian(trial.pixels(), D_t, coords)
+            cost_t = float(e_t @ e_t)
+            if cost_t <= cost:  # False for NaN
+                break
+            lam *= 10.0
+        else:
+            converged = True  # no step lowers the cost: a minimum to rounding
+            break
+        decrease = cost - cost_t
+        state, D, e, J, cost, lam = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12)
+        converged = decrease <= _COST_TOLERANCE * cost_t or float(np.abs(step).max()) <= _STEP_TOLERANCE
+    unchanged = iterations == 0 and F0 is not None  # the start stands (exact data, or only assessed)
+    F_pix = np.asarray(F0, dtype=float).reshape(3, 3) if unchanged else state.pixels()
+    sigma0 = math.sqrt(cost / dof) if dof > 0 else None
+    cov9 = cov7 = None
+    f, tangent, k = _normalised_tangent(F_pix, D)
+    if dof > 0:
+        try:
+            cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J)
+        except np.linalg.LinAlgError:
+            cov7 = None
+        if cov7 is not None and np.all(np.isfinite(cov7)):
+            cov9 = tangent @ cov7 @ tangent.T
+            cov9 = 0.5 * (cov9 + cov9.T)
+        else:
+            cov7 = None
     if not np.all(np.isfinite(f)):
         return _failed(method, "degenerate_configuration", "the refined correlation is not finite")
     if unchanged and np.allclose(f, F_pix, rtol=0.0, atol=1e-15):
         f = F_pix.copy()  # already in the printed normalisation: keep its digits
+    if k < 0:  # the printed sign flips F, and with it the residuals
+        e, J = -e, -J
     return OptimalEstimate(F=f, method=method, iterations=iterations, converged=bool(converged),
                            sigma0_px=sigma0, dof=max(dof, 0), cost_px2=cost,
-                           residuals_px=e * math.copysign(1.0, k), covariance=cov9, parameter_covariance=cov7,
+                           residuals_px=e, covariance=cov9, parameter_covariance=cov7,
                            tangent=tangent if np.all(np.isfinite(tangent)) else None,
-                           jacobian=J * math.copysign(1.0, k), fitted_coordinates=coords)
+                           jacobian=J, fitted_coordinates=coords, lm_state=(state, k))
 
 
 def fundamental_by_points(estimate: OptimalEstimate, xl, xr, rows) -> np.ndarray | None:
