@@ -14,8 +14,9 @@ Run from the repository root::
    bench/bench_solve.py): held-out error (rms symmetric epipolar distance of 200 noise-free points)
    of the optimal estimate vs the gold standard (reprojection-error bundle, H&Z 11.4.1) run from the
    TRUE F; σ₀ against σ; the fraction of held-out measured points inside their 95 % band.
-3. Latency of the whole ``solve_stereo`` (optimal and linear) at 50 and 2,000 points next to
-   ``cv2.findFundamentalMat(FM_8POINT)`` on the same points in the same run.
+3. Latency of the whole ``solve_stereo`` (optimal and linear) at 50 and 2,000 points, and of what the window runs
+   on a click (the project's points solved with its settings, then the mis-click check of that solution), next
+   to ``cv2.findFundamentalMat(FM_8POINT)`` on the same points in the same run.
 
 Figures depend on the machine's load; the ratios are the point.
 """
@@ -131,21 +132,35 @@ def _median_ms(fn, repeats: int) -> float:
 
 
 def latency(repeats: int) -> None:
-    print("3. latency, median ms (noisy synthetic pairs, 0.5 px)")
-    print(f"   {'N':>5} {'solve optimal':>14} {'solve linear':>13} {'refine alone':>13} {'cv2 FM_8POINT':>14} "
-          f"{'optimal/cv2':>12}")
+    from apdesk.project.diagnostics import misclick_check_of_points
+    from apdesk.project.model import Point
+    from apdesk.project.solve import solve_with_settings
+
+    print("3. latency, median ms (noisy synthetic pairs, 0.5 px); 'window': what a click costs — the project's")
+    print("   points solved with its settings (solve_with_settings) and the mis-click check of that solution")
+    print(f"   {'N':>5} {'solve optimal':>14} {'solve linear':>13} {'window opt.':>12} {'window lin.':>12} "
+          f"{'refine alone':>13} {'cv2 FM_8POINT':>14} {'optimal/cv2':>12}")
     rng = np.random.default_rng(3)
     for n in (50, 2000):
         ids, roles, xl, xr, *_ = synthetic_pair(rng, n)
         xl = xl + rng.normal(0, 0.5, xl.shape)
         xr = xr + rng.normal(0, 0.5, xr.shape)
         assert solve_stereo(ids, roles, xl, xr)
+        points = [Point(id=i, role=r, left=tuple(a), right=tuple(b))
+                  for i, r, a, b in zip(ids, roles, xl.tolist(), xr.tolist())]
+
+        def window(estimator: str) -> None:
+            misclick_check_of_points(points, solve_with_settings(points, {"estimator": estimator}))
+
         reps = repeats if n <= 100 else max(repeats // 4, 10)
         t_opt = _median_ms(lambda: solve_stereo(ids, roles, xl, xr, estimator="optimal"), reps)
         t_lin = _median_ms(lambda: solve_stereo(ids, roles, xl, xr, estimator="linear"), reps)
+        t_win = _median_ms(lambda: window("optimal"), reps)
+        t_win_lin = _median_ms(lambda: window("linear"), reps)
         t_ref = _median_ms(lambda: optimal.refine_fundamental(xl, xr), reps)
         t_cv = _median_ms(lambda: cv2.findFundamentalMat(xl, xr, cv2.FM_8POINT), reps)
-        print(f"   {n:>5} {t_opt:14.3f} {t_lin:13.3f} {t_ref:13.3f} {t_cv:14.3f} {t_opt / t_cv:12.1f}")
+        print(f"   {n:>5} {t_opt:14.3f} {t_lin:13.3f} {t_win:12.3f} {t_win_lin:12.3f} {t_ref:13.3f} {t_cv:14.3f} "
+              f"{t_opt / t_cv:12.1f}")
 
 
 def main(argv=None) -> int:

@@ -11,7 +11,8 @@ Each row also gives ``cv2.findFundamentalMat(FM_8POINT)`` on the same points, as
 
 A seeded synthetic convergent pair (bench/bench_solve.py's scene, noise 0.3 px), clean and with 1 % mis-clicks of U(4, 10) px on
 random points of the right image; the median wall time of one check with the linear and with the
-optimal fit, the number of points flagged, and how many of the planted mis-clicks that are at least
+optimal fit (``optimal``: from the linear solution; ``window``: after the solve, as the window and ``apdesk solve``
+run it, reusing the solve's optimal estimate — the check's own cost), the number of points flagged, and how many of the planted mis-clicks that are at least
 3 px off their epipolar line were found.
 
 ``--false-alarm``: the family-wise false-alarm rate instead — seeded clean scenes (true projections plus Gaussian
@@ -82,8 +83,15 @@ def main(argv=None) -> int:
         false_alarm_rates(args.sizes or [12, 50, 200, 2000], args.trials, args.sigma, args.floor, args.seed)
         return 0
     args.sizes = args.sizes or [2000, 5000, 20000]
+    def after_solve(xl, xr):  # the window's order: the solve's optimal estimate first, the check reuses it
+        est = optimal.refine_fundamental(xl, xr)
+        t = time.perf_counter()
+        flags = flag_large_residuals(xl, xr, estimator="optimal", start=est.F, fit=est)
+        return flags, time.perf_counter() - t
+
     rules = {"linear": lambda xl, xr: flag_large_residuals(xl, xr, estimator="linear"),
-             "optimal": lambda xl, xr: flag_large_residuals(xl, xr, estimator="optimal")}
+             "optimal": lambda xl, xr: flag_large_residuals(xl, xr, estimator="optimal"),
+             "window": after_solve}
     if args.baseline is not None:
         spec = importlib.util.spec_from_file_location("misclick_before", args.baseline)
         before = importlib.util.module_from_spec(spec)
@@ -111,7 +119,10 @@ def main(argv=None) -> int:
                 for _ in range(args.repeats if name != "before" else 1):
                     t = time.perf_counter()
                     flags = rule(xl, xr)
-                    times.append(time.perf_counter() - t)
+                    elapsed = time.perf_counter() - t
+                    if isinstance(flags, tuple):  # the check alone, timed by the rule
+                        flags, elapsed = flags
+                    times.append(elapsed)
                     t = time.perf_counter()
                     cv2.findFundamentalMat(xl, xr, cv2.FM_8POINT)
                     cv_times.append(time.perf_counter() - t)

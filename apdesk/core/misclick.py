@@ -396,19 +396,37 @@ def _studentised_of_estimate(a: np.ndarray, b: np.ndarray, use: np.ndarray,
     if not est or est.tangent is None or est.jacobian is None:
         return None
     Ju = est.jacobian
-    try:
-        G = np.linalg.inv(Ju.T @ Ju)
-    except np.linalg.LinAlgError:
-        return None
-    h_used = ((Ju @ G) * Ju).sum(axis=1)  # the leverages of the fitted points
+    if est.parameter_covariance is not None and est.sigma0_px:
+        G = est.parameter_covariance / est.sigma0_px ** 2  # (JᵀJ)⁻¹ of the fit, already inverted
+    else:
+        try:
+            G = np.linalg.inv(Ju.T @ Ju)
+        except np.linalg.LinAlgError:
+            return None
+    h_used = _leverages(Ju, G)  # the leverages of the fitted points
     out = ~use
     if not out.any():
         return (*_t_statistics(est.residuals_px, h_used, use, 7), (est, use))
     e, h = np.empty(len(a)), np.empty(len(a))
     e[use], h[use] = est.residuals_px, h_used  # the fit's own residuals and Jacobian
     e_out, J_out = sampson_jacobian(est.F, est.tangent, a[out], b[out])  # the others judged as predictions
-    e[out], h[out] = e_out, ((J_out @ G) * J_out).sum(axis=1)
+    e[out], h[out] = e_out, _leverages(J_out, G)
     return (*_t_statistics(e, h, use, 7), (est, use))
+
+
+def _leverages(J: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``h_i = J_i G J_iᵀ`` (N,) for a Jacobian ``J (N, P)`` and ``G = (JᵀJ)⁻¹ (P, P)``, symmetric.
+
+    Worked on the transposed ``(P, N)`` rows (the Jacobians of :mod:`apdesk.core.optimal` are stored that way):
+    one ``(P, P) @ (P, N)`` product and P row additions, several times faster than ``((J @ G) * J).sum(1)``.
+    """
+    rows = np.ascontiguousarray(J.T)
+    product = G @ rows
+    product *= rows
+    h = product[0].copy()
+    for k in range(1, len(product)):
+        h += product[k]
+    return h
 
 
 def _t_statistics(e: np.ndarray, h: np.ndarray, use: np.ndarray,

@@ -226,8 +226,11 @@ def _sampson_and_jacobian(F: np.ndarray, tangent: np.ndarray, coords: np.ndarray
     hl, hr = coords[:3], coords[3:]
     g_left = F @ hr  # F xr: the epipolar line in the left image (3, N)
     g_right = F.T @ hl  # Fᵀ xl: the line in the right image
-    a = (hl * g_left).sum(axis=0)
-    inv = 1.0 / np.sqrt((g_left[:2] ** 2).sum(axis=0) + (g_right[:2] ** 2).sum(axis=0))
+    gl0, gl1, gl2 = g_left
+    gr0, gr1 = g_right[0], g_right[1]
+    # row by row, in the order of numpy's reduction over the first axis (the same digits, fewer temporaries)
+    a = hl[0] * gl0 + hl[1] * gl1 + hl[2] * gl2
+    inv = 1.0 / np.sqrt((gl0 * gl0 + gl1 * gl1) + (gr0 * gr0 + gr1 * gr1))
     if not np.isfinite(inv).all():
         inv[~np.isfinite(inv)] = 0.0
     e = a * inv
@@ -447,7 +450,7 @@ def refine_subset(estimate: OptimalEstimate, keep, decrement_tolerance: float | 
     if int(keep.sum()) < MIN_POINTS:
         return _failed(method, "too_few_points", f"at least {MIN_POINTS} homologous points are needed, "
                                                  f"got {int(keep.sum())}")
-    e, J = estimate.residuals_px[keep], estimate.jacobian[keep]
+    e, J = estimate.residuals_px[keep], estimate.jacobian.T[:, keep].T  # (stored as (7, n) rows: cheaper to index)
     if sign < 0:  # back to the parameters' own sign (undo the printed normalisation's)
         e, J = -e, -J
     tolerance = _DECREMENT_TOLERANCE if decrement_tolerance is None else float(decrement_tolerance)
@@ -471,6 +474,7 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
         return _failed(method, "degenerate_configuration", "the Sampson error of the start is not finite")
     exact = math.sqrt(cost / n) <= EXACT_DATA_PX
     iterations, converged, lam = 0, exact, 1e-4
+    JtJ = None  # JᵀJ of the current J, once formed
     while not converged and iterations < max_iterations:
         JtJ, g = J.T @ J, J.T @ e
         try:  # the Gauss–Newton decrement: how far the minimum is, in σ of the estimate
@@ -499,7 +503,7 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
             converged = True  # no step lowers the cost: a minimum to rounding
             break
         decrease = cost - cost_t
-        state, D, e, J, cost, lam = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12)
+        state, D, e, J, cost, lam, JtJ = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12), None
         converged = decrease <= _COST_TOLERANCE * cost_t or float(np.abs(step).max()) <= _STEP_TOLERANCE
     unchanged = iterations == 0 and F0 is not None  # the start stands (exact data, or only assessed)
     F_pix = np.asarray(F0, dtype=float).reshape(3, 3) if unchanged else state.pixels()
@@ -508,7 +512,7 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
     f, tangent, k = _normalised_tangent(F_pix, D)
     if dof > 0:
         try:
-            cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J)
+            cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J if JtJ is None else JtJ)
         except np.linalg.LinAlgError:
             cov7 = None
         if cov7 is not None and np.all(np.isfinite(cov7)):

@@ -558,11 +558,13 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     xl_used, xr_used = xl[used_idx], xr[used_idx]
     sol.diagnosis = diagnosis
     sol.conditioning = diagnosis.conditioning
+    normalisation = None  # Hartley's similarities of the used points (the linear F and its refinement share them)
     if diagnosis or _plane_finding_to_confirm(diagnosis) or _only_basis_refused(diagnosis):
         # ---- 4. correlation ---------------------------------------------------------------
         sol.error_stage = "correlation"
         try:
-            sol.F = correlation.fundamental_from_checked_pixels(xl_used, xr_used)
+            normalisation = (correlation.hartley_normalisation(xl_used), correlation.hartley_normalisation(xr_used))
+            sol.F = correlation.fundamental_from_checked_pixels(xl_used, xr_used, normalisation=normalisation)
         except ValueError as exc:
             raise _Invalid("degenerate_configuration",
                            f"the correlation cannot be determined: {exc} — the points may all lie on one plane or "
@@ -587,7 +589,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # calibrated on it); from here on the chosen estimator's F and Z -------------------------------------
     sol.error_stage = "correlation"
     Z_linear = sol.Z
-    linear_residuals = _estimate(sol, xl_used, xr_used, estimator)
+    linear_residuals = _estimate(sol, xl_used, xr_used, estimator, normalisation)
     if sol.F_linear is not None:
         sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
 
@@ -683,8 +685,11 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
 
 
 def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
-              estimator: str) -> tuple[np.ndarray, np.ndarray] | None:
+              estimator: str, normalisation=None) -> tuple[np.ndarray, np.ndarray] | None:
     """Refine the linear ``sol.F`` (``estimator="optimal"``) and attach the estimate's σ₀ and covariance.
+
+    ``normalisation``: the Hartley similarities of the used points the linear ``F`` was computed with (the
+    refinement works in the same ones instead of computing them again).
 
     Returns the linear ``F``'s epipolar distances of the used points when ``F`` was refined, else None.
 
@@ -693,7 +698,7 @@ def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
     """
     sol.F_linear = sol.F
     if estimator == "optimal":
-        est = optimal.refine_fundamental(xl_used, xr_used, F0=sol.F)
+        est = optimal.refine_fundamental(xl_used, xr_used, F0=sol.F, normalisation=normalisation)
         if est:
             sol.F, sol.estimate = est.F, est
             d_left, d_right = correlation.epipolar_distances_checked(sol.F_linear, xl_used, xr_used)
