@@ -84,3 +84,49 @@ def test_the_project_check_follows_the_solve_estimator():
         assert solution.estimate.method == estimator
         check = misclick_check(project, solution)
         assert [p.id for p in check.suspicious] == ["M200"]
+
+
+def test_refine_subset_reaches_the_minimum_a_fresh_refinement_of_the_kept_points_reaches():
+    from apdesk.core import optimal
+
+    rng = np.random.default_rng(21)
+    xl, xr = synthetic(rng, 300, sigma=0.5)
+    est = optimal.refine_fundamental(xl, xr)
+    keep = np.ones(len(xl), bool)
+    keep[rng.choice(len(xl), 40, replace=False)] = False
+    cont = optimal.refine_subset(est, keep)
+    fresh = optimal.refine_fundamental(xl[keep], xr[keep], F0=est.F)
+    assert cont and cont.converged and cont.dof == int(keep.sum()) - 7
+    assert cont.sigma0_px == pytest.approx(fresh.sigma0_px, rel=1e-6)
+    # the same minimum to the stopping rule (each within 1e-3 σ of it): residuals and covariance agree
+    assert np.max(np.abs(cont.residuals_px - fresh.residuals_px)) < 2e-3 * fresh.sigma0_px
+    assert np.allclose(cont.covariance, fresh.covariance, rtol=1e-3, atol=1e-6 * np.abs(fresh.covariance).max())
+    assert np.array_equal(cont.fitted_coordinates[0:2], xl[keep].T)
+    # too few points, or a mask of the wrong length, are refused with a reason
+    few = np.zeros(len(xl), bool)
+    few[:7] = True
+    assert not optimal.refine_subset(est, few) and optimal.refine_subset(est, few).error_code == "too_few_points"
+    assert optimal.refine_subset(est, keep[:-1]).error_code == "bad_input"
+
+
+def test_the_check_after_the_solve_reuses_its_fit_only_for_the_same_points_and_judges_alike():
+    from apdesk.core import optimal
+
+    rng = np.random.default_rng(23)
+    xl, xr = synthetic(rng, 400, sigma=0.4)
+    bad = rng.choice(400, 6, replace=False)
+    xr[bad, 1] += 9.0
+    est = optimal.refine_fundamental(xl, xr)
+    alone = flag_large_residuals(xl, xr, estimator="optimal", start=est.F)
+    reused = flag_large_residuals(xl, xr, estimator="optimal", start=est.F, fit=est)
+    assert set(np.flatnonzero(reused.mask)) == set(np.flatnonzero(alone.mask)) >= set(bad.tolist())
+    assert reused.critical == alone.critical
+    judged = np.isfinite(alone.statistic)
+    assert np.allclose(reused.statistic[judged], alone.statistic[judged], rtol=1e-4)
+    assert np.allclose(reused.residual, alone.residual, atol=1e-4)
+    # an estimate of other points (one moved) is not taken for this one
+    moved = xr.copy()
+    moved[0, 0] += 0.25
+    other = flag_large_residuals(xl, moved, estimator="optimal", start=est.F, fit=est)
+    fresh = flag_large_residuals(xl, moved, estimator="optimal", start=est.F)
+    assert np.array_equal(other.mask, fresh.mask) and np.array_equal(other.statistic, fresh.statistic, equal_nan=True)
