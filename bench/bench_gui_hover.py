@@ -271,13 +271,13 @@ def drag(pane, moves: int, step_px: int, grab_every: int = 0) -> tuple[np.ndarra
     times, widest, pos = [], 0, QPoint(start)
     last = time.perf_counter()
     for k in range(moves):
-        pos = QPoint(pos.x() - step_px, pos.y())
-        if pos.x() < 0.1 * w:  # keep the cursor in the pane: release, press again at the right (as a hand does)
+        if pos.x() - step_px < 0.1 * w:  # keep the cursor in the pane: release, press again at the right
             send_mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
+            spin_for(MOVE_INTERVAL)  # (as a hand does; the view is painted, so markers are where they show)
             pos = free_spot()
             send_mouse("press", vp, pos, left_button, left_button)
             spin_for(MOVE_INTERVAL)
-            pos = QPoint(pos.x() - step_px, pos.y())
+        pos = QPoint(pos.x() - step_px, pos.y())
         spin_until(lambda: time.perf_counter() - last >= MOVE_INTERVAL)
         before = pane.viewbox.viewRange()[0][0]
         probe.reset()
@@ -293,7 +293,8 @@ def drag(pane, moves: int, step_px: int, grab_every: int = 0) -> tuple[np.ndarra
     send_mouse("release", vp, pos, left_button, Qt.MouseButton.NoButton)
     spin_for(0.1)
     probe.remove()
-    assert pane.markers.markers() == markers_before, "the drag moved a point instead of the view"
+    changed = set(markers_before) ^ set(pane.markers.markers())
+    assert not changed, f"the drag changed markers instead of the view: {sorted(changed, key=str)[:4]}"
     return np.array(times), widest, patches[0]
 
 

@@ -188,6 +188,9 @@ class Project:
     # loading n points O(n): role -> id, and id -> position (None: to be rebuilt on the next index_of).
     _role_holders: dict[str, str] = field(default_factory=dict, init=False, repr=False, compare=False)
     _positions: dict[str, int] | None = field(default=None, init=False, repr=False, compare=False)
+    # next_id's numbering: (prefix of the last id ending in digits, largest number per prefix); None: to be
+    # rebuilt (after a removal, a rename, an insertion before the end); an appended point updates it in O(1)
+    _numbering: tuple[str, dict[str, int]] | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self._reindex()
@@ -195,6 +198,7 @@ class Project:
     def _reindex(self) -> None:
         self._role_holders = {p.role: pid for pid, p in self._points.items() if p.role is not None}
         self._positions = None
+        self._numbering = None
 
     # ---- queries -------------------------------------------------------------
     @property
@@ -245,21 +249,31 @@ class Project:
         ``"M<n+1>"`` with n the largest number already used with prefix ``"M"``. Without such
         an id the numbering is plain integers, starting at ``"1"``.
         """
-        prefix = ""
-        for pid in reversed(list(self._points)):
-            match = _TRAILING_NUMBER.match(pid)
-            if match:
-                prefix = match.group(1)
-                break
-        largest = 0
-        for pid in self._points:
-            match = _TRAILING_NUMBER.match(pid)
-            if match and match.group(1) == prefix:
-                largest = max(largest, int(match.group(2)))
-        candidate = largest + 1
+        prefix, largest = self._numbering_state()
+        candidate = largest.get(prefix, 0) + 1
         while f"{prefix}{candidate}" in self._points:
             candidate += 1
         return f"{prefix}{candidate}"
+
+    def _numbering_state(self) -> tuple[str, dict[str, int]]:
+        if self._numbering is None:
+            last, largest = "", {}
+            for pid in self._points:
+                match = _TRAILING_NUMBER.match(pid)
+                if match:
+                    last = match.group(1)
+                    largest[last] = max(largest.get(last, 0), int(match.group(2)))
+            self._numbering = (last, largest)
+        return self._numbering
+
+    def _count_in_numbering(self, pid: str) -> None:
+        """An id appended at the end: it is the last one now (O(1))."""
+        if self._numbering is not None:
+            match = _TRAILING_NUMBER.match(pid)
+            if match:
+                largest = self._numbering[1]
+                largest[match.group(1)] = max(largest.get(match.group(1), 0), int(match.group(2)))
+                self._numbering = (match.group(1), largest)
 
     def check_new_id(self, new_id: str, point_id: str | None = None) -> str:
         """The stripped ``new_id`` for point ``point_id`` (``None``: a new point), or raise :class:`ProjectError`.
@@ -311,11 +325,13 @@ class Project:
             if self._positions is not None:
                 self._positions[pid] = len(self._points)
             self._points[pid] = point
+            self._count_in_numbering(pid)
         else:
             items = list(self._points.items())
             items.insert(max(0, index), (pid, point))
             self._points = dict(items)
             self._positions = None
+            self._numbering = None
         if point.role is not None:
             self._role_holders[point.role] = pid
 
@@ -324,6 +340,7 @@ class Project:
         p = self.point(point_id)
         index = self.index_of(point_id)
         del self._points[point_id]
+        self._numbering = None
         if p.role is not None:
             del self._role_holders[p.role]
         if self._positions is not None and index == len(self._points):  # the last one: the others keep theirs
@@ -353,6 +370,7 @@ class Project:
             raise ProjectError("role_name_id", f"point {old_id!r} is basic point {p.role}; it cannot be named {new_id!r}")
         self._points = {(new_id if k == old_id else k): (replace(p, id=new_id) if k == old_id else v)
                         for k, v in self._points.items()}
+        self._numbering = None
         if p.role is not None:
             self._role_holders[p.role] = new_id
         if self._positions is not None:

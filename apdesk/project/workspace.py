@@ -162,6 +162,7 @@ class Workspace:
         self.pending: PendingPair | None = None
         self.selected_id: str | None = None
         self._next_id: str | None = None
+        self._used_count: int | None = None
         self.block: Block | None = None
         self.pair_key: PairKey | None = None
         self._link: PairLink | None = None
@@ -180,6 +181,7 @@ class Workspace:
         self.pending = None
         self.selected_id = None
         self._next_id = None
+        self._used_count = None
         self._set_solution_silently(None, 0.0)
         key_before = self.pair_key
         block_before = self._follow_block(project)
@@ -197,6 +199,7 @@ class Workspace:
 
     def _on_points_changed(self, kind: str, point_id: str | None) -> None:
         self._next_id = None
+        self._used_count = None
         if self.selected_id is not None and self.selected_id not in self.project:
             self.select(point_id if kind == "renamed" else None)
 
@@ -249,8 +252,10 @@ class Workspace:
         return self.misclick.reason if self.solved and not self.misclick else ""
 
     def used_point_count(self) -> int:
-        """Points measured in both images that enter the solve (check points do not)."""
-        return sum(1 for p in self.project if p.is_paired and not p.check)
+        """Points measured in both images that enter the solve (check points do not); counted once per edit."""
+        if self._used_count is None:
+            self._used_count = sum(1 for p in self.project if p.is_paired and not p.check)
+        return self._used_count
 
     def critical_findings(self) -> list[str]:
         return [f.message for f in self.findings if f.severity == "critical" and f.message]

@@ -176,6 +176,9 @@ class MarkerLayer(pg.GraphicsObject):
         self._next_rank = 0
         self._xy: np.ndarray | None = None  # hit-test arrays, rebuilt lazily
         self._xy_keys: list[str] = []
+        # every marker's key, position and "may be stamped plain" flag, in drawing order: rebuilt lazily after
+        # a change, so a pan or zoom costs numpy over them and Python only for the markers in view
+        self._all: tuple[list[str], np.ndarray, np.ndarray] | None = None
         self._font = QFont()
         self._font.setPointSizeF(8.0)
         self._font_bold = QFont(self._font)
@@ -200,6 +203,9 @@ class MarkerLayer(pg.GraphicsObject):
         #: zoom or pan; the changed ones and their neighbours after an update); a paint that only
         #: copies the store draws none and leaves it as it is.
         self.drawn_last_paint = 0
+        #: Markers drawn into the backing store since the layer was made (every redraw adds its count):
+        #: what a hover, a pan or an edit cost, counted.
+        self.drawn_total = 0
         self.setZValue(20)
 
     @staticmethod
@@ -219,6 +225,7 @@ class MarkerLayer(pg.GraphicsObject):
             self._rank[key] = self._next_rank
             self._next_rank += 1
         self._xy = None
+        self._all = None
         self._store_key = None
         self._changed = {}
         self.update()
@@ -240,6 +247,7 @@ class MarkerLayer(pg.GraphicsObject):
                     self._next_rank += 1
                 self._markers[key] = marker
             self._xy = None
+            self._all = None
         if self._changed:
             self.update()
 
@@ -263,6 +271,18 @@ class MarkerLayer(pg.GraphicsObject):
             self._xy = np.array([[self._markers[k].x, self._markers[k].y] for k in keys], dtype=float).reshape(-1, 2)
             self._xy_keys = keys
         return self._xy, self._xy_keys
+
+    def _all_arrays(self) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """Keys, positions ``(n, 2)`` and the markers a dense view stamps plain (unselected tie points
+        whose label is not wanted: see :meth:`_wants_label`), in drawing order; rebuilt after a change."""
+        if self._all is None:
+            keys = list(self._markers)
+            markers = self._markers.values()
+            xy = np.array([(m.x, m.y) for m in markers], dtype=float).reshape(-1, 2)
+            plain = np.array([m.kind == "tie" and not m.selected and not (m.label and m.flagged) for m in markers],
+                             bool).reshape(-1)
+            self._all = (keys, xy, plain)
+        return self._all
 
     def hit_test(self, scene_pos: QPointF, radius: float = PICK_RADIUS) -> str | None:
         """Id of the point marker nearest to ``scene_pos`` within ``radius`` device px."""
@@ -306,16 +326,12 @@ class MarkerLayer(pg.GraphicsObject):
         self._store = store
         limit = device.adjusted(-40, -40, 40, 40)
         self._label_boxes, self._extent, self._grid = {}, {}, {}
-        keys = list(self._markers)
-        markers = list(self._markers.values())
-        xy = np.array([[m.x, m.y] for m in markers], dtype=float).reshape(-1, 2)
+        keys, xy, plain_kind = self._all_arrays()
         dx = transform.m11() * xy[:, 0] + transform.m21() * xy[:, 1] + transform.dx()
         dy = transform.m12() * xy[:, 0] + transform.m22() * xy[:, 1] + transform.dy()
         in_view = (dx >= limit.left()) & (dx <= limit.right()) & (dy >= limit.top()) & (dy <= limit.bottom())
         self._dense = int(in_view.sum()) > self.LABEL_LIMIT
-        plain = np.array([self._dense and not self._wants_label(m) and m.kind == "tie" and not m.selected
-                          for m in markers], bool).reshape(-1)
-        plain &= in_view
+        plain = plain_kind & in_view if self._dense else np.zeros(len(keys), bool)
         idx = np.flatnonzero(plain)
         self._plain_keys = [keys[i] for i in idx]
         self._plain_xy = np.column_stack([dx[idx], dy[idx]]) if len(idx) else np.zeros((0, 2))
@@ -333,8 +349,10 @@ class MarkerLayer(pg.GraphicsObject):
         painter.end()
         self._draw(sorted(others, key=self._rank.__getitem__), transform, None)
         self.drawn_last_paint = int(in_view.sum())
+        self.drawn_total += self.drawn_last_paint
 
-    PLAIN_RADIUS = 15.0
+    #: Half the size of the stamped glyph (its cross, halo included, reaches 9.4 px): what a plain marker covers.
+    PLAIN_RADIUS = 11.0
 
     def _plain_extent(self, j: int) -> tuple[float, float, float, float]:
         x, y = self._plain_xy[j]
@@ -506,6 +524,8 @@ class MarkerLayer(pg.GraphicsObject):
                 self._draw_label(painter, m, box)
         painter.end()
         self.drawn_last_paint = len(keys)
+        if clip is not None:  # a narrow redraw (the full one counts itself)
+            self.drawn_total += len(keys)
 
     @staticmethod
     def _shape(kind: str, c: QPointF, large: bool) -> QPainterPath:

@@ -27,6 +27,7 @@ import math
 import re
 from typing import Any
 
+import numpy as np
 from PySide6.QtCore import QAbstractTableModel, QItemSelectionModel, QModelIndex, QSortFilterProxyModel, Qt, Signal
 from PySide6.QtGui import QBrush, QColor, QFont, QFontMetricsF, QKeySequence, QUndoStack
 from PySide6.QtWidgets import QAbstractItemView, QHeaderView, QTableView, QWidget
@@ -99,7 +100,13 @@ def residuals_from_solution(solution: Any) -> dict[str, tuple[float | None, floa
     right = getattr(solution, "residual_right_px", None)
     if left is None or right is None:
         return {}
-    return {str(pid): (_finite_or_none(dl), _finite_or_none(dr)) for pid, dl, dr in zip(ids, left, right)}
+    try:  # one numpy pass (a solution of 5,000 points arrives on every click)
+        lv, rv = np.asarray(left, dtype=float).ravel(), np.asarray(right, dtype=float).ravel()
+    except (TypeError, ValueError):
+        return {str(pid): (_finite_or_none(dl), _finite_or_none(dr)) for pid, dl, dr in zip(ids, left, right)}
+    lf, rf = np.isfinite(lv).tolist(), np.isfinite(rv).tolist()
+    return {str(pid): (dl if fl else None, dr if fr else None)
+            for pid, dl, fl, dr, fr in zip(ids, lv.tolist(), lf, rv.tolist(), rf)}
 
 
 def _natural_key(text: str) -> tuple:
