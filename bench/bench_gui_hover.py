@@ -154,7 +154,11 @@ class PaintProbe:
 
 
 def spin_until(condition, timeout: float = TIMEOUT) -> tuple[float, bool]:
-    """Run the event loop until ``condition()``; (seconds, met)."""
+    """Run the event loop until ``condition()``; (seconds, met).
+
+    Between two turns of the loop the GIL is given up for 0.1 ms: a busy loop would hold it and slow a
+    worker thread (the solve) as the real event loop, asleep until the next event, never does.
+    """
     from PySide6.QtWidgets import QApplication
 
     t0 = time.perf_counter()
@@ -162,6 +166,8 @@ def spin_until(condition, timeout: float = TIMEOUT) -> tuple[float, bool]:
         if time.perf_counter() - t0 > timeout:
             return time.perf_counter() - t0, False
         QApplication.processEvents()
+        if not condition():
+            time.sleep(0.0001)
     return time.perf_counter() - t0, True
 
 
