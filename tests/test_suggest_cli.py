@@ -97,3 +97,31 @@ def test_suggest_refuses_bad_input_with_exit_2(merton12, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "y.csv").exists() and not (tmp_path / "x.csv").exists()
+
+
+def test_on_merton_with_a_poorly_placed_g3_the_first_suggestions_are_a_better_g3(tmp_path, capsys):
+    """G3 = M304, whose image lies on the line G0G2 (restriction a, in both images): the first suggestions say
+    "a better G3", and the first of them made G3 (M304 a tie point) leaves no finding about G3."""
+    from apdesk.core import critical
+    from apdesk.matching.suggest import G3_FINDINGS
+    from apdesk.project.model import Point
+    from apdesk.project.solve import solve_project
+
+    path = merton_with_ties(tmp_path, 8)
+    project = load_project(path)
+    m304 = next(p for p in load_project(merton_project_path()).points if p.id == "M304")
+    project.replace_points([Point(p.id, None if p.role == "G3" else p.role, p.left, p.right) for p in project.points]
+                           + [Point("M304", "G3", m304.left, m304.right)])
+    save_project(project, path)
+    assert set(solve_project(project).diagnosis.codes) & set(G3_FINDINGS)
+    out = tmp_path / "s.csv"
+    assert main(["suggest", str(path), "--out", str(out), "--max", "20", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert "restriction a" in report["weakness"]
+    first = report["suggestions"][0]
+    assert first["reasons"][0] == "g3" and first["reason"].startswith("a better G3")
+    assert first["g3_parallax_px"] > 20 and (first["g3_sigma"] is None or first["g3_sigma"] >= critical.G3_WEAK_Z)
+    project.replace_points([Point(p.id, None if p.role == "G3" else p.role, p.left, p.right) for p in project.points]
+                           + [Point("S1", "G3", tuple(first["left"]), tuple(first["right"]))])
+    solution = solve_project(project)
+    assert solution and not set(solution.diagnosis.codes) & set(G3_FINDINGS)

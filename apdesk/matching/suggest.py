@@ -65,6 +65,14 @@ COVERAGE_CELLS = 4
 G3_PRESELECT = 20
 #: ... and at most this many that pass come first.
 G3_CANDIDATES = 3
+#: The diagnosis findings about G3's choice (:mod:`apdesk.core.critical`: nearly in the plane G0G1G2; its image on
+#: a line through two basic points, restriction a; on G1G2, restriction b) that a better G3 mends.
+G3_FINDINGS = {"g3_in_basic_plane": "G3 lies nearly in the plane of G0, G1, G2",
+               "g3_coplanar": "G3's image lies nearly on a line through two basic points (restriction a)",
+               "centre_on_plane_E": "G3's image lies nearly on the line G1G2 (restriction b)"}
+#: With a covariance, the ranking's head takes only candidates this close (in σ of their predicted spread)
+#: to their current epipolar line; the others follow (see :func:`rank_candidates`, "Reliability").
+RELIABLE_SIGMA = 1.5
 #: The diagnosis findings (:mod:`apdesk.core.critical`, section 2.3) under which picks that resolve F's weakest
 #: directions "lift" the configuration.
 WEAK_CONFIGURATIONS = {"coplanar_points": "the points lie nearly in one plane",
@@ -109,12 +117,18 @@ class Suggestion:
     lift : float or None
         Share of the variance of F's weakest direction (band metric) that measuring it removes (0..1).
     g3_sigma : float or None
-        As G3: its parallax against the plane G0G1G2 in σ (only while G3 lies nearly in that plane).
+        As G3: its parallax against the plane G0G1G2 in σ (only while G3 is poorly placed; ``inf`` — JSON
+        ``null`` — when far above the noise, :func:`apdesk.core.critical.g3_plane_test`).
+    g3_parallax_px : float or None
+        That parallax in right-image pixels.
     empty_region : bool
         Its cell of the left image held no measured point and no better suggestion.
     plane_px : float or None
         Its parallax (px) against the plane of the measured points (only before a covariance, when they lie
         in one plane and the solve refuses them).
+    off_line_sigma : float or None
+        ``|epipolar_px|`` in σ of its predicted spread (the band is 1.96–2.6 σ); above
+        :data:`RELIABLE_SIGMA` it is ranked after those within (:func:`rank_candidates`).
     """
 
     left: tuple[float, float]
@@ -129,6 +143,8 @@ class Suggestion:
     g3_sigma: float | None = None
     empty_region: bool = False
     plane_px: float | None = None
+    off_line_sigma: float | None = None
+    g3_parallax_px: float | None = None
 
     @property
     def reason(self) -> str:
@@ -137,8 +153,10 @@ class Suggestion:
         words = []
         for key in self.reasons:
             text = REASONS[key]
-            if key == "g3" and self.g3_sigma is not None:
+            if key == "g3" and self.g3_sigma is not None and math.isfinite(self.g3_sigma):
                 text = f"a better G3: {self.g3_sigma:.0f} σ off the plane G0 G1 G2"
+            elif key == "g3" and self.g3_parallax_px is not None:
+                text = f"a better G3: {self.g3_parallax_px:.1f} px off the plane G0 G1 G2 (far above the noise)"
             elif key == "lifts" and self.lift is not None:
                 text += f" (removes {100 * self.lift:.0f} % of the variance of F's weakest directions)"
             elif key == "lifts" and self.plane_px is not None:
@@ -154,7 +172,8 @@ class Suggestion:
                 "band_reduction": _finite(self.band_reduction), "rank": int(self.rank),
                 "reasons": list(self.reasons), "reason": self.reason, "lift": _finite(self.lift),
                 "g3_sigma": _finite(self.g3_sigma), "empty_region": bool(self.empty_region),
-                "plane_px": _finite(self.plane_px)}
+                "plane_px": _finite(self.plane_px), "off_line_sigma": _finite(self.off_line_sigma),
+                "g3_parallax_px": _finite(self.g3_parallax_px)}
 
 
 @dataclass(frozen=True)
@@ -229,18 +248,28 @@ def _grey8(image: np.ndarray) -> np.ndarray:
     return np.clip((a - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
 
 
+def _luma(image: np.ndarray) -> np.ndarray:
+    """A colour photograph as float32 luma, once for all fine-tunes (the same BT.601 sums the NCC module takes
+    of each window, so the correlations are unchanged); grey ones as they are."""
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] >= 3:
+        rgb = a[:, :, :3].astype(np.float32)
+        return (0.299 * rgb[:, :, 0] + 0.587 * rgb[:, :, 1] + 0.114 * rgb[:, :, 2]).astype(np.float32)
+    return a
+
+
 def _matches(left: np.ndarray, right: np.ndarray, features: str,
              should_stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Keypoint pairs ``(M, 2), (M, 2)`` passing the ratio test both ways (mutual best), and the keypoint counts."""
     cv2.setRNGSeed(FLANN_SEED)  # this thread's OpenCV RNG: the kd-trees, and so the list, are the same every run
+    detector = cv2.SIFT_create(nfeatures=MAX_FEATURES) if features == "sift" else cv2.ORB_create(nfeatures=MAX_FEATURES)
     if features == "sift":
-        detector = cv2.SIFT_create(nfeatures=MAX_FEATURES)
         matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 32})  # kd-trees
     else:
-        detector = cv2.ORB_create(nfeatures=MAX_FEATURES)
         matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+    # one after the other: at once they would hold two scale spaces (twice the memory of a large scan)
     kl, dl = detector.detectAndCompute(left, None)
-    _checkpoint(should_stop)  # (one OpenCV call, ~0.5 s on a 1024 × 768 photograph, is the longest wait)
+    _checkpoint(should_stop)  # (one OpenCV call, ~0.3 s on a 1024 × 768 photograph, is the longest wait)
     kr, dr = detector.detectAndCompute(right, None)
     _checkpoint(should_stop)
     if dl is None or dr is None or len(kl) < 2 or len(kr) < 2:
@@ -367,16 +396,17 @@ def _search(left_image, right_image, points, solution, max_suggestions, features
     fresh = keep & _not_near(xl, measured_left, DUPLICATE_PX) & _not_near(xr, measured_right, DUPLICATE_PX)
     duplicates = int((keep & ~fresh).sum())
     refined: list[tuple[int, tuple[float, float], float]] = []
-    for n_done, i in enumerate(np.flatnonzero(fresh)):
+    candidates = np.flatnonzero(fresh)
+    lines = epipolar_line_pixels(F, xl[candidates], "left").reshape(-1, 3)  # normalised: a x + b y + c = distance
+    luma_l, luma_r = _luma(left_image), _luma(right_image)
+    for n_done, (i, line) in enumerate(zip(candidates, lines)):
         if n_done % 50 == 0:
             _checkpoint(should_stop)
-        line = epipolar_line_pixels(F, xl[i], "left")
         # the band's half-width at the match (it changes by far less than a pixel over the ±3 px searched)
         band = float(q * sigma[i]) if banded else USAC_BAND_PX
-        res = refine_by_correlation(left_image, xl[i], right_image, xr[i], epipolar_line=line, patch=REFINE_PATCH,
+        res = refine_by_correlation(luma_l, xl[i], luma_r, xr[i], epipolar_line=line, patch=REFINE_PATCH,
                                     search=REFINE_SEARCH, threshold=REFINE_THRESHOLD, band_half_width=band)
-        if res and (not banded or abs(optimal.pair_distance_sigma(F, est.covariance, est.sigma0_px, xl[i:i + 1],
-                                                                   np.array([res.xy]))[0][0]) <= band):
+        if res and (not banded or abs(line[0] * res.xy[0] + line[1] * res.xy[1] + line[2]) <= band):
             refined.append((int(i), res.xy, float(res.score)))  # (and still inside the band where it landed)
     counts["refined"] = len(refined)
     # one per place: the better score wins within DUPLICATE_PX in either image
@@ -413,7 +443,8 @@ def _search(left_image, right_image, points, solution, max_suggestions, features
                              float(right_xy[k, 1])), float(scores[k]), float(abs(d_now[k])),
                              None if band_now is None else float(band_now[k]), r.gain, rank=n + 1,
                              reasons=r.reasons, lift=r.lift, g3_sigma=r.g3_sigma, empty_region=r.empty_region,
-                             plane_px=r.plane_px)
+                             plane_px=r.plane_px, off_line_sigma=r.off_line_sigma,
+                             g3_parallax_px=r.g3_parallax_px)
                   for n, (k, r) in enumerate(zip(ranking.order, ranking.ranks)))
     counts["suggested"] = len(items)
     return Suggestions(items=items, method=method, features=features, counts=counts,
@@ -433,6 +464,8 @@ class CandidateRank:
     empty_region: bool
     reasons: tuple[str, ...]
     plane_px: float | None = None
+    off_line_sigma: float | None = None
+    g3_parallax_px: float | None = None
 
 
 @dataclass(frozen=True)
@@ -479,31 +512,37 @@ def _probes(cell: np.ndarray, limit: int) -> np.ndarray:
     return np.unique(np.concatenate(out))
 
 
-def _g3_candidates(F: np.ndarray, est: Any, points: Sequence[Point], xl: np.ndarray, xr: np.ndarray) -> dict[int, float]:
-    """Candidates that would take G3 clearly off the plane G0G1G2: ``{index: z}`` with z ≥ ``G3_WEAK_Z``, best first.
+def _g3_candidates(F: np.ndarray, est: Any, points: Sequence[Point], xl: np.ndarray, xr: np.ndarray,
+                   eligible: np.ndarray) -> dict[int, tuple[float, float]]:
+    """Candidates that would take G3 clearly off the plane G0G1G2: ``{index: (z, parallax px)}``, best first.
 
-    The test is the one behind the warning (:func:`apdesk.core.critical.g3_plane_test`: G3's parallax against
-    the plane G0G1G2 in σ of its first-order spread from σ₀ and ``F``'s covariance), with the candidate in
-    G3's place; only the :data:`G3_PRESELECT` candidates of largest parallax (px) are tested.
+    ``z`` ≥ ``G3_WEAK_Z`` is the test's statistic (``inf`` when the parallax is far above the noise).
+
+    The tests are the ones behind the warnings, with the candidate in G3's place:
+    :func:`apdesk.core.critical.g3_plane_test` (G3's parallax against the plane G0G1G2 in σ of its first-order
+    spread from σ₀ and ``F``'s covariance) and :func:`apdesk.core.critical.basic_point_issues` (restrictions a
+    and b of 1.3: not on a line through two basic points, nor on G1G2); only the :data:`G3_PRESELECT`
+    candidates of largest parallax (px) are tested.
     """
     basic = {p.role: p for p in points if p.role in ("G0", "G1", "G2") and p.is_paired}
     if len(basic) < 3 or est is None or not est.sigma0_px:
         return {}
     gl = np.array([basic[r].left for r in ("G0", "G1", "G2")], float)
     gr = np.array([basic[r].right for r in ("G0", "G1", "G2")], float)
-    parallax = np.zeros(len(xl))
-    for k in range(len(xl)):
+    parallax = np.full(len(xl), -1.0)
+    for k in np.flatnonzero(eligible):
         p = critical.g3_plane_parallax_px(F, np.vstack([gl, xl[k]]), np.vstack([gr, xr[k]]))
         parallax[k] = -1.0 if p is None else math.hypot(p[0], p[1])
     out = {}
     for k in np.argsort(-parallax)[:G3_PRESELECT]:
         if parallax[k] <= 0:
             continue
-        test = critical.g3_plane_test(F, est.covariance, est.sigma0_px, est.dof, np.vstack([gl, xl[k]]),
-                                      np.vstack([gr, xr[k]]))
-        if test is not None and test.statistic >= critical.G3_WEAK_Z:
-            out[int(k)] = float(test.statistic)
-    return dict(sorted(out.items(), key=lambda item: -item[1])[:G3_CANDIDATES])
+        as_g3_left, as_g3_right = np.vstack([gl, xl[k]]), np.vstack([gr, xr[k]])
+        test = critical.g3_plane_test(F, est.covariance, est.sigma0_px, est.dof, as_g3_left, as_g3_right)
+        if (test is not None and test.statistic >= critical.G3_WEAK_Z
+                and not critical.basic_point_issues(as_g3_left, as_g3_right)):  # nor on a line of restrictions a, b
+            out[int(k)] = (float(test.statistic), float(parallax[k]))
+    return dict(sorted(out.items(), key=lambda item: (-item[1][0], -item[1][1]))[:G3_CANDIDATES])
 
 
 def _off_the_plane(points: Sequence[Point], xl: np.ndarray, xr: np.ndarray) -> dict[int, float]:
@@ -533,11 +572,12 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
 
     What is ranked (all first order, at the current estimate; nothing re-solved):
 
-    1. **A better G3**, only while the solution warns that G3 lies nearly in the plane of G0, G1, G2
-       (code ``g3_in_basic_plane``): the object affine frame (1.2) is then poorly determined whatever
-       ``F``'s accuracy, and no tie point mends it — a new G3 does. The candidates that pass the very test
-       behind the warning in G3's place (:func:`apdesk.core.critical.g3_plane_test`, ≥ ``G3_WEAK_Z`` σ)
-       come first, at most :data:`G3_CANDIDATES`, farthest off the plane first (reason ``"g3"``).
+    1. **A better G3**, only while the solution warns about G3's choice (:data:`G3_FINDINGS`: nearly in the
+       plane of G0, G1, G2, or restrictions a, b of 1.3): the object affine frame (1.2) is then poorly
+       determined whatever ``F``'s accuracy, and no tie point mends it — a new G3 does. The candidates that
+       pass the very tests behind the warnings in G3's place (:func:`apdesk.core.critical.g3_plane_test`,
+       ≥ ``G3_WEAK_Z`` σ, and :func:`apdesk.core.critical.basic_point_issues`) come first, at most
+       :data:`G3_CANDIDATES`, farthest off the plane first (reason ``"g3"``).
     2. **The expected narrowing of the epipolar band over the image** (A-optimal design): with ``Σ_p`` the
        7 × 7 covariance of F's parameters (:class:`apdesk.core.optimal.OptimalEstimate`, H&Z Result 5.10)
        and ``j`` the Jacobian row of a candidate's Sampson error, measuring it gives (Sherman–Morrison)
@@ -557,6 +597,16 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
        ``"lifts"``: these are the points off the fitted plane or surface. The greedy objective of 2 already
        puts them first there (those directions dominate its sum), so 2 and 3 are one order with two
        reasons.
+
+    **Reliability** (with a covariance): the objective favours the candidates of highest leverage, and there a
+    mismatch goes almost unattenuated into ``F`` (its influence ``j Σ_p jᵀ / δ → 1``), while the band — widest
+    exactly there — admits it up to 1.96–2.6 σ off the line. So the head of the ranking takes only candidates
+    within :data:`RELIABLE_SIGMA` σ of their current line (``off_line_sigma``; 87 % of the correct ones);
+    the rest follow by the same objective. On the Merton pair (``bench/bench_optimal_suggest.py``, G0..G3 + 8)
+    the unguarded first 5 / 10 moved F's lines to 1.96 / 1.41 px from VGG's over the image (0.63 before; 5 / 10
+    random suggestions 0.81 / 0.95); guarded 0.32 / 0.25 (random 0.74 / 0.60). On seeded synthetic scenes,
+    where the band's σ is calibrated and matches are as good everywhere, the guard costs little (median error
+    of F after the first ten unchanged, mean 0.185 vs 0.160 px).
 
     Without a covariance (USAC before 8 points, a refused solve, or the linear estimate, which carries none)
     the order is by NCC score, after the G3 candidates and — when the diagnosis refused the points as
@@ -594,20 +644,28 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
         F = getattr(solution, "F", None)
     F = None if F is None else np.asarray(F, dtype=float).reshape(3, 3)
     diagnosis = getattr(solution, "diagnosis", None)
-    g3_weak = diagnosis is not None and diagnosis.issue(critical.G3_IN_BASIC_PLANE) is not None
-    g3 = _g3_candidates(F, est, points, xl, xr) if g3_weak and F is not None and est is not None else {}
+    g3_weak = any(c in G3_FINDINGS for c in getattr(diagnosis, "codes", []))
+    have_covariance = (est is not None and F is not None and est.parameter_covariance is not None
+                       and est.tangent is not None and est.sigma0_px is not None)
+    if have_covariance:  # the head takes only candidates within RELIABLE_SIGMA of their line's spread
+        d, sigma, _g = optimal.pair_distance_sigma(F, est.covariance, est.sigma0_px, xl, xr)
+        off_sigma = np.abs(d) / np.where(sigma > 0, sigma, np.inf)
+    else:
+        off_sigma = np.zeros(len(xl))
+    reliable = off_sigma <= RELIABLE_SIGMA
+    g3 = (_g3_candidates(F, est, points, xl, xr, reliable) if g3_weak and F is not None and est is not None
+          else {})
     weak_codes = [c for c in getattr(diagnosis, "codes", []) if c in WEAK_CONFIGURATIONS]
     weak = bool(weak_codes)
-    weakness = "; ".join((["G3 lies nearly in the plane of G0, G1, G2"] if g3_weak else [])
-                         + [WEAK_CONFIGURATIONS[c] for c in dict.fromkeys(weak_codes)])
+    codes = list(dict.fromkeys(getattr(diagnosis, "codes", [])))  # each finding once (a side can repeat it)
+    weakness = "; ".join([G3_FINDINGS[c] for c in codes if c in G3_FINDINGS]
+                         + [WEAK_CONFIGURATIONS[c] for c in codes if c in WEAK_CONFIGURATIONS])
 
     def mark_empty(k: int) -> bool:
         empty = int(cell[k]) not in covered
         covered.add(int(cell[k]))
         return empty
 
-    have_covariance = (est is not None and F is not None and est.parameter_covariance is not None
-                       and est.tangent is not None and est.sigma0_px is not None)
     if not have_covariance:
         lifting = _off_the_plane(points, xl, xr) if "coplanar_points" in weak_codes else {}
         order = list(g3) + [k for k in lifting if k not in g3]
@@ -617,7 +675,8 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
             empty = mark_empty(k)
             reasons = (("g3",) if k in g3 else ()) + (("lifts",) if k in lifting else ()) + (
                 ("empty",) if empty else ())
-            ranks.append(CandidateRank(None, None, g3.get(k), empty, reasons, lifting.get(k)))
+            ranks.append(CandidateRank(None, None, g3.get(k, (None,))[0], empty, reasons, lifting.get(k),
+                                       g3_parallax_px=g3.get(k, (None, None))[1]))
         return Ranking(order[:count], ranks, weakness)
 
     probes = _probes(cell, MAX_PROBES)
@@ -651,7 +710,10 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
         if forced:
             k = forced.pop(0)
         else:
-            k = int(np.argmax(np.where(available, gain, -np.inf)))
+            eligible = available & reliable
+            if not eligible.any():  # the head is used up: the others follow, by the same objective
+                eligible = available
+            k = int(np.argmax(np.where(eligible, gain, -np.inf)))
         vu = V.T @ SJ[:, k]
         lift = float(vu @ vu / (denominator[k] * weak_variance)) if weak_variance > 0 else None
         empty = mark_empty(k)
@@ -659,7 +721,8 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
         reasons = tuple(r for r, on in (("g3", k in g3), ("lifts", weak and lift is not None and lift >= LIFT_MARK),
                                         ("empty", empty), ("narrows", share is not None)) if on)
         order.append(k)
-        ranks.append(CandidateRank(share, lift, g3.get(k), empty, reasons))
+        ranks.append(CandidateRank(share, lift, g3.get(k, (None,))[0], empty, reasons,
+                                   off_line_sigma=float(off_sigma[k]), g3_parallax_px=g3.get(k, (None, None))[1]))
         total -= float(gain[k])
         available[k] = False
         # Σ_p ← Σ_p − u uᵀ / δ_k with u = Σ_p j_k: rank-one updates of SJ, A and the denominators
