@@ -303,7 +303,7 @@ def test_fine_tune_shows_its_coefficient_and_refuses_below_the_threshold(qtbot, 
     b = _click(qtbot, window, "left", (420.0, 300.0))
     click = _click(qtbot, window, "right", (b[0] + 5.0, b[1] - 3.0))
     p = window.project.point(window.selected_id)
-    assert p.right == pytest.approx(click)
+    assert p.right == pytest.approx(click, abs=5e-4)  # kept, as stored: to 1/1000 px (measured_xy)
     assert window.statusBar().currentMessage().startswith("Fine-tune refused:")
     assert "refused" in window.refine_label.text() and "click kept" in window.refine_label.text()
     assert "refused" in window.refine_panel.result_label.text()

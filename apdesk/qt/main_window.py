@@ -10,6 +10,7 @@ of :mod:`apdesk.commands.points`. Its parts, each one concern:
 * :mod:`apdesk.qt.solve_runner` — re-solve on every edit (GUI thread or worker) into the workspace;
 * :mod:`apdesk.qt.pane_overlays` — markers and epipolar lines, updated narrowly from the workspace;
 * :mod:`apdesk.qt.banner` — the guiding banner;
+* :mod:`apdesk.qt.window_layout` — where the docks go: wide, or tabbed at the bottom in a small window;
 * :mod:`apdesk.qt.scanner` — the scanner resolution (coordinates in mm in the status bar);
 * :mod:`apdesk.qt.block_view` — the block mode: a block project's overview dock, the pair shown, measuring in a
   third photograph and the epipolar lines from the block's other photographs (``window.block_mode``).
@@ -58,6 +59,7 @@ from apdesk.qt.solve_runner import SolveRunner
 from apdesk.qt.undo_view import UndoHistoryDock, start_label
 from apdesk.qt.window_actions import build_actions, build_menus_and_toolbar
 from apdesk.qt.window_files import FileHandling
+from apdesk.qt.window_layout import WIDE, DockLayout
 
 __all__ = ["MainWindow", "PendingPair", "measured_xy"]
 
@@ -166,8 +168,9 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
             self.autosaver.start()
         self.undo_stack.cleanChanged.connect(self._update_title)
         self.resize(1600, 1000)
+        if persistent and prefs.restore_window_layout(self.settings, self):
+            self.dock_layout.mode = prefs.saved_layout_mode(self.settings)  # a restored arrangement stays
         if persistent:
-            prefs.restore_window_layout(self.settings, self)
             # the layout of a session with a block shows the Block dock: a pair project has none
             self.block_mode.dock.setVisible(self.workspace.block is not None)
         self.set_project(Project())
@@ -260,13 +263,9 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.results_dock)
         self.addDockWidget(Qt.DockWidgetArea.BottomDockWidgetArea, self.history_dock)
         self.addDockWidget(Qt.DockWidgetArea.BottomDockWidgetArea, self.refine_dock)
-        self.splitDockWidget(self.points_dock, self.history_dock, Qt.Orientation.Horizontal)
-        self.tabifyDockWidget(self.history_dock, self.refine_dock)
-        self.history_dock.raise_()
         self.solve_history_dock = add_solve_history_dock(self)  # rms, σ₀, epipoles against the points
-        self.resizeDocks([self.points_dock, self.history_dock], [1000, 260], Qt.Orientation.Horizontal)
-        self.resizeDocks([self.points_dock], [230], Qt.Orientation.Vertical)
-        self.resizeDocks([self.results_dock], [440], Qt.Orientation.Horizontal)
+        self.dock_layout = DockLayout(self)  # wide, or compact in a small window (apdesk.qt.window_layout)
+        self.dock_layout.apply(WIDE)
 
     def _connect_panes(self) -> None:
         for pane in self.panes.values():
@@ -688,6 +687,6 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         for pane in self.panes.values():
             pane.cancel_loading()  # a loader still running stops at its next step
         if self.persistent:
-            prefs.save_window_layout(self.settings, self)
+            prefs.save_window_layout(self.settings, self, self.dock_layout.mode)
             self.autosaver.stop()
         ev.accept()

@@ -62,9 +62,18 @@ def set_loupe_follows(settings: QSettings, follows: bool) -> None:
     settings.setValue("view/loupe_follows", bool(follows))
 
 
-def save_window_layout(settings: QSettings, window: QMainWindow) -> None:
+def save_window_layout(settings: QSettings, window: QMainWindow, layout_mode: str | None = None) -> None:
+    """Geometry and dock state, and which arrangement (:mod:`apdesk.qt.window_layout`) the state is of."""
     settings.setValue("window/geometry", window.saveGeometry())
     settings.setValue("window/state", window.saveState())
+    if layout_mode:
+        settings.setValue("window/layout", layout_mode)
+
+
+def saved_layout_mode(settings: QSettings) -> str | None:
+    """The arrangement the saved dock state is of (``"wide"`` / ``"compact"``), ``None`` if not known."""
+    value = settings.value("window/layout")
+    return value if value in ("wide", "compact") else None
 
 
 def restore_window_layout(settings: QSettings, window: QMainWindow) -> bool:

@@ -108,6 +108,8 @@ def build_actions(w) -> None:
     w.act_fine_tune = a("Fine-tune every &new click", w.set_fine_tune, checkable=True,
                         tip="Move the second click of every new pair to the best correlation match "
                             "(options in the Fine-tune dock)")
+    w.act_reset_layout = a("&Reset layout", w.dock_layout.reset,
+                           tip="Dock every panel again where it belongs for the window's size")
     w.act_scanner = a("Scanner &resolution…", w.scanner_resolution_dialog,
                       tip="Pixel size (µm) or scan resolution (dpi): the status bar shows coordinates in mm as well")
     w.act_single_photo = a("&Single photograph…", w.open_single_photo,
@@ -162,6 +164,7 @@ def build_menus_and_toolbar(w) -> None:
     view_menu.addSeparator()
     for dock in (w.points_dock, w.results_dock, w.history_dock, w.refine_dock, w.solve_history_dock):
         view_menu.addAction(dock.toggleViewAction())
+    view_menu.addAction(w.act_reset_layout)
 
     tools_menu = menu.addMenu("&Tools")
     tools_menu.addAction(w.act_single_photo)

@@ -1,0 +1,128 @@
+"""Where the main window's docks go, for the window's size: wide, or compact on a small screen.
+
+*Wide* (a window 1400 px wide or more): the Solution on the right; the Points table at the bottom with the
+Undo history, Fine-tune and Solve history tabbed beside it. *Compact* (a smaller window, e.g. 1280 × 720 or a
+laptop at 2× scale): the right-hand docks are tabbed with the Points at the bottom, so the two photographs share
+the whole width (each pane about 640 px wide at 1280 px instead of about 400), and the bottom area takes about a
+third of the height.
+
+:class:`DockLayout` switches when a resize crosses the threshold (only then: an arrangement the operator made by
+hand stays until the next crossing) and View ▸ Reset layout applies the arrangement of the current size anew. The
+mode is saved with the window's state (``window/layout``), so a restored layout is not re-arranged at start.
+"""
+
+from __future__ import annotations
+
+from PySide6.QtCore import QEvent, QObject, QSize, Qt, QTimer
+from PySide6.QtWidgets import QDockWidget, QMainWindow
+
+#: A window narrower than this gets the compact layout (logical px, i.e. after the screen's scale factor). In the
+#: wide layout each pane gets (width − SOLUTION_WIDTH − about 14)/2 px: 473 px at 1400, only 413 at 1280, where
+#: the compact layout gives about 630. The height does not decide: both layouts stack the same way.
+COMPACT_BELOW_WIDTH = 1400
+#: Width of the Solution dock on the right in the wide layout, and of the tabbed history beside the points.
+SOLUTION_WIDTH = 440
+HISTORY_WIDTH = 300
+#: Height of the bottom docks: the wide layout's, and the compact layout's share of the window's height.
+BOTTOM_HEIGHT = 230
+COMPACT_BOTTOM_SHARE = 0.3
+#: The smallest bottom area in the compact layout (a table header and five rows).
+COMPACT_BOTTOM_MIN = 180
+#: How long after the last resize event the layout is decided (a drag of the window's edge is one decision).
+SETTLE_MS = 120
+
+WIDE, COMPACT = "wide", "compact"
+
+
+def layout_for(size: QSize) -> str:
+    """``"compact"`` for a window narrower than :data:`COMPACT_BELOW_WIDTH`, else ``"wide"``."""
+    return COMPACT if size.width() < COMPACT_BELOW_WIDTH else WIDE
+
+
+class DockLayout(QObject):
+    """Arranges the docks of ``window`` (``points_dock``, ``results_dock``, ``history_dock``, ``refine_dock``,
+    ``solve_history_dock``; the block's dock is tabbed with the points by :mod:`apdesk.qt.block_view`).
+
+    Attributes
+    ----------
+    mode : str or None
+        The arrangement applied last (``"wide"`` / ``"compact"``), ``None`` before the first.
+    """
+
+    def __init__(self, window: QMainWindow) -> None:
+        super().__init__(window)
+        self.window = window
+        self.mode: str | None = None
+        self._timer = QTimer(self)
+        self._timer.setSingleShot(True)
+        self._timer.setInterval(SETTLE_MS)
+        self._timer.timeout.connect(self.follow_size)
+        window.installEventFilter(self)
+
+    def docks(self) -> list[QDockWidget]:
+        w = self.window
+        return [w.points_dock, w.results_dock, w.history_dock, w.refine_dock, w.solve_history_dock]
+
+    def eventFilter(self, obj, event) -> bool:  # Qt override
+        if obj is self.window and event.type() in (QEvent.Type.Resize, QEvent.Type.Show):
+            self._timer.start()
+        return False
+
+    def follow_size(self) -> None:
+        """Apply the arrangement of the window's size when it differs from the one applied last."""
+        mode = layout_for(self.window.size())
+        if mode != self.mode:
+            self.apply(mode)
+
+    def reset(self) -> None:
+        """View ▸ Reset layout: the arrangement of the window's size, every dock docked, the main ones shown."""
+        for dock in self.docks():
+            dock.setVisible(True)
+        self.apply(layout_for(self.window.size()))
+
+    def apply(self, mode: str) -> None:
+        """Dock everything anew in the arrangement ``mode``; the docks shown stay shown, the hidden stay hidden."""
+        w = self.window
+        docks = self.docks()
+        block_dock = getattr(getattr(w, "block_mode", None), "dock", None)
+        if block_dock is not None and w.dockWidgetArea(block_dock) != Qt.DockWidgetArea.NoDockWidgetArea:
+            docks.append(block_dock)  # docked once a block was shown: tabbed with the points
+        else:
+            block_dock = None
+        visible = {dock: dock.isVisible() or not w.isVisible() for dock in docks}
+        for dock in docks:  # from scratch: moving docks between tab groups in place mixes the groups up
+            dock.setFloating(False)
+            w.removeDockWidget(dock)
+        bottom = Qt.DockWidgetArea.BottomDockWidgetArea
+        points, results, history = w.points_dock, w.results_dock, w.history_dock
+        if mode == WIDE:
+            w.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, results)
+        w.addDockWidget(bottom, points)
+        w.addDockWidget(bottom, history)
+        w.splitDockWidget(points, history, Qt.Orientation.Horizontal)
+        if mode == COMPACT:
+            w.tabifyDockWidget(points, results)
+        w.tabifyDockWidget(history, w.refine_dock)
+        w.tabifyDockWidget(history, w.solve_history_dock)
+        if block_dock is not None:
+            w.tabifyDockWidget(points, block_dock)
+        for dock, shown in visible.items():
+            dock.setVisible(shown)
+        points.raise_()
+        history.raise_()
+        height = BOTTOM_HEIGHT if mode == WIDE else max(COMPACT_BOTTOM_MIN,
+                                                        int(COMPACT_BOTTOM_SHARE * w.height()))
+        w.resizeDocks([points], [height], Qt.Orientation.Vertical)
+        w.resizeDocks([points, history], [max(1, w.width() - HISTORY_WIDTH), HISTORY_WIDTH],
+                      Qt.Orientation.Horizontal)
+        if mode == WIDE:
+            w.resizeDocks([results], [SOLUTION_WIDTH], Qt.Orientation.Horizontal)
+        self.mode = mode
+        QTimer.singleShot(0, self.share_width)  # once the layout has the new sizes
+
+    def share_width(self) -> None:
+        """The two photographs get the same width (the same scale at Fit for a pair of equal size)."""
+        splitter = self.window.splitter
+        total = sum(splitter.sizes())
+        if total > 0:
+            splitter.setSizes([total // 2, total - total // 2])
