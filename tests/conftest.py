@@ -119,3 +119,20 @@ def make_main_window(qtbot, isolated_settings, monkeypatch):
         win.close()
         win.deleteLater()
     QApplication.processEvents()
+
+
+@pytest.fixture
+def scene_window(qtbot, make_main_window, stereo_scene):
+    """A window (not persistent) showing the 16 points of :func:`make_stereo_scene` on flat 640 x 480 photographs,
+    fitted and solved."""
+    from apdesk.project.model import Project
+
+    win = make_main_window(persistent=False)
+    project = Project()
+    project.replace_points(stereo_scene[0])
+    win.set_project(project)
+    for side in ("left", "right"):
+        win.panes[side].set_image_array(np.full((480, 640), 90, np.uint8))
+    win.fit_all()
+    qtbot.waitUntil(lambda: not win.solving and win.workspace.solution is not None, timeout=5000)
+    return win

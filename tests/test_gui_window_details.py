@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtWidgets import QApplication, QInputDialog, QLineEdit
@@ -16,16 +15,8 @@ pytestmark = pytest.mark.gui
 
 
 @pytest.fixture
-def window(qtbot, make_main_window, stereo_scene):
-    win = make_main_window(persistent=False)
-    project = Project()
-    project.replace_points(stereo_scene[0])
-    win.set_project(project)
-    for side in ("left", "right"):
-        win.panes[side].set_image_array(np.full((480, 640), 90, np.uint8))
-    win.fit_all()
-    qtbot.waitUntil(lambda: not win.solving and win.workspace.solution is not None, timeout=5000)
-    return win
+def window(scene_window):
+    return scene_window
 
 
 def _type_in_rename_dialog(qtbot, texts: list[str], prompts: list[str]) -> None:

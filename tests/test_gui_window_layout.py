@@ -14,7 +14,6 @@ import pytest
 from PySide6.QtCore import QSize, Qt
 from PySide6.QtWidgets import QApplication, QDockWidget, QTabBar, QToolBar, QToolButton
 
-from apdesk.project.model import Project
 from apdesk.project.workspace import PendingPair
 from apdesk.qt.window_layout import COMPACT, COMPACT_BELOW_WIDTH, WIDE, layout_for
 
@@ -35,18 +34,11 @@ def _settled(qtbot, win, mode: str) -> None:
 
 
 @pytest.fixture
-def small(qtbot, make_main_window, stereo_scene):
-    win = make_main_window(persistent=False)
-    project = Project()
-    project.replace_points(stereo_scene[0])
-    win.set_project(project)
-    for side in ("left", "right"):
-        win.panes[side].set_image_array(np.full((480, 640), 90, np.uint8))
-    win.resize(1280, 720)
-    _settled(qtbot, win, COMPACT)
-    win.fit_all()
-    qtbot.waitUntil(lambda: not win.solving, timeout=5000)
-    return win
+def small(qtbot, scene_window):
+    scene_window.resize(1280, 720)
+    _settled(qtbot, scene_window, COMPACT)
+    scene_window.fit_all()
+    return scene_window
 
 
 def test_the_layout_follows_the_window_size():

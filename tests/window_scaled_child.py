@@ -13,8 +13,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QPoint, QPointF, QSettings, Qt
+from PySide6.QtCore import QPoint, QSettings, Qt
+from PySide6.QtGui import QImage
 from PySide6.QtTest import QTest
+from PySide6.QtWidgets import QToolBar
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from conftest import make_stereo_scene  # noqa: E402  (the seeded scene of the suite)
@@ -32,7 +34,7 @@ def settle(app, ms: int = 60) -> None:
 
 def device_image(widget) -> np.ndarray:
     """The widget's rendering in device pixels, ``(H, W, 3)`` uint8."""
-    image = widget.grab().toImage().convertToFormat(widget.grab().toImage().Format.Format_RGB888)
+    image = widget.grab().toImage().convertToFormat(QImage.Format.Format_RGB888)
     bits = np.frombuffer(image.constBits(), np.uint8, image.sizeInBytes())
     return bits.reshape(image.height(), image.bytesPerLine())[:, :3 * image.width()].reshape(
         image.height(), image.width(), 3).copy()
@@ -139,8 +141,6 @@ def main(screenshot: str) -> dict:
     window.act_loupe.setChecked(False)
 
     # icons: the tool bar's icons are rendered at the device ratio
-    from PySide6.QtWidgets import QToolBar
-
     toolbar = window.findChild(QToolBar, "mainToolbar")
     pixmap = window.act_open.icon().pixmap(toolbar.iconSize(), ratio)
     out["icon_pixmap_ratio"] = pixmap.devicePixelRatio()
@@ -148,7 +148,6 @@ def main(screenshot: str) -> dict:
     out["toolbar_icon_size"] = [toolbar.iconSize().width(), toolbar.iconSize().height()]
 
     # the whole window, as a screenshot
-    window.set_project(window.project)
     window.panes["left"].set_image_array(np.full((size[1], size[0]), 70, np.uint8))
     window.fit_all()
     settle(app, 300)
