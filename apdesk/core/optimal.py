@@ -450,13 +450,15 @@ def refine_subset(estimate: OptimalEstimate, keep, decrement_tolerance: float | 
     if int(keep.sum()) < MIN_POINTS:
         return _failed(method, "too_few_points", f"at least {MIN_POINTS} homologous points are needed, "
                                                  f"got {int(keep.sum())}")
-    e, J = estimate.residuals_px[keep], estimate.jacobian.T[:, keep].T  # (stored as (7, n) rows: cheaper to index)
+    # the (7, n) rows of the Jacobian and the (6, n) coordinate rows, kept C-contiguous (numpy's column selection
+    # returns Fortran order, which makes every later whole-row operation several times slower)
+    e, J = estimate.residuals_px[keep], np.ascontiguousarray(estimate.jacobian.T[:, keep]).T
+    coords = np.ascontiguousarray(estimate.fitted_coordinates[:, keep])
     if sign < 0:  # back to the parameters' own sign (undo the printed normalisation's)
         e, J = -e, -J
     tolerance = _DECREMENT_TOLERANCE if decrement_tolerance is None else float(decrement_tolerance)
     with np.errstate(all="ignore"):
-        return _minimised(method, state, state.derivative(), e, J, estimate.fitted_coordinates[:, keep], tolerance,
-                          max_iterations, None)
+        return _minimised(method, state, state.derivative(), e, J, coords, tolerance, max_iterations, None)
 
 
 def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: np.ndarray, coords: np.ndarray,
