@@ -102,6 +102,9 @@ def test_refine_subset_reaches_the_minimum_a_fresh_refinement_of_the_kept_points
     assert np.max(np.abs(cont.residuals_px - fresh.residuals_px)) < 2e-3 * fresh.sigma0_px
     assert np.allclose(cont.covariance, fresh.covariance, rtol=1e-3, atol=1e-6 * np.abs(fresh.covariance).max())
     assert np.array_equal(cont.fitted_coordinates[0:2], xl[keep].T)
+    # row-major rows, as refine_fundamental keeps them (column selections come back in Fortran order, and every
+    # whole-row operation of the next round on them was several times slower: 52 -> 28 ms at 20,000 points)
+    assert cont.fitted_coordinates.flags.c_contiguous and cont.jacobian.T.flags.c_contiguous
     # too few points, or a mask of the wrong length, are refused with a reason
     few = np.zeros(len(xl), bool)
     few[:7] = True
