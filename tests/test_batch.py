@@ -4,6 +4,7 @@ re-runs redo exactly what changed, Ctrl+C leaves no partial pair; and the batch'
 from __future__ import annotations
 
 import json
+import logging
 import shutil
 import signal
 import subprocess
@@ -276,3 +277,14 @@ def test_progress_bar_counts_and_rate():
     assert progress.pairs_per_minute == pytest.approx(8.0)  # 4 computed in half a minute
     text = progress_bar_text(progress, width=8)
     assert text.startswith("[####x---]") and "4/8 done" in text and "1 failed" in text and "3 remaining" in text
+
+
+def test_closing_the_local_cluster_never_gives_a_finished_pair_to_a_worker_again(strip, tmp_path, caplog):
+    """The client lets go of the finished tasks before the workers leave: a worker that leaves while the client
+    still holds its results would make the scheduler run those exports again on a worker that is being stopped."""
+    list_path, _references = strip
+    caplog.set_level(logging.INFO, logger="distributed.scheduler")
+    report = run_batch(jobs_from_list(good_list(list_path, tmp_path)), tmp_path / "out", BatchSettings(workers=2))
+    assert report.ok
+    lost = [r.getMessage() for r in caplog.records if "lose already computed" in r.getMessage()]
+    assert lost == []

@@ -320,13 +320,16 @@ class _Cluster:
             time.sleep(0.02)
 
     def close(self) -> None:
+        """The client first (the scheduler forgets every task: a worker leaving while the client still held its
+        results would have them computed again, i.e. a pair exported again on a worker being stopped), then the
+        workers (they leave while the scheduler still listens), then the scheduler."""
         try:
-            if self.host is not None:  # first: the workers leave while the scheduler still listens
-                self.host.close()
+            if getattr(self, "client", None) is not None:
+                self.client.close()
         finally:
             try:
-                if getattr(self, "client", None) is not None:
-                    self.client.close()
+                if self.host is not None:
+                    self.host.close()
             finally:
                 try:
                     if self.cluster is not None:
