@@ -114,3 +114,49 @@ def test_background_is_what_a_blank_band_is_made_of(qtbot, scan_file):
     left, right = blank_band_px(vp)
     assert left == 0 and abs(right - vp.width() / 2) <= 2, (left, right)
     assert tuple(_grey(vp)[5:8, -3].tolist()) == (BACKGROUND[0],) * 3
+
+
+def test_a_pan_leaves_the_other_pane_alone(qtbot, make_main_window):
+    """The cursor rides on one image point while it drags the photograph: the other pane's hover line and
+    band stay, and that pane is not repainted move after move (it was, doubling a drag's cost)."""
+    from bench_gui_hover import PaintProbe, scene_points
+
+    from apdesk.project.model import Project
+
+    win = make_main_window(persistent=False)
+    project = Project()
+    project.replace_points(scene_points(30, 3000, 2000))
+    win.set_project(project)
+    for side in ("left", "right"):
+        win.panes[side].set_image_array(np.full((2000, 3000), 90, np.uint8))
+    win.one_to_one_all()
+    qtbot.waitUntil(lambda: not win.solving and bool(win.solution), timeout=10000)
+    right, left = win.panes["right"], win.panes["left"]
+    vp = right.view.viewport()
+    w, h = vp.width(), vp.height()
+    pos = next(QPoint(int(0.8 * w), h // 2 + dy) for dy in range(0, h // 2, 7)
+               if right.markers.hit_test(right.view.mapToScene(QPoint(int(0.8 * w), h // 2 + dy))) is None)
+    button = Qt.MouseButton.LeftButton
+    send_mouse("move", vp, pos)
+    _run_loop(0.05)
+    line = left.hover_line.line
+    assert line is not None  # the hovered point's line in the other pane
+    send_mouse("press", vp, pos, button, button)
+    _run_loop(0.016)
+    # (the scene reports a move before the drag moves the view: from the first drag move on, the cursor
+    # rides one step behind the image point it was pressed on)
+    pos = QPoint(pos.x() - 10, pos.y())
+    send_mouse("move", vp, pos, Qt.MouseButton.NoButton, button)
+    _run_loop(0.05)
+    line = left.hover_line.line
+    probe = PaintProbe(left.view.viewport(), lambda: None)
+    for _ in range(25):
+        pos = QPoint(pos.x() - 10, pos.y())
+        send_mouse("move", vp, pos, Qt.MouseButton.NoButton, button)
+        _run_loop(0.016)
+    send_mouse("release", vp, pos, button, Qt.MouseButton.NoButton)
+    (x0, _), _ = right.viewbox.viewRange()
+    assert x0 > 1500 - w / 2 + 200  # the view panned
+    assert len(probe.painted) <= 1, f"the other pane was repainted {len(probe.painted)} times during 25 moves"
+    assert np.allclose(left.hover_line.line, line, atol=1e-6)
+    probe.remove()

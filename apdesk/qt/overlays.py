@@ -589,6 +589,7 @@ class EpipolarLineItem(pg.PlotCurveItem):
         super().__init__(pen=line_pen(kind, width), antialias=False)
         self.setZValue(z)
         self.line: tuple[float, float, float] | None = None
+        self._segment: tuple | None = None  # the end points drawn (px)
         self.setVisible(False)
 
     def set_line(self, line: tuple[float, float, float] | None,
@@ -598,7 +599,12 @@ class EpipolarLineItem(pg.PlotCurveItem):
         self.line = line if segment is not None else None
         if segment is None:
             self.setVisible(False)
+            self._segment = None
             return
+        if self._segment is not None and self.isVisible() and max(
+                abs(a - b) for p, q in zip(segment, self._segment) for a, b in zip(p, q)) < 1e-3:
+            return  # the same line on screen (a pan keeps the cursor on its image point): no repaint
+        self._segment = segment
         (x0, y0), (x1, y1) = segment
         self.setData(x=np.array([x0, x1]), y=np.array([y0, y1]))
         self.setVisible(True)

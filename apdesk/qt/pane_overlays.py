@@ -30,6 +30,8 @@ from apdesk.qt.overlays import EpipolarBandItem, Marker, predict_partner
 
 #: Marker keys of the markers that are not points (see :meth:`MarkerLayer.key_of`).
 PENDING_KEY, PREDICTED_KEY, EPIPOLE_KEY = "\0pending", "\0predicted", "\0epipole"
+#: Two cursor positions this close (px) are the same image point (a pan moves the view by float steps).
+SAME_POINT_PX = 1e-6
 
 
 def finite_xy(value: Any) -> tuple[float, float] | None:
@@ -134,9 +136,17 @@ class PaneOverlays:
             return other, selected.xy(other)
         return None
 
-    def set_hover(self, side: str | None, xy: tuple[float, float] | None = None) -> None:
-        """The cursor is at ``xy`` of pane ``side`` (``None``: left the panes): the band in the other pane follows."""
-        self._hover = (side, xy) if side is not None and finite_xy(xy) is not None else None
+    def set_hover(self, side: str | None, xy: tuple[float, float] | None = None, force: bool = False) -> None:
+        """The cursor is at ``xy`` of pane ``side`` (``None``: left the panes): the band in the other pane follows.
+
+        A cursor on the same image point (a pan drags the photograph along with it) changes nothing, unless
+        ``force`` (a new solution).
+        """
+        hover = (side, xy) if side is not None and finite_xy(xy) is not None else None
+        if not force and hover is not None and self._hover is not None and hover[0] == self._hover[0] \
+                and math.dist(hover[1], self._hover[1]) < SAME_POINT_PX:
+            return
+        self._hover = hover
         for pane_side in self.hover_bands:
             band = None
             if self._hover is not None and pane_side == other_side(self._hover[0]):
@@ -244,7 +254,7 @@ class PaneOverlays:
             self.panes[side].set_pending_line(pending_line)
             self.pending_bands[side].set_band(band)
         if self._hover is not None:  # a new solution: the hovered point's band too
-            self.set_hover(*self._hover)
+            self.set_hover(*self._hover, force=True)
         self.update_all_lines()
 
     def update_all_lines(self) -> None:
