@@ -394,3 +394,16 @@ def test_distortion_figure_says_scale_at_centre_and_its_range_not_a_bare_ratio(d
     assert f"scale at centre {c_left:.2f} / {c_right:.2f}" in text and "across the image" in text
     assert "×" not in text  # the weight ratio (not an enlargement) is only in the tooltip
     assert "weight" in dialog.figures["distortion"].toolTip()
+
+
+def test_every_verification_figure_is_shown_whole_not_cut_at_the_dialogs_edge(dialog, qtbot):
+    """The new-user run saw the Distortion line cut at the right ("… 0.58–2.25 /") on the demo pair."""
+    from PySide6.QtCore import Qt
+
+    dialog.show()
+    qtbot.waitExposed(dialog)
+    qtbot.wait(50)
+    for key, label in dialog.figures.items():
+        needed = label.fontMetrics().boundingRect(label.contentsRect(), Qt.TextFlag.TextWordWrap, label.text())
+        fits_on_one_line = label.fontMetrics().horizontalAdvance(label.text()) <= label.contentsRect().width()
+        assert fits_on_one_line or (label.wordWrap() and needed.height() <= label.contentsRect().height()), key

@@ -183,3 +183,23 @@ def test_no_owner_lock_file_is_left_after_a_save_or_a_normal_quit(qtbot, make_ma
     window.autosaver.autosave()
     window.autosaver.stop()  # quitting with the autosave still there (not saved): its lock file stays with it
     assert recovery.is_file() and owner.is_file() and orphaned_recoveries(recovery.parent)[0].path == recovery
+
+
+def test_a_long_recovery_row_is_shown_whole_or_elided_in_its_middle_never_cut(qtbot, tmp_path):
+    """The new-user run saw the row cut at the dialog's right edge behind a scroll bar (the folder's end lost)."""
+    from apdesk.io.recovery_files import RecoveryEntry
+
+    folder = tmp_path / "a-rather-long-folder-name-of-an-operator" / "campaign-2026" / "strip-07"
+    entry = RecoveryEntry(folder / "x.recovery.apdesk.json", folder / "site.apdesk.json", 52, 1_800_000_000.0)
+    dialog = RecoveryDialog([entry])
+    qtbot.addWidget(dialog)
+    dialog.show()
+    qtbot.waitExposed(dialog)
+    text_width = dialog.list.fontMetrics().horizontalAdvance(entry.describe())
+    room = int(0.9 * dialog.screen().availableGeometry().width())
+    assert not dialog.list.horizontalScrollBar().isVisible()
+    if text_width + 64 <= room:
+        assert dialog.list.viewport().width() >= text_width  # the whole row is in view
+    else:
+        assert dialog.list.textElideMode() == Qt.TextElideMode.ElideMiddle
+    assert dialog.list.item(0).toolTip() == str(entry.project_path)

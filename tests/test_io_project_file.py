@@ -126,6 +126,32 @@ def test_json_syntax_error_names_the_line(tmp_path):
     assert info.value.line == 4 and "line 4" in info.value.message
 
 
+@pytest.mark.parametrize("cut", [0.35, 0.6, 0.97])
+def test_a_cut_off_project_file_says_it_looks_cut_off_in_a_whole_sentence(tmp_path, cut):
+    """The new-user run got "...: Unterminated string starting at" (the sentence stops) for a truncated file."""
+    whole = tmp_path / "whole.apdesk.json"
+    p = Project()
+    for k in range(6):
+        p.add_point(Point(str(k), None, (10.0 * k, 2.0), (3.0, 4.0 * k)))
+    save_project(p, whole)
+    text = whole.read_text()
+    path = tmp_path / "cut.apdesk.json"
+    path.write_text(text[: int(cut * len(text))])
+    with pytest.raises(FormatError) as info:
+        load_project(path)
+    message = info.value.message
+    assert info.value.code == "bad_json" and "looks cut off" in message
+    assert not message.rstrip().endswith((" at", "starting"))
+
+
+def test_a_syntax_error_inside_a_whole_file_is_not_called_cut_off(tmp_path):
+    path = tmp_path / "bad.apdesk.json"
+    path.write_text('{"format": "apdesk-project",, "version": 1}')
+    with pytest.raises(FormatError) as info:
+        load_project(path)
+    assert "cut off" not in info.value.message and "line 1" in info.value.message
+
+
 def test_failed_save_leaves_the_old_file_intact(tmp_path, monkeypatch):
     path = tmp_path / "p.apdesk.json"
     p = Project()

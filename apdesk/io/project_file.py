@@ -82,6 +82,39 @@ def _reject_constant(name: str) -> float:
     raise ValueError(f"{name} is not allowed in a project file")
 
 
+#: The json module's messages that end in "at" (the position follows in our own words), as whole sentences.
+_JSON_MESSAGES = {"Unterminated string starting at": "a string starts here and is never closed",
+                  "Unterminated string starting": "a string starts here and is never closed"}
+
+
+def _json_problem(exc: json.JSONDecodeError, text: str) -> str:
+    """The decoder's message as a sentence, and whether the file simply stops (a cut copy, a full disk)."""
+    problem = _JSON_MESSAGES.get(exc.msg, exc.msg[:1].lower() + exc.msg[1:])
+    if _ends_inside_json(text):
+        problem += " — the file ends before the project does: it looks cut off (an interrupted copy or a full disk?)"
+    return problem
+
+
+def _ends_inside_json(text: str) -> bool:
+    """True when the text stops inside a string or with an object/array still open."""
+    depth, in_string, escaped = 0, False, False
+    for char in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif char == "\\":
+                escaped = True
+            elif char == '"':
+                in_string = False
+        elif char == '"':
+            in_string = True
+        elif char in "{[":
+            depth += 1
+        elif char in "}]":
+            depth -= 1
+    return in_string or depth > 0
+
+
 def _parse(text: str, path: Path) -> dict[str, Any]:
     try:
         data = json.loads(text, parse_constant=_reject_constant)
@@ -89,7 +122,7 @@ def _parse(text: str, path: Path) -> dict[str, Any]:
         hint = ""
         if exc.pos == 0 and text.lstrip().lower().startswith("id,"):
             hint = " (this looks like a point CSV, not a project file: give it with --points)"
-        raise FormatError("bad_json", f"{path}: line {exc.lineno}, column {exc.colno}: {exc.msg}{hint}",
+        raise FormatError("bad_json", f"{path}: line {exc.lineno}, column {exc.colno}: {_json_problem(exc, text)}{hint}",
                           exc.lineno) from None
     except ValueError as exc:  # NaN / Infinity
         raise FormatError("bad_json", f"{path}: {exc}") from None

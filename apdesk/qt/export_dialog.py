@@ -342,6 +342,7 @@ class ExportDialog(QDialog):
                            ("horizontal", "Horizontal parallax:"), ("distortion", "Distortion:")):
             value = QLabel("—")
             value.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+            value.setWordWrap(True)  # a long figure wraps instead of being cut at the dialog's edge
             self.figures[key] = value
             figures.addRow(label, value)
         check = QVBoxLayout()

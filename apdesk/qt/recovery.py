@@ -16,7 +16,8 @@ import logging
 from pathlib import Path
 from typing import Callable
 
-from PySide6.QtCore import QObject, QTimer
+from PySide6.QtCore import QObject, Qt, QTimer
+from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QLabel, QListWidget, QListWidgetItem, QMessageBox,
                                QVBoxLayout, QWidget)
 
@@ -161,7 +162,19 @@ class RecoveryDialog(QDialog):
         self.discard_button.clicked.connect(lambda: self._choose("discard"))
         self.later_button.clicked.connect(self.reject)
         layout.addWidget(buttons)
-        self.resize(640, 120 + 24 * min(len(self.entries), 8))
+        self.resize(self._width_for_rows(), 120 + 24 * min(len(self.entries), 8))
+
+    def _width_for_rows(self) -> int:
+        """Wide enough for the longest row when the screen allows; beyond that a row is elided in its middle
+        (the folder), never cut at its end, and the whole path is in the row's tooltip."""
+        self.list.setTextElideMode(Qt.TextElideMode.ElideMiddle)
+        self.list.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        metrics = self.list.fontMetrics()
+        longest = max((metrics.horizontalAdvance(entry.describe()) for entry in self.entries), default=0)
+        wanted = longest + 4 * metrics.averageCharWidth() + 48  # item padding, frame, dialog margins
+        screen = self.screen() or QGuiApplication.primaryScreen()
+        room = int(0.9 * screen.availableGeometry().width()) if screen is not None else wanted
+        return max(480, min(wanted, room))
 
     def selected(self) -> RecoveryEntry | None:
         row = self.list.currentRow()

@@ -184,7 +184,7 @@ def normal_case_figures_of(sol, points, left: np.ndarray, right: np.ndarray, met
     thumb_r, _ = preview_image(right, pair.H_right, pair.output_size, max_side=FIGURE_SIDE // 2)
     thumb_l, thumb_r = rgb8(thumb_l), rgb8(thumb_r)
     pair_img = side_by_side(thumb_l, thumb_r, gap=8)
-    return [Figure(png_bytes(rgb8(pair_img)), f"The normal-case pair (method {method}, as apdesk export writes it): "
+    return [Figure(png_bytes(rgb8(pair_img)), f"The normal-case pair (method {method}, as apdesk export --method {method} writes it): "
                    "corresponding points lie on the same row.", f"normal_case_pair_{method}", FIGURE_SIDE * 2 // 3),
             Figure(png_bytes(rgb8(anaglyph(thumb_l, thumb_r))), f"Anaglyph of the normal-case pair (method {method}; "
                    "red left, cyan right).", f"anaglyph_{method}", FIGURE_SIDE // 2)]
