@@ -5,17 +5,21 @@
 #   venv    a fresh venv (python -m venv; pip install WHEEL)
 #   user    pip install --user into a throw-away HOME and PYTHONUSERBASE (no venv; sys.prefix has no data)
 #   system  the distribution's Python (/usr/bin/python3) and its own pip, --root into a scratch folder:
-#           the Debian layout <root>/usr/local/{lib/python3.X/dist-packages,share/apdesk}, sys.prefix /usr
+#           the Debian layout <root>/usr/local/lib/python3.X/dist-packages, sys.prefix /usr
+#   frozen  the PyInstaller onedir app made from the same wheel (build_frozen.sh --wheel; PyInstaller from
+#           the registry into a throw-away venv under WORK/frozen)
 #
 # In each: `apdesk --version`, `apdesk solve <installed demo project> --json` (must report ok),
-# `apdesk --demo --screenshot PNG` (offscreen Qt), `apdesk-gui --version`; the window icon must load.
-# A table of the results is printed at the end (and written to WORK/matrix.txt).
+# `apdesk --demo --screenshot PNG` (offscreen Qt); the demo data must be the package data inside the
+# installed package (apdesk/resources, found through importlib.resources), not a checkout's. For the pip
+# installs also `apdesk-gui --version` and the window icon must load. A table of the results is printed at
+# the end (and written to WORK/matrix.txt).
 #
-#   packaging/check_dist.sh [--ref REF] [--work DIR] [--only venv,user,system] [--tests]
+#   packaging/check_dist.sh [--ref REF] [--work DIR] [--only venv,user,system,frozen] [--tests]
 #
 #   --ref REF     commit to build (default HEAD); cloned into WORK/src (uncommitted work is not built)
 #   --work DIR    scratch folder (default /tmp/apdesk-dist): WORK/dist holds the artefacts
-#   --only LIST   run only these installs (default all three)
+#   --only LIST   run only these installs (default all four)
 #   --tests       also run the test suite of the unpacked sdist against the venv install
 #
 # The dependencies are downloaded once into WORK/wheelhouse (pip download) and installed from there
@@ -28,7 +32,7 @@ repo="$(cd "$here/.." && pwd)"
 ref=HEAD
 work=/tmp/apdesk-dist
 run_tests=0
-only="venv,user,system"
+only="venv,user,system,frozen"
 python="${PYTHON:-python3.11}"
 system_python="${SYSTEM_PYTHON:-/usr/bin/python3}"
 while [ $# -gt 0 ]; do
@@ -37,7 +41,7 @@ while [ $# -gt 0 ]; do
         --work) work="$2"; shift 2 ;;
         --only) only="$2"; shift 2 ;;
         --tests) run_tests=1; shift ;;
-        -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
         *) echo "check_dist.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
     esac
 done
@@ -46,7 +50,8 @@ work="$(cd "$work" && pwd)"
 case "$work" in "$repo"|"$repo"/*) echo "check_dist.sh: --work must be outside $repo" >&2; exit 2 ;; esac
 
 src="$work/src"
-rm -rf "$src" "$work/dist" "$work/venv" "$work/user" "$work/system" "$work/unpacked" "$work/matrix.txt"
+rm -rf "$src" "$work/dist" "$work/venv" "$work/user" "$work/system" "$work/unpacked" "$work/matrix.txt" \
+    "$work/frozen/dist" "$work/frozen/result.txt"
 git clone --quiet --no-hardlinks "$repo" "$src"
 git -C "$src" checkout --quiet --detach "$ref"
 echo "== building $(git -C "$src" log --oneline -1)"
@@ -101,7 +106,10 @@ from apdesk.demo.resources import resources_dir
 from apdesk.qt.app import ICON_PATH
 package = Path(apdesk.__file__).resolve().parent
 assert not (package.parent / "resources").is_dir(), f"{package.parent}/resources: not an installed copy"
-Path(sys.argv[1], "resources.txt").write_text(f"{resources_dir()}\n")
+data = resources_dir()
+assert data.resolve() == package / "resources", f"demo data {data}: not the package data of {package}"
+assert (data / "merton" / "PCV_data_LICENSE.txt").is_file(), "the photographs' licence is not beside them"
+Path(sys.argv[1], "resources.txt").write_text(f"{data}\n")
 assert ICON_PATH.is_file() and ICON_PATH.is_relative_to(package), ICON_PATH
 PY
         demo="$(cat "$out/resources.txt")/demo.apdesk.json"
@@ -171,6 +179,50 @@ if [[ ",$only," == *,system,* ]] && [ -x "$system_python" ]; then
         "$sys_bin" "$system_python" PYTHONPATH="$sys_site"
 elif [[ ",$only," == *,system,* ]]; then
     rows+=("system | skipped | no $system_python")
+fi
+
+# check_frozen: the bundle's own checks ran in build_frozen.sh (it found its bundled demo data); here the
+# same solve / screenshot figures as the other rows, from a neutral folder
+check_frozen() {
+    local out="$work/frozen" app="$work/frozen/dist/apdesk/apdesk"
+    "$here/build_frozen.sh" --wheel "$wheel" --find-links "$wheelhouse" --work "$out"
+    local data="$out/dist/apdesk/_internal/apdesk/resources"
+    mkdir -p "$out/cwd"
+    (
+        cd "$out/cwd"
+        "$app" solve "$data/demo.apdesk.json" --json > "$out/solve.json"
+        "$app" --demo --screenshot "$out/demo.png"
+        test -f "$data/merton/PCV_data_LICENSE.txt"
+    )
+    echo "$data" > "$out/resources.txt"
+    "$out/venv/bin/python" - "$out" <<'PY'
+import json, sys
+from pathlib import Path
+from PySide6.QtGui import QGuiApplication, QImage
+out = Path(sys.argv[1])
+doc = json.loads((out / "solve.json").read_text())
+assert doc["ok"] is True, doc.get("error") or doc
+assert doc["points_used"] >= 8 and 0 <= doc["rms_epipolar_px"] < 5, doc
+app = QGuiApplication(sys.argv[:1])
+shot = QImage(str(out / "demo.png"))
+assert not shot.isNull() and shot.width() >= 800, (shot.width(), shot.height())
+(out / "result.txt").write_text(f"{doc['points_used']} points, rms {doc['rms_epipolar_px']:.3f} px, "
+                                f"screenshot {shot.width()}x{shot.height()}, bundle "
+                                f"{sum(p.stat().st_size for p in (out / 'dist').rglob('*') if p.is_file()) >> 20} MB\n")
+PY
+}
+
+if [[ ",$only," == *,frozen,* ]]; then
+    set +e
+    ( set -e; check_frozen ) > "$work/frozen.log" 2>&1
+    rc=$?
+    set -e
+    if [ "$rc" = 0 ]; then
+        rows+=("frozen | ok | PyInstaller $("$work/frozen/venv/bin/pyinstaller" --version) onedir from the wheel | data: $(cat "$work/frozen/resources.txt") | $(cat "$work/frozen/result.txt")")
+    else
+        failed=1
+        rows+=("frozen | FAILED | PyInstaller onedir | $(tail -3 "$work/frozen.log" | tr '\n' ' ')")
+    fi
 fi
 
 if [ "$run_tests" = 1 ]; then

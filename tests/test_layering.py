@@ -35,8 +35,9 @@ ALLOWED: dict[str, set[str]] = {
     "report": {"export", "io", "project", "core"},
     "__main__": {"cli"},
 }
-#: Modules every layer may import: the error base class, the internal-error log and the package itself (its version).
-BASE = {"errors", "logs", ""}
+#: Modules every layer may import: the error base class, the internal-error log, where the shipped data is, and
+#: the package itself (its version).
+BASE = {"errors", "logs", "bundled_data", ""}
 #: The single import of Qt by the command line: the GUI entry point, lazily, in ``main``.
 GUI_ENTRY = ("cli/__init__.py", "apdesk.qt.app")
 #: The one Qt module outside ``qt``: the report's PDF writer (QTextDocument + QPdfWriter), imported lazily.
@@ -46,7 +47,7 @@ QT = ("PySide6", "shiboken6", "pyqtgraph", "PyQt5", "PyQt6")
 QT_ALLOWED = {"qt"}
 QT_FOR_COMMANDS = "PySide6.QtGui"
 #: The layers that must run without Qt.
-QT_FREE = ["core", "project", "io", "export", "matching", "demo", "batch", "errors", "logs", "report"]
+QT_FREE = ["core", "project", "io", "export", "matching", "demo", "batch", "errors", "logs", "report", "bundled_data"]
 
 
 def _module_name(path: Path) -> str:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -33,6 +32,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 import apdesk
+from apdesk.bundled_data import installed_resources
 from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METHODS
 from apdesk.errors import ApdeskError
 from apdesk.export.normal_case_pair import MAX_VERTICAL_PARALLAX_RMS, NormalCasePair, normal_case_pair_from_solution
@@ -104,8 +104,7 @@ class ExportOptions:
     """The choices of one export (the CLI's options, the dialog's boxes).
 
     ``method=None`` takes the settings' ``normal_case_method`` (3.3 without one). ``protected_dirs``: folders
-    never written into besides apdesk's own code (:func:`protected_directories`); the callers name the bundled
-    demo data there (``apdesk.demo.resources.resources_dir()``, which this layer does not import).
+    never written into besides apdesk's own code and its demo data (:func:`protected_directories`).
     """
 
     method: str | None = None
@@ -252,8 +251,13 @@ def refusal_sentence(message: str) -> str:
 
 # ---- the guards ----------------------------------------------------------------------------------------------
 def protected_directories(extra: Sequence[Path] = ()) -> list[Path]:
-    """Folders an export never writes into: apdesk's code, its installed share folder, and ``extra``."""
-    return [Path(apdesk.__file__).resolve().parent, (Path(sys.prefix) / "share" / "apdesk").resolve(),
+    """Folders an export never writes into: apdesk's code, its demo data, and ``extra``.
+
+    The demo data is the folder the demo finder uses (:func:`apdesk.bundled_data.installed_resources`): the
+    installed package's ``apdesk/resources`` whatever the install scheme (``--user`` included), a checkout's
+    ``resources/``, or ``APDESK_RESOURCES``.
+    """
+    return [Path(apdesk.__file__).resolve().parent, *(p.resolve() for p in installed_resources()),
             *(Path(p).resolve() for p in extra)]
 
 

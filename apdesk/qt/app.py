@@ -20,6 +20,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Callable
 
+from apdesk.bundled_data import package_path
 from apdesk.errors import EXIT_BAD_INPUT, ApdeskError, error_line
 from apdesk.logs import write_internal_error_log
 
@@ -29,8 +30,9 @@ SCREENSHOT_SIZE = (1600, 1000)
 SCREENSHOT_TIMEOUT_S = 120.0
 #: The desktop entry's name (``apdesk.desktop``): window managers match windows to it.
 DESKTOP_FILE_NAME = "apdesk"
-#: The application icon, package data of ``apdesk.qt`` (PNG renderings beside it: packaging/make_icons.py).
-ICON_PATH = Path(__file__).resolve().parent / "icons" / "apdesk.svg"
+#: The application icon, package data of ``apdesk.qt`` found through importlib.resources (PNG renderings beside
+#: it: packaging/make_icons.py).
+ICON_PATH = package_path("qt", "icons", "apdesk.svg")
 
 
 class WorkspaceStartError(ApdeskError):

@@ -1,11 +1,12 @@
 # PyInstaller spec for the frozen apdesk (onedir).  Build with packaging/build_frozen.sh, or:
 #     pyinstaller --noconfirm --distpath DIST --workpath WORK packaging/pyinstaller/apdesk.spec
-# with apdesk and its dependencies (opencv-python-headless, PySide6-Essentials) installed in
-# the building interpreter.  Output: DIST/apdesk/apdesk plus DIST/apdesk/_internal/.
+# with apdesk (a regular, non-editable install: pip install . or the wheel) and its dependencies
+# installed in the building interpreter.  Output: DIST/apdesk/apdesk plus DIST/apdesk/_internal/.
 #
 # What it does beyond the defaults
-# - bundles resources/ (the demo data) as _internal/resources and sets APDESK_RESOURCES to it
-#   at start-up (rthook_apdesk_resources.py), so `apdesk --demo` works from the bundle;
+# - bundles the installed package's data as the wheel holds it (collect_data_files: the demo data
+#   apdesk/resources/ with the photographs' licence files, the icons apdesk/qt/icons/), so the
+#   frozen app finds them through importlib.resources like every install (apdesk/bundled_data.py);
 # - leaves out what apdesk never loads: scipy (only the demo-rebuild tool apdesk.demo.build_demo
 #   uses it), pyqtgraph's OpenGL/console/flowchart/examples parts, the Qt modules beyond
 #   QtCore/QtGui/QtWidgets/QtSvg, Qt translations and the Qt plugins of those modules;
@@ -15,7 +16,7 @@
 import os
 import re
 
-from PyInstaller.utils.hooks import collect_submodules
+from PyInstaller.utils.hooks import collect_data_files, collect_submodules
 
 ROOT = os.path.abspath(os.path.join(SPECPATH, "..", ".."))  # noqa: F821 (SPECPATH is set by PyInstaller)
 HERE = os.path.join(ROOT, "packaging", "pyinstaller")
@@ -70,14 +71,13 @@ def _keep(toc):
 
 a = Analysis(  # noqa: F821
     [os.path.join(HERE, "apdesk_launcher.py")],
-    pathex=[ROOT],
     binaries=[],
-    datas=[(os.path.join(ROOT, "resources"), "resources"),
-           (os.path.join(ROOT, "apdesk", "qt", "icons"), os.path.join("apdesk", "qt", "icons"))],  # the window icon
+    # the installed package's data (not the checkout's resources/): what a wheel install finds, at the same place
+    datas=collect_data_files("apdesk"),
     # apdesk.cli imports its subcommands by name (importlib), invisible to the analysis: take all of apdesk
     hiddenimports=collect_submodules("apdesk", filter=lambda name: name not in EXCLUDED_MODULES),
     hookspath=[],
-    runtime_hooks=[os.path.join(HERE, "rthook_apdesk_resources.py")],
+    runtime_hooks=[],
     excludes=EXCLUDED_MODULES,
     noarchive=False,
     optimize=0,  # keep asserts and docstrings: argparse help and numpydoc text stay intact

@@ -1,0 +1,33 @@
+"""What pyproject.toml cannot say: the demo data of the checkout's ``resources/`` becomes package data.
+
+A checkout keeps the demo data at the top level as ``resources/`` (the README, the tests and the docs name
+it there). An installed apdesk carries the same files inside the package, as ``apdesk/resources/``, so
+``importlib.resources.files("apdesk") / "resources"`` finds them whatever scheme pip installed with (a venv,
+``--user``, a distribution's system Python, ``--prefix``) and in the frozen app
+(``apdesk/bundled_data.py``). The mapping is setuptools' ``package_dir``: the data package
+``apdesk.resources`` (and one sub-package per sub-folder, e.g. ``apdesk.resources.merton``) is read from
+``resources/``. ``[tool.setuptools.packages.find]`` cannot map a found package to another folder, hence
+this file; every other setting is in pyproject.toml.
+
+Sub-folders of ``resources/`` and new ``apdesk`` packages are found by themselves; nothing to list here.
+The licence and attribution files of the Merton photographs (``resources/merton/PCV_data_LICENSE.txt``,
+``ATTRIBUTION.md``) travel with the photographs, and pyproject.toml's ``license-files`` puts them into the
+wheel's ``.dist-info/licenses/`` as well.
+"""
+
+from setuptools import find_namespace_packages, find_packages, setup
+
+#: The installed name of the checkout's ``resources/`` folder (``apdesk.bundled_data.PACKAGE_DATA_DIR``).
+DATA_PACKAGE = "apdesk.resources"
+DATA_SOURCE = "resources"
+
+data_packages = [DATA_PACKAGE] + [f"{DATA_PACKAGE}.{name}" for name in find_namespace_packages(where=DATA_SOURCE)]
+
+setup(
+    packages=find_packages(include=["apdesk", "apdesk.*"]) + data_packages,
+    package_dir={DATA_PACKAGE: DATA_SOURCE},
+    package_data={
+        "apdesk.qt": ["icons/*.svg", "icons/*.png"],  # the window icon and its PNG renderings
+        **{name: ["*"] for name in data_packages},
+    },
+)
