@@ -58,7 +58,7 @@ project = tomllib.load(open(sys.argv[1], "rb"))["project"]
 print("\n".join(project["dependencies"] + project["optional-dependencies"]["test"]))
 PY
 
-"$uv" venv --quiet --python "$python" "$work/venv"
+"$uv" venv --quiet --seed --python "$python" "$work/venv"   # --seed: pip (and setuptools below 3.12), as python -m venv
 "$uv" pip install --quiet --python "$work/venv/bin/python" --resolution lowest-direct --only-binary :all: \
     -r "$work/requirements.txt"
 "$uv" pip install --quiet --python "$work/venv/bin/python" --no-deps -e "$src"

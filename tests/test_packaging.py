@@ -21,7 +21,6 @@ from xml.etree import ElementTree
 
 import cv2
 import pytest
-import setuptools
 
 import apdesk
 from apdesk import bundled_data
@@ -43,6 +42,7 @@ def _pyproject() -> dict:
 
 def _setup_arguments(monkeypatch) -> dict:
     """The keyword arguments setup.py hands to ``setuptools.setup`` (run from the checkout, nothing built)."""
+    setuptools = pytest.importorskip("setuptools")  # not in every venv (Python >= 3.12, uv)
     captured: dict = {}
     monkeypatch.setattr(setuptools, "setup", lambda **kwargs: captured.update(kwargs))
     monkeypatch.chdir(ROOT)

@@ -28,6 +28,7 @@ stays after a save (an open file cannot be removed there).
 from __future__ import annotations
 
 import errno
+import logging
 import os
 import socket
 import stat
@@ -38,6 +39,8 @@ from pathlib import Path
 from typing import Iterator, NamedTuple
 
 from apdesk.io.errors import ConcurrentWriteError
+
+logger = logging.getLogger(__name__)
 
 if os.name == "nt":  # pragma: no cover - no Windows runner
     import msvcrt
@@ -229,7 +232,10 @@ def remove_stale_temp_files(path: str | os.PathLike) -> list[Path]:
     lock = lock_path(target)
     if lock.name in names:
         candidates.append(lock)
-    return [candidate for candidate in candidates if _remove_if_abandoned(candidate)]
+    removed = [candidate for candidate in candidates if _remove_if_abandoned(candidate)]
+    if removed:
+        logger.info("removed what a dead writer of %s left: %s", target, ", ".join(p.name for p in removed))
+    return removed
 
 
 # ------------------------------------------------------------------ the writer
@@ -297,6 +303,7 @@ def write_text_atomic(path: str | os.PathLike, text: str, encoding: str = "utf-8
             if expected is not None:
                 current = file_identity(target)
                 if current is not None and current != expected:
+                    logger.warning("%s changed on disk since it was read or written here: not replaced", target)
                     raise ConcurrentWriteError(
                         "file_changed", f"{target}: changed on disk since this project was opened or last saved "
                                         f"(by another apdesk window or another program); not saved, so that "
@@ -313,6 +320,7 @@ def write_text_atomic(path: str | os.PathLike, text: str, encoding: str = "utf-8
     finally:
         os.close(fd)
     _fsync_directory(directory)
+    logger.debug("wrote %s atomically (%d characters)", target, len(text))
     return written
 
 

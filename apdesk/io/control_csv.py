@@ -28,6 +28,7 @@ names the line and column, e.g. ``ctl.csv: line 7, column y: 'abc' is not a numb
 
 from __future__ import annotations
 
+import logging
 import os
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -40,6 +41,8 @@ from apdesk.io.atomic import write_text_atomic
 from apdesk.io.csv_common import (content_lines, format_csv_number, parse_csv_number, quote_field, read_csv_text,
                                   split_csv_row)
 from apdesk.io.errors import FormatError
+
+logger = logging.getLogger(__name__)
 
 RESECTION_COLUMNS = ("x", "y", "X", "Y", "Z")
 PLANE_COLUMNS = ("x", "y", "X", "Y")
@@ -171,6 +174,7 @@ def read_control_csv(path: str | os.PathLike,
             numbers.append(number)
         if not rows:
             raise FormatError("no_points", f"no control points (expected rows {expected})")
+    logger.info("read %d rows (%s) from %s", len(ids), ",".join(layout), path)
     return ControlTable(ids, np.array(rows, float), layout, numbers)
 
 

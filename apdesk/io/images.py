@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import struct
 from pathlib import Path
@@ -22,6 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from apdesk.io.errors import ImageError
+
+logger = logging.getLogger(__name__)
 
 #: Largest image accepted, in pixels (checked from the header before decoding).
 #: 600 MP covers a 24k x 24k scan; beyond, decoding would take gigabytes of memory.
@@ -240,7 +243,7 @@ def load_image(path: str | os.PathLike, max_pixels: int = MAX_IMAGE_PIXELS) -> n
             raise ImageError("image_too_large", f"{path}: {width} x {height} pixels exceeds the limit of "
                                                 f"{max_pixels / 1e6:.0f} megapixels")
     if kind == "tiff":
-        return _load_tiff(path)
+        return _loaded(path, _load_tiff(path), "tifffile")
     try:
         data = np.fromfile(path, dtype=np.uint8)
     except (OSError, ValueError) as exc:
@@ -257,7 +260,14 @@ def load_image(path: str | os.PathLike, max_pixels: int = MAX_IMAGE_PIXELS) -> n
         raise ImageError("truncated_image", f"{path}: the {kind.upper()} data is damaged and cannot be decoded")
     if kind is None and image.shape[0] * image.shape[1] > max_pixels:
         raise ImageError("image_too_large", f"{path}: {image.shape[1]} x {image.shape[0]} pixels exceeds the limit")
-    return _to_rgb(_to_supported_dtype(path, image), bgr=True)
+    return _loaded(path, _to_rgb(_to_supported_dtype(path, image), bgr=True), "OpenCV")
+
+
+def _loaded(path: Path, image: np.ndarray, decoder: str) -> np.ndarray:
+    """``image`` as loaded from ``path``, logged (size, type, decoder)."""
+    logger.info("loaded %s: %d x %d %s %s (%s)", path, image.shape[1], image.shape[0],
+                "RGB" if image.ndim == 3 else "grey", image.dtype, decoder)
+    return image
 
 
 def _load_tiff(path: Path) -> np.ndarray:
@@ -274,6 +284,7 @@ def _load_tiff(path: Path) -> np.ndarray:
         if _missing_codec(exc):
             # LZW / JPEG / PackBits TIFFs (OpenCV's and most scanners' default) need the optional imagecodecs
             # package in tifffile; OpenCV's libtiff decodes them
+            logger.debug("%s: tifffile cannot decode it (%s); trying OpenCV", path, exc)
             image = _decode_tiff_with_opencv(path)
             if image is not None:
                 return image

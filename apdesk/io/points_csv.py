@@ -35,6 +35,7 @@ column, e.g. ``line 7, column left_x: 'abc' is not a number``.
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 from typing import Iterable
@@ -45,6 +46,8 @@ from apdesk.io.csv_common import (content_lines, format_csv_number, parse_csv_nu
                                   split_csv_row)
 from apdesk.io.errors import FormatError
 from apdesk.project.model import BASIC_ROLES, Point
+
+logger = logging.getLogger(__name__)
 
 BASE_COLUMNS = ("id", "role", "left_x", "left_y", "right_x", "right_y")
 OBJECT_COLUMNS = ("X", "Y", "Z")
@@ -246,6 +249,7 @@ def read_points_csv(path: str | os.PathLike) -> list[Point]:
                 raise FormatError("bad_flag", f"line {number}, column check: {cell[CHECK_COLUMN]!r} is not 0 or 1",
                                   number, CHECK_COLUMN)
         points.append(Point(id=pid, role=role, left=left, right=right, object_xyz=xyz, check=check))
+    logger.info("read %d points from %s", len(points), path)
     return points
 
 

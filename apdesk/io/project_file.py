@@ -49,6 +49,7 @@ killed writers of the same file left behind.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 from pathlib import Path, PurePosixPath
@@ -59,6 +60,8 @@ from apdesk.io.errors import FormatError
 from apdesk.io.reading import read_regular_file
 from apdesk.project.block import Block, BlockImage, BlockPair, BlockPoint, block_from_project, pair_project
 from apdesk.project.model import SIDES, Point, Project, ProjectError
+
+logger = logging.getLogger(__name__)
 
 FORMAT_NAME = "apdesk-project"
 #: The newest project-file version this apdesk reads and writes: 2, block projects (:func:`load_block`).
@@ -306,6 +309,7 @@ def _read_project_dict(path: Path) -> tuple[dict[str, Any], os.stat_result]:
         raise FormatError("bad_encoding", f"{path}: not UTF-8 text") from None
     data = _parse(text, path)
     data["version"] = _check_header(data, path)
+    logger.info("read %s (project version %s, %d bytes)", path, data["version"], len(raw))
     return data, status
 
 
@@ -422,8 +426,10 @@ def _write_checked(text: str, path: Path, file_states: dict[Path, Any], replace_
     try:
         written = write_text_atomic(path, text, expected=expected)
     except OSError as exc:
+        logger.warning("cannot write %s: %s", path, exc)
         raise FormatError("unwritable_file", f"{path}: cannot be written ({exc.strerror or exc})") from None
     file_states[key] = written
+    logger.info("saved %s (%d characters)", path, len(text))
 
 
 # ---- block projects (version 2) -------------------------------------------------------------------------------
