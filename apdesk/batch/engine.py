@@ -52,6 +52,8 @@ from apdesk.export.writer import recover_output_directory
 from apdesk.io.images import image_size, load_image
 from apdesk.logs import write_internal_error_log
 
+logger = logging.getLogger(__name__)
+
 #: How often a running export looks for the cancel flag (seconds; checked between strips).
 CANCEL_CHECK_INTERVAL_S = 0.2
 #: How long a cancel waits for the running exports to stop by themselves before a local cluster is shut down.
@@ -442,6 +444,8 @@ def _run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Ba
         else:
             to_run.append(job)
     report = BatchReport(out_dir, [], products=tuple(settings.products), scheduler=settings.scheduler)
+    logger.info("batch of %d pairs into %s (%s): %d to run, %d done before", len(jobs), out_dir,
+                ", ".join(settings.products), len(to_run), sum(o.status == SKIPPED for o in outcomes.values()))
     start = time.perf_counter()
 
     def emit(last: str = "") -> None:
@@ -477,6 +481,9 @@ def _run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Ba
     report.interrupted = stopped == "interrupted"
     report.cancelled = stopped is not None or any(o.status == CANCELLED for o in report.outcomes)
     report.seconds = time.perf_counter() - start
+    logger.info("batch %s after %.1f s: %d done, %d skipped, %d failed (%d workers)",
+                "cancelled" if report.cancelled else "finished", report.seconds, report.count(DONE),
+                report.count(SKIPPED), report.count(FAILED), report.workers)
     emit("cancelled" if report.cancelled else "finished")
     return report
 

@@ -21,6 +21,7 @@ d', e', f', t, h).
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 
 import numpy as np
@@ -32,6 +33,8 @@ from apdesk.core.resection import PARAMETER_NAMES, orient_photograph
 from apdesk.errors import ApdeskError
 from apdesk.io.control_csv import RESECTION_COLUMNS, read_control_csv
 from apdesk.io.fiducial_csv import FIDUCIAL_COLUMNS, read_fiducial_csv
+
+logger = logging.getLogger(__name__)
 
 CONVENTIONS = (
     "film x right, y up, origin at the principal point, mm; object right-handed, Z up; "
@@ -140,6 +143,8 @@ def solve_resection(ids: list[str], image_mm: np.ndarray, object_xyz: np.ndarray
         raise CliError(sol.error_code, message)
     fit, approx, result = sol.fit, sol.approximation, sol.resection
     p, s = result.parameters, result.sigma
+    logger.info("resection of %d points: rms %.4g mm after %d iterations, %d points on the plane", len(ids),
+                result.rms_image, result.iterations, sum(bool(on) for on in sol.plane))
     plane_ids = [i for i, on in zip(ids, sol.plane) if on]
     return {
         "ok": True,

@@ -12,6 +12,7 @@ line on stderr); 3 an internal error (a bug; :func:`apdesk.cli.main` says where 
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import sys
 import textwrap
@@ -26,6 +27,8 @@ from apdesk.project.labels import ASCII_SPELLING, label
 from apdesk.project.model import BASIC_ROLES
 from apdesk.project.section4 import (DISPLAY_OFFSET, DISPLAY_SCALE, fifth_point_from_settings, model_to_object_affine,
                                      normal_case_figures)
+
+logger = logging.getLogger(__name__)
 
 DESCRIPTION = """\
 Solve a stereo pair measured in pixels (Brandstaetter 1996): the projective correlation Z of
@@ -161,6 +164,8 @@ def run(args: argparse.Namespace) -> int:
         if not solution:
             return fail(solution.error_code, solution.error_message, as_json)
         check = misclick_check_of_points(points, solution)  # the points table's rule and inputs
+        logger.info("solved %s: %d points used, rms %.3f px, %d flagged by the mis-click check", source,
+                    solution.points_used, solution.rms_epipolar_px, len(check.suspicious) if check else 0)
         if as_json:
             out = solution.to_json_dict()
             out["input"] = str(source)
@@ -186,6 +191,7 @@ REFUSAL_NOTE = ("the relative orientation and the model are refused (see error);
 
 
 def _refused(sol, points, source: str, as_json: bool, method: str | None) -> int:
+    logger.info("%s: %s refused (%s), the correlation stands", source, sol.error_stage, sol.error_code)
     """Exit 2 for a refused orientation, giving what stands without it, labelled (``correlation`` in JSON).
 
     A G3 in the plane of G0, G1, G2 (``g3_in_basic_plane``, :func:`apdesk.core.critical.g3_within_noise`)

@@ -44,7 +44,9 @@ Files (:data:`DISPARITY_NAMES`, :data:`SURFACE_NAMES`, :data:`DENSE_JSON`):
 from __future__ import annotations
 
 import json
+import logging
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Callable
@@ -59,6 +61,8 @@ from apdesk.export.pipeline import ExportInputs, ExportOptions, ExportRefused, I
     inputs_record, plan_export
 from apdesk.export.resample import ExportCancelled, scaled_homography, warp_to_normal_case
 from apdesk.export.writer import OutputSet
+
+logger = logging.getLogger(__name__)
 
 DENSE_JSON = "dense.json"
 DISPARITY_NAMES = ["disparity.tif", "disparity_mask.png", "disparity_preview.png", "points.ply"]
@@ -533,6 +537,9 @@ def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, ou
             raise ExportCancelled("dense model cancelled")
 
     w, h = plan.work_size
+    logger.info("dense model to %s: %s frame, working size %d x %d (scale %.3g), disparities %d..%d", out_dir,
+                plan.frame, w, h, plan.scale[0], plan.min_disparity, plan.min_disparity + plan.num_disparities)
+    started = time.monotonic()
     with OutputSet(Path(out_dir).expanduser()) as outputs:
         report(0.0, "reading the left image")
         image = load_image(Path(inputs.left_image))
@@ -675,6 +682,8 @@ def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, ou
         stop()
         outputs.write_json(DENSE_JSON, summary)
         written = outputs.commit(names + [DENSE_JSON])
+    logger.info("dense model written: %d points, coverage %.1f %%, %d files in %.1f s", count,
+                100 * summary["coverage"], len(written), time.monotonic() - started)
     report(1.0, "done")
     return written, summary
 

@@ -23,6 +23,7 @@ callers of this module; neither computes, guards or writes anything itself. The 
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from dataclasses import dataclass, field
@@ -40,6 +41,8 @@ from apdesk.export.writer import export_normal_case_pair, output_names
 from apdesk.project.diagnostics import MisclickCheck, misclick_check_of_points
 from apdesk.project.model import Point, Project
 from apdesk.project.solve import normal_case_method_from_settings, solve_with_settings
+
+logger = logging.getLogger(__name__)
 
 #: Kinds of input file, as named in a refusal.
 LEFT_IMAGE, RIGHT_IMAGE = "the left image", "the right image"
@@ -165,9 +168,12 @@ def plan_export(inputs: ExportInputs, options: ExportOptions, sizes: tuple[Image
     if not (options.max_vertical_parallax > 0):
         raise ExportRefused("bad_arguments", "the vertical-parallax limit must be a positive number of pixels")
     method = chosen_method(inputs.settings, options.method)
+    logger.debug("planning the export: %d points, method %s, frame %s, sizes %s", len(inputs.points), method,
+                 options.frame, sizes)
     if not solution:
         solution = solve_inputs(inputs, method)
     if not solution:
+        logger.info("no export: the pair is not solved (%s)", getattr(solution, "error_code", None))
         raise ExportRefused(getattr(solution, "error_code", None) or "solve_failed",
                             f"the stereo pair cannot be solved: {getattr(solution, 'error_message', '')}", "solve")
     pair = normal_case_pair_from_solution(solution, inputs.points, sizes[0], sizes[1], method=method,
@@ -178,11 +184,13 @@ def plan_export(inputs: ExportInputs, options: ExportOptions, sizes: tuple[Image
         if pair.error_code == "vertical_parallax":
             message += (suspicious_points_text(misclick_check_of_points(inputs.points, solution))
                         or largest_parallax_text(pair))
+        logger.info("no export: the normal case fails its check (%s)", pair.error_code)
         raise ExportRefused(pair.error_code or "normal_case_failed", message, "normal_case")
     if not options.allow_suspicious_points:
         # the optimal fit shares a mis-click between both images, so the vertical parallax alone can pass it
         check = misclick_check_of_points(inputs.points, solution)
         if check and check.suspicious:
+            logger.info("no export: the mis-click check flags %d points", len(check.suspicious))
             raise ExportRefused("suspicious_points", "no normal-case export: the mis-click check flags measured "
                                 f"points{suspicious_points_text(check)} (or export anyway: --allow-suspicious-points)",
                                 "normal_case")
@@ -292,6 +300,7 @@ def check_output_dir(out_dir: Path, inputs: ExportInputs, options: ExportOptions
     if out_dir.exists() and not out_dir.is_dir():
         raise ExportRefused("bad_output", f"{out_dir}: exists and is not a directory", "output")
     if is_protected(out_dir, options.protected_dirs):
+        logger.info("no export into %s: apdesk's own files", out_dir)
         raise ExportRefused("protected_output", f"{out_dir} belongs to apdesk's own files (the bundled demo data "
                                                 "or the program); choose another output folder", "output")
     refuse_writing_over_inputs([out_dir / name for name in options.output_names()], inputs.guarded_files(),
@@ -331,11 +340,15 @@ def write_export(pair: NormalCasePair, inputs: ExportInputs, options: ExportOpti
     """
     check_output_dir(out_dir, inputs, options)
     left, right = Path(inputs.left_image), Path(inputs.right_image)
-    return export_normal_case_pair(
+    logger.info("exporting the normal-case pair of %s and %s to %s (%s, %s)", left.name, right.name, out_dir,
+                options.fmt, ", ".join(options.output_names()))
+    written = export_normal_case_pair(
         pair, Path(out_dir).expanduser(), lambda: load_image(left), lambda: load_image(right), fmt=options.fmt,
         interpolation=options.interpolation, with_side_by_side=options.with_side_by_side,
         homographies_only=options.homographies_only, progress=progress, cancelled=cancelled,
         extra_json=inputs_record(inputs, sizes))
+    logger.info("export written: %d files in %s", len(written), out_dir)
+    return written
 
 
 @dataclass

@@ -18,6 +18,7 @@ this module resamples and writes.
 
 from __future__ import annotations
 
+import logging
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -27,6 +28,8 @@ import numpy as np
 
 from apdesk.core.projectivity import Outcome, apply_projectivity, line_segment_in_rectangle, one_last, vanishing_lines
 from apdesk.core.rectification import north_up_grid, output_extent, plane_projectivity_from_control
+
+logger = logging.getLogger(__name__)
 
 #: Largest output accepted [pixels]; beyond that the GSD is probably a typo.
 MAX_OUTPUT_PIXELS = 200_000_000
@@ -228,4 +231,6 @@ def write_rectification(path: str | os.PathLike, rect: Rectification) -> tuple[P
             except OSError:
                 pass
         raise
+    logger.info("rectified image written: %s (%d x %d, gsd %g) with %s", target, rect.image.shape[1],
+                rect.image.shape[0], rect.gsd, world.name)
     return target, world

@@ -47,6 +47,7 @@ from __future__ import annotations
 import errno
 import fcntl
 import json
+import logging
 import os
 import re
 import secrets
@@ -64,6 +65,8 @@ from apdesk.errors import ApdeskError
 from apdesk.export.anaglyph import anaglyph, side_by_side
 from apdesk.export.normal_case_pair import NormalCasePair
 from apdesk.export.resample import ExportCancelled, warp_to_normal_case
+
+logger = logging.getLogger(__name__)
 
 #: PNG compression level of every exported PNG (zlib 0-9; 1 = fast, as the benchmark baseline).
 PNG_COMPRESSION = 1
@@ -446,6 +449,9 @@ def recover_output_directory(directory: str | os.PathLike, *, exclude_token: str
         _recover_locked(directory, exclude_token, report)
     finally:
         lock.release()
+    if report:
+        logger.warning("%s: interrupted exports recovered: %d completed, %d restored, %d leftovers removed",
+                       directory, len(report.completed), len(report.restored), len(report.removed))
     return report
 
 
@@ -714,6 +720,7 @@ class OutputSet:
                                                 f"another output directory")
         lock = _DirectoryLock(self.directory)
         if not lock.acquire(COMMIT_LOCK_TIMEOUT_S):
+            logger.warning("%s: another export holds the directory's commit lock", self.directory)
             raise ExportError("busy_output", f"{self.directory}: another export has been committing into this "
                                              f"directory for {COMMIT_LOCK_TIMEOUT_S:.0f} s; try again")
         try:
@@ -726,6 +733,7 @@ class OutputSet:
             del self._pending[name]
             self.committed.append(self.final_path(name))
         self._release_ownership()
+        logger.debug("committed %s in %s", ", ".join(names), self.directory)
         return list(self.committed)
 
     def _refuse_beside_a_pending_commit(self) -> None:
@@ -799,6 +807,7 @@ class OutputSet:
         _fsync_directory(self.directory)
 
     def _commit_error(self, step: str, exc: OSError) -> ExportError:
+        logger.warning("%s: commit failed while %s: %s (the directory is as it was)", self.directory, step, exc)
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
             return _no_space_error(self.directory, step, exc)
         target = self.directory / step.rsplit(" ", 1)[-1] if step.startswith("renaming ") else self.directory

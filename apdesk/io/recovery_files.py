@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import logging
 import os
 import time
 from dataclasses import dataclass
@@ -23,6 +24,8 @@ from pathlib import Path
 
 from apdesk.io.atomic import write_text_atomic
 from apdesk.project.model import Project
+
+logger = logging.getLogger(__name__)
 
 #: How every recovery file's name ends.
 RECOVERY_SUFFIX = ".recovery.apdesk.json"
@@ -81,6 +84,7 @@ def write_recovery(project: Project, recovery: Path) -> None:
     info = {"project": None if original_path is None else str(Path(original_path).resolve()),
             "points": len(project), "saved_at": time.time()}
     write_text_atomic(info_path(recovery), json.dumps(info) + "\n")
+    logger.debug("autosaved %d points of %s to %s", len(project), original_path or "an untitled project", recovery)
 
 
 def remove_recovery(recovery: Path) -> None:
@@ -90,6 +94,7 @@ def remove_recovery(recovery: Path) -> None:
             path.unlink()
         except FileNotFoundError:
             pass
+    logger.debug("autosave %s removed", recovery)
 
 
 class OwnerLock:
@@ -177,4 +182,7 @@ def orphaned_recoveries(directory: Path) -> list[RecoveryEntry]:
             except OSError:
                 pass  # the project file is gone: the autosave is all that is left
         found.append(entry)
+    if found:
+        logger.info("%d autosave(s) of closed windows in %s: %s", len(found), directory,
+                    ", ".join(e.path.name for e in found))
     return sorted(found, key=lambda e: e.saved_at, reverse=True)

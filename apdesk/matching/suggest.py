@@ -20,6 +20,7 @@ Pure numpy + OpenCV, no Qt.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -32,6 +33,8 @@ from apdesk.core import critical, optimal
 from apdesk.core.epipoles import epipolar_line_pixels
 from apdesk.matching.ncc import refine_by_correlation
 from apdesk.project.model import Point
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["Suggestion", "Suggestions", "suggest_points", "rank_candidates", "Ranking", "CandidateRank",
            "accepted_point", "fresh_ids", "FEATURES", "DUPLICATE_PX", "SUGGESTED_KEY", "RATIO_TEST", "DEFAULT_MAX",
@@ -447,6 +450,7 @@ def _search(left_image, right_image, points, solution, max_suggestions, features
                              g3_parallax_px=r.g3_parallax_px)
                   for n, (k, r) in enumerate(zip(ranking.order, ranking.ranks)))
     counts["suggested"] = len(items)
+    logger.info("suggested %d points (%s, %s) in %.2f s", len(items), features, method, time.perf_counter() - start)
     return Suggestions(items=items, method=method, features=features, counts=counts,
                        seconds=time.perf_counter() - start, weakness=ranking.weakness,
                        message=f"{len(items)} suggestion(s) " + ("inside the 95 % epipolar band" if banded else

@@ -13,6 +13,7 @@ coordinates (paper 1.5) as ``solution.object_transform``.
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import Any
 
@@ -22,6 +23,8 @@ from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METH
 from apdesk.core.object_transform import object_from_model
 from apdesk.core.stereo import DEFAULT_ESTIMATOR, ESTIMATORS, StereoSolution, solve_stereo
 from apdesk.project.model import Point, Project
+
+logger = logging.getLogger(__name__)
 
 #: The settings key holding y_A (object affine coordinates, list of 3 floats) or ``None``.
 AXIS_POINT_SETTING = "axis_point"
@@ -94,7 +97,23 @@ def solve_points(points: list[Point], axis_point: Any = None, full_diagnosis: bo
         # the relative model -> object coordinates by the regular 3-D projectivity (1.5.2-1.5.5 / LSQ)
         solution.object_transform = object_from_model(solution.model_ids, solution.model_y, control,
                                                       check_ids=[p.id for p in points if p.check])
+    _log_outcome(solution, len(points), method, estimator)
     return solution
+
+
+#: Refusals every measuring session passes through (the first clicks): logged at DEBUG, the rest at INFO.
+EXPECTED_REFUSALS = ("too_few_points",)
+
+
+def _log_outcome(solution: StereoSolution, count: int, method: str, estimator: str) -> None:
+    """One log line per solve: the figures at DEBUG (a live solve runs on every click), a refusal at INFO."""
+    if solution:
+        logger.debug("solved %d of %d points (%s, normal case %s): rms %.3f px", solution.points_used, count,
+                     estimator, method, solution.rms_epipolar_px if solution.rms_epipolar_px is not None else math.nan)
+        return
+    level = logging.DEBUG if solution.error_code in EXPECTED_REFUSALS else logging.INFO
+    logger.log(level, "solve of %d points refused at %s: %s: %s", count, solution.error_stage, solution.error_code,
+               solution.error_message)
 
 
 def solve_project(project: Project, axis_point: Any = None, full_diagnosis: bool = False,

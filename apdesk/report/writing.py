@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import logging
+import time
 from pathlib import Path
 
 from apdesk.io.atomic import write_text_atomic
 from apdesk.report.document import Report
 from apdesk.report.html import report_html
 from apdesk.report.stereo import ReportError
+
+logger = logging.getLogger(__name__)
 
 #: The file types a report is written as.
 REPORT_SUFFIXES = (".html", ".htm", ".pdf")
@@ -31,12 +35,15 @@ def write_report(report: Report, path: str | Path) -> Path:
     kind = report_format(path)
     if not path.parent.is_dir():
         raise ReportError("bad_output", f"{path}: the folder {path.parent} does not exist")
+    started = time.monotonic()
     if kind == "html":
         write_text_atomic(path, report_html(report))
     else:
         from apdesk.report.pdf import report_pdf_bytes
 
         write_text_atomic(path, report_pdf_bytes(report).decode("latin-1"), encoding="latin-1", newline="")
+    logger.info("report written: %s (%s, %d figures, %d bytes, %.1f s)", path, kind, len(report.figures()),
+                path.stat().st_size, time.monotonic() - started)
     return path
 
 
