@@ -207,9 +207,9 @@ app = QGuiApplication(sys.argv[:1])
 shot = QImage(str(out / "demo.png"))
 assert not shot.isNull() and shot.width() >= 800, (shot.width(), shot.height())
 (out / "result.txt").write_text(f"{doc['points_used']} points, rms {doc['rms_epipolar_px']:.3f} px, "
-                                f"screenshot {shot.width()}x{shot.height()}, bundle "
-                                f"{sum(p.stat().st_size for p in (out / 'dist').rglob('*') if p.is_file()) >> 20} MB\n")
+                                f"screenshot {shot.width()}x{shot.height()}")
 PY
+    echo ", bundle $(du -sm "$out/dist/apdesk" | cut -f1) MB" >> "$out/result.txt"
 }
 
 if [[ ",$only," == *,frozen,* ]]; then
