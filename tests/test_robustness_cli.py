@@ -280,6 +280,12 @@ def test_solve_non_ascii_path_with_spaces(tmp_path):
 LINES = _rows(12)  # line 1 header, line k+2 is point p{k}
 
 
+def _short_id(value):
+    """The test id of a long CSV text: its length (a 300 kB id would end up in PYTEST_CURRENT_TEST, which the CLI
+    subprocess inherits, and exceed the kernel's limit of one environment string before pytest 9.2)."""
+    return f"{len(value)}-chars" if isinstance(value, (str, bytes)) and len(value) > 64 else None
+
+
 @pytest.mark.parametrize("name, text, code, parts", [
     ("empty", "", "empty_file", ("empty",)),
     ("blank_and_comments", "\n  \n# nothing\n", "empty_file", ("empty",)),
@@ -303,7 +309,7 @@ LINES = _rows(12)  # line 1 header, line k+2 is point p{k}
     ("huge_header", "x" * 300_000 + "\n", "bad_row", ("line 1",)),
     ("utf16", ("\n".join(LINES) + "\n").encode("utf-16"), "bad_encoding", ("not UTF-8",)),
     ("binary", bytes(range(256)) * 8, "bad_encoding", ("not UTF-8",)),
-])
+], ids=_short_id)
 def test_solve_bad_csv_subprocess(tmp_path, name, text, code, parts):
     csv = write(tmp_path / f"{name}.csv", text)
     expect_error(*cli("solve", "--points", csv, "--json")[:2], code, *parts)
