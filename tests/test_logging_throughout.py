@@ -85,18 +85,24 @@ def test_report_and_debug_solve_are_logged(tmp_path):
     assert "apdesk.project.solve" in proc.stderr  # --debug: the same lines on stderr too
 
 
+def _is_logging_call(node: ast.AST, *names: str) -> bool:
+    return isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) \
+        and isinstance(node.func.value, ast.Name) and node.func.value.id == "logging" and node.func.attr in names
+
+
 def test_modules_log_through_their_own_logger():
-    # every logging module names its logger after itself (the log says which module spoke); nothing logs through
-    # the root logger, which the rotating file does not receive
+    # a module's own logger (module level) is named after the module (the log says which module spoke); nothing
+    # logs through the root logger, which the rotating file does not receive (another library's logger may be
+    # looked up to quieten it)
     for path in sorted((ROOT / "apdesk").rglob("*.py")):
         tree = ast.parse(path.read_text(encoding="utf-8"))
+        where = path.relative_to(ROOT)
         for node in ast.walk(tree):
-            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) \
-                    and isinstance(node.func.value, ast.Name) and node.func.value.id == "logging":
-                assert node.func.attr not in ("debug", "info", "warning", "error", "exception", "critical", "log"), \
-                    f"{path.relative_to(ROOT)}:{node.lineno}: logs through the root logger"
-                if node.func.attr == "getLogger" and node.args:
-                    arg = node.args[0]
-                    named = (isinstance(arg, ast.Name) and arg.id == "__name__") or \
-                        (isinstance(arg, ast.Constant) and str(arg.value).startswith("apdesk"))
-                    assert named, f"{path.relative_to(ROOT)}:{node.lineno}: a logger outside the apdesk tree"
+            assert not _is_logging_call(node, "debug", "info", "warning", "error", "exception", "critical", "log"), \
+                f"{where}:{node.lineno}: logs through the root logger"
+        for node in tree.body:
+            if isinstance(node, ast.Assign) and _is_logging_call(node.value, "getLogger"):
+                arg = node.value.args[0] if node.value.args else None
+                named = (isinstance(arg, ast.Name) and arg.id == "__name__") or \
+                    (isinstance(arg, ast.Constant) and str(arg.value).startswith("apdesk"))
+                assert named, f"{where}:{node.lineno}: the module's logger is not named after it"
