@@ -5,7 +5,7 @@
 #
 #   --ref REF      commit to test (default HEAD); cloned into WORK/src (uncommitted work is not tested)
 #   --work DIR     scratch folder (default /tmp/apdesk-lower)
-#   --python PY    interpreter of the test venv (default python3.10, the lowest requires-python)
+#   --python PY    interpreter of the test venv (default python3.11, the lowest requires-python)
 #   PYTEST_ARGS    passed to pytest (default: the whole suite, -q)
 #
 # The requirements are read from pyproject.toml: the runtime dependencies and the `test` extra, as
@@ -21,7 +21,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/.." && pwd)"
 ref=HEAD
 work=/tmp/apdesk-lower
-python=python3.10
+python=python3.11
 while [ $# -gt 0 ]; do
     case "$1" in
         --ref) ref="$2"; shift 2 ;;
@@ -34,6 +34,10 @@ while [ $# -gt 0 ]; do
 done
 pytest_args=("$@")
 if [ ${#pytest_args[@]} -eq 0 ]; then pytest_args=(-q); fi
+if ! "$python" --version > /dev/null 2>&1; then
+    echo "check_lower_bounds.sh: no interpreter '$python' (give one with --python PATH)" >&2; exit 2
+fi
+python="$("$python" -c 'import sys; print(sys.executable)')"   # uv gets a path: it never fetches an interpreter
 mkdir -p "$work"
 work="$(cd "$work" && pwd)"
 case "$work" in "$repo"|"$repo"/*) echo "check_lower_bounds.sh: --work must be outside $repo" >&2; exit 2 ;; esac
@@ -50,6 +54,7 @@ if [ ! -x "$work/tools/bin/uv" ]; then
 fi
 uv="$work/tools/bin/uv"
 export SSL_CERT_FILE="${SSL_CERT_FILE:-/etc/ssl/certs/ca-certificates.crt}"
+export UV_PYTHON_DOWNLOADS=never   # packages from the registry only
 
 # the declared requirements, one a line (runtime + the test extra)
 "$work/tools/bin/python" - "$src/pyproject.toml" > "$work/requirements.txt" <<'PY'
