@@ -272,7 +272,9 @@ class SuggestDialog(QDialog):
             return None
         pid = fresh_ids([p.id for p in self.project.points], 1)[0]
         self.undo_stack.push(AddPointCommand(self.project, accepted_point(s, pid)))
-        self.status.setText(f"Added {pid} (suggested) — {len(self.items)} suggestion(s) left.")
+        hint = (f" It would make a better G3: set its role to G3 in the points table (Role column)."
+                if "g3" in s.reasons else "")
+        self.status.setText(f"Added {pid} (suggested) — {len(self.items)} suggestion(s) left.{hint}")
         return pid
 
     def drop_current(self) -> None:
