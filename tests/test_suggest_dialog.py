@@ -180,3 +180,46 @@ def test_a_better_g3_says_so_in_the_list_and_after_accepting(qtbot, make_main_wi
     assert "set its role to G3" in dialog.status.text()
     assert win.project.points[-1].role is None  # an ordinary tie point until the operator says otherwise
     dialog.close()
+
+
+def test_after_enter_and_del_the_ring_marks_the_highlighted_row_which_enter_accepts(qtbot, make_main_window,
+                                                                                    merton12):
+    """Real keys: after each Enter / Del the rings in both photographs sit on the row now highlighted, and the
+    next Enter adds exactly that point; accepted points continue the project's own numbering (M675, ...), so a
+    hand-clicked point after them does too."""
+    import numpy as np
+
+    from apdesk.qt.app import wait_until_ready
+
+    win = make_main_window(persistent=False)
+    assert win.open_project(merton12, interactive=False) and wait_until_ready(win, 30)
+    expected_id = win.project.next_id()
+    win.act_suggest.trigger()
+    dialog = win.suggest_dialog
+    qtbot.waitUntil(lambda: not dialog.searching and len(dialog.items) > 5, timeout=30000)
+    rings = {side: next(item for item in win.panes[side].viewbox.addedItems
+                        if type(item).__name__ == "ScatterPlotItem" and item.zValue() == 50)
+             for side in ("left", "right")}
+
+    def ringed() -> tuple:
+        return tuple(tuple(np.round([rings[side].data["x"][0], rings[side].data["y"][0]], 6))
+                     for side in ("left", "right"))
+
+    def highlighted():
+        return dialog.items[dialog.table.selectionModel().selectedRows()[0].row()]
+
+    dialog.table.setFocus()
+    for key in (Qt.Key.Key_Return, Qt.Key.Key_Delete, Qt.Key.Key_Return, Qt.Key.Key_Delete):
+        qtbot.keyClick(dialog.table, key)
+        s = highlighted()
+        assert ringed() == (tuple(np.round(s.left, 6)), tuple(np.round(s.right, 6))), key
+    before = len(win.project.points)
+    ringed_now = ringed()
+    qtbot.keyClick(dialog.table, Qt.Key.Key_Return)
+    added = win.project.points[-1]
+    assert len(win.project.points) == before + 1
+    assert (tuple(np.round(added.left, 6)), tuple(np.round(added.right, 6))) == ringed_now
+    accepted = [p.id for p in win.project.points if p.extra.get(SUGGESTED_KEY)]
+    assert accepted[0] == expected_id and all(not pid.startswith("S") for pid in accepted)
+    assert win.project.next_id() not in accepted and not win.project.next_id().startswith("S")
+    dialog.close()

@@ -89,7 +89,7 @@ def test_the_top_k_narrow_the_band_more_than_k_random_candidates(seed):
     ranking = rank_candidates(cl, cr, np.ones(len(cl)), points, sol, SIZE, 30)
     assert len(ranking.order) == 30 and len(set(ranking.order)) == 30
     gains = [r.gain for r in ranking.ranks]
-    assert all(0 < g < 1 for g in gains) and sum(gains) < 1 and all("narrows" in r.reasons for r in ranking.ranks)
+    assert all(0 < g < 1 for g in gains) and all("narrows" in r.reasons for r in ranking.ranks)
     k, sigma0 = 5, sol.estimate.sigma0_px
     before = _mean_band_px(sol, sigma0, hl, hr)
     top = _mean_band_px(_solve(_with(points, cl, cr, ranking.order[:k])), sigma0, hl, hr)
@@ -98,7 +98,7 @@ def test_the_top_k_narrow_the_band_more_than_k_random_candidates(seed):
     assert top < before
     assert top < min(random), (top, sorted(random)[:3])  # better than every one of 20 random draws
     # and the predicted narrowing is the re-solved one, to first order
-    predicted = sum(gains[:k])  # shares of today's variance
+    predicted = 1 - np.prod([1 - g for g in gains[:k]])  # each a share of what the ones before it left
     achieved = 1 - (top / before) ** 2  # variance
     assert achieved == pytest.approx(predicted, abs=0.25)
 

@@ -90,6 +90,8 @@ LIFT_MARK = 0.2
 LIFT_PICKS = 5
 #: ... "clearly": their parallax against it at least this many times the measured points' own rms.
 PLANE_PARALLAX_FACTOR = 5.0
+#: A pick narrowing what is left of the band's variance by less than this says nothing about the band.
+NARROWS_MARK = 1e-3
 #: The reasons a suggestion can carry (``Suggestion.reasons``), first the strongest.
 REASONS = {"g3": "a better G3 (off the plane G0 G1 G2)", "lifts": "lifts the weak configuration",
            "empty": "fills an empty region", "narrows": "narrows the band"}
@@ -111,8 +113,8 @@ class Suggestion:
         The 95 % band's half-width there (``None`` before the band exists).
     band_reduction : float or None
         Predicted share by which measuring it (after the suggestions before it) lowers the variance of
-        the epipolar lines over the image, of that variance today (0..1; the shares of the first k add
-        up to what measuring all k would do, :func:`rank_candidates`); ``None`` without a covariance.
+        the epipolar lines over the image that is left after them (0..1; the first k together:
+        ``1 − Π(1 − band_reduction)``, :func:`rank_candidates`); ``None`` without a covariance.
     rank : int
         1 for the best (0: not ranked).
     reasons : tuple of str
@@ -589,8 +591,8 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
        variance, ``Σ_probes w g Σ_p gᵀ``, at probe pairs ``g`` (the candidates: where the image has
        measurable detail) weighted so that each occupied cell of a :data:`COVERAGE_CELLS`² grid of the left
        image counts once — the band *over the image*, not over its texture. Greedy: each next pick lowers
-       the objective most given those before it (``gain``: by how much, as a share of the objective before
-       any suggestion — the shares of the first k add up to their predicted narrowing). Empty regions, where the band is
+       the objective most given those before it (``gain``: its share of what is left after those before
+       it, so the first k narrow it by ``1 − Π(1 − gain)``). Empty regions, where the band is
        widest, win by this objective itself; a pick whose cell holds no measured point and no earlier pick
        is marked ``"empty"``.
     3. **Lifting a weak configuration**, while the diagnosis finds the points nearly in one plane, on a
@@ -696,7 +698,7 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
     SJ = S @ J.T  # (7, C)
     A = G @ SJ  # (P, C): covariance of each probe's line with each candidate's residual
     denominator = float(est.sigma0_px) ** 2 + np.einsum("ci,ic->c", J, SJ)
-    total = total_before = float(np.einsum("pi,ij,pj->", G, S, G))
+    total = float(np.einsum("pi,ij,pj->", G, S, G))
     # F's weakest direction in the band's metric: the top eigenvector of H½ Σ_p H½ (its trace is `total`)
     band_cov = root @ S @ root
     lam, vec = np.linalg.eigh(0.5 * (band_cov + band_cov.T))
@@ -721,9 +723,9 @@ def rank_candidates(xl, xr, scores, points: Iterable[Point], solution: Any, imag
         vu = V.T @ SJ[:, k]
         lift = float(vu @ vu / (denominator[k] * weak_variance)) if weak_variance > 0 else None
         empty = mark_empty(k)
-        share = float(gain[k] / total_before) if total_before > 0 else None
+        share = float(gain[k] / total) if total > 0 else None
         reasons = tuple(r for r, on in (("g3", k in g3), ("lifts", weak and lift is not None and lift >= LIFT_MARK),
-                                        ("empty", empty), ("narrows", share is not None)) if on)
+                                        ("empty", empty), ("narrows", share is not None and share >= NARROWS_MARK)) if on)
         order.append(k)
         ranks.append(CandidateRank(share, lift, g3.get(k, (None,))[0], empty, reasons,
                                    off_line_sigma=float(off_sigma[k]), g3_parallax_px=g3.get(k, (None, None))[1]))

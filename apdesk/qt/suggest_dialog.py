@@ -6,7 +6,8 @@ in the ranking of :func:`apdesk.matching.suggest.rank_candidates`, each with its
 lifts a weak configuration, fills an empty region, narrows the band). *Cancel* stops a running search (the
 search thread checks between its stages; the dialog is free at once and takes nothing from the cancelled
 run). Nothing is added silently: **Enter** accepts the selected
-suggestion — one undo step, an ordinary tie point marked ``suggested`` (``Point.extra``) — **Del** drops it,
+suggestion — one undo step, an ordinary tie point marked ``suggested`` (``Point.extra``), numbered like the
+operator's own points (:meth:`Project.next_id`) — **Del** drops it,
 *Accept all* adds the rest as one undo step. A suggestion that has become a duplicate of a point measured
 meanwhile is not added (the status line says so).
 
@@ -32,7 +33,7 @@ from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDialog, QHBoxLayou
 
 from apdesk.commands.points import AddPointCommand
 from apdesk.matching.suggest import (DEFAULT_MAX, DUPLICATE_PX, FEATURES, REASONS, Suggestion, Suggestions,
-                                     accepted_point, fresh_ids, suggest_points)
+                                     accepted_point, suggest_points)
 from apdesk.project.model import Project
 
 __all__ = ["SuggestDialog", "open_suggest_dialog"]
@@ -253,10 +254,17 @@ class SuggestDialog(QDialog):
         return False
 
     def _remove_row(self, row: int) -> None:
-        del self.items[row]
-        self.table.removeRow(row)
-        if self.items:
-            self.table.selectRow(min(row, len(self.items) - 1))
+        # while the row goes the selection passes through the row below it (still at its old index): ring only
+        # the row that ends up selected, which the next Enter accepts
+        self.table.blockSignals(True)
+        try:
+            del self.items[row]
+            self.table.removeRow(row)
+            if self.items:
+                self.table.selectRow(min(row, len(self.items) - 1))
+        finally:
+            self.table.blockSignals(False)
+        self._on_selection()
         self._update_buttons()
 
     def accept_current(self) -> str | None:
@@ -270,7 +278,7 @@ class SuggestDialog(QDialog):
             self.status.setText("That suggestion is now within "
                                 f"{DUPLICATE_PX:g} px of a measured point: not added.")
             return None
-        pid = fresh_ids([p.id for p in self.project.points], 1)[0]
+        pid = self.project.next_id()  # the operator's own numbering: the next click continues it
         self.undo_stack.push(AddPointCommand(self.project, accepted_point(s, pid)))
         hint = (f" It would make a better G3: set its role to G3 in the points table (Role column)."
                 if "g3" in s.reasons else "")
@@ -286,11 +294,12 @@ class SuggestDialog(QDialog):
     def accept_all(self) -> list[str]:
         """Add every listed suggestion that is not a duplicate, as one undo step; returns their ids."""
         fresh = [s for s in self.items if not self._is_duplicate(s)]
-        ids = fresh_ids([p.id for p in self.project.points], len(fresh))
+        ids = []
         if fresh:
             self.undo_stack.beginMacro(f"Accept {len(fresh)} suggested points")
-            for s, pid in zip(fresh, ids):
-                self.undo_stack.push(AddPointCommand(self.project, accepted_point(s, pid)))
+            for s in fresh:
+                ids.append(self.project.next_id())
+                self.undo_stack.push(AddPointCommand(self.project, accepted_point(s, ids[-1])))
             self.undo_stack.endMacro()
         self.items = []
         self.table.setRowCount(0)
