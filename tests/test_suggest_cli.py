@@ -17,7 +17,7 @@ from apdesk.io.project_file import load_project, save_project
 from apdesk.matching.suggest import DUPLICATE_PX
 
 sys.path.insert(0, str(Path(__file__).parent))
-from merton_subset import merton_with_ties  # noqa: E402
+from merton_subset import merton_with_ties, with_g3  # noqa: E402
 
 
 @pytest.fixture()
@@ -108,11 +108,7 @@ def test_on_merton_with_a_poorly_placed_g3_the_first_suggestions_are_a_better_g3
     from apdesk.project.solve import solve_project
 
     path = merton_with_ties(tmp_path, 8)
-    project = load_project(path)
-    m304 = next(p for p in load_project(merton_project_path()).points if p.id == "M304")
-    project.replace_points([Point(p.id, None if p.role == "G3" else p.role, p.left, p.right) for p in project.points]
-                           + [Point("M304", "G3", m304.left, m304.right)])
-    save_project(project, path)
+    project = with_g3(path, "M304")
     assert set(solve_project(project).diagnosis.codes) & set(G3_FINDINGS)
     out = tmp_path / "s.csv"
     assert main(["suggest", str(path), "--out", str(out), "--max", "20", "--json"]) == 0

@@ -16,7 +16,7 @@ from PySide6.QtCore import Qt
 from apdesk.matching.suggest import SUGGESTED_KEY
 
 sys.path.insert(0, str(Path(__file__).parent))
-from merton_subset import merton_with_ties  # noqa: E402
+from merton_subset import merton_with_ties, with_g3  # noqa: E402
 
 
 @pytest.fixture()
@@ -156,17 +156,10 @@ def test_cancel_stops_a_running_search_promptly_and_the_dialog_stays_usable(qtbo
 def test_a_better_g3_says_so_in_the_list_and_after_accepting(qtbot, make_main_window, tmp_path):
     """Merton with G3 = M304 (its image on the line G0G2): the first rows read "a better G3", the status names
     the weakness, and accepting the first says to make it G3."""
-    from apdesk.demo.resources import merton_project_path
-    from apdesk.io.project_file import load_project, save_project
-    from apdesk.project.model import Point
     from apdesk.qt.app import wait_until_ready
 
     path = merton_with_ties(tmp_path, 8)
-    project = load_project(path)
-    m304 = next(p for p in load_project(merton_project_path()).points if p.id == "M304")
-    project.replace_points([Point(p.id, None if p.role == "G3" else p.role, p.left, p.right) for p in project.points]
-                           + [Point("M304", "G3", m304.left, m304.right)])
-    save_project(project, path)
+    with_g3(path, "M304")
     win = make_main_window(persistent=False)
     assert win.open_project(path, interactive=False) and wait_until_ready(win, 30)
     win.act_suggest.trigger()
