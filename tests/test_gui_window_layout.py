@@ -145,7 +145,10 @@ def test_the_layout_is_remembered_with_the_window_state(qtbot, make_main_window,
 @pytest.mark.slow
 def test_at_2x_scale_clicks_markers_and_the_loupe_are_where_they_are_drawn(tmp_path):
     png = tmp_path / "window-2x.png"
-    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", QT_SCALE_FACTOR="2",
+    screen = tmp_path / "screen.json"  # a 2560 × 1440 screen: at 2× the 1280 × 720 window fits on it
+    screen.write_text(json.dumps({"screens": [{"name": "wide", "x": 0, "y": 0, "width": 2560, "height": 1440,
+                                               "logicalDpi": 96, "logicalBaseDpi": 96, "dpr": 1}]}))
+    env = dict(os.environ, QT_QPA_PLATFORM=f"offscreen:configfile={screen}", QT_SCALE_FACTOR="2",
                PYTHONPATH=os.pathsep.join([str(HERE.parent), os.environ.get("PYTHONPATH", "")]))
     env.pop("QT_SCREEN_SCALE_FACTORS", None)
     run = subprocess.run([sys.executable, str(HERE / "window_scaled_child.py"), str(png)], env=env,
@@ -164,6 +167,10 @@ def test_at_2x_scale_clicks_markers_and_the_loupe_are_where_they_are_drawn(tmp_p
     x, y, w, h = found["loupe_geometry"]
     cx, cy = found["loupe_cursor"]
     assert found["loupe_visible"] and not (x <= cx < x + w and y <= cy < y + h)
+    x, y, w, h = found["loupe_corner_geometry"]
+    cx, cy = found["loupe_corner_cursor"]
+    assert found["loupe_corner_visible"] and x + w < cx and y + h < cy  # flipped to the upper left, inside
+    assert x >= 0 and y >= 0
     assert found["loupe_texel_device_px"] == 18  # 9 screen px per image pixel, at 2 device px each
     assert found["loupe_uniform_texels"] > 0.6 and found["loupe_texel_values_in_image"] == 1.0  # crisp, no blur
     assert found["icon_pixmap_ratio"] == 2.0

@@ -1,6 +1,8 @@
 """Child process of tests/test_gui_window_layout.py: the real main window at the screen scale of its environment.
 
-Run with ``QT_QPA_PLATFORM=offscreen QT_SCALE_FACTOR=2`` (or 1): it opens a 1280 × 720 window on a seeded scene,
+Run with ``QT_QPA_PLATFORM=offscreen QT_SCALE_FACTOR=2`` (the offscreen screen made large enough for the window with
+its ``configfile`` option, so that real cursor moves reach every part of it): it opens a 1280 × 720 window on a seeded
+scene,
 probes it with real mouse clicks and moves and by reading the rendered device pixels, saves a screenshot to
 ``argv[1]`` and prints one JSON object of what it found (the parent test asserts on it).
 """
@@ -138,6 +140,15 @@ def main(screenshot: str) -> dict:
     out["loupe_texel_device_px"] = z
     out["loupe_uniform_texels"] = float(np.mean(uniform))
     out["loupe_texel_values_in_image"] = float(np.mean([int(t[0]) in values for t, u in zip(tiles, uniform) if u]))
+    # near the pane's bottom-right corner the loupe flips to the upper left of the cursor, inside the pane
+    corner = QPoint(viewport.width() - 20, viewport.height() - 20)
+    QTest.mouseMove(viewport, corner - QPoint(5, 5))
+    settle(app, 60)
+    QTest.mouseMove(viewport, corner)
+    settle(app, 120)
+    out["loupe_corner_cursor"] = [corner.x(), corner.y()]
+    out["loupe_corner_geometry"] = [loupe.x(), loupe.y(), loupe.width(), loupe.height()]
+    out["loupe_corner_visible"] = loupe.isVisible()
     window.act_loupe.setChecked(False)
 
     # icons: the tool bar's icons are rendered at the device ratio
