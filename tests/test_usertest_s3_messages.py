@@ -152,3 +152,24 @@ def test_the_paper_report_title_says_brandstaetter_with_the_umlaut(tmp_path):
     assert "Brandstätter" in h1 and "Brandstaetter" not in page
     title = PdfReader(io.BytesIO(report_pdf_bytes(report))).metadata.title
     assert "Brandstätter" in title
+
+
+# ---- File ▸ New block from photographs… is in the File menu (the README names it) ----------------------------------
+@pytest.mark.gui
+def test_file_new_block_is_in_the_file_menu_and_makes_a_block(qtbot, make_main_window, tmp_path, monkeypatch):
+    import cv2
+    import numpy as np
+
+    win = make_main_window(persistent=False)
+    file_menu = win.menuBar().actions()[0].menu()
+    assert win.act_new_block in file_menu.actions()
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert "File ▸ New block from photographs…" in readme and "File ▸ Open a block" not in readme
+    paths = []
+    for k in range(3):
+        path = tmp_path / f"p{k}.png"
+        cv2.imwrite(str(path), np.full((60, 80), 40 * k + 50, np.uint8))
+        paths.append(str(path))
+    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getOpenFileNames", lambda *a, **k: (paths, ""))
+    win.act_new_block.trigger()
+    assert win.workspace.block is not None and len(win.workspace.block.image_ids) == 3

@@ -63,7 +63,7 @@ def build_actions(w) -> None:
     w.act_new = a("&New project", w.new_project, QKeySequence.StandardKey.New,
                   tip="Start an empty project (asks to save unsaved changes)")
     w.act_open = a("&Open project…", w.open_project_dialog, QKeySequence.StandardKey.Open,
-                   icon=sp.SP_DialogOpenButton, tip="Open a project (.apdesk.json)")
+                   icon=sp.SP_DialogOpenButton, tip="Open a project (.apdesk.json): a pair, or a block of photographs")
     w.act_open_left = a("Open &left image…", lambda: w.open_image_dialog("left"))
     w.act_open_right = a("Open &right image…", lambda: w.open_image_dialog("right"))
     w.act_save = a("&Save", w.save, QKeySequence.StandardKey.Save, icon=sp.SP_DialogSaveButton,
@@ -137,7 +137,7 @@ def build_menus_and_toolbar(w) -> None:
     """File, Edit, View, Tools and Help menus (``w.recent_menu`` among them) and the tool bar."""
     menu = w.menuBar()
     file_menu = menu.addMenu("&File")
-    file_menu.addActions([w.act_new, w.act_open])
+    file_menu.addActions([w.act_new, w.act_new_block, w.act_open])
     w.recent_menu = file_menu.addMenu("Recent &files")
     file_menu.addSeparator()
     file_menu.addActions([w.act_open_left, w.act_open_right])
