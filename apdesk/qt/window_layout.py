@@ -89,7 +89,8 @@ class DockLayout(QObject):
             docks.append(block_dock)  # docked once a block was shown: tabbed with the points
         else:
             block_dock = None
-        visible = {dock: dock.isVisible() or not w.isVisible() for dock in docks}
+        visible = {dock: not dock.isHidden() for dock in docks}  # closed by the operator: isHidden (a tab behind
+        # another is still not hidden; before the window is shown nothing is)
         for dock in docks:  # from scratch: moving docks between tab groups in place mixes the groups up
             dock.setFloating(False)
             w.removeDockWidget(dock)
