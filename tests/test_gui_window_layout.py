@@ -103,8 +103,11 @@ def test_at_1280x720_the_tool_bar_menus_and_banner_are_not_cut(qtbot, small):
 
 def test_growing_the_window_gives_the_wide_layout_back_and_reset_layout_repairs_one(qtbot, small):
     win = small
+    win.solve_history_dock.close()  # closed by the operator: stays closed through the re-arrangement
     win.resize(1600, 1000)
     _settled(qtbot, win, WIDE)
+    assert win.solve_history_dock.isHidden() and not win.refine_dock.isHidden()
+    win.solve_history_dock.show()
     assert win.dockWidgetArea(win.results_dock) == Qt.DockWidgetArea.RightDockWidgetArea
     assert win.results_dock.isVisible() and win.points_dock.isVisible()
     assert win.tabifiedDockWidgets(win.points_dock) == []
