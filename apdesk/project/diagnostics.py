@@ -160,26 +160,33 @@ def misclick_check_of_points(points: Iterable[Point], solution: StereoSolution |
     if solution is None or not solution or solution.residual_left_px is None or solution.residual_right_px is None:
         return MisclickCheck(STATUS_NOT_CHECKED, reason="the pair is not solved")
     by_id = {p.id: p for p in points}
-    ids = [pid for pid in solution.residual_ids if pid in by_id and by_id[pid].is_paired]
-    if not ids:
+    judged = [p for p in map(by_id.get, solution.residual_ids)
+              if p is not None and p.left is not None and p.right is not None]
+    if not judged:
         return MisclickCheck(STATUS_NOT_CHECKED, reason="no point is measured in both images")
-    used_of = dict(zip(solution.residual_ids,
-                       solution.residual_used.tolist() if solution.residual_used is not None else []))
-    judged = [by_id[pid] for pid in ids]
+    ids = [p.id for p in judged]
     xl = np.array([p.left for p in judged], dtype=float)
     xr = np.array([p.right for p in judged], dtype=float)
-    used = np.array([bool(used_of.get(p.id, not p.check)) for p in judged], dtype=bool)
+    if len(judged) == len(solution.residual_ids) and solution.residual_used is not None:
+        used = np.array(solution.residual_used, dtype=bool)  # every point of the solution, in its order
+    else:
+        used_of = dict(zip(solution.residual_ids,
+                           solution.residual_used.tolist() if solution.residual_used is not None else []))
+        used = np.array([bool(used_of.get(p.id, not p.check)) for p in judged], dtype=bool)
     optimal = solution.estimate is not None and solution.estimate.method == "optimal"  # the solve's own fit
     flags = flag_large_residuals(xl, xr, used, estimator="optimal" if optimal else "linear",
                                  start=solution.F if optimal else None, fit=solution.estimate if optimal else None)
-    refit = tuple((pid, float(r)) for pid, r in zip(ids, flags.residual.tolist()) if math.isfinite(r))
+    finite = np.isfinite(flags.residual)
+    residuals = flags.residual.tolist()  # Python floats
+    refit = (tuple(zip(ids, residuals)) if finite.all()
+             else tuple((pid, r) for pid, r, ok in zip(ids, residuals, finite.tolist()) if ok))
     if not flags.checked:
         status = (STATUS_NOT_ENOUGH_REDUNDANCY if flags.reason.startswith(NOT_ENOUGH_REDUNDANCY)
                   else STATUS_NOT_CHECKED)
         return MisclickCheck(status, reason=flags.reason, refit_residuals=refit)
     refit_of = dict(refit)
-    suspicious = [SuspiciousPoint(pid, refit_of.get(pid, math.nan), float(flags.statistic[k]))
-                  for k, pid in enumerate(ids) if flags.mask[k]]
+    suspicious = [SuspiciousPoint(ids[k], refit_of.get(ids[k], math.nan), float(flags.statistic[k]))
+                  for k in np.flatnonzero(flags.mask).tolist()]
     # worst first; a residual that is not finite (a point at an epipole) last, as in the table
     suspicious.sort(key=lambda p: (-p.residual_px if math.isfinite(p.residual_px) else math.inf, p.id))
     return MisclickCheck(STATUS_OK, limit=_finite_or_none(flags.critical), suspicious=tuple(suspicious),
