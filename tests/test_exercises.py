@@ -36,10 +36,12 @@ def test_the_data_are_what_the_script_makes(folder):
     on_disk = {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
     assert on_disk == set(files) | {"answers.json"}
     for name, data in files.items():
-        if name.endswith((".jpg", ".png")):  # encoders may differ by a bit between builds: compare the pixels
+        if name.endswith((".jpg", ".png")):  # encoders and resamplers differ by a little between OpenCV releases
             new = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR).astype(int)
             old = cv2.imread(str(folder / name), cv2.IMREAD_COLOR).astype(int)
-            assert new.shape == old.shape and np.abs(new - old).mean() < 0.5, name
+            # OpenCV 4.8 re-renders the fiducial scan 0.69 grey levels (mean) from 5.1's; a changed scene moves
+            # whole marks and edges, tens of levels over their area
+            assert new.shape == old.shape and np.abs(new - old).mean() < 1.0, name
         elif name.endswith(".csv"):  # the same numbers to the last bits a platform's arithmetic may change
             assert _csv_numbers(data.decode()) == pytest.approx(_csv_numbers((folder / name).read_text()), rel=1e-12,
                                                                 abs=1e-9), name

@@ -249,6 +249,7 @@ def test_a_long_banner_wraps_to_two_lines_and_keeps_its_height(qtbot, make_main_
     banner = win.banner
     text = banner.text()
     assert NOT_ENOUGH_REDUNDANCY in text and "(next: " in text
+    qtbot.waitUntil(lambda: len(banner.shown_lines()) == 2, timeout=3000)  # re-wrapped once the resize settled
     height, pane_top = banner.height(), win.panes["left"].mapTo(win, win.panes["left"].rect().topLeft()).y()
     shown = banner.shown_lines()
     assert len(shown) == 2 and " ".join(line.strip() for line in shown) == text.strip()  # every word shown
