@@ -42,3 +42,25 @@ def test_file_export_report_says_why_it_cannot(paper_window, tmp_path, monkeypat
     _file_menu_action(paper_window, "Export report…").trigger()
     assert len(said) == 1 and "does not exist" in said[0]
     assert not (tmp_path / "missing").exists()
+
+
+def test_the_report_is_never_written_into_the_bundled_demo_data(paper_window, tmp_path, monkeypatch, capsys):
+    """The new-user run wrote resources/demo.pdf from File ▸ Export report… (the export refuses that folder)."""
+    documents = tmp_path / "Documents"
+    documents.mkdir()
+    monkeypatch.setattr("apdesk.qt.report_action.documents_dir", lambda: documents)
+    proposed, said = [], []
+
+    def ask(_window, _title, base, _filters):
+        proposed.append(base)
+        return str(paper_project_path().parent / "inside.html"), ""  # the operator insists on the demo folder
+
+    monkeypatch.setattr("apdesk.qt.report_action.QFileDialog.getSaveFileName", ask)
+    monkeypatch.setattr("apdesk.qt.report_action.QMessageBox.warning", lambda _w, _t, text: said.append(text))
+    _file_menu_action(paper_window, "Export report…").trigger()
+    assert proposed == [str(documents / "paper.pdf")]  # proposed outside the bundled data
+    assert len(said) == 1 and "never written into" in said[0]
+    assert not (paper_project_path().parent / "inside.html").exists()
+    out = paper_project_path().parent / "cli.html"
+    assert main(["report", str(paper_project_path()), "--out", str(out)]) == 2  # the CLI alike
+    assert "never written into" in capsys.readouterr().err and not out.exists()

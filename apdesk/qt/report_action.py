@@ -16,6 +16,8 @@ from PySide6.QtWidgets import QFileDialog, QMessageBox, QWidget
 
 from apdesk.errors import ApdeskError
 from apdesk.report.build import project_report
+from apdesk.export.pipeline import is_protected
+from apdesk.qt.export_dialog import documents_dir
 from apdesk.report.writing import report_format, write_report
 
 #: The file dialog's filters; the first is the default.
@@ -30,13 +32,21 @@ def write_window_report(project, path: str | Path, method: str = "both") -> Path
     return write_report(project_report(project, method=method, source=source), path)
 
 
+def report_file_proposed(project) -> Path:
+    """Next to the project, unless that is apdesk's bundled demo data (never written into): then Documents."""
+    if project.path is not None and not is_protected(Path(project.path).parent):
+        return Path(project.path).with_suffix("").with_suffix(".pdf")
+    name = Path(project.path).with_suffix("").with_suffix(".pdf").name if project.path else "report.pdf"
+    return documents_dir() / name
+
+
 def export_report(window: QWidget) -> Path | None:
     """Ask for a file and write the report of ``window.project``; a message box says what went wrong."""
     project = getattr(window, "project", None)
     if project is None or not len(project):
         QMessageBox.information(window, TITLE, "Measure or open a project first.")
         return None
-    base = project.path.with_suffix("").with_suffix(".pdf") if project.path else Path.home() / "report.pdf"
+    base = report_file_proposed(project)
     name, chosen = QFileDialog.getSaveFileName(window, TITLE, str(base), REPORT_FILTERS)
     if not name:
         return None

@@ -6,6 +6,7 @@ import logging
 import time
 from pathlib import Path
 
+from apdesk.export.pipeline import is_protected
 from apdesk.io.atomic import write_text_atomic
 from apdesk.report.document import Report
 from apdesk.report.html import report_html
@@ -35,6 +36,9 @@ def write_report(report: Report, path: str | Path) -> Path:
     kind = report_format(path)
     if not path.parent.is_dir():
         raise ReportError("bad_output", f"{path}: the folder {path.parent} does not exist")
+    if is_protected(path.parent):
+        raise ReportError("protected_output", f"{path}: is inside apdesk's own code or bundled demo data, which are "
+                          "never written into; choose another folder")
     started = time.monotonic()
     if kind == "html":
         write_text_atomic(path, report_html(report))
