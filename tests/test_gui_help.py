@@ -99,3 +99,12 @@ def test_toolbar_buttons_stay_put_when_the_undo_text_changes(qtbot, make_main_wi
     QApplication.processEvents()
     after = fit_button.mapTo(window, fit_button.rect().topLeft()).x()
     assert after == before
+
+
+def test_the_sheet_says_how_often_unsaved_work_is_autosaved(make_main_window):
+    """The new-user run lost 40 s of work after kill -9 and found the autosave interval said nowhere."""
+    from apdesk.qt.recovery import AUTOSAVE_INTERVAL_MS
+
+    window = make_main_window(persistent=False)
+    sheet = shortcut_sheet_html(window)
+    assert f"autosaved every {AUTOSAVE_INTERVAL_MS // 1000} s" in sheet and "next start offers" in sheet

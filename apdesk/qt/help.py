@@ -24,6 +24,7 @@ from PySide6.QtWidgets import QDialog, QDialogButtonBox, QMainWindow, QMenu, QTe
 import apdesk
 from apdesk.demo.resources import installed_resources
 from apdesk.qt.image_pane import NUDGE_FINE_STEP, NUDGE_STEP, WHEEL_ZOOM
+from apdesk.qt.recovery import AUTOSAVE_INTERVAL_MS
 
 #: What the mouse and the modifiers do where no menu action says it: (where, gesture, what it does).
 MOUSE_AND_MODIFIERS: tuple[tuple[str, str, str], ...] = (
@@ -93,6 +94,10 @@ def shortcut_sheet_html(window: QMainWindow) -> str:
         out.append(f"<tr><td>{html.escape(where)}</td><td><b>{html.escape(gesture)}</b></td>"
                    f"<td>{html.escape(what)}</td></tr>")
     out.append("</table>")
+    out += ["<h3>Unsaved work</h3>",
+            f"<p>Unsaved changes are autosaved every {AUTOSAVE_INTERVAL_MS // 1000} s "
+            "into a recovery file of their own; the project file changes only when you save. If apdesk does not "
+            "close normally, the next start offers the autosave, with its time and point count, to restore.</p>"]
     return "\n".join(out)
 
 
