@@ -18,6 +18,7 @@ from apdesk.project.block import PAIR_NEEDS_POINTS, PAIR_OK, BlockPairProject, p
 from apdesk.qt.block_view import BLOCK_LINE_COLOR
 
 from block_scene import block_cameras, make_block, project
+from pane_clicks import click_pane as _click
 
 pytestmark = pytest.mark.gui
 
@@ -78,13 +79,6 @@ def _open(qtbot, make_main_window, path, persistent=False):
     win.fit_all()
     QApplication.processEvents()
     return win
-
-
-def _click(qtbot, win, side, xy):
-    pane = win.panes[side]
-    pos = pane.pixel_to_widget(*xy).toPoint()
-    qtbot.mouseClick(pane.view.viewport(), Qt.MouseButton.LeftButton, pos=pos)
-    return pane.widget_to_pixel(pos)
 
 
 def test_a_block_opens_with_its_overview_and_every_pair_solved(qtbot, make_main_window, block_file, tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PySide6.QtCore import Qt
+from pane_clicks import click_pane as _click
 
 pytestmark = pytest.mark.gui
 
@@ -21,13 +22,6 @@ def window(make_main_window, textured_image):
     win.fit_all()
     win.project.replace_points([])
     return win
-
-
-def _click(qtbot, win, side, xy):
-    pane = win.panes[side]
-    pos = pane.pixel_to_widget(*xy).toPoint()
-    qtbot.mouseClick(pane.view.viewport(), Qt.MouseButton.LeftButton, pos=pos)
-    return pane.widget_to_pixel(pos)
 
 
 def _press_f(qtbot, win, side):

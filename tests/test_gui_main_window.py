@@ -12,6 +12,7 @@ from PySide6.QtWidgets import QApplication, QMessageBox
 
 from apdesk.project.model import Project
 from apdesk.qt.main_window import MainWindow
+from pane_clicks import click_pane as _click
 
 pytestmark = pytest.mark.gui
 
@@ -24,13 +25,6 @@ def window(make_main_window, textured_image):
     win.fit_all()
     QApplication.processEvents()
     return win
-
-
-def _click(qtbot, win, side, xy):
-    pane = win.panes[side]
-    pos = pane.pixel_to_widget(*xy).toPoint()
-    qtbot.mouseClick(pane.view.viewport(), Qt.MouseButton.LeftButton, pos=pos)
-    return pane.widget_to_pixel(pos)  # where the click really landed (widget px are integers)
 
 
 def _tolerance(win, side):

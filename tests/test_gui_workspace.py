@@ -15,6 +15,7 @@ from PySide6.QtWidgets import QApplication
 from apdesk.commands.points import MovePointCommand
 from apdesk.project.model import Project
 from apdesk.qt.points_table import COL
+from pane_clicks import click_pane as _click
 
 pytestmark = pytest.mark.gui
 
@@ -45,13 +46,6 @@ def _move_mouse_to(qtbot, pane, pos):
     qtbot.mouseMove(pane.view.viewport(), pos + QPoint(9, 7))
     qtbot.wait(40)  # pyqtgraph's mouse rate limit
     qtbot.mouseMove(pane.view.viewport(), pos)
-
-
-def _click(qtbot, win, side, xy, modifier=Qt.KeyboardModifier.NoModifier):
-    pane = win.panes[side]
-    pos = pane.pixel_to_widget(*xy).toPoint()
-    qtbot.mouseClick(pane.view.viewport(), Qt.MouseButton.LeftButton, modifier, pos=pos)
-    return pane.widget_to_pixel(pos)
 
 
 def _mis_clicked(stereo_scene):

@@ -14,7 +14,6 @@ import re
 
 import numpy as np
 import pytest
-from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QApplication
 
 from apdesk.core.affine import image_affine_from_pixels, image_affine_transform
@@ -26,6 +25,7 @@ from test_paper_section4_ae import (CENTRE_LEFT, CENTRE_RIGHT, M_ITEM_E, MU_LEFT
                                     TABLE_B_U2_RIGHT, TABLE_E)
 from test_paper_section4_fi import ITEM_G_TABLE, ITEM_I_DISPLAY, ITEM_I_TABLE, TABLE_IDS
 from test_stereo_pipeline import PAPER_EPIPOLE_LEFT, PAPER_EPIPOLE_RIGHT, PAPER_Z_N
+from pane_clicks import click_pane as _click
 
 pytestmark = pytest.mark.gui
 
@@ -228,11 +228,6 @@ def test_closing_and_opening_a_table(paper_text, qtbot):
     panel.close_all()
     assert "▾ " not in panel.text()
     panel.open_all()
-
-
-def _click(qtbot, win, side, xy) -> None:
-    pane = win.panes[side]
-    qtbot.mouseClick(pane.view.viewport(), Qt.MouseButton.LeftButton, pos=pane.pixel_to_widget(*xy).toPoint())
 
 
 def test_below_eight_points_what_can_already_be_computed(qtbot, make_main_window, stereo_scene, textured_image):

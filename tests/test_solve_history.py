@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 import pytest
-from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QApplication
 
 from apdesk.core.correlation import MIN_POINTS
@@ -21,6 +20,7 @@ from apdesk.io.project_file import load_project
 from apdesk.project.solve import solve_project
 from apdesk.qt.overlays import PICK_RADIUS
 from apdesk.qt.solve_history import replay_entries
+from pane_clicks import click_pane as _click
 
 pytestmark = pytest.mark.gui
 
@@ -33,11 +33,6 @@ def window(make_main_window, textured_image):
     win.fit_all()
     QApplication.processEvents()
     return win
-
-
-def _click(qtbot, win, side, xy) -> None:
-    pane = win.panes[side]
-    qtbot.mouseClick(pane.view.viewport(), Qt.MouseButton.LeftButton, pos=pane.pixel_to_widget(*xy).toPoint())
 
 
 def _apart(win, points, min_device_px: float = 2 * PICK_RADIUS):
