@@ -394,6 +394,10 @@ def open_seconds(window, path: Path) -> float:
     return time.perf_counter() - t0
 
 
+#: The cases of :func:`main`, each selectable with ``--only``.
+CASES = ("open", "hover", "drag", "click", "sort")
+
+
 def _stats(t: np.ndarray) -> str:
     return f"p50 {np.percentile(t, 50):7.1f}  p95 {np.percentile(t, 95):7.1f}  max {t.max():7.1f} ms (n={len(t)})"
 
@@ -408,7 +412,10 @@ def main() -> int:
     parser.add_argument("--clicks", type=int, default=6, help="pairs completed per case")
     parser.add_argument("--opens", type=int, default=2, help="timed opens per case (interleaved)")
     parser.add_argument("--scans", type=Path, default=Path(tempfile.gettempdir()), help="folder of the scans")
+    parser.add_argument("--only", nargs="+", choices=CASES, default=list(CASES),
+                        help="the cases to measure (default: all)")
     args = parser.parse_args()
+    only = set(args.only)
 
     from PySide6.QtTest import QTest
 
@@ -436,30 +443,37 @@ def main() -> int:
         print(f"memory: RSS growth with the pair open {(rss_bytes() - rss0) / 2**20:.0f} MiB "
               f"= {(rss_bytes() - rss0) / (2 * size * size):.2f} x the raw size of the two scans")
         opens: dict[int, list[float]] = {n: [] for n in cases}
-        for _ in range(args.opens):
+        for _ in range(args.opens if "open" in only else 0):
             for n in cases:
                 opens[n].append(open_seconds(window, paths[n]))
         for n in cases:
             open_seconds(window, paths[n])
             r = results[n]
-            r["open"] = (np.array(opens[n]) * 1e3, "< 5000 ms")
-            t, timeouts = hover_latencies(window, args.moves)
-            r["hover, fitted"] = (t, f"p95 < 16 ms ({timeouts} timed out)")
-            window.one_to_one_all()
-            spin_for(0.3)  # the panes' refresh timer fetches the 1:1 patch
-            t, timeouts = hover_latencies(window, args.moves, seed=4)
-            r["hover, 1:1"] = (t, f"p95 < 16 ms ({timeouts} timed out)")
-            right = window.panes["right"]
-            t, _, patches = drag(right, args.drag_moves, args.drag_step)
-            r["drag move, 1:1"] = (t, f"{patches} patches fetched during the drag")
-            _, widest, _ = drag(right, args.drag_moves // 2, args.drag_step, grab_every=3)
-            r["drag blank band"] = (np.array([float(widest)]), "px at the leading edge; target 0")
+            if "open" in only:
+                r["open"] = (np.array(opens[n]) * 1e3, "< 5000 ms")
+            if "hover" in only:
+                t, timeouts = hover_latencies(window, args.moves)
+                r["hover, fitted"] = (t, f"p95 < 16 ms ({timeouts} timed out)")
+            if "hover" in only or "drag" in only:
+                window.one_to_one_all()
+                spin_for(0.3)  # the panes' refresh timer fetches the 1:1 patch
+            if "hover" in only:
+                t, timeouts = hover_latencies(window, args.moves, seed=4)
+                r["hover, 1:1"] = (t, f"p95 < 16 ms ({timeouts} timed out)")
+            if "drag" in only:
+                right = window.panes["right"]
+                t, _, patches = drag(right, args.drag_moves, args.drag_step)
+                r["drag move, 1:1"] = (t, f"{patches} patches fetched during the drag")
+                _, widest, _ = drag(right, args.drag_moves // 2, args.drag_step, grab_every=3)
+                r["drag blank band"] = (np.array([float(widest)]), "px at the leading edge; target 0")
             window.fit_all()
             spin_for(0.3)
-            new = scene_points(n + args.clicks, size, size)[n:]
-            t, timeouts = click_latencies(window, new)
-            r["click -> solved repaint"] = (t, f"< 100 ms ({timeouts} timed out)")
-            r["header click -> sorted"] = (sort_latencies(window), "< 200 ms")
+            if "click" in only:
+                new = scene_points(n + args.clicks, size, size)[n:]
+                t, timeouts = click_latencies(window, new)
+                r["click -> solved repaint"] = (t, f"< 100 ms ({timeouts} timed out)")
+            if "sort" in only:
+                r["header click -> sorted"] = (sort_latencies(window), "< 200 ms")
             print(f"  {n} points done")
     print(f"{'':26} {'24 points':>44} | {f'{args.points} points':>44} | ratio p50 / p95 | target")
     for name in results[cases[0]]:

@@ -33,8 +33,8 @@ from apdesk.core.correlation import MIN_POINTS
 from apdesk.core.misclick import FALSE_ALARM_PROBABILITY, MIN_POINTS_TO_CHECK
 from apdesk.project.labels import LABELS
 from apdesk.project.workspace import Workspace
-from apdesk.qt.results_steps import (DEFAULT_PRECISION, MAX_TABLE_ROWS, PRECISIONS, Quantity, Step, denoised,
-                                     early_steps, format_number, format_value, section4_steps)
+from apdesk.qt.results_steps import (DEFAULT_PRECISION, MAX_TABLE_ROWS, PRECISIONS, DeferredTable, Quantity, Step,
+                                     denoised, early_steps, format_number, format_value, section4_steps)
 
 __all__ = ["ResultsPanel", "format_number", "MIN_POINTS", "RECOMMENDED_POINTS", "ADVICE", "LABELLED_KEYS"]
 
@@ -48,6 +48,10 @@ LABELLED_KEYS = ("object_affine", "A_v_left", "A_v_right", "u_left", "Z", "det_Z
                  "model_to_object_affine", "object", "uN3_left", "mu_N_left", "w_left", "z_N_32", "uN3_right",
                  "mu_N_right", "T_left", "T_right", "u_N", "Z_N", "model_normal_case", "z_N", "tau_33",
                  "A_left", "A_right", "display", "T_33", "normal_plane_projectivity", "conditioning")
+
+#: Following the workspace, the panel renders a new solution this long after it arrived (ms), at most once
+#: per interval: the panes paint the click first, the panel follows.
+RENDER_DELAY_MS = 30
 
 #: The matrices open when the panel first shows a solution (the rest opens on a click).
 DEFAULT_OPEN = frozenset({"Z", "model_to_object_affine", "T_left@3.3", "T_right@3.3"})
@@ -127,6 +131,8 @@ class ResultsPanel(QWidget):
                                           | Qt.TextInteractionFlag.TextSelectableByKeyboard
                                           | Qt.TextInteractionFlag.LinksAccessibleByMouse)
         self.view.anchorClicked.connect(self._on_anchor)
+        # a scroll bar that comes and goes would lay the text out twice per render (half its cost)
+        self.view.setVerticalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOn)
         self.precision_box = QComboBox(self)
         for key, text in PRECISIONS.items():
             self.precision_box.addItem(text, key)
@@ -161,12 +167,13 @@ class ResultsPanel(QWidget):
         self._check_note = ""
         self.clear()
         self.workspace = workspace
-        # Following the workspace, the panel renders once per event-loop turn, after the panes, and only
-        # while it is shown (a hidden or tabbed-away panel costs nothing; it catches up when shown).
+        # Following the workspace, the panel renders RENDER_DELAY_MS after a solution (throttled: the
+        # newest one), after the panes painted it, and only while it is shown (a hidden or tabbed-away
+        # panel costs nothing; it catches up when shown).
         self._stale = False
         self._render_timer = QTimer(self)
         self._render_timer.setSingleShot(True)
-        self._render_timer.setInterval(0)
+        self._render_timer.setInterval(RENDER_DELAY_MS)
         self._render_timer.timeout.connect(self._flush)
         if workspace is not None:
             events = workspace.events
@@ -444,8 +451,12 @@ class ResultsPanel(QWidget):
                     f"</span> <small>— {caption}</small>{note}</p>")
         is_open = q.anchor in self.opened
         arrow = "▾" if is_open else "▸"
-        size = (f"{q.value.shape[0]} × {q.value.shape[1]}" if q.kind == "matrix"
-                else f"{len(q.rows)} rows")
+        if q.kind == "matrix":
+            size = f"{q.value.shape[0]} × {q.value.shape[1]}"
+        elif isinstance(q, DeferredTable) and not is_open and not q.built:
+            size = "one row per point"  # computed when opened: closed, it costs nothing
+        else:
+            size = f"{len(q.rows)} rows"
         out = (f"<p class='q'><a class='toggle' href='toggle:{quote(q.anchor, safe='')}'>{arrow} "
                f"<span class='sym'>{symbol}</span></a> <small>({size}) — {caption}</small>{note}</p>")
         if is_open:

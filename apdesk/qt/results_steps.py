@@ -27,11 +27,11 @@ import numpy as np
 
 from apdesk.core.affine import image_affine_transform, object_affine_from_cartesian
 from apdesk.core.normal_case import NORMAL_CASE_METHODS, normal_case_of_pair, normal_plane_projectivity
-from apdesk.core.normal_case import reconstruct_from_normal_case
+from apdesk.core.normal_case import output_affine_transform, reconstruct_from_normal_case
 from apdesk.project.labels import ITEMS, LABELS, Label
 from apdesk.project.section4 import fifth_point_from_settings, model_to_object_affine, normal_case_figures
 
-__all__ = ["Quantity", "Step", "PRECISIONS", "DEFAULT_PRECISION", "MAX_TABLE_ROWS", "format_number", "format_value",
+__all__ = ["Quantity", "DeferredTable", "Step", "PRECISIONS", "DEFAULT_PRECISION", "MAX_TABLE_ROWS", "format_number", "format_value",
            "section4_steps", "early_steps", "normal_cases_of"]
 
 #: The precision switch: six significant digits, the digits the paper prints, or all (shortest round trip).
@@ -95,6 +95,74 @@ class Quantity:
     def opens(self) -> bool:
         """Matrices and tables are opened on request; numbers and vectors are shown in their line."""
         return self.kind in ("matrix", "table")
+
+
+class DeferredTable(Quantity):
+    """A per-point table whose rows are computed when first read (the panel opens it, or a caller asks).
+
+    The normal-case tables (u_N of 3.2 and 3.3, the display table, the model from the normal case) cost a
+    solve of thousands of points more than the solve itself; closed, as they are by default, they cost
+    nothing. ``build()`` returns ``(values (rows, columns), row ids, note or None)``; a build that fails
+    gives an empty table whose note says why.
+
+    Attributes
+    ----------
+    built : bool
+        The rows have been computed.
+    """
+
+    def __init__(self, key: str, build: Callable[[], tuple[np.ndarray, list[str], str | None]], decimals: int,
+                 columns: Sequence[str], method: str = "", note: str = "", symbol: str = "", name: str = "") -> None:
+        self.key, self.kind, self.decimals, self.columns = key, "table", decimals, list(columns)
+        self.method, self.symbol, self.name = method, symbol, name
+        self._note = note
+        self._build = build
+        self._table: tuple[np.ndarray, list[str], str] | None = None
+
+    @property
+    def built(self) -> bool:
+        return self._table is not None
+
+    def _rows_now(self) -> tuple[np.ndarray, list[str], str]:
+        if self._table is None:
+            try:
+                values, rows, note = self._build()
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                values, rows, note = np.zeros((0, len(self.columns))), [], f"could not be computed: {exc}"
+            self._table = (np.asarray(values, dtype=float).reshape(len(rows), -1), list(rows),
+                           self._note if note is None else note)
+        return self._table
+
+    @property
+    def value(self) -> np.ndarray:  # type: ignore[override]
+        return self._rows_now()[0]
+
+    @property
+    def rows(self) -> list[str]:  # type: ignore[override]
+        return self._rows_now()[1]
+
+    @property
+    def note(self) -> str:  # type: ignore[override]
+        """Said under the caption: the given note until built, then the build's (it may name a figure)."""
+        return self._table[2] if self._table is not None else self._note
+
+
+def _memo(compute: Callable[[], Any]) -> Callable[[], Any]:
+    """``compute`` run once, on the first call (its result, or its exception, kept)."""
+    box: list = []
+
+    def once() -> Any:
+        if not box:
+            try:
+                box.append((compute(), None))
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                box.append((None, exc))
+        value, exc = box[0]
+        if exc is not None:
+            raise exc
+        return value
+
+    return once
 
 
 @dataclass
@@ -220,7 +288,10 @@ def normal_cases_of(solution: Any) -> dict[str, Any]:
 def _point_rows(ids: Sequence[str], values: np.ndarray) -> tuple[list[str], np.ndarray]:
     """The rows of ``values`` (N, k) that are finite throughout, with their ids."""
     values = np.asarray(values, dtype=float).reshape(len(ids), -1)
-    keep = np.flatnonzero(np.isfinite(values).all(axis=1))
+    finite = np.isfinite(values).all(axis=1)
+    if finite.all():
+        return [str(pid) for pid in ids], values
+    keep = np.flatnonzero(finite)
     return [str(ids[k]) for k in keep.tolist()], values[keep]
 
 
@@ -377,14 +448,37 @@ def _normal_case_failed(step: Step, nc: Any, method: str) -> bool:
     return False
 
 
-def _uN_table(solution: Any, nc: Any, method: str, decimals: int) -> tuple[Quantity, Any] | None:
-    try:
-        figures = normal_case_figures(solution, nc)
-    except (ValueError, np.linalg.LinAlgError):
-        return None
-    values = np.column_stack([figures.uN_left, figures.uN_right])[figures.finite]
-    rows = [pid for pid, ok in zip(figures.ids, figures.finite) if ok]
-    return Quantity("u_N", "table", values, decimals, ["u′N1", "u′N2", "u″N1", "u″N2"], rows, method=method), figures
+def _uN_table(figures: Callable[[], Any], method: str, decimals: int) -> DeferredTable:
+    """u_N of the paired points (3.3.1, 3.1.3), computed when the table is first read."""
+    def build() -> tuple[np.ndarray, list[str], None]:
+        f = figures()
+        values = np.column_stack([f.uN_left, f.uN_right])[f.finite]
+        return values, [pid for pid, ok in zip(f.ids, f.finite) if ok], None
+
+    return DeferredTable("u_N", build, decimals, ["u′N1", "u′N2", "u″N1", "u″N2"], method=method)
+
+
+def _figures_of(solution: Any, nc: Any) -> Callable[[], Any]:
+    """:func:`~apdesk.project.section4.normal_case_figures` of ``nc``, computed once, when first needed."""
+    return _memo(lambda: normal_case_figures(solution, nc))
+
+
+def _model_from_normal_case(solution: Any, model: Any, uN: DeferredTable) -> DeferredTable:
+    """Item h: the relative model reconstructed from the normal-case images, against item e's."""
+    def build() -> tuple[np.ndarray, list[str], str]:
+        y_normal, _ = reconstruct_from_normal_case(model, uN.value[:, :2], uN.value[:, 2:])
+        index = {pid: k for k, pid in enumerate(solution.model_ids)}
+        shown = [k for k, pid in enumerate(uN.rows) if pid in index]
+        rows = [uN.rows[k] for k in shown]
+        y_normal = np.asarray(y_normal, dtype=float).reshape(-1, 3)[shown]
+        direct = np.asarray(solution.model_y, dtype=float)[[index[p] for p in rows]]
+        rows_ok, y_show = _point_rows(rows, y_normal)
+        difference = float(np.max(np.abs(y_normal - direct))) if len(rows) else 0.0
+        return y_show, rows_ok, (f"largest difference from the direct model of item e: "
+                                 f"{format_value(difference, 'six')}")
+
+    return DeferredTable("model_normal_case", build, 7, ["ȳ1", "ȳ2", "ȳ3"], method="3.2",
+                         note="the reconstruction from the normal-case images (computed when opened)")
 
 
 def _items_f_g_h(solution: Any, nc: Any) -> list[Step]:
@@ -409,34 +503,29 @@ def _items_f_g_h(solution: Any, nc: Any) -> list[Step]:
                                          note="the centre of the relative orientation: the normal-case bundle keeps it"))
     g.quantities.append(Quantity("T_left", "matrix", denoised(nc.T_left), 7, method=m))
     g.quantities.append(Quantity("T_right", "matrix", denoised(nc.T_right), 7, method=m))
-    table = _uN_table(solution, nc, m, 8)
-    if table is not None:
-        g.quantities.append(table[0])
+    uN = _uN_table(_figures_of(solution, nc), m, 8)
+    g.quantities.append(uN)
     ZN = _array(nc.Z_N, (3, 3))
     if ZN is not None:
         g.quantities.append(Quantity("Z_N", "matrix", denoised(ZN), 7, method=m))
     # item h: the relative model from the normal-case images is the direct one (item e)
     model = getattr(nc, "model", None)
-    if table is None or model is None or not bool(model) or solution.model_y is None:
+    if model is None or not bool(model) or solution.model_y is None:
         h.missing = "needs the normal-case bundles (y_A) and the relative model"
         return [f, g, h]
-    uN = table[0]
-    try:
-        y_normal, _ = reconstruct_from_normal_case(model, uN.value[:, :2], uN.value[:, 2:])
-    except (ValueError, np.linalg.LinAlgError) as exc:
-        h.missing = f"the reconstruction from the normal case failed: {exc}"
-        return [f, g, h]
-    index = {pid: k for k, pid in enumerate(solution.model_ids)}
-    shown = [k for k, pid in enumerate(uN.rows) if pid in index]
-    rows = [uN.rows[k] for k in shown]
-    y_normal = np.asarray(y_normal, dtype=float)[shown]
-    direct = np.asarray(solution.model_y, dtype=float)[[index[p] for p in rows]]
-    rows_ok, y_show = _point_rows(rows, y_normal)
-    difference = float(np.max(np.abs(y_normal - direct))) if len(rows) else 0.0
-    h.quantities.append(Quantity("model_normal_case", "table", y_show, 7, ["ȳ1", "ȳ2", "ȳ3"], rows_ok, method=m,
-                                 note=f"largest difference from the direct model of item e: "
-                                      f"{format_value(difference, 'six')}"))
+    h.quantities.append(_model_from_normal_case(solution, model, uN))
     return [f, g, h]
+
+
+def _display_table(figures: Callable[[], Any], uN: DeferredTable) -> DeferredTable:
+    """The display table of 3.4 (E44): X′, X″ and the parallax d of the points with a u_N."""
+    def build() -> tuple[np.ndarray, list[str], str]:
+        t = figures().table
+        return (np.column_stack([t.X_left, t.X_right, t.parallax]), uN.rows,
+                f"X″2 shifted by {t.shift:.2f} (zero mean parallax)")
+
+    return DeferredTable("display", build, 1, ["X′1", "X′2", "X″1", "X″2", "d"], method="3.3",
+                         note="X″2 shifted to zero mean parallax")
 
 
 def _item_i(solution: Any, nc: Any, other: Any) -> Step:
@@ -449,7 +538,6 @@ def _item_i(solution: Any, nc: Any, other: Any) -> Step:
     step.quantities.append(Quantity("tau_33", "vector", tau, 8, method=m, symbol="τ′1, τ′2, τ″1, τ″2"))
     step.quantities.append(Quantity("T_left", "matrix", denoised(nc.T_left), 8, method=m))
     step.quantities.append(Quantity("T_right", "matrix", denoised(nc.T_right), 8, method=m))
-    table = _uN_table(solution, nc, m, 6)
     model = getattr(nc, "model", None)
     if model is not None and bool(model):
         for key, mu, centre in (("mu_N_left", model.mu_left, model.centre_left),
@@ -461,15 +549,17 @@ def _item_i(solution: Any, nc: Any, other: Any) -> Step:
             side = "centre_left" if key == "mu_N_left" else "centre_right"
             step.quantities.append(Quantity(side, "vector", c, 7, method=m) if c is not None
                                    else Quantity(side, "text", "at infinity", 7, method=m))
-    if table is not None:
-        uN, figures = table
-        step.quantities.append(uN)
-        step.quantities.append(Quantity("A_left", "matrix", denoised(figures.A_left), 6, method=m))
-        step.quantities.append(Quantity("A_right", "matrix", denoised(figures.A_right), 6, method=m))
-        t = figures.table
-        display = np.column_stack([t.X_left, t.X_right, t.parallax])
-        step.quantities.append(Quantity("display", "table", display, 1, ["X′1", "X′2", "X″1", "X″2", "d"], uN.rows,
-                                        method=m, note=f"X″2 shifted by {t.shift:.2f} (zero mean parallax)"))
+    figures = _figures_of(solution, nc)
+    uN = _uN_table(figures, m, 6)
+    step.quantities.append(uN)
+    for key, tau_side in (("A_left", nc.tau_left), ("A_right", nc.tau_right)):
+        try:  # A′, A″ (3.4.1), as normal_case_figures computes them
+            A = _array(output_affine_transform(nc.z_N, tau_side), (3, 3))
+        except (ValueError, ZeroDivisionError, np.linalg.LinAlgError):
+            A = None
+        if A is not None:
+            step.quantities.append(Quantity(key, "matrix", denoised(A), 6, method=m))
+    step.quantities.append(_display_table(figures, uN))
     if other is not None and bool(other):
         step.quantities.append(_side_by_side(other, nc))
         try:

@@ -275,14 +275,35 @@ class SolveHistoryPlot(QWidget):
         layout.setSpacing(0)
         layout.addLayout(bar)
         layout.addWidget(self.graphics, 1)
-        history.changed.connect(self.refresh)
+        #: True while the curves lag behind the history (it changed while the plot was hidden).
+        self.stale = False
+        history.changed.connect(self._on_history_changed)
         self.refresh()
 
     def showEvent(self, event) -> None:  # Qt override: the replay runs when somebody looks
         super().showEvent(event)
         self.refresh()
 
+    def on_screen(self) -> bool:
+        """Shown and not a tab behind another dock (Qt moves those off the window: no visible region)."""
+        return self.isVisible() and not self.visibleRegion().isEmpty()
+
+    def catch_up(self) -> None:
+        """Redraw when the history changed while the plot was off screen (its dock's tab was raised)."""
+        if self.stale and self.on_screen():
+            self.refresh()
+
+    def _on_history_changed(self) -> None:
+        """Redraw the curves while on screen; off screen (a tab behind the undo history) only note it and
+        redraw when shown: twelve ``setData`` per solve cost a click 15-20 ms for nobody to see."""
+        if self.on_screen():
+            self.refresh()
+        else:
+            self.stale = True
+
     def refresh(self) -> None:
+        """The curves and the summary line from the history, now."""
+        self.stale = False
         replay = self.replay_box.isChecked()
         if replay and self.isVisible():
             self.history.replay()  # once per project; emits changed, which comes back here
@@ -312,7 +333,10 @@ def add_solve_history_dock(window: Any) -> QDockWidget:
     dock = QDockWidget("Solve history", window)
     dock.setObjectName("solveHistoryDock")
     window.solve_history = SolveHistory(window.workspace, window.undo_stack, window)
-    dock.setWidget(SolveHistoryPlot(window.solve_history, dock))
+    plot = SolveHistoryPlot(window.solve_history, dock)
+    dock.setWidget(plot)
+    # a raised tab is moved back onto the window, not shown anew: its dock says so
+    dock.visibilityChanged.connect(lambda visible: plot.catch_up() if visible else None)
     window.addDockWidget(Qt.DockWidgetArea.BottomDockWidgetArea, dock)
     window.tabifyDockWidget(window.history_dock, dock)
     window.history_dock.raise_()
