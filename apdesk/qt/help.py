@@ -49,9 +49,40 @@ def _plain(text: str) -> str:
     return text.replace("&&", "\0").replace("&", "").replace("\0", "&").rstrip("…").rstrip(".").strip()
 
 
+#: The property that names an action on the sheet when its text changes (Undo / Redo name the step they undo).
+SHEET_NAME_PROPERTY = "sheet_name"
+
+
+def on_ordinary_keyboards(key: QKeySequence) -> bool:
+    """True unless ``key`` needs a key that ordinary keyboards lack: F13 and above, or a special key.
+
+    The platforms bind Undo to Sun keyboards' F14 and to the ``Undo`` key of a few multimedia keyboards as well
+    (X11: Ctrl+Z, F14, Undo); those bindings stay active, but the sheet and the tooltips name only what the
+    operator can press on an ordinary keyboard: characters and the keys up to F12 (Esc, Tab, Backspace, Delete,
+    Home, the arrows, …), with modifiers.
+    """
+    return all(key[i].key() < Qt.Key.Key_F13 for i in range(key.count()))
+
+
+def key_names(action: QAction) -> list[str]:
+    """The action's shortcuts as the operator types them here: ordinary keys only, in order, each once."""
+    names: list[str] = []
+    for key in action.shortcuts():
+        if key.isEmpty() or not on_ordinary_keyboards(key):
+            continue
+        name = key.toString(QKeySequence.SequenceFormat.NativeText)
+        if name not in names:
+            names.append(name)
+    return names
+
+
 def _key_text(action: QAction) -> str:
-    keys = [k.toString(QKeySequence.SequenceFormat.NativeText) for k in action.shortcuts() if not k.isEmpty()]
-    return " / ".join(keys)
+    return " / ".join(key_names(action))
+
+
+def _action_name(action: QAction) -> str:
+    """The action's name on the sheet: :data:`SHEET_NAME_PROPERTY` if set, else its menu text."""
+    return _plain(str(action.property(SHEET_NAME_PROPERTY) or action.text()))
 
 
 def _walk(menu: QMenu, path: str):
@@ -75,7 +106,7 @@ def shortcut_rows(window: QMainWindow) -> list[tuple[str, str, str]]:
         for path, action in _walk(menu, _plain(menu.title())):
             keys = _key_text(action)
             if keys:
-                rows.append((path, _plain(action.text()), keys))
+                rows.append((path, _action_name(action), keys))
     return rows
 
 

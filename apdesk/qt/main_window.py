@@ -59,7 +59,7 @@ from apdesk.qt.solve_runner import SolveRunner
 from apdesk.qt.undo_view import UndoHistoryDock, start_label
 from apdesk.qt.window_actions import build_actions, build_menus_and_toolbar
 from apdesk.qt.window_files import FileHandling
-from apdesk.qt.window_layout import WIDE, DockLayout
+from apdesk.qt.window_layout import FIRST_WINDOW_SIZE, WIDE, DockLayout, fit_to_screen
 
 __all__ = ["MainWindow", "PendingPair", "measured_xy"]
 
@@ -167,9 +167,10 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         if persistent:
             self.autosaver.start()
         self.undo_stack.cleanChanged.connect(self._update_title)
-        self.resize(1600, 1000)
+        self.resize(FIRST_WINDOW_SIZE)
         if persistent and prefs.restore_window_layout(self.settings, self):
             self.dock_layout.mode = prefs.saved_layout_mode(self.settings)  # a restored arrangement stays
+        fit_to_screen(self)  # the first size, or one restored from a larger screen, never reaches past the screen
         if persistent:
             # the layout of a session with a block shows the Block dock: a pair project has none
             self.block_mode.dock.setVisible(self.workspace.block is not None)

@@ -14,7 +14,7 @@ from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QMainWindow, QStyle
 
 from apdesk.qt import settings as prefs
-from apdesk.qt.help import build_help_menu, show_shortcuts_in_tooltips
+from apdesk.qt.help import SHEET_NAME_PROPERTY, build_help_menu, show_shortcuts_in_tooltips
 from apdesk.qt.report_action import export_report
 from apdesk.qt.solve_runner import EstimatorChoice
 from apdesk.qt.dense_dialog import open_dense_dialog
@@ -85,6 +85,8 @@ def build_actions(w) -> None:
     w.act_redo = w.undo_stack.createRedoAction(w, "&Redo")
     w.act_redo.setShortcuts(standard_keys(QKeySequence.StandardKey.Redo, "Ctrl+Y", "Ctrl+Shift+Z"))
     w.act_redo.setIcon(w.style().standardIcon(sp.SP_ArrowForward))
+    for action, name in ((w.act_undo, "Undo"), (w.act_redo, "Redo")):  # their text names the step
+        action.setProperty(SHEET_NAME_PROPERTY, name)
     w.act_delete = a("&Delete point", w.delete_selected, QKeySequence.StandardKey.Delete)
     w.act_rename = a("Re&name point…", w.rename_selected, QKeySequence("F2"))
     w.act_check = a("Toggle &check point", w.toggle_check_selected, QKeySequence("Ctrl+K"),

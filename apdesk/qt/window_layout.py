@@ -9,11 +9,17 @@ third of the height.
 :class:`DockLayout` switches when a resize crosses the threshold (only then: an arrangement the operator made by
 hand stays until the next crossing) and View ▸ Reset layout applies the arrangement of the current size anew. The
 mode is saved with the window's state (``window/layout``), so a restored layout is not re-arranged at start.
+
+The window itself never reaches past the screen (:func:`fit_to_screen`): the first window is
+:data:`FIRST_WINDOW_SIZE` where the screen has room for it with the window manager's frame, else it is shrunk to
+the screen's available area (a 1280 × 720 screen gets a window that fills it, in the compact layout); a geometry
+restored from a larger screen is shrunk and moved onto this one the same way.
 """
 
 from __future__ import annotations
 
-from PySide6.QtCore import QEvent, QObject, QSize, Qt, QTimer
+from PySide6.QtCore import QEvent, QMargins, QObject, QRect, QSize, Qt, QTimer
+from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import QDockWidget, QMainWindow
 
 #: A window narrower than this gets the compact layout (logical px, i.e. after the screen's scale factor). In the
@@ -31,7 +37,50 @@ COMPACT_BOTTOM_MIN = 180
 #: How long after the last resize event the layout is decided (a drag of the window's edge is one decision).
 SETTLE_MS = 120
 
+#: The first window's size (logical px) on a screen that has room for it and its frame.
+FIRST_WINDOW_SIZE = QSize(1600, 1000)
+#: Room kept for the window manager's frame (title bar, borders) while the window is not shown yet: Qt knows the
+#: real frame only once the window is mapped (openbox: 1 px borders and a title bar of about 22 px).
+FRAME_ALLOWANCE = QMargins(4, 32, 4, 4)
+
 WIDE, COMPACT = "wide", "compact"
+
+
+def fit_frame(frame: QRect, available: QRect) -> QRect:
+    """The window frame ``frame`` shrunk to at most ``available``'s size and moved to lie inside ``available``.
+
+    A frame that fits already is returned unchanged (the window manager's placement stays).
+    """
+    width = min(frame.width(), available.width())
+    height = min(frame.height(), available.height())
+    x = min(max(frame.x(), available.x()), available.x() + available.width() - width)
+    y = min(max(frame.y(), available.y()), available.y() + available.height() - height)
+    return QRect(x, y, width, height)
+
+
+def fit_to_screen(window: QMainWindow) -> bool:
+    """Shrink and move ``window`` so that it, with its frame, lies inside its screen's available area.
+
+    Before the window is shown its frame is taken as :data:`FRAME_ALLOWANCE`. True when the window was changed.
+    """
+    screen = window.screen() or QGuiApplication.primaryScreen()
+    if screen is None or window.isMaximized() or window.isFullScreen():
+        return False  # the window manager fits those
+    available = screen.availableGeometry()
+    if window.isVisible() and window.frameGeometry() != window.geometry():
+        margins = QMargins(window.geometry().x() - window.frameGeometry().x(),
+                           window.geometry().y() - window.frameGeometry().y(),
+                           window.frameGeometry().right() - window.geometry().right(),
+                           window.frameGeometry().bottom() - window.geometry().bottom())
+    else:
+        margins = FRAME_ALLOWANCE
+    frame = QRect(window.frameGeometry().topLeft(), window.size().grownBy(margins))
+    fitted = fit_frame(frame, available)
+    if fitted == frame:
+        return False
+    window.resize(fitted.size().shrunkBy(margins))
+    window.move(fitted.topLeft())
+    return True
 
 
 def layout_for(size: QSize) -> str:
