@@ -160,26 +160,36 @@ def run(args: argparse.Namespace) -> int:
         source, points, solution, settings = _solve(args)
         fifth = fifth_point_from_settings(settings)
         if not solution and solution.Z is not None and solution.error_stage in REFUSED_STAGES:
-            return _refused(solution, points, str(source), as_json, args.method)
+            return _refused(solution, points, str(source), as_json, args.method, _estimates(args, solution))
         if not solution:
             return fail(solution.error_code, solution.error_message, as_json)
+        estimates = _estimates(args, solution)
         check = misclick_check_of_points(points, solution)  # the points table's rule and inputs
         logger.info("solved %s: %d points used, rms %.3f px, %d flagged by the mis-click check", source,
                     solution.points_used, solution.rms_epipolar_px, len(check.suspicious) if check else 0)
         if as_json:
             out = solution.to_json_dict()
             out["input"] = str(source)
-            _extend_json(out, solution, check, fifth)
+            _extend_json(out, solution, check, fifth, estimates)
             print_json(out)
         else:
             _write_text(format_report(solution, str(source), ascii_only=not _stdout_takes_unicode(),
-                                      misclick=check, fifth_point=fifth))
+                                      misclick=check, fifth_point=fifth, estimates=estimates))
         return EXIT_OK
     except CliError as exc:
         if exc.code == "block_project":  # a block: every pair's solution (_run_block)
             return _run_block(args, as_json)
         return fail(exc.code, exc.message, as_json)
     # anything else is a bug: apdesk.cli.main logs its traceback and exits 3
+
+
+def _estimates(args: argparse.Namespace, solution):
+    """Both estimates (:func:`apdesk.report.estimates.compare_estimates`): ``solution`` and the same input solved
+    with the other estimator, exactly as ``apdesk solve --estimator OTHER`` solves it."""
+    from apdesk.report.estimates import compare_estimates, other_estimator
+
+    other_args = argparse.Namespace(**{**vars(args), "estimator": other_estimator(solution)})
+    return compare_estimates(solution, _solve(other_args)[2])
 
 
 #: Stages whose failure leaves the correlation, the epipoles and the residuals standing.
@@ -190,7 +200,7 @@ REFUSAL_NOTE = ("the relative orientation and the model are refused (see error);
                 "the epipolar residuals and the normal case 3.3 (from Z alone) hold")
 
 
-def _refused(sol, points, source: str, as_json: bool, method: str | None) -> int:
+def _refused(sol, points, source: str, as_json: bool, method: str | None, estimates=None) -> int:
     logger.info("%s: %s refused (%s), the correlation stands", source, sol.error_stage, sol.error_code)
     """Exit 2 for a refused orientation, giving what stands without it, labelled (``correlation`` in JSON).
 
@@ -209,15 +219,17 @@ def _refused(sol, points, source: str, as_json: bool, method: str | None) -> int
     if as_json:
         print_json({"ok": False, "error": {"code": sol.error_code, "message": sol.error_message,
                                            "stage": sol.error_stage},
-                    "input": source, "correlation": _correlation_json(sol, nc)})
+                    "input": source, "correlation": _correlation_json(sol, nc, estimates)})
     else:
-        _write_text(format_refused_report(sol, source, nc, ascii_only=not _stdout_takes_unicode()))
+        _write_text(format_refused_report(sol, source, nc, ascii_only=not _stdout_takes_unicode(),
+                                          estimates=estimates))
         fail(sol.error_code, sol.error_message, as_json=False)
     return EXIT_BAD_INPUT
 
 
-def _correlation_json(sol, nc) -> dict:
-    """The part of a solution that holds without the relative orientation (strict JSON)."""
+def _correlation_json(sol, nc, estimates=None) -> dict:
+    """The part of a solution that holds without the relative orientation (strict JSON); with ``estimates`` also
+    both estimates (:func:`_estimates_json`)."""
     def epipole(w, affine_xy, pixel_xy):
         return {"homogeneous": _json_vector(w), "affine": _json_vector(affine_xy),
                 "pixel": _json_vector(pixel_xy), "at_infinity": affine_xy is None}
@@ -237,17 +249,29 @@ def _correlation_json(sol, nc) -> dict:
         out["normal_case"] = {"method": nc.method, "z_N": float(nc.z_N), "tau_left": _json_vector(nc.tau_left),
                               "tau_right": _json_vector(nc.tau_right), "T_left": _json_matrix(nc.T_left),
                               "T_right": _json_matrix(nc.T_right), "residual": float(nc.residual)}
+    if estimates is not None:
+        out.update(_estimates_json(estimates))
     return out
 
 
-def _extend_json(out: dict, solution, check, fifth_point: str | None = None) -> None:
+def _estimates_json(estimates) -> dict:
+    """``"estimates"`` (both estimates side by side, :func:`apdesk.report.estimates.estimates_json`) and
+    ``"residuals_linear"``: each point's epipolar distances under the linear estimate, in the form of
+    ``"residuals"`` (``null`` when the linear estimate is not available)."""
+    from apdesk.report.estimates import estimates_json, residuals_json
+
+    return {"estimates": estimates_json(estimates), "residuals_linear": residuals_json(estimates, estimates.linear)}
+
+
+def _extend_json(out: dict, solution, check, fifth_point: str | None = None, estimates=None) -> None:
     """Add to ``out`` (``solution.to_json_dict()``) what the readable report prints beyond it.
 
     ``det_Z`` and ``image_affine`` (item b, 1.4.1), ``epipoles_closed_form`` (2.2.6/2.2.7),
     ``model_to_object_affine`` (item e: M̄ → M and y, 1.5; scaled to ``fifth_point``), ``misclick_check`` (the points
     table's rule) and, inside ``normal_case``, ``Z_N``, ``A_left``, ``A_right``, the ``u_N`` and
     display table (``points``, ``display``) and the bundles of the normal case (3.3.8-3.3.9 for
-    3.3; ``uN3_*``, ``mu_N*``, ``w_left`` for 3.2). Full precision; nothing is ever NaN
+    3.3; ``uN3_*``, ``mu_N*``, ``w_left`` for 3.2); with ``estimates`` (both estimates) ``estimates`` and
+    ``residuals_linear`` (:func:`_estimates_json`). Full precision; nothing is ever NaN
     (a value at infinity is ``null``).
     """
     from apdesk.core.epipoles import epipoles_closed_form
@@ -262,6 +286,8 @@ def _extend_json(out: dict, solution, check, fifth_point: str | None = None) -> 
                 "epipoles_closed_form": {"left": _json_vector(closed_left), "right": _json_vector(closed_right)},
                 "model_to_object_affine": _object_affine_json(solution, fifth_point),
                 "misclick_check": check.to_json()})
+    if estimates is not None:
+        out.update(_estimates_json(estimates))
     if out.get("normal_case") is not None:
         out["normal_case"].update(_normal_case_detail(solution, solution.normal_case))
 
@@ -408,7 +434,8 @@ def _epipole_line(name: str, w, affine_xy, pixel_xy) -> str:
     return f"  {name} = {_vec(affine_xy, 5)}{px}"
 
 
-def format_report(sol, source: str, ascii_only: bool = False, misclick=None, fifth_point: str | None = None) -> str:
+def format_report(sol, source: str, ascii_only: bool = False, misclick=None, fifth_point: str | None = None,
+                  estimates=None) -> str:
     """The human-readable report of a successful solve, in the order of the paper's section 4.
 
     Items b (image affine coordinates), c (correlation, epipoles, residuals), d (relative
@@ -417,7 +444,8 @@ def format_report(sol, source: str, ascii_only: bool = False, misclick=None, fif
     ``ascii_only`` spells the symbols in ASCII (μ′ → mu', ȳ → y_bar; :data:`ASCII_SPELLING`).
     ``misclick`` (a :class:`~apdesk.project.diagnostics.MisclickCheck`) adds its verdict under the
     header: the suspicious points by name, with the figures the window shows. ``fifth_point``: the point
-    M̄ → M is scaled to (item e; a project's ``settings["fifth_point"]``, the paper's 13).
+    M̄ → M is scaled to (item e; a project's ``settings["fifth_point"]``, the paper's 13). ``estimates``
+    (:class:`~apdesk.report.estimates.EstimateComparison`) adds both estimates side by side to item c.
     """
     lines: list = []
     add = lines.append
@@ -425,14 +453,16 @@ def format_report(sol, source: str, ascii_only: bool = False, misclick=None, fif
     if misclick is not None:
         _misclick_lines(misclick, add)
     _item_b(sol, add, lines)
-    _item_c(sol, add, lines)
+    _item_c(sol, add, lines, estimates)
     _item_d(sol, add)
     _item_e(sol, add, lines, fifth_point)
     _normal_case_items(sol, add, lines)
+    if estimates is not None:
+        _estimates_side_by_side(estimates, add, lines)
     return _render(lines, ascii_only)
 
 
-def format_refused_report(sol, source: str, nc=None, ascii_only: bool = False) -> str:
+def format_refused_report(sol, source: str, nc=None, ascii_only: bool = False, estimates=None) -> str:
     """The report of a solve whose relative orientation was refused: what holds without it, labelled.
 
     Items b and c (the correlation, the epipoles, the residuals) and, when given, the normal
@@ -453,7 +483,7 @@ def format_refused_report(sol, source: str, nc=None, ascii_only: bool = False) -
     for w in sol.warnings:
         add(f"note: {w}")
     _item_b(sol, add, lines)
-    _item_c(sol, add, lines)
+    _item_c(sol, add, lines, estimates)
     add("")
     if nc is None or not nc:
         add(f"Normal case: none \u2014 {getattr(nc, 'error_message', '') or 'method 3.2 needs the relative orientation'}")
@@ -462,6 +492,8 @@ def format_refused_report(sol, source: str, nc=None, ascii_only: bool = False) -
         add(f"  z_N = {_num(nc.z_N, 8)}   (3.3.5)")
         add(_tau_text(nc))
         lines += _matrices_side_by_side([(f"T{PRIME} =", nc.T_left), (f"T{DPRIME} =", nc.T_right)])
+    if estimates is not None:
+        _estimates_side_by_side(estimates, add, lines)
     return _render(lines, ascii_only)
 
 
@@ -547,14 +579,19 @@ def _item_b(sol, add, lines) -> None:
     lines += _aligned(rows, "    ", left_columns=2)
 
 
-def _item_c(sol, add, lines) -> None:
+def _item_c(sol, add, lines, estimates=None) -> None:
     from apdesk.core.epipoles import epipoles_closed_form
 
     add("")
     add(f"c. Correlation Z {_cite('Z')}: u{PRIME}\u1d40 Z u{DPRIME} = 0 (2.1.3), scaled to z10 = 1. The paper solves "
         "(2.2.4) for 8 points;")
-    add(f"   apdesk uses all {sol.points_used} points of the solve (least squares in pixels, Hartley-normalised,")
-    add("   rank 2 enforced; check points left out)")
+    if getattr(sol.estimate, "method", "linear") == "optimal":
+        add(f"   apdesk uses all {sol.points_used} points of the solve (the optimal estimate: minimum geometric (Sampson)")
+        add("   error of all points over rank-2 correlations, started from the linear least squares in pixels;")
+        add("   check points left out; the linear estimate beside it below)")
+    else:
+        add(f"   apdesk uses all {sol.points_used} points of the solve (least squares in pixels, Hartley-normalised,")
+        add("   rank 2 enforced; check points left out)")
     lines += _mat(sol.Z)
     add(f"  det Z = {_num(np.linalg.det(sol.Z), 10)}   (rank 2: all epipolar lines (2.2.5) meet in the epipoles)")
     add("  the same correlation in pixels F  ([xl, yl, 1] F [xr, yr, 1]\u1d40 = 0, |F| = 1):")
@@ -581,6 +618,48 @@ def _item_c(sol, add, lines) -> None:
     for pid, dl, dr, used in zip(sol.residual_ids, sol.residual_left_px, sol.residual_right_px, sol.residual_used):
         rows.append([pid, role.get(pid, ""), _num(dl, 3), _num(dr, 3), "used" if used else "check"])
     lines += _aligned(rows, "    ", left_columns=2)
+    if estimates is not None:
+        add("  Both estimates (optimal and linear) side by side, with each point's residual: at the end of this report.")
+
+
+def _estimates_side_by_side(estimates, add, lines) -> None:
+    """Both estimates of the correlation (the optimal one first): Z and F, σ₀, rms and each point's residual."""
+    add("")
+    add("Both estimates of the correlation of item c side by side (the optimal one first; \"used\": the one the")
+    add("  items after c follow; `apdesk solve --estimator linear` continues with the linear one)")
+    for e in estimates.estimates:
+        state = "used" if e.used else ("not used" if e else f"not available: {e.error_message}")
+        for k, line in enumerate(textwrap.wrap(f"{e.method} ({state}): {e.description}", width=100)):
+            add(("    " if k == 0 else "      ") + line)
+    shown = [e for e in estimates.estimates if e]
+    if not shown:
+        return
+    name = {e.method: f"{e.method}{' (used)' if e.used else ''}" for e in shown}
+
+    def figure(value, digits=3, unit=" px"):
+        return "none" if value is None else f"{_num(value, digits)}{unit}"
+
+    rows = [["", *(name[e.method] for e in shown)],
+            ["sigma0 (std. dev. of a measured coordinate)", *(figure(e.sigma0_px) for e in shown)],
+            ["dof", *(str(e.dof) for e in shown)],
+            ["rms epipolar distance, points used", *(figure(e.rms_px) for e in shown)]]
+    if any(e.rms_check_px is not None for e in shown):
+        rows.append(["rms epipolar distance, check points", *(figure(e.rms_check_px) for e in shown)])
+    rows.append(["iterations", *(f"{e.iterations}{'' if e.converged else ' (not converged)'}" for e in shown)])
+    lines += _aligned(rows, "    ", left_columns=1)
+    lines += _matrices_side_by_side([(f"Z ({e.method}) =", e.Z) for e in shown])
+    lines += _matrices_side_by_side([(f"F ({e.method}) =", e.F) for e in shown], digits=10)
+    add("  Epipolar residuals (px) under each estimate: distance of each point from the epipolar line of its partner")
+    header = ["id", "role"]
+    for e in shown:
+        header += [f"{e.method} left", f"{e.method} right"]
+    table = [header + ["in Z"]]
+    for k, pid in enumerate(estimates.ids):
+        cells = [pid, estimates.roles.get(pid, "")]
+        for e in shown:
+            cells += [_num(e.residual_left_px[k], 3), _num(e.residual_right_px[k], 3)]
+        table.append(cells + ["used" if estimates.used[k] else "check"])
+    lines += _aligned(table, "    ", left_columns=2)
 
 
 def _estimator_lines(sol, add) -> None:
@@ -802,6 +881,7 @@ def _run_block(args: argparse.Namespace, as_json: bool) -> int:
     from apdesk.io.project_file import load_block
     from apdesk.project.block import pair_label, pair_project, pair_status, solve_pair, status_text
     from apdesk.project.diagnostics import misclick_check_of_points
+    from apdesk.report.estimates import compare_estimates, other_estimator
 
     if args.axis_point is not None:
         return fail("bad_arguments", "--axis-point names a point in the frame of one pair's basic points: give it "
@@ -821,16 +901,22 @@ def _run_block(args: argparse.Namespace, as_json: bool) -> int:
         statuses.append((key, status))
         label = f"pair {n} of {len(block.pairs)}: {pair_label(block, key)}"
         check = misclick_check_of_points(points, solution) if solution else None
+        estimates = None
+        if solution:
+            other = solve_pair(block, key, allow_coplanar_basis=bool(getattr(args, "allow_coplanar_basis", False))
+                               or None, method=args.method, estimator=other_estimator(solution))
+            estimates = compare_estimates(solution, other)
         if as_json:
             out = solution.to_json_dict()
             if solution:
-                _extend_json(out, solution, check)
+                _extend_json(out, solution, check, estimates=estimates)
             pairs.append({"left": key[0], "right": key[1], "status": {
                 "state": status.state, "points": status.points, "rms_px": status.rms_px,
                 "sigma0_px": status.sigma0_px, "code": status.code or None}, "solution": out})
         else:
             heading = f"==== {label} " + "=" * max(4, 70 - len(label))
-            body = (format_report(solution, f"{args.project} ({label})", ascii_only=ascii_only, misclick=check)
+            body = (format_report(solution, f"{args.project} ({label})", ascii_only=ascii_only, misclick=check,
+                                  estimates=estimates)
                     if solution else f"  not solved: {status_text(status, not ascii_only)}\n")
             _write_text(heading + "\n" + body + "\n")
     failed = [(key, status) for key, status in statuses if not status]

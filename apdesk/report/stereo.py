@@ -21,6 +21,7 @@ from apdesk.project.section4 import (DISPLAY_OFFSET, DISPLAY_SCALE, fifth_point_
                                      normal_case_figures)
 from apdesk.project.solve import solve_project
 from apdesk.report.document import FULL_DECIMALS, Heading, Matrix, Paragraph, Report, Table, number
+from apdesk.report.estimates import compare_estimates, other_estimator
 
 #: The ``--method`` choices of a report.
 REPORT_METHODS = ("3.3", "3.2", "both")
@@ -97,6 +98,8 @@ def stereo_report(project, method: str = "both", estimator: str | None = None, f
     sol = _solve(project, main_method, estimator)
     sol32 = sol if method == "3.2" else (_solve(project, "3.2", estimator) if method == "both" else None)
     sol33 = sol if main_method == "3.3" else None
+    estimates = compare_estimates(sol, solve_project(project, full_diagnosis=True, method=main_method,
+                                                     estimator=other_estimator(sol)))
     fifth = fifth_point_from_settings(project.settings)
     title = str(project.settings.get("title") or source or "apdesk project")
     report = Report(f"apdesk report: {title}")
@@ -104,7 +107,7 @@ def stereo_report(project, method: str = "both", estimator: str | None = None, f
     affine = model_to_object_affine(sol, fifth)
     _item_a(report, project, sol, affine)
     _item_b(report, sol)
-    _item_c(report, project, sol)
+    _item_c(report, project, sol, estimates)
     _item_d(report, sol)
     _item_e(report, sol, affine)
     if sol32 is not None:
@@ -136,7 +139,8 @@ def _header(report: Report, project, sol, source: str, method: str) -> None:
         f"Points used: {sol.points_used}; basic points G0 = {basic.get('G0')}, G1 = {basic.get('G1')}, "
         f"G2 = {basic.get('G2')}, G3 = {basic.get('G3')}; check points: "
         f"{int(np.count_nonzero(~sol.residual_used))}. Estimator of Z: "
-        f"{_html.escape(getattr(est, 'method', 'linear'))}. Normal case: "
+        f"{_html.escape(getattr(est, 'method', 'linear'))} (both estimates side by side at the end of item c). "
+        "Normal case: "
         + {"both": "both methods, 3.2 (items f\u2013h) and 3.3 (item i), side by side",
            "3.2": "method 3.2 (items f\u2013h)", "3.3": "method 3.3 (item i)"}[method] + "."))
     report.add(Paragraph(
@@ -195,7 +199,7 @@ def _item_b(report: Report, sol) -> None:
     _add_notes(report, "A_v_left", "u_right")
 
 
-def _item_c(report: Report, project, sol) -> None:
+def _item_c(report: Report, project, sol, estimates=None) -> None:
     from apdesk.core.epipoles import epipoles_closed_form
 
     _item(report, "c", f" (all {sol.points_used} points of the solve)")
@@ -218,6 +222,50 @@ def _item_c(report: Report, project, sol) -> None:
                              f"{number(right[1])})."))
     _add_notes(report, "epipole_left", "epipole_right")
     _residuals(report, project, sol)
+    if estimates is not None:
+        _both_estimates(report, estimates)
+
+
+def _both_estimates(report: Report, estimates) -> None:
+    """The optimal and the linear estimate side by side (:mod:`apdesk.report.estimates`): σ₀, rms, Z, F and
+    each point's epipolar residual under each; the one items d–i follow marked "used"."""
+    report.add(Heading("Both estimates of the correlation: optimal and linear", 3, "estimates"))
+    shown = [e for e in estimates.estimates if e]
+    described = []
+    for e in estimates.estimates:
+        state = "used in items d\u2013i" if e.used else ("for comparison" if e else
+                                                         f"not available: {_html.escape(e.error_message)}")
+        described.append(f"<b>{e.method}</b> ({state}): {_html.escape(e.description)}")
+    report.add(Paragraph("<br>".join(described)))
+    if not shown:
+        return
+    name = [f"{e.method}{' (used)' if e.used else ''}" for e in shown]
+    def px(v) -> str:
+        return number(v, 4) if v is not None else "\u2014"
+
+    rows = [["\u03c3\u2080 [px]", *(px(e.sigma0_px) for e in shown)],
+            ["degrees of freedom", *(str(e.dof) for e in shown)],
+            ["rms, points used [px]", *(px(e.rms_px) for e in shown)]]
+    if any(e.rms_check_px is not None for e in shown):
+        rows.append(["rms, check points [px]", *(px(e.rms_check_px) for e in shown)])
+    rows.append(["iterations", *(f"{e.iterations}{'' if e.converged else ' (not converged)'}" for e in shown)])
+    report.add(Table(["", *name], rows, "the a-posteriori standard deviation of a measured coordinate and the "
+                     "epipolar residuals of each estimate", anchor="estimates-table"))
+    for e in shown:
+        report.add(Matrix(f"Z ({e.method})", e.Z, "z<sub>10</sub> = 1", anchor=f"Z_{e.method}"))
+    for e in shown:
+        report.add(Matrix(f"F ({e.method})", e.F, "pixels, |F| = 1", decimals=12, anchor=f"F_{e.method}"))
+    header = ["Nr.", "role"]
+    for e in shown:
+        header += [f"{e.method} left [px]", f"{e.method} right [px]"]
+    rows = []
+    for k, pid in enumerate(estimates.ids):
+        cells = [pid, estimates.roles.get(pid, "")]
+        for e in shown:
+            cells += [number(e.residual_left_px[k], 4), number(e.residual_right_px[k], 4)]
+        rows.append(cells + ["used" if estimates.used[k] else "check"])
+    report.add(Table(header + ["in Z"], rows, f"{_L('epipolar_residual')} under each estimate",
+                     anchor="residuals-both"))
 
 
 def _residuals(report: Report, project, sol) -> None:
