@@ -241,12 +241,28 @@ def fundamental_from_checked_pixels(a: np.ndarray, b: np.ndarray, normalisation=
     ``normalisation``: ``(T_l, T_r)`` = ``hartley_normalisation`` of ``a`` and ``b``, when the caller has
     them already (they are not recomputed).
     """
+    return fundamental_and_svd_from_checked_pixels(a, b, normalisation)[0]
+
+
+def fundamental_and_svd_from_checked_pixels(a: np.ndarray, b: np.ndarray,
+                                            normalisation=None) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """:func:`fundamental_from_checked_pixels` and the SVD of the rank-2 estimate in the normalised coordinates.
+
+    Returns ``(F, (U, sv, Vt))`` with ``F̂ = U diag(sv) Vt`` (``sv[2] = 0``) the Hartley-normalised estimate,
+    ``F ∝ T_lᵀ F̂ T_r`` (positive factor; unit norm, largest-magnitude entry positive): the factors the optimal refinement
+    (:func:`apdesk.core.optimal.refine_fundamental`, ``start_svd``) starts from without a second decomposition.
+    """
     Tl, Tr = normalisation if normalisation is not None else (hartley_normalisation(a), hartley_normalisation(b))
     ones = np.ones((len(a), 1))
     xl_h = np.concatenate([a, ones], axis=1) @ Tl.T
     xr_h = np.concatenate([b, ones], axis=1) @ Tr.T
-    F_hat = _rank_two(_homogeneous_lsq(xl_h, xr_h))
-    return _sign_normalised(Tl.T @ F_hat @ Tr)
+    u, s, vt = np.linalg.svd(_homogeneous_lsq(xl_h, xr_h))
+    s[2] = 0.0
+    F_hat = (u * s) @ vt  # rank 2 (_rank_two)
+    F = Tl.T @ F_hat @ Tr
+    F = F / np.linalg.norm(F)
+    sign = np.sign(F.flat[int(np.argmax(np.abs(F)))])  # _sign_normalised, the sign kept for the factors
+    return F * sign, (u * sign, s, vt)
 
 
 def scale_correlation(Z) -> np.ndarray:

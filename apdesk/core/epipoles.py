@@ -9,6 +9,8 @@ E18/E19: both printed with the wrong sign) use two rows only and are exact only 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from apdesk.core.conventions import INFINITY_TOLERANCE, is_at_infinity, pixel_to_homogeneous
@@ -55,6 +57,53 @@ def epipoles_from_correlation(Z) -> tuple[np.ndarray, np.ndarray]:
     return (_normalised_homogeneous(_null_vector(Z.T), 0), _normalised_homogeneous(_null_vector(Z), 0))
 
 
+def _cross(a: tuple, b: tuple) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _null_of_rank_two(r0: tuple, r1: tuple, r2: tuple) -> tuple[float, float, float] | None:
+    """The unit vector orthogonal to three vectors spanning a plane: the longest cross product of two of them.
+
+    ``None`` when no two of them span a plane (the matrix of rank < 2 to rounding).
+    """
+    best, best2, scale2 = None, -1.0, 0.0
+    for c in (_cross(r0, r1), _cross(r0, r2), _cross(r1, r2)):
+        c2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+        if c2 > best2:
+            best, best2 = c, c2
+    for r in (r0, r1, r2):
+        scale2 += r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    if not (math.isfinite(best2) and best2 > (1e-8 * scale2) ** 2):
+        return None
+    n = math.sqrt(best2)
+    return best[0] / n, best[1] / n, best[2] / n
+
+
+def epipoles_of_rank_two(Z) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`epipoles_from_correlation` for a ``Z`` of rank 2 (to rounding), e.g. of a rank-2 ``F`` (2.1.4).
+
+    The null vectors of ``Zᵀ`` and ``Z`` of a rank-2 matrix are the cross products of two of its columns and
+    rows (the longest of the three, which is as accurate as the SVD's: both to ``ε σ1/σ2``), in plain floats —
+    the solve on every click pays ~3 µs instead of two SVDs. Normalised as :func:`epipoles_from_correlation`;
+    a ``Z`` of rank < 2 is handed to it.
+    """
+    Z = _matrix(Z)
+    (z00, z01, z02), (z10, z11, z12), (z20, z21, z22) = Z.tolist()
+    left = _null_of_rank_two((z00, z10, z20), (z01, z11, z21), (z02, z12, z22))  # Zᵀ w' = 0: w' ⊥ columns
+    right = _null_of_rank_two((z00, z01, z02), (z10, z11, z12), (z20, z21, z22))  # Z w'' = 0: w'' ⊥ rows
+    if left is None or right is None:
+        return epipoles_from_correlation(Z)
+    return _normalised_unit(left), _normalised_unit(right)
+
+
+def _normalised_unit(w: tuple[float, float, float]) -> np.ndarray:
+    """:func:`_normalised_homogeneous` (weight first) of a unit vector given as plain floats."""
+    w0, w1, w2 = w
+    if abs(w0) > INFINITY_TOLERANCE * math.sqrt(w0 * w0 + w1 * w1 + w2 * w2):
+        return np.array([w0 / w0, w1 / w0, w2 / w0])
+    return _normalised_homogeneous(np.array(w), 0)
+
+
 def epipoles_closed_form(Z) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Affine epipoles ``(u'0, u''0)`` (2,) by the closed forms (2.2.6)/(2.2.7), E18/E19 corrected.
 
@@ -81,10 +130,10 @@ def epipoles_closed_form(Z) -> tuple[np.ndarray | None, np.ndarray | None]:
 
 def epipole_affine(w) -> np.ndarray | None:
     """Affine coordinates ``(u01, u02)`` of a homogeneous epipole, ``None`` at infinity."""
-    w = np.asarray(w, dtype=float).reshape(3)
-    if is_at_infinity(w, 0):
+    w0, w1, w2 = np.asarray(w, dtype=float).reshape(3).tolist()
+    if _weight_vanishes(w0, w1, w2):
         return None
-    return w[1:] / w[0]
+    return np.array([w1 / w0, w2 / w0])
 
 
 def epipole_pixels(w, A_v) -> np.ndarray | None:
@@ -92,10 +141,18 @@ def epipole_pixels(w, A_v) -> np.ndarray | None:
 
     ``(1, x, y) ∝ A_v w`` (1.4.1).
     """
-    v = np.asarray(A_v, dtype=float).reshape(3, 3) @ np.asarray(w, dtype=float).reshape(3)
-    if is_at_infinity(v, 0):
+    w0, w1, w2 = np.asarray(w, dtype=float).reshape(3).tolist()
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = np.asarray(A_v, dtype=float).reshape(3, 3).tolist()
+    v0, v1, v2 = a00 * w0 + a01 * w1 + a02 * w2, a10 * w0 + a11 * w1 + a12 * w2, a20 * w0 + a21 * w1 + a22 * w2
+    if _weight_vanishes(v0, v1, v2):
         return None
-    return v[1:] / v[0]
+    return np.array([v1 / v0, v2 / v0])
+
+
+def _weight_vanishes(w0: float, w1: float, w2: float) -> bool:
+    """:func:`apdesk.core.conventions.is_at_infinity` of ``(w0, w1, w2)`` (weight first), in plain floats."""
+    n = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    return n == 0.0 or abs(w0) <= INFINITY_TOLERANCE * n
 
 
 def _points_h(u) -> tuple[np.ndarray, bool]:

@@ -45,7 +45,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apdesk.core.correlation import MIN_POINTS, fundamental_from_checked_pixels, hartley_normalisation
+from apdesk.core.correlation import (MIN_POINTS, fundamental_and_svd_from_checked_pixels, fundamental_from_checked_pixels,
+                                     hartley_normalisation)
 from apdesk.core.student_t import student_t_quantile
 
 __all__ = ["OptimalEstimate", "refine_fundamental", "assess_fundamental", "gold_standard_fundamental",
@@ -226,19 +227,18 @@ def _sampson_and_jacobian(F: np.ndarray, tangent: np.ndarray, coords: np.ndarray
     hl, hr = coords[:3], coords[3:]
     g_left = F @ hr  # F xr: the epipolar line in the left image (3, N)
     g_right = F.T @ hl  # Fᵀ xl: the line in the right image
-    gl0, gl1, gl2 = g_left
-    gr0, gr1 = g_right[0], g_right[1]
-    # row by row, in the order of numpy's reduction over the first axis (the same digits, fewer temporaries)
-    a = hl[0] * gl0 + hl[1] * gl1 + hl[2] * gl2
-    inv = 1.0 / np.sqrt((gl0 * gl0 + gl1 * gl1) + (gr0 * gr0 + gr1 * gr1))
-    if not np.isfinite(inv).all():
+    gl, gr = g_left[:2], g_right[:2]
+    # sums over the first axis: row by row, (x0 + x1) + x2
+    a = (hl * g_left).sum(0)
+    inv = 1.0 / np.sqrt((gl * gl).sum(0) + (gr * gr).sum(0))
+    if not math.isfinite(float(inv.sum())):  # a pair at both epipoles
         inv[~np.isfinite(inv)] = 0.0
     e = a * inv
     c = e * inv * inv
     u = hr * inv
-    u[:2] -= c * g_right[:2]
+    u[:2] -= c * gr
     M = hl[:, None, :] * u[None, :, :]  # (3, 3, N): xl_j u_k
-    M[:2] -= (c * g_left[:2])[:, None, :] * hr[None, :, :]  # + v_j xr_k, v = −c (g_l)₀₁
+    M[:2] -= (c * gl)[:, None, :] * hr[None, :, :]  # + v_j xr_k, v = −c (g_l)₀₁
     return e, (tangent.T @ M.reshape(9, -1)).T
 
 
@@ -253,17 +253,26 @@ def _coordinate_rows(xl: np.ndarray, xr: np.ndarray) -> np.ndarray:
 # -----------------------------------------------------------------------------------------
 # the minimal parametrisation of a rank-2 F (H&Z A6.9)
 # -----------------------------------------------------------------------------------------
-_EYE = np.eye(3)
-
-
-def _rotation(w: np.ndarray) -> np.ndarray:
-    """Rodrigues: ``exp([w]×)``."""
-    w0, w1, w2 = w.tolist()
-    theta = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    K = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
+def _rotation(w0: float, w1: float, w2: float) -> np.ndarray:
+    """Rodrigues: ``exp([w]×) = I + sin θ/θ [w]× + (1 − cos θ)/θ² (w wᵀ − θ² I)``, θ = ‖w‖ (plain floats in)."""
+    tt = w0 * w0 + w1 * w1 + w2 * w2
+    theta = math.sqrt(tt)
     if theta < 1e-12:
-        return _EYE + K
-    return _EYE + math.sin(theta) / theta * K + (1.0 - math.cos(theta)) / theta ** 2 * (K @ K)
+        return np.array([[1.0, -w2, w1], [w2, 1.0, -w0], [-w1, w0, 1.0]])
+    a = math.sin(theta) / theta
+    b = (1.0 - math.cos(theta)) / tt
+    b01, b02, b12 = b * w0 * w1, b * w0 * w2, b * w1 * w2
+    return np.array([[1.0 - b * (w1 * w1 + w2 * w2), b01 - a * w2, b02 + a * w1],
+                     [b01 + a * w2, 1.0 - b * (w0 * w0 + w2 * w2), b12 - a * w0],
+                     [b02 - a * w1, b12 + a * w0, 1.0 - b * (w0 * w0 + w1 * w1)]])
+
+
+#: ``D = (W(s) K)ᵀ`` with ``K`` (9, 9) the rows ``vec(a_i b_jᵀ)`` (row ``3 i + j``): the constant part of ``W`` and
+#: the part proportional to ``s`` (see :meth:`_RankTwo.derivative`).
+_W_CONSTANT = np.zeros((7, 9))
+_W_CONSTANT[1, 6], _W_CONSTANT[2, 3], _W_CONSTANT[4, 2], _W_CONSTANT[5, 1], _W_CONSTANT[6, 4] = -1.0, 1.0, -1.0, 1.0, 1.0
+_W_BY_S = np.zeros((7, 9))
+_W_BY_S[0, 7], _W_BY_S[2, 1], _W_BY_S[3, 5], _W_BY_S[5, 3] = 1.0, -1.0, 1.0, -1.0
 
 
 class _RankTwo:
@@ -273,18 +282,20 @@ class _RankTwo:
     ``F = A diag(1, s, 0) Bᵀ`` and every derivative is a sum of outer products ``a_i b_jᵀ``.
     """
 
-    def __init__(self, F_hat: np.ndarray, T_l: np.ndarray, T_r: np.ndarray):
-        U, sv, Vt = np.linalg.svd(F_hat)
+    def __init__(self, F_hat: np.ndarray, T_l: np.ndarray, T_r: np.ndarray, svd=None):
+        U, sv, Vt = np.linalg.svd(F_hat) if svd is None else svd
         self.A, self.B = T_l.T @ U, T_r.T @ Vt.T
-        self.s = float(sv[1] / sv[0]) if sv[0] > 0 else 0.0
+        s0, s1 = float(sv[0]), float(sv[1])
+        self.s = s1 / s0 if s0 > 0 else 0.0
 
     def pixels(self) -> np.ndarray:
-        return (self.A * np.array([1.0, self.s, 0.0])) @ self.B.T
+        return (self.A * (1.0, self.s, 0.0)) @ self.B.T
 
     def moved(self, step: np.ndarray) -> "_RankTwo":
+        w = step.tolist()
         out = object.__new__(_RankTwo)
-        out.A, out.B = self.A @ _rotation(step[:3]), self.B @ _rotation(step[3:6])
-        out.s = self.s + float(step[6])
+        out.A, out.B = self.A @ _rotation(w[0], w[1], w[2]), self.B @ _rotation(w[3], w[4], w[5])
+        out.s = self.s + w[6]
         return out
 
     def derivative(self) -> np.ndarray:
@@ -292,27 +303,22 @@ class _RankTwo:
 
         ``U [e_k]× diag(1, s, 0) Vᵀ`` (k = 0, 1, 2: ``s u₂v₁ᵀ``, ``−u₂v₀ᵀ``, ``u₁v₀ᵀ − s u₀v₁ᵀ``),
         ``U diag(1, s, 0) [e_k]×ᵀ Vᵀ`` (``s u₁v₂ᵀ``, ``−u₀v₂ᵀ``, ``u₀v₁ᵀ − s u₁v₀ᵀ``) and ``u₁v₁ᵀ``, each
-        mapped to pixels as ``a_i b_jᵀ``.
+        mapped to pixels as ``a_i b_jᵀ``: one product of the 7 × 9 combination with the nine outer products.
         """
-        s = self.s
-        K = np.einsum("pi,qj->ijpq", self.A, self.B).reshape(3, 3, 9)  # K[i, j] = vec(a_i b_jᵀ)
-        D = np.empty((7, 9))
-        D[0] = s * K[2, 1]
-        D[1] = -K[2, 0]
-        D[2] = K[1, 0] - s * K[0, 1]
-        D[3] = s * K[1, 2]
-        D[4] = -K[0, 2]
-        D[5] = K[0, 1] - s * K[1, 0]
-        D[6] = K[1, 1]
-        return D.T
+        K = np.einsum("pi,qj->ijpq", self.A, self.B).reshape(9, 9)  # row 3 i + j: vec(a_i b_jᵀ)
+        return ((_W_CONSTANT + self.s * _W_BY_S) @ K).T
 
 
 def _sign_normalised(F: np.ndarray) -> tuple[np.ndarray, float]:
     """``(F / ‖F‖ · sign, sign / ‖F‖)`` with the largest-magnitude entry positive."""
-    n = float(np.linalg.norm(F))
+    fv = F.ravel()
+    n = math.sqrt(float(fv @ fv))  # = np.linalg.norm(F), without its wrapper
     f = F / n
-    sign = float(np.sign(f.flat[int(np.argmax(np.abs(f)))])) or 1.0
-    return f * sign, sign / n
+    vals = f.ravel().tolist()
+    largest = vals[max(range(9), key=lambda i: abs(vals[i]))]
+    if largest < 0:
+        return -f, -1.0 / n
+    return f, 1.0 / n
 
 
 def _normalised_tangent(F_pix: np.ndarray, D_pix: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -332,27 +338,34 @@ def _checked_points(xl, xr) -> tuple[np.ndarray, np.ndarray] | str:
         return f"left and right points differ in shape: {a.shape} and {b.shape}"
     if len(a) < MIN_POINTS:
         return f"at least {MIN_POINTS} homologous points are needed, got {len(a)}"
-    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
         return "the point coordinates contain non-finite values"
     return a, b
 
 
-def _start(a: np.ndarray, b: np.ndarray, F0, normalisation=None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
-    """``(F̂0, T_l, T_r)`` from a given ``F0`` or the linear solution; a message when degenerate.
+def _start(a: np.ndarray, b: np.ndarray, F0, normalisation=None, start_svd=None) -> tuple | str:
+    """``(F̂0, T_l, T_r, svd)`` from a given ``F0`` or the linear solution; a message when degenerate.
 
-    ``normalisation``: ``(T_l, T_r)`` to work in instead of the points' own Hartley similarities.
+    ``normalisation``: ``(T_l, T_r)`` to work in instead of the points' own Hartley similarities. ``svd``: the
+    SVD ``(U, sv, Vt)`` of the start in those normalised coordinates when it is known (``start_svd``, or the linear
+    solution computed here in them), else None and ``F̂0`` (unit norm) to decompose.
     """
     try:
         T_l, T_r = normalisation if normalisation is not None else (hartley_normalisation(a), hartley_normalisation(b))
         if F0 is None:
-            F0 = fundamental_from_checked_pixels(a, b, normalisation=(T_l, T_r) if normalisation is None else None)
+            if normalisation is None:
+                F0, start_svd = fundamental_and_svd_from_checked_pixels(a, b, normalisation=(T_l, T_r))
+            else:  # the linear solution in the points' own normalisation, refined in the given one
+                F0, start_svd = fundamental_from_checked_pixels(a, b), None
         F0 = np.asarray(F0, dtype=float).reshape(3, 3)
     except ValueError as exc:
         return f"the linear solution the refinement starts from is degenerate: {exc}"
-    if not np.all(np.isfinite(F0)) or not F0.any():
+    if not np.isfinite(F0).all() or not F0.any():
         return "the start F is zero or not finite"
+    if start_svd is not None:
+        return None, T_l, T_r, start_svd
     F_hat = _similarity_inverse(T_l).T @ F0 @ _similarity_inverse(T_r)
-    return F_hat / np.linalg.norm(F_hat), T_l, T_r
+    return F_hat / np.linalg.norm(F_hat), T_l, T_r, None
 
 
 def _similarity_inverse(T: np.ndarray) -> np.ndarray:
@@ -365,7 +378,8 @@ def _similarity_inverse(T: np.ndarray) -> np.ndarray:
 # the Sampson estimate
 # -----------------------------------------------------------------------------------------
 def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
-                       decrement_tolerance: float | None = None, normalisation=None) -> OptimalEstimate:
+                       decrement_tolerance: float | None = None, normalisation=None,
+                       start_svd=None) -> OptimalEstimate:
     """The rank-2 ``F`` of minimum Sampson error over all points, started from the linear solution.
 
     Parameters
@@ -388,6 +402,11 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
         solve passes the ones its linear ``F`` was computed with (the same matrices, computed once); the
         mis-click check those of its first round (any similarity of that scale serves: the minimum is the
         same, only the parameters' conditioning depends on it).
+    start_svd : (ndarray (3, 3), ndarray (3,), ndarray (3, 3)), optional
+        ``(U, sv, Vt)`` with ``U diag(sv) Vt ∝ T_l⁻ᵀ F0 T_r⁻¹`` (positive factor, ``sv[2] = 0``): the SVD of ``F0`` in the normalised
+        coordinates of ``normalisation``, as :func:`apdesk.core.correlation.fundamental_and_svd_from_checked_pixels`
+        returns it with ``F0``; the refinement starts from it instead of decomposing ``F0`` again. Needs ``F0`` and
+        ``normalisation``.
 
     Returns
     -------
@@ -407,14 +426,16 @@ def refine_fundamental(xl, xr, F0=None, max_iterations: int = 50,
     if isinstance(checked, str):
         return _failed(method, "too_few_points" if "needed" in checked else "bad_input", checked)
     a, b = checked
-    start = _start(a, b, F0, normalisation)
+    if start_svd is not None and (F0 is None or normalisation is None):
+        return _failed(method, "bad_input", "start_svd needs F0 and its normalisation")
+    start = _start(a, b, F0, normalisation, start_svd)
     if isinstance(start, str):
         return _failed(method, "degenerate_configuration", start)
-    F_hat, T_l, T_r = start
+    F_hat, T_l, T_r, svd = start
     coords = _coordinate_rows(a, b)
     tolerance = _DECREMENT_TOLERANCE if decrement_tolerance is None else float(decrement_tolerance)
     with np.errstate(all="ignore"):
-        state = _RankTwo(F_hat, T_l, T_r)
+        state = _RankTwo(F_hat, T_l, T_r, svd)
         D = state.derivative()
         e, J = _sampson_and_jacobian(state.pixels(), D, coords)
         return _minimised(method, state, D, e, J, coords, tolerance, max_iterations, F0)
@@ -476,24 +497,25 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
         return _failed(method, "degenerate_configuration", "the Sampson error of the start is not finite")
     exact = math.sqrt(cost / n) <= EXACT_DATA_PX
     iterations, converged, lam = 0, exact, 1e-4
-    JtJ = None  # JᵀJ of the current J, once formed
+    JtJ = inverse = None  # JᵀJ of the current J and its inverse, once formed
     while not converged and iterations < max_iterations:
         JtJ, g = J.T @ J, J.T @ e
-        try:  # the Gauss–Newton decrement: how far the minimum is, in σ of the estimate
-            decrement = -float(g @ np.linalg.solve(JtJ, -g))
-        except np.linalg.LinAlgError:
-            decrement = math.inf
+        diagonal = JtJ.diagonal()
+        damping = diagonal + 1e-12 * (float(diagonal.sum()) / 7.0 + 1e-300)
+        # the Gauss–Newton decrement (how far the minimum is, in σ of the estimate), (JᵀJ)⁻¹ and the damped step
+        newton, inverse, step = _newton_and_damped(JtJ, g, lam * damping)
+        decrement = math.inf if newton is None else -float(g @ newton)
         if decrement <= tolerance * cost / max(dof, 1):
             converged = True
             break
         iterations += 1
-        damping = np.diag(JtJ) + 1e-12 * (np.trace(JtJ) / 7.0 + 1e-300)
         for _ in range(16):  # Levenberg–Marquardt: raise λ until the cost goes down
-            try:
-                step = np.linalg.solve(JtJ + np.diag(lam * damping), -g)
-            except np.linalg.LinAlgError:
-                lam *= 10.0
-                continue
+            if step is None:
+                try:
+                    step = np.linalg.solve(_damped(JtJ, lam * damping), -g)
+                except np.linalg.LinAlgError:
+                    lam *= 10.0
+                    continue
             trial = state.moved(step)
             D_t = trial.derivative()
             e_t, J_t = _sampson_and_jacobian(trial.pixels(), D_t, coords)
@@ -501,11 +523,12 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
             if cost_t <= cost:  # False for NaN
                 break
             lam *= 10.0
+            step = None
         else:
             converged = True  # no step lowers the cost: a minimum to rounding
             break
         decrease = cost - cost_t
-        state, D, e, J, cost, lam, JtJ = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12), None
+        state, D, e, J, cost, lam, JtJ, inverse = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12), None, None
         converged = decrease <= _COST_TOLERANCE * cost_t or float(np.abs(step).max()) <= _STEP_TOLERANCE
     unchanged = iterations == 0 and F0 is not None  # the start stands (exact data, or only assessed)
     F_pix = np.asarray(F0, dtype=float).reshape(3, 3) if unchanged else state.pixels()
@@ -513,26 +536,57 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
     cov9 = cov7 = None
     f, tangent, k = _normalised_tangent(F_pix, D)
     if dof > 0:
-        try:
-            cov7 = sigma0 ** 2 * np.linalg.inv(J.T @ J if JtJ is None else JtJ)
-        except np.linalg.LinAlgError:
-            cov7 = None
-        if cov7 is not None and np.all(np.isfinite(cov7)):
+        if inverse is None:
+            try:
+                inverse = np.linalg.inv(J.T @ J if JtJ is None else JtJ)
+            except np.linalg.LinAlgError:
+                inverse = None
+        if inverse is not None and np.isfinite(inverse).all():
+            cov7 = sigma0 ** 2 * inverse
             cov9 = tangent @ cov7 @ tangent.T
             cov9 = 0.5 * (cov9 + cov9.T)
-        else:
-            cov7 = None
-    if not np.all(np.isfinite(f)):
+    if not np.isfinite(f).all():
         return _failed(method, "degenerate_configuration", "the refined correlation is not finite")
-    if unchanged and np.allclose(f, F_pix, rtol=0.0, atol=1e-15):
+    if unchanged and float(np.abs(f - F_pix).max()) <= 1e-15:
         f = F_pix.copy()  # already in the printed normalisation: keep its digits
     if k < 0:  # the printed sign flips F, and with it the residuals
         e, J = -e, -J
     return OptimalEstimate(F=f, method=method, iterations=iterations, converged=bool(converged),
                            sigma0_px=sigma0, dof=max(dof, 0), cost_px2=cost,
                            residuals_px=e, covariance=cov9, parameter_covariance=cov7,
-                           tangent=tangent if np.all(np.isfinite(tangent)) else None,
+                           tangent=tangent if np.isfinite(tangent).all() else None,
                            jacobian=J, fitted_coordinates=coords, lm_state=(state, k))
+
+
+#: Right-hand sides of :func:`_newton_and_damped`: ``[−g | I]`` for ``JᵀJ`` and for the damped matrix (``g`` set per call).
+_NEWTON_RHS = np.zeros((2, 7, 8))
+_NEWTON_RHS[:, :, 1:] = np.eye(7)
+_DIAGONAL_7 = (np.arange(7), np.arange(7))
+
+
+def _damped(JtJ: np.ndarray, added: np.ndarray) -> np.ndarray:
+    """``JᵀJ + diag(added)`` (Levenberg–Marquardt's damped normal matrix)."""
+    out = JtJ.copy()
+    out[_DIAGONAL_7] += added
+    return out
+
+
+def _newton_and_damped(JtJ: np.ndarray, g: np.ndarray, added: np.ndarray):
+    """``((JᵀJ)⁻¹(−g), (JᵀJ)⁻¹, (JᵀJ + diag(added))⁻¹(−g))`` by one batched LU solve (three linear solves).
+
+    When ``JᵀJ`` is singular: ``(None, None, None)`` if the Gauss–Newton system cannot be solved either, else
+    ``(direction, None, None)`` (the caller solves the damped system itself).
+    """
+    rhs = _NEWTON_RHS.copy()
+    rhs[:, :, 0] = -g
+    try:
+        X = np.linalg.solve(np.stack((JtJ, _damped(JtJ, added))), rhs)
+    except np.linalg.LinAlgError:
+        try:
+            return np.linalg.solve(JtJ, -g), None, None
+        except np.linalg.LinAlgError:
+            return None, None, None
+    return X[0, :, 0], X[0, :, 1:], X[1, :, 0]
 
 
 def fundamental_by_points(estimate: OptimalEstimate, xl, xr, rows) -> np.ndarray | None:
@@ -572,7 +626,7 @@ def fundamental_by_points(estimate: OptimalEstimate, xl, xr, rows) -> np.ndarray
     return np.einsum("fp,kpc->kfc", estimate.tangent, dp)
 
 
-def assess_fundamental(xl, xr, F, method: str = "linear") -> OptimalEstimate:
+def assess_fundamental(xl, xr, F, method: str = "linear", normalisation=None, start_svd=None) -> OptimalEstimate:
     """σ₀ and dof of a given ``F`` (e.g. the linear solution), without refining it; no covariance.
 
     The Sampson errors of all points under ``F`` give ``σ₀² = Σ e_i² / (n − 7)``. The covariance of F
@@ -582,8 +636,9 @@ def assess_fundamental(xl, xr, F, method: str = "linear") -> OptimalEstimate:
     estimate returned has ``covariance = None`` — no epipole σ, no epipolar band, ``F_covariance`` null —
     rather than a wrong one. Its ``jacobian`` and ``parameter_covariance`` stay for the mis-click
     check's leverages. ``F`` is returned unchanged; ``iterations = 0``, ``converged`` True (a closed form).
+    ``normalisation``, ``start_svd``: as :func:`refine_fundamental` (the parametrisation the Jacobian is taken in).
     """
-    est = refine_fundamental(xl, xr, F0=F, max_iterations=0)
+    est = refine_fundamental(xl, xr, F0=F, max_iterations=0, normalisation=normalisation, start_svd=start_svd)
     if est:
         est.method, est.converged = method, True
         est.covariance, est.linearised_covariance = None, est.covariance
@@ -648,7 +703,7 @@ def gold_standard_fundamental(xl, xr, F0=None, max_iterations: int = 100) -> Opt
     start = _start(a, b, F0)
     if isinstance(start, str):
         return _failed(method, "degenerate_configuration", start)
-    F_hat, T_l, T_r = start
+    F_hat, T_l, T_r, _ = start
     n = len(a)
     kl, kr = T_l[0, 0], T_r[0, 0]  # pixel distance = normalised distance / k
     with np.errstate(all="ignore"):

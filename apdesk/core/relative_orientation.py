@@ -106,6 +106,33 @@ def _u3(u3, name: str) -> np.ndarray:
     return v
 
 
+def _unit_epipole(w, name: str) -> tuple[float, float, float]:
+    """:func:`_epipole` as plain floats (the solve's path)."""
+    v = np.asarray(w, dtype=float).reshape(-1)
+    if v.shape != (3,):
+        raise RelativeOrientationError("bad_epipole", f"{name} must be a finite non-zero homogeneous 3-vector (w0, w1, w2)")
+    w0, w1, w2 = v.tolist()
+    if not (math.isfinite(w0) and math.isfinite(w1) and math.isfinite(w2)) or not (w0 or w1 or w2):
+        raise RelativeOrientationError("bad_epipole", f"{name} must be a finite non-zero homogeneous 3-vector (w0, w1, w2)")
+    n = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    return w0 / n, w1 / n, w2 / n
+
+
+def _u3_floats(u3, name: str) -> tuple[float, float]:
+    """:func:`_u3` as plain floats (the solve's path)."""
+    v = np.asarray(u3, dtype=float).reshape(-1)
+    if v.shape != (2,):
+        raise RelativeOrientationError("bad_u3", f"{name} must be the finite affine image (u31, u32) of G3")
+    u31, u32 = v.tolist()
+    if not (math.isfinite(u31) and math.isfinite(u32)):
+        raise RelativeOrientationError("bad_u3", f"{name} must be the finite affine image (u31, u32) of G3")
+    if abs(u31) < 1e-9 or abs(u32) < 1e-9:
+        raise RelativeOrientationError(
+            "g3_coplanar", f"{name} = {[u31, u32]}: the image of G3 lies on G0G1 or G0G2 (u31 = 0 or u32 = 0, E09)"
+        )
+    return u31, u32
+
+
 def mu_design(y_h, u3) -> np.ndarray:
     """``L(y)`` (3, 4) with ``M*(μ) y = L(y) (μ0, μ1, μ2, μ3)ᵀ`` for a homogeneous ``y``.
 
@@ -172,42 +199,19 @@ def _finite_centre(M_star: np.ndarray, side: str) -> np.ndarray:
     return c[1:].copy()
 
 
-def _centre_closed_form(mu: np.ndarray, u3: np.ndarray, side: str) -> np.ndarray:
-    """Affine centre of ``M*(μ)`` by the closed form (1.3.4) (``centre_from_mu``), plain floats.
+def _centre_floats(m1: float, m2: float, m3: float, u31: float, u32: float, side: str) -> tuple[float, float, float]:
+    """Affine centre ``y0`` of ``M*(μ)`` (``μ0 = 1``) by the closed form (1.3.4) (``centre_from_mu``), plain floats.
 
-    Same test for "at infinity" as :func:`centre_homogeneous_from_M_star` (the weight of the
-    unit null vector below ``1e3 · INFINITY_TOLERANCE``).
+    Same test for "at infinity" as :func:`centre_homogeneous_from_M_star` (the weight of the unit null vector
+    below ``1e3 · INFINITY_TOLERANCE``).
     """
-    m1, m2, m3 = float(mu[0]), float(mu[1]), float(mu[2])
-    u31, u32 = float(u3[0]), float(u3[1])
     d = m1 * m2 * (m3 - 1.0) - u31 * (m1 - 1.0) * m2 * m3 - u32 * m1 * (m2 - 1.0) * m3  # Δ (1.3.3)
     c1, c2, c3 = u31 * m2 * m3, u32 * m3 * m1, -m1 * m2  # Δ y0 (1.3.4)
     if abs(d) <= INFINITY_TOLERANCE * 1e3 * (d * d + c1 * c1 + c2 * c2 + c3 * c3) ** 0.5:
         raise RelativeOrientationError(
             "centre_at_infinity", f"the {side} centre of projection is at infinity for this axis point; choose another"
         )
-    return np.array([c1 / d, c2 / d, c3 / d])
-
-
-def _ray_direction(mu: np.ndarray, u3: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Direction (3,) of the ray of ``M*(μ)`` through the centre ``c`` towards the image point ``w``.
-
-    ``p = (w0 − (μ1−1) w1/μ1 − (μ2−1) w2/μ2, w1/μ1, w2/μ2, 0)`` solves ``M* p = w``; the
-    direction ``p[1:] − p0 c`` does not depend on which solution (``p + α (1, c)``) is taken.
-    """
-    m1, m2 = float(mu[0]), float(mu[1])
-    p1, p2 = float(w[1]) / m1, float(w[2]) / m2
-    p0 = float(w[0]) - (m1 - 1.0) * p1 - (m2 - 1.0) * p2
-    return np.array([p1, p2, 0.0]) - p0 * c
-
-
-def _min_norm_preimage(M: np.ndarray, c_h: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """``pinv(M*) w`` (4,) for ``M*`` (3, 4) of rank 3 with the null vector ``c_h``: a solution minus its part along ``c_h``."""
-    m1, m2 = M[1, 1], M[2, 2]
-    p1, p2 = w[1] / m1, w[2] / m2
-    p = np.array([w[0] - M[0, 1] * p1 - M[0, 2] * p2, p1, p2, 0.0])
-    n = c_h / np.linalg.norm(c_h)
-    return p - (p @ n) * n
+    return c1 / d, c2 / d, c3 / d
 
 
 def relative_orientation(w_left, w_right, u3_left, u3_right, axis_point) -> RelativeOrientation:
@@ -342,31 +346,52 @@ def _right_bundle_rows(w: np.ndarray, u3: np.ndarray, y_a, y_b) -> tuple[np.ndar
         rows.append([x / norm for x in block[4:8]])
         rows.append([x / norm for x in block[8:12]])
     mu, s = _null_vector(np.array(rows))
-    if s[2] <= 1e-10 * s[0]:
+    s0, _, s2, s3 = s.tolist()
+    if s2 <= 1e-10 * s0:
         raise RelativeOrientationError(
             "axis_point_degenerate",
             "the right bundle is not fixed: the axis point coincides with a centre or lies on the e3 axis",
         )
-    if abs(mu[0]) <= 1e-10 * np.linalg.norm(mu):
+    m0, m1, m2, m3 = mu.tolist()
+    if abs(m0) <= 1e-10 * math.sqrt(m0 * m0 + m1 * m1 + m2 * m2 + m3 * m3):
         raise RelativeOrientationError("right_bundle_degenerate", "the right bundle has μ''0 = 0 (centre on the plane E)")
-    return mu[1:] / mu[0], float(s[3] / s[0])
+    return np.array([m1 / m0, m2 / m0, m3 / m0]), s3 / s0
 
 
-def _gauge_invariants_checked(w_l: np.ndarray, w_r: np.ndarray, u3l: np.ndarray, u3r: np.ndarray) -> np.ndarray:
+def _gauge_invariants_checked(w_l, w_r, u3l, u3r) -> np.ndarray:
     """:func:`gauge_invariants` for checked input (closed-form centre and preimage instead of SVDs)."""
-    mu_l = np.full(3, MU_REFERENCE)
+    return np.array(_gauge_invariants_floats(tuple(map(float, w_l)), tuple(map(float, w_r)),
+                                             tuple(map(float, u3l)), tuple(map(float, u3r))))
+
+
+def _gauge_invariants_floats(w_l: tuple, w_r: tuple, u3l: tuple, u3r: tuple) -> tuple[float, float, float]:
+    """``r = μ''/μ'`` of :func:`gauge_invariants` from unit epipoles and G3's images given as plain floats.
+
+    The auxiliary gauge ``μ' = (μ_ref, μ_ref, μ_ref)``: its left centre ``c`` by the closed form (1.3.4), the
+    minimum-norm preimage of ``w'`` under its ``M*`` as the second point of the base, then the right bundle.
+    """
     m = MU_REFERENCE
-    u31, u32 = float(u3l[0]), float(u3l[1])
+    u31, u32 = u3l
     d = m * m * (m - 1.0) - u31 * (m - 1.0) * m * m - u32 * m * (m - 1.0) * m
-    c_h = np.array([d, u31 * m * m, u32 * m * m, -m * m])
-    if abs(d) > INFINITY_TOLERANCE * np.linalg.norm(c_h) * 1e3:
-        c_h = c_h / d
+    c = (d, u31 * m * m, u32 * m * m, -m * m)
+    c_norm = math.sqrt(sum([x * x for x in c]))
+    if abs(d) > INFINITY_TOLERANCE * c_norm * 1e3:
+        c = tuple([x / d for x in c])
     else:
-        c_h = c_h / np.linalg.norm(c_h)
-        c_h = c_h * np.sign(c_h[int(np.argmax(np.abs(c_h)))])
-    p = _min_norm_preimage(_core_matrix(mu_l, u3l), c_h, w_l)
-    mu_r, _ = _right_bundle_rows(w_r, u3r, p, c_h)
-    return mu_r / mu_l
+        c = tuple([x / c_norm for x in c])
+        largest = max(c, key=abs)
+        c = tuple([-x for x in c]) if largest < 0 else c
+    # pinv(M*) w': a solution p of M* p = w' minus its part along the null vector c
+    w0, w1, w2 = w_l
+    p1, p2 = w1 / m, w2 / m
+    p = (w0 - (m - 1.0) * p1 - (m - 1.0) * p2, p1, p2, 0.0)
+    n_len = math.sqrt(sum([x * x for x in c]))
+    n = [x / n_len for x in c]
+    along = p[0] * n[0] + p[1] * n[1] + p[2] * n[2] + p[3] * n[3]
+    p = tuple([pi - along * ni for pi, ni in zip(p, n)])
+    mu_r, _ = _right_bundle_rows(w_r, u3r, p, c)
+    r1, r2, r3 = mu_r.tolist()
+    return r1 / m, r2 / m, r3 / m
 
 
 def _orientation_for_reference(w_l, w_r, u3l, u3r, r, mu_reference: float) -> RelativeOrientation:
@@ -374,18 +399,30 @@ def _orientation_for_reference(w_l, w_r, u3l, u3r, r, mu_reference: float) -> Re
 
     Left bundle ``μ' = (a, a, b)`` of the gauge itself (``y_A`` lies on its base ray, so
     (2.3.0) would return it), ``y_A`` by step 4, the right bundle from ``y_A`` and ``y'0``
-    by (2.3.3) exactly as :func:`relative_orientation` does.
+    by (2.3.3) exactly as :func:`relative_orientation` does. Epipoles, ``u3`` and ``r`` as plain floats.
     """
-    mu_l = _gauge_mu_left(r, mu_reference)
-    c_l = _centre_closed_form(mu_l, u3l, "left")
-    c_r = _centre_closed_form(r * mu_l, u3r, "right")
-    d = _ray_direction(mu_l, u3l, c_l, w_l)
-    y_A = c_l + (float(d @ (0.5 * (c_r - c_l))) / float(d @ d)) * d
-    mu_r, consistency = _right_bundle_rows(w_r, u3r, (1.0, *y_A.tolist()), (1.0, *c_l.tolist()))
+    r1, r2, r3 = r
+    a, b = _gauge_mu_floats(r, mu_reference)
+    u31, u32 = u3l
+    c_l = _centre_floats(a, a, b, u31, u32, "left")
+    c_r = _centre_floats(r1 * a, r2 * a, r3 * b, u3r[0], u3r[1], "right")
+    # the left ray towards w': direction p[1:] − p0 c of a solution p of M* p = w' (the same for every solution,
+    # p + α (1, c))
+    w0, w1, w2 = w_l
+    p1, p2 = w1 / a, w2 / a
+    p0 = w0 - (a - 1.0) * p1 - (a - 1.0) * p2
+    d = (p1 - p0 * c_l[0], p2 - p0 * c_l[1], 0.0 - p0 * c_l[2])
+    half = [0.5 * (x - y) for x, y in zip(c_r, c_l)]
+    t = (d[0] * half[0] + d[1] * half[1] + d[2] * half[2]) / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    y_A = (c_l[0] + t * d[0], c_l[1] + t * d[1], c_l[2] + t * d[2])
+    mu_r, consistency = _right_bundle_rows(w_r, u3r, (1.0, *y_A), (1.0, *c_l))
+    m1, m2, m3 = mu_r.tolist()
+    mu_l = np.array([a, a, b])
     return RelativeOrientation(
-        mu_left=mu_l, mu_right=mu_r, centre_left=c_l, centre_right=_centre_closed_form(mu_r, u3r, "right"),
-        M_star_left=_core_matrix(mu_l, u3l), M_star_right=_core_matrix(mu_r, u3r), axis_point=y_A,
-        u3_left=u3l, u3_right=u3r, consistency=consistency,
+        mu_left=mu_l, mu_right=mu_r, centre_left=np.array(c_l),
+        centre_right=np.array(_centre_floats(m1, m2, m3, u3r[0], u3r[1], "right")),
+        M_star_left=_core_matrix(mu_l, u3l), M_star_right=_core_matrix(mu_r, u3r), axis_point=np.array(y_A),
+        u3_left=np.array(u3l), u3_right=np.array(u3r), consistency=consistency,
     )
 
 
@@ -395,7 +432,7 @@ def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=
 
     The same rule and result as ``relative_orientation(..., choose_axis_point(...))``
     (to rounding), without solving the left bundle again and with closed-form centres
-    (1.3.4): the fast path of the stereo solve.
+    (1.3.4): the fast path of the stereo solve (the small vectors in plain floats).
 
     Parameters
     ----------
@@ -420,14 +457,14 @@ def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=
     if mu_reference is not None and not (mu_reference > 0 and abs(mu_reference - 1.0) > 1e-3
                                          and np.isfinite(mu_reference)):
         raise ValueError("mu_reference must be positive and not 1")
-    w_l, w_r = _epipole(w_left, "w_left"), _epipole(w_right, "w_right")
-    u3l, u3r = _u3(u3_left, "u3_left"), _u3(u3_right, "u3_right")
-    r = _gauge_invariants_checked(w_l, w_r, u3l, u3r)
-    if np.any(r <= 0):
+    w_l, w_r = _unit_epipole(w_left, "w_left"), _unit_epipole(w_right, "w_right")
+    u3l, u3r = _u3_floats(u3_left, "u3_left"), _u3_floats(u3_right, "u3_right")
+    r = _gauge_invariants_floats(w_l, w_r, u3l, u3r)
+    if any(x <= 0 for x in r):
         raise RelativeOrientationError(
             "not_quasi_affine",
-            f"μ''/μ' = {np.round(r, 6).tolist()}: a basic point is in front of one camera and behind the other "
-            "(check the basic-point measurements)",
+            f"μ''/μ' = {np.round(np.array(r), 6).tolist()}: a basic point is in front of one camera and behind the "
+            "other (check the basic-point measurements)",
         )
     with_ties = u_left is not None and u_right is not None
     if mu_reference is not None or not with_ties:
@@ -445,14 +482,16 @@ def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=
     y = model[0]
     if not len(y):
         return ro, model
-    mu_other = np.array([1.0, *(_gauge_mu_left(r, 1.0 / MU_REFERENCE) / ro.mu_left)])
-    Y = np.column_stack([1.0 - y.sum(axis=1), y]) / mu_other
+    a, b = _gauge_mu_floats(r, MU_REFERENCE)
+    a_other, b_other = _gauge_mu_floats(r, 1.0 / MU_REFERENCE)
+    mu_other = (a_other / a, a_other / a, b_other / b)  # μ_B / μ_A of G1, G2, G3 (G0: 1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        y_other = Y[:, 1:] / Y.sum(axis=1)[:, None]
+        Y = y / mu_other  # barycentric Y1..Y3 in the other gauge; Y0 = 1 − Σ y stays
+        y_other = Y / ((1.0 - y.sum(axis=1)) + Y.sum(axis=1))[:, None]
     size, size_other = float(np.abs(y).max()), float(np.abs(y_other).max())
     # clearly more compact: the basic points have |ȳ| = 1 in every gauge, so when they bound both models the
     # sizes tie and rounding alone must not pick the gauge
-    if np.isfinite(size_other) and size_other < size * (1.0 - 1e-9):
+    if math.isfinite(size_other) and size_other < size * (1.0 - 1e-9):
         try:
             other = _orientation_for_reference(w_l, w_r, u3l, u3r, r, 1.0 / MU_REFERENCE)
         except RelativeOrientationError:
@@ -461,10 +500,16 @@ def choose_orientation(w_left, w_right, u3_left, u3_right, u_left=None, u_right=
     return ro, model
 
 
+def _gauge_mu_floats(r, mu_reference: float) -> tuple[float, float]:
+    """``(a, b)`` of :func:`_gauge_mu_left`'s ``μ' = (a, a, b)`` as plain floats."""
+    r1, r2, r3 = r
+    return mu_reference / (r1 * r2) ** 0.25, mu_reference / math.sqrt(r3)
+
+
 def _gauge_mu_left(r: np.ndarray, mu_reference: float) -> np.ndarray:
     """``μ' = (a, a, b)`` of the gauge of :func:`choose_axis_point` step 2."""
-    a = mu_reference / (r[0] * r[1]) ** 0.25
-    return np.array([a, a, mu_reference / np.sqrt(r[2])])
+    a, b = _gauge_mu_floats(tuple(map(float, r)), mu_reference)
+    return np.array([a, a, b])
 
 
 def choose_axis_point(w_left, w_right, u3_left, u3_right, u_left=None, u_right=None,
@@ -562,6 +607,10 @@ def intersection_design(ro: RelativeOrientation, u_left, u_right) -> np.ndarray:
     return np.stack(blocks, axis=1)
 
 
+#: The columns of (2.3.4) in the order of :func:`intersect`'s Gram–Schmidt: the unknowns ȳ1, ȳ2, ȳ3, then the constant.
+_MGS_COLUMNS = [1, 2, 3, 0]
+
+
 def intersect(ro: RelativeOrientation, u_left, u_right) -> tuple[np.ndarray, np.ndarray]:
     """Relative model ``ȳ`` by spatial intersection, (2.3.4) and Table 2.3, least squares.
 
@@ -591,12 +640,13 @@ def intersect(ro: RelativeOrientation, u_left, u_right) -> tuple[np.ndarray, np.
     ul, ur = _image_pair(u_left, u_right)
     Ml, Mr = ro.M_star_left, ro.M_star_right
     # C[k, j] (N,): column j of (2.3.4), row k = u_i m_0j − m_ij, i = 1, 2, left then right
-    U = np.stack([ul[:, 0], ul[:, 1], ur[:, 0], ur[:, 1]])
+    U = np.concatenate((ul.T, ur.T))  # rows u'1, u'2, u''1, u''2
     top = np.array([Ml[0], Ml[0], Mr[0], Mr[0]])  # (4 rows, 4 columns j)
     low = np.array([Ml[1], Ml[2], Mr[1], Mr[2]])
     C = U[:, None, :] * top[:, :, None] - low[:, :, None]  # (4, 4, N)
     # modified Gram-Schmidt on [q0 q1 q2 | b] = [C1 C2 C3 | -C0], all points at once
-    X = np.stack([C[:, 1], C[:, 2], C[:, 3], -C[:, 0]], axis=1)  # (4, 4 columns, N)
+    X = C[:, _MGS_COLUMNS]  # (4, 4 columns, N)
+    X[:, 3] *= -1.0
     q0 = X[:, 0]
     r00 = np.sqrt((q0 * q0).sum(0))
     q0 = q0 / np.where(r00 > 0, r00, 1.0)

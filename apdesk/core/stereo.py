@@ -558,13 +558,15 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     xl_used, xr_used = xl[used_idx], xr[used_idx]
     sol.diagnosis = diagnosis
     sol.conditioning = diagnosis.conditioning
-    normalisation = None  # Hartley's similarities of the used points (the linear F and its refinement share them)
+    # Hartley's similarities of the used points and the SVD of the normalised linear F (its refinement starts there)
+    normalisation = linear_svd = None
     if diagnosis or _plane_finding_to_confirm(diagnosis) or _only_basis_refused(diagnosis):
         # ---- 4. correlation ---------------------------------------------------------------
         sol.error_stage = "correlation"
         try:
             normalisation = (correlation.hartley_normalisation(xl_used), correlation.hartley_normalisation(xr_used))
-            sol.F = correlation.fundamental_from_checked_pixels(xl_used, xr_used, normalisation=normalisation)
+            sol.F, linear_svd = correlation.fundamental_and_svd_from_checked_pixels(xl_used, xr_used,
+                                                                                 normalisation=normalisation)
         except ValueError as exc:
             raise _Invalid("degenerate_configuration",
                            f"the correlation cannot be determined: {exc} — the points may all lie on one plane or "
@@ -589,13 +591,13 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # calibrated on it); from here on the chosen estimator's F and Z -------------------------------------
     sol.error_stage = "correlation"
     Z_linear = sol.Z
-    linear_residuals = _estimate(sol, xl_used, xr_used, estimator, normalisation)
+    linear_residuals = _estimate(sol, xl_used, xr_used, estimator, normalisation, linear_svd)
     if sol.F_linear is not None:
         sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
 
     # ---- 5. epipoles -----------------------------------------------------------------------
     sol.error_stage = "epipoles"
-    sol.epipole_left, sol.epipole_right = epipoles.epipoles_from_correlation(sol.Z)
+    sol.epipole_left, sol.epipole_right = epipoles.epipoles_of_rank_two(sol.Z)  # Z of a rank-2 F
     sol.epipole_left_affine = epipoles.epipole_affine(sol.epipole_left)
     sol.epipole_right_affine = epipoles.epipole_affine(sol.epipole_right)
     sol.epipole_left_pixel = epipoles.epipole_pixels(sol.epipole_left, sol.A_v_left)
@@ -685,11 +687,12 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
 
 
 def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
-              estimator: str, normalisation=None) -> tuple[np.ndarray, np.ndarray] | None:
+              estimator: str, normalisation=None, linear_svd=None) -> tuple[np.ndarray, np.ndarray] | None:
     """Refine the linear ``sol.F`` (``estimator="optimal"``) and attach the estimate's σ₀ and covariance.
 
     ``normalisation``: the Hartley similarities of the used points the linear ``F`` was computed with (the
-    refinement works in the same ones instead of computing them again).
+    refinement works in the same ones instead of computing them again); ``linear_svd``: the SVD of the linear
+    estimate in them (the refinement's start, not decomposed again).
 
     Returns the linear ``F``'s epipolar distances of the used points when ``F`` was refined, else None.
 
@@ -698,7 +701,8 @@ def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
     """
     sol.F_linear = sol.F
     if estimator == "optimal":
-        est = optimal.refine_fundamental(xl_used, xr_used, F0=sol.F, normalisation=normalisation)
+        est = optimal.refine_fundamental(xl_used, xr_used, F0=sol.F, normalisation=normalisation,
+                                         start_svd=linear_svd if normalisation is not None else None)
         if est:
             sol.F, sol.estimate = est.F, est
             d_left, d_right = correlation.epipolar_distances_checked(sol.F_linear, xl_used, xr_used)
@@ -706,7 +710,8 @@ def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
             return d_left, d_right
         sol.warnings.append(f"the optimal estimate failed ({est.error_message}): the linear estimate is used")
     sol.F_linear = None
-    assessed = optimal.assess_fundamental(xl_used, xr_used, sol.F)
+    assessed = optimal.assess_fundamental(xl_used, xr_used, sol.F, normalisation=normalisation,
+                                          start_svd=linear_svd if normalisation is not None else None)
     sol.estimate = assessed if assessed else None
     return None
 
