@@ -26,6 +26,9 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERNAL_ERROR = 3
 #: Exit code of an interrupt (Ctrl+C, SIGTERM) or a :class:`Cancelled`.
 EXIT_INTERRUPTED = 130
+#: Exit code when the reader of standard output went away (``apdesk solve … | head``): 128 + SIGPIPE, as a
+#: shell reports a command that a closed pipe stopped. Quiet: this is not an error of apdesk or of the input.
+EXIT_OUTPUT_CLOSED = 141
 
 
 def error_line(message: str) -> str:
@@ -64,4 +67,5 @@ class Cancelled(Exception):
         self.message = message
 
 
-__all__ = ["ApdeskError", "Cancelled", "EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_INTERRUPTED", "error_line"]
+__all__ = ["ApdeskError", "Cancelled", "EXIT_BAD_INPUT", "EXIT_INTERNAL_ERROR", "EXIT_INTERRUPTED", "EXIT_OUTPUT_CLOSED",
+           "error_line"]

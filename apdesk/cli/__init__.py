@@ -9,7 +9,8 @@ Exit codes (see :mod:`apdesk.cli._common`): 0 success; 2 bad input — every
 :class:`apdesk.errors.ApdeskError`, one line on stderr or, with ``--json``, one
 ``{"ok": false, "error": {"code", "message"}}`` object; 3 an internal error (a bug): one line
 saying where the log with the traceback is (``"code": "internal_error"`` with ``--json``);
-130 interrupted or cancelled.
+130 interrupted or cancelled; 141 (quietly) when the reader of standard output went away, as in
+``apdesk solve PROJECT | head``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ from __future__ import annotations
 import argparse
 import difflib
 import logging
+import os
+import select
 import sys
 import time
 from pathlib import Path
@@ -26,7 +29,7 @@ from typing import Callable, Iterable
 
 from apdesk import __version__
 from apdesk.cli._common import fail, report_internal_error
-from apdesk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, ApdeskError, Cancelled
+from apdesk.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OUTPUT_CLOSED, ApdeskError, Cancelled
 from apdesk.logs import DEBUG_OPTION, LOG_FILE_NAME, configure_logging
 
 log = logging.getLogger(__name__)
@@ -179,9 +182,40 @@ def _run(argv: list[str], as_json: bool) -> int:
             return fail(what, f"{prog}: {what}", as_json, exit_code=EXIT_INTERRUPTED)
         sys.stderr.write(f"{prog}: {what}\n")
         return EXIT_INTERRUPTED
+    except BrokenPipeError as exc:
+        if _stdout_reader_gone():
+            return _quiet_exit_on_closed_output()
+        log.error("internal error", exc_info=exc)  # another pipe (an output FIFO's reader left): as any bug
+        return report_internal_error(exc, argv, as_json)
     except Exception as exc:  # a bug: the traceback goes to a log file, never to the terminal
         log.error("internal error", exc_info=exc)
         return report_internal_error(exc, argv, as_json)
+
+
+def _stdout_reader_gone() -> bool:
+    """True when standard output is a pipe or socket whose reading end is closed (poll reports an error on it)."""
+    try:
+        poller = select.poll()
+        poller.register(sys.__stdout__.fileno(), select.POLLOUT)
+        return any(events & (select.POLLERR | select.POLLHUP) for _fd, events in poller.poll(0))
+    except (AttributeError, ValueError, OSError):  # no poll (Windows) or no usable stdout: trust the exception
+        return True
+
+
+def _quiet_exit_on_closed_output() -> int:
+    """Stop as a command stopped by SIGPIPE does: no message, no log of a bug, exit 141.
+
+    Standard output is pointed at the null device first, so the interpreter's final flush of what is still
+    buffered cannot fail a second time.
+    """
+    log.info("the reader of standard output went away: stopped")
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.__stdout__.fileno())
+        os.close(devnull)
+    except (AttributeError, ValueError, OSError):
+        pass
+    return EXIT_OUTPUT_CLOSED
 
 
 def mistyped_subcommand(word: str) -> str | None:
