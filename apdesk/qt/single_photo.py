@@ -70,6 +70,8 @@ from apdesk.project.single_photo import (INTERIOR_MODES, ControlPoint, SinglePho
                                          orientation_report, pixel_size_of_state, residual_drawing,
                                          residuals_by_id,
                                          vanishing_line_in_view)
+from apdesk.export.pipeline import is_protected
+from apdesk.qt.export_dialog import documents_dir
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.overlays import Marker
 
@@ -100,6 +102,7 @@ class SinglePhotoWindow(QMainWindow):
         self._filling = False
         self._typed: dict[str, tuple[str, str, str]] = {}  # X, Y, Z as typed while incomplete, by point id
         self._dragging: tuple[str, tuple[float, float]] | None = None  # a marker on its way (not an edit yet)
+        self._dialog_folder: Path | None = None  # the folder last chosen in one of this tool's file dialogs
 
         self.pane = ImagePane(side)
         self.residual_item = pg.PlotCurveItem(pen=pg.mkPen(RESIDUAL_COLOR, width=2), connect="pairs")
@@ -509,9 +512,31 @@ class SinglePhotoWindow(QMainWindow):
         self._edit(ReplaceControlPointsCommand(self.model, new, "import control points"))
         return message
 
+    # ---- where the file dialogs open ------------------------------------------------------------
+    def dialog_path(self, name: str = "", saving: bool = False) -> str:
+        """Where this tool's file dialogs open, with ``name`` filled in.
+
+        The folder last chosen in this tool; else next to the project, else next to the photograph shown, else
+        the home folder. A save never proposes apdesk's bundled demo data or code (those are not written into,
+        as the export's guard says): Documents instead.
+        """
+        project = self.model.project
+        candidates = [self._dialog_folder, project.path, project.images.get(self.side)]
+        folders = [Path(c) if c is self._dialog_folder else Path(c).parent for c in candidates if c is not None]
+        base = next((f for f in folders if f.is_dir()), Path.home())
+        if saving and is_protected(base):
+            base = documents_dir()
+        return str(base / name) if name else str(base)
+
+    def remember_dialog_folder(self, chosen: str) -> None:
+        """The next dialog of this tool opens where the user just chose ``chosen``."""
+        self._dialog_folder = Path(chosen).parent
+
     def import_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self, "Import control points", "", "CSV (*.csv *.txt);;All files (*)")
+        path, _ = QFileDialog.getOpenFileName(self, "Import control points", self.dialog_path(),
+                                              "CSV (*.csv *.txt);;All files (*)")
         if path:
+            self.remember_dialog_folder(path)
             self.status.setText(self.import_csv(path))
 
     def save_csv(self, path: str) -> None:
@@ -526,8 +551,10 @@ class SinglePhotoWindow(QMainWindow):
         write_control_csv(path, [p.id for p in done], np.array([(*p.xy, *p.xyz) for p in done], float).reshape(-1, 5))
 
     def save_dialog(self) -> None:
-        path, _ = QFileDialog.getSaveFileName(self, "Save control points", "control.csv", "CSV (*.csv)")
+        path, _ = QFileDialog.getSaveFileName(self, "Save control points", self.dialog_path("control.csv", saving=True),
+                                              "CSV (*.csv)")
         if path:
+            self.remember_dialog_folder(path)
             try:
                 self.save_csv(path)
             except FormatError as exc:
@@ -569,8 +596,10 @@ class SinglePhotoWindow(QMainWindow):
         return f"{what} of {len(table)} fiducials imported"
 
     def import_fiducials_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self, "Import fiducials", "", "CSV (*.csv *.txt);;All files (*)")
+        path, _ = QFileDialog.getOpenFileName(self, "Import fiducials", self.dialog_path(),
+                                              "CSV (*.csv *.txt);;All files (*)")
         if path:
+            self.remember_dialog_folder(path)
             self.fiducial_status.setText(self.import_fiducials(path))
 
     def set_interior(self, interior: str, principal_point_film_mm: tuple[float, float] | None = None) -> None:
@@ -694,9 +723,10 @@ class SinglePhotoWindow(QMainWindow):
                                          self.model.state.suggested_gsd(), 1e-6, 1e6, 4)
         if not ok:
             return
-        path, _ = QFileDialog.getSaveFileName(self, "Rectified image", "rectified.png",
+        path, _ = QFileDialog.getSaveFileName(self, "Rectified image", self.dialog_path("rectified.png", saving=True),
                                               "PNG (*.png);;TIFF (*.tif);;JPEG (*.jpg)")
         if path:
+            self.remember_dialog_folder(path)
             self.status.setText(self.rectify_to(path, gsd))
 
     # ---------------------------------------------------------------- table

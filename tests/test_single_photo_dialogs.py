@@ -1,0 +1,87 @@
+"""The single-photograph tool's file dialogs open where the user works, never in the working directory.
+
+Real dialogs: each test opens the tool's own QFileDialog through its button's slot and reads, from the dialog
+on screen, the folder and the file name it proposes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from PySide6.QtCore import QTimer
+from PySide6.QtWidgets import QApplication, QFileDialog, QLineEdit
+
+from apdesk.demo.resources import demo_project_path
+from apdesk.qt.single_photo import open_single_photo
+
+pytestmark = pytest.mark.gui
+
+
+def _run_dialog(qtbot, open_it, answer: Path | None = None) -> tuple[Path, str]:
+    """Open a file dialog with ``open_it()``; return (its folder, its file-name field); choose ``answer`` or cancel."""
+    seen: dict = {}
+
+    def look() -> None:
+        shown = [w for w in QApplication.topLevelWidgets() if isinstance(w, QFileDialog) and w.isVisible()]
+        dialog = shown[0] if shown else None
+        if dialog is None:
+            QTimer.singleShot(20, look)
+            return
+        seen["folder"] = Path(dialog.directory().absolutePath())
+        field = dialog.findChild(QLineEdit, "fileNameEdit")  # Qt's own (non-native) dialog
+        seen["name"] = field.text() if field is not None else ""
+        if answer is None:
+            dialog.reject()
+        else:
+            dialog.selectFile(str(answer))
+            dialog.accept()
+
+    QTimer.singleShot(20, look)
+    open_it()
+    assert "folder" in seen, "no file dialog was shown"
+    return seen["folder"], seen["name"]
+
+
+@pytest.fixture
+def saved_workspace(make_main_window, tmp_path, textured_image):
+    mw = make_main_window(persistent=False)
+    mw.panes["left"].set_image_array(textured_image(320, 240, seed=3))
+    (tmp_path / "site").mkdir()
+    assert mw.save_to(tmp_path / "site" / "site.apdesk.json")
+    yield mw
+    window = getattr(mw, "single_photo_window", None)
+    if window is not None:
+        window.close()
+
+
+def test_imports_open_next_to_the_project_then_where_the_user_last_chose(qtbot, saved_workspace, tmp_path,
+                                                                           monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the working directory is where the old dialogs opened
+    tool = open_single_photo(saved_workspace)
+    folder, _ = _run_dialog(qtbot, tool.import_dialog)
+    assert folder == tmp_path / "site"
+    elsewhere = tmp_path / "survey"
+    elsewhere.mkdir()
+    (elsewhere / "control.csv").write_text("id,x,y,X,Y,Z\n")
+    _run_dialog(qtbot, tool.import_dialog, answer=elsewhere / "control.csv")
+    folder, _ = _run_dialog(qtbot, tool.import_fiducials_dialog)
+    assert folder == elsewhere
+    folder, name = _run_dialog(qtbot, tool.save_dialog)
+    assert folder == elsewhere and name == "control.csv"
+
+
+def test_a_save_from_the_demo_never_proposes_the_bundled_data(qtbot, make_main_window, monkeypatch, tmp_path):
+    documents = tmp_path / "Documents"
+    documents.mkdir()
+    monkeypatch.setattr("apdesk.qt.single_photo.documents_dir", lambda: documents)
+    mw = make_main_window(persistent=False)
+    assert mw.open_project(demo_project_path(), interactive=False)
+    tool = open_single_photo(mw)
+    try:
+        folder, _ = _run_dialog(qtbot, tool.import_dialog)
+        assert folder == Path(demo_project_path()).parent  # reading the demo's own files is fine
+        folder, name = _run_dialog(qtbot, tool.save_dialog)
+        assert folder == documents and name == "control.csv"
+    finally:
+        tool.close()
