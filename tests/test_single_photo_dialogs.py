@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from PySide6.QtCore import QTimer
-from PySide6.QtWidgets import QApplication, QFileDialog, QLineEdit
+from PySide6.QtWidgets import QApplication, QDialog, QFileDialog, QLineEdit
 
 from apdesk.demo.resources import demo_project_path
 from apdesk.qt.single_photo import open_single_photo
@@ -20,14 +20,16 @@ pytestmark = pytest.mark.gui
 
 def _run_dialog(qtbot, open_it, answer: Path | None = None) -> tuple[Path, str]:
     """Open a file dialog with ``open_it()``; return (its folder, its file-name field); choose ``answer`` or cancel."""
-    seen: dict = {}
+    seen: dict = {"looks": 0}
 
     def look() -> None:
         shown = [w for w in QApplication.topLevelWidgets() if isinstance(w, QFileDialog) and w.isVisible()]
-        dialog = shown[0] if shown else None
-        if dialog is None:
-            QTimer.singleShot(20, look)
+        if not shown:
+            seen["looks"] += 1
+            if seen["looks"] < 250:  # 5 s
+                QTimer.singleShot(20, look)
             return
+        dialog = shown[0]
         seen["folder"] = Path(dialog.directory().absolutePath())
         field = dialog.findChild(QLineEdit, "fileNameEdit")  # Qt's own (non-native) dialog
         seen["name"] = field.text() if field is not None else ""
@@ -35,7 +37,7 @@ def _run_dialog(qtbot, open_it, answer: Path | None = None) -> tuple[Path, str]:
             dialog.reject()
         else:
             dialog.selectFile(str(answer))
-            dialog.accept()
+            dialog.done(QDialog.DialogCode.Accepted)  # as the Open button does, without its directory probing
 
     QTimer.singleShot(20, look)
     open_it()
