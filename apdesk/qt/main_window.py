@@ -45,6 +45,7 @@ from apdesk.commands.points import (AddPointCommand, MovePointCommand, RemovePoi
 from apdesk.project.model import SIDES, Project
 from apdesk.project.workspace import PendingPair, Workspace, other_side
 from apdesk.qt import settings as prefs
+from apdesk.qt.activity_log import install_activity_log
 from apdesk.qt.banner import BANNER_STYLES, ElidedLabel, banner_state
 from apdesk.qt.block_view import BlockMode
 from apdesk.qt.image_pane import ImagePane
@@ -167,6 +168,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         if persistent:
             self.autosaver.start()
         self.undo_stack.cleanChanged.connect(self._update_title)
+        self.activity_log = install_activity_log(self)  # edits, status messages and dialogs, in the log file
         self.resize(FIRST_WINDOW_SIZE)
         if persistent and prefs.restore_window_layout(self.settings, self):
             self.dock_layout.mode = prefs.saved_layout_mode(self.settings)  # a restored arrangement stays
