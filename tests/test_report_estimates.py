@@ -209,3 +209,61 @@ def test_a_refused_orientation_still_gives_both_estimates_of_the_correlation_tha
     assert main(["solve", "--points", csv]) == 2
     text = capsys.readouterr().out
     assert text.splitlines()[1].startswith("REFUSED") and "Both estimates of the correlation" in text
+
+
+def test_the_linear_estimates_covariance_matches_its_monte_carlo_spread():
+    """:func:`linear_fundamental_covariance` against the spread of the linear F over noise draws (seeded scene, 30
+    points, σ = 0.6 px): the trace and the three leading directions, and no spread along F nor off det F = 0."""
+    from apdesk.core import correlation
+    from apdesk.report.estimates import linear_fundamental_covariance
+    from test_optimal import noisy, scene
+
+    rng = np.random.default_rng(5)
+    xl, xr, _ = scene(rng, 30, relief=20.0)
+    draws = np.array([correlation.fundamental_from_pixels(noisy(rng, xl, 0.6), noisy(rng, xr, 0.6)).ravel()
+                      for _ in range(400)])
+    mean = draws.mean(axis=0)
+    draws *= np.sign(draws @ mean)[:, None]
+    empirical = np.cov(draws.T)
+    nl, nr = noisy(rng, xl, 0.6), noisy(rng, xr, 0.6)
+    F = correlation.fundamental_from_pixels(nl, nr)
+    predicted = linear_fundamental_covariance(nl, nr, F, 0.6)
+    assert 0.75 < np.trace(empirical) / np.trace(predicted) < 1.3
+    w, V = np.linalg.eigh(empirical)
+    ratio = np.diag(V[:, -3:].T @ predicted @ V[:, -3:]) / w[-3:]
+    assert np.all((ratio > 0.65) & (ratio < 1.5)), ratio
+    U, _, Vt = np.linalg.svd(F)
+    assert np.linalg.norm(predicted @ F.ravel()) < 1e-12 * np.trace(predicted)
+    assert np.linalg.norm(predicted @ np.outer(U[:, 2], Vt[2]).ravel()) < 1e-12 * np.trace(predicted)
+    # not the linear estimate of these points: none
+    assert linear_fundamental_covariance(nl, nr, np.roll(F, 1), 0.6) is None
+    assert linear_fundamental_covariance(nl[:8], nr[:8], F, 0.6) is None
+
+
+def test_a_linear_solve_gives_the_epipoles_a_sigma_that_matches_their_spread(merton):
+    """Merton demo, linear estimate: the epipole σ of the JSON against re-solves of re-noised points on its F
+    (Result 5.10 at the linear F gave 1.8 px against a spread of 45 px; none was given)."""
+    from apdesk.core import correlation
+    from apdesk.io.project_file import load_project
+
+    out = merton["linear_json"]
+    assert out["F_covariance_source"].startswith("linear estimate") and out["F_covariance"] is not None
+    sigma = np.sqrt(np.diag(out["epipole_left_pixel_covariance"]))
+    project = load_project(merton_project_path())
+    by_id = {p.id: p for p in project.points}
+    used = [r["id"] for r in out["residuals"] if r["used"]]
+    xl, xr = np.array([by_id[i].left for i in used]), np.array([by_id[i].right for i in used])
+    F = np.array(out["F"])
+    on_left, on_right = correlation.basic_points_on_correlation(F, xl, xr)  # the points moved onto F
+    rng = np.random.default_rng(7)
+    s0 = out["estimator"]["sigma0_px"]
+    epipoles = []
+    for _ in range(200):
+        again = correlation.fundamental_from_pixels(on_left + rng.normal(0, s0, xl.shape),
+                                                    on_right + rng.normal(0, s0, xr.shape))
+        e = np.linalg.svd(again)[0][:, 2]
+        epipoles.append(e[:2] / e[2])
+    spread = np.std(epipoles, axis=0)
+    assert np.all(np.abs(sigma / spread - 1.0) < 0.3), (sigma, spread)
+    readable = [line for line in merton["linear"].splitlines() if line.startswith("  epipole") and "\u00b1" in line]
+    assert len(readable) == 2

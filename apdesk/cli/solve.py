@@ -53,6 +53,16 @@ Every admissible y_A gives a projectively equivalent relative model (ERRATA guid
 item 8); the report states the y_A used.
 """
 EPILOG += "\n" + textwrap.fill(MISCLICK_RULE, width=96) + "\n"
+EPILOG += """
+Both estimates: the report (and --json's "estimates", "residuals_linear") gives the optimal and the linear
+estimate side by side, each with its Z, F, sigma0, rms and every point's residual; --estimator (or
+settings.estimator) chooses the one the orientation, the model and the normal case follow.
+--json's "F_covariance" is the 9 x 9 covariance of the row-major entries of its "F" (the printed unit norm
+and sign): for the optimal estimate H&Z Result 5.10 at the minimum (the window draws its 95 % bands from
+it); for --estimator linear the first-order covariance of the normalised linear estimate (H&Z 5.2), which
+the solve itself does not give (Result 5.10 does not hold at the linear F: the window draws no band and the
+results panel no epipole sigma for it). "F_covariance_source" says which; null without redundancy (8 points).
+"""
 
 AXIS_POINT_RULE = """\
   the depth ratios mu of the basic points are a free gauge (a projectivity fixing G0..G3);
@@ -160,10 +170,10 @@ def run(args: argparse.Namespace) -> int:
         source, points, solution, settings = _solve(args)
         fifth = fifth_point_from_settings(settings)
         if not solution and solution.Z is not None and solution.error_stage in REFUSED_STAGES:
-            return _refused(solution, points, str(source), as_json, args.method, _estimates(args, solution))
+            return _refused(solution, points, str(source), as_json, args.method, _estimates(args, solution, points))
         if not solution:
             return fail(solution.error_code, solution.error_message, as_json)
-        estimates = _estimates(args, solution)
+        estimates = _estimates(args, solution, points)
         check = misclick_check_of_points(points, solution)  # the points table's rule and inputs
         logger.info("solved %s: %d points used, rms %.3f px, %d flagged by the mis-click check", source,
                     solution.points_used, solution.rms_epipolar_px, len(check.suspicious) if check else 0)
@@ -183,13 +193,13 @@ def run(args: argparse.Namespace) -> int:
     # anything else is a bug: apdesk.cli.main logs its traceback and exits 3
 
 
-def _estimates(args: argparse.Namespace, solution):
+def _estimates(args: argparse.Namespace, solution, points):
     """Both estimates (:func:`apdesk.report.estimates.compare_estimates`): ``solution`` and the same input solved
     with the other estimator, exactly as ``apdesk solve --estimator OTHER`` solves it."""
     from apdesk.report.estimates import compare_estimates, other_estimator
 
     other_args = argparse.Namespace(**{**vars(args), "estimator": other_estimator(solution)})
-    return compare_estimates(solution, _solve(other_args)[2])
+    return compare_estimates(solution, _solve(other_args)[2], points)
 
 
 #: Stages whose failure leaves the correlation, the epipoles and the residuals standing.
@@ -254,6 +264,28 @@ def _correlation_json(sol, nc, estimates=None) -> dict:
     return out
 
 
+#: How ``F_covariance`` was found, by estimator (``"F_covariance_source"`` of the JSON).
+F_COVARIANCE_SOURCES = {
+    "optimal": "optimal estimate: H&Z Result 5.10 at the minimum of the Sampson error (the solve's)",
+    "linear": "linear estimate: first-order propagation of the coordinate noise through the normalised linear estimate (H&Z 5.2; "
+              "apdesk.report.estimates.linear_fundamental_covariance)",
+}
+
+
+def _linear_covariance_json(out: dict, solution, estimates) -> None:
+    """``F_covariance`` and the epipoles' pixel covariances of a linear solve (the solve itself leaves them null:
+    Result 5.10 does not hold away from the minimum), and ``F_covariance_source`` for either estimator."""
+    from apdesk.core.optimal import epipole_covariance
+
+    used = estimates.used_estimate
+    if out.get("F_covariance") is None and used.covariance is not None:
+        out["F_covariance"] = _json_matrix(used.covariance)
+        for side in ("left", "right"):
+            found = epipole_covariance(solution.F, used.covariance, side)
+            out[f"epipole_{side}_pixel_covariance"] = None if found is None else _json_matrix(found[1])
+    out["F_covariance_source"] = None if out.get("F_covariance") is None else F_COVARIANCE_SOURCES[used.method]
+
+
 def _estimates_json(estimates) -> dict:
     """``"estimates"`` (both estimates side by side, :func:`apdesk.report.estimates.estimates_json`) and
     ``"residuals_linear"``: each point's epipolar distances under the linear estimate, in the form of
@@ -288,6 +320,7 @@ def _extend_json(out: dict, solution, check, fifth_point: str | None = None, est
                 "misclick_check": check.to_json()})
     if estimates is not None:
         out.update(_estimates_json(estimates))
+        _linear_covariance_json(out, solution, estimates)
     if out.get("normal_case") is not None:
         out["normal_case"].update(_normal_case_detail(solution, solution.normal_case))
 
@@ -609,7 +642,7 @@ def _item_c(sol, add, lines, estimates=None) -> None:
     rms_check = f", check points {_num(sol.rms_excluded_px, 3)} px" if sol.rms_excluded_px is not None else ""
     add("  Epipolar residuals: distance of each point from the epipolar line of its partner, in pixels;")
     add(f"  rms {_num(sol.rms_epipolar_px, 3)} px over the points used{rms_check}")
-    _estimator_lines(sol, add)
+    _estimator_lines(sol, add, estimates)
     if sol.conditioning is not None:
         add(f"  conditioning \u03c38/\u03c31 of the normalised design matrix: {sol.conditioning:.2e}"
             " (< 1e-9 critical, < 1e-3 weak)")
@@ -662,8 +695,11 @@ def _estimates_side_by_side(estimates, add, lines) -> None:
     lines += _aligned(table, "    ", left_columns=2)
 
 
-def _estimator_lines(sol, add) -> None:
-    """The estimator, σ₀ and the epipoles ± σ (1σ, pixels; at infinity none)."""
+def _estimator_lines(sol, add, estimates=None) -> None:
+    """The estimator, σ₀ and the epipoles ± σ (1σ, pixels; at infinity none; for the linear estimate from its own
+    covariance, :func:`apdesk.report.estimates.linear_fundamental_covariance`, when ``estimates`` has it)."""
+    from apdesk.core.optimal import epipole_covariance
+
     est = sol.estimate
     if est is None:
         return
@@ -673,8 +709,11 @@ def _estimator_lines(sol, add) -> None:
     sigma0 = f"{_num(est.sigma0_px, 3)} px" if est.sigma0_px is not None else "unknown (no redundancy)"
     linear = f"; linear estimate rms {_num(sol.rms_linear_px, 3)} px" if sol.rms_linear_px is not None else ""
     add(f"  sigma0 (a-posteriori std. dev. of a measured coordinate) {sigma0}, dof {est.dof}{linear}")
+    covariance = None if estimates is None else estimates.used_estimate.covariance
     for name, side in ((label("epipole_left").text, "left"), (label("epipole_right").text, "right")):
         found = sol.epipole_uncertainty(side)
+        if found is None and covariance is not None:
+            found = epipole_covariance(sol.F, covariance, side)
         if found is not None:
             (x, y), cov = found
             add(f"  epipole {name} pixel ({_num(x, 2)} ± {_num(math.sqrt(max(cov[0, 0], 0.0)), 2)}, "
@@ -905,7 +944,7 @@ def _run_block(args: argparse.Namespace, as_json: bool) -> int:
         if solution:
             other = solve_pair(block, key, allow_coplanar_basis=bool(getattr(args, "allow_coplanar_basis", False))
                                or None, method=args.method, estimator=other_estimator(solution))
-            estimates = compare_estimates(solution, other)
+            estimates = compare_estimates(solution, other, points)
         if as_json:
             out = solution.to_json_dict()
             if solution:
