@@ -397,8 +397,10 @@ def test_bundles_built_on_first_access_equal_the_eager_ones_and_ignore_later_edi
     assert sol, sol.error_message
     lazy = sol.normal_case
     again = nc.normal_case_of_pair(sol.F, xl[:4], xr[:4], method, sol.axis_point)
-    u3 = [np.linalg.solve(A, np.r_[1.0, g[3]])[1:] for A, g in ((again.A_v_left, again.basic_left),
-                                                              (again.A_v_right, again.basic_right))]
+    u3 = [nc.frame_and_u3_from_basic_points(g)[1] for g in (again.basic_left, again.basic_right)]
+    for side, A, g in (("left", again.A_v_left, again.basic_left), ("right", again.A_v_right, again.basic_right)):
+        np.testing.assert_allclose(u3[0 if side == "left" else 1], np.linalg.solve(A, np.r_[1.0, g[3]])[1:],
+                                   rtol=1e-14, atol=1e-15)  # G3's affine image (1.4.1) of the frame
     eager = nc.normal_case_bundles(again, u3[0], u3[1], sol.axis_point)
     assert eager
     lazy.T_left = lazy.T_left * 2.0  # an edit after the solve does not reach the bundles it kept

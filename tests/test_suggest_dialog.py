@@ -94,19 +94,51 @@ def test_the_selected_suggestion_is_ringed_in_both_photographs(qtbot, make_main_
     dialog.close()
 
 
-def test_a_search_that_ends_after_close_rings_nothing(qtbot, make_main_window, merton12):
+@pytest.mark.parametrize("how", ["Close button", "Escape"])
+def test_closing_the_dialog_during_a_search_cancels_it(qtbot, make_main_window, merton12, how):
+    """Closing the dialog while its search runs — a real click on Close, or Escape — cancels the search as Cancel
+    does: its thread returns well before a full search would, nothing of it is listed or added, no ring stays in
+    the photographs, and opening the dialog again searches afresh."""
+    import time
+
     from apdesk.qt.app import wait_until_ready
 
     win = make_main_window(persistent=False)
     assert win.open_project(merton12, interactive=False) and wait_until_ready(win, 30)
-    win.act_suggest.trigger()
+    points, steps = len(win.project.points), win.undo_stack.count()
+    win.act_suggest.trigger()  # opens the dialog and starts a search
     dialog = win.suggest_dialog
-    dialog.close()  # while the search runs
-    qtbot.waitUntil(lambda: not dialog.searching, timeout=30000)
-    assert dialog.items  # the list is kept for the next time it is shown
+    stopped, finished = [], []
+    dialog.search_stopped.connect(stopped.append)
+    dialog.finished_search.connect(finished.append)
+    assert dialog.searching and dialog.isVisible()
+    start = time.perf_counter()
+    if how == "Close button":
+        from PySide6.QtWidgets import QPushButton
+
+        close = next(b for b in dialog.findChildren(QPushButton) if b.text() == "Close")
+        qtbot.mouseClick(close, Qt.MouseButton.LeftButton)
+    else:  # to the dialog as the active window, as the operator's key reaches it
+        qtbot.waitUntil(dialog.isActiveWindow, timeout=5000)
+        qtbot.keyClick(dialog.table, Qt.Key.Key_Escape)
+    assert not dialog.isVisible() and not dialog.searching
+    qtbot.waitUntil(lambda: bool(stopped), timeout=30000)
+    closed_after = time.perf_counter() - start
+    assert stopped[0].cancelled and not stopped[0].items
+    assert not finished and not dialog.items
+    assert len(win.project.points) == points and win.undo_stack.count() == steps
     rings = [item for side in ("left", "right") for item in win.panes[side].viewbox.addedItems
              if type(item).__name__ == "ScatterPlotItem" and item.zValue() == 50]
     assert rings and all(len(item.data) == 0 for item in rings)
+
+    start = time.perf_counter()
+    win.act_suggest.trigger()  # shown again: a new, full search
+    assert win.suggest_dialog is dialog and dialog.searching
+    qtbot.waitUntil(lambda: bool(finished), timeout=30000)
+    full = time.perf_counter() - start
+    assert finished[0] > 0 and len(dialog.items) == finished[0]
+    assert closed_after < 0.7 * full, (closed_after, full)  # stopped at its first check, not run out
+    dialog.close()
 
 
 def test_cancel_stops_a_running_search_promptly_and_the_dialog_stays_usable(qtbot, make_main_window, merton12):

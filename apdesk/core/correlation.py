@@ -178,12 +178,41 @@ def hartley_normalisation(points) -> np.ndarray:
     n = len(p)
     c = p.sum(axis=0) / n  # = p.mean(axis=0) (numpy's mean is this sum and division), without its wrapper
     q = p - c
-    d = float(np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1]).sum() / n)
+    d = float(np.sqrt((q * q).sum(axis=1)).sum() / n)  # the two squares summed in order: x² + y²
     cx, cy = c.tolist()
     if not math.isfinite(d) or d <= 1e-12 * max(1.0, abs(cx), abs(cy)):
         raise ValueError("the points of one image all coincide")
     s = math.sqrt(2.0) / d
     return np.array([[s, 0.0, -s * cx], [0.0, s, -s * cy], [0.0, 0.0, 1.0]])
+
+
+def _hartley_pair(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, list[tuple[float, float, float]]]:
+    """The centred points ``q (2, N, 2)`` of two sets ``(N, 2)`` and ``(s, cx, cy)`` of each (:func:`hartley_normalisation`)."""
+    p = np.stack((a, b))  # (2, N, 2)
+    n = p.shape[1]
+    c = p.sum(axis=1) / n
+    q = p - c[:, None]
+    d0, d1 = (np.sqrt((q * q).sum(axis=2)).sum(axis=1) / n).tolist()
+    (cx0, cy0), (cx1, cy1) = c.tolist()
+    out = []
+    for d, cx, cy in ((d0, cx0, cy0), (d1, cx1, cy1)):
+        if not math.isfinite(d) or d <= 1e-12 * max(1.0, abs(cx), abs(cy)):
+            raise ValueError("the points of one image all coincide")
+        out.append((math.sqrt(2.0) / d, cx, cy))
+    return q, out
+
+
+def hartley_normalisations(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`hartley_normalisation` of two point sets ``(N, 2)`` of one length (the two images), in one pass."""
+    _, scales = _hartley_pair(a, b)
+    return tuple(np.array([[s, 0.0, -s * cx], [0.0, s, -s * cy], [0.0, 0.0, 1.0]]) for s, cx, cy in scales)
+
+
+def hartley_normalised_points(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of :func:`hartley_normalisations` normalised, ``s (p − c)`` (each ``(N, 2)``): centroid 0, mean
+    distance √2."""
+    q, ((s0, _, _), (s1, _, _)) = _hartley_pair(a, b)
+    return q[0] * s0, q[1] * s1
 
 
 def _rank_two(M: np.ndarray) -> np.ndarray:
@@ -301,7 +330,39 @@ def correlation_from_fundamental(F, A_v_left, A_v_right) -> np.ndarray:
     F = np.asarray(F, dtype=float).reshape(3, 3)
     Al = np.asarray(A_v_left, dtype=float).reshape(3, 3)
     Ar = np.asarray(A_v_right, dtype=float).reshape(3, 3)
-    return scale_correlation(Al.T @ S_ONE_LAST.T @ F @ S_ONE_LAST @ Ar)
+    Z = Al[_ONE_LAST_ROWS].T @ F @ Ar[_ONE_LAST_ROWS]  # S A_v: the rows of A_v in 1-last order
+    zv = Z.ravel()
+    n = math.sqrt(float(zv @ zv))
+    if n == 0.0 or not math.isfinite(n):
+        raise ValueError("Z is zero or not finite")
+    z10 = float(Z[1, 0])
+    if abs(z10) > Z10_TINY * n:  # scale_correlation, without its second round of checks
+        return Z / z10
+    return _sign_normalised(Z)
+
+
+#: ``S M`` for ``S`` = :data:`~apdesk.core.conventions.ONE_LAST_FROM_ONE_FIRST`: the rows of ``M`` taken in this order.
+_ONE_LAST_ROWS = np.array([1, 2, 0])
+
+
+def _rows(M) -> list:
+    """The rows of a 3 × 3 matrix (array or nested sequence) as lists of plain floats."""
+    if isinstance(M, np.ndarray):
+        return M.astype(float, copy=False).reshape(3, 3).tolist()
+    return [[float(x) for x in row] for row in M]
+
+
+def affine_correlation_rows(F, A_v_left, A_v_right) -> list[list[float]]:
+    """``A'_vᵀ Sᵀ F S A''_v`` (2.1.4), unscaled, as three rows of plain floats (``Z`` up to its scale).
+
+    ``F`` (3, 3) pixel correlation, ``A_v_left``, ``A_v_right`` (3, 3) of (1.4.1); arrays or nested sequences.
+    ``Sᵀ F S`` is ``F`` with the homogeneous 1 moved first.
+    """
+    F, Al, Ar = _rows(F), _rows(A_v_left), _rows(A_v_right)
+    order = (2, 0, 1)
+    F1 = [[F[i][j] for j in order] for i in order]
+    FA = [[F1[i][0] * Ar[0][k] + F1[i][1] * Ar[1][k] + F1[i][2] * Ar[2][k] for k in range(3)] for i in range(3)]
+    return [[Al[0][i] * FA[0][k] + Al[1][i] * FA[1][k] + Al[2][i] * FA[2][k] for k in range(3)] for i in range(3)]
 
 
 def fundamental_from_correlation(Z, A_v_left, A_v_right) -> np.ndarray:
@@ -313,12 +374,13 @@ def fundamental_from_correlation(Z, A_v_left, A_v_right) -> np.ndarray:
 
 
 def _line_distance(lines: np.ndarray, pts_h: np.ndarray) -> np.ndarray:
-    num = np.abs((lines * pts_h).sum(axis=1))
-    den = np.hypot(lines[:, 0], lines[:, 1])
-    if len(den) and den.min() > 1e-15 * float(np.abs(lines).max()) * 2.0:
+    """Distances of points ``pts_h`` (..., 3) from lines ``lines`` (..., 3), both 1-last; shape ``(...)``."""
+    num = np.abs((lines * pts_h).sum(axis=-1))
+    den = np.hypot(lines[..., 0], lines[..., 1])
+    if den.size and den.min() > 1e-15 * float(np.abs(lines).max()) * 2.0:
         return num / den  # every line is proper (|line| <= √3 max|l_k| < 2 max|l_k|): the usual case
-    scale = np.linalg.norm(lines, axis=1)
-    out = np.zeros(len(lines))
+    scale = np.linalg.norm(lines, axis=-1)
+    out = np.zeros(den.shape)
     ok = den > 1e-15 * np.maximum(scale, 1e-300)
     out[ok] = num[ok] / den[ok]
     # a vanishing line vector: the point is the epipole itself — distance 0.
@@ -358,6 +420,19 @@ def epipolar_distances_checked(F: np.ndarray, a: np.ndarray, b: np.ndarray) -> t
     ones = np.ones((len(a), 1))
     xl_h, xr_h = np.concatenate([a, ones], axis=1), np.concatenate([b, ones], axis=1)
     return _line_distance(xr_h @ F.T, xl_h), _line_distance(xl_h @ F, xr_h)
+
+
+def epipolar_distances_of_correlations(Fs, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`epipolar_distances_checked` under several correlations at once: ``d (2, k, N)``.
+
+    ``d[0, j]``, ``d[1, j]``: the left and right distances of the points ``a``, ``b`` (checked, ``(N, 2)``) under
+    ``Fs[j]`` (each (3, 3)); one pass over the points for all of them (the solve's optimal and linear ``F``).
+    """
+    F = np.stack(Fs)  # (k, 3, 3)
+    ones = np.ones((len(a), 1))
+    points = np.stack((np.concatenate([a, ones], axis=1), np.concatenate([b, ones], axis=1)))  # (2, N, 3)
+    lines = np.stack((points[1] @ F.transpose(0, 2, 1), points[0] @ F))  # F xr (left lines), Fᵀ xl (right lines)
+    return _line_distance(lines, points[:, None])  # each line with the point of its own image
 
 
 def basic_points_on_correlation(F: np.ndarray, left_xy: np.ndarray, right_xy: np.ndarray,

@@ -32,8 +32,9 @@ from itertools import combinations
 
 import numpy as np
 
-from apdesk.core.correlation import (MIN_POINTS, correlation_design_rows, correlation_design_rows_checked,
-                                     correlation_from_fundamental, hartley_normalisation)
+from apdesk.core.correlation import (MIN_POINTS, affine_correlation_rows, correlation_design_rows,
+                                     correlation_design_rows_checked,
+                                     correlation_from_fundamental, hartley_normalisation, hartley_normalised_points)
 from apdesk.core.misclick import robust_sigma
 
 __all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure", "g3_in_basic_plane",
@@ -172,7 +173,8 @@ def conditioning_figure(u_left: np.ndarray, u_right: np.ndarray) -> tuple[float,
     b = np.asarray(u_right, dtype=float).reshape(-1, 2)
     if len(a) < MIN_POINTS:
         raise ValueError(f"at least {MIN_POINTS} points are needed, got {len(a)}")
-    s = np.linalg.svd(correlation_design_rows_checked(_normalised(a), _normalised(b)), compute_uv=False)  # both finite
+    a, b = hartley_normalised_points(a, b) if len(a) == len(b) else (_normalised(a), _normalised(b))
+    s = np.linalg.svd(correlation_design_rows_checked(a, b), compute_uv=False)  # both finite
     return (float(s[7] / s[0]) if s[0] > 0 else 0.0), s
 
 
@@ -224,6 +226,8 @@ def _check_basic_points(u: dict[str, np.ndarray], basic: tuple[int, ...]) -> lis
             continue
         u31, u32 = _affine_point(g[3], g[:3])
         u30 = 1.0 - u31 - u32
+        if min(abs(u31), abs(u32), abs(u30)) >= _GEOMETRY_WEAK:
+            continue  # the usual case: G3 well off the three lines
         lines = (
             ("g3_coplanar", u31, "G0G2", "u31", "restriction a): G3 is in a plane through the "
              "centre and G0G2 — choose G3 well off the plane G0G1G2 and off these lines"),
@@ -278,16 +282,18 @@ def g3_plane_transfer(Z, u3_left, u3_right) -> np.ndarray | None:
     ndarray (2,) or None
         ``None`` when the plane's homography is undetermined by ``Z`` or maps G3 to infinity.
     """
-    (z00, z01, z02), (z10, z11, z12), (z20, z21, z22) = np.asarray(Z, dtype=float).reshape(3, 3).tolist()
-    # upper triangles (00, 01, 02, 11, 12, 22) of Z K + (Z K)ᵀ etc., K, A, B as in (3.1.2)
-    sym_K = (2 * z00, z10 - z00, z20 - z00, -2 * z10, -z10 - z20, -2 * z20)
-    sym_A = (0.0, z00 + z01, 0.0, 2 * (z10 + z11), z20 + z21, 0.0)
-    sym_B = (0.0, 0.0, z00 + z02, 0.0, z10 + z12, 2 * (z20 + z22))
-    aa = sum(x * x for x in sym_A)
-    bb = sum(x * x for x in sym_B)
-    ab = sum(x * y for x, y in zip(sym_A, sym_B))
-    ak = -sum(x * y for x, y in zip(sym_A, sym_K))
-    bk = -sum(x * y for x, y in zip(sym_B, sym_K))
+    rows = Z if isinstance(Z, list) else np.asarray(Z, dtype=float).reshape(3, 3).tolist()
+    (z00, z01, z02), (z10, z11, z12), (z20, z21, z22) = rows
+    # upper triangles (00, 01, 02, 11, 12, 22) of Z K + (Z K)ᵀ etc., K, A, B as in (3.1.2):
+    # sym_K = (k0, k1, k2, k3, k4, k5), sym_A = (0, a1, 0, a3, a4, 0), sym_B = (0, 0, b2, 0, b4, b5)
+    k1, k2, k3, k4, k5 = z10 - z00, z20 - z00, -2 * z10, -z10 - z20, -2 * z20
+    a1, a3, a4 = z00 + z01, 2 * (z10 + z11), z20 + z21
+    b2, b4, b5 = z00 + z02, z10 + z12, 2 * (z20 + z22)
+    aa = a1 * a1 + a3 * a3 + a4 * a4  # the sums over all six entries, their zero terms left out
+    bb = b2 * b2 + b4 * b4 + b5 * b5
+    ab = a4 * b4
+    ak = -(a1 * k1 + a3 * k3 + a4 * k4)
+    bk = -(b2 * k2 + b4 * k4 + b5 * k5)
     det = aa * bb - ab * ab
     if not det > 1e-24 * max(aa * bb, 1e-300):
         return None
@@ -310,7 +316,7 @@ def g3_in_basic_plane(Z, u3_left, u3_right) -> Issue | None:
     transfer = g3_plane_transfer(Z, u3_left, u3_right)
     if transfer is None:
         return None
-    dist = float(np.hypot(*transfer))
+    dist = math.hypot(float(transfer[0]), float(transfer[1]))
     sev = _severity(dist)
     if not sev:
         return None
@@ -505,14 +511,13 @@ def _g3_parallax_scalar(F: np.ndarray, gl: np.ndarray, gr: np.ndarray) -> tuple[
         if det == 0.0:
             return None
         dx, dy = x3 - x0, y3 - y0
-        return (np.array([[1.0, 0.0, 0.0], [x0, b00, b01], [y0, b10, b11]]), (b00, b01, b10, b11),
+        return (((1.0, 0.0, 0.0), (x0, b00, b01), (y0, b10, b11)), (b00, b01, b10, b11),
                 ((b11 * dx - b01 * dy) / det, (-b10 * dx + b00 * dy) / det))
 
     left, right = frame(gl), frame(gr)
     if left is None or right is None:
         return None
-    order = [2, 0, 1]
-    transfer = g3_plane_transfer(left[0].T @ F[order][:, order] @ right[0], left[2], right[2])
+    transfer = g3_plane_transfer(affine_correlation_rows(F, left[0], right[0]), left[2], right[2])
     if transfer is None:
         return None
     t0, t1 = float(transfer[0]), float(transfer[1])
@@ -600,7 +605,7 @@ def g3_plane_test(F, F_covariance, sigma0_px: float, dof: int, basic_left, basic
         return None
     p, affine = np.array(base[0]), base[1]
     limit = g3_refuse_limit(dof)
-    if float(np.hypot(*p)) > G3_SCREEN_SIGMAS * sigma0_px:
+    if math.hypot(*base[0]) > G3_SCREEN_SIGMAS * sigma0_px:
         return G3PlaneTest(p, None, math.inf, limit, float(sigma0_px), int(dof), affine)
     # forward differences, one batch: the 16 measured coordinates (left G0..G3, right G0..G3), then F's 9 entries
     h, hF = 1e-4 * sigma0_px, 1e-7 * float(np.linalg.norm(F))
@@ -646,7 +651,7 @@ def g3_plane_issue(test: G3PlaneTest) -> Issue | None:
     terrain amplify σ₀ tenfold and more) a significance test alone would refuse pairs that orient, so
     there the finding is a warning that says how many σ the parallax is.
     """
-    z, px = test.statistic, float(np.hypot(*test.parallax_px))
+    z, px = test.statistic, math.hypot(float(test.parallax_px[0]), float(test.parallax_px[1]))
     if z >= G3_WEAK_Z:
         return None
     how = (f"not significantly off it ({z:.2g} σ, {test.limit:.2g} σ needed)" if not test.significant
@@ -687,14 +692,15 @@ def _affine_point(p, g) -> tuple[float, float]:
     return (d * px - b * py) / det, (a * py - c * px) / det
 
 
-def _barycentric(y: np.ndarray) -> np.ndarray:
-    y = np.asarray(y, dtype=float).ravel()
-    if not np.isfinite(y).all() or not y.any():
+def _barycentric(y: np.ndarray) -> list[float]:
+    """Barycentric ``Y`` (4) of an affine (3) or quasi-homogeneous (4) point, plain floats."""
+    v = np.asarray(y, dtype=float).ravel().tolist()
+    if not all(math.isfinite(x) for x in v) or not any(v):
         raise ValueError("a centre must be finite and non-zero")
-    if y.size == 3:
-        return np.array([1.0 - y.sum(), *y])
-    if y.size == 4:
-        return np.array([y[0] - y[1:].sum(), *y[1:]])
+    if len(v) == 3:
+        return [1.0 - ((v[0] + v[1]) + v[2]), *v]  # numpy's sum order
+    if len(v) == 4:
+        return [v[0] - ((v[1] + v[2]) + v[3]), *v[1:]]
     raise ValueError("a centre needs 3 affine or 4 quasi-homogeneous coordinates")
 
 
@@ -704,7 +710,8 @@ def _check_centres(centres) -> list[Issue]:
         if c is None:
             continue
         Y = _barycentric(c)
-        Y = Y / np.abs(Y).max()
+        largest = max(abs(y) for y in Y)
+        Y = [y / largest for y in Y]
         sev = _severity(abs(Y[0]))
         if sev:
             issues.append(Issue(

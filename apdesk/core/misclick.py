@@ -16,12 +16,28 @@ from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
 from apdesk.core.optimal import OptimalEstimate, refine_fundamental, refine_subset, sampson_jacobian
 from apdesk.core.student_t import student_t_cdf, student_t_quantile
 
-__all__ = ["robust_sigma", "large_residual_mask", "flag_large_residuals", "ResidualFlags", "student_t_cdf",
+__all__ = ["robust_sigma", "median_of", "large_residual_mask", "flag_large_residuals", "ResidualFlags", "student_t_cdf",
            "student_t_quantile", "misclick_limit", "MIN_POINTS_TO_CHECK", "FALSE_ALARM_PROBABILITY",
            "NOT_ENOUGH_REDUNDANCY"]
 
 #: 1 / Φ⁻¹(3/4): turns the median of |e| into σ for normally distributed e.
 MAD_TO_SIGMA = 1.4826
+
+
+def median_of(values: np.ndarray) -> float:
+    """The median of a non-empty 1-D float array, exactly as ``np.median`` gives it.
+
+    The middle order statistic(s) by ``np.partition`` and their mean, without ``np.median``'s wrappers (~25 µs
+    of its ~30 µs on the 50 residuals of a live solve). NaN where ``np.median`` gives NaN (any NaN in the values).
+    """
+    n = len(values)
+    k = n // 2
+    if np.isnan(values).any():
+        return math.nan
+    if n % 2:
+        return float(np.partition(values, k)[k])
+    p = np.partition(values, (k - 1, k))
+    return (float(p[k - 1]) + float(p[k])) / 2.0
 
 
 def robust_sigma(residuals: np.ndarray) -> float | None:
@@ -45,7 +61,7 @@ def robust_sigma(residuals: np.ndarray) -> float | None:
     r = r[np.isfinite(r)]
     if r.size == 0:
         return None
-    return float(MAD_TO_SIGMA * np.median(r))
+    return float(MAD_TO_SIGMA * median_of(r))
 
 
 def large_residual_mask(residuals: np.ndarray, factor: float = 3.5, floor_px: float = 1.0,

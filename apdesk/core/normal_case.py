@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import copy
 import math
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,6 +53,7 @@ __all__ = [
     "DEFAULT_NORMAL_CASE_METHOD",
     "normal_case_of_pair",
     "normal_case_bundles",
+    "frame_and_u3_from_basic_points",
     "NormalCase",
     "NormalCaseModel",
     "DisplayTable",
@@ -314,6 +316,11 @@ def _affine_or_none(c: np.ndarray) -> np.ndarray | None:
     return c[1:].copy() if c[0] == 1.0 else None
 
 
+def _rows_of(M) -> list:
+    """The rows of a 3 × 3 matrix (array or nested sequence) as lists of plain floats."""
+    return M.reshape(3, 3).tolist() if isinstance(M, np.ndarray) else [[float(x) for x in row] for row in M]
+
+
 def _tiny(x: float, scale: float) -> bool:
     return abs(x) <= _SINGULAR * max(scale, 1e-300)
 
@@ -387,11 +394,21 @@ def normal_case_correlation(z_N: float) -> np.ndarray:
     return np.array([[0.0, -1.0, -z], [1.0, 0.0, 0.0], [z, 0.0, 0.0]])
 
 
-def _decomposition_residual(Z: np.ndarray, T_left, T_right, z_N) -> float:
-    """``min_s ‖s Z − T'ᵀ Z_N T''‖ / ‖T'ᵀ Z_N T''‖`` — 0 when (3.3.3) holds exactly."""
-    M = T_left.T @ normal_case_correlation(z_N) @ T_right
-    s = float(np.sum(M * Z) / np.sum(Z * Z))
-    return float(np.linalg.norm(s * Z - M) / np.linalg.norm(M))
+def _decomposition_residual(Z, T_left, T_right, z_N) -> float:
+    """``min_s ‖s Z − T'ᵀ Z_N T''‖ / ‖T'ᵀ Z_N T''‖`` — 0 when (3.3.3) holds exactly (plain floats).
+
+    ``T'``, ``T''`` of the structure (3.1.2), ``Z_N`` of (3.2.1): ``T'ᵀ Z_N T''`` in closed form.
+    """
+    zf = [x for row in _rows_of(Z) for x in row]
+    (_, p1, p2), _, _ = _rows_of(T_left)  # τ'1 − 1, τ'2 − 1
+    (_, q1, q2), _, _ = _rows_of(T_right)
+    l1, l2, r1, r2, z = p1 + 1.0, p2 + 1.0, q1 + 1.0, q2 + 1.0, float(z_N)
+    # Z_N T'' rows: (0, −τ''1, −z τ''2), (1, τ''1 − 1, τ''2 − 1), (z, z (τ''1 − 1), z (τ''2 − 1)); then T'ᵀ
+    n0, n1 = (0.0, -r1, -z * r2), (1.0, q1, q2)
+    n2 = (z, z * q1, z * q2)
+    m = [*n0, *[p1 * a + l1 * b for a, b in zip(n0, n1)], *[p2 * a + l2 * c for a, c in zip(n0, n2)]]
+    s = sum(map(operator.mul, m, zf)) / sum(map(operator.mul, zf, zf))
+    return math.sqrt(sum([(s * b - a) ** 2 for a, b in zip(m, zf)])) / math.sqrt(sum(map(operator.mul, m, m)))
 
 
 # ----------------------------------------------------------------------------------------
@@ -409,7 +426,7 @@ def _direct_parameters(Z: np.ndarray, tau1_left: float):
     and ``z_N`` from ``τ'2 z_N = s z20``, ``τ''2 z_N = −s z02`` (3.3.5) in least squares.
     With ``s = 1/z10 = 1`` these are (3.3.5)–(3.3.7) with (3.3.7) inverted (E31).
     """
-    (_, z01, z02), (z10, _, z12), (z20, z21, _) = np.asarray(Z, dtype=float).tolist()  # plain floats
+    (_, z01, z02), (z10, _, z12), (z20, z21, _) = _rows_of(Z)  # plain floats
     s = tau1_left / z10
     t1l = tau1_left
     t1r = -s * z01
@@ -453,11 +470,12 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
     if Z.shape != (3, 3) or not np.isfinite(Z).all():
         return NormalCase("3.3", error_code="bad_input",
                           error_message="Z must be a finite 3x3 matrix")
-    nz = np.linalg.norm(Z)
+    rows = Z.tolist()  # plain floats from here (this runs on every solve)
+    nz = math.sqrt(sum([x * x for row in rows for x in row]))
     if nz == 0.0:
         return NormalCase("3.3", error_code="bad_input", error_message="Z is the zero matrix")
-    Z = Z / nz
-    if _tiny(Z[1, 0], 1.0) or _tiny(Z[0, 1], 1.0):
+    rows = [[x / nz for x in row] for row in rows]
+    if _tiny(rows[1][0], 1.0) or _tiny(rows[0][1], 1.0):
         return NormalCase(
             "3.3", error_code="no_normal_case",
             error_message="z10 or z01 vanishes: the epipolar line of G0 is the line G0G1, i.e. the "
@@ -467,7 +485,7 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
     if not np.isfinite(gauge) or gauge == 0.0:
         return NormalCase("3.3", error_code="bad_input",
                           error_message="the gauge tau1_left must be a finite non-zero number")
-    zN, tl, tr = _direct_parameters(Z, gauge)
+    zN, tl, tr = _direct_parameters(rows, gauge)
     # singularity of T' or T'' does not depend on the gauge (T_g = H_g T_1, H_g regular)
     taus = (*tl.tolist(), *tr.tolist())
     if min(abs(t) for t in taus) <= 1e-9 or not all(math.isfinite(v) for v in (zN, *taus)):
@@ -476,14 +494,14 @@ def normal_case_direct(Z: np.ndarray, tau1_left: float | None = None) -> NormalC
                           "singular, so the correlation has no regular normal case keeping G0, G1, "
                           "G2 fixed; choose other basic points")
     T_left, T_right = normal_case_transform(tl), normal_case_transform(tr)
-    conditioning = float(min(abs(Z[1, 0]), abs(Z[0, 1])) / np.abs(Z).max())
+    conditioning = float(min(abs(rows[1][0]), abs(rows[0][1])) / max(abs(x) for row in rows for x in row))
     warning = ""
     if conditioning < WEAK_CONDITIONING:
         warning = ("the base nearly meets the line G0G1 (epipolar lines nearly parallel to G0G1): "
                    "the normal case amplifies measurement errors — choose basic points with G0G1 "
                    "across the base direction")
     return NormalCase("3.3", z_N=float(zN), tau_left=tl, tau_right=tr, T_left=T_left,
-                      T_right=T_right, residual=_decomposition_residual(Z, T_left, T_right, zN),
+                      T_right=T_right, residual=_decomposition_residual(rows, T_left, T_right, zN),
                       conditioning=conditioning, warning=warning)
 
 
@@ -789,6 +807,20 @@ def _pixel_frame(g: np.ndarray) -> np.ndarray:
     return np.array([[1.0, 0.0, 0.0], [x0, a1x, a2x], [y0, a1y, a2y]])
 
 
+def frame_and_u3_from_basic_points(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``A_v`` (3, 3) of (1.4.1) from G0, G1, G2 and the affine image ``u3`` (2,) of G3 in it.
+
+    ``g`` (4, 2): pixels of G0..G3 (rows). ``A_v`` as :func:`_pixel_frame` (refusing collinear points); ``u3`` solves
+    ``(1, x3, y3) = A_v (1, u31, u32)`` by Cramer's rule (the frame's 2 × 2 part), in plain floats.
+    """
+    A_v = _pixel_frame(g)
+    (x0, y0), _, _, (x3, y3) = g[:4].tolist()
+    (_, a1x, a2x), (_, a1y, a2y) = A_v[1:].tolist()
+    det = a1x * a2y - a2x * a1y
+    dx, dy = x3 - x0, y3 - y0
+    return A_v, np.array([(a2y * dx - a2x * dy) / det, (a1x * dy - a1y * dx) / det])
+
+
 def normal_case_of_pair(F: np.ndarray, basic_left: np.ndarray, basic_right: np.ndarray,
                         method: str = DEFAULT_NORMAL_CASE_METHOD,
                         axis_point: np.ndarray | None = None) -> NormalCase:
@@ -835,10 +867,9 @@ def normal_case_of_pair(F: np.ndarray, basic_left: np.ndarray, basic_right: np.n
                                               and np.isfinite(gr).all()):
             raise ValueError("F and G0..G3 in both images must be given as finite numbers")
         gl_fit, gr_fit = basic_points_on_correlation(F, gl[:4], gr[:4])
-        A_v_left, A_v_right = _pixel_frame(gl_fit), _pixel_frame(gr_fit)
+        A_v_left, u3_left = frame_and_u3_from_basic_points(gl_fit)
+        A_v_right, u3_right = frame_and_u3_from_basic_points(gr_fit)
         Z = correlation_from_fundamental(F, A_v_left, A_v_right)
-        u3_left = np.linalg.solve(A_v_left, np.array([1.0, *gl_fit[3].tolist()]))[1:]
-        u3_right = np.linalg.solve(A_v_right, np.array([1.0, *gr_fit[3].tolist()]))[1:]
     except (ValueError, np.linalg.LinAlgError) as exc:
         return NormalCase(method, error_code="bad_input", error_message=f"the basic points: {exc}")
     axis = None if axis_point is None else np.asarray(axis_point, dtype=float).reshape(3)
@@ -857,7 +888,7 @@ def normal_case_of_pair(F: np.ndarray, basic_left: np.ndarray, basic_right: np.n
         if nc:
             nc.residual = _decomposition_residual(Z, nc.T_left, nc.T_right, nc.z_N)
     nc.basic_left, nc.basic_right, nc.A_v_left, nc.A_v_right = gl_fit, gr_fit, A_v_left, A_v_right
-    nc.basic_points_adjusted_px = float(max(np.abs(gl_fit - gl[:4]).max(), np.abs(gr_fit - gr[:4]).max()))
+    nc.basic_points_adjusted_px = float(np.abs(np.concatenate((gl_fit - gl[:4], gr_fit - gr[:4]))).max())
     nc.axis_point = axis
     if nc and axis is not None:
         # built on first access of nc.model, from a snapshot of this normal case (later edits of nc do not leak in)

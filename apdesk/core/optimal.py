@@ -228,9 +228,12 @@ def _sampson_and_jacobian(F: np.ndarray, tangent: np.ndarray, coords: np.ndarray
     g_left = F @ hr  # F xr: the epipolar line in the left image (3, N)
     g_right = F.T @ hl  # Fᵀ xl: the line in the right image
     gl, gr = g_left[:2], g_right[:2]
-    # sums over the first axis: row by row, (x0 + x1) + x2
-    a = (hl * g_left).sum(0)
-    inv = 1.0 / np.sqrt((gl * gl).sum(0) + (gr * gr).sum(0))
+    gl0, gl1, gl2 = g_left[0], g_left[1], g_left[2]
+    gr0, gr1 = g_right[0], g_right[1]
+    # row by row (one-dimensional operations cost a third of the two-dimensional ones with their axis sums), in the
+    # order of numpy's reduction over the first axis; hl[2] = 1
+    a = coords[0] * gl0 + coords[1] * gl1 + gl2
+    inv = 1.0 / np.sqrt((gl0 * gl0 + gl1 * gl1) + (gr0 * gr0 + gr1 * gr1))
     if not math.isfinite(float(inv.sum())):  # a pair at both epipoles
         inv[~np.isfinite(inv)] = 0.0
     e = a * inv
@@ -315,7 +318,8 @@ def _sign_normalised(F: np.ndarray) -> tuple[np.ndarray, float]:
     n = math.sqrt(float(fv @ fv))  # = np.linalg.norm(F), without its wrapper
     f = F / n
     vals = f.ravel().tolist()
-    largest = vals[max(range(9), key=lambda i: abs(vals[i]))]
+    magnitudes = [abs(v) for v in vals]
+    largest = vals[magnitudes.index(max(magnitudes))]  # the first of the largest, as np.argmax
     if largest < 0:
         return -f, -1.0 / n
     return f, 1.0 / n
@@ -497,25 +501,26 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
         return _failed(method, "degenerate_configuration", "the Sampson error of the start is not finite")
     exact = math.sqrt(cost / n) <= EXACT_DATA_PX
     iterations, converged, lam = 0, exact, 1e-4
-    JtJ = inverse = None  # JᵀJ of the current J and its inverse, once formed
+    JtJ = None  # JᵀJ of the current J, once formed
     while not converged and iterations < max_iterations:
         JtJ, g = J.T @ J, J.T @ e
-        diagonal = JtJ.diagonal()
-        damping = diagonal + 1e-12 * (float(diagonal.sum()) / 7.0 + 1e-300)
-        # the Gauss–Newton decrement (how far the minimum is, in σ of the estimate), (JᵀJ)⁻¹ and the damped step
-        newton, inverse, step = _newton_and_damped(JtJ, g, lam * damping)
-        decrement = math.inf if newton is None else -float(g @ newton)
+        minus_g = -g
+        try:  # the Gauss–Newton decrement: how far the minimum is, in σ of the estimate
+            decrement = float(minus_g @ np.linalg.solve(JtJ, minus_g))
+        except np.linalg.LinAlgError:
+            decrement = math.inf
         if decrement <= tolerance * cost / max(dof, 1):
             converged = True
             break
         iterations += 1
+        diagonal = JtJ.diagonal()
+        damping = diagonal + 1e-12 * (float(diagonal.sum()) / 7.0 + 1e-300)
         for _ in range(16):  # Levenberg–Marquardt: raise λ until the cost goes down
-            if step is None:
-                try:
-                    step = np.linalg.solve(_damped(JtJ, lam * damping), -g)
-                except np.linalg.LinAlgError:
-                    lam *= 10.0
-                    continue
+            try:
+                step = np.linalg.solve(JtJ + _EYE_7 * (lam * damping), minus_g)  # JᵀJ + λ diag(damping)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
             trial = state.moved(step)
             D_t = trial.derivative()
             e_t, J_t = _sampson_and_jacobian(trial.pixels(), D_t, coords)
@@ -523,24 +528,22 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
             if cost_t <= cost:  # False for NaN
                 break
             lam *= 10.0
-            step = None
         else:
             converged = True  # no step lowers the cost: a minimum to rounding
             break
         decrease = cost - cost_t
-        state, D, e, J, cost, lam, JtJ, inverse = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12), None, None
-        converged = decrease <= _COST_TOLERANCE * cost_t or float(np.abs(step).max()) <= _STEP_TOLERANCE
+        state, D, e, J, cost, lam, JtJ = trial, D_t, e_t, J_t, cost_t, max(lam * 0.1, 1e-12), None
+        converged = decrease <= _COST_TOLERANCE * cost_t or max(map(abs, step.tolist())) <= _STEP_TOLERANCE
     unchanged = iterations == 0 and F0 is not None  # the start stands (exact data, or only assessed)
     F_pix = np.asarray(F0, dtype=float).reshape(3, 3) if unchanged else state.pixels()
     sigma0 = math.sqrt(cost / dof) if dof > 0 else None
     cov9 = cov7 = None
     f, tangent, k = _normalised_tangent(F_pix, D)
     if dof > 0:
-        if inverse is None:
-            try:
-                inverse = np.linalg.inv(J.T @ J if JtJ is None else JtJ)
-            except np.linalg.LinAlgError:
-                inverse = None
+        try:
+            inverse = np.linalg.inv(J.T @ J if JtJ is None else JtJ)
+        except np.linalg.LinAlgError:
+            inverse = None
         if inverse is not None and np.isfinite(inverse).all():
             cov7 = sigma0 ** 2 * inverse
             cov9 = tangent @ cov7 @ tangent.T
@@ -558,35 +561,8 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
                            jacobian=J, fitted_coordinates=coords, lm_state=(state, k))
 
 
-#: Right-hand sides of :func:`_newton_and_damped`: ``[−g | I]`` for ``JᵀJ`` and for the damped matrix (``g`` set per call).
-_NEWTON_RHS = np.zeros((2, 7, 8))
-_NEWTON_RHS[:, :, 1:] = np.eye(7)
-_DIAGONAL_7 = (np.arange(7), np.arange(7))
-
-
-def _damped(JtJ: np.ndarray, added: np.ndarray) -> np.ndarray:
-    """``JᵀJ + diag(added)`` (Levenberg–Marquardt's damped normal matrix)."""
-    out = JtJ.copy()
-    out[_DIAGONAL_7] += added
-    return out
-
-
-def _newton_and_damped(JtJ: np.ndarray, g: np.ndarray, added: np.ndarray):
-    """``((JᵀJ)⁻¹(−g), (JᵀJ)⁻¹, (JᵀJ + diag(added))⁻¹(−g))`` by one batched LU solve (three linear solves).
-
-    When ``JᵀJ`` is singular: ``(None, None, None)`` if the Gauss–Newton system cannot be solved either, else
-    ``(direction, None, None)`` (the caller solves the damped system itself).
-    """
-    rhs = _NEWTON_RHS.copy()
-    rhs[:, :, 0] = -g
-    try:
-        X = np.linalg.solve(np.stack((JtJ, _damped(JtJ, added))), rhs)
-    except np.linalg.LinAlgError:
-        try:
-            return np.linalg.solve(JtJ, -g), None, None
-        except np.linalg.LinAlgError:
-            return None, None, None
-    return X[0, :, 0], X[0, :, 1:], X[1, :, 0]
+#: The 7 × 7 identity (``JᵀJ + I · (λ d)`` is ``JᵀJ + λ diag(d)`` without building the diagonal matrix).
+_EYE_7 = np.eye(7)
 
 
 def fundamental_by_points(estimate: OptimalEstimate, xl, xr, rows) -> np.ndarray | None:

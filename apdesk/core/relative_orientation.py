@@ -649,34 +649,33 @@ def intersect(ro: RelativeOrientation, u_left, u_right) -> tuple[np.ndarray, np.
     X[:, 3] *= -1.0
     q0 = X[:, 0]
     r00 = np.sqrt((q0 * q0).sum(0))
-    q0 = q0 / np.where(r00 > 0, r00, 1.0)
+    q0 = q0 / np.maximum(r00, 1e-300)  # a zero column stays zero
     r0 = (q0[:, None] * X[:, 1:]).sum(0)  # r01, r02, b0
     X1 = X[:, 1:] - r0[None] * q0[:, None]
     q1 = X1[:, 0]
     r11 = np.sqrt((q1 * q1).sum(0))
-    q1 = q1 / np.where(r11 > 0, r11, 1.0)
+    q1 = q1 / np.maximum(r11, 1e-300)
     r1 = (q1[:, None] * X1[:, 1:]).sum(0)  # r12, b1
     X2 = X1[:, 1:] - r1[None] * q1[:, None]
     q2, b = X2[:, 0], X2[:, 1]
     r22 = np.sqrt((q2 * q2).sum(0))
-    b2 = (q2 * b).sum(0) / np.where(r22 > 0, r22, 1.0)
+    b2 = (q2 * b).sum(0) / np.maximum(r22, 1e-300)
     (r01, r02, b0), (r12, b1) = r0, r1
     weak = np.minimum(r11, r22) <= 1e-8 * np.maximum(r00, np.maximum(r11, r22))
+    Y = np.empty((4, len(ul)))  # (1, ȳ1, ȳ2, ȳ3) of every point
+    Y[0] = 1.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        y3 = b2 / r22
-        y2 = (b1 - r12 * y3) / r11
-        y1 = (b0 - r01 * y2 - r02 * y3) / r00
-    y_bar = np.column_stack([y1, y2, y3])
+        np.divide(b2, r22, out=Y[3])
+        np.divide(b1 - r12 * Y[3], r11, out=Y[2])
+        np.divide(b0 - r01 * Y[2] - r02 * Y[3], r00, out=Y[1])
     if weak.any():
-        y_bar[weak] = _intersect_svd(intersection_design(ro, ul[weak], ur[weak]))
-    yt = y_bar.T
-    algebraic = C[:, 0] + C[:, 1] * yt[0] + C[:, 2] * yt[1] + C[:, 3] * yt[2]  # (4, N)
-    m0 = top[::2, :, None]  # (2, 4, 1): the rows m_0 of the left and right M*
-    w = m0[:, 0] + m0[:, 1] * yt[0] + m0[:, 2] * yt[1] + m0[:, 3] * yt[2]
-    s = np.maximum(np.abs(w), INFINITY_TOLERANCE)  # (2, N): left, right
+        Y[1:, weak] = _intersect_svd(intersection_design(ro, ul[weak], ur[weak])).T
+    algebraic = (C * Y).sum(axis=1)  # (4, N): C0 + C1 ȳ1 + C2 ȳ2 + C3 ȳ3
+    w = (top[::2, :, None] * Y).sum(axis=1)  # (2, N): m_0ᵀ (1, ȳ) of the left and right M*
+    s = np.maximum(np.abs(w), INFINITY_TOLERANCE)
     e = algebraic / s[[0, 0, 1, 1]]
     residual = np.sqrt((e * e).sum(0) / 4)  # the mean of the four
-    return y_bar, residual
+    return np.ascontiguousarray(Y[1:].T), residual
 
 
 def _intersect_svd(A: np.ndarray) -> np.ndarray:

@@ -46,6 +46,7 @@ import numpy as np
 from apdesk.core import correlation, critical, epipoles, optimal
 from apdesk.core import relative_orientation as rel
 from apdesk.core.critical import Diagnosis
+from apdesk.core.misclick import median_of
 from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METHODS, normal_case_of_pair
 
 BASIC_ROLES = ("G0", "G1", "G2", "G3")
@@ -344,8 +345,9 @@ class _Invalid(Exception):
         self.code, self.message = code, message
 
 
-def _as_xy(values: Any, n: int, side: str, ids: Sequence[str] | None = None) -> np.ndarray:
-    """``(N, 2)`` float array; rows of a side not measured are NaN (``None`` entries allowed)."""
+def _as_xy(values: Any, n: int, side: str, ids: Sequence[str] | None = None) -> tuple[np.ndarray, bool]:
+    """``(N, 2)`` float array and whether every point is measured; rows of a side not measured are NaN (``None``
+    entries allowed)."""
     if isinstance(values, np.ndarray) and values.dtype != object:
         arr = np.asarray(values, dtype=float)
     else:
@@ -354,6 +356,8 @@ def _as_xy(values: Any, n: int, side: str, ids: Sequence[str] | None = None) -> 
         arr = arr.reshape(0, 2)
     if arr.ndim != 2 or arr.shape != (n, 2):
         raise _Invalid("bad_input", f"{side} coordinates must have shape ({n}, 2), got {np.shape(values)}")
+    if n and np.isfinite(arr).all() and float(np.abs(arr).max()) <= MAX_PIXEL_COORDINATE:
+        return arr, True  # every point measured, in range: nothing more to check
     nan = np.isnan(arr)
     if (nan[:, 0] != nan[:, 1]).any():
         i = int(np.nonzero(nan[:, 0] != nan[:, 1])[0][0])
@@ -367,7 +371,7 @@ def _as_xy(values: Any, n: int, side: str, ids: Sequence[str] | None = None) -> 
         raise _Invalid("bad_coordinate", f"point {_name(ids, i)}: {side} pixel coordinates ({arr[i, 0]:.6g}, "
                                          f"{arr[i, 1]:.6g}) are outside any image (|x|, |y| <= "
                                          f"{MAX_PIXEL_COORDINATE:.0e} px)")
-    return arr
+    return arr, not nan.any()
 
 
 def _name(ids: Sequence[str] | None, i: int) -> str:
@@ -401,11 +405,12 @@ def _check_frame(g: np.ndarray, side: str, ids: Sequence[str]) -> None:
 
 
 def _rms(*arrays: np.ndarray) -> float | None:
-    d = np.concatenate(arrays) if arrays else np.zeros(0)
+    d = np.concatenate(arrays) if len(arrays) != 1 else arrays[0]
     if d.size == 0:
         return None
-    d = np.minimum(d, _DISTANCE_CAP)
-    return float(np.sqrt(np.mean(d * d)))
+    if float(d.max()) > _DISTANCE_CAP:
+        d = np.minimum(d, _DISTANCE_CAP)
+    return math.sqrt(float(d @ d) / d.size)
 
 
 # -----------------------------------------------------------------------------------------
@@ -499,42 +504,51 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     dup = _first_duplicate(assigned)
     if dup is not None:
         raise _Invalid("duplicate_role", f"basic point {dup} is assigned twice")
-    xl = _as_xy(left_xy, n, "left", ids)
-    xr = _as_xy(right_xy, n, "right", ids)
+    xl, complete_left = _as_xy(left_xy, n, "left", ids)
+    xr, complete_right = _as_xy(right_xy, n, "right", ids)
 
     basic_index = []
-    nan_left, nan_right = np.isnan(xl[:, 0]), np.isnan(xr[:, 0])
     for role in BASIC_ROLES:
         if role not in roles:
             raise _Invalid("missing_basic_point", f"basic point {role} is not assigned (the solve needs G0, G1, G2 "
                                                   f"and G3, each measured in both images)")
-        i = roles.index(role)
-        for side, nan in (("left", nan_left), ("right", nan_right)):
-            if nan[i]:
-                raise _Invalid("missing_basic_point", f"basic point {role} ({ids[i]}) is not measured in the "
-                                                      f"{side} image")
-        basic_index.append(i)
+        basic_index.append(roles.index(role))
+    complete = complete_left and complete_right  # every point measured in both images (the usual case)
+    if not complete:
+        nan_left, nan_right = np.isnan(xl[:, 0]), np.isnan(xr[:, 0])
+        for role, i in zip(BASIC_ROLES, basic_index):
+            for side, nan in (("left", nan_left), ("right", nan_right)):
+                if nan[i]:
+                    raise _Invalid("missing_basic_point", f"basic point {role} ({ids[i]}) is not measured in the "
+                                                          f"{side} image")
     excluded = set(str(e) for e in exclude)
     for role, i in zip(BASIC_ROLES, basic_index):
         if ids[i] in excluded:
             raise _Invalid("excluded_basic_point", f"basic point {role} ({ids[i]}) cannot be a check point")
     basic_ids = [ids[i] for i in basic_index]
-    _check_frame(xl[basic_index[:3]], "left", basic_ids)
-    _check_frame(xr[basic_index[:3]], "right", basic_ids)
+    gl, gr = xl[basic_index], xr[basic_index]
+    _check_frame(gl[:3], "left", basic_ids)
+    _check_frame(gr[:3], "right", basic_ids)
 
-    paired = ~(nan_left | nan_right)
-    is_excluded = np.array([pid in excluded for pid in ids], dtype=bool) if excluded else np.zeros(n, bool)
-    used = paired & ~is_excluded
-    used_idx = np.nonzero(used)[0]
-    sol.used_ids = [ids[i] for i in used_idx.tolist()]
-    one_sided = int(np.count_nonzero(nan_left != nan_right))
+    paired = np.ones(n, dtype=bool) if complete else ~(nan_left | nan_right)
+    if excluded:
+        used = paired & ~np.array([pid in excluded for pid in ids], dtype=bool)
+        used_idx = np.nonzero(used)[0]
+    else:
+        used, used_idx = paired, (np.arange(n) if complete else np.nonzero(paired)[0])
+    all_input_used = len(used_idx) == n
+    sol.used_ids = list(ids) if all_input_used else [ids[i] for i in used_idx.tolist()]
+    one_sided = 0 if complete else int(np.count_nonzero(nan_left != nan_right))
     if one_sided:
         sol.warnings.append(f"{one_sided} point(s) measured in one image only are not used")
     if len(used_idx) < MIN_POINTS:
         raise _Invalid("too_few_points",
                        f"{len(used_idx)} homologous point(s) measured in both images (G0..G3 included, check points "
                        f"not counted); at least {MIN_POINTS} are needed")
-    four = np.column_stack([xl[used_idx], xr[used_idx]])
+    # the used points and the positions of G0..G3 among them (the same arrays when every point is used)
+    xl_used, xr_used = (xl, xr) if all_input_used else (xl[used_idx], xr[used_idx])
+    basic_pos = tuple(basic_index) if all_input_used else tuple(np.searchsorted(used_idx, basic_index).tolist())
+    four = np.concatenate((xl_used, xr_used), axis=1)
     order = np.lexsort(four.T[::-1])
     sorted_four = four[order]
     same = (sorted_four[1:] == sorted_four[:-1]).all(axis=1)
@@ -546,16 +560,14 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
 
     # ---- 2. affine systems ------------------------------------------------------------------
     sol.error_stage = "affine"
-    gl, gr = xl[basic_index], xr[basic_index]
     sol.A_v_left = _image_affine_transform(gl)
     sol.A_v_right = _image_affine_transform(gr)
     sol.u_left = _affine_coordinates(xl, sol.A_v_left)
     sol.u_right = _affine_coordinates(xr, sol.A_v_right)
     # ---- 3. diagnosis (2.3) ----------------------------------------------------------------
     sol.error_stage = "diagnosis"
-    basic_pos = tuple(int(np.searchsorted(used_idx, i)) for i in basic_index)
-    diagnosis, fast = _diagnose(sol.u_left[used_idx], sol.u_right[used_idx], basic_pos, full_diagnosis)
-    xl_used, xr_used = xl[used_idx], xr[used_idx]
+    diagnosis, fast = _diagnose(*((sol.u_left, sol.u_right) if all_input_used else
+                                  (sol.u_left[used_idx], sol.u_right[used_idx])), basic_pos, full_diagnosis)
     sol.diagnosis = diagnosis
     sol.conditioning = diagnosis.conditioning
     # Hartley's similarities of the used points and the SVD of the normalised linear F (its refinement starts there)
@@ -564,7 +576,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         # ---- 4. correlation ---------------------------------------------------------------
         sol.error_stage = "correlation"
         try:
-            normalisation = (correlation.hartley_normalisation(xl_used), correlation.hartley_normalisation(xr_used))
+            normalisation = correlation.hartley_normalisations(xl_used, xr_used)
             sol.F, linear_svd = correlation.fundamental_and_svd_from_checked_pixels(xl_used, xr_used,
                                                                                  normalisation=normalisation)
         except ValueError as exc:
@@ -575,8 +587,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         if fast:  # the G3-plane test of the fast diagnosis needs Z
             sol.error_stage = "diagnosis"
             _finish_fast_diagnosis(diagnosis, sol.Z, sol.u_left[basic_index[3]], sol.u_right[basic_index[3]])
-        _check_one_plane(diagnosis, xl_used, xr_used, sol.F, [ids[i] for i in used_idx.tolist()],
-                         int(np.searchsorted(used_idx, basic_index[3])))
+        _check_one_plane(diagnosis, xl_used, xr_used, sol.F, sol.used_ids, basic_pos[3])
     if not diagnosis and sol.F is not None and not any(
             i.severity == "critical" for i in diagnosis.issues):
         diagnosis.ok = True  # a plane finding the homography did not confirm
@@ -591,8 +602,9 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # calibrated on it); from here on the chosen estimator's F and Z -------------------------------------
     sol.error_stage = "correlation"
     Z_linear = sol.Z
-    linear_residuals = _estimate(sol, xl_used, xr_used, estimator, normalisation, linear_svd)
-    if sol.F_linear is not None:
+    _estimate(sol, xl_used, xr_used, estimator, normalisation, linear_svd)
+    refined = sol.F_linear is not None
+    if refined:
         sol.Z = correlation.correlation_from_fundamental(sol.F, sol.A_v_left, sol.A_v_right)
 
     # ---- 5. epipoles -----------------------------------------------------------------------
@@ -604,11 +616,23 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     sol.epipole_right_pixel = epipoles.epipole_pixels(sol.epipole_right, sol.A_v_right)
 
     # ---- 6. residuals ----------------------------------------------------------------------
-    paired_idx = np.nonzero(paired)[0]
+    paired_idx = np.arange(n) if complete else np.nonzero(paired)[0]
     all_used = len(paired_idx) == len(used_idx)
-    d_left, d_right = correlation.epipolar_distances_checked(
-        sol.F, *((xl_used, xr_used) if all_used else (xl[paired_idx], xr[paired_idx])))
-    sol.residual_ids = [ids[i] for i in paired_idx.tolist()]
+    # ... and those of the linear F when it was refined (the report's linear rms, the G3 test below)
+    linear_residuals = None
+    if all_used:
+        d = correlation.epipolar_distances_of_correlations((sol.F, sol.F_linear) if refined else (sol.F,),
+                                                           xl_used, xr_used)
+        d_left, d_right = d[0, 0], d[1, 0]
+        if refined:
+            linear_residuals = d[0, 1], d[1, 1]
+    else:
+        d_left, d_right = correlation.epipolar_distances_checked(sol.F, xl[paired_idx], xr[paired_idx])
+        if refined:
+            linear_residuals = correlation.epipolar_distances_checked(sol.F_linear, xl_used, xr_used)
+    if refined:
+        sol.rms_linear_px = _rms(*linear_residuals)
+    sol.residual_ids = list(ids) if len(paired_idx) == n else [ids[i] for i in paired_idx.tolist()]
     sol.residual_left_px = np.minimum(d_left, _DISTANCE_CAP)
     sol.residual_right_px = np.minimum(d_right, _DISTANCE_CAP)
     sol.residual_used = used[paired_idx]
@@ -622,9 +646,8 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     if linear_residuals is None:
         linear_residuals = sol.residual_left_px[sol.residual_used], sol.residual_right_px[sol.residual_used]
     # judged on the linear Z and its residuals, as its noise limit was calibrated
-    basis = _g3_plane_finding(diagnosis, sol, Z_linear, basic_index[3], *linear_residuals,
-                              basic_left=xl[basic_index], basic_right=xr[basic_index],
-                              fitted=(xl_used, xr_used, [int(np.searchsorted(used_idx, i)) for i in basic_index]))
+    basis = _g3_plane_finding(diagnosis, sol, Z_linear, basic_index[3], *linear_residuals, basic_left=gl,
+                              basic_right=gr, fitted=(xl_used, xr_used, list(basic_pos)))
     if basis is not None:
         if basis.severity == "critical" and not allow_coplanar_basis:
             # F, Z, the epipoles and the residuals stand (and a normal case built from Z alone)
@@ -639,7 +662,8 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # ---- 7. relative orientation -----------------------------------------------------------
     sol.error_stage = "relative_orientation"
     u3_left, u3_right = sol.u_left[basic_index[3]], sol.u_right[basic_index[3]]
-    u_model_left, u_model_right = sol.u_left[paired_idx], sol.u_right[paired_idx]
+    u_model_left, u_model_right = ((sol.u_left, sol.u_right) if len(paired_idx) == n else
+                                   (sol.u_left[paired_idx], sol.u_right[paired_idx]))
     model = None
     if axis_point is None:
         # y_A by choose_axis_point's rule, the orientation built in its gauge (no second solve)
@@ -667,7 +691,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     y_bar, residual = model if model is not None else rel.intersect(ro, u_model_left, u_model_right)
     y_bar = np.asarray(y_bar, dtype=float)
     residual = np.asarray(residual, dtype=float)
-    if not (np.all(np.isfinite(y_bar)) and np.all(np.isfinite(residual))):
+    if not (np.isfinite(y_bar).all() and np.isfinite(residual).all()):
         bad_i = int(np.nonzero(~np.isfinite(y_bar).all(axis=1))[0][0]) if not np.all(np.isfinite(y_bar)) else 0
         return sol._fail("model", "point_at_infinity",
                          f"point {ids[paired_idx[bad_i]]!r} has no finite position in the relative model "
@@ -677,8 +701,7 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # ---- 9. normal case --------------------------------------------------------------------
     sol.error_stage = "normal_case"
     # a failed normal case is a warning: Z, the orientation and the model stand (the other method may work)
-    sol.normal_case = nc = normal_case_of_pair(sol.F, xl[basic_index], xr[basic_index], normal_case_method,
-                                               sol.axis_point)
+    sol.normal_case = nc = normal_case_of_pair(sol.F, gl, gr, normal_case_method, sol.axis_point)
     if not nc:
         how = "the direct method 3.3" if normal_case_method == "3.3" else "method 3.2"
         sol.warnings.append(f"no normal case by {how} ({nc.error_code}): {nc.error_message}")
@@ -687,14 +710,14 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
 
 
 def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
-              estimator: str, normalisation=None, linear_svd=None) -> tuple[np.ndarray, np.ndarray] | None:
+              estimator: str, normalisation=None, linear_svd=None) -> None:
     """Refine the linear ``sol.F`` (``estimator="optimal"``) and attach the estimate's σ₀ and covariance.
 
     ``normalisation``: the Hartley similarities of the used points the linear ``F`` was computed with (the
     refinement works in the same ones instead of computing them again); ``linear_svd``: the SVD of the linear
     estimate in them (the refinement's start, not decomposed again).
 
-    Returns the linear ``F``'s epipolar distances of the used points when ``F`` was refined, else None.
+    ``sol.F_linear`` is the linear ``F`` when it was refined (the solve then reports its residuals too), else None.
 
     A refinement that fails keeps the linear ``F`` with a warning; the linear estimator keeps
     it always, with σ₀ evaluated at it and no covariance (:func:`apdesk.core.optimal.assess_fundamental`).
@@ -705,15 +728,12 @@ def _estimate(sol: StereoSolution, xl_used: np.ndarray, xr_used: np.ndarray,
                                          start_svd=linear_svd if normalisation is not None else None)
         if est:
             sol.F, sol.estimate = est.F, est
-            d_left, d_right = correlation.epipolar_distances_checked(sol.F_linear, xl_used, xr_used)
-            sol.rms_linear_px = _rms(d_left, d_right)
-            return d_left, d_right
+            return
         sol.warnings.append(f"the optimal estimate failed ({est.error_message}): the linear estimate is used")
     sol.F_linear = None
     assessed = optimal.assess_fundamental(xl_used, xr_used, sol.F, normalisation=normalisation,
                                           start_svd=linear_svd if normalisation is not None else None)
     sol.estimate = assessed if assessed else None
-    return None
 
 
 def _image_affine_transform(g: np.ndarray) -> np.ndarray:
@@ -728,9 +748,9 @@ def _image_affine_transform(g: np.ndarray) -> np.ndarray:
 
 def _affine_coordinates(xy: np.ndarray, A_v: np.ndarray) -> np.ndarray:
     """Basic-point affine coordinates ``u (N, 2)`` of pixels ``(N, 2)`` (NaN rows stay NaN), inverse of (1.4.1)."""
-    B = A_v[1:, 1:]
-    Binv = np.array([[B[1, 1], -B[0, 1]], [-B[1, 0], B[0, 0]]]) / (B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0])
-    return (xy - A_v[1:, 0]) @ Binv.T
+    (_, _, _), (x0, b00, b01), (y0, b10, b11) = A_v.tolist()
+    det = b00 * b11 - b01 * b10
+    return (xy - (x0, y0)) @ np.array([[b11 / det, -b10 / det], [-b01 / det, b00 / det]])  # (B⁻¹)ᵀ
 
 
 def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...],
@@ -751,7 +771,8 @@ def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...
     if full or figure < critical.WEAK_FIGURE or weak_noise:
         return critical.diagnose_configuration(u_left, u_right, basic=basic_pos), False
     issues = critical.basic_point_issues(u_left, u_right, basic_pos)
-    rank = int(np.sum(s > critical.CRITICAL_FIGURE * s[0]))
+    values = s.tolist()
+    rank = sum(1 for v in values if v > critical.CRITICAL_FIGURE * values[0])
     ok = not any(i.severity == "critical" for i in issues)
     return critical.Diagnosis(ok=ok, issues=issues, conditioning=figure, rank=rank, n_points=len(u_left),
                               noise_ratio=noise_ratio), True
@@ -833,7 +854,7 @@ def _robust_sigma0(est: optimal.OptimalEstimate) -> float | None:
         return None
     if math.sqrt(float(e @ e) / len(e)) <= optimal.EXACT_DATA_PX:
         return None
-    robust = 1.4826 * float(np.median(np.abs(e))) * math.sqrt(len(e) / dof)
+    robust = 1.4826 * median_of(np.abs(e)) * math.sqrt(len(e) / dof)
     sigma = min(s0, robust) if robust > 0 else s0
     return sigma if sigma > 0 else None
 
@@ -902,14 +923,14 @@ def _check_one_plane(diagnosis: Diagnosis, xl_used: np.ndarray, xr_used: np.ndar
     restores a clear ratio — then the finding is one mis-measured point, named in a warning,
     and the solution stands (the residuals flag it).
     """
-    off_g3 = np.arange(len(xl_used)) != g3_pos
-    x_left, x_right = xl_used[off_g3], xr_used[off_g3]
     figure, noise = diagnosis.conditioning, diagnosis.noise_ratio
     to_confirm = _plane_finding_to_confirm(diagnosis)
     doubtful = to_confirm or (figure is not None and figure < 10 * critical.WEAK_FIGURE) or (
         noise is not None and noise < 2 * critical.WEAK_NOISE_RATIO)
-    if not doubtful or len(x_left) < 5:
+    if not doubtful or len(xl_used) - 1 < 5:
         return
+    off_g3 = np.arange(len(xl_used)) != g3_pos
+    x_left, x_right = xl_used[off_g3], xr_used[off_g3]
     n = len(x_left)
     if n < PLANE_CHECK_MIN_POINTS:
         _downgrade(diagnosis, f" — with only {n + 1} points there is no redundancy to confirm it: solved; "
@@ -970,7 +991,7 @@ def _ratio_without_one(xl_used: np.ndarray, xr_used: np.ndarray, ids: list[str],
             F_k = correlation.fundamental_from_checked_pixels(xl_used[keep], xr_used[keep])
             d_l, d_r = correlation.epipolar_distances(F_k, xl_used, xr_used)
             d = np.hypot(d_l, d_r)
-            if d[k] <= BLUNDER_FACTOR * np.median(d[keep]):
+            if d[k] <= BLUNDER_FACTOR * median_of(d[keep]):
                 continue
             plane = keep.copy()
             plane[g3_pos] = False

@@ -5,7 +5,8 @@ window's photographs, points and current solution off the GUI thread, then lists
 in the ranking of :func:`apdesk.matching.suggest.rank_candidates`, each with its reasons ("Why": a better G3,
 lifts a weak configuration, fills an empty region, narrows the band). *Cancel* stops a running search (the
 search thread checks between its stages; the dialog is free at once and takes nothing from the cancelled
-run). Nothing is added silently: **Enter** accepts the selected
+run). Closing the dialog (Close, Escape, the title bar) while a search runs cancels it the same way. Nothing is
+added silently: **Enter** accepts the selected
 suggestion — one undo step, an ordinary tie point marked ``suggested`` (``Point.extra``), numbered like the
 operator's own points (:meth:`Project.next_id`) — **Del** drops it,
 *Accept all* adds the rest as one undo step. A suggestion that has become a duplicate of a point measured
@@ -16,7 +17,8 @@ Signals
 SuggestDialog.finished_search(int)
     The search ended with this many suggestions (also after a failure: 0; not after Cancel).
 SuggestDialog.search_stopped(object)
-    A cancelled search's thread has returned (its :class:`~apdesk.matching.suggest.Suggestions`, ignored).
+    A cancelled search's thread has returned (its :class:`~apdesk.matching.suggest.Suggestions`, ignored): after
+    Cancel, and after the dialog was closed during the search.
 """
 
 from __future__ import annotations
@@ -236,9 +238,16 @@ class SuggestDialog(QDialog):
             self.show_of(self.items[rows[0].row()] if rows and rows[0].row() < len(self.items) else None)
 
     def closeEvent(self, event: Any) -> None:  # noqa: N802 (Qt override)
+        self.cancel_search()  # a closed dialog searches no more (Close, the title bar)
         if self.show_of is not None:
             self.show_of(None)
         super().closeEvent(event)
+
+    def done(self, result: int) -> None:  # Escape (reject) hides the dialog without a close event
+        self.cancel_search()
+        if self.show_of is not None:
+            self.show_of(None)
+        super().done(result)
 
     # ------------------------------------------------------------------ accepting
     def _current_row(self) -> int | None:
