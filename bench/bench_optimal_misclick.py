@@ -12,7 +12,8 @@ Each row also gives ``cv2.findFundamentalMat(FM_8POINT)`` on the same points, as
 A seeded synthetic convergent pair (bench/bench_solve.py's scene, noise 0.3 px), clean and with 1 % mis-clicks of U(4, 10) px on
 random points of the right image; the median wall time of one check with the linear and with the
 optimal fit (``optimal``: from the linear solution; ``window``: after the solve, as the window and ``apdesk solve``
-run it, reusing the solve's optimal estimate — the check's own cost), the number of points flagged, and how many of the planted mis-clicks that are at least
+run it, reusing the solve's optimal estimate — the check's own cost; ``win lin.``: the same after a project's linear
+solve, reusing its linear F when nothing is set aside), the number of points flagged, and how many of the planted mis-clicks that are at least
 3 px off their epipolar line were found.
 
 ``--false-alarm``: the family-wise false-alarm rate instead — seeded clean scenes (true projections plus Gaussian
@@ -89,9 +90,15 @@ def main(argv=None) -> int:
         flags = flag_large_residuals(xl, xr, estimator="optimal", start=est.F, fit=est)
         return flags, time.perf_counter() - t
 
+    def after_linear_solve(xl, xr):  # a project set to the linear estimator: the solve's assessed linear F first
+        est = optimal.assess_fundamental(xl, xr, fundamental_from_pixels(xl, xr))
+        t = time.perf_counter()
+        flags = flag_large_residuals(xl, xr, estimator="linear", fit=est)
+        return flags, time.perf_counter() - t
+
     rules = {"linear": lambda xl, xr: flag_large_residuals(xl, xr, estimator="linear"),
              "optimal": lambda xl, xr: flag_large_residuals(xl, xr, estimator="optimal"),
-             "window": after_solve}
+             "window": after_solve, "win lin.": after_linear_solve}
     if args.baseline is not None:
         spec = importlib.util.spec_from_file_location("misclick_before", args.baseline)
         before = importlib.util.module_from_spec(spec)

@@ -44,7 +44,8 @@ def test_twenty_thousand_points_with_one_percent_misclicks_in_well_under_a_secon
     t0 = time.perf_counter()
     flags = flag_large_residuals(xl, xr)
     elapsed = time.perf_counter() - t0
-    assert elapsed < 10.0  # before: over a minute (one refit and two O(dof) quantiles per flagged point)
+    assert elapsed < 0.5  # ~30-40 ms on a loaded 2-core machine; before: over a minute (one refit and two O(dof)
+    # quantiles per flagged point)
     found = flags.mask[bad].mean()
     assert found > 0.9
     assert flags.mask.sum() - flags.mask[bad].sum() <= 2  # (almost) nobody else accused
@@ -133,3 +134,26 @@ def test_the_check_after_the_solve_reuses_its_fit_only_for_the_same_points_and_j
     other = flag_large_residuals(xl, moved, estimator="optimal", start=est.F, fit=est)
     fresh = flag_large_residuals(xl, moved, estimator="optimal", start=est.F)
     assert np.array_equal(other.mask, fresh.mask) and np.array_equal(other.statistic, fresh.statistic, equal_nan=True)
+
+
+def test_the_check_after_a_linear_solve_takes_its_F_when_no_point_is_set_aside():
+    """A project set to the linear estimator: the check reuses the solve's linear F for the refit residuals when the
+    elimination keeps every point (the F a refit computes: the same figures), never an estimate of other points."""
+    from apdesk.core import optimal
+    from apdesk.core.correlation import fundamental_from_pixels
+
+    rng = np.random.default_rng(37)
+    xl, xr = synthetic(rng, 300, sigma=0.4)
+    est = optimal.assess_fundamental(xl, xr, fundamental_from_pixels(xl, xr))
+    reused, alone = flag_large_residuals(xl, xr, fit=est), flag_large_residuals(xl, xr)
+    assert not alone.mask.any()
+    for got, want in ((reused.mask, alone.mask), (reused.statistic, alone.statistic), (reused.residual, alone.residual)):
+        assert np.array_equal(got, want)
+    assert reused.critical == alone.critical
+    bad = xr.copy()
+    bad[[3, 50], 1] += 9.0  # set aside: the refit on the kept points, as without the solve's F
+    a, b = flag_large_residuals(xl, bad, fit=est), flag_large_residuals(xl, bad)
+    assert set(np.flatnonzero(a.mask)) == {3, 50} and np.array_equal(a.residual, b.residual)
+    moved = xr.copy()
+    moved[0, 0] += 0.25  # not the points of the estimate: ignored
+    assert np.array_equal(flag_large_residuals(xl, moved, fit=est).residual, flag_large_residuals(xl, moved).residual)

@@ -232,7 +232,10 @@ def flag_large_residuals(xl: np.ndarray, xr: np.ndarray, used: np.ndarray | None
         With ``estimator="optimal"``: the solve's converged optimal estimate. When it was fitted to exactly
         the used points (same coordinates, same order: ``fit.fitted_coordinates``) its residuals and
         Jacobian are the first round's, instead of a second refinement that would stop where it starts
-        (the figures agree to rounding); otherwise it is ignored.
+        (the figures agree to rounding); otherwise it is ignored. With ``estimator="linear"``: the solve's
+        assessed linear estimate (``method == "linear"``, :func:`apdesk.core.optimal.assess_fundamental` of the
+        linear least-squares ``F`` of its fitted points); when no point is set aside and it was fitted to exactly
+        the used points, its ``F`` gives the refit residuals (the ``F`` a refit computes), not a second fit.
 
     Returns
     -------
@@ -317,7 +320,12 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
     # Points outside the fit (flagged or check points) are judged as predictions.
     outside = ~use & np.isfinite(t) & (gross > floor_px) & (t > critical)
     mask = flagged | outside
-    final = _fit_residuals(a, b, use, start[0].F if estimator == "optimal" else None)
+    if estimator == "optimal":
+        given_F = start[0].F
+    else:  # the solve's linear F of the same points, when the elimination kept them all
+        given_F = fit.F if (fit is not None and fit and fit.method == "linear" and not flagged.any()
+                            and _fitted_to(fit, a[use], b[use], method="linear")) else None
+    final = _fit_residuals(a, b, use, given_F)
     if final is not None:
         residual = final
     return ResidualFlags(mask, residual, float(critical * s), t, float(critical))
@@ -397,9 +405,9 @@ def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray, start=No
     return _studentised_of_estimate(a, b, use, est)
 
 
-def _fitted_to(fit: OptimalEstimate | None, a_used: np.ndarray, b_used: np.ndarray) -> bool:
-    """Whether ``fit`` is a successful optimal estimate fitted to exactly these points, in this order."""
-    if fit is None or not fit or fit.method != "optimal" or not fit.converged or fit.fitted_coordinates is None:
+def _fitted_to(fit: OptimalEstimate | None, a_used: np.ndarray, b_used: np.ndarray, method: str = "optimal") -> bool:
+    """Whether ``fit`` is a successful (converged) estimate of ``method`` fitted to exactly these points, in this order."""
+    if fit is None or not fit or fit.method != method or not fit.converged or fit.fitted_coordinates is None:
         return False
     rows = fit.fitted_coordinates
     return (rows.shape == (6, len(a_used)) and np.array_equal(rows[0:2], a_used.T)
@@ -484,7 +492,8 @@ def _normaliser(xy: np.ndarray) -> np.ndarray | None:
 
 def _fit_residuals(a: np.ndarray, b: np.ndarray, use: np.ndarray,
                    F_optimal: np.ndarray | None = None) -> np.ndarray | None:
-    """``max(d_left, d_right)`` of all points against F fitted on ``use`` (or the given optimal F); None if degenerate."""
+    """``max(d_left, d_right)`` of all points against F fitted on ``use`` (or the given F of those points); None if
+    degenerate."""
     if F_optimal is not None:
         F = F_optimal
     else:

@@ -175,7 +175,7 @@ def misclick_check_of_points(points: Iterable[Point], solution: StereoSolution |
         used = np.array([bool(used_of.get(p.id, not p.check)) for p in judged], dtype=bool)
     optimal = solution.estimate is not None and solution.estimate.method == "optimal"  # the solve's own fit
     flags = flag_large_residuals(xl, xr, used, estimator="optimal" if optimal else "linear",
-                                 start=solution.F if optimal else None, fit=solution.estimate if optimal else None)
+                                 start=solution.F if optimal else None, fit=solution.estimate)
     finite = np.isfinite(flags.residual)
     residuals = flags.residual.tolist()  # Python floats
     refit = (tuple(zip(ids, residuals)) if finite.all()
