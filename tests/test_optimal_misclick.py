@@ -157,3 +157,21 @@ def test_the_check_after_a_linear_solve_takes_its_F_when_no_point_is_set_aside()
     moved = xr.copy()
     moved[0, 0] += 0.25  # not the points of the estimate: ignored
     assert np.array_equal(flag_large_residuals(xl, moved, fit=est).residual, flag_large_residuals(xl, moved).residual)
+
+
+def test_the_linear_check_ranks_on_rough_rounds_and_judges_as_a_fresh_fit_of_the_kept_points():
+    """With thousands of points the linear check's rounds between eliminations are rough (the previous round's
+    normalisation and weights, one reweighting); the verdict's statistics are those of a fresh check of the kept
+    points (to 1e-9), and it sets aside the same points as before."""
+    rng = np.random.default_rng(31)
+    xl, xr = synthetic(rng, 2000, sigma=0.4)
+    bad = rng.choice(2000, 40, replace=False)
+    xr[bad, 1] += 12.0  # across the epipolar lines: 40 > one round's batch of 20
+    flags = flag_large_residuals(xl, xr)
+    assert set(np.flatnonzero(flags.mask)) == set(bad.tolist())
+    keep = ~flags.mask
+    fresh = flag_large_residuals(xl[keep], xr[keep])  # nothing left to set aside: one converged fit of those points
+    assert not fresh.mask.any()
+    assert fresh.critical == pytest.approx(flags.critical, rel=1e-12)
+    assert np.allclose(flags.statistic[keep], fresh.statistic, rtol=1e-9, atol=1e-10)
+    assert np.allclose(flags.residual, flag_large_residuals(xl, xr, used=keep).residual, rtol=0, atol=1e-9)

@@ -274,14 +274,18 @@ points the test has 3 degrees of freedom: only gross mis-clicks show.
                              f"{NOT_ENOUGH_REDUNDANCY} ({m} points, {max(int(min_points), 10)} needed)")
     studentised = _studentised_optimal if estimator == "optimal" else _studentised
     n_params = 7 if estimator == "optimal" else 8
-    # with thousands of points the optimal fits between eliminations stop early (a rough fit only ranks the
-    # worst points); the fit the verdict is read from is converged (``final``)
-    rough = estimator == "optimal" and m >= 2 * ELIMINATION_BATCH
-    test, converged = None, not rough
+    # with thousands of points the fits between eliminations are rough (they only rank the worst points: the
+    # optimal refinement stops early, the linear fit keeps the previous round's normalisation); the fit the verdict
+    # is read from is converged (``final``)
+    rough = m >= 2 * ELIMINATION_BATCH
+    # the linear check's first fit is converged (a pair without mis-clicks needs no second); the optimal one's first
+    # refinement from the linear solution is rough like the rounds after it
+    first_final = estimator == "linear" or not rough
+    test, converged = None, first_final
     if estimator == "optimal" and _fitted_to(fit, a[use], b[use]):
         test, converged = _studentised_of_estimate(a, b, use, fit), True  # the solve's converged fit
     if test is None:
-        test, converged = studentised(a, b, use, start if estimator == "optimal" else None, final=not rough), not rough
+        test = studentised(a, b, use, start if estimator == "optimal" else None, final=first_final)
     if test is None:
         return ResidualFlags(nothing, residual, None, None, None, False, "the points are degenerate")
     max_out = int(max_fraction * m)
@@ -338,26 +342,62 @@ ELIMINATION_BATCH = 100
 ROUGH_DECREMENT = 1e-2
 
 
+#: Reweightings of :func:`_studentised`'s Sampson-weighted fit: from uniform weights (a first fit), from the previous
+#: round's weights for a converged fit (the verdict's) and for a rough one between eliminations (thousands of points).
+#: Seeded 2,000-point scene with 40 mis-clicks, the last round against a fresh fit of the kept points reweighted 30
+#: times: |Δt| ≤ 9e-13 (4 from uniform weights), 8.7e-12 (3 from the previous round's), 8e-7 (1).
+SAMPSON_REWEIGHTINGS = 4
+WARM_REWEIGHTINGS = 3
+ROUGH_REWEIGHTINGS = 1
+
+
+@dataclass(frozen=True)
+class _LinearRound:
+    """What a round of :func:`_studentised` hands the next: its normalisation, design rows and fit weights."""
+
+    T_l: np.ndarray
+    T_r: np.ndarray
+    pl: np.ndarray  # (N, 3) homogeneous pixels, 1 last
+    pr: np.ndarray
+    rows: np.ndarray  # (N, 9) design rows in the normalisation T_l, T_r
+    weights: np.ndarray  # (N,) Sampson weights W² of the round's fit
+
+
 def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = None, final: bool = True,
-                 iterations: int = 4) -> tuple[np.ndarray, np.ndarray, float, None] | None:
+                 iterations: int | None = None) -> tuple[np.ndarray, np.ndarray, float, _LinearRound] | None:
     """Studentised residuals of all points against the Sampson-weighted fit on ``use``.
 
-    Returns ``(|t| (N,), estimated gross error |e|/(1 − h) or |e| (N,) px, s px, None)``,
+    Returns ``(|t| (N,), estimated gross error |e|/(1 − h) or |e| (N,) px, s px, round)``,
     or ``None`` for a degenerate fit. Used points get the external (deletion) form,
     the others the prediction form. The fit: the smallest eigenvector of the weighted
     normal matrix ``AᵀW²A`` (9 × 9, Hartley-normalised rows); its other eigenvectors span the
     tangent space, where ``JᵀJ`` is diagonal (the eigenvalues).
+
+    ``start``: the :class:`_LinearRound` of the previous round of the same points (an elimination: ``use`` a subset).
+    ``final`` (the fit a verdict is read from): normalised by the used points, reweighted from the previous round's
+    weights (:data:`WARM_REWEIGHTINGS`; without a previous round :data:`SAMPSON_REWEIGHTINGS` from uniform weights) —
+    the statistics of a fresh fit of these points. ``final`` False (a rough fit between eliminations, which only
+    ranks the worst points): the previous round's normalisation and rows serve again, :data:`ROUGH_REWEIGHTINGS`.
     """
-    del start, final
-    T_l, T_r = _normaliser(a[use]), _normaliser(b[use])
-    if T_l is None or T_r is None:
-        return None
-    pl = np.column_stack([a, np.ones(len(a))])
-    pr = np.column_stack([b, np.ones(len(b))])
-    hl, hr = pl @ T_l.T, pr @ T_r.T
-    rows = (hl[:, :, None] * hr[:, None, :]).reshape(len(a), 9)  # xl_n^T F_n xr_n = row · vec(F_n)
+    previous = start if isinstance(start, _LinearRound) and start.weights.shape == use.shape else None
+    if iterations is None:
+        iterations = (SAMPSON_REWEIGHTINGS if previous is None else
+                      WARM_REWEIGHTINGS if final else ROUGH_REWEIGHTINGS)
+    if previous is not None:
+        pl, pr = previous.pl, previous.pr
+    else:
+        pl = np.column_stack([a, np.ones(len(a))])
+        pr = np.column_stack([b, np.ones(len(b))])
+    if previous is not None and not final:
+        T_l, T_r, rows = previous.T_l, previous.T_r, previous.rows
+    else:
+        T_l, T_r = _normaliser(a[use]), _normaliser(b[use])
+        if T_l is None or T_r is None:
+            return None
+        hl, hr = pl @ T_l.T, pr @ T_r.T
+        rows = (hl[:, :, None] * hr[:, None, :]).reshape(len(a), 9)  # xl_n^T F_n xr_n = row · vec(F_n)
     rows_used, pl_used, pr_used = rows[use], pl[use], pr[use]
-    w2 = np.ones(len(rows_used))
+    w2 = np.ones(len(rows_used)) if previous is None else previous.weights[use]
     for k in range(iterations + 1):
         lam, V = np.linalg.eigh((rows_used.T * w2) @ rows_used)  # AᵀW²A, eigenvalues ascending
         if not lam[1] > 1e-13 * lam[-1]:
@@ -381,7 +421,7 @@ def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = 
     e = (rows @ V[:, 0]) * w  # Sampson distances, px (signed)
     J = (rows * w[:, None]) @ V[:, 1:]  # (N, 8): tangent directions of the unit sphere; JᵤᵀJᵤ = diag(λ₂..λ₉)
     h = np.einsum("ij,j,ij->i", J, 1.0 / lam[1:], J)
-    return (*_t_statistics(e, h, use, 8), None)
+    return (*_t_statistics(e, h, use, 8), _LinearRound(T_l, T_r, pl, pr, rows, w * w))
 
 
 def _studentised_optimal(a: np.ndarray, b: np.ndarray, use: np.ndarray, start=None,
