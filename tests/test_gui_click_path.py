@@ -3,7 +3,10 @@
 * the results panel computes no per-point normal-case table while it is closed; opening one computes it,
   with the numbers of the normal case itself (3.3.1, 3.1.3);
 * the solve history's plot, a tab behind the undo history, draws nothing per solve while hidden and shows
-  the whole history when raised.
+  the whole history when raised;
+* a press right after a zoom (before any paint) picks the marker under it;
+* loading a photograph rebuilds no marker (5,000 points); the lines follow the new frame;
+* a click completing a pair paints each pane once, with the new solution (the worker solves 1,500 points).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PySide6.QtCore import QPointF, Qt
 from PySide6.QtWidgets import QApplication
 
 import apdesk.qt.results_steps as results_steps
@@ -27,7 +31,7 @@ pytestmark = pytest.mark.gui
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
-from bench_gui_hover import scene_points, send_click  # noqa: E402
+from bench_gui_hover import PaintProbe, scene_points, send_click, send_mouse  # noqa: E402
 
 WIDTH = HEIGHT = 3000
 
@@ -138,3 +142,113 @@ def test_the_hidden_solve_history_draws_nothing_per_solve_and_catches_up_when_ra
     solved = [e for e in win.solve_history.entries if e.solved]
     np.testing.assert_array_equal(x, [e.n_points for e in solved])
     np.testing.assert_array_equal(y, [e.rms_px for e in solved])
+
+
+@pytest.fixture
+def pair_window(qtbot, make_main_window):
+    """``make(n)``: the window with ``n`` points of the seeded scene on a flat 3000² pair, fitted and solved."""
+    def make(n: int, extra: int = 0):
+        win = make_main_window(persistent=False)
+        points = scene_points(n + extra, WIDTH, HEIGHT)
+        project = Project()
+        project.replace_points(points[:n])
+        win.set_project(project)
+        for side in ("left", "right"):
+            win.panes[side].set_image_array(np.full((HEIGHT, WIDTH), 90, np.uint8))
+        win.fit_all()
+        qtbot.waitUntil(lambda: not win.solving and bool(win.solution), timeout=30000)
+        QApplication.processEvents()
+        for pane in win.panes.values():
+            pane.view.viewport().repaint()
+        return win, points[n:]
+
+    return make
+
+
+def test_a_press_right_after_a_zoom_picks_the_marker_under_it(qtbot, pair_window):
+    win, _ = pair_window(60)
+    pane = win.panes["left"]
+    target = next(p for p in win.project if p.role is None)
+    x, y = target.left
+    view_box = pane.viewbox
+    (x0, x1), (y0, y1) = view_box.viewRange()
+    w, h = (x1 - x0) / 5, (y1 - y0) / 5
+    # zoom 5x onto a spot beside the target: its marker moves across the screen; no event runs, nothing paints
+    view_box.setRange(xRange=(x - 0.3 * w, x + 0.7 * w), yRange=(y - 0.4 * h, y + 0.6 * h), padding=0)
+    (x0, x1), (y0, y1) = view_box.viewRange()
+    rect = view_box.sceneBoundingRect()  # the view box's place on the scene (pyqtgraph: scene = viewport px)
+    scene = QPointF(rect.left() + (x - x0) / (x1 - x0) * rect.width(),
+                    rect.top() + (y - y0) / (y1 - y0) * rect.height())
+    picked = []
+    pane.point_clicked.connect(lambda _side, pid: picked.append(pid))
+    pos = pane.view.mapFromScene(scene)
+    left = Qt.MouseButton.LeftButton
+    send_mouse("press", pane.view.viewport(), pos, left, left)
+    send_mouse("release", pane.view.viewport(), pos, left, Qt.MouseButton.NoButton)
+    assert picked == [target.id]
+    assert win.selected_id == target.id and len(win.project) == 60  # selected, nothing measured
+
+
+def test_an_image_load_rebuilds_no_marker_and_the_lines_follow_the_new_frame(qtbot, pair_window, monkeypatch):
+    win, _ = pair_window(5000)
+    touched = {"left": 0, "right": 0}
+    for side, pane in win.panes.items():
+        layer = pane.markers
+        real_set, real_update = layer.set_markers, layer.update_markers
+
+        def set_markers(markers, side=side, real=real_set):
+            touched[side] += len(markers)
+            real(markers)
+
+        def update_markers(changes, side=side, real=real_update):
+            touched[side] += len(changes)
+            real(changes)
+
+        monkeypatch.setattr(layer, "set_markers", set_markers)
+        monkeypatch.setattr(layer, "update_markers", update_markers)
+    selected = next(p for p in win.project if p.role is None)
+    win.select_point(selected.id, centre=False)
+    before = {side: sorted(pane.markers.markers()) for side, pane in win.panes.items()}
+    touched.update(left=0, right=0)
+    # a smaller right photograph: the markers stay where they are, the selected point's line ends at its frame
+    win.panes["right"].set_image_array(np.full((1800, 2400), 120, np.uint8))
+    QApplication.processEvents()
+    assert touched == {"left": 0, "right": 0}
+    assert {side: sorted(pane.markers.markers()) for side, pane in win.panes.items()} == before
+    line = win.panes["right"].selected_line
+    assert line.line == pytest.approx(win.epipolar_line("left", selected.left))
+    (ax, ay), (bx, by) = _segment_of(line)
+    for px, py in ((ax, ay), (bx, by)):
+        on_x = min(abs(px + 0.5), abs(px - 2399.5)) < 1e-6 and -0.5 - 1e-6 <= py <= 1799.5 + 1e-6
+        on_y = min(abs(py + 0.5), abs(py - 1799.5)) < 1e-6 and -0.5 - 1e-6 <= px <= 2399.5 + 1e-6
+        assert on_x or on_y, (px, py)
+
+
+def _segment_of(item):
+    """The two end points of a drawn epipolar line item (its curve data)."""
+    xs, ys = item.getData()
+    return (float(xs[0]), float(ys[0])), (float(xs[-1]), float(ys[-1]))
+
+
+def test_a_click_completing_a_pair_paints_each_pane_once_with_its_solution(qtbot, pair_window, monkeypatch):
+    # a generous wait for the worker: the count is of the mechanism, not of this machine's load
+    monkeypatch.setattr("apdesk.qt.solve_runner.HOLD_REPAINT_MS", 5000, raising=False)
+    win, new = pair_window(1500, extra=3)
+    probes = {side: PaintProbe(pane.view.viewport(), lambda: win.workspace.solution)
+              for side, pane in win.panes.items()}
+    for p in new:
+        send_click(win.panes["left"], p.left)
+        qtbot.waitUntil(lambda: win.pending is not None and not win.solving, timeout=10000)
+        qtbot.wait(50)
+        old = win.workspace.solution
+        for probe in probes.values():
+            probe.reset()
+        send_click(win.panes["right"], p.right)
+        assert win.solving  # 1,500 points: the worker solves
+        qtbot.waitUntil(lambda: not win.solving and win.workspace.solution is not old, timeout=10000)
+        qtbot.wait(150)
+        for side, probe in probes.items():
+            assert probe.painted == [win.workspace.solution], side  # one paint, and it shows the new solution
+            assert win.panes[side].markers.marker(p.id) is not None
+    for probe in probes.values():
+        probe.remove()

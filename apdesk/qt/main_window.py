@@ -150,6 +150,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.solver.busy_changed.connect(lambda _busy: self._update_banner())
         self._build_status_bar()
         self._build_docks()
+        self.solver.hold_repaints([pane.view.viewport() for pane in self.panes.values()] + [self.table.viewport()])
         self.block_mode = BlockMode(self)
         build_actions(self)
         build_menus_and_toolbar(self)
@@ -390,7 +391,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
             self.show_message(f"Could not load the {side} photograph: {message}")
         elif not self.images_loading():
             self.statusBar().clearMessage()
-        self.overlays.rebuild()  # the view's transform changed: every marker is drawn anew anyway
+        self.overlays.image_changed(side)  # the lines follow the frame; the markers are drawn anew anyway
         self._update_banner()
         if not self.images_loading():
             self.images_ready.emit()

@@ -289,6 +289,9 @@ class MarkerLayer(pg.GraphicsObject):
         xy, keys = self._hit_arrays()
         if not len(xy):
             return None
+        view_box = self.getViewBox()
+        if view_box is not None:  # a zoom or pan moves the view's matrix only at the next paint, or now
+            view_box.updateMatrix()
         t = self.sceneTransform()
         sx = t.m11() * xy[:, 0] + t.m21() * xy[:, 1] + t.dx()
         sy = t.m12() * xy[:, 0] + t.m22() * xy[:, 1] + t.dy()

@@ -228,6 +228,14 @@ class PaneOverlays:
             self.panes[side].set_markers(markers)
         self.update_lines()
 
+    def image_changed(self, side: str) -> None:
+        """A photograph was loaded into ``side``'s pane: the lines are clipped to its frame anew.
+
+        The markers stay (pixel positions do not depend on the image); the pane's new view draws them anew
+        at its next paint anyway, so nothing of them is rebuilt.
+        """
+        self.update_lines()
+
     def _update_points(self, ids) -> None:
         project = self.workspace.project
         for side in SIDES:

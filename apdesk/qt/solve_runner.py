@@ -7,6 +7,11 @@ the views keep the previous solution meanwhile), and hands each result to
 :meth:`apdesk.project.workspace.Workspace.set_solution`, whose ``solution_changed`` event
 every view follows.
 
+While a worker solves an edit made at rest, the widgets given to :meth:`SolveRunner.hold_repaints` (the
+panes' and the table's viewports) wait for its solution, :data:`HOLD_REPAINT_MS` at most, and then paint the
+edit and its solution together: one paint per solve instead of one for the edit and one for the solution
+(what the GUI thread would paint meanwhile competes with the worker for the two cores and the GIL).
+
 Signals
 -------
 busy_changed(bool)
@@ -22,9 +27,9 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
-from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
+from PySide6.QtCore import QObject, QRunnable, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QAction, QActionGroup, QUndoStack
-from PySide6.QtWidgets import QMenu
+from PySide6.QtWidgets import QMenu, QWidget
 
 from apdesk.commands.document import SetSettingCommand
 from apdesk.core.stereo import DEFAULT_ESTIMATOR, ESTIMATORS
@@ -39,6 +44,8 @@ SOLVE_IN_GUI_MS = 5.0
 #: A project with more points than this is solved in the worker from its first solve on (a
 #: freshly opened 20,000-point project shows its points while the solve and the check run).
 WORKER_FROM_POINTS = 1000
+#: The held widgets paint an edit after this long (ms) when its worker solve takes longer.
+HOLD_REPAINT_MS = 80
 
 
 class SolverCrash:
@@ -100,6 +107,35 @@ class SolveRunner(QObject):
         self._task: _SolveTask | None = None
         self._again = False
         self._source: Project | None = None
+        self._held: list[QWidget] = []
+        self._holding = False
+        self._hold_timer = QTimer(self)
+        self._hold_timer.setSingleShot(True)
+        self._hold_timer.timeout.connect(self._release_repaints)
+
+    def hold_repaints(self, widgets: list[QWidget]) -> None:
+        """The widgets whose repaint waits for a worker solve of an edit made at rest (see the module)."""
+        self._held = list(widgets)
+
+    @property
+    def holding(self) -> bool:
+        """True while the held widgets wait for a solution."""
+        return self._holding
+
+    def _hold_repaints(self) -> None:
+        if self._held and not self._holding:
+            self._holding = True
+            for widget in self._held:
+                widget.setUpdatesEnabled(False)
+            self._hold_timer.start(HOLD_REPAINT_MS)
+
+    def _release_repaints(self) -> None:
+        """The held widgets paint again (re-enabled, each is repainted once, whole)."""
+        self._hold_timer.stop()
+        if self._holding:
+            self._holding = False
+            for widget in self._held:
+                widget.setUpdatesEnabled(True)
 
     @property
     def solving(self) -> bool:
@@ -108,6 +144,10 @@ class SolveRunner(QObject):
 
     def request(self) -> None:
         """Solve the current points now (fast solves) or in the worker (slow ones)."""
+        self._request(at_rest=self._task is None and not self._again)
+
+    def _request(self, at_rest: bool) -> None:
+        """``at_rest``: no solve was running (a click, not the next move of a drag): the repaints wait for it."""
         project = self.workspace.project
         if len(project) > WORKER_FROM_POINTS:
             self.in_worker = True
@@ -126,6 +166,8 @@ class SolveRunner(QObject):
         task = _SolveTask(SolveJob(project))
         task.signals.done.connect(self._on_done)
         self._task = task
+        if at_rest:
+            self._hold_repaints()
         QThreadPool.globalInstance().start(task)
         self.busy_changed.emit(True)
 
@@ -135,9 +177,11 @@ class SolveRunner(QObject):
             self._again = True
         else:
             self._apply(solution, ms, check)
+        if self._holding:  # the solution is in: one paint shows the edit with it, once the scenes have
+            self._hold_timer.start(0)  # passed the solution's changes on (queued, before this timer)
         if self._again:
             self._again = False
-            self.request()
+            self._request(at_rest=False)
         if not self.solving:
             self.busy_changed.emit(False)
 
