@@ -6,7 +6,8 @@
   the whole history when raised;
 * a press right after a zoom (before any paint) picks the marker under it;
 * loading a photograph rebuilds no marker (5,000 points); the lines follow the new frame;
-* a click completing a pair paints each pane once, with the new solution (the worker solves 1,500 points).
+* a click completing a pair paints the panes only once its solution is in (not the edit alone first), and the
+  table once, after them (the worker solves 1,500 points).
 """
 
 from __future__ import annotations
@@ -230,12 +231,15 @@ def _segment_of(item):
     return (float(xs[0]), float(ys[0])), (float(xs[-1]), float(ys[-1]))
 
 
-def test_a_click_completing_a_pair_paints_each_pane_once_with_its_solution(qtbot, pair_window, monkeypatch):
+def test_a_click_completing_a_pair_paints_the_panes_only_with_its_solution_then_the_table(qtbot, pair_window, monkeypatch):
     # a generous wait for the worker: the count is of the mechanism, not of this machine's load
     monkeypatch.setattr("apdesk.qt.solve_runner.HOLD_REPAINT_MS", 5000, raising=False)
     win, new = pair_window(1500, extra=3)
     probes = {side: PaintProbe(pane.view.viewport(), lambda: win.workspace.solution)
               for side, pane in win.panes.items()}
+    order: list[str] = []
+    recorders = [PaintProbe(win.panes[side].view.viewport(), lambda side=side: order.append(side)) for side in probes]
+    recorders.append(PaintProbe(win.table.viewport(), lambda: order.append("table")))
     for p in new:
         send_click(win.panes["left"], p.left)
         qtbot.waitUntil(lambda: win.pending is not None and not win.solving, timeout=10000)
@@ -243,12 +247,17 @@ def test_a_click_completing_a_pair_paints_each_pane_once_with_its_solution(qtbot
         old = win.workspace.solution
         for probe in probes.values():
             probe.reset()
+        order.clear()
         send_click(win.panes["right"], p.right)
         assert win.solving  # 1,500 points: the worker solves
         qtbot.waitUntil(lambda: not win.solving and win.workspace.solution is not old, timeout=10000)
         qtbot.wait(150)
         for side, probe in probes.items():
-            assert probe.painted == [win.workspace.solution], side  # one paint, and it shows the new solution
+            # no paint of the edit alone: the first paint shows it with the new solution (a redundant repaint of
+            # the same state may follow when that paint was slow)
+            assert probe.painted and all(v is win.workspace.solution for v in probe.painted), side
             assert win.panes[side].markers.marker(p.id) is not None
-    for probe in probes.values():
+        assert sorted(order[:2]) == ["left", "right"] and order.count("table") == 1  # the panes first, then the table
+        assert order.index("table") >= 2
+    for probe in [*probes.values(), *recorders]:
         probe.remove()

@@ -150,7 +150,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.solver.busy_changed.connect(lambda _busy: self._update_banner())
         self._build_status_bar()
         self._build_docks()
-        self.solver.hold_repaints([pane.view.viewport() for pane in self.panes.values()] + [self.table.viewport()])
+        self.solver.hold_repaints([pane.view.viewport() for pane in self.panes.values()], after=[self.table.viewport()])
         self.block_mode = BlockMode(self)
         build_actions(self)
         build_menus_and_toolbar(self)

@@ -362,12 +362,14 @@ class MarkerLayer(pg.GraphicsObject):
         r = self.PLAIN_RADIUS
         return (float(x) - r, float(y) - r, float(x) + r, float(y) + r)
 
-    def _plain_touching(self, box: tuple[float, float, float, float]) -> list[str]:
-        if not len(self._plain_keys):
-            return []
-        x, y, r = self._plain_xy[:, 0], self._plain_xy[:, 1], self.PLAIN_RADIUS
-        hit = self._plain_alive & (x + r >= box[0]) & (x - r <= box[2]) & (y + r >= box[1]) & (y - r <= box[3])
-        return [self._plain_keys[j] for j in np.flatnonzero(hit)]
+    def _plain_touching(self, boxes: list[tuple[float, float, float, float]]) -> np.ndarray:
+        """Indices (ascending: drawing order) of the plain markers whose glyph touches one of ``boxes``."""
+        if not len(self._plain_keys) or not boxes:
+            return np.zeros(0, int)
+        b = np.asarray(boxes, dtype=float).reshape(-1, 4)
+        x, y, r = self._plain_xy[:, :1], self._plain_xy[:, 1:], self.PLAIN_RADIUS
+        hit = ((x + r >= b[:, 0]) & (x - r <= b[:, 2]) & (y + r >= b[:, 1]) & (y - r <= b[:, 3])).any(axis=1)
+        return np.flatnonzero(hit & self._plain_alive)
 
     def _wants_label(self, m: Marker) -> bool:
         """A label is placed unless too many markers are in view and it is a plain tie point's."""
@@ -416,13 +418,12 @@ class MarkerLayer(pg.GraphicsObject):
             return
         # every marker whose drawing touches a dirty box is drawn again, in drawing order
         keys: set[str] = set()
-        for x0, y0, x1, y1 in dirty:
-            box = (x0 - 2, y0 - 2, x1 + 2, y1 + 2)
+        boxes = [(x0 - 2, y0 - 2, x1 + 2, y1 + 2) for x0, y0, x1, y1 in dirty]
+        for box in boxes:
             for cell in self._cells(box):
                 keys.update(k for k in self._grid.get(cell, ()) if self._boxes_meet(self._extent[k], box))
-            keys.update(self._plain_touching(box))
         # as in the full redraw: the plain markers under the others, each group in drawing order
-        self._draw(sorted(keys, key=lambda k: (k not in self._plain_index, self._rank[k])), transform, dirty)
+        self._draw(sorted(keys, key=self._rank.__getitem__), transform, dirty, self._plain_touching(boxes))
 
     def _placement_priority(self, k: str) -> tuple:
         m = self._markers[k]
@@ -483,7 +484,10 @@ class MarkerLayer(pg.GraphicsObject):
     def _overlaps(rect: QRectF, box: tuple[float, float, float, float]) -> bool:
         return rect.left() < box[2] and box[0] < rect.right() and rect.top() < box[3] and box[1] < rect.bottom()
 
-    def _draw(self, keys: list[str], transform, clip: list[tuple[float, float, float, float]] | None) -> None:
+    def _draw(self, keys: list[str], transform, clip: list[tuple[float, float, float, float]] | None,
+              plain: np.ndarray | None = None) -> None:
+        """Draw the markers ``keys`` into the backing store (under ``clip``, cleared first, when given), over
+        the plain markers of the indices ``plain`` (stamped in one loop, as the full redraw stamps them)."""
         painter = QPainter(self._store)
         painter.setRenderHint(QPainter.RenderHint.Antialiasing, True)
         if clip is not None:
@@ -497,6 +501,12 @@ class MarkerLayer(pg.GraphicsObject):
         halo = QPen(QColor(0, 0, 0, 160), 3.8)
         halo.setCapStyle(Qt.PenCapStyle.FlatCap)
         glyph = self._glyph
+        stamped = 0
+        if plain is not None and len(plain) and glyph is not None:
+            half = glyph.width() / glyph.devicePixelRatio() / 2.0
+            for x, y in (self._plain_xy[plain] - half).tolist():
+                painter.drawPixmap(QPointF(x, y), glyph)
+            stamped = len(plain)
         for k in keys:
             m = self._markers.get(k)
             if m is None:
@@ -526,9 +536,9 @@ class MarkerLayer(pg.GraphicsObject):
             if m.label and box is not None:
                 self._draw_label(painter, m, box)
         painter.end()
-        self.drawn_last_paint = len(keys)
+        self.drawn_last_paint = len(keys) + stamped
         if clip is not None:  # a narrow redraw (the full one counts itself)
-            self.drawn_total += len(keys)
+            self.drawn_total += self.drawn_last_paint
 
     @staticmethod
     def _shape(kind: str, c: QPointF, large: bool) -> QPainterPath:

@@ -10,7 +10,8 @@ every view follows.
 While a worker solves an edit made at rest, the widgets given to :meth:`SolveRunner.hold_repaints` (the
 panes' and the table's viewports) wait for its solution, :data:`HOLD_REPAINT_MS` at most, and then paint the
 edit and its solution together: one paint per solve instead of one for the edit and one for the solution
-(what the GUI thread would paint meanwhile competes with the worker for the two cores and the GIL).
+(what the GUI thread would paint meanwhile competes with the worker for the two cores and the GIL). The
+panes paint first; the table follows one event-loop turn later.
 
 Signals
 -------
@@ -108,14 +109,30 @@ class SolveRunner(QObject):
         self._again = False
         self._source: Project | None = None
         self._held: list[QWidget] = []
+        self._held_after: list[QWidget] = []
         self._holding = False
         self._hold_timer = QTimer(self)
         self._hold_timer.setSingleShot(True)
         self._hold_timer.timeout.connect(self._release_repaints)
+        self._after_timer = QTimer(self)
+        self._after_timer.setSingleShot(True)
+        self._after_timer.setInterval(0)
+        self._after_timer.timeout.connect(self._release_after)
+        self._start_timer = QTimer(self)
+        self._start_timer.setSingleShot(True)
+        self._start_timer.setInterval(0)
+        self._start_timer.timeout.connect(self._start_task)
 
-    def hold_repaints(self, widgets: list[QWidget]) -> None:
-        """The widgets whose repaint waits for a worker solve of an edit made at rest (see the module)."""
+    def _start_task(self) -> None:
+        """Start the queued worker solve (the click's other handlers have run: they no longer compete)."""
+        if self._task is not None:
+            QThreadPool.globalInstance().start(self._task)
+
+    def hold_repaints(self, widgets: list[QWidget], after: list[QWidget] | None = None) -> None:
+        """The widgets whose repaint waits for a worker solve of an edit made at rest (see the module); those
+        ``after`` are released one event-loop turn later (they paint after the first, e.g. the panes)."""
         self._held = list(widgets)
+        self._held_after = list(after or [])
 
     @property
     def holding(self) -> bool:
@@ -123,18 +140,25 @@ class SolveRunner(QObject):
         return self._holding
 
     def _hold_repaints(self) -> None:
-        if self._held and not self._holding:
+        if (self._held or self._held_after) and not self._holding:
             self._holding = True
-            for widget in self._held:
+            self._after_timer.stop()
+            for widget in self._held + self._held_after:
                 widget.setUpdatesEnabled(False)
             self._hold_timer.start(HOLD_REPAINT_MS)
 
     def _release_repaints(self) -> None:
-        """The held widgets paint again (re-enabled, each is repainted once, whole)."""
+        """The held widgets paint again (re-enabled, each is repainted once, whole); the later ones next turn."""
         self._hold_timer.stop()
         if self._holding:
             self._holding = False
             for widget in self._held:
+                widget.setUpdatesEnabled(True)
+            self._after_timer.start()
+
+    def _release_after(self) -> None:
+        if not self._holding:
+            for widget in self._held_after:
                 widget.setUpdatesEnabled(True)
 
     @property
@@ -168,7 +192,7 @@ class SolveRunner(QObject):
         self._task = task
         if at_rest:
             self._hold_repaints()
-        QThreadPool.globalInstance().start(task)
+        self._start_timer.start()  # once this event's handlers are done: the worker then has the GIL to itself
         self.busy_changed.emit(True)
 
     def _on_done(self, solution: Any, ms: float, check: MisclickCheck) -> None:
