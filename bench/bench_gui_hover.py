@@ -15,7 +15,8 @@ points, measured in the same run and the same window, with their ratio and the i
   of the repaint, and in a second drag with a grab of the viewport every few moves, the widest band of
   background (no image) at the leading edge (the target: none);
 * click completing a pair — from the press of the second click (right pane) to the end of the first paint
-  of both panes after the re-solve of the new point set arrived (< 100 ms);
+  of both panes after the re-solve of the new point set arrived (< 100 ms); below it, how long of that the
+  solve itself took in the worker (``Workspace.solve_ms``: on a loaded machine most of a click);
 * sort — one click on a header of the points table to the end of the table's repaint (< 200 ms).
 
 The scans are written once as tiled, uncompressed TIFFs (``--scans DIR``, default the temp folder) and kept
@@ -24,6 +25,7 @@ for the next run; the two have different textures (1000 px cells of seeded brigh
 Run::
 
     QT_QPA_PLATFORM=offscreen python bench/bench_gui_hover.py [--size 20000] [--points 5000] [--moves 200]
+        [--only open hover drag click sort]
 """
 
 from __future__ import annotations
@@ -315,9 +317,13 @@ def send_click(pane, xy) -> None:
     send_mouse("release", vp, pos, left, Qt.MouseButton.NoButton, ctrl)
 
 
-def click_latencies(window, new_points) -> tuple[np.ndarray, int]:
+def click_latencies(window, new_points, solves: list | None = None) -> tuple[np.ndarray, int]:
     """Milliseconds from the press of each pair's second click to the end of the first paint of both panes
-    after the re-solve of the grown project arrived; and how many timed out."""
+    after the re-solve of the grown project arrived; and how many timed out.
+
+    ``solves``, when given, receives each click's solve time as the window took it (``Workspace.solve_ms``:
+    the solve alone, in the worker; on a loaded machine most of a click's time).
+    """
     left, right = window.panes["left"], window.panes["right"]
     probes = [PaintProbe(p.view.viewport(), lambda: window.workspace.solution) for p in (left, right)]
     times, timeouts = [], 0
@@ -334,6 +340,8 @@ def click_latencies(window, new_points) -> tuple[np.ndarray, int]:
                            and window.workspace.solution is not old
                            and all(any(v is window.workspace.solution for v in pr.painted) for pr in probes))
         times.append((time.perf_counter() - t0) * 1e3)
+        if solves is not None:
+            solves.append(window.workspace.solve_ms)
         timeouts += not ok
         spin_for(0.05)
     for probe in probes:
@@ -470,8 +478,10 @@ def main() -> int:
             spin_for(0.3)
             if "click" in only:
                 new = scene_points(n + args.clicks, size, size)[n:]
-                t, timeouts = click_latencies(window, new)
+                solves: list[float] = []
+                t, timeouts = click_latencies(window, new, solves)
                 r["click -> solved repaint"] = (t, f"< 100 ms ({timeouts} timed out)")
+                r["  of it: the solve"] = (np.array(solves), "in the worker (Workspace.solve_ms)")
             if "sort" in only:
                 r["header click -> sorted"] = (sort_latencies(window), "< 200 ms")
             print(f"  {n} points done")
