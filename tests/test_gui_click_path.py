@@ -5,6 +5,8 @@
 * the solve history's plot, a tab behind the undo history, draws nothing per solve while hidden and shows
   the whole history when raised;
 * a press right after a zoom (before any paint) picks the marker under it;
+* the results panel, a tab behind the points (compact layout), renders nothing per solve and catches up when
+  raised;
 * loading a photograph rebuilds no marker (5,000 points); the lines follow the new frame;
 * a click completing a pair paints the panes only once its solution is in (not the edit alone first), and the
   table once, after them (the worker solves 1,500 points).
@@ -27,6 +29,7 @@ from apdesk.project.solve import solve_project
 from apdesk.project.workspace import Workspace
 from apdesk.qt.results_panel import ResultsPanel
 from apdesk.qt.results_steps import MAX_TABLE_ROWS, DeferredTable, normal_cases_of
+from apdesk.qt.window_layout import COMPACT
 
 pytestmark = pytest.mark.gui
 
@@ -261,3 +264,26 @@ def test_a_click_completing_a_pair_paints_the_panes_only_with_its_solution_then_
         assert order.index("table") >= 2
     for probe in [*probes.values(), *recorders]:
         probe.remove()
+
+
+def test_the_results_panel_tabbed_away_renders_nothing_per_solve_and_catches_up_when_raised(qtbot, pair_window):
+    win, new = pair_window(30, extra=4)
+    win.resize(1280, 720)  # the compact layout: the Solution is a tab beside the Points
+    qtbot.waitUntil(lambda: win.dock_layout.mode == COMPACT
+                    and win.results_dock in win.tabifiedDockWidgets(win.points_dock), timeout=5000)
+    win.points_dock.raise_()
+    panel = win.results_panel
+    qtbot.waitUntil(lambda: panel.isVisible() and panel.visibleRegion().isEmpty(), timeout=5000)
+    rendered = []
+    real = panel.show_workspace
+    panel.show_workspace = lambda workspace: (rendered.append(len(workspace.project)), real(workspace))[1]
+    for p in new:
+        send_click(win.panes["left"], p.left)
+        send_click(win.panes["right"], p.right)
+        qtbot.waitUntil(lambda: not win.solving, timeout=10000)
+        qtbot.wait(60)  # past the panel's render delay
+    assert len(win.project) == 34
+    assert rendered == []  # four solves, no render for a tab behind another
+    win.results_dock.raise_()
+    qtbot.waitUntil(lambda: rendered == [34], timeout=5000)
+    assert panel.view.toPlainText().startswith("Solved with 34 points")

@@ -26,7 +26,7 @@ from typing import Any, Sequence
 from urllib.parse import quote, unquote
 
 import numpy as np
-from PySide6.QtCore import Qt, QTimer, QUrl, Signal
+from PySide6.QtCore import QEvent, Qt, QTimer, QUrl, Signal
 from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QTextBrowser, QToolButton, QVBoxLayout, QWidget
 
 from apdesk.core.correlation import MIN_POINTS
@@ -168,13 +168,14 @@ class ResultsPanel(QWidget):
         self.clear()
         self.workspace = workspace
         # Following the workspace, the panel renders RENDER_DELAY_MS after a solution (throttled: the
-        # newest one), after the panes painted it, and only while it is shown (a hidden or tabbed-away
-        # panel costs nothing; it catches up when shown).
+        # newest one), after the panes painted it, and only while it is on screen (a hidden panel, or a tab
+        # behind the points in the compact layout, costs nothing; it catches up when shown or raised).
         self._stale = False
         self._render_timer = QTimer(self)
         self._render_timer.setSingleShot(True)
         self._render_timer.setInterval(RENDER_DELAY_MS)
         self._render_timer.timeout.connect(self._flush)
+        self.view.viewport().installEventFilter(self)
         if workspace is not None:
             events = workspace.events
             events.solution_changed.connect(self._on_solution_changed)
@@ -188,8 +189,17 @@ class ResultsPanel(QWidget):
 
     def _schedule(self) -> None:
         self._stale = True
-        if self.isVisible() and not self._render_timer.isActive():
+        if self.on_screen() and not self._render_timer.isActive():
             self._render_timer.start()
+
+    def on_screen(self) -> bool:
+        """Shown and not a tab behind another dock (Qt moves those off the window: no visible region)."""
+        return self.isVisible() and not self.visibleRegion().isEmpty()
+
+    def eventFilter(self, watched, event) -> bool:  # Qt override: a raised tab paints; catch up with it
+        if event.type() == QEvent.Type.Paint and self._stale and not self._render_timer.isActive():
+            self._render_timer.start()
+        return False
 
     def _flush(self) -> None:
         if self._stale and self.workspace is not None:
