@@ -69,13 +69,18 @@ def test_save_as_into_the_bundled_folder_is_refused_with_a_reason(qtbot, make_ma
     win = make_main_window(persistent=False)
     assert win.open_project(bundled_copy / "demo.apdesk.json", interactive=False)
     win.push_edit(MovePointCommand, win.project, win.project.points[4].id, "left", (100.0, 100.0))
-    warned = []
-    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getSaveFileName",
-                        lambda *a, **k: (str(bundled_copy / "demo.apdesk.json"), ""))
+    warned, answers, asked = [], [str(bundled_copy / "demo.apdesk.json"), ""], []
+
+    def dialog(parent, caption, default, *args, **kwargs):
+        asked.append(Path(default))
+        return answers.pop(0), ""
+
+    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getSaveFileName", dialog)
     monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.warning", lambda *a, **k: warned.append(a[2]))
-    assert not win.save_as()
+    assert not win.save_as()  # refused, then the dialog opens again outside the bundle: cancelled there
     assert _tree_bytes(bundled_copy) == before and win.is_modified()
     assert warned and "bundled" in warned[0]
+    assert len(asked) == 2 and all(bundled_copy not in a.parents for a in asked)
 
 
 # ---- 2. a refused export says why once, readably, and where to look ----------------------------------------------

@@ -278,8 +278,9 @@ def test_fine_tune_shows_its_coefficient_and_refuses_below_the_threshold(qtbot, 
     window.panes["left"].set_image_array(left)
     window.panes["right"].set_image_array(right)
     window.fit_all()
-    window.act_fine_tune.trigger()  # toolbar / Edit menu / F: the Fine-tune dock's box follows
-    assert window.project.settings["refine_by_correlation"] is True and window.refine_panel.enabled_box.isChecked()
+    window.act_fine_tune.trigger()  # toolbar / Edit menu: the Fine-tune dock's box follows; a setting, not an edit
+    assert window.refine_panel.enabled_box.isChecked() and "refine_by_correlation" not in window.project.settings
+    assert window.undo_stack.count() == 0 and not window.is_modified()
     window.refine_panel.enabled_box.setChecked(False)
     assert not window.act_fine_tune.isChecked()
     window.refine_panel.enabled_box.setChecked(True)  # and the other way round
@@ -498,26 +499,23 @@ def test_fine_tune_parameters_are_undo_steps_and_the_dock_follows(qtbot, window)
     assert stack.text(0) == "Fine-tune patch: 25" and window.is_modified()
     panel.search_box.setValue(30)  # another box: another step
     panel.threshold_box.setValue(0.85)
-    panel.enabled_box.setChecked(True)
-    assert stack.count() == 4 and stack.text(3) == "Fine-tune on"
-    assert window.act_fine_tune.isChecked()
+    panel.enabled_box.setChecked(True)  # fine-tune every new click: the operator's setting, no step
+    assert stack.count() == 3 and window.act_fine_tune.isChecked() and ENABLED_KEY not in settings
 
-    window.act_undo.trigger()  # off again: box, action and project
-    assert settings.get(ENABLED_KEY) is False or ENABLED_KEY not in settings
-    assert not panel.enabled_box.isChecked() and not window.act_fine_tune.isChecked()
-    window.act_undo.trigger()
+    window.act_undo.trigger()  # the parameters go back; the switch stays
+    assert panel.enabled_box.isChecked() and window.act_fine_tune.isChecked()
     assert panel.threshold_box.value() == pytest.approx(0.7) and settings[PARAMETERS_KEY]["threshold"] == 0.7
     window.act_undo.trigger()
     assert panel.search_box.value() == 15 and panel.patch_box.value() == 25
     window.act_undo.trigger()  # the merged step: straight back to 21, no setting left
     assert panel.patch_box.value() == 21 and PARAMETERS_KEY not in settings and not window.is_modified()
 
-    for _ in range(4):
+    for _ in range(3):
         window.act_redo.trigger()
     assert (panel.patch_box.value(), panel.search_box.value()) == (25, 30)
     assert panel.threshold_box.value() == pytest.approx(0.85) and panel.enabled_box.isChecked()
-    assert settings[PARAMETERS_KEY] == {"patch": 25, "search": 30, "threshold": 0.85} and settings[ENABLED_KEY]
+    assert settings[PARAMETERS_KEY] == {"patch": 25, "search": 30, "threshold": 0.85} and ENABLED_KEY not in settings
 
     panel.search_box.setValue(31)  # a change back to where it started leaves no step
     panel.search_box.setValue(30)
-    assert stack.count() == 4 and settings[PARAMETERS_KEY]["search"] == 30
+    assert stack.count() == 3 and settings[PARAMETERS_KEY]["search"] == 30

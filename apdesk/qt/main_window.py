@@ -52,7 +52,7 @@ from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.pane_overlays import PaneOverlays, finite_xy
 from apdesk.qt.points_table import PointsTableView
 from apdesk.qt.recovery import Autosaver
-from apdesk.qt.refine_ui import RefinePanel, RefineSettings, refine_partner
+from apdesk.qt.refine_ui import RefineOutcomeLabel, RefinePanel, refine_partner
 from apdesk.qt.results_panel import ResultsPanel
 from apdesk.qt.solve_history import add_solve_history_dock
 from apdesk.qt.scanner import SCANNER_KEYS, ScannerResolution
@@ -231,7 +231,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.coord_label.setFont(mono)
         self.solve_label = QLabel("")
         self.band_label = QLabel("")  # the 95 % band of the epipolar line at the cursor
-        self.refine_label = QLabel("")  # the last correlation fine-tune
+        self.refine_label = RefineOutcomeLabel(self.undo_stack)  # the last correlation fine-tune, for a while
         self.scanner_label = QLabel("")
         self.scanner_label.setToolTip("Scanner resolution (View ▸ Scanner resolution…)")
         self.progress = QProgressBar()
@@ -312,9 +312,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self._update_title()
 
     def _replace_refine_panel(self) -> None:
-        self.refine_panel = RefinePanel(self.project, self.undo_stack)
-        self.refine_panel.enabled_box.toggled.connect(self._sync_fine_tune_action)
-        self._sync_fine_tune_action(self.refine_panel.enabled_box.isChecked())
+        self.refine_panel = RefinePanel(self.project, self.undo_stack, every_click=self.act_fine_tune.isChecked())
+        self.refine_panel.enabled_box.toggled.connect(self.act_fine_tune.setChecked)  # the action remembers it
         self.refine_dock.setWidget(self.refine_panel)
 
     def is_modified(self) -> bool:
@@ -451,8 +450,11 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
             pane.one_to_one()
 
     def set_loupe(self, enabled: bool) -> None:
+        """The loupe on or off in both panes; remembered across sessions."""
         for pane in self.panes.values():
             pane.set_loupe(enabled)
+        if self.persistent:
+            prefs.set_loupe_on(self.settings, enabled)
 
     def set_loupe_follows(self, follows: bool) -> None:
         """The loupe beside the cursor (True) or parked in a pane's corner; remembered across sessions."""
@@ -466,14 +468,14 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
             pane.set_long_crosshair(enabled)
 
     def set_fine_tune(self, enabled: bool) -> None:
-        """Switch the correlation fine-tune on/off (the Fine-tune dock's box, saved in the project)."""
-        if self.refine_panel is not None and self.refine_panel.enabled_box.isChecked() != bool(enabled):
-            self.refine_panel.enabled_box.setChecked(bool(enabled))
+        """Fine-tune every new click on/off: the operator's setting (remembered), no undo step, the project unchanged.
 
-    def _sync_fine_tune_action(self, enabled: bool) -> None:
-        self.act_fine_tune.blockSignals(True)
-        self.act_fine_tune.setChecked(bool(enabled))
-        self.act_fine_tune.blockSignals(False)
+        The Fine-tune dock's box follows (and sets this action in turn).
+        """
+        if self.refine_panel is not None:
+            self.refine_panel.enabled_box.setChecked(bool(enabled))
+        if self.persistent:
+            prefs.set_fine_tune_every_click(self.settings, enabled)
 
     def set_show_all_lines(self, enabled: bool) -> None:
         self.overlays.set_show_all_lines(enabled)
@@ -542,11 +544,11 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
     def _fine_tuned(self, side: str, click_xy: tuple[float, float]) -> tuple[float, float]:
         """The second click, fine-tuned by correlation when that is switched on."""
         pending = self.workspace.pending
-        if pending is None or not RefineSettings.of_project(self.project).enabled:
+        if pending is None or not self.act_fine_tune.isChecked():
             return click_xy
         result = refine_partner(self, pending.side, pending.xy, side, click_xy)
         xy = finite_xy(getattr(result, "xy", None)) or click_xy
-        self._show_refine_outcome(result, click_xy, xy)
+        self.refine_label.show_outcome(result, click_xy, xy)
         return xy
 
     def fine_tune_selected(self) -> bool:
@@ -566,23 +568,10 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         before = point.xy(side)
         result = refine_partner(self, anchor, point.xy(anchor), side, before)
         xy = finite_xy(getattr(result, "xy", None)) or before
-        self._show_refine_outcome(result, before, xy)
+        self.refine_label.show_outcome(result, before, xy)
         if not result or math.hypot(xy[0] - before[0], xy[1] - before[1]) < 1e-9:
             return False
         return self.push_edit(MovePointCommand, self.project, point.id, side, measured_xy(*xy)) is None
-
-    def _show_refine_outcome(self, result: Any, click_xy: tuple[float, float], xy: tuple[float, float]) -> None:
-        """Keep the last fine-tune's coefficient in the status bar (green accepted, amber refused)."""
-        score = getattr(result, "score", None)
-        r = f"r = {score:.2f}" if isinstance(score, float) and math.isfinite(score) else "no correlation"
-        if bool(result):
-            moved = math.hypot(xy[0] - click_xy[0], xy[1] - click_xy[1])
-            self.refine_label.setText(f"fine-tune {r}, moved {moved:.1f} px")
-            self.refine_label.setStyleSheet("color: #8ce99a;")
-        else:
-            self.refine_label.setText(f"fine-tune refused ({r}): click kept")
-            self.refine_label.setStyleSheet("color: #ffc078; font-weight: 600;")
-        self.refine_label.setToolTip(str(getattr(result, "message", "")))
 
     def push_edit(self, command_cls, *args, **kwargs) -> str | None:
         """Push an undo command; a refusal is shown in the status bar and returned."""

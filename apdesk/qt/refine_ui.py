@@ -5,14 +5,19 @@ After the operator clicks the second image of a pair, the main window calls
 ``result.xy`` as the partner position: the refined one when accepted, the click
 itself when refused (the message goes to the status bar either way).
 
-Settings (saved with the project):
-``project.settings["refine_by_correlation"]`` — bool, fine-tune on/off;
-``project.settings["refine_parameters"]`` — ``{"patch", "search", "threshold"}``.
-
-With the main window's undo stack each change is one undo step
+Settings:
+*fine-tune every new click* (the panel's box, Edit ▸ Fine-tune every new click) is the operator's way of
+measuring, not a property of the project: the window remembers it (:func:`apdesk.qt.settings.fine_tune_every_click`),
+switching it is no undo step and leaves the project unmodified. A ``refine_by_correlation`` key that older
+versions wrote into a project is kept in the file and not read.
+``project.settings["refine_parameters"]`` — ``{"patch", "search", "threshold"}``, saved with the project: with the
+main window's undo stack each change is one undo step
 (:class:`~apdesk.commands.document.SetSettingCommand`; consecutive changes of the same
 spin box merge into one), and the panel follows undo/redo through the project's
 ``settings_changed`` event.
+
+The status bar's line of the last fine-tune (:class:`RefineOutcomeLabel`) is transient: it goes at the next edit
+after its own, or after :data:`OUTCOME_SHOWN_MS`, so it never seems to speak of a point measured later.
 
 Signals
 -------
@@ -22,11 +27,12 @@ RefinePanel.settings_changed(dict)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-from PySide6.QtCore import Signal
+from PySide6.QtCore import QTimer, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 from PySide6.QtWidgets import QCheckBox, QDoubleSpinBox, QFormLayout, QLabel, QSpinBox, QWidget
 
@@ -35,11 +41,14 @@ from apdesk.core.epipoles import epipolar_line_pixels
 from apdesk.matching.ncc import RefineResult, refine_by_correlation
 from apdesk.project.model import Project
 
-__all__ = ["RefineSettings", "RefinePanel", "refine_partner", "refine_against_anchor",
-           "ENABLED_KEY", "PARAMETERS_KEY"]
+__all__ = ["RefineSettings", "RefinePanel", "RefineOutcomeLabel", "refine_partner", "refine_against_anchor",
+           "ENABLED_KEY", "PARAMETERS_KEY", "OUTCOME_SHOWN_MS"]
 
+#: The project setting older versions stored the fine-tune switch in (kept in the file, no longer read).
 ENABLED_KEY = "refine_by_correlation"
 PARAMETERS_KEY = "refine_parameters"
+#: How long (ms) the status bar shows the last fine-tune's coefficient when no later edit clears it sooner.
+OUTCOME_SHOWN_MS = 10000
 
 
 @dataclass(frozen=True)
@@ -52,10 +61,10 @@ class RefineSettings:
     threshold: float = 0.7
 
     @classmethod
-    def of_project(cls, project: Project) -> "RefineSettings":
-        """The project's settings; missing or bad fields fall back to the defaults."""
+    def of_project(cls, project: Project, enabled: bool = False) -> "RefineSettings":
+        """The project's parameters (missing or bad fields fall back to the defaults), with ``enabled`` given."""
         d = cls()
-        enabled = bool(project.settings.get(ENABLED_KEY, False))
+        enabled = bool(enabled)
         value = project.settings.get(PARAMETERS_KEY)
         if not isinstance(value, Mapping):
             return cls(enabled=enabled)
@@ -195,20 +204,69 @@ class _SetRefineParameterCommand(SetSettingCommand):
         return True
 
 
+class RefineOutcomeLabel(QLabel):
+    """The status bar's line of the last fine-tune: coefficient and move (green), or the refusal (amber).
+
+    Transient: cleared after :data:`OUTCOME_SHOWN_MS`, or by the next change of ``undo_stack``'s index after the
+    edit the fine-tune belongs to (pushed in the same event as :meth:`show_outcome`), whichever comes first; the
+    Fine-tune dock's *Last* line keeps it.
+    """
+
+    def __init__(self, undo_stack: QUndoStack, parent: QWidget | None = None) -> None:
+        super().__init__("", parent)
+        self._timer = QTimer(self)
+        self._timer.setSingleShot(True)
+        self._timer.timeout.connect(self.clear)
+        self._armed = False  # True once the fine-tune's own edit is on the stack: the next one clears
+        undo_stack.indexChanged.connect(self._on_edit)
+
+    def show_outcome(self, result: Any, click_xy: tuple[float, float], xy: tuple[float, float]) -> None:
+        """Show ``result`` (a :class:`RefineResult`) of a fine-tune that moved ``click_xy`` to ``xy``."""
+        score = getattr(result, "score", None)
+        r = f"r = {score:.2f}" if isinstance(score, float) and math.isfinite(score) else "no correlation"
+        if bool(result):
+            moved = math.hypot(xy[0] - click_xy[0], xy[1] - click_xy[1])
+            self.setText(f"fine-tune {r}, moved {moved:.1f} px")
+            self.setStyleSheet("color: #8ce99a;")
+        else:
+            self.setText(f"fine-tune refused ({r}): click kept")
+            self.setStyleSheet("color: #ffc078; font-weight: 600;")
+        self.setToolTip(str(getattr(result, "message", "")) + " (the Fine-tune dock keeps the last result)")
+        self._armed = False
+        QTimer.singleShot(0, self._arm)  # after the edit this fine-tune belongs to, pushed in this event
+        self._timer.start(OUTCOME_SHOWN_MS)
+
+    def clear(self) -> None:  # Qt override (QLabel.clear)
+        self._timer.stop()
+        self._armed = False
+        self.setToolTip("")
+        super().clear()
+
+    def _arm(self) -> None:
+        self._armed = bool(self.text())
+
+    def _on_edit(self, _index: int) -> None:
+        if self._armed:
+            self.clear()
+
+
 class RefinePanel(QWidget):
-    """The fine-tune options (stored in the project) and the last coefficient.
+    """The fine-tune options and the last coefficient.
 
     Parameters
     ----------
     project : Project
+        Holds the parameters (patch, search radius, minimum coefficient).
     undo_stack : QUndoStack, optional
-        Where each change becomes one undo step; without it the project is set directly.
+        Where each change of a parameter becomes one undo step; without it the project is set directly.
+    every_click : bool
+        The box *Fine-tune clicks by correlation* (the window's setting, not the project's).
     parent : QWidget, optional
     """
 
     settings_changed = Signal(dict)
 
-    def __init__(self, project: Project, undo_stack: QUndoStack | None = None,
+    def __init__(self, project: Project, undo_stack: QUndoStack | None = None, every_click: bool = False,
                  parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.project = project
@@ -236,6 +294,7 @@ class RefinePanel(QWidget):
         form.addRow("Search radius", self.search_box)
         form.addRow("Min. coefficient", self.threshold_box)
         form.addRow("Last", self.result_label)
+        self.enabled_box.setChecked(bool(every_click))
         self._load()
         for box in (self.patch_box, self.search_box, self.threshold_box):
             box.valueChanged.connect(self._store_parameters)
@@ -257,24 +316,14 @@ class RefinePanel(QWidget):
         s = RefineSettings.of_project(self.project)
         self._loading = True
         try:
-            self.enabled_box.setChecked(s.enabled)
             self.patch_box.setValue(s.patch)
             self.search_box.setValue(s.search)
             self.threshold_box.setValue(s.threshold)
         finally:
             self._loading = False
 
-    def _store_enabled(self, enabled: bool) -> None:
-        if self._loading:
-            return
-        enabled = bool(enabled)
-        if self.project.settings.get(ENABLED_KEY) != enabled:
-            if self.undo_stack is not None:
-                self.undo_stack.push(SetSettingCommand(self.project, ENABLED_KEY, enabled,
-                                                       "Fine-tune " + ("on" if enabled else "off")))
-            else:
-                self.project.set_setting(ENABLED_KEY, enabled)
-        self._emit_settings()
+    def _store_enabled(self, _enabled: bool) -> None:
+        self._emit_settings()  # the window keeps it (no undo step, the project unchanged)
 
     def _store_parameters(self, *_: Any) -> None:
         if self._loading:
@@ -296,5 +345,5 @@ class RefinePanel(QWidget):
         self.settings_changed.emit({"enabled": s.enabled, **s.parameters()})
 
     def _on_setting(self, key: str) -> None:
-        if key in (ENABLED_KEY, PARAMETERS_KEY):
+        if key == PARAMETERS_KEY:
             self._load()

@@ -1,4 +1,5 @@
-"""Persistent preferences of the workspace (QSettings): window layout, recent files, the loupe's placement.
+"""Persistent preferences of the workspace (QSettings): window layout, recent files, the loupe (on, placement),
+fine-tune of every new click.
 
 All settings go through :func:`app_settings`, an INI file in the user's config
 directory (organisation / application ``apdesk``). Tests redirect it with
@@ -52,14 +53,37 @@ def add_recent_file(settings: QSettings, path: Path | str) -> list[Path]:
     return [Path(p) for p in entries]
 
 
+def _flag(settings: QSettings, key: str, default: bool) -> bool:
+    """A stored on/off choice (the INI file holds ``true`` / ``false`` as text)."""
+    value = settings.value(key, default)
+    return value if isinstance(value, bool) else str(value).lower() in ("true", "1")
+
+
 def loupe_follows(settings: QSettings) -> bool:
     """View ▸ Loupe follows the cursor (default :data:`apdesk.qt.loupe.FOLLOWS_BY_DEFAULT`)."""
-    value = settings.value("view/loupe_follows", FOLLOWS_BY_DEFAULT)
-    return value if isinstance(value, bool) else str(value).lower() in ("true", "1")
+    return _flag(settings, "view/loupe_follows", FOLLOWS_BY_DEFAULT)
 
 
 def set_loupe_follows(settings: QSettings, follows: bool) -> None:
     settings.setValue("view/loupe_follows", bool(follows))
+
+
+def loupe_on(settings: QSettings) -> bool:
+    """View ▸ Loupe (L): on or off, as the operator left it (off for a new user)."""
+    return _flag(settings, "view/loupe", False)
+
+
+def set_loupe_on(settings: QSettings, on: bool) -> None:
+    settings.setValue("view/loupe", bool(on))
+
+
+def fine_tune_every_click(settings: QSettings) -> bool:
+    """Edit ▸ Fine-tune every new click: the operator's way of measuring, not the project's (off for a new user)."""
+    return _flag(settings, "measure/fine_tune_every_click", False)
+
+
+def set_fine_tune_every_click(settings: QSettings, on: bool) -> None:
+    settings.setValue("measure/fine_tune_every_click", bool(on))
 
 
 def save_window_layout(settings: QSettings, window: QMainWindow, layout_mode: str | None = None) -> None:

@@ -96,6 +96,7 @@ def build_actions(w) -> None:
     w.act_fit = a("&Fit", w.fit_all, QKeySequence("Ctrl+0"), tip="Show the whole images")
     w.act_one = a("&1:1", w.one_to_one_all, QKeySequence("Ctrl+1"), tip="One image pixel per screen pixel")
     w.act_loupe = a("&Loupe", w.set_loupe, QKeySequence("L"), checkable=True, tip="Magnifier around the cursor")
+    w.act_loupe.setChecked(prefs.loupe_on(w.settings))  # as the operator left it
     w.act_loupe_follows = a("Loupe f&ollows the cursor", w.set_loupe_follows, checkable=True,
                             tip="The loupe beside the cursor, never over it; off: parked in a corner of the pane")
     w.act_loupe_follows.setChecked(prefs.loupe_follows(w.settings))
@@ -109,7 +110,8 @@ def build_actions(w) -> None:
                                   "image clicked last (one undo step; options in the Fine-tune dock)")
     w.act_fine_tune = a("Fine-tune every &new click", w.set_fine_tune, checkable=True,
                         tip="Move the second click of every new pair to the best correlation match "
-                            "(options in the Fine-tune dock)")
+                            "(options in the Fine-tune dock; remembered, not saved with the project)")
+    w.act_fine_tune.setChecked(prefs.fine_tune_every_click(w.settings))
     w.act_reset_layout = a("&Reset layout", w.dock_layout.reset,
                            tip="Dock every panel again where it belongs for the window's size")
     w.act_scanner = a("Scanner &resolution…", w.scanner_resolution_dialog,

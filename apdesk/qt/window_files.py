@@ -61,6 +61,16 @@ def unopenable_image(path: Path) -> str | None:
 log = logging.getLogger(__name__)
 
 
+def existing_documents_folder() -> Path:
+    """The user's Documents folder when it exists, else the home folder.
+
+    A file dialog given a folder that does not exist opens wherever it was last (the new-user run: the bundled
+    demo folder, with the demo's file name filled in).
+    """
+    folder = documents_dir()
+    return folder if folder.is_dir() else Path.home()
+
+
 class FileHandling:
     """The File menu's work, drops on the window and the panes, and crash recovery."""
 
@@ -70,8 +80,52 @@ class FileHandling:
 
     def is_bundled(self, path: Path) -> bool:
         """True if ``path`` lies in apdesk's bundled data (the demo), which is read, never written."""
-        folders = installed_resources() if self.bundled_folders is None else self.bundled_folders
-        return is_protected(Path(path).parent, folders)
+        return self.is_bundled_folder(Path(path).parent)
+
+    def is_bundled_folder(self, folder: Path) -> bool:
+        """True if ``folder`` is, or lies inside, apdesk's bundled data."""
+        return is_protected(folder, installed_resources() if self.bundled_folders is None else self.bundled_folders)
+
+    def writable_folder(self) -> Path:
+        """Where a dialog that writes a file proposes it: next to the project (else its photographs), unless that
+        is apdesk's bundled data, else the home folder; then :func:`existing_documents_folder`."""
+        folder = Path(self.last_dir())
+        if folder == Path.home() or self.is_bundled_folder(folder):
+            return existing_documents_folder()
+        return folder
+
+    def ask_file_to_write(self, caption: str, name: str, file_filter: str, suffix: str,
+                          ending: str | None = None) -> Path | None:
+        """A file dialog for a file to write, proposed as ``name`` in :meth:`writable_folder`; ``None`` if cancelled.
+
+        A file in the bundled demo data is refused before anything else (the dialog opens again in the proposed
+        folder), so nobody is asked whether to replace a file that is then not written; a file that exists is
+        confirmed after that. ``suffix`` is added to a name that does not end in ``ending`` (default ``suffix``).
+        """
+        ending = (ending or suffix).lower()
+        default = self.writable_folder() / name
+        while True:
+            chosen, _ = QFileDialog.getSaveFileName(self, caption, str(default), file_filter,
+                                                    options=QFileDialog.Option.DontConfirmOverwrite)
+            if not chosen:
+                return None
+            path = Path(chosen)
+            if not path.name.lower().endswith(ending):
+                path = path.with_name(path.name + suffix)
+            if self.is_bundled(path):
+                QMessageBox.warning(self, "Choose another folder",
+                                    f"{path.parent} holds apdesk's bundled demo data, which is never written: "
+                                    f"choose another folder for {path.name}.")
+                default = self.writable_folder() / path.name
+                continue
+            if path.exists():
+                answer = QMessageBox.question(self, caption, f"{path.name} already exists in {path.parent}. "
+                                              "Replace it?", QMessageBox.StandardButton.Yes |
+                                              QMessageBox.StandardButton.No, QMessageBox.StandardButton.No)
+                if answer != QMessageBox.StandardButton.Yes:
+                    default = path
+                    continue
+            return path
 
     @property
     def project(self) -> Project:
@@ -206,17 +260,11 @@ class FileHandling:
         return self.save_to(self.document.path)
 
     def save_as(self) -> bool:
-        path = self.project.path
-        if path is not None and self.is_bundled(path):
-            default = str(documents_dir() / path.name)  # the demo is saved as the user's own copy
-        else:
-            default = self.last_dir("untitled" + PROJECT_SUFFIX)
-        path, _ = QFileDialog.getSaveFileName(self, "Save project as", default, "apdesk projects (*.apdesk.json)")
-        if not path:
-            return False
-        if not path.endswith(".json"):
-            path += PROJECT_SUFFIX
-        return self.save_to(Path(path))
+        """Ask where to save (the demo: as the user's own copy, in Documents or the home folder) and save there."""
+        name = self.document.path.name if self.document.path is not None else "untitled" + PROJECT_SUFFIX
+        path = self.ask_file_to_write("Save project as", name, "apdesk projects (*.apdesk.json)", PROJECT_SUFFIX,
+                                      ending=".json")
+        return path is not None and self.save_to(path)
 
     def save_to(self, path: Path) -> bool:
         """Save atomically (:func:`apdesk.io.project_file.save_document`: the project, or the block); marks the document clean."""
@@ -304,8 +352,7 @@ class FileHandling:
         return self.push_edit(ReplacePointsCommand, self.project, points, f"Import {Path(path).name}") is None
 
     def export_points_dialog(self) -> None:
-        path, _ = QFileDialog.getSaveFileName(self, "Export point CSV", self.last_dir("points.csv"),
-                                              "Point CSV (*.csv)")
+        path = self.ask_file_to_write("Export point CSV", "points.csv", "Point CSV (*.csv)", ".csv")
         if path:
             try:
                 write_points_csv(path, self.project.points)
