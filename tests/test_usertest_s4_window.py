@@ -159,6 +159,18 @@ def demo_of_a_new_user(tmp_path, monkeypatch, make_main_window):
     return window, folder, home
 
 
+def _save_dialog_answering(monkeypatch, answers: list[str]) -> list[Path]:
+    """The window's save dialogs answer ``answers`` in turn (``""``: cancelled); returns the files they proposed."""
+    proposed: list[Path] = []
+
+    def dialog(parent, caption, default, *args, **kwargs):
+        proposed.append(Path(default))
+        return answers.pop(0), ""
+
+    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getSaveFileName", dialog)
+    return proposed
+
+
 def _tree(folder):
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
@@ -169,13 +181,8 @@ def test_save_as_on_the_demo_proposes_an_existing_folder_and_refuses_the_bundle_
 
     window, bundled, home = demo_of_a_new_user
     before = _tree(bundled)
-    proposed, answers, questions, warnings = [], [], [], []
-
-    def dialog(parent, caption, default, *args, **kwargs):
-        proposed.append(Path(default))
-        return answers.pop(0), ""
-
-    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getSaveFileName", dialog)
+    answers, questions, warnings = [], [], []
+    proposed = _save_dialog_answering(monkeypatch, answers)
     monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question",
                         lambda *a, **k: questions.append(a[2]) or QMessageBox.StandardButton.Yes)
     monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.warning", lambda *a, **k: warnings.append(a[2]))
@@ -197,13 +204,8 @@ def test_save_as_on_the_demo_proposes_an_existing_folder_and_refuses_the_bundle_
 def test_export_point_csv_of_the_demo_never_writes_into_the_bundle(demo_of_a_new_user, monkeypatch):
     window, bundled, home = demo_of_a_new_user
     before = _tree(bundled)
-    proposed, answers, warnings = [], [str(bundled / "points.csv"), ""], []
-
-    def dialog(parent, caption, default, *args, **kwargs):
-        proposed.append(Path(default))
-        return answers.pop(0), ""
-
-    monkeypatch.setattr("apdesk.qt.window_files.QFileDialog.getSaveFileName", dialog)
+    warnings = []
+    proposed = _save_dialog_answering(monkeypatch, [str(bundled / "points.csv"), ""])
     monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.warning", lambda *a, **k: warnings.append(a[2]))
     window.act_export_csv.trigger()
     assert proposed[0].parent.is_dir() and bundled not in proposed[0].parents and proposed[0].parent != bundled
