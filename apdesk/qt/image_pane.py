@@ -47,8 +47,8 @@ from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
 from apdesk.io import images
 from apdesk.qt.image_tiles import PATCH_MARGIN, DisplayPatch, DisplayPyramid
-from apdesk.qt.loupe import Loupe
-from apdesk.qt.overlays import EpipolarLineItem, EpipolarLineSet, Marker, MarkerLayer
+from apdesk.qt.loupe import Loupe, LoupeOverlay
+from apdesk.qt.overlays import EpipolarBandItem, EpipolarLineItem, EpipolarLineSet, Marker, MarkerLayer
 
 #: Zoom step of one wheel notch.
 WHEEL_ZOOM = 1.2
@@ -287,6 +287,7 @@ class ImagePane(QWidget):
         self.pending_line = EpipolarLineItem("line_pending", width=1.6, z=12)
         self.hover_line = EpipolarLineItem("line_hover", width=1.6, z=13)
         self.markers = MarkerLayer()
+        self._bands: list[EpipolarBandItem] = []  # the bands of the lines (add_band)
         for item in (self.all_lines, self.selected_line, self.pending_line, self.hover_line, self.markers):
             self.viewbox.addItem(item, ignoreBounds=True)
 
@@ -311,6 +312,7 @@ class ImagePane(QWidget):
         self.placeholder.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents, True)
 
         self.loupe = Loupe(self.view.viewport())
+        self.loupe.overlay_source = self.loupe_overlay  # the loupe draws this pane's lines and bands too
         self.loupe.setVisible(False)
         self.loupe_enabled = False
 
@@ -613,12 +615,34 @@ class ImagePane(QWidget):
 
     def set_hover_line(self, line) -> None:
         self.hover_line.set_line(line, self.image_rect())
+        self._loupe_follows_lines()
 
     def set_selected_line(self, line) -> None:
         self.selected_line.set_line(line, self.image_rect())
+        self._loupe_follows_lines()
 
     def set_pending_line(self, line) -> None:
         self.pending_line.set_line(line, self.image_rect())
+        self._loupe_follows_lines()
+
+    def add_band(self, band: EpipolarBandItem) -> None:
+        """Show a 95 % band item over the photograph (and in the loupe); its owner sets it."""
+        self._bands.append(band)
+        self.viewbox.addItem(band, ignoreBounds=True)
+
+    def _loupe_follows_lines(self) -> None:
+        if self.loupe.isVisible():
+            self.loupe.update()  # repainted with the lines (and the bands set with them) as they are then
+
+    def loupe_overlay(self) -> LoupeOverlay:
+        """The epipolar lines and 95 % bands this pane shows now, read from its own items, for the loupe."""
+        lines = tuple((item.kind, item.line) for item in (self.selected_line, self.pending_line, self.hover_line)
+                      if item.isVisible() and item.line is not None)
+        band_items = sorted((item for item in self._bands if item.isVisible() and item.band is not None),
+                            key=lambda item: item.zValue())
+        bands = tuple((item.kind, np.asarray(item.band["lower"], dtype=float).reshape(-1, 2),
+                       np.asarray(item.band["upper"], dtype=float).reshape(-1, 2)) for item in band_items)
+        return LoupeOverlay(lines, bands, self.image_rect())
 
     def set_all_lines(self, lines) -> None:
         if lines is None:

@@ -9,16 +9,23 @@ Where it sits is :func:`loupe_position`: beside the cursor, following it (the de
 Hugin's magnifier sits at the point being placed), or parked in a corner of the pane
 (PhotoModeler's fixed zoom window); either way never over the cursor, so the point being
 measured stays visible.
+
+Over the pixels it draws the epipolar lines of its pane (the half-made pair's, the selected point's, the hovered
+point's) and their 95 % bands: the very lines and band curves the pane draws (:class:`LoupeOverlay`, read from the
+pane's items when the loupe paints — nothing is computed twice), so the second click of a pair can be put on the
+line at the loupe's magnification.
 """
 
 from __future__ import annotations
 
+from typing import Callable, NamedTuple
+
 import numpy as np
 from PySide6.QtCore import QPoint, QPointF, QRect, QRectF, QSize, Qt
-from PySide6.QtGui import QColor, QImage, QPainter, QPen
+from PySide6.QtGui import QColor, QImage, QPainter, QPainterPath, QPen
 from PySide6.QtWidgets import QWidget
 
-from apdesk.qt.overlays import COLORS, Marker
+from apdesk.qt.overlays import COLORS, Marker, clip_line_to_rect
 
 #: Height (device px) of the strip under the magnified patch: zoom and cursor position.
 CAPTION_HEIGHT = 16
@@ -29,6 +36,28 @@ FOLLOW_OFFSET = 24
 FOLLOWS_BY_DEFAULT = True
 #: Gap (px) between a parked loupe and the pane's edges.
 PARK_MARGIN = 8
+#: Pen widths (device px) of the epipolar lines and of their bands' curves in the loupe: as thin as in the pane,
+#: so that the magnified pixels under them stay visible.
+LINE_WIDTH = 1.6
+BAND_WIDTH = 1.0
+
+
+class LoupeOverlay(NamedTuple):
+    """What a pane draws over its photograph that the loupe draws too (image pixels of that pane).
+
+    Attributes
+    ----------
+    lines : tuple of (kind, (a, b, c))
+        Epipolar lines ``a x + b y + c = 0``, ``kind`` a key of :data:`apdesk.qt.overlays.COLORS`.
+    bands : tuple of (kind, lower, upper)
+        95 % bands: their bounding curves, arrays ``(S, 2)`` of pixel positions.
+    image_rect : (x_min, y_min, x_max, y_max)
+        The photograph's pixel box (pixel edges): the pane draws nothing outside it.
+    """
+
+    lines: tuple
+    bands: tuple
+    image_rect: tuple[float, float, float, float]
 
 
 def loupe_position(cursor: QPoint, size: QSize, area: QSize, follow: bool) -> QPoint | None:
@@ -110,6 +139,8 @@ class Loupe(QWidget):
         self._cursor = (0.0, 0.0)
         self._markers: list[Marker] = []
         self.follows = FOLLOWS_BY_DEFAULT
+        #: Gives the pane's lines and bands when the loupe paints (set by the pane); ``None``: none drawn.
+        self.overlay_source: Callable[[], LoupeOverlay | None] | None = None
 
     def place_clear_of(self, cursor: QPoint, area: QSize) -> bool:
         """Move to :func:`loupe_position` in a parent of ``area``; False (not moved) when there is no room."""
@@ -150,7 +181,7 @@ class Loupe(QWidget):
             return ""
         return f"×{self.zoom}   x {self._cursor[0]:.2f}   y {self._cursor[1]:.2f}"
 
-    def _to_widget(self, x: float, y: float) -> QPointF:
+    def image_to_widget(self, x: float, y: float) -> QPointF:
         """Image pixel coordinates → loupe widget coordinates (pixel centres at texel centres)."""
         r, z = self.radius, self.zoom
         return QPointF(1 + (x - self._centre[0] + r + 0.5) * z, 1 + (y - self._centre[1] + r + 0.5) * z)
@@ -163,11 +194,14 @@ class Loupe(QWidget):
             painter.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform, False)
             painter.drawImage(QRectF(1, 1, side, side), self._qimage)
             painter.setRenderHint(QPainter.RenderHint.Antialiasing, True)
+            overlay = self.overlay_source() if self.overlay_source is not None else None
+            if overlay is not None:
+                self._draw_overlay(painter, overlay)
             for m in self._markers:
-                p = self._to_widget(m.x, m.y)
+                p = self.image_to_widget(m.x, m.y)
                 painter.setPen(QPen(COLORS.get(m.kind, COLORS["tie"]), 1.5))
                 painter.drawEllipse(p, 6.0, 6.0)
-            c = self._to_widget(*self._cursor)
+            c = self.image_to_widget(*self._cursor)
             painter.setPen(QPen(QColor(255, 60, 60), 1.0))
             painter.drawLine(QPointF(c.x(), 1), QPointF(c.x(), c.y() - 5))
             painter.drawLine(QPointF(c.x(), c.y() + 5), QPointF(c.x(), side + 1))
@@ -182,3 +216,32 @@ class Loupe(QWidget):
         painter.setPen(QPen(QColor(200, 200, 200), 1.0))
         painter.drawRect(self.rect().adjusted(0, 0, -1, -1))
         painter.end()
+
+    def shown_box(self, image_rect: tuple[float, float, float, float]) -> tuple[float, float, float, float] | None:
+        """The part of the photograph (pixel box, edges) the loupe shows now; ``None`` when it shows none of it."""
+        r, (cx, cy) = self.radius, self._centre
+        x0, y0, x1, y1 = image_rect
+        box = (max(cx - r - 0.5, x0), max(cy - r - 0.5, y0), min(cx + r + 0.5, x1), min(cy + r + 0.5, y1))
+        return box if box[2] > box[0] and box[3] > box[1] else None
+
+    def _draw_overlay(self, painter: QPainter, overlay: LoupeOverlay) -> None:
+        """The pane's bands, then its lines, clipped to the part of the photograph shown."""
+        box = self.shown_box(overlay.image_rect)
+        if box is None:
+            return
+        painter.save()
+        painter.setClipRect(QRectF(self.image_to_widget(box[0], box[1]), self.image_to_widget(box[2], box[3])))
+        for kind, lower, upper in overlay.bands:
+            pen = QPen(COLORS[kind], BAND_WIDTH)
+            painter.setPen(pen)
+            for curve in (lower, upper):
+                path = QPainterPath(self.image_to_widget(*curve[0]))
+                for x, y in curve[1:]:
+                    path.lineTo(self.image_to_widget(x, y))
+                painter.drawPath(path)
+        for kind, line in overlay.lines:
+            segment = clip_line_to_rect(line, box)
+            if segment is not None:
+                painter.setPen(QPen(COLORS[kind], LINE_WIDTH))
+                painter.drawLine(self.image_to_widget(*segment[0]), self.image_to_widget(*segment[1]))
+        painter.restore()

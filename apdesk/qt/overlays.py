@@ -601,6 +601,7 @@ class EpipolarLineItem(pg.PlotCurveItem):
     def __init__(self, kind: str, width: float = 1.5, z: float = 10.0) -> None:
         super().__init__(pen=line_pen(kind, width), antialias=False)
         self.setZValue(z)
+        self.kind = kind  # its colour's key in COLORS (the loupe draws the line again)
         self.line: tuple[float, float, float] | None = None
         self._segment: tuple | None = None  # the end points drawn (px)
         self.setVisible(False)
@@ -664,6 +665,7 @@ class EpipolarBandItem(pg.GraphicsObject):
 
     def __init__(self, kind: str, z: float = 9.0) -> None:
         super().__init__()
+        self.kind = kind  # its colour's key in COLORS (the loupe draws the band again)
         colour = QColor(COLORS[kind])
         pen = pg.mkPen(colour, width=1.0)
         pen.setCosmetic(True)

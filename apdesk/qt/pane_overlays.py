@@ -70,7 +70,7 @@ class PaneOverlays:
             self.pending_bands[side] = EpipolarBandItem("band_pending", z=9.2)
             self.hover_bands[side] = EpipolarBandItem("band_hover", z=9.5)
             for band in (self.selected_bands[side], self.pending_bands[side], self.hover_bands[side]):
-                pane.viewbox.addItem(band, ignoreBounds=True)
+                pane.add_band(band)
         events = workspace.events
         events.project_changed.connect(self._on_project_changed)
         events.solution_changed.connect(self._on_solution_changed)
