@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -78,6 +79,7 @@ def test_autosave_of_a_killed_window_is_offered_at_start_and_restored(qtbot, mak
     project_path = _project_file(tmp_path, 9)
     settings_dir = Path(isolated_settings.fileName()).parent.parent  # what QSettings.setPath was given
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+    started = time.time()
     child = subprocess.Popen([sys.executable, "-c", CHILD, str(settings_dir), str(project_path)],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
@@ -91,6 +93,7 @@ def test_autosave_of_a_killed_window_is_offered_at_start_and_restored(qtbot, mak
     finally:
         child.send_signal(signal.SIGKILL)
         child.wait(10)
+        killed = time.time()
         child.stdout.close()
         child.stderr.close()
 
@@ -100,6 +103,9 @@ def test_autosave_of_a_killed_window_is_offered_at_start_and_restored(qtbot, mak
     _answer_dialog(qtbot, "restore_button", seen)
     assert window.offer_recovery_at_start()
     assert len(seen) == 1 and seen[0][0].startswith("site.apdesk.json — autosaved") and "10 points" in seen[0][0]
+    saved_at = recovery.stat().st_mtime  # the time shown is when the killed window autosaved, to the second
+    assert started - 1 <= saved_at <= killed
+    assert f"autosaved {time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(saved_at))}," in seen[0][0]
     assert window.project.path == project_path.resolve()
     assert len(window.project) == 10 and "M99" in _ids(window.project)
     assert window.is_modified()
@@ -127,6 +133,7 @@ def test_later_keeps_every_autosave_and_discard_asks_and_removes_only_that_one(q
     _answer_dialog(qtbot, "later_button", seen)
     assert not window.offer_recovery_at_start()
     assert "untitled" in seen[0][0] and "1 point" in seen[0][0] and "4 points" in seen[0][1]
+    assert f"autosaved {time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(2_000_000_000))}," in seen[0][0]
     assert len(orphaned_recoveries(directory)) == 2  # nothing lost by "Later"
 
     monkeypatch.setattr("apdesk.qt.recovery.QMessageBox.question",

@@ -41,16 +41,31 @@ def small(qtbot, scene_window):
     return scene_window
 
 
+#: The small windows of issue 13 and each pane's smallest viewport there: 1280 × 720, and 1024 × 700, where the
+#: banner and the tool bar were cut and each pane was about 270 px wide before the compact layout.
+SMALL_WINDOWS = {(1280, 720): (MIN_PANE_WIDTH, MIN_PANE_HEIGHT), (1024, 700): (490, 290)}
+
+
+@pytest.fixture(params=list(SMALL_WINDOWS), ids=lambda size: f"{size[0]}x{size[1]}")
+def small_window(request, qtbot, scene_window):
+    scene_window.resize(*request.param)
+    _settled(qtbot, scene_window, COMPACT)
+    scene_window.fit_all()
+    return scene_window
+
+
 def test_the_layout_follows_the_window_size():
     assert layout_for(QSize(1280, 720)) == COMPACT and layout_for(QSize(1366, 768)) == COMPACT
     assert layout_for(QSize(1400, 900)) == WIDE and layout_for(QSize(1920, 1080)) == WIDE
     assert layout_for(QSize(COMPACT_BELOW_WIDTH - 1, 2000)) == COMPACT and layout_for(QSize(1600, 600)) == WIDE
 
 
-def test_at_1280x720_the_right_docks_tab_with_the_points_and_each_pane_is_half_the_width(qtbot, small):
-    win = small
-    assert win.size() == QSize(1280, 720)  # the window can be this small
-    assert win.minimumSizeHint().width() <= 1280 and win.minimumSizeHint().height() <= 720
+def test_in_a_small_window_the_right_docks_tab_with_the_points_and_each_pane_is_half_the_width(qtbot, small_window):
+    win = small_window
+    size = (win.width(), win.height())
+    assert size in SMALL_WINDOWS  # the window can be this small
+    min_width, min_height = SMALL_WINDOWS[size]
+    assert win.minimumSizeHint().width() <= size[0] and win.minimumSizeHint().height() <= size[1]
     bottom = Qt.DockWidgetArea.BottomDockWidgetArea
     assert win.dockWidgetArea(win.results_dock) == bottom
     assert win.tabifiedDockWidgets(win.points_dock) == [win.results_dock]
@@ -61,8 +76,8 @@ def test_at_1280x720_the_right_docks_tab_with_the_points_and_each_pane_is_half_t
     assert win.points_dock.width() > 2 * win.history_dock.width()
     for side, pane in win.panes.items():
         viewport = pane.view.viewport()
-        assert viewport.width() >= MIN_PANE_WIDTH, (side, viewport.size())
-        assert viewport.height() >= MIN_PANE_HEIGHT, (side, viewport.size())
+        assert viewport.width() >= min_width, (side, viewport.size())
+        assert viewport.height() >= min_height, (side, viewport.size())
     left, right = (win.panes[s].view.viewport().width() for s in ("left", "right"))
     assert abs(left - right) <= 2  # the same scale for both photographs
     # the Solution is one click away: its tab
@@ -71,8 +86,8 @@ def test_at_1280x720_the_right_docks_tab_with_the_points_and_each_pane_is_half_t
     assert tabs and tabs[0].isVisible()
 
 
-def test_at_1280x720_the_tool_bar_menus_and_banner_are_not_cut(qtbot, small):
-    win = small
+def test_in_a_small_window_the_tool_bar_menus_and_banner_are_not_cut(qtbot, small_window):
+    win = small_window
     toolbar = win.findChild(QToolBar, "mainToolbar")
     for action in toolbar.actions():
         if action.isSeparator():

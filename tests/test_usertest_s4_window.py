@@ -210,3 +210,15 @@ def test_export_point_csv_of_the_demo_never_writes_into_the_bundle(demo_of_a_new
     window.act_export_csv.trigger()
     assert proposed[0].parent.is_dir() and bundled not in proposed[0].parents and proposed[0].parent != bundled
     assert warnings and _tree(bundled) == before
+
+
+def test_quit_has_ctrl_q_on_every_platform_and_the_sheet_says_so(qtbot, make_main_window):
+    window = make_main_window(persistent=False)
+    assert QKeySequence("Ctrl+Q") in window.act_quit.shortcuts()
+    assert ("File", "Quit", window.act_quit.shortcut().toString(QKeySequence.SequenceFormat.NativeText)) in [
+        (path, name, keys.split(" / ")[0]) for path, name, keys in shortcut_rows(window)]
+    window.activateWindow()
+    window.table.setFocus()
+    qtbot.waitUntil(window.table.hasFocus, timeout=2000)
+    qtbot.keyClick(window.table, Qt.Key.Key_Q, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: not window.isVisible(), timeout=2000)

@@ -77,7 +77,8 @@ def build_actions(w) -> None:
                             tip="Export the epipolar (normal-case) pair")
     w.act_export_report = a("Export &report…", lambda: export_report(w),
                             tip="Write the section-4 report of the project (PDF or HTML)")
-    w.act_quit = a("&Quit", w.close, QKeySequence.StandardKey.Quit)
+    w.act_quit = a("&Quit", w.close)
+    w.act_quit.setShortcuts(standard_keys(QKeySequence.StandardKey.Quit, "Ctrl+Q"))  # none on some platforms
 
     w.act_undo = w.undo_stack.createUndoAction(w, "&Undo")
     w.act_undo.setShortcuts(standard_keys(QKeySequence.StandardKey.Undo, "Ctrl+Z"))
