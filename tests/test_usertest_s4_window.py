@@ -222,3 +222,25 @@ def test_quit_has_ctrl_q_on_every_platform_and_the_sheet_says_so(qtbot, make_mai
     qtbot.waitUntil(window.table.hasFocus, timeout=2000)
     qtbot.keyClick(window.table, Qt.Key.Key_Q, Qt.KeyboardModifier.ControlModifier)
     qtbot.waitUntil(lambda: not window.isVisible(), timeout=2000)
+
+
+def test_at_1280_the_status_bar_labels_stand_apart_and_leave_room_for_messages(qtbot, make_main_window):
+    """The new-user run at 1280 × 720: "band 1.01 px (95 %) at the cursor rms 0.212 px" ran together, and a
+    fine-tune message was cut to "Fine-tune refused: correl"."""
+    from apdesk.qt.main_window import coordinate_text
+
+    window = make_main_window(persistent=False)
+    window.resize(1280, 720)
+    window.band_label.setText("band 1.22 px (95 %) at the cursor")
+    window.refine_label.setText("fine-tune refused (r = 0.10): click kept")
+    window.solve_label.setText("rms 0.228 px   solve 10.4 ms")
+    window.coord_label.setText(coordinate_text("right", 759.88, 213.93))
+    qtbot.waitUntil(lambda: window.width() == 1280 and window.coord_label.isVisible(), timeout=2000)
+    qtbot.wait(50)
+    labels = [window.refine_label, window.band_label, window.solve_label, window.coord_label]
+    for a, b in zip(labels, labels[1:]):
+        text_end = a.x() + a.contentsMargins().left() + a.fontMetrics().horizontalAdvance(a.text())
+        assert b.x() + b.contentsMargins().left() - text_end >= 12, (a.text(), b.text())
+    room = min(label.x() for label in labels)
+    message = "Fine-tune refused: the correlation peak is not well"  # what the bar shows of a message
+    assert room >= window.statusBar().fontMetrics().horizontalAdvance(message), room

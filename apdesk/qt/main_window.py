@@ -70,6 +70,15 @@ MEASURED_DECIMALS = 3
 REFINE_KEYS = ("refine_by_correlation", "refine_parameters")
 
 
+#: Space (px) left and right of each status-bar label's text.
+STATUS_LABEL_MARGIN = 6
+
+
+def coordinate_text(side: str, x: float, y: float) -> str:
+    """The status bar's cursor position in pixels: ``"Right  x     759.88  y     213.93 px"``."""
+    return f"{side.capitalize():>5}  x {x:10.2f}  y {y:10.2f} px"
+
+
 def measured_xy(x: float, y: float) -> tuple[float, float]:
     """A clicked / dragged / nudged position as stored: rounded to 1/1000 px.
 
@@ -225,10 +234,12 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
     def _build_status_bar(self) -> None:
         bar = self.statusBar()
         self.coord_label = QLabel("")
-        self.coord_label.setMinimumWidth(420)
         mono = QFont("monospace")
         mono.setStyleHint(QFont.StyleHint.Monospace)
         self.coord_label.setFont(mono)
+        # as wide as a position in px needs (it grows for mm): at 1280 px the messages keep room left of it
+        self.coord_label.setMinimumWidth(self.coord_label.fontMetrics().horizontalAdvance(
+            coordinate_text("right", -99999.99, -99999.99)) + 2 * STATUS_LABEL_MARGIN)
         self.solve_label = QLabel("")
         self.band_label = QLabel("")  # the 95 % band of the epipolar line at the cursor
         self.refine_label = RefineOutcomeLabel(self.undo_stack)  # the last correlation fine-tune, for a while
@@ -244,6 +255,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.cancel_load_button.setToolTip("Stop loading the photographs")
         self.cancel_load_button.clicked.connect(self.cancel_loading)
         self.cancel_load_button.setVisible(False)
+        for label in (self.refine_label, self.band_label, self.solve_label, self.scanner_label, self.coord_label):
+            label.setContentsMargins(STATUS_LABEL_MARGIN, 0, STATUS_LABEL_MARGIN, 0)  # the texts never run together
         for widget in (self.refine_label, self.band_label, self.solve_label, self.scanner_label, self.progress,
                        self.cancel_load_button, self.coord_label):
             bar.addPermanentWidget(widget)
@@ -510,7 +523,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.band_label.setText(self.overlays.band_status(side, cursor, (x, y)))
 
     def _show_coordinates(self, side: str, x: float, y: float) -> None:
-        text = f"{side.capitalize():>5}  x {x:10.2f}  y {y:10.2f} px"
+        text = coordinate_text(side, x, y)
         size_mm = self.pixel_size_mm()
         if size_mm is not None:
             text += f"   ({x * size_mm:9.3f}, {y * size_mm:9.3f} mm)"
