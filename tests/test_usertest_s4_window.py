@@ -244,3 +244,24 @@ def test_at_1280_the_status_bar_labels_stand_apart_and_leave_room_for_messages(q
     room = min(label.x() for label in labels)
     message = "Fine-tune refused: the correlation peak is not well"  # what the bar shows of a message
     assert room >= window.statusBar().fontMetrics().horizontalAdvance(message), room
+
+
+def test_the_banner_of_a_suspicious_point_names_the_fine_tune_key(qtbot, make_main_window, stereo_scene):
+    """The new-user run: a click on the predicted ring at Fit zoom was flagged, F then fixed it — the banner said
+    only "re-measure or make it a check point"."""
+    from dataclasses import replace
+
+    from apdesk.project.model import Project
+
+    points = list(stereo_scene[0])
+    points[9] = replace(points[9], right=(points[9].right[0], points[9].right[1] + 12.0))
+    window = make_main_window(persistent=False)
+    project = Project()
+    project.replace_points(points)
+    window.set_project(project)
+    for side in ("left", "right"):
+        window.panes[side].set_image_array(np.full((480, 640), 90, np.uint8))
+    qtbot.waitUntil(lambda: not window.solving and bool(window.suspicious_points()), timeout=5000)
+    text = window.banner.text()
+    key = window.act_fine_tune_point.shortcut().toString(QKeySequence.SequenceFormat.NativeText)
+    assert points[9].id in text and f"fine-tune it by correlation ({key})" in text and "(Ctrl+K)" in text

@@ -152,7 +152,7 @@ def banner_state(workspace: Workspace, panes: dict, has_epipolar_line: bool) -> 
         names = ", ".join(f"{pid} ({r:.1f} px)" if math.isfinite(r) else pid for pid, r in suspicious[:4])
         more = f" and {len(suspicious) - 4} more" if len(suspicious) > 4 else ""
         return "warn", (f"Solved from {n} points, {rms_text} — suspicious: {names}{more}; "
-                        "re-measure or make it a check point (Ctrl+K)")
+                        "re-measure, fine-tune it by correlation (F) or make it a check point (Ctrl+K)")
     if n < RECOMMENDED_POINTS:
         return "warn", (f"Solved from {n} points, {rms_text} — {NOT_ENOUGH_REDUNDANCY}: measure at least "
                         f"{RECOMMENDED_POINTS - n} more (next: {next_id})")
