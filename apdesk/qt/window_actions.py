@@ -110,8 +110,8 @@ def build_actions(w) -> None:
                               tip="Refine the selected point by correlation along its epipolar band, in the "
                                   "image clicked last (one undo step; options in the Fine-tune dock)")
     w.act_fine_tune = a("Fine-tune every &new click", w.set_fine_tune, checkable=True,
-                        tip="Move the second click of every new pair to the best correlation match "
-                            "(options in the Fine-tune dock; remembered, not saved with the project)")
+                        tip="Move the second click of every new pair to its best correlation match "
+                            "(remembered; options in the Fine-tune dock)")
     w.act_fine_tune.setChecked(prefs.fine_tune_every_click(w.settings))
     w.act_reset_layout = a("&Reset layout", w.dock_layout.reset,
                            tip="Dock every panel again where it belongs for the window's size")
