@@ -1,7 +1,8 @@
 """Benchmark: ``apdesk batch --workers 2`` against the same pairs exported one after another in one process.
 
-The data: a rendered block of 4 strips × 7 photographs = 24 pairs (``apdesk.demo.build_strip``, 1600 × 1200 px by
-default; made once into ``--data``). Two modes, each one process, each into a fresh output folder:
+The data: a rendered block of 4 strips × 7 photographs = 24 pairs (``apdesk.demo.build_strip`` with
+:data:`BENCH_SEED`, 1600 × 1200 px by default; made once into ``--data``), every one of which ``apdesk export``
+accepts. Two modes, each one process, each into a fresh output folder:
 
 ``--mode serial``
     ``apdesk export PROJECT --out OUT/<name>`` of every pair of the list in one process (the command line's own
@@ -18,14 +19,15 @@ thread (the environment a Dask nanny gives its workers). Run both with ``OPENBLA
 with like (the exports' matrices are tiny).
 
 Without ``--mode`` the script runs both in turn (serial, batch, serial, batch, …; ``--runs`` pairs of runs, each
-a fresh process timed from outside), and prints per mode the minimum and median wall time, the speed-up
+a fresh process timed from outside), and prints per mode the median, minimum and maximum wall time, the speed-up
 (serial / batch, pair by pair of runs: min and median), the per-pair overhead of the engine
 (``(N · batch wall − serial wall) / pairs``: worker-seconds the batch spends beyond the exports themselves), the
 cluster start-up, the CPU time of each mode (user + system of the process and of every process it waited for:
 the batch's worker host waits for its workers), and the peak memory (RSS) of each worker process as the workers
 report it. The machine is shared: quote medians and ratios, and look at the load (``uptime``) first.
 
-    python bench/bench_batch.py [--data /tmp/apdesk-bench-block] [--runs 3] [--workers 2] [--size 1600x1200]
+    OPENBLAS_NUM_THREADS=1 python bench/bench_batch.py [--data /tmp/apdesk-bench-block] [--runs 3] [--split]
+                           [--workers 2] [--size 1600x1200]
 """
 
 from __future__ import annotations
@@ -46,16 +48,19 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 STRIPS, PHOTOS = 4, 7  # 4 × (7 − 1) = 24 pairs
+#: The block's seed: one whose 24 pairs ``apdesk export`` accepts every one of (with ``build_strip``'s default
+#: seed its mis-click check refuses one pair, and the benchmark would time 23 pairs instead of the issue's 24).
+BENCH_SEED = 2015
 
 
 def prepare(data: Path, size: tuple[int, int]) -> Path:
     """The 24-pair block in ``data`` (rendered once; reused when its LIST.txt is there)."""
     from apdesk.demo.build_strip import build_strip
 
-    marker = data / f"size-{size[0]}x{size[1]}"
+    marker = data / f"size-{size[0]}x{size[1]}-seed-{BENCH_SEED}"
     if not (marker.exists() and (data / "LIST.txt").exists()):
         shutil.rmtree(data, ignore_errors=True)
-        build_strip(data, photos=PHOTOS, strips=STRIPS, size=size)
+        build_strip(data, photos=PHOTOS, strips=STRIPS, size=size, seed=BENCH_SEED)
         marker.write_text("")
     return data / "LIST.txt"
 
@@ -159,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.prepare_only:
         return 0
     serial, batch, reports, serial_cpu, batch_cpu, split, split_cpu = [], [], [], [], [], [], []
+    load_before = os.getloadavg()
     for _ in range(args.runs):
         wall, cpu, serial_report = _one("serial", list_path, args.workers)
         serial.append(wall)
@@ -173,10 +179,12 @@ def main(argv: list[str] | None = None) -> int:
             split_cpu.append(cpu)
         if report["summary"]["failed"] != serial_report["refused"]:
             raise SystemExit("the batch and the serial exports refused different pairs")
-    print(f"pairs refused by apdesk export (and by the batch): {serial_report['refused']}; "
-          f"done by the batch: {reports[-1]['summary']['done']}")
+    if serial_report["refused"]:
+        print(f"warning: apdesk export refused {serial_report['refused']} of the {pairs} pairs (the batch too): "
+              "the figures are of fewer pairs than the block's")
     ratios = [s / b for s, b in zip(serial, batch)]
     overhead = [(args.workers * b - s) / pairs for s, b in zip(serial, batch)]
+    cpu_overhead = [(b - s) / pairs for s, b in zip(serial_cpu, batch_cpu)]
     startup = [b - r["summary"]["seconds"] for b, r in zip(batch, reports)]
     peaks: dict[str, float] = {}
     for report in reports:
@@ -187,22 +195,29 @@ def main(argv: list[str] | None = None) -> int:
             peaks[key] = max(peaks.get(key, 0.0), pair["peak_rss_mb"])
 
     def row(name: str, values: list[float], unit: str) -> str:
-        return f"{name:<34} min {min(values):8.3f} {unit}   median {statistics.median(values):8.3f} {unit}"
+        return (f"{name:<52} median {statistics.median(values):8.3f} {unit}   min {min(values):8.3f} {unit}   "
+                f"max {max(values):8.3f} {unit}")
 
+    print(f"done by the batch: {reports[-1]['summary']['done']} of {pairs} pairs in each run; "
+          f"load average {' / '.join(f'{v:.2f}' for v in load_before)} before, "
+          f"{' / '.join(f'{v:.2f}' for v in os.getloadavg())} after ({args.runs} rounds)")
     print(row("serial, one process (wall)", serial, "s"))
     print(row(f"batch --workers {args.workers} (wall)", batch, "s"))
-    print(row("serial (cpu: user + sys)", serial_cpu, "s"))
-    print(row(f"batch --workers {args.workers} (cpu, all processes)", batch_cpu, "s"))
-    print(row("cpu batch / serial", [b / s for s, b in zip(serial_cpu, batch_cpu)], "x"))
     if split:
-        print(row(f"split into {args.workers} processes (wall)", split, "s"))
-        print(row("split (cpu)", split_cpu, "s"))
-        print(row("speed-up serial / split", [s / p for s, p in zip(serial, split)], "x"))
-    print(row("speed-up serial / batch", ratios, "x"))
-    print(row("engine overhead per pair", overhead, "s"))
-    print(row("cluster start + teardown", startup, "s"))
-    print(f"{'peak RSS per worker process':<34} max {max(peaks.values()):8.1f} MB over {len(peaks)} worker processes "
-          f"(median {statistics.median(peaks.values()):.1f} MB)")
+        print(row(f"split into {args.workers} plain processes (wall)", split, "s"))
+    print(row("serial (cpu: user + sys)", serial_cpu, "s"))
+    print(row(f"batch (cpu, all its processes)", batch_cpu, "s"))
+    if split:
+        print(row("split (cpu, all its processes)", split_cpu, "s"))
+    print(row("cluster start + teardown (wall)", startup, "s"))
+    print("-" * 100)
+    print(row("SPEED-UP serial / batch", ratios, "x"))
+    if split:
+        print(row("speed-up serial / split (no engine)", [s / p for s, p in zip(serial, split)], "x"))
+    print(row("ENGINE OVERHEAD PER PAIR (workers*batch-serial)/N", overhead, "s"))
+    print(row("engine overhead per pair in cpu (batch-serial)/N", cpu_overhead, "s"))
+    print(f"{'PEAK MEMORY (RSS) PER WORKER PROCESS':<52} max {max(peaks.values()):8.1f} MB   "
+          f"median {statistics.median(peaks.values()):8.1f} MB   over {len(peaks)} worker processes")
     return 0
 
 

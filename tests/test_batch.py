@@ -216,6 +216,62 @@ def test_kill_9_of_both_local_workers_mid_commit_still_finishes_the_batch(strip,
     assert not [p for p in descendants if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
+def test_the_local_workers_host_is_a_fork_of_the_batch_process_holding_its_imports(strip, tmp_path):
+    """``apdesk batch`` imports Dask and the export code once: the workers' host is a fork of the batch's own
+    process (its command line, no new interpreter importing everything again), the workers are forks of the host;
+    the products are still ``apdesk export``'s byte for byte."""
+    import psutil
+
+    list_path, references = strip
+    good = good_list(list_path, tmp_path)
+    out = tmp_path / "products"
+    batch = subprocess.Popen(apdesk_command("batch", str(good), "--out", str(out), "--workers", "2", "--json"),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=environment(APDESK_TEST_COMMIT_DELAY="0.05"))
+    try:
+        tree = None
+        for line in batch.stderr:
+            if line.startswith("apdesk-test-checkpoint journal"):  # a worker is committing a pair
+                me = psutil.Process(batch.pid)
+                hosts = me.children()
+                tree = (me.cmdline(), [h.cmdline() for h in hosts],
+                        [w.cmdline() for h in hosts for w in h.children()])
+                break
+        stdout, _ = batch.communicate(timeout=180)
+    finally:
+        if batch.poll() is None:
+            batch.kill()
+    assert tree is not None, "no worker reached a commit"
+    batch_command, host_commands, worker_commands = tree
+    assert host_commands == [batch_command]
+    assert worker_commands == [batch_command] * 2
+    assert batch.returncode == 0 and json.loads(stdout)["ok"]
+    for name in good_pair_names():
+        assert_same_files(references / name, out / name)
+
+
+def test_the_largest_pairs_are_given_to_the_workers_first(tmp_path):
+    """Longest processing time first: the pair of the larger photographs is submitted before the smaller ones
+    (equal ones keep their list order), so it is not the last task while the other workers stand idle."""
+    import cv2
+    import numpy as np
+
+    from apdesk.batch.engine import largest_first
+    from apdesk.batch.jobs import PairJob
+    from apdesk.export.pipeline import ExportInputs
+
+    def job(name: str, width: int, height: int) -> PairJob:
+        paths = []
+        for side in ("l", "r"):
+            paths.append(tmp_path / f"{name}_{side}.png")
+            cv2.imwrite(str(paths[-1]), np.zeros((height, width), np.uint8))
+        return PairJob(name, name, ExportInputs(points=[], left_image=paths[0], right_image=paths[1]))
+
+    jobs = [job("small_a", 40, 30), job("small_b", 40, 30), job("large", 80, 60), job("medium", 60, 40),
+            PairJob("unreadable", "unreadable", error=BatchError("file_not_found", "gone"))]
+    assert [j.name for j in largest_first(jobs)] == ["large", "medium", "small_a", "small_b", "unreadable"]
+
+
 # ---- without a cluster -------------------------------------------------------------------------------------------
 def test_products_are_checked():
     assert parse_products("side-by-side,normal") == ("normal", "side-by-side")

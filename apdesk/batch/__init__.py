@@ -7,8 +7,9 @@
 - :mod:`apdesk.batch.engine` — :func:`~apdesk.batch.engine.run_batch`: a local cluster of processes or an
   existing scheduler, one task per pair calling :func:`apdesk.export.pipeline.run_export` (the code path of
   ``apdesk export``), progress, cancel, and the clean-up of interrupted pairs.
-- :mod:`apdesk.batch.worker_host` — the local workers: one host process that imports once and forks the Dask
-  workers (started before the batch's process imports Dask), restarting the dead ones.
+- :mod:`apdesk.batch.worker_host` — the local workers: one host process holding the task code (a fork of the
+  batch's process where it can be, else a new interpreter started first) forks the Dask workers, restarting the
+  dead ones.
 - :mod:`apdesk.batch.progress` — the counts and rate both the terminal bar and the dialog show.
 
 ``apdesk batch`` (:mod:`apdesk.cli.batch`) and Tools ▸ Batch products… (:mod:`apdesk.qt.batch_dialog`) are thin

@@ -6,7 +6,8 @@
    for its finished products is *skipped*; a pair that could not be read *fails* at once (its error code).
 2. The others are submitted, one task each (:func:`export_pair`), to a local cluster — a scheduler in this
    process and ``workers`` worker processes (one thread each; default: the number of cores) forked by one host
-   that imported the task code once (:mod:`apdesk.batch.worker_host`) — or to an existing scheduler
+   holding the task code (:mod:`apdesk.batch.worker_host`; a fork of this process where it can be) — or to an
+   existing scheduler
    (``scheduler``: its address; the photographs must be readable and ``DIR`` writable at the same paths on every
    worker). A task is exactly ``apdesk export PROJECT --out DIR/<name>`` (:func:`apdesk.export.pipeline.run_export`
    with the same inputs and options), so its files are byte-identical; the writer's commit journal makes each
@@ -41,8 +42,8 @@ from typing import Any, Callable, Sequence
 from apdesk.batch.jobs import DEFAULT_PRODUCTS, BatchError, PairJob, dense_options_for, export_options_for
 from apdesk.batch.manifest import Manifest, pair_key
 from apdesk.batch.progress import BatchProgress
-from apdesk.batch.worker_host import (LEAN_CONFIG, LocalWorkers, default_workers, forking_available,
-                                      opencv_threads_per_worker)
+from apdesk.batch.worker_host import (LEAN_CONFIG, LocalWorkers, can_fork_this_process, default_workers,
+                                      forking_available, import_task_code, opencv_threads_per_worker)
 from apdesk.errors import ApdeskError
 from apdesk.export.dense import DenseOptions, plan_dense, run_dense, write_dense
 from apdesk.export.pipeline import (ExportInputs, ExportOptions, check_output_dir, is_protected, plan_export,
@@ -258,9 +259,9 @@ class _Cluster:
     """The Dask client of a batch: a local cluster it owns, or an existing scheduler's.
 
     The local cluster is a scheduler in this process and the workers of a :class:`~apdesk.batch.worker_host.
-    LocalWorkers` host (forked from one process that imported everything once, started before this process
-    imports Dask, dead workers replaced); where ``os.fork`` is missing, a ``LocalCluster`` of nanny-watched
-    processes. Both with :data:`~apdesk.batch.worker_host.LEAN_CONFIG`.
+    LocalWorkers` host (the workers forked from one process holding the task code — a fork of this process when
+    it is single-threaded, else a new interpreter started early — dead workers replaced); where ``os.fork`` is
+    missing, a ``LocalCluster`` of nanny-watched processes. Both with :data:`~apdesk.batch.worker_host.LEAN_CONFIG`.
     """
 
     def __init__(self, settings: BatchSettings, host: LocalWorkers | None = None):
@@ -297,12 +298,16 @@ class _Cluster:
         if self.host is not None and (self.host.workers, self.host.opencv_threads) != (n, self.opencv_threads):
             self.host.close()
             self.host = None
-        if self.host is None and forking_available():
-            self.host = LocalWorkers(n, self.opencv_threads)  # its imports overlap ours
         import dask
         from distributed import Client, LocalCluster
 
         self._config.enter_context(dask.config.set(LEAN_CONFIG))
+        if self.host is None and can_fork_this_process():
+            # before the scheduler's threads start: the host is a fork of this process, which holds the task code
+            import_task_code()
+            self.host = LocalWorkers.forked(n, self.opencv_threads)
+        elif self.host is None and forking_available():
+            self.host = LocalWorkers(n, self.opencv_threads)  # a new interpreter
         # one thread per process; no memory limit of Dask's own (an export's peak is its images');
         # the scheduler's HTTP server on a free port (its default 8787 may be taken by another cluster)
         self.cluster = LocalCluster(n_workers=0 if self.host else n, threads_per_worker=1, processes=True,
@@ -488,6 +493,28 @@ def _run_batch(jobs: Sequence[PairJob], out_dir: str | os.PathLike, settings: Ba
     return report
 
 
+def pair_pixels(job: PairJob) -> int:
+    """The pixels of a pair's two photographs (from their headers; 0 when one cannot be read): the measure of its
+    task's time, which is mostly resampling and PNG-encoding images of about the photographs' size."""
+    if job.inputs is None:
+        return 0
+    total = 0
+    for path in (job.inputs.left_image, job.inputs.right_image):
+        try:
+            width, height = image_size(Path(path))
+        except (ApdeskError, OSError, ValueError):  # the task reports it (and fails at once)
+            return 0
+        total += width * height
+    return total
+
+
+def largest_first(jobs: Sequence[PairJob]) -> list[PairJob]:
+    """The order in which the tasks are given to the workers: the largest pairs first (:func:`pair_pixels`; equal
+    ones in their list order) — the longest-processing-time rule, so that no large pair is left for last while
+    the other workers stand idle."""
+    return sorted(jobs, key=lambda job: -pair_pixels(job))
+
+
 def _run_tasks(cluster: _Cluster, to_run: Sequence[PairJob], out_dir: Path, options: ExportOptions | None,
                dense: DenseOptions | None, flag: Path, manifest: Manifest, keys: dict[str, str | None],
                outcomes: dict[str, PairOutcome], emit: Callable[[str], None],
@@ -501,7 +528,7 @@ def _run_tasks(cluster: _Cluster, to_run: Sequence[PairJob], out_dir: Path, opti
     pending: set[Any] = set()
     interrupted = cancelled = False
     try:
-        for index, job in enumerate(to_run):
+        for index, job in enumerate(largest_first(to_run)):
             task = PairTask(job.name, job.inputs, options, str(out_dir / job.name), str(flag),
                             cluster.opencv_threads, dense)
             future = cluster.client.submit(export_pair, task, key=f"apdesk-pair-{token}-{index}", pure=False,
@@ -549,5 +576,6 @@ def _record(outcome: PairOutcome, manifest: Manifest, keys: dict[str, str | None
     manifest.save()
 
 
-__all__ = ["BatchSettings", "BatchReport", "PairOutcome", "PairTask", "run_batch", "export_pair",
+__all__ = ["BatchSettings", "BatchReport", "PairOutcome", "PairTask", "run_batch", "export_pair", "largest_first",
+           "pair_pixels",
            "make_pair_products", "default_workers", "DONE", "SKIPPED", "FAILED", "CANCELLED"]

@@ -14,6 +14,8 @@ error code) or the batch cannot start, 3 when a pair hit a bug, 130 on Ctrl+C or
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import sys
 from pathlib import Path
 from typing import Any
@@ -85,9 +87,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from apdesk.batch.worker_host import start_local_workers
+    from apdesk.batch.worker_host import prefer_single_threaded_blas, start_local_workers
 
-    # the local workers' host first: its imports run on another core while this process does its own
+    prefer_single_threaded_blas()  # this process stays single-threaded: the engine forks the workers' host from it
+    # at exit nothing needs collecting: without this the interpreter's last collection walks every object of Dask
+    # (a fifth of a second after the last pair)
+    atexit.unregister(gc.freeze)  # once, however often this runs in one process
+    atexit.register(gc.freeze)
+    # or, where it cannot fork this process, a new host first: its imports run on another core meanwhile
     host = start_local_workers(args.workers) if args.scheduler is None and (args.workers or 1) >= 1 else None
     try:
         return _run_with(args, host)
