@@ -272,7 +272,28 @@ def test_the_largest_pairs_are_given_to_the_workers_first(tmp_path):
     assert [j.name for j in largest_first(jobs)] == ["large", "medium", "small_a", "small_b", "unreadable"]
 
 
+def test_a_single_pair_project_is_named_by_its_file_as_in_a_list(strip, tmp_path):
+    """``apdesk batch PAIR.apdesk.json``: the pair's folder is the file name without ``.apdesk.json`` (the LIST
+    rule), not ``left__right``, and holds exactly what ``apdesk export PAIR.apdesk.json`` writes."""
+    list_path, references = strip
+    name = good_pair_names()[0]
+    out = tmp_path / "products"
+    proc = run_apdesk("batch", str(list_path.parent / f"{name}.apdesk.json"), "--out", str(out), "--workers", "1",
+                      "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert [p["name"] for p in json.loads(proc.stdout)["pairs"]] == [name]
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == [name]
+    assert_same_files(references / name, out / name)
+
+
 # ---- without a cluster -------------------------------------------------------------------------------------------
+def test_every_product_a_refusal_offers_is_accepted():
+    with pytest.raises(BatchError) as refused:
+        parse_products("foo")
+    offered = refused.value.message.split("choose from ", 1)[1].split(", ")
+    assert offered and all(parse_products(product) == (product,) for product in offered)
+
+
 def test_products_are_checked():
     assert parse_products("side-by-side,normal") == ("normal", "side-by-side")
     assert parse_products("") == ("normal", "anaglyph")

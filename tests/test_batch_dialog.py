@@ -10,6 +10,8 @@ import pytest
 
 from batch_strip import BROKEN, assert_same_files, good_pair_names, hidden_files, strip_with_references
 
+from apdesk.errors import ApdeskError
+
 pytestmark = pytest.mark.gui
 
 
@@ -74,3 +76,53 @@ def test_the_dense_box_asks_for_the_dense_products(make_main_window, tmp_path):
     assert "dense" not in dialog.settings().products
     dialog.dense_box.click()
     assert dialog.settings().products == ("normal", "anaglyph", "dense")
+
+
+def _open_from_window(window):
+    window.act_batch.trigger()
+    return window._batch_dialog
+
+
+def test_the_bundled_strip_gets_an_output_folder_the_batch_accepts(make_main_window):
+    """The bundled strip block opened: the input is that block and the proposed output lies outside apdesk's
+    bundled data — the engine's guard accepts it, as it refuses ``resources/strip/batch``."""
+    from pathlib import Path
+
+    from apdesk.batch.engine import run_batch
+    from apdesk.demo.resources import resources_dir
+    from apdesk.export.pipeline import is_protected
+
+    block = resources_dir() / "strip" / "strip.apdesk.json"
+    window = make_main_window()
+    assert window.open_project(block, interactive=False)
+    dialog = _open_from_window(window)
+    assert Path(dialog.source_edit.text()) == block.resolve()
+    out = Path(dialog.out_edit.text())
+    assert not is_protected(out) and out.name == "strip-batch"
+    assert run_batch([], out, dialog.settings()).ok  # the batch's own guard lets it write there
+    with pytest.raises(ApdeskError) as refused:
+        run_batch([], block.parent / "batch", dialog.settings())
+    assert refused.value.code == "protected_output"
+
+
+def test_the_dialog_follows_the_project_the_window_opens(make_main_window, tmp_path):
+    """Opened on one project, then the window opens another: the dialog's input is the new one, with ``batch``
+    beside it proposed; switching back follows again."""
+    import shutil
+    from pathlib import Path
+
+    from apdesk.demo.resources import resources_dir
+
+    folder = tmp_path / "mine"
+    shutil.copytree(resources_dir() / "strip", folder)
+    first, second = (folder / f"{name}.apdesk.json" for name in good_pair_names()[:2])
+    window = make_main_window()
+    assert window.open_project(first, interactive=False)
+    dialog = _open_from_window(window)
+    assert Path(dialog.source_edit.text()) == first.resolve()
+    assert window.open_project(second, interactive=False)
+    assert Path(dialog.source_edit.text()) == second.resolve()
+    assert Path(dialog.out_edit.text()) == second.resolve().parent / "batch"
+    assert window.open_project(folder / "strip.apdesk.json", interactive=False)
+    assert Path(dialog.source_edit.text()) == (folder / "strip.apdesk.json").resolve()
+    dialog.grab().save(str(tmp_path / "batch-dialog-follows.png"))

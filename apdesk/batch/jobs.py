@@ -24,9 +24,10 @@ from typing import Sequence
 from apdesk.errors import ApdeskError
 from apdesk.export.dense import DenseOptions
 from apdesk.export.pipeline import ExportInputs, ExportOptions
-from apdesk.io.project_file import load_block, load_project
+from apdesk.io.project_file import load_document, load_project
 from apdesk.io.reading import read_regular_file
 from apdesk.project.block import pair_project
+from apdesk.project.model import Project
 
 #: The products a batch can make, in the order ``--products`` lists them.
 PRODUCTS = ("normal", "anaglyph", "side-by-side", "dense")
@@ -78,7 +79,8 @@ def parse_products(text: str | Sequence[str] | None) -> tuple[str, ...]:
         return DEFAULT_PRODUCTS
     unknown = [item for item in items if item not in PRODUCTS]
     if unknown:
-        raise BatchError("bad_arguments", f"unknown product {unknown[0]!r}; choose from {', '.join(PRODUCTS)}")
+        available = [p for p in PRODUCTS if p not in UNAVAILABLE_PRODUCTS]  # offer only what is then accepted
+        raise BatchError("bad_arguments", f"unknown product {unknown[0]!r}; choose from {', '.join(available)}")
     for item in items:
         if item in UNAVAILABLE_PRODUCTS:
             raise BatchError("product_unavailable", f"product {item!r}: {UNAVAILABLE_PRODUCTS[item]}")
@@ -117,7 +119,15 @@ def job_of_project(path: Path, source: str) -> PairJob:
     """The job of one pair project file: its export inputs, or the error that keeps it from being read."""
     name = pair_name(path)
     try:
-        return PairJob(name, source, ExportInputs.from_project(load_project(path)))
+        project = load_project(path)
+    except ApdeskError as exc:
+        return PairJob(name, source, error=exc)
+    return _job_of_loaded_project(project, name, source)
+
+
+def _job_of_loaded_project(project: Project, name: str, source: str) -> PairJob:
+    try:
+        return PairJob(name, source, ExportInputs.from_project(project))
     except ApdeskError as exc:
         return PairJob(name, source, error=exc)
 
@@ -170,13 +180,18 @@ def block_pair_name(left: str, right: str) -> str:
 
 def jobs_from_block(block_path: str | os.PathLike) -> list[PairJob]:
     """The jobs of a block project: one per pair of the block, in the block's order, named by
-    :func:`block_pair_name`.
+    :func:`block_pair_name`. A pair project (format version 1) given here is one job, named as in a
+    ``LIST.txt`` (:func:`pair_name`: the file name without ``.apdesk.json``) with the inputs ``apdesk export`` of
+    that file reads.
 
     Raises the block's :class:`~apdesk.io.errors.FormatError` when the file cannot be read, and
     :class:`BatchError` ``no_pairs`` when it lists no pair. A pair whose project cannot be made is a failed job.
     """
     block_path = Path(block_path)
-    block = load_block(block_path)
+    document = load_document(block_path)
+    if isinstance(document, Project):
+        return [_job_of_loaded_project(document, pair_name(block_path), block_path.name)]
+    block = document
     keys = block.pair_keys
     if not keys:
         raise BatchError("no_pairs", f"{block_path}: the block lists no pair to orient")

@@ -28,10 +28,12 @@ from PySide6.QtWidgets import (QCheckBox, QDialog, QFileDialog, QFormLayout, QHB
                                QVBoxLayout, QWidget)
 
 from apdesk.batch.engine import BatchReport, BatchSettings, default_workers, run_batch
-from apdesk.batch.jobs import parse_products, read_batch_input
+from apdesk.batch.jobs import pair_name, parse_products, read_batch_input
 from apdesk.batch.progress import BatchProgress, progress_counts_text
 from apdesk.demo.resources import installed_resources
 from apdesk.errors import ApdeskError
+from apdesk.export.pipeline import is_protected
+from apdesk.qt.export_dialog import documents_dir
 
 
 class _BatchWorker(QObject):
@@ -79,6 +81,8 @@ class BatchDialog(QDialog):
         self._cancel = threading.Event()
         self._rows: dict[str, int] = {}
         self.report: BatchReport | None = None
+        self._followed = source  # the window's document the fields were filled from
+        self._follow_after_run: tuple[Path | None] | None = None
 
         self.source_edit = QLineEdit(str(source) if source else "")
         self.source_edit.setPlaceholderText("LIST.txt (one pair project per line) or a block project")
@@ -162,6 +166,20 @@ class BatchDialog(QDialog):
         if path:
             self.out_edit.setText(path)
 
+    def follow_document(self, source: Path | None) -> None:
+        """The window shows another document: it becomes the input, with its proposed output folder
+        (:func:`batch_output_proposed`). Another pair of the same block changes nothing; while a batch runs, the
+        fields follow when it ends."""
+        if source == self._followed:
+            return
+        if self.running:
+            self._follow_after_run = (source,)
+            return
+        self._followed = source
+        out = batch_output_proposed(source)
+        self.source_edit.setText(str(source) if source else "")
+        self.out_edit.setText(str(out) if out else "")
+
     # ---- running -------------------------------------------------------------------------------------------------
     def settings(self) -> BatchSettings:
         """The engine's settings of the dialog's choices (raises :class:`ApdeskError` for a bad choice)."""
@@ -244,6 +262,9 @@ class BatchDialog(QDialog):
         self._thread = None
         self._worker = None
         self._set_running(False)
+        if self._follow_after_run is not None:
+            (source,), self._follow_after_run = self._follow_after_run, None
+            self.follow_document(source)
 
     def _on_finished(self, report: BatchReport) -> None:
         self._finish_thread()
@@ -287,16 +308,36 @@ class BatchDialog(QDialog):
         super().closeEvent(event)
 
 
+def batch_output_proposed(source: Path | None) -> Path | None:
+    """The output folder proposed for the input ``source``: ``batch`` beside it, unless that lies in apdesk's
+    bundled data or code, which no export writes into (the export guard's rule,
+    :func:`apdesk.export.pipeline.is_protected`) — then ``<name>-batch`` in the user's Documents."""
+    if source is None:
+        return None
+    if not is_protected(source.parent):
+        return source.parent / "batch"
+    return documents_dir() / f"{pair_name(source)}-batch"
+
+
+def window_document_path(main_window: Any) -> Path | None:
+    """The file of the window's document (its block project, or its pair project); ``None`` when untitled."""
+    path = getattr(getattr(main_window, "document", None), "path", None) or \
+        getattr(getattr(main_window, "project", None), "path", None)
+    return Path(path) if path else None
+
+
 def open_batch_dialog(main_window: Any) -> BatchDialog:
-    """Open (or raise) the batch dialog of ``main_window``; the window's block project is the default input."""
+    """Open (or raise) the batch dialog of ``main_window``; the window's document is the default input, and the
+    dialog follows it when another project or block is opened (:meth:`BatchDialog.follow_document`)."""
     dialog = getattr(main_window, "_batch_dialog", None)
     if dialog is None:
-        path = getattr(getattr(main_window, "document", None), "path", None) or \
-            getattr(getattr(main_window, "project", None), "path", None)
-        source = Path(path) if path else None
-        out = source.parent / "batch" if source else None
-        dialog = BatchDialog(main_window, source, out)
+        source = window_document_path(main_window)
+        dialog = BatchDialog(main_window, source, batch_output_proposed(source))
         main_window._batch_dialog = dialog
+        workspace = getattr(main_window, "workspace", None)
+        if workspace is not None:
+            workspace.events.project_changed.connect(
+                lambda _project: dialog.follow_document(window_document_path(main_window)))
     dialog.show()
     dialog.raise_()
     dialog.activateWindow()
