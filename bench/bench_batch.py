@@ -24,7 +24,9 @@ a fresh process timed from outside), and prints per mode the median, minimum and
 (``(N · batch wall − serial wall) / pairs``: worker-seconds the batch spends beyond the exports themselves), the
 cluster start-up, the CPU time of each mode (user + system of the process and of every process it waited for:
 the batch's worker host waits for its workers), and the peak memory (RSS) of each worker process as the workers
-report it. The machine is shared: quote medians and ratios, and look at the load (``uptime``) first.
+report it. On the first round it checks that every pair's files of the batch (and of the split) are byte for
+byte those of the serial ``apdesk export`` (exit 1 if one differs). The machine is shared: quote medians and ratios,
+and look at the load (``uptime``) first.
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_batch.py [--data /tmp/apdesk-bench-block] [--runs 3] [--split]
                            [--workers 2] [--size 1600x1200]
@@ -117,12 +119,31 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def _one(mode: str, list_path: Path, workers: int) -> tuple[float, float, dict | None]:
+def pair_names(list_path: Path) -> list[str]:
+    return [Path(line.strip()).name.removesuffix(".apdesk.json")
+            for line in list_path.read_text().splitlines() if line.strip()]
+
+
+def differing_pairs(reference: Path, other: Path, names: list[str]) -> tuple[list[str], int]:
+    """The pairs whose files in ``other/<name>/`` are not byte for byte those of ``reference/<name>/`` (a file
+    missing on either side counts), and how many files were compared."""
+    differ, files = [], 0
+    for name in names:
+        ref = {p.name: p for p in (reference / name).glob("*") if p.is_file()}
+        got = {p.name: p for p in (other / name).glob("*") if p.is_file()}
+        files += len(ref)
+        if not ref or ref.keys() != got.keys() or any(ref[n].read_bytes() != got[n].read_bytes() for n in ref):
+            differ.append(name)
+    return differ, files
+
+
+def _one(mode: str, list_path: Path, workers: int, keep: Path | None = None) -> tuple[float, float, dict | None]:
     """Run one mode in a fresh process; its wall time, its CPU time (the process and every process it waited for:
-    the batch's worker host waits for its workers) and its JSON report."""
+    the batch's worker host waits for its workers) and its JSON report. ``keep``: write the products there (else
+    into a temporary folder, removed)."""
     with tempfile.TemporaryDirectory(prefix="apdesk-bench-batch-") as tmp:
         command = [sys.executable, str(Path(__file__).resolve()), "--mode", mode, "--list", str(list_path),
-                   "--out", str(Path(tmp) / "out"), "--workers", str(workers)]
+                   "--out", str(keep or Path(tmp) / "out"), "--workers", str(workers)]
         cpu = _children_cpu()
         start = time.perf_counter()
         proc = subprocess.run(command, capture_output=True, text=True, cwd=str(ROOT))
@@ -165,20 +186,35 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     serial, batch, reports, serial_cpu, batch_cpu, split, split_cpu = [], [], [], [], [], [], []
     load_before = os.getloadavg()
-    for _ in range(args.runs):
-        wall, cpu, serial_report = _one("serial", list_path, args.workers)
-        serial.append(wall)
-        serial_cpu.append(cpu)
-        wall, cpu, report = _one("batch", list_path, args.workers)
-        batch.append(wall)
-        batch_cpu.append(cpu)
-        reports.append(report)
+    kept = Path(tempfile.mkdtemp(prefix="apdesk-bench-kept-"))  # the first round's products, compared
+    try:
+        for round_ in range(args.runs):
+            keep = (lambda mode: kept / mode) if round_ == 0 else (lambda mode: None)
+            wall, cpu, serial_report = _one("serial", list_path, args.workers, keep("serial"))
+            serial.append(wall)
+            serial_cpu.append(cpu)
+            wall, cpu, report = _one("batch", list_path, args.workers, keep("batch"))
+            batch.append(wall)
+            batch_cpu.append(cpu)
+            reports.append(report)
+            if args.split:
+                wall, cpu, _ = _one("split", list_path, args.workers, keep("split"))
+                split.append(wall)
+                split_cpu.append(cpu)
+            if report["summary"]["failed"] != serial_report["refused"]:
+                raise SystemExit("the batch and the serial exports refused different pairs")
+        names = pair_names(list_path)
+        differ, files = differing_pairs(kept / "serial", kept / "batch", names)
+        print(f"BYTE-IDENTICAL to the serial apdesk export: {len(names) - len(differ)} of {len(names)} pairs "
+              f"({files} files compared)" + (f"; DIFFERENT: {', '.join(differ)}" if differ else ""))
         if args.split:
-            wall, cpu, _ = _one("split", list_path, args.workers)
-            split.append(wall)
-            split_cpu.append(cpu)
-        if report["summary"]["failed"] != serial_report["refused"]:
-            raise SystemExit("the batch and the serial exports refused different pairs")
+            split_differ = set()
+            for k in range(args.workers):
+                part = differing_pairs(kept / "serial", kept / "split" / f"part{k}", names[k::args.workers])[0]
+                split_differ.update(part)
+            print(f"split's products byte-identical too: {len(names) - len(split_differ)} of {len(names)} pairs")
+    finally:
+        shutil.rmtree(kept, ignore_errors=True)
     if serial_report["refused"]:
         print(f"warning: apdesk export refused {serial_report['refused']} of the {pairs} pairs (the batch too): "
               "the figures are of fewer pairs than the block's")
@@ -218,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     print(row("engine overhead per pair in cpu (batch-serial)/N", cpu_overhead, "s"))
     print(f"{'PEAK MEMORY (RSS) PER WORKER PROCESS':<52} max {max(peaks.values()):8.1f} MB   "
           f"median {statistics.median(peaks.values()):8.1f} MB   over {len(peaks)} worker processes")
-    return 0
+    return 1 if differ else 0
 
 
 if __name__ == "__main__":

@@ -103,7 +103,8 @@ def test_a_block_project_gives_each_pair_the_files_of_apdesk_export_of_that_pair
     copy_strip(folder, broken=False)
     block_path = write_strip_block(folder)
     out = tmp_path / "products"
-    report = run_batch(read_batch_input(block_path), out, BatchSettings(workers=2, products=("normal", "side-by-side")))
+    report = run_batch(read_batch_input(block_path), out,
+                       BatchSettings(workers=2, products=("normal", "anaglyph", "side-by-side")))
     status = {o.name: o for o in report.outcomes}
     assert list(status) == good_pair_names() + ["s1_p01__s1_p04"]
     assert status["s1_p01__s1_p04"].status == "failed" and status["s1_p01__s1_p04"].code == "missing_basic_point"
@@ -122,7 +123,7 @@ def test_a_block_project_gives_each_pair_the_files_of_apdesk_export_of_that_pair
 
 
 def test_dense_products_are_apdesk_dense_of_each_pair_and_all_or_nothing_with_the_export(strip, tmp_path):
-    """``dense,normal`` on the real local cluster: each good pair's folder holds exactly the files of ``apdesk
+    """``normal,anaglyph,dense`` on the real local cluster: each good pair's folder holds exactly the files of ``apdesk
     dense PROJECT --out`` plus those of ``apdesk export PROJECT --out`` (byte for byte); a pair whose export cannot
     be committed keeps none of its dense files; ``dense`` alone writes only those; the broken pairs fail alone."""
     list_path, references = strip
@@ -134,7 +135,8 @@ def test_dense_products_are_apdesk_dense_of_each_pair_and_all_or_nothing_with_th
     out = tmp_path / "products"
     blocked = names[2]
     (out / blocked / "left_normal.png").mkdir(parents=True)  # the export's commit cannot rename onto a folder
-    report = run_batch(jobs_from_list(list_path), out, BatchSettings(workers=2, products=("dense", "normal")))
+    report = run_batch(jobs_from_list(list_path), out, BatchSettings(workers=2,
+                                                                     products=("normal", "anaglyph", "dense")))
     status = {o.name: o for o in report.outcomes}
     for name, code in BROKEN.items():
         assert status[name].code == code and not (out / name).exists()
@@ -284,6 +286,128 @@ def test_a_single_pair_project_is_named_by_its_file_as_in_a_list(strip, tmp_path
     assert [p["name"] for p in json.loads(proc.stdout)["pairs"]] == [name]
     assert sorted(p.name for p in out.iterdir() if p.is_dir()) == [name]
     assert_same_files(references / name, out / name)
+
+
+def test_dense_and_export_are_one_commit_a_killed_worker_and_a_cancel_leave_nothing_of_the_pair(strip, tmp_path):
+    """``--products dense,normal``: a pair's dense files and its export appear by one journaled commit. The worker
+    is killed (SIGKILL) while it writes the export's images — the dense files already written — and the batch is
+    cancelled at once (Ctrl+C), so nothing runs the pair again: none of the pair's products is left, no hidden
+    file either (with two commits the dense files were visible on their own from there on, and stayed)."""
+    import psutil
+
+    list_path, _ = strip
+    name = good_pair_names()[0]
+    one = tmp_path / "ONE.txt"
+    one.write_text(f"{list_path.parent / (name + '.apdesk.json')}\n")
+    out = tmp_path / "products"
+    batch = subprocess.Popen(apdesk_command("batch", str(one), "--out", str(out), "--workers", "1", "--products",
+                                            "dense,normal", "--json"),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=environment(APDESK_TEST_COMMIT_DELAY="0.05"))
+    killed = []
+    try:
+        for line in batch.stderr:
+            if line.startswith("apdesk-test-checkpoint wrote left_normal"):  # dense written, the export begun
+                workers = [w for host in psutil.Process(batch.pid).children() for w in host.children()]
+                batch.send_signal(signal.SIGINT)
+                for worker in workers:
+                    worker.kill()
+                killed = [w.pid for w in workers]
+                break
+        stdout, _ = batch.communicate(timeout=120)
+    finally:
+        if batch.poll() is None:
+            batch.kill()
+    assert killed, "the worker never wrote the export"
+    assert batch.returncode == 130, stdout
+    assert not (out / name).exists() or visible_files(out / name) == {}
+    assert hidden_files(out) == []
+
+
+def test_the_nanny_local_cluster_path_writes_the_same_files(strip, tmp_path, monkeypatch):
+    """Where no worker can be forked (no ``os.fork``), the batch runs on a plain ``LocalCluster(n_workers=2)`` of
+    nanny-watched processes: the same files as ``apdesk export``, the broken pairs failing alone."""
+    import apdesk.batch.engine as engine
+
+    list_path, references = strip
+    monkeypatch.setattr(engine, "can_fork_this_process", lambda: False)
+    monkeypatch.setattr(engine, "forking_available", lambda: False)
+    out = tmp_path / "products"
+    report = run_batch(jobs_from_list(list_path), out, BatchSettings(workers=2))
+    status = {o.name: o for o in report.outcomes}
+    assert report.workers == 2
+    assert [status[n].status for n in good_pair_names()] == ["done"] * len(good_pair_names())
+    assert {n: status[n].code for n in BROKEN} == BROKEN
+    assert len({status[n].worker for n in good_pair_names()}) == 2
+    for name in good_pair_names():
+        assert_same_files(references / name, out / name)
+    assert hidden_files(out) == []
+
+
+def test_on_a_terminal_apdesk_batch_redraws_its_progress_bar_in_place(strip, tmp_path):
+    """A real ``apdesk batch`` with its stderr on a pseudo-terminal: the bar is drawn and redrawn in place (carriage
+    return, erase line) — from the first frame with every pair remaining to the last with the final counts and
+    the rate — and not the one-line-per-pair log of a pipe."""
+    import os
+    import re
+    import select
+
+    list_path, _ = strip
+    master, slave = os.openpty()
+    try:
+        batch = subprocess.Popen(apdesk_command("batch", str(list_path), "--out", str(tmp_path / "products"),
+                                                "--workers", "2"),
+                                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=slave, env=environment())
+    finally:
+        os.close(slave)
+    data = b""
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], 180)
+            if not ready:
+                break
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:  # EIO: every writer of the terminal is gone
+                break
+            if not chunk:
+                break
+            data += chunk
+        batch.communicate(timeout=60)
+    finally:
+        os.close(master)
+        if batch.poll() is None:
+            batch.kill()
+    assert batch.returncode == 2  # the two broken pairs
+    text = data.decode("utf-8", "replace")
+    frames = [f.split("\r\n")[0].strip() for f in text.split("\r\x1b[2K")[1:]]
+    assert len(frames) >= 8, text
+    bar = re.compile(r"^\[[#x-]{30}\] (\d+)/8 done, (\d+) failed, (\d+) remaining, [\d.]+ pairs/min$")
+    counts = [bar.match(f) for f in frames]
+    assert all(counts), frames
+    assert counts[0].groups() == ("0", "0", "8")
+    assert counts[-1].groups() == ("6", "2", "0") and frames[-1].startswith("[" + "#" * 22)
+    assert "batch: " not in text  # the pipe's format is not used on a terminal
+
+
+def test_each_product_alone_writes_only_its_files_byte_for_byte_those_of_apdesk_export(strip, tmp_path):
+    """``--products normal`` / ``anaglyph`` / ``side-by-side``, each alone: the pair's folder holds that product's
+    files and ``normal_case.json``, each the bytes ``apdesk export PROJECT --side-by-side`` writes."""
+    list_path, _ = strip
+    names = good_pair_names()[:2]
+    two = tmp_path / "TWO.txt"
+    two.write_text("".join(f"{list_path.parent / name}.apdesk.json\n" for name in names))
+    references = reference_exports(list_path.parent, tmp_path / "reference", names, "--side-by-side")
+    expected = {"normal": {"left_normal.png", "right_normal.png"}, "anaglyph": {"anaglyph.png"},
+                "side-by-side": {"side_by_side.png"}}
+    for product, files in expected.items():
+        out = tmp_path / product
+        report = run_batch(jobs_from_list(two), out, BatchSettings(products=parse_products(product), workers=2))
+        assert report.ok, [o.as_dict() for o in report.outcomes]
+        for name in names:
+            written, reference = visible_files(out / name), visible_files(references / name)
+            assert set(written) == files | {"normal_case.json"}, product
+            assert all(written[f] == reference[f] for f in written), product
 
 
 # ---- without a cluster -------------------------------------------------------------------------------------------

@@ -49,7 +49,7 @@ from apdesk.export.dense import DenseOptions, plan_dense, run_dense, write_dense
 from apdesk.export.pipeline import (ExportInputs, ExportOptions, check_output_dir, is_protected, plan_export,
                                     run_export, write_export)
 from apdesk.export.resample import ExportCancelled
-from apdesk.export.writer import recover_output_directory
+from apdesk.export.writer import OutputSet, recover_output_directory
 from apdesk.io.images import image_size, load_image
 from apdesk.logs import write_internal_error_log
 
@@ -186,8 +186,10 @@ def make_pair_products(inputs: ExportInputs, export: ExportOptions | None, dense
 
     One product alone is :func:`apdesk.export.dense.run_dense` or :func:`apdesk.export.pipeline.run_export`
     itself. Both: the same steps as those two (guards, then the plans — every refusal of either — before anything
-    is written), then the dense commit and the export commit; when the export fails or is cancelled the dense
-    files just committed are removed again, so the pair has all its products or none of this run's.
+    is written), then both write into one :class:`~apdesk.export.writer.OutputSet` of ``out_dir`` and *one*
+    journaled commit makes all of them visible: the pair has all its products or none of this run's, whatever
+    fails, is cancelled or is killed (a worker killed mid-commit: the next export or the batch's clean-up
+    completes or undoes that one commit, :func:`apdesk.export.writer.recover_output_directory`).
     """
     if export is None or dense is None:
         if export is not None:
@@ -203,14 +205,14 @@ def make_pair_products(inputs: ExportInputs, export: ExportOptions | None, dense
     sizes = image_size(Path(inputs.left_image)), image_size(Path(inputs.right_image))
     pair = plan_export(inputs, export, sizes)
     dense_plan = plan_dense(inputs, dense, sizes)
-    written, _summary = write_dense(dense_plan, inputs, dense, out_dir, sizes, load_image, cancelled=cancelled)
-    try:
-        written += write_export(pair, inputs, export, out_dir, sizes, load_image, cancelled=cancelled)
-    except BaseException:
-        for path in written:
-            path.unlink(missing_ok=True)
-        raise
-    return written
+    with OutputSet(Path(out_dir).expanduser()) as outputs:
+        dense_files, _summary = write_dense(dense_plan, inputs, dense, out_dir, sizes, load_image,
+                                            cancelled=cancelled, outputs=outputs)
+        export_files = write_export(pair, inputs, export, out_dir, sizes, load_image, cancelled=cancelled,
+                                    outputs=outputs)
+        committed = outputs.commit([p.name for p in dense_files + export_files])
+    by_name = {p.name: p for p in committed}
+    return [by_name[p.name] for p in dense_files + export_files]  # dense first, as the manifest lists them
 
 
 def export_pair(task: PairTask) -> dict[str, Any]:

@@ -90,13 +90,15 @@ def parse_products(text: str | Sequence[str] | None) -> tuple[str, ...]:
 def export_options_for(products: Sequence[str], protected_dirs: Sequence[Path] = ()) -> ExportOptions | None:
     """The :class:`ExportOptions` of ``apdesk export`` that make ``products`` (``None``: no export product asked).
 
-    The normal-case images and the anaglyph are one export (the writer makes the anaglyph from the two
-    normal-case images), so either product writes both — exactly ``apdesk export PROJECT``; ``side-by-side``
-    adds ``--side-by-side``. Every other option is ``apdesk export``'s default.
+    ``normal`` (the two normal-case images), ``anaglyph`` and ``side-by-side`` (``--side-by-side``) each write
+    their files only, every one byte for byte that of ``apdesk export PROJECT [--side-by-side]``, with
+    ``normal_case.json`` (the homographies) always. ``normal,anaglyph`` (the default) is exactly ``apdesk export
+    PROJECT``. Every other option is ``apdesk export``'s default.
     """
     if not any(p in EXPORT_PRODUCTS for p in products):
         return None
-    return ExportOptions(with_side_by_side="side-by-side" in products, protected_dirs=tuple(protected_dirs))
+    return ExportOptions(with_side_by_side="side-by-side" in products, protected_dirs=tuple(protected_dirs),
+                         with_normal="normal" in products, with_anaglyph="anaglyph" in products)
 
 
 def dense_options_for(products: Sequence[str], protected_dirs: Sequence[Path] = ()) -> DenseOptions | None:

@@ -143,10 +143,16 @@ def _canonical(value: Any) -> Any:
     return value
 
 
+#: Export options recorded in a key only when they differ from their default (``True``): the key of every export
+#: made before they existed is unchanged.
+_RECORDED_WHEN_OFF = ("with_normal", "with_anaglyph")
+
+
 def _options_record(options: Any) -> Any:
     if options is None:
         return None
-    return _canonical({k: v for k, v in dataclasses.asdict(options).items() if k != "protected_dirs"})
+    return _canonical({k: v for k, v in dataclasses.asdict(options).items()
+                       if k != "protected_dirs" and not (k in _RECORDED_WHEN_OFF and v)})
 
 
 def pair_key(inputs: ExportInputs, options: ExportOptions | None, image_hashes: tuple[str | None, str | None],

@@ -43,9 +43,9 @@ def register(subparsers: Any) -> None:
                         help="a block project, or a text file naming one pair project per line")
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder (one sub-folder per pair)")
     parser.add_argument("--products", default="normal,anaglyph", metavar="LIST",
-                        help="comma-separated: normal, anaglyph, side-by-side, dense (default normal,anaglyph; the "
-                             "normal-case images and the anaglyph are one export and always written together; "
-                             "dense: the files of apdesk dense)")
+                        help="comma-separated: normal (the two normal-case images), anaglyph, side-by-side, dense "
+                             "(default normal,anaglyph: what apdesk export writes; each writes its own files with "
+                             "normal_case.json; dense: the files of apdesk dense)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N",
                        help="worker processes of the local cluster (default: the number of cores)")

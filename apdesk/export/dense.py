@@ -43,6 +43,7 @@ Files (:data:`DISPARITY_NAMES`, :data:`SURFACE_NAMES`, :data:`DENSE_JSON`):
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -526,9 +527,14 @@ def _ground_sampling_distance(model: ParallaxModel, disparity: np.ndarray, count
 
 def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, out_dir: Path,
                 sizes: tuple[ImageSize, ImageSize], load_image: Callable[[Path], np.ndarray], *,
-                progress: Progress | None = None, cancelled: Callable[[], bool] | None = None) -> tuple[list[Path],
-                                                                                                    dict[str, Any]]:
-    """Guard the output folder, match, and write every product all-or-nothing; returns (files, ``dense.json``)."""
+                progress: Progress | None = None, cancelled: Callable[[], bool] | None = None,
+                outputs: OutputSet | None = None) -> tuple[list[Path], dict[str, Any]]:
+    """Guard the output folder, match, and write every product all-or-nothing; returns (files, ``dense.json``).
+
+    ``outputs``: an :class:`~apdesk.export.writer.OutputSet` of ``out_dir`` to write into, committed by the
+    caller with other products (the files returned are then their final paths, visible once it is committed);
+    default: a set of its own, committed here.
+    """
     check_output_dir(out_dir, inputs, options)
     report = progress or (lambda fraction, message: None)
 
@@ -540,7 +546,8 @@ def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, ou
     logger.info("dense model to %s: %s frame, working size %d x %d (scale %.3g), disparities %d..%d", out_dir,
                 plan.frame, w, h, plan.scale[0], plan.min_disparity, plan.min_disparity + plan.num_disparities)
     started = time.monotonic()
-    with OutputSet(Path(out_dir).expanduser()) as outputs:
+    shared = outputs is not None
+    with (contextlib.nullcontext(outputs) if shared else OutputSet(Path(out_dir).expanduser())) as outputs:
         report(0.0, "reading the left image")
         image = load_image(Path(inputs.left_image))
         left_size = (image.shape[1], image.shape[0])
@@ -681,9 +688,11 @@ def write_dense(plan: DensePlan, inputs: ExportInputs, options: DenseOptions, ou
             del dsm
         stop()
         outputs.write_json(DENSE_JSON, summary)
-        written = outputs.commit(names + [DENSE_JSON])
-    logger.info("dense model written: %d points, coverage %.1f %%, %d files in %.1f s", count,
-                100 * summary["coverage"], len(written), time.monotonic() - started)
+        names.append(DENSE_JSON)
+        written = [outputs.final_path(n) for n in names] if shared else outputs.commit(names)
+    logger.info("dense model %s: %d points, coverage %.1f %%, %d files in %.1f s",
+                "ready to commit" if shared else "written", count, 100 * summary["coverage"], len(written),
+                time.monotonic() - started)
     report(1.0, "done")
     return written, summary
 

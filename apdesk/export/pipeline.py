@@ -120,10 +120,14 @@ class ExportOptions:
     homographies_only: bool = False
     protected_dirs: tuple[Path, ...] = ()
     allow_suspicious_points: bool = False
+    #: The two normal-case images / the anaglyph (``apdesk export`` writes both; a batch may ask for one).
+    with_normal: bool = True
+    with_anaglyph: bool = True
 
     def output_names(self) -> list[str]:
         """The files this export writes, in commit order."""
-        return output_names(self.fmt, self.with_side_by_side, self.homographies_only)
+        return output_names(self.fmt, self.with_side_by_side, self.homographies_only, with_normal=self.with_normal,
+                            with_anaglyph=self.with_anaglyph)
 
 
 def chosen_method(settings: Mapping[str, Any], method: str | None = None) -> str:
@@ -330,11 +334,12 @@ def inputs_record(inputs: ExportInputs, sizes: tuple[ImageSize, ImageSize]) -> d
 def write_export(pair: NormalCasePair, inputs: ExportInputs, options: ExportOptions, out_dir: Path,
                  sizes: tuple[ImageSize, ImageSize], load_image: Callable[[Path], np.ndarray], *,
                  progress: Callable[[float, str], None] | None = None,
-                 cancelled: Callable[[], bool] | None = None) -> list[Path]:
+                 cancelled: Callable[[], bool] | None = None, outputs: Any = None) -> list[Path]:
     """Guard the output folder, then write the pair all-or-nothing; returns the files written.
 
     ``load_image(path)`` reads a photograph (RGB or grey, uint8/uint16); it is not called with
-    ``options.homographies_only``. ``progress`` / ``cancelled`` as
+    ``options.homographies_only``. ``progress`` / ``cancelled`` / ``outputs`` (an
+    :class:`~apdesk.export.writer.OutputSet` of ``out_dir`` that the caller commits, with other products) as
     :func:`apdesk.export.writer.export_normal_case_pair` (cancellation raises
     :class:`apdesk.export.resample.ExportCancelled` and leaves nothing new behind).
     """
@@ -346,8 +351,10 @@ def write_export(pair: NormalCasePair, inputs: ExportInputs, options: ExportOpti
         pair, Path(out_dir).expanduser(), lambda: load_image(left), lambda: load_image(right), fmt=options.fmt,
         interpolation=options.interpolation, with_side_by_side=options.with_side_by_side,
         homographies_only=options.homographies_only, progress=progress, cancelled=cancelled,
-        extra_json=inputs_record(inputs, sizes))
-    logger.info("export written: %d files in %s", len(written), out_dir)
+        extra_json=inputs_record(inputs, sizes), outputs=outputs, with_normal=options.with_normal,
+        with_anaglyph=options.with_anaglyph)
+    logger.info("export %s: %d files in %s", "written" if outputs is None else "ready to commit", len(written),
+                out_dir)
     return written
 
 

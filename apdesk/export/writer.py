@@ -44,6 +44,7 @@ never set in normal use.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import json
@@ -108,11 +109,17 @@ class ExportError(ApdeskError):
         self.errno = errno
 
 
-def output_names(fmt: str = "png", with_side_by_side: bool = False, homographies_only: bool = False) -> list[str]:
-    """The file names an export writes, in commit order (the JSON last)."""
+def output_names(fmt: str = "png", with_side_by_side: bool = False, homographies_only: bool = False, *,
+                 with_normal: bool = True, with_anaglyph: bool = True) -> list[str]:
+    """The file names an export writes, in commit order (the JSON last).
+
+    ``with_normal`` / ``with_anaglyph`` ``False`` leave out the two normal-case images / the anaglyph (a batch
+    asked for some products only); every file written is the same bytes as in the whole export."""
     if homographies_only:
         return [NORMAL_CASE_JSON]
-    names = [f"left_normal.{fmt}", f"right_normal.{fmt}", "anaglyph.png"]
+    names = [f"left_normal.{fmt}", f"right_normal.{fmt}"] if with_normal else []
+    if with_anaglyph:
+        names.append("anaglyph.png")
     if with_side_by_side:
         names.append(f"side_by_side.{fmt}")
     return names + [NORMAL_CASE_JSON]
@@ -899,6 +906,9 @@ def export_normal_case_pair(
     progress: Callable[[float, str], None] | None = None,
     cancelled: Callable[[], bool] | None = None,
     extra_json: dict[str, Any] | None = None,
+    outputs: "OutputSet | None" = None,
+    with_normal: bool = True,
+    with_anaglyph: bool = True,
 ) -> list[Path]:
     """Warp both images into the normal case and write all products into ``out_dir`` atomically.
 
@@ -924,22 +934,32 @@ def export_normal_case_pair(
         no new file behind.
     extra_json : dict, optional
         Merged into ``normal_case.json``.
+    with_normal, with_anaglyph : bool
+        Write the two normal-case images / the anaglyph (both by default; leaving one out changes no byte of the
+        other files).
+    outputs : OutputSet, optional
+        Write into this set of ``out_dir`` (with other products) and leave its commit to the caller: then all of
+        them appear together or not at all. Default: a set of its own, committed here.
 
     Returns
     -------
     list of Path
-        The files written, in commit order.
+        The files written, in commit order (with ``outputs``: their final paths, visible once it is committed).
     """
     if not pair:
         raise ExportError(pair.error_code or "bad_pair", pair.error_message or "the normal case failed its checks")
     if fmt not in IMAGE_FORMATS:
         raise ExportError("bad_format", f"format must be one of {', '.join(IMAGE_FORMATS)}, got {fmt!r}")
     report = progress or (lambda fraction, message: None)
+    shared = outputs is not None
+    if shared and Path(outputs.directory).expanduser().absolute() != Path(out_dir).expanduser().absolute():
+        raise ValueError(f"the output set writes into {outputs.directory}, not {out_dir}")
     doc = pair.to_json_dict()
     if extra_json:
         doc.update(extra_json)
-    names = output_names(fmt, with_side_by_side, homographies_only)
-    with OutputSet(out_dir) as outputs:
+    names = output_names(fmt, with_side_by_side, homographies_only, with_normal=with_normal,
+                         with_anaglyph=with_anaglyph)
+    with (contextlib.nullcontext(outputs) if outputs is not None else OutputSet(out_dir)) as outputs:
         if not homographies_only:
             if load_left is None or load_right is None:
                 raise ExportError("bad_input", "the images are needed unless only the homographies are exported")
@@ -959,21 +979,25 @@ def export_normal_case_pair(
                 if is_colour:  # to OpenCV's order in place: no second full-size copy for writing
                     cv2.cvtColor(out, cv2.COLOR_RGB2BGR, dst=out)
                 colour = colour or is_colour
-                outputs.write_image(names[k], out, bgr=is_colour)
-                greys.append(cv2.cvtColor(out, cv2.COLOR_BGR2GRAY) if is_colour else out)
+                if with_normal:
+                    outputs.write_image(f"{side}_normal.{fmt}", out, bgr=is_colour)
+                if with_anaglyph:
+                    greys.append(cv2.cvtColor(out, cv2.COLOR_BGR2GRAY) if is_colour else out)
                 if with_side_by_side:
                     kept.append(out)
                 del out
-            report(0.9, "writing the anaglyph")
-            outputs.write_image("anaglyph.png", anaglyph(greys[0], greys[1], order="BGR"), bgr=True)
+            if with_anaglyph:
+                report(0.9, "writing the anaglyph")
+                outputs.write_image("anaglyph.png", anaglyph(greys[0], greys[1], order="BGR"), bgr=True)
             del greys
             if with_side_by_side:
                 report(0.95, "writing the side-by-side image")
-                outputs.write_image(names[3], side_by_side(kept[0], kept[1]), bgr=colour)
+                outputs.write_image(f"side_by_side.{fmt}", side_by_side(kept[0], kept[1]), bgr=colour)
                 del kept
             if cancelled is not None and cancelled():
                 raise ExportCancelled("export cancelled")
         outputs.write_json(NORMAL_CASE_JSON, doc)
-        written = outputs.commit(names)
+        written = (outputs.commit(names) if not shared else
+                   sorted((outputs.final_path(n) for n in names), key=lambda p: p.name == NORMAL_CASE_JSON))
     report(1.0, "done")
     return written

@@ -91,10 +91,11 @@ class BatchDialog(QDialog):
         browse_source, browse_out = QPushButton("Browse…"), QPushButton("Browse…")
         browse_source.clicked.connect(self._browse_source)
         browse_out.clicked.connect(self._browse_out)
-        self.normal_box = QCheckBox("Normal-case pair and anaglyph")
+        self.normal_box = QCheckBox("Normal-case pair")
         self.normal_box.setChecked(True)
-        self.normal_box.setEnabled(False)
-        self.normal_box.setToolTip("Always written: the anaglyph is made from the two normal-case images")
+        self.normal_box.setToolTip("left_normal and right_normal: the two epipolar images")
+        self.anaglyph_box = QCheckBox("Anaglyph")
+        self.anaglyph_box.setChecked(True)
         self.side_box = QCheckBox("Side by side")
         self.dense_box = QCheckBox("Dense model")
         self.dense_box.setToolTip("Also what apdesk dense writes: disparity, point cloud and, with 5 or more "
@@ -111,7 +112,7 @@ class BatchDialog(QDialog):
         form = QFormLayout()
         form.addRow("Pairs:", self._row(self.source_edit, browse_source))
         form.addRow("Output folder:", self._row(self.out_edit, browse_out))
-        form.addRow("Products:", self._row(self.normal_box, self.side_box, self.dense_box))
+        form.addRow("Products:", self._row(self.normal_box, self.anaglyph_box, self.side_box, self.dense_box))
         form.addRow("Workers:", self.workers_spin)
         form.addRow("Scheduler:", self.scheduler_edit)
 
@@ -183,8 +184,12 @@ class BatchDialog(QDialog):
     # ---- running -------------------------------------------------------------------------------------------------
     def settings(self) -> BatchSettings:
         """The engine's settings of the dialog's choices (raises :class:`ApdeskError` for a bad choice)."""
-        products = parse_products(["normal", "anaglyph"] + (["side-by-side"] if self.side_box.isChecked() else [])
-                                  + (["dense"] if self.dense_box.isChecked() else []))
+        boxes = {"normal": self.normal_box, "anaglyph": self.anaglyph_box, "side-by-side": self.side_box,
+                 "dense": self.dense_box}
+        chosen = [product for product, box in boxes.items() if box.isChecked()]
+        if not chosen:
+            raise ApdeskError("bad_arguments", "Tick at least one product.")
+        products = parse_products(chosen)
         scheduler = self.scheduler_edit.text().strip() or None
         return BatchSettings(products=products, workers=None if scheduler else self.workers_spin.value(),
                              scheduler=scheduler, protected_dirs=installed_resources())
@@ -234,7 +239,8 @@ class BatchDialog(QDialog):
         self.start_button.setEnabled(not running)
         self.cancel_button.setEnabled(running)
         self.close_button.setEnabled(not running)
-        for widget in (self.source_edit, self.out_edit, self.side_box, self.dense_box, self.scheduler_edit):
+        for widget in (self.source_edit, self.out_edit, self.normal_box, self.anaglyph_box, self.side_box,
+                       self.dense_box, self.scheduler_edit):
             widget.setEnabled(not running)
         self.workers_spin.setEnabled(not running and not self.scheduler_edit.text().strip())
 
