@@ -333,3 +333,30 @@ def test_pair_list_edits_are_undo_steps_that_restore_the_pairs_in_their_places(q
     stack.redo()
     assert block.pair_keys == [original[1].key, original[2].key, ("img1", "img4")]
     assert win.is_modified()
+
+
+def test_pair_list_edits_stay_undo_steps_after_another_pair_is_shown(qtbot, make_main_window, block_file):
+    """Add pair, then Remove pair, then another pair shown in the panes (its own point history starts): Edit ▸ Undo
+    still undoes both pair-list edits, in reverse order, the removed pair back in its place; point edits of the
+    pair shown before are not carried over."""
+    path, _pid, _truth = block_file
+    win = _open(qtbot, make_main_window, path)
+    overview, stack, block = win.block_mode.overview, win.undo_stack, win.workspace.block
+    original = list(block.pairs)
+    overview.left_box.setCurrentIndex(overview.left_box.findData("img1"))
+    overview.right_box.setCurrentIndex(overview.right_box.findData("img4"))
+    qtbot.mouseClick(overview.show_images_button, Qt.MouseButton.LeftButton)
+    qtbot.mouseClick(overview.add_button, Qt.MouseButton.LeftButton)
+    overview.table.selectRow(0)
+    qtbot.mouseClick(overview.remove_button, Qt.MouseButton.LeftButton)
+    assert block.pair_keys == [original[1].key, original[2].key, ("img1", "img4")]
+    win.block_mode.show_pair(original[1].key)  # another pair in the panes
+    assert win.workspace.pair_key == original[1].key
+    assert stack.count() == 2 and win.act_undo.isEnabled()
+    win.act_undo.trigger()
+    assert block.pair_keys == [p.key for p in original] + [("img1", "img4")]
+    win.act_undo.trigger()
+    assert block.pairs == original and not win.act_undo.isEnabled()
+    win.act_redo.trigger()
+    assert block.pair_keys == [p.key for p in original] + [("img1", "img4")]
+    assert win.is_modified()

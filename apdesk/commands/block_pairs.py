@@ -28,6 +28,7 @@ class PairListCommand(QUndoCommand):
         self.added = [BlockPair(str(left), str(right)) for left, right in added]
         self.removed = tuple(removed) if removed is not None else None
         self._removed: tuple[BlockPair, int] | None = None
+        self._done_already = False
         if not self.added and self.removed is None:
             raise ProjectError("no_change", "no pair to add or remove")
         if self.removed is not None and not block.has_pair(self.removed):
@@ -45,7 +46,23 @@ class PairListCommand(QUndoCommand):
                 raise ProjectError("duplicate_pair", f"the block orients {pair.left} – {pair.right} already")
             seen.add(pair.key)
 
+    @classmethod
+    def done_already(cls, command: "PairListCommand") -> "PairListCommand":
+        """The same step, done, for a new undo history: pushing it does not do it again; undo undoes it.
+
+        The window's history starts anew with every pair shown (its point edits are that pair's); a pair-list edit
+        is the block's, and is carried over this way (:meth:`apdesk.qt.block_view.BlockMode.show_pair`)."""
+        step = cls.__new__(cls)
+        QUndoCommand.__init__(step, command.text())
+        step.block, step.added, step.removed = command.block, list(command.added), command.removed
+        step._removed = command._removed
+        step._done_already = True
+        return step
+
     def redo(self) -> None:  # Qt override
+        if self._done_already:  # pushed onto a new history: done before
+            self._done_already = False
+            return
         if self.removed is not None:
             self._removed = self.block.remove_pair(self.removed)
         for pair in self.added:

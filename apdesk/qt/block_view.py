@@ -43,7 +43,8 @@ from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDockWidget, QHBoxL
                                QListWidget, QListWidgetItem, QPushButton, QSizePolicy, QSplitter, QTabBar,
                                QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
-from apdesk.commands.block_pairs import add_pair_command, propose_pairs_command, remove_pair_command
+from apdesk.commands.block_pairs import (PairListCommand, add_pair_command, propose_pairs_command,
+                                         remove_pair_command)
 from apdesk.commands.points import MovePointCommand
 from apdesk.io.images import image_size
 from apdesk.project.block import (PAIR_FAILED, PAIR_NEEDS_POINTS, PAIR_NOT_SOLVED, PAIR_OK, Block, BlockPairProject,
@@ -557,7 +558,8 @@ class BlockMode:
     def show_pair(self, key: PairKey) -> None:
         """Show another pair (or any two photographs) of the block; the block keeps every measurement.
 
-        The undo history is the shown pair's (it starts anew); whether the block has unsaved changes is kept.
+        The undo history is the shown pair's (it starts anew), but the edits of the pair list done so far stay
+        undo steps (:meth:`PairListCommand.done_already`); whether the block has unsaved changes is kept.
         """
         block = self.workspace.block
         if block is None:
@@ -568,9 +570,16 @@ class BlockMode:
         if not block.has_pair(key) and block.has_pair((key[1], key[0])):
             key = (key[1], key[0])
         modified = self.window.is_modified()
+        stack = self.window.undo_stack
+        pair_list_edits = [PairListCommand.done_already(stack.command(i)) for i in range(stack.index())
+                           if isinstance(stack.command(i), PairListCommand)]
         self.window.set_project(BlockPairProject(block, key))
+        for command in pair_list_edits:
+            stack.push(command)
         if modified:
             self.window.mark_dirty()
+        else:
+            stack.setClean()  # saved with these edits
         self.window.show_message(f"Showing {pair_label(block, key)}")
 
     def _on_block_changed(self, block: Block | None) -> None:
