@@ -87,16 +87,25 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from apdesk.batch.worker_host import prefer_single_threaded_blas, start_local_workers
+    from apdesk.batch.worker_host import import_task_code, prefer_single_threaded_blas, start_local_workers
 
-    prefer_single_threaded_blas()  # this process stays single-threaded: the engine forks the workers' host from it
     # at exit nothing needs collecting: without this the interpreter's last collection walks every object of Dask
     # (a fifth of a second after the last pair)
     atexit.unregister(gc.freeze)  # once, however often this runs in one process
     atexit.register(gc.freeze)
+    prefer_single_threaded_blas()  # this process stays single-threaded: the engine forks the workers' host from it
     # or, where it cannot fork this process, a new host first: its imports run on another core meanwhile
     host = start_local_workers(args.workers) if args.scheduler is None and (args.workers or 1) >= 1 else None
+    # Dask and the export code, imported once (a forked host inherits them), without the garbage collector's passes
+    # over the many objects an import makes (a tenth of the import's time)
+    collecting = gc.isenabled()
     try:
+        gc.disable()
+        try:
+            import_task_code()
+        finally:
+            if collecting:
+                gc.enable()
         return _run_with(args, host)
     finally:
         if host is not None:
