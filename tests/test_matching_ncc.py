@@ -239,9 +239,14 @@ def test_refine_partner_hook_and_settings_panel(qtbot):
     project = Project()
     project.set_setting(PARAMETERS_KEY, {"patch": 31, "search": "x"})
     assert RefineSettings.of_project(project) == RefineSettings()  # bad field: defaults
+    # An older version's project key for "every new click" is kept in the file and not read:
+    # the operator's setting (every_click) decides.
     project.set_setting(ENABLED_KEY, True)
     project.set_setting(PARAMETERS_KEY, {"patch": 31, "threshold": 0.8})
-    panel = RefinePanel(project)
+    ignored = RefinePanel(project)
+    qtbot.addWidget(ignored)
+    assert ignored.settings() == RefineSettings(False, 31, 15, 0.8)
+    panel = RefinePanel(project, every_click=True)
     qtbot.addWidget(panel)
     assert panel.settings() == RefineSettings(True, 31, 15, 0.8)
     seen = []
@@ -249,7 +254,7 @@ def test_refine_partner_hook_and_settings_panel(qtbot):
     panel.search_box.setValue(25)
     assert project.settings[PARAMETERS_KEY]["search"] == 25 and seen[-1]["search"] == 25
     panel.enabled_box.setChecked(False)
-    assert project.settings[ENABLED_KEY] is False
+    assert not panel.settings().enabled and project.settings[ENABLED_KEY] is True  # the project untouched
 
     # The window hook, with a stand-in window (panes with pyramids, F, status bar).
     left = as_uint8(texture(120, 120))
