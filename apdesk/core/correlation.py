@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from apdesk.core.blocks import svd_of_tall
 from apdesk.core.conventions import ONE_LAST_FROM_ONE_FIRST as S_ONE_LAST, pixel_to_homogeneous
 
 #: Below this fraction of ``‖Z‖`` the element ``z10`` is "tiny" and ``Z`` keeps unit
@@ -230,8 +231,7 @@ def _sign_normalised(M: np.ndarray) -> np.ndarray:
 def _homogeneous_lsq(xl_h: np.ndarray, xr_h: np.ndarray) -> np.ndarray:
     """Null vector of ``[xl_j xr_k]`` (N, 9) reshaped to 3 × 3, for 1-anywhere vectors."""
     A = (xl_h[:, :, None] * xr_h[:, None, :]).reshape(len(xl_h), 9)
-    # full V for N = 8 (the null vector is then not among the N reduced rows)
-    _, s, vt = np.linalg.svd(A, full_matrices=len(A) < 9)
+    s, vt = svd_of_tall(A)  # full V for N = 8: the null vector is then not among the N reduced rows
     if s[7] <= 1e-12 * s[0]:
         raise ValueError("the design matrix has rank < 8: degenerate or critical point configuration")
     return vt[-1].reshape(3, 3)

@@ -32,6 +32,7 @@ from itertools import combinations
 
 import numpy as np
 
+from apdesk.core.blocks import svd_of_tall
 from apdesk.core.correlation import (MIN_POINTS, affine_correlation_rows, correlation_design_rows,
                                      correlation_design_rows_checked,
                                      correlation_from_fundamental, hartley_normalisation, hartley_normalised_points)
@@ -174,7 +175,7 @@ def conditioning_figure(u_left: np.ndarray, u_right: np.ndarray) -> tuple[float,
     if len(a) < MIN_POINTS:
         raise ValueError(f"at least {MIN_POINTS} points are needed, got {len(a)}")
     a, b = hartley_normalised_points(a, b) if len(a) == len(b) else (_normalised(a), _normalised(b))
-    s = np.linalg.svd(correlation_design_rows_checked(a, b), compute_uv=False)  # both finite
+    s = svd_of_tall(correlation_design_rows_checked(a, b), vectors=False)  # both finite
     return (float(s[7] / s[0]) if s[0] > 0 else 0.0), s
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apdesk.core.blocks import gram_weighted, product_tall, product_wide
 from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
 from apdesk.core.optimal import OptimalEstimate, refine_fundamental, refine_subset, sampson_jacobian
 from apdesk.core.student_t import student_t_cdf, student_t_quantile
@@ -399,7 +400,7 @@ def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = 
     rows_used, pl_used, pr_used = rows[use], pl[use], pr[use]
     w2 = np.ones(len(rows_used)) if previous is None else previous.weights[use]
     for k in range(iterations + 1):
-        lam, V = np.linalg.eigh((rows_used.T * w2) @ rows_used)  # AᵀW²A, eigenvalues ascending
+        lam, V = np.linalg.eigh(gram_weighted(rows_used, w2))  # AᵀW²A, eigenvalues ascending
         if not lam[1] > 1e-13 * lam[-1]:
             return None
         if k == iterations:
@@ -419,7 +420,7 @@ def _studentised(a: np.ndarray, b: np.ndarray, use: np.ndarray, start: object = 
         return None
     w = 1.0 / np.where(norm > 0, norm, np.inf)
     e = (rows @ V[:, 0]) * w  # Sampson distances, px (signed)
-    J = (rows * w[:, None]) @ V[:, 1:]  # (N, 8): tangent directions of the unit sphere; JᵤᵀJᵤ = diag(λ₂..λ₉)
+    J = product_tall(rows * w[:, None], V[:, 1:])  # (N, 8): tangent directions of the unit sphere; JᵤᵀJᵤ = diag(λ₂..λ₉)
     h = np.einsum("ij,j,ij->i", J, 1.0 / lam[1:], J)
     return (*_t_statistics(e, h, use, 8), _LinearRound(T_l, T_r, pl, pr, rows, w * w))
 
@@ -485,7 +486,7 @@ def _leverages(J: np.ndarray, G: np.ndarray) -> np.ndarray:
     one ``(P, P) @ (P, N)`` product and P row additions, several times faster than ``((J @ G) * J).sum(1)``.
     """
     rows = np.ascontiguousarray(J.T)
-    product = G @ rows
+    product = product_wide(G, rows)  # blocks: one thread at 20,000 points (core.blocks)
     product *= rows
     h = product[0].copy()
     for k in range(1, len(product)):

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apdesk.core.blocks import dot_long, product_wide
 from apdesk.core.correlation import (MIN_POINTS, fundamental_and_svd_from_checked_pixels, fundamental_from_checked_pixels,
                                      hartley_normalisation)
 from apdesk.core.student_t import student_t_quantile
@@ -242,7 +243,7 @@ def _sampson_and_jacobian(F: np.ndarray, tangent: np.ndarray, coords: np.ndarray
     u[:2] -= c * gr
     M = hl[:, None, :] * u[None, :, :]  # (3, 3, N): xl_j u_k
     M[:2] -= (c * gl)[:, None, :] * hr[None, :, :]  # + v_j xr_k, v = −c (g_l)₀₁
-    return e, (tangent.T @ M.reshape(9, -1)).T
+    return e, product_wide(tangent.T, M.reshape(9, -1)).T  # blocks: one thread at 20,000 points (core.blocks)
 
 
 def _coordinate_rows(xl: np.ndarray, xr: np.ndarray) -> np.ndarray:
@@ -496,7 +497,7 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
     """
     n = coords.shape[1]
     dof = n - 7
-    cost = float(e @ e)
+    cost = dot_long(e, e)
     if not math.isfinite(cost):
         return _failed(method, "degenerate_configuration", "the Sampson error of the start is not finite")
     exact = math.sqrt(cost / n) <= EXACT_DATA_PX
@@ -524,7 +525,7 @@ def _minimised(method: str, state: "_RankTwo", D: np.ndarray, e: np.ndarray, J: 
             trial = state.moved(step)
             D_t = trial.derivative()
             e_t, J_t = _sampson_and_jacobian(trial.pixels(), D_t, coords)
-            cost_t = float(e_t @ e_t)
+            cost_t = dot_long(e_t, e_t)
             if cost_t <= cost:  # False for NaN
                 break
             lam *= 10.0

@@ -45,6 +45,7 @@ import numpy as np
 
 from apdesk.core import correlation, critical, epipoles, optimal
 from apdesk.core import relative_orientation as rel
+from apdesk.core.blocks import dot_long
 from apdesk.core.critical import Diagnosis
 from apdesk.core.misclick import median_of
 from apdesk.core.normal_case import DEFAULT_NORMAL_CASE_METHOD, NORMAL_CASE_METHODS, normal_case_of_pair
@@ -410,7 +411,7 @@ def _rms(*arrays: np.ndarray) -> float | None:
         return None
     if float(d.max()) > _DISTANCE_CAP:
         d = np.minimum(d, _DISTANCE_CAP)
-    return math.sqrt(float(d @ d) / d.size)
+    return math.sqrt(dot_long(d, d) / d.size)
 
 
 # -----------------------------------------------------------------------------------------
@@ -852,7 +853,7 @@ def _robust_sigma0(est: optimal.OptimalEstimate) -> float | None:
     e = np.asarray(est.residuals_px, dtype=float)
     if s0 is None or dof < 1 or not len(e) or not math.isfinite(s0):
         return None
-    if math.sqrt(float(e @ e) / len(e)) <= optimal.EXACT_DATA_PX:
+    if math.sqrt(dot_long(e, e) / len(e)) <= optimal.EXACT_DATA_PX:
         return None
     robust = 1.4826 * median_of(np.abs(e)) * math.sqrt(len(e) / dof)
     sigma = min(s0, robust) if robust > 0 else s0
