@@ -121,13 +121,13 @@ def synthetic(trials: int) -> None:
 
 
 # ------------------------------------------------------------------ 3. latency
-def _median_ms(fn, repeats: int) -> float:
+def _median_ms(fn, repeats: int, clock=time.perf_counter) -> float:
     fn()
     times = np.empty(repeats)
     for i in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times[i] = time.perf_counter() - t
+        times[i] = clock() - t
     return float(np.median(times) * 1e3)
 
 
@@ -138,7 +138,9 @@ def latency(repeats: int) -> None:
 
     print("3. latency, median ms (noisy synthetic pairs, 0.5 px); 'window': what a click costs — the project's")
     print("   points solved with its settings (solve_with_settings) and the mis-click check of that solution")
-    print(f"   {'N':>5} {'solve optimal':>14} {'solve linear':>13} {'window opt.':>12} {'window lin.':>12} "
+    print("   'CPU': the process's CPU time of the optimal solve (what the load does not inflate; no BLAS threads")
+    print("   are woken, tests/test_core_blocks.py)")
+    print(f"   {'N':>5} {'solve optimal':>14} {'CPU':>7} {'solve linear':>13} {'window opt.':>12} {'window lin.':>12} "
           f"{'refine alone':>13} {'cv2 FM_8POINT':>14} {'optimal/cv2':>12}")
     rng = np.random.default_rng(3)
     for n in (50, 2000):
@@ -154,12 +156,13 @@ def latency(repeats: int) -> None:
 
         reps = repeats if n <= 100 else max(repeats // 4, 10)
         t_opt = _median_ms(lambda: solve_stereo(ids, roles, xl, xr, estimator="optimal"), reps)
+        t_cpu = _median_ms(lambda: solve_stereo(ids, roles, xl, xr, estimator="optimal"), reps, time.process_time)
         t_lin = _median_ms(lambda: solve_stereo(ids, roles, xl, xr, estimator="linear"), reps)
         t_win = _median_ms(lambda: window("optimal"), reps)
         t_win_lin = _median_ms(lambda: window("linear"), reps)
         t_ref = _median_ms(lambda: optimal.refine_fundamental(xl, xr), reps)
         t_cv = _median_ms(lambda: cv2.findFundamentalMat(xl, xr, cv2.FM_8POINT), reps)
-        print(f"   {n:>5} {t_opt:14.3f} {t_lin:13.3f} {t_win:12.3f} {t_win_lin:12.3f} {t_ref:13.3f} {t_cv:14.3f} "
+        print(f"   {n:>5} {t_opt:14.3f} {t_cpu:7.3f} {t_lin:13.3f} {t_win:12.3f} {t_win_lin:12.3f} {t_ref:13.3f} {t_cv:14.3f} "
               f"{t_opt / t_cv:12.1f}")
 
 
