@@ -287,3 +287,41 @@ def test_the_results_panel_tabbed_away_renders_nothing_per_solve_and_catches_up_
     win.results_dock.raise_()
     qtbot.waitUntil(lambda: rendered == [34], timeout=5000)
     assert panel.view.toPlainText().startswith("Solved with 34 points")
+
+
+def _openblas_threads() -> dict[str, int]:
+    """Thread count of each OpenBLAS library mapped into the process (numpy's, OpenCV's)."""
+    import ctypes
+
+    from apdesk.qt.solve_runner import loaded_openblas_paths
+
+    counts = {}
+    for path in loaded_openblas_paths():
+        library = ctypes.CDLL(path)
+        for name in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_", "openblas_get_num_threads"):
+            getter = getattr(library, name, None)
+            if getter is not None:
+                counts[Path(path).name] = int(getter())
+                break
+    return counts
+
+
+def test_the_window_solves_with_one_blas_thread(make_main_window):
+    # a second BLAS thread does not speed up an N x 9 solve and spins on the core the GUI thread paints on
+    import ctypes
+
+    from apdesk.qt.solve_runner import OPENBLAS_SET_THREADS, loaded_openblas_paths
+
+    np.linalg.svd(np.ones((50, 9)))  # numpy's BLAS is loaded
+    paths = loaded_openblas_paths()
+    if not paths:
+        pytest.skip("no OpenBLAS in this process (another BLAS, or not Linux)")
+    for path in paths:  # as the process starts on a machine with two cores or more
+        library = ctypes.CDLL(path)
+        setter = next(getattr(library, n) for n in OPENBLAS_SET_THREADS if hasattr(library, n))
+        setter.argtypes = [ctypes.c_int]
+        setter(2)
+    assert set(_openblas_threads().values()) == {2}
+    make_main_window(persistent=False)
+    counts = _openblas_threads()
+    assert counts and set(counts.values()) == {1}, counts

@@ -25,6 +25,8 @@ step saved with the project.
 
 from __future__ import annotations
 
+import ctypes
+import os
 import time
 from typing import Any, Callable
 
@@ -47,6 +49,47 @@ SOLVE_IN_GUI_MS = 5.0
 WORKER_FROM_POINTS = 1000
 #: The held widgets paint an edit after this long (ms) when its worker solve takes longer.
 HOLD_REPAINT_MS = 80
+
+
+#: The set-threads entry points of the OpenBLAS builds found in wheels: numpy's (scipy-openblas, 64-bit
+#: integers, prefixed), OpenCV's and a system library's (plain).
+OPENBLAS_SET_THREADS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                        "openblas_set_num_threads64_", "openblas_set_num_threads")
+
+
+def loaded_openblas_paths() -> list[str]:
+    """Paths of the OpenBLAS libraries mapped into this process (Linux: ``/proc/self/maps``; elsewhere none)."""
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split(maxsplit=5)[-1].strip() for line in maps if "openblas" in line.lower()}
+    except OSError:
+        return []
+    return sorted(path for path in paths if path.startswith("/"))
+
+
+def limit_blas_threads(threads: int = 1) -> list[str]:
+    """Make every OpenBLAS library loaded in this process use ``threads`` threads; returns the ones changed.
+
+    OpenBLAS reads ``OPENBLAS_NUM_THREADS`` only when it is loaded (numpy's import, before the window); this
+    sets the same at run time through each library's ``openblas_set_num_threads`` (threadpoolctl's way,
+    without the dependency). Libraries without that entry point, and other BLAS (MKL, Accelerate), are left
+    as they are.
+    """
+    changed = []
+    for path in loaded_openblas_paths():
+        try:
+            library = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)  # the one mapped: never a second copy
+        except OSError:
+            continue
+        for name in OPENBLAS_SET_THREADS:
+            setter = getattr(library, name, None)
+            if setter is not None:
+                setter.argtypes = [ctypes.c_int]
+                setter.restype = None
+                setter(int(threads))
+                changed.append(path)
+                break
+    return changed
 
 
 class SolverCrash:
@@ -102,6 +145,7 @@ class SolveRunner(QObject):
 
     def __init__(self, workspace: Workspace, parent: QObject | None = None) -> None:
         super().__init__(parent)
+        limit_blas_threads(1)  # see the module: the solves are small, a spinning BLAS thread slows the GUI
         self.workspace = workspace
         #: True while solves take longer than SOLVE_IN_GUI_MS (hysteresis: back below half of it).
         self.in_worker = False
