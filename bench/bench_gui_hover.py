@@ -5,7 +5,8 @@ Everything goes the real way: a project file naming the two scans is opened with
 viewports (``QApplication.sendEvent``), the event loop runs between them, the pane's own refresh timer
 fetches new display patches (nothing private is called), and every move is timed (a move that never shows
 its line counts with the timeout as its time). Each figure is printed for 24 points and for ``--points``
-points, measured in the same run and the same window, with their ratio and the issue's target:
+points, measured in the same run and the same window, interleaved (``--rounds`` rounds of 24 points, then the
+large case, each opened anew), with their ratio and the issue's target:
 
 * open — ``open_project`` until both scans are shown, the points drawn and the project solved (< 5 s);
 * hover, fitted and at 1:1 — from a mouse move over the left pane to the end of the paint of the right
@@ -25,7 +26,7 @@ for the next run; the two have different textures (1000 px cells of seeded brigh
 Run::
 
     QT_QPA_PLATFORM=offscreen python bench/bench_gui_hover.py [--size 20000] [--points 5000] [--moves 200]
-        [--only open hover drag click sort]
+        [--rounds 2] [--only open hover drag click sort]
 """
 
 from __future__ import annotations
@@ -418,7 +419,9 @@ def main() -> int:
     parser.add_argument("--drag-moves", type=int, default=120, help="moves of each drag")
     parser.add_argument("--drag-step", type=int, default=12, help="device px per drag move (every 16 ms)")
     parser.add_argument("--clicks", type=int, default=6, help="pairs completed per case")
-    parser.add_argument("--opens", type=int, default=2, help="timed opens per case (interleaved)")
+    parser.add_argument("--rounds", type=int, default=2,
+                        help="rounds of 24 then the large case (each opens both; the moves, drags and clicks "
+                             "are shared out over the rounds)")
     parser.add_argument("--scans", type=Path, default=Path(tempfile.gettempdir()), help="folder of the scans")
     parser.add_argument("--only", nargs="+", choices=CASES, default=list(CASES),
                         help="the cases to measure (default: all)")
@@ -441,7 +444,17 @@ def main() -> int:
     window.resize(1600, 1000)
     window.show()
     QTest.qWaitForWindowExposed(window)
-    results: dict[int, dict[str, tuple[np.ndarray, str]]] = {n: {} for n in cases}
+    results: dict[int, dict[str, tuple[list, str, int | None]]] = {n: {} for n in cases}
+
+    def add(n: int, name: str, values, target: str, timeouts: int | None = None) -> None:
+        """Collect a case's figures over the rounds (and its timed-out moves or clicks, when it counts them)."""
+        before, _, timed_out = results[n].get(name, ([], "", None))
+        if timeouts is not None:
+            timed_out = (timed_out or 0) + timeouts
+        results[n][name] = (before + list(np.atleast_1d(values)), target, timed_out)
+
+    rounds = max(args.rounds, 1)
+    per_round = lambda total: max(-(-total // rounds), 1)  # noqa: E731 - ceil(total / rounds), at least 1
     with tempfile.TemporaryDirectory() as tmp:
         paths = {n: Path(tmp) / f"pair-{n}.apdesk.json" for n in cases}
         for n in cases:
@@ -450,47 +463,49 @@ def main() -> int:
         open_seconds(window, paths[cases[0]])  # warm-up (file cache), not counted
         print(f"memory: RSS growth with the pair open {(rss_bytes() - rss0) / 2**20:.0f} MiB "
               f"= {(rss_bytes() - rss0) / (2 * size * size):.2f} x the raw size of the two scans")
-        opens: dict[int, list[float]] = {n: [] for n in cases}
-        for _ in range(args.opens if "open" in only else 0):
+        # the cases interleaved: each round opens 24, measures it, opens the large one, measures it (the
+        # machine's load, shared with others, then weighs on both alike)
+        for k in range(rounds):
             for n in cases:
-                opens[n].append(open_seconds(window, paths[n]))
-        for n in cases:
-            open_seconds(window, paths[n])
-            r = results[n]
-            if "open" in only:
-                r["open"] = (np.array(opens[n]) * 1e3, "< 5000 ms")
-            if "hover" in only:
-                t, timeouts = hover_latencies(window, args.moves)
-                r["hover, fitted"] = (t, f"p95 < 16 ms ({timeouts} timed out)")
-            if "hover" in only or "drag" in only:
-                window.one_to_one_all()
-                spin_for(0.3)  # the panes' refresh timer fetches the 1:1 patch
-            if "hover" in only:
-                t, timeouts = hover_latencies(window, args.moves, seed=4)
-                r["hover, 1:1"] = (t, f"p95 < 16 ms ({timeouts} timed out)")
-            if "drag" in only:
-                right = window.panes["right"]
-                t, _, patches = drag(right, args.drag_moves, args.drag_step)
-                r["drag move, 1:1"] = (t, f"{patches} patches fetched during the drag")
-                _, widest, _ = drag(right, args.drag_moves // 2, args.drag_step, grab_every=3)
-                r["drag blank band"] = (np.array([float(widest)]), "px at the leading edge; target 0")
-            window.fit_all()
-            spin_for(0.3)
-            if "click" in only:
-                new = scene_points(n + args.clicks, size, size)[n:]
-                solves: list[float] = []
-                t, timeouts = click_latencies(window, new, solves)
-                r["click -> solved repaint"] = (t, f"< 100 ms ({timeouts} timed out)")
-                r["  of it: the solve"] = (np.array(solves), "in the worker (Workspace.solve_ms)")
-            if "sort" in only:
-                r["header click -> sorted"] = (sort_latencies(window), "< 200 ms")
-            print(f"  {n} points done")
+                seconds = open_seconds(window, paths[n])
+                if "open" in only:
+                    add(n, "open", seconds * 1e3, "< 5000 ms")
+                if "hover" in only:
+                    t, timeouts = hover_latencies(window, per_round(args.moves), seed=3 + 10 * k)
+                    add(n, "hover, fitted", t, "p95 < 16 ms", timeouts)
+                if "hover" in only or "drag" in only:
+                    window.one_to_one_all()
+                    spin_for(0.3)  # the panes' refresh timer fetches the 1:1 patch
+                if "hover" in only:
+                    t, timeouts = hover_latencies(window, per_round(args.moves), seed=4 + 10 * k)
+                    add(n, "hover, 1:1", t, "p95 < 16 ms", timeouts)
+                if "drag" in only:
+                    right = window.panes["right"]
+                    t, _, patches = drag(right, per_round(args.drag_moves), args.drag_step)
+                    add(n, "drag move, 1:1", t, f"patches fetched: {patches} (last drag)")
+                    _, widest, _ = drag(right, per_round(args.drag_moves // 2), args.drag_step, grab_every=3)
+                    add(n, "drag blank band", float(widest), "px at the leading edge; target 0")
+                window.fit_all()
+                spin_for(0.3)
+                if "click" in only:
+                    clicks = per_round(args.clicks)
+                    new = scene_points(n + clicks * (k + 1), size, size)[n + clicks * k:]
+                    solves: list[float] = []
+                    t, timeouts = click_latencies(window, new, solves)
+                    add(n, "click -> solved repaint", t, "< 100 ms", timeouts)
+                    add(n, "  of it: the solve", solves, "in the worker (Workspace.solve_ms)")
+                if "sort" in only:
+                    add(n, "header click -> sorted", sort_latencies(window), "< 200 ms")
+                print(f"  round {k + 1}/{rounds}: {n} points done")
     print(f"{'':26} {'24 points':>44} | {f'{args.points} points':>44} | ratio p50 / p95 | target")
     for name in results[cases[0]]:
-        a, target = results[cases[0]][name]
-        b, target = results[cases[1]][name]
+        a, target, timed_out = results[cases[0]][name]
+        b, _, timed_out_b = results[cases[1]][name]
+        a, b = np.array(a), np.array(b)
+        if timed_out is not None:
+            target += f" ({timed_out} / {timed_out_b} timed out)"
         if name == "drag blank band":
-            print(f"  {name:24} {a[0]:40.0f} px | {b[0]:40.0f} px | {'':15} | {target}")
+            print(f"  {name:24} {a.max():40.0f} px | {b.max():40.0f} px | {'':15} | {target}")
             continue
         ratio = f"{np.median(b) / max(np.median(a), 1e-9):6.2f} / {np.percentile(b, 95) / max(np.percentile(a, 95), 1e-9):6.2f}"
         print(f"  {name:24} {_stats(a)} | {_stats(b)} | {ratio} | {target}")
