@@ -325,3 +325,50 @@ def test_the_window_solves_with_one_blas_thread(make_main_window):
     make_main_window(persistent=False)
     counts = _openblas_threads()
     assert counts and set(counts.values()) == {1}, counts
+
+
+def test_a_solve_in_the_gui_thread_paints_the_panes_before_the_table(qtbot, pair_window, monkeypatch):
+    # a small project solves in the GUI thread (forced here: a loaded machine could move it to the worker): the
+    # panes' paint reaches the screen in one pass, the table's in the next one (it was painted first, in the same)
+    monkeypatch.setattr("apdesk.qt.solve_runner.SOLVE_IN_GUI_MS", 1e9)
+    win, new = pair_window(24, extra=3)
+    order: list[str] = []
+    recorders = [PaintProbe(win.panes[side].view.viewport(), lambda side=side: order.append(side))
+                 for side in ("left", "right")]
+    recorders.append(PaintProbe(win.table.viewport(), lambda: order.append("table")))
+    for p in new:
+        send_click(win.panes["left"], p.left)
+        qtbot.wait(50)
+        order.clear()
+        old = win.workspace.solution
+        send_click(win.panes["right"], p.right)
+        assert not win.solving and win.workspace.solution is not old  # solved in the click itself
+        qtbot.waitUntil(lambda: "table" in order, timeout=5000)
+        qtbot.wait(50)
+        assert sorted(order[:2]) == ["left", "right"], order
+        assert order.count("table") == 1 and order.index("table") >= 2, order
+        assert win.table.source_model.row_of(p.id) is not None
+    for recorder in recorders:
+        recorder.remove()
+
+
+def test_the_worker_solve_starts_before_the_window_paints_the_click(qtbot, pair_window, monkeypatch):
+    # the banner ("Solving…") and the Undo button repaint after the click: the worker has begun by then
+    monkeypatch.setattr("apdesk.qt.solve_runner.HOLD_REPAINT_MS", 5000, raising=False)
+    win, new = pair_window(1500, extra=2)
+    order: list[str] = []
+    real_start = win.solver._start_task
+    win.solver._start_task = lambda: (order.append("worker"), real_start())[1]
+    banner = PaintProbe(win.banner, lambda: order.append("banner"))
+    for p in new:
+        send_click(win.panes["left"], p.left)
+        qtbot.waitUntil(lambda: win.pending is not None and not win.solving, timeout=10000)
+        qtbot.wait(50)
+        order.clear()
+        send_click(win.panes["right"], p.right)
+        assert win.solving
+        qtbot.waitUntil(lambda: not win.solving, timeout=10000)
+        qtbot.wait(50)
+        assert "banner" in order and order[0] == "worker", order
+        assert order.count("worker") == 1
+    banner.remove()

@@ -11,7 +11,13 @@ While a worker solves an edit made at rest, the widgets given to :meth:`SolveRun
 panes' and the table's viewports) wait for its solution, :data:`HOLD_REPAINT_MS` at most, and then paint the
 edit and its solution together: one paint per solve instead of one for the edit and one for the solution
 (what the GUI thread would paint meanwhile competes with the worker for the two cores and the GIL). The
-panes paint first; the table follows one event-loop turn later.
+panes paint first; the table follows one event-loop turn later, also after a solve in the GUI thread (the
+panes' pixels reach the screen without waiting for the table's paint, 9 ms at a loaded machine's pace).
+
+The worker starts as soon as the edit's handlers have returned, before the window paints what they changed
+elsewhere (the banner's "Solving…", the Undo button, the table's frame): an event posted at high priority,
+which Qt delivers ahead of the window's paint request posted earlier in the click, where a zero timer (or a
+queued call) came only after that paint pass.
 
 Signals
 -------
@@ -30,7 +36,7 @@ import os
 import time
 from typing import Any, Callable
 
-from PySide6.QtCore import QObject, QRunnable, QThreadPool, QTimer, Signal
+from PySide6.QtCore import QCoreApplication, QEvent, QObject, QRunnable, Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QAction, QActionGroup, QUndoStack
 from PySide6.QtWidgets import QMenu, QWidget
 
@@ -142,6 +148,8 @@ class SolveRunner(QObject):
     """
 
     busy_changed = Signal(bool)
+    #: The event that starts the worker (:meth:`customEvent`), posted at high priority.
+    START_EVENT = QEvent.Type(QEvent.registerEventType())
 
     def __init__(self, workspace: Workspace, parent: QObject | None = None) -> None:
         super().__init__(parent)
@@ -162,14 +170,16 @@ class SolveRunner(QObject):
         self._after_timer.setSingleShot(True)
         self._after_timer.setInterval(0)
         self._after_timer.timeout.connect(self._release_after)
-        self._start_timer = QTimer(self)
-        self._start_timer.setSingleShot(True)
-        self._start_timer.setInterval(0)
-        self._start_timer.timeout.connect(self._start_task)
+        self._started: _SolveTask | None = None
+
+    def customEvent(self, event: QEvent) -> None:  # Qt override
+        if event.type() == self.START_EVENT:
+            self._start_task()
 
     def _start_task(self) -> None:
         """Start the queued worker solve (the click's other handlers have run: they no longer compete)."""
-        if self._task is not None:
+        if self._task is not None and self._started is not self._task:
+            self._started = self._task
             QThreadPool.globalInstance().start(self._task)
 
     def hold_repaints(self, widgets: list[QWidget], after: list[QWidget] | None = None) -> None:
@@ -200,6 +210,13 @@ class SolveRunner(QObject):
                 widget.setUpdatesEnabled(True)
             self._after_timer.start()
 
+    def _defer_after(self) -> None:
+        """The ``after`` widgets paint one event-loop turn after the others (a solve in the GUI thread)."""
+        if self._held_after and not self._holding:
+            for widget in self._held_after:
+                widget.setUpdatesEnabled(False)
+            self._after_timer.start()
+
     def _release_after(self) -> None:
         if not self._holding:
             for widget in self._held_after:
@@ -225,6 +242,8 @@ class SolveRunner(QObject):
             solution = solve_safely(job.solve)
             ms = (time.perf_counter() - t0) * 1e3
             check = job.check(solution)
+            if at_rest:
+                self._defer_after()
             self._apply(solution, ms, check, total_ms=(time.perf_counter() - t0) * 1e3)
             return
         if self._task is not None:
@@ -236,7 +255,8 @@ class SolveRunner(QObject):
         self._task = task
         if at_rest:
             self._hold_repaints()
-        self._start_timer.start()  # once this event's handlers are done: the worker then has the GIL to itself
+        # once this event's handlers are done (they no longer compete for the GIL), before the window's paint
+        QCoreApplication.postEvent(self, QEvent(self.START_EVENT), Qt.EventPriority.HighEventPriority.value)
         self.busy_changed.emit(True)
 
     def _on_done(self, solution: Any, ms: float, check: MisclickCheck) -> None:
