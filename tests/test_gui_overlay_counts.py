@@ -107,3 +107,43 @@ def test_a_pan_at_one_to_one_draws_only_the_markers_in_view(qtbot):
         pane.view.viewport().repaint()  # nothing changed: the backing store is copied, no marker drawn
         assert pane.markers.drawn_total - before == int(in_view.sum())
     assert pane.markers.hit_test(QPointF(-1e6, -1e6)) is None
+
+
+def test_a_hover_repaint_copies_the_photograph_instead_of_drawing_it_again(qtbot, make_main_window, monkeypatch):
+    import pyqtgraph as pg
+    from PySide6.QtWidgets import QGraphicsItem
+
+    drawn = []
+    real_paint = pg.ImageItem.paint
+    monkeypatch.setattr(pg.ImageItem, "paint", lambda item, *a: (drawn.append(item), real_paint(item, *a))[1])
+    win = make_main_window(persistent=False)
+    points = scene_points(200, WIDTH, HEIGHT)
+    project = Project()
+    project.replace_points(points)
+    win.set_project(project)
+    rng = np.random.default_rng(5)
+    for side in ("left", "right"):  # a texture: a copy that were off by a pixel or blurred would show
+        win.panes[side].set_image_array(rng.integers(0, 256, (HEIGHT, WIDTH), dtype=np.uint8))
+    win.fit_all()
+    qtbot.waitUntil(lambda: not win.solving and bool(win.solution), timeout=30000)
+    left, right = win.panes["left"], win.panes["right"]
+    _repaint(win.panes.values())
+    assert right.image_item in drawn  # counted
+    drawn.clear()
+    probe = PaintProbe(right.view.viewport(), lambda: right.hover_line.line)
+    vp = left.view.viewport()
+    for _ in range(12):
+        pos = left.pixel_to_widget(*rng.uniform(300, WIDTH - 300, 2)).toPoint()
+        qtbot.wait(15)
+        old = right.hover_line.line
+        probe.reset()
+        send_mouse("move", vp, pos)
+        qtbot.waitUntil(lambda: probe.seen_other_than(old), timeout=5000)
+    probe.remove()
+    assert [item for item in drawn if item is right.image_item] == []  # 12 repaints with a new line, no redraw
+    # the copy is the drawing: the pane grabbed with its cache and drawn anew without one, pixel for pixel
+    cached = right.view.viewport().grab().toImage()
+    right.image_item.setCacheMode(QGraphicsItem.CacheMode.NoCache)
+    drawn_anew = right.view.viewport().grab().toImage()
+    assert right.image_item in drawn
+    assert cached == drawn_anew

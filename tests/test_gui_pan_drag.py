@@ -160,3 +160,38 @@ def test_a_pan_leaves_the_other_pane_alone(qtbot, make_main_window):
     assert len(probe.painted) <= 1, f"the other pane was repainted {len(probe.painted)} times during 25 moves"
     assert np.allclose(left.hover_line.line, line, atol=1e-6)
     probe.remove()
+
+
+@pytest.mark.parametrize("zoom", [0.61, 1.7])
+def test_a_drag_at_a_fractional_zoom_shows_what_the_photograph_drawn_anew_shows(qtbot, scan_file, zoom):
+    """The photograph's device cache (a repaint copies it) never shows other pixels than a drawing without it:
+    Qt's own scrolling of the cache left a seam column at a fractional zoom, and a new patch that only moved
+    the image (1:1) kept the old patch's pixels."""
+    from PySide6.QtCore import QRectF
+    from PySide6.QtWidgets import QGraphicsItem
+
+    path, _ = scan_file
+    pane = _pane_at_one_to_one(qtbot, path)
+    (x0, x1), (y0, y1) = pane.viewbox.viewRange()
+    pane.viewbox.setRange(QRectF(x0 + 0.37, y0 + 0.21, (x1 - x0) * zoom, (y1 - y0) * zoom), padding=0)
+    _run_loop(0.2)
+    vp = pane.view.viewport()
+    w, h = vp.width(), vp.height()
+    left = Qt.MouseButton.LeftButton
+    pos = QPoint(int(0.95 * w), h // 2)
+    send_mouse("press", vp, pos, left, left)
+    _run_loop(0.016)
+    compared = 0
+    for k in range(40):
+        pos = QPoint(pos.x() - 7, pos.y() - (k % 3 == 0))
+        send_mouse("move", vp, pos, Qt.MouseButton.NoButton, left)
+        _run_loop(0.016)
+        if k % 4 == 3:
+            shown = _grey(vp)
+            pane.image_item.setCacheMode(QGraphicsItem.CacheMode.NoCache)
+            drawn = _grey(vp)
+            pane.image_item.setCacheMode(QGraphicsItem.CacheMode.DeviceCoordinateCache)
+            assert np.array_equal(shown, drawn), f"{int((shown != drawn).sum())} px differ after {k + 1} moves"
+            compared += 1
+    send_mouse("release", vp, pos, left, Qt.MouseButton.NoButton)
+    assert compared == 10  # (a new patch during a drag at 1:1: the steady-drag test above probes its pixels)

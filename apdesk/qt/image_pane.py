@@ -43,7 +43,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QObject, QPoint, QPointF, QRectF, QRunnable, Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QColor
-from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
+from PySide6.QtWidgets import QGraphicsItem, QLabel, QVBoxLayout, QWidget
 
 from apdesk.io import images
 from apdesk.qt.image_tiles import PATCH_MARGIN, DisplayPatch, DisplayPyramid
@@ -280,6 +280,10 @@ class ImagePane(QWidget):
 
         self.image_item = pg.ImageItem(axisOrder="row-major")
         self.image_item.setAutoDownsample(False)
+        # the patch is drawn (scaled to the view) into a pixmap of the device once per view: a repaint for a
+        # marker, a line or the cursor copies it instead of scaling the patch again (3.5 ms of a pane's 4 ms
+        # repaint at fit, 575 x 619 px); a pan, a zoom or a new patch drops it (_drop_image_cache)
+        self.image_item.setCacheMode(QGraphicsItem.CacheMode.DeviceCoordinateCache)
         self.viewbox.addItem(self.image_item)
 
         self.all_lines = EpipolarLineSet()
@@ -441,6 +445,16 @@ class ImagePane(QWidget):
                                          f"(File ▸ Open {self.side} image… or drop another file here)")
         self.image_loaded.emit(self.side, pyramid is not None, message)
 
+    def _drop_image_cache(self) -> None:
+        """The photograph's device cache is made anew at the next paint (a new view or a new patch).
+
+        Qt would reuse it itself: it scrolls the cache for a view that only moved, which leaves a seam column
+        of wrong pixels at a fractional zoom, and it keeps the old patch's pixels when a new patch only moved
+        (a pan at 1:1).
+        """
+        self.image_item.setCacheMode(QGraphicsItem.CacheMode.NoCache)
+        self.image_item.setCacheMode(QGraphicsItem.CacheMode.DeviceCoordinateCache)
+
     def _range_changed(self, *args) -> None:
         """A pan or zoom: a new patch now when the view left the patch, else within PATCH_REFRESH_MS.
 
@@ -449,6 +463,7 @@ class ImagePane(QWidget):
         timer is throttled, not postponed: a steady drag gets a new patch every PATCH_REFRESH_MS, so the
         one fetched in the move itself is the exception (a pan faster than the margin).
         """
+        self._drop_image_cache()
         if self.pyramid is None or self.pyramid.shows_whole:
             return
         if not self._patch_covers(0.0):
@@ -493,6 +508,7 @@ class ImagePane(QWidget):
         self._patch = patch
         self.image_item.setImage(patch.data, autoLevels=False, levels=(0, 255))
         set_pixel_rect(self.image_item, patch.x0, patch.y0, patch.width_px, patch.height_px)
+        self._drop_image_cache()
 
     def _patch_fits(self, visible_width: float, screen_width: int) -> bool:
         """The current patch's texel size suits the zoom (within a factor of 2)."""
