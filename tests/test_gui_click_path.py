@@ -372,3 +372,31 @@ def test_the_worker_solve_starts_before_the_window_paints_the_click(qtbot, pair_
         assert "banner" in order and order[0] == "worker", order
         assert order.count("worker") == 1
     banner.remove()
+
+
+def test_a_short_solve_slowed_by_a_loaded_machine_stays_in_the_click(qtbot, pair_window, monkeypatch):
+    # 24 points solve in 2-3 ms, 5-9 ms on a loaded machine: the worker's round trip (start, result queued behind
+    # the window's paint pass, held repaint) would cost more than that, so the click solves them itself
+    import time as _time
+
+    from apdesk.project.workspace import SolveJob
+
+    win, new = pair_window(24, extra=3)
+    real_solve = SolveJob.solve
+
+    def loaded_solve(job):
+        end = _time.perf_counter() + 0.009  # the slowest 24-point solve seen on the loaded machine
+        solution = real_solve(job)
+        while _time.perf_counter() < end:
+            pass
+        return solution
+
+    monkeypatch.setattr(SolveJob, "solve", loaded_solve)
+    for p in new:
+        send_click(win.panes["left"], p.left)
+        old = win.workspace.solution
+        send_click(win.panes["right"], p.right)
+        assert not win.solving and win.workspace.solution is not old, "the click left its solve to the worker"
+        assert p.id in win.workspace.solution.residual_ids
+        qtbot.wait(20)
+    assert not win.solver.in_worker

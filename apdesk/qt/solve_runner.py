@@ -48,8 +48,11 @@ from apdesk.qt.image_pane import emit_from_worker
 from apdesk.project.diagnostics import MisclickCheck
 from apdesk.project.workspace import SolveJob, Workspace
 
-#: A solve slower than this (ms) moves to a worker thread.
-SOLVE_IN_GUI_MS = 5.0
+#: A solve slower than this (ms, with its mis-click check) moves to a worker thread. The worker's round trip
+#: (its start, its result queued behind the window's paint pass, the held repaint) costs more than a short
+#: solve: a 24-point click on a loaded 2-core machine, whose solve took 5-9 ms, went to the worker at 5 ms
+#: and took 52-104 ms instead of 33 ms.
+SOLVE_IN_GUI_MS = 15.0
 #: A project with more points than this is solved in the worker from its first solve on (a
 #: freshly opened 20,000-point project shows its points while the solve and the check run).
 WORKER_FROM_POINTS = 1000
