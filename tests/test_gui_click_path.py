@@ -228,6 +228,16 @@ def test_an_image_load_rebuilds_no_marker_and_the_lines_follow_the_new_frame(qtb
         assert on_x or on_y, (px, py)
 
 
+def _first_click_then(qtbot, win, p, order: list) -> None:
+    """Click ``p`` in the left pane, wait until the half-made pair is at rest, clear ``order``, click it in the
+    right pane (the click that completes the pair)."""
+    send_click(win.panes["left"], p.left)
+    qtbot.waitUntil(lambda: win.pending is not None and not win.solving, timeout=10000)
+    qtbot.wait(50)
+    order.clear()
+    send_click(win.panes["right"], p.right)
+
+
 def _segment_of(item):
     """The two end points of a drawn epipolar line item (its curve data)."""
     xs, ys = item.getData()
@@ -361,11 +371,7 @@ def test_the_worker_solve_starts_before_the_window_paints_the_click(qtbot, pair_
     win.solver._start_task = lambda: (order.append("worker"), real_start())[1]
     banner = PaintProbe(win.banner, lambda: order.append("banner"))
     for p in new:
-        send_click(win.panes["left"], p.left)
-        qtbot.waitUntil(lambda: win.pending is not None and not win.solving, timeout=10000)
-        qtbot.wait(50)
-        order.clear()
-        send_click(win.panes["right"], p.right)
+        _first_click_then(qtbot, win, p, order)
         assert win.solving
         qtbot.waitUntil(lambda: not win.solving, timeout=10000)
         qtbot.wait(50)
@@ -400,3 +406,34 @@ def test_a_short_solve_slowed_by_a_loaded_machine_stays_in_the_click(qtbot, pair
         assert p.id in win.workspace.solution.residual_ids
         qtbot.wait(20)
     assert not win.solver.in_worker
+
+
+@pytest.mark.parametrize("n", [24, 1500])
+def test_the_table_reads_a_solutions_residuals_after_the_panes_painted_it(qtbot, pair_window, monkeypatch, n):
+    # 5,000 points: building the table's residuals took 3 ms of the solution's handlers, before the panes' paint
+    import apdesk.qt.points_table as points_table
+
+    monkeypatch.setattr("apdesk.qt.solve_runner.HOLD_REPAINT_MS", 5000, raising=False)
+    monkeypatch.setattr("apdesk.qt.solve_runner.SOLVE_IN_GUI_MS", 1e9 if n < 1000 else 15.0)
+    win, new = pair_window(n, extra=2)
+    order: list[str] = []
+    real = points_table.residuals_from_solution
+    monkeypatch.setattr(points_table, "residuals_from_solution",
+                        lambda solution: (order.append("residuals"), real(solution))[1])
+    probes = [PaintProbe(win.panes[side].view.viewport(), lambda side=side: order.append(side))
+              for side in ("left", "right")]
+    model = win.table.source_model
+    for p in new:
+        _first_click_then(qtbot, win, p, order)
+        qtbot.waitUntil(lambda: not win.solving and "residuals" in order, timeout=10000)
+        qtbot.wait(50)
+        assert order.count("residuals") == 1, order  # once per solve, when the table painted
+        assert {"left", "right"} <= set(order[:order.index("residuals")]), order
+        # and they are the solution's
+        solution = win.workspace.solution
+        k = list(solution.residual_ids).index(p.id)
+        assert model.residual(p.id, "left") == pytest.approx(float(solution.residual_left_px[k]))
+        row = win.table.proxy.mapFromSource(model.index(model.row_of(p.id), points_table.COL["res_right"]))
+        assert row.data() == points_table.format_number(float(solution.residual_right_px[k]), 2)
+    for probe in probes:
+        probe.remove()

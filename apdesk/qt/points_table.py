@@ -134,7 +134,9 @@ class PointsTableModel(QAbstractTableModel):
         self._project: Project | None = None
         self._rows: list[Point] = []
         self._row_of: dict[str, int] = {}
-        self._residuals: dict[str, tuple[float | None, float | None]] = {}
+        # the residuals of the solution shown, built when first read (the table paints after the panes)
+        self._residual_solution: Any = None
+        self._residual_table: dict[str, tuple[float | None, float | None]] | None = {}
         # the rows' order: project order (column -1) or sorted by a column, see sort()
         self._sort_column = -1
         self._sort_order = Qt.SortOrder.AscendingOrder
@@ -162,7 +164,7 @@ class PointsTableModel(QAbstractTableModel):
         self._project = project
         project.events.points_changed.connect(self._on_points_changed)
         self.beginResetModel()
-        self._residuals = {}
+        self._residual_solution, self._residual_table = None, {}
         self._set_rows(*self._ordered(project.points))
         self.endResetModel()
 
@@ -304,8 +306,16 @@ class PointsTableModel(QAbstractTableModel):
         self.layoutChanged.emit()
 
     # ---- residuals and flags (from the workspace) ---------------------------------------
+    @property
+    def _residuals(self) -> dict[str, tuple[float | None, float | None]]:
+        """``{id: (left_px, right_px)}`` of the solution shown (:func:`residuals_from_solution`, once per solve)."""
+        if self._residual_table is None:
+            self._residual_table = residuals_from_solution(self._residual_solution)
+        return self._residual_table
+
     def _on_solution_changed(self, solution: Any) -> None:
-        self._residuals = residuals_from_solution(solution)
+        # read when the table paints or sorts: not in the solution's handlers, before the panes paint it
+        self._residual_solution, self._residual_table = solution, None
         if self.sorted and (self._sort_column in _RESIDUAL or self._sort_column == COL["flags"]):
             self._reorder()  # the keys are the new residuals
         elif self._rows:
