@@ -437,3 +437,37 @@ def test_the_table_reads_a_solutions_residuals_after_the_panes_painted_it(qtbot,
         assert row.data() == points_table.format_number(float(solution.residual_right_px[k]), 2)
     for probe in probes:
         probe.remove()
+
+
+def test_a_solve_longer_than_the_hold_keeps_the_table_waiting_for_its_solution(qtbot, pair_window, monkeypatch):
+    # a loaded machine: the worker's solve outlasts the hold (80 ms), the panes show the edit alone; the table does
+    # not paint in mid-solve (it took the cores from the worker) and paints after the panes' paint of the solution
+    import time as _time
+
+    from apdesk.project.workspace import SolveJob
+
+    win, new = pair_window(1500, extra=2)
+    real_solve = SolveJob.solve
+    monkeypatch.setattr(SolveJob, "solve", lambda job: (_time.sleep(0.25), real_solve(job))[1])
+    order: list[tuple[str, bool]] = []
+    state = {"old": None}
+    recorders = [PaintProbe(win.panes[side].view.viewport(),
+                            lambda side=side: order.append((side, win.workspace.solution is not state["old"])))
+                 for side in ("left", "right")]
+    recorders.append(PaintProbe(win.table.viewport(),
+                                lambda: order.append(("table", win.workspace.solution is not state["old"]))))
+    for p in new:
+        send_click(win.panes["left"], p.left)
+        qtbot.waitUntil(lambda: win.pending is not None and not win.solving, timeout=10000)
+        qtbot.wait(50)
+        state["old"] = win.workspace.solution
+        order.clear()
+        send_click(win.panes["right"], p.right)
+        qtbot.waitUntil(lambda: not win.solving and ("table", True) in order, timeout=10000)
+        qtbot.wait(100)
+        before = [name for name, solved in order if not solved]
+        assert sorted(before) == ["left", "right"], order  # the edit shown alone, by the panes only
+        after = [name for name, solved in order if solved]
+        assert sorted(after[:2]) == ["left", "right"] and after.count("table") == 1 and after.index("table") >= 2, order
+    for recorder in recorders:
+        recorder.remove()

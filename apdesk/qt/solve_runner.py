@@ -12,7 +12,10 @@ panes' and the table's viewports) wait for its solution, :data:`HOLD_REPAINT_MS`
 edit and its solution together: one paint per solve instead of one for the edit and one for the solution
 (what the GUI thread would paint meanwhile competes with the worker for the two cores and the GIL). The
 panes paint first; the table follows one event-loop turn later, also after a solve in the GUI thread (the
-panes' pixels reach the screen without waiting for the table's paint, 9 ms at a loaded machine's pace).
+panes' pixels reach the screen without waiting for the table's paint, 9 ms at a loaded machine's pace). When
+the solve outlasts the hold, the panes show the edit alone and the table waits on for the solution
+(:data:`TABLE_WAIT_MS` at most), then paints after the panes again: its paint no longer takes the cores from
+the worker in mid-solve, nor goes before the panes' paint of the solution.
 
 The worker starts as soon as the edit's handlers have returned, before the window paints what they changed
 elsewhere (the banner's "Solving…", the Undo button, the table's frame): an event posted at high priority,
@@ -58,6 +61,8 @@ SOLVE_IN_GUI_MS = 15.0
 WORKER_FROM_POINTS = 1000
 #: The held widgets paint an edit after this long (ms) when its worker solve takes longer.
 HOLD_REPAINT_MS = 80
+#: ... except the ``after`` ones (the table), which wait on for the solution, this long (ms) at most.
+TABLE_WAIT_MS = 500
 
 
 #: The set-threads entry points of the OpenBLAS builds found in wheels: numpy's (scipy-openblas, 64-bit
@@ -166,6 +171,7 @@ class SolveRunner(QObject):
         self._held: list[QWidget] = []
         self._held_after: list[QWidget] = []
         self._holding = False
+        self._after_held = False  # the ``after`` widgets' updates are off (held, or deferred one turn)
         self._hold_timer = QTimer(self)
         self._hold_timer.setSingleShot(True)
         self._hold_timer.timeout.connect(self._release_repaints)
@@ -202,26 +208,32 @@ class SolveRunner(QObject):
             self._after_timer.stop()
             for widget in self._held + self._held_after:
                 widget.setUpdatesEnabled(False)
+            self._after_held = bool(self._held_after)
             self._hold_timer.start(HOLD_REPAINT_MS)
 
     def _release_repaints(self) -> None:
-        """The held widgets paint again (re-enabled, each is repainted once, whole); the later ones next turn."""
+        """The held widgets paint again (re-enabled, each is repainted once, whole); the later ones next turn,
+        or, while the worker still solves (the hold ran out), once its solution is in (TABLE_WAIT_MS at most)."""
         self._hold_timer.stop()
         if self._holding:
             self._holding = False
             for widget in self._held:
                 widget.setUpdatesEnabled(True)
-            self._after_timer.start()
+            self._after_timer.start(TABLE_WAIT_MS if self._task is not None else 0)
+        elif self._after_held:  # the solution came after the hold ran out: the table after the panes' paint
+            self._after_timer.start(0)
 
     def _defer_after(self) -> None:
         """The ``after`` widgets paint one event-loop turn after the others (a solve in the GUI thread)."""
-        if self._held_after and not self._holding:
+        if self._held_after and not self._holding and not self._after_held:
             for widget in self._held_after:
                 widget.setUpdatesEnabled(False)
-            self._after_timer.start()
+            self._after_held = True
+            self._after_timer.start(0)
 
     def _release_after(self) -> None:
         if not self._holding:
+            self._after_held = False
             for widget in self._held_after:
                 widget.setUpdatesEnabled(True)
 
@@ -268,8 +280,8 @@ class SolveRunner(QObject):
             self._again = True
         else:
             self._apply(solution, ms, check)
-        if self._holding:  # the solution is in: one paint shows the edit with it, once the scenes have
-            self._hold_timer.start(0)  # passed the solution's changes on (queued, before this timer)
+        if self._holding or self._after_held:  # the solution is in: one paint shows the edit with it, once the
+            self._hold_timer.start(0)  # scenes have passed the solution's changes on (queued, before this timer)
         if self._again:
             self._again = False
             self._request(at_rest=False)
