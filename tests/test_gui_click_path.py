@@ -471,3 +471,20 @@ def test_a_solve_longer_than_the_hold_keeps_the_table_waiting_for_its_solution(q
         assert sorted(after[:2]) == ["left", "right"] and after.count("table") == 1 and after.index("table") >= 2, order
     for recorder in recorders:
         recorder.remove()
+
+
+@pytest.mark.parametrize("n", [24, 1500])
+def test_a_click_sets_the_banner_only_when_what_it_says_changes(qtbot, pair_window, n):
+    # each setText elides anew (a text measure per word) and each style sheet repolishes the label
+    win, new = pair_window(n, extra=2)
+    texts: list[str] = []
+    real = win.banner.setText
+    win.banner.setText = lambda text: (texts.append(text), real(text))[1]
+    for p in new:
+        send_click(win.panes["left"], p.left)
+        qtbot.waitUntil(lambda: win.pending is not None and not win.solving, timeout=10000)
+        send_click(win.panes["right"], p.right)
+        qtbot.waitUntil(lambda: not win.solving, timeout=10000)
+        qtbot.wait(50)
+        assert win.banner.text().startswith(f"  Solved from {n + 1 + new.index(p)} points")
+    assert texts and all(a != b for a, b in zip(texts, texts[1:])), texts

@@ -126,6 +126,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self._nudge: tuple[str, str, int, float] | None = None
         self._hover: tuple[str, float, float] | None = None
         self._message = ""
+        self._banner_shown: tuple[str, str] | None = None  # the banner's text and style sheet as last set
         self.refine_panel: RefinePanel | None = None
 
         self.setWindowTitle("apdesk")
@@ -437,8 +438,11 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
             style, text = "pending", awaited
         if self.solving and style in ("ok", "warn", "error"):
             text = "Solving… — " + text  # a worker solve is running: what follows is the previous state
-        self.banner.setText("  " + text)
-        self.banner.setStyleSheet(f"#banner {{ {BANNER_STYLES[style]} padding: 4px 10px; }}")
+        shown = ("  " + text, f"#banner {{ {BANNER_STYLES[style]} padding: 4px 10px; }}")
+        if shown != self._banner_shown:  # a click announces the same state up to 5 times: the
+            self._banner_shown = shown  # elision (a text measure per word) and the style's repolish once
+            self.banner.setText(shown[0])
+            self.banner.setStyleSheet(shown[1])
         solution = self.solution
         if solution is not None:
             if solution:
