@@ -156,32 +156,44 @@ class PaintProbe:
         self.widget.removeEventFilter(self._filter)
 
 
+#: The spinning loops wake at least this often (ms) to look at their condition (a deadline, say).
+WAKE_MS = 1
+
+
+def _wait_for_events(condition, deadline: float) -> bool:
+    """Run the event loop, asleep between events as ``QApplication.exec`` is, until ``condition()`` or
+    ``deadline`` (``time.perf_counter()``); a timer wakes it every :data:`WAKE_MS`. True when the condition held.
+    """
+    from PySide6.QtCore import QEventLoop, QTimer
+    from PySide6.QtWidgets import QApplication
+
+    wake = QTimer()
+    wake.start(WAKE_MS)
+    try:
+        while not condition():
+            if time.perf_counter() >= deadline:
+                return False
+            QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
+        return True
+    finally:
+        wake.stop()
+
+
 def spin_until(condition, timeout: float = TIMEOUT) -> tuple[float, bool]:
     """Run the event loop until ``condition()``; (seconds, met).
 
-    Between two turns of the loop the GIL is given up for 0.1 ms: a busy loop would hold it and slow a
-    worker thread (the solve) as the real event loop, asleep until the next event, never does.
+    The loop sleeps until the next event (or the :data:`WAKE_MS` timer), as the window's own event loop
+    does: a loop that polled (processEvents, then a 0.1 ms sleep) woke ten thousand times a second and
+    took the CPU and the GIL from the worker thread that solves, more so on a loaded machine.
     """
-    from PySide6.QtWidgets import QApplication
-
     t0 = time.perf_counter()
-    while not condition():
-        if time.perf_counter() - t0 > timeout:
-            return time.perf_counter() - t0, False
-        QApplication.processEvents()
-        if not condition():
-            time.sleep(0.0001)
-    return time.perf_counter() - t0, True
+    met = _wait_for_events(condition, t0 + timeout)
+    return time.perf_counter() - t0, met
 
 
 def spin_for(seconds: float) -> None:
     """Run the event loop (timers fire) for ``seconds``."""
-    from PySide6.QtWidgets import QApplication
-
-    end = time.perf_counter() + seconds
-    while time.perf_counter() < end:
-        QApplication.processEvents()
-        time.sleep(0.0005)
+    _wait_for_events(lambda: False, time.perf_counter() + seconds)
 
 
 def send_mouse(kind: str, widget, pos, button=None, buttons=None, modifiers=None) -> None:
