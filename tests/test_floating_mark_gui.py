@@ -46,6 +46,9 @@ def stereo(qtbot, scene):
         assert current[0]
         window = FloatingMarkWindow(project, stack, lambda: current[0], lambda: (scene.left, scene.right), mode=mode)
         qtbot.addWidget(window)
+        # the window's full size: the tolerances below are at its scale (the 800 × 800 test screen would shrink it
+        # to the screen, tests/test_gui_dialogs_fit.py)
+        window.resize(1280, 840)
         with qtbot.waitSignal(window.ready, timeout=10000):
             window.show()
         qtbot.waitExposed(window)

@@ -34,6 +34,7 @@ from apdesk.export.resample import ExportCancelled
 from apdesk.qt.worker_thread import progress_fraction, progress_sentence, start_worker, stop_worker
 from apdesk.qt.export_dialog import default_output_dir, project_stem
 from apdesk.qt.image_pane import set_pixel_rect
+from apdesk.qt.window_layout import resize_within_screen
 
 VIEW_DISPARITY, VIEW_HILLSHADE = "Disparity", "Hillshade"
 
@@ -211,7 +212,7 @@ class DenseDialog(QDialog):
         layout.addWidget(self.result_view, 1)
         layout.addWidget(self.status)
         layout.addLayout(buttons)
-        self.resize(760, 640)
+        resize_within_screen(self, 760, 640)
 
     def _browse(self) -> None:
         folder = QFileDialog.getExistingDirectory(self, "Output folder of the dense model", self.out_edit.text())

@@ -48,6 +48,7 @@ from apdesk.export.resample import ExportCancelled, preview_image
 from apdesk.export.writer import ExportError
 from apdesk.qt.worker_thread import progress_fraction, progress_sentence, start_worker, stop_worker
 from apdesk.qt.stereo_view import StereoView, StereoWindow, format_px
+from apdesk.qt.window_layout import resize_within_screen
 
 #: Previews are skipped for inputs above this many pixels (they would need the whole scan in memory).
 PREVIEW_MAX_PIXELS = 80_000_000
@@ -362,11 +363,12 @@ class ExportDialog(QDialog):
         side.addStretch(1)
         side_widget = QWidget()
         side_widget.setLayout(side)
-        side_widget.setFixedWidth(470)
+        side_widget.setMinimumWidth(330)  # 470 where there is room; less on a 1024 px screen
+        side_widget.setMaximumWidth(470)
         side.setContentsMargins(0, 0, 0, 0)
 
         self.view = StereoView()
-        self.view.setMinimumSize(560, 380)
+        self.view.setMinimumSize(400, 300)
 
         # ---- progress and buttons
         self.progress = QProgressBar()
@@ -393,7 +395,7 @@ class ExportDialog(QDialog):
         layout = QVBoxLayout(self)
         layout.addLayout(top, 1)
         layout.addLayout(buttons)
-        self.resize(1280, 660)
+        resize_within_screen(self, 1280, 660)
         self.recompute()
         self.export_button.setFocus()
 

@@ -45,6 +45,7 @@ from apdesk.matching.floating_mark import (MarkReading, StereoGeometry, auto_par
                                            reading_text)
 from apdesk.project.model import Project
 from apdesk.qt.stereo_view import StereoView, format_px
+from apdesk.qt.window_layout import resize_within_screen
 
 __all__ = ["FloatingMark", "FloatingMarkWindow", "open_floating_mark", "STEREO_SIDE"]
 
@@ -268,6 +269,7 @@ class FloatingMarkWindow(QDialog):
         self.rebuild_button.clicked.connect(self.build)
         hint = QLabel("wheel or ↑/↓: parallax ±1 px (Shift ±0.1) · Ctrl+wheel: zoom · drag: pan")
         hint.setStyleSheet("color: #9aa0a6;")
+        hint.setWordWrap(True)  # on two lines where the window is narrow, never widening it
         row = QHBoxLayout()
         for button in (self.auto_button, self.follow_box, self.record_button, self.rebuild_button):
             row.addWidget(button)
@@ -282,7 +284,7 @@ class FloatingMarkWindow(QDialog):
         layout.addWidget(self.view, 1)
         layout.addWidget(self.frame_label)
         layout.addWidget(self.note)
-        self.resize(1280, 840)
+        resize_within_screen(self, 1280, 840)
         self.build()
 
     def _show_message(self, text: str) -> None:

@@ -25,6 +25,7 @@ import apdesk
 from apdesk.demo.resources import installed_resources
 from apdesk.qt.image_pane import NUDGE_FINE_STEP, NUDGE_STEP, WHEEL_ZOOM
 from apdesk.qt.recovery import AUTOSAVE_INTERVAL_MS
+from apdesk.qt.window_layout import resize_within_screen
 
 #: What the mouse and the modifiers do where no menu action says it: (where, gesture, what it does).
 MOUSE_AND_MODIFIERS: tuple[tuple[str, str, str], ...] = (
@@ -179,7 +180,7 @@ class HelpDialog(QDialog):
         buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Close)
         buttons.rejected.connect(self.close)
         layout.addWidget(buttons)
-        self.resize(*size)
+        resize_within_screen(self, *size)
 
 
 def _tooltip_with_keys(action: QAction) -> None:

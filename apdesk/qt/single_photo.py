@@ -74,6 +74,7 @@ from apdesk.export.pipeline import is_protected
 from apdesk.qt.export_dialog import documents_dir
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.overlays import Marker
+from apdesk.qt.window_layout import resize_within_screen
 
 __all__ = ["SinglePhotoWindow", "open_single_photo", "ControlPoint", "nice_factor", "RESIDUAL_COLOR"]
 
@@ -227,7 +228,7 @@ class SinglePhotoWindow(QMainWindow):
         splitter.addWidget(right)
         splitter.setSizes([900, 560])
         self.setCentralWidget(splitter)
-        self.resize(1480, 900)
+        resize_within_screen(self, 1480, 900)
 
         self.pane.clicked.connect(self._on_clicked)
         self.pane.point_clicked.connect(self._on_marker_clicked)

@@ -50,6 +50,7 @@ from PySide6.QtWidgets import (QAbstractItemView, QComboBox, QDialog, QHBoxLayou
 from apdesk.export.anaglyph import anaglyph, side_by_side
 from apdesk.qt.image_pane import set_pixel_rect
 from apdesk.qt.image_tiles import display_uint8
+from apdesk.qt.window_layout import resize_within_screen
 
 MODES = ("anaglyph", "side_by_side")
 _MODE_LABELS = {"anaglyph": "Anaglyph (red-cyan)", "side_by_side": "Side by side"}
@@ -593,11 +594,12 @@ class StereoWindow(QDialog):
         self.view = StereoView(self, mode=mode)
         self.source = QLabel("")
         self.source.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.source.setWordWrap(True)  # a long source line wraps; it never sets the window's width
         layout = QVBoxLayout(self)
         layout.setContentsMargins(8, 8, 8, 8)
         layout.addWidget(self.view, 1)
         layout.addWidget(self.source)
-        self.resize(1280, 800)
+        resize_within_screen(self, 1280, 800)
 
 
 __all__ = ["StereoView", "StereoWindow", "ParallaxTable", "MarkGlyph", "MODES", "GAP", "format_px", "natural_key",

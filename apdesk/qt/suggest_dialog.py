@@ -37,6 +37,7 @@ from apdesk.commands.points import AddPointCommand
 from apdesk.matching.suggest import (DEFAULT_MAX, DUPLICATE_PX, FEATURES, REASONS, Suggestion, Suggestions,
                                      accepted_point, suggest_points)
 from apdesk.project.model import Project
+from apdesk.qt.window_layout import resize_within_screen
 
 __all__ = ["SuggestDialog", "open_suggest_dialog"]
 
@@ -157,7 +158,7 @@ class SuggestDialog(QDialog):
         layout.addWidget(self.status)
         layout.addWidget(self.table, 1)
         layout.addLayout(buttons)
-        self.resize(1100, 460)
+        resize_within_screen(self, 1100, 460)
         self._update_buttons()
 
     # ------------------------------------------------------------------ the search

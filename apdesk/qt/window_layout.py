@@ -13,14 +13,16 @@ mode is saved with the window's state (``window/layout``), so a restored layout 
 The window itself never reaches past the screen (:func:`fit_to_screen`): the first window is
 :data:`FIRST_WINDOW_SIZE` where the screen has room for it with the window manager's frame, else it is shrunk to
 the screen's available area (a 1280 × 720 screen gets a window that fills it, in the compact layout); a geometry
-restored from a larger screen is shrunk and moved onto this one the same way.
+restored from a larger screen is shrunk and moved onto this one the same way. The tool windows and dialogs
+(export, floating mark, stereo view, single photograph, dense model, suggestions, help) open at their own size
+only where the screen has room for it (:func:`resize_within_screen`); on a 1024 × 700 screen they take the screen.
 """
 
 from __future__ import annotations
 
 from PySide6.QtCore import QEvent, QMargins, QObject, QRect, QSize, Qt, QTimer
 from PySide6.QtGui import QGuiApplication
-from PySide6.QtWidgets import QDockWidget, QMainWindow
+from PySide6.QtWidgets import QDockWidget, QMainWindow, QWidget
 
 #: A window narrower than this gets the compact layout (logical px, i.e. after the screen's scale factor). In the
 #: wide layout each pane gets (width − SOLUTION_WIDTH − about 14)/2 px: 473 px at 1400, only 413 at 1280, where
@@ -83,6 +85,32 @@ def fit_to_screen(window: QMainWindow) -> bool:
     return True
 
 
+def screen_room(widget: QWidget) -> QSize:
+    """The largest size (logical px) a top-level ``widget`` can have with its frame on its screen's available area.
+
+    The screen is the parent window's for a widget not shown yet (a dialog opens on its window's screen). The frame
+    is taken as :data:`FRAME_ALLOWANCE`: Qt knows the real one only once the window is mapped.
+    """
+    parent = widget.parentWidget()
+    screen = (parent.window().screen() if parent is not None else None) or widget.screen() \
+        or QGuiApplication.primaryScreen()
+    if screen is None:
+        return QSize(16777215, 16777215)
+    return screen.availableGeometry().size().shrunkBy(FRAME_ALLOWANCE)
+
+
+def resize_within_screen(widget: QWidget, width: int, height: int) -> QSize:
+    """Resize the top-level ``widget`` to ``width × height``, or smaller where its screen has less room.
+
+    Only the size: a dialog is still centred over its window by Qt when shown (which keeps it on the screen once it
+    fits). The widget's layout must allow the smaller size — its minimum size wins over this one. Returns the size.
+    """
+    room = screen_room(widget)
+    size = QSize(min(width, room.width()), min(height, room.height()))
+    widget.resize(size)
+    return size
+
+
 def layout_for(size: QSize) -> str:
     """``"compact"`` for a window narrower than :data:`COMPACT_BELOW_WIDTH`, else ``"wide"``."""
     return COMPACT if size.width() < COMPACT_BELOW_WIDTH else WIDE
@@ -102,6 +130,7 @@ class DockLayout(QObject):
         super().__init__(window)
         self.window = window
         self.mode: str | None = None
+        self._height_before_block: int | None = None
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setInterval(SETTLE_MS)
@@ -122,6 +151,24 @@ class DockLayout(QObject):
         mode = layout_for(self.window.size())
         if mode != self.mode:
             self.apply(mode)
+
+    def follow_block(self, block) -> None:
+        """The bottom docks' height around a block (connect to ``block_changed`` before the block's own dock does).
+
+        The Block dock is tabbed with the Points and needs more height than the points table; when the window goes
+        back to a pair project the bottom docks get the height they had before the block, so the photographs get
+        theirs back (it stayed the block's).
+        """
+        points = self.window.points_dock
+        if block is not None:
+            if self._height_before_block is None:
+                self._height_before_block = points.height()
+            return
+        if self._height_before_block is None:
+            return
+        height, self._height_before_block = self._height_before_block, None
+        # once the Block dock is hidden and the layout has taken it out of the tab group
+        QTimer.singleShot(0, lambda: self.window.resizeDocks([points], [height], Qt.Orientation.Vertical))
 
     def reset(self) -> None:
         """View ▸ Reset layout: the arrangement of the window's size, every dock docked, the main ones shown."""
