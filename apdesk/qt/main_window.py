@@ -284,6 +284,8 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
         self.solve_history_dock = add_solve_history_dock(self)  # rms, σ₀, epipoles against the points
         self.dock_layout = DockLayout(self)  # wide, or compact in a small window (apdesk.qt.window_layout)
         self.dock_layout.apply(WIDE)
+        # before the Block dock is added (BlockMode): the pair layout's height is taken while it is still the pair's
+        self.workspace.events.block_changed.connect(self.dock_layout.follow_block)
 
     def _connect_panes(self) -> None:
         for pane in self.panes.values():
