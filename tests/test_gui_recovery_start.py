@@ -155,6 +155,42 @@ def test_later_keeps_every_autosave_and_discard_asks_and_removes_only_that_one(q
     assert len(seen) == 2 and len(seen[1]) == 1  # shown again with what is left
 
 
+def test_the_window_is_shown_before_the_recovery_question_at_start(qtbot, isolated_settings, tmp_path,
+                                                                   monkeypatch):
+    """The new-user run: after kill -9, ``apdesk`` asked "Recover unsaved work" on an empty screen — the window
+    appeared only after the answer. Now the question is asked over the window (``run_gui`` as ``apdesk`` does)."""
+    from argparse import Namespace
+
+    from apdesk.qt.app import run_gui
+    from apdesk.qt.main_window import MainWindow
+    from apdesk.qt.settings import recovery_directory
+
+    project_path = _project_file(tmp_path, 4)
+    write_recovery(load_project(project_path), recovery_path(recovery_directory(isolated_settings), project_path))
+    asked: list = []
+    earlier = {id(w) for w in QApplication.topLevelWidgets()}  # windows of other tests, hidden, not yet deleted
+
+    def started() -> list:
+        return [w for w in QApplication.topLevelWidgets() if isinstance(w, MainWindow) and id(w) not in earlier]
+
+    def answer_later(dialog):
+        windows = started()
+        asked.append((len(windows), all(w.isVisible() for w in windows), dialog.parentWidget() in windows))
+        dialog.choice = ("later", None)
+        return 0
+
+    monkeypatch.setattr(RecoveryDialog, "exec", answer_later)
+    monkeypatch.setattr(QApplication, "exec", lambda *a: 0)  # the event loop of apdesk: returns at once
+    try:
+        assert run_gui(Namespace(project=None, demo=False, screenshot=None, select=None)) == 0
+    finally:
+        for window in started():
+            window.undo_stack.setClean()
+            window.close()
+            window.deleteLater()
+    assert asked == [(1, True, True)]
+
+
 def test_recovery_dialog_screenshot(qtbot, tmp_path):
     from apdesk.io.recovery_files import RecoveryEntry
 
@@ -171,12 +207,17 @@ def test_recovery_dialog_screenshot(qtbot, tmp_path):
     assert dialog.list.count() == 2 and dialog.list.currentRow() == 0
 
 
-def test_no_owner_lock_file_is_left_after_a_save_or_a_normal_quit(qtbot, make_main_window, tmp_path):
+def _autosaved(make_main_window, tmp_path):
+    """A window on a saved project of 4 points, edited and autosaved: ``(window, project file, autosave)``."""
     window = make_main_window(persistent=False)
     project_path = _project_file(tmp_path, 4)
     assert window.open_project(project_path, interactive=False)
     window.mark_dirty()
-    recovery = window.autosaver.autosave()
+    return window, project_path, window.autosaver.autosave()
+
+
+def test_no_owner_lock_file_is_left_after_a_save_or_a_normal_quit(qtbot, make_main_window, tmp_path):
+    window, project_path, recovery = _autosaved(make_main_window, tmp_path)
     owner = recovery.with_name(recovery.name + ".owner")
     assert recovery.is_file() and owner.is_file()
     assert window.save_to(project_path)  # the autosave goes, and its lock file with it
@@ -190,6 +231,39 @@ def test_no_owner_lock_file_is_left_after_a_save_or_a_normal_quit(qtbot, make_ma
     window.autosaver.autosave()
     window.autosaver.stop()  # quitting with the autosave still there (not saved): its lock file stays with it
     assert recovery.is_file() and owner.is_file() and orphaned_recoveries(recovery.parent)[0].path == recovery
+
+
+def test_save_as_leaves_no_lock_file_of_the_old_autosave_and_start_sweeps_stale_ones(qtbot, make_main_window,
+                                                                                      tmp_path):
+    """The new-user run: an autosave of the demo, Save as under a new name, kill -9 — the demo's zero-byte
+    ``….recovery.apdesk.json.owner`` stayed in the recovery folder for good (its autosave had gone)."""
+    window, project_path, old = _autosaved(make_main_window, tmp_path)
+    old_owner = old.with_name(old.name + ".owner")
+    assert old_owner.is_file()
+    renamed = tmp_path / "renamed.apdesk.json"
+    assert window.save_to(renamed)  # Save as: the old autosave goes, and its lock with it
+    assert not old.exists() and not old_owner.exists()
+    window.mark_dirty()
+    new = window.autosaver.autosave()
+    assert new != old and new.is_file()
+    assert sorted(p.name for p in new.parent.iterdir()) == sorted([new.name, new.name + ".info", new.name + ".owner"])
+
+    # a lock file left by a killed window (its autosave gone) is swept at the next start; a live one stays
+    from apdesk.io.recovery_files import OwnerLock, remove_stale_locks
+
+    stale = new.parent / "gone-0123456789ab.recovery.apdesk.json.owner"
+    stale.write_bytes(b"")
+    os.utime(stale, (time.time() - 3600, time.time() - 3600))
+    held = OwnerLock()
+    live = new.parent / "running-0123456789ab.recovery.apdesk.json"
+    assert held.claim(live)  # another window that has not autosaved yet
+    os.utime(live.with_name(live.name + ".owner"), (time.time() - 3600, time.time() - 3600))
+    assert not window.offer_recovery_at_start()  # nothing to offer: the own autosave is held by this window
+    assert not stale.exists()
+    assert live.with_name(live.name + ".owner").exists() and new.with_name(new.name + ".owner").exists()
+    assert remove_stale_locks(new.parent) == []
+    held.release()
+    window.autosaver.stop()
 
 
 def test_a_long_recovery_row_is_shown_whole_or_elided_in_its_middle_never_cut(qtbot, tmp_path):

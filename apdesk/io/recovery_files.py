@@ -121,8 +121,14 @@ class OwnerLock:
         return True
 
     def release(self) -> None:
+        """Give up the claim; its lock file goes too when the recovery file is gone (saved or discarded).
+
+        Unlocked before the lock file goes, so that a new claim of the same name finds it free.
+        """
         if self._fd is not None:
             os.close(self._fd)
+            if self.recovery is not None and not self.recovery.exists():
+                owner_path(self.recovery).unlink(missing_ok=True)
         self._fd = self.recovery = None
 
 
@@ -156,6 +162,35 @@ def _entry(recovery: Path) -> RecoveryEntry | None:
     except (OSError, ValueError, AttributeError):
         pass  # an autosave without (readable) description is still offered, as an untitled project
     return RecoveryEntry(recovery, project_path, points, saved_at)
+
+
+#: A lock file younger than this is never swept: its window may be between creating and locking it.
+STALE_LOCK_AGE_S = 60.0
+
+
+def remove_stale_locks(directory: Path, min_age_s: float = STALE_LOCK_AGE_S) -> list[Path]:
+    """Delete the lock files in ``directory`` that lock nothing: no recovery file beside them, no live owner.
+
+    A window killed after its autosave went (saved under another name, discarded) leaves such a zero-byte
+    ``….owner``; nothing else would ever remove it. Returns the files removed.
+    """
+    removed = []
+    try:
+        locks = sorted(Path(directory).glob("*" + RECOVERY_SUFFIX + OWNER_SUFFIX))
+    except OSError:
+        return removed
+    for lock in locks:
+        recovery = lock.with_name(lock.name[:-len(OWNER_SUFFIX)])
+        try:
+            if recovery.exists() or time.time() - lock.stat().st_mtime < min_age_s or not is_orphaned(recovery):
+                continue
+            lock.unlink()
+        except OSError:
+            continue
+        removed.append(lock)
+    if removed:
+        logger.info("removed %d stale lock file(s) in %s", len(removed), directory)
+    return removed
 
 
 def orphaned_recoveries(directory: Path) -> list[RecoveryEntry]:

@@ -21,7 +21,7 @@ from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QLabel, QListWidget, QListWidgetItem, QMessageBox,
                                QVBoxLayout, QWidget)
 
-from apdesk.io.recovery_files import (OwnerLock, RecoveryEntry, is_orphaned, owner_path, remove_recovery,
+from apdesk.io.recovery_files import (OwnerLock, RecoveryEntry, is_orphaned, remove_recovery,
                                       write_recovery)
 from apdesk.project.model import Project
 
@@ -83,10 +83,7 @@ class Autosaver(QObject):
     def stop(self) -> None:
         """Stop autosaving (the window closes); an owner lock file without its autosave goes too."""
         self.timer.stop()
-        held = self.owner.recovery
         self.owner.release()
-        if held is not None and not held.exists():
-            owner_path(held).unlink(missing_ok=True)
 
     def current_path(self) -> Path:
         return recovery_path(self.directory, self._project().path)
@@ -120,9 +117,9 @@ class Autosaver(QObject):
         path = recovery_path(self.directory, project_path if project_path is not None else self._project().path)
         try:
             remove_recovery(path)
-            if self.owner.recovery == path:  # unlock before the lock file goes: a new claim then finds it free
-                self.owner.release()
-                owner_path(path).unlink(missing_ok=True)
+            held = self.owner.recovery  # this path's, or an older name's whose autosave a Save as removed
+            if held is not None and not held.exists():
+                self.owner.release()  # and its lock file with it
         except OSError as exc:
             self.last_error = f"could not delete the recovery file {path}: {exc}"
 

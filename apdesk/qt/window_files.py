@@ -23,7 +23,7 @@ from apdesk.io.errors import ImageError
 from apdesk.io.images import MAX_IMAGE_PIXELS, image_size
 from apdesk.io.points_csv import read_points_csv, write_points_csv
 from apdesk.io.project_file import load_document, save_document
-from apdesk.io.recovery_files import RecoveryEntry, orphaned_recoveries, remove_recovery
+from apdesk.io.recovery_files import RecoveryEntry, orphaned_recoveries, remove_recovery, remove_stale_locks
 from apdesk.project.block import Block, block_from_images
 from apdesk.project.model import Project
 from apdesk.project.workspace import other_side
@@ -176,6 +176,7 @@ class FileHandling:
         The operator restores one, discards one (after a confirmation) or leaves them for later; nothing is
         deleted unasked. A restored autosave stays (owned by this window) until the project is saved.
         """
+        remove_stale_locks(self.autosaver.directory)  # lock files of killed windows whose autosave had gone
         while True:
             entries = orphaned_recoveries(self.autosaver.directory)
             if not entries:
