@@ -66,6 +66,12 @@ if [ ! -x "$work/tools/bin/pyproject-build" ]; then
 fi
 "$work/tools/bin/python" -m build --outdir "$work/dist" "$src" > "$work/build.log" 2>&1 \
     || { tail -30 "$work/build.log"; exit 1; }
+# setuptools' "Package 'X' is absent from the packages configuration": data in a folder that is no listed
+# package (it reaches the wheel only by a deprecated fallback; setup.py lists such folders as data packages)
+if grep -q "is absent from the \`packages\` configuration" "$work/build.log"; then
+    echo "== the build warns of a package missing from setup.py's packages:"
+    grep "is absent from the" "$work/build.log" | sort -u; exit 1
+fi
 sdist="$(ls "$work"/dist/apdesk-*.tar.gz)"
 wheel="$(ls "$work"/dist/apdesk-*.whl)"
 echo "== $(basename "$sdist") $(du -h "$sdist" | cut -f1), $(basename "$wheel") $(du -h "$wheel" | cut -f1)"

@@ -159,8 +159,26 @@ def test_every_tracked_demo_file_is_package_data_of_the_wheel(monkeypatch):
     assert "resources/merton/PCV_data_LICENSE.txt" in _tracked("resources")  # the licence goes with the photos
     code_packages = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "apdesk").rglob("__init__.py")}
     assert code_packages <= packages
-    icons = {p.name for glob in package_data["apdesk.qt"] for p in ICONS.glob(glob.removeprefix("icons/"))}
+    icons = {p.name for glob in package_data["apdesk.qt.icons"] for p in ICONS.glob(glob)}
     assert icons == {p.name for p in ICONS.iterdir()}
+
+
+def test_every_folder_of_the_package_with_tracked_files_is_a_listed_package(monkeypatch):
+    # setuptools warns "Package 'apdesk.qt.icons' is absent from the `packages` configuration" (pip install -e .,
+    # python -m build) for a folder inside the package that Python can import (a namespace package) whose files
+    # are package data of its parent: such data goes into the wheel only by a deprecated fallback. Every folder of
+    # apdesk/ that holds tracked files is a package of its own, with its files as its package data.
+    arguments = _setup_arguments(monkeypatch)
+    packages, package_data = set(arguments["packages"]), arguments["package_data"]
+    folders = {Path(tracked).parent for tracked in _tracked("apdesk")}
+    for folder in sorted(folders):
+        name = ".".join(folder.parts)
+        assert name in packages, f"{folder}: not in setup.py's packages"
+        if not (ROOT / folder / "__init__.py").is_file():  # a data package: every tracked file is its data
+            for tracked in _tracked(str(folder)):
+                if Path(tracked).parent == folder:
+                    assert any(fnmatch.fnmatch(Path(tracked).name, glob) for glob in package_data[name]), tracked
+    assert all("/" not in glob for globs in package_data.values() for glob in globs)  # no data of a sub-folder
 
 
 def test_export_guard_protects_the_folder_the_demo_finder_uses(tmp_path, monkeypatch):
