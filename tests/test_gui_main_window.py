@@ -6,7 +6,7 @@ from argparse import Namespace
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QPoint, QPointF, Qt
+from PySide6.QtCore import QPoint, QPointF, Qt, QTimer
 from PySide6.QtGui import QImage, QKeySequence, QMouseEvent
 from PySide6.QtWidgets import QApplication, QMessageBox
 
@@ -253,8 +253,16 @@ def test_autosave_and_recovery_offer(qtbot, window, stereo_scene, tmp_path, monk
     assert recovery is not None and recovery.is_file()
     assert window.project.path == path.resolve()  # the recovery copy did not become the document
     window.undo_stack.setClean()
-    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question",
-                        lambda *a, **k: QMessageBox.StandardButton.Yes)
+    from apdesk.qt.recovery import RecoveryDialog
+
+    def restore(looks: int = 0) -> None:  # the recovery question (the dialog of the start): a click on Restore
+        dialog = QApplication.activeModalWidget()
+        if isinstance(dialog, RecoveryDialog):
+            qtbot.mouseClick(dialog.restore_button, Qt.MouseButton.LeftButton)
+        elif looks < 250:
+            QTimer.singleShot(20, lambda: restore(looks + 1))
+
+    QTimer.singleShot(0, restore)
     assert window.open_project(path)
     assert len(window.project) == 6 and window.is_modified()
     assert window.project.path == path.resolve()

@@ -158,7 +158,8 @@ def test_later_keeps_every_autosave_and_discard_asks_and_removes_only_that_one(q
 def test_the_window_is_shown_before_the_recovery_question_at_start(qtbot, isolated_settings, tmp_path,
                                                                    monkeypatch):
     """The new-user run: after kill -9, ``apdesk`` asked "Recover unsaved work" on an empty screen — the window
-    appeared only after the answer. Now the question is asked over the window (``run_gui`` as ``apdesk`` does)."""
+    appeared only after the answer; ``apdesk PROJECT`` likewise. Now the question is asked over the window
+    (``run_gui`` as ``apdesk`` does)."""
     from argparse import Namespace
 
     from apdesk.qt.app import run_gui
@@ -181,14 +182,70 @@ def test_the_window_is_shown_before_the_recovery_question_at_start(qtbot, isolat
 
     monkeypatch.setattr(RecoveryDialog, "exec", answer_later)
     monkeypatch.setattr(QApplication, "exec", lambda *a: 0)  # the event loop of apdesk: returns at once
-    try:
-        assert run_gui(Namespace(project=None, demo=False, screenshot=None, select=None)) == 0
-    finally:
-        for window in started():
-            window.undo_stack.setClean()
-            window.close()
-            window.deleteLater()
-    assert asked == [(1, True, True)]
+    for project in (None, str(project_path)):  # `apdesk`, and `apdesk PROJECT` whose autosave is newer
+        try:
+            assert run_gui(Namespace(project=project, demo=False, screenshot=None, select=None)) == 0
+        finally:
+            for window in started():
+                window.undo_stack.setClean()
+                window.close()
+                window.deleteLater()
+            earlier.update(id(w) for w in QApplication.topLevelWidgets())
+    assert asked == [(1, True, True), (1, True, True)]
+
+
+def _older_project_with_newer_autosave(window, tmp_path) -> tuple[Path, Path]:
+    """A project of 4 points saved long ago and an orphaned autosave of it with a fifth point, M99."""
+    project_path = _project_file(tmp_path, 4)
+    project = load_project(project_path)
+    project.replace_points(list(project.points) + [Point("M99", left=(12.5, 30.0), right=(14.0, 31.5))])
+    recovery = recovery_path(window.autosaver.directory, project_path)
+    write_recovery(project, recovery)
+    return project_path, recovery
+
+
+@pytest.mark.parametrize("button", ["restore_button", "discard_button", "later_button"])
+def test_opening_a_project_with_an_autosave_asks_as_the_start_does(qtbot, make_main_window, tmp_path, monkeypatch,
+                                                                   button):
+    """The new-user run: ``apdesk mydemo.apdesk.json`` asked "found unsaved changes … from Thu Dec 17 02:46:01
+    2026 … Restore them?" with Yes / No, and No deleted the autosave. Now the recovery dialog of the start: the point
+    count and time, Restore, Discard… (confirmed), or Cancel — nothing opened and the autosave kept."""
+    window = make_main_window(persistent=True)
+    window.undo_stack.setClean()
+    project_path, recovery = _older_project_with_newer_autosave(window, tmp_path)
+    monkeypatch.setattr("apdesk.qt.recovery.QMessageBox.question",
+                        lambda *a, **k: QMessageBox.StandardButton.Discard)  # the confirmation of Discard…
+    seen: list = []
+    buttons: list = []
+    looks = [0]
+
+    def click():
+        dialog = QApplication.activeModalWidget()
+        if not isinstance(dialog, RecoveryDialog):
+            looks[0] += 1
+            if looks[0] < 250:  # 5 s
+                QTimer.singleShot(20, click)
+            return
+        seen.append(dialog.list.item(0).text())
+        buttons.append(getattr(dialog, button).text())
+        qtbot.mouseClick(getattr(dialog, button), Qt.MouseButton.LeftButton)
+
+    QTimer.singleShot(0, click)
+    opened = window.open_project(project_path, interactive=True)
+    saved_at = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(recovery.stat().st_mtime)) \
+        if recovery.exists() else None
+    assert len(seen) == 1 and seen[0].startswith("site.apdesk.json — autosaved") and ", 5 points" in seen[0]
+    if button == "restore_button":
+        assert opened and "M99" in _ids(window.project) and window.is_modified()
+        assert recovery.is_file() and f"autosaved {saved_at}," in seen[0]
+    elif button == "discard_button":
+        assert opened and "M99" not in _ids(window.project) and len(window.project) == 4
+        assert not recovery.exists()
+    else:
+        assert buttons == ["&Cancel"]
+        assert not opened and window.project.path != project_path.resolve()
+        assert recovery.is_file() and orphaned_recoveries(recovery.parent)[0].path == recovery
+    window.undo_stack.setClean()
 
 
 def test_recovery_dialog_screenshot(qtbot, tmp_path):

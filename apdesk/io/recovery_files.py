@@ -147,7 +147,8 @@ def is_orphaned(recovery: Path) -> bool:
     return True
 
 
-def _entry(recovery: Path) -> RecoveryEntry | None:
+def recovery_entry(recovery: Path) -> RecoveryEntry | None:
+    """The autosave ``recovery`` with its description (``None`` when it cannot be read)."""
     try:
         saved_at = recovery.stat().st_mtime
     except OSError:
@@ -207,7 +208,7 @@ def orphaned_recoveries(directory: Path) -> list[RecoveryEntry]:
     for recovery in candidates:
         if not recovery.is_file() or not is_orphaned(recovery):
             continue
-        entry = _entry(recovery)
+        entry = recovery_entry(recovery)
         if entry is None:
             continue
         if entry.project_path is not None:

@@ -274,12 +274,14 @@ def _start_workspace(args: Any) -> int:
     if screenshot:
         window.resize(*SCREENSHOT_SIZE)
         window.setFixedSize(*SCREENSHOT_SIZE)
+    else:
+        window.show()  # every question at start (an autosave to recover, a file that cannot be read) over the window
     if project_path is not None and not window.open_project(project_path, interactive=not screenshot):
         if screenshot:
             raise WorkspaceStartError(f"could not open {project_path}: {window.statusBar().currentMessage()}")
-    window.show()
     if project_path is None and not screenshot:
-        window.offer_recovery_at_start()  # asked over the window, not on an empty screen before it
+        window.offer_recovery_at_start()
+    window.show()
     if screenshot:
         message = render_screenshot(window, Path(screenshot), getattr(args, "select", None))
         window.close()

@@ -128,10 +128,12 @@ class RecoveryDialog(QDialog):
     """At start-up: the orphaned autosaves, newest first; Restore, Discard (after a confirmation) or Later.
 
     ``choice`` after ``exec()``: ``("restore", entry)``, ``("discard", entry)`` or ``("later", None)``.
-    "Later" keeps every autosave for the next start; nothing is ever discarded without being asked.
+    "Later" keeps every autosave for the next start; nothing is ever discarded without being asked. Opening a
+    project whose autosave is newer asks with the same dialog, its "Later" named ``keep_text`` ("Cancel": the
+    project is not opened and the autosave stays, since editing it again would write over that autosave).
     """
 
-    def __init__(self, entries: list[RecoveryEntry], parent: QWidget | None = None) -> None:
+    def __init__(self, entries: list[RecoveryEntry], parent: QWidget | None = None, keep_text: str = "&Later") -> None:
         super().__init__(parent)
         self.setWindowTitle("Recover unsaved work")
         self.entries = list(entries)
@@ -153,7 +155,7 @@ class RecoveryDialog(QDialog):
         buttons = QDialogButtonBox()
         self.restore_button = buttons.addButton("&Restore", QDialogButtonBox.ButtonRole.AcceptRole)
         self.discard_button = buttons.addButton("&Discard…", QDialogButtonBox.ButtonRole.DestructiveRole)
-        self.later_button = buttons.addButton("&Later", QDialogButtonBox.ButtonRole.RejectRole)
+        self.later_button = buttons.addButton(keep_text, QDialogButtonBox.ButtonRole.RejectRole)
         self.restore_button.setDefault(True)
         self.restore_button.clicked.connect(lambda: self._choose("restore"))
         self.discard_button.clicked.connect(lambda: self._choose("discard"))

@@ -10,7 +10,6 @@ reads and writes through :mod:`apdesk.io` and changes the document only through
 from __future__ import annotations
 
 import logging
-import time
 from pathlib import Path
 
 from PySide6.QtWidgets import QFileDialog, QMessageBox
@@ -23,7 +22,8 @@ from apdesk.io.errors import ImageError
 from apdesk.io.images import MAX_IMAGE_PIXELS, image_size
 from apdesk.io.points_csv import read_points_csv, write_points_csv
 from apdesk.io.project_file import load_document, save_document
-from apdesk.io.recovery_files import RecoveryEntry, orphaned_recoveries, remove_recovery, remove_stale_locks
+from apdesk.io.recovery_files import (RecoveryEntry, orphaned_recoveries, recovery_entry, remove_recovery,
+                                      remove_stale_locks)
 from apdesk.project.block import Block, block_from_images
 from apdesk.project.model import Project
 from apdesk.project.workspace import other_side
@@ -230,15 +230,18 @@ class FileHandling:
         if interactive and self.persistent:
             self.autosaver.owner.release()  # this window's old document gives up its autosave's claim
             candidate = find_recovery(self.autosaver.directory, path)
-            if candidate is not None:
-                answer = QMessageBox.question(
-                    self, "Recover unsaved changes",
-                    f"apdesk found unsaved changes of {path.name} from {time.ctime(candidate.stat().st_mtime)} "
-                    "(the program did not close normally). Restore them?")
-                if answer == QMessageBox.StandardButton.Yes:
+            entry = recovery_entry(candidate) if candidate is not None else None
+            if entry is not None:  # asked as at start: its time and points; Restore, Discard… or Cancel
+                dialog = RecoveryDialog([entry], self, keep_text="&Cancel")
+                dialog.exec()
+                action, _ = dialog.choice
+                if action == "restore":
                     source, recovered = candidate, True
-                else:
+                elif action == "discard":
                     remove_recovery(candidate)
+                else:
+                    self.show_message(f"Not opened: {path.name} has unsaved work in an autosave (kept)")
+                    return False
         project = self._read(load_document, source, f"Could not open {path.name}", warn=interactive)
         if project is None:
             return False
