@@ -342,8 +342,6 @@ def test_undo_history_click_goes_back_to_that_step(qtbot, window, stereo_scene):
 
 def test_a_crashed_session_is_offered_to_the_next_window(qtbot, make_main_window, stereo_scene, monkeypatch,
                                                          tmp_path):
-    from PySide6.QtWidgets import QMessageBox
-
     first = make_main_window(persistent=True)
     _load_points(qtbot, first, stereo_scene[0][:6])
     path = tmp_path / "pair.apdesk.json"
@@ -353,16 +351,25 @@ def test_a_crashed_session_is_offered_to_the_next_window(qtbot, make_main_window
     assert "6" not in first.project
     assert first.autosaver.autosave() is not None  # the timer's work; then the process "dies":
     first.autosaver.owner.release()  # the kernel drops a dead window's lock on its autosave
+    from PySide6.QtCore import QTimer
+
+    from apdesk.qt.recovery import RecoveryDialog
+
     asked = []
 
-    def answer(parent, title, text, *args, **kwargs):
-        asked.append(text)
-        return QMessageBox.StandardButton.Yes
+    def restore(looks: int = 0) -> None:  # the recovery dialog (as at start): a real click on Restore
+        dialog = QApplication.activeModalWidget()
+        if isinstance(dialog, RecoveryDialog):
+            asked.append(dialog.label.text() + " " + dialog.list.item(0).text())
+            qtbot.mouseClick(dialog.restore_button, Qt.MouseButton.LeftButton)
+        elif looks < 250:
+            QTimer.singleShot(20, lambda: restore(looks + 1))
 
-    monkeypatch.setattr("apdesk.qt.window_files.QMessageBox.question", answer)
     second = make_main_window(persistent=True)  # a new session on the same settings
+    QTimer.singleShot(0, restore)
     assert second.open_project(path)
     assert asked and "pair.apdesk.json" in asked[0] and "did not close normally" in asked[0]
+    assert "5 points" in asked[0]
     assert "6" not in second.project and len(second.project) == 5 and second.is_modified()
     assert second.windowTitle().startswith("pair.apdesk.json")
 

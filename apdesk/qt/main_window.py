@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from PySide6.QtCore import QPointF, QSettings, Qt, QTimer, Signal
 from PySide6.QtGui import QFont, QUndoStack
-from PySide6.QtWidgets import (QDockWidget, QInputDialog, QLabel, QMainWindow, QProgressBar, QSplitter,
+from PySide6.QtWidgets import (QApplication, QDockWidget, QInputDialog, QLabel, QMainWindow, QProgressBar, QSplitter,
                                QToolButton, QVBoxLayout, QWidget)
 
 from apdesk.commands.points import (AddPointCommand, MovePointCommand, RemovePointCommand, RenamePointCommand,
@@ -48,6 +48,7 @@ from apdesk.qt import settings as prefs
 from apdesk.qt.activity_log import install_activity_log
 from apdesk.qt.banner import BANNER_STYLES, ElidedLabel, banner_state
 from apdesk.qt.block_view import BlockMode
+from apdesk.qt.file_dialogs import follow_file_dialogs
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.pane_overlays import PaneOverlays, finite_xy
 from apdesk.qt.points_table import PointsTableView
@@ -180,6 +181,7 @@ class MainWindow(FileHandling, ScannerResolution, QMainWindow):
             self.autosaver.start()
         self.undo_stack.cleanChanged.connect(self._update_title)
         self.activity_log = install_activity_log(self)  # edits, status messages and dialogs, in the log file
+        follow_file_dialogs(QApplication.instance())  # Qt's own file dialog at a size that shows its columns
         self.resize(FIRST_WINDOW_SIZE)
         if persistent and prefs.restore_window_layout(self.settings, self):
             self.dock_layout.mode = prefs.saved_layout_mode(self.settings)  # a restored arrangement stays
