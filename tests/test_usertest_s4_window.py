@@ -231,6 +231,8 @@ def test_at_1280_the_status_bar_labels_stand_apart_and_leave_room_for_messages(q
 
     window = make_main_window(persistent=False)
     window.resize(1280, 720)
+    qtbot.waitUntil(lambda: not window.solving, timeout=5000)
+    qtbot.wait(200)  # the empty project's own solve and banner are done: they would clear the solve label below
     window.band_label.setText("band 1.22 px (95 %) at the cursor")
     window.refine_label.setText("fine-tune refused (r = 0.10): click kept")
     window.solve_label.setText("rms 0.228 px   solve 10.4 ms")
@@ -243,7 +245,12 @@ def test_at_1280_the_status_bar_labels_stand_apart_and_leave_room_for_messages(q
         assert b.x() + b.contentsMargins().left() - text_end >= 12, (a.text(), b.text())
     room = min(label.x() for label in labels)
     message = "Fine-tune refused: the correlation peak is not well"  # what the bar shows of a message
-    assert room >= window.statusBar().fontMetrics().horizontalAdvance(message), room
+    # with room to spare: with all four labels shown the room was 297 px, the message 298 (the test passed alone
+    # only because the empty project's banner update emptied the solve label before it measured)
+    assert room >= window.statusBar().fontMetrics().horizontalAdvance(message) + 12, room
+    widths = {len(coordinate_text(side, x, y)) for side in ("left", "right") for x in (-99999.99, 0.0, 19999.99)
+              for y in (-99999.99, 7.5)}
+    assert len(widths) == 1  # the position keeps its width (no jitter) for every coordinate the bar can show
 
 
 def test_the_banner_of_a_suspicious_point_names_the_fine_tune_key(qtbot, make_main_window, stereo_scene):

@@ -76,8 +76,12 @@ STATUS_LABEL_MARGIN = 6
 
 
 def coordinate_text(side: str, x: float, y: float) -> str:
-    """The status bar's cursor position in pixels: ``"Right  x     759.88  y     213.93 px"``."""
-    return f"{side.capitalize():>5}  x {x:10.2f}  y {y:10.2f} px"
+    """The status bar's cursor position in pixels: ``"Right  x    759.88  y    213.93 px"``.
+
+    Each coordinate takes 9 characters, what ``-99999.99`` needs: the text keeps its width for every position of a
+    20000-px scan (and off it), and leaves the messages room at 1280 px (10 characters left 297 px for 298).
+    """
+    return f"{side.capitalize():>5}  x {x:9.2f}  y {y:9.2f} px"
 
 
 def measured_xy(x: float, y: float) -> tuple[float, float]:
