@@ -160,16 +160,26 @@ def visible_differs(a: Path, b: Path) -> bool:
     return (a / "normal_case.json").read_bytes() != (b / "normal_case.json").read_bytes()
 
 
-def test_ctrl_c_of_a_real_batch_process_leaves_no_partial_pair(strip, tmp_path):
+#: The steps a fault lands in: a pair's commit (its journal written), and the background encoding of its images
+#: (said by the output set's encoder thread after it wrote the left image: it pauses there while the task's own
+#: thread warps the right image — ``LOCAL_ENCODERS``).
+FAULT_CHECKPOINTS = {"mid-commit": "apdesk-test-checkpoint journal",
+                     "mid-encoding": "apdesk-test-checkpoint wrote left_normal.png"}
+
+
+@pytest.mark.parametrize("step", FAULT_CHECKPOINTS)
+def test_ctrl_c_of_a_real_batch_process_leaves_no_partial_pair(strip, tmp_path, step):
+    """SIGINT in the middle of a commit, or while an encoder thread writes (the output set waits for its
+    encoders before it removes their files): exit 130, no hidden file, every pair whole or not at all."""
     list_path, references = strip
     out = tmp_path / "products"
-    # every write and commit step pauses 0.3 s and says so on stderr: SIGINT lands in the middle of a commit
+    # every write and commit step pauses 0.3 s and says so on stderr: SIGINT lands in the chosen step
     proc = subprocess.Popen(apdesk_command("batch", str(list_path), "--out", str(out), "--workers", "2"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=environment(APDESK_TEST_COMMIT_DELAY="0.3"))
     try:
         for line in proc.stderr:
-            if line.startswith("apdesk-test-checkpoint journal"):
+            if line.startswith(FAULT_CHECKPOINTS[step]):
                 break
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
@@ -189,10 +199,12 @@ def test_ctrl_c_of_a_real_batch_process_leaves_no_partial_pair(strip, tmp_path):
     assert all(entry["status"] in ("done", "failed") for entry in manifest["pairs"].values())
 
 
-def test_kill_9_of_both_local_workers_mid_commit_still_finishes_the_batch(strip, tmp_path):
-    """The local workers are forked by one host process: killed in the middle of a pair's commit, they are
-    replaced and their tasks run again; every pair complete and byte-identical, no hidden file, no pair credited
-    to a killed process, and no process of the batch left behind."""
+@pytest.mark.parametrize("step", FAULT_CHECKPOINTS)
+def test_kill_9_of_both_local_workers_mid_commit_still_finishes_the_batch(strip, tmp_path, step):
+    """The local workers are forked by one host process: killed in the middle of a pair's commit (or while an
+    encoder thread of theirs writes an image), they are replaced and their tasks run again; every pair complete
+    and byte-identical, no hidden file, no pair credited to a killed process, and no process of the batch left
+    behind."""
     import psutil
 
     list_path, references = strip
@@ -202,7 +214,7 @@ def test_kill_9_of_both_local_workers_mid_commit_still_finishes_the_batch(strip,
 
     def kill_both_workers(batch: subprocess.Popen) -> list[int]:
         for line in batch.stderr:
-            if line.startswith("apdesk-test-checkpoint journal"):  # a worker is committing a pair
+            if line.startswith(FAULT_CHECKPOINTS[step]):  # a worker is in that step of a pair
                 descendants.extend(psutil.Process(batch.pid).children(recursive=True))
                 hosts = {h.pid for h in psutil.Process(batch.pid).children()}
                 workers = [p for p in descendants if p.ppid() in hosts]

@@ -45,9 +45,9 @@ from apdesk.batch.progress import BatchProgress
 from apdesk.batch.worker_host import (LEAN_CONFIG, LocalWorkers, can_fork_this_process, default_workers,
                                       forking_available, import_task_code, opencv_threads_per_worker)
 from apdesk.errors import ApdeskError
-from apdesk.export.dense import DenseOptions, plan_dense, run_dense, write_dense
+from apdesk.export.dense import DenseOptions, plan_dense, write_dense
 from apdesk.export.pipeline import (ExportInputs, ExportOptions, check_output_dir, is_protected, plan_export,
-                                    run_export, write_export)
+                                    write_export)
 from apdesk.export.resample import ExportCancelled
 from apdesk.export.writer import OutputSet, recover_output_directory
 from apdesk.io.images import image_size, load_image
@@ -150,7 +150,8 @@ class BatchReport:
 @dataclass(frozen=True)
 class PairTask:
     """Everything one task needs (sent to the worker): the products of ``inputs`` into ``out_dir`` —
-    ``apdesk export``'s with ``options``, ``apdesk dense``'s with ``dense`` (either may be ``None``)."""
+    ``apdesk export``'s with ``options``, ``apdesk dense``'s with ``dense`` (either may be ``None``); ``encoders``:
+    the image-encoding threads of the pair's output set (:data:`LOCAL_ENCODERS` on the local workers, else 0)."""
 
     name: str
     inputs: ExportInputs
@@ -159,6 +160,7 @@ class PairTask:
     cancel_flag: str
     opencv_threads: int | None = None
     dense: DenseOptions | None = None
+    encoders: int = 0
 
 
 def _cancel_check(flag: Path) -> Callable[[], bool]:
@@ -179,44 +181,50 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+#: Image encoders of each task's output set (:class:`~apdesk.export.writer.OutputSet` ``encoders``) on the local
+#: workers: an image is encoded while the task makes the next one, so the last pairs of a batch use the cores the
+#: finished workers leave idle, and a worker's fsync waits are filled. The bytes are the same.
+LOCAL_ENCODERS = 2
+
+
 def make_pair_products(inputs: ExportInputs, export: ExportOptions | None, dense: DenseOptions | None,
-                       out_dir: Path, *, cancelled: Callable[[], bool] | None = None) -> list[Path]:
+                       out_dir: Path, *, cancelled: Callable[[], bool] | None = None,
+                       encoders: int = 0) -> list[Path]:
     """One pair's products in ``out_dir``: exactly ``apdesk dense PROJECT --out out_dir`` (``dense``) and
     ``apdesk export PROJECT --out out_dir`` (``export``); the files written (dense first).
 
-    One product alone is :func:`apdesk.export.dense.run_dense` or :func:`apdesk.export.pipeline.run_export`
-    itself. Both: the same steps as those two (guards, then the plans — every refusal of either — before anything
-    is written), then both write into one :class:`~apdesk.export.writer.OutputSet` of ``out_dir`` and *one*
-    journaled commit makes all of them visible: the pair has all its products or none of this run's, whatever
-    fails, is cancelled or is killed (a worker killed mid-commit: the next export or the batch's clean-up
-    completes or undoes that one commit, :func:`apdesk.export.writer.recover_output_directory`).
+    The same steps as :func:`apdesk.export.dense.run_dense` and :func:`apdesk.export.pipeline.run_export`
+    (guards, then the plans — every refusal of either — before anything is written), then the products are
+    written into one :class:`~apdesk.export.writer.OutputSet` of ``out_dir`` (with ``encoders`` image-encoding
+    threads) and *one* journaled commit makes all of them visible: the pair has all its products or none of
+    this run's, whatever fails, is cancelled or is killed (a worker killed mid-commit: the next export or the
+    batch's clean-up completes or undoes that one commit, :func:`apdesk.export.writer.recover_output_directory`).
     """
-    if export is None or dense is None:
-        if export is not None:
-            return run_export(inputs, export, out_dir, image_size=image_size, load_image=load_image,
-                              cancelled=cancelled).written
-        if dense is None:
-            raise BatchError("bad_arguments", "no product to make")
-        return run_dense(inputs, dense, out_dir, image_size=image_size, load_image=load_image,
-                         cancelled=cancelled).written
-    dense.check()
-    check_output_dir(out_dir, inputs, dense)
-    check_output_dir(out_dir, inputs, export)
+    if export is None and dense is None:
+        raise BatchError("bad_arguments", "no product to make")
+    if dense is not None:
+        dense.check()
+        check_output_dir(out_dir, inputs, dense)
+    if export is not None:
+        check_output_dir(out_dir, inputs, export)
     sizes = image_size(Path(inputs.left_image)), image_size(Path(inputs.right_image))
-    pair = plan_export(inputs, export, sizes)
-    dense_plan = plan_dense(inputs, dense, sizes)
-    with OutputSet(Path(out_dir).expanduser()) as outputs:
-        dense_files, _summary = write_dense(dense_plan, inputs, dense, out_dir, sizes, load_image,
-                                            cancelled=cancelled, outputs=outputs)
-        export_files = write_export(pair, inputs, export, out_dir, sizes, load_image, cancelled=cancelled,
-                                    outputs=outputs)
+    pair = plan_export(inputs, export, sizes) if export is not None else None
+    dense_plan = plan_dense(inputs, dense, sizes) if dense is not None else None
+    with OutputSet(Path(out_dir).expanduser(), encoders=encoders) as outputs:
+        dense_files = export_files = []
+        if dense is not None:
+            dense_files, _summary = write_dense(dense_plan, inputs, dense, out_dir, sizes, load_image,
+                                                cancelled=cancelled, outputs=outputs)
+        if export is not None:
+            export_files = write_export(pair, inputs, export, out_dir, sizes, load_image, cancelled=cancelled,
+                                        outputs=outputs)
         committed = outputs.commit([p.name for p in dense_files + export_files])
     by_name = {p.name: p for p in committed}
     return [by_name[p.name] for p in dense_files + export_files]  # dense first, as the manifest lists them
 
 
 def export_pair(task: PairTask) -> dict[str, Any]:
-    """One pair's export on a worker: ``apdesk export``'s :func:`run_export`; returns the outcome as a dict.
+    """One pair's products on a worker (:func:`make_pair_products`); returns the outcome as a dict.
 
     Bad input is an outcome (``failed`` with the export's error code), never an exception: Dask retries only what
     killed its worker. A bug is ``internal_error`` with the log written on the worker.
@@ -232,7 +240,7 @@ def export_pair(task: PairTask) -> dict[str, Any]:
         if flag.exists():
             raise ExportCancelled("batch cancelled")
         written = make_pair_products(task.inputs, task.options, task.dense, Path(task.out_dir),
-                                     cancelled=_cancel_check(flag))
+                                     cancelled=_cancel_check(flag), encoders=task.encoders)
         outcome.update(status=DONE, files=[str(p) for p in written])
     except ExportCancelled:
         outcome.update(status=CANCELLED)
@@ -532,7 +540,7 @@ def _run_tasks(cluster: _Cluster, to_run: Sequence[PairJob], out_dir: Path, opti
     try:
         for index, job in enumerate(largest_first(to_run)):
             task = PairTask(job.name, job.inputs, options, str(out_dir / job.name), str(flag),
-                            cluster.opencv_threads, dense)
+                            cluster.opencv_threads, dense, LOCAL_ENCODERS if cluster.local else 0)
             future = cluster.client.submit(export_pair, task, key=f"apdesk-pair-{token}-{index}", pure=False,
                                            priority=-index)
             futures[future] = job.name

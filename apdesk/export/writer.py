@@ -55,6 +55,7 @@ import secrets
 import socket
 import sys
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterable
@@ -587,10 +588,22 @@ class OutputSet:
     Use as a context manager: leaving the block with an exception removes every temporary file;
     call :meth:`commit` at the end of a successful block. Creating it recovers what dead exports left in the
     directory (:attr:`recovered`).
+
+    ``encoders`` > 0: :meth:`write_image` hands the encoding (and the write and fsync of its file) to that many
+    threads of the set and returns at once, so that an image is encoded while the caller makes the next one
+    (OpenCV's encoders release the GIL; the bytes are the same). The caller must not change the array afterwards.
+    :meth:`commit` first waits for every image and raises the first encoding error (nothing is then committed);
+    :meth:`abort` (leaving the block with an exception) waits for them too before it removes the temporary files,
+    so that no encoder writes one after it. The batch's tasks use two: the tail of a batch, where one worker
+    is idle, and the fsync waits are then filled. Default 0: every image is written before ``write_image``
+    returns.
     """
 
-    def __init__(self, directory: str | os.PathLike):
+    def __init__(self, directory: str | os.PathLike, *, encoders: int = 0):
         self.directory = Path(directory)
+        self._encoders = max(0, int(encoders))
+        self._pool: ThreadPoolExecutor | None = None
+        self._encoding: list[Future] = []
         if self.directory.exists() and not self.directory.is_dir():
             raise ExportError("bad_output", f"{self.directory}: exists and is not a directory")
         try:
@@ -666,9 +679,18 @@ class OutputSet:
         return final.with_name(f".{final.stem}.previous-{self._token}{final.suffix}")
 
     def write_image(self, name: str, image: np.ndarray, bgr: bool = False) -> None:
-        """Write an image (RGB order unless ``bgr``); PNG with :data:`PNG_COMPRESSION`; fsynced."""
+        """Write an image (RGB order unless ``bgr``); PNG with :data:`PNG_COMPRESSION`; fsynced (with
+        ``encoders``: by one of the set's threads, finished by :meth:`commit`)."""
         tmp = self.temp_path(name)
         self._pending[name] = tmp
+        if self._encoders:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(self._encoders, thread_name_prefix="apdesk-encode")
+            self._encoding.append(self._pool.submit(self._write_image_file, name, tmp, image, bgr))
+            return
+        self._write_image_file(name, tmp, image, bgr)
+
+    def _write_image_file(self, name: str, tmp: Path, image: np.ndarray, bgr: bool) -> None:
         colour = image.ndim == 3 and image.shape[2] == 3
         try:
             if tmp.suffix in (".tif", ".tiff"):
@@ -681,6 +703,21 @@ class OutputSet:
         except OSError as exc:
             raise _write_error(self.directory, name, exc) from None
         _checkpoint(f"wrote {name}")
+
+    def _finish_encoding(self, *, raise_error: bool = True) -> None:
+        """Wait for every image the encoders still work on; then raise the first error (``raise_error``)."""
+        error: BaseException | None = None
+        for future in self._encoding:
+            try:
+                future.result()
+            except BaseException as exc:  # noqa: BLE001 - raised below, after every encoder has stopped
+                error = error or exc
+        self._encoding.clear()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+        if error is not None and raise_error:
+            raise error
 
     def write_json(self, name: str, obj: Any) -> None:
         tmp = self.temp_path(name)
@@ -717,6 +754,7 @@ class OutputSet:
         :class:`ExportError` is raised — the directory is as it was; a kill at any moment leaves a state that
         :func:`recover_output_directory` completes or undoes.
         """
+        self._finish_encoding()
         names = list(order) if order is not None else []
         names += [n for n in self._pending if n not in names]
         names = [n for n in names if n in self._pending]
@@ -822,7 +860,8 @@ class OutputSet:
                                            "directory is as it was", exc.errno)
 
     def abort(self) -> None:
-        """Remove every temporary file not yet committed."""
+        """Remove every temporary file not yet committed (once the encoders have stopped writing them)."""
+        self._finish_encoding(raise_error=False)
         for tmp in self._pending.values():
             _unlink_quietly(tmp)
         self._pending.clear()
