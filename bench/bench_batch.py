@@ -26,7 +26,9 @@ cluster start-up, the CPU time of each mode (user + system of the process and of
 the batch's worker host waits for its workers), and the peak memory (RSS) of each worker process as the workers
 report it. On the first round it checks that every pair's files of the batch (and of the split) are byte for
 byte those of the serial ``apdesk export`` (exit 1 if one differs). The machine is shared: quote medians and ratios,
-and look at the load (``uptime``) first.
+and look at the load (``uptime``) first; the script prints, per mode, the share of each run during which some
+task of the machine waited for a CPU (``/proc/pressure/cpu``): near 0 % the machine was idle for that run, and a
+large share for the batch says its figure is the load's, not the engine's.
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_batch.py [--data /tmp/apdesk-bench-block] [--runs 3] [--split]
                            [--workers 2] [--size 1600x1200]
@@ -137,6 +139,18 @@ def differing_pairs(reference: Path, other: Path, names: list[str]) -> tuple[lis
     return differ, files
 
 
+def cpu_pressure_us() -> int | None:
+    """The kernel's count of microseconds in which some runnable task of this machine waited for a CPU
+    (``/proc/pressure/cpu``, "some"; Linux with PSI), or ``None``: its growth over a run, divided by the run's wall
+    time, is the share of the run during which the machine had more work than cores — the other helpers' load
+    (an idle machine: ~0 for serial; the batch's own scheduler thread adds a little)."""
+    try:
+        line = Path("/proc/pressure/cpu").read_text().splitlines()[0]
+    except (OSError, IndexError):
+        return None
+    return int(line.rsplit("total=", 1)[1])
+
+
 def _one(mode: str, list_path: Path, workers: int, keep: Path | None = None) -> tuple[float, float, dict | None]:
     """Run one mode in a fresh process; its wall time, its CPU time (the process and every process it waited for:
     the batch's worker host waits for its workers) and its JSON report. ``keep``: write the products there (else
@@ -144,14 +158,20 @@ def _one(mode: str, list_path: Path, workers: int, keep: Path | None = None) -> 
     with tempfile.TemporaryDirectory(prefix="apdesk-bench-batch-") as tmp:
         command = [sys.executable, str(Path(__file__).resolve()), "--mode", mode, "--list", str(list_path),
                    "--out", str(keep or Path(tmp) / "out"), "--workers", str(workers)]
-        cpu = _children_cpu()
+        cpu, pressure = _children_cpu(), cpu_pressure_us()
         start = time.perf_counter()
         proc = subprocess.run(command, capture_output=True, text=True, cwd=str(ROOT))
         wall = time.perf_counter() - start
         cpu = _children_cpu() - cpu
         if proc.returncode != 0:
             raise SystemExit(f"{mode} run failed: {proc.stderr[-2000:]}")
+        if pressure is not None:
+            PRESSURE.setdefault(mode, []).append((cpu_pressure_us() - pressure) / 1e6 / wall)
         return wall, cpu, json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+#: Per mode, the share of each timed run's wall time in which some task of the machine waited for a CPU.
+PRESSURE: dict[str, list[float]] = {}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -246,6 +266,8 @@ def main(argv: list[str] | None = None) -> int:
     if split:
         print(row("split (cpu, all its processes)", split_cpu, "s"))
     print(row("cluster start + teardown (wall)", startup, "s"))
+    for mode, shares in PRESSURE.items():  # the machine's load during the runs (other processes' included)
+        print(row(f"{mode}: share of the run some task WAITED FOR A CPU", [100 * v for v in shares], "%"))
     print("-" * 100)
     print(row("SPEED-UP serial / batch", ratios, "x"))
     if split:

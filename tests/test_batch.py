@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import shutil
 import signal
 import subprocess
@@ -262,6 +263,27 @@ def test_the_local_workers_host_is_a_fork_of_the_batch_process_holding_its_impor
     assert batch.returncode == 0 and json.loads(stdout)["ok"]
     for name in good_pair_names():
         assert_same_files(references / name, out / name)
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs Linux CPU affinity")
+def test_without_workers_the_local_cluster_has_one_worker_per_core_the_batch_may_use(strip, tmp_path):
+    """``--workers`` defaults to the number of cores: a batch allowed one core (its CPU affinity) runs one worker
+    process, which does every pair (exit 0, ``apdesk export``'s files); the default everywhere is the affinity's
+    size."""
+    from apdesk.batch.worker_host import default_workers
+
+    list_path, references = strip
+    out = tmp_path / "products"
+    proc = subprocess.run(apdesk_command("batch", str(good_list(list_path, tmp_path)), "--out", str(out), "--json"),
+                          capture_output=True, text=True, timeout=180, env=environment(),
+                          preexec_fn=lambda: os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}))
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["workers"] == 1
+    assert len({p["worker"] for p in doc["pairs"]}) == 1
+    for name in good_pair_names():
+        assert_same_files(references / name, out / name)
+    assert default_workers() == len(os.sched_getaffinity(0))
 
 
 def test_the_largest_pairs_are_given_to_the_workers_first(tmp_path):

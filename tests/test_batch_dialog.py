@@ -48,6 +48,8 @@ def test_the_dialog_runs_the_batch_and_shows_each_pairs_status(make_main_window,
     for name, code in BROKEN.items():
         assert rows[name][0] == "failed" and rows[name][1].startswith(code)
     assert "2 pair(s) failed" in dialog.status_label.text() and "6/8 done" in dialog.status_label.text()
+    # the terminal's counts: done / failed / remaining and the rate
+    assert "2 failed, 0 remaining" in dialog.status_label.text() and "pairs/min" in dialog.status_label.text()
     for name in good_pair_names():
         assert_same_files(references / name, out / name)
     dialog.grab().save(str(tmp_path / "batch-dialog.png"))
