@@ -445,6 +445,17 @@ def test_each_product_alone_writes_only_its_files_byte_for_byte_those_of_apdesk_
 
 
 # ---- without a cluster -------------------------------------------------------------------------------------------
+def test_help_says_the_photographs_must_be_at_the_same_paths_on_the_workers_of_a_cluster():
+    proc = run_apdesk("batch", "--help", timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    text = " ".join(proc.stdout.split())
+    for words in ("--workers N", "default: the number of cores", "--scheduler ADDRESS",
+                  "readable, and DIR writable, at the same paths by every worker", "byte for byte",
+                  "batch_manifest.json", "Ctrl+C cancels cleanly and leaves no partial pair",
+                  "normal (the two normal-case images), anaglyph, side-by-side, dense"):
+        assert words in text, words
+
+
 def test_every_product_a_refusal_offers_is_accepted():
     with pytest.raises(BatchError) as refused:
         parse_products("foo")
