@@ -382,28 +382,23 @@ def test_the_worker_solve_starts_before_the_window_paints_the_click(qtbot, pair_
 
 def test_a_short_solve_slowed_by_a_loaded_machine_stays_in_the_click(qtbot, pair_window, monkeypatch):
     # 24 points solve in 2-3 ms, 5-9 ms on a loaded machine: the worker's round trip (start, result queued behind
-    # the window's paint pass, held repaint) would cost more than that, so the click solves them itself
-    import time as _time
-
-    from apdesk.project.workspace import SolveJob
+    # the window's paint pass, held repaint) would cost more than that, so the click solves them itself.
+    # The runner's clock says each solve took 9 ms (solve and check): a wall-clock busy wait would make the test
+    # depend on how loaded the machine running it is.
+    import itertools
+    import types
 
     win, new = pair_window(24, extra=3)
-    real_solve = SolveJob.solve
-
-    def loaded_solve(job):
-        end = _time.perf_counter() + 0.009  # the slowest 24-point solve seen on the loaded machine
-        solution = real_solve(job)
-        while _time.perf_counter() < end:
-            pass
-        return solution
-
-    monkeypatch.setattr(SolveJob, "solve", loaded_solve)
+    ticks = itertools.count()
+    monkeypatch.setattr("apdesk.qt.solve_runner.time",
+                        types.SimpleNamespace(perf_counter=lambda: 0.0045 * next(ticks)))
     for p in new:
         send_click(win.panes["left"], p.left)
         old = win.workspace.solution
         send_click(win.panes["right"], p.right)
         assert not win.solving and win.workspace.solution is not old, "the click left its solve to the worker"
         assert p.id in win.workspace.solution.residual_ids
+        assert 4.0 <= win.solve_ms <= 9.0  # the clock above was the one read
         qtbot.wait(20)
     assert not win.solver.in_worker
 
