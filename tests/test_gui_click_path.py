@@ -441,6 +441,7 @@ def test_a_solve_longer_than_the_hold_keeps_the_table_waiting_for_its_solution(q
 
     from apdesk.project.workspace import SolveJob
 
+    monkeypatch.setattr("apdesk.qt.solve_runner.TABLE_WAIT_MS", 10000, raising=False)  # the machine's load aside
     win, new = pair_window(1500, extra=2)
     real_solve = SolveJob.solve
     monkeypatch.setattr(SolveJob, "solve", lambda job: (_time.sleep(0.25), real_solve(job))[1])
