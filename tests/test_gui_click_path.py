@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QPointF, Qt
+from PySide6.QtCore import QPoint, QPointF, Qt
 from PySide6.QtWidgets import QApplication
 
 import apdesk.qt.results_steps as results_steps
@@ -27,7 +27,7 @@ from apdesk.core.normal_case import normal_case_coordinates
 from apdesk.project.model import Project
 from apdesk.project.solve import solve_project
 from apdesk.project.workspace import Workspace
-from apdesk.qt.results_panel import ResultsPanel
+from apdesk.qt.results_panel import RENDER_DELAY_MS, ResultsPanel
 from apdesk.qt.results_steps import MAX_TABLE_ROWS, DeferredTable, normal_cases_of
 from apdesk.qt.window_layout import COMPACT
 
@@ -291,7 +291,7 @@ def test_the_results_panel_tabbed_away_renders_nothing_per_solve_and_catches_up_
         send_click(win.panes["left"], p.left)
         send_click(win.panes["right"], p.right)
         qtbot.waitUntil(lambda: not win.solving, timeout=10000)
-        qtbot.wait(60)  # past the panel's render delay
+        qtbot.wait(RENDER_DELAY_MS + 60)  # past the panel's render delay
     assert len(win.project) == 34
     assert rendered == []  # four solves, no render for a tab behind another
     win.results_dock.raise_()
@@ -484,3 +484,32 @@ def test_a_click_sets_the_banner_only_when_what_it_says_changes(qtbot, pair_wind
         qtbot.wait(50)
         assert win.banner.text().startswith(f"  Solved from {n + 1 + new.index(p)} points")
     assert texts and all(a != b for a, b in zip(texts, texts[1:])), texts
+
+
+def test_a_drag_of_a_marker_renders_the_results_panel_once_when_it_ends(qtbot, pair_window):
+    # every move of the drag re-solves (24 points: in the GUI thread); the panel rendered every 30 ms of it, 10-30 ms
+    # each time, and so took a third to all of the GUI thread while the marker followed the mouse
+    win, _ = pair_window(24)
+    panel = win.results_panel
+    assert panel.on_screen()
+    rendered: list[int] = []
+    real = panel.show_workspace
+    panel.show_workspace = lambda workspace: (rendered.append(id(workspace.solution)), real(workspace))[1]
+    pane = win.panes["left"]
+    point = next(p for p in win.project if p.role is None)
+    vp = pane.view.viewport()
+    start = pane.pixel_to_widget(*point.left).toPoint()
+    left = Qt.MouseButton.LeftButton
+    send_mouse("press", vp, start, left, left)
+    solutions = set()
+    for k in range(1, 16):
+        send_mouse("move", vp, start + QPoint(2 * k, k), Qt.MouseButton.NoButton, left)
+        qtbot.wait(16)  # a 60 Hz mouse
+        solutions.add(id(win.workspace.solution))
+    send_mouse("release", vp, start + QPoint(30, 15), left, Qt.MouseButton.NoButton)
+    moved_to = win.project.point(point.id).left
+    assert moved_to != point.left and len(solutions) >= 10  # the point followed, re-solved on the way
+    assert rendered == []  # nothing while the drag went on
+    qtbot.waitUntil(lambda: bool(rendered), timeout=3000)
+    qtbot.wait(RENDER_DELAY_MS + 60)
+    assert rendered == [id(win.workspace.solution)]  # once, the drag's last solution

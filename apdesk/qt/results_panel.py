@@ -49,9 +49,11 @@ LABELLED_KEYS = ("object_affine", "A_v_left", "A_v_right", "u_left", "Z", "det_Z
                  "mu_N_right", "T_left", "T_right", "u_N", "Z_N", "model_normal_case", "z_N", "tau_33",
                  "A_left", "A_right", "display", "T_33", "normal_plane_projectivity", "conditioning")
 
-#: Following the workspace, the panel renders a new solution this long after it arrived (ms), at most once
-#: per interval: the panes paint the click first, the panel follows.
-RENDER_DELAY_MS = 30
+#: Following the workspace, the panel renders the newest solution once no other has come for this long (ms):
+#: the panes paint the click first, the panel follows; a drag of a marker (a solve every move) or a quick run of
+#: clicks renders it once, when they pause. (Rendering at most every 30 ms, 10-30 ms each time, took a third to
+#: all of the GUI thread during a drag and landed on the next click or hover.)
+RENDER_DELAY_MS = 200
 
 #: The matrices open when the panel first shows a solution (the rest opens on a click).
 DEFAULT_OPEN = frozenset({"Z", "model_to_object_affine", "T_left@3.3", "T_right@3.3"})
@@ -167,9 +169,9 @@ class ResultsPanel(QWidget):
         self._check_note = ""
         self.clear()
         self.workspace = workspace
-        # Following the workspace, the panel renders RENDER_DELAY_MS after a solution (throttled: the
-        # newest one), after the panes painted it, and only while it is on screen (a hidden panel, or a tab
-        # behind the points in the compact layout, costs nothing; it catches up when shown or raised).
+        # Following the workspace, the panel renders RENDER_DELAY_MS after the last solution (the newest one),
+        # after the panes painted it, and only while it is on screen (a hidden panel, or a tab behind the points
+        # in the compact layout, costs nothing; it catches up when shown or raised).
         self._stale = False
         self._render_timer = QTimer(self)
         self._render_timer.setSingleShot(True)
@@ -189,8 +191,8 @@ class ResultsPanel(QWidget):
 
     def _schedule(self) -> None:
         self._stale = True
-        if self.on_screen() and not self._render_timer.isActive():
-            self._render_timer.start()
+        if self.on_screen():
+            self._render_timer.start()  # (re)started: once the solutions pause
 
     def on_screen(self) -> bool:
         """Shown and not a tab behind another dock (Qt moves those off the window: no visible region)."""
