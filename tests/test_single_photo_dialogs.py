@@ -35,13 +35,20 @@ def _run_dialog(qtbot, open_it, answer: Path | None = None) -> tuple[Path, str]:
         seen["name"] = field.text() if field is not None else ""
         if answer is None:
             dialog.reject()
-        else:
-            dialog.selectFile(str(answer))
-            dialog.done(QDialog.DialogCode.Accepted)  # as the Open button does, without its directory probing
+            return
+        # as the operator does: the whole path typed into the file-name field, then Open. (Was selectFile() and
+        # done(Accepted): the dialog moves to the path's folder asynchronously and may empty the field when the
+        # folder is listed, so about one run in four answered a name in the old folder, or none and hung.)
+        field.setText(str(answer))
+        dialog.accept()
+        if dialog.isVisible():  # refused: never leave a modal dialog open
+            seen["refused"] = dialog.selectedFiles()
+            dialog.reject()
 
     QTimer.singleShot(20, look)
     open_it()
     assert "folder" in seen, "no file dialog was shown"
+    assert "refused" not in seen, seen
     return seen["folder"], seen["name"]
 
 
