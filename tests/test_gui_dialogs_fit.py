@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from PySide6.QtCore import QRect
+from PySide6.QtCore import QRect, Qt
 
 pytestmark = [pytest.mark.gui, pytest.mark.slow]
 
@@ -45,3 +45,25 @@ def test_each_window_and_every_button_lies_on_a_small_screen(tmp_path, screen):
         off += [f"{name}: button {b['text']!r} at {b['rect']}" for b in window["buttons"]
                 if not available.contains(QRect(*b["rect"]))]
     assert not off, "\n".join(off)
+
+
+def test_a_tool_window_is_placed_centred_on_the_screen_with_its_frame(qtbot, make_main_window):
+    """The new-user run at 1024 × 700: Tools ▸ Single photograph… filled the screen but openbox cascaded it to (8, 51),
+    15 px past the bottom edge (a QMainWindow of its own: Qt centres dialogs only). It is now placed centred,
+    frame allowance included, before it is shown."""
+    from apdesk.demo.resources import demo_project_path
+    from apdesk.qt.window_layout import FRAME_ALLOWANCE
+
+    window = make_main_window(persistent=False)
+    assert window.open_project(demo_project_path(), interactive=False)
+    window.act_single_photo.trigger()
+    tool = window.single_photo_window
+    qtbot.waitExposed(tool)
+    # placed by apdesk (X11: a program-specified position), not left to the window manager's cascade, which the
+    # offscreen platform does not have
+    assert tool.testAttribute(Qt.WidgetAttribute.WA_Moved)
+    available = tool.screen().availableGeometry()
+    frame = QRect(tool.pos(), tool.size().grownBy(FRAME_ALLOWANCE))
+    assert available.contains(frame), (frame, available)
+    assert (frame.center() - available.center()).manhattanLength() <= 4, (frame, available)
+    tool.close()

@@ -74,7 +74,7 @@ from apdesk.export.pipeline import is_protected
 from apdesk.qt.export_dialog import documents_dir
 from apdesk.qt.image_pane import ImagePane
 from apdesk.qt.overlays import Marker
-from apdesk.qt.window_layout import resize_within_screen
+from apdesk.qt.window_layout import centre_on_screen, resize_within_screen
 
 __all__ = ["SinglePhotoWindow", "open_single_photo", "ControlPoint", "nice_factor", "RESIDUAL_COLOR"]
 
@@ -866,6 +866,7 @@ def open_single_photo(main_window) -> SinglePhotoWindow:
             side = "right"
         window = SinglePhotoWindow(main_window, side)  # opening the tool is no edit: nothing is pushed
         window.setWindowFlag(Qt.WindowType.Window, True)
+        centre_on_screen(window)
         main_window.single_photo_window = window
     elif window.model.project is not getattr(main_window, "project", None):
         window.follow_workspace()

@@ -20,7 +20,7 @@ only where the screen has room for it (:func:`resize_within_screen`); on a 1024 
 
 from __future__ import annotations
 
-from PySide6.QtCore import QEvent, QMargins, QObject, QRect, QSize, Qt, QTimer
+from PySide6.QtCore import QEvent, QMargins, QObject, QPoint, QRect, QSize, Qt, QTimer
 from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import QDockWidget, QMainWindow, QWidget
 
@@ -91,12 +91,32 @@ def screen_room(widget: QWidget) -> QSize:
     The screen is the parent window's for a widget not shown yet (a dialog opens on its window's screen). The frame
     is taken as :data:`FRAME_ALLOWANCE`: Qt knows the real one only once the window is mapped.
     """
-    parent = widget.parentWidget()
-    screen = (parent.window().screen() if parent is not None else None) or widget.screen() \
-        or QGuiApplication.primaryScreen()
+    screen = _screen_of(widget)
     if screen is None:
         return QSize(16777215, 16777215)
     return screen.availableGeometry().size().shrunkBy(FRAME_ALLOWANCE)
+
+
+def _screen_of(widget: QWidget):
+    parent = widget.parentWidget()
+    return (parent.window().screen() if parent is not None else None) or widget.screen() \
+        or QGuiApplication.primaryScreen()
+
+
+def centre_on_screen(widget: QWidget) -> None:
+    """Move the top-level ``widget`` (not shown yet) so that it, with its frame, is centred on its screen's area.
+
+    For a tool window that Qt does not place (a ``QMainWindow`` of its own; a dialog Qt centres over its window
+    itself): the window manager otherwise cascades it below its parent's title bar, which put a window that fills
+    a 1024 × 700 screen 15 px past its bottom edge.
+    """
+    screen = _screen_of(widget)
+    if screen is None:
+        return
+    available = screen.availableGeometry()
+    frame = QRect(QPoint(0, 0), widget.size().grownBy(FRAME_ALLOWANCE))
+    frame.moveCenter(available.center())
+    widget.move(fit_frame(frame, available).topLeft())  # a window's position is its frame's
 
 
 def resize_within_screen(widget: QWidget, width: int, height: int) -> QSize:
