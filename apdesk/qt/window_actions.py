@@ -169,6 +169,10 @@ def build_menus_and_toolbar(w) -> None:
     view_menu.addSeparator()
     for dock in (w.points_dock, w.results_dock, w.history_dock, w.refine_dock, w.solve_history_dock):
         view_menu.addAction(dock.toggleViewAction())
+    block_toggle = w.block_mode.dock.toggleViewAction()  # View ▸ Block, while a block is shown
+    block_toggle.setVisible(w.workspace.block is not None)
+    w.workspace.events.block_changed.connect(lambda block: block_toggle.setVisible(block is not None))
+    view_menu.addAction(block_toggle)
     view_menu.addAction(w.act_reset_layout)
 
     tools_menu = menu.addMenu("&Tools")

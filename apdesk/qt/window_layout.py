@@ -191,9 +191,13 @@ class DockLayout(QObject):
         QTimer.singleShot(0, lambda: self.window.resizeDocks([points], [height], Qt.Orientation.Vertical))
 
     def reset(self) -> None:
-        """View ▸ Reset layout: the arrangement of the window's size, every dock docked, the main ones shown."""
+        """View ▸ Reset layout: the arrangement of the window's size, every dock docked, the main ones shown
+        (and the Block dock while a block is shown)."""
         for dock in self.docks():
             dock.setVisible(True)
+        block_mode = getattr(self.window, "block_mode", None)
+        if block_mode is not None and block_mode.active:
+            block_mode.dock.setVisible(True)
         self.apply(layout_for(self.window.size()))
 
     def apply(self, mode: str) -> None:
