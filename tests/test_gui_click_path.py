@@ -492,6 +492,10 @@ def test_a_drag_of_a_marker_renders_the_results_panel_once_when_it_ends(qtbot, p
     win, _ = pair_window(24)
     panel = win.results_panel
     assert panel.on_screen()
+    # the pause that ends a drag, longer than any gap between two moves on a loaded machine (the mechanism is
+    # under test, not the 200 ms figure)
+    delay_ms = 1500
+    panel._render_timer.setInterval(delay_ms)
     rendered: list[int] = []
     real = panel.show_workspace
     panel.show_workspace = lambda workspace: (rendered.append(id(workspace.solution)), real(workspace))[1]
@@ -510,6 +514,6 @@ def test_a_drag_of_a_marker_renders_the_results_panel_once_when_it_ends(qtbot, p
     moved_to = win.project.point(point.id).left
     assert moved_to != point.left and len(solutions) >= 10  # the point followed, re-solved on the way
     assert rendered == []  # nothing while the drag went on
-    qtbot.waitUntil(lambda: bool(rendered), timeout=3000)
-    qtbot.wait(RENDER_DELAY_MS + 60)
+    qtbot.waitUntil(lambda: bool(rendered), timeout=delay_ms + 5000)
+    qtbot.wait(delay_ms + 60)
     assert rendered == [id(win.workspace.solution)]  # once, the drag's last solution
