@@ -195,3 +195,35 @@ def test_the_selected_points_line_and_band_in_the_loupe(qtbot, window):
     _assert_drawn(loupe, rgb, "line_selected", [_line_in_loupe(loupe, line, box)], 0.8, cursor)
     lower, upper = (_mapped(loupe, np.asarray(band[k], float).reshape(-1, 2)) for k in ("lower", "upper"))
     _assert_drawn(loupe, rgb, "band_selected", [lower, upper], 0.8, cursor)
+
+
+def test_the_half_made_pairs_line_stays_on_top_while_the_cursor_rests_on_its_first_click(qtbot, window):
+    # The new-user run: after the first click of a pair the cursor still rests where it clicked, so the cursor's
+    # (yellow) line in the other pane lies on the half-made pair's (green) one and hid it, while the banner said
+    # the partner "lies on the green line".
+    window.act_loupe.setChecked(False)
+    left, right = window.panes["left"], window.panes["right"]
+    click_pane(qtbot, window, "left", (250.0, 260.0))
+    assert window.pending is not None
+    pos = left.pixel_to_widget(250.0, 260.0).toPoint()
+    viewport = left.view.viewport()
+    qtbot.mouseMove(viewport, pos + QPoint(3, 2))
+    qtbot.wait(40)  # pyqtgraph's mouse-move rate limit
+    qtbot.mouseMove(viewport, pos)
+    qtbot.waitUntil(lambda: right.hover_line.line is not None, timeout=3000)
+    qtbot.wait(60)
+    pending, hover = right.pending_line.line, right.hover_line.line
+    assert pending is not None
+    # the two lines coincide to a fraction of a pixel across the pane
+    a, b, c = pending
+    xs = np.linspace(0, 640, 9)
+    ys_pending = -(a * xs + c) / b
+    ah, bh, ch = hover
+    assert np.max(np.abs(-(ah * xs + ch) / bh - ys_pending)) < 1.0
+    rgb = _rgb(right.view.viewport())
+    h, w = rgb.shape[:2]
+    side = min(h, w) - 2
+    green, yellow = (len(_pixels_of(rgb, kind, side)) for kind in ("line_pending", "line_hover"))
+    assert green > 50, green
+    # the cursor's line shows only along the edges (it lies a fraction of a pixel off): on top it was 10x the green
+    assert green > 2 * yellow, (green, yellow)

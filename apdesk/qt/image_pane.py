@@ -288,8 +288,10 @@ class ImagePane(QWidget):
 
         self.all_lines = EpipolarLineSet()
         self.selected_line = EpipolarLineItem("line_selected", width=1.6, z=11)
-        self.pending_line = EpipolarLineItem("line_pending", width=1.6, z=12)
-        self.hover_line = EpipolarLineItem("line_hover", width=1.6, z=13)
+        self.hover_line = EpipolarLineItem("line_hover", width=1.6, z=12)
+        # the half-made pair's line over the cursor's: the cursor often rests on the first click, and the banner
+        # names the green line
+        self.pending_line = EpipolarLineItem("line_pending", width=1.6, z=13)
         self.markers = MarkerLayer()
         self._bands: list[EpipolarBandItem] = []  # the bands of the lines (add_band)
         for item in (self.all_lines, self.selected_line, self.pending_line, self.hover_line, self.markers):
