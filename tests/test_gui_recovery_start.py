@@ -169,7 +169,10 @@ def test_the_window_is_shown_before_the_recovery_question_at_start(qtbot, isolat
     project_path = _project_file(tmp_path, 4)
     write_recovery(load_project(project_path), recovery_path(recovery_directory(isolated_settings), project_path))
     asked: list = []
-    earlier = {id(w) for w in QApplication.topLevelWidgets()}  # windows of other tests, hidden, not yet deleted
+    # windows of other tests, hidden, not yet deleted; their wrappers are held, so that no new window can be
+    # given the id of one that Python has freed meanwhile
+    earlier_widgets = list(QApplication.topLevelWidgets())
+    earlier = {id(w) for w in earlier_widgets}
 
     def started() -> list:
         return [w for w in QApplication.topLevelWidgets() if isinstance(w, MainWindow) and id(w) not in earlier]
@@ -190,7 +193,8 @@ def test_the_window_is_shown_before_the_recovery_question_at_start(qtbot, isolat
                 window.undo_stack.setClean()
                 window.close()
                 window.deleteLater()
-            earlier.update(id(w) for w in QApplication.topLevelWidgets())
+            earlier_widgets += QApplication.topLevelWidgets()
+            earlier.update(id(w) for w in earlier_widgets)
     assert asked == [(1, True, True), (1, True, True)]
 
 
