@@ -80,11 +80,17 @@ def test_large_solve_and_check_wake_no_blas_worker_thread():
     br[bad] += rng.uniform(4, 10, (200, 1)) * np.array([[0.6, 0.8]])
     est = optimal.refine_fundamental(bl, br)
     time.sleep(0.4)  # workers of any earlier threaded call asleep again
+    start = time.perf_counter()
     before = _worker_cpu_ticks()
     for estimator in ("optimal", "linear"):
         assert solve_stereo(ids, roles, xl, xr, estimator=estimator)
     flags = flag_large_residuals(bl, br, estimator="optimal", start=est.F, fit=est)
     flag_large_residuals(bl, br, estimator="linear")
     time.sleep(0.3)  # a woken worker spins on for about 0.1 s: counted here
+    busy = _worker_cpu_ticks() - before
+    # the other threads of the test process (an earlier test's) over an idle window of the same length
+    idle_before = _worker_cpu_ticks()
+    time.sleep(time.perf_counter() - start)
+    idle = _worker_cpu_ticks() - idle_before
     assert flags.mask.sum() >= 100
-    assert _worker_cpu_ticks() - before <= 1  # before: 16-40 ticks (10 ms each) of spinning workers
+    assert busy - idle <= 1, (busy, idle)  # before: 16-40 ticks (10 ms each) of spinning workers

@@ -19,8 +19,8 @@ import math
 import numpy as np
 
 #: Columns (or rows) per product block: ``9 × 9 × 2,048`` multiply-adds, below OpenBLAS's threading limit
-#: (``m·n·k`` > 262,144 may be threaded; numpy 2.4 / OpenBLAS 0.3.31 threaded ``(9, 9) @ (9, 8,000)`` but not
-#: ``(7, 9) @ (9, 8,000)``).
+#: (``m·n·k`` > 262,144 may be threaded; numpy 2.4 / OpenBLAS 0.3.31 threaded ``(9, 8,000) @ (8,000, 9)`` and
+#: ``(8,000, 9) @ (9, 8)`` but not ``(7, 9) @ (9, 8,000)``; ``(7, 9) @ (9, 20,000)`` and ``(7, 7) @ (7, 20,000)``).
 BLOCK = 2048
 
 #: Rows of a tall matrix per QR in :func:`svd_of_tall`: the Householder updates of a QR of ``m × 9`` are
