@@ -86,15 +86,15 @@ def main(argv=None) -> int:
     args.sizes = args.sizes or [2000, 5000, 20000]
     def after_solve(xl, xr):  # the window's order: the solve's optimal estimate first, the check reuses it
         est = optimal.refine_fundamental(xl, xr)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         flags = flag_large_residuals(xl, xr, estimator="optimal", start=est.F, fit=est)
-        return flags, time.perf_counter() - t
+        return flags, time.perf_counter() - t, time.process_time() - c
 
     def after_linear_solve(xl, xr):  # a project set to the linear estimator: the solve's assessed linear F first
         est = optimal.assess_fundamental(xl, xr, fundamental_from_pixels(xl, xr))
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         flags = flag_large_residuals(xl, xr, estimator="linear", fit=est)
-        return flags, time.perf_counter() - t
+        return flags, time.perf_counter() - t, time.process_time() - c
 
     rules = {"linear": lambda xl, xr: flag_large_residuals(xl, xr, estimator="linear"),
              "optimal": lambda xl, xr: flag_large_residuals(xl, xr, estimator="optimal"),
@@ -106,7 +106,9 @@ def main(argv=None) -> int:
         spec.loader.exec_module(before)
         rules["before"] = before.flag_large_residuals
     print(f"numpy {np.__version__}, python {sys.version.split()[0]}")
-    print(f"{'N':>6} {'mis-clicks':>10} {'rule':>8} {'median ms':>10} {'flagged':>8} {'found':>10} {'cv2 8pt ms':>10}")
+    print("CPU ms: the process's CPU time of the same calls (median; the machine's load inflates the wall time)")
+    print(f"{'N':>6} {'mis-clicks':>10} {'rule':>8} {'median ms':>10} {'CPU ms':>7} {'flagged':>8} {'found':>10} "
+          f"{'cv2 8pt ms':>10}")
     for n in args.sizes:
         for fraction in (0.0, 0.01):
             rng = np.random.default_rng(n)
@@ -122,19 +124,21 @@ def main(argv=None) -> int:
             for name, rule in rules.items():
                 if name == "before" and n > 5000:
                     continue
-                times, cv_times = [], []
+                times, cpu_times, cv_times = [], [], []
                 for _ in range(args.repeats if name != "before" else 1):
-                    t = time.perf_counter()
+                    t, c = time.perf_counter(), time.process_time()
                     flags = rule(xl, xr)
-                    elapsed = time.perf_counter() - t
+                    elapsed, cpu = time.perf_counter() - t, time.process_time() - c
                     if isinstance(flags, tuple):  # the check alone, timed by the rule
-                        flags, elapsed = flags
+                        flags, elapsed, cpu = flags
                     times.append(elapsed)
+                    cpu_times.append(cpu)
                     t = time.perf_counter()
                     cv2.findFundamentalMat(xl, xr, cv2.FM_8POINT)
                     cv_times.append(time.perf_counter() - t)
                 found = int(flags.mask[visible].sum())
-                print(f"{n:>6} {k:>10} {name:>8} {1e3 * np.median(times):10.1f} {int(flags.mask.sum()):>8} "
+                print(f"{n:>6} {k:>10} {name:>8} {1e3 * np.median(times):10.1f} {1e3 * np.median(cpu_times):7.1f} "
+                      f"{int(flags.mask.sum()):>8} "
                       f"{found:>4}/{len(visible):<5} {1e3 * np.median(cv_times):10.2f}")
     return 0
 

@@ -94,3 +94,17 @@ def test_large_solve_and_check_wake_no_blas_worker_thread():
     idle = _worker_cpu_ticks() - idle_before
     assert flags.mask.sum() >= 100
     assert busy - idle <= 1, (busy, idle)  # before: 16-40 ticks (10 ms each) of spinning workers
+
+
+@pytest.mark.parametrize("n", [3, 50, 20000])
+def test_hartley_figures_column_by_column_equal_the_row_form(n):
+    from apdesk.core.correlation import centroid_and_mean_distance, hartley_normalisation
+
+    p = np.random.default_rng(n).uniform(-500, 3000, (n, 2))
+    c = p.mean(axis=0)
+    d = np.mean(np.hypot(*(p - c).T))
+    cx, cy, dd = centroid_and_mean_distance(p)
+    np.testing.assert_allclose([cx, cy, dd], [c[0], c[1], d], rtol=1e-12)
+    s = np.sqrt(2.0) / d
+    np.testing.assert_allclose(hartley_normalisation(p), [[s, 0, -s * c[0]], [0, s, -s * c[1]], [0, 0, 1]],
+                               rtol=1e-12)

@@ -170,17 +170,26 @@ def correlation_from_eight_points(u_left, u_right, method: str = "8x8") -> np.nd
     raise ValueError(f"unknown method {method!r}; use '8x8' or '5x5'")
 
 
+def centroid_and_mean_distance(p: np.ndarray) -> tuple[float, float, float]:
+    """``(cx, cy, d)`` of points ``p (N, 2)``: their centroid and mean distance from it (Hartley's figures).
+
+    Column by column (``p[:, 0]``, ``p[:, 1]``): numpy reduces along a length-2 axis row by row, which made
+    these three numbers cost 2–3 ms at 20,000 points; on the columns they cost 0.1 ms (pairwise sums, the
+    same to rounding).
+    """
+    n = len(p)
+    x, y = p[:, 0], p[:, 1]
+    cx, cy = float(x.sum()) / n, float(y.sum()) / n
+    dx, dy = x - cx, y - cy
+    return cx, cy, float(np.sqrt(dx * dx + dy * dy).sum()) / n
+
+
 def hartley_normalisation(points) -> np.ndarray:
     """Similarity ``T`` (3, 3) on 1-last vectors: centroid to the origin, mean distance √2.
 
     Raises ``ValueError`` if all points coincide.
     """
-    p = np.asarray(points, dtype=float).reshape(-1, 2)
-    n = len(p)
-    c = p.sum(axis=0) / n  # = p.mean(axis=0) (numpy's mean is this sum and division), without its wrapper
-    q = p - c
-    d = float(np.sqrt((q * q).sum(axis=1)).sum() / n)  # the two squares summed in order: x² + y²
-    cx, cy = c.tolist()
+    cx, cy, d = centroid_and_mean_distance(np.asarray(points, dtype=float).reshape(-1, 2))
     if not math.isfinite(d) or d <= 1e-12 * max(1.0, abs(cx), abs(cy)):
         raise ValueError("the points of one image all coincide")
     s = math.sqrt(2.0) / d
@@ -189,23 +198,25 @@ def hartley_normalisation(points) -> np.ndarray:
 
 def _hartley_pair(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, list[tuple[float, float, float]]]:
     """The centred points ``q (2, N, 2)`` of two sets ``(N, 2)`` and ``(s, cx, cy)`` of each (:func:`hartley_normalisation`)."""
-    p = np.stack((a, b))  # (2, N, 2)
-    n = p.shape[1]
-    c = p.sum(axis=1) / n
-    q = p - c[:, None]
-    d0, d1 = (np.sqrt((q * q).sum(axis=2)).sum(axis=1) / n).tolist()
-    (cx0, cy0), (cx1, cy1) = c.tolist()
+    out = _hartley_scales(a, b)
+    (_, cx0, cy0), (_, cx1, cy1) = out
+    return np.stack((a, b)) - np.array([[[cx0, cy0]], [[cx1, cy1]]]), out  # (2, N, 2)
+
+
+def _hartley_scales(a: np.ndarray, b: np.ndarray) -> list[tuple[float, float, float]]:
+    """``(s, cx, cy)`` of each of two point sets ``(N, 2)`` (:func:`hartley_normalisation`)."""
     out = []
-    for d, cx, cy in ((d0, cx0, cy0), (d1, cx1, cy1)):
+    for p in (a, b):
+        cx, cy, d = centroid_and_mean_distance(p)
         if not math.isfinite(d) or d <= 1e-12 * max(1.0, abs(cx), abs(cy)):
             raise ValueError("the points of one image all coincide")
         out.append((math.sqrt(2.0) / d, cx, cy))
-    return q, out
+    return out
 
 
 def hartley_normalisations(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`hartley_normalisation` of two point sets ``(N, 2)`` of one length (the two images), in one pass."""
-    _, scales = _hartley_pair(a, b)
+    scales = _hartley_scales(a, b)
     return tuple(np.array([[s, 0.0, -s * cx], [0.0, s, -s * cy], [0.0, 0.0, 1.0]]) for s, cx, cy in scales)
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apdesk.core.blocks import gram_weighted, product_tall, product_wide
-from apdesk.core.correlation import epipolar_distances, fundamental_from_pixels
+from apdesk.core.correlation import centroid_and_mean_distance, epipolar_distances, fundamental_from_pixels
 from apdesk.core.optimal import OptimalEstimate, refine_fundamental, refine_subset, sampson_jacobian
 from apdesk.core.student_t import student_t_cdf, student_t_quantile
 
@@ -523,12 +523,11 @@ def _t_statistics(e: np.ndarray, h: np.ndarray, use: np.ndarray,
 
 def _normaliser(xy: np.ndarray) -> np.ndarray | None:
     """Hartley's similarity: centroid to 0, mean distance √2 (None when all coincide)."""
-    c = xy.mean(axis=0)
-    d = float(np.mean(np.hypot(*(xy - c).T)))
+    cx, cy, d = centroid_and_mean_distance(xy)
     if not d > 0:
         return None
     k = np.sqrt(2.0) / d
-    return np.array([[k, 0.0, -k * c[0]], [0.0, k, -k * c[1]], [0.0, 0.0, 1.0]])
+    return np.array([[k, 0.0, -k * cx], [0.0, k, -k * cy], [0.0, 0.0, 1.0]])
 
 
 def _fit_residuals(a: np.ndarray, b: np.ndarray, use: np.ndarray,
