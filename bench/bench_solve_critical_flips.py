@@ -8,11 +8,14 @@ For seeded sets of four kinds — general synthetic scenes (bench/bench_solve.py
 Merton corners (the demo's G0..G3 + random others, VGG's coordinates as given), points on a cylinder through both
 centres and a plane with G3 off it (tests/test_core_critical.py's cameras) — the solve's configuration findings
 (``coplanar_points``, ``points_on_conic``, ``critical_surface``, any severity) for the coordinates as given and for
-``--draws`` perturbations of ±0.3 px (uniform, each coordinate): how many sets are flagged either way, and how
-many perturbations flip the verdict. Today the findings of noisy data come from ``σ8/σ9`` against the fixed 2 and 5
-of ``critical.CRITICAL_NOISE_RATIO`` / ``WEAK_NOISE_RATIO`` and from ``σ8/σ1`` against ``WEAK_FIGURE``.
+``--draws`` perturbations of ±0.3 px (uniform, each coordinate): how many sets are flagged (weak or critical)
+either way, how many perturbations move a set between "ok" and "critical" (``ok<->crit``) and how many move it to
+or from "weak" (``via weak``), for each rule of ``critical.SURFACE_RULE`` on the same sets and perturbations
+(``--rules``): ``ratio``, the former fixed ``σ8/σ9`` ratios 2 and 5 (``CRITICAL_NOISE_RATIO`` /
+``WEAK_NOISE_RATIO``) with ``σ8/σ1`` against ``WEAK_FIGURE``; ``significance``, the test of
+``critical.surface_p_value`` with its indifference zone (critical p > 0.01, ok p < 1e-4, weak between).
 
-``--calibration``: a significance test of ``σ8`` against its noise level instead (not used by the solve): under
+``--calibration``: the calibration of that significance test of ``σ8`` against its noise level: under
 H0 (a critical configuration: the noise-free design has a two-dimensional null space) ``diag(σ8², σ9²)`` is to
 first order a 2 × 2 Wishart matrix with ``m = n − 7`` degrees of freedom; whitened by the rows' noise along
 ``v8``, ``v9`` (each row weighted by its noise level, then the mean 2 × 2 noise covariance of the weighted rows),
@@ -30,8 +33,6 @@ from pathlib import Path
 
 import numpy as np
 
-from apdesk.core.blocks import svd_of_tall
-from apdesk.core.correlation import correlation_design_rows_checked, hartley_normalisations
 from apdesk.core.stereo import solve_stereo
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,62 +89,62 @@ def plane_sets(n, count):
     return out
 
 
-def flagged(ids, roles, xl, xr) -> bool:
+def verdict(ids, roles, xl, xr) -> str:
+    """"critical", "weak" or "ok": the most severe of the solve's configuration findings (none: ok)."""
     d = solve_stereo(ids, roles, xl, xr).diagnosis
-    return d is not None and any(i.code in CONFIG for i in d.issues)
+    found = [i.severity for i in (d.issues if d is not None else ()) if i.code in CONFIG]
+    return "critical" if "critical" in found else "weak" if found else "ok"
 
 
-def flips(sizes, draws):
-    rng = np.random.default_rng(0)
-    print("the solve's configuration findings: sets flagged as given / perturbed (±0.3 px), perturbations that flip")
-    for n in sizes:
-        for label, sets in (("general synthetic", general_sets(n, 40)), ("Merton subsets", merton_sets(n, 40)),
-                            ("cylinder through centres", cylinder_sets(n, 10)), ("plane + G3 off", plane_sets(n, 10))):
-            exact = pert = flip = 0
-            for ids, roles, xl, xr in sets:
-                f0 = flagged(ids, roles, xl, xr)
-                exact += f0
-                for _ in range(draws):
-                    f1 = flagged(ids, roles, xl + rng.uniform(-0.3, 0.3, xl.shape),
-                                 xr + rng.uniform(-0.3, 0.3, xr.shape))
-                    pert += f1
-                    flip += f1 != f0
-            total = len(sets) * draws
-            print(f"  n={n:3d} {label:26s} flagged {exact:3d}/{len(sets):<3d} perturbed {pert:3d}/{total:<4d} "
-                  f"flips {flip:3d}/{total}", flush=True)
+def flagged(ids, roles, xl, xr) -> bool:
+    return verdict(ids, roles, xl, xr) != "ok"
 
 
-def surface_p_value(xl, xr) -> float | None:
-    """The whitened Wishart p-value of the module docstring (None for exact data)."""
-    n = len(xl)
-    Tl, Tr = hartley_normalisations(xl, xr)
-    sl, sr = Tl[0, 0], Tr[0, 0]
-    a, b = xl @ Tl[:2, :2].T + Tl[:2, 2], xr @ Tr[:2, :2].T + Tr[:2, 2]
-    A = correlation_design_rows_checked(a, b)
-    s, vt = svd_of_tall(A)
-    if not s[8] > 1e-9 * s[0]:
-        return None
-    ul, ur = np.column_stack([np.ones(n), a]), np.column_stack([np.ones(n), b])
+RULES = ("ratio", "significance")
 
-    def gradients(vt_):
-        return [np.concatenate([sl * (ur @ v.reshape(3, 3).T)[:, 1:], sr * (ul @ v.reshape(3, 3))[:, 1:]], axis=1)
-                for v in (vt_[7], vt_[8])]
 
-    g8, g9 = gradients(vt)
-    w = 1.0 / np.sqrt(0.5 * (np.sum(g8 * g8, 1) + np.sum(g9 * g9, 1)))
-    s_w, vt_w = svd_of_tall(A * w[:, None])
-    g8, g9 = (g * w[:, None] for g in gradients(vt_w))
-    C = np.array([[np.mean(np.sum(g8 * g8, 1)), np.mean(np.sum(g8 * g9, 1))],
-                  [np.mean(np.sum(g8 * g9, 1)), np.mean(np.sum(g9 * g9, 1))]])
-    lam = np.linalg.eigvalsh(np.linalg.solve(np.linalg.cholesky(C), np.linalg.solve(
-        np.linalg.cholesky(C), np.diag(s_w[7:9] ** 2)).T))  # eigenvalues of L⁻¹ D L⁻ᵀ, C = L Lᵀ
-    ratio2 = lam[1] / lam[0]
-    return float((4.0 * ratio2 / (1.0 + ratio2) ** 2) ** ((n - 8) / 2.0))
+def flips(sizes, draws, rules=RULES):
+    """Per rule (``critical.SURFACE_RULE``) on the same sets and the same perturbations: flagged (weak or critical)
+    as given / perturbed, ok <-> critical flips, and flips through the middle (ok <-> weak, weak <-> critical)."""
+    from apdesk.core import critical
+
+    print("the solve's configuration findings: sets flagged (weak or critical) as given / perturbed (±0.3 px); "
+          "perturbations that move a set between ok and critical (ok<->crit), and to or from weak (via weak); "
+          "states as given ok/weak/critical")
+    saved = critical.SURFACE_RULE
+    try:
+        for n in sizes:
+            for label, sets in (("general synthetic", general_sets(n, 40)), ("Merton subsets", merton_sets(n, 40)),
+                                ("cylinder through centres", cylinder_sets(n, 10)),
+                                ("plane + G3 off", plane_sets(n, 10))):
+                for rule in rules:
+                    critical.SURFACE_RULE = rule
+                    rng = np.random.default_rng(n)  # the same perturbations for every rule
+                    exact = pert = hard = soft = 0
+                    states = {"ok": 0, "weak": 0, "critical": 0}
+                    for ids, roles, xl, xr in sets:
+                        v0 = verdict(ids, roles, xl, xr)
+                        states[v0] += 1
+                        exact += v0 != "ok"
+                        for _ in range(draws):
+                            v1 = verdict(ids, roles, xl + rng.uniform(-0.3, 0.3, xl.shape),
+                                         xr + rng.uniform(-0.3, 0.3, xr.shape))
+                            pert += v1 != "ok"
+                            hard += {v0, v1} == {"ok", "critical"}
+                            soft += v0 != v1 and "weak" in (v0, v1)
+                    total = len(sets) * draws
+                    print(f"  n={n:3d} {label:26s} {rule:12s} flagged {exact:3d}/{len(sets):<3d} perturbed "
+                          f"{pert:3d}/{total:<4d} ok<->crit {hard:3d}/{total} via weak {soft:3d}/{total}  "
+                          f"as given {states['ok']}/{states['weak']}/{states['critical']}", flush=True)
+    finally:
+        critical.SURFACE_RULE = saved
 
 
 def calibration(sizes):
+    from apdesk.core.critical import surface_p_value
+
     rng = np.random.default_rng(9)
-    print("significance test of σ8 (not the solve's rule): H0 sets (cylinder, plane + 1; 0.3 px Gaussian) with p below "
+    print("significance test of σ8: H0 sets (cylinder, plane + 1; 0.3 px Gaussian) with p below "
           "0.01 / 0.1; Merton subsets (as given and ±0.3 px) with p above 0.01 / 0.05; largest p of general scenes")
     for n in sizes:
         if n < 11:
@@ -167,11 +168,13 @@ def main(argv=None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[9, 10, 12, 15, 20, 30, 50])
     parser.add_argument("--draws", type=int, default=3)
     parser.add_argument("--calibration", action="store_true", help="the significance test's calibration instead")
+    parser.add_argument("--rules", nargs="+", choices=RULES, default=list(RULES),
+                        help="critical.SURFACE_RULE values compared on the same seeds")
     args = parser.parse_args(argv)
     if args.calibration:
         calibration(args.sizes)
     else:
-        flips(args.sizes, args.draws)
+        flips(args.sizes, args.draws, args.rules)
     return 0
 
 

@@ -306,14 +306,15 @@ def noisy(X, sigma, seed):
 def test_noisy_general_configuration_is_ok(seed):
     d = diagnose_configuration(*noisy(general_points(2, 14), 0.5, seed))
     assert d.ok and d.issues == []
-    assert d.noise_ratio > 10
+    assert d.noise_ratio > 10 and d.surface_p_value < critical.SURFACE_OK_P
 
 
 @pytest.mark.parametrize("seed", range(3))
 def test_noisy_coplanar_points_are_detected(seed):
-    # with 0.5 px noise σ8/σ1 is no longer tiny, but σ8/σ9 shows Z is undetermined
+    # with 0.5 px noise σ8/σ1 is no longer tiny, but σ8 is not significantly above its noise level: the test of
+    # "critical" is not rejected at α = 0.01 (critical.surface_p_value, SURFACE_CRITICAL_P)
     d = diagnose_configuration(*noisy(_plane_points(7, 12), 0.5, seed))
-    assert d.noise_ratio < critical.WEAK_NOISE_RATIO
+    assert d.surface_p_value > critical.SURFACE_CRITICAL_P
     assert d.conditioning > 1e-9
     assert "coplanar_points" in d.codes
 

@@ -22,6 +22,14 @@ The numeric figure is ``σ8/σ1`` of the Hartley-normalised ``n × 9`` design ma
 guide item 6; ``det A8`` alone depends on scale and is useless): below ``1e-9`` the
 configuration is critical, below ``1e-3`` weak. The paper's example (points 1–8) scores
 1.4e-2. The structural tests (plane by homographies, conic fit) name the cause.
+
+With noisy measurements (n ≥ 9) the near-critical finding is a decision by significance with an
+indifference zone (:func:`surface_p_value`, :func:`surface_noise_severity`): the statistic is the
+whitened eigenvalue ratio ``Λ`` of ``diag(σ8², σ9²)``, H0 "the configuration is critical" (2.3), and
+the verdict is critical when H0 cannot be rejected at α = 0.01, ok only when it is rejected at
+α = 1e-4, weak ("not decided by these points — add points away from the surface") between; so a
+sub-pixel change of the clicks moves a set into or out of the middle, never from ok to critical
+(bench/bench_solve_critical_flips.py).
 """
 
 from __future__ import annotations
@@ -33,7 +41,7 @@ from itertools import combinations
 import numpy as np
 
 from apdesk.core.blocks import svd_of_tall
-from apdesk.core.correlation import (MIN_POINTS, affine_correlation_rows, correlation_design_rows,
+from apdesk.core.correlation import (MIN_POINTS, _hartley_pair, affine_correlation_rows, correlation_design_rows,
                                      correlation_design_rows_checked,
                                      correlation_from_fundamental, hartley_normalisation, hartley_normalised_points)
 from apdesk.core.misclick import robust_sigma
@@ -42,7 +50,8 @@ __all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure"
            "g3_plane_transfer", "g3_within_noise", "epipolar_noise_px", "G3PlaneTest", "g3_plane_test",
            "g3_plane_issue", "g3_plane_parallax_px", "g3_refuse_limit", "G3_REFUSE_PROBABILITY", "G3_WEAK_Z",
            "basic_point_issues", "centre_issues", "G3_IN_BASIC_PLANE", "G3_NOISE_FACTOR",
-           "CRITICAL_FIGURE", "WEAK_FIGURE", "MIN_POINTS", "RECOMMENDED_POINTS"]
+           "CRITICAL_FIGURE", "WEAK_FIGURE", "MIN_POINTS", "RECOMMENDED_POINTS", "surface_p_value",
+           "surface_noise_severity", "severity_of_figures", "SURFACE_OK_P", "SURFACE_CRITICAL_P", "SURFACE_RULE"]
 
 #: ``σ8/σ1`` below this: critical (the system is numerically singular).
 CRITICAL_FIGURE = 1e-9
@@ -54,8 +63,17 @@ RECOMMENDED_POINTS = 12
 #: matrix is at the noise level, so Z is not determined beyond noise (critical / weak). In
 #: seeded tests (0.1–1 px noise) planar, 7+1 and cylinder sets gave 1.0–5.4, general sets
 #: 22–1600.
+#: Used only with ``SURFACE_RULE = "ratio"`` (the former rule, kept for bench/bench_solve_critical_flips.py).
 CRITICAL_NOISE_RATIO = 2.0
 WEAK_NOISE_RATIO = 5.0
+#: The near-critical finding of noisy data (2.3) is a decision by significance with an indifference zone
+#: (:func:`surface_noise_severity`): "critical" when :func:`surface_p_value` exceeds ``SURFACE_CRITICAL_P``
+#: (the test cannot reject "the configuration is critical" at α = 0.01), "ok" only when it is below
+#: ``SURFACE_OK_P`` (criticality rejected at α = 1e-4), "weak" — not decided by these points — between.
+SURFACE_CRITICAL_P = 0.01
+SURFACE_OK_P = 1e-4
+#: ``"significance"`` (the rule above) or ``"ratio"`` (fixed σ8/σ9 ratios 2 and 5, before session 6).
+SURFACE_RULE = "significance"
 #: G3's parallax against the plane G0G1G2 must exceed this many σ̂ of the measurements
 #: (:func:`g3_within_noise`; seeded coplanar G3 with 12 or more points: 99 % quantile ≤ 6.6, maximum 7.6).
 G3_NOISE_FACTOR = 10.0
@@ -96,6 +114,8 @@ class Diagnosis:
     noise_ratio : float or None
         ``σ8/σ9`` for n ≥ 9 noisy points (None for fewer points or exact data): near 1 the
         data do not determine Z beyond their noise.
+    surface_p_value : float or None
+        :func:`surface_p_value` of the points (None where ``noise_ratio`` is None).
     rank : int or None
         Number of singular values of the design matrix above ``CRITICAL_FIGURE · σ1`` (8 for a
         regular configuration, at most 8).
@@ -108,6 +128,7 @@ class Diagnosis:
     rank: int | None = None
     n_points: int = 0
     noise_ratio: float | None = None
+    surface_p_value: float | None = None
 
     def __bool__(self) -> bool:
         return self.ok
@@ -138,7 +159,7 @@ class Diagnosis:
 
     def to_dict(self) -> dict:
         return {"ok": self.ok, "conditioning": self.conditioning, "noise_ratio": self.noise_ratio,
-                "rank": self.rank, "n_points": self.n_points,
+                "surface_p_value": self.surface_p_value, "rank": self.rank, "n_points": self.n_points,
                 "issues": [i.to_dict() for i in self.issues]}
 
 
@@ -177,6 +198,88 @@ def conditioning_figure(u_left: np.ndarray, u_right: np.ndarray) -> tuple[float,
     a, b = hartley_normalised_points(a, b) if len(a) == len(b) else (_normalised(a), _normalised(b))
     s = svd_of_tall(correlation_design_rows_checked(a, b), vectors=False)  # both finite
     return (float(s[7] / s[0]) if s[0] > 0 else 0.0), s
+
+
+def surface_p_value(x_left, x_right) -> float | None:
+    """Significance of ``σ8`` of the design against its noise level: the p-value of "the configuration is critical".
+
+    Section 2.3: the correlation is undetermined when the points and both centres lie on a critical
+    surface (ruled quadric through both centres; planes, 7 + 1, conic + 2 are special cases) — then the
+    noise-free ``n × 9`` design ``A`` of ``u'ᵀ Z u'' = 0`` has a two-dimensional null space and its ``σ8``
+    and ``σ9`` are both noise. H0 is that case. To first order ``diag(σ8², σ9²)`` is then the noise of
+    ``m = n − 7`` rows projected on the null space: a 2 × 2 Wishart matrix ``W₂(m, σ²C̄)``, ``C̄`` the mean
+    covariance (per unit σ² of a measured coordinate) of the rows' noise along ``v8``, ``v9`` (from each
+    point's gradients; the rows are first weighted by their noise level). Whitened by ``C̄``, with
+    ``Λ = λ₁/λ₂`` of its eigenvalues, ``u = (λ₁ − λ₂)/(λ₁ + λ₂)`` has ``u² ~ Beta(1, (m − 1)/2)`` whatever σ
+    (Anderson, *An Introduction to Multivariate Statistical Analysis*, 13.3), so the statistic is ``Λ`` and
+
+        ``p = P(Λ' ≥ Λ | H0) = (4Λ/(1 + Λ)²)^((n − 8)/2)``.
+
+    σ9 is the noise level itself, so no separate σ₀ enters (it is the σ₀ the points give). Seeded noisy
+    (0.3 px) cylinders through both centres and planes + G3, 12–50 points: p < 0.01 in 0–1.3 %
+    (bench/bench_solve_critical_flips.py --calibration).
+
+    Parameters
+    ----------
+    x_left, x_right : array (N, 2)
+        The measured points (pixels: the noise is taken as isotropic and of one σ in both images).
+
+    Returns
+    -------
+    float or None
+        None for fewer than 9 points or exact data (``σ9 ≤ CRITICAL_FIGURE · σ1``: no noise to compare with).
+    """
+    a0 = np.asarray(x_left, dtype=float).reshape(-1, 2)
+    b0 = np.asarray(x_right, dtype=float).reshape(-1, 2)
+    n = len(a0)
+    if n < 9 or len(b0) != n:
+        return None
+    q, ((sl, _, _), (sr, _, _)) = _hartley_pair(a0, b0)
+    ones = np.ones((n, 1))
+    ul = np.concatenate([ones, q[0] * sl], axis=1)
+    ur = np.concatenate([ones, q[1] * sr], axis=1)
+    A = (ul[:, :, None] * ur[:, None, :]).reshape(n, 9)
+    s, vt = svd_of_tall(A)
+    if not s[8] > CRITICAL_FIGURE * s[0]:
+        return None
+    scale = np.array([sl, sl, sr, sr])
+
+    def gradients(v89):  # (2, N, 4): d(u'ᵀ V u'') by the four measured coordinates of each point, V = v8, v9
+        V = v89.reshape(2, 3, 3)
+        return np.concatenate([ur @ V.transpose(0, 2, 1), ul @ V], axis=2)[:, :, [1, 2, 4, 5]] * scale
+
+    g = gradients(vt[7:9])
+    w = 1.0 / np.sqrt(np.maximum(0.5 * (g * g).sum(axis=(0, 2)), 1e-300))  # rows weighted by their noise
+    s_w, vt_w = svd_of_tall(A * w[:, None])
+    g = (gradients(vt_w[7:9]) * w[None, :, None]).reshape(2, -1)
+    (c00, c01), (_, c11) = ((g @ g.T) / n).tolist()  # C̄ (2, 2)
+    l8, l9 = float(s_w[7]) ** 2, float(s_w[8]) ** 2
+    det_c = c00 * c11 - c01 * c01
+    if not det_c > 1e-12 * max(c00 * c11, 1e-300):
+        return None
+    # eigenvalues of diag(l8, l9) relative to C̄: det(diag − λ C̄) = 0
+    half_trace = 0.5 * (l8 * c11 + l9 * c00) / det_c
+    root = math.sqrt(max(half_trace * half_trace - l8 * l9 / det_c, 0.0))
+    small = half_trace - root
+    if not small > 0:
+        return 0.0
+    ratio = (half_trace + root) / small
+    return float((4.0 * ratio / (1.0 + ratio) ** 2) ** ((n - 8) / 2.0))
+
+
+def surface_noise_severity(p: float | None) -> str | None:
+    """The near-critical verdict of :func:`surface_p_value` with an indifference zone (2.3).
+
+    ``"critical"`` when ``p > SURFACE_CRITICAL_P`` (the data cannot reject criticality at α = 0.01: σ8 is
+    not significantly above its noise level), ``None`` (ok) only when ``p < SURFACE_OK_P`` (criticality
+    rejected at α = 1e-4), ``"weak"`` between: not decided by these points. A sub-pixel change of the
+    clicks moves a set between a verdict and the middle, not from "ok" to "critical". ``None`` for ``None``.
+    """
+    if p is None:
+        return None
+    if p > SURFACE_CRITICAL_P:
+        return "critical"
+    return "weak" if p >= SURFACE_OK_P else None
 
 
 def _sampson_rms(an: np.ndarray, bn: np.ndarray) -> float:
@@ -839,7 +942,7 @@ def _on_conic(p: np.ndarray, tol: float) -> bool:
 def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 1, 2, 3),
                            centres=None, plane_tolerance: float = 1e-2,
                            critical_figure: float = CRITICAL_FIGURE,
-                           weak_figure: float = WEAK_FIGURE) -> Diagnosis:
+                           weak_figure: float = WEAK_FIGURE, noise_points=None) -> Diagnosis:
     """Detect the critical configurations of section 2.3 before (or after) solving.
 
     Parameters
@@ -857,7 +960,11 @@ def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 
         Transfer error (in Hartley-normalised units, image size ≈ 2) below which a pair
         counts as lying on a common plane; also the relative tolerance of the conic fit.
     critical_figure, weak_figure : float
-        Thresholds for ``σ8/σ1``.
+        Thresholds for ``σ8/σ1`` (with noisy data and ``SURFACE_RULE = "significance"`` only the critical one:
+        :func:`surface_noise_severity` decides the rest).
+    noise_points : pair of arrays (N, 2), optional
+        The measured pixels of the same points, for :func:`surface_p_value` (isotropic noise); default
+        ``u_left``, ``u_right``.
 
     Returns
     -------
@@ -901,7 +1008,7 @@ def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 
             issues.append(Issue("bad_input", "critical", "the centres must be two finite points "
                                 "(3 affine or 4 quasi-homogeneous coordinates each)"))
 
-    figure = rank = noise_ratio = None
+    figure = rank = noise_ratio = p_value = None
     if n >= MIN_POINTS:
         try:
             figure, s = conditioning_figure(a, b)
@@ -918,27 +1025,46 @@ def diagnose_configuration(u_left, u_right, basic: tuple[int, ...] | None = (0, 
                 issues += _check_g3_off_basic_plane(a, b, tuple(basic))
             if len(s) > 8 and s[8] > critical_figure * s[0]:
                 noise_ratio = float(s[7] / s[8])
+                if SURFACE_RULE == "significance":
+                    p_value = surface_p_value(*((a, b) if noise_points is None else noise_points))
             issues += _explain(a, b, figure, noise_ratio, plane_tolerance, critical_figure,
-                               weak_figure)
+                               weak_figure, p_value)
     ok = not any(i.severity == "critical" for i in issues)
-    return Diagnosis(ok, issues, figure, rank, n, noise_ratio)
+    return Diagnosis(ok, issues, figure, rank, n, noise_ratio, p_value)
 
 
-def _explain(a, b, figure, noise_ratio, tol, critical_figure, weak_figure) -> list[Issue]:
-    """Name the configuration behind a small ``σ8/σ1`` or ``σ8/σ9`` (plane, conic, surface).
+def severity_of_figures(figure: float, noise_ratio: float | None, p_value: float | None = None,
+                        critical_figure: float = CRITICAL_FIGURE, weak_figure: float = WEAK_FIGURE) -> str | None:
+    """The near-critical severity of the design's figures (2.3): ``"critical"``, ``"weak"`` or None.
+
+    ``σ8/σ1 < critical_figure``: critical (numerically singular). Noisy data with a p-value
+    (:func:`surface_p_value`, ``SURFACE_RULE = "significance"``): :func:`surface_noise_severity` — a
+    decision by significance with an indifference zone. Otherwise (exact data, fewer than 9 points, or the
+    former ``"ratio"`` rule): ``σ8/σ1 < weak_figure`` weak, and ``σ8/σ9`` below ``CRITICAL_NOISE_RATIO`` /
+    ``WEAK_NOISE_RATIO`` critical / weak.
+    """
+    if figure < critical_figure:
+        return "critical"
+    if p_value is not None:
+        return surface_noise_severity(p_value)
+    severity = "weak" if figure < weak_figure else None
+    if noise_ratio is not None:
+        if noise_ratio < CRITICAL_NOISE_RATIO:
+            severity = "critical"
+        elif noise_ratio < WEAK_NOISE_RATIO and severity is None:
+            severity = "weak"
+    return severity
+
+
+def _explain(a, b, figure, noise_ratio, tol, critical_figure, weak_figure, p_value=None) -> list[Issue]:
+    """Name the configuration behind the severity of :func:`severity_of_figures` (plane, conic, surface).
 
     With noisy data the plane and conic tolerances grow to a multiple of the noise estimated
     from the least-squares correlation (RMS Sampson distance).
     """
     an, bn = _normalised(a), _normalised(b)
     n = len(a)
-    severity = ("critical" if figure < critical_figure else
-                "weak" if figure < weak_figure else None)
-    if noise_ratio is not None:
-        if noise_ratio < CRITICAL_NOISE_RATIO:
-            severity = "critical"
-        elif noise_ratio < WEAK_NOISE_RATIO and severity is None:
-            severity = "weak"
+    severity = severity_of_figures(figure, noise_ratio, p_value, critical_figure, weak_figure)
     if severity is None:  # nothing to explain: skip the (tens of ms) plane search
         return []
     noise = _sampson_rms(an, bn) if noise_ratio is not None else 0.0
@@ -947,6 +1073,8 @@ def _explain(a, b, figure, noise_ratio, tol, critical_figure, weak_figure) -> li
     tol = max(tol, 20.0 * noise)
     plane = _largest_plane(an, bn, tol)
     off = n - len(plane)
+    undecided = (f" (not decided by these points: σ8 against its noise level p = {p_value:.2g}, ok below "
+                 f"{SURFACE_OK_P:g})" if p_value is not None and severity == "weak" else "")
     if len(plane) >= 4 and off <= 1:
         sev = severity
         if off == 0:
@@ -956,16 +1084,23 @@ def _explain(a, b, figure, noise_ratio, tol, critical_figure, weak_figure) -> li
             outlier = sorted(set(range(n)) - set(plane.tolist()))
             msg = (f"all points but one (row {outlier[0]}) lie nearly in one plane (7 coplanar + 1) "
                    "— at least two points must be off the plane: measure more points off it")
-        return [Issue("coplanar_points", sev, msg, figure, tuple(int(i) for i in plane))]
+        return [Issue("coplanar_points", sev, msg + undecided, figure, tuple(int(i) for i in plane))]
     if len(plane) >= 6 and off <= 2 and _on_conic(an[plane], tol):
         return [Issue("points_on_conic", severity,
                       "six or more coplanar points lie on one conic (e.g. a regular 2 x 3 raster "
                       "lies on two lines) with only two points off their plane — move points off "
-                      "the conic or measure more points off the plane", figure,
+                      "the conic or measure more points off the plane" + undecided, figure,
                       tuple(int(i) for i in plane))]
+    surface = ("one ruled quadric (critical surface: cylinder, cone, hyperbolic paraboloid; also a regular raster "
+               "with rows parallel to the base)")
+    if undecided:
+        return [Issue("critical_surface", severity,
+                      f"weak: not decided by these points whether they and both projection centres lie on {surface} "
+                      f"— σ8 of the design is not significantly above its noise level (p = {p_value:.2g}, ok "
+                      f"below {SURFACE_OK_P:g}): add points away from the surface, at other heights and "
+                      "irregularly spread", figure)]
     return [Issue("critical_surface", severity,
                   ("the points and both projection centres lie " +
                    ("" if severity == "critical" else "nearly ") +
-                   "on one ruled quadric (critical surface: cylinder, cone, hyperbolic paraboloid; "
-                   "also a regular raster with rows parallel to the base) — add points off that "
-                   "surface, at other heights and irregularly spread"), figure)]
+                   f"on {surface} — add points off that surface, at other heights and irregularly spread"),
+                  figure)]

@@ -568,7 +568,8 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     # ---- 3. diagnosis (2.3) ----------------------------------------------------------------
     sol.error_stage = "diagnosis"
     diagnosis, fast = _diagnose(*((sol.u_left, sol.u_right) if all_input_used else
-                                  (sol.u_left[used_idx], sol.u_right[used_idx])), basic_pos, full_diagnosis)
+                                  (sol.u_left[used_idx], sol.u_right[used_idx])), basic_pos, full_diagnosis,
+                                (xl_used, xr_used))
     sol.diagnosis = diagnosis
     sol.conditioning = diagnosis.conditioning
     # Hartley's similarities of the used points and the SVD of the normalised linear F (its refinement starts there)
@@ -755,28 +756,31 @@ def _affine_coordinates(xy: np.ndarray, A_v: np.ndarray) -> np.ndarray:
 
 
 def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...],
-              full: bool) -> tuple[Diagnosis, bool]:
+              full: bool, pixels: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Diagnosis, bool]:
     """The critical-configuration diagnosis (2.3) of the used points, fast unless needed.
 
     The full :func:`~apdesk.core.critical.diagnose_configuration` also searches for coplanar
     subsets (hundreds of homographies, tens of ms). Unless ``full`` is set it runs only when
-    the figures of the design matrix show something to explain — ``σ8/σ1 < WEAK_FIGURE`` or
-    ``σ8/σ9 < WEAK_NOISE_RATIO`` (the data do not fix Z beyond their noise). Otherwise only the
+    the figures of the design matrix show something to explain
+    (:func:`~apdesk.core.critical.severity_of_figures`: with noisy data the significance test of σ8
+    against its noise, :func:`~apdesk.core.critical.surface_p_value` of the measured ``pixels``, is not
+    "ok"). Otherwise only the
     cheap tests run: the basic-point restrictions a and b here, G3 off the plane G0G1G2 by
     :func:`_finish_fast_diagnosis` once ``Z`` is known. That is what a re-solve on every
     click needs. Returns ``(diagnosis, fast)``.
     """
     figure, s = critical.conditioning_figure(u_left, u_right)
     noise_ratio = float(s[7] / s[8]) if len(s) > 8 and s[8] > critical.CRITICAL_FIGURE * s[0] else None
-    weak_noise = noise_ratio is not None and noise_ratio < critical.WEAK_NOISE_RATIO
-    if full or figure < critical.WEAK_FIGURE or weak_noise:
-        return critical.diagnose_configuration(u_left, u_right, basic=basic_pos), False
+    p_value = (critical.surface_p_value(*(pixels or (u_left, u_right)))
+               if noise_ratio is not None and critical.SURFACE_RULE == "significance" else None)
+    if full or critical.severity_of_figures(figure, noise_ratio, p_value) is not None:
+        return critical.diagnose_configuration(u_left, u_right, basic=basic_pos, noise_points=pixels), False
     issues = critical.basic_point_issues(u_left, u_right, basic_pos)
     values = s.tolist()
     rank = sum(1 for v in values if v > critical.CRITICAL_FIGURE * values[0])
     ok = not any(i.severity == "critical" for i in issues)
     return critical.Diagnosis(ok=ok, issues=issues, conditioning=figure, rank=rank, n_points=len(u_left),
-                              noise_ratio=noise_ratio), True
+                              noise_ratio=noise_ratio, surface_p_value=p_value), True
 
 
 def _only_basis_refused(diagnosis: Diagnosis) -> bool:
