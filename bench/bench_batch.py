@@ -27,8 +27,9 @@ the batch's worker host waits for its workers), and the peak memory (RSS) of eac
 report it. On the first round it checks that every pair's files of the batch (and of the split) are byte for
 byte those of the serial ``apdesk export`` (exit 1 if one differs). The machine is shared: quote medians and ratios,
 and look at the load (``uptime``) first; the script prints, per mode, the share of each run during which some
-task of the machine waited for a CPU (``/proc/pressure/cpu``): near 0 % the machine was idle for that run, and a
-large share for the batch says its figure is the load's, not the engine's.
+task of the machine waited for a CPU (``/proc/pressure/cpu``): the serial runs' share is the other processes' load
+(near 0 %: the machine was idle; a large share: the speed-up is the load's figure, not the engine's); the batch's
+share includes its own threads.
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_batch.py [--data /tmp/apdesk-bench-block] [--runs 3] [--split]
                            [--workers 2] [--size 1600x1200]
@@ -142,8 +143,10 @@ def differing_pairs(reference: Path, other: Path, names: list[str]) -> tuple[lis
 def cpu_pressure_us() -> int | None:
     """The kernel's count of microseconds in which some runnable task of this machine waited for a CPU
     (``/proc/pressure/cpu``, "some"; Linux with PSI), or ``None``: its growth over a run, divided by the run's wall
-    time, is the share of the run during which the machine had more work than cores — the other helpers' load
-    (an idle machine: ~0 for serial; the batch's own scheduler thread adds a little)."""
+    time, is the share of the run during which the machine had more work than cores. The serial run is one busy
+    thread on a 2-core machine, so its share is the other processes' load alone (idle machine: ~0 %); the batch's
+    share counts its own threads too (two workers, their image encoders and the scheduler are more threads than
+    cores on purpose)."""
     try:
         line = Path("/proc/pressure/cpu").read_text().splitlines()[0]
     except (OSError, IndexError):
