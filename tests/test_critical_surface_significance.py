@@ -132,3 +132,25 @@ def test_the_indifference_zone():
 def test_exact_data_have_no_p_value():
     assert critical.surface_p_value(*pixels(_cylinder_points(1, 12))) is None
     assert critical.surface_p_value(*pixels(_cylinder_points(1, 8))) is None
+
+
+def test_the_solve_reads_one_design_for_the_linear_estimate_and_the_surface_test():
+    # The solve forms the normalised pixel design and its SVD once (correlation.pixel_design): the linear F from it
+    # is the one of fundamental_and_svd_from_checked_pixels bit for bit, the p-value that of the points alone.
+    from apdesk.core import correlation
+
+    rng = np.random.default_rng(42)
+    for n in (9, 30, 700):  # 700: the SVD of the tall design block by block
+        X = rng.uniform(-1.0, 1.0, (n, 3)) + [0.0, 0.0, 5.0]
+        a = X[:, :2] / X[:, 2:] * 900 + 480 + rng.normal(0, 0.4, (n, 2))
+        b = (X[:, :2] + [0.4, 0.05]) / X[:, 2:] * 900 + 470 + rng.normal(0, 0.4, (n, 2))
+        design = correlation.pixel_design(a, b)
+        F, (u, s, vt) = correlation.fundamental_and_svd_from_design(design)
+        F0, (u0, s0, vt0) = correlation.fundamental_and_svd_from_checked_pixels(
+            a, b, normalisation=correlation.hartley_normalisations(a, b))
+        assert np.array_equal(F, F0) and np.array_equal(u, u0) and np.array_equal(s, s0) and np.array_equal(vt, vt0)
+        p_alone, p_shared = critical.surface_p_value(a, b), critical.surface_p_value(a, b, design=design)
+        assert p_alone == p_shared
+        assert p_shared is not None and 0.0 <= p_shared <= 1.0
+        if n >= 30:  # a general set of enough points: ok (9 points have no power to decide)
+            assert p_shared < critical.SURFACE_OK_P

@@ -17,6 +17,7 @@ Pixel convention (:mod:`apdesk.core.conventions`): ``[xl, yl, 1] F [xr, yr, 1]�
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -243,9 +244,47 @@ def _homogeneous_lsq(xl_h: np.ndarray, xr_h: np.ndarray) -> np.ndarray:
     """Null vector of ``[xl_j xr_k]`` (N, 9) reshaped to 3 × 3, for 1-anywhere vectors."""
     A = (xl_h[:, :, None] * xr_h[:, None, :]).reshape(len(xl_h), 9)
     s, vt = svd_of_tall(A)  # full V for N = 8: the null vector is then not among the N reduced rows
+    return _null_vector(s, vt)
+
+
+def _null_vector(s: np.ndarray, vt: np.ndarray) -> np.ndarray:
+    """The design's null vector as 3 × 3 from its SVD; ``ValueError`` for rank < 8."""
     if s[7] <= 1e-12 * s[0]:
         raise ValueError("the design matrix has rank < 8: degenerate or critical point configuration")
     return vt[-1].reshape(3, 3)
+
+
+@dataclass(frozen=True)
+class PixelDesign:
+    """The Hartley-normalised design of ``[xl, yl, 1] F [xr, yr, 1]ᵀ = 0`` and its SVD, computed once per solve.
+
+    ``normalisation`` ``(T_l, T_r)`` (:func:`hartley_normalisations`); ``scales`` their ``(s_l, s_r)``;
+    ``matrix`` ``A (N, 9)`` with ``A[:, 3i + j] = x̂l_i x̂r_j`` (``x̂ = [x̂, ŷ, 1]``); ``s``, ``vt`` its SVD
+    (:func:`~apdesk.core.blocks.svd_of_tall`). Read by the linear estimate
+    (:func:`fundamental_and_svd_from_design`) and the near-critical test of the same points
+    (:func:`apdesk.core.critical.surface_p_value`).
+    """
+
+    normalisation: tuple[np.ndarray, np.ndarray]
+    scales: tuple[float, float]
+    matrix: np.ndarray
+    s: np.ndarray
+    vt: np.ndarray
+
+
+def pixel_design(a: np.ndarray, b: np.ndarray) -> PixelDesign:
+    """:class:`PixelDesign` of checked pixel correspondences ``a``, ``b`` ``(N, 2)`` (``ValueError`` if the points of
+    one image coincide)."""
+    normalisation = hartley_normalisations(a, b)
+    sl, sr = float(normalisation[0][0, 0]), float(normalisation[1][0, 0])
+    n = len(a)
+    ones = np.ones((n, 1))
+    # as fundamental_and_svd_from_checked_pixels forms them: the same design to the last bit
+    xl_h = np.concatenate([a, ones], axis=1) @ normalisation[0].T
+    xr_h = np.concatenate([b, ones], axis=1) @ normalisation[1].T
+    A = (xl_h[:, :, None] * xr_h[:, None, :]).reshape(n, 9)
+    s, vt = svd_of_tall(A)
+    return PixelDesign(normalisation, (sl, sr), A, s, vt)
 
 
 def fundamental_from_pixels(xl, xr) -> np.ndarray:
@@ -296,7 +335,17 @@ def fundamental_and_svd_from_checked_pixels(a: np.ndarray, b: np.ndarray,
     ones = np.ones((len(a), 1))
     xl_h = np.concatenate([a, ones], axis=1) @ Tl.T
     xr_h = np.concatenate([b, ones], axis=1) @ Tr.T
-    u, s, vt = np.linalg.svd(_homogeneous_lsq(xl_h, xr_h))
+    return _fundamental_and_svd(_homogeneous_lsq(xl_h, xr_h), Tl, Tr)
+
+
+def fundamental_and_svd_from_design(design: PixelDesign) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """:func:`fundamental_and_svd_from_checked_pixels` from the solve's :class:`PixelDesign` (no second SVD)."""
+    return _fundamental_and_svd(_null_vector(design.s, design.vt), *design.normalisation)
+
+
+def _fundamental_and_svd(F_hat_lsq: np.ndarray, Tl: np.ndarray, Tr: np.ndarray) -> tuple[np.ndarray, tuple]:
+    """Rank 2, denormalised, unit norm, sign: ``(F, (U, sv, Vt))`` of the normalised estimate."""
+    u, s, vt = np.linalg.svd(F_hat_lsq)
     s[2] = 0.0
     F_hat = (u * s) @ vt  # rank 2 (_rank_two)
     F = Tl.T @ F_hat @ Tr

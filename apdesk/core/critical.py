@@ -41,9 +41,9 @@ from itertools import combinations
 import numpy as np
 
 from apdesk.core.blocks import svd_of_tall
-from apdesk.core.correlation import (MIN_POINTS, _hartley_pair, affine_correlation_rows, correlation_design_rows,
-                                     correlation_design_rows_checked,
-                                     correlation_from_fundamental, hartley_normalisation, hartley_normalised_points)
+from apdesk.core.correlation import (MIN_POINTS, PixelDesign, affine_correlation_rows, correlation_design_rows,
+                                     correlation_design_rows_checked, correlation_from_fundamental,
+                                     hartley_normalisation, hartley_normalised_points, pixel_design)
 from apdesk.core.misclick import robust_sigma
 
 __all__ = ["Issue", "Diagnosis", "diagnose_configuration", "conditioning_figure", "g3_in_basic_plane",
@@ -200,7 +200,7 @@ def conditioning_figure(u_left: np.ndarray, u_right: np.ndarray) -> tuple[float,
     return (float(s[7] / s[0]) if s[0] > 0 else 0.0), s
 
 
-def surface_p_value(x_left, x_right) -> float | None:
+def surface_p_value(x_left, x_right, design: PixelDesign | None = None) -> float | None:
     """Significance of ``σ8`` of the design against its noise level: the p-value of "the configuration is critical".
 
     Section 2.3: the correlation is undetermined when the points and both centres lie on a critical
@@ -223,30 +223,32 @@ def surface_p_value(x_left, x_right) -> float | None:
     ----------
     x_left, x_right : array (N, 2)
         The measured points (pixels: the noise is taken as isotropic and of one σ in both images).
+    design : PixelDesign, optional
+        Their Hartley-normalised design and its SVD (:func:`~apdesk.core.correlation.pixel_design`), when the
+        solve has it already (the linear estimate reads the same decomposition).
 
     Returns
     -------
     float or None
         None for fewer than 9 points or exact data (``σ9 ≤ CRITICAL_FIGURE · σ1``: no noise to compare with).
     """
-    a0 = np.asarray(x_left, dtype=float).reshape(-1, 2)
-    b0 = np.asarray(x_right, dtype=float).reshape(-1, 2)
-    n = len(a0)
-    if n < 9 or len(b0) != n:
+    if design is None:
+        a0 = np.asarray(x_left, dtype=float).reshape(-1, 2)
+        b0 = np.asarray(x_right, dtype=float).reshape(-1, 2)
+        if len(a0) < 9 or len(b0) != len(a0):
+            return None
+        design = pixel_design(a0, b0)
+    A, s, vt = design.matrix, design.s, design.vt
+    n = len(A)
+    if n < 9 or not s[8] > CRITICAL_FIGURE * s[0]:
         return None
-    q, ((sl, _, _), (sr, _, _)) = _hartley_pair(a0, b0)
-    ones = np.ones((n, 1))
-    ul = np.concatenate([ones, q[0] * sl], axis=1)
-    ur = np.concatenate([ones, q[1] * sr], axis=1)
-    A = (ul[:, :, None] * ur[:, None, :]).reshape(n, 9)
-    s, vt = svd_of_tall(A)
-    if not s[8] > CRITICAL_FIGURE * s[0]:
-        return None
+    sl, sr = design.scales
     scale = np.array([sl, sl, sr, sr])
+    ul, ur = A[:, 2::3], A[:, 6:9]  # the normalised 1-last points [x̂, ŷ, 1] of each row (x̂l_i · 1, 1 · x̂r_j)
 
-    def gradients(v89):  # (2, N, 4): d(u'ᵀ V u'') by the four measured coordinates of each point, V = v8, v9
+    def gradients(v89):  # (2, N, 4): d(x̂lᵀ V x̂r) by the four measured coordinates of each point, V = v8, v9
         V = v89.reshape(2, 3, 3)
-        return np.concatenate([ur @ V.transpose(0, 2, 1), ul @ V], axis=2)[:, :, [1, 2, 4, 5]] * scale
+        return np.concatenate([ur @ V.transpose(0, 2, 1), ul @ V], axis=2)[:, :, [0, 1, 3, 4]] * scale
 
     g = gradients(vt[7:9])
     w = 1.0 / np.sqrt(np.maximum(0.5 * (g * g).sum(axis=(0, 2)), 1e-300))  # rows weighted by their noise

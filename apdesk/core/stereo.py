@@ -567,9 +567,16 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
     sol.u_right = _affine_coordinates(xr, sol.A_v_right)
     # ---- 3. diagnosis (2.3) ----------------------------------------------------------------
     sol.error_stage = "diagnosis"
+    # the normalised design of the used pixels and its SVD, once: the near-critical test and the linear estimate
+    design = None
+    if len(xl_used) >= correlation.MIN_POINTS:
+        try:
+            design = correlation.pixel_design(xl_used, xr_used)
+        except ValueError:  # the points of one image coincide: the correlation step says so below
+            design = None
     diagnosis, fast = _diagnose(*((sol.u_left, sol.u_right) if all_input_used else
                                   (sol.u_left[used_idx], sol.u_right[used_idx])), basic_pos, full_diagnosis,
-                                (xl_used, xr_used))
+                                (xl_used, xr_used), design)
     sol.diagnosis = diagnosis
     sol.conditioning = diagnosis.conditioning
     # Hartley's similarities of the used points and the SVD of the normalised linear F (its refinement starts there)
@@ -578,9 +585,13 @@ def _solve(sol: StereoSolution, ids, roles, left_xy, right_xy, axis_point, exclu
         # ---- 4. correlation ---------------------------------------------------------------
         sol.error_stage = "correlation"
         try:
-            normalisation = correlation.hartley_normalisations(xl_used, xr_used)
-            sol.F, linear_svd = correlation.fundamental_and_svd_from_checked_pixels(xl_used, xr_used,
-                                                                                 normalisation=normalisation)
+            if design is not None:
+                normalisation = design.normalisation
+                sol.F, linear_svd = correlation.fundamental_and_svd_from_design(design)
+            else:
+                normalisation = correlation.hartley_normalisations(xl_used, xr_used)
+                sol.F, linear_svd = correlation.fundamental_and_svd_from_checked_pixels(xl_used, xr_used,
+                                                                                     normalisation=normalisation)
         except ValueError as exc:
             raise _Invalid("degenerate_configuration",
                            f"the correlation cannot be determined: {exc} — the points may all lie on one plane or "
@@ -756,7 +767,8 @@ def _affine_coordinates(xy: np.ndarray, A_v: np.ndarray) -> np.ndarray:
 
 
 def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...],
-              full: bool, pixels: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Diagnosis, bool]:
+              full: bool, pixels: tuple[np.ndarray, np.ndarray] | None = None,
+              design: correlation.PixelDesign | None = None) -> tuple[Diagnosis, bool]:
     """The critical-configuration diagnosis (2.3) of the used points, fast unless needed.
 
     The full :func:`~apdesk.core.critical.diagnose_configuration` also searches for coplanar
@@ -767,11 +779,12 @@ def _diagnose(u_left: np.ndarray, u_right: np.ndarray, basic_pos: tuple[int, ...
     "ok"). Otherwise only the
     cheap tests run: the basic-point restrictions a and b here, G3 off the plane G0G1G2 by
     :func:`_finish_fast_diagnosis` once ``Z`` is known. That is what a re-solve on every
-    click needs. Returns ``(diagnosis, fast)``.
+    click needs. ``design``: the solve's :class:`~apdesk.core.correlation.PixelDesign` of ``pixels`` (its SVD
+    read, not repeated). Returns ``(diagnosis, fast)``.
     """
     figure, s = critical.conditioning_figure(u_left, u_right)
     noise_ratio = float(s[7] / s[8]) if len(s) > 8 and s[8] > critical.CRITICAL_FIGURE * s[0] else None
-    p_value = (critical.surface_p_value(*(pixels or (u_left, u_right)))
+    p_value = (critical.surface_p_value(*(pixels or (u_left, u_right)), design=design if pixels else None)
                if noise_ratio is not None and critical.SURFACE_RULE == "significance" else None)
     if full or critical.severity_of_figures(figure, noise_ratio, p_value) is not None:
         return critical.diagnose_configuration(u_left, u_right, basic=basic_pos, noise_points=pixels), False
