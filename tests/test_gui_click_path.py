@@ -113,16 +113,8 @@ def test_closed_normal_case_tables_cost_nothing_and_open_with_the_normal_case_nu
     assert counted_figures == ["3.3"]
 
 
-def test_the_hidden_solve_history_draws_nothing_per_solve_and_catches_up_when_raised(qtbot, make_main_window):
-    win = make_main_window(persistent=False)
-    points = scene_points(40, WIDTH, HEIGHT)
-    project = Project()
-    project.replace_points(points[:30])
-    win.set_project(project)
-    for side in ("left", "right"):
-        win.panes[side].set_image_array(np.full((HEIGHT, WIDTH), 90, np.uint8))
-    win.fit_all()
-    qtbot.waitUntil(lambda: not win.solving and bool(win.solution), timeout=10000)
+def test_the_hidden_solve_history_draws_nothing_per_solve_and_catches_up_when_raised(qtbot, pair_window):
+    win, new = pair_window(30, extra=10)
     plot = win.solve_history_dock.widget()
     win.history_dock.raise_()  # the undo history in front: the plot is a hidden tab
     QApplication.processEvents()
@@ -130,7 +122,7 @@ def test_the_hidden_solve_history_draws_nothing_per_solve_and_catches_up_when_ra
     drawn = []
     curve = plot.curves[("rms", "session")]
     curve.sigPlotChanged.connect(lambda *_: drawn.append(1))
-    for p in points[30:]:
+    for p in new:
         send_click(win.panes["left"], p.left)
         send_click(win.panes["right"], p.right)
         qtbot.waitUntil(lambda: not win.solving, timeout=10000)
